@@ -1,0 +1,1 @@
+"""The PyBullet world: terrain, rover, sensors, clock, truth; HIL orchestration."""

@@ -1,0 +1,1 @@
+"""Onboard software of the rover: drivers, attitude compensation, terrain reconstruction, slip estimation."""

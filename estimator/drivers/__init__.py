@@ -1,0 +1,1 @@
+"""Device drivers over a transport chosen by URL."""

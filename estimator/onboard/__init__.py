@@ -1,0 +1,1 @@
+"""The onboard program: main loop, config, telemetry."""

@@ -1,0 +1,1 @@
+"""Pure codecs shared by the onboard software and the emulators (the interface control document)."""

@@ -1,0 +1,69 @@
+"""Decoded device samples: what a driver (or the bench in direct mode) hands to the onboard pipeline.
+
+Every sample carries the time of the device that produced it, in seconds (``t_s``).
+Angles are radians inside the project; the codecs convert from the devices' units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LRF_STEPS = 761
+"""Steps of one UXM-30LX-EW scan line (0..760, 0.25 deg apart)."""
+LRF_FRONT_STEP = 380
+"""Step that looks along the LRF's optical axis (AFRT)."""
+LRF_STEP_RAD = np.deg2rad(0.25)
+"""Angle between two steps (ARES 1440 per turn)."""
+LRF_ROTATION_S = 0.05
+"""One pan rotation (1200 rpm)."""
+LRF_STEP_S = LRF_ROTATION_S / 1440.0
+"""Time between two steps within a rotation."""
+LRF_DMIN_MM = 100
+"""Ranges below this are error codes, not distances."""
+LRF_NO_ECHO_MM = 1
+"""Value reported for a step with no echo (beyond range, or nothing hit)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ScanLine:
+    """One pan rotation of the LRF: ranges of consecutive steps, time of ``first_step``."""
+
+    t_s: float
+    ranges_mm: np.ndarray
+    first_step: int = 0
+    cluster: int = 1
+
+    def step_indices(self) -> np.ndarray:
+        """Step number of each range value (the first step of each cluster)."""
+        return self.first_step + self.cluster * np.arange(len(self.ranges_mm))
+
+
+@dataclass(frozen=True)
+class AttitudeSample:
+    """Attitude of the rover body from the attitude sensor (project frame conventions)."""
+
+    t_s: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    roll_rate: float = 0.0
+    pitch_rate: float = 0.0
+    yaw_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class TiltSample:
+    """Tilt angle of the LRF, measured from the downward vertical."""
+
+    t_s: float
+    tilt_rad: float
+
+
+@dataclass(frozen=True)
+class WheelSample:
+    """Encoder counts of the wheels (front-left, front-right, rear-left, rear-right; None for a missing wheel)."""
+
+    t_s: float
+    counts: tuple[int | None, ...]

@@ -1,0 +1,1 @@
+"""Device emulators speaking the real wire protocols on virtual ports."""

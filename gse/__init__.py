@@ -1,0 +1,1 @@
+"""The Qt ground-support tool."""

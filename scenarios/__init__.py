@@ -1,0 +1,1 @@
+"""Scenario files, loader, criteria, runner, reproductions and the rover-bench command."""
