@@ -1,0 +1,191 @@
+"""Attitude sensor model (AMU): true roll/pitch/yaw of the rover plus configured errors, at 50 Hz.
+
+Angles follow docs/conventions.md: world_from_rover = Rz(yaw) @ Rx(pitch) @ Ry(roll); roll about Y
+(right side down), pitch about X (nose up), yaw about Z (turn left). The random error of Table 3 is
+a bounded uniform draw of +-bound_deg per sample (or held for per_line_s, one draw per scan line).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from estimator.protocols.samples import AttitudeSample
+
+ERROR_MODES = ("none", "uniform")
+"""Random error models by name: none, or Table 3's bounded uniform draw."""
+ERROR_AXES = {"pitch": (False, True, False), "roll": (True, False, False), "both": (True, True, False),
+              "all": (True, True, True)}
+"""Axes (roll, pitch, yaw) that the random error and the noise act on, by name."""
+_EPS_S = 1e-9
+
+
+def _wrap(angle: np.ndarray | float) -> np.ndarray:
+    """Angles to [-pi, pi], untouched when already inside (so the truth passes through exactly)."""
+    angle = np.asarray(angle, dtype=float)
+    return np.where(np.abs(angle) <= np.pi, angle, (angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def euler_from_matrix(rot: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) in rad of rotations R = Rz(yaw) Rx(pitch) Ry(roll); rot (...,3,3) -> (...,3)."""
+    rot = np.asarray(rot, dtype=float)
+    pitch = np.arcsin(np.clip(rot[..., 2, 1], -1.0, 1.0))
+    roll = np.arctan2(-rot[..., 2, 0], rot[..., 2, 2])
+    yaw = np.arctan2(-rot[..., 0, 1], rot[..., 1, 1])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def matrix_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) @ Rx(pitch) @ Ry(roll) (world_from_rover)."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
+    ry = np.array([[cr, 0.0, sr], [0.0, 1.0, 0.0], [-sr, 0.0, cr]])
+    return rz @ rx @ ry
+
+
+def _finite(name: str, value: object, minimum: float | None = None) -> None:
+    ok = isinstance(value, int | float) and math.isfinite(value)
+    if not ok or (minimum is not None and value < minimum):
+        bound = "" if minimum is None else f" >= {minimum}"
+        raise ConfigError(f"AttitudeErrorConfig.{name}={value!r}: must be a finite number{bound}")
+
+
+@dataclass(frozen=True)
+class AttitudeErrorConfig:
+    """Error of the attitude sensor: random mode and bound, axes, bias per axis, Gaussian noise, seed."""
+
+    mode: str = "none"
+    bound_deg: float = 0.0
+    axes: str = "both"
+    bias_roll_deg: float = 0.0
+    bias_pitch_deg: float = 0.0
+    bias_yaw_deg: float = 0.0
+    noise_sigma_deg: float = 0.0
+    per_line_s: float | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ERROR_MODES:
+            raise ConfigError(f"AttitudeErrorConfig.mode={self.mode!r}: allowed {', '.join(ERROR_MODES)}")
+        if self.axes not in ERROR_AXES:
+            raise ConfigError(f"AttitudeErrorConfig.axes={self.axes!r}: allowed {', '.join(ERROR_AXES)}")
+        _finite("bound_deg", self.bound_deg, 0.0)
+        if self.mode == "uniform" and self.bound_deg <= 0:
+            raise ConfigError(f"AttitudeErrorConfig.bound_deg={self.bound_deg!r}: mode 'uniform' needs > 0")
+        if self.mode == "none" and self.bound_deg != 0:
+            raise ConfigError(f"AttitudeErrorConfig.bound_deg={self.bound_deg!r}: mode 'none' needs 0")
+        for name in ("bias_roll_deg", "bias_pitch_deg", "bias_yaw_deg"):
+            _finite(name, getattr(self, name))
+        _finite("noise_sigma_deg", self.noise_sigma_deg, 0.0)
+        if self.per_line_s is not None:
+            _finite("per_line_s", self.per_line_s)
+            if self.per_line_s <= 0:
+                raise ConfigError(f"AttitudeErrorConfig.per_line_s={self.per_line_s!r}: must be None or > 0")
+        if not isinstance(self.seed, int):
+            raise ConfigError(f"AttitudeErrorConfig.seed={self.seed!r}: must be an int")
+
+    @property
+    def bias_rad(self) -> np.ndarray:
+        """Bias (roll, pitch, yaw) in rad."""
+        return np.deg2rad([self.bias_roll_deg, self.bias_pitch_deg, self.bias_yaw_deg])
+
+    @property
+    def axes_mask(self) -> np.ndarray:
+        """1.0 on the axes (roll, pitch, yaw) the random error and noise act on, else 0.0."""
+        return np.array(ERROR_AXES[self.axes], dtype=float)
+
+
+class AttitudeErrorModel:
+    """Seeded error source: error(t) in rad (roll, pitch, yaw) for consecutive sample times."""
+
+    def __init__(self, config: AttitudeErrorConfig, t0_s: float = 0.0) -> None:
+        self.config = config
+        self._t0_s = t0_s
+        self._rng = np.random.default_rng(config.seed)
+        self._held_index: int | None = None
+        self._held = np.zeros(3)
+
+    def _uniform(self, t_s: float) -> np.ndarray:
+        cfg = self.config
+        if cfg.per_line_s is None:
+            return self._rng.uniform(-cfg.bound_deg, cfg.bound_deg, 3)
+        index = math.floor((t_s - self._t0_s) / cfg.per_line_s + _EPS_S)
+        if index != self._held_index:
+            self._held_index = index
+            self._held = self._rng.uniform(-cfg.bound_deg, cfg.bound_deg, 3)
+        return self._held
+
+    def error_rad(self, t_s: float) -> np.ndarray:
+        """Error (roll, pitch, yaw) in rad of the sample at t_s."""
+        cfg = self.config
+        random_deg = np.zeros(3)
+        if cfg.mode == "uniform":
+            random_deg = random_deg + self._uniform(t_s)
+        if cfg.noise_sigma_deg > 0:
+            random_deg = random_deg + self._rng.normal(0.0, cfg.noise_sigma_deg, 3)
+        return np.deg2rad(random_deg * cfg.axes_mask) + cfg.bias_rad
+
+
+@dataclass(frozen=True)
+class AttitudeSensorConfig:
+    """Sample rate and rate-estimation interval of the attitude sensor, plus its error."""
+
+    sample_hz: float = 50.0
+    rate_dt_s: float = 1.0 / 240.0
+    error: AttitudeErrorConfig = AttitudeErrorConfig()
+
+    def __post_init__(self) -> None:
+        for name in ("sample_hz", "rate_dt_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"AttitudeSensorConfig.{name}={value!r}: must be a finite number > 0")
+        if not isinstance(self.error, AttitudeErrorConfig):
+            raise ConfigError(f"AttitudeSensorConfig.error={self.error!r}: must be an AttitudeErrorConfig")
+
+
+class AttitudeSensorModel:
+    """The attitude sensor as a bench sensor: AttitudeSample at sample_hz with the configured error."""
+
+    def __init__(self, config: AttitudeSensorConfig | None = None) -> None:
+        self.config = config or AttitudeSensorConfig()
+        self._t0_s: float | None = None
+        self._errors: AttitudeErrorModel | None = None
+        self._next = 0
+
+    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[AttitudeSample]:
+        """Samples due up to t_now_s (rates: Euler-angle derivatives); the grid starts at first t_prev_s."""
+        if self._t0_s is None:
+            self._t0_s = float(t_prev_s)
+            self._errors = AttitudeErrorModel(self.config.error, self._t0_s)
+        period = 1.0 / self.config.sample_hz
+        last = math.floor((t_now_s - self._t0_s) / period + _EPS_S)
+        if last < self._next:
+            return []
+        times = self._t0_s + period * np.arange(self._next, last + 1)
+        self._next = last + 1
+        return self._samples(world, times)
+
+    def _samples(self, world: object, times: np.ndarray) -> list[AttitudeSample]:
+        t_before = np.maximum(times - self.config.rate_dt_s, self._t0_s)
+        _, rot = world.rover_pose_at(np.concatenate([t_before, times]))
+        angles = euler_from_matrix(rot)
+        before, true = angles[: len(times)], angles[len(times):]
+        delta = true - before
+        delta[:, 2] = _wrap(delta[:, 2])
+        dt = (times - t_before)[:, None]
+        rates = np.divide(delta, dt, out=np.zeros_like(delta), where=dt > 0)
+        samples = []
+        for t, truth, rate in zip(times.tolist(), true, rates, strict=True):
+            measured = truth + self._errors.error_rad(t)
+            measured[2] = _wrap(measured[2])
+            samples.append(AttitudeSample(t, *measured.tolist(), *rate.tolist()))
+            roll, pitch, yaw = truth.tolist()
+            m_roll, m_pitch, m_yaw = measured.tolist()
+            world.truth.record("attitude", t, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+                               measured_roll_rad=m_roll, measured_pitch_rad=m_pitch, measured_yaw_rad=m_yaw)
+        return samples
