@@ -1,0 +1,103 @@
+"""Registries by name: library scenarios (package data), runners by mode, reproductions; imported lazily.
+
+A registry entry is ``"module:attribute"`` (imported on first use) or a callable (handy in tests).
+An unknown name raises ConfigError listing the valid ones.
+"""
+
+from __future__ import annotations
+
+import importlib
+import tomllib
+from collections.abc import Callable, Mapping
+from importlib import resources
+from importlib.resources.abc import Traversable
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import ConfigError
+
+RUNNERS: dict[str, str | Callable[..., dict]] = {
+    "direct": "scenarios.runner_direct:run",
+    "hil": "scenarios.runner_hil:run",
+}
+"""Runner by scenario mode: ``run(scenario, out_dir, *, speed=1.0) -> {"metrics": ..., "outputs": ...}``."""
+
+REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
+    "table3": "scenarios.reproduce_table3:main",
+    "fig9": "scenarios.reproduce_fig9:main",
+    "fig5": "scenarios.reproduce_fig5:main",
+}
+"""Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
+
+
+def library_dir() -> Traversable:
+    """The folder of library scenario files (package data of ``scenarios``)."""
+    return resources.files("scenarios") / "library"
+
+
+def _library_files() -> dict[str, Traversable]:
+    files = [f for f in library_dir().iterdir() if f.name.endswith(".toml")]
+    return {f.name[: -len(".toml")]: f for f in sorted(files, key=lambda f: f.name)}
+
+
+def scenario_names() -> list[str]:
+    """Names of the library scenarios, sorted."""
+    return list(_library_files())
+
+
+def list_scenarios() -> dict[str, str]:
+    """Library scenarios: name -> description (or why the file cannot be read)."""
+    out: dict[str, str] = {}
+    for name, file in _library_files().items():
+        try:
+            table = tomllib.loads(file.read_text(encoding="utf-8")).get("scenario", {})
+            out[name] = str(table.get("description", "")) if isinstance(table, dict) else ""
+        except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
+            out[name] = f"(unreadable: {exc})"
+    return out
+
+
+def is_path(name_or_path: str | Path) -> bool:
+    """True when the argument names a file rather than a library scenario."""
+    text = str(name_or_path)
+    return isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text
+
+
+def find_scenario(name_or_path: str | Path) -> Traversable | Path:
+    """The file of a library scenario name or a path to a .toml file; ConfigError if neither."""
+    if is_path(name_or_path):
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ConfigError(f"{path}: scenario file not found")
+        return path
+    files = _library_files()
+    if name_or_path not in files:
+        known = ", ".join(files) or "none"
+        raise ConfigError(f"unknown scenario {name_or_path!r}; known scenarios: {known} "
+                          "(or give a path to a .toml file)")
+    return files[str(name_or_path)]
+
+
+def resolve(registry: Mapping[str, str | Callable[..., Any]], name: str, what: str) -> Callable[..., Any]:
+    """The callable registered under ``name`` (imported lazily); ConfigError listing the known names."""
+    if name not in registry:
+        raise ConfigError(f"unknown {what} {name!r}; known: {', '.join(sorted(registry))}")
+    entry = registry[name]
+    if callable(entry):
+        return entry
+    module_name, _, attribute = entry.partition(":")
+    module = importlib.import_module(module_name)
+    try:
+        return getattr(module, attribute)
+    except AttributeError:
+        raise ConfigError(f"{what} {name!r}: {module_name} has no {attribute!r} ({entry})") from None
+
+
+def get_runner(mode: str) -> Callable[..., dict]:
+    """The runner for a scenario mode."""
+    return resolve(RUNNERS, mode, "runner mode")
+
+
+def get_reproduction(name: str) -> Callable[..., dict]:
+    """The reproduction registered under a name."""
+    return resolve(REPRODUCTIONS, name, "reproduction")
