@@ -102,7 +102,7 @@ class Criterion(Validated):
         if self.metric not in metrics:
             known = ", ".join(sorted(metrics)) or "none"
             return self._result(False, None, f"metric {self.metric!r} missing from the run's metrics "
-                                             f"(measured: {known})")
+                                             f"(the run produced: {known})")
         raw = metrics[self.metric]
         raw = int(raw) if isinstance(raw, bool | np.bool_) else raw
         if not is_number(raw):
@@ -135,7 +135,7 @@ class CriterionResult:
         """The failure (or success) message: the criterion text with the measured value."""
         predicate = describe(self.metric, self.op, tuple(self.threshold)
                              if isinstance(self.threshold, list) else self.threshold)
-        if self.note:
+        if self.note or self.value is None:
             return f"{self.text} ({predicate}; {self.note})"
         return f"{self.text} (measured {self.metric} = {self.value:.6g}; required {predicate})"
 

@@ -40,6 +40,8 @@ from scenarios.spec import (
 MODES = ("hil", "direct")
 """How a scenario runs: through the real wire protocols (hil) or in-process (direct)."""
 MAX_SEED = 2**63 - 1
+SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
+"""Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
 
 
 def _number_table(value: Any) -> Mapping[str, float | tuple[float, ...]]:
@@ -222,7 +224,7 @@ def _criteria(value: Any) -> tuple[Criterion, ...]:
 def derive_seed(seed: int, component: str) -> int:
     """A seed for one component, derived deterministically from the scenario seed."""
     sequence = np.random.SeedSequence([seed, zlib.crc32(component.encode())])
-    return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return int(sequence.generate_state(1, np.uint32)[0])
 
 
 @dataclass(frozen=True)
@@ -262,6 +264,10 @@ class Scenario(Validated):
         if component == "terrain" and self.terrain.seed is not None:
             return self.terrain.seed
         return derive_seed(self.seed, component)
+
+    def seeds(self) -> dict[str, int]:
+        """The seed of every random part the bench knows of (for the record)."""
+        return {name: self.seed_for(name) for name in SEEDED}
 
     def rng(self, component: str) -> np.random.Generator:
         """A numpy Generator seeded for one component."""
