@@ -1,0 +1,326 @@
+"""Virtual ports for the emulators: pty pairs with stable symlinks, and a one-client TCP server."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import selectors
+import socket
+import threading
+import tty
+from collections.abc import Callable
+from pathlib import Path
+from typing import Protocol
+
+from estimator.errors import PortError
+from firmware_sim.serial_line import SerialLine
+
+log = logging.getLogger(__name__)
+
+POLL_S = 0.2
+"""How often a port thread looks at its stop flag when nothing happens (wake-ups are immediate)."""
+READ_CHUNK = 4096
+
+
+class Session(Protocol):
+    """What a device offers one connection: bytes in, and a close when the peer goes away."""
+
+    def feed(self, data: bytes) -> None:
+        """Bytes from the host."""
+
+    def close(self) -> None:
+        """The connection ended."""
+
+
+SessionFactory = Callable[[Callable[[bytes], None]], Session]
+"""Called with the connection's write function; returns the session that serves it."""
+
+
+class _Outbox:
+    """Bytes waiting to go out on one connection; bounded, the oldest dropped on overflow."""
+
+    def __init__(self, wake: Callable[[], None], limit_bytes: int = 1 << 20) -> None:
+        self._lock = threading.Lock()
+        self._buf = bytearray()
+        self._wake = wake
+        self._limit = limit_bytes
+        self.dropped_bytes = 0
+
+    def put(self, data: bytes) -> None:
+        """Queue bytes and wake the port thread."""
+        if not data:
+            return
+        with self._lock:
+            self._buf += data
+            excess = len(self._buf) - self._limit
+            if excess > 0:
+                del self._buf[:excess]
+                self.dropped_bytes += excess
+        self._wake()
+
+    def pending(self) -> bool:
+        """True when bytes wait."""
+        with self._lock:
+            return bool(self._buf)
+
+    def send_with(self, send: Callable[[bytes], int]) -> None:
+        """Hand as much as the peer takes to ``send`` (non-blocking)."""
+        with self._lock:
+            if not self._buf:
+                return
+            try:
+                n = send(bytes(self._buf[:65536]))
+            except BlockingIOError:
+                return
+            del self._buf[:n]
+
+
+class _Waker:
+    """A self-pipe that interrupts a select() at once."""
+
+    def __init__(self) -> None:
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.r, False)
+        os.set_blocking(self.w, False)
+
+    def wake(self) -> None:
+        """Make the pipe readable."""
+        with contextlib.suppress(BlockingIOError, OSError):
+            os.write(self.w, b"x")
+
+    def drain(self) -> None:
+        """Empty the pipe."""
+        with contextlib.suppress(BlockingIOError, OSError):
+            while os.read(self.r, 4096):
+                pass
+
+    def close(self) -> None:
+        """Close both ends."""
+        for fd in (self.r, self.w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def _safe_feed(session: Session, data: bytes, name: str) -> None:
+    """Give bytes to a session; a device bug is logged, never kills the port."""
+    try:
+        session.feed(data)
+    except Exception:
+        log.exception("%s: session failed on %r", name, data[:64])
+
+
+class PtyPort:
+    """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host."""
+
+    def __init__(self, run_dir: str | Path, name: str, connect: SessionFactory,
+                 serial_line: SerialLine | None = None) -> None:
+        self.link_path = Path(run_dir) / f"{name}.pty"
+        self.name = name
+        self._connect = connect
+        self.line = serial_line or SerialLine()
+        self._waker = _Waker()
+        self._outbox = _Outbox(self._waker.wake)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._master = self._slave = -1
+        self._session: Session | None = None
+
+    @property
+    def path(self) -> str:
+        """The stable name a host opens."""
+        return str(self.link_path)
+
+    def start(self) -> PtyPort:
+        """Open the pty (raw), link its slave under the run folder, start serving."""
+        try:
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self._master, False)
+            self.link_path.parent.mkdir(parents=True, exist_ok=True)
+            if self.link_path.is_symlink() or self.link_path.exists():
+                self.link_path.unlink()
+            self.link_path.symlink_to(os.ttyname(self._slave))
+        except OSError as exc:
+            self._close_fds()
+            raise PortError(f"cannot create pty {self.link_path}: {exc}") from exc
+        self._session = self._connect(self._write)
+        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _write(self, data: bytes) -> None:
+        self._outbox.put(self.line.push(data))
+
+    def tick(self, now_s: float) -> None:
+        """Let a paced line carry the bytes that fit into the simulated time elapsed."""
+        self._outbox.put(self.line.release(now_s))
+
+    def _run(self) -> None:
+        sel = selectors.DefaultSelector()
+        sel.register(self._waker.r, selectors.EVENT_READ)
+        sel.register(self._master, selectors.EVENT_READ)
+        try:
+            while not self._stop.is_set():
+                events = selectors.EVENT_READ | (selectors.EVENT_WRITE if self._outbox.pending() else 0)
+                sel.modify(self._master, events)
+                for key, mask in sel.select(POLL_S):
+                    if key.fd == self._waker.r:
+                        self._waker.drain()
+                        continue
+                    if mask & selectors.EVENT_READ:
+                        self._read_master()
+                    if mask & selectors.EVENT_WRITE:
+                        self._outbox.send_with(lambda b: os.write(self._master, b))
+        finally:
+            sel.close()
+
+    def _read_master(self) -> None:
+        try:
+            data = os.read(self._master, READ_CHUNK)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            self._stop.wait(POLL_S)
+            return
+        if data and self._session is not None:
+            _safe_feed(self._session, data, self.name)
+
+    def stop(self) -> None:
+        """Stop serving, close the fds, remove the link."""
+        self._stop.set()
+        self._waker.wake()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+        self._close_fds()
+        self._waker.close()
+        if self.link_path.is_symlink():
+            self.link_path.unlink()
+
+    def _close_fds(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
+
+
+class TcpServer:
+    """A TCP endpoint on the loopback serving one client at a time (the next after the old one leaves)."""
+
+    def __init__(self, connect: SessionFactory, host: str = "127.0.0.1", port: int = 10940,
+                 name: str = "tcp") -> None:
+        self.host = host
+        self._port = port
+        self.name = name
+        self._connect = connect
+        self._waker = _Waker()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lsock: socket.socket | None = None
+        self.clients_served = 0
+
+    @property
+    def port(self) -> int:
+        """The port actually bound (useful with port 0)."""
+        return self._lsock.getsockname()[1] if self._lsock is not None else self._port
+
+    @property
+    def url(self) -> str:
+        """pyserial-style URL of the endpoint."""
+        return f"socket://{self.host}:{self.port}"
+
+    def start(self) -> TcpServer:
+        """Bind, listen and start serving."""
+        lsock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            lsock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            lsock.bind((self.host, self._port))
+            lsock.listen(1)
+            lsock.setblocking(False)
+        except OSError as exc:
+            lsock.close()
+            raise PortError(f"cannot listen on {self.host}:{self._port}: {exc}") from exc
+        self._lsock = lsock
+        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-tcp-{self.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        assert self._lsock is not None
+        while not self._stop.is_set():
+            client = self._accept()
+            if client is not None:
+                self.clients_served += 1
+                self._serve(client)
+
+    def _accept(self) -> socket.socket | None:
+        with selectors.DefaultSelector() as sel:
+            sel.register(self._waker.r, selectors.EVENT_READ)
+            sel.register(self._lsock, selectors.EVENT_READ)
+            for key, _ in sel.select(POLL_S):
+                if key.fd == self._waker.r:
+                    self._waker.drain()
+                else:
+                    with contextlib.suppress(BlockingIOError):
+                        client, _ = self._lsock.accept()
+                        client.setblocking(False)
+                        client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        return client
+        return None
+
+    def _serve(self, client: socket.socket) -> None:
+        outbox = _Outbox(self._waker.wake)
+        session = self._connect(outbox.put)
+        sel = selectors.DefaultSelector()
+        sel.register(self._waker.r, selectors.EVENT_READ)
+        sel.register(client, selectors.EVENT_READ)
+        try:
+            while not self._stop.is_set() and self._serve_once(sel, client, outbox, session):
+                pass
+        finally:
+            sel.close()
+            session.close()
+            client.close()
+
+    def _serve_once(self, sel: selectors.BaseSelector, client: socket.socket, outbox: _Outbox,
+                    session: Session) -> bool:
+        events = selectors.EVENT_READ | (selectors.EVENT_WRITE if outbox.pending() else 0)
+        sel.modify(client, events)
+        for key, mask in sel.select(POLL_S):
+            if key.fd == self._waker.r:
+                self._waker.drain()
+                continue
+            if mask & selectors.EVENT_READ:
+                try:
+                    data = client.recv(READ_CHUNK)
+                except BlockingIOError:
+                    data = None
+                except OSError:
+                    return False
+                if data == b"":
+                    return False
+                if data:
+                    _safe_feed(session, data, self.name)
+            if mask & selectors.EVENT_WRITE:
+                try:
+                    outbox.send_with(client.send)
+                except OSError:
+                    return False
+        return True
+
+    def stop(self) -> None:
+        """Stop serving, close the client and the listening socket."""
+        self._stop.set()
+        self._waker.wake()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._lsock is not None:
+            self._lsock.close()
+            self._lsock = None
+        self._waker.close()
