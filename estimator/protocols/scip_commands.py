@@ -1,0 +1,422 @@
+"""SCIP 2.0 commands: frozen dataclasses, their encoding, and parsing with the sensor's status codes."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+from estimator.errors import ConfigError, ProtocolError
+
+MAX_STRING_CHARS = 16
+_STRING_RE = re.compile(r"[A-Za-z0-9 ._+@]*")
+
+
+class ScipCommandError(ProtocolError):
+    """A command line the sensor refuses; ``status`` is the two-character code it answers with."""
+
+    def __init__(self, message: str, status: str, raw: bytes = b"") -> None:
+        super().__init__(f"{message} (status {status})", raw=raw)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class CommandRules:
+    """What the parser accepts: the sensor's step range, bit rates and motor speeds."""
+
+    amin: int = 0
+    amax: int = 760
+    bitrates: tuple[int, ...] = (19200, 38400, 57600, 115200, 250000, 500000, 750000)
+    max_motor_speed: int = 10
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.amin <= self.amax <= 9999:
+            raise ConfigError(f"amin={self.amin}, amax={self.amax}: need 0 <= amin <= amax <= 9999")
+        if not 0 <= self.max_motor_speed <= 98:
+            raise ConfigError(f"max_motor_speed={self.max_motor_speed}: allowed 0..98")
+
+
+UXM_RULES = CommandRules()
+"""Rules of the UXM-30LX-EW (steps 0..760)."""
+
+
+class _Command:
+    """Common part of every command: the optional ``;string`` (each command's last field), echoed back."""
+
+    NAME: ClassVar[str] = ""
+    string: str
+
+    def __post_init__(self) -> None:
+        _check_string(self.string.encode("ascii", "replace"), config=True)
+
+    def params(self) -> str:
+        """Parameter characters after the command name."""
+        return ""
+
+    def encode(self) -> bytes:
+        """Command line with its LF."""
+        tail = f";{self.string}" if self.string else ""
+        return f"{self.NAME}{self.params()}{tail}\n".encode("ascii")
+
+
+@dataclass(frozen=True)
+class _Bare(_Command):
+    """A command without parameters."""
+
+    string: str = ""
+
+
+@dataclass(frozen=True)
+class VvCommand(_Bare):
+    """VV: version information."""
+
+    NAME: ClassVar[str] = "VV"
+
+
+@dataclass(frozen=True)
+class PpCommand(_Bare):
+    """PP: sensor parameters."""
+
+    NAME: ClassVar[str] = "PP"
+
+
+@dataclass(frozen=True)
+class IiCommand(_Bare):
+    """II: sensor state."""
+
+    NAME: ClassVar[str] = "II"
+
+
+@dataclass(frozen=True)
+class BmCommand(_Bare):
+    """BM: laser on."""
+
+    NAME: ClassVar[str] = "BM"
+
+
+@dataclass(frozen=True)
+class QtCommand(_Bare):
+    """QT: laser off, stops MD/MS."""
+
+    NAME: ClassVar[str] = "QT"
+
+
+@dataclass(frozen=True)
+class RsCommand(_Bare):
+    """RS: reset (also motor speed, bit rate and timer)."""
+
+    NAME: ClassVar[str] = "RS"
+
+
+@dataclass(frozen=True)
+class RtCommand(_Bare):
+    """RT: reset keeping motor speed and bit rate."""
+
+    NAME: ClassVar[str] = "RT"
+
+
+@dataclass(frozen=True)
+class RbCommand(_Bare):
+    """RB: reboot (sent twice within 1 s)."""
+
+    NAME: ClassVar[str] = "RB"
+
+
+class _Scan(_Command):
+    """Behaviour shared by GD/GS/GE and MD/MS/ME (fields start, end, cluster)."""
+
+    CHARS: ClassVar[int] = 3
+    INTENSITY: ClassVar[bool] = False
+    start: int
+    end: int
+    cluster: int
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "start", 0, 9999)
+        _check_range(self, "end", self.start, 9999)
+        _check_range(self, "cluster", 0, 99)
+
+    def params(self) -> str:
+        """``SSSSEEEECC``."""
+        return f"{self.start:04d}{self.end:04d}{self.cluster:02d}"
+
+    def n_values(self) -> int:
+        """Number of range values in one scan (clusters of ``cluster`` steps; 0 counts as 1)."""
+        c = max(self.cluster, 1)
+        return (self.end - self.start + c) // c
+
+
+@dataclass(frozen=True)
+class GdCommand(_Scan):
+    """GD: latest scan, 3-character ranges."""
+
+    NAME: ClassVar[str] = "GD"
+    start: int = 0
+    end: int = 760
+    cluster: int = 1
+    string: str = ""
+
+
+@dataclass(frozen=True)
+class GsCommand(GdCommand):
+    """GS: latest scan, 2-character ranges."""
+
+    NAME: ClassVar[str] = "GS"
+    CHARS: ClassVar[int] = 2
+
+
+@dataclass(frozen=True)
+class GeCommand(GdCommand):
+    """GE: latest scan with intensities."""
+
+    NAME: ClassVar[str] = "GE"
+    INTENSITY: ClassVar[bool] = True
+
+
+@dataclass(frozen=True)
+class MdCommand(_Scan):
+    """MD: stream scans, 3-character ranges; ``scans`` 0 means until stopped."""
+
+    NAME: ClassVar[str] = "MD"
+    start: int = 0
+    end: int = 760
+    cluster: int = 1
+    skip: int = 0
+    scans: int = 0
+    string: str = ""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "skip", 0, 9)
+        _check_range(self, "scans", 0, 99)
+
+    def params(self) -> str:
+        """``SSSSEEEECCINN``."""
+        return f"{super().params()}{self.skip:d}{self.scans:02d}"
+
+    def echo(self, remaining: int) -> bytes:
+        """Echo line of one streamed scan: the scan count replaced by the remaining count (no LF)."""
+        if not 0 <= remaining <= 99:
+            raise ConfigError(f"remaining={remaining}: allowed 0..99")
+        tail = f";{self.string}" if self.string else ""
+        return f"{self.NAME}{_Scan.params(self)}{self.skip:d}{remaining:02d}{tail}".encode("ascii")
+
+
+@dataclass(frozen=True)
+class MsCommand(MdCommand):
+    """MS: stream scans, 2-character ranges."""
+
+    NAME: ClassVar[str] = "MS"
+    CHARS: ClassVar[int] = 2
+
+
+@dataclass(frozen=True)
+class MeCommand(MdCommand):
+    """ME: stream scans with intensities."""
+
+    NAME: ClassVar[str] = "ME"
+    INTENSITY: ClassVar[bool] = True
+
+
+@dataclass(frozen=True)
+class TmCommand(_Command):
+    """TM0 enter time-adjust mode, TM1 read the timer, TM2 leave."""
+
+    NAME: ClassVar[str] = "TM"
+    code: int = 1
+    string: str = ""
+
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "code", 0, 2)
+
+    def params(self) -> str:
+        """One digit."""
+        return f"{self.code:d}"
+
+
+@dataclass(frozen=True)
+class SsCommand(_Command):
+    """SS: change the serial bit rate."""
+
+    NAME: ClassVar[str] = "SS"
+    bitrate: int = 115200
+    string: str = ""
+
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "bitrate", 0, 999999)
+
+    def params(self) -> str:
+        """Six digits."""
+        return f"{self.bitrate:06d}"
+
+
+@dataclass(frozen=True)
+class CrCommand(_Command):
+    """CR: motor speed (00 default, 01..10 slower, 99 reset)."""
+
+    NAME: ClassVar[str] = "CR"
+    speed: int = 0
+    string: str = ""
+
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "speed", 0, 99)
+
+    def params(self) -> str:
+        """Two digits."""
+        return f"{self.speed:02d}"
+
+
+@dataclass(frozen=True)
+class HsCommand(_Command):
+    """HS: high sensitivity off (0) or on (1)."""
+
+    NAME: ClassVar[str] = "HS"
+    high: int = 0
+    string: str = ""
+
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, "high", 0, 1)
+
+    def params(self) -> str:
+        """One digit."""
+        return f"{self.high:d}"
+
+
+ScipCommand = _Command
+"""Base type of every command dataclass."""
+
+COMMANDS: dict[str, type[_Command]] = {
+    c.NAME: c
+    for c in (VvCommand, PpCommand, IiCommand, BmCommand, QtCommand, RsCommand, RtCommand, RbCommand,
+              GdCommand, GsCommand, GeCommand, MdCommand, MsCommand, MeCommand, TmCommand, SsCommand,
+              CrCommand, HsCommand)
+}
+"""Every command the codec knows, by its two-letter name."""
+
+
+def encode_command(command: _Command) -> bytes:
+    """Command line with its LF."""
+    return command.encode()
+
+
+def parse_command(line: bytes, rules: CommandRules = UXM_RULES) -> _Command:
+    """Parse one command line (without its LF) or raise ScipCommandError with the answer's status code."""
+    line = line.rstrip(b"\r\n")
+    body, sep, string = line.partition(b";")
+    if sep:
+        _check_string(string, config=False, raw=line)
+    name = body[:2].decode("ascii", "replace")
+    cls = COMMANDS.get(name)
+    if cls is None:
+        raise ScipCommandError(f"undefined command {line!r}", "0E", raw=line)
+    params = body[2:].decode("ascii", "replace")
+    text = string.decode("ascii")
+    return _PARSERS.get(cls, _parse_bare)(cls, params, text, rules, line)
+
+
+def _parse_bare(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    _check_length(params, 0, raw)
+    return cls(string=text)
+
+
+def _parse_scan(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    stream = issubclass(cls, MdCommand)  # else GD/GS/GE
+    _check_length(params, 13 if stream else 10, raw)
+    start = _number(params[0:4], "01", "start step", raw)
+    end = _number(params[4:8], "02", "end step", raw)
+    cluster = _number(params[8:10], "03", "cluster count", raw)
+    if not (rules.amin <= end <= rules.amax and rules.amin <= start <= rules.amax):
+        raise ScipCommandError(f"steps {start}..{end} outside {rules.amin}..{rules.amax}", "04", raw=raw)
+    if end < start:
+        raise ScipCommandError(f"end step {end} < start step {start}", "05", raw=raw)
+    if not stream:
+        return cls(start, end, cluster, string=text)
+    skip = _number(params[10:11], "06", "scan interval", raw)
+    scans = _number(params[11:13], "07", "number of scans", raw)
+    return cls(start, end, cluster, skip, scans, string=text)
+
+
+def _parse_tm(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    _check_length(params, 1, raw)
+    if params not in ("0", "1", "2"):
+        raise ScipCommandError(f"TM control code {params!r} not 0, 1 or 2", "01", raw=raw)
+    return TmCommand(int(params), string=text)
+
+
+def _parse_ss(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    _check_length(params, 6, raw)
+    bitrate = _number(params, "01", "bit rate", raw)
+    if bitrate not in rules.bitrates:
+        raise ScipCommandError(f"bit rate {bitrate} not one of {rules.bitrates}", "02", raw=raw)
+    return SsCommand(bitrate, string=text)
+
+
+def _parse_cr(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    _check_length(params, 2, raw)
+    speed = _number(params, "01", "motor speed", raw)
+    if speed > rules.max_motor_speed and speed != 99:
+        raise ScipCommandError(f"motor speed {speed} not 0..{rules.max_motor_speed} or 99", "02", raw=raw)
+    return CrCommand(speed, string=text)
+
+
+def _parse_hs(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
+    _check_length(params, 1, raw)
+    if params not in ("0", "1"):
+        raise ScipCommandError(f"HS parameter {params!r} not 0 or 1", "01", raw=raw)
+    return HsCommand(int(params), string=text)
+
+
+_PARSERS = {
+    **{c: _parse_scan for c in (GdCommand, GsCommand, GeCommand, MdCommand, MsCommand, MeCommand)},
+    TmCommand: _parse_tm,
+    SsCommand: _parse_ss,
+    CrCommand: _parse_cr,
+    HsCommand: _parse_hs,
+}
+
+
+def _check_length(params: str, n: int, raw: bytes) -> None:
+    if len(params) < n:
+        raise ScipCommandError(f"command {raw!r} too short ({len(params)} of {n} parameter characters)", "0C",
+                               raw=raw)
+    if len(params) > n:
+        raise ScipCommandError(f"command {raw!r} too long ({len(params)} of {n} parameter characters)", "0D",
+                               raw=raw)
+
+
+def _number(text: str, status: str, what: str, raw: bytes) -> int:
+    if not (text.isascii() and text.isdigit()):
+        raise ScipCommandError(f"{what} {text!r} is not numeric", status, raw=raw)
+    return int(text)
+
+
+def _check_string(string: bytes, config: bool, raw: bytes = b"") -> None:
+    text = string.decode("ascii", "replace")
+    if len(string) > MAX_STRING_CHARS:
+        if config:
+            raise ConfigError(f"string={text!r}: at most {MAX_STRING_CHARS} characters")
+        raise ScipCommandError(f"string {text!r} longer than {MAX_STRING_CHARS}", "0G", raw=raw)
+    if not _STRING_RE.fullmatch(text):
+        if config:
+            raise ConfigError(f"string={text!r}: allowed letters, digits, space and . _ + @")
+        raise ScipCommandError(f"string {text!r} has invalid characters", "0H", raw=raw)
+
+
+def _check_range(obj: object, name: str, lo: int, hi: int) -> None:
+    value = getattr(obj, name)
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise ConfigError(f"{type(obj).__name__}.{name}={value!r}: allowed integers {lo}..{hi}")
+
+
+def command_fields(command: _Command) -> dict[str, object]:
+    """The command's fields as a dict (for logs and emulator state)."""
+    return {f.name: getattr(command, f.name) for f in fields(command)}
