@@ -68,7 +68,7 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
         try:
             kwargs["estimator"] = field_specs(Scenario)["estimator"].check(data["estimator"])
         except BadValueError as exc:
-            problems.append(("estimator", str(exc)))
+            problems.append((exc.where("estimator"), str(exc)))
     criteria, found = _criteria(data.get("criteria", []))
     problems += found
     if problems:

@@ -56,7 +56,7 @@ def _number_table(value: Any) -> Mapping[str, float | tuple[float, ...]]:
             else:
                 out[key] = check_number(item)
         except BadValueError as exc:
-            raise BadValueError(f"{key!r}: {exc} (the table holds numbers or arrays of numbers)") from None
+            raise BadValueError(f"{exc} (the table holds numbers or arrays of numbers)", key) from None
     return MappingProxyType(out)
 
 
@@ -88,18 +88,22 @@ def _bias(value: Any) -> tuple[float, float, float]:
     return (roll, pitch, yaw)
 
 
+ODOMETRY = ("body_forward", "horizontal")
+"""Choices of the estimator option ``odometry``."""
+
+
 def _options(value: Any) -> Mapping[str, Any]:
     """Free-form estimator options: booleans, numbers or strings; known keys typed."""
     if not isinstance(value, Mapping):
         raise BadValueError(f"expected a table, got {show(value)}")
-    known = {"average_attitude": (bool,), "odometry": ("body_forward", "horizontal")}
     for key, item in value.items():
         if key == "average_attitude" and not isinstance(item, bool):
-            raise BadValueError(f"'average_attitude' = {show(item)}: expected a boolean")
-        if key == "odometry" and item not in known["odometry"]:
-            raise BadValueError(f"'odometry' = {show(item)}: allowed: 'body_forward', 'horizontal'")
+            raise BadValueError(f"{show(item)}: expected a boolean (true or false)", key)
+        if key == "odometry" and item not in ODOMETRY:
+            raise BadValueError(f"{show(item)} is not a valid choice; allowed: "
+                                + ", ".join(repr(c) for c in ODOMETRY), key)
         if not (isinstance(item, bool | str) or is_number(item)):
-            raise BadValueError(f"{key!r} = {show(item)}: options are booleans, numbers or strings")
+            raise BadValueError(f"{show(item)}: options are booleans, numbers or strings", key)
     return MappingProxyType(dict(value))
 
 

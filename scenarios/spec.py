@@ -26,7 +26,18 @@ Problem = tuple[str, str]
 
 
 class BadValueError(Exception):
-    """Raised by a spec's check: the message says what is wrong and what is allowed."""
+    """Raised by a spec's check: the message says what is wrong and what is allowed.
+
+    ``key`` names the entry inside the value (a key of a free-form table) when there is one.
+    """
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
+
+    def where(self, path: str) -> str:
+        """Key path of the problem under ``path``."""
+        return join(path, self.key) if self.key else path
 
 
 def show(value: Any) -> str:
@@ -188,7 +199,7 @@ def check_table(cls: type, data: Any, path: str,
         try:
             values[name] = spec.check(data[name])
         except BadValueError as exc:
-            problems.append((join(path, name), str(exc)))
+            problems.append((exc.where(join(path, name)), str(exc)))
     if not problems:
         relate = getattr(cls, "relations", None)
         if relate is not None:
@@ -215,7 +226,7 @@ class Validated:
             try:
                 values[name] = spec.check(getattr(self, name))
             except BadValueError as exc:
-                problems.append((name, str(exc)))
+                problems.append((exc.where(name), str(exc)))
         relate = getattr(type(self), "relations", None)
         if not problems and relate is not None:
             problems += list(relate(values))
