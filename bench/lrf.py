@@ -44,6 +44,8 @@ class LrfConfig:
     min_range_mm: int = LRF_DMIN_MM
     range_noise_mm: float = 0.0
     seed: int = 0
+    collision_filter_mask: int = -1
+    """Rays hit only bodies whose collision group ANDs with this mask (-1: all; e.g. exclude the rover)."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.steps, int) and self.steps >= 1):
@@ -62,8 +64,9 @@ class LrfConfig:
             )
         if not (math.isfinite(self.range_noise_mm) and self.range_noise_mm >= 0):
             raise ConfigError(f"LrfConfig.range_noise_mm={self.range_noise_mm!r}: must be >= 0")
-        if not isinstance(self.seed, int):
-            raise ConfigError(f"LrfConfig.seed={self.seed!r}: must be an int")
+        for name in ("seed", "collision_filter_mask"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"LrfConfig.{name}={getattr(self, name)!r}: must be an int")
 
     @property
     def step_s(self) -> float:
@@ -87,13 +90,24 @@ class LineRays:
     direction: np.ndarray
 
 
-def cast_rays(client_id: int, origin: np.ndarray, to: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One single-threaded rayTestBatch; returns (body ids (N,) int, hit fractions (N,))."""
-    results = p.rayTestBatch(origin, to, numThreads=1, physicsClientId=client_id)
+def ray_test(client_id: int, origin: np.ndarray, to: np.ndarray, mask: int = -1) -> tuple:
+    """One single-threaded rayTestBatch from origin (N,3) to to (N,3); PyBullet's result tuples."""
+    return p.rayTestBatch(origin, to, numThreads=1, collisionFilterMask=mask, physicsClientId=client_id)
+
+
+def results_to_arrays(results: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """rayTestBatch results to (body ids (N,) int, hit fractions (N,)): the fastest way measured."""
     n = len(results)
     ids = np.fromiter(map(_ID, results), dtype=np.int64, count=n)
     fractions = np.fromiter(map(_FRACTION, results), dtype=float, count=n)
     return ids, fractions
+
+
+def cast_rays(
+    client_id: int, origin: np.ndarray, to: np.ndarray, mask: int = -1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cast N rays in one batch; returns (body ids (N,), -1 for no hit, and hit fractions (N,))."""
+    return results_to_arrays(ray_test(client_id, origin, to, mask))
 
 
 def encode_ranges(range_m: np.ndarray, min_range_mm: int, max_range_m: float) -> np.ndarray:
@@ -154,7 +168,7 @@ class LrfModel:
         """Cast the rays; return the ScanLine and the truth values of the line."""
         cfg = self.config
         to = rays.origin + cfg.max_range_m * rays.direction
-        ids, fractions = cast_rays(world.client_id, rays.origin, to)
+        ids, fractions = cast_rays(world.client_id, rays.origin, to, cfg.collision_filter_mask)
         hit = ids >= 0
         true_m = np.where(hit, fractions * cfg.max_range_m, np.nan)
         noisy_m = true_m

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pybullet as p
 import pytest
 
 from bench.lrf import LRF_TOO_NEAR_MM, LrfConfig, LrfModel, encode_ranges
@@ -161,3 +162,17 @@ def test_range_noise_is_seeded_and_has_the_configured_sigma(level_world):
 def test_bad_config_is_refused_naming_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         LrfConfig(**{field: value})
+
+
+def test_collision_filter_mask_lets_rays_pass_bodies_outside_the_mask(level_world):
+    cid = level_world.client_id
+    box = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.2, 0.2, 0.2], physicsClientId=cid)
+    body = p.createMultiBody(0, box, basePosition=[0.0, 1.0, 0.6], physicsClientId=cid)
+    p.setCollisionFilterGroupMask(body, -1, 2, 0xFFFF, physicsClientId=cid)
+    p.setCollisionFilterGroupMask(level_world.floor_id, -1, 1, 0xFFFF, physicsClientId=cid)
+    seen = {}
+    for mask in (-1, 1):
+        lrf = LrfModel(LrfConfig(collision_filter_mask=mask), motor_at(45.0))
+        level_world.run([lrf], 0.05)
+        seen[mask] = level_world.truth.records["lrf"][-1]["body_ids"][380]
+    assert seen == {-1: body, 1: level_world.floor_id}
