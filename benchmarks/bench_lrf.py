@@ -14,7 +14,7 @@ import numpy as np
 import pybullet as p
 
 from bench.lrf import LrfConfig, LrfModel, ray_test, results_to_arrays
-from bench.tilt_motor import TiltMotor, sweep_plan
+from bench.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
 
 PHYSICS_DT_S = 1.0 / 240.0
 GRID = 224  # 223 x 223 cells x 2 = 99,458 triangles
@@ -120,11 +120,35 @@ def breakdown_ms(world: BenchWorld) -> dict[str, list[float]]:
     return parts
 
 
+def conversion_variants_us(world: BenchWorld, repeat: int = 200) -> dict[str, float]:
+    """Median time of ways to turn one line's rayTestBatch tuples into id and fraction arrays."""
+    motor = TiltMotor(TiltMotorConfig(initial_deg=45.0))
+    lrf = LrfModel(LrfConfig(), motor)
+    rays = lrf.line_rays(world, 0.0)
+    results = ray_test(world.client_id, rays.origin, rays.origin + 30.0 * rays.direction)
+    variants = {
+        "fromiter_itemgetter (used)": results_to_arrays,
+        "list_comprehension": lambda r: (np.array([x[0] for x in r]), np.array([x[2] for x in r])),
+        "zip_star": lambda r: tuple(np.array(v) for v in list(zip(*r, strict=True))[0:3:2]),
+        "zip_star_with_hit_positions": lambda r: tuple(np.array(v) for v in list(zip(*r, strict=True))[:4]),
+    }
+    out = {}
+    for name, convert in variants.items():
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            convert(results)
+            times.append(time.perf_counter() - t0)
+        out[name] = round(float(np.median(times)) * 1e6, 1)
+    return out
+
+
 def main() -> None:
     """Run the benchmark and print one JSON object."""
     world = BenchWorld()
     times_ms, valid = per_line_update_ms(world)
     parts = breakdown_ms(world)
+    variants = conversion_variants_us(world)
     result = {
         "benchmark": "lrf_scan_line",
         "lines": len(times_ms),
@@ -137,6 +161,7 @@ def main() -> None:
                         "p99": round(float(np.percentile(times_ms, 99)), 3),
                         "max": round(float(np.max(times_ms)), 3)},
         "breakdown_median_ms": {k: round(float(np.median(v)), 3) for k, v in parts.items()},
+        "conversion_variants_median_us": variants,
         "target_median_ms": 2.0,
     }
     p.disconnect(world.client_id)
