@@ -90,10 +90,13 @@ def _bias(value: Any) -> tuple[float, float, float]:
 
 ODOMETRY = ("body_forward", "horizontal")
 """Choices of the estimator option ``odometry``."""
+ESTIMATOR_DEFAULTS: Mapping[str, Any] = MappingProxyType({"average_attitude": False,
+                                                         "odometry": "body_forward"})
+"""Estimator options every scenario has (a file may add others, passed through as they are)."""
 
 
 def _options(value: Any) -> Mapping[str, Any]:
-    """Free-form estimator options: booleans, numbers or strings; known keys typed."""
+    """Free-form estimator options over ESTIMATOR_DEFAULTS: booleans, numbers or strings; known keys typed."""
     if not isinstance(value, Mapping):
         raise BadValueError(f"expected a table, got {show(value)}")
     for key, item in value.items():
@@ -104,7 +107,7 @@ def _options(value: Any) -> Mapping[str, Any]:
                                 + ", ".join(repr(c) for c in ODOMETRY), key)
         if not (isinstance(item, bool | str) or is_number(item)):
             raise BadValueError(f"{show(item)}: options are booleans, numbers or strings", key)
-    return MappingProxyType(dict(value))
+    return MappingProxyType({**ESTIMATOR_DEFAULTS, **value})
 
 
 @dataclass(frozen=True)
@@ -299,3 +302,11 @@ SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
 """Keys of the [scenario] table."""
 TABLES = ("scenario", *SECTIONS, "estimator", "criteria")
 """Every top-level table a scenario file may have."""
+
+
+def __getattr__(name: str) -> Any:
+    """``load_scenario`` lives in scenarios.loader; reachable from here too (imported lazily)."""
+    if name in ("load_scenario", "loads_scenario"):
+        from scenarios import loader
+        return getattr(loader, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -66,6 +66,9 @@ def test_minimal_file_gets_every_default(tmp_path):
     assert s.terrain == TerrainConfig() and s.rover.speed_m_s == 0.02 and s.tilt.plan == "sweep"
     assert s.attitude_error.mode == "none" and s.disturbance.kind == "none" and s.criteria == ()
     assert isinstance(s.duration_s, float) and isinstance(s.rover.speed_m_s, float)
+    assert dict(s.estimator) == {"average_attitude": False, "odometry": "body_forward"}
+    custom = load_scenario(write(tmp_path, "[estimator]\nodometry = 'horizontal'\nwindow_lines = 5\n"))
+    assert dict(custom.estimator) == {"average_attitude": False, "odometry": "horizontal", "window_lines": 5}
 
 
 def test_unknown_top_level_table_lists_the_valid_tables(tmp_path):
