@@ -24,6 +24,8 @@ LRF_DMIN_MM = 100
 """Ranges below this are error codes, not distances."""
 LRF_NO_ECHO_MM = 1
 """Value reported for a step with no echo (beyond range, or nothing hit)."""
+LRF_TOO_NEAR_MM = 2
+"""Value reported for a step whose target is nearer than DMIN."""
 
 
 @dataclass(frozen=True, eq=False)
