@@ -1,0 +1,94 @@
+"""DeviceSet: every emulator of a run on its ports, ticked by the bench's clock."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from estimator.errors import ConfigError
+from firmware_sim.amu import AmuDevice
+from firmware_sim.backends import AmuBackend, LrfBackend, TiltBackend, WheelBackend
+from firmware_sim.can_bus import CanBus
+from firmware_sim.faults import CanFaults, ScipFaults
+from firmware_sim.ports import PtyPort, TcpServer
+from firmware_sim.scip_sensor import ScipSensor, ScipSensorConfig
+from firmware_sim.serial_line import SerialLine, SerialLineConfig
+from firmware_sim.slcan_adapter import SlcanAdapter
+
+
+@dataclass(frozen=True)
+class DeviceSetConfig:
+    """Ports and device settings of one run."""
+
+    host: str = "127.0.0.1"
+    lrf_tcp_port: int = 10940
+    lrf_pty: bool = True
+    lrf_line: SerialLineConfig = field(default_factory=SerialLineConfig)
+    can_line: SerialLineConfig = field(default_factory=SerialLineConfig)
+    scip: ScipSensorConfig = field(default_factory=ScipSensorConfig)
+    scip_faults: ScipFaults = field(default_factory=ScipFaults)
+    amu_faults: CanFaults = field(default_factory=CanFaults)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.lrf_tcp_port, int) or not 0 <= self.lrf_tcp_port <= 65535:
+            raise ConfigError(f"DeviceSetConfig.lrf_tcp_port={self.lrf_tcp_port!r}: allowed 0..65535 (0 any)")
+        if self.host not in ("127.0.0.1", "localhost", "::1"):
+            raise ConfigError(f"DeviceSetConfig.host={self.host!r}: allowed loopback only (127.0.0.1)")
+
+
+@dataclass
+class Backends:
+    """The bench's device models (tilt and wheels optional until their drivers exist)."""
+
+    lrf: LrfBackend
+    amu: AmuBackend
+    tilt: TiltBackend | None = None
+    wheels: WheelBackend | None = None
+
+
+class DeviceSet:
+    """Starts the SCIP sensor (TCP + pty) and the SLCAN adapter with its bus (pty) for a run folder."""
+
+    def __init__(self, run_dir: str | Path, backends: Backends,
+                 config: DeviceSetConfig | None = None) -> None:
+        self.run_dir = Path(run_dir)
+        self.config = config or DeviceSetConfig()
+        self.backends = backends
+        self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults)
+        self.bus = CanBus()
+        self.adapter = SlcanAdapter(self.bus)
+        self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
+        self._ports: list = []
+        self.endpoints: dict[str, str] = {}
+
+    def start(self) -> dict[str, str]:
+        """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty)."""
+        try:
+            tcp = TcpServer(self.lrf.tcp_factory(), self.config.host, self.config.lrf_tcp_port, "lrf").start()
+            self._ports.append(tcp)
+            self.endpoints["lrf_tcp"] = tcp.url
+            if self.config.lrf_pty:
+                pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line)).start()
+                self._ports.append(pty)
+                self.endpoints["lrf_pty"] = pty.path
+            can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line)).start()
+            self._ports.append(can)
+            self.endpoints["can_pty"] = can.path
+        except Exception:
+            self.stop()
+            raise
+        return dict(self.endpoints)
+
+    def tick(self, now_s: float) -> None:
+        """Advance every device and paced line to simulated time now_s."""
+        self.lrf.tick(now_s)
+        self.bus.tick(now_s)
+        for port in self._ports:
+            if isinstance(port, PtyPort):
+                port.tick(now_s)
+
+    def stop(self) -> None:
+        """Close every port (idempotent)."""
+        while self._ports:
+            self._ports.pop().stop()
+        self.endpoints.clear()
