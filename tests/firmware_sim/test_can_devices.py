@@ -29,7 +29,7 @@ def devices(wall_clock, tmp_path):
 
 
 def test_endpoints_are_stable_names(devices, tmp_path):
-    dev, endpoints = devices
+    _, endpoints = devices
     assert endpoints["lrf_pty"] == str(tmp_path / "lrf.pty")
     assert endpoints["can_pty"] == str(tmp_path / "can.pty")
     assert endpoints["lrf_tcp"].startswith("socket://127.0.0.1:")
@@ -65,7 +65,8 @@ def test_python_can_slcan_receives_amu_attitude(devices):
 
 def test_amu_cycles_follow_simulated_time(tmp_path):
     clock = ManualClock(0.0)
-    dev = DeviceSet(tmp_path, Backends(ScriptedLrf(clock), ConstantAmu(clock)), DeviceSetConfig(lrf_tcp_port=0))
+    backends = Backends(ScriptedLrf(clock), ConstantAmu(clock))
+    dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0))
     dev.adapter.bitrate, dev.adapter.is_open = 1000000, True
     sent = []
     dev.adapter.connect(sent.append)
