@@ -26,15 +26,19 @@ from scenarios.spec import (
     BadValueError,
     Problem,
     Validated,
-    check_number,
     choice,
     custom,
     flag,
     integer,
-    is_number,
     number,
     show,
     text,
+)
+from scenarios.values import (
+    bias_vector,
+    estimator_options,
+    number_table,
+    slip_profile,
 )
 
 MODES = ("hil", "direct")
@@ -44,79 +48,13 @@ SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
 """Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
 
 
-def _number_table(value: Any) -> Mapping[str, float | tuple[float, ...]]:
-    """A free-form table of numbers (or arrays of numbers), e.g. ``[terrain.params]``."""
-    if not isinstance(value, Mapping):
-        raise BadValueError(f"expected a table of numbers, got {show(value)}")
-    out: dict[str, float | tuple[float, ...]] = {}
-    for key, item in value.items():
-        try:
-            if isinstance(item, list | tuple):
-                out[key] = tuple(check_number(v) for v in item)
-            else:
-                out[key] = check_number(item)
-        except BadValueError as exc:
-            raise BadValueError(f"{exc} (the table holds numbers or arrays of numbers)", key) from None
-    return MappingProxyType(out)
-
-
-def _slip_profile(value: Any) -> tuple[tuple[float, float], ...]:
-    """Array of [t_s, s] pairs: t_s >= 0 strictly increasing, 0 <= s <= 1."""
-    if not isinstance(value, list | tuple):
-        raise BadValueError(f"expected an array of [t_s, s] pairs, got {show(value)}")
-    pairs: list[tuple[float, float]] = []
-    for i, item in enumerate(value):
-        if not isinstance(item, list | tuple) or len(item) != 2:
-            raise BadValueError(f"entry {i} {show(item)}: expected a pair [t_s, s]")
-        try:
-            t_s = check_number(item[0], 0.0)
-            s = check_number(item[1], 0.0, 1.0)
-        except BadValueError as exc:
-            raise BadValueError(f"entry {i} {show(item)}: {exc} (t_s >= 0, 0 <= s <= 1)") from None
-        if pairs and t_s <= pairs[-1][0]:
-            raise BadValueError(f"entry {i} {show(item)}: t_s {t_s:g} does not follow {pairs[-1][0]:g}; "
-                      "t_s must increase strictly")
-        pairs.append((t_s, s))
-    return tuple(pairs)
-
-
-def _bias(value: Any) -> tuple[float, float, float]:
-    """[roll, pitch, yaw] in degrees, each within +-10."""
-    if not isinstance(value, list | tuple) or len(value) != 3:
-        raise BadValueError(f"{show(value)}: expected an array [roll, pitch, yaw] of three numbers (deg)")
-    roll, pitch, yaw = (check_number(v, -10.0, 10.0) for v in value)
-    return (roll, pitch, yaw)
-
-
-ODOMETRY = ("body_forward", "horizontal")
-"""Choices of the estimator option ``odometry``."""
-ESTIMATOR_DEFAULTS: Mapping[str, Any] = MappingProxyType({"average_attitude": False,
-                                                         "odometry": "body_forward"})
-"""Estimator options every scenario has (a file may add others, passed through as they are)."""
-
-
-def _options(value: Any) -> Mapping[str, Any]:
-    """Free-form estimator options over ESTIMATOR_DEFAULTS: booleans, numbers or strings; known keys typed."""
-    if not isinstance(value, Mapping):
-        raise BadValueError(f"expected a table, got {show(value)}")
-    for key, item in value.items():
-        if key == "average_attitude" and not isinstance(item, bool):
-            raise BadValueError(f"{show(item)}: expected a boolean (true or false)", key)
-        if key == "odometry" and item not in ODOMETRY:
-            raise BadValueError(f"{show(item)} is not a valid choice; allowed: "
-                                + ", ".join(repr(c) for c in ODOMETRY), key)
-        if not (isinstance(item, bool | str) or is_number(item)):
-            raise BadValueError(f"{show(item)}: options are booleans, numbers or strings", key)
-    return MappingProxyType({**ESTIMATOR_DEFAULTS, **value})
-
-
 @dataclass(frozen=True)
 class TerrainConfig(Validated):
     """Terrain generator by name, its seed (None: derived from the scenario seed) and its parameters."""
 
     kind: str = choice("flat", ("flat", "undulating", "sandbox", "exp1_ramp"))
     seed: int | None = integer(None, 0, MAX_SEED, optional=True)
-    params: Mapping[str, Any] = custom(MappingProxyType({}), _number_table)
+    params: Mapping[str, Any] = custom(MappingProxyType({}), number_table)
 
 
 @dataclass(frozen=True)
@@ -156,7 +94,7 @@ class TiltConfig(Validated):
 class SlipConfig(Validated):
     """Prescribed true slip ratio s(t), piecewise linear through [t_s, s] points (empty: no slip)."""
 
-    profile: tuple[tuple[float, float], ...] = custom((), _slip_profile)
+    profile: tuple[tuple[float, float], ...] = custom((), slip_profile)
 
     def at(self, t_s: float | np.ndarray) -> float | np.ndarray:
         """Slip ratio at time t (held constant before the first and after the last point)."""
@@ -174,7 +112,7 @@ class AttitudeErrorConfig(Validated):
     mode: str = choice("none", ("none", "uniform", "gaussian"))
     bound_deg: float = number(0.0, 0.0, 10.0, doc="uniform bound; gaussian is clipped at it if > 0")
     axes: str = choice("both", ("pitch", "roll", "both"))
-    bias_deg: tuple[float, float, float] = custom((0.0, 0.0, 0.0), _bias)
+    bias_deg: tuple[float, float, float] = custom((0.0, 0.0, 0.0), bias_vector)
     noise_deg: float = number(0.0, 0.0, 10.0, doc="gaussian sigma")
     per_line: bool = flag(True, doc="one draw per scan line (else per 50 Hz sample)")
 
@@ -252,7 +190,7 @@ class Scenario(Validated):
     lrf: LrfConfig = field(default_factory=LrfConfig, metadata=section(LrfConfig))
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig,
                                            metadata=section(DisturbanceConfig))
-    estimator: Mapping[str, Any] = custom(MappingProxyType({}), _options)
+    estimator: Mapping[str, Any] = custom(MappingProxyType({}), estimator_options)
     criteria: tuple[Criterion, ...] = custom((), _criteria)
     source: str = field(default="", compare=False)
 
