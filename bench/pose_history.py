@@ -1,0 +1,73 @@
+"""Ring buffer of the chassis pose at each physics step, interpolated at any recent time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.rover import BASE_FROM_ROVER_M, _matrix_from_quat
+from estimator.errors import ConfigError
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Spherical interpolation between quaternion arrays (N, 4) at fractions f (N,)."""
+    dot = np.sum(q0 * q1, axis=-1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    small = theta < 1e-6
+    sin_t = np.where(small, 1.0, np.sin(theta))
+    w0 = np.where(small, 1 - f, np.sin((1 - f) * theta) / sin_t)
+    w1 = np.where(small, f, np.sin(f * theta) / sin_t)
+    q = w0[:, None] * q0 + w1[:, None] * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+class PoseHistory:
+    """Times, base positions and quaternions of the last ``capacity`` physics steps."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._t = np.zeros(capacity)
+        self._pos = np.zeros((capacity, 3))
+        self._quat = np.zeros((capacity, 4))
+        self._n = 0
+
+    def append(self, t_s: float, pos: tuple, quat: tuple) -> None:
+        """Store the base pose at one step (times must increase)."""
+        i = self._n % self.capacity
+        self._t[i] = t_s
+        self._pos[i] = pos
+        self._quat[i] = quat
+        self._n += 1
+
+    def _ordered(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stored arrays, oldest first."""
+        if self._n <= self.capacity:
+            sl = slice(0, self._n)
+            return self._t[sl], self._pos[sl], self._quat[sl]
+        order = np.roll(np.arange(self.capacity), -(self._n % self.capacity))
+        return self._t[order], self._pos[order], self._quat[order]
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        """Oldest and newest stored times."""
+        t, _, _ = self._ordered()
+        return float(t[0]), float(t[-1])
+
+    def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """world_from_rover at times ``t_s``: positions (N, 3), rotations (N, 3, 3)."""
+        t, pos, quat = self._ordered()
+        tq = np.atleast_1d(np.asarray(t_s, dtype=float))
+        if len(t) == 0 or tq.min() < t[0] - 1e-9 or tq.max() > t[-1] + 1e-9:
+            raise ConfigError(f"rover_pose_at: times {tq.min():.4f}..{tq.max():.4f} s outside the "
+                              f"stored history {t[0] if len(t) else None}..{t[-1] if len(t) else None} s")
+        if len(t) == 1:
+            i0 = i1 = np.zeros(len(tq), dtype=int)
+            f = np.zeros(len(tq))
+        else:
+            i1 = np.clip(np.searchsorted(t, tq), 1, len(t) - 1)
+            i0 = i1 - 1
+            f = np.clip((tq - t[i0]) / (t[i1] - t[i0]), 0.0, 1.0)
+        rot = _matrix_from_quat(slerp(quat[i0], quat[i1], f))
+        base = pos[i0] + f[:, None] * (pos[i1] - pos[i0])
+        return base + rot @ BASE_FROM_ROVER_M, rot

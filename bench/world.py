@@ -1,0 +1,234 @@
+"""The bench world: one PyBullet client with a terrain, the rover, its drive, sensors and truth.
+
+``World.step()`` advances the physics one step and the simulated clock; plugged-in sensors
+(``update(world, t_prev_s, t_now_s) -> list[samples]``) run after every step and their samples
+go to ``world.outbox`` in time order. The wheel encoders are a built-in sensor (50 Hz). The
+truth channel "rover" is recorded at 50 Hz, at exact multiples of its period, from the pose
+interpolated between physics steps.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pybullet as p
+
+from bench.clock import SimClock
+from bench.drive import DriveController, SlipProfile, WheelEncoders
+from bench.pose_history import PoseHistory
+from bench.rover import BASE_FROM_ROVER_M, Rover, RoverBuild, _matrix_from_quat, attitude_from_matrix
+from bench.rover_dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
+from bench.terrain import make_terrain
+from bench.truth import TruthLog
+from estimator.errors import ConfigError
+
+
+class Sensor(Protocol):
+    """Anything the world calls after each physics step."""
+
+    def update(self, world: World, t_prev_s: float, t_now_s: float) -> list: ...
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Scripted push on the chassis: F(t) = A (1 - cos(2 pi (t - t0) / T)) / 2 along a world direction."""
+
+    amplitude_n: float = 60.0
+    period_s: float = 4.0
+    point_m: tuple[float, float, float] = (-TREAD_M / 2, 0.0, WHEEL_RADIUS_M)
+    direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    start_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.amplitude_n <= 1000.0:
+            raise ConfigError(f"Disturbance: amplitude_n={self.amplitude_n!r} must be in 0..1000")
+        if not self.period_s > 0:
+            raise ConfigError(f"Disturbance: period_s={self.period_s!r} must be > 0")
+        if len(self.point_m) != 3 or len(self.direction) != 3 or not np.linalg.norm(self.direction) > 0:
+            raise ConfigError(f"Disturbance: point_m={self.point_m!r} and direction={self.direction!r} "
+                              "must be 3-vectors, direction non-zero")
+
+    def force_at(self, t_s: float) -> np.ndarray:
+        """Force vector (N, world frame) at ``t_s``."""
+        if t_s < self.start_s:
+            return np.zeros(3)
+        mag = self.amplitude_n * (1.0 - np.cos(2 * np.pi * (t_s - self.start_s) / self.period_s)) / 2
+        return mag * np.asarray(self.direction, dtype=float) / np.linalg.norm(self.direction)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything a world is built from."""
+
+    terrain_kind: str = "flat"
+    terrain_seed: int = 0
+    terrain_params: dict = field(default_factory=dict)
+    build: RoverBuild = field(default_factory=RoverBuild)
+    start_xy: tuple[float, float] = (0.0, 0.0)
+    start_yaw_rad: float = 0.0
+    speed_m_s: float = DEFAULT_SPEED_M_S
+    slip: SlipProfile = field(default_factory=SlipProfile)
+    disturbance: Disturbance | None = None
+    physics_hz: float = 240.0
+    solver_iterations: int = 30
+    seed: int = 0
+    encoder_hz: float = 50.0
+    counts_per_rev: int = 4096
+    truth_hz: float = 50.0
+    history_s: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not 60.0 <= self.physics_hz <= 2000.0:
+            raise ConfigError(f"WorldConfig: physics_hz={self.physics_hz!r} must be in 60..2000")
+        if not 1 <= self.solver_iterations <= 500:
+            raise ConfigError(f"WorldConfig: solver_iterations={self.solver_iterations!r} must be in 1..500")
+        if not 0.0 <= self.speed_m_s <= 0.2:
+            raise ConfigError(f"WorldConfig: speed_m_s={self.speed_m_s!r} must be in 0..0.2")
+        if not 0 < self.truth_hz <= self.physics_hz:
+            raise ConfigError(f"WorldConfig: truth_hz={self.truth_hz!r} must be in (0, physics_hz]")
+        if not self.history_s >= 1.0:
+            raise ConfigError(f"WorldConfig: history_s={self.history_s!r} must be >= 1.0")
+        if not isinstance(self.slip, SlipProfile) or not isinstance(self.build, RoverBuild):
+            raise ConfigError("WorldConfig: slip must be a SlipProfile and build a RoverBuild")
+
+
+class World:
+    """One simulated world in its own PyBullet DIRECT client."""
+
+    def __init__(self, config: WorldConfig) -> None:
+        self.config = config
+        self.dt_s = 1.0 / config.physics_hz
+        self.terrain = make_terrain(config.terrain_kind, config.terrain_seed, **config.terrain_params)
+        self.client_id = p.connect(p.DIRECT)
+        try:
+            self._setup_physics()
+        except Exception:
+            p.disconnect(self.client_id)
+            raise
+        self.clock = SimClock()
+        self.truth = TruthLog()
+        self.outbox: list = []
+        self.sensors: list[Sensor] = []
+        self.history = PoseHistory(int(np.ceil(config.history_s * config.physics_hz)) + 2)
+        self.history.append(0.0, *self.rover.base_pose())
+        self.drive = DriveController(config.speed_m_s, config.slip)
+        self.encoders = WheelEncoders(self.drive, config.build.wheels, config.encoder_hz,
+                                      config.counts_per_rev)
+        self._start_truth()
+        self.add_sensor(self.encoders)
+
+    def _setup_physics(self) -> None:
+        """Gravity, solver, terrain body, rover dropped and settled."""
+        cid = self.client_id
+        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt_s,
+                                    numSolverIterations=self.config.solver_iterations,
+                                    enableConeFriction=0, deterministicOverlappingPairs=1,
+                                    physicsClientId=cid)
+        self.terrain_body_id = self.terrain.add_to(cid)
+        cfg = self.config
+        self.rover = Rover(cid, cfg.build, self.terrain, cfg.start_xy, cfg.start_yaw_rad)
+        self.settle_s = self.rover.settle(dt_s=self.dt_s)
+
+    def _start_truth(self) -> None:
+        """Reference pose at t = 0 and the first truth record."""
+        pos, rot = self.history.rover_pose_at(0.0)
+        self._last_pos = pos[0]
+        heading = rot[0][:, 1].copy()
+        heading[2] = 0.0
+        self._start_pos, self._heading0 = pos[0], heading / np.linalg.norm(heading)
+        self._travel_m = 0.0
+        self._path_m = 0.0
+        self._window: deque = deque(maxlen=round(self.config.truth_hz) + 1)
+        self._truth_period_s = 1.0 / self.config.truth_hz
+        self._next_tick = 0
+        self._tick(0.0)
+
+    def add_sensor(self, sensor: Sensor) -> None:
+        """Plug in a sensor; it is called after each physics step from now on."""
+        self.sensors.append(sensor)
+        self._emit(sensor.update(self, self.clock.t_s - self.dt_s, self.clock.t_s))
+
+    def _emit(self, samples: list) -> None:
+        """Append samples to the outbox, in time order."""
+        self.outbox.extend(sorted(samples, key=lambda s: s.t_s))
+
+    def drain(self) -> list:
+        """Take every sample produced since the last drain."""
+        out, self.outbox = self.outbox, []
+        return out
+
+    def step(self) -> float:
+        """Advance the physics one step and the clock; run the sensors; return the new time."""
+        t_prev = self.clock.t_s
+        dist = self.config.disturbance
+        if dist is not None:
+            pos, quat = self.rover.base_pose()
+            rot = _matrix_from_quat(np.asarray(quat))
+            point = np.asarray(pos) + rot @ (np.asarray(dist.point_m) + BASE_FROM_ROVER_M)
+            p.applyExternalForce(self.rover.body_id, -1, dist.force_at(t_prev).tolist(), point.tolist(),
+                                 p.WORLD_FRAME, physicsClientId=self.client_id)
+        p.stepSimulation(physicsClientId=self.client_id)
+        t_now = self.clock.advance(self.dt_s)
+        self.history.append(t_now, *self.rover.base_pose())
+        while (self._next_tick) * self._truth_period_s <= t_now + 1e-9:
+            self._tick(self._next_tick * self._truth_period_s)
+        samples = []
+        for sensor in self.sensors:
+            samples.extend(sensor.update(self, t_prev, t_now))
+        self._emit(samples)
+        return t_now
+
+    def run_until(self, t_s: float) -> None:
+        """Step until the clock reaches ``t_s`` (to within half a step)."""
+        while self.clock.t_s < t_s - 0.5 * self.dt_s:
+            self.step()
+
+    def _tick(self, t_s: float) -> None:
+        """Truth record and drive servo update at one truth tick."""
+        pos, rot = self.history.rover_pose_at(t_s)
+        pos, rot = pos[0], rot[0]
+        step = pos - self._last_pos
+        self._travel_m += float(step @ rot[:, 1])
+        self._path_m += float(np.linalg.norm(step))
+        self._last_pos = pos
+        rate = self.drive.update(t_s, self._travel_m)
+        self.rover.set_wheel_rates(rate)
+        commanded = self.drive.commanded_travel_m
+        self._window.append((self._travel_m, commanded))
+        d_travel, d_cmd = (self._window[-1][i] - self._window[0][i] for i in (0, 1))
+        vel, _ = self.rover.velocity()
+        v_cmd = self.drive.speed_m_s
+        roll, pitch, yaw = attitude_from_matrix(rot)
+        self.truth.record(
+            "rover", t_s, x=pos[0], y=pos[1], z=pos[2], roll=float(roll), pitch=float(pitch), yaw=float(yaw),
+            slip_inst=1.0 - float(vel @ rot[:, 1]) / v_cmd if v_cmd > 0 else np.nan,
+            slip_1s=1.0 - d_travel / d_cmd if d_cmd > 0 else np.nan,
+            slip_profile=float(self.drive.slip.at(t_s)), travel_m=self._travel_m, path_m=self._path_m,
+            forward_m=float((pos - self._start_pos) @ self._heading0), commanded_m=commanded)
+        self._next_tick += 1
+
+    def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """world_from_rover at times within the last second: positions (N, 3), rotations (N, 3, 3)."""
+        return self.history.rover_pose_at(t_s)
+
+    def true_attitude_at(self, t_s: np.ndarray | float) -> tuple:
+        """(roll, pitch, yaw) in rad at ``t_s`` (floats for a scalar time, arrays otherwise)."""
+        _, rot = self.history.rover_pose_at(t_s)
+        angles = attitude_from_matrix(rot)
+        return tuple(float(a[0]) for a in angles) if np.ndim(t_s) == 0 else angles
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self.client_id is not None and p.isConnected(physicsClientId=self.client_id):
+            p.disconnect(physicsClientId=self.client_id)
+        self.client_id = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
