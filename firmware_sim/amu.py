@@ -6,8 +6,8 @@ Assumed (AMU.md): 50 Hz, 6-byte frames, order 0x041, 0x042, 0x043 in one cycle, 
 from __future__ import annotations
 
 import math
-import struct
 
+from estimator.protocols.amu import AmuAccel, amu_from_attitude, encode_amu
 from estimator.protocols.samples import AttitudeSample
 from estimator.protocols.slcan import CanFrame
 from firmware_sim.backends import AmuBackend
@@ -22,28 +22,14 @@ PERIOD_S = 0.02
 """50 Hz (assumed, the paper's figure)."""
 
 
-def _i16(value: float) -> int:
-    return max(-32768, min(32767, round(value)))
-
-
-def _amu_frames_fallback(sample: AttitudeSample) -> list[CanFrame]:
-    """PRIVATE STAND-IN for estimator.protocols.amu (not landed yet): move to the codec and delete.
-
-    AMU axes x forward, y right, z down: roll and pitch keep the project's signs, yaw turns the other way.
-    0x041 angles 1/128 deg, 0x042 rates 1/64 deg/s, 0x043 accelerations 1/8192 G (gravity only).
-    """
-    deg = math.degrees
-    angles = (deg(sample.roll_rad), deg(sample.pitch_rad), -deg(sample.yaw_rad))
-    rates = (deg(sample.roll_rate), deg(sample.pitch_rate), -deg(sample.yaw_rate))
+def amu_frames(sample: AttitudeSample) -> list[CanFrame]:
+    """The three frames of one cycle (AMU codec); accel = gravity in the sensor axes (assumed)."""
+    angles, rates = amu_from_attitude(sample)
     g_fwd = math.sin(sample.pitch_rad)
     g_right = -math.sin(sample.roll_rad) * math.cos(sample.pitch_rad)
     g_down = math.cos(sample.roll_rad) * math.cos(sample.pitch_rad)
-    accel = (g_fwd, g_right, g_down)
-
-    def frame(can_id: int, values: tuple[float, float, float], scale: float) -> CanFrame:
-        return CanFrame(can_id, struct.pack("<3h", *(_i16(v * scale) for v in values)))
-
-    return [frame(ANGLE_ID, angles, 128.0), frame(RATE_ID, rates, 64.0), frame(ACCEL_ID, accel, 8192.0)]
+    return [encode_amu(angles, clip=True), encode_amu(rates, clip=True),
+            encode_amu(AmuAccel(g_fwd, g_right, g_down), clip=True)]
 
 
 class AmuDevice:
@@ -77,7 +63,7 @@ class AmuDevice:
             if self.faults.lose(t):
                 continue
             self.cycles += 1
-            for frame in _amu_frames_fallback(self.backend.attitude_at(t)):
+            for frame in amu_frames(self.backend.attitude_at(t)):
                 self.bus.send(frame, t, sender=self)
 
     def reboot(self) -> None:
