@@ -199,7 +199,9 @@ class Pairing:
 
     def line_tilt(self, line: ScanLine) -> np.ndarray | None:
         """Tilt of every range of a line at its own step time; None if not buffered yet."""
-        return self.tilt_at(step_times(line)) if len(line.ranges_mm) else None
+        if not len(line.ranges_mm):
+            return np.empty(0) if self.tilt.covers(line.t_s) else None
+        return self.tilt_at(step_times(line))
 
     def line_attitude(self, line: ScanLine) -> Attitude | None:
         """Attitude for a line: the window average, or the value at the window's middle."""
