@@ -65,7 +65,7 @@ class TiltSample:
 
 @dataclass(frozen=True)
 class WheelSample:
-    """Encoder counts of the wheels (front-left, front-right, rear-left, rear-right; None for a missing wheel)."""
+    """Encoder counts of the wheels (FL, FR, RL, RR order; None for a missing wheel)."""
 
     t_s: float
     counts: tuple[int | None, ...]
