@@ -1,0 +1,144 @@
+"""The project's matcher: all points of the line, coarse 1-D search in Y, robust Gauss-Newton on (y, z, attitude)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.errors import ConfigError, NoEstimate
+from estimator.matching import Matcher, MatchPrior, search_range
+from estimator.refmap import LevelLine, ReferenceMap, smooth_line
+
+
+@dataclass(frozen=True)
+class DenseConfig:
+    """Settings of the dense matcher (the common MatchConfig fields plus its own)."""
+
+    attitude_error_deg: float = 1.0
+    tilt_error_deg: float = 0.1
+    prior_error_m: float = 0.2
+    min_points: int = 40
+    min_coverage: float = 0.5
+    limit_m: float = 30.0
+    coarse_step_m: float = 0.01
+    coarse_points: int = 160
+    truncate_m: float = 0.05
+    starts: int = 2
+    iterations: int = 8
+    robust_scale_m: float = 0.02
+    sigma_floor_m: float = 0.001
+    sigma_inflation: float = 3.0
+    degenerate_sigma_m: float = 0.01
+    smooth_points: int = 5
+
+    def __post_init__(self) -> None:
+        for name, v in self.__dict__.items():
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"DenseConfig.{name}={v!r}: must be a finite number >= 0")
+        for name in ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be > 0")
+        for name in ("coarse_points", "starts", "iterations"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
+        if not 0 < self.min_coverage <= 1:
+            raise ConfigError(f"DenseConfig.min_coverage={self.min_coverage!r}: must be in (0, 1]")
+
+
+def _rotation(a: float, b: float, g: float) -> np.ndarray:
+    """Correction Rz(g) Ry(b) Rx(a): yaw, roll, pitch corrections of the line."""
+    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rz = np.array([[cg, -sg, 0], [sg, cg, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+class DenseMatcher(Matcher):
+    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with attitude priors."""
+
+    name = "dense"
+
+    def __init__(self, config: DenseConfig | None = None) -> None:
+        super().__init__(config or DenseConfig())
+
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+        pts = smooth_line(pts, self.config.smooth_points)
+        starts = self._coarse(pts, refmap, prior)
+        best = None
+        for y0, z0 in starts:
+            sol = self._refine(pts, refmap, prior, y0, z0)
+            if sol is not None and (best is None or sol[0] < best[0]):
+                best = sol
+        if best is None:
+            raise NoEstimate("refinement left too few points on the reference map")
+        _, theta, sigma_formal, sigma = best
+        if sigma_formal > self.config.degenerate_sigma_m:
+            raise NoEstimate(f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)")
+        return float(theta[0]), float(sigma), float(theta[1])
+
+    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, float]]:
+        """Best starting (y, z) from a truncated-L1 cost, with offset and roll tilt removed per shift."""
+        cfg = self.config
+        lo, hi = search_range(pts, prior, cfg)
+        ys = np.arange(lo, hi + 0.5 * cfg.coarse_step_m, cfg.coarse_step_m)
+        sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
+        h = refmap.height(sub[None, :, 0] + prior.x_m, sub[None, :, 1] + ys[:, None])
+        r = sub[None, :, 2] - h
+        w = np.isfinite(r)
+        r0 = np.where(w, r, 0.0)
+        x = np.broadcast_to(sub[None, :, 0], r.shape) * w
+        s0, s1, s2 = w.sum(1), x.sum(1), (x * x).sum(1)
+        t0, t1 = r0.sum(1), (x * r0).sum(1)
+        det = s0 * s2 - s1 * s1
+        ok = (s0 >= 0.5 * len(sub)) & (det > 1e-9)
+        det = np.where(ok, det, 1.0)
+        a = (s2 * t0 - s1 * t1) / det
+        b = (s0 * t1 - s1 * t0) / det
+        e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sub[None, :, 0]), cfg.truncate_m)
+        cost = np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf)
+        if not np.isfinite(cost).any():
+            raise NoEstimate("line falls outside the reference map over the whole search range")
+        return [(ys[k], -a[k]) for k in _minima(cost, cfg.starts)]
+
+    def _refine(self, pts, refmap, prior, y0, z0):
+        """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y) or None."""
+        cfg = self.config
+        s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
+        theta = np.array([y0, z0, 0.0, 0.0])
+        c = cfg.robust_scale_m
+        for _ in range(cfg.iterations):
+            q0 = pts @ _rotation(0.0, theta[2], theta[3]).T
+            qx, qy, qz = q0[:, 0] + prior.x_m, q0[:, 1] + theta[0], q0[:, 2] + theta[1]
+            h, hx, hy = refmap.height_grad(qx, qy)
+            m = np.isfinite(h) & np.isfinite(hx) & np.isfinite(hy)
+            if m.sum() < cfg.min_points:
+                return None
+            r = (qz - h)[m]
+            hx, hy, p = hx[m], hy[m], q0[m]
+            jac = np.column_stack([-hy, np.ones_like(hy), -p[:, 0] - hx * p[:, 2], hx * p[:, 1] - hy * p[:, 0]])
+            wgt = 1.0 / (1.0 + (r / c) ** 2)
+            s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - 4, 1)), 1e-8)
+            lam = np.array([1e-9, 1e-9, 1, 1]) * s2 / s_att**2
+            a = (jac * wgt[:, None]).T @ jac + np.diag(lam)
+            g = (jac * wgt[:, None]).T @ r + lam * np.r_[0, 0, theta[2:]]
+            step = -np.linalg.solve(a, g)
+            theta = theta + step
+            if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
+                break
+        cov = np.linalg.inv(a) * s2
+        sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
+        sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m)
+        cost = float(np.mean(np.log1p((r / c) ** 2)))
+        return cost, theta, sigma_formal, sigma
+
+
+def _minima(cost: np.ndarray, k: int) -> list[int]:
+    """Indices of up to k lowest local minima of a 1-D cost."""
+    c = np.where(np.isfinite(cost), cost, np.inf)
+    left = np.r_[np.inf, c[:-1]]
+    right = np.r_[c[1:], np.inf]
+    idx = np.flatnonzero((c <= left) & (c <= right) & np.isfinite(c))
+    return [int(i) for i in idx[np.argsort(c[idx])][:k]]

@@ -1,0 +1,184 @@
+"""Reference map of paper section 5: the standing rover's scan lines, crossing profiles and a height grid."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.errors import ConfigError
+
+_PAD = 5.0e3
+_ROW = 1.0e4
+
+
+@dataclass(frozen=True, eq=False)
+class LevelLine:
+    """One scan line as points (N, 3) in the rover's level frame at the line's time (NaN rows: no echo)."""
+
+    t_s: float
+    points: np.ndarray
+    tilt_rad: float
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    attitude_steady: bool = True
+
+
+@dataclass(frozen=True)
+class RefMapConfig:
+    """How the reference map is resampled."""
+
+    cell_m: float = 0.01
+    max_gap_x_m: float = 0.25
+    max_gap_y_m: float = 0.35
+    limit_m: float = 8.0
+    smooth_points: int = 7
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.smooth_points, int) or self.smooth_points < 1 or self.smooth_points % 2 == 0:
+            raise ConfigError(f"RefMapConfig.smooth_points={self.smooth_points!r}: must be an odd integer >= 1")
+        for name in ("cell_m", "max_gap_x_m", "max_gap_y_m", "limit_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"RefMapConfig.{name}={v!r}: must be a positive finite number")
+        if self.cell_m > 0.2:
+            raise ConfigError(f"RefMapConfig.cell_m={self.cell_m!r}: must be <= 0.2 m")
+
+
+def _rowwise_interp(xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float) -> list[np.ndarray]:
+    """Interpolate each row's (xp, fp) at that row's queries xq (R, Q); NaN outside or across gaps.
+
+    xp (R, N) rows sorted ascending, padded with NaN at the end.
+    """
+    rows, n = xp.shape
+    off = (np.arange(rows) * _ROW)[:, None]
+    flat = (np.where(np.isnan(xp), _PAD, xp) + off).ravel()
+    q = (xq + off).ravel()
+    i1 = np.clip(np.searchsorted(flat, q, side="right"), 1, flat.size - 1)
+    i0 = i1 - 1
+    row_of_q = np.repeat(np.arange(rows), xq.shape[1])
+    gap = flat[i1] - flat[i0]
+    ok = (i0 // n == row_of_q) & (i1 // n == row_of_q) & (gap <= max_gap) & (gap > 0) & (q >= flat[i0])
+    w = np.where(ok, (q - flat[i0]) / np.where(gap > 0, gap, 1.0), np.nan)
+    out = []
+    for fp in fps:
+        f = fp.ravel()
+        out.append((f[i0] + w * (f[i1] - f[i0])).reshape(xq.shape))
+    return out
+
+
+def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np.ndarray:
+    """Moving average of each point with its neighbours along the line (same echo surface only)."""
+    p = np.asarray(points, dtype=float)
+    if window <= 1:
+        return p
+    fin = np.isfinite(p).all(axis=1)
+    acc = np.where(fin[:, None], p, 0.0)
+    cnt = fin.astype(float)
+    n = len(p)
+    for o in range(1, window // 2 + 1):
+        for a, b in ((slice(o, n), slice(0, n - o)), (slice(0, n - o), slice(o, n))):
+            near = fin[a] & fin[b] & (np.linalg.norm(np.nan_to_num(p[a] - p[b]), axis=1) < max_jump_m * o)
+            acc[a] += np.where(near[:, None], p[b], 0.0)
+            cnt[a] += near
+    return np.where(fin[:, None], acc / np.maximum(cnt, 1.0)[:, None], np.nan)
+
+
+def _pack(arrays: list[np.ndarray], width: int) -> np.ndarray:
+    """Stack 1-D arrays into (R, width), NaN padded."""
+    out = np.full((len(arrays), width), np.nan)
+    for i, a in enumerate(arrays):
+        out[i, : a.size] = a
+    return out
+
+
+class ReferenceMap:
+    """The standing rover's tilt sweep, queried through crossing profiles (Figure 12) and a height grid."""
+
+    def __init__(self, xs: np.ndarray, ys: np.ndarray, zs: np.ndarray, config: RefMapConfig) -> None:
+        self.config = config
+        self._x, self._y, self._z = xs, ys, zs
+        self._build_grid()
+
+    @classmethod
+    def from_lines(cls, lines: list, config: RefMapConfig | None = None) -> ReferenceMap:
+        """Store reference lines (LevelLine or (N, 3) arrays), each sorted along X."""
+        config = config or RefMapConfig()
+        per = []
+        for line in lines:
+            p = smooth_line(np.asarray(getattr(line, "points", line), dtype=float), config.smooth_points)
+            p = p[np.isfinite(p).all(axis=1) & (np.abs(p) < config.limit_m).all(axis=1)]
+            if len(p) >= 2:
+                per.append(p[np.argsort(p[:, 0], kind="stable")])
+        if not per:
+            raise ConfigError("ReferenceMap.from_lines: no line with at least 2 valid points")
+        width = max(len(p) for p in per)
+        xs, ys, zs = (_pack([p[:, k] for p in per], width) for k in range(3))
+        return cls(xs, ys, zs, config)
+
+    @property
+    def n_lines(self) -> int:
+        """Number of stored reference lines."""
+        return self._x.shape[0]
+
+    def profiles(self, x_query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Y-Z crossing profiles at X = x_query (Q,): arrays (Q, lines) sorted by Y, NaN where no crossing."""
+        xq = np.atleast_1d(np.asarray(x_query, dtype=float))
+        rows = np.broadcast_to(xq[None, :], (self.n_lines, xq.size))
+        y, z = _rowwise_interp(self._x, [self._y, self._z], rows, self.config.max_gap_x_m)
+        y, z = y.T, z.T
+        order = np.argsort(np.where(np.isnan(y), np.inf, y), axis=1, kind="stable")
+        return np.take_along_axis(y, order, axis=1), np.take_along_axis(z, order, axis=1)
+
+    def _build_grid(self) -> None:
+        """Resample the profiles at every grid column onto a regular (x, y) grid."""
+        c = self.config.cell_m
+        fin = np.isfinite(self._x)
+        x0, x1 = np.floor(self._x[fin].min() / c) * c, np.ceil(self._x[fin].max() / c) * c
+        y0, y1 = np.floor(np.nanmin(self._y) / c) * c, np.ceil(np.nanmax(self._y) / c) * c
+        self.gx = x0 + c * np.arange(round((x1 - x0) / c) + 1)
+        self.gy = y0 + c * np.arange(round((y1 - y0) / c) + 1)
+        py, pz = self.profiles(self.gx)
+        rows = np.broadcast_to(self.gy[None, :], (self.gx.size, self.gy.size))
+        (self.grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
+
+    def _cells(self, x: np.ndarray, y: np.ndarray):
+        """Cell indices and fractions for bilinear lookups."""
+        c = self.config.cell_m
+        fx = (np.asarray(x, dtype=float) - self.gx[0]) / c
+        fy = (np.asarray(y, dtype=float) - self.gy[0]) / c
+        inside = (fx >= 0) & (fx <= self.gx.size - 1) & (fy >= 0) & (fy <= self.gy.size - 1)
+        inside &= np.isfinite(fx) & np.isfinite(fy)
+        fx = np.where(inside, fx, 0.0)
+        fy = np.where(inside, fy, 0.0)
+        ix = np.minimum(fx.astype(int), self.gx.size - 2)
+        iy = np.minimum(fy.astype(int), self.gy.size - 2)
+        return ix, iy, fx - ix, fy - iy, inside
+
+    def height_grad(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference height z(x, y) and its gradient (dz/dx, dz/dy); NaN where not covered."""
+        ix, iy, tx, ty, inside = self._cells(x, y)
+        g = self.grid
+        z00, z10, z01, z11 = g[ix, iy], g[ix + 1, iy], g[ix, iy + 1], g[ix + 1, iy + 1]
+        a = z00 + tx * (z10 - z00)
+        b = z01 + tx * (z11 - z01)
+        z = a + ty * (b - a)
+        c = self.config.cell_m
+        dzdx = ((1 - ty) * (z10 - z00) + ty * (z11 - z01)) / c
+        dzdy = (b - a) / c
+        nan = ~inside
+        return np.where(nan, np.nan, z), np.where(nan, np.nan, dzdx), np.where(nan, np.nan, dzdy)
+
+    def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Reference height z(x, y) by bilinear interpolation of the grid; NaN where not covered."""
+        ix, iy, tx, ty, inside = self._cells(x, y)
+        g = self.grid
+        a = g[ix, iy] + tx * (g[ix + 1, iy] - g[ix, iy])
+        b = g[ix, iy + 1] + tx * (g[ix + 1, iy + 1] - g[ix, iy + 1])
+        return np.where(inside, a + ty * (b - a), np.nan)
+
+    def covers(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """True where the reference map has a height at (x, y)."""
+        return np.isfinite(self.height(x, y))
