@@ -14,9 +14,7 @@ from scipy.spatial import Delaunay, QhullError
 
 from estimator.errors import NoEstimate
 from estimator.region import PAPER_REGION, Region
-
-_ROW_M = 0.05
-"""Row height of the snake order in which mesh queries are walked."""
+from estimator.trifinder import TriFinder
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -90,6 +88,7 @@ class MeshReference:
         self.triangulation = triangulation
         self.z = z
         self.region = region
+        self._finder = TriFinder(triangulation.points, triangulation.simplices)
 
     @classmethod
     def from_points(
@@ -103,7 +102,6 @@ class MeshReference:
             raise NoEstimate(f"mesh reference needs at least 3 points in the region, got {len(pts)}")
         try:
             tri = Delaunay(pts[:, :2])
-            tri.transform  # noqa: B018  (computed once here, so the queries are fast)
         except QhullError as exc:
             raise NoEstimate(f"mesh reference points are degenerate in XY: {exc}") from exc
         return cls(tri, pts[:, 2].copy(), region)
@@ -111,7 +109,7 @@ class MeshReference:
     def height(self, xy: np.ndarray) -> np.ndarray:
         """Mesh height Z' at (N,2) positions; nan outside the mesh."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        simplex = self._find(xy)
+        simplex = self._finder.find(xy)
         out = np.full(len(xy), np.nan)
         inside = simplex >= 0
         corners = self.triangulation.simplices[simplex[inside]]
@@ -123,17 +121,6 @@ class MeshReference:
         z = self.z[corners]
         out[inside] = (1.0 - wb - wc) * z[:, 0] + wb * z[:, 1] + wc * z[:, 2]
         return out
-
-    def _find(self, xy: np.ndarray) -> np.ndarray:
-        """Simplex of each position (-1 outside), queried in a spatially coherent order (fast walk)."""
-        if len(xy) == 0:
-            return np.empty(0, dtype=np.int64)
-        row = np.floor((xy[:, 1] - xy[:, 1].min()) / _ROW_M).astype(np.int64)
-        key = np.where(row % 2 == 0, xy[:, 0], -xy[:, 0])
-        order = np.lexsort((key, row))
-        simplex = np.empty(len(xy), dtype=np.int64)
-        simplex[order] = self.triangulation.find_simplex(xy[order])
-        return simplex
 
     def mesh_errors(self, points: np.ndarray, region: Region | None = None) -> MeshErrors:
         """Z - Z'(X, Y) of every point inside the region (the reference's by default) and the mesh."""

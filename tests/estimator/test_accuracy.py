@@ -76,3 +76,18 @@ def test_mesh_measure_is_fast_for_100k_points():
     elapsed = time.perf_counter() - t0
     assert res.n_measured > 65_000
     assert elapsed < 3.0  # measured about 0.05 s; generous for a shared machine
+
+
+def test_trifinder_agrees_with_scipy_find_simplex():
+    from scipy.spatial import Delaunay
+
+    from estimator.trifinder import TriFinder
+
+    rng = np.random.default_rng(14)
+    tri = Delaunay(rng.uniform(0.0, 1.0, (2000, 2)))
+    queries = np.vstack([rng.uniform(-0.2, 1.2, (5000, 2)), tri.points])
+    found = TriFinder(tri.points, tri.simplices).find(queries)
+    expected = tri.find_simplex(queries)
+    np.testing.assert_array_equal(found < 0, expected < 0)
+    inside = found >= 0
+    assert (found[inside] == expected[inside]).mean() > 0.99  # ties only on shared edges
