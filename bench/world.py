@@ -150,7 +150,7 @@ class World:
     def add_sensor(self, sensor: Sensor) -> None:
         """Plug in a sensor; it is called after each physics step from now on."""
         self.sensors.append(sensor)
-        self._emit(sensor.update(self, self.clock.t_s - self.dt_s, self.clock.t_s))
+        self._emit(sensor.update(self, self.clock.t_s, self.clock.t_s))
 
     def _emit(self, samples: list) -> None:
         """Append samples to the outbox, in time order."""

@@ -1,0 +1,137 @@
+"""Build the bench (world and sensor models) for a scenario, and its timeline.
+
+The timeline of every scenario: the rover stands while the LRF sweeps its whole tilt range
+(the standing reference scan), stands while the tilt returns to the moving plan's start angle,
+then drives for ``duration_s`` while the tilt follows the moving plan. Shared by the direct and
+the HIL runners, so both run the same world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bench.attitude_sensor import AttitudeErrorConfig, AttitudeSensorConfig, AttitudeSensorModel
+from bench.drive import SlipProfile
+from bench.lrf import LrfConfig, LrfModel
+from bench.rover import RoverBuild
+from bench.tilt_motor import Hold, MoveTo, TiltMotor, TiltMotorConfig
+from bench.world import Disturbance, World, WorldConfig
+from scenarios.schema import Scenario
+
+REFERENCE_FROM_DEG = 90.0
+REFERENCE_TO_DEG = 20.0
+SETTLE_MARGIN_S = 0.2
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """Phase boundaries in simulated seconds."""
+
+    reference_start_s: float
+    reference_end_s: float
+    move_start_s: float
+    move_end_s: float
+
+    def phase(self, t_s: float) -> str:
+        """'reference', 'return', 'moving' or 'after' for a time."""
+        if t_s < self.reference_end_s:
+            return "reference"
+        if t_s < self.move_start_s:
+            return "return"
+        return "moving" if t_s < self.move_end_s else "after"
+
+
+@dataclass
+class Bench:
+    """The world of a scenario with its sensor models and timeline."""
+
+    world: World
+    tilt: TiltMotor
+    lrf: LrfModel
+    attitude: AttitudeSensorModel
+    timeline: Timeline
+    speed_m_s: float
+
+    def close(self) -> None:
+        """Release the PyBullet client."""
+        self.world.close()
+
+
+def timeline_of(scn: Scenario) -> Timeline:
+    """Phase times: reference sweep, return to the start angle, moving part."""
+    rate = 7.0
+    ref_s = (REFERENCE_FROM_DEG - REFERENCE_TO_DEG) / rate if scn.tilt.reference == "sweep" else 0.0
+    ref_end = ref_s + SETTLE_MARGIN_S
+    back_from = REFERENCE_TO_DEG if ref_s else REFERENCE_FROM_DEG
+    return_s = abs(scn.tilt.start_deg - back_from) / rate + SETTLE_MARGIN_S
+    move_start = ref_end + return_s
+    return Timeline(0.0, ref_end, move_start, move_start + scn.duration_s)
+
+
+def tilt_plan(scn: Scenario, tl: Timeline) -> list:
+    """The bench tilt motor's plan over the whole timeline (the direct mode's controller)."""
+    plan: list = []
+    if scn.tilt.reference == "sweep":
+        plan += [MoveTo(REFERENCE_FROM_DEG), MoveTo(REFERENCE_TO_DEG)]
+    plan.append(MoveTo(scn.tilt.start_deg))
+    plan.append(Hold(max(0.0, tl.move_start_s - _plan_time(scn))))
+    if scn.tilt.plan == "sweep":
+        plan.append(MoveTo(scn.tilt.end_deg, scn.tilt.rate_deg_s))
+    return plan
+
+
+def _plan_time(scn: Scenario) -> float:
+    """Time the moves before the hold take at full rate."""
+    ref = (REFERENCE_FROM_DEG - REFERENCE_TO_DEG) / 7.0 if scn.tilt.reference == "sweep" else 0.0
+    back_from = REFERENCE_TO_DEG if ref else REFERENCE_FROM_DEG
+    return ref + abs(scn.tilt.start_deg - back_from) / 7.0
+
+
+def world_config(scn: Scenario, tl: Timeline) -> WorldConfig:
+    """The world of a scenario; the drive starts standing (the runner sets the speed)."""
+    build = RoverBuild.three_wheel() if scn.rover.build == "three_wheel" else RoverBuild()
+    slip = SlipProfile(tuple((t + tl.move_start_s, s) for t, s in scn.slip.profile) or ((0.0, 0.0),))
+    disturbance = None
+    if scn.disturbance.kind == "hand":
+        disturbance = Disturbance(amplitude_n=scn.disturbance.amplitude_n,
+                                  period_s=scn.disturbance.period_s, start_s=tl.move_start_s)
+    return WorldConfig(terrain_kind=scn.terrain.kind, terrain_seed=scn.seed_for("terrain"),
+                       terrain_params=dict(scn.terrain.params), build=build, speed_m_s=0.0,
+                       slip=slip, disturbance=disturbance, seed=scn.seed_for("rover"))
+
+
+def attitude_error(scn: Scenario) -> AttitudeErrorConfig:
+    """The bench's attitude-sensor error from the scenario's [attitude_error] table."""
+    err = scn.attitude_error
+    roll, pitch, yaw = err.bias_deg
+    return AttitudeErrorConfig(
+        mode="uniform" if err.mode == "uniform" else "none", bound_deg=err.bound_deg, axes=err.axes,
+        bias_roll_deg=roll, bias_pitch_deg=pitch, bias_yaw_deg=yaw,
+        noise_sigma_deg=err.noise_deg if err.mode == "gaussian" else 0.0,
+        per_line_s=0.05 if err.per_line else None, seed=scn.seed_for("attitude"))
+
+
+def build_bench(scn: Scenario, *, run_tilt_plan: bool = True) -> Bench:
+    """World and sensors of a scenario; the tilt plan is loaded unless a controller drives it."""
+    tl = timeline_of(scn)
+    world = World(world_config(scn, tl))
+    try:
+        tilt = TiltMotor(TiltMotorConfig(initial_deg=REFERENCE_FROM_DEG))
+        if run_tilt_plan:
+            tilt.run_plan(tilt_plan(scn, tl))
+        lrf = LrfModel(LrfConfig(range_noise_mm=scn.lrf.noise_mm, max_range_m=scn.lrf.max_range_m,
+                                 seed=scn.seed_for("lrf")), tilt)
+        attitude = AttitudeSensorModel(AttitudeSensorConfig(error=attitude_error(scn)))
+        for sensor in (tilt, attitude, lrf):
+            world.add_sensor(sensor)
+    except Exception:
+        world.close()
+        raise
+    return Bench(world, tilt, lrf, attitude, tl, scn.rover.speed_m_s)
+
+
+def drive_schedule(bench: Bench) -> None:
+    """Start driving at the moving part's start, stop at its end (direct mode's drive plan)."""
+    t = bench.world.clock.t_s
+    moving = bench.timeline.phase(t) == "moving"
+    bench.world.drive.speed_m_s = bench.speed_m_s if moving else 0.0
