@@ -89,5 +89,9 @@ def test_trifinder_agrees_with_scipy_find_simplex():
     found = TriFinder(tri.points, tri.simplices).find(queries)
     expected = tri.find_simplex(queries)
     np.testing.assert_array_equal(found < 0, expected < 0)
-    inside = found >= 0
-    assert (found[inside] == expected[inside]).mean() > 0.99  # ties only on shared edges
+    random_part = slice(0, 5000)
+    inside = found[random_part] >= 0
+    assert (found[random_part][inside] == expected[random_part][inside]).all()
+    vertex_ids = np.arange(len(tri.points))
+    # a vertex may be reported in any of its triangles
+    assert (tri.simplices[found[5000:]] == vertex_ids[:, None]).any(axis=1).all()
