@@ -53,10 +53,12 @@ def run(samples, config=None):
     return pipe, pipe.drain_results()
 
 
+@pytest.mark.parametrize("average", [False, True])
 @pytest.mark.parametrize(("roll_deg", "pitch_deg"), [(0.0, 8.0), (5.0, 0.0), (-4.0, 6.0)])
-def test_tilted_standing_rover_reconstructs_a_flat_floor(roll_deg, pitch_deg):
+def test_tilted_standing_rover_reconstructs_a_flat_floor(roll_deg, pitch_deg, average):
     roll, pitch = math.radians(roll_deg), math.radians(pitch_deg)
-    pipe, results = run(in_time_order(*synthesise(roll=roll, pitch=pitch, yaw=1.0)))
+    config = PipelineConfig(average_attitude=average)
+    pipe, results = run(in_time_order(*synthesise(roll=roll, pitch=pitch, yaw=1.0)), config)
     assert len(results) == 40
     comp = pipe.reconstruction.points("compensated").points
     unc = pipe.reconstruction.points("uncompensated").points
