@@ -1,0 +1,143 @@
+"""The motor-driver emulators on the in-process CAN bus (simulated time)."""
+
+from __future__ import annotations
+
+import pytest
+
+from estimator.errors import ConfigError
+from estimator.protocols.motors import (
+    DriverState,
+    TiltCommand,
+    TiltStatus,
+    WheelCommand,
+    WheelStatus,
+    decode_motor,
+    encode_motor,
+)
+from estimator.protocols.slcan import CanFrame
+from firmware_sim.backends import ConstantAmu, IdealTilt, IdealWheels, ManualClock, ScriptedLrf
+from firmware_sim.can_bus import CanBus
+from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
+from firmware_sim.motors import TiltMotorDriver, WheelDriver, device_time_ms
+
+
+class Recorder:
+    """A bus node that keeps every frame with its time."""
+
+    def __init__(self, bus: CanBus) -> None:
+        self.frames: list[tuple[CanFrame, float]] = []
+        bus.attach(self)
+
+    def on_frame(self, frame: CanFrame, now_s: float) -> None:
+        self.frames.append((frame, now_s))
+
+    def tick(self, now_s: float) -> None:
+        pass
+
+    def messages(self, kind: type) -> list:
+        out = []
+        for frame, _ in self.frames:
+            try:
+                message = decode_motor(frame)
+            except Exception:
+                continue
+            if isinstance(message, kind):
+                out.append(message)
+        return out
+
+
+def run(bus: CanBus, clock: ManualClock, seconds: float, dt_s: float = 0.005) -> None:
+    for _ in range(round(seconds / dt_s)):
+        bus.tick(clock.advance(dt_s))
+
+
+def test_tilt_command_moves_backend_and_status_reports_it():
+    clock = ManualClock(0.0)
+    bus = CanBus()
+    tilt = IdealTilt(clock, angle_deg=90.0)
+    driver = TiltMotorDriver(bus, tilt)
+    rec = Recorder(bus)
+    run(bus, clock, 0.1)
+    first = rec.messages(TiltStatus)
+    assert [s.t_ms for s in first] == [0, 20, 40, 60, 80, 100]  # boundary 0 reached by the first tick
+    assert all(s.angle_deg == 90.0 and s.state == DriverState.IDLE for s in first)
+    bus.send(encode_motor(TiltCommand(target_deg=80.0, rate_limit_dps=7.0)), clock(), sender=rec)
+    assert driver.commands == 1
+    run(bus, clock, 1.0)
+    last = rec.messages(TiltStatus)[-1]
+    assert last.t_ms == 1100
+    assert last.angle_deg == pytest.approx(90.0 - 7.0 * 1.0, abs=0.011)
+    assert last.state == DriverState.MOVING
+    run(bus, clock, 0.4)
+    assert rec.messages(TiltStatus)[-1].angle_deg == pytest.approx(90.0 - 7.0 * 1.4, abs=0.011)
+    run(bus, clock, 0.1)  # 10 deg at 7 deg/s: there after 1.43 s
+    assert rec.messages(TiltStatus)[-1].angle_deg == 80.0
+    assert rec.messages(TiltStatus)[-1].state == DriverState.HOLDING
+
+
+def test_wheel_drivers_follow_their_own_command_only():
+    clock = ManualClock(0.0)
+    bus = CanBus()
+    wheels = IdealWheels(clock, counts_per_m=10000.0)
+    drivers = [WheelDriver(bus, wheels, i) for i in range(4)]
+    rec = Recorder(bus)
+    bus.send(encode_motor(WheelCommand(wheel=1, speed_rad_s=2.0)), 0.0, sender=rec)
+    assert [d.commands for d in drivers] == [0, 1, 0, 0]
+    assert wheels.speed(1) == pytest.approx(2.0 * 0.091)
+    run(bus, clock, 1.0)
+    statuses = rec.messages(WheelStatus)
+    assert len(statuses) == 4 * 51
+    at_1s = {s.wheel: s for s in statuses if s.t_ms == 1000}
+    assert at_1s[0].counts == 0 and at_1s[0].state == DriverState.IDLE
+    assert at_1s[1].counts == pytest.approx(0.182 * 10000, abs=1)
+    assert at_1s[1].state == DriverState.MOVING
+
+
+def test_sparse_ticks_send_one_status_per_tick():
+    clock = ManualClock(0.0)
+    bus = CanBus()
+    TiltMotorDriver(bus, IdealTilt(clock))
+    rec = Recorder(bus)
+    for _ in range(3):
+        bus.tick(clock.advance(0.1))
+    assert [s.t_ms for s in rec.messages(TiltStatus)] == [100, 200, 300]
+
+
+def test_device_time_wraps_at_24_bits():
+    assert device_time_ms(16777.215) == 16777215
+    assert device_time_ms(16777.216) == 0
+    assert device_time_ms(16777.300) == 84
+
+
+def test_bad_config_is_refused():
+    clock = ManualClock(0.0)
+    with pytest.raises(ConfigError, match="wheel=4"):
+        WheelDriver(CanBus(), IdealWheels(clock), 4)
+    with pytest.raises(ConfigError, match="period_s"):
+        TiltMotorDriver(CanBus(), IdealTilt(clock), period_s=0.0)
+
+
+def test_bad_command_frame_counted_not_applied():
+    clock = ManualClock(0.0)
+    bus = CanBus()
+    tilt = IdealTilt(clock, angle_deg=45.0)
+    driver = TiltMotorDriver(bus, tilt)
+    bus.send(CanFrame(0x100, b"\x01\x02"), 0.0)  # TiltCommand needs 4 bytes
+    assert driver.bad_commands == 1 and driver.commands == 0
+    run(bus, clock, 1.0)
+    assert tilt.angle_deg() == 45.0
+
+
+def test_device_set_puts_motor_statuses_before_amu_frames(tmp_path):
+    clock = ManualClock(0.0)
+    backends = Backends(ScriptedLrf(clock), ConstantAmu(clock), tilt=IdealTilt(clock),
+                        wheels=IdealWheels(clock))
+    dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0))
+    assert len(dev.motors) == 5
+    rec = Recorder(dev.bus)
+    dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.0)
+    for _ in range(10):
+        dev.tick(clock.advance(0.02))
+    ids = [frame.arbitration_id for frame, _ in rec.frames if frame.arbitration_id != 0x050]
+    assert ids[:8] == [0x101, 0x120, 0x121, 0x122, 0x123, 0x041, 0x042, 0x043]
+    assert ids.count(0x101) == 10
