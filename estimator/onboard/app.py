@@ -1,0 +1,223 @@
+"""``rover-onboard --config FILE``: the onboard program's main loop.
+
+Opens the LRF (SCIP driver) and the CAN devices (AMU, tilt motor, wheels) named in the config, runs
+the sweep controller, feeds every decoded sample to the pipeline (pairing at each line's own device
+time), keeps the lines of the reference and moving sweeps, and writes its results to the output
+folder at the end of the plan or on SIGTERM/SIGINT. Data time is device time only; the bench is
+never imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from collections import deque
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import ConfigError, PortError, RoverError
+from estimator.odometry import OdometryConfig
+from estimator.onboard.config import OnboardConfig, load_config
+from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
+from estimator.onboard.results import LineGaps, ResultCollector, write_summary
+from estimator.pipeline import Pipeline, PipelineConfig
+from estimator.protocols.samples import ScanLine, TiltSample
+
+log = logging.getLogger("rover-onboard")
+EXIT_OK, EXIT_CONFIG, EXIT_DEVICE = 0, 2, 3
+"""Exit codes: plan done (or stopped by a signal), bad config, a device could not be opened."""
+
+
+def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
+    """The pipeline's configuration from the onboard config."""
+    est = cfg.estimator
+    odo = OdometryConfig(counts_per_rev=cfg.can.counts_per_rev, wheel_radius_m=est.wheel_radius_m,
+                         mode=est.odometry)
+    return PipelineConfig(odometry=odo, average_attitude=est.average_attitude, use_wheels=est.use_wheels)
+
+
+def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
+    """(lrf driver, can bus, can devices), opened; a device that cannot be opened raises PortError."""
+    from estimator.drivers.can_devices import CanBusConfig, CanDevices, open_can_bus
+    from estimator.drivers.scip_driver import ScipDriver
+
+    lrf = ScipDriver(cfg.lrf.url, name="lrf", timeout_s=cfg.lrf.timeout_s)
+    lrf.open()
+    try:
+        bus = open_can_bus(CanBusConfig(cfg.can.interface, cfg.can.channel, cfg.can.bitrate,
+                                        dict(cfg.can.extra)))
+    except Exception:
+        lrf.close()
+        raise
+    can = CanDevices(bus, wheels=cfg.can.wheels, counts_per_rev=cfg.can.counts_per_rev)
+    return lrf, bus, can
+
+
+class OnboardApp:
+    """The main loop over opened devices (the drivers, or fakes with the same methods in tests)."""
+
+    def __init__(self, cfg: OnboardConfig, lrf: Any, can: Any, stop: threading.Event | None = None) -> None:
+        self.cfg = cfg
+        self.lrf = lrf
+        self.can = can
+        self.stop_event = stop or threading.Event()
+        self.controller = SweepController(cfg.plan)
+        self.pipeline = Pipeline(pipeline_config(cfg))
+        self.collector = ResultCollector(self.pipeline.config.region)
+        self.gaps = LineGaps()
+        self.waiting: deque[ScanLine] = deque()
+        self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
+                         "device_errors": 0, "samples": 0}
+        self.stopped_by = "plan"
+
+    def _send(self, commands: Sequence[Any]) -> None:
+        for cmd in commands:
+            if isinstance(cmd, TiltMove):
+                self.can.command_tilt(cmd.target_deg, cmd.rate_deg_s)
+            elif isinstance(cmd, Drive):
+                self.can.command_wheels(cmd.speed_m_s)
+
+    def step(self) -> None:
+        """One pass: read both drivers, advance the controller, feed the pipeline."""
+        lines = self._guarded(self.lrf.poll)
+        samples = self._guarded(lambda: self.can.poll(timeout_s=self.cfg.poll_s))
+        for sample in samples:
+            self.counters["samples"] += 1
+            self.pipeline.add(sample)
+            if isinstance(sample, TiltSample):
+                self._send(self.controller.on_tilt(sample))
+        for line in lines:
+            self.counters["lines_received"] += 1
+            self.gaps.add(line.t_s)
+            self.waiting.append(line)
+        self._route_lines()
+        self._collect()
+
+    def _guarded(self, read: Callable[[], list]) -> list:
+        """A driver read; a device error is counted and the loop goes on (the driver reconnects)."""
+        try:
+            return list(read())
+        except RoverError as exc:
+            self.counters["device_errors"] += 1
+            log.warning("device error (counted, continuing): %s", exc)
+            return []
+
+    def _route_lines(self) -> None:
+        """Give each waiting line, once its phase is known, to the pipeline if it is in a sweep."""
+        while self.waiting and self.controller.decided(self.waiting[0].t_s):
+            line = self.waiting.popleft()
+            if self.controller.phase_of_line(line.t_s) in SWEEPS:
+                self.pipeline.add(line)
+                self.counters["lines_fed"] += 1
+            else:
+                self.counters["lines_outside_sweeps"] += 1
+
+    def _collect(self) -> None:
+        for result in self.pipeline.drain_results():
+            phase = self.controller.phase_of_line(result.t_s)
+            if phase in SWEEPS:
+                self.collector.add(phase, result)
+
+    def run(self) -> dict:
+        """Run the plan to its end (or until stopped); always stops the rover and writes the results."""
+        try:
+            self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
+            self.can.start_amu()
+            self._send(self.controller.start())
+            while not self.controller.done:
+                if self.stop_event.is_set():
+                    self.stopped_by = "signal"
+                    break
+                self.step()
+        finally:
+            self._shutdown()
+        return self.finish()
+
+    def _shutdown(self) -> None:
+        """Stop the wheels and the streams; a failing device does not prevent writing the results."""
+        for action in (lambda: self._send(self.controller.stop()), self.lrf.stop, self.can.stop_amu):
+            try:
+                action()
+            except Exception as exc:  # keep shutting down
+                log.warning("shutdown: %s", exc)
+
+    def finish(self) -> dict:
+        """Route what is left, flush the pipeline, write the results and the summary."""
+        self._route_lines()
+        self.pipeline.flush()
+        self._collect()
+        out = Path(self.cfg.output_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = self.collector.write(out)
+        summary = self.summary()
+        summary["files"] = paths
+        write_summary(out, summary)
+        return summary
+
+    def summary(self) -> dict:
+        """Counters of the run: lines, phases, pipeline drops, driver statistics."""
+        intervals = {k: list(v) for k, v in self.controller.intervals.items()}
+        return {
+            "stopped_by": self.stopped_by, "plan_done": self.controller.phase == "done",
+            "phases": intervals, "lines_processed": self.collector.counts(),
+            "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
+            **self.counters, "pipeline": dict(self.pipeline.stats),
+            "lrf_stats": _stats(self.lrf), "can_stats": _stats(self.can),
+        }
+
+
+def _stats(device: Any) -> dict:
+    stats = getattr(device, "stats", {})
+    if hasattr(stats, "__dataclass_fields__"):
+        from dataclasses import asdict
+        return asdict(stats)
+    return dict(stats) if isinstance(stats, dict) else {"value": str(stats)}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line arguments of rover-onboard."""
+    parser = argparse.ArgumentParser(prog="rover-onboard", description="Onboard terrain recognition.")
+    parser.add_argument("--config", required=True, type=Path, metavar="FILE", help="onboard TOML file")
+    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    return parser
+
+
+def _install_signals(stop: threading.Event) -> None:
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the rover-onboard console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, format="%(name)s %(levelname)s %(message)s")
+    stop = threading.Event()
+    _install_signals(stop)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"rover-onboard: error: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    try:
+        lrf, bus, can = open_devices(cfg)
+    except PortError as exc:
+        print(f"rover-onboard: error: cannot open a device: {exc}", file=sys.stderr)
+        return EXIT_DEVICE
+    try:
+        summary = OnboardApp(cfg, lrf, can, stop).run()
+    finally:
+        lrf.close()
+        bus.shutdown()
+    print(f"rover-onboard: done ({summary['stopped_by']}), lines {summary['lines_processed']}, "
+          f"lost {summary['lines_lost']}", file=sys.stderr)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""The onboard program's configuration: one TOML file names every device, the plan and the output folder.
+
+Loaded in one place (``load_config``); swapping the bench's virtual ports for the real devices is an
+edit of the ``[lrf]`` url and the ``[can]`` interface/channel of that file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import ConfigError
+
+WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+"""Wheel names in the project's order."""
+CAN_INTERFACES = ("slcan", "socketcan", "virtual")
+"""python-can interfaces the onboard program accepts."""
+
+
+def _bad(owner: str, name: str, value: Any, allowed: str) -> ConfigError:
+    return ConfigError(f"{owner}.{name}={value!r}: allowed {allowed}")
+
+
+def _num(owner: str, name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value > hi or value < lo or (lo_open and value == lo):
+        raise _bad(owner, name, value, f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+
+
+@dataclass(frozen=True)
+class LrfDeviceConfig:
+    """The LRF: a pyserial URL (tty/pty path, socket://host:port, loop://) and the scan range."""
+
+    url: str
+    timeout_s: float = 0.5
+    start_step: int = 0
+    end_step: int = 760
+    cluster: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.url, str) or not self.url.strip():
+            raise _bad("lrf", "url", self.url, "a non-empty port URL")
+        _num("lrf", "timeout_s", self.timeout_s, 0.0, 60.0, lo_open=True)
+        if not (isinstance(self.start_step, int) and isinstance(self.end_step, int)
+                and 0 <= self.start_step <= self.end_step <= 760):
+            raise _bad("lrf", "start_step/end_step", (self.start_step, self.end_step),
+                       "0 <= start <= end <= 760")
+        if not isinstance(self.cluster, int) or not 1 <= self.cluster <= 99:
+            raise _bad("lrf", "cluster", self.cluster, "an integer in 1..99")
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    """The CAN bus (python-can interface, channel, bit rate) and the motor drivers on it."""
+
+    interface: str
+    channel: str
+    bitrate: int = 1_000_000
+    wheels: tuple[str, ...] = WHEEL_NAMES
+    counts_per_rev: int = 4096
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.interface not in CAN_INTERFACES:
+            raise _bad("can", "interface", self.interface, ", ".join(CAN_INTERFACES))
+        if not isinstance(self.channel, str) or not self.channel.strip():
+            raise _bad("can", "channel", self.channel, "a non-empty channel (pty/tty path, can0, ...)")
+        if not isinstance(self.bitrate, int) or not 10_000 <= self.bitrate <= 1_000_000:
+            raise _bad("can", "bitrate", self.bitrate, "an integer in 10000..1000000")
+        wheels = tuple(self.wheels)
+        if not wheels or any(w not in WHEEL_NAMES for w in wheels) or len(set(wheels)) != len(wheels):
+            raise _bad("can", "wheels", self.wheels, f"distinct names out of {', '.join(WHEEL_NAMES)}")
+        object.__setattr__(self, "wheels", wheels)
+        if not isinstance(self.counts_per_rev, int) or self.counts_per_rev < 1:
+            raise _bad("can", "counts_per_rev", self.counts_per_rev, "a positive integer")
+        if not isinstance(self.extra, dict):
+            raise _bad("can", "extra", self.extra, "a table of python-can bus options")
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """What the rover does: standing reference sweep, then a sweep (or hold) while driving."""
+
+    reference: bool = True
+    reference_start_deg: float = 90.0
+    reference_end_deg: float = 20.0
+    moving: str = "sweep"
+    start_deg: float = 90.0
+    end_deg: float = 20.0
+    rate_deg_s: float = 7.0
+    return_rate_deg_s: float = 7.0
+    speed_m_s: float = 0.02
+    moving_s: float = 10.0
+    settle_s: float = 0.2
+    tolerance_deg: float = 0.05
+    max_plan_s: float = 600.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.reference, bool):
+            raise _bad("plan", "reference", self.reference, "true or false")
+        if self.moving not in ("sweep", "hold"):
+            raise _bad("plan", "moving", self.moving, "'sweep' or 'hold'")
+        for name in ("start_deg", "end_deg", "reference_start_deg", "reference_end_deg"):
+            _num("plan", name, getattr(self, name), 20.0, 90.0)
+        for name in ("rate_deg_s", "return_rate_deg_s"):
+            _num("plan", name, getattr(self, name), 0.0, 7.0, lo_open=True)
+        _num("plan", "speed_m_s", self.speed_m_s, 0.0, 0.2)
+        _num("plan", "moving_s", self.moving_s, 0.0, 3600.0)
+        _num("plan", "settle_s", self.settle_s, 0.0, 60.0)
+        _num("plan", "tolerance_deg", self.tolerance_deg, 0.0, 5.0, lo_open=True)
+        _num("plan", "max_plan_s", self.max_plan_s, 0.0, 86400.0, lo_open=True)
+        if self.moving == "sweep" and self.start_deg == self.end_deg:
+            raise _bad("plan", "end_deg", self.end_deg, "a value != start_deg for a sweep")
+
+
+@dataclass(frozen=True)
+class EstimatorOptions:
+    """Options of the onboard pipeline."""
+
+    average_attitude: bool = False
+    odometry: str = "body_forward"
+    use_wheels: bool = True
+    wheel_radius_m: float = 0.091
+
+    def __post_init__(self) -> None:
+        for name in ("average_attitude", "use_wheels"):
+            if not isinstance(getattr(self, name), bool):
+                raise _bad("estimator", name, getattr(self, name), "true or false")
+        if self.odometry not in ("body_forward", "horizontal"):
+            raise _bad("estimator", "odometry", self.odometry, "'body_forward' or 'horizontal'")
+        _num("estimator", "wheel_radius_m", self.wheel_radius_m, 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class OnboardConfig:
+    """The whole onboard configuration."""
+
+    lrf: LrfDeviceConfig
+    can: CanConfig
+    output_dir: str
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
+    poll_s: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.output_dir, str) or not self.output_dir.strip():
+            raise _bad("output", "dir", self.output_dir, "a non-empty folder path")
+        _num("onboard", "poll_s", self.poll_s, 0.0, 1.0)
+
+
+_SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "estimator": EstimatorOptions}
+
+
+def _section(cls: type, table: Any, name: str) -> Any:
+    if not isinstance(table, dict):
+        raise ConfigError(f"[{name}]: expected a table, got {table!r}")
+    valid = [f.name for f in fields(cls)]
+    unknown = sorted(set(table) - set(valid))
+    if unknown:
+        raise ConfigError(f"[{name}]: unknown keys {unknown}; valid keys: {', '.join(valid)}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
+    try:
+        return cls(**values)
+    except TypeError as exc:
+        raise ConfigError(f"[{name}]: {exc}") from None
+
+
+def config_from_dict(data: dict, source: str = "<config>") -> OnboardConfig:
+    """Build the config from a parsed TOML document."""
+    known = {*_SECTIONS, "output", "onboard"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{source}: unknown tables {unknown}; valid: {', '.join(sorted(known))}")
+    for required in ("lrf", "can", "output"):
+        if required not in data:
+            raise ConfigError(f"{source}: missing table [{required}]")
+    parts = {name: _section(cls, data[name], name) for name, cls in _SECTIONS.items() if name in data}
+    output = data["output"]
+    if not isinstance(output, dict) or set(output) != {"dir"}:
+        raise ConfigError(f"{source}: [output] must have exactly the key 'dir', got {output!r}")
+    onboard = data.get("onboard", {})
+    if not isinstance(onboard, dict) or not set(onboard) <= {"poll_s"}:
+        raise ConfigError(f"{source}: [onboard] may only have 'poll_s', got {onboard!r}")
+    return OnboardConfig(output_dir=output["dir"], **parts, **onboard)
+
+
+def load_config(path: str | Path) -> OnboardConfig:
+    """Read and validate the onboard TOML file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the onboard config: {exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    return config_from_dict(data, str(path))

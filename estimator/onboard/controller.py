@@ -1,0 +1,141 @@
+"""The tilt-motor controller and drive plan: a state machine driven by the tilt samples' device time.
+
+Phases: ``to_start`` (tilt to start_deg), ``reference`` (standing sweep start -> end), ``return`` (tilt
+back to start_deg), ``moving`` (wheels driven, sweep start -> end, or hold at start_deg),
+``done``. Arrivals at the end of the reference sweep and back at the start are held for settle_s;
+the moving phase lasts moving_s of device time (the tilt stays at end_deg once it gets there).
+Each phase's interval of device time is recorded, so a scan line is given to the phase that
+contains its rotation, once the tilt samples have reached past it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from estimator.onboard.config import PlanConfig
+from estimator.protocols.samples import LRF_ROTATION_S, TiltSample
+
+SWEEPS = ("reference", "moving")
+"""Phases whose scan lines are processed."""
+
+
+@dataclass(frozen=True)
+class TiltMove:
+    """Command: turn the LRF to target_deg at rate_deg_s."""
+
+    target_deg: float
+    rate_deg_s: float
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Command: every wheel at speed_m_s."""
+
+    speed_m_s: float
+
+
+Command = TiltMove | Drive
+
+
+class SweepController:
+    """Decides the tilt and wheel commands from the measured tilt angle; records phase intervals."""
+
+    def __init__(self, plan: PlanConfig) -> None:
+        self.plan = plan
+        self.phase = "idle"
+        self.intervals: dict[str, list[float]] = {}
+        self.t_known_s = -math.inf
+        self._t_start: float | None = None
+        self._arrived_s: float | None = None
+
+    @property
+    def done(self) -> bool:
+        """True when the plan has ended."""
+        return self.phase == "done"
+
+    def start(self) -> list[Command]:
+        """The first commands: wheels stopped, tilt to the start angle."""
+        self.phase = "to_start"
+        first = self.plan.reference_start_deg if self.plan.reference else self.plan.start_deg
+        return [Drive(0.0), TiltMove(first, self.plan.return_rate_deg_s)]
+
+    def stop(self) -> list[Command]:
+        """Commands that leave the rover safe (wheels stopped); ends the plan."""
+        self._close(self.t_known_s)
+        self.phase = "done"
+        return [Drive(0.0)]
+
+    def _open(self, name: str, t_s: float) -> None:
+        self.phase = name
+        self.intervals[name] = [t_s, math.inf]
+
+    def _close(self, t_s: float) -> None:
+        interval = self.intervals.get(self.phase)
+        if interval is not None and interval[1] == math.inf:
+            interval[1] = t_s
+
+    def _at(self, angle_deg: float, target_deg: float) -> bool:
+        return abs(angle_deg - target_deg) <= self.plan.tolerance_deg
+
+    def on_tilt(self, sample: TiltSample) -> list[Command]:
+        """Advance the plan with one tilt sample; returns the commands to send now."""
+        t, angle = sample.t_s, math.degrees(sample.tilt_rad)
+        self.t_known_s = max(self.t_known_s, t)
+        if self._t_start is None:
+            self._t_start = t
+        if self.phase not in ("idle", "done") and t - self._t_start > self.plan.max_plan_s:
+            return self.stop()
+        handler = getattr(self, f"_on_{self.phase}", None)
+        return handler(t, angle) if handler else []
+
+    def _begin_sweep(self, name: str, t: float) -> list[Command]:
+        self._close(t)
+        self._open(name, t)
+        cmds: list[Command] = [Drive(self.plan.speed_m_s)] if name == "moving" else []
+        if name == "moving" and self.plan.moving == "hold":
+            return cmds
+        return [*cmds, TiltMove(self.plan.end_deg, self.plan.rate_deg_s)]
+
+    def _on_to_start(self, t: float, angle: float) -> list[Command]:
+        if not self._at(angle, self.plan.start_deg):
+            return []
+        return self._begin_sweep("reference" if self.plan.reference else "moving", t)
+
+    def _settled(self, t: float, arrived: bool) -> bool:
+        """True once the target has been held for settle_s of device time."""
+        if not arrived:
+            self._arrived_s = None
+            return False
+        if self._arrived_s is None:
+            self._arrived_s = t
+        return t - self._arrived_s >= self.plan.settle_s - 1e-9
+
+    def _on_reference(self, t: float, angle: float) -> list[Command]:
+        if not self._settled(t, self._at(angle, self.plan.end_deg)):
+            return []
+        self._arrived_s = None
+        self._close(t)
+        self._open("return", t)
+        return [TiltMove(self.plan.start_deg, self.plan.return_rate_deg_s)]
+
+    def _on_return(self, t: float, angle: float) -> list[Command]:
+        if not self._settled(t, self._at(angle, self.plan.start_deg)):
+            return []
+        self._arrived_s = None
+        return self._begin_sweep("moving", t)
+
+    def _on_moving(self, t: float, angle: float) -> list[Command]:
+        return self.stop() if t - self.intervals["moving"][0] >= self.plan.moving_s - 1e-9 else []
+
+    def phase_of_line(self, t_line_s: float) -> str | None:
+        """The phase whose interval holds the whole rotation starting at t_line_s (None: none yet/none)."""
+        t_end = t_line_s + LRF_ROTATION_S
+        for name, (t0, t1) in self.intervals.items():
+            if t0 <= t_line_s and t_end <= t1:
+                return name
+        return None
+
+    def decided(self, t_line_s: float) -> bool:
+        """True when the tilt samples reach past the line, so its phase is final."""
+        return self.done or self.t_known_s >= t_line_s + LRF_ROTATION_S

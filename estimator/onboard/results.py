@@ -1,0 +1,153 @@
+"""What the onboard program leaves in its output folder: per-line results and reconstructions (.npz),
+and summary.json with the counters (lines processed/lost, dropped frames, device statistics).
+
+Files: ``lines_<phase>.npz`` (one row per processed line), ``reconstruction_<phase>.npz``
+(Reconstruction.save_npz) for phase in reference, moving; ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from estimator.onboard.controller import SWEEPS
+from estimator.pipeline import LineResult
+from estimator.protocols.samples import LRF_ROTATION_S, LRF_STEP_S
+from estimator.reconstruction import Reconstruction
+from estimator.region import PAPER_REGION, Region
+
+SUMMARY_FILE = "summary.json"
+"""Name of the summary in the output folder."""
+
+
+def lines_file(phase: str) -> str:
+    """File name of the per-line results of one phase."""
+    return f"lines_{phase}.npz"
+
+
+def reconstruction_file(phase: str) -> str:
+    """File name of the reconstruction of one phase."""
+    return f"reconstruction_{phase}.npz"
+
+
+class LineGaps:
+    """Counts scan lines missing between consecutive received lines (by their device time)."""
+
+    def __init__(self) -> None:
+        self.last_t_s: float | None = None
+        self.lost = 0
+        self.received = 0
+        self.out_of_order = 0
+
+    def add(self, t_s: float) -> None:
+        """One received line."""
+        self.received += 1
+        if self.last_t_s is not None:
+            if t_s <= self.last_t_s:
+                self.out_of_order += 1
+                return
+            self.lost += max(0, round((t_s - self.last_t_s) / LRF_ROTATION_S) - 1)
+        self.last_t_s = t_s
+
+
+class ResultCollector:
+    """Per-phase line results and reconstructions of one run."""
+
+    def __init__(self, region: Region = PAPER_REGION) -> None:
+        self.rows: dict[str, list[LineResult]] = {phase: [] for phase in SWEEPS}
+        self.reconstructions = {phase: Reconstruction(region) for phase in SWEEPS}
+
+    def add(self, phase: str, result: LineResult) -> None:
+        """One processed line of a phase."""
+        self.rows[phase].append(result)
+        t_steps = result.t_s + LRF_STEP_S * np.asarray(result.steps, dtype=float)
+        self.reconstructions[phase].add(result.points_compensated, result.points_uncompensated, t_steps)
+
+    def counts(self) -> dict[str, int]:
+        """Lines processed per phase."""
+        return {phase: len(rows) for phase, rows in self.rows.items()}
+
+    def write(self, out_dir: Path) -> dict[str, str]:
+        """Write the .npz files; returns their paths by name."""
+        paths = {}
+        for phase in SWEEPS:
+            rows = self.rows[phase]
+            path = out_dir / lines_file(phase)
+            np.savez_compressed(path, **line_arrays(rows))
+            paths[f"lines_{phase}"] = str(path)
+            rpath = out_dir / reconstruction_file(phase)
+            self.reconstructions[phase].save_npz(str(rpath))
+            paths[f"reconstruction_{phase}"] = str(rpath)
+        return paths
+
+
+def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
+    """Per-line columns (t_s, tilt_rad, roll/pitch/yaw_rad, position (N,3), travel_m, flags) and points."""
+    return {
+        "t_s": np.array([r.t_s for r in rows], dtype=float),
+        "tilt_rad": np.array([r.tilt_rad for r in rows], dtype=float),
+        "roll_rad": np.array([r.attitude.roll for r in rows], dtype=float),
+        "pitch_rad": np.array([r.attitude.pitch for r in rows], dtype=float),
+        "yaw_rad": np.array([r.attitude.yaw for r in rows], dtype=float),
+        "position_m": np.array([r.pose.position for r in rows], dtype=float).reshape(-1, 3),
+        "travel_m": np.array([r.pose.travel_m for r in rows], dtype=float),
+        "attitude_changed": np.array([r.attitude_changed for r in rows], dtype=bool),
+        "pose_held": np.array([r.pose_held for r in rows], dtype=bool),
+        "n_valid": np.array([len(r.steps) for r in rows], dtype=np.int64),
+        **_point_columns(rows),
+    }
+
+
+def _point_columns(rows: list[LineResult]) -> dict[str, np.ndarray]:
+    """The lines' valid points concatenated, with their step number and row index."""
+    if not rows:
+        return {"points_compensated": np.empty((0, 3)), "points_uncompensated": np.empty((0, 3)),
+                "steps": np.empty(0, np.int64), "row": np.empty(0, np.int64)}
+    return {
+        "points_compensated": np.concatenate([r.points_compensated for r in rows]).reshape(-1, 3),
+        "points_uncompensated": np.concatenate([r.points_uncompensated for r in rows]).reshape(-1, 3),
+        "steps": np.concatenate([np.asarray(r.steps, dtype=np.int64) for r in rows]),
+        "row": np.concatenate([np.full(len(r.steps), i, np.int64) for i, r in enumerate(rows)]),
+    }
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
+    """Write summary.json (non-finite numbers become null)."""
+    path = out_dir / SUMMARY_FILE
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(_clean(summary), indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def load_lines(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
+    """Read back the per-line results of one phase."""
+    with np.load(Path(out_dir) / lines_file(phase)) as data:
+        return {k: data[k] for k in data.files}
+
+
+def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
+    """Read back the reconstruction arrays of one phase (compensated, uncompensated, line, t_s)."""
+    with np.load(Path(out_dir) / reconstruction_file(phase)) as data:
+        return {k: data[k] for k in data.files}
+
+
+def load_summary(out_dir: str | Path) -> dict[str, Any]:
+    """Read back summary.json."""
+    return json.loads((Path(out_dir) / SUMMARY_FILE).read_text(encoding="utf-8"))
