@@ -92,9 +92,18 @@ def level_points(
     roll: float,
     pitch: float,
     yaw: float = 0.0,
+    pivot: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Attitude compensation (equation 1): rover-frame points (N,3) turned into the level frame."""
-    return apply(level_from_rover(roll, pitch, yaw), points_rover)
+    """Attitude compensation (equation 1): rover-frame points (N,3) turned into the level frame.
+
+    ``pivot`` (a rover-frame point, default the origin) is the point the rotation turns about:
+    ``R (p - pivot) + pivot``.
+    """
+    rot = level_from_rover(roll, pitch, yaw)
+    if pivot is None:
+        return apply(rot, points_rover)
+    centre = np.asarray(pivot, dtype=float).reshape(3)
+    return apply(rot, np.asarray(points_rover, dtype=float) - centre) + centre
 
 
 @dataclass(frozen=True, eq=False)
