@@ -30,7 +30,7 @@ LRF_TOO_NEAR_MM = 2
 
 @dataclass(frozen=True, eq=False)
 class ScanLine:
-    """One pan rotation of the LRF: ranges of consecutive steps, time of ``first_step``."""
+    """One pan rotation of the LRF: ranges from ``first_step`` on; ``t_s`` is the time of step 0."""
 
     t_s: float
     ranges_mm: np.ndarray
