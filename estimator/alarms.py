@@ -1,0 +1,97 @@
+"""Stuck-risk alarms on the slip ratio: caution, warning, stuck; debounced, with hysteresis, device time only."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class Level(IntEnum):
+    """Stuck-risk levels, ordered."""
+
+    NONE = 0
+    CAUTION = 1
+    WARNING = 2
+    STUCK = 3
+
+
+@dataclass(frozen=True)
+class AlarmConfig:
+    """Thresholds on the slip ratio, persistence before raising/clearing, and the clearing hysteresis."""
+
+    caution: float = 0.3
+    warning: float = 0.5
+    stuck: float = 0.9
+    persist_s: float = 0.3
+    clear_persist_s: float = 1.0
+    hysteresis: float = 0.05
+
+    def __post_init__(self) -> None:
+        from estimator.errors import ConfigError
+
+        for name, v in self.__dict__.items():
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"AlarmConfig.{name}={v!r}: must be a finite number >= 0")
+        if not self.caution < self.warning < self.stuck:
+            raise ConfigError(
+                f"AlarmConfig thresholds caution={self.caution}, warning={self.warning}, stuck={self.stuck}: "
+                "must increase strictly"
+            )
+        if self.hysteresis >= self.caution:
+            raise ConfigError(f"AlarmConfig.hysteresis={self.hysteresis!r}: must be below caution")
+
+    def threshold(self, level: Level) -> float:
+        """Raising threshold of a level."""
+        return {Level.CAUTION: self.caution, Level.WARNING: self.warning, Level.STUCK: self.stuck}[level]
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """A change of stuck-risk level: the value that caused it and the threshold it crossed."""
+
+    t_s: float
+    level: Level
+    value: float
+    threshold: float
+    sigma: float
+
+
+class StuckAlarm:
+    """Debounced level machine: a level rises after its condition held persist_s, falls after clear_persist_s."""
+
+    def __init__(self, config: AlarmConfig | None = None) -> None:
+        self.config = config or AlarmConfig()
+        self.level = Level.NONE
+        self._since: dict[Level, float] = {}
+        self._below_since: dict[Level, float] = {}
+
+    def update(self, t_s: float, value: float, sigma: float = math.nan) -> list[Alarm]:
+        """Feed one slip value at device time t_s; returns the level changes it caused (maybe none)."""
+        if not math.isfinite(value):
+            return []
+        cfg = self.config
+        events = []
+        for lvl in (Level.CAUTION, Level.WARNING, Level.STUCK):
+            thr = cfg.threshold(lvl)
+            if value >= thr:
+                self._since.setdefault(lvl, t_s)
+            else:
+                self._since.pop(lvl, None)
+            if value < thr - cfg.hysteresis:
+                self._below_since.setdefault(lvl, t_s)
+            else:
+                self._below_since.pop(lvl, None)
+        raised = [lvl for lvl, t0 in self._since.items() if t_s - t0 >= cfg.persist_s and lvl > self.level]
+        if raised:
+            self.level = max(raised)
+            events.append(Alarm(t_s, self.level, value, cfg.threshold(self.level), sigma))
+            return events
+        while self.level > Level.NONE:
+            t0 = self._below_since.get(self.level)
+            if t0 is None or t_s - t0 < cfg.clear_persist_s:
+                break
+            cleared = self.level
+            self.level = Level(self.level - 1)
+            events.append(Alarm(t_s, self.level, value, cfg.threshold(cleared) - cfg.hysteresis, sigma))
+        return events

@@ -1,0 +1,66 @@
+"""Reference map: crossing profiles, height grid and coverage against an analytic terrain."""
+
+import numpy as np
+import pytest
+
+from estimator.errors import ConfigError
+from estimator.refmap import RefMapConfig, ReferenceMap
+from tests.estimator.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
+
+
+@pytest.fixture(scope="module")
+def world():
+    ter = Terrain.random(3)
+    p0 = pose_on(ter, 0.0, 0.0)
+    lines = reference_lines(ter, p0, np.random.default_rng(3), Sensor(0.0))
+    return ter, p0, ReferenceMap.from_lines(lines, RefMapConfig(smooth_points=1))
+
+
+def test_height_matches_terrain(world):
+    ter, p0, rm = world
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(-1.2, 1.2, 500), rng.uniform(1.0, 3.0, 500)
+    err = rm.height(x, y) - (ter.z(x + p0.x, y + p0.y) - p0.z)
+    assert np.isfinite(err).mean() > 0.95
+    assert np.nanmedian(np.abs(err)) < 0.002
+
+
+def test_profiles_sorted_and_on_terrain(world):
+    ter, p0, rm = world
+    py, pz = rm.profiles(np.array([-0.5, 0.0, 0.7]))
+    assert py.shape == (3, rm.n_lines)
+    for j, x in enumerate([-0.5, 0.0, 0.7]):
+        ok = np.isfinite(py[j])
+        assert ok.sum() > 100
+        assert np.all(np.diff(py[j][ok]) >= 0)
+        assert not np.isfinite(py[j][ok.sum():]).any()
+        near = ok & (py[j] < 3.0)
+        z_true = ter.z(x + p0.x, py[j][near] + p0.y) - p0.z
+        assert np.median(np.abs(pz[j][near] - z_true)) < 0.003
+
+
+def test_covers(world):
+    _, _, rm = world
+    assert rm.covers(np.array([0.0]), np.array([2.0]))[0]
+    assert not rm.covers(np.array([0.0]), np.array([-3.0]))[0]
+    assert not rm.covers(np.array([50.0]), np.array([2.0]))[0]
+
+
+def test_gradient_matches_finite_difference(world):
+    _, _, rm = world
+    x, y = np.array([0.31]), np.array([1.83])
+    _, gx, gy = rm.height_grad(x, y)
+    h = 1e-3
+    assert gy[0] == pytest.approx((rm.height(x, y + h) - rm.height(x, y - h))[0] / (2 * h), abs=0.05)
+    assert gx[0] == pytest.approx((rm.height(x + h, y) - rm.height(x - h, y))[0] / (2 * h), abs=0.05)
+
+
+@pytest.mark.parametrize("field,value", [("cell_m", 0.0), ("cell_m", 1.0), ("max_gap_x_m", -1.0), ("smooth_points", 2)])
+def test_bad_config(field, value):
+    with pytest.raises(ConfigError, match=field):
+        RefMapConfig(**{field: value})
+
+
+def test_empty_lines_rejected():
+    with pytest.raises(ConfigError):
+        ReferenceMap.from_lines([np.full((761, 3), np.nan)])
