@@ -1,0 +1,65 @@
+"""Helpers shared by the paper reproductions: arguments, derived seeds, checks and printed tables."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from estimator.errors import ConfigError
+
+
+def seeds_of(args: argparse.Namespace | None, default: int) -> int:
+    """Number of seeds from ``args.seeds`` (None: the default); ConfigError if below 1."""
+    value = getattr(args, "seeds", None) if args is not None else None
+    n = default if value is None else value
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ConfigError(f"seeds={n!r}: must be an integer >= 1")
+    return n
+
+
+def out_dir_of(args: argparse.Namespace | None, default: str | Path | None = None) -> Path | None:
+    """Output folder from ``args.out`` (or the default; None: write no files)."""
+    value = getattr(args, "out", None) if args is not None else None
+    if value is None:
+        return Path(default) if default is not None else None
+    return Path(value)
+
+
+def sub_seed(*parts: int) -> int:
+    """A 32-bit seed derived deterministically from integers (seed index, case, ...)."""
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1, np.uint32)[0])
+
+
+def within_fraction(value: float, reference: float, fraction: float) -> bool:
+    """True when value lies within +-fraction of the reference."""
+    return bool(abs(value - reference) <= fraction * abs(reference))
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A plain text table, columns right-aligned; floats with 2 decimals."""
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.2f}"
+        return str(v)
+    cells = [[cell(v) for v in row] for row in rows]
+    widths = [max(len(h), *(len(r[i]) for r in cells)) for i, h in enumerate(headers)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(headers, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
+    return "\n".join(lines)
+
+
+def print_block(title: str, text: str, stream: TextIO | None = None) -> None:
+    """Print a titled block (to stdout by default)."""
+    out = stream or sys.stdout
+    print(f"\n{title}\n{text}", file=out)
+
+
+def checks_passed(checks: dict[str, bool]) -> bool:
+    """True when every check is true."""
+    return bool(checks) and all(bool(v) for v in checks.values())
