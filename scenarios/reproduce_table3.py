@@ -76,7 +76,7 @@ class Table3Config:
             if not 20.0 <= value <= 90.0:
                 raise ConfigError(f"Table3Config.{name}={value!r}: allowed 20..90 deg")
         if self.tilt_from_deg == self.tilt_to_deg:
-            raise ConfigError(f"Table3Config.tilt_to_deg={self.tilt_to_deg!r}: must differ from tilt_from'")
+            raise ConfigError(f"Table3Config.tilt_to_deg={self.tilt_to_deg!r}: must differ")
         if not 0 < self.rate_deg_s <= 7.0:
             raise ConfigError(f"Table3Config.rate_deg_s={self.rate_deg_s!r}: allowed (0, 7] deg/s")
 
