@@ -14,10 +14,13 @@ import logging
 import signal
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from estimator.errors import ConfigError, PortError, RoverError
 from estimator.odometry import OdometryConfig
@@ -73,6 +76,7 @@ class OnboardApp:
         self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
                          "device_errors": 0, "samples": 0}
         self.stopped_by = "plan"
+        self.receive_times: list[tuple[float, float]] = []
 
     def _send(self, commands: Sequence[Any]) -> None:
         for cmd in commands:
@@ -90,6 +94,9 @@ class OnboardApp:
             self.pipeline.add(sample)
             if isinstance(sample, TiltSample):
                 self._send(self.controller.on_tilt(sample))
+        if lines and self.cfg.record_receive_times:
+            now = time.monotonic()  # latency benchmark only; data time is the device time
+            self.receive_times.extend((line.t_s, now) for line in lines)
         for line in lines:
             self.counters["lines_received"] += 1
             self.gaps.add(line.t_s)
@@ -153,6 +160,9 @@ class OnboardApp:
         out = Path(self.cfg.output_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = self.collector.write(out)
+        if self.cfg.record_receive_times:
+            np.savez_compressed(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
+            paths["receive_times"] = str(out / "receive_times.npz")
         summary = self.summary()
         summary["files"] = paths
         write_summary(out, summary)

@@ -92,6 +92,7 @@ class PlanConfig:
     end_deg: float = 20.0
     rate_deg_s: float = 7.0
     return_rate_deg_s: float = 7.0
+    """Rate of the reference sweep and of the moves to the start angle (the motor limit)."""
     speed_m_s: float = 0.02
     moving_s: float = 10.0
     settle_s: float = 0.2
@@ -144,8 +145,12 @@ class OnboardConfig:
     plan: PlanConfig = field(default_factory=PlanConfig)
     estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
     poll_s: float = 0.005
+    record_receive_times: bool = False
+    """Benchmarks only: note the monotonic clock when each line is decoded (never used as data time)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.record_receive_times, bool):
+            raise _bad("onboard", "record_receive_times", self.record_receive_times, "true or false")
         if not isinstance(self.output_dir, str) or not self.output_dir.strip():
             raise _bad("output", "dir", self.output_dir, "a non-empty folder path")
         _num("onboard", "poll_s", self.poll_s, 0.0, 1.0)
@@ -182,8 +187,8 @@ def config_from_dict(data: dict, source: str = "<config>") -> OnboardConfig:
     if not isinstance(output, dict) or set(output) != {"dir"}:
         raise ConfigError(f"{source}: [output] must have exactly the key 'dir', got {output!r}")
     onboard = data.get("onboard", {})
-    if not isinstance(onboard, dict) or not set(onboard) <= {"poll_s"}:
-        raise ConfigError(f"{source}: [onboard] may only have 'poll_s', got {onboard!r}")
+    if not isinstance(onboard, dict) or not set(onboard) <= {"poll_s", "record_receive_times"}:
+        raise ConfigError(f"{source}: [onboard] may only have poll_s, record_receive_times; got {onboard!r}")
     return OnboardConfig(output_dir=output["dir"], **parts, **onboard)
 
 

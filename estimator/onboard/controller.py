@@ -92,13 +92,16 @@ class SweepController:
     def _begin_sweep(self, name: str, t: float) -> list[Command]:
         self._close(t)
         self._open(name, t)
-        cmds: list[Command] = [Drive(self.plan.speed_m_s)] if name == "moving" else []
-        if name == "moving" and self.plan.moving == "hold":
+        if name == "reference":
+            return [TiltMove(self.plan.reference_end_deg, self.plan.return_rate_deg_s)]
+        cmds: list[Command] = [Drive(self.plan.speed_m_s)]
+        if self.plan.moving == "hold":
             return cmds
         return [*cmds, TiltMove(self.plan.end_deg, self.plan.rate_deg_s)]
 
     def _on_to_start(self, t: float, angle: float) -> list[Command]:
-        if not self._at(angle, self.plan.start_deg):
+        first = self.plan.reference_start_deg if self.plan.reference else self.plan.start_deg
+        if not self._at(angle, first):
             return []
         return self._begin_sweep("reference" if self.plan.reference else "moving", t)
 
@@ -112,7 +115,7 @@ class SweepController:
         return t - self._arrived_s >= self.plan.settle_s - 1e-9
 
     def _on_reference(self, t: float, angle: float) -> list[Command]:
-        if not self._settled(t, self._at(angle, self.plan.end_deg)):
+        if not self._settled(t, self._at(angle, self.plan.reference_end_deg)):
             return []
         self._arrived_s = None
         self._close(t)
