@@ -27,26 +27,30 @@ class PoseHistory:
 
     def __init__(self, capacity: int) -> None:
         self.capacity = capacity
-        self._t = np.zeros(capacity)
-        self._pos = np.zeros((capacity, 3))
-        self._quat = np.zeros((capacity, 4))
+        # Each sample is written twice (at i and i + capacity), so the last ``capacity`` samples
+        # are always one contiguous view, oldest first, without copying.
+        self._t = np.zeros(2 * capacity)
+        self._pos = np.zeros((2 * capacity, 3))
+        self._quat = np.zeros((2 * capacity, 4))
         self._n = 0
 
     def append(self, t_s: float, pos: tuple, quat: tuple) -> None:
         """Store the base pose at one step (times must increase)."""
         i = self._n % self.capacity
-        self._t[i] = t_s
-        self._pos[i] = pos
-        self._quat[i] = quat
+        for j in (i, i + self.capacity):
+            self._t[j] = t_s
+            self._pos[j] = pos
+            self._quat[j] = quat
         self._n += 1
 
     def _ordered(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stored arrays, oldest first."""
+        """Stored arrays, oldest first (views)."""
         if self._n <= self.capacity:
             sl = slice(0, self._n)
-            return self._t[sl], self._pos[sl], self._quat[sl]
-        order = np.roll(np.arange(self.capacity), -(self._n % self.capacity))
-        return self._t[order], self._pos[order], self._quat[order]
+        else:
+            start = self._n % self.capacity
+            sl = slice(start, start + self.capacity)
+        return self._t[sl], self._pos[sl], self._quat[sl]
 
     @property
     def span_s(self) -> tuple[float, float]:

@@ -1,0 +1,121 @@
+"""Direct-mode speed: a moving rover with a full 10 s tilt sweep (200 lines of 761 rays), one core.
+
+Prints one JSON object: the real-time factor of the moving sweep (simulated seconds per wall
+second) and where the wall time goes (physics, each sensor model, the onboard pipeline), as
+medians over repeated runs in this one process. The process is pinned to one core; the CPU-time
+factor is the one to quote when other work shares the machine. Run: .venv/bin/python benchmarks/bench_direct_sim.py
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from scenarios.loader import loads_scenario  # noqa: E402
+from scenarios.runner_direct import pipeline_config  # noqa: E402
+from scenarios.setup_world import build_bench, drive_schedule  # noqa: E402
+
+from estimator.pipeline import Pipeline  # noqa: E402
+
+SCENARIO = """
+[scenario]
+name = "bench_moving_sweep"
+duration_s = 10.0
+seed = 3
+mode = "direct"
+[terrain]
+kind = "undulating"
+[tilt]
+reference = "none"
+plan = "sweep"
+start_deg = 90.0
+end_deg = 20.0
+[attitude_error]
+mode = "uniform"
+bound_deg = 1.0
+[lrf]
+noise_mm = 10.0
+"""
+
+
+class Timed:
+    """Wraps a sensor model and adds up the wall time of its updates."""
+
+    def __init__(self, sensor: object) -> None:
+        self.sensor, self.wall_s = sensor, 0.0
+
+    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list:
+        """The wrapped sensor's update, timed."""
+        t0 = time.perf_counter()
+        out = self.sensor.update(world, t_prev_s, t_now_s)
+        self.wall_s += time.perf_counter() - t0
+        return out
+
+
+def one_run() -> dict:
+    """Build the world (not timed), then time the moving sweep part by part."""
+    scn = loads_scenario(SCENARIO)
+    bench = build_bench(scn)
+    world = bench.world
+    world.sensors = [Timed(s) for s in world.sensors]
+    pipeline = Pipeline(pipeline_config(scn))
+    start, end = bench.timeline.move_start_s, bench.timeline.move_end_s
+    while world.clock.t_s < start - 0.5 * world.dt_s:  # tilt to the start angle, standing
+        world.step()
+        world.drain()
+    wall_est = 0.0
+    lines = 0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while world.clock.t_s < end - 0.5 * world.dt_s:
+        drive_schedule(bench)
+        world.step()
+        t1 = time.perf_counter()
+        for sample in world.drain():
+            pipeline.add(sample)
+        lines += len(pipeline.drain_results())
+        wall_est += time.perf_counter() - t1
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sensors = {type(s.sensor).__name__: s.wall_s for s in world.sensors}
+    bench.close()
+    sensor_total = sum(sensors.values())
+    return {"wall_s": wall, "cpu_s": cpu, "sim_s": end - start, "lines": lines, "estimator_s": wall_est,
+            "sensors_s": sensors, "physics_and_world_s": wall - wall_est - sensor_total}
+
+
+def main(repeats: int = 5) -> dict:
+    """Median over runs; pinned to one core."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    runs = [one_run() for _ in range(repeats)]
+    med = statistics.median
+    wall = med(r["wall_s"] for r in runs)
+    sensor_names = runs[0]["sensors_s"].keys()
+    out = {
+        "benchmark": "direct_sim_moving_sweep",
+        "repeats": repeats,
+        "sim_s": runs[0]["sim_s"],
+        "scan_lines": runs[0]["lines"],
+        "rays_per_line": 761,
+        "wall_s_median": wall,
+        "real_time_factor_median": runs[0]["sim_s"] / wall,
+        "real_time_factor_min": min(r["sim_s"] / r["wall_s"] for r in runs),
+        "cpu_s_median": med(r["cpu_s"] for r in runs),
+        "real_time_factor_cpu_median": runs[0]["sim_s"] / med(r["cpu_s"] for r in runs),
+        "target_real_time_factor": 10.0,
+        "where_the_time_goes_s_median": {
+            "physics_and_world": med(r["physics_and_world_s"] for r in runs),
+            **{f"sensor_{n}": med(r["sensors_s"][n] for r in runs) for n in sensor_names},
+            "onboard_pipeline": med(r["estimator_s"] for r in runs),
+        },
+    }
+    out["meets_target"] = out["real_time_factor_median"] >= 10.0
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(), indent=2))
