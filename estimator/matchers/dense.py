@@ -32,6 +32,7 @@ class DenseConfig:
     sigma_inflation: float = 3.0
     degenerate_sigma_m: float = 0.01
     smooth_points: int = 5
+    min_contrast: float = 0.4
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
@@ -101,6 +102,12 @@ class DenseMatcher(Matcher):
         cost = np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf)
         if not np.isfinite(cost).any():
             raise NoEstimate("line falls outside the reference map over the whole search range")
+        fin = cost[np.isfinite(cost)]
+        self.last_contrast = float((np.median(fin) - fin.min()) / max(fin.min(), 1e-6))
+        if self.last_contrast < cfg.min_contrast:
+            raise NoEstimate(
+                f"degenerate terrain: too little relief along Y (cost contrast {self.last_contrast:.2f})"
+            )
         return [(ys[k], -a[k]) for k in _minima(cost, cfg.starts)]
 
     def _refine(self, pts, refmap, prior, y0, z0):
