@@ -60,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=MODES, help="override scenario.mode")
     run.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
                      help="HIL pace: simulated seconds per wall second (default 1.0)")
+    devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
+    devices.add_argument("--scenario", default="flat_standing", metavar="NAME_OR_FILE",
+                         help="library name or path to a .toml file (default flat_standing)")
+    devices.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
+                         help="pace: simulated seconds per wall second (default 1.0)")
     reproduce = sub.add_parser("reproduce", help="reproduce a result of the paper")
     reproduce.add_argument("name", metavar="NAME")
     reproduce.add_argument("--json", type=Path, metavar="FILE", help="write the result here")
@@ -74,7 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INPUT
-    commands = {"list": cmd_list, "check": cmd_check, "run": cmd_run, "reproduce": cmd_reproduce}
+    commands = {"list": cmd_list, "check": cmd_check, "run": cmd_run, "reproduce": cmd_reproduce,
+                "devices": cmd_devices}
     return commands[args.command](args)
 
 
@@ -179,6 +185,17 @@ def print_verdict(result: RunResult, paths: Mapping[str, Path], stream: TextIO |
         print(f"  {name}: {path}", file=out)
     for name, value in result.outputs.items():
         print(f"  {name}: {value}", file=out)
+
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    """Serve the world and devices of a scenario (scenarios.devices_cmd); 2 on bad input."""
+    from scenarios.devices_cmd import cmd_devices as serve_devices
+
+    try:
+        return serve_devices(args)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
