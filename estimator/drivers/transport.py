@@ -1,0 +1,32 @@
+"""Byte ports chosen by URL (pyserial's ``serial_for_url``): a pty/tty path, ``socket://host:port``, ``loop://``."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+
+import serial
+
+from estimator.errors import ConfigError, PortError
+
+
+def open_port(url: str, *, timeout_s: float, baudrate: int = 115200, name: str = "port") -> serial.SerialBase:
+    """An open pyserial port for ``url`` (read timeout ``timeout_s``); PortError names device and URL."""
+    if not isinstance(url, str) or not url:
+        raise ConfigError(f"{name}: url={url!r}: must be a non-empty string (path, socket://, loop://)")
+    if not (isinstance(timeout_s, int | float) and math.isfinite(timeout_s) and timeout_s >= 0):
+        raise ConfigError(f"{name}: timeout_s={timeout_s!r}: must be a finite number >= 0")
+    if not isinstance(baudrate, int) or baudrate <= 0:
+        raise ConfigError(f"{name}: baudrate={baudrate!r}: must be an int > 0")
+    try:
+        return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout_s, write_timeout=1.0)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise PortError(f"{name}: cannot open {url!r}: {exc}") from exc
+
+
+def close_quietly(port: serial.SerialBase | None) -> None:
+    """Close a port, ignoring the errors of a port that already vanished."""
+    if port is None:
+        return
+    with contextlib.suppress(serial.SerialException, OSError):
+        port.close()
