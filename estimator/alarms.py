@@ -1,4 +1,4 @@
-"""Stuck-risk alarms on the slip ratio: caution, warning, stuck; debounced, with hysteresis, device time only."""
+"""Stuck-risk alarms on the slip ratio: caution, warning, stuck; debounced, device time only."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ class Alarm:
 
 
 class StuckAlarm:
-    """Debounced level machine: a level rises after its condition held persist_s, falls after clear_persist_s."""
+    """Debounced levels: rise after the condition held persist_s, fall after clear_persist_s."""
 
     def __init__(self, config: AlarmConfig | None = None) -> None:
         self.config = config or AlarmConfig()

@@ -19,7 +19,7 @@ def _check_count(n_features: int) -> None:
 
 
 def f1_segments(points: np.ndarray, n_features: int) -> np.ndarray:
-    """F-1: split the valid points (line order, XZ projection) into n/2 equal-count segments; max and min Z of each."""
+    """F-1: n/2 equal-count segments of the valid points (line order, XZ); max and min Z of each."""
     _check_count(n_features)
     valid = np.flatnonzero(np.isfinite(points).all(axis=1))
     n_seg = n_features // 2

@@ -80,7 +80,7 @@ def search_margin_m(points: np.ndarray, error_rad: float) -> float:
 
 
 def search_range(points: np.ndarray, prior: MatchPrior, config: MatchConfig) -> tuple[float, float]:
-    """Delta'_y: full slip (previous Y) to no slip (previous + commanded), widened by sensor and prior errors."""
+    """Delta'_y: full slip (previous Y) to no slip (+ commanded), widened by sensor and prior errors."""
     err = np.deg2rad(config.attitude_error_deg + config.tilt_error_deg)
     m = search_margin_m(points, err) + config.prior_error_m
     lo, hi = sorted((prior.y_m, prior.y_m + prior.d_cmd_m))

@@ -38,7 +38,9 @@ class RefMapConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.smooth_points, int) or self.smooth_points < 1 or self.smooth_points % 2 == 0:
-            raise ConfigError(f"RefMapConfig.smooth_points={self.smooth_points!r}: must be an odd integer >= 1")
+            raise ConfigError(
+                f"RefMapConfig.smooth_points={self.smooth_points!r}: must be an odd integer >= 1"
+            )
         for name in ("cell_m", "max_gap_x_m", "max_gap_y_m", "limit_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -47,7 +49,9 @@ class RefMapConfig:
             raise ConfigError(f"RefMapConfig.cell_m={self.cell_m!r}: must be <= 0.2 m")
 
 
-def _rowwise_interp(xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float) -> list[np.ndarray]:
+def _rowwise_interp(
+    xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float
+) -> list[np.ndarray]:
     """Interpolate each row's (xp, fp) at that row's queries xq (R, Q); NaN outside or across gaps.
 
     xp (R, N) rows sorted ascending, padded with NaN at the end.

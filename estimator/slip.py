@@ -42,7 +42,7 @@ def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, sigma_m: float
 
 @dataclass(frozen=True)
 class SlipFilterConfig:
-    """Kalman filter on [travel, speed, acceleration]: white jerk noise (m/s^3/sqrt(Hz)), measurement floor."""
+    """Kalman filter on [travel, speed, acceleration]: white jerk noise, measurement floor."""
 
     jerk_noise: float = 2e-4
     sigma_floor_m: float = 0.001
@@ -85,7 +85,9 @@ class SlipFilter:
             self._travel += est.d_m
         if self._x is None or not math.isfinite(self._t) or t - self._t > self.config.gap_reset_s:
             if not est.valid:
-                return SlipEstimate(t, math.nan, math.nan, math.nan, math.nan, False, "no travel estimate yet")
+                return SlipEstimate(
+                    t, math.nan, math.nan, math.nan, math.nan, False, "no travel estimate yet"
+                )
             self._x = np.array([self._travel, v_cmd_mps, 0.0])
             v_scale = max(v_cmd_mps, self.config.v_min_mps)
             self._p = np.diag([est.sigma_m**2, (0.5 * v_scale) ** 2, (0.05 * v_scale) ** 2])
@@ -101,7 +103,11 @@ class SlipFilter:
         """Constant-acceleration prediction with white-jerk process noise."""
         f = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
         q = self.config.jerk_noise**2 * np.array(
-            [[dt**5 / 20, dt**4 / 8, dt**3 / 6], [dt**4 / 8, dt**3 / 3, dt**2 / 2], [dt**3 / 6, dt**2 / 2, dt]]
+            [
+                [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+                [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+                [dt**3 / 6, dt**2 / 2, dt],
+            ]
         )
         self._x = f @ self._x
         self._p = f @ self._p @ f.T + q
@@ -123,7 +129,10 @@ class SlipFilter:
 
 
 def step_delay_s(
-    config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = 0.05, sigma_m: float = 0.003
+    config: SlipFilterConfig | None = None,
+    v_cmd_mps: float = 0.02,
+    dt_s: float = 0.05,
+    sigma_m: float = 0.003,
 ) -> float:
     """Detection delay: time for the noise-free filter's slip to cross 0.5 after a true slip step 0 -> 1."""
     f = SlipFilter(config)
@@ -133,7 +142,7 @@ def step_delay_s(
         t += dt_s
         x += v_cmd_mps * dt_s
     t_step = t - dt_s
-    for k in range(int(60 / dt_s)):
+    for _ in range(int(60 / dt_s)):
         s = f.update(TravelEstimate(t, x, 0.0, sigma_m, True), v_cmd_mps)
         if s.slip >= 0.5:
             return t - t_step

@@ -1,4 +1,4 @@
-"""The project's matcher: all points of the line, coarse 1-D search in Y, robust Gauss-Newton on (y, z, attitude)."""
+"""The project's matcher: all points, coarse search in Y, robust Gauss-Newton on (y, z, attitude)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def _rotation(a: float, b: float, g: float) -> np.ndarray:
 
 
 class DenseMatcher(Matcher):
-    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with attitude priors."""
+    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, roll, yaw (attitude priors)."""
 
     name = "dense"
 
@@ -77,7 +77,9 @@ class DenseMatcher(Matcher):
             raise NoEstimate("refinement left too few points on the reference map")
         _, theta, sigma_formal, sigma = best
         if sigma_formal > self.config.degenerate_sigma_m:
-            raise NoEstimate(f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)")
+            raise NoEstimate(
+                f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)"
+            )
         return float(theta[0]), float(sigma), float(theta[1])
 
     def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, float]]:
@@ -125,7 +127,9 @@ class DenseMatcher(Matcher):
                 return None
             r = (qz - h)[m]
             hx, hy, p = hx[m], hy[m], q0[m]
-            jac = np.column_stack([-hy, np.ones_like(hy), -p[:, 0] - hx * p[:, 2], hx * p[:, 1] - hy * p[:, 0]])
+            jac = np.column_stack(
+                [-hy, np.ones_like(hy), -p[:, 0] - hx * p[:, 2], hx * p[:, 1] - hy * p[:, 0]]
+            )
             wgt = 1.0 / (1.0 + (r / c) ** 2)
             s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - 4, 1)), 1e-8)
             lam = np.array([1e-9, 1e-9, 1, 1]) * s2 / s_att**2

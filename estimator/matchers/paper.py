@@ -70,7 +70,7 @@ def _parabola(cost: np.ndarray, k: int) -> float:
 
 
 class FeatureCrossingMatcher(Matcher):
-    """M-1: for each feature, where its Z meets the crossing profile in Delta'_y; consistent candidates, mean."""
+    """M-1: per feature, where its Z meets the crossing profile in Delta'_y; consistent candidates, mean."""
 
     name = "M1"
 

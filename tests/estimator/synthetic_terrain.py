@@ -1,4 +1,4 @@
-"""Synthetic terrain and a vectorised LRF ray caster for the slip tests (independent of estimator geometry)."""
+"""Synthetic terrain and a vectorised LRF ray caster for the slip tests (no estimator geometry)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,12 @@ class Terrain:
         waves = np.column_stack([amp, kk * np.cos(angle), kk * np.sin(angle), rng.uniform(0, 2 * np.pi, k)])
         h = rng.uniform(0.05, bump_m, n_bumps) * rng.choice([1.0, 1.0, 1.0, -0.5], n_bumps)
         bumps = np.column_stack(
-            [h, rng.uniform(-2.2, 2.2, n_bumps), rng.uniform(1.0, 4.5, n_bumps), rng.uniform(0.15, 0.4, n_bumps)]
+            [
+                h,
+                rng.uniform(-2.2, 2.2, n_bumps),
+                rng.uniform(1.0, 4.5, n_bumps),
+                rng.uniform(0.15, 0.4, n_bumps),
+            ]
         )
         return cls(float(sx), float(sy), waves, bumps)
 

@@ -40,7 +40,7 @@ def test_clears_with_hysteresis():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ramp_alarm_times(seed):
-    t, _, est = run(seed, ramp)
+    _, _, est = run(seed, ramp)
     a = StuckAlarm()
     events = [e for e in (ev for x in est for ev in a.update(x.t_s, x.slip, x.sigma))]
     first = {lvl: min((e.t_s for e in events if e.level == lvl), default=np.inf) for lvl in Level}

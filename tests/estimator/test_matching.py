@@ -1,4 +1,4 @@
-"""Matchers M-1, M-2 and dense on synthetic terrain: accuracy relations, robustness and flagged no-estimates."""
+"""Matchers M-1, M-2 and dense on synthetic terrain: accuracy, robustness, flagged no-estimates."""
 
 import dataclasses
 
@@ -9,7 +9,14 @@ from estimator.errors import ConfigError
 from estimator.matchers.dense import DenseConfig
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import LevelLine, ReferenceMap
-from tests.estimator.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines, scan_line, truth_offset
+from tests.estimator.synthetic_terrain import (
+    Sensor,
+    Terrain,
+    pose_on,
+    reference_lines,
+    scan_line,
+    truth_offset,
+)
 
 NOISE_M = 0.002
 
@@ -69,8 +76,12 @@ def test_more_features_help_m2_and_ten_is_enough(worlds):
 @pytest.mark.parametrize("name", ["M2", "dense"])
 def test_error_grows_with_tilt(worlds, name):
     ms = {name: get_matcher(name)}
-    near = np.concatenate([_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(40, 42))[name] for w in worlds])
-    far = np.concatenate([_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(68, 70))[name] for w in worlds])
+    near = np.concatenate(
+        [_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(40, 42))[name] for w in worlds]
+    )
+    far = np.concatenate(
+        [_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(68, 70))[name] for w in worlds]
+    )
     assert _rmse(far) > _rmse(near)
 
 
@@ -93,7 +104,7 @@ def _line(points, **kw):
 
 @pytest.mark.parametrize("name", ["M1", "M2", "dense"])
 def test_bad_input_is_flagged(worlds, name):
-    ter, p0, rm = worlds[0]
+    ter, _, rm = worlds[0]
     m = get_matcher(name)
     good = scan_line(ter, pose_on(ter, 0.0, 0.0), np.deg2rad(50), np.random.default_rng(1), Sensor(0.0))
     prior = MatchPrior(0.0, 0.001)
@@ -113,14 +124,14 @@ def test_bad_input_is_flagged(worlds, name):
 
 @pytest.mark.parametrize("terrain", [Terrain.flat(), Terrain.flat(sy=0.05)])
 def test_dense_flags_degenerate_terrain(terrain):
-    ter, p0, rm = _world(0, terrain=terrain)
+    ter, _, rm = _world(0, terrain=terrain)
     line = scan_line(ter, pose_on(ter, 0.0, 0.02), np.deg2rad(50), np.random.default_rng(2), Sensor(NOISE_M))
     est = get_matcher("dense").match(line, rm, MatchPrior(0.0, 0.02))
     assert not est.valid and "degenerate" in est.reason
 
 
 def test_travel_follows_equation_3(worlds):
-    ter, p0, rm = worlds[0]
+    ter, _, rm = worlds[0]
     pose = pose_on(ter, 0.0, 0.05)
     line = scan_line(ter, pose, np.deg2rad(50), np.random.default_rng(3), Sensor(0.0))
     est = get_matcher("dense").match(line, rm, MatchPrior(0.02, 0.03))

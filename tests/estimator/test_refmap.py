@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from estimator.refmap import RefMapConfig, ReferenceMap
+from estimator.refmap import ReferenceMap, RefMapConfig
 from tests.estimator.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
 
 
@@ -33,7 +33,7 @@ def test_profiles_sorted_and_on_terrain(world):
         ok = np.isfinite(py[j])
         assert ok.sum() > 100
         assert np.all(np.diff(py[j][ok]) >= 0)
-        assert not np.isfinite(py[j][ok.sum():]).any()
+        assert not np.isfinite(py[j][ok.sum() :]).any()
         near = ok & (py[j] < 3.0)
         z_true = ter.z(x + p0.x, py[j][near] + p0.y) - p0.z
         assert np.median(np.abs(pz[j][near] - z_true)) < 0.003
@@ -55,7 +55,9 @@ def test_gradient_matches_finite_difference(world):
     assert gx[0] == pytest.approx((rm.height(x + h, y) - rm.height(x - h, y))[0] / (2 * h), abs=0.05)
 
 
-@pytest.mark.parametrize("field,value", [("cell_m", 0.0), ("cell_m", 1.0), ("max_gap_x_m", -1.0), ("smooth_points", 2)])
+@pytest.mark.parametrize(
+    "field,value", [("cell_m", 0.0), ("cell_m", 1.0), ("max_gap_x_m", -1.0), ("smooth_points", 2)]
+)
 def test_bad_config(field, value):
     with pytest.raises(ConfigError, match=field):
         RefMapConfig(**{field: value})
