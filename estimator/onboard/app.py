@@ -172,7 +172,7 @@ class OnboardApp:
         """Counters of the run: lines, phases, pipeline drops, driver statistics."""
         intervals = {k: list(v) for k, v in self.controller.intervals.items()}
         return {
-            "stopped_by": self.stopped_by, "plan_done": self.controller.phase == "done",
+            "stopped_by": self.stopped_by, "plan_done": self.stopped_by == "plan" and self.controller.done,
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             **self.counters, "pipeline": dict(self.pipeline.stats),

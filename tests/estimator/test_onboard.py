@@ -1,0 +1,170 @@
+"""The onboard program: config loading, the sweep controller, the main loop over fake drivers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator.errors import ConfigError, PortError
+from estimator.onboard.app import OnboardApp
+from estimator.onboard.config import (
+    CanConfig,
+    LrfDeviceConfig,
+    OnboardConfig,
+    PlanConfig,
+    config_from_dict,
+    load_config,
+)
+from estimator.onboard.controller import Drive, SweepController, TiltMove
+from estimator.onboard.results import load_lines, load_reconstruction, load_summary
+from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample, WheelSample
+from firmware_sim.backends import flat_floor_ranges_mm
+
+PLAN = PlanConfig(reference_end_deg=55.0, start_deg=60.0, end_deg=45.0, moving_s=2.0, speed_m_s=0.02)
+
+
+def test_config_loads_and_names_bad_fields(tmp_path):
+    path = tmp_path / "onboard.toml"
+    path.write_text('[lrf]\nurl = "socket://127.0.0.1:10940"\n[can]\ninterface = "slcan"\n'
+                    'channel = "/tmp/can"\nwheels = ["FR", "RL", "RR"]\n[output]\ndir = "out"\n'
+                    '[plan]\nmoving_s = 3.0\n')
+    cfg = load_config(path)
+    assert cfg.can.wheels == ("FR", "RL", "RR") and cfg.plan.moving_s == 3.0
+    with pytest.raises(ConfigError, match=r"can\.interface='kvaser'"):
+        config_from_dict({"lrf": {"url": "loop://"}, "can": {"interface": "kvaser", "channel": "x"},
+                          "output": {"dir": "o"}})
+    with pytest.raises(ConfigError, match="unknown keys"):
+        config_from_dict({"lrf": {"url": "loop://", "baud": 1},
+                          "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}})
+    with pytest.raises(ConfigError, match=r"plan\.end_deg"):
+        PlanConfig(start_deg=50.0, end_deg=50.0)
+
+
+class MotorSim:
+    """A rate-limited tilt angle in device time (the fakes' shared world)."""
+
+    def __init__(self) -> None:
+        self.t_s, self.angle, self.target, self.rate = 0.0, 90.0, 90.0, 7.0
+        self.speed = 0.0
+        self.travel = 0.0
+        self.history = [(0.0, 90.0)]
+
+    def angle_at(self, t_s: float) -> float:
+        ts, angles = zip(*self.history, strict=True)
+        return float(np.interp(t_s, ts, angles))
+
+    def advance(self, dt: float) -> None:
+        step = self.rate * dt
+        delta = self.target - self.angle
+        self.angle = self.target if abs(delta) <= step else self.angle + math.copysign(step, delta)
+        self.travel += self.speed * dt
+        self.t_s += dt
+        self.history.append((self.t_s, self.angle))
+
+
+def test_controller_runs_the_plan_in_order():
+    ctl, motor = SweepController(PLAN), MotorSim()
+    commands = ctl.start()
+    assert commands == [Drive(0.0), TiltMove(90.0, 7.0)]
+    seen = []
+    while not ctl.done and motor.t_s < 60:
+        motor.advance(0.02)
+        for cmd in ctl.on_tilt(TiltSample(motor.t_s, math.radians(motor.angle))):
+            seen.append(cmd)
+            if isinstance(cmd, TiltMove):
+                motor.target, motor.rate = cmd.target_deg, cmd.rate_deg_s
+    assert seen[0] == TiltMove(55.0, 7.0) and seen[1] == TiltMove(60.0, 7.0)
+    assert seen[2:4] == [Drive(0.02), TiltMove(45.0, 7.0)] and seen[-1] == Drive(0.0)
+    ref, back, moving = (ctl.intervals[k] for k in ("reference", "return", "moving"))
+    assert ref[1] - ref[0] == pytest.approx(35 / 7 + 0.2, abs=0.05)
+    assert back[1] - back[0] == pytest.approx(5 / 7 + 0.2, abs=0.05)
+    assert moving[1] - moving[0] == pytest.approx(2.0, abs=0.021)
+    assert ctl.phase_of_line(ref[0] + 1.0) == "reference" and ctl.phase_of_line(back[0] + 0.1) == "return"
+
+
+class FakeCan:
+    """CanDevices stand-in: 50 Hz attitude (level), tilt and wheel samples from the MotorSim."""
+
+    def __init__(self, motor: MotorSim, fail_at_poll: int | None = None) -> None:
+        self.motor, self.polls, self.fail_at_poll = motor, 0, fail_at_poll
+        self.stats = {"frames": 0}
+        self.amu_on = False
+
+    def start_amu(self) -> None:
+        self.amu_on = True
+
+    def stop_amu(self) -> None:
+        self.amu_on = False
+
+    def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
+        self.motor.target, self.motor.rate = target_deg, rate_deg_s
+
+    def command_wheels(self, speed_m_s: float) -> None:
+        self.motor.speed = speed_m_s
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        self.polls += 1
+        if self.polls == self.fail_at_poll:
+            raise PortError("can: port vanished (test)")
+        self.motor.advance(0.02)
+        t, m = self.motor.t_s, self.motor
+        counts = int(m.travel / (2 * math.pi * 0.091) * 4096)
+        self.stats["frames"] += 3
+        return [AttitudeSample(t, 0.0, 0.0, 0.0), TiltSample(t, math.radians(m.angle)),
+                WheelSample(t, (counts,) * 4)]
+
+
+class FakeLrf:
+    """ScipDriver stand-in: a line every 50 ms of the motor's time, the flat floor at the current tilt."""
+
+    def __init__(self, motor: MotorSim) -> None:
+        self.motor, self.next_t, self.stats = motor, 0.0, {"lines": 0}
+
+    def start_stream(self, start: int = 0, end: int = 760, cluster: int = 1) -> None:
+        self.streaming = True
+
+    def stop(self) -> None:
+        self.streaming = False
+
+    def poll(self) -> list[ScanLine]:
+        out = []
+        while self.next_t + 0.05 <= self.motor.t_s - 0.04:
+            out.append(ScanLine(self.next_t, flat_floor_ranges_mm(self.motor.angle_at(self.next_t + 0.013))))
+            self.next_t += 0.05
+        self.stats["lines"] += len(out)
+        return out
+
+
+def _cfg(tmp_path) -> OnboardConfig:
+    return OnboardConfig(LrfDeviceConfig("loop://"), CanConfig("virtual", "test"), str(tmp_path / "out"),
+                         plan=PLAN, poll_s=0.0)
+
+
+def test_main_loop_writes_flat_reconstruction_and_survives_a_fault(tmp_path):
+    motor = MotorSim()
+    app = OnboardApp(_cfg(tmp_path), FakeLrf(motor), FakeCan(motor, fail_at_poll=100))
+    summary = app.run()
+    out = tmp_path / "out"
+    assert summary["plan_done"] and summary["device_errors"] == 1
+    assert load_summary(out)["device_errors"] == 1
+    ref, mov = load_lines(out, "reference"), load_lines(out, "moving")
+    assert len(ref["t_s"]) >= 100 and len(mov["t_s"]) >= 38
+    recon = load_reconstruction(out, "moving")
+    z = recon["compensated"][:, 2]
+    assert len(z) > 10000 and np.max(np.abs(z)) < 0.01
+    assert mov["travel_m"][-1] == pytest.approx(0.02 * 2.0, abs=0.005)
+    assert np.all(np.diff(mov["tilt_rad"]) < 0)
+
+
+def test_stop_event_ends_the_run_and_still_writes(tmp_path):
+    motor = MotorSim()
+    app = OnboardApp(_cfg(tmp_path), FakeLrf(motor), FakeCan(motor))
+    for _ in range(200):
+        app.step() if app.controller.phase != "idle" else app._send(app.controller.start())
+    app.stop_event.set()
+    summary = app.run()
+    assert summary["stopped_by"] == "signal" and not summary["plan_done"]
+    assert motor.speed == 0.0
+    assert (tmp_path / "out" / "summary.json").exists()
