@@ -353,9 +353,11 @@ def test_fuzz_garbage_never_yields_bad_frames(garbage, size):
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, len(ALL_REPLIES) - 1), st.binary(min_size=1, max_size=20))
 def test_fuzz_corruption_inside_a_stream(position, noise):
-    data = ALL_REPLIES[:position] + noise + ALL_REPLIES[position:] + UXM_VV_REPLY
+    # Noise that breaks a reply's LF LF terminator merges it with the next reply, and both are
+    # dropped: so two VV replies follow, and the deframer must be back in step by the last one.
+    data = ALL_REPLIES[:position] + noise + ALL_REPLIES[position:] + UXM_VV_REPLY + UXM_VV_REPLY
     replies = ReplyDeframer().feed(data)
-    assert replies[-1].echo == b"VV"  # resynchronised
+    assert isinstance(replies[-1], ScipReply) and replies[-1].echo == b"VV"  # resynchronised
     (clean,) = ReplyDeframer().feed(UXM_GD_REPLY)
     for reply in replies:
         if isinstance(reply, ScanReply):  # a scan that passes is the captured one, never a corrupted one
