@@ -92,7 +92,7 @@ class PacedLoop:
             now = self.wall()
             if now > deadline:
                 raise DeviceTimeout(f"HIL run exceeded {timeout_wall_s} s of wall time")
-            target = sim0 + (now - wall0) * self.config.speed
+            target = min(sim0 + (now - wall0) * self.config.speed, until_sim_s)
             self.stats.max_lag_s = max(self.stats.max_lag_s, target - self.world.clock.t_s)
             steps = 0
             while self.world.clock.t_s < target - 0.5 * dt and steps < self.config.max_steps_per_pass:
