@@ -113,6 +113,8 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float) -> dict:
         stats = rig.loop.run(lambda: not proc.running(), end_s, timeout_wall_s=end_s / speed + 120.0)
     finally:
         code = proc.stop()
+    emitted = np.array(sorted(stats.line_wall_s.items()), dtype=float).reshape(-1, 2)
+    np.savez_compressed(onboard_dir / "emitted.npz", times=emitted)
     if code != 0:
         raise DeviceError(f"rover-onboard exited with {code}: {proc.log_text()[-2000:]}")
     return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s}
