@@ -14,7 +14,7 @@ import pytest
 
 from scenarios import registry
 from scenarios.cli import main
-from scenarios.registry import resolve
+from scenarios.registry import resolve, scenario_names
 
 CALLS: list[dict] = []
 
@@ -95,7 +95,7 @@ def test_unknown_name_exits_2_lists_known_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "never"
     assert main(["run", "ramp_pich", "--out", str(out), "--junit", str(tmp_path / "j.xml")]) == 2
     err = capsys.readouterr().err
-    assert "flat_standing, ramp_pitch, three_wheel_roll" in err
+    assert ", ".join(scenario_names()) in err and "ramp_pitch" in err
     assert not out.exists() and not (tmp_path / "j.xml").exists() and CALLS == []
 
 
@@ -142,8 +142,9 @@ def test_runner_module_that_cannot_be_imported_exits_3(tmp_path, monkeypatch):
 def test_list_prints_names_and_descriptions(capsys):
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in lines] == ["flat_standing", "ramp_pitch", "three_wheel_roll"]
-    assert "Experiment 1" in lines[1]
+    names = [line.split()[0] for line in lines]
+    assert names == scenario_names() and {"ramp_pitch", "three_wheel_roll"} <= set(names)
+    assert "Experiment 1" in lines[names.index("ramp_pitch")]
 
 
 def test_check_validates_without_running(tmp_path, capsys):

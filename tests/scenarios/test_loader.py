@@ -205,7 +205,7 @@ def test_toml_syntax_error_names_file_and_line(tmp_path):
 
 
 def test_unknown_name_lists_known_and_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="known scenarios: flat_standing, ramp_pitch, three_wheel_roll"):
+    with pytest.raises(ConfigError, match="known scenarios: " + ", ".join(scenario_names())):
         load_scenario("ramp_pich")
     with pytest.raises(ConfigError, match="not found"):
         load_scenario(tmp_path / "nothing.toml")
