@@ -61,6 +61,7 @@ class DeviceSet:
         # motors before the AMU: their statuses go out first in each tick (firmware_sim/motors.py)
         self.motors = attach_motors(self.bus, backends.tilt, backends.wheels)
         self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
+        self.motors.follow(self.amu)
         self._ports: list = []
         self.endpoints: dict[str, str] = {}
 

@@ -1,13 +1,16 @@
 """The tilt-motor driver and the wheel drivers as CAN nodes, speaking the messages of ``motors.dbc``.
 
 Each driver decodes its command with the motor codec (estimator.protocols.motors, the only codec) and
-sends its status every ``period_s`` of simulated time, on the grid ``k * period_s``; the status carries
-the driver's device time: the simulated time in ms, wrapped to 24 bits.
+sends its status once per ``period_s`` of simulated time (at the first tick past each ``k * period_s``);
+the status carries the driver's device time when it was measured: the simulated time in ms, 24 bits.
 
-Order on the bus: DeviceSet attaches the motor drivers BEFORE the AMU, and ``CanBus.tick`` ticks the
-nodes in attach order, so within one simulated tick the motor statuses go out before the AMU frames.
-The onboard side stamps each AMU cycle with the latest motor status time (see
-estimator/drivers/can_devices.py), which this order keeps consistent.
+Order on the bus: DeviceSet attaches the MotorSet BEFORE the AMU and makes the AMU its follower; the
+MotorSet, ticked first, ticks the AMU up to just before the tick time, sends the statuses (measured and
+stamped at the tick time), then ticks the AMU on to now: a status of time t goes out after the AMU
+frames before t and before those of t and later, even when a tick comes late. The
+onboard side stamps each AMU cycle with the latest motor status time plus 20 ms per further cycle
+(estimator/drivers/can_devices.py); this order bounds that stamp's error by one period plus the
+tick latency.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ WHEEL_RADIUS_M = 0.091
 DEVICE_TIME_MOD = 1 << 24
 """Device times are 24-bit millisecond counters (motors.dbc)."""
 _AT_TARGET_DEG = 0.005
+_BEFORE_S = 1e-6
 
 
 def device_time_ms(now_s: float) -> int:
@@ -54,7 +58,12 @@ def _check_period(owner: str, period_s: float) -> None:
 
 
 class _PeriodicNode:
-    """A CAN node that sends one status on every multiple of ``period_s`` reached by a tick."""
+    """A CAN node that sends one status at the first tick past each multiple of ``period_s``.
+
+    The status is measured at the tick and carries the tick's time (DBC: "driver clock at the moment
+    the angle was measured"); a late tick sends one status, never a backlog (the backends hold no
+    history, so a missed status could only repeat today's value under an old time).
+    """
 
     def __init__(self, bus: CanBus, period_s: float) -> None:
         _check_period(type(self).__name__, period_s)
@@ -65,15 +74,21 @@ class _PeriodicNode:
         self.commands = 0
         self.bad_commands = 0
 
-    def tick(self, now_s: float) -> None:
-        """Send the status of the latest period boundary reached since the last tick (at most one)."""
+    def due(self, now_s: float) -> float | None:
+        """Time of the status a tick at now_s sends, or None when none is due."""
         k = math.floor(now_s / self.period_s + 1e-9)
         if self._next_k is not None and k < self._next_k:
+            return None
+        return k * self.period_s
+
+    def tick(self, now_s: float) -> None:
+        """When a period boundary was crossed, measure now and send the status stamped now_s."""
+        boundary_s = self.due(now_s)
+        if boundary_s is None:
             return
-        self._next_k = k + 1
-        t_s = k * self.period_s
+        self._next_k = round(boundary_s / self.period_s) + 1
         self.statuses_sent += 1
-        self.bus.send(encode_motor(self._status(t_s)), t_s, sender=self)
+        self.bus.send(encode_motor(self._status(now_s)), now_s, sender=self)
 
     def _decode(self, frame: CanFrame, kind: type) -> object | None:
         """The frame's message when it is of ``kind``; bad frames of our IDs are counted and logged."""
@@ -166,12 +181,40 @@ class WheelDriver(_PeriodicNode):
                            faults=self.faults)
 
 
+class MotorSet:
+    """The motor drivers of a bus and their scheduler: within one bus tick, statuses and the frames of the
+    ``followers`` (the AMU) go out in time order, each status before the follower frames of its time."""
+
+    def __init__(self, bus: CanBus) -> None:
+        self.bus = bus
+        self.drivers: list[_PeriodicNode] = []
+        self.followers: list = []
+        bus.attach(self)  # before the drivers and the AMU: ticked first
+
+    def follow(self, node) -> None:
+        """Tick ``node`` (a CanNode with an idempotent ``tick``) interleaved with the statuses."""
+        self.followers.append(node)
+
+    def on_frame(self, frame: CanFrame, now_s: float) -> None:
+        """The drivers hear their commands themselves."""
+
+    def tick(self, now_s: float) -> None:
+        """Follower frames due before now_s, then the statuses due (stamped now_s), then the rest."""
+        if any(d.due(now_s) is not None for d in self.drivers):
+            for node in self.followers:
+                node.tick(now_s - _BEFORE_S)
+            for driver in self.drivers:
+                driver.tick(now_s)
+        for node in self.followers:
+            node.tick(now_s)
+
+
 def attach_motors(bus: CanBus, tilt: TiltBackend | None, wheels: WheelBackend | None,
-                  period_s: float = PERIOD_S) -> list[_PeriodicNode]:
+                  period_s: float = PERIOD_S) -> MotorSet:
     """Put the tilt driver (if ``tilt``) and the four wheel drivers (if ``wheels``) on the bus."""
-    nodes: list[_PeriodicNode] = []
+    motors = MotorSet(bus)
     if tilt is not None:
-        nodes.append(TiltMotorDriver(bus, tilt, period_s))
+        motors.drivers.append(TiltMotorDriver(bus, tilt, period_s))
     if wheels is not None:
-        nodes.extend(WheelDriver(bus, wheels, i, period_s) for i in range(len(WHEELS)))
-    return nodes
+        motors.drivers.extend(WheelDriver(bus, wheels, i, period_s) for i in range(len(WHEELS)))
+    return motors

@@ -59,7 +59,7 @@ def test_tilt_command_moves_backend_and_status_reports_it():
     rec = Recorder(bus)
     run(bus, clock, 0.1)
     first = rec.messages(TiltStatus)
-    assert [s.t_ms for s in first] == [0, 20, 40, 60, 80, 100]  # boundary 0 reached by the first tick
+    assert [s.t_ms for s in first] == [5, 20, 40, 60, 80, 100]  # the first tick (5 ms) is past boundary 0
     assert all(s.angle_deg == 90.0 and s.state == DriverState.IDLE for s in first)
     bus.send(encode_motor(TiltCommand(target_deg=80.0, rate_limit_dps=7.0)), clock(), sender=rec)
     assert driver.commands == 1
@@ -93,7 +93,7 @@ def test_wheel_drivers_follow_their_own_command_only():
     assert at_1s[1].state == DriverState.MOVING
 
 
-def test_sparse_ticks_send_one_status_per_tick():
+def test_late_ticks_send_the_latest_status_only():
     clock = ManualClock(0.0)
     bus = CanBus()
     TiltMotorDriver(bus, IdealTilt(clock))
@@ -133,11 +133,27 @@ def test_device_set_puts_motor_statuses_before_amu_frames(tmp_path):
     backends = Backends(ScriptedLrf(clock), ConstantAmu(clock), tilt=IdealTilt(clock),
                         wheels=IdealWheels(clock))
     dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0))
-    assert len(dev.motors) == 5
+    assert len(dev.motors.drivers) == 5
     rec = Recorder(dev.bus)
     dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.0)
     for _ in range(10):
         dev.tick(clock.advance(0.02))
     ids = [frame.arbitration_id for frame, _ in rec.frames if frame.arbitration_id != 0x050]
-    assert ids[:8] == [0x101, 0x120, 0x121, 0x122, 0x123, 0x041, 0x042, 0x043]
+    # the cycle of t=0 (before the first status), then at 0.02 the statuses first, then the cycle
+    assert ids[:11] == [0x041, 0x042, 0x043, 0x101, 0x120, 0x121, 0x122, 0x123, 0x041, 0x042, 0x043]
     assert ids.count(0x101) == 10
+
+
+def test_late_tick_keeps_statuses_and_amu_frames_in_time_order(tmp_path):
+    clock = ManualClock(0.0)
+    backends = Backends(ScriptedLrf(clock), ConstantAmu(clock), tilt=IdealTilt(clock))
+    dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0))
+    rec = Recorder(dev.bus)
+    dev.tick(clock.advance(0.013))
+    dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.013)  # AMU cycles at 0.013 + 0.02 k
+    dev.tick(clock.advance(0.002))
+    dev.tick(clock.advance(0.1))  # one late tick (0.115): 6 cycles due, one status
+    kinds = [(round(t, 3), "S" if f.arbitration_id == 0x101 else "A") for f, t in rec.frames
+             if f.arbitration_id in (0x101, 0x041)]
+    assert kinds == [(0.013, "S"), (0.013, "A"), (0.033, "A"), (0.053, "A"), (0.073, "A"), (0.093, "A"),
+                     (0.113, "A"), (0.115, "S")]  # the cycles before the late tick first, then its status

@@ -1,0 +1,199 @@
+"""The CAN devices of the rover (AMU attitude sensor, tilt motor driver, four wheel drivers) over python-can.
+
+Device time: the AMU frames carry no time. The motor drivers' statuses carry a 24-bit ms device time
+(motors.dbc), unwrapped here per driver. Each AMU cycle (one 0x041/0x042/0x043 triple) is stamped with
+the BUS DEVICE TIME: the time of the latest motor status received, advanced by the AMU's 20 ms period
+for each further AMU cycle that arrives before the next status. The emulated drivers send their
+statuses before the AMU frames of the same tick (firmware_sim/motors.py), so the first cycle after a
+status takes that status's time. Before any motor status has been seen, AMU cycles are counted from 0 s
+(``stats.amu_before_bus_time``). python-can's ``msg.timestamp`` (host wall clock) is never used.
+Incomplete triples, bad lengths and unknown IDs are counted and dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import can
+
+from estimator.drivers.can_assembly import AmuAssembler, BusClock, CanDevicesStats, WheelAssembler
+from estimator.errors import ConfigError, PortError, ProtocolError
+from estimator.protocols.amu import (
+    ID_ACCEL,
+    ID_ANGLES,
+    ID_COMMAND,
+    ID_RATES,
+    AmuCommand,
+    decode_amu,
+    encode_amu,
+)
+from estimator.protocols.motors import (
+    TiltCommand,
+    TiltStatus,
+    WheelCommand,
+    WheelStatus,
+    database,
+    decode_motor,
+    encode_motor,
+)
+from estimator.protocols.samples import AttitudeSample, TiltSample, WheelSample
+from estimator.protocols.slcan import CanFrame
+
+log = logging.getLogger(__name__)
+
+WHEEL_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
+"""Wheel names in the project's order (index into motors.WHEELS)."""
+WHEEL_RADIUS_M = 0.091
+"""docs/conventions.md: wheel diameter 0.182 m."""
+AMU_PERIOD_S = 0.02
+MAX_FRAMES_PER_POLL = 10000
+_AMU_IDS = (ID_ANGLES, ID_RATES, ID_ACCEL)
+
+Sample = AttitudeSample | TiltSample | WheelSample
+
+
+@dataclass(frozen=True)
+class CanBusConfig:
+    """A python-can bus: interface (slcan, socketcan, virtual, ...), channel, bit rate, extra kwargs."""
+
+    interface: str
+    channel: str
+    bitrate: int = 1_000_000
+    extra: Mapping[str, object] = field(default_factory=dict)
+    name: str = "can"
+
+    def __post_init__(self) -> None:
+        valid = sorted(can.interfaces.VALID_INTERFACES)
+        if self.interface not in valid:
+            raise ConfigError(f"CanBusConfig.interface={self.interface!r}: allowed {', '.join(valid)}")
+        if not isinstance(self.channel, str) or not self.channel:
+            raise ConfigError(f"CanBusConfig.channel={self.channel!r}: must be a non-empty string")
+        if not isinstance(self.bitrate, int) or not 10_000 <= self.bitrate <= 1_000_000:
+            raise ConfigError(f"CanBusConfig.bitrate={self.bitrate!r}: allowed 10000..1000000 (int)")
+        if not isinstance(self.extra, Mapping):
+            raise ConfigError(f"CanBusConfig.extra={self.extra!r}: must be a mapping of keyword arguments")
+        object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+
+
+def open_can_bus(cfg: CanBusConfig) -> can.BusABC:
+    """The open python-can bus of ``cfg``; PortError naming the device, interface and channel."""
+    try:
+        return can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate, **dict(cfg.extra))
+    except (can.CanError, OSError, ValueError, TypeError) as exc:
+        raise PortError(f"{cfg.name}: cannot open CAN bus {cfg.interface}:{cfg.channel}: {exc}") from exc
+
+
+def wheel_indices(wheels: tuple[str, ...]) -> tuple[int, ...]:
+    """Indices of wheel names; ConfigError listing the valid names."""
+    out = []
+    for name in wheels:
+        if name not in WHEEL_NAMES:
+            raise ConfigError(f"CanDevices.wheels: {name!r} unknown; allowed {', '.join(WHEEL_NAMES)}")
+        out.append(WHEEL_NAMES.index(name))
+    if len(set(out)) != len(out):
+        raise ConfigError(f"CanDevices.wheels={wheels!r}: each wheel at most once")
+    return tuple(out)
+
+
+class CanDevices:
+    """Commands to the AMU and motor drivers, and their samples in project conventions and device time."""
+
+    def __init__(self, bus: can.BusABC, *, wheels: tuple[str, ...] = WHEEL_NAMES,
+                 counts_per_rev: int = 4096) -> None:
+        if not isinstance(counts_per_rev, int) or counts_per_rev <= 0:
+            raise ConfigError(f"CanDevices.counts_per_rev={counts_per_rev!r}: must be an int > 0")
+        self.bus = bus
+        self.wheels = wheel_indices(tuple(wheels))
+        self.counts_per_rev = counts_per_rev
+        self.stats = CanDevicesStats()
+        self.clock = BusClock()
+        self._amu = AmuAssembler(self.clock, self.stats, AMU_PERIOD_S)
+        self._wheels = WheelAssembler(self.wheels, self.stats)
+        self._motor_ids = frozenset(m.frame_id for m in database().messages)
+        self.last_tilt_status: TiltStatus | None = None
+        self.last_wheel_status: dict[int, WheelStatus] = {}
+
+    # commands
+    def _send(self, frame: CanFrame) -> None:
+        self.bus.send(can.Message(arbitration_id=frame.arbitration_id, data=frame.data,
+                                  is_extended_id=frame.is_extended))
+
+    def start_amu(self) -> None:
+        """Start the AMU's output (0x050 01 01)."""
+        self._send(encode_amu(AmuCommand(start=True)))
+
+    def stop_amu(self) -> None:
+        """Stop the AMU's output (0x050 00 00)."""
+        self._send(encode_amu(AmuCommand(start=False)))
+
+    def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
+        """Move the LRF tilt to ``target_deg`` (from the downward vertical) at ``rate_deg_s``."""
+        self._send(encode_motor(TiltCommand(target_deg=target_deg, rate_limit_dps=rate_deg_s)))
+
+    def command_wheels(self, speed_m_s: float) -> None:
+        """Drive every present wheel at rim speed ``speed_m_s`` (rotation rate = speed / radius)."""
+        if not math.isfinite(speed_m_s):
+            raise ConfigError(f"speed_m_s={speed_m_s!r}: must be finite")
+        rate = round(speed_m_s / WHEEL_RADIUS_M, 3)
+        for wheel in self.wheels:
+            self._send(encode_motor(WheelCommand(wheel=wheel, speed_rad_s=rate)))
+
+    def wheel_distance_m(self, counts: int) -> float:
+        """Rim distance of an encoder count (``counts_per_rev`` per turn of a 0.091 m wheel)."""
+        return counts / self.counts_per_rev * 2.0 * math.pi * WHEEL_RADIUS_M
+
+    # samples
+    def poll(self, timeout_s: float = 0.0) -> list[Sample]:
+        """Samples of every frame received (waiting up to ``timeout_s`` for the first one)."""
+        out: list[Sample] = []
+        msg = self.bus.recv(timeout=timeout_s)
+        for _ in range(MAX_FRAMES_PER_POLL):
+            if msg is None:
+                break
+            self._handle(msg, out)
+            msg = self.bus.recv(timeout=0.0)
+        return out
+
+    def _handle(self, msg: can.Message, out: list[Sample]) -> None:
+        self.stats.frames += 1
+        ident = msg.arbitration_id
+        if msg.is_error_frame or msg.is_fd or (ident not in _AMU_IDS and ident not in self._motor_ids
+                                                and ident != ID_COMMAND) or msg.is_extended_id:
+            self.stats.unknown_ids += 1
+            return
+        if ident == ID_COMMAND:
+            return  # another host's AMU command
+        try:
+            frame = CanFrame(ident, bytes(msg.data), is_remote=msg.is_remote_frame,
+                             dlc=msg.dlc if msg.is_remote_frame else None)
+            if ident in _AMU_IDS:
+                self._amu_frame(frame, out)
+            else:
+                self._motor_frame(frame, out)
+        except (ProtocolError, ConfigError) as exc:
+            self.stats.bad_frames += 1
+            log.warning("CAN frame 0x%03X dropped: %s", ident, exc)
+
+    def _amu_frame(self, frame: CanFrame, out: list[Sample]) -> None:
+        sample = self._amu.add(decode_amu(frame))
+        if sample is not None:
+            self.stats.attitude_samples += 1
+            out.append(sample)
+
+    def _motor_frame(self, frame: CanFrame, out: list[Sample]) -> None:
+        message = decode_motor(frame)
+        if isinstance(message, TiltStatus):
+            t_s = self.clock.status_time_s(frame.arbitration_id, message.t_ms)
+            self.last_tilt_status = message
+            self.stats.tilt_samples += 1
+            out.append(message.sample(t_s))
+        elif isinstance(message, WheelStatus):
+            t_s = self.clock.status_time_s(frame.arbitration_id, message.t_ms)
+            self.last_wheel_status[message.wheel] = message
+            samples = self._wheels.add(message.wheel, message.counts, t_s)
+            self.stats.wheel_samples += len(samples)
+            out.extend(samples)
