@@ -16,11 +16,11 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import serial
 
 from estimator.drivers.device_time import CounterUnwrapper
+from estimator.drivers.scip_framing import BlockSplitter, ScipDriverStats, check_pp, split_block
 from estimator.drivers.transport import close_quietly, open_port
 from estimator.errors import ConfigError, DeviceError, DeviceTimeout, ProtocolError
 from estimator.protocols.samples import LRF_STEPS, ScanLine
@@ -35,83 +35,14 @@ from estimator.protocols.scip import (
     decode_reply,
 )
 
+__all__ = ["ScipDriver", "ScipDriverStats", "check_pp", "split_block"]
+
 log = logging.getLogger(__name__)
 
 READ_CHUNK = 65536
 MAX_READS_PER_POLL = 64
 COMMAND_READ_S = 0.02
 """Read timeout while waiting for a command's answer."""
-MAX_BUFFER_BYTES = 16384
-"""More bytes than this without LF LF are garbage."""
-PP_NEEDED = ("AMIN", "AMAX", "AFRT", "ARES", "SCAN")
-
-
-@dataclass
-class ScipDriverStats:
-    """What the driver passed on, dropped and recovered from (counters only grow)."""
-
-    lines: int = 0
-    dropped_checksum: int = 0
-    dropped_truncated: int = 0
-    dropped_status: int = 0
-    garbage_bytes: int = 0
-    timeouts: int = 0
-    reconnects: int = 0
-    reconnect_failures: int = 0
-    port_losses: int = 0
-
-
-def check_pp(items: dict[str, str], name: str = "lrf") -> dict[str, int]:
-    """The numeric PP values the driver relies on; DeviceError when one is missing or insane."""
-    values: dict[str, int] = {}
-    for key in PP_NEEDED:
-        try:
-            values[key] = int(items[key])
-        except (KeyError, ValueError):
-            raise DeviceError(f"{name}: PP lacks a numeric {key} (got {items.get(key)!r})") from None
-    amin, amax, afrt, ares = values["AMIN"], values["AMAX"], values["AFRT"], values["ARES"]
-    if not (0 <= amin <= afrt <= amax < ares and 0 < values["SCAN"] <= 6000):
-        raise DeviceError(f"{name}: PP values not sane: {values}")
-    return values
-
-
-class _BlockSplitter:
-    """Cuts the byte stream into blocks at LF LF, bounded."""
-
-    def __init__(self) -> None:
-        self._buf = bytearray()
-
-    def feed(self, data: bytes) -> tuple[list[bytes], int]:
-        """Completed blocks (leading LFs stripped) and the count of bytes dropped as overflow."""
-        self._buf += data
-        blocks = []
-        while (end := self._buf.find(b"\n\n")) >= 0:
-            block = bytes(self._buf[:end]).lstrip(b"\n")
-            del self._buf[: end + 2]
-            if block:
-                blocks.append(block)
-        dropped = 0
-        if len(self._buf) > MAX_BUFFER_BYTES:
-            dropped = len(self._buf)
-            self._buf.clear()
-        return blocks, dropped
-
-    def clear(self) -> None:
-        """Forget buffered bytes."""
-        self._buf.clear()
-
-
-def split_block(block: bytes, echo: bytes) -> tuple[int, list[bytes]]:
-    """Bytes before the first ``echo`` (garbage) and the pieces starting at each ``echo`` in the block."""
-    starts = []
-    i = block.find(echo)
-    while i >= 0:
-        starts.append(i)
-        i = block.find(echo, i + len(echo))
-    if not starts:
-        return 0, [block]
-    ends = [*starts[1:], len(block)]
-    return starts[0], [block[s:e].rstrip(b"\n") for s, e in zip(starts, ends, strict=True)]
 
 
 class ScipDriver:
@@ -134,7 +65,7 @@ class ScipDriver:
         self.pp: dict[str, int] = {}
         self._stream: MdCommand | None = None
         self._echo = b""
-        self._splitter = _BlockSplitter()
+        self._splitter = BlockSplitter()
         self._time = CounterUnwrapper(24)
         self._last_scan_s = 0.0
         self._retry_at_s = 0.0
