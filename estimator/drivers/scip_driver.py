@@ -136,6 +136,7 @@ class ScipDriver:
         """Stop and close the port (idempotent)."""
         if self.port is not None:
             self.stop()
+        self._stream = None
         self._close_port()
 
     def _send_quietly(self, data: bytes) -> None:
