@@ -1,10 +1,61 @@
-"""Shared test set-up: Qt offscreen (no display needed), derandomised hypothesis (a run is reproducible)."""
+"""Shared test set-up: Qt offscreen, derandomised hypothesis, and a leak check on every test.
+
+No thread, child process or open file descriptor (port, pty, socket) may outlive a test: the
+autouse fixture below fails the test that leaked one.
+"""
 
 import os
+import threading
+import time
 
+import pytest
 from hypothesis import settings
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 settings.register_profile("bench", derandomize=True, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "bench"))
+
+GRACE_S = 3.0
+
+
+def _children() -> set[str]:
+    """Pids of this process's live child processes."""
+    pid = os.getpid()
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return set(f.read().split())
+    except OSError:
+        return set()
+
+
+def _fds() -> set[str]:
+    """Descriptions of this process's open file descriptors (what they point at)."""
+    out = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            out.add(f"{fd}->{os.readlink(f'/proc/self/fd/{fd}')}")
+        except OSError:
+            continue
+    return out
+
+
+def _leaks(threads: set, children: set, fds: set) -> list[str]:
+    """What is alive now that was not before the test."""
+    out = [f"thread {t.name}" for t in threading.enumerate() if t not in threads and t.is_alive()]
+    out += [f"child process {p}" for p in _children() - children]
+    out += [f"fd {d}" for d in _fds() - fds if "socket:" in d or "/dev/pts" in d or "ptmx" in d]
+    return out
+
+
+@pytest.fixture(autouse=True)
+def no_leaks():
+    """Fail a test that leaves a thread, a child process, a socket or a pty behind."""
+    threads, children, fds = set(threading.enumerate()), _children(), _fds()
+    yield
+    deadline = time.monotonic() + GRACE_S
+    left = _leaks(threads, children, fds)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.05)
+        left = _leaks(threads, children, fds)
+    assert not left, f"outlived the test: {left}"
