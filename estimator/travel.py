@@ -12,6 +12,7 @@ spline are available over the stored records.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,8 +35,10 @@ class TravelConfig:
     average_standing: bool = True
     eq4_lines: int = 20
     spline_sigma_m: float = 0.003
+    speed_window_s: float = 1.0
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
-    slip_filter: SlipFilterConfig = field(default_factory=SlipFilterConfig)
+    slip_filter: SlipFilterConfig = field(
+        default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006))
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
 
     def __post_init__(self) -> None:
@@ -43,11 +46,13 @@ class TravelConfig:
             raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
         if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
             raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
-        s = self.spline_sigma_m
-        if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
-            raise ConfigError(f"TravelConfig.spline_sigma_m={s!r}: must be a positive finite number")
+        for name in ("spline_sigma_m", "speed_window_s"):
+            s = getattr(self, name)
+            if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
+                raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
         if not isinstance(self.average_standing, bool):
-            raise ConfigError(f"TravelConfig.average_standing={self.average_standing!r}: must be true or false")
+            raise ConfigError(f"TravelConfig.average_standing={self.average_standing!r}: "
+                              "must be true or false")
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,8 @@ class TravelRecord:
     alarms: tuple[Alarm, ...] = ()
 
 
-def level_line(result: LineResult, origin: np.ndarray, attitude: tuple[float, float] | None = None) -> LevelLine:
+def level_line(result: LineResult, origin: np.ndarray,
+               attitude: tuple[float, float] | None = None) -> LevelLine:
     """A LineResult as a refmap LevelLine about ``origin``; ``attitude`` (roll, pitch) re-levels it."""
     pos = np.asarray(result.pose.position, dtype=float)
     if attitude is None:
@@ -104,6 +110,8 @@ class TravelStage:
         self._travel_cmd = last.pose.travel_m
         self._t = last.t_s
         self._cmd_since_valid = 0.0
+        self._cmd_hist: deque[tuple[float, float]] = deque()
+        self._fed = False
         self.filter = SlipFilter(self.config.slip_filter)
         self.alarm = StuckAlarm(self.config.alarm)
         self.records: list[TravelRecord] = []
@@ -111,8 +119,7 @@ class TravelStage:
     def update(self, result: LineResult) -> TravelRecord:
         """Match one moving line and update the slip filter and the alarms."""
         d_cmd = result.pose.travel_m - self._travel_cmd
-        dt = result.t_s - self._t
-        v_cmd = d_cmd / dt if dt > 0 else 0.0
+        v_cmd = self._commanded_speed(result.t_s, result.pose.travel_m)
         self._travel_cmd, self._t = result.pose.travel_m, result.t_s
         self._cmd_since_valid += d_cmd
         line = level_line(result, np.asarray(result.pose.position, dtype=float))
@@ -123,7 +130,12 @@ class TravelStage:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
             est = TravelEstimate(est.t_s, est.y_m, est.d_m, est.sigma_m, True, "", est.z_m)
-        slip = self.filter.update(est, v_cmd)
+        if v_cmd >= self.filter.config.v_min_mps or self._fed:
+            slip = self.filter.update(est, v_cmd)
+            self._fed = True
+        else:
+            slip = SlipEstimate(result.t_s, math.nan, math.nan, math.nan, math.nan, False,
+                                "commanded speed not known yet")
         alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma)) if slip.valid else ()
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
                            v_cmd, slip, alarms)
@@ -131,6 +143,14 @@ class TravelStage:
             self._cmd_since_valid = 0.0
         self.records.append(rec)
         return rec
+
+    def _commanded_speed(self, t_s: float, travel_m: float) -> float:
+        """Commanded speed over the last speed_window_s of odometry (encoder counts are coarse per line)."""
+        self._cmd_hist.append((t_s, travel_m))
+        while len(self._cmd_hist) > 2 and t_s - self._cmd_hist[1][0] >= self.config.speed_window_s:
+            self._cmd_hist.popleft()
+        t0, x0 = self._cmd_hist[0]
+        return (travel_m - x0) / (t_s - t0) if t_s > t0 else 0.0
 
     def run(self, moving: list[LineResult]) -> list[TravelRecord]:
         """Update with every moving line in time order; the new records."""
