@@ -26,6 +26,8 @@ REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
     "table3": "scenarios.reproduce_table3:main",
     "fig9": "scenarios.reproduce_fig9:main",
     "fig5": "scenarios.reproduce_fig5:main",
+    "table5": "scenarios.reproduce_table5:main",
+    "fig16": "scenarios.reproduce_fig16:main",
 }
 """Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
 

@@ -1,0 +1,56 @@
+"""Table 5 of the paper: compute time of F-1 + M-1 and F-1 + M-2 for 1, 2, 5, 10 partitions (bench lines)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from estimator.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.travel import TravelConfig, level_line, reference_map
+from scenarios.reproduce_common import format_table, print_block
+from scenarios.reproduce_slip_common import bench_lines
+
+PARTITIONS = (1, 2, 5, 10)
+PAPER = {"F1+M1": [0.91, 1.22, 1.94, 3.93], "F1+M2": [1.0, 1.23, 2.01, 2.99]}
+"""Table 5 (unit: F-1 with 1 partition + M-2, about 5 ms in Matlab)."""
+
+
+def compute(n_lines: int = 100) -> dict:
+    """Median per-line time (ms) of each method and partition count, and relative to F1+M2 (1)."""
+    ref, moving, rover, _ = bench_lines(duration_s=6.0)
+    rm, _ = reference_map(ref, TravelConfig())
+    lines = moving[:: max(1, len(moving) // n_lines)][:n_lines]
+    ms: dict[str, list[float]] = {}
+    for name, m in (("F1+M1", "M1"), ("F1+M2", "M2")):
+        ms[name] = []
+        for parts in PARTITIONS:
+            matcher = get_matcher(m, MatchConfig(n_features=2 * parts))
+            times = []
+            for r in lines:
+                y = float(np.interp(r.t_s, rover["t"], rover["forward_m"]))
+                line = level_line(r, np.asarray(r.pose.position))
+                t0 = time.perf_counter()
+                matcher.match(line, rm, MatchPrior(y - 0.001, 0.001))
+                times.append(time.perf_counter() - t0)
+            ms[name].append(float(np.median(times) * 1e3))
+    unit = ms["F1+M2"][0]
+    rel = {k: [v / unit for v in vals] for k, vals in ms.items()}
+    return {"table5": {"ms": ms, "relative": rel, "unit_ms": unit}, "paper": PAPER,
+            "partitions": list(PARTITIONS), "source": "real bench (PyBullet rays), slip_ramp lines",
+            "lines": len(lines)}
+
+
+def main(args: argparse.Namespace | None = None) -> dict:
+    """``rover-bench reproduce table5``: prints the table beside the paper's, returns JSON."""
+    result = compute()
+    rows = []
+    for k in ("F1+M1", "F1+M2"):
+        t = result["table5"]
+        rows.append([k + " (bench)", *t["relative"][k]])
+        rows.append([k + " (paper)", *PAPER[k]])
+        rows.append([k + " ms", *t["ms"][k]])
+    print_block(f"Table 5 ({result['source']}; unit {result['table5']['unit_ms']:.2f} ms, paper ~5 ms)",
+                format_table(["method", *map(str, PARTITIONS)], rows))
+    return result
