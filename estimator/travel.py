@@ -34,7 +34,7 @@ class TravelConfig:
     matcher_config: object | None = None
     average_standing: bool = True
     eq4_lines: int = 20
-    spline_sigma_m: float = 0.003
+    spline_sigma_m: float = 0.01
     speed_window_s: float = 1.0
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
     slip_filter: SlipFilterConfig = field(
@@ -173,7 +173,7 @@ def travel_history(records: list[TravelRecord]) -> tuple[np.ndarray, np.ndarray,
     return t, np.where(ok, np.cumsum(d), np.nan), cmd
 
 
-def spline_series(records: list[TravelRecord], sigma_m: float = 0.003) -> np.ndarray:
+def spline_series(records: list[TravelRecord], sigma_m: float = 0.01) -> np.ndarray:
     """The paper's smoothing: quadratic spline of the travel history, slip against the commanded speed."""
     t, x, _ = travel_history(records)
     v = np.array([r.v_cmd_mps for r in records])
