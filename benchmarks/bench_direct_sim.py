@@ -3,7 +3,8 @@
 Prints one JSON object: the real-time factor of the moving sweep (simulated seconds per wall
 second) and where the wall time goes (physics, each sensor model, the onboard pipeline), as
 medians over repeated runs in this one process. The process is pinned to one core; the CPU-time
-factor is the one to quote when other work shares the machine. Run: .venv/bin/python benchmarks/bench_direct_sim.py
+factor is the one to quote when other work shares the machine.
+Run: .venv/bin/python benchmarks/bench_direct_sim.py
 """
 
 from __future__ import annotations
@@ -16,11 +17,10 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from scenarios.loader import loads_scenario  # noqa: E402
-from scenarios.runner_direct import pipeline_config  # noqa: E402
-from scenarios.setup_world import build_bench, drive_schedule  # noqa: E402
-
-from estimator.pipeline import Pipeline  # noqa: E402
+from estimator.pipeline import Pipeline
+from scenarios.loader import loads_scenario
+from scenarios.runner_direct import pipeline_config
+from scenarios.setup_world import build_bench, drive_schedule
 
 SCENARIO = """
 [scenario]
