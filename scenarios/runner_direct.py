@@ -60,10 +60,17 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
         judged = judge(results, bench.world.truth, bench.timeline,
                        lines_emitted_moving=lines_in_phase(lrf_t, bench.timeline),
                        average_standing=bool(scn.estimator.get("average_standing", True)))
+        metrics, arrays = dict(judged.metrics), dict(judged.arrays)
+        if scn.estimator.get("slip", False):
+            from scenarios.runner_slip import slip_stage
+
+            extra, slip_arrays = slip_stage(scn, results, bench.world.truth, bench.timeline)
+            metrics.update(extra)
+            arrays.update(slip_arrays)
         wall = time.perf_counter() - t0
-        metrics = {**judged.metrics, "sim_s": timing["sim_s"], "wall_s": wall,
-                   "real_time_factor": timing["sim_s"] / wall if wall > 0 else float("nan")}
-        outputs = save_outputs(out_dir, judged.arrays, bench)
+        metrics.update(sim_s=timing["sim_s"], wall_s=wall,
+                       real_time_factor=timing["sim_s"] / wall if wall > 0 else float("nan"))
+        outputs = save_outputs(out_dir, arrays, bench)
     finally:
         bench.close()
     return {"metrics": metrics, "outputs": outputs}

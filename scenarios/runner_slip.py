@@ -14,14 +14,13 @@ slip ratio, ``forward_m`` the true position along the start heading):
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 
 from estimator.alarms import Level
 from estimator.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, spline_series
-from scenarios.judge import judge, lines_in_phase, split_phases
+from scenarios.judge import split_phases
 from scenarios.schema import Scenario
 from scenarios.setup_world import Timeline
 
@@ -80,27 +79,14 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
     return metrics, arrays
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
-    """Direct mode plus the travel stage: the direct runner's metrics and the slip metrics."""
-    from scenarios.runner_direct import save_outputs, simulate
+def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict, dict]:
+    """The travel stage and its metrics for a scenario with ``[estimator] slip = true``."""
+    cfg = travel_config(scn.estimator)
+    return slip_metrics(run_travel(results, tl, cfg), truth.channel("rover"), tl, cfg)
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    bench, results, timing = simulate(scn)
-    try:
-        truth, tl = bench.world.truth, bench.timeline
-        judged = judge(results, truth, tl, lines_emitted_moving=lines_in_phase(truth.channel("lrf")["t"], tl),
-                       average_standing=bool(scn.estimator.get("average_standing", True)))
-        metrics = {**judged.metrics, "sim_s": timing["sim_s"]}
-        arrays = dict(judged.arrays)
-        if scn.estimator.get("slip", False):
-            cfg = travel_config(scn.estimator)
-            extra, slip_arrays = slip_metrics(run_travel(results, tl, cfg), truth.channel("rover"), tl, cfg)
-            metrics.update(extra)
-            arrays.update(slip_arrays)
-        metrics["wall_s"] = time.perf_counter() - t0
-        outputs = save_outputs(out_dir, arrays, bench)
-    finally:
-        bench.close()
-    return {"metrics": metrics, "outputs": outputs}
+
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
+    """Direct mode with the travel stage (the direct runner runs it when the scenario asks)."""
+    from scenarios.runner_direct import run as run_direct
+
+    return run_direct(scn, out_dir, speed=speed)
