@@ -45,14 +45,15 @@ def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
 
 def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
     """(lrf driver, can bus, can devices), opened; a device that cannot be opened raises PortError."""
-    from estimator.drivers.can_devices import CanBusConfig, CanDevices, open_can_bus
+    from estimator.drivers.can_devices import CanBusConfig, CanDevices
+    from estimator.drivers.can_reconnect import ReconnectingBus
     from estimator.drivers.scip_driver import ScipDriver
 
     lrf = ScipDriver(cfg.lrf.url, name="lrf", timeout_s=cfg.lrf.timeout_s)
     lrf.open()
     try:
-        bus = open_can_bus(CanBusConfig(cfg.can.interface, cfg.can.channel, cfg.can.bitrate,
-                                        dict(cfg.can.extra)))
+        bus = ReconnectingBus(CanBusConfig(cfg.can.interface, cfg.can.channel, cfg.can.bitrate,
+                                           dict(cfg.can.extra)))
     except Exception:
         lrf.close()
         raise

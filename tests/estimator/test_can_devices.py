@@ -213,3 +213,39 @@ def test_bad_configs_refused():
         CanBusConfig("virtual", "x", bitrate=5)
     with pytest.raises(ConfigError, match=r"middle_left.*front_left"):
         CanDevices(None, wheels=("middle_left",))
+
+
+def test_vanished_adapter_is_reopened_and_the_amu_restarted(tmp_path):
+    """The adapter's pty goes away and comes back under the same name: losses counted, samples resume."""
+    from estimator.drivers.can_reconnect import ReconnectingBus
+
+    clock = HeldClock(WallClock(5.0))
+
+    def device_set() -> tuple[DeviceSet, Pacer, str]:
+        backends = Backends(lrf=ScriptedLrf(clock), amu=ConstantAmu(clock, ROLL, PITCH, YAW),
+                            tilt=IdealTilt(clock, angle_deg=90.0),
+                            wheels=IdealWheels(clock, counts_per_m=10000.0))
+        dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0, lrf_pty=False))
+        channel = dev.start()["can_pty"]
+        return dev, Pacer(clock.step(dev.tick), clock.wall).start(), channel
+
+    dev, pacer, channel = device_set()
+    cfg = CanBusConfig("slcan", channel, extra={"sleep_after_open": 0})
+    bus = ReconnectingBus(cfg, backoff_s=(0.05, 0.2))
+    try:
+        devices = CanDevices(bus)
+        devices.start_amu()
+        assert of(collect(devices, 0.5), AttitudeSample)
+        pacer.stop()
+        dev.stop()
+        assert collect(devices, 0.5) == [] and bus.stats["port_losses"] == 1 and not bus.connected
+        dev, pacer, again = device_set()
+        assert again == channel  # the stable name the config points at
+        back = of(collect(devices, 1.5), AttitudeSample)
+        assert back, bus.stats
+        assert bus.generation >= 1 and bus.stats["reconnects"] >= 1
+        assert abs(back[-1].roll_rad - ROLL) < QUANTUM_RAD
+    finally:
+        bus.shutdown()
+        pacer.stop()
+        dev.stop()
