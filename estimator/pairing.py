@@ -9,6 +9,7 @@ they never extrapolate. Step k of a line is measured at ``t_line + k * LRF_STEP_
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ class TimeSeries:
         self._t: list[float] = []
         self._v: list[tuple[float, ...]] = []
         self._angular = np.array(angular, dtype=bool)
+        self._angular_cols = tuple(bool(a) for a in angular)
         self.max_samples = max_samples
         self.tolerance_s = tolerance_s
 
@@ -91,6 +93,8 @@ class TimeSeries:
 
     def at(self, t: float | np.ndarray) -> np.ndarray | None:
         """Values at time(s) t, shape (width,) or (N, width); None when not covered yet."""
+        if isinstance(t, float | int):
+            return self._at_one(float(t))
         t_arr = np.asarray(t, dtype=float)
         if not self.covers(float(t_arr.min()), float(t_arr.max())):
             return None
@@ -98,6 +102,24 @@ class TimeSeries:
         out = self._interp(t_arr, ts, vs)
         out[..., self._angular] = wrap_angle(out[..., self._angular])
         return out
+
+    def _at_one(self, t: float) -> np.ndarray | None:
+        """``at`` for one time in scalar arithmetic (the same interpolation, without numpy's overhead)."""
+        if not self.covers(t):
+            return None
+        i = bisect.bisect_right(self._t, t)
+        if i <= 0 or i >= len(self._t):
+            v = self._v[0] if i <= 0 else self._v[-1]
+            return np.array([_wrap(x) if a else x for x, a in zip(v, self._angular_cols, strict=True)])
+        t0, t1 = self._t[i - 1], self._t[i]
+        f = (t - t0) / (t1 - t0)
+        out = []
+        for a, b, angular in zip(self._v[i - 1], self._v[i], self._angular_cols, strict=True):
+            if angular:
+                out.append(_wrap(a + f * _wrap(b - a)))
+            else:
+                out.append(a + f * (b - a))
+        return np.array(out)
 
     def window(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The piecewise-linear signal over [t0, t1]: knot times and unwrapped values."""
@@ -122,6 +144,11 @@ class TimeSeries:
         """Max minus min of every column over [t0, t1] (angles unwrapped)."""
         win = self.window(t0, t1)
         return None if win is None else np.ptp(win[1], axis=0)
+
+
+def _wrap(angle: float) -> float:
+    """wrap_angle for one float: [-pi, pi)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
