@@ -182,7 +182,10 @@ def config_from_dict(data: dict, source: str = "<config>") -> OnboardConfig:
     for required in ("lrf", "can", "output"):
         if required not in data:
             raise ConfigError(f"{source}: missing table [{required}]")
-    parts = {name: _section(cls, data[name], name) for name, cls in _SECTIONS.items() if name in data}
+    try:
+        parts = {name: _section(cls, data[name], name) for name, cls in _SECTIONS.items() if name in data}
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
     output = data["output"]
     if not isinstance(output, dict) or set(output) != {"dir"}:
         raise ConfigError(f"{source}: [output] must have exactly the key 'dir', got {output!r}")
