@@ -42,17 +42,27 @@ def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, sigma_m: float
 
 @dataclass(frozen=True)
 class SlipFilterConfig:
-    """Kalman filter on [travel, speed, acceleration]: white jerk noise, measurement floor."""
+    """Kalman filter on [travel, speed, acceleration]: white jerk noise, measurement floor, outlier gate.
+
+    ``gate_sigma``: a measurement whose innovation exceeds gate_sigma standard deviations is rejected
+    (flagged); after ``gate_max_rejects`` consecutive rejections the filter accepts again (re-locks).
+    The output slip is clamped to the physical range [0, 1]; its sigma then includes the clamp distance.
+    """
 
     jerk_noise: float = 2e-4
     sigma_floor_m: float = 0.001
     v_min_mps: float = 1e-3
     gap_reset_s: float = 2.0
+    gate_sigma: float = 4.0
+    gate_max_rejects: int = 10
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"SlipFilterConfig.{name}={v!r}: must be a positive finite number")
+        if not isinstance(self.gate_max_rejects, int):
+            raise ConfigError(f"SlipFilterConfig.gate_max_rejects={self.gate_max_rejects!r}: "
+                              "must be a positive integer")
 
 
 @dataclass(frozen=True)
@@ -66,6 +76,8 @@ class SlipEstimate:
     travel_m: float
     valid: bool
     reason: str = ""
+    slip_raw: float = math.nan
+    rejected: bool = False
 
 
 class SlipFilter:
@@ -77,6 +89,8 @@ class SlipFilter:
         self._p = np.eye(3)
         self._t = math.nan
         self._travel = 0.0
+        self._rejects = 0
+        self.rejected_total = 0
 
     def update(self, est: TravelEstimate, v_cmd_mps: float) -> SlipEstimate:
         """Feed one estimate (invalid ones only advance time) and the commanded speed; returns the slip."""
@@ -92,11 +106,13 @@ class SlipFilter:
             v_scale = max(v_cmd_mps, self.config.v_min_mps)
             self._p = np.diag([est.sigma_m**2, (0.5 * v_scale) ** 2, (0.05 * v_scale) ** 2])
             self._t = t
+            self._rejects = 0
         else:
             self._predict(t - self._t)
             self._t = t
-            if est.valid:
-                self._correct(self._travel, math.hypot(est.sigma_m, self.config.sigma_floor_m))
+            sigma = math.hypot(est.sigma_m, self.config.sigma_floor_m) if est.valid else math.nan
+            if est.valid and not self._correct(self._travel, sigma):
+                return self._output(t, v_cmd_mps, rejected=True)
         return self._output(t, v_cmd_mps)
 
     def _predict(self, dt: float) -> None:
@@ -112,20 +128,33 @@ class SlipFilter:
         self._x = f @ self._x
         self._p = f @ self._p @ f.T + q
 
-    def _correct(self, z: float, sigma: float) -> None:
-        """Position measurement update."""
+    def _correct(self, z: float, sigma: float) -> bool:
+        """Position measurement update; False (state untouched) when the innovation fails the gate."""
         h = np.array([1.0, 0.0, 0.0])
         s = float(h @ self._p @ h) + sigma * sigma
+        innovation = z - self._x[0]
+        gated = abs(innovation) > self.config.gate_sigma * math.sqrt(s)
+        if gated and self._rejects < self.config.gate_max_rejects:
+            self._rejects += 1
+            self.rejected_total += 1
+            return False
+        self._rejects = 0
         k = self._p @ h / s
-        self._x = self._x + k * (z - self._x[0])
+        self._x = self._x + k * innovation
         self._p = self._p - np.outer(k, h @ self._p)
+        return True
 
-    def _output(self, t: float, v_cmd: float) -> SlipEstimate:
-        """Slip and its std from the speed state."""
+    def _output(self, t: float, v_cmd: float, rejected: bool = False) -> SlipEstimate:
+        """Slip clamped to [0, 1] and its std (including the clamp distance) from the speed state."""
         v, sv = float(self._x[1]), math.sqrt(max(self._p[1, 1], 0.0))
         if v_cmd < self.config.v_min_mps:
-            return SlipEstimate(t, math.nan, math.nan, v, float(self._x[0]), False, "commanded speed too low")
-        return SlipEstimate(t, 1.0 - v / v_cmd, sv / v_cmd, v, float(self._x[0]), True)
+            return SlipEstimate(t, math.nan, math.nan, v, float(self._x[0]), False, "commanded speed too low",
+                                rejected=rejected)
+        raw = 1.0 - v / v_cmd
+        slip = min(max(raw, 0.0), 1.0)
+        sigma = math.hypot(sv / v_cmd, raw - slip)
+        reason = "travel estimate rejected as an outlier (innovation gate)" if rejected else ""
+        return SlipEstimate(t, slip, sigma, v, float(self._x[0]), True, reason, raw, rejected)
 
 
 def step_delay_s(

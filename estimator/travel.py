@@ -38,7 +38,7 @@ class TravelConfig:
     speed_window_s: float = 1.0
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
     slip_filter: SlipFilterConfig = field(
-        default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006))
+        default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006, gate_sigma=3.0))
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
 
     def __post_init__(self) -> None:

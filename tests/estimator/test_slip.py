@@ -87,3 +87,25 @@ def test_invalid_estimates_and_low_speed():
 def test_bad_config():
     with pytest.raises(ConfigError, match="jerk_noise"):
         SlipFilterConfig(jerk_noise=0.0)
+
+
+def test_full_slip_is_clamped_with_honest_sigma():
+    t, _, est = run(3, lambda t: 1.0 if t > 3 else 0.0)
+    late = [e for e, ti in zip(est, t, strict=True) if ti > 8]
+    assert all(0.0 <= e.slip <= 1.0 for e in est)
+    assert max(e.slip_raw for e in late) > 1.0  # the unclamped state does overshoot
+    for e in late:
+        assert e.sigma >= abs(e.slip_raw - e.slip)
+
+
+def test_outlier_is_gated_and_flagged():
+    f = SlipFilter(SlipFilterConfig(gate_sigma=3.0))
+    y = 0.0
+    for i in range(100):
+        y += V * DT
+        f.update(TravelEstimate(i * DT, y, V * DT, SIGMA_M, True), V)
+    before = f.update(TravelEstimate(100 * DT, y + V * DT, V * DT, SIGMA_M, True), V)
+    jump = f.update(TravelEstimate(101 * DT, y + 0.2, 0.2 - V * DT, SIGMA_M, True), V)
+    assert jump.rejected and "outlier" in jump.reason and jump.valid
+    assert abs(jump.slip - before.slip) < 0.05
+    assert f.rejected_total == 1
