@@ -2,7 +2,7 @@
 wall) to the onboard having decoded it; median and p99 over >= 1000 lines at speed 1.0, and the
 largest speed factor at which no line is lost. Prints JSON.
 
-Run: .venv/bin/python benchmarks/bench_hil_latency.py [--speeds 1 2 4] [--duration 30]
+Run: .venv/bin/python benchmarks/bench_hil_latency.py [--speeds 1 2 4 8 16] [--duration 30]
 """
 
 from __future__ import annotations
@@ -28,10 +28,26 @@ def latency_ms(onboard_dir: Path) -> np.ndarray:
     return 1e3 * np.asarray(lat)
 
 
+def achieved_speed(metrics: dict) -> float | None:
+    """Simulated seconds per wall second actually reached (below the request when the world lags)."""
+    sim, wall = metrics.get("sim_s"), metrics.get("wall_s")
+    return sim / wall if sim and wall else None
+
+
+def max_lossless_speed(runs: list[dict]) -> float | None:
+    """The largest requested speed below the first one that lost a line (speeds in increasing order)."""
+    best = None
+    for run_ in sorted(runs, key=lambda r: r["speed"]):
+        if run_["lines_lost"] or run_["onboard_lines_lost"]:
+            break
+        best = run_["speed"]
+    return best
+
+
 def main() -> None:
     """Run flat_standing in HIL at each speed; print the latency and the lossless speed as JSON."""
     parser = argparse.ArgumentParser()
-    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 4.0])
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0, 16.0])
     parser.add_argument("--duration", type=float, default=30.0)
     args = parser.parse_args()
     scn = dataclasses.replace(load_scenario("flat_standing", mode="hil"), duration_s=args.duration)
@@ -44,9 +60,9 @@ def main() -> None:
                             "onboard_lines_lost": metrics["onboard_lines_lost"],
                             "median_ms": float(np.median(lat)) if len(lat) else None,
                             "p99_ms": float(np.percentile(lat, 99)) if len(lat) else None,
-                            "max_lag_s": metrics["max_lag_s"]})
-    lossless = [r["speed"] for r in out["runs"] if r["lines_lost"] == 0 and r["onboard_lines_lost"] == 0]
-    out["max_lossless_speed"] = max(lossless) if lossless else None
+                            "max_lag_s": metrics["max_lag_s"],
+                            "achieved_speed": achieved_speed(metrics)})
+    out["max_lossless_speed"] = max_lossless_speed(out["runs"])
     print(json.dumps(out))
 
 
