@@ -4,6 +4,7 @@ No thread, child process or open file descriptor (port, pty, socket) may outlive
 autouse fixture below fails the test that leaked one.
 """
 
+import gc
 import os
 import threading
 import time
@@ -17,6 +18,8 @@ settings.register_profile("bench", derandomize=True, deadline=None, print_blob=T
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "bench"))
 
 GRACE_S = 3.0
+LEAK_KINDS = ("socket:", "pipe:", "/dev/pts", "ptmx")
+"""Descriptors a test must not leave open: sockets, pipes and ptys (ports and their threads' wakers)."""
 
 
 def _children() -> set[str]:
@@ -44,7 +47,7 @@ def _leaks(threads: set, children: set, fds: set) -> list[str]:
     """What is alive now that was not before the test."""
     out = [f"thread {t.name}" for t in threading.enumerate() if t not in threads and t.is_alive()]
     out += [f"child process {p}" for p in _children() - children]
-    out += [f"fd {d}" for d in _fds() - fds if "socket:" in d or "/dev/pts" in d or "ptmx" in d]
+    out += [f"fd {d}" for d in _fds() - fds if any(k in d for k in LEAK_KINDS)]
     return out
 
 
@@ -56,6 +59,23 @@ def no_leaks():
     deadline = time.monotonic() + GRACE_S
     left = _leaks(threads, children, fds)
     while left and time.monotonic() < deadline:
+        gc.collect()
         time.sleep(0.05)
         left = _leaks(threads, children, fds)
     assert not left, f"outlived the test: {left}"
+
+
+class WallClock:
+    """Simulated time = wall time since creation plus t0 (tests only: the bench owns the real clock)."""
+
+    def __init__(self, t0_s: float = 0.0) -> None:
+        self._start = time.monotonic() - t0_s
+
+    def __call__(self) -> float:
+        return time.monotonic() - self._start
+
+
+@pytest.fixture
+def wall_clock() -> WallClock:
+    """A clock that runs at speed 1.0."""
+    return WallClock()

@@ -13,7 +13,7 @@ from firmware_sim.faults import ScipFaults
 from firmware_sim.pacer import Pacer
 from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip_sensor import ScipSensor
-from tests.estimator.driver_fixtures import FakeMonotonic, WallClock, no_leaks, poll_until  # noqa: F401
+from tests.estimator.driver_fixtures import FakeMonotonic, WallClock, poll_until
 
 WRAP_S = 16777.216
 """The 24-bit millisecond counter wraps here."""
