@@ -127,8 +127,12 @@ def to_toml(tables: Mapping[str, Mapping[str, Any]]) -> str:
 
 
 def onboard_tables(endpoints: Mapping[str, str], out_dir: Path, *, wheels: tuple[str, ...],
-                   plan: Mapping[str, Any], estimator: Mapping[str, Any], lrf: str = "lrf_tcp") -> dict:
-    """The onboard config's tables for the bench's ports (LRF on TCP or pty, CAN on the SLCAN pty)."""
+                   plan: Mapping[str, Any], estimator: Mapping[str, Any], lrf: str = "lrf_tcp",
+                   extra: Mapping[str, Mapping[str, Any]] | None = None) -> dict:
+    """The onboard config's tables for the bench's ports (LRF on TCP or pty, CAN on the SLCAN pty).
+
+    ``extra``: further tables as they are (the onboard's [slip] and [alarm]).
+    """
     return {
         "lrf": {"url": endpoints[lrf], "timeout_s": 0.5},
         "can": {"interface": "slcan", "channel": endpoints["can_pty"], "bitrate": 1_000_000,
@@ -137,6 +141,7 @@ def onboard_tables(endpoints: Mapping[str, str], out_dir: Path, *, wheels: tuple
         "estimator": dict(estimator),
         "output": {"dir": str(out_dir)},
         "onboard": {"record_receive_times": True},
+        **{name: dict(table) for name, table in (extra or {}).items()},
     }
 
 

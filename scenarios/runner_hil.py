@@ -15,11 +15,13 @@ from bench.rover_dims import WHEEL_NAMES
 from estimator.errors import DeviceError
 from estimator.odometry import Pose
 from estimator.onboard.results import load_lines, load_summary
+from estimator.onboard.slip_stage import load_records
 from estimator.pairing import Attitude
 from estimator.pipeline import LineResult
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from scenarios.judge import judge, lines_in_phase
 from scenarios.runner_direct import save_outputs
+from scenarios.runner_slip import slip_metrics, travel_config
 from scenarios.schema import Scenario
 from scenarios.setup_world import SETTLE_MARGIN_S, Bench, Timeline, attitude_error, build_bench
 
@@ -37,8 +39,23 @@ def plan_table(scn: Scenario) -> dict:
 
 def estimator_table(scn: Scenario) -> dict:
     """The onboard estimator options for a scenario."""
-    return {"average_attitude": bool(scn.estimator["average_attitude"]),
-            "odometry": str(scn.estimator["odometry"])}
+    out = {"average_attitude": bool(scn.estimator["average_attitude"]),
+           "odometry": str(scn.estimator["odometry"])}
+    if "attitude_change_threshold_deg" in scn.estimator:
+        out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
+    return out
+
+
+def slip_tables(scn: Scenario) -> dict:
+    """The onboard's [slip] and [alarm] tables (the travel stage runs onboard when the scenario asks)."""
+    if not scn.estimator.get("slip", False):
+        return {}
+    cfg = travel_config(scn.estimator)
+    f, a = cfg.slip_filter, cfg.alarm
+    return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
+                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma},
+            "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
+                      "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
 
 
 class HilRig:
@@ -103,7 +120,7 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
 def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float) -> dict:
     """Start the onboard on the rig's ports, pace the world until its plan ends, stop it."""
     tables = onboard_tables(rig.endpoints, onboard_dir, wheels=rig.wheels(), plan=plan_table(rig.scn),
-                            estimator=estimator_table(rig.scn))
+                            estimator=estimator_table(rig.scn), extra=slip_tables(rig.scn))
     config_path = onboard_dir / "onboard.toml"
     config_path.write_text(to_toml(tables), encoding="utf-8")
     proc = OnboardProcess(config_path, onboard_dir / "onboard.log").start()
@@ -128,13 +145,18 @@ def _timeline(summary: dict) -> Timeline:
     return Timeline(ref[0], ref[1] - _LINE_S + 1e-6, mov[0], mov[1] - _LINE_S + 1e-6)
 
 
+def truth_stamp(truth_t: np.ndarray, t: float) -> float:
+    """The truth's line time nearest a device time (within 2 ms), else the device time."""
+    j = int(np.argmin(np.abs(truth_t - t))) if len(truth_t) else -1
+    return float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
+
+
 def line_results(onboard_dir: Path, phase: str, truth_t: np.ndarray) -> list[LineResult]:
     """The onboard's saved lines of a phase as LineResults, stamped with the truth's line times."""
     cols = load_lines(onboard_dir, phase)
     out = []
     for i, t in enumerate(cols["t_s"]):
-        j = int(np.argmin(np.abs(truth_t - t))) if len(truth_t) else -1
-        t_s = float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
+        t_s = truth_stamp(truth_t, float(t))
         sel = cols["row"] == i
         steps = cols["steps"][sel]
         out.append(LineResult(
@@ -158,4 +180,11 @@ def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
     metrics = dict(judged.metrics)
     metrics.update(onboard_lines_lost=summary["lines_lost"], onboard_device_errors=summary["device_errors"],
                    onboard_stopped_by=summary["stopped_by"])
-    return metrics, judged.arrays
+    arrays = dict(judged.arrays)
+    if rig.scn.estimator.get("slip", False):
+        records = load_records(onboard_dir, lambda t: truth_stamp(lrf_t, t))
+        extra, slip_arrays = slip_metrics(records, bench.world.truth.channel("rover"), tl,
+                                          travel_config(rig.scn.estimator))
+        metrics.update(extra)
+        arrays.update(slip_arrays)
+    return metrics, arrays

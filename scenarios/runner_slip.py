@@ -90,3 +90,49 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
     from scenarios.runner_direct import run as run_direct
 
     return run_direct(scn, out_dir, speed=speed)
+
+
+def no_slip_scenario(seed: int, duration_s: float = 60.0) -> Scenario:
+    """slip_ramp without slip on the random terrain of ``seed``, driving for duration_s (direct mode)."""
+    import dataclasses
+
+    from scenarios.loader import load_scenario
+
+    scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)
+    return dataclasses.replace(scn, duration_s=duration_s, slip=dataclasses.replace(scn.slip, profile=()))
+
+
+def no_slip_campaign(runs: int = 10, duration_s: float = 60.0, seed0: int = 100) -> dict:
+    """False alarms over ``runs`` no-slip drives on random terrains (seeds seed0..): counts and worst slip."""
+    from scenarios.runner_direct import simulate
+
+    per_run = []
+    for k in range(runs):
+        scn = no_slip_scenario(seed0 + k, duration_s)
+        bench, results, _ = simulate(scn)
+        try:
+            cfg = travel_config(scn.estimator)
+            records = run_travel(results, bench.timeline, cfg)
+            metrics, arrays = slip_metrics(records, bench.world.truth.channel("rover"), bench.timeline, cfg)
+        finally:
+            bench.close()
+        alarms = [a for r in records for a in r.alarms if a.level > Level.NONE]
+        settled = arrays["slip_t_s"] >= bench.timeline.move_start_s + SETTLE_S
+        per_run.append({"seed": seed0 + k, "alarms": len(alarms), "lines": len(records),
+                        "max_slip_after_settle": float(np.nanmax(arrays["slip_filter"][settled])),
+                        "slip_rmse": metrics["slip_rmse"], "travel_rmse_mm": metrics["travel_rmse_mm"],
+                        "travel_valid_fraction": metrics["travel_valid_fraction"]})
+    return {"runs": runs, "duration_s": duration_s, "false_alarms": sum(r["alarms"] for r in per_run),
+            "runs_with_alarm": sum(r["alarms"] > 0 for r in per_run), "per_run": per_run}
+
+
+if __name__ == "__main__":
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="No-slip false-alarm campaign (direct mode), JSON out.")
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--seed0", type=int, default=100)
+    a = parser.parse_args()
+    print(json.dumps(no_slip_campaign(a.runs, a.duration, a.seed0), indent=2))

@@ -27,6 +27,7 @@ from estimator.odometry import OdometryConfig
 from estimator.onboard.config import WHEEL_NAMES, OnboardConfig, load_config
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
+from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.pipeline import Pipeline, PipelineConfig
 from estimator.protocols.samples import ScanLine, TiltSample
 
@@ -40,7 +41,8 @@ def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
     est = cfg.estimator
     odo = OdometryConfig(counts_per_rev=cfg.can.counts_per_rev, wheel_radius_m=est.wheel_radius_m,
                          mode=est.odometry)
-    return PipelineConfig(odometry=odo, average_attitude=est.average_attitude, use_wheels=est.use_wheels)
+    return PipelineConfig(odometry=odo, average_attitude=est.average_attitude, use_wheels=est.use_wheels,
+                          attitude_change_threshold_deg=est.attitude_change_threshold_deg)
 
 
 def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
@@ -80,6 +82,7 @@ class OnboardApp:
         self.pipeline = Pipeline(pipeline_config(cfg))
         self.collector = ResultCollector(self.pipeline.config.region)
         self.gaps = LineGaps()
+        self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
         self.waiting: deque[ScanLine] = deque()
         self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
                          "device_errors": 0, "samples": 0}
@@ -136,6 +139,15 @@ class OnboardApp:
             phase = self.controller.phase_of_line(result.t_s)
             if phase in SWEEPS:
                 self.collector.add(phase, result)
+                if self.slip is not None:
+                    self._slip_line(phase, result)
+
+    def _slip_line(self, phase: str, result) -> None:
+        """The travel stage and alarms on one line; each alarm change is logged with its value."""
+        rec = self.slip.add(phase, result)
+        for alarm in () if rec is None else rec.alarms:
+            log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
+                        alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
 
     def run(self) -> dict:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results."""
@@ -168,6 +180,8 @@ class OnboardApp:
         out = Path(self.cfg.output_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = self.collector.write(out)
+        if self.slip is not None:
+            paths["travel_moving"] = str(self.slip.write(out))
         if self.cfg.record_receive_times:
             np.savez_compressed(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
             paths["receive_times"] = str(out / "receive_times.npz")
@@ -185,6 +199,7 @@ class OnboardApp:
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             **self.counters, "pipeline": dict(self.pipeline.stats),
             "lrf_stats": _stats(self.lrf), "can_stats": _stats(self.can),
+            **({"slip": self.slip.summary()} if self.slip is not None else {}),
         }
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from estimator.alarms import AlarmConfig
 from estimator.errors import ConfigError
 
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
@@ -125,6 +126,8 @@ class EstimatorOptions:
     odometry: str = "body_forward"
     use_wheels: bool = True
     wheel_radius_m: float = 0.091
+    attitude_change_threshold_deg: float = 0.5
+    """A line whose measured attitude spreads more than this is flagged (set it above the AMU's noise)."""
 
     def __post_init__(self) -> None:
         for name in ("average_attitude", "use_wheels"):
@@ -133,6 +136,27 @@ class EstimatorOptions:
         if self.odometry not in ("body_forward", "horizontal"):
             raise _bad("estimator", "odometry", self.odometry, "'body_forward' or 'horizontal'")
         _num("estimator", "wheel_radius_m", self.wheel_radius_m, 0.0, 1.0, lo_open=True)
+        _num("estimator", "attitude_change_threshold_deg", self.attitude_change_threshold_deg, 0.0, 30.0)
+
+
+@dataclass(frozen=True)
+class SlipOptions:
+    """The onboard travel/slip stage: on or off, matcher by name, slip filter tuning."""
+
+    enabled: bool = False
+    matcher: str = "dense"
+    jerk_noise: float = 1e-4
+    sigma_floor_m: float = 0.006
+    gate_sigma: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise _bad("slip", "enabled", self.enabled, "true or false")
+        if not isinstance(self.matcher, str) or not self.matcher:
+            raise _bad("slip", "matcher", self.matcher, "a matcher name")
+        _num("slip", "jerk_noise", self.jerk_noise, 0.0, 1.0, lo_open=True)
+        _num("slip", "sigma_floor_m", self.sigma_floor_m, 0.0, 1.0, lo_open=True)
+        _num("slip", "gate_sigma", self.gate_sigma, 0.0, 100.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -144,6 +168,9 @@ class OnboardConfig:
     output_dir: str
     plan: PlanConfig = field(default_factory=PlanConfig)
     estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
+    slip: SlipOptions = field(default_factory=SlipOptions)
+    alarm: AlarmConfig = field(default_factory=AlarmConfig)
+    """Stuck-risk thresholds (caution/warning/stuck), persistence and hysteresis."""
     poll_s: float = 0.005
     record_receive_times: bool = False
     """Benchmarks only: note the monotonic clock when each line is decoded (never used as data time)."""
@@ -156,7 +183,8 @@ class OnboardConfig:
         _num("onboard", "poll_s", self.poll_s, 0.0, 1.0)
 
 
-_SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "estimator": EstimatorOptions}
+_SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "estimator": EstimatorOptions,
+             "slip": SlipOptions, "alarm": AlarmConfig}
 
 
 def _section(cls: type, table: Any, name: str) -> Any:

@@ -36,3 +36,26 @@ def test_library_scenario_passes_in_hil_and_matches_direct(name, tmp_path):
     direct = run_direct(scn, tmp_path / "direct")["metrics"]
     ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
     assert 0.9 <= ratio <= 1.1, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"])
+
+
+@pytest.mark.slow
+def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(tmp_path):
+    from estimator.onboard.results import load_summary
+    from estimator.onboard.slip_stage import load_records
+
+    scn = load_scenario("slip_ramp")
+    assert scn.mode == "hil"
+    hil = run_hil(scn, tmp_path / "hil", speed=2.0)["metrics"]
+    assert hil["onboard_stopped_by"] == "plan"
+    for name in ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm"):
+        assert name in hil
+    assert hil["false_alarms"] == 0 and hil["slip_valid_fraction"] > 0.9
+    summary = load_summary(tmp_path / "hil" / "onboard")
+    levels = [a["level"] for a in summary["slip"]["alarms"]]
+    assert levels[:3] == ["caution", "warning", "stuck"], levels
+    for a in summary["slip"]["alarms"][:3]:
+        assert a["value"] >= a["threshold"] and a["sigma"] > 0
+    records = load_records(tmp_path / "hil" / "onboard")
+    assert len(records) == hil["moving_lines"]
+    assert all(0.0 <= r.slip.slip <= 1.0 for r in records if r.slip.valid)
+    assert all(r.travel.reason for r in records if not r.travel.valid)

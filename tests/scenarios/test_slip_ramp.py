@@ -1,4 +1,4 @@
-"""The slip_ramp scenario end to end in direct mode with the travel stage (about 10 s)."""
+"""The slip_ramp scenario end to end in direct mode (``--mode direct``) with the travel stage (about 10 s)."""
 
 from __future__ import annotations
 
@@ -17,10 +17,11 @@ def slip_run(tmp_path_factory):
     return scn, run(scn, tmp_path_factory.mktemp("slip"))
 
 
-def test_scenario_is_direct_and_asks_for_slip(slip_run):
+def test_scenario_is_hil_and_asks_for_slip(slip_run):
     scn, _ = slip_run
-    assert scn.mode == "direct" and scn.estimator["slip"] is True
+    assert scn.mode == "hil" and scn.estimator["slip"] is True
     assert scn.tilt.plan == "hold"
+    assert scn.attitude_error.per_line is False
 
 
 def test_slip_metrics_present_and_sane(slip_run):

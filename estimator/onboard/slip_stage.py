@@ -1,0 +1,125 @@
+"""The onboard travel/slip stage and stuck-risk alarms: standing lines in, per-line travel/slip/alarms out.
+
+The onboard program keeps the reference sweep's line results; from the first moving line it runs
+estimator.travel.TravelStage on every moving line (device time only, its own config) and writes
+``travel_moving.npz``: one row per moving line (travel estimate with sigma and reason, commanded
+travel and speed, slip with sigma and reason) and one row per alarm (time, level, value, threshold).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from estimator.alarms import Alarm, Level
+from estimator.matching import TravelEstimate
+from estimator.onboard.config import OnboardConfig
+from estimator.pipeline import LineResult
+from estimator.slip import SlipEstimate, SlipFilterConfig
+from estimator.travel import TravelConfig, TravelRecord, TravelStage
+
+TRAVEL_FILE = "travel_moving.npz"
+"""Per-line travel/slip records and alarms of the moving phase."""
+
+
+def travel_config(cfg: OnboardConfig) -> TravelConfig:
+    """The travel stage's configuration from the onboard config ([slip] and [alarm])."""
+    s = cfg.slip
+    filt = SlipFilterConfig(jerk_noise=s.jerk_noise, sigma_floor_m=s.sigma_floor_m, gate_sigma=s.gate_sigma)
+    return TravelConfig(matcher=s.matcher, slip_filter=filt, alarm=cfg.alarm)
+
+
+class OnboardSlip:
+    """Reference lines kept, then every moving line through the travel stage (built at the first one)."""
+
+    def __init__(self, config: TravelConfig) -> None:
+        self.config = config
+        self.reference: list[LineResult] = []
+        self.stage: TravelStage | None = None
+        self.no_reference = 0
+
+    def add(self, phase: str, result: LineResult) -> TravelRecord | None:
+        """One processed line of a phase; the moving line's record (None without a reference map)."""
+        if phase == "reference":
+            self.reference.append(result)
+            return None
+        if self.stage is None:
+            if not self.reference:
+                self.no_reference += 1
+                return None
+            self.stage = TravelStage(self.reference, self.config)
+        return self.stage.update(result)
+
+    @property
+    def records(self) -> list[TravelRecord]:
+        """The moving lines' records so far."""
+        return [] if self.stage is None else self.stage.records
+
+    def alarms(self) -> list[Alarm]:
+        """Every alarm change so far, in time order."""
+        return [a for r in self.records for a in r.alarms]
+
+    def summary(self) -> dict:
+        """Counts and the alarms (level name, time, value, threshold) for summary.json."""
+        recs = self.records
+        return {"lines": len(recs), "travel_valid": sum(r.travel.valid for r in recs),
+                "slip_valid": sum(r.slip.valid for r in recs), "no_reference": self.no_reference,
+                "rejected": sum(r.slip.rejected for r in recs),
+                "alarms": [{"t_s": a.t_s, "level": a.level.name.lower(), "value": a.value,
+                            "threshold": a.threshold, "sigma": a.sigma} for a in self.alarms()]}
+
+    def write(self, out_dir: Path) -> Path:
+        """Write travel_moving.npz."""
+        path = Path(out_dir) / TRAVEL_FILE
+        np.savez_compressed(path, **record_arrays(self.records))
+        return path
+
+
+def record_arrays(records: list[TravelRecord]) -> dict[str, np.ndarray]:
+    """Per-line columns and per-alarm columns (alarm_row: the record index that raised it)."""
+    tr = [r.travel for r in records]
+    sl = [r.slip for r in records]
+    alarms = [(i, a) for i, r in enumerate(records) for a in r.alarms]
+    f = np.array
+    return {
+        "index": f([r.index for r in records], np.int64), "t_s": f([r.t_s for r in records], float),
+        "y_m": f([e.y_m for e in tr], float), "d_m": f([e.d_m for e in tr], float),
+        "sigma_m": f([e.sigma_m for e in tr], float), "z_m": f([e.z_m for e in tr], float),
+        "travel_valid": f([e.valid for e in tr], bool), "travel_reason": f([e.reason for e in tr], str),
+        "d_cmd_m": f([r.d_cmd_m for r in records], float),
+        "v_cmd_mps": f([r.v_cmd_mps for r in records], float),
+        "slip": f([s.slip for s in sl], float), "slip_sigma": f([s.sigma for s in sl], float),
+        "slip_v_mps": f([s.v_mps for s in sl], float), "slip_travel_m": f([s.travel_m for s in sl], float),
+        "slip_valid": f([s.valid for s in sl], bool), "slip_reason": f([s.reason for s in sl], str),
+        "slip_raw": f([s.slip_raw for s in sl], float), "slip_rejected": f([s.rejected for s in sl], bool),
+        "alarm_row": f([i for i, _ in alarms], np.int64), "alarm_t_s": f([a.t_s for _, a in alarms], float),
+        "alarm_level": f([int(a.level) for _, a in alarms], np.int64),
+        "alarm_value": f([a.value for _, a in alarms], float),
+        "alarm_threshold": f([a.threshold for _, a in alarms], float),
+        "alarm_sigma": f([a.sigma for _, a in alarms], float),
+    }
+
+
+def load_records(out_dir: str | Path, t_map=None) -> list[TravelRecord]:
+    """Read travel_moving.npz back as TravelRecords; ``t_map`` (optional) re-stamps each time."""
+    with np.load(Path(out_dir) / TRAVEL_FILE) as data:
+        c = {k: data[k] for k in data.files}
+    stamp = t_map or (lambda t: t)
+    by_row: dict[int, list[Alarm]] = {}
+    for j, row in enumerate(c["alarm_row"]):
+        by_row.setdefault(int(row), []).append(Alarm(
+            stamp(float(c["alarm_t_s"][j])), Level(int(c["alarm_level"][j])), float(c["alarm_value"][j]),
+            float(c["alarm_threshold"][j]), float(c["alarm_sigma"][j])))
+    out = []
+    for i, t in enumerate(c["t_s"]):
+        t_s = stamp(float(t))
+        est = TravelEstimate(t_s, float(c["y_m"][i]), float(c["d_m"][i]), float(c["sigma_m"][i]),
+                             bool(c["travel_valid"][i]), str(c["travel_reason"][i]), float(c["z_m"][i]))
+        slip = SlipEstimate(t_s, float(c["slip"][i]), float(c["slip_sigma"][i]), float(c["slip_v_mps"][i]),
+                            float(c["slip_travel_m"][i]), bool(c["slip_valid"][i]), str(c["slip_reason"][i]),
+                            float(c["slip_raw"][i]), bool(c["slip_rejected"][i]))
+        out.append(TravelRecord(int(c["index"][i]), t_s, est, float(c["d_cmd_m"][i]),
+                                float(c["v_cmd_mps"][i]), slip, tuple(by_row.get(i, ()))))
+    return out
+

@@ -1,0 +1,21 @@
+"""No-slip false-alarm campaign (small version; the full 10 x 60 s: python -m scenarios.runner_slip)."""
+
+from __future__ import annotations
+
+import pytest
+
+from scenarios.runner_slip import no_slip_campaign, no_slip_scenario
+
+
+def test_no_slip_scenario_has_no_slip_and_its_own_terrain():
+    a, b = no_slip_scenario(100, 60.0), no_slip_scenario(101, 60.0)
+    assert a.slip.profile == () and a.duration_s == 60.0 and a.mode == "direct"
+    assert a.seed_for("terrain") != b.seed_for("terrain")
+
+
+@pytest.mark.slow
+def test_no_alarm_without_slip_on_two_random_terrains():
+    result = no_slip_campaign(runs=2, duration_s=60.0, seed0=100)
+    assert [r["lines"] for r in result["per_run"]] == [1200, 1200] or all(
+        r["lines"] >= 1190 for r in result["per_run"])
+    assert result["false_alarms"] == 0, result["per_run"]
