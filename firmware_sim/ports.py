@@ -110,6 +110,15 @@ def _safe_feed(session: Session, data: bytes, name: str) -> None:
         log.exception("%s: session failed on %r", name, data[:64])
 
 
+def _halt_thread(port: PtyPort | TcpServer) -> None:
+    """Ask a port's serving thread to stop, wake it, and wait for it."""
+    port._stop.set()
+    port._waker.wake()
+    if port._thread is not None:
+        port._thread.join()
+        port._thread = None
+
+
 class PtyPort:
     """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host."""
 
@@ -188,11 +197,7 @@ class PtyPort:
 
     def stop(self) -> None:
         """Stop serving, close the fds, remove the link."""
-        self._stop.set()
-        self._waker.wake()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
+        _halt_thread(self)
         if self._session is not None:
             self._session.close()
             self._session = None
@@ -315,11 +320,7 @@ class TcpServer:
 
     def stop(self) -> None:
         """Stop serving, close the client and the listening socket."""
-        self._stop.set()
-        self._waker.wake()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
+        _halt_thread(self)
         if self._lsock is not None:
             self._lsock.close()
             self._lsock = None
