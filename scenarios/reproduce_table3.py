@@ -49,11 +49,13 @@ LRF_PIVOT_M = np.array([0.0, 0.0, 1.48])
 """The tilt-axis point of the rover frame: where the LRF pivot turns the error."""
 PIVOTS = {"lrf": LRF_PIVOT_M, "rover_origin": None}
 TOLERANCE = 0.20
-WHY = ("Equation 1 literally turns points about the rover-frame origin (front-wheel contact centre): "
-       "a roll error then moves every point by about 1.48 m x angle, and the roll-only column comes "
-       "out far below the paper's. The paper says a roll error has no effect on points on the Y_L axis, "
-       "i.e. the error turns points about the LRF's own origin; with that pivot all nine values fall "
-       "near the table. So the LRF pivot (tilt axis point (0, 0, 1.48) m) is the one compared.")
+WHY = ("Equation 1 literally turns points about the rover-frame origin (front-wheel contact centre, "
+       "on the ground): a roll error then moves a ground point only by its lateral distance |X| times "
+       "the angle, and the roll-only column comes out about 3 times below the paper's. The paper says "
+       "a roll error has no effect on points on the Y_L axis, i.e. the error turns points about the "
+       "LRF's own origin, 1.48 m up, which moves them by their distance from that axis times the angle; "
+       "with that pivot all nine values fall near the table. So the LRF pivot (tilt axis point "
+       "(0, 0, 1.48) m) is the one compared.")
 
 
 @dataclass(frozen=True)
