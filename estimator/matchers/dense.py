@@ -1,4 +1,4 @@
-"""The project's matcher: all points, coarse search in Y, robust Gauss-Newton on (y, z, attitude)."""
+"""The project's matcher: all points, coarse search in Y, robust Gauss-Newton on y, z, attitude, priors."""
 
 from __future__ import annotations
 
@@ -10,6 +10,9 @@ import numpy as np
 from estimator.errors import ConfigError, NoEstimate
 from estimator.matching import Matcher, MatchPrior, search_range
 from estimator.refmap import LevelLine, ReferenceMap, smooth_line
+
+_N_PARAMS = 5
+"""Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""
 
 
 @dataclass(frozen=True)
@@ -26,10 +29,13 @@ class DenseConfig:
     coarse_points: int = 160
     truncate_m: float = 0.05
     starts: int = 2
+    coarse_yaws: int = 1
     iterations: int = 8
-    robust_scale_m: float = 0.02
+    robust_scale_m: float = 0.01
+    z_prior_sigma_m: float = 0.002
+    effective_points: float = 50.0
     sigma_floor_m: float = 0.001
-    sigma_inflation: float = 3.0
+    sigma_inflation: float = 1.5
     degenerate_sigma_m: float = 0.01
     smooth_points: int = 5
     min_contrast: float = 0.4
@@ -38,10 +44,12 @@ class DenseConfig:
         for name, v in self.__dict__.items():
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"DenseConfig.{name}={v!r}: must be a finite number >= 0")
-        for name in ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m"):
+        positive = ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m", "z_prior_sigma_m",
+                    "effective_points")
+        for name in positive:
             if getattr(self, name) <= 0:
                 raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("coarse_points", "starts", "iterations"):
+        for name in ("coarse_points", "coarse_yaws", "starts", "iterations"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
         if not 0 < self.min_coverage <= 1:
@@ -58,7 +66,7 @@ def _rotation(a: float, b: float, g: float) -> np.ndarray:
 
 
 class DenseMatcher(Matcher):
-    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, roll, yaw (attitude priors)."""
+    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with priors."""
 
     name = "dense"
 
@@ -67,14 +75,13 @@ class DenseMatcher(Matcher):
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         pts = smooth_line(pts, self.config.smooth_points)
+        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
         starts = self._coarse(pts, refmap, prior)
-        best = None
-        for y0, z0 in starts:
-            sol = self._refine(pts, refmap, prior, y0, z0)
-            if sol is not None and (best is None or sol[0] < best[0]):
-                best = sol
-        if best is None:
+        sols = [s for s in (self._refine(pts, refmap, prior, st, z_prior) for st in starts) if s is not None]
+        if not sols:
             raise NoEstimate("refinement left too few points on the reference map")
+        s2 = min(s[0][2] for s in sols)
+        best = min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
         _, theta, sigma_formal, sigma = best
         if sigma_formal > self.config.degenerate_sigma_m:
             raise NoEstimate(
@@ -82,26 +89,19 @@ class DenseMatcher(Matcher):
             )
         return float(theta[0]), float(sigma), float(theta[1])
 
-    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, float]]:
-        """Best starting (y, z) from a truncated-L1 cost, with offset and roll tilt removed per shift."""
+    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
+        """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""
         cfg = self.config
         lo, hi = search_range(pts, prior, cfg)
         ys = np.arange(lo, hi + 0.5 * cfg.coarse_step_m, cfg.coarse_step_m)
         sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
-        h = refmap.height(sub[None, :, 0] + prior.x_m, sub[None, :, 1] + ys[:, None])
-        r = sub[None, :, 2] - h
-        w = np.isfinite(r)
-        r0 = np.where(w, r, 0.0)
-        x = np.broadcast_to(sub[None, :, 0], r.shape) * w
-        s0, s1, s2 = w.sum(1), x.sum(1), (x * x).sum(1)
-        t0, t1 = r0.sum(1), (x * r0).sum(1)
-        det = s0 * s2 - s1 * s1
-        ok = (s0 >= 0.5 * len(sub)) & (det > 1e-9)
-        det = np.where(ok, det, 1.0)
-        a = (s2 * t0 - s1 * t1) / det
-        b = (s0 * t1 - s1 * t0) / det
-        e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sub[None, :, 0]), cfg.truncate_m)
-        cost = np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf)
+        span = math.radians(cfg.attitude_error_deg) if cfg.coarse_yaws > 1 else 0.0
+        yaws = span * np.linspace(-1.0, 1.0, cfg.coarse_yaws)
+        costs, offsets = zip(*(self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws), strict=True)
+        costs, offsets = np.array(costs), np.array(offsets)
+        k_yaw = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=0)
+        cols = np.arange(ys.size)
+        cost, offset = costs[k_yaw, cols], offsets[k_yaw, cols]
         if not np.isfinite(cost).any():
             raise NoEstimate("line falls outside the reference map over the whole search range")
         fin = cost[np.isfinite(cost)]
@@ -110,16 +110,38 @@ class DenseMatcher(Matcher):
             raise NoEstimate(
                 f"degenerate terrain: too little relief along Y (cost contrast {self.last_contrast:.2f})"
             )
-        return [(ys[k], -a[k]) for k in _minima(cost, cfg.starts)]
+        return [(ys[k], -offset[k], yaws[k_yaw[k]]) for k in _minima(cost, cfg.starts)]
 
-    def _refine(self, pts, refmap, prior, y0, z0):
+    def _coarse_cost(self, sub, ys, yaw, refmap, prior):
+        """Truncated-L1 cost and fitted offset per shift for one yaw correction."""
+        cfg = self.config
+        sx = sub[:, 0] - yaw * sub[:, 1]
+        sy = sub[:, 1] + yaw * sub[:, 0]
+        h = refmap.height(sx[None, :] + prior.x_m, sy[None, :] + ys[:, None])
+        r = sub[None, :, 2] - h
+        w = np.isfinite(r)
+        r0 = np.where(w, r, 0.0)
+        x = np.broadcast_to(sx[None, :], r.shape) * w
+        s0, s1, s2 = w.sum(1), x.sum(1), (x * x).sum(1)
+        t0, t1 = r0.sum(1), (x * r0).sum(1)
+        det = s0 * s2 - s1 * s1
+        ok = (s0 >= 0.5 * len(sub)) & (det > 1e-9)
+        det = np.where(ok, det, 1.0)
+        a = (s2 * t0 - s1 * t1) / det
+        b = (s0 * t1 - s1 * t0) / det
+        e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sx[None, :]), cfg.truncate_m)
+        return np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf), a
+
+    def _refine(self, pts, refmap, prior, start, z_prior):
         """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y) or None."""
         cfg = self.config
         s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
-        theta = np.array([y0, z0, 0.0, 0.0])
+        theta = np.array([start[0], start[1], 0.0, 0.0, start[2]])
+        centre = np.array([0.0, z_prior, 0.0, 0.0, 0.0])
+        inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
         c = cfg.robust_scale_m
         for _ in range(cfg.iterations):
-            q0 = pts @ _rotation(0.0, theta[2], theta[3]).T
+            q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
             qx, qy, qz = q0[:, 0] + prior.x_m, q0[:, 1] + theta[0], q0[:, 2] + theta[1]
             h, hx, hy = refmap.height_grad(qx, qy)
             m = np.isfinite(h) & np.isfinite(hx) & np.isfinite(hy)
@@ -128,21 +150,23 @@ class DenseMatcher(Matcher):
             r = (qz - h)[m]
             hx, hy, p = hx[m], hy[m], q0[m]
             jac = np.column_stack(
-                [-hy, np.ones_like(hy), -p[:, 0] - hx * p[:, 2], hx * p[:, 1] - hy * p[:, 0]]
+                [-hy, np.ones_like(hy), p[:, 1] + hy * p[:, 2], -p[:, 0] - hx * p[:, 2],
+                 hx * p[:, 1] - hy * p[:, 0]]
             )
             wgt = 1.0 / (1.0 + (r / c) ** 2)
-            s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - 4, 1)), 1e-8)
-            lam = np.array([1e-9, 1e-9, 1, 1]) * s2 / s_att**2
-            a = (jac * wgt[:, None]).T @ jac + np.diag(lam)
-            g = (jac * wgt[:, None]).T @ r + lam * np.r_[0, 0, theta[2:]]
+            s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - _N_PARAMS, 1)), 1e-8)
+            scale = min(1.0, cfg.effective_points / float(wgt.sum())) / s2
+            a = scale * (jac * wgt[:, None]).T @ jac + np.diag(inv_var + 1e-3)
+            g = scale * (jac * wgt[:, None]).T @ r + inv_var * (theta - centre)
             step = -np.linalg.solve(a, g)
             theta = theta + step
             if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
                 break
-        cov = np.linalg.inv(a) * s2
+        cov = np.linalg.inv(a)
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
         sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m)
-        cost = float(np.mean(np.log1p((r / c) ** 2)))
+        data = float(np.mean(np.log1p((r / c) ** 2))) * c * c * cfg.effective_points
+        cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
         return cost, theta, sigma_formal, sigma
 
 

@@ -73,16 +73,21 @@ def test_more_features_help_m2_and_ten_is_enough(worlds):
     assert abs(r[2] - r[10]) > abs(r[10] - r[20])
 
 
-@pytest.mark.parametrize("name", ["M2", "dense"])
-def test_error_grows_with_tilt(worlds, name):
+def _tilt_rmse(worlds, name, tilt_deg):
     ms = {name: get_matcher(name)}
-    near = np.concatenate(
-        [_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(40, 42))[name] for w in worlds]
-    )
-    far = np.concatenate(
-        [_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=(68, 70))[name] for w in worlds]
-    )
-    assert _rmse(far) > _rmse(near)
+    return _rmse(np.concatenate(
+        [_errors(w, ms, Sensor(NOISE_M, 1.0), n=12, tilt_deg=tilt_deg)[name] for w in worlds]))
+
+
+def test_error_grows_with_tilt_for_m2(worlds):
+    assert _tilt_rmse(worlds, "M2", (68, 70)) > _tilt_rmse(worlds, "M2", (40, 42))
+
+
+def test_dense_fits_the_pitch_error_on_far_lines(worlds):
+    """Measured: dense 2.4 mm vs M-2 179 mm at 68-70 deg (the z prior pins the pitch error's Z offset)."""
+    dense, m2 = _tilt_rmse(worlds, "dense", (68, 70)), _tilt_rmse(worlds, "M2", (68, 70))
+    assert dense < 0.005
+    assert dense < 0.1 * m2
 
 
 def test_dense_beats_m2_with_attitude_error_and_a_prior_15_cm_off(worlds):
