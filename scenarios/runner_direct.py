@@ -18,7 +18,8 @@ def pipeline_config(scn: Scenario) -> PipelineConfig:
     """The onboard pipeline's configuration from the scenario's [estimator] options."""
     opts = scn.estimator
     return PipelineConfig(odometry=OdometryConfig(mode=opts["odometry"]),
-                          average_attitude=bool(opts["average_attitude"]))
+                          average_attitude=bool(opts["average_attitude"]),
+                          attitude_change_threshold_deg=float(opts.get("attitude_change_threshold_deg", 0.5)))
 
 
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
