@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 import threading
@@ -68,6 +69,10 @@ def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
         bus.shutdown()
         raise
     return lrf, bus, can
+
+
+DRAIN_POLLS = 400
+"""Passes of the main loop the program waits, after its plan, for the last lines of the sweep."""
 
 
 class OnboardApp:
@@ -160,9 +165,25 @@ class OnboardApp:
                     self.stopped_by = "signal"
                     break
                 self.step()
+            else:
+                self._drain_last_lines()
         finally:
             self._shutdown()
         return self.finish()
+
+    def _drain_last_lines(self) -> None:
+        """After the plan, read on until the LRF has delivered every line of the last sweep.
+
+        The lines of the sweep's last rotations are still on their way when the tilt reports the
+        end; they are complete once a line starting after the sweep's end (device time) arrives.
+        ``DRAIN_POLLS`` bounds the wait when the LRF has gone quiet.
+        """
+        end_s = max((t1 for t0, t1 in self.controller.intervals.values()), default=-math.inf)
+        for _ in range(DRAIN_POLLS):
+            latest = self.gaps.last_t_s
+            if self.stop_event.is_set() or (latest is not None and latest >= end_s):
+                return
+            self.step()
 
     def _shutdown(self) -> None:
         """Stop the wheels and the streams; a failing device does not prevent writing the results."""
