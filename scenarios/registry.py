@@ -28,6 +28,8 @@ REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
     "fig5": "scenarios.reproduce_fig5:main",
     "table5": "scenarios.reproduce_table5:main",
     "fig16": "scenarios.reproduce_fig16:main",
+    "fig13": "scenarios.reproduce_fig13:main",
+    "fig15": "scenarios.reproduce_fig15:main",
 }
 """Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
 

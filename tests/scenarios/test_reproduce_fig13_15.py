@@ -1,0 +1,59 @@
+"""Reproductions fig13 and fig15 in tiny versions: JSON shape and the measured character."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from scenarios import reproduce_fig13, reproduce_fig15
+from scenarios.registry import get_reproduction
+
+
+@pytest.fixture(scope="module")
+def fig15_tiny():
+    return reproduce_fig15.compute(n_terrains=1, n_lines=6)
+
+
+def test_fig15_json_shape(fig15_tiny):
+    r = fig15_tiny
+    json.dumps(r, allow_nan=False)
+    assert r["source"] == "synthetic"
+    assert set(r["fig15"]) == {"F1M1", "F1M2", "F2M1", "F2M2", "best"}
+    for per_n in r["fig15"].values():
+        assert set(per_n) == {"2", "4", "10", "20"}
+        assert all(len(v) == 2 and (v == [None, None] or np.isfinite(v).all()) for v in per_n.values())
+    assert np.isfinite(r["fig15"]["best"]["10"]).all()
+    assert set(r["invalid_lines"]) == {"F1M1", "F1M2", "F2M1", "F2M2"}
+    assert all(isinstance(v, bool) for v in r["checks"].values())
+
+
+def test_fig15_dense_beats_the_feature_matchers(fig15_tiny):
+    best = fig15_tiny["fig15"]["best"]["10"][0]
+    assert all(best < fig15_tiny["fig15"][k]["10"][0] for k in ("F1M1", "F1M2", "F2M1", "F2M2"))
+    assert fig15_tiny["best_summary"]["rmse_mm"] < 5.0
+
+
+def test_fig13_json_shape_and_m2_grows_with_tilt():
+    r = reproduce_fig13.compute(n_terrains=1, n_lines=3)
+    json.dumps(r)
+    assert set(r["fig13"]) == {"F1M2", "best"}
+    assert set(r["fig13"]["best"]) == {str(t) for t in reproduce_fig13.TILTS_DEG}
+    assert r["checks"]["F1M2 error grows with the tilt (mean of the 3 farthest > 3 nearest)"]
+
+
+def test_registered():
+    assert get_reproduction("fig13") is reproduce_fig13.main
+    assert get_reproduction("fig15") is reproduce_fig15.main
+
+
+def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
+    monkeypatch.setattr(reproduce_fig15, "compute", lambda n_terrains: _fake_fig15())
+    r = reproduce_fig15.main(argparse.Namespace(json=None, out=str(tmp_path), seeds=1))
+    assert r["passed"] is False and (tmp_path / "fig15.png").stat().st_size > 1000
+
+
+def _fake_fig15():
+    per_n = {str(n): [1.0 + n, 0.5] for n in reproduce_fig15.FEATURE_COUNTS}
+    fig = {k: dict(per_n) for k in ("F1M1", "F1M2", "F2M1", "F2M2", "best")}
+    return {"fig15": fig, "checks": {"x": False}, "source": "synthetic"}
