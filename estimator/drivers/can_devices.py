@@ -116,6 +116,8 @@ class CanDevices:
         self._motor_ids = frozenset(m.frame_id for m in database().messages)
         self.last_tilt_status: TiltStatus | None = None
         self.last_wheel_status: dict[int, WheelStatus] = {}
+        self._amu_on = False
+        self._generation = getattr(bus, "generation", 0)
 
     # commands
     def _send(self, frame: CanFrame) -> None:
@@ -123,11 +125,13 @@ class CanDevices:
                                   is_extended_id=frame.is_extended))
 
     def start_amu(self) -> None:
-        """Start the AMU's output (0x050 01 01)."""
+        """Start the AMU's output (0x050 01 01); sent again after the bus is reopened."""
+        self._amu_on = True
         self._send(encode_amu(AmuCommand(start=True)))
 
     def stop_amu(self) -> None:
         """Stop the AMU's output (0x050 00 00)."""
+        self._amu_on = False
         self._send(encode_amu(AmuCommand(start=False)))
 
     def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
@@ -151,6 +155,11 @@ class CanDevices:
         """Samples of every frame received (waiting up to ``timeout_s`` for the first one)."""
         out: list[Sample] = []
         msg = self.bus.recv(timeout=timeout_s)
+        generation = getattr(self.bus, "generation", 0)
+        if generation != self._generation:  # the adapter came back: a fresh AMU waits for its start
+            self._generation = generation
+            if self._amu_on:
+                self.start_amu()
         for _ in range(MAX_FRAMES_PER_POLL):
             if msg is None:
                 break
