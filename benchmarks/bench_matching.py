@@ -5,17 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
-from tests.estimator.synthetic_terrain import (
+from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
     pose_on,

@@ -1,6 +1,6 @@
 """Figure 15 of the paper: per-line travel error against the number of features, F-1/F-2 x M-1/M-2 and dense.
 
-Source: the synthetic terrain and vectorised ray caster of tests.estimator.synthetic_terrain (10 random
+Source: the synthetic terrain and vectorised ray caster of scenarios.synthetic_terrain (10 random
 terrains, slopes up to 5 deg, bumps), not the PyBullet bench: ten standing sweeps plus hundreds of
 moving lines on the bench take far longer than the run-time budget of a reproduction.
 """
@@ -15,7 +15,7 @@ import numpy as np
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
 from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
-from tests.estimator.synthetic_terrain import (
+from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
     pose_on,

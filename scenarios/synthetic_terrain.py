@@ -1,4 +1,8 @@
-"""Synthetic terrain and a vectorised LRF ray caster for the slip tests (no estimator geometry)."""
+"""Analytic terrain and a vectorised LRF ray caster (no PyBullet, no estimator geometry).
+
+For the slip tests and the section-5 reproductions that need many terrains fast; the PyBullet
+bench is the reference wherever its run time allows.
+"""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ from estimator.errors import ConfigError
 from estimator.matchers.dense import DenseConfig
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import LevelLine, ReferenceMap
-from tests.estimator.synthetic_terrain import (
+from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
     pose_on,

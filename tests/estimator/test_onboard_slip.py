@@ -9,7 +9,7 @@ from estimator.alarms import Level
 from estimator.errors import ConfigError
 from estimator.onboard.config import config_from_dict
 from estimator.onboard.slip_stage import OnboardSlip, load_records, travel_config
-from tests.estimator.synthetic_terrain import Terrain, pose_on
+from scenarios.synthetic_terrain import Terrain, pose_on
 from tests.estimator.test_travel import DT, V, _result
 
 BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}

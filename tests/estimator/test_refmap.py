@@ -5,7 +5,7 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.refmap import ReferenceMap, RefMapConfig
-from tests.estimator.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
+from scenarios.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from estimator.odometry import Pose as OdoPose
 from estimator.pairing import Attitude
 from estimator.pipeline import LineResult
 from estimator.travel import TravelConfig, TravelStage, eq4_series, level_line, spline_series
-from tests.estimator.synthetic_terrain import Terrain, beam_geometry, cast, pose_on, rot
+from scenarios.synthetic_terrain import Terrain, beam_geometry, cast, pose_on, rot
 
 V = 0.02
 DT = 0.05
