@@ -1,4 +1,10 @@
-"""The paper's matchers on feature points: M-1 (per-feature crossings) and M-2 (shift of the feature set)."""
+"""The paper's matchers on feature points: M-1 (per-feature crossings) and M-2 (shift of the feature set).
+
+Both follow Figure 12: for each feature F_j the reference lines are crossed with X = X_j (crossing
+profile, a Y-Z polyline), and the feature's Z is compared with the profile at Y_j + shift over the
+search range Delta'_y. The moving line is smoothed along the line exactly as the reference lines
+are (RefMapConfig.smooth_points), so both sides carry the same smoothing bias.
+"""
 
 from __future__ import annotations
 
@@ -9,17 +15,24 @@ import numpy as np
 from estimator.errors import NoEstimate
 from estimator.features import extract
 from estimator.matching import Matcher, MatchPrior, search_range
-from estimator.refmap import LevelLine, ReferenceMap
+from estimator.refmap import LevelLine, ReferenceMap, smooth_line
+
+CONTACT_TOL_M = 0.003
+"""M-1: a feature "meets" its profile where the height gap is below this (catches tangent contacts)."""
+TIE_M = 1e-6
+"""M-2: mean height errors closer than this to the minimum tie."""
 
 
 def _shifts(pts: np.ndarray, prior: MatchPrior, config) -> np.ndarray:
-    """Candidate positions Y inside Delta'_y at the configured step."""
+    """Candidate positions Y inside Delta'_y at the configured step (both ends included)."""
     lo, hi = search_range(pts, prior, config)
-    return np.arange(lo, hi + 0.5 * config.step_m, config.step_m)
+    n = max(1, math.ceil((hi - lo) / config.step_m - 1e-9))
+    return lo + (hi - lo) * np.arange(n + 1) / n
 
 
 def _features(pts: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, config) -> np.ndarray:
-    """Feature points, by the configured extractor, among the points the map covers over the whole range."""
+    """Feature points of the smoothed line among the points the map covers over the whole range."""
+    pts = smooth_line(pts, refmap.config.smooth_points)
     x = pts[:, 0] + prior.x_m
     seen = refmap.covers(x, pts[:, 1] + ys[0]) & refmap.covers(x, pts[:, 1] + ys[-1])
     pts = pts[seen]
@@ -27,6 +40,25 @@ def _features(pts: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: Matc
     if idx.size == 0:
         raise NoEstimate("no feature points")
     return pts[idx]
+
+
+def profile_heights(f: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> np.ndarray:
+    """Reference height (F, S) of each feature's crossing profile at Y_j + ys; NaN outside or across gaps."""
+    py, pz = refmap.profiles(f[:, 0] + prior.x_m)
+    q = f[:, 1:2] + ys[None, :]
+    out = np.full(q.shape, np.nan)
+    for j in range(len(f)):
+        n = int(np.isfinite(py[j]).sum())
+        if n < 2:
+            continue
+        yj, zj = py[j, :n], pz[j, :n]
+        i1 = np.clip(np.searchsorted(yj, q[j], side="right"), 1, n - 1)
+        i0 = i1 - 1
+        gap = yj[i1] - yj[i0]
+        ok = (q[j] >= yj[0]) & (q[j] <= yj[-1]) & (gap > 0) & (gap <= refmap.config.max_gap_y_m)
+        w = (q[j] - yj[i0]) / np.where(gap > 0, gap, 1.0)
+        out[j] = np.where(ok, zj[i0] + w * (zj[i1] - zj[i0]), np.nan)
+    return out
 
 
 def _z_prior(ys: np.ndarray, line: LevelLine, prior: MatchPrior) -> np.ndarray:
@@ -43,7 +75,7 @@ class FeatureShiftMatcher(Matcher):
         ys = _shifts(pts, prior, self.config)
         f = _features(pts, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
-        h = refmap.height(f[None, :, 0] + prior.x_m, f[None, :, 1] + ys[:, None])
+        h = profile_heights(f, ys, refmap, prior).T
         err = np.abs(f[None, :, 2] + zp[:, None] - h)
         n_ok = np.isfinite(err).sum(axis=1)
         with np.errstate(invalid="ignore"):
@@ -51,13 +83,22 @@ class FeatureShiftMatcher(Matcher):
         cost = np.where(n_ok >= max(2, len(f) // 2), mean_err, np.inf)
         if not np.isfinite(cost).any():
             raise NoEstimate("feature points fall outside the reference map for every shift")
-        k = int(np.argmin(cost))
-        y = ys[k] + _parabola(cost, k) * self.config.step_m
+        k = _argmin_middle(cost)
+        step = float(ys[1] - ys[0]) if len(ys) > 1 else self.config.step_m
+        y = ys[k] + _parabola(cost, k) * step
         _, _, gy = refmap.height_grad(f[:, 0] + prior.x_m, f[:, 1] + y)
         res = err[k][np.isfinite(err[k])]
         info = np.nansum(gy**2)
         sigma = float(np.sqrt(np.mean(res**2) / info)) if info > 0 else math.inf
         return float(y), max(sigma, self.config.step_m / 2), float(_z_prior(np.array(y), line, prior))
+
+
+def _argmin_middle(cost: np.ndarray) -> int:
+    """Index of the minimum; on a tie (flat cost) the middle of the tied run nearest the first minimum."""
+    best = float(np.min(cost))
+    tied = np.flatnonzero(cost <= best + TIE_M)
+    run = tied[: 1 + int(np.argmax(np.diff(np.append(tied, tied[-1] + 2)) > 1))]
+    return int(run[len(run) // 2])
 
 
 def _parabola(cost: np.ndarray, k: int) -> float:
@@ -69,6 +110,39 @@ def _parabola(cost: np.ndarray, k: int) -> float:
     return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den > 0 else 0.0
 
 
+def contact_candidates(g: np.ndarray, ys: np.ndarray, tol_m: float = CONTACT_TOL_M, wide: bool = False):
+    """Where a height gap g(ys) meets zero, by runs of |g| < tol_m: every crossing, or the closest approach.
+
+    Each sign change in a run gives the interpolated crossing; a run without one (the feature just
+    misses a profile peak or trough: a tangent) gives the position of the smallest |g|.
+    """
+    near = np.isfinite(g) & (np.abs(np.nan_to_num(g, nan=np.inf)) < tol_m)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        seg = g[a:b]
+        s = np.flatnonzero(np.sign(seg[:-1]) * np.sign(seg[1:]) < 0)
+        if not _informative(seg, s.size, a == 0 or b == len(g), len(g), tol_m, wide):
+            continue
+        if s.size == 0:
+            out.append(ys[a + int(np.argmin(np.abs(seg)))])
+        for i in a + s:
+            out.append(ys[i] + (ys[i + 1] - ys[i]) * g[i] / (g[i] - g[i + 1]))
+    return np.array(out)
+
+
+def _informative(seg: np.ndarray, n_cross: int, at_end: bool, n: int, tol_m: float, wide: bool) -> bool:
+    """A run locates the feature unless it spans half the range (a flat profile) or is a miss at an end.
+
+    With ``wide`` a long run still counts when it crosses zero and its gap changes by tol_m.
+    """
+    if n_cross == 0 and at_end:
+        return False
+    if len(seg) <= n // 2:
+        return True
+    return wide and n_cross >= 1 and float(np.ptp(seg)) >= tol_m
+
+
 class FeatureCrossingMatcher(Matcher):
     """M-1: per feature, where its Z meets the crossing profile in Delta'_y; consistent candidates, mean."""
 
@@ -78,17 +152,10 @@ class FeatureCrossingMatcher(Matcher):
         ys = _shifts(pts, prior, self.config)
         f = _features(pts, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
-        py, pz = refmap.profiles(f[:, 0] + prior.x_m)
-        cands = []
-        for j in range(len(f)):
-            n = int(np.isfinite(py[j]).sum())
-            if n < 2:
-                continue
-            prof = np.interp(f[j, 1] + ys, py[j, :n], pz[j, :n], left=np.nan, right=np.nan)
-            g = prof - (f[j, 2] + zp)
-            s = np.flatnonzero(np.isfinite(g[:-1]) & np.isfinite(g[1:]) & (np.sign(g[:-1]) != np.sign(g[1:])))
-            if s.size:
-                cands.append(ys[s] + (ys[s + 1] - ys[s]) * g[s] / (g[s] - g[s + 1]))
+        gaps = profile_heights(f, ys, refmap, prior) - (f[:, 2:3] + zp[None, :])
+        cands = [c for c in (contact_candidates(g, ys) for g in gaps) if c.size]
+        if not cands:  # only gentle slopes: accept the wide single crossings
+            cands = [c for c in (contact_candidates(g, ys, wide=True) for g in gaps) if c.size]
         if not cands:
             raise NoEstimate("no feature meets the crossing profile inside the search range")
         chosen = _consistent(cands)
