@@ -51,7 +51,6 @@ from estimator.protocols.scip_commands import (
     TmCommand,
     VvCommand,
     encode_command,
-    parse_command,
 )
 from estimator.protocols.scip_deframer import (
     HOST_RULES,
@@ -63,6 +62,7 @@ from estimator.protocols.scip_deframer import (
     decode_reply,
     encode_scan_reply,
 )
+from estimator.protocols.scip_parse import parse_command
 
 __all__ = [
     "COMMANDS", "DATA_LINE_CHARS", "HOST_RULES", "KV_COMMANDS", "TIMESTAMP_MOD", "UXM_RULES",

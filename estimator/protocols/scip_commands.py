@@ -1,4 +1,4 @@
-"""SCIP 2.0 commands: frozen dataclasses, their encoding, and parsing with the sensor's status codes."""
+"""SCIP 2.0 commands: frozen dataclasses and their encoding (parsing: ``scip_parse``)."""
 
 from __future__ import annotations
 
@@ -306,97 +306,6 @@ COMMANDS: dict[str, type[_Command]] = {
 def encode_command(command: _Command) -> bytes:
     """Command line with its LF."""
     return command.encode()
-
-
-def parse_command(line: bytes, rules: CommandRules = UXM_RULES) -> _Command:
-    """Parse one command line (without its LF) or raise ScipCommandError with the answer's status code."""
-    line = line.rstrip(b"\r\n")
-    body, sep, string = line.partition(b";")
-    if sep:
-        _check_string(string, config=False, raw=line)
-    name = body[:2].decode("ascii", "replace")
-    cls = COMMANDS.get(name)
-    if cls is None:
-        raise ScipCommandError(f"undefined command {line!r}", "0E", raw=line)
-    params = body[2:].decode("ascii", "replace")
-    text = string.decode("ascii")
-    return _PARSERS.get(cls, _parse_bare)(cls, params, text, rules, line)
-
-
-def _parse_bare(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    _check_length(params, 0, raw)
-    return cls(string=text)
-
-
-def _parse_scan(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    stream = issubclass(cls, MdCommand)  # else GD/GS/GE
-    _check_length(params, 13 if stream else 10, raw)
-    start = _number(params[0:4], "01", "start step", raw)
-    end = _number(params[4:8], "02", "end step", raw)
-    cluster = _number(params[8:10], "03", "cluster count", raw)
-    if not (rules.amin <= end <= rules.amax and rules.amin <= start <= rules.amax):
-        raise ScipCommandError(f"steps {start}..{end} outside {rules.amin}..{rules.amax}", "04", raw=raw)
-    if end < start:
-        raise ScipCommandError(f"end step {end} < start step {start}", "05", raw=raw)
-    if not stream:
-        return cls(start, end, cluster, string=text)
-    skip = _number(params[10:11], "06", "scan interval", raw)
-    scans = _number(params[11:13], "07", "number of scans", raw)
-    return cls(start, end, cluster, skip, scans, string=text)
-
-
-def _parse_tm(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    _check_length(params, 1, raw)
-    if params not in ("0", "1", "2"):
-        raise ScipCommandError(f"TM control code {params!r} not 0, 1 or 2", "01", raw=raw)
-    return TmCommand(int(params), string=text)
-
-
-def _parse_ss(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    _check_length(params, 6, raw)
-    bitrate = _number(params, "01", "bit rate", raw)
-    if bitrate not in rules.bitrates:
-        raise ScipCommandError(f"bit rate {bitrate} not one of {rules.bitrates}", "02", raw=raw)
-    return SsCommand(bitrate, string=text)
-
-
-def _parse_cr(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    _check_length(params, 2, raw)
-    speed = _number(params, "01", "motor speed", raw)
-    if speed > rules.max_motor_speed and speed != 99:
-        raise ScipCommandError(f"motor speed {speed} not 0..{rules.max_motor_speed} or 99", "02", raw=raw)
-    return CrCommand(speed, string=text)
-
-
-def _parse_hs(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
-    _check_length(params, 1, raw)
-    if params not in ("0", "1"):
-        raise ScipCommandError(f"HS parameter {params!r} not 0 or 1", "01", raw=raw)
-    return HsCommand(int(params), string=text)
-
-
-_PARSERS = {
-    **{c: _parse_scan for c in (GdCommand, GsCommand, GeCommand, MdCommand, MsCommand, MeCommand)},
-    TmCommand: _parse_tm,
-    SsCommand: _parse_ss,
-    CrCommand: _parse_cr,
-    HsCommand: _parse_hs,
-}
-
-
-def _check_length(params: str, n: int, raw: bytes) -> None:
-    if len(params) < n:
-        raise ScipCommandError(f"command {raw!r} too short ({len(params)} of {n} parameter characters)", "0C",
-                               raw=raw)
-    if len(params) > n:
-        raise ScipCommandError(f"command {raw!r} too long ({len(params)} of {n} parameter characters)", "0D",
-                               raw=raw)
-
-
-def _number(text: str, status: str, what: str, raw: bytes) -> int:
-    if not (text.isascii() and text.isdigit()):
-        raise ScipCommandError(f"{what} {text!r} is not numeric", status, raw=raw)
-    return int(text)
 
 
 def _check_string(string: bytes, config: bool, raw: bytes = b"") -> None:

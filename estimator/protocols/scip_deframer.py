@@ -28,8 +28,8 @@ from estimator.protocols.scip_commands import (
     MdCommand,
     ScipCommandError,
     _Scan,
-    parse_command,
 )
+from estimator.protocols.scip_parse import parse_command
 
 KV_COMMANDS = ("VV", "PP", "II")
 """Commands whose reply lines are ``KEY:VALUE;c``."""
