@@ -67,16 +67,28 @@ def _z_prior(ys: np.ndarray, line: LevelLine, prior: MatchPrior) -> np.ndarray:
 
 
 class FeatureShiftMatcher(Matcher):
-    """M-2: shift the whole feature set along Y; minimise the sum of absolute height errors."""
+    """M-2: shift the whole feature set along Y; minimise the sum of absolute height errors.
+
+    With ``fit_height_offset`` (the default) the heights are compared up to what the configured
+    attitude error could do to the line: a pitch error lifts it by about Y * error, a roll error
+    tilts it by X * error, which the paper's plain sum turns into a Y shift. Per shift, a
+    least-squares a + b X (or a median offset) is removed when that bound exceeds CONTACT_TOL_M.
+    Set it False for the paper's plain cost.
+    """
 
     name = "M2"
+    fit_height_offset = True
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         ys = _shifts(pts, prior, self.config)
         f = _features(pts, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
         h = profile_heights(f, ys, refmap, prior).T
-        err = np.abs(f[None, :, 2] + zp[:, None] - h)
+        _require_relief(h)
+        res = h - (f[None, :, 2] + zp[:, None])
+        if self.fit_height_offset:
+            res = _remove_attitude_lift(res, f, math.radians(self.config.attitude_error_deg))
+        err = np.abs(res)
         n_ok = np.isfinite(err).sum(axis=1)
         with np.errstate(invalid="ignore"):
             mean_err = np.nansum(err, axis=1) / np.maximum(n_ok, 1)
@@ -91,6 +103,36 @@ class FeatureShiftMatcher(Matcher):
         info = np.nansum(gy**2)
         sigma = float(np.sqrt(np.mean(res**2) / info)) if info > 0 else math.inf
         return float(y), max(sigma, self.config.step_m / 2), float(_z_prior(np.array(y), line, prior))
+
+
+def _remove_attitude_lift(res: np.ndarray, f: np.ndarray, err_rad: float) -> np.ndarray:
+    """Residuals less what the attitude error bound could lift: a + b X (roll), a (pitch), or nothing."""
+    if err_rad * float(np.max(np.abs(f[:, 0]))) > CONTACT_TOL_M and len(f) >= 4:
+        return _remove_line(res, f[:, 0])
+    if err_rad * float(np.median(np.abs(f[:, 1]))) > CONTACT_TOL_M:
+        return res - np.nanmedian(np.where(np.isfinite(res), res, np.nan), axis=1, keepdims=True)
+    return res
+
+
+def _remove_line(res: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Residuals (S, F) less, per shift, a least-squares line a + b X (attitude errors tilt the line)."""
+    w = np.isfinite(res)
+    r = np.where(w, res, 0.0)
+    n, sx, sxx = w.sum(1), (w * x).sum(1), (w * x * x).sum(1)
+    sr, sxr = r.sum(1), (r * x).sum(1)
+    det = n * sxx - sx * sx
+    ok = (n >= 3) & (det > 1e-9 * np.maximum(n * sxx, 1e-12))
+    b = np.where(ok, (n * sxr - sx * sr) / np.where(ok, det, 1.0), 0.0)
+    a = (sr - b * sx) / np.maximum(n, 1)
+    return res - a[:, None] - b[:, None] * x[None, :]
+
+
+def _require_relief(h: np.ndarray, tol_m: float = CONTACT_TOL_M) -> None:
+    """Raise NoEstimate when no feature's profile changes by tol_m over Delta'_y (nothing to match)."""
+    with np.errstate(invalid="ignore"):
+        relief = np.nanmax(h, axis=0) - np.nanmin(h, axis=0) if len(h) else np.zeros(0)
+    if not (np.nan_to_num(relief) >= tol_m).any():
+        raise NoEstimate(f"flat profiles: no feature's reference height changes by {tol_m * 1e3:.0f} mm")
 
 
 def _argmin_middle(cost: np.ndarray) -> int:

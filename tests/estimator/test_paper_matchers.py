@@ -65,15 +65,28 @@ def test_equation_3_divides_by_cos_pitch(bump_map):
         assert est.d_m > est.y_m - 0.02
 
 
-def test_flat_ground_m1_flags_m2_takes_the_middle():
+def test_flat_ground_both_flag_no_estimate():
     flat = Terrain.flat()
     p0 = pose_on(flat, 0.0, 0.0)
     rm = ReferenceMap.from_lines(reference_lines(flat, p0, np.random.default_rng(0), Sensor(0.0)))
     line = scan_line(flat, pose_on(flat, 0.0, 0.01), np.deg2rad(50), np.random.default_rng(1), Sensor(0.0))
-    prior = MatchPrior(0.0, 0.02)
-    assert not get_matcher("M1").match(line, rm, prior).valid
-    est = get_matcher("M2").match(line, rm, prior)
-    assert abs(est.y_m - 0.01) < STEP_M  # all shifts tie: the middle of Delta'_y
+    for name in ("M1", "M2"):
+        est = get_matcher(name).match(line, rm, MatchPrior(0.0, 0.02))
+        assert not est.valid and est.reason
+
+
+def test_m2_sees_through_a_roll_and_pitch_lift_the_paper_cost_does_not(bump_map):
+    _, rm = bump_map
+    _, line = _line_at(0.03, 57)
+    p = line.points.copy()
+    p[:, 2] += 0.02 + np.deg2rad(1.0) * p[:, 0]  # what a 1 deg roll error and a pitch lift do to the heights
+    line = dataclasses.replace(line, points=p)
+    m = get_matcher("M2", MatchConfig(attitude_error_deg=1.0))
+    est = m.match(line, rm, MatchPrior(0.02, 0.01))
+    m.fit_height_offset = False
+    plain = m.match(line, rm, MatchPrior(0.02, 0.01))
+    assert abs(est.y_m - 0.03) < STEP_M
+    assert not plain.valid or abs(plain.y_m - 0.03) > 5 * STEP_M
 
 
 def test_profile_heights_interpolate_the_reference_surface():
