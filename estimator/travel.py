@@ -20,8 +20,7 @@ import numpy as np
 from estimator.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.errors import ConfigError
 from estimator.geometry import level_points
-from estimator.matchers.dense import DensePrior
-from estimator.matching import TravelEstimate, get_matcher
+from estimator.matching import MatchPrior, TravelEstimate, get_matcher
 from estimator.pipeline import LineResult
 from estimator.refmap import LevelLine, ReferenceMap, RefMapConfig
 from estimator.slip import SlipEstimate, SlipFilter, SlipFilterConfig, slip_eq4, spline_slip
@@ -37,8 +36,6 @@ class TravelConfig:
     eq4_lines: int = 20
     spline_sigma_m: float = 0.01
     speed_window_s: float = 1.0
-    z_slope_sigma: float = 0.05
-    z_floor_sigma_m: float = 1e-4
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
     slip_filter: SlipFilterConfig = field(
         default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006, gate_sigma=3.0))
@@ -49,7 +46,7 @@ class TravelConfig:
             raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
         if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
             raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
-        for name in ("spline_sigma_m", "speed_window_s", "z_slope_sigma", "z_floor_sigma_m"):
+        for name in ("spline_sigma_m", "speed_window_s"):
             s = getattr(self, name)
             if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
                 raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
@@ -109,7 +106,6 @@ class TravelStage:
         last = max(standing, key=lambda r: r.t_s)
         self._y = 0.0
         self._z = 0.0
-        self._z_var = self.config.z_floor_sigma_m**2
         self._x = 0.0
         self._travel_cmd = last.pose.travel_m
         self._t = last.t_s
@@ -128,12 +124,11 @@ class TravelStage:
         self._cmd_since_valid += d_cmd
         line = level_line(result, np.asarray(result.pose.position, dtype=float))
         x_odo = float(result.pose.position[0] - self.origin[0])
-        self._z_var += (self.config.z_slope_sigma * d_cmd) ** 2 + self.config.z_floor_sigma_m**2
-        prior = DensePrior(self._y, self._cmd_since_valid, x_odo, self._z, math.sqrt(self._z_var))
+        prior = MatchPrior(self._y, self._cmd_since_valid, x_odo, self._z)
         est = self.matcher.match(line, self.refmap, prior)
         if est.valid:
             self._y, self._x = est.y_m, x_odo
-            self._update_height(est.z_m)
+            self._z = est.z_m if math.isfinite(est.z_m) else self._z
             est = TravelEstimate(est.t_s, est.y_m, est.d_m, est.sigma_m, True, "", est.z_m)
         if v_cmd >= self.filter.config.v_min_mps or self._fed:
             slip = self.filter.update(est, v_cmd)
@@ -148,15 +143,6 @@ class TravelStage:
             self._cmd_since_valid = 0.0
         self.records.append(rec)
         return rec
-
-    def _update_height(self, z_m: float) -> None:
-        """Take the matched height and its std (the matcher's, when it reports one) as the next prior."""
-        if not math.isfinite(z_m):
-            return
-        self._z = z_m
-        s = getattr(self.matcher, "last_z_sigma_m", math.nan)
-        if math.isfinite(s) and s > 0:
-            self._z_var = s * s
 
     def _commanded_speed(self, t_s: float, travel_m: float) -> float:
         """Commanded speed over the last speed_window_s of odometry (encoder counts are coarse per line)."""

@@ -16,13 +16,6 @@ _N_PARAMS = 5
 
 
 @dataclass(frozen=True)
-class DensePrior(MatchPrior):
-    """MatchPrior with the std of the previous height (NaN: the config's z_prior_sigma_m)."""
-
-    z_sigma_m: float = math.nan
-
-
-@dataclass(frozen=True)
 class DenseConfig:
     """Settings of the dense matcher (the common MatchConfig fields plus its own)."""
 
@@ -79,18 +72,17 @@ class DenseMatcher(Matcher):
 
     def __init__(self, config: DenseConfig | None = None) -> None:
         super().__init__(config or DenseConfig())
-        self.last_z_sigma_m = math.nan
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         pts = smooth_line(pts, self.config.smooth_points)
-        priors = self._priors(line, prior)
+        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
         starts = self._coarse(pts, refmap, prior)
-        sols = [s for s in (self._refine(pts, refmap, prior, st, priors) for st in starts) if s is not None]
+        sols = [s for s in (self._refine(pts, refmap, prior, st, z_prior) for st in starts) if s is not None]
         if not sols:
             raise NoEstimate("refinement left too few points on the reference map")
         s2 = min(s[0][2] for s in sols)
         best = min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
-        _, theta, sigma_formal, sigma, self.last_z_sigma_m = best
+        _, theta, sigma_formal, sigma = best
         if sigma_formal > self.config.degenerate_sigma_m:
             raise NoEstimate(
                 f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)"
@@ -140,31 +132,13 @@ class DenseMatcher(Matcher):
         e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sx[None, :]), cfg.truncate_m)
         return np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf), a
 
-    def _priors(self, line: LevelLine, prior: MatchPrior) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Linear priors (rows J, centres b, weights w) on J theta.
-
-        Height: the origin climbs tan(pitch) times the travel actually made (the fitted y step, not the
-        commanded travel, which slip makes wrong): z - tan(pitch) y = z_prev - tan(pitch) y_prev, with
-        the std the caller propagated (DensePrior.z_sigma_m). Attitude corrections: 0 within the error.
-        """
+    def _refine(self, pts, refmap, prior, start, z_prior):
+        """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y) or None."""
         cfg = self.config
         s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
-        s_z = getattr(prior, "z_sigma_m", math.nan)
-        s_z = cfg.z_prior_sigma_m if not (math.isfinite(s_z) and s_z > 0) else s_z
-        slope = math.tan(line.pitch_rad)
-        rows = np.zeros((4, _N_PARAMS))
-        rows[0, :2] = (-slope, 1.0)
-        rows[1:, 2:] = np.eye(3)
-        centres = np.array([prior.z_m - slope * prior.y_m, 0.0, 0.0, 0.0])
-        weights = np.array([1.0 / s_z**2, *([1.0 / s_att**2] * 3)])
-        return rows, centres, weights
-
-    def _refine(self, pts, refmap, prior, start, priors):
-        """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y, sigma_z) or None."""
-        cfg = self.config
-        rows, centres, weights = priors
-        a_prior = (rows * weights[:, None]).T @ rows
         theta = np.array([start[0], start[1], 0.0, 0.0, start[2]])
+        centre = np.array([0.0, z_prior, 0.0, 0.0, 0.0])
+        inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
         c = cfg.robust_scale_m
         for _ in range(cfg.iterations):
             q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
@@ -182,9 +156,8 @@ class DenseMatcher(Matcher):
             wgt = 1.0 / (1.0 + (r / c) ** 2)
             s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - _N_PARAMS, 1)), 1e-8)
             scale = min(1.0, cfg.effective_points / float(wgt.sum())) / s2
-            dev = rows @ theta - centres
-            a = scale * (jac * wgt[:, None]).T @ jac + a_prior + 1e-3 * np.eye(_N_PARAMS)
-            g = scale * (jac * wgt[:, None]).T @ r + rows.T @ (weights * dev)
+            a = scale * (jac * wgt[:, None]).T @ jac + np.diag(inv_var + 1e-3)
+            g = scale * (jac * wgt[:, None]).T @ r + inv_var * (theta - centre)
             step = -np.linalg.solve(a, g)
             theta = theta + step
             if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
@@ -193,8 +166,8 @@ class DenseMatcher(Matcher):
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
         sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m)
         data = float(np.mean(np.log1p((r / c) ** 2))) * c * c * cfg.effective_points
-        cost = (data, float((weights * (rows @ theta - centres) ** 2).sum()), s2)
-        return cost, theta, sigma_formal, sigma, math.sqrt(max(cov[1, 1], 0.0))
+        cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
+        return cost, theta, sigma_formal, sigma
 
 
 def _minima(cost: np.ndarray, k: int) -> list[int]:

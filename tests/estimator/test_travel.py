@@ -89,19 +89,3 @@ def test_config_errors():
         TravelConfig(eq4_lines=-1)
     with pytest.raises(ConfigError, match="unknown matcher"):
         TravelStage([], TravelConfig(matcher="nope"))
-
-
-def test_height_follows_the_origin_and_its_std_is_propagated():
-    ter = Terrain.random(7)
-    stage, recs, truth = _run(lambda t: 0.0)
-    z0 = pose_on(ter, 0.0, 0.0).z
-    z_true = np.array([pose_on(ter, 0.0, y).z for y in truth]) - z0
-    z = np.array([r.travel.z_m for r in recs])
-    ok = np.array([r.travel.valid for r in recs])
-    assert np.max(np.abs(z - z_true)[ok]) < 0.003
-    assert 0 < stage._z_var < 0.002**2
-
-
-def test_height_config_errors():
-    with pytest.raises(ConfigError, match="z_slope_sigma"):
-        TravelConfig(z_slope_sigma=-0.1)
