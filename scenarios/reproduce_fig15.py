@@ -1,8 +1,12 @@
 """Figure 15 of the paper: per-line travel error against the number of features, F-1/F-2 x M-1/M-2 and dense.
 
-Source: the synthetic terrain and vectorised ray caster of scenarios.synthetic_terrain (10 random
-terrains, slopes up to 5 deg, bumps), not the PyBullet bench: ten standing sweeps plus hundreds of
-moving lines on the bench take far longer than the run-time budget of a reproduction.
+Source ``synthetic`` (default): the analytic terrain and vectorised ray caster of
+scenarios.synthetic_terrain (10 random terrains, slopes up to 5 deg, bumps, tilt 40..60 deg).
+Source ``bench``: the PyBullet bench ("undulating" terrain, one per seed, default 3), the standing
+sweep, then 2 s of no-slip driving at each held tilt of BENCH_TILTS_DEG (one run each, the
+attitude error +-1 deg per line); about 25 s per terrain.
+M-1 flags the lines where no feature meets its profile; the means over each method's own valid
+lines are compared, and also over the lines every feature method estimates ("common").
 """
 
 from __future__ import annotations
@@ -12,9 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.errors import ConfigError
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
 from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
+from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run
 from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
@@ -26,10 +32,12 @@ from scenarios.synthetic_terrain import (
 
 FEATURE_COUNTS = (2, 4, 10, 20)
 COMBOS = {"F1M1": ("F1", "M1"), "F1M2": ("F1", "M2"), "F2M1": ("F2", "M1"), "F2M2": ("F2", "M2")}
-SOURCE = "synthetic"
+SOURCES = ("synthetic", "bench")
+BENCH_TILTS_DEG = (40.0, 50.0, 60.0)
 RANGE_NOISE_M = 0.002
 STEP_M = 0.002
 """Travel per line (no slip): commanded and true."""
+BENCH_MOVING_S = 2.0
 
 
 def synthetic_world(seed: int, noise_m: float = RANGE_NOISE_M) -> tuple:
@@ -68,32 +76,52 @@ def stats(err_mm: np.ndarray) -> list[float]:
     return [round(float(np.mean(np.abs(e))), 3), round(float(np.std(e)), 3)] if e.size else [None, None]
 
 
-def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0) -> dict:
-    """Mean and std of the travel error per method and feature count; dense accuracy with a 15 cm prior."""
-    errs: dict[str, dict[int, list]] = {k: {n: [] for n in FEATURE_COUNTS} for k in COMBOS}
-    best, best_off = [], []
-    dense = get_matcher("dense")
-    for seed in range(n_terrains):
+def _matchers(att_deg: float) -> dict:
+    """Every (combination, feature count) matcher and the dense one, by result key."""
+    out = {(name, n): get_matcher(meth, MatchConfig(n_features=n, features=feat, attitude_error_deg=att_deg))
+           for name, (feat, meth) in COMBOS.items() for n in FEATURE_COUNTS}
+    out["best"] = get_matcher("dense")
+    return out
+
+
+def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matchers: dict):
+    """Per-line errors of every matcher on one terrain, and of dense with a 15 cm prior offset."""
+    dense = {"best": matchers["best"]}
+    if source == "synthetic":
         world = synthetic_world(seed)
         rm, lines = world[2], moving_lines(world, n_lines, (40.0, 60.0), att_deg)
-        for name, (feat, meth) in COMBOS.items():
-            for n in FEATURE_COUNTS:
-                m = get_matcher(meth, MatchConfig(n_features=n, features=feat, attitude_error_deg=att_deg))
-                errs[name][n].append(travel_errors_mm(m, rm, lines))
-        best.append(travel_errors_mm(dense, rm, lines))
-        best_off.append(travel_errors_mm(dense, rm, lines, prior_off_m=0.15))
-    fig = {k: {str(n): stats(np.concatenate(v[n])) for n in FEATURE_COUNTS} for k, v in errs.items()}
-    b, b_off = np.concatenate(best), np.concatenate(best_off)
+        return ({k: travel_errors_mm(m, rm, lines) for k, m in matchers.items()},
+                {"best": travel_errors_mm(matchers["best"], rm, lines, prior_off_m=0.15)})
+    runs = [fixed_tilt_run(t, BENCH_MOVING_S, 3 + seed, att_deg) for t in BENCH_TILTS_DEG]
+    per = [bench_travel_errors_mm(matchers, *r) for r in runs]
+    off = [bench_travel_errors_mm(dense, *r, prior_off_m=0.15) for r in runs]
+    return ({k: np.concatenate([p[k] for p in per]) for k in matchers},
+            {"best": np.concatenate([o["best"] for o in off])})
+
+
+def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, source: str = "synthetic") -> dict:
+    """Mean and std of the travel error per method and feature count; dense accuracy with a 15 cm prior."""
+    if source not in SOURCES:
+        raise ConfigError(f"fig15 source={source!r}: valid: {list(SOURCES)}")
+    matchers = _matchers(att_deg)
+    runs = [_terrain_errors(seed, n_lines, att_deg, source, matchers) for seed in range(n_terrains)]
+    all_e = {k: np.concatenate([r[0][k] for r in runs]) for k in matchers}
+    b, b_off = all_e["best"], np.concatenate([r[1]["best"] for r in runs])
+    fig = {k: {str(n): stats(all_e[(k, n)]) for n in FEATURE_COUNTS} for k in COMBOS}
     fig["best"] = {str(n): stats(b) for n in FEATURE_COUNTS}
+    common = np.logical_and.reduce([np.isfinite(all_e[(k, 10)]) for k in COMBOS])
+    fig_common = {k: stats(np.where(common, all_e[(k, 10)], np.nan)) for k in COMBOS}
+    fig_common["best"] = stats(np.where(common, b, np.nan))
     summary = {"rmse_mm": _rmse(b), "rmse_prior_15cm_mm": _rmse(b_off),
                "within_10mm_prior_15cm": float(np.mean(np.abs(np.nan_to_num(b_off, nan=1e9)) < 10.0)),
                "invalid": int(np.isnan(b).sum() + np.isnan(b_off).sum())}
-    rmse10 = {k: _rmse(np.concatenate(v[10])) for k, v in errs.items()}
-    invalid = {k: {str(n): int(np.isnan(np.concatenate(v[n])).sum()) for n in FEATURE_COUNTS}
-               for k, v in errs.items()}
-    return {"fig15": fig, "best_summary": summary, "rmse_10_features_mm": rmse10, "invalid_lines": invalid,
-            "checks": _checks(fig, summary, rmse10), "source": SOURCE, "terrains": n_terrains,
-            "lines_per_terrain": n_lines, "attitude_error_deg": att_deg, "range_noise_m": RANGE_NOISE_M,
+    rmse10 = {k: _rmse(all_e[(k, 10)]) for k in COMBOS}
+    invalid = {k: {str(n): int(np.isnan(all_e[(k, n)]).sum()) for n in FEATURE_COUNTS} for k in COMBOS}
+    return {"fig15": fig, "common_10_features": fig_common, "common_lines": int(common.sum()),
+            "best_summary": summary, "rmse_10_features_mm": rmse10, "invalid_lines": invalid,
+            "checks": _checks(fig, summary, rmse10, fig_common), "source": source,
+            "terrains": n_terrains, "lines": int(b.size), "attitude_error_deg": att_deg,
+            "range_noise_m": RANGE_NOISE_M if source == "synthetic" else None,
             "metric": "mean of |d_est - d_true| and std of d_est - d_true per line, mm"}
 
 
@@ -102,11 +130,14 @@ def _rmse(e: np.ndarray) -> float:
     return round(float(np.sqrt(np.nanmean(e**2))), 3)
 
 
-def _checks(fig: dict, summary: dict, rmse10: dict) -> dict[str, bool]:
+def _checks(fig: dict, summary: dict, rmse10: dict, common: dict) -> dict[str, bool]:
     """The paper's character and the project's targets, each a measured comparison."""
     m = {k: {n: np.inf if v[str(n)][0] is None else v[str(n)][0] for n in FEATURE_COUNTS}
          for k, v in fig.items()}
+    c = {k: np.inf if v[0] is None else v[0] for k, v in common.items()}
     return {
+        "M2 beats M1 with F1 on the common lines (10 features)": bool(c["F1M2"] < c["F1M1"]),
+        "M2 beats M1 with F2 on the common lines (10 features)": bool(c["F2M2"] < c["F2M1"]),
         "M2 beats M1 with F1 (10 features)": bool(m["F1M2"][10] < m["F1M1"][10]),
         "M2 beats M1 with F2 (10 features)": bool(m["F2M2"][10] < m["F2M1"][10]),
         "more features help F1M2 (2 -> 10)": bool(m["F1M2"][10] < m["F1M2"][2]),
@@ -136,13 +167,19 @@ def write_plot(result: dict, path: Path) -> Path:
     return _export(w, path)
 
 
+def _cell(v: list) -> str:
+    """'mean+-std' of a stats pair, or 'none' when no line was valid."""
+    return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"
+
+
 def main(args: argparse.Namespace | None = None) -> dict:
-    """``rover-bench reproduce fig15 [--seeds N] [--out DIR]``: table, checks, fig15.png; returns JSON."""
-    result = compute(n_terrains=seeds_of(args, 10))
-    rows = [[k, *(f"{v[str(n)][0]:.1f}+-{v[str(n)][1]:.1f}" for n in FEATURE_COUNTS)]
+    """``rover-bench reproduce fig15 [--seeds N] [--out DIR]`` (args.source: synthetic|bench); JSON."""
+    source = getattr(args, "source", None) or "synthetic"
+    result = compute(n_terrains=seeds_of(args, 10 if source == "synthetic" else 3), source=source)
+    rows = [[k, *(_cell(v[str(n)]) for n in FEATURE_COUNTS), _cell(result["common_10_features"][k])]
             for k, v in result["fig15"].items()]
     print_block(f"Figure 15 ({result['source']}): travel error (mm), mean |e| +- std",
-                format_table(["method", *map(str, FEATURE_COUNTS)], rows))
+                format_table(["method", *map(str, FEATURE_COUNTS), "10 common"], rows))
     print_block("checks", "\n".join(f"{'ok ' if v else 'NO '} {k}" for k, v in result["checks"].items()))
     result["passed"] = checks_passed(result["checks"])
     out = out_dir_of(args)

@@ -1,12 +1,23 @@
-"""Shared by the section-5 reproductions: one slip_ramp run on the real bench (PyBullet rays)."""
+"""Shared by the section-5 reproductions: runs on the real bench (PyBullet rays).
+
+``bench_lines`` is one slip_ramp run; ``fixed_tilt_run`` is the Figure 13/15 setting: undulating
+terrain, the standing reference sweep, then the rover driving with no slip with the LRF held at
+one tilt angle, the attitude varying with the terrain and a +-1 deg sensor error per line.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
+import numpy as np
+
+from estimator.matching import MatchPrior
+from estimator.travel import TravelConfig, level_line, reference_map
 from scenarios.judge import split_phases
 from scenarios.loader import load_scenario
 from scenarios.runner_direct import simulate
+from scenarios.schema import AttitudeErrorConfig, SlipConfig, TiltConfig
 
 
 def bench_lines(duration_s: float | None = None, seed_offset: int = 0):
@@ -15,6 +26,11 @@ def bench_lines(duration_s: float | None = None, seed_offset: int = 0):
     scn = scn.with_overrides(seed=scn.seed + seed_offset)
     if duration_s is not None:
         scn = dataclasses.replace(scn, duration_s=duration_s)
+    return _run(scn)
+
+
+def _run(scn):
+    """Simulate a scenario; standing and moving LineResults, rover truth, timeline."""
     bench, results, _ = simulate(scn)
     try:
         rover, tl = bench.world.truth.channel("rover"), bench.timeline
@@ -22,3 +38,47 @@ def bench_lines(duration_s: float | None = None, seed_offset: int = 0):
         bench.close()
     ref, moving = split_phases(results, tl)
     return ref, moving, rover, tl
+
+
+def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_deg: float = 1.0):
+    """Reference sweep, then no-slip driving at a held tilt: standing, moving LineResults, rover truth."""
+    scn = load_scenario("slip_ramp", mode="direct")
+    att = AttitudeErrorConfig(mode="uniform", bound_deg=attitude_error_deg, axes="both", per_line=True) \
+        if attitude_error_deg > 0 else AttitudeErrorConfig()
+    scn = dataclasses.replace(
+        scn.with_overrides(seed=seed), duration_s=moving_s, slip=SlipConfig(()),
+        tilt=TiltConfig(reference="sweep", plan="hold", start_deg=tilt_deg, end_deg=tilt_deg),
+        attitude_error=att)
+    ref, moving, rover, _ = _run(scn)
+    return ref, moving, rover
+
+
+def forward_at(rover: dict, t_s: float | np.ndarray) -> np.ndarray:
+    """True position along the start heading at the given times (the rover truth channel)."""
+    return np.interp(t_s, rover["t"], rover["forward_m"])
+
+
+def bench_travel_errors_mm(matchers: dict, ref: list, moving: list, rover: dict,
+                           prior_off_m: float = 0.0) -> dict[str, np.ndarray]:
+    """Per-line travel error d_est - d_true (mm; NaN: flagged) of each matcher, prior from the truth.
+
+    The prior of line i is the true position at line i-1 and the commanded (no slip: true) travel
+    since (the prior position moved by ``prior_off_m``); positions are taken at the middle of each
+    rotation, relative to the standing rover.
+    """
+    rm, _ = reference_map(ref, TravelConfig())
+    t_ref = float(np.mean([r.t_s for r in ref]))
+    base = {k: float(np.interp(t_ref, rover["t"], rover[k])) for k in ("forward_m", "x", "z")}
+    out = {k: [] for k in matchers}
+    for prev, cur in itertools.pairwise(moving):
+        tp, tc = prev.t_s + 0.025, cur.t_s + 0.025
+        yp, yc = forward_at(rover, tp) - base["forward_m"], forward_at(rover, tc) - base["forward_m"]
+        xp = float(np.interp(tp, rover["t"], rover["x"])) - base["x"]
+        zp = float(np.interp(tp, rover["t"], rover["z"])) - base["z"]
+        line = level_line(cur, np.asarray(cur.pose.position, dtype=float))
+        prior = MatchPrior(float(yp) + prior_off_m, float(yc - yp), xp, zp)
+        d_true = (yc - yp - prior_off_m) / np.cos(line.pitch_rad)
+        for k, m in matchers.items():
+            est = m.match(line, rm, prior)
+            out[k].append(1e3 * (est.d_m - d_true) if est.valid else np.nan)
+    return {k: np.array(v) for k, v in out.items()}

@@ -6,13 +6,14 @@ import json
 import numpy as np
 import pytest
 
+from estimator.errors import ConfigError
 from scenarios import reproduce_fig13, reproduce_fig15
 from scenarios.registry import get_reproduction
 
 
 @pytest.fixture(scope="module")
 def fig15_tiny():
-    return reproduce_fig15.compute(n_terrains=1, n_lines=6)
+    return reproduce_fig15.compute(n_terrains=1, n_lines=6, source="synthetic")
 
 
 def test_fig15_json_shape(fig15_tiny):
@@ -28,18 +29,44 @@ def test_fig15_json_shape(fig15_tiny):
     assert all(isinstance(v, bool) for v in r["checks"].values())
 
 
+def test_fig15_common_lines_are_valid_for_every_method(fig15_tiny):
+    r = fig15_tiny
+    assert 0 < r["common_lines"] <= r["lines"]
+    assert set(r["common_10_features"]) == {"F1M1", "F1M2", "F2M1", "F2M2", "best"}
+    assert all(v[0] is not None for v in r["common_10_features"].values())
+
+
+def test_unknown_source_is_named():
+    with pytest.raises(ConfigError, match="synthetic"):
+        reproduce_fig15.compute(n_terrains=1, source="moon")
+    with pytest.raises(ConfigError, match="bench"):
+        reproduce_fig13.compute(n_terrains=1, source="moon")
+
+
 def test_fig15_dense_beats_the_feature_matchers(fig15_tiny):
     best = fig15_tiny["fig15"]["best"]["10"][0]
     assert all(best < fig15_tiny["fig15"][k]["10"][0] for k in ("F1M1", "F1M2", "F2M1", "F2M2"))
     assert fig15_tiny["best_summary"]["rmse_mm"] < 5.0
 
 
-def test_fig13_json_shape_and_m2_grows_with_tilt():
-    r = reproduce_fig13.compute(n_terrains=1, n_lines=3)
+def test_fig13_synthetic_json_shape_and_m2_grows_with_tilt():
+    r = reproduce_fig13.compute(n_terrains=1, n_lines=3, source="synthetic")
     json.dumps(r)
+    assert r["source"] == "synthetic"
     assert set(r["fig13"]) == {"F1M2", "best"}
     assert set(r["fig13"]["best"]) == {str(t) for t in reproduce_fig13.TILTS_DEG}
     assert r["checks"]["F1M2 error grows with the tilt (mean of the 3 farthest > 3 nearest)"]
+
+
+@pytest.mark.slow
+def test_fig13_on_the_bench_two_tilts():
+    r = reproduce_fig13.compute(n_terrains=1, source="bench", tilts_deg=(40, 70))
+    json.dumps(r, allow_nan=False)
+    assert r["source"] == "bench" and r["tilts_deg"] == [40, 70]
+    assert r["lines_per_tilt"] >= 30  # 2 s of driving, one line per 50 ms, less the first
+    for k in ("F1M2", "best"):
+        assert all(r["invalid_lines"][k][t] < r["lines_per_tilt"] for t in ("40", "70"))
+    assert r["fig13"]["best"]["40"][0] < 20.0
 
 
 def test_registered():
@@ -48,7 +75,7 @@ def test_registered():
 
 
 def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
-    monkeypatch.setattr(reproduce_fig15, "compute", lambda n_terrains: _fake_fig15())
+    monkeypatch.setattr(reproduce_fig15, "compute", lambda n_terrains, source: _fake_fig15())
     r = reproduce_fig15.main(argparse.Namespace(json=None, out=str(tmp_path), seeds=1))
     assert r["passed"] is False and (tmp_path / "fig15.png").stat().st_size > 1000
 
@@ -56,4 +83,5 @@ def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
 def _fake_fig15():
     per_n = {str(n): [1.0 + n, 0.5] for n in reproduce_fig15.FEATURE_COUNTS}
     fig = {k: dict(per_n) for k in ("F1M1", "F1M2", "F2M1", "F2M2", "best")}
-    return {"fig15": fig, "checks": {"x": False}, "source": "synthetic"}
+    common = {k: [1.0, 0.5] for k in fig}
+    return {"fig15": fig, "common_10_features": common, "checks": {"x": False}, "source": "synthetic"}
