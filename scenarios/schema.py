@@ -46,6 +46,10 @@ MODES = ("hil", "direct")
 MAX_SEED = 2**63 - 1
 SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
 """Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
+TILT_PLANS = ("sweep", "hold", "nod")
+"""Moving tilt plans: one pass start -> end, hold at start_deg, or back and forth start <-> end."""
+MOVING_PLANS = ("sweep", "nod")
+"""Tilt plans that move the LRF (they need end_deg != start_deg)."""
 
 
 @dataclass(frozen=True)
@@ -70,23 +74,24 @@ class TiltConfig(Validated):
     """Standing reference scan and moving tilt plan (angles from the downward vertical)."""
 
     reference: str = choice("sweep", ("sweep", "none"), doc="standing full sweep 90->20 deg first")
-    plan: str = choice("sweep", ("sweep", "hold"), doc="sweep start->end, or hold at start_deg")
+    plan: str = choice("sweep", TILT_PLANS,
+                       doc="sweep start->end, hold at start_deg, or nod start<->end for the whole drive")
     start_deg: float = number(90.0, 20.0, 90.0)
     end_deg: float = number(20.0, 20.0, 90.0)
     rate_deg_s: float = number(7.0, 0.0, 7.0, lo_open=True)
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
-        """A sweep needs distinct start and end angles."""
-        if values.get("plan", "sweep") == "sweep" and values.get("start_deg", 90.0) == values.get(
-                "end_deg", 20.0):
-            return [("end_deg", f"{values.get('end_deg')!r}: a sweep needs end_deg != start_deg "
+        """A sweep or a nod needs distinct start and end angles."""
+        plan = values.get("plan", "sweep")
+        if plan in MOVING_PLANS and values.get("start_deg", 90.0) == values.get("end_deg", 20.0):
+            return [("end_deg", f"{values.get('end_deg')!r}: a {plan} needs end_deg != start_deg "
                                 "(use plan = 'hold' for a fixed angle)")]
         return []
 
     @property
     def sweep_s(self) -> float:
-        """Duration of the moving sweep (0 for hold)."""
+        """Duration of one pass start -> end (0 for hold; a nod repeats it back and forth)."""
         return 0.0 if self.plan == "hold" else abs(self.start_deg - self.end_deg) / self.rate_deg_s
 
 

@@ -2,12 +2,14 @@
 
 The timeline of every scenario: the rover stands while the LRF sweeps its whole tilt range
 (the standing reference scan), stands while the tilt returns to the moving plan's start angle,
-then drives for ``duration_s`` while the tilt follows the moving plan. Shared by the direct and
+then drives for ``duration_s`` while the tilt follows the moving plan (one sweep, a hold, or a nod
+back and forth between start_deg and end_deg). Shared by the direct and
 the HIL runners, so both run the same world.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from bench.attitude_sensor import AttitudeErrorConfig, AttitudeSensorConfig, AttitudeSensorModel
@@ -77,7 +79,15 @@ def tilt_plan(scn: Scenario, tl: Timeline) -> list:
     plan.append(Hold(max(0.0, tl.move_start_s - _plan_time(scn))))
     if scn.tilt.plan == "sweep":
         plan.append(MoveTo(scn.tilt.end_deg, scn.tilt.rate_deg_s))
+    elif scn.tilt.plan == "nod":
+        plan += nod_moves(scn.tilt.start_deg, scn.tilt.end_deg, scn.tilt.rate_deg_s, scn.duration_s)
     return plan
+
+
+def nod_moves(start_deg: float, end_deg: float, rate_deg_s: float, duration_s: float) -> list[MoveTo]:
+    """Moves start -> end -> start ... at rate_deg_s, enough to cover duration_s (the nod plan)."""
+    passes = math.ceil(duration_s * rate_deg_s / abs(end_deg - start_deg)) + 1
+    return [MoveTo(end_deg if k % 2 == 0 else start_deg, rate_deg_s) for k in range(passes)]
 
 
 def _plan_time(scn: Scenario) -> float:

@@ -19,6 +19,8 @@ WHEEL_NAMES = ("FL", "FR", "RL", "RR")
 """Wheel names in the project's order."""
 CAN_INTERFACES = ("slcan", "socketcan", "virtual")
 """python-can interfaces the onboard program accepts."""
+MOVING_PLANS = ("sweep", "hold", "nod")
+"""Tilt plans of the moving phase."""
 
 
 def _bad(owner: str, name: str, value: Any, allowed: str) -> ConfigError:
@@ -83,7 +85,11 @@ class CanConfig:
 
 @dataclass(frozen=True)
 class PlanConfig:
-    """What the rover does: standing reference sweep, then a sweep (or hold) while driving."""
+    """What the rover does: standing reference sweep, then a sweep, hold or nod while driving.
+
+    ``moving``: "sweep" (start_deg -> end_deg once), "hold" (at start_deg) or "nod" (start_deg <->
+    end_deg back and forth at rate_deg_s until moving_s ends).
+    """
 
     reference: bool = True
     reference_start_deg: float = 90.0
@@ -103,8 +109,8 @@ class PlanConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.reference, bool):
             raise _bad("plan", "reference", self.reference, "true or false")
-        if self.moving not in ("sweep", "hold"):
-            raise _bad("plan", "moving", self.moving, "'sweep' or 'hold'")
+        if self.moving not in MOVING_PLANS:
+            raise _bad("plan", "moving", self.moving, ", ".join(repr(m) for m in MOVING_PLANS))
         for name in ("start_deg", "end_deg", "reference_start_deg", "reference_end_deg"):
             _num("plan", name, getattr(self, name), 20.0, 90.0)
         for name in ("rate_deg_s", "return_rate_deg_s"):
@@ -114,8 +120,8 @@ class PlanConfig:
         _num("plan", "settle_s", self.settle_s, 0.0, 60.0)
         _num("plan", "tolerance_deg", self.tolerance_deg, 0.0, 5.0, lo_open=True)
         _num("plan", "max_plan_s", self.max_plan_s, 0.0, 86400.0, lo_open=True)
-        if self.moving == "sweep" and self.start_deg == self.end_deg:
-            raise _bad("plan", "end_deg", self.end_deg, "a value != start_deg for a sweep")
+        if self.moving != "hold" and self.start_deg == self.end_deg:
+            raise _bad("plan", "end_deg", self.end_deg, f"a value != start_deg for a {self.moving}")
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,10 @@
 """The tilt-motor controller and drive plan: a state machine driven by the tilt samples' device time.
 
 Phases: ``to_start`` (tilt to start_deg), ``reference`` (standing sweep start -> end), ``return`` (tilt
-back to start_deg), ``moving`` (wheels driven, sweep start -> end, or hold at start_deg),
-``done``. Arrivals at the end of the reference sweep and back at the start are held for settle_s;
-the moving phase lasts moving_s of device time (the tilt stays at end_deg once it gets there).
+back to start_deg), ``moving`` (wheels driven, sweep start -> end, hold at start_deg, or nod: back
+to the other end each time the tilt arrives at one), ``done``. Arrivals at the end of the reference
+sweep and back at the start are held for settle_s; the moving phase lasts moving_s of device time
+(a sweep stays at end_deg once it gets there).
 Each phase's interval of device time is recorded, so a scan line is given to the phase that
 contains its rotation, once the tilt samples have reached past it.
 """
@@ -48,6 +49,7 @@ class SweepController:
         self.t_known_s = -math.inf
         self._t_start: float | None = None
         self._arrived_s: float | None = None
+        self._nod_target = plan.end_deg
 
     @property
     def done(self) -> bool:
@@ -129,7 +131,13 @@ class SweepController:
         return self._begin_sweep("moving", t)
 
     def _on_moving(self, t: float, angle: float) -> list[Command]:
-        return self.stop() if t - self.intervals["moving"][0] >= self.plan.moving_s - 1e-9 else []
+        if t - self.intervals["moving"][0] >= self.plan.moving_s - 1e-9:
+            return self.stop()
+        if self.plan.moving == "nod" and self._at(angle, self._nod_target):
+            back = self._nod_target == self.plan.end_deg
+            self._nod_target = self.plan.start_deg if back else self.plan.end_deg
+            return [TiltMove(self._nod_target, self.plan.rate_deg_s)]
+        return []
 
     def phase_of_line(self, t_line_s: float) -> str | None:
         """The phase whose interval holds the whole rotation starting at t_line_s (None: none yet/none)."""

@@ -84,6 +84,34 @@ def test_controller_runs_the_plan_in_order():
     assert ctl.phase_of_line(ref[0] + 1.0) == "reference" and ctl.phase_of_line(back[0] + 0.1) == "return"
 
 
+def test_controller_nods_between_start_and_end_while_driving():
+    plan = PlanConfig(reference=False, moving="nod", start_deg=35.0, end_deg=50.0, moving_s=10.0)
+    ctl, motor = SweepController(plan), MotorSim()
+    seen = []
+    for cmd in ctl.start():
+        if isinstance(cmd, TiltMove):
+            motor.target, motor.rate = cmd.target_deg, cmd.rate_deg_s
+    while not ctl.done and motor.t_s < 60:
+        motor.advance(0.02)
+        for cmd in ctl.on_tilt(TiltSample(motor.t_s, math.radians(motor.angle))):
+            seen.append((motor.t_s, cmd))
+            if isinstance(cmd, TiltMove):
+                motor.target, motor.rate = cmd.target_deg, cmd.rate_deg_s
+    moves = [c.target_deg for _, c in seen if isinstance(c, TiltMove)]
+    assert moves == [50.0, 35.0, 50.0, 35.0, 50.0]
+    t0, t1 = ctl.intervals["moving"]
+    assert t1 - t0 == pytest.approx(10.0, abs=0.021)
+    turns = [t - t0 for t, c in seen if isinstance(c, TiltMove)][1:]
+    np.testing.assert_allclose(turns, [15 / 7 * k for k in (1, 2, 3, 4)], atol=0.05)
+    ts = np.arange(t0, t1, 0.05)
+    angles = np.array([motor.angle_at(t) for t in ts])
+    assert angles.min() >= 35.0 - 1e-9 and angles.max() <= 50.0 + 1e-9
+    with pytest.raises(ConfigError, match=r"plan\.end_deg=40.0.*for a nod"):
+        PlanConfig(moving="nod", start_deg=40.0, end_deg=40.0)
+    with pytest.raises(ConfigError, match=r"plan\.moving='wobble'.*'nod'"):
+        PlanConfig(moving="wobble")
+
+
 class FakeCan:
     """CanDevices stand-in: 50 Hz attitude (level), tilt and wheel samples from the MotorSim."""
 
