@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import time
 
 import numpy as np
@@ -17,29 +19,53 @@ PAPER = {"F1+M1": [0.91, 1.22, 1.94, 3.93], "F1+M2": [1.0, 1.23, 2.01, 2.99]}
 """Table 5 (unit: F-1 with 1 partition + M-2, about 5 ms in Matlab)."""
 
 
+@contextlib.contextmanager
+def one_core():
+    """Pin this process to one core while timing (restored after); yields the core or None."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield None
+        return
+    before = os.sched_getaffinity(0)
+    core = min(before)
+    os.sched_setaffinity(0, {core})
+    try:
+        yield core
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def _time_ms(matcher, lines: list, rm, rover: dict) -> float:
+    """Median wall time (ms) of one match per line, after one untimed warm-up match."""
+    prepared = []
+    for r in lines:
+        y = float(np.interp(r.t_s, rover["t"], rover["forward_m"]))
+        prepared.append((level_line(r, np.asarray(r.pose.position)), MatchPrior(y - 0.001, 0.001)))
+    matcher.match(prepared[0][0], rm, prepared[0][1])
+    times = []
+    for line, prior in prepared:
+        t0 = time.perf_counter()
+        matcher.match(line, rm, prior)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
+
+
 def compute(n_lines: int = 100) -> dict:
-    """Median per-line time (ms) of each method and partition count, and relative to F1+M2 (1)."""
+    """Median per-line time (ms) of each method and partition count on one core, and relative to F1+M2 (1)."""
     ref, moving, rover, _ = bench_lines(duration_s=6.0)
     rm, _ = reference_map(ref, TravelConfig())
     lines = moving[:: max(1, len(moving) // n_lines)][:n_lines]
-    ms: dict[str, list[float]] = {}
-    for name, m in (("F1+M1", "M1"), ("F1+M2", "M2")):
-        ms[name] = []
-        for parts in PARTITIONS:
-            matcher = get_matcher(m, MatchConfig(n_features=2 * parts))
-            times = []
-            for r in lines:
-                y = float(np.interp(r.t_s, rover["t"], rover["forward_m"]))
-                line = level_line(r, np.asarray(r.pose.position))
-                t0 = time.perf_counter()
-                matcher.match(line, rm, MatchPrior(y - 0.001, 0.001))
-                times.append(time.perf_counter() - t0)
-            ms[name].append(float(np.median(times) * 1e3))
+    ms: dict[str, list[float]] = {"F1+M1": [], "F1+M2": []}
+    with one_core() as core:
+        for name, m in (("F1+M1", "M1"), ("F1+M2", "M2")):
+            for parts in PARTITIONS:
+                ms[name].append(_time_ms(get_matcher(m, MatchConfig(n_features=2 * parts)), lines, rm, rover))
     unit = ms["F1+M2"][0]
-    rel = {k: [v / unit for v in vals] for k, vals in ms.items()}
-    return {"table5": {"ms": ms, "relative": rel, "unit_ms": unit}, "paper": PAPER,
+    rel = {k: [round(v / unit, 3) for v in vals] for k, vals in ms.items()}
+    ms = {k: [round(v, 4) for v in vals] for k, vals in ms.items()}
+    return {"table5": {"ms": ms, "relative": rel, "unit_ms": round(unit, 4)}, "paper": PAPER,
             "partitions": list(PARTITIONS), "source": "real bench (PyBullet rays), slip_ramp lines",
-            "lines": len(lines)}
+            "lines": len(lines), "statistic": "median per line after one warm-up match",
+            "cpu": f"one core (core {core})" if core is not None else "not pinned"}
 
 
 def main(args: argparse.Namespace | None = None) -> dict:

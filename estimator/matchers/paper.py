@@ -110,7 +110,8 @@ def _remove_attitude_lift(res: np.ndarray, f: np.ndarray, err_rad: float) -> np.
     if err_rad * float(np.max(np.abs(f[:, 0]))) > CONTACT_TOL_M and len(f) >= 4:
         return _remove_line(res, f[:, 0])
     if err_rad * float(np.median(np.abs(f[:, 1]))) > CONTACT_TOL_M:
-        return res - np.nanmedian(np.where(np.isfinite(res), res, np.nan), axis=1, keepdims=True)
+        median = np.median if np.isfinite(res).all() else np.nanmedian
+        return res - median(res, axis=1, keepdims=True)
     return res
 
 
