@@ -34,23 +34,27 @@ def f1_segments(points: np.ndarray, n_features: int) -> np.ndarray:
 
 
 def f2_extremes(points: np.ndarray, n_features: int, exclude_points: int = 5) -> np.ndarray:
-    """F-2: repeatedly take the global max and min Z, excluding ``exclude_points`` neighbours on each side."""
+    """F-2: repeatedly the max and min Z of the line, excluding ``exclude_points`` steps on each side.
+
+    The neighbourhood is counted in LRF steps (rows of ``points``, NaN rows included): the paper ties
+    it to a multiple of the LRF resolution, so a no-echo step still counts as a step.
+    """
     _check_count(n_features)
-    if exclude_points < 0:
-        raise ConfigError(f"exclude_points={exclude_points!r}: must be >= 0")
-    valid = np.flatnonzero(np.isfinite(points).all(axis=1))
-    if valid.size < n_features:
+    if isinstance(exclude_points, bool) or not isinstance(exclude_points, int) or exclude_points < 0:
+        raise ConfigError(f"exclude_points={exclude_points!r}: must be an integer >= 0")
+    fin = np.isfinite(points).all(axis=1)
+    if fin.sum() < n_features:
         return np.zeros(0, dtype=int)
-    z = points[valid, 2]
-    hi = z.copy()
-    lo = z.copy()
+    z = np.where(fin, points[:, 2], np.nan)
+    hi = np.where(fin, z, -np.inf)
+    lo = np.where(fin, z, np.inf)
     out = []
     for _ in range(n_features // 2):
         for arr, pick in ((hi, np.argmax), (lo, np.argmin)):
             k = int(pick(arr))
             if not np.isfinite(arr[k]):
                 continue
-            out.append(valid[k])
+            out.append(k)
             a, b = max(0, k - exclude_points), k + exclude_points + 1
             hi[a:b] = -np.inf
             lo[a:b] = np.inf

@@ -30,12 +30,17 @@ def _shifts(pts: np.ndarray, prior: MatchPrior, config) -> np.ndarray:
     return lo + (hi - lo) * np.arange(n + 1) / n
 
 
-def _features(pts: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, config) -> np.ndarray:
-    """Feature points of the smoothed line among the points the map covers over the whole range."""
-    pts = smooth_line(pts, refmap.config.smooth_points)
-    x = pts[:, 0] + prior.x_m
-    seen = refmap.covers(x, pts[:, 1] + ys[0]) & refmap.covers(x, pts[:, 1] + ys[-1])
-    pts = pts[seen]
+def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, config) -> np.ndarray:
+    """Feature points of the smoothed line (LRF step order, no-echo steps kept as NaN) that the map covers.
+
+    The whole line is smoothed as the reference lines are (same window, gaps kept), and a point
+    counts only where the map has heights at both ends of the search range.
+    """
+    pts = smooth_line(np.asarray(line.points, dtype=float), refmap.config.smooth_points)
+    with np.errstate(invalid="ignore"):
+        x = pts[:, 0] + prior.x_m
+        seen = refmap.covers(x, pts[:, 1] + ys[0]) & refmap.covers(x, pts[:, 1] + ys[-1])
+    pts = np.where(seen[:, None], pts, np.nan)
     idx = extract(config.features, pts, config.n_features)
     if idx.size == 0:
         raise NoEstimate("no feature points")
@@ -81,7 +86,7 @@ class FeatureShiftMatcher(Matcher):
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         ys = _shifts(pts, prior, self.config)
-        f = _features(pts, ys, refmap, prior, self.config)
+        f = _features(line, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
         h = profile_heights(f, ys, refmap, prior).T
         _require_relief(h)
@@ -130,9 +135,9 @@ def _remove_line(res: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def _require_relief(h: np.ndarray, tol_m: float = CONTACT_TOL_M) -> None:
     """Raise NoEstimate when no feature's profile changes by tol_m over Delta'_y (nothing to match)."""
-    with np.errstate(invalid="ignore"):
-        relief = np.nanmax(h, axis=0) - np.nanmin(h, axis=0) if len(h) else np.zeros(0)
-    if not (np.nan_to_num(relief) >= tol_m).any():
+    fin = np.isfinite(h)
+    relief = np.where(fin, h, -np.inf).max(axis=0) - np.where(fin, h, np.inf).min(axis=0)
+    if not (relief >= tol_m).any():
         raise NoEstimate(f"flat profiles: no feature's reference height changes by {tol_m * 1e3:.0f} mm")
 
 
@@ -193,7 +198,7 @@ class FeatureCrossingMatcher(Matcher):
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         ys = _shifts(pts, prior, self.config)
-        f = _features(pts, ys, refmap, prior, self.config)
+        f = _features(line, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
         gaps = profile_heights(f, ys, refmap, prior) - (f[:, 2:3] + zp[None, :])
         cands = [c for c in (contact_candidates(g, ys) for g in gaps) if c.size]
