@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 import pytest
 
 from scenarios.loader import load_scenario
@@ -20,16 +19,29 @@ def slip_run(tmp_path_factory):
 def test_scenario_is_hil_and_asks_for_slip(slip_run):
     scn, _ = slip_run
     assert scn.mode == "hil" and scn.estimator["slip"] is True
-    assert scn.tilt.plan == "hold"
+    assert (scn.tilt.plan, scn.tilt.start_deg, scn.tilt.end_deg) == ("nod", 35.0, 50.0)
     assert scn.attitude_error.per_line is False
 
 
-def test_slip_metrics_present_and_sane(slip_run):
+def test_slip_ramp_meets_the_issue_targets_in_direct_mode(slip_run):
     _, result = slip_run
     m = result["metrics"]
     assert m["lines_lost"] == 0
     assert m["false_alarms"] == 0
     assert m["travel_rmse_mm"] < 20.0
-    assert m["slip_rmse"] < 0.2
-    assert math.isfinite(m["warning_delay_s"]) and math.isfinite(m["stuck_delay_s"])
+    assert m["slip_rmse"] <= 0.05
+    assert -0.5 <= m["warning_delay_s"] <= 1.0
+    assert -0.5 <= m["stuck_delay_s"] <= 1.5
     assert m["slip_valid_fraction"] > 0.9
+
+
+def test_the_lrf_nods_between_35_and_50_deg_while_driving(slip_run):
+    """The moving lines' tilt (truth log) goes back and forth over the whole 15 deg, about every 2.1 s."""
+    _, result = slip_run
+    truth = np.load(result["outputs"]["truth"])
+    t, tilt = truth["lrf/t"], truth["lrf/tilt_deg"][:, 380]
+    moving = t >= t[-1] - 29.5
+    angles = tilt[moving]
+    assert angles.min() == pytest.approx(35.0, abs=0.5) and angles.max() == pytest.approx(50.0, abs=0.5)
+    turns = np.flatnonzero(np.diff(np.sign(np.diff(angles))) != 0)
+    assert 12 <= len(turns) <= 14
