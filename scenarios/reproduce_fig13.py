@@ -10,6 +10,7 @@ Source ``synthetic``: the analytic terrain and ray caster of scenarios.synthetic
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,8 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
     return {"fig13": fig, "invalid_lines": invalid, "checks": _checks(fig, tilts_deg), "source": source,
             "terrains": n_terrains, "lines_per_tilt": lines, "attitude_error_deg": att_deg,
             "tilts_deg": list(tilts_deg),
+            "centre_beam_flat_ground_y_m": {str(t): round(1.48 * math.tan(math.radians(t)), 3)
+                                            for t in tilts_deg},
             "metric": "mean of |d_est - d_true| and std of d_est - d_true per line, mm"}
 
 
