@@ -1,10 +1,10 @@
 """Figure 15 of the paper: per-line travel error against the number of features, F-1/F-2 x M-1/M-2 and dense.
 
-Source ``synthetic`` (default): the analytic terrain and vectorised ray caster of
+Source ``bench`` (default): the PyBullet bench ("undulating" terrain, one per seed, 10 seeds), the
+standing sweep, then 2 s of no-slip driving at each held tilt of BENCH_TILTS_DEG (one run each,
+the attitude varying with the terrain, the sensor error +-1 deg per line); about 11 s a terrain.
+Source ``synthetic``: the analytic terrain and vectorised ray caster of
 scenarios.synthetic_terrain (10 random terrains, slopes up to 5 deg, bumps, tilt 40..60 deg).
-Source ``bench``: the PyBullet bench ("undulating" terrain, one per seed, default 3), the standing
-sweep, then 2 s of no-slip driving at each held tilt of BENCH_TILTS_DEG (one run each, the
-attitude error +-1 deg per line); about 25 s per terrain.
 M-1 flags the lines where no feature meets its profile; the means over each method's own valid
 lines are compared, and also over the lines every feature method estimates ("common").
 """
@@ -99,7 +99,7 @@ def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matche
             {"best": np.concatenate([o["best"] for o in off])})
 
 
-def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, source: str = "synthetic") -> dict:
+def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, source: str = "bench") -> dict:
     """Mean and std of the travel error per method and feature count; dense accuracy with a 15 cm prior."""
     if source not in SOURCES:
         raise ConfigError(f"fig15 source={source!r}: valid: {list(SOURCES)}")
@@ -173,9 +173,8 @@ def _cell(v: list) -> str:
 
 
 def main(args: argparse.Namespace | None = None) -> dict:
-    """``rover-bench reproduce fig15 [--seeds N] [--out DIR]`` (args.source: synthetic|bench); JSON."""
-    source = getattr(args, "source", None) or "synthetic"
-    result = compute(n_terrains=seeds_of(args, 10 if source == "synthetic" else 3), source=source)
+    """``rover-bench reproduce fig15 [--seeds N] [--out DIR]`` (args.source: bench|synthetic); JSON."""
+    result = compute(n_terrains=seeds_of(args, 10), source=getattr(args, "source", None) or "bench")
     rows = [[k, *(_cell(v[str(n)]) for n in FEATURE_COUNTS), _cell(result["common_10_features"][k])]
             for k, v in result["fig15"].items()]
     print_block(f"Figure 15 ({result['source']}): travel error (mm), mean |e| +- std",

@@ -75,9 +75,13 @@ def test_registered():
 
 
 def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
-    monkeypatch.setattr(reproduce_fig15, "compute", lambda n_terrains, source: _fake_fig15())
+    asked = []
+    monkeypatch.setattr(reproduce_fig15, "compute",
+                        lambda n_terrains, source: asked.append(source) or _fake_fig15())
     r = reproduce_fig15.main(argparse.Namespace(json=None, out=str(tmp_path), seeds=1))
     assert r["passed"] is False and (tmp_path / "fig15.png").stat().st_size > 1000
+    reproduce_fig15.main(argparse.Namespace(json=None, out=None, seeds=1, source="synthetic"))
+    assert asked == ["bench", "synthetic"]  # the bench unless args.source says otherwise
 
 
 def _fake_fig15():
