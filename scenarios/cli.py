@@ -70,6 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--json", type=Path, metavar="FILE", help="write the result here")
     reproduce.add_argument("--out", type=Path, metavar="DIR", help="output folder")
     reproduce.add_argument("--seeds", type=_positive_int, metavar="N", help="number of seeds")
+    reproduce.add_argument("--source", choices=("bench", "synthetic"), default="bench",
+                           help="section 5: the PyBullet bench (default) or the analytic terrain")
     return parser
 
 
