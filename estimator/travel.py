@@ -36,6 +36,8 @@ class TravelConfig:
     eq4_lines: int = 20
     spline_sigma_m: float = 0.01
     speed_window_s: float = 1.0
+    alarm_max_sigma: float = 0.15
+    """The alarms see the slip only once the filter's slip std is at most this (not its start transient)."""
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
     slip_filter: SlipFilterConfig = field(
         default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006, gate_sigma=3.0))
@@ -46,7 +48,7 @@ class TravelConfig:
             raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
         if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
             raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
-        for name in ("spline_sigma_m", "speed_window_s"):
+        for name in ("spline_sigma_m", "speed_window_s", "alarm_max_sigma"):
             s = getattr(self, name)
             if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
                 raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
@@ -136,7 +138,9 @@ class TravelStage:
         else:
             slip = SlipEstimate(result.t_s, math.nan, math.nan, math.nan, math.nan, False,
                                 "commanded speed not known yet")
-        alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma)) if slip.valid else ()
+        alarms = ()
+        if slip.valid and slip.sigma <= self.config.alarm_max_sigma:
+            alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma))
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
                            v_cmd, slip, alarms)
         if est.valid:

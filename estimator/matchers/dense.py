@@ -36,6 +36,8 @@ class DenseConfig:
     effective_points: float = 50.0
     sigma_floor_m: float = 0.001
     sigma_inflation: float = 1.5
+    map_height_error_m: float = 0.0005
+    """Reference-map height error shared by a line's points: sigma_y gains it / the RMS slope along Y."""
     degenerate_sigma_m: float = 0.01
     smooth_points: int = 5
     min_contrast: float = 0.4
@@ -164,10 +166,19 @@ class DenseMatcher(Matcher):
                 break
         cov = np.linalg.inv(a)
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
-        sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m)
+        sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m,
+                           _map_sigma_m(hy, wgt, cfg.map_height_error_m))
         data = float(np.mean(np.log1p((r / c) ** 2))) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
         return cost, theta, sigma_formal, sigma
+
+
+def _map_sigma_m(hy: np.ndarray, wgt: np.ndarray, height_error_m: float) -> float:
+    """Y error a shared map height error causes: height error / weighted RMS slope along Y."""
+    if height_error_m <= 0:
+        return 0.0
+    slope = math.sqrt(float((wgt * hy * hy).sum() / max(float(wgt.sum()), 1e-12)))
+    return height_error_m / max(slope, 1e-3)
 
 
 def _minima(cost: np.ndarray, k: int) -> list[int]:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
+from estimator.matchers.dense import DenseConfig, _map_sigma_m
 from estimator.odometry import Pose as OdoPose
 from estimator.pairing import Attitude
 from estimator.pipeline import LineResult
@@ -30,11 +33,18 @@ def _result(i, ter, pose, tilt, t_s, travel_m, rng, changed=False):
                       np.arange(761), valid, changed)
 
 
-def _run(slip_of_t, n_moving=120, changed_every=0):
+@functools.cache
+def _reference():
+    """The synthetic terrain and its standing sweep (built once: the moving lines differ per test)."""
     ter = Terrain.random(7)
     rng = np.random.default_rng(1)
     p0 = pose_on(ter, 0.0, 0.0)
-    ref = [_result(k, ter, p0, np.deg2rad(90 - 0.35 * k), 0.05 * k, 0.0, rng) for k in range(200)]
+    return ter, [_result(k, ter, p0, np.deg2rad(90 - 0.35 * k), 0.05 * k, 0.0, rng) for k in range(200)]
+
+
+def _run(slip_of_t, n_moving=120, changed_every=0, config=None):
+    ter, ref = _reference()
+    rng = np.random.default_rng(2)
     y, cmd, t0 = 0.0, 0.0, 12.0
     moving, truth = [], []
     for k in range(n_moving):
@@ -45,7 +55,7 @@ def _run(slip_of_t, n_moving=120, changed_every=0):
         changed = bool(changed_every and k % changed_every == 3)
         moving.append(_result(200 + k, ter, pose, np.deg2rad(45.0), t, cmd, rng, changed))
         truth.append(y)
-    stage = TravelStage(ref)
+    stage = TravelStage(ref, config)
     return stage, stage.run(moving), np.array(truth)
 
 
@@ -87,5 +97,37 @@ def test_level_line_about_origin():
 def test_config_errors():
     with pytest.raises(ConfigError, match="eq4_lines"):
         TravelConfig(eq4_lines=-1)
+    with pytest.raises(ConfigError, match="alarm_max_sigma"):
+        TravelConfig(alarm_max_sigma=0.0)
     with pytest.raises(ConfigError, match="unknown matcher"):
         TravelStage([], TravelConfig(matcher="nope"))
+
+
+def test_alarms_wait_for_the_filter_start_transient():
+    """Stuck from the first moving line: no alarm while the slip std exceeds alarm_max_sigma, then stuck."""
+    stage, recs, _ = _run(lambda t: 1.0, n_moving=100)
+    cap = stage.config.alarm_max_sigma
+    early = [r for r in recs if r.slip.valid and r.slip.sigma > cap]
+    assert early and max(r.slip.slip for r in early) >= 0.3  # the transient would have raised one
+    assert all(not r.alarms for r in early)
+    raised = [(r.t_s, a) for r in recs for a in r.alarms]
+    assert raised and all(a.sigma <= cap for _, a in raised)
+    assert max(a.level for _, a in raised) == 3
+    t_first = raised[0][0] - recs[0].t_s
+    assert t_first <= 3.0
+
+
+def test_dense_sigma_grows_where_y_is_weakly_observable():
+    """The map-error term is height error / RMS slope along Y: 0.5 mm on a 0.05 slope is 10 mm."""
+    hy = np.full(100, 0.05)
+    assert _map_sigma_m(hy, np.ones(100), 0.0005) == pytest.approx(0.010)
+    assert _map_sigma_m(np.r_[hy, -hy], np.ones(200), 0.0005) == pytest.approx(0.010)
+    assert _map_sigma_m(hy, np.ones(100), 0.0) == 0.0
+    sig = {}
+    for err in (0.0, 0.0005):
+        cfg = TravelConfig(matcher_config=DenseConfig(map_height_error_m=err))
+        _, recs, _ = _run(lambda t: 0.0, n_moving=20, config=cfg)
+        sig[err] = np.array([r.travel.sigma_m for r in recs if r.travel.valid])
+    assert sig[0.0].size == sig[0.0005].size > 15
+    assert (sig[0.0005] > sig[0.0]).all()
+    assert np.median(sig[0.0005]) > 2 * np.median(sig[0.0])

@@ -267,7 +267,7 @@ def test_nod_plan_loads_and_needs_two_angles(tmp_path):
 
 def test_nod_tilt_plan_goes_back_and_forth_for_the_whole_drive(tmp_path):
     from bench.tilt_motor import TiltMotor, TiltMotorConfig
-    from scenarios.setup_world import timeline_of, tilt_plan
+    from scenarios.setup_world import tilt_plan, timeline_of
 
     scn = load_scenario(write(tmp_path, '[tilt]\nplan = "nod"\nstart_deg = 35\nend_deg = 50\n'))
     scn = dataclasses.replace(scn, duration_s=10.0)

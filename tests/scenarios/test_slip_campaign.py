@@ -13,13 +13,10 @@ def test_no_slip_scenario_has_no_slip_and_its_own_terrain():
     assert a.seed_for("terrain") != b.seed_for("terrain")
 
 
-MISSED = ("target missed: measured 13 alarms in 10 x 60 s (seeds 100-109, direct mode, 91 % of lines "
-          "attitude-flagged until runner_direct passes the threshold); seeds 100, 101 give 1 and 2")
-
-
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=MISSED)
 def test_no_alarm_without_slip_on_two_random_terrains():
+    """Nod + map-error sigma: measured 0 alarms in 10 x 60 s (seeds 100-109), worst slip 0.23."""
     result = no_slip_campaign(runs=2, duration_s=60.0, seed0=100)
     assert all(r["lines"] >= 1190 for r in result["per_run"])
     assert result["false_alarms"] == 0, result["per_run"]
+    assert all(r["max_slip_after_settle"] < 0.3 for r in result["per_run"]), result["per_run"]
