@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import UnivariateSpline
+from scipy.interpolate import LSQUnivariateSpline
 
 from estimator.errors import ConfigError
 from estimator.matching import TravelEstimate
@@ -27,14 +27,22 @@ def slip_eq4(d_m: np.ndarray, d_cmd_m: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, sigma_m: float = 0.005) -> np.ndarray:
-    """The paper's smoothing: quadratic smoothing spline of the travel history, slip = 1 - dx/dt / v_cmd."""
+def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float = 2.0) -> np.ndarray:
+    """The paper's smoothing: least-squares quadratic spline of the travel history; slip = 1 - v / v_cmd.
+
+    The paper leaves the smoothing open. Its knots here are ``knot_s`` apart: FITPACK's
+    smoothing-factor splines (UnivariateSpline) were measured to jump between following the noise
+    (129 knots) and a single parabola (2 knots) on the bench's travel histories, so the knot spacing
+    is fixed instead; it sets the trade between noise and detection delay.
+    """
     t = np.asarray(t_s, dtype=float)
     x = np.asarray(travel_m, dtype=float)
     ok = np.isfinite(t) & np.isfinite(x)
-    if ok.sum() < 4:
+    if ok.sum() < 4 or t[ok][-1] - t[ok][0] < knot_s:
         return np.full(t.shape, np.nan)
-    spl = UnivariateSpline(t[ok], x[ok], k=2, s=ok.sum() * sigma_m**2)
+    tk, xk = t[ok], x[ok]
+    knots = np.arange(tk[0] + knot_s, tk[-1] - 0.5 * knot_s, knot_s)
+    spl = LSQUnivariateSpline(tk, xk, knots, k=2)
     v_cmd = np.broadcast_to(np.asarray(v_cmd_mps, dtype=float), t.shape)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(v_cmd > 0, 1.0 - spl.derivative()(t) / v_cmd, np.nan)

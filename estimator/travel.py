@@ -34,7 +34,8 @@ class TravelConfig:
     matcher_config: object | None = None
     average_standing: bool = True
     eq4_lines: int = 20
-    spline_sigma_m: float = 0.01
+    spline_knot_s: float = 2.0
+    """Knot spacing of the paper's quadratic spline smoothing (seconds of device time)."""
     speed_window_s: float = 1.0
     alarm_max_sigma: float = 0.15
     """The alarms see the slip only once the filter's slip std is at most this (not its start transient)."""
@@ -48,7 +49,7 @@ class TravelConfig:
             raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
         if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
             raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
-        for name in ("spline_sigma_m", "speed_window_s", "alarm_max_sigma"):
+        for name in ("spline_knot_s", "speed_window_s", "alarm_max_sigma"):
             s = getattr(self, name)
             if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
                 raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
@@ -177,8 +178,8 @@ def travel_history(records: list[TravelRecord]) -> tuple[np.ndarray, np.ndarray,
     return t, np.where(ok, np.cumsum(d), np.nan), cmd
 
 
-def spline_series(records: list[TravelRecord], sigma_m: float = 0.01) -> np.ndarray:
+def spline_series(records: list[TravelRecord], knot_s: float = 2.0) -> np.ndarray:
     """The paper's smoothing: quadratic spline of the travel history, slip against the commanded speed."""
     t, x, _ = travel_history(records)
     v = np.array([r.v_cmd_mps for r in records])
-    return spline_slip(t, x, v, sigma_m)
+    return spline_slip(t, x, v, knot_s)

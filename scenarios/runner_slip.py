@@ -74,7 +74,7 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
         metrics[f"{name}_delay_s"] = raised[0] - t_true if raised and math.isfinite(t_true) else math.inf
     arrays = {"slip_t_s": t, "slip_true": true, "slip_filter": est,
               "slip_eq4": eq4_series(records, config.eq4_lines),
-              "slip_spline": spline_series(records, config.spline_sigma_m),
+              "slip_spline": spline_series(records, config.spline_knot_s),
               "travel_y_m": y, "travel_true_m": fwd, "travel_valid": ok}
     return metrics, arrays
 

@@ -47,9 +47,14 @@ def test_spline_follows_ramp_late():
     rng = np.random.default_rng(0)
     t = np.arange(0, 26, DT)
     travel = np.cumsum(V * (1 - ramp(t)) * DT) + rng.normal(0, SIGMA_M, t.size)
-    s = spline_slip(t, travel, V, SIGMA_M)
+    s = spline_slip(t, travel, V, knot_s=2.0)
     late = t > 8
-    assert np.sqrt(np.mean((s[late] - ramp(t)[late]) ** 2)) < 0.2
+    assert np.sqrt(np.mean((s[late] - ramp(t)[late]) ** 2)) < 0.1
+
+
+def test_spline_needs_a_knot_interval_of_data():
+    t = np.arange(0, 1.0, DT)
+    assert np.isnan(spline_slip(t, V * t, V, knot_s=2.0)).all()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
