@@ -49,16 +49,23 @@ class RefMapConfig:
             raise ConfigError(f"RefMapConfig.cell_m={self.cell_m!r}: must be <= 0.2 m")
 
 
+def _flat_rows(xp: np.ndarray) -> np.ndarray:
+    """Rows of xp (R, N) laid end to end with a per-row offset (NaN padding moved up): one sorted array."""
+    off = (np.arange(xp.shape[0]) * _ROW)[:, None]
+    return (np.where(np.isnan(xp), _PAD, xp) + off).ravel()
+
+
 def _rowwise_interp(
-    xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float
+    xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float, flat: np.ndarray | None = None
 ) -> list[np.ndarray]:
     """Interpolate each row's (xp, fp) at that row's queries xq (R, Q); NaN outside or across gaps.
 
-    xp (R, N) rows sorted ascending, padded with NaN at the end.
+    xp (R, N) rows sorted ascending, padded with NaN at the end; ``flat`` is _flat_rows(xp) if known.
     """
     rows, n = xp.shape
     off = (np.arange(rows) * _ROW)[:, None]
-    flat = (np.where(np.isnan(xp), _PAD, xp) + off).ravel()
+    if flat is None:
+        flat = _flat_rows(xp)
     q = (xq + off).ravel()
     i1 = np.clip(np.searchsorted(flat, q, side="right"), 1, flat.size - 1)
     i0 = i1 - 1
@@ -83,10 +90,14 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
     cnt = fin.astype(float)
     n = len(p)
     for o in range(1, window // 2 + 1):
-        for a, b in ((slice(o, n), slice(0, n - o)), (slice(0, n - o), slice(o, n))):
-            near = fin[a] & fin[b] & (np.linalg.norm(np.nan_to_num(p[a] - p[b]), axis=1) < max_jump_m * o)
-            acc[a] += np.where(near[:, None], p[b], 0.0)
-            cnt[a] += near
+        d = p[o:] - p[: n - o]
+        with np.errstate(invalid="ignore"):
+            near = fin[o:] & fin[: n - o] & (np.sqrt((d * d).sum(axis=1)) < max_jump_m * o)
+        # a pair is near from both ends: add each to the other (later neighbour first, as before)
+        acc[o:] += np.where(near[:, None], p[: n - o], 0.0)
+        cnt[o:] += near
+        acc[: n - o] += np.where(near[:, None], p[o:], 0.0)
+        cnt[: n - o] += near
     return np.where(fin[:, None], acc / np.maximum(cnt, 1.0)[:, None], np.nan)
 
 
@@ -104,6 +115,7 @@ class ReferenceMap:
     def __init__(self, xs: np.ndarray, ys: np.ndarray, zs: np.ndarray, config: RefMapConfig) -> None:
         self.config = config
         self._x, self._y, self._z = xs, ys, zs
+        self._flat_x = _flat_rows(xs)
         self._build_grid()
 
     @classmethod
@@ -131,7 +143,7 @@ class ReferenceMap:
         """Y-Z crossing profiles at X = x_query (Q,): arrays (Q, lines) sorted by Y, NaN where no crossing."""
         xq = np.atleast_1d(np.asarray(x_query, dtype=float))
         rows = np.broadcast_to(xq[None, :], (self.n_lines, xq.size))
-        y, z = _rowwise_interp(self._x, [self._y, self._z], rows, self.config.max_gap_x_m)
+        y, z = _rowwise_interp(self._x, [self._y, self._z], rows, self.config.max_gap_x_m, self._flat_x)
         y, z = y.T, z.T
         order = np.argsort(np.where(np.isnan(y), np.inf, y), axis=1, kind="stable")
         return np.take_along_axis(y, order, axis=1), np.take_along_axis(z, order, axis=1)
@@ -149,38 +161,46 @@ class ReferenceMap:
         (self.grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
 
     def _cells(self, x: np.ndarray, y: np.ndarray):
-        """Cell indices and fractions for bilinear lookups."""
+        """Flat grid index of each query's lower-left corner, cell fractions and the covered mask."""
         c = self.config.cell_m
+        nx, ny = self.gx.size, self.gy.size
         fx = (np.asarray(x, dtype=float) - self.gx[0]) / c
         fy = (np.asarray(y, dtype=float) - self.gy[0]) / c
-        inside = (fx >= 0) & (fx <= self.gx.size - 1) & (fy >= 0) & (fy <= self.gy.size - 1)
-        inside &= np.isfinite(fx) & np.isfinite(fy)
+        with np.errstate(invalid="ignore"):
+            inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)  # False for NaN
         fx = np.where(inside, fx, 0.0)
         fy = np.where(inside, fy, 0.0)
-        ix = np.minimum(fx.astype(int), self.gx.size - 2)
-        iy = np.minimum(fy.astype(int), self.gy.size - 2)
-        return ix, iy, fx - ix, fy - iy, inside
+        ix = np.minimum(fx.astype(np.intp), nx - 2)
+        iy = np.minimum(fy.astype(np.intp), ny - 2)
+        return ix * ny + iy, fx - ix, fy - iy, inside
+
+    def _corners(self, k: np.ndarray):
+        """Grid heights at the four corners z00, z10, z01, z11 of the cells with flat index k."""
+        g = self.grid.ravel()
+        ny = self.gy.size
+        return g.take(k), g.take(k + ny), g.take(k + 1), g.take(k + (ny + 1))
 
     def height_grad(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference height z(x, y) and its gradient (dz/dx, dz/dy); NaN where not covered."""
-        ix, iy, tx, ty, inside = self._cells(x, y)
-        g = self.grid
-        z00, z10, z01, z11 = g[ix, iy], g[ix + 1, iy], g[ix, iy + 1], g[ix + 1, iy + 1]
-        a = z00 + tx * (z10 - z00)
-        b = z01 + tx * (z11 - z01)
-        z = a + ty * (b - a)
+        k, tx, ty, inside = self._cells(x, y)
+        z00, z10, z01, z11 = self._corners(k)
+        dx0, dx1 = z10 - z00, z11 - z01
+        a = z00 + tx * dx0
+        b = z01 + tx * dx1
+        ba = b - a
+        z = a + ty * ba
         c = self.config.cell_m
-        dzdx = ((1 - ty) * (z10 - z00) + ty * (z11 - z01)) / c
-        dzdy = (b - a) / c
+        dzdx = ((1 - ty) * dx0 + ty * dx1) / c
+        dzdy = ba / c
         nan = ~inside
         return np.where(nan, np.nan, z), np.where(nan, np.nan, dzdx), np.where(nan, np.nan, dzdy)
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Reference height z(x, y) by bilinear interpolation of the grid; NaN where not covered."""
-        ix, iy, tx, ty, inside = self._cells(x, y)
-        g = self.grid
-        a = g[ix, iy] + tx * (g[ix + 1, iy] - g[ix, iy])
-        b = g[ix, iy + 1] + tx * (g[ix + 1, iy + 1] - g[ix, iy + 1])
+        k, tx, ty, inside = self._cells(x, y)
+        z00, z10, z01, z11 = self._corners(k)
+        a = z00 + tx * (z10 - z00)
+        b = z01 + tx * (z11 - z01)
         return np.where(inside, a + ty * (b - a), np.nan)
 
     def covers(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
