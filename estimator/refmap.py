@@ -11,6 +11,8 @@ from estimator.errors import ConfigError
 
 _PAD = 5.0e3
 _ROW = 1.0e4
+_WINDOW_SLACK_M = 1e-6
+"""profiles(y_window): extra margin so rounding cannot admit a gap of exactly max_gap_y_m."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,20 +58,26 @@ def _flat_rows(xp: np.ndarray) -> np.ndarray:
 
 
 def _rowwise_interp(
-    xp: np.ndarray, fps: list[np.ndarray], xq: np.ndarray, max_gap: float, flat: np.ndarray | None = None
+    xp: np.ndarray,
+    fps: list[np.ndarray],
+    xq: np.ndarray,
+    max_gap: float,
+    flat: np.ndarray | None = None,
+    row_ids: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Interpolate each row's (xp, fp) at that row's queries xq (R, Q); NaN outside or across gaps.
 
-    xp (R, N) rows sorted ascending, padded with NaN at the end; ``flat`` is _flat_rows(xp) if known.
+    xp (R, N) rows sorted ascending, padded with NaN at the end; ``flat`` is _flat_rows(xp) if known;
+    with ``row_ids`` the rows of xq are those rows of xp (a subset), else all of them in order.
     """
-    rows, n = xp.shape
-    off = (np.arange(rows) * _ROW)[:, None]
+    n = xp.shape[1]
+    rid = np.arange(xp.shape[0]) if row_ids is None else np.asarray(row_ids)
     if flat is None:
         flat = _flat_rows(xp)
-    q = (xq + off).ravel()
+    q = (xq + (rid * _ROW)[:, None]).ravel()
     i1 = np.clip(np.searchsorted(flat, q, side="right"), 1, flat.size - 1)
     i0 = i1 - 1
-    row_of_q = np.repeat(np.arange(rows), xq.shape[1])
+    row_of_q = np.repeat(rid, xq.shape[1])
     gap = flat[i1] - flat[i0]
     ok = (i0 // n == row_of_q) & (i1 // n == row_of_q) & (gap <= max_gap) & (gap > 0) & (q >= flat[i0])
     w = np.where(ok, (q - flat[i0]) / np.where(gap > 0, gap, 1.0), np.nan)
@@ -116,6 +124,8 @@ class ReferenceMap:
         self.config = config
         self._x, self._y, self._z = xs, ys, zs
         self._flat_x = _flat_rows(xs)
+        self._y_lo = np.where(np.isnan(ys), np.inf, ys).min(axis=1)
+        self._y_hi = np.where(np.isnan(ys), -np.inf, ys).max(axis=1)
         self._build_grid()
 
     @classmethod
@@ -139,12 +149,27 @@ class ReferenceMap:
         """Number of stored reference lines."""
         return self._x.shape[0]
 
-    def profiles(self, x_query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Y-Z crossing profiles at X = x_query (Q,): arrays (Q, lines) sorted by Y, NaN where no crossing."""
+    def profiles(
+        self, x_query: np.ndarray, y_window: tuple[float, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Y-Z crossing profiles at X = x_query (Q,): arrays (Q, lines) sorted by Y, NaN where no crossing.
+
+        With ``y_window`` (lo, hi) only the lines reaching within max_gap_y_m of it are crossed: the
+        profiles then interpolate exactly as the full ones at any Y inside the window (a line farther
+        off could only bound a gap wider than max_gap_y_m).
+        """
         xq = np.atleast_1d(np.asarray(x_query, dtype=float))
-        rows = np.broadcast_to(xq[None, :], (self.n_lines, xq.size))
-        y, z = _rowwise_interp(self._x, [self._y, self._z], rows, self.config.max_gap_x_m, self._flat_x)
-        y, z = y.T, z.T
+        rows = None
+        if y_window is not None:
+            margin = self.config.max_gap_y_m + _WINDOW_SLACK_M
+            keep = (self._y_hi >= y_window[0] - margin) & (self._y_lo <= y_window[1] + margin)
+            rows = None if keep.all() else np.flatnonzero(keep)
+        n_rows = self.n_lines if rows is None else rows.size
+        by_x = np.argsort(xq, kind="stable")  # sorted keys: searchsorted resumes from the last hit
+        grid = np.broadcast_to(xq[by_x][None, :], (n_rows, xq.size))
+        y, z = _rowwise_interp(self._x, [self._y, self._z], grid, self.config.max_gap_x_m, self._flat_x, rows)
+        back = np.argsort(by_x)
+        y, z = y.T[back], z.T[back]
         order = np.argsort(np.where(np.isnan(y), np.inf, y), axis=1, kind="stable")
         return np.take_along_axis(y, order, axis=1), np.take_along_axis(z, order, axis=1)
 

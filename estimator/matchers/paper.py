@@ -21,6 +21,8 @@ CONTACT_TOL_M = 0.003
 """M-1: a feature "meets" its profile where the height gap is below this (catches tangent contacts)."""
 TIE_M = 1e-6
 """M-2: mean height errors closer than this to the minimum tie."""
+_ROW_M, _PAD_M = 1.0e4, 5.0e3
+"""Profiles are searched as one array: row j lifted by j * _ROW_M, its NaN padding set to _PAD_M."""
 
 
 def _shifts(pts: np.ndarray, prior: MatchPrior, config) -> np.ndarray:
@@ -49,21 +51,29 @@ def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: Matc
 
 def profile_heights(f: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> np.ndarray:
     """Reference height (F, S) of each feature's crossing profile at Y_j + ys; NaN outside or across gaps."""
-    py, pz = refmap.profiles(f[:, 0] + prior.x_m)
     q = f[:, 1:2] + ys[None, :]
-    out = np.full(q.shape, np.nan)
-    for j in range(len(f)):
-        n = int(np.isfinite(py[j]).sum())
-        if n < 2:
-            continue
-        yj, zj = py[j, :n], pz[j, :n]
-        i1 = np.clip(np.searchsorted(yj, q[j], side="right"), 1, n - 1)
-        i0 = i1 - 1
-        gap = yj[i1] - yj[i0]
-        ok = (q[j] >= yj[0]) & (q[j] <= yj[-1]) & (gap > 0) & (gap <= refmap.config.max_gap_y_m)
-        w = (q[j] - yj[i0]) / np.where(gap > 0, gap, 1.0)
-        out[j] = np.where(ok, zj[i0] + w * (zj[i1] - zj[i0]), np.nan)
-    return out
+    py, pz = refmap.profiles(f[:, 0] + prior.x_m, (float(np.min(q)), float(np.max(q))))
+    n_f, n_l = py.shape
+    if n_l < 2:
+        return np.full(q.shape, np.nan)
+    n = np.isfinite(py).sum(axis=1)
+    last = np.maximum(n - 1, 1)[:, None]
+    # one sorted array of all profiles (row j lifted by j * _ROW_M): a single searchsorted for all features
+    off = (np.arange(n_f) * _ROW_M)[:, None]
+    flat = (np.where(np.isnan(py), _PAD_M, py) + off).ravel()
+    base = (np.arange(n_f) * n_l)[:, None]
+    local = np.searchsorted(flat, (q + off).ravel(), side="right").reshape(q.shape) - base
+    i1 = base + np.minimum(np.maximum(local, 1), last)
+    i0 = i1 - 1
+    yf, zf = py.ravel(), pz.ravel()
+    y0, y1 = yf[i0], yf[i1]
+    gap = y1 - y0
+    with np.errstate(invalid="ignore"):
+        ok = (q >= py[:, :1]) & (q <= yf[base + last]) & (gap > 0) & (gap <= refmap.config.max_gap_y_m)
+    ok &= (n >= 2)[:, None]
+    w = (q - y0) / np.where(gap > 0, gap, 1.0)
+    z0 = zf[i0]
+    return np.where(ok, z0 + w * (zf[i1] - z0), np.nan)
 
 
 def _z_prior(ys: np.ndarray, line: LevelLine, prior: MatchPrior) -> np.ndarray:
