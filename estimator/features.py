@@ -25,12 +25,17 @@ def f1_segments(points: np.ndarray, n_features: int) -> np.ndarray:
     n_seg = n_features // 2
     if valid.size < n_features:
         return np.zeros(0, dtype=int)
-    out = []
-    for seg in np.array_split(valid, n_seg):
-        z = points[seg, 2]
-        out.append(seg[np.argmax(z)])
-        out.append(seg[np.argmin(z)])
-    return np.array(out, dtype=int)
+    # the segments of np.array_split, as rows of a padded (n_seg, longest) index table
+    size, extra = divmod(valid.size, n_seg)
+    k = np.arange(n_seg)
+    start = k * size + np.minimum(k, extra)
+    pos = start[:, None] + np.arange(size + (extra > 0))[None, :]
+    inside = pos < (start + size + (k < extra))[:, None]
+    seg = valid[np.where(inside, pos, 0)]
+    z = points[seg, 2]
+    hi = np.where(inside, z, -np.inf).argmax(axis=1)
+    lo = np.where(inside, z, np.inf).argmin(axis=1)
+    return np.column_stack([seg[k, hi], seg[k, lo]]).ravel().astype(int)
 
 
 def f2_extremes(points: np.ndarray, n_features: int, exclude_points: int = 5) -> np.ndarray:

@@ -94,19 +94,20 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
     if window <= 1:
         return p
     fin = np.isfinite(p).all(axis=1)
-    acc = np.where(fin[:, None], p, 0.0)
+    pt = np.where(fin, p.T, 0.0)  # (3, N), zero where there is no echo
+    acc = pt.copy()
     cnt = fin.astype(float)
     n = len(p)
+    x, y, z = pt
     for o in range(1, window // 2 + 1):
-        d = p[o:] - p[: n - o]
-        with np.errstate(invalid="ignore"):
-            near = fin[o:] & fin[: n - o] & (np.sqrt((d * d).sum(axis=1)) < max_jump_m * o)
-        # a pair is near from both ends: add each to the other (later neighbour first, as before)
-        acc[o:] += np.where(near[:, None], p[: n - o], 0.0)
+        dx, dy, dz = x[o:] - x[: n - o], y[o:] - y[: n - o], z[o:] - z[: n - o]
+        near = fin[o:] & fin[: n - o] & (np.sqrt(dx * dx + dy * dy + dz * dz) < max_jump_m * o)
+        # a near pair counts from both ends: each point gains the other (the later one first)
+        acc[:, o:] += pt[:, : n - o] * near
         cnt[o:] += near
-        acc[: n - o] += np.where(near[:, None], p[o:], 0.0)
+        acc[:, : n - o] += pt[:, o:] * near
         cnt[: n - o] += near
-    return np.where(fin[:, None], acc / np.maximum(cnt, 1.0)[:, None], np.nan)
+    return np.where(fin[:, None], (acc / np.maximum(cnt, 1.0)).T, np.nan)
 
 
 def _pack(arrays: list[np.ndarray], width: int) -> np.ndarray:

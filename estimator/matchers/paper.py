@@ -40,8 +40,8 @@ def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: Matc
     """
     pts = smooth_line(np.asarray(line.points, dtype=float), refmap.config.smooth_points)
     with np.errstate(invalid="ignore"):
-        x = pts[:, 0] + prior.x_m
-        seen = refmap.covers(x, pts[:, 1] + ys[0]) & refmap.covers(x, pts[:, 1] + ys[-1])
+        ends = pts[None, :, 1] + np.array([ys[0], ys[-1]])[:, None]
+        seen = refmap.covers(pts[None, :, 0] + prior.x_m, ends).all(axis=0)
     pts = np.where(seen[:, None], pts, np.nan)
     idx = extract(config.features, pts, config.n_features)
     if idx.size == 0:
