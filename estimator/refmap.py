@@ -187,18 +187,23 @@ class ReferenceMap:
         (self.grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
 
     def _cells(self, x: np.ndarray, y: np.ndarray):
-        """Flat grid index of each query's lower-left corner, cell fractions and the covered mask."""
+        """Flat grid index of each query's lower-left corner, cell fractions and the covered mask.
+
+        X and Y are resolved at their own shapes and meet only in the (broadcast) index and mask,
+        so a grid of queries (x (1, N), y (S, 1)) costs N + S index computations, not N * S.
+        """
         c = self.config.cell_m
         nx, ny = self.gx.size, self.gy.size
         fx = (np.asarray(x, dtype=float) - self.gx[0]) / c
         fy = (np.asarray(y, dtype=float) - self.gy[0]) / c
         with np.errstate(invalid="ignore"):
-            inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)  # False for NaN
-        fx = np.where(inside, fx, 0.0)
-        fy = np.where(inside, fy, 0.0)
+            in_x = (fx >= 0) & (fx <= nx - 1)  # False for NaN
+            in_y = (fy >= 0) & (fy <= ny - 1)
+        fx = np.where(in_x, fx, 0.0)
+        fy = np.where(in_y, fy, 0.0)
         ix = np.minimum(fx.astype(np.intp), nx - 2)
         iy = np.minimum(fy.astype(np.intp), ny - 2)
-        return ix * ny + iy, fx - ix, fy - iy, inside
+        return ix * ny + iy, fx - ix, fy - iy, in_x & in_y
 
     def _corners(self, k: np.ndarray):
         """Grid heights at the four corners z00, z10, z01, z11 of the cells with flat index k."""

@@ -61,10 +61,11 @@ class DenseConfig:
 def _rotation(a: float, b: float, g: float) -> np.ndarray:
     """Correction Rz(g) Ry(b) Rx(a): yaw, roll, pitch corrections of the line."""
     ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
-    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
-    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    rz = np.array([[cg, -sg, 0], [sg, cg, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    return np.array([
+        [cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa],
+        [sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa],
+        [-sb, cb * sa, cb * ca],
+    ])
 
 
 class DenseMatcher(Matcher):
@@ -141,26 +142,35 @@ class DenseMatcher(Matcher):
         theta = np.array([start[0], start[1], 0.0, 0.0, start[2]])
         centre = np.array([0.0, z_prior, 0.0, 0.0, 0.0])
         inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
+        damping = np.diag(inv_var + 1e-3)
         c = cfg.robust_scale_m
+        jac = np.empty((len(pts), _N_PARAMS))
         for _ in range(cfg.iterations):
             q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
-            qx, qy, qz = q0[:, 0] + prior.x_m, q0[:, 1] + theta[0], q0[:, 2] + theta[1]
-            h, hx, hy = refmap.height_grad(qx, qy)
-            m = np.isfinite(h) & np.isfinite(hx) & np.isfinite(hy)
-            if m.sum() < cfg.min_points:
+            h, hx, hy = refmap.height_grad(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
+            m = np.isfinite(h)  # the gradient is finite wherever the height is (same four grid nodes)
+            n = int(np.count_nonzero(m))
+            if n < cfg.min_points:
                 return None
-            r = (qz - h)[m]
-            hx, hy, p = hx[m], hy[m], q0[m]
-            jac = np.column_stack(
-                [-hy, np.ones_like(hy), p[:, 1] + hy * p[:, 2], -p[:, 0] - hx * p[:, 2],
-                 hx * p[:, 1] - hy * p[:, 0]]
-            )
-            wgt = 1.0 / (1.0 + (r / c) ** 2)
-            s2 = max(float((wgt * r * r).sum() / max(wgt.sum() - _N_PARAMS, 1)), 1e-8)
-            scale = min(1.0, cfg.effective_points / float(wgt.sum())) / s2
-            a = scale * (jac * wgt[:, None]).T @ jac + np.diag(inv_var + 1e-3)
-            g = scale * (jac * wgt[:, None]).T @ r + inv_var * (theta - centre)
-            step = -np.linalg.solve(a, g)
+            r = q0[:, 2] + theta[1] - h
+            if n < len(pts):
+                r, hx, hy, p = r[m], hx[m], hy[m], q0[m]
+            else:
+                p = q0
+            j = jac[:n]
+            j[:, 0] = -hy
+            j[:, 1] = 1.0
+            j[:, 2] = p[:, 1] + hy * p[:, 2]
+            j[:, 3] = -p[:, 0] - hx * p[:, 2]
+            j[:, 4] = hx * p[:, 1] - hy * p[:, 0]
+            u = r / c
+            wgt = 1.0 / (1.0 + u * u)
+            w_sum = float(wgt.sum())
+            s2 = max(float(wgt @ (r * r)) / max(w_sum - _N_PARAMS, 1), 1e-8)
+            scale = min(1.0, cfg.effective_points / w_sum) / s2
+            jw = j.T * (scale * wgt)
+            a = jw @ j + damping
+            step = -np.linalg.solve(a, jw @ r + inv_var * (theta - centre))
             theta = theta + step
             if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
                 break
@@ -168,7 +178,7 @@ class DenseMatcher(Matcher):
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
         sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m,
                            _map_sigma_m(hy, wgt, cfg.map_height_error_m))
-        data = float(np.mean(np.log1p((r / c) ** 2))) * c * c * cfg.effective_points
+        data = float(np.log1p(u * u).mean()) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
         return cost, theta, sigma_formal, sigma
 
