@@ -196,9 +196,8 @@ class ReferenceMap:
         nx, ny = self.gx.size, self.gy.size
         fx = (np.asarray(x, dtype=float) - self.gx[0]) / c
         fy = (np.asarray(y, dtype=float) - self.gy[0]) / c
-        with np.errstate(invalid="ignore"):
-            in_x = (fx >= 0) & (fx <= nx - 1)  # False for NaN
-            in_y = (fy >= 0) & (fy <= ny - 1)
+        in_x = (fx >= 0) & (fx <= nx - 1)  # False for NaN (comparisons with NaN do not warn)
+        in_y = (fy >= 0) & (fy <= ny - 1)
         fx = np.where(in_x, fx, 0.0)
         fy = np.where(in_y, fy, 0.0)
         ix = np.minimum(fx.astype(np.intp), nx - 2)
@@ -213,18 +212,23 @@ class ReferenceMap:
 
     def height_grad(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference height z(x, y) and its gradient (dz/dx, dz/dy); NaN where not covered."""
+        z, dzdx, dzdy, inside = self.height_grad_raw(x, y)
+        nan = ~inside
+        return np.where(nan, np.nan, z), np.where(nan, np.nan, dzdx), np.where(nan, np.nan, dzdy)
+
+    def height_grad_raw(self, x: np.ndarray, y: np.ndarray):
+        """height_grad without the NaN fill: (z, dz/dx, dz/dy, inside); values outside are meaningless.
+
+        Inside the grid, all three are NaN together where a grid node is (the same four nodes).
+        """
         k, tx, ty, inside = self._cells(x, y)
         z00, z10, z01, z11 = self._corners(k)
         dx0, dx1 = z10 - z00, z11 - z01
         a = z00 + tx * dx0
         b = z01 + tx * dx1
         ba = b - a
-        z = a + ty * ba
         c = self.config.cell_m
-        dzdx = ((1 - ty) * dx0 + ty * dx1) / c
-        dzdy = ba / c
-        nan = ~inside
-        return np.where(nan, np.nan, z), np.where(nan, np.nan, dzdx), np.where(nan, np.nan, dzdy)
+        return a + ty * ba, ((1 - ty) * dx0 + ty * dx1) / c, ba / c, inside
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Reference height z(x, y) by bilinear interpolation of the grid; NaN where not covered."""

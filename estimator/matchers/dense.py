@@ -144,32 +144,31 @@ class DenseMatcher(Matcher):
         inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
         damping = np.diag(inv_var + 1e-3)
         c = cfg.robust_scale_m
-        jac = np.empty((len(pts), _N_PARAMS))
+        jac_t = np.empty((_N_PARAMS, len(pts)))
         for _ in range(cfg.iterations):
             q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
-            h, hx, hy = refmap.height_grad(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
-            m = np.isfinite(h)  # the gradient is finite wherever the height is (same four grid nodes)
+            h, hx, hy, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
+            m = inside & np.isfinite(h)  # the gradient is finite wherever the height is (same grid nodes)
             n = int(np.count_nonzero(m))
             if n < cfg.min_points:
                 return None
             r = q0[:, 2] + theta[1] - h
+            px, py, pz = q0.T
             if n < len(pts):
-                r, hx, hy, p = r[m], hx[m], hy[m], q0[m]
-            else:
-                p = q0
-            j = jac[:n]
-            j[:, 0] = -hy
-            j[:, 1] = 1.0
-            j[:, 2] = p[:, 1] + hy * p[:, 2]
-            j[:, 3] = -p[:, 0] - hx * p[:, 2]
-            j[:, 4] = hx * p[:, 1] - hy * p[:, 0]
+                r, hx, hy, px, py, pz = r[m], hx[m], hy[m], px[m], py[m], pz[m]
+            j = jac_t[:, :n]
+            np.negative(hy, out=j[0])
+            j[1] = 1.0
+            j[2] = py + hy * pz
+            j[3] = -px - hx * pz
+            j[4] = hx * py - hy * px
             u = r / c
             wgt = 1.0 / (1.0 + u * u)
             w_sum = float(wgt.sum())
             s2 = max(float(wgt @ (r * r)) / max(w_sum - _N_PARAMS, 1), 1e-8)
             scale = min(1.0, cfg.effective_points / w_sum) / s2
-            jw = j.T * (scale * wgt)
-            a = jw @ j + damping
+            jw = j * (scale * wgt)
+            a = jw @ j.T + damping
             step = -np.linalg.solve(a, jw @ r + inv_var * (theta - centre))
             theta = theta + step
             if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
