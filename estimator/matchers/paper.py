@@ -104,9 +104,9 @@ class FeatureShiftMatcher(Matcher):
         if self.fit_height_offset:
             res = _remove_attitude_lift(res, f, math.radians(self.config.attitude_error_deg))
         err = np.abs(res)
-        n_ok = np.isfinite(err).sum(axis=1)
-        with np.errstate(invalid="ignore"):
-            mean_err = np.nansum(err, axis=1) / np.maximum(n_ok, 1)
+        fin = np.isfinite(err)  # no infinities here: the same as NaN, so the sum equals np.nansum
+        n_ok = fin.sum(axis=1)
+        mean_err = np.where(fin, err, 0.0).sum(axis=1) / np.maximum(n_ok, 1)
         cost = np.where(n_ok >= max(2, len(f) // 2), mean_err, np.inf)
         if not np.isfinite(cost).any():
             raise NoEstimate("feature points fall outside the reference map for every shift")
