@@ -177,6 +177,15 @@ class DenseMatcher(Matcher):
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
         sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m,
                            _map_sigma_m(hy, wgt, cfg.map_height_error_m))
+        q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
+        h, _, _, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
+        m = inside & np.isfinite(h)
+        if int(np.count_nonzero(m)) < cfg.min_points:
+            return None
+        r = (q0[:, 2] + theta[1] - h)[m]
+        u = r / c
+        wgt = 1.0 / (1.0 + u * u)
+        s2 = max(float(wgt @ (r * r)) / max(float(wgt.sum()) - _N_PARAMS, 1), 1e-8)
         data = float(np.log1p(u * u).mean()) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
         return cost, theta, sigma_formal, sigma
