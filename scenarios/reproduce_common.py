@@ -63,3 +63,8 @@ def print_block(title: str, text: str, stream: TextIO | None = None) -> None:
 def checks_passed(checks: dict[str, bool]) -> bool:
     """True when every check is true."""
     return bool(checks) and all(bool(v) for v in checks.values())
+
+
+def stats_cell(v: list) -> str:
+    """'mean+-std' of a stats pair, or 'none' when no line was valid."""
+    return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"

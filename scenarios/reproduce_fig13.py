@@ -17,7 +17,14 @@ import numpy as np
 
 from estimator.errors import ConfigError
 from estimator.matching import MatchConfig, get_matcher
-from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
+from scenarios.reproduce_common import (
+    checks_passed,
+    format_table,
+    out_dir_of,
+    print_block,
+    seeds_of,
+    stats_cell,
+)
 from scenarios.reproduce_fig15 import moving_lines, stats, synthetic_world, travel_errors_mm
 from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run
 
@@ -89,15 +96,10 @@ def write_plot(result: dict, path: Path) -> Path:
     return _export(w, path)
 
 
-def _cell(v: list) -> str:
-    """'mean+-std' of a stats pair, or 'none' when no line was valid."""
-    return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"
-
-
 def main(args: argparse.Namespace | None = None) -> dict:
     """``rover-bench reproduce fig13 [--seeds N] [--out DIR]`` (args.source: bench|synthetic); JSON."""
     result = compute(n_terrains=seeds_of(args, 3), source=getattr(args, "source", None) or "bench")
-    rows = [[str(t), *(_cell(result["fig13"][k][str(t)]) for k in METHODS)] for t in result["tilts_deg"]]
+    rows = [[str(t), *(stats_cell(result["fig13"][k][str(t)]) for k in METHODS)] for t in result["tilts_deg"]]
     print_block(f"Figure 13 ({result['source']}): travel error (mm), mean |e| +- std",
                 format_table(["tilt_deg", *METHODS], rows))
     print_block("checks", "\n".join(f"{'ok ' if v else 'NO '} {k}" for k, v in result["checks"].items()))

@@ -19,7 +19,14 @@ import numpy as np
 from estimator.errors import ConfigError
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
-from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
+from scenarios.reproduce_common import (
+    checks_passed,
+    format_table,
+    out_dir_of,
+    print_block,
+    seeds_of,
+    stats_cell,
+)
 from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run
 from scenarios.synthetic_terrain import (
     Sensor,
@@ -167,15 +174,10 @@ def write_plot(result: dict, path: Path) -> Path:
     return _export(w, path)
 
 
-def _cell(v: list) -> str:
-    """'mean+-std' of a stats pair, or 'none' when no line was valid."""
-    return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"
-
-
 def main(args: argparse.Namespace | None = None) -> dict:
     """``rover-bench reproduce fig15 [--seeds N] [--out DIR]`` (args.source: bench|synthetic); JSON."""
     result = compute(n_terrains=seeds_of(args, 10), source=getattr(args, "source", None) or "bench")
-    rows = [[k, *(_cell(v[str(n)]) for n in FEATURE_COUNTS), _cell(result["common_10_features"][k])]
+    rows = [[k, *(stats_cell(v[str(n)]) for n in FEATURE_COUNTS), stats_cell(result["common_10_features"][k])]
             for k, v in result["fig15"].items()]
     print_block(f"Figure 15 ({result['source']}): travel error (mm), mean |e| +- std",
                 format_table(["method", *map(str, FEATURE_COUNTS), "10 common"], rows))
