@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.rotations import euler_from_matrix
 from estimator.errors import ConfigError
 from estimator.protocols.samples import AttitudeSample
 
@@ -27,25 +28,6 @@ def _wrap(angle: np.ndarray | float) -> np.ndarray:
     """Angles to [-pi, pi], untouched when already inside (so the truth passes through exactly)."""
     angle = np.asarray(angle, dtype=float)
     return np.where(np.abs(angle) <= np.pi, angle, (angle + np.pi) % (2 * np.pi) - np.pi)
-
-
-def euler_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad of rotations R = Rz(yaw) Rx(pitch) Ry(roll); rot (...,3,3) -> (...,3)."""
-    rot = np.asarray(rot, dtype=float)
-    pitch = np.arcsin(np.clip(rot[..., 2, 1], -1.0, 1.0))
-    roll = np.arctan2(-rot[..., 2, 0], rot[..., 2, 2])
-    yaw = np.arctan2(-rot[..., 0, 1], rot[..., 1, 1])
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
-def matrix_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) @ Rx(pitch) @ Ry(roll) (world_from_rover)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
-    ry = np.array([[cr, 0.0, sr], [0.0, 1.0, 0.0], [-sr, 0.0, cr]])
-    return rz @ rx @ ry
 
 
 def _finite(name: str, value: object, minimum: float | None = None) -> None:

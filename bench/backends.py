@@ -19,7 +19,8 @@ from collections import deque
 
 import numpy as np
 
-from bench.attitude_sensor import AttitudeErrorConfig, AttitudeErrorModel, euler_from_matrix
+from bench.attitude_sensor import AttitudeErrorConfig, AttitudeErrorModel
+from bench.rotations import euler_from_matrix
 from bench.rover_dims import WHEEL_NAMES
 from bench.tilt_motor import TiltMotor
 from estimator.protocols.samples import AttitudeSample, ScanLine

@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from bench.rover import BASE_FROM_ROVER_M, _matrix_from_quat
+from bench.rotations import matrix_from_quat
+from bench.rover import BASE_FROM_ROVER_M
 from estimator.errors import ConfigError
 
 
@@ -77,7 +78,7 @@ class PoseHistory:
             i1 = np.clip(np.searchsorted(t, tq), 1, len(t) - 1)
             i0 = i1 - 1
             f = np.clip((tq - t[i0]) / (t[i1] - t[i0]), 0.0, 1.0)
-        rot = _matrix_from_quat(slerp(quat[i0], quat[i1], f))
+        rot = matrix_from_quat(slerp(quat[i0], quat[i1], f))
         base = pos[i0] + f[:, None] * (pos[i1] - pos[i0])
         return base + rot @ BASE_FROM_ROVER_M, rot
 

@@ -24,6 +24,7 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
+from bench.rotations import attitude_matrix, matrix_from_quat
 from bench.rover_dims import TREAD_M, WHEEL_BASE_M, WHEEL_NAMES, WHEEL_RADIUS_M, WHEEL_XY_M
 from bench.terrain import Terrain
 from estimator.errors import ConfigError
@@ -86,42 +87,6 @@ def hub_in_base(name: str) -> tuple[float, float, float]:
     """Position of a wheel hub in the base frame."""
     x, y = WHEEL_XY_M[name]
     return (x, y + WHEEL_BASE_M / 2, -CHASSIS_ABOVE_HUB_M)
-
-
-def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) in (x, y, z, w) order."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty((*q.shape[:-1], 3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - z * w)
-    out[..., 0, 2] = 2 * (x * z + y * w)
-    out[..., 1, 0] = 2 * (x * y + z * w)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - x * w)
-    out[..., 2, 0] = 2 * (x * z - y * w)
-    out[..., 2, 1] = 2 * (y * z + x * w)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
-
-
-def attitude_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """world_from_rover = Rz(yaw) Rx(pitch) Ry(roll) (docs/conventions.md)."""
-    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    ry = np.array([[cr, 0, sr], [0, 1, 0], [-sr, 0, cr]])
-    return rz @ rx @ ry
-
-
-def attitude_from_matrix(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(roll, pitch, yaw) in rad of world_from_rover matrices (..., 3, 3)."""
-    pitch = np.arcsin(np.clip(rot[..., 2, 1], -1.0, 1.0))
-    roll = np.arctan2(-rot[..., 2, 0], rot[..., 2, 2])
-    yaw = np.arctan2(-rot[..., 0, 1], rot[..., 1, 1])
-    return roll, pitch, yaw
 
 
 class Rover:
@@ -203,13 +168,13 @@ class Rover:
     def world_from_rover(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) and rotation (3, 3) of the rover frame in the world, now."""
         pos, quat = self.base_pose()
-        rot = _matrix_from_quat(np.asarray(quat))
+        rot = matrix_from_quat(np.asarray(quat))
         return np.asarray(pos) + rot @ BASE_FROM_ROVER_M, rot
 
     def velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Linear velocity of the rover frame origin and angular velocity of the body (world)."""
         lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
-        rot = _matrix_from_quat(np.asarray(self.base_pose()[1]))
+        rot = matrix_from_quat(np.asarray(self.base_pose()[1]))
         return np.asarray(lin) + np.cross(ang, rot @ BASE_FROM_ROVER_M), np.asarray(ang)
 
     def settle(self, max_s: float = 5.0, dt_s: float = 1 / 240, still_s: float = 0.3) -> float:

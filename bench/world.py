@@ -19,7 +19,8 @@ import pybullet as p
 from bench.clock import SimClock
 from bench.drive import DriveController, SlipProfile, WheelEncoders
 from bench.pose_history import PoseHistory
-from bench.rover import BASE_FROM_ROVER_M, Rover, RoverBuild, _matrix_from_quat, attitude_from_matrix
+from bench.rotations import attitude_from_matrix, matrix_from_quat
+from bench.rover import BASE_FROM_ROVER_M, Rover, RoverBuild
 from bench.rover_dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
 from bench.terrain import make_terrain
 from bench.truth import TruthLog
@@ -167,7 +168,7 @@ class World:
         dist = self.config.disturbance
         if dist is not None:
             pos, quat = self.rover.base_pose()
-            rot = _matrix_from_quat(np.asarray(quat))
+            rot = matrix_from_quat(np.asarray(quat))
             point = np.asarray(pos) + rot @ (np.asarray(dist.point_m) + BASE_FROM_ROVER_M)
             p.applyExternalForce(self.rover.body_id, -1, dist.force_at(t_prev).tolist(), point.tolist(),
                                  p.WORLD_FRAME, physicsClientId=self.client_id)

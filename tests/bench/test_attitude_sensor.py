@@ -9,9 +9,8 @@ from bench.attitude_sensor import (
     AttitudeErrorConfig,
     AttitudeSensorConfig,
     AttitudeSensorModel,
-    euler_from_matrix,
-    matrix_from_euler,
 )
+from bench.rotations import attitude_matrix, euler_from_matrix
 from estimator.errors import ConfigError
 from tests.bench.sensor_standin import StandInTruth, scripted_pose
 
@@ -49,11 +48,11 @@ def sample_many(error: AttitudeErrorConfig, duration_s: float = 100.0, angles=wo
 def test_extraction_inverts_the_convention_and_signs_match_the_conventions():
     rng = np.random.default_rng(3)
     for roll, pitch, yaw in rng.uniform([-1.5, -1.5, -3.1], [1.5, 1.5, 3.1], (50, 3)):
-        np.testing.assert_allclose(euler_from_matrix(matrix_from_euler(roll, pitch, yaw)), [roll, pitch, yaw],
+        np.testing.assert_allclose(euler_from_matrix(attitude_matrix(roll, pitch, yaw)), [roll, pitch, yaw],
                                    atol=1e-12)
-    nose_up = matrix_from_euler(0.0, np.deg2rad(10), 0.0) @ [0, 1, 0]
-    right_down = matrix_from_euler(np.deg2rad(10), 0.0, 0.0) @ [1, 0, 0]
-    turn_left = matrix_from_euler(0.0, 0.0, np.deg2rad(10)) @ [0, 1, 0]
+    nose_up = attitude_matrix(0.0, np.deg2rad(10), 0.0) @ [0, 1, 0]
+    right_down = attitude_matrix(np.deg2rad(10), 0.0, 0.0) @ [1, 0, 0]
+    turn_left = attitude_matrix(0.0, 0.0, np.deg2rad(10)) @ [0, 1, 0]
     assert nose_up[2] > 0.17 and right_down[2] < -0.17 and turn_left[0] < -0.17
 
 
