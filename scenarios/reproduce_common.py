@@ -60,6 +60,13 @@ def print_block(title: str, text: str, stream: TextIO | None = None) -> None:
     print(f"\n{title}\n{text}", file=out)
 
 
+def print_checks(checks: dict[str, bool], stream: TextIO | None = None) -> None:
+    """Print each check of a reproduction as 'ok' or 'NO', then the verdict."""
+    lines = [f"{'ok' if v else 'NO'}  {k}" for k, v in checks.items()]
+    verdict = "all passed" if checks_passed(checks) else "NOT all passed"
+    print_block("checks", "\n".join([*lines, verdict]), stream)
+
+
 def checks_passed(checks: dict[str, bool]) -> bool:
     """True when every check is true."""
     return bool(checks) and all(bool(v) for v in checks.values())

@@ -22,6 +22,7 @@ from scenarios.reproduce_common import (
     format_table,
     out_dir_of,
     print_block,
+    print_checks,
     seeds_of,
     stats_cell,
 )
@@ -102,7 +103,7 @@ def main(args: argparse.Namespace | None = None) -> dict:
     rows = [[str(t), *(stats_cell(result["fig13"][k][str(t)]) for k in METHODS)] for t in result["tilts_deg"]]
     print_block(f"Figure 13 ({result['source']}): travel error (mm), mean |e| +- std",
                 format_table(["tilt_deg", *METHODS], rows))
-    print_block("checks", "\n".join(f"{'ok ' if v else 'NO '} {k}" for k, v in result["checks"].items()))
+    print_checks(result["checks"])
     result["passed"] = checks_passed(result["checks"])
     out = out_dir_of(args)
     if out is not None:

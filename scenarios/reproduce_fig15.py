@@ -24,6 +24,7 @@ from scenarios.reproduce_common import (
     format_table,
     out_dir_of,
     print_block,
+    print_checks,
     seeds_of,
     stats_cell,
 )
@@ -181,7 +182,7 @@ def main(args: argparse.Namespace | None = None) -> dict:
             for k, v in result["fig15"].items()]
     print_block(f"Figure 15 ({result['source']}): travel error (mm), mean |e| +- std",
                 format_table(["method", *map(str, FEATURE_COUNTS), "10 common"], rows))
-    print_block("checks", "\n".join(f"{'ok ' if v else 'NO '} {k}" for k, v in result["checks"].items()))
+    print_checks(result["checks"])
     result["passed"] = checks_passed(result["checks"])
     out = out_dir_of(args)
     if out is not None:

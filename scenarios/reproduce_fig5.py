@@ -23,7 +23,14 @@ from estimator.pipeline import LineResult
 from estimator.region import PAPER_REGION
 from scenarios.judge import split_phases, start_level_from_world
 from scenarios.loader import loads_scenario
-from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
+from scenarios.reproduce_common import (
+    checks_passed,
+    format_table,
+    out_dir_of,
+    print_block,
+    print_checks,
+    seeds_of,
+)
 from scenarios.runner_direct import simulate
 from scenarios.schema import Scenario
 
@@ -207,8 +214,7 @@ def run(seeds: int, out_dir: Path | None, duration_s: float | None = None) -> di
     print_block(f"Figure 5 (direct mode, seeds {result['seeds']}; mm)", table_text(result))
     print_block("true attitude while moving (first seed)",
                 f"pitch {first.attitude_deg['pitch_deg']} deg, roll {first.attitude_deg['roll_deg']} deg")
-    failed = [k for k, v in result["checks"].items() if not v]
-    print_block("checks", "all passed" if not failed else "failed: " + ", ".join(failed))
+    print_checks(result["checks"])
     if out_dir is not None:
         result["outputs"] = write_images(first, out_dir)
     return result

@@ -16,7 +16,14 @@ import numpy as np
 
 from scenarios.judge import judge, lines_in_phase
 from scenarios.loader import load_scenario
-from scenarios.reproduce_common import checks_passed, format_table, out_dir_of, print_block, seeds_of
+from scenarios.reproduce_common import (
+    checks_passed,
+    format_table,
+    out_dir_of,
+    print_block,
+    print_checks,
+    seeds_of,
+)
 from scenarios.runner_direct import simulate
 from scenarios.schema import Scenario
 
@@ -133,8 +140,7 @@ def run(seeds: int, out_dir: Path | None = None, duration_s: float | None = None
     fig, table4 = tables_text(result)
     print_block(f"Figure 9 (direct mode, {seeds} seeds)", fig)
     print_block("Attitude during the moving part vs Table 4", table4)
-    failed = [k for k, v in result["checks"].items() if not v]
-    print_block("checks", "all passed" if not failed else "failed: " + ", ".join(failed))
+    print_checks(result["checks"])
     if out_dir is not None:
         result["outputs"] = {"chart": str(write_chart(result, out_dir))}
     return result

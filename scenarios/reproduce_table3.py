@@ -34,6 +34,7 @@ from scenarios.reproduce_common import (
     checks_passed,
     format_table,
     print_block,
+    print_checks,
     seeds_of,
     sub_seed,
     within_fraction,
@@ -275,8 +276,7 @@ def run(cfg: Table3Config) -> dict:
     result = report(cfg, compute(cfg))
     print_block(f"Table 3 ({cfg.seeds} seeds, {result['lines']} lines, {result['points_per_seed']} "
                 f"points per seed; compared pivot: LRF)", table_text(result))
-    failed = [k for k, v in result["checks"].items() if not v]
-    print_block("checks", "all passed" if not failed else "failed: " + ", ".join(failed))
+    print_checks(result["checks"])
     return result
 
 
