@@ -23,6 +23,8 @@ from scenarios.schema import Scenario
 REFERENCE_FROM_DEG = 90.0
 REFERENCE_TO_DEG = 20.0
 SETTLE_MARGIN_S = 0.2
+TILT_RATE_DEG_S = 7.0
+"""The tilt motor's rate limit, used for the reference sweep and the return."""
 
 
 @dataclass(frozen=True)
@@ -59,14 +61,19 @@ class Bench:
         self.world.close()
 
 
-def timeline_of(scn: Scenario) -> Timeline:
-    """Phase times: reference sweep, return to the start angle, moving part."""
-    rate = 7.0
-    ref_s = (REFERENCE_FROM_DEG - REFERENCE_TO_DEG) / rate if scn.tilt.reference == "sweep" else 0.0
-    ref_end = ref_s + SETTLE_MARGIN_S
+def _move_times(scn: Scenario) -> tuple[float, float]:
+    """Durations at the tilt motor's full rate: the reference sweep and the return to start_deg."""
+    sweep_deg = REFERENCE_FROM_DEG - REFERENCE_TO_DEG if scn.tilt.reference == "sweep" else 0.0
+    ref_s = sweep_deg / TILT_RATE_DEG_S
     back_from = REFERENCE_TO_DEG if ref_s else REFERENCE_FROM_DEG
-    return_s = abs(scn.tilt.start_deg - back_from) / rate + SETTLE_MARGIN_S
-    move_start = ref_end + return_s
+    return ref_s, abs(scn.tilt.start_deg - back_from) / TILT_RATE_DEG_S
+
+
+def timeline_of(scn: Scenario) -> Timeline:
+    """Phase times: reference sweep, return to the start angle, moving part (each plus a settle margin)."""
+    ref_s, return_s = _move_times(scn)
+    ref_end = ref_s + SETTLE_MARGIN_S
+    move_start = ref_end + return_s + SETTLE_MARGIN_S
     return Timeline(0.0, ref_end, move_start, move_start + scn.duration_s)
 
 
@@ -76,7 +83,7 @@ def tilt_plan(scn: Scenario, tl: Timeline) -> list:
     if scn.tilt.reference == "sweep":
         plan += [MoveTo(REFERENCE_FROM_DEG), MoveTo(REFERENCE_TO_DEG)]
     plan.append(MoveTo(scn.tilt.start_deg))
-    plan.append(Hold(max(0.0, tl.move_start_s - _plan_time(scn))))
+    plan.append(Hold(max(0.0, tl.move_start_s - sum(_move_times(scn)))))
     if scn.tilt.plan == "sweep":
         plan.append(MoveTo(scn.tilt.end_deg, scn.tilt.rate_deg_s))
     elif scn.tilt.plan == "nod":
@@ -88,13 +95,6 @@ def nod_moves(start_deg: float, end_deg: float, rate_deg_s: float, duration_s: f
     """Moves start -> end -> start ... at rate_deg_s, enough to cover duration_s (the nod plan)."""
     passes = math.ceil(duration_s * rate_deg_s / abs(end_deg - start_deg)) + 1
     return [MoveTo(end_deg if k % 2 == 0 else start_deg, rate_deg_s) for k in range(passes)]
-
-
-def _plan_time(scn: Scenario) -> float:
-    """Time the moves before the hold take at full rate."""
-    ref = (REFERENCE_FROM_DEG - REFERENCE_TO_DEG) / 7.0 if scn.tilt.reference == "sweep" else 0.0
-    back_from = REFERENCE_TO_DEG if ref else REFERENCE_FROM_DEG
-    return ref + abs(scn.tilt.start_deg - back_from) / 7.0
 
 
 def world_config(scn: Scenario, tl: Timeline) -> WorldConfig:
