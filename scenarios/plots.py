@@ -20,7 +20,7 @@ IMAGE_SIZE = (1400, 700)
 _STATE: dict[str, Any] = {}
 
 
-def _pg() -> Any:
+def offscreen_pyqtgraph() -> Any:
     """pyqtgraph, with an offscreen QApplication (created once)."""
     if "pg" not in _STATE:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -32,9 +32,9 @@ def _pg() -> Any:
     return _STATE["pg"]
 
 
-def _export(widget: Any, path: Path) -> Path:
+def export_png(widget: Any, path: Path) -> Path:
     """Render a widget to a PNG file of IMAGE_SIZE."""
-    pg = _pg()
+    offscreen_pyqtgraph()  # the QApplication must exist before rendering
     from pyqtgraph.exporters import ImageExporter
 
     widget.resize(*IMAGE_SIZE)
@@ -47,7 +47,6 @@ def _export(widget: Any, path: Path) -> Path:
     exporter.parameters()["width"] = IMAGE_SIZE[0]
     exporter.export(str(path))
     widget.close()
-    del pg
     return path
 
 
@@ -57,7 +56,7 @@ Series = dict[str, tuple[Sequence[float], Sequence[float]]]
 
 def bar_chart_png(path: Path, groups: Sequence[str], series: Series, title: str, y_label: str) -> Path:
     """Grouped bars with error bars: series name -> (values, stds), one value per group."""
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     widget = pg.PlotWidget(title=title)
     plot = widget.getPlotItem()
     plot.addLegend(offset=(-10, 10))
@@ -76,12 +75,12 @@ def bar_chart_png(path: Path, groups: Sequence[str], series: Series, title: str,
     plot.getAxis("bottom").setTicks([list(enumerate(groups))])
     plot.setLabel("left", y_label)
     plot.showGrid(y=True, alpha=0.3)
-    return _export(widget, path)
+    return export_png(widget, path)
 
 
 def _colours(values: np.ndarray, lo: float, hi: float) -> list:
     """Viridis colours (QBrush) of values scaled to lo..hi."""
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     cmap = pg.colormap.get("viridis")
     scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0.0, 1.0)
     return [pg.mkBrush(c) for c in cmap.map(scaled, mode="qcolor")]
@@ -97,7 +96,7 @@ def _subsample(n: int, limit: int, seed: int = 0) -> np.ndarray:
 def panels_png(path: Path, title: str, panels: Sequence[dict], z_range: tuple[float, float],
                max_points: int = 25000) -> Path:
     """Plots side by side; each panel: title, points (N,2 screen) coloured by z, optional grey lines."""
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     widget = pg.GraphicsLayoutWidget(title=title)
     widget.addLabel(title, colspan=len(panels))
     widget.nextRow()
@@ -113,7 +112,7 @@ def panels_png(path: Path, title: str, panels: Sequence[dict], z_range: tuple[fl
                                             brush=_colours(z[keep], *z_range)))
         plot.setLabel("bottom", panel.get("x_label", "X (m)"))
         plot.setLabel("left", panel.get("y_label", "Y (m)"))
-    return _export(widget, path)
+    return export_png(widget, path)
 
 
 def oblique(points: np.ndarray, azimuth_deg: float = -35.0, elevation_deg: float = 35.0,

@@ -82,9 +82,9 @@ def _checks(fig: dict, tilts_deg: tuple[int, ...]) -> dict[str, bool]:
 
 def write_plot(result: dict, path: Path) -> Path:
     """Mean travel error against the tilt angle, F-1 + M-2 and dense (offscreen PNG, log scale)."""
-    from scenarios.plots import _export, _pg
+    from scenarios.plots import export_png, offscreen_pyqtgraph
 
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     w = pg.PlotWidget(title=f"Figure 13: travel error against tilt angle ({result['source']})")
     w.addLegend()
     for k, c in (("F1M2", "b"), ("best", "k")):
@@ -93,8 +93,7 @@ def write_plot(result: dict, path: Path) -> Path:
     w.setLogMode(y=True)
     w.setLabel("bottom", "tilt angle (deg from the downward vertical)")
     w.setLabel("left", "mean |travel error| (mm)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return _export(w, path)
+    return export_png(w, path)
 
 
 def main(args: argparse.Namespace | None = None) -> dict:

@@ -160,9 +160,9 @@ def _checks(fig: dict, summary: dict, rmse10: dict, common: dict) -> dict[str, b
 
 def write_plot(result: dict, path: Path) -> Path:
     """Mean travel error against the number of features, one curve per method (offscreen PNG)."""
-    from scenarios.plots import _export, _pg
+    from scenarios.plots import export_png, offscreen_pyqtgraph
 
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     w = pg.PlotWidget(title=f"Figure 15: travel error per line ({result['source']})")
     w.addLegend()
     colours = {"F1M1": "r", "F1M2": "b", "F2M1": (230, 140, 0), "F2M2": "g", "best": "k"}
@@ -171,8 +171,7 @@ def write_plot(result: dict, path: Path) -> Path:
         w.plot(list(FEATURE_COUNTS), y, pen=pg.mkPen(c, width=2), symbol="o", symbolBrush=c, name=k)
     w.setLabel("bottom", "number of feature points")
     w.setLabel("left", "mean |travel error| (mm)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return _export(w, path)
+    return export_png(w, path)
 
 
 def main(args: argparse.Namespace | None = None) -> dict:

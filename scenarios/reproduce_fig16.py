@@ -32,9 +32,9 @@ def compute() -> dict:
 
 def write_plot(result: dict, path: Path) -> Path:
     """True slip, eq. 4, spline (F-1 + M-2) and the project's filter (dense), offscreen PNG."""
-    from scenarios.plots import _export, _pg
+    from scenarios.plots import export_png, offscreen_pyqtgraph
 
-    pg = _pg()
+    pg = offscreen_pyqtgraph()
     w = pg.PlotWidget(title="Figure 16: slip ratio")
     w.addLegend()
     s_m2, s_d = result["fig16"]["M2"]["series"], result["fig16"]["dense"]["series"]
@@ -46,8 +46,7 @@ def write_plot(result: dict, path: Path) -> Path:
         w.plot(t, y, pen=pg.mkPen(color, width=2), name=label)
     w.setLabel("bottom", "time since start of the moving part (s)")
     w.setLabel("left", "slip ratio")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return _export(w, path)
+    return export_png(w, path)
 
 
 def main(args: argparse.Namespace | None = None) -> dict:
