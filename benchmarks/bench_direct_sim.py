@@ -19,6 +19,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from estimator.pipeline import Pipeline
 from scenarios.loader import loads_scenario
+from scenarios.reproduce_common import one_core
 from scenarios.runner_direct import pipeline_config
 from scenarios.setup_world import build_bench, drive_schedule
 
@@ -89,9 +90,8 @@ def one_run() -> dict:
 
 def main(repeats: int = 5) -> dict:
     """Median over runs; pinned to one core."""
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    runs = [one_run() for _ in range(repeats)]
+    with one_core():
+        runs = [one_run() for _ in range(repeats)]
     med = statistics.median
     wall = med(r["wall_s"] for r in runs)
     sensor_names = runs[0]["sensors_s"].keys()

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
 import numpy as np
 
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
+from scenarios.reproduce_common import one_core
 from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
@@ -67,10 +67,9 @@ def main() -> None:
     ap.add_argument("--attitude-deg", type=float, default=1.0)
     ap.add_argument("--prior-off-m", type=float, default=0.15)
     a = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     n_t, n_l = (10, 30) if a.accuracy else (2, 50)
-    res = run(n_t, n_l, a.noise_m, a.attitude_deg, a.prior_off_m)
+    with one_core():
+        res = run(n_t, n_l, a.noise_m, a.attitude_deg, a.prior_off_m)
     cfg = {
         "terrains": n_t,
         "lines_per_terrain": n_l,

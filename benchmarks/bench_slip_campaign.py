@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
+from scenarios.reproduce_common import one_core
 from scenarios.runner_slip import no_slip_campaign
 
 
@@ -17,10 +17,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seed0", type=int, default=100)
     a = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     t0 = time.perf_counter()
-    res = no_slip_campaign(a.runs, a.duration, a.seed0)
+    with one_core():
+        res = no_slip_campaign(a.runs, a.duration, a.seed0)
     res["wall_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps({"benchmark": "slip_campaign", "config": vars(a), "results": res}, indent=1))
 

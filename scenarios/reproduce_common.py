@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -75,3 +77,18 @@ def checks_passed(checks: dict[str, bool]) -> bool:
 def stats_cell(v: list) -> str:
     """'mean+-std' of a stats pair, or 'none' when no line was valid."""
     return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"
+
+
+@contextlib.contextmanager
+def one_core():
+    """Pin this process to one core while timing (restored after); yields the core or None."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield None
+        return
+    before = os.sched_getaffinity(0)
+    core = min(before)
+    os.sched_setaffinity(0, {core})
+    try:
+        yield core
+    finally:
+        os.sched_setaffinity(0, before)

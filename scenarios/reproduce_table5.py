@@ -3,35 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import time
 
 import numpy as np
 
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.travel import TravelConfig, level_line, reference_map
-from scenarios.reproduce_common import format_table, print_block
+from scenarios.reproduce_common import format_table, one_core, print_block
 from scenarios.reproduce_slip_common import bench_lines
 
 PARTITIONS = (1, 2, 5, 10)
 PAPER = {"F1+M1": [0.91, 1.22, 1.94, 3.93], "F1+M2": [1.0, 1.23, 2.01, 2.99]}
 """Table 5 (unit: F-1 with 1 partition + M-2, about 5 ms in Matlab)."""
-
-
-@contextlib.contextmanager
-def one_core():
-    """Pin this process to one core while timing (restored after); yields the core or None."""
-    if not hasattr(os, "sched_setaffinity"):
-        yield None
-        return
-    before = os.sched_getaffinity(0)
-    core = min(before)
-    os.sched_setaffinity(0, {core})
-    try:
-        yield core
-    finally:
-        os.sched_setaffinity(0, before)
 
 
 def _time_ms(matcher, lines: list, rm, rover: dict) -> float:

@@ -14,7 +14,6 @@ slip ratio, ``forward_m`` the true position along the start heading):
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -85,13 +84,6 @@ def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict,
     return slip_metrics(run_travel(results, tl, cfg), truth.channel("rover"), tl, cfg)
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
-    """Direct mode with the travel stage (the direct runner runs it when the scenario asks)."""
-    from scenarios.runner_direct import run as run_direct
-
-    return run_direct(scn, out_dir, speed=speed)
-
-
 def no_slip_scenario(seed: int, duration_s: float = 60.0) -> Scenario:
     """slip_ramp without slip on the random terrain of ``seed``, driving for duration_s (direct mode)."""
     import dataclasses
@@ -124,15 +116,3 @@ def no_slip_campaign(runs: int = 10, duration_s: float = 60.0, seed0: int = 100)
                         "travel_valid_fraction": metrics["travel_valid_fraction"]})
     return {"runs": runs, "duration_s": duration_s, "false_alarms": sum(r["alarms"] for r in per_run),
             "runs_with_alarm": sum(r["alarms"] > 0 for r in per_run), "per_run": per_run}
-
-
-if __name__ == "__main__":
-    import argparse
-    import json
-
-    parser = argparse.ArgumentParser(description="No-slip false-alarm campaign (direct mode), JSON out.")
-    parser.add_argument("--runs", type=int, default=10)
-    parser.add_argument("--duration", type=float, default=60.0)
-    parser.add_argument("--seed0", type=int, default=100)
-    a = parser.parse_args()
-    print(json.dumps(no_slip_campaign(a.runs, a.duration, a.seed0), indent=2))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scenarios.loader import load_scenario
-from scenarios.runner_slip import run
+from scenarios.runner_direct import run
 
 
 @pytest.fixture(scope="module")
