@@ -12,6 +12,8 @@ import time
 import pytest
 from hypothesis import settings
 
+from tests.clocks import WallClock
+
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 settings.register_profile("bench", derandomize=True, deadline=None, print_blob=True)
@@ -63,16 +65,6 @@ def no_leaks():
         time.sleep(0.05)
         left = _leaks(threads, children, fds)
     assert not left, f"outlived the test: {left}"
-
-
-class WallClock:
-    """Simulated time = wall time since creation plus t0 (tests only: the bench owns the real clock)."""
-
-    def __init__(self, t0_s: float = 0.0) -> None:
-        self._start = time.monotonic() - t0_s
-
-    def __call__(self) -> float:
-        return time.monotonic() - self._start
 
 
 @pytest.fixture

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import time
 
-from tests.conftest import WallClock  # noqa: F401  (re-exported for the driver tests)
-
 
 class FakeMonotonic:
     """A watchdog clock the test moves by hand."""

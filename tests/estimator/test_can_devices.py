@@ -17,7 +17,7 @@ from estimator.protocols.samples import AttitudeSample, TiltSample, WheelSample
 from firmware_sim.backends import ConstantAmu, IdealTilt, IdealWheels, ScriptedLrf
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from firmware_sim.pacer import Pacer
-from tests.estimator.driver_fixtures import WallClock
+from tests.clocks import WallClock
 
 ROLL, PITCH, YAW = math.radians(3.5), math.radians(-2.25), math.radians(30.0)
 QUANTUM_RAD = math.radians(1 / 128)

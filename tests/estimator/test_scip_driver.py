@@ -13,7 +13,8 @@ from firmware_sim.faults import ScipFaults
 from firmware_sim.pacer import Pacer
 from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip_sensor import ScipSensor
-from tests.estimator.driver_fixtures import FakeMonotonic, WallClock, poll_until
+from tests.clocks import WallClock
+from tests.estimator.driver_fixtures import FakeMonotonic, poll_until
 
 WRAP_S = 16777.216
 """The 24-bit millisecond counter wraps here."""
