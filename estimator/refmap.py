@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter, median_filter
 
 from estimator.errors import ConfigError
 
@@ -37,12 +38,24 @@ class RefMapConfig:
     max_gap_y_m: float = 0.35
     limit_m: float = 8.0
     smooth_points: int = 7
+    occlusion_gap_ratio: float = 2.5
+    """Grid nodes in a Y gap between crossings wider than this times the local median gap stay empty:
+    ground the standing rover did not see (the shadow behind a bump) is not invented; 0 turns it off."""
+    grid_smooth_m: tuple[float, float] = (0.01, 0.02)
+    """Gaussian sigma (X, Y) of the NaN-aware grid smoothing, across lines too; (0, 0) turns it off."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.smooth_points, int) or self.smooth_points < 1 or self.smooth_points % 2 == 0:
             raise ConfigError(
                 f"RefMapConfig.smooth_points={self.smooth_points!r}: must be an odd integer >= 1"
             )
+        r = self.occlusion_gap_ratio
+        if not (isinstance(r, int | float) and math.isfinite(r) and (r == 0 or r > 1)):
+            raise ConfigError(f"RefMapConfig.occlusion_gap_ratio={r!r}: must be 0 (off) or a number > 1")
+        g = self.grid_smooth_m
+        if not (isinstance(g, tuple | list) and len(g) == 2
+                and all(isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 0.5 for v in g)):
+            raise ConfigError(f"RefMapConfig.grid_smooth_m={g!r}: must be two sigmas (X, Y) in 0..0.5 m")
         for name in ("cell_m", "max_gap_x_m", "max_gap_y_m", "limit_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -108,6 +121,36 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
         acc[:, : n - o] += pt[:, o:] * near
         cnt[: n - o] += near
     return np.where(fin[:, None], (acc / np.maximum(cnt, 1.0)).T, np.nan)
+
+
+_GAP_WINDOW = 9
+"""Gaps (between consecutive crossings of one profile) whose median is the local reference gap."""
+
+
+def _in_wide_gaps(py: np.ndarray, gy: np.ndarray, ratio: float) -> np.ndarray:
+    """Mask (len(py), len(gy)): grid nodes inside a profile gap wider than ratio x the local median gap."""
+    gaps = np.diff(py, axis=1)
+    fin = np.isfinite(gaps)
+    if not fin.any():
+        return np.zeros((py.shape[0], gy.size), dtype=bool)
+    last = np.maximum.accumulate(np.where(fin, np.arange(gaps.shape[1]), 0), axis=1)
+    held = np.take_along_axis(gaps, last, axis=1)  # the NaN tail holds the row's last gap
+    local = median_filter(np.nan_to_num(held, nan=np.inf), size=(1, _GAP_WINDOW), mode="nearest")
+    wide = fin & (gaps > ratio * local)
+    key = np.where(np.isnan(py), np.inf, py)
+    j = np.stack([np.searchsorted(k, gy, side="right") for k in key]) - 1
+    inside = (j >= 0) & (j < gaps.shape[1])
+    return inside & np.take_along_axis(wide, np.clip(j, 0, gaps.shape[1] - 1), axis=1)
+
+
+def _smooth_grid(grid: np.ndarray, sigma_cells: np.ndarray) -> np.ndarray:
+    """NaN-aware Gaussian smoothing (normalised convolution); empty nodes stay empty."""
+    if not (sigma_cells > 0).any():
+        return grid
+    have = np.isfinite(grid)
+    num = gaussian_filter(np.where(have, grid, 0.0), sigma_cells, mode="constant")
+    den = gaussian_filter(have.astype(float), sigma_cells, mode="constant")
+    return np.where(have, num / np.maximum(den, 1e-12), np.nan)
 
 
 def _pack(arrays: list[np.ndarray], width: int) -> np.ndarray:
@@ -184,7 +227,10 @@ class ReferenceMap:
         self.gy = y0 + c * np.arange(round((y1 - y0) / c) + 1)
         py, pz = self.profiles(self.gx)
         rows = np.broadcast_to(self.gy[None, :], (self.gx.size, self.gy.size))
-        (self.grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
+        (grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
+        if self.config.occlusion_gap_ratio > 0:
+            grid[_in_wide_gaps(py, self.gy, self.config.occlusion_gap_ratio)] = np.nan
+        self.grid = _smooth_grid(grid, np.asarray(self.config.grid_smooth_m, dtype=float) / c)
 
     def _cells(self, x: np.ndarray, y: np.ndarray):
         """Flat grid index of each query's lower-left corner, cell fractions and the covered mask.

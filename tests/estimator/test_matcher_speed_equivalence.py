@@ -3,7 +3,8 @@
 EXPECTED was written by running the matchers as they were before the optimisation (commit 020ef4b)
 on the seeded synthetic lines built here, rounded to 0.1 mm; the fast code must reproduce them within
 one search step (M-1, M-2: the step is 2 mm, in practice they agree to the rounding) and 0.2 mm
-(dense), with the same validity and reason.
+(dense), with the same validity and reason. The maps are built as they were then (no occlusion mask,
+no grid smoothing: MAP_AS_RECORDED); those later map changes are measured by the fig15 reproduction.
 """
 
 import math
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
-from estimator.refmap import ReferenceMap
+from estimator.refmap import ReferenceMap, RefMapConfig
 from scenarios.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines, scan_line, truth_offset
 
 METHODS = {
@@ -25,6 +26,7 @@ TOL_M = {"F1M1": 0.002, "F1M2": 0.002, "F2M2": 0.002, "dense": 0.0002}
 """M-1/M-2: one search step; dense: 0.2 mm."""
 ROUND_TOL_M = 0.00005 + 1e-9
 """Half the 0.1 mm rounding of the literals."""
+MAP_AS_RECORDED = RefMapConfig(occlusion_gap_ratio=0, grid_smooth_m=(0.0, 0.0))
 CASES = [
     # (terrain seed, map seed, lines, range noise m, attitude error deg, prior offset m)
     (100, 0, 6, 0.002, 1.0, 0.15),
@@ -40,7 +42,7 @@ def _lines():
         ter = Terrain.random(t_seed)
         p0 = pose_on(ter, 0.0, 0.0)
         rng = np.random.default_rng(seed)
-        rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise)))
+        rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise)), MAP_AS_RECORDED)
         for i in range(n):
             pose = pose_on(ter, 0.0, 0.013 * i)
             line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise, att))
@@ -49,7 +51,7 @@ def _lines():
     flat = Terrain.flat()
     p0 = pose_on(flat, 0.0, 0.0)
     rng = np.random.default_rng(11)
-    rm = ReferenceMap.from_lines(reference_lines(flat, p0, rng, Sensor(0.002)))
+    rm = ReferenceMap.from_lines(reference_lines(flat, p0, rng, Sensor(0.002)), MAP_AS_RECORDED)
     line = scan_line(flat, pose_on(flat, 0.0, 0.02), np.deg2rad(50.0), rng, Sensor(0.002))
     out.append(("flat-0", line, rm, MatchPrior(0.01, 0.01)))
     return out

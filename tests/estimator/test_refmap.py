@@ -56,7 +56,10 @@ def test_gradient_matches_finite_difference(world):
 
 
 @pytest.mark.parametrize(
-    "field,value", [("cell_m", 0.0), ("cell_m", 1.0), ("max_gap_x_m", -1.0), ("smooth_points", 2)]
+    "field,value",
+    [("cell_m", 0.0), ("cell_m", 1.0), ("max_gap_x_m", -1.0), ("smooth_points", 2),
+     ("occlusion_gap_ratio", 0.5), ("occlusion_gap_ratio", float("nan")), ("grid_smooth_m", (0.01,)),
+     ("grid_smooth_m", (-0.01, 0.0)), ("grid_smooth_m", (0.0, 1.0))],
 )
 def test_bad_config(field, value):
     with pytest.raises(ConfigError, match=field):
@@ -66,3 +69,36 @@ def test_bad_config(field, value):
 def test_empty_lines_rejected():
     with pytest.raises(ConfigError):
         ReferenceMap.from_lines([np.full((761, 3), np.nan)])
+
+
+def _flat_lines(ys: np.ndarray, noise_m: float = 0.0, seed: int = 0) -> list[np.ndarray]:
+    """Straight lines across X at the given Y on level ground z = 0 (optionally noisy heights)."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(-1.0, 1.0, 201)
+    return [np.c_[x, np.full_like(x, y), rng.normal(0.0, noise_m, x.size)] for y in ys]
+
+
+def test_occlusion_shadow_left_empty():
+    ys = np.r_[np.arange(1.0, 1.5, 0.02), np.arange(1.62, 2.0, 0.02)]  # 12 cm unseen among 2 cm spacing
+    cfg = RefMapConfig(smooth_points=1)
+    masked = ReferenceMap.from_lines(_flat_lines(ys), cfg)
+    bridged = ReferenceMap.from_lines(_flat_lines(ys), RefMapConfig(smooth_points=1, occlusion_gap_ratio=0))
+    x, y_shadow, y_seen = np.zeros(3), np.array([1.52, 1.55, 1.60]), np.array([1.21, 1.33, 1.75])
+    assert not masked.covers(x, y_shadow).any()
+    assert masked.covers(x, y_seen).all()
+    assert bridged.covers(x, y_shadow).all()
+
+
+def test_regular_spacing_growing_with_distance_not_masked():
+    ys = 1.0 + np.cumsum(np.linspace(0.02, 0.08, 40))  # spacing grows smoothly, as far lines do
+    rm = ReferenceMap.from_lines(_flat_lines(ys), RefMapConfig(smooth_points=1))
+    y = np.linspace(ys[0] + 0.02, ys[-1] - 0.02, 300)  # one grid cell in from either edge
+    assert rm.covers(np.zeros_like(y), y).all()
+
+
+def test_grid_smoothing_reduces_noise_and_keeps_coverage():
+    ys = np.arange(1.0, 2.0, 0.02)
+    raw = ReferenceMap.from_lines(_flat_lines(ys, 0.003), RefMapConfig(smooth_points=1, grid_smooth_m=(0, 0)))
+    smooth = ReferenceMap.from_lines(_flat_lines(ys, 0.003), RefMapConfig(smooth_points=1))
+    assert np.array_equal(np.isfinite(raw.grid), np.isfinite(smooth.grid))
+    assert np.nanstd(smooth.grid) < 0.6 * np.nanstd(raw.grid)
