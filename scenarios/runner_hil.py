@@ -53,7 +53,8 @@ def slip_tables(scn: Scenario) -> dict:
     cfg = travel_config(scn.estimator)
     f, a = cfg.slip_filter, cfg.alarm
     return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
-                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma},
+                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma,
+                     "alarm_max_sigma": cfg.alarm_max_sigma},
             "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
                       "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
 

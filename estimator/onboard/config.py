@@ -154,6 +154,8 @@ class SlipOptions:
     jerk_noise: float = 1e-4
     sigma_floor_m: float = 0.006
     gate_sigma: float = 3.0
+    alarm_max_sigma: float = 0.15
+    """The alarms see the slip only once the filter's slip std is at most this."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -163,6 +165,7 @@ class SlipOptions:
         _num("slip", "jerk_noise", self.jerk_noise, 0.0, 1.0, lo_open=True)
         _num("slip", "sigma_floor_m", self.sigma_floor_m, 0.0, 1.0, lo_open=True)
         _num("slip", "gate_sigma", self.gate_sigma, 0.0, 100.0, lo_open=True)
+        _num("slip", "alarm_max_sigma", self.alarm_max_sigma, 0.0, 10.0, lo_open=True)
 
 
 @dataclass(frozen=True)

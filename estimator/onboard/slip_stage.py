@@ -27,7 +27,8 @@ def travel_config(cfg: OnboardConfig) -> TravelConfig:
     """The travel stage's configuration from the onboard config ([slip] and [alarm])."""
     s = cfg.slip
     filt = SlipFilterConfig(jerk_noise=s.jerk_noise, sigma_floor_m=s.sigma_floor_m, gate_sigma=s.gate_sigma)
-    return TravelConfig(matcher=s.matcher, slip_filter=filt, alarm=cfg.alarm)
+    return TravelConfig(matcher=s.matcher, slip_filter=filt, alarm=cfg.alarm,
+                        alarm_max_sigma=s.alarm_max_sigma)
 
 
 class OnboardSlip:

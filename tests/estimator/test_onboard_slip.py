@@ -16,16 +16,19 @@ BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x
 
 
 def test_slip_and_alarm_tables_reach_the_travel_stage():
-    cfg = config_from_dict({**BASE, "slip": {"enabled": True, "jerk_noise": 2e-4},
+    cfg = config_from_dict({**BASE, "slip": {"enabled": True, "jerk_noise": 2e-4, "alarm_max_sigma": 0.1},
                             "alarm": {"warning": 0.6, "persist_s": 0.5},
                             "estimator": {"attitude_change_threshold_deg": 2.5}})
     tc = travel_config(cfg)
     assert tc.slip_filter.jerk_noise == 2e-4 and tc.alarm.warning == 0.6 and tc.alarm.persist_s == 0.5
+    assert tc.alarm_max_sigma == 0.1
     assert cfg.estimator.attitude_change_threshold_deg == 2.5
     with pytest.raises(ConfigError, match=r"AlarmConfig thresholds"):
         config_from_dict({**BASE, "alarm": {"warning": 0.2}})
     with pytest.raises(ConfigError, match=r"slip\.gate_sigma"):
         config_from_dict({**BASE, "slip": {"gate_sigma": -1.0}})
+    with pytest.raises(ConfigError, match=r"slip\.alarm_max_sigma"):
+        config_from_dict({**BASE, "slip": {"alarm_max_sigma": 0.0}})
     with pytest.raises(ConfigError, match="unknown keys"):
         config_from_dict({**BASE, "alarm": {"panic": 0.99}})
 
