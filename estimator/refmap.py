@@ -112,7 +112,7 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
     cnt = fin.astype(float)
     n = len(p)
     x, y, z = pt
-    for o in range(1, window // 2 + 1):
+    for o in range(1, min(window // 2, n - 1) + 1):  # a line shorter than the window: its own length
         dx, dy, dz = x[o:] - x[: n - o], y[o:] - y[: n - o], z[o:] - z[: n - o]
         near = fin[o:] & fin[: n - o] & (np.sqrt(dx * dx + dy * dy + dz * dz) < max_jump_m * o)
         # a near pair counts from both ends: each point gains the other (the later one first)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from estimator.refmap import ReferenceMap, RefMapConfig
+from estimator.refmap import ReferenceMap, RefMapConfig, smooth_line
 from scenarios.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
 
 
@@ -102,3 +102,12 @@ def test_grid_smoothing_reduces_noise_and_keeps_coverage():
     smooth = ReferenceMap.from_lines(_flat_lines(ys, 0.003), RefMapConfig(smooth_points=1))
     assert np.array_equal(np.isfinite(raw.grid), np.isfinite(smooth.grid))
     assert np.nanstd(smooth.grid) < 0.6 * np.nanstd(raw.grid)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_lines_shorter_than_the_smoothing_window(n):
+    pts = np.c_[np.linspace(-0.1, 0.1, n), np.full(n, 1.0), np.zeros(n)]
+    sm = smooth_line(pts, 9)
+    assert sm.shape == pts.shape and np.allclose(sm[:, 1:], pts[:, 1:])
+    rm = ReferenceMap.from_lines([pts, np.c_[np.linspace(-1, 1, 50), np.full(50, 1.1), np.zeros(50)]])
+    assert rm.n_lines == (2 if n >= 2 else 1)
