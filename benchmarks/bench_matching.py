@@ -62,12 +62,12 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
 def main() -> None:
     """Parse options, pin to one core, print the JSON result."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--accuracy", action="store_true", help="10 terrains x 30 lines instead of 2 x 50")
+    ap.add_argument("--accuracy", action="store_true", help="10 terrains x 100 lines instead of 2 x 50")
     ap.add_argument("--noise-m", type=float, default=0.002)
     ap.add_argument("--attitude-deg", type=float, default=1.0)
     ap.add_argument("--prior-off-m", type=float, default=0.15)
     a = ap.parse_args()
-    n_t, n_l = (10, 30) if a.accuracy else (2, 50)
+    n_t, n_l = (10, 100) if a.accuracy else (2, 50)
     with one_core():
         res = run(n_t, n_l, a.noise_m, a.attitude_deg, a.prior_off_m)
     cfg = {

@@ -47,8 +47,8 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
         world = synthetic_world(seed) if source == "synthetic" else None
         for t in tilts_deg:
             if world is None:
-                ref, moving, rover = fixed_tilt_run(float(t), BENCH_MOVING_S, 3 + seed, att_deg)
-                per = bench_travel_errors_mm(matchers, ref, moving, rover)
+                run = fixed_tilt_run(float(t), BENCH_MOVING_S, 3 + seed, att_deg)
+                per = bench_travel_errors_mm(matchers, run.ref, run.moving, run.rover)
             else:
                 lines = moving_lines(world, n_lines, (t, t), att_deg)
                 per = {k: travel_errors_mm(m, world[2], lines) for k, m in matchers.items()}

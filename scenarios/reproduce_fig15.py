@@ -28,7 +28,7 @@ from scenarios.reproduce_common import (
     seeds_of,
     stats_cell,
 )
-from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run
+from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run, terrain_map
 from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
@@ -93,7 +93,8 @@ def _matchers(att_deg: float) -> dict:
 
 
 def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matchers: dict):
-    """Per-line errors of every matcher on one terrain, and of dense with a 15 cm prior offset."""
+    """Per-line errors of every matcher on one terrain; of dense with a 15 cm prior offset ("best") and,
+    on the bench, of dense against the terrain itself as the map ("terrain_map")."""
     dense = {"best": matchers["best"]}
     if source == "synthetic":
         world = synthetic_world(seed)
@@ -101,10 +102,13 @@ def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matche
         return ({k: travel_errors_mm(m, rm, lines) for k, m in matchers.items()},
                 {"best": travel_errors_mm(matchers["best"], rm, lines, prior_off_m=0.15)})
     runs = [fixed_tilt_run(t, BENCH_MOVING_S, 3 + seed, att_deg) for t in BENCH_TILTS_DEG]
-    per = [bench_travel_errors_mm(matchers, *r) for r in runs]
-    off = [bench_travel_errors_mm(dense, *r, prior_off_m=0.15) for r in runs]
+    lines = [(r.ref, r.moving, r.rover) for r in runs]
+    per = [bench_travel_errors_mm(matchers, *r) for r in lines]
+    off = [bench_travel_errors_mm(dense, *r, prior_off_m=0.15)["best"] for r in lines]
+    exact = [bench_travel_errors_mm(dense, *r, refmap=terrain_map(run))["best"]
+             for r, run in zip(lines, runs, strict=True)]
     return ({k: np.concatenate([p[k] for p in per]) for k in matchers},
-            {"best": np.concatenate([o["best"] for o in off])})
+            {"best": np.concatenate(off), "terrain_map": np.concatenate(exact)})
 
 
 def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, source: str = "bench") -> dict:
@@ -121,8 +125,10 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
     fig_common = {k: stats(np.where(common, all_e[(k, 10)], np.nan)) for k in COMBOS}
     fig_common["best"] = stats(np.where(common, b, np.nan))
     summary = {"rmse_mm": _rmse(b), "rmse_prior_15cm_mm": _rmse(b_off),
-               "within_10mm_prior_15cm": float(np.mean(np.abs(np.nan_to_num(b_off, nan=1e9)) < 10.0)),
+               "within_10mm_prior_15cm": _within_10mm(b_off),
                "invalid": int(np.isnan(b).sum() + np.isnan(b_off).sum())}
+    if source == "bench":
+        summary["terrain_map"] = _map_share(b, np.concatenate([r[1]["terrain_map"] for r in runs]))
     rmse10 = {k: _rmse(all_e[(k, 10)]) for k in COMBOS}
     invalid = {k: {str(n): int(np.isnan(all_e[(k, n)]).sum()) for n in FEATURE_COUNTS} for k in COMBOS}
     return {"fig15": fig, "common_10_features": fig_common, "common_lines": int(common.sum()),
@@ -131,6 +137,20 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
             "terrains": n_terrains, "lines": int(b.size), "attitude_error_deg": att_deg,
             "range_noise_m": RANGE_NOISE_M if source == "synthetic" else None,
             "metric": "mean of |d_est - d_true| and std of d_est - d_true per line, mm"}
+
+
+def _map_share(sweep: np.ndarray, exact: np.ndarray) -> dict:
+    """Dense with the standing sweep's map against dense with the terrain itself as the map, same lines."""
+    both = np.isfinite(sweep) & np.isfinite(exact)
+    return {"rmse_mm": _rmse(exact), "within_10mm": _within_10mm(exact),
+            "invalid": int(np.isnan(exact).sum()), "lines_both_valid": int(both.sum()),
+            "rmse_both_valid_sweep_map_mm": _rmse(sweep[both]),
+            "rmse_both_valid_terrain_map_mm": _rmse(exact[both])}
+
+
+def _within_10mm(e: np.ndarray) -> float:
+    """Share of all lines whose error is within 10 mm (a flagged line counts as outside)."""
+    return round(float(np.mean(np.abs(np.nan_to_num(e, nan=1e9)) < 10.0)), 4)
 
 
 def _rmse(e: np.ndarray) -> float:

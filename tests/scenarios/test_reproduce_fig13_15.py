@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios import reproduce_fig13, reproduce_fig15
+from scenarios import reproduce_fig13, reproduce_fig15, reproduce_slip_common
 from scenarios.registry import get_reproduction
 
 
@@ -89,3 +89,18 @@ def _fake_fig15():
     fig = {k: dict(per_n) for k in ("F1M1", "F1M2", "F2M1", "F2M2", "best")}
     common = {k: [1.0, 0.5] for k in fig}
     return {"fig15": fig, "common_10_features": common, "checks": {"x": False}, "source": "synthetic"}
+
+
+@pytest.mark.slow
+def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
+    run = reproduce_fig15.fixed_tilt_run(50.0, 0.3, 3, 1.0)
+    rm = reproduce_fig15.terrain_map(run)
+    base = reproduce_slip_common._standing_base(run.ref, run.rover)
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(-2.0, 2.0, 300), rng.uniform(0.5, 4.0, 300)
+    want = run.terrain.height_at(x + base["x"], y + base["y"]) - base["z"]
+    diff = np.abs(rm.height(x, y) - want)  # the grid re-gridded at 1 cm: exact but on rock flanks
+    assert np.median(diff) < 2e-4 and diff.max() < 0.01
+    errs = reproduce_slip_common.bench_travel_errors_mm({"best": reproduce_fig15.get_matcher("dense")},
+                                                        run.ref, run.moving, run.rover, refmap=rm)["best"]
+    assert errs.size == len(run.moving) - 1 and np.isfinite(errs).any()
