@@ -41,7 +41,7 @@ class RefMapConfig:
     occlusion_gap_ratio: float = 2.5
     """Grid nodes in a Y gap between crossings wider than this times the local median gap stay empty:
     ground the standing rover did not see (the shadow behind a bump) is not invented; 0 turns it off."""
-    grid_smooth_m: tuple[float, float] = (0.01, 0.02)
+    grid_smooth_m: tuple[float, float] = (0.01, 0.01)
     """Gaussian sigma (X, Y) of the NaN-aware grid smoothing, across lines too; (0, 0) turns it off."""
 
     def __post_init__(self) -> None:
