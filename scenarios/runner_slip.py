@@ -116,3 +116,46 @@ def no_slip_campaign(runs: int = 10, duration_s: float = 60.0, seed0: int = 100)
                         "travel_valid_fraction": metrics["travel_valid_fraction"]})
     return {"runs": runs, "duration_s": duration_s, "false_alarms": sum(r["alarms"] for r in per_run),
             "runs_with_alarm": sum(r["alarms"] > 0 for r in per_run), "per_run": per_run}
+
+
+SWEEP_METRICS = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm")
+"""The slip_ramp metrics a seed sweep reports per seed."""
+
+
+def slip_ramp_sweep(seeds: list[int]) -> dict:
+    """slip_ramp (direct mode) on the terrain of each seed, judged by the scenario's own slip criteria.
+
+    Per seed the metrics and which criteria pass; over the seeds, how many pass each criterion and the
+    median and worst value of each metric.
+    """
+    from scenarios.criteria import evaluate_all
+    from scenarios.loader import load_scenario
+    from scenarios.runner_direct import simulate
+
+    per_seed = []
+    for seed in seeds:
+        scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)
+        bench, results, _ = simulate(scn)
+        try:
+            metrics, _ = slip_stage(scn, results, bench.world.truth, bench.timeline)
+        finally:
+            bench.close()
+        crits = [c for c in scn.criteria if c.metric in metrics]
+        judged = {r.metric: r.passed for r in evaluate_all(crits, metrics)}
+        per_seed.append({"seed": seed, **{k: metrics[k] for k in SWEEP_METRICS}, "passed": judged})
+    return {"seeds": list(seeds), "per_seed": per_seed, "passing": _passing(per_seed),
+            "summary": {k: _spread([r[k] for r in per_seed]) for k in SWEEP_METRICS}}
+
+
+def _passing(per_seed: list[dict]) -> dict[str, int]:
+    """Number of seeds passing each criterion, and all of them."""
+    names = sorted({m for r in per_seed for m in r["passed"]})
+    out = {m: sum(r["passed"].get(m, False) for r in per_seed) for m in names}
+    out["all"] = sum(all(r["passed"].values()) for r in per_seed)
+    return out
+
+
+def _spread(values: list[float]) -> dict[str, float]:
+    """Median and worst (largest |value|) of a metric over the seeds."""
+    v = np.asarray(values, dtype=float)
+    return {"median": float(np.median(v)), "worst": float(v[np.argmax(np.abs(v))])}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from scenarios.runner_slip import no_slip_campaign, no_slip_scenario
+from scenarios.runner_slip import _passing, _spread, no_slip_campaign, no_slip_scenario, slip_ramp_sweep
 
 
 def test_no_slip_scenario_has_no_slip_and_its_own_terrain():
@@ -20,3 +20,20 @@ def test_no_alarm_without_slip_on_two_random_terrains():
     assert all(r["lines"] >= 1190 for r in result["per_run"])
     assert result["false_alarms"] == 0, result["per_run"]
     assert all(r["max_slip_after_settle"] < 0.3 for r in result["per_run"]), result["per_run"]
+
+
+def test_sweep_counts_passing_seeds_and_spread():
+    per_seed = [{"passed": {"slip_rmse": True, "stuck_delay_s": True}},
+                {"passed": {"slip_rmse": False, "stuck_delay_s": True}}]
+    assert _passing(per_seed) == {"slip_rmse": 1, "stuck_delay_s": 2, "all": 1}
+    assert _spread([0.2, -1.5, 0.4]) == {"median": 0.2, "worst": -1.5}
+
+
+@pytest.mark.slow
+def test_slip_ramp_sweep_judges_each_seed_by_the_scenario_criteria():
+    res = slip_ramp_sweep([3])
+    (row,) = res["per_seed"]
+    assert set(row["passed"]) == {"slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms"}
+    assert row["passed"]["slip_rmse"] == (row["slip_rmse"] <= 0.05)
+    assert res["passing"]["all"] == int(all(row["passed"].values()))
+    assert res["summary"]["slip_rmse"] == {"median": row["slip_rmse"], "worst": row["slip_rmse"]}
