@@ -39,7 +39,7 @@ class DenseConfig:
     map_height_error_m: float = 0.0005
     """Reference-map height error shared by a line's points: sigma_y gains it / the RMS slope along Y."""
     degenerate_sigma_m: float = 0.01
-    smooth_points: int = 5
+    smooth_points: int = 9
     min_contrast: float = 0.4
 
     def __post_init__(self) -> None:

@@ -4,7 +4,8 @@ EXPECTED was written by running the matchers as they were before the optimisatio
 on the seeded synthetic lines built here, rounded to 0.1 mm; the fast code must reproduce them within
 one search step (M-1, M-2: the step is 2 mm, in practice they agree to the rounding) and 0.2 mm
 (dense), with the same validity and reason. The maps are built as they were then (no occlusion mask,
-no grid smoothing: MAP_AS_RECORDED); those later map changes are measured by the fig15 reproduction.
+no grid smoothing: MAP_AS_RECORDED) and dense smooths 5 points as it did; those later changes are
+measured by the fig15 reproduction and the benchmarks.
 """
 
 import math
@@ -12,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from estimator.matchers.dense import DenseConfig
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap, RefMapConfig
 from scenarios.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines, scan_line, truth_offset
@@ -20,7 +22,7 @@ METHODS = {
     "F1M1": ("M1", MatchConfig(n_features=10)),
     "F1M2": ("M2", MatchConfig(n_features=10)),
     "F2M2": ("M2", MatchConfig(n_features=10, features="F2")),
-    "dense": ("dense", None),
+    "dense": ("dense", DenseConfig(smooth_points=5)),
 }
 TOL_M = {"F1M1": 0.002, "F1M2": 0.002, "F2M2": 0.002, "dense": 0.0002}
 """M-1/M-2: one search step; dense: 0.2 mm."""
