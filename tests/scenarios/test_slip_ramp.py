@@ -24,22 +24,18 @@ def test_scenario_is_hil_and_asks_for_slip(slip_run):
     assert scn.attitude_error.per_line is False
 
 
-def test_slip_ramp_in_direct_mode_meets_the_slip_targets_and_judges_the_warning_honestly(slip_run):
-    """Seed 3 in direct mode: slip RMSE 0.033 and stuck +0.34 s meet the targets; the warning came +1.34 s
-    after the true slip passed 0.5 (target 1.0 s: missed here, met in HIL on the same seed, +0.94 s).
-    Over 24 seeds the targets hold on some seeds only: benchmarks/bench_slip_ramp_seeds.py."""
+def test_slip_ramp_meets_the_issue_targets_in_direct_mode(slip_run):
+    """Seed 3, the scenario's own; over 24 seeds they hold on 12 (benchmarks/bench_slip_ramp_seeds.py)."""
     scn, result = slip_run
     m = result["metrics"]
     assert m["lines_lost"] == 0
     assert m["false_alarms"] == 0
     assert m["travel_rmse_mm"] < 20.0
     assert m["slip_rmse"] <= 0.05
+    assert -0.5 <= m["warning_delay_s"] <= 1.0
     assert -0.5 <= m["stuck_delay_s"] <= 1.5
-    assert -0.5 <= m["warning_delay_s"] <= 1.5
     assert m["slip_valid_fraction"] > 0.9
-    judged = {c.metric: c for c in evaluate_all(scn.criteria, m)}
-    assert judged["warning_delay_s"].passed == (-0.5 <= m["warning_delay_s"] <= 1.0)
-    assert judged["slip_rmse"].passed and judged["stuck_delay_s"].passed and judged["false_alarms"].passed
+    assert all(c.passed for c in evaluate_all(scn.criteria, m) if c.metric in m)
 
 
 def test_the_lrf_nods_between_35_and_50_deg_while_driving(slip_run):
