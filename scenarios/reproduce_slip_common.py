@@ -67,7 +67,7 @@ def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_d
     return TiltRun(ref, moving, rover, terrain)
 
 
-def _standing_base(ref: list, rover: dict) -> dict[str, float]:
+def standing_base(ref: list, rover: dict) -> dict[str, float]:
     """The standing rover's true position (mean over the reference sweep): the map frame's origin."""
     t_ref = float(np.mean([r.t_s for r in ref]))
     return {k: float(np.interp(t_ref, rover["t"], rover[k])) for k in ("forward_m", "x", "y", "z")}
@@ -78,7 +78,7 @@ def terrain_map(run: TiltRun, reach_m: float = 7.0) -> ReferenceMap:
 
     Noise-free and complete (no occlusion), no smoothing: what a perfect standing sweep would give.
     """
-    ter, base = run.terrain, _standing_base(run.ref, run.rover)
+    ter, base = run.terrain, standing_base(run.ref, run.rover)
     rows = np.flatnonzero((ter.ys > base["y"] - 0.5) & (ter.ys < base["y"] + reach_m))
     lines = [np.c_[ter.xs - base["x"], np.full(ter.xs.size, ter.ys[i] - base["y"]), ter.z[i] - base["z"]]
              for i in rows]
@@ -101,7 +101,7 @@ def bench_travel_errors_mm(matchers: dict, ref: list, moving: list, rover: dict,
     rotation, relative to the standing rover. ``refmap`` replaces the map of the standing sweep.
     """
     rm = reference_map(ref, TravelConfig())[0] if refmap is None else refmap
-    base = _standing_base(ref, rover)
+    base = standing_base(ref, rover)
     out = {k: [] for k in matchers}
     for prev, cur in itertools.pairwise(moving):
         tp, tc = prev.t_s + 0.025, cur.t_s + 0.025

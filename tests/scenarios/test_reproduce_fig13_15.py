@@ -95,7 +95,7 @@ def _fake_fig15():
 def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
     run = reproduce_fig15.fixed_tilt_run(50.0, 0.3, 3, 1.0)
     rm = reproduce_fig15.terrain_map(run)
-    base = reproduce_slip_common._standing_base(run.ref, run.rover)
+    base = reproduce_slip_common.standing_base(run.ref, run.rover)
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-2.0, 2.0, 300), rng.uniform(0.5, 4.0, 300)
     want = run.terrain.height_at(x + base["x"], y + base["y"]) - base["z"]
