@@ -16,6 +16,8 @@ def main() -> None:
     ap.add_argument("--seed0", type=int, default=3, help="first seed (the scenario's own is 3)")
     ap.add_argument("--seeds", type=int, default=8, help="number of consecutive seeds")
     a = ap.parse_args()
+    if a.seeds < 1:
+        ap.error(f"--seeds {a.seeds}: must be at least 1")
     t0 = time.perf_counter()
     with one_core():
         res = slip_ramp_sweep(list(range(a.seed0, a.seed0 + a.seeds)))

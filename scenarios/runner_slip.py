@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from estimator.alarms import Level
+from estimator.errors import ConfigError
 from estimator.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, spline_series
 from scenarios.judge import split_phases
 from scenarios.schema import Scenario
@@ -132,6 +133,8 @@ def slip_ramp_sweep(seeds: list[int]) -> dict:
     from scenarios.loader import load_scenario
     from scenarios.runner_direct import simulate
 
+    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise ConfigError(f"slip_ramp_sweep seeds={seeds!r}: must be a non-empty list of integers")
     per_seed = []
     for seed in seeds:
         scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)

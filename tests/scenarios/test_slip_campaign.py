@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from estimator.errors import ConfigError
 from scenarios.runner_slip import _passing, _spread, no_slip_campaign, no_slip_scenario, slip_ramp_sweep
 
 
@@ -37,3 +38,9 @@ def test_slip_ramp_sweep_judges_each_seed_by_the_scenario_criteria():
     assert row["passed"]["slip_rmse"] == (row["slip_rmse"] <= 0.05)
     assert res["passing"]["all"] == int(all(row["passed"].values()))
     assert res["summary"]["slip_rmse"] == {"median": row["slip_rmse"], "worst": row["slip_rmse"]}
+
+
+@pytest.mark.parametrize("seeds", [[], [3.5], [True]])
+def test_sweep_refuses_bad_seed_lists(seeds):
+    with pytest.raises(ConfigError, match="non-empty list of integers"):
+        slip_ramp_sweep(seeds)
