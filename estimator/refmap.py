@@ -124,7 +124,7 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
 
 
 _GAP_WINDOW = 9
-"""Gaps (between consecutive crossings of one profile) whose median is the local reference gap."""
+"""How many neighbouring gaps of one profile (between consecutive crossings) give its local median gap."""
 
 
 def _in_wide_gaps(py: np.ndarray, gy: np.ndarray, ratio: float) -> np.ndarray:
