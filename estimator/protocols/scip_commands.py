@@ -219,76 +219,67 @@ class MeCommand(MdCommand):
     INTENSITY: ClassVar[bool] = True
 
 
+class _OneNumber(_Command):
+    """Behaviour shared by TM/SS/CR/HS: one integer field FIELD in LO..HI, written with DIGITS digits."""
+
+    FIELD: ClassVar[str] = ""
+    LO: ClassVar[int] = 0
+    HI: ClassVar[int] = 0
+    DIGITS: ClassVar[int] = 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_range(self, self.FIELD, self.LO, self.HI)
+
+    def params(self) -> str:
+        """The number, zero-padded to DIGITS digits."""
+        return f"{getattr(self, self.FIELD):0{self.DIGITS}d}"
+
+
 @dataclass(frozen=True)
-class TmCommand(_Command):
+class TmCommand(_OneNumber):
     """TM0 enter time-adjust mode, TM1 read the timer, TM2 leave."""
 
     NAME: ClassVar[str] = "TM"
+    FIELD: ClassVar[str] = "code"
+    HI: ClassVar[int] = 2
     code: int = 1
     string: str = ""
 
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_range(self, "code", 0, 2)
-
-    def params(self) -> str:
-        """One digit."""
-        return f"{self.code:d}"
-
-
 @dataclass(frozen=True)
-class SsCommand(_Command):
+class SsCommand(_OneNumber):
     """SS: change the serial bit rate."""
 
     NAME: ClassVar[str] = "SS"
+    FIELD: ClassVar[str] = "bitrate"
+    HI: ClassVar[int] = 999999
+    DIGITS: ClassVar[int] = 6
     bitrate: int = 115200
     string: str = ""
 
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_range(self, "bitrate", 0, 999999)
-
-    def params(self) -> str:
-        """Six digits."""
-        return f"{self.bitrate:06d}"
-
-
 @dataclass(frozen=True)
-class CrCommand(_Command):
+class CrCommand(_OneNumber):
     """CR: motor speed (00 default, 01..10 slower, 99 reset)."""
 
     NAME: ClassVar[str] = "CR"
+    FIELD: ClassVar[str] = "speed"
+    HI: ClassVar[int] = 99
+    DIGITS: ClassVar[int] = 2
     speed: int = 0
     string: str = ""
 
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_range(self, "speed", 0, 99)
-
-    def params(self) -> str:
-        """Two digits."""
-        return f"{self.speed:02d}"
-
-
 @dataclass(frozen=True)
-class HsCommand(_Command):
+class HsCommand(_OneNumber):
     """HS: high sensitivity off (0) or on (1)."""
 
     NAME: ClassVar[str] = "HS"
+    FIELD: ClassVar[str] = "high"
+    HI: ClassVar[int] = 1
     high: int = 0
     string: str = ""
-
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_range(self, "high", 0, 1)
-
-    def params(self) -> str:
-        """One digit."""
-        return f"{self.high:d}"
 
 
 ScipCommand = _Command
