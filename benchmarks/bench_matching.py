@@ -10,7 +10,7 @@ import numpy as np
 
 from estimator.matching import MatchConfig, MatchPrior, get_matcher
 from estimator.refmap import ReferenceMap
-from scenarios.reproduce_common import one_core
+from scenarios.reproduce_common import one_core, within_10mm
 from scenarios.synthetic_terrain import (
     Sensor,
     Terrain,
@@ -53,7 +53,7 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
             "median_ms": round(float(np.median(tm)), 3),
             "p99_ms": round(float(np.percentile(tm, 99)), 3),
             "rmse_mm": round(float(np.sqrt(np.nanmean(er**2))), 2),
-            "within_10mm": round(float(np.mean(np.abs(np.nan_to_num(er, nan=1e9)) < 10)), 3),
+            "within_10mm": within_10mm(er),
             "invalid": int(np.isnan(er).sum()),
         }
     return out

@@ -79,6 +79,11 @@ def stats_cell(v: list) -> str:
     return "none" if v[0] is None else f"{v[0]:.1f}+-{v[1]:.1f}"
 
 
+def within_10mm(err_mm: np.ndarray) -> float:
+    """Share of all lines whose error is within 10 mm (NaN, a flagged line, counts as outside)."""
+    return round(float(np.mean(np.abs(np.nan_to_num(err_mm, nan=np.inf)) < 10.0)), 4)
+
+
 @contextlib.contextmanager
 def one_core():
     """Pin this process to one core while timing (restored after); yields the core or None."""

@@ -48,7 +48,7 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
         for t in tilts_deg:
             if world is None:
                 run = fixed_tilt_run(float(t), BENCH_MOVING_S, 3 + seed, att_deg)
-                per = bench_travel_errors_mm(matchers, run.ref, run.moving, run.rover)
+                per = bench_travel_errors_mm(matchers, run)
             else:
                 lines = moving_lines(world, n_lines, (t, t), att_deg)
                 per = {k: travel_errors_mm(m, world[2], lines) for k, m in matchers.items()}

@@ -27,6 +27,7 @@ from scenarios.reproduce_common import (
     print_checks,
     seeds_of,
     stats_cell,
+    within_10mm,
 )
 from scenarios.reproduce_slip_common import bench_travel_errors_mm, fixed_tilt_run, terrain_map
 from scenarios.synthetic_terrain import (
@@ -102,11 +103,9 @@ def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matche
         return ({k: travel_errors_mm(m, rm, lines) for k, m in matchers.items()},
                 {"best": travel_errors_mm(matchers["best"], rm, lines, prior_off_m=0.15)})
     runs = [fixed_tilt_run(t, BENCH_MOVING_S, 3 + seed, att_deg) for t in BENCH_TILTS_DEG]
-    lines = [(r.ref, r.moving, r.rover) for r in runs]
-    per = [bench_travel_errors_mm(matchers, *r) for r in lines]
-    off = [bench_travel_errors_mm(dense, *r, prior_off_m=0.15)["best"] for r in lines]
-    exact = [bench_travel_errors_mm(dense, *r, refmap=terrain_map(run))["best"]
-             for r, run in zip(lines, runs, strict=True)]
+    per = [bench_travel_errors_mm(matchers, r) for r in runs]
+    off = [bench_travel_errors_mm(dense, r, prior_off_m=0.15)["best"] for r in runs]
+    exact = [bench_travel_errors_mm(dense, r, refmap=terrain_map(r))["best"] for r in runs]
     return ({k: np.concatenate([p[k] for p in per]) for k in matchers},
             {"best": np.concatenate(off), "terrain_map": np.concatenate(exact)})
 
@@ -125,7 +124,7 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
     fig_common = {k: stats(np.where(common, all_e[(k, 10)], np.nan)) for k in COMBOS}
     fig_common["best"] = stats(np.where(common, b, np.nan))
     summary = {"rmse_mm": _rmse(b), "rmse_prior_15cm_mm": _rmse(b_off),
-               "within_10mm_prior_15cm": _within_10mm(b_off),
+               "within_10mm_prior_15cm": within_10mm(b_off),
                "invalid": int(np.isnan(b).sum() + np.isnan(b_off).sum())}
     if source == "bench":
         summary["terrain_map"] = _map_share(b, np.concatenate([r[1]["terrain_map"] for r in runs]))
@@ -142,15 +141,11 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
 def _map_share(sweep: np.ndarray, exact: np.ndarray) -> dict:
     """Dense with the standing sweep's map against dense with the terrain itself as the map, same lines."""
     both = np.isfinite(sweep) & np.isfinite(exact)
-    return {"rmse_mm": _rmse(exact), "within_10mm": _within_10mm(exact),
+    return {"rmse_mm": _rmse(exact), "within_10mm": within_10mm(exact),
             "invalid": int(np.isnan(exact).sum()), "lines_both_valid": int(both.sum()),
             "rmse_both_valid_sweep_map_mm": _rmse(sweep[both]),
             "rmse_both_valid_terrain_map_mm": _rmse(exact[both])}
 
-
-def _within_10mm(e: np.ndarray) -> float:
-    """Share of all lines whose error is within 10 mm (a flagged line counts as outside)."""
-    return round(float(np.mean(np.abs(np.nan_to_num(e, nan=1e9)) < 10.0)), 4)
 
 
 def _rmse(e: np.ndarray) -> float:

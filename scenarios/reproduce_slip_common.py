@@ -31,7 +31,7 @@ def bench_lines(duration_s: float | None = None, seed_offset: int = 0):
     scn = scn.with_overrides(seed=scn.seed + seed_offset)
     if duration_s is not None:
         scn = dataclasses.replace(scn, duration_s=duration_s)
-    return _run(scn)
+    return _run(scn)[:4]
 
 
 class TiltRun(NamedTuple):
@@ -43,15 +43,15 @@ class TiltRun(NamedTuple):
     terrain: Terrain
 
 
-def _run(scn, with_terrain: bool = False):
-    """Simulate a scenario; standing and moving LineResults, rover truth, timeline (and the terrain)."""
+def _run(scn):
+    """Simulate a scenario; standing and moving LineResults, rover truth, timeline and the terrain."""
     bench, results, _ = simulate(scn)
     try:
         rover, tl, terrain = bench.world.truth.channel("rover"), bench.timeline, bench.world.terrain
     finally:
         bench.close()
     ref, moving = split_phases(results, tl)
-    return (ref, moving, rover, tl, terrain) if with_terrain else (ref, moving, rover, tl)
+    return ref, moving, rover, tl, terrain
 
 
 def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_deg: float = 1.0) -> TiltRun:
@@ -63,7 +63,7 @@ def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_d
         scn.with_overrides(seed=seed), duration_s=moving_s, slip=SlipConfig(()),
         tilt=TiltConfig(reference="sweep", plan="hold", start_deg=tilt_deg, end_deg=tilt_deg),
         attitude_error=att)
-    ref, moving, rover, _, terrain = _run(scn, with_terrain=True)
+    ref, moving, rover, _, terrain = _run(scn)
     return TiltRun(ref, moving, rover, terrain)
 
 
@@ -92,14 +92,15 @@ def forward_at(rover: dict, t_s: float | np.ndarray) -> np.ndarray:
     return np.interp(t_s, rover["t"], rover["forward_m"])
 
 
-def bench_travel_errors_mm(matchers: dict, ref: list, moving: list, rover: dict, prior_off_m: float = 0.0,
+def bench_travel_errors_mm(matchers: dict, run: TiltRun, prior_off_m: float = 0.0,
                            refmap: ReferenceMap | None = None) -> dict[str, np.ndarray]:
-    """Per-line travel error d_est - d_true (mm; NaN: flagged) of each matcher, prior from the truth.
+    """Per-line travel error d_est - d_true (mm; NaN: flagged) of each matcher on a run, prior from the truth.
 
     The prior of line i is the true position at line i-1 and the commanded (no slip: true) travel
     since (the prior position moved by ``prior_off_m``); positions are taken at the middle of each
     rotation, relative to the standing rover. ``refmap`` replaces the map of the standing sweep.
     """
+    ref, moving, rover = run.ref, run.moving, run.rover
     rm = reference_map(ref, TravelConfig())[0] if refmap is None else refmap
     base = standing_base(ref, rover)
     out = {k: [] for k in matchers}

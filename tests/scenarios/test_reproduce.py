@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from scenarios import reproduce_fig5, reproduce_fig9, reproduce_table3
+from scenarios.reproduce_common import within_10mm
 from scenarios.reproduce_table3 import CASES, Table3Config
 
 
@@ -127,3 +128,7 @@ def test_fig5_surface_height_is_the_terrain():
     expected = terrain.height_at(np.array([0.2, -1.8]), np.array([1.0, 0.0])) - 0.05
     assert z == pytest.approx(expected, abs=1e-12)
     assert np.ptp(terrain.height_at(np.linspace(-1, 1, 50), np.full(50, 2.0))) > 0.005  # not flat
+
+
+def test_within_10mm_counts_a_flagged_line_as_outside():
+    assert within_10mm(np.array([0.0, -9.9, 10.0, np.nan])) == 0.5

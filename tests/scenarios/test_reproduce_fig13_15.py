@@ -102,5 +102,5 @@ def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
     diff = np.abs(rm.height(x, y) - want)  # the grid re-gridded at 1 cm: exact but on rock flanks
     assert np.median(diff) < 2e-4 and diff.max() < 0.01
     errs = reproduce_slip_common.bench_travel_errors_mm({"best": reproduce_fig15.get_matcher("dense")},
-                                                        run.ref, run.moving, run.rover, refmap=rm)["best"]
+                                                        run, refmap=rm)["best"]
     assert errs.size == len(run.moving) - 1 and np.isfinite(errs).any()
