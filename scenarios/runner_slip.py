@@ -85,6 +85,20 @@ def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict,
     return slip_metrics(run_travel(results, tl, cfg), truth.channel("rover"), tl, cfg)
 
 
+def simulate_travel(scn: Scenario) -> tuple[list[TravelRecord], dict, dict, Timeline]:
+    """Simulate a scenario in direct mode and run its travel stage: records, metrics, arrays, timeline."""
+    from scenarios.runner_direct import simulate
+
+    bench, results, _ = simulate(scn)
+    try:
+        cfg = travel_config(scn.estimator)
+        records = run_travel(results, bench.timeline, cfg)
+        metrics, arrays = slip_metrics(records, bench.world.truth.channel("rover"), bench.timeline, cfg)
+    finally:
+        bench.close()
+    return records, metrics, arrays, bench.timeline
+
+
 def no_slip_scenario(seed: int, duration_s: float = 60.0) -> Scenario:
     """slip_ramp without slip on the random terrain of ``seed``, driving for duration_s (direct mode)."""
     import dataclasses
@@ -97,20 +111,11 @@ def no_slip_scenario(seed: int, duration_s: float = 60.0) -> Scenario:
 
 def no_slip_campaign(runs: int = 10, duration_s: float = 60.0, seed0: int = 100) -> dict:
     """False alarms over ``runs`` no-slip drives on random terrains (seeds seed0..): counts and worst slip."""
-    from scenarios.runner_direct import simulate
-
     per_run = []
     for k in range(runs):
-        scn = no_slip_scenario(seed0 + k, duration_s)
-        bench, results, _ = simulate(scn)
-        try:
-            cfg = travel_config(scn.estimator)
-            records = run_travel(results, bench.timeline, cfg)
-            metrics, arrays = slip_metrics(records, bench.world.truth.channel("rover"), bench.timeline, cfg)
-        finally:
-            bench.close()
+        records, metrics, arrays, tl = simulate_travel(no_slip_scenario(seed0 + k, duration_s))
         alarms = [a for r in records for a in r.alarms if a.level > Level.NONE]
-        settled = arrays["slip_t_s"] >= bench.timeline.move_start_s + SETTLE_S
+        settled = arrays["slip_t_s"] >= tl.move_start_s + SETTLE_S
         per_run.append({"seed": seed0 + k, "alarms": len(alarms), "lines": len(records),
                         "max_slip_after_settle": float(np.nanmax(arrays["slip_filter"][settled])),
                         "slip_rmse": metrics["slip_rmse"], "travel_rmse_mm": metrics["travel_rmse_mm"],
@@ -131,18 +136,13 @@ def slip_ramp_sweep(seeds: list[int]) -> dict:
     """
     from scenarios.criteria import evaluate_all
     from scenarios.loader import load_scenario
-    from scenarios.runner_direct import simulate
 
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise ConfigError(f"slip_ramp_sweep seeds={seeds!r}: must be a non-empty list of integers")
     per_seed = []
     for seed in seeds:
         scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)
-        bench, results, _ = simulate(scn)
-        try:
-            metrics, _ = slip_stage(scn, results, bench.world.truth, bench.timeline)
-        finally:
-            bench.close()
+        _, metrics, _, _ = simulate_travel(scn)
         crits = [c for c in scn.criteria if c.metric in metrics]
         judged = {r.metric: r.passed for r in evaluate_all(crits, metrics)}
         per_seed.append({"seed": seed, **{k: metrics[k] for k in SWEEP_METRICS}, "passed": judged})
