@@ -132,6 +132,15 @@ class ScipDriver:
         self._stream = None
         self._send_quietly(QtCommand().encode())
 
+    def __enter__(self) -> ScipDriver:
+        """``with ScipDriver(url) as lrf:`` opens it (with the handshake) unless it is open already."""
+        if self.port is None:
+            self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def close(self) -> None:
         """Stop and close the port (idempotent)."""
         if self.port is not None:

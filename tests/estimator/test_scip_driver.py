@@ -45,14 +45,10 @@ def assert_lines_are_backends(lines, backend) -> None:
 
 def test_stream_over_tcp_equals_backend(lrf):
     backend, _, server, _ = lrf
-    driver = ScipDriver(server.url)
-    try:
-        driver.open()
+    with ScipDriver(server.url) as driver:
         assert driver.pp == {"AMIN": 0, "AMAX": 760, "AFRT": 380, "ARES": 1440, "SCAN": 1200}
         driver.start_stream()
         lines = poll_until(driver, 6)
-    finally:
-        driver.close()
     assert_lines_are_backends(lines, backend)
     assert np.allclose(np.diff([line.t_s for line in lines]), 0.05)
     assert len({int(line.ranges_mm.sum()) for line in lines}) == len(lines)  # the noise: each line its own
@@ -77,13 +73,9 @@ def test_stream_over_pty_with_step_range_and_clusters(lrf):
 @pytest.mark.parametrize("lrf", [(WRAP_S - 0.45, ScipFaults())], indirect=True)
 def test_device_time_unwrapped_across_24_bit_wrap(lrf):
     backend, _, server, _ = lrf
-    driver = ScipDriver(server.url)
-    try:
-        driver.open()
+    with ScipDriver(server.url) as driver:
         driver.start_stream()
         lines = poll_until(driver, 14)
-    finally:
-        driver.close()
     stamps = [line.t_s for line in lines]
     assert min(stamps) < WRAP_S <= max(stamps)
     assert np.allclose(np.diff(stamps), 0.05)
@@ -93,13 +85,9 @@ def test_device_time_unwrapped_across_24_bit_wrap(lrf):
 @pytest.mark.parametrize("lrf", [(0.0, ScipFaults(corrupt_prob=0.5, seed=5))], indirect=True)
 def test_corrupted_scans_from_emulator_never_passed_on(lrf):
     backend, sensor, server, _ = lrf
-    driver = ScipDriver(server.url)
-    try:
-        driver.open()
+    with ScipDriver(server.url) as driver:
         driver.start_stream()
         lines = poll_until(driver, 10)
-    finally:
-        driver.close()
     assert_lines_are_backends(lines, backend)
     s = driver.stats
     assert sensor.faults.corrupted > 0
@@ -257,3 +245,12 @@ def test_split_block_finds_each_echo():
     head, pieces = split_block(b"zzMD1\nxMD2", b"MD")
     assert head == 2 and pieces == [b"MD1\nx", b"MD2"]
     assert split_block(b"QT\n00P", b"MD") == (0, [b"QT\n00P"])
+
+
+@pytest.mark.parametrize("lrf", [(0.0, ScipFaults())], indirect=True)
+def test_with_block_opens_and_closes_the_port_even_on_an_error(lrf):
+    _, _, server, _ = lrf
+    with pytest.raises(RuntimeError, match="inside"), ScipDriver(server.url) as driver:
+        assert driver.port is not None and driver.pp["AMAX"] == 760
+        raise RuntimeError("inside")
+    assert driver.port is None
