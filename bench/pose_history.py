@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from bench.rotations import matrix_from_quat
-from bench.rover import BASE_FROM_ROVER_M
+from bench.rover.build import BASE_FROM_ROVER_M
 from estimator.errors import ConfigError
 
 

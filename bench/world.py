@@ -17,12 +17,12 @@ import numpy as np
 import pybullet as p
 
 from bench.clock import SimClock
-from bench.drive import DriveController, SlipProfile, WheelEncoders
 from bench.pose_history import PoseHistory
 from bench.rotations import attitude_from_matrix, matrix_from_quat
-from bench.rover import BASE_FROM_ROVER_M, Rover, RoverBuild
-from bench.rover_dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
-from bench.terrain import make_terrain
+from bench.rover.build import BASE_FROM_ROVER_M, Rover, RoverBuild
+from bench.rover.dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
+from bench.rover.drive import DriveController, SlipProfile, WheelEncoders
+from bench.terrain.heightfield import make_terrain
 from bench.truth import TruthLog
 from estimator.errors import ConfigError
 

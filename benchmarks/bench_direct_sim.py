@@ -17,11 +17,11 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from estimator.pipeline import Pipeline
-from scenarios.loader import loads_scenario
-from scenarios.reproduce_common import one_core
-from scenarios.runner_direct import pipeline_config
-from scenarios.setup_world import build_bench, drive_schedule
+from estimator.mapping.pipeline import Pipeline
+from scenarios.format.loader import loads_scenario
+from scenarios.reproduce.common import one_core
+from scenarios.runners.direct import pipeline_config
+from scenarios.runners.setup_world import build_bench, drive_schedule
 
 SCENARIO = """
 [scenario]

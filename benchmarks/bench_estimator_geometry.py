@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
-from estimator.accuracy import MeshReference
-from estimator.geometry import scan_line_points
-from estimator.pipeline import Pipeline, PipelineConfig
+from estimator.geometry.compensation import scan_line_points
+from estimator.mapping.pipeline import Pipeline, PipelineConfig
+from estimator.mapping.reconstruction import Reconstruction
 from estimator.protocols.samples import LRF_STEP_S, AttitudeSample, ScanLine, TiltSample
-from estimator.reconstruction import Reconstruction
+from scenarios.judging.accuracy import MeshReference
 
 
 def floor_ranges_mm(tilt: np.ndarray, h: float = 1.48, gap: float = 0.1015) -> np.ndarray:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios.loader import load_scenario
-from scenarios.runner_hil import run
+from scenarios.format.loader import load_scenario
+from scenarios.runners.hil import run
 
 
 def latency_ms(onboard_dir: Path) -> np.ndarray:

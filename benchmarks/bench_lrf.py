@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pybullet as p
 
-from bench.lrf import LrfConfig, LrfModel, ray_test, results_to_arrays
-from bench.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
+from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
+from bench.sensors.lrf import LrfConfig, LrfModel, ray_test, results_to_arrays
 
 PHYSICS_DT_S = 1.0 / 240.0
 GRID = 224  # 223 x 223 cells x 2 = 99,458 triangles

@@ -8,10 +8,10 @@ import time
 
 import numpy as np
 
-from estimator.matching import MatchConfig, MatchPrior, get_matcher
-from estimator.refmap import ReferenceMap
-from scenarios.reproduce_common import one_core, within_10mm
-from scenarios.synthetic_terrain import (
+from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.refmap import ReferenceMap
+from scenarios.reproduce.common import one_core, within_10mm
+from scenarios.reproduce.synthetic_terrain import (
     Sensor,
     Terrain,
     pose_on,

@@ -6,8 +6,8 @@ import argparse
 import json
 import time
 
-from scenarios.reproduce_common import one_core
-from scenarios.runner_slip import no_slip_campaign
+from scenarios.campaigns.slip import no_slip_campaign
+from scenarios.reproduce.common import one_core
 
 
 def main() -> None:

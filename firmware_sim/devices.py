@@ -6,15 +6,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from estimator.errors import ConfigError
-from firmware_sim.amu import AmuDevice
 from firmware_sim.backends import AmuBackend, LrfBackend, TiltBackend, WheelBackend
-from firmware_sim.can_bus import CanBus
+from firmware_sim.can.amu import AmuDevice
+from firmware_sim.can.bus import CanBus
+from firmware_sim.can.motors import attach_motors
+from firmware_sim.can.slcan_adapter import SlcanAdapter
 from firmware_sim.faults import CanFaults, ScipFaults
-from firmware_sim.motors import attach_motors
 from firmware_sim.ports import PtyPort, TcpServer
-from firmware_sim.scip_sensor import ScipSensor, ScipSensorConfig
+from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
 from firmware_sim.serial_line import SerialLine, SerialLineConfig
-from firmware_sim.slcan_adapter import SlcanAdapter
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class DeviceSet:
         self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults)
         self.bus = CanBus()
         self.adapter = SlcanAdapter(self.bus)
-        # motors before the AMU: their statuses go out first in each tick (firmware_sim/motors.py)
+        # motors before the AMU: their statuses go out first in each tick (firmware_sim/can/motors.py)
         self.motors = attach_motors(self.bus, backends.tilt, backends.wheels)
         self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
         self.motors.follow(self.amu)

@@ -17,19 +17,19 @@ from typing import Any
 from estimator.errors import ConfigError
 
 RUNNERS: dict[str, str | Callable[..., dict]] = {
-    "direct": "scenarios.runner_direct:run",
-    "hil": "scenarios.runner_hil:run",
+    "direct": "scenarios.runners.direct:run",
+    "hil": "scenarios.runners.hil:run",
 }
 """Runner by scenario mode: ``run(scenario, out_dir, *, speed=1.0) -> {"metrics": ..., "outputs": ...}``."""
 
 REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
-    "table3": "scenarios.reproduce_table3:main",
-    "fig9": "scenarios.reproduce_fig9:main",
-    "fig5": "scenarios.reproduce_fig5:main",
-    "table5": "scenarios.reproduce_table5:main",
-    "fig16": "scenarios.reproduce_fig16:main",
-    "fig13": "scenarios.reproduce_fig13:main",
-    "fig15": "scenarios.reproduce_fig15:main",
+    "table3": "scenarios.reproduce.table3:main",
+    "fig9": "scenarios.reproduce.fig9:main",
+    "fig5": "scenarios.reproduce.fig5:main",
+    "table5": "scenarios.reproduce.table5:main",
+    "fig16": "scenarios.reproduce.fig16:main",
+    "fig13": "scenarios.reproduce.fig13:main",
+    "fig15": "scenarios.reproduce.fig15:main",
 }
 """Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
 

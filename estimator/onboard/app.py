@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 
 from estimator.errors import ConfigError, PortError, RoverError
-from estimator.odometry import OdometryConfig
+from estimator.mapping.odometry import OdometryConfig
+from estimator.mapping.pipeline import Pipeline, PipelineConfig
 from estimator.onboard.config import WHEEL_NAMES, OnboardConfig, load_config
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
-from estimator.pipeline import Pipeline, PipelineConfig
 from estimator.protocols.samples import ScanLine, TiltSample
 
 log = logging.getLogger("rover-onboard")

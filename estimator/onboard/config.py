@@ -12,8 +12,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from estimator.alarms import AlarmConfig
 from estimator.errors import ConfigError
+from estimator.slip.alarms import AlarmConfig
 
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
 """Wheel names in the project's order."""

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from estimator.geometry.region import PAPER_REGION, Region
+from estimator.mapping.pipeline import LineResult
+from estimator.mapping.reconstruction import Reconstruction
 from estimator.onboard.controller import SWEEPS
-from estimator.pipeline import LineResult
 from estimator.protocols.samples import LRF_ROTATION_S, LRF_STEP_S
-from estimator.reconstruction import Reconstruction
-from estimator.region import PAPER_REGION, Region
 
 SUMMARY_FILE = "summary.json"
 """Name of the summary in the output folder."""

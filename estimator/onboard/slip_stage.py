@@ -1,7 +1,7 @@
 """The onboard travel/slip stage and stuck-risk alarms: standing lines in, per-line travel/slip/alarms out.
 
 The onboard program keeps the reference sweep's line results; from the first moving line it runs
-estimator.travel.TravelStage on every moving line (device time only, its own config) and writes
+estimator.slip.travel.TravelStage on every moving line (device time only, its own config) and writes
 ``travel_moving.npz``: one row per moving line (travel estimate with sigma and reason, commanded
 travel and speed, slip with sigma and reason) and one row per alarm (time, level, value, threshold).
 """
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.alarms import Alarm, Level
-from estimator.matching import TravelEstimate
+from estimator.mapping.pipeline import LineResult
 from estimator.onboard.config import OnboardConfig
-from estimator.pipeline import LineResult
-from estimator.slip import SlipEstimate, SlipFilterConfig
-from estimator.travel import TravelConfig, TravelRecord, TravelStage
+from estimator.slip.alarms import Alarm, Level
+from estimator.slip.filter import SlipEstimate, SlipFilterConfig
+from estimator.slip.matching import TravelEstimate
+from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
 
 TRAVEL_FILE = "travel_moving.npz"
 """Per-line travel/slip records and alarms of the moving phase."""

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.attitude_sensor import (
+from bench.rotations import attitude_matrix, euler_from_matrix
+from bench.sensors.attitude import (
     AttitudeErrorConfig,
     AttitudeSensorConfig,
     AttitudeSensorModel,
 )
-from bench.rotations import attitude_matrix, euler_from_matrix
 from estimator.errors import ConfigError
 from tests.bench.sensor_standin import StandInTruth, scripted_pose
 

@@ -9,10 +9,10 @@ import tomllib
 import numpy as np
 import pytest
 
-from bench.attitude_sensor import AttitudeErrorConfig
-from bench.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
-from bench.hil import PaceConfig, PacedLoop, onboard_tables, to_toml
-from bench.tilt_motor import TiltMotor, TiltMotorConfig
+from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
+from bench.hil.loop import PaceConfig, PacedLoop, onboard_tables, to_toml
+from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
+from bench.sensors.attitude import AttitudeErrorConfig
 from bench.world import World, WorldConfig
 from estimator.onboard.config import config_from_dict
 from estimator.protocols.samples import ScanLine

@@ -6,8 +6,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bench.lrf import LRF_TOO_NEAR_MM, LrfConfig, LrfModel, encode_ranges
-from bench.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
+from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
+from bench.sensors.lrf import LRF_TOO_NEAR_MM, LrfConfig, LrfModel, encode_ranges
 from estimator.errors import ConfigError
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM
 from tests.bench.sensor_standin import StandInWorld, scripted_pose

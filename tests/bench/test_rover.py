@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bench.rotations import attitude_from_matrix, attitude_matrix
-from bench.rover import RoverBuild
+from bench.rover.build import RoverBuild
 from bench.world import World, WorldConfig
 from estimator.errors import ConfigError
 from estimator.protocols.samples import WheelSample

@@ -4,8 +4,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bench.terrain import make_terrain, terrain_kinds
-from bench.terrain_kinds import SANDBOX_M, ramp_board
+from bench.terrain.heightfield import make_terrain, terrain_kinds
+from bench.terrain.kinds import SANDBOX_M, ramp_board
 from estimator.errors import ConfigError
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.tilt_motor import Hold, MoveTo, TiltMotor, TiltMotorConfig, hold_plan, sweep_plan
+from bench.rover.tilt_motor import Hold, MoveTo, TiltMotor, TiltMotorConfig, hold_plan, sweep_plan
 from estimator.errors import ConfigError
 from estimator.protocols.samples import TiltSample
 

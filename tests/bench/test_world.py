@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from bench.drive import SlipProfile
-from bench.rover import RoverBuild
+from bench.rover.build import RoverBuild
+from bench.rover.drive import SlipProfile
 from bench.world import Disturbance, World, WorldConfig
 from estimator.errors import ConfigError
 from estimator.protocols.samples import WheelSample

@@ -16,9 +16,9 @@ from estimator.protocols.motors import (
 )
 from estimator.protocols.slcan import CanFrame
 from firmware_sim.backends import ConstantAmu, IdealTilt, IdealWheels, ManualClock, ScriptedLrf
-from firmware_sim.can_bus import CanBus
+from firmware_sim.can.bus import CanBus
+from firmware_sim.can.motors import TiltMotorDriver, WheelDriver, device_time_ms
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
-from firmware_sim.motors import TiltMotorDriver, WheelDriver, device_time_ms
 
 
 class Recorder:

@@ -10,7 +10,7 @@ from hokuyolx import HokuyoLX
 from firmware_sim.backends import ScriptedLrf, ScriptedLrfConfig
 from firmware_sim.pacer import Pacer
 from firmware_sim.ports import PtyPort, TcpServer
-from firmware_sim.scip_sensor import ScipSensor
+from firmware_sim.scip.sensor import ScipSensor
 
 
 @pytest.fixture

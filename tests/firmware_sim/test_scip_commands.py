@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from firmware_sim.backends import ManualClock, ScriptedLrf
-from firmware_sim.scip_sensor import ScipSensor, ScipSensorConfig
+from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
 
 
 def make(boot_counter_ms: int = 0):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from scenarios import registry
-from scenarios.cli import main
+from scenarios.cli.main import main
 from scenarios.registry import resolve, scenario_names
 
 CALLS: list[dict] = []

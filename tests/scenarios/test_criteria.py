@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios.criteria import Criterion, CriterionResult, evaluate_all
+from scenarios.format.criteria import Criterion, CriterionResult, evaluate_all
 
 
 @pytest.mark.parametrize(("op", "value", "measured", "passed"), [

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios.loader import ScenarioFileError, load_scenario, loads_scenario
+from scenarios.format.loader import ScenarioFileError, load_scenario, loads_scenario
+from scenarios.format.schema import RoverConfig, Scenario, SlipConfig, TerrainConfig, TiltConfig
 from scenarios.registry import list_scenarios, scenario_names
-from scenarios.schema import RoverConfig, Scenario, SlipConfig, TerrainConfig, TiltConfig
 
 MINIMAL = """
 [scenario]
@@ -266,8 +266,9 @@ def test_nod_plan_loads_and_needs_two_angles(tmp_path):
 
 
 def test_nod_tilt_plan_goes_back_and_forth_for_the_whole_drive(tmp_path):
-    from bench.tilt_motor import TiltMotor, TiltMotorConfig
-    from scenarios.setup_world import tilt_plan, timeline_of
+    from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
+    from scenarios.format.timeline import timeline_of
+    from scenarios.runners.setup_world import tilt_plan
 
     scn = load_scenario(write(tmp_path, '[tilt]\nplan = "nod"\nstart_deg = 35\nend_deg = 50\n'))
     scn = dataclasses.replace(scn, duration_s=10.0)

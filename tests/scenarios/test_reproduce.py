@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenarios import reproduce_fig5, reproduce_fig9, reproduce_table3
-from scenarios.reproduce_common import within_10mm
-from scenarios.reproduce_table3 import CASES, Table3Config
+from scenarios.reproduce import fig5, fig9, table3
+from scenarios.reproduce.common import within_10mm
+from scenarios.reproduce.table3 import CASES, Table3Config
 
 
 def _args(**kw):
@@ -18,7 +18,7 @@ def _args(**kw):
 
 @pytest.fixture(scope="module")
 def table3_one_seed():
-    return reproduce_table3.main(_args(seeds=1))
+    return table3.main(_args(seeds=1))
 
 
 def test_table3_json_shape(table3_one_seed):
@@ -57,7 +57,7 @@ def test_table3_error_free_points_are_the_truth(table3_one_seed):
 
 def test_table3_same_seed_same_numbers():
     cfg = Table3Config(seeds=1, bounds_deg=(2.0,), tilt_from_deg=55.0, tilt_to_deg=45.0)
-    a, b = reproduce_table3.compute(cfg), reproduce_table3.compute(cfg)
+    a, b = table3.compute(cfg), table3.compute(cfg)
     assert a["tables"] == b["tables"]
 
 
@@ -80,23 +80,23 @@ def _fake_fig9(unc1, comp1, unc2, comp2):
 
 
 def test_fig9_checks_follow_the_limits():
-    assert all(reproduce_fig9.checks_of(_fake_fig9(280.0, 18.0, 47.0, 22.0)["fig9"]).values())
-    checks = reproduce_fig9.checks_of(_fake_fig9(140.0, 26.0, 47.0, 22.0)["fig9"])
+    assert all(fig9.checks_of(_fake_fig9(280.0, 18.0, 47.0, 22.0)["fig9"]).values())
+    checks = fig9.checks_of(_fake_fig9(140.0, 26.0, 47.0, 22.0)["fig9"])
     assert not checks["exp1_compensated_le_25mm"] and not checks["exp1_uncompensated_ge_150mm"]
     assert checks["exp2_compensated_le_25mm"]
 
 
 def test_fig9_chart_and_tables(tmp_path):
     fake = _fake_fig9(280.0, 18.0, 47.0, 22.0)
-    fig, table4 = reproduce_fig9.tables_text(fake)
+    fig, table4 = fig9.tables_text(fake)
     assert "exp1" in fig and "paper run2" in table4
-    path = reproduce_fig9.write_chart(fake, tmp_path)
+    path = fig9.write_chart(fake, tmp_path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5000
 
 
 @pytest.mark.slow
 def test_fig9_one_seed_has_the_papers_character():
-    r = reproduce_fig9.run(1)
+    r = fig9.run(1)
     for exp in ("exp1", "exp2"):
         assert r["fig9"][exp]["compensated_mm"] < r["fig9"][exp]["uncompensated_mm"]
         assert set(r["fig9"][exp]) >= {"uncompensated_mm", "compensated_mm", "uncompensated_std_mm",
@@ -106,7 +106,7 @@ def test_fig9_one_seed_has_the_papers_character():
 
 
 def test_fig5_short_run(tmp_path):
-    r = reproduce_fig5.run(1, tmp_path, duration_s=2.0)
+    r = fig5.run(1, tmp_path, duration_s=2.0)
     json.dumps(r)
     comp, unc = r["fig5"]["compensated"], r["fig5"]["uncompensated"]
     assert comp["n"] == unc["n"] > 1000
@@ -119,12 +119,12 @@ def test_fig5_short_run(tmp_path):
 
 def test_fig5_surface_height_is_the_terrain():
     # the start-level frame turned by yaw 90 deg: level X = 1 is world Y = 1 (world = level @ rot + origin)
-    from bench.terrain import make_terrain
-    from estimator.frames import level_from_rover
+    from bench.terrain.heightfield import make_terrain
+    from estimator.geometry.frames import level_from_rover
     terrain = make_terrain("undulating", 3)
     rot = level_from_rover(0.0, 0.0, np.pi / 2).T
     origin = np.array([0.2, 0.0, 0.05])
-    z = reproduce_fig5.surface_height(terrain, np.array([[1.0, 0.0], [0.0, 2.0]]), rot, origin)
+    z = fig5.surface_height(terrain, np.array([[1.0, 0.0], [0.0, 2.0]]), rot, origin)
     expected = terrain.height_at(np.array([0.2, -1.8]), np.array([1.0, 0.0])) - 0.05
     assert z == pytest.approx(expected, abs=1e-12)
     assert np.ptp(terrain.height_at(np.linspace(-1, 1, 50), np.full(50, 2.0))) > 0.005  # not flat

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios import reproduce_fig13, reproduce_fig15, reproduce_slip_common
 from scenarios.registry import get_reproduction
+from scenarios.reproduce import fig13, fig15, slip_common
 
 
 @pytest.fixture(scope="module")
 def fig15_tiny():
-    return reproduce_fig15.compute(n_terrains=1, n_lines=6, source="synthetic")
+    return fig15.compute(n_terrains=1, n_lines=6, source="synthetic")
 
 
 def test_fig15_json_shape(fig15_tiny):
@@ -38,9 +38,9 @@ def test_fig15_common_lines_are_valid_for_every_method(fig15_tiny):
 
 def test_unknown_source_is_named():
     with pytest.raises(ConfigError, match="synthetic"):
-        reproduce_fig15.compute(n_terrains=1, source="moon")
+        fig15.compute(n_terrains=1, source="moon")
     with pytest.raises(ConfigError, match="bench"):
-        reproduce_fig13.compute(n_terrains=1, source="moon")
+        fig13.compute(n_terrains=1, source="moon")
 
 
 def test_fig15_dense_beats_the_feature_matchers(fig15_tiny):
@@ -50,17 +50,17 @@ def test_fig15_dense_beats_the_feature_matchers(fig15_tiny):
 
 
 def test_fig13_synthetic_json_shape_and_m2_grows_with_tilt():
-    r = reproduce_fig13.compute(n_terrains=1, n_lines=3, source="synthetic")
+    r = fig13.compute(n_terrains=1, n_lines=3, source="synthetic")
     json.dumps(r)
     assert r["source"] == "synthetic"
     assert set(r["fig13"]) == {"F1M2", "best"}
-    assert set(r["fig13"]["best"]) == {str(t) for t in reproduce_fig13.TILTS_DEG}
+    assert set(r["fig13"]["best"]) == {str(t) for t in fig13.TILTS_DEG}
     assert r["checks"]["F1M2 error grows with the tilt (mean of the 3 farthest > 3 nearest)"]
 
 
 @pytest.mark.slow
 def test_fig13_on_the_bench_two_tilts():
-    r = reproduce_fig13.compute(n_terrains=1, source="bench", tilts_deg=(40, 70))
+    r = fig13.compute(n_terrains=1, source="bench", tilts_deg=(40, 70))
     json.dumps(r, allow_nan=False)
     assert r["source"] == "bench" and r["tilts_deg"] == [40, 70]
     assert r["lines_per_tilt"] >= 30  # 2 s of driving, one line per 50 ms, less the first
@@ -70,22 +70,22 @@ def test_fig13_on_the_bench_two_tilts():
 
 
 def test_registered():
-    assert get_reproduction("fig13") is reproduce_fig13.main
-    assert get_reproduction("fig15") is reproduce_fig15.main
+    assert get_reproduction("fig13") is fig13.main
+    assert get_reproduction("fig15") is fig15.main
 
 
 def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
     asked = []
-    monkeypatch.setattr(reproduce_fig15, "compute",
+    monkeypatch.setattr(fig15, "compute",
                         lambda n_terrains, source: asked.append(source) or _fake_fig15())
-    r = reproduce_fig15.main(argparse.Namespace(json=None, out=str(tmp_path), seeds=1))
+    r = fig15.main(argparse.Namespace(json=None, out=str(tmp_path), seeds=1))
     assert r["passed"] is False and (tmp_path / "fig15.png").stat().st_size > 1000
-    reproduce_fig15.main(argparse.Namespace(json=None, out=None, seeds=1, source="synthetic"))
+    fig15.main(argparse.Namespace(json=None, out=None, seeds=1, source="synthetic"))
     assert asked == ["bench", "synthetic"]  # the bench unless args.source says otherwise
 
 
 def _fake_fig15():
-    per_n = {str(n): [1.0 + n, 0.5] for n in reproduce_fig15.FEATURE_COUNTS}
+    per_n = {str(n): [1.0 + n, 0.5] for n in fig15.FEATURE_COUNTS}
     fig = {k: dict(per_n) for k in ("F1M1", "F1M2", "F2M1", "F2M2", "best")}
     common = {k: [1.0, 0.5] for k in fig}
     return {"fig15": fig, "common_10_features": common, "checks": {"x": False}, "source": "synthetic"}
@@ -93,14 +93,14 @@ def _fake_fig15():
 
 @pytest.mark.slow
 def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
-    run = reproduce_fig15.fixed_tilt_run(50.0, 0.3, 3, 1.0)
-    rm = reproduce_fig15.terrain_map(run)
-    base = reproduce_slip_common.standing_base(run.ref, run.rover)
+    run = fig15.fixed_tilt_run(50.0, 0.3, 3, 1.0)
+    rm = fig15.terrain_map(run)
+    base = slip_common.standing_base(run.ref, run.rover)
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-2.0, 2.0, 300), rng.uniform(0.5, 4.0, 300)
     want = run.terrain.height_at(x + base["x"], y + base["y"]) - base["z"]
     diff = np.abs(rm.height(x, y) - want)  # the grid re-gridded at 1 cm: exact but on rock flanks
     assert np.median(diff) < 2e-4 and diff.max() < 0.01
-    errs = reproduce_slip_common.bench_travel_errors_mm({"best": reproduce_fig15.get_matcher("dense")},
+    errs = slip_common.bench_travel_errors_mm({"best": fig15.get_matcher("dense")},
                                                         run, refmap=rm)["best"]
     assert errs.size == len(run.moving) - 1 and np.isfinite(errs).any()

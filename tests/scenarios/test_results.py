@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios.criteria import Criterion, evaluate_all
-from scenarios.results import RunResult, dumps, junit_xml, read_result, to_jsonable, write_junit
+from scenarios.format.criteria import Criterion, evaluate_all
+from scenarios.judging.results import RunResult, dumps, junit_xml, read_result, to_jsonable, write_junit
 
 
 def strict_load(text: str):

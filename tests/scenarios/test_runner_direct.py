@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from scenarios.cli import main
-from scenarios.loader import load_scenario, loads_scenario
-from scenarios.runner_direct import run
+from scenarios.cli.main import main
+from scenarios.format.loader import load_scenario, loads_scenario
+from scenarios.runners.direct import run
 
 SHORT = """
 [scenario]

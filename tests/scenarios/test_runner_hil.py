@@ -7,10 +7,10 @@ import threading
 
 import pytest
 
-from scenarios.criteria import evaluate_all
-from scenarios.loader import load_scenario
-from scenarios.runner_direct import run as run_direct
-from scenarios.runner_hil import run as run_hil
+from scenarios.format.criteria import evaluate_all
+from scenarios.format.loader import load_scenario
+from scenarios.runners.direct import run as run_direct
+from scenarios.runners.hil import run as run_hil
 
 
 @pytest.fixture(autouse=True)

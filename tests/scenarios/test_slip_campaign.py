@@ -5,7 +5,13 @@ from __future__ import annotations
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios.runner_slip import _passing, _spread, no_slip_campaign, no_slip_scenario, slip_ramp_sweep
+from scenarios.campaigns.slip import (
+    _passing,
+    _spread,
+    no_slip_campaign,
+    no_slip_scenario,
+    slip_ramp_sweep,
+)
 
 
 def test_no_slip_scenario_has_no_slip_and_its_own_terrain():

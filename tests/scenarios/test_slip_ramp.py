@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenarios.criteria import evaluate_all
-from scenarios.loader import load_scenario
-from scenarios.runner_direct import run
+from scenarios.format.criteria import evaluate_all
+from scenarios.format.loader import load_scenario
+from scenarios.runners.direct import run
 
 
 @pytest.fixture(scope="module")

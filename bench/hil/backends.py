@@ -1,0 +1,139 @@
+"""The bench's device backends: firmware_sim's backend protocols implemented over the PyBullet world.
+
+- LRF: the scan lines the LrfModel casts (routed here from the world's outbox by ``take``).
+- AMU: the true attitude at the asked time (pose history, exact between physics steps) plus the
+  attitude sensor's configured error (AttitudeErrorModel, one draw per sample or per scan line).
+- Tilt: CAN commands move the bench's TiltMotor (clamped to its limits); the status reads its angle.
+- Wheels: CAN speed commands set the drive's commanded speed (mean of the fitted wheels); the
+  encoders are the world's (they count the commanded rolling, whatever the slip).
+
+Every method takes ``lock``: the HIL loop steps the world under the same lock, while commands
+arrive on the ports' threads.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+
+import numpy as np
+
+from bench.rotations import euler_from_matrix
+from bench.rover.dims import WHEEL_NAMES
+from bench.rover.tilt_motor import TiltMotor
+from bench.sensors.attitude import AttitudeErrorConfig, AttitudeErrorModel
+from estimator.protocols.samples import AttitudeSample, ScanLine
+
+
+class BenchLrf:
+    """LrfBackend over the LrfModel's lines."""
+
+    def __init__(self, world: object, lock: threading.RLock, history: int = 64) -> None:
+        self.world = world
+        self.lock = lock
+        self._lines: deque[ScanLine] = deque(maxlen=history)
+
+    def take(self, samples: list) -> list:
+        """Keep the ScanLines of a drained outbox; return the other samples."""
+        rest = []
+        for s in samples:
+            if isinstance(s, ScanLine):
+                with self.lock:
+                    self._lines.append(s)
+            else:
+                rest.append(s)
+        return rest
+
+    def now_s(self) -> float:
+        """Simulated time."""
+        with self.lock:
+            return self.world.clock.t_s
+
+    def latest_scan(self) -> ScanLine | None:
+        """Newest complete line."""
+        with self.lock:
+            return self._lines[-1] if self._lines else None
+
+    def scans_after(self, t_s: float) -> list[ScanLine]:
+        """Complete lines newer than t_s, oldest first."""
+        with self.lock:
+            return [line for line in self._lines if line.t_s > t_s]
+
+
+class BenchAmu:
+    """AmuBackend: true attitude at t (pose history) with the configured sensor error."""
+
+    def __init__(self, world: object, error: AttitudeErrorConfig, lock: threading.RLock,
+                 rate_dt_s: float = 1.0 / 240.0) -> None:
+        self.world = world
+        self.lock = lock
+        self.rate_dt_s = rate_dt_s
+        self._errors = AttitudeErrorModel(error, 0.0)
+
+    def now_s(self) -> float:
+        """Simulated time."""
+        with self.lock:
+            return self.world.clock.t_s
+
+    def attitude_at(self, t_s: float) -> AttitudeSample:
+        """What the sensor reports for t_s (Euler-angle rates by a backward difference)."""
+        with self.lock:
+            times = np.array([max(t_s - self.rate_dt_s, 0.0), t_s])
+            _, rot = self.world.rover_pose_at(times)
+            before, true = euler_from_matrix(rot)
+            error = self._errors.error_rad(t_s)
+        dt = times[1] - times[0]
+        delta = true - before
+        delta[2] = (delta[2] + math.pi) % (2 * math.pi) - math.pi
+        rates = delta / dt if dt > 0 else np.zeros(3)
+        measured = true + error
+        measured[2] = (measured[2] + math.pi) % (2 * math.pi) - math.pi
+        return AttitudeSample(float(t_s), *measured.tolist(), *rates.tolist())
+
+
+class BenchTilt:
+    """TiltBackend over the bench's TiltMotor."""
+
+    def __init__(self, world: object, motor: TiltMotor, lock: threading.RLock) -> None:
+        self.world = world
+        self.motor = motor
+        self.lock = lock
+        self.commands = 0
+
+    def command(self, target_deg: float, rate_deg_s: float) -> None:
+        """Move towards target_deg at rate_deg_s, both clamped to the motor's limits."""
+        cfg = self.motor.config
+        target = min(max(float(target_deg), cfg.min_deg), cfg.max_deg)
+        rate = min(abs(float(rate_deg_s)), cfg.rate_deg_s) or cfg.rate_deg_s
+        with self.lock:
+            self.motor.command(target, rate)
+            self.commands += 1
+
+    def angle_deg(self) -> float:
+        """True tilt angle now."""
+        with self.lock:
+            return float(self.motor.tilt_at(self.world.clock.t_s))
+
+
+class BenchWheels:
+    """WheelBackend: commanded rim speeds drive the world's rover; encoders from the world."""
+
+    def __init__(self, world: object, lock: threading.RLock) -> None:
+        self.world = world
+        self.lock = lock
+        self.fitted = tuple(name in world.config.build.wheels for name in WHEEL_NAMES)
+        self._speed = [0.0] * len(WHEEL_NAMES)
+
+    def set_speed(self, wheel: int, m_s: float) -> None:
+        """Commanded rim speed of one wheel; the drive follows the mean of the fitted wheels."""
+        with self.lock:
+            self._speed[wheel] = float(m_s)
+            speeds = [v for v, fitted in zip(self._speed, self.fitted, strict=True) if fitted]
+            self.world.drive.speed_m_s = min(max(sum(speeds) / len(speeds), 0.0), 0.2)
+
+    def encoder_counts(self, wheel: int) -> int:
+        """Encoder counter of one wheel (0 for a wheel that is not fitted)."""
+        with self.lock:
+            count = self.world.encoders.counts_at(self.world.clock.t_s)[wheel]
+        return 0 if count is None else int(count)

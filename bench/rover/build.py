@@ -1,0 +1,190 @@
+"""The rover as a PyBullet multibody: chassis, mast mass, four driven wheels (or three and a stub).
+
+Geometry (paper Table 2): tread 0.54 m, wheel base 0.8 m, wheel diameter 0.182 m. The wheels are
+spheres of the wheel radius for the contact (robust rolling on a triangle mesh; width is not
+modelled), on revolute joints about the rover's -X axis (positive rate drives forward) with
+velocity motors, in the order front-left, front-right, rear-left, rear-right. The mast (tilt
+motor and LRF, 1.48 m above the front axle) is a fixed link above the front axle, which puts the
+centre of mass ahead of the middle. The three-wheel build of Experiment 2 replaces the
+front-left wheel with a fixed low-friction skid whose bottom is ``stub_drop_m`` (4 cm) higher in
+the body, so that corner rests lower and contact physics lean the rover to the left and nose
+down. Attitude always comes from the contacts; the rover is dropped just above the terrain and
+settles.
+
+The rover frame (docs/conventions.md) is a fixed offset from the chassis base frame: the point
+a wheel radius below the middle of the front axle (the front-wheel contact centre on level
+ground); the three-wheel build keeps the same nominal point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from scipy.spatial.transform import Rotation
+
+from bench.rotations import attitude_matrix, matrix_from_quat
+from bench.rover.dims import TREAD_M, WHEEL_BASE_M, WHEEL_NAMES, WHEEL_RADIUS_M, WHEEL_XY_M
+from bench.terrain.heightfield import Terrain
+from estimator.errors import ConfigError
+
+CHASSIS_HALF_M = (0.2, 0.5, 0.04)
+"""Half extents of the chassis box (X, Y, Z)."""
+CHASSIS_ABOVE_HUB_M = 0.06
+"""Height of the chassis box centre (the base frame) above the wheel hubs."""
+BASE_FROM_ROVER_M = np.array([0.0, WHEEL_BASE_M / 2, -(CHASSIS_ABOVE_HUB_M + WHEEL_RADIUS_M)])
+"""The rover frame origin in the base frame (rotation: identity)."""
+MAST_CENTRE_M = (0.0, WHEEL_BASE_M / 2, 0.45)
+"""Centre of the mast's mass box in the base frame."""
+
+
+def _positive(name: str, value: object) -> float:
+    """Check a positive number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ConfigError(f"RoverBuild: {name}={value!r} must be a positive number")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class RoverBuild:
+    """Which wheels are fitted, masses and friction of the rover."""
+
+    wheels: tuple[str, ...] = WHEEL_NAMES
+    chassis_mass_kg: float = 16.0
+    mast_mass_kg: float = 5.0
+    wheel_mass_kg: float = 1.5
+    wheel_friction: float = 1.2
+    stub_drop_m: float = 0.04
+    stub_friction: float = 0.3
+    motor_torque_nm: float = 30.0
+
+    def __post_init__(self) -> None:
+        unknown = [w for w in self.wheels if w not in WHEEL_NAMES]
+        if unknown or len(set(self.wheels)) != len(self.wheels) or len(self.wheels) < 3:
+            raise ConfigError(f"RoverBuild: wheels={self.wheels!r} must be 3 or 4 distinct names of "
+                              f"{', '.join(WHEEL_NAMES)}")
+        for name in ("chassis_mass_kg", "mast_mass_kg", "wheel_mass_kg", "wheel_friction",
+                     "stub_friction", "motor_torque_nm"):
+            _positive(name, getattr(self, name))
+        if not 0.0 <= self.stub_drop_m < WHEEL_RADIUS_M - 0.01:
+            raise ConfigError(f"RoverBuild: stub_drop_m={self.stub_drop_m!r} must be in "
+                              f"0..{WHEEL_RADIUS_M - 0.01}")
+
+    @classmethod
+    def three_wheel(cls, **kw: object) -> RoverBuild:
+        """Experiment 2: the front-left wheel removed, a skid at that corner."""
+        return cls(wheels=WHEEL_NAMES[1:], **kw)
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the whole rover."""
+        stubs = len(WHEEL_NAMES) - len(self.wheels)
+        return self.chassis_mass_kg + self.mast_mass_kg + self.wheel_mass_kg * len(self.wheels) + 0.3 * stubs
+
+
+def hub_in_base(name: str) -> tuple[float, float, float]:
+    """Position of a wheel hub in the base frame."""
+    x, y = WHEEL_XY_M[name]
+    return (x, y + WHEEL_BASE_M / 2, -CHASSIS_ABOVE_HUB_M)
+
+
+class Rover:
+    """The rover multibody in one PyBullet client."""
+
+    def __init__(self, client_id: int, build: RoverBuild, terrain: Terrain,
+                 start_xy: tuple[float, float] = (0.0, 0.0), yaw: float = 0.0, drop_m: float = 0.02) -> None:
+        self.client_id = client_id
+        self.build = build
+        self.body_id, self.wheel_joints = self._create()
+        self._place(terrain, start_xy, yaw, drop_m)
+
+    def _create(self) -> tuple[int, dict[str, int]]:
+        """Create the multibody; return its id and the joint index of each fitted wheel."""
+        cid, b = self.client_id, self.build
+        col = lambda **kw: p.createCollisionShape(physicsClientId=cid, **kw)  # noqa: E731
+        chassis = col(shapeType=p.GEOM_BOX, halfExtents=CHASSIS_HALF_M)
+        links = [(b.mast_mass_kg, -1, MAST_CENTRE_M, p.JOINT_FIXED, None)]
+        for name in WHEEL_NAMES:
+            if name in b.wheels:
+                shape = col(shapeType=p.GEOM_SPHERE, radius=WHEEL_RADIUS_M)
+                links.append((b.wheel_mass_kg, shape, hub_in_base(name), p.JOINT_REVOLUTE, name))
+            else:
+                shape = col(shapeType=p.GEOM_SPHERE, radius=WHEEL_RADIUS_M - b.stub_drop_m)
+                links.append((0.3, shape, hub_in_base(name), p.JOINT_FIXED, "stub"))
+        n = len(links)
+        body = p.createMultiBody(
+            baseMass=b.chassis_mass_kg, baseCollisionShapeIndex=chassis,
+            linkMasses=[lk[0] for lk in links], linkCollisionShapeIndices=[lk[1] for lk in links],
+            linkVisualShapeIndices=[-1] * n, linkPositions=[lk[2] for lk in links],
+            linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
+            linkJointTypes=[lk[3] for lk in links], linkJointAxis=[[-1, 0, 0]] * n, physicsClientId=cid)
+        joints = {lk[4]: i for i, lk in enumerate(links) if lk[3] == p.JOINT_REVOLUTE}
+        for i, lk in enumerate(links):
+            friction = b.wheel_friction if lk[4] in joints else b.stub_friction
+            p.changeDynamics(body, i, lateralFriction=friction, rollingFriction=0.0, spinningFriction=0.001,
+                             physicsClientId=cid)
+        self._joint_list = [joints[w] for w in WHEEL_NAMES if w in joints]
+        return body, joints
+
+    def _place(self, terrain: Terrain, start_xy: tuple[float, float], yaw: float, drop_m: float) -> None:
+        """Put the rover just above the terrain, rover origin over ``start_xy``, heading ``yaw``."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        ground = {}
+        ring = WHEEL_RADIUS_M * 0.6 * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
+        for name, (x, y) in WHEEL_XY_M.items():
+            wx = start_xy[0] + c * (x + ring[:, 0]) - s * (y + ring[:, 1])
+            wy = start_xy[1] + s * (x + ring[:, 0]) + c * (y + ring[:, 1])
+            ground[name] = float(np.max(terrain.height_at(wx, wy)))
+        front = (ground["front_left"] + ground["front_right"]) / 2
+        rear = (ground["rear_left"] + ground["rear_right"]) / 2
+        left = (ground["front_left"] + ground["rear_left"]) / 2
+        right = (ground["front_right"] + ground["rear_right"]) / 2
+        rot = attitude_matrix(np.arctan2(left - right, TREAD_M), np.arctan2(front - rear, WHEEL_BASE_M), yaw)
+        lift = max(ground.values()) - front if max(ground.values()) > front + 0.05 else 0.0
+        origin = np.array([start_xy[0], start_xy[1], front + drop_m + lift])
+        base = origin - rot @ BASE_FROM_ROVER_M
+        quat = Rotation.from_matrix(rot).as_quat()
+        p.resetBasePositionAndOrientation(self.body_id, base.tolist(), quat.tolist(),
+                                          physicsClientId=self.client_id)
+        self.hold()
+
+    def set_wheel_rates(self, rate_rad_s: float) -> None:
+        """Drive every fitted wheel joint at ``rate_rad_s`` (positive: forward)."""
+        n = len(self._joint_list)
+        p.setJointMotorControlArray(self.body_id, self._joint_list, p.VELOCITY_CONTROL,
+                                    targetVelocities=[rate_rad_s] * n,
+                                    forces=[self.build.motor_torque_nm] * n, physicsClientId=self.client_id)
+
+    def hold(self) -> None:
+        """Hold the wheels still (motors at zero rate)."""
+        self.set_wheel_rates(0.0)
+
+    def base_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Raw base (chassis) pose: position and quaternion (x, y, z, w)."""
+        return p.getBasePositionAndOrientation(self.body_id, physicsClientId=self.client_id)
+
+    def world_from_rover(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position (3,) and rotation (3, 3) of the rover frame in the world, now."""
+        pos, quat = self.base_pose()
+        rot = matrix_from_quat(np.asarray(quat))
+        return np.asarray(pos) + rot @ BASE_FROM_ROVER_M, rot
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Linear velocity of the rover frame origin and angular velocity of the body (world)."""
+        lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
+        rot = matrix_from_quat(np.asarray(self.base_pose()[1]))
+        return np.asarray(lin) + np.cross(ang, rot @ BASE_FROM_ROVER_M), np.asarray(ang)
+
+    def settle(self, max_s: float = 5.0, dt_s: float = 1 / 240, still_s: float = 0.3) -> float:
+        """Step the physics with the wheels held until the rover is at rest; return the time taken."""
+        self.hold()
+        still, steps = 0, 0
+        need = round(still_s / dt_s)
+        while steps * dt_s < max_s and still < need:
+            p.stepSimulation(physicsClientId=self.client_id)
+            steps += 1
+            lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
+            still = still + 1 if np.linalg.norm(lin) < 2e-3 and np.linalg.norm(ang) < 5e-3 else 0
+        return steps * dt_s

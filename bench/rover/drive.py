@@ -1,0 +1,116 @@
+"""Drive and slip model of the bench, and the wheel-encoder sensor.
+
+Slip model: the commanded speed v_cmd sets the commanded wheel rate omega = v_cmd / r. The motor
+shafts (and so the encoders) turn at omega: encoder counts integrate omega, whatever the slip.
+A prescribed slip profile s(t) (piecewise-linear table of (t_s, s)) says how much of that
+rolling the body must lose: the physics wheel joints (the wheel-soil contact) are driven at the
+rate that advances the body at (1 - s) v_cmd, corrected by a proportional servo on the measured
+body progress (the rover frame origin's travel along the rover's Y axis) against the target
+integral of (1 - s) v_cmd. The true slip ratio s = 1 - v_body / (omega r) therefore follows the
+profile: with s = 0 the body advances as far as the wheels roll, with s = 1 it stands still
+while the encoders keep counting.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.rover.dims import WHEEL_NAMES, WHEEL_RADIUS_M
+from estimator.errors import ConfigError
+from estimator.protocols.samples import WheelSample
+
+
+@dataclass(frozen=True)
+class SlipProfile:
+    """Piecewise-linear slip ratio s(t) from a table of (t_s, s); constant beyond its ends."""
+
+    points: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
+
+    def __post_init__(self) -> None:
+        pts = tuple(tuple(float(v) for v in pt) for pt in self.points)
+        if not pts or any(len(pt) != 2 for pt in pts):
+            raise ConfigError(f"SlipProfile: points={self.points!r} must be a non-empty table of (t_s, s)")
+        ts = [pt[0] for pt in pts]
+        if any(b <= a for a, b in itertools.pairwise(ts)):
+            raise ConfigError(f"SlipProfile: times {ts} must increase strictly")
+        bad = [pt[1] for pt in pts if not 0.0 <= pt[1] <= 1.0]
+        if bad:
+            raise ConfigError(f"SlipProfile: slip values {bad} must be in 0..1")
+        object.__setattr__(self, "points", pts)
+
+    def at(self, t_s: np.ndarray | float) -> np.ndarray:
+        """Slip ratio at time(s) ``t_s``."""
+        ts, ss = zip(*self.points, strict=True)
+        return np.interp(t_s, ts, ss)
+
+    def mean_advance(self, t0_s: float, t1_s: float, n: int = 64) -> float:
+        """Mean of (1 - s) over t0..t1 (trapezoidal)."""
+        t = np.linspace(t0_s, t1_s, n)
+        return float(np.mean(1.0 - self.at(t))) if t1_s > t0_s else float(1.0 - self.at(t0_s))
+
+
+class DriveController:
+    """Commanded speed, encoder shaft angle, and the slip servo on the physics wheel rate."""
+
+    def __init__(self, speed_m_s: float, slip: SlipProfile, gain_per_s: float = 2.0) -> None:
+        if not 0.0 <= speed_m_s <= 0.2:
+            raise ConfigError(f"DriveController: speed_m_s={speed_m_s!r} must be in 0..0.2")
+        self.speed_m_s = float(speed_m_s)
+        self.slip = slip
+        self.gain_per_s = gain_per_s
+        self.t_s = 0.0
+        self.commanded_travel_m = 0.0
+        self.target_travel_m = 0.0
+
+    @property
+    def omega_cmd(self) -> float:
+        """Commanded wheel (shaft) rate (rad/s)."""
+        return self.speed_m_s / WHEEL_RADIUS_M
+
+    def shaft_angle(self, t_s: float) -> float:
+        """Shaft rotation (rad) at ``t_s`` >= the last update (integral of the commanded rate)."""
+        return (self.commanded_travel_m + self.speed_m_s * (t_s - self.t_s)) / WHEEL_RADIUS_M
+
+    def update(self, t_s: float, travel_m: float) -> float:
+        """Advance the integrals to ``t_s``; return the physics wheel rate for the measured travel."""
+        dt = t_s - self.t_s
+        if dt > 0:
+            self.target_travel_m += self.speed_m_s * dt * self.slip.mean_advance(self.t_s, t_s, n=3)
+            self.commanded_travel_m += self.speed_m_s * dt
+            self.t_s = t_s
+        v = self.speed_m_s * (1.0 - float(self.slip.at(t_s)))
+        v += self.gain_per_s * (self.target_travel_m - travel_m)
+        return max(v, 0.0) / WHEEL_RADIUS_M
+
+
+class WheelEncoders:
+    """Built-in sensor: integer encoder counts of the fitted wheels at a fixed rate."""
+
+    def __init__(self, drive: DriveController, wheels: tuple[str, ...], rate_hz: float = 50.0,
+                 counts_per_rev: int = 4096) -> None:
+        if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) or counts_per_rev <= 0:
+            raise ConfigError(f"WheelEncoders: counts_per_rev={counts_per_rev!r} must be a positive integer")
+        if not 0 < rate_hz <= 1000:
+            raise ConfigError(f"WheelEncoders: rate_hz={rate_hz!r} must be in (0, 1000]")
+        self.drive = drive
+        self.fitted = tuple(w in wheels for w in WHEEL_NAMES)
+        self.period_s = 1.0 / rate_hz
+        self.counts_per_rev = counts_per_rev
+        self._next = 0
+
+    def counts_at(self, t_s: float) -> tuple[int | None, ...]:
+        """Counts of each wheel (None if missing) at ``t_s``."""
+        count = int(np.floor(self.drive.shaft_angle(t_s) / (2 * np.pi) * self.counts_per_rev))
+        return tuple(count if fitted else None for fitted in self.fitted)
+
+    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[WheelSample]:
+        """Samples for the ticks up to ``t_now_s`` not yet reported."""
+        out = []
+        while self._next * self.period_s <= t_now_s + 1e-9:
+            t = self._next * self.period_s
+            out.append(WheelSample(t_s=t, counts=self.counts_at(t)))
+            self._next += 1
+        return out

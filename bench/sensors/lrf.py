@@ -1,0 +1,191 @@
+"""Tilting LRF model (Hokuyo UXM-30LX-EW): one PyBullet rayTestBatch per 50 ms pan rotation.
+
+Step k of a line is measured at t_line + k * rotation_s * step_deg / 360 from the LRF pose at that
+time: the rover pose (world.rover_pose_at) and the tilt angle (TiltMotor.tilt_at) at each step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from operator import itemgetter
+
+import numpy as np
+import pybullet as p
+
+from bench.rover.tilt_motor import TiltMotor
+from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
+from estimator.errors import ConfigError
+from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM, ScanLine
+
+LRF_TOO_NEAR_MM = 2
+"""Error code the bench reports for a measured range below DMIN (any value < DMIN is an error code)."""
+_EPS_S = 1e-9
+_ID = itemgetter(0)
+_FRACTION = itemgetter(2)
+
+
+def _positive(name: str, value: object) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"LrfConfig.{name}={value!r}: must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class LrfConfig:
+    """Scan geometry, timing, mounting, range limits and noise of the LRF."""
+
+    steps: int = 761
+    first_step_deg: float = -95.0
+    step_deg: float = 0.25
+    rotation_s: float = 0.05
+    mount_height_m: float = 1.48
+    l_gap_m: float = 0.1015
+    max_range_m: float = 30.0
+    min_range_mm: int = LRF_DMIN_MM
+    range_noise_mm: float = 0.0
+    seed: int = 0
+    collision_filter_mask: int = -1
+    """Rays hit only bodies whose collision group ANDs with this mask (-1: all; e.g. exclude the rover)."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.steps, int) and self.steps >= 1):
+            raise ConfigError(f"LrfConfig.steps={self.steps!r}: must be an int >= 1")
+        for name in ("step_deg", "rotation_s", "mount_height_m", "max_range_m"):
+            _positive(name, getattr(self, name))
+        if self.steps * self.step_deg > 360.0:
+            raise ConfigError(
+                f"LrfConfig.steps={self.steps} x step_deg={self.step_deg}: must fit in one 360 deg turn"
+            )
+        if not (math.isfinite(self.l_gap_m) and self.l_gap_m >= 0):
+            raise ConfigError(f"LrfConfig.l_gap_m={self.l_gap_m!r}: must be a finite number >= 0")
+        if not (isinstance(self.min_range_mm, int) and 0 <= self.min_range_mm < self.max_range_m * 1000):
+            raise ConfigError(
+                f"LrfConfig.min_range_mm={self.min_range_mm!r}: must be an int in 0..max_range_m*1000"
+            )
+        if not (math.isfinite(self.range_noise_mm) and self.range_noise_mm >= 0):
+            raise ConfigError(f"LrfConfig.range_noise_mm={self.range_noise_mm!r}: must be >= 0")
+        for name in ("seed", "collision_filter_mask"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(f"LrfConfig.{name}={getattr(self, name)!r}: must be an int")
+
+    @property
+    def step_s(self) -> float:
+        """Time between two consecutive steps (rotation_s / 1440 for the UXM)."""
+        return self.rotation_s * self.step_deg / 360.0
+
+    @property
+    def last_step_offset_s(self) -> float:
+        """Time of the last step after step 0."""
+        return (self.steps - 1) * self.step_s
+
+
+@dataclass(frozen=True, eq=False)
+class LineRays:
+    """The rays of one scan line in the world: step times, tilt, origins, unit directions."""
+
+    t_line_s: float
+    t_steps_s: np.ndarray
+    tilt_deg: np.ndarray
+    origin: np.ndarray
+    direction: np.ndarray
+
+
+def ray_test(client_id: int, origin: np.ndarray, to: np.ndarray, mask: int = -1) -> tuple:
+    """One single-threaded rayTestBatch from origin (N,3) to to (N,3); PyBullet's result tuples."""
+    return p.rayTestBatch(origin, to, numThreads=1, collisionFilterMask=mask, physicsClientId=client_id)
+
+
+def results_to_arrays(results: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """rayTestBatch results to (body ids (N,) int, hit fractions (N,)): the fastest way measured."""
+    n = len(results)
+    ids = np.fromiter(map(_ID, results), dtype=np.int64, count=n)
+    fractions = np.fromiter(map(_FRACTION, results), dtype=float, count=n)
+    return ids, fractions
+
+
+def cast_rays(
+    client_id: int, origin: np.ndarray, to: np.ndarray, mask: int = -1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cast N rays in one batch; returns (body ids (N,), -1 for no hit, and hit fractions (N,))."""
+    return results_to_arrays(ray_test(client_id, origin, to, mask))
+
+
+def encode_ranges(range_m: np.ndarray, min_range_mm: int, max_range_m: float) -> np.ndarray:
+    """Ranges (NaN: no hit) to integer mm with the UXM's error codes for no echo and too near."""
+    valid = np.isfinite(range_m)
+    mm = np.rint(np.where(valid, range_m, 0.0) * 1000.0)
+    out = mm.astype(np.int32)
+    out[mm < min_range_mm] = LRF_TOO_NEAR_MM
+    out[~valid | (mm > max_range_m * 1000.0)] = LRF_NO_ECHO_MM
+    return out
+
+
+class LrfModel:
+    """The LRF as a bench sensor: update() returns the ScanLine whose last step time has passed."""
+
+    def __init__(self, config: LrfConfig | None, tilt_motor: TiltMotor) -> None:
+        self.config = config or LrfConfig()
+        self.tilt_motor = tilt_motor
+        self._pan_rad = pan_angles_rad(self.config.steps, self.config.first_step_deg, self.config.step_deg)
+        self._step_offsets_s = self.config.step_s * np.arange(self.config.steps)
+        self._rng = np.random.default_rng(self.config.seed)
+        self._t0_s: float | None = None
+        self._next_line = 0
+
+    @property
+    def lines_emitted(self) -> int:
+        """Number of scan lines produced so far."""
+        return self._next_line
+
+    def line_time(self, index: int) -> float:
+        """Time of step 0 of line ``index`` (an exact multiple of rotation_s from the start)."""
+        return (self._t0_s or 0.0) + index * self.config.rotation_s
+
+    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[ScanLine]:
+        """Cast every line whose last step time is <= t_now_s; start at t_prev_s on the first call."""
+        if self._t0_s is None:
+            self._t0_s = float(t_prev_s)
+        self.tilt_motor.start(t_prev_s)
+        self.tilt_motor.advance(t_now_s)
+        lines = []
+        while self.line_time(self._next_line) + self.config.last_step_offset_s <= t_now_s + _EPS_S:
+            lines.append(self.scan_line(world, self.line_time(self._next_line)))
+            self._next_line += 1
+        return lines
+
+    def line_rays(self, world: object, t_line_s: float) -> LineRays:
+        """World-frame rays of the line starting at t_line_s, each from the pose at its own step time."""
+        t_steps = t_line_s + self._step_offsets_s
+        pos, rot = world.rover_pose_at(t_steps)
+        tilt_deg = np.asarray(self.tilt_motor.tilt_at(t_steps), dtype=float)
+        origin_r, u_r = beams_rover(
+            np.deg2rad(tilt_deg), self._pan_rad, self.config.mount_height_m, self.config.l_gap_m
+        )
+        origin, u = beams_world(np.asarray(pos, float), np.asarray(rot, float), origin_r, u_r)
+        return LineRays(t_line_s, t_steps, tilt_deg, origin, u)
+
+    def measure(self, world: object, rays: LineRays) -> tuple[ScanLine, dict[str, np.ndarray]]:
+        """Cast the rays; return the ScanLine and the truth values of the line."""
+        cfg = self.config
+        to = rays.origin + cfg.max_range_m * rays.direction
+        ids, fractions = cast_rays(world.client_id, rays.origin, to, cfg.collision_filter_mask)
+        hit = ids >= 0
+        true_m = np.where(hit, fractions * cfg.max_range_m, np.nan)
+        noisy_m = true_m
+        if cfg.range_noise_mm > 0:
+            noisy_m = true_m + self._rng.normal(0.0, cfg.range_noise_mm * 1e-3, cfg.steps)
+        ranges_mm = encode_ranges(noisy_m, cfg.min_range_mm, cfg.max_range_m)
+        line = ScanLine(t_s=rays.t_line_s, ranges_mm=ranges_mm)
+        truth = {
+            "tilt_deg": rays.tilt_deg,
+            "hit_points_world": rays.origin + true_m[:, None] * rays.direction,
+            "body_ids": ids,
+            "range_true_m": true_m,
+        }
+        return line, truth
+
+    def scan_line(self, world: object, t_line_s: float) -> ScanLine:
+        """Measure one line at t_line_s and record its truth on channel 'lrf'."""
+        line, truth = self.measure(world, self.line_rays(world, t_line_s))
+        world.truth.record("lrf", t_line_s, **truth)
+        return line

@@ -1,0 +1,145 @@
+"""Scan-line geometry of the tilting LRF and attitude compensation (paper section 3.1, equation 1).
+
+Follows docs/conventions.md exactly: tilt axis parallel to rover X through a = (0, 0, h); optical
+axis d0 = (0, sin theta_L, -cos theta_L); pan rotation centre c = a + l_gap d0; step k looks at
+psi_k = (k - front_step) * step, positive to the left, u_k = cos psi_k d0 - sin psi_k x_hat;
+the measured point is p_k = c + r_k u_k.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from estimator.geometry.frames import apply, level_from_rover
+from estimator.protocols.samples import LRF_DMIN_MM, LRF_FRONT_STEP, LRF_STEPS, ScanLine
+
+
+@dataclass(frozen=True)
+class LrfGeometry:
+    """Mounting and scanning geometry of the LRF on the rover."""
+
+    mount_height_m: float = 1.48
+    l_gap_m: float = 0.1015
+    steps: int = LRF_STEPS
+    front_step: int = LRF_FRONT_STEP
+    step_deg: float = 0.25
+
+    def __post_init__(self) -> None:
+        _check_number("mount_height_m", self.mount_height_m, "a positive height in metres", lo=0.0)
+        _check_number("l_gap_m", self.l_gap_m, "a distance >= 0 in metres", lo=0.0, lo_open=False)
+        _check_number("step_deg", self.step_deg, "an angle in (0, 1] degrees", lo=0.0, hi=1.0)
+        if not isinstance(self.steps, int) or isinstance(self.steps, bool) or self.steps < 1:
+            raise ConfigError(f"LrfGeometry.steps={self.steps!r}: must be a positive integer")
+        if self.steps * self.step_deg > 360.0:
+            raise ConfigError(
+                f"LrfGeometry.steps={self.steps} x step_deg={self.step_deg}: must span at most 360 deg"
+            )
+        front = self.front_step
+        if not isinstance(front, int) or isinstance(front, bool) or not 0 <= front < self.steps:
+            raise ConfigError(f"LrfGeometry.front_step={front!r}: must be an integer in 0..{self.steps - 1}")
+
+    @property
+    def step_rad(self) -> float:
+        """Pan angle between two steps in radians."""
+        return math.radians(self.step_deg)
+
+    def pan_rad(self, steps: np.ndarray) -> np.ndarray:
+        """Pan angle psi_k of step numbers (positive to the rover's left)."""
+        return (np.asarray(steps, dtype=float) - self.front_step) * self.step_rad
+
+
+def _check_number(
+    name: str, value: object, allowed: str, lo: float, hi: float = math.inf, lo_open: bool = True
+) -> None:
+    """Raise ConfigError unless ``value`` is a finite number in the allowed interval."""
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if ok:
+        ok = (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        raise ConfigError(f"LrfGeometry.{name}={value!r}: must be {allowed}")
+
+
+DEFAULT_GEOMETRY = LrfGeometry()
+"""The UXM-30LX-EW on the paper's rover."""
+
+
+def rover_from_scan(
+    ranges_m: np.ndarray,
+    steps: np.ndarray,
+    tilt_rad: float | np.ndarray,
+    geometry: LrfGeometry = DEFAULT_GEOMETRY,
+) -> np.ndarray:
+    """Points (N,3) in the rover frame of ranges at step numbers; tilt is a scalar or one per range."""
+    r = np.asarray(ranges_m, dtype=float)
+    psi = geometry.pan_rad(steps)
+    tilt = np.broadcast_to(np.asarray(tilt_rad, dtype=float), r.shape)
+    st, ct = np.sin(tilt), np.cos(tilt)
+    cp, sp = np.cos(psi), np.sin(psi)
+    gap, h = geometry.l_gap_m, geometry.mount_height_m
+    out = np.empty((*r.shape, 3))
+    out[..., 0] = -r * sp
+    out[..., 1] = (gap + r * cp) * st
+    out[..., 2] = h - (gap + r * cp) * ct
+    return out
+
+
+def level_points(
+    points_rover: np.ndarray,
+    roll: float,
+    pitch: float,
+    yaw: float = 0.0,
+    pivot: np.ndarray | None = None,
+) -> np.ndarray:
+    """Attitude compensation (equation 1): rover-frame points (N,3) turned into the level frame.
+
+    ``pivot`` (a rover-frame point, default the origin) is the point the rotation turns about:
+    ``R (p - pivot) + pivot``.
+    """
+    rot = level_from_rover(roll, pitch, yaw)
+    if pivot is None:
+        return apply(rot, points_rover)
+    centre = np.asarray(pivot, dtype=float).reshape(3)
+    return apply(rot, np.asarray(points_rover, dtype=float) - centre) + centre
+
+
+@dataclass(frozen=True, eq=False)
+class ScanPoints:
+    """Valid points of one scan line in the rover frame and attitude-compensated, with the mask."""
+
+    uncompensated: np.ndarray
+    compensated: np.ndarray
+    valid: np.ndarray
+    steps: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+
+def valid_ranges(ranges_mm: np.ndarray) -> np.ndarray:
+    """Mask of ranges that are distances (values below LRF_DMIN_MM are error codes)."""
+    return np.asarray(ranges_mm) >= LRF_DMIN_MM
+
+
+def scan_line_points(
+    line: ScanLine,
+    tilt_rad: float | np.ndarray,
+    roll: float,
+    pitch: float,
+    yaw: float = 0.0,
+    geometry: LrfGeometry = DEFAULT_GEOMETRY,
+) -> ScanPoints:
+    """Points of a ScanLine with and without attitude compensation; tilt scalar or one per range."""
+    ranges_mm = np.asarray(line.ranges_mm)
+    valid = valid_ranges(ranges_mm)
+    steps = line.step_indices()[valid]
+    tilt = np.asarray(tilt_rad, dtype=float)
+    if tilt.ndim:
+        if tilt.shape != ranges_mm.shape:
+            raise ValueError(f"tilt_rad has shape {tilt.shape}, the line has {ranges_mm.shape} ranges")
+        tilt = tilt[valid]
+    rover = rover_from_scan(ranges_mm[valid] * 1e-3, steps, tilt, geometry)
+    return ScanPoints(rover, level_points(rover, roll, pitch, yaw), valid, steps)

@@ -1,0 +1,216 @@
+"""The onboard geometry pipeline: samples in (any interleaving), per-line results out.
+
+A scan line is processed once the attitude and tilt buffers cover its rotation window (and,
+when wheels are used, once odometry reaches past it, or wheel data is overdue by
+``wheel_wait_s`` of device time: the pose is then held and the result flagged). Lines wait in
+time order and are processed in time order. Both the compensated and the uncompensated points
+are kept, in the start-level frame (odometry position; yaw counted from the start).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from estimator.geometry.compensation import DEFAULT_GEOMETRY, LrfGeometry, scan_line_points
+from estimator.geometry.pairing import DEFAULT_TOLERANCE_S, Attitude, Pairing, line_window, step_times
+from estimator.geometry.region import PAPER_REGION, Region
+from estimator.mapping.odometry import Odometry, OdometryConfig, Pose
+from estimator.mapping.reconstruction import Reconstruction
+from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample, WheelSample
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Configuration of the onboard geometry pipeline."""
+
+    geometry: LrfGeometry = DEFAULT_GEOMETRY
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    average_attitude: bool = False
+    attitude_change_threshold_deg: float = 0.5
+    region: Region = PAPER_REGION
+    use_wheels: bool = True
+    wheel_wait_s: float = 0.25
+    tolerance_s: float = DEFAULT_TOLERANCE_S
+    buffer_samples: int = 4096
+    max_pending_lines: int = 200
+    max_results: int = 2000
+
+    def __post_init__(self) -> None:
+        for name, kind in (("geometry", LrfGeometry), ("odometry", OdometryConfig), ("region", Region)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(f"PipelineConfig.{name}={getattr(self, name)!r}: must be a {kind.__name__}")
+        for name in ("average_attitude", "use_wheels"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"PipelineConfig.{name}={getattr(self, name)!r}: must be true or false")
+        for name in ("attitude_change_threshold_deg", "wheel_wait_s", "tolerance_s"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise ConfigError(f"PipelineConfig.{name}={value!r}: must be a finite number >= 0")
+        for name in ("buffer_samples", "max_pending_lines", "max_results"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 2:
+                raise ConfigError(f"PipelineConfig.{name}={value!r}: must be an integer >= 2")
+
+
+@dataclass(frozen=True, eq=False)
+class LineResult:
+    """One processed scan line: its pairing, pose and points in the start-level frame."""
+
+    index: int
+    t_s: float
+    tilt_rad: float
+    attitude: Attitude
+    pose: Pose
+    points_compensated: np.ndarray
+    points_uncompensated: np.ndarray
+    steps: np.ndarray
+    valid: np.ndarray
+    attitude_changed: bool
+    pose_held: bool = False
+
+
+class Pipeline:
+    """Pairs, compensates and accumulates scan lines fed with decoded samples."""
+
+    def __init__(self, config: PipelineConfig | None = None) -> None:
+        self.config = config or PipelineConfig()
+        c = self.config
+        self.pairing = Pairing(c.buffer_samples, c.tolerance_s, c.average_attitude)
+        self.odometry = Odometry(c.odometry)
+        self.reconstruction = Reconstruction(c.region)
+        self.stats = {"lines": 0, "dropped_early": 0, "dropped_overflow": 0, "dropped_at_flush": 0,
+                      "results_overflow": 0, "wheels": 0}
+        self._lines: list[tuple[float, int, ScanLine]] = []
+        self._wheels: deque[WheelSample] = deque()
+        self._results: deque[LineResult] = deque()
+        self._seq = 0
+        self._latest_t = -math.inf
+        self._handlers = {AttitudeSample: self._add_attitude, TiltSample: self._add_tilt,
+                          WheelSample: self._add_wheel, ScanLine: self._add_line}
+
+    def add(self, sample: AttitudeSample | TiltSample | WheelSample | ScanLine) -> None:
+        """Feed one decoded sample; lines that became processable are processed."""
+        handler = self._handlers.get(type(sample))
+        if handler is None:
+            valid = sorted(t.__name__ for t in self._handlers)
+            raise TypeError(f"Pipeline.add got {type(sample).__name__}; valid sample types: {valid}")
+        handler(sample)
+        self._advance(final=False)
+
+    def flush(self) -> int:
+        """Process every line that can still be processed; return how many were."""
+        before = self.stats["lines"]
+        self._advance(final=True)
+        return self.stats["lines"] - before
+
+    def drain_results(self) -> list[LineResult]:
+        """The results produced since the last call, in processing order."""
+        out = list(self._results)
+        self._results.clear()
+        return out
+
+    @property
+    def pending_lines(self) -> int:
+        """Lines waiting for their attitude, tilt or wheel data."""
+        return len(self._lines)
+
+    def _add_attitude(self, sample: AttitudeSample) -> None:
+        self.pairing.add_attitude(sample)
+        self._latest_t = max(self._latest_t, sample.t_s)
+
+    def _add_tilt(self, sample: TiltSample) -> None:
+        self.pairing.add_tilt(sample)
+        self._latest_t = max(self._latest_t, sample.t_s)
+
+    def _add_wheel(self, sample: WheelSample) -> None:
+        if self.config.use_wheels:
+            self._wheels.append(sample)
+
+    def _add_line(self, line: ScanLine) -> None:
+        bisect.insort(self._lines, (line.t_s, self._seq, line))
+        self._seq += 1
+        if len(self._lines) > self.config.max_pending_lines:
+            self._lines.pop(0)
+            self.stats["dropped_overflow"] += 1
+
+    def _advance(self, final: bool) -> None:
+        """Process ready wheel samples and lines, in time order, until one must wait."""
+        while True:
+            self._advance_wheels()
+            if not self._lines or not self._try_line(self._lines[0][2], final):
+                break
+            self._lines.pop(0)
+
+    def _advance_wheels(self) -> None:
+        """Integrate the wheel samples whose attitude is buffered."""
+        while self._wheels:
+            sample = self._wheels[0]
+            last = self.odometry.pose
+            t_mid = sample.t_s if last is None else 0.5 * (last.t_s + sample.t_s)
+            att = self.pairing.attitude_at(t_mid) or self.pairing.attitude_at(sample.t_s)
+            if att is None:
+                if not self.pairing.attitude.covers(sample.t_s) and self._before_attitude(sample.t_s):
+                    self._wheels.popleft()  # older than any attitude: can never be integrated
+                    continue
+                return
+            self.odometry.update(self._wheels.popleft(), att.pitch, att.yaw)
+            self.stats["wheels"] += 1
+
+    def _before_attitude(self, t_s: float) -> bool:
+        first = self.pairing.attitude.t_first
+        return first is not None and t_s < first - self.pairing.attitude.tolerance_s
+
+    def _try_line(self, line: ScanLine, final: bool) -> bool:
+        """Process the line if it can be; True when it is done with (processed or dropped)."""
+        if self.pairing.too_late(line):
+            self.stats["dropped_early"] += 1
+            return True
+        if not self.pairing.covers(line):
+            if final:
+                self.stats["dropped_at_flush"] += 1
+            return final
+        t1 = line_window(line)[1]
+        held = False
+        if self.config.use_wheels:
+            pose = self.odometry.pose
+            if pose is None or pose.t_s < t1:
+                if not (final or self._latest_t - t1 > self.config.wheel_wait_s):
+                    return False
+                held = True
+        self._process(line, held)
+        return True
+
+    def _line_pose(self, t_s: float, yaw: float) -> Pose:
+        """Pose of the rover at t_s (held at the latest, or the start, when odometry lags)."""
+        self.odometry.start(t_s, yaw)
+        if not self.config.use_wheels:
+            return Pose(t_s, yaw=self.odometry.relative_yaw(yaw))
+        return self.odometry.pose_at(t_s) or self.odometry.pose
+
+    def _process(self, line: ScanLine, held: bool) -> None:
+        """Pair, compensate, place and accumulate one line."""
+        t0, t1 = line_window(line)
+        attitude = self.pairing.line_attitude(line)
+        tilt = self.pairing.line_tilt(line)
+        threshold = math.radians(self.config.attitude_change_threshold_deg)
+        changed = bool(self.pairing.attitude_changed(t0, t1, threshold))
+        pose = self._line_pose(0.5 * (t0 + t1), attitude.yaw)
+        yaw_rel = self.odometry.relative_yaw(attitude.yaw)
+        pts = scan_line_points(line, tilt, attitude.roll, attitude.pitch, yaw_rel, self.config.geometry)
+        offset = np.asarray(pose.position)
+        comp, unc = pts.compensated + offset, pts.uncompensated + offset
+        index = self.reconstruction.add(comp, unc, step_times(line)[pts.valid])
+        mean_tilt = float(np.mean(tilt)) if len(tilt) else float(self.pairing.tilt_at(t0))
+        result = LineResult(index, line.t_s, mean_tilt, attitude, pose, comp, unc,
+                            pts.steps, pts.valid, changed, held)
+        if len(self._results) >= self.config.max_results:
+            self._results.popleft()
+            self.stats["results_overflow"] += 1
+        self._results.append(result)
+        self.stats["lines"] += 1

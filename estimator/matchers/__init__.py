@@ -1,1 +1,0 @@
-"""Scan-line matchers (registered by name in estimator.matching)."""

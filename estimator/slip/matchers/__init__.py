@@ -1,0 +1,1 @@
+"""Scan-line matchers (registered by name in estimator.slip.matching)."""

@@ -1,0 +1,208 @@
+"""The project's matcher: all points, coarse search in Y, robust Gauss-Newton on y, z, attitude, priors."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.errors import ConfigError, NoEstimate
+from estimator.slip.matching import Matcher, MatchPrior, search_range
+from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
+
+_N_PARAMS = 5
+"""Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""
+
+
+@dataclass(frozen=True)
+class DenseConfig:
+    """Settings of the dense matcher (the common MatchConfig fields plus its own)."""
+
+    attitude_error_deg: float = 1.0
+    tilt_error_deg: float = 0.1
+    prior_error_m: float = 0.2
+    min_points: int = 40
+    min_coverage: float = 0.5
+    limit_m: float = 30.0
+    coarse_step_m: float = 0.01
+    coarse_points: int = 160
+    truncate_m: float = 0.05
+    starts: int = 2
+    coarse_yaws: int = 1
+    iterations: int = 8
+    robust_scale_m: float = 0.01
+    z_prior_sigma_m: float = 0.002
+    effective_points: float = 50.0
+    sigma_floor_m: float = 0.001
+    sigma_inflation: float = 1.5
+    map_height_error_m: float = 0.0005
+    """Reference-map height error shared by a line's points: sigma_y gains it / the RMS slope along Y."""
+    degenerate_sigma_m: float = 0.01
+    smooth_points: int = 9
+    min_contrast: float = 0.4
+
+    def __post_init__(self) -> None:
+        for name, v in self.__dict__.items():
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"DenseConfig.{name}={v!r}: must be a finite number >= 0")
+        positive = ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m", "z_prior_sigma_m",
+                    "effective_points")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be > 0")
+        for name in ("coarse_points", "coarse_yaws", "starts", "iterations"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
+        if not 0 < self.min_coverage <= 1:
+            raise ConfigError(f"DenseConfig.min_coverage={self.min_coverage!r}: must be in (0, 1]")
+
+
+def _rotation(a: float, b: float, g: float) -> np.ndarray:
+    """Correction Rz(g) Ry(b) Rx(a): yaw, roll, pitch corrections of the line."""
+    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    return np.array([
+        [cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa],
+        [sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa],
+        [-sb, cb * sa, cb * ca],
+    ])
+
+
+class DenseMatcher(Matcher):
+    """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with priors."""
+
+    name = "dense"
+
+    def __init__(self, config: DenseConfig | None = None) -> None:
+        super().__init__(config or DenseConfig())
+
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+        pts = smooth_line(pts, self.config.smooth_points)
+        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
+        starts = self._coarse(pts, refmap, prior)
+        sols = [s for s in (self._refine(pts, refmap, prior, st, z_prior) for st in starts) if s is not None]
+        if not sols:
+            raise NoEstimate("refinement left too few points on the reference map")
+        s2 = min(s[0][2] for s in sols)
+        best = min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
+        _, theta, sigma_formal, sigma = best
+        if sigma_formal > self.config.degenerate_sigma_m:
+            raise NoEstimate(
+                f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)"
+            )
+        return float(theta[0]), float(sigma), float(theta[1])
+
+    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
+        """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""
+        cfg = self.config
+        lo, hi = search_range(pts, prior, cfg)
+        ys = np.arange(lo, hi + 0.5 * cfg.coarse_step_m, cfg.coarse_step_m)
+        sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
+        span = math.radians(cfg.attitude_error_deg) if cfg.coarse_yaws > 1 else 0.0
+        yaws = span * np.linspace(-1.0, 1.0, cfg.coarse_yaws)
+        costs, offsets = zip(*(self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws), strict=True)
+        costs, offsets = np.array(costs), np.array(offsets)
+        k_yaw = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=0)
+        cols = np.arange(ys.size)
+        cost, offset = costs[k_yaw, cols], offsets[k_yaw, cols]
+        if not np.isfinite(cost).any():
+            raise NoEstimate("line falls outside the reference map over the whole search range")
+        fin = cost[np.isfinite(cost)]
+        self.last_contrast = float((np.median(fin) - fin.min()) / max(fin.min(), 1e-6))
+        if self.last_contrast < cfg.min_contrast:
+            raise NoEstimate(
+                f"degenerate terrain: too little relief along Y (cost contrast {self.last_contrast:.2f})"
+            )
+        return [(ys[k], -offset[k], yaws[k_yaw[k]]) for k in _minima(cost, cfg.starts)]
+
+    def _coarse_cost(self, sub, ys, yaw, refmap, prior):
+        """Truncated-L1 cost and fitted offset per shift for one yaw correction."""
+        cfg = self.config
+        sx = sub[:, 0] - yaw * sub[:, 1]
+        sy = sub[:, 1] + yaw * sub[:, 0]
+        h = refmap.height(sx[None, :] + prior.x_m, sy[None, :] + ys[:, None])
+        r = sub[None, :, 2] - h
+        w = np.isfinite(r)
+        r0 = np.where(w, r, 0.0)
+        x = np.broadcast_to(sx[None, :], r.shape) * w
+        s0, s1, s2 = w.sum(1), x.sum(1), (x * x).sum(1)
+        t0, t1 = r0.sum(1), (x * r0).sum(1)
+        det = s0 * s2 - s1 * s1
+        ok = (s0 >= 0.5 * len(sub)) & (det > 1e-9)
+        det = np.where(ok, det, 1.0)
+        a = (s2 * t0 - s1 * t1) / det
+        b = (s0 * t1 - s1 * t0) / det
+        e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sx[None, :]), cfg.truncate_m)
+        return np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf), a
+
+    def _refine(self, pts, refmap, prior, start, z_prior):
+        """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y) or None."""
+        cfg = self.config
+        s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
+        theta = np.array([start[0], start[1], 0.0, 0.0, start[2]])
+        centre = np.array([0.0, z_prior, 0.0, 0.0, 0.0])
+        inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
+        damping = np.diag(inv_var + 1e-3)
+        c = cfg.robust_scale_m
+        jac_t = np.empty((_N_PARAMS, len(pts)))
+        for _ in range(cfg.iterations):
+            q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
+            h, hx, hy, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
+            m = inside & np.isfinite(h)  # the gradient is finite wherever the height is (same grid nodes)
+            n = int(np.count_nonzero(m))
+            if n < cfg.min_points:
+                return None
+            r = q0[:, 2] + theta[1] - h
+            px, py, pz = q0.T
+            if n < len(pts):
+                r, hx, hy, px, py, pz = r[m], hx[m], hy[m], px[m], py[m], pz[m]
+            j = jac_t[:, :n]
+            np.negative(hy, out=j[0])
+            j[1] = 1.0
+            j[2] = py + hy * pz
+            j[3] = -px - hx * pz
+            j[4] = hx * py - hy * px
+            u = r / c
+            wgt = 1.0 / (1.0 + u * u)
+            w_sum = float(wgt.sum())
+            s2 = max(float(wgt @ (r * r)) / max(w_sum - _N_PARAMS, 1), 1e-8)
+            scale = min(1.0, cfg.effective_points / w_sum) / s2
+            jw = j * (scale * wgt)
+            a = jw @ j.T + damping
+            step = -np.linalg.solve(a, jw @ r + inv_var * (theta - centre))
+            theta = theta + step
+            if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5:
+                break
+        cov = np.linalg.inv(a)
+        sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
+        sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m,
+                           _map_sigma_m(hy, wgt, cfg.map_height_error_m))
+        q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
+        h, _, _, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
+        m = inside & np.isfinite(h)
+        if int(np.count_nonzero(m)) < cfg.min_points:
+            return None
+        r = (q0[:, 2] + theta[1] - h)[m]
+        u = r / c
+        wgt = 1.0 / (1.0 + u * u)
+        s2 = max(float(wgt @ (r * r)) / max(float(wgt.sum()) - _N_PARAMS, 1), 1e-8)
+        data = float(np.log1p(u * u).mean()) * c * c * cfg.effective_points
+        cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
+        return cost, theta, sigma_formal, sigma
+
+
+def _map_sigma_m(hy: np.ndarray, wgt: np.ndarray, height_error_m: float) -> float:
+    """Y error a shared map height error causes: height error / weighted RMS slope along Y."""
+    if height_error_m <= 0:
+        return 0.0
+    slope = math.sqrt(float((wgt * hy * hy).sum() / max(float(wgt.sum()), 1e-12)))
+    return height_error_m / max(slope, 1e-3)
+
+
+def _minima(cost: np.ndarray, k: int) -> list[int]:
+    """Indices of up to k lowest local minima of a 1-D cost."""
+    c = np.where(np.isfinite(cost), cost, np.inf)
+    left = np.r_[np.inf, c[:-1]]
+    right = np.r_[c[1:], np.inf]
+    idx = np.flatnonzero((c <= left) & (c <= right) & np.isfinite(c))
+    return [int(i) for i in idx[np.argsort(c[idx])][:k]]

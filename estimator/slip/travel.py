@@ -1,0 +1,185 @@
+"""The onboard travel/slip stage (paper section 5): LineResults in, per-line travel, slip and alarms out.
+
+The standing lines become the reference map, in the standing rover's level frame (one mean
+attitude for the whole sweep: the rover stands still). Each moving line, in the level frame of the
+rover at its time (its odometry position removed), is matched against it with a registry matcher;
+the prior is the previous estimated position and the commanded travel since then (wheel
+odometry's ``travel_m`` differences: encoders count the shaft rotation, slip included). Equation 3
+gives the travel, the SlipFilter the slip ratio, StuckAlarm the alarms; equation 4 and the paper's
+spline are available over the stored records.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from estimator.geometry.compensation import level_points
+from estimator.mapping.pipeline import LineResult
+from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
+from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig, slip_eq4, spline_slip
+from estimator.slip.matching import MatchPrior, TravelEstimate, get_matcher
+from estimator.slip.refmap import LevelLine, ReferenceMap, RefMapConfig
+
+
+@dataclass(frozen=True)
+class TravelConfig:
+    """Matcher by registry name (its config: None for its default), slip and alarm settings."""
+
+    matcher: str = "dense"
+    matcher_config: object | None = None
+    average_standing: bool = True
+    eq4_lines: int = 20
+    spline_knot_s: float = 2.0
+    """Knot spacing of the paper's quadratic spline smoothing (seconds of device time)."""
+    speed_window_s: float = 1.0
+    alarm_max_sigma: float = 0.15
+    """The alarms see the slip only once the filter's slip std is at most this (not its start transient)."""
+    refmap: RefMapConfig = field(default_factory=RefMapConfig)
+    slip_filter: SlipFilterConfig = field(
+        default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006, gate_sigma=3.0))
+    alarm: AlarmConfig = field(default_factory=AlarmConfig)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.matcher, str):
+            raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
+        if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
+            raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
+        for name in ("spline_knot_s", "speed_window_s", "alarm_max_sigma"):
+            s = getattr(self, name)
+            if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
+                raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
+        if not isinstance(self.average_standing, bool):
+            raise ConfigError(f"TravelConfig.average_standing={self.average_standing!r}: "
+                              "must be true or false")
+
+
+@dataclass(frozen=True)
+class TravelRecord:
+    """One moving line: its travel estimate, commanded travel and speed, slip and alarm changes."""
+
+    index: int
+    t_s: float
+    travel: TravelEstimate
+    d_cmd_m: float
+    v_cmd_mps: float
+    slip: SlipEstimate
+    alarms: tuple[Alarm, ...] = ()
+
+
+def level_line(result: LineResult, origin: np.ndarray,
+               attitude: tuple[float, float] | None = None) -> LevelLine:
+    """A LineResult as a refmap LevelLine about ``origin``; ``attitude`` (roll, pitch) re-levels it."""
+    pos = np.asarray(result.pose.position, dtype=float)
+    if attitude is None:
+        pts = result.points_compensated - pos
+        roll, pitch = result.attitude.roll, result.attitude.pitch
+    else:
+        roll, pitch = attitude
+        pts = level_points(result.points_uncompensated - pos, roll, pitch, result.pose.yaw)
+    pts = pts + (pos - origin)
+    return LevelLine(result.t_s, pts, result.tilt_rad, roll, pitch, result.pose.yaw,
+                     attitude_steady=not result.attitude_changed)
+
+
+def reference_map(standing: list[LineResult], config: TravelConfig) -> tuple[ReferenceMap, np.ndarray]:
+    """Reference map of the standing lines and its origin (the standing rover's mean position)."""
+    if not standing:
+        raise ConfigError("reference_map: no standing line to build the reference map from")
+    origin = np.mean([np.asarray(r.pose.position, dtype=float) for r in standing], axis=0)
+    att = None
+    if config.average_standing:
+        att = (float(np.mean([r.attitude.roll for r in standing])),
+               float(np.mean([r.attitude.pitch for r in standing])))
+    lines = [level_line(r, origin, att) for r in standing]
+    return ReferenceMap.from_lines(lines, config.refmap), origin
+
+
+class TravelStage:
+    """Per-line travel and slip of the moving rover against the standing reference map."""
+
+    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None) -> None:
+        self.config = config or TravelConfig()
+        self.matcher = get_matcher(self.config.matcher, self.config.matcher_config)
+        self.refmap, self.origin = reference_map(standing, self.config)
+        last = max(standing, key=lambda r: r.t_s)
+        self._y = 0.0
+        self._z = 0.0
+        self._x = 0.0
+        self._travel_cmd = last.pose.travel_m
+        self._t = last.t_s
+        self._cmd_since_valid = 0.0
+        self._cmd_hist: deque[tuple[float, float]] = deque()
+        self._fed = False
+        self.filter = SlipFilter(self.config.slip_filter)
+        self.alarm = StuckAlarm(self.config.alarm)
+        self.records: list[TravelRecord] = []
+
+    def update(self, result: LineResult) -> TravelRecord:
+        """Match one moving line and update the slip filter and the alarms."""
+        d_cmd = result.pose.travel_m - self._travel_cmd
+        v_cmd = self._commanded_speed(result.t_s, result.pose.travel_m)
+        self._travel_cmd, self._t = result.pose.travel_m, result.t_s
+        self._cmd_since_valid += d_cmd
+        line = level_line(result, np.asarray(result.pose.position, dtype=float))
+        x_odo = float(result.pose.position[0] - self.origin[0])
+        prior = MatchPrior(self._y, self._cmd_since_valid, x_odo, self._z)
+        est = self.matcher.match(line, self.refmap, prior)
+        if est.valid:
+            self._y, self._x = est.y_m, x_odo
+            self._z = est.z_m if math.isfinite(est.z_m) else self._z
+            est = TravelEstimate(est.t_s, est.y_m, est.d_m, est.sigma_m, True, "", est.z_m)
+        if v_cmd >= self.filter.config.v_min_mps or self._fed:
+            slip = self.filter.update(est, v_cmd)
+            self._fed = True
+        else:
+            slip = SlipEstimate(result.t_s, math.nan, math.nan, math.nan, math.nan, False,
+                                "commanded speed not known yet")
+        alarms = ()
+        if slip.valid and slip.sigma <= self.config.alarm_max_sigma:
+            alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma))
+        rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
+                           v_cmd, slip, alarms)
+        if est.valid:
+            self._cmd_since_valid = 0.0
+        self.records.append(rec)
+        return rec
+
+    def _commanded_speed(self, t_s: float, travel_m: float) -> float:
+        """Commanded speed over the last speed_window_s of odometry (encoder counts are coarse per line)."""
+        self._cmd_hist.append((t_s, travel_m))
+        while len(self._cmd_hist) > 2 and t_s - self._cmd_hist[1][0] >= self.config.speed_window_s:
+            self._cmd_hist.popleft()
+        t0, x0 = self._cmd_hist[0]
+        return (travel_m - x0) / (t_s - t0) if t_s > t0 else 0.0
+
+    def run(self, moving: list[LineResult]) -> list[TravelRecord]:
+        """Update with every moving line in time order; the new records."""
+        return [self.update(r) for r in sorted(moving, key=lambda r: r.t_s)]
+
+
+def eq4_series(records: list[TravelRecord], n: int) -> np.ndarray:
+    """Raw equation 4 slip per record over n + 1 lines (invalid lines count neither travel nor command)."""
+    d = np.array([r.travel.d_m if r.travel.valid else 0.0 for r in records])
+    c = np.array([r.d_cmd_m for r in records])
+    return slip_eq4(d, c, n)
+
+
+def travel_history(records: list[TravelRecord]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, cumulative estimated travel (NaN where invalid) and cumulative commanded travel."""
+    t = np.array([r.t_s for r in records])
+    d = np.array([r.travel.d_m if r.travel.valid else 0.0 for r in records])
+    ok = np.array([r.travel.valid for r in records])
+    cmd = np.cumsum([r.d_cmd_m for r in records])
+    return t, np.where(ok, np.cumsum(d), np.nan), cmd
+
+
+def spline_series(records: list[TravelRecord], knot_s: float = 2.0) -> np.ndarray:
+    """The paper's smoothing: quadratic spline of the travel history, slip against the commanded speed."""
+    t, x, _ = travel_history(records)
+    v = np.array([r.v_cmd_mps for r in records])
+    return spline_slip(t, x, v, knot_s)

@@ -1,0 +1,71 @@
+"""The AMU-3002A Lite on the CAN bus: silent until 0x050 01 01, then 0x041..0x043 at 50 Hz (simulated time).
+
+Assumed (AMU.md): 50 Hz, 6-byte frames, order 0x041, 0x042, 0x043 in one cycle, output only after start.
+"""
+
+from __future__ import annotations
+
+import math
+
+from estimator.protocols.amu import AmuAccel, amu_from_attitude, encode_amu
+from estimator.protocols.samples import AttitudeSample
+from estimator.protocols.slcan import CanFrame
+from firmware_sim.backends import AmuBackend
+from firmware_sim.can.bus import CanBus
+from firmware_sim.faults import CanFaults, CanFaultState
+
+COMMAND_ID = 0x050
+START = b"\x01\x01"
+STOP = b"\x00\x00"
+ANGLE_ID, RATE_ID, ACCEL_ID = 0x041, 0x042, 0x043
+PERIOD_S = 0.02
+"""50 Hz (assumed, the paper's figure)."""
+
+
+def amu_frames(sample: AttitudeSample) -> list[CanFrame]:
+    """The three frames of one cycle (AMU codec); accel = gravity in the sensor axes (assumed)."""
+    angles, rates = amu_from_attitude(sample)
+    g_fwd = math.sin(sample.pitch_rad)
+    g_right = -math.sin(sample.roll_rad) * math.cos(sample.pitch_rad)
+    g_down = math.cos(sample.roll_rad) * math.cos(sample.pitch_rad)
+    return [encode_amu(angles, clip=True), encode_amu(rates, clip=True),
+            encode_amu(AmuAccel(g_fwd, g_right, g_down), clip=True)]
+
+
+class AmuDevice:
+    """The attitude sensor as a CAN node."""
+
+    def __init__(self, bus: CanBus, backend: AmuBackend, faults: CanFaults | None = None,
+                 period_s: float = PERIOD_S) -> None:
+        self.bus = bus
+        self.backend = backend
+        self.period_s = period_s
+        self.faults = CanFaultState(faults or CanFaults())
+        self.running = False
+        self._next_s = 0.0
+        self.cycles = 0
+        bus.attach(self)
+
+    def on_frame(self, frame: CanFrame, now_s: float) -> None:
+        """React to the start/stop command; ignore everything else."""
+        if frame.arbitration_id != COMMAND_ID or frame.is_extended:
+            return
+        if frame.data == START and not self.running:
+            self.running, self._next_s = True, now_s
+        elif frame.data == STOP:
+            self.running = False
+
+    def tick(self, now_s: float) -> None:
+        """Send every cycle due up to now_s."""
+        while self.running and self._next_s <= now_s + 1e-9:
+            t = self._next_s
+            self._next_s += self.period_s
+            if self.faults.lose(t):
+                continue
+            self.cycles += 1
+            for frame in amu_frames(self.backend.attitude_at(t)):
+                self.bus.send(frame, t, sender=self)
+
+    def reboot(self) -> None:
+        """Power cycle: output stops until the next start command."""
+        self.running = False

@@ -1,0 +1,151 @@
+"""An emulated Lawicel (SLCAN) USB-CAN adapter: commands on a serial line, frames to and from a CanBus."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from estimator.protocols.slcan import (
+    BEL,
+    CR,
+    CanFrame,
+    SlcanCommand,
+    SlcanDeframer,
+    SlcanRejected,
+    encode_frame,
+)
+from firmware_sim.can.bus import CanBus
+
+VERSION = "1013"
+"""Answer to V (hardware 10, software 13)."""
+SW_VERSION = "1013"
+SERIAL_NUMBER = "RB01"
+
+
+class SlcanAdapter:
+    """The adapter on its serial line: one session (a serial port has no connections), one bus node."""
+
+    def __init__(self, bus: CanBus, require_bitrate: bool = True) -> None:
+        self.bus = bus
+        self.require_bitrate = require_bitrate
+        self._write: Callable[[bytes], None] = lambda data: None
+        self._deframer = SlcanDeframer("adapter")
+        self.bitrate: int | None = None
+        self.is_open = False
+        self.listen_only = False
+        self.timestamps = False
+        self.now_s = 0.0
+        self.rejected = 0
+        self.sent_to_host = 0
+        bus.attach(self)
+
+    # serial side
+    def connect(self, write: Callable[[bytes], None]) -> SlcanAdapter:
+        """SessionFactory of the adapter's port."""
+        self._write = write
+        return self
+
+    def close(self) -> None:
+        """The port closed."""
+        self._write = lambda data: None
+
+    def feed(self, data: bytes) -> None:
+        """Bytes from the host."""
+        with self.bus.lock:
+            for item in self._deframer.feed(data):
+                self._handle(item)
+
+    def _handle(self, item) -> None:
+        if isinstance(item, SlcanRejected):
+            self.rejected += 1
+            self._write(BEL)
+        elif isinstance(item, CanFrame):
+            self._transmit(item)
+        elif isinstance(item, SlcanCommand):
+            self._command(item)
+
+    def _transmit(self, frame: CanFrame) -> None:
+        if not self.is_open or self.listen_only:
+            self._write(BEL)
+            return
+        self._write(b"Z\r" if frame.is_extended else b"z\r")
+        self.bus.send(frame, self.now_s, sender=self)
+
+    def _command(self, cmd: SlcanCommand) -> None:
+        handler = _HANDLERS.get(cmd.code)
+        reply = handler(self, cmd) if handler is not None else BEL
+        self._write(reply)
+
+    def _noop(self, cmd: SlcanCommand) -> bytes:
+        return CR
+
+    def _set_bitrate(self, cmd: SlcanCommand) -> bytes:
+        if self.is_open:
+            return BEL
+        self.bitrate = cmd.bitrate()
+        return CR
+
+    def _set_btr(self, cmd: SlcanCommand) -> bytes:
+        if self.is_open:
+            return BEL
+        self.bitrate = -1  # custom BTR registers
+        return CR
+
+    def _open(self, listen_only: bool) -> bytes:
+        if self.is_open or (self.require_bitrate and self.bitrate is None):
+            return BEL
+        self.is_open, self.listen_only = True, listen_only
+        return CR
+
+    def _open_normal(self, cmd: SlcanCommand) -> bytes:
+        return self._open(False)
+
+    def _open_listen(self, cmd: SlcanCommand) -> bytes:
+        return self._open(True)
+
+    def _close_channel(self, cmd: SlcanCommand) -> bytes:
+        if not self.is_open:
+            return BEL
+        self.is_open = False
+        return CR
+
+    def _version(self, cmd: SlcanCommand) -> bytes:
+        return f"V{VERSION}".encode() + CR
+
+    def _sw_version(self, cmd: SlcanCommand) -> bytes:
+        return f"v{SW_VERSION}".encode() + CR
+
+    def _serial_number(self, cmd: SlcanCommand) -> bytes:
+        return f"N{SERIAL_NUMBER}".encode() + CR
+
+    def _flags(self, cmd: SlcanCommand) -> bytes:
+        return b"F00\r" if self.is_open else BEL
+
+    def _set_timestamps(self, cmd: SlcanCommand) -> bytes:
+        if self.is_open:
+            return BEL
+        self.timestamps = cmd.arg == "1"
+        return CR
+
+    # bus side
+    def on_frame(self, frame: CanFrame, now_s: float) -> None:
+        """A frame on the bus goes to the host while the channel is open."""
+        if not self.is_open:
+            return
+        line = encode_frame(frame)
+        if self.timestamps:
+            line = line[:-1] + f"{round(now_s * 1000) % 60000:04X}".encode() + CR
+        self.sent_to_host += 1
+        self._write(line)
+
+    def tick(self, now_s: float) -> None:
+        """Remember the simulated time (stamps host frames put on the bus)."""
+        self.now_s = now_s
+
+
+_HANDLERS: dict[str, Callable[[SlcanAdapter, SlcanCommand], bytes]] = {
+    "": SlcanAdapter._noop, "S": SlcanAdapter._set_bitrate, "s": SlcanAdapter._set_btr,
+    "O": SlcanAdapter._open_normal, "L": SlcanAdapter._open_listen, "C": SlcanAdapter._close_channel,
+    "V": SlcanAdapter._version, "v": SlcanAdapter._sw_version, "N": SlcanAdapter._serial_number,
+    "F": SlcanAdapter._flags, "Z": SlcanAdapter._set_timestamps,
+}
+"""Lawicel command letter -> handler (answers CR, BEL or a text line)."""

@@ -1,0 +1,188 @@
+"""The UXM-30LX-EW emulator: the sensor's shared state (laser, timer) and the session of each connection."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from estimator.errors import ConfigError
+from estimator.protocols.samples import ScanLine
+from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, encode_scan_reply
+from firmware_sim.backends import LrfBackend
+from firmware_sim.faults import ScipFaults, ScipFaultState
+from firmware_sim.scip.data import scan_values
+
+
+@dataclass(frozen=True)
+class ScipSensorConfig:
+    """What the sensor says about itself (UXM-30LX-EW values of SCIP.md) and how its counter starts."""
+
+    model: str = "UXM-30LX-EW(Hokuyo Automatic Co.,Ltd.)"
+    serial: str = "H0909106"
+    vendor: str = "Hokuyo Automatic Co.,Ltd."
+    product: str = "SOKUIKI Sensor Tough-URG UXM-30LX-EW"
+    firmware: str = "0.3.01(11/Mar./2010)"
+    dmin_mm: int = 100
+    dmax_mm: int = 100000
+    ares: int = 1440
+    amin: int = 0
+    amax: int = 760
+    afrt: int = 380
+    scan_rpm: int = 1200
+    mesm: str = "STANDARD(max:100000[mm])"
+    sbps: str = "USB Full Speed"
+    boot_counter_ms: int = 0
+    bitrate: int = 115200
+    reboot_window_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("model", "serial", "vendor", "product", "firmware", "mesm", "sbps"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value.isascii() or "\n" in value:
+                raise ConfigError(f"ScipSensorConfig.{name}={value!r}: must be one line of ASCII text")
+        if not 0 <= self.amin <= self.afrt <= self.amax <= 9999:
+            raise ConfigError(f"ScipSensorConfig amin/afrt/amax={self.amin}/{self.afrt}/{self.amax}: "
+                              "need 0 <= amin <= afrt <= amax <= 9999")
+        if not 0 <= self.boot_counter_ms < TIMESTAMP_MOD:
+            raise ConfigError(f"ScipSensorConfig.boot_counter_ms={self.boot_counter_ms!r}: "
+                              "allowed 0..2**24-1")
+        if self.reboot_window_s <= 0:
+            raise ConfigError(f"ScipSensorConfig.reboot_window_s={self.reboot_window_s!r}: must be > 0")
+
+    def rules(self) -> CommandRules:
+        """The command parser's limits for this sensor."""
+        return CommandRules(amin=self.amin, amax=self.amax, bitrates=UXM_RULES.bitrates)
+
+
+@dataclass
+class Stream:
+    """One MD/MS/ME request being served."""
+
+    command: object
+    after_s: float
+    remaining: int | None
+    skip: int
+    countdown: int = 0
+
+
+class ScipSensor:
+    """One emulated sensor; any number of endpoints (TCP, pty) connect sessions to it."""
+
+    def __init__(self, backend: LrfBackend, config: ScipSensorConfig | None = None,
+                 faults: ScipFaults | None = None) -> None:
+        self.backend = backend
+        self.config = config or ScipSensorConfig()
+        self.rules = self.config.rules()
+        self.faults = ScipFaultState(faults or ScipFaults())
+        self.lock = threading.RLock()
+        self.sessions: list = []
+        self.laser_on = False
+        self.laser_on_s = 0.0
+        self.abnormal = False
+        self.reboots = 0
+        self.motor_speed = 0
+        self.high_sensitivity = 0
+        self.bitrate = self.config.bitrate
+        self._timer_zero_ms = -self.config.boot_counter_ms
+        self._last_scan_s = float("-inf")
+
+    def now_s(self) -> float:
+        """The sensor's idea of now: the backend's simulated time."""
+        return self.backend.now_s()
+
+    def counter_ms(self, t_s: float) -> int:
+        """The sensor's 24-bit millisecond counter at simulated time t_s."""
+        return (round(t_s * 1000.0) - self._timer_zero_ms) % TIMESTAMP_MOD
+
+    def connect(self, write: Callable[[bytes], None], serial: bool = True):
+        """A new session for a connection (the endpoint's SessionFactory)."""
+        from firmware_sim.scip.session import ScipSession
+
+        session = ScipSession(self, write, serial=serial)
+        with self.lock:
+            self.sessions.append(session)
+        return session
+
+    def tcp_factory(self) -> Callable:
+        """SessionFactory for a TCP endpoint (no serial bit rate there)."""
+        return lambda write: self.connect(write, serial=False)
+
+    def drop(self, session) -> None:
+        """Forget a closed session."""
+        with self.lock:
+            if session in self.sessions:
+                self.sessions.remove(session)
+
+    def set_laser(self, on: bool) -> None:
+        """Light or darken the laser; darkening stops every stream."""
+        with self.lock:
+            if on and not self.laser_on:
+                self.laser_on_s = self.now_s()
+            self.laser_on = on
+            if not on:
+                for s in self.sessions:
+                    s.stop_stream()
+
+    def reset_timer(self) -> None:
+        """Set the millisecond counter to zero now (RS, RT, reboot)."""
+        self._timer_zero_ms = round(self.now_s() * 1000.0)
+
+    def reboot(self) -> None:
+        """Reboot: laser off, streams stop, timer, speed, sensitivity and bit rate to defaults."""
+        with self.lock:
+            self.set_laser(False)
+            self.reset_timer()
+            self.motor_speed = self.high_sensitivity = 0
+            self.bitrate = self.config.bitrate
+            self.abnormal = False
+            self.reboots += 1
+            for s in self.sessions:
+                s.reset()
+
+    def tick(self, now_s: float) -> None:
+        """Deliver every scan line completed since the last tick to the sessions that wait for one."""
+        with self.lock:
+            if not self.laser_on:
+                self._last_scan_s = max(self._last_scan_s, now_s - 1.0)
+                return
+            for scan in self.backend.scans_after(self._last_scan_s):
+                self._last_scan_s = max(self._last_scan_s, scan.t_s)
+                if scan.t_s < self.laser_on_s:
+                    continue
+                for s in list(self.sessions):
+                    s.on_scan(scan)
+
+    def latest_lit_scan(self) -> ScanLine | None:
+        """The newest scan measured with the laser on, or None."""
+        scan = self.backend.latest_scan()
+        if scan is None or not self.laser_on or scan.t_s < self.laser_on_s:
+            return None
+        return scan
+
+    def scan_bytes(self, command, scan: ScanLine, remaining: int = 0) -> bytes:
+        """Encoded reply carrying one scan (MD: with the remaining count), with the data faults applied."""
+        ranges, intensities = scan_values(scan, command)
+        reply = encode_scan_reply(command, self.counter_ms(scan.t_s), ranges, intensities, remaining)
+        return self.faults.corrupt(reply)
+
+    def pp_items(self) -> list[tuple[str, str]]:
+        """PP keys and values."""
+        c = self.config
+        return [("MODL", c.model), ("DMIN", str(c.dmin_mm)), ("DMAX", str(c.dmax_mm)),
+                ("ARES", str(c.ares)), ("AMIN", str(c.amin)), ("AMAX", str(c.amax)),
+                ("AFRT", str(c.afrt)), ("SCAN", str(c.scan_rpm))]
+
+    def vv_items(self) -> list[tuple[str, str]]:
+        """VV keys and values."""
+        c = self.config
+        return [("VEND", c.vendor), ("PROD", c.product), ("FIRM", c.firmware), ("PROT", "SCIP 2.0"),
+                ("SERI", c.serial)]
+
+    def ii_items(self) -> list[tuple[str, str]]:
+        """II keys and values (TIME: six hex digits of the counter now)."""
+        c = self.config
+        stat = "Sensor is in abnormal state." if self.abnormal else "Sensor works well."
+        return [("MODL", c.model), ("LASR", "ON" if self.laser_on else "OFF"),
+                ("SCSP", f"Initial({c.scan_rpm}[rpm])"), ("MESM", c.mesm), ("SBPS", c.sbps),
+                ("TIME", f"{self.counter_ms(self.now_s()):06X}"), ("STAT", stat)]

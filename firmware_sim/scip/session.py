@@ -1,0 +1,211 @@
+"""One connection to the SCIP emulator: line assembly, command dispatch, its own stream and modes."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+from estimator.protocols.samples import ScanLine
+from estimator.protocols.scip import (
+    CommandDeframer,
+    ScipCommandError,
+    encode_kv_reply,
+    encode_reply,
+    encode_timestamp,
+    parse_command,
+    with_checksum,
+)
+from firmware_sim.scip.sensor import ScipSensor, Stream
+
+log = logging.getLogger(__name__)
+
+MAX_LINE_BYTES = 256
+"""A longer line is refused whole by the deframer, unanswered (the buffer stays bounded)."""
+
+
+class ScipSession:
+    """State of one host connection (stream, time-adjust mode, reboot arming)."""
+
+    def __init__(self, sensor: ScipSensor, write: Callable[[bytes], None], serial: bool = True) -> None:
+        self.sensor = sensor
+        self._write = write
+        self.serial = serial
+        self._deframer = CommandDeframer(max_line=MAX_LINE_BYTES)
+        self.stream: Stream | None = None
+        self.pending_gets: list[object] = []
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the power-on state of a session."""
+        self.time_adjust = False
+        self.rb_armed_s: float | None = None
+        self.stop_stream()
+
+    def stop_stream(self) -> None:
+        """End the stream and forget waiting GD requests."""
+        self.stream = None
+        self.pending_gets = []
+
+    def close(self) -> None:
+        """The connection went away."""
+        self.sensor.drop(self)
+
+    def feed(self, data: bytes) -> None:
+        """Bytes from the host; every complete line (LF or CR) is answered."""
+        with self.sensor.lock:
+            for line in self._deframer.feed(data):
+                self._handle(line)
+
+    def _reply(self, echo: bytes, status: str, lines: list[bytes] | None = None) -> None:
+        self._write(encode_reply(echo, status, lines or []))
+
+    def _handle(self, line: bytes) -> None:
+        if self.sensor.abnormal and not line.startswith(b"RB"):
+            self._reply(line, "0L")
+            return
+        try:
+            command = parse_command(line, self.sensor.rules)
+        except ScipCommandError as exc:
+            self._reply(line, exc.status)
+            return
+        handler = getattr(self, f"_do_{command.NAME.lower()}")
+        handler(line, command)
+
+    # information
+    def _do_vv(self, line: bytes, command) -> None:
+        self._write(encode_kv_reply(line, self.sensor.vv_items()))
+
+    def _do_pp(self, line: bytes, command) -> None:
+        self._write(encode_kv_reply(line, self.sensor.pp_items()))
+
+    def _do_ii(self, line: bytes, command) -> None:
+        self._write(encode_kv_reply(line, self.sensor.ii_items()))
+
+    # laser and resets
+    def _do_bm(self, line: bytes, command) -> None:
+        if self.sensor.faults.faults.laser_malfunction:
+            status = "01"
+        elif self.sensor.laser_on:
+            status = "02"
+        else:
+            self.sensor.set_laser(True)
+            status = "00"
+        self._reply(line, status)
+
+    def _do_qt(self, line: bytes, command) -> None:
+        self.sensor.set_laser(False)
+        self._reply(line, "00")
+
+    def _do_rs(self, line: bytes, command) -> None:
+        self.sensor.set_laser(False)
+        self.sensor.reset_timer()
+        self.sensor.motor_speed = self.sensor.high_sensitivity = 0
+        self.sensor.bitrate = self.sensor.config.bitrate
+        self._reply(line, "00")
+
+    def _do_rt(self, line: bytes, command) -> None:
+        self.sensor.set_laser(False)
+        self.sensor.reset_timer()
+        self.sensor.high_sensitivity = 0
+        self._reply(line, "00")
+
+    def _do_rb(self, line: bytes, command) -> None:
+        now = self.sensor.now_s()
+        if self.rb_armed_s is not None and now - self.rb_armed_s <= self.sensor.config.reboot_window_s:
+            self._reply(line, "00")
+            self.sensor.reboot()
+            return
+        self.rb_armed_s = now
+        self._reply(line, "01")
+
+    # settings
+    def _do_tm(self, line: bytes, command) -> None:
+        code = command.code
+        if code == 0:
+            status = "02" if self.time_adjust else "00"
+            self.time_adjust = True
+        elif code == 2:
+            status = "00" if self.time_adjust else "03"
+            self.time_adjust = False
+        elif not self.time_adjust:
+            status = "04"
+        else:
+            stamp = with_checksum(encode_timestamp(self.sensor.counter_ms(self.sensor.now_s())))
+            self._reply(line, "00", [stamp])
+            return
+        self._reply(line, status)
+
+    def _do_ss(self, line: bytes, command) -> None:
+        if not self.serial:
+            status = "04"
+        elif command.bitrate == self.sensor.bitrate:
+            status = "03"
+        else:
+            self.sensor.bitrate = command.bitrate
+            status = "00"
+        self._reply(line, status)
+
+    def _do_cr(self, line: bytes, command) -> None:
+        self._reply(line, "04")
+
+    def _do_hs(self, line: bytes, command) -> None:
+        if command.high == self.sensor.high_sensitivity:
+            status = "02"
+        else:
+            self.sensor.high_sensitivity = command.high
+            status = "00"
+        self._reply(line, status)
+
+    # scans
+    def _do_gd(self, line: bytes, command) -> None:
+        if not self.sensor.laser_on or self.time_adjust:
+            self._reply(line, "10")
+            return
+        scan = self.sensor.latest_lit_scan()
+        if scan is None:
+            self.pending_gets.append(command)
+        else:
+            self._write(self.sensor.scan_bytes(command, scan))
+
+    _do_gs = _do_gd
+    _do_ge = _do_gd
+
+    def _do_md(self, line: bytes, command) -> None:
+        if self.time_adjust:
+            self._reply(line, "10")
+            return
+        self.sensor.set_laser(True)
+        self._reply(line, "00")
+        self.stream = Stream(command, after_s=self.sensor.now_s(),
+                             remaining=command.scans or None, skip=command.skip)
+
+    _do_ms = _do_md
+    _do_me = _do_md
+
+    def on_scan(self, scan: ScanLine) -> None:
+        """A new scan line exists: answer waiting GDs, stream it if due."""
+        for command in self.pending_gets:
+            self._write(self.sensor.scan_bytes(command, scan))
+        self.pending_gets = []
+        stream = self.stream
+        if stream is None or scan.t_s < stream.after_s:
+            return
+        if stream.countdown > 0:
+            stream.countdown -= 1
+            return
+        stream.countdown = stream.skip
+        self._stream_one(stream, scan)
+
+    def _stream_one(self, stream: Stream, scan: ScanLine) -> None:
+        remaining = 0 if stream.remaining is None else stream.remaining - 1
+        if stream.remaining is not None:
+            stream.remaining -= 1
+            if stream.remaining <= 0:
+                self.stream = None
+        faults = self.sensor.faults
+        if faults.drop():
+            return
+        if faults.unstable_now():
+            self._reply(stream.command.echo(remaining), "0M")
+            return
+        self._write(self.sensor.scan_bytes(stream.command, scan, remaining))

@@ -1,0 +1,1 @@
+"""Campaigns: many runs of a scenario (seeds, parameters), summarised."""

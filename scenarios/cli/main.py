@@ -1,0 +1,233 @@
+"""The ``rover-bench`` command: list, check, run and reproduce scenarios.
+
+Exit codes of ``run``: 0 every criterion passed, 1 a criterion failed, 2 bad input (nothing ran),
+3 the runner raised (result.json is still written, with passed=false and the error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from estimator.errors import ConfigError
+from scenarios.format.criteria import evaluate_all
+from scenarios.format.loader import load_scenario
+from scenarios.format.schema import MODES, Scenario
+from scenarios.judging.results import RESULT_FILE, RunResult, dumps, write_junit
+from scenarios.registry import get_reproduction, get_runner, list_scenarios
+
+EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_ERROR = 0, 1, 2, 3
+"""Exit codes: all criteria passed, a criterion failed, bad input, the runner raised."""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with its subcommands."""
+    parser = argparse.ArgumentParser(prog="rover-bench", description="Rover HIL test bench scenarios.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("list", help="list the library scenarios with their descriptions")
+    check = sub.add_parser("check", help="validate scenario files without running them")
+    check.add_argument("scenarios", nargs="+", metavar="NAME_OR_FILE")
+    run = sub.add_parser("run", help="run one scenario and judge its criteria")
+    run.add_argument("scenario", metavar="NAME_OR_FILE", help="library name or path to a .toml file")
+    run.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    run.add_argument("--seed", type=int, help="override scenario.seed (derived seeds follow)")
+    run.add_argument("--junit", type=Path, metavar="FILE", help="also write JUnit XML here")
+    run.add_argument("--mode", choices=MODES, help="override scenario.mode")
+    run.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
+                     help="HIL pace: simulated seconds per wall second (default 1.0)")
+    devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
+    devices.add_argument("--scenario", default="flat_standing", metavar="NAME_OR_FILE",
+                         help="library name or path to a .toml file (default flat_standing)")
+    devices.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
+                         help="pace: simulated seconds per wall second (default 1.0)")
+    reproduce = sub.add_parser("reproduce", help="reproduce a result of the paper")
+    reproduce.add_argument("name", metavar="NAME")
+    reproduce.add_argument("--json", type=Path, metavar="FILE", help="write the result here")
+    reproduce.add_argument("--out", type=Path, metavar="DIR", help="output folder")
+    reproduce.add_argument("--seeds", type=_positive_int, metavar="N", help="number of seeds")
+    reproduce.add_argument("--source", choices=("bench", "synthetic"), default="bench",
+                           help="section 5: the PyBullet bench (default) or the analytic terrain")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rover-bench`` console script; returns the exit code."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_INPUT
+    commands = {"list": cmd_list, "check": cmd_check, "run": cmd_run, "reproduce": cmd_reproduce,
+                "devices": cmd_devices}
+    return commands[args.command](args)
+
+
+def _error(message: str) -> None:
+    print(f"rover-bench: error: {message}", file=sys.stderr)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """Print the library scenarios, one a line."""
+    scenarios = list_scenarios()
+    width = max((len(name) for name in scenarios), default=0)
+    for name, description in scenarios.items():
+        print(f"{name:<{width}}  {description}")
+    return EXIT_PASS
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Validate scenario files; 0 when all are valid, 2 otherwise."""
+    code = EXIT_PASS
+    for name in args.scenarios:
+        try:
+            scenario = load_scenario(name)
+        except ConfigError as exc:
+            _error(str(exc))
+            code = EXIT_INPUT
+        else:
+            print(f"ok  {scenario.name}  ({scenario.source}, {len(scenario.criteria)} criteria)")
+    return code
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Load, run, judge, write result.json (and JUnit), print the verdict."""
+    try:
+        scenario = load_scenario(args.scenario, seed=args.seed, mode=args.mode)
+        runner = get_runner(scenario.mode)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
+    except ImportError as exc:
+        runner = _broken_runner(f"runner for mode {scenario.mode!r} cannot be imported: {exc}")
+    result = execute(scenario, runner, args.out, speed=args.speed)
+    paths = {"result": result.write_json(args.out)}
+    if args.junit is not None:
+        paths["junit"] = write_junit(result, args.junit)
+    print_verdict(result, paths)
+    if result.error is not None:
+        return EXIT_ERROR
+    return EXIT_PASS if result.passed else EXIT_FAIL
+
+
+def _broken_runner(message: str) -> Any:
+    def run(scenario: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
+        raise ConfigError(message)
+    return run
+
+
+def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0) -> RunResult:
+    """Call the runner, evaluate the criteria; a runner error gives a failed result carrying its text."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    metrics: Mapping[str, Any] = {}
+    outputs: Mapping[str, Any] = {}
+    error = None
+    try:
+        returned = runner(scenario, out_dir, speed=speed)
+        metrics, outputs = _unpack(returned)
+    except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
+        error = f"{type(exc).__name__}: {exc}"
+        traceback.print_exc(file=sys.stderr)
+    criteria = evaluate_all(scenario.criteria, metrics)
+    return RunResult.judge(scenario.name, scenario.seed, scenario.mode, criteria, metrics=metrics,
+                           outputs=outputs, duration_wall_s=time.monotonic() - started, error=error,
+                           seeds=scenario.seeds())
+
+
+def _unpack(returned: Any) -> tuple[Mapping[str, Any], Mapping[str, Any]]:
+    """The metrics and outputs of a runner's return value, checked."""
+    if not isinstance(returned, Mapping) or not isinstance(returned.get("metrics"), Mapping):
+        raise TypeError("runner must return {'metrics': {...}, 'outputs': {...}}, "
+                        f"got {returned!r:.200}")
+    outputs = returned.get("outputs", {})
+    if not isinstance(outputs, Mapping):
+        raise TypeError(f"runner 'outputs' must be a mapping, got {outputs!r:.200}")
+    return returned["metrics"], outputs
+
+
+def print_verdict(result: RunResult, paths: Mapping[str, Path], stream: TextIO | None = None) -> None:
+    """Readable verdict: each criterion PASS/FAIL with its text and measured value; where outputs went."""
+    out = stream or sys.stdout
+    verdict = "PASS" if result.passed else ("ERROR" if result.error else "FAIL")
+    print(f"{verdict}  {result.scenario}  (mode {result.mode}, seed {result.seed}, "
+          f"{result.duration_wall_s:.1f} s wall)", file=out)
+    if result.error:
+        print(f"  ERROR  {result.error}", file=out)
+    for criterion in result.criteria:
+        mark = "PASS" if criterion.passed else "FAIL"
+        print(f"  {mark}  {criterion.message}", file=out)
+    passed = sum(c.passed for c in result.criteria)
+    print(f"  {passed}/{len(result.criteria)} criteria passed", file=out)
+    print("outputs:", file=out)
+    for name, path in paths.items():
+        print(f"  {name}: {path}", file=out)
+    for name, value in result.outputs.items():
+        print(f"  {name}: {value}", file=out)
+
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    """Serve the world and devices of a scenario (scenarios.cli.devices); 2 on bad input."""
+    from scenarios.cli.devices import cmd_devices as serve_devices
+
+    try:
+        return serve_devices(args)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run a reproduction, print what it returns and write it as JSON."""
+    try:
+        reproduction = get_reproduction(args.name)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
+    except ImportError as exc:
+        _error(f"reproduction {args.name!r} cannot be imported: {exc}")
+        return EXIT_ERROR
+    try:
+        returned = reproduction(args)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
+    except Exception as exc:  # report, do not crash with a bare traceback only
+        traceback.print_exc(file=sys.stderr)
+        _error(f"reproduction {args.name!r} failed: {type(exc).__name__}: {exc}")
+        return EXIT_ERROR
+    text = dumps(returned)
+    print(text)
+    target = args.json or (args.out / f"{args.name}.json" if args.out is not None else None)
+    if target is not None:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(text + "\n", encoding="utf-8")
+        print(f"written: {target}")
+    passed = returned.get("passed") if isinstance(returned, Mapping) else None
+    return EXIT_FAIL if passed is False else EXIT_PASS
+
+
+__all__ = ["EXIT_ERROR", "EXIT_FAIL", "EXIT_INPUT", "EXIT_PASS", "RESULT_FILE", "build_parser", "main"]

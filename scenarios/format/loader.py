@@ -1,0 +1,109 @@
+"""Read a scenario TOML file strictly: every problem of the file reported in one ConfigError, nothing runs."""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import ConfigError
+from scenarios.format.criteria import Criterion
+from scenarios.format.schema import MAX_SEED, MODES, SCENARIO_KEYS, SECTIONS, TABLES, Scenario
+from scenarios.format.spec import (
+    BadValueError,
+    Problem,
+    check_integer,
+    check_table,
+    field_specs,
+    format_problems,
+    show,
+)
+from scenarios.registry import find_scenario
+
+
+class ScenarioFileError(ConfigError):
+    """A scenario file was refused; ``problems`` lists every (key path, message) found."""
+
+    def __init__(self, source: str, problems: list[Problem]) -> None:
+        super().__init__(format_problems(source, problems))
+        self.source = source
+        self.problems = problems
+
+
+def load_scenario(name_or_path: str | Path, seed: int | None = None, *, mode: str | None = None) -> Scenario:
+    """Load a library scenario by name or a .toml file; ``seed``/``mode`` override the file's values."""
+    file = find_scenario(name_or_path)
+    source = str(file)
+    try:
+        data = tomllib.loads(file.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{source}: cannot read scenario file: {exc}") from None
+    return parse_scenario(data, source, seed=seed, mode=mode)
+
+
+def loads_scenario(toml_text: str, source: str = "<string>", **overrides: Any) -> Scenario:
+    """Parse scenario TOML text (tests, tools); same checks as ``load_scenario``."""
+    try:
+        data = tomllib.loads(toml_text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
+    return parse_scenario(data, source, **overrides)
+
+
+def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = None,
+                   mode: str | None = None) -> Scenario:
+    """Check a parsed TOML document against the schema and build the Scenario (or raise with all problems)."""
+    problems = [(key, f"unknown table; valid tables: {', '.join(TABLES)}") for key in data
+                if key not in TABLES]
+    kwargs, found = _scenario_table(data, seed, mode)
+    problems += found
+    for name, cls in SECTIONS.items():
+        values, found = check_table(cls, data.get(name, {}), name)
+        problems += found
+        kwargs[name] = values
+    if "estimator" in data:
+        try:
+            kwargs["estimator"] = field_specs(Scenario)["estimator"].check(data["estimator"])
+        except BadValueError as exc:
+            problems.append((exc.where("estimator"), str(exc)))
+    criteria, found = _criteria(data.get("criteria", []))
+    problems += found
+    if problems:
+        raise ScenarioFileError(source, problems)
+    sections = {name: SECTIONS[name](**kwargs.pop(name)) for name in SECTIONS}
+    return Scenario(**kwargs, **sections, criteria=tuple(criteria), source=source)
+
+
+def _scenario_table(data: Mapping[str, Any], seed: int | None,
+                    mode: str | None) -> tuple[dict[str, Any], list[Problem]]:
+    if "scenario" not in data:
+        return {}, [("scenario", "missing required table [scenario] (keys: " + ", ".join(SCENARIO_KEYS)
+                     + ")")]
+    values, problems = check_table(Scenario, data["scenario"], "scenario", SCENARIO_KEYS)
+    if seed is not None:
+        try:
+            values["seed"] = check_integer(seed, 0, MAX_SEED)
+        except BadValueError as exc:
+            problems.append(("--seed", str(exc)))
+    if mode is not None:
+        if mode not in MODES:
+            problems.append(("--mode", f"{show(mode)} is not a valid choice; allowed: "
+                                       + ", ".join(repr(m) for m in MODES)))
+        values["mode"] = mode
+    return values, problems
+
+
+def _criteria(items: Any) -> tuple[list[Criterion], list[Problem]]:
+    if not isinstance(items, list):
+        return [], [("criteria", f"expected an array of tables [[criteria]], got {show(items)}")]
+    criteria: list[Criterion] = []
+    problems: list[Problem] = []
+    for i, item in enumerate(items):
+        values, found = check_table(Criterion, item, f"criteria[{i}]")
+        problems += found
+        if not found:
+            criteria.append(Criterion(**values))
+    return criteria, problems

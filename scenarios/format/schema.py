@@ -1,0 +1,255 @@
+"""The scenario: frozen, validated dataclasses, one per TOML section (the one schema description).
+
+A scenario file has a ``[scenario]`` table (name, description, duration_s, seed, mode) and optional
+tables ``[terrain]``, ``[rover]``, ``[tilt]``, ``[slip]``, ``[attitude_error]``, ``[lrf]``,
+``[disturbance]``, ``[estimator]`` and an array ``[[criteria]]``. Each field below declares its type,
+range or choices and default once; ``scenarios.format.loader`` reads files against these declarations.
+
+Seeds: every random part takes its seed from ``Scenario.seed_for(component)``, derived from the
+scenario seed unless the file sets one explicitly (only ``terrain.seed`` can be set).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from scenarios.format.criteria import Criterion
+from scenarios.format.spec import (
+    BadValueError,
+    Problem,
+    Validated,
+    choice,
+    custom,
+    flag,
+    integer,
+    number,
+    show,
+    text,
+)
+from scenarios.format.values import (
+    bias_vector,
+    estimator_options,
+    number_table,
+    slip_profile,
+)
+
+MODES = ("hil", "direct")
+"""How a scenario runs: through the real wire protocols (hil) or in-process (direct)."""
+MAX_SEED = 2**63 - 1
+SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
+"""Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
+TILT_PLANS = ("sweep", "hold", "nod")
+"""Moving tilt plans: one pass start -> end, hold at start_deg, or back and forth start <-> end."""
+MOVING_PLANS = ("sweep", "nod")
+"""Tilt plans that move the LRF (they need end_deg != start_deg)."""
+
+
+@dataclass(frozen=True)
+class TerrainConfig(Validated):
+    """Terrain generator by name, its seed (None: derived from the scenario seed) and its parameters."""
+
+    kind: str = choice("flat", ("flat", "undulating", "sandbox", "exp1_ramp"))
+    seed: int | None = integer(None, 0, MAX_SEED, optional=True)
+    params: Mapping[str, Any] = custom(MappingProxyType({}), number_table)
+
+
+@dataclass(frozen=True)
+class RoverConfig(Validated):
+    """Rover build and commanded speed."""
+
+    build: str = choice("four_wheel", ("four_wheel", "three_wheel"))
+    speed_m_s: float = number(0.02, 0.0, 0.05)
+
+
+@dataclass(frozen=True)
+class TiltConfig(Validated):
+    """Standing reference scan and moving tilt plan (angles from the downward vertical)."""
+
+    reference: str = choice("sweep", ("sweep", "none"), doc="standing full sweep 90->20 deg first")
+    plan: str = choice("sweep", TILT_PLANS,
+                       doc="sweep start->end, hold at start_deg, or nod start<->end for the whole drive")
+    start_deg: float = number(90.0, 20.0, 90.0)
+    end_deg: float = number(20.0, 20.0, 90.0)
+    rate_deg_s: float = number(7.0, 0.0, 7.0, lo_open=True)
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """A sweep or a nod needs distinct start and end angles."""
+        plan = values.get("plan", "sweep")
+        if plan in MOVING_PLANS and values.get("start_deg", 90.0) == values.get("end_deg", 20.0):
+            return [("end_deg", f"{values.get('end_deg')!r}: a {plan} needs end_deg != start_deg "
+                                "(use plan = 'hold' for a fixed angle)")]
+        return []
+
+    @property
+    def sweep_s(self) -> float:
+        """Duration of one pass start -> end (0 for hold; a nod repeats it back and forth)."""
+        return 0.0 if self.plan == "hold" else abs(self.start_deg - self.end_deg) / self.rate_deg_s
+
+
+@dataclass(frozen=True)
+class SlipConfig(Validated):
+    """Prescribed true slip ratio s(t), piecewise linear through [t_s, s] points (empty: no slip)."""
+
+    profile: tuple[tuple[float, float], ...] = custom((), slip_profile)
+
+    def at(self, t_s: float | np.ndarray) -> float | np.ndarray:
+        """Slip ratio at time t (held constant before the first and after the last point)."""
+        if not self.profile:
+            return np.zeros_like(t_s, dtype=float) if isinstance(t_s, np.ndarray) else 0.0
+        ts, ss = zip(*self.profile, strict=True)
+        out = np.interp(t_s, ts, ss)
+        return out if isinstance(t_s, np.ndarray) else float(out)
+
+
+@dataclass(frozen=True)
+class AttitudeErrorConfig(Validated):
+    """Error the attitude sensor adds: uniform in +-bound_deg or gaussian (noise_deg), plus a bias."""
+
+    mode: str = choice("none", ("none", "uniform", "gaussian"))
+    bound_deg: float = number(0.0, 0.0, 10.0, doc="uniform bound; gaussian is clipped at it if > 0")
+    axes: str = choice("both", ("pitch", "roll", "both"))
+    bias_deg: tuple[float, float, float] = custom((0.0, 0.0, 0.0), bias_vector)
+    noise_deg: float = number(0.0, 0.0, 10.0, doc="gaussian sigma")
+    per_line: bool = flag(True, doc="one draw per scan line (else per 50 Hz sample)")
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """uniform needs bound_deg > 0; gaussian needs noise_deg > 0."""
+        mode = values.get("mode", "none")
+        if mode == "uniform" and values.get("bound_deg", 0.0) <= 0.0:
+            return [("bound_deg", f"{values.get('bound_deg', 0.0)!r}: mode 'uniform' needs bound_deg > 0")]
+        if mode == "gaussian" and values.get("noise_deg", 0.0) <= 0.0:
+            return [("noise_deg", f"{values.get('noise_deg', 0.0)!r}: mode 'gaussian' needs noise_deg > 0")]
+        return []
+
+
+@dataclass(frozen=True)
+class LrfConfig(Validated):
+    """Range noise (sigma, mm) and maximum range of the laser range finder."""
+
+    noise_mm: float = number(0.0, 0.0, 200.0)
+    max_range_m: float = number(30.0, 0.0, 80.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig(Validated):
+    """Scripted external force on the chassis (Experiment 2's hand): amplitude and period."""
+
+    kind: str = choice("none", ("none", "hand"))
+    amplitude_n: float = number(0.0, 0.0, 500.0)
+    period_s: float = number(4.0, 0.0, 600.0, lo_open=True)
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """A hand disturbance needs a force."""
+        if values.get("kind", "none") == "hand" and values.get("amplitude_n", 0.0) <= 0.0:
+            return [("amplitude_n", f"{values.get('amplitude_n', 0.0)!r}: kind 'hand' needs amplitude_n > 0")]
+        return []
+
+
+def section(cls: type) -> dict[str, Any]:
+    """Field metadata of a sub-config (one TOML table)."""
+    def check(value: Any) -> Any:
+        if not isinstance(value, cls):
+            raise BadValueError(f"expected a {cls.__name__}, got {show(value)}")
+        return value
+    return {"section": cls, "check": check}
+
+
+def _criteria(value: Any) -> tuple[Criterion, ...]:
+    if not all(isinstance(c, Criterion) for c in value):
+        raise BadValueError(f"expected Criterion objects, got {show(value)}")
+    return tuple(value)
+
+
+def derive_seed(seed: int, component: str) -> int:
+    """A seed for one component, derived deterministically from the scenario seed."""
+    sequence = np.random.SeedSequence([seed, zlib.crc32(component.encode())])
+    return int(sequence.generate_state(1, np.uint32)[0])
+
+
+@dataclass(frozen=True)
+class Scenario(Validated):
+    """A whole scenario: the [scenario] keys, one sub-config per table, and the criteria."""
+
+    name: str = text(nonempty=True)
+    duration_s: float = number(lo=0.0, hi=3600.0, lo_open=True, doc="the moving part")
+    description: str = text("")
+    seed: int = integer(0, 0, MAX_SEED)
+    mode: str = choice("hil", MODES)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig, metadata=section(TerrainConfig))
+    rover: RoverConfig = field(default_factory=RoverConfig, metadata=section(RoverConfig))
+    tilt: TiltConfig = field(default_factory=TiltConfig, metadata=section(TiltConfig))
+    slip: SlipConfig = field(default_factory=SlipConfig, metadata=section(SlipConfig))
+    attitude_error: AttitudeErrorConfig = field(default_factory=AttitudeErrorConfig,
+                                                metadata=section(AttitudeErrorConfig))
+    lrf: LrfConfig = field(default_factory=LrfConfig, metadata=section(LrfConfig))
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig,
+                                           metadata=section(DisturbanceConfig))
+    estimator: Mapping[str, Any] = custom(MappingProxyType({}), estimator_options)
+    criteria: tuple[Criterion, ...] = custom((), _criteria)
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        """Validate the [scenario] keys and the types of the sub-configs."""
+        super().__post_init__()
+        for f in dataclasses.fields(self):
+            if "section" in f.metadata:
+                try:
+                    f.metadata["check"](getattr(self, f.name))
+                except BadValueError as exc:
+                    raise_problem(f.name, str(exc))
+
+    def seed_for(self, component: str) -> int:
+        """Seed of one random part ("terrain", "lrf", "attitude", "disturbance", ...)."""
+        if component == "terrain" and self.terrain.seed is not None:
+            return self.terrain.seed
+        return derive_seed(self.seed, component)
+
+    def seeds(self) -> dict[str, int]:
+        """The seed of every random part the bench knows of (for the record)."""
+        return {name: self.seed_for(name) for name in SEEDED}
+
+    def rng(self, component: str) -> np.random.Generator:
+        """A numpy Generator seeded for one component."""
+        return np.random.default_rng(self.seed_for(component))
+
+    def with_overrides(self, *, seed: int | None = None, mode: str | None = None) -> Scenario:
+        """A copy with a new seed (derived seeds follow it) and/or mode."""
+        changes: dict[str, Any] = {}
+        if seed is not None:
+            changes["seed"] = seed
+        if mode is not None:
+            changes["mode"] = mode
+        return dataclasses.replace(self, **changes)
+
+
+def raise_problem(key: str, message: str) -> None:
+    """Raise a ConfigError for one bad field of a Scenario built in code."""
+    raise ConfigError(f"Scenario: {key}: {message}")
+
+
+SECTIONS: dict[str, type] = {f.name: f.metadata["section"] for f in dataclasses.fields(Scenario)
+                             if "section" in f.metadata}
+"""TOML tables that map to a sub-config, by table name."""
+SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
+"""Keys of the [scenario] table."""
+TABLES = ("scenario", *SECTIONS, "estimator", "criteria")
+"""Every top-level table a scenario file may have."""
+
+
+def __getattr__(name: str) -> Any:
+    """``load_scenario`` lives in scenarios.format.loader; reachable from here too (imported lazily)."""
+    if name in ("load_scenario", "loads_scenario"):
+        from scenarios.format import loader
+        return getattr(loader, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,75 @@
+"""Value checkers of the scenario schema for structured fields (tables, arrays of pairs, vectors)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
+
+from scenarios.format.spec import BadValueError, check_number, is_number, show
+
+
+def number_table(value: Any) -> Mapping[str, float | tuple[float, ...]]:
+    """A free-form table of numbers (or arrays of numbers), e.g. ``[terrain.params]``."""
+    if not isinstance(value, Mapping):
+        raise BadValueError(f"expected a table of numbers, got {show(value)}")
+    out: dict[str, float | tuple[float, ...]] = {}
+    for key, item in value.items():
+        try:
+            if isinstance(item, list | tuple):
+                out[key] = tuple(check_number(v) for v in item)
+            else:
+                out[key] = check_number(item)
+        except BadValueError as exc:
+            raise BadValueError(f"{exc} (the table holds numbers or arrays of numbers)", key) from None
+    return MappingProxyType(out)
+
+
+def slip_profile(value: Any) -> tuple[tuple[float, float], ...]:
+    """Array of [t_s, s] pairs: t_s >= 0 strictly increasing, 0 <= s <= 1."""
+    if not isinstance(value, list | tuple):
+        raise BadValueError(f"expected an array of [t_s, s] pairs, got {show(value)}")
+    pairs: list[tuple[float, float]] = []
+    for i, item in enumerate(value):
+        if not isinstance(item, list | tuple) or len(item) != 2:
+            raise BadValueError(f"entry {i} {show(item)}: expected a pair [t_s, s]")
+        try:
+            t_s = check_number(item[0], 0.0)
+            s = check_number(item[1], 0.0, 1.0)
+        except BadValueError as exc:
+            raise BadValueError(f"entry {i} {show(item)}: {exc} (t_s >= 0, 0 <= s <= 1)") from None
+        if pairs and t_s <= pairs[-1][0]:
+            raise BadValueError(f"entry {i} {show(item)}: t_s {t_s:g} does not follow {pairs[-1][0]:g}; "
+                      "t_s must increase strictly")
+        pairs.append((t_s, s))
+    return tuple(pairs)
+
+
+def bias_vector(value: Any) -> tuple[float, float, float]:
+    """[roll, pitch, yaw] in degrees, each within +-10."""
+    if not isinstance(value, list | tuple) or len(value) != 3:
+        raise BadValueError(f"{show(value)}: expected an array [roll, pitch, yaw] of three numbers (deg)")
+    roll, pitch, yaw = (check_number(v, -10.0, 10.0) for v in value)
+    return (roll, pitch, yaw)
+
+
+ODOMETRY = ("body_forward", "horizontal")
+"""Choices of the estimator option ``odometry``."""
+ESTIMATOR_DEFAULTS: Mapping[str, Any] = MappingProxyType({"average_attitude": False,
+                                                         "odometry": "body_forward"})
+"""Estimator options every scenario has (a file may add others, passed through as they are)."""
+
+
+def estimator_options(value: Any) -> Mapping[str, Any]:
+    """Free-form estimator options over ESTIMATOR_DEFAULTS: booleans, numbers or strings; known keys typed."""
+    if not isinstance(value, Mapping):
+        raise BadValueError(f"expected a table, got {show(value)}")
+    for key, item in value.items():
+        if key == "average_attitude" and not isinstance(item, bool):
+            raise BadValueError(f"{show(item)}: expected a boolean (true or false)", key)
+        if key == "odometry" and item not in ODOMETRY:
+            raise BadValueError(f"{show(item)} is not a valid choice; allowed: "
+                                + ", ".join(repr(c) for c in ODOMETRY), key)
+        if not (isinstance(item, bool | str) or is_number(item)):
+            raise BadValueError(f"{show(item)}: options are booleans, numbers or strings", key)
+    return MappingProxyType({**ESTIMATOR_DEFAULTS, **value})

@@ -1,0 +1,192 @@
+"""HIL mode: the same world as direct mode behind the real wire protocols, the onboard program as its
+own process, judged against the truth with the direct runner's judge (scenarios.judging.judge)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
+from bench.hil.loop import OnboardProcess, PaceConfig, PacedLoop, onboard_tables, to_toml
+from bench.rover.dims import WHEEL_NAMES
+from estimator.errors import DeviceError
+from estimator.geometry.pairing import Attitude
+from estimator.mapping.odometry import Pose
+from estimator.mapping.pipeline import LineResult
+from estimator.onboard.results import load_lines, load_summary
+from estimator.onboard.slip_stage import load_records
+from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
+from scenarios.format.schema import Scenario
+from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
+from scenarios.judging.judge import judge, lines_in_phase
+from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.runners.direct import save_outputs
+from scenarios.runners.setup_world import Bench, attitude_error, build_bench
+
+SHORT_WHEELS = dict(zip(WHEEL_NAMES, ("FL", "FR", "RL", "RR"), strict=True))
+_LINE_S = 0.05
+
+
+def plan_table(scn: Scenario) -> dict:
+    """The onboard plan for a scenario (the same timeline as setup_world's)."""
+    t = scn.tilt
+    return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
+            "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
+            "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
+
+
+def estimator_table(scn: Scenario) -> dict:
+    """The onboard estimator options for a scenario."""
+    out = {"average_attitude": bool(scn.estimator["average_attitude"]),
+           "odometry": str(scn.estimator["odometry"])}
+    if "attitude_change_threshold_deg" in scn.estimator:
+        out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
+    return out
+
+
+def slip_tables(scn: Scenario) -> dict:
+    """The onboard's [slip] and [alarm] tables (the travel stage runs onboard when the scenario asks)."""
+    if not scn.estimator.get("slip", False):
+        return {}
+    cfg = travel_config(scn.estimator)
+    f, a = cfg.slip_filter, cfg.alarm
+    return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
+                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma,
+                     "alarm_max_sigma": cfg.alarm_max_sigma},
+            "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
+                      "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
+
+
+class HilRig:
+    """A scenario's bench with its devices on ports (the 'devices' command and the HIL runner)."""
+
+    def __init__(self, scn: Scenario, run_dir: Path, speed: float = 1.0, lrf_tcp_port: int = 0) -> None:
+        self.scn = scn
+        self.run_dir = Path(run_dir)
+        self.bench: Bench = build_bench(scn, run_tilt_plan=False)
+        world = self.bench.world
+        self.lock = threading.RLock()
+        self.lrf = BenchLrf(world, self.lock)
+        self.tilt = BenchTilt(world, self.bench.tilt, self.lock)
+        backends = Backends(lrf=self.lrf, amu=BenchAmu(world, attitude_error(scn), self.lock),
+                            tilt=self.tilt, wheels=BenchWheels(world, self.lock))
+        self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port))
+        self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
+                              PaceConfig(speed=speed))
+        self.endpoints: dict[str, str] = {}
+
+    def start(self) -> dict[str, str]:
+        """Open the ports; returns the endpoints."""
+        try:
+            self.endpoints = self.devices.start()
+        except Exception:
+            self.close()
+            raise
+        return self.endpoints
+
+    def wheels(self) -> tuple[str, ...]:
+        """Short names of the fitted wheels."""
+        return tuple(SHORT_WHEELS[w] for w in WHEEL_NAMES if w in self.bench.world.config.build.wheels)
+
+    def close(self) -> None:
+        """Stop the devices and release the world (idempotent)."""
+        self.devices.stop()
+        self.bench.close()
+
+
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
+    """Run a scenario in HIL mode and judge it exactly like the direct runner."""
+    out_dir = Path(out_dir)
+    onboard_dir = out_dir / "onboard"
+    onboard_dir.mkdir(parents=True, exist_ok=True)
+    t_wall0 = time.perf_counter()
+    rig = HilRig(scn, out_dir, speed)
+    try:
+        rig.start()
+        timing = _run_onboard(rig, onboard_dir, speed)
+        metrics, arrays = _judge(rig, onboard_dir)
+        wall = time.perf_counter() - t_wall0
+        sim_s = rig.bench.world.clock.t_s
+        metrics.update(timing, sim_s=sim_s, wall_s=wall, speed=speed,
+                       real_time_factor=sim_s / wall if wall > 0 else float("nan"))
+        outputs = save_outputs(out_dir, arrays, rig.bench)
+        outputs["onboard"] = str(onboard_dir)
+    finally:
+        rig.close()
+    return {"metrics": metrics, "outputs": outputs}
+
+
+def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float) -> dict:
+    """Start the onboard on the rig's ports, pace the world until its plan ends, stop it."""
+    tables = onboard_tables(rig.endpoints, onboard_dir, wheels=rig.wheels(), plan=plan_table(rig.scn),
+                            estimator=estimator_table(rig.scn), extra=slip_tables(rig.scn))
+    config_path = onboard_dir / "onboard.toml"
+    config_path.write_text(to_toml(tables), encoding="utf-8")
+    proc = OnboardProcess(config_path, onboard_dir / "onboard.log").start()
+    try:
+        rig.loop.hold(lambda: rig.tilt.commands > 0 or not proc.running(), timeout_wall_s=60.0)
+        end_s = rig.bench.timeline.move_end_s + 5.0
+        stats = rig.loop.run(lambda: not proc.running(), end_s, timeout_wall_s=end_s / speed + 120.0)
+    finally:
+        code = proc.stop()
+    emitted = np.array(sorted(stats.line_wall_s.items()), dtype=float).reshape(-1, 2)
+    np.savez_compressed(onboard_dir / "emitted.npz", times=emitted)
+    if code != 0:
+        raise DeviceError(f"rover-onboard exited with {code}: {proc.log_text()[-2000:]}")
+    return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s}
+
+
+def _timeline(summary: dict) -> Timeline:
+    """The onboard's phases as a Timeline (a line belongs to a phase when its whole rotation does)."""
+    phases = summary["phases"]
+    ref = phases.get("reference", [0.0, 0.0])
+    mov = phases["moving"]
+    return Timeline(ref[0], ref[1] - _LINE_S + 1e-6, mov[0], mov[1] - _LINE_S + 1e-6)
+
+
+def truth_stamp(truth_t: np.ndarray, t: float) -> float:
+    """The truth's line time nearest a device time (within 2 ms), else the device time."""
+    j = int(np.argmin(np.abs(truth_t - t))) if len(truth_t) else -1
+    return float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
+
+
+def line_results(onboard_dir: Path, phase: str, truth_t: np.ndarray) -> list[LineResult]:
+    """The onboard's saved lines of a phase as LineResults, stamped with the truth's line times."""
+    cols = load_lines(onboard_dir, phase)
+    out = []
+    for i, t in enumerate(cols["t_s"]):
+        t_s = truth_stamp(truth_t, float(t))
+        sel = cols["row"] == i
+        steps = cols["steps"][sel]
+        out.append(LineResult(
+            i, t_s, float(cols["tilt_rad"][i]),
+            Attitude(float(cols["roll_rad"][i]), float(cols["pitch_rad"][i]), float(cols["yaw_rad"][i])),
+            Pose(t_s, tuple(cols["position_m"][i]), float(cols["yaw_rad"][i]), float(cols["travel_m"][i])),
+            cols["points_compensated"][sel], cols["points_uncompensated"][sel], steps,
+            np.ones(len(steps), bool), bool(cols["attitude_changed"][i]), bool(cols["pose_held"][i])))
+    return out
+
+
+def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
+    """Metrics from the onboard's output folder and the truth, with the shared judge."""
+    bench = rig.bench
+    summary = load_summary(onboard_dir)
+    tl = _timeline(summary)
+    lrf_t = np.asarray(bench.world.truth.channel("lrf")["t"], dtype=float)
+    results = line_results(onboard_dir, "reference", lrf_t) + line_results(onboard_dir, "moving", lrf_t)
+    judged = judge(results, bench.world.truth, tl, lines_emitted_moving=lines_in_phase(lrf_t, tl),
+                   average_standing=bool(rig.scn.estimator.get("average_standing", True)))
+    metrics = dict(judged.metrics)
+    metrics.update(onboard_lines_lost=summary["lines_lost"], onboard_device_errors=summary["device_errors"],
+                   onboard_stopped_by=summary["stopped_by"])
+    arrays = dict(judged.arrays)
+    if rig.scn.estimator.get("slip", False):
+        records = load_records(onboard_dir, lambda t: truth_stamp(lrf_t, t))
+        extra, slip_arrays = slip_metrics(records, bench.world.truth.channel("rover"), tl,
+                                          travel_config(rig.scn.estimator))
+        metrics.update(extra)
+        arrays.update(slip_arrays)
+    return metrics, arrays

@@ -1,0 +1,60 @@
+"""rover-onboard refuses, at start, a config naming a device that cannot be opened, naming it and its URL."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from estimator.onboard.app import EXIT_CONFIG, EXIT_DEVICE, main
+from firmware_sim.backends import ManualClock, ScriptedLrf
+from firmware_sim.ports import TcpServer
+from firmware_sim.scip.sensor import ScipSensor
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _config(tmp_path, lrf_url: str, can_channel: str) -> str:
+    path = tmp_path / "onboard.toml"
+    path.write_text(f'[lrf]\nurl = "{lrf_url}"\n[can]\ninterface = "slcan"\nchannel = "{can_channel}"\n'
+                    f'[output]\ndir = "{tmp_path / "out"}"\n', encoding="utf-8")
+    return str(path)
+
+
+def test_unreachable_lrf_is_named_with_its_url(tmp_path, capsys):
+    url = f"socket://127.0.0.1:{_free_port()}"
+    assert main(["--config", _config(tmp_path, url, str(tmp_path / "can.pty"))]) == EXIT_DEVICE
+    err = capsys.readouterr().err
+    assert "lrf" in err and url in err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_missing_can_adapter_is_named_with_its_channel(tmp_path, capsys):
+    sensor = ScipSensor(ScriptedLrf(ManualClock(1.0)))
+    server = TcpServer(sensor.tcp_factory(), port=0).start()
+    try:
+        channel = str(tmp_path / "no-such-adapter.pty")
+        assert main(["--config", _config(tmp_path, server.url, channel)]) == EXIT_DEVICE
+    finally:
+        server.stop()
+    err = capsys.readouterr().err
+    assert "can" in err and channel in err
+
+
+def test_bad_config_exits_with_the_config_code(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('[lrf]\nurl = ""\n[can]\ninterface = "slcan"\nchannel = "x"\n[output]\ndir = "o"\n',
+                    encoding="utf-8")
+    assert main(["--config", str(path)]) == EXIT_CONFIG
+    err = capsys.readouterr().err
+    assert "lrf.url" in err and "bad.toml" in err
+
+
+@pytest.fixture(autouse=True)
+def _no_signal_handlers(monkeypatch):
+    """main() installs SIGTERM/SIGINT handlers; keep the test process's own."""
+    monkeypatch.setattr("estimator.onboard.app._install_signals", lambda stop: None)

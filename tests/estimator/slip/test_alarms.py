@@ -1,0 +1,65 @@
+"""Stuck-risk alarms: debounce, hysteresis, and detection times on the filtered slip ramp."""
+
+import numpy as np
+import pytest
+
+from estimator.errors import ConfigError
+from estimator.slip.alarms import Alarm, AlarmConfig, Level, StuckAlarm
+from tests.estimator.slip.test_filter import ramp, run
+
+
+def test_debounce_and_levels():
+    a = StuckAlarm(AlarmConfig(persist_s=0.3))
+    assert a.update(0.0, 0.6) == []
+    assert a.update(0.2, 0.6) == []
+    ev = a.update(0.3, 0.6, 0.01)
+    assert ev == [Alarm(0.3, Level.WARNING, 0.6, 0.5, 0.01)]
+    assert a.update(0.35, 0.95) == []
+    assert a.update(0.7, 0.95)[0].level == Level.STUCK
+
+
+def test_short_spike_is_ignored():
+    a = StuckAlarm()
+    events = [e for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.6 if 0.5 <= t < 0.7 else 0.1)]
+    assert events == []
+
+
+def test_clears_with_hysteresis():
+    cfg = AlarmConfig(persist_s=0.1, clear_persist_s=0.5, hysteresis=0.05)
+    a = StuckAlarm(cfg)
+    for t in np.arange(0, 0.5, 0.05):
+        a.update(t, 0.35)
+    assert a.level == Level.CAUTION
+    for t in np.arange(0.5, 2.0, 0.05):
+        assert a.update(t, 0.27) == []  # inside the hysteresis band: held
+    ev = [e for t in np.arange(2.0, 3.0, 0.05) for e in a.update(t, 0.1)]
+    assert [e.level for e in ev] == [Level.NONE]
+    assert ev[0].threshold == pytest.approx(0.25)
+    assert ev[0].t_s >= 2.0 + 0.5 - 1e-9
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ramp_alarm_times(seed):
+    _, _, est = run(seed, ramp)
+    a = StuckAlarm()
+    events = [e for e in (ev for x in est for ev in a.update(x.t_s, x.slip, x.sigma))]
+    first = {lvl: min((e.t_s for e in events if e.level == lvl), default=np.inf) for lvl in Level}
+    t_half = 3.0 + 0.5 * 20.0
+    t_stuck = 3.0 + 0.9 * 20.0
+    assert first[Level.WARNING] <= t_half + 1.0
+    assert first[Level.STUCK] <= t_stuck + 1.5
+    assert first[Level.WARNING] > t_half - 2.0 and first[Level.STUCK] > t_stuck - 2.0
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_no_alarm_without_slip(seed):
+    _, _, est = run(seed, lambda t: 0.0)
+    a = StuckAlarm()
+    assert [e for x in est for e in a.update(x.t_s, x.slip, x.sigma)] == []
+
+
+def test_bad_config():
+    with pytest.raises(ConfigError, match="increase"):
+        AlarmConfig(warning=0.2)
+    with pytest.raises(ConfigError, match="persist_s"):
+        AlarmConfig(persist_s=-1.0)
