@@ -37,3 +37,16 @@ class NoEstimate(RoverError):
     def __init__(self, reason: str) -> None:
         super().__init__(reason)
         self.reason = reason
+
+
+class PacketError(ProtocolError):
+    """A telemetry or command packet that does not decode; ``reason`` is a short code for counting.
+
+    Reasons: ``truncated`` (shorter than its header or length field), ``bad_length`` (length field
+    or size does not fit the kind), ``unknown_apid``, ``malformed`` (header or field values),
+    ``bad_tag`` (command authentication failed), ``old_sequence`` (command replayed or out of order).
+    """
+
+    def __init__(self, message: str, raw: bytes = b"", reason: str = "malformed") -> None:
+        super().__init__(message, raw)
+        self.reason = reason

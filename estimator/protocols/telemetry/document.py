@@ -1,0 +1,80 @@
+"""docs/telemetry.md generated from the definitions table: ``python -m estimator.protocols.telemetry.document``."""
+
+from __future__ import annotations
+
+import sys
+
+from estimator.protocols.telemetry.definitions import (
+    ALL_ALARMS,
+    PACKETS,
+    PRIMARY_HEADER_BYTES,
+    SECONDARY_HEADER_BYTES,
+    TAG_BYTES,
+    PacketDef,
+)
+
+_TYPE_TEXT = {"u8": "uint8", "u16": "uint16", "u32": "uint32", "i16": "int16", "i32": "int32", "i64": "int64",
+              "f32": "float32 (IEEE 754)", "f64": "float64 (IEEE 754)"}
+_INTRO = f"""# Telemetry and commands: the interface document
+
+Generated from `estimator/protocols/telemetry/definitions.py` by
+`python -m estimator.protocols.telemetry.document > docs/telemetry.md` (a test checks that the two
+agree). Every packet is one CCSDS space packet (CCSDS 133.0-B-2) in one UDP datagram; all numbers
+are big-endian, no padding. Byte offsets below count from the first byte of the packet.
+
+## Layout common to every packet
+
+| bytes | field | content |
+|---|---|---|
+| 0-1 | packet id | version 0 (3 bits), type (1 bit: TM 0, TC 1), secondary header flag 1, apid (11 bits) |
+| 2-3 | sequence control | sequence flags 0b11 (unsegmented), sequence count (14 bits, per apid, wraps) |
+| 4-5 | data length | bytes after the primary header minus one |
+| {PRIMARY_HEADER_BYTES}-{PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES - 1} | secondary header | TM: `t_us`, int64, onboard device time in microseconds; TC: `cmd_seq` uint32 (the command sequence number) then 4 zero bytes |
+| {PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES}- | user data | the kind's fields below |
+| last {TAG_BYTES} (TC only) | tag | HMAC-SHA256 (key shared by the rover and the ground) over every byte before it |
+
+Telemetry (downlink) goes from the onboard program (and, for bench-only kinds, from the bench) to
+the ground tool over UDP (default 127.0.0.1:10950). Commands (uplink) go to the onboard program's
+command port (default 127.0.0.1:10951); it executes a command only if the tag is valid and
+`cmd_seq` is above every sequence number it has accepted before, and answers every command with a
+`command_reply` packet. Bench-only kinds (apids 0x180-0x1BF) carry the simulator's truth and the
+scenario's progress: a ground tool must keep them apart from the rover's data. A field `strN` is N
+bytes of ASCII, NUL-padded; `-32768` in an int16 height/point field means "no value"; NaN in a
+float field means "no estimate". `ack_alarm.alarm_id = {ALL_ALARMS}` acknowledges every alarm.
+"""
+
+
+def _choices(f) -> str:
+    return "" if not f.choices else " (" + ", ".join(f"{k} {v}" for k, v in f.choices.items()) + ")"
+
+
+def section(d: PacketDef) -> str:
+    """The markdown section of one packet kind."""
+    kind = "command (TC)" if d.kind == "tc" else "telemetry (TM)"
+    bench = " **bench only**" if d.bench_only else ""
+    lines = [f"### `{d.name}` apid 0x{d.apid:03X} ({d.apid}), {kind}{bench}", "", d.doc, "",
+             f"Packet length {d.packet_bytes} bytes{'; ' + d.rate if d.rate else ''}.", ""]
+    if not d.fields:
+        return "\n".join([*lines, "No fields.", ""])
+    lines += ["| offset | field | type | count | unit | meaning |", "|---|---|---|---|---|---|"]
+    offset = PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES
+    for f in d.fields:
+        type_text = f"{f.type} (ASCII)" if f.type.startswith("str") else _TYPE_TEXT[f.type]
+        lines.append(f"| {offset} | `{f.name}` | {type_text} | {f.count} | {f.unit or '-'} | "
+                     f"{f.doc}{_choices(f)} |")
+        offset += f.size
+    return "\n".join([*lines, ""])
+
+
+def markdown() -> str:
+    """The whole interface document."""
+    tm = [d for d in PACKETS.values() if d.kind == "tm" and not d.bench_only]
+    bench = [d for d in PACKETS.values() if d.bench_only]
+    tc = [d for d in PACKETS.values() if d.kind == "tc"]
+    parts = [_INTRO, "## Telemetry from the rover", "", *map(section, tm),
+             "## Bench-only telemetry", "", *map(section, bench), "## Commands", "", *map(section, tc)]
+    return "\n".join(parts).rstrip() + "\n"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(markdown())
