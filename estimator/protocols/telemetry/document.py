@@ -1,4 +1,4 @@
-"""docs/telemetry.md generated from the definitions table: ``python -m estimator.protocols.telemetry.document``."""
+"""docs/telemetry.md from the definitions table: ``python -m estimator.protocols.telemetry.document``."""
 
 from __future__ import annotations
 
@@ -15,6 +15,10 @@ from estimator.protocols.telemetry.definitions import (
 
 _TYPE_TEXT = {"u8": "uint8", "u16": "uint16", "u32": "uint32", "i16": "int16", "i32": "int32", "i64": "int64",
               "f32": "float32 (IEEE 754)", "f64": "float64 (IEEE 754)"}
+_SECONDARY = ("TM: `t_us`, int64, onboard device time in microseconds; "
+              "TC: `cmd_seq` uint32 (the command sequence number) then 4 zero bytes")
+_TAG = "HMAC-SHA256 (key shared by the rover and the ground) over every byte before it"
+_SEC_END = PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES - 1
 _INTRO = f"""# Telemetry and commands: the interface document
 
 Generated from `estimator/protocols/telemetry/definitions.py` by
@@ -29,9 +33,9 @@ are big-endian, no padding. Byte offsets below count from the first byte of the 
 | 0-1 | packet id | version 0 (3 bits), type (1 bit: TM 0, TC 1), secondary header flag 1, apid (11 bits) |
 | 2-3 | sequence control | sequence flags 0b11 (unsegmented), sequence count (14 bits, per apid, wraps) |
 | 4-5 | data length | bytes after the primary header minus one |
-| {PRIMARY_HEADER_BYTES}-{PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES - 1} | secondary header | TM: `t_us`, int64, onboard device time in microseconds; TC: `cmd_seq` uint32 (the command sequence number) then 4 zero bytes |
+| {PRIMARY_HEADER_BYTES}-{_SEC_END} | secondary header | {_SECONDARY} |
 | {PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES}- | user data | the kind's fields below |
-| last {TAG_BYTES} (TC only) | tag | HMAC-SHA256 (key shared by the rover and the ground) over every byte before it |
+| last {TAG_BYTES} (TC only) | tag | {_TAG} |
 
 Telemetry (downlink) goes from the onboard program (and, for bench-only kinds, from the bench) to
 the ground tool over UDP (default 127.0.0.1:10950). Commands (uplink) go to the onboard program's

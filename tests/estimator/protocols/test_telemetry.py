@@ -122,7 +122,7 @@ def test_datagram_with_two_packets_and_damage() -> None:
 
 def test_table_is_consistent() -> None:
     assert len(tm.BY_APID) == len(tm.PACKETS)
-    assert tm.BENCH_ONLY == {"sim_truth", "scenario_progress", "scenario_verdict", "scenario_criterion"}
+    assert {"sim_truth", "scenario_progress", "scenario_verdict", "scenario_criterion"} == tm.BENCH_ONLY
     assert all(0x180 <= tm.PACKETS[n].apid < 0x1C0 for n in tm.BENCH_ONLY)
 
 

@@ -37,7 +37,8 @@ def test_gate_refuses_bad_tag_old_sequence_and_counts() -> None:
         with pytest.raises(PacketError) as err:
             gate.check(raw)
         assert err.value.reason == reason
-    assert gate.check(tm.encode_command("ack_alarm", 7, KEY, {"alarm_id": tm.ALL_ALARMS}))["alarm_id"] == 0xFFFF
+    ack = gate.check(tm.encode_command("ack_alarm", 7, KEY, {"alarm_id": tm.ALL_ALARMS}))
+    assert ack["alarm_id"] == 0xFFFF
     assert gate.accepted == 2 and gate.rejected_total == 5 and gate.rejected["old_sequence"] == 2
 
 
