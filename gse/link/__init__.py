@@ -1,0 +1,1 @@
+"""The link: telemetry decoding into the models, UDP downlink and uplink, recording replay."""

@@ -1,0 +1,262 @@
+"""The alarm model (plain Python): ISA-18.2 states, as Yamcs follows them, for the stuck-risk alarms.
+
+One alarm per level of the slip source (caution, warning, stuck). The onboard program's alarm
+events drive the process condition: an event at level L puts every level <= L in alarm and
+takes every level above L out of it. The operator's actions (acknowledge, shelve) drive the rest:
+
+    NORMAL      not in alarm, acknowledged (kept only in the history)
+    UNACK       in alarm, not acknowledged
+    ACKED       in alarm, acknowledged
+    RTN_UNACK   returned to normal, not yet acknowledged (the latch: it stays until acknowledged)
+    SHELVED     hidden by the operator until an expiry; it comes back in its underlying state
+    SUPPRESSED  suppressed by design: a lower level while a higher level of the same source is in
+                alarm and shown (the stuck alarm says more than the caution under it)
+
+Times: ``t_s`` is the onboard time the rover stamped; ``now_s`` is the operator's clock (wall, or
+the replay's play clock), used only for shelving expiry and the stale flag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+from gse.models.alarm_history import AlarmHistory, HistoryEntry
+
+LEVEL_NAMES = {1: "caution", 2: "warning", 3: "stuck"}
+"""The onboard stuck-risk levels (0 is none), by number as the rover sends them."""
+
+
+class AlarmState(Enum):
+    """ISA-18.2 alarm states."""
+
+    NORMAL = "normal"
+    UNACK = "unacknowledged"
+    ACKED = "acknowledged"
+    RTN_UNACK = "returned-to-normal-unacknowledged"
+    SHELVED = "shelved"
+    SUPPRESSED = "suppressed"
+
+
+@dataclass
+class Alarm:
+    """One alarm (a source and a level) with what the rover said when it was raised."""
+
+    source: str
+    level: int
+    value: float
+    threshold: float
+    sigma: float
+    since_t_s: float
+    first_t_s: float
+    active: bool = True
+    acked: bool = False
+    cleared_t_s: float | None = None
+    count: int = 1
+    shelved_until_s: float | None = None
+    suppressed: bool = False
+    last_t_s: float = math.nan
+    occurrence: int = 0
+
+    @property
+    def key(self) -> tuple[str, int]:
+        """(source, level): the alarm's identity."""
+        return (self.source, self.level)
+
+    @property
+    def name(self) -> str:
+        """The level's name (caution, warning, stuck, or level-N)."""
+        return LEVEL_NAMES.get(self.level, f"level-{self.level}")
+
+    @property
+    def state(self) -> AlarmState:
+        """The ISA-18.2 state."""
+        if self.shelved_until_s is not None:
+            return AlarmState.SHELVED
+        if self.suppressed:
+            return AlarmState.SUPPRESSED
+        if self.active:
+            return AlarmState.ACKED if self.acked else AlarmState.UNACK
+        return AlarmState.NORMAL if self.acked else AlarmState.RTN_UNACK
+
+    def persistence_s(self) -> float:
+        """How long (onboard time) the condition has held: to its clearing, or to the latest telemetry."""
+        end = self.cleared_t_s if self.cleared_t_s is not None else self.last_t_s
+        return max(0.0, end - self.since_t_s) if math.isfinite(end) else 0.0
+
+    def text(self) -> str:
+        """One line for the operator, naming the value and the violated threshold."""
+        return (f"{self.name.upper()}: slip {self.value:.3f} >= {self.threshold:.3f} "
+                f"(sigma {self.sigma:.3f}) since t={self.since_t_s:.2f} s")
+
+
+@dataclass
+class AlarmModel:
+    """The set of alarms, the operator's actions on them, the stale flag and the history."""
+
+    stale_after_s: float = 2.0
+    suppress_lower: bool = True
+    source: str = "slip"
+    alarms: dict[tuple[str, int], Alarm] = field(default_factory=dict)
+    history: AlarmHistory = field(default_factory=AlarmHistory)
+    stale: bool = False
+    last_rx_s: float | None = None
+    last_t_s: float = math.nan
+    thresholds: dict[int, float] = field(default_factory=dict)
+    every: list[Alarm] = field(default_factory=list)
+    occurrences: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.stale_after_s) and self.stale_after_s > 0):
+            raise ValueError(f"stale_after_s={self.stale_after_s!r}: must be a finite number > 0")
+
+    # --- the rover's side -------------------------------------------------------------------
+    def on_event(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
+                 now_s: float) -> None:
+        """An onboard alarm event: the stuck-risk level became ``level`` at onboard time ``t_s``."""
+        self.on_telemetry(t_s, now_s)
+        for lvl in list(self._levels_above(level)):
+            self._clear(self.alarms[(self.source, lvl)], t_s, value)
+        current = self.alarms.get((self.source, level))
+        if level > 0 and not (current is not None and current.active):
+            self._raise(t_s, level, value, threshold, sigma)
+        self._update_suppression(t_s)
+
+    def on_level(self, t_s: float, level: int, value: float, now_s: float) -> None:
+        """The level in a state packet: clears alarms above it (an event lost on the link)."""
+        self.on_telemetry(t_s, now_s)
+        for lvl in list(self._levels_above(level)):
+            self._clear(self.alarms[(self.source, lvl)], t_s, value)
+        self._update_suppression(t_s)
+
+    def on_telemetry(self, t_s: float, now_s: float) -> None:
+        """Any packet from the rover arrived: it is fresh again, and persistence runs to t_s."""
+        self.last_rx_s = now_s
+        if math.isfinite(t_s):
+            self.last_t_s = t_s
+            for alarm in self.alarms.values():
+                alarm.last_t_s = t_s
+        if self.stale:
+            self.stale = False
+            self._log("fresh", None, self.last_t_s, now_s)
+
+    def _levels_above(self, level: int) -> list[int]:
+        return sorted(lvl for (src, lvl), a in self.alarms.items()
+                      if src == self.source and lvl > level and a.active)
+
+    def _raise(self, t_s: float, level: int, value: float, threshold: float, sigma: float) -> None:
+        if math.isfinite(threshold):
+            self.thresholds[level] = threshold
+        for lvl in range(1, level + 1):
+            alarm = self.alarms.get((self.source, lvl))
+            if alarm is not None and alarm.active:
+                continue
+            # A jump past lower levels puts them in alarm too, with the value that crossed them.
+            thr = threshold if lvl == level else self.thresholds.get(lvl, math.nan)
+            self._raise_one(t_s, lvl, value, thr, sigma)
+
+    def _raise_one(self, t_s: float, level: int, value: float, threshold: float, sigma: float) -> None:
+        alarm = self.alarms.get((self.source, level))
+        if alarm is None:
+            self.occurrences += 1
+            alarm = Alarm(self.source, level, value, threshold, sigma, since_t_s=t_s, first_t_s=t_s,
+                          last_t_s=t_s, occurrence=self.occurrences)
+            self.alarms[alarm.key] = alarm
+            self.every.append(alarm)
+        else:  # re-raised while latched or shelved: the same alarm, counted again
+            alarm.value, alarm.threshold, alarm.sigma, alarm.since_t_s = value, threshold, sigma, t_s
+            alarm.active, alarm.acked, alarm.cleared_t_s, alarm.last_t_s = True, False, None, t_s
+            alarm.count += 1
+        self._log("raised", alarm, t_s, self.last_rx_s)
+
+    def _clear(self, alarm: Alarm, t_s: float, value: float) -> None:
+        alarm.active = False
+        alarm.cleared_t_s = t_s
+        self._log("cleared", alarm, t_s, self.last_rx_s, value=value)
+        self._drop_if_normal(alarm)
+
+    def _update_suppression(self, t_s: float) -> None:
+        if not self.suppress_lower:
+            return
+        top = max((k[1] for k, a in self.alarms.items() if a.active and a.shelved_until_s is None), default=0)
+        for alarm in list(self.alarms.values()):
+            was = alarm.suppressed
+            alarm.suppressed = alarm.active and alarm.level < top
+            if was != alarm.suppressed:
+                self._log("suppressed" if alarm.suppressed else "unsuppressed", alarm, t_s, self.last_rx_s)
+            self._drop_if_normal(alarm)
+
+    # --- the operator's side ----------------------------------------------------------------
+    def acknowledge(self, key: tuple[str, int], now_s: float) -> bool:
+        """Acknowledge one alarm; True when it was unacknowledged (then the ack goes up to the rover)."""
+        alarm = self.alarms.get(key)
+        if alarm is None or alarm.acked:
+            return False
+        alarm.acked = True
+        self._log("acknowledged", alarm, self.last_t_s, now_s)
+        self._drop_if_normal(alarm)
+        return True
+
+    def acknowledge_all(self, now_s: float) -> list[tuple[str, int]]:
+        """Acknowledge every unacknowledged alarm (shelved ones stay shelved); returns their keys."""
+        keys = [k for k, a in self.alarms.items() if not a.acked and a.shelved_until_s is None]
+        return [k for k in keys if self.acknowledge(k, now_s)]
+
+    def shelve(self, key: tuple[str, int], duration_s: float, now_s: float) -> None:
+        """Shelve an alarm for duration_s of the operator's clock."""
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"shelve duration {duration_s!r} s: must be a finite number > 0")
+        alarm = self.alarms.get(key)
+        if alarm is None:
+            raise KeyError(f"no alarm {key!r}; alarms are {sorted(self.alarms)}")
+        alarm.shelved_until_s = now_s + duration_s
+        self._log("shelved", alarm, self.last_t_s, now_s)
+        self._update_suppression(self.last_t_s)
+
+    def unshelve(self, key: tuple[str, int], now_s: float, reason: str = "unshelved") -> None:
+        """Take an alarm off the shelf: it shows its underlying state again."""
+        alarm = self.alarms.get(key)
+        if alarm is None or alarm.shelved_until_s is None:
+            return
+        alarm.shelved_until_s = None
+        self._log(reason, alarm, self.last_t_s, now_s)
+        self._update_suppression(self.last_t_s)
+        self._drop_if_normal(alarm)
+
+    def tick(self, now_s: float) -> None:
+        """Advance the operator's clock: shelves expire, and the stale flag rises after stale_after_s."""
+        for key, alarm in list(self.alarms.items()):
+            if alarm.shelved_until_s is not None and now_s >= alarm.shelved_until_s:
+                self.unshelve(key, now_s, reason="shelf expired")
+        if self.last_rx_s is not None and not self.stale and now_s - self.last_rx_s > self.stale_after_s:
+            self.stale = True
+            self._log("stale", None, self.last_t_s, now_s)
+
+    # --- views ------------------------------------------------------------------------------
+    def shown(self) -> list[Alarm]:
+        """The alarms on the panel, highest level first (normal ones are gone to the history)."""
+        return sorted(self.alarms.values(), key=lambda a: -a.level)
+
+    def unacknowledged(self) -> list[Alarm]:
+        """The alarms that wait for the operator."""
+        return [a for a in self.shown() if a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK)]
+
+    def _drop_if_normal(self, alarm: Alarm) -> None:
+        if alarm.state is AlarmState.NORMAL:
+            self.alarms.pop(alarm.key, None)
+
+    def _log(self, event: str, alarm: Alarm | None, t_s: float, now_s: float | None,
+             value: float | None = None) -> None:
+        self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value))
+
+    def raised_summary(self) -> list[dict]:
+        """Every raise, in order: level, name, value, threshold, sigma, onboard time, and its state now."""
+        by_occurrence = {a.occurrence: a for a in self.every}
+        out = []
+        for e in self.history.filter(events=("raised",)):
+            alarm = by_occurrence.get(e.occurrence)
+            out.append({"level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,
+                        "threshold": e.threshold, "sigma": e.sigma,
+                        "state": alarm.state.value if alarm is not None else e.state})
+        return out

@@ -1,0 +1,1 @@
+"""The Qt window and its panels (PySide6 + pyqtgraph)."""
