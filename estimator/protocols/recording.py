@@ -1,0 +1,176 @@
+"""Run recordings (MCAP): channel names, a thread-safe writer and a reader that survives damage.
+
+One MCAP file per run (``OUT/recording.mcap``), one channel per source:
+
+``/telemetry``   downlink packets as the onboard sent them (CCSDS, one packet per message)
+``/commands``    uplink command packets as sent to the onboard (CCSDS TC, tagged)
+``/truth``       bench-only ``sim_truth`` packets (the simulator's truth)
+``/bench``       bench-only ``scenario_progress`` / ``scenario_verdict`` / ``scenario_criterion`` packets
+``/raw/<port>/from_device``, ``/raw/<port>/to_device``   raw device traffic per port (lrf, can)
+
+A message's log time is the recorder's wall clock (ns), in capture order; the packets carry the
+onboard device time themselves. Metadata records: ``run`` (scenario, mode) and ``onboard_config``
+(the onboard TOML of the run, ``text``), which ``rover-onboard --replay`` uses. ``read_recording``
+reads a file front to back and stops at the first damage (truncation, bad CRC, garbage), returning
+what came before and saying where it stopped; it never raises for a damaged file.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from estimator.errors import ConfigError
+
+TELEMETRY = "/telemetry"
+COMMANDS = "/commands"
+TRUTH = "/truth"
+BENCH = "/bench"
+PACKET_TOPICS = (TELEMETRY, COMMANDS, TRUTH, BENCH)
+"""Channels whose messages are CCSDS space packets (decode with estimator.protocols.telemetry)."""
+RAW_PORTS = ("lrf", "can")
+"""Device ports whose raw traffic is recorded."""
+DIRECTIONS = ("from_device", "to_device")
+PACKET_ENCODING = "ccsds-space-packet"
+RAW_ENCODING = "octet-stream"
+PACKET_SCHEMA = "rover.telemetry"
+"""Schema name of the packet channels; its data is docs/telemetry.md (the interface document)."""
+CHUNK_BYTES = 32 * 1024
+"""Small chunks: a damaged file loses at most about this much before the damage."""
+
+
+def raw_topic(port: str, direction: str) -> str:
+    """Channel name of one port's traffic in one direction; ConfigError for an unknown one."""
+    if port not in RAW_PORTS or direction not in DIRECTIONS:
+        raise ConfigError(f"raw channel {port!r}/{direction!r}: allowed ports {', '.join(RAW_PORTS)}, "
+                          f"directions {', '.join(DIRECTIONS)}")
+    return f"/raw/{port}/{direction}"
+
+
+RAW_TOPICS = tuple(raw_topic(p, d) for p in RAW_PORTS for d in DIRECTIONS)
+TOPICS = (*PACKET_TOPICS, *RAW_TOPICS)
+"""Every channel of a recording."""
+
+
+class RecordingWriter:
+    """Writes one recording; ``add`` may be called from any thread (one lock around the writer)."""
+
+    def __init__(self, path: str | Path, schema_text: str = "", clock_ns=None) -> None:
+        import time
+
+        self.path = Path(path)
+        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="rover-bench")
+        self._lock = threading.Lock()
+        self._clock = clock_ns or time.time_ns
+        schema = self._writer.register_schema(PACKET_SCHEMA, "markdown", schema_text.encode("utf-8"))
+        self._channels = {t: self._writer.register_channel(
+            t, PACKET_ENCODING if t in PACKET_TOPICS else RAW_ENCODING,
+            schema if t in PACKET_TOPICS else 0) for t in TOPICS}
+        self._seq = dict.fromkeys(TOPICS, 0)
+        self.counts = dict.fromkeys(TOPICS, 0)
+        self.closed = False
+
+    def add(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
+        """Record one message on a channel (ignored once closed, so late threads do no harm)."""
+        if topic not in self._channels:
+            raise ConfigError(f"recording channel {topic!r}: allowed {', '.join(TOPICS)}")
+        with self._lock:
+            if self.closed:
+                return
+            t = self._clock() if log_time_ns is None else log_time_ns
+            self._writer.add_message(self._channels[topic], log_time=t, data=bytes(data), publish_time=t,
+                                     sequence=self._seq[topic])
+            self._seq[topic] += 1
+            self.counts[topic] += 1
+
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        """A metadata record (string keys and values)."""
+        with self._lock:
+            if not self.closed:
+                self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+
+    def close(self) -> None:
+        """Finish the file (summary, footer) and close it (idempotent)."""
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+
+@dataclass(frozen=True)
+class RecordedMessage:
+    """One recorded message: channel, log time (ns) and bytes."""
+
+    topic: str
+    log_time_ns: int
+    data: bytes
+
+
+@dataclass
+class Recording:
+    """What could be read of a recording: messages in file order, metadata, and any damage."""
+
+    path: str
+    messages: list[RecordedMessage] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    damaged: bool = False
+    damage: str = ""
+    complete: bool = False
+    """True when the file's footer was reached (it was closed properly)."""
+
+    def topic(self, name: str) -> list[RecordedMessage]:
+        """The messages of one channel, in order."""
+        return [m for m in self.messages if m.topic == name]
+
+    def counts(self) -> dict[str, int]:
+        """Messages per channel."""
+        out: dict[str, int] = {}
+        for m in self.messages:
+            out[m.topic] = out.get(m.topic, 0) + 1
+        return out
+
+
+def iter_records(path: str | Path) -> Iterator[object]:
+    """MCAP records of a file front to back (chunks opened, CRCs checked); raises at damage."""
+    with open(path, "rb") as f:
+        yield from StreamReader(f, validate_crcs=True, record_size_limit=1 << 28).records
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a recording up to its end or its first damage (then ``damaged`` and ``damage`` say so)."""
+    rec = Recording(str(path))
+    channels: dict[int, str] = {}
+    try:
+        for record in iter_records(path):
+            if isinstance(record, Channel):
+                channels[record.id] = record.topic
+            elif isinstance(record, Message):
+                topic = channels.get(record.channel_id)
+                if topic is None:
+                    raise McapError(f"message on unknown channel {record.channel_id}")
+                rec.messages.append(RecordedMessage(topic, record.log_time, bytes(record.data)))
+            elif isinstance(record, Metadata):
+                rec.metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, Schema):
+                continue
+        rec.complete = True
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the recording: {exc}") from exc
+    except Exception as exc:  # any decoding failure is damage: keep what came before
+        rec.damaged = True
+        rec.damage = f"{type(exc).__name__}: {exc} (after {len(rec.messages)} messages)"
+    return rec
