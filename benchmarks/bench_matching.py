@@ -8,7 +8,8 @@ import time
 
 import numpy as np
 
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.common import one_core, within_10mm
 from scenarios.reproduce.synthetic_terrain import (
@@ -24,9 +25,9 @@ from scenarios.reproduce.synthetic_terrain import (
 def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off_m: float) -> dict:
     """Match n_lines random lines on each terrain with every method; times in ms, errors in mm."""
     methods = {
-        "F1+M1": get_matcher("M1", MatchConfig(n_features=10)),
-        "F1+M2": get_matcher("M2", MatchConfig(n_features=10)),
-        "F2+M2": get_matcher("M2", MatchConfig(n_features=10, features="F2")),
+        "F1+M1": get_matcher("M1", FeatureMatchConfig(n_features=10)),
+        "F1+M2": get_matcher("M2", FeatureMatchConfig(n_features=10)),
+        "F2+M2": get_matcher("M2", FeatureMatchConfig(n_features=10, features="F2")),
         "dense": get_matcher("dense"),
     }
     times = {k: [] for k in methods}

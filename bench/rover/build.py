@@ -137,10 +137,10 @@ class Rover:
             wx = start_xy[0] + c * (x + ring[:, 0]) - s * (y + ring[:, 1])
             wy = start_xy[1] + s * (x + ring[:, 0]) + c * (y + ring[:, 1])
             ground[name] = float(np.max(terrain.height_at(wx, wy)))
-        front = (ground["front_left"] + ground["front_right"]) / 2
-        rear = (ground["rear_left"] + ground["rear_right"]) / 2
-        left = (ground["front_left"] + ground["rear_left"]) / 2
-        right = (ground["front_right"] + ground["rear_right"]) / 2
+        front = (ground["FL"] + ground["FR"]) / 2
+        rear = (ground["RL"] + ground["RR"]) / 2
+        left = (ground["FL"] + ground["RL"]) / 2
+        right = (ground["FR"] + ground["RR"]) / 2
         rot = attitude_matrix(np.arctan2(left - right, TREAD_M), np.arctan2(front - rear, WHEEL_BASE_M), yaw)
         lift = max(ground.values()) - front if max(ground.values()) > front + 0.05 else 0.0
         origin = np.array([start_xy[0], start_xy[1], front + drop_m + lift])

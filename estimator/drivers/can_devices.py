@@ -20,6 +20,7 @@ from types import MappingProxyType
 
 import can
 
+from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.drivers.can_assembly import AmuAssembler, BusClock, CanDevicesStats, WheelAssembler
 from estimator.errors import ConfigError, PortError, ProtocolError
 from estimator.protocols.amu import (
@@ -45,10 +46,6 @@ from estimator.protocols.slcan import CanFrame
 
 log = logging.getLogger(__name__)
 
-WHEEL_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
-"""Wheel names in the project's order (index into motors.WHEELS)."""
-WHEEL_RADIUS_M = 0.091
-"""docs/conventions.md: wheel diameter 0.182 m."""
 AMU_PERIOD_S = 0.02
 MAX_FRAMES_PER_POLL = 10000
 _AMU_IDS = (ID_ANGLES, ID_RATES, ID_ACCEL)
@@ -103,12 +100,16 @@ class CanDevices:
     """Commands to the AMU and motor drivers, and their samples in project conventions and device time."""
 
     def __init__(self, bus: can.BusABC, *, wheels: tuple[str, ...] = WHEEL_NAMES,
-                 counts_per_rev: int = 4096) -> None:
+                 counts_per_rev: int = WHEEL_COUNTS_PER_REV, wheel_radius_m: float = WHEEL_RADIUS_M) -> None:
         if not isinstance(counts_per_rev, int) or counts_per_rev <= 0:
             raise ConfigError(f"CanDevices.counts_per_rev={counts_per_rev!r}: must be an int > 0")
+        r = wheel_radius_m
+        if isinstance(r, bool) or not (isinstance(r, int | float) and math.isfinite(r) and r > 0):
+            raise ConfigError(f"CanDevices.wheel_radius_m={r!r}: must be a positive radius in metres")
         self.bus = bus
         self.wheels = wheel_indices(tuple(wheels))
         self.counts_per_rev = counts_per_rev
+        self.wheel_radius_m = float(wheel_radius_m)
         self.stats = CanDevicesStats()
         self.clock = BusClock()
         self._amu = AmuAssembler(self.clock, self.stats, AMU_PERIOD_S)
@@ -142,13 +143,13 @@ class CanDevices:
         """Drive every present wheel at rim speed ``speed_m_s`` (rotation rate = speed / radius)."""
         if not math.isfinite(speed_m_s):
             raise ConfigError(f"speed_m_s={speed_m_s!r}: must be finite")
-        rate = round(speed_m_s / WHEEL_RADIUS_M, 3)
+        rate = round(speed_m_s / self.wheel_radius_m, 3)
         for wheel in self.wheels:
             self._send(encode_motor(WheelCommand(wheel=wheel, speed_rad_s=rate)))
 
     def wheel_distance_m(self, counts: int) -> float:
-        """Rim distance of an encoder count (``counts_per_rev`` per turn of a 0.091 m wheel)."""
-        return counts / self.counts_per_rev * 2.0 * math.pi * WHEEL_RADIUS_M
+        """Rim distance of an encoder count (``counts_per_rev`` per turn of a ``wheel_radius_m`` wheel)."""
+        return counts / self.counts_per_rev * 2.0 * math.pi * self.wheel_radius_m
 
     # samples
     def poll(self, timeout_s: float = 0.0) -> list[Sample]:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.constants import LRF_L_GAP_M, LRF_MOUNT_HEIGHT_M, LRF_STEP_DEG
 from estimator.errors import ConfigError
 from estimator.geometry.frames import apply, level_from_rover
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_FRONT_STEP, LRF_STEPS, ScanLine
@@ -22,11 +23,11 @@ from estimator.protocols.samples import LRF_DMIN_MM, LRF_FRONT_STEP, LRF_STEPS, 
 class LrfGeometry:
     """Mounting and scanning geometry of the LRF on the rover."""
 
-    mount_height_m: float = 1.48
-    l_gap_m: float = 0.1015
+    mount_height_m: float = LRF_MOUNT_HEIGHT_M
+    l_gap_m: float = LRF_L_GAP_M
     steps: int = LRF_STEPS
     front_step: int = LRF_FRONT_STEP
-    step_deg: float = 0.25
+    step_deg: float = LRF_STEP_DEG
 
     def __post_init__(self) -> None:
         _check_number("mount_height_m", self.mount_height_m, "a positive height in metres", lo=0.0)

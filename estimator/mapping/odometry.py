@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.geometry.frames import lerp_angle, wrap_angle
 from estimator.protocols.samples import WheelSample
@@ -50,8 +51,8 @@ def forward_direction(pitch: float, yaw: float, mode: str = "body_forward") -> n
 class OdometryConfig:
     """Encoder and wheel constants and the integration mode."""
 
-    counts_per_rev: int = 4096
-    wheel_radius_m: float = 0.091
+    counts_per_rev: int = WHEEL_COUNTS_PER_REV
+    wheel_radius_m: float = WHEEL_RADIUS_M
     mode: str = "body_forward"
     max_poses: int = 4096
 

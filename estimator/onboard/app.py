@@ -26,7 +26,7 @@ import numpy as np
 from estimator.errors import ConfigError, PortError, RoverError
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import Pipeline, PipelineConfig
-from estimator.onboard.config import WHEEL_NAMES, OnboardConfig, load_config
+from estimator.onboard.config import OnboardConfig, load_config
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
@@ -60,10 +60,9 @@ def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
     except Exception:
         lrf.close()
         raise
-    long_names = dict(zip(WHEEL_NAMES, ("front_left", "front_right", "rear_left", "rear_right"), strict=True))
     try:
-        can = CanDevices(bus, wheels=tuple(long_names[w] for w in cfg.can.wheels),
-                         counts_per_rev=cfg.can.counts_per_rev)
+        can = CanDevices(bus, wheels=cfg.can.wheels, counts_per_rev=cfg.can.counts_per_rev,
+                         wheel_radius_m=cfg.estimator.wheel_radius_m)
     except Exception:
         lrf.close()
         bus.shutdown()

@@ -12,11 +12,10 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.slip.alarms import AlarmConfig
 
-WHEEL_NAMES = ("FL", "FR", "RL", "RR")
-"""Wheel names in the project's order."""
 CAN_INTERFACES = ("slcan", "socketcan", "virtual")
 """python-can interfaces the onboard program accepts."""
 MOVING_PLANS = ("sweep", "hold", "nod")
@@ -63,7 +62,7 @@ class CanConfig:
     channel: str
     bitrate: int = 1_000_000
     wheels: tuple[str, ...] = WHEEL_NAMES
-    counts_per_rev: int = 4096
+    counts_per_rev: int = WHEEL_COUNTS_PER_REV
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -131,7 +130,7 @@ class EstimatorOptions:
     average_attitude: bool = False
     odometry: str = "body_forward"
     use_wheels: bool = True
-    wheel_radius_m: float = 0.091
+    wheel_radius_m: float = WHEEL_RADIUS_M
     attitude_change_threshold_deg: float = 0.5
     """A line whose measured attitude spreads more than this is flagged (set it above the AMU's noise)."""
 

@@ -8,11 +8,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.refmap import LevelLine, ReferenceMap
-
-MOUNT_HEIGHT_M = 1.48
-"""Height of the tilt axis above the front-wheel contact centre."""
 
 
 @dataclass(frozen=True)
@@ -45,44 +43,49 @@ class MatchPrior:
 
 @dataclass(frozen=True)
 class MatchConfig:
-    """Settings common to the matchers."""
+    """Settings every matcher has: the sensor errors that widen the search and the input checks.
 
-    n_features: int = 10
-    features: str = "F1"
+    Each matcher's own config (``FeatureMatchConfig`` of the paper's M-1/M-2, ``DenseConfig``)
+    extends this one, so every common default is declared here once.
+    """
+
     attitude_error_deg: float = 1.0
     tilt_error_deg: float = 0.1
     prior_error_m: float = 0.0
+    """How far off the prior position may be: widens the search on both sides."""
     min_points: int = 40
     min_coverage: float = 0.5
-    step_m: float = 0.002
     limit_m: float = 30.0
 
     def __post_init__(self) -> None:
+        name = type(self).__name__
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "features":
+            if isinstance(v, str):
                 continue
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"MatchConfig.{f.name}={v!r}: must be a finite number >= 0")
-        if self.n_features < 2 or self.n_features % 2 or not isinstance(self.n_features, int):
-            raise ConfigError(f"MatchConfig.n_features={self.n_features!r}: must be an even integer >= 2")
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name}.{f.name}={v!r}: must be a finite number >= 0")
         if not 0 < self.min_coverage <= 1:
-            raise ConfigError(f"MatchConfig.min_coverage={self.min_coverage!r}: must be in (0, 1]")
-        if self.step_m <= 0 or self.min_points < 3:
-            raise ConfigError("MatchConfig.step_m must be > 0 and min_points >= 3")
+            raise ConfigError(f"{name}.min_coverage={self.min_coverage!r}: must be in (0, 1]")
+        if self.min_points < 3:
+            raise ConfigError(f"{name}.min_points={self.min_points!r}: must be >= 3")
 
 
 def search_margin_m(points: np.ndarray, error_rad: float) -> float:
     """Y shift of the ground hit for an angle error at the line's median distance: (H^2 + D^2) / H * error."""
     d = float(np.median(np.hypot(points[:, 0], points[:, 1])))
-    h = MOUNT_HEIGHT_M
+    h = LRF_MOUNT_HEIGHT_M
     return (h * h + d * d) / h * error_rad
 
 
-def search_range(points: np.ndarray, prior: MatchPrior, config: MatchConfig) -> tuple[float, float]:
-    """Delta'_y: full slip (previous Y) to no slip (+ commanded), widened by sensor and prior errors."""
+def search_range(points: np.ndarray, prior: MatchPrior, config: MatchConfig,
+                 extra_m: float = 0.0) -> tuple[float, float]:
+    """Delta'_y: full slip (previous Y) to no slip (+ commanded), widened by sensor and prior errors.
+
+    ``extra_m``: a matcher's own further widening (the dense matcher's coarse margin).
+    """
     err = np.deg2rad(config.attitude_error_deg + config.tilt_error_deg)
-    m = search_margin_m(points, err) + config.prior_error_m
+    m = search_margin_m(points, err) + config.prior_error_m + extra_m
     lo, hi = sorted((prior.y_m, prior.y_m + prior.d_cmd_m))
     return lo - m, hi + m
 
@@ -116,9 +119,14 @@ class Matcher:
     """Base matcher: ``match`` owns validation and eq. 3; a method writes only ``_locate``."""
 
     name = "base"
+    config_type: type[MatchConfig] = MatchConfig
+    """The config class of this matcher (MatchConfig or a subclass with its own settings)."""
 
     def __init__(self, config: MatchConfig | None = None) -> None:
-        self.config = config or MatchConfig()
+        if config is not None and not isinstance(config, self.config_type):
+            raise ConfigError(f"matcher {self.name!r} takes a {self.config_type.__name__}, "
+                              f"got {type(config).__name__}")
+        self.config = config or self.config_type()
 
     def match(self, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> TravelEstimate:
         """Position and travel of the rover when ``line`` was taken, or a flagged no-estimate."""

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from estimator.errors import ConfigError
-from estimator.slip.matching import MatchConfig, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import get_matcher
 from scenarios.reproduce.common import (
     checks_passed,
     format_table,
@@ -40,7 +41,7 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
     """Mean and std of the travel error per fixed tilt angle for F-1 + M-2 (10 features) and dense."""
     if source not in SOURCES:
         raise ConfigError(f"fig13 source={source!r}: valid: {list(SOURCES)}")
-    matchers = {"F1M2": get_matcher("M2", MatchConfig(n_features=10, attitude_error_deg=att_deg)),
+    matchers = {"F1M2": get_matcher("M2", FeatureMatchConfig(n_features=10, attitude_error_deg=att_deg)),
                 "best": get_matcher("dense")}
     errs = {k: {t: [] for t in tilts_deg} for k in METHODS}
     for seed in range(n_terrains):

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from estimator.errors import ConfigError
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.common import (
     checks_passed,
@@ -87,7 +88,8 @@ def stats(err_mm: np.ndarray) -> list[float]:
 
 def _matchers(att_deg: float) -> dict:
     """Every (combination, feature count) matcher and the dense one, by result key."""
-    out = {(name, n): get_matcher(meth, MatchConfig(n_features=n, features=feat, attitude_error_deg=att_deg))
+    out = {(name, n): get_matcher(meth, FeatureMatchConfig(n_features=n, features=feat,
+                                                           attitude_error_deg=att_deg))
            for name, (feat, meth) in COMBOS.items() for n in FEATURE_COUNTS}
     out["best"] = get_matcher("dense")
     return out

@@ -7,7 +7,8 @@ import time
 
 import numpy as np
 
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.travel import TravelConfig, level_line, reference_map
 from scenarios.reproduce.common import format_table, one_core, print_block
 from scenarios.reproduce.slip_common import bench_lines
@@ -41,7 +42,8 @@ def compute(n_lines: int = 100) -> dict:
     with one_core() as core:
         for name, m in (("F1+M1", "M1"), ("F1+M2", "M2")):
             for parts in PARTITIONS:
-                ms[name].append(_time_ms(get_matcher(m, MatchConfig(n_features=2 * parts)), lines, rm, rover))
+                matcher = get_matcher(m, FeatureMatchConfig(n_features=2 * parts))
+                ms[name].append(_time_ms(matcher, lines, rm, rover))
     unit = ms["F1+M2"][0]
     rel = {k: [round(v / unit, 3) for v in vals] for k, vals in ms.items()}
     ms = {k: [round(v, 4) for v in vals] for k, vals in ms.items()}

@@ -26,7 +26,6 @@ from scenarios.judging.slip_metrics import slip_metrics, travel_config
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
-SHORT_WHEELS = dict(zip(WHEEL_NAMES, ("FL", "FR", "RL", "RR"), strict=True))
 _LINE_S = 0.05
 
 
@@ -88,8 +87,8 @@ class HilRig:
         return self.endpoints
 
     def wheels(self) -> tuple[str, ...]:
-        """Short names of the fitted wheels."""
-        return tuple(SHORT_WHEELS[w] for w in WHEEL_NAMES if w in self.bench.world.config.build.wheels)
+        """Names of the fitted wheels, in the project's order."""
+        return tuple(w for w in WHEEL_NAMES if w in self.bench.world.config.build.wheels)
 
     def close(self) -> None:
         """Stop the devices and release the world (idempotent)."""

@@ -32,10 +32,10 @@ def test_attitude_matrix_round_trip_and_signs():
 
 
 def test_build_validation():
-    assert RoverBuild.three_wheel().wheels == ("front_right", "rear_left", "rear_right")
+    assert RoverBuild.three_wheel().wheels == ("FR", "RL", "RR")
     assert 20 <= RoverBuild().total_mass_kg <= 30
     with pytest.raises(ConfigError, match="wheels"):
-        RoverBuild(wheels=("front_left", "middle"))
+        RoverBuild(wheels=("FL", "middle"))
     with pytest.raises(ConfigError, match="wheel_mass_kg"):
         RoverBuild(wheel_mass_kg=-1)
 

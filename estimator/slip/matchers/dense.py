@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.errors import ConfigError, NoEstimate
-from estimator.slip.matching import Matcher, MatchPrior, search_range
+from estimator.slip.matching import MatchConfig, Matcher, MatchPrior, search_range
 from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
 
 _N_PARAMS = 5
@@ -16,15 +16,11 @@ _N_PARAMS = 5
 
 
 @dataclass(frozen=True)
-class DenseConfig:
-    """Settings of the dense matcher (the common MatchConfig fields plus its own)."""
+class DenseConfig(MatchConfig):
+    """Settings of the dense matcher: the common MatchConfig settings plus its own."""
 
-    attitude_error_deg: float = 1.0
-    tilt_error_deg: float = 0.1
-    prior_error_m: float = 0.2
-    min_points: int = 40
-    min_coverage: float = 0.5
-    limit_m: float = 30.0
+    coarse_margin_m: float = 0.2
+    """The coarse search looks this much further on both sides (a prior this far off is still found)."""
     coarse_step_m: float = 0.01
     coarse_points: int = 160
     truncate_m: float = 0.05
@@ -43,9 +39,7 @@ class DenseConfig:
     min_contrast: float = 0.4
 
     def __post_init__(self) -> None:
-        for name, v in self.__dict__.items():
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"DenseConfig.{name}={v!r}: must be a finite number >= 0")
+        super().__post_init__()
         positive = ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m", "z_prior_sigma_m",
                     "effective_points")
         for name in positive:
@@ -54,8 +48,6 @@ class DenseConfig:
         for name in ("coarse_points", "coarse_yaws", "starts", "iterations"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
-        if not 0 < self.min_coverage <= 1:
-            raise ConfigError(f"DenseConfig.min_coverage={self.min_coverage!r}: must be in (0, 1]")
 
 
 def _rotation(a: float, b: float, g: float) -> np.ndarray:
@@ -72,9 +64,7 @@ class DenseMatcher(Matcher):
     """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with priors."""
 
     name = "dense"
-
-    def __init__(self, config: DenseConfig | None = None) -> None:
-        super().__init__(config or DenseConfig())
+    config_type = DenseConfig
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         pts = smooth_line(pts, self.config.smooth_points)
@@ -95,7 +85,7 @@ class DenseMatcher(Matcher):
     def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
         """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""
         cfg = self.config
-        lo, hi = search_range(pts, prior, cfg)
+        lo, hi = search_range(pts, prior, cfg, cfg.coarse_margin_m)
         ys = np.arange(lo, hi + 0.5 * cfg.coarse_step_m, cfg.coarse_step_m)
         sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
         span = math.radians(cfg.attitude_error_deg) if cfg.coarse_yaws > 1 else 0.0

@@ -9,12 +9,13 @@ are (RefMapConfig.smooth_points), so both sides carry the same smoothing bias.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.errors import NoEstimate
+from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.features import extract
-from estimator.slip.matching import Matcher, MatchPrior, search_range
+from estimator.slip.matching import MatchConfig, Matcher, MatchPrior, search_range
 from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
 
 CONTACT_TOL_M = 0.003
@@ -23,6 +24,25 @@ TIE_M = 1e-6
 """M-2: mean height errors closer than this to the minimum tie."""
 _ROW_M, _PAD_M = 1.0e4, 5.0e3
 """Profiles are searched as one array: row j lifted by j * _ROW_M, its NaN padding set to _PAD_M."""
+
+
+@dataclass(frozen=True)
+class FeatureMatchConfig(MatchConfig):
+    """The paper's feature matchers: the common settings, the feature extractor and the search step."""
+
+    n_features: int = 10
+    features: str = "F1"
+    step_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        n = self.n_features
+        if not isinstance(n, int) or isinstance(n, bool) or n < 2 or n % 2:
+            raise ConfigError(f"FeatureMatchConfig.n_features={n!r}: must be an even integer >= 2")
+        if self.step_m <= 0:
+            raise ConfigError(f"FeatureMatchConfig.step_m={self.step_m!r}: must be > 0")
+        if not isinstance(self.features, str):
+            raise ConfigError(f"FeatureMatchConfig.features={self.features!r}: must be an extractor name")
 
 
 def _shifts(pts: np.ndarray, prior: MatchPrior, config) -> np.ndarray:
@@ -92,6 +112,7 @@ class FeatureShiftMatcher(Matcher):
     """
 
     name = "M2"
+    config_type = FeatureMatchConfig
     fit_height_offset = True
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
@@ -205,6 +226,7 @@ class FeatureCrossingMatcher(Matcher):
     """M-1: per feature, where its Z meets the crossing profile in Delta'_y; consistent candidates, mean."""
 
     name = "M1"
+    config_type = FeatureMatchConfig
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         ys = _shifts(pts, prior, self.config)

@@ -129,7 +129,7 @@ def virtual():
     channel = f"h10-{time.monotonic_ns()}"
     cfg = CanBusConfig("virtual", channel)
     bus, injector = open_can_bus(cfg), open_can_bus(cfg)
-    yield CanDevices(bus, wheels=("front_left", "rear_right")), injector
+    yield CanDevices(bus, wheels=("FL", "RR")), injector
     bus.shutdown()
     injector.shutdown()
 
@@ -190,7 +190,7 @@ def test_wheel_sets_and_wrap_of_device_time(virtual):
         for w in wheels:
             frame = encode_motor(WheelStatus(wheel=w, counts=100 * w + t_ms % 1000, t_ms=t_ms))
             send(inj, frame.arbitration_id, frame.data)
-    frame = encode_motor(WheelStatus(wheel=1, counts=7, t_ms=30))  # front_right is not configured
+    frame = encode_motor(WheelStatus(wheel=1, counts=7, t_ms=30))  # FR is not configured
     send(inj, frame.arbitration_id, frame.data)
     samples = []
     for _ in range(20):
@@ -211,7 +211,7 @@ def test_bad_configs_refused():
         CanBusConfig("slcann", "x")
     with pytest.raises(ConfigError, match="bitrate"):
         CanBusConfig("virtual", "x", bitrate=5)
-    with pytest.raises(ConfigError, match=r"middle_left.*front_left"):
+    with pytest.raises(ConfigError, match=r"middle_left.*FL"):
         CanDevices(None, wheels=("middle_left",))
 
 

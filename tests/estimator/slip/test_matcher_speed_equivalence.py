@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from estimator.slip.matchers.dense import DenseConfig
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap, RefMapConfig
 from scenarios.reproduce.synthetic_terrain import (
     Sensor,
@@ -26,9 +27,9 @@ from scenarios.reproduce.synthetic_terrain import (
 )
 
 METHODS = {
-    "F1M1": ("M1", MatchConfig(n_features=10)),
-    "F1M2": ("M2", MatchConfig(n_features=10)),
-    "F2M2": ("M2", MatchConfig(n_features=10, features="F2")),
+    "F1M1": ("M1", FeatureMatchConfig(n_features=10)),
+    "F1M2": ("M2", FeatureMatchConfig(n_features=10)),
+    "F2M2": ("M2", FeatureMatchConfig(n_features=10, features="F2")),
     "dense": ("dense", DenseConfig(smooth_points=5)),
 }
 TOL_M = {"F1M1": 0.002, "F1M2": 0.002, "F2M2": 0.002, "dense": 0.0002}

@@ -7,7 +7,8 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.slip.matchers.dense import DenseConfig
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import FeatureMatchConfig
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import LevelLine, ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     Sensor,
@@ -63,7 +64,7 @@ def test_noise_free_lines_are_located_exactly():
 
 
 def test_more_features_help_m2_and_ten_is_enough(worlds):
-    ms = {n: get_matcher("M2", MatchConfig(n_features=n, attitude_error_deg=0.3)) for n in (2, 10, 20)}
+    ms = {n: get_matcher("M2", FeatureMatchConfig(n_features=n, attitude_error_deg=0.3)) for n in (2, 10, 20)}
     errs = {n: [] for n in ms}
     for w in worlds:
         for n, e in _errors(w, ms, Sensor(0.005, 0.2), n=20).items():
@@ -149,6 +150,23 @@ def test_registry_and_config_errors():
     with pytest.raises(ConfigError, match="dense"):
         get_matcher("M3")
     with pytest.raises(ConfigError, match="n_features"):
-        MatchConfig(n_features=3)
+        FeatureMatchConfig(n_features=3)
     with pytest.raises(ConfigError, match="coarse_step_m"):
         DenseConfig(coarse_step_m=0.0)
+    with pytest.raises(ConfigError, match=r"DenseConfig\.min_coverage"):
+        DenseConfig(min_coverage=1.5)
+    with pytest.raises(ConfigError, match=r"'M2' takes a FeatureMatchConfig, got DenseConfig"):
+        get_matcher("M2", DenseConfig())
+
+
+def test_common_settings_are_declared_once():
+    """Each matcher's config extends MatchConfig: a common default is the same for every matcher."""
+    from dataclasses import fields
+
+    from estimator.slip.matching import MatchConfig
+
+    common = {f.name: f.default for f in fields(MatchConfig)}
+    for cls in (FeatureMatchConfig, DenseConfig):
+        assert issubclass(cls, MatchConfig)
+        own = {f.name: f.default for f in fields(cls) if f.name in common}
+        assert own == common, cls.__name__

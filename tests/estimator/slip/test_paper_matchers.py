@@ -6,8 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from estimator.slip.matchers.paper import _argmin_middle, contact_candidates, profile_heights
-from estimator.slip.matching import MatchConfig, MatchPrior, get_matcher
+from estimator.slip.matchers.paper import (
+    FeatureMatchConfig,
+    _argmin_middle,
+    contact_candidates,
+    profile_heights,
+)
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     Sensor,
@@ -38,7 +43,7 @@ def _line_at(y_m, tilt_deg, seed=1):
 @pytest.mark.parametrize("method", ["M1", "M2"])
 def test_single_bump_exact_shift_found_to_the_step(bump_map, method, features):
     p0, rm = bump_map
-    m = get_matcher(method, MatchConfig(n_features=10, features=features, step_m=STEP_M))
+    m = get_matcher(method, FeatureMatchConfig(n_features=10, features=features, step_m=STEP_M))
     errs = []
     for i, tilt in enumerate((50, 53, 56, 59)):
         y_true = 0.0137 + 0.0071 * i  # off the search grid
@@ -55,7 +60,8 @@ def test_shift_sign_forward_travel_is_positive(bump_map):
     _, rm = bump_map
     for name in ("M1", "M2"):
         _, line = _line_at(0.05, 58)
-        est = get_matcher(name, MatchConfig(attitude_error_deg=3.0)).match(line, rm, MatchPrior(0.0, 0.05))
+        matcher = get_matcher(name, FeatureMatchConfig(attitude_error_deg=3.0))
+        est = matcher.match(line, rm, MatchPrior(0.0, 0.05))
         assert est.valid and abs(est.y_m - 0.05) < STEP_M and est.d_m > 0.04
 
 
@@ -88,7 +94,7 @@ def test_m2_sees_through_a_roll_and_pitch_lift_the_paper_cost_does_not(bump_map)
     p = line.points.copy()
     p[:, 2] += 0.02 + np.deg2rad(1.0) * p[:, 0]  # what a 1 deg roll error and a pitch lift do to the heights
     line = dataclasses.replace(line, points=p)
-    m = get_matcher("M2", MatchConfig(attitude_error_deg=1.0))
+    m = get_matcher("M2", FeatureMatchConfig(attitude_error_deg=1.0))
     est = m.match(line, rm, MatchPrior(0.02, 0.01))
     m.fit_height_offset = False
     plain = m.match(line, rm, MatchPrior(0.02, 0.01))
