@@ -89,16 +89,22 @@ class OnboardApp:
         self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
         self.waiting: deque[ScanLine] = deque()
         self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
-                         "device_errors": 0, "samples": 0}
+                         "device_errors": 0, "samples": 0,
+                         "lines_scanning_off": 0}
         self.stopped_by = "plan"
         self.receive_times: list[tuple[float, float]] = []
+        self.ground: Any = None
+        self.wheels_held = False
+        self.scanning = True
+        self._plan_speed_m_s = 0.0
 
     def _send(self, commands: Sequence[Any]) -> None:
         for cmd in commands:
             if isinstance(cmd, TiltMove):
                 self.can.command_tilt(cmd.target_deg, cmd.rate_deg_s)
             elif isinstance(cmd, Drive):
-                self.can.command_wheels(cmd.speed_m_s)
+                self._plan_speed_m_s = cmd.speed_m_s
+                self.can.command_wheels(0.0 if self.wheels_held else cmd.speed_m_s)
 
     def step(self) -> None:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
@@ -115,9 +121,14 @@ class OnboardApp:
         for line in lines:
             self.counters["lines_received"] += 1
             self.gaps.add(line.t_s)
-            self.waiting.append(line)
+            if self.scanning:
+                self.waiting.append(line)
+            else:
+                self.counters["lines_scanning_off"] += 1
         self._route_lines()
         self._collect()
+        if self.ground is not None:
+            self.ground.poll(self.controller.t_known_s)
 
     def _guarded(self, read: Callable[[], list]) -> list:
         """A driver read; a device error is counted and the loop goes on (the driver reconnects)."""
@@ -143,18 +154,26 @@ class OnboardApp:
             phase = self.controller.phase_of_line(result.t_s)
             if phase in SWEEPS:
                 self.collector.add(phase, result)
+                if self.ground is not None:
+                    self.ground.out.line(phase, result)
                 if self.slip is not None:
                     self._slip_line(phase, result)
 
     def _slip_line(self, phase: str, result) -> None:
         """The travel stage and alarms on one line; each alarm change is logged with its value."""
         rec = self.slip.add(phase, result)
+        if rec is not None and self.ground is not None:
+            self.ground.out.record(rec, self.cfg.alarm.persist_s)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
 
     def run(self) -> dict:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results."""
+        if self.cfg.telemetry.enabled:
+            from estimator.onboard.ground import GroundLink
+
+            self.ground = GroundLink(self.cfg, self)
         try:
             self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
             self.can.start_amu()
@@ -168,7 +187,11 @@ class OnboardApp:
                 self._drain_last_lines()
         finally:
             self._shutdown()
-        return self.finish()
+        try:
+            return self.finish()
+        finally:
+            if self.ground is not None:
+                self.ground.close()
 
     def _drain_last_lines(self) -> None:
         """After the plan, read on until the LRF has delivered every line of the last sweep.
@@ -220,7 +243,38 @@ class OnboardApp:
             **self.counters, "pipeline": dict(self.pipeline.stats),
             "lrf_stats": _stats(self.lrf), "can_stats": _stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
+            **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
         }
+
+    # commands from the ground (estimator.onboard.ground); each returns '' or why it does not apply
+    def hold_wheels(self, hold: bool) -> str:
+        """Hold the wheels stopped (True) or release them to the plan's speed (False)."""
+        if not hold and not self.wheels_held:
+            return "wheels are not held"
+        self.wheels_held = hold
+        self.can.command_wheels(0.0 if hold else self._plan_speed_m_s)
+        return ""
+
+    def set_scanning(self, on: bool) -> str:
+        """Stop the LRF stream and ignore lines (False), or restart it (True)."""
+        if on == self.scanning:
+            return f"scanning is already {'on' if on else 'off'}"
+        self.scanning = on
+        if on:
+            self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
+        else:
+            self.lrf.stop()
+        return ""
+
+    def new_reference(self) -> str:
+        """A new standing reference sweep now, and a new reference map for the slip stage."""
+        commands = self.controller.new_reference()
+        if not commands:
+            return f"no new reference in phase {self.controller.phase}"
+        if self.slip is not None:
+            self.slip.new_reference()
+        self._send(commands)
+        return ""
 
 
 def _stats(device: Any) -> dict:
@@ -254,6 +308,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     _install_signals(stop)
     try:
         cfg = load_config(args.config)
+        if cfg.telemetry.enabled:
+            from estimator.onboard.link import load_key
+
+            load_key(cfg.telemetry)  # a bad key file is a config error, before any device opens
     except ConfigError as exc:
         print(f"rover-onboard: error: {exc}", file=sys.stderr)
         return EXIT_CONFIG

@@ -167,6 +167,50 @@ class SlipOptions:
         _num("slip", "alarm_max_sigma", self.alarm_max_sigma, 0.0, 10.0, lo_open=True)
 
 
+def _endpoint(owner: str, name: str, value: Any) -> None:
+    host, _, port = value.rpartition(":") if isinstance(value, str) else ("", "", "")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise _bad(owner, name, value, "'host:port' with a port in 1..65535")
+
+
+@dataclass(frozen=True)
+class TelemetryConfig:
+    """The telemetry link: downlink UDP destinations, the command port and where the command key is.
+
+    ``send_to``: 'host:port' destinations of every telemetry packet. ``command_port``: UDP port the
+    onboard listens on for commands (0: any free one; the bound address is written to
+    OUT/endpoints.json). The key (hex text) is read from ``key_file`` or from the environment
+    variable ``key_env``; with neither, no command port is opened.
+    """
+
+    enabled: bool = True
+    send_to: tuple[str, ...] = ("127.0.0.1:10950",)
+    command_host: str = "127.0.0.1"
+    command_port: int = 10951
+    key_file: str = ""
+    key_env: str = ""
+    health_period_s: float = 1.0
+    tiles: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("enabled", "tiles"):
+            if not isinstance(getattr(self, name), bool):
+                raise _bad("telemetry", name, getattr(self, name), "true or false")
+        if isinstance(self.send_to, str) or not isinstance(self.send_to, tuple | list):
+            raise _bad("telemetry", "send_to", self.send_to, "a list of 'host:port'")
+        object.__setattr__(self, "send_to", tuple(self.send_to))
+        for dest in self.send_to:
+            _endpoint("telemetry", "send_to", dest)
+        if not isinstance(self.command_host, str) or not self.command_host:
+            raise _bad("telemetry", "command_host", self.command_host, "a host name or address")
+        if not isinstance(self.command_port, int) or not 0 <= self.command_port < 65536:
+            raise _bad("telemetry", "command_port", self.command_port, "an integer in 0..65535 (0: any)")
+        for name in ("key_file", "key_env"):
+            if not isinstance(getattr(self, name), str):
+                raise _bad("telemetry", name, getattr(self, name), "a string ('' for none)")
+        _num("telemetry", "health_period_s", self.health_period_s, 0.0, 60.0, lo_open=True)
+
+
 @dataclass(frozen=True)
 class OnboardConfig:
     """The whole onboard configuration."""
@@ -179,6 +223,7 @@ class OnboardConfig:
     slip: SlipOptions = field(default_factory=SlipOptions)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
     """Stuck-risk thresholds (caution/warning/stuck), persistence and hysteresis."""
+    telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
     poll_s: float = 0.005
     record_receive_times: bool = False
     """Benchmarks only: note the monotonic clock when each line is decoded (never used as data time)."""
@@ -192,7 +237,7 @@ class OnboardConfig:
 
 
 _SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "estimator": EstimatorOptions,
-             "slip": SlipOptions, "alarm": AlarmConfig}
+             "slip": SlipOptions, "alarm": AlarmConfig, "telemetry": TelemetryConfig}
 
 
 def _section(cls: type, table: Any, name: str) -> Any:

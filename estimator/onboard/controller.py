@@ -50,6 +50,9 @@ class SweepController:
         self._t_start: float | None = None
         self._arrived_s: float | None = None
         self._nod_target = plan.end_deg
+        self._moving_used_s = 0.0
+        self.references = 0
+        """New reference sweeps taken on command."""
 
     @property
     def done(self) -> bool:
@@ -130,8 +133,21 @@ class SweepController:
         self._arrived_s = None
         return self._begin_sweep("moving", t)
 
+    def new_reference(self) -> list[Command]:
+        """On command while moving: wheels stopped, a new standing reference sweep, then the rest of
+        the moving time (the intervals then hold the latest reference and moving sweeps); [] if the
+        plan is not moving or has no reference sweep."""
+        if self.phase != "moving" or not self.plan.reference:
+            return []
+        self._moving_used_s += self.t_known_s - self.intervals["moving"][0]
+        self._close(self.t_known_s)
+        self.phase = "to_start"
+        self._arrived_s = None
+        self.references += 1
+        return [Drive(0.0), TiltMove(self.plan.reference_start_deg, self.plan.return_rate_deg_s)]
+
     def _on_moving(self, t: float, angle: float) -> list[Command]:
-        if t - self.intervals["moving"][0] >= self.plan.moving_s - 1e-9:
+        if t - self.intervals["moving"][0] + self._moving_used_s >= self.plan.moving_s - 1e-9:
             return self.stop()
         if self.plan.moving == "nod" and self._at(angle, self._nod_target):
             back = self._nod_target == self.plan.end_deg

@@ -39,6 +39,13 @@ class OnboardSlip:
         self.reference: list[LineResult] = []
         self.stage: TravelStage | None = None
         self.no_reference = 0
+        self._earlier: list[TravelRecord] = []
+
+    def new_reference(self) -> None:
+        """Forget the reference map: the next reference lines build a new one (records so far are kept)."""
+        self._earlier = self.records
+        self.stage = None
+        self.reference = []
 
     def add(self, phase: str, result: LineResult) -> TravelRecord | None:
         """One processed line of a phase; the moving line's record (None without a reference map)."""
@@ -55,7 +62,7 @@ class OnboardSlip:
     @property
     def records(self) -> list[TravelRecord]:
         """The moving lines' records so far."""
-        return [] if self.stage is None else self.stage.records
+        return self._earlier + ([] if self.stage is None else self.stage.records)
 
     def alarms(self) -> list[Alarm]:
         """Every alarm change so far, in time order."""

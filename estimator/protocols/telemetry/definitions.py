@@ -163,7 +163,7 @@ TM_DEFS = (
                   F("rejected_scanning_off", "u32", "", "rejected: scanning stopped by command"),
                   F("lost", "u32", "", "lines missing between received ones (device time gaps)"),
                   F("out_of_order", "u32", "", "lines older than the previous one"),
-                  F("last_reject_reason", "str24", "", "reason of the latest rejection"),
+                  F("last_reject_reason", "str24", "", "the reason with the most rejections so far"),
               ), rate="1 Hz and with each processed line"),
     PacketDef("reconstruction_tile", 0x105, "tm", f"A {TILE_CELLS}x{TILE_CELLS} tile of the reconstructed "
               "height map (highest point per cell) for the terrain view.", (

@@ -1,0 +1,106 @@
+"""The onboard's ground link: telemetry out, commands in and executed on the controller and slip stage.
+
+Commands act for real: ``stop_wheels`` holds the wheels at 0 until ``resume`` (every drive command
+of the plan is held at 0 meanwhile); ``set_scanning`` stops or restarts the LRF stream and, while
+off, no line is used; ``new_reference`` makes the controller sweep a new standing reference (wheels
+held) and the slip stage rebuild its map from it; ``ack_alarm`` acknowledges one alarm or all.
+A command that cannot apply now is refused with ``not_applicable``; every refusal is counted.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import PacketError
+from estimator.onboard.config import OnboardConfig
+from estimator.onboard.link import Downlink, Uplink, load_key, reply_values, write_endpoints
+from estimator.onboard.telemetry_out import TelemetryOut, health_counters, line_counters
+from estimator.protocols.telemetry import ALL_ALARMS, REJECT_REASONS, Command
+
+log = logging.getLogger("rover-onboard.ground")
+
+
+class GroundLink:
+    """Downlink, uplink and the command executor of one run (``app`` is the OnboardApp)."""
+
+    def __init__(self, cfg: OnboardConfig, app: Any) -> None:
+        tcfg = cfg.telemetry
+        self.app = app
+        key = load_key(tcfg)
+        self.down = Downlink(tcfg)
+        self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles)
+        self.up: Uplink | None = None
+        try:
+            self.up = Uplink(tcfg, key) if key is not None else None
+            write_endpoints(Path(cfg.output_dir), self.up, tcfg)
+        except Exception:
+            self.close()
+            raise
+        self.acknowledged: set[int] = set()
+        self.accepted: list[dict[str, Any]] = []
+        self.refused: list[dict[str, Any]] = []
+
+    def poll(self, t_s: float) -> None:
+        """Execute waiting commands and answer each; send the periodic packets when due."""
+        if self.up is not None:
+            for data, outcome in self.up.receive():
+                self._answer(t_s, data, outcome)
+        if self.out.due(t_s):
+            self.out.counters(t_s, line_counters(self.app), health_counters(self.app))
+
+    def _answer(self, t_s: float, data: bytes, outcome: Command | PacketError) -> None:
+        refusal = "" if isinstance(outcome, PacketError) else self.execute(outcome)
+        entry = {"t_s": t_s, **reply_values(data, outcome, 0, refusal)}
+        if isinstance(outcome, PacketError) or refusal:
+            self.refused.append(entry)
+        else:
+            self.accepted.append({"t_s": t_s, "name": outcome.name, "cmd_seq": outcome.cmd_seq,
+                                  **dict(outcome.values)})
+        entry["rejected_total"] = len(self.refused)
+        self.down.send("command_reply", t_s, {k: v for k, v in entry.items() if k != "t_s"})
+
+    def execute(self, cmd: Command) -> str:
+        """Carry out one authenticated command; '' when done, else why it does not apply."""
+        log.info("command %s #%d %s", cmd.name, cmd.cmd_seq, dict(cmd.values))
+        if cmd.name == "ack_alarm":
+            alarm_id = cmd["alarm_id"]
+            if alarm_id != ALL_ALARMS and alarm_id >= self.out.alarms_sent:
+                return f"no alarm {alarm_id}"
+            self.acknowledged.update(range(self.out.alarms_sent) if alarm_id == ALL_ALARMS else (alarm_id,))
+            return ""
+        if cmd.name == "stop_wheels":
+            return self.app.hold_wheels(True)
+        if cmd.name == "resume":
+            return self.app.hold_wheels(False)
+        if cmd.name == "set_scanning":
+            return self.app.set_scanning(bool(cmd["on"]))
+        if cmd.name == "new_reference":
+            return self.app.new_reference()
+        return f"unknown command {cmd.name}"
+
+    @property
+    def rejected_total(self) -> int:
+        """Commands refused so far (bad tag, old sequence, malformed, not applicable)."""
+        return len(self.refused)
+
+    def summary(self) -> dict[str, Any]:
+        """The link's counters for summary.json."""
+        by_reason: dict[str, int] = {}
+        for r in self.refused:
+            name = REJECT_REASONS.get(r["reason"], str(r["reason"]))
+            by_reason[name] = by_reason.get(name, 0) + 1
+        return {"packets_sent": self.down.sent, "send_errors": self.down.send_errors,
+                "packets_by_kind": dict(self.down.by_kind), "alarms_sent": self.out.alarms_sent,
+                "commands_accepted": len(self.accepted), "commands_rejected": len(self.refused),
+                "commands_rejected_by_reason": by_reason, "accepted": self.accepted, "rejected": self.refused,
+                "alarms_acknowledged": sorted(self.acknowledged),
+                "command_port": None if self.up is None else f"{self.up.address[0]}:{self.up.address[1]}"}
+
+    def close(self) -> None:
+        """Close both sockets."""
+        self.down.close()
+        if self.up is not None:
+            self.up.close()
+
