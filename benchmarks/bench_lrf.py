@@ -14,7 +14,7 @@ import numpy as np
 import pybullet as p
 
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
-from bench.sensors.lrf import LrfConfig, LrfModel, ray_test, results_to_arrays
+from bench.sensors.lrf import LrfModel, LrfModelConfig, ray_test, results_to_arrays
 
 PHYSICS_DT_S = 1.0 / 240.0
 GRID = 224  # 223 x 223 cells x 2 = 99,458 triangles
@@ -82,7 +82,7 @@ def per_line_update_ms(world: BenchWorld) -> tuple[list[float], int]:
     """Run the sweep at 240 Hz; time each update that yields a line."""
     motor = TiltMotor()
     motor.run_plan(sweep_plan(90.0, 20.0, 7.0))
-    lrf = LrfModel(LrfConfig(range_noise_mm=3.0, seed=1), motor)
+    lrf = LrfModel(LrfModelConfig(range_noise_mm=3.0, seed=1), motor)
     times_ms, hits = [], 0
     for k in range(round(10.0 / PHYSICS_DT_S)):
         t0 = time.perf_counter()
@@ -99,7 +99,7 @@ def breakdown_ms(world: BenchWorld) -> dict[str, list[float]]:
     motor = TiltMotor()
     motor.run_plan(sweep_plan(90.0, 20.0, 7.0))
     motor.start(0.0)
-    lrf = LrfModel(LrfConfig(range_noise_mm=3.0, seed=1), motor)
+    lrf = LrfModel(LrfModelConfig(range_noise_mm=3.0, seed=1), motor)
     parts: dict[str, list[float]] = {"geometry": [], "ray_test_batch": [], "conversion": [], "rest": []}
     cfg = lrf.config
     for n in range(200):
@@ -123,7 +123,7 @@ def breakdown_ms(world: BenchWorld) -> dict[str, list[float]]:
 def conversion_variants_us(world: BenchWorld, repeat: int = 200) -> dict[str, float]:
     """Median time of ways to turn one line's rayTestBatch tuples into id and fraction arrays."""
     motor = TiltMotor(TiltMotorConfig(initial_deg=45.0))
-    lrf = LrfModel(LrfConfig(), motor)
+    lrf = LrfModel(LrfModelConfig(), motor)
     rays = lrf.line_rays(world, 0.0)
     results = ray_test(world.client_id, rays.origin, rays.origin + 30.0 * rays.direction)
     variants = {

@@ -13,8 +13,8 @@ from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.common import one_core, within_10mm
 from scenarios.reproduce.synthetic_terrain import (
+    AnalyticTerrain,
     Sensor,
-    Terrain,
     pose_on,
     reference_lines,
     scan_line,
@@ -33,7 +33,7 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
     times = {k: [] for k in methods}
     errs = {k: [] for k in methods}
     for seed in range(n_terrains):
-        ter = Terrain.random(100 + seed)
+        ter = AnalyticTerrain.random(100 + seed)
         p0 = pose_on(ter, 0.0, 0.0)
         rng = np.random.default_rng(seed)
         rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise_m)))

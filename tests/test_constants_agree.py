@@ -13,7 +13,7 @@ import math
 import pytest
 
 from bench.rover import dims
-from bench.sensors.lrf import LrfConfig
+from bench.sensors.lrf import LrfModelConfig
 from bench.world import WorldConfig
 from estimator import constants
 from estimator.geometry.compensation import DEFAULT_GEOMETRY
@@ -27,12 +27,12 @@ from firmware_sim.backends import flat_floor_ranges_mm
     (constants.WHEEL_BASE_M, dims.WHEEL_BASE_M),
     (constants.WHEEL_RADIUS_M, dims.WHEEL_RADIUS_M),
     (constants.WHEEL_COUNTS_PER_REV, WorldConfig.counts_per_rev),
-    (constants.LRF_MOUNT_HEIGHT_M, LrfConfig.mount_height_m),
-    (constants.LRF_L_GAP_M, LrfConfig.l_gap_m),
-    (constants.LRF_STEP_DEG, LrfConfig.step_deg),
-    (constants.LRF_STEPS, LrfConfig.steps),
-    (constants.LRF_ROTATION_S, LrfConfig.rotation_s),
-    (-constants.LRF_FRONT_STEP * constants.LRF_STEP_DEG, LrfConfig.first_step_deg),
+    (constants.LRF_MOUNT_HEIGHT_M, LrfModelConfig.mount_height_m),
+    (constants.LRF_L_GAP_M, LrfModelConfig.l_gap_m),
+    (constants.LRF_STEP_DEG, LrfModelConfig.step_deg),
+    (constants.LRF_STEPS, LrfModelConfig.steps),
+    (constants.LRF_ROTATION_S, LrfModelConfig.rotation_s),
+    (-constants.LRF_FRONT_STEP * constants.LRF_STEP_DEG, LrfModelConfig.first_step_deg),
 ], ids=["tread", "wheel_base", "wheel_radius", "counts_per_rev", "mount_height", "l_gap", "step_deg",
         "steps", "rotation_s", "first_step_deg"])
 def test_estimator_and_bench_agree(estimator_value, bench_value):

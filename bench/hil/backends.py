@@ -22,7 +22,7 @@ import numpy as np
 from bench.rotations import euler_from_matrix
 from bench.rover.dims import WHEEL_NAMES
 from bench.rover.tilt_motor import TiltMotor
-from bench.sensors.attitude import AttitudeErrorConfig, AttitudeErrorModel
+from bench.sensors.attitude import AttitudeErrorModel, AttitudeErrorModelConfig
 from estimator.protocols.samples import AttitudeSample, ScanLine
 
 
@@ -64,7 +64,7 @@ class BenchLrf:
 class BenchAmu:
     """AmuBackend: true attitude at t (pose history) with the configured sensor error."""
 
-    def __init__(self, world: object, error: AttitudeErrorConfig, lock: threading.RLock,
+    def __init__(self, world: object, error: AttitudeErrorModelConfig, lock: threading.RLock,
                  rate_dt_s: float = 1.0 / 240.0) -> None:
         self.world = world
         self.lock = lock

@@ -34,11 +34,12 @@ def _finite(name: str, value: object, minimum: float | None = None) -> None:
     ok = isinstance(value, int | float) and math.isfinite(value)
     if not ok or (minimum is not None and value < minimum):
         bound = "" if minimum is None else f" >= {minimum}"
-        raise ConfigError(f"AttitudeErrorConfig.{name}={value!r}: must be a finite number{bound}")
+        raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"{name}={value!r}: must be a finite number{bound}")
 
 
 @dataclass(frozen=True)
-class AttitudeErrorConfig:
+class AttitudeErrorModelConfig:
     """Error of the attitude sensor: random mode and bound, axes, bias per axis, Gaussian noise, seed."""
 
     mode: str = "none"
@@ -53,23 +54,29 @@ class AttitudeErrorConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in ERROR_MODES:
-            raise ConfigError(f"AttitudeErrorConfig.mode={self.mode!r}: allowed {', '.join(ERROR_MODES)}")
+            raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"mode={self.mode!r}: allowed {', '.join(ERROR_MODES)}")
         if self.axes not in ERROR_AXES:
-            raise ConfigError(f"AttitudeErrorConfig.axes={self.axes!r}: allowed {', '.join(ERROR_AXES)}")
+            raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"axes={self.axes!r}: allowed {', '.join(ERROR_AXES)}")
         _finite("bound_deg", self.bound_deg, 0.0)
         if self.mode == "uniform" and self.bound_deg <= 0:
-            raise ConfigError(f"AttitudeErrorConfig.bound_deg={self.bound_deg!r}: mode 'uniform' needs > 0")
+            raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"bound_deg={self.bound_deg!r}: mode 'uniform' needs > 0")
         if self.mode == "none" and self.bound_deg != 0:
-            raise ConfigError(f"AttitudeErrorConfig.bound_deg={self.bound_deg!r}: mode 'none' needs 0")
+            raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"bound_deg={self.bound_deg!r}: mode 'none' needs 0")
         for name in ("bias_roll_deg", "bias_pitch_deg", "bias_yaw_deg"):
             _finite(name, getattr(self, name))
         _finite("noise_sigma_deg", self.noise_sigma_deg, 0.0)
         if self.per_line_s is not None:
             _finite("per_line_s", self.per_line_s)
             if self.per_line_s <= 0:
-                raise ConfigError(f"AttitudeErrorConfig.per_line_s={self.per_line_s!r}: must be None or > 0")
+                raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"per_line_s={self.per_line_s!r}: must be None or > 0")
         if not isinstance(self.seed, int):
-            raise ConfigError(f"AttitudeErrorConfig.seed={self.seed!r}: must be an int")
+            raise ConfigError(f"AttitudeErrorModelConfig."
+                              f"seed={self.seed!r}: must be an int")
 
     @property
     def bias_rad(self) -> np.ndarray:
@@ -85,7 +92,7 @@ class AttitudeErrorConfig:
 class AttitudeErrorModel:
     """Seeded error source: error(t) in rad (roll, pitch, yaw) for consecutive sample times."""
 
-    def __init__(self, config: AttitudeErrorConfig, t0_s: float = 0.0) -> None:
+    def __init__(self, config: AttitudeErrorModelConfig, t0_s: float = 0.0) -> None:
         self.config = config
         self._t0_s = t0_s
         self._rng = np.random.default_rng(config.seed)
@@ -119,15 +126,16 @@ class AttitudeSensorConfig:
 
     sample_hz: float = 50.0
     rate_dt_s: float = 1.0 / 240.0
-    error: AttitudeErrorConfig = AttitudeErrorConfig()
+    error: AttitudeErrorModelConfig = AttitudeErrorModelConfig()
 
     def __post_init__(self) -> None:
         for name in ("sample_hz", "rate_dt_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"AttitudeSensorConfig.{name}={value!r}: must be a finite number > 0")
-        if not isinstance(self.error, AttitudeErrorConfig):
-            raise ConfigError(f"AttitudeSensorConfig.error={self.error!r}: must be an AttitudeErrorConfig")
+        if not isinstance(self.error, AttitudeErrorModelConfig):
+            raise ConfigError(f"AttitudeSensorConfig.error={self.error!r}: "
+                              "must be an AttitudeErrorModelConfig")
 
 
 class AttitudeSensorModel:

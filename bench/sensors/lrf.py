@@ -27,11 +27,11 @@ _FRACTION = itemgetter(2)
 
 def _positive(name: str, value: object) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"LrfConfig.{name}={value!r}: must be a finite number > 0")
+        raise ConfigError(f"LrfModelConfig.{name}={value!r}: must be a finite number > 0")
 
 
 @dataclass(frozen=True)
-class LrfConfig:
+class LrfModelConfig:
     """Scan geometry, timing, mounting, range limits and noise of the LRF."""
 
     steps: int = 761
@@ -49,24 +49,24 @@ class LrfConfig:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.steps, int) and self.steps >= 1):
-            raise ConfigError(f"LrfConfig.steps={self.steps!r}: must be an int >= 1")
+            raise ConfigError(f"LrfModelConfig.steps={self.steps!r}: must be an int >= 1")
         for name in ("step_deg", "rotation_s", "mount_height_m", "max_range_m"):
             _positive(name, getattr(self, name))
         if self.steps * self.step_deg > 360.0:
             raise ConfigError(
-                f"LrfConfig.steps={self.steps} x step_deg={self.step_deg}: must fit in one 360 deg turn"
+                f"LrfModelConfig.steps={self.steps} x step_deg={self.step_deg}: must fit in one 360 deg turn"
             )
         if not (math.isfinite(self.l_gap_m) and self.l_gap_m >= 0):
-            raise ConfigError(f"LrfConfig.l_gap_m={self.l_gap_m!r}: must be a finite number >= 0")
+            raise ConfigError(f"LrfModelConfig.l_gap_m={self.l_gap_m!r}: must be a finite number >= 0")
         if not (isinstance(self.min_range_mm, int) and 0 <= self.min_range_mm < self.max_range_m * 1000):
             raise ConfigError(
-                f"LrfConfig.min_range_mm={self.min_range_mm!r}: must be an int in 0..max_range_m*1000"
+                f"LrfModelConfig.min_range_mm={self.min_range_mm!r}: must be an int in 0..max_range_m*1000"
             )
         if not (math.isfinite(self.range_noise_mm) and self.range_noise_mm >= 0):
-            raise ConfigError(f"LrfConfig.range_noise_mm={self.range_noise_mm!r}: must be >= 0")
+            raise ConfigError(f"LrfModelConfig.range_noise_mm={self.range_noise_mm!r}: must be >= 0")
         for name in ("seed", "collision_filter_mask"):
             if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"LrfConfig.{name}={getattr(self, name)!r}: must be an int")
+                raise ConfigError(f"LrfModelConfig.{name}={getattr(self, name)!r}: must be an int")
 
     @property
     def step_s(self) -> float:
@@ -123,8 +123,8 @@ def encode_ranges(range_m: np.ndarray, min_range_mm: int, max_range_m: float) ->
 class LrfModel:
     """The LRF as a bench sensor: update() returns the ScanLine whose last step time has passed."""
 
-    def __init__(self, config: LrfConfig | None, tilt_motor: TiltMotor) -> None:
-        self.config = config or LrfConfig()
+    def __init__(self, config: LrfModelConfig | None, tilt_motor: TiltMotor) -> None:
+        self.config = config or LrfModelConfig()
         self.tilt_motor = tilt_motor
         self._pan_rad = pan_angles_rad(self.config.steps, self.config.first_step_deg, self.config.step_deg)
         self._step_offsets_s = self.config.step_s * np.arange(self.config.steps)

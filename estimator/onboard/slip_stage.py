@@ -16,8 +16,8 @@ from estimator.mapping.pipeline import LineResult
 from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
 from estimator.slip.filter import SlipEstimate, SlipFilterConfig
-from estimator.slip.matching import TravelEstimate
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
+from estimator.slip.travel_estimate import TravelEstimate
 
 TRAVEL_FILE = "travel_moving.npz"
 """Per-line travel/slip records and alarms of the moving phase."""

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.interpolate import LSQUnivariateSpline
 
 from estimator.errors import ConfigError
-from estimator.slip.matching import TravelEstimate
+from estimator.slip.travel_estimate import TravelEstimate
 
 
 def slip_eq4(d_m: np.ndarray, d_cmd_m: np.ndarray, n: int) -> np.ndarray:

@@ -11,24 +11,7 @@ import numpy as np
 from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.refmap import LevelLine, ReferenceMap
-
-
-@dataclass(frozen=True)
-class TravelEstimate:
-    """Rover position along Y (y_m, standing-map frame), travel d_m by eq. 3 and std sigma_m of y_m."""
-
-    t_s: float
-    y_m: float
-    d_m: float
-    sigma_m: float
-    valid: bool
-    reason: str = ""
-    z_m: float = math.nan
-
-    @classmethod
-    def invalid(cls, t_s: float, reason: str) -> TravelEstimate:
-        """A flagged no-estimate: NaN numbers and the reason."""
-        return cls(t_s, math.nan, math.nan, math.nan, False, reason)
+from estimator.slip.travel_estimate import TravelEstimate
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,9 @@ from estimator.geometry.compensation import level_points
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig, slip_eq4, spline_slip
-from estimator.slip.matching import MatchPrior, TravelEstimate, get_matcher
+from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import LevelLine, ReferenceMap, RefMapConfig
+from estimator.slip.travel_estimate import TravelEstimate
 
 
 @dataclass(frozen=True)

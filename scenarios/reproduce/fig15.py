@@ -32,8 +32,8 @@ from scenarios.reproduce.common import (
 )
 from scenarios.reproduce.slip_common import bench_travel_errors_mm, fixed_tilt_run, terrain_map
 from scenarios.reproduce.synthetic_terrain import (
+    AnalyticTerrain,
     Sensor,
-    Terrain,
     pose_on,
     reference_lines,
     scan_line,
@@ -51,8 +51,8 @@ BENCH_MOVING_S = 2.0
 
 
 def synthetic_world(seed: int, noise_m: float = RANGE_NOISE_M) -> tuple:
-    """Terrain, standing pose and reference map of random terrain ``seed`` (seeded)."""
-    ter = Terrain.random(100 + seed)
+    """AnalyticTerrain, standing pose and reference map of random terrain ``seed`` (seeded)."""
+    ter = AnalyticTerrain.random(100 + seed)
     p0 = pose_on(ter, 0.0, 0.0)
     rng = np.random.default_rng(seed)
     return ter, p0, ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise_m))), rng

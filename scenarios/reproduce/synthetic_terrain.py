@@ -22,7 +22,7 @@ PAN_RAD = (np.arange(LRF_STEPS) - LRF_FRONT_STEP) * LRF_STEP_RAD
 
 
 @dataclass(frozen=True)
-class Terrain:
+class AnalyticTerrain:
     """Analytic random terrain z(x, y): a tilted plane, gentle undulation and Gaussian bumps."""
 
     sx: float
@@ -31,7 +31,8 @@ class Terrain:
     bumps: np.ndarray  # (b, 4): height, x0, y0, sigma
 
     @classmethod
-    def random(cls, seed: int, slope_deg: float = 5.0, n_bumps: int = 8, bump_m: float = 0.3) -> Terrain:
+    def random(cls, seed: int, slope_deg: float = 5.0, n_bumps: int = 8,
+               bump_m: float = 0.3) -> AnalyticTerrain:
         """A seeded terrain with slopes up to about ``slope_deg`` and bumps up to ``bump_m`` high."""
         rng = np.random.default_rng(seed)
         plane = np.tan(np.deg2rad(0.6 * slope_deg))
@@ -54,7 +55,7 @@ class Terrain:
         return cls(float(sx), float(sy), waves, bumps)
 
     @classmethod
-    def flat(cls, sy: float = 0.0) -> Terrain:
+    def flat(cls, sy: float = 0.0) -> AnalyticTerrain:
         """A plane (flat, or sloped along Y only): no relief along Y to match against."""
         return cls(0.0, sy, np.zeros((0, 4)), np.zeros((0, 4)))
 
@@ -89,7 +90,7 @@ def rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Pose:
+class TruePose:
     """Rover pose in the world: front-wheel contact centre and attitude."""
 
     x: float
@@ -105,7 +106,7 @@ class Pose:
         return np.array([self.x, self.y, self.z])
 
 
-def pose_on(terrain: Terrain, x: float, y: float, yaw: float = 0.0) -> Pose:
+def pose_on(terrain: AnalyticTerrain, x: float, y: float, yaw: float = 0.0) -> TruePose:
     """Rover standing on the terrain with its front-wheel contact centre at (x, y)."""
     fwd = np.array([-np.sin(yaw), np.cos(yaw)])
     right = np.array([np.cos(yaw), np.sin(yaw)])
@@ -115,7 +116,7 @@ def pose_on(terrain: Terrain, x: float, y: float, yaw: float = 0.0) -> Pose:
     left = np.array([x, y]) - 0.5 * TREAD_M * right
     rgt = np.array([x, y]) + 0.5 * TREAD_M * right
     roll = np.arctan2(float(terrain.z(*left)) - float(terrain.z(*rgt)), TREAD_M)
-    return Pose(x, y, z0, float(roll), float(pitch), yaw)
+    return TruePose(x, y, z0, float(roll), float(pitch), yaw)
 
 
 def beam_geometry(tilt_rad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -127,7 +128,8 @@ def beam_geometry(tilt_rad: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def cast(
-    terrain: Terrain, pose: Pose, tilt_rad: float, velocity: np.ndarray | None = None, r_max: float = 15.0
+    terrain: AnalyticTerrain, pose: TruePose, tilt_rad: float, velocity: np.ndarray | None = None,
+    r_max: float = 15.0,
 ) -> np.ndarray:
     """True ranges (761,) in metres, NaN for no echo; step k is cast from the pose moved by velocity*k*dt."""
     c, u = beam_geometry(tilt_rad)
@@ -161,13 +163,14 @@ def cast(
     return np.where(hit, 0.5 * (lo + hi), np.nan)
 
 
-def _above(terrain: Terrain, origins: np.ndarray, dirs: np.ndarray, ts: np.ndarray) -> np.ndarray:
+def _above(terrain: AnalyticTerrain, origins: np.ndarray, dirs: np.ndarray, ts: np.ndarray) -> np.ndarray:
     """Height of the ray above the terrain at parameters ts (rays, samples)."""
     p = origins[:, None, :] + ts[:, :, None] * dirs[:, None, :]
     return p[..., 2] - terrain.z(p[..., 0], p[..., 1])
 
 
-def level_points(ranges_m: np.ndarray, tilt_rad: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+def level_points_from_ranges(ranges_m: np.ndarray, tilt_rad: float, roll: float, pitch: float,
+                             yaw: float) -> np.ndarray:
     """Measured ranges to points in the level frame for the given (estimated) attitude."""
     c, u = beam_geometry(tilt_rad)
     p_rover = c[None, :] + ranges_m[:, None] * u
@@ -184,8 +187,8 @@ class Sensor:
 
 
 def scan_line(
-    terrain: Terrain,
-    pose: Pose,
+    terrain: AnalyticTerrain,
+    pose: TruePose,
     tilt_rad: float,
     rng: np.random.Generator,
     sensor: Sensor = Sensor(),
@@ -198,18 +201,18 @@ def scan_line(
     att_err = np.deg2rad(sensor.attitude_error_deg) * rng.uniform(-1, 1, 3)
     tilt_meas = tilt_rad + np.deg2rad(sensor.tilt_error_deg) * rng.uniform(-1, 1)
     roll, pitch, yaw = pose.roll + att_err[0], pose.pitch + att_err[1], pose.yaw + att_err[2]
-    pts = level_points(r, tilt_meas, roll, pitch, yaw)
+    pts = level_points_from_ranges(r, tilt_meas, roll, pitch, yaw)
     return LevelLine(t_s, pts, tilt_meas, roll, pitch, yaw)
 
 
 def reference_lines(
-    terrain: Terrain, pose: Pose, rng: np.random.Generator, sensor: Sensor = Sensor()
+    terrain: AnalyticTerrain, pose: TruePose, rng: np.random.Generator, sensor: Sensor = Sensor()
 ) -> list[LevelLine]:
     """The standing rover's full tilt sweep: 200 lines from 90 to 20 deg, 0.35 deg apart."""
     tilts = np.deg2rad(90.0 - 0.35 * np.arange(200))
     return [scan_line(terrain, pose, t, rng, sensor, t_s=0.05 * i) for i, t in enumerate(tilts)]
 
 
-def truth_offset(pose: Pose, ref_pose: Pose) -> np.ndarray:
+def truth_offset(pose: TruePose, ref_pose: TruePose) -> np.ndarray:
     """Position of ``pose`` in the standing rover's level frame (what matching should return)."""
     return pose.position - ref_pose.position

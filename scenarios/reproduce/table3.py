@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.rover.tilt_motor import MoveTo, TiltMotor, TiltMotorConfig
-from bench.sensors.attitude import AttitudeErrorConfig, AttitudeSensorConfig, AttitudeSensorModel
-from bench.sensors.lrf import LrfConfig, LrfModel
+from bench.sensors.attitude import AttitudeErrorModelConfig, AttitudeSensorConfig, AttitudeSensorModel
+from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.truth import TruthLog
 from bench.world import World, WorldConfig
 from estimator.errors import ConfigError
@@ -128,13 +128,13 @@ class StandingScan:
     step_s: float
 
 
-def error_configs(cfg: Table3Config) -> dict[tuple, AttitudeErrorConfig]:
+def error_configs(cfg: Table3Config) -> dict[tuple, AttitudeErrorModelConfig]:
     """One error config per (case, bound, seed); the cases of one bound and seed share their draws."""
     out = {}
     for b, bound in enumerate(cfg.bounds_deg):
         for seed in range(cfg.seeds):
             for case, axes in CASES.items():
-                out[(case, b, seed)] = AttitudeErrorConfig(mode="uniform", bound_deg=bound, axes=axes,
+                out[(case, b, seed)] = AttitudeErrorModelConfig(mode="uniform", bound_deg=bound, axes=axes,
                                                            per_line_s=0.05, seed=sub_seed(3, b, seed))
     return out
 
@@ -145,7 +145,7 @@ def record_scan(cfg: Table3Config) -> StandingScan:
     try:
         tilt = TiltMotor(TiltMotorConfig(initial_deg=cfg.tilt_from_deg))
         tilt.run_plan([MoveTo(cfg.tilt_to_deg, cfg.rate_deg_s)])
-        lrf = LrfModel(LrfConfig(), tilt)
+        lrf = LrfModel(LrfModelConfig(), tilt)
         taps = {key: _Tap(AttitudeSensorModel(AttitudeSensorConfig(error=err)))
                 for key, err in error_configs(cfg).items()}
         for sensor in (tilt, lrf, *taps.values()):

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from bench.rover.build import RoverBuild
 from bench.rover.drive import SlipProfile
 from bench.rover.tilt_motor import Hold, MoveTo, TiltMotor, TiltMotorConfig
-from bench.sensors.attitude import AttitudeErrorConfig, AttitudeSensorConfig, AttitudeSensorModel
-from bench.sensors.lrf import LrfConfig, LrfModel
+from bench.sensors.attitude import AttitudeErrorModelConfig, AttitudeSensorConfig, AttitudeSensorModel
+from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.world import Disturbance, World, WorldConfig
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import (
@@ -77,11 +77,11 @@ def world_config(scn: Scenario, tl: Timeline) -> WorldConfig:
                        slip=slip, disturbance=disturbance, seed=scn.seed_for("rover"))
 
 
-def attitude_error(scn: Scenario) -> AttitudeErrorConfig:
+def attitude_error(scn: Scenario) -> AttitudeErrorModelConfig:
     """The bench's attitude-sensor error from the scenario's [attitude_error] table."""
     err = scn.attitude_error
     roll, pitch, yaw = err.bias_deg
-    return AttitudeErrorConfig(
+    return AttitudeErrorModelConfig(
         mode="uniform" if err.mode == "uniform" else "none", bound_deg=err.bound_deg, axes=err.axes,
         bias_roll_deg=roll, bias_pitch_deg=pitch, bias_yaw_deg=yaw,
         noise_sigma_deg=err.noise_deg if err.mode == "gaussian" else 0.0,
@@ -96,7 +96,7 @@ def build_bench(scn: Scenario, *, run_tilt_plan: bool = True) -> Bench:
         tilt = TiltMotor(TiltMotorConfig(initial_deg=REFERENCE_FROM_DEG))
         if run_tilt_plan:
             tilt.run_plan(tilt_plan(scn, tl))
-        lrf = LrfModel(LrfConfig(range_noise_mm=scn.lrf.noise_mm, max_range_m=scn.lrf.max_range_m,
+        lrf = LrfModel(LrfModelConfig(range_noise_mm=scn.lrf.noise_mm, max_range_m=scn.lrf.max_range_m,
                                  seed=scn.seed_for("lrf")), tilt)
         attitude = AttitudeSensorModel(AttitudeSensorConfig(error=attitude_error(scn)))
         for sensor in (tilt, attitude, lrf):

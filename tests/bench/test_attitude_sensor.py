@@ -7,7 +7,7 @@ import pytest
 
 from bench.rotations import attitude_matrix, euler_from_matrix
 from bench.sensors.attitude import (
-    AttitudeErrorConfig,
+    AttitudeErrorModelConfig,
     AttitudeSensorConfig,
     AttitudeSensorModel,
 )
@@ -31,7 +31,8 @@ def wobble(t):
     return 0.05 * np.sin(2 * t), 0.08 * np.cos(1.3 * t), 0.3 + 0.1 * t
 
 
-def sample_many(error: AttitudeErrorConfig, duration_s: float = 100.0, angles=wobble, chunk_s: float = 0.5):
+def sample_many(error: AttitudeErrorModelConfig, duration_s: float = 100.0, angles=wobble,
+                chunk_s: float = 0.5):
     world = PoseOnlyWorld(angles)
     sensor = AttitudeSensorModel(AttitudeSensorConfig(error=error))
     samples = []
@@ -57,7 +58,7 @@ def test_extraction_inverts_the_convention_and_signs_match_the_conventions():
 
 
 def test_mode_none_returns_the_truth_at_50_hz():
-    t, measured, true, world = sample_many(AttitudeErrorConfig(), duration_s=2.0, chunk_s=1 / 240)
+    t, measured, true, world = sample_many(AttitudeErrorModelConfig(), duration_s=2.0, chunk_s=1 / 240)
     assert len(t) == 101
     np.testing.assert_allclose(t, 0.02 * np.arange(101), atol=1e-12)
     np.testing.assert_allclose(measured, true, atol=1e-12)
@@ -79,7 +80,7 @@ def test_rates_are_the_derivatives_of_the_angles():
 
 @pytest.mark.parametrize("bound_deg", [1.0, 3.0])
 def test_uniform_error_is_bounded_with_mean_abs_half_the_bound(bound_deg):
-    error = AttitudeErrorConfig(mode="uniform", bound_deg=bound_deg, axes="both", seed=7)
+    error = AttitudeErrorModelConfig(mode="uniform", bound_deg=bound_deg, axes="both", seed=7)
     _, measured, true, _ = sample_many(error)
     err_deg = np.rad2deg(measured - true)
     assert len(err_deg) == 5001
@@ -91,7 +92,7 @@ def test_uniform_error_is_bounded_with_mean_abs_half_the_bound(bound_deg):
 
 @pytest.mark.parametrize(("axes", "active"), [("pitch", [False, True]), ("roll", [True, False])])
 def test_uniform_error_on_one_axis_only(axes, active):
-    _, measured, true, _ = sample_many(AttitudeErrorConfig(mode="uniform", bound_deg=2.0, axes=axes),
+    _, measured, true, _ = sample_many(AttitudeErrorModelConfig(mode="uniform", bound_deg=2.0, axes=axes),
                                        duration_s=10.0)
     spread = np.rad2deg(measured - true)[:, :2].std(axis=0)
     assert np.array_equal(spread > 0.5, active)
@@ -100,21 +101,22 @@ def test_uniform_error_on_one_axis_only(axes, active):
 
 def test_same_seed_same_draws_other_seed_other_draws():
     def draws(seed):
-        return sample_many(AttitudeErrorConfig(mode="uniform", bound_deg=1.0, seed=seed), duration_s=5.0)[1]
+        error = AttitudeErrorModelConfig(mode="uniform", bound_deg=1.0, seed=seed)
+        return sample_many(error, duration_s=5.0)[1]
 
     assert np.array_equal(draws(4), draws(4))
     assert not np.allclose(draws(4), draws(5))
 
 
 def test_bias_shows_up_as_bias():
-    error = AttitudeErrorConfig(bias_roll_deg=-0.3, bias_pitch_deg=0.5, bias_yaw_deg=1.0)
+    error = AttitudeErrorModelConfig(bias_roll_deg=-0.3, bias_pitch_deg=0.5, bias_yaw_deg=1.0)
     _, measured, true, _ = sample_many(error, duration_s=5.0)
     np.testing.assert_allclose(np.rad2deg(measured - true), np.broadcast_to([-0.3, 0.5, 1.0], true.shape),
                                atol=1e-9)
 
 
 def test_gaussian_noise_has_the_configured_sigma():
-    _, measured, true, world = sample_many(AttitudeErrorConfig(noise_sigma_deg=0.2, axes="all", seed=1))
+    _, measured, true, world = sample_many(AttitudeErrorModelConfig(noise_sigma_deg=0.2, axes="all", seed=1))
     yaw = np.array([r["measured_yaw_rad"] for r in world.truth.records["attitude"]])
     assert np.all(np.abs(yaw) <= np.pi) and true[-1, 2] > 10.0  # reported yaw is wrapped
     err = np.rad2deg(measured - true)
@@ -123,7 +125,7 @@ def test_gaussian_noise_has_the_configured_sigma():
 
 
 def test_per_line_hold_keeps_one_draw_per_period():
-    error = AttitudeErrorConfig(mode="uniform", bound_deg=1.0, per_line_s=0.1, seed=2)
+    error = AttitudeErrorModelConfig(mode="uniform", bound_deg=1.0, per_line_s=0.1, seed=2)
     t, measured, true, _ = sample_many(error, duration_s=2.0)
     err = measured - true
     period = np.floor(t / 0.1 + 1e-9).astype(int)
@@ -141,9 +143,9 @@ def test_per_line_hold_keeps_one_draw_per_period():
 )
 def test_bad_error_config_is_refused(kwargs, field):
     with pytest.raises(ConfigError, match=field):
-        AttitudeErrorConfig(**kwargs)
+        AttitudeErrorModelConfig(**kwargs)
 
 
 def test_unknown_mode_lists_the_valid_ones():
     with pytest.raises(ConfigError, match="none, uniform"):
-        AttitudeErrorConfig(mode="gauss")
+        AttitudeErrorModelConfig(mode="gauss")

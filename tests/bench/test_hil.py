@@ -12,7 +12,7 @@ import pytest
 from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
 from bench.hil.loop import PaceConfig, PacedLoop, onboard_tables, to_toml
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
-from bench.sensors.attitude import AttitudeErrorConfig
+from bench.sensors.attitude import AttitudeErrorModelConfig
 from bench.world import World, WorldConfig
 from estimator.onboard.config import config_from_dict
 from estimator.protocols.samples import ScanLine
@@ -60,7 +60,7 @@ def test_backends_move_tilt_and_wheels_and_report_attitude(world):
     motor = TiltMotor(TiltMotorConfig(initial_deg=90.0))
     world.add_sensor(motor)
     tilt, wheels = BenchTilt(world, motor, lock), BenchWheels(world, lock)
-    amu = BenchAmu(world, AttitudeErrorConfig(), lock)
+    amu = BenchAmu(world, AttitudeErrorModelConfig(), lock)
     tilt.command(10.0, 50.0)  # clamped to 20 deg at 7 deg/s
     wheels.set_speed(0, 0.02)
     wheels.set_speed(1, 0.02)
@@ -78,7 +78,7 @@ def test_backends_move_tilt_and_wheels_and_report_attitude(world):
 
 
 def test_bench_amu_adds_the_configured_bias(world):
-    amu = BenchAmu(world, AttitudeErrorConfig(bias_pitch_deg=1.0), threading.RLock())
+    amu = BenchAmu(world, AttitudeErrorModelConfig(bias_pitch_deg=1.0), threading.RLock())
     t = world.clock.t_s
     assert amu.attitude_at(t).pitch_rad - world.true_attitude_at(t)[1] == pytest.approx(math.radians(1.0))
 

@@ -7,7 +7,7 @@ import pybullet as p
 import pytest
 
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig, sweep_plan
-from bench.sensors.lrf import LRF_TOO_NEAR_MM, LrfConfig, LrfModel, encode_ranges
+from bench.sensors.lrf import LRF_TOO_NEAR_MM, LrfModel, LrfModelConfig, encode_ranges
 from estimator.errors import ConfigError
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM
 from tests.bench.sensor_standin import StandInWorld, scripted_pose
@@ -37,14 +37,14 @@ def motor_at(angle_deg: float) -> TiltMotor:
 
 
 def test_centre_step_at_45_deg_reads_the_conventions_range(level_world):
-    lrf = LrfModel(LrfConfig(), motor_at(45.0))
+    lrf = LrfModel(LrfModelConfig(), motor_at(45.0))
     (line,) = level_world.run([lrf], 0.05)[0]
     assert line.ranges_mm.dtype == np.int32 and line.ranges_mm.shape == (761,)
     assert abs(line.ranges_mm[380] - (H * np.sqrt(2) - L_GAP) * 1000) <= 1.0
 
 
 def test_every_step_matches_the_analytic_floor_range(level_world):
-    lrf = LrfModel(LrfConfig(), motor_at(45.0))
+    lrf = LrfModel(LrfModelConfig(), motor_at(45.0))
     (line,) = level_world.run([lrf], 0.05)[0]
     c_z = H - L_GAP * np.cos(np.deg2rad(45.0))
     expected = floor_ranges(np.full(761, 45.0), c_z)
@@ -63,7 +63,7 @@ def test_every_step_matches_the_analytic_floor_range(level_world):
 def test_left_steps_look_left():
     world = StandInWorld(scripted_pose())
     try:
-        lrf = LrfModel(LrfConfig(), motor_at(45.0))
+        lrf = LrfModel(LrfModelConfig(), motor_at(45.0))
         world.run([lrf], 0.05)
         points = world.truth.records["lrf"][0]["hit_points_world"]
         assert points[700, 0] < -1.0 and points[60, 0] > 1.0
@@ -76,7 +76,7 @@ def test_each_step_is_measured_from_the_pose_at_its_own_time():
     speed = 2.0  # m/s upward: 0.1 m within one rotation, so the time of step 760 shows clearly
     world = StandInWorld(scripted_pose(velocity=(0.0, 0.0, speed)))
     try:
-        lrf = LrfModel(LrfConfig(), motor_at(45.0))
+        lrf = LrfModel(LrfModelConfig(), motor_at(45.0))
         lines = world.run([lrf], 0.05 * 3)[0]
         line = lines[2]
         t_steps = line.t_s + STEP_S * np.arange(761)
@@ -93,7 +93,7 @@ def test_each_step_is_measured_from_the_pose_at_its_own_time():
 def test_tilt_is_taken_at_each_step_time(level_world):
     motor = motor_at(90.0)
     motor.run_plan(sweep_plan(90.0, 20.0))
-    lrf = LrfModel(LrfConfig(), motor)
+    lrf = LrfModel(LrfModelConfig(), motor)
     level_world.run([lrf], 0.5)
     tilt = level_world.truth.records["lrf"][3]["tilt_deg"]
     np.testing.assert_allclose(tilt[760] - tilt[0], -7.0 * 760 * STEP_S, atol=1e-9)
@@ -103,7 +103,7 @@ def test_tilt_is_taken_at_each_step_time(level_world):
 def test_sweep_90_to_20_gives_200_lines_035_deg_apart(level_world):
     motor = motor_at(90.0)
     motor.run_plan(sweep_plan(90.0, 20.0, 7.0))
-    lrf = LrfModel(LrfConfig(), motor)
+    lrf = LrfModel(LrfModelConfig(), motor)
     lines = level_world.run([lrf], 10.0)[0]
     assert len(lines) == 200
     assert motor.idle and motor.angle_deg == 20.0
@@ -114,7 +114,7 @@ def test_sweep_90_to_20_gives_200_lines_035_deg_apart(level_world):
 
 
 def test_line_times_are_exact_multiples_from_the_start_no_repeat_no_gap(level_world):
-    lrf = LrfModel(LrfConfig(), motor_at(60.0))
+    lrf = LrfModel(LrfModelConfig(), motor_at(60.0))
     t0 = 0.3
     lines = level_world.run([lrf], 1.0, t0_s=t0)[0]
     times = np.array([line.t_s for line in lines])
@@ -127,7 +127,7 @@ def test_line_times_are_exact_multiples_from_the_start_no_repeat_no_gap(level_wo
 def test_too_near_reads_an_error_code_below_dmin():
     world = StandInWorld(scripted_pose(start=(0.0, 0.0, -(H - 0.11))))
     try:
-        lrf = LrfModel(LrfConfig(), motor_at(45.0))
+        lrf = LrfModel(LrfModelConfig(), motor_at(45.0))
         (line,) = world.run([lrf], 0.05)[0]
         assert line.ranges_mm[380] == LRF_TOO_NEAR_MM < LRF_DMIN_MM
         assert line.ranges_mm[380] != LRF_NO_ECHO_MM
@@ -143,7 +143,7 @@ def test_encode_ranges_codes():
 
 def test_range_noise_is_seeded_and_has_the_configured_sigma(level_world):
     def run(seed):
-        lrf = LrfModel(LrfConfig(range_noise_mm=5.0, seed=seed), motor_at(45.0))
+        lrf = LrfModel(LrfModelConfig(range_noise_mm=5.0, seed=seed), motor_at(45.0))
         return np.concatenate([line.ranges_mm for line in level_world.run([lrf], 0.2)[0]])
 
     a, b, c = run(1), run(1), run(2)
@@ -161,7 +161,7 @@ def test_range_noise_is_seeded_and_has_the_configured_sigma(level_world):
 )
 def test_bad_config_is_refused_naming_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
-        LrfConfig(**{field: value})
+        LrfModelConfig(**{field: value})
 
 
 def test_collision_filter_mask_lets_rays_pass_bodies_outside_the_mask(level_world):
@@ -172,7 +172,7 @@ def test_collision_filter_mask_lets_rays_pass_bodies_outside_the_mask(level_worl
     p.setCollisionFilterGroupMask(level_world.floor_id, -1, 1, 0xFFFF, physicsClientId=cid)
     seen = {}
     for mask in (-1, 1):
-        lrf = LrfModel(LrfConfig(collision_filter_mask=mask), motor_at(45.0))
+        lrf = LrfModel(LrfModelConfig(collision_filter_mask=mask), motor_at(45.0))
         level_world.run([lrf], 0.05)
         seen[mask] = level_world.truth.records["lrf"][-1]["body_ids"][380]
     assert seen == {-1: body, 1: level_world.floor_id}

@@ -9,7 +9,7 @@ from estimator.errors import ConfigError
 from estimator.onboard.config import config_from_dict
 from estimator.onboard.slip_stage import OnboardSlip, load_records, travel_config
 from estimator.slip.alarms import Level
-from scenarios.reproduce.synthetic_terrain import Terrain, pose_on
+from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, pose_on
 from tests.estimator.slip.test_travel import DT, V, _result
 
 BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}
@@ -34,7 +34,7 @@ def test_slip_and_alarm_tables_reach_the_travel_stage():
 
 
 def test_full_slip_raises_every_level_and_the_records_round_trip(tmp_path):
-    ter = Terrain.random(7)
+    ter = AnalyticTerrain.random(7)
     rng = np.random.default_rng(1)
     p0 = pose_on(ter, 0.0, 0.0)
     slip = OnboardSlip(travel_config(config_from_dict({**BASE, "slip": {"enabled": True}})))

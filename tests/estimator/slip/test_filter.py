@@ -5,7 +5,7 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.slip.filter import SlipFilter, SlipFilterConfig, slip_eq4, spline_slip, step_delay_s
-from estimator.slip.matching import TravelEstimate
+from estimator.slip.travel_estimate import TravelEstimate
 
 DT, V = 0.05, 0.02
 SIGMA_M = 0.003

@@ -18,8 +18,8 @@ from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap, RefMapConfig
 from scenarios.reproduce.synthetic_terrain import (
+    AnalyticTerrain,
     Sensor,
-    Terrain,
     pose_on,
     reference_lines,
     scan_line,
@@ -49,7 +49,7 @@ def _lines():
     """Seeded (case id, line, map, prior) over a few random terrains and one flat (degenerate) one."""
     out = []
     for t_seed, seed, n, noise, att, off in CASES:
-        ter = Terrain.random(t_seed)
+        ter = AnalyticTerrain.random(t_seed)
         p0 = pose_on(ter, 0.0, 0.0)
         rng = np.random.default_rng(seed)
         rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise)), MAP_AS_RECORDED)
@@ -58,7 +58,7 @@ def _lines():
             line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise, att))
             tru = truth_offset(pose, p0)
             out.append((f"{t_seed}-{i}", line, rm, MatchPrior(tru[1] - 0.01 + off, 0.01, 0.0, tru[2])))
-    flat = Terrain.flat()
+    flat = AnalyticTerrain.flat()
     p0 = pose_on(flat, 0.0, 0.0)
     rng = np.random.default_rng(11)
     rm = ReferenceMap.from_lines(reference_lines(flat, p0, rng, Sensor(0.002)), MAP_AS_RECORDED)

@@ -11,8 +11,8 @@ from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import LevelLine, ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
+    AnalyticTerrain,
     Sensor,
-    Terrain,
     pose_on,
     reference_lines,
     scan_line,
@@ -23,7 +23,7 @@ NOISE_M = 0.002
 
 
 def _world(seed, noise=NOISE_M, terrain=None):
-    ter = terrain or Terrain.random(100 + seed)
+    ter = terrain or AnalyticTerrain.random(100 + seed)
     p0 = pose_on(ter, 0.0, 0.0)
     rng = np.random.default_rng(seed)
     return ter, p0, ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise)))
@@ -128,7 +128,7 @@ def test_bad_input_is_flagged(worlds, name):
     assert m.match(good, rm, prior).valid
 
 
-@pytest.mark.parametrize("terrain", [Terrain.flat(), Terrain.flat(sy=0.05)])
+@pytest.mark.parametrize("terrain", [AnalyticTerrain.flat(), AnalyticTerrain.flat(sy=0.05)])
 def test_dense_flags_degenerate_terrain(terrain):
     ter, _, rm = _world(0, terrain=terrain)
     line = scan_line(ter, pose_on(ter, 0.0, 0.02), np.deg2rad(50), np.random.default_rng(2), Sensor(NOISE_M))

@@ -15,8 +15,8 @@ from estimator.slip.matchers.paper import (
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
+    AnalyticTerrain,
     Sensor,
-    Terrain,
     pose_on,
     reference_lines,
     scan_line,
@@ -24,7 +24,7 @@ from scenarios.reproduce.synthetic_terrain import (
 )
 
 STEP_M = 0.002
-BUMP = Terrain(0.0, 0.0, np.zeros((0, 4)), np.array([[0.2, 0.3, 2.5, 0.3]]))
+BUMP = AnalyticTerrain(0.0, 0.0, np.zeros((0, 4)), np.array([[0.2, 0.3, 2.5, 0.3]]))
 """Flat ground with one Gaussian bump 0.2 m high at (0.3, 2.5): the rover near the origin stays level."""
 
 
@@ -79,7 +79,7 @@ def test_equation_3_divides_by_cos_pitch(bump_map):
 
 
 def test_flat_ground_both_flag_no_estimate():
-    flat = Terrain.flat()
+    flat = AnalyticTerrain.flat()
     p0 = pose_on(flat, 0.0, 0.0)
     rm = ReferenceMap.from_lines(reference_lines(flat, p0, np.random.default_rng(0), Sensor(0.0)))
     line = scan_line(flat, pose_on(flat, 0.0, 0.01), np.deg2rad(50), np.random.default_rng(1), Sensor(0.0))
@@ -103,7 +103,7 @@ def test_m2_sees_through_a_roll_and_pitch_lift_the_paper_cost_does_not(bump_map)
 
 
 def test_profile_heights_interpolate_the_reference_surface():
-    plane = Terrain(0.03, -0.05, np.zeros((0, 4)), np.zeros((0, 4)))
+    plane = AnalyticTerrain(0.03, -0.05, np.zeros((0, 4)), np.zeros((0, 4)))
     p0 = pose_on(plane, 0.0, 0.0)
     rm = ReferenceMap.from_lines(reference_lines(plane, p0, np.random.default_rng(0), Sensor(0.0)))
     f = np.array([[0.4, 2.0, 0.0], [-1.1, 1.5, 0.0]])

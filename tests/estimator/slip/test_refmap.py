@@ -5,12 +5,12 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.slip.refmap import ReferenceMap, RefMapConfig, smooth_line
-from scenarios.reproduce.synthetic_terrain import Sensor, Terrain, pose_on, reference_lines
+from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, Sensor, pose_on, reference_lines
 
 
 @pytest.fixture(scope="module")
 def world():
-    ter = Terrain.random(3)
+    ter = AnalyticTerrain.random(3)
     p0 = pose_on(ter, 0.0, 0.0)
     lines = reference_lines(ter, p0, np.random.default_rng(3), Sensor(0.0))
     return ter, p0, ReferenceMap.from_lines(lines, RefMapConfig(smooth_points=1))

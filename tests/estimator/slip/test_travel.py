@@ -9,11 +9,11 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
-from estimator.mapping.odometry import Pose as OdoPose
+from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.matchers.dense import DenseConfig, _map_sigma_m
 from estimator.slip.travel import TravelConfig, TravelStage, eq4_series, level_line, spline_series
-from scenarios.reproduce.synthetic_terrain import Terrain, beam_geometry, cast, pose_on, rot
+from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, beam_geometry, cast, pose_on, rot
 
 V = 0.02
 DT = 0.05
@@ -28,7 +28,7 @@ def _result(i, ter, pose, tilt, t_s, travel_m, rng, changed=False):
     unc = p_rover + odo
     comp = p_rover @ rot(pose.roll, pose.pitch, 0.0).T + odo
     valid = np.isfinite(r)
-    odo_pose = OdoPose(t_s, tuple(odo), 0.0, travel_m)
+    odo_pose = Pose(t_s, tuple(odo), 0.0, travel_m)
     return LineResult(i, t_s, tilt, Attitude(pose.roll, pose.pitch, 0.0), odo_pose, comp, unc,
                       np.arange(761), valid, changed)
 
@@ -36,7 +36,7 @@ def _result(i, ter, pose, tilt, t_s, travel_m, rng, changed=False):
 @functools.cache
 def _reference():
     """The synthetic terrain and its standing sweep (built once: the moving lines differ per test)."""
-    ter = Terrain.random(7)
+    ter = AnalyticTerrain.random(7)
     rng = np.random.default_rng(1)
     p0 = pose_on(ter, 0.0, 0.0)
     return ter, [_result(k, ter, p0, np.deg2rad(90 - 0.35 * k), 0.05 * k, 0.0, rng) for k in range(200)]
@@ -87,7 +87,7 @@ def test_attitude_changed_lines_are_not_used():
 
 
 def test_level_line_about_origin():
-    ter = Terrain.flat()
+    ter = AnalyticTerrain.flat()
     rng = np.random.default_rng(0)
     res = _result(0, ter, pose_on(ter, 0.0, 0.0), np.deg2rad(45.0), 0.0, 0.3, rng)
     line = level_line(res, np.asarray(res.pose.position))
