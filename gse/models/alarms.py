@@ -58,6 +58,7 @@ class Alarm:
     suppressed: bool = False
     last_t_s: float = math.nan
     occurrence: int = 0
+    rover_id: int | None = None
 
     @property
     def key(self) -> tuple[str, int]:
@@ -113,14 +114,18 @@ class AlarmModel:
 
     # --- the rover's side -------------------------------------------------------------------
     def on_event(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
-                 now_s: float) -> None:
-        """An onboard alarm event: the stuck-risk level became ``level`` at onboard time ``t_s``."""
+                 now_s: float, rover_id: int | None = None) -> None:
+        """An onboard alarm event: the stuck-risk level became ``level`` at onboard time ``t_s``.
+
+        ``rover_id`` is the rover's number of the change (what an acknowledgement names).
+        """
         self.on_telemetry(t_s, now_s)
         for lvl in list(self._levels_above(level)):
             self._clear(self.alarms[(self.source, lvl)], t_s, value)
         current = self.alarms.get((self.source, level))
         if level > 0 and not (current is not None and current.active):
             self._raise(t_s, level, value, threshold, sigma)
+            self.alarms[(self.source, level)].rover_id = rover_id
         self._update_suppression(t_s)
 
     def on_level(self, t_s: float, level: int, value: float, now_s: float) -> None:

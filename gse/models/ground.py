@@ -1,0 +1,199 @@
+"""The ground model (plain Python): datagrams in, through the telemetry document's decoder, into the models.
+
+Every datagram is split into packets with the interface document's own codec. A packet that does
+not decode is counted by kind and reason (the codec's ``PacketError.reason``), and the rest of a
+damaged datagram is counted once, as one refused packet; nothing raises out of ``ingest``.
+Bench-only kinds go to the store's bench namespace, never into the rover's series or alarms.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from estimator.errors import PacketError
+from estimator.protocols.telemetry import (
+    BY_APID,
+    LEVELS,
+    REJECT_REASONS,
+    SCENARIO_STATES,
+    Packet,
+    decode_packet,
+)
+from estimator.protocols.telemetry.codec import read_header
+from estimator.protocols.telemetry.definitions import PRIMARY_HEADER_BYTES
+from gse.models.alarms import AlarmModel
+from gse.models.counters import UNREADABLE, PacketCounters
+from gse.models.store import BENCH, TelemetryStore
+from gse.models.terrain import TerrainModel
+from gse.models.trend import LevelClock
+
+ROVER_CHANNELS = {
+    "state": ("travel_m", "travel_sigma_m", "travel_cmd_m", "slip", "slip_sigma", "slip_raw", "alarm_level"),
+    "attitude": ("roll_rad", "pitch_rad", "tilt_rad", "x_m", "y_m", "z_m"),
+    "lines": ("received", "accepted", "processed", "rejected", "lost"),
+    "alarm": ("level", "value", "threshold", "sigma"),
+}
+BENCH_CHANNELS = {"truth": ("true_slip", "true_travel_m", "x_m", "y_m", "roll_rad", "pitch_rad")}
+
+
+@dataclass
+class ScenarioLive:
+    """What the bench said about the scenario run: progress, the verdict and each criterion."""
+
+    scenario: str = ""
+    state: str = ""
+    elapsed_s: float = math.nan
+    duration_s: float = math.nan
+    verdict: dict[str, Any] | None = None
+    criteria: dict[int, dict[str, Any]] = field(default_factory=dict)
+
+
+@dataclass
+class CommandLog:
+    """Commands sent up and the rover's replies (accepted, or rejected with the reason)."""
+
+    sent: list[dict[str, Any]] = field(default_factory=list)
+    replies: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def rejected(self) -> list[dict[str, Any]]:
+        """The replies that refused a command."""
+        return [r for r in self.replies if not r["accepted"]]
+
+
+class GroundModel:
+    """Everything the tool shows, fed by datagrams; ``now`` is the operator's clock (s)."""
+
+    def __init__(self, now: Callable[[], float], stale_after_s: float = 2.0, stuck_threshold: float = 0.9,
+                 levels: dict[int, float] | None = None) -> None:
+        self.now = now
+        self.store = TelemetryStore()
+        for name, fields in ROVER_CHANNELS.items():
+            self.store.define(name, fields)
+        for name, fields in BENCH_CHANNELS.items():
+            self.store.define(name, fields, origin=BENCH)
+        self.alarms = AlarmModel(stale_after_s=stale_after_s)
+        self.alarms.thresholds.update(levels or {})
+        self.stuck_threshold = stuck_threshold
+        self.counters = PacketCounters()
+        self.terrain = TerrainModel()
+        self.level = LevelClock()
+        self.scenario = ScenarioLive()
+        self.commands = CommandLog()
+        self.health: dict[str, Any] = {}
+        self.last_reject_reason = ""
+        self.listeners: list[Callable[[Packet], None]] = []
+
+    def ingest(self, datagram: bytes) -> list[Packet]:
+        """Decode one datagram (one or more packets back to back) and apply what decodes."""
+        raw, pos, out = bytes(datagram), 0, []
+        while pos < len(raw):
+            try:
+                hdr, _ = read_header(raw[pos:])
+                chunk = raw[pos:pos + hdr.packet_len]
+                packet = decode_packet(chunk)
+            except PacketError as exc:
+                self.counters.bad(_kind_of(raw[pos:]), exc.reason, str(exc), len(raw) - pos)
+                break
+            pos += len(chunk)
+            self.counters.ok(packet.name, len(chunk))
+            self.apply(packet)
+            out.append(packet)
+        return out
+
+    def apply(self, p: Packet) -> None:
+        """Apply one decoded packet to the models."""
+        handler = getattr(self, f"_on_{p.name}", None)
+        if handler is not None:
+            handler(p)
+        if not p.bench_only:
+            self.alarms.on_telemetry(p.t_s, self.now())
+        for listener in self.listeners:
+            listener(p)
+
+    def tick(self) -> None:
+        """Advance the operator's clock (shelves expire, the stale flag rises)."""
+        self.alarms.tick(self.now())
+
+    # --- the rover's kinds --------------------------------------------------------------------
+    def _on_estimator_state(self, p: Packet) -> None:
+        v = p.values
+        self.store.append("state", p.t_s, **{k: float(v[k]) for k in ROVER_CHANNELS["state"]})
+        self.level.update(p.t_s, int(v["alarm_level"]))
+        self.alarms.on_level(p.t_s, int(v["alarm_level"]), float(v["slip"]), self.now())
+
+    def _on_alarm_event(self, p: Packet) -> None:
+        v = p.values
+        self.store.append("alarm", p.t_s, level=v["level"], value=v["value"], threshold=v["threshold"],
+                          sigma=v["sigma"])
+        self.level.update(p.t_s, int(v["level"]))
+        self.alarms.on_event(p.t_s, int(v["level"]), float(v["value"]), float(v["threshold"]),
+                             float(v["sigma"]), self.now(), rover_id=int(v["alarm_id"]))
+
+    def _on_attitude(self, p: Packet) -> None:
+        self.store.append("attitude", p.t_s, **{k: float(p[k]) for k in ROVER_CHANNELS["attitude"]})
+        self.terrain.add_position(float(p["x_m"]), float(p["y_m"]))
+
+    def _on_scan_lines(self, p: Packet) -> None:
+        v = p.values
+        rejected = v["rejected_outside_sweeps"] + v["rejected_dropped"] + v["rejected_scanning_off"]
+        self.store.append("lines", p.t_s, received=v["received"], accepted=v["accepted"],
+                          processed=v["processed"], rejected=rejected, lost=v["lost"])
+        self.last_reject_reason = v["last_reject_reason"]
+
+    def _on_reconstruction_tile(self, p: Packet) -> None:
+        try:
+            self.terrain.add_tile(p["tile_ix"], p["tile_iy"], float(p["cell_m"]), p["heights_mm"])
+        except ValueError as exc:
+            self.counters.bad(p.name, "bad_tile", str(exc))
+
+    def _on_scan_profile(self, p: Packet) -> None:
+        self.terrain.set_profile(p["n_points"], p["x_mm"], p["y_mm"], p["z_mm"])
+
+    def _on_device_health(self, p: Packet) -> None:
+        self.health = {"t_s": p.t_s, **p.values}
+
+    def _on_command_reply(self, p: Packet) -> None:
+        apid = p["command_apid"]
+        kind = BY_APID[apid].name if apid in BY_APID else f"apid 0x{apid:03X}"
+        self.commands.replies.append({"t_s": p.t_s, "command": kind, "cmd_seq": p["cmd_seq"],
+                                      "accepted": bool(p["accepted"]),
+                                      "reason": REJECT_REASONS.get(p["reason"], str(p["reason"])),
+                                      "detail": p["detail"], "rejected_total": p["rejected_total"]})
+
+    # --- the bench's kinds (kept apart) -------------------------------------------------------
+    def _on_sim_truth(self, p: Packet) -> None:
+        self.store.append("truth", p.t_s, origin=BENCH, **{k: float(p[k]) for k in BENCH_CHANNELS["truth"]})
+
+    def _on_scenario_progress(self, p: Packet) -> None:
+        s = self.scenario
+        if p["scenario"] != s.scenario:
+            s.verdict, s.criteria = None, {}
+        s.scenario, s.elapsed_s, s.duration_s = p["scenario"], float(p["elapsed_s"]), float(p["duration_s"])
+        s.state = SCENARIO_STATES.get(p["state"], f"state {p['state']}")
+
+    def _on_scenario_verdict(self, p: Packet) -> None:
+        self.scenario.scenario = p["scenario"]
+        self.scenario.verdict = {"scenario": p["scenario"], "passed": bool(p["passed"]),
+                                 "criteria": p["criteria"], "failed": p["failed"], "t_s": p.t_s}
+
+    def _on_scenario_criterion(self, p: Packet) -> None:
+        measured = float(p["measured"])
+        self.scenario.criteria[int(p["index"])] = {"text": p["text"], "passed": bool(p["passed"]),
+                                                   "measured": measured if math.isfinite(measured) else None}
+
+    # --- views ------------------------------------------------------------------------------
+    def level_name(self) -> str:
+        """The current stuck-risk level's name."""
+        return LEVELS.get(self.level.level, f"level-{self.level.level}")
+
+
+def _kind_of(raw: bytes) -> str:
+    """The kind named by a damaged packet's apid (when its header is there), else 'unreadable'."""
+    if len(raw) < PRIMARY_HEADER_BYTES:
+        return UNREADABLE
+    apid = ((raw[0] & 0x07) << 8) | raw[1]
+    return BY_APID[apid].name if apid in BY_APID else f"unknown apid 0x{apid:03X}"

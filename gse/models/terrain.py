@@ -1,0 +1,80 @@
+"""The terrain model (plain Python + numpy): reconstruction tiles as one height map, track, latest line."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+MISSING = -32768
+"""int16 code of an empty cell or unused point (the telemetry document's MISSING_I16)."""
+
+
+@dataclass
+class TerrainModel:
+    """Tiles by (ix, iy) in metres, the rover's estimated track, and the latest scan line."""
+
+    cells: int = 16
+    max_track: int = 100_000
+    tiles: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    cell_m: float = math.nan
+    track: list[tuple[float, float]] = field(default_factory=list)
+    profile: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    version: int = 0
+
+    def add_tile(self, ix: int, iy: int, cell_m: float, heights_mm: Sequence[int]) -> None:
+        """One tile (row-major, x fastest); a tile of another cell size than the first is refused."""
+        if not (math.isfinite(cell_m) and cell_m > 0):
+            raise ValueError(f"tile ({ix}, {iy}) cell_m={cell_m!r}: must be a finite number > 0")
+        if math.isnan(self.cell_m):
+            self.cell_m = cell_m
+        elif not math.isclose(cell_m, self.cell_m, rel_tol=1e-6):
+            raise ValueError(f"tile ({ix}, {iy}) cell_m={cell_m}: the map's cells are {self.cell_m} m")
+        grid = np.asarray(heights_mm, dtype=float)
+        if grid.size != self.cells * self.cells:
+            raise ValueError(f"tile ({ix}, {iy}): {grid.size} heights, must be {self.cells * self.cells}")
+        grid = grid.reshape(self.cells, self.cells)
+        grid[grid == MISSING] = np.nan
+        self.tiles[(int(ix), int(iy))] = grid / 1000.0
+        self.version += 1
+
+    def add_position(self, x_m: float, y_m: float) -> None:
+        """The rover's estimated position (track point), if finite."""
+        if math.isfinite(x_m) and math.isfinite(y_m):
+            self.track.append((x_m, y_m))
+            if len(self.track) > self.max_track:
+                del self.track[: self.max_track // 2]
+            self.version += 1
+
+    def set_profile(self, n_points: int, x_mm: Sequence[int], y_mm: Sequence[int],
+                    z_mm: Sequence[int]) -> None:
+        """The latest scan line (its first n_points points, missing ones dropped), in metres."""
+        pts = np.array([x_mm, y_mm, z_mm], dtype=float).T[: max(0, int(n_points))]
+        pts = pts[np.all(pts != MISSING, axis=1)]
+        self.profile = pts / 1000.0
+        self.version += 1
+
+    def height_map(self) -> tuple[np.ndarray, tuple[float, float, float, float]] | None:
+        """(Z grid [iy, ix] in m, NaN where empty; extent x0, y0, width, height in m); None if no tiles."""
+        if not self.tiles:
+            return None
+        ixs = [k[0] for k in self.tiles]
+        iys = [k[1] for k in self.tiles]
+        ix0, iy0 = min(ixs), min(iys)
+        nx, ny = (max(ixs) - ix0 + 1) * self.cells, (max(iys) - iy0 + 1) * self.cells
+        grid = np.full((ny, nx), np.nan)
+        for (ix, iy), tile in self.tiles.items():
+            r, c = (iy - iy0) * self.cells, (ix - ix0) * self.cells
+            grid[r:r + self.cells, c:c + self.cells] = tile
+        size = self.cells * self.cell_m
+        return grid, (ix0 * size, iy0 * size, nx * self.cell_m, ny * self.cell_m)
+
+    def clear(self) -> None:
+        """Forget tiles, track and profile."""
+        self.tiles.clear()
+        self.track.clear()
+        self.profile = np.empty((0, 3))
+        self.cell_m = math.nan
+        self.version += 1
