@@ -1,0 +1,125 @@
+"""``rover-gse``: the ground-support tool, live on the downlink or replaying a recording (also headless)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from estimator.errors import ConfigError, PortError
+
+EXIT_OK, EXIT_USAGE = 0, 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    p = argparse.ArgumentParser(prog="rover-gse", description=__doc__)
+    p.add_argument("--listen", default="127.0.0.1:10950", help="downlink UDP address (default loopback)")
+    p.add_argument("--rover", default="127.0.0.1:10951", help="the rover's command address")
+    p.add_argument("--key-file", help="command key file (hex); else the variable named by --key-env")
+    p.add_argument("--key-env", default="ROVER_COMMAND_KEY", help="variable holding the command key (hex)")
+    p.add_argument("--stale-after", type=float, default=2.0, help="seconds without telemetry before STALE")
+    p.add_argument("--thresholds", default="0.3,0.5,0.9", help="caution,warning,stuck slip limits (lines)")
+    p.add_argument("--replay", type=Path, help="play a recording (MCAP) into the displays")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed")
+    p.add_argument("--screenshot", type=Path, help="headless: play all, save a PNG of the window, exit")
+    p.add_argument("--summary-json", type=Path, help="headless: play all, write what the tool showed, exit")
+    p.add_argument("--size", default="1400x900", help="window size WxH")
+    return p
+
+
+def _thresholds(text: str) -> dict[int, float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not values[0] < values[1] < values[2]:
+        raise ConfigError(f"--thresholds {text!r}: allowed three increasing numbers, e.g. 0.3,0.5,0.9")
+    return dict(zip((1, 2, 3), values, strict=True))
+
+
+def _size(text: str) -> tuple[int, int]:
+    w, _, h = text.partition("x")
+    if not (w.isdigit() and h.isdigit() and 200 <= int(w) <= 8000 and 200 <= int(h) <= 8000):
+        raise ConfigError(f"--size {text!r}: allowed WxH in pixels, 200..8000 each, e.g. 1400x900")
+    return int(w), int(h)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the tool; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    headless = args.screenshot is not None or args.summary_json is not None
+    try:
+        if headless and args.replay is None:
+            raise ConfigError("--screenshot and --summary-json need --replay FILE (headless replay)")
+        thresholds, size = _thresholds(args.thresholds), _size(args.size)
+        if headless:
+            os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+        return _run(args, thresholds, size, headless)
+    except (ConfigError, PortError) as exc:
+        print(f"rover-gse: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int, int], headless: bool) -> int:
+    from PySide6 import QtWidgets
+
+    from gse.link.replay import Player
+
+    player = Player.open(args.replay) if args.replay is not None else None
+    if player is not None:
+        player.set_speed(args.speed)
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rover-gse"])
+    window = _window(args, thresholds, player)
+    window.resize(*size)
+    if headless:
+        return _headless(app, window, player, args)
+    window.show()
+    return app.exec()
+
+
+def _window(args: argparse.Namespace, thresholds: dict[int, float], player):
+    from gse.link.downlink import Downlink
+    from gse.link.uplink import Uplink, load_key
+    from gse.ui.replay import ReplayController
+    from gse.ui.window import MainWindow
+
+    if player is not None:
+        window = MainWindow(stale_after_s=args.stale_after, thresholds=thresholds)
+        if not (args.screenshot or args.summary_json):
+            ReplayController(window, player)
+        return window
+    key = load_key(args.key_file, args.key_env)
+    downlink = Downlink(args.listen)
+    return MainWindow(downlink=downlink, uplink=Uplink(key, args.rover), stale_after_s=args.stale_after,
+                      thresholds=thresholds)
+
+
+def _headless(app, window, player, args: argparse.Namespace) -> int:
+    from gse.models.summary import build_summary
+    from gse.ui.replay import play_headless
+
+    window.show()
+    app.processEvents()
+    play_headless(window, player)
+    app.processEvents()
+    rec = player.recording
+    info = {"path": str(args.replay), "damaged": rec.damaged, "damage": rec.damage, "complete": rec.complete,
+            "messages": len(rec.messages), "packets_played": len(player.data), "commands": player.commands}
+    if args.screenshot is not None:
+        args.screenshot.parent.mkdir(parents=True, exist_ok=True)
+        if not window.grab().save(str(args.screenshot), "PNG"):
+            raise ConfigError(f"--screenshot {args.screenshot}: the PNG could not be written")
+    if args.summary_json is not None:
+        args.summary_json.parent.mkdir(parents=True, exist_ok=True)
+        summary = build_summary(window.ground, info)
+        args.summary_json.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    window.close()
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

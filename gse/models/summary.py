@@ -1,0 +1,43 @@
+"""The headless summary (plain Python): what the tool showed, as JSON-ready data."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from gse.models.ground import GroundModel
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Packets by kind, every alarm (level, value, threshold, onboard time, state), the last verdict, damage."""
+    live = ground.scenario
+    verdict = None
+    if live.verdict is not None:
+        verdict = {**live.verdict, "criteria_judged": [
+            {"index": i, **c} for i, c in sorted(live.criteria.items())]}
+    state = ground.store.rover["state"]
+    summary = {
+        "recording": recording or {},
+        "damaged": bool((recording or {}).get("damaged", False)),
+        "packets": ground.counters.to_dict(),
+        "alarms": ground.alarms.raised_summary(),
+        "alarms_shown": [{"level": a.level, "name": a.name, "state": a.state.value, "value": a.value,
+                          "threshold": a.threshold, "since_t_s": a.since_t_s} for a in ground.alarms.shown()],
+        "stuck_risk": {"level": ground.level.level, "name": ground.level_name(),
+                       "since_t_s": ground.level.entered_t_s},
+        "last_verdict": verdict,
+        "stale": ground.alarms.stale,
+        "onboard_time_s": [float(state.t()[0]), float(state.t()[-1])] if len(state) else None,
+        "commands": {"sent": ground.commands.sent, "replies": ground.commands.replies},
+    }
+    return _clean(summary)

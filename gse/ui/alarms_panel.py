@@ -1,0 +1,202 @@
+"""The alarms panel (acknowledge, acknowledge all, shelve with expiry, stale) and the history (filter, CSV)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from PySide6 import QtGui, QtWidgets
+
+from gse.models.alarm_history import EVENTS
+from gse.models.alarms import AlarmModel, AlarmState
+from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
+
+COLUMNS = ("level", "state", "value", "threshold", "sigma", "since t (s)", "persistence (s)", "count",
+           "shelved until")
+HISTORY_COLUMNS = ("event", "onboard t (s)", "level", "value", "threshold", "sigma", "state")
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    return "" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
+
+
+class AlarmsPanel(QtWidgets.QWidget):
+    """The active alarms; ``on_ack(keys, all_)`` is called with what the operator acknowledged."""
+
+    def __init__(self, model: AlarmModel, now: Callable[[], float],
+                 on_ack: Callable[[list, bool], None] | None = None,
+                 parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model, self.now, self.on_ack = model, now, on_ack
+        self.stale = QtWidgets.QLabel("")
+        self.table = QtWidgets.QTableWidget(0, len(COLUMNS))
+        self.table.setHorizontalHeaderLabels(COLUMNS)
+        self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
+        self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.table.verticalHeader().setVisible(False)
+        self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+        self.ack_button = QtWidgets.QPushButton("Acknowledge")
+        self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")
+        self.shelve_button = QtWidgets.QPushButton("Shelve for")
+        self.shelve_minutes = QtWidgets.QDoubleSpinBox()
+        self.shelve_minutes.setRange(0.1, 480.0)
+        self.shelve_minutes.setValue(10.0)
+        self.shelve_minutes.setSuffix(" min")
+        self.unshelve_button = QtWidgets.QPushButton("Unshelve")
+        self.ack_button.clicked.connect(self.acknowledge_selected)
+        self.ack_all_button.clicked.connect(self.acknowledge_all)
+        self.shelve_button.clicked.connect(self.shelve_selected)
+        self.unshelve_button.clicked.connect(self.unshelve_selected)
+        buttons = QtWidgets.QHBoxLayout()
+        for w in (self.ack_button, self.ack_all_button, self.shelve_button, self.shelve_minutes,
+                  self.unshelve_button):
+            buttons.addWidget(w)
+        buttons.addStretch(1)
+        layout = QtWidgets.QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.stale)
+        layout.addWidget(self.table, 1)
+        layout.addLayout(buttons)
+        self.keys: list[tuple[str, int]] = []
+        self.refresh()
+
+    def select(self, level: int) -> None:
+        """Select the row of a level (for keyboard users and tests)."""
+        self.table.clearSelection()
+        for row, key in enumerate(self.keys):
+            if key[1] == level:
+                self.table.selectRow(row)
+
+    def selected(self) -> list[tuple[str, int]]:
+        """Keys of the selected rows."""
+        rows = sorted({i.row() for i in self.table.selectedIndexes()})
+        return [self.keys[r] for r in rows if r < len(self.keys)]
+
+    def acknowledge_selected(self) -> None:
+        """Acknowledge the selected alarms (and send the acks up)."""
+        keys = [k for k in self.selected() if self.model.acknowledge(k, self.now())]
+        if keys and self.on_ack:
+            self.on_ack(keys, False)
+        self.refresh()
+
+    def acknowledge_all(self) -> None:
+        """Acknowledge every unacknowledged alarm (and send one ack-all up)."""
+        keys = self.model.acknowledge_all(self.now())
+        if self.on_ack:
+            self.on_ack(keys, True)
+        self.refresh()
+
+    def shelve_selected(self) -> None:
+        """Shelve the selected alarms for the set minutes."""
+        for key in self.selected():
+            self.model.shelve(key, self.shelve_minutes.value() * 60.0, self.now())
+        self.refresh()
+
+    def unshelve_selected(self) -> None:
+        """Take the selected alarms off the shelf."""
+        for key in self.selected():
+            self.model.unshelve(key, self.now())
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Redraw the table and the stale banner from the model."""
+        m = self.model
+        if m.stale:
+            age = self.now() - m.last_rx_s if m.last_rx_s is not None else math.nan
+            self.stale.setText(f"STALE: no telemetry for {age:.1f} s (limit {m.stale_after_s:g} s); "
+                               "values below are the last received")
+            self.stale.setStyleSheet(f"background:{STALE_COLOUR}; color:white; font-weight:bold; padding:3px")
+        else:
+            self.stale.setText("telemetry fresh")
+            self.stale.setStyleSheet("color:#2e8b57; padding:3px")
+        alarms = m.shown()
+        self.keys = [a.key for a in alarms]
+        selected = set(self.selected())
+        self.table.setRowCount(len(alarms))
+        for row, a in enumerate(alarms):
+            shelved = "" if a.shelved_until_s is None else f"in {a.shelved_until_s - self.now():.0f} s"
+            cells = (a.name.upper(), a.state.value, _fmt(a.value), _fmt(a.threshold), _fmt(a.sigma),
+                     _fmt(a.since_t_s, 2), _fmt(a.persistence_s(), 1), str(a.count), shelved)
+            for col, text in enumerate(cells):
+                item = self.table.item(row, col)
+                if item is None:
+                    item = QtWidgets.QTableWidgetItem()
+                    self.table.setItem(row, col, item)
+                item.setText(text)
+                self._style(item, a, col)
+        for row, key in enumerate(self.keys):
+            if key in selected:
+                self.table.selectRow(row)
+
+    @staticmethod
+    def _style(item: QtWidgets.QTableWidgetItem, a, col: int) -> None:
+        colour = QtGui.QColor(LEVEL_COLOURS.get(a.level, "#888888"))
+        muted = a.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED)
+        if col == 0:
+            item.setBackground(QtGui.QColor("#dddddd") if muted else colour)
+            item.setForeground(QtGui.QColor("white" if not muted else "#555555"))
+        font = item.font()
+        font.setBold(a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK))
+        item.setFont(font)
+
+
+class HistoryPanel(QtWidgets.QWidget):
+    """The alarm history, filtered by event, level and text, exportable as CSV."""
+
+    def __init__(self, model: AlarmModel, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model = model
+        self.event = QtWidgets.QComboBox()
+        self.event.addItems(["all events", *EVENTS])
+        self.level = QtWidgets.QComboBox()
+        self.level.addItems(["all levels", "caution", "warning", "stuck"])
+        self.text = QtWidgets.QLineEdit()
+        self.text.setPlaceholderText("text filter")
+        self.export_button = QtWidgets.QPushButton("Export CSV...")
+        self.export_button.clicked.connect(self._export_dialog)
+        for w in (self.event, self.level):
+            w.currentIndexChanged.connect(self.refresh)
+        self.text.textChanged.connect(self.refresh)
+        bar = QtWidgets.QHBoxLayout()
+        for w in (self.event, self.level, self.text, self.export_button):
+            bar.addWidget(w)
+        self.table = QtWidgets.QTableWidget(0, len(HISTORY_COLUMNS))
+        self.table.setHorizontalHeaderLabels(HISTORY_COLUMNS)
+        self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
+        layout = QtWidgets.QVBoxLayout(self)
+        layout.addLayout(bar)
+        layout.addWidget(self.table, 1)
+        self._shown = 0
+
+    def entries(self):
+        """The entries that pass the filter."""
+        event = self.event.currentText()
+        level = self.level.currentIndex()
+        return self.model.history.filter(events=None if event == "all events" else [event],
+                                         levels=None if level == 0 else [level], text=self.text.text())
+
+    def refresh(self) -> None:
+        """Redraw the table."""
+        rows = self.entries()
+        self.table.setRowCount(len(rows))
+        for r, e in enumerate(rows):
+            for c, text in enumerate((e.event, _fmt(e.t_s, 2), e.name, _fmt(e.value), _fmt(e.threshold),
+                                      _fmt(e.sigma), e.state)):
+                self.table.setItem(r, c, QtWidgets.QTableWidgetItem(text))
+        self._shown = len(self.model.history)
+
+    def refresh_if_changed(self) -> None:
+        """Redraw only when the history grew."""
+        if len(self.model.history) != self._shown:
+            self.refresh()
+
+    def export(self, path: Path) -> Path:
+        """Write the filtered entries as CSV."""
+        return self.model.history.export_csv(Path(path), self.entries())
+
+    def _export_dialog(self) -> None:
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Export alarm history", "alarms.csv", "CSV (*.csv)")
+        if path:
+            self.export(Path(path))
+

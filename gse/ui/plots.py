@@ -1,0 +1,180 @@
+"""Live plots against ONBOARD time: slip (sigma band, limit lines), travel, attitude and tilt, lines per second."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtWidgets
+
+from gse.models.store import TelemetryStore
+from gse.ui.theme import BENCH_PEN, LEVEL_COLOURS, pen
+
+pg.setConfigOptions(antialias=False, background="w", foreground="k")
+LEVEL_ORDER = ((1, "caution"), (2, "warning"), (3, "stuck"))
+
+
+def rates_per_s(t: np.ndarray, counts: np.ndarray, bin_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-second rates of a cumulative counter: (bin end times, increase / bin length)."""
+    ok = np.isfinite(t) & np.isfinite(counts)
+    t, counts = t[ok], counts[ok]
+    if len(t) < 2:
+        return np.empty(0), np.empty(0)
+    edges = np.arange(t[0], t[-1] + bin_s, bin_s)
+    at = np.interp(edges, t, counts)
+    return edges[1:], np.maximum(np.diff(at), 0.0) / bin_s
+
+
+class HoverReadout:
+    """Hovering a plot reads the nearest sample of each curve at that onboard time."""
+
+    def __init__(self, plot: pg.PlotItem, curves: dict[str, pg.PlotDataItem]) -> None:
+        self.plot, self.curves = plot, curves
+        self.text = pg.TextItem(anchor=(0, 1), color="k", fill=pg.mkBrush(255, 255, 255, 220))
+        self.text.setZValue(100)
+        plot.addItem(self.text, ignoreBounds=True)
+        self.text.hide()
+        self.proxy = pg.SignalProxy(plot.scene().sigMouseMoved, rateLimit=30, slot=self._moved)
+
+    def _moved(self, event) -> None:
+        pos = event[0]
+        if not self.plot.sceneBoundingRect().contains(pos):
+            self.text.hide()
+            return
+        x = self.plot.vb.mapSceneToView(pos).x()
+        self.show_at(x)
+
+    def show_at(self, t_s: float) -> str:
+        """Show (and return) the readout at onboard time t_s."""
+        parts = [f"t={t_s:.2f} s"]
+        for name, curve in self.curves.items():
+            xs, ys = curve.getData()
+            if xs is None or not len(xs):
+                continue
+            i = int(np.clip(np.searchsorted(xs, t_s), 0, len(xs) - 1))
+            parts.append(f"{name}={ys[i]:.4g}")
+        text = "  ".join(parts)
+        self.text.setText(text)
+        (x0, x1), (y0, y1) = self.plot.vb.viewRange()
+        self.text.setPos(x0, y1)
+        self.text.show()
+        return text
+
+
+class LivePlots(QtWidgets.QWidget):
+    """Four linked plots; they scroll over the last ``span_s`` of onboard time unless paused."""
+
+    def __init__(self, span_s: float = 30.0, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.span_s, self.paused = span_s, False
+        self.view = pg.GraphicsLayoutWidget()
+        layout = QtWidgets.QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        bar = QtWidgets.QHBoxLayout()
+        self.pause_button = QtWidgets.QPushButton("Pause plots")
+        self.pause_button.setCheckable(True)
+        self.pause_button.toggled.connect(self.set_paused)
+        self.span = QtWidgets.QComboBox()
+        self.span.addItems(["10 s", "30 s", "60 s", "120 s", "all"])
+        self.span.setCurrentText("30 s")
+        self.span.currentTextChanged.connect(self._span_changed)
+        bar.addWidget(self.pause_button)
+        bar.addWidget(QtWidgets.QLabel("window"))
+        bar.addWidget(self.span)
+        bar.addStretch(1)
+        layout.addLayout(bar)
+        layout.addWidget(self.view, 1)
+        self._build()
+
+    def _build(self) -> None:
+        v = self.view
+        self.slip_plot = v.addPlot(row=0, col=0, title="slip ratio (onboard time)")
+        self.travel_plot = v.addPlot(row=1, col=0, title="travel (m)")
+        self.att_plot = v.addPlot(row=2, col=0, title="pitch, roll, tilt (deg)")
+        self.lines_plot = v.addPlot(row=3, col=0, title="scan lines per second")
+        for p in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
+            p.showGrid(x=True, y=True, alpha=0.3)
+            p.addLegend(offset=(5, 5), labelTextSize="7pt")
+            p.setLabel("bottom", "onboard time", units="s")
+            if p is not self.slip_plot:
+                p.setXLink(self.slip_plot)
+        sp = self.slip_plot
+        self.sigma_hi = sp.plot(pen=pg.mkPen(None))
+        self.sigma_lo = sp.plot(pen=pg.mkPen(None))
+        self.band = pg.FillBetweenItem(self.sigma_lo, self.sigma_hi, brush=pg.mkBrush(30, 90, 200, 60))
+        sp.addItem(self.band)
+        self.slip = sp.plot(pen=pen("#1f4fbf", 2), name="slip (est.)")
+        self.true_slip = sp.plot(pen=BENCH_PEN, name="true slip [bench]")
+        self.alarm_marks = pg.ScatterPlotItem(size=9, symbol="t")
+        sp.addItem(self.alarm_marks)
+        self.limits: dict[int, pg.InfiniteLine] = {}
+        for level, name in LEVEL_ORDER:
+            line = pg.InfiniteLine(angle=0, movable=False, pen=pen(LEVEL_COLOURS[level], 1.5, dash=True),
+                                   label=name, labelOpts={"position": 0.02, "color": LEVEL_COLOURS[level],
+                                                          "anchors": [(0, 1), (0, 1)]})
+            sp.addItem(line)
+            self.limits[level] = line
+        sp.setYRange(-0.05, 1.1)
+        self.travel = self.travel_plot.plot(pen=pen("#1f4fbf", 2), name="estimated")
+        self.travel_cmd = self.travel_plot.plot(pen=pen("#555555", 1.5), name="commanded")
+        self.true_travel = self.travel_plot.plot(pen=BENCH_PEN, name="truth [bench]")
+        self.pitch = self.att_plot.plot(pen=pen("#c0392b", 1.5), name="pitch")
+        self.roll = self.att_plot.plot(pen=pen("#27ae60", 1.5), name="roll")
+        self.tilt = self.att_plot.plot(pen=pen("#8e44ad", 1.5), name="tilt")
+        self.accepted = self.lines_plot.plot(pen=pen("#27ae60", 1.5), name="accepted/s", stepMode=None)
+        self.rejected = self.lines_plot.plot(pen=pen("#e67e22", 1.5), name="rejected/s")
+        self.lost = self.lines_plot.plot(pen=pen("#c0392b", 1.5), name="lost/s")
+        self.hover = {
+            "slip": HoverReadout(sp, {"slip": self.slip, "true": self.true_slip}),
+            "travel": HoverReadout(self.travel_plot, {"est": self.travel, "cmd": self.travel_cmd,
+                                                      "true": self.true_travel}),
+            "attitude": HoverReadout(self.att_plot, {"pitch": self.pitch, "roll": self.roll, "tilt": self.tilt}),
+            "lines": HoverReadout(self.lines_plot, {"accepted": self.accepted, "rejected": self.rejected,
+                                                    "lost": self.lost}),
+        }
+
+    def set_thresholds(self, thresholds: dict[int, float]) -> None:
+        """Move the caution/warning/stuck limit lines."""
+        for level, value in thresholds.items():
+            if level in self.limits and math.isfinite(value):
+                self.limits[level].setValue(value)
+
+    def set_paused(self, paused: bool) -> None:
+        """Freeze the plots (they can be panned and hovered); unpause scrolls again."""
+        self.paused = bool(paused)
+        self.pause_button.setChecked(self.paused)
+
+    def _span_changed(self, text: str) -> None:
+        self.span_s = math.inf if text == "all" else float(text.split()[0])
+
+    def refresh(self, store: TelemetryStore) -> None:
+        """Redraw from the store (nothing when paused)."""
+        if self.paused:
+            return
+        st, att, lines = store.rover["state"], store.rover["attitude"], store.rover["lines"]
+        truth = store.bench["truth"]
+        t = st.t()
+        slip, sig = st.column("slip"), st.column("slip_sigma")
+        self.slip.setData(t, slip, connect="finite")
+        self.sigma_hi.setData(t, np.nan_to_num(slip + sig, nan=0.0))
+        self.sigma_lo.setData(t, np.nan_to_num(slip - sig, nan=0.0))
+        self.travel.setData(t, st.column("travel_m"), connect="finite")
+        self.travel_cmd.setData(t, st.column("travel_cmd_m"), connect="finite")
+        self.true_slip.setData(truth.t(), truth.column("true_slip"))
+        self.true_travel.setData(truth.t(), truth.column("true_travel_m"))
+        ta = att.t()
+        for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
+            curve.setData(ta, np.degrees(att.column(name)))
+        tl = lines.t()
+        for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
+            curve.setData(*rates_per_s(tl, lines.column(name)))
+        al = store.rover["alarm"]
+        levels = al.column("level")
+        self.alarm_marks.setData(al.t(), al.column("value"),
+                                 brush=[LEVEL_COLOURS.get(int(lv), "#888888") for lv in levels])
+        latest = store.latest_t_s()
+        if math.isfinite(latest):
+            lo = latest - self.span_s if math.isfinite(self.span_s) else min(
+                (c.t()[0] for c in store.rover.values() if len(c)), default=0.0)
+            self.slip_plot.setXRange(lo, latest, padding=0.01)

@@ -1,0 +1,180 @@
+"""The main window: live plots, stuck risk, alarms, terrain, scenarios, history and link; live or replay.
+
+Datagrams enter through ``feed`` (from the downlink socket, a replay, or a test). Alarm events
+refresh the alarms panel at once; everything else is redrawn by a timer (``redraw_hz``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+from PySide6 import QtCore, QtWidgets
+
+from estimator.errors import ConfigError
+from estimator.protocols.telemetry import ALL_ALARMS
+from gse.link.downlink import Downlink
+from gse.link.uplink import Uplink
+from gse.models.ground import GroundModel
+from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
+from gse.ui.link_panel import LinkPanel
+from gse.ui.plots import LivePlots
+from gse.ui.risk import RiskPanel
+from gse.ui.scenarios_panel import ScenariosPanel
+from gse.ui.terrain_view import TerrainView
+
+
+class MainWindow(QtWidgets.QMainWindow):
+    """The ground-support tool's window."""
+
+    def __init__(self, *, downlink: Downlink | None = None, uplink: Uplink | None = None,
+                 clock: Callable[[], float] = time.monotonic, stale_after_s: float = 2.0,
+                 thresholds: dict[int, float] | None = None, redraw_hz: float = 10.0,
+                 run_args: tuple[str, ...] = ()) -> None:
+        super().__init__()
+        self.setWindowTitle("rover-gse")
+        self.clock = clock
+        thresholds = thresholds or {1: 0.3, 2: 0.5, 3: 0.9}
+        self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
+                                  stuck_threshold=thresholds[3], levels=thresholds)
+        self.downlink, self.uplink = downlink, uplink
+        self.alarm_shown_at: list[float] = []
+        self.redraws = 0
+        self._build(thresholds, run_args)
+        self.timer = QtCore.QTimer(self)
+        self.timer.timeout.connect(self.redraw)
+        self.timer.start(int(1000 / redraw_hz))
+        self.notifier = None
+        if downlink is not None:
+            self.notifier = QtCore.QSocketNotifier(downlink.fileno(), QtCore.QSocketNotifier.Type.Read, self)
+            self.notifier.activated.connect(self.poll_downlink)
+
+    def _build(self, thresholds: dict[int, float], run_args: tuple[str, ...]) -> None:
+        self.banner = QtWidgets.QLabel("")
+        self.banner.setVisible(False)
+        self.banner.setWordWrap(True)
+        self.banner.setStyleSheet("background:#c0392b; color:white; font-weight:bold; padding:4px")
+        self.plots = LivePlots()
+        self.plots.set_thresholds(thresholds)
+        self.risk = RiskPanel()
+        self.alarms = AlarmsPanel(self.ground.alarms, lambda: self.clock(), on_ack=self.send_acks)
+        self.terrain = TerrainView()
+        self.history = HistoryPanel(self.ground.alarms)
+        self.scenarios = ScenariosPanel(run_args=run_args)
+        self.link = LinkPanel(self.send_command, uplink_enabled=bool(self.uplink and self.uplink.enabled))
+        right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
+        for w in (self.risk, self.alarms, self.terrain):
+            right.addWidget(w)
+        right.setSizes([150, 230, 420])
+        live = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
+        live.addWidget(self.plots)
+        live.addWidget(right)
+        live.setSizes([760, 640])
+        self.tabs = QtWidgets.QTabWidget()
+        for widget, name in ((live, "Live"), (self.scenarios, "Scenarios"), (self.history, "Alarm history"),
+                             (self.link, "Link and commands")):
+            self.tabs.addTab(widget, name)
+        central = QtWidgets.QWidget()
+        layout = QtWidgets.QVBoxLayout(central)
+        layout.setContentsMargins(4, 4, 4, 4)
+        layout.addWidget(self.banner)
+        layout.addWidget(self.tabs, 1)
+        self.bottom = QtWidgets.QVBoxLayout()
+        layout.addLayout(self.bottom)
+        self.setCentralWidget(central)
+        self.status = QtWidgets.QLabel("")
+        self.statusBar().addPermanentWidget(self.status, 1)
+
+    # --- data in ------------------------------------------------------------------------------
+    def poll_downlink(self, *_: object) -> None:
+        """Read every datagram waiting on the downlink."""
+        for datagram in self.downlink.receive():
+            self.feed(datagram)
+
+    def feed(self, datagram: bytes) -> None:
+        """One datagram in; an alarm event shows on the panel before this returns."""
+        packets = self.ground.ingest(datagram)
+        if len(self.ground.alarms.history) != self._history_seen:
+            self._history_seen = len(self.ground.alarms.history)
+            self.alarms.refresh()
+            if any(p.name == "alarm_event" for p in packets):
+                self.alarm_shown_at.append(time.perf_counter())
+        if self.ground.counters.total_rejected != self._rejected_seen:
+            self._rejected_seen = self.ground.counters.total_rejected
+            self.link.refresh(self.ground)
+
+    _history_seen = 0
+    _rejected_seen = 0
+
+    def reset(self) -> None:
+        """Forget everything shown (a replay seeks back): new models behind the same panels."""
+        g = self.ground
+        self.ground = GroundModel(g.now, stale_after_s=g.alarms.stale_after_s, stuck_threshold=g.stuck_threshold,
+                                  levels=dict(g.alarms.thresholds))
+        self.alarms.model = self.history.model = self.ground.alarms
+        self._history_seen = self._rejected_seen = 0
+        self.history.refresh()
+
+    def show_damage(self, text: str) -> None:
+        """The red banner (a damaged recording, a link problem)."""
+        self.banner.setText(text)
+        self.banner.setVisible(True)
+
+    # --- commands up --------------------------------------------------------------------------
+    def send_acks(self, keys: list, all_: bool) -> None:
+        """Send the operator's acknowledgements up (ack_alarm with the rover's alarm id, or all)."""
+        if all_:
+            self.send_command("ack_alarm", alarm_id=ALL_ALARMS)
+            return
+        for key in keys:
+            alarm = next((a for a in self.ground.alarms.every if a.key == key and a.acked), None)
+            rover_id = alarm.rover_id if alarm is not None else None
+            if rover_id is None:
+                self.link.note(f"ack of {key[1]} not sent up: the rover gave it no alarm id")
+                continue
+            self.send_command("ack_alarm", alarm_id=rover_id)
+
+    def send_command(self, name: str, **values: int) -> None:
+        """Send one command up, or say why it cannot be sent."""
+        if self.uplink is None:
+            self.link.note(f"{name} not sent: no uplink (replay, or no rover address)")
+            return
+        try:
+            seq, _ = self.uplink.send(name, **values)
+        except (ConfigError, OSError) as exc:
+            self.link.note(f"{name} not sent: {exc}")
+            return
+        self.ground.commands.sent.append({"command": name, "cmd_seq": seq, **values})
+        self.link.note(f"sent {name} {values or ''} seq {seq}")
+
+    # --- drawing ------------------------------------------------------------------------------
+    def redraw(self) -> None:
+        """Advance the operator's clock and redraw every display from the models."""
+        self.ground.tick()
+        self.plots.refresh(self.ground.store)
+        self.plots.set_thresholds(self.ground.alarms.thresholds)
+        self.risk.refresh(self.ground)
+        self.alarms.refresh()
+        self.terrain.refresh(self.ground.terrain)
+        self.history.refresh_if_changed()
+        self.link.refresh(self.ground)
+        self.scenarios.show_live(self.ground.scenario)
+        c = self.ground.counters
+        latest = self.ground.store.latest_t_s()
+        onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
+        self.status.setText(f"{onboard} | packets {c.total_received} received, {c.total_rejected} rejected"
+                            + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
+                            + (" | STALE" if self.ground.alarms.stale else ""))
+        self.redraws += 1
+
+    def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+        """Stop the timer, a scenario run and close the sockets."""
+        self.timer.stop()
+        self.scenarios.stop()
+        if self.notifier is not None:
+            self.notifier.setEnabled(False)
+        for link in (self.downlink, self.uplink):
+            if link is not None:
+                link.close()
+        super().closeEvent(event)
