@@ -64,7 +64,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
 
 
-def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int, int], headless: bool) -> int:
+def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int, int],
+         headless: bool) -> int:
     from PySide6 import QtWidgets
 
     from gse.link.replay import Player

@@ -77,7 +77,7 @@ class Player:
         return out
 
     def seek(self, t_s: float) -> list[bytes]:
-        """Move the clock to t_s: returns every packet up to it, to be fed from the start into cleared models."""
+        """Move the clock to t_s; returns every packet up to it (fed from the start into cleared models)."""
         self.clock_s = min(max(0.0, t_s), self.duration_s)
         self.pos = bisect.bisect_right(self.times_s, self.clock_s)
         return self.data[:self.pos]

@@ -19,7 +19,7 @@ def _clean(value: Any) -> Any:
 
 
 def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Packets by kind, every alarm (level, value, threshold, onboard time, state), the last verdict, damage."""
+    """Packets by kind, every alarm (level, value, threshold, onboard time, state), last verdict, damage."""
     live = ground.scenario
     verdict = None
     if live.verdict is not None:

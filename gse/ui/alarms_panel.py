@@ -1,4 +1,4 @@
-"""The alarms panel (acknowledge, acknowledge all, shelve with expiry, stale) and the history (filter, CSV)."""
+"""The alarms panel (acknowledge, acknowledge all, shelve with expiry, stale); the history (filter, CSV)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,9 @@ HISTORY_COLUMNS = ("event", "onboard t (s)", "level", "value", "threshold", "sig
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:
-    return "" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    return f"{value:.{digits}f}"
 
 
 class AlarmsPanel(QtWidgets.QWidget):
@@ -147,19 +149,19 @@ class HistoryPanel(QtWidgets.QWidget):
     def __init__(self, model: AlarmModel, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.model = model
-        self.event = QtWidgets.QComboBox()
-        self.event.addItems(["all events", *EVENTS])
-        self.level = QtWidgets.QComboBox()
-        self.level.addItems(["all levels", "caution", "warning", "stuck"])
-        self.text = QtWidgets.QLineEdit()
-        self.text.setPlaceholderText("text filter")
+        self.event_filter = QtWidgets.QComboBox()
+        self.event_filter.addItems(["all events", *EVENTS])
+        self.level_filter = QtWidgets.QComboBox()
+        self.level_filter.addItems(["all levels", "caution", "warning", "stuck"])
+        self.text_filter = QtWidgets.QLineEdit()
+        self.text_filter.setPlaceholderText("text filter")
         self.export_button = QtWidgets.QPushButton("Export CSV...")
         self.export_button.clicked.connect(self._export_dialog)
-        for w in (self.event, self.level):
+        for w in (self.event_filter, self.level_filter):
             w.currentIndexChanged.connect(self.refresh)
-        self.text.textChanged.connect(self.refresh)
+        self.text_filter.textChanged.connect(self.refresh)
         bar = QtWidgets.QHBoxLayout()
-        for w in (self.event, self.level, self.text, self.export_button):
+        for w in (self.event_filter, self.level_filter, self.text_filter, self.export_button):
             bar.addWidget(w)
         self.table = QtWidgets.QTableWidget(0, len(HISTORY_COLUMNS))
         self.table.setHorizontalHeaderLabels(HISTORY_COLUMNS)
@@ -171,10 +173,10 @@ class HistoryPanel(QtWidgets.QWidget):
 
     def entries(self):
         """The entries that pass the filter."""
-        event = self.event.currentText()
-        level = self.level.currentIndex()
+        event = self.event_filter.currentText()
+        level = self.level_filter.currentIndex()
         return self.model.history.filter(events=None if event == "all events" else [event],
-                                         levels=None if level == 0 else [level], text=self.text.text())
+                                         levels=None if level == 0 else [level], text=self.text_filter.text())
 
     def refresh(self) -> None:
         """Redraw the table."""
@@ -196,7 +198,8 @@ class HistoryPanel(QtWidgets.QWidget):
         return self.model.history.export_csv(Path(path), self.entries())
 
     def _export_dialog(self) -> None:
-        path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Export alarm history", "alarms.csv", "CSV (*.csv)")
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Export alarm history", "alarms.csv",
+                                                        "CSV (*.csv)")
         if path:
             self.export(Path(path))
 

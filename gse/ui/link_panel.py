@@ -35,8 +35,8 @@ class LinkPanel(QtWidgets.QWidget):
             b.clicked.connect(lambda _=False, n=name, v=values: send(n, **v))
             buttons.addWidget(b)
             self.buttons[label] = b
-        self.uplink = QtWidgets.QLabel("uplink: " + ("ready (HMAC-SHA256)" if uplink_enabled else
-                                                     "no command key (give --key-file or set ROVER_COMMAND_KEY)"))
+        no_key = "no command key (give --key-file or set ROVER_COMMAND_KEY)"
+        self.uplink = QtWidgets.QLabel("uplink: " + ("ready (HMAC-SHA256)" if uplink_enabled else no_key))
         layout = QtWidgets.QVBoxLayout(self)
         layout.addWidget(self.counts, 2)
         layout.addWidget(self.reasons)
@@ -58,7 +58,8 @@ class LinkPanel(QtWidgets.QWidget):
                     self.counts.setItem(r, col, item)
                 item.setText(text)
         reasons = ", ".join(f"{k} {v}" for k, v in sorted(c.reasons.items())) or "none"
-        self.reasons.setText(f"rejected by reason: {reasons}" + (f"\nlatest: {c.last_error}" if c.last_error else ""))
+        latest = f"\nlatest: {c.last_error}" if c.last_error else ""
+        self.reasons.setText(f"rejected by reason: {reasons}{latest}")
         for reply in ground.commands.replies[self._replies:]:
             verdict = "ACCEPTED" if reply["accepted"] else f"REJECTED ({reply['reason']}: {reply['detail']})"
             self.replies.appendPlainText(f"t={reply['t_s']:.2f} s {reply['command']} seq {reply['cmd_seq']}: "

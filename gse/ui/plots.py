@@ -1,4 +1,4 @@
-"""Live plots against ONBOARD time: slip (sigma band, limit lines), travel, attitude and tilt, lines per second."""
+"""Live plots against ONBOARD time: slip (sigma band, limit lines), travel, attitude and tilt, lines/s."""
 
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ class HoverReadout:
             parts.append(f"{name}={ys[i]:.4g}")
         text = "  ".join(parts)
         self.text.setText(text)
-        (x0, x1), (y0, y1) = self.plot.vb.viewRange()
+        (x0, _), (_, y1) = self.plot.vb.viewRange()
         self.text.setPos(x0, y1)
         self.text.show()
         return text
@@ -129,7 +129,8 @@ class LivePlots(QtWidgets.QWidget):
             "slip": HoverReadout(sp, {"slip": self.slip, "true": self.true_slip}),
             "travel": HoverReadout(self.travel_plot, {"est": self.travel, "cmd": self.travel_cmd,
                                                       "true": self.true_travel}),
-            "attitude": HoverReadout(self.att_plot, {"pitch": self.pitch, "roll": self.roll, "tilt": self.tilt}),
+            "attitude": HoverReadout(self.att_plot, {"pitch": self.pitch, "roll": self.roll,
+                                                     "tilt": self.tilt}),
             "lines": HoverReadout(self.lines_plot, {"accepted": self.accepted, "rejected": self.rejected,
                                                     "lost": self.lost}),
         }

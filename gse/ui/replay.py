@@ -21,7 +21,7 @@ class ReplayController(QtWidgets.QWidget):
 
     def __init__(self, window: MainWindow, player: Player, tick_ms: int = 20) -> None:
         super().__init__(window)
-        self.window, self.player = window, player
+        self.main, self.player = window, player
         window.clock = lambda: self.player.clock_s
         self.play = QtWidgets.QPushButton("Pause")
         self.play.clicked.connect(self.toggle)
@@ -52,16 +52,16 @@ class ReplayController(QtWidgets.QWidget):
 
     def seek(self, t_s: float) -> None:
         """Jump to play time t_s: the displays are rebuilt from the start up to it."""
-        self.window.reset()
+        self.main.reset()
         for data in self.player.seek(t_s):
-            self.window.feed(data)
-        self.window.redraw()
+            self.main.feed(data)
+        self.main.redraw()
 
     def step(self) -> None:
         """Deliver the packets now due."""
         now = time.monotonic()
         for data in self.player.advance(now - self._last):
-            self.window.feed(data)
+            self.main.feed(data)
         self._last = now
         if not self.slider.isSliderDown():
             self.slider.setValue(int(self.player.clock_s * 10))

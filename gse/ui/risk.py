@@ -1,4 +1,4 @@
-"""Stuck risk at a glance: the level as a large coloured state, time since entered, trend and time to stuck."""
+"""Stuck risk at a glance: the level as a large coloured state, time since entered, trend, time to stuck."""
 
 from __future__ import annotations
 
@@ -49,7 +49,8 @@ class RiskPanel(QtWidgets.QFrame):
         name = ground.level_name().upper()
         stale = ground.alarms.stale
         self._paint(lvl.level, stale, f"{name}{'  (STALE)' if stale else ''}")
-        self.since.setText(f"{name.lower()} for {lvl.since_s():.1f} s (since onboard t={lvl.entered_t_s:.2f} s)")
+        self.since.setText(f"{name.lower()} for {lvl.since_s():.1f} s "
+                           f"(since onboard t={lvl.entered_t_s:.2f} s)")
         st = ground.store.rover["state"]
         trend = fit_trend(st.t(), st.column("slip"), st.column("slip_sigma"), ground.stuck_threshold,
                           self.trend_config)

@@ -172,7 +172,8 @@ class ScenariosPanel(QtWidgets.QWidget):
             self.verdict.setText(f"{v['scenario']}: {'PASS' if v['passed'] else 'FAIL'}  "
                                  f"({v['criteria'] - v['failed']}/{v['criteria']} criteria passed) [bench]")
         elif live.scenario:
-            self.verdict.setText(f"{live.scenario}: {live.state} {live.elapsed_s:.0f}/{live.duration_s:.0f} s [bench]")
+            self.verdict.setText(f"{live.scenario}: {live.state} "
+                                 f"{live.elapsed_s:.0f}/{live.duration_s:.0f} s [bench]")
         if live.criteria:
             rows = [(c["text"], _value(c["measured"]), c["passed"]) for _, c in sorted(live.criteria.items())]
             self._fill_criteria(rows)

@@ -12,7 +12,8 @@ STALE_COLOUR = "#7f8c8d"
 
 def pen(colour: str, width: float = 1.0, dash: bool = False) -> pg.QtGui.QPen:
     """A cosmetic pen."""
-    return pg.mkPen(colour, width=width, style=QtCore.Qt.PenStyle.DashLine if dash else QtCore.Qt.PenStyle.SolidLine)
+    style = QtCore.Qt.PenStyle.DashLine if dash else QtCore.Qt.PenStyle.SolidLine
+    return pg.mkPen(colour, width=width, style=style)
 
 
 BENCH_PEN = pg.mkPen("#7f8c8d", width=1.5, style=QtCore.Qt.PenStyle.DotLine)

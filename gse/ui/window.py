@@ -110,7 +110,8 @@ class MainWindow(QtWidgets.QMainWindow):
     def reset(self) -> None:
         """Forget everything shown (a replay seeks back): new models behind the same panels."""
         g = self.ground
-        self.ground = GroundModel(g.now, stale_after_s=g.alarms.stale_after_s, stuck_threshold=g.stuck_threshold,
+        self.ground = GroundModel(g.now, stale_after_s=g.alarms.stale_after_s,
+                                  stuck_threshold=g.stuck_threshold,
                                   levels=dict(g.alarms.thresholds))
         self.alarms.model = self.history.model = self.ground.alarms
         self._history_seen = self._rejected_seen = 0

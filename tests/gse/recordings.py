@@ -13,7 +13,7 @@ THRESHOLDS = {1: 0.3, 2: 0.5, 3: 0.9}
 
 
 def synthetic_drive(duration_s: float = 12.0, rate_hz: float = 20.0, seed: int = 0):
-    """(onboard t, topic, packet bytes) of a drive whose slip ramps 0 -> 1, with the alarm events it raises."""
+    """(onboard t, topic, packet bytes) of a drive whose slip ramps 0 -> 1, with its alarm events."""
     rng = np.random.default_rng(seed)
     out, level, alarm_id = [], 0, 0
     n = int(duration_s * rate_hz)
@@ -23,8 +23,9 @@ def synthetic_drive(duration_s: float = 12.0, rate_hz: float = 20.0, seed: int =
         slip = float(np.clip(true_slip + rng.normal(0, 0.01), 0, 1))
         for lvl in (1, 2, 3):
             if lvl > level and slip >= THRESHOLDS[lvl]:
-                out.append((t, TELEMETRY, pkt("alarm_event", t, alarm_id=alarm_id, level=lvl, previous_level=level,
-                                              value=slip, threshold=THRESHOLDS[lvl], sigma=0.01)))
+                out.append((t, TELEMETRY, pkt("alarm_event", t, alarm_id=alarm_id, level=lvl,
+                                              previous_level=level, value=slip, threshold=THRESHOLDS[lvl],
+                                              sigma=0.01)))
                 level, alarm_id = lvl, alarm_id + 1
         travel = 0.02 * (t - 100.0) * (1 - true_slip / 2)
         out.append((t, TELEMETRY, pkt("estimator_state", t, seq=i % 16384, line_index=i, slip=slip,
