@@ -64,6 +64,8 @@ class DeviceSet:
         self.motors.follow(self.amu)
         self._ports: list = []
         self.endpoints: dict[str, str] = {}
+        self.tap = None
+        """Optional ports.Tap given to every port at start (the run recorder's raw channels)."""
 
     def start(self) -> dict[str, str]:
         """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty)."""
@@ -81,6 +83,9 @@ class DeviceSet:
         except Exception:
             self.stop()
             raise
+
+        for port in self._ports:
+            port.tap = self.tap
         return dict(self.endpoints)
 
     def tick(self, now_s: float) -> None:

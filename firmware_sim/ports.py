@@ -35,6 +35,8 @@ class Session(Protocol):
 
 SessionFactory = Callable[[Callable[[bytes], None]], Session]
 """Called with the connection's write function; returns the session that serves it."""
+Tap = Callable[[str, str, bytes], None]
+"""Called with (port name, "from_device" or "to_device", bytes) for every chunk that crossed a port."""
 
 
 class _Outbox:
@@ -64,16 +66,18 @@ class _Outbox:
         with self._lock:
             return bool(self._buf)
 
-    def send_with(self, send: Callable[[bytes], int]) -> None:
-        """Hand as much as the peer takes to ``send`` (non-blocking)."""
+    def send_with(self, send: Callable[[bytes], int]) -> bytes:
+        """Hand as much as the peer takes to ``send`` (non-blocking); returns the bytes it took."""
         with self._lock:
             if not self._buf:
-                return
+                return b""
             try:
                 n = send(bytes(self._buf[:65536]))
             except BlockingIOError:
-                return
+                return b""
+            sent = bytes(self._buf[:n])
             del self._buf[:n]
+            return sent
 
 
 class _Waker:
@@ -100,6 +104,16 @@ class _Waker:
         for fd in (self.r, self.w):
             with contextlib.suppress(OSError):
                 os.close(fd)
+
+
+def _tap(tap: Tap | None, name: str, direction: str, data: bytes) -> None:
+    """Show bytes that crossed a port to the tap (a recorder); its failure never kills the port."""
+    if tap is None or not data:
+        return
+    try:
+        tap(name, direction, data)
+    except Exception:
+        log.exception("%s: tap failed", name)
 
 
 def _safe_feed(session: Session, data: bytes, name: str) -> None:
@@ -134,6 +148,7 @@ class PtyPort:
         self._thread: threading.Thread | None = None
         self._master = self._slave = -1
         self._session: Session | None = None
+        self.tap: Tap | None = None
 
     @property
     def path(self) -> str:
@@ -180,7 +195,8 @@ class PtyPort:
                     if mask & selectors.EVENT_READ:
                         self._read_master()
                     if mask & selectors.EVENT_WRITE:
-                        self._outbox.send_with(lambda b: os.write(self._master, b))
+                        sent = self._outbox.send_with(lambda b: os.write(self._master, b))
+                        _tap(self.tap, self.name, "from_device", sent)
         finally:
             sel.close()
 
@@ -193,6 +209,7 @@ class PtyPort:
             self._stop.wait(POLL_S)
             return
         if data and self._session is not None:
+            _tap(self.tap, self.name, "to_device", data)
             _safe_feed(self._session, data, self.name)
 
     def stop(self) -> None:
@@ -228,6 +245,7 @@ class TcpServer:
         self._thread: threading.Thread | None = None
         self._lsock: socket.socket | None = None
         self.clients_served = 0
+        self.tap: Tap | None = None
 
     @property
     def port(self) -> int:
@@ -310,10 +328,11 @@ class TcpServer:
                 if data == b"":
                     return False
                 if data:
+                    _tap(self.tap, self.name, "to_device", data)
                     _safe_feed(session, data, self.name)
             if mask & selectors.EVENT_WRITE:
                 try:
-                    outbox.send_with(client.send)
+                    _tap(self.tap, self.name, "from_device", outbox.send_with(client.send))
                 except OSError:
                     return False
         return True

@@ -45,6 +45,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _endpoint(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed HOST:PORT with a port in 1..65535")
+    return host, int(port)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with its subcommands."""
     parser = argparse.ArgumentParser(prog="rover-bench", description="Rover HIL test bench scenarios.")
@@ -60,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=MODES, help="override scenario.mode")
     run.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
                      help="HIL pace: simulated seconds per wall second (default 1.0)")
+    run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
+                     help="also send the telemetry (onboard and bench-only packets) here, e.g. a rover-gse")
     devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
     devices.add_argument("--scenario", default="flat_standing", metavar="NAME_OR_FILE",
                          help="library name or path to a .toml file (default flat_standing)")
@@ -123,8 +132,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     except ImportError as exc:
         runner = _broken_runner(f"runner for mode {scenario.mode!r} cannot be imported: {exc}")
-    result = execute(scenario, runner, args.out, speed=args.speed)
-    paths = {"result": result.write_json(args.out)}
+    from scenarios.runners.link import RunLink
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    link = RunLink(args.out, scenario.name, args.telemetry_to)
+    try:
+        result = execute(scenario, runner, args.out, speed=args.speed, link=link)
+        link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
+                                                    for c in result.criteria])
+    finally:
+        link.close()
+    paths = {"result": result.write_json(args.out), "recording": args.out / "recording.mcap"}
     if args.junit is not None:
         paths["junit"] = write_junit(result, args.junit)
     print_verdict(result, paths)
@@ -139,7 +157,24 @@ def _broken_runner(message: str) -> Any:
     return run
 
 
-def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0) -> RunResult:
+def _number(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _takes_link(runner: Any) -> bool:
+    import inspect
+
+    try:
+        return "link" in inspect.signature(runner).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0,
+            link: Any = None) -> RunResult:
     """Call the runner, evaluate the criteria; a runner error gives a failed result carrying its text."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
@@ -147,7 +182,8 @@ def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.
     outputs: Mapping[str, Any] = {}
     error = None
     try:
-        returned = runner(scenario, out_dir, speed=speed)
+        extra = {"link": link} if link is not None and _takes_link(runner) else {}
+        returned = runner(scenario, out_dir, speed=speed, **extra)
         metrics, outputs = _unpack(returned)
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
         error = f"{type(exc).__name__}: {exc}"

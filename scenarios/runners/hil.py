@@ -24,6 +24,7 @@ from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
 from scenarios.runners.direct import save_outputs
+from scenarios.runners.link import KEY_FILE, TRUTH_PERIOD_S, RunLink, write_key
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
 _LINE_S = 0.05
@@ -96,16 +97,17 @@ class HilRig:
         self.bench.close()
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
-    """Run a scenario in HIL mode and judge it exactly like the direct runner."""
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | None = None) -> dict:
+    """Run a scenario in HIL mode and judge it exactly like the direct runner (``link``: the recording)."""
     out_dir = Path(out_dir)
     onboard_dir = out_dir / "onboard"
     onboard_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
     rig = HilRig(scn, out_dir, speed)
     try:
+        rig.devices.tap = link.raw if link is not None else None
         rig.start()
-        timing = _run_onboard(rig, onboard_dir, speed)
+        timing = _run_onboard(rig, onboard_dir, speed, link)
         metrics, arrays = _judge(rig, onboard_dir)
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
@@ -118,12 +120,26 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
     return {"metrics": metrics, "outputs": outputs}
 
 
-def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float) -> dict:
+def telemetry_table(onboard_dir: Path, link: RunLink | None) -> dict:
+    """The onboard's [telemetry] table: downlink to the run's recorder (and ground tools), a per-run key."""
+    if link is None:
+        return {"telemetry": {"enabled": False}}
+    key = write_key(onboard_dir / KEY_FILE)
+    return {"telemetry": {"send_to": link.onboard_send_to, "command_port": 0, "key_file": str(key)}}
+
+
+def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | None = None) -> dict:
     """Start the onboard on the rig's ports, pace the world until its plan ends, stop it."""
+    extra = {**slip_tables(rig.scn), **telemetry_table(onboard_dir, link)}
     tables = onboard_tables(rig.endpoints, onboard_dir, wheels=rig.wheels(), plan=plan_table(rig.scn),
-                            estimator=estimator_table(rig.scn), extra=slip_tables(rig.scn))
+                            estimator=estimator_table(rig.scn), extra=extra)
     config_path = onboard_dir / "onboard.toml"
     config_path.write_text(to_toml(tables), encoding="utf-8")
+    if link is not None:
+        link.recorder.metadata("onboard_config", {"text": config_path.read_text(encoding="utf-8")})
+        link.recorder.metadata("run", {"scenario": rig.scn.name, "mode": "hil", "seed": rig.scn.seed})
+        link.watch(lambda: rig.bench.world.clock.t_s, lambda t0: _truth_since(rig, t0),
+                   rig.bench.timeline.move_end_s)
     proc = OnboardProcess(config_path, onboard_dir / "onboard.log").start()
     try:
         rig.loop.hold(lambda: rig.tilt.commands > 0 or not proc.running(), timeout_wall_s=60.0)
@@ -131,11 +147,31 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float) -> dict:
         stats = rig.loop.run(lambda: not proc.running(), end_s, timeout_wall_s=end_s / speed + 120.0)
     finally:
         code = proc.stop()
+        if link is not None:
+            link.stop_watch()
     emitted = np.array(sorted(stats.line_wall_s.items()), dtype=float).reshape(-1, 2)
     np.savez_compressed(onboard_dir / "emitted.npz", times=emitted)
     if code != 0:
         raise DeviceError(f"rover-onboard exited with {code}: {proc.log_text()[-2000:]}")
     return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s}
+
+
+def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:
+    """sim_truth field values of the truth records from t0_s on, one per TRUTH_PERIOD_S."""
+    with rig.lock:
+        ch = rig.bench.world.truth.channel("rover") if "rover" in rig.bench.world.truth.names else None
+    if ch is None:
+        return []
+    out, next_t = [], t0_s
+    for i in np.flatnonzero(ch["t"] >= t0_s):
+        t = float(ch["t"][i])
+        if t + 1e-9 < next_t:
+            continue
+        out.append((t, {"true_slip": float(ch["slip_1s"][i]), "true_travel_m": float(ch["travel_m"][i]),
+                        **{f"{k}_m": float(ch[k][i]) for k in ("x", "y", "z")},
+                        **{f"{k}_rad": float(ch[k][i]) for k in ("roll", "pitch", "yaw")}}))
+        next_t = t + TRUTH_PERIOD_S
+    return out
 
 
 def _timeline(summary: dict) -> Timeline:

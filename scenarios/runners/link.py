@@ -1,0 +1,150 @@
+"""A run's telemetry side: the recording (OUT/recording.mcap), the onboard's downlink received and
+recorded, the bench-only packets (truth, progress, verdict) sent and recorded, and the command key.
+
+The onboard sends its telemetry to this recorder's UDP port and to the ground tools named with
+``telemetry_to`` (``rover-bench run --telemetry-to HOST:PORT``); the bench-only packets go to the
+same ground tools. Raw device traffic comes in through the emulators' port tap (``raw``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import PacketError
+from estimator.protocols import recording as rc
+from estimator.protocols.telemetry import SCENARIO_STATES, SequenceCounter, decode_packet, encode_packet
+from estimator.protocols.telemetry.document import markdown
+
+log = logging.getLogger(__name__)
+RECORDING_FILE = "recording.mcap"
+KEY_FILE = "command.key"
+TRUTH_PERIOD_S = 0.1
+"""sim_truth packets every 0.1 s of simulated time."""
+PROGRESS_PERIOD_S = 1.0
+_STATE = {v: k for k, v in SCENARIO_STATES.items()}
+
+
+def write_key(path: Path) -> Path:
+    """A fresh random 32-byte command key as hex, readable by the owner only."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as f:
+        f.write(os.urandom(32).hex() + "\n")
+    return path
+
+
+class RunLink:
+    """Recorder and bench-side sender of one run; ``close`` finishes the recording."""
+
+    def __init__(self, out_dir: Path, scenario: str, telemetry_to: Sequence[tuple[str, int]] = ()) -> None:
+        self.out_dir = Path(out_dir)
+        self.scenario = scenario[:32]
+        self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
+        self.targets = list(telemetry_to)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.1)
+        self.seq = SequenceCounter()
+        self.received = 0
+        self.received_bad = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._listen, name="run-link-listen", daemon=True)
+        self._thread.start()
+        self._watch: threading.Thread | None = None
+        self.last_t_s = 0.0
+        """Latest simulated time seen by the watch thread (the verdict's packet time)."""
+
+    @property
+    def onboard_send_to(self) -> list[str]:
+        """Where the onboard should send its telemetry: this recorder, then the ground tools."""
+        host, port = self.sock.getsockname()
+        return [f"{host}:{port}", *(f"{h}:{p}" for h, p in self.targets)]
+
+    def _listen(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.sock.recv(4096)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            self.received += 1
+            try:
+                decode_packet(data)
+            except PacketError:
+                self.received_bad += 1  # recorded anyway: the recording keeps what was on the link
+            self.recorder.add(rc.TELEMETRY, data)
+
+    def raw(self, port: str, direction: str, data: bytes) -> None:
+        """Port tap: raw device traffic onto its channel (ports other than lrf/can are ignored)."""
+        if port in rc.RAW_PORTS:
+            self.recorder.add(rc.raw_topic(port, direction), data)
+
+    def command(self, data: bytes) -> None:
+        """Record a command sent up to the onboard."""
+        self.recorder.add(rc.COMMANDS, data)
+
+    def bench(self, name: str, t_s: float, values: dict[str, Any]) -> bytes:
+        """Encode, record and send one bench-only packet."""
+        raw = encode_packet(name, t_s, values, self.seq.next(name))
+        self.recorder.add(rc.TRUTH if name == "sim_truth" else rc.BENCH, raw)
+        for target in self.targets:
+            try:
+                self.sock.sendto(raw, target)
+            except OSError as exc:
+                log.debug("bench packet to %s: %s", target, exc)
+        return raw
+
+    def progress(self, state: str, elapsed_s: float, duration_s: float) -> None:
+        """One scenario_progress packet."""
+        self.bench("scenario_progress", elapsed_s, {"scenario": self.scenario, "state": _STATE[state],
+                                                    "elapsed_s": elapsed_s, "duration_s": duration_s})
+
+    def watch(self, sim_time: Callable[[], float], truth: Callable[[float], list[tuple[float, dict]]],
+              duration_s: float) -> None:
+        """Start a thread sending truth (every TRUTH_PERIOD_S of sim time) and progress (1 Hz)."""
+        def run() -> None:
+            next_progress = 0.0
+            last_truth = -1.0
+            while not self._stop.wait(0.05):
+                t = self.last_t_s = sim_time()
+                for t_s, values in truth(last_truth + TRUTH_PERIOD_S - 1e-9):
+                    self.bench("sim_truth", t_s, values)
+                    last_truth = t_s
+                if t >= next_progress:
+                    self.progress("running", t, duration_s)
+                    next_progress = t + PROGRESS_PERIOD_S
+        self._watch = threading.Thread(target=run, name="run-link-watch", daemon=True)
+        self._watch.start()
+
+    def verdict(self, t_s: float, passed: bool, criteria: Sequence[tuple[bool, float, str]]) -> None:
+        """The verdict and one packet per criterion (passed, measured value, text)."""
+        failed = sum(not ok for ok, _, _ in criteria)
+        self.bench("scenario_verdict", t_s, {"scenario": self.scenario, "passed": int(passed),
+                                             "criteria": len(criteria), "failed": failed})
+        for i, (ok, measured, text) in enumerate(criteria):
+            clean = text.encode("ascii", "replace")[:96].decode("ascii")
+            self.bench("scenario_criterion", t_s, {"index": i, "passed": int(ok), "measured": measured,
+                                                   "text": clean})
+
+    def stop_watch(self) -> None:
+        """Stop the truth/progress thread (the listener goes on until close)."""
+        if self._watch is not None:
+            self._stop.set()
+            self._watch.join()
+            self._watch = None
+            self._stop.clear()
+
+    def close(self) -> None:
+        """Stop the threads, close the socket, finish the recording (idempotent)."""
+        self.stop_watch()
+        self.progress("done", self.last_t_s, self.last_t_s)
+        self._stop.set()
+        self._thread.join()
+        self.sock.close()
+        self.recorder.close()
