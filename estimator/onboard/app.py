@@ -288,7 +288,12 @@ def _stats(device: Any) -> dict:
 def build_parser() -> argparse.ArgumentParser:
     """Command-line arguments of rover-onboard."""
     parser = argparse.ArgumentParser(prog="rover-onboard", description="Onboard terrain recognition.")
-    parser.add_argument("--config", required=True, type=Path, metavar="FILE", help="onboard TOML file")
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="onboard TOML file (required unless --replay)")
+    parser.add_argument("--replay", type=Path, metavar="FILE",
+                        help="re-run the estimator on a recording's raw device traffic (recording.mcap)")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="results of a --replay (default: FILE's folder/replay)")
     parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return parser
 
@@ -302,8 +307,15 @@ def _install_signals(stop: threading.Event) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the rover-onboard console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     logging.basicConfig(level=args.log_level, format="%(name)s %(levelname)s %(message)s")
+    if args.replay is not None:
+        from estimator.onboard.replay import replay_main
+
+        return replay_main(args.replay, args.out, args.config)
+    if args.config is None:
+        parser.error("--config FILE is required (or --replay FILE)")
     stop = threading.Event()
     _install_signals(stop)
     try:

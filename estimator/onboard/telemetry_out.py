@@ -26,7 +26,7 @@ _PHASE_CODE = {v: k for k, v in PHASES.items()}
 
 
 def _mm(values: np.ndarray) -> np.ndarray:
-    out = np.round(np.asarray(values, float) * 1000.0)
+    out = np.round(np.asarray(values, float) * 1000.0)  # -inf/NaN: no value
     return np.where(np.isfinite(out), np.clip(out, -32767, 32767), MISSING_I16).astype(np.int64)
 
 
@@ -53,16 +53,18 @@ class TileMap:
         pts = np.asarray(points, float).reshape(-1, 3)
         pts = pts[np.isfinite(pts).all(axis=1)]
         cells = np.floor(pts[:, :2] / CELL_M).astype(np.int64)
-        for (cx, cy), z in zip(cells, pts[:, 2], strict=True):
-            key = (phase, int(cx // TILE_CELLS), int(cy // TILE_CELLS))
+        tiles, local = np.divmod(cells, TILE_CELLS)
+        keys, inverse = np.unique(tiles, axis=0, return_inverse=True)
+        for k, (tx, ty) in enumerate(keys):
+            key = (phase, int(tx), int(ty))
             tile = self.tiles.get(key)
             if tile is None:
-                tile = self.tiles[key] = np.full((TILE_CELLS, TILE_CELLS), np.nan)
-            j, i = int(cy % TILE_CELLS), int(cx % TILE_CELLS)
-            if not z <= tile[j, i]:
-                tile[j, i] = z
-                if key not in self.dirty:
-                    self.dirty.append(key)
+                tile = self.tiles[key] = np.full((TILE_CELLS, TILE_CELLS), -np.inf)
+            sel = inverse.ravel() == k
+            before = tile.copy()
+            np.maximum.at(tile, (local[sel, 1], local[sel, 0]), pts[sel, 2])
+            if key not in self.dirty and not np.array_equal(before, tile):
+                self.dirty.append(key)
 
     def take(self, n: int) -> list[dict[str, Any]]:
         """Field values of up to ``n`` changed tiles (oldest change first)."""
