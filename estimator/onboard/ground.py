@@ -10,6 +10,7 @@ A command that cannot apply now is refused with ``not_applicable``; every refusa
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +47,7 @@ class GroundLink:
         """Execute waiting commands and answer each; send the periodic packets when due."""
         if self.up is not None:
             for data, outcome in self.up.receive():
-                self._answer(t_s, data, outcome)
+                self._answer(t_s if math.isfinite(t_s) else 0.0, data, outcome)
         if self.out.due(t_s):
             self.out.counters(t_s, line_counters(self.app), health_counters(self.app))
 

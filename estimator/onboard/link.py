@@ -68,7 +68,12 @@ class Downlink:
 
     def send(self, name: str, t_s: float, values: Mapping[str, Any]) -> bytes:
         """Encode and send one packet at device time ``t_s``; returns its bytes."""
-        raw = encode_packet(name, t_s, values, self.seq.next(name))
+        try:
+            raw = encode_packet(name, t_s, values, self.seq.next(name))
+        except ConfigError as exc:  # a value the packet cannot carry never stops the rover
+            self.send_errors += 1
+            log.warning("telemetry %s not sent: %s", name, exc)
+            return b""
         for dest in self.destinations:
             try:
                 self.sock.sendto(raw, dest)

@@ -1,0 +1,136 @@
+"""The telemetry link end to end: `rover-bench run` with a plain UDP client listening and sending
+commands, then `rover-onboard --replay` on the run's recording."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimator.protocols import recording as rc
+from estimator.protocols import telemetry as tm
+
+SLIP_FIELDS = ("t_s", "level", "value", "threshold")
+
+
+def _listen(sock: socket.socket, out: list, stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            out.append(sock.recv(4096))
+        except TimeoutError:
+            continue
+
+
+def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
+    end = time.monotonic() + timeout_s
+    while not path.exists():
+        assert proc.poll() is None, "rover-bench ended before the onboard was up"
+        assert time.monotonic() < end, f"{path} never appeared"
+        time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tm") / "run"
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.1)
+    datagrams: list[bytes] = []
+    stop = threading.Event()
+    listener = threading.Thread(target=_listen, args=(sock, datagrams, stop))
+    listener.start()
+    cmd = [str(Path(sys.executable).with_name("rover-bench")), "run", "slip_ramp", "--speed", "4",
+           "--out", str(out), "--telemetry-to", f"127.0.0.1:{sock.getsockname()[1]}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        _wait_for(out / "onboard" / "endpoints.json", 90, proc)
+        key = tm.parse_key((out / "onboard" / "command.key").read_text())
+        endpoints = json.loads((out / "onboard" / "endpoints.json").read_text())
+        host, _, port = endpoints["command"].rpartition(":")
+        up = (host, int(port))
+        sent = [tm.encode_command("ack_alarm", 1, bytes(32), {"alarm_id": tm.ALL_ALARMS}),
+                tm.encode_command("ack_alarm", 10, key, {"alarm_id": tm.ALL_ALARMS}),
+                tm.encode_command("ack_alarm", 5, key, {"alarm_id": tm.ALL_ALARMS})]
+        for raw in sent:
+            sock.sendto(raw, up)
+            time.sleep(0.2)
+        log, _ = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        stop.set()
+        listener.join()
+        sock.close()
+    summary = json.loads((out / "onboard" / "summary.json").read_text())
+    return {"out": out, "datagrams": datagrams, "summary": summary, "log": log.decode(errors="replace")}
+
+
+@pytest.mark.slow
+def test_packets_arrive_decode_and_carry_device_time(live):
+    packets = [tm.decode_packet(d) for d in live["datagrams"]]
+    kinds = {p.name for p in packets}
+    assert {"estimator_state", "attitude", "scan_lines", "device_health", "alarm_event", "sim_truth",
+            "scenario_progress", "scenario_verdict", "command_reply"} <= kinds, kinds
+    rover = [p for p in packets if not p.bench_only]
+    assert all(math.isfinite(p.t_s) and p.t_s >= 0 for p in rover)
+    for name in ("attitude", "estimator_state"):
+        times = [p.t_s for p in rover if p.name == name]
+        assert np.all(np.diff(times) > 0), name
+
+
+@pytest.mark.slow
+def test_alarm_packets_are_the_onboard_alarms(live):
+    got = [p for p in map(tm.decode_packet, live["datagrams"]) if p.name == "alarm_event"]
+    want = live["summary"]["slip"]["alarms"]
+    assert len(want) >= 2 and len(got) == len(want)
+    for p, a in zip(got, want, strict=True):
+        assert tm.LEVELS[p["level"]] == a["level"]
+        assert p.t_s == pytest.approx(a["t_s"], abs=1e-6)
+        assert p["value"] == pytest.approx(a["value"], rel=1e-6)
+        assert p["threshold"] == pytest.approx(a["threshold"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_bad_tag_and_old_sequence_are_refused_on_both_sides(live):
+    replies = [p for p in map(tm.decode_packet, live["datagrams"]) if p.name == "command_reply"]
+    assert [(p["cmd_seq"], p["accepted"], tm.REJECT_REASONS[p["reason"]]) for p in replies] == [
+        (1, 0, "bad_tag"), (10, 1, "none"), (5, 0, "old_sequence")]
+    assert replies[-1]["rejected_total"] == 2
+    tel = live["summary"]["telemetry"]
+    assert tel["commands_rejected"] == 2 and tel["commands_accepted"] == 1
+    assert tel["commands_rejected_by_reason"] == {"bad_tag": 1, "old_sequence": 1}
+
+
+@pytest.mark.slow
+def test_recording_has_every_channel(live):
+    rec = rc.read_recording(live["out"] / "recording.mcap")
+    assert rec.complete and not rec.damaged
+    counts = rec.counts()
+    for topic in (rc.TELEMETRY, rc.TRUTH, rc.BENCH, "/raw/lrf/from_device", "/raw/can/from_device",
+                  "/raw/lrf/to_device", "/raw/can/to_device"):
+        assert counts.get(topic, 0) > 0, topic
+
+
+@pytest.mark.slow
+def test_replay_gives_the_live_results(live, tmp_path):
+    rover_onboard = str(Path(sys.executable).with_name("rover-onboard"))
+    run = subprocess.run([rover_onboard, "--replay", str(live["out"] / "recording.mcap"), "--out",
+                          str(tmp_path)], capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stderr[-2000:]
+    replay = json.loads((tmp_path / "summary.json").read_text())
+    assert replay["replay"]["complete"]
+    live_s = live["summary"]
+    assert replay["lines_processed"]["reference"] == live_s["lines_processed"]["reference"]
+    t_end = max(a["t_s"] for a in live_s["slip"]["alarms"])
+    same = [a for a in replay["slip"]["alarms"] if a["t_s"] <= t_end + 1e-9]
+    assert [[a[k] for k in SLIP_FIELDS] for a in same] == [[a[k] for k in SLIP_FIELDS]
+                                                          for a in live_s["slip"]["alarms"]]
