@@ -30,6 +30,7 @@ REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
     "fig16": "scenarios.reproduce.fig16:main",
     "fig13": "scenarios.reproduce.fig13:main",
     "fig15": "scenarios.reproduce.fig15:main",
+    "refine": "scenarios.reproduce.refine:main",
 }
 """Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
 

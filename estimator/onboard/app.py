@@ -31,6 +31,7 @@ from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMov
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import ScanLine, TiltSample
+from estimator.slip.refine import StreamRefiner, refine_config
 
 log = logging.getLogger("rover-onboard")
 EXIT_OK, EXIT_CONFIG, EXIT_DEVICE = 0, 2, 3
@@ -87,6 +88,8 @@ class OnboardApp:
         self.collector = ResultCollector(self.pipeline.config.region)
         self.gaps = LineGaps()
         self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
+        est = cfg.estimator
+        self.refiner = StreamRefiner(refine_config(est.attitude_sigma_deg)) if est.refine_attitude else None
         self.waiting: deque[ScanLine] = deque()
         self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
                          "device_errors": 0, "samples": 0,
@@ -153,6 +156,8 @@ class OnboardApp:
         for result in self.pipeline.drain_results():
             phase = self.controller.phase_of_line(result.t_s)
             if phase in SWEEPS:
+                if self.refiner is not None:
+                    result = self.refiner.add(phase, result)
                 self.collector.add(phase, result)
                 if self.ground is not None:
                     self.ground.out.line(phase, result)
@@ -244,6 +249,7 @@ class OnboardApp:
             "lrf_stats": _stats(self.lrf), "can_stats": _stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
+            **({"attitude_refinement": self.refiner.summary()} if self.refiner is not None else {}),
         }
 
     # commands from the ground (estimator.onboard.ground); each returns '' or why it does not apply
@@ -273,6 +279,8 @@ class OnboardApp:
             return f"no new reference in phase {self.controller.phase}"
         if self.slip is not None:
             self.slip.new_reference()
+        if self.refiner is not None:
+            self.refiner.new_reference()
         self._send(commands)
         return ""
 

@@ -133,15 +133,20 @@ class EstimatorOptions:
     wheel_radius_m: float = WHEEL_RADIUS_M
     attitude_change_threshold_deg: float = 0.5
     """A line whose measured attitude spreads more than this is flagged (set it above the AMU's noise)."""
+    refine_attitude: bool = False
+    """Compensate each moving line with the roll and pitch its match against the standing map fits."""
+    attitude_sigma_deg: float = 1.0
+    """The attitude sensor's 1-sigma error: the prior of the refinement's fit (sensor and scan fused)."""
 
     def __post_init__(self) -> None:
-        for name in ("average_attitude", "use_wheels"):
+        for name in ("average_attitude", "use_wheels", "refine_attitude"):
             if not isinstance(getattr(self, name), bool):
                 raise _bad("estimator", name, getattr(self, name), "true or false")
         if self.odometry not in ("body_forward", "horizontal"):
             raise _bad("estimator", "odometry", self.odometry, "'body_forward' or 'horizontal'")
         _num("estimator", "wheel_radius_m", self.wheel_radius_m, 0.0, 1.0, lo_open=True)
         _num("estimator", "attitude_change_threshold_deg", self.attitude_change_threshold_deg, 0.0, 30.0)
+        _num("estimator", "attitude_sigma_deg", self.attitude_sigma_deg, 0.0, 10.0, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -116,16 +116,16 @@ class Matcher:
         try:
             pts = valid_points(line, self.config)
             check_coverage(pts, refmap, prior, self.config)
-            y, sigma, z = self._locate(pts, line, refmap, prior)
+            y, sigma, z, *fit = self._locate(pts, line, refmap, prior)
         except NoEstimate as exc:
             return TravelEstimate.invalid(line.t_s, exc.reason)
         if not (math.isfinite(y) and math.isfinite(sigma)):
             return TravelEstimate.invalid(line.t_s, "matching produced no finite position")
         d = (y - prior.y_m) / math.cos(line.pitch_rad)
-        return TravelEstimate(line.t_s, y, d, sigma, True, "", z)
+        return TravelEstimate(line.t_s, y, d, sigma, True, "", z, fit[0] if fit else None)
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
-        """Return (y_m, sigma_m, z_m) or raise NoEstimate."""
+        """Return (y_m, sigma_m, z_m) or (y_m, sigma_m, z_m, AttitudeFit), or raise NoEstimate."""
         raise NotImplementedError
 
 

@@ -119,6 +119,9 @@ class TravelStage:
         self.filter = SlipFilter(self.config.slip_filter)
         self.alarm = StuckAlarm(self.config.alarm)
         self.records: list[TravelRecord] = []
+        self.last_line: LevelLine | None = None
+        self.last_prior: MatchPrior | None = None
+        """The level line and the prior of the last update (the attitude refinement fits them again)."""
 
     def update(self, result: LineResult) -> TravelRecord:
         """Match one moving line and update the slip filter and the alarms."""
@@ -130,10 +133,10 @@ class TravelStage:
         x_odo = float(result.pose.position[0] - self.origin[0])
         prior = MatchPrior(self._y, self._cmd_since_valid, x_odo, self._z)
         est = self.matcher.match(line, self.refmap, prior)
+        self.last_line, self.last_prior = line, prior
         if est.valid:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
-            est = TravelEstimate(est.t_s, est.y_m, est.d_m, est.sigma_m, True, "", est.z_m)
         if v_cmd >= self.filter.config.v_min_mps or self._fed:
             slip = self.filter.update(est, v_cmd)
             self._fed = True

@@ -67,6 +67,11 @@ def estimator_options(value: Any) -> Mapping[str, Any]:
     for key, item in value.items():
         if key == "average_attitude" and not isinstance(item, bool):
             raise BadValueError(f"{show(item)}: expected a boolean (true or false)", key)
+        if key == "refine_attitude" and not isinstance(item, bool):
+            raise BadValueError(f"{show(item)}: expected a boolean (true or false)", key)
+        if key == "attitude_sigma_deg" and not (is_number(item) and 0 < item <= 10):
+            raise BadValueError(f"{show(item)}: expected a number in (0, 10] (the sensor's 1-sigma, deg)",
+                                key)
         if key == "odometry" and item not in ODOMETRY:
             raise BadValueError(f"{show(item)} is not a valid choice; allowed: "
                                 + ", ".join(repr(c) for c in ODOMETRY), key)

@@ -9,6 +9,7 @@ import numpy as np
 
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
+from estimator.slip.refine import StreamRefiner, refine_config
 from scenarios.format.schema import Scenario
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.runners.setup_world import Bench, build_bench, drive_schedule
@@ -22,11 +23,26 @@ def pipeline_config(scn: Scenario) -> PipelineConfig:
                           attitude_change_threshold_deg=float(opts.get("attitude_change_threshold_deg", 0.5)))
 
 
+def refiner_of(scn: Scenario) -> StreamRefiner | None:
+    """The scan-refined attitude stage when the scenario's [estimator] refine_attitude is true."""
+    opts = scn.estimator
+    if not opts.get("refine_attitude", False):
+        return None
+    return StreamRefiner(refine_config(float(opts.get("attitude_sigma_deg", 1.0)),
+                                       bool(opts.get("average_standing", True))))
+
+
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
     """Run the whole timeline, feeding every sample to the pipeline; returns bench, results, timing."""
     bench = build_bench(scn)
     pipeline = Pipeline(pipeline_config(scn))
+    refiner = refiner_of(scn)
     results: list[LineResult] = []
+    phase = bench.timeline.phase
+
+    def collect() -> None:
+        for r in pipeline.drain_results():
+            results.append(r if refiner is None else refiner.add(phase(r.t_s), r))
     world, end_s = bench.world, bench.timeline.move_end_s
     wall_sim = wall_est = 0.0
     try:
@@ -37,16 +53,18 @@ def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
             t1 = time.perf_counter()
             for sample in world.drain():
                 pipeline.add(sample)
-            results.extend(pipeline.drain_results())
+            collect()
             wall_est += time.perf_counter() - t1
             wall_sim += t1 - t0
         pipeline.flush()
-        results.extend(pipeline.drain_results())
+        collect()
     except BaseException:
         bench.close()
         raise
     timing = {"sim_s": world.clock.t_s, "wall_world_s": wall_sim, "wall_estimator_s": wall_est,
               "pipeline_stats": dict(pipeline.stats)}
+    if refiner is not None:
+        timing["attitude_refinement"] = refiner.summary()
     return bench, results, timing
 
 

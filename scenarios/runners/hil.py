@@ -44,6 +44,9 @@ def estimator_table(scn: Scenario) -> dict:
            "odometry": str(scn.estimator["odometry"])}
     if "attitude_change_threshold_deg" in scn.estimator:
         out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
+    for key, kind in (("refine_attitude", bool), ("attitude_sigma_deg", float)):
+        if key in scn.estimator:
+            out[key] = kind(scn.estimator[key])
     return out
 
 

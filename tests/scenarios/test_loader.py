@@ -103,6 +103,8 @@ def test_unknown_key_in_scenario_table_and_in_a_criterion(tmp_path):
     ("[attitude_error]\nbias_deg = [1, 2]\n", "attitude_error.bias_deg", "[roll, pitch, yaw]"),
     ("[terrain.params]\nheight = \"tall\"\n", "terrain.params.height", "expected a number"),
     ('[estimator]\naverage_attitude = "yes"\n', "estimator.average_attitude", "expected a boolean"),
+    ('[estimator]\nrefine_attitude = 1\n', "estimator.refine_attitude", "expected a boolean"),
+    ('[estimator]\nattitude_sigma_deg = 0\n', "estimator.attitude_sigma_deg", "a number in (0, 10]"),
 ])
 def test_wrong_type_names_key_and_expected_type(tmp_path, body, key, expect):
     err = refused(tmp_path, body)

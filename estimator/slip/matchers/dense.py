@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from estimator.errors import ConfigError, NoEstimate
-from estimator.slip.matching import MatchConfig, Matcher, MatchPrior, search_range
+from estimator.slip.matching import (
+    MatchConfig,
+    Matcher,
+    MatchPrior,
+    check_coverage,
+    search_range,
+    valid_points,
+)
 from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
+from estimator.slip.travel_estimate import AttitudeFit
 
 _N_PARAMS = 5
 """Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""
@@ -75,12 +84,29 @@ class DenseMatcher(Matcher):
             raise NoEstimate("refinement left too few points on the reference map")
         s2 = min(s[0][2] for s in sols)
         best = min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
-        _, theta, sigma_formal, sigma = best
+        _, theta, sigma_formal, sigma, cov = best
         if sigma_formal > self.config.degenerate_sigma_m:
             raise NoEstimate(
                 f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)"
             )
-        return float(theta[0]), float(sigma), float(theta[1])
+        return float(theta[0]), float(sigma), float(theta[1]), _attitude_fit(theta, cov)
+
+    def fit_attitude(self, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> AttitudeFit | None:
+        """The attitude correction of a line the travel match flags (flat ground, attitude moving in the
+        rotation): the fine fit from the coarse start, or from the prior's Y where Y is degenerate."""
+        try:
+            pts = valid_points(dataclasses.replace(line, attitude_steady=True), self.config)
+            check_coverage(pts, refmap, prior, self.config)
+        except NoEstimate:
+            return None
+        pts = smooth_line(pts, self.config.smooth_points)
+        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
+        try:
+            start = self._coarse(pts, refmap, prior)[0]
+        except (NoEstimate, IndexError):
+            start = (prior.y_m + prior.d_cmd_m, z_prior, 0.0)
+        sol = self._refine(pts, refmap, prior, start, z_prior)
+        return None if sol is None else _attitude_fit(sol[1], sol[4])
 
     def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
         """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""
@@ -126,7 +152,7 @@ class DenseMatcher(Matcher):
         return np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf), a
 
     def _refine(self, pts, refmap, prior, start, z_prior):
-        """Robust Gauss-Newton; returns (cost, theta, formal sigma_y, reported sigma_y) or None."""
+        """Robust Gauss-Newton; (cost, theta, formal sigma_y, reported sigma_y, covariance) or None."""
         cfg = self.config
         s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
         theta = np.array([start[0], start[1], 0.0, 0.0, start[2]])
@@ -178,7 +204,13 @@ class DenseMatcher(Matcher):
         s2 = max(float(wgt @ (r * r)) / max(float(wgt.sum()) - _N_PARAMS, 1), 1e-8)
         data = float(np.log1p(u * u).mean()) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
-        return cost, theta, sigma_formal, sigma
+        return cost, theta, sigma_formal, sigma, cov
+
+
+def _attitude_fit(theta: np.ndarray, cov: np.ndarray) -> AttitudeFit:
+    """The pitch, roll and yaw corrections of a fine-fit solution with their posterior stds."""
+    sd = np.sqrt(np.maximum(np.diag(cov)[2:], 0.0))
+    return AttitudeFit(*(float(v) for v in theta[2:]), *(float(v) for v in sd), float(theta[1]))
 
 
 def _map_sigma_m(hy: np.ndarray, wgt: np.ndarray, height_error_m: float) -> float:

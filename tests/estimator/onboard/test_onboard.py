@@ -40,6 +40,14 @@ def test_config_loads_and_names_bad_fields(tmp_path):
                           "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}})
     with pytest.raises(ConfigError, match=r"plan\.end_deg"):
         PlanConfig(start_deg=50.0, end_deg=50.0)
+    devices = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"},
+               "output": {"dir": "o"}}
+    refined = config_from_dict({**devices, "estimator": {"refine_attitude": True, "attitude_sigma_deg": 1.2}})
+    assert refined.estimator.refine_attitude and refined.estimator.attitude_sigma_deg == 1.2
+    with pytest.raises(ConfigError, match=r"estimator\.refine_attitude='yes': allowed true or false"):
+        config_from_dict({**devices, "estimator": {"refine_attitude": "yes"}})
+    with pytest.raises(ConfigError, match=r"estimator\.attitude_sigma_deg=-1"):
+        config_from_dict({**devices, "estimator": {"attitude_sigma_deg": -1}})
 
 
 class MotorSim:

@@ -1,0 +1,125 @@
+"""Attitude refined by the scans: each moving line compensated with the roll and pitch its match fits.
+
+The dense matcher fits, for every moving line, a correction of its attitude (pitch, roll, yaw)
+and the rover's height against the standing reference map, each with a prior: the correction's
+prior std is the attitude sensor's (``DenseConfig.attitude_error_deg``), so the fitted attitude
+is the sensor and the scan fused by their sigmas. ``AttitudeRefiner`` turns each moving line by
+the fitted roll and pitch correction (equation 1 with the refined attitude) and puts it at the
+fitted height; its Y stays where odometry put it.
+
+What the scan can observe: the line's attitude *relative to the standing map*. The map itself is
+compensated with the standing sweep's mean attitude, so its own error (the sensor error averaged
+over the sweep) is common to every refined line and stays. Roll shows as the slope of the line
+across X. Pitch about the rover origin mostly lifts a line at distance D by D x pitch, as the
+rover's height does, so the two are fitted together and both are applied: a line given the
+refined pitch without its height would keep the part of the offset the fit put in the height.
+A line without a fit (no points on the map) keeps the sensor's attitude.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from estimator.geometry.frames import attitude_from_rotation, level_from_rover, rot_x, rot_y
+from estimator.geometry.pairing import Attitude
+from estimator.mapping.pipeline import LineResult
+from estimator.slip.matchers.dense import DenseConfig
+from estimator.slip.travel import TravelConfig, TravelStage
+from estimator.slip.travel_estimate import AttitudeFit
+
+
+def refine_config(attitude_sigma_deg: float = 1.0, average_standing: bool = True) -> TravelConfig:
+    """The refinement's travel stage: dense, its attitude prior the sensor's 1-sigma error (deg)."""
+    return TravelConfig(matcher="dense", matcher_config=DenseConfig(attitude_error_deg=attitude_sigma_deg),
+                        average_standing=average_standing)
+
+
+def refined_result(result: LineResult, fit: AttitudeFit, origin: np.ndarray) -> LineResult:
+    """The line turned by the fit's roll and pitch correction about the rover and put at its height."""
+    pos = np.asarray(result.pose.position, dtype=float)
+    turn = rot_y(fit.roll_rad) @ rot_x(fit.pitch_rad)
+    placed = pos.copy()
+    if np.isfinite(fit.z_m):
+        placed[2] = float(origin[2]) + fit.z_m
+    points = (np.asarray(result.points_compensated, dtype=float) - pos) @ turn.T + placed
+    a = result.attitude
+    roll, pitch, _ = attitude_from_rotation(turn @ level_from_rover(a.roll, a.pitch, 0.0))
+    return dataclasses.replace(result, points_compensated=points,
+                               attitude=Attitude(float(roll), float(pitch), a.yaw))
+
+
+class AttitudeRefiner:
+    """Moving lines matched against the standing map and re-compensated with the fitted attitude."""
+
+    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None) -> None:
+        self.stage = TravelStage(standing, config or TravelConfig())
+        if not hasattr(self.stage.matcher, "fit_attitude"):
+            raise ConfigError("refine_attitude needs a matcher that fits the attitude ('dense'), "
+                              f"not {self.stage.config.matcher!r}")
+        self.refined = 0
+        self.kept = 0
+
+    def fit(self, result: LineResult) -> AttitudeFit | None:
+        """The attitude fit of one moving line (from its travel match, else fitted on its own)."""
+        rec = self.stage.update(result)
+        if rec.travel.attitude is not None:
+            return rec.travel.attitude
+        return self.stage.matcher.fit_attitude(self.stage.last_line, self.stage.refmap, self.stage.last_prior)
+
+    def refine(self, result: LineResult) -> LineResult:
+        """One moving line with the scan-refined attitude (unchanged when no fit exists)."""
+        fit = self.fit(result)
+        if fit is None:
+            self.kept += 1
+            return result
+        self.refined += 1
+        return refined_result(result, fit, self.stage.origin)
+
+    def run(self, moving: list[LineResult]) -> list[LineResult]:
+        """Refine every moving line in time order."""
+        return [self.refine(r) for r in sorted(moving, key=lambda r: r.t_s)]
+
+    def summary(self) -> dict:
+        """How many moving lines were refined and how many kept the sensor's attitude."""
+        return {"refined": self.refined, "kept_sensor_attitude": self.kept}
+
+
+
+class StreamRefiner:
+    """Lines of a run in time order: the reference sweep kept, then each moving line refined.
+
+    The onboard program and the direct runner both feed it, so the two modes refine alike.
+    """
+
+    def __init__(self, config: TravelConfig | None = None) -> None:
+        self.config = config or TravelConfig()
+        self.reference: list[LineResult] = []
+        self.refiner: AttitudeRefiner | None = None
+        self._earlier = {"refined": 0, "kept_sensor_attitude": 0}
+
+    def add(self, phase: str, result: LineResult) -> LineResult:
+        """One line of a phase: a moving line comes back refined once a map exists; others as they are."""
+        if phase == "reference":
+            self.reference.append(result)
+            return result
+        if phase != "moving":
+            return result
+        if self.refiner is None:
+            if not self.reference:
+                return result
+            self.refiner = AttitudeRefiner(self.reference, self.config)
+        return self.refiner.refine(result)
+
+    def new_reference(self) -> None:
+        """Forget the reference map: the next reference lines build a new one (the counts go on)."""
+        self._earlier = self.summary()
+        self.reference = []
+        self.refiner = None
+
+    def summary(self) -> dict:
+        """Lines refined and lines kept with the sensor's attitude."""
+        now = {} if self.refiner is None else self.refiner.summary()
+        return {k: v + now.get(k, 0) for k, v in self._earlier.items()}
