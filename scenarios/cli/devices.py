@@ -11,7 +11,8 @@ import threading
 from pathlib import Path
 
 from scenarios.format.loader import load_scenario
-from scenarios.runners.hil import HilRig, plan_table
+from scenarios.runners.hil import HilRig
+from scenarios.runners.onboard_plan import plan_table
 
 
 def serve(scenario: str, speed: float, stop: threading.Event, run_dir: Path, lrf_tcp_port: int = 0) -> dict:

@@ -20,47 +20,12 @@ from estimator.onboard.results import load_lines, load_summary
 from estimator.onboard.slip_stage import load_records
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from scenarios.format.schema import Scenario
-from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.link import KEY_FILE, TRUTH_PERIOD_S, RunLink, write_key
+from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
-
-_LINE_S = 0.05
-
-
-def plan_table(scn: Scenario) -> dict:
-    """The onboard plan for a scenario (the same timeline as setup_world's)."""
-    t = scn.tilt
-    return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
-            "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
-            "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
-
-
-def estimator_table(scn: Scenario) -> dict:
-    """The onboard estimator options for a scenario."""
-    out = {"average_attitude": bool(scn.estimator["average_attitude"]),
-           "odometry": str(scn.estimator["odometry"])}
-    if "attitude_change_threshold_deg" in scn.estimator:
-        out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
-    for key, kind in (("refine_attitude", bool), ("attitude_sigma_deg", float)):
-        if key in scn.estimator:
-            out[key] = kind(scn.estimator[key])
-    return out
-
-
-def slip_tables(scn: Scenario) -> dict:
-    """The onboard's [slip] and [alarm] tables (the travel stage runs onboard when the scenario asks)."""
-    if not scn.estimator.get("slip", False):
-        return {}
-    cfg = travel_config(scn.estimator)
-    f, a = cfg.slip_filter, cfg.alarm
-    return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
-                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma,
-                     "alarm_max_sigma": cfg.alarm_max_sigma},
-            "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
-                      "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
 
 
 class HilRig:
@@ -177,14 +142,6 @@ def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:
     return out
 
 
-def _timeline(summary: dict) -> Timeline:
-    """The onboard's phases as a Timeline (a line belongs to a phase when its whole rotation does)."""
-    phases = summary["phases"]
-    ref = phases.get("reference", [0.0, 0.0])
-    mov = phases["moving"]
-    return Timeline(ref[0], ref[1] - _LINE_S + 1e-6, mov[0], mov[1] - _LINE_S + 1e-6)
-
-
 def truth_stamp(truth_t: np.ndarray, t: float) -> float:
     """The truth's line time nearest a device time (within 2 ms), else the device time."""
     j = int(np.argmin(np.abs(truth_t - t))) if len(truth_t) else -1
@@ -212,7 +169,7 @@ def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
     """Metrics from the onboard's output folder and the truth, with the shared judge."""
     bench = rig.bench
     summary = load_summary(onboard_dir)
-    tl = _timeline(summary)
+    tl = timeline_of_phases(summary["phases"])
     lrf_t = np.asarray(bench.world.truth.channel("lrf")["t"], dtype=float)
     results = line_results(onboard_dir, "reference", lrf_t) + line_results(onboard_dir, "moving", lrf_t)
     judged = judge(results, bench.world.truth, tl, lines_emitted_moving=lines_in_phase(lrf_t, tl),

@@ -1,0 +1,55 @@
+"""A scenario as the onboard program's configuration, and the onboard's phases as a Timeline.
+
+Both modes run the plan with the onboard's own controller (estimator.onboard.controller): HIL mode
+writes these tables to the onboard TOML file of its subprocess, direct mode builds the same config
+in-process. The timeline a run is judged on is the controller's, read back from its phase intervals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from estimator.protocols.samples import LRF_ROTATION_S
+from scenarios.format.schema import Scenario
+from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
+from scenarios.judging.slip_metrics import travel_config
+
+
+def plan_table(scn: Scenario) -> dict:
+    """The onboard [plan] of a scenario: reference sweep, then the moving tilt plan and the drive."""
+    t = scn.tilt
+    return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
+            "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
+            "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
+
+
+def estimator_table(scn: Scenario) -> dict:
+    """The onboard [estimator] options of a scenario."""
+    out = {"average_attitude": bool(scn.estimator["average_attitude"]),
+           "odometry": str(scn.estimator["odometry"])}
+    if "attitude_change_threshold_deg" in scn.estimator:
+        out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
+    for key, kind in (("refine_attitude", bool), ("attitude_sigma_deg", float)):
+        if key in scn.estimator:
+            out[key] = kind(scn.estimator[key])
+    return out
+
+
+def slip_tables(scn: Scenario) -> dict:
+    """The onboard's [slip] and [alarm] tables (the travel stage runs onboard when the scenario asks)."""
+    if not scn.estimator.get("slip", False):
+        return {}
+    cfg = travel_config(scn.estimator)
+    f, a = cfg.slip_filter, cfg.alarm
+    return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
+                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma,
+                     "alarm_max_sigma": cfg.alarm_max_sigma},
+            "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
+                      "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
+
+
+def timeline_of_phases(phases: Mapping[str, Sequence[float]]) -> Timeline:
+    """The onboard controller's phase intervals as a Timeline (a line counts when its whole rotation does)."""
+    ref = phases.get("reference", [0.0, 0.0])
+    mov = phases["moving"]
+    return Timeline(ref[0], ref[1] - LRF_ROTATION_S + 1e-6, mov[0], mov[1] - LRF_ROTATION_S + 1e-6)
