@@ -1,4 +1,4 @@
-"""The ``rover-bench`` command: list, check, run and reproduce scenarios.
+"""The ``rover-bench`` command: list, check, run and reproduce scenarios, and run campaigns.
 
 Exit codes of ``run``: 0 every criterion passed, 1 a criterion failed, 2 bad input (nothing ran),
 3 the runner raised (result.json is still written, with passed=false and the error).
@@ -81,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--seeds", type=_positive_int, metavar="N", help="number of seeds")
     reproduce.add_argument("--source", choices=("bench", "synthetic"), default="bench",
                            help="section 5: the PyBullet bench (default) or the analytic terrain")
+    from scenarios.cli.campaign import add_parser as add_campaign
+
+    add_campaign(sub, _positive_int)
     return parser
 
 
@@ -91,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_INPUT
     commands = {"list": cmd_list, "check": cmd_check, "run": cmd_run, "reproduce": cmd_reproduce,
-                "devices": cmd_devices}
+                "devices": cmd_devices, "campaign": cmd_campaign}
     return commands[args.command](args)
 
 
@@ -234,6 +237,13 @@ def cmd_devices(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_INPUT
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """Run a campaign file on Dask (scenarios.cli.campaign)."""
+    from scenarios.cli.campaign import cmd_campaign as run
+
+    return run(args)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

@@ -1,0 +1,112 @@
+"""Campaign parameters: dotted keys into a scenario file, known from the scenario format's own declarations.
+
+A parameter names one key of a scenario TOML file by its table and key, ``rover.speed_m_s`` or
+``slip.profile``; ``scenario.duration_s`` for the [scenario] table, ``estimator.NAME`` for an
+estimator option and ``terrain.params.NAME`` for a terrain generator's parameter. The list of known
+parameters comes from ``scenarios.format.schema`` (every declared field of every table), the
+estimator options the format declares or the base scenario sets, and the keyword parameters of the
+terrain generators; there is no second table of names here.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import inspect
+import json
+from collections.abc import Mapping
+from typing import Any
+
+from scenarios.format import values as format_values
+from scenarios.format.schema import SECTIONS
+from scenarios.format.spec import field_specs
+
+SCENARIO_PARAMETERS = ("scenario.duration_s", "scenario.description")
+"""Keys of the [scenario] table a campaign may vary (the seed is the campaign's seeds axis)."""
+RESERVED = {
+    "scenario.seed": "the seed is set by [campaign] seeds",
+    "scenario.mode": "campaigns run in direct mode",
+    "scenario.name": "the name is the base scenario's",
+}
+"""Scenario keys a campaign may not set, with the reason."""
+TERRAIN_PARAMS = "terrain.params."
+
+
+def estimator_options(base: Mapping[str, Any]) -> list[str]:
+    """Estimator option names: declared by the format, or set by the base scenario file."""
+    declared = set(format_values.ESTIMATOR_DEFAULTS)
+    declared |= set(getattr(format_values, "ESTIMATOR_OPTIONS", ()))
+    table = base.get("estimator", {})
+    if isinstance(table, Mapping):
+        declared |= set(table)
+    return sorted(declared)
+
+
+def terrain_parameters() -> list[str]:
+    """``terrain.params.NAME`` for every keyword parameter of any terrain generator."""
+    from bench.terrain.heightfield import TERRAINS, terrain_kinds
+
+    names: set[str] = set()
+    for kind in terrain_kinds():
+        sig = inspect.signature(TERRAINS[kind]).parameters.values()
+        names |= {p.name for p in sig if p.kind is p.KEYWORD_ONLY}
+    return [TERRAIN_PARAMS + n for n in sorted(names)]
+
+
+def known_parameters(base: Mapping[str, Any]) -> list[str]:
+    """Every parameter a campaign over the base scenario (its parsed TOML) may set."""
+    out = list(SCENARIO_PARAMETERS)
+    for table, cls in SECTIONS.items():
+        out += [f"{table}.{name}" for name in field_specs(cls)]
+    out += [f"estimator.{name}" for name in estimator_options(base)]
+    return out + terrain_parameters()
+
+
+def unknown_parameter(name: str, known: list[str]) -> str | None:
+    """Why ``name`` is not a parameter (None when it is one)."""
+    if name in known:
+        return None
+    if name in RESERVED:
+        return f"{name} cannot be varied: {RESERVED[name]}"
+    return f"unknown parameter {name!r}; known parameters: {', '.join(known)}"
+
+
+def set_parameter(data: dict[str, Any], name: str, value: Any) -> None:
+    """Set a dotted parameter in a scenario's TOML data (tables created as needed)."""
+    if name.startswith(TERRAIN_PARAMS):
+        path = ["terrain", "params", name[len(TERRAIN_PARAMS):]]
+    else:
+        path = name.split(".", 1)
+    node = data
+    for part in path[:-1]:
+        child = node.get(part)
+        if not isinstance(child, dict):
+            child = {}
+            node[part] = child
+        node = child
+    node[path[-1]] = copy.deepcopy(value)
+
+
+def run_data(base: Mapping[str, Any], settings: Mapping[str, Any], seed: int) -> dict[str, Any]:
+    """The TOML data of one run: the base scenario with the settings and the seed, in direct mode."""
+    data = copy.deepcopy(dict(base))
+    for name, value in settings.items():
+        set_parameter(data, name, value)
+    table = data.setdefault("scenario", {})
+    if isinstance(table, dict):
+        table["seed"] = seed
+        table["mode"] = "direct"
+    return data
+
+
+def run_key(data: Mapping[str, Any]) -> str:
+    """A stable hash of everything that defines a run (its whole scenario data): 16 hex digits."""
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def label(value: Any) -> Any:
+    """How a value shows in the results table: a scalar as it is, anything else as compact JSON."""
+    if isinstance(value, bool | int | float | str):
+        return value
+    return json.dumps(value, separators=(",", ":"), default=str)

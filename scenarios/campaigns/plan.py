@@ -1,0 +1,118 @@
+"""A campaign's runs: every grid combination x random sample x seed, each keyed by a stable hash."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from estimator.errors import ConfigError
+from scenarios.campaigns.params import label, run_data, run_key
+from scenarios.campaigns.spec import Campaign, Draw
+from scenarios.format.loader import ScenarioFileError, parse_scenario
+from scenarios.format.spec import Problem
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a campaign: its place, key, seed, the label of each axis and its scenario data."""
+
+    index: int
+    key: str
+    seed: int
+    labels: dict[str, Any]
+    settings: dict[str, Any]
+    data: dict[str, Any]
+
+
+def axis_names(campaign: Campaign) -> list[str]:
+    """The columns that tell runs apart: the grid axes, then the random parameters (then the seed)."""
+    return [a.name for a in campaign.axes] + [d.name for d in campaign.draws]
+
+
+def _sample(draw: Draw, rng: np.random.Generator) -> Any:
+    lo_hi = draw.args
+    if draw.kind == "uniform":
+        return float(rng.uniform(*lo_hi))
+    if draw.kind == "loguniform":
+        return float(np.exp(rng.uniform(np.log(lo_hi[0]), np.log(lo_hi[1]))))
+    if draw.kind == "integers":
+        return int(rng.integers(lo_hi[0], lo_hi[1], endpoint=True))
+    return draw.args[int(rng.integers(len(draw.args)))]
+
+
+def samples(campaign: Campaign) -> list[dict[str, Any]]:
+    """The random parameter samples (one empty sample without [random]); seeded by sample_seed."""
+    if not campaign.draws:
+        return [{}]
+    rng = np.random.default_rng(campaign.sample_seed)
+    return [{d.name: _sample(d, rng) for d in campaign.draws} for _ in range(campaign.samples)]
+
+
+def expand(campaign: Campaign) -> list[Run]:
+    """Every run of the campaign in a fixed order (grid, then sample, then seed)."""
+    runs: list[Run] = []
+    grid = itertools.product(*(range(len(a.labels)) for a in campaign.axes))
+    for combo in itertools.product(grid, samples(campaign), campaign.seeds):
+        picks, drawn, seed = combo
+        settings = dict(campaign.fixed)
+        labels: dict[str, Any] = {}
+        for axis, i in zip(campaign.axes, picks, strict=True):
+            settings.update(axis.settings[i])
+            labels[axis.name] = axis.labels[i]
+        settings.update(drawn)
+        labels.update({k: label(v) for k, v in drawn.items()})
+        data = run_data(campaign.base, settings, seed)
+        runs.append(Run(len(runs), run_key(data), seed, labels, settings, data))
+    return runs
+
+
+def _origin(campaign: Campaign, run: Run, key: str) -> str:
+    """The campaign entry that set a scenario key of a run (for an error message)."""
+    for axis in campaign.axes:
+        lab = run.labels[axis.name]
+        for param in axis.settings[list(axis.labels).index(lab)]:
+            if key == param or key.startswith(param + ".") or param.startswith(key + "."):
+                return f"grid.{axis.name}" + ("" if param == axis.name else f".{lab}")
+    for name in run.settings:
+        if key == name or key.startswith(name + ".") or name.startswith(key + "."):
+            source = "random" if name in {d.name for d in campaign.draws} else "set"
+            return f"{source}.{name}"
+    return "criteria" if key.startswith("criteria") else f"campaign.scenario ({key})"
+
+
+def _terrain_problems(run: Run) -> list[tuple[str, str]]:
+    """Terrain parameters the run's terrain kind does not take (checked before anything runs)."""
+    from bench.terrain.heightfield import TERRAINS, terrain_kinds
+
+    terrain = run.data.get("terrain", {})
+    kind, params = terrain.get("kind", "flat"), terrain.get("params", {})
+    if kind not in terrain_kinds() or not isinstance(params, dict):
+        return []
+    allowed = [n for n, p in inspect.signature(TERRAINS[kind]).parameters.items()
+               if p.kind is p.KEYWORD_ONLY]
+    return [(f"terrain.params.{n}", f"terrain kind {kind!r} takes no parameter {n!r}; "
+             f"its parameters: {', '.join(allowed)}") for n in params if n not in allowed]
+
+
+def check_runs(campaign: Campaign) -> list[Problem]:
+    """Build every run's scenario as the format would (nothing runs): the problems, each once."""
+    problems: dict[tuple[str, str], None] = {}
+    if not campaign.seeds:  # the seeds were refused: check the parameters at one seed all the same
+        campaign = dataclasses.replace(campaign, seeds=(0,))
+    for run in expand(campaign):
+        try:
+            parse_scenario(run.data, campaign.source, mode="direct")
+            found = _terrain_problems(run)
+        except ScenarioFileError as exc:
+            found = exc.problems
+        except ConfigError as exc:
+            found = [("scenario", str(exc))]
+        for key, msg in found:
+            where = _origin(campaign, run, key)
+            problems[(where, msg if where.endswith(key) else f"{key}: {msg}")] = None
+    return list(problems)

@@ -1,0 +1,299 @@
+"""The campaign file (TOML), read strictly: every problem is named together, with its key, and nothing runs.
+
+::
+
+    [campaign]
+    name = "slip_histories"          # required
+    description = "..."
+    scenario = "slip_ramp"           # base scenario: a library name or a path (relative to this file)
+    seeds = {first = 0, count = 24}  # or an array [0, 1, 2]; default: the base scenario's seed
+    samples = 20                     # with [random]: parameter samples (each run at every seed)
+    sample_seed = 0                  # seeds the random samples
+    require_pass_rate = 0.95         # optional: exit 1 when fewer runs pass
+
+    [set]                            # fixed for every run
+    "scenario.duration_s" = 10.0
+
+    [grid]                           # axes of the grid: every combination runs
+    "rover.speed_m_s" = [0.01, 0.02, 0.05]
+    [grid."slip.profile"]            # a table gives the values names
+    step = [[0.0, 0.0], [5.0, 0.6]]
+    [grid.attitude]                  # a name that is no parameter: a linked axis, label -> settings
+    none = {"attitude_error.mode" = "none"}
+    pm1 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 1.0}
+
+    [random]                         # sampled (seeded): uniform, loguniform, integers (inclusive), choice
+    "lrf.noise_mm" = {uniform = [1.0, 5.0]}
+
+    [[criteria]]                     # optional: replaces the base scenario's criteria
+    metric = "slip_rmse"
+    op = "<="
+    value = 0.05
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import ConfigError
+from scenarios.campaigns.params import known_parameters, label, unknown_parameter
+from scenarios.format.spec import BadValueError, Problem, check_integer, check_number, format_problems, show
+from scenarios.registry import find_scenario, is_path
+
+CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate")
+"""Keys of the [campaign] table."""
+TABLES = ("campaign", "set", "grid", "random", "criteria")
+"""Top-level tables of a campaign file."""
+DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
+"""How a [random] parameter is drawn."""
+MAX_SEEDS = 100_000
+
+
+class CampaignFileError(ConfigError):
+    """A campaign file was refused; ``problems`` lists every (key path, message) found."""
+
+    def __init__(self, source: str, problems: list[Problem]) -> None:
+        super().__init__(format_problems(source, problems))
+        self.problems = problems
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a name, and per value its label and the parameters it sets."""
+
+    name: str
+    labels: tuple[Any, ...]
+    settings: tuple[dict[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One [random] parameter: its distribution and the distribution's arguments."""
+
+    name: str
+    kind: str
+    args: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A parsed campaign: the base scenario's TOML data, fixed settings, grid axes, random draws, seeds."""
+
+    name: str
+    source: str
+    scenario: str
+    base: dict[str, Any]
+    seeds: tuple[int, ...]
+    description: str = ""
+    fixed: dict[str, Any] = field(default_factory=dict)
+    axes: tuple[Axis, ...] = ()
+    draws: tuple[Draw, ...] = ()
+    samples: int = 1
+    sample_seed: int = 0
+    require_pass_rate: float | None = None
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and check a campaign file; CampaignFileError (a ConfigError) names every problem."""
+    from scenarios.campaigns.plan import check_runs
+
+    source = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{source}: cannot read campaign file: {exc}") from None
+    campaign, problems = parse_campaign(data, source, Path(path).parent)
+    if campaign is not None:
+        problems += check_runs(campaign)
+    if problems or campaign is None:
+        raise CampaignFileError(source, problems)
+    return campaign
+
+
+def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Campaign | None, list[Problem]]:
+    """The campaign of a parsed TOML document and every problem found in it."""
+    problems = [(k, f"unknown table; valid tables: {', '.join(TABLES)}") for k in data if k not in TABLES]
+    head = data.get("campaign")
+    if not isinstance(head, Mapping):
+        return None, [*problems, ("campaign", f"missing table [campaign] (keys: {', '.join(CAMPAIGN_KEYS)})")]
+    problems += [(f"campaign.{k}", f"unknown key; valid keys: {', '.join(CAMPAIGN_KEYS)}")
+                 for k in head if k not in CAMPAIGN_KEYS]
+    name = _text(head, "name", problems, required=True)
+    scenario = _text(head, "scenario", problems, required=True)
+    base = _base(scenario, here, problems) if scenario else None
+    if base is None:
+        return None, problems
+    known = known_parameters(base)
+    kwargs = {"fixed": _fixed(data.get("set", {}), known, problems),
+              "axes": _axes(data.get("grid", {}), known, problems),
+              "draws": _draws(data.get("random", {}), known, problems),
+              "seeds": _seeds(head.get("seeds"), base, problems)}
+    kwargs.update(_sampling(head, bool(kwargs["draws"]), problems))
+    if "criteria" in data:
+        base = {**base, "criteria": data["criteria"]}
+    camp = Campaign(name=name, source=source, scenario=scenario, base=base,
+                    description=_text(head, "description", problems), **kwargs)
+    return camp, problems
+
+
+def _text(head: Mapping, key: str, problems: list[Problem], required: bool = False) -> str:
+    value = head.get(key, "")
+    if not isinstance(value, str) or (required and not value.strip()):
+        problems.append((f"campaign.{key}", f"expected a non-empty string, got {show(value)}"
+                         if key in head else "missing required key"))
+        return ""
+    return value
+
+
+def _base(scenario: str, here: Path, problems: list[Problem]) -> dict[str, Any] | None:
+    """The base scenario's TOML data (a library name, or a path relative to the campaign file)."""
+    from scenarios.format.loader import parse_scenario
+
+    target: str | Path = scenario
+    if is_path(scenario) and not Path(scenario).is_absolute():
+        target = here / scenario
+    try:
+        file = find_scenario(target)
+        base = tomllib.loads(file.read_text(encoding="utf-8"))
+        parse_scenario(base, str(file), mode="direct")
+    except (ConfigError, tomllib.TOMLDecodeError, OSError) as exc:
+        problems.append(("campaign.scenario", f"{show(scenario)}: {exc}"))
+        return None
+    return base
+
+
+def _table(value: Any, where: str, problems: list[Problem]) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        problems.append((where, f"expected a table, got {show(value)}"))
+        return {}
+    return value
+
+
+def _fixed(value: Any, known: list[str], problems: list[Problem]) -> dict[str, Any]:
+    out = {}
+    for name, item in _table(value, "set", problems).items():
+        if (why := unknown_parameter(name, known)) is not None:
+            problems.append((f"set.{name}", why))
+        else:
+            out[name] = item
+    return out
+
+
+def _axes(value: Any, known: list[str], problems: list[Problem]) -> tuple[Axis, ...]:
+    axes = []
+    for name, item in _table(value, "grid", problems).items():
+        where = f"grid.{name}"
+        if name in known:
+            axes.append(_parameter_axis(name, item, where, problems))
+        elif isinstance(item, Mapping) and item and all(isinstance(v, Mapping) for v in item.values()):
+            axes.append(_linked_axis(name, item, known, where, problems))
+        else:
+            problems.append((where, unknown_parameter(name, known)
+                             + " (or a linked axis: a table of label = {parameter = value, ...})"))
+    return tuple(axes)
+
+
+def _parameter_axis(name: str, item: Any, where: str, problems: list[Problem]) -> Axis:
+    if isinstance(item, Mapping) and item:
+        labels, values = tuple(item), tuple(item.values())
+    elif isinstance(item, list) and item:
+        values = tuple(item)
+        labels = tuple(label(v) for v in values)
+    else:
+        problems.append((where, "expected a non-empty array of values or a table of named values, "
+                         f"got {show(item)}"))
+        return Axis(name, (), ())
+    if len(set(map(str, labels))) != len(labels):
+        problems.append((where, f"values repeat: {show(list(labels))}; every grid value must differ"))
+    return Axis(name, labels, tuple({name: v} for v in values))
+
+
+def _linked_axis(name: str, item: Mapping, known: list[str], where: str, problems: list[Problem]) -> Axis:
+    settings = {}
+    for lab, values in item.items():
+        settings[lab] = {}
+        for param, value in values.items():
+            if (why := unknown_parameter(param, known)) is not None:
+                problems.append((f"{where}.{lab}.{param}", why))
+            else:
+                settings[lab][param] = value
+    return Axis(name, tuple(settings), tuple(settings.values()))
+
+
+def _draws(value: Any, known: list[str], problems: list[Problem]) -> tuple[Draw, ...]:
+    draws = []
+    for name, item in _table(value, "random", problems).items():
+        where = f"random.{name}"
+        if (why := unknown_parameter(name, known)) is not None:
+            problems.append((where, why))
+            continue
+        if not isinstance(item, Mapping) or len(item) != 1 or next(iter(item)) not in DISTRIBUTIONS:
+            problems.append((where, f"{show(item)}: expected one of "
+                             + ", ".join(f"{{{d} = [...]}}" for d in DISTRIBUTIONS)))
+            continue
+        kind, args = next(iter(item.items()))
+        try:
+            draws.append(Draw(name, kind, _draw_args(kind, args)))
+        except BadValueError as exc:
+            problems.append((f"{where}.{kind}", str(exc)))
+    return tuple(draws)
+
+
+def _draw_args(kind: str, args: Any) -> tuple[Any, ...]:
+    if kind == "choice":
+        if not isinstance(args, list) or not args:
+            raise BadValueError(f"expected a non-empty array of values, got {show(args)}")
+        return tuple(args)
+    if not isinstance(args, list) or len(args) != 2:
+        raise BadValueError(f"expected an array [low, high], got {show(args)}")
+    if kind == "integers":
+        lo, hi = (check_integer(v) for v in args)
+    else:
+        lo, hi = (check_number(v, 0.0, lo_open=True) if kind == "loguniform" else check_number(v)
+                  for v in args)
+    if not lo < hi:
+        raise BadValueError(f"{show(args)}: low must be below high")
+    return (lo, hi)
+
+
+def _seeds(value: Any, base: Mapping, problems: list[Problem]) -> tuple[int, ...]:
+    if value is None:
+        seed = base.get("scenario", {}).get("seed", 0)
+        return (seed,) if isinstance(seed, int) else (0,)
+    try:
+        if isinstance(value, Mapping) and set(value) == {"first", "count"}:
+            first, count = check_integer(value["first"], 0), check_integer(value["count"], 1, MAX_SEEDS)
+            return tuple(range(first, first + count))
+        if isinstance(value, list) and value:
+            seeds = tuple(check_integer(v, 0) for v in value)
+            if len(set(seeds)) != len(seeds):
+                raise BadValueError(f"{show(value)}: seeds repeat")
+            return seeds
+        raise BadValueError(f"{show(value)}: expected an array of integers or {{first = N, count = M}}")
+    except BadValueError as exc:
+        problems.append(("campaign.seeds", str(exc)))
+        return ()
+
+
+def _sampling(head: Mapping, has_draws: bool, problems: list[Problem]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    checks = {"samples": lambda v: check_integer(v, 1, MAX_SEEDS),
+              "sample_seed": lambda v: check_integer(v, 0),
+              "require_pass_rate": lambda v: check_number(v, 0.0, 1.0)}
+    for key, check in checks.items():
+        if key in head:
+            try:
+                out[key] = check(head[key])
+            except BadValueError as exc:
+                problems.append((f"campaign.{key}", str(exc)))
+    if has_draws and "samples" not in head:
+        problems.append(("campaign.samples", "missing: [random] needs the number of samples"))
+    if not has_draws and "samples" in head:
+        problems.append(("campaign.samples", "samples needs a [random] table to draw from"))
+    return out

@@ -1,0 +1,142 @@
+"""Campaign files: strict checks before anything runs, the runs they expand to, keys, rows and the summary."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from scenarios.campaigns.execute import criteria_columns, run_one
+from scenarios.campaigns.params import known_parameters, run_key
+from scenarios.campaigns.plan import expand
+from scenarios.campaigns.spec import CampaignFileError, load_campaign
+from scenarios.campaigns.store import RunStore
+from scenarios.campaigns.summary import summarise
+from scenarios.format.loader import load_scenario
+
+ROVER_BENCH = str(Path(sys.executable).with_name("rover-bench"))
+HEAD = '[campaign]\nname = "t"\nscenario = "slip_ramp"\nseeds = [1, 2]\n'
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "c.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def problems(tmp_path: Path, text: str) -> str:
+    with pytest.raises(CampaignFileError) as exc:
+        load_campaign(write(tmp_path, text))
+    return str(exc.value)
+
+
+def test_unknown_parameter_is_named_with_the_known_ones(tmp_path):
+    msg = problems(tmp_path, HEAD + '[grid]\n"drive.speed_m_s" = [0.01, 0.02]\n')
+    assert "grid.drive.speed_m_s" in msg and "unknown parameter 'drive.speed_m_s'" in msg
+    assert "rover.speed_m_s" in msg and "slip.profile" in msg and "attitude_error.bound_deg" in msg
+    assert "estimator.matcher" in msg  # an option the base scenario sets
+    assert "nothing was run" in msg and str(tmp_path / "c.toml") in msg
+
+
+def test_every_problem_is_reported_together(tmp_path):
+    text = ('[campaign]\nname = "t"\nscenario = "slip_ramp"\nseeds = [1, 1]\ncolour = 3\n'
+            '[set]\n"scenario.seed" = 4\n[grid]\n"rover.speed_m_s" = [0.02, 0.09]\n'
+            '[random]\n"lrf.noise_mm" = {normal = [1, 2]}\n')
+    msg = problems(tmp_path, text)
+    assert "campaign.colour: unknown key" in msg
+    assert "campaign.seeds" in msg and "repeat" in msg
+    assert "set.scenario.seed" in msg and "[campaign] seeds" in msg
+    assert "random.lrf.noise_mm" in msg and "uniform" in msg
+    assert "grid.rover.speed_m_s" in msg and "0.09" in msg
+
+
+def test_a_bad_value_names_the_grid_entry_and_what_is_allowed(tmp_path):
+    msg = problems(tmp_path, HEAD + '[grid]\n"rover.speed_m_s" = [0.02, 0.09]\n')
+    assert "grid.rover.speed_m_s" in msg and "0.09" in msg and "<= 0.05" in msg
+    msg = problems(tmp_path, HEAD + '[grid.h]\nbad = {"slip.profile" = [[0.0, 0.0], [5.0, 1.5]]}\n')
+    assert "grid.h.bad" in msg and "0 <= s <= 1" in msg
+    msg = problems(tmp_path, HEAD + '[grid]\n"terrain.params.n_bumps" = [1.0]\n')
+    assert "unknown parameter 'terrain.params.n_bumps'" in msg and "terrain.params.max_slope_deg" in msg
+
+
+def test_a_missing_base_scenario_is_refused(tmp_path):
+    msg = problems(tmp_path, '[campaign]\nname = "t"\nscenario = "no_such_scenario"\n')
+    assert "campaign.scenario" in msg and "slip_ramp" in msg
+
+
+def test_cli_exits_2_on_a_bad_file_and_runs_nothing(tmp_path):
+    path = write(tmp_path, HEAD + '[grid]\n"slip.profle" = [[]]\n')
+    proc = subprocess.run([ROVER_BENCH, "campaign", str(path), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "slip.profle" in proc.stderr and "slip.profile" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_grid_random_and_seeds_expand_in_a_fixed_order(tmp_path):
+    text = (HEAD + 'samples = 3\nsample_seed = 7\n[set]\n"scenario.duration_s" = 1.0\n'
+            '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
+            '[grid.att]\nnone = {"attitude_error.mode" = "none"}\n'
+            'pm2 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 2.0}\n'
+            '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n')
+    camp = load_campaign(write(tmp_path, text))
+    runs = expand(camp)
+    assert len(runs) == 2 * 2 * 3 * 2 and len({r.key for r in runs}) == len(runs)
+    assert [r.seed for r in runs[:2]] == [1, 2]
+    assert runs[0].labels["rover.speed_m_s"] == 0.01 and runs[-1].labels["att"] == "pm2"
+    assert runs[-1].data["attitude_error"]["bound_deg"] == 2.0
+    noise = sorted({r.labels["lrf.noise_mm"] for r in runs})
+    assert len(noise) == 3 and all(1.0 <= v <= 5.0 for v in noise)
+    again = expand(load_campaign(write(tmp_path, text)))
+    assert [r.key for r in again] == [r.key for r in runs]  # stable, seeded
+
+
+def test_the_key_is_a_hash_of_the_whole_run():
+    base = {"scenario": {"seed": 1}, "rover": {"speed_m_s": 0.02}}
+    assert run_key(base) == run_key({"rover": {"speed_m_s": 0.02}, "scenario": {"seed": 1}})
+    assert run_key(base) != run_key({"scenario": {"seed": 1}, "rover": {"speed_m_s": 0.01}})
+
+
+def test_known_parameters_come_from_the_format():
+    known = known_parameters({"estimator": {"refine": True}})
+    assert {"rover.speed_m_s", "tilt.plan", "lrf.noise_mm", "estimator.refine"} <= set(known)
+    assert "scenario.seed" not in known
+
+
+def test_a_run_that_raises_is_an_error_row_with_its_traceback():
+    scn = load_scenario("slip_ramp")
+    data = {"scenario": {"name": "x", "duration_s": 1.0}, "terrain": {"kind": "undulating",
+            "params": {"max_slope_deg": 45.0}}}
+    row = run_one("k", data, scn.source)
+    assert row["status"] == "error" and row["passed"] is False and row["key"] == "k"
+    assert "max_slope_deg" in row["error"] and "Traceback" in row["traceback"]
+
+
+def test_criteria_columns_keep_a_second_criterion_on_one_metric():
+    class R:
+        def __init__(self, metric, passed):
+            self.metric, self.passed = metric, passed
+    cols = criteria_columns([R("a", True), R("a", False), R("b", True)])
+    assert cols == {"ok.a": True, "ok.a.2": False, "ok.b": True}
+
+
+def test_summary_per_value_counts_errors_as_not_passed():
+    table = pd.DataFrame({"run": range(4), "seed": [1, 2, 1, 2], "v": ["a", "a", "b", "b"],
+                          "status": ["pass", "fail", "error", "pass"], "passed": [True, False, False, True],
+                          "slip_rmse": [0.01, 0.03, float("nan"), float("inf")],
+                          "ok.slip_rmse": [True, False, None, True]})
+    s = summarise(table, ["v"]).set_index(["parameter", "value"])
+    assert s.loc[("all", "all"), "runs"] == 4 and s.loc[("all", "all"), "pass_rate"] == 0.5
+    assert s.loc[("v", "b"), "errors"] == 1 and s.loc[("v", "b"), "pass_rate.slip_rmse"] == 0.5
+    assert s.loc[("v", "a"), "slip_rmse.mean"] == pytest.approx(0.02)
+    assert s.loc[("v", "b"), "slip_rmse.finite"] == 0
+
+
+def test_parts_are_written_whole_and_once(tmp_path):
+    store = RunStore(tmp_path)
+    store.write({"key": "abc", "status": "pass", "passed": True, "x": 1.0})
+    store.write({"key": "abc", "status": "pass", "passed": True, "x": 1.0})
+    assert store.done() == {"abc"} and not list(store.parts.glob(".part-*"))

@@ -1,0 +1,140 @@
+"""``rover-bench campaign`` on a real Dask LocalCluster: same table on 1 and 2 workers, resumed after an
+interrupt without repeating runs, and a worker killed mid-run losing no row and duplicating none.
+
+The campaigns are tiny (slip_ramp driving 1 s after its standing sweep, about 3 s a run on one core).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from scenarios.campaigns.execute import TIMING_COLUMNS
+
+pytestmark = pytest.mark.slow
+ROVER_BENCH = str(Path(sys.executable).with_name("rover-bench"))
+TINY = """
+[campaign]
+name = "tiny"
+scenario = "slip_ramp"
+seeds = {seeds}
+
+[set]
+"scenario.duration_s" = 1.0
+
+[grid]
+{grid}
+"""
+
+
+def campaign_file(tmp_path: Path, grid: str, seeds: str = "[1, 2]") -> Path:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(grid=grid, seeds=seeds), encoding="utf-8")
+    return path
+
+
+def run_cli(path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra],
+                          capture_output=True, text=True, timeout=400)
+
+
+def start_cli(path: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(predicate, timeout_s: float = 300.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)
+
+
+def parts(out: Path) -> dict[str, int]:
+    """Stored part files and their modification times (ns)."""
+    return {p.name: p.stat().st_mtime_ns for p in (out / "parts").glob("*.parquet")}
+
+
+def comparable(table: pd.DataFrame) -> pd.DataFrame:
+    return table.drop(columns=[c for c in TIMING_COLUMNS if c in table]).reset_index(drop=True)
+
+
+def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
+    path = campaign_file(tmp_path, '"terrain.params.max_slope_deg" = [3.0, 45.0]')  # 45: refused at run time
+    one = run_cli(path, tmp_path / "w1", "--workers", "1")
+    two = run_cli(path, tmp_path / "w2", "--workers", "2")
+    for proc in (one, two):
+        assert proc.returncode == 3, proc.stderr  # the 45 deg runs raise: error rows, exit 3
+        assert "2 run(s) raised" in proc.stderr
+    t1 = pd.read_parquet(tmp_path / "w1" / "results.parquet")
+    t2 = pd.read_parquet(tmp_path / "w2" / "results.parquet")
+    assert len(t1) == 4 and list(t1["run"]) == [0, 1, 2, 3]
+    pd.testing.assert_frame_equal(comparable(t1), comparable(t2))
+    assert t2["worker"].nunique() == 2
+    bad = t1[t1["terrain.params.max_slope_deg"] == 45.0]
+    assert (bad["status"] == "error").all() and not bad["passed"].any()
+    assert bad["traceback"].str.contains("max_slope_deg").all()
+    good = t1[t1["status"] != "error"]
+    assert len(good) == 2 and good["slip_valid_fraction"].notna().all()
+    summary = pd.read_parquet(tmp_path / "w1" / "summary.parquet").set_index(["parameter", "value"])
+    assert summary.loc[("terrain.params.max_slope_deg", "45.0"), "errors"] == 2
+    assert summary.loc[("all", "all"), "runs"] == 4
+
+
+def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]', seeds="[1, 2, 3]")
+    out = tmp_path / "out"
+    proc = start_cli(path, out, "--workers", "1")
+    try:
+        wait_for(lambda: len(parts(out)) >= 1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "run the same command again" in err
+    before = parts(out)
+    assert 1 <= len(before) < 3
+    again = run_cli(path, out, "--workers", "2")
+    assert again.returncode == 0, again.stderr
+    assert f"{len(before)} already stored, {3 - len(before)} run now" in again.stdout
+    after = parts(out)
+    assert len(after) == 3 and all(after[name] == mtime for name, mtime in before.items())
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 3 and table["key"].is_unique and (table["status"] != "error").all()
+    third = run_cli(path, out)
+    assert third.returncode == 0 and "3 already stored, 0 run now" in third.stdout
+    assert parts(out) == after
+
+
+def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]', seeds="[1, 2]")
+    out = tmp_path / "out"
+    proc = start_cli(path, out, "--workers", "2")
+    try:
+        wait_for(lambda: (out / "cluster.json").exists() and len(parts(out)) >= 1)
+        pids = json.loads((out / "cluster.json").read_text())["workers"]
+        victim = sorted(pids.values())[0]
+        os.kill(victim, signal.SIGKILL)  # both workers are busy: 4 runs, 1 done
+        at_kill = len(parts(out))
+        _, err = proc.communicate(timeout=400)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 4 and table["key"].is_unique and sorted(table["run"]) == list(range(4))
+    assert (table["status"] != "error").all(), table[["status", "error"]]
+    assert len(parts(out)) == 4
+    assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill  # its last run was redone elsewhere
