@@ -17,6 +17,10 @@ from scenarios.format.loader import ScenarioFileError, parse_scenario
 from scenarios.format.spec import Problem
 
 
+SCENARIO_AXIS = "scenario"
+"""The axis of a campaign over several base scenarios."""
+
+
 @dataclass(frozen=True)
 class Run:
     """One run of a campaign: its place, key, seed, the label of each axis and its scenario data."""
@@ -30,8 +34,10 @@ class Run:
 
 
 def axis_names(campaign: Campaign) -> list[str]:
-    """The columns that tell runs apart: the grid axes, then the random parameters (then the seed)."""
-    return [a.name for a in campaign.axes] + [d.name for d in campaign.draws]
+    """The columns that tell runs apart: the scenario (an array of them), the grid axes, the random
+    parameters (then the seed)."""
+    head = [] if isinstance(campaign.scenario, str) else [SCENARIO_AXIS]
+    return head + [a.name for a in campaign.axes] + [d.name for d in campaign.draws]
 
 
 def _sample(draw: Draw, rng: np.random.Generator) -> Any:
@@ -57,16 +63,16 @@ def expand(campaign: Campaign) -> list[Run]:
     """Every run of the campaign in a fixed order (grid, then sample, then seed)."""
     runs: list[Run] = []
     grid = itertools.product(*(range(len(a.labels)) for a in campaign.axes))
-    for combo in itertools.product(grid, samples(campaign), campaign.seeds):
-        picks, drawn, seed = combo
+    for combo in itertools.product(campaign.bases, grid, samples(campaign), campaign.seeds):
+        scenario, picks, drawn, seed = combo
         settings = dict(campaign.fixed)
-        labels: dict[str, Any] = {}
+        labels: dict[str, Any] = {} if isinstance(campaign.scenario, str) else {SCENARIO_AXIS: scenario}
         for axis, i in zip(campaign.axes, picks, strict=True):
             settings.update(axis.settings[i])
             labels[axis.name] = axis.labels[i]
         settings.update(drawn)
         labels.update({k: label(v) for k, v in drawn.items()})
-        data = run_data(campaign.base, settings, seed)
+        data = run_data(campaign.bases[scenario], settings, seed)
         runs.append(Run(len(runs), run_key(data), seed, labels, settings, data))
     return runs
 

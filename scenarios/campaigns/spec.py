@@ -5,7 +5,8 @@
     [campaign]
     name = "slip_histories"          # required
     description = "..."
-    scenario = "slip_ramp"           # base scenario: a library name or a path (relative to this file)
+    scenario = "slip_ramp"           # base scenario: a library name or a path (relative to this file);
+                                     # an array of them is an axis named "scenario"
     seeds = {first = 0, count = 24}  # or an array [0, 1, 2]; default: the base scenario's seed
     samples = 20                     # with [random]: parameter samples (each run at every seed)
     sample_seed = 0                  # seeds the random samples
@@ -81,12 +82,12 @@ class Draw:
 
 @dataclass(frozen=True)
 class Campaign:
-    """A parsed campaign: the base scenario's TOML data, fixed settings, grid axes, random draws, seeds."""
+    """A parsed campaign: the base scenarios' TOML data, fixed settings, grid axes, random draws, seeds."""
 
     name: str
     source: str
-    scenario: str
-    base: dict[str, Any]
+    scenario: str | tuple[str, ...]
+    bases: dict[str, dict[str, Any]]
     seeds: tuple[int, ...]
     description: str = ""
     fixed: dict[str, Any] = field(default_factory=dict)
@@ -125,21 +126,37 @@ def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Ca
     problems += [(f"campaign.{k}", f"unknown key; valid keys: {', '.join(CAMPAIGN_KEYS)}")
                  for k in head if k not in CAMPAIGN_KEYS]
     name = _text(head, "name", problems, required=True)
-    scenario = _text(head, "scenario", problems, required=True)
-    base = _base(scenario, here, problems) if scenario else None
-    if base is None:
+    scenario = _scenarios(head, problems)
+    bases = {s: _base(s, here, problems) for s in scenario}
+    if not bases or None in bases.values():
         return None, problems
-    known = known_parameters(base)
+    known = sorted({p for base in bases.values() for p in known_parameters(base)})
     kwargs = {"fixed": _fixed(data.get("set", {}), known, problems),
               "axes": _axes(data.get("grid", {}), known, problems),
               "draws": _draws(data.get("random", {}), known, problems),
-              "seeds": _seeds(head.get("seeds"), base, problems)}
+              "seeds": _seeds(head.get("seeds"), next(iter(bases.values())), problems)}
     kwargs.update(_sampling(head, bool(kwargs["draws"]), problems))
     if "criteria" in data:
-        base = {**base, "criteria": data["criteria"]}
-    camp = Campaign(name=name, source=source, scenario=scenario, base=base,
+        bases = {s: {**base, "criteria": data["criteria"]} for s, base in bases.items()}
+    one = isinstance(head.get("scenario"), str)
+    camp = Campaign(name=name, source=source, scenario=scenario[0] if one else scenario, bases=bases,
                     description=_text(head, "description", problems), **kwargs)
     return camp, problems
+
+
+def _scenarios(head: Mapping, problems: list[Problem]) -> tuple[str, ...]:
+    """The base scenario, or the array of them (an axis)."""
+    value = head.get("scenario")
+    if isinstance(value, str) and value.strip():
+        return (value,)
+    if isinstance(value, list) and value and all(isinstance(v, str) and v.strip() for v in value):
+        if len(set(value)) == len(value):
+            return tuple(value)
+        problems.append(("campaign.scenario", f"{show(value)}: scenarios repeat"))
+        return ()
+    problems.append(("campaign.scenario", "missing required key" if value is None else
+                     f"expected a scenario name or path, or an array of them, got {show(value)}"))
+    return ()
 
 
 def _text(head: Mapping, key: str, problems: list[Problem], required: bool = False) -> str:

@@ -140,3 +140,14 @@ def test_parts_are_written_whole_and_once(tmp_path):
     store.write({"key": "abc", "status": "pass", "passed": True, "x": 1.0})
     store.write({"key": "abc", "status": "pass", "passed": True, "x": 1.0})
     assert store.done() == {"abc"} and not list(store.parts.glob(".part-*"))
+
+
+def test_an_array_of_scenarios_is_an_axis(tmp_path):
+    text = ('[campaign]\nname = "t"\nscenario = ["slip_ramp", "ramp_pitch"]\nseeds = [5]\n'
+            '[grid]\n"attitude_error.bound_deg" = [1.0, 2.0]\n')
+    runs = expand(load_campaign(write(tmp_path, text)))
+    assert [(r.labels["scenario"], r.labels["attitude_error.bound_deg"]) for r in runs] == [
+        ("slip_ramp", 1.0), ("slip_ramp", 2.0), ("ramp_pitch", 1.0), ("ramp_pitch", 2.0)]
+    assert runs[2].data["scenario"]["name"] == "ramp_pitch" and runs[2].data["scenario"]["seed"] == 5
+    msg = problems(tmp_path, text.replace('"ramp_pitch"]', '"ramp_pitch", "nope"]'))
+    assert "campaign.scenario" in msg and "'nope'" in msg
