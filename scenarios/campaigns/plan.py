@@ -16,7 +16,6 @@ from scenarios.campaigns.spec import Campaign, Draw
 from scenarios.format.loader import ScenarioFileError, parse_scenario
 from scenarios.format.spec import Problem
 
-
 SCENARIO_AXIS = "scenario"
 """The axis of a campaign over several base scenarios."""
 
