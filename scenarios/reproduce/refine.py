@@ -60,9 +60,9 @@ def compute(seeds: int = 3, bounds: tuple[float, ...] = BOUNDS_DEG) -> dict:
     checks["refined beats the sensor at every bound (truth error)"] = all(
         v["refined"]["compensated_truth_error_mm"] < v["sensor"]["compensated_truth_error_mm"]
         for v in table.values())
-    checks["refined beats a perfect sensor without refinement (truth error)"] = all(
-        v["refined"]["compensated_truth_error_mm"] < floor["compensated_truth_error_mm"]
-        for v in table.values())
+    for b, v in table.items():
+        checks[f"refined at +-{b} deg beats a perfect sensor without refinement (truth error)"] = \
+            v["refined"]["compensated_truth_error_mm"] < floor["compensated_truth_error_mm"]
     return {"refine": table, "perfect_sensor": floor, "seeds": seeds, "scenario": "ramp_pitch",
             "checks": checks,
             "metric": "mean over seeds; mesh: |Z - Z'| vs the standing scan; truth: eq. 2, mm"}
