@@ -50,12 +50,16 @@ def criteria_columns(results: list) -> dict[str, bool]:
     return out
 
 
-def run_one(key: str, data: dict[str, Any], source: str) -> dict[str, Any]:
+MEASURES = ("scenario", "line_travel")
+"""What a run measures: the direct runner's judged metrics, or the per-line travel error of Figure 15."""
+
+
+def run_one(key: str, data: dict[str, Any], source: str, measure: str = "scenario") -> dict[str, Any]:
     """Run one scenario (its TOML data) in direct mode and return its row; never raises."""
     started = time.perf_counter()
     row: dict[str, Any] = {"key": key}
     try:
-        row.update(_judged(data, source))
+        row.update(_judged(data, source, measure))
     except Exception as exc:  # the row records the failure; the campaign goes on
         row.update(error_row(f"{type(exc).__name__}: {exc}", traceback.format_exc()))
     row["wall_s"] = time.perf_counter() - started
@@ -68,14 +72,35 @@ def error_row(error: str, trace: str) -> dict[str, Any]:
     return {"status": "error", "passed": False, "error": error, "traceback": trace}
 
 
-def _judged(data: dict[str, Any], source: str) -> dict[str, Any]:
+def line_travel(scn: Any) -> dict[str, Any]:
+    """The Figure 15 measure of a scenario: every moving line matched from a true prior by its matcher."""
+    from estimator.slip.matching import get_matcher
+    from scenarios.judging.judge import split_phases
+    from scenarios.judging.line_travel import line_errors_mm, line_metrics
+    from scenarios.runners.direct import simulate
+
+    bench, results, _ = simulate(scn)
+    try:
+        ref, moving = split_phases(results, bench.timeline)
+        rover = bench.world.truth.channel("rover")
+    finally:
+        bench.close()
+    name = str(scn.estimator.get("matcher", "dense"))
+    err, ms = line_errors_mm({name: get_matcher(name)}, ref, moving, rover)
+    return {"moving_lines": len(moving), **line_metrics(err[name], ms[name])}
+
+
+def _judged(data: dict[str, Any], source: str, measure: str) -> dict[str, Any]:
     from scenarios.format.criteria import evaluate_all
     from scenarios.format.loader import parse_scenario
     from scenarios.runners.direct import run
 
     scn = parse_scenario(data, source, mode="direct")
-    with tempfile.TemporaryDirectory(prefix="rover-campaign-") as tmp:
-        metrics = run(scn, Path(tmp))["metrics"]
+    if measure == "line_travel":
+        metrics = line_travel(scn)
+    else:
+        with tempfile.TemporaryDirectory(prefix="rover-campaign-") as tmp:
+            metrics = run(scn, Path(tmp))["metrics"]
     results = evaluate_all(scn.criteria, metrics)
     passed = all(r.passed for r in results)
     row = {"status": "pass" if passed else "fail", "passed": passed, "error": None, "traceback": None}

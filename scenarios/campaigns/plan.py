@@ -72,7 +72,8 @@ def expand(campaign: Campaign) -> list[Run]:
         settings.update(drawn)
         labels.update({k: label(v) for k, v in drawn.items()})
         data = run_data(campaign.bases[scenario], settings, seed)
-        runs.append(Run(len(runs), run_key(data), seed, labels, settings, data))
+        key = run_key(data if campaign.measure == "scenario" else {"measure": campaign.measure, **data})
+        runs.append(Run(len(runs), key, seed, labels, settings, data))
     return runs
 
 

@@ -102,8 +102,8 @@ def execute_runs(client: Any, campaign: Campaign, pending: list[Run], store: Run
     """Submit the pending runs, store each row as it comes; returns how many were stored."""
     from dask.distributed import as_completed
 
-    futures = {client.submit(run_one, r.key, r.data, campaign.source, key=f"rover-run-{r.key}",
-                             pure=False): r for r in pending}
+    futures = {client.submit(run_one, r.key, r.data, campaign.source, campaign.measure,
+                             key=f"rover-run-{r.key}", pure=False): r for r in pending}
     stored = 0
     try:
         for future in as_completed(futures):

@@ -11,6 +11,7 @@
     samples = 20                     # with [random]: parameter samples (each run at every seed)
     sample_seed = 0                  # seeds the random samples
     require_pass_rate = 0.95         # optional: exit 1 when fewer runs pass
+    measure = "scenario"             # or "line_travel": the per-line travel error of Figure 15
 
     [set]                            # fixed for every run
     "scenario.duration_s" = 10.0
@@ -41,11 +42,13 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
+from scenarios.campaigns.execute import MEASURES
 from scenarios.campaigns.params import known_parameters, label, unknown_parameter
 from scenarios.format.spec import BadValueError, Problem, check_integer, check_number, format_problems, show
 from scenarios.registry import find_scenario, is_path
 
-CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate")
+CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate",
+                 "measure")
 """Keys of the [campaign] table."""
 TABLES = ("campaign", "set", "grid", "random", "criteria")
 """Top-level tables of a campaign file."""
@@ -96,6 +99,7 @@ class Campaign:
     samples: int = 1
     sample_seed: int = 0
     require_pass_rate: float | None = None
+    measure: str = "scenario"
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -298,9 +302,16 @@ def _seeds(value: Any, base: Mapping, problems: list[Problem]) -> tuple[int, ...
         return ()
 
 
+def _measure(value: Any) -> str:
+    if value not in MEASURES:
+        allowed = ", ".join(map(repr, MEASURES))
+        raise BadValueError(f"{show(value)} is not a valid choice; allowed: {allowed}")
+    return value
+
+
 def _sampling(head: Mapping, has_draws: bool, problems: list[Problem]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    checks = {"samples": lambda v: check_integer(v, 1, MAX_SEEDS),
+    checks = {"samples": lambda v: check_integer(v, 1, MAX_SEEDS), "measure": _measure,
               "sample_seed": lambda v: check_integer(v, 0),
               "require_pass_rate": lambda v: check_number(v, 0.0, 1.0)}
     for key, check in checks.items():

@@ -58,6 +58,18 @@ ODOMETRY = ("body_forward", "horizontal")
 ESTIMATOR_DEFAULTS: Mapping[str, Any] = MappingProxyType({"average_attitude": False,
                                                          "odometry": "body_forward"})
 """Estimator options every scenario has (a file may add others, passed through as they are)."""
+ESTIMATOR_OPTIONS: Mapping[str, str] = MappingProxyType({
+    "average_attitude": "compensate each line with the mean attitude of its samples",
+    "odometry": "wheel odometry model: " + " or ".join(ODOMETRY),
+    "attitude_change_threshold_deg": "attitude spread inside a line above which it is flagged",
+    "average_standing": "compensate the standing sweep with its mean attitude",
+    "slip": "run the travel and slip stage and judge it",
+    "matcher": "travel matcher by name (dense, M1, M2)",
+    "eq4_lines": "lines of the paper's equation-4 slip",
+    "refine_attitude": "compensate moving lines with the attitude the dense match fits",
+    "attitude_sigma_deg": "the attitude sensor's 1-sigma, the refinement's prior",
+})
+"""The estimator options the runners read, with what each does (campaign parameters are checked on it)."""
 
 
 def estimator_options(value: Any) -> Mapping[str, Any]:

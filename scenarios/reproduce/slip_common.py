@@ -10,18 +10,16 @@ sweep would give, so that a travel error can be split between the map and the ma
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from typing import NamedTuple
 
 import numpy as np
 
 from bench.terrain.heightfield import Terrain
-from estimator.slip.matching import MatchPrior
 from estimator.slip.refmap import ReferenceMap, RefMapConfig
-from estimator.slip.travel import TravelConfig, level_line, reference_map
 from scenarios.format.loader import load_scenario
 from scenarios.format.schema import AttitudeErrorConfig, SlipConfig, TiltConfig
 from scenarios.judging.judge import split_phases
+from scenarios.judging.line_travel import line_errors_mm, standing_base
 from scenarios.runners.direct import simulate
 
 
@@ -67,12 +65,6 @@ def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_d
     return TiltRun(ref, moving, rover, terrain)
 
 
-def standing_base(ref: list, rover: dict) -> dict[str, float]:
-    """The standing rover's true position (mean over the reference sweep): the map frame's origin."""
-    t_ref = float(np.mean([r.t_s for r in ref]))
-    return {k: float(np.interp(t_ref, rover["t"], rover[k])) for k in ("forward_m", "x", "y", "z")}
-
-
 def terrain_map(run: TiltRun, reach_m: float = 7.0) -> ReferenceMap:
     """The bench terrain's own grid rows ahead of the standing rover as a reference map (its frame).
 
@@ -87,32 +79,8 @@ def terrain_map(run: TiltRun, reach_m: float = 7.0) -> ReferenceMap:
     return ReferenceMap.from_lines(lines, cfg)
 
 
-def forward_at(rover: dict, t_s: float | np.ndarray) -> np.ndarray:
-    """True position along the start heading at the given times (the rover truth channel)."""
-    return np.interp(t_s, rover["t"], rover["forward_m"])
-
-
 def bench_travel_errors_mm(matchers: dict, run: TiltRun, prior_off_m: float = 0.0,
                            refmap: ReferenceMap | None = None) -> dict[str, np.ndarray]:
-    """Per-line travel error d_est - d_true (mm; NaN: flagged) of each matcher on a run, prior from the truth.
-
-    The prior of line i is the true position at line i-1 and the commanded (no slip: true) travel
-    since (the prior position moved by ``prior_off_m``); positions are taken at the middle of each
-    rotation, relative to the standing rover. ``refmap`` replaces the map of the standing sweep.
-    """
-    ref, moving, rover = run.ref, run.moving, run.rover
-    rm = reference_map(ref, TravelConfig())[0] if refmap is None else refmap
-    base = standing_base(ref, rover)
-    out = {k: [] for k in matchers}
-    for prev, cur in itertools.pairwise(moving):
-        tp, tc = prev.t_s + 0.025, cur.t_s + 0.025
-        yp, yc = forward_at(rover, tp) - base["forward_m"], forward_at(rover, tc) - base["forward_m"]
-        xp = float(np.interp(tp, rover["t"], rover["x"])) - base["x"]
-        zp = float(np.interp(tp, rover["t"], rover["z"])) - base["z"]
-        line = level_line(cur, np.asarray(cur.pose.position, dtype=float))
-        prior = MatchPrior(float(yp) + prior_off_m, float(yc - yp), xp, zp)
-        d_true = (yc - yp - prior_off_m) / np.cos(line.pitch_rad)
-        for k, m in matchers.items():
-            est = m.match(line, rm, prior)
-            out[k].append(1e3 * (est.d_m - d_true) if est.valid else np.nan)
-    return {k: np.array(v) for k, v in out.items()}
+    """Per-line travel error d_est - d_true (mm; NaN: flagged) of each matcher on a run, prior from the truth
+    (scenarios.judging.line_travel); ``refmap`` replaces the map of the standing sweep."""
+    return line_errors_mm(matchers, run.ref, run.moving, run.rover, prior_off_m, refmap)[0]

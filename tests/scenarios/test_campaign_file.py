@@ -151,3 +151,24 @@ def test_an_array_of_scenarios_is_an_axis(tmp_path):
     assert runs[2].data["scenario"]["name"] == "ramp_pitch" and runs[2].data["scenario"]["seed"] == 5
     msg = problems(tmp_path, text.replace('"ramp_pitch"]', '"ramp_pitch", "nope"]'))
     assert "campaign.scenario" in msg and "'nope'" in msg
+
+
+@pytest.mark.parametrize("name", ["slip_histories", "attitude_refinement", "fig15"])
+def test_the_library_campaigns_are_valid(name):
+    path = Path(__file__).parents[2] / "scenarios" / "campaigns" / "library" / f"{name}.toml"
+    runs = expand(load_campaign(path))  # every run's scenario is checked by load_campaign
+    assert len({r.key for r in runs}) == len(runs) > 0
+    assert all(r.data["scenario"]["mode"] == "direct" for r in runs)
+
+
+def test_line_travel_measures_every_moving_line():
+    scn = load_scenario("slip_ramp")
+    data = {"scenario": {"name": "x", "duration_s": 1.0}, "terrain": {"kind": "undulating"},
+            "tilt": {"plan": "hold", "start_deg": 50.0}, "lrf": {"noise_mm": 3.0},
+            "estimator": {"matcher": "dense"},
+            "criteria": [{"metric": "line_within_10mm", "op": ">=", "value": 0.0}]}
+    row = run_one("k", data, scn.source, measure="line_travel")
+    assert row["status"] == "pass", row.get("traceback")
+    assert row["line_count"] == row["moving_lines"] - 1 > 10
+    assert 0.0 <= row["line_within_10mm"] <= 1.0 and row["line_rmse_mm"] > 0.0
+    assert row["line_median_ms"] > 0.0 and row["ok.line_within_10mm"] is True
