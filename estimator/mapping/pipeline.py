@@ -60,7 +60,11 @@ class PipelineConfig:
 
 @dataclass(frozen=True, eq=False)
 class LineResult:
-    """One processed scan line: its pairing, pose and points in the start-level frame."""
+    """One processed scan line: its pairing, pose and points in the start-level frame.
+
+    The pipeline places a line by wheel odometry; the travel stage (estimator.slip.travel.placed) moves a
+    moving line to the estimated travel instead, which stays on the ground under slip.
+    """
 
     index: int
     t_s: float
@@ -73,6 +77,8 @@ class LineResult:
     valid: np.ndarray
     attitude_changed: bool
     pose_held: bool = False
+    travel_sigma_m: float = math.nan
+    """Std of the line's placement along the track when it was placed by the estimated travel (else NaN)."""
 
 
 class Pipeline:

@@ -32,6 +32,7 @@ from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
+from estimator.slip.travel import placed
 
 log = logging.getLogger("rover-onboard")
 EXIT_OK, EXIT_CONFIG, EXIT_DEVICE = 0, 2, 3
@@ -158,20 +159,21 @@ class OnboardApp:
             if phase in SWEEPS:
                 if self.refiner is not None:
                     result = self.refiner.add(phase, result)
+                if self.slip is not None:
+                    result = self._slip_line(phase, result)
                 self.collector.add(phase, result)
                 if self.ground is not None:
                     self.ground.out.line(phase, result)
-                if self.slip is not None:
-                    self._slip_line(phase, result)
 
-    def _slip_line(self, phase: str, result) -> None:
-        """The travel stage and alarms on one line; each alarm change is logged with its value."""
+    def _slip_line(self, phase: str, result):
+        """The travel stage and alarms on one line; the line placed by the estimated travel; alarms logged."""
         rec = self.slip.add(phase, result)
         if rec is not None and self.ground is not None:
             self.ground.out.record(rec, self.cfg.alarm.persist_s)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
+        return result if rec is None else placed(result, rec, self.slip.stage.origin)
 
     def run(self) -> dict:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results."""

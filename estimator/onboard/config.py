@@ -6,6 +6,7 @@ edit of the ``[lrf]`` url and the ``[can]`` interface/channel of that file.
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -15,6 +16,8 @@ from typing import Any
 from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.slip.alarms import AlarmConfig
+from estimator.slip.filter import SlipFilterConfig
+from estimator.slip.travel import TravelConfig
 
 CAN_INTERFACES = ("slcan", "socketcan", "virtual")
 """python-can interfaces the onboard program accepts."""
@@ -100,6 +103,8 @@ class PlanConfig:
     return_rate_deg_s: float = 7.0
     """Rate of the reference sweep and of the moves to the start angle (the motor limit)."""
     speed_m_s: float = 0.02
+    stops: tuple[tuple[float, float], ...] = ()
+    """Stands of the moving part: [start_s, end_s] from its start, the wheels stopped."""
     moving_s: float = 10.0
     settle_s: float = 0.2
     tolerance_deg: float = 0.05
@@ -116,6 +121,12 @@ class PlanConfig:
             _num("plan", name, getattr(self, name), 0.0, 7.0, lo_open=True)
         _num("plan", "speed_m_s", self.speed_m_s, 0.0, 0.2)
         _num("plan", "moving_s", self.moving_s, 0.0, 3600.0)
+        stops = tuple(tuple(s) for s in self.stops)
+        ok = all(len(s) == 2 and 0 <= s[0] < s[1] for s in stops) and all(
+            b[0] >= a[1] for a, b in itertools.pairwise(stops))
+        if not ok:
+            raise _bad("plan", "stops", self.stops, "[[start_s, end_s], ...] with 0 <= start < end, in order")
+        object.__setattr__(self, "stops", stops)
         _num("plan", "settle_s", self.settle_s, 0.0, 60.0)
         _num("plan", "tolerance_deg", self.tolerance_deg, 0.0, 5.0, lo_open=True)
         _num("plan", "max_plan_s", self.max_plan_s, 0.0, 86400.0, lo_open=True)
@@ -151,25 +162,40 @@ class EstimatorOptions:
 
 @dataclass(frozen=True)
 class SlipOptions:
-    """The onboard travel/slip stage: on or off, matcher by name, slip filter tuning."""
+    """The onboard travel/slip stage: on or off, matcher by name, the alarms' start-up sigma, the slip filter.
+
+    The defaults are the travel stage's and the filter's own (TravelConfig, SlipFilterConfig): one set,
+    declared once. In the TOML table the filter's keys sit beside the others (``[slip] glr_threshold = 25``).
+    """
 
     enabled: bool = False
-    matcher: str = "dense"
-    jerk_noise: float = 1e-4
-    sigma_floor_m: float = 0.006
-    gate_sigma: float = 3.0
-    alarm_max_sigma: float = 0.15
-    """The alarms see the slip only once the filter's slip std is at most this."""
+    matcher: str = TravelConfig.matcher
+    alarm_max_sigma: float = TravelConfig.alarm_max_sigma
+    """The alarms start once the filter's slip std first falls to this."""
+    filter: SlipFilterConfig = field(default_factory=SlipFilterConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise _bad("slip", "enabled", self.enabled, "true or false")
         if not isinstance(self.matcher, str) or not self.matcher:
             raise _bad("slip", "matcher", self.matcher, "a matcher name")
-        _num("slip", "jerk_noise", self.jerk_noise, 0.0, 1.0, lo_open=True)
-        _num("slip", "sigma_floor_m", self.sigma_floor_m, 0.0, 1.0, lo_open=True)
-        _num("slip", "gate_sigma", self.gate_sigma, 0.0, 100.0, lo_open=True)
         _num("slip", "alarm_max_sigma", self.alarm_max_sigma, 0.0, 10.0, lo_open=True)
+        if not isinstance(self.filter, SlipFilterConfig):
+            raise _bad("slip", "filter", self.filter, "a SlipFilterConfig")
+
+
+def slip_options(table: dict) -> SlipOptions:
+    """[slip]: its own keys and the slip filter's, side by side; unknown keys list every valid one."""
+    own = [f.name for f in fields(SlipOptions) if f.name != "filter"]
+    filt = [f.name for f in fields(SlipFilterConfig)]
+    unknown = sorted(set(table) - set(own) - set(filt))
+    if unknown:
+        raise ConfigError(f"[slip]: unknown keys {unknown}; valid keys: {', '.join(own + filt)}")
+    try:
+        f = SlipFilterConfig(**{k: v for k, v in table.items() if k in filt})
+    except ConfigError as exc:
+        raise ConfigError(f"[slip]: {exc}") from None
+    return SlipOptions(filter=f, **{k: v for k, v in table.items() if k in own})
 
 
 def _endpoint(owner: str, name: str, value: Any) -> None:
@@ -248,6 +274,8 @@ _SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "esti
 def _section(cls: type, table: Any, name: str) -> Any:
     if not isinstance(table, dict):
         raise ConfigError(f"[{name}]: expected a table, got {table!r}")
+    if cls is SlipOptions:
+        return slip_options(table)
     valid = [f.name for f in fields(cls)]
     unknown = sorted(set(table) - set(valid))
     if unknown:

@@ -53,6 +53,7 @@ class SweepController:
         self._moving_used_s = 0.0
         self.references = 0
         """New reference sweeps taken on command."""
+        self._speed = 0.0
 
     @property
     def done(self) -> bool:
@@ -99,6 +100,7 @@ class SweepController:
         self._open(name, t)
         if name == "reference":
             return [TiltMove(self.plan.reference_end_deg, self.plan.return_rate_deg_s)]
+        self._speed = self.plan.speed_m_s
         cmds: list[Command] = [Drive(self.plan.speed_m_s)]
         if self.plan.moving == "hold":
             return cmds
@@ -147,13 +149,24 @@ class SweepController:
         return [Drive(0.0), TiltMove(self.plan.reference_start_deg, self.plan.return_rate_deg_s)]
 
     def _on_moving(self, t: float, angle: float) -> list[Command]:
-        if t - self.intervals["moving"][0] + self._moving_used_s >= self.plan.moving_s - 1e-9:
+        rel = t - self.intervals["moving"][0] + self._moving_used_s
+        if rel >= self.plan.moving_s - 1e-9:
             return self.stop()
+        cmds: list[Command] = self._drive_at(rel)
         if self.plan.moving == "nod" and self._at(angle, self._nod_target):
             back = self._nod_target == self.plan.end_deg
             self._nod_target = self.plan.start_deg if back else self.plan.end_deg
-            return [TiltMove(self._nod_target, self.plan.rate_deg_s)]
-        return []
+            cmds.append(TiltMove(self._nod_target, self.plan.rate_deg_s))
+        return cmds
+
+    def _drive_at(self, rel_s: float) -> list[Command]:
+        """A Drive command when the plan's stands start or end the wheels (nothing otherwise)."""
+        stand = any(a <= rel_s < b for a, b in self.plan.stops)
+        speed = 0.0 if stand else self.plan.speed_m_s
+        if speed == self._speed:
+            return []
+        self._speed = speed
+        return [Drive(speed)]
 
     def phase_of_line(self, t_line_s: float) -> str | None:
         """The phase whose interval holds the whole rotation starting at t_line_s (None: none yet/none)."""

@@ -15,7 +15,7 @@ import numpy as np
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
-from estimator.slip.filter import SlipEstimate, SlipFilterConfig
+from estimator.slip.filter import SlipEstimate
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
 from estimator.slip.travel_estimate import TravelEstimate
 
@@ -26,8 +26,7 @@ TRAVEL_FILE = "travel_moving.npz"
 def travel_config(cfg: OnboardConfig) -> TravelConfig:
     """The travel stage's configuration from the onboard config ([slip] and [alarm])."""
     s = cfg.slip
-    filt = SlipFilterConfig(jerk_noise=s.jerk_noise, sigma_floor_m=s.sigma_floor_m, gate_sigma=s.gate_sigma)
-    return TravelConfig(matcher=s.matcher, slip_filter=filt, alarm=cfg.alarm,
+    return TravelConfig(matcher=s.matcher, slip_filter=s.filter, alarm=cfg.alarm,
                         alarm_max_sigma=s.alarm_max_sigma)
 
 

@@ -58,7 +58,12 @@ class Alarm:
 
 
 class StuckAlarm:
-    """Debounced levels: rise after the condition held persist_s, fall after clear_persist_s."""
+    """Debounced levels: rise after the condition held persist_s, fall after clear_persist_s.
+
+    The hysteresis band works both ways: once the value has reached a threshold, dips that stay within
+    threshold - hysteresis do not restart the rise's persistence (noise about a slip just above the
+    threshold would otherwise delay the alarm without bound), and the clear needs the value below it.
+    """
 
     def __init__(self, config: AlarmConfig | None = None) -> None:
         self.config = config or AlarmConfig()
@@ -76,8 +81,8 @@ class StuckAlarm:
             thr = cfg.threshold(lvl)
             if value >= thr:
                 self._since.setdefault(lvl, t_s)
-            else:
-                self._since.pop(lvl, None)
+            elif value < thr - cfg.hysteresis:
+                self._since.pop(lvl, None)  # a dip inside the hysteresis band does not restart the count
             if value < thr - cfg.hysteresis:
                 self._below_since.setdefault(lvl, t_s)
             else:

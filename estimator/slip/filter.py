@@ -1,4 +1,19 @@
-"""Slip ratio from travel estimates (paper eq. 4 and its spline), and the project's Kalman slip filter."""
+"""The project's slip filter: a Kalman filter with the wheel travel as input, and a GLR jump detector.
+
+State: position along the track p (m), slip ratio s and its rate r (1/s). Each line the encoders' travel
+increment dc drives the position, p += (1 - s) dc, so the slip is observed only while the wheels turn
+(while they stand it is undefined: the estimate says so, and after a long stand its uncertainty is reset).
+The Kalman filter follows slow changes (ramps, slow oscillation) with white noise on the slip rate. A
+generalised-likelihood-ratio (GLR) test (Willsky and Jones) watches its innovations for the signature of
+a slip jump at any line of the last ``glr_window_s``: when the likelihood ratio passes ``glr_threshold``
+the state is corrected by the estimated jump, and the covariance grows by its uncertainty. Means are kept
+near the physical range; the output is clamped to [0, 1], its sigma the filter's own plus the clamp
+distance.
+
+The error budget (README, "Slip error budget"): a per-line position error sigma_m, white from line to
+line, gives a speed error of about 0.78 sigma_m / T^1.5 over a window of T seconds; the filter weighs
+each line by the matcher's own sigma, so its effective window follows the measured error.
+"""
 
 from __future__ import annotations
 
@@ -6,63 +21,42 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import LSQUnivariateSpline
 
 from estimator.errors import ConfigError
 from estimator.slip.travel_estimate import TravelEstimate
 
-
-def slip_eq4(d_m: np.ndarray, d_cmd_m: np.ndarray, n: int) -> np.ndarray:
-    """Eq. 4: s_i = 1 - sum(d_k) / sum(dbar_k) over k = i-n..i; NaN for the first n lines."""
-    if not isinstance(n, int) or n < 0:
-        raise ConfigError(f"n={n!r}: must be an integer >= 0")
-    d = np.nan_to_num(np.asarray(d_m, dtype=float))
-    c = np.asarray(d_cmd_m, dtype=float)
-    cd, cc = np.r_[0.0, np.cumsum(d)], np.r_[0.0, np.cumsum(c)]
-    out = np.full(d.size, np.nan)
-    i = np.arange(n, d.size)
-    den = cc[i + 1] - cc[i - n]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out[i] = np.where(den > 0, 1.0 - (cd[i + 1] - cd[i - n]) / den, np.nan)
-    return out
-
-
-def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float = 2.0) -> np.ndarray:
-    """The paper's smoothing: least-squares quadratic spline of the travel history; slip = 1 - v / v_cmd.
-
-    The paper leaves the smoothing open. Its knots here are ``knot_s`` apart: FITPACK's
-    smoothing-factor splines (UnivariateSpline) were measured to jump between following the noise
-    (129 knots) and a single parabola (2 knots) on the bench's travel histories, so the knot spacing
-    is fixed instead; it sets the trade between noise and detection delay.
-    """
-    t = np.asarray(t_s, dtype=float)
-    x = np.asarray(travel_m, dtype=float)
-    ok = np.isfinite(t) & np.isfinite(x)
-    if ok.sum() < 4 or t[ok][-1] - t[ok][0] < knot_s:
-        return np.full(t.shape, np.nan)
-    tk, xk = t[ok], x[ok]
-    knots = np.arange(tk[0] + knot_s, tk[-1] - 0.5 * knot_s, knot_s)
-    spl = LSQUnivariateSpline(tk, xk, knots, k=2)
-    v_cmd = np.broadcast_to(np.asarray(v_cmd_mps, dtype=float), t.shape)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(v_cmd > 0, 1.0 - spl.derivative()(t) / v_cmd, np.nan)
+STATE_MARGIN = 0.5
+"""The slip state may leave [0, 1] by this much (noise), no further; the output is clamped to [0, 1]."""
 
 
 @dataclass(frozen=True)
 class SlipFilterConfig:
-    """Kalman filter on [travel, speed, acceleration]: white jerk noise, measurement floor, outlier gate.
+    """The slip filter's settings: the ONE set of defaults (the onboard [slip] table and the tests use these).
 
-    ``gate_sigma``: a measurement whose innovation exceeds gate_sigma standard deviations is rejected
-    (flagged); after ``gate_max_rejects`` consecutive rejections the filter accepts again (re-locks).
-    The output slip is clamped to the physical range [0, 1]; its sigma then includes the clamp distance.
+    - ``slip_accel_noise``: white noise on the slip rate (1/s^1.5): ramps of up to 0.2 /s and oscillations
+      of 10 s period or more stay within its reach.
+    - ``glr_window_s``, ``glr_threshold``, ``jump_min``: the jump detector looks back this far, declares a
+      jump when its log-likelihood ratio (chi-square, 1 dof) passes the threshold and the jump is at least
+      jump_min; it watches only while the slip std is at most ``glr_start_sigma`` (not the start-up).
+    - ``sigma_floor_m``: added (in quadrature) to each line's travel sigma.
+    - ``prior_sigma``: slip std at start and after the wheels stood longer than ``stand_reset_s``.
+    - ``gate_sigma``: a position innovation beyond this many sigma is an outlier; after ``gate_max_rejects``
+      consecutive rejections the filter accepts again (re-locks).
+    - ``v_min_mps``: below this commanded speed the wheels stand and the slip is undefined.
     """
 
-    jerk_noise: float = 2e-4
+    slip_accel_noise: float = 0.05
+    glr_start_sigma: float = 0.15
+    glr_window_s: float = 2.0
+    glr_threshold: float = 20.0
+    jump_min: float = 0.1
     sigma_floor_m: float = 0.001
-    v_min_mps: float = 1e-3
+    prior_sigma: float = 0.5
+    stand_reset_s: float = 1.0
     gap_reset_s: float = 2.0
-    gate_sigma: float = 4.0
-    gate_max_rejects: int = 10
+    gate_sigma: float = 6.0
+    gate_max_rejects: int = 5
+    v_min_mps: float = 1e-3
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
@@ -86,102 +80,193 @@ class SlipEstimate:
     reason: str = ""
     slip_raw: float = math.nan
     rejected: bool = False
+    jumps: int = 0
+
+
+@dataclass(frozen=True)
+class SlipState:
+    """The filter's public state (for telemetry): mean [p, s, r], its covariance, the jumps found so far."""
+
+    t_s: float
+    mean: tuple[float, float, float]
+    covariance: tuple[tuple[float, float, float], ...]
+    jumps: int
+    standing: bool
+
+
+def _transition(dt: float, dc: float) -> np.ndarray:
+    """State transition for one line: p += (1 - s_mid) dc with s_mid = s + r dt / 2; s += r dt."""
+    return np.array([[1.0, -dc, -0.5 * dc * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+
+
+class JumpDetector:
+    """GLR test for a slip jump at one of the last n lines, from the Kalman filter's innovations.
+
+    For every candidate onset it carries the filter's error that a unit jump there would have caused
+    (propagated through each line's transition and gain) and the sums that give the jump's least-squares
+    size and its log-likelihood ratio.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every candidate (after a jump is applied or a reset)."""
+        self.err = np.zeros((0, 3))
+        self.a = np.zeros(0)
+        self.b = np.zeros(0)
+
+    def step(self, f: np.ndarray, gain: np.ndarray, nu: float, s: float) -> None:
+        """One line: a new candidate at this line, every candidate's signature and sums updated."""
+        self.err = np.vstack([self.err, [0.0, 1.0, 0.0]])[-self.n:] @ f.T
+        self.a = np.r_[self.a, 0.0][-self.n:]
+        self.b = np.r_[self.b, 0.0][-self.n:]
+        g = self.err[:, 0]
+        self.a = self.a + g * nu / s
+        self.b = self.b + g * g / s
+        self.err = self.err - np.outer(self.err[:, 0], gain)
+
+    def best(self) -> tuple[float, float, np.ndarray, float] | None:
+        """(log-likelihood ratio, jump size, error per unit jump, size variance) of the likeliest onset."""
+        ok = self.b > 0
+        if not ok.any():
+            return None
+        lam = np.where(ok, self.a**2 / np.where(ok, self.b, 1.0), 0.0)
+        i = int(np.argmax(lam))
+        return float(lam[i]), float(self.a[i] / self.b[i]), self.err[i].copy(), float(1.0 / self.b[i])
 
 
 class SlipFilter:
-    """Kalman filter fed by per-line TravelEstimates (cumulated eq. 3 travel); slip = 1 - v / v_cmd."""
+    """Slip filter fed per line with a TravelEstimate and the encoders' travel since the previous line."""
 
     def __init__(self, config: SlipFilterConfig | None = None) -> None:
         self.config = config or SlipFilterConfig()
         self._x: np.ndarray | None = None
-        self._p = np.eye(3)
+        self._p = np.zeros((3, 3))
         self._t = math.nan
         self._travel = 0.0
+        self._stood_s = 0.0
         self._rejects = 0
+        self._glr = JumpDetector(1)
         self.rejected_total = 0
+        self.jumps = 0
 
-    def update(self, est: TravelEstimate, v_cmd_mps: float) -> SlipEstimate:
-        """Feed one estimate (invalid ones only advance time) and the commanded speed; returns the slip."""
-        t = est.t_s
+    def update(self, est: TravelEstimate, d_cmd_m: float) -> SlipEstimate:
+        """Feed one line (invalid estimates only predict) and the commanded travel since the last line."""
+        t, cfg = est.t_s, self.config
         if est.valid:
             self._travel += est.d_m
-        if self._x is None or not math.isfinite(self._t) or t - self._t > self.config.gap_reset_s:
+        if self._x is None or not math.isfinite(self._t) or t - self._t > cfg.gap_reset_s:
             if not est.valid:
-                return SlipEstimate(
-                    t, math.nan, math.nan, math.nan, math.nan, False, "no travel estimate yet"
-                )
-            self._x = np.array([self._travel, v_cmd_mps, 0.0])
-            v_scale = max(v_cmd_mps, self.config.v_min_mps)
-            self._p = np.diag([est.sigma_m**2, (0.5 * v_scale) ** 2, (0.05 * v_scale) ** 2])
-            self._t = t
-            self._rejects = 0
-        else:
-            self._predict(t - self._t)
-            self._t = t
-            sigma = math.hypot(est.sigma_m, self.config.sigma_floor_m) if est.valid else math.nan
-            if est.valid and not self._correct(self._travel, sigma):
-                return self._output(t, v_cmd_mps, rejected=True)
-        return self._output(t, v_cmd_mps)
+                return SlipEstimate(t, math.nan, math.nan, math.nan, math.nan, False,
+                                    "no travel estimate yet")
+            self._init(t, est.sigma_m)
+            return self._output(t, 0.0)
+        dt = t - self._t
+        self._t = t
+        self._watch_stand(dt, d_cmd_m)
+        f = _transition(dt, d_cmd_m)
+        self._x = f @ self._x + np.array([d_cmd_m, 0.0, 0.0])
+        self._p = f @ self._p @ f.T + self._noise(dt, d_cmd_m)
+        rejected = False
+        if est.valid:
+            rejected = not self._correct(f, self._travel, math.hypot(est.sigma_m, cfg.sigma_floor_m))
+        return self._output(t, d_cmd_m, dt, rejected)
 
-    def _predict(self, dt: float) -> None:
-        """Constant-acceleration prediction with white-jerk process noise."""
-        f = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        q = self.config.jerk_noise**2 * np.array(
-            [
-                [dt**5 / 20, dt**4 / 8, dt**3 / 6],
-                [dt**4 / 8, dt**3 / 3, dt**2 / 2],
-                [dt**3 / 6, dt**2 / 2, dt],
-            ]
-        )
-        self._x = f @ self._x
-        self._p = f @ self._p @ f.T + q
+    @property
+    def state(self) -> SlipState | None:
+        """The filter's state now (None before the first estimate)."""
+        if self._x is None:
+            return None
+        return SlipState(self._t, tuple(float(v) for v in self._x),
+                         tuple(tuple(float(v) for v in row) for row in self._p), self.jumps,
+                         self._stood_s > 0.0)
 
-    def _correct(self, z: float, sigma: float) -> bool:
-        """Position measurement update; False (state untouched) when the innovation fails the gate."""
-        h = np.array([1.0, 0.0, 0.0])
-        s = float(h @ self._p @ h) + sigma * sigma
-        innovation = z - self._x[0]
-        gated = abs(innovation) > self.config.gate_sigma * math.sqrt(s)
-        if gated and self._rejects < self.config.gate_max_rejects:
+    def _init(self, t: float, sigma_m: float) -> None:
+        cfg = self.config
+        self._x = np.array([self._travel, 0.0, 0.0])
+        self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
+        self._t, self._rejects, self._stood_s = t, 0, 0.0
+        self._glr = JumpDetector(max(2, round(cfg.glr_window_s / 0.05)))
+
+    def _watch_stand(self, dt: float, dc: float) -> None:
+        """Time the stand; at the restart after a long one the slip is a new unknown (prior std again)."""
+        cfg = self.config
+        if dc <= cfg.v_min_mps * dt:
+            self._stood_s += dt
+            return
+        if self._stood_s >= cfg.stand_reset_s:
+            self._p[1:, :] = self._p[:, 1:] = 0.0
+            self._p[1:, :1] = 0.0
+            self._p[1, 1], self._p[2, 2] = cfg.prior_sigma**2, cfg.slip_accel_noise**2
+            self._glr.clear()
+        self._stood_s = 0.0
+
+    def _noise(self, dt: float, dc: float) -> np.ndarray:
+        """Process noise for one line: white noise on the slip rate, and the encoders' travel."""
+        q = np.zeros((3, 3))
+        q[1:, 1:] = self.config.slip_accel_noise**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        q[0, 0] = (1e-3 * abs(dc)) ** 2 + 1e-12
+        return q
+
+    def _correct(self, f: np.ndarray, z: float, sigma: float) -> bool:
+        """Position update, then the jump test; False (state untouched) for a gated outlier."""
+        cfg = self.config
+        s = float(self._p[0, 0]) + sigma * sigma
+        nu = z - float(self._x[0])
+        if abs(nu) > cfg.gate_sigma * math.sqrt(s) and self._rejects < cfg.gate_max_rejects:
             self._rejects += 1
             self.rejected_total += 1
             return False
         self._rejects = 0
-        k = self._p @ h / s
-        self._x = self._x + k * innovation
-        self._p = self._p - np.outer(k, h @ self._p)
+        k = self._p[:, 0] / s
+        self._x = self._x + k * nu
+        self._p = self._p - np.outer(k, self._p[0])
+        self._x[1] = min(max(self._x[1], -STATE_MARGIN), 1.0 + STATE_MARGIN)
+        if self._p[1, 1] <= self.config.glr_start_sigma**2:
+            self._glr.step(f, k, nu, s)
+            self._apply_jump()
         return True
 
-    def _output(self, t: float, v_cmd: float, rejected: bool = False) -> SlipEstimate:
-        """Slip clamped to [0, 1] and its std (including the clamp distance) from the speed state."""
-        v, sv = float(self._x[1]), math.sqrt(max(self._p[1, 1], 0.0))
-        if v_cmd < self.config.v_min_mps:
-            return SlipEstimate(t, math.nan, math.nan, v, float(self._x[0]), False, "commanded speed too low",
-                                rejected=rejected)
-        raw = 1.0 - v / v_cmd
+    def _apply_jump(self) -> None:
+        """When the GLR test finds a jump, correct the state by it and widen the covariance by its std."""
+        best = self._glr.best()
+        if best is None:
+            return
+        lam, size, err, var = best
+        if lam < self.config.glr_threshold or abs(size) < self.config.jump_min:
+            return
+        self._x = self._x + size * err
+        self._p = self._p + var * np.outer(err, err)
+        self._glr.clear()
+        self.jumps += 1
+
+    def _output(self, t: float, dc: float, dt: float = 0.0, rejected: bool = False) -> SlipEstimate:
+        """Slip clamped to [0, 1], its std (with the clamp distance); invalid while the wheels stand."""
+        raw, sv = float(self._x[1]), math.sqrt(max(self._p[1, 1], 0.0))
+        v_cmd = dc / dt if dt > 0 else math.nan
+        if dt > 0 and v_cmd < self.config.v_min_mps:
+            return SlipEstimate(t, math.nan, math.nan, 0.0, float(self._x[0]), False,
+                                "wheels stand: no slip is defined", raw, rejected, self.jumps)
         slip = min(max(raw, 0.0), 1.0)
-        sigma = math.hypot(sv / v_cmd, raw - slip)
         reason = "travel estimate rejected as an outlier (innovation gate)" if rejected else ""
-        return SlipEstimate(t, slip, sigma, v, float(self._x[0]), True, reason, raw, rejected)
+        return SlipEstimate(t, slip, math.hypot(sv, raw - slip), (1.0 - raw) * v_cmd, float(self._x[0]),
+                            True, reason, raw, rejected, self.jumps)
 
 
-def step_delay_s(
-    config: SlipFilterConfig | None = None,
-    v_cmd_mps: float = 0.02,
-    dt_s: float = 0.05,
-    sigma_m: float = 0.003,
-) -> float:
+def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = 0.05,
+                 sigma_m: float = 0.003) -> float:
     """Detection delay: time for the noise-free filter's slip to cross 0.5 after a true slip step 0 -> 1."""
     f = SlipFilter(config)
-    t, x = 0.0, 0.0
-    for _ in range(int(60 / dt_s)):
-        f.update(TravelEstimate(t, x, v_cmd_mps * dt_s, sigma_m, True), v_cmd_mps)
+    t, x, dc = 0.0, 0.0, v_cmd_mps * dt_s
+    for _ in range(int(20 / dt_s)):
+        f.update(TravelEstimate(t, x, dc, sigma_m, True), dc)
         t += dt_s
-        x += v_cmd_mps * dt_s
+        x += dc
     t_step = t - dt_s
     for _ in range(int(60 / dt_s)):
-        s = f.update(TravelEstimate(t, x, 0.0, sigma_m, True), v_cmd_mps)
-        if s.slip >= 0.5:
+        if f.update(TravelEstimate(t, x, 0.0, sigma_m, True), dc).slip >= 0.5:
             return t - t_step
         t += dt_s
     return math.inf

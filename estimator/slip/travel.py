@@ -11,6 +11,7 @@ spline are available over the stored records.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -19,10 +20,12 @@ import numpy as np
 
 from estimator.errors import ConfigError
 from estimator.geometry.compensation import level_points
+from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
-from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig, slip_eq4, spline_slip
+from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig
 from estimator.slip.matching import MatchPrior, get_matcher
+from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.refmap import LevelLine, ReferenceMap, RefMapConfig
 from estimator.slip.travel_estimate import TravelEstimate
 
@@ -39,10 +42,9 @@ class TravelConfig:
     """Knot spacing of the paper's quadratic spline smoothing (seconds of device time)."""
     speed_window_s: float = 1.0
     alarm_max_sigma: float = 0.15
-    """The alarms see the slip only once the filter's slip std is at most this (not its start transient)."""
+    """The alarms start once the filter's slip std first falls to this (its start transient is not seen)."""
     refmap: RefMapConfig = field(default_factory=RefMapConfig)
-    slip_filter: SlipFilterConfig = field(
-        default_factory=lambda: SlipFilterConfig(jerk_noise=1e-4, sigma_floor_m=0.006, gate_sigma=3.0))
+    slip_filter: SlipFilterConfig = field(default_factory=SlipFilterConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
 
     def __post_init__(self) -> None:
@@ -116,6 +118,7 @@ class TravelStage:
         self._cmd_since_valid = 0.0
         self._cmd_hist: deque[tuple[float, float]] = deque()
         self._fed = False
+        self._alarms_on = False
         self.filter = SlipFilter(self.config.slip_filter)
         self.alarm = StuckAlarm(self.config.alarm)
         self.records: list[TravelRecord] = []
@@ -138,13 +141,14 @@ class TravelStage:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
         if v_cmd >= self.filter.config.v_min_mps or self._fed:
-            slip = self.filter.update(est, v_cmd)
+            slip = self.filter.update(est, d_cmd)
             self._fed = True
         else:
             slip = SlipEstimate(result.t_s, math.nan, math.nan, math.nan, math.nan, False,
                                 "commanded speed not known yet")
+        self._alarms_on = self._alarms_on or (slip.valid and slip.sigma <= self.config.alarm_max_sigma)
         alarms = ()
-        if slip.valid and slip.sigma <= self.config.alarm_max_sigma:
+        if slip.valid and self._alarms_on:
             alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma))
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
                            v_cmd, slip, alarms)
@@ -164,6 +168,25 @@ class TravelStage:
     def run(self, moving: list[LineResult]) -> list[TravelRecord]:
         """Update with every moving line in time order; the new records."""
         return [self.update(r) for r in sorted(moving, key=lambda r: r.t_s)]
+
+
+def placed(result: LineResult, rec: TravelRecord, origin: np.ndarray) -> LineResult:
+    """The line moved along the track from its odometry position to the filter's estimated travel.
+
+    The filter's position (the travel measured against the standing map, smoothed over the lines) replaces
+    the wheel odometry's, which counts the slip as progress; the line keeps its shape and attitude and
+    carries the position's std. A line without an estimate (the filter not started) is returned as it is.
+    """
+    y_est = rec.slip.travel_m
+    if not math.isfinite(y_est):
+        return result
+    pos = np.asarray(result.pose.position, dtype=float)
+    ahead = np.array([-math.sin(result.pose.yaw), math.cos(result.pose.yaw), 0.0])
+    shift = (y_est - float((pos - origin) @ ahead)) * ahead
+    pose = Pose(result.pose.t_s, tuple(float(v) for v in pos + shift), result.pose.yaw, result.pose.travel_m)
+    sigma = rec.travel.sigma_m if rec.travel.valid else math.nan
+    return dataclasses.replace(result, pose=pose, points_compensated=result.points_compensated + shift,
+                               points_uncompensated=result.points_uncompensated + shift, travel_sigma_m=sigma)
 
 
 def eq4_series(records: list[TravelRecord], n: int) -> np.ndarray:

@@ -39,6 +39,7 @@ from scenarios.format.values import (
     estimator_options,
     number_table,
     slip_profile,
+    stop_table,
 )
 
 MODES = ("hil", "direct")
@@ -63,10 +64,15 @@ class TerrainConfig(Validated):
 
 @dataclass(frozen=True)
 class RoverConfig(Validated):
-    """Rover build and commanded speed."""
+    """Rover build, commanded speed, and stands (the wheels stop) during the moving part."""
 
     build: str = choice("four_wheel", ("four_wheel", "three_wheel"))
     speed_m_s: float = number(0.02, 0.0, 0.05)
+    stops: tuple[tuple[float, float], ...] = custom((), stop_table, doc="[start_s, end_s] of the drive")
+
+    def speed_at(self, t_moving_s: float) -> float:
+        """Commanded speed at a time from the start of the moving part (0 inside a stand)."""
+        return 0.0 if any(a <= t_moving_s < b for a, b in self.stops) else self.speed_m_s
 
 
 @dataclass(frozen=True)

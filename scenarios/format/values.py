@@ -45,6 +45,22 @@ def slip_profile(value: Any) -> tuple[tuple[float, float], ...]:
     return tuple(pairs)
 
 
+def stop_table(value: Any) -> tuple[tuple[float, float], ...]:
+    """Array of [start_s, end_s] stands of the moving part: 0 <= start < end, each after the previous one."""
+    if not isinstance(value, list | tuple):
+        raise BadValueError(f"expected an array of [start_s, end_s] pairs, got {show(value)}")
+    out: list[tuple[float, float]] = []
+    for i, item in enumerate(value):
+        if not isinstance(item, list | tuple) or len(item) != 2:
+            raise BadValueError(f"entry {i} {show(item)}: expected a pair [start_s, end_s]")
+        a, b = check_number(item[0], 0.0), check_number(item[1], 0.0)
+        if b <= a or (out and a < out[-1][1]):
+            raise BadValueError(f"entry {i} {show(item)}: stands need start < end, each after the previous "
+                                "one (seconds from the start of the moving part)")
+        out.append((a, b))
+    return tuple(out)
+
+
 def bias_vector(value: Any) -> tuple[float, float, float]:
     """[roll, pitch, yaw] in degrees, each within +-10."""
     if not isinstance(value, list | tuple) or len(value) != 3:

@@ -2,12 +2,16 @@
 
 A scenario with ``[estimator] slip = true`` (options ``matcher``, ``eq4_lines``) also runs the
 travel stage; the metrics come from the truth log's "rover" channel (``slip_profile`` is the true
-slip ratio, ``forward_m`` the true position along the start heading):
+slip ratio, ``commanded_m`` tells when the wheels turn, ``forward_m`` the true position along the
+start heading). The operator's criteria are defined in scenarios.judging.slip_events:
 
-- ``slip_rmse``: filtered slip ratio against the true slip, after the first ``settle_s`` (3 s);
-- ``warning_delay_s`` / ``stuck_delay_s``: first warning / stuck alarm after the true slip passes
-  0.5 / 0.9 (inf when it never comes, negative when it comes early);
-- ``false_alarms``: alarms raised before the true slip passes caution - hysteresis;
+- ``slip_rmse``: filtered slip against the true slip on the lines where the wheels turn, after the first
+  ``SETTLE_S`` (3 s), leaving out 1.5 s after each jump of the truth (and after each restart);
+- ``caution_delay_s`` / ``warning_delay_s`` / ``stuck_delay_s``: the worst delay of the alarm rising after
+  the true slip passes 0.3 / 0.5 / 0.9 (inf when it never comes, negative when early; ``*_rises`` count);
+- ``*_clear_delay_s`` and ``alarm_clear_delay_s`` (the worst of all levels): the delay of the alarm
+  clearing after the truth falls below its threshold - hysteresis;
+- ``false_alarms``: alarm rises while the truth stayed below that threshold - hysteresis for 2 s before;
 - ``travel_rmse_mm``, ``travel_valid_fraction``: per-line position against the truth.
 """
 
@@ -17,11 +21,11 @@ import math
 
 import numpy as np
 
-from estimator.slip.alarms import Level
-from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, spline_series
+from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, placed, spline_series
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import Timeline
 from scenarios.judging.judge import split_phases
+from scenarios.judging.slip_events import event_metrics, truth_from_log
 
 SETTLE_S = 3.0
 """Slip RMSE is measured after this long into the moving part."""
@@ -35,50 +39,46 @@ def travel_config(options) -> TravelConfig:
 
 def run_travel(results, tl: Timeline, config: TravelConfig) -> list[TravelRecord]:
     """The travel stage over a run's line results (reference map from the standing lines)."""
+    return run_and_place(results, tl, config)[0]
+
+
+def run_and_place(results, tl: Timeline, config: TravelConfig) -> tuple[list[TravelRecord], list]:
+    """The travel stage's records, and the lines (each moving one placed by the estimated travel)."""
     ref, moving = split_phases(results, tl)
-    return TravelStage(ref, config).run(moving)
-
-
-def _first_after(t: np.ndarray, values: np.ndarray, threshold: float) -> float:
-    """First time the values reach the threshold (inf if never)."""
-    hit = np.flatnonzero(values >= threshold)
-    return float(t[hit[0]]) if hit.size else math.inf
+    stage = TravelStage(ref, config)
+    moving = sorted(moving, key=lambda r: r.t_s)
+    records = stage.run(moving)
+    return records, ref + [placed(r, rec, stage.origin) for r, rec in zip(moving, records, strict=True)]
 
 
 def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
                  config: TravelConfig) -> tuple[dict, dict]:
     """Slip, alarm and travel metrics against the truth, and the per-line arrays."""
     t = np.array([r.t_s for r in records])
-    true = np.interp(t, rover["t"], rover["slip_profile"])
+    truth = truth_from_log(rover, config.slip_filter.v_min_mps)
+    true = truth.at(t)
     fwd = np.interp(t, rover["t"], rover["forward_m"])
     est = np.array([r.slip.slip for r in records])
     y = np.array([r.travel.y_m for r in records])
     ok = np.array([r.travel.valid for r in records])
-    settled = t >= tl.move_start_s + SETTLE_S
-    err = (est - true)[settled]
     alarms = [a for r in records for a in r.alarms]
-    rt, rs = rover["t"], rover["slip_profile"]
-    acfg = config.alarm
-    quiet_until = _first_after(rt, rs, acfg.caution - acfg.hysteresis)
-    metrics = {
-        "slip_rmse": float(np.sqrt(np.nanmean(err**2))) if np.isfinite(err).any() else math.nan,
+    metrics = event_metrics(t, est, alarms, truth, config.alarm, tl.move_start_s + SETTLE_S)
+    metrics.update({
         "slip_valid_fraction": float(np.isfinite(est).mean()) if len(est) else 0.0,
-        "false_alarms": sum(1 for a in alarms if a.level > Level.NONE and a.t_s < quiet_until),
         "travel_rmse_mm": float(np.sqrt(np.mean((y - fwd)[ok] ** 2)) * 1e3) if ok.any() else math.nan,
         "travel_valid_fraction": float(ok.mean()) if len(ok) else 0.0,
-    }
-    for name, level in (("warning", Level.WARNING), ("stuck", Level.STUCK)):
-        t_true = _first_after(rt, rs, acfg.threshold(level))
-        raised = [a.t_s for a in alarms if a.level >= level]
-        metrics[f"{name}_delay_s"] = raised[0] - t_true if raised and math.isfinite(t_true) else math.inf
+    })
     arrays = {"slip_t_s": t, "slip_true": true, "slip_filter": est,
+              "slip_sigma": np.array([r.slip.sigma for r in records]),
               "slip_eq4": eq4_series(records, config.eq4_lines),
               "slip_spline": spline_series(records, config.spline_knot_s),
               "travel_y_m": y, "travel_true_m": fwd, "travel_valid": ok}
     return metrics, arrays
 
 
-def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict, dict]:
-    """The travel stage and its metrics for a scenario with ``[estimator] slip = true``."""
+def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict, dict, list]:
+    """The travel stage, its metrics and the slip-placed lines (for ``[estimator] slip = true``)."""
     cfg = travel_config(scn.estimator)
-    return slip_metrics(run_travel(results, tl, cfg), truth.channel("rover"), tl, cfg)
+    records, lines = run_and_place(results, tl, cfg)
+    metrics, arrays = slip_metrics(records, truth.channel("rover"), tl, cfg)
+    return metrics, arrays, lines

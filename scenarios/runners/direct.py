@@ -76,16 +76,15 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
     bench, results, timing = simulate(scn)
     try:
         lrf_t = bench.world.truth.channel("lrf")["t"]
-        judged = judge(results, bench.world.truth, bench.timeline,
-                       lines_emitted_moving=lines_in_phase(lrf_t, bench.timeline),
-                       average_standing=bool(scn.estimator.get("average_standing", True)))
-        metrics, arrays = dict(judged.metrics), dict(judged.arrays)
+        extra, slip_arrays = {}, {}
         if scn.estimator.get("slip", False):
             from scenarios.judging.slip_metrics import slip_stage
 
-            extra, slip_arrays = slip_stage(scn, results, bench.world.truth, bench.timeline)
-            metrics.update(extra)
-            arrays.update(slip_arrays)
+            extra, slip_arrays, results = slip_stage(scn, results, bench.world.truth, bench.timeline)
+        judged = judge(results, bench.world.truth, bench.timeline,
+                       lines_emitted_moving=lines_in_phase(lrf_t, bench.timeline),
+                       average_standing=bool(scn.estimator.get("average_standing", True)))
+        metrics, arrays = {**judged.metrics, **extra}, {**judged.arrays, **slip_arrays}
         wall = time.perf_counter() - t0
         metrics.update(sim_s=timing["sim_s"], wall_s=wall,
                        real_time_factor=timing["sim_s"] / wall if wall > 0 else float("nan"))

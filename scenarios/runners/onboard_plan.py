@@ -7,6 +7,7 @@ in-process. The timeline a run is judged on is the controller's, read back from 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 
 from estimator.protocols.samples import LRF_ROTATION_S
@@ -20,7 +21,7 @@ def plan_table(scn: Scenario) -> dict:
     t = scn.tilt
     return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
             "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
-            "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
+            "stops": [list(s) for s in scn.rover.stops], "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
 
 
 def estimator_table(scn: Scenario) -> dict:
@@ -40,10 +41,9 @@ def slip_tables(scn: Scenario) -> dict:
     if not scn.estimator.get("slip", False):
         return {}
     cfg = travel_config(scn.estimator)
-    f, a = cfg.slip_filter, cfg.alarm
-    return {"slip": {"enabled": True, "matcher": cfg.matcher, "jerk_noise": f.jerk_noise,
-                     "sigma_floor_m": f.sigma_floor_m, "gate_sigma": f.gate_sigma,
-                     "alarm_max_sigma": cfg.alarm_max_sigma},
+    a = cfg.alarm
+    return {"slip": {"enabled": True, "matcher": cfg.matcher, "alarm_max_sigma": cfg.alarm_max_sigma,
+                     **dataclasses.asdict(cfg.slip_filter)},
             "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
                       "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
 

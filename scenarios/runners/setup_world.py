@@ -38,6 +38,7 @@ class Bench:
     attitude: AttitudeSensorModel
     timeline: Timeline
     speed_m_s: float
+    stops: tuple[tuple[float, float], ...] = ()
 
     def close(self) -> None:
         """Release the PyBullet client."""
@@ -104,11 +105,13 @@ def build_bench(scn: Scenario, *, run_tilt_plan: bool = True) -> Bench:
     except Exception:
         world.close()
         raise
-    return Bench(world, tilt, lrf, attitude, tl, scn.rover.speed_m_s)
+    return Bench(world, tilt, lrf, attitude, tl, scn.rover.speed_m_s, scn.rover.stops)
 
 
 def drive_schedule(bench: Bench) -> None:
-    """Start driving at the moving part's start, stop at its end (direct mode's drive plan)."""
+    """Drive from the moving part's start to its end, standing in its stops (direct mode's drive plan)."""
     t = bench.world.clock.t_s
     moving = bench.timeline.phase(t) == "moving"
-    bench.world.drive.speed_m_s = bench.speed_m_s if moving else 0.0
+    rel = t - bench.timeline.move_start_s
+    stand = any(a <= rel < b for a, b in bench.stops)
+    bench.world.drive.speed_m_s = bench.speed_m_s if moving and not stand else 0.0

@@ -16,16 +16,16 @@ BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x
 
 
 def test_slip_and_alarm_tables_reach_the_travel_stage():
-    cfg = config_from_dict({**BASE, "slip": {"enabled": True, "jerk_noise": 2e-4, "alarm_max_sigma": 0.1},
+    cfg = config_from_dict({**BASE, "slip": {"enabled": True, "glr_threshold": 25.0, "alarm_max_sigma": 0.1},
                             "alarm": {"warning": 0.6, "persist_s": 0.5},
                             "estimator": {"attitude_change_threshold_deg": 2.5}})
     tc = travel_config(cfg)
-    assert tc.slip_filter.jerk_noise == 2e-4 and tc.alarm.warning == 0.6 and tc.alarm.persist_s == 0.5
+    assert tc.slip_filter.glr_threshold == 25.0 and tc.alarm.warning == 0.6 and tc.alarm.persist_s == 0.5
     assert tc.alarm_max_sigma == 0.1
     assert cfg.estimator.attitude_change_threshold_deg == 2.5
     with pytest.raises(ConfigError, match=r"AlarmConfig thresholds"):
         config_from_dict({**BASE, "alarm": {"warning": 0.2}})
-    with pytest.raises(ConfigError, match=r"slip\.gate_sigma"):
+    with pytest.raises(ConfigError, match=r"\[slip\]: SlipFilterConfig\.gate_sigma"):
         config_from_dict({**BASE, "slip": {"gate_sigma": -1.0}})
     with pytest.raises(ConfigError, match=r"slip\.alarm_max_sigma"):
         config_from_dict({**BASE, "slip": {"alarm_max_sigma": 0.0}})
@@ -49,11 +49,11 @@ def test_full_slip_raises_every_level_and_the_records_round_trip(tmp_path):
         cmd += V * DT
         slip.add("moving", _result(200 + k, ter, pose_on(ter, 0.0, y), np.deg2rad(45.0), t, cmd, rng))
     alarms = slip.alarms()
-    assert [a.level for a in alarms[:3]] == [Level.CAUTION, Level.WARNING, Level.STUCK]
-    assert all(a.value >= a.threshold for a in alarms[:3])
+    rising = [a.level for a in alarms if a.level > Level.NONE]
+    assert rising == sorted(rising) and rising[-1] == Level.STUCK  # a step may raise several levels at once
+    assert all(a.value >= a.threshold for a in alarms)
     summary = slip.summary()
-    assert summary["lines"] == 200 and [a["level"] for a in summary["alarms"][:3]] == [
-        "caution", "warning", "stuck"]
+    assert summary["lines"] == 200 and summary["alarms"][-1]["level"] == "stuck"
     slip.write(tmp_path)
     back = load_records(tmp_path)
     assert len(back) == 200

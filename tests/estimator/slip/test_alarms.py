@@ -5,6 +5,7 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.slip.alarms import Alarm, AlarmConfig, Level, StuckAlarm
+from estimator.slip.travel import TravelConfig
 from tests.estimator.slip.test_filter import ramp, run
 
 
@@ -38,11 +39,18 @@ def test_clears_with_hysteresis():
     assert ev[0].t_s >= 2.0 + 0.5 - 1e-9
 
 
+def settled(est):
+    """The estimates from the first whose sigma is at most alarm_max_sigma (the stage's start-up rule)."""
+    max_sigma = TravelConfig().alarm_max_sigma
+    first = next(i for i, e in enumerate(est) if e.valid and e.sigma <= max_sigma)
+    return est[first:]
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ramp_alarm_times(seed):
     _, _, est = run(seed, ramp)
     a = StuckAlarm()
-    events = [e for e in (ev for x in est for ev in a.update(x.t_s, x.slip, x.sigma))]
+    events = [e for e in (ev for x in settled(est) for ev in a.update(x.t_s, x.slip, x.sigma))]
     first = {lvl: min((e.t_s for e in events if e.level == lvl), default=np.inf) for lvl in Level}
     t_half = 3.0 + 0.5 * 20.0
     t_stuck = 3.0 + 0.9 * 20.0
@@ -55,7 +63,7 @@ def test_ramp_alarm_times(seed):
 def test_no_alarm_without_slip(seed):
     _, _, est = run(seed, lambda t: 0.0)
     a = StuckAlarm()
-    assert [e for x in est for e in a.update(x.t_s, x.slip, x.sigma)] == []
+    assert [e for x in settled(est) for e in a.update(x.t_s, x.slip, x.sigma)] == []
 
 
 def test_bad_config():

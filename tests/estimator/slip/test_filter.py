@@ -1,14 +1,22 @@
-"""Slip: eq. 4, the paper's spline, and the Kalman filter on a synthetic slip ramp."""
+"""Slip: eq. 4, the paper's spline, and the project's filter (Kalman + GLR jump test), synthetic histories."""
+
+import math
 
 import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from estimator.slip.filter import SlipFilter, SlipFilterConfig, slip_eq4, spline_slip, step_delay_s
+from estimator.onboard.config import SlipOptions
+from estimator.slip.filter import SlipFilter, SlipFilterConfig, step_delay_s
 from estimator.slip.travel_estimate import TravelEstimate
+from estimator.slip.paper_slip import slip_eq4, spline_slip
+from estimator.slip.travel import TravelConfig
+from scenarios.campaigns.slip_histories import HISTORIES, STOPS, random_history, synthetic_run
 
 DT, V = 0.05, 0.02
 SIGMA_M = 0.003
+BUDGET_SIGMA_M = 0.0015
+"""Per-line error of the error budget (README): about 1 mm/s of speed error within 1 s at 2 cm/s."""
 
 
 def ramp(t, t0=3.0, t1=23.0):
@@ -27,11 +35,20 @@ def run(seed, slip_fn, duration=26.0, sigma=SIGMA_M):
         s = float(slip_fn(t))
         y += V * (1 - s) * DT
         ye = y + rng.normal(0, sigma)
-        out.append(f.update(TravelEstimate(t, ye, ye - y_prev, sigma, True), V))
+        out.append(f.update(TravelEstimate(t, ye, ye - y_prev, sigma, True), V * DT))
         y_prev = ye
         t_all.append(t)
         s_true.append(s)
     return np.array(t_all), np.array(s_true), out
+
+
+def feed(f, n, y0=0.0, t0=0.0, slip=0.0, dy=None):
+    """n lines at V with the given slip and no noise; returns the last estimate and the position."""
+    y, out = y0, None
+    for i in range(n):
+        y += V * DT * (1 - slip)
+        out = f.update(TravelEstimate(t0 + i * DT, y, V * DT * (1 - slip), SIGMA_M, True), V * DT)
+    return out, y
 
 
 def test_eq4_known_answer():
@@ -57,60 +74,87 @@ def test_spline_needs_a_knot_interval_of_data():
     assert np.isnan(spline_slip(t, V * t, V, knot_s=2.0)).all()
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_filter_tracks_ramp(seed):
-    t, s_true, est = run(seed, ramp)
-    s = np.array([e.slip for e in est])
-    sig = np.array([e.sigma for e in est])
-    m = t >= 3.0
-    assert np.sqrt(np.mean((s[m] - s_true[m]) ** 2)) <= 0.05
-    assert np.mean(np.abs(s[m] - s_true[m]) < 3 * sig[m]) > 0.9
-    assert all(e.valid for e in est)
+def test_one_set_of_defaults_is_the_shipping_set():
+    assert TravelConfig().slip_filter == SlipFilterConfig() == SlipOptions().filter
+    assert SlipOptions().alarm_max_sigma == TravelConfig().alarm_max_sigma
 
 
-def test_filter_no_slip_stays_low():
-    t, _, est = run(5, lambda t: 0.0)
-    s = np.array([e.slip for e in est])[t > 3]
-    assert np.abs(s).max() < 0.25
+def test_the_library_histories_within_the_budget():
+    """Within the budget's per-line error: each history's median slip RMSE <= 0.05, most runs meet all.
+
+    Measured (4 seeds each): 16 of 28 runs meet all five criteria; the misses are alarm delays of a few
+    tenths of a second past their limit and single false alarms (README, "Slip error budget").
+    """
+    passed = 0
+    for name, points in HISTORIES.items():
+        runs = [synthetic_run(points, BUDGET_SIGMA_M, seed, stops=STOPS.get(name, ())) for seed in range(4)]
+        assert np.median([m["slip_rmse"] for m in runs]) <= 0.05, name
+        passed += sum(m["slip_rmse"] <= 0.05 and -0.5 <= m["warning_delay_s"] <= 1.0
+                      and -0.5 <= m["stuck_delay_s"] <= 1.5 and m["alarm_clear_delay_s"] <= 2.0
+                      and m["false_alarms"] == 0 for m in runs)
+    assert passed >= 14, passed
 
 
-def test_step_delay_is_stated_and_finite():
-    delay = step_delay_s(sigma_m=SIGMA_M)
-    assert 0.3 < delay < 2.5
-    assert step_delay_s(SlipFilterConfig(jerk_noise=1e-3), sigma_m=SIGMA_M) < delay
+def test_random_histories_of_the_family_are_followed():
+    """Histories not in the library (random steps, ramps, holds) within the budget: slip RMSE <= 0.05."""
+    rmse = [synthetic_run(random_history(np.random.default_rng(k)), BUDGET_SIGMA_M, k)["slip_rmse"]
+            for k in range(6)]
+    assert np.median(rmse) <= 0.05, rmse
 
 
-def test_invalid_estimates_and_low_speed():
+def test_noise_sigma_is_honest_on_a_ramp():
+    rng = np.random.default_rng(4)
+    f, y, y_prev, hits, n = SlipFilter(), 0.0, 0.0, 0, 0
+    for i in range(520):
+        t = i * DT
+        y += V * (1 - ramp(t)) * DT
+        ye = y + rng.normal(0, SIGMA_M)
+        e = f.update(TravelEstimate(t, ye, ye - y_prev, SIGMA_M, True), V * DT)
+        y_prev = ye
+        if t > 5 and 0.05 < ramp(t) < 0.95:
+            n += 1
+            hits += abs(e.slip - ramp(t)) <= 2 * e.sigma
+    assert hits / n > 0.85
+
+
+def test_step_is_found_by_the_jump_test():
     f = SlipFilter()
-    first = f.update(TravelEstimate.invalid(0.0, "x"), V)
+    feed(f, 100)
+    assert f.jumps == 0
+    e, _ = feed(f, 20, y0=100 * V * DT, t0=100 * DT, slip=0.8)
+    assert f.jumps >= 1 and abs(e.slip - 0.8) < 0.1
+    assert step_delay_s(sigma_m=SIGMA_M) < 1.0
+
+
+def test_invalid_estimates_and_standing_wheels():
+    f = SlipFilter()
+    first = f.update(TravelEstimate.invalid(0.0, "x"), V * DT)
     assert not first.valid and "no travel" in first.reason
-    assert f.update(TravelEstimate(0.05, 0.0, 0.0, 0.003, True), V).valid
+    assert f.update(TravelEstimate(0.05, 0.0, 0.0, 0.003, True), V * DT).valid
     stopped = f.update(TravelEstimate(0.10, 0.0, 0.0, 0.003, True), 0.0)
-    assert not stopped.valid and "speed" in stopped.reason
+    assert not stopped.valid and "stand" in stopped.reason and math.isnan(stopped.slip)
+    assert f.state is not None and f.state.standing
 
 
 def test_bad_config():
-    with pytest.raises(ConfigError, match="jerk_noise"):
-        SlipFilterConfig(jerk_noise=0.0)
+    with pytest.raises(ConfigError, match="slip_accel_noise"):
+        SlipFilterConfig(slip_accel_noise=0.0)
+    with pytest.raises(ConfigError, match="gate_max_rejects"):
+        SlipFilterConfig(gate_max_rejects=2.5)
 
 
 def test_full_slip_is_clamped_with_honest_sigma():
-    t, _, est = run(3, lambda t: 1.0 if t > 3 else 0.0)
-    late = [e for e, ti in zip(est, t, strict=True) if ti > 8]
-    assert all(0.0 <= e.slip <= 1.0 for e in est)
-    assert max(e.slip_raw for e in late) > 1.0  # the unclamped state does overshoot
-    for e in late:
-        assert e.sigma >= abs(e.slip_raw - e.slip)
+    f = SlipFilter()
+    feed(f, 60)
+    e, _ = feed(f, 100, y0=60 * V * DT, t0=60 * DT, slip=1.0)
+    assert 0.0 <= e.slip <= 1.0 and e.slip > 0.9
+    assert e.sigma >= abs(e.slip_raw - e.slip)
 
 
 def test_outlier_is_gated_and_flagged():
-    f = SlipFilter(SlipFilterConfig(gate_sigma=3.0))
-    y = 0.0
-    for i in range(100):
-        y += V * DT
-        f.update(TravelEstimate(i * DT, y, V * DT, SIGMA_M, True), V)
-    before = f.update(TravelEstimate(100 * DT, y + V * DT, V * DT, SIGMA_M, True), V)
-    jump = f.update(TravelEstimate(101 * DT, y + 0.2, 0.2 - V * DT, SIGMA_M, True), V)
+    f = SlipFilter()
+    before, y = feed(f, 100)
+    jump = f.update(TravelEstimate(100 * DT, y + 0.2, 0.2, SIGMA_M, True), V * DT)
     assert jump.rejected and "outlier" in jump.reason and jump.valid
     assert abs(jump.slip - before.slip) < 0.05
     assert f.rejected_total == 1

@@ -1,0 +1,100 @@
+"""The slip histories of the scenario library as a family, and the filter run over them on synthetic travel.
+
+``HISTORIES`` holds each history as [t_s, s] points of the moving part (the scenario files use the same
+tables), and ``STOPS`` the stands of the stop-and-go history. ``random_history`` draws new members of
+the family (steps, ramps of either sign, constant slip, oscillation), for checks on histories that are
+not in the library. ``synthetic_run`` feeds the travel stage's filter and alarms with the true position
+plus white per-line errors of a given sigma: what the error budget predicts, without the bench.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from estimator.slip.alarms import AlarmConfig, StuckAlarm
+from estimator.slip.filter import SlipFilter, SlipFilterConfig
+from estimator.slip.travel_estimate import TravelEstimate
+from scenarios.judging.slip_events import Truth, event_metrics
+
+LINE_S = 0.05
+SETTLE_S = 3.0
+
+HISTORIES: dict[str, tuple[tuple[float, float], ...]] = {
+    "slip_ramp": ((0.0, 0.0), (5.0, 0.0), (25.0, 1.0), (30.0, 1.0)),
+    "slip_steps": ((0.0, 0.0), (5.0, 0.0), (5.05, 0.6), (12.0, 0.6), (12.05, 0.1), (18.0, 0.1),
+                   (28.0, 1.0), (32.0, 1.0)),
+    "slip_stuck_release": ((0.0, 0.0), (5.0, 0.0), (5.05, 0.95), (13.0, 0.95), (13.05, 0.0), (20.0, 0.0)),
+    "slip_ramp_down": ((0.0, 0.0), (4.0, 0.0), (4.05, 1.0), (9.0, 1.0), (24.0, 0.0), (28.0, 0.0)),
+    "slip_constant": ((0.0, 0.4), (30.0, 0.4)),
+    "slip_oscillation": tuple((float(t), round(0.4 - 0.35 * math.cos(math.pi * max(t - 4.0, 0.0) / 8), 3))
+                              for t in np.arange(0.0, 36.5, 0.5)),
+    "slip_stop_go": ((0.0, 0.0), (8.0, 0.0), (8.05, 0.7), (20.0, 0.7), (20.05, 0.2), (30.0, 0.2)),
+}
+"""Each library history: [t_s, slip] points from the start of the moving part."""
+STOPS: dict[str, tuple[tuple[float, float], ...]] = {"slip_stop_go": ((12.0, 15.0), (24.0, 26.0))}
+"""Stands (start, end) of the moving part, per history: the wheels stop and slip is undefined."""
+
+
+def profile_at(points, t_s: np.ndarray) -> np.ndarray:
+    """A piecewise-linear history at times t_s (held beyond its ends)."""
+    ts, ss = zip(*points, strict=True)
+    return np.interp(t_s, ts, ss)
+
+
+def speed_at(stops, t_s: np.ndarray, speed_m_s: float) -> np.ndarray:
+    """Commanded speed: speed_m_s except inside the stands."""
+    v = np.full(np.shape(t_s), speed_m_s, dtype=float)
+    for a, b in stops:
+        v[(t_s >= a) & (t_s < b)] = 0.0
+    return v
+
+
+def random_history(rng: np.random.Generator, duration_s: float = 30.0) -> tuple[tuple[float, float], ...]:
+    """A new member of the family: 0 for 3..6 s, then a chain of steps, ramps and holds within [0, 1]."""
+    t, s = float(rng.uniform(3.0, 6.0)), 0.0
+    pts = [(0.0, 0.0), (t, 0.0)]
+    while t < duration_s:
+        kind = rng.choice(["step", "ramp", "hold"])
+        target = float(rng.choice([rng.uniform(0.0, 0.2), rng.uniform(0.2, 1.0)]))
+        if kind == "step":
+            t += LINE_S
+        elif kind == "ramp":
+            t += max(abs(target - s) / rng.uniform(0.03, 0.2), 1.0)
+        else:
+            t, target = t + float(rng.uniform(3.0, 8.0)), s
+        s = target
+        pts.append((t, s))
+        if kind == "step":
+            t += float(rng.uniform(3.0, 8.0))
+            pts.append((t, s))
+    return tuple(pts)
+
+
+def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, duration_s: float | None = None,
+                  stops=(), config: SlipFilterConfig | None = None, alarm: AlarmConfig | None = None,
+                  alarm_max_sigma: float = 0.15) -> dict:
+    """The filter and alarms on a history with white per-line position errors; the event metrics."""
+    rng = np.random.default_rng(seed)
+    end = duration_s if duration_s is not None else points[-1][0]
+    fine = np.arange(0.0, end, 0.005)
+    s_f, v_f = profile_at(points, fine), speed_at(stops, fine, speed_m_s)
+    pos = np.r_[0.0, np.cumsum((1 - s_f[:-1]) * v_f[:-1] * np.diff(fine))]
+    cmd = np.r_[0.0, np.cumsum(v_f[:-1] * np.diff(fine))]
+    t = np.arange(0.0, end, LINE_S)
+    y, c = np.interp(t, fine, pos) + rng.normal(0.0, sigma_m, t.size), np.interp(t, fine, cmd)
+    filt, alarms = SlipFilter(config), StuckAlarm(alarm)
+    est, changes, prev_y, alarms_on = [], [], 0.0, False
+    for i, ti in enumerate(t):
+        out = filt.update(TravelEstimate(float(ti), float(y[i]), float(y[i] - prev_y), sigma_m, True),
+                          float(c[i] - c[i - 1]) if i else 0.0)
+        prev_y = float(y[i])
+        est.append(out.slip)
+        alarms_on = alarms_on or (out.valid and out.sigma <= alarm_max_sigma)
+        if out.valid and alarms_on:
+            changes += alarms.update(float(ti), out.slip, out.sigma)
+    truth = Truth(fine, s_f, v_f > 0)
+    return event_metrics(t, np.array(est), changes, truth, alarms.config, SETTLE_S)
+
+

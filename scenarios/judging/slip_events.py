@@ -1,0 +1,173 @@
+"""What an operator judges of a slip history: slip error away from jumps, alarm delays, false alarms.
+
+Pure functions of arrays (times, true slip, whether the wheels turn, the estimate, the alarm changes), so
+the same definitions judge a bench run and a synthetic history:
+
+- a **jump** of the truth is where it changes faster than ``JUMP_RATE_PER_S`` (a step); a restart of the
+  wheels after a stand counts as one too (the slip is undefined while they stand);
+- **slip RMSE** over the lines where the wheels turn, after ``settle_s`` and leaving out ``after_jump_s``
+  after each jump;
+- a **rise** of level L is the truth passing its threshold from below threshold - hysteresis; its delay is
+  the time until the alarm level reaches L (negative when it came early, 0 when it was still raised, inf
+  when it never came); a metric is the worst event's delay, 0 for a history without such an event;
+- a **fall** of level L is the truth dropping below threshold - hysteresis after passing the threshold;
+  its delay is the time until the alarm level drops below L (inf when it never does);
+- a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
+  the ``false_window_s`` before it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.slip.alarms import Alarm, AlarmConfig, Level
+
+JUMP_RATE_PER_S = 1.0
+"""A truth changing faster than this (slip ratio per second) is a jump; ramps of the library are <= 0.2 /s."""
+AFTER_JUMP_S = 1.5
+"""The slip RMSE leaves out this long after each jump of the truth."""
+FALSE_WINDOW_S = 2.0
+"""An alarm is false when the truth stayed below its threshold - hysteresis this long before it."""
+EARLY_S = 0.5
+"""An alarm coming up to this long before the truth passes its threshold belongs to that rise."""
+LEVELS = (Level.CAUTION, Level.WARNING, Level.STUCK)
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The true slip at a fine rate (the truth log) and whether the wheels turn."""
+
+    t_s: np.ndarray
+    slip: np.ndarray
+    driving: np.ndarray
+
+    def at(self, t_s: np.ndarray) -> np.ndarray:
+        """True slip at the given times."""
+        return np.interp(t_s, self.t_s, self.slip)
+
+    def driving_at(self, t_s: np.ndarray) -> np.ndarray:
+        """Whether the wheels turn at the given times (nearest truth sample)."""
+        i = np.clip(np.searchsorted(self.t_s, t_s), 0, len(self.t_s) - 1)
+        return self.driving[i]
+
+
+def truth_from_log(rover: dict, v_min_mps: float = 1e-3) -> Truth:
+    """Truth of the 'rover' channel: slip_profile, and driving where the commanded travel advances."""
+    t = np.asarray(rover["t"], dtype=float)
+    cmd = np.asarray(rover["commanded_m"], dtype=float)
+    v = np.gradient(cmd, t) if len(t) > 1 else np.zeros_like(t)
+    return Truth(t, np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps)
+
+
+def jump_times(truth: Truth) -> np.ndarray:
+    """Times of the truth's jumps (steps) and of the wheels' restarts after a stand."""
+    t, s = truth.t_s, truth.slip
+    if len(t) < 2:
+        return np.empty(0)
+    fast = np.abs(np.diff(s)) > JUMP_RATE_PER_S * np.diff(t)
+    starts = np.flatnonzero(fast & ~np.r_[False, fast[:-1]]) + 1
+    d = truth.driving.astype(bool)
+    restarts = np.flatnonzero(d[1:] & ~d[:-1]) + 1
+    if not d[0]:
+        restarts = restarts[1:]  # the first start of the drive is not a restart (the settle time covers it)
+    return np.unique(np.r_[t[starts], t[restarts]])
+
+
+def slip_rmse(t_s: np.ndarray, est: np.ndarray, truth: Truth, start_s: float,
+              after_jump_s: float = AFTER_JUMP_S) -> float:
+    """RMSE of the estimate on driving lines after start_s, leaving out after_jump_s after each jump."""
+    keep = (t_s >= start_s) & truth.driving_at(t_s)
+    for tj in jump_times(truth):
+        keep &= ~((t_s >= tj) & (t_s < tj + after_jump_s))
+    err = (np.asarray(est, float) - truth.at(t_s))[keep]
+    err = np.where(np.isfinite(err), err, 1.0)  # no estimate where one is defined counts as a full miss
+    return float(np.sqrt(np.mean(err**2))) if err.size else math.nan
+
+
+def level_series(alarms: list[Alarm]) -> tuple[np.ndarray, np.ndarray]:
+    """The alarm level as a step function: change times and the level from each."""
+    return np.array([-math.inf] + [a.t_s for a in alarms]), np.array([0] + [int(a.level) for a in alarms])
+
+
+def _crossings(truth: Truth, thr: float, hyst: float) -> tuple[list[float], list[float]]:
+    """Rise times (passing thr from below thr - hyst) and fall times (below thr - hyst after passing thr)."""
+    rises, falls, above = [], [], False
+    for t, s in zip(truth.t_s, truth.slip, strict=True):
+        if not above and s >= thr:
+            above = True
+            rises.append(float(t))
+        elif above and s < thr - hyst:
+            above = False
+            falls.append(float(t))
+    return rises, falls
+
+
+def _level_at(times: np.ndarray, levels: np.ndarray, t: float) -> int:
+    return int(levels[np.searchsorted(times, t, side="right") - 1])
+
+
+def rise_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig) -> list[float]:
+    """Delay of the alarm reaching ``level`` after each rise of the truth through its threshold."""
+    times, levels = level_series(alarms)
+    out = []
+    for tr in _crossings(truth, cfg.threshold(level), cfg.hysteresis)[0]:
+        if _level_at(times, levels, tr - EARLY_S) >= level:
+            out.append(0.0 if _level_at(times, levels, tr) >= level else math.inf)
+            continue
+        up = [t for t, lv in zip(times, levels, strict=True) if t > tr - EARLY_S and lv >= level]
+        out.append(up[0] - tr if up else math.inf)
+    return out
+
+
+def clear_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig) -> list[float]:
+    """Delay of the alarm dropping below ``level`` after each fall of the truth below its clear level."""
+    times, levels = level_series(alarms)
+    out = []
+    for tf in _crossings(truth, cfg.threshold(level), cfg.hysteresis)[1]:
+        if _level_at(times, levels, tf) < level:
+            out.append(0.0)
+            continue
+        down = [t for t, lv in zip(times, levels, strict=True) if t > tf and lv < level]
+        out.append(down[0] - tf if down else math.inf)
+    return out
+
+
+def false_alarms(alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
+                 window_s: float = FALSE_WINDOW_S) -> int:
+    """Alarm rises whose truth stayed below threshold - hysteresis over the window before them."""
+    count, prev = 0, Level.NONE
+    for a in alarms:
+        if a.level > prev:
+            sel = (truth.t_s >= a.t_s - window_s) & (truth.t_s <= a.t_s)
+            top = float(np.max(truth.slip[sel])) if sel.any() else float(truth.at(np.array([a.t_s]))[0])
+            if top < cfg.threshold(a.level) - cfg.hysteresis:
+                count += 1
+        prev = a.level
+    return count
+
+
+def _worst(values: list[float]) -> float:
+    """The largest delay; 0 when the history has no such event (the criterion holds vacuously)."""
+    return max(values) if values else 0.0
+
+
+def event_metrics(t_s: np.ndarray, est: np.ndarray, alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
+                  start_s: float) -> dict:
+    """The operator's criteria of one run (delays: the worst event, 0 without one; ``*_rises`` count them)."""
+    out = {"slip_rmse": slip_rmse(t_s, est, truth, start_s), "false_alarms": false_alarms(alarms, truth, cfg),
+           "slip_jumps": len(jump_times(truth))}
+    clears: list[float] = []
+    for level in LEVELS:
+        name = level.name.lower()
+        rises = rise_delays(alarms, truth, level, cfg)
+        out[f"{name}_delay_s"] = _worst(rises)
+        out[f"{name}_rises"] = len(rises)
+        falls = clear_delays(alarms, truth, level, cfg)
+        out[f"{name}_clear_delay_s"] = _worst(falls)
+        clears += falls
+    out["alarm_clear_delay_s"] = _worst(clears)
+    out["alarm_clears"] = len(clears)
+    return out
