@@ -40,7 +40,8 @@ def test_sweep_counts_passing_seeds_and_spread():
 def test_slip_ramp_sweep_judges_each_seed_by_the_scenario_criteria():
     res = slip_ramp_sweep([3])
     (row,) = res["per_seed"]
-    assert set(row["passed"]) == {"slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms"}
+    assert set(row["passed"]) == {"slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms",
+                                  "alarm_clear_delay_s"}
     assert row["passed"]["slip_rmse"] == (row["slip_rmse"] <= 0.05)
     assert res["passing"]["all"] == int(all(row["passed"].values()))
     assert res["summary"]["slip_rmse"] == {"median": row["slip_rmse"], "worst": row["slip_rmse"]}
