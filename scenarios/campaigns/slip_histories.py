@@ -98,3 +98,41 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
     return event_metrics(t, np.array(est), changes, truth, alarms.config, SETTLE_S)
 
 
+
+
+CRITERIA = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "alarm_clear_delay_s", "false_alarms",
+            "lines_lost", "compensated_truth_error_mm")
+"""The library's slip criteria, by metric (each history scenario judges these)."""
+
+
+def history_run(name: str, seed: int, speed_m_s: float) -> dict:
+    """One library history in direct mode on the terrain of ``seed`` at ``speed_m_s``: metrics, verdicts."""
+    import dataclasses
+    import tempfile
+    from pathlib import Path
+
+    from scenarios.format.criteria import evaluate_all
+    from scenarios.format.loader import load_scenario
+    from scenarios.runners.direct import run
+
+    scn = load_scenario(name, mode="direct").with_overrides(seed=seed)
+    scn = dataclasses.replace(scn, rover=dataclasses.replace(scn.rover, speed_m_s=speed_m_s))
+    with tempfile.TemporaryDirectory() as tmp:
+        metrics = run(scn, Path(tmp))["metrics"]
+    crits = [c for c in scn.criteria if c.metric in CRITERIA]
+    passed = {r.metric: r.passed for r in evaluate_all(crits, metrics)}
+    keep = (*CRITERIA, "travel_rmse_mm", "slip_jumps", "warning_rises", "stuck_rises", "alarm_clears")
+    return {"history": name, "seed": seed, "speed_m_s": speed_m_s,
+            **{k: metrics.get(k) for k in keep}, "passed": passed, "all": all(passed.values())}
+
+
+def pass_table(rows: list[dict]) -> dict:
+    """Per speed: how many (history, seed) pairs pass each criterion and all of them, and the share."""
+    out: dict = {}
+    for speed in sorted({r["speed_m_s"] for r in rows}):
+        sel = [r for r in rows if r["speed_m_s"] == speed]
+        counts = {m: sum(r["passed"].get(m, True) for r in sel) for m in CRITERIA}
+        counts["all"] = sum(r["all"] for r in sel)
+        out[f"{speed:g}"] = {"pairs": len(sel), "passing": counts,
+                             "share_all": counts["all"] / len(sel) if sel else float("nan")}
+    return out

@@ -70,10 +70,6 @@ class RoverConfig(Validated):
     speed_m_s: float = number(0.02, 0.0, 0.05)
     stops: tuple[tuple[float, float], ...] = custom((), stop_table, doc="[start_s, end_s] of the drive")
 
-    def speed_at(self, t_moving_s: float) -> float:
-        """Commanded speed at a time from the start of the moving part (0 inside a stand)."""
-        return 0.0 if any(a <= t_moving_s < b for a, b in self.stops) else self.speed_m_s
-
 
 @dataclass(frozen=True)
 class TiltConfig(Validated):

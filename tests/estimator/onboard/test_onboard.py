@@ -120,6 +120,24 @@ def test_controller_nods_between_start_and_end_while_driving():
         PlanConfig(moving="wobble")
 
 
+def test_controller_stands_the_wheels_in_the_plan_stops():
+    plan = PlanConfig(reference=False, moving="hold", start_deg=45.0, moving_s=6.0, stops=((2.0, 3.5),))
+    ctl, motor = SweepController(plan), MotorSim()
+    for cmd in ctl.start():
+        if isinstance(cmd, TiltMove):
+            motor.target, motor.rate = cmd.target_deg, cmd.rate_deg_s
+    drives = []
+    while not ctl.done and motor.t_s < 60:
+        motor.advance(0.02)
+        cmds = ctl.on_tilt(TiltSample(motor.t_s, math.radians(motor.angle)))
+        drives += [(motor.t_s, c.speed_m_s) for c in cmds if isinstance(c, Drive)]
+    t0 = ctl.intervals["moving"][0]
+    assert [v for _, v in drives] == [0.02, 0.0, 0.02, 0.0]
+    assert [t - t0 for t, _ in drives[1:3]] == pytest.approx([2.0, 3.5], abs=0.021)
+    with pytest.raises(ConfigError, match=r"plan\.stops"):
+        PlanConfig(stops=((3.0, 2.0),))
+
+
 class FakeCan:
     """CanDevices stand-in: 50 Hz attitude (level), tilt and wheel samples from the MotorSim."""
 

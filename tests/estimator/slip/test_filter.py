@@ -8,9 +8,9 @@ import pytest
 from estimator.errors import ConfigError
 from estimator.onboard.config import SlipOptions
 from estimator.slip.filter import SlipFilter, SlipFilterConfig, step_delay_s
-from estimator.slip.travel_estimate import TravelEstimate
 from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.travel import TravelConfig
+from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.campaigns.slip_histories import HISTORIES, STOPS, random_history, synthetic_run
 
 DT, V = 0.05, 0.02

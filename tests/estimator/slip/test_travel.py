@@ -131,3 +131,20 @@ def test_dense_sigma_grows_where_y_is_weakly_observable():
     assert sig[0.0].size == sig[0.0005].size > 15
     assert (sig[0.0005] > sig[0.0]).all()
     assert np.median(sig[0.0005]) > 2 * np.median(sig[0.0])
+
+
+def test_moving_lines_are_placed_by_the_estimated_travel():
+    """Under slip the odometry runs ahead; the placed line sits at the filter's position, shape unchanged."""
+    from estimator.slip.travel import placed
+
+    stage, recs, truth = _run(lambda t: 0.5, n_moving=100)
+    ter = _reference()[0]
+    rng = np.random.default_rng(5)
+    last = _result(299, ter, pose_on(ter, 0.0, truth[-1]), np.deg2rad(45.0), 17.0, 2 * truth[-1], rng)
+    out = placed(last, recs[-1], stage.origin)
+    ok = np.isfinite(last.points_compensated).all(axis=1)
+    shift = (out.points_compensated - last.points_compensated)[ok]
+    assert ok.sum() > 300 and np.allclose(shift, shift[0]) and shift[0][0] == pytest.approx(0.0, abs=1e-12)
+    assert out.pose.position[1] == pytest.approx(recs[-1].slip.travel_m + stage.origin[1])
+    assert abs(out.pose.position[1] - truth[-1]) < 0.01 < abs(last.pose.position[1] - truth[-1])
+    assert out.travel_sigma_m == recs[-1].travel.sigma_m

@@ -1,0 +1,76 @@
+"""The operator's slip criteria on hand-made histories: jumps, RMSE, rise and clear delays, false alarms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator.slip.alarms import Alarm, AlarmConfig, Level
+from scenarios.judging.slip_events import (
+    Truth,
+    clear_delays,
+    event_metrics,
+    false_alarms,
+    jump_times,
+    rise_delays,
+    slip_rmse,
+)
+
+CFG = AlarmConfig()
+T = np.arange(0.0, 20.0, 0.02)
+
+
+def truth(slip, driving=None):
+    return Truth(T, np.asarray(slip, float), np.ones(T.size, bool) if driving is None else driving)
+
+
+def alarm(t, level):
+    return Alarm(t, level, 0.0, 0.0, 0.0)
+
+
+def test_steps_and_restarts_are_jumps_ramps_are_not():
+    steps = truth(np.where(T < 5, 0.0, 0.6))
+    assert jump_times(steps) == pytest.approx([5.0])
+    assert jump_times(truth(np.clip((T - 2) / 10, 0, 1))).size == 0
+    stand = (T < 8) | (T >= 10)
+    assert jump_times(Truth(T, np.zeros(T.size), stand)) == pytest.approx([10.0])
+
+
+def test_rmse_leaves_out_after_jumps_and_standing_lines_but_counts_missing_estimates():
+    tr = Truth(T, np.where(T < 5, 0.0, 0.6), (T < 12) | (T >= 14))
+    t = np.arange(0.0, 20.0, 0.05)
+    est = tr.at(t) + 0.03
+    est[(t >= 5) & (t < 6.5)] = 0.0  # wrong only inside the window after the jump
+    est[(t >= 12) & (t < 14)] = np.nan  # undefined while the wheels stand
+    assert slip_rmse(t, est, tr, 3.0) == pytest.approx(0.03)
+    est[t > 17] = np.nan
+    assert slip_rmse(t, est, tr, 3.0) > 0.3
+
+
+def test_rise_and_clear_delays_per_event():
+    tr = truth(np.where((T >= 5) & (T < 10), 0.6, 0.0))
+    alarms = [alarm(5.0, Level.CAUTION), alarm(5.8, Level.WARNING), alarm(11.5, Level.CAUTION),
+              alarm(12.0, Level.NONE)]
+    assert rise_delays(alarms, tr, Level.WARNING, CFG) == pytest.approx([0.8])
+    assert clear_delays(alarms, tr, Level.WARNING, CFG) == pytest.approx([1.5])
+    assert clear_delays(alarms, tr, Level.CAUTION, CFG) == pytest.approx([2.0])
+    assert rise_delays(alarms[:1], tr, Level.WARNING, CFG) == [math.inf]
+    assert clear_delays(alarms[:2], tr, Level.WARNING, CFG) == [math.inf]
+
+
+def test_false_alarm_is_a_rise_the_truth_never_came_near():
+    tr = truth(np.where((T >= 5) & (T < 10), 0.6, 0.0))
+    assert false_alarms([alarm(5.5, Level.WARNING)], tr, CFG) == 0
+    assert false_alarms([alarm(3.0, Level.CAUTION)], tr, CFG) == 1
+    assert false_alarms([alarm(5.5, Level.STUCK)], tr, CFG) == 1
+    assert false_alarms([alarm(11.0, Level.WARNING)], tr, CFG) == 0  # within 2 s of the truth's fall
+
+
+def test_event_metrics_without_events_hold_vacuously():
+    tr = truth(np.full(T.size, 0.1))
+    t = np.arange(0.0, 20.0, 0.05)
+    m = event_metrics(t, np.full(t.size, 0.12), [], tr, CFG, 3.0)
+    assert m["warning_delay_s"] == 0.0 and m["warning_rises"] == 0 and m["alarm_clears"] == 0
+    assert m["false_alarms"] == 0 and m["slip_rmse"] == pytest.approx(0.02)
