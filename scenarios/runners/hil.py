@@ -3,7 +3,6 @@ own process, judged against the truth with the direct runner's judge (scenarios.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from pathlib import Path

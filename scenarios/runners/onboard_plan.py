@@ -21,7 +21,8 @@ def plan_table(scn: Scenario) -> dict:
     t = scn.tilt
     return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
             "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
-            "stops": [list(s) for s in scn.rover.stops], "moving_s": scn.duration_s, "settle_s": SETTLE_MARGIN_S}
+            "stops": [list(s) for s in scn.rover.stops], "moving_s": scn.duration_s,
+            "settle_s": SETTLE_MARGIN_S}
 
 
 def estimator_table(scn: Scenario) -> dict:
