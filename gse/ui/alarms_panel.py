@@ -189,9 +189,14 @@ class HistoryPanel(QtWidgets.QWidget):
         self._shown = len(self.model.history)
 
     def refresh_if_changed(self) -> None:
-        """Redraw only when the history grew."""
-        if len(self.model.history) != self._shown:
+        """Redraw only when the history grew and the panel is on screen."""
+        if len(self.model.history) != self._shown and self.isVisible():
             self.refresh()
+
+    def showEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+        """Brought on screen: bring the table up to date."""
+        self.refresh()
+        super().showEvent(event)
 
     def export(self, path: Path) -> Path:
         """Write the filtered entries as CSV."""

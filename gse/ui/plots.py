@@ -95,6 +95,8 @@ class LivePlots(QtWidgets.QWidget):
         self.lines_plot = v.addPlot(row=3, col=0, title="scan lines per second")
         for p in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
             p.showGrid(x=True, y=True, alpha=0.3)
+            p.setClipToView(True)
+            p.setDownsampling(auto=True, mode="peak")
             p.addLegend(offset=(5, 5), labelTextSize="7pt")
             p.setLabel("bottom", "onboard time", units="s")
             if p is not self.slip_plot:
@@ -150,32 +152,40 @@ class LivePlots(QtWidgets.QWidget):
         self.span_s = math.inf if text == "all" else float(text.split()[0])
 
     def refresh(self, store: TelemetryStore) -> None:
-        """Redraw from the store (nothing when paused)."""
+        """Redraw from the store (nothing when paused): only the rows inside the scrolled window."""
         if self.paused:
             return
-        st, att, lines = store.rover["state"], store.rover["attitude"], store.rover["lines"]
-        truth = store.bench["truth"]
-        t = st.t()
-        slip, sig = st.column("slip"), st.column("slip_sigma")
-        self.slip.setData(t, slip, connect="finite")
-        self.sigma_hi.setData(t, np.nan_to_num(slip + sig, nan=0.0))
-        self.sigma_lo.setData(t, np.nan_to_num(slip - sig, nan=0.0))
-        self.travel.setData(t, st.column("travel_m"), connect="finite")
-        self.travel_cmd.setData(t, st.column("travel_cmd_m"), connect="finite")
-        self.true_slip.setData(truth.t(), truth.column("true_slip"))
-        self.true_travel.setData(truth.t(), truth.column("true_travel_m"))
-        ta = att.t()
-        for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
-            curve.setData(ta, np.degrees(att.column(name)))
-        tl = lines.t()
-        for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
-            curve.setData(*rates_per_s(tl, lines.column(name)))
-        al = store.rover["alarm"]
-        levels = al.column("level")
-        self.alarm_marks.setData(al.t(), al.column("value"),
-                                 brush=[LEVEL_COLOURS.get(int(lv), "#888888") for lv in levels])
         latest = store.latest_t_s()
-        if math.isfinite(latest):
-            lo = latest - self.span_s if math.isfinite(self.span_s) else min(
-                (c.t()[0] for c in store.rover.values() if len(c)), default=0.0)
-            self.slip_plot.setXRange(lo, latest, padding=0.01)
+        if not math.isfinite(latest):
+            return
+        lo = latest - self.span_s if math.isfinite(self.span_s) else -math.inf
+
+        def rows(ch):
+            sl = ch.window(lo - 1.0, math.inf)
+            return ch.t()[sl], (lambda name: ch.column(name)[sl])
+
+        t, col = rows(store.rover["state"])
+        slip, sig = col("slip"), col("slip_sigma")
+        self.slip.setData(t, slip, connect="finite")
+        self.sigma_hi.blockSignals(True)          # the band is rebuilt once, when its second edge is set
+        self.sigma_hi.setData(t, np.nan_to_num(slip + sig, nan=0.0))
+        self.sigma_hi.blockSignals(False)
+        self.sigma_lo.setData(t, np.nan_to_num(slip - sig, nan=0.0))
+        self.travel.setData(t, col("travel_m"), connect="finite")
+        self.travel_cmd.setData(t, col("travel_cmd_m"), connect="finite")
+        tt, col = rows(store.bench["truth"])
+        self.true_slip.setData(tt, col("true_slip"))
+        self.true_travel.setData(tt, col("true_travel_m"))
+        ta, col = rows(store.rover["attitude"])
+        for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
+            curve.setData(ta, np.degrees(col(name)))
+        lines = store.rover["lines"]
+        sl = lines.window(lo - 2.0, math.inf)
+        for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
+            curve.setData(*rates_per_s(lines.t()[sl], lines.column(name)[sl]))
+        tm, col = rows(store.rover["alarm"])
+        self.alarm_marks.setData(tm, col("value"),
+                                 brush=[LEVEL_COLOURS.get(int(lv), "#888888") for lv in col("level")])
+        if not math.isfinite(lo):
+            lo = min((c.t()[0] for c in store.rover.values() if len(c)), default=latest)
+        self.slip_plot.setXRange(lo, latest, padding=0.01)

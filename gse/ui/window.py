@@ -39,7 +39,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
                                   stuck_threshold=thresholds[3], levels=thresholds)
         self.downlink, self.uplink = downlink, uplink
-        self.alarm_shown_at: list[float] = []
+        self.alarm_shown: list[tuple[int, int]] = []
+        """(rover alarm id, time.monotonic_ns) when each alarm event was painted on the alarms panel."""
         self.redraws = 0
         self._build(thresholds, run_args)
         self.timer = QtCore.QTimer(self)
@@ -98,8 +99,11 @@ class MainWindow(QtWidgets.QMainWindow):
         if len(self.ground.alarms.history) != self._history_seen:
             self._history_seen = len(self.ground.alarms.history)
             self.alarms.refresh()
-            if any(p.name == "alarm_event" for p in packets):
-                self.alarm_shown_at.append(time.perf_counter())
+            events = [p for p in packets if p.name == "alarm_event"]
+            if events:
+                self.alarms.table.viewport().repaint()
+                shown_ns = time.monotonic_ns()
+                self.alarm_shown += [(int(p["alarm_id"]), shown_ns) for p in events]
         if self.ground.counters.total_rejected != self._rejected_seen:
             self._rejected_seen = self.ground.counters.total_rejected
             self.link.refresh(self.ground)
@@ -152,6 +156,8 @@ class MainWindow(QtWidgets.QMainWindow):
     # --- drawing ------------------------------------------------------------------------------
     def redraw(self) -> None:
         """Advance the operator's clock and redraw every display from the models."""
+        if self.downlink is not None:
+            self.poll_downlink()            # what waits first: an alarm is never held behind a redraw
         self.ground.tick()
         self.plots.refresh(self.ground.store)
         self.plots.set_thresholds(self.ground.alarms.thresholds)

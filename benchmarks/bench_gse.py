@@ -1,0 +1,130 @@
+"""rover-gse under load: 80 packets of each rover kind per second (4x the scan-line rate) over real UDP
+into the real window (offscreen), from a sender in another process. Reports whether the tool kept up
+(every packet decoded, the lag between the newest packet sent and the newest shown), its redraw rate,
+its CPU use, and the time from the onboard sending an alarm event to the alarm painted on the alarms
+panel (median, p99; target p99 < 100 ms). Prints JSON.
+
+Run: .venv/bin/python benchmarks/bench_gse.py [--duration 20] [--rate 80]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROVER_KINDS = ("estimator_state", "alarm_event", "attitude", "scan_lines", "reconstruction_tile", "scan_profile",
+               "device_health", "command_reply")
+
+
+def sender(port: int, duration_s: float, rate_hz: float, out: Path) -> None:
+    """Send rate_hz packets of each rover kind per second for duration_s; onboard t = monotonic time."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.gse.packets import pkt
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent_alarms: dict[int, int] = {}
+    start = time.monotonic()
+    n = int(duration_s * rate_hz)
+    heights = (50 * np.sin(np.arange(256) / 7.0)).astype(int).tolist()
+    for i in range(n):
+        due = start + i / rate_hz
+        while (wait := due - time.monotonic()) > 0:
+            time.sleep(wait)
+        t = time.monotonic()
+        level = 1 if i % 2 == 0 else 0
+        packets = {
+            "estimator_state": pkt("estimator_state", t, seq=i % 16384, line_index=i, slip=0.2 + 0.1 * level,
+                                   alarm_level=level),
+            "alarm_event": pkt("alarm_event", t, seq=i % 16384, alarm_id=i % 65535, level=level,
+                               previous_level=1 - level, value=0.31 if level else 0.2,
+                               threshold=0.3 if level else 0.25),
+            "attitude": pkt("attitude", t, x_m=0.0, y_m=0.001 * i),
+            "scan_lines": pkt("scan_lines", t, received=i, accepted=i, processed=i),
+            "reconstruction_tile": pkt("reconstruction_tile", t, tile_ix=i % 8, tile_iy=(i // 8) % 8,
+                                       heights_mm=heights),
+            "scan_profile": pkt("scan_profile", t, n_points=96, x_mm=list(range(96)), y_mm=[1000] * 96,
+                                z_mm=[0] * 96),
+            "device_health": pkt("device_health", t, packets_sent=8 * i),
+            "command_reply": pkt("command_reply", t, cmd_seq=i),
+        }
+        for kind in ROVER_KINDS:
+            if kind == "alarm_event" and level == 1:
+                sent_alarms[i % 65535] = time.monotonic_ns()
+            sock.sendto(packets[kind], ("127.0.0.1", port))
+    sock.close()
+    out.write_text(json.dumps({"sent_per_kind": n, "alarms": sent_alarms}))
+
+
+def run_gse(duration_s: float, rate_hz: float) -> dict:
+    """The window on a free loopback port, fed by a sender process; the measurements."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from PySide6 import QtCore, QtWidgets
+
+    from gse.link.downlink import Downlink
+    from gse.ui.window import MainWindow
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    downlink = Downlink("127.0.0.1:0")
+    window = MainWindow(downlink=downlink, stale_after_s=5.0)
+    window.resize(1400, 900)
+    window.show()
+    lags: list[float] = []
+    window.timer.timeout.connect(lambda: lags.append(time.monotonic() - window.ground.store.latest_t_s()))
+    out = Path(tempfile.mkdtemp()) / "sent.json"
+    proc = subprocess.Popen([sys.executable, __file__, "--sender", str(downlink.address[1]), str(duration_s),
+                             str(rate_hz), str(out)])
+    cpu0, wall0, redraws0 = time.process_time(), time.monotonic(), window.redraws
+    while proc.poll() is None:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 50)
+    drain_end = time.monotonic() + 1.0
+    while time.monotonic() < drain_end:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 50)
+    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0 - 1.0
+    sent = json.loads(out.read_text())
+    received = dict(window.ground.counters.received)
+    shown = {aid: ns for aid, ns in window.alarm_shown}
+    lat_ms = np.array([(shown[int(a)] - ns) / 1e6 for a, ns in sent["alarms"].items() if int(a) in shown])
+    window.close()
+    steady = np.asarray([x for x in lags[len(lags) // 10:] if np.isfinite(x)])
+    return {
+        "duration_s": duration_s, "rate_per_kind_hz": rate_hz, "kinds": len(ROVER_KINDS),
+        "packets_per_s": rate_hz * len(ROVER_KINDS),
+        "sent_per_kind": sent["sent_per_kind"], "received_per_kind": received,
+        "lost": int(sent["sent_per_kind"] * len(ROVER_KINDS) - sum(received.values())),
+        "rejected": window.ground.counters.total_rejected,
+        "lag_ms": {"median": float(np.median(steady) * 1e3), "p99": float(np.percentile(steady, 99) * 1e3),
+                   "max": float(steady.max() * 1e3)},
+        "redraw_hz": (window.redraws - redraws0) / wall, "redraw_target_hz": 10.0,
+        "cpu_percent_of_one_core": 100.0 * cpu / wall,
+        "alarm_to_screen_ms": {"n": int(lat_ms.size), "median": float(np.median(lat_ms)),
+                               "p99": float(np.percentile(lat_ms, 99)), "max": float(lat_ms.max()),
+                               "target_p99": 100.0, "met": bool(np.percentile(lat_ms, 99) < 100.0)},
+    }
+
+
+def main() -> None:
+    """Parse the command line; run the sender (internal) or the benchmark."""
+    if len(sys.argv) > 1 and sys.argv[1] == "--sender":
+        port, duration, rate, out = sys.argv[2:6]
+        sender(int(port), float(duration), float(rate), Path(out))
+        return
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--duration", type=float, default=20.0)
+    p.add_argument("--rate", type=float, default=80.0, help="packets per second of each kind")
+    args = p.parse_args()
+    result = run_gse(args.duration, args.rate)
+    result["keeps_up"] = bool(result["lost"] == 0 and result["lag_ms"]["p99"] < 500.0)
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
