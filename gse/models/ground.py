@@ -31,7 +31,8 @@ from gse.models.terrain import TerrainModel
 from gse.models.trend import LevelClock
 
 ROVER_CHANNELS = {
-    "state": ("travel_m", "travel_sigma_m", "travel_cmd_m", "slip", "slip_sigma", "slip_raw", "alarm_level"),
+    "state": ("travel_m", "travel_sigma_m", "travel_cmd_m", "slip", "slip_sigma", "slip_raw", "alarm_level",
+              "filter_travel_m", "travel_sum_m", "travel_cmd_sum_m"),
     "attitude": ("roll_rad", "pitch_rad", "tilt_rad", "x_m", "y_m", "z_m"),
     "lines": ("received", "accepted", "processed", "rejected", "lost"),
     "alarm": ("level", "value", "threshold", "sigma"),
@@ -86,6 +87,7 @@ class GroundModel:
         self.health: dict[str, Any] = {}
         self.last_reject_reason = ""
         self.listeners: list[Callable[[Packet], None]] = []
+        self._sums = (-1, 0.0, 0.0)
 
     def ingest(self, datagram: bytes) -> list[Packet]:
         """Decode one datagram (one or more packets back to back) and apply what decodes."""
@@ -121,7 +123,15 @@ class GroundModel:
     # --- the rover's kinds --------------------------------------------------------------------
     def _on_estimator_state(self, p: Packet) -> None:
         v = p.values
-        self.store.append("state", p.t_s, **{k: float(v[k]) for k in ROVER_CHANNELS["state"]})
+        last_index, est, cmd = self._sums
+        if v["line_index"] <= last_index:         # a new run (or the rover restarted): sums from zero
+            est = cmd = 0.0
+        d = float(v["travel_m"])
+        est += d if v["travel_valid"] and math.isfinite(d) else 0.0
+        cmd += float(v["travel_cmd_m"]) if math.isfinite(v["travel_cmd_m"]) else 0.0
+        self._sums = (v["line_index"], est, cmd)
+        self.store.append("state", p.t_s, **{k: float(v[k]) for k in ROVER_CHANNELS["state"][:8]},
+                          travel_sum_m=est, travel_cmd_sum_m=cmd)
         self.level.update(p.t_s, int(v["alarm_level"]))
         self.alarms.on_level(p.t_s, int(v["alarm_level"]), float(v["slip"]), self.now())
 

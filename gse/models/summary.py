@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from estimator.protocols.telemetry import LEVELS
 from gse.models.ground import GroundModel
 
 
@@ -26,11 +27,17 @@ def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) 
         verdict = {**live.verdict, "criteria_judged": [
             {"index": i, **c} for i, c in sorted(live.criteria.items())]}
     state = ground.store.rover["state"]
+    ch = ground.store.rover["alarm"]
+    columns = zip(ch.t(), *(ch.column(n) for n in ("level", "value", "threshold", "sigma")), strict=True)
+    changes = [{"t_s": float(t), "level": int(lv), "name": LEVELS.get(int(lv), str(int(lv))),
+                "value": float(v), "threshold": float(thr), "sigma": float(sg)}
+               for t, lv, v, thr, sg in columns]
     summary = {
         "recording": recording or {},
         "damaged": bool((recording or {}).get("damaged", False)),
         "packets": ground.counters.to_dict(),
         "alarms": ground.alarms.raised_summary(),
+        "level_changes": changes,
         "alarms_shown": [{"level": a.level, "name": a.name, "state": a.state.value, "value": a.value,
                           "threshold": a.threshold, "since_t_s": a.since_t_s} for a in ground.alarms.shown()],
         "stuck_risk": {"level": ground.level.level, "name": ground.level_name(),

@@ -39,6 +39,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
                                   stuck_threshold=thresholds[3], levels=thresholds)
         self.downlink, self.uplink = downlink, uplink
+        if downlink is not None and "--telemetry-to" not in run_args:
+            host, port = downlink.address[:2]
+            run_args = ("--telemetry-to", f"{host}:{port}", *run_args)   # a run's telemetry comes here live
         self.alarm_shown: list[tuple[int, int]] = []
         """(rover alarm id, time.monotonic_ns) when each alarm event was painted on the alarms panel."""
         self.redraws = 0

@@ -29,7 +29,8 @@ def synthetic_drive(duration_s: float = 12.0, rate_hz: float = 20.0, seed: int =
                 level, alarm_id = lvl, alarm_id + 1
         travel = 0.02 * (t - 100.0) * (1 - true_slip / 2)
         out.append((t, TELEMETRY, pkt("estimator_state", t, seq=i % 16384, line_index=i, slip=slip,
-                                      slip_sigma=0.01, travel_m=travel, travel_cmd_m=0.02 * (t - 100.0),
+                                      slip_sigma=0.01, travel_m=0.001 * (1 - true_slip), travel_cmd_m=0.001,
+                                      filter_travel_m=travel,
                                       alarm_level=level)))
         out.append((t, TELEMETRY, pkt("attitude", t, pitch_rad=math.radians(2 * math.sin(t)),
                                       tilt_rad=math.radians(40), x_m=0.0, y_m=travel)))

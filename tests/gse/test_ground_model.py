@@ -95,3 +95,14 @@ def test_tiles_profile_replies_and_scenario(ground):
     ground.ingest(pkt("scenario_verdict", 3.0, passed=0, criteria=1, failed=1))
     assert ground.scenario.state == "done" and ground.scenario.verdict["passed"] is False
     assert ground.scenario.criteria[0]["measured"] == pytest.approx(1.4)
+
+
+def test_travel_sums_the_per_line_increments_and_restarts_with_a_new_run(ground):
+    for i in range(10):
+        ground.ingest(pkt("estimator_state", 1.0 + i / 20, line_index=i, travel_m=0.002, travel_cmd_m=0.003,
+                          travel_valid=int(i != 4)))
+    st = ground.store.rover["state"]
+    assert st.column("travel_sum_m")[-1] == pytest.approx(0.018)
+    assert st.column("travel_cmd_sum_m")[-1] == pytest.approx(0.030)
+    ground.ingest(pkt("estimator_state", 9.0, line_index=0, travel_m=0.002, travel_cmd_m=0.003))
+    assert st.column("travel_cmd_sum_m")[-1] == pytest.approx(0.003)
