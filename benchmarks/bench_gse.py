@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROVER_KINDS = ("estimator_state", "alarm_event", "attitude", "scan_lines", "reconstruction_tile", "scan_profile",
-               "device_health", "command_reply")
+ROVER_KINDS = ("estimator_state", "alarm_event", "attitude", "scan_lines", "reconstruction_tile",
+               "scan_profile", "device_health", "command_reply")
 
 
 def sender(port: int, duration_s: float, rate_hz: float, out: Path) -> None:

@@ -30,20 +30,20 @@ def onboard_alarms(run_dir: Path) -> tuple[list[dict], dict]:
     it before it wrote its results) the lines it logged as each change happened, to their precision."""
     summary = run_dir / "onboard" / "summary.json"
     if summary.exists():
-        return json.loads(summary.read_text())["slip"]["alarms"], {"t": 1e-6, "v": F32, "thr": F32}
+        exact = {"t": 1e-6, "v": F32, "thr": F32, "rel": True}
+        return json.loads(summary.read_text())["slip"]["alarms"], exact
     text = (run_dir / "onboard" / "onboard.log").read_text()
     rows = [{"level": m[1], "t_s": float(m[2]), "value": float(m[3]), "threshold": float(m[4]),
              "sigma": float(m[5])} for m in LOGGED.finditer(text)]
-    return rows, {"t": 6e-4, "v": 6e-4, "thr": 6e-3}
+    return rows, {"t": 6e-4, "v": 6e-4, "thr": 6e-3, "rel": False}
 
 
 def same_changes(onboard: list[dict], shown: list[dict], tol: dict) -> None:
     assert [a["level"] for a in onboard] == [a["name"] for a in shown]
     for o, s in zip(onboard, shown, strict=True):
         assert s["t_s"] == pytest.approx(o["t_s"], abs=tol["t"])
-        rel = tol["v"] if tol["v"] < 1e-3 else None
         for key, t in (("value", tol["v"]), ("sigma", tol["v"]), ("threshold", tol["thr"])):
-            expected = pytest.approx(o[key], rel=t) if rel else pytest.approx(o[key], abs=t)
+            expected = pytest.approx(o[key], rel=t) if tol["rel"] else pytest.approx(o[key], abs=t)
             assert s[key] == expected, key
 
 
