@@ -112,7 +112,7 @@ def _headless(app, window, player, args: argparse.Namespace) -> int:
             "messages": len(rec.messages), "packets_played": len(player.data), "commands": player.commands}
     if args.screenshot is not None:
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-        if not window.grab().save(str(args.screenshot), "PNG"):
+        if not window.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG
             raise ConfigError(f"--screenshot {args.screenshot}: the PNG could not be written")
     if args.summary_json is not None:
         args.summary_json.parent.mkdir(parents=True, exist_ok=True)

@@ -1,14 +1,24 @@
-"""The downlink socket: UDP datagrams of telemetry, bound to loopback unless configured otherwise."""
+"""The downlink socket: UDP datagrams of telemetry, bound to loopback unless configured otherwise.
+
+A reader thread drains the socket into a queue as datagrams arrive, so the kernel's receive buffer
+does not overflow while the window is busy drawing; it wakes the window through a pipe (``fileno``)
+that a Qt socket notifier watches.
+"""
 
 from __future__ import annotations
 
+import collections
+import os
 import socket
+import threading
 
 from estimator.errors import ConfigError, PortError
 
 DEFAULT_LISTEN = "127.0.0.1:10950"
 """Where the tool listens by default (the onboard program's default ``send_to``)."""
 MAX_DATAGRAM = 65535
+MAX_QUEUED = 200_000
+"""Datagrams held for the window at most; beyond that the oldest are dropped and counted."""
 
 
 def parse_endpoint(text: str, what: str) -> tuple[str, int]:
@@ -20,7 +30,7 @@ def parse_endpoint(text: str, what: str) -> tuple[str, int]:
 
 
 class Downlink:
-    """A non-blocking UDP socket; ``receive`` returns every datagram waiting (never blocks)."""
+    """A UDP socket read by its own thread; ``receive`` returns every datagram waiting (never blocks)."""
 
     def __init__(self, listen: str = DEFAULT_LISTEN) -> None:
         host, port = parse_endpoint(listen, "downlink address")
@@ -31,26 +41,58 @@ class Downlink:
         except OSError as exc:
             self.sock.close()
             raise PortError(f"downlink {listen}: cannot bind ({exc.strerror or exc})") from exc
-        self.sock.setblocking(False)
+        self.sock.settimeout(0.2)
         self.address = self.sock.getsockname()
+        self._queue: collections.deque[bytes] = collections.deque(maxlen=MAX_QUEUED)
+        self.overflowed = 0
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, name="gse-downlink", daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.sock.recv(MAX_DATAGRAM)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if len(self._queue) == self._queue.maxlen:
+                self.overflowed += 1
+            was_empty = not self._queue
+            self._queue.append(data)
+            if was_empty:
+                try:
+                    os.write(self._wake_w, b"!")
+                except OSError:
+                    return
 
     def fileno(self) -> int:
-        """The socket's descriptor (for a Qt socket notifier)."""
-        return self.sock.fileno()
+        """A descriptor that becomes readable when datagrams wait (for a Qt socket notifier)."""
+        return self._wake_r
 
     def receive(self, limit: int = 10_000) -> list[bytes]:
         """The datagrams waiting now (at most ``limit``)."""
+        try:
+            while os.read(self._wake_r, 4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
         out = []
-        while len(out) < limit:
-            try:
-                data, _ = self.sock.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                break
-            out.append(data)
+        while self._queue and len(out) < limit:
+            out.append(self._queue.popleft())
+        if self._queue:                          # more than the limit: wake the window again
+            os.write(self._wake_w, b"!")
         return out
 
     def close(self) -> None:
-        """Close the socket."""
+        """Stop the thread and close the socket and the pipe (idempotent)."""
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._thread.join()
         self.sock.close()
+        for fd in (self._wake_r, self._wake_w):
+            os.close(fd)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
+SEQ_MODULO = 1 << 14
+"""CCSDS sequence counts wrap at 16384."""
 UNREADABLE = "unreadable"
 """The kind of a rejected packet whose header could not be read."""
 
@@ -18,11 +20,21 @@ class PacketCounters:
     reasons: Counter = field(default_factory=Counter)
     last_error: str = ""
     bytes_received: int = 0
+    missing: Counter = field(default_factory=Counter)
+    """Packets never received, by kind: gaps in each apid's 14-bit sequence count."""
+    _last_seq: dict = field(default_factory=dict)
 
-    def ok(self, kind: str, n_bytes: int = 0) -> None:
-        """One packet of ``kind`` decoded."""
+    def ok(self, kind: str, n_bytes: int = 0, seq_count: int | None = None) -> None:
+        """One packet of ``kind`` decoded (its sequence count shows the packets lost before it)."""
         self.received[kind] += 1
         self.bytes_received += n_bytes
+        if seq_count is not None:
+            last = self._last_seq.get(kind)
+            if last is not None and seq_count != (last + 1) % SEQ_MODULO:
+                gap = (seq_count - last - 1) % SEQ_MODULO
+                if gap < SEQ_MODULO // 2:       # a big step back is a restarted sender, not a loss
+                    self.missing[kind] += gap
+            self._last_seq[kind] = seq_count
 
     def bad(self, kind: str, reason: str, message: str, n_bytes: int = 0) -> None:
         """One packet (or the damaged rest of a datagram) refused, with the codec's reason and text."""
@@ -46,4 +58,5 @@ class PacketCounters:
         return {"received": dict(sorted(self.received.items())),
                 "rejected": dict(sorted(self.rejected.items())),
                 "rejected_reasons": dict(sorted(self.reasons.items())), "received_total": self.total_received,
-                "rejected_total": self.total_rejected, "last_error": self.last_error}
+                "rejected_total": self.total_rejected, "last_error": self.last_error,
+                "missing_by_sequence": dict(sorted(self.missing.items()))}

@@ -101,7 +101,7 @@ class GroundModel:
                 self.counters.bad(_kind_of(raw[pos:]), exc.reason, str(exc), len(raw) - pos)
                 break
             pos += len(chunk)
-            self.counters.ok(packet.name, len(chunk))
+            self.counters.ok(packet.name, len(chunk), packet.seq_count)
             self.apply(packet)
             out.append(packet)
         return out

@@ -106,3 +106,11 @@ def test_travel_sums_the_per_line_increments_and_restarts_with_a_new_run(ground)
     assert st.column("travel_cmd_sum_m")[-1] == pytest.approx(0.030)
     ground.ingest(pkt("estimator_state", 9.0, line_index=0, travel_m=0.002, travel_cmd_m=0.003))
     assert st.column("travel_cmd_sum_m")[-1] == pytest.approx(0.003)
+
+
+def test_packets_lost_on_the_link_are_counted_from_the_sequence_counts(ground):
+    for seq in (16380, 16381, 16383, 1, 2, 5):       # wraps at 16384: 16382, 0, 3 and 4 are missing
+        ground.ingest(pkt("attitude", 1.0, seq=seq))
+    assert ground.counters.missing["attitude"] == 4
+    ground.ingest(pkt("scan_lines", 1.0, seq=9) + pkt("scan_lines", 1.0, seq=3))   # restarted sender
+    assert ground.counters.missing["scan_lines"] == 0
