@@ -54,7 +54,7 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     panel = window.scenarios
     panel.out_root = tmp_path
     try:
-        run_dir = panel.run_selected("slip_ramp", extra=("--speed", "2"))
+        run_dir = panel.run_selected("slip_ramp", extra=("--speed", "4"))
         qtbot.waitUntil(lambda: "exited with" in panel.log.toPlainText(), timeout=280_000)
         window.redraw()
         onboard, tol = onboard_alarms(run_dir)
