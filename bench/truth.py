@@ -1,7 +1,13 @@
-"""Ground-truth log of the bench: named channels of time-stamped records."""
+"""Ground-truth log of the bench: named channels of time-stamped records.
+
+Memory stays flat however long the world runs: a log can spill each channel to disk in chunks
+(``spill_to``: a HIL run keeps its whole truth, in its run folder) or keep only the newest records
+(``bound``: the ``devices`` command, where nobody judges the run). Reading a channel joins the chunks.
+"""
 
 from __future__ import annotations
 
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -10,22 +16,53 @@ import pandas as pd
 from estimator.errors import ConfigError
 
 
+def _stack(vals: list | deque) -> np.ndarray:
+    vals = list(vals)
+    return np.asarray(vals) if not vals or np.ndim(vals[0]) == 0 else np.stack(vals)
+
+
 class TruthLog:
     """Named channels; each record is a time and named scalar or array values."""
 
     def __init__(self) -> None:
-        self._channels: dict[str, dict[str, list]] = {}
+        self._channels: dict[str, dict[str, list | deque]] = {}
+        self._chunks: dict[str, list[Path]] = {}
+        self._spill_dir: Path | None = None
+        self._chunk_records = 0
+        self._max_records: int | None = None
 
     @property
     def names(self) -> list[str]:
         """Names of the channels recorded so far."""
         return list(self._channels)
 
+    def spill_to(self, folder: str | Path, chunk_records: int = 200) -> None:
+        """From now on write each channel to ``folder`` every ``chunk_records`` records (flat memory)."""
+        if not isinstance(chunk_records, int) or chunk_records < 1:
+            raise ConfigError(f"TruthLog.spill_to chunk_records={chunk_records!r}: an int >= 1")
+        self._spill_dir = Path(folder)
+        self._spill_dir.mkdir(parents=True, exist_ok=True)
+        self._chunk_records = chunk_records
+
+    def bound(self, max_records: int) -> None:
+        """Keep only the newest ``max_records`` records of each channel (older ones are forgotten)."""
+        if not isinstance(max_records, int) or max_records < 1:
+            raise ConfigError(f"TruthLog.bound max_records={max_records!r}: an int >= 1")
+        self._max_records = max_records
+        for name, store in self._channels.items():
+            self._channels[name] = {k: deque(v, maxlen=max_records) for k, v in store.items()}
+
+    def _new_store(self, values: dict) -> dict[str, list | deque]:
+        keys = ["t", *values]
+        if self._max_records is not None:
+            return {k: deque(maxlen=self._max_records) for k in keys}
+        return {k: [] for k in keys}
+
     def record(self, channel: str, t_s: float, **values: object) -> None:
         """Append one record (time and values) to ``channel``; the value names must not change."""
         store = self._channels.get(channel)
         if store is None:
-            store = {"t": [], **{k: [] for k in values}}
+            store = self._new_store(values)
             self._channels[channel] = store
         elif set(values) != set(store) - {"t"}:
             raise ConfigError(
@@ -35,14 +72,31 @@ class TruthLog:
         store["t"].append(float(t_s))
         for key, value in values.items():
             store[key].append(np.array(value, copy=True) if np.ndim(value) else value)
+        if self._spill_dir is not None and len(store["t"]) >= self._chunk_records:
+            self._spill(channel, store)
+
+    def _spill(self, channel: str, store: dict[str, list | deque]) -> None:
+        chunks = self._chunks.setdefault(channel, [])
+        path = self._spill_dir / f"{channel}.{len(chunks):06d}.npz"
+        np.savez(path, **{key: _stack(vals) for key, vals in store.items()})
+        chunks.append(path)
+        for vals in store.values():
+            vals.clear()
 
     def channel(self, name: str) -> dict[str, np.ndarray]:
-        """Stacked arrays of a channel: ``t`` and one array per value name."""
+        """Stacked arrays of a channel: ``t`` and one array per value name (spilled chunks included)."""
         store = self._channels.get(name)
         if store is None:
             raise ConfigError(f"TruthLog: unknown channel {name!r}; recorded: {self.names}")
-        return {key: np.asarray(vals) if not vals or np.ndim(vals[0]) == 0 else np.stack(vals)
-                for key, vals in store.items()}
+        parts: dict[str, list[np.ndarray]] = {key: [] for key in store}
+        for path in self._chunks.get(name, []):
+            with np.load(path) as data:
+                for key in store:
+                    parts[key].append(data[key])
+        for key, vals in store.items():
+            if vals or not parts[key]:
+                parts[key].append(_stack(vals))
+        return {key: np.concatenate(p) if len(p) > 1 else p[0] for key, p in parts.items()}
 
     def __len__(self) -> int:
         return len(self._channels)

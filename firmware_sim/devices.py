@@ -1,4 +1,8 @@
-"""DeviceSet: every emulator of a run on its ports, ticked by the bench's clock."""
+"""DeviceSet: every emulator of a run on its ports, ticked by the bench's clock.
+
+Ports: the LRF on TCP and a pty, the SLCAN adapter (AMU and motor drivers on its CAN bus) on a pty,
+and the AMU's serial text output on a pty of its own.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from estimator.errors import ConfigError
+from firmware_sim.amu_text import TEXT_BAUD, AmuTextDevice
 from firmware_sim.backends import AmuBackend, LrfBackend, TiltBackend, WheelBackend
 from firmware_sim.can.amu import AmuDevice
 from firmware_sim.can.bus import CanBus
@@ -26,6 +31,9 @@ class DeviceSetConfig:
     lrf_pty: bool = True
     lrf_line: SerialLineConfig = field(default_factory=SerialLineConfig)
     can_line: SerialLineConfig = field(default_factory=SerialLineConfig)
+    amu_pty: bool = True
+    """Also serve the AMU's serial text output on a pty of its own (endpoint ``amu_pty``)."""
+    amu_line: SerialLineConfig = field(default_factory=lambda: SerialLineConfig(baud=TEXT_BAUD))
     scip: ScipSensorConfig = field(default_factory=ScipSensorConfig)
     scip_faults: ScipFaults = field(default_factory=ScipFaults)
     amu_faults: CanFaults = field(default_factory=CanFaults)
@@ -62,13 +70,14 @@ class DeviceSet:
         self.motors = attach_motors(self.bus, backends.tilt, backends.wheels)
         self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
         self.motors.follow(self.amu)
+        self.amu_text = AmuTextDevice(backends.amu, self.config.amu_faults)
         self._ports: list = []
         self.endpoints: dict[str, str] = {}
         self.tap = None
         """Optional ports.Tap given to every port at start (the run recorder's raw channels)."""
 
     def start(self) -> dict[str, str]:
-        """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty)."""
+        """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty, amu_pty)."""
         try:
             tcp = TcpServer(self.lrf.tcp_factory(), self.config.host, self.config.lrf_tcp_port, "lrf").start()
             self._ports.append(tcp)
@@ -80,6 +89,11 @@ class DeviceSet:
             can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line)).start()
             self._ports.append(can)
             self.endpoints["can_pty"] = can.path
+            if self.config.amu_pty:
+                line = SerialLine(self.config.amu_line)
+                amu = PtyPort(self.run_dir, "amu", self.amu_text.connect, line).start()
+                self._ports.append(amu)
+                self.endpoints["amu_pty"] = amu.path
         except Exception:
             self.stop()
             raise
@@ -92,6 +106,7 @@ class DeviceSet:
         """Advance every device and paced line to simulated time now_s."""
         self.lrf.tick(now_s)
         self.bus.tick(now_s)
+        self.amu_text.tick(now_s)
         for port in self._ports:
             if isinstance(port, PtyPort):
                 port.tick(now_s)

@@ -1,4 +1,4 @@
-"""Virtual ports for the emulators: pty pairs with stable symlinks, and a one-client TCP server."""
+"""Virtual ports for the emulators: pty pairs with stable symlinks, and a TCP server of several clients."""
 
 from __future__ import annotations
 
@@ -231,21 +231,51 @@ class PtyPort:
         self._master = self._slave = -1
 
 
+MAX_TCP_CLIENTS = 4
+"""Connections one TCP endpoint serves at once; a further one is closed at once (see TcpServer)."""
+
+
+class _Client:
+    """One TCP connection: its socket, its own bounded outbox and its own device session."""
+
+    def __init__(self, sock: socket.socket, connect: SessionFactory, wake: Callable[[], None]) -> None:
+        self.sock = sock
+        self.outbox = _Outbox(wake)
+        self.session = connect(self.outbox.put)
+
+    def close(self) -> None:
+        self.session.close()
+        with contextlib.suppress(OSError):
+            self.sock.close()
+
+
 class TcpServer:
-    """A TCP endpoint on the loopback serving one client at a time (the next after the old one leaves)."""
+    """A TCP endpoint on the loopback serving up to ``max_clients`` connections at once, independently.
+
+    The rule followed (Hokuyo's Ethernet sensors; the UXM-30LX-EW manual is not public here): the
+    measuring unit is one (laser, motor and timestamp counter are shared, so a QT from one client
+    darkens the laser for all), while each connection has its own command stream, its own replies
+    and its own MD/GD requests. One thread serves every connection without blocking: a client that
+    stays idle, or streams without reading, only fills its own bounded outbox (oldest bytes dropped,
+    as a full send buffer would) and never holds up another. A connection beyond ``max_clients`` is
+    accepted and closed at once, so the client sees a clean refusal instead of a silent hang.
+    """
 
     def __init__(self, connect: SessionFactory, host: str = "127.0.0.1", port: int = 10940,
-                 name: str = "tcp") -> None:
+                 name: str = "tcp", max_clients: int = MAX_TCP_CLIENTS) -> None:
         self.host = host
         self._port = port
         self.name = name
         self._connect = connect
+        self.max_clients = max_clients
         self._waker = _Waker()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lsock: socket.socket | None = None
+        self._clients: dict[int, _Client] = {}
         self.clients_served = 0
         self.tap: Tap | None = None
+        self.clients_refused = 0
 
     @property
     def port(self) -> int:
@@ -263,7 +293,7 @@ class TcpServer:
         try:
             lsock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             lsock.bind((self.host, self._port))
-            lsock.listen(1)
+            lsock.listen(8)
             lsock.setblocking(False)
         except OSError as exc:
             lsock.close()
@@ -275,70 +305,73 @@ class TcpServer:
 
     def _run(self) -> None:
         assert self._lsock is not None
-        while not self._stop.is_set():
-            client = self._accept()
-            if client is not None:
-                self.clients_served += 1
-                self._serve(client)
-
-    def _accept(self) -> socket.socket | None:
-        with selectors.DefaultSelector() as sel:
-            sel.register(self._waker.r, selectors.EVENT_READ)
-            sel.register(self._lsock, selectors.EVENT_READ)
-            for key, _ in sel.select(POLL_S):
-                if key.fd == self._waker.r:
-                    self._waker.drain()
-                else:
-                    with contextlib.suppress(BlockingIOError):
-                        client, _ = self._lsock.accept()
-                        client.setblocking(False)
-                        client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                        return client
-        return None
-
-    def _serve(self, client: socket.socket) -> None:
-        outbox = _Outbox(self._waker.wake)
-        session = self._connect(outbox.put)
         sel = selectors.DefaultSelector()
         sel.register(self._waker.r, selectors.EVENT_READ)
-        sel.register(client, selectors.EVENT_READ)
+        sel.register(self._lsock, selectors.EVENT_READ)
         try:
-            while not self._stop.is_set() and self._serve_once(sel, client, outbox, session):
-                pass
+            while not self._stop.is_set():
+                for client in list(self._clients.values()):
+                    want = selectors.EVENT_READ | (selectors.EVENT_WRITE if client.outbox.pending() else 0)
+                    sel.modify(client.sock, want, client)
+                for key, mask in sel.select(POLL_S):
+                    if key.fd == self._waker.r:
+                        self._waker.drain()
+                    elif key.fileobj is self._lsock:
+                        self._accept(sel)
+                    elif not self._service(key.data, mask):
+                        self._drop(sel, key.data)
         finally:
+            for client in list(self._clients.values()):
+                self._drop(sel, client)
             sel.close()
-            session.close()
-            client.close()
 
-    def _serve_once(self, sel: selectors.BaseSelector, client: socket.socket, outbox: _Outbox,
-                    session: Session) -> bool:
-        events = selectors.EVENT_READ | (selectors.EVENT_WRITE if outbox.pending() else 0)
-        sel.modify(client, events)
-        for key, mask in sel.select(POLL_S):
-            if key.fd == self._waker.r:
-                self._waker.drain()
-                continue
-            if mask & selectors.EVENT_READ:
-                try:
-                    data = client.recv(READ_CHUNK)
-                except BlockingIOError:
-                    data = None
-                except OSError:
-                    return False
-                if data == b"":
-                    return False
-                if data:
-                    _tap(self.tap, self.name, "to_device", data)
-                    _safe_feed(session, data, self.name)
-            if mask & selectors.EVENT_WRITE:
-                try:
-                    _tap(self.tap, self.name, "from_device", outbox.send_with(client.send))
-                except OSError:
-                    return False
+    def _accept(self, sel: selectors.BaseSelector) -> None:
+        assert self._lsock is not None
+        try:
+            sock, _ = self._lsock.accept()
+        except (BlockingIOError, InterruptedError):
+            return
+        if len(self._clients) >= self.max_clients:
+            self.clients_refused += 1
+            log.warning("%s: connection refused, %d clients already", self.name, len(self._clients))
+            sock.close()
+            return
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        client = _Client(sock, self._connect, self._waker.wake)
+        self._clients[sock.fileno()] = client
+        sel.register(sock, selectors.EVENT_READ, client)
+        self.clients_served += 1
+
+    def _service(self, client: _Client, mask: int) -> bool:
+        """Read and write what the connection allows now; False when it has gone."""
+        if mask & selectors.EVENT_READ:
+            try:
+                data = client.sock.recv(READ_CHUNK)
+            except (BlockingIOError, InterruptedError):
+                data = None
+            except OSError:
+                return False
+            if data == b"":
+                return False
+            if data:
+                _tap(self.tap, self.name, "to_device", data)
+                _safe_feed(client.session, data, self.name)
+        if mask & selectors.EVENT_WRITE:
+            try:
+                _tap(self.tap, self.name, "from_device", client.outbox.send_with(client.sock.send))
+            except OSError:
+                return False
         return True
 
+    def _drop(self, sel: selectors.BaseSelector, client: _Client) -> None:
+        with contextlib.suppress(KeyError, ValueError, OSError):
+            sel.unregister(client.sock)
+        self._clients = {fd: c for fd, c in self._clients.items() if c is not client}
+        client.close()
+
     def stop(self) -> None:
-        """Stop serving, close the client and the listening socket."""
+        """Stop serving, close the clients and the listening socket."""
         _halt_thread(self)
         if self._lsock is not None:
             self._lsock.close()

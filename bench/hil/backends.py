@@ -13,14 +13,17 @@ arrive on the ports' threads.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 
 from bench.rotations import euler_from_matrix
 from bench.rover.dims import WHEEL_NAMES
+from bench.rover.drive import SlipProfile
 from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.attitude import AttitudeErrorModel, AttitudeErrorModelConfig
 from estimator.protocols.samples import AttitudeSample, ScanLine
@@ -34,16 +37,18 @@ class BenchLrf:
         self.lock = lock
         self._lines: deque[ScanLine] = deque(maxlen=history)
 
-    def take(self, samples: list) -> list:
-        """Keep the ScanLines of a drained outbox; return the other samples."""
-        rest = []
-        for s in samples:
-            if isinstance(s, ScanLine):
-                with self.lock:
-                    self._lines.append(s)
-            else:
-                rest.append(s)
-        return rest
+    def take(self, samples: list) -> int:
+        """Keep the ScanLines of a drained outbox; returns how many there were."""
+        lines = [s for s in samples if isinstance(s, ScanLine)]
+        if lines:
+            with self.lock:
+                self._lines.extend(lines)
+        return len(lines)
+
+    def newest(self, n: int) -> list[ScanLine]:
+        """The n newest lines, oldest first."""
+        with self.lock:
+            return list(self._lines)[-n:] if n > 0 else []
 
     def now_s(self) -> float:
         """Simulated time."""
@@ -119,11 +124,15 @@ class BenchTilt:
 class BenchWheels:
     """WheelBackend: commanded rim speeds drive the world's rover; encoders from the world."""
 
-    def __init__(self, world: object, lock: threading.RLock) -> None:
+    def __init__(self, world: object, lock: threading.RLock,
+                 on_drive: Callable[[float], None] | None = None) -> None:
         self.world = world
         self.lock = lock
         self.fitted = tuple(name in world.config.build.wheels for name in WHEEL_NAMES)
         self._speed = [0.0] * len(WHEEL_NAMES)
+        self._on_drive = on_drive
+        self.drive_start_s: float | None = None
+        """Simulated time of the first command that set the rover moving (None: it has stood so far)."""
 
     def set_speed(self, wheel: int, m_s: float) -> None:
         """Commanded rim speed of one wheel; the drive follows the mean of the fitted wheels."""
@@ -131,9 +140,39 @@ class BenchWheels:
             self._speed[wheel] = float(m_s)
             speeds = [v for v, fitted in zip(self._speed, self.fitted, strict=True) if fitted]
             self.world.drive.speed_m_s = min(max(sum(speeds) / len(speeds), 0.0), 0.2)
+            if self.drive_start_s is None and self.world.drive.speed_m_s > 0:
+                self.drive_start_s = self.world.clock.t_s
+                if self._on_drive is not None:
+                    self._on_drive(self.drive_start_s)
 
     def encoder_counts(self, wheel: int) -> int:
         """Encoder counter of one wheel (0 for a wheel that is not fitted)."""
         with self.lock:
             count = self.world.encoders.counts_at(self.world.clock.t_s)[wheel]
         return 0 if count is None else int(count)
+
+
+class MovingSchedule:
+    """The scenario's moving-phase schedules (slip profile, scripted push), started when the wheels are.
+
+    In HIL the onboard decides when the rover drives, so the slip profile (scenario times relative to
+    the moving start) and the disturbance are held back until the first drive command and then
+    shifted to its time; until then the slip stays at the profile's first value and nothing pushes.
+    """
+
+    def __init__(self, world: object, planned_start_s: float) -> None:
+        self.world = world
+        self.planned_start_s = float(planned_start_s)
+        self._slip = world.drive.slip
+        self._disturbance = world.config.disturbance
+        world.config = dataclasses.replace(world.config, disturbance=None)
+        self.started_s: float | None = None
+
+    def start(self, t_s: float) -> None:
+        """The wheels were first commanded at simulated time t_s: shift the schedules there."""
+        shift = float(t_s) - self.planned_start_s
+        self.started_s = float(t_s)
+        self.world.drive.slip = SlipProfile(tuple((t + shift, s) for t, s in self._slip.points))
+        if self._disturbance is not None:
+            moved = dataclasses.replace(self._disturbance, start_s=self._disturbance.start_s + shift)
+            self.world.config = dataclasses.replace(self.world.config, disturbance=moved)

@@ -45,6 +45,13 @@ COMMAND_READ_S = 0.02
 """Read timeout while waiting for a command's answer."""
 
 
+def _no_reply(command: str, seen: bytes) -> str:
+    """What a port that did not answer a SCIP command showed: nothing, or bytes of another protocol."""
+    if not seen:
+        return f"no SCIP reply to {command} (the port stayed silent)"
+    return f"bytes but no SCIP reply to {command} (wrong protocol? first bytes {bytes(seen)!r})"
+
+
 class ScipDriver:
     """The LRF over SCIP 2.0: ``open``, ``start_stream``, then ``poll`` for ScanLines in device time."""
 
@@ -98,16 +105,24 @@ class ScipDriver:
         line = command.encode()
         self.port.write(line)
         self.port.timeout = COMMAND_READ_S
+        seen = bytearray()
+        deadline = self._monotonic() + self.command_timeout_s
         try:
-            for _ in range(max(1, math.ceil(self.command_timeout_s / COMMAND_READ_S))):
-                blocks, _ = self._splitter.feed(self.port.read(READ_CHUNK))
+            for _ in range(50 * max(1, math.ceil(self.command_timeout_s / COMMAND_READ_S))):
+                chunk = self.port.read(READ_CHUNK)
+                if len(seen) < 64:
+                    seen += chunk[:64 - len(seen)]
+                blocks, _ = self._splitter.feed(chunk)
                 for block in blocks:
                     reply = self._try_decode(block)
                     if isinstance(reply, ScipReply) and reply.echo == line[:-1]:
                         return reply
+                if self._monotonic() > deadline:
+                    break
         finally:
             self.port.timeout = 0.0
-        raise DeviceTimeout(f"{self.name}: no answer to {line[:-1].decode()} from {self.url}")
+        raise DeviceTimeout(f"{self.name}: {self.url}: {_no_reply(line[:-1].decode(), seen)} "
+                            f"within {self.command_timeout_s:g} s", raw=bytes(seen))
 
     @staticmethod
     def _try_decode(block: bytes) -> ScipReply | ScanReply | None:

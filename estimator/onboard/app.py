@@ -5,6 +5,8 @@ the sweep controller, feeds every decoded sample to the pipeline (pairing at eac
 time), keeps the lines of the reference and moving sweeps, and writes its results to the output
 folder at the end of the plan or on SIGTERM/SIGINT. Data time is device time only; the bench is
 never imported.
+
+Exit codes and error messages: estimator/onboard/exits.py. Device checks at open: devices.py.
 """
 
 from __future__ import annotations
@@ -23,20 +25,30 @@ from typing import Any
 
 import numpy as np
 
-from estimator.errors import ConfigError, PortError, RoverError
+from estimator.errors import DeviceError, RoverError
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import Pipeline, PipelineConfig
+from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig, load_config
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
+from estimator.onboard.devices import open_devices
+from estimator.onboard.exits import (
+    EXIT_CONFIG,
+    EXIT_DEVICE,
+    EXIT_INTERNAL,
+    EXIT_OK,
+    PLAN_DONE_MARK,
+    check_output_dir,
+    run_guarded,
+)
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
+from estimator.onboard.watchdog import device_watches
 from estimator.protocols.samples import ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
 from estimator.slip.travel import placed
 
 log = logging.getLogger("rover-onboard")
-EXIT_OK, EXIT_CONFIG, EXIT_DEVICE = 0, 2, 3
-"""Exit codes: plan done (or stopped by a signal), bad config, a device could not be opened."""
 
 
 def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
@@ -46,30 +58,6 @@ def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
                          mode=est.odometry)
     return PipelineConfig(odometry=odo, average_attitude=est.average_attitude, use_wheels=est.use_wheels,
                           attitude_change_threshold_deg=est.attitude_change_threshold_deg)
-
-
-def open_devices(cfg: OnboardConfig) -> tuple[Any, Any, Any]:
-    """(lrf driver, can bus, can devices), opened; a device that cannot be opened raises PortError."""
-    from estimator.drivers.can_devices import CanBusConfig, CanDevices
-    from estimator.drivers.can_reconnect import ReconnectingBus
-    from estimator.drivers.scip_driver import ScipDriver
-
-    lrf = ScipDriver(cfg.lrf.url, name="lrf", timeout_s=cfg.lrf.timeout_s)
-    lrf.open()
-    try:
-        bus = ReconnectingBus(CanBusConfig(cfg.can.interface, cfg.can.channel, cfg.can.bitrate,
-                                           dict(cfg.can.extra)))
-    except Exception:
-        lrf.close()
-        raise
-    try:
-        can = CanDevices(bus, wheels=cfg.can.wheels, counts_per_rev=cfg.can.counts_per_rev,
-                         wheel_radius_m=cfg.estimator.wheel_radius_m)
-    except Exception:
-        lrf.close()
-        bus.shutdown()
-        raise
-    return lrf, bus, can
 
 
 DRAIN_POLLS = 400
@@ -96,6 +84,11 @@ class OnboardApp:
                          "device_errors": 0, "samples": 0,
                          "lines_scanning_off": 0}
         self.stopped_by = "plan"
+        self.stopped_in: dict | None = None
+        """Where a stop by signal or device fault caught the plan: phase and device time."""
+        self.device_failure: str | None = None
+        self.watches: list = []
+        """Device silence watches (estimator/onboard/watchdog.py), fed by every poll."""
         self.receive_times: list[tuple[float, float]] = []
         self.ground: Any = None
         self.wheels_held = False
@@ -114,6 +107,8 @@ class OnboardApp:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
         lines = self._guarded(self.lrf.poll)
         samples = self._guarded(lambda: self.can.poll(timeout_s=self.cfg.poll_s))
+        for watch in self.watches:
+            watch.fed(samples)
         for sample in samples:
             self.counters["samples"] += 1
             self.pipeline.add(sample)
@@ -176,7 +171,12 @@ class OnboardApp:
         return result if rec is None else placed(result, rec, self.slip.stage.origin)
 
     def run(self) -> dict:
-        """Run the plan to its end (or until stopped); always stops the rover and writes the results."""
+        """Run the plan to its end (or until stopped); always stops the rover and writes the results.
+
+        A signal (the stop event) stops reading at once: the results so far are written with
+        ``stopped_by = "signal"`` and where it happened. A device that falls silent (a watch) ends the
+        run the same way with ``stopped_by = "device"``.
+        """
         if self.cfg.telemetry.enabled:
             from estimator.onboard.ground import GroundLink
 
@@ -185,13 +185,13 @@ class OnboardApp:
             self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
             self.can.start_amu()
             self._send(self.controller.start())
-            while not self.controller.done:
-                if self.stop_event.is_set():
-                    self.stopped_by = "signal"
-                    break
-                self.step()
-            else:
+            self._loop_plan()
+            if self.stopped_by == "plan":
+                print(f"{PLAN_DONE_MARK} (device time {self.controller.t_known_s:.3f} s); "
+                      "reading the last lines", file=sys.stderr, flush=True)
                 self._drain_last_lines()
+        except DeviceError as exc:
+            self._stop("device", str(exc))
         finally:
             self._shutdown()
         try:
@@ -200,17 +200,41 @@ class OnboardApp:
             if self.ground is not None:
                 self.ground.close()
 
+    def _loop_plan(self) -> None:
+        """Steps until the plan is done, a signal arrives or a device watch fires."""
+        while not self.controller.done:
+            if self.stop_event.is_set():
+                self._stop("signal")
+                return
+            self.step()
+            for watch in self.watches:
+                watch.check()
+
+    def _stop(self, by: str, failure: str | None = None) -> None:
+        """Note why and where the plan stopped before its end."""
+        if self.stopped_by != "plan":
+            return
+        self.stopped_by, self.device_failure = by, failure
+        self.stopped_in = {"phase": self.controller.phase, "t_s": self.controller.t_known_s,
+                           "lines_received": self.counters["lines_received"]}
+        log.warning("stopped by %s in phase %s at device time %.3f s%s", by, self.controller.phase,
+                    self.controller.t_known_s, f": {failure}" if failure else "")
+
     def _drain_last_lines(self) -> None:
         """After the plan, read on until the LRF has delivered every line of the last sweep.
 
         The lines of the sweep's last rotations are still on their way when the tilt reports the
         end; they are complete once a line starting after the sweep's end (device time) arrives.
-        ``DRAIN_POLLS`` bounds the wait when the LRF has gone quiet.
+        ``DRAIN_POLLS`` bounds the wait when the LRF has gone quiet; a signal meanwhile is a stop.
         """
         end_s = max((t1 for t0, t1 in self.controller.intervals.values()), default=-math.inf)
         for _ in range(DRAIN_POLLS):
             latest = self.gaps.last_t_s
-            if self.stop_event.is_set() or (latest is not None and latest >= end_s):
+            if latest is not None and latest >= end_s:
+                return
+            if self.stop_event.is_set():
+                self._stop("signal")
+                self.stopped_in["phase"] = "drain"
                 return
             self.step()
 
@@ -233,7 +257,7 @@ class OnboardApp:
         if self.slip is not None:
             paths["travel_moving"] = str(self.slip.write(out))
         if self.cfg.record_receive_times:
-            np.savez_compressed(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
+            savez_atomic(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
             paths["receive_times"] = str(out / "receive_times.npz")
         summary = self.summary()
         summary["files"] = paths
@@ -245,6 +269,7 @@ class OnboardApp:
         intervals = {k: list(v) for k, v in self.controller.intervals.items()}
         return {
             "stopped_by": self.stopped_by, "plan_done": self.stopped_by == "plan" and self.controller.done,
+            "stopped_in": self.stopped_in, "device_failure": self.device_failure,
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             **self.counters, "pipeline": dict(self.pipeline.stats),
@@ -316,7 +341,7 @@ def _install_signals(stop: threading.Event) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the rover-onboard console script; returns the exit code."""
+    """Entry point of the rover-onboard console script; returns the exit code (estimator/onboard/exits.py)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=args.log_level, format="%(name)s %(levelname)s %(message)s")
@@ -328,28 +353,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--config FILE is required (or --replay FILE)")
     stop = threading.Event()
     _install_signals(stop)
-    try:
-        cfg = load_config(args.config)
-        if cfg.telemetry.enabled:
-            from estimator.onboard.link import load_key
+    return run_guarded(lambda: _run(args.config, stop), debug=args.log_level == "DEBUG")
 
-            load_key(cfg.telemetry)  # a bad key file is a config error, before any device opens
-    except ConfigError as exc:
-        print(f"rover-onboard: error: {exc}", file=sys.stderr)
-        return EXIT_CONFIG
+
+def _run(config_path: Path, stop: threading.Event) -> int:
+    """Load the config, check the output folder, open the devices, run the plan; the exit code."""
+    cfg = load_config(config_path)
+    if cfg.telemetry.enabled:
+        from estimator.onboard.link import load_key
+
+        load_key(cfg.telemetry)  # a bad key file is a config error, before any device opens
+    check_output_dir(cfg.output_dir)
+    devices = open_devices(cfg)
     try:
-        lrf, bus, can = open_devices(cfg)
-    except PortError as exc:
-        print(f"rover-onboard: error: cannot open a device: {exc}", file=sys.stderr)
-        return EXIT_DEVICE
-    try:
-        summary = OnboardApp(cfg, lrf, can, stop).run()
+        app = OnboardApp(cfg, devices.lrf, devices.can, stop)
+        app.watches = device_watches(cfg, f"{cfg.can.interface}:{cfg.can.channel}")
+        summary = app.run()
     finally:
-        lrf.close()
-        bus.shutdown()
+        devices.close()
     print(f"rover-onboard: done ({summary['stopped_by']}), lines {summary['lines_processed']}, "
           f"lost {summary['lines_lost']}", file=sys.stderr)
+    if summary["stopped_by"] == "device":
+        print(f"rover-onboard: error: {summary['device_failure']}", file=sys.stderr)
+        return EXIT_DEVICE
     return EXIT_OK
+
+
+__all__ = ["EXIT_CONFIG", "EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_OK", "OnboardApp", "main", "open_devices"]
 
 
 if __name__ == "__main__":

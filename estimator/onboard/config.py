@@ -67,6 +67,8 @@ class CanConfig:
     wheels: tuple[str, ...] = WHEEL_NAMES
     counts_per_rev: int = WHEEL_COUNTS_PER_REV
     extra: dict = field(default_factory=dict)
+    silence_s: float = 3.0
+    """Wall seconds without any CAN frame after which the bus is declared silent (exit 3)."""
 
     def __post_init__(self) -> None:
         if self.interface not in CAN_INTERFACES:
@@ -83,6 +85,33 @@ class CanConfig:
             raise _bad("can", "counts_per_rev", self.counts_per_rev, "a positive integer")
         if not isinstance(self.extra, dict):
             raise _bad("can", "extra", self.extra, "a table of python-can bus options")
+        _num("can", "silence_s", self.silence_s, 0.0, 600.0, lo_open=True)
+
+
+ATTITUDE_INTERFACES = ("can", "serial")
+"""Where the onboard reads the AMU: its CAN frames on the [can] bus, or its text line on a serial port."""
+
+
+@dataclass(frozen=True)
+class AttitudeDeviceConfig:
+    """The attitude sensor: on the CAN bus (default) or its serial text output on ``url`` at ``baudrate``."""
+
+    interface: str = "can"
+    url: str = ""
+    baudrate: int = 38400
+    silence_s: float = 3.0
+    """Serial only: wall seconds without a valid text line after which the port is declared silent."""
+
+    def __post_init__(self) -> None:
+        if self.interface not in ATTITUDE_INTERFACES:
+            allowed = ", ".join(repr(i) for i in ATTITUDE_INTERFACES)
+            raise _bad("attitude", "interface", self.interface, allowed)
+        if not isinstance(self.url, str) or (self.interface == "serial" and not self.url.strip()):
+            raise _bad("attitude", "url", self.url, "a serial port URL (tty/pty path, socket://...) "
+                       "when interface = 'serial'")
+        if not isinstance(self.baudrate, int) or not 1200 <= self.baudrate <= 4_000_000:
+            raise _bad("attitude", "baudrate", self.baudrate, "an integer in 1200..4000000")
+        _num("attitude", "silence_s", self.silence_s, 0.0, 600.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -255,6 +284,7 @@ class OnboardConfig:
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
     """Stuck-risk thresholds (caution/warning/stuck), persistence and hysteresis."""
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
+    attitude: AttitudeDeviceConfig = field(default_factory=AttitudeDeviceConfig)
     poll_s: float = 0.005
     record_receive_times: bool = False
     """Benchmarks only: note the monotonic clock when each line is decoded (never used as data time)."""
@@ -268,7 +298,8 @@ class OnboardConfig:
 
 
 _SECTIONS = {"lrf": LrfDeviceConfig, "can": CanConfig, "plan": PlanConfig, "estimator": EstimatorOptions,
-             "slip": SlipOptions, "alarm": AlarmConfig, "telemetry": TelemetryConfig}
+             "slip": SlipOptions, "alarm": AlarmConfig, "telemetry": TelemetryConfig,
+             "attitude": AttitudeDeviceConfig}
 
 
 def _section(cls: type, table: Any, name: str) -> Any:
@@ -316,6 +347,9 @@ def load_config(path: str | Path) -> OnboardConfig:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the onboard config: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text file (not UTF-8 at byte {exc.start}); "
+                          "the onboard config is a TOML text file") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     return config_from_dict(data, str(path))

@@ -1,5 +1,6 @@
 """What the onboard program leaves in its output folder: per-line results and reconstructions (.npz),
-and summary.json with the counters (lines processed/lost, dropped frames, device statistics).
+and summary.json with the counters (lines processed/lost, dropped frames, device statistics). Every file
+is written atomically (estimator/onboard/atomic.py): a reader never sees a partial one.
 
 Files: ``lines_<phase>.npz`` (one row per processed line), ``reconstruction_<phase>.npz``
 (Reconstruction.save_npz) for phase in reference, moving; ``summary.json``.
@@ -17,6 +18,7 @@ import numpy as np
 from estimator.geometry.region import PAPER_REGION, Region
 from estimator.mapping.pipeline import LineResult
 from estimator.mapping.reconstruction import Reconstruction
+from estimator.onboard.atomic import savez_atomic, write_text_atomic
 from estimator.onboard.controller import SWEEPS
 from estimator.protocols.samples import LRF_ROTATION_S, LRF_STEP_S
 
@@ -76,11 +78,10 @@ class ResultCollector:
         paths = {}
         for phase in SWEEPS:
             rows = self.rows[phase]
-            path = out_dir / lines_file(phase)
-            np.savez_compressed(path, **line_arrays(rows))
+            path = savez_atomic(out_dir / lines_file(phase), **line_arrays(rows))
             paths[f"lines_{phase}"] = str(path)
-            rpath = out_dir / reconstruction_file(phase)
-            self.reconstructions[phase].save_npz(str(rpath))
+            arrays = self.reconstructions[phase].to_arrays()
+            rpath = savez_atomic(out_dir / reconstruction_file(phase), **arrays)
             paths[f"reconstruction_{phase}"] = str(rpath)
         return paths
 
@@ -128,12 +129,9 @@ def _clean(value: Any) -> Any:
 
 
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
-    """Write summary.json (non-finite numbers become null)."""
-    path = out_dir / SUMMARY_FILE
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(_clean(summary), indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    tmp.replace(path)
-    return path
+    """Write summary.json atomically (non-finite numbers become null)."""
+    text = json.dumps(_clean(summary), indent=2, sort_keys=True) + "\n"
+    return write_text_atomic(out_dir / SUMMARY_FILE, text)
 
 
 def load_lines(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from estimator.mapping.pipeline import LineResult
+from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
 from estimator.slip.filter import SlipEstimate
@@ -78,9 +79,7 @@ class OnboardSlip:
 
     def write(self, out_dir: Path) -> Path:
         """Write travel_moving.npz."""
-        path = Path(out_dir) / TRAVEL_FILE
-        np.savez_compressed(path, **record_arrays(self.records))
-        return path
+        return savez_atomic(Path(out_dir) / TRAVEL_FILE, **record_arrays(self.records))
 
 
 def record_arrays(records: list[TravelRecord]) -> dict[str, np.ndarray]:

@@ -37,6 +37,8 @@ ASSUMPTIONS: dict[str, Assumption] = {
         "project X=y_s, Y=x_s, Z=-z_s turns Rz(psi)Ry(theta)Rx(phi) (NED) into Rz(-psi)Rx(theta)Ry(phi)"),
     "text_status_bits": Assumption("0x0001..0x0009 faults", "AMU-1802 status word coding uncertain"),
     "text_decimals": Assumption(4, "digits after the point in the text line"),
+    "text_baud": Assumption(115200, "the text port's baud rate: the ten-field line (about 80 bytes) at "
+                                    "50 Hz needs 40 kbit/s, more than the AMU-1802's 38400"),
 }
 """Everything assumed about the AMU, in one place (AMU.md asks for it); the codec uses these values."""
 

@@ -22,14 +22,19 @@ PERIOD_S = 0.02
 """50 Hz (assumed, the paper's figure)."""
 
 
-def amu_frames(sample: AttitudeSample) -> list[CanFrame]:
-    """The three frames of one cycle (AMU codec); accel = gravity in the sensor axes (assumed)."""
-    angles, rates = amu_from_attitude(sample)
+def gravity_g(sample: AttitudeSample) -> tuple[float, float, float]:
+    """Gravity in the sensor axes (forward, right, down; G) at the sample's attitude (assumed output)."""
     g_fwd = math.sin(sample.pitch_rad)
     g_right = -math.sin(sample.roll_rad) * math.cos(sample.pitch_rad)
     g_down = math.cos(sample.roll_rad) * math.cos(sample.pitch_rad)
+    return g_fwd, g_right, g_down
+
+
+def amu_frames(sample: AttitudeSample) -> list[CanFrame]:
+    """The three frames of one cycle (AMU codec); accel = gravity in the sensor axes (assumed)."""
+    angles, rates = amu_from_attitude(sample)
     return [encode_amu(angles, clip=True), encode_amu(rates, clip=True),
-            encode_amu(AmuAccel(g_fwd, g_right, g_down), clip=True)]
+            encode_amu(AmuAccel(*gravity_g(sample)), clip=True)]
 
 
 class AmuDevice:

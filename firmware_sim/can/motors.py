@@ -73,6 +73,7 @@ class _PeriodicNode:
         self.statuses_sent = 0
         self.commands = 0
         self.bad_commands = 0
+        self._ids: frozenset[int] | None = None
 
     def due(self, now_s: float) -> float | None:
         """Time of the status a tick at now_s sends, or None when none is due."""
@@ -91,7 +92,14 @@ class _PeriodicNode:
         self.bus.send(encode_motor(self._status(now_s)), now_s, sender=self)
 
     def _decode(self, frame: CanFrame, kind: type) -> object | None:
-        """The frame's message when it is of ``kind``; bad frames of our IDs are counted and logged."""
+        """The frame's message when it is of ``kind``; bad frames of our IDs are counted and logged.
+
+        Frames of other IDs (the statuses of the other drivers, the AMU) are passed over undecoded.
+        """
+        if self._ids is None:
+            self._ids = frozenset(self._command_ids())
+        if frame.arbitration_id not in self._ids:
+            return None
         try:
             message = decode_motor(frame)
         except ProtocolError as exc:

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from estimator.errors import ProtocolError
 from estimator.protocols.slcan import (
     BEL,
     CR,
+    MAX_LINE,
     CanFrame,
     SlcanCommand,
-    SlcanDeframer,
     SlcanRejected,
+    decode_command,
+    decode_frame,
     encode_frame,
 )
 from firmware_sim.can.bus import CanBus
@@ -21,6 +24,51 @@ SW_VERSION = "1013"
 SERIAL_NUMBER = "RB01"
 
 
+class HostLines:
+    """The adapter's command reader: lines ended by CR, LF or CRLF; a line longer than MAX_LINE is refused.
+
+    Real adapters take CR (the Lawicel document, python-can), and terminal users send LF or CRLF; the
+    LF of a CRLF pair ends nothing. Every complete line becomes a frame, a command, or a rejection
+    (answered BEL), so every bad line gets its BEL, however long it was; the buffer stays bounded.
+    """
+
+    def __init__(self, max_line: int = MAX_LINE) -> None:
+        self.max_line = max_line
+        self._buf = bytearray()
+        self._too_long = False
+        self._after_cr = False
+        self.rejected = 0
+
+    def feed(self, data: bytes) -> list[CanFrame | SlcanCommand | SlcanRejected]:
+        """The items completed by ``data``."""
+        out: list[CanFrame | SlcanCommand | SlcanRejected] = []
+        for byte in data:
+            if byte == 0x0A and self._after_cr:
+                self._after_cr = False
+                continue
+            self._after_cr = byte == 0x0D
+            if byte in (0x0D, 0x0A):
+                out.append(self._line())
+            elif len(self._buf) >= self.max_line:
+                self._too_long = True
+            else:
+                self._buf.append(byte)
+        return out
+
+    def _line(self) -> CanFrame | SlcanCommand | SlcanRejected:
+        line, too_long = bytes(self._buf), self._too_long
+        self._buf.clear()
+        self._too_long = False
+        if too_long:
+            self.rejected += 1
+            return SlcanRejected(line, f"line longer than {self.max_line} characters")
+        try:
+            return decode_frame(line) if line[:1] in (b"t", b"T", b"r", b"R") else decode_command(line)
+        except ProtocolError as exc:
+            self.rejected += 1
+            return SlcanRejected(line, str(exc))
+
+
 class SlcanAdapter:
     """The adapter on its serial line: one session (a serial port has no connections), one bus node."""
 
@@ -28,7 +76,7 @@ class SlcanAdapter:
         self.bus = bus
         self.require_bitrate = require_bitrate
         self._write: Callable[[bytes], None] = lambda data: None
-        self._deframer = SlcanDeframer("adapter")
+        self._deframer = HostLines()
         self.bitrate: int | None = None
         self.is_open = False
         self.listen_only = False

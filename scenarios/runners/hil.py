@@ -3,16 +3,19 @@ own process, judged against the truth with the direct runner's judge (scenarios.
 
 from __future__ import annotations
 
+import shutil
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
-from bench.hil.loop import OnboardProcess, PaceConfig, PacedLoop, onboard_tables, to_toml
+from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels, MovingSchedule
+from bench.hil.onboard_config import onboard_tables, to_toml
+from bench.hil.onboard_process import OnboardProcess
+from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.dims import WHEEL_NAMES
-from estimator.errors import DeviceError
+from estimator.errors import RoverError
 from estimator.geometry.pairing import Attitude
 from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
@@ -28,22 +31,46 @@ from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tab
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
 
-class HilRig:
-    """A scenario's bench with its devices on ports (the 'devices' command and the HIL runner)."""
+class OnboardRunError(RoverError):
+    """The onboard program did not complete its plan: stopped by a signal, timed out, or failed."""
 
-    def __init__(self, scn: Scenario, run_dir: Path, speed: float = 1.0, lrf_tcp_port: int = 0) -> None:
+
+SIM_MARGIN_S = 60.0
+"""Simulated seconds past the scenario's planned end by which the onboard must have ended its plan."""
+TRUTH_CHUNKS = "truth_chunks"
+"""Folder of the run where the truth log spills while the world runs (joined into truth.npz at the end)."""
+WALL_MARGIN_S = 120.0
+"""Wall seconds of slack on top of the run's expected wall time before the runner gives up."""
+
+
+class HilRig:
+    """A scenario's bench with its devices on ports (the 'devices' command and the HIL runner).
+
+    Live from power-on: the world runs from the first pass of the loop; the rover stands until its
+    wheels are commanded, and the scenario's moving schedules (slip, push) start when they are.
+    """
+
+    def __init__(self, scn: Scenario, run_dir: Path, speed: float = 1.0, lrf_tcp_port: int = 0,
+                 record_lines: bool = True, truth_records: int | None = None) -> None:
         self.scn = scn
         self.run_dir = Path(run_dir)
         self.bench: Bench = build_bench(scn, run_tilt_plan=False)
         world = self.bench.world
+        self._truth_dir = self.run_dir / TRUTH_CHUNKS
+        if truth_records is None:
+            world.truth.spill_to(self._truth_dir)
+        else:
+            world.truth.bound(truth_records)
         self.lock = threading.RLock()
         self.lrf = BenchLrf(world, self.lock)
         self.tilt = BenchTilt(world, self.bench.tilt, self.lock)
+        self.moving = MovingSchedule(world, self.bench.timeline.move_start_s)
+        self.wheels_backend = BenchWheels(world, self.lock, on_drive=self.moving.start)
         backends = Backends(lrf=self.lrf, amu=BenchAmu(world, attitude_error(scn), self.lock),
-                            tilt=self.tilt, wheels=BenchWheels(world, self.lock))
+                            tilt=self.tilt, wheels=self.wheels_backend)
         self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port))
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
-                              PaceConfig(speed=speed))
+                              PaceConfig(speed=speed, record_lines=record_lines))
         self.endpoints: dict[str, str] = {}
 
     def start(self) -> dict[str, str]:
@@ -60,13 +87,18 @@ class HilRig:
         return tuple(w for w in WHEEL_NAMES if w in self.bench.world.config.build.wheels)
 
     def close(self) -> None:
-        """Stop the devices and release the world (idempotent)."""
+        """Stop the devices, release the world, remove the truth's spilled chunks (idempotent)."""
         self.devices.stop()
         self.bench.close()
+        shutil.rmtree(self._truth_dir, ignore_errors=True)
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | None = None) -> dict:
-    """Run a scenario in HIL mode and judge it exactly like the direct runner (``link``: the recording)."""
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | None = None,
+        attitude: str = "can") -> dict:
+    """Run a scenario in HIL mode and judge it exactly like the direct runner (``link``: the recording).
+
+    ``attitude``: the onboard reads the AMU as CAN frames ("can") or as its serial text line ("serial").
+    """
     out_dir = Path(out_dir)
     onboard_dir = out_dir / "onboard"
     onboard_dir.mkdir(parents=True, exist_ok=True)
@@ -75,11 +107,11 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     try:
         rig.devices.tap = link.raw if link is not None else None
         rig.start()
-        timing = _run_onboard(rig, onboard_dir, speed, link)
+        timing = _run_onboard(rig, onboard_dir, speed, link, attitude)
         metrics, arrays = _judge(rig, onboard_dir)
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
-        metrics.update(timing, sim_s=sim_s, wall_s=wall, speed=speed,
+        metrics.update(timing, sim_s=sim_s, wall_s=wall, speed=speed, attitude_interface=attitude,
                        real_time_factor=sim_s / wall if wall > 0 else float("nan"))
         outputs = save_outputs(out_dir, arrays, rig.bench)
         outputs["onboard"] = str(onboard_dir)
@@ -96,32 +128,66 @@ def telemetry_table(onboard_dir: Path, link: RunLink | None) -> dict:
     return {"telemetry": {"send_to": link.onboard_send_to, "command_port": 0, "key_file": str(key)}}
 
 
-def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | None = None) -> dict:
-    """Start the onboard on the rig's ports, pace the world until its plan ends, stop it."""
+def write_onboard_config(rig: HilRig, onboard_dir: Path, link: RunLink | None = None,
+                         attitude: str = "can") -> Path:
+    """The onboard config for the rig's ports and the scenario's plan; returns its path."""
     extra = {**slip_tables(rig.scn), **telemetry_table(onboard_dir, link)}
     tables = onboard_tables(rig.endpoints, onboard_dir, wheels=rig.wheels(), plan=plan_table(rig.scn),
-                            estimator=estimator_table(rig.scn), extra=extra)
+                            estimator=estimator_table(rig.scn), attitude=attitude, extra=extra)
     config_path = onboard_dir / "onboard.toml"
     config_path.write_text(to_toml(tables), encoding="utf-8")
+    return config_path
+
+
+def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | None = None,
+                 attitude: str = "can") -> dict:
+    """Start the onboard on the rig's ports; tick the world until it exits by itself (or time runs out)."""
+    config_path = write_onboard_config(rig, onboard_dir, link, attitude)
     if link is not None:
         link.recorder.metadata("onboard_config", {"text": config_path.read_text(encoding="utf-8")})
         link.recorder.metadata("run", {"scenario": rig.scn.name, "mode": "hil", "seed": rig.scn.seed})
         link.watch(lambda: rig.bench.world.clock.t_s, lambda t0: _truth_since(rig, t0),
                    rig.bench.timeline.move_end_s)
-    proc = OnboardProcess(config_path, onboard_dir / "onboard.log").start()
+    proc = OnboardProcess(config_path, onboard_dir / "onboard.log")
+    sim_limit_s = rig.bench.timeline.move_end_s + SIM_MARGIN_S
+    proc.start()
     try:
-        rig.loop.hold(lambda: rig.tilt.commands > 0 or not proc.running(), timeout_wall_s=60.0)
-        end_s = rig.bench.timeline.move_end_s + 5.0
-        stats = rig.loop.run(lambda: not proc.running(), end_s, timeout_wall_s=end_s / speed + 120.0)
-    finally:
+        stats = rig.loop.run(lambda: not proc.running(), until_sim_s=sim_limit_s,
+                             timeout_wall_s=sim_limit_s / min(speed, 1.0) + WALL_MARGIN_S)
         code = proc.stop()
+    finally:
+        proc.close()
         if link is not None:
             link.stop_watch()
     emitted = np.array(sorted(stats.line_wall_s.items()), dtype=float).reshape(-1, 2)
     np.savez_compressed(onboard_dir / "emitted.npz", times=emitted)
+    _check_onboard_ended(proc, code, stats.ended_by, rig.bench.world.clock.t_s, onboard_dir)
+    return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s, "loop_passes": stats.passes,
+            "drive_start_s": rig.wheels_backend.drive_start_s}
+
+
+def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, sim_s: float,
+                         onboard_dir: Path) -> None:
+    """OnboardRunError unless the onboard exited 0 by itself with a summary of a complete plan."""
+    log_tail = proc.log_text()[-1500:]
+    if proc.signalled is not None:
+        why = {"wall_timeout": "the run exceeded its wall-time budget",
+               "sim_limit": f"its plan had not ended {SIM_MARGIN_S:g} s of simulated time after the "
+                            f"scenario's planned end (t = {sim_s:.1f} s)"}.get(ended_by, ended_by)
+        raise OnboardRunError(f"timeout: {why}; rover-onboard was stopped by {proc.signalled} "
+                              f"(exit {code}): {log_tail}")
     if code != 0:
-        raise DeviceError(f"rover-onboard exited with {code}: {proc.log_text()[-2000:]}")
-    return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s}
+        cause = f"killed by signal {-code}" if code is not None and code < 0 else f"exited with {code}"
+        raise OnboardRunError(f"rover-onboard {cause}: {log_tail}")
+    try:
+        summary = load_summary(onboard_dir)
+    except (OSError, ValueError) as exc:
+        raise OnboardRunError(f"rover-onboard exited 0 but left no readable summary: {exc}") from exc
+    if not summary.get("plan_done"):
+        where = summary.get("stopped_in", {})
+        raise OnboardRunError(f"rover-onboard did not complete its plan: stopped by "
+                              f"{summary.get('stopped_by')} in phase {where.get('phase')} at device time "
+                              f"{where.get('t_s')} s")
 
 
 def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels
-from bench.hil.loop import PaceConfig, PacedLoop, onboard_tables, to_toml
+from bench.hil.onboard_config import onboard_tables, to_toml
+from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.attitude import AttitudeErrorModelConfig
 from bench.world import World, WorldConfig
@@ -88,7 +89,8 @@ def test_paced_loop_follows_the_speed_factor(world):
     loop = PacedLoop(world, lrf, devices, lrf.lock, wall, wall.sleep, PaceConfig(speed=4.0, idle_s=0.01))
     t0 = world.clock.t_s
     end = t0 + 0.5
-    loop.run(lambda: False, end, timeout_wall_s=10.0)
+    stats = loop.run(lambda: False, timeout_wall_s=10.0, until_sim_s=end)
+    assert stats.ended_by == "sim_limit"
     assert world.clock.t_s == pytest.approx(end, abs=world.dt_s)
     assert wall.t - 100.0 == pytest.approx(0.5 / 4.0, abs=0.02)
     assert devices.ticks and devices.ticks[-1] == pytest.approx(world.clock.t_s)

@@ -1,0 +1,123 @@
+"""The HIL pacing loop: the world stepped at ``speed`` times wall time, the devices ticked in simulated time.
+
+The loop is live from power-on: the simulated clock runs from the first pass, whatever the host does.
+A motor that is never commanded holds its position (the world's drive stands at 0 m/s, the tilt motor
+at its initial angle), so the rover stands still until its wheels are commanded. The wall clock and
+sleep are injected (the scenario layer passes time.monotonic and time.sleep).
+
+Per pass the loop steps every physics step the wall clock allows (at most ``max_steps_per_pass``) and
+ticks the devices once, at the time of the last step: the device models are exact between ticks (the
+LRF keeps its lines, the AMU samples the pose history at its own 20 ms times, the motor statuses are
+measured at the tick), so batching ticks changes no value, only the delivery delay (at most one pass).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from bench.hil.backends import BenchLrf
+from estimator.errors import ConfigError
+
+WallClock = Callable[[], float]
+
+
+@dataclass(frozen=True)
+class PaceConfig:
+    """Speed factor (simulated s per wall s), loop idle period, the most steps per pass, line bookkeeping."""
+
+    speed: float = 1.0
+    idle_s: float = 0.001
+    max_steps_per_pass: int = 24
+    record_lines: bool = True
+    """Note the wall time each scan line was emitted (the latency benchmark); off for endless runs."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.speed, int | float) and math.isfinite(self.speed) and 0 < self.speed <= 1000):
+            raise ConfigError(f"PaceConfig.speed={self.speed!r}: allowed 0 < speed <= 1000")
+        if not 0 < self.idle_s <= 0.1:
+            raise ConfigError(f"PaceConfig.idle_s={self.idle_s!r}: allowed 0 < idle_s <= 0.1")
+        if not isinstance(self.max_steps_per_pass, int) or self.max_steps_per_pass < 1:
+            raise ConfigError(f"PaceConfig.max_steps_per_pass={self.max_steps_per_pass!r}: an int >= 1")
+
+
+@dataclass
+class PaceStats:
+    """What the paced loop measured: steps, worst lag, line emission wall times, why it ended."""
+
+    steps: int = 0
+    passes: int = 0
+    max_lag_s: float = 0.0
+    wall_s: float = 0.0
+    line_wall_s: dict[float, float] = field(default_factory=dict)
+    ended_by: str = ""
+    """'done' (the stop predicate), 'sim_limit' (until_sim_s reached) or 'wall_timeout'."""
+
+
+class PacedLoop:
+    """Steps the world under ``lock`` at ``speed`` times wall time; ticks the devices once per pass.
+
+    Commands arrive on the ports' threads and move the world's motors under the same lock.
+    """
+
+    def __init__(self, world: Any, lrf: BenchLrf, devices: Any, lock: threading.RLock, wall: WallClock,
+                 sleep: Callable[[float], None], config: PaceConfig | None = None) -> None:
+        self.world, self.lrf, self.devices, self.lock = world, lrf, devices, lock
+        self.wall, self.sleep = wall, sleep
+        self.config = config or PaceConfig()
+        self.stats = PaceStats()
+        self.on_step: list[Callable[[float], None]] = []
+        """Called with the simulated time after each physics step (schedules of the world)."""
+
+    def step_once(self) -> None:
+        """One physics step, its scan lines routed to the LRF backend."""
+        world = self.world
+        with self.lock:
+            world.step()
+            for hook in self.on_step:
+                hook(world.clock.t_s)
+            samples = world.drain()
+        self.stats.steps += 1
+        if not samples:
+            return
+        n_lines = self.lrf.take(samples)
+        if n_lines and self.config.record_lines:
+            t_wall = self.wall()
+            for line in self.lrf.newest(n_lines):
+                self.stats.line_wall_s[round(line.t_s, 6)] = t_wall
+
+    def run(self, done: Callable[[], bool], timeout_wall_s: float,
+            until_sim_s: float = math.inf) -> PaceStats:
+        """Step paced until done(), until_sim_s of simulated time, or timeout_wall_s of wall time.
+
+        Returns the stats; ``stats.ended_by`` says which of the three ended it (never raises on time).
+        """
+        wall0, sim0 = self.wall(), self.world.clock.t_s
+        dt = self.world.dt_s
+        cfg, stats = self.config, self.stats
+        while True:
+            if done():
+                stats.ended_by = "done"
+                break
+            now = self.wall()
+            if now - wall0 > timeout_wall_s:
+                stats.ended_by = "wall_timeout"
+                break
+            if self.world.clock.t_s >= until_sim_s - 0.5 * dt:
+                stats.ended_by = "sim_limit"
+                break
+            target = min(sim0 + (now - wall0) * cfg.speed, until_sim_s)
+            stats.max_lag_s = max(stats.max_lag_s, target - self.world.clock.t_s)
+            steps = 0
+            while self.world.clock.t_s < target - 0.5 * dt and steps < cfg.max_steps_per_pass:
+                self.step_once()
+                steps += 1
+            self.devices.tick(self.world.clock.t_s)
+            stats.passes += 1
+            if steps == 0:
+                self.sleep(cfg.idle_s)
+        stats.wall_s += self.wall() - wall0
+        return stats

@@ -1,0 +1,55 @@
+"""Atomic output files: written to a temporary name in the same folder, then renamed over the target.
+
+A reader (the bench's judge, the GSE) sees either the previous complete file or the new complete one,
+never a partial one, even when the program is killed while writing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+
+def write_atomic(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk, rename it to ``path``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def savez_atomic(path: str | Path, **arrays: np.ndarray) -> Path:
+    """``np.savez_compressed`` to exactly ``path``, atomically."""
+    return write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """UTF-8 text to ``path``, atomically."""
+    return write_atomic(path, lambda f: f.write(text.encode("utf-8")))
+
+
+def check_writable_dir(path: str | Path) -> Path:
+    """Create the folder if needed and prove a file can be written in it; OSError naming it otherwise."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    if not path.is_dir():
+        raise NotADirectoryError(f"{path} is not a folder")
+    fd, tmp = tempfile.mkstemp(prefix=".write-check.", dir=path)
+    os.close(fd)
+    os.unlink(tmp)
+    return path

@@ -1,0 +1,58 @@
+"""Device silence watches of the onboard program: a device that delivers nothing for too long is a fault.
+
+Data time is device time only; these watches use the host's monotonic clock for one purpose, to
+notice a device that has stopped talking (device time cannot advance then). A silent device ends the
+run with a complete summary saying which device, and ``rover-onboard`` exits 3.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+
+from estimator.errors import DeviceTimeout
+from estimator.protocols.samples import AttitudeSample
+
+
+class SilenceWatch:
+    """DeviceTimeout from ``check`` once ``limit_s`` of wall time pass without ``fed`` seeing a sample.
+
+    Only a poll that found nothing can prove silence: after the program was busy for a while (say,
+    building its reference map), the next poll finds the frames that waited in the port's buffer.
+    """
+
+    def __init__(self, what: str, limit_s: float, accepts: Callable[[object], bool],
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        self.what = what
+        self.limit_s = float(limit_s)
+        self.accepts = accepts
+        self._monotonic = monotonic
+        self._last = monotonic()
+        self._empty = False
+        self.received = 0
+
+    def fed(self, samples: Iterable[object]) -> None:
+        """Samples of one poll; those this watch accepts reset it."""
+        n = sum(1 for s in samples if self.accepts(s))
+        self._empty = n == 0
+        if n:
+            self.received += n
+            self._last = self._monotonic()
+
+    def check(self) -> None:
+        """Raise DeviceTimeout naming the device when it has been silent too long."""
+        quiet = self._monotonic() - self._last
+        if self._empty and quiet > self.limit_s:
+            seen = "nothing ever" if self.received == 0 else f"{self.received} samples, then nothing"
+            raise DeviceTimeout(f"{self.what}: silent for {quiet:.1f} s (limit {self.limit_s:g} s; "
+                                f"{seen} received)")
+
+
+def device_watches(cfg, can_name: str) -> list[SilenceWatch]:
+    """The watches of a config: the CAN bus's motor statuses, and the AMU when it is on its own port."""
+    watches = [SilenceWatch(f"can: {can_name}: no motor status frames", cfg.can.silence_s,
+                            lambda s: not isinstance(s, AttitudeSample))]
+    if cfg.attitude.interface == "serial":
+        watches.append(SilenceWatch(f"attitude: {cfg.attitude.url}: no AMU text lines",
+                                    cfg.attitude.silence_s, lambda s: isinstance(s, AttitudeSample)))
+    return watches

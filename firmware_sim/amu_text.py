@@ -1,0 +1,91 @@
+"""The AMU's serial text output on a port of its own: one ten-field line (AMU-1802 style) per sample.
+
+Like the CAN version (firmware_sim/can/amu.py) it is silent until started and samples the backend at
+50 Hz of simulated time; the same faults apply (a lost sample, silence from a time on). Commands are
+SLCAN-formed frames ended by CR or LF, as the public AMU-1802 driver writes them: ``t0502`` + ``0707``
+(its "float text output" mode) or ``0101`` (the CAN start) starts the output, ``0000`` stops it;
+any other line is ignored. The line leaves at the port's baud rate (firmware_sim/serial_line.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from estimator.errors import ProtocolError
+from estimator.protocols.amu import ASSUMPTIONS, AmuTextSample, amu_from_attitude, encode_text_line
+from estimator.protocols.samples import AttitudeSample
+from estimator.protocols.slcan import decode_frame
+from firmware_sim.backends import AmuBackend
+from firmware_sim.can.amu import COMMAND_ID, PERIOD_S, gravity_g
+from firmware_sim.faults import CanFaults, CanFaultState
+
+TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
+"""The text port's baud rate (assumed; the ten-field line at 50 Hz needs about 40 kbit/s)."""
+START_DATA = (b"\x07\x07", b"\x01\x01")
+STOP_DATA = b"\x00\x00"
+_MAX_COMMAND = 64
+
+
+def text_sample(sample: AttitudeSample) -> AmuTextSample:
+    """The text line's values (sensor axes, deg, deg/s, G) of one attitude sample."""
+    angles, rates = amu_from_attitude(sample)
+    ax, ay, az = gravity_g(sample)
+    return AmuTextSample(angles.roll_deg, angles.pitch_deg, angles.yaw_deg, rates.roll_dps, rates.pitch_dps,
+                         rates.yaw_dps, ax, ay, az, 0)
+
+
+class AmuTextDevice:
+    """The attitude sensor on a serial line: a port session (feed/close) ticked with simulated time."""
+
+    def __init__(self, backend: AmuBackend, faults: CanFaults | None = None,
+                 period_s: float = PERIOD_S) -> None:
+        self.backend = backend
+        self.period_s = period_s
+        self.faults = CanFaultState(faults or CanFaults())
+        self.running = False
+        self._next_s = 0.0
+        self._write: Callable[[bytes], None] = lambda data: None
+        self._buf = bytearray()
+        self.lines_sent = 0
+
+    def connect(self, write: Callable[[bytes], None]) -> AmuTextDevice:
+        """SessionFactory of the text port."""
+        self._write = write
+        return self
+
+    def close(self) -> None:
+        """The port closed (a serial device keeps running; its bytes go nowhere)."""
+        self._write = lambda data: None
+
+    def feed(self, data: bytes) -> None:
+        """Bytes from the host: start/stop command lines."""
+        for byte in data:
+            if byte in (0x0D, 0x0A):
+                self._command(bytes(self._buf))
+                self._buf.clear()
+            elif len(self._buf) < _MAX_COMMAND:
+                self._buf.append(byte)
+
+    def _command(self, line: bytes) -> None:
+        if not line.startswith(b"t"):
+            return
+        try:
+            frame = decode_frame(line)
+        except ProtocolError:
+            return
+        if frame.arbitration_id != COMMAND_ID:
+            return
+        if frame.data in START_DATA and not self.running:
+            self.running, self._next_s = True, self.backend.now_s()
+        elif frame.data == STOP_DATA:
+            self.running = False
+
+    def tick(self, now_s: float) -> None:
+        """Send every sample due up to now_s."""
+        while self.running and self._next_s <= now_s + 1e-9:
+            t = self._next_s
+            self._next_s += self.period_s
+            if self.faults.lose(t):
+                continue
+            self.lines_sent += 1
+            self._write(encode_text_line(text_sample(self.backend.attitude_at(t))))

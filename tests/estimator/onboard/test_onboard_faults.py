@@ -1,0 +1,141 @@
+"""rover-onboard, run as a user runs it, against ports that open but are wrong: a silent LRF, a silent
+CAN channel, a port of another protocol, an adapter with no bus traffic, a binary config, an
+unwritable output folder. Each ends within 10 s with its documented code and a message naming the
+device, its URL and what was seen; none prints a traceback."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from estimator.onboard.exits import EXIT_CONFIG, EXIT_DEVICE
+from firmware_sim.backends import ManualClock, ScriptedLrf
+from firmware_sim.can.bus import CanBus
+from firmware_sim.can.slcan_adapter import SlcanAdapter
+from firmware_sim.ports import PtyPort, TcpServer
+from firmware_sim.scip.sensor import ScipSensor
+
+ONBOARD = str(Path(sys.executable).with_name("rover-onboard"))
+
+
+def run_onboard(config: Path, timeout_s: float = 10.0) -> tuple[int, str, float]:
+    """Exit code, stderr and wall seconds of one rover-onboard run."""
+    t0 = time.monotonic()
+    done = subprocess.run([ONBOARD, "--config", str(config)], capture_output=True, text=True,
+                          timeout=timeout_s + 5)
+    return done.returncode, done.stderr, time.monotonic() - t0
+
+
+def write_config(tmp_path: Path, lrf_url: str, can_channel: str, extra: str = "") -> Path:
+    path = tmp_path / "onboard.toml"
+    path.write_text(f'[lrf]\nurl = "{lrf_url}"\n[can]\ninterface = "slcan"\nchannel = "{can_channel}"\n'
+                    f'extra = {{sleep_after_open = 0.0}}\n{extra}[output]\ndir = "{tmp_path / "out"}"\n',
+                    encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def lrf_server():
+    """An answering SCIP emulator on TCP (a scripted, standing LRF)."""
+    sensor = ScipSensor(ScriptedLrf(ManualClock(1.0)))
+    server = TcpServer(sensor.tcp_factory(), port=0).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def silent_listener():
+    """A TCP port that accepts connections (the kernel's backlog) and never says a word."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(4)
+    yield f"socket://127.0.0.1:{sock.getsockname()[1]}"
+    sock.close()
+
+
+@pytest.fixture
+def silent_pty():
+    """A pty whose other end nobody serves."""
+    master, slave = os.openpty()
+    yield os.ttyname(slave)
+    os.close(master)
+    os.close(slave)
+
+
+def assert_clean_error(code: int, err: str, wall_s: float, expected_code: int, *needles: str) -> None:
+    assert code == expected_code, err
+    assert wall_s < 10.0, f"took {wall_s:.1f} s"
+    assert "Traceback" not in err, err
+    assert "rover-onboard: error:" in err
+    for needle in needles:
+        assert needle in err, (needle, err)
+
+
+def test_silent_lrf_is_exit_3_naming_the_url(tmp_path, silent_listener, silent_pty):
+    code, err, wall = run_onboard(write_config(tmp_path, silent_listener, silent_pty))
+    assert_clean_error(code, err, wall, EXIT_DEVICE, "lrf", silent_listener, "no SCIP reply")
+
+
+def test_silent_can_channel_is_exit_3_naming_the_channel(tmp_path, lrf_server, silent_pty):
+    code, err, wall = run_onboard(write_config(tmp_path, lrf_server.url, silent_pty))
+    assert_clean_error(code, err, wall, EXIT_DEVICE, "can", silent_pty, "no SLCAN reply")
+
+
+def test_lrf_pty_given_as_the_can_channel_is_a_wrong_protocol(tmp_path, lrf_server):
+    sensor = ScipSensor(ScriptedLrf(ManualClock(1.0)))
+    pty = PtyPort(tmp_path, "lrf", sensor.connect).start()
+    try:
+        code, err, wall = run_onboard(write_config(tmp_path, lrf_server.url, pty.path))
+    finally:
+        pty.stop()
+    assert_clean_error(code, err, wall, EXIT_DEVICE, "can", pty.path, "bytes but no SLCAN reply")
+
+
+def test_slcan_adapter_given_as_the_lrf_is_a_wrong_protocol(tmp_path, silent_pty):
+    adapter = SlcanAdapter(CanBus())
+    pty = PtyPort(tmp_path, "can", adapter.connect).start()
+    try:
+        code, err, wall = run_onboard(write_config(tmp_path, pty.path, silent_pty))
+    finally:
+        pty.stop()
+    assert_clean_error(code, err, wall, EXIT_DEVICE, "lrf", pty.path, "bytes but no SCIP reply")
+
+
+def test_adapter_without_bus_traffic_ends_the_run_with_a_summary(tmp_path, lrf_server):
+    from estimator.onboard.results import load_summary
+
+    adapter = SlcanAdapter(CanBus())  # an adapter that answers, on a bus where nothing talks
+    pty = PtyPort(tmp_path, "can", adapter.connect).start()
+    try:
+        config = write_config(tmp_path, lrf_server.url, pty.path, extra="silence_s = 1.5\n")
+        code, err, wall = run_onboard(config)
+    finally:
+        pty.stop()
+    assert_clean_error(code, err, wall, EXIT_DEVICE, "no motor status frames", pty.path)
+    summary = load_summary(tmp_path / "out")
+    assert summary["stopped_by"] == "device" and summary["plan_done"] is False
+    assert summary["stopped_in"]["phase"] == "to_start"
+
+
+def test_binary_config_is_exit_2(tmp_path):
+    path = tmp_path / "onboard.toml"
+    path.write_bytes(bytes(range(256)) * 4)
+    code, err, wall = run_onboard(path)
+    assert_clean_error(code, err, wall, EXIT_CONFIG, str(path), "not a text file")
+
+
+def test_unwritable_output_folder_is_exit_2_before_any_device(tmp_path, silent_listener, silent_pty):
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    config = write_config(tmp_path, silent_listener, silent_pty)
+    text = config.read_text(encoding="utf-8").replace(str(tmp_path / "out"), str(blocker / "out"))
+    config.write_text(text, encoding="utf-8")
+    code, err, wall = run_onboard(config)
+    assert_clean_error(code, err, wall, EXIT_CONFIG, "[output]", str(blocker / "out"))
+    assert "SCIP" not in err, "the output folder is checked before the devices are opened"
