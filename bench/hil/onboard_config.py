@@ -7,8 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from firmware_sim.amu_text import TEXT_BAUD
+from estimator.protocols.amu import ASSUMPTIONS
 
+TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
+"""The AMU text port's baud rate (the emulator's)."""
 LRF_TIMEOUT_S = 3.0
 """Wall seconds without a scan before the onboard reopens the LRF (longer than a loaded machine's stall)."""
 SILENCE_S = 10.0
