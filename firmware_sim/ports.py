@@ -54,12 +54,14 @@ class _Outbox:
         if not data:
             return
         with self._lock:
+            was_empty = not self._buf
             self._buf += data
             excess = len(self._buf) - self._limit
             if excess > 0:
                 del self._buf[:excess]
                 self.dropped_bytes += excess
-        self._wake()
+        if was_empty:  # a non-empty outbox is already watched for writability: one wake-up per burst
+            self._wake()
 
     def pending(self) -> bool:
         """True when bytes wait."""

@@ -30,3 +30,13 @@ def close_quietly(port: serial.SerialBase | None) -> None:
         return
     with contextlib.suppress(serial.SerialException, OSError):
         port.close()
+
+
+def buffered_channel(channel: str) -> str:
+    """The ``buffered://`` URL of a plain device path (estimator/drivers/protocol_buffered.py); a URL
+    (``socket://``, ``loop://``...) or an empty channel is returned as it is."""
+    if not channel or "://" in channel:
+        return channel
+    if "estimator.drivers" not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append("estimator.drivers")
+    return f"buffered://{channel}"

@@ -5,8 +5,9 @@ Every device is checked as it opens, within a stated time, so that a wrong or de
 at start-up, not a run that waits forever:
 - LRF: each handshake command (QT, PP, BM) must be answered within ``ScipDriver.command_timeout_s``
   (0.5 s): "no SCIP reply" (silent) or "bytes but no SCIP reply" (another protocol).
-- CAN on ``slcan``: the adapter must answer the probe within 1 s (estimator/drivers/slcan_probe.py);
-  then the bus must carry frames (the motor drivers' statuses), watched for ``[can] silence_s``.
+- CAN on ``slcan`` with a device path as channel: the adapter must answer the probe within 1 s
+  (estimator/drivers/slcan_probe.py); on any interface the bus must then carry frames (the motor
+  drivers' statuses), watched for ``[can] silence_s``.
 - AMU on serial: a valid text line within 1 s of the start command.
 """
 
@@ -89,11 +90,14 @@ def _open_bus(cfg: OnboardConfig) -> Any:
     from estimator.drivers.can_devices import CanBusConfig
     from estimator.drivers.can_reconnect import ReconnectingBus
     from estimator.drivers.slcan_probe import probe_slcan
+    from estimator.drivers.transport import buffered_channel
 
-    if cfg.can.interface == "slcan":
-        probe_slcan(cfg.can.channel, name="can")
     c = cfg.can
-    return ReconnectingBus(CanBusConfig(c.interface, c.channel, c.bitrate, dict(c.extra)))
+    channel = c.channel
+    if c.interface == "slcan" and "://" not in c.channel:  # a device path (a URL: replay, socket)
+        probe_slcan(c.channel, name="can")
+        channel = buffered_channel(c.channel)  # python-can reads byte by byte: buffer the port
+    return ReconnectingBus(CanBusConfig(c.interface, channel, c.bitrate, dict(c.extra)))
 
 
 def _can_devices(cfg: OnboardConfig, bus: Any) -> Any:

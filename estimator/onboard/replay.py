@@ -57,15 +57,14 @@ def run_replay(path: Path, out_dir: Path, config: Path | None = None,
     ended = threading.Event()
     source = protocol_replay.ReplaySource(chunks, on_end=ended.set)
     protocol_replay.install(source)
-    lrf, bus, can = open_devices(cfg)
-    app = OnboardApp(cfg, lrf, can, stop)
+    devices = open_devices(cfg)
+    app = OnboardApp(cfg, devices.lrf, devices.can, stop)
     watcher = _EndWatch(app, ended, stop)
     try:
         summary = app.run()
     finally:
         watcher.done()
-        lrf.close()
-        bus.shutdown()
+        devices.close()
     summary["replay"] = {"recording": str(path), "damaged": rec.damaged, "damage": rec.damage,
                          "complete": rec.complete, "chunks": len(chunks),
                          "bytes": sum(len(d) for _, d in chunks), "ended_by": app.stopped_by}

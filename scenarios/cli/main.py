@@ -14,7 +14,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from estimator.errors import ConfigError
+from estimator.errors import ConfigError, RoverError
+from scenarios.cli.outputs import check_output_dir, check_output_file
 from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
 from scenarios.format.schema import MODES, Scenario
@@ -67,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=MODES, help="override scenario.mode")
     run.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
                      help="HIL pace: simulated seconds per wall second (default 1.0)")
+    run.add_argument("--attitude", choices=("can", "serial"), default="can",
+                     help="HIL: the onboard reads the AMU as CAN frames (default) or its serial text output")
     run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
                      help="also send the telemetry (onboard and bench-only packets) here, e.g. a rover-gse")
     devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
@@ -128,8 +131,11 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Load, run, judge, write result.json (and JUnit), print the verdict."""
     try:
+        check_output_dir("--out", args.out)
+        check_output_file("--junit", args.junit)
         scenario = load_scenario(args.scenario, seed=args.seed, mode=args.mode)
         runner = get_runner(scenario.mode)
+        options = _runner_options(scenario, args)
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_INPUT
@@ -140,7 +146,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     link = RunLink(args.out, scenario.name, args.telemetry_to)
     try:
-        result = execute(scenario, runner, args.out, speed=args.speed, link=link)
+        result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
                                                     for c in result.criteria])
     finally:
@@ -176,9 +182,23 @@ def _takes_link(runner: Any) -> bool:
         return False
 
 
+def _runner_options(scenario: Scenario, args: argparse.Namespace) -> dict:
+    """Runner keyword options from the command line (ConfigError when the mode has no use for them)."""
+    attitude = getattr(args, "attitude", "can")
+    if attitude == "can":
+        return {}
+    if scenario.mode != "hil":
+        raise ConfigError(f"--attitude {attitude}: applies to HIL runs only (mode is {scenario.mode!r})")
+    return {"attitude": attitude}
+
+
 def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0,
-            link: Any = None) -> RunResult:
-    """Call the runner, evaluate the criteria; a runner error gives a failed result carrying its text."""
+            link: Any = None, options: Mapping[str, Any] | None = None) -> RunResult:
+    """Call the runner, evaluate the criteria; a runner error gives a failed result carrying its text.
+
+    A project error (a RoverError: the onboard stopped, a device failed) is reported by its message;
+    any other exception also prints its traceback (a bug).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     metrics: Mapping[str, Any] = {}
@@ -186,11 +206,14 @@ def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.
     error = None
     try:
         extra = {"link": link} if link is not None and _takes_link(runner) else {}
-        returned = runner(scenario, out_dir, speed=speed, **extra)
+        returned = runner(scenario, out_dir, speed=speed, **extra, **(options or {}))
         metrics, outputs = _unpack(returned)
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
         error = f"{type(exc).__name__}: {exc}"
-        traceback.print_exc(file=sys.stderr)
+        if not isinstance(exc, RoverError):
+            traceback.print_exc(file=sys.stderr)
+        else:
+            _error(error[:2000])
     criteria = evaluate_all(scenario.criteria, metrics)
     return RunResult.judge(scenario.name, scenario.seed, scenario.mode, criteria, metrics=metrics,
                            outputs=outputs, duration_wall_s=time.monotonic() - started, error=error,
@@ -249,6 +272,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run a reproduction, print what it returns and write it as JSON."""
     try:
+        check_output_file("--json", args.json)
+        check_output_dir("--out", args.out)
         reproduction = get_reproduction(args.name)
     except ConfigError as exc:
         _error(str(exc))

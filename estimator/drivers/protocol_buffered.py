@@ -1,0 +1,54 @@
+"""pyserial URL handler ``buffered://PATH``: a serial port that reads what is waiting in one system call.
+
+python-can's ``slcan`` client reads its adapter one byte at a time (``read(1)`` in a loop over
+``in_waiting``), and pyserial's posix ``read`` costs a ``select`` and a ``read`` system call per
+call: two system calls per byte, about 16,000 a second for one adapter's 400 frames. This port
+(pyserial's own extension point, like its ``spy://``) fills a buffer with everything that is
+waiting and serves ``read`` from it; the bytes, their order and the timeouts are unchanged.
+The onboard opens an slcan channel that is a plain device path through it
+(``estimator.drivers.transport.buffered_channel``); python-can itself is not changed.
+"""
+
+from __future__ import annotations
+
+import serial
+
+
+class Serial(serial.Serial):
+    """The native serial port with a read buffer (``buffered://`` + the device path)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self._rbuf = bytearray()
+        super().__init__(*args, **kwargs)
+
+    @serial.Serial.port.setter
+    def port(self, value: str | None) -> None:
+        if value is not None:
+            serial.Serial.port.__set__(self, self.from_url(value))
+
+    @staticmethod
+    def from_url(url: str) -> str:
+        """The device path of a ``buffered://PATH`` URL."""
+        if not url.startswith("buffered://"):
+            raise serial.SerialException(f"expected buffered://PATH, got {url!r}")
+        return url.removeprefix("buffered://")
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes buffered here plus those waiting in the system."""
+        return len(self._rbuf) + super().in_waiting
+
+    def read(self, size: int = 1) -> bytes:
+        """Up to ``size`` bytes: from the buffer, refilled with all that waits (or blocking as pyserial)."""
+        if len(self._rbuf) < size:
+            waiting = super().in_waiting
+            need = size - len(self._rbuf)
+            self._rbuf += super().read(max(waiting, need) if waiting else need)
+        out = bytes(self._rbuf[:size])
+        del self._rbuf[:size]
+        return out
+
+    def reset_input_buffer(self) -> None:
+        """Drop the buffered bytes and the system's."""
+        self._rbuf.clear()
+        super().reset_input_buffer()
