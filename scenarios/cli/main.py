@@ -134,8 +134,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_output_dir("--out", args.out)
         check_output_file("--junit", args.junit)
         scenario = load_scenario(args.scenario, seed=args.seed, mode=args.mode)
-        runner = get_runner(scenario.mode)
         options = _runner_options(scenario, args)
+        runner = get_runner(scenario.mode)
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_INPUT

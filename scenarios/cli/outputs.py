@@ -1,6 +1,7 @@
 """Output paths of the CLI checked before any work starts: a run that cannot write its result must not
-run for minutes first. A folder is created and proven writable; a file's folder likewise, and the file
-itself must not be a folder or read-only. The error names the option, the path and why."""
+run for minutes first. Nothing is created: the nearest folder that exists on the way to the path must
+be a folder a file can be written in, and the path itself must not be of the wrong kind or read-only.
+The error names the option, the path and why."""
 
 from __future__ import annotations
 
@@ -12,13 +13,18 @@ from estimator.errors import ConfigError
 
 
 def _writable_dir(option: str, folder: Path) -> None:
+    """The folder, or the nearest existing one above it, takes a new file (a probe, removed at once)."""
+    existing = folder.absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(f"{option} {folder}: {existing} is not a folder, nothing can be created below it")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-check.", dir=folder)
+        fd, probe = tempfile.mkstemp(prefix=".write-check.", dir=existing)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ConfigError(f"{option} {folder}: cannot write there: {exc.strerror or exc}") from None
+        raise ConfigError(f"{option} {folder}: cannot write in {existing}: {exc.strerror or exc}") from None
 
 
 def check_output_dir(option: str, folder: Path | None) -> None:

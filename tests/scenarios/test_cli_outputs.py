@@ -28,7 +28,7 @@ def test_run_refuses_an_unwritable_output_before_running(tmp_path, blocker, opti
     assert time.monotonic() - t0 < 5.0, "refused before any simulation"
     err = capsys.readouterr().err
     assert option in err and str(blocker) in err
-    assert not (tmp_path / "out" / "result.json").exists()
+    assert not (tmp_path / "out").exists(), "nothing is created for a refused run"
 
 
 def test_run_refuses_an_out_that_is_a_file(blocker, capsys):
