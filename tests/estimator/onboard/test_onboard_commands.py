@@ -1,0 +1,129 @@
+"""Ground commands act on the onboard for real: wheels held and released, scanning off and on, a new
+reference sweep; each answered on the downlink, refusals counted (fake drivers, real UDP sockets)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import socket
+
+import pytest
+
+from estimator.errors import ConfigError
+from estimator.onboard.app import OnboardApp
+from estimator.onboard.config import TelemetryConfig
+from estimator.onboard.ground import GroundLink
+from estimator.onboard.link import load_key
+from estimator.protocols import telemetry as tm
+from tests.estimator.onboard.test_onboard import FakeCan, FakeLrf, MotorSim, _cfg
+
+KEY = bytes(range(100, 132))
+
+
+@pytest.fixture
+def rig(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROVER_TEST_KEY", KEY.hex())
+    ground = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    ground.bind(("127.0.0.1", 0))
+    ground.setblocking(False)
+    tcfg = TelemetryConfig(send_to=(f"127.0.0.1:{ground.getsockname()[1]}",), command_port=0,
+                           key_env="ROVER_TEST_KEY", tiles=False)
+    cfg = dataclasses.replace(_cfg(tmp_path), telemetry=tcfg)
+    motor = MotorSim()
+    app = OnboardApp(cfg, FakeLrf(motor), FakeCan(motor))
+    app.ground = GroundLink(cfg, app)
+    endpoints = json.loads((tmp_path / "out" / "endpoints.json").read_text())
+    host, _, port = endpoints["command"].rpartition(":")
+    yield app, motor, ground, (host, int(port))
+    app.ground.close()
+    ground.close()
+
+
+def _replies(sock: socket.socket) -> list[tm.Packet]:
+    """Command replies among the datagrams waiting (the rest is read and dropped)."""
+    out = []
+    while True:
+        try:
+            data = sock.recv(4096)
+        except BlockingIOError:
+            return out
+        out.extend(p for p in tm.decode_datagram(data) if p.name == "command_reply")
+
+
+def _command(app, ground, up, name, seq, values=None, key=KEY) -> tm.Packet:
+    ground.sendto(tm.encode_command(name, seq, key, values or {}), up)
+    for _ in range(20):
+        app.step()
+        replies = _replies(ground)
+        if replies:
+            return replies[-1]
+    raise AssertionError(f"no reply to {name}")
+
+
+def _until(app, ground, cond, passes=3000):
+    for _ in range(passes):
+        if cond():
+            return
+        app.step()
+        _replies(ground)
+    raise AssertionError("condition never met")
+
+
+def test_commands_act_on_wheels_scanning_and_reference(rig):
+    app, motor, ground, up = rig
+    app._send(app.controller.start())
+    _until(app, ground, lambda: app.controller.phase == "moving")
+    app.step()
+    assert motor.speed == pytest.approx(0.02)
+    assert _command(app, ground, up, "stop_wheels", 1)["accepted"] == 1
+    for _ in range(20):
+        app.step()
+        _replies(ground)
+    assert motor.speed == 0.0 and app.wheels_held
+    reply = _command(app, ground, up, "resume", 2)
+    assert reply["accepted"] == 1 and motor.speed == pytest.approx(0.02)
+    assert _command(app, ground, up, "resume", 3)["reason"] == 6  # not held: not applicable
+
+    assert _command(app, ground, up, "set_scanning", 4, {"on": 0})["accepted"] == 1
+    assert app.lrf.streaming is False
+    off_before = app.counters["lines_scanning_off"]
+    for _ in range(30):
+        app.step()
+        _replies(ground)
+    assert app.counters["lines_scanning_off"] > off_before
+    assert _command(app, ground, up, "set_scanning", 5, {"on": 1})["accepted"] == 1
+    assert app.lrf.streaming is True
+
+    assert _command(app, ground, up, "new_reference", 6)["accepted"] == 1
+    assert app.controller.phase == "to_start" and motor.speed == 0.0
+    _until(app, ground, lambda: app.controller.phase == "reference")
+    assert app.controller.references == 1
+    assert _command(app, ground, up, "new_reference", 7)["reason"] == 6  # not while sweeping
+
+    bad = _command(app, ground, up, "stop_wheels", 8, key=bytes(32))
+    old = _command(app, ground, up, "stop_wheels", 6)
+    assert (tm.REJECT_REASONS[bad["reason"]], tm.REJECT_REASONS[old["reason"]]) == ("bad_tag", "old_sequence")
+    assert not app.wheels_held
+    summary = app.ground.summary()
+    assert summary["commands_accepted"] == 5 and summary["commands_rejected"] == 4
+    assert summary["commands_rejected_by_reason"] == {"not_applicable": 2, "bad_tag": 1, "old_sequence": 1}
+
+
+def test_ack_alarm_names_a_sent_alarm_or_all(rig):
+    app, _, ground, up = rig
+    assert tm.REJECT_REASONS[_command(app, ground, up, "ack_alarm", 1, {"alarm_id": 3})["reason"]] == \
+        "not_applicable"
+    assert _command(app, ground, up, "ack_alarm", 2, {"alarm_id": tm.ALL_ALARMS})["accepted"] == 1
+
+
+def test_key_sources(tmp_path):
+    (tmp_path / "k").write_text(KEY.hex())
+    assert load_key(TelemetryConfig(key_file=str(tmp_path / "k"))) == KEY
+    assert load_key(TelemetryConfig(key_env="K"), {"K": KEY.hex()}) == KEY
+    assert load_key(TelemetryConfig()) is None
+    with pytest.raises(ConfigError, match="no such environment variable"):
+        load_key(TelemetryConfig(key_env="K"), {})
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_key(TelemetryConfig(key_file=str(tmp_path / "none")))
+    with pytest.raises(ConfigError, match=r"telemetry\.send_to"):
+        TelemetryConfig(send_to=("localhost",))
