@@ -259,6 +259,8 @@ class OnboardApp:
         if self.cfg.record_receive_times:
             savez_atomic(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
             paths["receive_times"] = str(out / "receive_times.npz")
+        if self.ground is not None and self.ground.write_times(out) is not None:
+            paths["telemetry_times"] = str(out / "telemetry_times.npz")
         summary = self.summary()
         summary["files"] = paths
         write_summary(out, summary)
