@@ -138,3 +138,34 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
     assert (table["status"] != "error").all(), table[["status", "error"]]
     assert len(parts(out)) == 4
     assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill  # its last run was redone elsewhere
+
+
+def test_scheduler_runs_on_an_existing_cluster(tmp_path):
+    dask = str(Path(sys.executable).with_name("dask"))
+    sched_file = tmp_path / "scheduler.json"
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                  "--scheduler-file", str(sched_file)],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 120)
+        worker = subprocess.Popen([dask, "worker", "--scheduler-file", str(sched_file), "--nworkers", "1",
+                                   "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        address = json.loads(sched_file.read_text())["address"]
+        path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]', seeds="[1, 2]")
+        proc = run_cli(path, tmp_path / "out", "--scheduler", address)
+        assert proc.returncode == 0, proc.stderr
+        table = pd.read_parquet(tmp_path / "out" / "results.parquet")
+        assert len(table) == 2 and (table["status"] != "error").all()
+        assert table["worker"].nunique() == 1  # the one worker of that cluster
+        assert json.loads((tmp_path / "out" / "cluster.json").read_text())["scheduler"] == address
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
