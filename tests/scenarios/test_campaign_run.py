@@ -1,16 +1,22 @@
 """``rover-bench campaign`` on a real Dask LocalCluster: same table on 1 and 2 workers, resumed after an
-interrupt without repeating runs, and a worker killed mid-run losing no row and duplicating none.
+interrupt without repeating runs, and a worker killed mid-run losing no row and duplicating none; on an
+existing cluster (a dask scheduler and worker as processes) with the progress bar on a terminal.
 
 The campaigns are tiny (slip_ramp driving 1 s after its standing sweep, about 3 s a run on one core).
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import pty
 import signal
+import struct
 import subprocess
 import sys
+import termios
+import threading
 import time
 from pathlib import Path
 
@@ -49,6 +55,34 @@ def run_cli(path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
 def start_cli(path: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def run_on_terminal(path: Path, out: Path, *extra: str) -> tuple[int, str]:
+    """Run the command with its stderr on a pty of 100 columns (a terminal); exit code and what it showed."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    chunks: list[bytes] = []
+    reader = threading.Thread(target=_drain, args=(master, chunks))
+    reader.start()
+    try:
+        proc = subprocess.run([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra],
+                              stdout=subprocess.DEVNULL, stderr=slave, timeout=400)
+    finally:
+        os.close(slave)
+        reader.join(timeout=30)
+        os.close(master)
+    return proc.returncode, b"".join(chunks).decode(errors="replace")
+
+
+def _drain(fd: int, chunks: list[bytes]) -> None:
+    while True:
+        try:
+            data = os.read(fd, 4096)
+        except OSError:  # the slave side closed
+            return
+        if not data:
+            return
+        chunks.append(data)
 
 
 def wait_for(predicate, timeout_s: float = 300.0) -> None:
@@ -154,8 +188,9 @@ def test_scheduler_runs_on_an_existing_cluster(tmp_path):
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         address = json.loads(sched_file.read_text())["address"]
         path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]', seeds="[1, 2]")
-        proc = run_cli(path, tmp_path / "out", "--scheduler", address)
-        assert proc.returncode == 0, proc.stderr
+        code, terminal = run_on_terminal(path, tmp_path / "out", "--scheduler", address)
+        assert code == 0, terminal
+        assert "tiny: 100%" in terminal and "2/2" in terminal  # the progress bar, on a terminal
         table = pd.read_parquet(tmp_path / "out" / "results.parquet")
         assert len(table) == 2 and (table["status"] != "error").all()
         assert table["worker"].nunique() == 1  # the one worker of that cluster
