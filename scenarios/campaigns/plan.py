@@ -77,6 +77,23 @@ def expand(campaign: Campaign) -> list[Run]:
     return runs
 
 
+def select(campaign: Campaign, runs: list[Run], only: dict[str, list[str]]) -> list[Run]:
+    """The runs whose label (or seed) is one of the given values, per axis; ConfigError on an unknown axis."""
+    axes = ["seed", *axis_names(campaign)]
+    for name in only:
+        if name not in axes:
+            raise ConfigError(f"--only {name}: not an axis of campaign {campaign.name!r}; "
+                              f"axes: {', '.join(axes)}")
+
+    def keep(run: Run) -> bool:
+        values = {"seed": run.seed, **run.labels}
+        return all(str(values[name]) in wanted for name, wanted in only.items())
+    chosen = [r for r in runs if keep(r)]
+    if not chosen:
+        raise ConfigError(f"--only {only}: no run of campaign {campaign.name!r} has these values")
+    return chosen
+
+
 def _origin(campaign: Campaign, run: Run, key: str) -> str:
     """The campaign entry that set a scenario key of a run (for an error message)."""
     for axis in campaign.axes:

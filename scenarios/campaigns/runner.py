@@ -22,7 +22,7 @@ from typing import Any
 import pandas as pd
 
 from scenarios.campaigns.execute import error_row, run_one
-from scenarios.campaigns.plan import Run, axis_names, expand
+from scenarios.campaigns.plan import Run, axis_names, expand, select
 from scenarios.campaigns.spec import Campaign
 from scenarios.campaigns.store import RESULTS, RunStore, write_table
 from scenarios.campaigns.summary import summarise
@@ -145,11 +145,15 @@ def plan_record(campaign: Campaign, runs: list[Run]) -> dict[str, Any]:
 def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int | None = None,
                  scheduler: str | None = None, retry_errors: bool = False,
                  on_row: Callable[[Run, dict], None] | None = None,
-                 on_client: Callable[[Any], None] | None = None) -> Outcome:
-    """Run what is missing of a campaign into ``out_dir``, then write its table and summary."""
+                 on_client: Callable[[Any], None] | None = None,
+                 only: dict[str, list[str]] | None = None) -> Outcome:
+    """Run what is missing of a campaign (or of the runs ``only`` selects) into ``out_dir``, then write
+    the table and the summary of those runs."""
     runs = expand(campaign)
     store = RunStore(out_dir)
     store.write_plan(plan_record(campaign, runs))
+    if only:
+        runs = select(campaign, runs, only)
     pending = pending_runs(runs, store, retry_errors)
     unique = len({r.key for r in runs})
     before = unique - len(pending)

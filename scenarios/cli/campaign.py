@@ -30,7 +30,17 @@ def add_parser(sub: Any, positive_int: Any) -> None:
                        help="LocalCluster worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask scheduler instead")
     camp.add_argument("--retry-errors", action="store_true", help="run again the runs stored as error rows")
+    camp.add_argument("--only", action="append", type=_only, default=[], metavar="AXIS=V1,V2",
+                      help="run (and tabulate) only the runs with these values of an axis or the seed "
+                           "(repeatable)")
     camp.add_argument("--dry-run", action="store_true", help="check the file and list the runs; run nothing")
+
+
+def _only(text: str) -> tuple[str, list[str]]:
+    name, sep, values = text.partition("=")
+    if not sep or not name or not values:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected AXIS=VALUE[,VALUE...], e.g. seed=0,1,2")
+    return name, values.split(",")
 
 
 def _error(message: str) -> None:
@@ -61,7 +71,7 @@ def _record_cluster(out_dir: Path, client: Any) -> None:
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     """Check the campaign file, run what is missing, write the table and the summary, print pass rates."""
-    from scenarios.campaigns.plan import expand
+    from scenarios.campaigns.plan import expand, select
     from scenarios.campaigns.runner import run_campaign
     from scenarios.campaigns.spec import load_campaign
 
@@ -71,7 +81,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _error(str(exc))
         return EXIT_INPUT
     out_dir = args.out or Path("out") / "campaigns" / campaign.name
-    runs = expand(campaign)
+    only = {name: values for name, values in args.only}
+    try:
+        runs = select(campaign, expand(campaign), only) if only else expand(campaign)
+    except ConfigError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
     if args.dry_run:
         for run in runs:
             print(f"{run.index}\t{run.key}\tseed={run.seed}\t{json.dumps(run.labels, default=str)}")
@@ -80,7 +95,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         outcome = run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
-                               retry_errors=args.retry_errors,
+                               retry_errors=args.retry_errors, only=only,
                                on_row=lambda run, row: _print_row(run, row, len(runs)),
                                on_client=lambda client: _record_cluster(out_dir, client))
     except KeyboardInterrupt:

@@ -172,3 +172,19 @@ def test_line_travel_measures_every_moving_line():
     assert row["line_count"] == row["moving_lines"] - 1 > 10
     assert 0.0 <= row["line_within_10mm"] <= 1.0 and row["line_rmse_mm"] > 0.0
     assert row["line_median_ms"] > 0.0 and row["ok.line_within_10mm"] is True
+
+
+def test_only_selects_runs_by_axis_value_and_refuses_an_unknown_axis(tmp_path):
+    from estimator.errors import ConfigError
+    from scenarios.campaigns.plan import select
+
+    camp = load_campaign(write(tmp_path, HEAD + '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'))
+    runs = select(camp, expand(camp), {"rover.speed_m_s": ["0.02"], "seed": ["2"]})
+    assert [(r.labels["rover.speed_m_s"], r.seed) for r in runs] == [(0.02, 2)]
+    with pytest.raises(ConfigError, match=r"axes: seed, rover\.speed_m_s"):
+        select(camp, expand(camp), {"speed": ["0.02"]})
+    with pytest.raises(ConfigError, match="no run"):
+        select(camp, expand(camp), {"seed": ["9"]})
+    cmd = [ROVER_BENCH, "campaign", str(tmp_path / "c.toml"), "--only", "sped=1", "--dry-run"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "sped" in proc.stderr and "rover.speed_m_s" in proc.stderr
