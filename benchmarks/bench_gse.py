@@ -25,37 +25,42 @@ ROVER_KINDS = ("estimator_state", "alarm_event", "attitude", "scan_lines", "reco
                "scan_profile", "device_health", "command_reply")
 
 
-def sender(port: int, duration_s: float, rate_hz: float, out: Path) -> None:
-    """Send rate_hz packets of each rover kind per second for duration_s; onboard t = monotonic time."""
+def tick_packets(i: int, t: float) -> dict[str, bytes]:
+    """Tick i's packet of each rover kind at onboard time t (alarm events alternate raise and clear)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from tests.gse.packets import pkt
 
+    heights = (50 * np.sin(np.arange(256) / 7.0)).astype(int).tolist()
+    level = 1 if i % 2 == 0 else 0
+    return {
+        "estimator_state": pkt("estimator_state", t, seq=i % 16384, line_index=i, slip=0.2 + 0.1 * level,
+                               alarm_level=level),
+        "alarm_event": pkt("alarm_event", t, seq=i % 16384, alarm_id=i % 65535, level=level,
+                           previous_level=1 - level, value=0.31 if level else 0.2,
+                           threshold=0.3 if level else 0.25),
+        "attitude": pkt("attitude", t, x_m=0.0, y_m=0.001 * i),
+        "scan_lines": pkt("scan_lines", t, received=i, accepted=i, processed=i),
+        "reconstruction_tile": pkt("reconstruction_tile", t, tile_ix=i % 8, tile_iy=(i // 8) % 8,
+                                   heights_mm=heights),
+        "scan_profile": pkt("scan_profile", t, n_points=96, x_mm=list(range(96)), y_mm=[1000] * 96,
+                            z_mm=[0] * 96),
+        "device_health": pkt("device_health", t, packets_sent=8 * i),
+        "command_reply": pkt("command_reply", t, cmd_seq=i),
+    }
+
+
+def sender(port: int, duration_s: float, rate_hz: float, out: Path) -> None:
+    """Send rate_hz packets of each rover kind per second for duration_s; onboard t = monotonic time."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent_alarms: dict[int, int] = {}
     start = time.monotonic()
     n = int(duration_s * rate_hz)
-    heights = (50 * np.sin(np.arange(256) / 7.0)).astype(int).tolist()
     for i in range(n):
         due = start + i / rate_hz
         while (wait := due - time.monotonic()) > 0:
             time.sleep(wait)
-        t = time.monotonic()
+        packets = tick_packets(i, time.monotonic())
         level = 1 if i % 2 == 0 else 0
-        packets = {
-            "estimator_state": pkt("estimator_state", t, seq=i % 16384, line_index=i, slip=0.2 + 0.1 * level,
-                                   alarm_level=level),
-            "alarm_event": pkt("alarm_event", t, seq=i % 16384, alarm_id=i % 65535, level=level,
-                               previous_level=1 - level, value=0.31 if level else 0.2,
-                               threshold=0.3 if level else 0.25),
-            "attitude": pkt("attitude", t, x_m=0.0, y_m=0.001 * i),
-            "scan_lines": pkt("scan_lines", t, received=i, accepted=i, processed=i),
-            "reconstruction_tile": pkt("reconstruction_tile", t, tile_ix=i % 8, tile_iy=(i // 8) % 8,
-                                       heights_mm=heights),
-            "scan_profile": pkt("scan_profile", t, n_points=96, x_mm=list(range(96)), y_mm=[1000] * 96,
-                                z_mm=[0] * 96),
-            "device_health": pkt("device_health", t, packets_sent=8 * i),
-            "command_reply": pkt("command_reply", t, cmd_seq=i),
-        }
         for kind in ROVER_KINDS:
             if kind == "alarm_event" and level == 1:
                 sent_alarms[i % 65535] = time.monotonic_ns()
@@ -111,6 +116,39 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
     }
 
 
+def cpu_cost(seconds: float, rate_hz: float, redraw_hz: float = 10.0) -> dict:
+    """CPU time the window needs per second of telemetry at this rate, redrawn and painted at redraw_hz
+    (no sockets, no waiting: the machine's load does not enter, only its speed)."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from PySide6 import QtWidgets
+
+    from gse.ui.window import MainWindow
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    window = MainWindow(stale_after_s=1e6)
+    window.timer.stop()
+    window.resize(1400, 900)
+    window.show()
+    n = int(seconds * rate_hz)
+    ticks = [list(tick_packets(i, 1000.0 + i / rate_hz).values()) for i in range(n)]
+    every = max(1, int(rate_hz / redraw_hz))
+    redraw_cpu = 0.0
+    cpu0 = time.process_time()
+    for i, datagrams in enumerate(ticks):
+        window.feed_many(datagrams)
+        if i % every == every - 1:
+            r0 = time.process_time()
+            window.redraw()
+            window.timer.stop()
+            app.processEvents()
+            redraw_cpu += time.process_time() - r0
+    cpu = time.process_time() - cpu0
+    window.close()
+    return {"telemetry_s": seconds, "cpu_s": cpu, "cpu_fraction_of_one_core": cpu / seconds,
+            "redraw_and_paint_ms": 1e3 * redraw_cpu / (n // every), "ingest_us_per_packet":
+            1e6 * (cpu - redraw_cpu) / (n * len(ROVER_KINDS)), "redraw_hz": redraw_hz}
+
+
 def main() -> None:
     """Parse the command line; run the sender (internal) or the benchmark."""
     if len(sys.argv) > 1 and sys.argv[1] == "--sender":
@@ -123,6 +161,8 @@ def main() -> None:
     args = p.parse_args()
     result = run_gse(args.duration, args.rate)
     result["keeps_up"] = bool(result["lost"] == 0 and result["lag_ms"]["p99"] < 500.0)
+    result["cpu_cost_at_10_hz_redraw"] = cpu_cost(min(args.duration, 10.0), args.rate)
+    result["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
 
 

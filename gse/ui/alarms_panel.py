@@ -37,7 +37,7 @@ class AlarmsPanel(QtWidgets.QWidget):
         self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.verticalHeader().setVisible(False)
-        self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+        self.table.resizeColumnsToContents()     # on new rows only: sizing on every change is costly
         self.ack_button = QtWidgets.QPushButton("Acknowledge")
         self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")
         self.shelve_button = QtWidgets.QPushButton("Shelve for")
@@ -61,6 +61,7 @@ class AlarmsPanel(QtWidgets.QWidget):
         layout.addWidget(self.table, 1)
         layout.addLayout(buttons)
         self.keys: list[tuple[str, int]] = []
+        self._shown_rows = {}
         self.refresh()
 
     def select(self, level: int) -> None:
@@ -106,40 +107,56 @@ class AlarmsPanel(QtWidgets.QWidget):
         m = self.model
         if m.stale:
             age = self.now() - m.last_rx_s if m.last_rx_s is not None else math.nan
-            self.stale.setText(f"STALE: no telemetry for {age:.1f} s (limit {m.stale_after_s:g} s); "
-                               "values below are the last received")
-            self.stale.setStyleSheet(f"background:{STALE_COLOUR}; color:white; font-weight:bold; padding:3px")
+            banner = (f"STALE: no telemetry for {age:.1f} s (limit {m.stale_after_s:g} s); "
+                      "values below are the last received")
         else:
-            self.stale.setText("telemetry fresh")
-            self.stale.setStyleSheet("color:#2e8b57; padding:3px")
+            banner = "telemetry fresh"
+        if banner != self.stale.text():
+            self.stale.setText(banner)
+        if getattr(self, "_styled", None) is not m.stale:
+            self._styled = m.stale
+            self.stale.setStyleSheet(f"background:{STALE_COLOUR}; color:white; font-weight:bold; padding:3px"
+                                     if m.stale else "color:#2e8b57; padding:3px")
         alarms = m.shown()
-        self.keys = [a.key for a in alarms]
+        keys = [a.key for a in alarms]
         selected = set(self.selected())
-        self.table.setRowCount(len(alarms))
+        grew = len(alarms) > self.table.rowCount()
+        if len(alarms) != self.table.rowCount():
+            self.table.setRowCount(len(alarms))
+            self._shown_rows = {}
         for row, a in enumerate(alarms):
             shelved = "" if a.shelved_until_s is None else f"in {a.shelved_until_s - self.now():.0f} s"
             cells = (a.name.upper(), a.state.value, _fmt(a.value), _fmt(a.threshold), _fmt(a.sigma),
                      _fmt(a.since_t_s, 2), _fmt(a.persistence_s(), 1), str(a.count), shelved)
+            muted = a.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED)
+            look = (a.level, muted, a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK))
+            if self._shown_rows.get(row) == (cells, look):
+                continue                          # only what changed is touched (an alarm storm stays cheap)
+            self._shown_rows[row] = (cells, look)
             for col, text in enumerate(cells):
                 item = self.table.item(row, col)
                 if item is None:
                     item = QtWidgets.QTableWidgetItem()
                     self.table.setItem(row, col, item)
                 item.setText(text)
-                self._style(item, a, col)
-        for row, key in enumerate(self.keys):
-            if key in selected:
-                self.table.selectRow(row)
+                self._style(item, look, col)
+        if grew:
+            self.table.resizeColumnsToContents()
+        if keys != self.keys:
+            self.keys = keys
+            for row, key in enumerate(keys):
+                if key in selected:
+                    self.table.selectRow(row)
 
     @staticmethod
-    def _style(item: QtWidgets.QTableWidgetItem, a, col: int) -> None:
-        colour = QtGui.QColor(LEVEL_COLOURS.get(a.level, "#888888"))
-        muted = a.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED)
+    def _style(item: QtWidgets.QTableWidgetItem, look: tuple[int, bool, bool], col: int) -> None:
+        level, muted, bold = look
         if col == 0:
-            item.setBackground(QtGui.QColor("#dddddd") if muted else colour)
+            colour = "#dddddd" if muted else LEVEL_COLOURS.get(level, "#888888")
+            item.setBackground(QtGui.QColor(colour))
             item.setForeground(QtGui.QColor("white" if not muted else "#555555"))
         font = item.font()
-        font.setBold(a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK))
+        font.setBold(bold)
         item.setFont(font)
 
 

@@ -13,6 +13,8 @@ from gse.ui.theme import BENCH_PEN, LEVEL_COLOURS, pen
 
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
 LEVEL_ORDER = ((1, "caution"), (2, "warning"), (3, "stuck"))
+MARK_BRUSHES = {level: pg.mkBrush(colour) for level, colour in LEVEL_COLOURS.items()}
+"""One brush per level, made once (a new brush per point re-renders the symbols)."""
 
 
 def rates_per_s(t: np.ndarray, counts: np.ndarray, bin_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +100,10 @@ class LivePlots(QtWidgets.QWidget):
             p.setClipToView(True)
             p.setDownsampling(auto=True, mode="peak")
             p.addLegend(offset=(5, 5), labelTextSize="7pt")
-            p.setLabel("bottom", "onboard time", units="s")
+            if p is self.lines_plot:
+                p.setLabel("bottom", "onboard time", units="s")
+            else:                                 # one time axis with numbers: the others share it
+                p.getAxis("bottom").setStyle(showValues=False)
             if p is not self.slip_plot:
                 p.setXLink(self.slip_plot)
         sp = self.slip_plot
@@ -186,8 +191,8 @@ class LivePlots(QtWidgets.QWidget):
         for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
             curve.setData(*rates_per_s(lines.t()[sl], lines.column(name)[sl]))
         tm, col = rows(store.rover["alarm"])
-        self.alarm_marks.setData(tm, col("value"),
-                                 brush=[LEVEL_COLOURS.get(int(lv), "#888888") for lv in col("level")])
+        self.alarm_marks.setData(tm, col("value"), brush=[MARK_BRUSHES.get(int(lv), MARK_BRUSHES[0])
+                                                          for lv in col("level")])
         if not math.isfinite(lo):
             lo = min((c.t()[0] for c in store.rover.values() if len(c)), default=latest)
         self.slip_plot.setXRange(lo, latest, padding=0.01)

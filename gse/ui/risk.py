@@ -37,6 +37,9 @@ class RiskPanel(QtWidgets.QFrame):
 
     def _paint(self, level: int, stale: bool, text: str) -> None:
         colour = STALE_COLOUR if stale else LEVEL_COLOURS.get(level, "#888888")
+        if (colour, text) == getattr(self, "_painted", None):
+            return                                # restyling costs more than the rest of the panel
+        self._painted = (colour, text)
         self.state.setText(text)
         self.state.setStyleSheet(f"background:{colour}; color:white; font-size:30px; font-weight:bold;"
                                  "border-radius:6px;")

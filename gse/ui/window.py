@@ -46,9 +46,12 @@ class MainWindow(QtWidgets.QMainWindow):
         """(rover alarm id, time.monotonic_ns) when each alarm event was painted on the alarms panel."""
         self.redraws = 0
         self._build(thresholds, run_args)
+        self.redraw_ms = 1000.0 / redraw_hz
+        self.closed = False
         self.timer = QtCore.QTimer(self)
+        self.timer.setSingleShot(True)
         self.timer.timeout.connect(self.redraw)
-        self.timer.start(int(1000 / redraw_hz))
+        self.timer.start(int(self.redraw_ms))
         self.notifier = None
         if downlink is not None:
             self.notifier = QtCore.QSocketNotifier(downlink.fileno(), QtCore.QSocketNotifier.Type.Read, self)
@@ -92,17 +95,21 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- data in ------------------------------------------------------------------------------
     def poll_downlink(self, *_: object) -> None:
-        """Read every datagram waiting on the downlink."""
-        for datagram in self.downlink.receive():
-            self.feed(datagram)
+        """Read every datagram waiting on the downlink; the alarms panel is redrawn once for all of them."""
+        self.feed_many(self.downlink.receive())
 
     def feed(self, datagram: bytes) -> None:
         """One datagram in; an alarm event shows on the panel before this returns."""
-        packets = self.ground.ingest(datagram)
+        self.feed_many([datagram])
+
+    def feed_many(self, datagrams: list[bytes]) -> None:
+        """Datagrams in; the alarm events among them are painted on the panel before this returns."""
+        events = []
+        for datagram in datagrams:
+            events += [p for p in self.ground.ingest(datagram) if p.name == "alarm_event"]
         if len(self.ground.alarms.history) != self._history_seen:
             self._history_seen = len(self.ground.alarms.history)
             self.alarms.refresh()
-            events = [p for p in packets if p.name == "alarm_event"]
             if events:
                 self.alarms.table.viewport().repaint()
                 shown_ns = time.monotonic_ns()
@@ -158,7 +165,13 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- drawing ------------------------------------------------------------------------------
     def redraw(self) -> None:
-        """Advance the operator's clock and redraw every display from the models."""
+        """Advance the operator's clock and redraw every display from the models.
+
+        The next redraw comes after the set period, or after three times what this one took when the
+        machine is slower than that: drawing never takes more than about a third of the time, so the
+        packets (and an alarm among them) are read and shown without falling behind.
+        """
+        start = time.perf_counter()
         if self.downlink is not None:
             self.poll_downlink()            # what waits first: an alarm is never held behind a redraw
         self.ground.tick()
@@ -177,9 +190,14 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (" | STALE" if self.ground.alarms.stale else ""))
         self.redraws += 1
+        self.repaint()                            # paint now, so that took_ms counts the painting too
+        took_ms = 1e3 * (time.perf_counter() - start)
+        if not self.closed:
+            self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))
 
     def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
         """Stop the timer, a scenario run and close the sockets."""
+        self.closed = True
         self.timer.stop()
         self.scenarios.stop()
         if self.notifier is not None:
