@@ -16,9 +16,11 @@ from scenarios.campaigns.slip_histories import HISTORIES, STOPS, synthetic_run
 
 def verdict(m: dict) -> dict[str, bool]:
     """The library's slip criteria on one run's metrics."""
-    return {"slip_rmse": m["slip_rmse"] <= 0.05, "warning_delay_s": -0.5 <= m["warning_delay_s"] <= 1.0,
-            "stuck_delay_s": -0.5 <= m["stuck_delay_s"] <= 1.5,
-            "alarm_clear_delay_s": m["alarm_clear_delay_s"] <= 2.0, "false_alarms": m["false_alarms"] == 0}
+    return {"slip_rmse": bool(m["slip_rmse"] <= 0.05),
+            "warning_delay_s": bool(-0.5 <= m["warning_delay_s"] <= 1.0),
+            "stuck_delay_s": bool(-0.5 <= m["stuck_delay_s"] <= 1.5),
+            "alarm_clear_delay_s": bool(m["alarm_clear_delay_s"] <= 2.0),
+            "false_alarms": m["false_alarms"] == 0}
 
 
 def main() -> None:

@@ -8,8 +8,8 @@ the same definitions judge a bench run and a synthetic history:
 - **slip RMSE** over the lines where the wheels turn, after ``settle_s`` and leaving out ``after_jump_s``
   after each jump;
 - a **rise** of level L is the truth passing its threshold from below threshold - hysteresis; its delay is
-  the time until the alarm level reaches L (negative when it came early, 0 when it was still raised, inf
-  when it never came); a metric is the worst event's delay, 0 for a history without such an event;
+  the time until the alarm level reaches L (negative when it came early, 0 when it was still raised from
+  an earlier rise, inf when it never came); a metric is the worst event's delay, 0 for a history without such an event;
 - a **fall** of level L is the truth dropping below threshold - hysteresis after passing the threshold;
   its delay is the time until the alarm level drops below L (inf when it never does);
 - a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
@@ -112,12 +112,17 @@ def _level_at(times: np.ndarray, levels: np.ndarray, t: float) -> int:
 def rise_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig) -> list[float]:
     """Delay of the alarm reaching ``level`` after each rise of the truth through its threshold."""
     times, levels = level_series(alarms)
+    rises, falls = _crossings(truth, cfg.threshold(level), cfg.hysteresis)
+    ups = [t for i, t in enumerate(times) if levels[i] >= level and (i == 0 or levels[i - 1] < level)]
     out = []
-    for tr in _crossings(truth, cfg.threshold(level), cfg.hysteresis)[0]:
+    for tr in rises:
         if _level_at(times, levels, tr - EARLY_S) >= level:
-            out.append(0.0 if _level_at(times, levels, tr) >= level else math.inf)
+            since = max([f for f in falls if f < tr], default=-math.inf)
+            raised = max(t for t in ups if t <= tr - EARLY_S)
+            # raised early in this episode: its (negative) delay; still up from an earlier one: 0
+            out.append(raised - tr if raised > since else 0.0)
             continue
-        up = [t for t, lv in zip(times, levels, strict=True) if t > tr - EARLY_S and lv >= level]
+        up = [t for t in ups if t > tr - EARLY_S]
         out.append(up[0] - tr if up else math.inf)
     return out
 
@@ -151,7 +156,7 @@ def false_alarms(alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
 
 def _worst(values: list[float]) -> float:
     """The largest delay; 0 when the history has no such event (the criterion holds vacuously)."""
-    return max(values) if values else 0.0
+    return float(max(values)) if values else 0.0
 
 
 def event_metrics(t_s: np.ndarray, est: np.ndarray, alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,

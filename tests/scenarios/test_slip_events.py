@@ -57,6 +57,8 @@ def test_rise_and_clear_delays_per_event():
     assert clear_delays(alarms, tr, Level.WARNING, CFG) == pytest.approx([1.5])
     assert clear_delays(alarms, tr, Level.CAUTION, CFG) == pytest.approx([2.0])
     assert rise_delays(alarms[:1], tr, Level.WARNING, CFG) == [math.inf]
+    early = [alarm(3.8, Level.WARNING)]
+    assert rise_delays(early, tr, Level.WARNING, CFG) == pytest.approx([-1.2])
     assert clear_delays(alarms[:2], tr, Level.WARNING, CFG) == [math.inf]
 
 
