@@ -9,7 +9,8 @@ the same definitions judge a bench run and a synthetic history:
   after each jump;
 - a **rise** of level L is the truth passing its threshold from below threshold - hysteresis; its delay is
   the time until the alarm level reaches L (negative when it came early, 0 when it was still raised from
-  an earlier rise, inf when it never came); a metric is the worst event's delay, 0 for a history without such an event;
+  an earlier rise, inf when it never came); a metric is the worst event's delay, 0 for a history
+  without such an event;
 - a **fall** of level L is the truth dropping below threshold - hysteresis after passing the threshold;
   its delay is the time until the alarm level drops below L (inf when it never does);
 - a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
