@@ -108,6 +108,8 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         rig.devices.tap = link.raw if link is not None else None
         rig.start()
         timing = _run_onboard(rig, onboard_dir, speed, link, attitude)
+        if link is not None:
+            link.progress("judging", rig.bench.world.clock.t_s, rig.bench.timeline.move_end_s)
         metrics, arrays = _judge(rig, onboard_dir)
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
@@ -124,7 +126,7 @@ def telemetry_table(onboard_dir: Path, link: RunLink | None) -> dict:
     """The onboard's [telemetry] table: downlink to the run's recorder (and ground tools), a per-run key."""
     if link is None:
         return {"telemetry": {"enabled": False}}
-    key = write_key(onboard_dir / KEY_FILE)
+    key = link.key_file or write_key(onboard_dir / KEY_FILE)
     return {"telemetry": {"send_to": link.onboard_send_to, "command_port": 0, "key_file": str(key)}}
 
 
