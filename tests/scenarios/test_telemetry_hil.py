@@ -130,12 +130,13 @@ def test_replay_gives_the_live_results(live, tmp_path):
     replay = json.loads((tmp_path / "summary.json").read_text())
     assert replay["replay"]["complete"]
     live_s = live["summary"]
-    assert replay["lines_processed"]["reference"] == live_s["lines_processed"]["reference"]
-    t_end = max(a["t_s"] for a in live_s["slip"]["alarms"])
-    same = [a for a in replay["slip"]["alarms"] if a["t_s"] <= t_end + 1e-9]
-    assert [[a[k] for k in SLIP_FIELDS] for a in same] == [[a[k] for k in SLIP_FIELDS]
-                                                          for a in live_s["slip"]["alarms"]]
-
+    assert live_s["stopped_by"] == replay["stopped_by"] == "plan"
+    assert replay["lines_processed"] == live_s["lines_processed"]
+    assert replay["slip"]["alarms"] == live_s["slip"]["alarms"]
+    live_npz = live["out"] / "onboard" / "travel_moving.npz"
+    with np.load(live_npz) as a, np.load(tmp_path / "travel_moving.npz") as b:
+        for name in ("t_s", "d_m", "sigma_m", "slip", "slip_sigma", "alarm_t_s", "alarm_level"):
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 @pytest.mark.slow
 def test_replay_of_a_truncated_recording_stops_at_the_damage(live, tmp_path):
