@@ -107,8 +107,10 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     s = json.loads(summary.read_text())
     assert not s["damaged"] and s["packets"]["rejected_total"] == 0
     same_changes(onboard, s["level_changes"], tol)
-    raised = [a for a in onboard if a["level"] != "none"]
-    same_changes(raised, s["alarms"], tol)
+    order = {"none": 0, "caution": 1, "warning": 2, "stuck": 3}
+    levels = [0] + [order[a["level"]] for a in onboard]
+    raised = [a for a, before in zip(onboard, levels, strict=False) if order[a["level"]] > before]
+    same_changes(raised, [a for a in s["alarms"] if not a["note"]], tol)   # not the levels jumped past
     assert {a["name"] for a in s["alarms"]} >= {"caution", "warning", "stuck"}
     assert s["last_verdict"]["scenario"] == "slip_ramp"
     result = json.loads((run_dir / "result.json").read_text())
