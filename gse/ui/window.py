@@ -26,13 +26,16 @@ from gse.ui.risk import RiskPanel
 from gse.ui.scenarios_panel import ScenariosPanel
 from gse.ui.terrain_view import TerrainView
 
+REDRAW_HZ = 5.0
+"""Plots, risk, terrain and counters are redrawn 5 times a second; an alarm is shown as it arrives."""
+
 
 class MainWindow(QtWidgets.QMainWindow):
     """The ground-support tool's window."""
 
     def __init__(self, *, downlink: Downlink | None = None, uplink: Uplink | None = None,
                  clock: Callable[[], float] = time.monotonic, stale_after_s: float = 2.0,
-                 thresholds: dict[int, float] | None = None, redraw_hz: float = 10.0,
+                 thresholds: dict[int, float] | None = None, redraw_hz: float = REDRAW_HZ,
                  run_args: tuple[str, ...] = ()) -> None:
         super().__init__()
         self.setWindowTitle("rover-gse")
@@ -215,7 +218,8 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (" | STALE" if self.ground.alarms.stale else ""))
         self.redraws += 1
-        self.repaint()                            # paint now, so that took_ms counts the painting too
+        # paint the dirty parts now, so that took_ms counts the painting too
+        QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.UpdateRequest)
         took_ms = 1e3 * (time.perf_counter() - start)
         if not self.closed:
             self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))
