@@ -9,14 +9,24 @@ their boundary rows, joined as fixed links of one static multibody (one body id)
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-import pybullet as p
 
 from estimator.errors import ConfigError
+from estimator.validation import (
+    BadValueError,
+    Problem,
+    Validated,
+    check_number,
+    check_table,
+    custom,
+    format_problems,
+    number,
+    show,
+)
 
 DEFAULT_RESOLUTION_M = 0.025
 """Grid spacing (2.5 cm)."""
@@ -82,6 +92,8 @@ class Terrain:
 
     def add_to(self, client_id: int) -> int:
         """Build the terrain as a static triangle mesh in a PyBullet client; return its body id."""
+        import pybullet as p  # here, so that checking a scenario's terrain needs no physics
+
         shapes = [
             p.createCollisionShape(p.GEOM_MESH, vertices=verts.tolist(), indices=idx.tolist(),
                                    flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client_id)
@@ -109,14 +121,31 @@ def grid_triangles(ny: int, nx: int) -> np.ndarray:
 
 
 def make_grid(resolution_m: float, extent_m: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """Node coordinates (xs, ys) of a regular grid covering ``extent_m`` = (x0, x1, y0, y1)."""
-    if not 0.005 <= resolution_m <= 0.2:
-        raise ConfigError(f"terrain: resolution_m={resolution_m!r} must be in 0.005..0.2")
-    if len(extent_m) != 4 or not (extent_m[0] < extent_m[1] and extent_m[2] < extent_m[3]):
-        raise ConfigError(f"terrain: extent_m={extent_m!r} must be (x_min, x_max, y_min, y_max), increasing")
+    """Node coordinates (xs, ys) of a regular grid covering ``extent_m`` = (x0, x1, y0, y1) (GridParams)."""
     nx = round((extent_m[1] - extent_m[0]) / resolution_m) + 1
     ny = round((extent_m[3] - extent_m[2]) / resolution_m) + 1
     return extent_m[0] + resolution_m * np.arange(nx), extent_m[2] + resolution_m * np.arange(ny)
+
+
+def _extent(value: object) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) in metres, each within +-50 m, increasing in x and in y."""
+    if not isinstance(value, list | tuple) or len(value) != 4:
+        raise BadValueError(f"{show(value)}: expected an array [x_min, x_max, y_min, y_max] (m)")
+    x0, x1, y0, y1 = (check_number(v, -50.0, 50.0) for v in value)
+    if not (x0 < x1 and y0 < y1):
+        raise BadValueError(f"{show(value)}: expected x_min < x_max and y_min < y_max")
+    return (x0, x1, y0, y1)
+
+
+@dataclass(frozen=True)
+class GridParams(Validated):
+    """The height grid every terrain kind has: spacing and extent."""
+
+    resolution_m: float = number(DEFAULT_RESOLUTION_M, 0.005, 0.2, doc="grid spacing")
+    extent_m: tuple = custom(DEFAULT_EXTENT_M, _extent, doc="x_min, x_max, y_min, y_max",
+                             schema={"type": "array", "items": {"type": "number", "minimum": -50.0,
+                                                                "maximum": 50.0},
+                                     "minItems": 4, "maxItems": 4})
 
 
 def max_slope_deg(z: np.ndarray, resolution_m: float) -> float:
@@ -130,14 +159,14 @@ def max_slope_deg(z: np.ndarray, resolution_m: float) -> float:
 
 
 TerrainGenerator = Callable[..., Terrain]
-TERRAINS: dict[str, TerrainGenerator] = {}
-"""Terrain generators by name; each is ``gen(seed, **params) -> Terrain``."""
+TERRAINS: dict[str, tuple[TerrainGenerator, type[GridParams]]] = {}
+"""Terrain generators by name with their declared parameters; each is ``gen(seed, params) -> Terrain``."""
 
 
-def register_terrain(name: str) -> Callable[[TerrainGenerator], TerrainGenerator]:
-    """Decorator: add a generator to the registry under ``name``."""
+def register_terrain(name: str, params: type[GridParams]) -> Callable[[TerrainGenerator], TerrainGenerator]:
+    """Decorator: add a generator and the dataclass declaring its parameters to the registry."""
     def decorate(gen: TerrainGenerator) -> TerrainGenerator:
-        TERRAINS[name] = gen
+        TERRAINS[name] = (gen, params)
         return gen
     return decorate
 
@@ -148,17 +177,25 @@ def terrain_kinds() -> list[str]:
     return sorted(TERRAINS)
 
 
-def make_terrain(kind: str, seed: int, **params: object) -> Terrain:
-    """Build the terrain ``kind`` with a seed; unknown kinds or parameters raise ConfigError."""
+def terrain_params(kind: str) -> type[GridParams]:
+    """The dataclass declaring the parameters of a terrain kind (ConfigError for an unknown kind)."""
     kinds = terrain_kinds()
     if kind not in TERRAINS:
         raise ConfigError(f"unknown terrain kind {kind!r}; known kinds: {', '.join(kinds)}")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-        raise ConfigError(f"terrain: seed={seed!r} must be an integer")
-    gen = TERRAINS[kind]
-    allowed = [n for n, prm in inspect.signature(gen).parameters.items() if prm.kind is prm.KEYWORD_ONLY]
-    unknown = sorted(set(params) - set(allowed))
-    if unknown:
-        raise ConfigError(f"terrain {kind!r}: unknown parameter(s) {', '.join(unknown)}; "
-                          f"allowed: {', '.join(allowed)}")
-    return gen(int(seed), **params)
+    return TERRAINS[kind][1]
+
+
+def check_terrain_params(kind: str, params: Mapping[str, Any], path: str = "") -> tuple[dict, list[Problem]]:
+    """The checked parameters of a kind and every problem (unknown keys, types, ranges, relations)."""
+    return check_table(terrain_params(kind), params, path)
+
+
+def make_terrain(kind: str, seed: int, **params: object) -> Terrain:
+    """Build the terrain ``kind`` with a seed; unknown kinds or bad parameters raise ConfigError."""
+    values, problems = check_terrain_params(kind, params)
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool):
+        problems.append(("seed", f"expected an integer, got {show(seed)}"))
+    if problems:
+        raise ConfigError(format_problems(f"terrain {kind!r}", problems))
+    gen, cls = TERRAINS[kind]
+    return gen(int(seed), cls(**values))

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from bench.rover.dims import TREAD_M, WHEEL_BASE_M, WHEEL_RADIUS_M
 from bench.terrain.heightfield import (
-    DEFAULT_EXTENT_M,
-    DEFAULT_RESOLUTION_M,
+    GridParams,
     Terrain,
     make_grid,
     max_slope_deg,
     register_terrain,
 )
 from estimator.errors import ConfigError
+from estimator.validation import Problem, custom, integer, number, number_pair
 
 SANDBOX_M = (-1.6, 1.1, 0.9, 3.6)
 """Sand box (x_min, x_max, y_min, y_max) of the experiments of section 4."""
@@ -26,30 +31,16 @@ BOARD_X_M = (0.17, 0.37)
 """|X| span of each front-wheel board of Experiment 1 (the wheel tracks only)."""
 
 
-def _range(name: str, value: object, lo: float, hi: float) -> float:
-    """Check that a numeric parameter lies in lo..hi and return it as float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
-        raise ConfigError(f"terrain: {name}={value!r} must be a number in {lo}..{hi}")
-    return float(value)
+@dataclass(frozen=True)
+class FlatParams(GridParams):
+    """Level ground: only the grid."""
 
 
-def _pair(name: str, value: object, lo: float, hi: float) -> tuple[float, float]:
-    """Check an increasing (min, max) pair within lo..hi."""
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
-        raise ConfigError(f"terrain: {name}={value!r} must be a (min, max) pair")
-    a, b = (_range(name, v, lo, hi) for v in value)
-    if a > b:
-        raise ConfigError(f"terrain: {name}={value!r} must have min <= max")
-    return a, b
-
-
-@register_terrain("flat")
-def flat(seed: int, *, resolution_m: float = DEFAULT_RESOLUTION_M,
-         extent_m: tuple = DEFAULT_EXTENT_M) -> Terrain:
+@register_terrain("flat", FlatParams)
+def flat(seed: int, p: FlatParams) -> Terrain:
     """Level ground z = 0."""
-    xs, ys = make_grid(resolution_m, tuple(extent_m))
-    return Terrain("flat", seed, xs, ys, np.zeros((len(ys), len(xs))),
-                   params={"resolution_m": resolution_m, "extent_m": tuple(extent_m)})
+    xs, ys = make_grid(p.resolution_m, p.extent_m)
+    return Terrain("flat", seed, xs, ys, np.zeros((len(ys), len(xs))), params=dataclasses.asdict(p))
 
 
 def _undulation(rng: np.random.Generator, X: np.ndarray, Y: np.ndarray, n_waves: int = 24) -> np.ndarray:
@@ -84,17 +75,25 @@ def _place_rocks(rng: np.random.Generator, n: int, radius_m: tuple, height_m: tu
     return np.array(rocks).reshape(-1, 4)
 
 
-@register_terrain("undulating")
-def undulating(seed: int, *, max_slope_deg: float = 5.0, n_rocks: int = 6,
-               rock_height_m: tuple = (0.1, 0.3), rock_radius_m: tuple = (0.1, 0.25),
-               resolution_m: float = DEFAULT_RESOLUTION_M, extent_m: tuple = DEFAULT_EXTENT_M) -> Terrain:
+_HEIGHTS, _RADII = number_pair(0.01, 1.0), number_pair(0.03, 1.0)
+
+
+@dataclass(frozen=True)
+class UndulatingParams(GridParams):
+    """Random undulation of bounded slope plus rocks in the LRF's region (paper 3.2)."""
+
+    max_slope_deg: float = number(5.0, 0.0, 30.0, doc="steepest slope of the undulation")
+    n_rocks: int = integer(6, 0, 50, doc="protrusions in the LRF's region")
+    rock_height_m: tuple = custom((0.1, 0.3), _HEIGHTS[0], schema=_HEIGHTS[1], doc="[min, max] rock height")
+    rock_radius_m: tuple = custom((0.1, 0.25), _RADII[0], schema=_RADII[1], doc="[min, max] rock radius")
+
+
+@register_terrain("undulating", UndulatingParams)
+def undulating(seed: int, p: UndulatingParams) -> Terrain:
     """Random undulation of slope at most ``max_slope_deg`` plus rocks in the LRF's region."""
-    slope_max = _range("max_slope_deg", max_slope_deg, 0.0, 30.0)
-    if isinstance(n_rocks, bool) or not isinstance(n_rocks, int) or not 0 <= n_rocks <= 50:
-        raise ConfigError(f"terrain: n_rocks={n_rocks!r} must be an integer in 0..50")
-    heights = _pair("rock_height_m", rock_height_m, 0.01, 1.0)
-    radii = _pair("rock_radius_m", rock_radius_m, 0.03, 1.0)
-    xs, ys = make_grid(resolution_m, tuple(extent_m))
+    slope_max, n_rocks, heights, radii = p.max_slope_deg, p.n_rocks, p.rock_height_m, p.rock_radius_m
+    resolution_m = p.resolution_m
+    xs, ys = make_grid(resolution_m, p.extent_m)
     X, Y = np.meshgrid(xs, ys)
     rng = np.random.default_rng(seed)
     base = _undulation(rng, X, Y)
@@ -106,9 +105,7 @@ def undulating(seed: int, *, max_slope_deg: float = 5.0, n_rocks: int = 6,
     for x, y, h, rad in rocks:
         d = np.clip(1.0 - ((X - x) ** 2 + (Y - y) ** 2) / rad**2, 0.0, None)
         bumps = np.maximum(bumps, h * d**0.6)
-    params = {"max_slope_deg": slope_max, "n_rocks": n_rocks, "rock_height_m": heights,
-              "rock_radius_m": radii, "resolution_m": resolution_m, "extent_m": tuple(extent_m)}
-    return Terrain("undulating", seed, xs, ys, base + bumps, params=params,
+    return Terrain("undulating", seed, xs, ys, base + bumps, params=dataclasses.asdict(p),
                    features={"base_z": base, "protrusions": rocks})
 
 
@@ -138,22 +135,26 @@ def _sand(rng: np.random.Generator, X: np.ndarray, Y: np.ndarray, res: float, ro
     return z
 
 
-@register_terrain("sandbox")
-def sandbox(seed: int, *, roughness_m: float = 0.008, ripple_m: float = 0.005, n_mounds: int = 6,
-            mound_m: float = 0.1, resolution_m: float = DEFAULT_RESOLUTION_M,
-            extent_m: tuple = DEFAULT_EXTENT_M) -> Terrain:
+@dataclass(frozen=True)
+class SandboxParams(GridParams):
+    """A rough sand box on a level floor (the experiments of section 4)."""
+
+    roughness_m: float = number(0.008, 0.0, 0.05, doc="std of the fine roughness")
+    ripple_m: float = number(0.005, 0.0, 0.05, doc="ripple amplitude")
+    n_mounds: int = integer(6, 0, 30, doc="mounds and hollows")
+    mound_m: float = number(0.1, 0.0, 0.3, doc="largest mound height")
+
+
+@register_terrain("sandbox", SandboxParams)
+def sandbox(seed: int, p: SandboxParams) -> Terrain:
     """Level floor with a rough sand box X -1.6..1.1, Y 0.9..3.6 ahead of the rover's lane."""
-    params = {"roughness_m": _range("roughness_m", roughness_m, 0.0, 0.05),
-              "ripple_m": _range("ripple_m", ripple_m, 0.0, 0.05),
-              "n_mounds": int(_range("n_mounds", n_mounds, 0, 30)),
-              "mound_m": _range("mound_m", mound_m, 0.0, 0.3),
-              "resolution_m": resolution_m, "extent_m": tuple(extent_m)}
-    xs, ys = make_grid(resolution_m, tuple(extent_m))
+    xs, ys = make_grid(p.resolution_m, p.extent_m)
     X, Y = np.meshgrid(xs, ys)
     rng = np.random.default_rng(seed)
-    sand = _sand(rng, X, Y, resolution_m, roughness_m, ripple_m, params["n_mounds"], mound_m)
+    sand = _sand(rng, X, Y, p.resolution_m, p.roughness_m, p.ripple_m, p.n_mounds, p.mound_m)
     z = sand * _box_window(X, Y, SANDBOX_M, taper_m=0.08)
-    return Terrain("sandbox", seed, xs, ys, z, params=params, features={"sandbox_m": SANDBOX_M})
+    return Terrain("sandbox", seed, xs, ys, z, params=dataclasses.asdict(p),
+                   features={"sandbox_m": SANDBOX_M})
 
 
 def ramp_board(start_pitch_deg: float, end_pitch_deg: float, travel_m: float) -> dict[str, float]:
@@ -175,22 +176,32 @@ def ramp_board(start_pitch_deg: float, end_pitch_deg: float, travel_m: float) ->
             "y_end_m": float(contact0 + dy + 0.1)}
 
 
-@register_terrain("exp1_ramp")
-def exp1_ramp(seed: int, *, start_pitch_deg: float = 9.5, end_pitch_deg: float = 11.0, travel_m: float = 0.2,
-              resolution_m: float = DEFAULT_RESOLUTION_M, extent_m: tuple = DEFAULT_EXTENT_M) -> Terrain:
+@dataclass(frozen=True)
+class Exp1RampParams(SandboxParams):
+    """The sand box plus a board under each front wheel that pitches the rover (Experiment 1)."""
+
+    start_pitch_deg: float = number(9.5, 0.0, 20.0, doc="rover pitch at the start of the board")
+    end_pitch_deg: float = number(11.0, 0.0, 25.0, doc="rover pitch after travel_m (>= start_pitch_deg)")
+    travel_m: float = number(0.2, 0.01, 0.6, doc="travel over which the pitch changes")
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The pitch grows along the board (within these ranges the board ends before the sand box)."""
+        th0, th1 = values["start_pitch_deg"], values["end_pitch_deg"]
+        if th1 < th0:
+            return [("end_pitch_deg", f"{th1!r}: must be >= start_pitch_deg ({th0!r})")]
+        return []
+
+
+@register_terrain("exp1_ramp", Exp1RampParams)
+def exp1_ramp(seed: int, p: Exp1RampParams) -> Terrain:
     """The sandbox plus a sloped board under each front wheel's track (Experiment 1, pitch only)."""
-    th0 = _range("start_pitch_deg", start_pitch_deg, 0.0, 20.0)
-    th1 = _range("end_pitch_deg", end_pitch_deg, th0, 25.0)
-    travel = _range("travel_m", travel_m, 0.01, 0.6)
-    base = sandbox(seed, resolution_m=resolution_m, extent_m=extent_m)
-    board = ramp_board(th0, th1, travel)
-    if board["y_end_m"] >= SANDBOX_M[2]:
-        raise ConfigError(f"terrain exp1_ramp: the board would reach y={board['y_end_m']:.2f} m, "
-                          f"into the sand box (y >= {SANDBOX_M[2]}); reduce travel_m={travel}")
+    sand = {f.name: getattr(p, f.name) for f in dataclasses.fields(SandboxParams)}
+    base = sandbox(seed, SandboxParams(**sand))
+    board = ramp_board(p.start_pitch_deg, p.end_pitch_deg, p.travel_m)
     X, Y = np.meshgrid(base.xs, base.ys)
     on = (np.abs(X) >= BOARD_X_M[0]) & (np.abs(X) <= BOARD_X_M[1])
     on &= (board["y_start_m"] <= Y) & (board["y_end_m"] >= Y)
     z = np.where(on, np.maximum(base.z, board["z_at_y0_m"] + board["slope"] * Y), base.z)
-    params = {"start_pitch_deg": th0, "end_pitch_deg": th1, "travel_m": travel, **base.params}
     features = {**base.features, "board": board, "board_x_m": BOARD_X_M, "tread_m": TREAD_M}
-    return Terrain("exp1_ramp", seed, base.xs, base.ys, z, params=params, features=features)
+    return Terrain("exp1_ramp", seed, base.xs, base.ys, z, params=dataclasses.asdict(p), features=features)

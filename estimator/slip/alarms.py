@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
+
+from estimator.validation import Problem, Validated, number
 
 
 class Level(IntEnum):
@@ -17,29 +21,26 @@ class Level(IntEnum):
 
 
 @dataclass(frozen=True)
-class AlarmConfig:
+class AlarmConfig(Validated):
     """Thresholds on the slip ratio, persistence before raising/clearing, and the clearing hysteresis."""
 
-    caution: float = 0.3
-    warning: float = 0.5
-    stuck: float = 0.9
-    persist_s: float = 0.3
-    clear_persist_s: float = 1.0
-    hysteresis: float = 0.05
+    caution: float = number(0.3, 0.0, 1.0, doc="slip ratio that raises caution")
+    warning: float = number(0.5, 0.0, 1.0, doc="slip ratio that raises warning")
+    stuck: float = number(0.9, 0.0, 1.0, doc="slip ratio that raises stuck")
+    persist_s: float = number(0.3, 0.0, 60.0, doc="how long a level must hold before it is raised")
+    clear_persist_s: float = number(1.0, 0.0, 60.0, doc="how long below a level before it clears")
+    hysteresis: float = number(0.05, 0.0, 1.0, doc="a level clears below its threshold less this")
 
-    def __post_init__(self) -> None:
-        from estimator.errors import ConfigError
-
-        for name, v in self.__dict__.items():
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"AlarmConfig.{name}={v!r}: must be a finite number >= 0")
-        if not self.caution < self.warning < self.stuck:
-            raise ConfigError(
-                f"AlarmConfig thresholds caution={self.caution}, warning={self.warning}, stuck={self.stuck}: "
-                "must increase strictly"
-            )
-        if self.hysteresis >= self.caution:
-            raise ConfigError(f"AlarmConfig.hysteresis={self.hysteresis!r}: must be below caution")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The thresholds increase strictly, and the hysteresis stays below caution."""
+        c, w, s = values["caution"], values["warning"], values["stuck"]
+        if not c < w < s:
+            return [("warning", f"caution={c!r}, warning={w!r}, stuck={s!r}: the thresholds must increase "
+                                "strictly")]
+        if values["hysteresis"] >= c:
+            return [("hysteresis", f"{values['hysteresis']!r}: must be below caution ({c!r})")]
+        return []
 
     def threshold(self, level: Level) -> float:
         """Raising threshold of a level."""

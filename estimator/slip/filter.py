@@ -22,15 +22,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.errors import ConfigError
 from estimator.slip.travel_estimate import TravelEstimate
+from estimator.validation import Validated, integer, number
 
 STATE_MARGIN = 0.5
 """The slip state may leave [0, 1] by this much (noise), no further; the output is clamped to [0, 1]."""
 
 
+def _positive(default: float) -> float:
+    return number(default, 0.0, None, lo_open=True)
+
+
 @dataclass(frozen=True)
-class SlipFilterConfig:
+class SlipFilterConfig(Validated):
     """The slip filter's settings: the ONE set of defaults (the onboard [slip] table and the tests use these).
 
     - ``slip_accel_noise``: white noise on the slip rate (1/s^1.5): ramps of up to 0.2 /s and oscillations
@@ -45,26 +49,18 @@ class SlipFilterConfig:
     - ``v_min_mps``: below this commanded speed the wheels stand and the slip is undefined.
     """
 
-    slip_accel_noise: float = 0.05
-    glr_start_sigma: float = 0.15
-    glr_window_s: float = 2.0
-    glr_threshold: float = 20.0
-    jump_min: float = 0.1
-    sigma_floor_m: float = 0.001
-    prior_sigma: float = 0.5
-    stand_reset_s: float = 1.0
-    gap_reset_s: float = 2.0
-    gate_sigma: float = 6.0
-    gate_max_rejects: int = 5
-    v_min_mps: float = 1e-3
-
-    def __post_init__(self) -> None:
-        for name, v in self.__dict__.items():
-            if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"SlipFilterConfig.{name}={v!r}: must be a positive finite number")
-        if not isinstance(self.gate_max_rejects, int):
-            raise ConfigError(f"SlipFilterConfig.gate_max_rejects={self.gate_max_rejects!r}: "
-                              "must be a positive integer")
+    slip_accel_noise: float = _positive(0.05)
+    glr_start_sigma: float = _positive(0.15)
+    glr_window_s: float = _positive(2.0)
+    glr_threshold: float = _positive(20.0)
+    jump_min: float = _positive(0.1)
+    sigma_floor_m: float = _positive(0.001)
+    prior_sigma: float = _positive(0.5)
+    stand_reset_s: float = _positive(1.0)
+    gap_reset_s: float = _positive(2.0)
+    gate_sigma: float = _positive(6.0)
+    gate_max_rejects: int = integer(5, 1)
+    v_min_mps: float = _positive(1e-3)
 
 
 @dataclass(frozen=True)

@@ -85,7 +85,7 @@ def line_travel(scn: Any) -> dict[str, Any]:
         rover = bench.world.truth.channel("rover")
     finally:
         bench.close()
-    name = str(scn.estimator.get("matcher", "dense"))
+    name = scn.estimator.matcher
     err, ms = line_errors_mm({name: get_matcher(name)}, ref, moving, rover)
     return {"moving_lines": len(moving), **line_metrics(err[name], ms[name])}
 
@@ -95,7 +95,7 @@ def _judged(data: dict[str, Any], source: str, measure: str) -> dict[str, Any]:
     from scenarios.format.loader import parse_scenario
     from scenarios.runners.direct import run
 
-    scn = parse_scenario(data, source, mode="direct")
+    scn = parse_scenario(data, source, mode="direct", measure=measure)
     if measure == "line_travel":
         metrics = line_travel(scn)
     else:

@@ -3,23 +3,20 @@
 A parameter names one key of a scenario TOML file by its table and key, ``rover.speed_m_s`` or
 ``slip.profile``; ``scenario.duration_s`` for the [scenario] table, ``estimator.NAME`` for an
 estimator option and ``terrain.params.NAME`` for a terrain generator's parameter. The list of known
-parameters comes from ``scenarios.format.schema`` (every declared field of every table), the
-estimator options the format declares or the base scenario sets, and the keyword parameters of the
-terrain generators; there is no second table of names here.
+parameters comes from ``scenarios.format.schema`` (every declared field of every table, [estimator]
+included) and the parameters the terrain kinds declare; there is no second table of names here.
 """
 
 from __future__ import annotations
 
 import copy
 import hashlib
-import inspect
 import json
 from collections.abc import Mapping
 from typing import Any
 
-from scenarios.format import values as format_values
+from estimator.validation import field_specs
 from scenarios.format.schema import SECTIONS
-from scenarios.format.spec import field_specs
 
 SCENARIO_PARAMETERS = ("scenario.duration_s", "scenario.description")
 """Keys of the [scenario] table a campaign may vary (the seed is the campaign's seeds axis)."""
@@ -32,24 +29,13 @@ RESERVED = {
 TERRAIN_PARAMS = "terrain.params."
 
 
-def estimator_options(base: Mapping[str, Any]) -> list[str]:
-    """Estimator option names: declared by the format, or set by the base scenario file."""
-    declared = set(format_values.ESTIMATOR_DEFAULTS)
-    declared |= set(getattr(format_values, "ESTIMATOR_OPTIONS", ()))
-    table = base.get("estimator", {})
-    if isinstance(table, Mapping):
-        declared |= set(table)
-    return sorted(declared)
-
-
 def terrain_parameters() -> list[str]:
-    """``terrain.params.NAME`` for every keyword parameter of any terrain generator."""
-    from bench.terrain.heightfield import TERRAINS, terrain_kinds
+    """``terrain.params.NAME`` for every parameter any terrain kind declares (bench.terrain.kinds)."""
+    from bench.terrain.heightfield import terrain_kinds, terrain_params
 
     names: set[str] = set()
     for kind in terrain_kinds():
-        sig = inspect.signature(TERRAINS[kind]).parameters.values()
-        names |= {p.name for p in sig if p.kind is p.KEYWORD_ONLY}
+        names |= set(field_specs(terrain_params(kind)))
     return [TERRAIN_PARAMS + n for n in sorted(names)]
 
 
@@ -58,7 +44,6 @@ def known_parameters(base: Mapping[str, Any]) -> list[str]:
     out = list(SCENARIO_PARAMETERS)
     for table, cls in SECTIONS.items():
         out += [f"{table}.{name}" for name in field_specs(cls)]
-    out += [f"estimator.{name}" for name in estimator_options(base)]
     return out + terrain_parameters()
 
 

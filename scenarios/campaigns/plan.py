@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import itertools
 from dataclasses import dataclass
 from typing import Any
@@ -11,10 +10,10 @@ from typing import Any
 import numpy as np
 
 from estimator.errors import ConfigError
+from estimator.validation import Problem
 from scenarios.campaigns.params import label, run_data, run_key
 from scenarios.campaigns.spec import Campaign, Draw
 from scenarios.format.loader import ScenarioFileError, parse_scenario
-from scenarios.format.spec import Problem
 
 SCENARIO_AXIS = "scenario"
 """The axis of a campaign over several base scenarios."""
@@ -108,20 +107,6 @@ def _origin(campaign: Campaign, run: Run, key: str) -> str:
     return "criteria" if key.startswith("criteria") else f"campaign.scenario ({key})"
 
 
-def _terrain_problems(run: Run) -> list[tuple[str, str]]:
-    """Terrain parameters the run's terrain kind does not take (checked before anything runs)."""
-    from bench.terrain.heightfield import TERRAINS, terrain_kinds
-
-    terrain = run.data.get("terrain", {})
-    kind, params = terrain.get("kind", "flat"), terrain.get("params", {})
-    if kind not in terrain_kinds() or not isinstance(params, dict):
-        return []
-    allowed = [n for n, p in inspect.signature(TERRAINS[kind]).parameters.items()
-               if p.kind is p.KEYWORD_ONLY]
-    return [(f"terrain.params.{n}", f"terrain kind {kind!r} takes no parameter {n!r}; "
-             f"its parameters: {', '.join(allowed)}") for n in params if n not in allowed]
-
-
 def check_runs(campaign: Campaign) -> list[Problem]:
     """Build every run's scenario as the format would (nothing runs): the problems, each once."""
     problems: dict[tuple[str, str], None] = {}
@@ -129,8 +114,8 @@ def check_runs(campaign: Campaign) -> list[Problem]:
         campaign = dataclasses.replace(campaign, seeds=(0,))
     for run in expand(campaign):
         try:
-            parse_scenario(run.data, campaign.source, mode="direct")
-            found = _terrain_problems(run)
+            parse_scenario(run.data, campaign.source, mode="direct", measure=campaign.measure)
+            found = []
         except ScenarioFileError as exc:
             found = exc.problems
         except ConfigError as exc:

@@ -42,9 +42,9 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
+from estimator.validation import BadValueError, Problem, check_integer, check_number, format_problems, show
 from scenarios.campaigns.execute import MEASURES
 from scenarios.campaigns.params import known_parameters, label, unknown_parameter
-from scenarios.format.spec import BadValueError, Problem, check_integer, check_number, format_problems, show
 from scenarios.registry import find_scenario, is_path
 
 CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate",

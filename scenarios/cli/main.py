@@ -18,6 +18,7 @@ from estimator.errors import ConfigError, RoverError
 from scenarios.cli.outputs import check_output_dir, check_output_file
 from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
+from scenarios.format.metrics import undeclared
 from scenarios.format.schema import MODES, Scenario
 from scenarios.judging.results import RESULT_FILE, RunResult, dumps, write_junit
 from scenarios.registry import get_reproduction, get_runner, list_scenarios
@@ -72,11 +73,6 @@ def build_parser() -> argparse.ArgumentParser:
                      help="HIL: the onboard reads the AMU as CAN frames (default) or its serial text output")
     run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
                      help="also send the telemetry (onboard and bench-only packets) here, e.g. a rover-gse")
-    run.add_argument("--command-port", type=int, default=0, metavar="PORT",
-                     help="UDP port on 127.0.0.1 relaying commands to the onboard, recorded (default: any; "
-                          "OUT/endpoints.json says which)")
-    run.add_argument("--key-file", type=Path, metavar="FILE",
-                     help="HIL: the onboard's command key (hex) instead of a fresh one per run")
     devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
     devices.add_argument("--scenario", default="flat_standing", metavar="NAME_OR_FILE",
                          help="library name or path to a .toml file (default flat_standing)")
@@ -149,11 +145,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from scenarios.runners.link import RunLink
 
     args.out.mkdir(parents=True, exist_ok=True)
-    try:
-        link = RunLink(args.out, scenario.name, args.telemetry_to, args.command_port, args.key_file)
-    except (RoverError, ValueError) as exc:
-        _error(str(exc))
-        return EXIT_INPUT
+    link = RunLink(args.out, scenario.name, args.telemetry_to)
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
@@ -237,6 +229,9 @@ def _unpack(returned: Any) -> tuple[Mapping[str, Any], Mapping[str, Any]]:
     outputs = returned.get("outputs", {})
     if not isinstance(outputs, Mapping):
         raise TypeError(f"runner 'outputs' must be a mapping, got {outputs!r:.200}")
+    unknown = undeclared(returned["metrics"])
+    if unknown:
+        raise TypeError(f"runner produced metrics not declared in scenarios.format.metrics: {unknown}")
     return returned["metrics"], outputs
 
 

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.format.spec import (
+from estimator.validation import (
+    REQUIRED,
     BadValueError,
     Problem,
     Validated,
@@ -21,6 +22,7 @@ from scenarios.format.spec import (
     show,
     text,
 )
+from scenarios.format.metrics import CRITERION_METRICS
 
 OPS: dict[str, Callable[[float, float], bool]] = {
     "<": operator.lt,
@@ -58,9 +60,11 @@ def describe(metric: str, op: str, threshold: float | tuple[float, float]) -> st
 class Criterion(Validated):
     """A predicate ``metric op value``; ``text`` is what the report says and the failure message."""
 
-    metric: str = text(nonempty=True, doc="name of the metric in the runner's metrics")
+    metric: str = choice(REQUIRED, CRITERION_METRICS, doc="a metric a runner produces (format.metrics)")
     op: str = choice("<=", OP_NAMES, doc="comparison operator")
-    value: float | tuple[float, float] = custom(0.0, _check_threshold, doc="threshold or [lo, hi]")
+    value: float | tuple[float, float] = custom(0.0, _check_threshold, doc="threshold or [lo, hi]", schema={
+        "oneOf": [{"type": "number"}, {"type": "array", "items": {"type": "number"}, "minItems": 2,
+                                       "maxItems": 2}]})
     text: str = text("", doc="readable statement of what must hold (default: the predicate)")
 
     @staticmethod

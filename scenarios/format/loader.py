@@ -8,16 +8,23 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from scenarios.format.criteria import Criterion
-from scenarios.format.schema import MAX_SEED, MODES, SCENARIO_KEYS, SECTIONS, TABLES, Scenario
-from scenarios.format.spec import (
+from estimator.validation import (
     BadValueError,
     Problem,
     check_integer,
     check_table,
-    field_specs,
     format_problems,
     show,
+)
+from scenarios.format.criteria import Criterion
+from scenarios.format.schema import (
+    MAX_SEED,
+    MODES,
+    SCENARIO_KEYS,
+    SECTIONS,
+    TABLES,
+    Scenario,
+    criteria_problems,
 )
 from scenarios.registry import find_scenario
 
@@ -54,8 +61,11 @@ def loads_scenario(toml_text: str, source: str = "<string>", **overrides: Any) -
 
 
 def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = None,
-                   mode: str | None = None) -> Scenario:
-    """Check a parsed TOML document against the schema and build the Scenario (or raise with all problems)."""
+                   mode: str | None = None, measure: str = "scenario") -> Scenario:
+    """Check a parsed TOML document against the schema and build the Scenario (or raise with all problems).
+
+    ``measure``: what the caller measures (a campaign's ``line_travel`` produces other metrics).
+    """
     problems = [(key, f"unknown table; valid tables: {', '.join(TABLES)}") for key in data
                 if key not in TABLES]
     kwargs, found = _scenario_table(data, seed, mode)
@@ -64,13 +74,11 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
         values, found = check_table(cls, data.get(name, {}), name)
         problems += found
         kwargs[name] = values
-    if "estimator" in data:
-        try:
-            kwargs["estimator"] = field_specs(Scenario)["estimator"].check(data["estimator"])
-        except BadValueError as exc:
-            problems.append((exc.where("estimator"), str(exc)))
     criteria, found = _criteria(data.get("criteria", []))
     problems += found
+    if not any(key.startswith("estimator") for key, _ in problems):
+        estimator = SECTIONS["estimator"](**kwargs["estimator"])
+        problems += criteria_problems(tuple(criteria), estimator, kwargs.get("mode", Scenario.mode), measure)
     if problems:
         raise ScenarioFileError(source, problems)
     sections = {name: SECTIONS[name](**kwargs.pop(name)) for name in SECTIONS}

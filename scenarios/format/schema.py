@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from estimator.errors import ConfigError
-from scenarios.format.criteria import Criterion
-from scenarios.format.spec import (
+from bench.terrain.heightfield import check_terrain_params, terrain_kinds
+from estimator.onboard.config import EstimatorOptions, PlanConfig, SlipOptions
+from estimator.validation import (
     BadValueError,
     Problem,
     Validated,
@@ -31,15 +31,21 @@ from scenarios.format.spec import (
     flag,
     integer,
     number,
+    same_as,
+    section,
+    sections,
     show,
     text,
 )
+from scenarios.format.criteria import Criterion
+from scenarios.format.metrics import unavailable
 from scenarios.format.values import (
+    BIAS_SCHEMA,
+    SLIP_PROFILE_SCHEMA,
+    TABLE_SCHEMA,
     bias_vector,
-    estimator_options,
-    number_table,
     slip_profile,
-    stop_table,
+    table,
 )
 
 MODES = ("hil", "direct")
@@ -57,9 +63,15 @@ MOVING_PLANS = ("sweep", "nod")
 class TerrainConfig(Validated):
     """Terrain generator by name, its seed (None: derived from the scenario seed) and its parameters."""
 
-    kind: str = choice("flat", ("flat", "undulating", "sandbox", "exp1_ramp"))
-    seed: int | None = integer(None, 0, MAX_SEED, optional=True)
-    params: Mapping[str, Any] = custom(MappingProxyType({}), number_table)
+    kind: str = choice("flat", tuple(terrain_kinds()), doc="terrain generator (bench.terrain.kinds)")
+    seed: int | None = integer(None, 0, MAX_SEED, optional=True, doc="default: from the scenario seed")
+    params: Mapping[str, Any] = custom(MappingProxyType({}), table, schema=TABLE_SCHEMA,
+                                       doc="the generator's parameters, declared by its kind")
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The parameters are those the kind declares, each of its type and in its range."""
+        return check_terrain_params(values["kind"], values["params"], "params")[1]
 
 
 @dataclass(frozen=True)
@@ -68,7 +80,7 @@ class RoverConfig(Validated):
 
     build: str = choice("four_wheel", ("four_wheel", "three_wheel"))
     speed_m_s: float = number(0.02, 0.0, 0.05)
-    stops: tuple[tuple[float, float], ...] = custom((), stop_table, doc="[start_s, end_s] of the drive")
+    stops: tuple[tuple[float, float], ...] = same_as(PlanConfig, "stops")
 
 
 @dataclass(frozen=True)
@@ -101,7 +113,8 @@ class TiltConfig(Validated):
 class SlipConfig(Validated):
     """Prescribed true slip ratio s(t), piecewise linear through [t_s, s] points (empty: no slip)."""
 
-    profile: tuple[tuple[float, float], ...] = custom((), slip_profile)
+    profile: tuple[tuple[float, float], ...] = custom((), slip_profile, schema=SLIP_PROFILE_SCHEMA,
+                                                      doc="[t_s, s] points, t_s increasing")
 
     def at(self, t_s: float | np.ndarray) -> float | np.ndarray:
         """Slip ratio at time t (held constant before the first and after the last point)."""
@@ -119,7 +132,8 @@ class AttitudeErrorConfig(Validated):
     mode: str = choice("none", ("none", "uniform", "gaussian"))
     bound_deg: float = number(0.0, 0.0, 10.0, doc="uniform bound; gaussian is clipped at it if > 0")
     axes: str = choice("both", ("pitch", "roll", "both"))
-    bias_deg: tuple[float, float, float] = custom((0.0, 0.0, 0.0), bias_vector)
+    bias_deg: tuple[float, float, float] = custom((0.0, 0.0, 0.0), bias_vector, schema=BIAS_SCHEMA,
+                                                  doc="[roll, pitch, yaw]")
     noise_deg: float = number(0.0, 0.0, 10.0, doc="gaussian sigma")
     per_line: bool = flag(True, doc="one draw per scan line (else per 50 Hz sample)")
 
@@ -158,13 +172,19 @@ class DisturbanceConfig(Validated):
         return []
 
 
-def section(cls: type) -> dict[str, Any]:
-    """Field metadata of a sub-config (one TOML table)."""
-    def check(value: Any) -> Any:
-        if not isinstance(value, cls):
-            raise BadValueError(f"expected a {cls.__name__}, got {show(value)}")
-        return value
-    return {"section": cls, "check": check}
+@dataclass(frozen=True)
+class EstimatorConfig(Validated):
+    """The estimator options of a scenario: the onboard pipeline's, and the travel/slip stage's."""
+
+    average_attitude: bool = same_as(EstimatorOptions, "average_attitude")
+    odometry: str = same_as(EstimatorOptions, "odometry")
+    attitude_change_threshold_deg: float = same_as(EstimatorOptions, "attitude_change_threshold_deg")
+    refine_attitude: bool = same_as(EstimatorOptions, "refine_attitude")
+    attitude_sigma_deg: float = same_as(EstimatorOptions, "attitude_sigma_deg")
+    average_standing: bool = flag(True, doc="compensate the standing reference scan with its mean attitude")
+    slip: bool = flag(False, doc="run the travel/slip stage and its alarms (the slip metrics)")
+    matcher: str = same_as(SlipOptions, "matcher")
+    eq4_lines: int = integer(20, 1, 10_000, doc="lines of the paper's equation 4")
 
 
 def _criteria(value: Any) -> tuple[Criterion, ...]:
@@ -188,28 +208,21 @@ class Scenario(Validated):
     description: str = text("")
     seed: int = integer(0, 0, MAX_SEED)
     mode: str = choice("hil", MODES)
-    terrain: TerrainConfig = field(default_factory=TerrainConfig, metadata=section(TerrainConfig))
-    rover: RoverConfig = field(default_factory=RoverConfig, metadata=section(RoverConfig))
-    tilt: TiltConfig = field(default_factory=TiltConfig, metadata=section(TiltConfig))
-    slip: SlipConfig = field(default_factory=SlipConfig, metadata=section(SlipConfig))
-    attitude_error: AttitudeErrorConfig = field(default_factory=AttitudeErrorConfig,
-                                                metadata=section(AttitudeErrorConfig))
-    lrf: LrfConfig = field(default_factory=LrfConfig, metadata=section(LrfConfig))
-    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig,
-                                           metadata=section(DisturbanceConfig))
-    estimator: Mapping[str, Any] = custom(MappingProxyType({}), estimator_options)
+    terrain: TerrainConfig = section(TerrainConfig)
+    rover: RoverConfig = section(RoverConfig)
+    tilt: TiltConfig = section(TiltConfig)
+    slip: SlipConfig = section(SlipConfig)
+    attitude_error: AttitudeErrorConfig = section(AttitudeErrorConfig)
+    lrf: LrfConfig = section(LrfConfig)
+    disturbance: DisturbanceConfig = section(DisturbanceConfig)
+    estimator: EstimatorConfig = section(EstimatorConfig)
     criteria: tuple[Criterion, ...] = custom((), _criteria)
     source: str = field(default="", compare=False)
 
-    def __post_init__(self) -> None:
-        """Validate the [scenario] keys and the types of the sub-configs."""
-        super().__post_init__()
-        for f in dataclasses.fields(self):
-            if "section" in f.metadata:
-                try:
-                    f.metadata["check"](getattr(self, f.name))
-                except BadValueError as exc:
-                    raise_problem(f.name, str(exc))
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """Every criterion's metric is one this scenario's runs produce."""
+        return criteria_problems(values["criteria"], values["estimator"], values["mode"], measure=None)
 
     def seed_for(self, component: str) -> int:
         """Seed of one random part ("terrain", "lrf", "attitude", "disturbance", ...)."""
@@ -235,17 +248,22 @@ class Scenario(Validated):
         return dataclasses.replace(self, **changes)
 
 
-def raise_problem(key: str, message: str) -> None:
-    """Raise a ConfigError for one bad field of a Scenario built in code."""
-    raise ConfigError(f"Scenario: {key}: {message}")
+def criteria_problems(criteria: tuple[Criterion, ...], estimator: EstimatorConfig, mode: str,
+                      measure: str | None = "scenario") -> list[Problem]:
+    """A problem for each criterion whose metric this scenario's runs (or campaign measure) cannot produce."""
+    out = []
+    for i, criterion in enumerate(criteria):
+        why = unavailable(criterion.metric, slip=estimator.slip, mode=mode, measure=measure)
+        if why:
+            out.append((f"criteria[{i}].metric", why))
+    return out
 
 
-SECTIONS: dict[str, type] = {f.name: f.metadata["section"] for f in dataclasses.fields(Scenario)
-                             if "section" in f.metadata}
+SECTIONS: dict[str, type] = sections(Scenario)
 """TOML tables that map to a sub-config, by table name."""
 SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
 """Keys of the [scenario] table."""
-TABLES = ("scenario", *SECTIONS, "estimator", "criteria")
+TABLES = ("scenario", *SECTIONS, "criteria")
 """Every top-level table a scenario file may have."""
 
 

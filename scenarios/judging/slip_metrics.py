@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, placed, spline_series
-from scenarios.format.schema import Scenario
+from scenarios.format.schema import EstimatorConfig, Scenario
 from scenarios.format.timeline import Timeline
 from scenarios.judging.judge import split_phases
 from scenarios.judging.slip_events import event_metrics, truth_from_log
@@ -31,10 +31,9 @@ SETTLE_S = 3.0
 """Slip RMSE is measured after this long into the moving part."""
 
 
-def travel_config(options) -> TravelConfig:
+def travel_config(options: EstimatorConfig) -> TravelConfig:
     """TravelConfig from the scenario's [estimator] options."""
-    return TravelConfig(matcher=str(options.get("matcher", "dense")),
-                        eq4_lines=int(options.get("eq4_lines", 20)))
+    return TravelConfig(matcher=options.matcher, eq4_lines=options.eq4_lines)
 
 
 def run_travel(results, tl: Timeline, config: TravelConfig) -> list[TravelRecord]:

@@ -51,7 +51,7 @@ def run_seed(scn: Scenario, duration_s: float | None = None) -> dict:
         truth = bench.world.truth
         return judge(results, truth, bench.timeline,
                      lines_emitted_moving=lines_in_phase(truth.channel("lrf")["t"], bench.timeline),
-                     average_standing=bool(scn.estimator.get("average_standing", True))).metrics
+                     average_standing=scn.estimator.average_standing).metrics
     finally:
         bench.close()
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-from types import MappingProxyType
 
 import numpy as np
 
@@ -35,11 +34,11 @@ def scenario(bound_deg: float, refine: bool, seed_offset: int = 0) -> Scenario:
     scn = load_scenario("ramp_pitch", mode="direct")
     att = AttitudeErrorConfig(mode="uniform", bound_deg=bound_deg, axes="both", per_line=True) \
         if bound_deg > 0 else AttitudeErrorConfig()
-    opts = dict(scn.estimator, refine_attitude=refine)
+    opts = dataclasses.replace(scn.estimator, refine_attitude=refine)
     if refine and bound_deg > 0:
-        opts["attitude_sigma_deg"] = bound_deg / math.sqrt(3.0)
+        opts = dataclasses.replace(opts, attitude_sigma_deg=bound_deg / math.sqrt(3.0))
     return dataclasses.replace(scn.with_overrides(seed=scn.seed + seed_offset), attitude_error=att,
-                               estimator=MappingProxyType(opts))
+                               estimator=opts)
 
 
 def measure(bound_deg: float, refine: bool, seeds: int) -> dict[str, float]:

@@ -18,18 +18,16 @@ from scenarios.runners.setup_world import Bench, build_bench, drive_schedule
 def pipeline_config(scn: Scenario) -> PipelineConfig:
     """The onboard pipeline's configuration from the scenario's [estimator] options."""
     opts = scn.estimator
-    return PipelineConfig(odometry=OdometryConfig(mode=opts["odometry"]),
-                          average_attitude=bool(opts["average_attitude"]),
-                          attitude_change_threshold_deg=float(opts.get("attitude_change_threshold_deg", 0.5)))
+    return PipelineConfig(odometry=OdometryConfig(mode=opts.odometry), average_attitude=opts.average_attitude,
+                          attitude_change_threshold_deg=opts.attitude_change_threshold_deg)
 
 
 def refiner_of(scn: Scenario) -> StreamRefiner | None:
     """The scan-refined attitude stage when the scenario's [estimator] refine_attitude is true."""
     opts = scn.estimator
-    if not opts.get("refine_attitude", False):
+    if not opts.refine_attitude:
         return None
-    return StreamRefiner(refine_config(float(opts.get("attitude_sigma_deg", 1.0)),
-                                       bool(opts.get("average_standing", True))))
+    return StreamRefiner(refine_config(opts.attitude_sigma_deg, opts.average_standing))
 
 
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
@@ -77,13 +75,13 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
     try:
         lrf_t = bench.world.truth.channel("lrf")["t"]
         extra, slip_arrays = {}, {}
-        if scn.estimator.get("slip", False):
+        if scn.estimator.slip:
             from scenarios.judging.slip_metrics import slip_stage
 
             extra, slip_arrays, results = slip_stage(scn, results, bench.world.truth, bench.timeline)
         judged = judge(results, bench.world.truth, bench.timeline,
                        lines_emitted_moving=lines_in_phase(lrf_t, bench.timeline),
-                       average_standing=bool(scn.estimator.get("average_standing", True)))
+                       average_standing=scn.estimator.average_standing)
         metrics, arrays = {**judged.metrics, **extra}, {**judged.arrays, **slip_arrays}
         wall = time.perf_counter() - t0
         metrics.update(sim_s=timing["sim_s"], wall_s=wall,

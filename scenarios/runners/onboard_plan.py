@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 
+from estimator.onboard.config import EstimatorOptions
 from estimator.protocols.samples import LRF_ROTATION_S
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
@@ -26,20 +27,15 @@ def plan_table(scn: Scenario) -> dict:
 
 
 def estimator_table(scn: Scenario) -> dict:
-    """The onboard [estimator] options of a scenario."""
-    out = {"average_attitude": bool(scn.estimator["average_attitude"]),
-           "odometry": str(scn.estimator["odometry"])}
-    if "attitude_change_threshold_deg" in scn.estimator:
-        out["attitude_change_threshold_deg"] = float(scn.estimator["attitude_change_threshold_deg"])
-    for key, kind in (("refine_attitude", bool), ("attitude_sigma_deg", float)):
-        if key in scn.estimator:
-            out[key] = kind(scn.estimator[key])
-    return out
+    """The onboard [estimator] options of a scenario: those the scenario shares with the onboard's."""
+    onboard = {f.name for f in dataclasses.fields(EstimatorOptions)}
+    return {f.name: getattr(scn.estimator, f.name) for f in dataclasses.fields(scn.estimator)
+            if f.name in onboard}
 
 
 def slip_tables(scn: Scenario) -> dict:
     """The onboard's [slip] and [alarm] tables (the travel stage runs onboard when the scenario asks)."""
-    if not scn.estimator.get("slip", False):
+    if not scn.estimator.slip:
         return {}
     cfg = travel_config(scn.estimator)
     a = cfg.alarm

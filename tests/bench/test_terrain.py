@@ -1,5 +1,7 @@
 """Terrain generators: determinism, registry errors, slopes, protrusions, sand box, ramp, mesh."""
 
+import dataclasses
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -112,3 +114,14 @@ def test_mesh_matches_grid_under_rays(undulating):
         assert np.median(np.abs(z_ray - undulating.height_at(x, y))) < 1e-3
     finally:
         p.disconnect(cid)
+
+
+def test_the_declared_ramp_ranges_keep_the_board_out_of_the_sand_box():
+    from bench.terrain.kinds import Exp1RampParams
+
+    fields = {f.name: f.metadata["spec"].schema for f in dataclasses.fields(Exp1RampParams)}
+    lo = {k: fields[k]["minimum"] for k in ("start_pitch_deg", "end_pitch_deg", "travel_m")}
+    hi = {k: fields[k]["maximum"] for k in lo}
+    for th0 in (lo["start_pitch_deg"], hi["start_pitch_deg"]):
+        for th1 in (th0, hi["end_pitch_deg"]):
+            assert ramp_board(th0, th1, hi["travel_m"])["y_end_m"] < SANDBOX_M[2]

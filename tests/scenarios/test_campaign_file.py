@@ -37,7 +37,7 @@ def test_unknown_parameter_is_named_with_the_known_ones(tmp_path):
     msg = problems(tmp_path, HEAD + '[grid]\n"drive.speed_m_s" = [0.01, 0.02]\n')
     assert "grid.drive.speed_m_s" in msg and "unknown parameter 'drive.speed_m_s'" in msg
     assert "rover.speed_m_s" in msg and "slip.profile" in msg and "attitude_error.bound_deg" in msg
-    assert "estimator.matcher" in msg  # an option the base scenario sets
+    assert "estimator.matcher" in msg and "terrain.params.n_rocks" in msg
     assert "nothing was run" in msg and str(tmp_path / "c.toml") in msg
 
 
@@ -102,8 +102,9 @@ def test_the_key_is_a_hash_of_the_whole_run():
 
 def test_known_parameters_come_from_the_format():
     known = known_parameters({"estimator": {"refine": True}})
-    assert {"rover.speed_m_s", "tilt.plan", "lrf.noise_mm", "estimator.refine"} <= set(known)
-    assert "scenario.seed" not in known
+    assert {"rover.speed_m_s", "tilt.plan", "lrf.noise_mm", "estimator.refine_attitude",
+            "estimator.matcher", "terrain.params.n_rocks", "terrain.params.travel_m"} <= set(known)
+    assert "scenario.seed" not in known and "estimator.refine" not in known  # [estimator] keys are declared
 
 
 def test_a_run_that_raises_is_an_error_row_with_its_traceback():

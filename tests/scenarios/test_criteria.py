@@ -10,6 +10,8 @@ import pytest
 from estimator.errors import ConfigError
 from scenarios.format.criteria import Criterion, CriterionResult, evaluate_all
 
+M = "compensated_mesh_error_mm"
+
 
 @pytest.mark.parametrize(("op", "value", "measured", "passed"), [
     ("<", 25, 24.9, True), ("<", 25, 25.0, False),
@@ -21,10 +23,10 @@ from scenarios.format.criteria import Criterion, CriterionResult, evaluate_all
     ("within", (9.5, 11.0), 11.01, False), ("within", (9.5, 11.0), 9.49, False),
 ])
 def test_operators(op, value, measured, passed):
-    result = Criterion("m", op, value, "m holds").evaluate({"m": measured})
+    result = Criterion(M, op, value, "M holds").evaluate({M: measured})
     assert result.passed is passed
     assert result.value == pytest.approx(measured)
-    assert result.metric == "m" and result.text == "m holds"
+    assert result.metric == M and result.text == "M holds"
 
 
 def test_missing_metric_fails_with_clear_text():
@@ -37,16 +39,16 @@ def test_missing_metric_fails_with_clear_text():
 @pytest.mark.parametrize("bad", [float("nan"), np.float32("nan"), "12", None, [1.0]])
 def test_nan_and_non_numbers_fail_for_every_op(bad):
     for op, value in (("<", 1e9), (">", -1e9), ("within", (-1e9, 1e9)), ("==", 0)):
-        result = Criterion("m", op, value).evaluate({"m": bad})
+        result = Criterion(M, op, value).evaluate({M: bad})
         assert result.passed is False, (op, bad)
         assert result.note
 
 
 def test_numpy_and_bool_metrics_are_numbers():
-    assert Criterion("n", "==", 3).evaluate({"n": np.int64(3)}).passed
-    assert Criterion("e", "<=", 25).evaluate({"e": np.float32(20.5)}).value == pytest.approx(20.5)
-    assert isinstance(Criterion("e", "<=", 25).evaluate({"e": np.float32(20.5)}).value, float)
-    assert Criterion("ok", "==", 1).evaluate({"ok": True}).passed
+    assert Criterion("lines_lost", "==", 3).evaluate({"lines_lost": np.int64(3)}).passed
+    assert Criterion(M, "<=", 25).evaluate({M: np.float32(20.5)}).value == pytest.approx(20.5)
+    assert isinstance(Criterion(M, "<=", 25).evaluate({M: np.float32(20.5)}).value, float)
+    assert Criterion("false_alarms", "==", 1).evaluate({"false_alarms": True}).passed
 
 
 def test_default_text_is_the_predicate_and_message_has_measured_value():
@@ -60,12 +62,14 @@ def test_default_text_is_the_predicate_and_message_has_measured_value():
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"metric": "m", "op": "~="}, "allowed: '<', '<=', '>', '>=', '==', 'within'"),
+    ({"metric": M, "op": "~="}, "allowed: '<', '<=', '>', '>=', '==', 'within'"),
     ({"metric": "", "op": "<"}, "metric"),
-    ({"metric": "m", "op": "within", "value": 3}, "needs an array"),
-    ({"metric": "m", "op": "within", "value": (2, 1)}, "lo <= hi"),
-    ({"metric": "m", "op": "<", "value": (1, 2)}, "single number"),
-    ({"metric": "m", "op": "<", "value": float("nan")}, "not finite"),
+    ({"metric": "mesh_eror_mm", "op": "<"}, r"metric: 'mesh_eror_mm' is not a valid choice; allowed"),
+    ({"metric": "onboard_stopped_by", "op": "<"}, "not a valid choice"),
+    ({"metric": M, "op": "within", "value": 3}, "needs an array"),
+    ({"metric": M, "op": "within", "value": (2, 1)}, "lo <= hi"),
+    ({"metric": M, "op": "<", "value": (1, 2)}, "single number"),
+    ({"metric": M, "op": "<", "value": float("nan")}, "not finite"),
 ])
 def test_bad_criteria_are_refused(kwargs, match):
     with pytest.raises(ConfigError, match=match):
@@ -73,8 +77,8 @@ def test_bad_criteria_are_refused(kwargs, match):
 
 
 def test_evaluate_all_keeps_order_and_round_trips():
-    criteria = [Criterion("a", "<", 1, "a small"), Criterion("b", ">", 1, "b big")]
-    results = evaluate_all(criteria, {"a": 0.5, "b": 0.5})
+    criteria = [Criterion("slip_rmse", "<", 1, "a small"), Criterion("lines_lost", ">", 1, "b big")]
+    results = evaluate_all(criteria, {"slip_rmse": 0.5, "lines_lost": 0.5})
     assert [r.passed for r in results] == [True, False]
     again = [CriterionResult.from_dict(r.to_dict()) for r in results]
     assert again == results

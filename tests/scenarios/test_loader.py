@@ -11,7 +11,14 @@ import pytest
 
 from estimator.errors import ConfigError
 from scenarios.format.loader import ScenarioFileError, load_scenario, loads_scenario
-from scenarios.format.schema import RoverConfig, Scenario, SlipConfig, TerrainConfig, TiltConfig
+from scenarios.format.schema import (
+    EstimatorConfig,
+    RoverConfig,
+    Scenario,
+    SlipConfig,
+    TerrainConfig,
+    TiltConfig,
+)
 from scenarios.registry import list_scenarios, scenario_names
 
 MINIMAL = """
@@ -67,9 +74,11 @@ def test_minimal_file_gets_every_default(tmp_path):
     assert s.terrain == TerrainConfig() and s.rover.speed_m_s == 0.02 and s.tilt.plan == "sweep"
     assert s.attitude_error.mode == "none" and s.disturbance.kind == "none" and s.criteria == ()
     assert isinstance(s.duration_s, float) and isinstance(s.rover.speed_m_s, float)
-    assert dict(s.estimator) == {"average_attitude": False, "odometry": "body_forward"}
-    custom = load_scenario(write(tmp_path, "[estimator]\nodometry = 'horizontal'\nwindow_lines = 5\n"))
-    assert dict(custom.estimator) == {"average_attitude": False, "odometry": "horizontal", "window_lines": 5}
+    assert s.estimator == EstimatorConfig() and s.estimator.average_standing is True
+    est = s.estimator
+    assert (est.average_attitude, est.odometry, est.slip) == (False, "body_forward", False)
+    custom = load_scenario(write(tmp_path, "[estimator]\nodometry = 'horizontal'\neq4_lines = 5\n"))
+    assert (custom.estimator.odometry, custom.estimator.eq4_lines) == ("horizontal", 5)
 
 
 def test_unknown_top_level_table_lists_the_valid_tables(tmp_path):
@@ -87,7 +96,7 @@ def test_unknown_nested_key_lists_the_valid_keys(tmp_path):
 def test_unknown_key_in_scenario_table_and_in_a_criterion(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text('[scenario]\nname = "x"\nduration_s = 1\ncolour = "red"\n'
-                    '[[criteria]]\nmetric = "m"\nvalue = 1\nunit = "mm"\n', encoding="utf-8")
+                    '[[criteria]]\nmetric = "lines_lost"\nvalue = 1\nunit = "mm"\n', encoding="utf-8")
     with pytest.raises(ScenarioFileError) as info:
         load_scenario(path)
     keys = [key for key, _ in info.value.problems]
@@ -101,10 +110,14 @@ def test_unknown_key_in_scenario_table_and_in_a_criterion(tmp_path):
     ("[terrain]\nseed = 1.5\n", "terrain.seed", "expected an integer, got float 1.5"),
     ('[attitude_error]\nper_line = 1\n', "attitude_error.per_line", "expected a boolean"),
     ("[attitude_error]\nbias_deg = [1, 2]\n", "attitude_error.bias_deg", "[roll, pitch, yaw]"),
-    ("[terrain.params]\nheight = \"tall\"\n", "terrain.params.height", "expected a number"),
+    ('[terrain]\nkind = "undulating"\n[terrain.params]\nn_rocks = "many"\n', "terrain.params.n_rocks",
+     "expected an integer, got string 'many'"),
+    ('[estimator]\naverage_standing = "false"\n', "estimator.average_standing",
+     "expected a boolean (true or false), got string 'false'"),
     ('[estimator]\naverage_attitude = "yes"\n', "estimator.average_attitude", "expected a boolean"),
     ('[estimator]\nrefine_attitude = 1\n', "estimator.refine_attitude", "expected a boolean"),
-    ('[estimator]\nattitude_sigma_deg = 0\n', "estimator.attitude_sigma_deg", "a number in (0, 10]"),
+    ('[estimator]\nattitude_sigma_deg = 0\n', "estimator.attitude_sigma_deg",
+     "0 is out of range; allowed 0 < value <= 10"),
 ])
 def test_wrong_type_names_key_and_expected_type(tmp_path, body, key, expect):
     err = refused(tmp_path, body)
@@ -128,7 +141,7 @@ def test_out_of_range_names_key_value_and_range(tmp_path, body, key, allowed):
 
 @pytest.mark.parametrize(("body", "key", "choices"), [
     ('[rover]\nbuild = "six_wheel"\n', "rover.build", "'four_wheel', 'three_wheel'"),
-    ('[terrain]\nkind = "moon"\n', "terrain.kind", "'flat', 'undulating', 'sandbox', 'exp1_ramp'"),
+    ('[terrain]\nkind = "moon"\n', "terrain.kind", "'exp1_ramp', 'flat', 'sandbox', 'undulating'"),
     ('[attitude_error]\naxes = "yaw"\n', "attitude_error.axes", "'pitch', 'roll', 'both'"),
     ('[estimator]\nodometry = "gps"\n', "estimator.odometry", "'body_forward', 'horizontal'"),
 ])
@@ -148,19 +161,19 @@ def test_mode_in_scenario_table_is_a_choice(tmp_path):
 def test_criterion_with_bad_op_or_bad_value(tmp_path):
     err = refused(tmp_path, """
         [[criteria]]
-        metric = "a"
+        metric = "lines_lost"
         op = "=<"
         value = 1
         [[criteria]]
-        metric = "b"
+        metric = "pitch_min_deg"
         op = "within"
         value = 3
         [[criteria]]
-        metric = "c"
+        metric = "pitch_max_deg"
         op = "within"
         value = [5, 1]
         [[criteria]]
-        metric = "d"
+        metric = "roll_min_deg"
         op = "<"
         value = [1, 2]
     """)
@@ -288,3 +301,55 @@ def test_nod_tilt_plan_goes_back_and_forth_for_the_whole_drive(tmp_path):
     turns = np.flatnonzero(np.diff(np.sign(np.diff(angles))) != 0)
     assert len(turns) == 4  # 10 s at 7 deg/s over 15 deg: turns at 2.14, 4.29, 6.43, 8.57 s
     assert np.abs(np.diff(angles)).max() <= 7 * 0.05 + 1e-9
+
+
+@pytest.mark.parametrize(("body", "key", "expect"), [
+    ('[terrain.params]\nheight = 0.2\n', "terrain.params.height",
+     "unknown key; valid keys: resolution_m, extent_m"),
+    ('[terrain]\nkind = "undulating"\n[terrain.params]\nmax_slope_deg = 45\n', "terrain.params.max_slope_deg",
+     "45 is out of range; allowed 0 <= value <= 30"),
+    ('[terrain]\nkind = "sandbox"\n[terrain.params]\nrock_height_m = [0.1, 0.2]\n',
+     "terrain.params.rock_height_m", "valid keys: resolution_m, extent_m, roughness_m"),
+    ('[terrain]\nkind = "undulating"\n[terrain.params]\nrock_radius_m = [0.3, 0.1]\n',
+     "terrain.params.rock_radius_m", "expected min <= max"),
+    ('[terrain]\nkind = "exp1_ramp"\n[terrain.params]\nstart_pitch_deg = 12\nend_pitch_deg = 10\n',
+     "terrain.params.end_pitch_deg", "must be >= start_pitch_deg"),
+    ('[terrain.params]\nextent_m = [1, 0, 0, 1]\n', "terrain.params.extent_m", "x_min < x_max"),
+])
+def test_terrain_params_are_checked_by_the_kind_declarations(tmp_path, body, key, expect):
+    err = refused(tmp_path, body)
+    assert [k for k, _ in err.problems] == [key]
+    assert expect in str(err)
+
+
+def test_terrain_params_check_matches_the_generator():
+    from bench.terrain.heightfield import make_terrain, terrain_kinds
+
+    for kind in terrain_kinds():
+        with pytest.raises(ConfigError, match="unknown key"):
+            make_terrain(kind, 0, wobble=1.0)
+    with pytest.raises(ConfigError, match=r"n_rocks: expected an integer, got float 6.5"):
+        make_terrain("undulating", 0, n_rocks=6.5)
+    ok = loads_scenario(MINIMAL + '[terrain]\nkind = "undulating"\n[terrain.params]\nn_rocks = 2\n')
+    assert dict(ok.terrain.params) == {"n_rocks": 2}
+
+
+def test_unknown_or_unavailable_metric_is_refused_at_load_time(tmp_path):
+    err = refused(tmp_path, '[[criteria]]\nmetric = "slip_rsme"\nvalue = 0.05\n')
+    assert [k for k, _ in err.problems] == ["criteria[0].metric"]
+    assert "'slip_rsme' is not a valid choice" in str(err) and "'slip_rmse'" in str(err)
+    err = refused(tmp_path, '[[criteria]]\nmetric = "slip_rmse"\nvalue = 0.05\n')
+    assert "produced only with [estimator] slip = true" in str(err)
+    direct = tmp_path / "d.toml"
+    direct.write_text('[scenario]\nname = "d"\nduration_s = 1\nmode = "direct"\n'
+                      '[[criteria]]\nmetric = "max_lag_s"\nvalue = 1\n', encoding="utf-8")
+    with pytest.raises(ScenarioFileError, match=r"criteria\[0\]\.metric: 'max_lag_s' is produced only with "
+                                                r'mode = "hil"'):
+        load_scenario(direct)
+    assert load_scenario(direct, mode="hil").criteria[0].metric == "max_lag_s"
+
+
+def test_unknown_estimator_key_is_refused(tmp_path):
+    err = refused(tmp_path, "[estimator]\naverage_atitude = true\nmatcher = 'M3'\n")
+    assert [k for k, _ in err.problems] == ["estimator.average_atitude", "estimator.matcher"]
+    assert "valid keys: average_attitude, odometry" in str(err) and "'dense'" in str(err)

@@ -20,7 +20,7 @@ def strict_load(text: str):
 
 
 def make_result(metrics, error=None) -> RunResult:
-    criteria = [Criterion("err_mm", "<=", 25, "error small"), Criterion("lost", "==", 0, "no loss")]
+    criteria = [Criterion("wall_s", "<=", 25, "error small"), Criterion("lines_lost", "==", 0, "no loss")]
     return RunResult.judge("demo", 7, "direct", evaluate_all(criteria, metrics), metrics=metrics,
                            outputs={"report": Path("out/report.html")}, duration_wall_s=1.5,
                            error=error, seeds={"terrain": 3})
@@ -35,14 +35,14 @@ def test_numpy_types_and_nan_become_plain_json():
 
 
 def test_result_json_round_trip(tmp_path):
-    result = make_result({"err_mm": np.float32(20.0), "lost": np.int64(0), "curve": np.ones(2)})
+    result = make_result({"wall_s": np.float32(20.0), "lines_lost": np.int64(0), "curve": np.ones(2)})
     assert result.passed
     path = result.write_json(tmp_path / "run")
     assert path == tmp_path / "run" / "result.json"
     data = strict_load(path.read_text())
     assert list(data)[:8] == ["scenario", "passed", "seed", "mode", "criteria", "metrics", "outputs",
                               "duration_wall_s"]
-    assert data["criteria"][0] == {"text": "error small", "passed": True, "value": 20.0, "metric": "err_mm",
+    assert data["criteria"][0] == {"text": "error small", "passed": True, "value": 20.0, "metric": "wall_s",
                                    "threshold": 25.0, "op": "<=", "note": ""}
     assert data["outputs"] == {"report": "out/report.html"}
     back = read_result(tmp_path / "run")
@@ -50,20 +50,20 @@ def test_result_json_round_trip(tmp_path):
 
 
 def test_nan_metric_fails_and_is_written_as_null(tmp_path):
-    result = make_result({"err_mm": float("nan"), "lost": 0})
+    result = make_result({"wall_s": float("nan"), "lines_lost": 0})
     assert not result.passed and [c.passed for c in result.criteria] == [False, True]
     data = strict_load(result.write_json(tmp_path).read_text())
-    assert data["passed"] is False and data["metrics"]["err_mm"] is None
+    assert data["passed"] is False and data["metrics"]["wall_s"] is None
     assert data["criteria"][0]["value"] is None
 
 
 def test_error_makes_the_run_fail_even_if_criteria_pass():
-    result = make_result({"err_mm": 1.0, "lost": 0}, error="RuntimeError: boom")
+    result = make_result({"wall_s": 1.0, "lines_lost": 0}, error="RuntimeError: boom")
     assert all(c.passed for c in result.criteria) and not result.passed
 
 
 def test_junit_one_suite_per_scenario_one_case_per_criterion(tmp_path):
-    failing = make_result({"err_mm": 31.5, "lost": 0})
+    failing = make_result({"wall_s": 31.5, "lines_lost": 0})
     broken = RunResult.judge("other", 1, "hil", [], metrics={}, outputs={}, duration_wall_s=0.0,
                              error="RuntimeError: bad \x00 byte")
     path = write_junit([failing, broken], tmp_path / "junit" / "j.xml")

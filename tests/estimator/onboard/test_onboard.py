@@ -32,22 +32,42 @@ def test_config_loads_and_names_bad_fields(tmp_path):
                     '[plan]\nmoving_s = 3.0\n')
     cfg = load_config(path)
     assert cfg.can.wheels == ("FR", "RL", "RR") and cfg.plan.moving_s == 3.0
-    with pytest.raises(ConfigError, match=r"can\.interface='kvaser'"):
+    with pytest.raises(ConfigError, match=r"<config>: can\.interface: 'kvaser' is not a valid choice"):
         config_from_dict({"lrf": {"url": "loop://"}, "can": {"interface": "kvaser", "channel": "x"},
                           "output": {"dir": "o"}})
-    with pytest.raises(ConfigError, match="unknown keys"):
+    with pytest.raises(ConfigError, match=r"lrf\.baud: unknown key; valid keys: url, timeout_s"):
         config_from_dict({"lrf": {"url": "loop://", "baud": 1},
                           "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}})
-    with pytest.raises(ConfigError, match=r"plan\.end_deg"):
+    with pytest.raises(ConfigError, match=r"PlanConfig: end_deg: 50.0: a sweep needs"):
         PlanConfig(start_deg=50.0, end_deg=50.0)
     devices = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"},
                "output": {"dir": "o"}}
     refined = config_from_dict({**devices, "estimator": {"refine_attitude": True, "attitude_sigma_deg": 1.2}})
     assert refined.estimator.refine_attitude and refined.estimator.attitude_sigma_deg == 1.2
-    with pytest.raises(ConfigError, match=r"estimator\.refine_attitude='yes': allowed true or false"):
+    with pytest.raises(ConfigError, match=r"refine_attitude: expected a boolean .*got string 'yes'"):
         config_from_dict({**devices, "estimator": {"refine_attitude": "yes"}})
-    with pytest.raises(ConfigError, match=r"estimator\.attitude_sigma_deg=-1"):
+    with pytest.raises(ConfigError, match=r"estimator\.attitude_sigma_deg: -1 is out of range"):
         config_from_dict({**devices, "estimator": {"attitude_sigma_deg": -1}})
+
+
+def test_config_reports_every_problem_of_the_file_in_one_style(tmp_path):
+    path = tmp_path / "onboard.toml"
+    path.write_text('[lrf]\nurl = "loop://"\ncluster = 0\n[can]\ninterface = "virtual"\nchannel = "x"\n'
+                    'wheels = ["FL", "XX"]\n[output]\ndir = "o"\n[estimator]\naverage_attitude = "false"\n'
+                    'odometry = "gps"\n[slip]\nmatcher = "M3"\n[onboard]\npoll = 1\n[radio]\n',
+                    encoding="utf-8")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: 7 problems")
+    for expect in ("radio: unknown table", "lrf.cluster: 0 is out of range; allowed 1 <= value <= 99",
+                   "can.wheels: ['FL', 'XX']: expected distinct names out of FL, FR, RL, RR",
+                   "estimator.average_attitude: expected a boolean (true or false), got string 'false'",
+                   "estimator.odometry: 'gps' is not a valid choice; allowed: 'body_forward', 'horizontal'",
+                   "slip.matcher: 'M3' is not a valid choice", "onboard.poll: unknown key"):
+        assert f"{path}: {expect}" in text, expect
+    with pytest.raises(ConfigError, match=r"output: missing required table"):
+        config_from_dict({"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}})
 
 
 class MotorSim:
@@ -114,9 +134,9 @@ def test_controller_nods_between_start_and_end_while_driving():
     ts = np.arange(t0, t1, 0.05)
     angles = np.array([motor.angle_at(t) for t in ts])
     assert angles.min() >= 35.0 - 1e-9 and angles.max() <= 50.0 + 1e-9
-    with pytest.raises(ConfigError, match=r"plan\.end_deg=40.0.*for a nod"):
+    with pytest.raises(ConfigError, match=r"end_deg: 40.0: a nod needs end_deg != start_deg"):
         PlanConfig(moving="nod", start_deg=40.0, end_deg=40.0)
-    with pytest.raises(ConfigError, match=r"plan\.moving='wobble'.*'nod'"):
+    with pytest.raises(ConfigError, match=r"moving: 'wobble' is not a valid choice.*'nod'"):
         PlanConfig(moving="wobble")
 
 
@@ -134,7 +154,7 @@ def test_controller_stands_the_wheels_in_the_plan_stops():
     t0 = ctl.intervals["moving"][0]
     assert [v for _, v in drives] == [0.02, 0.0, 0.02, 0.0]
     assert [t - t0 for t, _ in drives[1:3]] == pytest.approx([2.0, 3.5], abs=0.021)
-    with pytest.raises(ConfigError, match=r"plan\.stops"):
+    with pytest.raises(ConfigError, match=r"PlanConfig: stops: entry 0 \(3.0, 2.0\): stands need start"):
         PlanConfig(stops=((3.0, 2.0),))
 
 

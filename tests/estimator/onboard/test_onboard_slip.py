@@ -23,13 +23,13 @@ def test_slip_and_alarm_tables_reach_the_travel_stage():
     assert tc.slip_filter.glr_threshold == 25.0 and tc.alarm.warning == 0.6 and tc.alarm.persist_s == 0.5
     assert tc.alarm_max_sigma == 0.1
     assert cfg.estimator.attitude_change_threshold_deg == 2.5
-    with pytest.raises(ConfigError, match=r"AlarmConfig thresholds"):
+    with pytest.raises(ConfigError, match=r"alarm\.warning: caution=0.3, warning=0.2, stuck=0.9: the"):
         config_from_dict({**BASE, "alarm": {"warning": 0.2}})
-    with pytest.raises(ConfigError, match=r"\[slip\]: SlipFilterConfig\.gate_sigma"):
+    with pytest.raises(ConfigError, match=r"slip\.gate_sigma: -1.0 is out of range; allowed 0 < value"):
         config_from_dict({**BASE, "slip": {"gate_sigma": -1.0}})
     with pytest.raises(ConfigError, match=r"slip\.alarm_max_sigma"):
         config_from_dict({**BASE, "slip": {"alarm_max_sigma": 0.0}})
-    with pytest.raises(ConfigError, match="unknown keys"):
+    with pytest.raises(ConfigError, match=r"alarm\.panic: unknown key; valid keys: caution"):
         config_from_dict({**BASE, "alarm": {"panic": 0.99}})
 
 

@@ -1,12 +1,14 @@
-"""Table-driven validation: each config field carries one ``Spec`` that checks and normalises its value.
+"""One way to validate a config: each dataclass field carries a ``Spec`` that checks and normalises its value.
 
 A config dataclass declares its fields with the helpers below (``number``, ``integer``, ``choice``,
-``flag``, ``text``, ``custom``...). The same specs serve two callers:
+``flag``, ``text``, ``custom``...). The same specs serve three callers:
 
-- the TOML loader, which collects every problem of a file (``check_table``) before building anything;
-- ``Validated.__post_init__``, which refuses a config built in code with a bad value.
+- a TOML loader, which collects every problem of a file (``check_table``) before building anything;
+- ``Validated.__post_init__``, which refuses a config built in code with a bad value;
+- ``table_schema``, which writes the declarations as a JSON Schema (for editors and the docs).
 
 A problem is a ``(key_path, message)`` pair; the message says the bad value and what is allowed.
+Used by the onboard config, the bench's terrain parameters and the scenario format alike.
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ class Spec:
 
     check: Callable[[Any], Any]
     required: bool = False
+    schema: Mapping[str, Any] = field(default_factory=dict)
+    """The field as a JSON Schema fragment (type, range, choices, default, description)."""
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
@@ -76,6 +80,16 @@ def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool
     if hi is not None:
         parts.append(f" {'<' if hi_open else '<='} {hi:g}")
     return "".join(parts)
+
+
+def _range_schema(lo: float | None, hi: float | None, lo_open: bool = False,
+                  hi_open: bool = False) -> dict[str, float]:
+    out: dict[str, float] = {}
+    if lo is not None:
+        out["exclusiveMinimum" if lo_open else "minimum"] = lo
+    if hi is not None:
+        out["exclusiveMaximum" if hi_open else "maximum"] = hi
+    return out
 
 
 def check_number(value: Any, lo: float | None = None, hi: float | None = None,
@@ -104,8 +118,22 @@ def check_integer(value: Any, lo: int | None = None, hi: int | None = None) -> i
     return number
 
 
-def _field(default: Any, check: Callable[[Any], Any], doc: str) -> Any:
-    spec = Spec(check=check, required=default is dataclasses.MISSING)
+def _json_default(value: Any) -> Any:
+    """The default as JSON would hold it (tuples as arrays), or None when it has no JSON form."""
+    if isinstance(value, Mapping):
+        return {k: _json_default(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_default(v) for v in value]
+    return value if value is None or isinstance(value, bool | int | float | str) else None
+
+
+def _field(default: Any, check: Callable[[Any], Any], doc: str, schema: Mapping[str, Any]) -> Any:
+    fragment = dict(schema)
+    if doc:
+        fragment["description"] = doc
+    if default is not dataclasses.MISSING and _json_default(default) is not None:
+        fragment["default"] = _json_default(default)
+    spec = Spec(check=check, required=default is dataclasses.MISSING, schema=fragment)
     metadata = {"spec": spec, "doc": doc}
     if type(default).__hash__ is None:  # unhashable defaults (tables) go through a factory
         return field(default_factory=lambda: check(default), metadata=metadata)
@@ -119,7 +147,8 @@ REQUIRED: Any = dataclasses.MISSING
 def number(default: Any = REQUIRED, lo: float | None = None, hi: float | None = None, *,
            lo_open: bool = False, hi_open: bool = False, doc: str = "") -> Any:
     """A float field with an optional (open or closed) range."""
-    return _field(default, lambda v: check_number(v, lo, hi, lo_open, hi_open), doc)
+    return _field(default, lambda v: check_number(v, lo, hi, lo_open, hi_open), doc,
+                  {"type": "number", **_range_schema(lo, hi, lo_open, hi_open)})
 
 
 def integer(default: Any = REQUIRED, lo: int | None = None, hi: int | None = None, *,
@@ -129,7 +158,7 @@ def integer(default: Any = REQUIRED, lo: int | None = None, hi: int | None = Non
         if optional and value is None:
             return None
         return check_integer(value, lo, hi)
-    return _field(default, check, doc)
+    return _field(default, check, doc, {"type": "integer", **_range_schema(lo, hi)})
 
 
 def choice(default: Any, choices: Sequence[str], *, doc: str = "") -> Any:
@@ -139,37 +168,80 @@ def choice(default: Any, choices: Sequence[str], *, doc: str = "") -> Any:
             allowed = ", ".join(repr(c) for c in choices)
             raise BadValueError(f"{show(value)} is not a valid choice; allowed: {allowed}")
         return value
-    return _field(default, check, doc)
+    return _field(default, check, doc, {"enum": list(choices)})
+
+
+def check_flag(value: Any) -> bool:
+    """A boolean (true/false; not 0/1, not the string "false")."""
+    if not isinstance(value, bool):
+        raise BadValueError(f"expected a boolean (true or false), got {type_name(value)} {show(value)}")
+    return value
 
 
 def flag(default: Any = REQUIRED, *, doc: str = "") -> Any:
-    """A boolean field (true/false, not 0/1)."""
-    def check(value: Any) -> bool:
-        if not isinstance(value, bool):
-            raise BadValueError(f"expected a boolean (true or false), got {type_name(value)} {show(value)}")
-        return value
-    return _field(default, check, doc)
+    """A boolean field (true/false, not 0/1, not a string)."""
+    return _field(default, check_flag, doc, {"type": "boolean"})
 
 
 def text(default: Any = REQUIRED, *, nonempty: bool = False, doc: str = "") -> Any:
-    """A string field; ``nonempty`` refuses an empty string."""
+    """A string field; ``nonempty`` refuses an empty (or blank) string."""
     def check(value: Any) -> str:
         if not isinstance(value, str):
             raise BadValueError(f"expected a string, got {type_name(value)} {show(value)}")
         if nonempty and not value.strip():
             raise BadValueError(f"{show(value)} must not be empty")
         return value
-    return _field(default, check, doc)
+    return _field(default, check, doc, {"type": "string", **({"pattern": r"\S"} if nonempty else {})})
 
 
-def custom(default: Any, check: Callable[[Any], Any], *, doc: str = "") -> Any:
+def custom(default: Any, check: Callable[[Any], Any], *, schema: Mapping[str, Any] | None = None,
+           doc: str = "") -> Any:
     """A field checked by a function that returns the normalised value or raises ``BadValueError``."""
-    return _field(default, check, doc)
+    return _field(default, check, doc, schema or {})
+
+
+def number_pair(lo: float, hi: float) -> tuple[Callable[[Any], tuple[float, float]], dict[str, Any]]:
+    """Check and schema of a (min, max) pair within lo..hi with min <= max."""
+    def check(value: Any) -> tuple[float, float]:
+        if not isinstance(value, list | tuple) or len(value) != 2:
+            raise BadValueError(f"{show(value)}: expected an array [min, max] of two numbers")
+        a, b = (check_number(v, lo, hi) for v in value)
+        if a > b:
+            raise BadValueError(f"{show(value)}: expected min <= max")
+        return (a, b)
+    item = {"type": "number", **_range_schema(lo, hi)}
+    return check, {"type": "array", "items": item, "minItems": 2, "maxItems": 2}
+
+
+def section(cls: type, *, required: bool = False, doc: str = "") -> Any:
+    """A field holding a sub-config (one TOML table of its own), built by default from its defaults."""
+    def check(value: Any) -> Any:
+        if not isinstance(value, cls):
+            raise BadValueError(f"expected a {cls.__name__}, got {show(value)}")
+        return value
+    spec = Spec(check=check, required=required, schema={})
+    metadata = {"spec": spec, "doc": doc, "section": cls}
+    if required:
+        return field(metadata=metadata)
+    return field(default_factory=cls, metadata=metadata)
+
+
+def sections(cls: type) -> dict[str, type]:
+    """The sub-config fields of a config class by name."""
+    return {f.name: f.metadata["section"] for f in dataclasses.fields(cls) if "section" in f.metadata}
 
 
 def field_specs(cls: type) -> dict[str, Spec]:
     """The specs of a config class, in declaration order."""
     return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls) if f.metadata.get("spec")}
+
+
+def same_as(cls: type, name: str) -> Any:
+    """A field declared exactly as ``cls.name`` (same check, default and doc): one declaration, two tables."""
+    source = next(f for f in dataclasses.fields(cls) if f.name == name)
+    if source.default_factory is not dataclasses.MISSING:
+        return field(default_factory=source.default_factory, metadata=source.metadata)
+    return field(default=source.default, metadata=source.metadata)
 
 
 def join(path: str, key: str) -> str:
@@ -187,7 +259,7 @@ def check_table(cls: type, data: Any, path: str,
         return {}, [(path, f"expected a table, got {type_name(data)} {show(data)}")]
     problems: list[Problem] = []
     values: dict[str, Any] = {}
-    valid = ", ".join(specs)
+    valid = ", ".join(specs) or "none"
     for key in data:
         if key not in specs:
             problems.append((join(path, key), f"unknown key; valid keys: {valid}"))
@@ -201,10 +273,26 @@ def check_table(cls: type, data: Any, path: str,
         except BadValueError as exc:
             problems.append((exc.where(join(path, name)), str(exc)))
     if not problems:
-        relate = getattr(cls, "relations", None)
-        if relate is not None:
-            problems += [(join(path, key), msg) for key, msg in relate(values)]
+        problems += [(join(path, key), msg) for key, msg in relations_of(cls, values)]
     return values, problems
+
+
+def relations_of(cls: type, values: Mapping[str, Any]) -> list[Problem]:
+    """Cross-field problems by the class's ``relations(values)`` (the defaults filled in)."""
+    relate = getattr(cls, "relations", None)
+    if relate is None:
+        return []
+    return list(relate({**_defaults(cls), **values}))
+
+
+def _defaults(cls: type) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = f.default_factory()
+    return out
 
 
 def format_problems(source: str, problems: Sequence[Problem]) -> str:
@@ -213,6 +301,21 @@ def format_problems(source: str, problems: Sequence[Problem]) -> str:
     lines = [f"{source}: {count}; nothing was run"]
     lines += [f"  {source}: {key}: {msg}" for key, msg in problems]
     return "\n".join(lines)
+
+
+def table_schema(cls: type, names: Sequence[str] | None = None, doc: str = "") -> dict[str, Any]:
+    """The JSON Schema of one TOML table of a config class: its keys, no others."""
+    specs = field_specs(cls)
+    if names is not None:
+        specs = {name: specs[name] for name in names}
+    lines = (cls.__doc__ or "").strip().splitlines()
+    out: dict[str, Any] = {"type": "object", "description": doc or (lines[0] if lines else cls.__name__),
+                           "properties": {name: dict(spec.schema) for name, spec in specs.items()},
+                           "additionalProperties": False}
+    required = [name for name, spec in specs.items() if spec.required]
+    if required:
+        out["required"] = required
+    return out
 
 
 class Validated:
@@ -227,9 +330,9 @@ class Validated:
                 values[name] = spec.check(getattr(self, name))
             except BadValueError as exc:
                 problems.append((exc.where(name), str(exc)))
-        relate = getattr(type(self), "relations", None)
-        if not problems and relate is not None:
-            problems += list(relate(values))
+        if not problems:
+            problems += relations_of(type(self), {f.name: getattr(self, f.name)
+                                                  for f in dataclasses.fields(self)} | values)
         if problems:
             raise ConfigError(format_problems(type(self).__name__, problems))
         for name, value in values.items():

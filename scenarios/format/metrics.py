@@ -1,0 +1,102 @@
+"""Every metric a runner can produce, declared once: criteria may name only these, checked at load time.
+
+The runners (scenarios.runners) and the judges (scenarios.judging) produce metrics under these names;
+``scenarios.cli.main.execute`` refuses a run whose metrics are not all declared here, so the list stays
+true. ``needs`` says what a scenario must set for the metric to exist: ``slip`` (``[estimator] slip =
+true``) or ``hil`` (``mode = "hil"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric: what it measures, whether it is a number a criterion can judge, and what it needs."""
+
+    doc: str
+    numeric: bool = True
+    needs: str = ""
+
+
+NEEDS = {"": "every run", "slip": "[estimator] slip = true", "hil": 'mode = "hil"',
+         "line_travel": 'a campaign with measure = "line_travel"'}
+"""What each ``needs`` value asks of the scenario, in words."""
+
+_LEVELS = ("caution", "warning", "stuck")
+_ALARMS = {f"{level}_{name}": Metric(text.format(level=level), needs="slip")
+           for level, threshold in zip(_LEVELS, ("0.3", "0.5", "0.9"), strict=True)
+           for name, text in (("delay_s", "worst delay of the {level} alarm rising after the true slip "
+                                          "passes " + threshold + ", s (inf: never)"),
+                              ("rises", "{level} alarm rises judged against the truth"),
+                              ("clear_delay_s", "worst delay of the {level} alarm clearing after the truth "
+                                                "falls below its threshold - hysteresis, s"))}
+_MESH = {f"{kind}_{name}": Metric(f"{text} ({kind})")
+         for kind in ("compensated", "uncompensated")
+         for name, text in (("mesh_error_mm", "mean |Z - Z'| of the moving scan on the standing mesh, mm"),
+                            ("mesh_error_std_mm", "std of Z - Z' against the standing mesh, mm"),
+                            ("mesh_points", "moving points inside the paper's region"))}
+
+METRICS: Mapping[str, Metric] = {
+    "reference_lines": Metric("scan lines of the standing reference sweep"),
+    "moving_lines": Metric("scan lines of the moving part that reached the estimator"),
+    "lines_expected": Metric("scan lines the LRF produced during the moving part"),
+    "lines_lost": Metric("lines_expected - moving_lines (never negative)"),
+    **_MESH,
+    "compensated_over_uncompensated": Metric("compensated / uncompensated mesh error"),
+    "mesh_error": Metric("why the standing mesh could not be built (only when it could not)", numeric=False),
+    "compensated_truth_error_mm": Metric("mean eq.-2 error of compensated points against the true hits, mm"),
+    "pitch_min_deg": Metric("lowest true pitch during the moving part"),
+    "pitch_max_deg": Metric("highest true pitch during the moving part"),
+    "roll_min_deg": Metric("lowest true roll during the moving part"),
+    "roll_max_deg": Metric("highest true roll during the moving part"),
+    "sim_s": Metric("simulated time at the end of the run, s"),
+    "wall_s": Metric("wall time of the run, s"),
+    "real_time_factor": Metric("sim_s / wall_s"),
+    "slip_rmse": Metric("filtered slip ratio against the true slip after the first 3 s", needs="slip"),
+    "slip_valid_fraction": Metric("share of moving lines with a finite slip estimate", needs="slip"),
+    "false_alarms": Metric("alarms raised before the true slip passes caution - hysteresis", needs="slip"),
+    "travel_rmse_mm": Metric("per-line position against the truth, mm", needs="slip"),
+    "travel_valid_fraction": Metric("share of moving lines with a valid travel estimate", needs="slip"),
+    **_ALARMS,
+    "alarm_clear_delay_s": Metric("worst clearing delay of every level, s", needs="slip"),
+    "alarm_clears": Metric("alarm clearings judged against the truth", needs="slip"),
+    "slip_jumps": Metric("jumps of the true slip profile", needs="slip"),
+    "speed": Metric("requested HIL pace (simulated s per wall s)", needs="hil"),
+    "physics_steps": Metric("physics steps of the paced world", needs="hil"),
+    "max_lag_s": Metric("largest lag of the paced world behind the requested pace, s", needs="hil"),
+    "loop_passes": Metric("passes of the HIL pacing loop", needs="hil"),
+    "drive_start_s": Metric("simulated time the wheels were first driven, s", needs="hil"),
+    "attitude_interface": Metric("where the onboard read the AMU (can or serial)", numeric=False,
+                                 needs="hil"),
+    "onboard_lines_lost": Metric("lines the onboard program counted as lost", needs="hil"),
+    "onboard_device_errors": Metric("device errors the onboard program counted", needs="hil"),
+    "onboard_stopped_by": Metric("why the onboard program stopped", numeric=False, needs="hil"),
+    "line_rmse_mm": Metric("RMSE of the per-line travel error (Figure 15), mm", needs="line_travel"),
+    "line_p95_mm": Metric("95th percentile of the per-line |travel error|, mm", needs="line_travel"),
+    "line_within_10mm": Metric("share of the lines within 10 mm", needs="line_travel"),
+    "line_invalid": Metric("lines without an estimate", needs="line_travel"),
+    "line_count": Metric("lines matched", needs="line_travel"),
+    "line_median_ms": Metric("median time of one match, ms", needs="line_travel"),
+    "line_p99_ms": Metric("99th percentile time of one match, ms", needs="line_travel"),
+}
+"""Every metric by name."""
+
+CRITERION_METRICS = tuple(name for name, metric in METRICS.items() if metric.numeric)
+"""The metrics a criterion may judge (the numeric ones)."""
+
+
+def undeclared(names: Iterable[str]) -> list[str]:
+    """Names not declared in METRICS (a runner that produces one is out of step with this list)."""
+    return sorted(set(names) - set(METRICS))
+
+
+def unavailable(metric: str, *, slip: bool, mode: str, measure: str | None = "scenario") -> str:
+    """Why a scenario's runs cannot produce ``metric`` (empty when they can; measure None: not known)."""
+    needs = METRICS[metric].needs if metric in METRICS else ""
+    if (needs == "slip" and not slip) or (needs == "hil" and mode != "hil") or (
+            needs == "line_travel" and measure not in (None, "line_travel")):
+        return f"{metric!r} is produced only with {NEEDS[needs]}"
+    return ""

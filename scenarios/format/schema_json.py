@@ -1,0 +1,67 @@
+"""The scenario format as a JSON Schema, generated from the same declarations the loader checks.
+
+``python -m scenarios.format.schema_json docs/scenario.schema.json`` writes it (a test keeps the file in
+step). Editors that read JSON Schemas for TOML complete and check scenario files with it. The loader
+checks a little more than the schema can say: cross-field rules (``relations``), a strictly increasing
+slip profile, and metrics that only some runs produce.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from bench.terrain.heightfield import terrain_kinds, terrain_params
+from estimator.validation import table_schema
+from scenarios.format.criteria import Criterion
+from scenarios.format.schema import SCENARIO_KEYS, SECTIONS, Scenario, TerrainConfig
+
+SCHEMA_FILE = "docs/scenario.schema.json"
+"""Where the project keeps the published schema (relative to the repository root)."""
+
+
+def _terrain_schema() -> dict[str, Any]:
+    """[terrain], with [terrain.params] declared per kind (the default kind when ``kind`` is absent)."""
+    out = table_schema(TerrainConfig)
+    cases = [{"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]},
+              "then": {"properties": {"params": table_schema(terrain_params(kind))}}}
+             for kind in terrain_kinds()]
+    cases.append({"if": {"not": {"required": ["kind"]}},
+                  "then": {"properties": {"params": table_schema(terrain_params(TerrainConfig.kind))}}})
+    out["allOf"] = cases
+    return out
+
+
+def scenario_json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a scenario file."""
+    properties: dict[str, Any] = {"scenario": table_schema(Scenario, SCENARIO_KEYS,
+                                                           "the scenario's name, duration, seed and mode")}
+    for name, cls in SECTIONS.items():
+        properties[name] = _terrain_schema() if name == "terrain" else table_schema(cls)
+    properties["criteria"] = {"type": "array", "description": "predicates on the run's metrics",
+                              "items": table_schema(Criterion)}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": "rover-bench scenario file (TOML)",
+            "description": (__doc__ or "").strip().splitlines()[0],
+            "type": "object", "properties": properties, "required": ["scenario"],
+            "additionalProperties": False}
+
+
+def dumps() -> str:
+    """The schema as the text of the published file."""
+    return json.dumps(scenario_json_schema(), indent=2, ensure_ascii=False) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the schema to the given path (default: docs/scenario.schema.json)."""
+    args = sys.argv[1:] if argv is None else argv
+    target = Path(args[0] if args else SCHEMA_FILE)
+    target.write_text(dumps(), encoding="utf-8")
+    print(f"written: {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

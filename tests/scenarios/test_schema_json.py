@@ -1,0 +1,52 @@
+"""The published JSON Schema of the scenario format: generated from the declarations, true for the library."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+from jsonschema import Draft202012Validator
+
+from scenarios.format.schema_json import SCHEMA_FILE, dumps
+from scenarios.registry import find_scenario, scenario_names
+from tests.scenarios.test_check_cli import BAD, HEAD
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def validator() -> Draft202012Validator:
+    """A validator of the published schema file (itself checked against the meta-schema)."""
+    schema = json.loads((ROOT / SCHEMA_FILE).read_text(encoding="utf-8"))
+    Draft202012Validator.check_schema(schema)
+    return Draft202012Validator(schema)
+
+
+def test_the_published_schema_is_the_one_the_declarations_generate():
+    assert (ROOT / SCHEMA_FILE).read_text(encoding="utf-8") == dumps(), (
+        f"{SCHEMA_FILE} is out of date: python -m scenarios.format.schema_json {SCHEMA_FILE}")
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_every_library_scenario_validates(validator, name):
+    data = tomllib.loads(find_scenario(name).read_text(encoding="utf-8"))
+    assert [e.message for e in validator.iter_errors(data)] == []
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_the_schema_refuses_the_bad_files_too(validator, name):
+    data = tomllib.loads(HEAD + BAD[name][0])
+    errors = list(validator.iter_errors(data))
+    assert errors, name
+
+
+def test_terrain_params_follow_the_kind():
+    schema = json.loads(dumps())
+    case = Draft202012Validator(schema)
+    base = tomllib.loads(HEAD)
+    ok = dict(base, terrain={"kind": "undulating", "params": {"n_rocks": 3}})
+    wrong_kind = dict(base, terrain={"kind": "sandbox", "params": {"n_rocks": 3}})
+    default_kind = dict(base, terrain={"params": {"n_rocks": 3}})
+    assert case.is_valid(ok) and not case.is_valid(wrong_kind) and not case.is_valid(default_kind)
