@@ -19,6 +19,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import resource
 import signal
 import socket
 import subprocess
@@ -39,18 +40,36 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_hil_latency import latency_ms
 
 
+def _cpu_s() -> tuple[float, float]:
+    """CPU seconds used so far by this process and by its finished children (the onboard)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+
+
 def speed_table(speeds: list[float]) -> dict:
-    """Direct and HIL real-time factors on ramp_pitch; the lossless HIL run's ratio to direct."""
+    """Direct and HIL real-time factors on ramp_pitch; the lossless HIL run's ratio to direct.
+
+    Beside the wall-clock factors (which a loaded machine drags down), the CPU seconds each process
+    spent per simulated second: on a machine with a free core for each, HIL's factor is bounded by
+    the busier of its two processes, direct's by its one.
+    """
     scn = load_scenario("ramp_pitch")
+    c0 = _cpu_s()
     with tempfile.TemporaryDirectory() as tmp:
         direct = run_direct(dataclasses.replace(scn, mode="direct"), Path(tmp))["metrics"]
-    out: dict = {"scenario": scn.name, "direct_real_time_factor": direct["real_time_factor"], "hil": []}
+    direct_cpu = (_cpu_s()[0] - c0[0]) / direct["sim_s"]
+    out: dict = {"scenario": scn.name, "direct_real_time_factor": direct["real_time_factor"],
+                 "direct_cpu_s_per_sim_s": direct_cpu, "hil": []}
     for speed in sorted(speeds):
+        c0 = _cpu_s()
         with tempfile.TemporaryDirectory() as tmp:
             m = run_hil(dataclasses.replace(scn, mode="hil"), Path(tmp), speed=speed)["metrics"]
+        c1 = _cpu_s()
         lost = int(m["lines_lost"]) + int(m["onboard_lines_lost"])
         out["hil"].append({"speed": speed, "real_time_factor": m["real_time_factor"], "lines_lost": lost,
-                           "max_lag_s": m["max_lag_s"], "sim_s": m["sim_s"], "wall_s": m["wall_s"]})
+                           "max_lag_s": m["max_lag_s"], "sim_s": m["sim_s"], "wall_s": m["wall_s"],
+                           "bench_cpu_s_per_sim_s": (c1[0] - c0[0]) / m["sim_s"],
+                           "onboard_cpu_s_per_sim_s": (c1[1] - c0[1]) / m["sim_s"]})
     lossless = [r for r in out["hil"] if r["lines_lost"] == 0]
     best = max(lossless, key=lambda r: r["real_time_factor"], default=None)
     out["hil_best_lossless"] = best

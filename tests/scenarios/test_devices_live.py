@@ -118,5 +118,7 @@ def test_plain_serial_client_reads_the_amu_text_port(live_devices):
         port.write(b"t05020000\r")
     lines = [line for line in data.split(b"\r") if line.count(b",") == 9]
     samples = [decode_text_line(line) for line in lines[1:]]
-    assert 70 <= len(samples) <= 110, len(samples)  # about 50 lines per second for 2 s
+    # about 100 lines in 2 s; the text carries no time, so the wall window allows for a loaded
+    # machine's lag and catch-up (the 50 Hz rate in device time is checked on the CAN stream)
+    assert 25 <= len(samples) <= 150, len(samples)
     assert all(abs(s.roll_deg) < 1.5 and abs(s.az_g) > 0.9 for s in samples)
