@@ -26,7 +26,8 @@ class TruthLog:
 
     def __init__(self) -> None:
         self._channels: dict[str, dict[str, list | deque]] = {}
-        self._chunks: dict[str, list[Path]] = {}
+        self._chunks: dict[str, list[tuple[Path, float]]] = {}
+        """Spilled chunk files of each channel, with the last time each holds."""
         self._spill_dir: Path | None = None
         self._chunk_records = 0
         self._max_records: int | None = None
@@ -79,17 +80,23 @@ class TruthLog:
         chunks = self._chunks.setdefault(channel, [])
         path = self._spill_dir / f"{channel}.{len(chunks):06d}.npz"
         np.savez(path, **{key: _stack(vals) for key, vals in store.items()})
-        chunks.append(path)
+        chunks.append((path, float(store["t"][-1])))
         for vals in store.values():
             vals.clear()
 
-    def channel(self, name: str) -> dict[str, np.ndarray]:
-        """Stacked arrays of a channel: ``t`` and one array per value name (spilled chunks included)."""
+    def channel(self, name: str, since_s: float | None = None) -> dict[str, np.ndarray]:
+        """Stacked arrays of a channel: ``t`` and one array per value name (spilled chunks included).
+
+        ``since_s``: spilled chunks that end before this time are not read (the records returned
+        still start at a chunk boundary; a caller that wants exactly ``t >= since_s`` selects them).
+        """
         store = self._channels.get(name)
         if store is None:
             raise ConfigError(f"TruthLog: unknown channel {name!r}; recorded: {self.names}")
         parts: dict[str, list[np.ndarray]] = {key: [] for key in store}
-        for path in self._chunks.get(name, []):
+        for path, t_last in self._chunks.get(name, []):
+            if since_s is not None and t_last < since_s:
+                continue
             with np.load(path) as data:
                 for key in store:
                     parts[key].append(data[key])

@@ -193,7 +193,8 @@ def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, 
 def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:
     """sim_truth field values of the truth records from t0_s on, one per TRUTH_PERIOD_S."""
     with rig.lock:
-        ch = rig.bench.world.truth.channel("rover") if "rover" in rig.bench.world.truth.names else None
+        truth = rig.bench.world.truth
+        ch = truth.channel("rover", since_s=t0_s) if "rover" in truth.names else None
     if ch is None:
         return []
     out, next_t = [], t0_s
