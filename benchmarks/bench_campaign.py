@@ -61,9 +61,19 @@ def main() -> None:
             res, table = measure(path, n, Path(tmp) / f"w{n}")
             results.append(res)
             tables.append(table.drop(columns=[c for c in TIMING_COLUMNS if c in table]))
-    same = all(t.equals(tables[0]) for t in tables[1:])
     print(json.dumps({"benchmark": "campaign", "config": vars(a), "results": results,
-                      "same_table_on_every_worker_count": same}, indent=1))
+                      "same_table_on_every_worker_count": all(t.equals(tables[0]) for t in tables[1:]),
+                      "differences": [differences(tables[0], t) for t in tables[1:]]}, indent=1, default=str))
+
+
+def differences(a, b) -> dict:
+    """Where two tables differ: columns only in one, and per shared column the runs whose values differ."""
+    out: dict = {"only_in_first": sorted(set(a) - set(b)), "only_in_second": sorted(set(b) - set(a))}
+    for c in sorted(set(a) & set(b)):
+        same = (a[c] == b[c]) | (a[c].isna() & b[c].isna())
+        if not same.all():
+            out[c] = {int(a["run"][i]): [a[c][i], b[c][i]] for i in same.index[~same]}
+    return out
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 interrupt without repeating runs, and a worker killed mid-run losing no row and duplicating none; on an
 existing cluster (a dask scheduler and worker as processes) with the progress bar on a terminal.
 
-The campaigns are tiny (slip_ramp driving 1 s after its standing sweep, about 3 s a run on one core).
+The campaigns are tiny: slip_ramp's world without the standing sweep, the LRF held at 85 deg, driving
+1 s (about 1 s of CPU a run); the real bench, judged as a scenario run is.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import pytest
 
 from scenarios.campaigns.execute import TIMING_COLUMNS
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]  # whole campaigns: minutes on a loaded machine
 ROVER_BENCH = str(Path(sys.executable).with_name("rover-bench"))
 TINY = """
 [campaign]
@@ -35,6 +36,10 @@ seeds = {seeds}
 
 [set]
 "scenario.duration_s" = 1.0
+"tilt.reference" = "none"
+"tilt.plan" = "hold"
+"tilt.start_deg" = 85.0
+"estimator.slip" = false
 
 [grid]
 {grid}
@@ -117,7 +122,7 @@ def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
     assert (bad["status"] == "error").all() and not bad["passed"].any()
     assert bad["traceback"].str.contains("max_slope_deg").all()
     good = t1[t1["status"] != "error"]
-    assert len(good) == 2 and good["slip_valid_fraction"].notna().all()
+    assert len(good) == 2 and (good["moving_lines"] > 10).all()
     summary = pd.read_parquet(tmp_path / "w1" / "summary.parquet").set_index(["parameter", "value"])
     assert summary.loc[("terrain.params.max_slope_deg", "45.0"), "errors"] == 2
     assert summary.loc[("all", "all"), "runs"] == 4
@@ -157,9 +162,10 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
     proc = start_cli(path, out, "--workers", "2")
     try:
         wait_for(lambda: (out / "cluster.json").exists() and len(parts(out)) >= 1)
-        pids = json.loads((out / "cluster.json").read_text())["workers"]
-        victim = sorted(pids.values())[0]
-        os.kill(victim, signal.SIGKILL)  # both workers are busy: 4 runs, 1 done
+        first = pd.read_parquet(next((out / "parts").glob("*.parquet")))["worker"][0]
+        pids = json.loads((out / "cluster.json").read_text())["workers"].values()
+        victim = next(p for p in pids if not first.endswith(f":{p}"))  # still on its first run
+        os.kill(victim, signal.SIGKILL)
         at_kill = len(parts(out))
         _, err = proc.communicate(timeout=400)
     finally:
@@ -171,7 +177,8 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
     assert len(table) == 4 and table["key"].is_unique and sorted(table["run"]) == list(range(4))
     assert (table["status"] != "error").all(), table[["status", "error"]]
     assert len(parts(out)) == 4
-    assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill  # its last run was redone elsewhere
+    assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill - 1  # its run was redone elsewhere
+    assert table["worker"].nunique() >= 2
 
 
 def test_scheduler_runs_on_an_existing_cluster(tmp_path):
