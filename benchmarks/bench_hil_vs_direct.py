@@ -99,7 +99,23 @@ def _rss_mb(pid: int) -> float:
     raise RuntimeError("no VmRSS")
 
 
-def _clients(endpoints: dict, stop: threading.Event) -> list[threading.Thread]:
+def first_gd_s(endpoints: dict, t_up: float) -> dict:
+    """Seconds from the endpoints line to hokuyolx's first GD scan, and the stamps of a 5-scan MD."""
+    from hokuyolx import HokuyoLX
+
+    host, port = endpoints["lrf_tcp"].removeprefix("socket://").split(":")
+    laser = HokuyoLX(addr=(host, int(port)), tsync=False, convert_time=False, timeout=3)
+    try:
+        laser.get_dist()
+        answered = time.monotonic() - t_up
+        stamps = [t for _, t, _ in laser.iter_dist(scans=5)]
+    finally:
+        laser.close()
+    return {"first_gd_s": answered, "md_stamps_ms": stamps,
+            "md_increasing": bool(np.all(np.diff(stamps) > 0))}
+
+
+def _clients(endpoints: dict, stop: threading.Event, amu_counts: list) -> list[threading.Thread]:
     """An slcan client on the AMU stream and a raw TCP client on an MD stream, reading until stop."""
     import can
 
@@ -107,7 +123,9 @@ def _clients(endpoints: dict, stop: threading.Event) -> list[threading.Thread]:
         bus = can.Bus(interface="slcan", channel=endpoints["can_pty"], bitrate=1_000_000, sleep_after_open=0)
         bus.send(can.Message(arbitration_id=0x050, data=b"\x01\x01", is_extended_id=False))
         while not stop.is_set():
-            bus.recv(timeout=0.2)
+            msg = bus.recv(timeout=0.2)
+            if msg is not None and msg.arbitration_id == 0x041:
+                amu_counts.append(time.monotonic())
         bus.shutdown()
 
     def lrf() -> None:
@@ -128,10 +146,11 @@ def devices_memory(minutes: float) -> dict:
     """RSS of a devices run sampled every 10 s after a 10 s warm-up, with two clients attached."""
     cmd = [str(Path(sys.executable).with_name("rover-bench")), "devices", "--scenario", "ramp_pitch"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    stop = threading.Event()
+    stop, amu_times = threading.Event(), []
     try:
         endpoints = json.loads(proc.stdout.readline())
-        threads = _clients(endpoints, stop)
+        live = first_gd_s(endpoints, time.monotonic())
+        threads = _clients(endpoints, stop, amu_times)
         time.sleep(10.0)
         t0, samples = time.monotonic(), []
         while time.monotonic() - t0 < minutes * 60.0:
@@ -146,7 +165,10 @@ def devices_memory(minutes: float) -> dict:
         t.join(timeout=5)
     t, rss = np.array(samples).T
     slope = float(np.polyfit(t, rss, 1)[0]) if len(t) > 2 else float("nan")
-    return {"minutes": minutes, "rss_start_mb": float(rss[0]), "rss_end_mb": float(rss[-1]),
+    amu = np.array(amu_times)
+    amu_hz = float((len(amu) - 1) / (amu[-1] - amu[0])) if len(amu) > 1 else 0.0
+    return {**live, "amu_wall_hz": amu_hz, "minutes": minutes,
+            "rss_start_mb": float(rss[0]), "rss_end_mb": float(rss[-1]),
             "rss_max_mb": float(rss.max()), "growth_mb": float(rss[-1] - rss[0]),
             "slope_mb_per_min": slope * 60.0}
 

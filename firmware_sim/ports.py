@@ -40,20 +40,42 @@ Tap = Callable[[str, str, bytes], None]
 
 
 class _Outbox:
-    """Bytes waiting to go out on one connection; bounded, the oldest dropped on overflow."""
+    """Bytes waiting to go out on one connection; bounded, the oldest dropped on overflow.
 
-    def __init__(self, wake: Callable[[], None], limit_bytes: int = 1 << 20) -> None:
+    With ``direct`` (a non-blocking send), ``put`` hands the bytes straight to the port when nothing
+    waits before them: the device's writes leave from the thread that made them (the stepping
+    thread for scans and frames) without a hop through the port thread. What the port does not take
+    waits here for the port thread. ``on_sent`` sees every byte that left, in order.
+    """
+
+    def __init__(self, wake: Callable[[], None], limit_bytes: int = 1 << 20,
+                 on_sent: Callable[[bytes], None] | None = None) -> None:
         self._lock = threading.Lock()
         self._buf = bytearray()
         self._wake = wake
         self._limit = limit_bytes
+        self._on_sent = on_sent
+        self.direct: Callable[[bytes], int] | None = None
         self.dropped_bytes = 0
 
+    def _sent(self, data: bytes) -> None:
+        if data and self._on_sent is not None:
+            self._on_sent(data)
+
     def put(self, data: bytes) -> None:
-        """Queue bytes and wake the port thread."""
+        """Send at once what the port takes (``direct``), queue the rest and wake the port thread."""
         if not data:
             return
         with self._lock:
+            if not self._buf and self.direct is not None:
+                try:
+                    n = self.direct(data)
+                except OSError:  # full (BlockingIOError) or gone: the port thread deals with it
+                    n = 0
+                self._sent(data[:n])
+                data = data[n:]
+                if not data:
+                    return
             was_empty = not self._buf
             self._buf += data
             excess = len(self._buf) - self._limit
@@ -79,6 +101,7 @@ class _Outbox:
                 return b""
             sent = bytes(self._buf[:n])
             del self._buf[:n]
+            self._sent(sent)
             return sent
 
 
@@ -145,7 +168,8 @@ class PtyPort:
         self._connect = connect
         self.line = serial_line or SerialLine()
         self._waker = _Waker()
-        self._outbox = _Outbox(self._waker.wake)
+        self._outbox = _Outbox(self._waker.wake,
+                               on_sent=lambda data: _tap(self.tap, self.name, "from_device", data))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._master = self._slave = -1
@@ -163,6 +187,8 @@ class PtyPort:
             self._master, self._slave = os.openpty()
             tty.setraw(self._slave)
             os.set_blocking(self._master, False)
+            master = self._master
+            self._outbox.direct = lambda data: os.write(master, data)
             self.link_path.parent.mkdir(parents=True, exist_ok=True)
             if self.link_path.is_symlink() or self.link_path.exists():
                 self.link_path.unlink()
@@ -197,8 +223,7 @@ class PtyPort:
                     if mask & selectors.EVENT_READ:
                         self._read_master()
                     if mask & selectors.EVENT_WRITE:
-                        sent = self._outbox.send_with(lambda b: os.write(self._master, b))
-                        _tap(self.tap, self.name, "from_device", sent)
+                        self._outbox.send_with(lambda b: os.write(self._master, b))
         finally:
             sel.close()
 
@@ -216,6 +241,7 @@ class PtyPort:
 
     def stop(self) -> None:
         """Stop serving, close the fds, remove the link."""
+        self._outbox.direct = None
         _halt_thread(self)
         if self._session is not None:
             self._session.close()
@@ -240,9 +266,11 @@ MAX_TCP_CLIENTS = 4
 class _Client:
     """One TCP connection: its socket, its own bounded outbox and its own device session."""
 
-    def __init__(self, sock: socket.socket, connect: SessionFactory, wake: Callable[[], None]) -> None:
+    def __init__(self, sock: socket.socket, connect: SessionFactory, wake: Callable[[], None],
+                 on_sent: Callable[[bytes], None]) -> None:
         self.sock = sock
-        self.outbox = _Outbox(wake)
+        self.outbox = _Outbox(wake, on_sent=on_sent)
+        self.outbox.direct = sock.send
         self.session = connect(self.outbox.put)
 
     def close(self) -> None:
@@ -340,7 +368,8 @@ class TcpServer:
             return
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        client = _Client(sock, self._connect, self._waker.wake)
+        client = _Client(sock, self._connect, self._waker.wake,
+                         lambda data: _tap(self.tap, self.name, "from_device", data))
         self._clients[sock.fileno()] = client
         sel.register(sock, selectors.EVENT_READ, client)
         self.clients_served += 1
@@ -361,7 +390,7 @@ class TcpServer:
                 _safe_feed(client.session, data, self.name)
         if mask & selectors.EVENT_WRITE:
             try:
-                _tap(self.tap, self.name, "from_device", client.outbox.send_with(client.sock.send))
+                client.outbox.send_with(client.sock.send)
             except OSError:
                 return False
         return True

@@ -63,6 +63,8 @@ class BenchLrf:
     def scans_after(self, t_s: float) -> list[ScanLine]:
         """Complete lines newer than t_s, oldest first."""
         with self.lock:
+            if not self._lines or self._lines[-1].t_s <= t_s:  # the common case: nothing new
+                return []
             return [line for line in self._lines if line.t_s > t_s]
 
 
@@ -105,6 +107,8 @@ class BenchTilt:
         self.motor = motor
         self.lock = lock
         self.commands = 0
+        self.first_command_s: float | None = None
+        """Simulated time of the first command (the onboard's plan has begun)."""
 
     def command(self, target_deg: float, rate_deg_s: float) -> None:
         """Move towards target_deg at rate_deg_s, both clamped to the motor's limits."""
@@ -114,6 +118,8 @@ class BenchTilt:
         with self.lock:
             self.motor.command(target, rate)
             self.commands += 1
+            if self.first_command_s is None:
+                self.first_command_s = self.world.clock.t_s
 
     def angle_deg(self) -> float:
         """True tilt angle now."""

@@ -11,6 +11,8 @@ from estimator.protocols.amu import ASSUMPTIONS
 
 TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
 """The AMU text port's baud rate (the emulator's)."""
+POLL_S = 0.002
+"""The onboard's longest wait for a CAN frame per pass (a shorter wait reads the next scan sooner)."""
 LRF_TIMEOUT_S = 3.0
 """Wall seconds without a scan before the onboard reopens the LRF (longer than a loaded machine's stall)."""
 SILENCE_S = 10.0
@@ -64,7 +66,7 @@ def onboard_tables(endpoints: Mapping[str, str], out_dir: Path, *, wheels: tuple
         "plan": dict(plan),
         "estimator": dict(estimator),
         "output": {"dir": str(out_dir)},
-        "onboard": {"record_receive_times": True},
+        "onboard": {"record_receive_times": True, "poll_s": POLL_S},
         **{name: dict(table) for name, table in (extra or {}).items()},
     })
     return tables

@@ -106,7 +106,11 @@ class OnboardApp:
     def step(self) -> None:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
         lines = self._guarded(self.lrf.poll)
-        samples = self._guarded(lambda: self.can.poll(timeout_s=self.cfg.poll_s))
+        if lines and self.cfg.record_receive_times:
+            now = time.monotonic()  # latency benchmark only (decoded now); data time is the device time
+            self.receive_times.extend((line.t_s, now) for line in lines)
+        wait_s = 0.0 if lines else self.cfg.poll_s  # lines to process: do not wait for CAN frames
+        samples = self._guarded(lambda: self.can.poll(timeout_s=wait_s))
         for watch in self.watches:
             watch.fed(samples)
         for sample in samples:
@@ -114,9 +118,6 @@ class OnboardApp:
             self.pipeline.add(sample)
             if isinstance(sample, TiltSample):
                 self._send(self.controller.on_tilt(sample))
-        if lines and self.cfg.record_receive_times:
-            now = time.monotonic()  # latency benchmark only; data time is the device time
-            self.receive_times.extend((line.t_s, now) for line in lines)
         for line in lines:
             self.counters["lines_received"] += 1
             self.gaps.add(line.t_s)

@@ -35,6 +35,8 @@ def replay_config(rec: rc.Recording, out_dir: Path, config: Path | None = None) 
         data["telemetry"] = {"enabled": False}
     data["lrf"] = {**data.get("lrf", {}), "url": "replay://lrf"}
     data["can"] = {**data.get("can", {}), "interface": "slcan", "channel": "replay://can"}
+    if data.get("attitude", {}).get("interface") == "serial":
+        data["attitude"] = {**data["attitude"], "url": "replay://amu"}
     data["output"] = {"dir": str(out_dir)}
     data.setdefault("onboard", {})["record_receive_times"] = False
     return config_from_dict(data, f"{rec.path} (replay)")
@@ -50,8 +52,8 @@ def run_replay(path: Path, out_dir: Path, config: Path | None = None,
     rec = rc.read_recording(path)
     cfg = replay_config(rec, Path(out_dir), config)
     stop = stop or threading.Event()
-    chunks = [(m.topic.split("/")[2], m.data) for m in rec.messages
-              if m.topic in (rc.raw_topic("lrf", "from_device"), rc.raw_topic("can", "from_device"))]
+    wanted = {rc.raw_topic(port, "from_device") for port in rc.RAW_PORTS}
+    chunks = [(m.topic.split("/")[2], m.data) for m in rec.messages if m.topic in wanted]
     if not chunks:
         raise ConfigError(f"{path}: no raw device traffic recorded (channels {', '.join(rc.RAW_TOPICS)})")
     ended = threading.Event()

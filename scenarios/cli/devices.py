@@ -15,6 +15,7 @@ import tempfile
 import threading
 from pathlib import Path
 
+from bench.hil.onboard_config import TEXT_BAUD
 from scenarios.format.loader import load_scenario
 from scenarios.runners.hil import HilRig
 from scenarios.runners.onboard_plan import plan_table
@@ -31,7 +32,8 @@ def serve(scenario: str, speed: float, stop: threading.Event, run_dir: Path, lrf
     try:
         endpoints = rig.start()
         line = {"scenario": scn.name, "speed": speed, **endpoints,
-                "can_interface": "slcan", "can_bitrate": 1_000_000, "wheels": list(rig.wheels()),
+                "can_interface": "slcan", "can_bitrate": 1_000_000, "amu_baud": TEXT_BAUD,
+                "wheels": list(rig.wheels()),
                 "plan": plan_table(scn)}
         print(json.dumps(line), flush=True)
         stats = rig.loop.run(stop.is_set, timeout_wall_s=float("inf"))

@@ -108,6 +108,8 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         rig.devices.tap = link.raw if link is not None else None
         rig.start()
         timing = _run_onboard(rig, onboard_dir, speed, link, attitude)
+        if link is not None:
+            link.progress("judging", rig.bench.world.clock.t_s, rig.bench.timeline.move_end_s)
         metrics, arrays = _judge(rig, onboard_dir)
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
@@ -149,11 +151,13 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
         link.watch(lambda: rig.bench.world.clock.t_s, lambda t0: _truth_since(rig, t0),
                    rig.bench.timeline.move_end_s)
     proc = OnboardProcess(config_path, onboard_dir / "onboard.log")
-    sim_limit_s = rig.bench.timeline.move_end_s + SIM_MARGIN_S
+    budget_s = rig.bench.timeline.move_end_s + SIM_MARGIN_S
     proc.start()
     try:
-        stats = rig.loop.run(lambda: not proc.running(), until_sim_s=sim_limit_s,
-                             timeout_wall_s=sim_limit_s / min(speed, 1.0) + WALL_MARGIN_S)
+        stats = rig.loop.run(lambda: not proc.running() or _past_plan(rig, budget_s),
+                             timeout_wall_s=budget_s / min(speed, 1.0) + WALL_MARGIN_S)
+        if stats.ended_by == "done" and proc.running():
+            stats.ended_by = "sim_limit"
         code = proc.stop()
     finally:
         proc.close()
@@ -166,6 +170,13 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
             "drive_start_s": rig.wheels_backend.drive_start_s}
 
 
+def _past_plan(rig: HilRig, budget_s: float) -> bool:
+    """True once the world has run ``budget_s`` of simulated time since the onboard's first command
+    (its start-up, however long, does not count: the plan begins with that command)."""
+    first = rig.tilt.first_command_s
+    return first is not None and rig.bench.world.clock.t_s - first > budget_s
+
+
 def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, sim_s: float,
                          onboard_dir: Path) -> None:
     """OnboardRunError unless the onboard exited 0 by itself with a summary of a complete plan."""
@@ -173,7 +184,8 @@ def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, 
     if proc.signalled is not None:
         why = {"wall_timeout": "the run exceeded its wall-time budget",
                "sim_limit": f"its plan had not ended {SIM_MARGIN_S:g} s of simulated time after the "
-                            f"scenario's planned end (t = {sim_s:.1f} s)"}.get(ended_by, ended_by)
+                            f"scenario's planned end, counted from its first command (t = {sim_s:.1f} s)"
+               }.get(ended_by, ended_by)
         raise OnboardRunError(f"timeout: {why}; rover-onboard was stopped by {proc.signalled} "
                               f"(exit {code}): {log_tail}")
     if code != 0:

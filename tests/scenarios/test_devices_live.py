@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import serial
 from hokuyolx import HokuyoLX
+from hokuyolx.exceptions import HokuyoChecksumMismatch
 
 from estimator.errors import ProtocolError
 from estimator.protocols.amu import decode_amu, decode_text_line
@@ -53,21 +54,36 @@ def test_endpoints_name_every_port(live_devices):
         assert Path(endpoints[name]).exists(), name
 
 
+def _hokuyolx_session(host: str, port: int) -> tuple[int, list, float]:
+    """One hokuyolx session: GD, then a 5-scan MD stream; (GD stamp, the scans, when GD answered)."""
+    laser = HokuyoLX(addr=(host, port), tsync=False, convert_time=False, timeout=3)
+    try:
+        t_ms, scan = laser.get_dist()
+        answered = time.monotonic()
+        assert len(scan) == 761  # the tilt holds at 90 deg (horizontal): mostly no echo, and that is right
+        return t_ms, list(laser.iter_dist(scans=5)), answered
+    finally:
+        laser.close()
+
+
 def test_hokuyolx_gets_a_scan_and_a_stream_without_any_tilt_command(live_devices):
     _, endpoints, t_up = live_devices
     host, port = endpoints["lrf_tcp"].removeprefix("socket://").split(":")
-    laser = HokuyoLX(addr=(host, int(port)), tsync=False, convert_time=False, timeout=3)
-    try:
-        t_ms, scan = laser.get_dist()
-        first_scan_s = time.monotonic() - t_up
-        assert len(scan) == 761  # the tilt holds at 90 deg (horizontal): mostly no echo, and that is right
-        got = list(laser.iter_dist(scans=5))
-    finally:
-        laser.close()
+    for attempt in range(3):
+        try:
+            t_ms, got, answered = _hokuyolx_session(host, int(port))
+            break
+        except HokuyoChecksumMismatch:
+            # hokuyolx reads until a chunk *ends* in LF LF: when the machine is so loaded that two
+            # replies reach it in one read, it sees one reply with an empty line and fails (SCIP.md:
+            # "two scans arriving in one read"). A real sensor does the same to it; a new session
+            # is what its user does. The bytes themselves are checked by the emulator's own tests.
+            assert attempt < 2, "hokuyolx failed three sessions in a row"
     stamps = [t for _, t, _ in got]
     assert len(got) == 5 and [p for _, _, p in got] == [4, 3, 2, 1, 0]
     assert (np.diff(stamps) > 0).all(), stamps
     assert stamps[0] > t_ms
+    first_scan_s = answered - t_up
     assert first_scan_s < 5.0, f"first GD answered {first_scan_s:.2f} s after the endpoints line"
 
 
