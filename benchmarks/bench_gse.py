@@ -108,7 +108,7 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
         "rejected": window.ground.counters.total_rejected,
         "lag_ms": {"median": float(np.median(steady) * 1e3), "p99": float(np.percentile(steady, 99) * 1e3),
                    "max": float(steady.max() * 1e3)},
-        "redraw_hz": (window.redraws - redraws0) / wall, "redraw_target_hz": 10.0,
+        "redraw_hz": (window.redraws - redraws0) / wall, "redraw_target_hz": 1000.0 / window.redraw_ms,
         "cpu_percent_of_one_core": 100.0 * cpu / wall,
         "alarm_to_screen_ms": {"n": int(lat_ms.size), "median": float(np.median(lat_ms)),
                                "p99": float(np.percentile(lat_ms, 99)), "max": float(lat_ms.max()),
@@ -116,7 +116,7 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
     }
 
 
-def cpu_cost(seconds: float, rate_hz: float, redraw_hz: float = 10.0) -> dict:
+def cpu_cost(seconds: float, rate_hz: float, redraw_hz: float) -> dict:
     """CPU time the window needs per second of telemetry at this rate, redrawn and painted at redraw_hz
     (no sockets, no waiting: the machine's load does not enter, only its speed)."""
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -161,7 +161,10 @@ def main() -> None:
     args = p.parse_args()
     result = run_gse(args.duration, args.rate)
     result["keeps_up"] = bool(result["lost"] == 0 and result["lag_ms"]["p99"] < 500.0)
-    result["cpu_cost_at_10_hz_redraw"] = cpu_cost(min(args.duration, 10.0), args.rate)
+    from gse.ui.window import REDRAW_HZ
+
+    result["cpu_cost"] = cpu_cost(min(args.duration, 10.0), args.rate, REDRAW_HZ)
+    result["cpu_cost_at_10_hz_redraw"] = cpu_cost(min(args.duration, 10.0), args.rate, 10.0)
     result["load_average_1min"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
 

@@ -43,6 +43,7 @@ class Uplink:
         self.next_seq = int(time.time()) if first_seq is None else int(first_seq)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sent: list[tuple[str, int, dict]] = []
+        self.sent_packets: list[bytes] = []
 
     @property
     def enabled(self) -> bool:
@@ -58,6 +59,7 @@ class Uplink:
         self.next_seq += 1
         self.sock.sendto(packet, self.rover)
         self.sent.append((name, seq, dict(values)))
+        self.sent_packets.append(packet)
         return seq, packet
 
     def close(self) -> None:

@@ -33,18 +33,19 @@ class HistoryEntry:
     sigma: float = math.nan
     state: str = ""
     occurrence: int = 0
+    note: str = ""
 
     @classmethod
     def of(cls, event: str, alarm: Alarm | None, t_s: float, rx_s: float | None,
-           value: float | None = None) -> HistoryEntry:
+           value: float | None = None, note: str = "") -> HistoryEntry:
         """An entry for ``alarm`` (None for the link's own events: stale, fresh)."""
         if event not in EVENTS:
             raise ValueError(f"history event {event!r}: must be one of {EVENTS}")
         if alarm is None:
-            return cls(event, t_s, rx_s)
+            return cls(event, t_s, rx_s, note=note)
         return cls(event, t_s, rx_s, alarm.source, alarm.level, alarm.name,
                    alarm.value if value is None else value, alarm.threshold, alarm.sigma, alarm.state.value,
-                   alarm.occurrence)
+                   alarm.occurrence, note)
 
 
 @dataclass

@@ -25,6 +25,8 @@ from enum import Enum
 from gse.models.alarm_history import AlarmHistory, HistoryEntry
 
 LEVEL_NAMES = {1: "caution", 2: "warning", 3: "stuck"}
+IMPLIED = "implied by a higher level"
+"""History note of a level raised because the rover jumped past it (no event of its own)."""
 """The onboard stuck-risk levels (0 is none), by number as the rover sends them."""
 
 
@@ -159,9 +161,10 @@ class AlarmModel:
                 continue
             # A jump past lower levels puts them in alarm too, with the value that crossed them.
             thr = threshold if lvl == level else self.thresholds.get(lvl, math.nan)
-            self._raise_one(t_s, lvl, value, thr, sigma)
+            self._raise_one(t_s, lvl, value, thr, sigma, note="" if lvl == level else IMPLIED)
 
-    def _raise_one(self, t_s: float, level: int, value: float, threshold: float, sigma: float) -> None:
+    def _raise_one(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
+                   note: str = "") -> None:
         alarm = self.alarms.get((self.source, level))
         if alarm is None:
             self.occurrences += 1
@@ -173,7 +176,7 @@ class AlarmModel:
             alarm.value, alarm.threshold, alarm.sigma, alarm.since_t_s = value, threshold, sigma, t_s
             alarm.active, alarm.acked, alarm.cleared_t_s, alarm.last_t_s = True, False, None, t_s
             alarm.count += 1
-        self._log("raised", alarm, t_s, self.last_rx_s)
+        self._log("raised", alarm, t_s, self.last_rx_s, note=note)
 
     def _clear(self, alarm: Alarm, t_s: float, value: float) -> None:
         alarm.active = False
@@ -252,8 +255,8 @@ class AlarmModel:
             self.alarms.pop(alarm.key, None)
 
     def _log(self, event: str, alarm: Alarm | None, t_s: float, now_s: float | None,
-             value: float | None = None) -> None:
-        self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value))
+             value: float | None = None, note: str = "") -> None:
+        self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value, note=note))
 
     def raised_summary(self) -> list[dict]:
         """Every raise, in order: level, name, value, threshold, sigma, onboard time, and its state now."""
@@ -262,6 +265,6 @@ class AlarmModel:
         for e in self.history.filter(events=("raised",)):
             alarm = by_occurrence.get(e.occurrence)
             out.append({"level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,
-                        "threshold": e.threshold, "sigma": e.sigma,
+                        "threshold": e.threshold, "sigma": e.sigma, "note": e.note,
                         "state": alarm.state.value if alarm is not None else e.state})
         return out

@@ -101,8 +101,12 @@ class GroundModel:
                 self.counters.bad(_kind_of(raw[pos:]), exc.reason, str(exc), len(raw) - pos)
                 break
             pos += len(chunk)
+            try:
+                self.apply(packet)
+            except (ValueError, TypeError, KeyError, OverflowError) as exc:   # decodes, but cannot be used
+                self.counters.bad(packet.name, "unusable", f"{type(exc).__name__}: {exc}", len(chunk))
+                continue
             self.counters.ok(packet.name, len(chunk), packet.seq_count)
-            self.apply(packet)
             out.append(packet)
         return out
 

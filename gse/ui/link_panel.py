@@ -66,6 +66,12 @@ class LinkPanel(QtWidgets.QWidget):
                                          f"{verdict}; rejected so far {reply['rejected_total']}")
         self._replies = len(ground.commands.replies)
 
+    def set_uplink(self, enabled: bool, where: str) -> None:
+        """Commands on (or off), and to where."""
+        for button in self.buttons.values():
+            button.setEnabled(enabled)
+        self.uplink.setText(f"uplink: {'ready (HMAC-SHA256) to ' if enabled else 'off: '}{where}")
+
     def note(self, text: str) -> None:
         """A line in the command log (what was sent, or why not)."""
         self.replies.appendPlainText(text)

@@ -26,8 +26,8 @@ class ReplayController(QtWidgets.QWidget):
         self.play = QtWidgets.QPushButton("Pause")
         self.play.clicked.connect(self.toggle)
         self.speed = QtWidgets.QComboBox()
-        self.speed.addItems([f"{s:g}x" for s in SPEEDS])
-        self.speed.setCurrentText("1x")
+        self.speed.addItems([f"{s:g}x" for s in sorted({*SPEEDS, player.speed})])
+        self.speed.setCurrentText(f"{player.speed:g}x")     # the speed asked for on the command line
         self.speed.currentTextChanged.connect(lambda t: self.player.set_speed(float(t[:-1])))
         self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
         self.slider.setRange(0, max(1, int(player.duration_s * 10)))

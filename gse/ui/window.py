@@ -6,16 +6,18 @@ refresh the alarms panel at once; everything else is redrawn by a timer (``redra
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
 from estimator.errors import ConfigError
 from estimator.protocols.telemetry import ALL_ALARMS
 from gse.link.downlink import Downlink
-from gse.link.uplink import Uplink
+from gse.link.uplink import Uplink, load_key
 from gse.models.ground import GroundModel
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
 from gse.ui.link_panel import LinkPanel
@@ -24,13 +26,16 @@ from gse.ui.risk import RiskPanel
 from gse.ui.scenarios_panel import ScenariosPanel
 from gse.ui.terrain_view import TerrainView
 
+REDRAW_HZ = 5.0
+"""Plots, risk, terrain and counters are redrawn 5 times a second; an alarm is shown as it arrives."""
+
 
 class MainWindow(QtWidgets.QMainWindow):
     """The ground-support tool's window."""
 
     def __init__(self, *, downlink: Downlink | None = None, uplink: Uplink | None = None,
                  clock: Callable[[], float] = time.monotonic, stale_after_s: float = 2.0,
-                 thresholds: dict[int, float] | None = None, redraw_hz: float = 10.0,
+                 thresholds: dict[int, float] | None = None, redraw_hz: float = REDRAW_HZ,
                  run_args: tuple[str, ...] = ()) -> None:
         super().__init__()
         self.setWindowTitle("rover-gse")
@@ -163,6 +168,28 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground.commands.sent.append({"command": name, "cmd_seq": seq, **values})
         self.link.note(f"sent {name} {values or ''} seq {seq}")
 
+    def _attach_run_uplink(self) -> None:
+        """A run started from the scenarios panel: command its onboard with the run's own key and port."""
+        run_dir = self.scenarios.run_dir
+        if run_dir is None or run_dir == self._uplink_run:
+            return
+        key_file, endpoints = run_dir / "onboard" / "command.key", run_dir / "onboard" / "endpoints.json"
+        if not (key_file.exists() and endpoints.exists()):
+            return
+        try:
+            address = json.loads(endpoints.read_text(encoding="utf-8"))["command"]
+            uplink = Uplink(load_key(str(key_file)), address)
+        except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
+            self.link.note(f"the run's command port is not usable: {exc}")
+            self._uplink_run = run_dir
+            return
+        if self.uplink is not None:
+            self.uplink.close()
+        self.uplink, self._uplink_run = uplink, run_dir
+        self.link.set_uplink(True, f"the run in {run_dir} (port {address})")
+
+    _uplink_run: Path | None = None
+
     # --- drawing ------------------------------------------------------------------------------
     def redraw(self) -> None:
         """Advance the operator's clock and redraw every display from the models.
@@ -183,6 +210,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.history.refresh_if_changed()
         self.link.refresh(self.ground)
         self.scenarios.show_live(self.ground.scenario)
+        self._attach_run_uplink()
         c = self.ground.counters
         latest = self.ground.store.latest_t_s()
         onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
@@ -190,7 +218,8 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (" | STALE" if self.ground.alarms.stale else ""))
         self.redraws += 1
-        self.repaint()                            # paint now, so that took_ms counts the painting too
+        # paint the dirty parts now, so that took_ms counts the painting too
+        QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.UpdateRequest)
         took_ms = 1e3 * (time.perf_counter() - start)
         if not self.closed:
             self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))

@@ -66,6 +66,7 @@ def test_jump_past_lower_levels_raises_them_with_known_thresholds():
     raise_to(m, 3.0, 2, 0.6, 0.5)
     shown = {a.level: a for a in m.shown()}
     assert shown[1].threshold == 0.3 and shown[1].since_t_s == 3.0 and shown[1].state is AlarmState.UNACK
+    assert [r["note"] for r in m.raised_summary()][-2:] == ["implied by a higher level", ""]
     assert math.isfinite(shown[2].threshold)
 
 

@@ -114,3 +114,12 @@ def test_packets_lost_on_the_link_are_counted_from_the_sequence_counts(ground):
     assert ground.counters.missing["attitude"] == 4
     ground.ingest(pkt("scan_lines", 1.0, seq=9) + pkt("scan_lines", 1.0, seq=3))   # restarted sender
     assert ground.counters.missing["scan_lines"] == 0
+
+
+def test_a_packet_that_decodes_but_cannot_be_used_is_counted_not_raised(ground):
+    ground.ingest(pkt("command_reply", 1.0, command_apid=0x7FF, reason=99))   # unknown apid and reason
+    reply = ground.commands.replies[-1]
+    assert (reply["command"], reply["reason"]) == ("apid 0x7FF", "99")
+    ground.store.rover["state"].fields = ("nope",)                            # a handler that fails
+    ground.ingest(pkt("estimator_state", 2.0))
+    assert ground.counters.reasons["unusable"] == 1 and ground.counters.rejected["estimator_state"] == 1

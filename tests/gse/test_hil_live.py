@@ -12,8 +12,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from PySide6 import QtCore
 
+from estimator.protocols.telemetry import ALL_ALARMS
 from gse.link.downlink import Downlink
+from gse.link.uplink import Uplink
 from gse.ui.window import MainWindow
 
 pytestmark = pytest.mark.slow
@@ -47,6 +50,28 @@ def same_changes(onboard: list[dict], shown: list[dict], tol: dict) -> None:
             assert s[key] == expected, key
 
 
+def commands_both_sides(window, qtbot) -> None:
+    """While the reference sweep runs: ack all from the button, then a bad tag and a replayed command;
+    the onboard answers each, and the tool shows the two refusals with their reasons."""
+    qtbot.waitUntil(lambda: window.uplink is not None, timeout=120_000)
+    qtbot.mouseClick(window.alarms.ack_all_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: len(window.ground.commands.replies) >= 1, timeout=20_000)
+    assert window.ground.commands.replies[0]["command"] == "ack_alarm"
+    forged = Uplink(bytes(32), "{}:{}".format(*window.uplink.rover), first_seq=window.uplink.next_seq + 5)
+    try:
+        forged.send("ack_alarm", alarm_id=ALL_ALARMS)                      # the wrong key
+        window.uplink.sock.sendto(window.uplink.sent_packets[-1], window.uplink.rover)   # replayed
+        qtbot.waitUntil(lambda: len(window.ground.commands.rejected) >= 2, timeout=20_000)
+    finally:
+        forged.close()
+    reasons = {r["reason"] for r in window.ground.commands.rejected}
+    assert {"bad_tag", "old_sequence"} <= reasons
+    window.redraw()
+    text = window.link.replies.toPlainText()
+    assert "REJECTED (bad_tag" in text and "REJECTED (old_sequence" in text
+    qtbot.waitUntil(lambda: window.ground.health.get("commands_rejected", 0) >= 2, timeout=20_000)
+
+
 def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_path):
     window = MainWindow(downlink=Downlink("127.0.0.1:0"))
     qtbot.addWidget(window)
@@ -55,6 +80,7 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     panel.out_root = tmp_path
     try:
         run_dir = panel.run_selected("slip_ramp", extra=("--speed", "4"))
+        commands_both_sides(window, qtbot)
         qtbot.waitUntil(lambda: "exited with" in panel.log.toPlainText(), timeout=280_000)
         window.redraw()
         onboard, tol = onboard_alarms(run_dir)
@@ -81,8 +107,10 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     s = json.loads(summary.read_text())
     assert not s["damaged"] and s["packets"]["rejected_total"] == 0
     same_changes(onboard, s["level_changes"], tol)
-    raised = [a for a in onboard if a["level"] != "none"]
-    same_changes(raised, s["alarms"], tol)
+    order = {"none": 0, "caution": 1, "warning": 2, "stuck": 3}
+    levels = [0] + [order[a["level"]] for a in onboard]
+    raised = [a for a, before in zip(onboard, levels, strict=False) if order[a["level"]] > before]
+    same_changes(raised, [a for a in s["alarms"] if not a["note"]], tol)   # not the levels jumped past
     assert {a["name"] for a in s["alarms"]} >= {"caution", "warning", "stuck"}
     assert s["last_verdict"]["scenario"] == "slip_ramp"
     result = json.loads((run_dir / "result.json").read_text())

@@ -109,9 +109,13 @@ def test_the_window_says_on_screen_that_the_recording_is_damaged(recording, tmp_
     window = MainWindow()
     qtbot.addWidget(window)
     window.show()
-    controller = ReplayController(window, Player.open(cut))
+    player = Player.open(cut)
+    player.set_speed(3.0)
+    controller = ReplayController(window, player)
     assert window.banner.isVisible() and "RECORDING DAMAGED" in window.banner.text()
-    controller.player.set_speed(16.0)
+    assert controller.speed.currentText() == "3x"
+    controller.speed.setCurrentText("16x")
+    assert player.speed == 16.0
     qtbot.waitUntil(lambda: controller.player.finished, timeout=5000)
     controller.seek(1.0)                                          # back: rebuilt from the start
     assert window.ground.store.latest_t_s() <= 101.05
