@@ -99,6 +99,9 @@ class StreamRefiner:
         self.reference: list[LineResult] = []
         self.refiner: AttitudeRefiner | None = None
         self._earlier = {"refined": 0, "kept_sensor_attitude": 0}
+        self.no_map = 0
+        self.no_map_reason = ""
+        """Moving lines passed on unrefined because no reference map exists, and why."""
 
     def add(self, phase: str, result: LineResult) -> LineResult:
         """One line of a phase: a moving line comes back refined once a map exists; others as they are."""
@@ -107,19 +110,25 @@ class StreamRefiner:
             return result
         if phase != "moving":
             return result
+        if self.refiner is None and self.reference and not self.no_map_reason:
+            try:
+                self.refiner = AttitudeRefiner(self.reference, self.config)
+            except ConfigError as exc:  # e.g. a reference sweep without a valid point: keep going unrefined
+                self.no_map_reason = str(exc)
         if self.refiner is None:
-            if not self.reference:
-                return result
-            self.refiner = AttitudeRefiner(self.reference, self.config)
+            self.no_map += 1
+            return result
         return self.refiner.refine(result)
 
     def new_reference(self) -> None:
         """Forget the reference map: the next reference lines build a new one (the counts go on)."""
-        self._earlier = self.summary()
+        self._earlier = {k: v for k, v in self.summary().items() if k in self._earlier}
         self.reference = []
         self.refiner = None
+        self.no_map_reason = ""
 
     def summary(self) -> dict:
         """Lines refined and lines kept with the sensor's attitude."""
         now = {} if self.refiner is None else self.refiner.summary()
-        return {k: v + now.get(k, 0) for k, v in self._earlier.items()}
+        out = {k: v + now.get(k, 0) for k, v in self._earlier.items()}
+        return {**out, "no_reference_map": self.no_map, "no_reference_map_reason": self.no_map_reason}

@@ -89,7 +89,19 @@ def test_stream_refiner_passes_lines_before_a_map_and_outside_the_sweeps():
     line = _line([[0.0, 2.0, 0.0]] * 50)
     assert s.add("moving", line) is line
     assert s.add("return", line) is line
-    assert s.summary() == {"refined": 0, "kept_sensor_attitude": 0}
+    assert s.summary()["refined"] == 0 and s.summary()["no_reference_map"] == 1
+
+
+def test_a_reference_sweep_without_points_leaves_the_lines_unrefined_and_says_why():
+    s = StreamRefiner()
+    s.add("reference", _line(np.full((5, 3), np.nan)))
+    line = _line(np.c_[np.linspace(-1, 1, 50), np.full(50, 2.0), np.zeros(50)])
+    assert s.add("moving", line) is line and s.add("moving", line) is line
+    summary = s.summary()
+    assert summary["no_reference_map"] == 2 and "no line with at least 2 valid points" in \
+        summary["no_reference_map_reason"]
+    s.new_reference()  # a new sweep may build a map again
+    assert s.summary()["no_reference_map_reason"] == ""
 
 
 def test_a_matcher_without_an_attitude_fit_is_refused():
