@@ -132,6 +132,7 @@ class Matcher:
 MATCHERS = {
     "M1": "estimator.slip.matchers.paper:FeatureCrossingMatcher",
     "M2": "estimator.slip.matchers.paper:FeatureShiftMatcher",
+    "M2z": "estimator.slip.matchers.paper:HeightOffsetShiftMatcher",
     "dense": "estimator.slip.matchers.dense:DenseMatcher",
 }
 """Matchers by name, imported lazily."""

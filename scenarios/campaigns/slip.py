@@ -51,28 +51,33 @@ def no_slip_campaign(runs: int = 10, duration_s: float = 60.0, seed0: int = 100)
             "runs_with_alarm": sum(r["alarms"] > 0 for r in per_run), "per_run": per_run}
 
 
-SWEEP_METRICS = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm")
+SWEEP_METRICS = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm",
+                 "lines_lost")
 """The slip_ramp metrics a seed sweep reports per seed."""
 
 
 def slip_ramp_sweep(seeds: list[int]) -> dict:
-    """slip_ramp (direct mode) on the terrain of each seed, judged by the scenario's own slip criteria.
+    """slip_ramp (direct mode) on the terrain of each seed, judged by every criterion of the scenario.
 
-    Per seed the metrics and which criteria pass; over the seeds, how many pass each criterion and the
-    median and worst value of each metric.
+    Per seed the metrics and which criteria pass (a metric the run did not produce fails its criterion);
+    over the seeds, how many pass each criterion and the median and worst value of each metric.
     """
+    import tempfile
+    from pathlib import Path
+
     from scenarios.format.criteria import evaluate_all
     from scenarios.format.loader import load_scenario
+    from scenarios.runners.direct import run
 
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise ConfigError(f"slip_ramp_sweep seeds={seeds!r}: must be a non-empty list of integers")
     per_seed = []
     for seed in seeds:
         scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)
-        _, metrics, _, _ = simulate_travel(scn)
-        crits = [c for c in scn.criteria if c.metric in metrics]
-        judged = {r.metric: r.passed for r in evaluate_all(crits, metrics)}
-        per_seed.append({"seed": seed, **{k: metrics[k] for k in SWEEP_METRICS}, "passed": judged})
+        with tempfile.TemporaryDirectory(prefix="slip-sweep-") as tmp:
+            metrics = run(scn, Path(tmp))["metrics"]
+        judged = {r.metric: r.passed for r in evaluate_all(scn.criteria, metrics)}
+        per_seed.append({"seed": seed, **{k: metrics.get(k) for k in SWEEP_METRICS}, "passed": judged})
     return {"seeds": list(seeds), "per_seed": per_seed, "passing": _passing(per_seed),
             "summary": {k: _spread([r[k] for r in per_seed]) for k in SWEEP_METRICS}}
 

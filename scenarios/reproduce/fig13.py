@@ -31,7 +31,7 @@ from scenarios.reproduce.fig15 import moving_lines, stats, synthetic_world, trav
 from scenarios.reproduce.slip_common import bench_travel_errors_mm, fixed_tilt_run
 
 TILTS_DEG = tuple(range(25, 80, 5))
-METHODS = ("F1M2", "best")
+METHODS = ("F1M2", "F1M2z", "dense")
 SOURCES = ("bench", "synthetic")
 BENCH_MOVING_S = 2.0
 
@@ -41,8 +41,9 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
     """Mean and std of the travel error per fixed tilt angle for F-1 + M-2 (10 features) and dense."""
     if source not in SOURCES:
         raise ConfigError(f"fig13 source={source!r}: valid: {list(SOURCES)}")
-    matchers = {"F1M2": get_matcher("M2", FeatureMatchConfig(n_features=10, attitude_error_deg=att_deg)),
-                "best": get_matcher("dense")}
+    feature = FeatureMatchConfig(n_features=10, attitude_error_deg=att_deg)
+    matchers = {"F1M2": get_matcher("M2", feature), "F1M2z": get_matcher("M2z", feature),
+                "dense": get_matcher("dense")}
     errs = {k: {t: [] for t in tilts_deg} for k in METHODS}
     for seed in range(n_terrains):
         world = synthetic_world(seed) if source == "synthetic" else None
@@ -58,7 +59,7 @@ def compute(n_terrains: int = 3, n_lines: int = 8, att_deg: float = 1.0, source:
     fig = {k: {str(t): stats(np.concatenate(v[t])) for t in tilts_deg} for k, v in errs.items()}
     invalid = {k: {str(t): int(np.isnan(np.concatenate(v[t])).sum()) for t in tilts_deg}
                for k, v in errs.items()}
-    lines = int(sum(len(a) for a in errs["best"][tilts_deg[0]]))
+    lines = int(sum(len(a) for a in errs["dense"][tilts_deg[0]]))
     return {"fig13": fig, "invalid_lines": invalid, "checks": _checks(fig, tilts_deg), "source": source,
             "terrains": n_terrains, "lines_per_tilt": lines, "attitude_error_deg": att_deg,
             "tilts_deg": list(tilts_deg),
@@ -75,9 +76,9 @@ def _checks(fig: dict, tilts_deg: tuple[int, ...]) -> dict[str, bool]:
     return {
         "F1M2 error grows with the tilt (mean of the 3 farthest > 3 nearest)":
             bool(m["F1M2"][far].mean() > m["F1M2"][near].mean()),
-        "best error grows with the tilt (mean of the 3 farthest > 3 nearest)":
-            bool(m["best"][far].mean() > m["best"][near].mean()),
-        "best beats F1M2 at every tilt": bool((m["best"] < m["F1M2"]).all()),
+        "dense error grows with the tilt (mean of the 3 farthest > 3 nearest)":
+            bool(m["dense"][far].mean() > m["dense"][near].mean()),
+        "dense beats F1M2 at every tilt": bool((m["dense"] < m["F1M2"]).all()),
     }
 
 
@@ -88,7 +89,7 @@ def write_plot(result: dict, path: Path) -> Path:
     pg = offscreen_pyqtgraph()
     w = pg.PlotWidget(title=f"Figure 13: travel error against tilt angle ({result['source']})")
     w.addLegend()
-    for k, c in (("F1M2", "b"), ("best", "k")):
+    for k, c in (("F1M2", "b"), ("F1M2z", (0, 160, 255)), ("dense", "k")):
         y = [max(result["fig13"][k][str(t)][0] or 1e3, 1e-2) for t in result["tilts_deg"]]
         w.plot(list(result["tilts_deg"]), y, pen=pg.mkPen(c, width=2), symbol="o", symbolBrush=c, name=k)
     w.setLogMode(y=True)

@@ -41,7 +41,9 @@ from scenarios.reproduce.synthetic_terrain import (
 )
 
 FEATURE_COUNTS = (2, 4, 10, 20)
-COMBOS = {"F1M1": ("F1", "M1"), "F1M2": ("F1", "M2"), "F2M1": ("F2", "M1"), "F2M2": ("F2", "M2")}
+COMBOS = {"F1M1": ("F1", "M1"), "F1M2": ("F1", "M2"), "F1M2z": ("F1", "M2z"), "F2M1": ("F2", "M1"),
+          "F2M2": ("F2", "M2"), "F2M2z": ("F2", "M2z")}
+"""Feature extractor x matcher: the paper's M-1 and M-2, and the project's M-2 with a height-offset fit."""
 SOURCES = ("synthetic", "bench")
 BENCH_TILTS_DEG = (40.0, 50.0, 60.0)
 RANGE_NOISE_M = 0.002
@@ -91,25 +93,25 @@ def _matchers(att_deg: float) -> dict:
     out = {(name, n): get_matcher(meth, FeatureMatchConfig(n_features=n, features=feat,
                                                            attitude_error_deg=att_deg))
            for name, (feat, meth) in COMBOS.items() for n in FEATURE_COUNTS}
-    out["best"] = get_matcher("dense")
+    out["dense"] = get_matcher("dense")
     return out
 
 
 def _terrain_errors(seed: int, n_lines: int, att_deg: float, source: str, matchers: dict):
-    """Per-line errors of every matcher on one terrain; of dense with a 15 cm prior offset ("best") and,
+    """Per-line errors of every matcher on one terrain; of dense with a 15 cm prior offset ("dense") and,
     on the bench, of dense against the terrain itself as the map ("terrain_map")."""
-    dense = {"best": matchers["best"]}
+    dense = {"dense": matchers["dense"]}
     if source == "synthetic":
         world = synthetic_world(seed)
         rm, lines = world[2], moving_lines(world, n_lines, (40.0, 60.0), att_deg)
         return ({k: travel_errors_mm(m, rm, lines) for k, m in matchers.items()},
-                {"best": travel_errors_mm(matchers["best"], rm, lines, prior_off_m=0.15)})
+                {"dense": travel_errors_mm(matchers["dense"], rm, lines, prior_off_m=0.15)})
     runs = [fixed_tilt_run(t, BENCH_MOVING_S, 3 + seed, att_deg) for t in BENCH_TILTS_DEG]
     per = [bench_travel_errors_mm(matchers, r) for r in runs]
-    off = [bench_travel_errors_mm(dense, r, prior_off_m=0.15)["best"] for r in runs]
-    exact = [bench_travel_errors_mm(dense, r, refmap=terrain_map(r))["best"] for r in runs]
+    off = [bench_travel_errors_mm(dense, r, prior_off_m=0.15)["dense"] for r in runs]
+    exact = [bench_travel_errors_mm(dense, r, refmap=terrain_map(r))["dense"] for r in runs]
     return ({k: np.concatenate([p[k] for p in per]) for k in matchers},
-            {"best": np.concatenate(off), "terrain_map": np.concatenate(exact)})
+            {"dense": np.concatenate(off), "terrain_map": np.concatenate(exact)})
 
 
 def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, source: str = "bench") -> dict:
@@ -119,12 +121,12 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
     matchers = _matchers(att_deg)
     runs = [_terrain_errors(seed, n_lines, att_deg, source, matchers) for seed in range(n_terrains)]
     all_e = {k: np.concatenate([r[0][k] for r in runs]) for k in matchers}
-    b, b_off = all_e["best"], np.concatenate([r[1]["best"] for r in runs])
+    b, b_off = all_e["dense"], np.concatenate([r[1]["dense"] for r in runs])
     fig = {k: {str(n): stats(all_e[(k, n)]) for n in FEATURE_COUNTS} for k in COMBOS}
-    fig["best"] = {str(n): stats(b) for n in FEATURE_COUNTS}
+    fig["dense"] = {str(n): stats(b) for n in FEATURE_COUNTS}
     common = np.logical_and.reduce([np.isfinite(all_e[(k, 10)]) for k in COMBOS])
     fig_common = {k: stats(np.where(common, all_e[(k, 10)], np.nan)) for k in COMBOS}
-    fig_common["best"] = stats(np.where(common, b, np.nan))
+    fig_common["dense"] = stats(np.where(common, b, np.nan))
     summary = {"rmse_mm": _rmse(b), "rmse_prior_15cm_mm": _rmse(b_off),
                "within_10mm_prior_15cm": within_10mm(b_off),
                "invalid": int(np.isnan(b).sum() + np.isnan(b_off).sum())}
@@ -133,7 +135,7 @@ def compute(n_terrains: int = 10, n_lines: int = 20, att_deg: float = 1.0, sourc
     rmse10 = {k: _rmse(all_e[(k, 10)]) for k in COMBOS}
     invalid = {k: {str(n): int(np.isnan(all_e[(k, n)]).sum()) for n in FEATURE_COUNTS} for k in COMBOS}
     return {"fig15": fig, "common_10_features": fig_common, "common_lines": int(common.sum()),
-            "best_summary": summary, "rmse_10_features_mm": rmse10, "invalid_lines": invalid,
+            "dense_summary": summary, "rmse_10_features_mm": rmse10, "invalid_lines": invalid,
             "checks": _checks(fig, summary, rmse10, fig_common), "source": source,
             "terrains": n_terrains, "lines": int(b.size), "attitude_error_deg": att_deg,
             "range_noise_m": RANGE_NOISE_M if source == "synthetic" else None,
@@ -168,10 +170,11 @@ def _checks(fig: dict, summary: dict, rmse10: dict, common: dict) -> dict[str, b
         "more features help F1M2 (2 -> 10)": bool(m["F1M2"][10] < m["F1M2"][2]),
         "little gain from 10 to 20 (F1M2)": bool(abs(m["F1M2"][2] - m["F1M2"][10])
                                                  > abs(m["F1M2"][10] - m["F1M2"][20])),
-        "best beats F1M2 (10 features)": bool(m["best"][10] < m["F1M2"][10]
+        "dense beats F1M2 (10 features)": bool(m["dense"][10] < m["F1M2"][10]
                                               and summary["rmse_mm"] < rmse10["F1M2"]),
-        "best RMSE <= 5 mm": bool(summary["rmse_mm"] <= 5.0),
-        "best >= 99 % within 10 mm with a 15 cm prior error": bool(summary["within_10mm_prior_15cm"] >= 0.99),
+        "dense RMSE <= 5 mm": bool(summary["rmse_mm"] <= 5.0),
+        "dense >= 99 % within 10 mm with a 15 cm prior error": bool(
+            summary["within_10mm_prior_15cm"] >= 0.99),
     }
 
 
@@ -182,7 +185,8 @@ def write_plot(result: dict, path: Path) -> Path:
     pg = offscreen_pyqtgraph()
     w = pg.PlotWidget(title=f"Figure 15: travel error per line ({result['source']})")
     w.addLegend()
-    colours = {"F1M1": "r", "F1M2": "b", "F2M1": (230, 140, 0), "F2M2": "g", "best": "k"}
+    colours = {"F1M1": "r", "F1M2": "b", "F1M2z": (0, 160, 255), "F2M1": (230, 140, 0), "F2M2": "g",
+               "F2M2z": (0, 200, 120), "dense": "k"}
     for k, c in colours.items():
         y = [np.nan if (v := result["fig15"][k][str(n)][0]) is None else v for n in FEATURE_COUNTS]
         w.plot(list(FEATURE_COUNTS), y, pen=pg.mkPen(c, width=2), symbol="o", symbolBrush=c, name=k)

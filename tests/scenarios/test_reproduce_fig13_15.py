@@ -20,19 +20,19 @@ def test_fig15_json_shape(fig15_tiny):
     r = fig15_tiny
     json.dumps(r, allow_nan=False)
     assert r["source"] == "synthetic"
-    assert set(r["fig15"]) == {"F1M1", "F1M2", "F2M1", "F2M2", "best"}
+    assert set(r["fig15"]) == {*fig15.COMBOS, "dense"}
     for per_n in r["fig15"].values():
         assert set(per_n) == {"2", "4", "10", "20"}
         assert all(len(v) == 2 and (v == [None, None] or np.isfinite(v).all()) for v in per_n.values())
-    assert np.isfinite(r["fig15"]["best"]["10"]).all()
-    assert set(r["invalid_lines"]) == {"F1M1", "F1M2", "F2M1", "F2M2"}
+    assert np.isfinite(r["fig15"]["dense"]["10"]).all()
+    assert set(r["invalid_lines"]) == set(fig15.COMBOS)
     assert all(isinstance(v, bool) for v in r["checks"].values())
 
 
 def test_fig15_common_lines_are_valid_for_every_method(fig15_tiny):
     r = fig15_tiny
     assert 0 < r["common_lines"] <= r["lines"]
-    assert set(r["common_10_features"]) == {"F1M1", "F1M2", "F2M1", "F2M2", "best"}
+    assert set(r["common_10_features"]) == {*fig15.COMBOS, "dense"}
     assert all(v[0] is not None for v in r["common_10_features"].values())
 
 
@@ -44,17 +44,17 @@ def test_unknown_source_is_named():
 
 
 def test_fig15_dense_beats_the_feature_matchers(fig15_tiny):
-    best = fig15_tiny["fig15"]["best"]["10"][0]
-    assert all(best < fig15_tiny["fig15"][k]["10"][0] for k in ("F1M1", "F1M2", "F2M1", "F2M2"))
-    assert fig15_tiny["best_summary"]["rmse_mm"] < 5.0
+    dense = fig15_tiny["fig15"]["dense"]["10"][0]
+    assert all(dense < fig15_tiny["fig15"][k]["10"][0] for k in fig15.COMBOS)
+    assert fig15_tiny["dense_summary"]["rmse_mm"] < 5.0
 
 
 def test_fig13_synthetic_json_shape_and_m2_grows_with_tilt():
     r = fig13.compute(n_terrains=1, n_lines=3, source="synthetic")
     json.dumps(r)
     assert r["source"] == "synthetic"
-    assert set(r["fig13"]) == {"F1M2", "best"}
-    assert set(r["fig13"]["best"]) == {str(t) for t in fig13.TILTS_DEG}
+    assert set(r["fig13"]) == {"F1M2", "F1M2z", "dense"}
+    assert set(r["fig13"]["dense"]) == {str(t) for t in fig13.TILTS_DEG}
     assert r["checks"]["F1M2 error grows with the tilt (mean of the 3 farthest > 3 nearest)"]
 
 
@@ -64,9 +64,9 @@ def test_fig13_on_the_bench_two_tilts():
     json.dumps(r, allow_nan=False)
     assert r["source"] == "bench" and r["tilts_deg"] == [40, 70]
     assert r["lines_per_tilt"] >= 30  # 2 s of driving, one line per 50 ms, less the first
-    for k in ("F1M2", "best"):
+    for k in ("F1M2", "dense"):
         assert all(r["invalid_lines"][k][t] < r["lines_per_tilt"] for t in ("40", "70"))
-    assert r["fig13"]["best"]["40"][0] < 20.0
+    assert r["fig13"]["dense"]["40"][0] < 20.0
 
 
 def test_registered():
@@ -86,7 +86,7 @@ def test_fig15_main_writes_the_plot(tmp_path, monkeypatch):
 
 def _fake_fig15():
     per_n = {str(n): [1.0 + n, 0.5] for n in fig15.FEATURE_COUNTS}
-    fig = {k: dict(per_n) for k in ("F1M1", "F1M2", "F2M1", "F2M2", "best")}
+    fig = {k: dict(per_n) for k in (*fig15.COMBOS, "dense")}
     common = {k: [1.0, 0.5] for k in fig}
     return {"fig15": fig, "common_10_features": common, "checks": {"x": False}, "source": "synthetic"}
 
@@ -101,6 +101,5 @@ def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
     want = run.terrain.height_at(x + base["x"], y + base["y"]) - base["z"]
     diff = np.abs(rm.height(x, y) - want)  # the grid re-gridded at 1 cm: exact but on rock flanks
     assert np.median(diff) < 2e-4 and diff.max() < 0.01
-    errs = slip_common.bench_travel_errors_mm({"best": fig15.get_matcher("dense")},
-                                                        run, refmap=rm)["best"]
+    errs = slip_common.bench_travel_errors_mm({"dense": fig15.get_matcher("dense")}, run, refmap=rm)["dense"]
     assert errs.size == len(run.moving) - 1 and np.isfinite(errs).any()

@@ -40,11 +40,25 @@ def test_sweep_counts_passing_seeds_and_spread():
 def test_slip_ramp_sweep_judges_each_seed_by_the_scenario_criteria():
     res = slip_ramp_sweep([3])
     (row,) = res["per_seed"]
-    assert set(row["passed"]) == {"slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms",
-                                  "alarm_clear_delay_s"}
+    from scenarios.format.loader import load_scenario
+
+    assert set(row["passed"]) == {c.metric for c in load_scenario("slip_ramp").criteria} >= {"lines_lost"}
     assert row["passed"]["slip_rmse"] == (row["slip_rmse"] <= 0.05)
+    assert row["passed"]["lines_lost"] == (row["lines_lost"] == 0)
     assert res["passing"]["all"] == int(all(row["passed"].values()))
     assert res["summary"]["slip_rmse"] == {"median": row["slip_rmse"], "worst": row["slip_rmse"]}
+
+
+def test_a_metric_the_run_did_not_produce_fails_its_criterion_in_the_sweep(monkeypatch):
+    import scenarios.runners.direct as direct
+
+    metrics = {"slip_rmse": 0.01, "warning_delay_s": 0.1, "stuck_delay_s": 0.1, "false_alarms": 0,
+               "alarm_clear_delay_s": 0.1, "travel_rmse_mm": 5.0, "compensated_truth_error_mm": 3.0}
+    # no lines_lost
+    monkeypatch.setattr(direct, "run", lambda scn, out: {"metrics": metrics, "outputs": {}})
+    (row,) = slip_ramp_sweep([3])["per_seed"]
+    assert row["passed"]["lines_lost"] is False and row["lines_lost"] is None
+    assert all(ok for name, ok in row["passed"].items() if name != "lines_lost")
 
 
 @pytest.mark.parametrize("seeds", [[], [3.5], [True]])

@@ -35,7 +35,7 @@ def test_slip_ramp_meets_the_issue_targets_in_direct_mode(slip_run):
     assert -0.5 <= m["warning_delay_s"] <= 1.0
     assert -0.5 <= m["stuck_delay_s"] <= 1.5
     assert m["slip_valid_fraction"] > 0.9
-    assert all(c.passed for c in evaluate_all(scn.criteria, m) if c.metric in m)
+    assert all(c.passed for c in evaluate_all(scn.criteria, m))  # a missing metric fails its criterion
 
 
 def test_the_lrf_nods_between_35_and_50_deg_while_driving(slip_run):

@@ -102,18 +102,12 @@ def _z_prior(ys: np.ndarray, line: LevelLine, prior: MatchPrior) -> np.ndarray:
 
 
 class FeatureShiftMatcher(Matcher):
-    """M-2: shift the whole feature set along Y; minimise the sum of absolute height errors.
-
-    With ``fit_height_offset`` (the default) the heights are compared up to what the configured
-    attitude error could do to the line: a pitch error lifts it by about Y * error, a roll error
-    tilts it by X * error, which the paper's plain sum turns into a Y shift. Per shift, a
-    least-squares a + b X (or a median offset) is removed when that bound exceeds CONTACT_TOL_M.
-    Set it False for the paper's plain cost.
-    """
+    """M-2 as the paper writes it: shift the whole feature set along Y; minimise the sum of absolute
+    height errors (registered as "M2")."""
 
     name = "M2"
     config_type = FeatureMatchConfig
-    fit_height_offset = True
+    fit_height_offset = False
 
     def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
         ys = _shifts(pts, prior, self.config)
@@ -139,6 +133,19 @@ class FeatureShiftMatcher(Matcher):
         info = np.nansum(gy**2)
         sigma = float(np.sqrt(np.mean(res**2) / info)) if info > 0 else math.inf
         return float(y), max(sigma, self.config.step_m / 2), float(_z_prior(np.array(y), line, prior))
+
+
+class HeightOffsetShiftMatcher(FeatureShiftMatcher):
+    """The project's M-2 variant "M2z": the paper's cost after a height-offset fit per shift.
+
+    The heights are compared up to what the configured attitude error could do to the line: a pitch
+    error lifts it by about Y * error, a roll error tilts it by X * error, which the paper's plain sum
+    turns into a Y shift. Per shift, a least-squares a + b X (or a median offset) is removed when that
+    bound exceeds CONTACT_TOL_M.
+    """
+
+    name = "M2z"
+    fit_height_offset = True
 
 
 def _remove_attitude_lift(res: np.ndarray, f: np.ndarray, err_rad: float) -> np.ndarray:

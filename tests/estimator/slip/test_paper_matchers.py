@@ -88,16 +88,15 @@ def test_flat_ground_both_flag_no_estimate():
         assert not est.valid and est.reason
 
 
-def test_m2_sees_through_a_roll_and_pitch_lift_the_paper_cost_does_not(bump_map):
+def test_m2z_sees_through_a_roll_and_pitch_lift_the_paper_m2_cost_does_not(bump_map):
     _, rm = bump_map
     _, line = _line_at(0.03, 57)
     p = line.points.copy()
     p[:, 2] += 0.02 + np.deg2rad(1.0) * p[:, 0]  # what a 1 deg roll error and a pitch lift do to the heights
     line = dataclasses.replace(line, points=p)
-    m = get_matcher("M2", FeatureMatchConfig(attitude_error_deg=1.0))
-    est = m.match(line, rm, MatchPrior(0.02, 0.01))
-    m.fit_height_offset = False
-    plain = m.match(line, rm, MatchPrior(0.02, 0.01))
+    cfg = FeatureMatchConfig(attitude_error_deg=1.0)
+    est = get_matcher("M2z", cfg).match(line, rm, MatchPrior(0.02, 0.01))
+    plain = get_matcher("M2", cfg).match(line, rm, MatchPrior(0.02, 0.01))
     assert abs(est.y_m - 0.03) < STEP_M
     assert not plain.valid or abs(plain.y_m - 0.03) > 5 * STEP_M
 
