@@ -27,6 +27,7 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
     methods = {
         "F1+M1": get_matcher("M1", FeatureMatchConfig(n_features=10)),
         "F1+M2": get_matcher("M2", FeatureMatchConfig(n_features=10)),
+        "F1+M2z": get_matcher("M2z", FeatureMatchConfig(n_features=10)),
         "F2+M2": get_matcher("M2", FeatureMatchConfig(n_features=10, features="F2")),
         "dense": get_matcher("dense"),
     }
