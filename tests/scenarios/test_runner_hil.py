@@ -68,3 +68,19 @@ def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(tmp_path):
     assert len(records) == hil["moving_lines"]
     assert all(0.0 <= r.slip.slip <= 1.0 for r in records if r.slip.valid)
     assert all(r.travel.reason for r in records if not r.travel.valid)
+
+
+@pytest.mark.slow
+def test_refined_attitude_runs_onboard_as_in_direct_mode(tmp_path):
+    from estimator.onboard.results import load_summary
+    from scenarios.reproduce.refine import TARGET_MM, scenario
+
+    scn = scenario(2.0, refine=True).with_overrides(mode="hil")
+    hil = run_hil(scn, tmp_path / "hil", speed=3.0)["metrics"]
+    assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan"
+    refinement = load_summary(tmp_path / "hil" / "onboard")["attitude_refinement"]
+    assert refinement["refined"] >= 0.5 * hil["moving_lines"], refinement
+    assert hil["compensated_mesh_error_mm"] <= TARGET_MM
+    direct = run_direct(scn, tmp_path / "direct")["metrics"]
+    ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
+    assert 0.9 <= ratio <= 1.1, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"])
