@@ -25,6 +25,8 @@ import numpy as np
 from estimator.slip.travel_estimate import TravelEstimate
 from estimator.validation import Validated, integer, number
 
+MIN_EVIDENCE_LINES = 5
+"""A jump is declared only from an onset at least this many lines old (one line is an outlier)."""
 STATE_MARGIN = 0.5
 """The slip state may leave [0, 1] by this much (noise), no further; the output is clamped to [0, 1]."""
 
@@ -44,20 +46,24 @@ class SlipFilterConfig(Validated):
       jump_min; it watches only while the slip std is at most ``glr_start_sigma`` (not the start-up).
     - ``sigma_floor_m``: added (in quadrature) to each line's travel sigma.
     - ``prior_sigma``: slip std at start and after the wheels stood longer than ``stand_reset_s``.
+    - ``huber_k``: an innovation beyond this many sigma is weighted down (Huber), for the matcher's heavy
+      tails.
     - ``gate_sigma``: a position innovation beyond this many sigma is an outlier; after ``gate_max_rejects``
-      consecutive rejections the filter accepts again (re-locks).
+      consecutive rejections the matcher holds a new lock: the position restarts there, the slip keeps
+      its estimate and the jump test starts again.
     - ``v_min_mps``: below this commanded speed the wheels stand and the slip is undefined.
     """
 
-    slip_accel_noise: float = _positive(0.05)
+    slip_accel_noise: float = _positive(0.02)
     glr_start_sigma: float = _positive(0.15)
     glr_window_s: float = _positive(2.0)
-    glr_threshold: float = _positive(20.0)
+    glr_threshold: float = _positive(30.0)
     jump_min: float = _positive(0.1)
     sigma_floor_m: float = _positive(0.001)
     prior_sigma: float = _positive(0.5)
     stand_reset_s: float = _positive(1.0)
     gap_reset_s: float = _positive(2.0)
+    huber_k: float = _positive(2.5)
     gate_sigma: float = _positive(6.0)
     gate_max_rejects: int = integer(5, 1)
     v_min_mps: float = _positive(1e-3)
@@ -96,15 +102,17 @@ def _transition(dt: float, dc: float) -> np.ndarray:
 
 
 class JumpDetector:
-    """GLR test for a slip jump at one of the last n lines, from the Kalman filter's innovations.
+    """GLR test for a jump of one state component at one of the last n lines, from the filter's innovations.
 
     For every candidate onset it carries the filter's error that a unit jump there would have caused
     (propagated through each line's transition and gain) and the sums that give the jump's least-squares
-    size and its log-likelihood ratio.
+    size and its log-likelihood ratio. ``unit`` is the jump's direction in the state: the slip, or the
+    position (the matcher taking a new lock, which must not be read as slip).
     """
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, unit: tuple[float, float, float]) -> None:
         self.n = n
+        self.unit = unit
         self.clear()
 
     def clear(self) -> None:
@@ -115,7 +123,7 @@ class JumpDetector:
 
     def step(self, f: np.ndarray, gain: np.ndarray, nu: float, s: float) -> None:
         """One line: a new candidate at this line, every candidate's signature and sums updated."""
-        self.err = np.vstack([self.err, [0.0, 1.0, 0.0]])[-self.n:] @ f.T
+        self.err = np.vstack([self.err, self.unit])[-self.n:] @ f.T
         self.a = np.r_[self.a, 0.0][-self.n:]
         self.b = np.r_[self.b, 0.0][-self.n:]
         g = self.err[:, 0]
@@ -126,6 +134,7 @@ class JumpDetector:
     def best(self) -> tuple[float, float, np.ndarray, float] | None:
         """(log-likelihood ratio, jump size, error per unit jump, size variance) of the likeliest onset."""
         ok = self.b > 0
+        ok[len(ok) - MIN_EVIDENCE_LINES + 1:] = False  # a jump needs a few lines of evidence, not one outlier
         if not ok.any():
             return None
         lam = np.where(ok, self.a**2 / np.where(ok, self.b, 1.0), 0.0)
@@ -144,8 +153,10 @@ class SlipFilter:
         self._travel = 0.0
         self._stood_s = 0.0
         self._rejects = 0
-        self._glr = JumpDetector(1)
+        self._glr = JumpDetector(1, (0.0, 1.0, 0.0))
+        self._lock = JumpDetector(1, (1.0, 0.0, 0.0))
         self.rejected_total = 0
+        self.relocks = 0
         self.jumps = 0
 
     def update(self, est: TravelEstimate, d_cmd_m: float) -> SlipEstimate:
@@ -184,7 +195,8 @@ class SlipFilter:
         self._x = np.array([self._travel, 0.0, 0.0])
         self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
         self._t, self._rejects, self._stood_s = t, 0, 0.0
-        self._glr = JumpDetector(max(2, round(cfg.glr_window_s / 0.05)))
+        n = max(2, round(cfg.glr_window_s / 0.05))
+        self._glr, self._lock = JumpDetector(n, (0.0, 1.0, 0.0)), JumpDetector(n, (1.0, 0.0, 0.0))
 
     def _watch_stand(self, dt: float, dc: float) -> None:
         """Time the stand; at the restart after a long one the slip is a new unknown (prior std again)."""
@@ -197,6 +209,7 @@ class SlipFilter:
             self._p[1:, :1] = 0.0
             self._p[1, 1], self._p[2, 2] = cfg.prior_sigma**2, cfg.slip_accel_noise**2
             self._glr.clear()
+            self._lock.clear()
         self._stood_s = 0.0
 
     def _noise(self, dt: float, dc: float) -> np.ndarray:
@@ -211,32 +224,68 @@ class SlipFilter:
         cfg = self.config
         s = float(self._p[0, 0]) + sigma * sigma
         nu = z - float(self._x[0])
-        if abs(nu) > cfg.gate_sigma * math.sqrt(s) and self._rejects < cfg.gate_max_rejects:
-            self._rejects += 1
-            self.rejected_total += 1
-            return False
+        if abs(nu) > cfg.gate_sigma * math.sqrt(s):
+            if self._rejects < cfg.gate_max_rejects:
+                self._rejects += 1
+                self.rejected_total += 1
+                return False
+            self._relock(z, sigma)
+            return True
         self._rejects = 0
+        ratio = abs(nu) / math.sqrt(s)
+        if ratio > cfg.huber_k:  # Huber: a large innovation counts with a proportionally wider variance
+            s = float(self._p[0, 0]) + sigma * sigma * ratio / cfg.huber_k
         k = self._p[:, 0] / s
         self._x = self._x + k * nu
         self._p = self._p - np.outer(k, self._p[0])
         self._x[1] = min(max(self._x[1], -STATE_MARGIN), 1.0 + STATE_MARGIN)
         if self._p[1, 1] <= self.config.glr_start_sigma**2:
             self._glr.step(f, k, nu, s)
+            self._lock.step(f, k, nu, s)
             self._apply_jump()
         return True
 
+    def _relock(self, z: float, sigma: float) -> None:
+        """The matcher holds a new position after repeated outliers: a new lock, not a slip jump.
+
+        The position restarts at the measurement with its sigma; the slip and its rate keep their
+        estimate (their covariance with the old position is dropped), and the jump test starts again.
+        """
+        self._x[0] = z
+        self._p[0, :] = self._p[:, 0] = 0.0
+        self._p[0, 0] = sigma * sigma
+        self._glr.clear()
+        self._lock.clear()
+        self._rejects = 0
+        self.relocks += 1
+
     def _apply_jump(self) -> None:
-        """When the GLR test finds a jump, correct the state by it and widen the covariance by its std."""
-        best = self._glr.best()
-        if best is None:
+        """When the GLR test finds a jump, correct the state by it and widen the covariance by its std.
+
+        A slip jump counts only when it explains the innovations better than a jump of the position (a
+        new lock of the matcher) would; a position jump that explains them better is applied as such.
+        """
+        slip, pos = self._glr.best(), self._lock.best()
+        if slip is None or pos is None:
             return
-        lam, size, err, var = best
-        if lam < self.config.glr_threshold or abs(size) < self.config.jump_min:
+        cfg = self.config
+        is_slip = slip[0] > pos[0]
+        lam, size, err, var = slip if is_slip else pos
+        if lam < cfg.glr_threshold:
             return
+        if is_slip:
+            landing = self._x[1] + size * err[1]
+            if abs(size) < cfg.jump_min or not -STATE_MARGIN <= landing <= 1.0 + STATE_MARGIN:
+                return  # too small to matter, or a slip no wheel can have: not a slip jump
+            var = min(var, cfg.prior_sigma**2)
         self._x = self._x + size * err
         self._p = self._p + var * np.outer(err, err)
         self._glr.clear()
-        self.jumps += 1
+        self._lock.clear()
+        if is_slip:
+            self.jumps += 1
+        else:
+            self.relocks += 1
 
     def _output(self, t: float, dc: float, dt: float = 0.0, rejected: bool = False) -> SlipEstimate:
         """Slip clamped to [0, 1], its std (with the clamp distance); invalid while the wheels stand."""
