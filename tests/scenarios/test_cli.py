@@ -169,11 +169,25 @@ def test_reproduce_unknown_name_lists_known(capsys):
     assert "known: table3" in capsys.readouterr().err
 
 
-def test_registry_entries_are_imported_lazily_by_path():
+def test_registry_entries_are_imported_lazily_by_path(monkeypatch, tmp_path):
+    import inspect
+
+    import scenarios.runners.direct
+    import scenarios.runners.hil
+    from scenarios.format.schema import MODES
+
     assert resolve({"dumps": "json:dumps"}, "dumps", "thing") is json.dumps
     with pytest.raises(Exception, match="no 'nope'"):
         resolve({"x": "json:nope"}, "x", "thing")
-    assert set(registry.RUNNERS) == {"hil", "direct"}
+    monkeypatch.undo()  # the real registry, not this module's fakes
+    modules = {"direct": scenarios.runners.direct, "hil": scenarios.runners.hil}
+    scenario = registry.get_runner  # any object stands in for a Scenario in the signature check
+    for mode in MODES:  # every mode a scenario may name has a runner that takes the runner call
+        runner = registry.get_runner(mode)
+        assert runner is modules[mode].run
+        inspect.signature(runner).bind(scenario, tmp_path, speed=2.0)
+    with pytest.raises(Exception, match="runner mode"):
+        registry.get_runner("fast")
 
 
 def test_console_script_is_installed():
