@@ -76,7 +76,13 @@ class BenchAmu:
         self.world = world
         self.lock = lock
         self.rate_dt_s = rate_dt_s
+        self._error_config = error
         self._errors = AttitudeErrorModel(error, 0.0)
+
+    def restart_errors(self, t0_s: float) -> None:
+        """Draw the sensor error afresh from its seed, its per-line slots counted from t0_s."""
+        with self.lock:
+            self._errors = AttitudeErrorModel(self._error_config, t0_s)
 
     def now_s(self) -> float:
         """Simulated time."""
@@ -109,6 +115,7 @@ class BenchTilt:
         self.commands = 0
         self.first_command_s: float | None = None
         """Simulated time of the first command (the onboard's plan has begun)."""
+        self.on_first_command: Callable[[float], None] | None = None
 
     def command(self, target_deg: float, rate_deg_s: float) -> None:
         """Move towards target_deg at rate_deg_s, both clamped to the motor's limits."""
@@ -120,6 +127,8 @@ class BenchTilt:
             self.commands += 1
             if self.first_command_s is None:
                 self.first_command_s = self.world.clock.t_s
+                if self.on_first_command is not None:
+                    self.on_first_command(self.first_command_s)
 
     def angle_deg(self) -> float:
         """True tilt angle now."""

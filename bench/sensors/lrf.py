@@ -132,6 +132,10 @@ class LrfModel:
         self._t0_s: float | None = None
         self._next_line = 0
 
+    def reseed(self) -> None:
+        """Restart the range noise from its seed (a HIL run does this when the onboard's plan begins)."""
+        self._rng = np.random.default_rng(self.config.seed)
+
     @property
     def lines_emitted(self) -> int:
         """Number of scan lines produced so far."""

@@ -66,12 +66,20 @@ class HilRig:
         self.tilt = BenchTilt(world, self.bench.tilt, self.lock)
         self.moving = MovingSchedule(world, self.bench.timeline.move_start_s)
         self.wheels_backend = BenchWheels(world, self.lock, on_drive=self.moving.start)
-        backends = Backends(lrf=self.lrf, amu=BenchAmu(world, attitude_error(scn), self.lock),
+        self.amu = BenchAmu(world, attitude_error(scn), self.lock)
+        self.tilt.on_first_command = self._plan_started
+        backends = Backends(lrf=self.lrf, amu=self.amu,
                             tilt=self.tilt, wheels=self.wheels_backend)
         self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port))
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
                               PaceConfig(speed=speed, record_lines=record_lines))
         self.endpoints: dict[str, str] = {}
+
+    def _plan_started(self, t_s: float) -> None:
+        """The onboard's first command: the sensors' random errors restart from their seeds, so a run's
+        noise does not depend on how long the onboard took to start (the world ran meanwhile)."""
+        self.amu.restart_errors(t_s)
+        self.bench.lrf.reseed()
 
     def start(self) -> dict[str, str]:
         """Open the ports; returns the endpoints."""
