@@ -1,8 +1,10 @@
 """Direct-mode speed: a moving rover with a full 10 s tilt sweep (200 lines of 761 rays), one core.
 
-Prints one JSON object: the real-time factor of the moving sweep (simulated seconds per wall
-second) and where the wall time goes (physics, each sensor model, the onboard pipeline), as
-medians over repeated runs in this one process. The process is pinned to one core; the CPU-time
+Direct mode runs the onboard app in-process (its controller plays the plan, its pipeline processes
+the lines) over the in-process devices, exactly as ``rover-bench run --mode direct`` does. Prints
+one JSON object: the real-time factor of the moving sweep (simulated seconds per wall second) and
+where the wall time goes (physics, each sensor model, the onboard app), as medians over repeated
+runs in this one process. The process is pinned to one core; the CPU-time
 factor is the one to quote when other work shares the machine.
 Run: .venv/bin/python benchmarks/bench_direct_sim.py
 """
@@ -17,11 +19,12 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from estimator.mapping.pipeline import Pipeline
+from estimator.onboard.app import OnboardApp
 from scenarios.format.loader import loads_scenario
 from scenarios.reproduce.common import one_core
-from scenarios.runners.direct import pipeline_config
-from scenarios.runners.setup_world import build_bench, drive_schedule
+from scenarios.runners.direct import onboard_config
+from scenarios.runners.in_process import InProcessDevices
+from scenarios.runners.setup_world import build_bench
 
 SCENARIO = """
 [scenario]
@@ -59,32 +62,38 @@ class Timed:
 
 
 def one_run() -> dict:
-    """Build the world (not timed), then time the moving sweep part by part."""
+    """Build the world and tilt to the start angle (not timed), then time the moving sweep part by part."""
     scn = loads_scenario(SCENARIO)
     bench = build_bench(scn)
     world = bench.world
     world.sensors = [Timed(s) for s in world.sensors]
-    pipeline = Pipeline(pipeline_config(scn))
-    start, end = bench.timeline.move_start_s, bench.timeline.move_end_s
-    while world.clock.t_s < start - 0.5 * world.dt_s:  # tilt to the start angle, standing
+    devices = InProcessDevices(bench)
+    app = OnboardApp(onboard_config(scn, devices.wheels(bench)), devices.lrf, devices.can)
+
+    def step() -> float:
         world.step()
-        world.drain()
-    wall_est = 0.0
-    lines = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    while world.clock.t_s < end - 0.5 * world.dt_s:
-        drive_schedule(bench)
-        world.step()
+        devices.route(world.drain())
         t1 = time.perf_counter()
-        for sample in world.drain():
-            pipeline.add(sample)
-        lines += len(pipeline.drain_results())
-        wall_est += time.perf_counter() - t1
+        app.step()
+        return time.perf_counter() - t1
+    app.begin()
+    while app.controller.phase != "moving":  # the controller turns the tilt to the start angle
+        step()
+    for s in world.sensors:
+        s.wall_s = 0.0
+    start = world.clock.t_s
+    wall_est = 0.0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while not app.controller.done:
+        wall_est += step()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim_s = world.clock.t_s - start
+    app.flush()
+    lines = app.collector.counts()["moving"]
     sensors = {type(s.sensor).__name__: s.wall_s for s in world.sensors}
     bench.close()
     sensor_total = sum(sensors.values())
-    return {"wall_s": wall, "cpu_s": cpu, "sim_s": end - start, "lines": lines, "estimator_s": wall_est,
+    return {"wall_s": wall, "cpu_s": cpu, "sim_s": sim_s, "lines": lines, "estimator_s": wall_est,
             "sensors_s": sensors, "physics_and_world_s": wall - wall_est - sensor_total}
 
 
@@ -98,7 +107,7 @@ def main(repeats: int = 5) -> dict:
     out = {
         "benchmark": "direct_sim_moving_sweep",
         "repeats": repeats,
-        "sim_s": runs[0]["sim_s"],
+        "sim_s": round(runs[0]["sim_s"], 3),
         "scan_lines": runs[0]["lines"],
         "rays_per_line": 761,
         "wall_s_median": wall,
@@ -110,7 +119,7 @@ def main(repeats: int = 5) -> dict:
         "where_the_time_goes_s_median": {
             "physics_and_world": med(r["physics_and_world_s"] for r in runs),
             **{f"sensor_{n}": med(r["sensors_s"][n] for r in runs) for n in sensor_names},
-            "onboard_pipeline": med(r["estimator_s"] for r in runs),
+            "onboard_app": med(r["estimator_s"] for r in runs),
         },
     }
     out["meets_target"] = out["real_time_factor_median"] >= 10.0

@@ -183,9 +183,7 @@ class OnboardApp:
 
             self.ground = GroundLink(self.cfg, self)
         try:
-            self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
-            self.can.start_amu()
-            self._send(self.controller.start())
+            self.begin()
             self._loop_plan()
             if self.stopped_by == "plan":
                 print(f"{PLAN_DONE_MARK} (device time {self.controller.t_known_s:.3f} s); "
@@ -221,6 +219,18 @@ class OnboardApp:
         log.warning("stopped by %s in phase %s at device time %.3f s%s", by, self.controller.phase,
                     self.controller.t_known_s, f": {failure}" if failure else "")
 
+    def begin(self) -> None:
+        """Start the LRF stream and the AMU, and send the plan's first commands."""
+        self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
+        self.can.start_amu()
+        self._send(self.controller.start())
+
+    def last_lines_in(self) -> bool:
+        """True once a line starting after the plan's last phase has arrived (the sweep is complete)."""
+        end_s = max((t1 for t0, t1 in self.controller.intervals.values()), default=-math.inf)
+        latest = self.gaps.last_t_s
+        return latest is not None and latest >= end_s
+
     def _drain_last_lines(self) -> None:
         """After the plan, read on until the LRF has delivered every line of the last sweep.
 
@@ -228,10 +238,8 @@ class OnboardApp:
         end; they are complete once a line starting after the sweep's end (device time) arrives.
         ``DRAIN_POLLS`` bounds the wait when the LRF has gone quiet; a signal meanwhile is a stop.
         """
-        end_s = max((t1 for t0, t1 in self.controller.intervals.values()), default=-math.inf)
         for _ in range(DRAIN_POLLS):
-            latest = self.gaps.last_t_s
-            if latest is not None and latest >= end_s:
+            if self.last_lines_in():
                 return
             if self.stop_event.is_set():
                 self._stop("signal")
@@ -247,11 +255,15 @@ class OnboardApp:
             except Exception as exc:  # keep shutting down
                 log.warning("shutdown: %s", exc)
 
-    def finish(self) -> dict:
-        """Route what is left, flush the pipeline, write the results and the summary."""
+    def flush(self) -> None:
+        """Route the lines still waiting, flush the pipeline and collect its last results."""
         self._route_lines()
         self.pipeline.flush()
         self._collect()
+
+    def finish(self) -> dict:
+        """Flush, then write the results and the summary to the output folder."""
+        self.flush()
         out = Path(self.cfg.output_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = self.collector.write(out)

@@ -9,21 +9,23 @@ from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import Timeline
-from scenarios.judging.slip_metrics import SETTLE_S, run_travel, slip_metrics, travel_config
+from scenarios.judging.slip_metrics import SETTLE_S, slip_metrics, travel_config
 
 
 def simulate_travel(scn: Scenario) -> tuple[list[TravelRecord], dict, dict, Timeline]:
-    """Simulate a scenario in direct mode and run its travel stage: records, metrics, arrays, timeline."""
-    from scenarios.runners.direct import simulate
+    """Simulate a scenario in direct mode (its onboard slip stage on): records, metrics, arrays, timeline."""
+    from scenarios.runners.direct import simulate_run
 
-    bench, results, _ = simulate(scn)
+    if not scn.estimator.slip:
+        raise ConfigError(f"{scn.name}: a slip campaign needs [estimator] slip = true")
+    run = simulate_run(scn)
+    bench = run.bench
     try:
         cfg = travel_config(scn.estimator)
-        records = run_travel(results, bench.timeline, cfg)
-        metrics, arrays = slip_metrics(records, bench.world.truth.channel("rover"), bench.timeline, cfg)
+        metrics, arrays = slip_metrics(run.records, bench.world.truth.channel("rover"), bench.timeline, cfg)
     finally:
         bench.close()
-    return records, metrics, arrays, bench.timeline
+    return run.records, metrics, arrays, bench.timeline
 
 
 def no_slip_scenario(seed: int, duration_s: float = 60.0) -> Scenario:

@@ -1,9 +1,11 @@
-"""Slip metrics of a run: the travel/slip stage (estimator.slip.travel) over the lines, judged on the truth.
+"""Slip metrics of a run: the travel/slip stage's records (estimator.slip.travel), judged on the truth.
 
-A scenario with ``[estimator] slip = true`` (options ``matcher``, ``eq4_lines``) also runs the
-travel stage; the metrics come from the truth log's "rover" channel (``slip_profile`` is the true
-slip ratio, ``commanded_m`` tells when the wheels turn, ``forward_m`` the true position along the
-start heading). The operator's criteria are defined in scenarios.judging.slip_events:
+A scenario with ``[estimator] slip = true`` (options ``matcher``, ``eq4_lines``) runs the onboard's
+travel stage (estimator.onboard.slip_stage) in both modes; ``run_travel`` runs it afresh over saved
+lines (the reproductions and campaigns compare matchers that way). The metrics come from the truth
+log's "rover" channel (``slip_profile`` is the true slip ratio, ``commanded_m`` tells when the wheels
+turn, ``forward_m`` the true position along the start heading). The operator's criteria are defined
+in scenarios.judging.slip_events:
 
 - ``slip_rmse``: filtered slip against the true slip on the lines where the wheels turn, after the first
   ``SETTLE_S`` (3 s), leaving out 1.5 s after each jump of the truth (and after each restart);
@@ -22,7 +24,7 @@ import math
 import numpy as np
 
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, placed, spline_series
-from scenarios.format.schema import EstimatorConfig, Scenario
+from scenarios.format.schema import EstimatorConfig
 from scenarios.format.timeline import Timeline
 from scenarios.judging.judge import split_phases
 from scenarios.judging.slip_events import event_metrics, truth_from_log
@@ -73,11 +75,3 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
               "slip_spline": spline_series(records, config.spline_knot_s),
               "travel_y_m": y, "travel_true_m": fwd, "travel_valid": ok}
     return metrics, arrays
-
-
-def slip_stage(scn: Scenario, results: list, truth, tl: Timeline) -> tuple[dict, dict, list]:
-    """The travel stage, its metrics and the slip-placed lines (for ``[estimator] slip = true``)."""
-    cfg = travel_config(scn.estimator)
-    records, lines = run_and_place(results, tl, cfg)
-    metrics, arrays = slip_metrics(records, truth.channel("rover"), tl, cfg)
-    return metrics, arrays, lines

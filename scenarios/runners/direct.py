@@ -1,69 +1,106 @@
-"""Direct mode: the estimator called in-process with the decoded samples, no ports (fast sweeps)."""
+"""Direct mode: the onboard app in-process, over in-process devices fed by the world (no ports, fast).
+
+The same ``OnboardApp`` as ``rover-onboard`` (its controller plays the tilt and drive plan, its
+pipeline, attitude refinement and slip stage process the lines) runs here against the devices of
+``scenarios.runners.in_process``: decoded samples straight from the world, commands straight to the
+bench's tilt motor and drive. The run is judged on the controller's own phases, as in HIL mode.
+"""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from estimator.mapping.odometry import OdometryConfig
-from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
-from estimator.slip.refine import StreamRefiner, refine_config
+from estimator.errors import DeviceTimeout
+from estimator.mapping.pipeline import LineResult
+from estimator.onboard.app import OnboardApp
+from estimator.onboard.config import OnboardConfig, config_from_dict
+from estimator.slip.travel import TravelRecord
 from scenarios.format.schema import Scenario
+from scenarios.format.timeline import timeline_of
 from scenarios.judging.judge import judge, lines_in_phase
-from scenarios.runners.setup_world import Bench, build_bench, drive_schedule
+from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.runners.in_process import InProcessDevices
+from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
+from scenarios.runners.setup_world import Bench, build_bench
+
+PLAN_SLACK_S = 30.0
+"""Simulated seconds the plan may run past the scenario's nominal end before the run is refused."""
 
 
-def pipeline_config(scn: Scenario) -> PipelineConfig:
-    """The onboard pipeline's configuration from the scenario's [estimator] options."""
-    opts = scn.estimator
-    return PipelineConfig(odometry=OdometryConfig(mode=opts.odometry), average_attitude=opts.average_attitude,
-                          attitude_change_threshold_deg=opts.attitude_change_threshold_deg)
+@dataclass
+class DirectRun:
+    """A finished direct-mode run: the bench (timeline = the controller's phases), lines and records."""
+
+    bench: Bench
+    results: list[LineResult]
+    """The processed lines of the reference and moving sweeps, in time order per phase."""
+    timing: dict
+    records: list[TravelRecord] | None
+    """The onboard slip stage's records (None when the scenario does not run it)."""
+    onboard: dict
+    """The onboard app's counters (lines lost, stopped by, ...)."""
 
 
-def refiner_of(scn: Scenario) -> StreamRefiner | None:
-    """The scan-refined attitude stage when the scenario's [estimator] refine_attitude is true."""
-    opts = scn.estimator
-    if not opts.refine_attitude:
-        return None
-    return StreamRefiner(refine_config(opts.attitude_sigma_deg, opts.average_standing))
+def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = ".") -> OnboardConfig:
+    """The onboard config of a scenario in direct mode: HIL's tables, in-process devices."""
+    tables = {"lrf": {"url": "in-process://lrf"},
+              "can": {"interface": "virtual", "channel": "in-process", "wheels": list(wheels)},
+              "plan": plan_table(scn), "estimator": estimator_table(scn), **slip_tables(scn),
+              "output": {"dir": output_dir}}
+    return config_from_dict(tables, f"{scn.name} (direct mode)")
 
 
-def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
-    """Run the whole timeline, feeding every sample to the pipeline; returns bench, results, timing."""
-    bench = build_bench(scn)
-    pipeline = Pipeline(pipeline_config(scn))
-    refiner = refiner_of(scn)
-    results: list[LineResult] = []
-    phase = bench.timeline.phase
-
-    def collect() -> None:
-        for r in pipeline.drain_results():
-            results.append(r if refiner is None else refiner.add(phase(r.t_s), r))
-    world, end_s = bench.world, bench.timeline.move_end_s
+def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float) -> dict:
+    """Step the world and the app in turn until the plan is done and its last lines are in."""
+    world = devices.world
     wall_sim = wall_est = 0.0
+    app.begin()
+    while not (app.controller.done and app.last_lines_in()):
+        if world.clock.t_s > limit_s:
+            raise DeviceTimeout(f"the onboard plan had not ended at t={world.clock.t_s:.1f} s "
+                                f"(phase {app.controller.phase!r}; limit {limit_s:.1f} s)")
+        t0 = time.perf_counter()
+        world.step()
+        devices.route(world.drain())
+        t1 = time.perf_counter()
+        app.step()
+        wall_est += time.perf_counter() - t1
+        wall_sim += t1 - t0
+    t1 = time.perf_counter()
+    app.flush()
+    wall_est += time.perf_counter() - t1
+    return {"sim_s": world.clock.t_s, "wall_world_s": wall_sim, "wall_estimator_s": wall_est,
+            "pipeline_stats": dict(app.pipeline.stats)}
+
+
+def simulate_run(scn: Scenario) -> DirectRun:
+    """Run a scenario's plan with the onboard app in-process; the bench is left open for judging."""
+    bench = build_bench(scn)
     try:
-        while world.clock.t_s < end_s - 0.5 * world.dt_s:
-            t0 = time.perf_counter()
-            drive_schedule(bench)
-            world.step()
-            t1 = time.perf_counter()
-            for sample in world.drain():
-                pipeline.add(sample)
-            collect()
-            wall_est += time.perf_counter() - t1
-            wall_sim += t1 - t0
-        pipeline.flush()
-        collect()
+        devices = InProcessDevices(bench)
+        app = OnboardApp(onboard_config(scn, devices.wheels(bench)), devices.lrf, devices.can)
+        timing = _play(app, devices, timeline_of(scn).move_end_s + PLAN_SLACK_S)
+        bench.timeline = timeline_of_phases(app.controller.intervals)
     except BaseException:
         bench.close()
         raise
-    timing = {"sim_s": world.clock.t_s, "wall_world_s": wall_sim, "wall_estimator_s": wall_est,
-              "pipeline_stats": dict(pipeline.stats)}
-    if refiner is not None:
-        timing["attitude_refinement"] = refiner.summary()
-    return bench, results, timing
+    if app.refiner is not None:
+        timing["attitude_refinement"] = app.refiner.summary()
+    rows = app.collector.rows
+    onboard = {"lines_lost": app.gaps.lost, "stopped_by": app.stopped_by, "phases": app.controller.intervals,
+               "device_errors": app.counters["device_errors"]}
+    return DirectRun(bench, [*rows["reference"], *rows["moving"]], timing,
+                     None if app.slip is None else app.slip.records, onboard)
+
+
+def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
+    """Run a scenario in direct mode: the bench (left open), the sweeps' line results and the timing."""
+    run_ = simulate_run(scn)
+    return run_.bench, run_.results, run_.timing
 
 
 def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
@@ -71,21 +108,25 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    bench, results, timing = simulate(scn)
+    direct = simulate_run(scn)
+    bench, tl = direct.bench, direct.bench.timeline
     try:
-        lrf_t = bench.world.truth.channel("lrf")["t"]
-        extra, slip_arrays = {}, {}
-        if scn.estimator.slip:
-            from scenarios.judging.slip_metrics import slip_stage
-
-            extra, slip_arrays, results = slip_stage(scn, results, bench.world.truth, bench.timeline)
-        judged = judge(results, bench.world.truth, bench.timeline,
-                       lines_emitted_moving=lines_in_phase(lrf_t, bench.timeline),
+        truth = bench.world.truth
+        emitted = lines_in_phase(truth.channel("lrf")["t"], tl)
+        judged = judge(direct.results, truth, tl, lines_emitted_moving=emitted,
                        average_standing=scn.estimator.average_standing)
-        metrics, arrays = {**judged.metrics, **extra}, {**judged.arrays, **slip_arrays}
+        metrics, arrays = dict(judged.metrics), dict(judged.arrays)
+        metrics.update(onboard_lines_lost=direct.onboard["lines_lost"],
+                       onboard_device_errors=direct.onboard["device_errors"],
+                       onboard_stopped_by=direct.onboard["stopped_by"])
+        if direct.records is not None:
+            extra, slip_arrays = slip_metrics(direct.records, truth.channel("rover"), tl,
+                                              travel_config(scn.estimator))
+            metrics.update(extra)
+            arrays.update(slip_arrays)
         wall = time.perf_counter() - t0
-        metrics.update(sim_s=timing["sim_s"], wall_s=wall,
-                       real_time_factor=timing["sim_s"] / wall if wall > 0 else float("nan"))
+        sim_s = direct.timing["sim_s"]
+        metrics.update(sim_s=sim_s, wall_s=wall, real_time_factor=sim_s / wall if wall > 0 else float("nan"))
         outputs = save_outputs(out_dir, arrays, bench)
     finally:
         bench.close()

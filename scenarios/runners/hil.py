@@ -54,7 +54,7 @@ class HilRig:
                  record_lines: bool = True, truth_records: int | None = None) -> None:
         self.scn = scn
         self.run_dir = Path(run_dir)
-        self.bench: Bench = build_bench(scn, run_tilt_plan=False)
+        self.bench: Bench = build_bench(scn)
         world = self.bench.world
         self._truth_dir = self.run_dir / TRUTH_CHUNKS
         if truth_records is None:

@@ -1,29 +1,27 @@
-"""Build the bench (world and sensor models) for a scenario, and its timeline.
+"""Build the bench (world and sensor models) for a scenario, shared by the direct and HIL runners.
 
-The timeline of every scenario: the rover stands while the LRF sweeps its whole tilt range
-(the standing reference scan), stands while the tilt returns to the moving plan's start angle,
-then drives for ``duration_s`` while the tilt follows the moving plan (one sweep, a hold, or a nod
-back and forth between start_deg and end_deg). Shared by the direct and
-the HIL runners, so both run the same world.
+The plan of every scenario (the rover stands while the LRF sweeps its whole tilt range, the standing
+reference scan, stands while the tilt returns to the moving plan's start angle, then drives for
+``duration_s`` while the tilt follows the moving plan) is played by the onboard controller
+(estimator.onboard.controller) in both modes; the bench only answers its commands. ``Bench.timeline``
+starts as the nominal timeline (scenarios.format.timeline) and a runner replaces it by the
+controller's own phases once the run is over.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from bench.rover.build import RoverBuild
 from bench.rover.drive import SlipProfile
-from bench.rover.tilt_motor import Hold, MoveTo, TiltMotor, TiltMotorConfig
+from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.attitude import AttitudeErrorModelConfig, AttitudeSensorConfig, AttitudeSensorModel
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.world import Disturbance, World, WorldConfig
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import (
     REFERENCE_FROM_DEG,
-    REFERENCE_TO_DEG,
     Timeline,
-    move_times,
     timeline_of,
 )
 
@@ -43,26 +41,6 @@ class Bench:
     def close(self) -> None:
         """Release the PyBullet client."""
         self.world.close()
-
-
-def tilt_plan(scn: Scenario, tl: Timeline) -> list:
-    """The bench tilt motor's plan over the whole timeline (the direct mode's controller)."""
-    plan: list = []
-    if scn.tilt.reference == "sweep":
-        plan += [MoveTo(REFERENCE_FROM_DEG), MoveTo(REFERENCE_TO_DEG)]
-    plan.append(MoveTo(scn.tilt.start_deg))
-    plan.append(Hold(max(0.0, tl.move_start_s - sum(move_times(scn)))))
-    if scn.tilt.plan == "sweep":
-        plan.append(MoveTo(scn.tilt.end_deg, scn.tilt.rate_deg_s))
-    elif scn.tilt.plan == "nod":
-        plan += nod_moves(scn.tilt.start_deg, scn.tilt.end_deg, scn.tilt.rate_deg_s, scn.duration_s)
-    return plan
-
-
-def nod_moves(start_deg: float, end_deg: float, rate_deg_s: float, duration_s: float) -> list[MoveTo]:
-    """Moves start -> end -> start ... at rate_deg_s, enough to cover duration_s (the nod plan)."""
-    passes = math.ceil(duration_s * rate_deg_s / abs(end_deg - start_deg)) + 1
-    return [MoveTo(end_deg if k % 2 == 0 else start_deg, rate_deg_s) for k in range(passes)]
 
 
 def world_config(scn: Scenario, tl: Timeline) -> WorldConfig:
@@ -89,14 +67,16 @@ def attitude_error(scn: Scenario) -> AttitudeErrorModelConfig:
         per_line_s=0.05 if err.per_line else None, seed=scn.seed_for("attitude"))
 
 
-def build_bench(scn: Scenario, *, run_tilt_plan: bool = True) -> Bench:
-    """World and sensors of a scenario; the tilt plan is loaded unless a controller drives it."""
+def build_bench(scn: Scenario) -> Bench:
+    """World and sensors of a scenario, standing, the tilt at the reference sweep's start.
+
+    Nothing moves by itself: in both modes the onboard controller plays the plan through the tilt
+    and wheel backends (HIL: over the emulators' CAN bus; direct: scenarios.runners.in_process).
+    """
     tl = timeline_of(scn)
     world = World(world_config(scn, tl))
     try:
         tilt = TiltMotor(TiltMotorConfig(initial_deg=REFERENCE_FROM_DEG))
-        if run_tilt_plan:
-            tilt.run_plan(tilt_plan(scn, tl))
         lrf = LrfModel(LrfModelConfig(range_noise_mm=scn.lrf.noise_mm, max_range_m=scn.lrf.max_range_m,
                                  seed=scn.seed_for("lrf")), tilt)
         attitude = AttitudeSensorModel(AttitudeSensorConfig(error=attitude_error(scn)))
@@ -106,12 +86,3 @@ def build_bench(scn: Scenario, *, run_tilt_plan: bool = True) -> Bench:
         world.close()
         raise
     return Bench(world, tilt, lrf, attitude, tl, scn.rover.speed_m_s, scn.rover.stops)
-
-
-def drive_schedule(bench: Bench) -> None:
-    """Drive from the moving part's start to its end, standing in its stops (direct mode's drive plan)."""
-    t = bench.world.clock.t_s
-    moving = bench.timeline.phase(t) == "moving"
-    rel = t - bench.timeline.move_start_s
-    stand = any(a <= rel < b for a, b in bench.stops)
-    bench.world.drive.speed_m_s = bench.speed_m_s if moving and not stand else 0.0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import textwrap
 from pathlib import Path
 
@@ -278,29 +277,6 @@ def test_nod_plan_loads_and_needs_two_angles(tmp_path):
     assert [k for k, _ in err.problems] == ["tilt.plan"] and "'sweep', 'hold', 'nod'" in str(err)
     with pytest.raises(ConfigError, match="end_deg"):
         TiltConfig(plan="nod", start_deg=30.0, end_deg=30.0)
-
-
-def test_nod_tilt_plan_goes_back_and_forth_for_the_whole_drive(tmp_path):
-    from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
-    from scenarios.format.timeline import timeline_of
-    from scenarios.runners.setup_world import tilt_plan
-
-    scn = load_scenario(write(tmp_path, '[tilt]\nplan = "nod"\nstart_deg = 35\nend_deg = 50\n'))
-    scn = dataclasses.replace(scn, duration_s=10.0)
-    tl = timeline_of(scn)
-    motor = TiltMotor(TiltMotorConfig(initial_deg=90.0))
-    motor.run_plan(tilt_plan(scn, tl))
-    motor.start(0.0)
-    t = np.arange(tl.move_start_s, tl.move_end_s + 1e-9, 0.05)
-    angles = []
-    for ti in t:
-        motor.advance(float(ti))
-        angles.append(motor.angle_deg)
-    angles = np.array(angles)
-    assert angles.min() == pytest.approx(35.0, abs=0.4) and angles.max() == pytest.approx(50.0, abs=0.4)
-    turns = np.flatnonzero(np.diff(np.sign(np.diff(angles))) != 0)
-    assert len(turns) == 4  # 10 s at 7 deg/s over 15 deg: turns at 2.14, 4.29, 6.43, 8.57 s
-    assert np.abs(np.diff(angles)).max() <= 7 * 0.05 + 1e-9
 
 
 @pytest.mark.parametrize(("body", "key", "expect"), [

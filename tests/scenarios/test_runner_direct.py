@@ -77,3 +77,65 @@ def test_flat_standing_is_exact(tmp_path):
     m = run(scn, tmp_path)["metrics"]
     assert m["compensated_mesh_error_mm"] < 2.0
     assert m["compensated_truth_error_mm"] < 1.0
+
+
+NOD = """
+[scenario]
+name = "short_nod"
+duration_s = 6.0
+seed = 2
+mode = "direct"
+[terrain]
+kind = "flat"
+[tilt]
+reference = "none"
+plan = "nod"
+start_deg = 35.0
+end_deg = 50.0
+"""
+
+
+def test_direct_mode_plays_the_plan_with_the_onboard_controller():
+    """The tilt nods and the wheels drive because the onboard controller commands them, in-process."""
+    import numpy as np
+
+    from scenarios.runners.direct import simulate_run
+    from scenarios.runners.onboard_plan import timeline_of_phases
+
+    run_ = simulate_run(loads_scenario(NOD))
+    try:
+        phases = run_.onboard["phases"]
+        assert run_.onboard["stopped_by"] == "plan" and set(phases) == {"moving"}
+        t0, t1 = phases["moving"]
+        assert t1 - t0 == pytest.approx(6.0, abs=0.03)
+        assert t0 > 55.0 / 7.0  # the controller first turned the tilt from 90 to 35 deg at 7 deg/s
+        assert run_.bench.timeline == timeline_of_phases(phases)
+        lrf = run_.bench.world.truth.channel("lrf")
+        moving = (lrf["t"] >= t0) & (lrf["t"] + 0.05 <= t1)
+        tilt = np.asarray(lrf["tilt_deg"], dtype=float).reshape(len(lrf["t"]), -1).mean(axis=1)[moving]
+        assert tilt.min() == pytest.approx(35.0, abs=0.5) and tilt.max() == pytest.approx(50.0, abs=0.5)
+        turns = np.flatnonzero(np.diff(np.sign(np.diff(tilt))) != 0)
+        assert len(turns) == 2  # 6 s at 7 deg/s over 15 deg: back at 2.1 s and 4.3 s
+        rover = run_.bench.world.truth.channel("rover")
+        fwd = np.interp([t0, t1], rover["t"], rover["forward_m"])
+        assert abs(fwd[0]) < 0.002 and fwd[1] - fwd[0] == pytest.approx(6.0 * 0.02, rel=0.1)
+        assert len(run_.results) >= 115  # 6 s of 50 ms lines, each processed by the onboard pipeline
+    finally:
+        run_.bench.close()
+
+
+def test_a_plan_that_does_not_end_is_refused(monkeypatch):
+    from estimator.errors import DeviceTimeout
+    from scenarios.runners import direct
+
+    monkeypatch.setattr(direct, "PLAN_SLACK_S", -10.0)
+    with pytest.raises(DeviceTimeout, match=r"onboard plan had not ended at t=.*phase 'to_start'"):
+        direct.simulate_run(loads_scenario(NOD))
+
+
+def test_in_process_lrf_serves_whole_lines_only():
+    from estimator.errors import ConfigError
+    from scenarios.runners.in_process import InProcessLrf
+
+    with pytest.raises(ConfigError, match=r"\(100, 660, 1\).*only the full line \(0, 760, 1\)"):
+        InProcessLrf().start_stream(100, 660, 1)
