@@ -68,14 +68,16 @@ def compute(seeds: int = 1) -> dict:
 
 def _checks(mean: dict, halves: dict) -> dict[str, bool]:
     """The paper's claims on Figure 16 and the project's target, each a measured comparison (seed means)."""
-    paper = mean["M2"]
+    out = {}
+    for m in ("M2", "M2z"):
+        out[f"raw eq. 4 is far noisier than the spline (F1+{m}, at least 2x)"] = bool(
+            mean[m]["slip_eq4"] > 2 * mean[m]["slip_spline"])
+        out[f"the spline approaches the truth as time goes on (F1+{m}: 2nd half < 1st half)"] = bool(
+            halves[m][1] < halves[m][0])
     return {
-        "raw eq. 4 is far noisier than the spline (F1+M2, at least 2x)": bool(
-            paper["slip_eq4"] > 2 * paper["slip_spline"]),
-        "the spline approaches the truth as time goes on (F1+M2: 2nd half < 1st half)": bool(
-            halves["M2"][1] < halves["M2"][0]),
+        **out,
         "the project's filter with dense beats the paper's spline (F1+M2)": bool(
-            mean["dense"]["slip_filter"] < paper["slip_spline"]),
+            mean["dense"]["slip_filter"] < mean["M2"]["slip_spline"]),
         f"the filter with dense: slip RMSE <= {FILTER_TARGET}": bool(
             mean["dense"]["slip_filter"] <= FILTER_TARGET),
     }

@@ -20,9 +20,11 @@ def _fig16_seed(eq4: float, spline: float, filt: float, halves: tuple[float, flo
 
 @pytest.mark.parametrize(("seed", "failing"), [
     ((0.6, 0.1, 0.03, (0.15, 0.05)), set()),
-    ((0.15, 0.1, 0.03, (0.15, 0.05)), {"raw eq. 4 is far noisier than the spline (F1+M2, at least 2x)"}),
+    ((0.15, 0.1, 0.03, (0.15, 0.05)), {f"raw eq. 4 is far noisier than the spline (F1+{m}, at least 2x)"
+                                       for m in ("M2", "M2z")}),
     ((0.6, 0.1, 0.03, (0.05, 0.15)),
-     {"the spline approaches the truth as time goes on (F1+M2: 2nd half < 1st half)"}),
+     {f"the spline approaches the truth as time goes on (F1+{m}: 2nd half < 1st half)"
+      for m in ("M2", "M2z")}),
     ((0.6, 0.1, 0.2, (0.15, 0.05)), {"the project's filter with dense beats the paper's spline (F1+M2)",
                                      "the filter with dense: slip RMSE <= 0.05"}),
 ])

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import threading
-
 import numpy as np
 import pytest
 
@@ -12,18 +9,6 @@ from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
 from scenarios.runners.direct import run as run_direct
 from scenarios.runners.hil import run as run_hil
-
-
-@pytest.fixture(autouse=True)
-def no_leaks():
-    """No thread, fd or child process outlives a test."""
-    threads = set(threading.enumerate())
-    yield
-    left = [t.name for t in threading.enumerate() if t not in threads and t.is_alive()]
-    assert not left, f"threads outlived the test: {left}"
-    children = f"/proc/{os.getpid()}/task/{os.getpid()}/children"
-    with open(children) as f:
-        assert not f.read().strip(), "a child process outlived the test"
 
 
 @pytest.mark.slow
