@@ -51,12 +51,13 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def _print_row(run: Any, row: dict, total: int) -> None:
+def _print_row(run: Any, row: dict, done: list[int]) -> None:
     """One line per finished run when no progress bar is shown (not a terminal)."""
+    done[0] += 1
     if sys.stderr.isatty():
         return
     labels = " ".join(f"{k}={v}" for k, v in run.labels.items())
-    print(f"run {run.index + 1}/{total} {row.get('status', '?')} seed={run.seed} {labels} "
+    print(f"#{done[0]} run {run.index} {row.get('status', '?')} seed={run.seed} {labels} "
           f"({row.get('wall_s', 0.0):.1f} s, {row.get('key')})", file=sys.stderr, flush=True)
 
 
@@ -92,11 +93,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             print(f"{run.index}\t{run.key}\tseed={run.seed}\t{json.dumps(run.labels, default=str)}")
         print(f"{len(runs)} runs ({len({r.key for r in runs})} distinct); nothing was run")
         return EXIT_PASS
+    done = [0]
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         outcome = run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
                                retry_errors=args.retry_errors, only=only,
-                               on_row=lambda run, row: _print_row(run, row, len(runs)),
+                               on_row=lambda run, row: _print_row(run, row, done),
                                on_client=lambda client: _record_cluster(out_dir, client))
     except KeyboardInterrupt:
         from scenarios.campaigns.store import RunStore
