@@ -10,21 +10,13 @@ import time
 import numpy as np
 
 from estimator.slip.matchers.paper import FeatureMatchConfig
-from estimator.slip.matching import MatchPrior, get_matcher
-from estimator.slip.refmap import ReferenceMap
+from estimator.slip.matching import get_matcher
 from estimator.slip.travel import TravelConfig, reference_map
 from scenarios.judging.line_travel import line_cases
 from scenarios.reproduce.common import one_core, within_10mm
 from scenarios.reproduce.fig15 import BENCH_MOVING_S, BENCH_TILTS_DEG
 from scenarios.reproduce.slip_common import fixed_tilt_run
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    pose_on,
-    reference_lines,
-    scan_line,
-    truth_offset,
-)
+from scenarios.reproduce.synthetic_terrain import matched_lines
 
 
 def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off_m: float) -> dict:
@@ -39,20 +31,13 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
     times = {k: [] for k in methods}
     errs = {k: [] for k in methods}
     for seed in range(n_terrains):
-        ter = AnalyticTerrain.random(100 + seed)
-        p0 = pose_on(ter, 0.0, 0.0)
-        rng = np.random.default_rng(seed)
-        rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise_m)))
-        for i in range(n_lines):
-            pose = pose_on(ter, 0.0, 0.002 * i)
-            line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise_m, att_deg))
-            tru = truth_offset(pose, p0)
-            prior = MatchPrior(tru[1] - 0.002 + prior_off_m, 0.002, 0.0, tru[2])
+        rm, lines = matched_lines(100 + seed, seed, n_lines, 0.002, noise_m, att_deg, prior_off_m)
+        for line, prior, true_y in lines:
             for k, m in methods.items():
                 t0 = time.perf_counter()
                 e = m.match(line, rm, prior)
                 times[k].append(1e3 * (time.perf_counter() - t0))
-                errs[k].append(1e3 * (e.y_m - tru[1]) if e.valid else np.nan)
+                errs[k].append(1e3 * (e.y_m - true_y) if e.valid else np.nan)
     out = {}
     for k in methods:
         tm, er = np.array(times[k]), np.array(errs[k])

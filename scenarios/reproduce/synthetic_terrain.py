@@ -216,3 +216,26 @@ def reference_lines(
 def truth_offset(pose: TruePose, ref_pose: TruePose) -> np.ndarray:
     """Position of ``pose`` in the standing rover's level frame (what matching should return)."""
     return pose.position - ref_pose.position
+
+
+def matched_lines(terrain_seed: int, rng_seed: int, n_lines: int, step_m: float, noise_m: float,
+                  att_deg: float, prior_off_m: float = 0.0):
+    """Seeded no-slip lines ``step_m`` apart on one random terrain, with its map and each line's prior.
+
+    Returns the reference map and a list of (line, prior, true_y); the prior is the true previous
+    position shifted by ``prior_off_m`` (the travel benchmarks and the matcher tests share it).
+    """
+    from estimator.slip.matching import MatchPrior
+    from estimator.slip.refmap import ReferenceMap
+
+    ter = AnalyticTerrain.random(terrain_seed)
+    p0 = pose_on(ter, 0.0, 0.0)
+    rng = np.random.default_rng(rng_seed)
+    rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise_m)))
+    out = []
+    for i in range(n_lines):
+        pose = pose_on(ter, 0.0, step_m * i)
+        line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise_m, att_deg))
+        tru = truth_offset(pose, p0)
+        out.append((line, MatchPrior(tru[1] - step_m + prior_off_m, step_m, 0.0, tru[2]), float(tru[1])))
+    return rm, out

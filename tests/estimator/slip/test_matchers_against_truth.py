@@ -13,10 +13,10 @@ from estimator.slip.refmap import ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     AnalyticTerrain,
     Sensor,
+    matched_lines,
     pose_on,
     reference_lines,
     scan_line,
-    truth_offset,
 )
 
 CASES = [
@@ -33,15 +33,8 @@ def _lines() -> list[tuple]:
     """Seeded (line, map, prior, true y, attitude error) on a few random terrains, the prior offset."""
     out = []
     for t_seed, seed, n, noise, att, off in CASES:
-        ter = AnalyticTerrain.random(t_seed)
-        p0 = pose_on(ter, 0.0, 0.0)
-        rng = np.random.default_rng(seed)
-        rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise)))
-        for i in range(n):
-            pose = pose_on(ter, 0.0, 0.013 * i)
-            line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise, att))
-            tru = truth_offset(pose, p0)
-            out.append((line, rm, MatchPrior(tru[1] - 0.01 + off, 0.01, 0.0, tru[2]), tru[1], att))
+        rm, lines = matched_lines(t_seed, seed, n, 0.013, noise, att, off)
+        out += [(line, rm, prior, true_y, att) for line, prior, true_y in lines]
     return out
 
 
