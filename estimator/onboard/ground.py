@@ -55,7 +55,12 @@ class GroundLink:
             self.out.counters(t_s, line_counters(self.app), health_counters(self.app))
 
     def _answer(self, t_s: float, data: bytes, outcome: Command | PacketError) -> None:
-        refusal = "" if isinstance(outcome, PacketError) else self.execute(outcome)
+        refusal = ""
+        if isinstance(outcome, Command):
+            try:
+                refusal = self.execute(outcome)
+            except PacketError as exc:  # authenticated, but an argument out of its range
+                outcome = exc
         entry = {"t_s": t_s, **reply_values(data, outcome, 0, refusal)}
         if isinstance(outcome, PacketError) or refusal:
             self.refused.append(entry)
@@ -79,6 +84,8 @@ class GroundLink:
         if cmd.name == "resume":
             return self.app.hold_wheels(False)
         if cmd.name == "set_scanning":
+            if cmd["on"] not in (0, 1):
+                raise PacketError(f"set_scanning.on={cmd['on']}: allowed 0 or 1", b"", "bad_argument")
             return self.app.set_scanning(bool(cmd["on"]))
         if cmd.name == "new_reference":
             return self.app.new_reference()

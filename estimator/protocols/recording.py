@@ -6,7 +6,7 @@ One MCAP file per run (``OUT/recording.mcap``), one channel per source:
 ``/commands``    uplink command packets as sent to the onboard (CCSDS TC, tagged)
 ``/truth``       bench-only ``sim_truth`` packets (the simulator's truth)
 ``/bench``       bench-only ``scenario_progress`` / ``scenario_verdict`` / ``scenario_criterion`` packets
-``/raw/<port>/from_device``, ``/raw/<port>/to_device``   raw device traffic per port (lrf, can)
+``/raw/<port>/from_device``, ``/raw/<port>/to_device``   raw device traffic per port (lrf, can, amu)
 
 A message's log time is the recorder's wall clock (ns), in capture order; the packets carry the
 onboard device time themselves. Metadata records: ``run`` (scenario, mode) and ``onboard_config``
@@ -36,8 +36,8 @@ TRUTH = "/truth"
 BENCH = "/bench"
 PACKET_TOPICS = (TELEMETRY, COMMANDS, TRUTH, BENCH)
 """Channels whose messages are CCSDS space packets (decode with estimator.protocols.telemetry)."""
-RAW_PORTS = ("lrf", "can")
-"""Device ports whose raw traffic is recorded."""
+RAW_PORTS = ("lrf", "can", "amu")
+"""Device ports whose raw traffic is recorded (amu: the attitude sensor's text output, when used)."""
 DIRECTIONS = ("from_device", "to_device")
 PACKET_ENCODING = "ccsds-space-packet"
 RAW_ENCODING = "octet-stream"

@@ -73,6 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="HIL: the onboard reads the AMU as CAN frames (default) or its serial text output")
     run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
                      help="also send the telemetry (onboard and bench-only packets) here, e.g. a rover-gse")
+    run.add_argument("--command-port", type=int, default=0, metavar="PORT",
+                     help="UDP port on 127.0.0.1 relaying commands to the onboard, recorded (default: any; "
+                          "OUT/endpoints.json says which)")
+    run.add_argument("--key-file", type=Path, metavar="FILE",
+                     help="HIL: the onboard's command key (hex) instead of a fresh one per run")
     devices = sub.add_parser("devices", help="serve a scenario's world and devices on ports until stopped")
     devices.add_argument("--scenario", default="flat_standing", metavar="NAME_OR_FILE",
                          help="library name or path to a .toml file (default flat_standing)")
@@ -145,7 +150,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from scenarios.runners.link import RunLink
 
     args.out.mkdir(parents=True, exist_ok=True)
-    link = RunLink(args.out, scenario.name, args.telemetry_to)
+    try:
+        link = RunLink(args.out, scenario.name, args.telemetry_to, args.command_port, args.key_file)
+    except (RoverError, ValueError) as exc:
+        _error(str(exc))
+        return EXIT_INPUT
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)

@@ -3,11 +3,14 @@ recorded, the bench-only packets (truth, progress, verdict) sent and recorded, a
 
 The onboard sends its telemetry to this recorder's UDP port and to the ground tools named with
 ``telemetry_to`` (``rover-bench run --telemetry-to HOST:PORT``); the bench-only packets go to the
-same ground tools. Raw device traffic comes in through the emulators' port tap (``raw``).
+same ground tools. Commands for the onboard go to the run's relay port (``--command-port``, written
+to OUT/endpoints.json), which records them and passes them on to the onboard's own command port.
+Raw device traffic comes in through the emulators' port tap (``raw``).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import socket
@@ -16,14 +19,22 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from estimator.errors import PacketError
+from estimator.errors import ConfigError, PacketError, PortError
 from estimator.protocols import recording as rc
-from estimator.protocols.telemetry import SCENARIO_STATES, SequenceCounter, decode_packet, encode_packet
+from estimator.protocols.telemetry import (
+    SCENARIO_STATES,
+    SequenceCounter,
+    decode_packet,
+    encode_packet,
+    parse_key,
+)
 from estimator.protocols.telemetry.document import markdown
 
 log = logging.getLogger(__name__)
 RECORDING_FILE = "recording.mcap"
 KEY_FILE = "command.key"
+ENDPOINTS_FILE = "endpoints.json"
+"""OUT/endpoints.json: the run's command relay (send commands here) and its telemetry recorder."""
 TRUTH_PERIOD_S = 0.1
 """sim_truth packets every 0.1 s of simulated time."""
 PROGRESS_PERIOD_S = 1.0
@@ -41,8 +52,15 @@ def write_key(path: Path) -> Path:
 class RunLink:
     """Recorder and bench-side sender of one run; ``close`` finishes the recording."""
 
-    def __init__(self, out_dir: Path, scenario: str, telemetry_to: Sequence[tuple[str, int]] = ()) -> None:
+    def __init__(self, out_dir: Path, scenario: str, telemetry_to: Sequence[tuple[str, int]] = (),
+                 command_port: int = 0, key_file: Path | None = None) -> None:
         self.out_dir = Path(out_dir)
+        self.key_file = None if key_file is None else Path(key_file).resolve()
+        if self.key_file is not None:
+            try:
+                parse_key(self.key_file.read_text(encoding="ascii"))
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ConfigError(f"--key-file {key_file}: cannot read the key: {exc}") from exc
         self.scenario = scenario[:32]
         self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
         self.targets = list(telemetry_to)
@@ -53,8 +71,25 @@ class RunLink:
         self.received = 0
         self.received_bad = 0
         self._stop = threading.Event()
+        self.relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.relay.bind(("127.0.0.1", command_port))
+        except OSError as exc:
+            self.relay.close()
+            self.sock.close()
+            self.recorder.close()
+            raise PortError(f"command relay: cannot bind 127.0.0.1:{command_port}: {exc}") from exc
+        self.relay.settimeout(0.1)
+        self.commands_relayed = 0
+        self.commands_dropped = 0
+        self._onboard_command: tuple[str, int] | None = None
+        (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
+            "command": f"127.0.0.1:{self.relay.getsockname()[1]}",
+            "recorder": self.onboard_send_to[0]}) + "\n", encoding="utf-8")
         self._thread = threading.Thread(target=self._listen, name="run-link-listen", daemon=True)
         self._thread.start()
+        self._relay_thread = threading.Thread(target=self._relay, name="run-link-relay", daemon=True)
+        self._relay_thread.start()
         self._watch: threading.Thread | None = None
         self.last_t_s = 0.0
         """Latest simulated time seen by the watch thread (the verdict's packet time)."""
@@ -79,6 +114,36 @@ class RunLink:
             except PacketError:
                 self.received_bad += 1  # recorded anyway: the recording keeps what was on the link
             self.recorder.add(rc.TELEMETRY, data)
+
+    def _relay(self) -> None:
+        """Commands to the run's relay port: recorded on /commands, passed on to the onboard's port."""
+        while not self._stop.is_set():
+            try:
+                data = self.relay.recv(4096)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            self.command(data)
+            target = self._onboard_command or self._read_onboard_command()
+            if target is None:
+                self.commands_dropped += 1
+                log.warning("command relay: the onboard's command port is not known yet; dropped")
+                continue
+            self.relay.sendto(data, target)
+            self.commands_relayed += 1
+
+    def _read_onboard_command(self) -> tuple[str, int] | None:
+        try:
+            path = self.out_dir / "onboard" / ENDPOINTS_FILE
+            text = json.loads(path.read_text(encoding="utf-8"))["command"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        if not text:
+            return None
+        host, _, port = text.rpartition(":")
+        self._onboard_command = (host, int(port))
+        return self._onboard_command
 
     def raw(self, port: str, direction: str, data: bytes) -> None:
         """Port tap: raw device traffic onto its channel (ports other than lrf/can are ignored)."""
@@ -146,5 +211,7 @@ class RunLink:
         self.progress("done", self.last_t_s, self.last_t_s)
         self._stop.set()
         self._thread.join()
+        self._relay_thread.join()
         self.sock.close()
+        self.relay.close()
         self.recorder.close()

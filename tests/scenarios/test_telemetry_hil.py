@@ -53,7 +53,7 @@ def live(tmp_path_factory):
     try:
         _wait_for(out / "onboard" / "endpoints.json", 90, proc)
         key = tm.parse_key((out / "onboard" / "command.key").read_text())
-        endpoints = json.loads((out / "onboard" / "endpoints.json").read_text())
+        endpoints = json.loads((out / "endpoints.json").read_text())  # the run's relay, recorded
         host, _, port = endpoints["command"].rpartition(":")
         up = (host, int(port))
         sent = [tm.encode_command("ack_alarm", 1, bytes(32), {"alarm_id": tm.ALL_ALARMS}),
@@ -115,6 +115,7 @@ def test_recording_has_every_channel(live):
     rec = rc.read_recording(live["out"] / "recording.mcap")
     assert rec.complete and not rec.damaged
     counts = rec.counts()
+    assert [tm.peek_command(m.data)[1] for m in rec.topic(rc.COMMANDS)] == [1, 10, 5]
     for topic in (rc.TELEMETRY, rc.TRUTH, rc.BENCH, "/raw/lrf/from_device", "/raw/can/from_device",
                   "/raw/lrf/to_device", "/raw/can/to_device"):
         assert counts.get(topic, 0) > 0, topic
@@ -129,8 +130,27 @@ def test_replay_gives_the_live_results(live, tmp_path):
     replay = json.loads((tmp_path / "summary.json").read_text())
     assert replay["replay"]["complete"]
     live_s = live["summary"]
-    assert replay["lines_processed"]["reference"] == live_s["lines_processed"]["reference"]
-    t_end = max(a["t_s"] for a in live_s["slip"]["alarms"])
-    same = [a for a in replay["slip"]["alarms"] if a["t_s"] <= t_end + 1e-9]
-    assert [[a[k] for k in SLIP_FIELDS] for a in same] == [[a[k] for k in SLIP_FIELDS]
-                                                          for a in live_s["slip"]["alarms"]]
+    assert live_s["stopped_by"] == replay["stopped_by"] == "plan"
+    assert replay["lines_processed"] == live_s["lines_processed"]
+    assert replay["slip"]["alarms"] == live_s["slip"]["alarms"]
+    live_npz = live["out"] / "onboard" / "travel_moving.npz"
+    with np.load(live_npz) as a, np.load(tmp_path / "travel_moving.npz") as b:
+        for name in ("t_s", "d_m", "sigma_m", "slip", "slip_sigma", "alarm_t_s", "alarm_level"):
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+@pytest.mark.slow
+def test_replay_of_a_truncated_recording_stops_at_the_damage(live, tmp_path):
+    data = (live["out"] / "recording.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) // 3])
+    rover_onboard = str(Path(sys.executable).with_name("rover-onboard"))
+    run = subprocess.run([rover_onboard, "--replay", str(cut), "--out", str(tmp_path / "rp")],
+                         capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "damaged" in run.stderr
+    replay = json.loads((tmp_path / "rp" / "summary.json").read_text())
+    assert replay["replay"]["damaged"] and not replay["replay"]["complete"]
+    live_lines = sum(live["summary"]["lines_processed"].values())
+    assert 0 < sum(replay["lines_processed"].values()) < live_lines
+    alarms = [[a[k] for k in SLIP_FIELDS] for a in replay["slip"]["alarms"]]
+    assert alarms == [[a[k] for k in SLIP_FIELDS] for a in live["summary"]["slip"]["alarms"]][:len(alarms)]

@@ -70,13 +70,30 @@ def section(d: PacketDef) -> str:
     return "\n".join([*lines, ""])
 
 
+def _recordings() -> str:
+    from estimator.protocols import recording as rc
+
+    rows = [f"| `{t}` | {rc.PACKET_ENCODING} | {what} |" for t, what in (
+        (rc.TELEMETRY, "downlink packets as the onboard sent them"),
+        (rc.COMMANDS, "command packets as sent up"), (rc.TRUTH, "bench-only sim_truth packets"),
+        (rc.BENCH, "bench-only scenario progress, verdict and criteria"))]
+    rows += [f"| `{t}` | {rc.RAW_ENCODING} | bytes that crossed the emulator's port |" for t in rc.RAW_TOPICS]
+    return "\n".join([
+        "## Recordings", "", "`rover-bench run` writes `OUT/recording.mcap` (MCAP): one message per packet "
+        "or raw chunk, log time the recorder's wall clock (ns) in capture order. The packet channels' "
+        f"schema `{rc.PACKET_SCHEMA}` holds this document. Metadata `onboard_config` (`text`: the "
+        "onboard TOML of the run) and `run` (scenario, mode, seed).", "",
+        "| channel | message encoding | content |", "|---|---|---|", *rows, ""])
+
+
 def markdown() -> str:
     """The whole interface document."""
     tm = [d for d in PACKETS.values() if d.kind == "tm" and not d.bench_only]
     bench = [d for d in PACKETS.values() if d.bench_only]
     tc = [d for d in PACKETS.values() if d.kind == "tc"]
     parts = [_INTRO, "## Telemetry from the rover", "", *map(section, tm),
-             "## Bench-only telemetry", "", *map(section, bench), "## Commands", "", *map(section, tc)]
+             "## Bench-only telemetry", "", *map(section, bench), "## Commands", "", *map(section, tc),
+             _recordings()]
     return "\n".join(parts).rstrip() + "\n"
 
 

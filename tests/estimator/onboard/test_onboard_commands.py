@@ -114,6 +114,14 @@ def test_ack_alarm_names_a_sent_alarm_or_all(rig):
     assert tm.REJECT_REASONS[_command(app, ground, up, "ack_alarm", 1, {"alarm_id": 3})["reason"]] == \
         "not_applicable"
     assert _command(app, ground, up, "ack_alarm", 2, {"alarm_id": tm.ALL_ALARMS})["accepted"] == 1
+    bad = _command(app, ground, up, "set_scanning", 3, {"on": 7})
+    assert (bad["accepted"], tm.REJECT_REASONS[bad["reason"]]) == (0, "bad_argument") and app.scanning
+    garbage = _command(app, ground, up, "stop_wheels", 4, key=KEY)  # still accepted after a refusal
+    assert garbage["accepted"] == 1
+    ground.sendto(b"\x00\x01junk", up)
+    app.step()
+    assert app.ground.summary()["commands_rejected_by_reason"] == {"not_applicable": 1, "bad_argument": 1,
+                                                                   "malformed": 1}
 
 
 def test_key_sources(tmp_path):

@@ -137,3 +137,23 @@ def test_docs_give_every_field_offset() -> None:
         assert f"apid 0x{d.apid:03X}" in text
         for f in d.fields:
             assert f"`{f.name}`" in text
+
+
+def test_cosmos_definition_matches_the_table_bit_for_bit() -> None:
+    from estimator.protocols.telemetry.cosmos import cmd_tlm
+
+    text = cmd_tlm()
+    doc = Path(__file__).resolve().parents[3] / "docs" / "cosmos" / "rover_cmd_tlm.txt"
+    assert doc.read_text(encoding="utf-8") == text, "regenerate docs/cosmos/rover_cmd_tlm.txt"
+    bits: dict[str, int] = {}
+    current = ""
+    for line in text.splitlines():
+        words = line.split()
+        if words and words[0] in ("TELEMETRY", "COMMAND"):
+            current = words[2].lower()
+            bits[current] = 0
+        elif words and words[0] == "APPEND_ARRAY_ITEM":
+            bits[current] += int(words[4])
+        elif words and words[0].startswith("APPEND_"):
+            bits[current] += int(words[2])
+    assert bits == {name: d.packet_bytes * 8 for name, d in tm.PACKETS.items()}
