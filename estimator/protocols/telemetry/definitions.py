@@ -174,8 +174,8 @@ TM_DEFS = (
                   F("heights_mm", "i16", "mm", "cell heights (Z), row-major x fastest; -32768 if empty",
                     count=TILE_CELLS * TILE_CELLS),
               ), rate="each tile changed by a line, at most 20 per second"),
-    PacketDef("scan_profile", 0x106, "tm", "The latest processed scan line (compensated points, rover "
-              "frame at the start of the sweep), subsampled.", (
+    PacketDef("scan_profile", 0x106, "tm", "The latest processed scan line: compensated points in the "
+              "start-level frame (X right, Y forward, Z up), evenly subsampled.", (
                   F("n_points", "u8", "", f"points used (<= {PROFILE_POINTS})"),
                   F("x_mm", "i16", "mm", "X of each point; -32768 unused", count=PROFILE_POINTS),
                   F("y_mm", "i16", "mm", "Y of each point; -32768 unused", count=PROFILE_POINTS),
