@@ -40,9 +40,16 @@ seeds = {seeds}
 "tilt.plan" = "hold"
 "tilt.start_deg" = 85.0
 "estimator.slip" = false
+"terrain.params.rock_radius_m" = [0.9, 1.0]
 
 [grid]
 {grid}
+
+[[criteria]]
+metric = "lines_lost"
+op = "=="
+value = 0
+text = "no scan line is lost"
 """
 
 
@@ -107,29 +114,29 @@ def comparable(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
-    path = campaign_file(tmp_path, '"terrain.params.max_slope_deg" = [3.0, 45.0]')  # 45: refused at run time
+    path = campaign_file(tmp_path, '"terrain.params.n_rocks" = [0, 50]')  # 50 rocks of 0.9 m: refused at run time
     one = run_cli(path, tmp_path / "w1", "--workers", "1")
     two = run_cli(path, tmp_path / "w2", "--workers", "2")
     for proc in (one, two):
-        assert proc.returncode == 3, proc.stderr  # the 45 deg runs raise: error rows, exit 3
+        assert proc.returncode == 3, proc.stderr  # the 50-rock runs raise: error rows, exit 3
         assert "2 run(s) raised" in proc.stderr
     t1 = pd.read_parquet(tmp_path / "w1" / "results.parquet")
     t2 = pd.read_parquet(tmp_path / "w2" / "results.parquet")
     assert len(t1) == 4 and list(t1["run"]) == [0, 1, 2, 3]
     pd.testing.assert_frame_equal(comparable(t1), comparable(t2))
     assert t2["worker"].nunique() == 2
-    bad = t1[t1["terrain.params.max_slope_deg"] == 45.0]
+    bad = t1[t1["terrain.params.n_rocks"] == 50]
     assert (bad["status"] == "error").all() and not bad["passed"].any()
-    assert bad["traceback"].str.contains("max_slope_deg").all()
+    assert bad["traceback"].str.contains("could not place n_rocks=50").all()
     good = t1[t1["status"] != "error"]
     assert len(good) == 2 and (good["moving_lines"] > 10).all()
     summary = pd.read_parquet(tmp_path / "w1" / "summary.parquet").set_index(["parameter", "value"])
-    assert summary.loc[("terrain.params.max_slope_deg", "45.0"), "errors"] == 2
+    assert summary.loc[("terrain.params.n_rocks", "50"), "errors"] == 2
     assert summary.loc[("all", "all"), "runs"] == 4
 
 
 def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
-    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]', seeds="[1, 2, 3]")
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2, 3]")
     out = tmp_path / "out"
     proc = start_cli(path, out, "--workers", "1")
     try:
@@ -140,6 +147,8 @@ def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+        for pipe in (proc.stdout, proc.stderr):
+            pipe.close()
     assert proc.returncode == 130, err
     assert "interrupted" in err and "run the same command again" in err
     before = parts(out)
@@ -157,7 +166,7 @@ def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
 
 
 def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
-    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]', seeds="[1, 2]")
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2]")
     out = tmp_path / "out"
     proc = start_cli(path, out, "--workers", "2")
     try:
@@ -172,6 +181,8 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+        for pipe in (proc.stdout, proc.stderr):
+            pipe.close()
     assert proc.returncode == 0, err
     table = pd.read_parquet(out / "results.parquet")
     assert len(table) == 4 and table["key"].is_unique and sorted(table["run"]) == list(range(4))
@@ -194,7 +205,7 @@ def test_scheduler_runs_on_an_existing_cluster(tmp_path):
                                    "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         address = json.loads(sched_file.read_text())["address"]
-        path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]', seeds="[1, 2]")
+        path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2]")
         code, terminal = run_on_terminal(path, tmp_path / "out", "--scheduler", address)
         assert code == 0, terminal
         assert "tiny: 100%" in terminal and "2/2" in terminal  # the progress bar, on a terminal
