@@ -53,6 +53,10 @@ text = "no scan line is lost"
 """
 
 
+NO_ROCKS = '\n"terrain.params.n_rocks" = [0]'
+"""A grid line: no rocks (the campaign's rock radius is set too large to place any)."""
+
+
 def campaign_file(tmp_path: Path, grid: str, seeds: str = "[1, 2]") -> Path:
     path = tmp_path / "tiny.toml"
     path.write_text(TINY.format(grid=grid, seeds=seeds), encoding="utf-8")
@@ -114,7 +118,8 @@ def comparable(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
-    path = campaign_file(tmp_path, '"terrain.params.n_rocks" = [0, 50]')  # 50 rocks of 0.9 m: refused at run time
+    # 50 rocks of 0.9 m: accepted by the format, refused by the generator at run time
+    path = campaign_file(tmp_path, '"terrain.params.n_rocks" = [0, 50]')
     one = run_cli(path, tmp_path / "w1", "--workers", "1")
     two = run_cli(path, tmp_path / "w2", "--workers", "2")
     for proc in (one, two):
@@ -136,7 +141,7 @@ def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
 
 
 def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
-    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2, 3]")
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]' + NO_ROCKS, seeds="[1, 2, 3]")
     out = tmp_path / "out"
     proc = start_cli(path, out, "--workers", "1")
     try:
@@ -166,7 +171,7 @@ def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
 
 
 def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
-    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2]")
+    path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]' + NO_ROCKS, seeds="[1, 2]")
     out = tmp_path / "out"
     proc = start_cli(path, out, "--workers", "2")
     try:
@@ -205,7 +210,7 @@ def test_scheduler_runs_on_an_existing_cluster(tmp_path):
                                    "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         address = json.loads(sched_file.read_text())["address"]
-        path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]\n"terrain.params.n_rocks" = [0]', seeds="[1, 2]")
+        path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]' + NO_ROCKS, seeds="[1, 2]")
         code, terminal = run_on_terminal(path, tmp_path / "out", "--scheduler", address)
         assert code == 0, terminal
         assert "tiny: 100%" in terminal and "2/2" in terminal  # the progress bar, on a terminal
