@@ -35,7 +35,7 @@ def rover_bench(*args: str) -> subprocess.CompletedProcess:
     """The console script, as a user runs it."""
     if not SCRIPT.exists():
         pytest.fail(f"console script missing: {SCRIPT} (make install)")
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[3]))
     return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=120, env=env)
 
 

@@ -156,7 +156,7 @@ def test_an_array_of_scenarios_is_an_axis(tmp_path):
 
 @pytest.mark.parametrize("name", ["slip_histories", "attitude_refinement", "fig15"])
 def test_the_library_campaigns_are_valid(name):
-    path = Path(__file__).parents[2] / "scenarios" / "campaigns" / "library" / f"{name}.toml"
+    path = Path(__file__).parents[3] / "scenarios" / "campaigns" / "library" / f"{name}.toml"
     runs = expand(load_campaign(path))  # every run's scenario is checked by load_campaign
     assert len({r.key for r in runs}) == len(runs) > 0
     assert all(r.data["scenario"]["mode"] == "direct" for r in runs)

@@ -11,9 +11,9 @@ from jsonschema import Draft202012Validator
 
 from scenarios.format.schema_json import SCHEMA_FILE, dumps
 from scenarios.registry import find_scenario, scenario_names
-from tests.scenarios.test_check_cli import BAD, HEAD
+from tests.scenarios.format.test_check_cli import BAD, HEAD
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture(scope="module")

@@ -194,6 +194,6 @@ def test_console_script_is_installed():
     script = Path(sys.executable).parent / "rover-bench"
     if not script.exists():
         pytest.skip("rover-bench console script not installed (pip install -e .)")
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[3]))
     done = subprocess.run([str(script), "list"], capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 0 and "ramp_pitch" in done.stdout
