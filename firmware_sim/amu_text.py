@@ -17,7 +17,8 @@ from estimator.protocols.samples import AttitudeSample
 from estimator.protocols.slcan import decode_frame
 from firmware_sim.backends import AmuBackend
 from firmware_sim.can.amu import COMMAND_ID, PERIOD_S, gravity_g
-from firmware_sim.faults import CanFaults, CanFaultState
+from firmware_sim.faults import CanFaults
+from firmware_sim.periodic import PeriodicOutput
 
 TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
 """The text port's baud rate (assumed; the ten-field line at 50 Hz needs about 40 kbit/s)."""
@@ -40,13 +41,15 @@ class AmuTextDevice:
     def __init__(self, backend: AmuBackend, faults: CanFaults | None = None,
                  period_s: float = PERIOD_S) -> None:
         self.backend = backend
-        self.period_s = period_s
-        self.faults = CanFaultState(faults or CanFaults())
-        self.running = False
-        self._next_s = 0.0
+        self.output = PeriodicOutput(period_s, faults)
         self._write: Callable[[bytes], None] = lambda data: None
         self._buf = bytearray()
         self.lines_sent = 0
+
+    @property
+    def running(self) -> bool:
+        """Whether the output is on (after a start command)."""
+        return self.output.running
 
     def connect(self, write: Callable[[bytes], None]) -> AmuTextDevice:
         """SessionFactory of the text port."""
@@ -75,17 +78,13 @@ class AmuTextDevice:
             return
         if frame.arbitration_id != COMMAND_ID:
             return
-        if frame.data in START_DATA and not self.running:
-            self.running, self._next_s = True, self.backend.now_s()
+        if frame.data in START_DATA:
+            self.output.start(self.backend.now_s())
         elif frame.data == STOP_DATA:
-            self.running = False
+            self.output.stop()
 
     def tick(self, now_s: float) -> None:
         """Send every sample due up to now_s."""
-        while self.running and self._next_s <= now_s + 1e-9:
-            t = self._next_s
-            self._next_s += self.period_s
-            if self.faults.lose(t):
-                continue
+        for t in self.output.due(now_s):
             self.lines_sent += 1
             self._write(encode_text_line(text_sample(self.backend.attitude_at(t))))

@@ -12,7 +12,8 @@ from estimator.protocols.samples import AttitudeSample
 from estimator.protocols.slcan import CanFrame
 from firmware_sim.backends import AmuBackend
 from firmware_sim.can.bus import CanBus
-from firmware_sim.faults import CanFaults, CanFaultState
+from firmware_sim.faults import CanFaults
+from firmware_sim.periodic import PeriodicOutput
 
 COMMAND_ID = 0x050
 START = b"\x01\x01"
@@ -44,33 +45,31 @@ class AmuDevice:
                  period_s: float = PERIOD_S) -> None:
         self.bus = bus
         self.backend = backend
-        self.period_s = period_s
-        self.faults = CanFaultState(faults or CanFaults())
-        self.running = False
-        self._next_s = 0.0
+        self.output = PeriodicOutput(period_s, faults)
         self.cycles = 0
         bus.attach(self)
+
+    @property
+    def running(self) -> bool:
+        """Whether the output is on (after a start command)."""
+        return self.output.running
 
     def on_frame(self, frame: CanFrame, now_s: float) -> None:
         """React to the start/stop command; ignore everything else."""
         if frame.arbitration_id != COMMAND_ID or frame.is_extended:
             return
-        if frame.data == START and not self.running:
-            self.running, self._next_s = True, now_s
+        if frame.data == START:
+            self.output.start(now_s)
         elif frame.data == STOP:
-            self.running = False
+            self.output.stop()
 
     def tick(self, now_s: float) -> None:
         """Send every cycle due up to now_s."""
-        while self.running and self._next_s <= now_s + 1e-9:
-            t = self._next_s
-            self._next_s += self.period_s
-            if self.faults.lose(t):
-                continue
+        for t in self.output.due(now_s):
             self.cycles += 1
             for frame in amu_frames(self.backend.attitude_at(t)):
                 self.bus.send(frame, t, sender=self)
 
     def reboot(self) -> None:
         """Power cycle: output stops until the next start command."""
-        self.running = False
+        self.output.stop()
