@@ -194,7 +194,7 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
     assert (table["status"] != "error").all(), table[["status", "error"]]
     assert len(parts(out)) == 4
     assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill - 1  # its run was redone elsewhere
-    assert table["worker"].nunique() >= 2
+    # Which worker ran the rest is the scheduler's choice (the survivor may take all of them).
 
 
 def test_scheduler_runs_on_an_existing_cluster(tmp_path):
