@@ -14,9 +14,9 @@ import serial
 from firmware_sim.backends import ScriptedLrf
 from firmware_sim.can.bus import CanBus
 from firmware_sim.can.slcan_adapter import SlcanAdapter
-from firmware_sim.pacer import Pacer
-from firmware_sim.ports import MAX_TCP_CLIENTS, PtyPort, TcpServer
+from firmware_sim.ports import MAX_TCP_CLIENTS, PtyPort
 from firmware_sim.scip.sensor import ScipSensor
+from tests.devices import scip_reply, served_lrf
 
 
 @pytest.fixture
@@ -68,21 +68,8 @@ def test_python_can_works_after_garbage_on_the_line(adapter_port):
 @pytest.fixture
 def lrf_tcp(wall_clock):
     sensor = ScipSensor(ScriptedLrf(wall_clock))
-    server = TcpServer(sensor.tcp_factory(), port=0).start()
-    pacer = Pacer(sensor.tick, wall_clock).start()
-    yield server
-    pacer.stop()
-    server.stop()
-
-
-def _reply(sock: socket.socket, command: bytes) -> bytes:
-    sock.sendall(command)
-    data = b""
-    while not data.endswith(b"\n\n"):
-        chunk = sock.recv(65536)
-        assert chunk, data
-        data += chunk
-    return data
+    with served_lrf(sensor, wall_clock) as (server, _):
+        yield server
 
 
 def test_idle_and_non_reading_clients_lock_nobody_out(lrf_tcp):
@@ -94,8 +81,8 @@ def test_idle_and_non_reading_clients_lock_nobody_out(lrf_tcp):
     try:
         time.sleep(0.5)
         with socket.create_connection((host, port), timeout=5) as third:
-            assert _reply(third, b"PP\n").startswith(b"PP\n00P\n")
-            scan = _reply(third, b"GD0000076001\n")
+            assert scip_reply(third, b"PP\n").startswith(b"PP\n00P\n")
+            scan = scip_reply(third, b"GD0000076001\n")
             assert scan.startswith(b"GD0000076001\n00P\n") and len(scan) > 2000
     finally:
         idle.close()
@@ -107,13 +94,13 @@ def test_one_client_too_many_is_refused_cleanly(lrf_tcp):
                for _ in range(MAX_TCP_CLIENTS)]
     try:
         for c in clients:
-            assert _reply(c, b"VV\n").startswith(b"VV\n00P\n")
+            assert scip_reply(c, b"VV\n").startswith(b"VV\n00P\n")
         with socket.create_connection(("127.0.0.1", lrf_tcp.port), timeout=5) as extra:
             assert extra.recv(10) == b"", "closed at once, not left hanging"
         clients.pop().close()
         time.sleep(0.3)  # the server notices the close
         with socket.create_connection(("127.0.0.1", lrf_tcp.port), timeout=5) as again:
-            assert _reply(again, b"VV\n").startswith(b"VV\n00P\n")
+            assert scip_reply(again, b"VV\n").startswith(b"VV\n00P\n")
     finally:
         for c in clients:
             c.close()

@@ -8,9 +8,8 @@ import serial
 from hokuyolx import HokuyoLX
 
 from firmware_sim.backends import ScriptedLrf, ScriptedLrfConfig
-from firmware_sim.pacer import Pacer
-from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip.sensor import ScipSensor
+from tests.devices import served_lrf
 
 
 @pytest.fixture
@@ -18,13 +17,8 @@ def lrf_devices(wall_clock, tmp_path):
     """A noisy scripted LRF behind one sensor serving TCP (any free port) and a pty."""
     lrf = ScriptedLrf(wall_clock, ScriptedLrfConfig(noise_mm=7.0, seed=11))
     sensor = ScipSensor(lrf)
-    server = TcpServer(sensor.tcp_factory(), port=0).start()
-    pty = PtyPort(tmp_path, "lrf", sensor.connect).start()
-    pacer = Pacer(sensor.tick, wall_clock).start()
-    yield lrf, sensor, server, pty
-    pacer.stop()
-    server.stop()
-    pty.stop()
+    with served_lrf(sensor, wall_clock, tmp_path) as (server, pty):
+        yield lrf, sensor, server, pty
 
 
 def test_hokuyolx_params_single_scan_and_stream(lrf_devices):

@@ -8,7 +8,6 @@ the caution, warning and stuck alarms the onboard raised, with the same times, v
 import json
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -18,6 +17,7 @@ from estimator.protocols.telemetry import ALL_ALARMS
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink
 from gse.ui.window import MainWindow
+from tests.processes import script
 
 pytestmark = pytest.mark.slow
 F32 = 2e-7
@@ -99,7 +99,7 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     finally:
         window.close()
     summary = tmp_path / "summary.json"
-    proc = subprocess.run([str(Path(sys.executable).with_name("rover-gse")), "--replay",
+    proc = subprocess.run([script("rover-gse"), "--replay",
                            str(run_dir / "recording.mcap"), "--summary-json", str(summary), "--screenshot",
                            str(tmp_path / "shot.png")], capture_output=True, text=True, timeout=120,
                           env={"QT_QPA_PLATFORM": "offscreen", "PATH": "/usr/bin:/bin"})

@@ -2,16 +2,15 @@
 
 import json
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from estimator.errors import ConfigError
 from gse.link.replay import Player
 from tests.gse.recordings import synthetic_drive, write_recording
+from tests.processes import script
 
-GSE = str(Path(sys.executable).with_name("rover-gse"))
+GSE = script("rover-gse")
 
 
 @pytest.fixture(scope="module")

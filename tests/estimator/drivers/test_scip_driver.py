@@ -10,10 +10,10 @@ from estimator.errors import DeviceError, DeviceTimeout, PortError
 from estimator.protocols.scip import MdCommand, encode_scan_reply
 from firmware_sim.backends import ScriptedLrf, ScriptedLrfConfig
 from firmware_sim.faults import ScipFaults
-from firmware_sim.pacer import Pacer
-from firmware_sim.ports import PtyPort, TcpServer
+from firmware_sim.ports import TcpServer
 from firmware_sim.scip.sensor import ScipSensor
 from tests.clocks import WallClock
+from tests.devices import served_lrf
 from tests.estimator.drivers.driver_fixtures import FakeMonotonic, poll_until
 
 WRAP_S = 16777.216
@@ -27,13 +27,8 @@ def lrf(request, tmp_path):
     clock = WallClock(t0_s)
     backend = ScriptedLrf(clock, ScriptedLrfConfig(noise_mm=7.0, seed=3))
     sensor = ScipSensor(backend, faults=faults)
-    server = TcpServer(sensor.tcp_factory(), port=0).start()
-    pty = PtyPort(tmp_path, "lrf", sensor.connect).start()
-    pacer = Pacer(sensor.tick, clock).start()
-    yield backend, sensor, server, pty
-    pacer.stop()
-    server.stop()
-    pty.stop()
+    with served_lrf(sensor, clock, tmp_path) as (server, pty):
+        yield backend, sensor, server, pty
 
 
 def assert_lines_are_backends(lines, backend) -> None:

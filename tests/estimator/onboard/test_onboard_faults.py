@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -25,8 +24,9 @@ from firmware_sim.can.bus import CanBus
 from firmware_sim.can.slcan_adapter import SlcanAdapter
 from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip.sensor import ScipSensor
+from tests.processes import script
 
-ONBOARD = str(Path(sys.executable).with_name("rover-onboard"))
+ONBOARD = script("rover-onboard")
 
 
 def run_onboard(config: Path, timeout_s: float = 60.0) -> tuple[int, str, float]:

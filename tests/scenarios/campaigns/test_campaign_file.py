@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -16,8 +15,9 @@ from scenarios.campaigns.spec import CampaignFileError, load_campaign
 from scenarios.campaigns.store import RunStore
 from scenarios.campaigns.summary import summarise
 from scenarios.format.loader import load_scenario
+from tests.processes import script
 
-ROVER_BENCH = str(Path(sys.executable).with_name("rover-bench"))
+ROVER_BENCH = script("rover-bench")
 HEAD = '[campaign]\nname = "t"\nscenario = "slip_ramp"\nseeds = [1, 2]\n'
 
 

@@ -15,19 +15,20 @@ import pty
 import signal
 import struct
 import subprocess
-import sys
 import termios
 import threading
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from scenarios.campaigns.execute import TIMING_COLUMNS
+from tests.processes import child, script
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]  # whole campaigns: minutes on a loaded machine
-ROVER_BENCH = str(Path(sys.executable).with_name("rover-bench"))
+ROVER_BENCH = script("rover-bench")
 TINY = """
 [campaign]
 name = "tiny"
@@ -68,9 +69,10 @@ def run_cli(path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=400)
 
 
-def start_cli(path: Path, out: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def started_cli(path: Path, out: Path, *extra: str):
+    """The campaign command as a child process for a with-block; killed by its own pid if still running."""
+    return child([ROVER_BENCH, "campaign", str(path), "--out", str(out), *extra], how=signal.SIGKILL,
+                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def run_on_terminal(path: Path, out: Path, *extra: str) -> tuple[int, str]:
@@ -143,17 +145,10 @@ def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
 def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
     path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]' + NO_ROCKS, seeds="[1, 2, 3]")
     out = tmp_path / "out"
-    proc = start_cli(path, out, "--workers", "1")
-    try:
+    with started_cli(path, out, "--workers", "1") as proc:
         wait_for(lambda: len(parts(out)) >= 1)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-        for pipe in (proc.stdout, proc.stderr):
-            pipe.close()
     assert proc.returncode == 130, err
     assert "interrupted" in err and "run the same command again" in err
     before = parts(out)
@@ -173,8 +168,7 @@ def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
 def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
     path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0, 2.0]' + NO_ROCKS, seeds="[1, 2]")
     out = tmp_path / "out"
-    proc = start_cli(path, out, "--workers", "2")
-    try:
+    with started_cli(path, out, "--workers", "2") as proc:
         wait_for(lambda: (out / "cluster.json").exists() and len(parts(out)) >= 1)
         first = pd.read_parquet(next((out / "parts").glob("*.parquet")))["worker"][0]
         pids = json.loads((out / "cluster.json").read_text())["workers"].values()
@@ -182,12 +176,6 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
         os.kill(victim, signal.SIGKILL)
         at_kill = len(parts(out))
         _, err = proc.communicate(timeout=400)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-        for pipe in (proc.stdout, proc.stderr):
-            pipe.close()
     assert proc.returncode == 0, err
     table = pd.read_parquet(out / "results.parquet")
     assert len(table) == 4 and table["key"].is_unique and sorted(table["run"]) == list(range(4))
@@ -198,17 +186,15 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
 
 
 def test_scheduler_runs_on_an_existing_cluster(tmp_path):
-    dask = str(Path(sys.executable).with_name("dask"))
+    dask = script("dask")
     sched_file = tmp_path / "scheduler.json"
-    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                                  "--scheduler-file", str(sched_file)],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    worker = None
-    try:
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "timeout_s": 30}
+    with (child([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                 "--scheduler-file", str(sched_file)], **quiet),
+          ExitStack() as workers):
         wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 120)
-        worker = subprocess.Popen([dask, "worker", "--scheduler-file", str(sched_file), "--nworkers", "1",
-                                   "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        workers.enter_context(child([dask, "worker", "--scheduler-file", str(sched_file), "--nworkers", "1",
+                                     "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"], **quiet))
         address = json.loads(sched_file.read_text())["address"]
         path = campaign_file(tmp_path, '"lrf.noise_mm" = [1.0]' + NO_ROCKS, seeds="[1, 2]")
         code, terminal = run_on_terminal(path, tmp_path / "out", "--scheduler", address)
@@ -218,12 +204,3 @@ def test_scheduler_runs_on_an_existing_cluster(tmp_path):
         assert len(table) == 2 and (table["status"] != "error").all()
         assert table["worker"].nunique() == 1  # the one worker of that cluster
         assert json.loads((tmp_path / "out" / "cluster.json").read_text())["scheduler"] == address
-    finally:
-        for proc in (worker, scheduler):
-            if proc is not None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import signal
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -15,41 +12,22 @@ import pytest
 
 from estimator.protocols.amu import decode_amu
 from estimator.protocols.slcan import CanFrame
+from tests import processes
+from tests.devices import scip_reply
 
 
 @pytest.fixture
 def devices():
     """The devices command as a child process; stopped by its own pid."""
-    command = [str(Path(sys.executable).with_name("rover-bench")), "devices", "--scenario", "flat_standing",
-               "--speed", "1"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line, proc.stderr.read()
-        yield proc, json.loads(line)
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-        proc.stderr.close()
+    with processes.devices("--scenario", "flat_standing", "--speed", "1") as running:
+        yield running
 
 
 def _scip(url: str, command: bytes) -> bytes:
     """Send one SCIP command over TCP and read its reply up to LF LF."""
     host, port = url.removeprefix("socket://").split(":")
     with socket.create_connection((host, int(port)), timeout=5) as sock:
-        sock.sendall(command)
-        reply = b""
-        while not reply.endswith(b"\n\n"):
-            chunk = sock.recv(4096)
-            assert chunk, reply
-            reply += chunk
-    return reply
+        return scip_reply(sock, command)
 
 
 def test_devices_print_endpoints_that_answer_and_stop_cleanly(devices):

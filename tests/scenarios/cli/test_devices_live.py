@@ -4,10 +4,6 @@ with no tilt or wheel command ever sent."""
 
 from __future__ import annotations
 
-import json
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,6 +18,7 @@ from estimator.errors import ProtocolError
 from estimator.protocols.amu import decode_amu, decode_text_line
 from estimator.protocols.motors import TiltStatus, decode_motor
 from estimator.protocols.slcan import CanFrame
+from tests import processes
 
 AMU_IDS = (0x041, 0x042, 0x043)
 
@@ -29,22 +26,8 @@ AMU_IDS = (0x041, 0x042, 0x043)
 @pytest.fixture(scope="module")
 def live_devices():
     """``rover-bench devices --scenario ramp_pitch`` as a child process; stopped by its own pid."""
-    command = [str(Path(sys.executable).with_name("rover-bench")), "devices", "--scenario", "ramp_pitch"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line, proc.stderr.read()
-        yield proc, json.loads(line), time.monotonic()
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-        proc.stderr.close()
+    with processes.devices("--scenario", "ramp_pitch") as (proc, endpoints):
+        yield proc, endpoints, time.monotonic()
 
 
 def test_endpoints_name_every_port(live_devices):

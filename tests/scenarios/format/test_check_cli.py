@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(sys.executable).parent / "rover-bench"
+from tests.processes import script
+
+SCRIPT = Path(script("rover-bench"))
 HEAD = '[scenario]\nname = "bad"\nduration_s = 2\nmode = "direct"\n'
 
 BAD = {

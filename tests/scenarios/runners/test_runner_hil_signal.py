@@ -7,13 +7,13 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from scenarios.cli.main import EXIT_ERROR
+from tests.processes import child, script
 
 
 def _children(pid: int) -> list[int]:
@@ -37,19 +37,15 @@ def _wait_for(predicate, timeout_s: float, what: str):
 @pytest.mark.slow
 def test_onboard_stopped_by_sigterm_is_a_run_error(tmp_path):
     out = tmp_path / "run"
-    bench = subprocess.Popen([str(Path(sys.executable).with_name("rover-bench")), "run", "flat_standing",
-                              "--mode", "hil", "--speed", "2", "--out", str(out)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    command = [script("rover-bench"), "run", "flat_standing", "--mode", "hil", "--speed", "2",
+               "--out", str(out)]
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    with child(command, how=signal.SIGKILL, **pipes) as bench:
         onboard = _wait_for(lambda: _children(bench.pid), 60.0, "the onboard process")[0]
         _wait_for(lambda: _has_open(onboard, out / "can.pty"), 60.0, "the onboard to open its CAN bus")
         time.sleep(2.0)  # well into its plan (the reference sweep lasts 10 s of simulated time)
         os.kill(onboard, signal.SIGTERM)
         stdout, stderr = bench.communicate(timeout=120)
-    finally:
-        if bench.poll() is None:
-            bench.kill()
-            bench.communicate()
     assert bench.returncode == EXIT_ERROR, stdout + stderr
     result = json.loads((out / "result.json").read_text(encoding="utf-8"))
     assert result["passed"] is False

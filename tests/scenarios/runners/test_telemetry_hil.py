@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -17,6 +17,7 @@ import pytest
 
 from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
+from tests.processes import child, script
 
 SLIP_FIELDS = ("t_s", "level", "value", "threshold")
 
@@ -47,26 +48,23 @@ def live(tmp_path_factory):
     stop = threading.Event()
     listener = threading.Thread(target=_listen, args=(sock, datagrams, stop))
     listener.start()
-    cmd = [str(Path(sys.executable).with_name("rover-bench")), "run", "slip_ramp", "--speed", "4",
+    cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", "4",
            "--out", str(out), "--telemetry-to", f"127.0.0.1:{sock.getsockname()[1]}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        _wait_for(out / "onboard" / "endpoints.json", 90, proc)
-        key = tm.parse_key((out / "onboard" / "command.key").read_text())
-        endpoints = json.loads((out / "endpoints.json").read_text())  # the run's relay, recorded
-        host, _, port = endpoints["command"].rpartition(":")
-        up = (host, int(port))
-        sent = [tm.encode_command("ack_alarm", 1, bytes(32), {"alarm_id": tm.ALL_ALARMS}),
-                tm.encode_command("ack_alarm", 10, key, {"alarm_id": tm.ALL_ALARMS}),
-                tm.encode_command("ack_alarm", 5, key, {"alarm_id": tm.ALL_ALARMS})]
-        for raw in sent:
-            sock.sendto(raw, up)
-            time.sleep(0.2)
-        log, _ = proc.communicate(timeout=240)
+        with child(cmd, how=signal.SIGKILL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as proc:
+            _wait_for(out / "onboard" / "endpoints.json", 90, proc)
+            key = tm.parse_key((out / "onboard" / "command.key").read_text())
+            endpoints = json.loads((out / "endpoints.json").read_text())  # the run's relay, recorded
+            host, _, port = endpoints["command"].rpartition(":")
+            up = (host, int(port))
+            sent = [tm.encode_command("ack_alarm", 1, bytes(32), {"alarm_id": tm.ALL_ALARMS}),
+                    tm.encode_command("ack_alarm", 10, key, {"alarm_id": tm.ALL_ALARMS}),
+                    tm.encode_command("ack_alarm", 5, key, {"alarm_id": tm.ALL_ALARMS})]
+            for raw in sent:
+                sock.sendto(raw, up)
+                time.sleep(0.2)
+            log, _ = proc.communicate(timeout=240)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
         stop.set()
         listener.join()
         sock.close()
@@ -123,7 +121,7 @@ def test_recording_has_every_channel(live):
 
 @pytest.mark.slow
 def test_replay_gives_the_live_results(live, tmp_path):
-    rover_onboard = str(Path(sys.executable).with_name("rover-onboard"))
+    rover_onboard = script("rover-onboard")
     run = subprocess.run([rover_onboard, "--replay", str(live["out"] / "recording.mcap"), "--out",
                           str(tmp_path)], capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr[-2000:]
@@ -143,7 +141,7 @@ def test_replay_of_a_truncated_recording_stops_at_the_damage(live, tmp_path):
     data = (live["out"] / "recording.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[:len(data) // 3])
-    rover_onboard = str(Path(sys.executable).with_name("rover-onboard"))
+    rover_onboard = script("rover-onboard")
     run = subprocess.run([rover_onboard, "--replay", str(cut), "--out", str(tmp_path / "rp")],
                          capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr[-2000:]

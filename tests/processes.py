@@ -1,0 +1,55 @@
+"""Console scripts as child processes, the way a user runs them: started with subprocess on real
+ports, and always stopped by their own pid (never by name), their pipes closed, so that the suite's
+leak check (tests/conftest.py) finds nothing left behind."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def script(name: str) -> str:
+    """The path of one of this environment's console scripts (rover-bench, rover-onboard, dask...)."""
+    return str(Path(sys.executable).with_name(name))
+
+
+def stop(proc: subprocess.Popen, how: signal.Signals = signal.SIGTERM, timeout_s: float = 15.0) -> None:
+    """Stop proc if it still runs: send it `how`, wait timeout_s, then SIGKILL; close its pipes."""
+    try:
+        if proc.poll() is None:
+            proc.send_signal(how)
+        try:
+            proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+    finally:
+        for pipe in (proc.stdin, proc.stdout, proc.stderr):
+            if pipe is not None:
+                pipe.close()
+
+
+@contextmanager
+def child(command: Sequence[str], how: signal.Signals = signal.SIGTERM, timeout_s: float = 15.0,
+          **popen) -> Iterator[subprocess.Popen]:
+    """A child process for the with-block; stopped on exit as `stop` does (by its own pid)."""
+    proc = subprocess.Popen(list(command), **popen)
+    try:
+        yield proc
+    finally:
+        stop(proc, how, timeout_s)
+
+
+@contextmanager
+def devices(*args: str) -> Iterator[tuple[subprocess.Popen, dict]]:
+    """``rover-bench devices ARGS`` as a child process, with the endpoints from its first line."""
+    command = [script("rover-bench"), "devices", *args]
+    with child(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        line = proc.stdout.readline()
+        assert line, proc.stderr.read()
+        yield proc, json.loads(line)
