@@ -78,7 +78,8 @@ class OnboardApp:
         self.gaps = LineGaps()
         self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
         est = cfg.estimator
-        self.refiner = StreamRefiner(refine_config(est.attitude_sigma_deg)) if est.refine_attitude else None
+        refine = refine_config(est.attitude_sigma_deg, est.average_standing)
+        self.refiner = StreamRefiner(refine) if est.refine_attitude else None
         self.waiting: deque[ScanLine] = deque()
         self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
                          "device_errors": 0, "samples": 0,

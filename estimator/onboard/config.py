@@ -188,6 +188,8 @@ class EstimatorOptions(Validated):
     attitude_sigma_deg: float = number(
         1.0, 0.0, 10.0, lo_open=True,
         doc="the attitude sensor's 1-sigma error: the prior of the refinement's fit (sensor and scan fused)")
+    average_standing: bool = flag(TravelConfig.average_standing,
+                                  doc="compensate the standing reference scan with its mean attitude")
 
 
 @dataclass(frozen=True)

@@ -25,10 +25,10 @@ TRAVEL_FILE = "travel_moving.npz"
 
 
 def travel_config(cfg: OnboardConfig) -> TravelConfig:
-    """The travel stage's configuration from the onboard config ([slip] and [alarm])."""
+    """The travel stage's configuration from the onboard config ([slip], [alarm], [estimator])."""
     s = cfg.slip
     return TravelConfig(matcher=s.matcher, slip_filter=s.filter, alarm=cfg.alarm,
-                        alarm_max_sigma=s.alarm_max_sigma)
+                        alarm_max_sigma=s.alarm_max_sigma, average_standing=cfg.estimator.average_standing)
 
 
 class OnboardSlip:

@@ -181,7 +181,7 @@ class EstimatorConfig(Validated):
     attitude_change_threshold_deg: float = same_as(EstimatorOptions, "attitude_change_threshold_deg")
     refine_attitude: bool = same_as(EstimatorOptions, "refine_attitude")
     attitude_sigma_deg: float = same_as(EstimatorOptions, "attitude_sigma_deg")
-    average_standing: bool = flag(True, doc="compensate the standing reference scan with its mean attitude")
+    average_standing: bool = same_as(EstimatorOptions, "average_standing")
     slip: bool = flag(False, doc="run the travel/slip stage and its alarms (the slip metrics)")
     matcher: str = same_as(SlipOptions, "matcher")
     eq4_lines: int = integer(20, 1, 10_000, doc="lines of the paper's equation 4")

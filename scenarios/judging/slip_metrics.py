@@ -35,7 +35,8 @@ SETTLE_S = 3.0
 
 def travel_config(options: EstimatorConfig) -> TravelConfig:
     """TravelConfig from the scenario's [estimator] options."""
-    return TravelConfig(matcher=options.matcher, eq4_lines=options.eq4_lines)
+    return TravelConfig(matcher=options.matcher, eq4_lines=options.eq4_lines,
+                        average_standing=options.average_standing)
 
 
 def run_travel(results, tl: Timeline, config: TravelConfig) -> list[TravelRecord]:

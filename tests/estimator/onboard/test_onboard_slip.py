@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
+from estimator.geometry.pairing import Attitude
 from estimator.onboard.config import config_from_dict
 from estimator.onboard.slip_stage import OnboardSlip, load_records, travel_config
 from estimator.slip.alarms import Level
-from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, pose_on
-from tests.estimator.slip.test_travel import DT, V, _result
+from estimator.slip.travel import TravelConfig, reference_map
+from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, pose_on, rot
+from tests.estimator.slip.test_travel import DT, V, _reference, _result
 
 BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}
 
@@ -31,6 +35,46 @@ def test_slip_and_alarm_tables_reach_the_travel_stage():
         config_from_dict({**BASE, "slip": {"alarm_max_sigma": 0.0}})
     with pytest.raises(ConfigError, match=r"alarm\.panic: unknown key; valid keys: caution"):
         config_from_dict({**BASE, "alarm": {"panic": 0.99}})
+
+
+def _noisy_attitude(results, sigma_deg: float, seed: int):
+    """The same lines as the pipeline gives them with a measured roll and pitch off by a seeded random
+    error per line: each line compensated (eq. 1) with its own measured attitude."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for r, (a, b) in zip(results, np.deg2rad(rng.normal(0.0, sigma_deg, (len(results), 2))), strict=True):
+        att = Attitude(r.attitude.roll + a, r.attitude.pitch + b, 0.0)
+        odo = np.asarray(r.pose.position)
+        points = (r.points_uncompensated - odo) @ rot(att.roll, att.pitch, 0.0).T + odo
+        out.append(dataclasses.replace(r, attitude=att, points_compensated=points))
+    return out
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_average_standing_reaches_the_onboard_reference_map(seed):
+    assert travel_config(config_from_dict({**BASE, "slip": {"enabled": True}})).average_standing is True
+    with pytest.raises(ConfigError, match=r"estimator\.average_standing: expected a boolean"):
+        config_from_dict({**BASE, "estimator": {"average_standing": "false"}})
+    _, clean = _reference()
+    standing = _noisy_attitude(clean, 0.5, seed)
+    clean_map, _ = reference_map(clean, TravelConfig())
+    x, y = np.meshgrid(np.linspace(-1.0, 1.0, 21), np.linspace(1.5, 3.0, 16))
+    x, y = x.ravel(), y.ravel()
+    err_mm = {}
+    for average in (True, False):
+        cfg = config_from_dict({**BASE, "slip": {"enabled": True},
+                                "estimator": {"average_standing": average}})
+        assert travel_config(cfg).average_standing is average
+        slip = OnboardSlip(travel_config(cfg))
+        for r in standing:
+            slip.add("reference", r)
+        slip.add("moving", dataclasses.replace(standing[-1], index=999, t_s=standing[-1].t_s + DT))
+        height = slip.stage.refmap.height(x, y)
+        ok = np.isfinite(height) & np.isfinite(clean_map.height(x, y))
+        assert ok.sum() > 100
+        err_mm[average] = 1e3 * np.sqrt(np.mean((height[ok] - clean_map.height(x, y)[ok]) ** 2))
+    # one mean attitude over 200 lines averages the sensor's error away; each line's own does not
+    assert err_mm[True] < 0.3 * err_mm[False], err_mm
 
 
 def test_full_slip_raises_every_level_and_the_records_round_trip(tmp_path):

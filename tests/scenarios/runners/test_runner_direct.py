@@ -139,3 +139,14 @@ def test_in_process_lrf_serves_whole_lines_only():
 
     with pytest.raises(ConfigError, match=r"\(100, 660, 1\).*only the full line \(0, 760, 1\)"):
         InProcessLrf().start_stream(100, 660, 1)
+
+
+@pytest.mark.parametrize("average", [True, False])
+def test_the_scenarios_average_standing_reaches_the_onboard_travel_stage(average):
+    from estimator.constants import WHEEL_NAMES
+    from estimator.onboard.slip_stage import travel_config
+    from scenarios.runners.direct import onboard_config
+
+    scn = loads_scenario(SHORT + f"[estimator]\nslip = true\naverage_standing = {str(average).lower()}\n")
+    cfg = onboard_config(scn, WHEEL_NAMES)
+    assert cfg.estimator.average_standing is average and travel_config(cfg).average_standing is average
