@@ -179,10 +179,7 @@ class OnboardApp:
         ``stopped_by = "signal"`` and where it happened. A device that falls silent (a watch) ends the
         run the same way with ``stopped_by = "device"``.
         """
-        if self.cfg.telemetry.enabled:
-            from estimator.onboard.ground import GroundLink
-
-            self.ground = GroundLink(self.cfg, self)
+        self.open_ground()
         try:
             self.begin()
             self._loop_plan()
@@ -197,8 +194,19 @@ class OnboardApp:
         try:
             return self.finish()
         finally:
-            if self.ground is not None:
-                self.ground.close()
+            self.close_ground()
+
+    def open_ground(self) -> None:
+        """Open the telemetry link when the config enables it (``run`` does; an in-process runner may)."""
+        if self.cfg.telemetry.enabled and self.ground is None:
+            from estimator.onboard.ground import GroundLink
+
+            self.ground = GroundLink(self.cfg, self)
+
+    def close_ground(self) -> None:
+        """Close the telemetry link's sockets (its counters stay for the summary)."""
+        if self.ground is not None:
+            self.ground.close()
 
     def _loop_plan(self) -> None:
         """Steps until the plan is done, a signal arrives or a device watch fires."""

@@ -72,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--attitude", choices=("can", "serial"), default="can",
                      help="HIL: the onboard reads the AMU as CAN frames (default) or its serial text output")
     run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
-                     help="also send the telemetry (onboard and bench-only packets) here, e.g. a rover-gse")
+                     help="also send the telemetry here, e.g. a rover-gse (HIL: onboard and bench-only "
+                          "packets; direct mode: the onboard's, and without this option none at all)")
     run.add_argument("--command-port", type=int, default=0, metavar="PORT",
                      help="UDP port on 127.0.0.1 relaying commands to the onboard, recorded (default: any; "
                           "OUT/endpoints.json says which)")
@@ -194,12 +195,16 @@ def _takes_link(runner: Any) -> bool:
 
 def _runner_options(scenario: Scenario, args: argparse.Namespace) -> dict:
     """Runner keyword options from the command line (ConfigError when the mode has no use for them)."""
+    options: dict = {}
+    telemetry_to = getattr(args, "telemetry_to", [])
+    if scenario.mode == "direct" and telemetry_to:  # HIL: the run's link passes them to the onboard
+        options["telemetry_to"] = [f"{host}:{port}" for host, port in telemetry_to]
     attitude = getattr(args, "attitude", "can")
     if attitude == "can":
-        return {}
+        return options
     if scenario.mode != "hil":
         raise ConfigError(f"--attitude {attitude}: applies to HIL runs only (mode is {scenario.mode!r})")
-    return {"attitude": attitude}
+    return {**options, "attitude": attitude}
 
 
 def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0,

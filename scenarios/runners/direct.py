@@ -4,17 +4,22 @@ The same ``OnboardApp`` as ``rover-onboard`` (its controller plays the tilt and 
 pipeline, attitude refinement and slip stage process the lines) runs here against the devices of
 ``scenarios.runners.in_process``: decoded samples straight from the world, commands straight to the
 bench's tilt motor and drive. The run is judged on the controller's own phases, as in HIL mode.
+
+Telemetry is off unless destinations are named (``telemetry_to``, ``rover-bench run --mode direct
+--telemetry-to HOST:PORT``): a direct run (tests, campaigns, benchmarks) sends no packet to a fixed
+port that another tool may be listening on, and never opens a command port.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from estimator.errors import DeviceTimeout
+from estimator.errors import ConfigError, DeviceTimeout
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.app import OnboardApp
 from estimator.onboard.config import OnboardConfig, config_from_dict
@@ -42,15 +47,23 @@ class DirectRun:
     records: list[TravelRecord] | None
     """The onboard slip stage's records (None when the scenario does not run it)."""
     onboard: dict
-    """The onboard app's counters (lines lost, stopped by, ...)."""
+    """The onboard app's counters (lines lost, stopped by, ...; ``telemetry``: the link's, None when off)."""
 
 
-def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = ".") -> OnboardConfig:
+def telemetry_table(telemetry_to: Sequence[str]) -> dict:
+    """Direct mode's onboard [telemetry]: off, or downlink to exactly these 'host:port' (no command port)."""
+    if not telemetry_to:
+        return {"enabled": False}
+    return {"enabled": True, "send_to": list(telemetry_to), "key_file": "", "key_env": ""}
+
+
+def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = ".",
+                   telemetry_to: Sequence[str] = ()) -> OnboardConfig:
     """The onboard config of a scenario in direct mode: HIL's tables, in-process devices."""
     tables = {"lrf": {"url": "in-process://lrf"},
               "can": {"interface": "virtual", "channel": "in-process", "wheels": list(wheels)},
               "plan": plan_table(scn), "estimator": estimator_table(scn), **slip_tables(scn),
-              "output": {"dir": output_dir}}
+              "telemetry": telemetry_table(telemetry_to), "output": {"dir": output_dir}}
     return config_from_dict(tables, f"{scn.name} (direct mode)")
 
 
@@ -77,13 +90,25 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float) -> dict:
             "pipeline_stats": dict(app.pipeline.stats)}
 
 
-def simulate_run(scn: Scenario) -> DirectRun:
-    """Run a scenario's plan with the onboard app in-process; the bench is left open for judging."""
+def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
+                 onboard_dir: Path | None = None) -> DirectRun:
+    """Run a scenario's plan with the onboard app in-process; the bench is left open for judging.
+
+    ``telemetry_to``: 'host:port' destinations of the onboard's telemetry (none: no telemetry); its
+    OUT/endpoints.json goes to ``onboard_dir``.
+    """
+    if telemetry_to and onboard_dir is None:
+        raise ConfigError("direct mode: telemetry destinations need an onboard output folder")
     bench = build_bench(scn)
     try:
         devices = InProcessDevices(bench)
-        app = OnboardApp(onboard_config(scn, devices.wheels(bench)), devices.lrf, devices.can)
-        timing = _play(app, devices, timeline_of(scn).move_end_s + PLAN_SLACK_S)
+        cfg = onboard_config(scn, devices.wheels(bench), str(onboard_dir or "."), telemetry_to)
+        app = OnboardApp(cfg, devices.lrf, devices.can)
+        app.open_ground()
+        try:
+            timing = _play(app, devices, timeline_of(scn).move_end_s + PLAN_SLACK_S)
+        finally:
+            app.close_ground()
         bench.timeline = timeline_of_phases(app.controller.intervals)
     except BaseException:
         bench.close()
@@ -92,7 +117,8 @@ def simulate_run(scn: Scenario) -> DirectRun:
         timing["attitude_refinement"] = app.refiner.summary()
     rows = app.collector.rows
     onboard = {"lines_lost": app.gaps.lost, "stopped_by": app.stopped_by, "phases": app.controller.intervals,
-               "device_errors": app.counters["device_errors"]}
+               "device_errors": app.counters["device_errors"],
+               "telemetry": None if app.ground is None else app.ground.summary()}
     return DirectRun(bench, [*rows["reference"], *rows["moving"]], timing,
                      None if app.slip is None else app.slip.records, onboard)
 
@@ -103,12 +129,14 @@ def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
     return run_.bench, run_.results, run_.timing
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
-    """Run a scenario in direct mode and judge it; ``speed`` is ignored (as fast as possible)."""
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Sequence[str] = ()) -> dict:
+    """Run a scenario in direct mode and judge it; ``speed`` is ignored (as fast as possible).
+
+    ``telemetry_to``: where the onboard sends its telemetry ('host:port'; none by default)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    direct = simulate_run(scn)
+    direct = simulate_run(scn, telemetry_to, out_dir / "onboard")
     bench, tl = direct.bench, direct.bench.timeline
     try:
         truth = bench.world.truth

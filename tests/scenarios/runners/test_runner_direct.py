@@ -106,6 +106,7 @@ def test_direct_mode_plays_the_plan_with_the_onboard_controller():
     try:
         phases = run_.onboard["phases"]
         assert run_.onboard["stopped_by"] == "plan" and set(phases) == {"moving"}
+        assert run_.onboard["telemetry"] is None, "no telemetry link unless destinations are named"
         t0, t1 = phases["moving"]
         assert t1 - t0 == pytest.approx(6.0, abs=0.03)
         assert t0 > 55.0 / 7.0  # the controller first turned the tilt from 90 to 35 deg at 7 deg/s
