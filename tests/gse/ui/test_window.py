@@ -129,7 +129,7 @@ def test_plots_follow_onboard_time_with_limit_lines_pause_and_hover(window, qtbo
 
 
 def test_a_scenario_result_loads_into_the_scenarios_panel(window, tmp_path):
-    from tests.gse.test_results import run_result
+    from tests.gse.models.test_results import run_result
     run_result(delay=1.4).write_json(tmp_path / "run")
     panel = window.scenarios
     panel.show_result(panel.open_result(tmp_path / "run"))
