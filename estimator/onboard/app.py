@@ -199,7 +199,7 @@ class OnboardApp:
     def open_ground(self) -> None:
         """Open the telemetry link when the config enables it (``run`` does; an in-process runner may)."""
         if self.cfg.telemetry.enabled and self.ground is None:
-            from estimator.onboard.ground import GroundLink
+            from estimator.onboard.ground.session import GroundLink
 
             self.ground = GroundLink(self.cfg, self)
 
@@ -303,7 +303,7 @@ class OnboardApp:
             **({"attitude_refinement": self.refiner.summary()} if self.refiner is not None else {}),
         }
 
-    # commands from the ground (estimator.onboard.ground); each returns '' or why it does not apply
+    # commands from the ground (estimator.onboard.ground.session); each returns '' or why it does not apply
     def hold_wheels(self, hold: bool) -> str:
         """Hold the wheels stopped (True) or release them to the plan's speed (False)."""
         if not hold and not self.wheels_held:
@@ -384,7 +384,7 @@ def _run(config_path: Path, stop: threading.Event) -> int:
     """Load the config, check the output folder, open the devices, run the plan; the exit code."""
     cfg = load_config(config_path)
     if cfg.telemetry.enabled:
-        from estimator.onboard.link import load_key
+        from estimator.onboard.ground.link import load_key
 
         load_key(cfg.telemetry)  # a bad key file is a config error, before any device opens
     check_output_dir(cfg.output_dir)

@@ -12,8 +12,8 @@ import pytest
 from estimator.errors import ConfigError
 from estimator.onboard.app import OnboardApp
 from estimator.onboard.config import TelemetryConfig
-from estimator.onboard.ground import GroundLink
-from estimator.onboard.link import load_key
+from estimator.onboard.ground.link import load_key
+from estimator.onboard.ground.session import GroundLink
 from estimator.protocols import telemetry as tm
 from tests.estimator.onboard.test_onboard import FakeCan, FakeLrf, MotorSim, _cfg
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from estimator.mapping.pipeline import LineResult
-from estimator.onboard.link import Downlink
+from estimator.onboard.ground.link import Downlink
 from estimator.protocols.telemetry import MISSING_I16, PACKETS, PHASES, PROFILE_POINTS, TILE_CELLS
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord

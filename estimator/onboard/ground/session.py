@@ -17,8 +17,8 @@ from typing import Any
 
 from estimator.errors import PacketError
 from estimator.onboard.config import OnboardConfig
-from estimator.onboard.link import Downlink, Uplink, load_key, reply_values, write_endpoints
-from estimator.onboard.telemetry_out import TelemetryOut, health_counters, line_counters
+from estimator.onboard.ground.link import Downlink, Uplink, load_key, reply_values, write_endpoints
+from estimator.onboard.ground.telemetry_out import TelemetryOut, health_counters, line_counters
 from estimator.protocols.telemetry import ALL_ALARMS, REJECT_REASONS, Command
 
 log = logging.getLogger("rover-onboard.ground")
