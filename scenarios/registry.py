@@ -23,14 +23,14 @@ RUNNERS: dict[str, str | Callable[..., dict]] = {
 """Runner by scenario mode: ``run(scenario, out_dir, *, speed=1.0) -> {"metrics": ..., "outputs": ...}``."""
 
 REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
-    "table3": "scenarios.reproduce.table3:main",
-    "fig9": "scenarios.reproduce.fig9:main",
-    "fig5": "scenarios.reproduce.fig5:main",
+    "table3": "scenarios.reproduce.compensation.table3:main",
+    "fig9": "scenarios.reproduce.compensation.fig9:main",
+    "fig5": "scenarios.reproduce.compensation.fig5:main",
     "table5": "scenarios.reproduce.table5:main",
     "fig16": "scenarios.reproduce.fig16:main",
     "fig13": "scenarios.reproduce.fig13:main",
     "fig15": "scenarios.reproduce.fig15:main",
-    "refine": "scenarios.reproduce.refine:main",
+    "refine": "scenarios.reproduce.compensation.refine:main",
 }
 """Reproduction of a result of the paper, by name: ``main(args) -> dict``."""
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenarios.reproduce import fig5, fig9, table3
 from scenarios.reproduce.common import within_10mm
-from scenarios.reproduce.table3 import CASES, Table3Config
+from scenarios.reproduce.compensation import fig5, fig9, table3
+from scenarios.reproduce.compensation.table3 import CASES, Table3Config
 
 
 def _args(**kw):

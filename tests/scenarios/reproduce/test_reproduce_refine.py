@@ -2,8 +2,8 @@
 
 import pytest
 
-from scenarios.reproduce.fig9 import run_seed
-from scenarios.reproduce.refine import TARGET_MM, scenario
+from scenarios.reproduce.compensation.fig9 import run_seed
+from scenarios.reproduce.compensation.refine import TARGET_MM, scenario
 
 
 @pytest.mark.slow

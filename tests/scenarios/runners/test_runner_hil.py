@@ -65,7 +65,7 @@ def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(tmp_path):
 @pytest.mark.slow
 def test_refined_attitude_runs_onboard_as_in_direct_mode(tmp_path):
     from estimator.onboard.results import load_summary
-    from scenarios.reproduce.refine import TARGET_MM, scenario
+    from scenarios.reproduce.compensation.refine import TARGET_MM, scenario
 
     scn = scenario(2.0, refine=True).with_overrides(mode="hil")
     hil = run_hil(scn, tmp_path / "hil", speed=3.0)["metrics"]

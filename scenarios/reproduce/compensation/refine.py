@@ -21,7 +21,7 @@ import numpy as np
 from scenarios.format.loader import load_scenario
 from scenarios.format.schema import AttitudeErrorConfig, Scenario
 from scenarios.reproduce.common import checks_passed, format_table, print_block, print_checks, seeds_of
-from scenarios.reproduce.fig9 import run_seed
+from scenarios.reproduce.compensation.fig9 import run_seed
 
 BOUNDS_DEG = (1.0, 2.0, 3.0)
 TARGET_MM = 15.0
