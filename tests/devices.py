@@ -1,10 +1,13 @@
-"""In-process emulated LRF on real ports for the device tests, and a bare SCIP client over TCP."""
+"""Stand-ins on real loopback ports: the in-process emulated LRF, a bare SCIP client over TCP, and a
+ground tool that collects every UDP datagram sent to it."""
 
 from __future__ import annotations
 
 import socket
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from firmware_sim.pacer import Pacer
@@ -37,3 +40,39 @@ def scip_reply(sock: socket.socket, command: bytes) -> bytes:
         assert chunk, data
         data += chunk
     return data
+
+
+@dataclass
+class UdpListener:
+    """A UDP socket on a free loopback port and the datagrams received on it so far."""
+
+    sock: socket.socket
+    address: str
+    """Its 'host:port'."""
+    datagrams: list[bytes] = field(default_factory=list)
+
+
+@contextmanager
+def udp_listener() -> Iterator[UdpListener]:
+    """A ground tool stand-in: a thread collects every datagram until the with-block ends."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.1)
+    listener = UdpListener(sock, f"127.0.0.1:{sock.getsockname()[1]}")
+    stop = threading.Event()
+
+    def collect() -> None:
+        while not stop.is_set():
+            try:
+                listener.datagrams.append(listener.sock.recv(65536))
+            except TimeoutError:
+                continue
+
+    thread = threading.Thread(target=collect, name="udp-listener")
+    thread.start()
+    try:
+        yield listener
+    finally:
+        stop.set()
+        thread.join()
+        listener.sock.close()

@@ -86,9 +86,11 @@ class RunLink:
         (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
             "command": f"127.0.0.1:{self.relay.getsockname()[1]}",
             "recorder": self.onboard_send_to[0]}) + "\n", encoding="utf-8")
-        self._thread = threading.Thread(target=self._listen, name="run-link-listen", daemon=True)
+        self._thread = threading.Thread(target=self._serve, args=(self.sock, self._telemetry),
+                                        name="run-link-listen", daemon=True)
         self._thread.start()
-        self._relay_thread = threading.Thread(target=self._relay, name="run-link-relay", daemon=True)
+        self._relay_thread = threading.Thread(target=self._serve, args=(self.relay, self._relay),
+                                              name="run-link-relay", daemon=True)
         self._relay_thread.start()
         self._watch: threading.Thread | None = None
         self.last_t_s = 0.0
@@ -100,38 +102,36 @@ class RunLink:
         host, port = self.sock.getsockname()
         return [f"{host}:{port}", *(f"{h}:{p}" for h, p in self.targets)]
 
-    def _listen(self) -> None:
+    def _serve(self, sock: socket.socket, handle: Callable[[bytes], None]) -> None:
+        """Hand every datagram on sock to handle until the link stops or the socket closes."""
         while not self._stop.is_set():
             try:
-                data = self.sock.recv(4096)
+                data = sock.recv(4096)
             except TimeoutError:
                 continue
             except OSError:
                 return
-            self.received += 1
-            try:
-                decode_packet(data)
-            except PacketError:
-                self.received_bad += 1  # recorded anyway: the recording keeps what was on the link
-            self.recorder.add(rc.TELEMETRY, data)
+            handle(data)
 
-    def _relay(self) -> None:
-        """Commands to the run's relay port: recorded on /commands, passed on to the onboard's port."""
-        while not self._stop.is_set():
-            try:
-                data = self.relay.recv(4096)
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            self.command(data)
-            target = self._onboard_command or self._read_onboard_command()
-            if target is None:
-                self.commands_dropped += 1
-                log.warning("command relay: the onboard's command port is not known yet; dropped")
-                continue
-            self.relay.sendto(data, target)
-            self.commands_relayed += 1
+    def _telemetry(self, data: bytes) -> None:
+        """One datagram of the onboard's downlink: counted, checked and recorded on /telemetry."""
+        self.received += 1
+        try:
+            decode_packet(data)
+        except PacketError:
+            self.received_bad += 1  # recorded anyway: the recording keeps what was on the link
+        self.recorder.add(rc.TELEMETRY, data)
+
+    def _relay(self, data: bytes) -> None:
+        """A command to the run's relay port: recorded on /commands, passed on to the onboard's port."""
+        self.command(data)
+        target = self._onboard_command or self._read_onboard_command()
+        if target is None:
+            self.commands_dropped += 1
+            log.warning("command relay: the onboard's command port is not known yet; dropped")
+            return
+        self.relay.sendto(data, target)
+        self.commands_relayed += 1
 
     def _read_onboard_command(self) -> tuple[str, int] | None:
         try:

@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-import socket
 import subprocess
-import threading
 
 import numpy as np
 import pytest
@@ -18,16 +16,9 @@ from estimator.errors import ConfigError
 from estimator.protocols import telemetry as tm
 from scenarios.format.loader import loads_scenario
 from scenarios.runners.direct import onboard_config, simulate_run
+from tests.devices import udp_listener
 from tests.processes import script
 from tests.scenarios.runners.test_runner_direct import NOD
-
-
-def _listen(sock: socket.socket, out: list[bytes], stop: threading.Event) -> None:
-    while not stop.is_set():
-        try:
-            out.append(sock.recv(4096))
-        except TimeoutError:
-            continue
 
 
 def test_direct_telemetry_is_off_unless_destinations_are_named():
@@ -45,23 +36,11 @@ def test_direct_telemetry_is_off_unless_destinations_are_named():
 def test_rover_bench_run_direct_sends_the_onboard_telemetry_where_told(tmp_path):
     path = tmp_path / "short_nod.toml"
     path.write_text(NOD, encoding="utf-8")
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(0.1)
-    address = f"127.0.0.1:{sock.getsockname()[1]}"
-    datagrams: list[bytes] = []
-    stop = threading.Event()
-    listener = threading.Thread(target=_listen, args=(sock, datagrams, stop))
-    listener.start()
-    try:
+    with udp_listener() as ground:
         run = subprocess.run([script("rover-bench"), "run", str(path), "--out", str(tmp_path / "out"),
-                              "--telemetry-to", address], capture_output=True, text=True, timeout=300)
-    finally:
-        stop.set()
-        listener.join()
-        sock.close()
+                              "--telemetry-to", ground.address], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
-    packets = [p for p in map(tm.decode_packet, datagrams) if not p.bench_only]  # the run's own: its verdict
+    packets = [p for p in map(tm.decode_packet, ground.datagrams) if not p.bench_only]  # not the verdict
     kinds = {p.name for p in packets}
     assert {"attitude", "scan_lines", "device_health", "scan_profile"} <= kinds, kinds
     times = [p.t_s for p in packets if p.name == "attitude"]
@@ -70,4 +49,4 @@ def test_rover_bench_run_direct_sends_the_onboard_telemetry_where_told(tmp_path)
     moving = json.loads((tmp_path / "out" / "result.json").read_text())["metrics"]["moving_lines"]
     assert profiles >= moving >= 100  # a profile for every processed line of the 6 s nod
     endpoints = json.loads((tmp_path / "out" / "onboard" / "endpoints.json").read_text())
-    assert endpoints == {"command": None, "telemetry": [address]}
+    assert endpoints == {"command": None, "telemetry": [ground.address]}

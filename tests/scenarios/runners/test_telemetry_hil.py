@@ -6,9 +6,7 @@ from __future__ import annotations
 import json
 import math
 import signal
-import socket
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -17,17 +15,10 @@ import pytest
 
 from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
+from tests.devices import udp_listener
 from tests.processes import child, script
 
 SLIP_FIELDS = ("t_s", "level", "value", "threshold")
-
-
-def _listen(sock: socket.socket, out: list, stop: threading.Event) -> None:
-    while not stop.is_set():
-        try:
-            out.append(sock.recv(4096))
-        except TimeoutError:
-            continue
 
 
 def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
@@ -41,16 +32,9 @@ def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     out = tmp_path_factory.mktemp("tm") / "run"
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(0.1)
-    datagrams: list[bytes] = []
-    stop = threading.Event()
-    listener = threading.Thread(target=_listen, args=(sock, datagrams, stop))
-    listener.start()
-    cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", "4",
-           "--out", str(out), "--telemetry-to", f"127.0.0.1:{sock.getsockname()[1]}"]
-    try:
+    with udp_listener() as ground:
+        cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", "4",
+               "--out", str(out), "--telemetry-to", ground.address]
         with child(cmd, how=signal.SIGKILL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as proc:
             _wait_for(out / "onboard" / "endpoints.json", 90, proc)
             key = tm.parse_key((out / "onboard" / "command.key").read_text())
@@ -61,15 +45,12 @@ def live(tmp_path_factory):
                     tm.encode_command("ack_alarm", 10, key, {"alarm_id": tm.ALL_ALARMS}),
                     tm.encode_command("ack_alarm", 5, key, {"alarm_id": tm.ALL_ALARMS})]
             for raw in sent:
-                sock.sendto(raw, up)
+                ground.sock.sendto(raw, up)
                 time.sleep(0.2)
             log, _ = proc.communicate(timeout=240)
-    finally:
-        stop.set()
-        listener.join()
-        sock.close()
     summary = json.loads((out / "onboard" / "summary.json").read_text())
-    return {"out": out, "datagrams": datagrams, "summary": summary, "log": log.decode(errors="replace")}
+    return {"out": out, "datagrams": ground.datagrams, "summary": summary,
+            "log": log.decode(errors="replace")}
 
 
 @pytest.mark.slow
