@@ -31,7 +31,7 @@ from estimator.mapping.pipeline import Pipeline, PipelineConfig
 from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig, load_config
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
-from estimator.onboard.devices import open_devices
+from estimator.onboard.devices import device_stats, open_devices
 from estimator.onboard.exits import (
     EXIT_CONFIG,
     EXIT_DEVICE,
@@ -297,7 +297,7 @@ class OnboardApp:
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             **self.counters, "pipeline": dict(self.pipeline.stats),
-            "lrf_stats": _stats(self.lrf), "can_stats": _stats(self.can),
+            "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
             **({"attitude_refinement": self.refiner.summary()} if self.refiner is not None else {}),
@@ -334,14 +334,6 @@ class OnboardApp:
             self.refiner.new_reference()
         self._send(commands)
         return ""
-
-
-def _stats(device: Any) -> dict:
-    stats = getattr(device, "stats", {})
-    if hasattr(stats, "__dataclass_fields__"):
-        from dataclasses import asdict
-        return asdict(stats)
-    return dict(stats) if isinstance(stats, dict) else {"value": str(stats)}
 
 
 def build_parser() -> argparse.ArgumentParser:

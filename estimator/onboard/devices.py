@@ -14,10 +14,18 @@ at start-up, not a run that waits forever:
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from typing import Any
 
 from estimator.onboard.config import OnboardConfig
+
+
+def device_stats(device: Any) -> dict:
+    """A driver's ``stats`` (a dataclass or a dict) as a dict, for the summary and the health packets."""
+    stats = getattr(device, "stats", {})
+    if is_dataclass(stats) and not isinstance(stats, type):
+        return asdict(stats)
+    return dict(stats) if isinstance(stats, dict) else {"value": str(stats)}
 
 
 @dataclass

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from estimator.mapping.pipeline import LineResult
+from estimator.onboard.devices import device_stats
 from estimator.onboard.ground.link import Downlink
 from estimator.protocols.telemetry import MISSING_I16, PACKETS, PHASES, PROFILE_POINTS, TILE_CELLS
 from estimator.slip.alarms import Level
@@ -158,7 +159,7 @@ def line_counters(app: Any) -> dict[str, Any]:
 
 def health_counters(app: Any) -> dict[str, Any]:
     """Fields of the device_health packet (without the link's own counters)."""
-    lrf, can = _stats(app.lrf), _stats(app.can)
+    lrf, can = device_stats(app.lrf), device_stats(app.can)
     ground = app.ground
     return {"samples": app.counters["samples"], "device_errors": app.counters["device_errors"],
             "can_frames": can.get("frames", 0), "can_bad_frames": can.get("bad_frames", 0),
@@ -168,10 +169,3 @@ def health_counters(app: Any) -> dict[str, Any]:
             "commands_accepted": len(ground.accepted) if ground else 0,
             "commands_rejected": ground.rejected_total if ground else 0,
             "wheels_stopped": int(app.wheels_held), "scanning": int(app.scanning)}
-
-
-def _stats(device: Any) -> dict[str, Any]:
-    stats = getattr(device, "stats", {})
-    if hasattr(stats, "__dataclass_fields__"):
-        return dict(vars(stats))
-    return dict(stats) if isinstance(stats, dict) else {}

@@ -242,3 +242,25 @@ def test_stop_event_ends_the_run_and_still_writes(tmp_path):
     assert summary["stopped_by"] == "signal" and not summary["plan_done"]
     assert motor.speed == 0.0
     assert (tmp_path / "out" / "summary.json").exists()
+
+
+def test_device_stats_of_a_dataclass_a_dict_or_none():
+    from dataclasses import dataclass
+    from types import SimpleNamespace
+
+    from estimator.onboard.devices import device_stats
+    from estimator.onboard.ground.telemetry_out import health_counters
+
+    @dataclass
+    class Stats:
+        frames: int = 7
+        bad_frames: int = 2
+
+    assert device_stats(SimpleNamespace(stats=Stats())) == {"frames": 7, "bad_frames": 2}
+    assert device_stats(SimpleNamespace(stats={"reconnects": 1})) == {"reconnects": 1}
+    assert device_stats(object()) == {}
+    app = SimpleNamespace(lrf=SimpleNamespace(stats={"dropped_checksum": 3, "dropped_truncated": 1}),
+                          can=SimpleNamespace(stats=Stats()), ground=None, wheels_held=False, scanning=True,
+                          counters={"samples": 5, "device_errors": 0})
+    health = health_counters(app)  # the health packet and the summary read the drivers the same way
+    assert health["can_frames"] == 7 and health["can_bad_frames"] == 2 and health["lrf_checksum_errors"] == 4
