@@ -104,6 +104,7 @@ class SweepController:
         cmds: list[Command] = [Drive(self.plan.speed_m_s)]
         if self.plan.moving == "hold":
             return cmds
+        self._nod_target = self.plan.end_deg  # from start_deg, also after a new reference taken mid-nod
         return [*cmds, TiltMove(self.plan.end_deg, self.plan.rate_deg_s)]
 
     def _on_to_start(self, t: float, angle: float) -> list[Command]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -138,6 +139,33 @@ def test_controller_nods_between_start_and_end_while_driving():
         PlanConfig(moving="nod", start_deg=40.0, end_deg=40.0)
     with pytest.raises(ConfigError, match=r"moving: 'wobble' is not a valid choice.*'nod'"):
         PlanConfig(moving="wobble")
+
+
+def test_controller_nods_on_after_a_new_reference_taken_mid_nod():
+    plan = PlanConfig(reference_start_deg=60.0, reference_end_deg=55.0, moving="nod", start_deg=35.0,
+                      end_deg=50.0, moving_s=12.0)
+    ctl, motor = SweepController(plan), MotorSim()
+    seen: list = []
+
+    def apply(cmds, t_s):
+        for cmd in cmds:
+            seen.append((t_s, cmd))
+            if isinstance(cmd, TiltMove):
+                motor.target, motor.rate = cmd.target_deg, cmd.rate_deg_s
+
+    apply(ctl.start(), 0.0)
+    while not ctl.done and motor.t_s < 120:
+        motor.advance(0.02)
+        apply(ctl.on_tilt(TiltSample(motor.t_s, math.radians(motor.angle))), motor.t_s)
+        nodding_back = ctl.phase == "moving" and motor.target == 35.0 and motor.angle < 45.0
+        if ctl.references == 0 and nodding_back:
+            apply(ctl.new_reference(), motor.t_s)
+    assert ctl.references == 1 and ctl.done
+    resumed = ctl.intervals["moving"][0]
+    moves = [c.target_deg for t, c in seen if isinstance(c, TiltMove) and t >= resumed]
+    # about 9 s of moving time remain, a turn every 15 / 7 s: the nod goes on between its two ends
+    assert len(moves) >= 4 and moves[0] == 50.0, moves
+    assert all({a, b} == {35.0, 50.0} for a, b in itertools.pairwise(moves)), moves
 
 
 def test_controller_stands_the_wheels_in_the_plan_stops():
