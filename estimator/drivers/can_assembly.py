@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from estimator.drivers.device_time import CounterUnwrapper
@@ -58,6 +59,7 @@ class AmuAssembler:
         self._rates: AmuRates | None = None
         self._generation = -1
         self._since_status = 0
+        self._last_s = -math.inf
 
     def add(self, message: AmuAngles | AmuRates | AmuAccel) -> AttitudeSample | None:
         """The sample completed by ``message``, or None; out-of-order cycles are counted and dropped."""
@@ -91,6 +93,9 @@ class AmuAssembler:
         base = self.clock.latest_s if self.clock.latest_s is not None else 0.0
         t_s = base + self.period_s * self._since_status
         self._since_status += 1
+        if t_s <= self._last_s + 1e-9:  # a status (whole ms) no later than the cycle before: one period on
+            t_s = self._last_s + self.period_s
+        self._last_s = t_s
         return round(t_s, 6)
 
 
