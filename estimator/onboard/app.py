@@ -318,6 +318,7 @@ class OnboardApp:
             return f"scanning is already {'on' if on else 'off'}"
         self.scanning = on
         if on:
+            self.gaps.restart()  # the lines not scanned meanwhile were never sent: not lost
             self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
         else:
             self.lrf.stop()

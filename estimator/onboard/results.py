@@ -44,6 +44,11 @@ class LineGaps:
         self.lost = 0
         self.received = 0
         self.out_of_order = 0
+        self._restarted = False
+
+    def restart(self) -> None:
+        """The stream was stopped on purpose and starts again: the gap before its next line is no loss."""
+        self._restarted = True
 
     def add(self, t_s: float) -> None:
         """One received line."""
@@ -52,7 +57,9 @@ class LineGaps:
             if t_s <= self.last_t_s:
                 self.out_of_order += 1
                 return
-            self.lost += max(0, round((t_s - self.last_t_s) / LRF_ROTATION_S) - 1)
+            if not self._restarted:
+                self.lost += max(0, round((t_s - self.last_t_s) / LRF_ROTATION_S) - 1)
+        self._restarted = False
         self.last_t_s = t_s
 
 

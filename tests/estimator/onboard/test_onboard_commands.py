@@ -135,3 +135,30 @@ def test_key_sources(tmp_path):
         load_key(TelemetryConfig(key_file=str(tmp_path / "none")))
     with pytest.raises(ConfigError, match=r"TelemetryConfig: send_to: 'localhost': expected 'host:port'"):
         TelemetryConfig(send_to=("localhost",))
+
+
+class QuietLrf(FakeLrf):
+    """The LRF as the real one behaves: while its stream is stopped (QT), it sends no line."""
+
+    def poll(self):
+        lines = super().poll()
+        return lines if getattr(self, "streaming", True) else []
+
+
+def test_lines_not_scanned_while_scanning_is_off_are_not_lost(rig):
+    app, motor, ground, up = rig
+    app.lrf = QuietLrf(motor)
+    app._send(app.controller.start())
+    _until(app, ground, lambda: app.gaps.received >= 10)
+    assert _command(app, ground, up, "set_scanning", 1, {"on": 0})["accepted"] == 1
+    received = app.gaps.received
+    t_off = motor.t_s
+    _until(app, ground, lambda: motor.t_s > t_off + 1.0)  # about 20 rotations not scanned
+    assert app.gaps.received == received
+    assert _command(app, ground, up, "set_scanning", 2, {"on": 1})["accepted"] == 1
+    _until(app, ground, lambda: app.gaps.received > received + 5)
+    assert app.gaps.lost == 0 and app.gaps.out_of_order == 0, (app.gaps.lost, motor.t_s - t_off)
+    t_on = motor.t_s
+    app.lrf.next_t += 0.2  # then four lines really lost on the link: still counted
+    _until(app, ground, lambda: motor.t_s > t_on + 0.5)
+    assert app.gaps.lost == 4
