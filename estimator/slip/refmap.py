@@ -9,6 +9,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter, median_filter
 
 from estimator.errors import ConfigError
+from estimator.slip.profile_fit import fit_profiles
 
 _PAD = 5.0e3
 _ROW = 1.0e4
@@ -43,6 +44,12 @@ class RefMapConfig:
     ground the standing rover did not see (the shadow behind a bump) is not invented; 0 turns it off."""
     grid_smooth_m: tuple[float, float] = (0.01, 0.01)
     """Gaussian sigma (X, Y) of the NaN-aware grid smoothing, across lines too; (0, 0) turns it off."""
+    profile_crossings: int = 8
+    """Crossings on each side of a grid node that its local quadratic in Y is fitted to (profile_fit);
+    0: linear interpolation between the two neighbouring crossings only."""
+    profile_misfit_ratio: float = 3.0
+    """A node whose fit leaves a residual RMS above this times the map's median keeps the linear
+    interpolation (the terrain is not locally quadratic there: a rock rim, a step)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.smooth_points, int) or self.smooth_points < 1 or self.smooth_points % 2 == 0:
@@ -60,6 +67,12 @@ class RefMapConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"RefMapConfig.{name}={v!r}: must be a positive finite number")
+        k = self.profile_crossings
+        if isinstance(k, bool) or not isinstance(k, int) or not (k == 0 or 2 <= k <= 32):
+            raise ConfigError(f"RefMapConfig.profile_crossings={k!r}: must be 0 (off) or an integer in 2..32")
+        m = self.profile_misfit_ratio
+        if not (isinstance(m, int | float) and not isinstance(m, bool) and math.isfinite(m) and m >= 1):
+            raise ConfigError(f"RefMapConfig.profile_misfit_ratio={m!r}: must be a finite number >= 1")
         if self.cell_m > 0.2:
             raise ConfigError(f"RefMapConfig.cell_m={self.cell_m!r}: must be <= 0.2 m")
 
@@ -218,7 +231,7 @@ class ReferenceMap:
         return np.take_along_axis(y, order, axis=1), np.take_along_axis(z, order, axis=1)
 
     def _build_grid(self) -> None:
-        """Resample the profiles at every grid column onto a regular (x, y) grid."""
+        """Resample the profiles at every grid column onto a regular (x, y) grid (local quadratic in Y)."""
         c = self.config.cell_m
         fin = np.isfinite(self._x)
         x0, x1 = np.floor(self._x[fin].min() / c) * c, np.ceil(self._x[fin].max() / c) * c
@@ -228,6 +241,10 @@ class ReferenceMap:
         py, pz = self.profiles(self.gx)
         rows = np.broadcast_to(self.gy[None, :], (self.gx.size, self.gy.size))
         (grid,) = _rowwise_interp(py, [pz], rows, self.config.max_gap_y_m)
+        if self.config.profile_crossings > 0:
+            fit = fit_profiles(py, pz, self.gy, self.config.profile_crossings, self.config.max_gap_y_m,
+                               self.config.profile_misfit_ratio)
+            grid = np.where(np.isfinite(fit), fit, grid)
         if self.config.occlusion_gap_ratio > 0:
             grid[_in_wide_gaps(py, self.gy, self.config.occlusion_gap_ratio)] = np.nan
         self.grid = _smooth_grid(grid, np.asarray(self.config.grid_smooth_m, dtype=float) / c)
