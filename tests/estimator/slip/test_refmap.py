@@ -111,3 +111,62 @@ def test_lines_shorter_than_the_smoothing_window(n):
     assert sm.shape == pts.shape and np.allclose(sm[:, 1:], pts[:, 1:])
     rm = ReferenceMap.from_lines([pts, np.c_[np.linspace(-1, 1, 50), np.full(50, 1.1), np.zeros(50)]])
     assert rm.n_lines == (2 if n >= 2 else 1)
+
+
+def _curved_lines(ys: np.ndarray, noise_m: float = 0.0, seed: int = 0, step_at_m: float | None = None):
+    """Lines across X at the given Y over z = 0.2 (y - 1.5)^2 + 0.03 y (a step of 5 cm at step_at_m)."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(-1.0, 1.0, 201)
+    out = []
+    for y in ys:
+        z = 0.2 * (y - 1.5) ** 2 + 0.03 * y + (0.05 if step_at_m is not None and y > step_at_m else 0.0)
+        out.append(np.c_[x, np.full_like(x, y), z + rng.normal(0.0, noise_m, x.size)])
+    return out
+
+
+def _truth(x, y, step_at_m=None):
+    return 0.2 * (y - 1.5) ** 2 + 0.03 * y + (0.05 * (y > step_at_m) if step_at_m is not None else 0.0)
+
+
+def test_local_quadratic_is_exact_on_quadratic_ground_between_sparse_crossings():
+    ys = np.arange(1.0, 2.0, 0.04)  # crossings 4 cm apart: linear interpolation sags between them
+    cfg = dict(smooth_points=1, grid_smooth_m=(0.0, 0.0))
+    fit = ReferenceMap.from_lines(_curved_lines(ys), RefMapConfig(**cfg))
+    lin = ReferenceMap.from_lines(_curved_lines(ys), RefMapConfig(profile_crossings=0, **cfg))
+    y = np.linspace(1.2, 1.8, 301)
+    x = np.zeros_like(y)
+    assert np.nanmax(np.abs(fit.height(x, y) - _truth(x, y))) < 2e-5
+    assert np.nanmax(np.abs(lin.height(x, y) - _truth(x, y))) > 3e-5  # 0.2 * 0.02^2 = 8e-5 at mid-gap
+    assert np.array_equal(fit.covers(x, y), lin.covers(x, y))
+
+
+def test_local_quadratic_averages_the_noise_of_many_crossings():
+    ys = np.arange(1.0, 2.0, 0.02)
+    cfg = dict(smooth_points=1, grid_smooth_m=(0.0, 0.0))
+    err = {}
+    for k in (0, 8):
+        rm = ReferenceMap.from_lines(_curved_lines(ys, 0.003, seed=4), RefMapConfig(profile_crossings=k, **cfg))
+        gx, gy = np.meshgrid(np.linspace(-0.9, 0.9, 50), np.linspace(1.25, 1.75, 60))
+        err[k] = np.nanstd(rm.height(gx, gy) - _truth(gx, gy))
+    assert err[8] < 0.55 * err[0]
+
+
+def test_a_step_keeps_the_linear_interpolation():
+    ys = np.arange(1.0, 2.0, 0.02)
+    cfg = dict(smooth_points=1, grid_smooth_m=(0.0, 0.0), occlusion_gap_ratio=0)
+    fit = ReferenceMap.from_lines(_curved_lines(ys, step_at_m=1.5), RefMapConfig(**cfg))
+    lin = ReferenceMap.from_lines(_curved_lines(ys, step_at_m=1.5), RefMapConfig(profile_crossings=0, **cfg))
+    y = np.linspace(1.42, 1.58, 81)
+    x = np.zeros_like(y)
+    # a quadratic over 8 crossings each side would smear the 5 cm step over +-16 cm; the misfit test refuses it
+    assert np.nanmax(np.abs(fit.height(x, y) - lin.height(x, y))) < 1e-3
+    far = np.linspace(1.1, 1.3, 21)
+    assert np.nanmax(np.abs(fit.height(np.zeros_like(far), far) - _truth(0, far))) < 2e-5
+
+
+@pytest.mark.parametrize("field,value", [("profile_crossings", 1), ("profile_crossings", 2.5),
+                                         ("profile_crossings", True), ("profile_crossings", 40),
+                                         ("profile_misfit_ratio", 0.5), ("profile_misfit_ratio", float("inf"))])
+def test_bad_profile_fit_config(field, value):
+    with pytest.raises(ConfigError, match=field):
+        RefMapConfig(**{field: value})
