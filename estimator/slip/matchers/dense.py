@@ -202,7 +202,10 @@ class DenseMatcher(Matcher):
         u = r / c
         wgt = 1.0 / (1.0 + u * u)
         s2 = max(float(wgt @ (r * r)) / max(float(wgt.sum()) - _N_PARAMS, 1), 1e-8)
-        data = float(np.log1p(u * u).mean()) * c * c * cfg.effective_points
+        # a point the map does not cover at this solution counts as an outlier (truncate_m off): a solution
+        # cannot lower its cost by moving the line's hard points off the map (into an occlusion gap)
+        off_map = (len(pts) - r.size) * math.log1p((cfg.truncate_m / c) ** 2)
+        data = (float(np.log1p(u * u).sum()) + off_map) / len(pts) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
         return cost, theta, sigma_formal, sigma, cov
 

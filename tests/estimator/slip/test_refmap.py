@@ -145,7 +145,8 @@ def test_local_quadratic_averages_the_noise_of_many_crossings():
     cfg = dict(smooth_points=1, grid_smooth_m=(0.0, 0.0))
     err = {}
     for k in (0, 8):
-        rm = ReferenceMap.from_lines(_curved_lines(ys, 0.003, seed=4), RefMapConfig(profile_crossings=k, **cfg))
+        lines = _curved_lines(ys, 0.003, seed=4)
+        rm = ReferenceMap.from_lines(lines, RefMapConfig(profile_crossings=k, **cfg))
         gx, gy = np.meshgrid(np.linspace(-0.9, 0.9, 50), np.linspace(1.25, 1.75, 60))
         err[k] = np.nanstd(rm.height(gx, gy) - _truth(gx, gy))
     assert err[8] < 0.55 * err[0]
@@ -158,7 +159,7 @@ def test_a_step_keeps_the_linear_interpolation():
     lin = ReferenceMap.from_lines(_curved_lines(ys, step_at_m=1.5), RefMapConfig(profile_crossings=0, **cfg))
     y = np.linspace(1.42, 1.58, 81)
     x = np.zeros_like(y)
-    # a quadratic over 8 crossings each side would smear the 5 cm step over +-16 cm; the misfit test refuses it
+    # a quadratic over 8 crossings each side would smear the 5 cm step over +-16 cm: the misfit test refuses
     assert np.nanmax(np.abs(fit.height(x, y) - lin.height(x, y))) < 1e-3
     far = np.linspace(1.1, 1.3, 21)
     assert np.nanmax(np.abs(fit.height(np.zeros_like(far), far) - _truth(0, far))) < 2e-5
@@ -166,7 +167,8 @@ def test_a_step_keeps_the_linear_interpolation():
 
 @pytest.mark.parametrize("field,value", [("profile_crossings", 1), ("profile_crossings", 2.5),
                                          ("profile_crossings", True), ("profile_crossings", 40),
-                                         ("profile_misfit_ratio", 0.5), ("profile_misfit_ratio", float("inf"))])
+                                         ("profile_misfit_ratio", 0.5),
+                                         ("profile_misfit_ratio", float("inf"))])
 def test_bad_profile_fit_config(field, value):
     with pytest.raises(ConfigError, match=field):
         RefMapConfig(**{field: value})
