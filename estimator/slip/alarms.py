@@ -30,6 +30,9 @@ class AlarmConfig(Validated):
     persist_s: float = number(0.3, 0.0, 60.0, doc="how long a level must hold before it is raised")
     clear_persist_s: float = number(1.0, 0.0, 60.0, doc="how long below a level before it clears")
     hysteresis: float = number(0.05, 0.0, 1.0, doc="a level clears below its threshold less this")
+    rise_max_sigma: float = number(0.15, 0.0, None, lo_open=True,
+                                   doc="a level rises only while the slip's std is at most this")
+    rise_sigmas: float = number(0.0, 0.0, 10.0, doc="a level rises when slip - this many std passes it")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -78,9 +81,11 @@ class StuckAlarm:
             return []
         cfg = self.config
         events = []
+        sure = not sigma > cfg.rise_max_sigma
+        low = value - cfg.rise_sigmas * sigma if math.isfinite(sigma) else value
         for lvl in (Level.CAUTION, Level.WARNING, Level.STUCK):
             thr = cfg.threshold(lvl)
-            if value >= thr:
+            if sure and low >= thr:
                 self._since.setdefault(lvl, t_s)
             elif value < thr - cfg.hysteresis:
                 self._since.pop(lvl, None)  # a dip inside the hysteresis band does not restart the count

@@ -18,13 +18,18 @@ each line by the matcher's own sigma, so its effective window follows the measur
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from estimator.slip.noise_scale import NoiseScale, SigmaFloor
 from estimator.slip.travel_estimate import TravelEstimate
-from estimator.validation import Validated, integer, number
+from estimator.validation import Problem, Validated, integer, number
 
+LINE_S = 0.05
+"""The LRF's line period (s): windows given in seconds become numbers of lines."""
 MIN_EVIDENCE_LINES = 5
 """A jump is declared only from an onset at least this many lines old (one line is an outlier)."""
 STATE_MARGIN = 0.5
@@ -52,9 +57,15 @@ class SlipFilterConfig(Validated):
       consecutive rejections the matcher holds a new lock: the position restarts there, the slip keeps
       its estimate and the jump test starts again.
     - ``v_min_mps``: below this commanded speed the wheels stand and the slip is undefined.
+    - ``noise_block_s``, ``noise_blocks``, ``noise_min_blocks``, ``noise_prior``, ``noise_max``: each line's
+      travel variance is the matcher's sigma^2 times the factor that estimator.slip.noise_scale measures
+      from the innovations in blocks of this length, over this many blocks (the prior factor until the
+      minimum is in; the factor within [1, noise_max]): the per-line errors' correlation at the slip's
+      time scale, so that the slip's std and the jump test's likelihood ratio are honest on terrain
+      where the errors do not average out line to line.
     """
 
-    slip_accel_noise: float = _positive(0.02)
+    slip_accel_noise: float = _positive(0.015)
     glr_start_sigma: float = _positive(0.15)
     glr_window_s: float = _positive(2.0)
     glr_threshold: float = _positive(30.0)
@@ -67,6 +78,26 @@ class SlipFilterConfig(Validated):
     gate_sigma: float = _positive(6.0)
     gate_max_rejects: int = integer(5, 1)
     v_min_mps: float = _positive(1e-3)
+    noise_block_s: float = _positive(1.0)
+    noise_blocks: int = integer(20, 1)
+    noise_min_blocks: int = integer(3, 1)
+    noise_prior: float = number(1.0, 1.0, None)
+    noise_max: float = number(25.0, 1.0, None)
+    floor_prior_m: float = number(0.003, 0.0, None)
+    floor_max_m: float = _positive(0.02)
+    floor_window_s: float = _positive(20.0)
+    floor_min_lines: int = integer(40, 1)
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The prior noise factor lies within [1, noise_max], the prior floor within [0, floor_max_m]."""
+        if values["noise_prior"] > values["noise_max"]:
+            return [("noise_prior", f"{values['noise_prior']!r}: must be at most noise_max "
+                                    f"({values['noise_max']!r})")]
+        if values["floor_prior_m"] > values["floor_max_m"]:
+            return [("floor_prior_m", f"{values['floor_prior_m']!r}: must be at most floor_max_m "
+                                      f"({values['floor_max_m']!r})")]
+        return []
 
 
 @dataclass(frozen=True)
@@ -158,6 +189,12 @@ class SlipFilter:
         self.rejected_total = 0
         self.relocks = 0
         self.jumps = 0
+        cfg = self.config
+        block = max(1, round(cfg.noise_block_s / LINE_S))
+        self.floor = SigmaFloor(max(2, round(cfg.floor_window_s / LINE_S)), block, cfg.floor_prior_m,
+                                cfg.floor_max_m, cfg.floor_min_lines)
+        self.noise = NoiseScale(block, cfg.noise_blocks,
+                                cfg.noise_prior, cfg.noise_max, cfg.noise_min_blocks)
 
     def update(self, est: TravelEstimate, d_cmd_m: float) -> SlipEstimate:
         """Feed one line (invalid estimates only predict) and the commanded travel since the last line."""
@@ -195,7 +232,7 @@ class SlipFilter:
         self._x = np.array([self._travel, 0.0, 0.0])
         self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
         self._t, self._rejects, self._stood_s = t, 0, 0.0
-        n = max(2, round(cfg.glr_window_s / 0.05))
+        n = max(2, round(cfg.glr_window_s / LINE_S))
         self._glr, self._lock = JumpDetector(n, (0.0, 1.0, 0.0)), JumpDetector(n, (1.0, 0.0, 0.0))
 
     def _watch_stand(self, dt: float, dc: float) -> None:
@@ -222,9 +259,14 @@ class SlipFilter:
     def _correct(self, f: np.ndarray, z: float, sigma: float) -> bool:
         """Position update, then the jump test; False (state untouched) for a gated outlier."""
         cfg = self.config
-        s = float(self._p[0, 0]) + sigma * sigma
         nu = z - float(self._x[0])
-        if abs(nu) > cfg.gate_sigma * math.sqrt(s):
+        # one line is judged an outlier by its own sigma; the noise factor (the errors' correlation over a
+        # second) widens the variance with which it enters the filter
+        pred = float(self._p[0, 0]) + sigma * sigma
+        self.floor.add(nu, pred, sigma)
+        sigma = math.hypot(sigma, self.floor.floor_m)
+        ratio = abs(nu) / math.sqrt(float(self._p[0, 0]) + sigma * sigma)
+        if ratio > cfg.gate_sigma:
             if self._rejects < cfg.gate_max_rejects:
                 self._rejects += 1
                 self.rejected_total += 1
@@ -232,9 +274,11 @@ class SlipFilter:
             self._relock(z, sigma)
             return True
         self._rejects = 0
-        ratio = abs(nu) / math.sqrt(s)
+        self.noise.add(max(-cfg.huber_k, min(nu / sigma, cfg.huber_k)))
+        r = self.noise.factor * sigma * sigma
+        s = float(self._p[0, 0]) + r
         if ratio > cfg.huber_k:  # Huber: a large innovation counts with a proportionally wider variance
-            s = float(self._p[0, 0]) + sigma * sigma * ratio / cfg.huber_k
+            s = float(self._p[0, 0]) + r * ratio / cfg.huber_k
         k = self._p[:, 0] / s
         self._x = self._x + k * nu
         self._p = self._p - np.outer(k, self._p[0])

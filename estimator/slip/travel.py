@@ -72,6 +72,8 @@ class TravelRecord:
     v_cmd_mps: float
     slip: SlipEstimate
     alarms: tuple[Alarm, ...] = ()
+    line_d_cmd_m: float = math.nan
+    """The commanded travel since the previous line (what the slip filter is fed)."""
 
 
 def level_line(result: LineResult, origin: np.ndarray,
@@ -102,6 +104,35 @@ def reference_map(standing: list[LineResult], config: TravelConfig) -> tuple[Ref
     return ReferenceMap.from_lines(lines, config.refmap), origin
 
 
+class SlipWatch:
+    """The slip filter and the stuck alarms of the travel stage: one line's travel estimate in, slip out.
+
+    The filter starts at the first line with a commanded speed; the alarms start once its slip std first
+    falls to ``alarm_max_sigma`` (its start-up transient is not judged).
+    """
+
+    def __init__(self, config: TravelConfig) -> None:
+        self.config = config
+        self.filter = SlipFilter(config.slip_filter)
+        self.alarm = StuckAlarm(config.alarm)
+        self._fed = False
+        self._alarms_on = False
+
+    def update(self, est: TravelEstimate, d_cmd_m: float,
+               v_cmd_mps: float) -> tuple[SlipEstimate, list[Alarm]]:
+        """One line: its travel estimate, the commanded travel since the previous line and speed."""
+        if v_cmd_mps >= self.filter.config.v_min_mps or self._fed:
+            slip = self.filter.update(est, d_cmd_m)
+            self._fed = True
+        else:
+            slip = SlipEstimate(est.t_s, math.nan, math.nan, math.nan, math.nan, False,
+                                "commanded speed not known yet")
+        self._alarms_on = self._alarms_on or (slip.valid and slip.sigma <= self.config.alarm_max_sigma)
+        if slip.valid and self._alarms_on:
+            return slip, self.alarm.update(est.t_s, slip.slip, slip.sigma)
+        return slip, []
+
+
 class TravelStage:
     """Per-line travel and slip of the moving rover against the standing reference map."""
 
@@ -117,10 +148,8 @@ class TravelStage:
         self._t = last.t_s
         self._cmd_since_valid = 0.0
         self._cmd_hist: deque[tuple[float, float]] = deque()
-        self._fed = False
-        self._alarms_on = False
-        self.filter = SlipFilter(self.config.slip_filter)
-        self.alarm = StuckAlarm(self.config.alarm)
+        self.watch = SlipWatch(self.config)
+        self.filter, self.alarm = self.watch.filter, self.watch.alarm
         self.records: list[TravelRecord] = []
         self.last_line: LevelLine | None = None
         self.last_prior: MatchPrior | None = None
@@ -140,18 +169,9 @@ class TravelStage:
         if est.valid:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
-        if v_cmd >= self.filter.config.v_min_mps or self._fed:
-            slip = self.filter.update(est, d_cmd)
-            self._fed = True
-        else:
-            slip = SlipEstimate(result.t_s, math.nan, math.nan, math.nan, math.nan, False,
-                                "commanded speed not known yet")
-        self._alarms_on = self._alarms_on or (slip.valid and slip.sigma <= self.config.alarm_max_sigma)
-        alarms = ()
-        if slip.valid and self._alarms_on:
-            alarms = tuple(self.alarm.update(result.t_s, slip.slip, slip.sigma))
+        slip, alarms = self.watch.update(est, d_cmd, v_cmd)
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
-                           v_cmd, slip, alarms)
+                           v_cmd, slip, tuple(alarms), d_cmd)
         if est.valid:
             self._cmd_since_valid = 0.0
         self.records.append(rec)

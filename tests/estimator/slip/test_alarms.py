@@ -71,3 +71,19 @@ def test_bad_config():
         AlarmConfig(warning=0.2)
     with pytest.raises(ConfigError, match="persist_s"):
         AlarmConfig(persist_s=-1.0)
+
+
+def test_a_level_rises_only_while_the_slip_is_known_well_enough():
+    """Above its threshold with a wide std (a restart after a stand), no rise; the same value, sure: rise."""
+    a = StuckAlarm(AlarmConfig(rise_max_sigma=0.15))
+    assert [e for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.7, 0.3)] == []
+    ev = [e for t in np.arange(2, 3, 0.05) for e in a.update(t, 0.7, 0.05)]
+    assert [e.level for e in ev] == [Level.WARNING] and ev[0].t_s >= 2.3 - 1e-9
+    cleared = [e for t in np.arange(3, 5, 0.05) for e in a.update(t, 0.0, 0.3)]
+    assert cleared and cleared[-1].level == Level.NONE  # clearing needs no confidence
+
+
+def test_a_level_can_rise_on_the_lower_bound():
+    a = StuckAlarm(AlarmConfig(rise_sigmas=1.0))
+    assert [e.level for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.55, 0.1)] == [Level.CAUTION]
+    assert [e.level for t in np.arange(2, 3, 0.05) for e in a.update(t, 0.62, 0.1)] == [Level.WARNING]

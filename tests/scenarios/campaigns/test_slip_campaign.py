@@ -21,10 +21,6 @@ def test_no_slip_scenario_has_no_slip_and_its_own_terrain():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known miss of issue 11: the slip filter's jump test reads the bench matcher's per-line errors "
-    "(8.8 mm) as slip jumps; measured 22 alarms and a filtered slip of 1.0 on seed 100 "
-    "(benchmarks/bench_slip_campaign.py --runs 1 --seed0 100); the previous filter gave 0"))
 def test_no_alarm_without_slip_on_two_random_terrains():
     """No alarm and a filtered slip below caution on two 60 s no-slip drives (seeds 100, 101)."""
     result = no_slip_campaign(runs=2, duration_s=60.0, seed0=100)

@@ -1,0 +1,83 @@
+"""Slip filter on recorded bench drives: record the corpus once (cached .npz), replay the filter. Prints JSON.
+
+Each drive is a library scenario in direct mode on a terrain seed (the no-slip drives: ``slip_ramp``
+without slip, ``--duration`` s long); it is simulated once and cached in ``--dir`` (outside the
+repository), then the current slip filter and alarms replay every drive in seconds
+(scenarios.campaigns.slip_corpus). Per group (no slip / slip histories, per speed): the drives, the
+false alarms, the highest settled slip without slip, and how many drives meet each criterion.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from scenarios.campaigns.slip_corpus import drive_scenario, load, record_drive, replay, save, settled_max
+from scenarios.campaigns.slip_histories import HISTORIES
+
+CHECKS = {"slip_rmse": lambda v: v <= 0.05, "warning_delay_s": lambda v: -0.5 <= v <= 1.0,
+          "stuck_delay_s": lambda v: -0.5 <= v <= 1.5, "alarm_clear_delay_s": lambda v: v <= 2.0,
+          "false_alarms": lambda v: v == 0}
+"""The library's slip criteria on the replayed metrics."""
+
+
+def ensure(root: Path, job: tuple[str, int, float, bool], duration_s: float) -> dict:
+    """The drive (history, seed, speed in cm/s, no slip) from the cache, simulated and saved when missing."""
+    name, seed, v, no_slip = job
+    path = root / f"{'noslip' if no_slip else name}_s{seed}_v{v:g}.npz"
+    if not path.exists():
+        scn = drive_scenario(name, seed, v / 100, duration_s if no_slip else None, no_slip)
+        save(path, record_drive(scn), name="noslip" if no_slip else name, seed=seed, speed_cm_s=v)
+    return load(path)
+
+
+def row(drive: dict) -> dict:
+    """One drive replayed: its metrics and verdicts."""
+    res = replay(drive)
+    m = res["metrics"]
+    return {**drive["meta"], **{k: m[k] for k in CHECKS}, "max_slip_settled": settled_max(drive, res),
+            "passed": {k: bool(ok(m[k])) for k, ok in CHECKS.items()}}
+
+
+def summary(rows: list[dict]) -> dict:
+    """Per group (no slip or slip, per speed): drives, false alarms, top settled slip, passes."""
+    out: dict = {}
+    for r in rows:
+        key = f"{'no_slip' if r['name'] == 'noslip' else 'histories'}_{r['speed_cm_s']:g}cm_s"
+        g = out.setdefault(key, {"drives": 0, "false_alarms": 0, "drives_with_false_alarm": 0,
+                                 "max_slip_settled": 0.0, "all": 0, **{k: 0 for k in CHECKS}})
+        g["drives"] += 1
+        g["false_alarms"] += r["false_alarms"]
+        g["drives_with_false_alarm"] += r["false_alarms"] > 0
+        g["max_slip_settled"] = round(max(g["max_slip_settled"], r["max_slip_settled"]), 3)
+        g["all"] += all(r["passed"].values())
+        for k in CHECKS:
+            g[k] += r["passed"][k]
+    return out
+
+
+def main() -> None:
+    """Parse options, record the missing drives, replay the filter on all of them, print JSON."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--dir", type=Path, default=Path("/tmp/slip_corpus"))
+    ap.add_argument("--histories", nargs="*", default=sorted(HISTORIES), choices=sorted(HISTORIES))
+    ap.add_argument("--seeds", nargs="*", type=int, default=[200, 201])
+    ap.add_argument("--no-slip-seeds", nargs="*", type=int, default=[300, 301, 302, 303, 304, 305])
+    ap.add_argument("--duration", type=float, default=60.0, help="length of a no-slip drive (s)")
+    ap.add_argument("--speeds-cm-s", nargs="+", type=float, default=[2.0])
+    a = ap.parse_args()
+    if a.duration <= 5 or any(not 0 < v <= 5 for v in a.speeds_cm_s):
+        ap.error("--duration must exceed 5 s and every speed lie in (0, 5] cm/s")
+    t0 = time.perf_counter()
+    jobs = [(j, v) for v in a.speeds_cm_s for j in [("slip_ramp", s, v, True) for s in a.no_slip_seeds]
+            + [(h, s, v, False) for h in a.histories for s in a.seeds]]
+    rows = [row(ensure(a.dir, job, a.duration)) for job, _ in jobs]
+    print(json.dumps({"benchmark": "slip_corpus", "config": {**vars(a), "dir": str(a.dir)},
+                      "summary": summary(rows), "runs": rows, "wall_s": round(time.perf_counter() - t0, 1)},
+                     indent=1))
+
+
+if __name__ == "__main__":
+    main()
