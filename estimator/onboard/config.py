@@ -314,11 +314,11 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Onboa
     return OnboardConfig(output_dir=output["dir"], **parts, **onboard)
 
 
-def load_config(path: str | Path) -> OnboardConfig:
-    """Read and validate the onboard TOML file."""
+def read_config_toml(path: str | Path) -> dict[str, Any]:
+    """The onboard TOML file parsed, not yet validated; a ConfigError naming the file if unreadable."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the onboard config: {exc}") from exc
     except UnicodeDecodeError as exc:
@@ -326,4 +326,8 @@ def load_config(path: str | Path) -> OnboardConfig:
                           "the onboard config is a TOML text file") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
-    return config_from_dict(data, str(path))
+
+
+def load_config(path: str | Path) -> OnboardConfig:
+    """Read and validate the onboard TOML file."""
+    return config_from_dict(read_config_toml(path), str(path))

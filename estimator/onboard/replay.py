@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from estimator.onboard.config import OnboardConfig, config_from_dict
+from estimator.onboard.config import OnboardConfig, config_from_dict, read_config_toml
 from estimator.protocols import recording as rc
 
 log = logging.getLogger("rover-onboard.replay")
@@ -26,12 +26,15 @@ log = logging.getLogger("rover-onboard.replay")
 def replay_config(rec: rc.Recording, out_dir: Path, config: Path | None = None) -> OnboardConfig:
     """The onboard config of a replay: the recorded (or given) one with replay ports and ``out_dir``."""
     if config is not None:
-        data = tomllib.loads(Path(config).read_text(encoding="utf-8"))
+        data = read_config_toml(config)
     else:
         text = rec.metadata.get("onboard_config", {}).get("text")
         if text is None:
             raise ConfigError(f"{rec.path}: no onboard_config in the recording; give --config FILE")
-        data = tomllib.loads(text)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{rec.path}: the recorded onboard_config is not valid TOML: {exc}") from exc
         data["telemetry"] = {"enabled": False}
     data["lrf"] = {**data.get("lrf", {}), "url": "replay://lrf"}
     data["can"] = {**data.get("can", {}), "interface": "slcan", "channel": "replay://can"}

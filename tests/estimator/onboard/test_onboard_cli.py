@@ -58,3 +58,19 @@ def test_bad_config_exits_with_the_config_code(tmp_path, capsys):
 def _no_signal_handlers(monkeypatch):
     """main() installs SIGTERM/SIGINT handlers; keep the test process's own."""
     monkeypatch.setattr("estimator.onboard.app._install_signals", lambda stop: None)
+
+
+def test_replay_with_an_unreadable_config_is_exit_2_naming_the_file(tmp_path, capsys):
+    from estimator.protocols.recording import RecordingWriter
+
+    recording = tmp_path / "recording.mcap"
+    RecordingWriter(recording).close()
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\x00\xff\xfe")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[lrf\n", encoding="utf-8")
+    for config, why in ((tmp_path / "missing.toml", "cannot read the onboard config"),
+                        (binary, "not a text file"), (bad, "not valid TOML")):
+        assert main(["--replay", str(recording), "--config", str(config), "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err
+        assert str(config) in err and why in err and "Traceback" not in err, err
