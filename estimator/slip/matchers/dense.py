@@ -82,9 +82,7 @@ class DenseMatcher(Matcher):
         sols = [s for s in (self._refine(pts, refmap, prior, st, z_prior) for st in starts) if s is not None]
         if not sols:
             raise NoEstimate("refinement left too few points on the reference map")
-        s2 = min(s[0][2] for s in sols)
-        best = min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
-        _, theta, sigma_formal, sigma, cov = best
+        _, theta, sigma_formal, sigma, cov, _ = _best(sols, self.config)
         if sigma_formal > self.config.degenerate_sigma_m:
             raise NoEstimate(
                 f"degenerate terrain: too little relief along Y (sigma_y {sigma_formal * 1e3:.1f} mm)"
@@ -116,11 +114,11 @@ class DenseMatcher(Matcher):
         sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
         span = math.radians(cfg.attitude_error_deg) if cfg.coarse_yaws > 1 else 0.0
         yaws = span * np.linspace(-1.0, 1.0, cfg.coarse_yaws)
-        costs, offsets = zip(*(self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws), strict=True)
-        costs, offsets = np.array(costs), np.array(offsets)
+        per_yaw = [self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws]
+        costs, offsets, picks = (np.array(v) for v in zip(*per_yaw, strict=True))
         k_yaw = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=0)
         cols = np.arange(ys.size)
-        cost, offset = costs[k_yaw, cols], offsets[k_yaw, cols]
+        cost, offset, pick = costs[k_yaw, cols], offsets[k_yaw, cols], picks[k_yaw, cols]
         if not np.isfinite(cost).any():
             raise NoEstimate("line falls outside the reference map over the whole search range")
         fin = cost[np.isfinite(cost)]
@@ -129,10 +127,11 @@ class DenseMatcher(Matcher):
             raise NoEstimate(
                 f"degenerate terrain: too little relief along Y (cost contrast {self.last_contrast:.2f})"
             )
-        return [(ys[k], -offset[k], yaws[k_yaw[k]]) for k in _minima(cost, cfg.starts)]
+        return [(ys[k], -offset[k], yaws[k_yaw[k]]) for k in _minima(pick, cfg.starts)]
 
     def _coarse_cost(self, sub, ys, yaw, refmap, prior):
-        """Truncated-L1 cost and fitted offset per shift for one yaw correction."""
+        """Per shift for one yaw correction: truncated-L1 cost over the covered points, fitted offset, and
+        the cost that picks the starts (each point off the map at the truncation)."""
         cfg = self.config
         sx = sub[:, 0] - yaw * sub[:, 1]
         sy = sub[:, 1] + yaw * sub[:, 0]
@@ -149,7 +148,11 @@ class DenseMatcher(Matcher):
         a = (s2 * t0 - s1 * t1) / det
         b = (s0 * t1 - s1 * t0) / det
         e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sx[None, :]), cfg.truncate_m)
-        return np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf), a
+        covered = np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf)
+        # for choosing the starts a point off the map costs the truncation: no shift wins by losing points
+        # (the relief test keeps the mean over the covered points)
+        lost = np.where(ok, (len(sub) - s0) * cfg.truncate_m / len(sub), np.inf)
+        return covered, a, s0 / len(sub) * covered + lost
 
     def _refine(self, pts, refmap, prior, start, z_prior):
         """Robust Gauss-Newton; (cost, theta, formal sigma_y, reported sigma_y, covariance) or None."""
@@ -202,12 +205,27 @@ class DenseMatcher(Matcher):
         u = r / c
         wgt = 1.0 / (1.0 + u * u)
         s2 = max(float(wgt @ (r * r)) / max(float(wgt.sum()) - _N_PARAMS, 1), 1e-8)
-        # a point the map does not cover at this solution counts as an outlier (truncate_m off): a solution
-        # cannot lower its cost by moving the line's hard points off the map (into an occlusion gap)
-        off_map = (len(pts) - r.size) * math.log1p((cfg.truncate_m / c) ** 2)
-        data = (float(np.log1p(u * u).sum()) + off_map) / len(pts) * c * c * cfg.effective_points
+        point_cost = np.full(len(pts), np.nan)
+        point_cost[m] = np.log1p(u * u)
+        data = float(point_cost[m].mean()) * c * c * cfg.effective_points
         cost = (data, float((inv_var * (theta - centre) ** 2).sum()), s2)
-        return cost, theta, sigma_formal, sigma, cov
+        return cost, theta, sigma_formal, sigma, cov, point_cost
+
+
+def _best(sols: list, cfg: DenseConfig):
+    """The solution of least robust cost, compared on the points the map covers at every solution.
+
+    A mean over each solution's own covered points would let a wrong shift win by moving the line's
+    hard points off the map (into an occlusion gap); on the common points it cannot.
+    """
+    if len(sols) == 1:
+        return sols[0]
+    common = np.logical_and.reduce([np.isfinite(s[5]) for s in sols])
+    s2 = min(s[0][2] for s in sols)
+    scale = cfg.robust_scale_m ** 2 * cfg.effective_points / s2
+    if common.sum() < cfg.min_points:
+        return min(sols, key=lambda s: s[0][0] / s2 + s[0][1])
+    return min(sols, key=lambda s: float(s[5][common].mean()) * scale + s[0][1])
 
 
 def _attitude_fit(theta: np.ndarray, cov: np.ndarray) -> AttitudeFit:

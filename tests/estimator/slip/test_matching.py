@@ -170,3 +170,17 @@ def test_common_settings_are_declared_once():
         assert issubclass(cls, MatchConfig)
         own = {f.name: f.default for f in fields(cls) if f.name in common}
         assert own == common, cls.__name__
+
+
+def test_dense_solutions_are_compared_on_the_points_both_cover():
+    from estimator.slip.matchers.dense import DenseConfig, _best
+
+    cfg = DenseConfig()
+    n = 100
+    good = np.full(n, 1e-3)  # fits every point well
+    shifted = np.full(n, 2e-3)  # fits worse wherever both solutions see the ground...
+    shifted[:30] = np.nan  # ...and lost its worst points off the map: its own mean would be lower
+    good[:30] = 0.5
+    sols = [((float(np.nanmean(c)), 0.0, 1e-6), i, 0, 0, 0, c) for i, c in enumerate((good, shifted))]
+    assert np.nanmean(shifted) < np.nanmean(good)
+    assert _best(sols, cfg)[1] == 0
