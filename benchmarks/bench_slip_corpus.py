@@ -2,18 +2,24 @@
 
 Each drive is a library scenario in direct mode on a terrain seed (the no-slip drives: ``slip_ramp``
 without slip, ``--duration`` s long); it is simulated once and cached in ``--dir`` (outside the
-repository), then the current slip filter and alarms replay every drive in seconds
-(scenarios.campaigns.slip_corpus). Per group (no slip / slip histories, per speed): the drives, the
-false alarms, the highest settled slip without slip, and how many drives meet each criterion.
+repository), then the slip filter and alarms (the defaults, or ``--filter`` / ``--alarm`` KEY=VALUE
+overrides) replay every drive in seconds (scenarios.campaigns.slip_corpus). Per group (no slip or slip
+histories, per speed): the drives, the false alarms, the highest settled slip without slip, and how
+many drives meet each criterion.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
 
+from estimator.errors import ConfigError
+from estimator.slip.alarms import AlarmConfig
+from estimator.slip.filter import SlipFilterConfig
+from estimator.slip.travel import TravelConfig
 from scenarios.campaigns.slip_corpus import drive_scenario, load, record_drive, replay, save, settled_max
 from scenarios.campaigns.slip_histories import HISTORIES
 
@@ -33,9 +39,28 @@ def ensure(root: Path, job: tuple[str, int, float, bool], duration_s: float) -> 
     return load(path)
 
 
-def row(drive: dict) -> dict:
+def overrides(pairs: list[str], cls: type, ap: argparse.ArgumentParser) -> object:
+    """A config of ``cls`` with KEY=VALUE overrides (values read as JSON numbers or booleans)."""
+    values = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        try:
+            values[key] = json.loads(text)
+        except json.JSONDecodeError:
+            ap.error(f"{pair!r}: must be KEY=VALUE with a number or true/false as the value")
+        if not sep:
+            ap.error(f"{pair!r}: must be KEY=VALUE")
+    try:
+        return cls(**values)
+    except TypeError as e:
+        ap.error(f"{cls.__name__}: {e}; known keys: {', '.join(f.name for f in dataclasses.fields(cls))}")
+    except ConfigError as e:
+        ap.error(str(e))
+
+
+def row(drive: dict, config: TravelConfig) -> dict:
     """One drive replayed: its metrics and verdicts."""
-    res = replay(drive)
+    res = replay(drive, config)
     m = res["metrics"]
     return {**drive["meta"], **{k: m[k] for k in CHECKS}, "max_slip_settled": settled_max(drive, res),
             "passed": {k: bool(ok(m[k])) for k, ok in CHECKS.items()}}
@@ -46,15 +71,15 @@ def summary(rows: list[dict]) -> dict:
     out: dict = {}
     for r in rows:
         key = f"{'no_slip' if r['name'] == 'noslip' else 'histories'}_{r['speed_cm_s']:g}cm_s"
-        g = out.setdefault(key, {"drives": 0, "false_alarms": 0, "drives_with_false_alarm": 0,
-                                 "max_slip_settled": 0.0, "all": 0, **{k: 0 for k in CHECKS}})
+        g = out.setdefault(key, {"drives": 0, "false_alarm_count": 0, "drives_with_false_alarm": 0,
+                                 "max_slip_settled": 0.0, "passing": {k: 0 for k in (*CHECKS, "all")}})
         g["drives"] += 1
-        g["false_alarms"] += r["false_alarms"]
+        g["false_alarm_count"] += r["false_alarms"]
         g["drives_with_false_alarm"] += r["false_alarms"] > 0
         g["max_slip_settled"] = round(max(g["max_slip_settled"], r["max_slip_settled"]), 3)
-        g["all"] += all(r["passed"].values())
+        g["passing"]["all"] += all(r["passed"].values())
         for k in CHECKS:
-            g[k] += r["passed"][k]
+            g["passing"][k] += r["passed"][k]
     return out
 
 
@@ -67,13 +92,17 @@ def main() -> None:
     ap.add_argument("--no-slip-seeds", nargs="*", type=int, default=[300, 301, 302, 303, 304, 305])
     ap.add_argument("--duration", type=float, default=60.0, help="length of a no-slip drive (s)")
     ap.add_argument("--speeds-cm-s", nargs="+", type=float, default=[2.0])
+    ap.add_argument("--filter", nargs="*", default=[], metavar="KEY=VALUE", help="SlipFilterConfig overrides")
+    ap.add_argument("--alarm", nargs="*", default=[], metavar="KEY=VALUE", help="AlarmConfig overrides")
     a = ap.parse_args()
+    config = TravelConfig(slip_filter=overrides(a.filter, SlipFilterConfig, ap),
+                          alarm=overrides(a.alarm, AlarmConfig, ap))
     if a.duration <= 5 or any(not 0 < v <= 5 for v in a.speeds_cm_s):
         ap.error("--duration must exceed 5 s and every speed lie in (0, 5] cm/s")
     t0 = time.perf_counter()
     jobs = [(j, v) for v in a.speeds_cm_s for j in [("slip_ramp", s, v, True) for s in a.no_slip_seeds]
             + [(h, s, v, False) for h in a.histories for s in a.seeds]]
-    rows = [row(ensure(a.dir, job, a.duration)) for job, _ in jobs]
+    rows = [row(ensure(a.dir, job, a.duration), config) for job, _ in jobs]
     print(json.dumps({"benchmark": "slip_corpus", "config": {**vars(a), "dir": str(a.dir)},
                       "summary": summary(rows), "runs": rows, "wall_s": round(time.perf_counter() - t0, 1)},
                      indent=1))

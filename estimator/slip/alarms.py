@@ -28,7 +28,7 @@ class AlarmConfig(Validated):
     warning: float = number(0.5, 0.0, 1.0, doc="slip ratio that raises warning")
     stuck: float = number(0.9, 0.0, 1.0, doc="slip ratio that raises stuck")
     persist_s: float = number(0.3, 0.0, 60.0, doc="how long a level must hold before it is raised")
-    clear_persist_s: float = number(1.0, 0.0, 60.0, doc="how long below a level before it clears")
+    clear_persist_s: float = number(0.5, 0.0, 60.0, doc="how long below a level before it clears")
     hysteresis: float = number(0.05, 0.0, 1.0, doc="a level clears below its threshold less this")
     rise_max_sigma: float = number(0.15, 0.0, None, lo_open=True,
                                    doc="a level rises only while the slip's std is at most this")

@@ -38,11 +38,9 @@ def slip_tables(scn: Scenario) -> dict:
     if not scn.estimator.slip:
         return {}
     cfg = travel_config(scn.estimator)
-    a = cfg.alarm
     return {"slip": {"enabled": True, "matcher": cfg.matcher, "alarm_max_sigma": cfg.alarm_max_sigma,
                      **dataclasses.asdict(cfg.slip_filter)},
-            "alarm": {"caution": a.caution, "warning": a.warning, "stuck": a.stuck, "persist_s": a.persist_s,
-                      "clear_persist_s": a.clear_persist_s, "hysteresis": a.hysteresis}}
+            "alarm": dataclasses.asdict(cfg.alarm)}
 
 
 def timeline_of_phases(phases: Mapping[str, Sequence[float]]) -> Timeline:
