@@ -11,8 +11,11 @@ near the physical range; the output is clamped to [0, 1], its sigma the filter's
 distance.
 
 The error budget (README, "Slip error budget"): a per-line position error sigma_m, white from line to
-line, gives a speed error of about 0.78 sigma_m / T^1.5 over a window of T seconds; the filter weighs
-each line by the matcher's own sigma, so its effective window follows the measured error.
+line, gives a speed error of about 0.78 sigma_m / T^1.5 over a window of T seconds. Each line enters
+with the variance factor x (sigma^2 + floor^2): sigma the matcher's own, the floor and the factor
+measured online (estimator.slip.noise_scale) for the sharp fits that are off by more than their sigma
+and for the errors' correlation over a second; so the filter's effective window, its slip std and the
+jump test follow the measured error, not the stated one.
 """
 
 from __future__ import annotations
@@ -24,14 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from estimator.slip.jump_test import JumpDetector
 from estimator.slip.noise_scale import NoiseScale, SigmaFloor
 from estimator.slip.travel_estimate import TravelEstimate
 from estimator.validation import Problem, Validated, integer, number
 
 LINE_S = 0.05
 """The LRF's line period (s): windows given in seconds become numbers of lines."""
-MIN_EVIDENCE_LINES = 5
-"""A jump is declared only from an onset at least this many lines old (one line is an outlier)."""
 STATE_MARGIN = 0.5
 """The slip state may leave [0, 1] by this much (noise), no further; the output is clamped to [0, 1]."""
 
@@ -130,47 +132,6 @@ class SlipState:
 def _transition(dt: float, dc: float) -> np.ndarray:
     """State transition for one line: p += (1 - s_mid) dc with s_mid = s + r dt / 2; s += r dt."""
     return np.array([[1.0, -dc, -0.5 * dc * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-
-
-class JumpDetector:
-    """GLR test for a jump of one state component at one of the last n lines, from the filter's innovations.
-
-    For every candidate onset it carries the filter's error that a unit jump there would have caused
-    (propagated through each line's transition and gain) and the sums that give the jump's least-squares
-    size and its log-likelihood ratio. ``unit`` is the jump's direction in the state: the slip, or the
-    position (the matcher taking a new lock, which must not be read as slip).
-    """
-
-    def __init__(self, n: int, unit: tuple[float, float, float]) -> None:
-        self.n = n
-        self.unit = unit
-        self.clear()
-
-    def clear(self) -> None:
-        """Forget every candidate (after a jump is applied or a reset)."""
-        self.err = np.zeros((0, 3))
-        self.a = np.zeros(0)
-        self.b = np.zeros(0)
-
-    def step(self, f: np.ndarray, gain: np.ndarray, nu: float, s: float) -> None:
-        """One line: a new candidate at this line, every candidate's signature and sums updated."""
-        self.err = np.vstack([self.err, self.unit])[-self.n:] @ f.T
-        self.a = np.r_[self.a, 0.0][-self.n:]
-        self.b = np.r_[self.b, 0.0][-self.n:]
-        g = self.err[:, 0]
-        self.a = self.a + g * nu / s
-        self.b = self.b + g * g / s
-        self.err = self.err - np.outer(self.err[:, 0], gain)
-
-    def best(self) -> tuple[float, float, np.ndarray, float] | None:
-        """(log-likelihood ratio, jump size, error per unit jump, size variance) of the likeliest onset."""
-        ok = self.b > 0
-        ok[len(ok) - MIN_EVIDENCE_LINES + 1:] = False  # a jump needs a few lines of evidence, not one outlier
-        if not ok.any():
-            return None
-        lam = np.where(ok, self.a**2 / np.where(ok, self.b, 1.0), 0.0)
-        i = int(np.argmax(lam))
-        return float(lam[i]), float(self.a[i] / self.b[i]), self.err[i].copy(), float(1.0 / self.b[i])
 
 
 class SlipFilter:
