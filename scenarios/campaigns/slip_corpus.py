@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.errors import ConfigError
 from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.format.schema import Scenario
@@ -78,9 +79,19 @@ def save(path: Path, drive: dict[str, np.ndarray], **meta) -> Path:
 
 def load(path: Path) -> dict:
     """Read a drive written by ``save``: arrays, and its metadata under 'meta'."""
-    with np.load(path) as d:
-        out = {k: d[k] for k in d.files if not k.startswith("meta_")}
-        out["meta"] = {k[5:]: d[k].item() for k in d.files if k.startswith("meta_")}
+    try:
+        with np.load(path) as d:
+            out = {k: d[k] for k in d.files if not k.startswith("meta_")}
+            out["meta"] = {k[5:]: d[k].item() for k in d.files if k.startswith("meta_")}
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{path}: not a recorded drive (.npz written by slip_corpus.save): {e}") from e
+    missing = [k for k in (*LINE_FIELDS, *TRUTH_FIELDS, "move_start_s") if k not in out]
+    if missing:
+        raise ConfigError(f"{path}: a recorded drive needs the columns {', '.join(missing)} "
+                          f"(a drive holds {', '.join((*LINE_FIELDS, *TRUTH_FIELDS, 'move_start_s'))})")
+    lengths = {k: len(out[k]) for k in LINE_FIELDS}
+    if len(set(lengths.values())) != 1:
+        raise ConfigError(f"{path}: the per-line columns differ in length: {lengths}")
     return out
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
+from estimator.errors import ConfigError
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import TravelConfig
 from scenarios.campaigns.slip_corpus import LINE_FIELDS, TRUTH_FIELDS, load, replay, save, settled_max
@@ -46,3 +48,17 @@ def test_replay_uses_the_given_config():
     slow = TravelConfig(slip_filter=dataclasses.replace(SlipFilterConfig(), glr_threshold=1e12))
     d = drive(3, slip_after_s=15.0)
     assert replay(d, slow)["metrics"]["warning_delay_s"] > replay(d)["metrics"]["warning_delay_s"]
+
+
+def test_a_file_that_is_not_a_whole_drive_is_refused_with_what_is_missing(tmp_path):
+    d = drive(4)
+    del d["sigma_m"]
+    with pytest.raises(ConfigError, match="sigma_m"):
+        load(save(tmp_path / "part.npz", d))
+    short = drive(4)
+    short["y_m"] = short["y_m"][:-1]
+    with pytest.raises(ConfigError, match="differ in length"):
+        load(save(tmp_path / "short.npz", short))
+    (tmp_path / "junk.npz").write_text("not a drive")
+    with pytest.raises(ConfigError, match="not a recorded drive"):
+        load(tmp_path / "junk.npz")
