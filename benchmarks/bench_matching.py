@@ -20,7 +20,8 @@ from scenarios.reproduce.synthetic_terrain import matched_lines
 
 
 def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off_m: float) -> dict:
-    """Match n_lines random lines on each terrain with every method; times in ms, errors in mm."""
+    """Match n_lines random lines on each terrain with every method; times in ms (wall and the thread's CPU
+    time, which other jobs on the core do not inflate), errors in mm."""
     methods = {
         "F1+M1": get_matcher("M1", FeatureMatchConfig(n_features=10)),
         "F1+M2": get_matcher("M2", FeatureMatchConfig(n_features=10)),
@@ -29,21 +30,25 @@ def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off
         "dense": get_matcher("dense"),
     }
     times = {k: [] for k in methods}
+    cpu = {k: [] for k in methods}
     errs = {k: [] for k in methods}
     for seed in range(n_terrains):
         rm, lines = matched_lines(100 + seed, seed, n_lines, 0.002, noise_m, att_deg, prior_off_m)
         for line, prior, true_y in lines:
             for k, m in methods.items():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 e = m.match(line, rm, prior)
                 times[k].append(1e3 * (time.perf_counter() - t0))
+                cpu[k].append(1e3 * (time.thread_time() - c0))
                 errs[k].append(1e3 * (e.y_m - true_y) if e.valid else np.nan)
     out = {}
     for k in methods:
-        tm, er = np.array(times[k]), np.array(errs[k])
+        tm, er, cp = np.array(times[k]), np.array(errs[k]), np.array(cpu[k])
         out[k] = {
             "median_ms": round(float(np.median(tm)), 3),
             "p99_ms": round(float(np.percentile(tm, 99)), 3),
+            "median_cpu_ms": round(float(np.median(cp)), 3),
+            "p99_cpu_ms": round(float(np.percentile(cp, 99)), 3),
             "rmse_mm": round(float(np.sqrt(np.nanmean(er**2))), 2),
             "within_10mm": within_10mm(er),
             "invalid": int(np.isnan(er).sum()),
