@@ -47,8 +47,31 @@ def _error(message: str) -> None:
     print(f"rover-bench: error: {message}", file=sys.stderr)
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+class _Interrupts:
+    """SIGINT and SIGTERM as KeyboardInterrupt, remembered: a signal that arrives where a library
+    catches the exception still stops the campaign at the next stored row."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _Interrupts:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.signum = signum
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if a signal came (and was swallowed on its way)."""
+        if self.signum is not None:
+            raise KeyboardInterrupt(f"signal {self.signum}")
 
 
 def _print_row(run: Any, row: dict, done: list[int]) -> None:
@@ -94,12 +117,13 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(f"{len(runs)} runs ({len({r.key for r in runs})} distinct); nothing was run")
         return EXIT_PASS
     done = [0]
-    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        outcome = run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
-                               retry_errors=args.retry_errors, only=only,
-                               on_row=lambda run, row: _print_row(run, row, done),
-                               on_client=lambda client: _record_cluster(out_dir, client))
+        with _Interrupts() as interrupts:
+            outcome = run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
+                                   retry_errors=args.retry_errors, only=only,
+                                   on_row=lambda run, row: (_print_row(run, row, done), interrupts.check()),
+                                   on_client=lambda client: _record_cluster(out_dir, client))
+            interrupts.check()
     except KeyboardInterrupt:
         from scenarios.campaigns.store import RunStore
 
@@ -110,8 +134,6 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except OSError as exc:
         _error(f"campaign {campaign.name!r}: {exc}")
         return EXIT_ERROR
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return _report(campaign, outcome)
 
 
