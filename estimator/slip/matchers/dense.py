@@ -151,8 +151,9 @@ class DenseMatcher(Matcher):
         covered = np.where(ok, (e * w).sum(1) / np.maximum(s0, 1), np.inf)
         # for choosing the starts a point off the map costs the truncation: no shift wins by losing points
         # (the relief test keeps the mean over the covered points)
-        lost = np.where(ok, (len(sub) - s0) * cfg.truncate_m / len(sub), np.inf)
-        return covered, a, s0 / len(sub) * covered + lost
+        lost = (len(sub) - s0) * cfg.truncate_m / len(sub)
+        pick = np.where(ok, s0 / len(sub) * np.where(ok, covered, 0.0) + lost, np.inf)
+        return covered, a, pick
 
     def _refine(self, pts, refmap, prior, start, z_prior):
         """Robust Gauss-Newton; (cost, theta, formal sigma_y, reported sigma_y, covariance) or None."""
