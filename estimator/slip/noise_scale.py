@@ -10,8 +10,8 @@ off by 2 to 3 times that, a line with a wide sigma (above 8 mm) is usually bette
 ``SigmaFloor`` measures the floor under the matcher's sigma: the error std f that each line has beside
 what its sigma says, sigma_eff^2 = sigma^2 + f^2. Over the last ``window`` lines, f is the smallest value
 for which the median of innovation^2 / (its predicted variance with sigma_eff), over the lines whose
-sigma is below the window's median sigma (the sharp fits), is the median of a chi-square with one degree
-of freedom (0.455): 0 when the sharp fits are honest.
+sigma is below ``SHARP_FACTOR`` times the prior floor (the sharp fits), is the median of a chi-square
+with one degree of freedom (0.455): 0 when the sharp fits are honest.
 
 ``NoiseScale`` measures that factor online from the filter's innovations: each innovation divided by
 its line's sigma is summed in blocks of ``block_lines`` consecutive lines; the factor is the median of
@@ -71,8 +71,8 @@ class NoiseScale:
 
 class SigmaFloor:
     """Online floor under the matcher's per-line sigma (see the module docstring): ``prior_m`` until
-    ``min_lines`` of the last ``window`` lines are sharp fits (sigma below the prior), then re-fitted on
-    them every ``every`` lines, within [0, max_m]."""
+    ``min_lines`` of the last ``window`` lines are sharp fits (sigma below SHARP_FACTOR x the prior),
+    then re-fitted on them every ``every`` lines, within [0, max_m]."""
 
     def __init__(self, window: int, every: int, prior_m: float, max_m: float, min_lines: int) -> None:
         if window < 2 or every < 1 or not 0 <= prior_m <= max_m or min_lines < 1:
