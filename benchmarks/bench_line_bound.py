@@ -23,7 +23,7 @@ from scipy.stats import norm
 
 from estimator.geometry.compensation import DEFAULT_GEOMETRY
 from estimator.geometry.frames import level_from_rover
-from estimator.slip.matchers.dense import _rotation
+from estimator.slip.matchers.dense_fit import rotation
 from estimator.slip.matching import get_matcher
 from estimator.slip.travel import TravelConfig, reference_map
 from scenarios.judging.line_travel import line_cases
@@ -46,7 +46,7 @@ def ray_directions(result) -> np.ndarray:
 
 def bound_m(points, u, refmap, prior, theta, sigma_r_m: float, att_sd_rad: float) -> float:
     """The CRB of Y (m) for one line at the solution theta (y, z, pitch, roll, yaw) on ``refmap``."""
-    rot = _rotation(*theta[2:])
+    rot = rotation(*theta[2:])
     q, uq = points @ rot.T, u @ rot.T
     h, hx, hy, inside = refmap.height_grad_raw(q[:, 0] + prior.x_m, q[:, 1] + theta[0])
     m = inside & np.isfinite(h)

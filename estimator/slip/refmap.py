@@ -9,6 +9,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter, median_filter
 
 from estimator.errors import ConfigError
+from estimator.slip.grid_cells import GridCells
 from estimator.slip.profile_fit import fit_profiles
 
 _PAD = 5.0e3
@@ -184,6 +185,8 @@ class ReferenceMap:
         self._y_lo = np.where(np.isnan(ys), np.inf, ys).min(axis=1)
         self._y_hi = np.where(np.isnan(ys), -np.inf, ys).max(axis=1)
         self._build_grid()
+        self.cells = GridCells(self.grid, float(self.gx[0]), float(self.gy[0]), config.cell_m)
+        """The height grid as a table of bilinear cells (grid_cells) for the matchers' lookups."""
 
     @classmethod
     def from_lines(cls, lines: list, config: RefMapConfig | None = None) -> ReferenceMap:

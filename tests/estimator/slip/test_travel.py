@@ -11,7 +11,8 @@ from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
 from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
-from estimator.slip.matchers.dense import DenseConfig, _map_sigma_m
+from estimator.slip.matchers.dense import DenseConfig
+from estimator.slip.matchers.dense_fit import map_sigma_m
 from estimator.slip.travel import TravelConfig, TravelStage, eq4_series, level_line, spline_series
 from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, beam_geometry, cast, pose_on, rot
 
@@ -120,9 +121,9 @@ def test_alarms_wait_for_the_filter_start_transient():
 def test_dense_sigma_grows_where_y_is_weakly_observable():
     """The map-error term is height error / RMS slope along Y: 0.5 mm on a 0.05 slope is 10 mm."""
     hy = np.full(100, 0.05)
-    assert _map_sigma_m(hy, np.ones(100), 0.0005) == pytest.approx(0.010)
-    assert _map_sigma_m(np.r_[hy, -hy], np.ones(200), 0.0005) == pytest.approx(0.010)
-    assert _map_sigma_m(hy, np.ones(100), 0.0) == 0.0
+    assert map_sigma_m(hy, np.ones(100), 0.0005) == pytest.approx(0.010)
+    assert map_sigma_m(np.r_[hy, -hy], np.ones(200), 0.0005) == pytest.approx(0.010)
+    assert map_sigma_m(hy, np.ones(100), 0.0) == 0.0
     sig = {}
     for err in (0.0, 0.0005):
         cfg = TravelConfig(matcher_config=DenseConfig(map_height_error_m=err))

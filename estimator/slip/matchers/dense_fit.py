@@ -1,0 +1,151 @@
+"""The dense matcher's fine fit: robust Gauss-Newton on y, z, pitch, roll and yaw from every start at once.
+
+The starts of one line share the points and the map, so they are iterated together on (starts,
+points) arrays: numpy's per-call cost, which dominates on a few hundred points, is paid once per
+iteration, not once per start. Each start keeps its own stopping rule (a start that has converged
+is frozen while the others go on) and its own failure (too few points on the map), so every start
+ends exactly where it would alone. Points off the map get weight 0 instead of being cut out.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from estimator.slip.grid_cells import GridCells
+
+N_PARAMS = 5
+"""Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""
+_STEP_TOL_M = 1e-5
+"""Iteration stops once the y and z steps are both below this."""
+
+
+def rotation(a: float, b: float, g: float) -> np.ndarray:
+    """Correction Rz(g) Ry(b) Rx(a): yaw, roll, pitch corrections of the line."""
+    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    return np.array([
+        [cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa],
+        [sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa],
+        [-sb, cb * sa, cb * ca],
+    ])
+
+
+def _turned(pts_t: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """The line's points (3, N) turned by each solution's attitude correction: (S, 3, N)."""
+    return np.stack([rotation(t[2], t[3], t[4]) for t in theta]) @ pts_t
+
+
+def _lookup(cells: GridCells, q: np.ndarray, theta: np.ndarray, offsets: tuple[float, float]):
+    """Cell index and fractions of the turned points shifted by each solution's y."""
+    inv_c = 1.0 / cells.cell_m
+    return cells.fractions(q[:, 0] * inv_c + offsets[0], (q[:, 1] + theta[:, :1]) * inv_c + offsets[1])
+
+
+def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list, z_prior: float, cfg) -> list:
+    """Fine fit from each (y, z, yaw) start; per start (cost, theta, formal sigma_y, reported sigma_y,
+    covariance, per-point cost) or None where too few points stay on the map."""
+    pts_t = np.ascontiguousarray(pts.T)
+    n_starts = len(starts)
+    s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
+    theta = np.array([[st[0], st[1], 0.0, 0.0, st[2]] for st in starts], dtype=float)
+    centre = np.array([0.0, z_prior, 0.0, 0.0, 0.0])
+    inv_var = np.array([0.0, 1.0 / cfg.z_prior_sigma_m**2, *([1.0 / s_att**2] * 3)])
+    damping = np.diag(inv_var + 1e-3)
+    offsets = cells.offsets(x_m, 0.0)
+    alive = np.ones(n_starts, dtype=bool)
+    moving = np.ones(n_starts, dtype=bool)
+    normal = np.zeros((n_starts, N_PARAMS, N_PARAMS))
+    map_sigma = np.zeros(n_starts)
+    for _ in range(cfg.iterations):
+        idx = np.flatnonzero(alive & moving)
+        if idx.size == 0:
+            break
+        a, g, msig, enough = _normal_equations(pts_t, cells, theta[idx], offsets, cfg)
+        g += inv_var * (theta[idx] - centre)
+        a += damping
+        alive[idx[~enough]] = False
+        idx, a, g, msig = idx[enough], a[enough], g[enough], msig[enough]
+        step = -np.linalg.solve(a, g[..., None])[..., 0]
+        theta[idx] += step
+        normal[idx], map_sigma[idx] = a, msig
+        moving[idx] = (np.abs(step[:, 0]) >= _STEP_TOL_M) | (np.abs(step[:, 1]) >= _STEP_TOL_M)
+    out: list = [None] * n_starts
+    idx = np.flatnonzero(alive)
+    if idx.size:
+        costs = _final_costs(pts_t, cells, theta[idx], offsets, cfg)
+        covs = np.linalg.inv(normal[idx])
+        for i, cov, ms, fc in zip(idx, covs, map_sigma[idx], costs, strict=True):
+            if fc is None:
+                continue
+            sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
+            sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m, ms)
+            data, s2, point_cost = fc
+            prior_cost = float((inv_var * (theta[i] - centre) ** 2).sum())
+            out[i] = ((data, prior_cost, s2), theta[i].copy(), sigma_formal, sigma, cov, point_cost)
+    return out
+
+
+def _normal_equations(pts_t, cells, theta, offsets, cfg):
+    """Per solution: the weighted normal matrix and gradient of the data term, the map's sigma_y and
+    whether enough points lie on the map.
+
+    One product of the weighted rows [Jacobian; residual] with themselves gives every sum at once:
+    the normal matrix, the gradient, the weighted squared residual, the weight sum (the z row is
+    all ones) and the weighted squared slope along Y (the y row is -dz/dy).
+    """
+    q = _turned(pts_t, theta)
+    h, hx, hy, on = cells.height_grad(*_lookup(cells, q, theta, offsets))
+    enough = np.count_nonzero(on, axis=1) >= cfg.min_points
+    px, py, pz = q[:, 0], q[:, 1], q[:, 2]
+    rows = np.empty((theta.shape[0], N_PARAMS + 1, pts_t.shape[1]))
+    np.negative(hy, out=rows[:, 0])
+    rows[:, 1] = 1.0
+    rows[:, 2] = py + hy * pz
+    rows[:, 3] = -px - hx * pz
+    rows[:, 4] = hx * py - hy * px
+    r = rows[:, N_PARAMS]
+    np.subtract(pz + theta[:, 1:2], h, out=r)
+    u = r / cfg.robust_scale_m
+    wgt = on / (1.0 + u * u)
+    m = (rows * wgt[:, None, :]) @ rows.transpose(0, 2, 1)
+    w_sum, wr2 = m[:, 1, 1], m[:, N_PARAMS, N_PARAMS]
+    s2 = np.maximum(wr2 / np.maximum(w_sum - N_PARAMS, 1), 1e-8)
+    scale = np.minimum(1.0, cfg.effective_points / np.maximum(w_sum, 1e-300)) / s2
+    a = m[:, :N_PARAMS, :N_PARAMS] * scale[:, None, None]
+    g = m[:, :N_PARAMS, N_PARAMS] * scale[:, None]
+    return a, g, _map_sigma_m(m[:, 0, 0], w_sum, cfg.map_height_error_m), enough
+
+
+def _final_costs(pts_t, cells, theta, offsets, cfg) -> list:
+    """Per solution at its final parameters: (data cost, s2, per-point cost); None: too few on the map."""
+    q = _turned(pts_t, theta)
+    h, on = cells.height(*_lookup(cells, q, theta, offsets))
+    n = np.count_nonzero(on, axis=1)
+    r = q[:, 2] + theta[:, 1:2] - h
+    u = r / cfg.robust_scale_m
+    uu = u * u
+    wgt = on / (1.0 + uu)
+    s2 = np.maximum(np.einsum("sn,sn->s", wgt, r * r) / np.maximum(wgt.sum(axis=1) - N_PARAMS, 1), 1e-8)
+    point_cost = np.where(on, np.log1p(uu), np.nan)
+    out = []
+    c2e = cfg.robust_scale_m**2 * cfg.effective_points
+    for i in range(theta.shape[0]):
+        if n[i] < cfg.min_points:
+            out.append(None)
+            continue
+        data = float(point_cost[i][on[i]].mean()) * c2e
+        out.append((data, float(s2[i]), point_cost[i]))
+    return out
+
+
+def _map_sigma_m(w_slope2: np.ndarray, w_sum: np.ndarray, height_error_m: float) -> np.ndarray:
+    """map_sigma_m from the sums: weighted squared slope along Y and weight sum (per solution)."""
+    if height_error_m <= 0:
+        return np.zeros(np.shape(w_sum))
+    return height_error_m / np.maximum(np.sqrt(w_slope2 / np.maximum(w_sum, 1e-12)), 1e-3)
+
+
+def map_sigma_m(hy: np.ndarray, wgt: np.ndarray, height_error_m: float) -> np.ndarray:
+    """Y error a shared map height error causes: height error / weighted RMS slope along Y (last axis)."""
+    return _map_sigma_m((wgt * hy * hy).sum(axis=-1), wgt.sum(axis=-1), height_error_m)
