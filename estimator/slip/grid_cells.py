@@ -21,9 +21,7 @@ class GridCells:
     """Bilinear coefficients and coverage of every cell of a regular height grid (padded by one cell)."""
 
     def __init__(self, grid: np.ndarray, x0_m: float, y0_m: float, cell_m: float) -> None:
-        nx, ny = grid.shape
-        if nx < 2 or ny < 2:
-            raise ValueError(f"GridCells: the grid needs at least 2 x 2 nodes, got {grid.shape}")
+        nx, ny = grid.shape  # a grid one node wide has no cell: every lookup is off the map
         fin = np.isfinite(grid)
         ok = fin[:-1, :-1] & fin[1:, :-1] & fin[:-1, 1:] & fin[1:, 1:]
         g = np.where(fin, grid, 0.0)

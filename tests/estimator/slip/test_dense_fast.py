@@ -94,3 +94,9 @@ def test_fast_fit_attitude_gives_the_oracles_fit(random_lines):
         assert (a is None) == (b is None)
         if a is not None:
             assert np.allclose(dataclasses.astuple(a), dataclasses.astuple(b), rtol=1e-9, atol=1e-10)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (6, 1), (1, 6)])
+def test_a_grid_one_node_wide_has_no_cell(shape):
+    cells = GridCells(np.zeros(shape), 0.0, 0.0, 0.01)
+    assert not cells.covers(np.array([0.0, 0.004, 0.01]), np.array([0.0, 0.004, 0.01])).any()
