@@ -83,7 +83,7 @@ def valid_points(line: LevelLine, config: MatchConfig) -> np.ndarray:
     p = np.asarray(line.points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise NoEstimate(f"points must be (N, 3), got {p.shape}")
-    if np.isinf(p).any() or (np.abs(np.nan_to_num(p)) > config.limit_m).any():
+    if (np.abs(p) > config.limit_m).any():  # an infinity is beyond any limit; NaN compares False
         raise NoEstimate(f"points out of range (beyond {config.limit_m} m or infinite)")
     p = p[np.isfinite(p).all(axis=1)]
     if len(p) < config.min_points:

@@ -125,10 +125,12 @@ def smooth_line(points: np.ndarray, window: int, max_jump_m: float = 0.05) -> np
     acc = pt.copy()
     cnt = fin.astype(float)
     n = len(p)
-    x, y, z = pt
     for o in range(1, min(window // 2, n - 1) + 1):  # a line shorter than the window: its own length
-        dx, dy, dz = x[o:] - x[: n - o], y[o:] - y[: n - o], z[o:] - z[: n - o]
-        near = fin[o:] & fin[: n - o] & (np.sqrt(dx * dx + dy * dy + dz * dz) < max_jump_m * o)
+        d = pt[:, o:] - pt[:, : n - o]
+        d *= d
+        near = np.sqrt(d.sum(axis=0)) < max_jump_m * o
+        near &= fin[o:]
+        near &= fin[: n - o]
         # a near pair counts from both ends: each point gains the other (the later one first)
         acc[:, o:] += pt[:, : n - o] * near
         cnt[o:] += near
@@ -305,5 +307,5 @@ class ReferenceMap:
         return np.where(inside, a + ty * (b - a), np.nan)
 
     def covers(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """True where the reference map has a height at (x, y)."""
-        return np.isfinite(self.height(x, y))
+        """True where the reference map has a height at (x, y): a finite ``height`` (read from the cells)."""
+        return self.cells.covers(x, y)

@@ -101,16 +101,20 @@ class DenseMatcher(Matcher):
         lo, hi = search_range(pts, prior, cfg, cfg.coarse_margin_m)
         ys = np.arange(lo, hi + 0.5 * cfg.coarse_step_m, cfg.coarse_step_m)
         sub = pts[:: max(1, len(pts) // cfg.coarse_points)]
-        span = math.radians(cfg.attitude_error_deg) if cfg.coarse_yaws > 1 else 0.0
-        yaws = span * np.linspace(-1.0, 1.0, cfg.coarse_yaws)
-        per_yaw = [self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws]
-        costs, offsets, picks = (np.array(v) for v in zip(*per_yaw, strict=True))
-        k_yaw = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=0)
-        cols = np.arange(ys.size)
-        cost, offset, pick = costs[k_yaw, cols], offsets[k_yaw, cols], picks[k_yaw, cols]
-        if not np.isfinite(cost).any():
-            raise NoEstimate("line falls outside the reference map over the whole search range")
+        if cfg.coarse_yaws == 1:
+            yaws = np.zeros(1)
+            cost, offset, pick = self._coarse_cost(sub, ys, 0.0, refmap, prior)
+            k_yaw = np.zeros(ys.size, dtype=np.intp)
+        else:
+            yaws = math.radians(cfg.attitude_error_deg) * np.linspace(-1.0, 1.0, cfg.coarse_yaws)
+            per_yaw = [self._coarse_cost(sub, ys, g, refmap, prior) for g in yaws]
+            costs, offsets, picks = (np.array(v) for v in zip(*per_yaw, strict=True))
+            k_yaw = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=0)
+            cols = np.arange(ys.size)
+            cost, offset, pick = costs[k_yaw, cols], offsets[k_yaw, cols], picks[k_yaw, cols]
         fin = cost[np.isfinite(cost)]
+        if not fin.size:
+            raise NoEstimate("line falls outside the reference map over the whole search range")
         self.last_contrast = float((np.median(fin) - fin.min()) / max(fin.min(), 1e-6))
         if self.last_contrast < cfg.min_contrast:
             raise NoEstimate(
@@ -138,7 +142,11 @@ class DenseMatcher(Matcher):
         det = np.where(ok, det, 1.0)
         a = (s2 * t0 - s1 * t1) / det
         b = (s0 * t1 - s1 * t0) / det
-        e = np.minimum(np.abs(r0 - a[:, None] - b[:, None] * sx[None, :]), cfg.truncate_m)
+        e = np.multiply(b[:, None], sx[None, :])  # |r0 - a - b x| truncated, in place
+        np.subtract(r0, e, out=e)
+        e -= a[:, None]
+        np.abs(e, out=e)
+        np.minimum(e, cfg.truncate_m, out=e)
         covered = np.where(ok, np.einsum("ij,ij->i", e, w) / np.maximum(s0, 1), np.inf)
         # for choosing the starts a point off the map costs the truncation: no shift wins by losing points
         # (the relief test keeps the mean over the covered points)
@@ -172,7 +180,8 @@ def _attitude_fit(theta: np.ndarray, cov: np.ndarray) -> AttitudeFit:
 def _minima(cost: np.ndarray, k: int) -> list[int]:
     """Indices of up to k lowest local minima of a 1-D cost."""
     c = np.where(np.isfinite(cost), cost, np.inf)
-    left = np.r_[np.inf, c[:-1]]
-    right = np.r_[c[1:], np.inf]
-    idx = np.flatnonzero((c <= left) & (c <= right) & np.isfinite(c))
+    low = np.isfinite(c)
+    low[1:] &= c[1:] <= c[:-1]  # not above the left neighbour (none at the ends)
+    low[:-1] &= c[:-1] <= c[1:]
+    idx = np.flatnonzero(low)
     return [int(i) for i in idx[np.argsort(c[idx])][:k]]

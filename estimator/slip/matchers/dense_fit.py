@@ -101,9 +101,13 @@ def _normal_equations(pts_t, cells, theta, offsets, cfg):
     rows = np.empty((theta.shape[0], N_PARAMS + 1, pts_t.shape[1]))
     np.negative(hy, out=rows[:, 0])
     rows[:, 1] = 1.0
-    rows[:, 2] = py + hy * pz
-    rows[:, 3] = -px - hx * pz
-    rows[:, 4] = hx * py - hy * px
+    np.multiply(hy, pz, out=rows[:, 2])
+    rows[:, 2] += py
+    np.multiply(hx, pz, out=rows[:, 3])
+    np.add(rows[:, 3], px, out=rows[:, 3])
+    np.negative(rows[:, 3], out=rows[:, 3])
+    np.multiply(hx, py, out=rows[:, 4])
+    rows[:, 4] -= hy * px
     r = rows[:, N_PARAMS]
     np.subtract(pz + theta[:, 1:2], h, out=r)
     u = r / cfg.robust_scale_m
@@ -127,16 +131,11 @@ def _final_costs(pts_t, cells, theta, offsets, cfg) -> list:
     uu = u * u
     wgt = on / (1.0 + uu)
     s2 = np.maximum(np.einsum("sn,sn->s", wgt, r * r) / np.maximum(wgt.sum(axis=1) - N_PARAMS, 1), 1e-8)
-    point_cost = np.where(on, np.log1p(uu), np.nan)
-    out = []
-    c2e = cfg.robust_scale_m**2 * cfg.effective_points
-    for i in range(theta.shape[0]):
-        if n[i] < cfg.min_points:
-            out.append(None)
-            continue
-        data = float(point_cost[i][on[i]].mean()) * c2e
-        out.append((data, float(s2[i]), point_cost[i]))
-    return out
+    cost = np.log1p(uu)
+    data = (cost * on).sum(axis=1) / np.maximum(n, 1) * (cfg.robust_scale_m**2 * cfg.effective_points)
+    cost[~on] = np.nan
+    return [(float(d), float(s), c) if k >= cfg.min_points else None
+            for d, s, c, k in zip(data, s2, cost, n, strict=True)]
 
 
 def _map_sigma_m(w_slope2: np.ndarray, w_sum: np.ndarray, height_error_m: float) -> np.ndarray:
