@@ -62,8 +62,8 @@ class PipelineConfig:
 class LineResult:
     """One processed scan line: its pairing, pose and points in the start-level frame.
 
-    The pipeline places a line by wheel odometry; the travel stage (estimator.slip.travel.placed) moves a
-    moving line to the estimated travel instead, which stays on the ground under slip.
+    The pipeline places a line by wheel odometry; the slip stage (estimator.slip.placement) moves a moving
+    line to the travel measured around it instead, which stays on the ground under slip.
     """
 
     index: int

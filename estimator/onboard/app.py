@@ -46,7 +46,6 @@ from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.onboard.watchdog import device_watches
 from estimator.protocols.samples import ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
-from estimator.slip.travel import placed
 
 log = logging.getLogger("rover-onboard")
 
@@ -156,21 +155,24 @@ class OnboardApp:
             if phase in SWEEPS:
                 if self.refiner is not None:
                     result = self.refiner.add(phase, result)
-                if self.slip is not None:
-                    result = self._slip_line(phase, result)
-                self.collector.add(phase, result)
-                if self.ground is not None:
-                    self.ground.out.line(phase, result)
+                self._keep([(phase, result)] if self.slip is None else self._slip_line(phase, result))
 
-    def _slip_line(self, phase: str, result):
-        """The travel stage and alarms on one line; the line placed by the estimated travel; alarms logged."""
+    def _keep(self, ready: list) -> None:
+        """(phase, line) pairs into the results and down to the ground."""
+        for phase, result in ready:
+            self.collector.add(phase, result)
+            if self.ground is not None:
+                self.ground.out.line(phase, result)
+
+    def _slip_line(self, phase: str, result) -> list:
+        """The travel stage and alarms on one line (alarms logged); the lines placed for the map so far."""
         rec = self.slip.add(phase, result)
         if rec is not None and self.ground is not None:
             self.ground.out.record(rec, self.cfg.alarm.persist_s)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
-        return result if rec is None else placed(result, rec, self.slip.stage.origin)
+        return self.slip.lines(phase, result, rec)
 
     def run(self) -> dict:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results.
@@ -269,6 +271,8 @@ class OnboardApp:
         self._route_lines()
         self.pipeline.flush()
         self._collect()
+        if self.slip is not None:
+            self._keep(self.slip.flush())
 
     def finish(self) -> dict:
         """Flush, then write the results and the summary to the output folder."""

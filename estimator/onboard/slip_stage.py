@@ -4,6 +4,8 @@ The onboard program keeps the reference sweep's line results; from the first mov
 estimator.slip.travel.TravelStage on every moving line (device time only, its own config) and writes
 ``travel_moving.npz``: one row per moving line (travel estimate with sigma and reason, commanded
 travel and speed, slip with sigma and reason) and one row per alarm (time, level, value, threshold).
+Each moving line goes to the map once estimator.slip.placement has placed it by the matcher's positions
+around it (a fixed lag of the placement's half window); ``lines`` says which lines are ready.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
 from estimator.slip.filter import SlipEstimate
+from estimator.slip.placement import LinePlacer, PlacementConfig
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
 from estimator.slip.travel_estimate import TravelEstimate
 
@@ -34,18 +37,50 @@ def travel_config(cfg: OnboardConfig) -> TravelConfig:
 class OnboardSlip:
     """Reference lines kept, then every moving line through the travel stage (built at the first one)."""
 
-    def __init__(self, config: TravelConfig) -> None:
+    def __init__(self, config: TravelConfig, placement: PlacementConfig | None = None) -> None:
         self.config = config
+        self.placement = placement or PlacementConfig()
         self.reference: list[LineResult] = []
         self.stage: TravelStage | None = None
+        self.placer: LinePlacer | None = None
         self.no_reference = 0
         self._earlier: list[TravelRecord] = []
+        self._ready: list[tuple[str, LineResult]] = []
 
     def new_reference(self) -> None:
         """Forget the reference map: the next reference lines build a new one (records so far are kept)."""
         self._earlier = self.records
+        self._drain_placer()
         self.stage = None
+        self.placer = None
         self.reference = []
+
+    def lines(self, phase: str, result: LineResult, rec: TravelRecord | None) -> list[tuple[str, LineResult]]:
+        """The (phase, line) pairs ready for the map, in time order, after one line and its record.
+
+        A moving line with a record waits in the placer for the later lines of its window; any other line
+        goes out at once, after the moving lines that were still waiting.
+        """
+        if rec is None or self.stage is None:
+            self._drain_placer()
+            out = [*self._ready, (phase, result)]
+        else:
+            if self.placer is None:
+                self.placer = LinePlacer(self.stage.origin, self.placement)
+            out = [*self._ready, *((phase, line) for line in self.placer.add(result, rec))]
+        self._ready = []
+        return out
+
+    def flush(self) -> list[tuple[str, LineResult]]:
+        """Place the moving lines still waiting (the end of the run): the lines not yet taken."""
+        self._drain_placer()
+        out, self._ready = self._ready, []
+        return out
+
+    def _drain_placer(self) -> None:
+        """The placer's waiting lines, placed, join the lines ready to go out."""
+        if self.placer is not None:
+            self._ready.extend(("moving", line) for line in self.placer.flush())
 
     def add(self, phase: str, result: LineResult) -> TravelRecord | None:
         """One processed line of a phase; the moving line's record (None without a reference map)."""

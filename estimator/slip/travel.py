@@ -11,7 +11,6 @@ spline are available over the stored records.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -20,7 +19,6 @@ import numpy as np
 
 from estimator.errors import ConfigError
 from estimator.geometry.compensation import level_points
-from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig
@@ -188,25 +186,6 @@ class TravelStage:
     def run(self, moving: list[LineResult]) -> list[TravelRecord]:
         """Update with every moving line in time order; the new records."""
         return [self.update(r) for r in sorted(moving, key=lambda r: r.t_s)]
-
-
-def placed(result: LineResult, rec: TravelRecord, origin: np.ndarray) -> LineResult:
-    """The line moved along the track from its odometry position to the filter's estimated travel.
-
-    The filter's position (the travel measured against the standing map, smoothed over the lines) replaces
-    the wheel odometry's, which counts the slip as progress; the line keeps its shape and attitude and
-    carries the position's std. A line without an estimate (the filter not started) is returned as it is.
-    """
-    y_est = rec.slip.travel_m
-    if not math.isfinite(y_est):
-        return result
-    pos = np.asarray(result.pose.position, dtype=float)
-    ahead = np.array([-math.sin(result.pose.yaw), math.cos(result.pose.yaw), 0.0])
-    shift = (y_est - float((pos - origin) @ ahead)) * ahead
-    pose = Pose(result.pose.t_s, tuple(float(v) for v in pos + shift), result.pose.yaw, result.pose.travel_m)
-    sigma = rec.travel.sigma_m if rec.travel.valid else math.nan
-    return dataclasses.replace(result, pose=pose, points_compensated=result.points_compensated + shift,
-                               points_uncompensated=result.points_uncompensated + shift, travel_sigma_m=sigma)
 
 
 def eq4_series(records: list[TravelRecord], n: int) -> np.ndarray:

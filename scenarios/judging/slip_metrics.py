@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, placed, spline_series
+from estimator.slip.placement import place_all
+from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, spline_series
 from scenarios.format.schema import EstimatorConfig
 from scenarios.format.timeline import Timeline
 from scenarios.judging.judge import split_phases
@@ -45,12 +46,12 @@ def run_travel(results, tl: Timeline, config: TravelConfig) -> list[TravelRecord
 
 
 def run_and_place(results, tl: Timeline, config: TravelConfig) -> tuple[list[TravelRecord], list]:
-    """The travel stage's records, and the lines (each moving one placed by the estimated travel)."""
+    """The travel stage's records, and the lines (each moving one placed as the onboard program places it)."""
     ref, moving = split_phases(results, tl)
     stage = TravelStage(ref, config)
     moving = sorted(moving, key=lambda r: r.t_s)
     records = stage.run(moving)
-    return records, ref + [placed(r, rec, stage.origin) for r, rec in zip(moving, records, strict=True)]
+    return records, ref + place_all(list(zip(moving, records, strict=True)), stage.origin)
 
 
 def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,

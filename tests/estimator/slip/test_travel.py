@@ -135,17 +135,20 @@ def test_dense_sigma_grows_where_y_is_weakly_observable():
 
 
 def test_moving_lines_are_placed_by_the_estimated_travel():
-    """Under slip the odometry runs ahead; the placed line sits at the filter's position, shape unchanged."""
-    from estimator.slip.travel import placed
+    """Under slip the odometry runs ahead; the placed lines sit at the measured travel, shape unchanged."""
+    from estimator.slip.placement import place_all
 
-    stage, recs, truth = _run(lambda t: 0.5, n_moving=100)
     ter = _reference()[0]
+    stage, recs, truth = _run(lambda t: 0.5, n_moving=100)
     rng = np.random.default_rng(5)
-    last = _result(299, ter, pose_on(ter, 0.0, truth[-1]), np.deg2rad(45.0), 17.0, 2 * truth[-1], rng)
-    out = placed(last, recs[-1], stage.origin)
-    ok = np.isfinite(last.points_compensated).all(axis=1)
-    shift = (out.points_compensated - last.points_compensated)[ok]
+    lines = [_result(200 + k, ter, pose_on(ter, 0.0, truth[k]), np.deg2rad(45.0), r.t_s, 2 * truth[k], rng)
+             for k, r in enumerate(recs)]
+    out = place_all(list(zip(lines, recs, strict=True)), stage.origin)
+    ok = np.isfinite(lines[-1].points_compensated).all(axis=1)
+    shift = (out[-1].points_compensated - lines[-1].points_compensated)[ok]
     assert ok.sum() > 300 and np.allclose(shift, shift[0]) and shift[0][0] == pytest.approx(0.0, abs=1e-12)
-    assert out.pose.position[1] == pytest.approx(recs[-1].slip.travel_m + stage.origin[1])
-    assert abs(out.pose.position[1] - truth[-1]) < 0.01 < abs(last.pose.position[1] - truth[-1])
-    assert out.travel_sigma_m == recs[-1].travel.sigma_m
+    y = np.array([r.pose.position[1] for r in out]) - stage.origin[1]
+    odo = np.array([r.pose.position[1] for r in lines]) - stage.origin[1]
+    assert np.max(np.abs(odo - truth)) > 0.04
+    assert np.max(np.abs(y - truth)) < 0.002
+    assert np.isfinite([r.travel_sigma_m for r in out]).all()
