@@ -22,6 +22,7 @@ from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import TravelConfig
 from scenarios.campaigns.slip_corpus import drive_scenario, load, record_drive, replay, save, settled_max
 from scenarios.campaigns.slip_histories import HISTORIES
+from scenarios.campaigns.slip_oracle import calibrated, oracle_metrics
 
 CHECKS = {"slip_rmse": lambda v: v <= 0.05, "warning_delay_s": lambda v: -0.5 <= v <= 1.0,
           "stuck_delay_s": lambda v: -0.5 <= v <= 1.5, "alarm_clear_delay_s": lambda v: v <= 2.0,
@@ -58,12 +59,37 @@ def overrides(pairs: list[str], cls: type, ap: argparse.ArgumentParser) -> objec
         ap.error(str(e))
 
 
-def row(drive: dict, config: TravelConfig) -> dict:
-    """One drive replayed: its metrics and verdicts."""
+def verdicts(m: dict) -> dict:
+    """Each criterion's verdict on a run's metrics."""
+    return {k: bool(ok(m[k])) for k, ok in CHECKS.items()}
+
+
+def row(drive: dict, config: TravelConfig, oracle: bool = False) -> dict:
+    """One drive replayed: its metrics and verdicts (and the oracles', scenarios.campaigns.slip_oracle)."""
     res = replay(drive, config)
     m = res["metrics"]
-    return {**drive["meta"], **{k: m[k] for k in CHECKS}, "max_slip_settled": settled_max(drive, res),
-            "passed": {k: bool(ok(m[k])) for k, ok in CHECKS.items()}}
+    out = {**drive["meta"], **{k: m[k] for k in CHECKS}, "max_slip_settled": settled_max(drive, res),
+           "passed": verdicts(m)}
+    if oracle and drive["meta"]["name"] != "noslip":
+        for key, d in (("oracle", drive), ("oracle_calibrated", calibrated(drive))):
+            om = oracle_metrics(d, config.alarm)
+            out[key] = {**{k: om[k] for k in CHECKS}, "passed": verdicts(om)}
+    return out
+
+
+def by_history(rows: list[dict]) -> dict:
+    """Per history and speed: drives, and how many pass every criterion (filter and oracles)."""
+    out: dict = {}
+    for r in rows:
+        if r["name"] == "noslip":
+            continue
+        g = out.setdefault(f"{r['name']}_{r['speed_cm_s']:g}cm_s", {"drives": 0})
+        g["drives"] += 1
+        for key in ("filter", "oracle", "oracle_calibrated"):
+            res = r if key == "filter" else r.get(key)
+            if res is not None:
+                g[key] = g.get(key, 0) + all(res["passed"].values())
+    return out
 
 
 def summary(rows: list[dict]) -> dict:
@@ -80,6 +106,12 @@ def summary(rows: list[dict]) -> dict:
         g["passing"]["all"] += all(r["passed"].values())
         for k in CHECKS:
             g["passing"][k] += r["passed"][k]
+        for name in ("oracle", "oracle_calibrated"):
+            if name in r:
+                p = g.setdefault(f"{name}_passing", {k: 0 for k in (*CHECKS, "all")})
+                p["all"] += all(r[name]["passed"].values())
+                for k in CHECKS:
+                    p[k] += r[name]["passed"][k]
     return out
 
 
@@ -94,6 +126,8 @@ def main() -> None:
     ap.add_argument("--speeds-cm-s", nargs="+", type=float, default=[2.0])
     ap.add_argument("--filter", nargs="*", default=[], metavar="KEY=VALUE", help="SlipFilterConfig overrides")
     ap.add_argument("--alarm", nargs="*", default=[], metavar="KEY=VALUE", help="AlarmConfig overrides")
+    ap.add_argument("--oracle", action="store_true",
+                    help="also judge the oracles that know each history's shape (slip_oracle): the ceiling")
     a = ap.parse_args()
     config = TravelConfig(slip_filter=overrides(a.filter, SlipFilterConfig, ap),
                           alarm=overrides(a.alarm, AlarmConfig, ap))
@@ -102,10 +136,10 @@ def main() -> None:
     t0 = time.perf_counter()
     jobs = [(j, v) for v in a.speeds_cm_s for j in [("slip_ramp", s, v, True) for s in a.no_slip_seeds]
             + [(h, s, v, False) for h in a.histories for s in a.seeds]]
-    rows = [row(ensure(a.dir, job, a.duration), config) for job, _ in jobs]
+    rows = [row(ensure(a.dir, job, a.duration), config, a.oracle) for job, _ in jobs]
     print(json.dumps({"benchmark": "slip_corpus", "config": {**vars(a), "dir": str(a.dir)},
-                      "summary": summary(rows), "runs": rows, "wall_s": round(time.perf_counter() - t0, 1)},
-                     indent=1))
+                      "summary": summary(rows), "by_history": by_history(rows), "runs": rows,
+                      "wall_s": round(time.perf_counter() - t0, 1)}, indent=1))
 
 
 if __name__ == "__main__":

@@ -72,6 +72,36 @@ def random_history(rng: np.random.Generator, duration_s: float = 30.0) -> tuple[
     return tuple(pts)
 
 
+def synthetic_drive(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, stops=(),
+                    sigma_of_line=None) -> dict:
+    """A recorded-drive dict (scenarios.campaigns.slip_corpus) of a history with white per-line errors.
+
+    Each line's stated sigma is ``sigma_m``, or ``sigma_of_line(rng, n)`` (stated sigmas) when given; its
+    error is then drawn with std ``sigma_m`` (a matcher whose sigma is honest) unless ``sigma_of_line``
+    returns a pair (stated, true std).
+    """
+    rng = np.random.default_rng(seed)
+    end = points[-1][0]
+    fine = np.arange(0.0, end, 0.005)
+    s_f, v_f = profile_at(points, fine), speed_at(stops, fine, speed_m_s)
+    pos = np.r_[0.0, np.cumsum((1 - s_f[:-1]) * v_f[:-1] * np.diff(fine))]
+    cmd = np.r_[0.0, np.cumsum(v_f[:-1] * np.diff(fine))]
+    t = np.arange(0.0, end, LINE_S)
+    stated = true_std = np.full(t.size, sigma_m)
+    if sigma_of_line is not None:
+        got = sigma_of_line(rng, t.size)
+        stated, true_std = got if isinstance(got, tuple) else (got, got)
+    true_y = np.interp(t, fine, pos)
+    y = true_y + rng.normal(0.0, 1.0, t.size) * true_std
+    c = np.interp(t, fine, cmd)
+    d_cmd = np.r_[0.0, np.diff(c)]
+    return {"t_s": t, "y_m": y, "d_m": np.r_[y[0], np.diff(y)], "sigma_m": np.asarray(stated, float),
+            "valid": np.ones(t.size, bool), "d_cmd_m": d_cmd, "v_cmd_mps": np.interp(t, fine, v_f),
+            "true_y_m": true_y, "true_slip": profile_at(points, t), "truth_t_s": fine, "truth_slip": s_f,
+            "truth_driving": v_f > 0, "move_start_s": np.float64(0.0),
+            "meta": {"name": "synthetic", "seed": seed, "speed_cm_s": speed_m_s * 100}}
+
+
 def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, duration_s: float | None = None,
                   stops=(), config: SlipFilterConfig | None = None, alarm: AlarmConfig | None = None,
                   alarm_max_sigma: float = 0.15) -> dict:
