@@ -54,15 +54,21 @@ def _timed(fn, *args):
 
 
 def match_run(run, methods: dict, prior_off_m: float, out: dict) -> None:
-    """Append every method's per-line error (mm) and time (ms) on one run to ``out``."""
+    """Append every method's per-line error (mm) and time (ms) on one run to ``out``.
+
+    Each method matches all the run's lines in its own pass (as a rover runs one matcher), so no
+    method's time includes the cache misses that another method's data and code cause: matched
+    line by line in turn, the dense matcher's CPU median rose by about half after Open3D's calls.
+    """
     cloud, refmap = standing_cloud(run.ref, TravelConfig())
     for key, m in methods.items():
         if key != "dense":
             m.prepare(cloud)
-    for line, prior, _, y_true in line_cases(run.ref, run.moving, run.rover, prior_off_m):
-        cos = np.cos(line.pitch_rad)
-        pts = line.points[np.isfinite(line.points).all(axis=1)]
-        for key, m in methods.items():
+    cases = list(line_cases(run.ref, run.moving, run.rover, prior_off_m))
+    for key, m in methods.items():
+        for line, prior, _, y_true in cases:
+            cos = np.cos(line.pitch_rad)
+            pts = line.points[np.isfinite(line.points).all(axis=1)]
             if key == "dense":
                 est, ms = _timed(m.match, line, refmap, prior)
                 err = 1e3 * (est.y_m - y_true) / cos if est.valid else np.nan
