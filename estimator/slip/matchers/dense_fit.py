@@ -54,22 +54,23 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list, z_pr
     damping = np.diag(inv_var + 1e-3)
     offsets = cells.offsets(x_m, 0.0)
     alive = np.ones(n_starts, dtype=bool)
-    moving = np.ones(n_starts, dtype=bool)
     normal = np.zeros((n_starts, N_PARAMS, N_PARAMS))
     map_sigma = np.zeros(n_starts)
+    idx = np.arange(n_starts)  # the starts still moving
     for _ in range(cfg.iterations):
-        idx = np.flatnonzero(alive & moving)
+        th = theta[idx]
+        a, g, msig, enough = _normal_equations(pts_t, cells, th, offsets, cfg)
+        if not enough.all():
+            alive[idx[~enough]] = False
+            idx, th, a, g, msig = idx[enough], th[enough], a[enough], g[enough], msig[enough]
+        g += inv_var * (th - centre)
+        a += damping
+        step = np.linalg.solve(a, g[..., None])[..., 0]
+        theta[idx] = th - step
+        normal[idx], map_sigma[idx] = a, msig
+        idx = idx[np.abs(step[:, :2]).max(axis=1) >= _STEP_TOL_M]  # stops once the y and z steps are small
         if idx.size == 0:
             break
-        a, g, msig, enough = _normal_equations(pts_t, cells, theta[idx], offsets, cfg)
-        g += inv_var * (theta[idx] - centre)
-        a += damping
-        alive[idx[~enough]] = False
-        idx, a, g, msig = idx[enough], a[enough], g[enough], msig[enough]
-        step = -np.linalg.solve(a, g[..., None])[..., 0]
-        theta[idx] += step
-        normal[idx], map_sigma[idx] = a, msig
-        moving[idx] = (np.abs(step[:, 0]) >= _STEP_TOL_M) | (np.abs(step[:, 1]) >= _STEP_TOL_M)
     out: list = [None] * n_starts
     idx = np.flatnonzero(alive)
     if idx.size:
@@ -96,7 +97,7 @@ def _normal_equations(pts_t, cells, theta, offsets, cfg):
     """
     q = _turned(pts_t, theta)
     h, hx, hy, on = cells.height_grad(*_lookup(cells, q, theta, offsets))
-    enough = np.count_nonzero(on, axis=1) >= cfg.min_points
+    enough = on.sum(axis=1) >= cfg.min_points
     px, py, pz = q[:, 0], q[:, 1], q[:, 2]
     rows = np.empty((theta.shape[0], N_PARAMS + 1, pts_t.shape[1]))
     np.negative(hy, out=rows[:, 0])
@@ -125,7 +126,7 @@ def _final_costs(pts_t, cells, theta, offsets, cfg) -> list:
     """Per solution at its final parameters: (data cost, s2, per-point cost); None: too few on the map."""
     q = _turned(pts_t, theta)
     h, on = cells.height(*_lookup(cells, q, theta, offsets))
-    n = np.count_nonzero(on, axis=1)
+    n = on.sum(axis=1)
     r = q[:, 2] + theta[:, 1:2] - h
     u = r / cfg.robust_scale_m
     uu = u * u
