@@ -100,3 +100,34 @@ def test_fast_fit_attitude_gives_the_oracles_fit(random_lines):
 def test_a_grid_one_node_wide_has_no_cell(shape):
     cells = GridCells(np.zeros(shape), 0.0, 0.0, 0.01)
     assert not cells.covers(np.array([0.0, 0.004, 0.01]), np.array([0.0, 0.004, 0.01])).any()
+
+
+def test_batched_fit_fails_and_freezes_each_start_as_the_oracle_does():
+    """Starts that lose their points off a cropped map fail alone; the others end where they would."""
+    import math
+
+    from estimator.slip.matchers.dense_fit import fit_starts
+    from estimator.slip.matching import valid_points
+    from estimator.slip.refmap import smooth_line
+
+    rm, lines = matched_lines(341, 41, 3, 0.002, 0.003, 1.0)
+    line, prior, y_true = lines[-1]
+    pts = smooth_line(valid_points(line, DenseConfig()), 9)
+    far = float(np.quantile(pts[:, 1], 0.9)) + y_true
+    rm.grid = np.where(rm.gy[None, :] > far, np.nan, rm.grid)  # the map ends under the line's far tenth
+    rm.cells = GridCells(rm.grid, rm.gx[0], rm.gy[0], rm.config.cell_m)
+    on_at_truth = int(rm.covers(pts[:, 0] + prior.x_m, pts[:, 1] + y_true).sum())
+    cfg = DenseConfig(min_points=on_at_truth - 10)  # a start 4 cm or more forward loses too many
+    z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
+    starts = [(y_true + dy, prior.z_m, 0.0) for dy in (-0.03, 0.0, 0.08, 0.3, 0.01)]
+    fast = fit_starts(pts, rm.cells, prior.x_m, starts, z_prior, cfg)
+    oracle = ReferenceDense(cfg)
+    ref = [oracle._refine(pts, rm, prior, st, z_prior) for st in starts]
+    assert [f is None for f in fast] == [r is None for r in ref]
+    assert any(f is None for f in fast) and sum(f is not None for f in fast) >= 2
+    for f, r in zip(fast, ref, strict=True):
+        if f is not None:
+            assert np.allclose(f[1], r[1], rtol=0, atol=1e-10)
+            assert np.allclose(f[0], r[0], rtol=1e-9) and np.isclose(f[3], r[3], rtol=1e-9)
+            assert np.allclose(f[4], r[4], rtol=1e-7, atol=1e-14)
+            assert np.array_equal(np.isnan(f[5]), np.isnan(r[5]))
