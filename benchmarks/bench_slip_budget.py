@@ -12,17 +12,8 @@ import argparse
 import json
 import time
 
-from scenarios.campaigns.slip_histories import HISTORIES, STOPS, synthetic_drive, synthetic_run
+from scenarios.campaigns.slip_histories import HISTORIES, STOPS, slip_verdicts, synthetic_drive, synthetic_run
 from scenarios.campaigns.slip_oracle import oracle_metrics
-
-
-def verdict(m: dict) -> dict[str, bool]:
-    """The library's slip criteria on one run's metrics."""
-    return {"slip_rmse": bool(m["slip_rmse"] <= 0.05),
-            "warning_delay_s": bool(-0.5 <= m["warning_delay_s"] <= 1.0),
-            "stuck_delay_s": bool(-0.5 <= m["stuck_delay_s"] <= 1.5),
-            "alarm_clear_delay_s": bool(m["alarm_clear_delay_s"] <= 2.0),
-            "false_alarms": m["false_alarms"] == 0}
 
 
 def main() -> None:
@@ -38,13 +29,13 @@ def main() -> None:
     t0, table = time.perf_counter(), []
     for sigma in a.sigmas_mm:
         for v in a.speeds_cm_s:
-            rows = [verdict(synthetic_run(pts, sigma / 1e3, seed, v / 100, stops=STOPS.get(name, ())))
+            rows = [slip_verdicts(synthetic_run(pts, sigma / 1e3, seed, v / 100, stops=STOPS.get(name, ())))
                     for name, pts in HISTORIES.items() for seed in range(a.seeds)]
             table.append({"sigma_mm": sigma, "speed_cm_s": v, "pairs": len(rows),
                           "all": sum(all(r.values()) for r in rows),
                           **{k: sum(r[k] for r in rows) for k in rows[0]}})
             if a.oracle:  # the same draws: synthetic_drive and synthetic_run use one generator alike
-                orc = [verdict(oracle_metrics(synthetic_drive(pts, sigma / 1e3, seed, v / 100,
+                orc = [slip_verdicts(oracle_metrics(synthetic_drive(pts, sigma / 1e3, seed, v / 100,
                                                               stops=STOPS.get(name, ()))))
                        for name, pts in HISTORIES.items() for seed in range(a.seeds)]
                 table[-1]["oracle_all"] = sum(all(r.values()) for r in orc)

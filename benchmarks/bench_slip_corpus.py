@@ -21,13 +21,8 @@ from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import TravelConfig
 from scenarios.campaigns.slip_corpus import drive_scenario, load, record_drive, replay, save, settled_max
-from scenarios.campaigns.slip_histories import HISTORIES
+from scenarios.campaigns.slip_histories import HISTORIES, SLIP_CHECKS, slip_verdicts
 from scenarios.campaigns.slip_oracle import calibrated, oracle_metrics
-
-CHECKS = {"slip_rmse": lambda v: v <= 0.05, "warning_delay_s": lambda v: -0.5 <= v <= 1.0,
-          "stuck_delay_s": lambda v: -0.5 <= v <= 1.5, "alarm_clear_delay_s": lambda v: v <= 2.0,
-          "false_alarms": lambda v: v == 0}
-"""The library's slip criteria on the replayed metrics."""
 
 
 def ensure(root: Path, job: tuple[str, int, float, bool], duration_s: float) -> dict:
@@ -59,21 +54,16 @@ def overrides(pairs: list[str], cls: type, ap: argparse.ArgumentParser) -> objec
         ap.error(str(e))
 
 
-def verdicts(m: dict) -> dict:
-    """Each criterion's verdict on a run's metrics."""
-    return {k: bool(ok(m[k])) for k, ok in CHECKS.items()}
-
-
 def row(drive: dict, config: TravelConfig, oracle: bool = False) -> dict:
     """One drive replayed: its metrics and verdicts (and the oracles', scenarios.campaigns.slip_oracle)."""
     res = replay(drive, config)
     m = res["metrics"]
-    out = {**drive["meta"], **{k: m[k] for k in CHECKS}, "max_slip_settled": settled_max(drive, res),
-           "passed": verdicts(m)}
+    out = {**drive["meta"], **{k: m[k] for k in SLIP_CHECKS}, "max_slip_settled": settled_max(drive, res),
+           "passed": slip_verdicts(m)}
     if oracle and drive["meta"]["name"] != "noslip":
         for key, d in (("oracle", drive), ("oracle_calibrated", calibrated(drive))):
             om = oracle_metrics(d, config.alarm)
-            out[key] = {**{k: om[k] for k in CHECKS}, "passed": verdicts(om)}
+            out[key] = {**{k: om[k] for k in SLIP_CHECKS}, "passed": slip_verdicts(om)}
     return out
 
 
@@ -98,19 +88,19 @@ def summary(rows: list[dict]) -> dict:
     for r in rows:
         key = f"{'no_slip' if r['name'] == 'noslip' else 'histories'}_{r['speed_cm_s']:g}cm_s"
         g = out.setdefault(key, {"drives": 0, "false_alarm_count": 0, "drives_with_false_alarm": 0,
-                                 "max_slip_settled": 0.0, "passing": {k: 0 for k in (*CHECKS, "all")}})
+                                 "max_slip_settled": 0.0, "passing": {k: 0 for k in (*SLIP_CHECKS, "all")}})
         g["drives"] += 1
         g["false_alarm_count"] += r["false_alarms"]
         g["drives_with_false_alarm"] += r["false_alarms"] > 0
         g["max_slip_settled"] = round(max(g["max_slip_settled"], r["max_slip_settled"]), 3)
         g["passing"]["all"] += all(r["passed"].values())
-        for k in CHECKS:
+        for k in SLIP_CHECKS:
             g["passing"][k] += r["passed"][k]
         for name in ("oracle", "oracle_calibrated"):
             if name in r:
-                p = g.setdefault(f"{name}_passing", {k: 0 for k in (*CHECKS, "all")})
+                p = g.setdefault(f"{name}_passing", {k: 0 for k in (*SLIP_CHECKS, "all")})
                 p["all"] += all(r[name]["passed"].values())
-                for k in CHECKS:
+                for k in SLIP_CHECKS:
                     p[k] += r[name]["passed"][k]
     return out
 

@@ -130,6 +130,17 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
 
 
 
+SLIP_CHECKS = {"slip_rmse": lambda v: v <= 0.05, "warning_delay_s": lambda v: -0.5 <= v <= 1.0,
+               "stuck_delay_s": lambda v: -0.5 <= v <= 1.5, "alarm_clear_delay_s": lambda v: v <= 2.0,
+               "false_alarms": lambda v: v == 0}
+"""The library's slip criteria on a run's event metrics (as its scenario files state them)."""
+
+
+def slip_verdicts(metrics: dict) -> dict[str, bool]:
+    """Each slip criterion's verdict on one run's event metrics."""
+    return {k: bool(ok(metrics[k])) for k, ok in SLIP_CHECKS.items()}
+
+
 CRITERIA = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "alarm_clear_delay_s", "false_alarms",
             "lines_lost", "compensated_truth_error_mm")
 """The library's slip criteria, by metric (each history scenario judges these)."""
