@@ -187,8 +187,6 @@ class ReferenceMap:
         self._y_lo = np.where(np.isnan(ys), np.inf, ys).min(axis=1)
         self._y_hi = np.where(np.isnan(ys), -np.inf, ys).max(axis=1)
         self._build_grid()
-        self.cells = GridCells(self.grid, float(self.gx[0]), float(self.gy[0]), config.cell_m)
-        """The height grid as a table of bilinear cells (grid_cells) for the matchers' lookups."""
 
     @classmethod
     def from_lines(cls, lines: list, config: RefMapConfig | None = None) -> ReferenceMap:
@@ -253,6 +251,20 @@ class ReferenceMap:
         if self.config.occlusion_gap_ratio > 0:
             grid[_in_wide_gaps(py, self.gy, self.config.occlusion_gap_ratio)] = np.nan
         self.grid = _smooth_grid(grid, np.asarray(self.config.grid_smooth_m, dtype=float) / c)
+
+    @property
+    def grid(self) -> np.ndarray:
+        """Heights (len(gx), len(gy)) on the regular grid, NaN where empty; read-only."""
+        return self._grid
+
+    @grid.setter
+    def grid(self, heights: np.ndarray) -> None:
+        """Set the grid and rebuild its cell table (``cells``), so the two never disagree."""
+        heights = np.array(heights, dtype=float)  # a copy: the caller's array stays writable
+        heights.flags.writeable = False  # an edit in place would leave the cell table stale
+        self._grid = heights
+        self.cells = GridCells(heights, float(self.gx[0]), float(self.gy[0]), self.config.cell_m)
+        """The grid as a table of bilinear cells (grid_cells) for the matchers' lookups."""
 
     def _cells(self, x: np.ndarray, y: np.ndarray):
         """Flat grid index of each query's lower-left corner, cell fractions and the covered mask.

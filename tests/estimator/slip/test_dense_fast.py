@@ -25,7 +25,6 @@ def _holey_map(seed):
     grid[rng.random(grid.shape) < 0.08] = np.nan
     grid[:5] = np.nan
     rm.grid = grid
-    rm.cells = GridCells(grid, rm.gx[0], rm.gy[0], 0.01)
     return rm
 
 
@@ -115,7 +114,6 @@ def test_batched_fit_fails_and_freezes_each_start_as_the_oracle_does():
     pts = smooth_line(valid_points(line, DenseConfig()), 9)
     far = float(np.quantile(pts[:, 1], 0.9)) + y_true
     rm.grid = np.where(rm.gy[None, :] > far, np.nan, rm.grid)  # the map ends under the line's far tenth
-    rm.cells = GridCells(rm.grid, rm.gx[0], rm.gy[0], rm.config.cell_m)
     on_at_truth = int(rm.covers(pts[:, 0] + prior.x_m, pts[:, 1] + y_true).sum())
     cfg = DenseConfig(min_points=on_at_truth - 10)  # a start 4 cm or more forward loses too many
     z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
@@ -131,3 +129,14 @@ def test_batched_fit_fails_and_freezes_each_start_as_the_oracle_does():
             assert np.allclose(f[0], r[0], rtol=1e-9) and np.isclose(f[3], r[3], rtol=1e-9)
             assert np.allclose(f[4], r[4], rtol=1e-7, atol=1e-14)
             assert np.array_equal(np.isnan(f[5]), np.isnan(r[5]))
+
+
+def test_the_cell_table_follows_the_grid_and_the_grid_is_not_edited_in_place():
+    rm = _holey_map(4)
+    x, y = np.array([0.0, 0.1]), np.array([0.5, 0.6])
+    rm.grid = np.full(rm.grid.shape, 0.25)
+    h, on = rm.cells.height(*rm.cells.fractions(x / 0.01 + rm.cells.offsets(0, 0)[0],
+                                                y / 0.01 + rm.cells.offsets(0, 0)[1]))
+    assert on.all() and np.allclose(h, 0.25)
+    with pytest.raises(ValueError, match="read-only"):
+        rm.grid[3, 3] = 1.0
