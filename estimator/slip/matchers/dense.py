@@ -67,8 +67,7 @@ class DenseMatcher(Matcher):
         pts = smooth_line(pts, self.config.smooth_points)
         z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
         starts = self._coarse(pts, refmap, prior)
-        sols = fit_starts(pts, refmap.cells, prior.x_m, starts, z_prior, self.config)
-        sols = [s for s in sols if s is not None]
+        sols = [s for s in self._fit_starts(pts, refmap, prior, starts, z_prior) if s is not None]
         if not sols:
             raise NoEstimate("refinement left too few points on the reference map")
         _, theta, sigma_formal, sigma, cov, _ = _best(sols, self.config)
@@ -92,8 +91,13 @@ class DenseMatcher(Matcher):
             start = self._coarse(pts, refmap, prior)[0]
         except (NoEstimate, IndexError):
             start = (prior.y_m + prior.d_cmd_m, z_prior, 0.0)
-        sol = fit_starts(pts, refmap.cells, prior.x_m, [start], z_prior, self.config)[0]
+        sol = self._fit_starts(pts, refmap, prior, [start], z_prior)[0]
         return None if sol is None else _attitude_fit(sol[1], sol[4])
+
+    def _fit_starts(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, starts: list,
+                    z_prior: float) -> list:
+        """The fine fit from each start (None where it failed), all starts iterated together."""
+        return fit_starts(pts, refmap.cells, prior.x_m, starts, z_prior, self.config)
 
     def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
         """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""

@@ -6,16 +6,11 @@ corner gathers, NaN where not covered), off-map points cut out. Test code only.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from estimator.errors import NoEstimate
-from estimator.slip.matchers.dense import DenseMatcher, _attitude_fit, _best
-from estimator.slip.matching import MatchPrior, check_coverage, valid_points
-from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
-from estimator.slip.travel_estimate import AttitudeFit
+from estimator.slip.matchers.dense import DenseMatcher
 
 _N_PARAMS = 5
 
@@ -33,34 +28,8 @@ def _rotation(a: float, b: float, g: float) -> np.ndarray:
 class ReferenceDense(DenseMatcher):
     """DenseMatcher with the straightforward per-start fit and map reads (the fast path's oracle)."""
 
-    def _locate(self, pts, line, refmap, prior):
-        pts = smooth_line(pts, self.config.smooth_points)
-        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
-        starts = self._coarse(pts, refmap, prior)
-        sols = [s for s in (self._refine(pts, refmap, prior, st, z_prior) for st in starts) if s is not None]
-        if not sols:
-            raise NoEstimate("refinement left too few points on the reference map")
-        _, theta, sigma_formal, sigma, cov, _ = _best(sols, self.config)
-        if sigma_formal > self.config.degenerate_sigma_m:
-            raise NoEstimate("degenerate terrain")
-        return float(theta[0]), float(sigma), float(theta[1]), _attitude_fit(theta, cov)
-
-    def fit_attitude(self, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> AttitudeFit | None:
-        """The attitude correction of a line the travel match flags (flat ground, attitude moving in the
-        rotation): the fine fit from the coarse start, or from the prior's Y where Y is degenerate."""
-        try:
-            pts = valid_points(dataclasses.replace(line, attitude_steady=True), self.config)
-            check_coverage(pts, refmap, prior, self.config)
-        except NoEstimate:
-            return None
-        pts = smooth_line(pts, self.config.smooth_points)
-        z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
-        try:
-            start = self._coarse(pts, refmap, prior)[0]
-        except (NoEstimate, IndexError):
-            start = (prior.y_m + prior.d_cmd_m, z_prior, 0.0)
-        sol = self._refine(pts, refmap, prior, start, z_prior)
-        return None if sol is None else _attitude_fit(sol[1], sol[4])
+    def _fit_starts(self, pts, refmap, prior, starts, z_prior):
+        return [self._refine(pts, refmap, prior, st, z_prior) for st in starts]
 
     def _coarse_cost(self, sub, ys, yaw, refmap, prior):
         """Per shift for one yaw correction: truncated-L1 cost over the covered points, fitted offset, and
