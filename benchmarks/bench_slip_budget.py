@@ -34,7 +34,7 @@ def main() -> None:
             table.append({"sigma_mm": sigma, "speed_cm_s": v, "pairs": len(rows),
                           "all": sum(all(r.values()) for r in rows),
                           **{k: sum(r[k] for r in rows) for k in rows[0]}})
-            if a.oracle:  # the same draws: synthetic_drive and synthetic_run use one generator alike
+            if a.oracle:  # the same drives: synthetic_run replays synthetic_drive
                 orc = [slip_verdicts(oracle_metrics(synthetic_drive(pts, sigma / 1e3, seed, v / 100,
                                                               stops=STOPS.get(name, ()))))
                        for name, pts in HISTORIES.items() for seed in range(a.seeds)]

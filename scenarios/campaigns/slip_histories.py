@@ -73,29 +73,26 @@ def random_history(rng: np.random.Generator, duration_s: float = 30.0) -> tuple[
 
 
 def synthetic_drive(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, stops=(),
-                    sigma_of_line=None) -> dict:
+                    stated_sigma_m: float | None = None, duration_s: float | None = None) -> dict:
     """A recorded-drive dict (scenarios.campaigns.slip_corpus) of a history with white per-line errors.
 
-    Each line's stated sigma is ``sigma_m``, or ``sigma_of_line(rng, n)`` (stated sigmas) when given; its
-    error is then drawn with std ``sigma_m`` (a matcher whose sigma is honest) unless ``sigma_of_line``
-    returns a pair (stated, true std).
+    The errors have std ``sigma_m``; each line states ``stated_sigma_m`` as its sigma (a matcher whose
+    sigma is mis-scaled), or ``sigma_m`` when None (an honest one). The drive lasts ``duration_s``, or
+    to the history's last point.
     """
     rng = np.random.default_rng(seed)
-    end = points[-1][0]
+    end = duration_s if duration_s is not None else points[-1][0]
     fine = np.arange(0.0, end, 0.005)
     s_f, v_f = profile_at(points, fine), speed_at(stops, fine, speed_m_s)
     pos = np.r_[0.0, np.cumsum((1 - s_f[:-1]) * v_f[:-1] * np.diff(fine))]
     cmd = np.r_[0.0, np.cumsum(v_f[:-1] * np.diff(fine))]
     t = np.arange(0.0, end, LINE_S)
-    stated = true_std = np.full(t.size, sigma_m)
-    if sigma_of_line is not None:
-        got = sigma_of_line(rng, t.size)
-        stated, true_std = got if isinstance(got, tuple) else (got, got)
+    stated = np.full(t.size, sigma_m if stated_sigma_m is None else stated_sigma_m)
     true_y = np.interp(t, fine, pos)
-    y = true_y + rng.normal(0.0, 1.0, t.size) * true_std
+    y = true_y + rng.normal(0.0, sigma_m, t.size)
     c = np.interp(t, fine, cmd)
     d_cmd = np.r_[0.0, np.diff(c)]
-    return {"t_s": t, "y_m": y, "d_m": np.r_[y[0], np.diff(y)], "sigma_m": np.asarray(stated, float),
+    return {"t_s": t, "y_m": y, "d_m": np.r_[y[0], np.diff(y)], "sigma_m": stated,
             "valid": np.ones(t.size, bool), "d_cmd_m": d_cmd, "v_cmd_mps": np.interp(t, fine, v_f),
             "true_y_m": true_y, "true_slip": profile_at(points, t), "truth_t_s": fine, "truth_slip": s_f,
             "truth_driving": v_f > 0, "move_start_s": np.float64(0.0),
@@ -106,26 +103,18 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
                   stops=(), config: SlipFilterConfig | None = None, alarm: AlarmConfig | None = None,
                   alarm_max_sigma: float = 0.15) -> dict:
     """The filter and alarms on a history with white per-line position errors; the event metrics."""
-    rng = np.random.default_rng(seed)
-    end = duration_s if duration_s is not None else points[-1][0]
-    fine = np.arange(0.0, end, 0.005)
-    s_f, v_f = profile_at(points, fine), speed_at(stops, fine, speed_m_s)
-    pos = np.r_[0.0, np.cumsum((1 - s_f[:-1]) * v_f[:-1] * np.diff(fine))]
-    cmd = np.r_[0.0, np.cumsum(v_f[:-1] * np.diff(fine))]
-    t = np.arange(0.0, end, LINE_S)
-    y, c = np.interp(t, fine, pos) + rng.normal(0.0, sigma_m, t.size), np.interp(t, fine, cmd)
+    d = synthetic_drive(points, sigma_m, seed, speed_m_s, stops, duration_s=duration_s)
     filt, alarms = SlipFilter(config), StuckAlarm(alarm)
-    est, changes, prev_y, alarms_on = [], [], 0.0, False
-    for i, ti in enumerate(t):
-        out = filt.update(TravelEstimate(float(ti), float(y[i]), float(y[i] - prev_y), sigma_m, True),
-                          float(c[i] - c[i - 1]) if i else 0.0)
-        prev_y = float(y[i])
+    est, changes, alarms_on = [], [], False
+    for i, ti in enumerate(d["t_s"]):
+        out = filt.update(TravelEstimate(float(ti), float(d["y_m"][i]), float(d["d_m"][i]), sigma_m, True),
+                          float(d["d_cmd_m"][i]))
         est.append(out.slip)
         alarms_on = alarms_on or (out.valid and out.sigma <= alarm_max_sigma)
         if out.valid and alarms_on:
             changes += alarms.update(float(ti), out.slip, out.sigma)
-    truth = Truth(fine, s_f, v_f > 0)
-    return event_metrics(t, np.array(est), changes, truth, alarms.config, SETTLE_S)
+    truth = Truth(d["truth_t_s"], d["truth_slip"], d["truth_driving"])
+    return event_metrics(d["t_s"], np.array(est), changes, truth, alarms.config, SETTLE_S)
 
 
 

@@ -11,18 +11,9 @@ import math
 import numpy as np
 
 from estimator.slip.matchers.dense import DenseMatcher
+from estimator.slip.matchers.dense_fit import rotation
 
 _N_PARAMS = 5
-
-
-def _rotation(a: float, b: float, g: float) -> np.ndarray:
-    """Correction Rz(g) Ry(b) Rx(a): yaw, roll, pitch corrections of the line."""
-    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
-    return np.array([
-        [cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa],
-        [sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa],
-        [-sb, cb * sa, cb * ca],
-    ])
 
 
 class ReferenceDense(DenseMatcher):
@@ -68,7 +59,7 @@ class ReferenceDense(DenseMatcher):
         c = cfg.robust_scale_m
         jac_t = np.empty((_N_PARAMS, len(pts)))
         for _ in range(cfg.iterations):
-            q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
+            q0 = pts @ rotation(theta[2], theta[3], theta[4]).T
             h, hx, hy, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
             m = inside & np.isfinite(h)  # the gradient is finite wherever the height is (same grid nodes)
             n = int(np.count_nonzero(m))
@@ -99,7 +90,7 @@ class ReferenceDense(DenseMatcher):
         sigma_formal = math.sqrt(max(cov[0, 0], 0.0))
         sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m,
                            _map_sigma_m(hy, wgt, cfg.map_height_error_m))
-        q0 = pts @ _rotation(theta[2], theta[3], theta[4]).T
+        q0 = pts @ rotation(theta[2], theta[3], theta[4]).T
         h, _, _, inside = refmap.height_grad_raw(q0[:, 0] + prior.x_m, q0[:, 1] + theta[0])
         m = inside & np.isfinite(h)
         if int(np.count_nonzero(m)) < cfg.min_points:

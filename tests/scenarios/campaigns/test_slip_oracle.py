@@ -77,8 +77,7 @@ def test_calibration_of_equal_sigmas_is_a_scale_alone():
 
 def test_a_calibrated_drive_keeps_its_lines_and_states_the_fit():
     """calibrated() replaces the sigmas (same length, finite) and reports (floor, scale)."""
-    drive = synthetic_drive(HISTORIES["slip_constant"], 0.003, 5,
-                            sigma_of_line=lambda rng, n: (np.full(n, 0.009), np.full(n, 0.003)))
+    drive = synthetic_drive(HISTORIES["slip_constant"], 0.003, 5, stated_sigma_m=0.009)
     out = calibrated(drive)
     assert out["sigma_m"].shape == drive["sigma_m"].shape and np.isfinite(out["sigma_m"]).all()
     assert out["calibration"][1] == pytest.approx(1 / 3, rel=0.1)

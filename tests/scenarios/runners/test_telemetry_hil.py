@@ -133,3 +133,16 @@ def test_replay_of_a_truncated_recording_stops_at_the_damage(live, tmp_path):
     assert 0 < sum(replay["lines_processed"].values()) < live_lines
     alarms = [[a[k] for k in SLIP_FIELDS] for a in replay["slip"]["alarms"]]
     assert alarms == [[a[k] for k in SLIP_FIELDS] for a in live["summary"]["slip"]["alarms"]][:len(alarms)]
+
+
+@pytest.mark.slow
+def test_every_placed_line_reaches_the_ground_and_the_map_stays_on_it(live):
+    """The onboard holds each moving line 0.5 s to place it by the matcher's positions around it: still
+    every processed line reaches the ground client, in time order, and the judged HIL map under slip
+    lies within 20 mm of the true surface."""
+    profiles = [p for p in map(tm.decode_packet, live["datagrams"]) if p.name == "scan_profile"]
+    assert len(profiles) == sum(live["summary"]["lines_processed"].values())
+    assert np.all(np.diff([p.t_s for p in profiles]) > 0)
+    metrics = json.loads((live["out"] / "result.json").read_text())["metrics"]
+    assert metrics["lines_lost"] == 0
+    assert metrics["compensated_truth_error_mm"] <= 20.0
