@@ -10,7 +10,7 @@ import numpy as np
 
 from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.errors import ConfigError, NoEstimate
-from estimator.slip.refmap import LevelLine, ReferenceMap
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap
 from estimator.slip.travel_estimate import TravelEstimate
 
 

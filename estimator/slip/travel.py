@@ -24,7 +24,7 @@ from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.paper_slip import slip_eq4, spline_slip
-from estimator.slip.refmap import LevelLine, ReferenceMap, RefMapConfig
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap, RefMapConfig
 from estimator.slip.travel_estimate import TravelEstimate
 
 

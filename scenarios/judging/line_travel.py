@@ -15,7 +15,7 @@ from collections.abc import Iterator, Mapping
 import numpy as np
 
 from estimator.slip.matching import MatchPrior
-from estimator.slip.refmap import LevelLine, ReferenceMap
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap
 from estimator.slip.travel import TravelConfig, level_line, reference_map
 
 

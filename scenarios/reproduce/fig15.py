@@ -19,7 +19,7 @@ import numpy as np
 from estimator.errors import ConfigError
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
-from estimator.slip.refmap import ReferenceMap
+from estimator.slip.reference.refmap import ReferenceMap
 from scenarios.reproduce.common import (
     checks_passed,
     format_table,

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bench.terrain.heightfield import Terrain
-from estimator.slip.refmap import ReferenceMap, RefMapConfig
+from estimator.slip.reference.refmap import ReferenceMap, RefMapConfig
 from scenarios.format.loader import load_scenario
 from scenarios.format.schema import AttitudeErrorConfig, SlipConfig, TiltConfig
 from scenarios.judging.judge import split_phases

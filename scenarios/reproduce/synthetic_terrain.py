@@ -12,7 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from estimator.protocols.samples import LRF_FRONT_STEP, LRF_STEP_RAD, LRF_STEP_S, LRF_STEPS
-from estimator.slip.refmap import LevelLine
+from estimator.slip.reference.refmap import LevelLine
 
 MOUNT_M = np.array([0.0, 0.0, 1.48])
 L_GAP_M = 0.1015
@@ -226,7 +226,7 @@ def matched_lines(terrain_seed: int, rng_seed: int, n_lines: int, step_m: float,
     position shifted by ``prior_off_m`` (the travel benchmarks and the matcher tests share it).
     """
     from estimator.slip.matching import MatchPrior
-    from estimator.slip.refmap import ReferenceMap
+    from estimator.slip.reference.refmap import ReferenceMap
 
     ter = AnalyticTerrain.random(terrain_seed)
     p0 = pose_on(ter, 0.0, 0.0)

@@ -18,7 +18,7 @@ from estimator.slip.matching import (
     search_range,
     valid_points,
 )
-from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
 from estimator.slip.travel_estimate import AttitudeFit
 
 

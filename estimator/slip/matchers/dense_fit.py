@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from estimator.slip.grid_cells import GridCells
+from estimator.slip.reference.grid_cells import GridCells
 
 N_PARAMS = 5
 """Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""

@@ -16,7 +16,7 @@ import numpy as np
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.features import extract
 from estimator.slip.matching import MatchConfig, Matcher, MatchPrior, search_range
-from estimator.slip.refmap import LevelLine, ReferenceMap, smooth_line
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
 
 CONTACT_TOL_M = 0.003
 """M-1: a feature "meets" its profile where the height gap is below this (catches tangent contacts)."""

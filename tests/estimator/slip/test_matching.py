@@ -9,7 +9,7 @@ from estimator.errors import ConfigError
 from estimator.slip.matchers.dense import DenseConfig
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
-from estimator.slip.refmap import LevelLine, ReferenceMap
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     AnalyticTerrain,
     Sensor,

@@ -9,8 +9,8 @@ from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.matchers.dense import DenseConfig
 from estimator.slip.matching import MatchPrior, get_matcher
+from estimator.slip.reference.refmap import ReferenceMap
 from estimator.slip.refine import AttitudeRefiner, StreamRefiner, refined_result
-from estimator.slip.refmap import ReferenceMap
 from estimator.slip.travel import TravelConfig
 from estimator.slip.travel_estimate import AttitudeFit
 from scenarios.reproduce.synthetic_terrain import (

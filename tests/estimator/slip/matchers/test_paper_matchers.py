@@ -13,7 +13,7 @@ from estimator.slip.matchers.paper import (
     profile_heights,
 )
 from estimator.slip.matching import MatchPrior, get_matcher
-from estimator.slip.refmap import ReferenceMap
+from estimator.slip.reference.refmap import ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     AnalyticTerrain,
     Sensor,

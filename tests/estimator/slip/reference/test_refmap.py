@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from estimator.errors import ConfigError
-from estimator.slip.refmap import ReferenceMap, RefMapConfig, smooth_line
+from estimator.slip.reference.refmap import ReferenceMap, RefMapConfig, smooth_line
 from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, Sensor, pose_on, reference_lines
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
-from estimator.slip.refmap import ReferenceMap
+from estimator.slip.reference.refmap import ReferenceMap
 from scenarios.reproduce.synthetic_terrain import (
     AnalyticTerrain,
     Sensor,

@@ -9,8 +9,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter, median_filter
 
 from estimator.errors import ConfigError
-from estimator.slip.grid_cells import GridCells
-from estimator.slip.profile_fit import fit_profiles
+from estimator.slip.reference.grid_cells import GridCells
+from estimator.slip.reference.profile_fit import fit_profiles
 
 _PAD = 5.0e3
 _ROW = 1.0e4
