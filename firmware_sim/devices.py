@@ -74,7 +74,7 @@ class DeviceSet:
         self._ports: list = []
         self.endpoints: dict[str, str] = {}
         self.tap = None
-        """Optional ports.Tap given to every port at start (the run recorder's raw channels)."""
+        """Optional port_io.Tap given to every port at start (the run recorder's raw channels)."""
 
     def start(self) -> dict[str, str]:
         """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty, amu_pty)."""

@@ -1,4 +1,7 @@
-"""Virtual ports for the emulators: pty pairs with stable symlinks, and a TCP server of several clients."""
+"""Virtual ports for the emulators: pty pairs with stable symlinks, and a TCP server of several clients.
+
+The buffered, non-blocking I/O both share (outbox, waker, tap, session protocol): port_io.py.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +14,9 @@ import threading
 import tty
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol
 
 from estimator.errors import PortError
+from firmware_sim.port_io import Outbox, Session, SessionFactory, Tap, Waker, safe_feed, tap_bytes
 from firmware_sim.serial_line import SerialLine
 
 log = logging.getLogger(__name__)
@@ -21,132 +24,6 @@ log = logging.getLogger(__name__)
 POLL_S = 0.2
 """How often a port thread looks at its stop flag when nothing happens (wake-ups are immediate)."""
 READ_CHUNK = 4096
-
-
-class Session(Protocol):
-    """What a device offers one connection: bytes in, and a close when the peer goes away."""
-
-    def feed(self, data: bytes) -> None:
-        """Bytes from the host."""
-
-    def close(self) -> None:
-        """The connection ended."""
-
-
-SessionFactory = Callable[[Callable[[bytes], None]], Session]
-"""Called with the connection's write function; returns the session that serves it."""
-Tap = Callable[[str, str, bytes], None]
-"""Called with (port name, "from_device" or "to_device", bytes) for every chunk that crossed a port."""
-
-
-class _Outbox:
-    """Bytes waiting to go out on one connection; bounded, the oldest dropped on overflow.
-
-    With ``direct`` (a non-blocking send), ``put`` hands the bytes straight to the port when nothing
-    waits before them: the device's writes leave from the thread that made them (the stepping
-    thread for scans and frames) without a hop through the port thread. What the port does not take
-    waits here for the port thread. ``on_sent`` sees every byte that left, in order.
-    """
-
-    def __init__(self, wake: Callable[[], None], limit_bytes: int = 1 << 20,
-                 on_sent: Callable[[bytes], None] | None = None) -> None:
-        self._lock = threading.Lock()
-        self._buf = bytearray()
-        self._wake = wake
-        self._limit = limit_bytes
-        self._on_sent = on_sent
-        self.direct: Callable[[bytes], int] | None = None
-        self.dropped_bytes = 0
-
-    def _sent(self, data: bytes) -> None:
-        if data and self._on_sent is not None:
-            self._on_sent(data)
-
-    def put(self, data: bytes) -> None:
-        """Send at once what the port takes (``direct``), queue the rest and wake the port thread."""
-        if not data:
-            return
-        with self._lock:
-            if not self._buf and self.direct is not None:
-                try:
-                    n = self.direct(data)
-                except OSError:  # full (BlockingIOError) or gone: the port thread deals with it
-                    n = 0
-                self._sent(data[:n])
-                data = data[n:]
-                if not data:
-                    return
-            was_empty = not self._buf
-            self._buf += data
-            excess = len(self._buf) - self._limit
-            if excess > 0:
-                del self._buf[:excess]
-                self.dropped_bytes += excess
-        if was_empty:  # a non-empty outbox is already watched for writability: one wake-up per burst
-            self._wake()
-
-    def pending(self) -> bool:
-        """True when bytes wait."""
-        with self._lock:
-            return bool(self._buf)
-
-    def send_with(self, send: Callable[[bytes], int]) -> bytes:
-        """Hand as much as the peer takes to ``send`` (non-blocking); returns the bytes it took."""
-        with self._lock:
-            if not self._buf:
-                return b""
-            try:
-                n = send(bytes(self._buf[:65536]))
-            except BlockingIOError:
-                return b""
-            sent = bytes(self._buf[:n])
-            del self._buf[:n]
-            self._sent(sent)
-            return sent
-
-
-class _Waker:
-    """A self-pipe that interrupts a select() at once."""
-
-    def __init__(self) -> None:
-        self.r, self.w = os.pipe()
-        os.set_blocking(self.r, False)
-        os.set_blocking(self.w, False)
-
-    def wake(self) -> None:
-        """Make the pipe readable."""
-        with contextlib.suppress(BlockingIOError, OSError):
-            os.write(self.w, b"x")
-
-    def drain(self) -> None:
-        """Empty the pipe."""
-        with contextlib.suppress(BlockingIOError, OSError):
-            while os.read(self.r, 4096):
-                pass
-
-    def close(self) -> None:
-        """Close both ends."""
-        for fd in (self.r, self.w):
-            with contextlib.suppress(OSError):
-                os.close(fd)
-
-
-def _tap(tap: Tap | None, name: str, direction: str, data: bytes) -> None:
-    """Show bytes that crossed a port to the tap (a recorder); its failure never kills the port."""
-    if tap is None or not data:
-        return
-    try:
-        tap(name, direction, data)
-    except Exception:
-        log.exception("%s: tap failed", name)
-
-
-def _safe_feed(session: Session, data: bytes, name: str) -> None:
-    """Give bytes to a session; a device bug is logged, never kills the port."""
-    try:
-        session.feed(data)
-    except Exception:
-        log.exception("%s: session failed on %r", name, data[:64])
 
 
 def _halt_thread(port: PtyPort | TcpServer) -> None:
@@ -167,9 +44,9 @@ class PtyPort:
         self.name = name
         self._connect = connect
         self.line = serial_line or SerialLine()
-        self._waker = _Waker()
-        self._outbox = _Outbox(self._waker.wake,
-                               on_sent=lambda data: _tap(self.tap, self.name, "from_device", data))
+        self._waker = Waker()
+        self._outbox = Outbox(self._waker.wake,
+                               on_sent=lambda data: tap_bytes(self.tap, self.name, "from_device", data))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._master = self._slave = -1
@@ -236,8 +113,8 @@ class PtyPort:
             self._stop.wait(POLL_S)
             return
         if data and self._session is not None:
-            _tap(self.tap, self.name, "to_device", data)
-            _safe_feed(self._session, data, self.name)
+            tap_bytes(self.tap, self.name, "to_device", data)
+            safe_feed(self._session, data, self.name)
 
     def stop(self) -> None:
         """Stop serving, close the fds, remove the link."""
@@ -269,7 +146,7 @@ class _Client:
     def __init__(self, sock: socket.socket, connect: SessionFactory, wake: Callable[[], None],
                  on_sent: Callable[[bytes], None]) -> None:
         self.sock = sock
-        self.outbox = _Outbox(wake, on_sent=on_sent)
+        self.outbox = Outbox(wake, on_sent=on_sent)
         self.outbox.direct = sock.send
         self.session = connect(self.outbox.put)
 
@@ -298,7 +175,7 @@ class TcpServer:
         self.name = name
         self._connect = connect
         self.max_clients = max_clients
-        self._waker = _Waker()
+        self._waker = Waker()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lsock: socket.socket | None = None
@@ -369,7 +246,7 @@ class TcpServer:
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         client = _Client(sock, self._connect, self._waker.wake,
-                         lambda data: _tap(self.tap, self.name, "from_device", data))
+                         lambda data: tap_bytes(self.tap, self.name, "from_device", data))
         self._clients[sock.fileno()] = client
         sel.register(sock, selectors.EVENT_READ, client)
         self.clients_served += 1
@@ -386,8 +263,8 @@ class TcpServer:
             if data == b"":
                 return False
             if data:
-                _tap(self.tap, self.name, "to_device", data)
-                _safe_feed(client.session, data, self.name)
+                tap_bytes(self.tap, self.name, "to_device", data)
+                safe_feed(client.session, data, self.name)
         if mask & selectors.EVENT_WRITE:
             try:
                 client.outbox.send_with(client.sock.send)

@@ -32,7 +32,7 @@ class OnboardProcess:
     def start(self) -> OnboardProcess:
         """Launch the onboard program, its output to the log file."""
         self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
-        cmd = [sys.executable, "-m", "estimator.onboard.app", "--config", str(self.config_path)]
+        cmd = [sys.executable, "-m", "estimator.onboard.cli", "--config", str(self.config_path)]
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT)
         return self
 

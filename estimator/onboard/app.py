@@ -1,20 +1,19 @@
-"""``rover-onboard --config FILE``: the onboard program's main loop.
+"""The onboard program's main loop, over devices opened by the caller (cli.py for ``rover-onboard``).
 
-Opens the LRF (SCIP driver) and the CAN devices (AMU, tilt motor, wheels) named in the config, runs
-the sweep controller, feeds every decoded sample to the pipeline (pairing at each line's own device
-time), keeps the lines of the reference and moving sweeps, and writes its results to the output
-folder at the end of the plan or on SIGTERM/SIGINT. Data time is device time only; the bench is
-never imported.
+Reads the LRF (SCIP driver) and the CAN devices (AMU, tilt motor, wheels), runs the sweep
+controller, feeds every decoded sample to the pipeline (pairing at each line's own device time),
+keeps the lines of the reference and moving sweeps, and writes its results to the output folder at
+the end of the plan or when stopped (the stop event: SIGTERM/SIGINT). Data time is device time only;
+the bench is never imported.
 
 Exit codes and error messages: estimator/onboard/exits.py. Device checks at open: devices.py.
+What the ground's commands do: ground/commands.py.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
-import signal
 import sys
 import threading
 import time
@@ -29,21 +28,13 @@ from estimator.errors import DeviceError, RoverError
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import Pipeline, PipelineConfig
 from estimator.onboard.atomic import savez_atomic
-from estimator.onboard.config import OnboardConfig, load_config
+from estimator.onboard.config import OnboardConfig
 from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
-from estimator.onboard.devices import device_stats, open_devices
-from estimator.onboard.exits import (
-    EXIT_CONFIG,
-    EXIT_DEVICE,
-    EXIT_INTERNAL,
-    EXIT_OK,
-    PLAN_DONE_MARK,
-    check_output_dir,
-    run_guarded,
-)
+from estimator.onboard.devices import device_stats
+from estimator.onboard.exits import PLAN_DONE_MARK
+from estimator.onboard.ground.commands import GroundCommands
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
-from estimator.onboard.watchdog import device_watches
 from estimator.protocols.samples import ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
 
@@ -63,7 +54,7 @@ DRAIN_POLLS = 400
 """Passes of the main loop the program waits, after its plan, for the last lines of the sweep."""
 
 
-class OnboardApp:
+class OnboardApp(GroundCommands):
     """The main loop over opened devices (the drivers, or fakes with the same methods in tests)."""
 
     def __init__(self, cfg: OnboardConfig, lrf: Any, can: Any, stop: threading.Event | None = None) -> None:
@@ -306,102 +297,3 @@ class OnboardApp:
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
             **({"attitude_refinement": self.refiner.summary()} if self.refiner is not None else {}),
         }
-
-    # commands from the ground (estimator.onboard.ground.session); each returns '' or why it does not apply
-    def hold_wheels(self, hold: bool) -> str:
-        """Hold the wheels stopped (True) or release them to the plan's speed (False)."""
-        if not hold and not self.wheels_held:
-            return "wheels are not held"
-        self.wheels_held = hold
-        self.can.command_wheels(0.0 if hold else self._plan_speed_m_s)
-        return ""
-
-    def set_scanning(self, on: bool) -> str:
-        """Stop the LRF stream and ignore lines (False), or restart it (True)."""
-        if on == self.scanning:
-            return f"scanning is already {'on' if on else 'off'}"
-        self.scanning = on
-        if on:
-            self.gaps.restart()  # the lines not scanned meanwhile were never sent: not lost
-            self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
-        else:
-            self.lrf.stop()
-        return ""
-
-    def new_reference(self) -> str:
-        """A new standing reference sweep now, and a new reference map for the slip stage."""
-        commands = self.controller.new_reference()
-        if not commands:
-            return f"no new reference in phase {self.controller.phase}"
-        if self.slip is not None:
-            self.slip.new_reference()
-        if self.refiner is not None:
-            self.refiner.new_reference()
-        self._send(commands)
-        return ""
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """Command-line arguments of rover-onboard."""
-    parser = argparse.ArgumentParser(prog="rover-onboard", description="Onboard terrain recognition.")
-    parser.add_argument("--config", type=Path, metavar="FILE",
-                        help="onboard TOML file (required unless --replay)")
-    parser.add_argument("--replay", type=Path, metavar="FILE",
-                        help="re-run the estimator on a recording's raw device traffic (recording.mcap)")
-    parser.add_argument("--out", type=Path, metavar="DIR",
-                        help="results of a --replay (default: FILE's folder/replay)")
-    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
-    return parser
-
-
-def _install_signals(stop: threading.Event) -> None:
-    def handler(signum: int, frame: object) -> None:
-        stop.set()
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, handler)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the rover-onboard console script; returns the exit code (estimator/onboard/exits.py)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(name)s %(levelname)s %(message)s")
-    if args.replay is not None:
-        from estimator.onboard.replay import replay_main
-
-        return replay_main(args.replay, args.out, args.config)
-    if args.config is None:
-        parser.error("--config FILE is required (or --replay FILE)")
-    stop = threading.Event()
-    _install_signals(stop)
-    return run_guarded(lambda: _run(args.config, stop), debug=args.log_level == "DEBUG")
-
-
-def _run(config_path: Path, stop: threading.Event) -> int:
-    """Load the config, check the output folder, open the devices, run the plan; the exit code."""
-    cfg = load_config(config_path)
-    if cfg.telemetry.enabled:
-        from estimator.onboard.ground.link import load_key
-
-        load_key(cfg.telemetry)  # a bad key file is a config error, before any device opens
-    check_output_dir(cfg.output_dir)
-    devices = open_devices(cfg)
-    try:
-        app = OnboardApp(cfg, devices.lrf, devices.can, stop)
-        app.watches = device_watches(cfg, f"{cfg.can.interface}:{cfg.can.channel}")
-        summary = app.run()
-    finally:
-        devices.close()
-    print(f"rover-onboard: done ({summary['stopped_by']}), lines {summary['lines_processed']}, "
-          f"lost {summary['lines_lost']}", file=sys.stderr)
-    if summary["stopped_by"] == "device":
-        print(f"rover-onboard: error: {summary['device_failure']}", file=sys.stderr)
-        return EXIT_DEVICE
-    return EXIT_OK
-
-
-__all__ = ["EXIT_CONFIG", "EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_OK", "OnboardApp", "main", "open_devices"]
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -49,7 +49,8 @@ def run_replay(path: Path, out_dir: Path, config: Path | None = None,
                stop: threading.Event | None = None) -> dict[str, Any]:
     """Replay a recording through the onboard program; returns its summary (with a ``replay`` part)."""
     from estimator.drivers import protocol_replay
-    from estimator.onboard.app import OnboardApp, open_devices
+    from estimator.onboard.app import OnboardApp
+    from estimator.onboard.devices import open_devices
     from estimator.onboard.results import write_summary
 
     rec = rc.read_recording(path)

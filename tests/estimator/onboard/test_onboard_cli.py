@@ -6,7 +6,8 @@ import socket
 
 import pytest
 
-from estimator.onboard.app import EXIT_CONFIG, EXIT_DEVICE, main
+from estimator.onboard.cli import main
+from estimator.onboard.exits import EXIT_CONFIG, EXIT_DEVICE
 from firmware_sim.backends import ManualClock, ScriptedLrf
 from firmware_sim.ports import TcpServer
 from firmware_sim.scip.sensor import ScipSensor
@@ -57,7 +58,7 @@ def test_bad_config_exits_with_the_config_code(tmp_path, capsys):
 @pytest.fixture(autouse=True)
 def _no_signal_handlers(monkeypatch):
     """main() installs SIGTERM/SIGINT handlers; keep the test process's own."""
-    monkeypatch.setattr("estimator.onboard.app._install_signals", lambda stop: None)
+    monkeypatch.setattr("estimator.onboard.cli._install_signals", lambda stop: None)
 
 
 def test_replay_with_an_unreadable_config_is_exit_2_naming_the_file(tmp_path, capsys):
