@@ -36,7 +36,7 @@ REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
 
 
 def library_dir() -> Traversable:
-    """The folder of library scenario files (package data of ``scenarios``)."""
+    """The folder of library scenario files (package data: the namespace package ``scenarios.library``)."""
     return resources.files("scenarios") / "library"
 
 

@@ -52,7 +52,7 @@ class WheelFault(enum.IntFlag):
 
 @cache
 def database() -> cantools.database.can.Database:
-    """The motors DBC (package data of ``estimator``), parsed once."""
+    """The motors DBC (package data of ``estimator.protocols``), parsed once."""
     text = resources.files("estimator.protocols").joinpath("motors.dbc").read_text(encoding="ascii")
     return cantools.database.load_string(text, database_format="dbc")
 
