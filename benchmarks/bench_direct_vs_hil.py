@@ -19,7 +19,8 @@ from scenarios.format.loader import load_scenario
 from scenarios.runners import direct, hil
 
 SCENARIOS = ("ramp_pitch", "three_wheel_roll", "slip_ramp")
-RATIO_METRICS = ("compensated_mesh_error_mm", "uncompensated_mesh_error_mm", "slip_rmse", "travel_rmse_mm")
+RATIO_METRICS = ("compensated_mesh_error_mm", "uncompensated_mesh_error_mm", "compensated_truth_error_mm",
+                 "slip_rmse", "travel_rmse_mm")
 """Figures compared as HIL / direct (those a scenario produces)."""
 DIFF_METRICS = ("warning_delay_s", "stuck_delay_s", "false_alarms", "lines_lost", "moving_lines")
 """Figures compared as HIL - direct."""
