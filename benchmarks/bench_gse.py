@@ -4,6 +4,12 @@ into the real window (offscreen), from a sender in another process. Reports whet
 its CPU use, and the time from the onboard sending an alarm event to the alarm painted on the alarms
 panel (median, p99; target p99 < 100 ms). Prints JSON.
 
+The window runs in a blocking Qt event loop, as ``app.exec()`` runs the tool, so the CPU figure is the
+tool's own. The lag is sampled after each redraw as the newest packet sent minus the newest shown:
+while the sender runs, the newest sent is taken as "now" (an upper bound, within one tick); after its
+last packet, that packet's time, so the second after the stream ends, kept to show what was still
+queued, does not count the silence as lag.
+
 Run: .venv/bin/python benchmarks/bench_gse.py [--duration 20] [--rate 80]
 """
 
@@ -55,18 +61,20 @@ def sender(port: int, duration_s: float, rate_hz: float, out: Path) -> None:
     sent_alarms: dict[int, int] = {}
     start = time.monotonic()
     n = int(duration_s * rate_hz)
+    last_t = float("nan")
     for i in range(n):
         due = start + i / rate_hz
         while (wait := due - time.monotonic()) > 0:
             time.sleep(wait)
-        packets = tick_packets(i, time.monotonic())
+        last_t = time.monotonic()
+        packets = tick_packets(i, last_t)
         level = 1 if i % 2 == 0 else 0
         for kind in ROVER_KINDS:
             if kind == "alarm_event" and level == 1:
                 sent_alarms[i % 65535] = time.monotonic_ns()
             sock.sendto(packets[kind], ("127.0.0.1", port))
     sock.close()
-    out.write_text(json.dumps({"sent_per_kind": n, "alarms": sent_alarms}))
+    out.write_text(json.dumps({"sent_per_kind": n, "alarms": sent_alarms, "last_sent_t": last_t}))
 
 
 def run_gse(duration_s: float, rate_hz: float) -> dict:
@@ -77,24 +85,29 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
     from gse.link.downlink import Downlink
     from gse.ui.window import MainWindow
 
-    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    _app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     downlink = Downlink("127.0.0.1:0")
     window = MainWindow(downlink=downlink, stale_after_s=5.0)
     window.resize(1400, 900)
     window.show()
-    lags: list[float] = []
-    window.timer.timeout.connect(lambda: lags.append(time.monotonic() - window.ground.store.latest_t_s()))
+    samples: list[tuple[float, float]] = []          # (when, newest onboard t shown), after each redraw
+    window.timer.timeout.connect(lambda: samples.append((time.monotonic(), window.ground.store.latest_t_s())))
     out = Path(tempfile.mkdtemp()) / "sent.json"
     proc = subprocess.Popen([sys.executable, __file__, "--sender", str(downlink.address[1]), str(duration_s),
                              str(rate_hz), str(out)])
     cpu0, wall0, redraws0 = time.process_time(), time.monotonic(), window.redraws
-    while proc.poll() is None:
-        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 50)
-    drain_end = time.monotonic() + 1.0
-    while time.monotonic() < drain_end:
-        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 50)
+    loop = QtCore.QEventLoop()                         # a blocking event loop, as app.exec() runs the tool
+    watch = QtCore.QTimer()
+    watch.timeout.connect(lambda: proc.poll() is not None and loop.quit())
+    watch.start(50)
+    loop.exec()
+    watch.stop()
+    QtCore.QTimer.singleShot(1000, loop.quit)         # one more second to show what is still queued
+    loop.exec()
     cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0 - 1.0
     sent = json.loads(out.read_text())
+    # the newest packet sent at a sample is at most "now" while the sender runs, its last packet after
+    lags = [min(when, sent["last_sent_t"]) - shown for when, shown in samples]
     received = dict(window.ground.counters.received)
     shown = {aid: ns for aid, ns in window.alarm_shown}
     lat_ms = np.array([(shown[int(a)] - ns) / 1e6 for a, ns in sent["alarms"].items() if int(a) in shown])
