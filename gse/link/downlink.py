@@ -73,6 +73,10 @@ class Downlink:
         """A descriptor that becomes readable when datagrams wait (for a Qt socket notifier)."""
         return self._wake_r
 
+    def pending(self) -> int:
+        """How many datagrams the reader thread holds for the window now."""
+        return len(self._queue)
+
     def receive(self, limit: int = 10_000) -> list[bytes]:
         """The datagrams waiting now (at most ``limit``)."""
         try:

@@ -113,8 +113,11 @@ class LivePlots(QtWidgets.QWidget):
         sp.addItem(self.band)
         self.slip = sp.plot(pen=pen("#1f4fbf", 2), name="slip (est.)")
         self.true_slip = sp.plot(pen=BENCH_PEN, name="true slip [bench]")
-        self.alarm_marks = pg.ScatterPlotItem(size=9, symbol="t")
-        sp.addItem(self.alarm_marks)
+        self.alarm_marks: dict[int, pg.ScatterPlotItem] = {}
+        """The alarm events as triangles, one item per level with its one brush (no per-point styling)."""
+        for level, brush in MARK_BRUSHES.items():
+            self.alarm_marks[level] = pg.ScatterPlotItem(size=9, symbol="t", brush=brush)
+            sp.addItem(self.alarm_marks[level])
         self.limits: dict[int, pg.InfiniteLine] = {}
         for level, name in LEVEL_ORDER:
             line = pg.InfiniteLine(angle=0, movable=False, pen=pen(LEVEL_COLOURS[level], 1.5, dash=True),
@@ -191,8 +194,11 @@ class LivePlots(QtWidgets.QWidget):
         for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
             curve.setData(*rates_per_s(lines.t()[sl], lines.column(name)[sl]))
         tm, col = rows(store.rover["alarm"])
-        self.alarm_marks.setData(tm, col("value"), brush=[MARK_BRUSHES.get(int(lv), MARK_BRUSHES[0])
-                                                          for lv in col("level")])
+        value, level = col("value"), col("level")
+        known = np.isin(level, [lv for lv in self.alarm_marks if lv])
+        for lv, marks in self.alarm_marks.items():
+            on = (level == lv) if lv else ~known                 # an unknown level is drawn as level 0
+            marks.setData(tm[on], value[on])
         if not math.isfinite(lo):
             lo = min((c.t()[0] for c in store.rover.values() if len(c)), default=latest)
         self.slip_plot.setXRange(lo, latest, padding=0.01)

@@ -28,6 +28,9 @@ from gse.ui.terrain_view import TerrainView
 
 REDRAW_HZ = 5.0
 """Plots, risk, terrain and counters are redrawn 5 times a second; an alarm is shown as it arrives."""
+INGEST_PER_TURN = 128
+"""Datagrams decoded per turn of the event loop at most (about 15 ms of work): a backlog is drained
+over several turns, with the painting, the redraw timer and the operator's input served in between."""
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -100,8 +103,13 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- data in ------------------------------------------------------------------------------
     def poll_downlink(self, *_: object) -> None:
-        """Read every datagram waiting on the downlink; the alarms panel is redrawn once for all of them."""
-        self.feed_many(self.downlink.receive())
+        """Decode what waits on the downlink, at most ``INGEST_PER_TURN`` datagrams; the alarms panel is
+        redrawn once for all of them. A longer backlog wakes the notifier again on the next loop turn."""
+        self.ingest_turns += 1
+        self.feed_many(self.downlink.receive(INGEST_PER_TURN))
+
+    ingest_turns = 0
+    """Calls of ``poll_downlink`` (each reads one bounded batch)."""
 
     def feed(self, datagram: bytes) -> None:
         """One datagram in; an alarm event shows on the panel before this returns."""
@@ -203,10 +211,12 @@ class MainWindow(QtWidgets.QMainWindow):
             self.poll_downlink()            # what waits first: an alarm is never held behind a redraw
         self.ground.tick()
         self.plots.refresh(self.ground.store)
+        self._poll_between()                # an alarm that came during the plots is shown before the rest
         self.plots.set_thresholds(self.ground.alarms.thresholds)
         self.risk.refresh(self.ground)
         self.alarms.refresh()
         self.terrain.refresh(self.ground.terrain)
+        self._poll_between()
         self.history.refresh_if_changed()
         self.link.refresh(self.ground)
         self.scenarios.show_live(self.ground.scenario)
@@ -223,6 +233,11 @@ class MainWindow(QtWidgets.QMainWindow):
         took_ms = 1e3 * (time.perf_counter() - start)
         if not self.closed:
             self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))
+
+    def _poll_between(self) -> None:
+        """Between the stages of a redraw: decode what came meanwhile (an alarm waits one stage only)."""
+        if self.downlink is not None:
+            self.poll_downlink()
 
     def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
         """Stop the timer, a scenario run and close the sockets."""
