@@ -21,13 +21,14 @@ jump test follow the measured error, not the stated one.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from estimator.slip.jump_test import JumpDetector
+from estimator.slip.jump_test import JumpDetector, slip_or_lock
 from estimator.slip.noise_scale import NoiseScale, SigmaFloor
 from estimator.slip.travel_estimate import TravelEstimate
 from estimator.validation import Problem, Validated, integer, number
@@ -56,8 +57,9 @@ class SlipFilterConfig(Validated):
     - ``huber_k``: an innovation beyond this many sigma is weighted down (Huber), for the matcher's heavy
       tails.
     - ``gate_sigma``: a position innovation beyond this many sigma is an outlier; after ``gate_max_rejects``
-      consecutive rejections the matcher holds a new lock: the position restarts there, the slip keeps
-      its estimate and the jump test starts again.
+      consecutive rejections the lines of the last ``relock_window_s`` decide between a new lock of the
+      matcher (the position restarts there, the slip keeps its estimate) and a slip step that outran
+      the gate (the slip jumps to the step's fitted size; estimator.slip.jump_test.slip_or_lock).
     - ``v_min_mps``: below this commanded speed the wheels stand and the slip is undefined.
     - ``noise_block_s``, ``noise_blocks``, ``noise_min_blocks``, ``noise_prior``, ``noise_max``: each line's
       travel variance is the matcher's sigma^2 times the factor that estimator.slip.noise_scale measures
@@ -79,6 +81,7 @@ class SlipFilterConfig(Validated):
     huber_k: float = _positive(2.5)
     gate_sigma: float = _positive(6.0)
     gate_max_rejects: int = integer(5, 1)
+    relock_window_s: float = _positive(3.0)
     v_min_mps: float = _positive(1e-3)
     noise_block_s: float = _positive(1.0)
     noise_blocks: int = integer(20, 1)
@@ -147,6 +150,9 @@ class SlipFilter:
         self._rejects = 0
         self._glr = JumpDetector(1, (0.0, 1.0, 0.0))
         self._lock = JumpDetector(1, (1.0, 0.0, 0.0))
+        self._recent: deque[tuple[float, float, float, float, float]] = deque(
+            maxlen=max(2, round(self.config.relock_window_s / LINE_S)))
+        self._dc = 0.0
         self.rejected_total = 0
         self.relocks = 0
         self.jumps = 0
@@ -174,10 +180,18 @@ class SlipFilter:
         f = _transition(dt, d_cmd_m)
         self._x = f @ self._x + np.array([d_cmd_m, 0.0, 0.0])
         self._p = f @ self._p @ f.T + self._noise(dt, d_cmd_m)
-        rejected = False
+        rejected, self._dc = False, d_cmd_m
         if est.valid:
             rejected = not self._correct(f, self._travel, math.hypot(est.sigma_m, cfg.sigma_floor_m))
+        self._remember(self._travel if est.valid else math.nan, math.hypot(est.sigma_m, cfg.sigma_floor_m,
+                                                                          self.floor.floor_m))
         return self._output(t, d_cmd_m, dt, rejected)
+
+    def _remember(self, z: float, sigma: float) -> None:
+        """Keep this line (commanded travel, measured position, weight, the state after it) for the
+        slip-or-lock test."""
+        w = 1.0 / (sigma * sigma) if math.isfinite(z) and sigma > 0 else 0.0
+        self._recent.append((self._dc, z, w, float(self._x[0]), float(self._x[1])))
 
     @property
     def state(self) -> SlipState | None:
@@ -193,6 +207,7 @@ class SlipFilter:
         self._x = np.array([self._travel, 0.0, 0.0])
         self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
         self._t, self._rejects, self._stood_s = t, 0, 0.0
+        self._recent.clear()
         n = max(2, round(cfg.glr_window_s / LINE_S))
         self._glr, self._lock = JumpDetector(n, (0.0, 1.0, 0.0)), JumpDetector(n, (1.0, 0.0, 0.0))
 
@@ -232,7 +247,7 @@ class SlipFilter:
                 self._rejects += 1
                 self.rejected_total += 1
                 return False
-            self._relock(z, sigma)
+            self._resolve_rejects(z, sigma)
             return True
         self._rejects = 0
         self.noise.add(max(-cfg.huber_k, min(nu / sigma, cfg.huber_k)))
@@ -249,6 +264,27 @@ class SlipFilter:
             self._lock.step(f, k, nu, s)
             self._apply_jump()
         return True
+
+    def _resolve_rejects(self, z: float, sigma: float) -> None:
+        """After repeated outliers: a slip step that outran the gate, or a new lock of the matcher."""
+        cfg = self.config
+        recent = np.array([*self._recent, (self._dc, z, 1.0 / (sigma * sigma), math.nan, math.nan)])
+        found = slip_or_lock(recent[:, 0], recent[:, 1], recent[:, 2], recent[0, 3], recent[0, 4])
+        if found is None or found[0] == "lock":
+            self._relock(z, sigma)
+            return
+        _, size, var = found
+        landing = float(recent[0, 4]) + size
+        if abs(size) < cfg.jump_min or not -STATE_MARGIN <= landing <= 1.0 + STATE_MARGIN:
+            self._relock(z, sigma)
+            return
+        self._x = np.array([z, landing, 0.0])
+        self._p = np.diag([sigma * sigma, min(self.noise.factor * var, cfg.prior_sigma**2),
+                           cfg.slip_accel_noise**2])
+        self._glr.clear()
+        self._lock.clear()
+        self._rejects = 0
+        self.jumps += 1
 
     def _relock(self, z: float, sigma: float) -> None:
         """The matcher holds a new position after repeated outliers: a new lock, not a slip jump.

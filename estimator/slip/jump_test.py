@@ -1,10 +1,15 @@
-"""The slip filter's jump test: a GLR (Willsky and Jones) for a jump of one state component at a recent line.
+"""The slip filter's jump tests: a GLR (Willsky and Jones) for a jump of one state component at a recent
+line, and the slip-or-lock test for a run of gated lines.
 
-The filter (estimator.slip.filter) runs one detector for a slip jump and one for a position jump (the
-matcher taking a new lock), and applies the likelier when it passes its threshold.
+The filter (estimator.slip.filter) runs one GLR detector for a slip jump and one for a position jump (the
+matcher taking a new lock), and applies the likelier when it passes its threshold. Lines that its gate
+rejects reach neither; when the gate has rejected several in a row, ``slip_or_lock`` decides from the
+recent lines whether a slip step outran the gate or the matcher holds a new lock.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -51,3 +56,37 @@ class JumpDetector:
         lam = np.where(ok, self.a**2 / np.where(ok, self.b, 1.0), 0.0)
         i = int(np.argmax(lam))
         return float(lam[i]), float(self.a[i] / self.b[i]), self.err[i].copy(), float(1.0 / self.b[i])
+
+
+def slip_or_lock(dc: np.ndarray, z: np.ndarray, w: np.ndarray, p0: float, s0: float):
+    """A run of gated lines: a slip step or a new lock of the matcher? The likelier, with its size.
+
+    The recent lines (``dc`` commanded travel per line, ``z`` measured positions, NaN where none, ``w``
+    their weights 1/sigma^2) are anchored at the first, with the filter's position ``p0`` and slip ``s0``
+    after it. A slip step at line k leaves the positions behind the anchor's prediction by a ramp that
+    grows with the commanded travel since k; a new lock of the matcher shifts them by a constant from
+    k on. Each is fitted (one size, by weighted least squares) at every onset with at least
+    MIN_EVIDENCE_LINES measured lines after it; the one that removes more of the weighted squared
+    residual wins. Returns ("slip" or "lock", size, its variance), or None with too few lines.
+    """
+    c = np.cumsum(dc) - dc[0]
+    r = z - (p0 + (1.0 - s0) * c)
+    ok = np.isfinite(r) & (w > 0)
+    ok[0] = False
+    wr, w = np.where(ok, w * r, 0.0), np.where(ok, w, 0.0)
+    idx = np.arange(len(c))
+    after = idx[None, :] > idx[:, None]  # row: onset k, column: line i
+    enough = (after & ok[None, :]).sum(axis=1) >= MIN_EVIDENCE_LINES
+    if not enough.any():
+        return None
+    best = []
+    for basis in (np.maximum(c[None, :] - c[:, None], 0.0), after.astype(float)):
+        a, b = basis @ wr, (basis * basis) @ w
+        gain = np.where(enough & (b > 0), a * a / np.where(b > 0, b, 1.0), -1.0)
+        k = int(np.argmax(gain))
+        size, var = (float(a[k] / b[k]), float(1.0 / b[k])) if b[k] > 0 else (0.0, math.inf)
+        best.append((float(gain[k]), size, var))
+    (g_slip, a_slip, v_slip), (g_lock, a_lock, v_lock) = best
+    if g_slip > g_lock:
+        return "slip", -a_slip, v_slip
+    return "lock", a_lock, v_lock

@@ -220,3 +220,22 @@ def test_no_alarm_without_slip_under_heavy_tailed_travel_errors():
             on = on or (e.valid and e.sigma <= TravelConfig().alarm_max_sigma)
             raised += alarm.update(i * DT, e.slip, e.sigma) if on and e.valid else []
         assert raised == [], (seed, raised[:2])
+
+
+def test_a_step_that_outruns_the_gate_is_slip_not_a_new_lock():
+    """0 -> 0.8 at 3 cm/s while the lines are wide (30 mm, as during the LRF's nod), then sharp (2 mm)
+    lines far behind the prediction: the gated run is a slip step (the slip follows within 0.3 s of
+    the gate's verdict), not a new lock of the matcher that would keep the old slip."""
+    v, f, t, y = 0.03, SlipFilter(), 0.0, 0.0
+    def line(slip, sigma):
+        nonlocal t, y
+        y += v * DT * (1 - slip)
+        t += DT
+        return f.update(TravelEstimate(t, y, v * DT * (1 - slip), sigma, True), v * DT)
+    for _ in range(200):
+        line(0.0, 0.002)
+    for _ in range(35):
+        line(0.8, 0.03)
+    outs = [line(0.8, 0.002) for _ in range(12)]
+    assert f.relocks == 0 and f.jumps >= 1
+    assert abs(outs[-1].slip - 0.8) < 0.1, [round(o.slip, 2) for o in outs]
