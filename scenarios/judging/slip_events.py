@@ -15,6 +15,11 @@ the same definitions judge a bench run and a synthetic history:
   its delay is the time until the alarm level drops below L (inf when it never does);
 - a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
   the ``false_window_s`` before it.
+
+The truth is the slip the bench imposes (the scenario's profile), except where the rover is blocked: where
+the terrain holds it back far beyond the profile (its own slip over ``BLOCKED_WINDOW_S``, from its true
+forward travel against the commanded, exceeds the profile by more than ``BLOCKED_MARGIN`` while the
+profile stays steady), the truth is the rover's own slip: a stuck alarm then is right, not false.
 """
 
 from __future__ import annotations
@@ -35,6 +40,10 @@ FALSE_WINDOW_S = 2.0
 EARLY_S = 0.5
 """An alarm coming up to this long before the truth passes its threshold belongs to that rise."""
 LEVELS = (Level.CAUTION, Level.WARNING, Level.STUCK)
+BLOCKED_MARGIN = 0.3
+"""The rover's own slip replaces the imposed one where it exceeds it by more than this (a blocked rover)."""
+BLOCKED_WINDOW_S = 1.0
+"""The rover's own slip is measured over this window (centred), and the profile must be steady over +- it."""
 
 
 @dataclass(frozen=True)
@@ -56,11 +65,56 @@ class Truth:
 
 
 def truth_from_log(rover: dict, v_min_mps: float = 1e-3) -> Truth:
-    """Truth of the 'rover' channel: slip_profile, and driving where the commanded travel advances."""
+    """Truth of the 'rover' channel: slip_profile (the rover's own slip where it is blocked, see the module
+    docstring), and driving where the commanded travel advances."""
     t = np.asarray(rover["t"], dtype=float)
     cmd = np.asarray(rover["commanded_m"], dtype=float)
     v = np.gradient(cmd, t) if len(t) > 1 else np.zeros_like(t)
-    return Truth(t, np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps)
+    slip, driving = np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps
+    if "forward_m" in rover and len(t) > 1:
+        slip = blocked_truth(t, slip, np.asarray(rover["forward_m"], dtype=float), cmd, driving)
+    return Truth(t, slip, driving)
+
+
+def own_slip(t_s: np.ndarray, forward_m: np.ndarray, commanded_m: np.ndarray,
+             window_s: float = BLOCKED_WINDOW_S) -> np.ndarray:
+    """The rover's own slip over a centred window: 1 - true forward travel / commanded travel (NaN where
+    the commanded travel advances less than 1 mm in the window)."""
+    lo, hi = t_s - 0.5 * window_s, t_s + 0.5 * window_s
+    d_cmd = np.interp(hi, t_s, commanded_m) - np.interp(lo, t_s, commanded_m)
+    d_fwd = np.interp(hi, t_s, forward_m) - np.interp(lo, t_s, forward_m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(d_cmd > 1e-3, 1.0 - d_fwd / d_cmd, np.nan)
+
+
+def blocked_truth(t_s: np.ndarray, profile: np.ndarray, forward_m: np.ndarray, commanded_m: np.ndarray,
+                  driving: np.ndarray) -> np.ndarray:
+    """The imposed slip, replaced by the rover's own (within [0, 1]) where the rover is blocked: its own
+    slip above the profile by more than BLOCKED_MARGIN for at least BLOCKED_WINDOW_S, the wheels turning
+    and the profile steady over +- BLOCKED_WINDOW_S."""
+    own, w = own_slip(t_s, forward_m, commanded_m), BLOCKED_WINDOW_S
+    offsets = (-1.0, -0.5, 0.5, 1.0)
+    near = np.stack([np.interp(t_s + k * w, t_s, profile) for k in offsets])
+    turns = driving.astype(float)
+    turning = np.stack([np.interp(t_s + k * w, t_s, turns) for k in offsets]).min(axis=0) == 1.0
+    blocked = turning & driving & (np.abs(near - profile).max(axis=0) < 0.01) & np.isfinite(own)
+    blocked &= own - profile > BLOCKED_MARGIN
+    out = profile.copy()
+    for a, b in _runs(blocked):
+        if t_s[b - 1] - t_s[a] < w:
+            continue
+        out[a:b] = np.clip(own[a:b], 0.0, 1.0)
+        stop = b + int(np.argmin(driving[b:])) if not driving[b:].all() else len(t_s)
+        if t_s[stop - 1] - t_s[b - 1] <= 1.5 * w:  # blocked up to a stand or the end: held through it
+            restart = stop + int(np.argmax(driving[stop:])) if driving[stop:].any() else len(t_s)
+            out[b:restart] = out[b - 1]
+    return out
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) index pairs of the runs of True in ``mask``."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 def jump_times(truth: Truth) -> np.ndarray:

@@ -16,6 +16,7 @@ from scenarios.judging.slip_events import (
     jump_times,
     rise_delays,
     slip_rmse,
+    truth_from_log,
 )
 
 CFG = AlarmConfig()
@@ -76,3 +77,41 @@ def test_event_metrics_without_events_hold_vacuously():
     m = event_metrics(t, np.full(t.size, 0.12), [], tr, CFG, 3.0)
     assert m["warning_delay_s"] == 0.0 and m["warning_rises"] == 0 and m["alarm_clears"] == 0
     assert m["false_alarms"] == 0 and m["slip_rmse"] == pytest.approx(0.02)
+
+
+def rover_log(profile, stop_s=None, stand=None, v=0.05, dt=0.01, end_s=40.0):
+    """A truth log: the rover drives at v with the imposed slip profile(t), blocked (no forward travel while
+    the wheels turn) from ``stop_s`` on, the wheels standing over ``stand`` = (t0, t1)."""
+    t = np.arange(0.0, end_s, dt)
+    turning = np.ones_like(t, dtype=bool) if stand is None else ~((t >= stand[0]) & (t < stand[1]))
+    s = np.array([profile(x) for x in t])
+    cmd = np.cumsum(np.where(turning, v * dt, 0.0))
+    moved = np.where(turning, v * dt * (1 - s), 0.0)
+    if stop_s is not None:
+        moved[t >= stop_s] = 0.0
+    return {"t": t, "commanded_m": cmd, "forward_m": np.cumsum(moved), "slip_profile": s}
+
+
+def test_a_rover_the_terrain_holds_is_stuck_in_the_truth():
+    """No slip imposed, but the rover stops at 20 s while its wheels turn: the truth is its own slip (1)
+    from then to the end, so a stuck alarm raised at 22 s is right, not false."""
+    truth = truth_from_log(rover_log(lambda t: 0.0, stop_s=20.0))
+    assert truth.at(np.array([10.0, 19.0]))[0] == 0.0
+    assert np.all(truth.at(np.array([21.0, 30.0, 39.9])) > 0.95)
+    stuck = [Alarm(22.0, Level.STUCK, 0.95, 0.9, 0.05)]
+    assert false_alarms(stuck, truth, AlarmConfig()) == 0
+    assert false_alarms(stuck, Truth(truth.t_s, np.zeros_like(truth.t_s), truth.driving), AlarmConfig()) == 1
+
+
+def test_the_imposed_profile_stays_the_truth_where_the_rover_follows_it():
+    """Steps 0 -> 0.95 -> 0, a stand with the rover standing, a 0.5 s hold-up: the truth is the profile."""
+    def steps(t):
+        return 0.95 if 10.0 <= t < 18.0 else 0.0
+
+    for log in (rover_log(steps), rover_log(steps, stand=(25.0, 28.0))):
+        truth = truth_from_log(log)
+        assert np.array_equal(truth.slip, log["slip_profile"])
+    log = rover_log(lambda t: 0.0)
+    hold = (log["t"] >= 30.0) & (log["t"] < 30.5)
+    log["forward_m"] = np.cumsum(np.where(hold, 0.0, np.diff(np.r_[0.0, log["forward_m"]])))
+    assert np.array_equal(truth_from_log(log).slip, log["slip_profile"])
