@@ -202,3 +202,6 @@ class LivePlots(QtWidgets.QWidget):
         if not math.isfinite(lo):
             lo = min((c.t()[0] for c in store.rover.values() if len(c)), default=latest)
         self.slip_plot.setXRange(lo, latest, padding=0.01)
+        # pyqtgraph settles auto ranges lazily, when painting starts; a range that moves then dirties the
+        # scene again, and the view was painted twice per redraw; settled here, it is painted once
+        self.view.scene().prepareForPaint()

@@ -228,11 +228,20 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (" | STALE" if self.ground.alarms.stale else ""))
         self.redraws += 1
-        # paint the dirty parts now, so that took_ms counts the painting too
-        QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.UpdateRequest)
+        self._paint_now()
         took_ms = 1e3 * (time.perf_counter() - start)
         if not self.closed:
             self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))
+
+    def _paint_now(self) -> None:
+        """Paint the plots, then the terrain, now (so a redraw's time counts its painting), with the
+        downlink read after each: an alarm waits for one view's painting, not for all of it."""
+        app = QtCore.QCoreApplication
+        for view in (self.plots.view, self.terrain.view):
+            # a scene announces its changes through a queued call: deliver it, then paint what is dirty
+            app.sendPostedEvents(view.scene(), QtCore.QEvent.Type.MetaCall)
+            app.sendPostedEvents(None, QtCore.QEvent.Type.UpdateRequest)
+            self._poll_between()
 
     def _poll_between(self) -> None:
         """Between the stages of a redraw: decode what came meanwhile (an alarm waits one stage only)."""
