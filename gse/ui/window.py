@@ -58,6 +58,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.closed = False
         self.timer = QtCore.QTimer(self)
         self.timer.setSingleShot(True)
+        self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)    # a coarse timer fires up to 5 % early
         self.timer.timeout.connect(self.redraw)
         self.timer.start(int(self.redraw_ms))
         self.notifier = None
@@ -202,9 +203,10 @@ class MainWindow(QtWidgets.QMainWindow):
     def redraw(self) -> None:
         """Advance the operator's clock and redraw every display from the models.
 
-        The next redraw comes after the set period, or after three times what this one took when the
-        machine is slower than that: drawing never takes more than about a third of the time, so the
-        packets (and an alarm among them) are read and shown without falling behind.
+        The next redraw starts the set period after this one started, or three times what this one took
+        (its painting included) when the machine is slower than that: drawing never takes more than about
+        a third of the time, so the packets (and an alarm among them) are read and shown without falling
+        behind.
         """
         start = time.perf_counter()
         if self.downlink is not None:
@@ -231,7 +233,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._paint_now()
         took_ms = 1e3 * (time.perf_counter() - start)
         if not self.closed:
-            self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms)))
+            # from this redraw's start to the next one's: the set period, or three times what it took
+            self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms) - took_ms))
 
     def _paint_now(self) -> None:
         """Paint the plots, then the terrain, now (so a redraw's time counts its painting), with the
