@@ -1,8 +1,8 @@
 """rover-gse under load: 80 packets of each rover kind per second (4x the scan-line rate) over real UDP
 into the real window (offscreen), from a sender in another process. Reports whether the tool kept up
-(every packet decoded, the lag between the newest packet sent and the newest shown), its redraw rate,
-its CPU use, and the time from the onboard sending an alarm event to the alarm painted on the alarms
-panel (median, p99; target p99 < 100 ms). Prints JSON.
+(every packet decoded, the lag between the newest packet sent and the newest shown), its redraw rate
+and CPU use while the stream runs, and the time from the onboard sending an alarm event to the alarm
+painted on the alarms panel (median, p99; target p99 < 100 ms). Prints JSON.
 
 The window runs in a blocking Qt event loop, as ``app.exec()`` runs the tool, so the CPU figure is the
 tool's own. The lag is sampled after each redraw as the newest packet sent minus the newest shown:
@@ -102,9 +102,10 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
     watch.start(50)
     loop.exec()
     watch.stop()
+    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0     # while the sender ran
+    redraws = window.redraws - redraws0
     QtCore.QTimer.singleShot(1000, loop.quit)         # one more second to show what is still queued
     loop.exec()
-    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0 - 1.0
     sent = json.loads(out.read_text())
     # the newest packet sent at a sample is at most "now" while the sender runs, its last packet after
     lags = [min(when, sent["last_sent_t"]) - shown for when, shown in samples]
@@ -121,7 +122,7 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
         "rejected": window.ground.counters.total_rejected,
         "lag_ms": {"median": float(np.median(steady) * 1e3), "p99": float(np.percentile(steady, 99) * 1e3),
                    "max": float(steady.max() * 1e3)},
-        "redraw_hz": (window.redraws - redraws0) / wall, "redraw_target_hz": 1000.0 / window.redraw_ms,
+        "redraw_hz": redraws / wall, "redraw_target_hz": 1000.0 / window.redraw_ms,
         "cpu_percent_of_one_core": 100.0 * cpu / wall,
         "alarm_to_screen_ms": {"n": int(lat_ms.size), "median": float(np.median(lat_ms)),
                                "p99": float(np.percentile(lat_ms, 99)), "max": float(lat_ms.max()),
