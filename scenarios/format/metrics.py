@@ -64,6 +64,8 @@ METRICS: Mapping[str, Metric] = {
     "alarm_clear_delay_s": Metric("worst clearing delay of every level, s", needs="slip"),
     "alarm_clears": Metric("alarm clearings judged against the truth", needs="slip"),
     "slip_jumps": Metric("jumps of the true slip profile", needs="slip"),
+    "truth_blocked_s": Metric("time the terrain held the rover beyond the imposed slip (its own slip is the "
+                              "truth there), s", needs="slip"),
     "speed": Metric("requested HIL pace (simulated s per wall s)", needs="hil"),
     "physics_steps": Metric("physics steps of the paced world", needs="hil"),
     "max_lag_s": Metric("largest lag of the paced world behind the requested pace, s", needs="hil"),

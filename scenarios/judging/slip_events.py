@@ -53,6 +53,8 @@ class Truth:
     t_s: np.ndarray
     slip: np.ndarray
     driving: np.ndarray
+    blocked_s: float = 0.0
+    """How long the truth is the rover's own slip because the terrain held it (see the module docstring)."""
 
     def at(self, t_s: np.ndarray) -> np.ndarray:
         """True slip at the given times."""
@@ -70,10 +72,12 @@ def truth_from_log(rover: dict, v_min_mps: float = 1e-3) -> Truth:
     t = np.asarray(rover["t"], dtype=float)
     cmd = np.asarray(rover["commanded_m"], dtype=float)
     v = np.gradient(cmd, t) if len(t) > 1 else np.zeros_like(t)
-    slip, driving = np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps
-    if "forward_m" in rover and len(t) > 1:
-        slip = blocked_truth(t, slip, np.asarray(rover["forward_m"], dtype=float), cmd, driving)
-    return Truth(t, slip, driving)
+    profile, driving = np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps
+    if "forward_m" not in rover or len(t) < 2:
+        return Truth(t, profile, driving)
+    slip = blocked_truth(t, profile, np.asarray(rover["forward_m"], dtype=float), cmd, driving)
+    held = (slip != profile)[:-1]
+    return Truth(t, slip, driving, float(np.diff(t)[held].sum()))
 
 
 def own_slip(t_s: np.ndarray, forward_m: np.ndarray, commanded_m: np.ndarray,
@@ -218,7 +222,7 @@ def event_metrics(t_s: np.ndarray, est: np.ndarray, alarms: list[Alarm], truth: 
                   start_s: float) -> dict:
     """The operator's criteria of one run (delays: the worst event, 0 without one; ``*_rises`` count them)."""
     out = {"slip_rmse": slip_rmse(t_s, est, truth, start_s), "false_alarms": false_alarms(alarms, truth, cfg),
-           "slip_jumps": len(jump_times(truth))}
+           "slip_jumps": len(jump_times(truth)), "truth_blocked_s": truth.blocked_s}
     clears: list[float] = []
     for level in LEVELS:
         name = level.name.lower()

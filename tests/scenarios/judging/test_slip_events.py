@@ -98,6 +98,7 @@ def test_a_rover_the_terrain_holds_is_stuck_in_the_truth():
     truth = truth_from_log(rover_log(lambda t: 0.0, stop_s=20.0))
     assert truth.at(np.array([10.0, 19.0]))[0] == 0.0
     assert np.all(truth.at(np.array([21.0, 30.0, 39.9])) > 0.95)
+    assert 19.0 < truth.blocked_s < 20.5
     stuck = [Alarm(22.0, Level.STUCK, 0.95, 0.9, 0.05)]
     assert false_alarms(stuck, truth, AlarmConfig()) == 0
     assert false_alarms(stuck, Truth(truth.t_s, np.zeros_like(truth.t_s), truth.driving), AlarmConfig()) == 1
@@ -110,7 +111,7 @@ def test_the_imposed_profile_stays_the_truth_where_the_rover_follows_it():
 
     for log in (rover_log(steps), rover_log(steps, stand=(25.0, 28.0))):
         truth = truth_from_log(log)
-        assert np.array_equal(truth.slip, log["slip_profile"])
+        assert np.array_equal(truth.slip, log["slip_profile"]) and truth.blocked_s == 0.0
     log = rover_log(lambda t: 0.0)
     hold = (log["t"] >= 30.0) & (log["t"] < 30.5)
     log["forward_m"] = np.cumsum(np.where(hold, 0.0, np.diff(np.r_[0.0, log["forward_m"]])))
