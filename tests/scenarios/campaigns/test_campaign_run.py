@@ -115,6 +115,12 @@ def parts(out: Path) -> dict[str, int]:
     return {p.name: p.stat().st_mtime_ns for p in (out / "parts").glob("*.parquet")}
 
 
+def rows_by(out: Path, pid: int) -> int:
+    """Stored rows that the worker process ``pid`` ran."""
+    return sum(int(pd.read_parquet(p)["worker"].str.endswith(f":{pid}").sum())
+               for p in (out / "parts").glob("*.parquet"))
+
+
 def comparable(table: pd.DataFrame) -> pd.DataFrame:
     return table.drop(columns=[c for c in TIMING_COLUMNS if c in table]).reset_index(drop=True)
 
@@ -172,16 +178,17 @@ def test_a_worker_killed_mid_run_loses_no_row_and_duplicates_none(tmp_path):
         wait_for(lambda: (out / "cluster.json").exists() and len(parts(out)) >= 1)
         first = pd.read_parquet(next((out / "parts").glob("*.parquet")))["worker"][0]
         pids = json.loads((out / "cluster.json").read_text())["workers"].values()
-        victim = next(p for p in pids if not first.endswith(f":{p}"))  # still on its first run
+        victim = next(p for p in pids if not first.endswith(f":{p}"))  # most likely still on its first run
         os.kill(victim, signal.SIGKILL)
-        at_kill = len(parts(out))
+        time.sleep(3.0)  # a result the victim sent just before it died is stored by now, or never
+        by_victim = rows_by(out, victim)
         _, err = proc.communicate(timeout=400)
     assert proc.returncode == 0, err
     table = pd.read_parquet(out / "results.parquet")
     assert len(table) == 4 and table["key"].is_unique and sorted(table["run"]) == list(range(4))
     assert (table["status"] != "error").all(), table[["status", "error"]]
     assert len(parts(out)) == 4
-    assert table["worker"].str.endswith(f":{victim}").sum() <= at_kill - 1  # its run was redone elsewhere
+    assert table["worker"].str.endswith(f":{victim}").sum() == by_victim  # nothing more from the dead worker
     # Which worker ran the rest is the scheduler's choice (the survivor may take all of them).
 
 
