@@ -275,15 +275,13 @@ class SlipFilter:
             return
         _, size, var = found
         landing = float(recent[0, 4]) + size
-        if abs(size) < cfg.jump_min or not -STATE_MARGIN <= landing <= 1.0 + STATE_MARGIN:
+        if not self._slip_jump_ok(size, landing):
             self._relock(z, sigma)
             return
         self._x = np.array([z, landing, 0.0])
         self._p = np.diag([sigma * sigma, min(self.noise.factor * var, cfg.prior_sigma**2),
                            cfg.slip_accel_noise**2])
-        self._glr.clear()
-        self._lock.clear()
-        self._rejects = 0
+        self._restart_tests()
         self.jumps += 1
 
     def _relock(self, z: float, sigma: float) -> None:
@@ -295,10 +293,18 @@ class SlipFilter:
         self._x[0] = z
         self._p[0, :] = self._p[:, 0] = 0.0
         self._p[0, 0] = sigma * sigma
+        self._restart_tests()
+        self.relocks += 1
+
+    def _restart_tests(self) -> None:
+        """After a jump or a new lock is applied: the jump tests and the gate's count start again."""
         self._glr.clear()
         self._lock.clear()
         self._rejects = 0
-        self.relocks += 1
+
+    def _slip_jump_ok(self, size: float, landing: float) -> bool:
+        """A slip jump counts when it is at least jump_min and lands on a slip a wheel can have."""
+        return abs(size) >= self.config.jump_min and -STATE_MARGIN <= landing <= 1.0 + STATE_MARGIN
 
     def _apply_jump(self) -> None:
         """When the GLR test finds a jump, correct the state by it and widen the covariance by its std.
@@ -315,14 +321,12 @@ class SlipFilter:
         if lam < cfg.glr_threshold:
             return
         if is_slip:
-            landing = self._x[1] + size * err[1]
-            if abs(size) < cfg.jump_min or not -STATE_MARGIN <= landing <= 1.0 + STATE_MARGIN:
+            if not self._slip_jump_ok(size, float(self._x[1] + size * err[1])):
                 return  # too small to matter, or a slip no wheel can have: not a slip jump
             var = min(var, cfg.prior_sigma**2)
         self._x = self._x + size * err
         self._p = self._p + var * np.outer(err, err)
-        self._glr.clear()
-        self._lock.clear()
+        self._restart_tests()
         if is_slip:
             self.jumps += 1
         else:

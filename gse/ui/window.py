@@ -56,6 +56,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._build(thresholds, run_args)
         self.redraw_ms = 1000.0 / redraw_hz
         self.closed = False
+        self.ingest_turns = 0
+        """Calls of ``poll_downlink`` (each reads one bounded batch)."""
         self.timer = QtCore.QTimer(self)
         self.timer.setSingleShot(True)
         self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)    # a coarse timer fires up to 5 % early
@@ -108,9 +110,6 @@ class MainWindow(QtWidgets.QMainWindow):
         redrawn once for all of them. A longer backlog wakes the notifier again on the next loop turn."""
         self.ingest_turns += 1
         self.feed_many(self.downlink.receive(INGEST_PER_TURN))
-
-    ingest_turns = 0
-    """Calls of ``poll_downlink`` (each reads one bounded batch)."""
 
     def feed(self, datagram: bytes) -> None:
         """One datagram in; an alarm event shows on the panel before this returns."""
@@ -209,8 +208,7 @@ class MainWindow(QtWidgets.QMainWindow):
         behind.
         """
         start = time.perf_counter()
-        if self.downlink is not None:
-            self.poll_downlink()            # what waits first: an alarm is never held behind a redraw
+        self._poll_between()                # what waits first: an alarm is never held behind a redraw
         self.ground.tick()
         self.plots.refresh(self.ground.store)
         self._poll_between()                # an alarm that came during the plots is shown before the rest
