@@ -108,8 +108,9 @@ def _headless(app, window, player, args: argparse.Namespace) -> int:
     play_headless(window, player)
     app.processEvents()
     rec = player.recording
-    info = {"path": str(args.replay), "damaged": rec.damaged, "damage": rec.damage, "complete": rec.complete,
-            "messages": len(rec.messages), "packets_played": len(player.data), "commands": player.commands}
+    info = {"path": str(args.replay), "damaged": rec.damaged, "damage": player.damage,
+            "complete": rec.complete, "messages": len(rec.messages), "packets_played": len(player.data),
+            "commands": player.commands}
     if args.screenshot is not None:
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)
         if not window.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG

@@ -12,7 +12,8 @@ import math
 from pathlib import Path
 
 from estimator.errors import ConfigError
-from estimator.protocols.recording import BENCH, COMMANDS, TELEMETRY, TRUTH, Recording, read_recording
+from estimator.protocols.recording import BENCH, COMMANDS, TELEMETRY, TRUTH, Recording
+from gse.link.replay_file import describe_damage, open_recording
 
 PLAYED_TOPICS = (TELEMETRY, TRUTH, BENCH)
 """Channels fed to the displays (the commands are counted, not decoded as telemetry)."""
@@ -36,10 +37,8 @@ class Player:
 
     @classmethod
     def open(cls, path: str | Path) -> Player:
-        """A player over a recording file (ConfigError if it cannot be read at all)."""
-        if not Path(path).is_file():
-            raise ConfigError(f"replay file {path}: no such file")
-        return cls(read_recording(path))
+        """A player over a recording file (ConfigError, naming why, if it holds nothing to show)."""
+        return cls(open_recording(path, PLAYED_TOPICS))
 
     @property
     def duration_s(self) -> float:
@@ -55,6 +54,11 @@ class Player:
     def damaged(self) -> bool:
         """True when the file was damaged (it plays only up to the damage)."""
         return self.recording.damaged
+
+    @property
+    def damage(self) -> str:
+        """What is wrong with a damaged recording (cut short or corrupted, and where); '' if whole."""
+        return describe_damage(self.recording.path, self.recording) if self.recording.damaged else ""
 
     def set_speed(self, speed: float) -> None:
         """Play speed (x recorded time)."""

@@ -13,7 +13,7 @@ from gse.ui.window import MainWindow
 def damage_text(player: Player) -> str:
     """What the banner says about a damaged recording."""
     return (f"RECORDING DAMAGED: replayed up to the damage ({len(player.data)} packets); "
-            f"{player.recording.damage}")
+            f"{player.damage}")
 
 
 class ReplayController(QtWidgets.QWidget):
