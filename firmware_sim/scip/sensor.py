@@ -64,6 +64,8 @@ class Stream:
     remaining: int | None
     skip: int
     countdown: int = 0
+    lit_laser: bool = False
+    """The MD itself switched the laser on (it was off): it switches it off after its last scan."""
 
 
 class ScipSensor:
@@ -123,6 +125,12 @@ class ScipSensor:
             if not on:
                 for s in self.sessions:
                     s.stop_stream()
+
+    def laser_off_unless_busy(self) -> None:
+        """Darken the laser once an MD of N scans is done, unless another session streams or waits."""
+        with self.lock:
+            if not any(s.stream is not None or s.pending_gets for s in self.sessions):
+                self.set_laser(False)
 
     def reset_timer(self) -> None:
         """Set the millisecond counter to zero now (RS, RT, reboot)."""

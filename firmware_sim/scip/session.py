@@ -83,7 +83,9 @@ class ScipSession:
 
     # laser and resets
     def _do_bm(self, line: bytes, command) -> None:
-        if self.sensor.faults.faults.laser_malfunction:
+        if self.time_adjust:
+            status = "10"  # SCIP 2.0 spec 8.6: in time-adjust mode the laser stays off
+        elif self.sensor.faults.faults.laser_malfunction:
             status = "01"
         elif self.sensor.laser_on:
             status = "02"
@@ -124,6 +126,7 @@ class ScipSession:
         if code == 0:
             status = "02" if self.time_adjust else "00"
             self.time_adjust = True
+            self.sensor.set_laser(False)  # spec 8.6, and the capture's BM 00 after TM2
         elif code == 2:
             status = "00" if self.time_adjust else "03"
             self.time_adjust = False
@@ -174,10 +177,11 @@ class ScipSession:
         if self.time_adjust:
             self._reply(line, "10")
             return
+        lit_here = not self.sensor.laser_on
         self.sensor.set_laser(True)
         self._reply(line, "00")
         self.stream = Stream(command, after_s=self.sensor.now_s(),
-                             remaining=command.scans or None, skip=command.skip)
+                             remaining=command.scans or None, skip=command.skip, lit_laser=lit_here)
 
     _do_ms = _do_md
     _do_me = _do_md
@@ -202,6 +206,11 @@ class ScipSession:
             stream.remaining -= 1
             if stream.remaining <= 0:
                 self.stream = None
+        self._send_scan(stream, scan, remaining)
+        if self.stream is None and stream.lit_laser:  # spec 8.1: MD lit it, and darkens it after the N-th
+            self.sensor.laser_off_unless_busy()
+
+    def _send_scan(self, stream: Stream, scan: ScanLine, remaining: int) -> None:
         faults = self.sensor.faults
         if faults.drop():
             return
