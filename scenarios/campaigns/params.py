@@ -5,6 +5,8 @@ A parameter names one key of a scenario TOML file by its table and key, ``rover.
 estimator option and ``terrain.params.NAME`` for a terrain generator's parameter. The list of known
 parameters comes from ``scenarios.format.schema`` (every declared field of every table, [estimator]
 included) and the parameters the terrain kinds declare; there is no second table of names here.
+A campaign file may write a parameter as a quoted key (``"rover.speed_m_s" = ...``) or as TOML's own
+dotted key (``rover.speed_m_s = ...``); each parameter is set in one place only.
 """
 
 from __future__ import annotations
@@ -95,3 +97,55 @@ def label(value: Any) -> Any:
     if isinstance(value, bool | int | float | str):
         return value
     return json.dumps(value, separators=(",", ":"), default=str)
+
+
+def _reaches(name: str, known: list[str]) -> bool:
+    """Whether ``name`` is a parameter or the start of one (a table: ``rover``, ``terrain.params``)."""
+    return name in known or any(p.startswith(name + ".") for p in known)
+
+
+def dotted_entries(table: Mapping[str, Any], known: list[str], prefix: str = "") -> list[tuple[str, Any]]:
+    """A table's entries with TOML's own dotted keys joined: ``rover.speed_m_s = 1`` parses as the table
+    ``rover = {speed_m_s = 1}``; a table under a name that is no parameter, whose every key leads on to a
+    parameter, is read as those parameters. Repeats are kept (a quoted and a dotted key can meet)."""
+    out: list[tuple[str, Any]] = []
+    for key, value in table.items():
+        name = prefix + key
+        if (isinstance(value, Mapping) and value and name not in known
+                and all(_reaches(f"{name}.{k}", known) for k in value)):
+            out += dotted_entries(value, known, name + ".")
+        else:
+            out.append((name, value))
+    return out
+
+
+def _overlap(a: str, b: str) -> bool:
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+
+def clashes(owners: list[tuple[str, set[str]]]) -> list[tuple[str, str]]:
+    """(entry, message) for every parameter that two campaign entries set (the same key, or a table and a
+    key inside it): the later one would silently override the other and mislabel the runs."""
+    out = []
+    for j, (later, params_j) in enumerate(owners):
+        for earlier, params_i in owners[:j]:
+            for q in sorted(params_j):
+                hit = next((p for p in sorted(params_i) if _overlap(p, q)), None)
+                if hit is not None:
+                    out.append((later, f"{q} is also set by {earlier} ({hit}); "
+                                "set each parameter in one place"))
+    return out
+
+
+def parameter_settings(entries: list[tuple[str, Any]], known: list[str], where: str,
+                       problems: list[tuple[str, str]]) -> dict[str, Any]:
+    """Parameter settings (name -> value): unknown names and names given twice are problems."""
+    out: dict[str, Any] = {}
+    for name, item in entries:
+        if (why := unknown_parameter(name, known)) is not None:
+            problems.append((f"{where}.{name}", why))
+        elif name in out:
+            problems.append((f"{where}.{name}", "given twice (a quoted and a dotted key); set it once"))
+        else:
+            out[name] = item
+    return out

@@ -44,7 +44,14 @@ from typing import Any
 from estimator.errors import ConfigError
 from estimator.validation import BadValueError, Problem, check_integer, check_number, format_problems, show
 from scenarios.campaigns.execute import MEASURES
-from scenarios.campaigns.params import known_parameters, label, unknown_parameter
+from scenarios.campaigns.params import (
+    clashes,
+    dotted_entries,
+    known_parameters,
+    label,
+    parameter_settings,
+    unknown_parameter,
+)
 from scenarios.registry import find_scenario, is_path
 
 CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate",
@@ -140,6 +147,7 @@ def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Ca
               "draws": _draws(data.get("random", {}), known, problems),
               "seeds": _seeds(head.get("seeds"), next(iter(bases.values())), problems)}
     kwargs.update(_sampling(head, bool(kwargs["draws"]), problems))
+    problems += clashes(_owners(kwargs["fixed"], kwargs["axes"], kwargs["draws"]))
     if "criteria" in data:
         bases = {s: {**base, "criteria": data["criteria"]} for s, base in bases.items()}
     one = isinstance(head.get("scenario"), str)
@@ -196,19 +204,21 @@ def _table(value: Any, where: str, problems: list[Problem]) -> Mapping[str, Any]
     return value
 
 
+def _owners(fixed: dict[str, Any], axes: tuple[Axis, ...],
+            draws: tuple[Draw, ...]) -> list[tuple[str, set[str]]]:
+    """Each campaign entry with the parameters it sets."""
+    return ([(f"set.{name}", {name}) for name in fixed]
+            + [(f"grid.{a.name}", set().union(*a.settings)) for a in axes]
+            + [(f"random.{d.name}", {d.name}) for d in draws])
+
+
 def _fixed(value: Any, known: list[str], problems: list[Problem]) -> dict[str, Any]:
-    out = {}
-    for name, item in _table(value, "set", problems).items():
-        if (why := unknown_parameter(name, known)) is not None:
-            problems.append((f"set.{name}", why))
-        else:
-            out[name] = item
-    return out
+    return parameter_settings(dotted_entries(_table(value, "set", problems), known), known, "set", problems)
 
 
 def _axes(value: Any, known: list[str], problems: list[Problem]) -> tuple[Axis, ...]:
     axes = []
-    for name, item in _table(value, "grid", problems).items():
+    for name, item in dotted_entries(_table(value, "grid", problems), known):
         where = f"grid.{name}"
         if name in known:
             axes.append(_parameter_axis(name, item, where, problems))
@@ -236,20 +246,14 @@ def _parameter_axis(name: str, item: Any, where: str, problems: list[Problem]) -
 
 
 def _linked_axis(name: str, item: Mapping, known: list[str], where: str, problems: list[Problem]) -> Axis:
-    settings = {}
-    for lab, values in item.items():
-        settings[lab] = {}
-        for param, value in values.items():
-            if (why := unknown_parameter(param, known)) is not None:
-                problems.append((f"{where}.{lab}.{param}", why))
-            else:
-                settings[lab][param] = value
+    settings = {lab: parameter_settings(dotted_entries(values, known), known, f"{where}.{lab}", problems)
+                for lab, values in item.items()}
     return Axis(name, tuple(settings), tuple(settings.values()))
 
 
 def _draws(value: Any, known: list[str], problems: list[Problem]) -> tuple[Draw, ...]:
     draws = []
-    for name, item in _table(value, "random", problems).items():
+    for name, item in dotted_entries(_table(value, "random", problems), known):
         where = f"random.{name}"
         if (why := unknown_parameter(name, known)) is not None:
             problems.append((where, why))

@@ -1,0 +1,59 @@
+"""Campaign keys as a researcher writes them: TOML's own dotted keys, and a parameter set in two places."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tests.processes import script
+
+ROVER_BENCH = script("rover-bench")
+HEAD = '[campaign]\nname = "t"\nscenario = "slip_ramp"\nseeds = [1, 2]\n'
+
+
+def dry_run(tmp_path: Path, name: str, text: str) -> subprocess.CompletedProcess:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(HEAD + text, encoding="utf-8")
+    return subprocess.run([ROVER_BENCH, "campaign", str(path), "--dry-run", "--out", str(tmp_path / name)],
+                          capture_output=True, text=True, timeout=120)
+
+
+QUOTED = ('samples = 2\n[set]\n"scenario.duration_s" = 3.0\n"terrain.params.n_rocks" = 2\n'
+          '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
+          '[grid.attitude]\nnone = {"attitude_error.mode" = "none"}\n'
+          'pm2 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 2.0}\n'
+          '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n')
+DOTTED = ('samples = 2\n[set]\nscenario.duration_s = 3.0\nterrain.params.n_rocks = 2\n'
+          '[grid]\nrover.speed_m_s = [0.01, 0.02]\n'
+          '[grid.attitude]\nnone = {attitude_error.mode = "none"}\n'
+          'pm2 = {attitude_error.mode = "uniform", attitude_error.bound_deg = 2.0}\n'
+          '[random]\nlrf.noise_mm = {uniform = [1.0, 5.0]}\n')
+
+
+def test_toml_dotted_keys_name_the_same_parameters_as_quoted_ones(tmp_path):
+    quoted, dotted = dry_run(tmp_path, "quoted", QUOTED), dry_run(tmp_path, "dotted", DOTTED)
+    assert quoted.returncode == 0, quoted.stderr
+    assert dotted.returncode == 0, dotted.stderr
+    assert dotted.stdout == quoted.stdout  # the same runs, settings and keys
+    assert "16 runs (16 distinct)" in quoted.stdout
+
+
+@pytest.mark.parametrize(("text", "where", "other"), [
+    ('[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n[grid.fast]\na = {"rover.speed_m_s" = 0.03}\n'
+     'b = {"lrf.noise_mm" = 2.0}\n', "grid.fast", "grid.rover.speed_m_s"),
+    ('samples = 2\n[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
+     '[random]\n"rover.speed_m_s" = {uniform = [0.01, 0.02]}\n', "random.rover.speed_m_s",
+     "grid.rover.speed_m_s"),
+    ('[set]\n"rover.speed_m_s" = 0.01\n[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n',
+     "grid.rover.speed_m_s", "set.rover.speed_m_s"),
+    ('[set]\n"terrain.params" = {n_rocks = 3}\n[grid]\n"terrain.params.n_rocks" = [1, 2]\n',
+     "grid.terrain.params.n_rocks", "set.terrain.params"),
+    ('[grid]\n"rover.speed_m_s" = [0.01]\nrover.speed_m_s = [0.02]\n', "grid.rover.speed_m_s", "grid"),
+])
+def test_a_parameter_set_in_two_places_is_refused_naming_both(tmp_path, text, where, other):
+    proc = dry_run(tmp_path, "twice", text)
+    assert proc.returncode == 2, proc.stdout
+    assert where in proc.stderr and other in proc.stderr, proc.stderr
+    assert "nothing was run" in proc.stderr and not (tmp_path / "twice").exists()
