@@ -28,20 +28,28 @@ class PacketCounters:
         """One packet of ``kind`` decoded (its sequence count shows the packets lost before it)."""
         self.received[kind] += 1
         self.bytes_received += n_bytes
-        if seq_count is not None:
-            last = self._last_seq.get(kind)
-            if last is not None and seq_count != (last + 1) % SEQ_MODULO:
-                gap = (seq_count - last - 1) % SEQ_MODULO
-                if gap < SEQ_MODULO // 2:       # a big step back is a restarted sender, not a loss
-                    self.missing[kind] += gap
-            self._last_seq[kind] = seq_count
+        self._sequence(kind, seq_count)
 
-    def bad(self, kind: str, reason: str, message: str, n_bytes: int = 0) -> None:
-        """One packet (or the damaged rest of a datagram) refused, with the codec's reason and text."""
+    def _sequence(self, kind: str, seq_count: int | None) -> None:
+        """Count the packets of ``kind`` skipped before this sequence count (arrived, whether used or not)."""
+        if seq_count is None:
+            return
+        last = self._last_seq.get(kind)
+        if last is not None and seq_count != (last + 1) % SEQ_MODULO:
+            gap = (seq_count - last - 1) % SEQ_MODULO
+            if gap < SEQ_MODULO // 2:       # a big step back is a restarted sender, not a loss
+                self.missing[kind] += gap
+        self._last_seq[kind] = seq_count
+
+    def bad(self, kind: str, reason: str, message: str, n_bytes: int = 0,
+            seq_count: int | None = None) -> None:
+        """One packet (or the damaged rest of a datagram) refused, with the codec's reason and text; a packet
+        that decoded but could not be used gives its sequence count (it arrived: it is not missing)."""
         self.rejected[kind] += 1
         self.reasons[reason] += 1
         self.last_error = f"{kind}: {reason}: {message}"
         self.bytes_received += n_bytes
+        self._sequence(kind, seq_count)
 
     @property
     def total_received(self) -> int:

@@ -40,6 +40,23 @@ ROVER_CHANNELS = {
 BENCH_CHANNELS = {"truth": ("true_slip", "true_travel_m", "x_m", "y_m", "roll_rad", "pitch_rad")}
 
 
+class Unusable(ValueError):
+    """A packet that decodes but cannot be shown (a level the document does not define, a bad tile)."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+def _level(p: Packet, name: str) -> int:
+    """A stuck-risk level field, refused unless the telemetry document defines it."""
+    level = int(p[name])
+    if level not in LEVELS:
+        allowed = ", ".join(f"{k} ({v})" for k, v in LEVELS.items())
+        raise Unusable("bad_level", f"{name}={level}: allowed {allowed}")
+    return level
+
+
 @dataclass
 class ScenarioLive:
     """What the bench said about the scenario run: progress, the verdict and each criterion."""
@@ -92,6 +109,8 @@ class GroundModel:
     def ingest(self, datagram: bytes) -> list[Packet]:
         """Decode one datagram (one or more packets back to back) and apply what decodes."""
         raw, pos, out = bytes(datagram), 0, []
+        if not raw:
+            self.counters.bad(UNREADABLE, "truncated", "an empty datagram (0 bytes)")
         while pos < len(raw):
             try:
                 hdr, _ = read_header(raw[pos:])
@@ -103,8 +122,12 @@ class GroundModel:
             pos += len(chunk)
             try:
                 self.apply(packet)
+            except Unusable as exc:                                 # decodes, but means nothing shown
+                self.counters.bad(packet.name, exc.reason, str(exc), len(chunk), packet.seq_count)
+                continue
             except (ValueError, TypeError, KeyError, OverflowError) as exc:   # decodes, but cannot be used
-                self.counters.bad(packet.name, "unusable", f"{type(exc).__name__}: {exc}", len(chunk))
+                self.counters.bad(packet.name, "unusable", f"{type(exc).__name__}: {exc}", len(chunk),
+                                  packet.seq_count)
                 continue
             self.counters.ok(packet.name, len(chunk), packet.seq_count)
             out.append(packet)
@@ -126,7 +149,7 @@ class GroundModel:
 
     # --- the rover's kinds --------------------------------------------------------------------
     def _on_estimator_state(self, p: Packet) -> None:
-        v = p.values
+        v, level = p.values, _level(p, "alarm_level")
         last_index, est, cmd = self._sums
         if v["line_index"] <= last_index:         # a new run (or the rover restarted): sums from zero
             est = cmd = 0.0
@@ -136,15 +159,15 @@ class GroundModel:
         self._sums = (v["line_index"], est, cmd)
         self.store.append("state", p.t_s, **{k: float(v[k]) for k in ROVER_CHANNELS["state"][:8]},
                           travel_sum_m=est, travel_cmd_sum_m=cmd)
-        self.level.update(p.t_s, int(v["alarm_level"]))
-        self.alarms.on_level(p.t_s, int(v["alarm_level"]), float(v["slip"]), self.now())
+        self.level.update(p.t_s, level)
+        self.alarms.on_level(p.t_s, level, float(v["slip"]), self.now())
 
     def _on_alarm_event(self, p: Packet) -> None:
-        v = p.values
+        v, level = p.values, _level(p, "level")
         self.store.append("alarm", p.t_s, level=v["level"], value=v["value"], threshold=v["threshold"],
                           sigma=v["sigma"])
-        self.level.update(p.t_s, int(v["level"]))
-        self.alarms.on_event(p.t_s, int(v["level"]), float(v["value"]), float(v["threshold"]),
+        self.level.update(p.t_s, level)
+        self.alarms.on_event(p.t_s, level, float(v["value"]), float(v["threshold"]),
                              float(v["sigma"]), self.now(), rover_id=int(v["alarm_id"]))
 
     def _on_attitude(self, p: Packet) -> None:
@@ -162,7 +185,7 @@ class GroundModel:
         try:
             self.terrain.add_tile(p["tile_ix"], p["tile_iy"], float(p["cell_m"]), p["heights_mm"])
         except ValueError as exc:
-            self.counters.bad(p.name, "bad_tile", str(exc))
+            raise Unusable("bad_tile", str(exc)) from exc
 
     def _on_scan_profile(self, p: Packet) -> None:
         self.terrain.set_profile(p["n_points"], p["x_mm"], p["y_mm"], p["z_mm"])

@@ -12,6 +12,8 @@ COMMAND_BUTTONS = (("Stop wheels", "stop_wheels", {}), ("Resume", "resume", {}),
                    ("Scanning on", "set_scanning", {"on": 1}), ("Scanning off", "set_scanning", {"on": 0}),
                    ("New reference scan", "new_reference", {}))
 
+COUNT_COLUMNS = ("kind", "received", "rejected", "missing (sequence count)")
+
 
 class LinkPanel(QtWidgets.QWidget):
     """Counters and commands; ``send(name, **values)`` sends a command up."""
@@ -19,8 +21,8 @@ class LinkPanel(QtWidgets.QWidget):
     def __init__(self, send: Callable[..., None], uplink_enabled: bool,
                  parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
-        self.counts = QtWidgets.QTableWidget(0, 3)
-        self.counts.setHorizontalHeaderLabels(("kind", "received", "rejected"))
+        self.counts = QtWidgets.QTableWidget(0, len(COUNT_COLUMNS))
+        self.counts.setHorizontalHeaderLabels(COUNT_COLUMNS)
         self.counts.horizontalHeader().setSectionResizeMode(0, QtWidgets.QHeaderView.ResizeMode.Stretch)
         self.reasons = QtWidgets.QLabel("")
         self.reasons.setWordWrap(True)
@@ -51,7 +53,8 @@ class LinkPanel(QtWidgets.QWidget):
         kinds = sorted(set(c.received) | set(c.rejected))
         self.counts.setRowCount(len(kinds))
         for r, kind in enumerate(kinds):
-            for col, text in enumerate((kind, str(c.received.get(kind, 0)), str(c.rejected.get(kind, 0)))):
+            row = (kind, *(str(n.get(kind, 0)) for n in (c.received, c.rejected, c.missing)))
+            for col, text in enumerate(row):
                 item = self.counts.item(r, col)
                 if item is None:
                     item = QtWidgets.QTableWidgetItem()
