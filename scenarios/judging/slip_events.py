@@ -7,10 +7,11 @@ the same definitions judge a bench run and a synthetic history:
   wheels after a stand counts as one too (the slip is undefined while they stand);
 - **slip RMSE** over the lines where the wheels turn, after ``settle_s`` and leaving out ``after_jump_s``
   after each jump;
-- a **rise** of level L is the truth passing its threshold from below threshold - hysteresis; its delay is
-  the time until the alarm level reaches L (negative when it came early, 0 when it was still raised from
-  an earlier rise, inf when it never came); a metric is the worst event's delay, 0 for a history
-  without such an event;
+- a **rise** of level L is the truth passing its threshold from below threshold - hysteresis, where the
+  wheels turn (a truth high at the drive's start, or raised during a stand, passes when they turn); its
+  delay is the time until the alarm level reaches L (negative when it came early, 0 when it was still
+  raised from an earlier rise, inf when it never came); a metric is the worst event's delay, 0 for a
+  history without such an event;
 - a **fall** of level L is the truth dropping below threshold - hysteresis after passing the threshold;
   its delay is the time until the alarm level drops below L (inf when it never does);
 - a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
@@ -152,9 +153,12 @@ def level_series(alarms: list[Alarm]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _crossings(truth: Truth, thr: float, hyst: float) -> tuple[list[float], list[float]]:
-    """Rise times (passing thr from below thr - hyst) and fall times (below thr - hyst after passing thr)."""
+    """Rise times (passing thr from below thr - hyst) and fall times (below thr - hyst after passing thr),
+    on the samples where the wheels turn: a truth already high when the drive starts, or changed during a
+    stand, passes at the first turning sample (no slip is defined while the wheels stand)."""
     rises, falls, above = [], [], False
-    for t, s in zip(truth.t_s, truth.slip, strict=True):
+    turning = truth.driving.astype(bool)
+    for t, s in zip(truth.t_s[turning], truth.slip[turning], strict=True):
         if not above and s >= thr:
             above = True
             rises.append(float(t))
