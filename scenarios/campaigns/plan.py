@@ -76,20 +76,42 @@ def expand(campaign: Campaign) -> list[Run]:
     return runs
 
 
+def _same(value: Any, wanted: str) -> bool:
+    """Whether a run's label is the value given on the command line (``0.020`` is the label ``0.02``)."""
+    if str(value) == wanted:
+        return True
+    try:
+        return not isinstance(value, bool) and float(value) == float(wanted)
+    except (TypeError, ValueError):
+        return False
+
+
+def _values(runs: list[Run], name: str) -> list[str]:
+    """The distinct values an axis (or the seed) takes over the runs, in their order."""
+    seen = {str(r.seed if name == "seed" else r.labels[name]): None for r in runs}
+    return list(seen)
+
+
 def select(campaign: Campaign, runs: list[Run], only: dict[str, list[str]]) -> list[Run]:
-    """The runs whose label (or seed) is one of the given values, per axis; ConfigError on an unknown axis."""
+    """The runs whose label (or seed) is one of the given values, per axis; ConfigError on an unknown axis
+    or on a value no run has (naming the values there are)."""
     axes = ["seed", *axis_names(campaign)]
     for name in only:
         if name not in axes:
             raise ConfigError(f"--only {name}: not an axis of campaign {campaign.name!r}; "
                               f"axes: {', '.join(axes)}")
 
-    def keep(run: Run) -> bool:
-        values = {"seed": run.seed, **run.labels}
-        return all(str(values[name]) in wanted for name, wanted in only.items())
-    chosen = [r for r in runs if keep(r)]
+    def has(run: Run, name: str, wanted: list[str]) -> bool:
+        value = run.seed if name == "seed" else run.labels[name]
+        return any(_same(value, w) for w in wanted)
+    for name, wanted in only.items():
+        missing = [w for w in wanted if not any(has(r, name, [w]) for r in runs)]
+        if missing:
+            raise ConfigError(f"--only {name}={','.join(missing)}: no run of campaign {campaign.name!r} has "
+                              f"this value; {name} takes: {', '.join(_values(runs, name))}")
+    chosen = [r for r in runs if all(has(r, name, wanted) for name, wanted in only.items())]
     if not chosen:
-        raise ConfigError(f"--only {only}: no run of campaign {campaign.name!r} has these values")
+        raise ConfigError(f"--only {only}: no run of campaign {campaign.name!r} has these values together")
     return chosen
 
 

@@ -105,7 +105,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _error(str(exc))
         return EXIT_INPUT
     out_dir = args.out or Path("out") / "campaigns" / campaign.name
-    only = {name: values for name, values in args.only}
+    only: dict[str, list[str]] = {}
+    for name, values in args.only:  # repeated on one axis: every value given
+        only.setdefault(name, []).extend(values)
     try:
         runs = select(campaign, expand(campaign), only) if only else expand(campaign)
     except ConfigError as exc:

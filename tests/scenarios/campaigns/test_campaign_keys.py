@@ -57,3 +57,34 @@ def test_a_parameter_set_in_two_places_is_refused_naming_both(tmp_path, text, wh
     assert proc.returncode == 2, proc.stdout
     assert where in proc.stderr and other in proc.stderr, proc.stderr
     assert "nothing was run" in proc.stderr and not (tmp_path / "twice").exists()
+
+
+GRID = 'seeds = [1, 2, 3]\n[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
+
+
+def runs_listed(proc: subprocess.CompletedProcess) -> list[str]:
+    """(seed, labels) of each run a dry run lists."""
+    assert proc.returncode == 0, proc.stderr
+    return [line.split("\t", 2)[2] for line in proc.stdout.splitlines() if "\t" in line]
+
+
+def test_only_repeated_on_one_axis_takes_every_value(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(HEAD.replace("seeds = [1, 2]\n", "") + GRID, encoding="utf-8")
+    cli = [ROVER_BENCH, "campaign", str(path), "--dry-run"]
+    both = subprocess.run([*cli, "--only", "seed=1", "--only", "seed=3"], capture_output=True, text=True)
+    assert sorted(runs_listed(both)) == sorted(f'seed={s}\t{{"rover.speed_m_s": {v}}}'
+                                               for s in (1, 3) for v in (0.01, 0.02))
+    one = subprocess.run([*cli, "--only", "seed=1,3", "--only", "rover.speed_m_s=0.020"],
+                         capture_output=True, text=True)
+    assert runs_listed(one) == ['seed=1\t{"rover.speed_m_s": 0.02}', 'seed=3\t{"rover.speed_m_s": 0.02}']
+
+
+def test_only_with_a_value_no_run_has_lists_the_values_there_are(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(HEAD.replace("seeds = [1, 2]\n", "") + GRID, encoding="utf-8")
+    proc = subprocess.run([ROVER_BENCH, "campaign", str(path), "--dry-run", "--only", "rover.speed_m_s=0.03"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stdout
+    assert "rover.speed_m_s" in proc.stderr and "0.03" in proc.stderr
+    assert "0.01, 0.02" in proc.stderr, proc.stderr
