@@ -69,7 +69,7 @@ class Player:
     def advance(self, wall_dt_s: float) -> list[bytes]:
         """Move the clock by wall_dt_s x speed (unless paused); the packets now due."""
         if not self.paused:
-            self.clock_s += max(0.0, wall_dt_s) * self.speed
+            self.clock_s = min(self.clock_s + max(0.0, wall_dt_s) * self.speed, self.duration_s)
         end = bisect.bisect_right(self.times_s, self.clock_s)
         out, self.pos = self.data[self.pos:end], max(self.pos, end)
         return out

@@ -69,6 +69,11 @@ class LinkPanel(QtWidgets.QWidget):
                                          f"{verdict}; rejected so far {reply['rejected_total']}")
         self._replies = len(ground.commands.replies)
 
+    def forget_replies(self) -> None:
+        """Empty the command log (a replay sought back: the replies are shown again as they come)."""
+        self.replies.clear()
+        self._replies = 0
+
     def set_uplink(self, enabled: bool, where: str) -> None:
         """Commands on (or off), and to where."""
         for button in self.buttons.values():

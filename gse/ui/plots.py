@@ -160,13 +160,28 @@ class LivePlots(QtWidgets.QWidget):
     def _span_changed(self, text: str) -> None:
         self.span_s = math.inf if text == "all" else float(text.split()[0])
 
+    _empty = True
+
+    def clear(self) -> None:
+        """No data (a replay sought back before the first packet): every curve and mark emptied, once."""
+        if self._empty:
+            return
+        self._empty = True
+        for plot in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
+            for item in plot.listDataItems():
+                item.setData([], [])
+        for marks in self.alarm_marks.values():
+            marks.setData([], [])
+
     def refresh(self, store: TelemetryStore) -> None:
         """Redraw from the store (nothing when paused): only the rows inside the scrolled window."""
         if self.paused:
             return
         latest = store.latest_t_s()
         if not math.isfinite(latest):
+            self.clear()
             return
+        self._empty = False
         lo = latest - self.span_s if math.isfinite(self.span_s) else -math.inf
 
         def rows(ch):

@@ -47,7 +47,11 @@ class RiskPanel(QtWidgets.QFrame):
     def refresh(self, ground: GroundModel) -> None:
         """Show the current level, time since it was entered, and the trend."""
         lvl = ground.level
-        if not math.isfinite(lvl.entered_t_s):
+        if not math.isfinite(lvl.entered_t_s):           # no state yet (or a replay sought back before it)
+            self._paint(0, stale=False, text="NO DATA")
+            self.since.setText("")
+            self.trend.setText("")
+            self.last_text = ""
             return
         name = ground.level_name().upper()
         stale = ground.alarms.stale

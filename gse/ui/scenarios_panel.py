@@ -165,8 +165,18 @@ class ScenariosPanel(QtWidgets.QWidget):
         rows = [(c.text, _value(c.value), c.passed) for c in result.criteria]
         self._fill_criteria(rows)
 
+    def forget_live(self) -> None:
+        """Drop what the bench's packets showed (a replay sought back: they are shown again as they come)."""
+        if self._live_shown:
+            self.verdict.setText("no result")
+            self.criteria.setRowCount(0)
+            self._live_shown = False
+
+    _live_shown = False
+
     def show_live(self, live: ScenarioLive) -> None:
         """Show the bench's progress, criteria and verdict as they come in on the downlink."""
+        self._live_shown = self._live_shown or bool(live.scenario or live.criteria)
         if live.verdict is not None:
             v = live.verdict
             self.verdict.setText(f"{v['scenario']}: {'PASS' if v['passed'] else 'FAIL'}  "

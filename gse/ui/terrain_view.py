@@ -36,13 +36,19 @@ class TerrainView(QtWidgets.QWidget):
         self._version = -1
         self.z_range: tuple[float, float] | None = None
 
+    def forget(self) -> None:
+        """Redraw at the next refresh whatever the version (a new model: a replay sought back)."""
+        self._version = -1
+
     def refresh(self, terrain: TerrainModel) -> None:
         """Redraw when the terrain model changed."""
         if terrain.version == self._version:
             return
         self._version = terrain.version
         hm = terrain.height_map()
-        if hm is not None:
+        if hm is None:
+            self.image.clear()
+        else:
             grid, (x0, y0, w, h) = hm
             finite = grid[np.isfinite(grid)]
             if finite.size:
@@ -52,9 +58,7 @@ class TerrainView(QtWidgets.QWidget):
                 self.bar.setLevels((lo, hi))
                 self.image.setImage(np.where(np.isfinite(grid), grid, np.nan), levels=(lo, hi))
                 self.image.setRect(QtCore.QRectF(x0, y0, w, h))
-        if terrain.track:
-            xy = np.asarray(terrain.track)
-            self.track.setData(xy[:, 0], xy[:, 1])
-            self.rover.setData([xy[-1, 0]], [xy[-1, 1]])
-        if len(terrain.profile):
-            self.profile.setData(terrain.profile[:, 0], terrain.profile[:, 1])
+        xy = np.asarray(terrain.track, dtype=float).reshape(-1, 2)
+        self.track.setData(xy[:, 0], xy[:, 1])
+        self.rover.setData(xy[-1:, 0], xy[-1:, 1])
+        self.profile.setData(terrain.profile[:, 0], terrain.profile[:, 1])

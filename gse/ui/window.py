@@ -143,6 +143,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.alarms.model = self.history.model = self.ground.alarms
         self._history_seen = self._rejected_seen = 0
         self.history.refresh()
+        self.terrain.forget()
+        self.scenarios.forget_live()
+        self.link.forget_replies()
 
     def show_damage(self, text: str) -> None:
         """The red banner (a damaged recording, a link problem)."""
