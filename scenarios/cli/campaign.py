@@ -28,7 +28,8 @@ def add_parser(sub: Any, positive_int: Any) -> None:
     where = camp.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, metavar="N",
                        help="LocalCluster worker processes (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask scheduler instead")
+    where.add_argument("--scheduler", type=_address, metavar="ADDRESS",
+                       help="run on an existing Dask scheduler instead (tcp://HOST:PORT)")
     camp.add_argument("--retry-errors", action="store_true", help="run again the runs stored as error rows")
     camp.add_argument("--only", action="append", type=_only, default=[], metavar="AXIS=V1,V2",
                       help="run (and tabulate) only the runs with these values of an axis or the seed "
@@ -41,6 +42,18 @@ def _only(text: str) -> tuple[str, list[str]]:
     if not sep or not name or not values:
         raise argparse.ArgumentTypeError(f"{text!r}: expected AXIS=VALUE[,VALUE...], e.g. seed=0,1,2")
     return name, values.split(",")
+
+
+def _address(text: str) -> str:
+    """A Dask scheduler address, checked before anything is written (HOST:PORT takes tcp://)."""
+    from distributed.comm.addressing import get_address_host_port
+
+    try:
+        get_address_host_port(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}; expected a scheduler address such as "
+                                         "tcp://HOST:PORT (tls://, ws://, wss:// too)") from None
+    return text
 
 
 def _error(message: str) -> None:

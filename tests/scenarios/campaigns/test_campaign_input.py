@@ -1,4 +1,5 @@
-"""Campaign keys as a researcher writes them: TOML's own dotted keys, and a parameter set in two places."""
+"""Campaign input as a researcher writes it: TOML's own dotted keys, a parameter set in two places, --only
+and --scheduler values."""
 
 from __future__ import annotations
 
@@ -88,3 +89,14 @@ def test_only_with_a_value_no_run_has_lists_the_values_there_are(tmp_path):
     assert proc.returncode == 2, proc.stdout
     assert "rover.speed_m_s" in proc.stderr and "0.03" in proc.stderr
     assert "0.01, 0.02" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("address", ["notaurl", "tcp://127.0.0.1", "tcp://127.0.0.1:port", "foo://127.0.0.1:1"])
+def test_a_bad_scheduler_address_is_refused_with_what_is_allowed(tmp_path, address):
+    path = tmp_path / "c.toml"
+    path.write_text(HEAD, encoding="utf-8")
+    proc = subprocess.run([ROVER_BENCH, "campaign", str(path), "--scheduler", address, "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and address in proc.stderr and "tcp://HOST:PORT" in proc.stderr
+    assert not (tmp_path / "o").exists()
