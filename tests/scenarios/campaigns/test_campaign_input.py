@@ -95,8 +95,8 @@ def test_only_with_a_value_no_run_has_lists_the_values_there_are(tmp_path):
 def test_a_bad_scheduler_address_is_refused_with_what_is_allowed(tmp_path, address):
     path = tmp_path / "c.toml"
     path.write_text(HEAD, encoding="utf-8")
-    proc = subprocess.run([ROVER_BENCH, "campaign", str(path), "--scheduler", address, "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, timeout=120)
+    cli = [ROVER_BENCH, "campaign", str(path), "--scheduler", address, "--out", str(tmp_path / "o")]
+    proc = subprocess.run(cli, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr and address in proc.stderr and "tcp://HOST:PORT" in proc.stderr
     assert not (tmp_path / "o").exists()
