@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -36,8 +37,9 @@ def _thresholds(text: str) -> dict[int, float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3 or not values[0] < values[1] < values[2]:
-        raise ConfigError(f"--thresholds {text!r}: allowed three increasing numbers, e.g. 0.3,0.5,0.9")
+    if len(values) != 3 or not 0.0 <= values[0] < values[1] < values[2] <= 1.0:
+        raise ConfigError(f"--thresholds {text!r}: allowed three increasing slip ratios in 0..1 (as the "
+                          "onboard's [alarm] caution, warning, stuck), e.g. 0.3,0.5,0.9")
     return dict(zip((1, 2, 3), values, strict=True))
 
 
@@ -48,6 +50,29 @@ def _size(text: str) -> tuple[int, int]:
     return int(w), int(h)
 
 
+def _stale_after(value: float) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"--stale-after {value!r}: allowed a number of seconds > 0, e.g. 2")
+    return value
+
+
+def _output(path: Path | None, option: str) -> None:
+    """Refuse an output path that cannot be written, before any work."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise ConfigError(f"{option} {path}: is a directory; allowed a file path")
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()                  # written only once the replay has played
+    except OSError as exc:
+        raise ConfigError(f"{option} {path}: cannot be written ({exc.strerror or exc})") from exc
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit code."""
     args = build_parser().parse_args(argv)
@@ -56,6 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if headless and args.replay is None:
             raise ConfigError("--screenshot and --summary-json need --replay FILE (headless replay)")
         thresholds, size = _thresholds(args.thresholds), _size(args.size)
+        _stale_after(args.stale_after)
+        _output(args.screenshot, "--screenshot")
+        _output(args.summary_json, "--summary-json")
         if headless:
             os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
         return _run(args, thresholds, size, headless)

@@ -97,7 +97,7 @@ def test_bad_command_lines_are_refused_by_name(tmp_path):
     assert proc.returncode == 2 and "no such file" in proc.stderr
     proc = run_gse("--replay", tmp_path / "none.mcap", "--summary-json", "s.json",
                    "--thresholds", "0.5,0.3,0.9")
-    assert proc.returncode == 2 and "three increasing numbers" in proc.stderr
+    assert proc.returncode == 2 and "three increasing slip ratios in 0..1" in proc.stderr
 
 
 def test_the_window_says_on_screen_that_the_recording_is_damaged(recording, tmp_path, qtbot):

@@ -88,3 +88,22 @@ def test_a_cut_recording_says_it_was_cut_short_and_where(tmp_path):
     assert rec["damaged"]
     assert rec["damage"].startswith(f"truncated: the file ends after {len(data) // 2} bytes without its")
     assert f"{rec['messages']} messages read before it" in rec["damage"]
+
+
+@pytest.mark.parametrize("args, expected", [
+    (("--stale-after", "0"), "--stale-after 0.0: allowed a number of seconds > 0"),
+    (("--stale-after", "nan"), "--stale-after nan: allowed a number of seconds > 0"),
+    (("--thresholds", "0.3,0.5,inf"), "--thresholds '0.3,0.5,inf': allowed three increasing slip ratios"),
+    (("--thresholds=-1,0.5,0.9",), "--thresholds '-1,0.5,0.9': allowed three increasing slip ratios"),
+    (("--summary-json", "{tmp}"), "--summary-json {tmp}: is a directory"),
+    (("--summary-json", "/proc/rover-gse-summary.json"), "--summary-json /proc/rover-gse-summary.json: "
+                                                          "cannot be written"),
+])
+def test_bad_options_are_refused_by_name_before_any_work(args, expected, whole, tmp_path):
+    args = [a.format(tmp=tmp_path) for a in args]
+    shot = tmp_path / "s.png"
+    proc = subprocess.run([script("rover-gse"), "--replay", str(whole), "--screenshot", str(shot), *args],
+                          capture_output=True, text=True, timeout=60,
+                          env={"QT_QPA_PLATFORM": "offscreen", "PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 2 and expected.format(tmp=tmp_path) in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and not shot.exists()
