@@ -21,6 +21,11 @@ from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
 from firmware_sim.serial_line import SerialLine, SerialLineConfig
 
+ADAPTER_FIFO_BYTES = 2048
+"""The SLCAN adapter's receive FIFO towards a host that does not read: about 90 frame lines (a real
+adapter holds a few dozen frames; the kernel's pty buffer, flushed when a host opens the port, adds
+the rest), so a host that comes back gets a FIFO of old frames, not the seconds it missed."""
+
 
 @dataclass(frozen=True)
 class DeviceSetConfig:
@@ -86,7 +91,8 @@ class DeviceSet:
                 pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line)).start()
                 self._ports.append(pty)
                 self.endpoints["lrf_pty"] = pty.path
-            can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line)).start()
+            can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line),
+                          outbox_bytes=ADAPTER_FIFO_BYTES).start()
             self._ports.append(can)
             self.endpoints["can_pty"] = can.path
             if self.config.amu_pty:

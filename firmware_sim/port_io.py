@@ -34,7 +34,11 @@ Tap = Callable[[str, str, bytes], None]
 
 
 class Outbox:
-    """Bytes waiting to go out on one connection; bounded, the oldest dropped on overflow.
+    """Bytes waiting to go out on one connection; bounded in whole messages.
+
+    Each ``put`` is one message of the device (a SCIP reply, an SLCAN line). One that does not fit
+    in what is left of ``limit_bytes`` is dropped whole, as a device's full transmit FIFO loses the
+    newest frame: the peer never sees a torn message, and what waits is never more than the limit.
 
     With ``direct`` (a non-blocking send), ``put`` hands the bytes straight to the port when nothing
     waits before them: the device's writes leave from the thread that made them (the stepping
@@ -51,6 +55,7 @@ class Outbox:
         self._on_sent = on_sent
         self.direct: Callable[[bytes], int] | None = None
         self.dropped_bytes = 0
+        self.dropped_messages = 0
 
     def _sent(self, data: bytes) -> None:
         if data and self._on_sent is not None:
@@ -71,11 +76,11 @@ class Outbox:
                 if not data:
                     return
             was_empty = not self._buf
+            if len(self._buf) + len(data) > self._limit:
+                self.dropped_bytes += len(data)
+                self.dropped_messages += 1
+                return
             self._buf += data
-            excess = len(self._buf) - self._limit
-            if excess > 0:
-                del self._buf[:excess]
-                self.dropped_bytes += excess
         if was_empty:  # a non-empty outbox is already watched for writability: one wake-up per burst
             self._wake()
 

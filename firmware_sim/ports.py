@@ -21,6 +21,8 @@ from firmware_sim.serial_line import SerialLine
 
 log = logging.getLogger(__name__)
 
+OUTBOX_BYTES = 1 << 20
+"""What a port holds for a peer that does not read, beyond the kernel's own buffer (whole messages)."""
 POLL_S = 0.2
 """How often a port thread looks at its stop flag when nothing happens (wake-ups are immediate)."""
 READ_CHUNK = 4096
@@ -39,13 +41,13 @@ class PtyPort:
     """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host."""
 
     def __init__(self, run_dir: str | Path, name: str, connect: SessionFactory,
-                 serial_line: SerialLine | None = None) -> None:
+                 serial_line: SerialLine | None = None, outbox_bytes: int = OUTBOX_BYTES) -> None:
         self.link_path = Path(run_dir) / f"{name}.pty"
         self.name = name
         self._connect = connect
         self.line = serial_line or SerialLine()
         self._waker = Waker()
-        self._outbox = Outbox(self._waker.wake,
+        self._outbox = Outbox(self._waker.wake, limit_bytes=outbox_bytes,
                                on_sent=lambda data: tap_bytes(self.tap, self.name, "from_device", data))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

@@ -18,10 +18,15 @@ class CanNode(Protocol):
         """Simulated time advanced to now_s (send what is due)."""
 
 
-class CanBus:
-    """Broadcast bus of classic CAN frames, delivered in order under one lock."""
+BUS_BITRATE = 1_000_000
+"""The rover's CAN bit rate (AMU.md: the AMU-3002A Lite's bus runs at 1 Mbit/s)."""
 
-    def __init__(self) -> None:
+
+class CanBus:
+    """Broadcast bus of classic CAN frames at one bit rate, delivered in order under one lock."""
+
+    def __init__(self, bitrate: int = BUS_BITRATE) -> None:
+        self.bitrate = bitrate
         self.nodes: list[CanNode] = []
         self.lock = threading.RLock()
         self.frames_carried = 0

@@ -18,6 +18,12 @@ from estimator.protocols.slcan import (
 )
 from firmware_sim.can.bus import CanBus
 
+SJA1000_CLOCK_HZ = 8_000_000
+"""CAN clock of the adapter's SJA1000 (16 MHz crystal / 2), against which ``sxxyy`` BTR values count."""
+FLAG_ERROR_PASSIVE = 0x20
+FLAG_BUS_ERROR = 0x80
+"""Status flag bits of the ``F`` answer (Lawicel): error passive (EPI) and bus error (BEI)."""
+
 VERSION = "1013"
 """Answer to V (hardware 10, software 13)."""
 SW_VERSION = "1013"
@@ -69,6 +75,13 @@ class HostLines:
             return SlcanRejected(line, str(exc))
 
 
+def btr_bitrate(btr: str) -> float:
+    """The bit rate that SJA1000 bus timing registers BTR0 BTR1 (``sxxyy``, four hex digits) set."""
+    btr0, btr1 = int(btr[:2], 16), int(btr[2:], 16)
+    brp, tseg1, tseg2 = (btr0 & 0x3F) + 1, (btr1 & 0x0F) + 1, ((btr1 >> 4) & 0x07) + 1
+    return SJA1000_CLOCK_HZ / (brp * (1 + tseg1 + tseg2))
+
+
 class SlcanAdapter:
     """The adapter on its serial line: one session (a serial port has no connections), one bus node."""
 
@@ -77,7 +90,8 @@ class SlcanAdapter:
         self.require_bitrate = require_bitrate
         self._write: Callable[[bytes], None] = lambda data: None
         self._deframer = HostLines()
-        self.bitrate: int | None = None
+        self.bitrate: float | None = None
+        """Set by ``Sn`` or ``sxxyy``; with require_bitrate False, None means the bus's own rate."""
         self.is_open = False
         self.listen_only = False
         self.timestamps = False
@@ -111,12 +125,19 @@ class SlcanAdapter:
         elif isinstance(item, SlcanCommand):
             self._command(item)
 
+    @property
+    def on_bus(self) -> bool:
+        """Open at the bus's own bit rate: frames go both ways (at another rate only bit errors do)."""
+        rate = self.bus.bitrate if self.bitrate is None else self.bitrate
+        return self.is_open and abs(rate - self.bus.bitrate) < 1.0
+
     def _transmit(self, frame: CanFrame) -> None:
         if not self.is_open or self.listen_only:
             self._write(BEL)
             return
-        self._write(b"Z\r" if frame.is_extended else b"z\r")
-        self.bus.send(frame, self.now_s, sender=self)
+        self._write(b"Z\r" if frame.is_extended else b"z\r")  # queued; at a wrong bit rate it never gets out
+        if self.on_bus:
+            self.bus.send(frame, self.now_s, sender=self)
 
     def _command(self, cmd: SlcanCommand) -> None:
         handler = _HANDLERS.get(cmd.code)
@@ -135,7 +156,7 @@ class SlcanAdapter:
     def _set_btr(self, cmd: SlcanCommand) -> bytes:
         if self.is_open:
             return BEL
-        self.bitrate = -1  # custom BTR registers
+        self.bitrate = btr_bitrate(cmd.arg)
         return CR
 
     def _open(self, listen_only: bool) -> bytes:
@@ -166,7 +187,10 @@ class SlcanAdapter:
         return f"N{SERIAL_NUMBER}".encode() + CR
 
     def _flags(self, cmd: SlcanCommand) -> bytes:
-        return b"F00\r" if self.is_open else BEL
+        if not self.is_open:
+            return BEL
+        flags = 0 if self.on_bus else FLAG_BUS_ERROR | FLAG_ERROR_PASSIVE
+        return f"F{flags:02X}".encode() + CR
 
     def _set_timestamps(self, cmd: SlcanCommand) -> bytes:
         if self.is_open:
@@ -176,8 +200,8 @@ class SlcanAdapter:
 
     # bus side
     def on_frame(self, frame: CanFrame, now_s: float) -> None:
-        """A frame on the bus goes to the host while the channel is open."""
-        if not self.is_open:
+        """A frame on the bus goes to the host while the channel is open at the bus's bit rate."""
+        if not self.on_bus:
             return
         line = encode_frame(frame)
         if self.timestamps:

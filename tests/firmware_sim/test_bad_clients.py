@@ -14,6 +14,7 @@ import serial
 from firmware_sim.backends import ScriptedLrf
 from firmware_sim.can.bus import CanBus
 from firmware_sim.can.slcan_adapter import SlcanAdapter
+from firmware_sim.port_io import Outbox
 from firmware_sim.ports import MAX_TCP_CLIENTS, PtyPort
 from firmware_sim.scip.sensor import ScipSensor
 from tests.devices import scip_reply, served_lrf
@@ -104,3 +105,16 @@ def test_one_client_too_many_is_refused_cleanly(lrf_tcp):
     finally:
         for c in clients:
             c.close()
+
+
+def test_a_full_outbox_drops_whole_messages_never_a_torn_one():
+    outbox = Outbox(lambda: None, limit_bytes=100)
+    taken = bytearray()
+    outbox.direct = lambda data: (taken.extend(data[:7]), 7)[1]  # the peer takes 7 bytes, then is full
+    messages = [b"MSG%02d:" % i + b"x" * 20 + b"\n" for i in range(10)]  # 27 bytes each
+    for m in messages:
+        outbox.put(m)
+    while (sent := outbox.send_with(lambda data: len(data))):
+        taken += sent
+    assert bytes(taken) == b"".join(messages[:3]), "the rest of the first, then whole ones up to the limit"
+    assert (outbox.dropped_messages, outbox.dropped_bytes) == (7, 7 * 27)
