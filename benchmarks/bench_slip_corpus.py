@@ -16,6 +16,8 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from estimator.errors import ConfigError
 from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
@@ -59,6 +61,7 @@ def row(drive: dict, config: TravelConfig, oracle: bool = False) -> dict:
     res = replay(drive, config)
     m = res["metrics"]
     out = {**drive["meta"], **{k: m[k] for k in SLIP_CHECKS}, "max_slip_settled": settled_max(drive, res),
+           "slip_sigma_coverage": round(m["slip_sigma_coverage"], 3),
            "passed": slip_verdicts(m)}
     if oracle and drive["meta"]["name"] != "noslip":
         for key, d in (("oracle", drive), ("oracle_calibrated", calibrated(drive))):
@@ -68,22 +71,27 @@ def row(drive: dict, config: TravelConfig, oracle: bool = False) -> dict:
 
 
 def by_history(rows: list[dict]) -> dict:
-    """Per history and speed: drives, and how many pass every criterion (filter and oracles)."""
+    """Per history and speed: drives, how many pass every criterion (filter and oracles), the median share
+    of judged lines inside the filter's 2-sigma band."""
     out: dict = {}
     for r in rows:
         if r["name"] == "noslip":
             continue
-        g = out.setdefault(f"{r['name']}_{r['speed_cm_s']:g}cm_s", {"drives": 0})
+        g = out.setdefault(f"{r['name']}_{r['speed_cm_s']:g}cm_s", {"drives": 0, "sigma_coverage": []})
         g["drives"] += 1
+        g["sigma_coverage"].append(r["slip_sigma_coverage"])
         for key in ("filter", "oracle", "oracle_calibrated"):
             res = r if key == "filter" else r.get(key)
             if res is not None:
                 g[key] = g.get(key, 0) + all(res["passed"].values())
+    for g in out.values():
+        g["sigma_coverage_2sigma_median"] = round(float(np.nanmedian(g.pop("sigma_coverage"))), 3)
     return out
 
 
 def summary(rows: list[dict]) -> dict:
-    """Per group (no slip or slip, per speed): drives, false alarms, top settled slip, passes."""
+    """Per group (no slip or slip, per speed): drives, false alarms, top settled slip, passes, 2-sigma
+    coverage (median and lowest over the drives)."""
     out: dict = {}
     for r in rows:
         key = f"{'no_slip' if r['name'] == 'noslip' else 'histories'}_{r['speed_cm_s']:g}cm_s"
@@ -93,6 +101,7 @@ def summary(rows: list[dict]) -> dict:
         g["false_alarm_count"] += r["false_alarms"]
         g["drives_with_false_alarm"] += r["false_alarms"] > 0
         g["max_slip_settled"] = round(max(g["max_slip_settled"], r["max_slip_settled"]), 3)
+        g.setdefault("sigma_coverage", []).append(r["slip_sigma_coverage"])
         g["passing"]["all"] += all(r["passed"].values())
         for k in SLIP_CHECKS:
             g["passing"][k] += r["passed"][k]
@@ -102,6 +111,10 @@ def summary(rows: list[dict]) -> dict:
                 p["all"] += all(r[name]["passed"].values())
                 for k in SLIP_CHECKS:
                     p[k] += r[name]["passed"][k]
+    for g in out.values():
+        cov = np.array(g.pop("sigma_coverage"), float)
+        g["sigma_coverage_2sigma"] = {"median": round(float(np.nanmedian(cov)), 3),
+                                      "min": round(float(np.nanmin(cov)), 3)}
     return out
 
 

@@ -131,6 +131,7 @@ def record_arrays(records: list[TravelRecord]) -> dict[str, np.ndarray]:
         "d_cmd_m": f([r.d_cmd_m for r in records], float),
         "v_cmd_mps": f([r.v_cmd_mps for r in records], float),
         "slip": f([s.slip for s in sl], float), "slip_sigma": f([s.sigma for s in sl], float),
+        "slip_filter_sigma": f([s.filter_sigma for s in sl], float),
         "slip_v_mps": f([s.v_mps for s in sl], float), "slip_travel_m": f([s.travel_m for s in sl], float),
         "slip_valid": f([s.valid for s in sl], bool), "slip_reason": f([s.reason for s in sl], str),
         "slip_raw": f([s.slip_raw for s in sl], float), "slip_rejected": f([s.rejected for s in sl], bool),
@@ -152,6 +153,7 @@ def load_records(out_dir: str | Path, t_map=None) -> list[TravelRecord]:
         by_row.setdefault(int(row), []).append(Alarm(
             stamp(float(c["alarm_t_s"][j])), Level(int(c["alarm_level"][j])), float(c["alarm_value"][j]),
             float(c["alarm_threshold"][j]), float(c["alarm_sigma"][j])))
+    own = c.get("slip_filter_sigma", c["slip_sigma"])  # recorded before the filter's own sigma was kept
     out = []
     for i, t in enumerate(c["t_s"]):
         t_s = stamp(float(t))
@@ -159,7 +161,7 @@ def load_records(out_dir: str | Path, t_map=None) -> list[TravelRecord]:
                              bool(c["travel_valid"][i]), str(c["travel_reason"][i]), float(c["z_m"][i]))
         slip = SlipEstimate(t_s, float(c["slip"][i]), float(c["slip_sigma"][i]), float(c["slip_v_mps"][i]),
                             float(c["slip_travel_m"][i]), bool(c["slip_valid"][i]), str(c["slip_reason"][i]),
-                            float(c["slip_raw"][i]), bool(c["slip_rejected"][i]))
+                            float(c["slip_raw"][i]), bool(c["slip_rejected"][i]), filter_sigma=float(own[i]))
         out.append(TravelRecord(int(c["index"][i]), t_s, est, float(c["d_cmd_m"][i]),
                                 float(c["v_cmd_mps"][i]), slip, tuple(by_row.get(i, ()))))
     return out

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from estimator.slip.consistency import MIN_LINES, WindowSlip, honest_sigma
 from estimator.slip.jump_test import JumpDetector, slip_or_lock
 from estimator.slip.noise_scale import NoiseScale, SigmaFloor
 from estimator.slip.travel_estimate import TravelEstimate
@@ -67,6 +68,10 @@ class SlipFilterConfig(Validated):
       minimum is in; the factor within [1, noise_max]): the per-line errors' correlation at the slip's
       time scale, so that the slip's std and the jump test's likelihood ratio are honest on terrain
       where the errors do not average out line to line.
+    - ``consistency_window_s``: the reported sigma adds the filter's disagreement with a least-squares
+      slip over the lines of this window (estimator.slip.consistency): honest where the filter lags a
+      change (0: the filter's own sigma). The alarms are judged with the filter's own sigma
+      (``SlipEstimate.filter_sigma``).
     """
 
     slip_accel_noise: float = _positive(0.015)
@@ -92,6 +97,7 @@ class SlipFilterConfig(Validated):
     floor_max_m: float = _positive(0.02)
     floor_window_s: float = _positive(20.0)
     floor_min_lines: int = integer(40, 1)
+    consistency_window_s: float = number(2.0, 0.0, None)
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -107,7 +113,8 @@ class SlipFilterConfig(Validated):
 
 @dataclass(frozen=True)
 class SlipEstimate:
-    """Slip ratio with its std, the filtered speed and travel, at device time t_s."""
+    """Slip ratio with its std (honest where the filter lags a change), the filtered speed and travel,
+    at device time t_s."""
 
     t_s: float
     slip: float
@@ -119,6 +126,8 @@ class SlipEstimate:
     slip_raw: float = math.nan
     rejected: bool = False
     jumps: int = 0
+    filter_sigma: float = math.nan
+    """The Kalman filter's own std (``sigma`` adds its disagreement with the recent lines' slope)."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +162,7 @@ class SlipFilter:
         self._recent: deque[tuple[float, float, float, float, float]] = deque(
             maxlen=max(2, round(self.config.relock_window_s / LINE_S)))
         self._dc = 0.0
+        self._window = WindowSlip(max(MIN_LINES, round(self.config.consistency_window_s / LINE_S)))
         self.rejected_total = 0
         self.relocks = 0
         self.jumps = 0
@@ -192,6 +202,7 @@ class SlipFilter:
         slip-or-lock test."""
         w = 1.0 / (sigma * sigma) if math.isfinite(z) and sigma > 0 else 0.0
         self._recent.append((self._dc, z, w, float(self._x[0]), float(self._x[1])))
+        self._window.add(self._dc, z, w)
 
     @property
     def state(self) -> SlipState | None:
@@ -208,6 +219,7 @@ class SlipFilter:
         self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
         self._t, self._rejects, self._stood_s = t, 0, 0.0
         self._recent.clear()
+        self._window.clear()
         n = max(2, round(cfg.glr_window_s / LINE_S))
         self._glr, self._lock = JumpDetector(n, (0.0, 1.0, 0.0)), JumpDetector(n, (1.0, 0.0, 0.0))
 
@@ -223,6 +235,7 @@ class SlipFilter:
             self._p[1, 1], self._p[2, 2] = cfg.prior_sigma**2, cfg.slip_accel_noise**2
             self._glr.clear()
             self._lock.clear()
+            self._window.clear()
         self._stood_s = 0.0
 
     def _noise(self, dt: float, dc: float) -> np.ndarray:
@@ -294,6 +307,7 @@ class SlipFilter:
         self._p[0, :] = self._p[:, 0] = 0.0
         self._p[0, 0] = sigma * sigma
         self._restart_tests()
+        self._window.clear()
         self.relocks += 1
 
     def _restart_tests(self) -> None:
@@ -330,6 +344,7 @@ class SlipFilter:
         if is_slip:
             self.jumps += 1
         else:
+            self._window.clear()
             self.relocks += 1
 
     def _output(self, t: float, dc: float, dt: float = 0.0, rejected: bool = False) -> SlipEstimate:
@@ -341,8 +356,11 @@ class SlipFilter:
                                 "wheels stand: no slip is defined", raw, rejected, self.jumps)
         slip = min(max(raw, 0.0), 1.0)
         reason = "travel estimate rejected as an outlier (innovation gate)" if rejected else ""
-        return SlipEstimate(t, slip, math.hypot(sv, raw - slip), (1.0 - raw) * v_cmd, float(self._x[0]),
-                            True, reason, raw, rejected, self.jumps)
+        own = math.hypot(sv, raw - slip)
+        window = self._window.fit() if self.config.consistency_window_s > 0 else None
+        sigma = honest_sigma(slip, own, window, self.config.prior_sigma)
+        return SlipEstimate(t, slip, sigma, (1.0 - raw) * v_cmd, float(self._x[0]),
+                            True, reason, raw, rejected, self.jumps, own)
 
 
 def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = 0.05,

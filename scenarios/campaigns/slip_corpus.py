@@ -109,8 +109,9 @@ def replay(drive: dict, config: TravelConfig | None = None) -> dict:
         alarms += changes
     truth = Truth(drive["truth_t_s"], drive["truth_slip"], drive["truth_driving"])
     start = float(drive["move_start_s"]) + SETTLE_S
-    metrics = event_metrics(drive["t_s"], np.array(est), alarms, truth, watch.alarm.config, start)
-    return {"metrics": metrics, "slip": np.array(est), "sigma": np.array(sig), "alarms": alarms}
+    est_a, sig_a = np.array(est), np.array(sig)
+    metrics = event_metrics(drive["t_s"], est_a, alarms, truth, watch.alarm.config, start, sig_a)
+    return {"metrics": metrics, "slip": est_a, "sigma": sig_a, "alarms": alarms}
 
 
 def settled_max(drive: dict, replayed: dict) -> float:

@@ -105,16 +105,17 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
     """The filter and alarms on a history with white per-line position errors; the event metrics."""
     d = synthetic_drive(points, sigma_m, seed, speed_m_s, stops, duration_s=duration_s)
     filt, alarms = SlipFilter(config), StuckAlarm(alarm)
-    est, changes, alarms_on = [], [], False
+    est, sig, changes, alarms_on = [], [], [], False
     for i, ti in enumerate(d["t_s"]):
         out = filt.update(TravelEstimate(float(ti), float(d["y_m"][i]), float(d["d_m"][i]), sigma_m, True),
                           float(d["d_cmd_m"][i]))
         est.append(out.slip)
-        alarms_on = alarms_on or (out.valid and out.sigma <= alarm_max_sigma)
+        sig.append(out.sigma)
+        alarms_on = alarms_on or (out.valid and out.filter_sigma <= alarm_max_sigma)
         if out.valid and alarms_on:
-            changes += alarms.update(float(ti), out.slip, out.sigma)
+            changes += alarms.update(float(ti), out.slip, out.filter_sigma)
     truth = Truth(d["truth_t_s"], d["truth_slip"], d["truth_driving"])
-    return event_metrics(d["t_s"], np.array(est), changes, truth, alarms.config, SETTLE_S)
+    return event_metrics(d["t_s"], np.array(est), changes, truth, alarms.config, SETTLE_S, np.array(sig))
 
 
 

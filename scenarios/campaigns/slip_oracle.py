@@ -190,4 +190,4 @@ def oracle_metrics(drive: dict, alarm: AlarmConfig | None = None, settle_s: floa
             changes += alarms.update(float(ti), float(out[i]), float(sig[i]))
     truth = Truth(drive["truth_t_s"], drive["truth_slip"], drive["truth_driving"])
     start = float(drive["move_start_s"]) + settle_s
-    return event_metrics(np.asarray(drive["t_s"], float), out, changes, truth, alarms.config, start)
+    return event_metrics(np.asarray(drive["t_s"], float), out, changes, truth, alarms.config, start, sig)

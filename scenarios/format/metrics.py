@@ -63,6 +63,8 @@ METRICS: Mapping[str, Metric] = {
     **_ALARMS,
     "alarm_clear_delay_s": Metric("worst clearing delay of every level, s", needs="slip"),
     "alarm_clears": Metric("alarm clearings judged against the truth", needs="slip"),
+    "slip_sigma_coverage": Metric("share of the judged lines whose slip lies within 2 sigma of the truth "
+                                  "(0.95 for an honest sigma)", needs="slip"),
     "slip_jumps": Metric("jumps of the true slip profile", needs="slip"),
     "truth_blocked_s": Metric("time the terrain held the rover beyond the imposed slip (its own slip is the "
                               "truth there), s", needs="slip"),

@@ -136,15 +136,33 @@ def jump_times(truth: Truth) -> np.ndarray:
     return np.unique(np.r_[t[starts], t[restarts]])
 
 
-def slip_rmse(t_s: np.ndarray, est: np.ndarray, truth: Truth, start_s: float,
-              after_jump_s: float = AFTER_JUMP_S) -> float:
-    """RMSE of the estimate on driving lines after start_s, leaving out after_jump_s after each jump."""
+def judged_lines(t_s: np.ndarray, truth: Truth, start_s: float,
+                 after_jump_s: float = AFTER_JUMP_S) -> np.ndarray:
+    """The lines a slip estimate is judged on: driving, after start_s, not within after_jump_s of a jump."""
     keep = (t_s >= start_s) & truth.driving_at(t_s)
     for tj in jump_times(truth):
         keep &= ~((t_s >= tj) & (t_s < tj + after_jump_s))
+    return keep
+
+
+def slip_rmse(t_s: np.ndarray, est: np.ndarray, truth: Truth, start_s: float,
+              after_jump_s: float = AFTER_JUMP_S) -> float:
+    """RMSE of the estimate on driving lines after start_s, leaving out after_jump_s after each jump."""
+    keep = judged_lines(t_s, truth, start_s, after_jump_s)
     err = (np.asarray(est, float) - truth.at(t_s))[keep]
     err = np.where(np.isfinite(err), err, 1.0)  # no estimate where one is defined counts as a full miss
     return float(np.sqrt(np.mean(err**2))) if err.size else math.nan
+
+
+def sigma_coverage(t_s: np.ndarray, est: np.ndarray, sigma: np.ndarray, truth: Truth, start_s: float,
+                   k: float = 2.0) -> float:
+    """Share of the judged lines whose estimate lies within k sigma of the truth (0.95 for an honest
+    Gaussian sigma at k = 2); a line without an estimate or a sigma counts as outside."""
+    keep = judged_lines(t_s, truth, start_s)
+    err = np.abs(np.asarray(est, float) - truth.at(t_s))[keep]
+    sig = np.asarray(sigma, float)[keep]
+    inside = np.isfinite(err) & np.isfinite(sig) & (err <= k * sig)
+    return float(inside.mean()) if err.size else math.nan
 
 
 def level_series(alarms: list[Alarm]) -> tuple[np.ndarray, np.ndarray]:
@@ -223,10 +241,13 @@ def _worst(values: list[float]) -> float:
 
 
 def event_metrics(t_s: np.ndarray, est: np.ndarray, alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
-                  start_s: float) -> dict:
-    """The operator's criteria of one run (delays: the worst event, 0 without one; ``*_rises`` count them)."""
+                  start_s: float, sigma: np.ndarray | None = None) -> dict:
+    """The operator's criteria of one run (delays: the worst event, 0 without one; ``*_rises`` count them),
+    and with the estimate's sigma how often its 2-sigma band holds the truth."""
     out = {"slip_rmse": slip_rmse(t_s, est, truth, start_s), "false_alarms": false_alarms(alarms, truth, cfg),
-           "slip_jumps": len(jump_times(truth)), "truth_blocked_s": truth.blocked_s}
+           "slip_jumps": len(jump_times(truth)), "truth_blocked_s": truth.blocked_s,
+           "slip_sigma_coverage": (math.nan if sigma is None
+                                   else sigma_coverage(t_s, est, sigma, truth, start_s))}
     clears: list[float] = []
     for level in LEVELS:
         name = level.name.lower()

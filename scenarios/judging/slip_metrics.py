@@ -64,15 +64,16 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
     est = np.array([r.slip.slip for r in records])
     y = np.array([r.travel.y_m for r in records])
     ok = np.array([r.travel.valid for r in records])
+    sigma = np.array([r.slip.sigma for r in records])
     alarms = [a for r in records for a in r.alarms]
-    metrics = event_metrics(t, est, alarms, truth, config.alarm, tl.move_start_s + SETTLE_S)
+    metrics = event_metrics(t, est, alarms, truth, config.alarm, tl.move_start_s + SETTLE_S, sigma)
     metrics.update({
         "slip_valid_fraction": float(np.isfinite(est).mean()) if len(est) else 0.0,
         "travel_rmse_mm": float(np.sqrt(np.mean((y - fwd)[ok] ** 2)) * 1e3) if ok.any() else math.nan,
         "travel_valid_fraction": float(ok.mean()) if len(ok) else 0.0,
     })
     arrays = {"slip_t_s": t, "slip_true": true, "slip_filter": est,
-              "slip_sigma": np.array([r.slip.sigma for r in records]),
+              "slip_sigma": sigma,
               "slip_eq4": eq4_series(records, config.eq4_lines),
               "slip_spline": spline_series(records, config.spline_knot_s),
               "travel_y_m": y, "travel_true_m": fwd, "travel_valid": ok}

@@ -10,7 +10,7 @@ import pytest
 from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
 from estimator.onboard.config import config_from_dict
-from estimator.onboard.slip_stage import OnboardSlip, load_records, travel_config
+from estimator.onboard.slip_stage import TRAVEL_FILE, OnboardSlip, load_records, travel_config
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelConfig, reference_map
 from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, pose_on, rot
@@ -104,3 +104,11 @@ def test_full_slip_raises_every_level_and_the_records_round_trip(tmp_path):
     assert [a.level for r in back for a in r.alarms] == [a.level for a in alarms]
     assert np.allclose([r.slip.slip for r in back], [r.slip.slip for r in slip.records], equal_nan=True)
     assert [r.travel.reason for r in back] == [r.travel.reason for r in slip.records]
+    for key in ("sigma", "filter_sigma"):
+        assert np.allclose([getattr(r.slip, key) for r in back], [getattr(r.slip, key) for r in slip.records],
+                           equal_nan=True), key
+    with np.load(tmp_path / TRAVEL_FILE) as data:  # a file written before the filter's own sigma was kept
+        older = {k: data[k] for k in data.files if k != "slip_filter_sigma"}
+    np.savez(tmp_path / TRAVEL_FILE, **older)
+    assert np.allclose([r.slip.filter_sigma for r in load_records(tmp_path)],
+                       [r.slip.sigma for r in slip.records], equal_nan=True)

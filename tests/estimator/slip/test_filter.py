@@ -239,3 +239,33 @@ def test_a_step_that_outruns_the_gate_is_slip_not_a_new_lock():
     outs = [line(0.8, 0.002) for _ in range(12)]
     assert f.relocks == 0 and f.jumps >= 1
     assert abs(outs[-1].slip - 0.8) < 0.1, [round(o.slip, 2) for o in outs]
+
+
+def test_the_sigma_band_holds_the_truth_where_the_filter_lags():
+    """Histories of the family (random steps, ramps, holds; seeds not looked at before), 3 mm white errors:
+    the 2-sigma band holds the truth on the judged lines of at least 90 % of them on average, where the
+    Kalman filter's own sigma (consistency window off) holds it on fewer; the alarms are the same."""
+    own = SlipFilterConfig(consistency_window_s=0.0)
+    with_window, without = [], []
+    for k in range(40, 46):
+        points = random_history(np.random.default_rng(k))
+        a, b = synthetic_run(points, SIGMA_M, k), synthetic_run(points, SIGMA_M, k, config=own)
+        with_window.append(a.pop("slip_sigma_coverage"))
+        without.append(b.pop("slip_sigma_coverage"))
+        assert a == pytest.approx(b, nan_ok=True), k  # the alarms are judged with the filter's own sigma
+    assert np.mean(with_window) >= 0.9, with_window
+    assert np.mean(with_window) > np.mean(without) + 0.05, (with_window, without)
+
+
+def test_a_lagging_filter_says_so_in_its_sigma():
+    """After a step 0 -> 0.6 with 6 mm white errors the filter overshoots or lags for seconds; from 1.5 s
+    after the step the reported 2-sigma band holds the truth on most lines, the filter's own on few."""
+    reported, own = [], []
+    for seed in range(4):
+        t, s_true, out = run(seed, lambda t: 0.6 * (t >= 8.0), duration=16.0, sigma=0.006)
+        after = t >= 9.5
+        err = np.abs(np.array([o.slip for o in out]) - s_true)[after]
+        reported.append(np.mean(err <= 2 * np.array([o.sigma for o in out])[after]))
+        own.append(np.mean(err <= 2 * np.array([o.filter_sigma for o in out])[after]))
+    assert np.mean(reported) >= 0.9, reported
+    assert np.mean(own) < 0.6, own
