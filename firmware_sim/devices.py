@@ -26,6 +26,11 @@ ADAPTER_FIFO_BYTES = 2048
 adapter holds a few dozen frames; the kernel's pty buffer, flushed when a host opens the port, adds
 the rest), so a host that comes back gets a FIFO of old frames, not the seconds it missed."""
 
+LRF_PTY_OUTBOX_BYTES = 1 << 16
+"""What the LRF's pty (the USB stand-in) holds for a host that does not read: about 27 full scans
+(1.3 s) beyond the kernel's buffer, so a host that left a stream running and comes back gets a
+buffer of old scans, not every scan it missed."""
+
 
 @dataclass(frozen=True)
 class DeviceSetConfig:
@@ -88,7 +93,8 @@ class DeviceSet:
             self._ports.append(tcp)
             self.endpoints["lrf_tcp"] = tcp.url
             if self.config.lrf_pty:
-                pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line)).start()
+                pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line),
+                              outbox_bytes=LRF_PTY_OUTBOX_BYTES).start()
                 self._ports.append(pty)
                 self.endpoints["lrf_pty"] = pty.path
             can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line),

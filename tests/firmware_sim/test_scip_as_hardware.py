@@ -6,7 +6,9 @@ Facts checked (SCIP 2.0 specification C-42-03320B and the real UXM-30LX-E captur
   TM0..TM2 although II had said LASR:ON), and no BM is accepted until TM2;
 - MD/MS with a number of scans N, sent with the laser off, switches it on and off again after the
   N-th scan (spec 8.1: "switched off after completing the number of scans"); with 00
-  it streams until QT.
+  it streams until QT;
+- a host that left a stream running on the pty (the USB stand-in) and opens it again gets a
+  sensor's buffer of old scans, not every scan it missed.
 """
 
 from __future__ import annotations
@@ -15,17 +17,24 @@ import socket
 import time
 
 import pytest
+import serial
 
 from tests import processes
 from tests.devices import scip_reply
 
 
 @pytest.fixture(scope="module")
-def lrf_addr():
-    """``rover-bench devices`` (flat_standing) as a child process; the LRF's TCP (host, port)."""
-    with processes.devices("--scenario", "flat_standing") as (_, endpoints):
-        host, port = endpoints["lrf_tcp"].removeprefix("socket://").split(":")
-        yield host, int(port)
+def endpoints():
+    """``rover-bench devices`` (flat_standing) as a child process; its endpoints."""
+    with processes.devices("--scenario", "flat_standing") as (_, found):
+        yield found
+
+
+@pytest.fixture
+def lrf_addr(endpoints):
+    """The LRF's TCP (host, port)."""
+    host, port = endpoints["lrf_tcp"].removeprefix("socket://").split(":")
+    return host, int(port)
 
 
 @pytest.fixture
@@ -89,3 +98,20 @@ def test_md_until_stopped_keeps_the_laser_on(sock):
         data += sock.recv(65536)
     assert data.endswith(b"QT\n00P\n\n"), data[-200:]
     assert status(scip_reply(sock, b"BM\n")) == b"00"
+
+
+def test_a_host_that_left_a_stream_running_gets_a_buffer_of_old_scans_not_seconds(endpoints):
+    lrf_pty = endpoints["lrf_pty"]  # the USB stand-in
+    with serial.serial_for_url(lrf_pty, baudrate=115200, timeout=0.05) as port:
+        port.write(b"MD0000076000000\n")  # full scans until stopped, and the host goes away
+        time.sleep(0.2)
+    time.sleep(6.0)
+    with serial.serial_for_url(lrf_pty, baudrate=115200, timeout=0.05) as port:
+        port.write(b"QT\n")
+        data, deadline = b"", time.monotonic() + 10.0
+        while b"QT\n00P\n\n" not in data and time.monotonic() < deadline:
+            data += port.read(65536)
+    assert data.endswith(b"QT\n00P\n\n"), data[-200:]
+    old = [b for b in data.split(b"\n\n") if b.startswith(b"MD0000076000000\n99b\n")]
+    # the 6 s held about 120 scans (of 2382 bytes) before; now 64 kB (27 scans) beyond the kernel's
+    assert len(old) <= 35, f"{len(old)} old scans before the QT reply"
