@@ -115,3 +115,14 @@ def test_a_host_that_left_a_stream_running_gets_a_buffer_of_old_scans_not_second
     old = [b for b in data.split(b"\n\n") if b.startswith(b"MD0000076000000\n99b\n")]
     # the 6 s held about 120 scans (of 2382 bytes) before; now 64 kB (27 scans) beyond the kernel's
     assert len(old) <= 35, f"{len(old)} old scans before the QT reply"
+
+
+def test_line_ends_split_and_joined_commands_and_garbage_are_answered_in_order(sock):
+    sock.sendall(b"V")
+    time.sleep(0.05)
+    sock.sendall(b"V\nPP\rII\r\n\x00\xff\x80\nQT\n")  # split, CR, CRLF, binary garbage, several at once
+    got = replies(sock, 5)
+    assert [b.split(b"\n")[0][:2] for b in got] == [b"VV", b"PP", b"II", b"\x00\xff", b"QT"]
+    assert [status(b) for b in got] == [b"00", b"00", b"00", b"0E", b"00"]
+    sock.sendall(b"x" * 100_000 + b"\nVV\n")  # an endless line is refused, the next one answered
+    assert replies(sock, 1)[0].startswith(b"VV\n00P\n")
