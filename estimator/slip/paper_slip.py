@@ -23,6 +23,22 @@ def slip_eq4(d_m: np.ndarray, d_cmd_m: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+SPLINE_DEGREE = 2
+"""The paper's spline is quadratic."""
+
+
+def _knots(t_s: np.ndarray, knot_s: float) -> np.ndarray:
+    """Interior knots ``knot_s`` apart, leaving out each whose span from the previous kept knot, or to the
+    end, would hold fewer than degree + 1 samples (a gap in the travel estimates): FITPACK refuses knots
+    with no data between them (the Schoenberg-Whitney condition). Without gaps every knot stays."""
+    need, kept, prev = SPLINE_DEGREE + 1, [], t_s[0]
+    for knot in np.arange(t_s[0] + knot_s, t_s[-1] - 0.5 * knot_s, knot_s):
+        if np.count_nonzero((t_s > prev) & (t_s < knot)) >= need and np.count_nonzero(t_s > knot) >= need:
+            kept.append(knot)
+            prev = knot
+    return np.array(kept)
+
+
 def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float = 2.0) -> np.ndarray:
     """The paper's smoothing: least-squares quadratic spline of the travel history; slip = 1 - v / v_cmd.
 
@@ -37,8 +53,7 @@ def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float 
     if ok.sum() < 4 or t[ok][-1] - t[ok][0] < knot_s:
         return np.full(t.shape, np.nan)
     tk, xk = t[ok], x[ok]
-    knots = np.arange(tk[0] + knot_s, tk[-1] - 0.5 * knot_s, knot_s)
-    spl = LSQUnivariateSpline(tk, xk, knots, k=2)
+    spl = LSQUnivariateSpline(tk, xk, _knots(tk, knot_s), k=SPLINE_DEGREE)
     v_cmd = np.broadcast_to(np.asarray(v_cmd_mps, dtype=float), t.shape)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(v_cmd > 0, 1.0 - spl.derivative()(t) / v_cmd, np.nan)

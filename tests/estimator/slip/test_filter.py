@@ -74,6 +74,20 @@ def test_spline_needs_a_knot_interval_of_data():
     assert np.isnan(spline_slip(t, V * t, V, knot_s=2.0)).all()
 
 
+def test_spline_spans_a_gap_in_the_travel():
+    """Lines without a travel estimate for longer than a knot spacing (a long drive past the mapped
+    ground): FITPACK refused knots with no data between them and the whole run raised."""
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 30, DT)
+    travel = V * 0.7 * t + rng.normal(0, SIGMA_M, t.size)
+    travel[(t > 9.0) & (t < 16.0)] = np.nan
+    s = spline_slip(t, travel, V, knot_s=2.0)
+    away = (t > 3) & ((t < 8) | (t > 17)) & (t < 27)
+    assert np.abs(s[away] - 0.3).max() < 0.1
+    full = spline_slip(t, V * 0.7 * t, V, knot_s=2.0)
+    assert np.abs(full[2:-2] - 0.3).max() < 1e-6  # without a gap every knot stays
+
+
 def test_one_set_of_defaults_is_the_shipping_set():
     assert TravelConfig().slip_filter == SlipFilterConfig() == SlipOptions().filter
     assert SlipOptions().alarm_max_sigma == TravelConfig().alarm_max_sigma
