@@ -145,4 +145,20 @@ def check_runs(campaign: Campaign) -> list[Problem]:
         for key, msg in found:
             where = _origin(campaign, run, key)
             problems[(where, msg if where.endswith(key) else f"{key}: {msg}")] = None
-    return list(problems)
+    return _at_most(list(problems), SHOWN_PER_ENTRY)
+
+
+SHOWN_PER_ENTRY = 3
+"""Problems shown per campaign entry; a [random] entry can fail at every sample."""
+
+
+def _at_most(problems: list[Problem], shown: int) -> list[Problem]:
+    """The first ``shown`` problems of each entry, then how many more that entry had."""
+    count: dict[str, int] = {}
+    out = []
+    for where, msg in problems:
+        count[where] = count.get(where, 0) + 1
+        if count[where] <= shown:
+            out.append((where, msg))
+    return out + [(w, f"and {n - shown} more run(s) refused by this entry the same way")
+                  for w, n in count.items() if n > shown]

@@ -100,3 +100,12 @@ def test_a_bad_scheduler_address_is_refused_with_what_is_allowed(tmp_path, addre
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr and address in proc.stderr and "tcp://HOST:PORT" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_random_entry_refused_at_every_sample_is_reported_a_few_times(tmp_path):
+    text = 'samples = 20\n[random]\n"terrain.params.n_rocks" = {uniform = [0, 10]}\n'
+    proc = dry_run(tmp_path, "floats", text)
+    assert proc.returncode == 2, proc.stdout
+    lines = [ln for ln in proc.stderr.splitlines() if "random.terrain.params.n_rocks" in ln]
+    assert len(lines) == 4, proc.stderr
+    assert "expected an integer, got float" in lines[0] and "and 17 more run(s)" in lines[-1]
