@@ -100,8 +100,8 @@ class SweepController:
         self._open(name, t)
         if name == "reference":
             return [TiltMove(self.plan.reference_end_deg, self.plan.return_rate_deg_s)]
-        self._speed = self.plan.speed_m_s
-        cmds: list[Command] = [Drive(self.plan.speed_m_s)]
+        self._speed = self._plan_speed(self._moving_used_s)  # a stand from the start keeps the wheels still
+        cmds: list[Command] = [Drive(self._speed)]
         if self.plan.moving == "hold":
             return cmds
         self._nod_target = self.plan.end_deg  # from start_deg, also after a new reference taken mid-nod
@@ -160,10 +160,13 @@ class SweepController:
             cmds.append(TiltMove(self._nod_target, self.plan.rate_deg_s))
         return cmds
 
+    def _plan_speed(self, rel_s: float) -> float:
+        """The plan's wheel speed at rel_s into the moving time: 0 during its stands."""
+        return 0.0 if any(a <= rel_s < b for a, b in self.plan.stops) else self.plan.speed_m_s
+
     def _drive_at(self, rel_s: float) -> list[Command]:
         """A Drive command when the plan's stands start or end the wheels (nothing otherwise)."""
-        stand = any(a <= rel_s < b for a, b in self.plan.stops)
-        speed = 0.0 if stand else self.plan.speed_m_s
+        speed = self._plan_speed(rel_s)
         if speed == self._speed:
             return []
         self._speed = speed

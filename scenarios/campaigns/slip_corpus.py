@@ -20,7 +20,7 @@ from estimator.errors import ConfigError
 from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.format.schema import Scenario
-from scenarios.judging.slip_events import Truth, event_metrics, truth_from_log
+from scenarios.judging.slip_events import Truth, event_metrics, settle_start, truth_from_log
 
 SETTLE_S = 3.0
 """As the bench judge: slip RMSE after this long into the moving part."""
@@ -108,7 +108,7 @@ def replay(drive: dict, config: TravelConfig | None = None) -> dict:
         sig.append(slip.sigma)
         alarms += changes
     truth = Truth(drive["truth_t_s"], drive["truth_slip"], drive["truth_driving"])
-    start = float(drive["move_start_s"]) + SETTLE_S
+    start = settle_start(truth, float(drive["move_start_s"]), SETTLE_S)
     est_a, sig_a = np.array(est), np.array(sig)
     metrics = event_metrics(drive["t_s"], est_a, alarms, truth, watch.alarm.config, start, sig_a)
     return {"metrics": metrics, "slip": est_a, "sigma": sig_a, "alarms": alarms}

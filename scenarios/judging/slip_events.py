@@ -122,6 +122,14 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
+def settle_start(truth: Truth, move_start_s: float, settle_s: float) -> float:
+    """When the slip RMSE starts: settle_s after the wheels first turn in the moving part (a stand at its
+    start delays the filter's first look at the motion, and with it the settling)."""
+    turning = truth.driving.astype(bool) & (truth.t_s >= move_start_s)
+    first = float(truth.t_s[np.argmax(turning)]) if turning.any() else move_start_s
+    return max(first, move_start_s) + settle_s
+
+
 def jump_times(truth: Truth) -> np.ndarray:
     """Times of the truth's jumps (steps) and of the wheels' restarts after a stand."""
     t, s = truth.t_s, truth.slip

@@ -28,10 +28,10 @@ from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_s
 from scenarios.format.schema import EstimatorConfig
 from scenarios.format.timeline import Timeline
 from scenarios.judging.judge import split_phases
-from scenarios.judging.slip_events import event_metrics, truth_from_log
+from scenarios.judging.slip_events import event_metrics, settle_start, truth_from_log
 
 SETTLE_S = 3.0
-"""Slip RMSE is measured after this long into the moving part."""
+"""Slip RMSE is measured after this long into the moving part (from when the wheels first turn)."""
 
 
 def travel_config(options: EstimatorConfig) -> TravelConfig:
@@ -66,7 +66,8 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
     ok = np.array([r.travel.valid for r in records])
     sigma = np.array([r.slip.sigma for r in records])
     alarms = [a for r in records for a in r.alarms]
-    metrics = event_metrics(t, est, alarms, truth, config.alarm, tl.move_start_s + SETTLE_S, sigma)
+    start_s = settle_start(truth, tl.move_start_s, SETTLE_S)
+    metrics = event_metrics(t, est, alarms, truth, config.alarm, start_s, sigma)
     metrics.update({
         "slip_valid_fraction": float(np.isfinite(est).mean()) if len(est) else 0.0,
         "travel_rmse_mm": float(np.sqrt(np.mean((y - fwd)[ok] ** 2)) * 1e3) if ok.any() else math.nan,

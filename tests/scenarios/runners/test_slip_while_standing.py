@@ -17,16 +17,26 @@ LEVELS = {"none": 0, "caution": 1, "warning": 2, "stuck": 3}
 THRESHOLDS = {"warning": 0.5, "stuck": 0.9}  # the onboard's defaults (estimator.slip.alarms.AlarmConfig)
 
 
-def scenario(tmp_path: Path) -> Path:
-    """slip_stop_go's world, 0.6 from the start, a stand at 6-8 s with a step to 0.95 inside it."""
+def scenario(tmp_path: Path, seed: int = 21, duration_s: float = 14, stops: str = "[[6, 8]]",
+             profile: str = "[[0, 0.6], [7, 0.6], [7.05, 0.95], [14, 0.95]]") -> Path:
+    """slip_stop_go's world, by default 0.6 from the start, a stand at 6-8 s with a step to 0.95 inside it."""
     text = (LIBRARY / "slip_stop_go.toml").read_text(encoding="utf-8")
-    for key, value in (("name", '"slip_while_standing"'), ("seed", "21"), ("duration_s", "14"),
-                       ("stops", "[[6, 8]]"), ("profile", "[[0, 0.6], [7, 0.6], [7.05, 0.95], [14, 0.95]]")):
+    settings = (("name", '"slip_while_standing"'), ("seed", str(seed)), ("duration_s", str(duration_s)),
+                ("stops", stops), ("profile", profile))
+    for key, value in settings:
         text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
         assert n == 1, key
     path = tmp_path / "slip_while_standing.toml"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def run(tmp_path: Path, path: Path) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path / "out"
+    done = subprocess.run([script("rover-bench"), "run", str(path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert "slip_while_standing" in done.stdout, done.stderr[-2000:]
+    return done, out
 
 
 def expected_delay(truth: dict, alarms: list[tuple[float, int]], level: str) -> float:
@@ -42,10 +52,7 @@ def expected_delay(truth: dict, alarms: list[tuple[float, int]], level: str) -> 
 
 @pytest.mark.slow
 def test_a_rise_while_standing_is_timed_from_when_the_wheels_turn(tmp_path):
-    out = tmp_path / "out"
-    done = subprocess.run([script("rover-bench"), "run", str(scenario(tmp_path)), "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert "slip_while_standing" in done.stdout, done.stderr[-2000:]
+    done, out = run(tmp_path, scenario(tmp_path))
     found = re.findall(r"stuck-risk (\w+) at t=([\d.]+) s", done.stderr)
     alarms = [(float(t), LEVELS[lv]) for lv, t in found]
     metrics = json.loads((out / "result.json").read_text())["metrics"]
@@ -58,3 +65,24 @@ def test_a_rise_while_standing_is_timed_from_when_the_wheels_turn(tmp_path):
         assert got == want if math.isinf(want) else abs(got - want) <= 0.021, (level, got, want, alarms)
     # the drive starts after the standing sweep (about 12.5 s of bench time): a delay timed from t = 0
     assert metrics["warning_delay_s"] < 10.0, metrics["warning_delay_s"]
+
+
+@pytest.mark.slow
+def test_a_stand_at_the_start_delays_the_settling_time(tmp_path):
+    """A stand at 0-3 s: the slip filter first sees the rover move at 3 s, so the slip RMSE settles for
+    3 s from there, as it does from the start of every other drive (it counted from the drive's start,
+    so the filter's whole cold start was judged)."""
+    path = scenario(tmp_path, seed=33, duration_s=9, stops="[[0, 3]]", profile="[[0, 0.4], [9, 0.4]]")
+    _, out = run(tmp_path, path)
+    metrics = json.loads((out / "result.json").read_text())["metrics"]
+    truth, lines = np.load(out / "truth.npz"), np.load(out / "reconstruction.npz")
+    t = truth["rover/t"]
+    turning = np.gradient(truth["rover/commanded_m"], t) >= 1e-3
+    first_turn = float(t[np.argmax(turning)])
+    starts = np.flatnonzero(turning[1:] & ~turning[:-1])
+    assert len(starts) == 1, t[starts + 1]  # once, at the stand's end (not for a tick before it)
+    keep = lines["slip_t_s"] >= first_turn + 3.0
+    err = np.nan_to_num(lines["slip_filter"] - np.interp(lines["slip_t_s"], t, truth["rover/slip_profile"]),
+                        nan=1.0)[keep]
+    assert keep.sum() > 30
+    assert metrics["slip_rmse"] == pytest.approx(float(np.sqrt(np.mean(err**2))), abs=1e-9)
