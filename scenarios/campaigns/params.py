@@ -106,13 +106,13 @@ def _reaches(name: str, known: list[str]) -> bool:
 
 def dotted_entries(table: Mapping[str, Any], known: list[str], prefix: str = "") -> list[tuple[str, Any]]:
     """A table's entries with TOML's own dotted keys joined: ``rover.speed_m_s = 1`` parses as the table
-    ``rover = {speed_m_s = 1}``; a table under a name that is no parameter, whose every key leads on to a
-    parameter, is read as those parameters. Repeats are kept (a quoted and a dotted key can meet)."""
+    ``rover = {speed_m_s = 1}``; a table whose every key leads on to a parameter is read as those
+    parameters (``terrain.params.n_rocks = 2`` sets that one terrain parameter, keeping the base's others).
+    Repeats are kept (a quoted and a dotted key can meet)."""
     out: list[tuple[str, Any]] = []
     for key, value in table.items():
         name = prefix + key
-        if (isinstance(value, Mapping) and value and name not in known
-                and all(_reaches(f"{name}.{k}", known) for k in value)):
+        if isinstance(value, Mapping) and value and all(_reaches(f"{name}.{k}", known) for k in value):
             out += dotted_entries(value, known, name + ".")
         else:
             out.append((name, value))

@@ -11,12 +11,13 @@ import pytest
 from tests.processes import script
 
 ROVER_BENCH = script("rover-bench")
+LIBRARY = Path(__file__).resolve().parents[3] / "scenarios" / "library"
 HEAD = '[campaign]\nname = "t"\nscenario = "slip_ramp"\nseeds = [1, 2]\n'
 
 
-def dry_run(tmp_path: Path, name: str, text: str) -> subprocess.CompletedProcess:
+def dry_run(tmp_path: Path, name: str, text: str, head: str = HEAD) -> subprocess.CompletedProcess:
     path = tmp_path / f"{name}.toml"
-    path.write_text(HEAD + text, encoding="utf-8")
+    path.write_text(head + text, encoding="utf-8")
     return subprocess.run([ROVER_BENCH, "campaign", str(path), "--dry-run", "--out", str(tmp_path / name)],
                           capture_output=True, text=True, timeout=120)
 
@@ -25,16 +26,25 @@ QUOTED = ('samples = 2\n[set]\n"scenario.duration_s" = 3.0\n"terrain.params.n_ro
           '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
           '[grid.attitude]\nnone = {"attitude_error.mode" = "none"}\n'
           'pm2 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 2.0}\n'
-          '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n')
+          '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n'
+          '"terrain.params.max_slope_deg" = {uniform = [1.0, 5.0]}\n')
 DOTTED = ('samples = 2\n[set]\nscenario.duration_s = 3.0\nterrain.params.n_rocks = 2\n'
           '[grid]\nrover.speed_m_s = [0.01, 0.02]\n'
           '[grid.attitude]\nnone = {attitude_error.mode = "none"}\n'
           'pm2 = {attitude_error.mode = "uniform", attitude_error.bound_deg = 2.0}\n'
-          '[random]\nlrf.noise_mm = {uniform = [1.0, 5.0]}\n')
+          '[random]\nlrf.noise_mm = {uniform = [1.0, 5.0]}\n'
+          'terrain.params.max_slope_deg = {uniform = [1.0, 5.0]}\n')
 
 
 def test_toml_dotted_keys_name_the_same_parameters_as_quoted_ones(tmp_path):
-    quoted, dotted = dry_run(tmp_path, "quoted", QUOTED), dry_run(tmp_path, "dotted", DOTTED)
+    """On a base whose terrain has parameters of its own: a dotted terrain.params key sets one of them."""
+    base = (LIBRARY / "slip_ramp.toml").read_text(encoding="utf-8")
+    params = 'params = {n_rocks = 4, rock_radius_m = [0.1, 0.2]}\n'
+    base = base.replace('kind = "undulating"\n', 'kind = "undulating"\n' + params)
+    assert params in base
+    (tmp_path / "base.toml").write_text(base, encoding="utf-8")
+    head = HEAD.replace('"slip_ramp"', '"base.toml"')
+    quoted, dotted = dry_run(tmp_path, "quoted", QUOTED, head), dry_run(tmp_path, "dotted", DOTTED, head)
     assert quoted.returncode == 0, quoted.stderr
     assert dotted.returncode == 0, dotted.stderr
     assert dotted.stdout == quoted.stdout  # the same runs, settings and keys
