@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -106,8 +107,26 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
     window.resize(*size)
     if headless:
         return _headless(app, window, player, args)
+    _close_on_signals(window)
     window.show()
+    if window.downlink is not None:         # the address (a --listen port 0 is chosen now) and the uplink
+        host, port = window.downlink.address[:2]
+        print(f"rover-gse: telemetry on {host}:{port}, commands to {args.rover} "
+              f"({'signed' if window.uplink.enabled else 'off: no command key'})", flush=True)
     return app.exec()
+
+
+def _close_on_signals(window) -> None:
+    """SIGINT (Ctrl-C) and SIGTERM close the window as its close button does: a scenario run it started is
+    stopped and its sockets are closed, then the tool exits 0. Qt's loop runs no Python while it waits, so a
+    timer hands control to the interpreter every 200 ms for the handlers to run."""
+    from PySide6 import QtCore
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: QtCore.QTimer.singleShot(0, window.close))   # run inside the loop
+    window.signal_timer = QtCore.QTimer(window)
+    window.signal_timer.timeout.connect(lambda: None)
+    window.signal_timer.start(200)
 
 
 def _window(args: argparse.Namespace, thresholds: dict[int, float], player):

@@ -8,6 +8,7 @@ that a Qt socket notifier watches.
 from __future__ import annotations
 
 import collections
+import errno
 import os
 import socket
 import threading
@@ -40,7 +41,11 @@ class Downlink:
             self.sock.bind((host, port))
         except OSError as exc:
             self.sock.close()
-            raise PortError(f"downlink {listen}: cannot bind ({exc.strerror or exc})") from exc
+            hint = ""
+            if exc.errno == errno.EADDRINUSE:
+                hint = ("; another tool (a second rover-gse?) listens there: give this one --listen "
+                        "HOST:PORT and add that address to the onboard's [telemetry] send_to")
+            raise PortError(f"downlink {listen}: cannot bind ({exc.strerror or exc}){hint}") from exc
         self.sock.settimeout(0.2)
         self.address = self.sock.getsockname()
         self._queue: collections.deque[bytes] = collections.deque(maxlen=MAX_QUEUED)

@@ -146,6 +146,11 @@ def test_same_table_on_one_and_two_workers_with_error_rows(tmp_path):
     summary = pd.read_parquet(tmp_path / "w1" / "summary.parquet").set_index(["parameter", "value"])
     assert summary.loc[("terrain.params.n_rocks", "50"), "errors"] == 2
     assert summary.loc[("all", "all"), "runs"] == 4
+    # the tables are as readable as the CSV beside them (the user's umask), not private to their writer
+    out = tmp_path / "w1"
+    mode = (out / "summary.csv").stat().st_mode & 0o777
+    for table in (out / "results.parquet", out / "summary.parquet", *(out / "parts").glob("*.parquet")):
+        assert table.stat().st_mode & 0o777 == mode, table
 
 
 def test_an_interrupted_campaign_resumes_without_repeating_runs(tmp_path):
