@@ -22,14 +22,13 @@ from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
 from firmware_sim.serial_line import SerialLine, SerialLineConfig
 
 ADAPTER_FIFO_BYTES = 2048
-"""The SLCAN adapter's receive FIFO towards a host that does not read: about 90 frame lines (a real
-adapter holds a few dozen frames; the kernel's pty buffer, flushed when a host opens the port, adds
-the rest), so a host that comes back gets a FIFO of old frames, not the seconds it missed."""
+"""The SLCAN adapter's receive FIFO while no host has its port open: about 90 frame lines (a real
+adapter holds a few dozen frames), so a host that left the channel open and comes back gets a FIFO
+of old frames, not the seconds it missed. A host that has the port open gets the port's full buffer."""
 
-LRF_PTY_OUTBOX_BYTES = 1 << 16
-"""What the LRF's pty (the USB stand-in) holds for a host that does not read: about 27 full scans
-(1.3 s) beyond the kernel's buffer, so a host that left a stream running and comes back gets a
-buffer of old scans, not every scan it missed."""
+LRF_PTY_ABSENT_BYTES = 1 << 16
+"""What the LRF's pty (the USB stand-in) holds while no host has it open: about 27 full scans, so a
+host that left a stream running and comes back gets a buffer of old scans, not every scan it missed."""
 
 
 @dataclass(frozen=True)
@@ -94,11 +93,11 @@ class DeviceSet:
             self.endpoints["lrf_tcp"] = tcp.url
             if self.config.lrf_pty:
                 pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line),
-                              outbox_bytes=LRF_PTY_OUTBOX_BYTES).start()
+                              absent_bytes=LRF_PTY_ABSENT_BYTES).start()
                 self._ports.append(pty)
                 self.endpoints["lrf_pty"] = pty.path
             can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line),
-                          outbox_bytes=ADAPTER_FIFO_BYTES).start()
+                          absent_bytes=ADAPTER_FIFO_BYTES).start()
             self._ports.append(can)
             self.endpoints["can_pty"] = can.path
             if self.config.amu_pty:

@@ -17,6 +17,13 @@ from typing import Protocol
 log = logging.getLogger("firmware_sim.ports")  # the ports' own logger: their messages keep one name
 
 
+OUTBOX_BYTES = 1 << 20
+"""What a port holds for a peer that does not read, beyond the kernel's own buffer (whole messages)."""
+POLL_S = 0.2
+"""How often a port thread looks at its stop flag when nothing happens (wake-ups are immediate)."""
+READ_CHUNK = 4096
+
+
 class Session(Protocol):
     """What a device offers one connection: bytes in, and a close when the peer goes away."""
 
@@ -84,6 +91,14 @@ class Outbox:
         if was_empty:  # a non-empty outbox is already watched for writability: one wake-up per burst
             self._wake()
 
+    def retarget(self, limit_bytes: int, direct: Callable[[bytes], int] | None, clear: bool = False) -> None:
+        """A new bound and direct send (a host came or went); ``clear`` forgets what waits."""
+        with self._lock:
+            self._limit, self.direct = limit_bytes, direct
+            if clear:
+                self._buf.clear()
+        self._wake()
+
     def pending(self) -> bool:
         """True when bytes wait."""
         with self._lock:
@@ -146,3 +161,12 @@ def safe_feed(session: Session, data: bytes, name: str) -> None:
         session.feed(data)
     except Exception:
         log.exception("%s: session failed on %r", name, data[:64])
+
+
+def halt_thread(port) -> None:
+    """Ask a port's serving thread to stop (its ``_stop`` event), wake it, and wait for it."""
+    port._stop.set()
+    port._waker.wake()
+    if port._thread is not None:
+        port._thread.join()
+        port._thread = None

@@ -1,4 +1,5 @@
-"""Virtual ports for the emulators: pty pairs with stable symlinks, and a TCP server of several clients.
+"""Virtual ports for the emulators: pty pairs with stable symlinks (pty_port.py), and a TCP server of
+several clients.
 
 The buffered, non-blocking I/O both share (outbox, waker, tap, session protocol): port_io.py.
 """
@@ -7,136 +8,28 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import selectors
 import socket
 import threading
-import tty
 from collections.abc import Callable
-from pathlib import Path
 
 from estimator.errors import PortError
-from firmware_sim.port_io import Outbox, Session, SessionFactory, Tap, Waker, safe_feed, tap_bytes
-from firmware_sim.serial_line import SerialLine
+from firmware_sim.port_io import (
+    POLL_S,
+    READ_CHUNK,
+    Outbox,
+    SessionFactory,
+    Tap,
+    Waker,
+    halt_thread,
+    safe_feed,
+    tap_bytes,
+)
+from firmware_sim.pty_port import PtyPort
+
+__all__ = ["MAX_TCP_CLIENTS", "PtyPort", "TcpServer"]
 
 log = logging.getLogger(__name__)
-
-OUTBOX_BYTES = 1 << 20
-"""What a port holds for a peer that does not read, beyond the kernel's own buffer (whole messages)."""
-POLL_S = 0.2
-"""How often a port thread looks at its stop flag when nothing happens (wake-ups are immediate)."""
-READ_CHUNK = 4096
-
-
-def _halt_thread(port: PtyPort | TcpServer) -> None:
-    """Ask a port's serving thread to stop, wake it, and wait for it."""
-    port._stop.set()
-    port._waker.wake()
-    if port._thread is not None:
-        port._thread.join()
-        port._thread = None
-
-
-class PtyPort:
-    """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host."""
-
-    def __init__(self, run_dir: str | Path, name: str, connect: SessionFactory,
-                 serial_line: SerialLine | None = None, outbox_bytes: int = OUTBOX_BYTES) -> None:
-        self.link_path = Path(run_dir) / f"{name}.pty"
-        self.name = name
-        self._connect = connect
-        self.line = serial_line or SerialLine()
-        self._waker = Waker()
-        self._outbox = Outbox(self._waker.wake, limit_bytes=outbox_bytes,
-                               on_sent=lambda data: tap_bytes(self.tap, self.name, "from_device", data))
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._master = self._slave = -1
-        self._session: Session | None = None
-        self.tap: Tap | None = None
-
-    @property
-    def path(self) -> str:
-        """The stable name a host opens."""
-        return str(self.link_path)
-
-    def start(self) -> PtyPort:
-        """Open the pty (raw), link its slave under the run folder, start serving."""
-        try:
-            self._master, self._slave = os.openpty()
-            tty.setraw(self._slave)
-            os.set_blocking(self._master, False)
-            master = self._master
-            self._outbox.direct = lambda data: os.write(master, data)
-            self.link_path.parent.mkdir(parents=True, exist_ok=True)
-            if self.link_path.is_symlink() or self.link_path.exists():
-                self.link_path.unlink()
-            self.link_path.symlink_to(os.ttyname(self._slave))
-        except OSError as exc:
-            self._close_fds()
-            raise PortError(f"cannot create pty {self.link_path}: {exc}") from exc
-        self._session = self._connect(self._write)
-        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
-        self._thread.start()
-        return self
-
-    def _write(self, data: bytes) -> None:
-        self._outbox.put(self.line.push(data))
-
-    def tick(self, now_s: float) -> None:
-        """Let a paced line carry the bytes that fit into the simulated time elapsed."""
-        self._outbox.put(self.line.release(now_s))
-
-    def _run(self) -> None:
-        sel = selectors.DefaultSelector()
-        sel.register(self._waker.r, selectors.EVENT_READ)
-        sel.register(self._master, selectors.EVENT_READ)
-        try:
-            while not self._stop.is_set():
-                events = selectors.EVENT_READ | (selectors.EVENT_WRITE if self._outbox.pending() else 0)
-                sel.modify(self._master, events)
-                for key, mask in sel.select(POLL_S):
-                    if key.fd == self._waker.r:
-                        self._waker.drain()
-                        continue
-                    if mask & selectors.EVENT_READ:
-                        self._read_master()
-                    if mask & selectors.EVENT_WRITE:
-                        self._outbox.send_with(lambda b: os.write(self._master, b))
-        finally:
-            sel.close()
-
-    def _read_master(self) -> None:
-        try:
-            data = os.read(self._master, READ_CHUNK)
-        except (BlockingIOError, InterruptedError):
-            return
-        except OSError:
-            self._stop.wait(POLL_S)
-            return
-        if data and self._session is not None:
-            tap_bytes(self.tap, self.name, "to_device", data)
-            safe_feed(self._session, data, self.name)
-
-    def stop(self) -> None:
-        """Stop serving, close the fds, remove the link."""
-        self._outbox.direct = None
-        _halt_thread(self)
-        if self._session is not None:
-            self._session.close()
-            self._session = None
-        self._close_fds()
-        self._waker.close()
-        if self.link_path.is_symlink():
-            self.link_path.unlink()
-
-    def _close_fds(self) -> None:
-        for fd in (self._master, self._slave):
-            if fd >= 0:
-                with contextlib.suppress(OSError):
-                    os.close(fd)
-        self._master = self._slave = -1
-
 
 MAX_TCP_CLIENTS = 4
 """Connections one TCP endpoint serves at once; a further one is closed at once (see TcpServer)."""
@@ -282,7 +175,7 @@ class TcpServer:
 
     def stop(self) -> None:
         """Stop serving, close the clients and the listening socket."""
-        _halt_thread(self)
+        halt_thread(self)
         if self._lsock is not None:
             self._lsock.close()
             self._lsock = None

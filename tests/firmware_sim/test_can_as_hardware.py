@@ -4,8 +4,9 @@ plain pyserial writing Lawicel commands.
 
 - The bus runs at 1 Mbit/s (AMU.md). An adapter opened at another bit rate hears nothing and
   reaches nobody, as a real one on a mismatched bus does; its status flags (``F``) show the bus error.
-- A host that leaves the channel open and stops reading finds, when it comes back, no more than an
-  adapter's receive FIFO of old frames (whole lines), not the seconds of traffic it missed.
+- A host that leaves the channel open and goes away (closes the port, or holds it without reading,
+  then closes it) finds, when it opens the port again, no more than an adapter's receive FIFO of
+  old frames (whole lines), not the seconds of traffic it missed.
 """
 
 from __future__ import annotations
@@ -87,11 +88,15 @@ def test_status_flags_show_a_bus_error_at_the_wrong_bit_rate(can_pty):
         _lawicel(port, b"C")
 
 
-def test_a_host_that_stopped_reading_gets_a_fifo_of_old_frames_not_seconds(can_pty):
+@pytest.mark.parametrize("away", ["port_closed", "port_open_unread"])
+def test_a_host_that_left_the_channel_open_comes_back_to_a_fifo_of_old_frames_not_seconds(can_pty, away):
     with serial.serial_for_url(can_pty, baudrate=115200, timeout=0.02) as port:
         _lawicel(port, b"C")
         _lawicel(port, b"S8")
         port.write(b"O\r")  # and the host stops reading, leaving the channel open
+        if away == "port_open_unread":
+            time.sleep(8.0)
+    if away == "port_closed":  # a client that died without C
         time.sleep(8.0)
     bus = can.Bus(interface="slcan", channel=can_pty, bitrate=1_000_000, sleep_after_open=0)
     try:

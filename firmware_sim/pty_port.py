@@ -1,0 +1,200 @@
+"""A pty pair as a device's serial port: the device on the master, the slave linked under a stable name.
+
+With ``absent_bytes`` the port tracks whether a host has the slave open (the master reads EIO without
+one; packet mode shows a host flushing its input, as pyserial does when it opens the port).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import selectors
+import struct
+import termios
+import threading
+import tty
+from pathlib import Path
+
+from estimator.errors import PortError
+from firmware_sim.port_io import (
+    OUTBOX_BYTES,
+    POLL_S,
+    READ_CHUNK,
+    Outbox,
+    Session,
+    SessionFactory,
+    Tap,
+    Waker,
+    halt_thread,
+    safe_feed,
+    tap_bytes,
+)
+from firmware_sim.serial_line import SerialLine
+
+ABSENT_POLL_S = 0.05
+"""How often a pty that tracks its host looks for one while none has it open."""
+
+
+class PtyPort:
+    """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host.
+
+    With ``absent_bytes`` the port tracks its host, as a USB device sees its port opened and closed:
+    while no host has the slave open, what the device sends waits in its own buffer of
+    ``absent_bytes`` (whole messages, the newest dropped), and a host that opens the port gets that
+    buffer, not everything sent while it was away; while a host has it open, ``outbox_bytes`` wait
+    beyond the kernel's buffer. Without it the port holds the slave open itself and never knows.
+    """
+
+    def __init__(self, run_dir: str | Path, name: str, connect: SessionFactory,
+                 serial_line: SerialLine | None = None, outbox_bytes: int = OUTBOX_BYTES,
+                 absent_bytes: int | None = None) -> None:
+        self.link_path = Path(run_dir) / f"{name}.pty"
+        self.name = name
+        self._connect = connect
+        self.line = serial_line or SerialLine()
+        self._waker = Waker()
+        self._outbox_bytes, self._absent_bytes = outbox_bytes, absent_bytes
+        self.host_present = absent_bytes is None
+        """Whether a host has the slave open (always True when the port does not track it)."""
+        limit = outbox_bytes if absent_bytes is None else absent_bytes
+        self._outbox = Outbox(self._waker.wake, limit_bytes=limit,
+                               on_sent=lambda data: tap_bytes(self.tap, self.name, "from_device", data))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._master = self._slave = -1
+        self._session: Session | None = None
+        self.tap: Tap | None = None
+
+    @property
+    def path(self) -> str:
+        """The stable name a host opens."""
+        return str(self.link_path)
+
+    def start(self) -> PtyPort:
+        """Open the pty (raw), link its slave under the run folder, start serving."""
+        try:
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self._master, False)
+            if self.host_present:
+                self._outbox.direct = self._send_master
+            self.link_path.parent.mkdir(parents=True, exist_ok=True)
+            if self.link_path.is_symlink() or self.link_path.exists():
+                self.link_path.unlink()
+            self.link_path.symlink_to(os.ttyname(self._slave))
+            if not self.host_present:  # only hosts hold the slave: the master reads EIO without one
+                os.close(self._slave)
+                self._slave = -1
+                fcntl.ioctl(self._master, termios.TIOCPKT, struct.pack("i", 1))  # and sees input flushes
+        except OSError as exc:
+            self._close_fds()
+            raise PortError(f"cannot create pty {self.link_path}: {exc}") from exc
+        self._session = self._connect(self._write)
+        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _send_master(self, data: bytes) -> int:
+        return os.write(self._master, data)
+
+    def _write(self, data: bytes) -> None:
+        self._outbox.put(self.line.push(data))
+
+    def _host_came(self) -> None:
+        self.host_present = True
+        self._outbox.retarget(self._outbox_bytes, self._send_master)
+
+    def _host_left(self) -> None:
+        """The last host closed the port: what waited for it is gone; the device's buffer fills now."""
+        self.host_present = False
+        self._outbox.retarget(self._absent_bytes, None, clear=True)
+
+    def _look_for_host(self) -> None:
+        """While no host has the port open: a read says EIO until one opens it."""
+        self._stop.wait(ABSENT_POLL_S)
+        try:
+            packet = os.read(self._master, READ_CHUNK)
+        except (BlockingIOError, InterruptedError):
+            packet = b""
+        except OSError:
+            return
+        self._host_came()
+        if packet[:1] == b"\x00":
+            self._feed(packet[1:])
+
+    def _packet(self, packet: bytes) -> None:
+        """A read of the tracking master (packet mode): data, or a host flushing its input."""
+        if packet[:1] == b"\x00":
+            self._feed(packet[1:])
+        elif packet and packet[0] & termios.TIOCPKT_FLUSHREAD:
+            # a host opened the port (pyserial flushes then) or flushed it: what waited for it is
+            # dropped, as the kernel drops its tty buffer (this also covers a close and reopen
+            # too quick for the EIO in between to be seen)
+            self._outbox.retarget(self._outbox_bytes, self._send_master, clear=True)
+
+    def tick(self, now_s: float) -> None:
+        """Let a paced line carry the bytes that fit into the simulated time elapsed."""
+        self._outbox.put(self.line.release(now_s))
+
+    def _run(self) -> None:
+        sel = selectors.DefaultSelector()
+        sel.register(self._waker.r, selectors.EVENT_READ)
+        sel.register(self._master, selectors.EVENT_READ)
+        try:
+            while not self._stop.is_set():
+                if not self.host_present:
+                    self._look_for_host()
+                    continue
+                events = selectors.EVENT_READ | (selectors.EVENT_WRITE if self._outbox.pending() else 0)
+                sel.modify(self._master, events)
+                for key, mask in sel.select(POLL_S):
+                    if key.fd == self._waker.r:
+                        self._waker.drain()
+                        continue
+                    if mask & selectors.EVENT_READ:
+                        self._read_master()
+                    if mask & selectors.EVENT_WRITE and self.host_present:
+                        self._outbox.send_with(self._send_master)
+        finally:
+            sel.close()
+
+    def _read_master(self) -> None:
+        try:
+            data = os.read(self._master, READ_CHUNK)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            if self._absent_bytes is not None:
+                self._host_left()
+            else:
+                self._stop.wait(POLL_S)
+            return
+        if self._absent_bytes is not None:
+            self._packet(data)
+        else:
+            self._feed(data)
+
+    def _feed(self, data: bytes) -> None:
+        if data and self._session is not None:
+            tap_bytes(self.tap, self.name, "to_device", data)
+            safe_feed(self._session, data, self.name)
+
+    def stop(self) -> None:
+        """Stop serving, close the fds, remove the link."""
+        self._outbox.direct = None
+        halt_thread(self)
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+        self._close_fds()
+        self._waker.close()
+        if self.link_path.is_symlink():
+            self.link_path.unlink()
+
+    def _close_fds(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
