@@ -39,7 +39,10 @@ class WindowSlip:
         self._lines.clear()
 
     def add(self, dc_m: float, z_m: float, weight: float) -> None:
-        """One line: the commanded travel since the last, its measured position (NaN: none), 1 / sigma^2."""
+        """One line: the commanded travel since the last, its measured position (NaN: none), 1 / sigma^2.
+        A line without a finite commanded travel is left out and does not move the travel count."""
+        if not math.isfinite(dc_m):
+            return
         self._c += dc_m
         if math.isfinite(z_m) and weight > 0:
             self._lines.append((self._c, z_m, weight))

@@ -45,9 +45,12 @@ def test_no_fit_without_enough_lines_or_commanded_travel():
     for i in range(MIN_LINES - 1):
         w.add(V * DT, i * V * DT, 1e6)
     assert w.fit() is None
-    w.add(math.nan, 0.0, 1e6)
+    w.add(math.nan, 0.0, 1e6)  # no commanded travel: not a line, and the travel count stays finite
     w.add(V * DT, math.nan, 1e6)  # no position: not a line of the fit
     assert w.fit() is None
+    w.add(V * DT, MIN_LINES * V * DT, 1e6)
+    fit = w.fit()
+    assert fit is not None and abs(fit[0]) < 1e-6
     standing = WindowSlip(20)
     for _ in range(20):
         standing.add(0.0, 0.5, 1e6)
