@@ -130,8 +130,9 @@ def _origin(campaign: Campaign, run: Run, key: str) -> str:
 
 
 def check_runs(campaign: Campaign) -> list[Problem]:
-    """Build every run's scenario as the format would (nothing runs): the problems, each once."""
-    problems: dict[tuple[str, str], None] = {}
+    """Build every run's scenario as the format would (nothing runs): the problems, each once (and at most
+    SHOWN_PER_KEY of one campaign entry on one scenario key, as a [random] entry can fail every sample)."""
+    problems: dict[tuple[str, str], tuple[str, str]] = {}
     if not campaign.seeds:  # the seeds were refused: check the parameters at one seed all the same
         campaign = dataclasses.replace(campaign, seeds=(0,))
     for run in expand(campaign):
@@ -144,21 +145,21 @@ def check_runs(campaign: Campaign) -> list[Problem]:
             found = [("scenario", str(exc))]
         for key, msg in found:
             where = _origin(campaign, run, key)
-            problems[(where, msg if where.endswith(key) else f"{key}: {msg}")] = None
-    return _at_most(list(problems), SHOWN_PER_ENTRY)
+            problems[(where, msg if where.endswith(key) else f"{key}: {msg}")] = (where, key)
+    return _at_most(problems, SHOWN_PER_KEY)
 
 
-SHOWN_PER_ENTRY = 3
-"""Problems shown per campaign entry; a [random] entry can fail at every sample."""
+SHOWN_PER_KEY = 3
+"""Problems shown per campaign entry and scenario key."""
 
 
-def _at_most(problems: list[Problem], shown: int) -> list[Problem]:
-    """The first ``shown`` problems of each entry, then how many more that entry had."""
-    count: dict[str, int] = {}
+def _at_most(problems: dict[tuple[str, str], tuple[str, str]], shown: int) -> list[Problem]:
+    """The first ``shown`` problems of each (entry, key), then how many more runs it refused."""
+    count: dict[tuple[str, str], int] = {}
     out = []
-    for where, msg in problems:
-        count[where] = count.get(where, 0) + 1
-        if count[where] <= shown:
-            out.append((where, msg))
-    return out + [(w, f"and {n - shown} more run(s) refused by this entry the same way")
-                  for w, n in count.items() if n > shown]
+    for problem, group in problems.items():
+        count[group] = count.get(group, 0) + 1
+        if count[group] <= shown:
+            out.append(problem)
+    return out + [(where, f"and {n - shown} more run(s) refused by this entry the same way")
+                  for (where, _), n in count.items() if n > shown]

@@ -103,4 +103,11 @@ def unavailable(metric: str, *, slip: bool, mode: str, measure: str | None = "sc
     if (needs == "slip" and not slip) or (needs == "hil" and mode != "hil") or (
             needs == "line_travel" and measure not in (None, "line_travel")):
         return f"{metric!r} is produced only with {NEEDS[needs]}"
+    if measure == "line_travel" and metric not in LINE_TRAVEL_METRICS:
+        return (f"{metric!r} is not produced by a campaign with measure = \"line_travel\", which produces "
+                f"{', '.join(LINE_TRAVEL_METRICS)}; give the campaign its own [[criteria]]")
     return ""
+
+
+LINE_TRAVEL_METRICS = ("moving_lines", *(name for name, m in METRICS.items() if m.needs == "line_travel"))
+"""What a campaign with measure = "line_travel" produces (scenarios.campaigns.execute.line_travel)."""

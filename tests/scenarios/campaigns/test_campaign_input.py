@@ -119,3 +119,15 @@ def test_a_random_entry_refused_at_every_sample_is_reported_a_few_times(tmp_path
     lines = [ln for ln in proc.stderr.splitlines() if "random.terrain.params.n_rocks" in ln]
     assert len(lines) == 4, proc.stderr
     assert "expected an integer, got float" in lines[0] and "and 17 more run(s)" in lines[-1]
+
+
+def test_a_line_travel_campaign_refuses_criteria_on_metrics_it_does_not_produce(tmp_path):
+    """measure = "line_travel" produces the per-line metrics only: the base scenario's criteria (slip RMSE,
+    alarm delays, ...) would fail every run for a missing metric."""
+    proc = dry_run(tmp_path, "lt", 'measure = "line_travel"\n')
+    assert proc.returncode == 2, proc.stdout
+    assert "'slip_rmse'" in proc.stderr and "line_travel" in proc.stderr and "line_rmse_mm" in proc.stderr
+    assert "[[criteria]]" in proc.stderr
+    own = ('measure = "line_travel"\n[[criteria]]\nmetric = "line_rmse_mm"\nop = "<="\nvalue = 5.0\n'
+           '[[criteria]]\nmetric = "moving_lines"\nop = ">"\nvalue = 0\n')
+    assert dry_run(tmp_path, "lt_own", own).returncode == 0
