@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import uuid
 from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -90,8 +90,8 @@ def ordered_columns(columns: Iterable[str], head: list[str]) -> list[str]:
 
 def write_table(table: pd.DataFrame, path: Path) -> Path:
     """Save a table as Parquet atomically."""
-    fd, tmp = tempfile.mkstemp(prefix=".table-", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    # a fresh name rather than mkstemp, whose file is private (0600): pyarrow creates it under the umask
+    tmp = path.parent / f".table-{os.getpid()}-{uuid.uuid4().hex}.tmp"
     try:
         table.to_parquet(tmp, index=False)
         os.replace(tmp, path)
