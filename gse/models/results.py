@@ -58,6 +58,9 @@ def load_result(path: Path) -> ScenarioResult:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"result file {path}: cannot be read ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"result file {path}: not UTF-8 text ({exc.reason} at byte {exc.start}); allowed "
+                          "a result.json or JUnit XML of rover-bench run") from exc
     if text.lstrip().startswith("<"):
         return _from_junit(text, path)
     try:
@@ -67,20 +70,29 @@ def load_result(path: Path) -> ScenarioResult:
     return _from_json(data, path)
 
 
+def _typed(value: Any, types: tuple[type, ...], where: str, allowed: str, path: Path) -> Any:
+    """value if it is of one of the types (true and false are no numbers here), else ConfigError naming it."""
+    if isinstance(value, types) and (bool in types or not isinstance(value, bool)):
+        return value
+    raise ConfigError(f"result file {path}: {where} = {value!r}: allowed {allowed}")
+
+
 def _from_json(data: Any, path: Path) -> ScenarioResult:
     if not isinstance(data, dict) or "scenario" not in data or "criteria" not in data:
         raise ConfigError(f"result file {path}: a result.json needs the keys 'scenario' and 'criteria'")
     criteria = []
-    for i, c in enumerate(data["criteria"]):
+    for i, c in enumerate(_typed(data["criteria"], (list,), "criteria", "a list of criteria", path)):
         if not isinstance(c, dict) or "text" not in c or "passed" not in c:
             raise ConfigError(f"result file {path}: criterion {i} needs 'text' and 'passed', got {c!r}")
-        value = c.get("value")
-        criteria.append(Criterion(str(c["text"]), bool(c["passed"]), _number(value), c.get("threshold"),
+        passed = _typed(c["passed"], (bool,), f"criterion {i} 'passed'", "true or false", path)
+        value = _typed(c.get("value"), (int, float, type(None)), f"criterion {i} 'value'", "a number or null",
+                       path)
+        criteria.append(Criterion(str(c["text"]), passed, _number(value), c.get("threshold"),
                                   str(c.get("metric", "")), str(c.get("note", ""))))
-    passed = bool(data.get("passed", all(c.passed for c in criteria)))
-    seed = data.get("seed")
-    return ScenarioResult(str(data["scenario"]), passed, tuple(criteria),
-                          int(seed) if seed is not None else None, str(data.get("mode", "")),
+    passed = _typed(data.get("passed", all(c.passed for c in criteria)), (bool,), "'passed'", "true or false",
+                    path)
+    seed = _typed(data.get("seed"), (int, type(None)), "'seed'", "an integer or null", path)
+    return ScenarioResult(str(data["scenario"]), passed, tuple(criteria), seed, str(data.get("mode", "")),
                           data.get("error"), str(path), dict(data.get("metrics") or {}))
 
 
