@@ -178,7 +178,9 @@ class HistoryPanel(QtWidgets.QWidget):
             w.currentIndexChanged.connect(self.refresh)
         self.text_filter.textChanged.connect(self.refresh)
         bar = QtWidgets.QHBoxLayout()
-        for w in (self.event_filter, self.level_filter, self.text_filter, self.export_button):
+        self.export_status = QtWidgets.QLabel("")
+        for w in (self.event_filter, self.level_filter, self.text_filter, self.export_button,
+                  self.export_status):
             bar.addWidget(w)
         self.table = QtWidgets.QTableWidget(0, len(HISTORY_COLUMNS))
         self.table.setHorizontalHeaderLabels(HISTORY_COLUMNS)
@@ -223,5 +225,17 @@ class HistoryPanel(QtWidgets.QWidget):
         path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Export alarm history", "alarms.csv",
                                                         "CSV (*.csv)")
         if path:
-            self.export(Path(path))
+            self.save(Path(path))
+
+    def save(self, path: Path) -> bool:
+        """Export as the button does: what was written, or why not, is said beside the button."""
+        try:
+            self.export(path)
+        except OSError as exc:
+            self.export_status.setText(f"not exported: {path}: {exc.strerror or exc}")
+            self.export_status.setStyleSheet("color:#c0392b; font-weight:bold")
+            return False
+        self.export_status.setText(f"exported {len(self.entries())} rows to {path}")
+        self.export_status.setStyleSheet("")
+        return True
 

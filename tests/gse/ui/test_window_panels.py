@@ -62,3 +62,11 @@ def test_the_scenarios_panel_lists_what_rover_bench_knows(window, qtbot):
     qtbot.waitUntil(lambda: window.scenarios.scenarios.count() >= 4, timeout=60_000)
     names = [window.scenarios.scenarios.item(i).text() for i in range(window.scenarios.scenarios.count())]
     assert {"slip_ramp", "ramp_pitch", "flat_standing"} <= set(names)
+
+
+def test_an_export_that_cannot_be_written_says_why_beside_the_button(window, tmp_path):
+    window.feed(pkt("alarm_event", 10.0, level=1, value=0.31, threshold=0.3))
+    assert not window.history.save(tmp_path)                                   # a folder, not a file
+    assert window.history.export_status.text().startswith(f"not exported: {tmp_path}: Is a directory")
+    assert window.history.save(tmp_path / "h.csv") and (tmp_path / "h.csv").exists()
+    assert window.history.export_status.text() == f"exported 1 rows to {tmp_path / 'h.csv'}"
