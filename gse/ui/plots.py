@@ -17,6 +17,23 @@ MARK_BRUSHES = {level: pg.mkBrush(colour) for level, colour in LEVEL_COLOURS.ite
 """One brush per level, made once (a new brush per point re-renders the symbols)."""
 
 
+MAX_LINE_GAP_S = 1.0
+"""Onboard time between two samples beyond which a curve is broken, not drawn across (a reference sweep
+or a silent link is no straight line from the last value to the next)."""
+
+
+def with_gaps(t: np.ndarray, get, names: tuple[str, ...], gap_s: float = MAX_LINE_GAP_S):
+    """(t, {name: column}) with a NaN row just after and just before every gap longer than gap_s."""
+    cols = {n: np.asarray(get(n), dtype=float) for n in names}
+    at = np.flatnonzero(np.diff(t) > gap_s)
+    if not len(at):
+        return t, cols
+    eps = 1e-6
+    t = np.insert(np.asarray(t, dtype=float), np.repeat(at + 1, 2),
+                  np.column_stack((t[at] + eps, t[at + 1] - eps)).ravel())
+    return t, {n: np.insert(c, np.repeat(at + 1, 2), np.nan) for n, c in cols.items()}
+
+
 def rates_per_s(t: np.ndarray, counts: np.ndarray, bin_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Per-second rates of a cumulative counter: (bin end times, increase / bin length)."""
     ok = np.isfinite(t) & np.isfinite(counts)
@@ -189,6 +206,9 @@ class LivePlots(QtWidgets.QWidget):
             return ch.t()[sl], (lambda name: ch.column(name)[sl])
 
         t, col = rows(store.rover["state"])
+        t, cols = with_gaps(t, col, ("slip", "slip_sigma", "filter_travel_m", "travel_sum_m",
+                                     "travel_cmd_sum_m"))
+        col = cols.__getitem__
         slip, sig = col("slip"), col("slip_sigma")
         self.slip.setData(t, slip, connect="finite")
         self.sigma_hi.blockSignals(True)          # the band is rebuilt once, when its second edge is set
@@ -199,11 +219,13 @@ class LivePlots(QtWidgets.QWidget):
         self.travel_sum.setData(t, col("travel_sum_m"), connect="finite")
         self.travel_cmd.setData(t, col("travel_cmd_sum_m"), connect="finite")
         tt, col = rows(store.bench["truth"])
-        self.true_slip.setData(tt, col("true_slip"))
-        self.true_travel.setData(tt, col("true_travel_m"))
+        tt, cols = with_gaps(tt, col, ("true_slip", "true_travel_m"))
+        self.true_slip.setData(tt, cols["true_slip"], connect="finite")
+        self.true_travel.setData(tt, cols["true_travel_m"], connect="finite")
         ta, col = rows(store.rover["attitude"])
+        ta, cols = with_gaps(ta, col, ("pitch_rad", "roll_rad", "tilt_rad"))
         for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
-            curve.setData(ta, np.degrees(col(name)))
+            curve.setData(ta, np.degrees(cols[name]), connect="finite")
         lines = store.rover["lines"]
         sl = lines.window(lo - 2.0, math.inf)
         for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
