@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="HIL: the onboard reads the AMU as CAN frames (default) or its serial text output")
     run.add_argument("--telemetry-to", type=_endpoint, action="append", default=[], metavar="HOST:PORT",
                      help="also send the telemetry here, e.g. a rover-gse (HIL: onboard and bench-only "
-                          "packets; direct mode: the onboard's, and without this option none at all)")
+                          "packets; direct mode: the onboard's; either way the run's recording keeps them)")
     run.add_argument("--command-port", type=int, default=0, metavar="PORT",
                      help="UDP port on 127.0.0.1 relaying commands to the onboard, recorded (default: any; "
                           "OUT/endpoints.json says which)")
@@ -156,6 +156,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (RoverError, ValueError) as exc:
         _error(str(exc))
         return EXIT_INPUT
+    if scenario.mode == "direct":  # the in-process onboard's downlink is recorded too (HIL: the link's own)
+        options["telemetry_to"] = link.onboard_send_to
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
@@ -172,7 +174,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _broken_runner(message: str) -> Any:
-    def run(scenario: Scenario, out_dir: Path, *, speed: float = 1.0) -> dict:
+    def run(scenario: Scenario, out_dir: Path, *, speed: float = 1.0, **_options: Any) -> dict:
         raise ConfigError(message)
     return run
 
@@ -196,9 +198,6 @@ def _takes_link(runner: Any) -> bool:
 def _runner_options(scenario: Scenario, args: argparse.Namespace) -> dict:
     """Runner keyword options from the command line (ConfigError when the mode has no use for them)."""
     options: dict = {}
-    telemetry_to = getattr(args, "telemetry_to", [])
-    if scenario.mode == "direct" and telemetry_to:  # HIL: the run's link passes them to the onboard
-        options["telemetry_to"] = [f"{host}:{port}" for host, port in telemetry_to]
     attitude = getattr(args, "attitude", "can")
     if attitude == "can":
         return options

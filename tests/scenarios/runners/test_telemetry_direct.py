@@ -1,11 +1,12 @@
 """Direct mode's telemetry: none unless asked for (no packet to the ground tool's fixed port from a test,
-a campaign or a benchmark); with ``rover-bench run --mode direct --telemetry-to HOST:PORT`` the
-in-process onboard's packets reach exactly that address."""
+a campaign or a benchmark); ``rover-bench run --mode direct`` records the in-process onboard's packets in
+the run's recording, and with ``--telemetry-to HOST:PORT`` they also reach exactly that address."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 
 import numpy as np
@@ -49,4 +50,15 @@ def test_rover_bench_run_direct_sends_the_onboard_telemetry_where_told(tmp_path)
     moving = json.loads((tmp_path / "out" / "result.json").read_text())["metrics"]["moving_lines"]
     assert profiles >= moving >= 100  # a profile for every processed line of the 6 s nod
     endpoints = json.loads((tmp_path / "out" / "onboard" / "endpoints.json").read_text())
-    assert endpoints == {"command": None, "telemetry": [ground.address]}
+    recorder = json.loads((tmp_path / "out" / "endpoints.json").read_text())["recorder"]
+    assert endpoints == {"command": None, "telemetry": [recorder, ground.address]}
+    summary = tmp_path / "gse.json"  # the recording replays in the ground tool with the rover's side
+    gse = subprocess.run([script("rover-gse"), "--replay", str(tmp_path / "out" / "recording.mcap"),
+                          "--summary-json", str(summary)], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "QT_QPA_PLATFORM": "offscreen"})
+    assert gse.returncode == 0, gse.stdout + gse.stderr
+    shown = json.loads(summary.read_text())
+    received = shown["packets"]["received"]
+    assert received.get("attitude", 0) >= len(times) > 0, received
+    assert received.get("scan_profile", 0) >= moving, received
+    assert shown["packets"]["rejected_total"] == 0 and not shown["damaged"]
