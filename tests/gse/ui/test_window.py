@@ -1,5 +1,6 @@
 """The real window, offscreen, driven with pytest-qt: packets in, alarms shown, ack, latch, shelve, stale."""
 
+import numpy as np
 import pytest
 from PySide6 import QtCore
 
@@ -125,7 +126,9 @@ def test_plots_follow_onboard_time_with_limit_lines_pause_and_hover(window, qtbo
     qtbot.wait(100)
     assert len(window.plots.slip.getData()[0]) == 100
     window.plots.set_paused(False)
-    qtbot.waitUntil(lambda: len(window.plots.slip.getData()[0]) == 101, timeout=2000)
+    # 60.0 s comes 5 s after the rest: drawn as a point of its own, the curve broken before it
+    qtbot.waitUntil(lambda: np.isfinite(window.plots.slip.getData()[1]).sum() == 101, timeout=2000)
+    assert np.isnan(window.plots.slip.getData()[1][-2])
 
 
 def test_a_scenario_result_loads_into_the_scenarios_panel(window, tmp_path):
