@@ -156,8 +156,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (RoverError, ValueError) as exc:
         _error(str(exc))
         return EXIT_INPUT
-    if scenario.mode == "direct":  # the in-process onboard's downlink is recorded too (HIL: the link's own)
-        options["telemetry_to"] = link.onboard_send_to
+    if scenario.mode == "direct" and (args.telemetry_to or _takes(runner, "telemetry_to")):
+        options["telemetry_to"] = link.onboard_send_to  # the in-process onboard's downlink is recorded too
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
@@ -186,11 +186,12 @@ def _number(value: Any) -> float:
         return float("nan")
 
 
-def _takes_link(runner: Any) -> bool:
+def _takes(runner: Any, name: str) -> bool:
+    """Whether the runner has a parameter of this name (a runner registered by a user may not)."""
     import inspect
 
     try:
-        return "link" in inspect.signature(runner).parameters
+        return name in inspect.signature(runner).parameters
     except (TypeError, ValueError):
         return False
 
@@ -219,7 +220,7 @@ def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.
     outputs: Mapping[str, Any] = {}
     error = None
     try:
-        extra = {"link": link} if link is not None and _takes_link(runner) else {}
+        extra = {"link": link} if link is not None and _takes(runner, "link") else {}
         returned = runner(scenario, out_dir, speed=speed, **extra, **(options or {}))
         metrics, outputs = _unpack(returned)
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
