@@ -33,7 +33,7 @@ def parse_endpoint(text: str, what: str) -> tuple[str, int]:
 class Downlink:
     """A UDP socket read by its own thread; ``receive`` returns every datagram waiting (never blocks)."""
 
-    def __init__(self, listen: str = DEFAULT_LISTEN) -> None:
+    def __init__(self, listen: str = DEFAULT_LISTEN, max_queued: int = MAX_QUEUED) -> None:
         host, port = parse_endpoint(listen, "downlink address")
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -48,8 +48,9 @@ class Downlink:
             raise PortError(f"downlink {listen}: cannot bind ({exc.strerror or exc}){hint}") from exc
         self.sock.settimeout(0.2)
         self.address = self.sock.getsockname()
-        self._queue: collections.deque[bytes] = collections.deque(maxlen=MAX_QUEUED)
+        self._queue: collections.deque[bytes] = collections.deque(maxlen=max_queued)
         self.overflowed = 0
+        """Datagrams dropped (the oldest) because the window fell ``max_queued`` behind."""
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         self._stop = threading.Event()

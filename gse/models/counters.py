@@ -22,6 +22,8 @@ class PacketCounters:
     bytes_received: int = 0
     missing: Counter = field(default_factory=Counter)
     """Packets never received, by kind: gaps in each apid's 14-bit sequence count."""
+    dropped: int = 0
+    """Datagrams the tool itself dropped, unread, because it fell too far behind (its queue was full)."""
     _last_seq: dict = field(default_factory=dict)
 
     def ok(self, kind: str, n_bytes: int = 0, seq_count: int | None = None) -> None:
@@ -67,4 +69,4 @@ class PacketCounters:
                 "rejected": dict(sorted(self.rejected.items())),
                 "rejected_reasons": dict(sorted(self.reasons.items())), "received_total": self.total_received,
                 "rejected_total": self.total_rejected, "last_error": self.last_error,
-                "missing_by_sequence": dict(sorted(self.missing.items()))}
+                "missing_by_sequence": dict(sorted(self.missing.items())), "dropped_by_tool": self.dropped}

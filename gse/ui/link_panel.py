@@ -62,7 +62,8 @@ class LinkPanel(QtWidgets.QWidget):
                 item.setText(text)
         reasons = ", ".join(f"{k} {v}" for k, v in sorted(c.reasons.items())) or "none"
         latest = f"\nlatest: {c.last_error}" if c.last_error else ""
-        self.reasons.setText(f"rejected by reason: {reasons}{latest}")
+        dropped = f"\ndropped unread by this tool, which fell behind: {c.dropped} datagrams" * bool(c.dropped)
+        self.reasons.setText(f"rejected by reason: {reasons}{latest}{dropped}")
         for reply in ground.commands.replies[self._replies:]:
             verdict = "ACCEPTED" if reply["accepted"] else f"REJECTED ({reply['reason']}: {reply['detail']})"
             self.replies.appendPlainText(f"t={reply['t_s']:.2f} s {reply['command']} seq {reply['cmd_seq']}: "

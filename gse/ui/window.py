@@ -110,6 +110,7 @@ class MainWindow(QtWidgets.QMainWindow):
         redrawn once for all of them. A longer backlog wakes the notifier again on the next loop turn."""
         self.ingest_turns += 1
         self.feed_many(self.downlink.receive(INGEST_PER_TURN))
+        self.ground.counters.dropped = self.downlink.overflowed
 
     def feed(self, datagram: bytes) -> None:
         """One datagram in; an alarm event shows on the panel before this returns."""
@@ -229,6 +230,7 @@ class MainWindow(QtWidgets.QMainWindow):
         onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
         self.status.setText(f"{onboard} | packets {c.total_received} received, {c.total_rejected} rejected"
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
+                            + (f" | {c.dropped} DROPPED (the tool fell behind)" if c.dropped else "")
                             + (" | STALE" if self.ground.alarms.stale else ""))
         self.redraws += 1
         self._paint_now()
