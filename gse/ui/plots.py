@@ -138,8 +138,8 @@ class LivePlots(QtWidgets.QWidget):
         self.limits: dict[int, pg.InfiniteLine] = {}
         for level, name in LEVEL_ORDER:
             line = pg.InfiniteLine(angle=0, movable=False, pen=pen(LEVEL_COLOURS[level], 1.5, dash=True),
-                                   label=name, labelOpts={"position": 0.02, "color": LEVEL_COLOURS[level],
-                                                          "anchors": [(0, 1), (0, 1)]})
+                                   label=name, labelOpts={"position": 0.99, "color": LEVEL_COLOURS[level],
+                                                          "anchors": [(1, 1), (1, 1)]})   # off the legend
             sp.addItem(line)
             self.limits[level] = line
         sp.setYRange(-0.05, 1.1)

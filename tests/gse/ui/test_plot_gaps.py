@@ -48,3 +48,15 @@ def test_a_gap_in_the_onboard_time_breaks_the_curves(window):
     window.redraw()
     x, y = p.slip.getData()
     assert np.isfinite(y[x > 20.9]).all()
+
+
+def test_the_limit_line_labels_are_clear_of_the_legend(window, qtbot):
+    window.resize(1400, 900)
+    for i in range(40):
+        window.feed(pkt("estimator_state", 10.0 + 0.05 * i, seq=i, line_index=i, slip=0.02 * i))
+    window.redraw()
+    qtbot.wait(50)
+    legend = window.plots.slip_plot.legend.sceneBoundingRect()
+    for level, line in window.plots.limits.items():
+        label = line.label.sceneBoundingRect()
+        assert label.width() > 0 and not label.intersects(legend), (level, label, legend)
