@@ -5,15 +5,16 @@ pipeline, attitude refinement and slip stage process the lines) runs here agains
 ``scenarios.runners.in_process``: decoded samples straight from the world, commands straight to the
 bench's tilt motor and drive. The run is judged on the controller's own phases, as in HIL mode.
 
-Telemetry is off unless destinations are named (``telemetry_to``, ``rover-bench run --mode direct
---telemetry-to HOST:PORT``): a direct run (tests, campaigns, benchmarks) sends no packet to a fixed
-port that another tool may be listening on, and never opens a command port.
+Telemetry is off unless destinations are named (``telemetry_to``; ``rover-bench run --mode direct``
+names its recorder, and ``--telemetry-to HOST:PORT`` more): a direct run (tests, campaigns, benchmarks)
+sends no packet to a fixed port that another tool may be listening on, and never opens a command port.
+Given the run's ``link``, the simulator's truth goes to the recording as the world steps.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from scenarios.format.timeline import timeline_of
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
 from scenarios.runners.in_process import InProcessDevices
+from scenarios.runners.link import RunLink, truth_since
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
 from scenarios.runners.setup_world import Bench, build_bench
 
@@ -67,8 +69,10 @@ def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = "."
     return config_from_dict(tables, f"{scn.name} (direct mode)")
 
 
-def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float) -> dict:
-    """Step the world and the app in turn until the plan is done and its last lines are in."""
+def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
+          on_step: Callable[[float], None] | None = None) -> dict:
+    """Step the world and the app in turn until the plan is done and its last lines are in; ``on_step``
+    gets the simulated time after each world step."""
     world = devices.world
     wall_sim = wall_est = 0.0
     app.begin()
@@ -79,6 +83,8 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float) -> dict:
         t0 = time.perf_counter()
         world.step()
         devices.route(world.drain())
+        if on_step is not None:
+            on_step(world.clock.t_s)
         t1 = time.perf_counter()
         app.step()
         wall_est += time.perf_counter() - t1
@@ -91,11 +97,12 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float) -> dict:
 
 
 def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
-                 onboard_dir: Path | None = None) -> DirectRun:
+                 onboard_dir: Path | None = None, link: RunLink | None = None) -> DirectRun:
     """Run a scenario's plan with the onboard app in-process; the bench is left open for judging.
 
     ``telemetry_to``: 'host:port' destinations of the onboard's telemetry (none: no telemetry); its
-    OUT/endpoints.json goes to ``onboard_dir``.
+    OUT/endpoints.json goes to ``onboard_dir``. ``link``: a run's recorder, fed the simulator's truth and
+    the progress as the world steps.
     """
     if telemetry_to and onboard_dir is None:
         raise ConfigError("direct mode: telemetry destinations need an onboard output folder")
@@ -105,8 +112,11 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
         cfg = onboard_config(scn, devices.wheels(bench), str(onboard_dir or "."), telemetry_to)
         app = OnboardApp(cfg, devices.lrf, devices.can)
         app.open_ground()
+        end_s = timeline_of(scn).move_end_s
+        feed = None if link is None else (
+            lambda t: link.feed(t, lambda t0: truth_since(bench.world.truth, t0), end_s))
         try:
-            timing = _play(app, devices, timeline_of(scn).move_end_s + PLAN_SLACK_S)
+            timing = _play(app, devices, end_s + PLAN_SLACK_S, feed)
         finally:
             app.close_ground()
         bench.timeline = timeline_of_phases(app.controller.intervals)
@@ -129,14 +139,18 @@ def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
     return run_.bench, run_.results, run_.timing
 
 
-def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Sequence[str] = ()) -> dict:
+def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Sequence[str] = (),
+        link: RunLink | None = None) -> dict:
     """Run a scenario in direct mode and judge it; ``speed`` is ignored (as fast as possible).
 
-    ``telemetry_to``: where the onboard sends its telemetry ('host:port'; none by default)."""
+    ``telemetry_to``: where the onboard sends its telemetry ('host:port'; none by default); ``link``: the
+    run's recorder (``rover-bench run``), which then also records the simulator's truth."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    direct = simulate_run(scn, telemetry_to, out_dir / "onboard")
+    if link is not None:
+        link.recorder.metadata("run", {"scenario": scn.name, "mode": "direct", "seed": scn.seed})
+    direct = simulate_run(scn, telemetry_to, out_dir / "onboard", link)
     bench, tl = direct.bench, direct.bench.timeline
     try:
         truth = bench.world.truth

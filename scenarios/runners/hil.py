@@ -26,7 +26,7 @@ from scenarios.format.schema import Scenario
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
 from scenarios.runners.direct import save_outputs
-from scenarios.runners.link import KEY_FILE, TRUTH_PERIOD_S, RunLink, write_key
+from scenarios.runners.link import KEY_FILE, RunLink, truth_since, write_key
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
@@ -211,22 +211,9 @@ def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, 
 
 
 def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:
-    """sim_truth field values of the truth records from t0_s on, one per TRUTH_PERIOD_S."""
+    """sim_truth field values of the truth records from t0_s on, read under the rig's lock."""
     with rig.lock:
-        truth = rig.bench.world.truth
-        ch = truth.channel("rover", since_s=t0_s) if "rover" in truth.names else None
-    if ch is None:
-        return []
-    out, next_t = [], t0_s
-    for i in np.flatnonzero(ch["t"] >= t0_s):
-        t = float(ch["t"][i])
-        if t + 1e-9 < next_t:
-            continue
-        out.append((t, {"true_slip": float(ch["slip_1s"][i]), "true_travel_m": float(ch["travel_m"][i]),
-                        **{f"{k}_m": float(ch[k][i]) for k in ("x", "y", "z")},
-                        **{f"{k}_rad": float(ch[k][i]) for k in ("roll", "pitch", "yaw")}}))
-        next_t = t + TRUTH_PERIOD_S
-    return out
+        return truth_since(rig.bench.world.truth, t0_s)
 
 
 def truth_stamp(truth_t: np.ndarray, t: float) -> float:

@@ -19,6 +19,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from estimator.errors import ConfigError, PacketError, PortError
 from estimator.protocols import recording as rc
 from estimator.protocols.telemetry import (
@@ -39,6 +41,23 @@ TRUTH_PERIOD_S = 0.1
 """sim_truth packets every 0.1 s of simulated time."""
 PROGRESS_PERIOD_S = 1.0
 _STATE = {v: k for k, v in SCENARIO_STATES.items()}
+
+
+def truth_since(truth: Any, t0_s: float) -> list[tuple[float, dict]]:
+    """sim_truth field values of a truth log's rover records from t0_s on, one per TRUTH_PERIOD_S."""
+    ch = truth.channel("rover", since_s=t0_s) if "rover" in truth.names else None
+    if ch is None:
+        return []
+    out, next_t = [], t0_s
+    for i in np.flatnonzero(ch["t"] >= t0_s):
+        t = float(ch["t"][i])
+        if t + 1e-9 < next_t:
+            continue
+        out.append((t, {"true_slip": float(ch["slip_1s"][i]), "true_travel_m": float(ch["travel_m"][i]),
+                        **{f"{k}_m": float(ch[k][i]) for k in ("x", "y", "z")},
+                        **{f"{k}_rad": float(ch[k][i]) for k in ("roll", "pitch", "yaw")}}))
+        next_t = t + TRUTH_PERIOD_S
+    return out
 
 
 def write_key(path: Path) -> Path:
@@ -94,7 +113,9 @@ class RunLink:
         self._relay_thread.start()
         self._watch: threading.Thread | None = None
         self.last_t_s = 0.0
-        """Latest simulated time seen by the watch thread (the verdict's packet time)."""
+        """Latest simulated time fed (the verdict's packet time)."""
+        self._last_truth_s = -1.0
+        self._next_progress_s = 0.0
 
     @property
     def onboard_send_to(self) -> list[str]:
@@ -174,18 +195,23 @@ class RunLink:
               duration_s: float) -> None:
         """Start a thread sending truth (every TRUTH_PERIOD_S of sim time) and progress (1 Hz)."""
         def run() -> None:
-            next_progress = 0.0
-            last_truth = -1.0
             while not self._stop.wait(0.05):
-                t = self.last_t_s = sim_time()
-                for t_s, values in truth(last_truth + TRUTH_PERIOD_S - 1e-9):
-                    self.bench("sim_truth", t_s, values)
-                    last_truth = t_s
-                if t >= next_progress:
-                    self.progress("running", t, duration_s)
-                    next_progress = t + PROGRESS_PERIOD_S
+                self.feed(sim_time(), truth, duration_s)
         self._watch = threading.Thread(target=run, name="run-link-watch", daemon=True)
         self._watch.start()
+
+    def feed(self, t_s: float, truth: Callable[[float], list[tuple[float, dict]]], duration_s: float) -> None:
+        """At simulated time t_s: the truth records due since the last sent, and progress once a second.
+
+        The watch thread calls it in HIL mode; the direct runner from its stepping loop."""
+        self.last_t_s = t_s
+        if t_s >= self._last_truth_s + TRUTH_PERIOD_S:
+            for t, values in truth(self._last_truth_s + TRUTH_PERIOD_S - 1e-9):
+                self.bench("sim_truth", t, values)
+                self._last_truth_s = t
+        if t_s >= self._next_progress_s:
+            self.progress("running", t_s, duration_s)
+            self._next_progress_s = t_s + PROGRESS_PERIOD_S
 
     def verdict(self, t_s: float, passed: bool, criteria: Sequence[tuple[bool, float, str]]) -> None:
         """The verdict and one packet per criterion (passed, measured value, text)."""

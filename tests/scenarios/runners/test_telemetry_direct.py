@@ -61,4 +61,5 @@ def test_rover_bench_run_direct_sends_the_onboard_telemetry_where_told(tmp_path)
     received = shown["packets"]["received"]
     assert received.get("attitude", 0) >= len(times) > 0, received
     assert received.get("scan_profile", 0) >= moving, received
+    assert received.get("sim_truth", 0) >= 10 * 6, received  # the simulator's truth at 10 Hz over the nod
     assert shown["packets"]["rejected_total"] == 0 and not shown["damaged"]
