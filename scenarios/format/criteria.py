@@ -22,7 +22,7 @@ from estimator.validation import (
     show,
     text,
 )
-from scenarios.format.metrics import CRITERION_METRICS
+from scenarios.format.metrics import CRITERION_METRICS, METRICS
 
 OPS: dict[str, Callable[[float, float], bool]] = {
     "<": operator.lt,
@@ -113,7 +113,9 @@ class Criterion(Validated):
             return self._result(False, None, f"metric {self.metric!r} is not a number: {show(raw)}")
         measured = float(raw)
         if math.isnan(measured):
-            return self._result(False, measured, f"metric {self.metric!r} is NaN")
+            what = METRICS[self.metric].doc if self.metric in METRICS else "?"
+            return self._result(False, measured, f"metric {self.metric!r} is NaN: the run had nothing to "
+                                                 f"measure it on ({what})")
         return self._result(self.holds(measured), measured, "")
 
     def _result(self, passed: bool, measured: float | None, note: str) -> CriterionResult:

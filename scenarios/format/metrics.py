@@ -55,7 +55,8 @@ METRICS: Mapping[str, Metric] = {
     "sim_s": Metric("simulated time at the end of the run, s"),
     "wall_s": Metric("wall time of the run, s"),
     "real_time_factor": Metric("sim_s / wall_s"),
-    "slip_rmse": Metric("filtered slip ratio against the true slip after the first 3 s", needs="slip"),
+    "slip_rmse": Metric("filtered slip ratio against the true slip on the driving lines from 3 s after the "
+                        "wheels first turn, leaving out 1.5 s after each jump", needs="slip"),
     "slip_valid_fraction": Metric("share of moving lines with a finite slip estimate", needs="slip"),
     "false_alarms": Metric("alarms raised before the true slip passes caution - hysteresis", needs="slip"),
     "travel_rmse_mm": Metric("per-line position against the truth, mm", needs="slip"),
