@@ -90,7 +90,7 @@ def test_a_stand_at_the_start_delays_the_settling_time(tmp_path):
 
 def test_a_slip_rmse_with_no_line_to_judge_says_why(tmp_path):
     """A drive of 2 s ends before the 3 s of settling: the criterion fails, naming what the metric needs."""
-    done, out = run(tmp_path, scenario(tmp_path, duration_s=2, stops="[]", profile="[[0, 0.2]]"))
+    done, _ = run(tmp_path, scenario(tmp_path, duration_s=2, stops="[]", profile="[[0, 0.2]]"))
     assert done.returncode == 1
     line = next(ln for ln in done.stdout.splitlines() if "slip_rmse" in ln and "FAIL" in ln)
     assert "is NaN" in line and "3 s after the wheels first turn" in line, line
