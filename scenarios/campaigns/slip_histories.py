@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 
-from estimator.slip.alarms import AlarmConfig, StuckAlarm
-from estimator.slip.filter import SlipFilter, SlipFilterConfig
+from estimator.slip.alarms import AlarmConfig
+from estimator.slip.filter import SlipFilterConfig
+from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.judging.slip_events import Truth, event_metrics
 
@@ -102,20 +103,20 @@ def synthetic_drive(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, 
 def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, duration_s: float | None = None,
                   stops=(), config: SlipFilterConfig | None = None, alarm: AlarmConfig | None = None,
                   alarm_max_sigma: float = 0.15) -> dict:
-    """The filter and alarms on a history with white per-line position errors; the event metrics."""
+    """The travel stage's filter and alarms (SlipWatch) on a history with white per-line position errors;
+    the event metrics."""
     d = synthetic_drive(points, sigma_m, seed, speed_m_s, stops, duration_s=duration_s)
-    filt, alarms = SlipFilter(config), StuckAlarm(alarm)
-    est, sig, changes, alarms_on = [], [], [], False
+    watch = SlipWatch(TravelConfig(slip_filter=config or SlipFilterConfig(), alarm=alarm or AlarmConfig(),
+                                   alarm_max_sigma=alarm_max_sigma))
+    est, sig, changes = [], [], []
     for i, ti in enumerate(d["t_s"]):
-        out = filt.update(TravelEstimate(float(ti), float(d["y_m"][i]), float(d["d_m"][i]), sigma_m, True),
-                          float(d["d_cmd_m"][i]))
+        out, raised = watch.update(TravelEstimate(float(ti), float(d["y_m"][i]), float(d["d_m"][i]), sigma_m,
+                                                  True), float(d["d_cmd_m"][i]), float(d["v_cmd_mps"][i]))
         est.append(out.slip)
         sig.append(out.sigma)
-        alarms_on = alarms_on or (out.valid and out.filter_sigma <= alarm_max_sigma)
-        if out.valid and alarms_on:
-            changes += alarms.update(float(ti), out.slip, out.filter_sigma)
+        changes += raised
     truth = Truth(d["truth_t_s"], d["truth_slip"], d["truth_driving"])
-    return event_metrics(d["t_s"], np.array(est), changes, truth, alarms.config, SETTLE_S, np.array(sig))
+    return event_metrics(d["t_s"], np.array(est), changes, truth, watch.alarm.config, SETTLE_S, np.array(sig))
 
 
 
