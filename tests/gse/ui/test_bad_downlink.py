@@ -14,18 +14,12 @@ import pytest
 
 from estimator.protocols.telemetry import encode_command
 from gse.link.downlink import Downlink
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 
 
 @pytest.fixture
-def live(qtbot):
-    w = MainWindow(downlink=Downlink("127.0.0.1:0"), stale_after_s=1e6)
-    qtbot.addWidget(w)
-    w.resize(1000, 700)
-    w.show()
-    yield w
-    w.close()
+def live(open_window):
+    return open_window(size=(1000, 700), downlink=Downlink("127.0.0.1:0"), stale_after_s=1e6)
 
 
 def link_rows(window):
@@ -66,24 +60,20 @@ def test_garbage_is_counted_once_by_reason_and_the_good_packets_are_shown(live, 
     assert f"{len(bad)} rejected" in live.status.text()
 
 
-def test_datagrams_the_tool_drops_when_it_falls_behind_are_counted_and_shown(qtbot):
-    w = MainWindow(downlink=Downlink("127.0.0.1:0", max_queued=10), stale_after_s=1e6)
-    qtbot.addWidget(w)
-    w.show()
+def test_datagrams_the_tool_drops_when_it_falls_behind_are_counted_and_shown(open_window, qtbot):
+    w = open_window(downlink=Downlink("127.0.0.1:0", max_queued=10), stale_after_s=1e6)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            for seq in range(50):                # sent while the window runs no event loop: it falls behind
-                tx.sendto(pkt("attitude", 1.0 + 0.05 * seq, seq=seq), w.downlink.address)
-        finally:
-            tx.close()
-        deadline = time.monotonic() + 10
-        while w.downlink.overflowed + w.downlink.pending() < 50 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        qtbot.waitUntil(lambda: w.ground.counters.total_received == 10, timeout=10_000)
-        w.redraw()
-        assert w.ground.counters.dropped == 40 and w.ground.counters.to_dict()["dropped_by_tool"] == 40
-        assert "40 DROPPED (the tool fell behind)" in w.status.text()
-        assert "dropped unread by this tool, which fell behind: 40 datagrams" in w.link.reasons.text()
+        for seq in range(50):                # sent while the window runs no event loop: it falls behind
+            tx.sendto(pkt("attitude", 1.0 + 0.05 * seq, seq=seq), w.downlink.address)
     finally:
-        w.close()
+        tx.close()
+    deadline = time.monotonic() + 10
+    while w.downlink.overflowed + w.downlink.pending() < 50 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    qtbot.waitUntil(lambda: w.ground.counters.total_received == 10, timeout=10_000)
+    w.redraw()
+    assert w.ground.counters.dropped == 40 and w.ground.counters.to_dict()["dropped_by_tool"] == 40
+    assert "40 DROPPED (the tool fell behind)" in w.status.text()
+    assert "dropped unread by this tool, which fell behind: 40 datagrams" in w.link.reasons.text()
+

@@ -8,21 +8,15 @@ import pytest
 from PySide6 import QtCore
 
 from gse.link.downlink import Downlink
-from gse.ui.window import INGEST_PER_TURN, MainWindow
+from gse.ui.window import INGEST_PER_TURN
 from tests.gse.packets import pkt
 
 BACKLOG = 12 * INGEST_PER_TURN + 37          # not a multiple of the batch: the last one is short
 
 
 @pytest.fixture
-def live(qtbot):
-    downlink = Downlink("127.0.0.1:0")
-    w = MainWindow(downlink=downlink, stale_after_s=1e6, redraw_hz=1)
-    qtbot.addWidget(w)
-    w.resize(1000, 700)
-    w.show()
-    yield w
-    w.close()
+def live(open_window):
+    return open_window(size=(1000, 700), downlink=Downlink("127.0.0.1:0"), stale_after_s=1e6, redraw_hz=1)
 
 
 def queue_backlog(window, datagrams):

@@ -5,17 +5,12 @@ import numpy as np
 import pytest
 
 from gse.ui.plots import MAX_LINE_GAP_S
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 
 
 @pytest.fixture
-def window(qtbot):
-    w = MainWindow(clock=lambda: 0.0, stale_after_s=1e6)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.close()
+def window(open_window):
+    return open_window(clock=lambda: 0.0, stale_after_s=1e6)
 
 
 def drawn_between(curve, lo, hi):

@@ -4,7 +4,6 @@ the next redraw's delay) holds the painting, and nothing is left for a second pa
 import pytest
 from PySide6 import QtCore
 
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 
 
@@ -23,15 +22,11 @@ class PaintCounter(QtCore.QObject):
 
 
 @pytest.fixture
-def window(qtbot):
-    w = MainWindow(stale_after_s=1e6, redraw_hz=1)
-    qtbot.addWidget(w)
-    w.resize(1200, 800)
-    w.show()
+def window(open_window, qtbot):
+    w = open_window(size=(1200, 800), stale_after_s=1e6, redraw_hz=1)
     qtbot.waitExposed(w)
     w.timer.stop()
-    yield w
-    w.close()
+    return w
 
 
 def test_each_redraw_paints_the_plots_and_the_terrain_once_and_within_itself(window, qtbot):

@@ -6,7 +6,6 @@ import pytest
 from estimator.protocols.recording import TELEMETRY
 from gse.link.replay import Player
 from gse.ui.replay import ReplayController
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 from tests.gse.recordings import synthetic_drive, write_recording
 
@@ -15,16 +14,12 @@ T0 = 99.0
 
 
 @pytest.fixture
-def replay(qtbot, tmp_path):
+def replay(open_window, tmp_path):
     first = [(T0 + 0.1 * i, TELEMETRY, pkt("attitude", T0 + 0.1 * i, seq=i)) for i in range(10)]
     items = first + synthetic_drive()
-    window = MainWindow()
-    qtbot.addWidget(window)
-    window.resize(1000, 700)
-    window.show()
+    window = open_window(size=(1000, 700))
     controller = ReplayController(window, Player.open(write_recording(tmp_path / "r.mcap", items)))
-    yield window, controller, items
-    window.close()
+    return window, controller, items
 
 
 def seek_with_slider(window, controller, t_s):

@@ -6,16 +6,10 @@ import json
 
 import pytest
 
-from gse.ui.window import MainWindow
-
 
 @pytest.fixture
-def panel(qtbot):
-    w = MainWindow(clock=lambda: 0.0)
-    qtbot.addWidget(w)
-    w.show()
-    yield w.scenarios
-    w.close()
+def panel(open_window):
+    return open_window(clock=lambda: 0.0).scenarios
 
 
 def result(**changes):

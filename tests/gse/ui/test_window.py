@@ -6,7 +6,6 @@ from PySide6 import QtCore
 
 from gse.link.uplink import Uplink
 from gse.models.alarms import AlarmState
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 
 
@@ -24,15 +23,11 @@ def cells(window, row):
 
 
 @pytest.fixture
-def window(qtbot):
+def window(open_window):
     clock = Clock()
-    w = MainWindow(clock=clock, stale_after_s=2.0, redraw_hz=50)
+    w = open_window(size=(1200, 800), clock=clock, stale_after_s=2.0, redraw_hz=50)
     w.test_clock = clock
-    qtbot.addWidget(w)
-    w.resize(1200, 800)
-    w.show()
-    yield w
-    w.close()
+    return w
 
 
 def test_an_alarm_appears_with_value_and_threshold_then_latches_until_acknowledged(window, qtbot):

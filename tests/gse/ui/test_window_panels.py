@@ -5,17 +5,12 @@ import io
 
 import pytest
 
-from gse.ui.window import MainWindow
 from tests.gse.packets import pkt
 
 
 @pytest.fixture
-def window(qtbot):
-    w = MainWindow(clock=lambda: 0.0, redraw_hz=50)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.close()
+def window(open_window):
+    return open_window(clock=lambda: 0.0, redraw_hz=50)
 
 
 def test_the_risk_panel_shows_the_level_time_in_it_and_the_projection_to_stuck(window, qtbot):
