@@ -1,7 +1,9 @@
 """Atomic output files: written to a temporary name in the same folder, then renamed over the target.
 
 A reader (the bench's judge, the GSE) sees either the previous complete file or the new complete one,
-never a partial one, even when the program is killed while writing.
+never a partial one, even when the program is killed while writing. The file is created under the user's
+umask, as a plain ``open`` would (mkstemp's files are private, 0600, which other users of a shared output
+folder could not read).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
@@ -19,7 +22,8 @@ import numpy as np
 def write_atomic(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
     """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk, rename it to ``path``."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)

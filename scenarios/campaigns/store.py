@@ -9,14 +9,14 @@ campaign's own runs, in the campaign's order.
 from __future__ import annotations
 
 import json
-import os
-import uuid
 from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+
+from estimator.onboard.atomic import write_atomic
 
 PARTS = "parts"
 RESULTS = "results.parquet"
@@ -89,13 +89,5 @@ def ordered_columns(columns: Iterable[str], head: list[str]) -> list[str]:
 
 
 def write_table(table: pd.DataFrame, path: Path) -> Path:
-    """Save a table as Parquet atomically."""
-    # a fresh name rather than mkstemp, whose file is private (0600): pyarrow creates it under the umask
-    tmp = path.parent / f".table-{os.getpid()}-{uuid.uuid4().hex}.tmp"
-    try:
-        table.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Save a table as Parquet atomically (under the user's umask, as the CSV beside it)."""
+    return write_atomic(path, lambda f: table.to_parquet(f, index=False))
