@@ -93,8 +93,8 @@ def differences(before: dict, after: dict, digits: int) -> list[str]:
         elif a != b and not (a is None or b is None) and type(a) is not type(b):
             found.append(f"metric {key}: {a!r} -> {b!r}")
         elif (a is None) != (b is None):
-            found.append(f"metric {key}: {'missing' if a is None else a!r} -> "
-                         f"{'missing' if b is None else b!r}")
+            found.append(f"metric {key}: {'missing' if a is None else repr(a)} -> "
+                         f"{'missing' if b is None else repr(b)}")
     return found
 
 
