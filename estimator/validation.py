@@ -1,19 +1,24 @@
 """One way to validate a config: each dataclass field carries a ``Spec`` that checks and normalises its value.
 
 A config dataclass declares its fields with the helpers below (``number``, ``integer``, ``choice``,
-``flag``, ``text``, ``custom``...). The same specs serve three callers:
+``flag``, ``text``, ``numbers``, ``instance``, ``custom``...) and its cross-field rules in a static
+``relations(values)``. The same specs serve three callers:
 
 - a TOML loader, which collects every problem of a file (``check_table``) before building anything;
 - ``Validated.__post_init__``, which refuses a config built in code with a bad value;
 - ``table_schema``, which writes the declarations as a JSON Schema (for editors and the docs).
 
-A problem is a ``(key_path, message)`` pair; the message says the bad value and what is allowed.
-Used by the onboard config, the bench's terrain parameters and the scenario format alike.
+A problem is a ``(key_path, message)`` pair; the message says the bad value and what is allowed, and
+``format_problems`` puts them in the one shape every config error has: ``source: key: message``, the
+source being the file or, for a config built in code, the class (the table). Every config dataclass of
+the project uses it: the onboard config, the pipeline and slip stage, the bench's world and terrain,
+the emulators' device set, the scenario and campaign formats, the GSE's trend.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -73,6 +78,8 @@ class Spec:
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
+    if lo is None and hi is None:
+        return "any finite number"
     parts = []
     if lo is not None:
         parts.append(f"{lo:g} {'<' if lo_open else '<='} ")
@@ -116,6 +123,17 @@ def check_integer(value: Any, lo: int | None = None, hi: int | None = None) -> i
     if (lo is not None and number < lo) or (hi is not None and number > hi):
         raise BadValueError(f"{number} is out of range; allowed {_range_text(lo, hi, False, False)}")
     return number
+
+
+def check_numbers(value: Any, count: int, lo: float | None = None, hi: float | None = None,
+                  lo_open: bool = False, hi_open: bool = False) -> tuple[float, ...]:
+    """An array of ``count`` finite numbers, each within the range, as a tuple of floats."""
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != count:
+        raise BadValueError(f"expected an array of {count} numbers, got {type_name(value)} {show(value)}")
+    try:
+        return tuple(check_number(v, lo, hi, lo_open, hi_open) for v in value)
+    except BadValueError as exc:
+        raise BadValueError(f"{show(value)}: {exc}") from None
 
 
 def _json_default(value: Any) -> Any:
@@ -194,6 +212,26 @@ def text(default: Any = REQUIRED, *, nonempty: bool = False, doc: str = "") -> A
     return _field(default, check, doc, {"type": "string", **({"pattern": r"\S"} if nonempty else {})})
 
 
+def numbers(default: Any = REQUIRED, count: int = 2, lo: float | None = None, hi: float | None = None, *,
+            lo_open: bool = False, hi_open: bool = False, doc: str = "") -> Any:
+    """A fixed-length array of floats (a pair, a 3-vector), each within the range; held as a tuple."""
+    item = {"type": "number", **_range_schema(lo, hi, lo_open, hi_open)}
+    return _field(default, lambda v: check_numbers(v, count, lo, hi, lo_open, hi_open), doc,
+                  {"type": "array", "items": item, "minItems": count, "maxItems": count})
+
+
+def instance(default: Any, cls: type | tuple[type, ...], *, optional: bool = False, doc: str = "") -> Any:
+    """A field holding an object built in code (a sub-config, a geometry); ``optional`` also accepts None."""
+    kinds = cls if isinstance(cls, tuple) else (cls,)
+    allowed = " or ".join([k.__name__ for k in kinds] + (["None"] if optional else []))
+
+    def check(value: Any) -> Any:
+        if (optional and value is None) or isinstance(value, kinds):
+            return value
+        raise BadValueError(f"{show(value)} is not allowed; allowed: a {allowed}")
+    return _field(default, check, doc, {})
+
+
 def custom(default: Any, check: Callable[[Any], Any], *, schema: Mapping[str, Any] | None = None,
            doc: str = "") -> Any:
     """A field checked by a function that returns the normalised value or raises ``BadValueError``."""
@@ -233,7 +271,13 @@ def sections(cls: type) -> dict[str, type]:
 
 def field_specs(cls: type) -> dict[str, Spec]:
     """The specs of a config class, in declaration order."""
-    return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls) if f.metadata.get("spec")}
+    return dict(_specs(cls))
+
+
+@functools.cache
+def _specs(cls: type) -> tuple[tuple[str, Spec], ...]:
+    """The specs of a class, read once (configs are built in loops: one Region per call of ``expanded``)."""
+    return tuple((f.name, f.metadata["spec"]) for f in dataclasses.fields(cls) if f.metadata.get("spec"))
 
 
 def same_as(cls: type, name: str) -> Any:
@@ -325,7 +369,7 @@ class Validated:
         """Check every field by its spec (and the class's ``relations``); raise one ConfigError."""
         problems: list[Problem] = []
         values: dict[str, Any] = {}
-        for name, spec in field_specs(type(self)).items():
+        for name, spec in _specs(type(self)):
             try:
                 values[name] = spec.check(getattr(self, name))
             except BadValueError as exc:

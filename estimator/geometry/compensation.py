@@ -9,39 +9,39 @@ the measured point is p_k = c + r_k u_k.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from estimator.constants import LRF_L_GAP_M, LRF_MOUNT_HEIGHT_M, LRF_STEP_DEG
-from estimator.errors import ConfigError
 from estimator.geometry.frames import apply, level_from_rover
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_FRONT_STEP, LRF_STEPS, ScanLine
+from estimator.validation import Problem, Validated, integer, number
 
 
 @dataclass(frozen=True)
-class LrfGeometry:
+class LrfGeometry(Validated):
     """Mounting and scanning geometry of the LRF on the rover."""
 
-    mount_height_m: float = LRF_MOUNT_HEIGHT_M
-    l_gap_m: float = LRF_L_GAP_M
-    steps: int = LRF_STEPS
-    front_step: int = LRF_FRONT_STEP
-    step_deg: float = LRF_STEP_DEG
+    mount_height_m: float = number(LRF_MOUNT_HEIGHT_M, 0.0, None, lo_open=True, doc="tilt axis height")
+    l_gap_m: float = number(LRF_L_GAP_M, 0.0, None, doc="tilt axis to pan centre along the optical axis")
+    steps: int = integer(LRF_STEPS, 1, doc="steps of one line")
+    front_step: int = integer(LRF_FRONT_STEP, 0, doc="the step looking straight ahead")
+    step_deg: float = number(LRF_STEP_DEG, 0.0, 1.0, lo_open=True, doc="pan angle between two steps")
 
-    def __post_init__(self) -> None:
-        _check_number("mount_height_m", self.mount_height_m, "a positive height in metres", lo=0.0)
-        _check_number("l_gap_m", self.l_gap_m, "a distance >= 0 in metres", lo=0.0, lo_open=False)
-        _check_number("step_deg", self.step_deg, "an angle in (0, 1] degrees", lo=0.0, hi=1.0)
-        if not isinstance(self.steps, int) or isinstance(self.steps, bool) or self.steps < 1:
-            raise ConfigError(f"LrfGeometry.steps={self.steps!r}: must be a positive integer")
-        if self.steps * self.step_deg > 360.0:
-            raise ConfigError(
-                f"LrfGeometry.steps={self.steps} x step_deg={self.step_deg}: must span at most 360 deg"
-            )
-        front = self.front_step
-        if not isinstance(front, int) or isinstance(front, bool) or not 0 <= front < self.steps:
-            raise ConfigError(f"LrfGeometry.front_step={front!r}: must be an integer in 0..{self.steps - 1}")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The steps span at most one turn, and the front step is one of them."""
+        steps, step_deg, front = values["steps"], values["step_deg"], values["front_step"]
+        if steps * step_deg > 360.0:
+            return [("steps", f"{steps!r} x step_deg {step_deg!r} is not allowed; allowed: a span of at "
+                              "most 360 deg")]
+        if front >= steps:
+            return [("front_step", f"{front!r} is out of range; allowed 0 <= value <= {steps - 1} "
+                                   "(steps - 1)")]
+        return []
 
     @property
     def step_rad(self) -> float:
@@ -51,17 +51,6 @@ class LrfGeometry:
     def pan_rad(self, steps: np.ndarray) -> np.ndarray:
         """Pan angle psi_k of step numbers (positive to the rover's left)."""
         return (np.asarray(steps, dtype=float) - self.front_step) * self.step_rad
-
-
-def _check_number(
-    name: str, value: object, allowed: str, lo: float, hi: float = math.inf, lo_open: bool = True
-) -> None:
-    """Raise ConfigError unless ``value`` is a finite number in the allowed interval."""
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if ok:
-        ok = (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        raise ConfigError(f"LrfGeometry.{name}={value!r}: must be {allowed}")
 
 
 DEFAULT_GEOMETRY = LrfGeometry()

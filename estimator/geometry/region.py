@@ -2,32 +2,30 @@
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from estimator.errors import ConfigError
+from estimator.validation import Problem, Validated, number
 
 
 @dataclass(frozen=True)
-class Region:
+class Region(Validated):
     """Axis-aligned XY rectangle in metres (bounds inclusive)."""
 
-    x_min: float = -1.3
-    x_max: float = 0.8
-    y_min: float = 1.0
-    y_max: float = 3.0
+    x_min: float = number(-1.3, doc="west edge (m)")
+    x_max: float = number(0.8, doc="east edge (m)")
+    y_min: float = number(1.0, doc="near edge (m)")
+    y_max: float = number(3.0, doc="far edge (m)")
 
-    def __post_init__(self) -> None:
-        for name in ("x_min", "x_max", "y_min", "y_max"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigError(f"Region.{name}={value!r}: must be a finite number of metres")
-        if self.x_min >= self.x_max:
-            raise ConfigError(f"Region.x_min={self.x_min} must be below x_max={self.x_max}")
-        if self.y_min >= self.y_max:
-            raise ConfigError(f"Region.y_min={self.y_min} must be below y_max={self.y_max}")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """Each minimum lies below its maximum."""
+        return [(f"{axis}_max", f"{values[f'{axis}_max']!r} is not allowed; allowed: above "
+                                f"{axis}_min ({values[f'{axis}_min']!r})")
+                for axis in ("x", "y") if not values[f"{axis}_min"] < values[f"{axis}_max"]]
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Boolean mask of the (N,2+) points whose X and Y lie in the region."""

@@ -19,6 +19,7 @@ from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.geometry.frames import lerp_angle, wrap_angle
 from estimator.protocols.samples import WheelSample
+from estimator.validation import Validated, choice, integer, number
 
 
 def _body_forward(pitch: float, yaw: float) -> np.ndarray:
@@ -48,25 +49,13 @@ def forward_direction(pitch: float, yaw: float, mode: str = "body_forward") -> n
 
 
 @dataclass(frozen=True)
-class OdometryConfig:
+class OdometryConfig(Validated):
     """Encoder and wheel constants and the integration mode."""
 
-    counts_per_rev: int = WHEEL_COUNTS_PER_REV
-    wheel_radius_m: float = WHEEL_RADIUS_M
-    mode: str = "body_forward"
-    max_poses: int = 4096
-
-    def __post_init__(self) -> None:
-        cpr = self.counts_per_rev
-        if not isinstance(cpr, int) or isinstance(cpr, bool) or cpr < 1:
-            raise ConfigError(f"OdometryConfig.counts_per_rev={cpr!r}: must be a positive integer")
-        r = self.wheel_radius_m
-        if not isinstance(r, int | float) or not math.isfinite(r) or r <= 0:
-            raise ConfigError(f"OdometryConfig.wheel_radius_m={r!r}: must be a positive radius in metres")
-        if self.mode not in FORWARD_MODES:
-            raise ConfigError(f"OdometryConfig.mode={self.mode!r}: valid modes are {sorted(FORWARD_MODES)}")
-        if not isinstance(self.max_poses, int) or self.max_poses < 2:
-            raise ConfigError(f"OdometryConfig.max_poses={self.max_poses!r}: must be an integer >= 2")
+    counts_per_rev: int = integer(WHEEL_COUNTS_PER_REV, 1, doc="encoder counts per wheel turn")
+    wheel_radius_m: float = number(WHEEL_RADIUS_M, 0.0, None, lo_open=True)
+    mode: str = choice("body_forward", tuple(FORWARD_MODES), doc="direction the wheel travel advances")
+    max_poses: int = integer(4096, 2, doc="poses kept for interpolation")
 
     @property
     def metres_per_count(self) -> float:

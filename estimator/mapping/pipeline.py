@@ -12,50 +12,34 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.errors import ConfigError
 from estimator.geometry.compensation import DEFAULT_GEOMETRY, LrfGeometry, scan_line_points
 from estimator.geometry.pairing import DEFAULT_TOLERANCE_S, Attitude, Pairing, line_window, step_times
 from estimator.geometry.region import PAPER_REGION, Region
 from estimator.mapping.odometry import Odometry, OdometryConfig, Pose
 from estimator.mapping.reconstruction import Reconstruction
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample, WheelSample
+from estimator.validation import Validated, flag, instance, integer, number
 
 
 @dataclass(frozen=True)
-class PipelineConfig:
+class PipelineConfig(Validated):
     """Configuration of the onboard geometry pipeline."""
 
-    geometry: LrfGeometry = DEFAULT_GEOMETRY
-    odometry: OdometryConfig = field(default_factory=OdometryConfig)
-    average_attitude: bool = False
-    attitude_change_threshold_deg: float = 0.5
-    region: Region = PAPER_REGION
-    use_wheels: bool = True
-    wheel_wait_s: float = 0.25
-    tolerance_s: float = DEFAULT_TOLERANCE_S
-    buffer_samples: int = 4096
-    max_pending_lines: int = 200
-    max_results: int = 2000
-
-    def __post_init__(self) -> None:
-        for name, kind in (("geometry", LrfGeometry), ("odometry", OdometryConfig), ("region", Region)):
-            if not isinstance(getattr(self, name), kind):
-                raise ConfigError(f"PipelineConfig.{name}={getattr(self, name)!r}: must be a {kind.__name__}")
-        for name in ("average_attitude", "use_wheels"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"PipelineConfig.{name}={getattr(self, name)!r}: must be true or false")
-        for name in ("attitude_change_threshold_deg", "wheel_wait_s", "tolerance_s"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"PipelineConfig.{name}={value!r}: must be a finite number >= 0")
-        for name in ("buffer_samples", "max_pending_lines", "max_results"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 2:
-                raise ConfigError(f"PipelineConfig.{name}={value!r}: must be an integer >= 2")
+    geometry: LrfGeometry = instance(DEFAULT_GEOMETRY, LrfGeometry)
+    odometry: OdometryConfig = instance(OdometryConfig(), OdometryConfig)
+    average_attitude: bool = flag(False, doc="compensate each line with its mean attitude")
+    attitude_change_threshold_deg: float = number(0.5, 0.0, None)
+    region: Region = instance(PAPER_REGION, Region)
+    use_wheels: bool = flag(True)
+    wheel_wait_s: float = number(0.25, 0.0, None, doc="device time a line waits for wheel data")
+    tolerance_s: float = number(DEFAULT_TOLERANCE_S, 0.0, None)
+    buffer_samples: int = integer(4096, 2)
+    max_pending_lines: int = integer(200, 2)
+    max_results: int = integer(2000, 2)
 
 
 @dataclass(frozen=True, eq=False)
