@@ -12,8 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from estimator.errors import ConfigError, PortError
+from estimator.protocols.telemetry import LEVEL_THRESHOLDS
 
 EXIT_OK, EXIT_USAGE = 0, 2
+DEFAULT_THRESHOLDS = ",".join(f"{v:g}" for v in LEVEL_THRESHOLDS.values())
+"""--thresholds' default, the onboard's default [alarm] levels: \"0.3,0.5,0.9\"."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,7 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-file", help="command key file (hex); else the variable named by --key-env")
     p.add_argument("--key-env", default="ROVER_COMMAND_KEY", help="variable holding the command key (hex)")
     p.add_argument("--stale-after", type=float, default=2.0, help="seconds without telemetry before STALE")
-    p.add_argument("--thresholds", default="0.3,0.5,0.9", help="caution,warning,stuck slip limits (lines)")
+    p.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,
+                   help="caution,warning,stuck slip limits (lines)")
     p.add_argument("--replay", type=Path, help="play a recording (MCAP) into the displays")
     p.add_argument("--speed", type=float, default=1.0, help="replay speed")
     p.add_argument("--screenshot", type=Path, help="headless: play all, save a PNG of the window, exit")
@@ -40,7 +44,7 @@ def _thresholds(text: str) -> dict[int, float]:
         values = []
     if len(values) != 3 or not 0.0 <= values[0] < values[1] < values[2] <= 1.0:
         raise ConfigError(f"--thresholds {text!r}: allowed three increasing slip ratios in 0..1 (as the "
-                          "onboard's [alarm] caution, warning, stuck), e.g. 0.3,0.5,0.9")
+                          f"onboard's [alarm] caution, warning, stuck), e.g. {DEFAULT_THRESHOLDS}")
     return dict(zip((1, 2, 3), values, strict=True))
 
 

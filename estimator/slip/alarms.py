@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS
 from estimator.validation import Problem, Validated, number
 
 
@@ -24,9 +25,9 @@ class Level(IntEnum):
 class AlarmConfig(Validated):
     """Thresholds on the slip ratio, persistence before raising/clearing, and the clearing hysteresis."""
 
-    caution: float = number(0.3, 0.0, 1.0, doc="slip ratio that raises caution")
-    warning: float = number(0.5, 0.0, 1.0, doc="slip ratio that raises warning")
-    stuck: float = number(0.9, 0.0, 1.0, doc="slip ratio that raises stuck")
+    caution: float = number(LEVEL_THRESHOLDS[1], 0.0, 1.0, doc="slip ratio that raises caution")
+    warning: float = number(LEVEL_THRESHOLDS[2], 0.0, 1.0, doc="slip ratio that raises warning")
+    stuck: float = number(LEVEL_THRESHOLDS[3], 0.0, 1.0, doc="slip ratio that raises stuck")
     persist_s: float = number(0.3, 0.0, 60.0, doc="how long a level must hold before it is raised")
     clear_persist_s: float = number(0.5, 0.0, 60.0, doc="how long below a level before it clears")
     hysteresis: float = number(0.05, 0.0, 1.0, doc="a level clears below its threshold less this")

@@ -23,7 +23,7 @@ from estimator.protocols.telemetry import (
     decode_packet,
 )
 from estimator.protocols.telemetry.codec import read_header
-from estimator.protocols.telemetry.definitions import PRIMARY_HEADER_BYTES
+from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS, PRIMARY_HEADER_BYTES
 from gse.models.alarms import AlarmModel
 from gse.models.counters import UNREADABLE, PacketCounters
 from gse.models.store import BENCH, TelemetryStore
@@ -85,7 +85,8 @@ class CommandLog:
 class GroundModel:
     """Everything the tool shows, fed by datagrams; ``now`` is the operator's clock (s)."""
 
-    def __init__(self, now: Callable[[], float], stale_after_s: float = 2.0, stuck_threshold: float = 0.9,
+    def __init__(self, now: Callable[[], float], stale_after_s: float = 2.0,
+                 stuck_threshold: float = LEVEL_THRESHOLDS[3],
                  levels: dict[int, float] | None = None) -> None:
         self.now = now
         self.store = TelemetryStore()

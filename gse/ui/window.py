@@ -15,7 +15,7 @@ from pathlib import Path
 from PySide6 import QtCore, QtWidgets
 
 from estimator.errors import ConfigError
-from estimator.protocols.telemetry import ALL_ALARMS
+from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_key
 from gse.models.ground import GroundModel
@@ -43,7 +43,7 @@ class MainWindow(QtWidgets.QMainWindow):
         super().__init__()
         self.setWindowTitle("rover-gse")
         self.clock = clock
-        thresholds = thresholds or {1: 0.3, 2: 0.5, 3: 0.9}
+        thresholds = thresholds or dict(LEVEL_THRESHOLDS)
         self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
                                   stuck_threshold=thresholds[3], levels=thresholds)
         self.downlink, self.uplink = downlink, uplink

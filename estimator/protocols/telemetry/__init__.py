@@ -27,6 +27,7 @@ from estimator.protocols.telemetry.definitions import (
     ALL_ALARMS,
     BENCH_ONLY,
     BY_APID,
+    LEVEL_THRESHOLDS,
     LEVELS,
     MISSING_I16,
     PACKETS,
@@ -40,8 +41,8 @@ from estimator.protocols.telemetry.definitions import (
 )
 
 __all__ = [
-    "ALL_ALARMS", "BENCH_ONLY", "BY_APID", "LEVELS", "MISSING_I16", "PACKETS", "PHASES", "PROFILE_POINTS",
-    "REJECT_REASONS", "SCENARIO_STATES", "TILE_CELLS", "Command", "CommandGate", "Field", "Packet",
-    "PacketDef", "SequenceCounter", "decode_command", "decode_datagram", "decode_packet", "definition",
-    "encode", "encode_command", "encode_packet", "parse_key", "peek_command", "split_packets",
+    "ALL_ALARMS", "BENCH_ONLY", "BY_APID", "LEVELS", "LEVEL_THRESHOLDS", "MISSING_I16", "PACKETS", "PHASES",
+    "PROFILE_POINTS", "REJECT_REASONS", "SCENARIO_STATES", "TILE_CELLS", "Command", "CommandGate", "Field",
+    "Packet", "PacketDef", "SequenceCounter", "decode_command", "decode_datagram", "decode_packet",
+    "definition", "encode", "encode_command", "encode_packet", "parse_key", "peek_command", "split_packets",
 ]

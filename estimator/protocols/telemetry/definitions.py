@@ -33,6 +33,9 @@ TAG_BYTES = 32
 
 LEVELS = MappingProxyType({0: "none", 1: "caution", 2: "warning", 3: "stuck"})
 """Stuck-risk levels (estimator.slip.alarms.Level)."""
+LEVEL_THRESHOLDS = MappingProxyType({1: 0.3, 2: 0.5, 3: 0.9})
+"""Default slip ratio that raises each level: the onboard's ``[alarm]`` caution, warning, stuck and
+the ground tool's ``--thresholds`` (the one place these numbers are written)."""
 PHASES = MappingProxyType({0: "idle", 1: "to_start", 2: "reference", 3: "return", 4: "moving", 5: "done"})
 """Phases of the onboard plan (estimator.onboard.controller)."""
 REJECT_REASONS = MappingProxyType({
