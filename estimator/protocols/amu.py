@@ -90,8 +90,9 @@ class AmuCommand:
 
 
 AmuMessage = AmuAngles | AmuRates | AmuAccel | AmuCommand
-_SCALE = {AmuAngles: (ID_ANGLES, DEG_PER_COUNT), AmuRates: (ID_RATES, DPS_PER_COUNT),
-          AmuAccel: (ID_ACCEL, G_PER_COUNT)}
+_SCALE: dict[type[AmuAngles | AmuRates | AmuAccel], tuple[int, float]] = {
+    AmuAngles: (ID_ANGLES, DEG_PER_COUNT), AmuRates: (ID_RATES, DPS_PER_COUNT),
+    AmuAccel: (ID_ACCEL, G_PER_COUNT)}
 _BY_ID = {ident: (cls, scale) for cls, (ident, scale) in _SCALE.items()}
 
 
@@ -218,9 +219,9 @@ def decode_text_line(line: bytes) -> AmuTextSample:
     if len(parts) != TEXT_FIELDS:
         raise ProtocolError(f"AMU text line has {len(parts)} fields, expected {TEXT_FIELDS}", raw=line)
     try:
-        values = [float(p) for p in parts[:9]]
+        r, p, y, rr, pr, yr, ax, ay, az = (float(part) for part in parts[:9])
         status = int(parts[9], 0)
-        return AmuTextSample(*values, status=status)
+        return AmuTextSample(r, p, y, rr, pr, yr, ax, ay, az, status=status)
     except (ValueError, ConfigError) as exc:
         raise ProtocolError(f"bad AMU text line {line[:80]!r}: {exc}", raw=line) from None
 

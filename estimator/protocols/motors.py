@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from functools import cache
 from importlib import resources
@@ -54,7 +55,10 @@ class WheelFault(enum.IntFlag):
 def database() -> cantools.database.can.Database:
     """The motors DBC (package data of ``estimator.protocols``), parsed once."""
     text = resources.files("estimator.protocols").joinpath("motors.dbc").read_text(encoding="ascii")
-    return cantools.database.load_string(text, database_format="dbc")
+    db = cantools.database.load_string(text, database_format="dbc")
+    if not isinstance(db, cantools.database.can.Database):
+        raise ConfigError(f"motors.dbc loads as {type(db).__name__}, not a CAN database")
+    return db
 
 
 @dataclass(frozen=True)
@@ -107,7 +111,7 @@ class WheelStatus:
 
 
 MotorMessage = BusSync | TiltCommand | TiltStatus | WheelCommand | WheelStatus
-_SIGNALS: dict[type, dict[str, str]] = {
+_SIGNALS: dict[type[MotorMessage], dict[str, str]] = {
     BusSync: {"t_ms": "BusTime", "counter": "Counter"},
     TiltCommand: {"target_deg": "TargetAngle", "rate_limit_dps": "RateLimit"},
     TiltStatus: {"angle_deg": "MeasuredAngle", "t_ms": "DeviceTime", "state": "State", "faults": "Faults"},
@@ -131,12 +135,12 @@ def message_name(message: MotorMessage) -> str:
 def encode_motor(message: MotorMessage) -> CanFrame:
     """CAN frame of a message; a value outside its DBC signal range raises ConfigError naming the signal."""
     dbc = database().get_message_by_name(message_name(message))
-    values = {}
+    values: dict[str, float] = {}
     for field_name, signal_name in _SIGNALS[type(message)].items():
         value = getattr(message, field_name)
         signal = dbc.get_signal_by_name(signal_name)
         _check_range(dbc.name, signal, value, ConfigError)
-        values[signal_name] = int(value) if isinstance(value, enum.Enum) else value
+        values[signal_name] = int(value) if isinstance(value, enum.IntEnum | enum.IntFlag) else value
     return CanFrame(dbc.frame_id, dbc.encode(values, strict=False))
 
 
@@ -150,24 +154,30 @@ def decode_motor(frame: CanFrame) -> MotorMessage:
         raise ProtocolError(f"{dbc.name} needs a standard data frame of {dbc.length} bytes, got {frame}",
                             raw=frame.data)
     raw = dbc.decode(frame.data, decode_choices=False, scaling=True)
+    if not isinstance(raw, dict):  # a container message; motors.dbc has none
+        raise ProtocolError(f"{dbc.name} decodes as a container", raw=frame.data)
     base, _, wheel = dbc.name.partition("_")
     cls = {c.__name__: c for c in _SIGNALS}[base]
     kwargs: dict[str, object] = {"wheel": WHEELS.index(wheel)} if wheel else {}
     for field_name, signal_name in _SIGNALS[cls].items():
-        _check_range(dbc.name, dbc.get_signal_by_name(signal_name), raw[signal_name], ProtocolError,
-                     frame.data)
-        kwargs[field_name] = _cast(cls, field_name, raw[signal_name])
-    return cls(**kwargs)
+        value = raw[signal_name]
+        if not isinstance(value, int | float):  # choices are not decoded
+            raise ProtocolError(f"{dbc.name}.{signal_name}={value!r} is not a number", raw=frame.data)
+        _check_range(dbc.name, dbc.get_signal_by_name(signal_name), value, ProtocolError, frame.data)
+        kwargs[field_name] = _cast(cls, field_name, value)
+    make: Callable[..., MotorMessage] = cls
+    return make(**kwargs)
 
 
-def _cast(cls: type, field_name: str, value: float) -> object:
+def _cast(cls: type[MotorMessage], field_name: str, value: float) -> object:
     if field_name == "faults":
         return (TiltFault if cls is TiltStatus else WheelFault)(int(value))
     cast = _CASTS.get(field_name)
     return cast(int(value)) if cast else round(float(value), 9)  # no float noise from the scaling
 
 
-def _check_range(message: str, signal: object, value: object, error: type, raw: bytes = b"") -> None:
+def _check_range(message: str, signal: cantools.database.can.Signal, value: float,
+                 error: type[ConfigError | ProtocolError], raw: bytes = b"") -> None:
     lo, hi = signal.minimum, signal.maximum
     number = float(value)
     if not math.isfinite(number) or (lo is not None and number < lo) or (hi is not None and number > hi):

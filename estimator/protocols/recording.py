@@ -18,7 +18,7 @@ what came before and saying where it stopped; it never raises for a damaged file
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -63,7 +63,8 @@ TOPICS = (*PACKET_TOPICS, *RAW_TOPICS)
 class RecordingWriter:
     """Writes one recording; ``add`` may be called from any thread (one lock around the writer)."""
 
-    def __init__(self, path: str | Path, schema_text: str = "", clock_ns=None) -> None:
+    def __init__(self, path: str | Path, schema_text: str = "",
+                 clock_ns: Callable[[], int] | None = None) -> None:
         import time
 
         self.path = Path(path)
@@ -106,7 +107,7 @@ class RecordingWriter:
                 return
             self.closed = True
             try:
-                self._writer.finish()
+                self._writer.finish()  # type: ignore[no-untyped-call]  # mcap's finish() has no annotations
             finally:
                 self._file.close()
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from estimator.errors import ConfigError, ProtocolError
 
@@ -71,7 +72,7 @@ def encode_values(values: Sequence[int] | np.ndarray, n_chars: int) -> bytes:
     return chars.astype(np.uint8).tobytes()
 
 
-def decode_values(data: bytes, n_chars: int) -> np.ndarray:
+def decode_values(data: bytes, n_chars: int) -> npt.NDArray[np.int64]:
     """Decode a string of ``n_chars``-character values (vectorised) into an int64 array."""
     _check_width(n_chars)
     if len(data) % n_chars:
@@ -79,7 +80,8 @@ def decode_values(data: bytes, n_chars: int) -> np.ndarray:
     _check_chars(data)
     codes = np.frombuffer(data, dtype=np.uint8).astype(np.int64).reshape(-1, n_chars) - _OFFSET
     shifts = 6 * np.arange(n_chars - 1, -1, -1, dtype=np.int64)
-    return (codes << shifts[None, :]).sum(axis=1)
+    values: npt.NDArray[np.int64] = (codes << shifts[None, :]).sum(axis=1)
+    return values
 
 
 def encode_data_lines(payload: bytes) -> list[bytes]:

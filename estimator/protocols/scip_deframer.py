@@ -98,7 +98,7 @@ def encode_scan_reply(command: _Scan, timestamp_ms: int, ranges: np.ndarray,
         need = "needs" if command.INTENSITY else "takes no"
         raise ConfigError(f"intensities: {command.NAME} {need} intensities")
     stream = isinstance(command, MdCommand)
-    echo = command.echo(remaining) if stream else command.encode()[:-1]
+    echo = command.echo(remaining) if isinstance(command, MdCommand) else command.encode()[:-1]
     values = ranges if intensities is None else np.column_stack([ranges, np.asarray(intensities)])
     data = encode_data_lines(encode_values(values, command.CHARS))
     lines = [with_checksum(encode_timestamp(timestamp_ms)), *data]

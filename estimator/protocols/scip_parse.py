@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from estimator.protocols.scip_commands import (
     COMMANDS,
     UXM_RULES,
@@ -17,9 +19,12 @@ from estimator.protocols.scip_commands import (
     ScipCommandError,
     SsCommand,
     TmCommand,
+    _Bare,
     _check_string,
     _Command,
 )
+
+_Parser = Callable[[type[_Command], str, str, CommandRules, bytes], _Command]
 
 
 def parse_command(line: bytes, rules: CommandRules = UXM_RULES) -> _Command:
@@ -39,6 +44,8 @@ def parse_command(line: bytes, rules: CommandRules = UXM_RULES) -> _Command:
 
 def _parse_bare(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
     _check_length(params, 0, raw)
+    if not issubclass(cls, _Bare):
+        raise TypeError(f"{cls.__name__} takes parameters")
     return cls(string=text)
 
 
@@ -52,11 +59,13 @@ def _parse_scan(cls: type[_Command], params: str, text: str, rules: CommandRules
         raise ScipCommandError(f"steps {start}..{end} outside {rules.amin}..{rules.amax}", "04", raw=raw)
     if end < start:
         raise ScipCommandError(f"end step {end} < start step {start}", "05", raw=raw)
-    if not stream:
-        return cls(start, end, cluster, string=text)
-    skip = _number(params[10:11], "06", "scan interval", raw)
-    scans = _number(params[11:13], "07", "number of scans", raw)
-    return cls(start, end, cluster, skip, scans, string=text)
+    if issubclass(cls, MdCommand):
+        skip = _number(params[10:11], "06", "scan interval", raw)
+        scans = _number(params[11:13], "07", "number of scans", raw)
+        return cls(start, end, cluster, skip, scans, string=text)
+    if not issubclass(cls, GdCommand):
+        raise TypeError(f"{cls.__name__} is no scan command")
+    return cls(start, end, cluster, string=text)
 
 
 def _parse_tm(cls: type[_Command], params: str, text: str, rules: CommandRules, raw: bytes) -> _Command:
@@ -89,7 +98,7 @@ def _parse_hs(cls: type[_Command], params: str, text: str, rules: CommandRules, 
     return HsCommand(int(params), string=text)
 
 
-_PARSERS = {
+_PARSERS: dict[type[_Command], _Parser] = {
     **{c: _parse_scan for c in (GdCommand, GsCommand, GeCommand, MdCommand, MsCommand, MeCommand)},
     TmCommand: _parse_tm,
     SsCommand: _parse_ss,

@@ -44,12 +44,12 @@ class CanFrame:
             raise ConfigError(f"arbitration_id=0x{self.arbitration_id:X}: allowed 0..0x{limit:X}")
         if len(self.data) > 8:
             raise ConfigError(f"data has {len(self.data)} bytes: allowed 0..8")
-        if self.dlc is None:
-            object.__setattr__(self, "dlc", len(self.data))
+        dlc = len(self.data) if self.dlc is None else self.dlc
+        object.__setattr__(self, "dlc", dlc)
         if self.is_remote and self.data:
             raise ConfigError("data: a remote frame carries none")
-        if not 0 <= self.dlc <= 8 or (not self.is_remote and self.dlc != len(self.data)):
-            raise ConfigError(f"dlc={self.dlc}: allowed len(data)={len(self.data)}, 0..8 if remote")
+        if not 0 <= dlc <= 8 or (not self.is_remote and dlc != len(self.data)):
+            raise ConfigError(f"dlc={dlc}: allowed len(data)={len(self.data)}, 0..8 if remote")
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import Any, SupportsInt, cast
 
 from spacepackets.ccsds.spacepacket import (
     MAX_APID,
@@ -110,7 +110,7 @@ def _field_values(d: PacketDef, f: Field, value: Any) -> list[Any]:
             continue
         if isinstance(v, float) and not v.is_integer():
             raise ConfigError(f"{where}={v!r}: allowed an integer ({f.type})")
-        out.append(int(v))
+        out.append(int(cast(SupportsInt, v)))  # numbers.Real declares no __int__; every real has one
     return out
 
 

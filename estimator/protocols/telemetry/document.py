@@ -10,6 +10,7 @@ from estimator.protocols.telemetry.definitions import (
     PRIMARY_HEADER_BYTES,
     SECONDARY_HEADER_BYTES,
     TAG_BYTES,
+    Field,
     PacketDef,
 )
 
@@ -48,7 +49,7 @@ float field means "no estimate". `ack_alarm.alarm_id = {ALL_ALARMS}` acknowledge
 """
 
 
-def _choices(f) -> str:
+def _choices(f: Field) -> str:
     return "" if not f.choices else " (" + ", ".join(f"{k} {v}" for k, v in f.choices.items()) + ")"
 
 
