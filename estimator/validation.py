@@ -22,7 +22,7 @@ import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -365,11 +365,14 @@ def table_schema(cls: type, names: Sequence[str] | None = None, doc: str = "") -
 class Validated:
     """Mixin for frozen config dataclasses: checks and normalises every field on construction."""
 
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]  # every user is a dataclass
+
     def __post_init__(self) -> None:
         """Check every field by its spec (and the class's ``relations``); raise one ConfigError."""
         problems: list[Problem] = []
         values: dict[str, Any] = {}
-        for name, spec in _specs(type(self)):
+        cls: type = type(self)
+        for name, spec in _specs(cls):
             try:
                 values[name] = spec.check(getattr(self, name))
             except BadValueError as exc:
