@@ -3,7 +3,7 @@
 For each per-line sigma and speed, the share of (history, seed) pairs meeting every slip criterion (slip
 RMSE, warning and stuck delays, clearing, no false alarm), without the bench: what the filter can do
 when the matcher delivers that sigma. With ``--oracle``, beside it the same count for the oracle that
-knows each history's shape (scenarios.campaigns.slip_oracle) on the same errors: the ceiling. Prints JSON.
+knows each history's shape (scenarios.slip_research.oracle) on the same errors: the ceiling. Prints JSON.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import argparse
 import json
 import time
 
-from scenarios.campaigns.slip_histories import HISTORIES, STOPS, slip_verdicts, synthetic_drive, synthetic_run
-from scenarios.campaigns.slip_oracle import oracle_metrics
+from scenarios.slip_research.histories import HISTORIES, STOPS, slip_verdicts, synthetic_drive, synthetic_run
+from scenarios.slip_research.oracle import oracle_metrics
 
 
 def main() -> None:

@@ -6,8 +6,8 @@ import argparse
 import json
 import time
 
-from scenarios.campaigns.slip import no_slip_campaign
 from scenarios.reproduce.common import one_core
+from scenarios.slip_research.sweeps import no_slip_campaign
 
 
 def main() -> None:

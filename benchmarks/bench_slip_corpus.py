@@ -3,7 +3,7 @@
 Each drive is a library scenario in direct mode on a terrain seed (the no-slip drives: ``slip_ramp``
 without slip, ``--duration`` s long); it is simulated once and cached in ``--dir`` (outside the
 repository), then the slip filter and alarms (the defaults, or ``--filter`` / ``--alarm`` KEY=VALUE
-overrides) replay every drive in seconds (scenarios.campaigns.slip_corpus). Per group (no slip or slip
+overrides) replay every drive in seconds (scenarios.slip_research.corpus). Per group (no slip or slip
 histories, per speed): the drives, the false alarms, the highest settled slip without slip, and how
 many drives meet each criterion.
 """
@@ -22,9 +22,9 @@ from estimator.errors import ConfigError
 from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import TravelConfig
-from scenarios.campaigns.slip_corpus import drive_scenario, load, record_drive, replay, save, settled_max
-from scenarios.campaigns.slip_histories import HISTORIES, SLIP_CHECKS, slip_verdicts
-from scenarios.campaigns.slip_oracle import calibrated, oracle_metrics
+from scenarios.slip_research.corpus import drive_scenario, load, record_drive, replay, save, settled_max
+from scenarios.slip_research.histories import HISTORIES, SLIP_CHECKS, slip_verdicts
+from scenarios.slip_research.oracle import calibrated, oracle_metrics
 
 
 def ensure(root: Path, job: tuple[str, int, float, bool], duration_s: float) -> dict:
@@ -57,7 +57,7 @@ def overrides(pairs: list[str], cls: type, ap: argparse.ArgumentParser) -> objec
 
 
 def row(drive: dict, config: TravelConfig, oracle: bool = False) -> dict:
-    """One drive replayed: its metrics and verdicts (and the oracles', scenarios.campaigns.slip_oracle)."""
+    """One drive replayed: its metrics and verdicts (and the oracles', scenarios.slip_research.oracle)."""
     res = replay(drive, config)
     m = res["metrics"]
     out = {**drive["meta"], **{k: m[k] for k in SLIP_CHECKS}, "max_slip_settled": settled_max(drive, res),

@@ -12,7 +12,7 @@ import json
 import time
 from pathlib import Path
 
-from scenarios.campaigns.slip_histories import HISTORIES, history_run, pass_table
+from scenarios.slip_research.histories import HISTORIES, history_run, pass_table
 
 
 def main() -> None:

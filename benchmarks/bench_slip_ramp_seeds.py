@@ -6,8 +6,8 @@ import argparse
 import json
 import time
 
-from scenarios.campaigns.slip import slip_ramp_sweep
 from scenarios.reproduce.common import one_core
+from scenarios.slip_research.sweeps import slip_ramp_sweep
 
 
 def main() -> None:

@@ -11,7 +11,7 @@ from estimator.slip.filter import SlipFilter, SlipFilterConfig, step_delay_s
 from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.travel import TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
-from scenarios.campaigns.slip_histories import HISTORIES, STOPS, random_history, synthetic_run
+from scenarios.slip_research.histories import HISTORIES, STOPS, random_history, synthetic_run
 
 DT, V = 0.05, 0.02
 SIGMA_M = 0.003

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from scenarios.campaigns.slip_histories import random_history
 from scenarios.format.loader import load_scenario
 from scenarios.runners.direct import run
+from scenarios.slip_research.histories import random_history
 
 
 @pytest.mark.slow

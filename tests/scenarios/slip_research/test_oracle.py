@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenarios.campaigns.slip_corpus import replay
-from scenarios.campaigns.slip_histories import HISTORIES, STOPS, profile_at, synthetic_drive
-from scenarios.campaigns.slip_oracle import calibrated, calibration, knot_groups, knots, oracle_metrics
+from scenarios.slip_research.corpus import replay
+from scenarios.slip_research.histories import HISTORIES, STOPS, profile_at, synthetic_drive
+from scenarios.slip_research.oracle import calibrated, calibration, knot_groups, knots, oracle_metrics
 
 PIECEWISE = [h for h in HISTORIES if h != "slip_oscillation"]
 

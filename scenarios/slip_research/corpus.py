@@ -84,7 +84,8 @@ def load(path: Path) -> dict:
             out = {k: d[k] for k in d.files if not k.startswith("meta_")}
             out["meta"] = {k[5:]: d[k].item() for k in d.files if k.startswith("meta_")}
     except (OSError, ValueError) as e:
-        raise ConfigError(f"{path}: not a recorded drive (.npz written by slip_corpus.save): {e}") from e
+        raise ConfigError(
+            f"{path}: not a recorded drive (.npz written by scenarios.slip_research.corpus.save): {e}") from e
     missing = [k for k in (*LINE_FIELDS, *TRUTH_FIELDS, "move_start_s") if k not in out]
     if missing:
         raise ConfigError(f"{path}: a recorded drive needs the columns {', '.join(missing)} "

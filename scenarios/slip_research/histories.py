@@ -75,7 +75,7 @@ def random_history(rng: np.random.Generator, duration_s: float = 30.0) -> tuple[
 
 def synthetic_drive(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, stops=(),
                     stated_sigma_m: float | None = None, duration_s: float | None = None) -> dict:
-    """A recorded-drive dict (scenarios.campaigns.slip_corpus) of a history with white per-line errors.
+    """A recorded-drive dict (scenarios.slip_research.corpus) of a history with white per-line errors.
 
     The errors have std ``sigma_m``; each line states ``stated_sigma_m`` as its sigma (a matcher whose
     sigma is mis-scaled), or ``sigma_m`` when None (an honest one). The drive lasts ``duration_s``, or

@@ -10,7 +10,7 @@ import pytest
 from estimator.errors import ConfigError
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import TravelConfig
-from scenarios.campaigns.slip_corpus import LINE_FIELDS, TRUTH_FIELDS, load, replay, save, settled_max
+from scenarios.slip_research.corpus import LINE_FIELDS, TRUTH_FIELDS, load, replay, save, settled_max
 
 
 def drive(seed: int, slip_after_s: float | None = None, sigma_m: float = 0.002) -> dict:

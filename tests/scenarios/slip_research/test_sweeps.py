@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from estimator.errors import ConfigError
-from scenarios.campaigns.slip import (
+from scenarios.slip_research.sweeps import (
     _passing,
     _spread,
     no_slip_campaign,

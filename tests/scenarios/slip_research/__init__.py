@@ -1,0 +1,1 @@
+"""Tests of scenarios.slip_research."""
