@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,41 +22,30 @@ from estimator.geometry.compensation import level_points
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig
-from estimator.slip.matching import MatchPrior, get_matcher
+from estimator.slip.matching import MATCHERS, MatchConfig, MatchPrior, get_matcher
 from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, RefMapConfig
 from estimator.slip.travel_estimate import TravelEstimate
+from estimator.validation import Validated, choice, flag, instance, integer, number
 
 
 @dataclass(frozen=True)
-class TravelConfig:
+class TravelConfig(Validated):
     """Matcher by registry name (its config: None for its default), slip and alarm settings."""
 
-    matcher: str = "dense"
-    matcher_config: object | None = None
-    average_standing: bool = True
-    eq4_lines: int = 20
-    spline_knot_s: float = 2.0
+    matcher: str = choice("dense", tuple(MATCHERS), doc="matcher by registry name")
+    matcher_config: MatchConfig | None = instance(None, MatchConfig, optional=True,
+                                                   doc="the matcher's own config (None: its default)")
+    average_standing: bool = flag(True, doc="compensate the standing reference scan with its mean attitude")
+    eq4_lines: int = integer(20, 0)
+    spline_knot_s: float = number(2.0, 0.0, None, lo_open=True)
     """Knot spacing of the paper's quadratic spline smoothing (seconds of device time)."""
-    speed_window_s: float = 1.0
-    alarm_max_sigma: float = 0.15
+    speed_window_s: float = number(1.0, 0.0, None, lo_open=True)
+    alarm_max_sigma: float = number(0.15, 0.0, None, lo_open=True)
     """The alarms start once the filter's slip std first falls to this (its start transient is not seen)."""
-    refmap: RefMapConfig = field(default_factory=RefMapConfig)
-    slip_filter: SlipFilterConfig = field(default_factory=SlipFilterConfig)
-    alarm: AlarmConfig = field(default_factory=AlarmConfig)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.matcher, str):
-            raise ConfigError(f"TravelConfig.matcher={self.matcher!r}: must be a matcher name")
-        if not isinstance(self.eq4_lines, int) or isinstance(self.eq4_lines, bool) or self.eq4_lines < 0:
-            raise ConfigError(f"TravelConfig.eq4_lines={self.eq4_lines!r}: must be an integer >= 0")
-        for name in ("spline_knot_s", "speed_window_s", "alarm_max_sigma"):
-            s = getattr(self, name)
-            if not (isinstance(s, int | float) and math.isfinite(s) and s > 0):
-                raise ConfigError(f"TravelConfig.{name}={s!r}: must be a positive finite number")
-        if not isinstance(self.average_standing, bool):
-            raise ConfigError(f"TravelConfig.average_standing={self.average_standing!r}: "
-                              "must be true or false")
+    refmap: RefMapConfig = instance(RefMapConfig(), RefMapConfig)
+    slip_filter: SlipFilterConfig = instance(SlipFilterConfig(), SlipFilterConfig)
+    alarm: AlarmConfig = instance(AlarmConfig(), AlarmConfig)
 
 
 @dataclass(frozen=True)

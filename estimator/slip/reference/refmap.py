@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import gaussian_filter, median_filter
@@ -11,6 +11,16 @@ from scipy.ndimage import gaussian_filter, median_filter
 from estimator.errors import ConfigError
 from estimator.slip.reference.grid_cells import GridCells
 from estimator.slip.reference.profile_fit import fit_profiles
+from estimator.validation import (
+    BadValueError,
+    Validated,
+    check_integer,
+    check_number,
+    custom,
+    number,
+    numbers,
+    show,
+)
 
 _PAD = 5.0e3
 _ROW = 1.0e4
@@ -31,51 +41,51 @@ class LevelLine:
     attitude_steady: bool = True
 
 
+def _odd_window(value: Any) -> int:
+    """A smoothing window: an odd number of points (1: no smoothing)."""
+    n = check_integer(value, 1)
+    if n % 2 == 0:
+        raise BadValueError(f"{n!r} is not allowed; allowed: an odd integer >= 1")
+    return n
+
+
+def _gap_ratio(value: Any) -> float:
+    """0 (off) or a ratio above 1."""
+    r = check_number(value)
+    if r != 0 and r <= 1:
+        raise BadValueError(f"{show(value)} is out of range; allowed 0 (off) or 1 < value")
+    return r
+
+
+def _crossings(value: Any) -> int:
+    """0 (linear interpolation only) or 2..32 crossings a side."""
+    k = check_integer(value, 0, 32)
+    if k == 1:
+        raise BadValueError(f"{k!r} is out of range; allowed 0 (off) or 2 <= value <= 32")
+    return k
+
+
 @dataclass(frozen=True)
-class RefMapConfig:
+class RefMapConfig(Validated):
     """How the reference map is resampled."""
 
-    cell_m: float = 0.01
-    max_gap_x_m: float = 0.25
-    max_gap_y_m: float = 0.35
-    limit_m: float = 8.0
-    smooth_points: int = 7
-    occlusion_gap_ratio: float = 2.5
+    cell_m: float = number(0.01, 0.0, 0.2, lo_open=True, doc="grid spacing")
+    max_gap_x_m: float = number(0.25, 0.0, None, lo_open=True)
+    max_gap_y_m: float = number(0.35, 0.0, None, lo_open=True)
+    limit_m: float = number(8.0, 0.0, None, lo_open=True)
+    smooth_points: int = custom(7, _odd_window, schema={"type": "integer", "minimum": 1},
+                                doc="points of the along-line smoothing window (odd)")
+    occlusion_gap_ratio: float = custom(2.5, _gap_ratio, schema={"type": "number", "minimum": 0})
     """Grid nodes in a Y gap between crossings wider than this times the local median gap stay empty:
     ground the standing rover did not see (the shadow behind a bump) is not invented; 0 turns it off."""
-    grid_smooth_m: tuple[float, float] = (0.01, 0.01)
+    grid_smooth_m: tuple[float, float] = numbers((0.01, 0.01), 2, 0.0, 0.5)
     """Gaussian sigma (X, Y) of the NaN-aware grid smoothing, across lines too; (0, 0) turns it off."""
-    profile_crossings: int = 8
+    profile_crossings: int = custom(8, _crossings, schema={"type": "integer", "minimum": 0, "maximum": 32})
     """Crossings on each side of a grid node that its local quadratic in Y is fitted to (profile_fit);
     0: linear interpolation between the two neighbouring crossings only."""
-    profile_misfit_ratio: float = 3.0
+    profile_misfit_ratio: float = number(3.0, 1.0, None)
     """A node whose fit leaves a residual RMS above this times the map's median keeps the linear
     interpolation (the terrain is not locally quadratic there: a rock rim, a step)."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.smooth_points, int) or self.smooth_points < 1 or self.smooth_points % 2 == 0:
-            raise ConfigError(
-                f"RefMapConfig.smooth_points={self.smooth_points!r}: must be an odd integer >= 1"
-            )
-        r = self.occlusion_gap_ratio
-        if not (isinstance(r, int | float) and math.isfinite(r) and (r == 0 or r > 1)):
-            raise ConfigError(f"RefMapConfig.occlusion_gap_ratio={r!r}: must be 0 (off) or a number > 1")
-        g = self.grid_smooth_m
-        if not (isinstance(g, tuple | list) and len(g) == 2
-                and all(isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 0.5 for v in g)):
-            raise ConfigError(f"RefMapConfig.grid_smooth_m={g!r}: must be two sigmas (X, Y) in 0..0.5 m")
-        for name in ("cell_m", "max_gap_x_m", "max_gap_y_m", "limit_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"RefMapConfig.{name}={v!r}: must be a positive finite number")
-        k = self.profile_crossings
-        if isinstance(k, bool) or not isinstance(k, int) or not (k == 0 or 2 <= k <= 32):
-            raise ConfigError(f"RefMapConfig.profile_crossings={k!r}: must be 0 (off) or an integer in 2..32")
-        m = self.profile_misfit_ratio
-        if not (isinstance(m, int | float) and not isinstance(m, bool) and math.isfinite(m) and m >= 1):
-            raise ConfigError(f"RefMapConfig.profile_misfit_ratio={m!r}: must be a finite number >= 1")
-        if self.cell_m > 0.2:
-            raise ConfigError(f"RefMapConfig.cell_m={self.cell_m!r}: must be <= 0.2 m")
 
 
 def _flat_rows(xp: np.ndarray) -> np.ndarray:
