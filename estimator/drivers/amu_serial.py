@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import serial
 
 from estimator.drivers.can_assembly import BusClock
-from estimator.drivers.transport import close_quietly, open_port
+from estimator.drivers.transport import SerialPort, close_quietly, open_port
 from estimator.errors import DeviceError, DeviceTimeout
-from estimator.protocols.amu import TEXT_MODE_COMMAND, AmuTextDeframer, attitude_sample
+from estimator.protocols.amu import TEXT_MODE_COMMAND, AmuTextDeframer, AmuTextSample, attitude_sample
 from estimator.protocols.samples import AttitudeSample
 
 log = logging.getLogger(__name__)
@@ -48,12 +48,12 @@ class AmuSerialDriver:
         self.url, self.name, self.baudrate = url, name, baudrate
         self.clock = clock
         self._monotonic = monotonic
-        self.port: serial.SerialBase | None = None
+        self.port: SerialPort | None = None
         self._deframer = AmuTextDeframer()
         self.stats = AmuSerialStats()
         self._generation = -1
         self._since_status = 0
-        self._pending: list = []
+        self._pending: list[AmuTextSample] = []
 
     def open(self, first_line_s: float = FIRST_LINE_S) -> None:
         """Open the port, start the output and wait for one valid line; DeviceTimeout/DeviceError else."""

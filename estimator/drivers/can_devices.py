@@ -17,6 +17,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 import can
 
@@ -79,7 +80,8 @@ class CanBusConfig:
 def open_can_bus(cfg: CanBusConfig) -> can.BusABC:
     """The open python-can bus of ``cfg``; PortError naming the device, interface and channel."""
     try:
-        return can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate, **dict(cfg.extra))
+        extra: dict[str, Any] = dict(cfg.extra)  # the interface's own keyword arguments
+        return can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate, **extra)
     except (can.CanError, OSError, ValueError, TypeError) as exc:
         raise PortError(f"{cfg.name}: cannot open CAN bus {cfg.interface}:{cfg.channel}: {exc}") from exc
 
@@ -189,7 +191,10 @@ class CanDevices:
             log.warning("CAN frame 0x%03X dropped: %s", ident, exc)
 
     def _amu_frame(self, frame: CanFrame, out: list[Sample]) -> None:
-        sample = self._amu.add(decode_amu(frame))
+        message = decode_amu(frame)
+        if isinstance(message, AmuCommand):  # not reached: only the three data IDs come here
+            return
+        sample = self._amu.add(message)
         if sample is not None:
             self.stats.attitude_samples += 1
             out.append(sample)

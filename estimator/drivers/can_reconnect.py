@@ -55,11 +55,11 @@ class ReconnectingBus:
     def _close(self) -> None:
         bus, self._bus = self._bus, None
         if bus is not None:
-            with contextlib.suppress(LOST_ERRORS):
+            with contextlib.suppress(*LOST_ERRORS):
                 bus.shutdown()
             port = getattr(bus, "serialPortOrig", None)  # slcan's port, if shutdown failed to close it
             if port is not None:
-                with contextlib.suppress(LOST_ERRORS):
+                with contextlib.suppress(*LOST_ERRORS):
                     port.close()
 
     def _ensure(self) -> can.BusABC | None:

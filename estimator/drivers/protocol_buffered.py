@@ -11,20 +11,30 @@ The onboard opens an slcan channel that is a plain device path through it
 
 from __future__ import annotations
 
+from typing import Any
+
 import serial
+
+_PORT: property = serial.SerialBase.__dict__["port"]
+"""pyserial's ``port`` property (its setter closes, renames and reopens an open port)."""
 
 
 class Serial(serial.Serial):
     """The native serial port with a read buffer (``buffered://`` + the device path)."""
 
-    def __init__(self, *args, **kwargs) -> None:
+    def __init__(self, *args: Any, **kwargs: Any) -> None:  # pyserial's own arguments, passed on
         self._rbuf = bytearray()
         super().__init__(*args, **kwargs)
 
-    @serial.Serial.port.setter
+    @property
+    def port(self) -> str | None:
+        """The device path."""
+        return super().port
+
+    @port.setter
     def port(self, value: str | None) -> None:
         if value is not None:
-            serial.Serial.port.__set__(self, self.from_url(value))
+            _PORT.__set__(self, self.from_url(value))
 
     @staticmethod
     def from_url(url: str) -> str:

@@ -13,9 +13,13 @@ from __future__ import annotations
 import threading
 from collections import deque
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+if TYPE_CHECKING:
+    from typing_extensions import Buffer  # collections.abc.Buffer from Python 3.12 on
 
 _SOURCE: ReplaySource | None = None
 _LOCK = threading.Lock()
@@ -68,9 +72,9 @@ class Serial(SerialBase):
 
     def open(self) -> None:
         """Open ``replay://<port>`` (the port name must be in the installed source)."""
-        if self._port is None:
+        if self.port is None:
             raise SerialException("replay: no port given")
-        name = str(self._port).removeprefix("replay://").strip("/")
+        name = str(self.port).removeprefix("replay://").strip("/")
         if _SOURCE is None:
             raise SerialException(f"replay://{name}: no recording loaded")
         self.name_in_recording = name
@@ -96,12 +100,13 @@ class Serial(SerialBase):
             raise PortNotOpenError()
         return _SOURCE.take(self.name_in_recording, size)
 
-    def write(self, data: bytes) -> int:
+    def write(self, data: Buffer, /) -> int:
         """Accepted and counted, not played anywhere."""
         if not self.is_open or _SOURCE is None:
             raise PortNotOpenError()
-        _SOURCE.written[self.name_in_recording] = _SOURCE.written.get(self.name_in_recording, 0) + len(data)
-        return len(data)
+        n = memoryview(data).nbytes
+        _SOURCE.written[self.name_in_recording] = _SOURCE.written.get(self.name_in_recording, 0) + n
+        return n
 
     def reset_input_buffer(self) -> None:
         """Nothing is discarded: the recorded stream is the device's."""
