@@ -10,8 +10,9 @@ interpolated between physics steps.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
-from typing import Protocol
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 import pybullet as p
@@ -24,7 +25,19 @@ from bench.rover.dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
 from bench.rover.drive import DriveController, SlipProfile, WheelEncoders
 from bench.terrain.heightfield import make_terrain
 from bench.truth import TruthLog
-from estimator.errors import ConfigError
+from estimator.validation import (
+    BadValueError,
+    Problem,
+    Validated,
+    custom,
+    instance,
+    integer,
+    number,
+    numbers,
+    show,
+    text,
+    type_name,
+)
 
 
 class Sensor(Protocol):
@@ -34,23 +47,22 @@ class Sensor(Protocol):
 
 
 @dataclass(frozen=True)
-class Disturbance:
+class Disturbance(Validated):
     """Scripted push on the chassis: F(t) = A (1 - cos(2 pi (t - t0) / T)) / 2 along a world direction."""
 
-    amplitude_n: float = 60.0
-    period_s: float = 4.0
-    point_m: tuple[float, float, float] = (-TREAD_M / 2, 0.0, WHEEL_RADIUS_M)
-    direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    start_s: float = 0.0
+    amplitude_n: float = number(60.0, 0.0, 1000.0, doc="peak force (N)")
+    period_s: float = number(4.0, 0.0, None, lo_open=True)
+    point_m: tuple[float, float, float] = numbers((-TREAD_M / 2, 0.0, WHEEL_RADIUS_M), 3,
+                                                  doc="where the force acts, in the chassis frame")
+    direction: tuple[float, float, float] = numbers((0.0, 0.0, 1.0), 3, doc="world direction (any length)")
+    start_s: float = number(0.0, doc="simulated time of the first push")
 
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.amplitude_n <= 1000.0:
-            raise ConfigError(f"Disturbance: amplitude_n={self.amplitude_n!r} must be in 0..1000")
-        if not self.period_s > 0:
-            raise ConfigError(f"Disturbance: period_s={self.period_s!r} must be > 0")
-        if len(self.point_m) != 3 or len(self.direction) != 3 or not np.linalg.norm(self.direction) > 0:
-            raise ConfigError(f"Disturbance: point_m={self.point_m!r} and direction={self.direction!r} "
-                              "must be 3-vectors, direction non-zero")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The direction is not the zero vector."""
+        if not np.linalg.norm(values["direction"]) > 0:
+            return [("direction", f"{values['direction']!r} is not allowed; allowed: a non-zero 3-vector")]
+        return []
 
     def force_at(self, t_s: float) -> np.ndarray:
         """Force vector (N, world frame) at ``t_s``."""
@@ -60,40 +72,41 @@ class Disturbance:
         return mag * np.asarray(self.direction, dtype=float) / np.linalg.norm(self.direction)
 
 
+def _params(value: Any) -> dict:
+    """A table of terrain parameters (checked by the terrain kind when the world is built)."""
+    if not isinstance(value, Mapping):
+        raise BadValueError(f"expected a table of terrain parameters, got {type_name(value)} {show(value)}")
+    return dict(value)
+
+
 @dataclass(frozen=True)
-class WorldConfig:
+class WorldConfig(Validated):
     """Everything a world is built from."""
 
-    terrain_kind: str = "flat"
-    terrain_seed: int = 0
-    terrain_params: dict = field(default_factory=dict)
-    build: RoverBuild = field(default_factory=RoverBuild)
-    start_xy: tuple[float, float] = (0.0, 0.0)
-    start_yaw_rad: float = 0.0
-    speed_m_s: float = DEFAULT_SPEED_M_S
-    slip: SlipProfile = field(default_factory=SlipProfile)
-    disturbance: Disturbance | None = None
-    physics_hz: float = 240.0
-    solver_iterations: int = 30
-    seed: int = 0
-    encoder_hz: float = 50.0
-    counts_per_rev: int = 4096
-    truth_hz: float = 50.0
-    history_s: float = 1.5
+    terrain_kind: str = text("flat", nonempty=True, doc="terrain generator by name")
+    terrain_seed: int = integer(0)
+    terrain_params: dict = custom({}, _params, schema={"type": "object"})
+    build: RoverBuild = instance(RoverBuild(), RoverBuild)
+    start_xy: tuple[float, float] = numbers((0.0, 0.0), 2)
+    start_yaw_rad: float = number(0.0)
+    speed_m_s: float = number(DEFAULT_SPEED_M_S, 0.0, 0.2)
+    slip: SlipProfile = instance(SlipProfile(), SlipProfile)
+    disturbance: Disturbance | None = instance(None, Disturbance, optional=True)
+    physics_hz: float = number(240.0, 60.0, 2000.0)
+    solver_iterations: int = integer(30, 1, 500)
+    seed: int = integer(0)
+    encoder_hz: float = number(50.0, 0.0, None, lo_open=True)
+    counts_per_rev: int = integer(4096, 1)
+    truth_hz: float = number(50.0, 0.0, None, lo_open=True)
+    history_s: float = number(1.5, 1.0, None, doc="simulated seconds of pose history kept")
 
-    def __post_init__(self) -> None:
-        if not 60.0 <= self.physics_hz <= 2000.0:
-            raise ConfigError(f"WorldConfig: physics_hz={self.physics_hz!r} must be in 60..2000")
-        if not 1 <= self.solver_iterations <= 500:
-            raise ConfigError(f"WorldConfig: solver_iterations={self.solver_iterations!r} must be in 1..500")
-        if not 0.0 <= self.speed_m_s <= 0.2:
-            raise ConfigError(f"WorldConfig: speed_m_s={self.speed_m_s!r} must be in 0..0.2")
-        if not 0 < self.truth_hz <= self.physics_hz:
-            raise ConfigError(f"WorldConfig: truth_hz={self.truth_hz!r} must be in (0, physics_hz]")
-        if not self.history_s >= 1.0:
-            raise ConfigError(f"WorldConfig: history_s={self.history_s!r} must be >= 1.0")
-        if not isinstance(self.slip, SlipProfile) or not isinstance(self.build, RoverBuild):
-            raise ConfigError("WorldConfig: slip must be a SlipProfile and build a RoverBuild")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The truth is recorded at most once per physics step."""
+        if values["truth_hz"] > values["physics_hz"]:
+            return [("truth_hz", f"{values['truth_hz']!r} is out of range; allowed 0 < value <= physics_hz "
+                                 f"({values['physics_hz']!r})")]
+        return []
 
 
 class World:
