@@ -50,7 +50,8 @@ class LrfGeometry(Validated):
 
     def pan_rad(self, steps: np.ndarray) -> np.ndarray:
         """Pan angle psi_k of step numbers (positive to the rover's left)."""
-        return (np.asarray(steps, dtype=float) - self.front_step) * self.step_rad
+        pan: np.ndarray = (np.asarray(steps, dtype=float) - self.front_step) * self.step_rad
+        return pan
 
 
 DEFAULT_GEOMETRY = LrfGeometry()
@@ -93,7 +94,8 @@ def level_points(
     if pivot is None:
         return apply(rot, points_rover)
     centre = np.asarray(pivot, dtype=float).reshape(3)
-    return apply(rot, np.asarray(points_rover, dtype=float) - centre) + centre
+    turned: np.ndarray = apply(rot, np.asarray(points_rover, dtype=float) - centre) + centre
+    return turned
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,10 @@ Functions accept scalars or arrays of angles; an array of N angles gives (N, 3, 
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+"""An array of float64 (points, matrices, angles)."""
 
 TWO_PI = 2.0 * np.pi
 
@@ -42,12 +46,13 @@ def rot_z(angle: float | np.ndarray) -> np.ndarray:
 
 def level_from_rover(
     roll: float | np.ndarray, pitch: float | np.ndarray, yaw: float | np.ndarray = 0.0
-) -> np.ndarray:
+) -> FloatArray:
     """Rotation taking rover-frame vectors to the level frame: Rz(yaw) @ Rx(pitch) @ Ry(roll)."""
     roll, pitch, yaw = np.broadcast_arrays(
         np.asarray(roll, float), np.asarray(pitch, float), np.asarray(yaw, float)
     )
-    return rot_z(yaw) @ rot_x(pitch) @ rot_y(roll)
+    R: FloatArray = rot_z(yaw) @ rot_x(pitch) @ rot_y(roll)
+    return R
 
 
 def rover_from_level(
@@ -68,18 +73,18 @@ def attitude_from_rotation(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return roll, pitch, yaw
 
 
-def apply(R: np.ndarray, points: np.ndarray) -> np.ndarray:
+def apply(R: np.ndarray, points: np.ndarray) -> FloatArray:
     """Rotate (N,3) points by one (3,3) matrix, or row-wise by (N,3,3) matrices."""
     points = np.asarray(points, dtype=float)
     R = np.asarray(R, dtype=float)
-    if R.ndim == 2:
-        return points @ R.T
-    return np.einsum("nij,nj->ni", R, points)
+    out: FloatArray = points @ R.T if R.ndim == 2 else np.einsum("nij,nj->ni", R, points)
+    return out
 
 
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(angle, dtype=float) + np.pi) % TWO_PI - np.pi
+def wrap_angle(angle: float | np.ndarray) -> float | FloatArray:
+    """Wrap angles to [-pi, pi) (a scalar gives a numpy float)."""
+    wrapped: float | FloatArray = (np.asarray(angle, dtype=float) + np.pi) % TWO_PI - np.pi
+    return wrapped
 
 
 def unwrap_angles(angles: np.ndarray) -> np.ndarray:
@@ -87,13 +92,14 @@ def unwrap_angles(angles: np.ndarray) -> np.ndarray:
     return np.unwrap(np.asarray(angles, dtype=float))
 
 
-def lerp_angle(a0: float | np.ndarray, a1: float | np.ndarray, fraction: float | np.ndarray) -> np.ndarray:
+def lerp_angle(a0: float | np.ndarray, a1: float | np.ndarray,
+               fraction: float | np.ndarray) -> float | FloatArray:
     """Interpolate from a0 to a1 along the shorter way round; result wrapped to [-pi, pi)."""
     a0 = np.asarray(a0, dtype=float)
     return wrap_angle(a0 + wrap_angle(np.asarray(a1, dtype=float) - a0) * fraction)
 
 
-def interp_angle(t: float | np.ndarray, t_samples: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def interp_angle(t: float | np.ndarray, t_samples: np.ndarray, angles: np.ndarray) -> float | FloatArray:
     """Linear interpolation of sampled angles at times ``t`` (wrap-aware; clamped at the ends)."""
     return wrap_angle(np.interp(t, t_samples, unwrap_angles(angles)))
 

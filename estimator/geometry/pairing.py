@@ -136,7 +136,7 @@ class TimeSeries:
         if win is None:
             return None
         knots, vals = win
-        out = vals[0].copy() if t1 <= t0 else np.trapezoid(vals, knots, axis=0) / (t1 - t0)
+        out: np.ndarray = vals[0].copy() if t1 <= t0 else np.trapezoid(vals, knots, axis=0) / (t1 - t0)
         out[self._angular] = wrap_angle(out[self._angular])
         return out
 
@@ -162,7 +162,8 @@ class Attitude:
 
 def step_times(line: ScanLine) -> np.ndarray:
     """Device time of every range of a line: t_line + k * LRF_STEP_S for step k."""
-    return line.t_s + line.step_indices() * LRF_STEP_S
+    times: np.ndarray = line.t_s + line.step_indices() * LRF_STEP_S
+    return times
 
 
 def line_window(line: ScanLine) -> tuple[float, float]:
@@ -228,7 +229,8 @@ class Pairing:
         """Tilt of every range of a line at its own step time; None if not buffered yet."""
         if not len(line.ranges_mm):
             return np.empty(0) if self.tilt.covers(line.t_s) else None
-        return self.tilt_at(step_times(line))
+        v = self.tilt.at(step_times(line))
+        return None if v is None else v[..., 0]
 
     def line_attitude(self, line: ScanLine) -> Attitude | None:
         """Attitude for a line: the window average, or the value at the window's middle."""
