@@ -6,10 +6,10 @@ and the AMU's serial text output on a pty of its own.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from estimator.errors import ConfigError
+from estimator.validation import Validated, choice, flag, instance, integer
 from firmware_sim.amu_text import TEXT_BAUD, AmuTextDevice
 from firmware_sim.backends import AmuBackend, LrfBackend, TiltBackend, WheelBackend
 from firmware_sim.can.amu import AmuDevice
@@ -31,27 +31,25 @@ LRF_PTY_ABSENT_BYTES = 1 << 16
 host that left a stream running and comes back gets a buffer of old scans, not every scan it missed."""
 
 
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+"""Where the emulators may listen: this machine only."""
+
+
 @dataclass(frozen=True)
-class DeviceSetConfig:
+class DeviceSetConfig(Validated):
     """Ports and device settings of one run."""
 
-    host: str = "127.0.0.1"
-    lrf_tcp_port: int = 10940
-    lrf_pty: bool = True
-    lrf_line: SerialLineConfig = field(default_factory=SerialLineConfig)
-    can_line: SerialLineConfig = field(default_factory=SerialLineConfig)
-    amu_pty: bool = True
+    host: str = choice("127.0.0.1", LOOPBACK_HOSTS, doc="loopback only")
+    lrf_tcp_port: int = integer(10940, 0, 65535, doc="TCP port of the LRF (0: any free one)")
+    lrf_pty: bool = flag(True)
+    lrf_line: SerialLineConfig = instance(SerialLineConfig(), SerialLineConfig)
+    can_line: SerialLineConfig = instance(SerialLineConfig(), SerialLineConfig)
+    amu_pty: bool = flag(True)
     """Also serve the AMU's serial text output on a pty of its own (endpoint ``amu_pty``)."""
-    amu_line: SerialLineConfig = field(default_factory=lambda: SerialLineConfig(baud=TEXT_BAUD))
-    scip: ScipSensorConfig = field(default_factory=ScipSensorConfig)
-    scip_faults: ScipFaults = field(default_factory=ScipFaults)
-    amu_faults: CanFaults = field(default_factory=CanFaults)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.lrf_tcp_port, int) or not 0 <= self.lrf_tcp_port <= 65535:
-            raise ConfigError(f"DeviceSetConfig.lrf_tcp_port={self.lrf_tcp_port!r}: allowed 0..65535 (0 any)")
-        if self.host not in ("127.0.0.1", "localhost", "::1"):
-            raise ConfigError(f"DeviceSetConfig.host={self.host!r}: allowed loopback only (127.0.0.1)")
+    amu_line: SerialLineConfig = instance(SerialLineConfig(baud=TEXT_BAUD), SerialLineConfig)
+    scip: ScipSensorConfig = instance(ScipSensorConfig(), ScipSensorConfig)
+    scip_faults: ScipFaults = instance(ScipFaults(), ScipFaults)
+    amu_faults: CanFaults = instance(CanFaults(), CanFaults)
 
 
 @dataclass

@@ -21,23 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.validation import Validated, integer, number
+
 
 @dataclass(frozen=True)
-class TrendConfig:
+class TrendConfig(Validated):
     """The fit's window, minimum points, sigma floor and the significance needed to call it rising."""
 
-    window_s: float = 5.0
-    min_points: int = 5
-    sigma_floor: float = 0.005
-    k_sigma: float = 2.0
-
-    def __post_init__(self) -> None:
-        for name in ("window_s", "sigma_floor", "k_sigma"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"TrendConfig.{name}={v!r}: must be a finite number > 0")
-        if self.min_points < 3:
-            raise ValueError(f"TrendConfig.min_points={self.min_points!r}: must be >= 3")
+    window_s: float = number(5.0, 0.0, None, lo_open=True, doc="onboard seconds of slip fitted")
+    min_points: int = integer(5, 3, doc="slip estimates needed for a fit")
+    sigma_floor: float = number(0.005, 0.0, None, lo_open=True, doc="smallest sigma a slip is weighted by")
+    k_sigma: float = number(2.0, 0.0, None, lo_open=True, doc="standard errors the slope must pass to rise")
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from estimator.errors import ConfigError
 from gse.models.trend import LevelClock, TrendConfig, fit_trend
 
 
@@ -60,9 +61,9 @@ def test_underestimated_sigmas_inflate_the_uncertainty():
 
 
 def test_bad_config_and_inputs_are_refused():
-    with pytest.raises(ValueError, match="window_s"):
+    with pytest.raises(ConfigError, match=r"TrendConfig: window_s: 0 is out of range; allowed 0 < value"):
         TrendConfig(window_s=0)
-    with pytest.raises(ValueError, match="min_points"):
+    with pytest.raises(ConfigError, match=r"TrendConfig: min_points: 2 is out of range; allowed 3 <= value"):
         TrendConfig(min_points=2)
     with pytest.raises(ValueError, match="differ in shape"):
         fit_trend(np.zeros(5), np.zeros(4), np.zeros(5), 0.9)
