@@ -11,6 +11,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 
@@ -205,6 +206,12 @@ class Pairing:
         """Whether any attitude angle varied by more than threshold over [t0, t1]; None if not yet."""
         spread = self.attitude.spread(t0, t1)
         return None if spread is None else bool(spread.max() > threshold_rad)
+
+    @overload
+    def tilt_at(self, t_s: float) -> float | None: ...
+
+    @overload
+    def tilt_at(self, t_s: np.ndarray) -> np.ndarray | float | None: ...
 
     def tilt_at(self, t_s: float | np.ndarray) -> np.ndarray | float | None:
         """Interpolated tilt at time(s); None if not buffered yet."""

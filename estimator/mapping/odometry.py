@@ -86,8 +86,8 @@ def wheel_travel(prev: WheelSample, cur: WheelSample, config: OdometryConfig) ->
 def advance_pose(pose: Pose, t_s: float, travel_m: float, pitch: float, yaw: float, mode: str) -> Pose:
     """Pose after moving travel_m along the forward direction given by pitch and relative yaw."""
     step = travel_m * forward_direction(pitch, yaw, mode)
-    position = tuple(float(p + d) for p, d in zip(pose.position, step, strict=True))
-    return Pose(t_s, position, float(wrap_angle(yaw)), pose.travel_m + travel_m)
+    x, y, z = (float(p + d) for p, d in zip(pose.position, step, strict=True))
+    return Pose(t_s, (x, y, z), float(wrap_angle(yaw)), pose.travel_m + travel_m)
 
 
 class Odometry:
@@ -125,7 +125,8 @@ class Odometry:
     def add_travel(self, t_s: float, travel_m: float, pitch: float, yaw: float) -> Pose:
         """Advance by externally supplied travel (pitch and absolute yaw for the step)."""
         self.start(t_s, yaw)
-        pose = advance_pose(self.pose, t_s, travel_m, pitch, self.relative_yaw(yaw), self.config.mode)
+        latest = self._poses[-1]  # start() has recorded one
+        pose = advance_pose(latest, t_s, travel_m, pitch, self.relative_yaw(yaw), self.config.mode)
         if t_s <= self._t[-1]:
             pose = Pose(self._t[-1], pose.position, pose.yaw, pose.travel_m)
             self._poses[-1] = pose
@@ -149,5 +150,6 @@ class Odometry:
             return self._poses[0]
         a, b = self._poses[i - 1], self._poses[i]
         f = (t_s - a.t_s) / (b.t_s - a.t_s)
-        pos = tuple(float(pa + f * (pb - pa)) for pa, pb in zip(a.position, b.position, strict=True))
-        return Pose(t_s, pos, float(lerp_angle(a.yaw, b.yaw, f)), a.travel_m + f * (b.travel_m - a.travel_m))
+        x, y, z = (float(pa + f * (pb - pa)) for pa, pb in zip(a.position, b.position, strict=True))
+        return Pose(t_s, (x, y, z), float(lerp_angle(a.yaw, b.yaw, f)),
+                    a.travel_m + f * (b.travel_m - a.travel_m))

@@ -12,7 +12,9 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -81,8 +83,10 @@ class Pipeline:
         self._results: deque[LineResult] = deque()
         self._seq = 0
         self._latest_t = -math.inf
-        self._handlers = {AttitudeSample: self._add_attitude, TiltSample: self._add_tilt,
-                          WheelSample: self._add_wheel, ScanLine: self._add_line}
+        # each handler takes its own sample type
+        self._handlers: dict[type, Callable[[Any], None]] = {
+            AttitudeSample: self._add_attitude, TiltSample: self._add_tilt,
+            WheelSample: self._add_wheel, ScanLine: self._add_line}
 
     def add(self, sample: AttitudeSample | TiltSample | WheelSample | ScanLine) -> None:
         """Feed one decoded sample; lines that became processable are processed."""
@@ -181,13 +185,23 @@ class Pipeline:
         self.odometry.start(t_s, yaw)
         if not self.config.use_wheels:
             return Pose(t_s, yaw=self.odometry.relative_yaw(yaw))
-        return self.odometry.pose_at(t_s) or self.odometry.pose
+        pose = self.odometry.pose_at(t_s) or self.odometry.pose
+        if pose is None:  # not reached: start() has recorded the start pose
+            raise RuntimeError("odometry has no pose after its start")
+        return pose
+
+    def _tilt_at(self, t_s: float) -> float:
+        """Tilt at t_s (a line without ranges is given its start's); NaN if not buffered."""
+        tilt = self.pairing.tilt_at(t_s)
+        return math.nan if tilt is None else tilt
 
     def _process(self, line: ScanLine, held: bool) -> None:
         """Pair, compensate, place and accumulate one line."""
         t0, t1 = line_window(line)
         attitude = self.pairing.line_attitude(line)
         tilt = self.pairing.line_tilt(line)
+        if attitude is None or tilt is None:  # not reached: _try_line checked that the buffers cover it
+            raise RuntimeError(f"line at {line.t_s} s processed before its attitude and tilt")
         threshold = math.radians(self.config.attitude_change_threshold_deg)
         changed = bool(self.pairing.attitude_changed(t0, t1, threshold))
         pose = self._line_pose(0.5 * (t0 + t1), attitude.yaw)
@@ -196,7 +210,7 @@ class Pipeline:
         offset = np.asarray(pose.position)
         comp, unc = pts.compensated + offset, pts.uncompensated + offset
         index = self.reconstruction.add(comp, unc, step_times(line)[pts.valid])
-        mean_tilt = float(np.mean(tilt)) if len(tilt) else float(self.pairing.tilt_at(t0))
+        mean_tilt = float(np.mean(tilt)) if len(tilt) else self._tilt_at(t0)
         result = LineResult(index, line.t_s, mean_tilt, attitude, pose, comp, unc,
                             pts.steps, pts.valid, changed, held)
         if len(self._results) >= self.config.max_results:

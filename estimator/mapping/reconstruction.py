@@ -89,7 +89,7 @@ class Reconstruction:
 
     def save_npz(self, path: str) -> None:
         """Write all arrays to a .npz file."""
-        np.savez_compressed(path, **self.to_arrays())
+        np.savez_compressed(path, allow_pickle=True, **self.to_arrays())
 
 
 def _check_output(output: str) -> str:
