@@ -16,7 +16,7 @@ from scenarios.judging.line_travel import line_cases
 from scenarios.reproduce.common import one_core, within_10mm
 from scenarios.reproduce.fig15 import BENCH_MOVING_S, BENCH_TILTS_DEG
 from scenarios.reproduce.slip_common import fixed_tilt_run
-from scenarios.reproduce.synthetic_terrain import matched_lines
+from scenarios.runners.synthetic_lines import matched_lines
 
 
 def run(n_terrains: int, n_lines: int, noise_m: float, att_deg: float, prior_off_m: float) -> dict:

@@ -4,7 +4,7 @@ Attitude variation up to +-5 deg (random terrains with slopes up to 5 deg), atti
 Source ``bench`` (default): the PyBullet bench, "undulating" terrain, the standing reference sweep,
 then 2 s of no-slip driving with the LRF held at each tilt (about 40 lines; the attitude follows
 the terrain, the sensor adds +-1 deg per line); one bench run per tilt and seed, about 2.5 s each.
-Source ``synthetic``: the analytic terrain and ray caster of scenarios.reproduce.synthetic_terrain.
+Source ``synthetic``: the analytic terrain and ray caster of bench.terrain.analytic.
 """
 
 from __future__ import annotations

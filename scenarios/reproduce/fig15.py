@@ -4,7 +4,7 @@ Source ``bench`` (default): the PyBullet bench ("undulating" terrain, one per se
 standing sweep, then 2 s of no-slip driving at each held tilt of BENCH_TILTS_DEG (one run each,
 the attitude varying with the terrain, the sensor error +-1 deg per line); about 11 s a terrain.
 Source ``synthetic``: the analytic terrain and vectorised ray caster of
-scenarios.reproduce.synthetic_terrain (10 random terrains, slopes up to 5 deg, bumps, tilt 40..60 deg).
+bench.terrain.analytic (10 random terrains, slopes up to 5 deg, bumps, tilt 40..60 deg).
 M-1 flags the lines where no feature meets its profile; the means over each method's own valid
 lines are compared, and also over the lines every feature method estimates ("common").
 """
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.errors import ConfigError
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
@@ -31,14 +32,7 @@ from scenarios.reproduce.common import (
     within_10mm,
 )
 from scenarios.reproduce.slip_common import bench_travel_errors_mm, fixed_tilt_run, terrain_map
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    pose_on,
-    reference_lines,
-    scan_line,
-    truth_offset,
-)
+from scenarios.runners.synthetic_lines import Sensor, reference_lines, scan_line, truth_offset
 
 FEATURE_COUNTS = (2, 4, 10, 20)
 COMBOS = {"F1M1": ("F1", "M1"), "F1M2": ("F1", "M2"), "F1M2z": ("F1", "M2z"), "F2M1": ("F2", "M1"),

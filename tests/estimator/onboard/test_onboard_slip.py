@@ -7,13 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
+from bench.rotations import attitude_matrix
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
 from estimator.onboard.config import config_from_dict
 from estimator.onboard.slip_stage import TRAVEL_FILE, OnboardSlip, load_records, travel_config
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelConfig, reference_map
-from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, pose_on, rot
 from tests.estimator.slip.test_travel import DT, V, _reference, _result
 
 BASE = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}
@@ -45,7 +46,7 @@ def _noisy_attitude(results, sigma_deg: float, seed: int):
     for r, (a, b) in zip(results, np.deg2rad(rng.normal(0.0, sigma_deg, (len(results), 2))), strict=True):
         att = Attitude(r.attitude.roll + a, r.attitude.pitch + b, 0.0)
         odo = np.asarray(r.pose.position)
-        points = (r.points_uncompensated - odo) @ rot(att.roll, att.pitch, 0.0).T + odo
+        points = (r.points_uncompensated - odo) @ attitude_matrix(att.roll, att.pitch, 0.0).T + odo
         out.append(dataclasses.replace(r, attitude=att, points_compensated=points))
     return out
 

@@ -5,19 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.errors import ConfigError
 from estimator.slip.matchers.dense import DenseConfig
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    pose_on,
-    reference_lines,
-    scan_line,
-    truth_offset,
-)
+from scenarios.runners.synthetic_lines import Sensor, reference_lines, scan_line, truth_offset
 
 NOISE_M = 0.002
 

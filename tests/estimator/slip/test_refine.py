@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
 from estimator.mapping.odometry import Pose
@@ -13,14 +14,7 @@ from estimator.slip.reference.refmap import ReferenceMap
 from estimator.slip.refine import AttitudeRefiner, StreamRefiner, refined_result
 from estimator.slip.travel import TravelConfig
 from estimator.slip.travel_estimate import AttitudeFit
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    pose_on,
-    reference_lines,
-    scan_line,
-    truth_offset,
-)
+from scenarios.runners.synthetic_lines import Sensor, reference_lines, scan_line, truth_offset
 
 SENSOR_DEG = 2.0
 

@@ -7,6 +7,8 @@ import functools
 import numpy as np
 import pytest
 
+from bench.rotations import attitude_matrix
+from bench.terrain.analytic import AnalyticTerrain, beam_geometry, cast, pose_on
 from estimator.errors import ConfigError
 from estimator.geometry.pairing import Attitude
 from estimator.mapping.odometry import Pose
@@ -14,7 +16,6 @@ from estimator.mapping.pipeline import LineResult
 from estimator.slip.matchers.dense import DenseConfig
 from estimator.slip.matchers.dense_fit import map_sigma_m
 from estimator.slip.travel import TravelConfig, TravelStage, eq4_series, level_line, spline_series
-from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, beam_geometry, cast, pose_on, rot
 
 V = 0.02
 DT = 0.05
@@ -27,7 +28,7 @@ def _result(i, ter, pose, tilt, t_s, travel_m, rng, changed=False):
     p_rover = c[None, :] + r[:, None] * u
     odo = np.array([0.0, travel_m, pose.z])
     unc = p_rover + odo
-    comp = p_rover @ rot(pose.roll, pose.pitch, 0.0).T + odo
+    comp = p_rover @ attitude_matrix(pose.roll, pose.pitch, 0.0).T + odo
     valid = np.isfinite(r)
     odo_pose = Pose(t_s, tuple(odo), 0.0, travel_m)
     return LineResult(i, t_s, tilt, Attitude(pose.roll, pose.pitch, 0.0), odo_pose, comp, unc,

@@ -7,7 +7,7 @@ import pytest
 
 from estimator.slip.matchers.dense import DenseConfig
 from estimator.slip.matching import get_matcher
-from scenarios.reproduce.synthetic_terrain import matched_lines
+from scenarios.runners.synthetic_lines import matched_lines
 from tests.estimator.slip.matchers.dense_reference import ReferenceDense
 
 

@@ -1,23 +1,17 @@
 """The matchers as they ship, judged against the analytic truth of seeded synthetic lines.
 
-The lines come from the analytic terrain and its exact ray caster (scenarios.reproduce.synthetic_terrain),
+The lines come from the analytic terrain and its exact ray caster (bench.terrain.analytic),
 whose true rover position is known; no expectation here is a recording of the matchers' own output.
 """
 
 import numpy as np
 import pytest
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.reference.refmap import ReferenceMap
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    matched_lines,
-    pose_on,
-    reference_lines,
-    scan_line,
-)
+from scenarios.runners.synthetic_lines import Sensor, matched_lines, reference_lines, scan_line
 
 CASES = [
     # (terrain seed, map seed, lines, range noise m, attitude error deg, prior offset m)

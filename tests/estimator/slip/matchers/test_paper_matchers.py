@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.slip.matchers.paper import (
     FeatureMatchConfig,
     _argmin_middle,
@@ -14,14 +15,7 @@ from estimator.slip.matchers.paper import (
 )
 from estimator.slip.matching import MatchPrior, get_matcher
 from estimator.slip.reference.refmap import ReferenceMap
-from scenarios.reproduce.synthetic_terrain import (
-    AnalyticTerrain,
-    Sensor,
-    pose_on,
-    reference_lines,
-    scan_line,
-    truth_offset,
-)
+from scenarios.runners.synthetic_lines import Sensor, reference_lines, scan_line, truth_offset
 
 STEP_M = 0.002
 BUMP = AnalyticTerrain(0.0, 0.0, np.zeros((0, 4)), np.array([[0.2, 0.3, 2.5, 0.3]]))

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from bench.terrain.analytic import AnalyticTerrain, pose_on
 from estimator.errors import ConfigError
 from estimator.slip.reference.refmap import ReferenceMap, RefMapConfig, smooth_line
-from scenarios.reproduce.synthetic_terrain import AnalyticTerrain, Sensor, pose_on, reference_lines
+from scenarios.runners.synthetic_lines import Sensor, reference_lines
 
 
 @pytest.fixture(scope="module")

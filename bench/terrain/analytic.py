@@ -1,7 +1,9 @@
-"""Analytic terrain and a vectorised LRF ray caster (no PyBullet, no estimator geometry).
+"""An analytic terrain and an exact, vectorised LRF ray caster (no PyBullet, no estimator geometry).
 
-For the slip tests and the section-5 reproductions that need many terrains fast; the PyBullet
-bench is the reference wherever its run time allows.
+A second, fast world beside the PyBullet bench: the slip stage's tests, the section-5 reproductions
+and the matching benchmarks need many terrains quickly; the PyBullet bench is the reference wherever
+its run time allows. The lines the estimator receives from it are made in
+scenarios.runners.synthetic_lines.
 """
 
 from __future__ import annotations
@@ -11,13 +13,14 @@ from functools import cached_property
 
 import numpy as np
 
+from bench.rotations import attitude_matrix
+from bench.rover.dims import TREAD_M, WHEEL_BASE_M
 from estimator.protocols.samples import LRF_FRONT_STEP, LRF_STEP_RAD, LRF_STEP_S, LRF_STEPS
-from estimator.slip.reference.refmap import LevelLine
 
 MOUNT_M = np.array([0.0, 0.0, 1.48])
+"""The tilt axis above the front-wheel contact centre (as bench.sensors.lrf.LrfModelConfig.mount_height_m)."""
 L_GAP_M = 0.1015
-TREAD_M = 0.54
-WHEEL_BASE_M = 0.8
+"""Tilt axis to the range origin (as bench.sensors.lrf.LrfModelConfig.l_gap_m)."""
 PAN_RAD = (np.arange(LRF_STEPS) - LRF_FRONT_STEP) * LRF_STEP_RAD
 
 
@@ -78,17 +81,6 @@ class AnalyticTerrain:
         return float(zz.min()) - 0.05, float(zz.max()) + 0.05
 
 
-def rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """level_from_rover = Rz(yaw) Rx(pitch) Ry(roll) (docs/conventions.md)."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    ry = np.array([[cr, 0, sr], [0, 1, 0], [-sr, 0, cr]])
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ rx @ ry
-
-
 @dataclass(frozen=True)
 class TruePose:
     """Rover pose in the world: front-wheel contact centre and attitude."""
@@ -133,7 +125,7 @@ def cast(
 ) -> np.ndarray:
     """True ranges (761,) in metres, NaN for no echo; step k is cast from the pose moved by velocity*k*dt."""
     c, u = beam_geometry(tilt_rad)
-    rm = rot(pose.roll, pose.pitch, pose.yaw)
+    rm = attitude_matrix(pose.roll, pose.pitch, pose.yaw)
     org = pose.position + rm @ c
     dirs = u @ rm.T
     origins = np.repeat(org[None, :], LRF_STEPS, axis=0)
@@ -167,75 +159,3 @@ def _above(terrain: AnalyticTerrain, origins: np.ndarray, dirs: np.ndarray, ts: 
     """Height of the ray above the terrain at parameters ts (rays, samples)."""
     p = origins[:, None, :] + ts[:, :, None] * dirs[:, None, :]
     return p[..., 2] - terrain.z(p[..., 0], p[..., 1])
-
-
-def level_points_from_ranges(ranges_m: np.ndarray, tilt_rad: float, roll: float, pitch: float,
-                             yaw: float) -> np.ndarray:
-    """Measured ranges to points in the level frame for the given (estimated) attitude."""
-    c, u = beam_geometry(tilt_rad)
-    p_rover = c[None, :] + ranges_m[:, None] * u
-    return p_rover @ rot(roll, pitch, yaw).T
-
-
-@dataclass(frozen=True)
-class Sensor:
-    """Sensor errors of the synthetic LRF and attitude sensor."""
-
-    range_noise_m: float = 0.01
-    attitude_error_deg: float = 0.0
-    tilt_error_deg: float = 0.0
-
-
-def scan_line(
-    terrain: AnalyticTerrain,
-    pose: TruePose,
-    tilt_rad: float,
-    rng: np.random.Generator,
-    sensor: Sensor = Sensor(),
-    t_s: float = 0.0,
-    velocity: np.ndarray | None = None,
-) -> LevelLine:
-    """One scan line as the estimator receives it: level-frame points from noisy ranges and attitude."""
-    r = cast(terrain, pose, tilt_rad, velocity)
-    r = r + rng.normal(0.0, sensor.range_noise_m, r.shape)
-    att_err = np.deg2rad(sensor.attitude_error_deg) * rng.uniform(-1, 1, 3)
-    tilt_meas = tilt_rad + np.deg2rad(sensor.tilt_error_deg) * rng.uniform(-1, 1)
-    roll, pitch, yaw = pose.roll + att_err[0], pose.pitch + att_err[1], pose.yaw + att_err[2]
-    pts = level_points_from_ranges(r, tilt_meas, roll, pitch, yaw)
-    return LevelLine(t_s, pts, tilt_meas, roll, pitch, yaw)
-
-
-def reference_lines(
-    terrain: AnalyticTerrain, pose: TruePose, rng: np.random.Generator, sensor: Sensor = Sensor()
-) -> list[LevelLine]:
-    """The standing rover's full tilt sweep: 200 lines from 90 to 20 deg, 0.35 deg apart."""
-    tilts = np.deg2rad(90.0 - 0.35 * np.arange(200))
-    return [scan_line(terrain, pose, t, rng, sensor, t_s=0.05 * i) for i, t in enumerate(tilts)]
-
-
-def truth_offset(pose: TruePose, ref_pose: TruePose) -> np.ndarray:
-    """Position of ``pose`` in the standing rover's level frame (what matching should return)."""
-    return pose.position - ref_pose.position
-
-
-def matched_lines(terrain_seed: int, rng_seed: int, n_lines: int, step_m: float, noise_m: float,
-                  att_deg: float, prior_off_m: float = 0.0):
-    """Seeded no-slip lines ``step_m`` apart on one random terrain, with its map and each line's prior.
-
-    Returns the reference map and a list of (line, prior, true_y); the prior is the true previous
-    position shifted by ``prior_off_m`` (the travel benchmarks and the matcher tests share it).
-    """
-    from estimator.slip.matching import MatchPrior
-    from estimator.slip.reference.refmap import ReferenceMap
-
-    ter = AnalyticTerrain.random(terrain_seed)
-    p0 = pose_on(ter, 0.0, 0.0)
-    rng = np.random.default_rng(rng_seed)
-    rm = ReferenceMap.from_lines(reference_lines(ter, p0, rng, Sensor(noise_m)))
-    out = []
-    for i in range(n_lines):
-        pose = pose_on(ter, 0.0, step_m * i)
-        line = scan_line(ter, pose, np.deg2rad(rng.uniform(40, 60)), rng, Sensor(noise_m, att_deg))
-        tru = truth_offset(pose, p0)
-        out.append((line, MatchPrior(tru[1] - step_m + prior_off_m, step_m, 0.0, tru[2]), float(tru[1])))
-    return rm, out
