@@ -207,7 +207,7 @@ def text(default: Any = REQUIRED, *, nonempty: bool = False, doc: str = "") -> A
         if not isinstance(value, str):
             raise BadValueError(f"expected a string, got {type_name(value)} {show(value)}")
         if nonempty and not value.strip():
-            raise BadValueError(f"{show(value)} must not be empty")
+            raise BadValueError(f"{show(value)} is not allowed; allowed: a non-empty string")
         return value
     return _field(default, check, doc, {"type": "string", **({"pattern": r"\S"} if nonempty else {})})
 

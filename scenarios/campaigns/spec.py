@@ -42,7 +42,22 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from estimator.validation import BadValueError, Problem, check_integer, check_number, format_problems, show
+from estimator.validation import (
+    REQUIRED,
+    BadValueError,
+    Problem,
+    Validated,
+    check_integer,
+    check_number,
+    check_table,
+    choice,
+    custom,
+    field_specs,
+    format_problems,
+    integer,
+    show,
+    text,
+)
 from scenarios.campaigns.execute import MEASURES
 from scenarios.campaigns.params import (
     clashes,
@@ -54,14 +69,73 @@ from scenarios.campaigns.params import (
 )
 from scenarios.registry import find_scenario, is_path
 
-CAMPAIGN_KEYS = ("name", "description", "scenario", "seeds", "samples", "sample_seed", "require_pass_rate",
-                 "measure")
-"""Keys of the [campaign] table."""
 TABLES = ("campaign", "set", "grid", "random", "criteria")
 """Top-level tables of a campaign file."""
 DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 """How a [random] parameter is drawn."""
 MAX_SEEDS = 100_000
+
+
+def _scenario_names(value: Any) -> str | tuple[str, ...]:
+    """A scenario name or path, or an array of distinct ones (an axis named "scenario")."""
+    if isinstance(value, str) and value.strip():
+        return value
+    if isinstance(value, list | tuple) and value and all(isinstance(v, str) and v.strip() for v in value):
+        if len(set(value)) != len(value):
+            raise BadValueError(f"{show(value)}: scenarios repeat; allowed: distinct scenario names or paths")
+        return tuple(value)
+    raise BadValueError(f"{show(value)} is not allowed; allowed: a scenario name or path, or a non-empty "
+                        "array of them")
+
+
+def _seed_list(value: Any) -> tuple[int, ...] | None:
+    """The seeds: an array of distinct integers >= 0, or {first = N, count = M}; None: the base's seed."""
+    if value is None:
+        return None
+    if isinstance(value, Mapping) and set(value) == {"first", "count"}:
+        first, count = check_integer(value["first"], 0), check_integer(value["count"], 1, MAX_SEEDS)
+        return tuple(range(first, first + count))
+    if isinstance(value, list | tuple) and value:
+        seeds = tuple(check_integer(v, 0) for v in value)
+        if len(set(seeds)) != len(seeds):
+            raise BadValueError(f"{show(value)}: seeds repeat; allowed: distinct integers >= 0")
+        return seeds
+    raise BadValueError(f"{show(value)} is not allowed; allowed: an array of integers or "
+                        "{first = N, count = M}")
+
+
+def _pass_rate(value: Any) -> float | None:
+    """None (no requirement) or a fraction of the runs in 0..1."""
+    return None if value is None else check_number(value, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class CampaignTable(Validated):
+    """The [campaign] table: name, base scenario(s), seeds, random sampling, required pass rate, measure."""
+
+    name: str = text(REQUIRED, nonempty=True, doc="the campaign's name (its output folder)")
+    scenario: str | tuple[str, ...] = custom(REQUIRED, _scenario_names, schema={
+        "anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}, "minItems": 1,
+                                       "uniqueItems": True}]},
+        doc="base scenario: a library name or a path relative to the campaign file; an array is an axis")
+    description: str = text("")
+    seeds: tuple[int, ...] | None = custom(None, _seed_list, schema={
+        "anyOf": [{"type": "array", "items": {"type": "integer", "minimum": 0}, "minItems": 1},
+                  {"type": "object", "properties": {"first": {"type": "integer", "minimum": 0},
+                                                    "count": {"type": "integer", "minimum": 1}},
+                   "required": ["first", "count"], "additionalProperties": False}]},
+        doc="seeds of every run (default: the base scenario's seed)")
+    samples: int | None = integer(None, 1, MAX_SEEDS, optional=True,
+                                  doc="parameter samples drawn from [random] (each run at every seed)")
+    sample_seed: int = integer(0, 0, doc="seeds the random samples")
+    require_pass_rate: float | None = custom(None, _pass_rate, schema={"type": "number", "minimum": 0,
+                                                                       "maximum": 1},
+                                             doc="exit 1 when fewer runs pass")
+    measure: str = choice("scenario", MEASURES, doc="what each run measures")
+
+
+CAMPAIGN_KEYS = tuple(field_specs(CampaignTable))
+"""Keys of the [campaign] table."""
 
 
 class CampaignFileError(ConfigError):
@@ -134,50 +208,27 @@ def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Ca
     head = data.get("campaign")
     if not isinstance(head, Mapping):
         return None, [*problems, ("campaign", f"missing table [campaign] (keys: {', '.join(CAMPAIGN_KEYS)})")]
-    problems += [(f"campaign.{k}", f"unknown key; valid keys: {', '.join(CAMPAIGN_KEYS)}")
-                 for k in head if k not in CAMPAIGN_KEYS]
-    name = _text(head, "name", problems, required=True)
-    scenario = _scenarios(head, problems)
-    bases = {s: _base(s, here, problems) for s in scenario}
+    table, found = check_table(CampaignTable, head, "campaign")
+    problems += found
+    scenario = table.get("scenario", ())
+    scenarios = (scenario,) if isinstance(scenario, str) else scenario
+    bases = {s: _base(s, here, problems) for s in scenarios}
     if not bases or None in bases.values():
         return None, problems
     known = sorted({p for base in bases.values() for p in known_parameters(base)})
     kwargs = {"fixed": _fixed(data.get("set", {}), known, problems),
               "axes": _axes(data.get("grid", {}), known, problems),
               "draws": _draws(data.get("random", {}), known, problems),
-              "seeds": _seeds(head.get("seeds"), next(iter(bases.values())), problems)}
-    kwargs.update(_sampling(head, bool(kwargs["draws"]), problems))
+              "seeds": _seeds(head, table, next(iter(bases.values())))}
+    problems += _sampling(head, bool(kwargs["draws"]))
     problems += clashes(_owners(kwargs["fixed"], kwargs["axes"], kwargs["draws"]))
     if "criteria" in data:
         bases = {s: {**base, "criteria": data["criteria"]} for s, base in bases.items()}
-    one = isinstance(head.get("scenario"), str)
-    camp = Campaign(name=name, source=source, scenario=scenario[0] if one else scenario, bases=bases,
-                    description=_text(head, "description", problems), **kwargs)
+    chosen = {k: table[k] for k in ("sample_seed", "require_pass_rate", "measure") if k in table}
+    camp = Campaign(name=table.get("name", ""), source=source, scenario=scenario, bases=bases,
+                    description=table.get("description", ""), samples=table.get("samples") or 1,
+                    **chosen, **kwargs)
     return camp, problems
-
-
-def _scenarios(head: Mapping, problems: list[Problem]) -> tuple[str, ...]:
-    """The base scenario, or the array of them (an axis)."""
-    value = head.get("scenario")
-    if isinstance(value, str) and value.strip():
-        return (value,)
-    if isinstance(value, list) and value and all(isinstance(v, str) and v.strip() for v in value):
-        if len(set(value)) == len(value):
-            return tuple(value)
-        problems.append(("campaign.scenario", f"{show(value)}: scenarios repeat"))
-        return ()
-    problems.append(("campaign.scenario", "missing required key" if value is None else
-                     f"expected a scenario name or path, or an array of them, got {show(value)}"))
-    return ()
-
-
-def _text(head: Mapping, key: str, problems: list[Problem], required: bool = False) -> str:
-    value = head.get(key, "")
-    if not isinstance(value, str) or (required and not value.strip()):
-        problems.append((f"campaign.{key}", f"expected a non-empty string, got {show(value)}"
-                         if key in head else "missing required key"))
-        return ""
-    return value
 
 
 def _base(scenario: str, here: Path, problems: list[Problem]) -> dict[str, Any] | None:
@@ -287,45 +338,18 @@ def _draw_args(kind: str, args: Any) -> tuple[Any, ...]:
     return (lo, hi)
 
 
-def _seeds(value: Any, base: Mapping, problems: list[Problem]) -> tuple[int, ...]:
-    if value is None:
-        seed = base.get("scenario", {}).get("seed", 0)
-        return (seed,) if isinstance(seed, int) else (0,)
-    try:
-        if isinstance(value, Mapping) and set(value) == {"first", "count"}:
-            first, count = check_integer(value["first"], 0), check_integer(value["count"], 1, MAX_SEEDS)
-            return tuple(range(first, first + count))
-        if isinstance(value, list) and value:
-            seeds = tuple(check_integer(v, 0) for v in value)
-            if len(set(seeds)) != len(seeds):
-                raise BadValueError(f"{show(value)}: seeds repeat")
-            return seeds
-        raise BadValueError(f"{show(value)}: expected an array of integers or {{first = N, count = M}}")
-    except BadValueError as exc:
-        problems.append(("campaign.seeds", str(exc)))
-        return ()
+def _seeds(head: Mapping, table: Mapping[str, Any], base: Mapping) -> tuple[int, ...]:
+    """The seeds of the table; without the key, the base scenario's seed; () when the key was refused."""
+    if "seeds" in head:
+        return table.get("seeds") or ()
+    seed = base.get("scenario", {}).get("seed", 0)
+    return (seed,) if isinstance(seed, int) else (0,)
 
 
-def _measure(value: Any) -> str:
-    if value not in MEASURES:
-        allowed = ", ".join(map(repr, MEASURES))
-        raise BadValueError(f"{show(value)} is not a valid choice; allowed: {allowed}")
-    return value
-
-
-def _sampling(head: Mapping, has_draws: bool, problems: list[Problem]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    checks = {"samples": lambda v: check_integer(v, 1, MAX_SEEDS), "measure": _measure,
-              "sample_seed": lambda v: check_integer(v, 0),
-              "require_pass_rate": lambda v: check_number(v, 0.0, 1.0)}
-    for key, check in checks.items():
-        if key in head:
-            try:
-                out[key] = check(head[key])
-            except BadValueError as exc:
-                problems.append((f"campaign.{key}", str(exc)))
+def _sampling(head: Mapping, has_draws: bool) -> list[Problem]:
+    """Random samples are counted when, and only when, there is a [random] table."""
     if has_draws and "samples" not in head:
-        problems.append(("campaign.samples", "missing: [random] needs the number of samples"))
+        return [("campaign.samples", "missing: [random] needs the number of samples")]
     if not has_draws and "samples" in head:
-        problems.append(("campaign.samples", "samples needs a [random] table to draw from"))
-    return out
+        return [("campaign.samples", "samples needs a [random] table to draw from")]
+    return []
