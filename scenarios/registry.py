@@ -1,6 +1,7 @@
 """Registries by name: library scenarios (package data), runners by mode, reproductions; imported lazily.
 
-A registry entry is ``"module:attribute"`` (imported on first use) or a callable (handy in tests).
+A registry entry is ``"module:attribute"`` (imported on first use) or a callable (handy in tests); a runner
+is registered as a ``Runner``, which declares the options it takes (the runners' contract).
 An unknown name raises ConfigError listing the valid ones.
 """
 
@@ -9,18 +10,59 @@ from __future__ import annotations
 import importlib
 import tomllib
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from scenarios.format.schema import Scenario
 
 from estimator.errors import ConfigError
 
-RUNNERS: dict[str, str | Callable[..., dict]] = {
-    "direct": "scenarios.runners.direct:run",
-    "hil": "scenarios.runners.hil:run",
+RunFunction = Callable[..., Mapping[str, Any]]
+"""``run(scenario, out_dir, *, speed=1.0, **declared_options) -> {"metrics": ..., "outputs": ...}``."""
+
+
+@dataclass(frozen=True)
+class Runner:
+    """The runners' contract: a run function and the options it takes beyond scenario, out_dir and speed.
+
+    ``rover-bench run`` passes a runner exactly the options it declares here; a bare function registered
+    instead (a user's runner, a test's fake) takes none.
+    """
+
+    run: RunFunction
+    link: bool = False
+    """Takes ``link=``: the run's recorder (scenarios.runners.link.RunLink)."""
+    telemetry_to: bool = False
+    """Takes ``telemetry_to=``: 'host:port' destinations of an in-process onboard's telemetry."""
+    attitude: bool = False
+    """Takes ``attitude=``: how the onboard reads the AMU ("can" or "serial")."""
+
+    def __call__(self, scenario: Scenario, out_dir: Path, *, speed: float = 1.0,
+                 **options: Any) -> Mapping[str, Any]:
+        """Call the runner."""
+        return self.run(scenario, out_dir, speed=speed, **options)
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        """Names of the keyword options it takes (beyond ``speed``)."""
+        return tuple(name for name in ("link", "telemetry_to", "attitude") if getattr(self, name))
+
+
+def as_runner(entry: Runner | RunFunction) -> Runner:
+    """A registry entry as a Runner: a bare function takes no option."""
+    return entry if isinstance(entry, Runner) else Runner(entry)
+
+
+RUNNERS: dict[str, str | Callable[..., Any]] = {
+    "direct": "scenarios.runners.direct:RUNNER",
+    "hil": "scenarios.runners.hil:RUNNER",
 }
-"""Runner by scenario mode: ``run(scenario, out_dir, *, speed=1.0) -> {"metrics": ..., "outputs": ...}``."""
+"""Runner by scenario mode: a scenarios.runners.contract.Runner (the options it takes declared), or a bare
+``run(scenario, out_dir, *, speed=1.0) -> {"metrics": ..., "outputs": ...}`` that takes none."""
 
 REPRODUCTIONS: dict[str, str | Callable[..., dict]] = {
     "table3": "scenarios.reproduce.compensation.table3:main",
@@ -98,9 +140,9 @@ def resolve(registry: Mapping[str, str | Callable[..., Any]], name: str, what: s
         raise ConfigError(f"{what} {name!r}: {module_name} has no {attribute!r} ({entry})") from None
 
 
-def get_runner(mode: str) -> Callable[..., dict]:
-    """The runner for a scenario mode."""
-    return resolve(RUNNERS, mode, "runner mode")
+def get_runner(mode: str) -> Runner:
+    """The runner for a scenario mode, with the options it takes."""
+    return as_runner(resolve(RUNNERS, mode, "runner mode"))
 
 
 def get_reproduction(name: str) -> Callable[..., dict]:

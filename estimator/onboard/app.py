@@ -7,7 +7,9 @@ the end of the plan or when stopped (the stop event: SIGTERM/SIGINT). Data time 
 the bench is never imported.
 
 Exit codes and error messages: estimator/onboard/exits.py. Device checks at open: devices.py.
-What the ground's commands do: ground/commands.py.
+The app's parts know each other through estimator/onboard/ports.py: the devices it drives (LrfDevice,
+CanDevice), its Counters, and the GroundPort its ground link (ground/session.py) calls: what the ground's
+commands change is held by ground/commands.py (WheelHold, ScanSwitch).
 """
 
 from __future__ import annotations
@@ -18,27 +20,32 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
 from estimator.errors import DeviceError, RoverError
 from estimator.mapping.odometry import OdometryConfig
-from estimator.mapping.pipeline import Pipeline, PipelineConfig
+from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
 from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig
-from estimator.onboard.controller import SWEEPS, Drive, SweepController, TiltMove
+from estimator.onboard.controller import SWEEPS, Command, Drive, SweepController, TiltMove
 from estimator.onboard.devices import device_stats
 from estimator.onboard.exits import PLAN_DONE_MARK
-from estimator.onboard.ground.commands import GroundCommands
+from estimator.onboard.ground.commands import ScanSwitch, WheelHold
+from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice, OnboardStatus
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
 
+if TYPE_CHECKING:
+    from estimator.onboard.ground.session import GroundLink
+
 log = logging.getLogger("rover-onboard")
+T = TypeVar("T")
 
 
 def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
@@ -54,10 +61,15 @@ DRAIN_POLLS = 400
 """Passes of the main loop the program waits, after its plan, for the last lines of the sweep."""
 
 
-class OnboardApp(GroundCommands):
-    """The main loop over opened devices (the drivers, or fakes with the same methods in tests)."""
+class OnboardApp:
+    """The main loop over opened devices (the drivers, or fakes with the same methods in tests).
 
-    def __init__(self, cfg: OnboardConfig, lrf: Any, can: Any, stop: threading.Event | None = None) -> None:
+    It is the ``GroundPort`` (estimator/onboard/ports.py) of its ground link: hold_wheels, set_scanning,
+    new_reference and status.
+    """
+
+    def __init__(self, cfg: OnboardConfig, lrf: LrfDevice, can: CanDevice,
+                 stop: threading.Event | None = None) -> None:
         self.cfg = cfg
         self.lrf = lrf
         self.can = can
@@ -66,33 +78,29 @@ class OnboardApp(GroundCommands):
         self.pipeline = Pipeline(pipeline_config(cfg))
         self.collector = ResultCollector(self.pipeline.config.region)
         self.gaps = LineGaps()
+        self.wheels = WheelHold(can)
+        self.scan = ScanSwitch(lrf, cfg.lrf, self.gaps)
         self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
         est = cfg.estimator
         refine = refine_config(est.attitude_sigma_deg, est.average_standing)
         self.refiner = StreamRefiner(refine) if est.refine_attitude else None
         self.waiting: deque[ScanLine] = deque()
-        self.counters = {"lines_received": 0, "lines_fed": 0, "lines_outside_sweeps": 0,
-                         "device_errors": 0, "samples": 0,
-                         "lines_scanning_off": 0}
+        self.counters = Counters()
         self.stopped_by = "plan"
-        self.stopped_in: dict | None = None
+        self.stopped_in: dict[str, Any] | None = None
         """Where a stop by signal or device fault caught the plan: phase and device time."""
         self.device_failure: str | None = None
-        self.watches: list = []
+        self.watches: list[DeviceWatch] = []
         """Device silence watches (estimator/onboard/watchdog.py), fed by every poll."""
         self.receive_times: list[tuple[float, float]] = []
-        self.ground: Any = None
-        self.wheels_held = False
-        self.scanning = True
-        self._plan_speed_m_s = 0.0
+        self.ground: GroundLink | None = None
 
-    def _send(self, commands: Sequence[Any]) -> None:
+    def _send(self, commands: Sequence[Command]) -> None:
         for cmd in commands:
             if isinstance(cmd, TiltMove):
                 self.can.command_tilt(cmd.target_deg, cmd.rate_deg_s)
             elif isinstance(cmd, Drive):
-                self._plan_speed_m_s = cmd.speed_m_s
-                self.can.command_wheels(0.0 if self.wheels_held else cmd.speed_m_s)
+                self.wheels.drive(cmd.speed_m_s)
 
     def step(self) -> None:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
@@ -105,28 +113,28 @@ class OnboardApp(GroundCommands):
         for watch in self.watches:
             watch.fed(samples)
         for sample in samples:
-            self.counters["samples"] += 1
+            self.counters.samples += 1
             self.pipeline.add(sample)
             if isinstance(sample, TiltSample):
                 self._send(self.controller.on_tilt(sample))
         for line in lines:
-            self.counters["lines_received"] += 1
+            self.counters.lines_received += 1
             self.gaps.add(line.t_s)
-            if self.scanning:
+            if self.scan.on:
                 self.waiting.append(line)
             else:
-                self.counters["lines_scanning_off"] += 1
+                self.counters.lines_scanning_off += 1
         self._route_lines()
         self._collect()
         if self.ground is not None:
             self.ground.poll(self.controller.t_known_s)
 
-    def _guarded(self, read: Callable[[], list]) -> list:
+    def _guarded(self, read: Callable[[], Iterable[T]]) -> list[T]:
         """A driver read; a device error is counted and the loop goes on (the driver reconnects)."""
         try:
             return list(read())
         except RoverError as exc:
-            self.counters["device_errors"] += 1
+            self.counters.device_errors += 1
             log.warning("device error (counted, continuing): %s", exc)
             return []
 
@@ -136,9 +144,9 @@ class OnboardApp(GroundCommands):
             line = self.waiting.popleft()
             if self.controller.phase_of_line(line.t_s) in SWEEPS:
                 self.pipeline.add(line)
-                self.counters["lines_fed"] += 1
+                self.counters.lines_fed += 1
             else:
-                self.counters["lines_outside_sweeps"] += 1
+                self.counters.lines_outside_sweeps += 1
 
     def _collect(self) -> None:
         for result in self.pipeline.drain_results():
@@ -146,26 +154,27 @@ class OnboardApp(GroundCommands):
             if phase in SWEEPS:
                 if self.refiner is not None:
                     result = self.refiner.add(phase, result)
-                self._keep([(phase, result)] if self.slip is None else self._slip_line(phase, result))
+                slip = self.slip
+                self._keep([(phase, result)] if slip is None else self._slip_line(slip, phase, result))
 
-    def _keep(self, ready: list) -> None:
+    def _keep(self, ready: Iterable[tuple[str, LineResult]]) -> None:
         """(phase, line) pairs into the results and down to the ground."""
         for phase, result in ready:
             self.collector.add(phase, result)
             if self.ground is not None:
-                self.ground.out.line(phase, result)
+                self.ground.line(phase, result)
 
-    def _slip_line(self, phase: str, result) -> list:
+    def _slip_line(self, slip: OnboardSlip, phase: str, result: LineResult) -> list[tuple[str, LineResult]]:
         """The travel stage and alarms on one line (alarms logged); the lines placed for the map so far."""
-        rec = self.slip.add(phase, result)
+        rec = slip.add(phase, result)
         if rec is not None and self.ground is not None:
-            self.ground.out.record(rec, self.cfg.alarm.persist_s)
+            self.ground.record(rec, self.cfg.alarm.persist_s)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
-        return self.slip.lines(phase, result, rec)
+        return slip.lines(phase, result, rec)
 
-    def run(self) -> dict:
+    def run(self) -> dict[str, Any]:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results.
 
         A signal (the stop event) stops reading at once: the results so far are written with
@@ -217,15 +226,40 @@ class OnboardApp(GroundCommands):
             return
         self.stopped_by, self.device_failure = by, failure
         self.stopped_in = {"phase": self.controller.phase, "t_s": self.controller.t_known_s,
-                           "lines_received": self.counters["lines_received"]}
+                           "lines_received": self.counters.lines_received}
         log.warning("stopped by %s in phase %s at device time %.3f s%s", by, self.controller.phase,
                     self.controller.t_known_s, f": {failure}" if failure else "")
 
     def begin(self) -> None:
         """Start the LRF stream and the AMU, and send the plan's first commands."""
-        self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
+        self.scan.start()
         self.can.start_amu()
         self._send(self.controller.start())
+
+    def hold_wheels(self, hold: bool) -> str:
+        """stop_wheels / resume: the wheels held at 0 (True) or back at the plan's speed (False)."""
+        return self.wheels.hold(hold)
+
+    def set_scanning(self, on: bool) -> str:
+        """set_scanning: the LRF stream off, its lines ignored (False), or on again (True)."""
+        return self.scan.set(on)
+
+    def new_reference(self) -> str:
+        """new_reference: a new standing reference sweep now, and a new reference map from it."""
+        commands = self.controller.new_reference()
+        if not commands:
+            return f"no new reference in phase {self.controller.phase}"
+        if self.slip is not None:
+            self.slip.new_reference()
+        if self.refiner is not None:
+            self.refiner.new_reference()
+        self._send(commands)
+        return ""
+
+    def status(self) -> OnboardStatus:
+        """The counters and states the telemetry's counter packets report."""
+        return OnboardStatus(self.counters, dict(self.pipeline.stats), self.gaps.lost, self.gaps.out_of_order,
+                             device_stats(self.lrf), device_stats(self.can), self.wheels.held, self.scan.on)
 
     def last_lines_in(self) -> bool:
         """True once a line starting after the plan's last phase has arrived (the sweep is complete)."""
@@ -245,13 +279,16 @@ class OnboardApp(GroundCommands):
                 return
             if self.stop_event.is_set():
                 self._stop("signal")
-                self.stopped_in["phase"] = "drain"
+                if self.stopped_in is not None:
+                    self.stopped_in["phase"] = "drain"
                 return
             self.step()
 
     def _shutdown(self) -> None:
         """Stop the wheels and the streams; a failing device does not prevent writing the results."""
-        for action in (lambda: self._send(self.controller.stop()), self.lrf.stop, self.can.stop_amu):
+        actions: tuple[Callable[[], None], ...] = (lambda: self._send(self.controller.stop()), self.lrf.stop,
+                                                   self.can.stop_amu)
+        for action in actions:
             try:
                 action()
             except Exception as exc:  # keep shutting down
@@ -265,7 +302,7 @@ class OnboardApp(GroundCommands):
         if self.slip is not None:
             self._keep(self.slip.flush())
 
-    def finish(self) -> dict:
+    def finish(self) -> dict[str, Any]:
         """Flush, then write the results and the summary to the output folder."""
         self.flush()
         out = Path(self.cfg.output_dir)
@@ -283,7 +320,7 @@ class OnboardApp(GroundCommands):
         write_summary(out, summary)
         return summary
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """Counters of the run: lines, phases, pipeline drops, driver statistics."""
         intervals = {k: list(v) for k, v in self.controller.intervals.items()}
         return {
@@ -291,7 +328,7 @@ class OnboardApp(GroundCommands):
             "stopped_in": self.stopped_in, "device_failure": self.device_failure,
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
-            **self.counters, "pipeline": dict(self.pipeline.stats),
+            **self.counters.as_dict(), "pipeline": dict(self.pipeline.stats),
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),

@@ -15,12 +15,19 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import asdict, dataclass, is_dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from estimator.onboard.config import OnboardConfig
+from estimator.onboard.ports import Sample
+
+if TYPE_CHECKING:
+    from estimator.drivers.amu_serial import AmuSerialDriver
+    from estimator.drivers.can_devices import CanDevices
+    from estimator.drivers.can_reconnect import ReconnectingBus
+    from estimator.drivers.scip_driver import ScipDriver
 
 
-def device_stats(device: Any) -> dict:
+def device_stats(device: object) -> dict[str, Any]:
     """A driver's ``stats`` (a dataclass or a dict) as a dict, for the summary and the health packets."""
     stats = getattr(device, "stats", {})
     if is_dataclass(stats) and not isinstance(stats, type):
@@ -32,9 +39,9 @@ def device_stats(device: Any) -> dict:
 class OnboardDevices:
     """The opened devices: the LRF driver, the CAN bus, and the CAN devices (with the attitude source)."""
 
-    lrf: Any
-    bus: Any
-    can: Any
+    lrf: ScipDriver
+    bus: ReconnectingBus
+    can: CanDevices | SerialAttitude
 
     def close(self) -> None:
         """Close everything (idempotent, never raises)."""
@@ -46,12 +53,20 @@ class OnboardDevices:
 class SerialAttitude:
     """CanDevices with the attitude read from the AMU's serial text output instead of its CAN frames."""
 
-    def __init__(self, can: Any, amu: Any) -> None:
+    def __init__(self, can: CanDevices, amu: AmuSerialDriver) -> None:
         self._can = can
         self.amu = amu
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._can, name)
+
+    def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
+        """The tilt motor, on the CAN bus."""
+        self._can.command_tilt(target_deg, rate_deg_s)
+
+    def command_wheels(self, speed_m_s: float) -> None:
+        """The wheel motors, on the CAN bus."""
+        self._can.command_wheels(speed_m_s)
 
     def start_amu(self) -> None:
         """The serial AMU was started when it opened (its first line was awaited)."""
@@ -64,15 +79,13 @@ class SerialAttitude:
         """Close the AMU's port."""
         self.amu.close()
 
-    def poll(self, timeout_s: float = 0.0) -> list:
+    def poll(self, timeout_s: float = 0.0) -> list[Sample]:
         """The CAN samples (motors), then the AMU's text samples stamped with the bus device time."""
         return [*self._can.poll(timeout_s=timeout_s), *self.amu.poll()]
 
     @property
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """CAN and AMU-serial counters together."""
-        from dataclasses import asdict
-
         return {**asdict(self._can.stats), "amu_serial": asdict(self.amu.stats)}
 
 
@@ -94,7 +107,7 @@ def open_devices(cfg: OnboardConfig) -> OnboardDevices:
     return OnboardDevices(lrf, bus, can)
 
 
-def _open_bus(cfg: OnboardConfig) -> Any:
+def _open_bus(cfg: OnboardConfig) -> ReconnectingBus:
     from estimator.drivers.can_devices import CanBusConfig
     from estimator.drivers.can_reconnect import ReconnectingBus
     from estimator.drivers.slcan_probe import probe_slcan
@@ -108,7 +121,7 @@ def _open_bus(cfg: OnboardConfig) -> Any:
     return ReconnectingBus(CanBusConfig(c.interface, channel, c.bitrate, dict(c.extra)))
 
 
-def _can_devices(cfg: OnboardConfig, bus: Any) -> Any:
+def _can_devices(cfg: OnboardConfig, bus: ReconnectingBus) -> CanDevices | SerialAttitude:
     from estimator.drivers.amu_serial import AmuSerialDriver
     from estimator.drivers.can_devices import CanDevices
 

@@ -21,7 +21,7 @@ from scenarios.format.loader import load_scenario
 from scenarios.format.metrics import undeclared
 from scenarios.format.schema import MODES, Scenario
 from scenarios.judging.results import RESULT_FILE, RunResult, dumps, write_junit
-from scenarios.registry import get_reproduction, get_runner, list_scenarios
+from scenarios.registry import Runner, get_reproduction, get_runner, list_scenarios
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_ERROR = 0, 1, 2, 3
 """Exit codes: all criteria passed, a criterion failed, bad input, the runner raised."""
@@ -141,13 +141,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_output_dir("--out", args.out)
         check_output_file("--junit", args.junit)
         scenario = load_scenario(args.scenario, seed=args.seed, mode=args.mode)
-        options = _runner_options(scenario, args)
         runner = get_runner(scenario.mode)
+        options = runner_options(runner, scenario, args)
     except ConfigError as exc:
         _error(str(exc))
         return EXIT_INPUT
     except ImportError as exc:
-        runner = _broken_runner(f"runner for mode {scenario.mode!r} cannot be imported: {exc}")
+        runner, options = _broken_runner(f"runner for mode {scenario.mode!r} cannot be imported: {exc}"), {}
     from scenarios.runners.link import RunLink
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -156,7 +156,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (RoverError, ValueError) as exc:
         _error(str(exc))
         return EXIT_INPUT
-    if scenario.mode == "direct" and (args.telemetry_to or _takes(runner, "telemetry_to")):
+    if runner.telemetry_to:
         options["telemetry_to"] = link.onboard_send_to  # the in-process onboard's downlink is recorded too
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
@@ -173,10 +173,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_PASS if result.passed else EXIT_FAIL
 
 
-def _broken_runner(message: str) -> Any:
+def _broken_runner(message: str) -> Runner:
     def run(scenario: Scenario, out_dir: Path, *, speed: float = 1.0, **_options: Any) -> dict:
         raise ConfigError(message)
-    return run
+    return Runner(run)
 
 
 def _number(value: Any) -> float:
@@ -186,28 +186,19 @@ def _number(value: Any) -> float:
         return float("nan")
 
 
-def _takes(runner: Any, name: str) -> bool:
-    """Whether the runner has a parameter of this name (a runner registered by a user may not)."""
-    import inspect
-
-    try:
-        return name in inspect.signature(runner).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def _runner_options(scenario: Scenario, args: argparse.Namespace) -> dict:
-    """Runner keyword options from the command line (ConfigError when the mode has no use for them)."""
-    options: dict = {}
+def runner_options(runner: Runner, scenario: Scenario, args: argparse.Namespace) -> dict[str, Any]:
+    """The runner's keyword options from the command line (ConfigError for one it does not declare)."""
     attitude = getattr(args, "attitude", "can")
     if attitude == "can":
-        return options
+        return {}
     if scenario.mode != "hil":
         raise ConfigError(f"--attitude {attitude}: applies to HIL runs only (mode is {scenario.mode!r})")
-    return {**options, "attitude": attitude}
+    if not runner.attitude:
+        raise ConfigError(f"--attitude {attitude}: the {scenario.mode!r} runner takes no attitude option")
+    return {"attitude": attitude}
 
 
-def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.0,
+def execute(scenario: Scenario, runner: Runner, out_dir: Path, *, speed: float = 1.0,
             link: Any = None, options: Mapping[str, Any] | None = None) -> RunResult:
     """Call the runner, evaluate the criteria; a runner error gives a failed result carrying its text.
 
@@ -220,7 +211,7 @@ def execute(scenario: Scenario, runner: Any, out_dir: Path, *, speed: float = 1.
     outputs: Mapping[str, Any] = {}
     error = None
     try:
-        extra = {"link": link} if link is not None and _takes(runner, "link") else {}
+        extra = {"link": link} if link is not None and runner.link else {}
         returned = runner(scenario, out_dir, speed=speed, **extra, **(options or {}))
         metrics, outputs = _unpack(returned)
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command

@@ -29,6 +29,7 @@ from scenarios.format.schema import Scenario
 from scenarios.format.timeline import timeline_of
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.registry import Runner
 from scenarios.runners.in_process import InProcessDevices
 from scenarios.runners.link import RunLink, truth_since
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
@@ -127,7 +128,7 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
         timing["attitude_refinement"] = app.refiner.summary()
     rows = app.collector.rows
     onboard = {"lines_lost": app.gaps.lost, "stopped_by": app.stopped_by, "phases": app.controller.intervals,
-               "device_errors": app.counters["device_errors"],
+               "device_errors": app.counters.device_errors,
                "telemetry": None if app.ground is None else app.ground.summary()}
     return DirectRun(bench, [*rows["reference"], *rows["moving"]], timing,
                      None if app.slip is None else app.slip.records, onboard)
@@ -181,3 +182,7 @@ def save_outputs(out_dir: Path, arrays: dict, bench: Bench) -> dict:
     np.savez_compressed(recon, **arrays)
     truth = bench.world.truth.save_npz(out_dir / "truth.npz")
     return {"reconstruction": str(recon), "truth": str(truth)}
+
+
+RUNNER = Runner(run, link=True, telemetry_to=True)
+"""Direct mode as registered (scenarios.registry.RUNNERS): takes the recorder and telemetry destinations."""

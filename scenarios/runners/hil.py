@@ -25,6 +25,7 @@ from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from scenarios.format.schema import Scenario
 from scenarios.judging.judge import judge, lines_in_phase
 from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.registry import Runner
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.link import KEY_FILE, RunLink, truth_since, write_key
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
@@ -259,3 +260,7 @@ def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
         metrics.update(extra)
         arrays.update(slip_arrays)
     return metrics, arrays
+
+
+RUNNER = Runner(run, link=True, attitude=True)
+"""HIL mode as registered (scenarios.registry.RUNNERS): takes the run's recorder and the AMU interface."""

@@ -1,44 +1,62 @@
-"""What the ground's commands do to the running onboard app (the ground session calls these).
+"""What the ground's commands change on the running onboard: the wheels held, the LRF stream switched.
 
-Each returns '' when done, else why it does not apply now (the session refuses it as not applicable).
-The app keeps the devices, the controller, the slip stage and the state these change
-(``wheels_held``, ``scanning``, the plan's last speed).
+The app owns one ``WheelHold`` (the plan's drive commands go through it) and one ``ScanSwitch`` (it
+starts the stream and says whether lines are used); its ``GroundPort`` methods (hold_wheels,
+set_scanning, new_reference: estimator/onboard/ports.py) call these. Each returns '' when done, else
+why it does not apply now (the session refuses it as not applicable).
 """
 
 from __future__ import annotations
 
+from estimator.onboard.config import LrfDeviceConfig
+from estimator.onboard.ports import CanDevice, LrfDevice
+from estimator.onboard.results import LineGaps
 
-class GroundCommands:
-    """The app's side of stop_wheels / resume, set_scanning and new_reference (mixed into OnboardApp)."""
 
-    def hold_wheels(self, hold: bool) -> str:
+class WheelHold:
+    """The wheels at the plan's speed, unless the ground holds them stopped (stop_wheels until resume)."""
+
+    def __init__(self, can: CanDevice) -> None:
+        self.can = can
+        self.held = False
+        self.plan_speed_m_s = 0.0
+        """The plan's last drive command (the speed a resume restores)."""
+
+    def drive(self, speed_m_s: float) -> None:
+        """A drive command of the plan: sent as it is, or as 0 while the wheels are held."""
+        self.plan_speed_m_s = speed_m_s
+        self.can.command_wheels(0.0 if self.held else speed_m_s)
+
+    def hold(self, hold: bool) -> str:
         """Hold the wheels stopped (True) or release them to the plan's speed (False)."""
-        if not hold and not self.wheels_held:
+        if not hold and not self.held:
             return "wheels are not held"
-        self.wheels_held = hold
-        self.can.command_wheels(0.0 if hold else self._plan_speed_m_s)
+        self.held = hold
+        self.can.command_wheels(0.0 if hold else self.plan_speed_m_s)
         return ""
 
-    def set_scanning(self, on: bool) -> str:
+
+class ScanSwitch:
+    """The LRF stream, on from the start; while the ground has it off, no line is used."""
+
+    def __init__(self, lrf: LrfDevice, config: LrfDeviceConfig, gaps: LineGaps) -> None:
+        self.lrf = lrf
+        self.config = config
+        self.gaps = gaps
+        self.on = True
+
+    def start(self) -> None:
+        """Start the stream of the configured steps."""
+        self.lrf.start_stream(self.config.start_step, self.config.end_step, self.config.cluster)
+
+    def set(self, on: bool) -> str:
         """Stop the LRF stream and ignore lines (False), or restart it (True)."""
-        if on == self.scanning:
+        if on == self.on:
             return f"scanning is already {'on' if on else 'off'}"
-        self.scanning = on
+        self.on = on
         if on:
             self.gaps.restart()  # the lines not scanned meanwhile were never sent: not lost
-            self.lrf.start_stream(self.cfg.lrf.start_step, self.cfg.lrf.end_step, self.cfg.lrf.cluster)
+            self.start()
         else:
             self.lrf.stop()
-        return ""
-
-    def new_reference(self) -> str:
-        """A new standing reference sweep now, and a new reference map for the slip stage."""
-        commands = self.controller.new_reference()
-        if not commands:
-            return f"no new reference in phase {self.controller.phase}"
-        if self.slip is not None:
-            self.slip.new_reference()
-        if self.refiner is not None:
-            self.refiner.new_reference()
-        self._send(commands)
         return ""

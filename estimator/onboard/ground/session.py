@@ -16,19 +16,22 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import PacketError
+from estimator.mapping.pipeline import LineResult
 from estimator.onboard.config import OnboardConfig
 from estimator.onboard.ground.link import Downlink, Uplink, load_key, reply_values, write_endpoints
 from estimator.onboard.ground.telemetry_out import TelemetryOut, health_counters, line_counters
+from estimator.onboard.ports import GroundPort
 from estimator.protocols.telemetry import ALL_ALARMS, REJECT_REASONS, Command
+from estimator.slip.travel import TravelRecord
 
 log = logging.getLogger("rover-onboard.ground")
 TIMES_FILE = "telemetry_times.npz"
 
 
 class GroundLink:
-    """Downlink, uplink and the command executor of one run (``app`` is the OnboardApp)."""
+    """Downlink, uplink and the command executor of one run; ``app``: the onboard app as a GroundPort."""
 
-    def __init__(self, cfg: OnboardConfig, app: Any) -> None:
+    def __init__(self, cfg: OnboardConfig, app: GroundPort) -> None:
         tcfg = cfg.telemetry
         self.app = app
         key = load_key(tcfg)
@@ -52,7 +55,18 @@ class GroundLink:
             for data, outcome in self.up.receive():
                 self._answer(t_s if math.isfinite(t_s) else 0.0, data, outcome)
         if self.out.due(t_s):
-            self.out.counters(t_s, line_counters(self.app), health_counters(self.app))
+            status = self.app.status()
+            health = {**health_counters(status), "commands_accepted": len(self.accepted),
+                      "commands_rejected": self.rejected_total}
+            self.out.counters(t_s, line_counters(status), health)
+
+    def line(self, phase: str, result: LineResult) -> None:
+        """One processed line of a sweep: its attitude, profile and changed map tiles."""
+        self.out.line(phase, result)
+
+    def record(self, rec: TravelRecord, persist_s: float) -> None:
+        """One moving line's travel/slip record: its alarm changes and the estimator state."""
+        self.out.record(rec, persist_s)
 
     def _answer(self, t_s: float, data: bytes, outcome: Command | PacketError) -> None:
         refusal = ""

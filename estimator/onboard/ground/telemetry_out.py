@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from estimator.mapping.pipeline import LineResult
-from estimator.onboard.devices import device_stats
 from estimator.onboard.ground.link import Downlink
+from estimator.onboard.ports import OnboardStatus
 from estimator.protocols.telemetry import MISSING_I16, PACKETS, PHASES, PROFILE_POINTS, TILE_CELLS
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord
@@ -70,7 +70,7 @@ class TileMap:
 
     def take(self, n: int) -> list[dict[str, Any]]:
         """Field values of up to ``n`` changed tiles (oldest change first)."""
-        out = []
+        out: list[dict[str, Any]] = []
         while self.dirty and len(out) < n:
             phase, ix, iy = self.dirty.pop(0)
             out.append({"phase": _PHASE_CODE[phase], "tile_ix": ix, "tile_iy": iy, "cell_m": CELL_M,
@@ -144,28 +144,25 @@ class TelemetryOut:
                                               "send_errors": self.link.send_errors})
 
 
-def line_counters(app: Any) -> dict[str, Any]:
+def line_counters(status: OnboardStatus) -> dict[str, Any]:
     """Fields of the scan_lines packet from the app's counters."""
-    stats = app.pipeline.stats
+    stats, c = status.pipeline, status.counters
     dropped = sum(stats.get(k, 0) for k in ("dropped_early", "dropped_overflow", "dropped_at_flush"))
-    rejected = {"outside_sweeps": app.counters["lines_outside_sweeps"], "pipeline_drop": dropped,
-                "scanning_off": app.counters["lines_scanning_off"]}
-    last = max(rejected, key=rejected.get) if any(rejected.values()) else ""
-    return {"received": app.counters["lines_received"], "accepted": app.counters["lines_fed"],
+    rejected = {"outside_sweeps": c.lines_outside_sweeps, "pipeline_drop": dropped,
+                "scanning_off": c.lines_scanning_off}
+    last = max(rejected, key=lambda k: rejected[k]) if any(rejected.values()) else ""
+    return {"received": c.lines_received, "accepted": c.lines_fed,
             "processed": stats.get("lines", 0), "rejected_outside_sweeps": rejected["outside_sweeps"],
             "rejected_dropped": dropped, "rejected_scanning_off": rejected["scanning_off"],
-            "lost": app.gaps.lost, "out_of_order": app.gaps.out_of_order, "last_reject_reason": last}
+            "lost": status.lines_lost, "out_of_order": status.lines_out_of_order, "last_reject_reason": last}
 
 
-def health_counters(app: Any) -> dict[str, Any]:
-    """Fields of the device_health packet (without the link's own counters)."""
-    lrf, can = device_stats(app.lrf), device_stats(app.can)
-    ground = app.ground
-    return {"samples": app.counters["samples"], "device_errors": app.counters["device_errors"],
+def health_counters(status: OnboardStatus) -> dict[str, Any]:
+    """Fields of the device_health packet but the link's own (commands and packets: GroundLink's)."""
+    lrf, can = status.lrf_stats, status.can_stats
+    return {"samples": status.counters.samples, "device_errors": status.counters.device_errors,
             "can_frames": can.get("frames", 0), "can_bad_frames": can.get("bad_frames", 0),
             "can_reconnects": can.get("reconnects", 0),
             "lrf_checksum_errors": lrf.get("dropped_checksum", 0) + lrf.get("dropped_truncated", 0),
             "lrf_reconnects": lrf.get("reconnects", 0),
-            "commands_accepted": len(ground.accepted) if ground else 0,
-            "commands_rejected": ground.rejected_total if ground else 0,
-            "wheels_stopped": int(app.wheels_held), "scanning": int(app.scanning)}
+            "wheels_stopped": int(status.wheels_held), "scanning": int(status.scanning)}

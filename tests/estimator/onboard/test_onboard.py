@@ -278,6 +278,7 @@ def test_device_stats_of_a_dataclass_a_dict_or_none():
 
     from estimator.onboard.devices import device_stats
     from estimator.onboard.ground.telemetry_out import health_counters
+    from estimator.onboard.ports import Counters, OnboardStatus
 
     @dataclass
     class Stats:
@@ -287,8 +288,8 @@ def test_device_stats_of_a_dataclass_a_dict_or_none():
     assert device_stats(SimpleNamespace(stats=Stats())) == {"frames": 7, "bad_frames": 2}
     assert device_stats(SimpleNamespace(stats={"reconnects": 1})) == {"reconnects": 1}
     assert device_stats(object()) == {}
-    app = SimpleNamespace(lrf=SimpleNamespace(stats={"dropped_checksum": 3, "dropped_truncated": 1}),
-                          can=SimpleNamespace(stats=Stats()), ground=None, wheels_held=False, scanning=True,
-                          counters={"samples": 5, "device_errors": 0})
-    health = health_counters(app)  # the health packet and the summary read the drivers the same way
+    lrf = SimpleNamespace(stats={"dropped_checksum": 3, "dropped_truncated": 1})
+    status = OnboardStatus(Counters(samples=5), {}, 0, 0, device_stats(lrf), device_stats(SimpleNamespace(
+        stats=Stats())))
+    health = health_counters(status)  # the health packet and the summary read the drivers the same way
     assert health["can_frames"] == 7 and health["can_bad_frames"] == 2 and health["lrf_checksum_errors"] == 4

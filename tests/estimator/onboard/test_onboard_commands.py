@@ -79,18 +79,18 @@ def test_commands_act_on_wheels_scanning_and_reference(rig):
     for _ in range(20):
         app.step()
         _replies(ground)
-    assert motor.speed == 0.0 and app.wheels_held
+    assert motor.speed == 0.0 and app.wheels.held
     reply = _command(app, ground, up, "resume", 2)
     assert reply["accepted"] == 1 and motor.speed == pytest.approx(0.02)
     assert _command(app, ground, up, "resume", 3)["reason"] == 6  # not held: not applicable
 
     assert _command(app, ground, up, "set_scanning", 4, {"on": 0})["accepted"] == 1
     assert app.lrf.streaming is False
-    off_before = app.counters["lines_scanning_off"]
+    off_before = app.counters.lines_scanning_off
     for _ in range(30):
         app.step()
         _replies(ground)
-    assert app.counters["lines_scanning_off"] > off_before
+    assert app.counters.lines_scanning_off > off_before
     assert _command(app, ground, up, "set_scanning", 5, {"on": 1})["accepted"] == 1
     assert app.lrf.streaming is True
 
@@ -103,7 +103,7 @@ def test_commands_act_on_wheels_scanning_and_reference(rig):
     bad = _command(app, ground, up, "stop_wheels", 8, key=bytes(32))
     old = _command(app, ground, up, "stop_wheels", 6)
     assert (tm.REJECT_REASONS[bad["reason"]], tm.REJECT_REASONS[old["reason"]]) == ("bad_tag", "old_sequence")
-    assert not app.wheels_held
+    assert not app.wheels.held
     summary = app.ground.summary()
     assert summary["commands_accepted"] == 5 and summary["commands_rejected"] == 4
     assert summary["commands_rejected_by_reason"] == {"not_applicable": 2, "bad_tag": 1, "old_sequence": 1}
@@ -115,7 +115,7 @@ def test_ack_alarm_names_a_sent_alarm_or_all(rig):
         "not_applicable"
     assert _command(app, ground, up, "ack_alarm", 2, {"alarm_id": tm.ALL_ALARMS})["accepted"] == 1
     bad = _command(app, ground, up, "set_scanning", 3, {"on": 7})
-    assert (bad["accepted"], tm.REJECT_REASONS[bad["reason"]]) == (0, "bad_argument") and app.scanning
+    assert (bad["accepted"], tm.REJECT_REASONS[bad["reason"]]) == (0, "bad_argument") and app.scan.on
     garbage = _command(app, ground, up, "stop_wheels", 4, key=KEY)  # still accepted after a refusal
     assert garbage["accepted"] == 1
     ground.sendto(b"\x00\x01junk", up)
@@ -147,7 +147,7 @@ class QuietLrf(FakeLrf):
 
 def test_lines_not_scanned_while_scanning_is_off_are_not_lost(rig):
     app, motor, ground, up = rig
-    app.lrf = QuietLrf(motor)
+    app.lrf = app.scan.lrf = QuietLrf(motor)
     app._send(app.controller.start())
     _until(app, ground, lambda: app.gaps.received >= 10)
     assert _command(app, ground, up, "set_scanning", 1, {"on": 0})["accepted"] == 1

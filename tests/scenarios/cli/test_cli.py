@@ -184,8 +184,15 @@ def test_registry_entries_are_imported_lazily_by_path(monkeypatch, tmp_path):
     scenario = registry.get_runner  # any object stands in for a Scenario in the signature check
     for mode in MODES:  # every mode a scenario may name has a runner that takes the runner call
         runner = registry.get_runner(mode)
-        assert runner is modules[mode].run
-        inspect.signature(runner).bind(scenario, tmp_path, speed=2.0)
+        assert runner.run is modules[mode].run
+        inspect.signature(runner.run).bind(scenario, tmp_path, speed=2.0)
+        # the options a runner declares are those its function takes, and no other
+        declared = {name: object() for name in runner.options}
+        inspect.signature(runner.run).bind(scenario, tmp_path, speed=2.0, **declared)
+        params = set(inspect.signature(runner.run).parameters) - {"scn", "scenario", "out_dir", "speed"}
+        assert params == set(runner.options), mode
+    assert registry.get_runner("direct").options == ("link", "telemetry_to")
+    assert registry.get_runner("hil").options == ("link", "attitude")
     with pytest.raises(Exception, match="runner mode"):
         registry.get_runner("fast")
 
