@@ -339,6 +339,17 @@ def _defaults(cls: type) -> dict[str, Any]:
     return out
 
 
+def checked(source: str, key: str, value: Any, check: Callable[[Any], Any]) -> Any:
+    """``check(value)`` for a setting given outside a config class (a CLI option, an operator's entry).
+
+    A refused value raises one ConfigError in the shape of every other: ``source: key: message``.
+    """
+    try:
+        return check(value)
+    except BadValueError as exc:
+        raise ConfigError(format_problems(source, [(exc.where(key), str(exc))])) from None
+
+
 def format_problems(source: str, problems: Sequence[Problem]) -> str:
     """One message for all problems: a header naming the source, then ``source: key: message`` lines."""
     count = f"{len(problems)} problem{'s' if len(problems) != 1 else ''}"

@@ -22,7 +22,13 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
+from estimator.validation import check_number, checked
 from gse.models.alarm_history import AlarmHistory, HistoryEntry
+
+
+def _positive(value: object) -> float:
+    """A finite number > 0 (a time span in seconds)."""
+    return check_number(value, 0.0, None, lo_open=True)
 
 LEVEL_NAMES = {1: "caution", 2: "warning", 3: "stuck"}
 IMPLIED = "implied by a higher level"
@@ -111,8 +117,7 @@ class AlarmModel:
     occurrences: int = 0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.stale_after_s) and self.stale_after_s > 0):
-            raise ValueError(f"stale_after_s={self.stale_after_s!r}: must be a finite number > 0")
+        self.stale_after_s = checked("AlarmModel", "stale_after_s", self.stale_after_s, _positive)
 
     # --- the rover's side -------------------------------------------------------------------
     def on_event(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
@@ -213,8 +218,7 @@ class AlarmModel:
 
     def shelve(self, key: tuple[str, int], duration_s: float, now_s: float) -> None:
         """Shelve an alarm for duration_s of the operator's clock."""
-        if not (math.isfinite(duration_s) and duration_s > 0):
-            raise ValueError(f"shelve duration {duration_s!r} s: must be a finite number > 0")
+        duration_s = checked("shelve", "duration_s", duration_s, _positive)
         alarm = self.alarms.get(key)
         if alarm is None:
             raise KeyError(f"no alarm {key!r}; alarms are {sorted(self.alarms)}")

@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from estimator.errors import ConfigError
 from gse.models.alarms import AlarmModel, AlarmState
 
 C, W, S = ("slip", 1), ("slip", 2), ("slip", 3)
@@ -97,7 +98,7 @@ def test_shelving_hides_until_expiry_then_returns_in_its_state():
 def test_shelve_refuses_bad_duration_and_unknown_alarm():
     m = AlarmModel()
     raise_to(m, 1.0, 1, 0.31, 0.3)
-    with pytest.raises(ValueError, match="must be a finite number > 0"):
+    with pytest.raises(ConfigError, match=r"shelve: duration_s: -1.0 is out of range; allowed 0 < value"):
         m.shelve(C, -1.0, 0.0)
     with pytest.raises(KeyError, match="no alarm"):
         m.shelve(S, 10.0, 0.0)
@@ -113,7 +114,7 @@ def test_stale_after_the_set_time_and_fresh_again_on_telemetry():
     m.on_telemetry(5.1, now_s=13.0)
     assert not m.stale
     assert [e.event for e in m.history.entries] == ["stale", "fresh"]
-    with pytest.raises(ValueError, match="stale_after_s"):
+    with pytest.raises(ConfigError, match=r"AlarmModel: stale_after_s: 0 is out of range; allowed 0 < value"):
         AlarmModel(stale_after_s=0)
 
 
