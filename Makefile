@@ -28,7 +28,7 @@ test: lint
 	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest
 
 bench: $(STAMP)
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
+	@for b in benchmarks/*/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
 
 # The documentation site, offline and strict (a broken link or reference fails), into site/.
 docs: $(STAMP)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from estimator.protocols.recording import BENCH, TELEMETRY, TRUTH, RecordingWriter
-from tests.gse.packets import pkt
+from estimator.protocols.telemetry.examples import pkt
 
 THRESHOLDS = {1: 0.3, 2: 0.5, 3: 0.9}
 

@@ -2,9 +2,9 @@
 
 import pytest
 
+from estimator.protocols.telemetry.examples import pkt
 from gse.models.alarms import AlarmState
 from gse.models.ground import GroundModel
-from tests.gse.packets import pkt
 
 
 class Clock:

@@ -13,8 +13,8 @@ import time
 import pytest
 
 from estimator.protocols.telemetry import encode_command
+from estimator.protocols.telemetry.examples import pkt
 from gse.link.downlink import Downlink
-from tests.gse.packets import pkt
 
 
 @pytest.fixture

@@ -7,9 +7,9 @@ import time
 import pytest
 from PySide6 import QtCore
 
+from estimator.protocols.telemetry.examples import pkt
 from gse.link.downlink import Downlink
 from gse.ui.window import INGEST_PER_TURN
-from tests.gse.packets import pkt
 
 BACKLOG = 12 * INGEST_PER_TURN + 37          # not a multiple of the batch: the last one is short
 

@@ -4,8 +4,8 @@ reference sweep, a silent link) instead of drawing a straight line from the last
 import numpy as np
 import pytest
 
+from estimator.protocols.telemetry.examples import pkt
 from gse.ui.plots import MAX_LINE_GAP_S
-from tests.gse.packets import pkt
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ the next redraw's delay) holds the painting, and nothing is left for a second pa
 import pytest
 from PySide6 import QtCore
 
-from tests.gse.packets import pkt
+from estimator.protocols.telemetry.examples import pkt
 
 
 class PaintCounter(QtCore.QObject):

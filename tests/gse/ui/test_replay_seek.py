@@ -4,9 +4,9 @@ time only, never what was shown from later in it (the risk box, the plots, the t
 import pytest
 
 from estimator.protocols.recording import TELEMETRY
+from estimator.protocols.telemetry.examples import pkt
 from gse.link.replay import Player
 from gse.ui.replay import ReplayController
-from tests.gse.packets import pkt
 from tests.gse.recordings import synthetic_drive, write_recording
 
 T0 = 99.0

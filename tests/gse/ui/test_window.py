@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore
 
+from estimator.protocols.telemetry.examples import pkt
 from gse.link.uplink import Uplink
 from gse.models.alarms import AlarmState
-from tests.gse.packets import pkt
 
 
 class Clock:

@@ -5,7 +5,7 @@ import io
 
 import pytest
 
-from tests.gse.packets import pkt
+from estimator.protocols.telemetry.examples import pkt
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""No-slip false-alarm campaign (small version; the full 10 x 60 s: benchmarks/bench_slip_campaign.py)."""
+"""The no-slip false-alarm campaign, small (the full 10 x 60 s: benchmarks/slip/bench_slip_campaign.py)."""
 
 from __future__ import annotations
 

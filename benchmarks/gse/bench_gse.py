@@ -10,7 +10,7 @@ while the sender runs, the newest sent is taken as "now" (an upper bound, within
 last packet, that packet's time, so the second after the stream ends, kept to show what was still
 queued, does not count the silence as lag.
 
-Run: .venv/bin/python benchmarks/bench_gse.py [--duration 20] [--rate 80]
+Run: .venv/bin/python benchmarks/gse/bench_gse.py [--duration 20] [--rate 80]
 """
 
 from __future__ import annotations
@@ -27,15 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.protocols.telemetry.examples import pkt
+
 ROVER_KINDS = ("estimator_state", "alarm_event", "attitude", "scan_lines", "reconstruction_tile",
                "scan_profile", "device_health", "command_reply")
 
 
 def tick_packets(i: int, t: float) -> dict[str, bytes]:
     """Tick i's packet of each rover kind at onboard time t (alarm events alternate raise and clear)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.gse.packets import pkt
-
     heights = (50 * np.sin(np.arange(256) / 7.0)).astype(int).tolist()
     level = 1 if i % 2 == 0 else 0
     return {

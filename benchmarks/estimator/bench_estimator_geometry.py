@@ -1,6 +1,6 @@
 """Speed of the estimator geometry: per scan line (geometry + compensation + accumulation) and mesh measure.
 
-Prints JSON. Run: .venv/bin/python benchmarks/bench_estimator_geometry.py [--lines N] [--points N]
+Prints JSON. Run: .venv/bin/python benchmarks/estimator/bench_estimator_geometry.py [--lines N] [--points N]
 """
 
 from __future__ import annotations

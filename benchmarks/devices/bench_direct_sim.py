@@ -6,7 +6,7 @@ one JSON object: the real-time factor of the moving sweep (simulated seconds per
 where the wall time goes (physics, each sensor model, the onboard app), as medians over repeated
 runs in this one process. The process is pinned to one core; the CPU-time
 factor is the one to quote when other work shares the machine.
-Run: .venv/bin/python benchmarks/bench_direct_sim.py
+Run: .venv/bin/python benchmarks/devices/bench_direct_sim.py
 """
 
 from __future__ import annotations

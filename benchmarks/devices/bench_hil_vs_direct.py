@@ -8,7 +8,8 @@
 - ``devices_memory``: RSS of `rover-bench devices --scenario ramp_pitch` over ``--minutes`` of wall time
   with an slcan client reading the AMU stream and a TCP client reading an MD stream.
 
-Run: .venv/bin/python benchmarks/bench_hil_vs_direct.py [--speeds 4 8 16 32] [--minutes 10] [--skip ...]
+Run: .venv/bin/python benchmarks/devices/bench_hil_vs_direct.py [--speeds 4 8 16 32] [--minutes 10]
+[--skip ...]
 The machine is shared: say how loaded it was (the JSON carries the load average before and after).
 """
 

@@ -2,7 +2,7 @@
 wall) to the onboard having decoded it; median and p99 over >= 1000 lines at speed 1.0, and the
 largest speed factor at which no line is lost. Prints JSON.
 
-Run: .venv/bin/python benchmarks/bench_hil_latency.py [--speeds 1 2 4 8 16] [--duration 30]
+Run: .venv/bin/python benchmarks/devices/bench_hil_latency.py [--speeds 1 2 4 8 16] [--duration 30]
 """
 
 from __future__ import annotations

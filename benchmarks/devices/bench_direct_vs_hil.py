@@ -5,7 +5,7 @@ Both modes play the plan with the onboard program's controller (direct: in-proce
 seed) and prints one JSON object: the judged figures of both modes, HIL / direct for each, and
 whether each ratio lies within 10 %. Alarm delays are printed as differences (s), not ratios: they
 are a few tenths of a second, counted in 50 ms lines.
-Run: .venv/bin/python benchmarks/bench_direct_vs_hil.py [--speed 2] [--scenarios ramp_pitch,...]
+Run: .venv/bin/python benchmarks/devices/bench_direct_vs_hil.py [--speed 2] [--scenarios ramp_pitch,...]
 """
 
 from __future__ import annotations

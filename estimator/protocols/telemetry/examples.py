@@ -1,10 +1,17 @@
-"""Telemetry packets for the GSE tests, encoded with the interface document's own encoder."""
+"""An example packet of every telemetry kind, encoded with the interface's own encoder.
+
+Each kind's fields at a neutral value (DEFAULTS), any of them overridden: what the GSE's tests,
+recordings and benchmarks feed the ground tool in place of a rover.
+"""
+
+from __future__ import annotations
 
 import math
 
-from estimator.protocols.telemetry import PACKETS, PROFILE_POINTS, TILE_CELLS, encode_packet
+from estimator.protocols.telemetry.codec import encode_packet
+from estimator.protocols.telemetry.definitions import PACKETS, PROFILE_POINTS, TILE_CELLS
 
-DEFAULTS = {
+DEFAULTS: dict[str, dict[str, object]] = {
     "estimator_state": dict(line_index=0, phase=4, travel_m=0.0, travel_sigma_m=0.005, travel_valid=1,
                             travel_cmd_m=0.0, speed_cmd_mps=0.02, slip=0.0, slip_sigma=0.02, slip_valid=1,
                             slip_raw=0.0, filter_v_mps=0.02, filter_travel_m=0.0, filter_rejected=0,
@@ -29,9 +36,10 @@ DEFAULTS = {
     "scenario_verdict": dict(scenario="slip_ramp", passed=1, criteria=1, failed=0),
     "scenario_criterion": dict(index=0, passed=1, measured=math.nan, text="criterion"),
 }
+"""Each telemetry kind's field values when a test does not say otherwise."""
 assert set(DEFAULTS) == {n for n, d in PACKETS.items() if d.kind == "tm"}, "a kind without defaults"
 
 
-def pkt(name: str, t_s: float, seq: int = 0, **values) -> bytes:
+def pkt(name: str, t_s: float, seq: int = 0, **values: object) -> bytes:
     """One encoded packet of kind ``name`` at onboard time t_s, defaults overridden by values."""
     return encode_packet(name, t_s, {**DEFAULTS[name], **values}, seq)

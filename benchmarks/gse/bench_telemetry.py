@@ -5,7 +5,7 @@ Runs ``rover-bench run slip_ramp --telemetry-to`` this client; the onboard (``re
 set by the HIL runner) notes the monotonic clock when it hands each record to the downlink
 (OUT/onboard/telemetry_times.npz), the client notes it on receipt (one machine: one monotonic clock).
 Latencies of alarm_event packets (few per run) and of estimator_state packets (one per moving line,
-same code path) are reported apart. ``python benchmarks/bench_telemetry.py [--speed X]``.
+same code path) are reported apart. ``python benchmarks/gse/bench_telemetry.py [--speed X]``.
 """
 
 from __future__ import annotations
