@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
@@ -44,6 +44,19 @@ from estimator.protocols.motors import (
 )
 from estimator.protocols.samples import AttitudeSample, TiltSample, WheelSample
 from estimator.protocols.slcan import CanFrame
+from estimator.validation import (
+    REQUIRED,
+    BadValueError,
+    Validated,
+    check_integer,
+    check_number,
+    checked,
+    choice,
+    custom,
+    integer,
+    show,
+    text,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,27 +67,22 @@ _AMU_IDS = (ID_ANGLES, ID_RATES, ID_ACCEL)
 Sample = AttitudeSample | TiltSample | WheelSample
 
 
+def _bus_kwargs(value: Any) -> Mapping[str, object]:
+    """The interface's own keyword arguments, held read-only."""
+    if not isinstance(value, Mapping):
+        raise BadValueError(f"{show(value)} is not allowed; allowed: a table of keyword arguments")
+    return MappingProxyType(dict(value))
+
+
 @dataclass(frozen=True)
-class CanBusConfig:
+class CanBusConfig(Validated):
     """A python-can bus: interface (slcan, socketcan, virtual, ...), channel, bit rate, extra kwargs."""
 
-    interface: str
-    channel: str
-    bitrate: int = 1_000_000
-    extra: Mapping[str, object] = field(default_factory=dict)
-    name: str = "can"
-
-    def __post_init__(self) -> None:
-        valid = sorted(can.interfaces.VALID_INTERFACES)
-        if self.interface not in valid:
-            raise ConfigError(f"CanBusConfig.interface={self.interface!r}: allowed {', '.join(valid)}")
-        if not isinstance(self.channel, str) or not self.channel:
-            raise ConfigError(f"CanBusConfig.channel={self.channel!r}: must be a non-empty string")
-        if not isinstance(self.bitrate, int) or not 10_000 <= self.bitrate <= 1_000_000:
-            raise ConfigError(f"CanBusConfig.bitrate={self.bitrate!r}: allowed 10000..1000000 (int)")
-        if not isinstance(self.extra, Mapping):
-            raise ConfigError(f"CanBusConfig.extra={self.extra!r}: must be a mapping of keyword arguments")
-        object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+    interface: str = choice(REQUIRED, tuple(sorted(can.interfaces.VALID_INTERFACES)))
+    channel: str = text(REQUIRED, nonempty=True)
+    bitrate: int = integer(1_000_000, 10_000, 1_000_000)
+    extra: Mapping[str, object] = custom({}, _bus_kwargs, schema={"type": "object"})
+    name: str = text("can", doc="the bus's name in messages")
 
 
 def open_can_bus(cfg: CanBusConfig) -> can.BusABC:
@@ -86,16 +94,18 @@ def open_can_bus(cfg: CanBusConfig) -> can.BusABC:
         raise PortError(f"{cfg.name}: cannot open CAN bus {cfg.interface}:{cfg.channel}: {exc}") from exc
 
 
+def _indices(wheels: tuple[str, ...]) -> tuple[int, ...]:
+    """Indices of distinct wheel names out of WHEEL_NAMES."""
+    if any(name not in WHEEL_NAMES for name in wheels) or len(set(wheels)) != len(wheels):
+        raise BadValueError(f"{show(wheels)} is not allowed; allowed: distinct names out of "
+                            f"{', '.join(WHEEL_NAMES)}")
+    return tuple(WHEEL_NAMES.index(name) for name in wheels)
+
+
 def wheel_indices(wheels: tuple[str, ...]) -> tuple[int, ...]:
     """Indices of wheel names; ConfigError listing the valid names."""
-    out = []
-    for name in wheels:
-        if name not in WHEEL_NAMES:
-            raise ConfigError(f"CanDevices.wheels: {name!r} unknown; allowed {', '.join(WHEEL_NAMES)}")
-        out.append(WHEEL_NAMES.index(name))
-    if len(set(out)) != len(out):
-        raise ConfigError(f"CanDevices.wheels={wheels!r}: each wheel at most once")
-    return tuple(out)
+    indices: tuple[int, ...] = checked("CanDevices", "wheels", wheels, _indices)
+    return indices
 
 
 class CanDevices:
@@ -103,15 +113,12 @@ class CanDevices:
 
     def __init__(self, bus: can.BusABC, *, wheels: tuple[str, ...] = WHEEL_NAMES,
                  counts_per_rev: int = WHEEL_COUNTS_PER_REV, wheel_radius_m: float = WHEEL_RADIUS_M) -> None:
-        if not isinstance(counts_per_rev, int) or counts_per_rev <= 0:
-            raise ConfigError(f"CanDevices.counts_per_rev={counts_per_rev!r}: must be an int > 0")
-        r = wheel_radius_m
-        if isinstance(r, bool) or not (isinstance(r, int | float) and math.isfinite(r) and r > 0):
-            raise ConfigError(f"CanDevices.wheel_radius_m={r!r}: must be a positive radius in metres")
+        self.counts_per_rev: int = checked("CanDevices", "counts_per_rev", counts_per_rev,
+                                           lambda v: check_integer(v, 1))
+        self.wheel_radius_m: float = checked("CanDevices", "wheel_radius_m", wheel_radius_m,
+                                             lambda v: check_number(v, 0.0, None, lo_open=True))
         self.bus = bus
         self.wheels = wheel_indices(tuple(wheels))
-        self.counts_per_rev = counts_per_rev
-        self.wheel_radius_m = float(wheel_radius_m)
         self.stats = CanDevicesStats()
         self.clock = BusClock()
         self._amu = AmuAssembler(self.clock, self.stats, AMU_PERIOD_S)

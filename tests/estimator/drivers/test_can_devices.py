@@ -207,11 +207,12 @@ def test_unopenable_bus_names_device_and_channel():
 
 
 def test_bad_configs_refused():
-    with pytest.raises(ConfigError, match=r"allowed .*slcan.*socketcan.*virtual"):
+    with pytest.raises(ConfigError, match=r"CanBusConfig: interface: 'slcann' is not a valid choice; "
+                                          r"allowed: .*'slcan', 'socketcan'.*'virtual'"):
         CanBusConfig("slcann", "x")
-    with pytest.raises(ConfigError, match="bitrate"):
+    with pytest.raises(ConfigError, match=r"CanBusConfig: bitrate: 5 is out of range; allowed 10000 <="):
         CanBusConfig("virtual", "x", bitrate=5)
-    with pytest.raises(ConfigError, match=r"middle_left.*FL"):
+    with pytest.raises(ConfigError, match=r"CanDevices: wheels: \('middle_left',\) is not allowed; .*FL"):
         CanDevices(None, wheels=("middle_left",))
 
 
