@@ -58,7 +58,8 @@ class JumpDetector:
         return float(lam[i]), float(self.a[i] / self.b[i]), self.err[i].copy(), float(1.0 / self.b[i])
 
 
-def slip_or_lock(dc: np.ndarray, z: np.ndarray, w: np.ndarray, p0: float, s0: float):
+def slip_or_lock(dc: np.ndarray, z: np.ndarray, w: np.ndarray, p0: float,
+                 s0: float) -> tuple[str, float, float] | None:
     """A run of gated lines: a slip step or a new lock of the matcher? The likelier, with its size.
 
     The recent lines (``dc`` commanded travel per line, ``z`` measured positions, NaN where none, ``w``

@@ -5,13 +5,14 @@ from __future__ import annotations
 import importlib
 import math
 from dataclasses import dataclass, fields
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
 from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap
-from estimator.slip.travel_estimate import TravelEstimate
+from estimator.slip.travel_estimate import AttitudeFit, TravelEstimate
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,11 @@ class MatchConfig:
             raise ConfigError(f"{name}.min_points={self.min_points!r}: must be >= 3")
 
 
+ConfigT = TypeVar("ConfigT", bound=MatchConfig)
+Location = tuple[float, float, float] | tuple[float, float, float, AttitudeFit | None]
+"""What a matcher's ``_locate`` finds: (y_m, sigma_m, z_m), optionally with its attitude fit."""
+
+
 def search_margin_m(points: np.ndarray, error_rad: float) -> float:
     """Y shift of the ground hit for an angle error at the line's median distance: (H^2 + D^2) / H * error."""
     d = float(np.median(np.hypot(points[:, 0], points[:, 1])))
@@ -85,10 +91,10 @@ def valid_points(line: LevelLine, config: MatchConfig) -> np.ndarray:
         raise NoEstimate(f"points must be (N, 3), got {p.shape}")
     if (np.abs(p) > config.limit_m).any():  # an infinity is beyond any limit; NaN compares False
         raise NoEstimate(f"points out of range (beyond {config.limit_m} m or infinite)")
-    p = p[np.isfinite(p).all(axis=1)]
-    if len(p) < config.min_points:
-        raise NoEstimate(f"too few valid points: {len(p)} < {config.min_points}")
-    return p
+    finite: np.ndarray = p[np.isfinite(p).all(axis=1)]
+    if len(finite) < config.min_points:
+        raise NoEstimate(f"too few valid points: {len(finite)} < {config.min_points}")
+    return finite
 
 
 def check_coverage(points: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, config: MatchConfig) -> None:
@@ -98,14 +104,14 @@ def check_coverage(points: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, 
         raise NoEstimate(f"reference map does not cover the line ({frac:.0%} < {config.min_coverage:.0%})")
 
 
-class Matcher:
+class Matcher(Generic[ConfigT]):
     """Base matcher: ``match`` owns validation and eq. 3; a method writes only ``_locate``."""
 
     name = "base"
-    config_type: type[MatchConfig] = MatchConfig
+    config_type: type[ConfigT]
     """The config class of this matcher (MatchConfig or a subclass with its own settings)."""
 
-    def __init__(self, config: MatchConfig | None = None) -> None:
+    def __init__(self, config: ConfigT | None = None) -> None:
         if config is not None and not isinstance(config, self.config_type):
             raise ConfigError(f"matcher {self.name!r} takes a {self.config_type.__name__}, "
                               f"got {type(config).__name__}")
@@ -124,7 +130,7 @@ class Matcher:
         d = (y - prior.y_m) / math.cos(line.pitch_rad)
         return TravelEstimate(line.t_s, y, d, sigma, True, "", z, fit[0] if fit else None)
 
-    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> Location:
         """Return (y_m, sigma_m, z_m) or (y_m, sigma_m, z_m, AttitudeFit), or raise NoEstimate."""
         raise NotImplementedError
 
@@ -138,11 +144,12 @@ MATCHERS = {
 """Matchers by name, imported lazily."""
 
 
-def get_matcher(name: str, config=None) -> Matcher:
-    """A matcher instance by registry name."""
+def get_matcher(name: str, config: MatchConfig | None = None) -> Matcher[Any]:
+    """A matcher instance by registry name (``config`` must be of the matcher's config type)."""
     try:
         target = MATCHERS[name]
     except KeyError:
         raise ConfigError(f"unknown matcher {name!r}; valid: {sorted(MATCHERS)}") from None
     module, cls = target.split(":")
-    return getattr(importlib.import_module(module), cls)(config)
+    matcher_type: type[Matcher[Any]] = getattr(importlib.import_module(module), cls)
+    return matcher_type(config)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Final
+
 import numpy as np
 from scipy.interpolate import LSQUnivariateSpline
 
@@ -23,7 +25,7 @@ def slip_eq4(d_m: np.ndarray, d_cmd_m: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-SPLINE_DEGREE = 2
+SPLINE_DEGREE: Final = 2
 """The paper's spline is quadratic."""
 
 
@@ -39,7 +41,8 @@ def _knots(t_s: np.ndarray, knot_s: float) -> np.ndarray:
     return np.array(kept)
 
 
-def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float = 2.0) -> np.ndarray:
+def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps: float | np.ndarray,
+                knot_s: float = 2.0) -> np.ndarray:
     """The paper's smoothing: least-squares quadratic spline of the travel history; slip = 1 - v / v_cmd.
 
     The paper leaves the smoothing open. Its knots here are ``knot_s`` apart: FITPACK's
@@ -56,4 +59,5 @@ def spline_slip(t_s: np.ndarray, travel_m: np.ndarray, v_cmd_mps, knot_s: float 
     spl = LSQUnivariateSpline(tk, xk, _knots(tk, knot_s), k=SPLINE_DEGREE)
     v_cmd = np.broadcast_to(np.asarray(v_cmd_mps, dtype=float), t.shape)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(v_cmd > 0, 1.0 - spl.derivative()(t) / v_cmd, np.nan)
+        slip: np.ndarray = np.where(v_cmd > 0, 1.0 - spl.derivative()(t) / v_cmd, np.nan)
+    return slip

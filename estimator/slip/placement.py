@@ -78,7 +78,8 @@ def placed_at(result: LineResult, y_m: float, sigma_m: float, origin: np.ndarray
     shift = (y_m - along_track_m(result, origin)) * ahead
     if z_m is not None:
         shift[2] = z_m - pos[2]
-    pose = Pose(result.pose.t_s, tuple(float(v) for v in pos + shift), result.pose.yaw, result.pose.travel_m)
+    x, y, z = (float(v) for v in pos + shift)
+    pose = Pose(result.pose.t_s, (x, y, z), result.pose.yaw, result.pose.travel_m)
     return dataclasses.replace(result, pose=pose, points_compensated=result.points_compensated + shift,
                                points_uncompensated=result.points_uncompensated + shift,
                                travel_sigma_m=float(sigma_m))

@@ -19,6 +19,7 @@ A line without a fit (no points on the map) keeps the sensor's attitude.
 from __future__ import annotations
 
 import dataclasses
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -27,8 +28,19 @@ from estimator.geometry.frames import attitude_from_rotation, level_from_rover, 
 from estimator.geometry.pairing import Attitude
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.matchers.dense import DenseConfig
+from estimator.slip.matching import MatchPrior
+from estimator.slip.reference.refmap import LevelLine, ReferenceMap
 from estimator.slip.travel import TravelConfig, TravelStage
 from estimator.slip.travel_estimate import AttitudeFit
+
+
+@runtime_checkable
+class AttitudeFitter(Protocol):
+    """A matcher that fits a line's attitude on its own (the dense one)."""
+
+    def fit_attitude(self, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> AttitudeFit | None:
+        """The attitude correction of ``line`` against ``refmap``, or None."""
+        ...
 
 
 def refine_config(attitude_sigma_deg: float = 1.0, average_standing: bool = True) -> TravelConfig:
@@ -56,9 +68,11 @@ class AttitudeRefiner:
 
     def __init__(self, standing: list[LineResult], config: TravelConfig | None = None) -> None:
         self.stage = TravelStage(standing, config or TravelConfig())
-        if not hasattr(self.stage.matcher, "fit_attitude"):
+        matcher = self.stage.matcher
+        if not isinstance(matcher, AttitudeFitter):
             raise ConfigError("refine_attitude needs a matcher that fits the attitude ('dense'), "
                               f"not {self.stage.config.matcher!r}")
+        self.fitter: AttitudeFitter = matcher
         self.refined = 0
         self.kept = 0
 
@@ -67,7 +81,10 @@ class AttitudeRefiner:
         rec = self.stage.update(result)
         if rec.travel.attitude is not None:
             return rec.travel.attitude
-        return self.stage.matcher.fit_attitude(self.stage.last_line, self.stage.refmap, self.stage.last_prior)
+        line, prior = self.stage.last_line, self.stage.last_prior
+        if line is None or prior is None:  # not reached: update() has just set them
+            return None
+        return self.fitter.fit_attitude(line, self.stage.refmap, prior)
 
     def refine(self, result: LineResult) -> LineResult:
         """One moving line with the scan-refined attitude (unchanged when no fit exists)."""
@@ -82,7 +99,7 @@ class AttitudeRefiner:
         """Refine every moving line in time order."""
         return [self.refine(r) for r in sorted(moving, key=lambda r: r.t_s)]
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, int]:
         """How many moving lines were refined and how many kept the sensor's attitude."""
         return {"refined": self.refined, "kept_sensor_attitude": self.kept}
 
@@ -122,13 +139,17 @@ class StreamRefiner:
 
     def new_reference(self) -> None:
         """Forget the reference map: the next reference lines build a new one (the counts go on)."""
-        self._earlier = {k: v for k, v in self.summary().items() if k in self._earlier}
+        self._earlier = self._counts()
         self.reference = []
         self.refiner = None
         self.no_map_reason = ""
 
-    def summary(self) -> dict:
-        """Lines refined and lines kept with the sensor's attitude."""
+    def _counts(self) -> dict[str, int]:
+        """Lines refined and kept, over every reference map so far."""
         now = {} if self.refiner is None else self.refiner.summary()
-        out = {k: v + now.get(k, 0) for k, v in self._earlier.items()}
-        return {**out, "no_reference_map": self.no_map, "no_reference_map_reason": self.no_map_reason}
+        return {k: v + now.get(k, 0) for k, v in self._earlier.items()}
+
+    def summary(self) -> dict[str, int | str]:
+        """Lines refined and lines kept with the sensor's attitude."""
+        return {**self._counts(), "no_reference_map": self.no_map,
+                "no_reference_map_reason": self.no_map_reason}

@@ -9,8 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.errors import ConfigError, NoEstimate
-from estimator.slip.matchers.dense_fit import fit_starts
+from estimator.slip.matchers.dense_fit import FineFit, Start, fit_starts
 from estimator.slip.matching import (
+    Location,
     MatchConfig,
     Matcher,
     MatchPrior,
@@ -57,13 +58,13 @@ class DenseConfig(MatchConfig):
                 raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
 
 
-class DenseMatcher(Matcher):
+class DenseMatcher(Matcher[DenseConfig]):
     """All valid points; coarse search over Y; robust Gauss-Newton on y, z, pitch, roll, yaw with priors."""
 
     name = "dense"
     config_type = DenseConfig
 
-    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> Location:
         pts = smooth_line(pts, self.config.smooth_points)
         z_prior = prior.z_m + 0.5 * prior.d_cmd_m * math.tan(line.pitch_rad)
         starts = self._coarse(pts, refmap, prior)
@@ -94,12 +95,12 @@ class DenseMatcher(Matcher):
         sol = self._fit_starts(pts, refmap, prior, [start], z_prior)[0]
         return None if sol is None else _attitude_fit(sol[1], sol[4])
 
-    def _fit_starts(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, starts: list,
-                    z_prior: float) -> list:
+    def _fit_starts(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, starts: list[Start],
+                    z_prior: float) -> list[FineFit | None]:
         """The fine fit from each start (None where it failed), all starts iterated together."""
         return fit_starts(pts, refmap.cells, prior.x_m, starts, z_prior, self.config)
 
-    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[tuple[float, ...]]:
+    def _coarse(self, pts: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> list[Start]:
         """Starting (y, z, yaw) from a truncated-L1 cost over Y and a few yaws, offset and roll removed."""
         cfg = self.config
         lo, hi = search_range(pts, prior, cfg, cfg.coarse_margin_m)
@@ -126,7 +127,8 @@ class DenseMatcher(Matcher):
             )
         return [(ys[k], -offset[k], yaws[k_yaw[k]]) for k in _minima(pick, cfg.starts)]
 
-    def _coarse_cost(self, sub, ys, yaw, refmap, prior):
+    def _coarse_cost(self, sub: np.ndarray, ys: np.ndarray, yaw: float, refmap: ReferenceMap,
+                     prior: MatchPrior) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per shift for one yaw correction: truncated-L1 cost over the covered points, fitted offset, and
         the cost that picks the starts (each point off the map at the truncation)."""
         cfg = self.config
@@ -159,7 +161,7 @@ class DenseMatcher(Matcher):
         return covered, a, pick
 
 
-def _best(sols: list, cfg: DenseConfig):
+def _best(sols: list[FineFit], cfg: DenseConfig) -> FineFit:
     """The solution of least robust cost, compared on the points the map covers at every solution.
 
     A mean over each solution's own covered points would let a wrong shift win by moving the line's
@@ -177,8 +179,9 @@ def _best(sols: list, cfg: DenseConfig):
 
 def _attitude_fit(theta: np.ndarray, cov: np.ndarray) -> AttitudeFit:
     """The pitch, roll and yaw corrections of a fine-fit solution with their posterior stds."""
-    sd = np.sqrt(np.maximum(np.diag(cov)[2:], 0.0))
-    return AttitudeFit(*(float(v) for v in theta[2:]), *(float(v) for v in sd), float(theta[1]))
+    pitch, roll, yaw = (float(v) for v in theta[2:])
+    sd_pitch, sd_roll, sd_yaw = (float(v) for v in np.sqrt(np.maximum(np.diag(cov)[2:], 0.0)))
+    return AttitudeFit(pitch, roll, yaw, sd_pitch, sd_roll, sd_yaw, float(theta[1]))
 
 
 def _minima(cost: np.ndarray, k: int) -> list[int]:

@@ -10,15 +10,38 @@ ends exactly where it would alone. Points off the map get weight 0 instead of be
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from estimator.slip.reference.grid_cells import GridCells
+from estimator.slip.reference.grid_cells import CellLookup, GridCells
+
+if TYPE_CHECKING:
+    from estimator.slip.matchers.dense import DenseConfig
 
 N_PARAMS = 5
 """Unknowns of the fine fit: y, z, pitch, roll and yaw corrections."""
 _STEP_TOL_M = 1e-5
 """Iteration stops once the y and z steps are both below this."""
+
+Start = tuple[float, float, float]
+"""Where a fine fit starts: (y_m, z_m, yaw_rad)."""
+PointCosts = tuple[float, float, np.ndarray]
+"""A solution's data cost, residual variance s2 and per-point cost (NaN off the map)."""
+
+
+class FineFit(NamedTuple):
+    """One start's fine-fit solution."""
+
+    costs: tuple[float, float, float]
+    """(data cost, prior cost, residual variance s2)."""
+    theta: np.ndarray
+    """y, z, pitch, roll and yaw corrections."""
+    sigma_formal_m: float
+    sigma_m: float
+    """The reported sigma_y: the formal one inflated, floored and with the map's height error."""
+    cov: np.ndarray
+    point_cost: np.ndarray
 
 
 def rotation(a: float, b: float, g: float) -> np.ndarray:
@@ -33,16 +56,18 @@ def rotation(a: float, b: float, g: float) -> np.ndarray:
 
 def _turned(pts_t: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """The line's points (3, N) turned by each solution's attitude correction: (S, 3, N)."""
-    return np.stack([rotation(t[2], t[3], t[4]) for t in theta]) @ pts_t
+    turned: np.ndarray = np.stack([rotation(t[2], t[3], t[4]) for t in theta]) @ pts_t
+    return turned
 
 
-def _lookup(cells: GridCells, q: np.ndarray, theta: np.ndarray, offsets: tuple[float, float]):
+def _lookup(cells: GridCells, q: np.ndarray, theta: np.ndarray, offsets: tuple[float, float]) -> CellLookup:
     """Cell index and fractions of the turned points shifted by each solution's y."""
     inv_c = 1.0 / cells.cell_m
     return cells.fractions(q[:, 0] * inv_c + offsets[0], (q[:, 1] + theta[:, :1]) * inv_c + offsets[1])
 
 
-def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list, z_prior: float, cfg) -> list:
+def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list[Start], z_prior: float,
+               cfg: DenseConfig) -> list[FineFit | None]:
     """Fine fit from each (y, z, yaw) start; per start (cost, theta, formal sigma_y, reported sigma_y,
     covariance, per-point cost) or None where too few points stay on the map."""
     pts_t = np.ascontiguousarray(pts.T)
@@ -71,7 +96,7 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list, z_pr
         idx = idx[np.abs(step[:, :2]).max(axis=1) >= _STEP_TOL_M]  # stops once the y and z steps are small
         if idx.size == 0:
             break
-    out: list = [None] * n_starts
+    out: list[FineFit | None] = [None] * n_starts
     idx = np.flatnonzero(alive)
     if idx.size:
         costs = _final_costs(pts_t, cells, theta[idx], offsets, cfg)
@@ -83,11 +108,12 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list, z_pr
             sigma = math.hypot(cfg.sigma_inflation * sigma_formal, cfg.sigma_floor_m, ms)
             data, s2, point_cost = fc
             prior_cost = float((inv_var * (theta[i] - centre) ** 2).sum())
-            out[i] = ((data, prior_cost, s2), theta[i].copy(), sigma_formal, sigma, cov, point_cost)
+            out[i] = FineFit((data, prior_cost, s2), theta[i].copy(), sigma_formal, sigma, cov, point_cost)
     return out
 
 
-def _normal_equations(pts_t, cells, theta, offsets, cfg):
+def _normal_equations(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, offsets: tuple[float, float],
+                      cfg: DenseConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per solution: the weighted normal matrix and gradient of the data term, the map's sigma_y and
     whether enough points lie on the map.
 
@@ -122,7 +148,8 @@ def _normal_equations(pts_t, cells, theta, offsets, cfg):
     return a, g, _map_sigma_m(m[:, 0, 0], w_sum, cfg.map_height_error_m), enough
 
 
-def _final_costs(pts_t, cells, theta, offsets, cfg) -> list:
+def _final_costs(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, offsets: tuple[float, float],
+                 cfg: DenseConfig) -> list[PointCosts | None]:
     """Per solution at its final parameters: (data cost, s2, per-point cost); None: too few on the map."""
     q = _turned(pts_t, theta)
     h, on = cells.height(*_lookup(cells, q, theta, offsets))
@@ -143,7 +170,8 @@ def _map_sigma_m(w_slope2: np.ndarray, w_sum: np.ndarray, height_error_m: float)
     """map_sigma_m from the sums: weighted squared slope along Y and weight sum (per solution)."""
     if height_error_m <= 0:
         return np.zeros(np.shape(w_sum))
-    return height_error_m / np.maximum(np.sqrt(w_slope2 / np.maximum(w_sum, 1e-12)), 1e-3)
+    sigma: np.ndarray = height_error_m / np.maximum(np.sqrt(w_slope2 / np.maximum(w_sum, 1e-12)), 1e-3)
+    return sigma
 
 
 def map_sigma_m(hy: np.ndarray, wgt: np.ndarray, height_error_m: float) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.features import extract
-from estimator.slip.matching import MatchConfig, Matcher, MatchPrior, search_range
+from estimator.slip.matching import Location, MatchConfig, Matcher, MatchPrior, search_range
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
 
 CONTACT_TOL_M = 0.003
@@ -45,14 +45,16 @@ class FeatureMatchConfig(MatchConfig):
             raise ConfigError(f"FeatureMatchConfig.features={self.features!r}: must be an extractor name")
 
 
-def _shifts(pts: np.ndarray, prior: MatchPrior, config) -> np.ndarray:
+def _shifts(pts: np.ndarray, prior: MatchPrior, config: FeatureMatchConfig) -> np.ndarray:
     """Candidate positions Y inside Delta'_y at the configured step (both ends included)."""
     lo, hi = search_range(pts, prior, config)
     n = max(1, math.ceil((hi - lo) / config.step_m - 1e-9))
-    return lo + (hi - lo) * np.arange(n + 1) / n
+    ys: np.ndarray = lo + (hi - lo) * np.arange(n + 1) / n
+    return ys
 
 
-def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior, config) -> np.ndarray:
+def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior,
+              config: FeatureMatchConfig) -> np.ndarray:
     """Feature points of the smoothed line (LRF step order, no-echo steps kept as NaN) that the map covers.
 
     The whole line is smoothed as the reference lines are (same window, gaps kept), and a point
@@ -61,12 +63,13 @@ def _features(line: LevelLine, ys: np.ndarray, refmap: ReferenceMap, prior: Matc
     pts = smooth_line(np.asarray(line.points, dtype=float), refmap.config.smooth_points)
     with np.errstate(invalid="ignore"):
         ends = pts[None, :, 1] + np.array([ys[0], ys[-1]])[:, None]
-        seen = refmap.covers(pts[None, :, 0] + prior.x_m, ends).all(axis=0)
+        seen = np.asarray(refmap.covers(pts[None, :, 0] + prior.x_m, ends).all(axis=0))
     pts = np.where(seen[:, None], pts, np.nan)
     idx = extract(config.features, pts, config.n_features)
     if idx.size == 0:
         raise NoEstimate("no feature points")
-    return pts[idx]
+    features: np.ndarray = pts[idx]
+    return features
 
 
 def profile_heights(f: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: MatchPrior) -> np.ndarray:
@@ -93,15 +96,17 @@ def profile_heights(f: np.ndarray, ys: np.ndarray, refmap: ReferenceMap, prior: 
     ok &= (n >= 2)[:, None]
     w = (q - y0) / np.where(gap > 0, gap, 1.0)
     z0 = zf[i0]
-    return np.where(ok, z0 + w * (zf[i1] - z0), np.nan)
+    heights: np.ndarray = np.where(ok, z0 + w * (zf[i1] - z0), np.nan)
+    return heights
 
 
 def _z_prior(ys: np.ndarray, line: LevelLine, prior: MatchPrior) -> np.ndarray:
     """Height of the rover origin at candidate Y, climbing the previous Z along the pitch."""
-    return prior.z_m + (ys - prior.y_m) * math.tan(line.pitch_rad)
+    z: np.ndarray = prior.z_m + (ys - prior.y_m) * math.tan(line.pitch_rad)
+    return z
 
 
-class FeatureShiftMatcher(Matcher):
+class FeatureShiftMatcher(Matcher[FeatureMatchConfig]):
     """M-2 as the paper writes it: shift the whole feature set along Y; minimise the sum of absolute
     height errors (registered as "M2")."""
 
@@ -109,7 +114,7 @@ class FeatureShiftMatcher(Matcher):
     config_type = FeatureMatchConfig
     fit_height_offset = False
 
-    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> Location:
         ys = _shifts(pts, prior, self.config)
         f = _features(line, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)
@@ -154,7 +159,8 @@ def _remove_attitude_lift(res: np.ndarray, f: np.ndarray, err_rad: float) -> np.
         return _remove_line(res, f[:, 0])
     if err_rad * float(np.median(np.abs(f[:, 1]))) > CONTACT_TOL_M:
         median = np.median if np.isfinite(res).all() else np.nanmedian
-        return res - median(res, axis=1, keepdims=True)
+        lowered: np.ndarray = res - median(res, axis=1, keepdims=True)
+        return lowered
     return res
 
 
@@ -168,7 +174,8 @@ def _remove_line(res: np.ndarray, x: np.ndarray) -> np.ndarray:
     ok = (n >= 3) & (det > 1e-9 * np.maximum(n * sxx, 1e-12))
     b = np.where(ok, (n * sxr - sx * sr) / np.where(ok, det, 1.0), 0.0)
     a = (sr - b * sx) / np.maximum(n, 1)
-    return res - a[:, None] - b[:, None] * x[None, :]
+    straightened: np.ndarray = res - a[:, None] - b[:, None] * x[None, :]
+    return straightened
 
 
 def _require_relief(h: np.ndarray, tol_m: float = CONTACT_TOL_M) -> None:
@@ -196,7 +203,8 @@ def _parabola(cost: np.ndarray, k: int) -> float:
     return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den > 0 else 0.0
 
 
-def contact_candidates(g: np.ndarray, ys: np.ndarray, tol_m: float = CONTACT_TOL_M, wide: bool = False):
+def contact_candidates(g: np.ndarray, ys: np.ndarray, tol_m: float = CONTACT_TOL_M,
+                       wide: bool = False) -> np.ndarray:
     """Where a height gap g(ys) meets zero, by runs of |g| < tol_m: every crossing, or the closest approach.
 
     Each sign change in a run gives the interpolated crossing; a run without one (the feature just
@@ -229,13 +237,13 @@ def _informative(seg: np.ndarray, n_cross: int, at_end: bool, n: int, tol_m: flo
     return wide and n_cross >= 1 and float(np.ptp(seg)) >= tol_m
 
 
-class FeatureCrossingMatcher(Matcher):
+class FeatureCrossingMatcher(Matcher[FeatureMatchConfig]):
     """M-1: per feature, where its Z meets the crossing profile in Delta'_y; consistent candidates, mean."""
 
     name = "M1"
     config_type = FeatureMatchConfig
 
-    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior):
+    def _locate(self, pts: np.ndarray, line: LevelLine, refmap: ReferenceMap, prior: MatchPrior) -> Location:
         ys = _shifts(pts, prior, self.config)
         f = _features(line, ys, refmap, prior, self.config)
         zp = _z_prior(ys, line, prior)

@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+CellLookup = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Flat cell index and the in-cell fractions (tx, ty) of queries."""
+
 
 class GridCells:
     """Bilinear coefficients and coverage of every cell of a regular height grid (padded by one cell)."""
@@ -42,7 +45,7 @@ class GridCells:
         self.cell_m = float(cell_m)
         self.x0_m, self.y0_m = float(x0_m), float(y0_m)
 
-    def fractions(self, fx: np.ndarray, fy: np.ndarray):
+    def fractions(self, fx: np.ndarray, fy: np.ndarray) -> CellLookup:
         """Flat cell index and in-cell fractions of queries in grid units plus one: fx = (x - x0) / cell + 1.
 
         fx and fy may have different shapes that broadcast (a row of X and a column of Y shifts):
@@ -58,13 +61,14 @@ class GridCells:
         """(ox, oy) such that fx = x_local / cell + ox for points x_local + dx_m (and so for Y)."""
         return (dx_m - self.x0_m) / self.cell_m + 1.0, (dy_m - self.y0_m) / self.cell_m + 1.0
 
-    def height(self, k: np.ndarray, tx: np.ndarray, ty: np.ndarray):
+    def height(self, k: np.ndarray, tx: np.ndarray, ty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Height at cells k, fractions (tx, ty), and the coverage flag (False: height 0, not covered)."""
         c = self._coef.take(k, axis=0)
         c0, c1, c2, c3 = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
         return c0 + tx * c1 + ty * (c2 + tx * c3), self._ok.take(k)
 
-    def height_grad(self, k: np.ndarray, tx: np.ndarray, ty: np.ndarray):
+    def height_grad(self, k: np.ndarray, tx: np.ndarray,
+                    ty: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Height, dz/dx, dz/dy and the coverage flag at cells k, fractions (tx, ty) (0 where not covered)."""
         c = self._coef.take(k, axis=0)
         c0, c1, c2, c3 = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
@@ -78,4 +82,5 @@ class GridCells:
         ox, oy = self.offsets(0.0, 0.0)
         k, _, _ = self.fractions(np.asarray(x_m, dtype=float) / self.cell_m + ox,
                                  np.asarray(y_m, dtype=float) / self.cell_m + oy)
-        return self._ok.take(k)
+        covered: np.ndarray = self._ok.take(k)
+        return covered

@@ -21,7 +21,8 @@ _MISFIT_FLOOR_M = 1e-6
 """Residual RMS always accepted (noise-free maps: a median of zero would reject round-off)."""
 
 
-def _window(py: np.ndarray, pz: np.ndarray, gy: np.ndarray, k: int):
+def _window(py: np.ndarray, pz: np.ndarray, gy: np.ndarray,
+            k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The k crossings below and above each node of each row: offsets d (rows, nodes, 2k), heights, mask."""
     n_fin = np.isfinite(py).sum(1)
     key = np.where(np.isnan(py), np.inf, py)
@@ -34,7 +35,8 @@ def _window(py: np.ndarray, pz: np.ndarray, gy: np.ndarray, k: int):
     return d, np.where(ok, pz[rows, idc], 0.0), ok
 
 
-def _fit_rows(py: np.ndarray, pz: np.ndarray, gy: np.ndarray, k: int, max_gap_m: float):
+def _fit_rows(py: np.ndarray, pz: np.ndarray, gy: np.ndarray, k: int,
+              max_gap_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Fitted height and weighted residual RMS at every node of these rows (NaN where not fitted)."""
     d, z, ok = _window(py, pz, gy, k)
     ad = np.where(ok, np.abs(d), 0.0)

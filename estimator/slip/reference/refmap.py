@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,7 +92,8 @@ class RefMapConfig(Validated):
 def _flat_rows(xp: np.ndarray) -> np.ndarray:
     """Rows of xp (R, N) laid end to end with a per-row offset (NaN padding moved up): one sorted array."""
     off = (np.arange(xp.shape[0]) * _ROW)[:, None]
-    return (np.where(np.isnan(xp), _PAD, xp) + off).ravel()
+    flat: np.ndarray = (np.where(np.isnan(xp), _PAD, xp) + off).ravel()
+    return flat
 
 
 def _rowwise_interp(
@@ -166,7 +168,8 @@ def _in_wide_gaps(py: np.ndarray, gy: np.ndarray, ratio: float) -> np.ndarray:
     key = np.where(np.isnan(py), np.inf, py)
     j = np.stack([np.searchsorted(k, gy, side="right") for k in key]) - 1
     inside = (j >= 0) & (j < gaps.shape[1])
-    return inside & np.take_along_axis(wide, np.clip(j, 0, gaps.shape[1] - 1), axis=1)
+    across: np.ndarray = inside & np.take_along_axis(wide, np.clip(j, 0, gaps.shape[1] - 1), axis=1)
+    return across
 
 
 def _smooth_grid(grid: np.ndarray, sigma_cells: np.ndarray) -> np.ndarray:
@@ -176,7 +179,8 @@ def _smooth_grid(grid: np.ndarray, sigma_cells: np.ndarray) -> np.ndarray:
     have = np.isfinite(grid)
     num = gaussian_filter(np.where(have, grid, 0.0), sigma_cells, mode="constant")
     den = gaussian_filter(have.astype(float), sigma_cells, mode="constant")
-    return np.where(have, num / np.maximum(den, 1e-12), np.nan)
+    smoothed: np.ndarray = np.where(have, num / np.maximum(den, 1e-12), np.nan)
+    return smoothed
 
 
 def _pack(arrays: list[np.ndarray], width: int) -> np.ndarray:
@@ -199,7 +203,8 @@ class ReferenceMap:
         self._build_grid()
 
     @classmethod
-    def from_lines(cls, lines: list, config: RefMapConfig | None = None) -> ReferenceMap:
+    def from_lines(cls, lines: Sequence[LevelLine | np.ndarray],
+                   config: RefMapConfig | None = None) -> ReferenceMap:
         """Store reference lines (LevelLine or (N, 3) arrays), each sorted along X."""
         config = config or RefMapConfig()
         per = []
@@ -217,7 +222,7 @@ class ReferenceMap:
     @property
     def n_lines(self) -> int:
         """Number of stored reference lines."""
-        return self._x.shape[0]
+        return int(self._x.shape[0])
 
     def profiles(
         self, x_query: np.ndarray, y_window: tuple[float, float] | None = None
@@ -276,7 +281,7 @@ class ReferenceMap:
         self.cells = GridCells(heights, float(self.gx[0]), float(self.gy[0]), self.config.cell_m)
         """The grid as a table of bilinear cells (grid_cells) for the matchers' lookups."""
 
-    def _cells(self, x: np.ndarray, y: np.ndarray):
+    def _cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Flat grid index of each query's lower-left corner, cell fractions and the covered mask.
 
         X and Y are resolved at their own shapes and meet only in the (broadcast) index and mask,
@@ -294,7 +299,7 @@ class ReferenceMap:
         iy = np.minimum(fy.astype(np.intp), ny - 2)
         return ix * ny + iy, fx - ix, fy - iy, in_x & in_y
 
-    def _corners(self, k: np.ndarray):
+    def _corners(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Grid heights at the four corners z00, z10, z01, z11 of the cells with flat index k."""
         g = self.grid.ravel()
         ny = self.gy.size
@@ -306,7 +311,8 @@ class ReferenceMap:
         nan = ~inside
         return np.where(nan, np.nan, z), np.where(nan, np.nan, dzdx), np.where(nan, np.nan, dzdy)
 
-    def height_grad_raw(self, x: np.ndarray, y: np.ndarray):
+    def height_grad_raw(self, x: np.ndarray,
+                        y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """height_grad without the NaN fill: (z, dz/dx, dz/dy, inside); values outside are meaningless.
 
         Inside the grid, all three are NaN together where a grid node is (the same four nodes).
