@@ -163,10 +163,13 @@ REQUIRED: Any = dataclasses.MISSING
 
 
 def number(default: Any = REQUIRED, lo: float | None = None, hi: float | None = None, *,
-           lo_open: bool = False, hi_open: bool = False, doc: str = "") -> Any:
-    """A float field with an optional (open or closed) range."""
-    return _field(default, lambda v: check_number(v, lo, hi, lo_open, hi_open), doc,
-                  {"type": "number", **_range_schema(lo, hi, lo_open, hi_open)})
+           lo_open: bool = False, hi_open: bool = False, optional: bool = False, doc: str = "") -> Any:
+    """A float field with an optional (open or closed) range; ``optional`` also accepts None (off)."""
+    def check(value: Any) -> float | None:
+        if optional and value is None:
+            return None
+        return check_number(value, lo, hi, lo_open, hi_open)
+    return _field(default, check, doc, {"type": "number", **_range_schema(lo, hi, lo_open, hi_open)})
 
 
 def integer(default: Any = REQUIRED, lo: int | None = None, hi: int | None = None, *,

@@ -20,28 +20,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from bench.hil.backends import BenchLrf
-from estimator.errors import ConfigError
+from estimator.validation import Validated, flag, integer, number
 
 WallClock = Callable[[], float]
 
 
 @dataclass(frozen=True)
-class PaceConfig:
+class PaceConfig(Validated):
     """Speed factor (simulated s per wall s), loop idle period, the most steps per pass, line bookkeeping."""
 
-    speed: float = 1.0
-    idle_s: float = 0.001
-    max_steps_per_pass: int = 24
-    record_lines: bool = True
+    speed: float = number(1.0, 0.0, 1000.0, lo_open=True, doc="simulated seconds per wall second")
+    idle_s: float = number(0.001, 0.0, 0.1, lo_open=True)
+    max_steps_per_pass: int = integer(24, 1)
+    record_lines: bool = flag(True)
     """Note the wall time each scan line was emitted (the latency benchmark); off for endless runs."""
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.speed, int | float) and math.isfinite(self.speed) and 0 < self.speed <= 1000):
-            raise ConfigError(f"PaceConfig.speed={self.speed!r}: allowed 0 < speed <= 1000")
-        if not 0 < self.idle_s <= 0.1:
-            raise ConfigError(f"PaceConfig.idle_s={self.idle_s!r}: allowed 0 < idle_s <= 0.1")
-        if not isinstance(self.max_steps_per_pass, int) or self.max_steps_per_pass < 1:
-            raise ConfigError(f"PaceConfig.max_steps_per_pass={self.max_steps_per_pass!r}: an int >= 1")
 
 
 @dataclass

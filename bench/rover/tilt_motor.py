@@ -8,42 +8,40 @@ every change of motion, so ``tilt_at`` interpolates the true angle exactly at an
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from estimator.errors import ConfigError
 from estimator.protocols.samples import TiltSample
+from estimator.validation import REQUIRED, Problem, Validated, number
 
 _EPS_S = 1e-12
 
 
 @dataclass(frozen=True)
-class TiltMotorConfig:
+class TiltMotorConfig(Validated):
     """Limits, start angle, sample rate and history length of the tilt motor."""
 
-    rate_deg_s: float = 7.0
-    min_deg: float = 20.0
-    max_deg: float = 90.0
-    initial_deg: float = 90.0
-    sample_hz: float = 50.0
-    history_s: float = 2.0
+    rate_deg_s: float = number(7.0, 0.0, None, lo_open=True)
+    min_deg: float = number(20.0, 0.0, 180.0)
+    max_deg: float = number(90.0, 0.0, 180.0)
+    initial_deg: float = number(90.0, 0.0, 180.0)
+    sample_hz: float = number(50.0, 0.0, None, lo_open=True)
+    history_s: float = number(2.0, 0.0, None, lo_open=True)
 
-    def __post_init__(self) -> None:
-        for name in ("rate_deg_s", "sample_hz", "history_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"TiltMotorConfig.{name}={value!r}: must be a finite number > 0")
-        if not (0.0 <= self.min_deg < self.max_deg <= 180.0):
-            raise ConfigError(
-                f"TiltMotorConfig.min_deg={self.min_deg!r}, max_deg={self.max_deg!r}: "
-                "need 0 <= min_deg < max_deg <= 180"
-            )
-        if not (self.min_deg <= self.initial_deg <= self.max_deg):
-            raise ConfigError(
-                f"TiltMotorConfig.initial_deg={self.initial_deg!r}: allowed {self.min_deg}..{self.max_deg}"
-            )
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The limits are in order and the start angle lies between them."""
+        lo, hi, start = values["min_deg"], values["max_deg"], values["initial_deg"]
+        if not lo < hi:
+            return [("max_deg", f"{hi!r} is not allowed; allowed: above min_deg ({lo!r})")]
+        if not lo <= start <= hi:
+            return [("initial_deg", f"{start!r} is out of range; allowed {lo:g} <= value <= {hi:g} "
+                                    "(min_deg..max_deg)")]
+        return []
 
 
 @dataclass(frozen=True)
@@ -55,14 +53,10 @@ class MoveTo:
 
 
 @dataclass(frozen=True)
-class Hold:
+class Hold(Validated):
     """Plan segment: stay at the current angle for ``duration_s``."""
 
-    duration_s: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.duration_s) and self.duration_s >= 0):
-            raise ConfigError(f"Hold.duration_s={self.duration_s!r}: must be a finite number >= 0")
+    duration_s: float = number(REQUIRED, 0.0, None)
 
 
 PlanSegment = MoveTo | Hold

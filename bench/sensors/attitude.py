@@ -8,13 +8,15 @@ a bounded uniform draw of +-bound_deg per sample (or held for per_line_s, one dr
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from bench.rotations import euler_from_matrix
-from estimator.errors import ConfigError
 from estimator.protocols.samples import AttitudeSample
+from estimator.validation import Problem, Validated, choice, instance, integer, number
 
 ERROR_MODES = ("none", "uniform")
 """Random error models by name: none, or Table 3's bounded uniform draw."""
@@ -30,53 +32,30 @@ def _wrap(angle: np.ndarray | float) -> np.ndarray:
     return np.where(np.abs(angle) <= np.pi, angle, (angle + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _finite(name: str, value: object, minimum: float | None = None) -> None:
-    ok = isinstance(value, int | float) and math.isfinite(value)
-    if not ok or (minimum is not None and value < minimum):
-        bound = "" if minimum is None else f" >= {minimum}"
-        raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"{name}={value!r}: must be a finite number{bound}")
-
-
 @dataclass(frozen=True)
-class AttitudeErrorModelConfig:
+class AttitudeErrorModelConfig(Validated):
     """Error of the attitude sensor: random mode and bound, axes, bias per axis, Gaussian noise, seed."""
 
-    mode: str = "none"
-    bound_deg: float = 0.0
-    axes: str = "both"
-    bias_roll_deg: float = 0.0
-    bias_pitch_deg: float = 0.0
-    bias_yaw_deg: float = 0.0
-    noise_sigma_deg: float = 0.0
-    per_line_s: float | None = None
-    seed: int = 0
+    mode: str = choice("none", ERROR_MODES, doc="random error: none, or Table 3's bounded uniform draw")
+    bound_deg: float = number(0.0, 0.0, None, doc="bound of the uniform draw (0 with mode 'none')")
+    axes: str = choice("both", tuple(ERROR_AXES), doc="axes the random error and the noise act on")
+    bias_roll_deg: float = number(0.0)
+    bias_pitch_deg: float = number(0.0)
+    bias_yaw_deg: float = number(0.0)
+    noise_sigma_deg: float = number(0.0, 0.0, None)
+    per_line_s: float | None = number(None, 0.0, None, lo_open=True, optional=True,
+                                      doc="hold each draw this long (one per scan line); None: per sample")
+    seed: int = integer(0)
 
-    def __post_init__(self) -> None:
-        if self.mode not in ERROR_MODES:
-            raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"mode={self.mode!r}: allowed {', '.join(ERROR_MODES)}")
-        if self.axes not in ERROR_AXES:
-            raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"axes={self.axes!r}: allowed {', '.join(ERROR_AXES)}")
-        _finite("bound_deg", self.bound_deg, 0.0)
-        if self.mode == "uniform" and self.bound_deg <= 0:
-            raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"bound_deg={self.bound_deg!r}: mode 'uniform' needs > 0")
-        if self.mode == "none" and self.bound_deg != 0:
-            raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"bound_deg={self.bound_deg!r}: mode 'none' needs 0")
-        for name in ("bias_roll_deg", "bias_pitch_deg", "bias_yaw_deg"):
-            _finite(name, getattr(self, name))
-        _finite("noise_sigma_deg", self.noise_sigma_deg, 0.0)
-        if self.per_line_s is not None:
-            _finite("per_line_s", self.per_line_s)
-            if self.per_line_s <= 0:
-                raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"per_line_s={self.per_line_s!r}: must be None or > 0")
-        if not isinstance(self.seed, int):
-            raise ConfigError(f"AttitudeErrorModelConfig."
-                              f"seed={self.seed!r}: must be an int")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """A uniform draw needs a bound, and no random error means no bound."""
+        mode, bound = values["mode"], values["bound_deg"]
+        if mode == "uniform" and bound <= 0:
+            return [("bound_deg", f"{bound!r} is out of range; allowed 0 < value with mode 'uniform'")]
+        if mode == "none" and bound != 0:
+            return [("bound_deg", f"{bound!r} is not allowed; allowed: 0 with mode 'none'")]
+        return []
 
     @property
     def bias_rad(self) -> np.ndarray:
@@ -121,21 +100,12 @@ class AttitudeErrorModel:
 
 
 @dataclass(frozen=True)
-class AttitudeSensorConfig:
+class AttitudeSensorConfig(Validated):
     """Sample rate and rate-estimation interval of the attitude sensor, plus its error."""
 
-    sample_hz: float = 50.0
-    rate_dt_s: float = 1.0 / 240.0
-    error: AttitudeErrorModelConfig = AttitudeErrorModelConfig()
-
-    def __post_init__(self) -> None:
-        for name in ("sample_hz", "rate_dt_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"AttitudeSensorConfig.{name}={value!r}: must be a finite number > 0")
-        if not isinstance(self.error, AttitudeErrorModelConfig):
-            raise ConfigError(f"AttitudeSensorConfig.error={self.error!r}: "
-                              "must be an AttitudeErrorModelConfig")
+    sample_hz: float = number(50.0, 0.0, None, lo_open=True)
+    rate_dt_s: float = number(1.0 / 240.0, 0.0, None, lo_open=True)
+    error: AttitudeErrorModelConfig = instance(AttitudeErrorModelConfig(), AttitudeErrorModelConfig)
 
 
 class AttitudeSensorModel:

@@ -6,17 +6,18 @@ time: the rover pose (world.rover_pose_at) and the tilt angle (TiltMotor.tilt_at
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from operator import itemgetter
+from typing import Any
 
 import numpy as np
 import pybullet as p
 
 from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
-from estimator.errors import ConfigError
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM, ScanLine
+from estimator.validation import Problem, Validated, integer, number
 
 LRF_TOO_NEAR_MM = 2
 """Error code the bench reports for a measured range below DMIN (any value < DMIN is an error code)."""
@@ -25,48 +26,34 @@ _ID = itemgetter(0)
 _FRACTION = itemgetter(2)
 
 
-def _positive(name: str, value: object) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"LrfModelConfig.{name}={value!r}: must be a finite number > 0")
-
-
 @dataclass(frozen=True)
-class LrfModelConfig:
+class LrfModelConfig(Validated):
     """Scan geometry, timing, mounting, range limits and noise of the LRF."""
 
-    steps: int = 761
-    first_step_deg: float = -95.0
-    step_deg: float = 0.25
-    rotation_s: float = 0.05
-    mount_height_m: float = 1.48
-    l_gap_m: float = 0.1015
-    max_range_m: float = 30.0
-    min_range_mm: int = LRF_DMIN_MM
-    range_noise_mm: float = 0.0
-    seed: int = 0
-    collision_filter_mask: int = -1
+    steps: int = integer(761, 1)
+    first_step_deg: float = number(-95.0)
+    step_deg: float = number(0.25, 0.0, None, lo_open=True)
+    rotation_s: float = number(0.05, 0.0, None, lo_open=True, doc="one pan rotation (one line)")
+    mount_height_m: float = number(1.48, 0.0, None, lo_open=True)
+    l_gap_m: float = number(0.1015, 0.0, None)
+    max_range_m: float = number(30.0, 0.0, None, lo_open=True)
+    min_range_mm: int = integer(LRF_DMIN_MM, 0)
+    range_noise_mm: float = number(0.0, 0.0, None)
+    seed: int = integer(0)
+    collision_filter_mask: int = integer(-1)
     """Rays hit only bodies whose collision group ANDs with this mask (-1: all; e.g. exclude the rover)."""
 
-    def __post_init__(self) -> None:
-        if not (isinstance(self.steps, int) and self.steps >= 1):
-            raise ConfigError(f"LrfModelConfig.steps={self.steps!r}: must be an int >= 1")
-        for name in ("step_deg", "rotation_s", "mount_height_m", "max_range_m"):
-            _positive(name, getattr(self, name))
-        if self.steps * self.step_deg > 360.0:
-            raise ConfigError(
-                f"LrfModelConfig.steps={self.steps} x step_deg={self.step_deg}: must fit in one 360 deg turn"
-            )
-        if not (math.isfinite(self.l_gap_m) and self.l_gap_m >= 0):
-            raise ConfigError(f"LrfModelConfig.l_gap_m={self.l_gap_m!r}: must be a finite number >= 0")
-        if not (isinstance(self.min_range_mm, int) and 0 <= self.min_range_mm < self.max_range_m * 1000):
-            raise ConfigError(
-                f"LrfModelConfig.min_range_mm={self.min_range_mm!r}: must be an int in 0..max_range_m*1000"
-            )
-        if not (math.isfinite(self.range_noise_mm) and self.range_noise_mm >= 0):
-            raise ConfigError(f"LrfModelConfig.range_noise_mm={self.range_noise_mm!r}: must be >= 0")
-        for name in ("seed", "collision_filter_mask"):
-            if not isinstance(getattr(self, name), int):
-                raise ConfigError(f"LrfModelConfig.{name}={getattr(self, name)!r}: must be an int")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The steps fit in one turn, and the minimum range lies below the maximum."""
+        steps, step_deg = values["steps"], values["step_deg"]
+        if steps * step_deg > 360.0:
+            return [("steps", f"{steps!r} x step_deg {step_deg!r} is not allowed; allowed: a span of at "
+                              "most 360 deg")]
+        if values["min_range_mm"] >= values["max_range_m"] * 1000:
+            return [("min_range_mm", f"{values['min_range_mm']!r} is out of range; allowed 0 <= value < "
+                                     "max_range_m * 1000")]
+        return []
 
     @property
     def step_s(self) -> float:

@@ -147,5 +147,5 @@ def test_bad_error_config_is_refused(kwargs, field):
 
 
 def test_unknown_mode_lists_the_valid_ones():
-    with pytest.raises(ConfigError, match="none, uniform"):
+    with pytest.raises(ConfigError, match=r"mode: 'gauss' is not a valid choice; allowed: 'none', 'uniform'"):
         AttitudeErrorModelConfig(mode="gauss")
