@@ -9,7 +9,6 @@ from typing import Protocol
 
 import numpy as np
 
-from estimator.errors import ConfigError
 from estimator.protocols.samples import (
     LRF_FRONT_STEP,
     LRF_NO_ECHO_MM,
@@ -19,6 +18,7 @@ from estimator.protocols.samples import (
     AttitudeSample,
     ScanLine,
 )
+from estimator.validation import Validated, integer, number
 
 Clock = Callable[[], float]
 """Simulated time in seconds."""
@@ -97,22 +97,14 @@ def flat_floor_ranges_mm(tilt_deg: float, height_m: float = 1.48, l_gap_m: float
 
 
 @dataclass(frozen=True)
-class ScriptedLrfConfig:
+class ScriptedLrfConfig(Validated):
     """A scripted LRF: flat floor seen at a fixed tilt, optional seeded range noise."""
 
-    tilt_deg: float = 45.0
-    noise_mm: float = 0.0
-    seed: int = 0
-    t0_s: float = 0.0
-    history: int = 64
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.tilt_deg < 180.0:
-            raise ConfigError(f"ScriptedLrfConfig.tilt_deg={self.tilt_deg!r}: must be in (0, 180)")
-        if self.noise_mm < 0:
-            raise ConfigError(f"ScriptedLrfConfig.noise_mm={self.noise_mm!r}: must be >= 0")
-        if self.history < 1:
-            raise ConfigError(f"ScriptedLrfConfig.history={self.history!r}: must be >= 1")
+    tilt_deg: float = number(45.0, 0.0, 180.0, lo_open=True, hi_open=True)
+    noise_mm: float = number(0.0, 0.0, None)
+    seed: int = integer(0)
+    t0_s: float = number(0.0)
+    history: int = integer(64, 1, doc="scan lines kept")
 
 
 class ScriptedLrf:

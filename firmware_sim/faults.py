@@ -3,30 +3,27 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from estimator.errors import ConfigError
+from estimator.validation import Validated, flag, integer, number
 
 
-def _check_prob(owner: str, name: str, value: float) -> None:
-    if not 0.0 <= value <= 1.0:
-        raise ConfigError(f"{owner}.{name}={value!r}: a probability in 0..1")
+def _probability(default: float, doc: str) -> Any:
+    """A probability field (0..1)."""
+    return number(default, 0.0, 1.0, doc=doc)
 
 
 @dataclass(frozen=True)
-class ScipFaults:
+class ScipFaults(Validated):
     """LRF faults: per streamed scan drop it, answer 0M (unstable) or flip one bit; a failed laser."""
 
-    drop_scan_prob: float = 0.0
-    unstable_prob: float = 0.0
-    corrupt_prob: float = 0.0
-    laser_malfunction: bool = False
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ("drop_scan_prob", "unstable_prob", "corrupt_prob"):
-            _check_prob("ScipFaults", name, getattr(self, name))
+    drop_scan_prob: float = _probability(0.0, "a streamed scan is lost")
+    unstable_prob: float = _probability(0.0, "a streamed scan is answered 0M (unstable)")
+    corrupt_prob: float = _probability(0.0, "one bit of a reply is flipped")
+    laser_malfunction: bool = flag(False)
+    seed: int = integer(0)
 
 
 class ScipFaultState:
@@ -64,15 +61,12 @@ class ScipFaultState:
 
 
 @dataclass(frozen=True)
-class CanFaults:
+class CanFaults(Validated):
     """CAN-device faults: per frame, drop it; go silent from a simulated time on (a dead device)."""
 
-    drop_frame_prob: float = 0.0
-    silent_after_s: float | None = None
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        _check_prob("CanFaults", "drop_frame_prob", self.drop_frame_prob)
+    drop_frame_prob: float = _probability(0.0, "a frame is lost")
+    silent_after_s: float | None = number(None, optional=True, doc="simulated time the device goes silent")
+    seed: int = integer(0)
 
 
 class CanFaultState:

@@ -4,24 +4,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from estimator.errors import ConfigError
+from estimator.validation import Validated, integer
 
 BITS_PER_BYTE = 10
 """8N1: one start bit, eight data bits, one stop bit."""
 
 
 @dataclass(frozen=True)
-class SerialLineConfig:
+class SerialLineConfig(Validated):
     """A serial line: baud rate (0 = unpaced, as on a pty) and the transmit queue of the device's UART."""
 
-    baud: int = 0
-    queue_bytes: int = 4096
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.baud, int) or self.baud < 0:
-            raise ConfigError(f"SerialLineConfig.baud={self.baud!r}: must be an int >= 0 (0 = unpaced)")
-        if not isinstance(self.queue_bytes, int) or self.queue_bytes < 1:
-            raise ConfigError(f"SerialLineConfig.queue_bytes={self.queue_bytes!r}: must be an int >= 1")
+    baud: int = integer(0, 0, doc="bits per second (0: unpaced)")
+    queue_bytes: int = integer(4096, 1, doc="the UART's transmit queue")
 
     @property
     def bytes_per_s(self) -> float:
