@@ -20,7 +20,7 @@ from firmware_sim.can.amu import COMMAND_ID, PERIOD_S, gravity_g
 from firmware_sim.faults import CanFaults
 from firmware_sim.periodic import PeriodicOutput
 
-TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
+TEXT_BAUD = ASSUMPTIONS["text_baud"].integer()
 """The text port's baud rate (assumed; the ten-field line at 50 Hz needs about 40 kbit/s)."""
 START_DATA = (b"\x07\x07", b"\x01\x01")
 STOP_DATA = b"\x00\x00"

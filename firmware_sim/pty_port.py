@@ -105,10 +105,10 @@ class PtyPort:
         self.host_present = True
         self._outbox.retarget(self._outbox_bytes, self._send_master)
 
-    def _host_left(self) -> None:
+    def _host_left(self, absent_bytes: int) -> None:
         """The last host closed the port: what waited for it is gone; the device's buffer fills now."""
         self.host_present = False
-        self._outbox.retarget(self._absent_bytes, None, clear=True)
+        self._outbox.retarget(absent_bytes, None, clear=True)
 
     def _look_for_host(self) -> None:
         """While no host has the port open: a read says EIO until one opens it."""
@@ -166,7 +166,7 @@ class PtyPort:
             return
         except OSError:
             if self._absent_bytes is not None:
-                self._host_left()
+                self._host_left(self._absent_bytes)
             else:
                 self._stop.wait(POLL_S)
             return

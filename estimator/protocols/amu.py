@@ -23,6 +23,18 @@ class Assumption:
     value: object
     note: str
 
+    def number(self) -> float:
+        """The value as a float (ConfigError if it is no number)."""
+        if isinstance(self.value, bool) or not isinstance(self.value, int | float):
+            raise ConfigError(f"AMU assumption {self.value!r} ({self.note}) is no number")
+        return float(self.value)
+
+    def integer(self) -> int:
+        """The value as an int (ConfigError if it is no integer)."""
+        if isinstance(self.value, bool) or not isinstance(self.value, int):
+            raise ConfigError(f"AMU assumption {self.value!r} ({self.note}) is no integer")
+        return self.value
+
 
 ASSUMPTIONS: dict[str, Assumption] = {
     "output_rate_hz": Assumption(50.0, "the paper's sampling rate"),
@@ -49,7 +61,7 @@ ID_COMMAND = 0x050
 DEG_PER_COUNT = 1 / 128
 DPS_PER_COUNT = 1 / 64
 G_PER_COUNT = 1 / 8192
-RATE_HZ = float(ASSUMPTIONS["output_rate_hz"].value)  # type: ignore[arg-type]
+RATE_HZ = ASSUMPTIONS["output_rate_hz"].number()
 TEXT_MODE_COMMAND = b"t05020707\r"
 """What the AMU-1802 driver writes on open (SLCAN-formed 0x050 07 07: float text output)."""
 _INT16 = (-32768, 32767)

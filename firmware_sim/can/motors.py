@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import TypeVar
 
 from estimator.errors import ConfigError, ProtocolError
 from estimator.protocols.motors import (
     WHEELS,
     DriverState,
+    MotorMessage,
     TiltCommand,
     TiltFault,
     TiltStatus,
@@ -45,6 +47,7 @@ DEVICE_TIME_MOD = 1 << 24
 """Device times are 24-bit millisecond counters (motors.dbc)."""
 _AT_TARGET_DEG = 0.005
 _BEFORE_S = 1e-6
+_Command = TypeVar("_Command", TiltCommand, WheelCommand)
 
 
 def device_time_ms(now_s: float) -> int:
@@ -91,7 +94,7 @@ class _PeriodicNode:
         self.statuses_sent += 1
         self.bus.send(encode_motor(self._status(now_s)), now_s, sender=self)
 
-    def _decode(self, frame: CanFrame, kind: type) -> object | None:
+    def _decode(self, frame: CanFrame, kind: type[_Command]) -> _Command | None:
         """The frame's message when it is of ``kind``; bad frames of our IDs are counted and logged.
 
         Frames of other IDs (the statuses of the other drivers, the AMU) are passed over undecoded.
@@ -112,7 +115,11 @@ class _PeriodicNode:
     def _command_ids(self) -> tuple[int, ...]:
         return ()
 
-    def _status(self, t_s: float) -> object:
+    def on_frame(self, frame: CanFrame, now_s: float) -> None:
+        """A frame another node sent (each driver takes its own command)."""
+        raise NotImplementedError
+
+    def _status(self, t_s: float) -> MotorMessage:
         raise NotImplementedError
 
 
