@@ -66,3 +66,38 @@ def test_scripted_floor_uses_the_same_mount():
     params = inspect.signature(flat_floor_ranges_mm).parameters
     assert params["height_m"].default == constants.LRF_MOUNT_HEIGHT_M
     assert params["l_gap_m"].default == constants.LRF_L_GAP_M
+
+
+def test_bench_step_time_and_line_period_agree():
+    """The bench's step time and line period (its own arithmetic) are the codec's LRF_STEP_S and rotation."""
+    lrf = LrfModelConfig()
+    assert lrf.step_s == pytest.approx(constants.LRF_STEP_S, rel=1e-12)
+    assert lrf.rotation_s == constants.LRF_ROTATION_S == 60.0 / constants.LRF_SCAN_RPM
+    assert lrf.steps == constants.LRF_LAST_STEP - constants.LRF_FIRST_STEP + 1
+
+
+def test_scan_geometry_is_the_sensors_own_parameters():
+    """The step facts are the UXM's PP answer (AMIN, AMAX, AFRT, ARES, SCAN), 0.25 deg a step."""
+    assert (constants.LRF_FIRST_STEP, constants.LRF_LAST_STEP, constants.LRF_FRONT_STEP) == (0, 760, 380)
+    assert (constants.LRF_STEPS_PER_REV, constants.LRF_SCAN_RPM) == (1440, 1200)
+    assert math.isclose(constants.LRF_STEP_RAD, 2 * math.pi / constants.LRF_STEPS_PER_REV, rel_tol=1e-15)
+
+
+def test_emulator_driver_and_codec_use_the_one_scan_range():
+    """The SCIP emulator's PP, the codec's command defaults and the driver's stream are the same steps."""
+    from estimator.drivers.scip_driver import ScipDriver
+    from estimator.protocols.scip import UXM_RULES, GdCommand, MdCommand
+    from estimator.slip.filter import LINE_S
+    from firmware_sim.scip.sensor import ScipSensorConfig
+
+    sensor = ScipSensorConfig()
+    assert (sensor.amin, sensor.amax, sensor.afrt) == (
+        constants.LRF_FIRST_STEP, constants.LRF_LAST_STEP, constants.LRF_FRONT_STEP)
+    assert (sensor.ares, sensor.scan_rpm) == (constants.LRF_STEPS_PER_REV, constants.LRF_SCAN_RPM)
+    assert (UXM_RULES.amin, UXM_RULES.amax) == (constants.LRF_FIRST_STEP, constants.LRF_LAST_STEP)
+    for command in (GdCommand(), MdCommand()):
+        assert command.n_values() == constants.LRF_STEPS
+    params = inspect.signature(ScipDriver.start_stream).parameters
+    assert params["start"].default == constants.LRF_FIRST_STEP
+    assert params["end"].default == constants.LRF_LAST_STEP
+    assert LINE_S == constants.LRF_ROTATION_S

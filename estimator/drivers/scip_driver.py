@@ -23,7 +23,7 @@ from estimator.drivers.device_time import CounterUnwrapper
 from estimator.drivers.scip_framing import BlockSplitter, ScipDriverStats, check_pp, split_block
 from estimator.drivers.transport import close_quietly, open_port
 from estimator.errors import ConfigError, DeviceError, DeviceTimeout, ProtocolError
-from estimator.protocols.samples import LRF_STEPS, ScanLine
+from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, ScanLine
 from estimator.protocols.scip import (
     BmCommand,
     MdCommand,
@@ -131,11 +131,11 @@ class ScipDriver:
         except ProtocolError:
             return None
 
-    def start_stream(self, start: int = 0, end: int = 760, cluster: int = 1) -> None:
+    def start_stream(self, start: int = LRF_FIRST_STEP, end: int = LRF_LAST_STEP, cluster: int = 1) -> None:
         """Request an unlimited MD stream of steps start..end in clusters of ``cluster``."""
-        if not 0 <= start <= end < LRF_STEPS:
+        if not LRF_FIRST_STEP <= start <= end <= LRF_LAST_STEP:
             raise ConfigError(f"ScipDriver.start_stream start={start}, end={end}: "
-                              "need 0 <= start <= end <= 760")
+                              f"need {LRF_FIRST_STEP} <= start <= end <= {LRF_LAST_STEP}")
         self._stream = MdCommand(start=start, end=end, cluster=cluster, skip=0, scans=0)
         self._echo = self._stream.echo(0)
         self._last_scan_s = self._monotonic()

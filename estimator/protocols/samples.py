@@ -10,15 +10,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-LRF_STEPS = 761
-"""Steps of one UXM-30LX-EW scan line (0..760, 0.25 deg apart)."""
+LRF_FIRST_STEP = 0
+"""First step of a UXM-30LX-EW scan line (AMIN)."""
+LRF_LAST_STEP = 760
+"""Last step of a UXM-30LX-EW scan line (AMAX)."""
+LRF_STEPS = LRF_LAST_STEP - LRF_FIRST_STEP + 1
+"""Steps of one scan line (761: 0..760, 0.25 deg apart)."""
 LRF_FRONT_STEP = 380
 """Step that looks along the LRF's optical axis (AFRT)."""
+LRF_STEPS_PER_REV = 1440
+"""Angular resolution: steps in a full turn (ARES)."""
 LRF_STEP_RAD = np.deg2rad(0.25)
-"""Angle between two steps (ARES 1440 per turn)."""
-LRF_ROTATION_S = 0.05
-"""One pan rotation (1200 rpm)."""
-LRF_STEP_S = LRF_ROTATION_S / 1440.0
+"""Angle between two steps (360 deg / ARES)."""
+LRF_SCAN_RPM = 1200
+"""Pan motor speed (SCAN)."""
+LRF_ROTATION_S = 60.0 / LRF_SCAN_RPM
+"""One pan rotation, and so the time between two scan lines (0.05 s: lines at 20 Hz)."""
+LRF_STEP_S = LRF_ROTATION_S / LRF_STEPS_PER_REV
 """Time between two steps within a rotation."""
 LRF_DMIN_MM = 100
 """Ranges below this are error codes, not distances."""

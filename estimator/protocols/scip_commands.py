@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 from typing import ClassVar
 
 from estimator.errors import ConfigError, ProtocolError
+from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP
 
 MAX_STRING_CHARS = 16
 _STRING_RE = re.compile(r"[A-Za-z0-9 ._+@]*")
@@ -24,8 +25,8 @@ class ScipCommandError(ProtocolError):
 class CommandRules:
     """What the parser accepts: the sensor's step range, bit rates and motor speeds."""
 
-    amin: int = 0
-    amax: int = 760
+    amin: int = LRF_FIRST_STEP
+    amax: int = LRF_LAST_STEP
     bitrates: tuple[int, ...] = (19200, 38400, 57600, 115200, 250000, 500000, 750000)
     max_motor_speed: int = 10
 
@@ -37,7 +38,7 @@ class CommandRules:
 
 
 UXM_RULES = CommandRules()
-"""Rules of the UXM-30LX-EW (steps 0..760)."""
+"""Rules of the UXM-30LX-EW (steps LRF_FIRST_STEP..LRF_LAST_STEP, 0..760)."""
 
 
 class _Command:
@@ -152,8 +153,8 @@ class GdCommand(_Scan):
     """GD: latest scan, 3-character ranges."""
 
     NAME: ClassVar[str] = "GD"
-    start: int = 0
-    end: int = 760
+    start: int = LRF_FIRST_STEP
+    end: int = LRF_LAST_STEP
     cluster: int = 1
     string: str = ""
 
@@ -179,8 +180,8 @@ class MdCommand(_Scan):
     """MD: stream scans, 3-character ranges; ``scans`` 0 means until stopped."""
 
     NAME: ClassVar[str] = "MD"
-    start: int = 0
-    end: int = 760
+    start: int = LRF_FIRST_STEP
+    end: int = LRF_LAST_STEP
     cluster: int = 1
     skip: int = 0
     scans: int = 0

@@ -28,13 +28,14 @@ from typing import Any
 
 import numpy as np
 
+from estimator.protocols.samples import LRF_ROTATION_S
 from estimator.slip.consistency import MIN_LINES, WindowSlip, honest_sigma
 from estimator.slip.jump_test import JumpDetector, slip_or_lock
 from estimator.slip.noise_scale import NoiseScale, SigmaFloor
 from estimator.slip.travel_estimate import TravelEstimate
 from estimator.validation import Problem, Validated, integer, number
 
-LINE_S = 0.05
+LINE_S = LRF_ROTATION_S
 """The LRF's line period (s): windows given in seconds become numbers of lines."""
 STATE_MARGIN = 0.5
 """The slip state may leave [0, 1] by this much (noise), no further; the output is clamped to [0, 1]."""
@@ -363,7 +364,7 @@ class SlipFilter:
                             True, reason, raw, rejected, self.jumps, own)
 
 
-def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = 0.05,
+def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = LINE_S,
                  sigma_m: float = 0.003) -> float:
     """Detection delay: time for the noise-free filter's slip to cross 0.5 after a true slip step 0 -> 1."""
     f = SlipFilter(config)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.protocols.samples import LRF_DMIN_MM, ScanLine
+from estimator.protocols.samples import LRF_DMIN_MM, LRF_STEPS, ScanLine
 
 DEFAULT_INTENSITY = 1000
 """Intensity reported for a step with an echo when the backend gives none (assumed: ScanLine has none)."""
 
 
-def full_line(scan: ScanLine, n_steps: int = 761) -> np.ndarray:
+def full_line(scan: ScanLine, n_steps: int = LRF_STEPS) -> np.ndarray:
     """Ranges of every step 0..n_steps-1 (a reduced line is spread back onto its steps; gaps read 0)."""
     out = np.zeros(n_steps, dtype=np.int64)
     idx = scan.step_indices()

@@ -7,7 +7,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from estimator.errors import ConfigError
-from estimator.protocols.samples import ScanLine
+from estimator.protocols.samples import (
+    LRF_DMIN_MM,
+    LRF_FIRST_STEP,
+    LRF_FRONT_STEP,
+    LRF_LAST_STEP,
+    LRF_SCAN_RPM,
+    LRF_STEPS_PER_REV,
+    ScanLine,
+)
 from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, encode_scan_reply
 from firmware_sim.backends import LrfBackend
 from firmware_sim.faults import ScipFaults, ScipFaultState
@@ -23,13 +31,13 @@ class ScipSensorConfig:
     vendor: str = "Hokuyo Automatic Co.,Ltd."
     product: str = "SOKUIKI Sensor Tough-URG UXM-30LX-EW"
     firmware: str = "0.3.01(11/Mar./2010)"
-    dmin_mm: int = 100
+    dmin_mm: int = LRF_DMIN_MM
     dmax_mm: int = 100000
-    ares: int = 1440
-    amin: int = 0
-    amax: int = 760
-    afrt: int = 380
-    scan_rpm: int = 1200
+    ares: int = LRF_STEPS_PER_REV
+    amin: int = LRF_FIRST_STEP
+    amax: int = LRF_LAST_STEP
+    afrt: int = LRF_FRONT_STEP
+    scan_rpm: int = LRF_SCAN_RPM
     mesm: str = "STANDARD(max:100000[mm])"
     sbps: str = "USB Full Speed"
     boot_counter_ms: int = 0

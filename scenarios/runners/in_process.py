@@ -15,7 +15,7 @@ import threading
 from bench.hil.backends import BenchTilt, BenchWheels
 from bench.rover.dims import WHEEL_NAMES
 from estimator.errors import ConfigError
-from estimator.protocols.samples import AttitudeSample, ScanLine
+from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, AttitudeSample, ScanLine
 from scenarios.runners.setup_world import Bench
 
 
@@ -29,9 +29,10 @@ class InProcessLrf:
 
     def start_stream(self, start_step: int, end_step: int, cluster: int) -> None:
         """Stream whole lines (the LRF model casts every step: only the full range is served)."""
-        if (start_step, cluster) != (0, 1) or end_step < 760:
+        if (start_step, cluster) != (LRF_FIRST_STEP, 1) or end_step < LRF_LAST_STEP:
             raise ConfigError(f"in-process LRF: start_step/end_step/cluster=({start_step}, {end_step}, "
-                              f"{cluster}): allowed only the full line (0, 760, 1) in direct mode")
+                              f"{cluster}): allowed only the full line ({LRF_FIRST_STEP}, {LRF_LAST_STEP}, "
+                              "1) in direct mode")
         self.streaming = True
 
     def stop(self) -> None:

@@ -64,7 +64,7 @@ def attitude_error(scn: Scenario) -> AttitudeErrorModelConfig:
         mode="uniform" if err.mode == "uniform" else "none", bound_deg=err.bound_deg, axes=err.axes,
         bias_roll_deg=roll, bias_pitch_deg=pitch, bias_yaw_deg=yaw,
         noise_sigma_deg=err.noise_deg if err.mode == "gaussian" else 0.0,
-        per_line_s=0.05 if err.per_line else None, seed=scn.seed_for("attitude"))
+        per_line_s=LrfModelConfig.rotation_s if err.per_line else None, seed=scn.seed_for("attitude"))
 
 
 def build_bench(scn: Scenario) -> Bench:

@@ -22,6 +22,8 @@ import struct
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from estimator.protocols.samples import LRF_ROTATION_S
+
 TYPES = MappingProxyType({
     "u8": "B", "u16": "H", "u32": "I", "i16": "h", "i32": "i", "i64": "q", "f32": "f", "f64": "d",
 })
@@ -30,6 +32,8 @@ PRIMARY_HEADER_BYTES = 6
 SECONDARY_HEADER_BYTES = 8
 TAG_BYTES = 32
 """HMAC-SHA256 tag length at the end of every command packet."""
+LINES_PER_S = round(1.0 / LRF_ROTATION_S)
+"""Scan lines per second (20): the rate of the per-line packets."""
 
 LEVELS = MappingProxyType({0: "none", 1: "caution", 2: "warning", 3: "stuck"})
 """Stuck-risk levels (estimator.slip.alarms.Level)."""
@@ -132,7 +136,7 @@ TM_DEFS = (
                   F("filter_rejected", "u8", "", f"the filter's gate rejected this line ({_FLAG})"),
                   F("alarm_level", "u8", "", "current stuck-risk level", choices=LEVELS),
                   F("reason", "str24", "", "why travel or slip is not valid ('' if valid)"),
-              ), rate="one per moving scan line (20 Hz)"),
+              ), rate=f"one per moving scan line ({LINES_PER_S} Hz)"),
     PacketDef("alarm_event", 0x102, "tm", "A change of stuck-risk level (raised or cleared); the packet time "
               "is the onboard time of the change.", (
                   F("alarm_id", "u16", "", "number of the change, from 0 in a run (what ack_alarm names)"),
@@ -154,7 +158,7 @@ TM_DEFS = (
                   F("y_m", "f32", "m", "estimated position Y (forward)"),
                   F("z_m", "f32", "m", "estimated position Z (up)"),
                   F("attitude_changed", "u8", "", f"attitude spread over the line above threshold ({_FLAG})"),
-              ), rate="one per processed scan line (20 Hz)"),
+              ), rate=f"one per processed scan line ({LINES_PER_S} Hz)"),
     PacketDef("scan_lines", 0x104, "tm", "Scan-line accounting since the start of the run.", (
                   F("received", "u32", "", "lines decoded from the LRF"),
                   F("accepted", "u32", "", "lines given to the pipeline (in a sweep)"),
@@ -176,14 +180,14 @@ TM_DEFS = (
                   F("cell_m", "f32", "m", "cell size"),
                   F("heights_mm", "i16", "mm", "cell heights (Z), row-major x fastest; -32768 if empty",
                     count=TILE_CELLS * TILE_CELLS),
-              ), rate="each tile changed by a line, at most 20 per second"),
+              ), rate=f"each tile changed by a line, at most {LINES_PER_S} per second"),
     PacketDef("scan_profile", 0x106, "tm", "The latest processed scan line: compensated points in the "
               "start-level frame (X right, Y forward, Z up), evenly subsampled.", (
                   F("n_points", "u8", "", f"points used (<= {PROFILE_POINTS})"),
                   F("x_mm", "i16", "mm", "X of each point; -32768 unused", count=PROFILE_POINTS),
                   F("y_mm", "i16", "mm", "Y of each point; -32768 unused", count=PROFILE_POINTS),
                   F("z_mm", "i16", "mm", "Z of each point; -32768 unused", count=PROFILE_POINTS),
-              ), rate="one per processed scan line (20 Hz)"),
+              ), rate=f"one per processed scan line ({LINES_PER_S} Hz)"),
     PacketDef("device_health", 0x107, "tm", "Device and link health, counters of the onboard program.", (
                   F("samples", "u32", "", "CAN samples decoded (attitude, tilt, wheels)"),
                   F("device_errors", "u32", "", "driver reads that raised a device error"),

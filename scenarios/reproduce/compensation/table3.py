@@ -135,7 +135,8 @@ def error_configs(cfg: Table3Config) -> dict[tuple, AttitudeErrorModelConfig]:
         for seed in range(cfg.seeds):
             for case, axes in CASES.items():
                 out[(case, b, seed)] = AttitudeErrorModelConfig(mode="uniform", bound_deg=bound, axes=axes,
-                                                           per_line_s=0.05, seed=sub_seed(3, b, seed))
+                                                           per_line_s=LrfModelConfig.rotation_s,
+                                                           seed=sub_seed(3, b, seed))
     return out
 
 
