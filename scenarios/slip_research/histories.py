@@ -13,13 +13,15 @@ import math
 
 import numpy as np
 
+from estimator.protocols.samples import LRF_ROTATION_S
 from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.judging.slip_events import Truth, event_metrics
 
-LINE_S = 0.05
+LINE_S = LRF_ROTATION_S
+"""One synthetic line per LRF rotation, as the bench's."""
 SETTLE_S = 3.0
 
 HISTORIES: dict[str, tuple[tuple[float, float], ...]] = {
