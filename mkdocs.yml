@@ -39,6 +39,8 @@ plugins:
           paths: [.]
           options:
             show_source: false
+            show_if_no_docstring: true
+            filters: ["!^_"]
             show_root_heading: true
             show_root_full_path: true
             members_order: source
