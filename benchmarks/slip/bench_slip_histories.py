@@ -2,7 +2,7 @@
 
 Every finished run is appended to ``--cache`` (JSON lines), so an interrupted sweep resumes without
 repeating runs. The Dask ``rover-bench campaign`` runner does the same at scale; this loop is the
-measurement behind the README's table.
+measurement behind the table in docs/results/slip.md.
 """
 
 from __future__ import annotations

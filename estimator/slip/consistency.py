@@ -4,7 +4,7 @@ The Kalman filter's covariance says how well it knows the slip if the slip moves
 changes, and jumps once the jump test has found them). Between a change of the truth and the filter's
 following it (a step the test has not yet accepted, an oscillation faster than the slip-rate noise), the
 filter is confident and wrong: on the bench's recorded drives its 2-sigma band held the truth on 40 % of
-the judged lines of the slow oscillation and 59 % of the steps' (README, "Honest uncertainty").
+the judged lines of the slow oscillation and 59 % of the steps' (docs/results/slip.md, "Honest uncertainty").
 
 ``WindowSlip`` fits the slip over the last ``window`` lines by weighted least squares of the measured
 position on the commanded travel (the position falls behind the command by the slip):
@@ -12,7 +12,7 @@ y = a + (1 - s) c. That estimate is noisy but follows any change within its wind
 the filter's slip, squared, is added to the filter's variance: where the two agree (constant slip, slow
 ramps) the band barely widens; where the filter lags, it widens by about the lag. The window's own noise
 is not subtracted, because the window lags a change too and so under-reads the filter's lag by about as
-much (measured, README). The fit's scale is the lines' scatter about it when that is larger than their
+much (measured, docs/results/slip.md). The fit's scale is the lines' scatter about it when that is larger than their
 weights say.
 """
 

@@ -10,7 +10,7 @@ the state is corrected by the estimated jump, and the covariance grows by its un
 near the physical range; the output is clamped to [0, 1], its sigma the filter's own plus the clamp
 distance.
 
-The error budget (README, "Slip error budget"): a per-line position error sigma_m, white from line to
+The error budget (docs/slip.md, "The error budget"): a per-line position error sigma_m, white from line to
 line, gives a speed error of about 0.78 sigma_m / T^1.5 over a window of T seconds. Each line enters
 with the variance factor x (sigma^2 + floor^2): sigma the matcher's own, the floor and the factor
 measured online (estimator.slip.noise_scale) for the sharp fits that are off by more than their sigma

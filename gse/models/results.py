@@ -1,7 +1,7 @@
 """Scenario results (plain Python): read result.json or JUnit XML, and compare two runs side by side.
 
 The GSE imports nothing of the scenario layer: it reads the files that ``rover-bench run`` writes,
-as any other tool would (keys of result.json as the README lists them; JUnit as the bench writes it,
+as any other tool would (keys of result.json as docs/scenarios.md lists them; JUnit as the bench writes it,
 one testcase per criterion, the measured value inside the failure message).
 """
 

@@ -16,7 +16,7 @@ from scenarios.slip_research.histories import HISTORIES, STOPS, random_history, 
 DT, V = 0.05, 0.02
 SIGMA_M = 0.003
 BUDGET_SIGMA_M = 0.001
-"""Per-line error of the error budget (README): about 1 mm/s of speed error within 1 s at 2 cm/s."""
+"""Per-line error of the error budget (docs/slip.md): about 1 mm/s of speed error within 1 s at 2 cm/s."""
 
 
 def ramp(t, t0=3.0, t1=23.0):
@@ -97,7 +97,7 @@ def test_the_library_histories_within_the_budget():
     """Within the budget's per-line error: each history's median slip RMSE <= 0.05, most runs meet all.
 
     Measured (4 seeds each): 22 of 28 runs meet all five criteria; the misses are the oscillation's slip
-    RMSE and alarm delays a few tenths of a second past their limit (README, "Slip error budget").
+    RMSE and alarm delays a few tenths of a second past their limit (docs/results/slip.md, "The filter against the budget").
     """
     passed = 0
     for name, points in HISTORIES.items():

@@ -52,7 +52,7 @@ def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(tmp_path):
         prev = a["level"]
     records = load_records(tmp_path / "hil" / "onboard")
     # the verdict counts the onboard's own alarms: recounted here from its records and the truth log
-    # (a false caution at this speed is measured and reported in the README, not assumed away)
+    # (a false caution at this speed is measured and reported in docs/results/slip.md, not assumed away)
     truth = np.load(tmp_path / "hil" / "truth.npz")
     rover = {k: truth[f"rover/{k}"] for k in ("t", "slip_profile", "commanded_m")}
     alarms = [a for r in records for a in r.alarms]

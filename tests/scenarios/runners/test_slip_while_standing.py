@@ -40,7 +40,7 @@ def run(tmp_path: Path, path: Path) -> tuple[subprocess.CompletedProcess, Path]:
 
 
 def expected_delay(truth: dict, alarms: list[tuple[float, int]], level: str) -> float:
-    """The delay by the README's definition, the truth taken only where the wheels turn: from the first
+    """The delay by the definition in docs/scenarios.md, the truth taken only where the wheels turn: from the first
     turning moment with the truth at the threshold to the alarm reaching the level."""
     t, cmd = truth["rover/t"], truth["rover/commanded_m"]
     turning = np.gradient(cmd, t) >= 1e-3
