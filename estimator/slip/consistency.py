@@ -12,8 +12,8 @@ y = a + (1 - s) c. That estimate is noisy but follows any change within its wind
 the filter's slip, squared, is added to the filter's variance: where the two agree (constant slip, slow
 ramps) the band barely widens; where the filter lags, it widens by about the lag. The window's own noise
 is not subtracted, because the window lags a change too and so under-reads the filter's lag by about as
-much (measured, docs/results/slip.md). The fit's scale is the lines' scatter about it when that is larger than their
-weights say.
+much (measured: docs/results/slip.md). The fit's scale is the lines' scatter about it when that is
+larger than their weights say.
 """
 
 from __future__ import annotations

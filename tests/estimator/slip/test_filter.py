@@ -97,7 +97,7 @@ def test_the_library_histories_within_the_budget():
     """Within the budget's per-line error: each history's median slip RMSE <= 0.05, most runs meet all.
 
     Measured (4 seeds each): 22 of 28 runs meet all five criteria; the misses are the oscillation's slip
-    RMSE and alarm delays a few tenths of a second past their limit (docs/results/slip.md, "The filter against the budget").
+    RMSE and alarm delays a few tenths of a second past their limit (docs/results/slip.md).
     """
     passed = 0
     for name, points in HISTORIES.items():

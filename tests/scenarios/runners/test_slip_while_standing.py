@@ -40,8 +40,8 @@ def run(tmp_path: Path, path: Path) -> tuple[subprocess.CompletedProcess, Path]:
 
 
 def expected_delay(truth: dict, alarms: list[tuple[float, int]], level: str) -> float:
-    """The delay by the definition in docs/scenarios.md, the truth taken only where the wheels turn: from the first
-    turning moment with the truth at the threshold to the alarm reaching the level."""
+    """The delay as docs/scenarios.md defines it, the truth taken only where the wheels turn: from the
+    first turning moment with the truth at the threshold to the alarm reaching the level."""
     t, cmd = truth["rover/t"], truth["rover/commanded_m"]
     turning = np.gradient(cmd, t) >= 1e-3
     above = turning & (truth["rover/slip_profile"] >= THRESHOLDS[level])
