@@ -200,6 +200,8 @@ def test_every_command_line_names_real_subcommands_and_options() -> None:
     commands = [(doc, words) for doc, piece in _all_code() if (words := _command(piece)) is not None]
     assert commands, "no command line found in the README or the pages"
     wanted = sorted({(words[0], _subcommand(words)) for _, words in commands})
+    absent = [script for script in SCRIPTS if not (BIN / script).is_file()]
+    assert not absent, f"console scripts not installed in {BIN}: {absent} (pip install -e .)"
     with ThreadPoolExecutor(max_workers=4) as pool:
         list(pool.map(lambda key: _help(*key), wanted))
     problems = []
