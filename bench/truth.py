@@ -11,6 +11,7 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from estimator.errors import ConfigError
@@ -59,7 +60,7 @@ class TruthLog:
             return {k: deque(maxlen=self._max_records) for k in keys}
         return {k: [] for k in keys}
 
-    def record(self, channel: str, t_s: float, **values: object) -> None:
+    def record(self, channel: str, t_s: float, **values: npt.ArrayLike) -> None:
         """Append one record (time and values) to ``channel``; the value names must not change."""
         store = self._channels.get(channel)
         if store is None:
@@ -74,12 +75,12 @@ class TruthLog:
         for key, value in values.items():
             store[key].append(np.array(value, copy=True) if np.ndim(value) else value)
         if self._spill_dir is not None and len(store["t"]) >= self._chunk_records:
-            self._spill(channel, store)
+            self._spill(channel, store, self._spill_dir)
 
-    def _spill(self, channel: str, store: dict[str, list | deque]) -> None:
+    def _spill(self, channel: str, store: dict[str, list | deque], spill_dir: Path) -> None:
         chunks = self._chunks.setdefault(channel, [])
-        path = self._spill_dir / f"{channel}.{len(chunks):06d}.npz"
-        np.savez(path, **{key: _stack(vals) for key, vals in store.items()})
+        path = spill_dir / f"{channel}.{len(chunks):06d}.npz"
+        np.savez(path, allow_pickle=True, **{key: _stack(vals) for key, vals in store.items()})
         chunks.append((path, float(store["t"][-1])))
         for vals in store.values():
             vals.clear()
@@ -117,5 +118,5 @@ class TruthLog:
         """Write every channel to one .npz file, keys ``<channel>/<value>``."""
         arrays = {f"{name}/{key}": val for name in self._channels for key, val in self.channel(name).items()}
         path = Path(path)
-        np.savez(path, **arrays)
+        np.savez(path, allow_pickle=True, **arrays)
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")

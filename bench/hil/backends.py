@@ -18,6 +18,7 @@ import math
 import threading
 from collections import deque
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,11 +29,14 @@ from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.attitude import AttitudeErrorModel, AttitudeErrorModelConfig
 from estimator.protocols.samples import AttitudeSample, ScanLine
 
+if TYPE_CHECKING:
+    from bench.world import World  # the world imports its sensors and devices
+
 
 class BenchLrf:
     """LrfBackend over the LrfModel's lines."""
 
-    def __init__(self, world: object, lock: threading.RLock, history: int = 64) -> None:
+    def __init__(self, world: World, lock: threading.RLock, history: int = 64) -> None:
         self.world = world
         self.lock = lock
         self._lines: deque[ScanLine] = deque(maxlen=history)
@@ -71,7 +75,7 @@ class BenchLrf:
 class BenchAmu:
     """AmuBackend: true attitude at t (pose history) with the configured sensor error."""
 
-    def __init__(self, world: object, error: AttitudeErrorModelConfig, lock: threading.RLock,
+    def __init__(self, world: World, error: AttitudeErrorModelConfig, lock: threading.RLock,
                  rate_dt_s: float = 1.0 / 240.0) -> None:
         self.world = world
         self.lock = lock
@@ -108,7 +112,7 @@ class BenchAmu:
 class BenchTilt:
     """TiltBackend over the bench's TiltMotor."""
 
-    def __init__(self, world: object, motor: TiltMotor, lock: threading.RLock) -> None:
+    def __init__(self, world: World, motor: TiltMotor, lock: threading.RLock) -> None:
         self.world = world
         self.motor = motor
         self.lock = lock
@@ -139,7 +143,7 @@ class BenchTilt:
 class BenchWheels:
     """WheelBackend: commanded rim speeds drive the world's rover; encoders from the world."""
 
-    def __init__(self, world: object, lock: threading.RLock,
+    def __init__(self, world: World, lock: threading.RLock,
                  on_drive: Callable[[float], None] | None = None) -> None:
         self.world = world
         self.lock = lock
@@ -175,7 +179,7 @@ class MovingSchedule:
     shifted to its time; until then the slip stays at the profile's first value and nothing pushes.
     """
 
-    def __init__(self, world: object, planned_start_s: float) -> None:
+    def __init__(self, world: World, planned_start_s: float) -> None:
         self.world = world
         self.planned_start_s = float(planned_start_s)
         self._slip = world.drive.slip

@@ -19,6 +19,7 @@ ground); the three-wheel build keeps the same nominal point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -72,7 +73,7 @@ class RoverBuild:
                               f"0..{WHEEL_RADIUS_M - 0.01}")
 
     @classmethod
-    def three_wheel(cls, **kw: object) -> RoverBuild:
+    def three_wheel(cls, **kw: Any) -> RoverBuild:  # RoverBuild's other fields
         """Experiment 2: the front-left wheel removed, a skid at that corner."""
         return cls(wheels=WHEEL_NAMES[1:], **kw)
 
@@ -104,7 +105,9 @@ class Rover:
         cid, b = self.client_id, self.build
         col = lambda **kw: p.createCollisionShape(physicsClientId=cid, **kw)  # noqa: E731
         chassis = col(shapeType=p.GEOM_BOX, halfExtents=CHASSIS_HALF_M)
-        links = [(b.mast_mass_kg, -1, MAST_CENTRE_M, p.JOINT_FIXED, None)]
+        # (mass, collision shape, position, joint type, wheel name or "stub" or None for the mast)
+        links: list[tuple[float, int, tuple[float, float, float], int, str | None]] = [
+            (b.mast_mass_kg, -1, MAST_CENTRE_M, p.JOINT_FIXED, None)]
         for name in WHEEL_NAMES:
             if name in b.wheels:
                 shape = col(shapeType=p.GEOM_SPHERE, radius=WHEEL_RADIUS_M)
@@ -120,7 +123,7 @@ class Rover:
             linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
             linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
             linkJointTypes=[lk[3] for lk in links], linkJointAxis=[[-1, 0, 0]] * n, physicsClientId=cid)
-        joints = {lk[4]: i for i, lk in enumerate(links) if lk[3] == p.JOINT_REVOLUTE}
+        joints = {name: i for i, (*_, kind, name) in enumerate(links) if kind == p.JOINT_REVOLUTE and name}
         for i, lk in enumerate(links):
             friction = b.wheel_friction if lk[4] in joints else b.stub_friction
             p.changeDynamics(body, i, lateralFriction=friction, rollingFriction=0.0, spinningFriction=0.001,

@@ -15,12 +15,16 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bench.rover.dims import WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.protocols.samples import WheelSample
+
+if TYPE_CHECKING:
+    from bench.world import World  # the world imports its sensors and devices
 
 
 @dataclass(frozen=True)
@@ -106,7 +110,7 @@ class WheelEncoders:
         count = int(np.floor(self.drive.shaft_angle(t_s) / (2 * np.pi) * self.counts_per_rev))
         return tuple(count if fitted else None for fitted in self.fitted)
 
-    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[WheelSample]:
+    def update(self, world: World, t_prev_s: float, t_now_s: float) -> list[WheelSample]:
         """Samples for the ticks up to ``t_now_s`` not yet reported."""
         out = []
         while self._next * self.period_s <= t_now_s + 1e-9:

@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from estimator.errors import ConfigError
 from estimator.protocols.samples import TiltSample
 from estimator.validation import REQUIRED, Problem, Validated, number
+
+if TYPE_CHECKING:
+    from bench.world import World  # the world imports its sensors and devices
 
 _EPS_S = 1e-12
 
@@ -161,12 +164,19 @@ class TiltMotor:
         """Move up to t_now_s (idempotent; starts the motor at t_now_s if not started)."""
         if self._t_s is None:
             self.start(t_now_s)
-        while self._t_s < t_now_s - _EPS_S:
+        while self._now_s < t_now_s - _EPS_S:
             self._step_until(t_now_s)
         self._trim()
 
+    @property
+    def _now_s(self) -> float:
+        """The motor's time (it has started: the motion methods run after start())."""
+        if self._t_s is None:
+            raise RuntimeError("the tilt motor has not started")
+        return self._t_s
+
     def _step_until(self, t_now_s: float) -> None:
-        t = self._t_s
+        t = self._now_s
         if self._hold_until_s is not None:
             end = min(self._hold_until_s, t_now_s)
             self._t_s = end
@@ -191,27 +201,28 @@ class TiltMotor:
             self._knot()
 
     def _knot(self) -> None:
-        if self._knots_t and self._t_s <= self._knots_t[-1] + _EPS_S:
-            self._knots_t[-1], self._knots_deg[-1] = self._t_s, self._angle_deg
+        t = self._now_s
+        if self._knots_t and t <= self._knots_t[-1] + _EPS_S:
+            self._knots_t[-1], self._knots_deg[-1] = t, self._angle_deg
             return
-        self._knots_t.append(self._t_s)
+        self._knots_t.append(t)
         self._knots_deg.append(self._angle_deg)
 
     def _trim(self) -> None:
-        horizon = self._t_s - self.config.history_s
+        horizon = self._now_s - self.config.history_s
         if len(self._knots_t) > 64 and self._knots_t[32] < horizon:
             cut = int(np.searchsorted(self._knots_t, horizon)) - 1
             if cut > 0:
                 del self._knots_t[:cut], self._knots_deg[:cut]
 
-    def tilt_at(self, t_s: np.ndarray | float) -> np.ndarray:
+    def tilt_at(self, t_s: np.ndarray | float) -> np.ndarray | float:
         """True tilt angle in degrees at recent times (clamped to the history's ends)."""
         if not self._knots_t:
             return np.full(np.shape(t_s), self._angle_deg)
         return np.interp(t_s, self._knots_t, self._knots_deg)
 
     # ----- sensor ---------------------------------------------------------------------------------
-    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[TiltSample]:
+    def update(self, world: World, t_prev_s: float, t_now_s: float) -> list[TiltSample]:
         """Move to t_now_s and return the TiltSample due in (t_prev_s, t_now_s]."""
         self.start(t_prev_s)
         self.advance(t_now_s)

@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench.rotations import euler_from_matrix
 from estimator.protocols.samples import AttitudeSample
 from estimator.validation import Problem, Validated, choice, instance, integer, number
+
+if TYPE_CHECKING:
+    from bench.world import World  # the world imports its sensors and devices
 
 ERROR_MODES = ("none", "uniform")
 """Random error models by name: none, or Table 3's bounded uniform draw."""
@@ -117,21 +120,23 @@ class AttitudeSensorModel:
         self._errors: AttitudeErrorModel | None = None
         self._next = 0
 
-    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[AttitudeSample]:
+    def update(self, world: World, t_prev_s: float, t_now_s: float) -> list[AttitudeSample]:
         """Samples due up to t_now_s (rates: Euler-angle derivatives); the grid starts at first t_prev_s."""
-        if self._t0_s is None:
+        if self._t0_s is None or self._errors is None:
             self._t0_s = float(t_prev_s)
             self._errors = AttitudeErrorModel(self.config.error, self._t0_s)
+        t0_s, errors = self._t0_s, self._errors
         period = 1.0 / self.config.sample_hz
-        last = math.floor((t_now_s - self._t0_s) / period + _EPS_S)
+        last = math.floor((t_now_s - t0_s) / period + _EPS_S)
         if last < self._next:
             return []
-        times = self._t0_s + period * np.arange(self._next, last + 1)
+        times = t0_s + period * np.arange(self._next, last + 1)
         self._next = last + 1
-        return self._samples(world, times)
+        return self._samples(world, times, t0_s, errors)
 
-    def _samples(self, world: object, times: np.ndarray) -> list[AttitudeSample]:
-        t_before = np.maximum(times - self.config.rate_dt_s, self._t0_s)
+    def _samples(self, world: World, times: np.ndarray, t0_s: float,
+                 errors: AttitudeErrorModel) -> list[AttitudeSample]:
+        t_before = np.maximum(times - self.config.rate_dt_s, t0_s)
         _, rot = world.rover_pose_at(np.concatenate([t_before, times]))
         angles = euler_from_matrix(rot)
         before, true = angles[: len(times)], angles[len(times):]
@@ -141,7 +146,7 @@ class AttitudeSensorModel:
         rates = np.divide(delta, dt, out=np.zeros_like(delta), where=dt > 0)
         samples = []
         for t, truth, rate in zip(times.tolist(), true, rates, strict=True):
-            measured = truth + self._errors.error_rad(t)
+            measured = truth + errors.error_rad(t)
             measured[2] = _wrap(measured[2])
             samples.append(AttitudeSample(t, *measured.tolist(), *rate.tolist()))
             roll, pitch, yaw = truth.tolist()

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from operator import itemgetter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as p
@@ -18,6 +18,9 @@ from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM, ScanLine
 from estimator.validation import Problem, Validated, integer, number
+
+if TYPE_CHECKING:
+    from bench.world import World  # the world imports its sensors and devices
 
 LRF_TOO_NEAR_MM = 2
 """Error code the bench reports for a measured range below DMIN (any value < DMIN is an error code)."""
@@ -132,7 +135,7 @@ class LrfModel:
         """Time of step 0 of line ``index`` (an exact multiple of rotation_s from the start)."""
         return (self._t0_s or 0.0) + index * self.config.rotation_s
 
-    def update(self, world: object, t_prev_s: float, t_now_s: float) -> list[ScanLine]:
+    def update(self, world: World, t_prev_s: float, t_now_s: float) -> list[ScanLine]:
         """Cast every line whose last step time is <= t_now_s; start at t_prev_s on the first call."""
         if self._t0_s is None:
             self._t0_s = float(t_prev_s)
@@ -144,7 +147,7 @@ class LrfModel:
             self._next_line += 1
         return lines
 
-    def line_rays(self, world: object, t_line_s: float) -> LineRays:
+    def line_rays(self, world: World, t_line_s: float) -> LineRays:
         """World-frame rays of the line starting at t_line_s, each from the pose at its own step time."""
         t_steps = t_line_s + self._step_offsets_s
         pos, rot = world.rover_pose_at(t_steps)
@@ -155,7 +158,7 @@ class LrfModel:
         origin, u = beams_world(np.asarray(pos, float), np.asarray(rot, float), origin_r, u_r)
         return LineRays(t_line_s, t_steps, tilt_deg, origin, u)
 
-    def measure(self, world: object, rays: LineRays) -> tuple[ScanLine, dict[str, np.ndarray]]:
+    def measure(self, world: World, rays: LineRays) -> tuple[ScanLine, dict[str, np.ndarray]]:
         """Cast the rays; return the ScanLine and the truth values of the line."""
         cfg = self.config
         to = rays.origin + cfg.max_range_m * rays.direction
@@ -175,7 +178,7 @@ class LrfModel:
         }
         return line, truth
 
-    def scan_line(self, world: object, t_line_s: float) -> ScanLine:
+    def scan_line(self, world: World, t_line_s: float) -> ScanLine:
         """Measure one line at t_line_s and record its truth on channel 'lrf'."""
         line, truth = self.measure(world, self.line_rays(world, t_line_s))
         world.truth.record("lrf", t_line_s, **truth)

@@ -62,7 +62,7 @@ class AnalyticTerrain:
         """A plane (flat, or sloped along Y only): no relief along Y to match against."""
         return cls(0.0, sy, np.zeros((0, 4)), np.zeros((0, 4)))
 
-    def z(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def z(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """Height at (x, y), broadcasting."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
