@@ -4,6 +4,7 @@ site_description: A hardware-in-the-loop bench and ground-support tool for a sma
 docs_dir: docs
 site_dir: site
 strict: true
+use_directory_urls: false   # pages as .html files: the site browses offline from the file system
 
 validation:
   omitted_files: warn
