@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import numpy as np
@@ -13,6 +13,7 @@ from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.errors import ConfigError, NoEstimate
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap
 from estimator.slip.travel_estimate import AttitudeFit, TravelEstimate
+from estimator.validation import Validated, integer, number
 
 
 @dataclass(frozen=True)
@@ -26,33 +27,20 @@ class MatchPrior:
 
 
 @dataclass(frozen=True)
-class MatchConfig:
+class MatchConfig(Validated):
     """Settings every matcher has: the sensor errors that widen the search and the input checks.
 
     Each matcher's own config (``FeatureMatchConfig`` of the paper's M-1/M-2, ``DenseConfig``)
     extends this one, so every common default is declared here once.
     """
 
-    attitude_error_deg: float = 1.0
-    tilt_error_deg: float = 0.1
-    prior_error_m: float = 0.0
+    attitude_error_deg: float = number(1.0, 0.0, None, doc="attitude sensor error that widens the search")
+    tilt_error_deg: float = number(0.1, 0.0, None, doc="tilt angle error that widens the search")
+    prior_error_m: float = number(0.0, 0.0, None)
     """How far off the prior position may be: widens the search on both sides."""
-    min_points: int = 40
-    min_coverage: float = 0.5
-    limit_m: float = 30.0
-
-    def __post_init__(self) -> None:
-        name = type(self).__name__
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, str):
-                continue
-            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name}.{f.name}={v!r}: must be a finite number >= 0")
-        if not 0 < self.min_coverage <= 1:
-            raise ConfigError(f"{name}.min_coverage={self.min_coverage!r}: must be in (0, 1]")
-        if self.min_points < 3:
-            raise ConfigError(f"{name}.min_points={self.min_points!r}: must be >= 3")
+    min_points: int = integer(40, 3, doc="valid points a line needs")
+    min_coverage: float = number(0.5, 0.0, 1.0, lo_open=True, doc="share of the line the map must cover")
+    limit_m: float = number(30.0, 0.0, None, doc="points farther than this are not used")
 
 
 ConfigT = TypeVar("ConfigT", bound=MatchConfig)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.errors import ConfigError, NoEstimate
+from estimator.errors import NoEstimate
 from estimator.slip.matchers.dense_fit import FineFit, Start, fit_starts
 from estimator.slip.matching import (
     Location,
@@ -21,41 +21,31 @@ from estimator.slip.matching import (
 )
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
 from estimator.slip.travel_estimate import AttitudeFit
+from estimator.validation import integer, number
 
 
 @dataclass(frozen=True)
 class DenseConfig(MatchConfig):
     """Settings of the dense matcher: the common MatchConfig settings plus its own."""
 
-    coarse_margin_m: float = 0.2
+    coarse_margin_m: float = number(0.2, 0.0, None)
     """The coarse search looks this much further on both sides (a prior this far off is still found)."""
-    coarse_step_m: float = 0.01
-    coarse_points: int = 160
-    truncate_m: float = 0.05
-    starts: int = 2
-    coarse_yaws: int = 1
-    iterations: int = 8
-    robust_scale_m: float = 0.01
-    z_prior_sigma_m: float = 0.002
-    effective_points: float = 50.0
-    sigma_floor_m: float = 0.001
-    sigma_inflation: float = 1.5
-    map_height_error_m: float = 0.0005
+    coarse_step_m: float = number(0.01, 0.0, None, lo_open=True)
+    coarse_points: int = integer(160, 1)
+    truncate_m: float = number(0.05, 0.0, None, lo_open=True)
+    starts: int = integer(2, 1)
+    coarse_yaws: int = integer(1, 1)
+    iterations: int = integer(8, 1)
+    robust_scale_m: float = number(0.01, 0.0, None, lo_open=True)
+    z_prior_sigma_m: float = number(0.002, 0.0, None, lo_open=True)
+    effective_points: float = number(50.0, 0.0, None, lo_open=True)
+    sigma_floor_m: float = number(0.001, 0.0, None)
+    sigma_inflation: float = number(1.5, 0.0, None)
+    map_height_error_m: float = number(0.0005, 0.0, None)
     """Reference-map height error shared by a line's points: sigma_y gains it / the RMS slope along Y."""
-    degenerate_sigma_m: float = 0.01
-    smooth_points: int = 9
-    min_contrast: float = 0.4
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        positive = ("coarse_step_m", "truncate_m", "robust_scale_m", "degenerate_sigma_m", "z_prior_sigma_m",
-                    "effective_points")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be > 0")
-        for name in ("coarse_points", "coarse_yaws", "starts", "iterations"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"DenseConfig.{name}={getattr(self, name)!r}: must be >= 1")
+    degenerate_sigma_m: float = number(0.01, 0.0, None, lo_open=True)
+    smooth_points: int = integer(9, 0)
+    min_contrast: float = number(0.4, 0.0, None)
 
 
 class DenseMatcher(Matcher[DenseConfig]):

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from estimator.errors import ConfigError, NoEstimate
+from estimator.errors import NoEstimate
 from estimator.slip.features import extract
 from estimator.slip.matching import Location, MatchConfig, Matcher, MatchPrior, search_range
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
+from estimator.validation import BadValueError, check_integer, custom, number, text
 
 CONTACT_TOL_M = 0.003
 """M-1: a feature "meets" its profile where the height gap is below this (catches tangent contacts)."""
@@ -26,23 +28,22 @@ _ROW_M, _PAD_M = 1.0e4, 5.0e3
 """Profiles are searched as one array: row j lifted by j * _ROW_M, its NaN padding set to _PAD_M."""
 
 
+def _even_count(value: Any) -> int:
+    """An even number of features, at least 2."""
+    n = check_integer(value, 2)
+    if n % 2:
+        raise BadValueError(f"{n!r} is not allowed; allowed: an even integer >= 2")
+    return n
+
+
 @dataclass(frozen=True)
 class FeatureMatchConfig(MatchConfig):
     """The paper's feature matchers: the common settings, the feature extractor and the search step."""
 
-    n_features: int = 10
-    features: str = "F1"
-    step_m: float = 0.002
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        n = self.n_features
-        if not isinstance(n, int) or isinstance(n, bool) or n < 2 or n % 2:
-            raise ConfigError(f"FeatureMatchConfig.n_features={n!r}: must be an even integer >= 2")
-        if self.step_m <= 0:
-            raise ConfigError(f"FeatureMatchConfig.step_m={self.step_m!r}: must be > 0")
-        if not isinstance(self.features, str):
-            raise ConfigError(f"FeatureMatchConfig.features={self.features!r}: must be an extractor name")
+    n_features: int = custom(10, _even_count, schema={"type": "integer", "minimum": 2, "multipleOf": 2},
+                             doc="feature points of a line (even: half on each side)")
+    features: str = text("F1", nonempty=True, doc="feature extractor by name")
+    step_m: float = number(0.002, 0.0, None, lo_open=True, doc="step of the search over Y")
 
 
 def _shifts(pts: np.ndarray, prior: MatchPrior, config: FeatureMatchConfig) -> np.ndarray:
