@@ -30,3 +30,15 @@ def test_ground_tool_defaults_are_the_level_thresholds():
     stuck_default = inspect.signature(GroundModel).parameters["stuck_threshold"].default
     assert stuck_default == LEVEL_THRESHOLDS[Level.STUCK]
 
+
+
+def test_the_scenario_tilt_plans_are_the_onboards():
+    """A scenario's [tilt] plan is handed to the onboard as is: one list of plans, one of those that move."""
+    from estimator.onboard.config import SWEEPING_PLANS, TILT_PLANS, PlanConfig
+    from estimator.validation import field_specs
+    from scenarios.format import schema
+
+    assert schema.TILT_PLANS is TILT_PLANS and schema.SWEEPING_PLANS is SWEEPING_PLANS
+    assert field_specs(schema.TiltConfig)["plan"].schema["enum"] == list(TILT_PLANS)
+    assert field_specs(PlanConfig)["moving"].schema["enum"] == list(TILT_PLANS)
+    assert set(SWEEPING_PLANS) < set(TILT_PLANS) and not hasattr(schema, "MOVING_PLANS")

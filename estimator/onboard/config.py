@@ -42,8 +42,10 @@ from estimator.validation import (
 
 CAN_INTERFACES = ("slcan", "socketcan", "virtual")
 """python-can interfaces the onboard program accepts."""
-MOVING_PLANS = ("sweep", "hold", "nod")
-"""Tilt plans of the moving phase."""
+TILT_PLANS = ("sweep", "hold", "nod")
+"""Tilt plans of the moving phase: one pass start_deg -> end_deg, held at start_deg, or nod start <-> end."""
+SWEEPING_PLANS = tuple(plan for plan in TILT_PLANS if plan != "hold")
+"""The tilt plans that move the LRF ("sweep", "nod"): they need end_deg != start_deg."""
 
 
 def _wheels(value: Any) -> tuple[str, ...]:
@@ -149,7 +151,7 @@ class PlanConfig(Validated):
     reference: bool = flag(True, doc="a standing reference sweep first")
     reference_start_deg: float = number(90.0, 20.0, 90.0)
     reference_end_deg: float = number(20.0, 20.0, 90.0)
-    moving: str = choice("sweep", MOVING_PLANS)
+    moving: str = choice("sweep", TILT_PLANS)
     start_deg: float = number(90.0, 20.0, 90.0)
     end_deg: float = number(20.0, 20.0, 90.0)
     rate_deg_s: float = number(7.0, 0.0, 7.0, lo_open=True)
@@ -167,7 +169,7 @@ class PlanConfig(Validated):
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
         """A sweep or a nod needs distinct start and end angles."""
-        if values["moving"] != "hold" and values["start_deg"] == values["end_deg"]:
+        if values["moving"] in SWEEPING_PLANS and values["start_deg"] == values["end_deg"]:
             return [("end_deg", f"{values['end_deg']!r}: a {values['moving']} needs end_deg != start_deg")]
         return []
 

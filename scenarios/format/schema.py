@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from bench.terrain.heightfield import check_terrain_params, terrain_kinds
-from estimator.onboard.config import EstimatorOptions, PlanConfig, SlipOptions
+from estimator.onboard.config import SWEEPING_PLANS, TILT_PLANS, EstimatorOptions, PlanConfig, SlipOptions
 from estimator.validation import (
     BadValueError,
     Problem,
@@ -53,10 +53,6 @@ MODES = ("hil", "direct")
 MAX_SEED = 2**63 - 1
 SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
 """Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
-TILT_PLANS = ("sweep", "hold", "nod")
-"""Moving tilt plans: one pass start -> end, hold at start_deg, or back and forth start <-> end."""
-MOVING_PLANS = ("sweep", "nod")
-"""Tilt plans that move the LRF (they need end_deg != start_deg)."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +94,7 @@ class TiltConfig(Validated):
     def relations(values: Mapping[str, Any]) -> list[Problem]:
         """A sweep or a nod needs distinct start and end angles."""
         plan = values.get("plan", "sweep")
-        if plan in MOVING_PLANS and values.get("start_deg", 90.0) == values.get("end_deg", 20.0):
+        if plan in SWEEPING_PLANS and values.get("start_deg", 90.0) == values.get("end_deg", 20.0):
             return [("end_deg", f"{values.get('end_deg')!r}: a {plan} needs end_deg != start_deg "
                                 "(use plan = 'hold' for a fixed angle)")]
         return []
