@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -25,10 +27,19 @@ from bench.sensors.attitude import AttitudeErrorModelConfig, AttitudeSensorConfi
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.truth import TruthLog
 from bench.world import World, WorldConfig
-from estimator.errors import ConfigError
 from estimator.geometry.compensation import level_points, rover_from_scan, valid_ranges
 from estimator.geometry.region import PAPER_REGION
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
+from estimator.validation import (
+    BadValueError,
+    Problem,
+    Validated,
+    check_numbers,
+    custom,
+    integer,
+    number,
+    show,
+)
 from scenarios.judging.judge import start_level_from_world
 from scenarios.reproduce.common import (
     checks_passed,
@@ -59,29 +70,32 @@ WHY = ("Equation 1 literally turns points about the rover-frame origin (front-wh
        "(0, 0, 1.48) m) is the one compared.")
 
 
+def _bounds(value: Any) -> tuple[float, ...]:
+    """A non-empty array of error bounds in (0, 10] deg."""
+    if isinstance(value, str) or not isinstance(value, list | tuple) or not value:
+        raise BadValueError(f"{show(value)} is not allowed; allowed: a non-empty array of angles "
+                            "0 < value <= 10 deg")
+    return check_numbers(value, len(value), 0.0, 10.0, lo_open=True)
+
+
 @dataclass(frozen=True)
-class Table3Config:
+class Table3Config(Validated):
     """The standing sweep and the error draws of Table 3."""
 
-    seeds: int = 10
-    bounds_deg: tuple[float, ...] = BOUNDS_DEG
-    tilt_from_deg: float = 75.0
-    tilt_to_deg: float = 45.0
-    rate_deg_s: float = 7.0
+    seeds: int = integer(10, 1, doc="error draws per bound")
+    bounds_deg: tuple[float, ...] = custom(BOUNDS_DEG, _bounds, schema={
+        "type": "array", "items": {"type": "number", "exclusiveMinimum": 0, "maximum": 10}, "minItems": 1})
+    tilt_from_deg: float = number(75.0, 20.0, 90.0)
+    tilt_to_deg: float = number(45.0, 20.0, 90.0)
+    rate_deg_s: float = number(7.0, 0.0, 7.0, lo_open=True)
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.seeds, int) or self.seeds < 1:
-            raise ConfigError(f"Table3Config.seeds={self.seeds!r}: must be an integer >= 1")
-        if not self.bounds_deg or not all(0 < b <= 10 for b in self.bounds_deg):
-            raise ConfigError(f"Table3Config.bounds_deg={self.bounds_deg!r}: need angles in (0, 10] deg")
-        for name in ("tilt_from_deg", "tilt_to_deg"):
-            value = getattr(self, name)
-            if not 20.0 <= value <= 90.0:
-                raise ConfigError(f"Table3Config.{name}={value!r}: allowed 20..90 deg")
-        if self.tilt_from_deg == self.tilt_to_deg:
-            raise ConfigError(f"Table3Config.tilt_to_deg={self.tilt_to_deg!r}: must differ")
-        if not 0 < self.rate_deg_s <= 7.0:
-            raise ConfigError(f"Table3Config.rate_deg_s={self.rate_deg_s!r}: allowed (0, 7] deg/s")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The sweep moves."""
+        if values["tilt_from_deg"] == values["tilt_to_deg"]:
+            return [("tilt_to_deg", f"{values['tilt_to_deg']!r} is not allowed; allowed: any angle but "
+                                    "tilt_from_deg")]
+        return []
 
     @property
     def sweep_s(self) -> float:
