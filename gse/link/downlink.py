@@ -14,6 +14,7 @@ import socket
 import threading
 
 from estimator.errors import ConfigError, PortError
+from estimator.protocols.endpoints import parse_endpoint
 
 DEFAULT_LISTEN = "127.0.0.1:10950"
 """Where the tool listens by default (the onboard program's default ``send_to``)."""
@@ -22,19 +23,11 @@ MAX_QUEUED = 200_000
 """Datagrams held for the window at most; beyond that the oldest are dropped and counted."""
 
 
-def parse_endpoint(text: str, what: str) -> tuple[str, int]:
-    """('host', port) from 'host:port'; ConfigError naming what was wrong."""
-    host, sep, port = str(text).rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) < 65536:
-        raise ConfigError(f"{what} {text!r}: allowed 'host:port' with a port in 0..65535")
-    return host, int(port)
-
-
 class Downlink:
     """A UDP socket read by its own thread; ``receive`` returns every datagram waiting (never blocks)."""
 
     def __init__(self, listen: str = DEFAULT_LISTEN, max_queued: int = MAX_QUEUED) -> None:
-        host, port = parse_endpoint(listen, "downlink address")
+        host, port = parse_endpoint(listen, "downlink address", bind=True)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -90,7 +83,7 @@ class Downlink:
                 pass
         except (BlockingIOError, OSError):
             pass
-        out = []
+        out: list[bytes] = []
         while self._queue and len(out) < limit:
             out.append(self._queue.popleft())
         if self._queue:                          # more than the limit: wake the window again

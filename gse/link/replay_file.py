@@ -85,12 +85,9 @@ def open_recording(path: str | Path, played_topics: tuple[str, ...]) -> Recordin
     if not played:
         found = ", ".join(f"{t} ({n})" for t, n in sorted(rec.counts().items())) or "no channel with messages"
         raise _refuse(p, f"holds no packet to show (its messages: {found})")
-    first_error = None
-    for m in played:
-        error = _decodes(m.data)
-        if error is None:
-            return rec
-        first_error = first_error or error
+    first_error = _decodes(played[0].data)
+    if first_error is None or any(_decodes(m.data) is None for m in played[1:]):
+        return rec
     raise _refuse(p, f"none of its {len(played)} packets decodes with this tool's telemetry document "
                      f"(a recording of another interface version?); the first: {first_error.reason}: "
                      f"{first_error}")

@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 
 from estimator.errors import ConfigError
+from estimator.protocols.endpoints import parse_endpoint
 from estimator.protocols.telemetry import encode_command, parse_key
-from gse.link.downlink import parse_endpoint
 
 DEFAULT_ROVER = "127.0.0.1:10951"
 """The onboard program's default command port."""

@@ -26,7 +26,7 @@ from estimator.protocols.telemetry.codec import read_header
 from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS, PRIMARY_HEADER_BYTES
 from gse.models.alarms import AlarmModel
 from gse.models.counters import UNREADABLE, PacketCounters
-from gse.models.store import BENCH, TelemetryStore
+from gse.models.store import BENCH, ROVER, TelemetryStore
 from gse.models.terrain import TerrainModel
 from gse.models.trend import LevelClock
 
@@ -158,7 +158,7 @@ class GroundModel:
         est += d if v["travel_valid"] and math.isfinite(d) else 0.0
         cmd += float(v["travel_cmd_m"]) if math.isfinite(v["travel_cmd_m"]) else 0.0
         self._sums = (v["line_index"], est, cmd)
-        self.store.append("state", p.t_s, **{k: float(v[k]) for k in ROVER_CHANNELS["state"][:8]},
+        self.store.append("state", p.t_s, ROVER, **{k: float(v[k]) for k in ROVER_CHANNELS["state"][:8]},
                           travel_sum_m=est, travel_cmd_sum_m=cmd)
         self.level.update(p.t_s, level)
         self.alarms.on_level(p.t_s, level, float(v["slip"]), self.now())
@@ -172,7 +172,7 @@ class GroundModel:
                              float(v["sigma"]), self.now(), rover_id=int(v["alarm_id"]))
 
     def _on_attitude(self, p: Packet) -> None:
-        self.store.append("attitude", p.t_s, **{k: float(p[k]) for k in ROVER_CHANNELS["attitude"]})
+        self.store.append("attitude", p.t_s, ROVER, **{k: float(p[k]) for k in ROVER_CHANNELS["attitude"]})
         self.terrain.add_position(float(p["x_m"]), float(p["y_m"]))
 
     def _on_scan_lines(self, p: Packet) -> None:

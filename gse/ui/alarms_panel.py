@@ -61,7 +61,8 @@ class AlarmsPanel(QtWidgets.QWidget):
         layout.addWidget(self.table, 1)
         layout.addLayout(buttons)
         self.keys: list[tuple[str, int]] = []
-        self._shown_rows = {}
+        self._shown_rows: dict[int, tuple[tuple[str, ...], tuple[int, bool, bool]]] = {}
+        """What each table row shows now (cells and look): a row that would not change is not redrawn."""
         self.refresh()
 
     def select(self, level: int) -> None:
@@ -174,8 +175,8 @@ class HistoryPanel(QtWidgets.QWidget):
         self.text_filter.setPlaceholderText("text filter")
         self.export_button = QtWidgets.QPushButton("Export CSV...")
         self.export_button.clicked.connect(self._export_dialog)
-        for w in (self.event_filter, self.level_filter):
-            w.currentIndexChanged.connect(self.refresh)
+        for combo in (self.event_filter, self.level_filter):
+            combo.currentIndexChanged.connect(self.refresh)
         self.text_filter.textChanged.connect(self.refresh)
         bar = QtWidgets.QHBoxLayout()
         self.export_status = QtWidgets.QLabel("")

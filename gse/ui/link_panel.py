@@ -8,9 +8,10 @@ from PySide6 import QtWidgets
 
 from gse.models.ground import GroundModel
 
-COMMAND_BUTTONS = (("Stop wheels", "stop_wheels", {}), ("Resume", "resume", {}),
-                   ("Scanning on", "set_scanning", {"on": 1}), ("Scanning off", "set_scanning", {"on": 0}),
-                   ("New reference scan", "new_reference", {}))
+COMMAND_BUTTONS: tuple[tuple[str, str, dict[str, int]], ...] = (
+    ("Stop wheels", "stop_wheels", {}), ("Resume", "resume", {}),
+    ("Scanning on", "set_scanning", {"on": 1}), ("Scanning off", "set_scanning", {"on": 0}),
+    ("New reference scan", "new_reference", {}))
 
 COUNT_COLUMNS = ("kind", "received", "rejected", "missing (sequence count)")
 

@@ -65,8 +65,8 @@ class ScenariosPanel(QtWidgets.QWidget):
         for w in (self.scenarios, self.list_button, self.run_button, self.open_button, self.compare_button):
             left.addWidget(w)
         right = QtWidgets.QVBoxLayout()
-        for w, stretch in ((self.verdict, 0), (self.criteria, 2), (self.comparison, 1), (self.log, 1)):
-            right.addWidget(w, stretch)
+        for shown, stretch in ((self.verdict, 0), (self.criteria, 2), (self.comparison, 1), (self.log, 1)):
+            right.addWidget(shown, stretch)
         layout = QtWidgets.QHBoxLayout(self)
         layout.addLayout(left, 1)
         layout.addLayout(right, 3)
@@ -86,8 +86,10 @@ class ScenariosPanel(QtWidgets.QWidget):
         self.lister.finished.connect(self._listed)
         self.lister.start(rover_bench(), ["list"])
 
-    def _listed(self, *_: object) -> None:
-        text = bytes(self.lister.readAllStandardOutput()).decode("utf-8", "replace")
+    def _listed(self, *_args: object) -> None:
+        if self.lister is None:
+            return
+        text = bytes(self.lister.readAllStandardOutput().data()).decode("utf-8", "replace")
         self.scenarios.clear()
         for line in text.splitlines():
             name, _, description = line.strip().partition(" ")
@@ -122,7 +124,9 @@ class ScenariosPanel(QtWidgets.QWidget):
         return self.run_dir
 
     def _output(self) -> None:
-        text = bytes(self.process.readAllStandardOutput()).decode("utf-8", "replace")
+        if self.process is None:
+            return
+        text = bytes(self.process.readAllStandardOutput().data()).decode("utf-8", "replace")
         self.log.appendPlainText(text.rstrip())
 
     def _finished(self, code: int, _status: object) -> None:

@@ -109,6 +109,8 @@ class MainWindow(QtWidgets.QMainWindow):
         """Decode what waits on the downlink, at most ``INGEST_PER_TURN`` datagrams; the alarms panel is
         redrawn once for all of them. A longer backlog wakes the notifier again on the next loop turn."""
         self.ingest_turns += 1
+        if self.downlink is None:
+            return
         self.feed_many(self.downlink.receive(INGEST_PER_TURN))
         self.ground.counters.dropped = self.downlink.overflowed
 
