@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, fields
-from typing import ClassVar
+from dataclasses import Field, dataclass, fields
+from typing import Any, ClassVar
 
 from estimator.errors import ConfigError, ProtocolError
 from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP
@@ -45,6 +45,7 @@ class _Command:
     """Common part of every command: the optional ``;string`` (each command's last field), echoed back."""
 
     NAME: ClassVar[str] = ""
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]  # every concrete command is a dataclass
     string: str
 
     def __post_init__(self) -> None:

@@ -68,7 +68,7 @@ class Field:
     unit: str
     doc: str
     count: int = 1
-    choices: MappingProxyType | None = None
+    choices: MappingProxyType[int, str] | None = None
 
     @property
     def code(self) -> str:
