@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
-from estimator.errors import ConfigError
 from estimator.protocols.samples import (
     LRF_DMIN_MM,
     LRF_FIRST_STEP,
@@ -17,46 +17,52 @@ from estimator.protocols.samples import (
     ScanLine,
 )
 from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, encode_scan_reply
+from estimator.validation import BadValueError, Problem, Validated, custom, integer, number, show
 from firmware_sim.backends import LrfBackend
 from firmware_sim.faults import ScipFaults, ScipFaultState
 from firmware_sim.scip.data import scan_values
 
 
+def _line(value: Any) -> str:
+    """One line of ASCII text (what the sensor answers in VV/PP/II)."""
+    if not isinstance(value, str) or not value.isascii() or "\n" in value:
+        raise BadValueError(f"{show(value)} is not allowed; allowed: one line of ASCII text")
+    return value
+
+
+def _text(default: str) -> Any:
+    return custom(default, _line, schema={"type": "string"})
+
+
 @dataclass(frozen=True)
-class ScipSensorConfig:
+class ScipSensorConfig(Validated):
     """What the sensor says about itself (UXM-30LX-EW values of SCIP.md) and how its counter starts."""
 
-    model: str = "UXM-30LX-EW(Hokuyo Automatic Co.,Ltd.)"
-    serial: str = "H0909106"
-    vendor: str = "Hokuyo Automatic Co.,Ltd."
-    product: str = "SOKUIKI Sensor Tough-URG UXM-30LX-EW"
-    firmware: str = "0.3.01(11/Mar./2010)"
-    dmin_mm: int = LRF_DMIN_MM
-    dmax_mm: int = 100000
-    ares: int = LRF_STEPS_PER_REV
-    amin: int = LRF_FIRST_STEP
-    amax: int = LRF_LAST_STEP
-    afrt: int = LRF_FRONT_STEP
-    scan_rpm: int = LRF_SCAN_RPM
-    mesm: str = "STANDARD(max:100000[mm])"
-    sbps: str = "USB Full Speed"
-    boot_counter_ms: int = 0
-    bitrate: int = 115200
-    reboot_window_s: float = 1.0
+    model: str = _text("UXM-30LX-EW(Hokuyo Automatic Co.,Ltd.)")
+    serial: str = _text("H0909106")
+    vendor: str = _text("Hokuyo Automatic Co.,Ltd.")
+    product: str = _text("SOKUIKI Sensor Tough-URG UXM-30LX-EW")
+    firmware: str = _text("0.3.01(11/Mar./2010)")
+    dmin_mm: int = integer(LRF_DMIN_MM, 0)
+    dmax_mm: int = integer(100000, 1)
+    ares: int = integer(LRF_STEPS_PER_REV, 1)
+    amin: int = integer(LRF_FIRST_STEP, 0, 9999)
+    amax: int = integer(LRF_LAST_STEP, 0, 9999)
+    afrt: int = integer(LRF_FRONT_STEP, 0, 9999)
+    scan_rpm: int = integer(LRF_SCAN_RPM, 1)
+    mesm: str = _text("STANDARD(max:100000[mm])")
+    sbps: str = _text("USB Full Speed")
+    boot_counter_ms: int = integer(0, 0, TIMESTAMP_MOD - 1)
+    bitrate: int = integer(115200, 1)
+    reboot_window_s: float = number(1.0, 0.0, None, lo_open=True)
 
-    def __post_init__(self) -> None:
-        for name in ("model", "serial", "vendor", "product", "firmware", "mesm", "sbps"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value.isascii() or "\n" in value:
-                raise ConfigError(f"ScipSensorConfig.{name}={value!r}: must be one line of ASCII text")
-        if not 0 <= self.amin <= self.afrt <= self.amax <= 9999:
-            raise ConfigError(f"ScipSensorConfig amin/afrt/amax={self.amin}/{self.afrt}/{self.amax}: "
-                              "need 0 <= amin <= afrt <= amax <= 9999")
-        if not 0 <= self.boot_counter_ms < TIMESTAMP_MOD:
-            raise ConfigError(f"ScipSensorConfig.boot_counter_ms={self.boot_counter_ms!r}: "
-                              "allowed 0..2**24-1")
-        if self.reboot_window_s <= 0:
-            raise ConfigError(f"ScipSensorConfig.reboot_window_s={self.reboot_window_s!r}: must be > 0")
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The front step lies in the measured range."""
+        lo, front, hi = values["amin"], values["afrt"], values["amax"]
+        if not lo <= front <= hi:
+            return [("afrt", f"{front!r} is out of range; allowed {lo} <= value <= {hi} (amin..amax)")]
+        return []
 
     def rules(self) -> CommandRules:
         """The command parser's limits for this sensor."""
