@@ -184,8 +184,8 @@ class EstimatorConfig(Validated):
 
 
 def _criteria(value: Any) -> tuple[Criterion, ...]:
-    if not all(isinstance(c, Criterion) for c in value):
-        raise BadValueError(f"expected Criterion objects, got {show(value)}")
+    if not isinstance(value, list | tuple) or not all(isinstance(c, Criterion) for c in value):
+        raise BadValueError(f"expected an array of Criterion objects, got {show(value)}")
     return tuple(value)
 
 
