@@ -3,24 +3,32 @@ and summary.json with the counters (lines processed/lost, dropped frames, device
 is written atomically (estimator/onboard/atomic.py): a reader never sees a partial one.
 
 Files: ``lines_<phase>.npz`` (one row per processed line), ``reconstruction_<phase>.npz``
-(Reconstruction.save_npz) for phase in reference, moving; ``summary.json``.
+(Reconstruction.save_npz) for phase in reference, moving; ``summary.json``. ``read_output`` reads a
+folder back: the summary, each phase's lines as the LineResults that were written, and the slip stage's
+records (estimator/onboard/slip_stage.py) when it ran.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from estimator.geometry.pairing import Attitude
 from estimator.geometry.region import PAPER_REGION, Region
+from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.mapping.reconstruction import Reconstruction
 from estimator.onboard.atomic import savez_atomic, write_text_atomic
 from estimator.onboard.controller import SWEEPS
+from estimator.onboard.slip_stage import TRAVEL_FILE, load_records
 from estimator.protocols.samples import LRF_ROTATION_S, LRF_STEP_S
+from estimator.slip.travel import TravelRecord
 
 SUMMARY_FILE = "summary.json"
 """Name of the summary in the output folder."""
@@ -94,32 +102,43 @@ class ResultCollector:
 
 
 def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
-    """Per-line columns (t_s, tilt_rad, roll/pitch/yaw_rad, position (N,3), travel_m, flags) and points."""
+    """Per-line columns (index, t_s, tilt_rad, roll/pitch/yaw_rad, pose, flags) and points.
+
+    Every field of a LineResult is kept (``load_line_results`` gives the lines back): the pose as
+    ``pose_t_s``, ``position_m`` (N, 3), ``pose_yaw_rad`` (from the start) and ``travel_m``; the valid-range
+    mask of every line as ``valid`` (concatenated, ``n_ranges`` per line).
+    """
     return {
+        "index": np.array([r.index for r in rows], dtype=np.int64),
         "t_s": np.array([r.t_s for r in rows], dtype=float),
         "tilt_rad": np.array([r.tilt_rad for r in rows], dtype=float),
         "roll_rad": np.array([r.attitude.roll for r in rows], dtype=float),
         "pitch_rad": np.array([r.attitude.pitch for r in rows], dtype=float),
         "yaw_rad": np.array([r.attitude.yaw for r in rows], dtype=float),
+        "pose_t_s": np.array([r.pose.t_s for r in rows], dtype=float),
         "position_m": np.array([r.pose.position for r in rows], dtype=float).reshape(-1, 3),
+        "pose_yaw_rad": np.array([r.pose.yaw for r in rows], dtype=float),
         "travel_m": np.array([r.pose.travel_m for r in rows], dtype=float),
+        "travel_sigma_m": np.array([r.travel_sigma_m for r in rows], dtype=float),
         "attitude_changed": np.array([r.attitude_changed for r in rows], dtype=bool),
         "pose_held": np.array([r.pose_held for r in rows], dtype=bool),
         "n_valid": np.array([len(r.steps) for r in rows], dtype=np.int64),
+        "n_ranges": np.array([len(r.valid) for r in rows], dtype=np.int64),
         **_point_columns(rows),
     }
 
 
 def _point_columns(rows: list[LineResult]) -> dict[str, np.ndarray]:
-    """The lines' valid points concatenated, with their step number and row index."""
+    """The lines' valid points concatenated, with their step number and row index; the range masks."""
     if not rows:
         return {"points_compensated": np.empty((0, 3)), "points_uncompensated": np.empty((0, 3)),
-                "steps": np.empty(0, np.int64), "row": np.empty(0, np.int64)}
+                "steps": np.empty(0, np.int64), "row": np.empty(0, np.int64), "valid": np.empty(0, bool)}
     return {
         "points_compensated": np.concatenate([r.points_compensated for r in rows]).reshape(-1, 3),
         "points_uncompensated": np.concatenate([r.points_uncompensated for r in rows]).reshape(-1, 3),
         "steps": np.concatenate([np.asarray(r.steps, dtype=np.int64) for r in rows]),
         "row": np.concatenate([np.full(len(r.steps), i, np.int64) for i, r in enumerate(rows)]),
+        "valid": np.concatenate([np.asarray(r.valid, dtype=bool) for r in rows]),
     }
 
 
@@ -142,9 +161,41 @@ def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
 
 
 def load_lines(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
-    """Read back the per-line results of one phase."""
+    """Read back the per-line columns of one phase."""
     with np.load(Path(out_dir) / lines_file(phase)) as data:
         return {k: data[k] for k in data.files}
+
+
+def load_line_results(out_dir: str | Path, phase: str,
+                      t_map: Callable[[float], float] | None = None) -> list[LineResult]:
+    """Read back the lines of one phase as the LineResults written; ``t_map`` re-stamps each line's time.
+
+    The pose's time moves with its line's. A file written before the pose and the range masks were kept
+    gives the pose the line's time and attitude yaw, and every range of a line valid.
+    """
+    c = load_lines(out_dir, phase)
+    n = len(c["t_s"])
+    stamp = t_map or (lambda t: t)
+    bounds = np.cumsum(c["n_ranges"])[:-1] if "n_ranges" in c else None
+    masks = np.split(c["valid"], bounds) if bounds is not None else None
+    rows = np.split(np.arange(len(c["steps"])), np.cumsum(c["n_valid"])[:-1]) if n else []
+    out = []
+    for i, sel in enumerate(rows):
+        raw_t = float(c["t_s"][i])
+        t_s = stamp(raw_t)
+        pose_t = float(c["pose_t_s"][i]) + (t_s - raw_t) if "pose_t_s" in c else t_s
+        yaw = float(c["pose_yaw_rad"][i] if "pose_yaw_rad" in c else c["yaw_rad"][i])
+        x, y, z = (float(v) for v in c["position_m"][i])
+        steps = c["steps"][sel]
+        out.append(LineResult(
+            int(c["index"][i]) if "index" in c else i, t_s, float(c["tilt_rad"][i]),
+            Attitude(float(c["roll_rad"][i]), float(c["pitch_rad"][i]), float(c["yaw_rad"][i])),
+            Pose(pose_t, (x, y, z), yaw, float(c["travel_m"][i])),
+            c["points_compensated"][sel], c["points_uncompensated"][sel], steps,
+            masks[i] if masks is not None else np.ones(len(steps), bool),
+            bool(c["attitude_changed"][i]), bool(c["pose_held"][i]),
+            float(c["travel_sigma_m"][i]) if "travel_sigma_m" in c else math.nan))
+    return out
 
 
 def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
@@ -156,3 +207,31 @@ def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray
 def load_summary(out_dir: str | Path) -> dict[str, Any]:
     """Read back summary.json."""
     return json.loads((Path(out_dir) / SUMMARY_FILE).read_text(encoding="utf-8"))
+
+
+@dataclass(frozen=True)
+class OnboardOutput:
+    """What one onboard run produced: its summary, each sweep's lines and the slip stage's records.
+
+    Read back from an output folder by ``read_output`` (HIL mode), or taken from the app in memory
+    (direct mode): the judging step reads both alike.
+    """
+
+    summary: dict[str, Any]
+    lines: dict[str, list[LineResult]]
+    """The processed lines by phase (reference, moving), in time order."""
+    records: list[TravelRecord] | None
+    """The slip stage's per-line records (None when it did not run)."""
+
+    @property
+    def results(self) -> list[LineResult]:
+        """The lines of the reference sweep, then those of the moving one."""
+        return [line for phase in SWEEPS for line in self.lines.get(phase, [])]
+
+
+def read_output(out_dir: str | Path, t_map: Callable[[float], float] | None = None) -> OnboardOutput:
+    """An onboard output folder read back; ``t_map`` re-stamps every line and record time."""
+    out = Path(out_dir)
+    records = load_records(out, t_map) if (out / TRAVEL_FILE).exists() else None
+    return OnboardOutput(load_summary(out), {phase: load_line_results(out, phase, t_map) for phase in SWEEPS},
+                         records)

@@ -4,7 +4,7 @@ The rover stands while the LRF sweeps its whole tilt range (the standing referen
 while the tilt returns to the moving plan's start angle, then drives for ``duration_s``.
 This is the nominal timeline, known before a run (the world's slip profile and disturbance start at
 its ``move_start_s``); in both modes the onboard controller plays the plan, and a run is judged on
-the controller's own phases (scenarios.runners.onboard_plan.timeline_of_phases).
+the controller's own phases (scenarios.format.onboard.timeline_of_phases).
 """
 
 from __future__ import annotations

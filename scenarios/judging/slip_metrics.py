@@ -1,11 +1,11 @@
 """Slip metrics of a run: the travel/slip stage's records (estimator.slip.travel), judged on the truth.
 
-A scenario with ``[estimator] slip = true`` (options ``matcher``, ``eq4_lines``) runs the onboard's
-travel stage (estimator.onboard.slip_stage) in both modes; ``run_travel`` runs it afresh over saved
-lines (the reproductions and campaigns compare matchers that way). The metrics come from the truth
-log's "rover" channel (``slip_profile`` is the true slip ratio, ``commanded_m`` tells when the wheels
-turn, ``forward_m`` the true position along the start heading). The operator's criteria are defined
-in scenarios.judging.slip_events:
+A scenario with ``[estimator] slip = true`` (options ``matcher``, ``eq4_lines``: its travel settings are
+scenarios.format.onboard.travel_config) runs the onboard's travel stage (estimator.onboard.slip_stage) in
+both modes, and the judging step (scenarios.judging.onboard_run) measures its records here. The metrics
+come from the truth log's "rover" channel (``slip_profile`` is the true slip ratio, ``commanded_m`` tells
+when the wheels turn, ``forward_m`` the true position along the start heading). The operator's criteria
+are defined in scenarios.judging.slip_events:
 
 - ``slip_rmse``: filtered slip against the true slip on the lines where the wheels turn, after the first
   ``SETTLE_S`` (3 s), leaving out 1.5 s after each jump of the truth (and after each restart);
@@ -23,35 +23,12 @@ import math
 
 import numpy as np
 
-from estimator.slip.placement import place_all
-from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage, eq4_series, spline_series
-from scenarios.format.schema import EstimatorConfig
+from estimator.slip.travel import TravelConfig, TravelRecord, eq4_series, spline_series
 from scenarios.format.timeline import Timeline
-from scenarios.judging.judge import split_phases
 from scenarios.judging.slip_events import event_metrics, settle_start, truth_from_log
 
 SETTLE_S = 3.0
 """Slip RMSE is measured after this long into the moving part (from when the wheels first turn)."""
-
-
-def travel_config(options: EstimatorConfig) -> TravelConfig:
-    """TravelConfig from the scenario's [estimator] options."""
-    return TravelConfig(matcher=options.matcher, eq4_lines=options.eq4_lines,
-                        average_standing=options.average_standing)
-
-
-def run_travel(results, tl: Timeline, config: TravelConfig) -> list[TravelRecord]:
-    """The travel stage over a run's line results (reference map from the standing lines)."""
-    return run_and_place(results, tl, config)[0]
-
-
-def run_and_place(results, tl: Timeline, config: TravelConfig) -> tuple[list[TravelRecord], list]:
-    """The travel stage's records, and the lines (each moving one placed as the onboard program places it)."""
-    ref, moving = split_phases(results, tl)
-    stage = TravelStage(ref, config)
-    moving = sorted(moving, key=lambda r: r.t_s)
-    records = stage.run(moving)
-    return records, ref + place_all(list(zip(moving, records, strict=True)), stage.origin)
 
 
 def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,

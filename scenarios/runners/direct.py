@@ -24,15 +24,16 @@ from estimator.errors import ConfigError, DeviceTimeout
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.app import OnboardApp
 from estimator.onboard.config import OnboardConfig, config_from_dict
+from estimator.onboard.results import OnboardOutput
 from estimator.slip.travel import TravelRecord
+from scenarios.format.onboard import timeline_of_phases
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import timeline_of
-from scenarios.judging.judge import judge, lines_in_phase
-from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
 from scenarios.runners.in_process import InProcessDevices
 from scenarios.runners.link import RunLink, truth_since
-from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
+from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables
 from scenarios.runners.setup_world import Bench, build_bench
 
 PLAN_SLACK_S = 30.0
@@ -50,7 +51,9 @@ class DirectRun:
     records: list[TravelRecord] | None
     """The onboard slip stage's records (None when the scenario does not run it)."""
     onboard: dict
-    """The onboard app's counters (lines lost, stopped by, ...; ``telemetry``: the link's, None when off)."""
+    """The onboard app's summary (lines lost, stopped by, phases, ...; ``telemetry``: None when off)."""
+    output: OnboardOutput
+    """What the onboard produced, as the judging step reads it (the same as HIL mode's output folder)."""
 
 
 def telemetry_table(telemetry_to: Sequence[str]) -> dict:
@@ -126,12 +129,10 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
         raise
     if app.refiner is not None:
         timing["attitude_refinement"] = app.refiner.summary()
-    rows = app.collector.rows
-    onboard = {"lines_lost": app.gaps.lost, "stopped_by": app.stopped_by, "phases": app.controller.intervals,
-               "device_errors": app.counters.device_errors,
-               "telemetry": None if app.ground is None else app.ground.summary()}
-    return DirectRun(bench, [*rows["reference"], *rows["moving"]], timing,
-                     None if app.slip is None else app.slip.records, onboard)
+    records = None if app.slip is None else app.slip.records
+    onboard = {"telemetry": None, **app.summary()}
+    output = OnboardOutput(onboard, app.collector.rows, records)
+    return DirectRun(bench, output.results, timing, records, onboard, output)
 
 
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
@@ -152,21 +153,10 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Seque
     if link is not None:
         link.recorder.metadata("run", {"scenario": scn.name, "mode": "direct", "seed": scn.seed})
     direct = simulate_run(scn, telemetry_to, out_dir / "onboard", link)
-    bench, tl = direct.bench, direct.bench.timeline
+    bench = direct.bench
     try:
-        truth = bench.world.truth
-        emitted = lines_in_phase(truth.channel("lrf")["t"], tl)
-        judged = judge(direct.results, truth, tl, lines_emitted_moving=emitted,
-                       average_standing=scn.estimator.average_standing)
+        judged = judge_onboard(scn, direct.output, bench.world.truth)
         metrics, arrays = dict(judged.metrics), dict(judged.arrays)
-        metrics.update(onboard_lines_lost=direct.onboard["lines_lost"],
-                       onboard_device_errors=direct.onboard["device_errors"],
-                       onboard_stopped_by=direct.onboard["stopped_by"])
-        if direct.records is not None:
-            extra, slip_arrays = slip_metrics(direct.records, truth.channel("rover"), tl,
-                                              travel_config(scn.estimator))
-            metrics.update(extra)
-            arrays.update(slip_arrays)
         wall = time.perf_counter() - t0
         sim_s = direct.timing["sim_s"]
         metrics.update(sim_s=sim_s, wall_s=wall, real_time_factor=sim_s / wall if wall > 0 else float("nan"))

@@ -1,34 +1,31 @@
 """HIL mode: the same world as direct mode behind the real wire protocols, the onboard program as its
-own process, judged against the truth with the direct runner's judge (scenarios.judging.judge)."""
+own process; its output folder read back (estimator.onboard.results.read_output) and judged against the
+truth by the judging step of both modes (scenarios.judging.onboard_run)."""
 
 from __future__ import annotations
 
 import shutil
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels, MovingSchedule
 from bench.hil.onboard_config import onboard_tables, to_toml
-from bench.hil.onboard_process import OnboardProcess
+from bench.hil.onboard_process import ONBOARD_COMMAND, OnboardProcess
 from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.dims import WHEEL_NAMES
 from estimator.errors import RoverError
-from estimator.geometry.pairing import Attitude
-from estimator.mapping.odometry import Pose
-from estimator.mapping.pipeline import LineResult
-from estimator.onboard.results import load_lines, load_summary
-from estimator.onboard.slip_stage import load_records
+from estimator.onboard.results import load_summary, read_output
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from scenarios.format.schema import Scenario
-from scenarios.judging.judge import judge, lines_in_phase
-from scenarios.judging.slip_metrics import slip_metrics, travel_config
+from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.link import KEY_FILE, RunLink, truth_since, write_key
-from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables, timeline_of_phases
+from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
 
@@ -103,10 +100,11 @@ class HilRig:
 
 
 def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | None = None,
-        attitude: str = "can") -> dict:
+        attitude: str = "can", onboard_command: Sequence[str] = ONBOARD_COMMAND) -> dict:
     """Run a scenario in HIL mode and judge it exactly like the direct runner (``link``: the recording).
 
     ``attitude``: the onboard reads the AMU as CAN frames ("can") or as its serial text line ("serial").
+    ``onboard_command``: what starts the onboard program (a benchmark's wrapper in place of rover-onboard).
     """
     out_dir = Path(out_dir)
     onboard_dir = out_dir / "onboard"
@@ -116,7 +114,7 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     try:
         rig.devices.tap = link.raw if link is not None else None
         rig.start()
-        timing = _run_onboard(rig, onboard_dir, speed, link, attitude)
+        timing = _run_onboard(rig, onboard_dir, speed, link, attitude, onboard_command)
         if link is not None:
             link.progress("judging", rig.bench.world.clock.t_s, rig.bench.timeline.move_end_s)
         metrics, arrays = _judge(rig, onboard_dir)
@@ -151,7 +149,7 @@ def write_onboard_config(rig: HilRig, onboard_dir: Path, link: RunLink | None = 
 
 
 def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | None = None,
-                 attitude: str = "can") -> dict:
+                 attitude: str = "can", onboard_command: Sequence[str] = ONBOARD_COMMAND) -> dict:
     """Start the onboard on the rig's ports; tick the world until it exits by itself (or time runs out)."""
     config_path = write_onboard_config(rig, onboard_dir, link, attitude)
     if link is not None:
@@ -159,7 +157,7 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
         link.recorder.metadata("run", {"scenario": rig.scn.name, "mode": "hil", "seed": rig.scn.seed})
         link.watch(lambda: rig.bench.world.clock.t_s, lambda t0: _truth_since(rig, t0),
                    rig.bench.timeline.move_end_s)
-    proc = OnboardProcess(config_path, onboard_dir / "onboard.log")
+    proc = OnboardProcess(config_path, onboard_dir / "onboard.log", onboard_command)
     budget_s = rig.bench.timeline.move_end_s + SIM_MARGIN_S
     proc.start()
     try:
@@ -223,43 +221,12 @@ def truth_stamp(truth_t: np.ndarray, t: float) -> float:
     return float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
 
 
-def line_results(onboard_dir: Path, phase: str, truth_t: np.ndarray) -> list[LineResult]:
-    """The onboard's saved lines of a phase as LineResults, stamped with the truth's line times."""
-    cols = load_lines(onboard_dir, phase)
-    out = []
-    for i, t in enumerate(cols["t_s"]):
-        t_s = truth_stamp(truth_t, float(t))
-        sel = cols["row"] == i
-        steps = cols["steps"][sel]
-        out.append(LineResult(
-            i, t_s, float(cols["tilt_rad"][i]),
-            Attitude(float(cols["roll_rad"][i]), float(cols["pitch_rad"][i]), float(cols["yaw_rad"][i])),
-            Pose(t_s, tuple(cols["position_m"][i]), float(cols["yaw_rad"][i]), float(cols["travel_m"][i])),
-            cols["points_compensated"][sel], cols["points_uncompensated"][sel], steps,
-            np.ones(len(steps), bool), bool(cols["attitude_changed"][i]), bool(cols["pose_held"][i])))
-    return out
-
-
 def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
-    """Metrics from the onboard's output folder and the truth, with the shared judge."""
-    bench = rig.bench
-    summary = load_summary(onboard_dir)
-    tl = timeline_of_phases(summary["phases"])
-    lrf_t = np.asarray(bench.world.truth.channel("lrf")["t"], dtype=float)
-    results = line_results(onboard_dir, "reference", lrf_t) + line_results(onboard_dir, "moving", lrf_t)
-    judged = judge(results, bench.world.truth, tl, lines_emitted_moving=lines_in_phase(lrf_t, tl),
-                   average_standing=rig.scn.estimator.average_standing)
-    metrics = dict(judged.metrics)
-    metrics.update(onboard_lines_lost=summary["lines_lost"], onboard_device_errors=summary["device_errors"],
-                   onboard_stopped_by=summary["stopped_by"])
-    arrays = dict(judged.arrays)
-    if rig.scn.estimator.slip:
-        records = load_records(onboard_dir, lambda t: truth_stamp(lrf_t, t))
-        extra, slip_arrays = slip_metrics(records, bench.world.truth.channel("rover"), tl,
-                                          travel_config(rig.scn.estimator))
-        metrics.update(extra)
-        arrays.update(slip_arrays)
-    return metrics, arrays
+    """Metrics from the onboard's output folder (times stamped with the truth's) and the truth."""
+    lrf_t = np.asarray(rig.bench.world.truth.channel("lrf")["t"], dtype=float)
+    output = read_output(onboard_dir, lambda t: truth_stamp(lrf_t, t))
+    judged = judge_onboard(rig.scn, output, rig.bench.world.truth)
+    return dict(judged.metrics), dict(judged.arrays)
 
 
 RUNNER = Runner(run, link=True, attitude=True)

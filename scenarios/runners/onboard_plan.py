@@ -1,20 +1,19 @@
-"""A scenario as the onboard program's configuration, and the onboard's phases as a Timeline.
+"""A scenario as the onboard program's configuration.
 
 Both modes run the plan with the onboard's own controller (estimator.onboard.controller): HIL mode
 writes these tables to the onboard TOML file of its subprocess, direct mode builds the same config
-in-process. The timeline a run is judged on is the controller's, read back from its phase intervals.
+in-process. The travel/slip settings are the scenario format's (scenarios.format.onboard), and so is
+the timeline a run is judged on: the controller's, read back from its phase intervals.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
 
 from estimator.onboard.config import EstimatorOptions
-from estimator.protocols.samples import LRF_ROTATION_S
+from scenarios.format.onboard import travel_config
 from scenarios.format.schema import Scenario
-from scenarios.format.timeline import SETTLE_MARGIN_S, Timeline
-from scenarios.judging.slip_metrics import travel_config
+from scenarios.format.timeline import SETTLE_MARGIN_S
 
 
 def plan_table(scn: Scenario) -> dict:
@@ -41,10 +40,3 @@ def slip_tables(scn: Scenario) -> dict:
     return {"slip": {"enabled": True, "matcher": cfg.matcher, "alarm_max_sigma": cfg.alarm_max_sigma,
                      **dataclasses.asdict(cfg.slip_filter)},
             "alarm": dataclasses.asdict(cfg.alarm)}
-
-
-def timeline_of_phases(phases: Mapping[str, Sequence[float]]) -> Timeline:
-    """The onboard controller's phase intervals as a Timeline (a line counts when its whole rotation does)."""
-    ref = phases.get("reference", [0.0, 0.0])
-    mov = phases["moving"]
-    return Timeline(ref[0], ref[1] - LRF_ROTATION_S + 1e-6, mov[0], mov[1] - LRF_ROTATION_S + 1e-6)

@@ -7,9 +7,10 @@ import numpy as np
 from estimator.errors import ConfigError
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord
+from scenarios.format.onboard import travel_config
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import Timeline
-from scenarios.judging.slip_metrics import SETTLE_S, slip_metrics, travel_config
+from scenarios.judging.slip_metrics import SETTLE_S, slip_metrics
 
 
 def simulate_travel(scn: Scenario) -> tuple[list[TravelRecord], dict, dict, Timeline]:

@@ -100,7 +100,7 @@ def test_direct_mode_plays_the_plan_with_the_onboard_controller():
     import numpy as np
 
     from scenarios.runners.direct import simulate_run
-    from scenarios.runners.onboard_plan import timeline_of_phases
+    from scenarios.format.onboard import timeline_of_phases
 
     run_ = simulate_run(loads_scenario(NOD))
     try:
