@@ -15,6 +15,7 @@ from typing import Any
 from estimator.constants import LRF_STEPS, WHEEL_COUNTS_PER_REV, WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.mapping.odometry import FORWARD_MODES
+from estimator.protocols.endpoints import ENDPOINT_PATTERN, endpoint_rule, parse_endpoint
 from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.matching import MATCHERS
@@ -232,13 +233,14 @@ def _slip_table(table: Any) -> tuple[dict, list[Problem]]:
 
 
 def _endpoints(value: Any) -> tuple[str, ...]:
-    """A list of 'host:port' with a port in 1..65535."""
+    """A list of 'host:port' destinations (estimator.protocols.endpoints: a port in 1..65535)."""
     if isinstance(value, str) or not isinstance(value, list | tuple):
-        raise BadValueError(f"{show(value)}: expected a list of 'host:port'")
+        raise BadValueError(f"{show(value)}: expected a list of {endpoint_rule()}")
     for dest in value:
-        host, _, port = dest.rpartition(":") if isinstance(dest, str) else ("", "", "")
-        if not host or not port.isdigit() or not 0 < int(port) < 65536:
-            raise BadValueError(f"{show(dest)}: expected 'host:port' with a port in 1..65535")
+        try:
+            parse_endpoint(dest)
+        except ConfigError as exc:
+            raise BadValueError(str(exc)) from None
     return tuple(value)
 
 
@@ -254,7 +256,7 @@ class TelemetryConfig(Validated):
 
     enabled: bool = flag(True)
     send_to: tuple[str, ...] = custom(("127.0.0.1:10950",), _endpoints, schema={
-        "type": "array", "items": {"type": "string", "pattern": r"^.+:[0-9]+$"}},
+        "type": "array", "items": {"type": "string", "pattern": ENDPOINT_PATTERN}},
         doc="'host:port' destinations of every telemetry packet")
     command_host: str = text("127.0.0.1", nonempty=True, doc="a host name or address")
     command_port: int = integer(10951, 0, 65535, doc="UDP port for commands (0: any free one)")

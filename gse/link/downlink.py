@@ -13,7 +13,7 @@ import os
 import socket
 import threading
 
-from estimator.errors import ConfigError, PortError
+from estimator.errors import PortError
 from estimator.protocols.endpoints import parse_endpoint
 
 DEFAULT_LISTEN = "127.0.0.1:10950"

@@ -15,6 +15,7 @@ from pathlib import Path
 from PySide6 import QtCore, QtWidgets
 
 from estimator.errors import ConfigError
+from estimator.protocols.endpoints import format_endpoint
 from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_key
@@ -49,7 +50,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.downlink, self.uplink = downlink, uplink
         if downlink is not None and "--telemetry-to" not in run_args:
             host, port = downlink.address[:2]
-            run_args = ("--telemetry-to", f"{host}:{port}", *run_args)   # a run's telemetry comes here live
+            # a run's telemetry comes here live
+            run_args = ("--telemetry-to", format_endpoint(host, port), *run_args)
         self.alarm_shown: list[tuple[int, int]] = []
         """(rover alarm id, time.monotonic_ns) when each alarm event was painted on the alarms panel."""
         self.redraws = 0

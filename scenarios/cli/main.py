@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from estimator.errors import ConfigError, RoverError
+from estimator.protocols.endpoints import parse_endpoint
 from scenarios.cli.outputs import check_output_dir, check_output_file
 from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
@@ -48,10 +49,10 @@ def _positive_int(text: str) -> int:
 
 
 def _endpoint(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise argparse.ArgumentTypeError(f"{text!r}: allowed HOST:PORT with a port in 1..65535")
-    return host, int(port)
+    try:
+        return parse_endpoint(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,6 +23,7 @@ import numpy as np
 
 from estimator.errors import ConfigError, PacketError, PortError
 from estimator.protocols import recording as rc
+from estimator.protocols.endpoints import parse_endpoint
 from estimator.protocols.telemetry import (
     SCENARIO_STATES,
     SequenceCounter,
@@ -162,8 +163,7 @@ class RunLink:
             return None
         if not text:
             return None
-        host, _, port = text.rpartition(":")
-        self._onboard_command = (host, int(port))
+        self._onboard_command = parse_endpoint(text, "the onboard's endpoints file: command")
         return self._onboard_command
 
     def raw(self, port: str, direction: str, data: bytes) -> None:

@@ -18,6 +18,7 @@ from typing import Any
 
 from estimator.errors import ConfigError, PacketError, PortError
 from estimator.onboard.config import TelemetryConfig
+from estimator.protocols.endpoints import format_endpoint, parse_endpoint
 from estimator.protocols.telemetry import (
     REJECT_REASONS,
     Command,
@@ -32,11 +33,6 @@ log = logging.getLogger("rover-onboard.link")
 ENDPOINTS_FILE = "endpoints.json"
 """Written in the output folder at start: the command port actually bound."""
 MAX_COMMANDS_PER_PASS = 16
-
-
-def _address(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    return host, int(port)
 
 
 def load_key(cfg: TelemetryConfig, environ: Mapping[str, str] | None = None) -> bytes | None:
@@ -58,7 +54,7 @@ class Downlink:
     """Sends telemetry packets to every destination; counts packets sent and send errors."""
 
     def __init__(self, cfg: TelemetryConfig) -> None:
-        self.destinations = [_address(d) for d in cfg.send_to]
+        self.destinations = [parse_endpoint(d) for d in cfg.send_to]
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.seq = SequenceCounter()
@@ -150,6 +146,6 @@ def write_endpoints(out_dir: Path, uplink: Uplink | None, cfg: TelemetryConfig) 
     """OUT/endpoints.json: where commands go and where telemetry is sent."""
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     path = Path(out_dir) / ENDPOINTS_FILE
-    command = f"{uplink.address[0]}:{uplink.address[1]}" if uplink is not None else None
+    command = format_endpoint(*uplink.address[:2]) if uplink is not None else None
     path.write_text(json.dumps({"command": command, "telemetry": list(cfg.send_to)}) + "\n", encoding="utf-8")
     return path

@@ -133,7 +133,8 @@ def test_key_sources(tmp_path):
         load_key(TelemetryConfig(key_env="K"), {})
     with pytest.raises(ConfigError, match="cannot read"):
         load_key(TelemetryConfig(key_file=str(tmp_path / "none")))
-    with pytest.raises(ConfigError, match=r"TelemetryConfig: send_to: 'localhost': expected 'host:port'"):
+    with pytest.raises(ConfigError, match=r"TelemetryConfig: send_to: 'localhost': allowed 'host:port' "
+                                          r"with a port in 1\.\.65535"):
         TelemetryConfig(send_to=("localhost",))
 
 
