@@ -75,7 +75,7 @@ class SlcanCommand:
 
 
 ReplyKind = Literal["ok", "error", "ack", "version", "sw_version", "serial", "flags"]
-_REPLY_PREFIX = {"V": "version", "v": "sw_version", "N": "serial", "F": "flags"}
+_REPLY_PREFIX: dict[str, ReplyKind] = {"V": "version", "v": "sw_version", "N": "serial", "F": "flags"}
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ def decode_reply(line: bytes) -> SlcanReply:
     kind = _REPLY_PREFIX.get(text[0])
     if kind is None or not text[1:].isalnum():
         raise ProtocolError(f"unknown SLCAN reply {line!r}", raw=line)
-    return SlcanReply(kind, text[1:])  # type: ignore[arg-type]
+    return SlcanReply(kind, text[1:])
 
 
 class SlcanDeframer:
