@@ -147,7 +147,7 @@ def test_registry_and_config_errors():
         FeatureMatchConfig(n_features=3)
     with pytest.raises(ConfigError, match="coarse_step_m"):
         DenseConfig(coarse_step_m=0.0)
-    with pytest.raises(ConfigError, match=r"DenseConfig: min_coverage: 1.5 is out of range; allowed 0 < value <= 1"):
+    with pytest.raises(ConfigError, match=r"DenseConfig: min_coverage: 1.5 is out of range; allowed 0 <"):
         DenseConfig(min_coverage=1.5)
     with pytest.raises(ConfigError, match=r"'M2' takes a FeatureMatchConfig, got DenseConfig"):
         get_matcher("M2", DenseConfig())

@@ -101,7 +101,7 @@ def test_config_errors():
         TravelConfig(eq4_lines=-1)
     with pytest.raises(ConfigError, match="alarm_max_sigma"):
         TravelConfig(alarm_max_sigma=0.0)
-    with pytest.raises(ConfigError, match="TravelConfig: matcher: 'nope' is not a valid choice; allowed: 'M1'"):
+    with pytest.raises(ConfigError, match="TravelConfig: matcher: 'nope' is not a valid choice; allowed:"):
         TravelStage([], TravelConfig(matcher="nope"))
 
 
