@@ -66,7 +66,7 @@ def onboard_tables(endpoints: Mapping[str, str], out_dir: Path, *, wheels: tuple
         "plan": dict(plan),
         "estimator": dict(estimator),
         "output": {"dir": str(out_dir)},
-        "onboard": {"record_receive_times": True, "poll_s": POLL_S},
+        "onboard": {"poll_s": POLL_S},
         **{name: dict(table) for name, table in (extra or {}).items()},
     })
     return tables

@@ -10,20 +10,27 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 PLAN_DONE_MARK = "rover-onboard: plan done"
 """The line the onboard program logs when its plan has ended (its interface to a supervisor)."""
 WRITE_GRACE_S = 300.0
 """How long a process that has finished its plan is given to write its results and exit."""
+ONBOARD_COMMAND = (sys.executable, "-m", "estimator.onboard.cli")
+"""rover-onboard; ``--config FILE`` follows."""
 
 
 class OnboardProcess:
-    """``rover-onboard`` as a subprocess (sys.executable -m); signalled only by its own pid."""
+    """``rover-onboard`` as a subprocess (sys.executable -m); signalled only by its own pid.
 
-    def __init__(self, config_path: Path, log_path: Path) -> None:
+    ``command``: what starts it, ``--config FILE`` appended (a benchmark's wrapper in its place).
+    """
+
+    def __init__(self, config_path: Path, log_path: Path, command: Sequence[str] = ONBOARD_COMMAND) -> None:
         self.config_path = Path(config_path)
         self.log_path = Path(log_path)
+        self.command = tuple(command)
         self.proc: subprocess.Popen | None = None
         self._log = None
         self.signalled: str | None = None
@@ -32,7 +39,7 @@ class OnboardProcess:
     def start(self) -> OnboardProcess:
         """Launch the onboard program, its output to the log file."""
         self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
-        cmd = [sys.executable, "-m", "estimator.onboard.cli", "--config", str(self.config_path)]
+        cmd = [*self.command, "--config", str(self.config_path)]
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT)
         return self
 

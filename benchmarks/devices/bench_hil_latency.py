@@ -1,6 +1,7 @@
 """HIL latency: from the end of a scan line in simulated time (the world stepping past it, paced to the
 wall) to the onboard having decoded it; median and p99 over >= 1000 lines at speed 1.0, and the
-largest speed factor at which no line is lost. Prints JSON.
+largest speed factor at which no line is lost. Prints JSON. The onboard runs through benchmarks/stamps.py,
+which notes when each line is decoded (OUT/onboard/receive_times.npz).
 
 Run: .venv/bin/python benchmarks/devices/bench_hil_latency.py [--speeds 1 2 4 8 16] [--duration 30]
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import tempfile
 from pathlib import Path
 
@@ -17,6 +19,9 @@ import numpy as np
 
 from scenarios.format.loader import load_scenario
 from scenarios.runners.hil import run
+
+STAMPED_ONBOARD = (sys.executable, str(Path(__file__).resolve().parents[1] / "stamps.py"), "onboard")
+"""rover-onboard with its lines stamped when decoded (benchmarks/stamps.py)."""
 
 
 def latency_ms(onboard_dir: Path) -> np.ndarray:
@@ -54,7 +59,7 @@ def main() -> None:
     out: dict = {"scenario": scn.name, "runs": []}
     for speed in args.speeds:
         with tempfile.TemporaryDirectory() as tmp:
-            metrics = run(scn, Path(tmp), speed=speed)["metrics"]
+            metrics = run(scn, Path(tmp), speed=speed, onboard_command=STAMPED_ONBOARD)["metrics"]
             lat = latency_ms(Path(tmp) / "onboard")
         out["runs"].append({"speed": speed, "lines": len(lat), "lines_lost": metrics["lines_lost"],
                             "onboard_lines_lost": metrics["onboard_lines_lost"],

@@ -38,7 +38,7 @@ from scenarios.runners.hil import run as run_hil
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bench_hil_latency import latency_ms
+from bench_hil_latency import STAMPED_ONBOARD, latency_ms
 
 
 def _cpu_s() -> tuple[float, float]:
@@ -84,7 +84,7 @@ def latency_table(speeds: tuple[float, ...] = (1.0, 4.0), duration_s: float = 30
     rows = []
     for speed in speeds:
         with tempfile.TemporaryDirectory() as tmp:
-            m = run_hil(scn, Path(tmp), speed=speed)["metrics"]
+            m = run_hil(scn, Path(tmp), speed=speed, onboard_command=STAMPED_ONBOARD)["metrics"]
             lat = latency_ms(Path(tmp) / "onboard")
         rows.append({"speed": speed, "lines": len(lat), "median_ms": float(np.median(lat)),
                      "p99_ms": float(np.percentile(lat, 99)), "max_ms": float(lat.max()),

@@ -1,9 +1,9 @@
 """Telemetry link: packet rate by kind, and the time from the onboard raising an alarm (handing a
 travel record to the downlink) to its packet arriving at a plain UDP client. JSON.
 
-Runs ``rover-bench run slip_ramp --telemetry-to`` this client; the onboard (``record_receive_times``,
-set by the HIL runner) notes the monotonic clock when it hands each record to the downlink
-(OUT/onboard/telemetry_times.npz), the client notes it on receipt (one machine: one monotonic clock).
+Runs ``rover-bench run slip_ramp --telemetry-to`` this client through benchmarks/stamps.py, which notes
+the monotonic clock when the onboard hands each record to the downlink (OUT/onboard/telemetry_times.npz);
+the client notes it on receipt (one machine: one monotonic clock).
 Latencies of alarm_event packets (few per run) and of estimator_state packets (one per moving line,
 same code path) are reported apart. ``python benchmarks/gse/bench_telemetry.py [--speed X]``.
 """
@@ -52,9 +52,9 @@ def measure(scenario: str, speed: float, out: Path) -> dict:
     stop = threading.Event()
     thread = threading.Thread(target=_listen, args=(sock, got, stop))
     thread.start()
-    bench = str(Path(sys.executable).with_name("rover-bench"))
+    bench = [sys.executable, str(Path(__file__).resolve().parents[1] / "stamps.py"), "bench"]
     try:
-        subprocess.run([bench, "run", scenario, "--speed", str(speed), "--out", str(out), "--telemetry-to",
+        subprocess.run([*bench, "run", scenario, "--speed", str(speed), "--out", str(out), "--telemetry-to",
                         f"127.0.0.1:{sock.getsockname()[1]}"], capture_output=True, timeout=1200)
     finally:
         stop.set()

@@ -18,18 +18,14 @@ import logging
 import math
 import sys
 import threading
-import time
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-import numpy as np
-
 from estimator.errors import DeviceError, RoverError
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
-from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig
 from estimator.onboard.controller import SWEEPS, Command, Drive, SweepController, TiltMove
 from estimator.onboard.devices import device_stats
@@ -92,7 +88,6 @@ class OnboardApp:
         self.device_failure: str | None = None
         self.watches: list[DeviceWatch] = []
         """Device silence watches (estimator/onboard/watchdog.py), fed by every poll."""
-        self.receive_times: list[tuple[float, float]] = []
         self.ground: GroundLink | None = None
 
     def _send(self, commands: Sequence[Command]) -> None:
@@ -105,9 +100,6 @@ class OnboardApp:
     def step(self) -> None:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
         lines = self._guarded(self.lrf.poll)
-        if lines and self.cfg.record_receive_times:
-            now = time.monotonic()  # latency benchmark only (decoded now); data time is the device time
-            self.receive_times.extend((line.t_s, now) for line in lines)
         wait_s = 0.0 if lines else self.cfg.poll_s  # lines to process: do not wait for CAN frames
         samples = self._guarded(lambda: self.can.poll(timeout_s=wait_s))
         for watch in self.watches:
@@ -310,11 +302,6 @@ class OnboardApp:
         paths = self.collector.write(out)
         if self.slip is not None:
             paths["travel_moving"] = str(self.slip.write(out))
-        if self.cfg.record_receive_times:
-            savez_atomic(out / "receive_times.npz", times=np.array(self.receive_times).reshape(-1, 2))
-            paths["receive_times"] = str(out / "receive_times.npz")
-        if self.ground is not None and self.ground.write_times(out) is not None:
-            paths["telemetry_times"] = str(out / "telemetry_times.npz")
         summary = self.summary()
         summary["files"] = paths
         write_summary(out, summary)

@@ -287,11 +287,9 @@ class OnboardConfig(Validated):
     telemetry: TelemetryConfig = section(TelemetryConfig)
     attitude: AttitudeDeviceConfig = section(AttitudeDeviceConfig)
     poll_s: float = number(0.005, 0.0, 1.0)
-    record_receive_times: bool = flag(
-        False, doc="benchmarks only: note the monotonic clock when each line is decoded (never data time)")
 
 
-ONBOARD_KEYS = ("poll_s", "record_receive_times")
+ONBOARD_KEYS = ("poll_s",)
 """Keys of the [onboard] table."""
 REQUIRED_TABLES = ("lrf", "can", "output")
 """Tables every onboard config has."""

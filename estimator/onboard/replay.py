@@ -41,7 +41,7 @@ def replay_config(rec: rc.Recording, out_dir: Path, config: Path | None = None) 
     if data.get("attitude", {}).get("interface") == "serial":
         data["attitude"] = {**data["attitude"], "url": "replay://amu"}
     data["output"] = {"dir": str(out_dir)}
-    data.setdefault("onboard", {})["record_receive_times"] = False
+    data.get("onboard", {}).pop("record_receive_times", None)  # HIL recordings of 0.1.0 carry this flag
     return config_from_dict(data, f"{rec.path} (replay)")
 
 

@@ -105,4 +105,4 @@ def test_generated_onboard_config_is_valid(tmp_path):
     cfg = config_from_dict(tomllib.loads(to_toml(tables)))
     assert cfg.lrf.url == "socket://127.0.0.1:5000" and cfg.can.channel == "/tmp/x/can"
     assert cfg.can.wheels == ("FR", "RL", "RR") and cfg.plan.moving_s == 4.0
-    assert cfg.estimator.odometry == "horizontal" and cfg.record_receive_times
+    assert cfg.estimator.odometry == "horizontal"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +24,6 @@ from estimator.protocols.telemetry import ALL_ALARMS, REJECT_REASONS, Command
 from estimator.slip.travel import TravelRecord
 
 log = logging.getLogger("rover-onboard.ground")
-TIMES_FILE = "telemetry_times.npz"
 
 
 class GroundLink:
@@ -36,8 +34,7 @@ class GroundLink:
         self.app = app
         key = load_key(tcfg)
         self.down = Downlink(tcfg)
-        stamp = time.monotonic if cfg.record_receive_times else None  # latency benchmark only
-        self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles, stamp)
+        self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles)
         self.up: Uplink | None = None
         try:
             self.up = Uplink(tcfg, key) if key is not None else None
@@ -122,18 +119,6 @@ class GroundLink:
                 "commands_rejected_by_reason": by_reason, "accepted": self.accepted, "rejected": self.refused,
                 "alarms_acknowledged": sorted(self.acknowledged),
                 "command_port": None if self.up is None else f"{self.up.address[0]}:{self.up.address[1]}"}
-
-    def write_times(self, out_dir: Path) -> Path | None:
-        """OUT/telemetry_times.npz (benchmarks): apid, device time (us), monotonic s at hand-over."""
-        if self.out.stamp is None:
-            return None
-        import numpy as np
-
-        path = Path(out_dir) / TIMES_FILE
-        rows = np.array(self.out.stamps, dtype=float).reshape(-1, 3)
-        np.savez_compressed(path, apid=rows[:, 0].astype(np.int64), t_us=rows[:, 1].astype(np.int64),
-                            monotonic_s=rows[:, 2])
-        return path
 
     def close(self) -> None:
         """Close both sockets."""

@@ -9,7 +9,6 @@ device health every ``health_period_s`` of device time). Times are device time o
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,7 +16,7 @@ import numpy as np
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.ground.link import Downlink
 from estimator.onboard.ports import OnboardStatus
-from estimator.protocols.telemetry import MISSING_I16, PACKETS, PHASES, PROFILE_POINTS, TILE_CELLS
+from estimator.protocols.telemetry import MISSING_I16, PHASES, PROFILE_POINTS, TILE_CELLS
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord
 
@@ -81,12 +80,8 @@ class TileMap:
 class TelemetryOut:
     """Turns the onboard's results into packets on a Downlink."""
 
-    def __init__(self, link: Downlink, health_period_s: float = 1.0, tiles: bool = True,
-                 stamp: Callable[[], float] | None = None) -> None:
+    def __init__(self, link: Downlink, health_period_s: float = 1.0, tiles: bool = True) -> None:
         self.link = link
-        self.stamp = stamp
-        """Benchmarks only: a monotonic clock noted when each record is handed over (never data time)."""
-        self.stamps: list[tuple[int, int, float]] = []
         self.period_s = health_period_s
         self.tiles = TileMap() if tiles else None
         self.alarms_sent = 0
@@ -107,11 +102,6 @@ class TelemetryOut:
 
     def record(self, rec: TravelRecord, persist_s: float) -> None:
         """Alarm events (one per level change), then the estimator state of one moving line."""
-        if self.stamp is not None:
-            now = self.stamp()
-            self.stamps.extend((PACKETS[n].apid, round(t * 1e6), now)
-                               for n, t in (*(("alarm_event", a.t_s) for a in rec.alarms),
-                                            ("estimator_state", rec.t_s)))
         for alarm in rec.alarms:
             self.link.send("alarm_event", alarm.t_s, {
                 "alarm_id": self.alarms_sent % 0xFFFF, "level": int(alarm.level),
