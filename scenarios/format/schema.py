@@ -261,11 +261,3 @@ SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
 """Keys of the [scenario] table."""
 TABLES = ("scenario", *SECTIONS, "criteria")
 """Every top-level table a scenario file may have."""
-
-
-def __getattr__(name: str) -> Any:
-    """``load_scenario`` lives in scenarios.format.loader; reachable from here too (imported lazily)."""
-    if name in ("load_scenario", "loads_scenario"):
-        from scenarios.format import loader
-        return getattr(loader, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
