@@ -26,12 +26,14 @@ from estimator.errors import ConfigError, DeviceError, DeviceTimeout, ProtocolEr
 from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, ScanLine
 from estimator.protocols.scip import (
     BmCommand,
+    LaserStatus,
     MdCommand,
     PpCommand,
     QtCommand,
     ScanReply,
     ScipChecksumError,
     ScipReply,
+    Status,
     decode_reply,
 )
 
@@ -89,7 +91,7 @@ class ScipDriver:
             self._request(QtCommand())
             self.pp = check_pp(self._request(PpCommand()).items(), self.name)
             status = self._request(BmCommand()).status
-            if status not in ("00", "02"):
+            if status not in (Status.OK, LaserStatus.ALREADY_ON):
                 raise DeviceError(f"{self.name}: BM answered {status} (laser malfunction?) on {self.url}")
         except DeviceError:  # before OSError: PortError and DeviceTimeout are OSErrors too
             self._close_port()
@@ -264,7 +266,7 @@ class ScipDriver:
             return
         if isinstance(reply, ScanReply):
             self._accept_scan(reply, out)
-        elif reply.echo == self._echo and reply.status != "00":
+        elif reply.echo == self._echo and reply.status != Status.OK:
             self.stats.dropped_status += 1
             log.warning("%s: stream reply with status %s dropped", self.name, reply.status)
 
@@ -285,7 +287,7 @@ class ScipDriver:
         stream = self._stream
         same = stream is not None and (reply.command.start, reply.command.end, reply.command.cluster) == (
             stream.start, stream.end, stream.cluster)
-        if not same or reply.status != "99" or not isinstance(reply.command, MdCommand):
+        if not same or reply.status != Status.SCAN or not isinstance(reply.command, MdCommand):
             self.stats.dropped_status += 1
             log.warning("%s: scan of another request or status %s dropped", self.name, reply.status)
             return

@@ -63,16 +63,27 @@ from estimator.protocols.scip_deframer import (
     encode_scan_reply,
 )
 from estimator.protocols.scip_parse import parse_command
+from estimator.protocols.scip_status import (
+    BitRateStatus,
+    LaserStatus,
+    MotorSpeedStatus,
+    RebootStatus,
+    ScanStatus,
+    SensitivityStatus,
+    Status,
+    TimeStatus,
+)
 
 __all__ = [
     "COMMANDS", "DATA_LINE_CHARS", "HOST_RULES", "KV_COMMANDS", "TIMESTAMP_MOD", "UXM_RULES",
-    "BmCommand", "CommandDeframer", "CommandRules", "CrCommand", "DeframerStats", "GdCommand",
-    "GeCommand", "GsCommand", "HsCommand", "IiCommand", "MdCommand", "MeCommand", "MsCommand",
-    "PpCommand", "QtCommand", "RbCommand", "ReplyDeframer", "RsCommand", "RtCommand", "ScanReply",
-    "ScipChecksumError", "ScipCommand", "ScipCommandError", "ScipReply", "SsCommand", "TmCommand",
-    "VvCommand", "checksum", "decode_int", "decode_kv_line", "decode_reply", "decode_timestamp",
-    "decode_values", "encode_command", "encode_data_lines", "encode_int", "encode_kv_line",
-    "encode_kv_reply", "encode_reply", "encode_scan_reply", "encode_status", "encode_timestamp",
-    "encode_values", "join_data_lines", "parse_command", "strip_checksum", "timestamp_diff_ms",
-    "unwrap_timestamps", "with_checksum",
+    "BitRateStatus", "BmCommand", "CommandDeframer", "CommandRules", "CrCommand", "DeframerStats",
+    "GdCommand", "GeCommand", "GsCommand", "HsCommand", "IiCommand", "LaserStatus", "MdCommand",
+    "MeCommand", "MotorSpeedStatus", "MsCommand", "PpCommand", "QtCommand", "RbCommand", "RebootStatus",
+    "ReplyDeframer", "RsCommand", "RtCommand", "ScanReply", "ScanStatus", "ScipChecksumError",
+    "ScipCommand", "ScipCommandError", "ScipReply", "SensitivityStatus", "SsCommand", "Status",
+    "TimeStatus", "TmCommand", "VvCommand", "checksum", "decode_int", "decode_kv_line", "decode_reply",
+    "decode_timestamp", "decode_values", "encode_command", "encode_data_lines", "encode_int",
+    "encode_kv_line", "encode_kv_reply", "encode_reply", "encode_scan_reply", "encode_status",
+    "encode_timestamp", "encode_values", "join_data_lines", "parse_command", "strip_checksum",
+    "timestamp_diff_ms", "unwrap_timestamps", "with_checksum",
 ]

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from estimator.errors import ConfigError, ProtocolError
+from estimator.protocols.scip_status import Status
 
 LF = b"\n"
 DATA_LINE_CHARS = 64
@@ -126,7 +127,7 @@ def encode_reply(echo: bytes, status: str, lines: Iterable[bytes] = ()) -> bytes
     return b"\n".join(parts) + b"\n\n"
 
 
-def encode_kv_reply(echo: bytes, items: Iterable[tuple[str, str]], status: str = "00") -> bytes:
+def encode_kv_reply(echo: bytes, items: Iterable[tuple[str, str]], status: str = Status.OK) -> bytes:
     """VV/PP/II reply from ``(key, value)`` pairs."""
     return encode_reply(echo, status, [encode_kv_line(k, v) for k, v in items])
 

@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 
 from estimator.errors import ConfigError, ProtocolError
 from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP
+from estimator.protocols.scip_status import Status
 
 MAX_STRING_CHARS = 16
 _STRING_RE = re.compile(r"[A-Za-z0-9 ._+@]*")
@@ -306,11 +307,12 @@ def _check_string(string: bytes, config: bool, raw: bytes = b"") -> None:
     if len(string) > MAX_STRING_CHARS:
         if config:
             raise ConfigError(f"string={text!r}: at most {MAX_STRING_CHARS} characters")
-        raise ScipCommandError(f"string {text!r} longer than {MAX_STRING_CHARS}", "0G", raw=raw)
+        raise ScipCommandError(f"string {text!r} longer than {MAX_STRING_CHARS}", Status.STRING_TOO_LONG,
+                               raw=raw)
     if not _STRING_RE.fullmatch(text):
         if config:
             raise ConfigError(f"string={text!r}: allowed letters, digits, space and . _ + @")
-        raise ScipCommandError(f"string {text!r} has invalid characters", "0H", raw=raw)
+        raise ScipCommandError(f"string {text!r} has invalid characters", Status.STRING_INVALID, raw=raw)
 
 
 def _check_range(obj: object, name: str, lo: int, hi: int) -> None:

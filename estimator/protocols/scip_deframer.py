@@ -30,12 +30,14 @@ from estimator.protocols.scip_commands import (
     _Scan,
 )
 from estimator.protocols.scip_parse import parse_command
+from estimator.protocols.scip_status import Status
 
 KV_COMMANDS = ("VV", "PP", "II")
 """Commands whose reply lines are ``KEY:VALUE;c``."""
 HOST_RULES = CommandRules(amin=0, amax=9999)
 """The host accepts any step range in an echo (the sensor already checked it)."""
-_SCAN_STATUS = {"00", "99"}
+_SCAN_STATUS = {Status.OK, Status.SCAN}
+"""The statuses of a reply that carries scan data (a GD answer, a streamed scan)."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,7 @@ def encode_scan_reply(command: _Scan, timestamp_ms: int, ranges: np.ndarray,
     values = ranges if intensities is None else np.column_stack([ranges, np.asarray(intensities)])
     data = encode_data_lines(encode_values(values, command.CHARS))
     lines = [with_checksum(encode_timestamp(timestamp_ms)), *data]
-    return encode_reply(echo, status or ("99" if stream else "00"), lines)
+    return encode_reply(echo, status or (Status.SCAN if stream else Status.OK), lines)
 
 
 def decode_reply(block: bytes) -> ScipReply | ScanReply:
@@ -119,7 +121,7 @@ def decode_reply(block: bytes) -> ScipReply | ScanReply:
     try:
         command = parse_command(echo, HOST_RULES)
     except ScipCommandError:
-        if status == "00" or status == "99":
+        if status in _SCAN_STATUS:
             raise ProtocolError(f"echo {echo!r} is no valid command", raw=block) from None
         return ScipReply(echo, status, tuple(strip_checksum(line) for line in rest))
     if isinstance(command, _Scan) and status in _SCAN_STATUS and rest:

@@ -7,8 +7,15 @@ from collections.abc import Callable
 
 from estimator.protocols.samples import ScanLine
 from estimator.protocols.scip import (
+    BitRateStatus,
     CommandDeframer,
+    LaserStatus,
+    MotorSpeedStatus,
+    RebootStatus,
     ScipCommandError,
+    SensitivityStatus,
+    Status,
+    TimeStatus,
     encode_kv_reply,
     encode_reply,
     encode_timestamp,
@@ -61,7 +68,7 @@ class ScipSession:
 
     def _handle(self, line: bytes) -> None:
         if self.sensor.abnormal and not line.startswith(b"RB"):
-            self._reply(line, "0L")
+            self._reply(line, Status.ABNORMAL)
             return
         try:
             command = parse_command(line, self.sensor.rules)
@@ -84,85 +91,85 @@ class ScipSession:
     # laser and resets
     def _do_bm(self, line: bytes, command) -> None:
         if self.time_adjust:
-            status = "10"  # SCIP 2.0 spec 8.6: in time-adjust mode the laser stays off
+            status: str = Status.DENIED  # SCIP 2.0 spec 8.6: in time-adjust mode the laser stays off
         elif self.sensor.faults.faults.laser_malfunction:
-            status = "01"
+            status = LaserStatus.MALFUNCTION
         elif self.sensor.laser_on:
-            status = "02"
+            status = LaserStatus.ALREADY_ON
         else:
             self.sensor.set_laser(True)
-            status = "00"
+            status = Status.OK
         self._reply(line, status)
 
     def _do_qt(self, line: bytes, command) -> None:
         self.sensor.set_laser(False)
-        self._reply(line, "00")
+        self._reply(line, Status.OK)
 
     def _do_rs(self, line: bytes, command) -> None:
         self.sensor.set_laser(False)
         self.sensor.reset_timer()
         self.sensor.motor_speed = self.sensor.high_sensitivity = 0
         self.sensor.bitrate = self.sensor.config.bitrate
-        self._reply(line, "00")
+        self._reply(line, Status.OK)
 
     def _do_rt(self, line: bytes, command) -> None:
         self.sensor.set_laser(False)
         self.sensor.reset_timer()
         self.sensor.high_sensitivity = 0
-        self._reply(line, "00")
+        self._reply(line, Status.OK)
 
     def _do_rb(self, line: bytes, command) -> None:
         now = self.sensor.now_s()
         if self.rb_armed_s is not None and now - self.rb_armed_s <= self.sensor.config.reboot_window_s:
-            self._reply(line, "00")
+            self._reply(line, Status.OK)
             self.sensor.reboot()
             return
         self.rb_armed_s = now
-        self._reply(line, "01")
+        self._reply(line, RebootStatus.ARMED)
 
     # settings
     def _do_tm(self, line: bytes, command) -> None:
         code = command.code
         if code == 0:
-            status = "02" if self.time_adjust else "00"
+            status: str = TimeStatus.ALREADY_IN if self.time_adjust else Status.OK
             self.time_adjust = True
             self.sensor.set_laser(False)  # spec 8.6, and the capture's BM 00 after TM2
         elif code == 2:
-            status = "00" if self.time_adjust else "03"
+            status = Status.OK if self.time_adjust else TimeStatus.ALREADY_OUT
             self.time_adjust = False
         elif not self.time_adjust:
-            status = "04"
+            status = TimeStatus.NOT_IN_MODE
         else:
             stamp = with_checksum(encode_timestamp(self.sensor.counter_ms(self.sensor.now_s())))
-            self._reply(line, "00", [stamp])
+            self._reply(line, Status.OK, [stamp])
             return
         self._reply(line, status)
 
     def _do_ss(self, line: bytes, command) -> None:
         if not self.serial:
-            status = "04"
+            status: str = BitRateStatus.UNSUPPORTED
         elif command.bitrate == self.sensor.bitrate:
-            status = "03"
+            status = BitRateStatus.ALREADY_SET
         else:
             self.sensor.bitrate = command.bitrate
-            status = "00"
+            status = Status.OK
         self._reply(line, status)
 
     def _do_cr(self, line: bytes, command) -> None:
-        self._reply(line, "04")
+        self._reply(line, MotorSpeedStatus.UNSUPPORTED)
 
     def _do_hs(self, line: bytes, command) -> None:
         if command.high == self.sensor.high_sensitivity:
-            status = "02"
+            status: str = SensitivityStatus.ALREADY_SET
         else:
             self.sensor.high_sensitivity = command.high
-            status = "00"
+            status = Status.OK
         self._reply(line, status)
 
     # scans
     def _do_gd(self, line: bytes, command) -> None:
         if not self.sensor.laser_on or self.time_adjust:
-            self._reply(line, "10")
+            self._reply(line, Status.DENIED)
             return
         scan = self.sensor.latest_lit_scan()
         if scan is None:
@@ -175,11 +182,11 @@ class ScipSession:
 
     def _do_md(self, line: bytes, command) -> None:
         if self.time_adjust:
-            self._reply(line, "10")
+            self._reply(line, Status.DENIED)
             return
         lit_here = not self.sensor.laser_on
         self.sensor.set_laser(True)
-        self._reply(line, "00")
+        self._reply(line, Status.OK)
         self.stream = Stream(command, after_s=self.sensor.now_s(),
                              remaining=command.scans or None, skip=command.skip, lit_laser=lit_here)
 
@@ -215,6 +222,6 @@ class ScipSession:
         if faults.drop():
             return
         if faults.unstable_now():
-            self._reply(stream.command.echo(remaining), "0M")
+            self._reply(stream.command.echo(remaining), Status.UNSTABLE)
             return
         self._write(self.sensor.scan_bytes(stream.command, scan, remaining))
