@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from estimator.protocols.telemetry import LEVEL_THRESHOLDS
+
 
 @dataclass(frozen=True)
 class Metric:
@@ -27,7 +29,7 @@ NEEDS = {"": "every run", "slip": "[estimator] slip = true", "hil": 'mode = "hil
 
 _LEVELS = ("caution", "warning", "stuck")
 _ALARMS = {f"{level}_{name}": Metric(text.format(level=level), needs="slip")
-           for level, threshold in zip(_LEVELS, ("0.3", "0.5", "0.9"), strict=True)
+           for level, threshold in zip(_LEVELS, (f"{v:g}" for v in LEVEL_THRESHOLDS.values()), strict=True)
            for name, text in (("delay_s", "worst delay of the {level} alarm rising after the true slip "
                                           "passes " + threshold + ", s (inf: never)"),
                               ("rises", "{level} alarm rises judged against the truth"),
