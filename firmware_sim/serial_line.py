@@ -40,10 +40,6 @@ class SerialLine:
         """True when the line honours a baud rate."""
         return self.config.baud > 0
 
-    def queued_bytes(self) -> int:
-        """Bytes waiting in the transmit queue."""
-        return len(self._queue)
-
     def push(self, data: bytes) -> bytes:
         """Queue data; returns what may be sent at once (everything when unpaced, nothing when paced)."""
         if not self.paced:

@@ -69,11 +69,6 @@ class DriveController:
         self.commanded_travel_m = 0.0
         self.target_travel_m = 0.0
 
-    @property
-    def omega_cmd(self) -> float:
-        """Commanded wheel (shaft) rate (rad/s)."""
-        return self.speed_m_s / WHEEL_RADIUS_M
-
     def shaft_angle(self, t_s: float) -> float:
         """Shaft rotation (rad) at ``t_s`` >= the last update (integral of the commanded rate)."""
         return (self.commanded_travel_m + self.speed_m_s * (t_s - self.t_s)) / WHEEL_RADIUS_M

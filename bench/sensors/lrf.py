@@ -126,11 +126,6 @@ class LrfModel:
         """Restart the range noise from its seed (a HIL run does this when the onboard's plan begins)."""
         self._rng = np.random.default_rng(self.config.seed)
 
-    @property
-    def lines_emitted(self) -> int:
-        """Number of scan lines produced so far."""
-        return self._next_line
-
     def line_time(self, index: int) -> float:
         """Time of step 0 of line ``index`` (an exact multiple of rotation_s from the start)."""
         return (self._t0_s or 0.0) + index * self.config.rotation_s

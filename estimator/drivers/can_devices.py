@@ -21,7 +21,7 @@ from typing import Any
 
 import can
 
-from estimator.constants import WHEEL_COUNTS_PER_REV, WHEEL_NAMES, WHEEL_RADIUS_M
+from estimator.constants import WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.drivers.can_assembly import AmuAssembler, BusClock, CanDevicesStats, WheelAssembler
 from estimator.errors import ConfigError, PortError, ProtocolError
 from estimator.protocols.amu import (
@@ -48,7 +48,6 @@ from estimator.validation import (
     REQUIRED,
     BadValueError,
     Validated,
-    check_integer,
     check_number,
     checked,
     choice,
@@ -112,9 +111,7 @@ class CanDevices:
     """Commands to the AMU and motor drivers, and their samples in project conventions and device time."""
 
     def __init__(self, bus: can.BusABC, *, wheels: tuple[str, ...] = WHEEL_NAMES,
-                 counts_per_rev: int = WHEEL_COUNTS_PER_REV, wheel_radius_m: float = WHEEL_RADIUS_M) -> None:
-        self.counts_per_rev: int = checked("CanDevices", "counts_per_rev", counts_per_rev,
-                                           lambda v: check_integer(v, 1))
+                 wheel_radius_m: float = WHEEL_RADIUS_M) -> None:
         self.wheel_radius_m: float = checked("CanDevices", "wheel_radius_m", wheel_radius_m,
                                              lambda v: check_number(v, 0.0, None, lo_open=True))
         self.bus = bus
@@ -155,10 +152,6 @@ class CanDevices:
         rate = round(speed_m_s / self.wheel_radius_m, 3)
         for wheel in self.wheels:
             self._send(encode_motor(WheelCommand(wheel=wheel, speed_rad_s=rate)))
-
-    def wheel_distance_m(self, counts: int) -> float:
-        """Rim distance of an encoder count (``counts_per_rev`` per turn of a ``wheel_radius_m`` wheel)."""
-        return counts / self.counts_per_rev * 2.0 * math.pi * self.wheel_radius_m
 
     # samples
     def poll(self, timeout_s: float = 0.0) -> list[Sample]:

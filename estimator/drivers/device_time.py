@@ -34,8 +34,3 @@ class CounterUnwrapper:
     def update_s(self, raw_ms: int) -> float:
         """``update_ms`` in seconds."""
         return self.update_ms(raw_ms) / 1000.0
-
-    @property
-    def last_ms(self) -> int | None:
-        """The latest unwrapped count, or None before the first value."""
-        return None if self._last_raw is None else self._total

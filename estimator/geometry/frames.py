@@ -97,14 +97,3 @@ def lerp_angle(a0: float | np.ndarray, a1: float | np.ndarray,
     """Interpolate from a0 to a1 along the shorter way round; result wrapped to [-pi, pi)."""
     a0 = np.asarray(a0, dtype=float)
     return wrap_angle(a0 + wrap_angle(np.asarray(a1, dtype=float) - a0) * fraction)
-
-
-def interp_angle(t: float | np.ndarray, t_samples: np.ndarray, angles: np.ndarray) -> float | FloatArray:
-    """Linear interpolation of sampled angles at times ``t`` (wrap-aware; clamped at the ends)."""
-    return wrap_angle(np.interp(t, t_samples, unwrap_angles(angles)))
-
-
-def mean_angle(angles: np.ndarray, weights: np.ndarray | None = None) -> float:
-    """Weighted mean of angles near each other (unwrapped first), wrapped to [-pi, pi)."""
-    unwrapped = unwrap_angles(angles)
-    return float(wrap_angle(np.average(unwrapped, weights=weights)))

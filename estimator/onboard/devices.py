@@ -125,8 +125,7 @@ def _can_devices(cfg: OnboardConfig, bus: ReconnectingBus) -> CanDevices | Seria
     from estimator.drivers.amu_serial import AmuSerialDriver
     from estimator.drivers.can_devices import CanDevices
 
-    can = CanDevices(bus, wheels=cfg.can.wheels, counts_per_rev=cfg.can.counts_per_rev,
-                     wheel_radius_m=cfg.estimator.wheel_radius_m)
+    can = CanDevices(bus, wheels=cfg.can.wheels, wheel_radius_m=cfg.estimator.wheel_radius_m)
     if cfg.attitude.interface != "serial":
         return can
     amu = AmuSerialDriver(cfg.attitude.url, can.clock, baudrate=cfg.attitude.baudrate)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 
@@ -183,8 +183,3 @@ def _check_range(message: str, signal: cantools.database.can.Signal, value: floa
     if not math.isfinite(number) or (lo is not None and number < lo) or (hi is not None and number > hi):
         text = f"{message}.{signal.name}={value!r}: allowed {lo}..{hi} {signal.unit or ''}".rstrip()
         raise error(text, raw) if error is ProtocolError else error(text)
-
-
-def message_fields(cls: type) -> tuple[str, ...]:
-    """Field names of a message dataclass (for emulators and logs)."""
-    return tuple(f.name for f in fields(cls))

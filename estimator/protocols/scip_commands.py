@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-from dataclasses import Field, dataclass, fields
+from dataclasses import Field, dataclass
 from typing import Any, ClassVar
 
 from estimator.errors import ConfigError, ProtocolError
@@ -319,8 +319,3 @@ def _check_range(obj: object, name: str, lo: int, hi: int) -> None:
     value = getattr(obj, name)
     if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
         raise ConfigError(f"{type(obj).__name__}.{name}={value!r}: allowed integers {lo}..{hi}")
-
-
-def command_fields(command: _Command) -> dict[str, object]:
-    """The command's fields as a dict (for logs and emulator state)."""
-    return {f.name: getattr(command, f.name) for f in fields(command)}

@@ -85,7 +85,3 @@ class Player:
         self.clock_s = min(max(0.0, t_s), self.duration_s)
         self.pos = bisect.bisect_right(self.times_s, self.clock_s)
         return self.data[:self.pos]
-
-    def log_time_s(self, index: int) -> float:
-        """Play time of the packet at ``index``."""
-        return self.times_s[index]

@@ -250,10 +250,6 @@ class AlarmModel:
         """The alarms on the panel, highest level first (normal ones are gone to the history)."""
         return sorted(self.alarms.values(), key=lambda a: -a.level)
 
-    def unacknowledged(self) -> list[Alarm]:
-        """The alarms that wait for the operator."""
-        return [a for a in self.shown() if a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK)]
-
     def _drop_if_normal(self, alarm: Alarm) -> None:
         if alarm.state is AlarmState.NORMAL:
             self.alarms.pop(alarm.key, None)

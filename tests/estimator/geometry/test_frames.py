@@ -6,10 +6,8 @@ import pytest
 from estimator.geometry.frames import (
     apply,
     attitude_from_rotation,
-    interp_angle,
     lerp_angle,
     level_from_rover,
-    mean_angle,
     rot_x,
     rot_y,
     rot_z,
@@ -91,6 +89,3 @@ def test_apply_single_and_batched():
 def test_angle_helpers_handle_wrap():
     assert wrap_angle(np.pi + 0.1) == pytest.approx(-np.pi + 0.1)
     assert lerp_angle(np.pi - 0.1, -np.pi + 0.1, 0.5) == pytest.approx(-np.pi)
-    t = np.array([0.0, 1.0])
-    assert interp_angle(0.25, t, np.array([3.0, -3.0])) == pytest.approx(3.0 + 0.25 * (2 * np.pi - 6.0))
-    assert mean_angle(np.array([np.pi - 0.1, -np.pi + 0.1])) == pytest.approx(-np.pi)
