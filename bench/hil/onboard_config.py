@@ -9,7 +9,7 @@ from typing import Any
 from estimator.errors import ConfigError
 from estimator.protocols.amu import ASSUMPTIONS
 
-TEXT_BAUD = int(ASSUMPTIONS["text_baud"].value)  # type: ignore[arg-type]
+TEXT_BAUD = ASSUMPTIONS["text_baud"].integer()
 """The AMU text port's baud rate (the emulator's)."""
 POLL_S = 0.002
 """The onboard's longest wait for a CAN frame per pass (a shorter wait reads the next scan sooner)."""

@@ -12,6 +12,7 @@ import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import IO
 
 PLAN_DONE_MARK = "rover-onboard: plan done"
 """The line the onboard program logs when its plan has ended (its interface to a supervisor)."""
@@ -32,7 +33,7 @@ class OnboardProcess:
         self.log_path = Path(log_path)
         self.command = tuple(command)
         self.proc: subprocess.Popen | None = None
-        self._log = None
+        self._log: IO[bytes] | None = None
         self.signalled: str | None = None
         """'SIGTERM' or 'SIGKILL' when the runner had to stop it, else None."""
 

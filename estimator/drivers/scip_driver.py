@@ -21,7 +21,7 @@ import serial
 
 from estimator.drivers.device_time import CounterUnwrapper
 from estimator.drivers.scip_framing import BlockSplitter, ScipDriverStats, check_pp, split_block
-from estimator.drivers.transport import close_quietly, open_port
+from estimator.drivers.transport import SerialPort, close_quietly, open_port
 from estimator.errors import ConfigError, DeviceError, DeviceTimeout, ProtocolError
 from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, ScanLine
 from estimator.protocols.scip import (
@@ -32,6 +32,7 @@ from estimator.protocols.scip import (
     QtCommand,
     ScanReply,
     ScipChecksumError,
+    ScipCommand,
     ScipReply,
     Status,
     decode_reply,
@@ -47,7 +48,7 @@ COMMAND_READ_S = 0.02
 """Read timeout while waiting for a command's answer."""
 
 
-def _no_reply(command: str, seen: bytes) -> str:
+def _no_reply(command: str, seen: bytes | bytearray) -> str:
     """What a port that did not answer a SCIP command showed: nothing, or bytes of another protocol."""
     if not seen:
         return f"no SCIP reply to {command} (the port stayed silent)"
@@ -69,7 +70,7 @@ class ScipDriver:
         self.command_timeout_s = float(command_timeout_s)
         self.backoff_s = backoff_s
         self._monotonic = monotonic
-        self.port: serial.SerialBase | None = None
+        self.port: SerialPort | None = None
         self.stats = ScipDriverStats()
         self.pp: dict[str, int] = {}
         self._stream: MdCommand | None = None
@@ -101,7 +102,7 @@ class ScipDriver:
             raise DeviceError(f"{self.name}: port {self.url} failed during the handshake: {exc}") from exc
         self._splitter.clear()
 
-    def _request(self, command) -> ScipReply:
+    def _request(self, command: ScipCommand) -> ScipReply:
         """Send one command and wait (bounded by read count) for the reply carrying its echo."""
         assert self.port is not None
         line = command.encode()

@@ -42,7 +42,8 @@ STATE_MARGIN = 0.5
 
 
 def _positive(default: float) -> float:
-    return number(default, 0.0, None, lo_open=True)
+    spec: float = number(default, 0.0, None, lo_open=True)  # a dataclass field declared as its value
+    return spec
 
 
 @dataclass(frozen=True)
@@ -142,6 +143,11 @@ class SlipState:
     standing: bool
 
 
+def _triple(row: np.ndarray) -> tuple[float, float, float]:
+    a, b, c = (float(v) for v in row)
+    return a, b, c
+
+
 def _transition(dt: float, dc: float) -> np.ndarray:
     """State transition for one line: p += (1 - s_mid) dc with s_mid = s + r dt / 2; s += r dt."""
     return np.array([[1.0, -dc, -0.5 * dc * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
@@ -152,7 +158,9 @@ class SlipFilter:
 
     def __init__(self, config: SlipFilterConfig | None = None) -> None:
         self.config = config or SlipFilterConfig()
-        self._x: np.ndarray | None = None
+        self._started = False
+        """Whether the state holds an estimate (from the first valid line, and after each gap reset)."""
+        self._x = np.zeros(3)
         self._p = np.zeros((3, 3))
         self._t = math.nan
         self._travel = 0.0
@@ -179,7 +187,7 @@ class SlipFilter:
         t, cfg = est.t_s, self.config
         if est.valid:
             self._travel += est.d_m
-        if self._x is None or not math.isfinite(self._t) or t - self._t > cfg.gap_reset_s:
+        if not self._started or not math.isfinite(self._t) or t - self._t > cfg.gap_reset_s:
             if not est.valid:
                 return SlipEstimate(t, math.nan, math.nan, math.nan, math.nan, False,
                                     "no travel estimate yet")
@@ -208,14 +216,15 @@ class SlipFilter:
     @property
     def state(self) -> SlipState | None:
         """The filter's state now (None before the first estimate)."""
-        if self._x is None:
+        if not self._started:
             return None
-        return SlipState(self._t, tuple(float(v) for v in self._x),
-                         tuple(tuple(float(v) for v in row) for row in self._p), self.jumps,
-                         self._stood_s > 0.0)
+        p, s, r = (float(v) for v in self._x)
+        rows = tuple(_triple(row) for row in self._p)
+        return SlipState(self._t, (p, s, r), rows, self.jumps, self._stood_s > 0.0)
 
     def _init(self, t: float, sigma_m: float) -> None:
         cfg = self.config
+        self._started = True
         self._x = np.array([self._travel, 0.0, 0.0])
         self._p = np.diag([max(sigma_m, cfg.sigma_floor_m) ** 2, cfg.prior_sigma**2, cfg.slip_accel_noise**2])
         self._t, self._rejects, self._stood_s = t, 0, 0.0

@@ -16,7 +16,7 @@ from estimator.protocols.samples import (
     LRF_STEPS_PER_REV,
     ScanLine,
 )
-from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, encode_scan_reply
+from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, MdCommand, encode_scan_reply
 from estimator.validation import BadValueError, Problem, Validated, custom, integer, number, show
 from firmware_sim.backends import LrfBackend
 from firmware_sim.faults import ScipFaults, ScipFaultState
@@ -73,7 +73,7 @@ class ScipSensorConfig(Validated):
 class Stream:
     """One MD/MS/ME request being served."""
 
-    command: object
+    command: MdCommand
     after_s: float
     remaining: int | None
     skip: int
