@@ -17,7 +17,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -107,10 +107,22 @@ def wheel_indices(wheels: tuple[str, ...]) -> tuple[int, ...]:
     return indices
 
 
+class MessageBus(Protocol):
+    """What CanDevices uses of a bus: a python-can bus, or the ReconnectingBus that reopens one."""
+
+    def send(self, msg: can.Message) -> None:
+        """Send one message."""
+        ...
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next message, or None after ``timeout`` seconds."""
+        ...
+
+
 class CanDevices:
     """Commands to the AMU and motor drivers, and their samples in project conventions and device time."""
 
-    def __init__(self, bus: can.BusABC, *, wheels: tuple[str, ...] = WHEEL_NAMES,
+    def __init__(self, bus: MessageBus, *, wheels: tuple[str, ...] = WHEEL_NAMES,
                  wheel_radius_m: float = WHEEL_RADIUS_M) -> None:
         self.wheel_radius_m: float = checked("CanDevices", "wheel_radius_m", wheel_radius_m,
                                              lambda v: check_number(v, 0.0, None, lo_open=True))

@@ -19,7 +19,7 @@ from typing import IO
 import numpy as np
 
 
-def write_atomic(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk, rename it to ``path``."""
     path = Path(path)
     tmp = path.parent / f".{path.name}.{uuid.uuid4().hex}.tmp"
@@ -39,7 +39,7 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
 
 def savez_atomic(path: str | Path, **arrays: np.ndarray) -> Path:
     """``np.savez_compressed`` to exactly ``path``, atomically."""
-    return write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
+    return write_atomic(path, lambda f: np.savez_compressed(f, allow_pickle=True, **arrays))
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

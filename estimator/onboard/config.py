@@ -57,7 +57,7 @@ def _wheels(value: Any) -> tuple[str, ...]:
     return names
 
 
-def _bus_options(value: Any) -> dict:
+def _bus_options(value: Any) -> dict[str, Any]:
     """A table of python-can bus options, passed to ``can.Bus`` as they are."""
     if not isinstance(value, Mapping):
         raise BadValueError(f"expected a table of python-can bus options, got {show(value)}")
@@ -92,7 +92,7 @@ class CanConfig(Validated):
     wheels: tuple[str, ...] = custom(WHEEL_NAMES, _wheels, schema={
         "type": "array", "items": {"enum": list(WHEEL_NAMES)}, "uniqueItems": True, "minItems": 1})
     counts_per_rev: int = integer(WHEEL_COUNTS_PER_REV, 1)
-    extra: dict = custom({}, _bus_options, schema={"type": "object"}, doc="python-can bus options")
+    extra: dict[str, Any] = custom({}, _bus_options, schema={"type": "object"}, doc="python-can bus options")
     silence_s: float = number(3.0, 0.0, 600.0, lo_open=True,
                               doc="wall seconds without any CAN frame after which the bus is silent (exit 3)")
 
@@ -214,7 +214,7 @@ SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma")
 """Keys of [slip] that are SlipOptions' own; the others are the slip filter's (SlipFilterConfig)."""
 
 
-def _slip_table(table: Any) -> tuple[dict, list[Problem]]:
+def _slip_table(table: Any) -> tuple[dict[str, Any], list[Problem]]:
     """[slip]: its own keys and the slip filter's side by side; an unknown key lists every valid one."""
     if not isinstance(table, Mapping):
         return {}, [("slip", f"expected a table, got {show(table)}")]
@@ -301,7 +301,7 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Onboa
     problems: list[Problem] = [(key, f"unknown table; valid tables: {', '.join([*tables, 'onboard'])}")
                                for key in data if key not in (*tables, "onboard")]
     problems += [(name, "missing required table") for name in REQUIRED_TABLES if name not in data]
-    values: dict[str, dict] = {}
+    values: dict[str, dict[str, Any]] = {}
     for name, cls in tables.items():
         if name in data:
             values[name], found = _slip_table(data[name]) if cls is SlipOptions else check_table(
