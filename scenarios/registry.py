@@ -82,22 +82,59 @@ def library_dir() -> Traversable:
     return resources.files("scenarios") / "library"
 
 
-def _library_files() -> dict[str, Traversable]:
+def library_files() -> dict[str, Traversable]:
+    """Every file of the library by name, the bases included (what ``extends`` may name)."""
     files = [f for f in library_dir().iterdir() if f.name.endswith(".toml")]
     return {f.name[: -len(".toml")]: f for f in sorted(files, key=lambda f: f.name)}
 
 
+def _document(file: Traversable) -> dict[str, Any]:
+    """The TOML document of a library file; TOMLDecodeError, OSError or UnicodeDecodeError if unreadable."""
+    return tomllib.loads(file.read_text(encoding="utf-8"))
+
+
+def is_base(file: Traversable) -> bool:
+    """True for a base file (top-level ``base = true``): scenarios extend it; it is not run (an unreadable
+    file counts as a scenario, so that loading it reports why)."""
+    try:
+        return _document(file).get("base") is True
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+        return False
+
+
+def _library_files() -> dict[str, Traversable]:
+    return {name: f for name, f in library_files().items() if not is_base(f)}
+
+
 def scenario_names() -> list[str]:
-    """Names of the library scenarios, sorted."""
+    """Names of the library scenarios, sorted (the bases they extend left out)."""
     return list(_library_files())
 
 
+def base_names() -> list[str]:
+    """Names of the library's base files, sorted."""
+    return [name for name, f in library_files().items() if is_base(f)]
+
+
+def extending(base: str) -> list[str]:
+    """Names of the library scenarios whose file says ``extends = base``, sorted."""
+    out = []
+    for name, file in _library_files().items():
+        try:
+            if _document(file).get("extends") == base:
+                out.append(name)
+        except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+            continue
+    return out
+
+
 def list_scenarios() -> dict[str, str]:
-    """Library scenarios: name -> description (or why the file cannot be read)."""
+    """Library scenarios: name -> the description their own file gives (or why it cannot be read); bases
+    left out."""
     out: dict[str, str] = {}
     for name, file in _library_files().items():
         try:
-            table = tomllib.loads(file.read_text(encoding="utf-8")).get("scenario", {})
+            table = _document(file).get("scenario", {})
             out[name] = str(table.get("description", "")) if isinstance(table, dict) else ""
         except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
             out[name] = f"(unreadable: {exc})"
@@ -117,9 +154,9 @@ def find_scenario(name_or_path: str | Path) -> Traversable | Path:
         if not path.is_file():
             raise ConfigError(f"{path}: scenario file not found")
         return path
-    files = _library_files()
+    files = library_files()
     if name_or_path not in files:
-        known = ", ".join(files) or "none"
+        known = ", ".join(_library_files()) or "none"
         raise ConfigError(f"unknown scenario {name_or_path!r}; known scenarios: {known} "
                           "(or give a path to a .toml file)")
     return files[str(name_or_path)]

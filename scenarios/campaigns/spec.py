@@ -67,7 +67,7 @@ from scenarios.campaigns.params import (
     parameter_settings,
     unknown_parameter,
 )
-from scenarios.registry import find_scenario, is_path
+from scenarios.registry import is_path
 
 TABLES = ("campaign", "set", "grid", "random", "criteria")
 """Top-level tables of a campaign file."""
@@ -232,17 +232,17 @@ def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Ca
 
 
 def _base(scenario: str, here: Path, problems: list[Problem]) -> dict[str, Any] | None:
-    """The base scenario's TOML data (a library name, or a path relative to the campaign file)."""
-    from scenarios.format.loader import parse_scenario
+    """The base scenario's TOML data, its ``extends`` resolved (a library name, or a path relative to the
+    campaign file)."""
+    from scenarios.format.loader import parse_scenario, read_scenario
 
     target: str | Path = scenario
     if is_path(scenario) and not Path(scenario).is_absolute():
         target = here / scenario
     try:
-        file = find_scenario(target)
-        base = tomllib.loads(file.read_text(encoding="utf-8"))
-        parse_scenario(base, str(file), mode="direct")
-    except (ConfigError, tomllib.TOMLDecodeError, OSError) as exc:
+        base, source = read_scenario(target)
+        parse_scenario(base, source, mode="direct")
+    except (ConfigError, OSError) as exc:
         problems.append(("campaign.scenario", f"{show(scenario)}: {exc}"))
         return None
     return base

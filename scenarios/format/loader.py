@@ -1,4 +1,10 @@
-"""Read a scenario TOML file strictly: every problem of the file reported in one ConfigError, nothing runs."""
+"""Read a scenario TOML file strictly: every problem of the file reported in one ConfigError, nothing runs.
+
+A file may start with ``extends = "NAME"``: it is then the library file NAME (itself resolved the same
+way) with this file's keys laid over it. Tables merge key by key, at every depth; any other value, an
+array included (a ``profile``, the ``[[criteria]]``), replaces the inherited one whole. A library file
+with ``base = true`` is such a common part: not a scenario to run, and not listed as one.
+"""
 
 from __future__ import annotations
 
@@ -26,7 +32,10 @@ from scenarios.format.schema import (
     Scenario,
     criteria_problems,
 )
-from scenarios.registry import find_scenario
+from scenarios.registry import find_scenario, library_files
+
+TOP_KEYS = ("extends", "base")
+"""Top-level keys beside the tables: the library file this one extends, and the mark of a base file."""
 
 
 class ScenarioFileError(ConfigError):
@@ -40,15 +49,58 @@ class ScenarioFileError(ConfigError):
 
 def load_scenario(name_or_path: str | Path, seed: int | None = None, *, mode: str | None = None) -> Scenario:
     """Load a library scenario by name or a .toml file; ``seed``/``mode`` override the file's values."""
+    data, source = read_scenario(name_or_path)
+    return parse_scenario(data, source, seed=seed, mode=mode)
+
+
+def read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    """The TOML document of a scenario (library name or file), its ``extends`` resolved; and its source."""
     file = find_scenario(name_or_path)
     source = str(file)
+    return resolve_extends(_document(file, source), source), source
+
+
+def _document(file: Any, source: str) -> dict[str, Any]:
     try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
+        return tomllib.loads(file.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{source}: cannot read scenario file: {exc}") from None
-    return parse_scenario(data, source, seed=seed, mode=mode)
+
+
+def resolve_extends(data: Mapping[str, Any], source: str, chain: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``data`` laid over the library file it ``extends`` (resolved first), without the key itself.
+
+    ScenarioFileError naming ``source`` for an unknown name (listing the allowed ones) or a cycle.
+    """
+    if "extends" not in data:
+        return dict(data)
+    name, files = data["extends"], library_files()
+    if not isinstance(name, str) or name not in files:
+        raise ScenarioFileError(source, [("extends", f"{show(name)} is not a library file; allowed: "
+                                                     + ", ".join(files))])
+    seen = (*chain, Path(source).stem)
+    if name in seen:
+        cycle = " -> ".join((*seen, name))
+        raise ScenarioFileError(source, [("extends", f"{show(name)} closes a cycle ({cycle}); a file may not "
+                                                     "extend itself, even through others")])
+    parent_source = str(files[name])
+    parent = resolve_extends(_document(files[name], parent_source), parent_source, seen)
+    parent.pop("base", None)
+    return merge_tables(parent, {k: v for k, v in data.items() if k != "extends"})
+
+
+def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` laid on ``base``: a table merges key by key (at every depth), any other value replaces."""
+    out = dict(base)
+    for key, value in over.items():
+        inherited = out.get(key)
+        if isinstance(inherited, Mapping) and isinstance(value, Mapping):
+            out[key] = merge_tables(inherited, value)
+        else:
+            out[key] = value
+    return out
 
 
 def loads_scenario(toml_text: str, source: str = "<string>", **overrides: Any) -> Scenario:
@@ -66,8 +118,11 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
 
     ``measure``: what the caller measures (a campaign's ``line_travel`` produces other metrics).
     """
-    problems = [(key, f"unknown table; valid tables: {', '.join(TABLES)}") for key in data
-                if key not in TABLES]
+    if "extends" in data:
+        data = resolve_extends(data, source)
+    problems = [(key, f"unknown table; valid tables: {', '.join(TABLES)} (and the keys "
+                      f"{', '.join(TOP_KEYS)})") for key in data if key not in (*TABLES, *TOP_KEYS)]
+    problems += _base_problems(data.get("base"))
     kwargs, found = _scenario_table(data, seed, mode)
     problems += found
     for name, cls in SECTIONS.items():
@@ -83,6 +138,15 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
         raise ScenarioFileError(source, problems)
     sections = {name: SECTIONS[name](**kwargs.pop(name)) for name in SECTIONS}
     return Scenario(**kwargs, **sections, criteria=tuple(criteria), source=source)
+
+
+def _base_problems(base: Any) -> list[Problem]:
+    if base is None or base is False:
+        return []
+    if base is True:
+        return [("base", "true: this file is a base of other scenarios, not one to run; a scenario file "
+                         "extends it (extends = \"NAME\") and adds its own keys")]
+    return [("base", f"expected a boolean (true marks a base file), got {show(base)}")]
 
 
 def _scenario_table(data: Mapping[str, Any], seed: int | None,

@@ -35,17 +35,29 @@ def _terrain_schema() -> dict[str, Any]:
 
 
 def scenario_json_schema() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of a scenario file."""
-    properties: dict[str, Any] = {"scenario": table_schema(Scenario, SCENARIO_KEYS,
-                                                           "the scenario's name, duration, seed and mode")}
+    """The JSON Schema (draft 2020-12) of a scenario file.
+
+    A file that ``extends`` another, or is a ``base``, may leave out what is otherwise required (the
+    [scenario] table's name and duration): it comes from the file extended, or from the one extending.
+    """
+    scenario = table_schema(Scenario, SCENARIO_KEYS, "the scenario's name, duration, seed and mode")
+    required = scenario.pop("required", [])
+    properties: dict[str, Any] = {
+        "extends": {"type": "string", "description": "a library file this one extends: its tables merged "
+                                                     "key by key, other values (arrays too) replaced"},
+        "base": {"type": "boolean", "description": "true: a base other files extend, not a scenario to run"},
+        "scenario": scenario}
     for name, cls in SECTIONS.items():
         properties[name] = _terrain_schema() if name == "terrain" else table_schema(cls)
     properties["criteria"] = {"type": "array", "description": "predicates on the run's metrics",
                               "items": table_schema(Criterion)}
+    complete = {"required": ["scenario"], "properties": {"scenario": {"required": required}}}
+    base = {"required": ["base"], "properties": {"base": {"const": True}}}
     return {"$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": "rover-bench scenario file (TOML)",
             "description": (__doc__ or "").strip().splitlines()[0],
-            "type": "object", "properties": properties, "required": ["scenario"],
+            "type": "object", "properties": properties,
+            "anyOf": [{"required": ["extends"]}, base, complete],
             "additionalProperties": False}
 
 

@@ -1,15 +1,17 @@
 """The slip histories of the scenario library as a family, and the filter run over them on synthetic travel.
 
-``HISTORIES`` holds each history as [t_s, s] points of the moving part (the scenario files use the same
-tables), and ``STOPS`` the stands of the stop-and-go history. ``random_history`` draws new members of
-the family (steps, ramps of either sign, constant slip, oscillation), for checks on histories that are
-not in the library. ``synthetic_run`` feeds the travel stage's filter and alarms with the true position
-plus white per-line errors of a given sigma: what the error budget predicts, without the bench.
+The histories are the library scenarios that extend ``slip_base`` (scenarios/library/slip_*.toml):
+``HISTORIES`` holds each one's true slip as [t_s, s] points of the moving part and ``STOPS`` its stands,
+both read from those files through the scenario loader, and ``SLIP_CHECKS`` are slip_base's criteria on
+the event metrics, so nothing here repeats a file. ``random_history`` draws new members of the family
+(steps, ramps of either sign, constant slip, oscillation), for checks on histories that are not in the
+library. ``synthetic_run`` feeds the travel stage's filter and alarms with the true position plus white
+per-line errors of a given sigma: what the error budget predicts, without the bench.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,26 +20,40 @@ from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
+from scenarios.format.criteria import Criterion
+from scenarios.format.loader import load_scenario, read_scenario
+from scenarios.format.metrics import METRICS
+from scenarios.format.schema import Scenario
 from scenarios.judging.slip_events import Truth, event_metrics
+from scenarios.registry import extending
 
 LINE_S = LRF_ROTATION_S
 """One synthetic line per LRF rotation, as the bench's."""
 SETTLE_S = 3.0
+BASE = "slip_base"
+"""The library file every slip history extends."""
 
+
+def _library_histories() -> dict[str, Scenario]:
+    return {name: load_scenario(name) for name in extending(BASE)}
+
+
+def _base_criteria() -> tuple[Criterion, ...]:
+    """slip_base's [[criteria]] (the base is no scenario to load whole: it has no name or length)."""
+    data, _ = read_scenario(BASE)
+    return tuple(Criterion(**table) for table in data["criteria"])
+
+
+_SCENARIOS = _library_histories()
 HISTORIES: dict[str, tuple[tuple[float, float], ...]] = {
-    "slip_ramp": ((0.0, 0.0), (5.0, 0.0), (25.0, 1.0), (30.0, 1.0)),
-    "slip_steps": ((0.0, 0.0), (5.0, 0.0), (5.05, 0.6), (12.0, 0.6), (12.05, 0.1), (18.0, 0.1),
-                   (28.0, 1.0), (32.0, 1.0)),
-    "slip_stuck_release": ((0.0, 0.0), (5.0, 0.0), (5.05, 0.95), (13.0, 0.95), (13.05, 0.0), (20.0, 0.0)),
-    "slip_ramp_down": ((0.0, 0.0), (4.0, 0.0), (4.05, 1.0), (9.0, 1.0), (24.0, 0.0), (28.0, 0.0)),
-    "slip_constant": ((0.0, 0.4), (30.0, 0.4)),
-    "slip_oscillation": tuple((float(t), round(0.4 - 0.35 * math.cos(math.pi * max(t - 4.0, 0.0) / 8), 3))
-                              for t in np.arange(0.0, 36.5, 0.5)),
-    "slip_stop_go": ((0.0, 0.0), (8.0, 0.0), (8.05, 0.7), (20.0, 0.7), (20.05, 0.2), (30.0, 0.2)),
-}
-"""Each library history: [t_s, slip] points from the start of the moving part."""
-STOPS: dict[str, tuple[tuple[float, float], ...]] = {"slip_stop_go": ((12.0, 15.0), (24.0, 26.0))}
-"""Stands (start, end) of the moving part, per history: the wheels stop and slip is undefined."""
+    name: scn.slip.profile for name, scn in _SCENARIOS.items()}
+"""Each library history: [t_s, slip] points from the start of the moving part (its file's [slip] profile)."""
+STOPS: dict[str, tuple[tuple[float, float], ...]] = {
+    name: scn.rover.stops for name, scn in _SCENARIOS.items() if scn.rover.stops}
+"""Stands (start, end) of the moving part, per history (its file's [rover] stops): the wheels stop and
+slip is undefined."""
+BASE_CRITERIA = _base_criteria()
+"""The criteria every history is judged by (slip_base's)."""
 
 
 def profile_at(points, t_s: np.ndarray) -> np.ndarray:
@@ -121,12 +137,9 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
     return event_metrics(d["t_s"], np.array(est), changes, truth, watch.alarm.config, SETTLE_S, np.array(sig))
 
 
-
-
-SLIP_CHECKS = {"slip_rmse": lambda v: v <= 0.05, "warning_delay_s": lambda v: -0.5 <= v <= 1.0,
-               "stuck_delay_s": lambda v: -0.5 <= v <= 1.5, "alarm_clear_delay_s": lambda v: v <= 2.0,
-               "false_alarms": lambda v: v == 0}
-"""The library's slip criteria on a run's event metrics (as its scenario files state them)."""
+SLIP_CHECKS: dict[str, Callable[[float], bool]] = {
+    c.metric: c.holds for c in BASE_CRITERIA if METRICS[c.metric].needs == "slip"}
+"""The library's slip criteria on a run's event metrics (slip_base's that need the slip stage), by metric."""
 
 
 def slip_verdicts(metrics: dict) -> dict[str, bool]:
@@ -134,8 +147,7 @@ def slip_verdicts(metrics: dict) -> dict[str, bool]:
     return {k: bool(ok(metrics[k])) for k, ok in SLIP_CHECKS.items()}
 
 
-CRITERIA = ("slip_rmse", "warning_delay_s", "stuck_delay_s", "alarm_clear_delay_s", "false_alarms",
-            "lines_lost", "compensated_truth_error_mm")
+CRITERIA = tuple(c.metric for c in BASE_CRITERIA)
 """The library's slip criteria, by metric (each history scenario judges these)."""
 
 
@@ -146,7 +158,6 @@ def history_run(name: str, seed: int, speed_m_s: float) -> dict:
     from pathlib import Path
 
     from scenarios.format.criteria import evaluate_all
-    from scenarios.format.loader import load_scenario
     from scenarios.runners.direct import run
 
     scn = load_scenario(name, mode="direct").with_overrides(seed=seed)

@@ -40,8 +40,8 @@ def test_toml_dotted_keys_name_the_same_parameters_as_quoted_ones(tmp_path):
     """On a base whose terrain has parameters of its own: a dotted terrain.params key sets one of them."""
     base = (LIBRARY / "slip_ramp.toml").read_text(encoding="utf-8")
     params = 'params = {n_rocks = 4, rock_radius_m = [0.1, 0.2]}\n'
-    base = base.replace('kind = "undulating"\n', 'kind = "undulating"\n' + params)
-    assert params in base
+    assert "[terrain]" not in base, "slip_ramp takes its undulating terrain from slip_base"
+    base += "\n[terrain]\n" + params                      # laid over slip_base's [terrain] kind
     (tmp_path / "base.toml").write_text(base, encoding="utf-8")
     head = HEAD.replace('"slip_ramp"', '"base.toml"')
     quoted, dotted = dry_run(tmp_path, "quoted", QUOTED, head), dry_run(tmp_path, "dotted", DOTTED, head)
