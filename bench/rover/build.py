@@ -28,7 +28,7 @@ from scipy.spatial.transform import Rotation
 from bench.rotations import attitude_matrix, matrix_from_quat
 from bench.rover.dims import TREAD_M, WHEEL_BASE_M, WHEEL_NAMES, WHEEL_RADIUS_M, WHEEL_XY_M
 from bench.terrain.heightfield import Terrain
-from estimator.errors import ConfigError
+from estimator.validation import BadValueError, Validated, custom, number, show
 
 CHASSIS_HALF_M = (0.2, 0.5, 0.04)
 """Half extents of the chassis box (X, Y, Z)."""
@@ -40,37 +40,35 @@ MAST_CENTRE_M = (0.0, WHEEL_BASE_M / 2, 0.45)
 """Centre of the mast's mass box in the base frame."""
 
 
-def _positive(name: str, value: object) -> float:
-    """Check a positive number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise ConfigError(f"RoverBuild: {name}={value!r} must be a positive number")
-    return float(value)
+def _wheels(value: Any) -> tuple[str, ...]:
+    """3 or 4 distinct wheel names."""
+    names = tuple(value) if isinstance(value, list | tuple) else ()
+    if not 3 <= len(names) <= len(WHEEL_NAMES) or any(w not in WHEEL_NAMES for w in names) \
+            or len(set(names)) != len(names):
+        raise BadValueError(f"{show(value)} is not allowed; allowed: 3 or 4 distinct names of "
+                            f"{', '.join(WHEEL_NAMES)}")
+    return names
+
+
+def _positive(default: float, doc: str = "") -> Any:
+    """A number field > 0."""
+    return number(default, 0.0, None, lo_open=True, doc=doc)
 
 
 @dataclass(frozen=True)
-class RoverBuild:
+class RoverBuild(Validated):
     """Which wheels are fitted, masses and friction of the rover."""
 
-    wheels: tuple[str, ...] = WHEEL_NAMES
-    chassis_mass_kg: float = 16.0
-    mast_mass_kg: float = 5.0
-    wheel_mass_kg: float = 1.5
-    wheel_friction: float = 1.2
-    stub_drop_m: float = 0.04
-    stub_friction: float = 0.3
-    motor_torque_nm: float = 30.0
-
-    def __post_init__(self) -> None:
-        unknown = [w for w in self.wheels if w not in WHEEL_NAMES]
-        if unknown or len(set(self.wheels)) != len(self.wheels) or len(self.wheels) < 3:
-            raise ConfigError(f"RoverBuild: wheels={self.wheels!r} must be 3 or 4 distinct names of "
-                              f"{', '.join(WHEEL_NAMES)}")
-        for name in ("chassis_mass_kg", "mast_mass_kg", "wheel_mass_kg", "wheel_friction",
-                     "stub_friction", "motor_torque_nm"):
-            _positive(name, getattr(self, name))
-        if not 0.0 <= self.stub_drop_m < WHEEL_RADIUS_M - 0.01:
-            raise ConfigError(f"RoverBuild: stub_drop_m={self.stub_drop_m!r} must be in "
-                              f"0..{WHEEL_RADIUS_M - 0.01}")
+    wheels: tuple[str, ...] = custom(WHEEL_NAMES, _wheels, schema={
+        "type": "array", "items": {"enum": list(WHEEL_NAMES)}, "uniqueItems": True, "minItems": 3})
+    chassis_mass_kg: float = _positive(16.0)
+    mast_mass_kg: float = _positive(5.0)
+    wheel_mass_kg: float = _positive(1.5)
+    wheel_friction: float = _positive(1.2)
+    stub_drop_m: float = number(0.04, 0.0, WHEEL_RADIUS_M - 0.01, hi_open=True,
+                                doc="how far the skid of a missing wheel sits below the hub")
+    stub_friction: float = _positive(0.3)
+    motor_torque_nm: float = _positive(30.0)
 
     @classmethod
     def three_wheel(cls, **kw: Any) -> RoverBuild:  # RoverBuild's other fields

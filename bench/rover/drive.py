@@ -15,35 +15,44 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench.rover.dims import WHEEL_NAMES, WHEEL_RADIUS_M
 from estimator.errors import ConfigError
 from estimator.protocols.samples import WheelSample
+from estimator.validation import BadValueError, Validated, check_number, check_numbers, custom, show
 
 if TYPE_CHECKING:
     from bench.world import World  # the world imports its sensors and devices
 
 
+def _slip_points(value: Any) -> tuple[tuple[float, float], ...]:
+    """A non-empty table of (t_s, s): times increasing strictly, slip ratios in 0..1."""
+    if isinstance(value, str) or not isinstance(value, list | tuple | np.ndarray) or not len(value):
+        raise BadValueError(f"{show(value)} is not allowed; allowed: a non-empty table of (t_s, s)")
+    pts = []
+    for i, pt in enumerate(value):
+        try:
+            t, s = check_numbers(pt, 2)
+            pts.append((t, check_number(s, 0.0, 1.0)))
+        except BadValueError as exc:
+            raise BadValueError(f"point {i} {show(pt)}: {exc}") from None
+    if any(b[0] <= a[0] for a, b in itertools.pairwise(pts)):
+        raise BadValueError(f"times {[t for t, _ in pts]} are not allowed; allowed: times that increase "
+                            "strictly")
+    return tuple(pts)
+
+
 @dataclass(frozen=True)
-class SlipProfile:
+class SlipProfile(Validated):
     """Piecewise-linear slip ratio s(t) from a table of (t_s, s); constant beyond its ends."""
 
-    points: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
-
-    def __post_init__(self) -> None:
-        pts = tuple(tuple(float(v) for v in pt) for pt in self.points)
-        if not pts or any(len(pt) != 2 for pt in pts):
-            raise ConfigError(f"SlipProfile: points={self.points!r} must be a non-empty table of (t_s, s)")
-        ts = [pt[0] for pt in pts]
-        if any(b <= a for a, b in itertools.pairwise(ts)):
-            raise ConfigError(f"SlipProfile: times {ts} must increase strictly")
-        bad = [pt[1] for pt in pts if not 0.0 <= pt[1] <= 1.0]
-        if bad:
-            raise ConfigError(f"SlipProfile: slip values {bad} must be in 0..1")
-        object.__setattr__(self, "points", pts)
+    points: tuple[tuple[float, float], ...] = custom(((0.0, 0.0),), _slip_points, schema={
+        "type": "array", "minItems": 1,
+        "items": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}},
+        doc="(t_s, s) pairs, the times increasing strictly, 0 <= s <= 1")
 
     def at(self, t_s: np.ndarray | float) -> np.ndarray:
         """Slip ratio at time(s) ``t_s``."""
