@@ -25,7 +25,7 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 
 test: lint
-	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest
+	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest -n auto --durations=15
 
 bench: $(STAMP)
 	@for b in benchmarks/*/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done

@@ -53,6 +53,37 @@ def _leaks(threads: set, children: set, fds: set) -> list[str]:
     return out
 
 
+PACED_GROUP = "paced"
+"""The xdist group of the tests marked ``paced`` (the bench against the wall clock): they run one at a
+time, on one worker, so that no two of them share the machine's cores."""
+
+
+def _module_scoped(item: pytest.Item) -> bool:
+    """Whether a test uses a fixture that lives longer than one test (module, class or package scope)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.values() if info is not None else ()
+    return any(d and d[-1].scope in ("module", "class", "package") for d in defs)
+
+
+def _rank(item: pytest.Item) -> int:
+    """Scheduling rank: paced tests first, then whole-scenario (slow) runs, then the rest."""
+    if item.get_closest_marker("paced"):
+        return 0
+    return 1 if item.get_closest_marker("slow") else 2
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Groups for ``--dist loadgroup`` (setup.cfg): the paced tests in one, and the tests of a module
+    that shares a module-scoped fixture in one (built once, not once per worker); longest first, so
+    that the last minutes are not one worker running a whole scenario while the other idles."""
+    for item in items:
+        if item.get_closest_marker("paced"):
+            item.add_marker(pytest.mark.xdist_group(PACED_GROUP))
+        elif _module_scoped(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    items.sort(key=_rank)
+
+
 @pytest.fixture(autouse=True)
 def no_leaks():
     """Fail a test that leaves a thread, a child process, a socket or a pty behind."""

@@ -19,7 +19,7 @@ from gse.link.uplink import Uplink
 from gse.ui.window import MainWindow
 from tests.processes import script
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.paced]
 F32 = 2e-7
 """Relative tolerance of a float32 on the wire against the onboard's float64."""
 

@@ -15,6 +15,8 @@ from estimator.protocols.slcan import CanFrame
 from tests import processes
 from tests.devices import scip_reply
 
+pytestmark = pytest.mark.paced
+
 
 @pytest.fixture
 def devices():

@@ -20,6 +20,8 @@ from estimator.protocols.motors import TiltStatus, decode_motor
 from estimator.protocols.slcan import CanFrame
 from tests import processes
 
+pytestmark = pytest.mark.paced
+
 AMU_IDS = (0x041, 0x042, 0x043)
 
 

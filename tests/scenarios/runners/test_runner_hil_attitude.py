@@ -10,6 +10,8 @@ from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
 from scenarios.runners.hil import run as run_hil
 
+pytestmark = pytest.mark.paced
+
 
 @pytest.mark.slow
 def test_flat_standing_passes_with_the_amu_on_its_serial_port(tmp_path):

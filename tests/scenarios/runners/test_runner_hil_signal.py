@@ -15,6 +15,8 @@ import pytest
 from scenarios.cli.main import EXIT_ERROR
 from tests.processes import child, script
 
+pytestmark = pytest.mark.paced
+
 
 def _children(pid: int) -> list[int]:
     try:

@@ -1,5 +1,6 @@
 """The telemetry link end to end: `rover-bench run` with a plain UDP client listening and sending
-commands, then `rover-onboard --replay` on the run's recording."""
+commands, then `rover-onboard --replay` on the run's recording; the same slip_ramp HIL run shows the
+run's alarms are the onboard's, judged against the truth (one HIL run of slip_ramp serves them all)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
 from tests.devices import udp_listener
 from tests.processes import child, script
+
+pytestmark = pytest.mark.paced
 
 SLIP_FIELDS = ("t_s", "level", "value", "threshold")
 
@@ -146,3 +149,36 @@ def test_every_placed_line_reaches_the_ground_and_the_map_stays_on_it(live):
     metrics = json.loads((live["out"] / "result.json").read_text())["metrics"]
     assert metrics["lines_lost"] == 0
     assert metrics["compensated_truth_error_mm"] <= 20.0
+
+
+@pytest.mark.slow
+def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(live):
+    from estimator.onboard.slip_stage import load_records
+    from estimator.slip.alarms import AlarmConfig
+    from scenarios.format.loader import load_scenario
+    from scenarios.judging.slip_events import false_alarms, truth_from_log
+
+    assert load_scenario("slip_ramp").mode == "hil"
+    hil = json.loads((live["out"] / "result.json").read_text())["metrics"]
+    assert hil["onboard_stopped_by"] == "plan"
+    for name in ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm"):
+        assert name in hil
+    assert hil["slip_valid_fraction"] > 0.9
+    levels = [a["level"] for a in live["summary"]["slip"]["alarms"]]
+    assert "stuck" in levels and levels[0] in ("caution", "warning", "stuck"), levels  # noise may clear one
+    order = ["none", "caution", "warning", "stuck"]
+    prev = "none"
+    for a in live["summary"]["slip"]["alarms"]:
+        if order.index(a["level"]) > order.index(prev):  # a rise: at its threshold, within the band
+            assert a["value"] >= a["threshold"] - 0.05 and a["sigma"] > 0
+        prev = a["level"]
+    records = load_records(live["out"] / "onboard")
+    # the verdict counts the onboard's own alarms: recounted here from its records and the truth log
+    # (a false caution at this speed is measured and reported in the README, not assumed away)
+    with np.load(live["out"] / "truth.npz") as truth:
+        rover = {k: truth[f"rover/{k}"] for k in ("t", "slip_profile", "commanded_m")}
+    alarms = [a for r in records for a in r.alarms]
+    assert hil["false_alarms"] == false_alarms(alarms, truth_from_log(rover), AlarmConfig())
+    assert len(records) == hil["moving_lines"]
+    assert all(0.0 <= r.slip.slip <= 1.0 for r in records if r.slip.valid)
+    assert all(r.travel.reason for r in records if not r.travel.valid)
