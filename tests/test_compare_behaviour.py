@@ -37,3 +37,11 @@ def test_a_metric_that_appears_or_goes_is_reported():
 
 def test_nan_equals_nan():
     assert compare.differences(_result(float("nan")), _result(float("nan")), 3) == []
+
+
+def test_a_result_without_an_error_is_compared_and_wall_clock_metrics_are_not():
+    before, after = _result(0.0312), _result(0.0313)  # as result.json has them: "error": null
+    before.update(error=None, metrics={**before["metrics"], "wall_s": 10.0, "real_time_factor": 3.0})
+    after.update(error=None, metrics={**after["metrics"], "wall_s": 12.0, "real_time_factor": 2.5})
+    assert compare.differences(before, after, 3) == ["metric slip_rmse: 0.0312 -> 0.0313"]
+    assert compare.differences({**before, "error": "boom"}, {**after, "error": "boom"}, 3) == []

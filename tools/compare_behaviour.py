@@ -23,6 +23,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 WORKTREE = "WORKTREE"
+WALL_CLOCK = frozenset({"wall_s", "real_time_factor"})
+"""Metrics of the host's wall clock, different on every run: not behaviour."""
 
 
 def _git(*args: str, cwd: Path = REPO) -> str:
@@ -74,7 +76,7 @@ def significant(value: float, digits: int) -> str:
 
 def differences(before: dict, after: dict, digits: int) -> list[str]:
     """What differs between two results: verdicts, criteria verdicts, metrics to ``digits``."""
-    if "error" in before or "error" in after:
+    if before.get("error") or after.get("error"):  # result.json always has the key: null when the run went
         return [] if before.get("error") == after.get("error") else [
             f"error: {before.get('error')!r} -> {after.get('error')!r}"]
     found = []
@@ -85,7 +87,7 @@ def differences(before: dict, after: dict, digits: int) -> list[str]:
     found += [f"criterion {k}: {old.get(k)} -> {new.get(k)}" for k in sorted(old.keys() | new.keys())
               if old.get(k) != new.get(k)]
     m_old, m_new = before.get("metrics", {}), after.get("metrics", {})
-    for key in sorted(m_old.keys() | m_new.keys()):
+    for key in sorted((m_old.keys() | m_new.keys()) - WALL_CLOCK):
         a, b = m_old.get(key), m_new.get(key)
         if isinstance(a, bool | int | float) and isinstance(b, bool | int | float):
             if significant(float(a), digits) != significant(float(b), digits):
