@@ -17,6 +17,7 @@ from estimator.protocols.telemetry import ALL_ALARMS
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink
 from gse.ui.window import MainWindow
+from tests.pace import SLIP_SPEED, check_pace, pace_note
 from tests.processes import script
 
 pytestmark = [pytest.mark.slow, pytest.mark.paced]
@@ -79,7 +80,7 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     panel = window.scenarios
     panel.out_root = tmp_path
     try:
-        run_dir = panel.run_selected("slip_ramp", extra=("--speed", "4"))
+        run_dir = panel.run_selected("slip_ramp", extra=("--speed", f"{SLIP_SPEED:g}"))
         commands_both_sides(window, qtbot)
         qtbot.waitUntil(lambda: "exited with" in panel.log.toPlainText(), timeout=280_000)
         window.redraw()
@@ -89,7 +90,11 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
         live = [{"t_s": t, "name": names[int(lv)], "value": v, "threshold": thr, "sigma": sg}
                 for t, lv, v, thr, sg in zip(ch.t(), ch.column("level"), ch.column("value"),
                                              ch.column("threshold"), ch.column("sigma"), strict=True)]
-        assert {"caution", "warning", "stuck"} <= {a["level"] for a in onboard}
+        result = json.loads((run_dir / "result.json").read_text())
+        why = f"{pace_note(result['metrics'])}; {result.get('error')}"
+        assert {"caution", "warning", "stuck"} <= {a["level"] for a in onboard}, why
+        if result["metrics"]:
+            check_pace(result["metrics"], SLIP_SPEED)
         same_changes(onboard, live, tol)
         shown = {a.level: a for a in window.ground.alarms.shown()}
         assert 3 in shown and shown[3].threshold == pytest.approx(0.9, rel=F32)
@@ -113,6 +118,5 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
     same_changes(raised, [a for a in s["alarms"] if not a["note"]], tol)   # not the levels jumped past
     assert {a["name"] for a in s["alarms"]} >= {"caution", "warning", "stuck"}
     assert s["last_verdict"]["scenario"] == "slip_ramp"
-    result = json.loads((run_dir / "result.json").read_text())
     assert s["last_verdict"]["passed"] == result["passed"]
     assert all(c["state"] for c in s["alarms"])

@@ -3,10 +3,9 @@ bad-input error (exit 2) naming the option and the path, and nothing runs."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
+from scenarios import registry
 from scenarios.cli.main import EXIT_INPUT, main
 
 
@@ -19,13 +18,14 @@ def blocker(tmp_path):
 
 
 @pytest.mark.parametrize("option", ["--out", "--junit"])
-def test_run_refuses_an_unwritable_output_before_running(tmp_path, blocker, option, capsys):
+def test_run_refuses_an_unwritable_output_before_running(tmp_path, blocker, option, capsys, monkeypatch):
     paths = {"--out": str(tmp_path / "out"), "--junit": str(tmp_path / "junit.xml")}
     paths[option] = str(blocker / "below" / ("junit.xml" if option == "--junit" else ""))
-    t0 = time.monotonic()
+    ran = []
+    monkeypatch.setitem(registry.RUNNERS, "hil", lambda scenario, out_dir, *, speed=1.0: ran.append(1))
     code = main(["run", "ramp_pitch", "--out", paths["--out"], "--junit", paths["--junit"]])
     assert code == EXIT_INPUT
-    assert time.monotonic() - t0 < 5.0, "refused before any simulation"
+    assert ran == [], "refused before any simulation"
     err = capsys.readouterr().err
     assert option in err and str(blocker) in err
     assert not (tmp_path / "out").exists(), "nothing is created for a refused run"

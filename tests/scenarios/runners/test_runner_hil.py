@@ -10,6 +10,7 @@ from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
 from scenarios.runners.direct import run as run_direct
 from scenarios.runners.hil import run as run_hil
+from tests.pace import HIL_SPEED, check_pace, pace_note
 
 pytestmark = pytest.mark.paced
 
@@ -18,16 +19,18 @@ pytestmark = pytest.mark.paced
 @pytest.mark.parametrize("name", ["ramp_pitch", "three_wheel_roll"])
 def test_library_scenario_passes_in_hil_and_matches_direct(name, tmp_path):
     scn = load_scenario(name, mode="hil")
-    hil = run_hil(scn, tmp_path / "hil", speed=2.0)["metrics"]
-    assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan"
+    hil = run_hil(scn, tmp_path / "hil", speed=HIL_SPEED)["metrics"]
+    check_pace(hil, HIL_SPEED)
+    assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan", pace_note(hil)
     failed = [c.message for c in evaluate_all(scn.criteria, hil) if not c.passed]
-    assert not failed, failed
+    assert not failed, (failed, pace_note(hil))
     direct = run_direct(scn, tmp_path / "direct")["metrics"]
     # The HIL run pairs lines with attitude draws by wall-clock interleaving, so its +-1 deg draws differ
     # from direct mode's run to run: measured ratios 1.005 and 0.896 (16.50 / 18.41 mm) on ramp_pitch.
     # The 10 % is the target; the test allows the measured draw-to-draw spread of 15 %.
     ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
-    assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"])
+    assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"],
+                                   pace_note(hil))
 
 
 @pytest.mark.slow
@@ -36,8 +39,9 @@ def test_refined_attitude_runs_onboard_as_in_direct_mode(tmp_path):
     from scenarios.reproduce.compensation.refine import TARGET_MM, scenario
 
     scn = scenario(2.0, refine=True).with_overrides(mode="hil")
-    hil = run_hil(scn, tmp_path / "hil", speed=3.0)["metrics"]
-    assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan"
+    hil = run_hil(scn, tmp_path / "hil", speed=HIL_SPEED)["metrics"]
+    check_pace(hil, HIL_SPEED)
+    assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan", pace_note(hil)
     refinement = load_summary(tmp_path / "hil" / "onboard")["attitude_refinement"]
     assert refinement["refined"] >= 0.5 * hil["moving_lines"], refinement
     assert hil["compensated_mesh_error_mm"] <= TARGET_MM
@@ -46,4 +50,5 @@ def test_refined_attitude_runs_onboard_as_in_direct_mode(tmp_path):
     # from direct mode's run to run: measured ratios 1.005 and 0.896 (16.50 / 18.41 mm) on ramp_pitch.
     # The 10 % is the target; the test allows the measured draw-to-draw spread of 15 %.
     ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
-    assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"])
+    assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"],
+                                   pace_note(hil))

@@ -17,6 +17,7 @@ import pytest
 from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
 from tests.devices import udp_listener
+from tests.pace import SLIP_SPEED, check_pace
 from tests.processes import child, script
 
 pytestmark = pytest.mark.paced
@@ -36,7 +37,7 @@ def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
 def live(tmp_path_factory):
     out = tmp_path_factory.mktemp("tm") / "run"
     with udp_listener() as ground:
-        cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", "4",
+        cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", f"{SLIP_SPEED:g}",
                "--out", str(out), "--telemetry-to", ground.address]
         with child(cmd, how=signal.SIGKILL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as proc:
             _wait_for(out / "onboard" / "endpoints.json", 90, proc)
@@ -160,6 +161,7 @@ def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(live):
 
     assert load_scenario("slip_ramp").mode == "hil"
     hil = json.loads((live["out"] / "result.json").read_text())["metrics"]
+    check_pace(hil, SLIP_SPEED)
     assert hil["onboard_stopped_by"] == "plan"
     for name in ("slip_rmse", "warning_delay_s", "stuck_delay_s", "false_alarms", "travel_rmse_mm"):
         assert name in hil
