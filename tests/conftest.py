@@ -66,10 +66,11 @@ def _module_scoped(item: pytest.Item) -> bool:
 
 
 def _rank(item: pytest.Item) -> int:
-    """Scheduling rank: paced tests first, then whole-scenario (slow) runs, then the rest."""
+    """Scheduling rank: paced tests first, then whole-scenario (slow) runs and the modules that share
+    a module-scoped fixture (one unit of work each under xdist), then the rest."""
     if item.get_closest_marker("paced"):
         return 0
-    return 1 if item.get_closest_marker("slow") else 2
+    return 1 if item.get_closest_marker("slow") or _module_scoped(item) else 2
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from scenarios.cli.main import main
 from scenarios.format.loader import load_scenario, loads_scenario
 from scenarios.runners.direct import run
 
@@ -62,16 +59,6 @@ def test_short_run_loses_no_line_and_compensation_helps(short_runs):
     assert m["compensated_mesh_error_mm"] < m["uncompensated_mesh_error_mm"]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["ramp_pitch", "three_wheel_roll"])
-def test_paper_experiments_pass_in_direct_mode(name, tmp_path):
-    code = main(["run", name, "--mode", "direct", "--out", str(tmp_path)])
-    result = json.loads((tmp_path / "result.json").read_text())
-    assert code == 0, result["criteria"]
-    assert result["passed"] and result["mode"] == "direct"
-    assert result["metrics"]["compensated_mesh_error_mm"] <= 25.0
-
-
 def test_flat_standing_is_exact(tmp_path):
     scn = load_scenario("flat_standing")
     m = run(scn, tmp_path)["metrics"]
@@ -99,8 +86,8 @@ def test_direct_mode_plays_the_plan_with_the_onboard_controller():
     """The tilt nods and the wheels drive because the onboard controller commands them, in-process."""
     import numpy as np
 
-    from scenarios.runners.direct import simulate_run
     from scenarios.format.onboard import timeline_of_phases
+    from scenarios.runners.direct import simulate_run
 
     run_ = simulate_run(loads_scenario(NOD))
     try:

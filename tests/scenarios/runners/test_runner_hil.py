@@ -4,8 +4,11 @@ slip_ramp's alarms in HIL mode are checked on the one slip_ramp run of test_tele
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+from scenarios.cli.main import main
 from scenarios.format.criteria import evaluate_all
 from scenarios.format.loader import load_scenario
 from scenarios.runners.direct import run as run_direct
@@ -18,13 +21,20 @@ pytestmark = pytest.mark.paced
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["ramp_pitch", "three_wheel_roll"])
 def test_library_scenario_passes_in_hil_and_matches_direct(name, tmp_path):
+    """The paper's experiments pass either way: `rover-bench run --mode direct`, and HIL at its
+    measured error to 15 %."""
+    code = main(["run", name, "--mode", "direct", "--out", str(tmp_path / "direct")])
+    result = json.loads((tmp_path / "direct" / "result.json").read_text())
+    assert code == 0, result["criteria"]
+    assert result["passed"] and result["mode"] == "direct"
+    direct = result["metrics"]
+    assert direct["compensated_mesh_error_mm"] <= 25.0
     scn = load_scenario(name, mode="hil")
     hil = run_hil(scn, tmp_path / "hil", speed=HIL_SPEED)["metrics"]
     check_pace(hil, HIL_SPEED)
     assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan", pace_note(hil)
     failed = [c.message for c in evaluate_all(scn.criteria, hil) if not c.passed]
     assert not failed, (failed, pace_note(hil))
-    direct = run_direct(scn, tmp_path / "direct")["metrics"]
     # The HIL run pairs lines with attitude draws by wall-clock interleaving, so its +-1 deg draws differ
     # from direct mode's run to run: measured ratios 1.005 and 0.896 (16.50 / 18.41 mm) on ramp_pitch.
     # The issue's 10 % is the target; the test allows the measured draw-to-draw spread of 15 %.
