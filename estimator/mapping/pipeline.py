@@ -4,7 +4,8 @@ A scan line is processed once the attitude and tilt buffers cover its rotation w
 when wheels are used, once odometry reaches past it, or wheel data is overdue by
 ``wheel_wait_s`` of device time: the pose is then held and the result flagged). Lines wait in
 time order and are processed in time order. Both the compensated and the uncompensated points
-are kept, in the start-level frame (odometry position; yaw counted from the start).
+are kept, about the rover, with the pose the line is placed at (odometry position; yaw counted from
+the start): a line is placed by its pose alone.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -46,10 +48,14 @@ class PipelineConfig(Validated):
 
 @dataclass(frozen=True, eq=False)
 class LineResult:
-    """One processed scan line: its pairing, pose and points in the start-level frame.
+    """One processed scan line: its pairing, its points about the rover, and the pose it is placed at.
 
-    The pipeline places a line by wheel odometry; the slip stage (estimator.slip.placement) moves a moving
-    line to the travel measured around it instead, which stays on the ground under slip.
+    The points are kept once, about the rover's position: ``local_compensated`` in the level frame (yaw
+    from the start), ``local_uncompensated`` in the rover frame. The pose places them: the points in the
+    start-level frame (``points_compensated``, ``points_uncompensated``) are the local ones at the
+    pose's position. The pipeline places a line by wheel odometry; the slip stage
+    (estimator.slip.placement) moves a moving line's pose to the travel measured around it instead, which
+    stays on the ground under slip.
     """
 
     index: int
@@ -57,14 +63,28 @@ class LineResult:
     tilt_rad: float
     attitude: Attitude
     pose: Pose
-    points_compensated: np.ndarray
-    points_uncompensated: np.ndarray
+    local_compensated: np.ndarray
+    """(N, 3) attitude-compensated points about the rover's position (level frame, yaw from the start)."""
+    local_uncompensated: np.ndarray
+    """(N, 3) points in the rover frame (no attitude applied), about the rover's position."""
     steps: np.ndarray
     valid: np.ndarray
     attitude_changed: bool
     pose_held: bool = False
     travel_sigma_m: float = math.nan
     """Std of the line's placement along the track when it was placed by the estimated travel (else NaN)."""
+
+    @cached_property
+    def points_compensated(self) -> np.ndarray:
+        """(N, 3) compensated points in the start-level frame: placed at the pose's position."""
+        placed: np.ndarray = self.local_compensated + np.asarray(self.pose.position, dtype=float)
+        return placed
+
+    @cached_property
+    def points_uncompensated(self) -> np.ndarray:
+        """(N, 3) uncompensated points placed at the pose's position (the map without compensation)."""
+        placed: np.ndarray = self.local_uncompensated + np.asarray(self.pose.position, dtype=float)
+        return placed
 
 
 class Pipeline:
@@ -207,12 +227,12 @@ class Pipeline:
         pose = self._line_pose(0.5 * (t0 + t1), attitude.yaw)
         yaw_rel = self.odometry.relative_yaw(attitude.yaw)
         pts = scan_line_points(line, tilt, attitude.roll, attitude.pitch, yaw_rel, self.config.geometry)
-        offset = np.asarray(pose.position)
-        comp, unc = pts.compensated + offset, pts.uncompensated + offset
-        index = self.reconstruction.add(comp, unc, step_times(line)[pts.valid])
         mean_tilt = float(np.mean(tilt)) if len(tilt) else self._tilt_at(t0)
-        result = LineResult(index, line.t_s, mean_tilt, attitude, pose, comp, unc,
+        index = self.reconstruction.n_lines
+        result = LineResult(index, line.t_s, mean_tilt, attitude, pose, pts.compensated, pts.uncompensated,
                             pts.steps, pts.valid, changed, held)
+        self.reconstruction.add(result.points_compensated, result.points_uncompensated,
+                                step_times(line)[pts.valid])
         if len(self._results) >= self.config.max_results:
             self._results.popleft()
             self.stats["results_overflow"] += 1

@@ -76,17 +76,19 @@ class OnboardApp:
         self.gaps = LineGaps()
         self.wheels = WheelHold(can)
         self.scan = ScanSwitch(lrf, cfg.lrf, self.gaps)
-        self.slip = OnboardSlip(travel_config(cfg)) if cfg.slip.enabled else None
         est = cfg.estimator
-        refine = refine_config(est.attitude_sigma_deg, est.average_standing)
-        self.refiner = StreamRefiner(refine) if est.refine_attitude else None
+        refine = refine_config(est.attitude_sigma_deg, est.average_standing) if est.refine_attitude else None
+        self.slip = OnboardSlip(travel_config(cfg), refine=refine) if cfg.slip.enabled else None
+        """The travel/slip stage and its alarms; it refines the moving lines too (on its reference map)."""
+        self.refiner = StreamRefiner(refine) if refine is not None and self.slip is None else None
+        """The attitude refinement of a run without the slip stage."""
         self.waiting: deque[ScanLine] = deque()
         self.counters = Counters()
         self.stopped_by = "plan"
         self.stopped_in: dict[str, Any] | None = None
         """Where a stop by signal or device fault caught the plan: phase and device time."""
         self.device_failure: str | None = None
-        self.watches: list[DeviceWatch] = []
+        self.watches: Sequence[DeviceWatch] = ()
         """Device silence watches (estimator/onboard/watchdog.py), fed by every poll."""
         self.ground: GroundLink | None = None
 
@@ -158,13 +160,13 @@ class OnboardApp:
 
     def _slip_line(self, slip: OnboardSlip, phase: str, result: LineResult) -> list[tuple[str, LineResult]]:
         """The travel stage and alarms on one line (alarms logged); the lines placed for the map so far."""
-        rec = slip.add(phase, result)
+        rec, ready = slip.step(phase, result)
         if rec is not None and self.ground is not None:
             self.ground.record(rec, self.cfg.alarm.persist_s)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
-        return slip.lines(phase, result, rec)
+        return ready
 
     def run(self) -> dict[str, Any]:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results.
@@ -307,6 +309,12 @@ class OnboardApp:
         write_summary(out, summary)
         return summary
 
+    def refinement_summary(self) -> dict[str, int | str] | None:
+        """The attitude refinement's counts (None when the moving lines keep the sensor's attitude)."""
+        if self.slip is not None:
+            return self.slip.refinement_summary()
+        return None if self.refiner is None else self.refiner.summary()
+
     def summary(self) -> dict[str, Any]:
         """Counters of the run: lines, phases, pipeline drops, driver statistics."""
         intervals = {k: list(v) for k, v in self.controller.intervals.items()}
@@ -319,5 +327,5 @@ class OnboardApp:
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
-            **({"attitude_refinement": self.refiner.summary()} if self.refiner is not None else {}),
+            **({} if (refined := self.refinement_summary()) is None else {"attitude_refinement": refined}),
         }

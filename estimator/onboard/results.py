@@ -105,8 +105,10 @@ def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
     """Per-line columns (index, t_s, tilt_rad, roll/pitch/yaw_rad, pose, flags) and points.
 
     Every field of a LineResult is kept (``load_line_results`` gives the lines back): the pose as
-    ``pose_t_s``, ``position_m`` (N, 3), ``pose_yaw_rad`` (from the start) and ``travel_m``; the valid-range
-    mask of every line as ``valid`` (concatenated, ``n_ranges`` per line).
+    ``pose_t_s``, ``position_m`` (N, 3), ``pose_yaw_rad`` (from the start) and ``travel_m``; the points
+    about the rover as ``local_compensated`` and ``local_uncompensated`` (concatenated, ``n_valid`` per line;
+    the map in the start-level frame is reconstruction_<phase>.npz); the valid-range mask of every line as
+    ``valid`` (concatenated, ``n_ranges`` per line).
     """
     return {
         "index": np.array([r.index for r in rows], dtype=np.int64),
@@ -131,11 +133,11 @@ def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
 def _point_columns(rows: list[LineResult]) -> dict[str, np.ndarray]:
     """The lines' valid points concatenated, with their step number and row index; the range masks."""
     if not rows:
-        return {"points_compensated": np.empty((0, 3)), "points_uncompensated": np.empty((0, 3)),
+        return {"local_compensated": np.empty((0, 3)), "local_uncompensated": np.empty((0, 3)),
                 "steps": np.empty(0, np.int64), "row": np.empty(0, np.int64), "valid": np.empty(0, bool)}
     return {
-        "points_compensated": np.concatenate([r.points_compensated for r in rows]).reshape(-1, 3),
-        "points_uncompensated": np.concatenate([r.points_uncompensated for r in rows]).reshape(-1, 3),
+        "local_compensated": np.concatenate([r.local_compensated for r in rows]).reshape(-1, 3),
+        "local_uncompensated": np.concatenate([r.local_uncompensated for r in rows]).reshape(-1, 3),
         "steps": np.concatenate([np.asarray(r.steps, dtype=np.int64) for r in rows]),
         "row": np.concatenate([np.full(len(r.steps), i, np.int64) for i, r in enumerate(rows)]),
         "valid": np.concatenate([np.asarray(r.valid, dtype=bool) for r in rows]),
@@ -170,8 +172,9 @@ def load_line_results(out_dir: str | Path, phase: str,
                       t_map: Callable[[float], float] | None = None) -> list[LineResult]:
     """Read back the lines of one phase as the LineResults written; ``t_map`` re-stamps each line's time.
 
-    The pose's time moves with its line's. A file written before the pose and the range masks were kept
-    gives the pose the line's time and attitude yaw, and every range of a line valid.
+    The pose's time moves with its line's. A file written before the pose, the points about the rover and
+    the range masks were kept gives the pose the line's time and attitude yaw, the points less the
+    position, and every range of a line valid.
     """
     c = load_lines(out_dir, phase)
     n = len(c["t_s"])
@@ -187,11 +190,12 @@ def load_line_results(out_dir: str | Path, phase: str,
         yaw = float(c["pose_yaw_rad"][i] if "pose_yaw_rad" in c else c["yaw_rad"][i])
         x, y, z = (float(v) for v in c["position_m"][i])
         steps = c["steps"][sel]
+        comp, unc = (c[f"local_{k}"][sel] if f"local_{k}" in c else c[f"points_{k}"][sel] - c["position_m"][i]
+                     for k in ("compensated", "uncompensated"))
         out.append(LineResult(
             int(c["index"][i]) if "index" in c else i, t_s, float(c["tilt_rad"][i]),
             Attitude(float(c["roll_rad"][i]), float(c["pitch_rad"][i]), float(c["yaw_rad"][i])),
-            Pose(pose_t, (x, y, z), yaw, float(c["travel_m"][i])),
-            c["points_compensated"][sel], c["points_uncompensated"][sel], steps,
+            Pose(pose_t, (x, y, z), yaw, float(c["travel_m"][i])), comp, unc, steps,
             masks[i] if masks is not None else np.ones(len(steps), bool),
             bool(c["attitude_changed"][i]), bool(c["pose_held"][i]),
             float(c["travel_sigma_m"][i]) if "travel_sigma_m" in c else math.nan))
@@ -206,7 +210,8 @@ def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray
 
 def load_summary(out_dir: str | Path) -> dict[str, Any]:
     """Read back summary.json."""
-    return json.loads((Path(out_dir) / SUMMARY_FILE).read_text(encoding="utf-8"))
+    summary: dict[str, Any] = json.loads((Path(out_dir) / SUMMARY_FILE).read_text(encoding="utf-8"))
+    return summary
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,20 @@ estimator.slip.travel.TravelStage on every moving line (device time only, its ow
 travel and speed, slip with sigma and reason) and one row per alarm (time, level, value, threshold).
 Each moving line goes to the map once estimator.slip.placement has placed it by the matcher's positions
 around it (a fixed lag of the placement's half window); ``lines`` says which lines are ready.
+
+With ``refine`` (the onboard's ``refine_attitude``) each moving line is first re-compensated with the
+attitude its match fits (estimator.slip.refine), on the travel stage's reference map (one map from one
+sweep), and the travel stage matches the refined line. The refinement's match is its own: the travel
+stage's match of the unrefined line would serve both, but it moves the slip figures beyond their third
+significant digit (measured on slip_steps with refine_attitude: slip_rmse 0.255 -> 0.262, stuck_delay_s
+1.36 -> 1.46 s), so the refinement keeps its match and runs no slip filter or alarms of its own.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,9 +29,12 @@ from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
 from estimator.slip.filter import SlipEstimate
 from estimator.slip.placement import LinePlacer, PlacementConfig
+from estimator.slip.refine import AttitudeRefiner
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
 from estimator.slip.travel_estimate import TravelEstimate
 
+Ready = list[tuple[str, LineResult]]
+"""(phase, line) pairs ready for the map, in time order."""
 TRAVEL_FILE = "travel_moving.npz"
 """Per-line travel/slip records and alarms of the moving phase."""
 
@@ -37,23 +49,35 @@ def travel_config(cfg: OnboardConfig) -> TravelConfig:
 class OnboardSlip:
     """Reference lines kept, then every moving line through the travel stage (built at the first one)."""
 
-    def __init__(self, config: TravelConfig, placement: PlacementConfig | None = None) -> None:
+    def __init__(self, config: TravelConfig, placement: PlacementConfig | None = None,
+                 refine: TravelConfig | None = None) -> None:
         self.config = config
         self.placement = placement or PlacementConfig()
+        self.refine = refine
+        """The attitude refinement's travel settings (None: the lines keep the sensor's attitude)."""
         self.reference: list[LineResult] = []
         self.stage: TravelStage | None = None
+        self.refiner: AttitudeRefiner | None = None
         self.placer: LinePlacer | None = None
         self.no_reference = 0
         self._earlier: list[TravelRecord] = []
+        self._refined_earlier = {"refined": 0, "kept_sensor_attitude": 0}
         self._ready: list[tuple[str, LineResult]] = []
 
     def new_reference(self) -> None:
         """Forget the reference map: the next reference lines build a new one (records so far are kept)."""
         self._earlier = self.records
+        self._refined_earlier = self._refined_counts()
         self._drain_placer()
         self.stage = None
+        self.refiner = None
         self.placer = None
         self.reference = []
+
+    def step(self, phase: str, result: LineResult) -> tuple[TravelRecord | None, Ready]:
+        """One processed line: its record (None without one) and the (phase, line) pairs ready for the map."""
+        rec, line = self._match(phase, result)
+        return rec, self.lines(phase, line, rec)
 
     def lines(self, phase: str, result: LineResult, rec: TravelRecord | None) -> list[tuple[str, LineResult]]:
         """The (phase, line) pairs ready for the map, in time order, after one line and its record.
@@ -84,15 +108,41 @@ class OnboardSlip:
 
     def add(self, phase: str, result: LineResult) -> TravelRecord | None:
         """One processed line of a phase; the moving line's record (None without a reference map)."""
+        return self._match(phase, result)[0]
+
+    def _match(self, phase: str, result: LineResult) -> tuple[TravelRecord | None, LineResult]:
+        """The line's record (None without a reference map) and the line, refined when the stage refines."""
         if phase == "reference":
             self.reference.append(result)
-            return None
+            return None, result
         if self.stage is None:
             if not self.reference:
                 self.no_reference += 1
-                return None
+                return None, result
             self.stage = TravelStage(self.reference, self.config)
-        return self.stage.update(result)
+            self.refiner = None if self.refine is None else self._refiner(self.stage, self.refine)
+        if self.refiner is None:
+            return self.stage.update(result), result
+        refined = self.refiner.refine(result)
+        return self.stage.update(refined), refined
+
+    def _refiner(self, stage: TravelStage, refine: TravelConfig) -> AttitudeRefiner:
+        """The refinement on the travel stage's reference map (its own when the map settings differ)."""
+        same_map = (refine.average_standing, refine.refmap) == (stage.config.average_standing,
+                                                                 stage.config.refmap)
+        return AttitudeRefiner(self.reference, refine, (stage.refmap, stage.origin) if same_map else None)
+
+    def _refined_counts(self) -> dict[str, int]:
+        """Moving lines refined and kept with the sensor's attitude, over every reference map so far."""
+        now = {} if self.refiner is None else self.refiner.summary()
+        return {k: v + now.get(k, 0) for k, v in self._refined_earlier.items()}
+
+    def refinement_summary(self) -> dict[str, int | str] | None:
+        """The attitude refinement's counts for summary.json (None when the lines are not refined)."""
+        if self.refine is None:
+            return None
+        return {**self._refined_counts(), "no_reference_map": self.no_reference,
+                "no_reference_map_reason": ""}
 
     @property
     def records(self) -> list[TravelRecord]:
@@ -103,7 +153,7 @@ class OnboardSlip:
         """Every alarm change so far, in time order."""
         return [a for r in self.records for a in r.alarms]
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """Counts and the alarms (level name, time, value, threshold) for summary.json."""
         recs = self.records
         return {"lines": len(recs), "travel_valid": sum(r.travel.valid for r in recs),
@@ -143,7 +193,7 @@ def record_arrays(records: list[TravelRecord]) -> dict[str, np.ndarray]:
     }
 
 
-def load_records(out_dir: str | Path, t_map=None) -> list[TravelRecord]:
+def load_records(out_dir: str | Path, t_map: Callable[[float], float] | None = None) -> list[TravelRecord]:
     """Read travel_moving.npz back as TravelRecords; ``t_map`` (optional) re-stamps each time."""
     with np.load(Path(out_dir) / TRAVEL_FILE) as data:
         c = {k: data[k] for k in data.files}

@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable, Iterable
 
 from estimator.errors import DeviceTimeout
+from estimator.onboard.config import OnboardConfig
 from estimator.protocols.samples import AttitudeSample
 
 
@@ -48,7 +49,7 @@ class SilenceWatch:
                                 f"{seen} received)")
 
 
-def device_watches(cfg, can_name: str) -> list[SilenceWatch]:
+def device_watches(cfg: OnboardConfig, can_name: str) -> list[SilenceWatch]:
     """The watches of a config: the CAN bus's motor statuses, and the AMU when it is on its own port."""
     watches = [SilenceWatch(f"can: {can_name}: no motor status frames", cfg.can.silence_s,
                             lambda s: not isinstance(s, AttitudeSample))]

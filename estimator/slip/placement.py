@@ -69,9 +69,10 @@ def along_track_m(result: LineResult, origin: np.ndarray) -> float:
 
 def placed_at(result: LineResult, y_m: float, sigma_m: float, origin: np.ndarray,
               z_m: float | None = None) -> LineResult:
-    """The line moved along its heading so that its position along the track (map frame) is y_m.
+    """The line's pose moved along its heading so that its position along the track (map frame) is y_m.
 
-    ``z_m``: also moved up or down to this height (start-level frame); None keeps the odometry's.
+    ``z_m``: also moved up or down to this height (start-level frame); None keeps the odometry's. The
+    points go with the pose (they are kept about it).
     """
     pos = np.asarray(result.pose.position, dtype=float)
     ahead = np.array([-math.sin(result.pose.yaw), math.cos(result.pose.yaw), 0.0])
@@ -80,9 +81,7 @@ def placed_at(result: LineResult, y_m: float, sigma_m: float, origin: np.ndarray
         shift[2] = z_m - pos[2]
     x, y, z = (float(v) for v in pos + shift)
     pose = Pose(result.pose.t_s, (x, y, z), result.pose.yaw, result.pose.travel_m)
-    return dataclasses.replace(result, pose=pose, points_compensated=result.points_compensated + shift,
-                               points_uncompensated=result.points_uncompensated + shift,
-                               travel_sigma_m=float(sigma_m))
+    return dataclasses.replace(result, pose=pose, travel_sigma_m=float(sigma_m))
 
 
 class LinePlacer:

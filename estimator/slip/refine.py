@@ -50,24 +50,31 @@ def refine_config(attitude_sigma_deg: float = 1.0, average_standing: bool = True
 
 
 def refined_result(result: LineResult, fit: AttitudeFit, origin: np.ndarray) -> LineResult:
-    """The line turned by the fit's roll and pitch correction about the rover and put at its height."""
-    pos = np.asarray(result.pose.position, dtype=float)
-    turn = rot_y(fit.roll_rad) @ rot_x(fit.pitch_rad)
-    placed = pos.copy()
+    """The line turned by the fit's roll and pitch correction about the rover and put at its height.
+
+    The pose stays the odometry's (the slip stage's placement moves it along the track): the points about
+    it take the turn and the fitted height's difference from the pose's.
+    """
+    lift = np.zeros(3)
     if np.isfinite(fit.z_m):
-        placed[2] = float(origin[2]) + fit.z_m
-    points = (np.asarray(result.points_compensated, dtype=float) - pos) @ turn.T + placed
+        lift[2] = float(origin[2]) + fit.z_m - float(result.pose.position[2])
+    turn = rot_y(fit.roll_rad) @ rot_x(fit.pitch_rad)
     a = result.attitude
     roll, pitch, _ = attitude_from_rotation(turn @ level_from_rover(a.roll, a.pitch, 0.0))
-    return dataclasses.replace(result, points_compensated=points,
+    return dataclasses.replace(result, local_compensated=result.local_compensated @ turn.T + lift,
                                attitude=Attitude(float(roll), float(pitch), a.yaw))
 
 
 class AttitudeRefiner:
-    """Moving lines matched against the standing map and re-compensated with the fitted attitude."""
+    """Moving lines matched against the standing map and re-compensated with the fitted attitude.
 
-    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None) -> None:
-        self.stage = TravelStage(standing, config or TravelConfig())
+    Its travel stage matches only (no slip filter, no alarms); ``reference``: the standing lines' map and
+    origin when another stage has built them (the slip stage's), so that one sweep makes one map.
+    """
+
+    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None,
+                 reference: tuple[ReferenceMap, np.ndarray] | None = None) -> None:
+        self.stage = TravelStage(standing, config or TravelConfig(), reference, slip=False)
         matcher = self.stage.matcher
         if not isinstance(matcher, AttitudeFitter):
             raise ConfigError("refine_attitude needs a matcher that fits the attitude ('dense'), "

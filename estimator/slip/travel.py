@@ -68,11 +68,11 @@ def level_line(result: LineResult, origin: np.ndarray,
     """A LineResult as a refmap LevelLine about ``origin``; ``attitude`` (roll, pitch) re-levels it."""
     pos = np.asarray(result.pose.position, dtype=float)
     if attitude is None:
-        pts = result.points_compensated - pos
+        pts = result.local_compensated
         roll, pitch = result.attitude.roll, result.attitude.pitch
     else:
         roll, pitch = attitude
-        pts = level_points(result.points_uncompensated - pos, roll, pitch, result.pose.yaw)
+        pts = level_points(result.local_uncompensated, roll, pitch, result.pose.yaw)
     pts = pts + (pos - origin)
     return LevelLine(result.t_s, pts, result.tilt_rad, roll, pitch, result.pose.yaw,
                      attitude_steady=not result.attitude_changed)
@@ -122,12 +122,18 @@ class SlipWatch:
 
 
 class TravelStage:
-    """Per-line travel and slip of the moving rover against the standing reference map."""
+    """Per-line travel and slip of the moving rover against the standing reference map.
 
-    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None) -> None:
+    ``reference``: the map and origin of these standing lines when already built (``reference_map``
+    with the same ``average_standing`` and ``refmap`` settings), so that two stages share one map.
+    ``slip``: False for a stage that only matches (the attitude refinement's): no slip filter, no alarms.
+    """
+
+    def __init__(self, standing: list[LineResult], config: TravelConfig | None = None,
+                 reference: tuple[ReferenceMap, np.ndarray] | None = None, slip: bool = True) -> None:
         self.config = config or TravelConfig()
         self.matcher = get_matcher(self.config.matcher, self.config.matcher_config)
-        self.refmap, self.origin = reference_map(standing, self.config)
+        self.refmap, self.origin = reference_map(standing, self.config) if reference is None else reference
         last = max(standing, key=lambda r: r.t_s)
         self._y = 0.0
         self._z = 0.0
@@ -136,8 +142,7 @@ class TravelStage:
         self._t = last.t_s
         self._cmd_since_valid = 0.0
         self._cmd_hist: deque[tuple[float, float]] = deque()
-        self.watch = SlipWatch(self.config)
-        self.filter, self.alarm = self.watch.filter, self.watch.alarm
+        self.watch = SlipWatch(self.config) if slip else None
         self.records: list[TravelRecord] = []
         self.last_line: LevelLine | None = None
         self.last_prior: MatchPrior | None = None
@@ -157,7 +162,11 @@ class TravelStage:
         if est.valid:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
-        slip, alarms = self.watch.update(est, d_cmd, v_cmd)
+        if self.watch is not None:
+            slip, alarms = self.watch.update(est, d_cmd, v_cmd)
+        else:
+            nan = math.nan
+            slip, alarms = SlipEstimate(est.t_s, nan, nan, nan, nan, False, "not estimated"), []
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
                            v_cmd, slip, tuple(alarms), d_cmd)
         if est.valid:

@@ -54,7 +54,7 @@ def standing_points(ref: list[LineResult], average: bool = True) -> np.ndarray:
     out = []
     for r in ref:
         offset = np.asarray(r.pose.position)
-        out.append(level_points(r.points_uncompensated - offset, roll, pitch, 0.0) + offset)
+        out.append(level_points(r.local_uncompensated, roll, pitch, 0.0) + offset)
     return np.concatenate(out)
 
 

@@ -127,8 +127,9 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
     except BaseException:
         bench.close()
         raise
-    if app.refiner is not None:
-        timing["attitude_refinement"] = app.refiner.summary()
+    refined = app.refinement_summary()
+    if refined is not None:
+        timing["attitude_refinement"] = refined
     records = None if app.slip is None else app.slip.records
     onboard = {"telemetry": None, **app.summary()}
     output = OnboardOutput(onboard, app.collector.rows, records)

@@ -45,9 +45,8 @@ def _noisy_attitude(results, sigma_deg: float, seed: int):
     out = []
     for r, (a, b) in zip(results, np.deg2rad(rng.normal(0.0, sigma_deg, (len(results), 2))), strict=True):
         att = Attitude(r.attitude.roll + a, r.attitude.pitch + b, 0.0)
-        odo = np.asarray(r.pose.position)
-        points = (r.points_uncompensated - odo) @ attitude_matrix(att.roll, att.pitch, 0.0).T + odo
-        out.append(dataclasses.replace(r, attitude=att, points_compensated=points))
+        points = r.local_uncompensated @ attitude_matrix(att.roll, att.pitch, 0.0).T
+        out.append(dataclasses.replace(r, attitude=att, local_compensated=points))
     return out
 
 
@@ -113,3 +112,32 @@ def test_full_slip_raises_every_level_and_the_records_round_trip(tmp_path):
     np.savez(tmp_path / TRAVEL_FILE, **older)
     assert np.allclose([r.slip.filter_sigma for r in load_records(tmp_path)],
                        [r.slip.sigma for r in slip.records], equal_nan=True)
+
+
+def test_refining_slip_stage_builds_one_reference_map_and_no_second_slip_filter():
+    """With refine_attitude the slip stage refines its lines on its own reference map (one map from the one
+    sweep); the refinement's travel stage only matches: no slip filter, no alarms of its own."""
+    from estimator.slip.refine import refine_config
+
+    ter, ref = _reference()
+    rng = np.random.default_rng(5)
+    slip = OnboardSlip(TravelConfig(), refine=refine_config(1.0))
+    for r in ref:
+        slip.add("reference", r)
+    moving = [_result(200 + k, ter, pose_on(ter, 0.0, V * DT * k), np.deg2rad(45.0), 12.0 + DT * k,
+                      V * DT * k, rng) for k in range(12)]
+    ready = []
+    for line in moving:
+        rec, out = slip.step("moving", line)
+        assert rec is not None and rec.index == line.index
+        ready += out
+    ready += slip.flush()
+    assert slip.refiner.stage.refmap is slip.stage.refmap and slip.refiner.stage.watch is None
+    assert not any(r.slip.valid for r in slip.refiner.stage.records)
+    assert [r.index for _, r in ready] == [r.index for r in moving]
+    refined = slip.refinement_summary()
+    assert refined["refined"] + refined["kept_sensor_attitude"] == 12 and refined["refined"] > 0
+    assert any(not np.array_equal(a.local_compensated, b.local_compensated)
+               for (_, a), b in zip(ready, moving, strict=True))  # the placed lines are the refined ones
+    slip.new_reference()
+    assert slip.refiner is None and slip.refinement_summary()["refined"] == refined["refined"]

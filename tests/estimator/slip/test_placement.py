@@ -25,7 +25,7 @@ def _line(k: int, t_s: float, y_odo: float, z_odo: float = 0.0, pitch: float = 0
     shape = np.array([[-0.3, 0.6, -0.2], [0.0, 0.7, -0.25], [0.3, 0.6, -0.2]])
     pos = np.array([0.0, y_odo, z_odo])
     return LineResult(k, t_s, 0.8, Attitude(0.0, pitch, 0.0), Pose(t_s, tuple(pos), 0.0, y_odo),
-                      shape + pos, shape + pos, np.arange(3), np.ones(3, bool), False)
+                      shape, shape, np.arange(3), np.ones(3, bool), False)
 
 
 def _record(k: int, t_s: float, y_m: float | None, sigma_m: float = 0.003,
@@ -127,7 +127,7 @@ def test_height_follows_the_placed_track_not_the_commanded_travel():
 def test_placed_at_moves_along_the_heading():
     line = _line(0, 10.0, 0.2)
     line = LineResult(0, 10.0, 0.8, line.attitude, Pose(10.0, (0.0, 0.2, 0.0), math.pi / 2, 0.2),
-                      line.points_compensated, line.points_uncompensated, line.steps, line.valid, False)
+                      line.local_compensated, line.local_uncompensated, line.steps, line.valid, False)
     out = placed_at(line, 0.5, 0.002, np.zeros(3))  # heading -X (yaw 90 deg): along = -x
     assert out.pose.position[0] == pytest.approx(-0.5) and out.travel_sigma_m == 0.002
 

@@ -61,7 +61,7 @@ def test_flat_ground_still_gives_the_attitude():
 def _line(points, roll=0.0, pitch=0.0, t_s=1.0, position=(0.0, 0.5, 0.02)):
     pts = np.asarray(points, dtype=float)
     pose = Pose(t_s, position=tuple(position))
-    return LineResult(0, t_s, 0.7, Attitude(roll, pitch, 0.0), pose, pts + position, pts + position,
+    return LineResult(0, t_s, 0.7, Attitude(roll, pitch, 0.0), pose, pts, pts,
                       np.arange(len(pts)), np.ones(len(pts), bool), False)
 
 
@@ -75,7 +75,7 @@ def test_refined_result_turns_about_the_rover_and_sets_the_fitted_height():
     assert rel[0] == pytest.approx([0.0, 2.0 * np.cos(0.01) + 0.02 * np.sin(0.01),
                                     -0.02 * np.cos(0.01) + 2.0 * np.sin(0.01)], abs=1e-6)
     assert rel[1, 2] - rel[0, 2] == pytest.approx(np.sin(0.02), abs=1e-4)  # roll -0.02 lifts +X
-    assert out.points_uncompensated is line.points_uncompensated  # the raw line is kept
+    assert out.local_uncompensated is line.local_uncompensated and out.pose == line.pose  # the raw line kept
 
 
 def test_stream_refiner_passes_lines_before_a_map_and_outside_the_sweeps():

@@ -22,13 +22,13 @@ DT = 0.05
 
 
 def _result(i, ter, pose, tilt, t_s, travel_m, rng, changed=False):
-    """A LineResult as the pipeline gives it: start-level points about the odometry position."""
+    """A LineResult as the pipeline gives it: points about the rover, placed at the odometry position."""
     r = cast(ter, pose, tilt) + rng.normal(0.0, 0.002, 761)
     c, u = beam_geometry(tilt)
     p_rover = c[None, :] + r[:, None] * u
     odo = np.array([0.0, travel_m, pose.z])
-    unc = p_rover + odo
-    comp = p_rover @ attitude_matrix(pose.roll, pose.pitch, 0.0).T + odo
+    unc = p_rover
+    comp = p_rover @ attitude_matrix(pose.roll, pose.pitch, 0.0).T
     valid = np.isfinite(r)
     odo_pose = Pose(t_s, tuple(odo), 0.0, travel_m)
     return LineResult(i, t_s, tilt, Attitude(pose.roll, pose.pitch, 0.0), odo_pose, comp, unc,
