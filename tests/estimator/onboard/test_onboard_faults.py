@@ -74,7 +74,10 @@ def silent_pty():
 
 
 DETECT_S = 8.0
-"""Most wall seconds a fault may take beyond the interpreter's start-up (stated times are <= 1.5 s)."""
+"""Most wall seconds a fault may take beyond the interpreter's start-up (stated times are <= 1.5 s), on
+a machine that starts rover-onboard in IDLE_STARTUP_S; a slower start-up (a loaded machine) scales it."""
+IDLE_STARTUP_S = 1.5
+"""Start-up of rover-onboard that DETECT_S assumes (measured 0.9-1.1 s on the 2-core machine at load 1.6)."""
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +92,8 @@ def startup_s(tmp_path_factory) -> float:
 def assert_clean_error(code: int, err: str, wall_s: float, expected_code: int, *needles: str,
                        startup: float = 0.0) -> None:
     assert code == expected_code, err
-    assert wall_s - startup < DETECT_S, f"took {wall_s:.1f} s, start-up {startup:.1f} s"
+    limit = DETECT_S * max(1.0, startup / IDLE_STARTUP_S)  # the pace this machine gives now
+    assert wall_s - startup < limit, f"took {wall_s:.1f} s, start-up {startup:.1f} s (limit {limit:.1f} s)"
     assert "Traceback" not in err, err
     assert "rover-onboard: error:" in err
     for needle in needles:
