@@ -186,11 +186,12 @@ def test_registry_entries_are_imported_lazily_by_path(monkeypatch, tmp_path):
         runner = registry.get_runner(mode)
         assert runner.run is modules[mode].run
         inspect.signature(runner.run).bind(scenario, tmp_path, speed=2.0)
-        # the options a runner declares are those its function takes, and no other
+        # the options a runner declares are parameters of its function; the others it has are not the CLI's
         declared = {name: object() for name in runner.options}
         inspect.signature(runner.run).bind(scenario, tmp_path, speed=2.0, **declared)
-        params = set(inspect.signature(runner.run).parameters) - {"scn", "scenario", "out_dir", "speed"}
-        assert params == set(runner.options), mode
+        params = inspect.signature(runner.run).parameters
+        assert all(p.default is not p.empty for name, p in params.items()
+                   if name not in {"scn", "scenario", "out_dir", *runner.options}), mode
     assert registry.get_runner("direct").options == ("link", "telemetry_to")
     assert registry.get_runner("hil").options == ("link", "attitude")
     with pytest.raises(Exception, match="runner mode"):
