@@ -42,18 +42,27 @@ PLAN_SLACK_S = 30.0
 
 @dataclass
 class DirectRun:
-    """A finished direct-mode run: the bench (timeline = the controller's phases), lines and records."""
+    """A finished direct-mode run: the bench (timeline = the controller's phases) and the onboard's output."""
 
     bench: Bench
-    results: list[LineResult]
-    """The processed lines of the reference and moving sweeps, in time order per phase."""
     timing: dict
-    records: list[TravelRecord] | None
-    """The onboard slip stage's records (None when the scenario does not run it)."""
-    onboard: dict
-    """The onboard app's summary (lines lost, stopped by, phases, ...; ``telemetry``: None when off)."""
     output: OnboardOutput
     """What the onboard produced, as the judging step reads it (the same as HIL mode's output folder)."""
+
+    @property
+    def results(self) -> list[LineResult]:
+        """The processed lines of the reference and moving sweeps, in time order per phase."""
+        return self.output.results
+
+    @property
+    def records(self) -> list[TravelRecord] | None:
+        """The onboard slip stage's records (None when the scenario does not run it)."""
+        return self.output.records
+
+    @property
+    def onboard(self) -> dict:
+        """The onboard app's summary (lines lost, stopped by, phases, ...; ``telemetry``: None when off)."""
+        return self.output.summary
 
 
 def telemetry_table(telemetry_to: Sequence[str]) -> dict:
@@ -131,9 +140,8 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
     if refined is not None:
         timing["attitude_refinement"] = refined
     records = None if app.slip is None else app.slip.records
-    onboard = {"telemetry": None, **app.summary()}
-    output = OnboardOutput(onboard, app.collector.rows, records)
-    return DirectRun(bench, output.results, timing, records, onboard, output)
+    summary = {"telemetry": None, **app.summary()}
+    return DirectRun(bench, timing, OnboardOutput(summary, app.collector.rows, records))
 
 
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
