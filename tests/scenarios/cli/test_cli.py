@@ -205,3 +205,17 @@ def test_console_script_is_installed():
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[3]))
     done = subprocess.run([str(script), "list"], capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 0 and "ramp_pitch" in done.stdout
+
+
+def test_attitude_option_goes_only_to_a_runner_that_declares_it(tmp_path, capsys, monkeypatch):
+    serial = ["--attitude", "serial"]
+    assert main(["run", "ramp_pitch", "--mode", "direct", *serial, "--out", str(tmp_path / "d")]) == 2
+    assert "applies to HIL runs only" in capsys.readouterr().err
+    assert main(["run", "ramp_pitch", *serial, "--out", str(tmp_path / "h")]) == 2  # the hil fake: bare
+    assert "takes no attitude option" in capsys.readouterr().err
+    seen = []
+    monkeypatch.setitem(registry.RUNNERS, "hil", registry.Runner(
+        lambda scenario, out_dir, *, speed=1.0, attitude="can": seen.append(attitude) or {"metrics": GOOD},
+        attitude=True))
+    assert main(["run", "ramp_pitch", *serial, "--out", str(tmp_path / "s")]) == 0
+    assert seen == ["serial"]
