@@ -78,7 +78,7 @@ class DeviceSet:
         self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
         self.motors.follow(self.amu)
         self.amu_text = AmuTextDevice(backends.amu, self.config.amu_faults)
-        self._ports: list = []
+        self._ports: list[TcpServer | PtyPort] = []
         self.endpoints: dict[str, str] = {}
         self.tap = None
         """Optional port_io.Tap given to every port at start (the run recorder's raw channels)."""

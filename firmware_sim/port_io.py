@@ -163,7 +163,15 @@ def safe_feed(session: Session, data: bytes, name: str) -> None:
         log.exception("%s: session failed on %r", name, data[:64])
 
 
-def halt_thread(port) -> None:
+class ServedPort(Protocol):
+    """A port with a serving thread: its stop event, its waker and the thread (None once joined)."""
+
+    _stop: threading.Event
+    _waker: Waker
+    _thread: threading.Thread | None
+
+
+def halt_thread(port: ServedPort) -> None:
     """Ask a port's serving thread to stop (its ``_stop`` event), wake it, and wait for it."""
     port._stop.set()
     port._waker.wake()

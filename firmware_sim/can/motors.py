@@ -35,7 +35,7 @@ from estimator.protocols.motors import (
 )
 from estimator.protocols.slcan import CanFrame
 from firmware_sim.backends import TiltBackend, WheelBackend
-from firmware_sim.can.bus import CanBus
+from firmware_sim.can.bus import CanBus, CanNode
 
 log = logging.getLogger(__name__)
 
@@ -203,10 +203,10 @@ class MotorSet:
     def __init__(self, bus: CanBus) -> None:
         self.bus = bus
         self.drivers: list[_PeriodicNode] = []
-        self.followers: list = []
+        self.followers: list[CanNode] = []
         bus.attach(self)  # before the drivers and the AMU: ticked first
 
-    def follow(self, node) -> None:
+    def follow(self, node: CanNode) -> None:
         """Tick ``node`` (a CanNode with an idempotent ``tick``) interleaved with the statuses."""
         self.followers.append(node)
 

@@ -12,6 +12,7 @@ from estimator.protocols.slcan import (
     CanFrame,
     SlcanCommand,
     SlcanRejected,
+    SlcanReply,
     decode_command,
     decode_frame,
     encode_frame,
@@ -116,7 +117,7 @@ class SlcanAdapter:
             for item in self._deframer.feed(data):
                 self._handle(item)
 
-    def _handle(self, item) -> None:
+    def _handle(self, item: CanFrame | SlcanReply | SlcanCommand | SlcanRejected) -> None:
         if isinstance(item, SlcanRejected):
             self.rejected += 1
             self._write(BEL)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_STEPS, ScanLine
+from estimator.protocols.scip import GdCommand, MdCommand
 
 DEFAULT_INTENSITY = 1000
 """Intensity reported for a step with an echo when the backend gives none (assumed: ScanLine has none)."""
@@ -29,7 +30,8 @@ def clustered(values: np.ndarray, start: int, end: int, cluster: int) -> np.ndar
     n = -(-len(part) // c)
     padded = np.full(n * c, np.iinfo(np.int64).max, dtype=np.int64)
     padded[: len(part)] = part
-    return padded.reshape(n, c).min(axis=1)
+    smallest: np.ndarray = padded.reshape(n, c).min(axis=1)
+    return smallest
 
 
 def intensities_for(ranges_mm: np.ndarray, scan: ScanLine) -> np.ndarray:
@@ -40,7 +42,7 @@ def intensities_for(ranges_mm: np.ndarray, scan: ScanLine) -> np.ndarray:
     return np.where(ranges_mm >= LRF_DMIN_MM, DEFAULT_INTENSITY, 0).astype(np.int64)
 
 
-def scan_values(scan: ScanLine, command) -> tuple[np.ndarray, np.ndarray | None]:
+def scan_values(scan: ScanLine, command: GdCommand | MdCommand) -> tuple[np.ndarray, np.ndarray | None]:
     """Range values (and intensities for ME/GE) of one scan as the command asks, clipped to its encoding."""
     ranges = full_line(scan)
     limit = (1 << (6 * command.CHARS)) - 1

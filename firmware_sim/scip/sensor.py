@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from estimator.protocols.samples import (
     LRF_DMIN_MM,
@@ -16,11 +16,21 @@ from estimator.protocols.samples import (
     LRF_STEPS_PER_REV,
     ScanLine,
 )
-from estimator.protocols.scip import TIMESTAMP_MOD, UXM_RULES, CommandRules, MdCommand, encode_scan_reply
+from estimator.protocols.scip import (
+    TIMESTAMP_MOD,
+    UXM_RULES,
+    CommandRules,
+    GdCommand,
+    MdCommand,
+    encode_scan_reply,
+)
 from estimator.validation import BadValueError, Problem, Validated, custom, integer, number, show
 from firmware_sim.backends import LrfBackend
 from firmware_sim.faults import ScipFaults, ScipFaultState
 from firmware_sim.scip.data import scan_values
+
+if TYPE_CHECKING:
+    from firmware_sim.scip.session import ScipSession  # the session imports the sensor
 
 
 def _line(value: Any) -> str:
@@ -92,7 +102,7 @@ class ScipSensor:
         self.rules = self.config.rules()
         self.faults = ScipFaultState(faults or ScipFaults())
         self.lock = threading.RLock()
-        self.sessions: list = []
+        self.sessions: list[ScipSession] = []
         self.laser_on = False
         self.laser_on_s = 0.0
         self.abnormal = False
@@ -111,7 +121,7 @@ class ScipSensor:
         """The sensor's 24-bit millisecond counter at simulated time t_s."""
         return (round(t_s * 1000.0) - self._timer_zero_ms) % TIMESTAMP_MOD
 
-    def connect(self, write: Callable[[bytes], None], serial: bool = True):
+    def connect(self, write: Callable[[bytes], None], serial: bool = True) -> ScipSession:
         """A new session for a connection (the endpoint's SessionFactory)."""
         from firmware_sim.scip.session import ScipSession
 
@@ -120,11 +130,11 @@ class ScipSensor:
             self.sessions.append(session)
         return session
 
-    def tcp_factory(self) -> Callable:
+    def tcp_factory(self) -> Callable[[Callable[[bytes], None]], ScipSession]:
         """SessionFactory for a TCP endpoint (no serial bit rate there)."""
         return lambda write: self.connect(write, serial=False)
 
-    def drop(self, session) -> None:
+    def drop(self, session: ScipSession) -> None:
         """Forget a closed session."""
         with self.lock:
             if session in self.sessions:
@@ -182,7 +192,7 @@ class ScipSensor:
             return None
         return scan
 
-    def scan_bytes(self, command, scan: ScanLine, remaining: int = 0) -> bytes:
+    def scan_bytes(self, command: GdCommand | MdCommand, scan: ScanLine, remaining: int = 0) -> bytes:
         """Encoded reply carrying one scan (MD: with the remaining count), with the data faults applied."""
         ranges, intensities = scan_values(scan, command)
         reply = encode_scan_reply(command, self.counter_ms(scan.t_s), ranges, intensities, remaining)

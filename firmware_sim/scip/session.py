@@ -8,14 +8,28 @@ from collections.abc import Callable
 from estimator.protocols.samples import ScanLine
 from estimator.protocols.scip import (
     BitRateStatus,
+    BmCommand,
     CommandDeframer,
+    CrCommand,
+    GdCommand,
+    HsCommand,
+    IiCommand,
     LaserStatus,
+    MdCommand,
     MotorSpeedStatus,
+    PpCommand,
+    QtCommand,
+    RbCommand,
     RebootStatus,
+    RsCommand,
+    RtCommand,
     ScipCommandError,
     SensitivityStatus,
+    SsCommand,
     Status,
     TimeStatus,
+    TmCommand,
+    VvCommand,
     encode_kv_reply,
     encode_reply,
     encode_timestamp,
@@ -39,7 +53,7 @@ class ScipSession:
         self.serial = serial
         self._deframer = CommandDeframer(max_line=MAX_LINE_BYTES)
         self.stream: Stream | None = None
-        self.pending_gets: list[object] = []
+        self.pending_gets: list[GdCommand] = []
         self.reset()
 
     def reset(self) -> None:
@@ -79,17 +93,17 @@ class ScipSession:
         handler(line, command)
 
     # information
-    def _do_vv(self, line: bytes, command) -> None:
+    def _do_vv(self, line: bytes, command: VvCommand) -> None:
         self._write(encode_kv_reply(line, self.sensor.vv_items()))
 
-    def _do_pp(self, line: bytes, command) -> None:
+    def _do_pp(self, line: bytes, command: PpCommand) -> None:
         self._write(encode_kv_reply(line, self.sensor.pp_items()))
 
-    def _do_ii(self, line: bytes, command) -> None:
+    def _do_ii(self, line: bytes, command: IiCommand) -> None:
         self._write(encode_kv_reply(line, self.sensor.ii_items()))
 
     # laser and resets
-    def _do_bm(self, line: bytes, command) -> None:
+    def _do_bm(self, line: bytes, command: BmCommand) -> None:
         if self.time_adjust:
             status: str = Status.DENIED  # SCIP 2.0 spec 8.6: in time-adjust mode the laser stays off
         elif self.sensor.faults.faults.laser_malfunction:
@@ -101,24 +115,24 @@ class ScipSession:
             status = Status.OK
         self._reply(line, status)
 
-    def _do_qt(self, line: bytes, command) -> None:
+    def _do_qt(self, line: bytes, command: QtCommand) -> None:
         self.sensor.set_laser(False)
         self._reply(line, Status.OK)
 
-    def _do_rs(self, line: bytes, command) -> None:
+    def _do_rs(self, line: bytes, command: RsCommand) -> None:
         self.sensor.set_laser(False)
         self.sensor.reset_timer()
         self.sensor.motor_speed = self.sensor.high_sensitivity = 0
         self.sensor.bitrate = self.sensor.config.bitrate
         self._reply(line, Status.OK)
 
-    def _do_rt(self, line: bytes, command) -> None:
+    def _do_rt(self, line: bytes, command: RtCommand) -> None:
         self.sensor.set_laser(False)
         self.sensor.reset_timer()
         self.sensor.high_sensitivity = 0
         self._reply(line, Status.OK)
 
-    def _do_rb(self, line: bytes, command) -> None:
+    def _do_rb(self, line: bytes, command: RbCommand) -> None:
         now = self.sensor.now_s()
         if self.rb_armed_s is not None and now - self.rb_armed_s <= self.sensor.config.reboot_window_s:
             self._reply(line, Status.OK)
@@ -128,7 +142,7 @@ class ScipSession:
         self._reply(line, RebootStatus.ARMED)
 
     # settings
-    def _do_tm(self, line: bytes, command) -> None:
+    def _do_tm(self, line: bytes, command: TmCommand) -> None:
         code = command.code
         if code == 0:
             status: str = TimeStatus.ALREADY_IN if self.time_adjust else Status.OK
@@ -145,7 +159,7 @@ class ScipSession:
             return
         self._reply(line, status)
 
-    def _do_ss(self, line: bytes, command) -> None:
+    def _do_ss(self, line: bytes, command: SsCommand) -> None:
         if not self.serial:
             status: str = BitRateStatus.UNSUPPORTED
         elif command.bitrate == self.sensor.bitrate:
@@ -155,10 +169,10 @@ class ScipSession:
             status = Status.OK
         self._reply(line, status)
 
-    def _do_cr(self, line: bytes, command) -> None:
+    def _do_cr(self, line: bytes, command: CrCommand) -> None:
         self._reply(line, MotorSpeedStatus.UNSUPPORTED)
 
-    def _do_hs(self, line: bytes, command) -> None:
+    def _do_hs(self, line: bytes, command: HsCommand) -> None:
         if command.high == self.sensor.high_sensitivity:
             status: str = SensitivityStatus.ALREADY_SET
         else:
@@ -167,7 +181,7 @@ class ScipSession:
         self._reply(line, status)
 
     # scans
-    def _do_gd(self, line: bytes, command) -> None:
+    def _do_gd(self, line: bytes, command: GdCommand) -> None:
         if not self.sensor.laser_on or self.time_adjust:
             self._reply(line, Status.DENIED)
             return
@@ -180,7 +194,7 @@ class ScipSession:
     _do_gs = _do_gd
     _do_ge = _do_gd
 
-    def _do_md(self, line: bytes, command) -> None:
+    def _do_md(self, line: bytes, command: MdCommand) -> None:
         if self.time_adjust:
             self._reply(line, Status.DENIED)
             return
