@@ -17,6 +17,7 @@ from firmware_sim.can.bus import CanBus
 from firmware_sim.can.motors import attach_motors
 from firmware_sim.can.slcan_adapter import SlcanAdapter
 from firmware_sim.faults import CanFaults, ScipFaults
+from firmware_sim.port_io import SessionFactory
 from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
 from firmware_sim.serial_line import SerialLine, SerialLineConfig
@@ -63,11 +64,17 @@ class Backends:
 
 
 class DeviceSet:
-    """Starts the SCIP sensor (TCP + pty) and the SLCAN adapter with its bus (pty) for a run folder."""
+    """Starts the SCIP sensor (TCP + pty) and the SLCAN adapter with its bus (pty) for a run folder.
+
+    The ptys are linked as RUN/lrf.pty, RUN/can.pty, RUN/amu.pty; given ``pty_dir``, as PTY_DIR/lrf,
+    PTY_DIR/can, PTY_DIR/amu instead: stable names, as udev gives a real device, that a host's config
+    can name across restarts of the devices.
+    """
 
     def __init__(self, run_dir: str | Path, backends: Backends,
-                 config: DeviceSetConfig | None = None) -> None:
+                 config: DeviceSetConfig | None = None, pty_dir: str | Path | None = None) -> None:
         self.run_dir = Path(run_dir)
+        self.pty_dir = Path(pty_dir) if pty_dir is not None else None
         self.config = config or DeviceSetConfig()
         self.backends = backends
         self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults)
@@ -90,17 +97,17 @@ class DeviceSet:
             self._ports.append(tcp)
             self.endpoints["lrf_tcp"] = tcp.url
             if self.config.lrf_pty:
-                pty = PtyPort(self.run_dir, "lrf", self.lrf.connect, SerialLine(self.config.lrf_line),
-                              absent_bytes=LRF_PTY_ABSENT_BYTES).start()
+                pty = self._pty("lrf", self.lrf.connect, SerialLine(self.config.lrf_line),
+                                absent_bytes=LRF_PTY_ABSENT_BYTES).start()
                 self._ports.append(pty)
                 self.endpoints["lrf_pty"] = pty.path
-            can = PtyPort(self.run_dir, "can", self.adapter.connect, SerialLine(self.config.can_line),
-                          absent_bytes=ADAPTER_FIFO_BYTES).start()
+            can = self._pty("can", self.adapter.connect, SerialLine(self.config.can_line),
+                            absent_bytes=ADAPTER_FIFO_BYTES).start()
             self._ports.append(can)
             self.endpoints["can_pty"] = can.path
             if self.config.amu_pty:
                 line = SerialLine(self.config.amu_line)
-                amu = PtyPort(self.run_dir, "amu", self.amu_text.connect, line).start()
+                amu = self._pty("amu", self.amu_text.connect, line).start()
                 self._ports.append(amu)
                 self.endpoints["amu_pty"] = amu.path
         except Exception:
@@ -110,6 +117,17 @@ class DeviceSet:
         for port in self._ports:
             port.tap = self.tap
         return dict(self.endpoints)
+
+    def _pty(self, name: str, connect: SessionFactory, line: SerialLine,
+             absent_bytes: int | None = None) -> PtyPort:
+        """A pty port linked in the run folder, or under its stable name in pty_dir."""
+        if self.pty_dir is None:
+            return PtyPort(self.run_dir, name, connect, line, absent_bytes=absent_bytes)
+        return PtyPort(self.pty_dir, name, connect, line, absent_bytes=absent_bytes, link_name=name)
+
+    def pty_devices(self) -> dict[str, str]:
+        """The pty endpoints' current devices (/dev/pts/N) by endpoint name (lrf_pty, can_pty...)."""
+        return {f"{port.name}_pty": port.device for port in self._ports if isinstance(port, PtyPort)}
 
     def tick(self, now_s: float) -> None:
         """Advance every device and paced line to simulated time now_s."""

@@ -37,7 +37,9 @@ ABSENT_POLL_S = 0.05
 
 
 class PtyPort:
-    """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host.
+    """A pty pair: the device talks on the master; the slave is linked as RUN/<name>.pty for the host
+    (or RUN/<link_name>, as udev names a real device): the link is made atomically, replaces the one a
+    previous start left, and is removed on stop only while it still points at this port's slave.
 
     With ``absent_bytes`` the port tracks its host, as a USB device sees its port opened and closed:
     while no host has the slave open, what the device sends waits in its own buffer of
@@ -48,9 +50,11 @@ class PtyPort:
 
     def __init__(self, run_dir: str | Path, name: str, connect: SessionFactory,
                  serial_line: SerialLine | None = None, outbox_bytes: int = OUTBOX_BYTES,
-                 absent_bytes: int | None = None) -> None:
-        self.link_path = Path(run_dir) / f"{name}.pty"
+                 absent_bytes: int | None = None, link_name: str | None = None) -> None:
+        self.link_path = Path(run_dir) / (link_name or f"{name}.pty")
         self.name = name
+        self.device = ""
+        """The slave's own name (/dev/pts/N) while the port is open, else empty."""
         self._connect = connect
         self.line = serial_line or SerialLine()
         self._waker = Waker()
@@ -79,21 +83,37 @@ class PtyPort:
             os.set_blocking(self._master, False)
             if self.host_present:
                 self._outbox.direct = self._send_master
+            self.device = os.ttyname(self._slave)
             self.link_path.parent.mkdir(parents=True, exist_ok=True)
-            if self.link_path.is_symlink() or self.link_path.exists():
-                self.link_path.unlink()
-            self.link_path.symlink_to(os.ttyname(self._slave))
+            self._link()
             if not self.host_present:  # only hosts hold the slave: the master reads EIO without one
                 os.close(self._slave)
                 self._slave = -1
                 fcntl.ioctl(self._master, termios.TIOCPKT, struct.pack("i", 1))  # and sees input flushes
         except OSError as exc:
+            self._unlink()
             self._close_fds()
             raise PortError(f"cannot create pty {self.link_path}: {exc}") from exc
         self._session = self._connect(self._write)
         self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
         self._thread.start()
         return self
+
+    def _link(self) -> None:
+        """Point the link at the slave atomically: a temporary link renamed over the old one, so a host
+        opening the name sees the previous pty or this one, never no file."""
+        temp = self.link_path.with_name(f".{self.link_path.name}.{os.getpid()}.tmp")
+        with contextlib.suppress(FileNotFoundError):
+            temp.unlink()
+        temp.symlink_to(self.device)
+        os.replace(temp, self.link_path)
+
+    def _unlink(self) -> None:
+        """Remove the link if it still points at this port's slave (a later start may own it now)."""
+        with contextlib.suppress(OSError):
+            if self.device and os.readlink(self.link_path) == self.device:
+                self.link_path.unlink()
+        self.device = ""
 
     def _send_master(self, data: bytes) -> int:
         return os.write(self._master, data)
@@ -181,7 +201,8 @@ class PtyPort:
             safe_feed(self._session, data, self.name)
 
     def stop(self) -> None:
-        """Stop serving, close the fds, remove the link."""
+        """Remove the link (while it is ours), stop serving, close the fds."""
+        self._unlink()
         self._outbox.direct = None
         halt_thread(self)
         if self._session is not None:
@@ -189,8 +210,6 @@ class PtyPort:
             self._session = None
         self._close_fds()
         self._waker.close()
-        if self.link_path.is_symlink():
-            self.link_path.unlink()
 
     def _close_fds(self) -> None:
         for fd in (self._master, self._slave):

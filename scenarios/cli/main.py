@@ -48,6 +48,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)")
+    return value
+
+
 def _endpoint(text: str) -> tuple[str, int]:
     try:
         return parse_endpoint(text)
@@ -85,6 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help="library name or path to a .toml file (default flat_standing)")
     devices.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
                          help="pace: simulated seconds per wall second (default 1.0)")
+    devices.add_argument("--lrf-port", type=_port, default=0, metavar="N",
+                         help="TCP port of the LRF's SCIP server (default 0: any free one)")
+    devices.add_argument("--pty-dir", type=Path, metavar="DIR",
+                         help="link the ptys as DIR/lrf, DIR/can, DIR/amu (stable names across restarts)")
     reproduce = sub.add_parser("reproduce", help="reproduce a result of the paper")
     reproduce.add_argument("name", metavar="NAME")
     reproduce.add_argument("--json", type=Path, metavar="FILE", help="write the result here")

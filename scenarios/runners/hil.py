@@ -49,7 +49,8 @@ class HilRig:
     """
 
     def __init__(self, scn: Scenario, run_dir: Path, speed: float = 1.0, lrf_tcp_port: int = 0,
-                 record_lines: bool = True, truth_records: int | None = None) -> None:
+                 record_lines: bool = True, truth_records: int | None = None,
+                 pty_dir: Path | None = None) -> None:
         self.scn = scn
         self.run_dir = Path(run_dir)
         self.bench: Bench = build_bench(scn)
@@ -68,7 +69,7 @@ class HilRig:
         self.tilt.on_first_command = self._plan_started
         backends = Backends(lrf=self.lrf, amu=self.amu,
                             tilt=self.tilt, wheels=self.wheels_backend)
-        self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port))
+        self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port), pty_dir)
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
                               PaceConfig(speed=speed, record_lines=record_lines))
         self.endpoints: dict[str, str] = {}
