@@ -10,9 +10,16 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from estimator.errors import ConfigError, PortError
 from estimator.protocols.telemetry import LEVEL_THRESHOLDS
+
+if TYPE_CHECKING:  # Qt is imported only when a window is made (--help needs none)
+    from PySide6 import QtCore
+
+    from gse.link.replay import Player
+    from gse.ui.window import MainWindow
 
 EXIT_OK, EXIT_USAGE = 0, 2
 DEFAULT_THRESHOLDS = ",".join(f"{v:g}" for v in LEVEL_THRESHOLDS.values())
@@ -109,18 +116,19 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rover-gse"])
     window = _window(args, thresholds, player)
     window.resize(*size)
-    if headless:
+    if headless and player is not None:  # main() refuses a headless run without --replay
         return _headless(app, window, player, args)
     _close_on_signals(window)
     window.show()
     if window.downlink is not None:         # the address (a --listen port 0 is chosen now) and the uplink
         host, port = window.downlink.address[:2]
+        signed = window.uplink is not None and window.uplink.enabled
         print(f"rover-gse: telemetry on {host}:{port}, commands to {args.rover} "
-              f"({'signed' if window.uplink.enabled else 'off: no command key'})", flush=True)
+              f"({'signed' if signed else 'off: no command key'})", flush=True)
     return app.exec()
 
 
-def _close_on_signals(window) -> None:
+def _close_on_signals(window: MainWindow) -> None:
     """SIGINT (Ctrl-C) and SIGTERM close the window as its close button does: a scenario run it started is
     stopped and its sockets are closed, then the tool exits 0. Qt's loop runs no Python while it waits, so a
     timer hands control to the interpreter every 200 ms for the handlers to run."""
@@ -128,12 +136,13 @@ def _close_on_signals(window) -> None:
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: QtCore.QTimer.singleShot(0, window.close))   # run inside the loop
-    window.signal_timer = QtCore.QTimer(window)
-    window.signal_timer.timeout.connect(lambda: None)
-    window.signal_timer.start(200)
+    timer = QtCore.QTimer(window)
+    timer.timeout.connect(lambda: None)
+    timer.start(200)
+    window.signal_timer = timer
 
 
-def _window(args: argparse.Namespace, thresholds: dict[int, float], player):
+def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Player | None) -> MainWindow:
     from gse.link.downlink import Downlink
     from gse.link.uplink import Uplink, load_key
     from gse.ui.replay import ReplayController
@@ -150,7 +159,8 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player):
                       thresholds=thresholds)
 
 
-def _headless(app, window, player, args: argparse.Namespace) -> int:
+def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
+              args: argparse.Namespace) -> int:
     from gse.models.summary import build_summary
     from gse.ui.replay import play_headless
 

@@ -42,7 +42,7 @@ class Uplink:
         self.rover = parse_endpoint(rover, "rover command address")
         self.next_seq = int(time.time()) if first_seq is None else int(first_seq)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sent: list[tuple[str, int, dict]] = []
+        self.sent: list[tuple[str, int, dict[str, int]]] = []
         self.sent_packets: list[bytes] = []
 
     @property

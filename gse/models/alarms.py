@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 from estimator.validation import check_number, checked
 from gse.models.alarm_history import AlarmHistory, HistoryEntry
@@ -258,10 +259,10 @@ class AlarmModel:
              value: float | None = None, note: str = "") -> None:
         self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value, note=note))
 
-    def raised_summary(self) -> list[dict]:
+    def raised_summary(self) -> list[dict[str, Any]]:
         """Every raise, in order: level, name, value, threshold, sigma, onboard time, and its state now."""
         by_occurrence = {a.occurrence: a for a in self.every}
-        out = []
+        out: list[dict[str, Any]] = []
         for e in self.history.filter(events=("raised",)):
             alarm = by_occurrence.get(e.occurrence)
             out.append({"level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,

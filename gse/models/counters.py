@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 SEQ_MODULO = 1 << 14
 """CCSDS sequence counts wrap at 16384."""
@@ -15,16 +16,16 @@ UNREADABLE = "unreadable"
 class PacketCounters:
     """What arrived on the link, and what was refused (never silently dropped)."""
 
-    received: Counter = field(default_factory=Counter)
-    rejected: Counter = field(default_factory=Counter)
-    reasons: Counter = field(default_factory=Counter)
+    received: Counter[str] = field(default_factory=Counter)
+    rejected: Counter[str] = field(default_factory=Counter)
+    reasons: Counter[str] = field(default_factory=Counter)
     last_error: str = ""
     bytes_received: int = 0
-    missing: Counter = field(default_factory=Counter)
+    missing: Counter[str] = field(default_factory=Counter)
     """Packets never received, by kind: gaps in each apid's 14-bit sequence count."""
     dropped: int = 0
     """Datagrams the tool itself dropped, unread, because it fell too far behind (its queue was full)."""
-    _last_seq: dict = field(default_factory=dict)
+    _last_seq: dict[str, int] = field(default_factory=dict)
 
     def ok(self, kind: str, n_bytes: int = 0, seq_count: int | None = None) -> None:
         """One packet of ``kind`` decoded (its sequence count shows the packets lost before it)."""
@@ -63,7 +64,7 @@ class PacketCounters:
         """Packets refused, every kind."""
         return sum(self.rejected.values())
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (for the summary)."""
         return {"received": dict(sorted(self.received.items())),
                 "rejected": dict(sorted(self.rejected.items())),

@@ -47,4 +47,5 @@ def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) 
         "onboard_time_s": [float(state.t()[0]), float(state.t()[-1])] if len(state) else None,
         "commands": {"sent": ground.commands.sent, "replies": ground.commands.replies},
     }
-    return _clean(summary)
+    cleaned: dict[str, Any] = _clean(summary)
+    return cleaned

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from PySide6 import QtGui, QtWidgets
 
-from gse.models.alarm_history import EVENTS
+from gse.models.alarm_history import EVENTS, HistoryEntry
 from gse.models.alarms import AlarmModel, AlarmState
 from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
 
@@ -27,7 +27,7 @@ class AlarmsPanel(QtWidgets.QWidget):
     """The active alarms; ``on_ack(keys, all_)`` is called with what the operator acknowledged."""
 
     def __init__(self, model: AlarmModel, now: Callable[[], float],
-                 on_ack: Callable[[list, bool], None] | None = None,
+                 on_ack: Callable[[list[tuple[str, int]], bool], None] | None = None,
                  parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.model, self.now, self.on_ack = model, now, on_ack
@@ -191,7 +191,7 @@ class HistoryPanel(QtWidgets.QWidget):
         layout.addWidget(self.table, 1)
         self._shown = 0
 
-    def entries(self):
+    def entries(self) -> list[HistoryEntry]:
         """The entries that pass the filter."""
         event = self.event_filter.currentText()
         level = self.level_filter.currentIndex()
@@ -213,7 +213,7 @@ class HistoryPanel(QtWidgets.QWidget):
         if len(self.model.history) != self._shown and self.isVisible():
             self.refresh()
 
-    def showEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+    def showEvent(self, event: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt's name)
         """Brought on screen: bring the table up to date."""
         self.refresh()
         super().showEvent(event)

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtWidgets
 
-from gse.models.store import TelemetryStore
+from gse.models.store import Channel, TelemetryStore
 from gse.ui.theme import BENCH_PEN, LEVEL_COLOURS, pen
 
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
@@ -22,7 +24,8 @@ MAX_LINE_GAP_S = 1.0
 or a silent link is no straight line from the last value to the next)."""
 
 
-def with_gaps(t: np.ndarray, get, names: tuple[str, ...], gap_s: float = MAX_LINE_GAP_S):
+def with_gaps(t: np.ndarray, get: Callable[[str], np.ndarray], names: tuple[str, ...],
+              gap_s: float = MAX_LINE_GAP_S) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(t, {name: column}) with a NaN row just after and just before every gap longer than gap_s."""
     cols = {n: np.asarray(get(n), dtype=float) for n in names}
     at = np.flatnonzero(np.diff(t) > gap_s)
@@ -56,7 +59,7 @@ class HoverReadout:
         self.text.hide()
         self.proxy = pg.SignalProxy(plot.scene().sigMouseMoved, rateLimit=30, slot=self._moved)
 
-    def _moved(self, event) -> None:
+    def _moved(self, event: tuple[Any, ...]) -> None:  # pyqtgraph's SignalProxy: (scene position,)
         pos = event[0]
         if not self.plot.sceneBoundingRect().contains(pos):
             self.text.hide()
@@ -201,7 +204,7 @@ class LivePlots(QtWidgets.QWidget):
         self._empty = False
         lo = latest - self.span_s if math.isfinite(self.span_s) else -math.inf
 
-        def rows(ch):
+        def rows(ch: Channel) -> tuple[np.ndarray, Callable[[str], np.ndarray]]:
             sl = ch.window(lo - 1.0, math.inf)
             return ch.t()[sl], (lambda name: ch.column(name)[sl])
 

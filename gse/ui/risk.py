@@ -7,7 +7,7 @@ import math
 from PySide6 import QtCore, QtWidgets
 
 from gse.models.ground import GroundModel
-from gse.models.trend import TrendConfig, fit_trend
+from gse.models.trend import Trend, TrendConfig, fit_trend
 from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
 
 
@@ -65,7 +65,7 @@ class RiskPanel(QtWidgets.QFrame):
         self.last_text = f"{self.state.text()} | {self.since.text()} | {self.trend.text()}"
 
 
-def describe_trend(trend, threshold: float, cfg: TrendConfig) -> str:
+def describe_trend(trend: Trend | None, threshold: float, cfg: TrendConfig) -> str:
     """The trend line of the panel."""
     if trend is None:
         return f"trend: fewer than {cfg.min_points} slip estimates in the last {cfg.window_s:g} s"

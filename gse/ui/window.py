@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from estimator.errors import ConfigError
 from estimator.protocols.endpoints import format_endpoint
@@ -58,6 +58,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._build(thresholds, run_args)
         self.redraw_ms = 1000.0 / redraw_hz
         self.closed = False
+        self.signal_timer: QtCore.QTimer | None = None
+        """rover-gse's timer that lets Python's signal handlers run (set by gse.cli)."""
         self.ingest_turns = 0
         """Calls of ``poll_downlink`` (each reads one bounded batch)."""
         self.timer = QtCore.QTimer(self)
@@ -158,7 +160,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.banner.setVisible(True)
 
     # --- commands up --------------------------------------------------------------------------
-    def send_acks(self, keys: list, all_: bool) -> None:
+    def send_acks(self, keys: list[tuple[str, int]], all_: bool) -> None:
         """Send the operator's acknowledgements up (ack_alarm with the rover's alarm id, or all)."""
         if all_:
             self.send_command("ack_alarm", alarm_id=ALL_ALARMS)
@@ -258,7 +260,7 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.downlink is not None:
             self.poll_downlink()
 
-    def closeEvent(self, event) -> None:  # noqa: N802 (Qt's name)
+    def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt's name)
         """Stop the timer, a scenario run and close the sockets."""
         self.closed = True
         self.timer.stop()
