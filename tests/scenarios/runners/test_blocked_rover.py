@@ -1,15 +1,12 @@
 """A rover the terrain stops is judged stuck, not falsely alarmed: `rover-bench run` on a file of its own."""
 
 import json
-import re
 import subprocess
-from pathlib import Path
 
 import pytest
 
 from tests.processes import script
-
-LIBRARY = Path(__file__).resolve().parents[3] / "scenarios" / "library"
+from tests.scenario_files import user_scenario
 
 
 @pytest.mark.slow
@@ -17,13 +14,8 @@ def test_the_stuck_alarm_on_a_rover_the_terrain_stops_is_not_false(tmp_path):
     """No slip imposed, 5 cm/s for 60 s on terrain seed 400: the terrain stops the rover at about 2.2 m while
     its wheels turn. The onboard raises the stuck alarm; the judge's truth there is the rover's own slip
     (truth_blocked_s), so the alarm is no false alarm and the slip RMSE is small."""
-    text = (LIBRARY / "slip_ramp.toml").read_text(encoding="utf-8")
-    for key, value in (("name", '"blocked_rover"'), ("seed", "400"), ("duration_s", "60"),
-                       ("speed_m_s", "0.05"), ("profile", "[]")):
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
-        assert n == 1, key
-    path = tmp_path / "blocked_rover.toml"
-    path.write_text(text, encoding="utf-8")
+    path = user_scenario(tmp_path / "blocked_rover.toml", "slip_ramp", name='"blocked_rover"', seed="400",
+                         duration_s="60", speed_m_s="0.05", profile="[]")
     out = tmp_path / "out"
     done = subprocess.run([script("rover-bench"), "run", str(path), "--mode", "direct", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)

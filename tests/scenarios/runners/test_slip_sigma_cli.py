@@ -2,16 +2,14 @@
 ``slip_sigma_coverage`` against the coverage recomputed from the arrays the run saved."""
 
 import json
-import re
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tests.processes import script
+from tests.scenario_files import user_scenario
 
-LIBRARY = Path(__file__).resolve().parents[3] / "scenarios" / "library"
 PROFILE = ("[[0, 0], [6, 0], [6.05, 0.45], [11, 0.45], [11.05, 0.85], [16, 0.85], [16.05, 0.2], [22, 0.2], "
            "[30, 0.6]]")
 
@@ -20,13 +18,8 @@ PROFILE = ("[[0, 0], [6, 0], [6.05, 0.45], [11, 0.45], [11.05, 0.85], [16, 0.85]
 def test_the_sigma_band_of_a_users_own_history_holds_the_truth(tmp_path):
     """Steps up, up and down, then a ramp, at 2.5 cm/s on terrain seed 77 (none of it in the library): the
     2-sigma band holds the truth on at least 90 % of the judged lines, as the run's metric says."""
-    text = (LIBRARY / "slip_steps.toml").read_text(encoding="utf-8")
-    for key, value in (("name", '"user_double_step"'), ("seed", "77"), ("duration_s", "30"),
-                       ("speed_m_s", "0.025"), ("profile", PROFILE)):
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
-        assert n == 1, key
-    path = tmp_path / "user_double_step.toml"
-    path.write_text(text, encoding="utf-8")
+    path = user_scenario(tmp_path / "user_double_step.toml", "slip_steps", name='"user_double_step"',
+                         seed="77", duration_s="30", speed_m_s="0.025", profile=PROFILE)
     out = tmp_path / "out"
     done = subprocess.run([script("rover-bench"), "run", str(path), "--mode", "direct", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)

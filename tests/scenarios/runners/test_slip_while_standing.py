@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from tests.processes import script
+from tests.scenario_files import user_scenario
 
-LIBRARY = Path(__file__).resolve().parents[3] / "scenarios" / "library"
 LEVELS = {"none": 0, "caution": 1, "warning": 2, "stuck": 3}
 THRESHOLDS = {"warning": 0.5, "stuck": 0.9}  # the onboard's defaults (estimator.slip.alarms.AlarmConfig)
 
@@ -20,15 +20,8 @@ THRESHOLDS = {"warning": 0.5, "stuck": 0.9}  # the onboard's defaults (estimator
 def scenario(tmp_path: Path, seed: int = 21, duration_s: float = 14, stops: str = "[[6, 8]]",
              profile: str = "[[0, 0.6], [7, 0.6], [7.05, 0.95], [14, 0.95]]") -> Path:
     """slip_stop_go's world, by default 0.6 from the start, a stand at 6-8 s with a step to 0.95 inside it."""
-    text = (LIBRARY / "slip_stop_go.toml").read_text(encoding="utf-8")
-    settings = (("name", '"slip_while_standing"'), ("seed", str(seed)), ("duration_s", str(duration_s)),
-                ("stops", stops), ("profile", profile))
-    for key, value in settings:
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text, count=1)
-        assert n == 1, key
-    path = tmp_path / "slip_while_standing.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
+    return user_scenario(tmp_path / "slip_while_standing.toml", "slip_stop_go", name='"slip_while_standing"',
+                         seed=str(seed), duration_s=str(duration_s), stops=stops, profile=profile)
 
 
 def run(tmp_path: Path, path: Path) -> tuple[subprocess.CompletedProcess, Path]:
