@@ -21,12 +21,13 @@ import socket
 import tempfile
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bench.hil.onboard_config import TEXT_BAUD
 from estimator.errors import ConfigError, PortError
-from scenarios.format.loader import load_scenario
-from scenarios.runners.hil import HilRig
-from scenarios.runners.onboard_plan import plan_table
+
+if TYPE_CHECKING:
+    from scenarios.runners.hil import HilRig
 
 TRUTH_RECORDS = 100
 """The truth the devices command keeps per channel (nobody judges it; memory stays flat)."""
@@ -81,6 +82,10 @@ def _start(rig: HilRig, lrf_tcp_port: int) -> dict[str, str]:
 def serve(scenario: str, speed: float, stop: threading.Event, run_dir: Path, lrf_tcp_port: int = 0,
           pty_dir: Path | None = None) -> dict:
     """Start the rig, print the endpoints as one JSON line, pace the world until stop is set."""
+    from scenarios.format.loader import load_scenario  # the world's imports (PyBullet): after the checks
+    from scenarios.runners.hil import HilRig
+    from scenarios.runners.onboard_plan import plan_table
+
     scn = load_scenario(scenario)
     rig = HilRig(scn, run_dir, speed, lrf_tcp_port=lrf_tcp_port, record_lines=False,
                  truth_records=TRUTH_RECORDS, pty_dir=pty_dir)

@@ -85,6 +85,17 @@ def test_a_restart_with_the_same_flags_is_found_again_by_the_same_names(tmp_path
         assert list(tmp_path.iterdir()) == [], "the links are removed on stop"
 
 
+def test_links_a_killed_start_left_are_replaced_by_the_next(tmp_path):
+    with _pinned(0, tmp_path) as (proc, _):
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=15)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(LINKS), "a killed process cleans nothing"
+    with _pinned(0, tmp_path) as (proc, endpoints):
+        _check_links(endpoints, tmp_path)
+        _slcan_amu_frame(tmp_path / "can")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_link_someone_else_repointed_is_left_on_stop(tmp_path):
     with _pinned(0, tmp_path) as (proc, _):
         (tmp_path / "can").unlink()
