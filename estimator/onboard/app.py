@@ -18,6 +18,7 @@ import logging
 import math
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -26,15 +27,17 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from estimator.errors import DeviceError, RoverError
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
+from estimator.onboard.clocks import REJECT_REASON, DeviceClocks
 from estimator.onboard.config import OnboardConfig
 from estimator.onboard.controller import SWEEPS, Command, Drive, SweepController, TiltMove
 from estimator.onboard.devices import device_stats
 from estimator.onboard.exits import PLAN_DONE_MARK
+from estimator.onboard.fault_log import FaultLog, port_losses
 from estimator.onboard.ground.commands import ScanSwitch, WheelHold
 from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice, OnboardStatus
 from estimator.onboard.results import LineGaps, ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
-from estimator.protocols.samples import ScanLine, TiltSample
+from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
 
 if TYPE_CHECKING:
@@ -91,6 +94,23 @@ class OnboardApp:
         self.watches: Sequence[DeviceWatch] = ()
         """Device silence watches (estimator/onboard/watchdog.py), fed by every poll."""
         self.ground: GroundLink | None = None
+        self.monotonic: Callable[[], float] = time.monotonic
+        """The onboard's wall clock (monotonic): when it saw a fault, never data time."""
+        self.started_s = self.monotonic()
+        self.clocks = DeviceClocks(self.onboard_s)
+        """The devices' clocks (estimator/onboard/clocks.py): a clock that restarts is a reboot."""
+        self.fault_log = FaultLog(self.onboard_s)
+        """Port losses seen in the drivers' counters (estimator/onboard/fault_log.py)."""
+        self.fault_log.watch("lrf", lambda: port_losses(lrf))
+        self.fault_log.watch("can", lambda: port_losses(getattr(can, "bus", None)))
+        self.fault_log.watch("attitude", lambda: port_losses(getattr(can, "amu", None)))
+        self.rejected: dict[str, int] = {}
+        """Lines received but not used, by reason (``device_rebooted``)."""
+        self.samples_rejected: dict[str, int] = {}
+
+    def onboard_s(self) -> float:
+        """Onboard time: wall seconds since the app started (the time faults are reported in)."""
+        return self.monotonic() - self.started_s
 
     def _send(self, commands: Sequence[Command]) -> None:
         for cmd in commands:
@@ -106,6 +126,8 @@ class OnboardApp:
         samples = self._guarded(lambda: self.can.poll(timeout_s=wait_s))
         for watch in self.watches:
             watch.fed(samples)
+        self.fault_log.update(self._delivered(lines, samples))
+        lines, samples = self._cut_at_reboot(lines, samples)
         for sample in samples:
             self.counters.samples += 1
             self.pipeline.add(sample)
@@ -122,6 +144,25 @@ class OnboardApp:
         self._collect()
         if self.ground is not None:
             self.ground.poll(self.controller.t_known_s)
+        if self.clocks.reboot is not None:
+            raise DeviceError(self.clocks.reboot.message())
+
+    @staticmethod
+    def _delivered(lines: Sequence[ScanLine], samples: Sequence[object]) -> list[str]:
+        """The devices that delivered data in one poll (the fault log's sign that a lost port is back)."""
+        return ([*(["lrf"] if lines else []), *(["can"] if samples else []),
+                 *(["attitude"] if any(isinstance(s, AttitudeSample) for s in samples) else [])])
+
+    def _cut_at_reboot(self, lines: list[ScanLine], samples: list[T]) -> tuple[list[ScanLine], list[T]]:
+        """A poll's lines and samples up to a device's clock restart; the rest is rejected and counted."""
+        lines, cut_lines = self.clocks.cut_lines(lines)
+        samples, cut_samples = self.clocks.cut_samples(samples)
+        if cut_lines:
+            self.counters.lines_received += cut_lines
+            self.rejected[REJECT_REASON] = self.rejected.get(REJECT_REASON, 0) + cut_lines
+        if cut_samples:
+            self.samples_rejected[REJECT_REASON] = self.samples_rejected.get(REJECT_REASON, 0) + cut_samples
+        return lines, samples
 
     def _guarded(self, read: Callable[[], Iterable[T]]) -> list[T]:
         """A driver read; a device error is counted and the loop goes on (the driver reconnects)."""
@@ -184,7 +225,8 @@ class OnboardApp:
                       "reading the last lines", file=sys.stderr, flush=True)
                 self._drain_last_lines()
         except DeviceError as exc:
-            self._stop("device", str(exc))
+            reboot = self.clocks.reboot
+            self._stop("device", reboot.message() if reboot is not None else self.fault_log.cause(str(exc)))
         finally:
             self._shutdown()
         try:
@@ -309,6 +351,13 @@ class OnboardApp:
         write_summary(out, summary)
         return summary
 
+    def faults(self) -> list[dict[str, object]]:
+        """The faults seen (port losses, a reboot), in the order of their onboard time."""
+        seen = [(loss.t_onboard_s, loss.as_dict()) for loss in self.fault_log.losses]
+        if (reboot := self.clocks.reboot) is not None:
+            seen.append((reboot.t_onboard_s, reboot.as_dict()))
+        return [fault for _, fault in sorted(seen, key=lambda pair: pair[0])]
+
     def refinement_summary(self) -> dict[str, int | str] | None:
         """The attitude refinement's counts (None when the moving lines keep the sensor's attitude)."""
         if self.slip is not None:
@@ -323,6 +372,8 @@ class OnboardApp:
             "stopped_in": self.stopped_in, "device_failure": self.device_failure,
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
+            "lines_rejected": dict(self.rejected), "samples_rejected": dict(self.samples_rejected),
+            "faults": self.faults(),
             **self.counters.as_dict(), "pipeline": dict(self.pipeline.stats),
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),

@@ -49,11 +49,21 @@ class SilenceWatch:
                                 f"{seen} received)")
 
 
-def device_watches(cfg: OnboardConfig, can_name: str) -> list[SilenceWatch]:
-    """The watches of a config: the CAN bus's motor statuses, and the AMU when it is on its own port."""
+def device_watches(cfg: OnboardConfig, can_name: str,
+                   monotonic: Callable[[], float] = time.monotonic) -> list[SilenceWatch]:
+    """The watches of a config: the CAN bus's motor statuses, and the AMU (on the bus or its own port).
+
+    The AMU on the CAN bus is held to the bus's limit (``[can] silence_s``): its frames 0x041..0x043
+    missing (never started, stopped, or a rebooted AMU waiting for its start) while the motor drivers
+    still report is a device fault, not a run that used no line.
+    """
     watches = [SilenceWatch(f"can: {can_name}: no motor status frames", cfg.can.silence_s,
-                            lambda s: not isinstance(s, AttitudeSample))]
+                            lambda s: not isinstance(s, AttitudeSample), monotonic)]
+    if cfg.attitude.interface == "can":
+        watches.append(SilenceWatch(f"amu: {can_name}: no attitude frames (0x041..0x043)", cfg.can.silence_s,
+                                    lambda s: isinstance(s, AttitudeSample), monotonic))
     if cfg.attitude.interface == "serial":
         watches.append(SilenceWatch(f"attitude: {cfg.attitude.url}: no AMU text lines",
-                                    cfg.attitude.silence_s, lambda s: isinstance(s, AttitudeSample)))
+                                    cfg.attitude.silence_s, lambda s: isinstance(s, AttitudeSample),
+                                    monotonic))
     return watches
