@@ -90,8 +90,9 @@ def test_live_alarms_are_the_onboards_and_the_recording_replays_them(qtbot, tmp_
         live = [{"t_s": t, "name": names[int(lv)], "value": v, "threshold": thr, "sigma": sg}
                 for t, lv, v, thr, sg in zip(ch.t(), ch.column("level"), ch.column("value"),
                                              ch.column("threshold"), ch.column("sigma"), strict=True)]
-        result = json.loads((run_dir / "result.json").read_text())
-        why = f"{pace_note(result['metrics'])}; {result.get('error')}"
+        saved = run_dir / "result.json"
+        result = json.loads(saved.read_text()) if saved.exists() else {"metrics": {}, "error": "no result"}
+        why = f"{pace_note(result['metrics'])}; {result.get('error')}; {panel.log.toPlainText()[-800:]}"
         assert {"caution", "warning", "stuck"} <= {a["level"] for a in onboard}, why
         if result["metrics"]:
             check_pace(result["metrics"], SLIP_SPEED)
