@@ -18,8 +18,9 @@ from estimator.protocols.samples import AttitudeSample
 class SilenceWatch:
     """DeviceTimeout from ``check`` once ``limit_s`` of wall time pass without ``fed`` seeing a sample.
 
-    Only a poll that found nothing can prove silence: after the program was busy for a while (say,
-    building its reference map), the next poll finds the frames that waited in the port's buffer.
+    Only a poll that found nothing can prove silence, and only up to its own time: after the program
+    was busy for a while (say, building its reference map), the next poll finds the frames that
+    waited in the port's buffer.
     """
 
     def __init__(self, what: str, limit_s: float, accepts: Callable[[object], bool],
@@ -29,21 +30,27 @@ class SilenceWatch:
         self.accepts = accepts
         self._monotonic = monotonic
         self._last = monotonic()
-        self._empty = False
+        self._empty_at: float | None = None
         self.received = 0
 
     def fed(self, samples: Iterable[object]) -> None:
         """Samples of one poll; those this watch accepts reset it."""
         n = sum(1 for s in samples if self.accepts(s))
-        self._empty = n == 0
+        self._empty_at = None if n else self._monotonic()
         if n:
             self.received += n
             self._last = self._monotonic()
 
     def check(self) -> None:
-        """Raise DeviceTimeout naming the device when it has been silent too long."""
-        quiet = self._monotonic() - self._last
-        if self._empty and quiet > self.limit_s:
+        """Raise DeviceTimeout naming the device when it has been silent too long.
+
+        The silence is measured up to the last poll that found nothing, not up to now: a pass busy
+        after that poll (a backlog of lines) says nothing of the device.
+        """
+        if self._empty_at is None:
+            return
+        quiet = self._empty_at - self._last
+        if quiet > self.limit_s:
             seen = "nothing ever" if self.received == 0 else f"{self.received} samples, then nothing"
             raise DeviceTimeout(f"{self.what}: silent for {quiet:.1f} s (limit {self.limit_s:g} s; "
                                 f"{seen} received)")

@@ -51,11 +51,6 @@ def test_only_other_devices_frames_are_no_proof_for_this_one_until_the_limit():
     w.check()                # 5 s: within the limit
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known onboard issue: check() measures the silence up to now, not up to the empty poll, so a pass "
-    "busy for longer than the limit after a poll that found nothing new (the onboard behind a backlog "
-    "of lines) ends the run although frames wait in the port; seen in tests/gse/test_hil_live.py at "
-    "4x beside two busy processes: 'silent for 10.8 s', every CAN frame sent before the busy pass read"))
 def test_a_pass_busy_after_an_empty_poll_does_not_prove_silence():
     clock = Clock()
     w = watch(clock)
