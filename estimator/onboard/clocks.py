@@ -22,7 +22,7 @@ from typing import TypeVar
 
 from estimator.protocols.samples import ScanLine, TiltSample, WheelSample
 
-S = TypeVar("S")
+_S = TypeVar("_S")
 
 REBOOT_STEP_S = 1.0
 """A device time earlier than the device's last one by more than this (s) is a restarted clock."""
@@ -84,7 +84,7 @@ class DeviceClocks:
                 return list(lines[:i]), len(lines) - i
         return list(lines), 0
 
-    def cut_samples(self, samples: Sequence[S]) -> tuple[list[S], int]:
+    def cut_samples(self, samples: Sequence[_S]) -> tuple[list[_S], int]:
         """The samples before a motor driver's clock restarted, and how many were cut (the poll's rest)."""
         if self.reboot is not None:
             return [], len(samples)
