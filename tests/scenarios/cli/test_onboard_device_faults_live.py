@@ -3,6 +3,8 @@
 - ``rover-bench devices --lrf-port N --pty-dir DIR`` killed by its pid mid-run and started again on the
   same endpoints (a power cycle of the devices): their clocks restart from zero, and the onboard, which
   reconnects to them, must end with exit 3 naming the reboot, never exit 0 over mixed clocks;
+- the devices killed and not started again (a power cut): exit 3 naming the port loss first, with its
+  time, then the silence watch that fired after it;
 - the AMU falling silent on CAN (the emulator's fault injector, CanFaults.silent_after_s) while the
   motor drivers still report: exit 3 naming the AMU within the bus's silence limit.
 """
@@ -84,6 +86,26 @@ def test_devices_power_cycled_mid_run_end_the_onboard_with_exit_3_naming_the_reb
     assert "port_lost" in kinds and kinds[-1] == "rebooted", summary["faults"]
     assert summary["lines_out_of_order"] == 0
     print(f"reboot noticed {noticed_s:.2f} s after the devices were back: {failure}; {summary['faults']}")
+
+
+def test_a_power_cut_names_the_port_loss_first_not_the_watchdog_that_fired_after_it(tmp_path):
+    out, err_path = tmp_path / "out", tmp_path / "onboard.err"
+    with contextlib.ExitStack() as stack:
+        devices, endpoints = stack.enter_context(processes.devices("--scenario", "ramp_pitch"))
+        config = _write_config(tmp_path / "onboard.toml", endpoints, out, silence_s=SILENCE_S)
+        err = stack.enter_context(err_path.open("w", encoding="utf-8"))
+        onboard = stack.enter_context(processes.child([ONBOARD, "--config", str(config)], stderr=err))
+        time.sleep(KILL_AFTER_S)
+        assert onboard.poll() is None, err_path.read_text(encoding="utf-8")
+        os.kill(devices.pid, signal.SIGKILL)  # the power cut; the devices do not come back
+        t_cut = time.monotonic()
+        code = onboard.wait(timeout=60)
+        ended_s = time.monotonic() - t_cut
+    assert code == EXIT_DEVICE, err_path.read_text(encoding="utf-8")
+    failure = load_summary(out)["device_failure"]
+    assert failure.startswith("can: port lost at onboard t="), failure
+    assert "(no data since); then can: " in failure and "no motor status frames: silent for" in failure
+    print(f"power cut: onboard ended {ended_s:.2f} s after the cut: {failure}")
 
 
 def test_a_silent_amu_on_can_ends_the_onboard_with_exit_3_naming_it_within_the_limit(tmp_path):
