@@ -15,8 +15,8 @@ from typing import Any
 SLIP_SPEED = 1.0
 """Speed of a HIL run whose onboard runs the slip stage. slip_ramp in the GSE live test beside two busy
 processes: at 4x the onboard fell more than 10 s behind the lines and ended its run for a CAN silence
-(exit 3, twice out of two); at 1x it got 0.88x and passed. Beside four busy processes 1x fails the same
-way (the onboard's silence watch counts a busy pass as silence: tests/estimator/onboard/test_watchdog.py)."""
+(exit 3, twice out of two, when its silence watch still counted a busy pass as silence; it measures up
+to the last empty poll now: tests/estimator/onboard/test_watchdog.py); at 1x it got 0.88x and passed."""
 HIL_SPEED = 2.0
 """Speed of the other HIL runs (no slip stage, a light onboard): beside two busy processes (and the
 other helpers' load) ramp_pitch and three_wheel_roll got 0.66x and 0.62x of it, and passed."""
