@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -103,8 +104,14 @@ def test_a_power_cut_names_the_port_loss_first_not_the_watchdog_that_fired_after
         ended_s = time.monotonic() - t_cut
     assert code == EXIT_DEVICE, err_path.read_text(encoding="utf-8")
     failure = load_summary(out)["device_failure"]
-    assert failure.startswith("can: port lost at onboard t="), failure
-    assert "(no data since); then can: " in failure and "no motor status frames: silent for" in failure
+    losses, then, watch = failure.partition("; then ")
+    assert then, failure  # the port losses first, then the watch that fired after them
+    assert re.fullmatch(r"(?:(?:can|lrf): port lost at onboard t=[\d.]+ s \(no data since\)(?:; )?)+",
+                        losses), failure
+    assert "can: port lost" in losses, failure  # both devices were cut: the bus at least is named
+    # the bus's watches share one limit: the motor statuses or the AMU frames fire first, by a few ms
+    fired = r"(?:can: .*no motor status frames|amu: .*no attitude frames).*: silent for"
+    assert re.match(fired, watch), failure
     print(f"power cut: onboard ended {ended_s:.2f} s after the cut: {failure}")
 
 
