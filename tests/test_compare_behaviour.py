@@ -45,3 +45,16 @@ def test_a_result_without_an_error_is_compared_and_wall_clock_metrics_are_not():
     after.update(error=None, metrics={**after["metrics"], "wall_s": 12.0, "real_time_factor": 2.5})
     assert compare.differences(before, after, 3) == ["metric slip_rmse: 0.0312 -> 0.0313"]
     assert compare.differences({**before, "error": "boom"}, {**after, "error": "boom"}, 3) == []
+
+
+def test_a_changed_metric_that_is_not_a_number_is_reported():
+    before, after = _result(0.03), _result(0.03)
+    before["metrics"]["phase"], after["metrics"]["phase"] = "return", "reference"
+    assert compare.differences(before, after, 3) == ["metric phase: 'return' -> 'reference'"]
+
+
+def test_two_criteria_on_one_metric_are_compared_apart():
+    before, after = _result(0.03), _result(0.03)
+    for r, second in ((before, True), (after, False)):
+        r["criteria"].append({"text": "rmse, tighter", "metric": "slip_rmse", "passed": second})
+    assert compare.differences(before, after, 3) == ["criterion slip_rmse #2: True -> False"]

@@ -82,22 +82,37 @@ def differences(before: dict, after: dict, digits: int) -> list[str]:
     found = []
     if before.get("passed") != after.get("passed"):
         found.append(f"passed: {before.get('passed')} -> {after.get('passed')}")
-    old = {c.get("metric") or c["text"]: c["passed"] for c in before.get("criteria", [])}
-    new = {c.get("metric") or c["text"]: c["passed"] for c in after.get("criteria", [])}
+    old, new = _criteria(before), _criteria(after)
     found += [f"criterion {k}: {old.get(k)} -> {new.get(k)}" for k in sorted(old.keys() | new.keys())
               if old.get(k) != new.get(k)]
     m_old, m_new = before.get("metrics", {}), after.get("metrics", {})
     for key in sorted((m_old.keys() | m_new.keys()) - WALL_CLOCK):
-        a, b = m_old.get(key), m_new.get(key)
-        if isinstance(a, bool | int | float) and isinstance(b, bool | int | float):
-            if significant(float(a), digits) != significant(float(b), digits):
-                found.append(f"metric {key}: {a} -> {b}")
-        elif a != b and not (a is None or b is None) and type(a) is not type(b):
-            found.append(f"metric {key}: {a!r} -> {b!r}")
-        elif (a is None) != (b is None):
-            found.append(f"metric {key}: {'missing' if a is None else repr(a)} -> "
-                         f"{'missing' if b is None else repr(b)}")
+        a, b = _shown(m_old.get(key), digits), _shown(m_new.get(key), digits)
+        if a != b:
+            found.append(f"metric {key}: {a} -> {b}")
     return found
+
+
+def _criteria(result: dict) -> dict[str, object]:
+    """Each criterion's verdict by its metric (or text); a metric judged twice is told apart by its count."""
+    verdicts: dict[str, object] = {}
+    for c in result.get("criteria", []):
+        key = base = c.get("metric") or c["text"]
+        n = 1
+        while key in verdicts:
+            n += 1
+            key = f"{base} #{n}"
+        verdicts[key] = c["passed"]
+    return verdicts
+
+
+def _shown(value: object, digits: int) -> str:
+    """A metric as compared: a number to ``digits`` significant digits, anything else as its repr."""
+    if value is None:
+        return "missing"
+    if isinstance(value, bool | int | float) and not isinstance(value, bool):
+        return significant(float(value), digits)
+    return repr(value)
 
 
 def _parse() -> argparse.Namespace:
