@@ -16,6 +16,7 @@ from firmware_sim.can.amu import AmuDevice
 from firmware_sim.can.bus import CanBus
 from firmware_sim.can.motors import attach_motors
 from firmware_sim.can.slcan_adapter import SlcanAdapter
+from firmware_sim.fault_plan import FaultPlan
 from firmware_sim.faults import CanFaults, ScipFaults
 from firmware_sim.port_io import SessionFactory
 from firmware_sim.ports import PtyPort, TcpServer
@@ -72,8 +73,11 @@ class DeviceSet:
     """
 
     def __init__(self, run_dir: str | Path, backends: Backends,
-                 config: DeviceSetConfig | None = None, pty_dir: str | Path | None = None) -> None:
+                 config: DeviceSetConfig | None = None, pty_dir: str | Path | None = None,
+                 fault_plan: FaultPlan | None = None) -> None:
         self.run_dir = Path(run_dir)
+        self.fault_plan = fault_plan if fault_plan is not None else FaultPlan()
+        """The run's scheduled faults (firmware_sim/fault_plan.py), asked by every device; ticked first."""
         self.pty_dir = Path(pty_dir) if pty_dir is not None else None
         self.config = config or DeviceSetConfig()
         self.backends = backends
@@ -131,6 +135,7 @@ class DeviceSet:
 
     def tick(self, now_s: float) -> None:
         """Advance every device and paced line to simulated time now_s."""
+        self.fault_plan.tick(now_s)
         self.lrf.tick(now_s)
         self.bus.tick(now_s)
         self.amu_text.tick(now_s)
