@@ -2,8 +2,10 @@
 
 A file may start with ``extends = "NAME"``: it is then the library file NAME (itself resolved the same
 way) with this file's keys laid over it. Tables merge key by key, at every depth; any other value, an
-array included (a ``profile``, the ``[[criteria]]``), replaces the inherited one whole. A library file
-with ``base = true`` is such a common part: not a scenario to run, and not listed as one.
+array included (a ``profile``, the ``[[faults]]``, the ``[[criteria]]``), replaces the inherited one
+whole. NAME is a file of the library or, failing that, a file beside the extending one (the fault
+catalogue's ``scenarios/library/faults/*.toml`` extend their ``fault_base``). A library file with
+``base = true`` is such a common part: not a scenario to run, and not listed as one.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from estimator.validation import (
     format_problems,
     show,
 )
+from firmware_sim.fault_plan import parse_faults
 from scenarios.format.criteria import Criterion
 from scenarios.format.schema import (
     MAX_SEED,
@@ -31,6 +34,7 @@ from scenarios.format.schema import (
     TABLES,
     Scenario,
     criteria_problems,
+    fault_problems,
 )
 from scenarios.registry import find_scenario, library_files
 
@@ -76,7 +80,7 @@ def resolve_extends(data: Mapping[str, Any], source: str, chain: tuple[str, ...]
     """
     if "extends" not in data:
         return dict(data)
-    name, files = data["extends"], library_files()
+    name, files = data["extends"], {**_beside(source), **library_files()}
     if not isinstance(name, str) or name not in files:
         raise ScenarioFileError(source, [("extends", f"{show(name)} is not a library file; allowed: "
                                                      + ", ".join(files))])
@@ -89,6 +93,15 @@ def resolve_extends(data: Mapping[str, Any], source: str, chain: tuple[str, ...]
     parent = resolve_extends(_document(files[name], parent_source), parent_source, seen)
     parent.pop("base", None)
     return merge_tables(parent, {k: v for k, v in data.items() if k != "extends"})
+
+
+def _beside(source: str) -> dict[str, Any]:
+    """The .toml files in the folder of ``source`` by name (what it may extend beside the library)."""
+    folder = Path(source).parent
+    try:
+        return {f.stem: f for f in sorted(folder.glob("*.toml")) if f.is_file()} if folder.is_dir() else {}
+    except OSError:
+        return {}
 
 
 def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -129,6 +142,9 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
         values, found = check_table(cls, data.get(name, {}), name)
         problems += found
         kwargs[name] = values
+    faults, found = parse_faults(data.get("faults", []))
+    problems += found
+    problems += fault_problems(tuple(faults), kwargs.get("mode", Scenario.mode))
     criteria, found = _criteria(data.get("criteria", []))
     problems += found
     if not any(key.startswith("estimator") for key, _ in problems):
@@ -137,7 +153,7 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
     if problems:
         raise ScenarioFileError(source, problems)
     sections = {name: SECTIONS[name](**kwargs.pop(name)) for name in SECTIONS}
-    return Scenario(**kwargs, **sections, criteria=tuple(criteria), source=source)
+    return Scenario(**kwargs, **sections, faults=tuple(faults), criteria=tuple(criteria), source=source)
 
 
 def _base_problems(base: Any) -> list[Problem]:

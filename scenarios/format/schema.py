@@ -2,7 +2,8 @@
 
 A scenario file has a ``[scenario]`` table (name, description, duration_s, seed, mode) and optional
 tables ``[terrain]``, ``[rover]``, ``[tilt]``, ``[slip]``, ``[attitude_error]``, ``[lrf]``,
-``[disturbance]``, ``[estimator]`` and an array ``[[criteria]]``. Each field below declares its type,
+``[disturbance]``, ``[estimator]`` and the arrays ``[[faults]]`` (scheduled faults,
+firmware_sim.fault_plan) and ``[[criteria]]``. Each field below declares its type,
 range or choices and default once; ``scenarios.format.loader`` reads files against these declarations.
 
 Seeds: every random part takes its seed from ``Scenario.seed_for(component)``, derived from the
@@ -37,6 +38,7 @@ from estimator.validation import (
     show,
     text,
 )
+from firmware_sim.fault_plan import FaultEvent
 from scenarios.format.criteria import Criterion
 from scenarios.format.metrics import unavailable
 from scenarios.format.values import (
@@ -51,7 +53,7 @@ from scenarios.format.values import (
 MODES = ("hil", "direct")
 """How a scenario runs: through the real wire protocols (hil) or in-process (direct)."""
 MAX_SEED = 2**63 - 1
-SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover")
+SEEDED = ("terrain", "lrf", "attitude", "disturbance", "rover", "faults")
 """Random parts whose seeds derive from the scenario seed (``Scenario.seed_for``)."""
 
 
@@ -189,6 +191,26 @@ def _criteria(value: Any) -> tuple[Criterion, ...]:
     return tuple(value)
 
 
+def _faults(value: Any) -> tuple[FaultEvent, ...]:
+    if not isinstance(value, list | tuple) or not all(isinstance(f, FaultEvent) for f in value):
+        raise BadValueError(f"expected an array of FaultEvent objects, got {show(value)}")
+    return tuple(value)
+
+
+WORLD_TARGETS = ("world",)
+"""Fault targets that act on the simulated world: allowed in both modes."""
+HIL_TARGETS = ("lrf", "can", "amu", "tilt", "wheels", "link")
+"""Fault targets that act on a device's emulator or the telemetry link: HIL mode only."""
+
+
+def fault_problems(faults: tuple[FaultEvent, ...], mode: str) -> list[Problem]:
+    """A problem for each fault the mode cannot inject (a device or link fault outside HIL mode)."""
+    return [(f"faults[{i}].target", f"{fault.target!r}: a {fault.name} fault acts on a device's emulator "
+                                    f"or the link, which only mode = \"hil\" runs (this scenario's mode is "
+                                    f"{mode!r}); world faults run in both modes")
+            for i, fault in enumerate(faults) if fault.target in HIL_TARGETS and mode != "hil"]
+
+
 def derive_seed(seed: int, component: str) -> int:
     """A seed for one component, derived deterministically from the scenario seed."""
     sequence = np.random.SeedSequence([seed, zlib.crc32(component.encode())])
@@ -212,13 +234,20 @@ class Scenario(Validated):
     lrf: LrfConfig = section(LrfConfig)
     disturbance: DisturbanceConfig = section(DisturbanceConfig)
     estimator: EstimatorConfig = section(EstimatorConfig)
+    faults: tuple[FaultEvent, ...] = custom((), _faults, doc="[[faults]]: the scheduled faults")
     criteria: tuple[Criterion, ...] = custom((), _criteria)
     source: str = field(default="", compare=False)
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
-        """Every criterion's metric is one this scenario's runs produce."""
-        return criteria_problems(values["criteria"], values["estimator"], values["mode"], measure=None)
+        """Every criterion's metric is one this scenario's runs produce; every fault runs in its mode."""
+        return (criteria_problems(values["criteria"], values["estimator"], values["mode"], measure=None)
+                + fault_problems(values["faults"], values["mode"]))
+
+    def faults_for(self, targets: str | tuple[str, ...]) -> tuple[FaultEvent, ...]:
+        """The scheduled faults of one target or several (e.g. ``"world"``, ``("link",)``), in file order."""
+        wanted = (targets,) if isinstance(targets, str) else tuple(targets)
+        return tuple(fault for fault in self.faults if fault.target in wanted)
 
     def seed_for(self, component: str) -> int:
         """Seed of one random part ("terrain", "lrf", "attitude", "disturbance", ...)."""
@@ -259,5 +288,5 @@ SECTIONS: dict[str, type] = sections(Scenario)
 """TOML tables that map to a sub-config, by table name."""
 SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
 """Keys of the [scenario] table."""
-TABLES = ("scenario", *SECTIONS, "criteria")
+TABLES = ("scenario", *SECTIONS, "faults", "criteria")
 """Every top-level table a scenario file may have."""

@@ -15,6 +15,7 @@ from typing import Any
 
 from bench.terrain.heightfield import terrain_kinds, terrain_params
 from estimator.validation import table_schema
+from firmware_sim.fault_plan import FAULT_KINDS, FaultEvent
 from scenarios.format.criteria import Criterion
 from scenarios.format.schema import SCENARIO_KEYS, SECTIONS, Scenario, TerrainConfig
 
@@ -34,6 +35,16 @@ def _terrain_schema() -> dict[str, Any]:
     return out
 
 
+def _faults_schema() -> dict[str, Any]:
+    """[[faults]]: each fault's fields, its kind one of its target's (firmware_sim.fault_plan.FAULT_KINDS)."""
+    item = table_schema(FaultEvent)
+    item["allOf"] = [{"if": {"properties": {"target": {"const": target}}, "required": ["target"]},
+                      "then": {"properties": {"kind": {"enum": list(kinds)}}}}
+                     for target, kinds in FAULT_KINDS.items()]
+    return {"type": "array", "description": "scheduled faults: a device, the world or the link breaks at "
+                                            "start_s (from the onboard's first command)", "items": item}
+
+
 def scenario_json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of a scenario file.
 
@@ -49,6 +60,7 @@ def scenario_json_schema() -> dict[str, Any]:
         "scenario": scenario}
     for name, cls in SECTIONS.items():
         properties[name] = _terrain_schema() if name == "terrain" else table_schema(cls)
+    properties["faults"] = _faults_schema()
     properties["criteria"] = {"type": "array", "description": "predicates on the run's metrics",
                               "items": table_schema(Criterion)}
     complete = {"required": ["scenario"], "properties": {"scenario": {"required": required}}}
