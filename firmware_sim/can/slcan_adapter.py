@@ -111,6 +111,14 @@ class SlcanAdapter:
         """The port closed."""
         self._write = lambda data: None
 
+    def power_cycle(self) -> None:
+        """Unplugged from USB (its power gone) and plugged back: the channel closed, no bit rate set, no
+        listen-only mode or timestamps, a half-read command forgotten; the host must send S and O again."""
+        with self.bus.lock:
+            self.is_open = self.listen_only = self.timestamps = False
+            self.bitrate = None
+            self._deframer = HostLines()
+
     def feed(self, data: bytes) -> None:
         """Bytes from the host."""
         with self.bus.lock:
