@@ -278,6 +278,16 @@ class FaultPlan:
                 self._place(event, origin_s)
             self.pending.clear()
 
+    def schedule(self, events: Iterable[FaultEvent]) -> None:
+        """More scheduled faults (a fault file beside a scenario): placed at ``arm``, or at once from the
+        origin if the plan is armed already."""
+        with self._lock:
+            for event in events:
+                if self.origin_s is None:
+                    self.pending.append(event)
+                else:
+                    self._place(event, self.origin_s)
+
     def inject(self, event: FaultEvent, now_s: float) -> ScheduledFault:
         """Add a fault by hand: it begins ``event.start_s`` after now_s."""
         with self._lock:
