@@ -1,7 +1,9 @@
 """The ``rover-bench`` command: list, check, run and reproduce scenarios, and run campaigns.
 
 Exit codes of ``run``: 0 every criterion passed, 1 a criterion failed, 2 bad input (nothing ran),
-3 the runner raised (result.json is still written, with passed=false and the error).
+3 the runner raised (result.json is still written, with passed=false and the error). Several scenarios
+or ``--suite FILE`` run as a suite (scenarios.suite.command): 0 every run passed, 1 a run failed, 2 bad
+input (nothing ran), 3 a run could not run (3 wins over 1).
 """
 
 from __future__ import annotations
@@ -72,11 +74,23 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the library scenarios with their descriptions")
     check = sub.add_parser("check", help="validate scenario files without running them")
     check.add_argument("scenarios", nargs="+", metavar="NAME_OR_FILE")
-    run = sub.add_parser("run", help="run one scenario and judge its criteria")
-    run.add_argument("scenario", metavar="NAME_OR_FILE", help="library name or path to a .toml file")
+    run = sub.add_parser("run", help="run scenarios (one, several or a suite) and judge their criteria")
+    run.add_argument("scenarios", nargs="*", metavar="NAME_OR_FILE",
+                     help="library name or path to a .toml file; several run as a suite in DIR/<name>/")
+    run.add_argument("--suite", metavar="NAME_OR_FILE",
+                     help="a suite file (TOML), or the name of one in scenarios/suites (ci, faults)")
     run.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    run.add_argument("--seed", type=int, help="override scenario.seed (derived seeds follow)")
-    run.add_argument("--junit", type=Path, metavar="FILE", help="also write JUnit XML here")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="set a scenario key (dotted, e.g. rover.speed_m_s=0.03; the value as TOML); "
+                          "repeatable; a suite: every run")
+    run.add_argument("--jobs", type=_positive_int, metavar="N",
+                     help="a suite: runs at once in child processes (default: the cores, at most the runs)")
+    run.add_argument("--timeout", type=_positive_float, metavar="S",
+                     help="a suite: stop a run after S wall seconds (an error, exit 3)")
+    run.add_argument("--seed", type=int,
+                     help="override scenario.seed (derived seeds follow; a suite: every run)")
+    run.add_argument("--junit", type=Path, metavar="FILE",
+                     help="also write JUnit XML here (a suite always writes DIR/junit.xml)")
     run.add_argument("--mode", choices=MODES, help="override scenario.mode")
     run.add_argument("--speed", type=_positive_float, default=1.0, metavar="X",
                      help="HIL pace: simulated seconds per wall second (default 1.0)")
@@ -151,11 +165,22 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Load, run, judge, write result.json (and JUnit), print the verdict."""
+    """Load, run, judge, write result.json (and JUnit), print the verdict; several runs: a suite."""
+    from scenarios.suite.overrides import load, parse_sets
+    from scenarios.suite.provenance import Start, provenance
+
     try:
         check_output_dir("--out", args.out)
         check_output_file("--junit", args.junit)
-        scenario = load_scenario(args.scenario, seed=args.seed, mode=args.mode)
+        if args.suite is not None or len(args.scenarios) != 1:
+            from scenarios.suite.command import run_suite
+
+            return run_suite(args)
+        if args.jobs is not None or args.timeout is not None:
+            raise ConfigError("--jobs and --timeout apply to a suite (several scenarios or --suite); "
+                              "one scenario runs in this process")
+        sets = parse_sets(args.set)
+        scenario = load(args.scenarios[0], sets, seed=args.seed, mode=args.mode)
         runner = get_runner(scenario.mode)
         options = runner_options(runner, scenario, args)
     except ConfigError as exc:
@@ -173,13 +198,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     if runner.telemetry_to:
         options["telemetry_to"] = link.onboard_send_to  # the in-process onboard's downlink is recorded too
+    start = Start()
     try:
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
                                                     for c in result.criteria])
     finally:
         link.close()
-    paths = {"result": result.write_json(args.out), "recording": args.out / "recording.mcap"}
+    from scenarios.suite.results import write_result
+
+    record = provenance(scenario, start, overrides=sets, metrics=result.metrics, sim_s=link.last_t_s)
+    paths = {"result": write_result(result, args.out, record), "recording": args.out / "recording.mcap"}
     if args.junit is not None:
         paths["junit"] = write_junit(result, args.junit)
     print_verdict(result, paths)
@@ -326,3 +355,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 __all__ = ["EXIT_ERROR", "EXIT_FAIL", "EXIT_INPUT", "EXIT_PASS", "RESULT_FILE", "build_parser", "main"]
+
+
+if __name__ == "__main__":  # python -m scenarios.cli.main: a suite's child runs
+    sys.exit(main())
