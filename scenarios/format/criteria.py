@@ -102,7 +102,15 @@ class Criterion(Validated):
         return bool(OPS[self.op](measured, self.value))
 
     def evaluate(self, metrics: Mapping[str, Any]) -> CriterionResult:
-        """Judge this criterion against a metrics dict; a missing, non-numeric or NaN metric fails."""
+        """Judge this criterion against a metrics dict; a missing, non-numeric or NaN metric fails.
+
+        A metric the run names in ``metrics_unavailable`` (metric -> reason) fails as "not available",
+        with that reason.
+        """
+        unavailable = metrics.get("metrics_unavailable")
+        if self.metric not in metrics and isinstance(unavailable, Mapping) and self.metric in unavailable:
+            why = unavailable[self.metric]
+            return self._result(False, None, f"metric {self.metric!r} not available: {why}")
         if self.metric not in metrics:
             known = ", ".join(sorted(metrics)) or "none"
             return self._result(False, None, f"metric {self.metric!r} missing from the run's metrics "

@@ -41,6 +41,39 @@ _MESH = {f"{kind}_{name}": Metric(f"{text} ({kind})")
                             ("mesh_error_std_mm", "std of Z - Z' against the standing mesh, mm"),
                             ("mesh_points", "moving points inside the paper's region"))}
 
+FAULT_METRICS: Mapping[str, Metric] = {
+    "onboard_exit_code": Metric("exit code of rover-onboard (0: plan done, 3: ended on a device fault)",
+                                needs="hil"),
+    "onboard_failure": Metric("the onboard's device failure, its true cause first (empty: none)",
+                              numeric=False, needs="hil"),
+    "metrics_unavailable": Metric("metric -> why this run could not produce it", numeric=False),
+    "lines_accounted": Metric("1 when the onboard's line_accounting holds exactly: emitted = used + "
+                              "rejected (every reason) + lost, else 0", needs="hil"),
+    "lines_unaccounted": Metric("emitted - (used + rejected + lost) of the onboard's line_accounting, lines",
+                                needs="hil"),
+    "onboard_lines_emitted": Metric("scans the sensor emitted, as the onboard counts them from the wire",
+                                    needs="hil"),
+    "onboard_lines_used": Metric("lines the onboard used (reference and moving)", needs="hil"),
+    "onboard_lines_rejected": Metric("lines the onboard rejected, every reason", needs="hil"),
+    "bench_lines_emitted": Metric("scans the bench's LRF emulator emitted to the stream", needs="hil"),
+    "emitted_mismatch": Metric("onboard_lines_emitted - bench_lines_emitted, lines", needs="hil"),
+    "faults_scheduled": Metric("faults of the scenario placed on the run's time line", needs="hil"),
+    "faults_noticed": Metric("faults the onboard's summary names (from the first fault's begin on, when its "
+                             "clock can be placed)", needs="hil"),
+    "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen after it, s "
+                             "(clock: fault_notice_clock; inf: never noticed)", needs="hil"),
+    "fault_notice_clock": Metric("clock fault_notice_s is measured on: onboard (its wall clock) or device "
+                                 "(the device time the onboard stopped at)", numeric=False, needs="hil"),
+    "fault_recover_s": Metric("device time from the last fault's end to the first line the onboard used "
+                              "after it, s (inf: none)", needs="hil"),
+    "lines_used_during_fault": Metric("lines the onboard used whose device time lies inside a fault's window",
+                                      needs="hil"),
+    "alarms_from_flagged_lines": Metric("slip alarms on a line inside a data-corrupting fault's window (the "
+                                        "bench's log) or on a line the onboard flagged (slip rejected or "
+                                        "attitude changed); must be 0", needs="hil"),
+}
+"""The metrics of the faults and of the onboard's end (scenarios.judging.fault_metrics, runners.hil)."""
+
 METRICS: Mapping[str, Metric] = {
     "reference_lines": Metric("scan lines of the standing reference sweep"),
     "moving_lines": Metric("scan lines of the moving part that reached the estimator"),
@@ -81,6 +114,7 @@ METRICS: Mapping[str, Metric] = {
     "onboard_lines_lost": Metric("lines the onboard program counted as lost", needs="hil"),
     "onboard_device_errors": Metric("device errors the onboard program counted", needs="hil"),
     "onboard_stopped_by": Metric("why the onboard program stopped", numeric=False, needs="hil"),
+    **FAULT_METRICS,
     "line_rmse_mm": Metric("RMSE of the per-line travel error (Figure 15), mm", needs="line_travel"),
     "line_p95_mm": Metric("95th percentile of the per-line |travel error|, mm", needs="line_travel"),
     "line_within_10mm": Metric("share of the lines within 10 mm", needs="line_travel"),

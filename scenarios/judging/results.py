@@ -62,16 +62,19 @@ class RunResult:
     duration_wall_s: float = 0.0
     error: str | None = None
     seeds: Mapping[str, int] = field(default_factory=dict)
+    faults: tuple[Mapping[str, Any], ...] = ()
+    """The bench's fault log: each scheduled fault as placed, its begin and end, what it did (HIL runs)."""
 
     @classmethod
     def judge(cls, scenario: str, seed: int, mode: str, criteria: Sequence[CriterionResult], *,
               metrics: Mapping[str, Any], outputs: Mapping[str, Any], duration_wall_s: float,
-              error: str | None = None, seeds: Mapping[str, int] | None = None) -> RunResult:
+              error: str | None = None, seeds: Mapping[str, int] | None = None,
+              faults: Sequence[Mapping[str, Any]] = ()) -> RunResult:
         """A result that passes exactly when there is no error and every criterion passed."""
         passed = error is None and all(c.passed for c in criteria)
         return cls(scenario=scenario, passed=passed, seed=seed, mode=mode, criteria=tuple(criteria),
                    metrics=dict(metrics), outputs=dict(outputs), duration_wall_s=duration_wall_s,
-                   error=error, seeds=dict(seeds or {}))
+                   error=error, seeds=dict(seeds or {}), faults=tuple(faults))
 
     @property
     def failures(self) -> list[CriterionResult]:
@@ -79,12 +82,12 @@ class RunResult:
         return [c for c in self.criteria if not c.passed]
 
     def to_dict(self) -> dict[str, Any]:
-        """The result.json document."""
+        """The result.json document (``faults`` only for a run that had some)."""
         return to_jsonable({
             "scenario": self.scenario, "passed": self.passed, "seed": self.seed, "mode": self.mode,
             "criteria": [c.to_dict() for c in self.criteria], "metrics": self.metrics,
             "outputs": self.outputs, "duration_wall_s": self.duration_wall_s, "error": self.error,
-            "seeds": self.seeds,
+            "seeds": self.seeds, **({"faults": list(self.faults)} if self.faults else {}),
         })
 
     @classmethod
@@ -94,7 +97,7 @@ class RunResult:
                    mode=data["mode"], criteria=tuple(CriterionResult.from_dict(c) for c in data["criteria"]),
                    metrics=data.get("metrics", {}), outputs=data.get("outputs", {}),
                    duration_wall_s=float(data.get("duration_wall_s") or 0.0), error=data.get("error"),
-                   seeds=data.get("seeds", {}))
+                   seeds=data.get("seeds", {}), faults=tuple(data.get("faults", ())))
 
     def write_json(self, out_dir: Path) -> Path:
         """Write ``out_dir/result.json`` (creating the folder) and return its path."""

@@ -1,13 +1,21 @@
 """HIL mode: the same world as direct mode behind the real wire protocols, the onboard program as its
 own process; its output folder read back (estimator.onboard.results.read_output) and judged against the
-truth by the judging step of both modes (scenarios.judging.onboard_run)."""
+truth by the judging step of both modes (scenarios.judging.onboard_run).
+
+Faults: the scenario's ``[[faults]]`` are one FaultPlan the devices ask, armed at the onboard's first
+command; each begin and end goes into the recording (metadata ``fault_edge NNN``) and the plan's report
+into result.json (``faults``). A run whose onboard exits non-zero is an error, unless the scenario has a
+criterion on ``onboard_exit_code``: then that exit is judged like any metric (a fault scenario may expect
+exit 3 with the true cause), the metrics the shortened run lacks named in ``metrics_unavailable``."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +26,11 @@ from bench.hil.onboard_process import ONBOARD_COMMAND, OnboardProcess
 from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.dims import WHEEL_NAMES
 from estimator.errors import RoverError
-from estimator.onboard.results import load_summary, read_output
+from estimator.onboard.results import OnboardOutput, load_summary, read_output
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
+from firmware_sim.fault_plan import FaultPlan
 from scenarios.format.schema import Scenario
+from scenarios.judging.fault_metrics import BenchFaults, fault_metrics
 from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
 from scenarios.runners.direct import save_outputs
@@ -39,6 +49,10 @@ TRUTH_CHUNKS = "truth_chunks"
 """Folder of the run where the truth log spills while the world runs (joined into truth.npz at the end)."""
 WALL_MARGIN_S = 120.0
 """Wall seconds of slack on top of the run's expected wall time before the runner gives up."""
+FAULT_EDGE = "fault_edge"
+"""Name of the recording's metadata records of the fault edges (``fault_edge 000``, ``fault_edge 001``...)."""
+EXIT_METRIC = "onboard_exit_code"
+"""A scenario with a criterion on this metric has its onboard's exit judged instead of refused."""
 
 
 class HilRig:
@@ -67,18 +81,48 @@ class HilRig:
         self.wheels_backend = BenchWheels(world, self.lock, on_drive=self.moving.start)
         self.amu = BenchAmu(world, attitude_error(scn), self.lock)
         self.tilt.on_first_command = self._plan_started
+        self.fault_plan = FaultPlan(scn.faults, seed=scn.seed_for("faults"))
+        """The run's scheduled faults (every target: the devices ask it, the world's faults too)."""
+        self.fault_edges: list[dict] = []
+        """Every begin and end in order, with the host time it was ticked at (``n``: its number)."""
+        self.fault_begin_monotonic_s: dict[int, float] = {}
+        """Host monotonic time the loop ticked each fault's begin (the onboard's clock runs on it too)."""
+        self.fault_plan.listeners.append(self._fault_edge)
         backends = Backends(lrf=self.lrf, amu=self.amu,
                             tilt=self.tilt, wheels=self.wheels_backend)
-        self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port), pty_dir)
+        self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port), pty_dir,
+                                 fault_plan=self.fault_plan)
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
                               PaceConfig(speed=speed, record_lines=record_lines))
         self.endpoints: dict[str, str] = {}
+        self.on_fault_edge: list[Callable[[dict], None]] = []
+        """Callbacks for each fault edge (the recording), after the rig noted its host time."""
 
     def _plan_started(self, t_s: float) -> None:
         """The onboard's first command: the sensors' random errors restart from their seeds, so a run's
-        noise does not depend on how long the onboard took to start (the world ran meanwhile)."""
+        noise does not depend on how long the onboard took to start (the world ran meanwhile); the
+        scheduled faults are placed from this simulated time on."""
         self.amu.restart_errors(t_s)
         self.bench.lrf.reseed()
+        self.fault_plan.arm(t_s)
+
+    def _fault_edge(self, edge: dict) -> None:
+        """A fault began or ended (the plan's tick, on the loop's thread): its host time, the callbacks."""
+        now = time.monotonic()
+        if edge["edge"] == "begin":
+            self.fault_begin_monotonic_s[int(edge["index"])] = now
+        entry = {**edge, "n": len(self.fault_edges), "monotonic_s": round(now, 6)}
+        self.fault_edges.append(entry)
+        for callback in self.on_fault_edge:
+            callback(entry)
+
+    def bench_faults(self) -> BenchFaults:
+        """What the bench knows of the run's faults (its log, its host times, the scans it emitted)."""
+        emitted = getattr(self.devices.lrf, "scans_emitted", None)
+        source = "ScipSensor.scans_emitted" if isinstance(emitted, int) else ""
+        if not isinstance(emitted, int):
+            emitted, source = None, ""
+        return BenchFaults(self.fault_plan.report(), dict(self.fault_begin_monotonic_s), emitted, source)
 
     def start(self) -> dict[str, str]:
         """Open the ports; returns the endpoints."""
@@ -114,20 +158,33 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     rig = HilRig(scn, out_dir, speed)
     try:
         rig.devices.tap = link.raw if link is not None else None
+        if link is not None:
+            rig.on_fault_edge.append(lambda edge: record_fault_edge(link, edge))
         rig.start()
-        timing = _run_onboard(rig, onboard_dir, speed, link, attitude, onboard_command)
+        timing, ended = _run_onboard(rig, onboard_dir, speed, link, attitude, onboard_command)
         if link is not None:
             link.progress("judging", rig.bench.world.clock.t_s, rig.bench.timeline.move_end_s)
-        metrics, arrays = _judge(rig, onboard_dir)
+        metrics, arrays = _judge(rig, onboard_dir, ended)
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
         metrics.update(timing, sim_s=sim_s, wall_s=wall, speed=speed, attitude_interface=attitude,
                        real_time_factor=sim_s / wall if wall > 0 else float("nan"))
         outputs = save_outputs(out_dir, arrays, rig.bench)
         outputs["onboard"] = str(onboard_dir)
+        faults = rig.fault_plan.report()
+        if link is not None and faults:
+            link.recorder.metadata("faults", {"report": json.dumps(faults)})
     finally:
         rig.close()
-    return {"metrics": metrics, "outputs": outputs}
+    return {"metrics": metrics, "outputs": outputs, "faults": faults}
+
+
+def record_fault_edge(link: RunLink, edge: dict) -> None:
+    """One fault edge as a bench-only metadata record of the recording (``fault_edge NNN``, in order):
+    its simulated time ``t_s``, ``edge`` (begin/end), ``fault`` (target.kind), the fault's fields and the
+    host's ``monotonic_s``; values as JSON text (a string as itself)."""
+    values = {k: v if isinstance(v, str) else json.dumps(v) for k, v in edge.items()}
+    link.recorder.metadata(f"{FAULT_EDGE} {edge['n']:03d}", values)
 
 
 def telemetry_table(onboard_dir: Path, link: RunLink | None) -> dict:
@@ -150,7 +207,8 @@ def write_onboard_config(rig: HilRig, onboard_dir: Path, link: RunLink | None = 
 
 
 def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | None = None,
-                 attitude: str = "can", onboard_command: Sequence[str] = ONBOARD_COMMAND) -> dict:
+                 attitude: str = "can", onboard_command: Sequence[str] = ONBOARD_COMMAND,
+                 ) -> tuple[dict, OnboardEnd]:
     """Start the onboard on the rig's ports; tick the world until it exits by itself (or time runs out)."""
     config_path = write_onboard_config(rig, onboard_dir, link, attitude)
     if link is not None:
@@ -173,9 +231,11 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
             link.stop_watch()
     emitted = np.array(sorted(stats.line_wall_s.items()), dtype=float).reshape(-1, 2)
     np.savez_compressed(onboard_dir / "emitted.npz", times=emitted)
-    _check_onboard_ended(proc, code, stats.ended_by, rig.bench.world.clock.t_s, onboard_dir)
-    return {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s, "loop_passes": stats.passes,
-            "drive_start_s": rig.wheels_backend.drive_start_s}
+    ended = _check_onboard_ended(proc, code, stats.ended_by, rig.bench.world.clock.t_s, onboard_dir,
+                                 judged=exit_judged(rig.scn))
+    timing = {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s, "loop_passes": stats.passes,
+              "drive_start_s": rig.wheels_backend.drive_start_s}
+    return timing, ended
 
 
 def _past_plan(rig: HilRig, budget_s: float) -> bool:
@@ -185,9 +245,31 @@ def _past_plan(rig: HilRig, budget_s: float) -> bool:
     return first is not None and rig.bench.world.clock.t_s - first > budget_s
 
 
+@dataclass(frozen=True)
+class OnboardEnd:
+    """How the onboard ended: its exit code, why it stopped (its summary), its failure, and the problem
+    that refuses the run when its exit is not judged (empty: a complete run)."""
+
+    code: int | None
+    stopped_by: str = ""
+    failure: str = ""
+    problem: str = ""
+
+    def metrics(self) -> dict:
+        """onboard_exit_code, onboard_stopped_by, onboard_failure."""
+        return {"onboard_exit_code": float("nan") if self.code is None else self.code,
+                "onboard_stopped_by": self.stopped_by, "onboard_failure": self.failure}
+
+
+def exit_judged(scn: Scenario) -> bool:
+    """True when the scenario judges the onboard's exit (a criterion on onboard_exit_code)."""
+    return any(c.metric == EXIT_METRIC for c in scn.criteria)
+
+
 def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, sim_s: float,
-                         onboard_dir: Path) -> None:
-    """OnboardRunError unless the onboard exited 0 by itself with a summary of a complete plan."""
+                         onboard_dir: Path, judged: bool = False) -> OnboardEnd:
+    """How the onboard ended; OnboardRunError on a timeout, and unless ``judged``, on any end but exit 0
+    by itself with a summary of a complete plan."""
     log_tail = proc.log_text()[-1500:]
     if proc.signalled is not None:
         why = {"wall_timeout": "the run exceeded its wall-time budget",
@@ -196,18 +278,27 @@ def _check_onboard_ended(proc: OnboardProcess, code: int | None, ended_by: str, 
                }.get(ended_by, ended_by)
         raise OnboardRunError(f"timeout: {why}; rover-onboard was stopped by {proc.signalled} "
                               f"(exit {code}): {log_tail}")
-    if code != 0:
-        cause = f"killed by signal {-code}" if code is not None and code < 0 else f"exited with {code}"
-        raise OnboardRunError(f"rover-onboard {cause}: {log_tail}")
     try:
         summary = load_summary(onboard_dir)
     except (OSError, ValueError) as exc:
-        raise OnboardRunError(f"rover-onboard exited 0 but left no readable summary: {exc}") from exc
-    if not summary.get("plan_done"):
-        where = summary.get("stopped_in", {})
-        raise OnboardRunError(f"rover-onboard did not complete its plan: stopped by "
-                              f"{summary.get('stopped_by')} in phase {where.get('phase')} at device time "
-                              f"{where.get('t_s')} s")
+        summary, unreadable = {}, f"left no readable summary: {exc}"
+    else:
+        unreadable = ""
+    end = OnboardEnd(code, str(summary.get("stopped_by") or ""), str(summary.get("device_failure") or ""))
+    if code != 0:
+        cause = f"killed by signal {-code}" if code is not None and code < 0 else f"exited with {code}"
+        problem = f"rover-onboard {cause}: {log_tail}"
+    elif unreadable:
+        problem = f"rover-onboard exited 0 but {unreadable}"
+    elif not summary.get("plan_done"):
+        where = summary.get("stopped_in") or {}
+        problem = (f"rover-onboard did not complete its plan: stopped by {summary.get('stopped_by')} in "
+                   f"phase {where.get('phase')} at device time {where.get('t_s')} s")
+    else:
+        problem = ""
+    if problem and not judged:
+        raise OnboardRunError(problem)
+    return OnboardEnd(end.code, end.stopped_by, end.failure, problem)
 
 
 def _truth_since(rig: HilRig, t0_s: float) -> list[tuple[float, dict]]:
@@ -222,12 +313,33 @@ def truth_stamp(truth_t: np.ndarray, t: float) -> float:
     return float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
 
 
-def _judge(rig: HilRig, onboard_dir: Path) -> tuple[dict, dict]:
-    """Metrics from the onboard's output folder (times stamped with the truth's) and the truth."""
+def _judge(rig: HilRig, onboard_dir: Path, ended: OnboardEnd) -> tuple[dict, dict]:
+    """Metrics from the onboard's output folder (times stamped with the truth's) and the truth, the fault
+    metrics and the onboard's end; for a judged exit whose run is short, what is missing and why."""
     lrf_t = np.asarray(rig.bench.world.truth.channel("lrf")["t"], dtype=float)
-    output = read_output(onboard_dir, lambda t: truth_stamp(lrf_t, t))
-    judged = judge_onboard(rig.scn, output, rig.bench.world.truth)
-    return dict(judged.metrics), dict(judged.arrays)
+    metrics: dict = {}
+    arrays: dict = {}
+    unavailable: dict[str, str] = {}
+    output: OnboardOutput | None = None
+    try:
+        output = read_output(onboard_dir, lambda t: truth_stamp(lrf_t, t))
+        judged = judge_onboard(rig.scn, output, rig.bench.world.truth)
+        metrics, arrays = dict(judged.metrics), dict(judged.arrays)
+    except (RoverError, OSError, ValueError, KeyError, IndexError) as exc:
+        if not ended.problem:
+            raise
+        why = (f"{ended.problem.split(':', 1)[0]}; its output could not be judged "
+               f"({type(exc).__name__}: {exc})")
+        unavailable.update({c.metric: why[:300] for c in rig.scn.criteria})
+    if output is not None:
+        faulted = fault_metrics(output.summary, output.lines, output.records, rig.bench_faults())
+        metrics.update(faulted.metrics)
+        unavailable.update(faulted.unavailable)
+    metrics.update(ended.metrics())
+    unavailable = {k: v for k, v in unavailable.items() if k not in metrics}
+    if unavailable:
+        metrics["metrics_unavailable"] = unavailable
+    return metrics, arrays
 
 
 RUNNER = Runner(run, link=True, attitude=True)

@@ -1,0 +1,176 @@
+"""Fault metrics of a HIL run: every line accounted for, the onboard's notice of the bench's faults, and no
+alarm from bad data; judged from the onboard's summary against the bench's own fault log.
+
+Times: the bench's fault log is on simulated time, which is also the devices' time (the LRF's and the
+motor drivers' clocks count simulated time until a reboot restarts them). ``fault_recover_s`` is measured
+on that time (the first line used after a fault's end). ``fault_notice_s`` is measured on the onboard's
+clock (wall seconds since the app started) when the summary gives that clock's start on the host's
+monotonic clock (``started_monotonic_s``): the fault's begin is the host's monotonic time the bench
+ticked it, so both ends of the interval are on one clock. Without it, a run the fault ended (stopped by
+a device) is measured on device time up to the device time the onboard stopped at (``stopped_in.t_s``);
+``fault_notice_clock`` says which. Otherwise the metric is unavailable, with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from estimator.mapping.pipeline import LineResult
+from estimator.slip.travel import TravelRecord
+
+CORRUPTING = {
+    "lrf": ("reboot", "duplicate", "truncate", "bitflip", "unstable", "stuck_mirror", "range_bias",
+            "no_echo"),
+    "amu": ("reboot", "stuck", "bias", "spike"),
+    "can": ("duplicate", "delay"),
+}
+"""Kinds whose window holds lines or samples that are wrong (not only missing): an alarm on a line in such
+a window, or on a line the onboard flagged, is an alarm from bad data. World faults are true events (a
+stalled wheel does slip) and are not in this list."""
+REBOOT_WINDOW_S = 1.0
+"""A reboot is an instant of the log; the lines of the next second count as inside its window (the
+onboard's reboot watch looks for a clock stepping back by more than 1 s)."""
+
+
+@dataclass
+class BenchFaults:
+    """What the bench knows of a run's faults: its log, when it ticked each edge, and the scans it emitted."""
+
+    report: list[dict[str, Any]] = field(default_factory=list)
+    """FaultPlan.report(): each fault as scheduled (begin_s, end_s on simulated time) and its effects."""
+    begin_monotonic_s: dict[int, float] = field(default_factory=dict)
+    """Host monotonic time at which the bench ticked each fault's begin, by fault index."""
+    lines_emitted: int | None = None
+    lines_emitted_source: str = ""
+
+
+@dataclass
+class FaultJudged:
+    """Fault metrics and, for each one the run could not give, why."""
+
+    metrics: dict[str, Any]
+    unavailable: dict[str, str]
+
+
+def windows(report: Iterable[Mapping[str, Any]], kinds: Mapping[str, Sequence[str]] | None = None,
+            reboot_s: float = REBOOT_WINDOW_S) -> list[tuple[float, float]]:
+    """[begin, end] of each fault in the log (of the given kinds by target); a reboot's lasts reboot_s."""
+    out = []
+    for fault in report:
+        if kinds is not None and fault["kind"] not in kinds.get(fault["target"], ()):
+            continue
+        begin = float(fault["begin_s"])
+        end = math.inf if fault.get("end_s") is None else float(fault["end_s"])
+        if fault["kind"] == "reboot":
+            end = max(end, begin + reboot_s)
+        out.append((begin, end))
+    return out
+
+
+def _inside(t_s: float, spans: Sequence[tuple[float, float]]) -> bool:
+    return any(lo <= t_s <= hi for lo, hi in spans)
+
+
+def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudged:
+    """lines_accounted / lines_unaccounted, the onboard's emitted, used, rejected and the bench's emitted."""
+    out: dict[str, Any] = {}
+    why: dict[str, str] = {}
+    if bench.lines_emitted is not None:
+        out["bench_lines_emitted"] = bench.lines_emitted
+    else:
+        why["bench_lines_emitted"] = "the bench counted no scans emitted"
+    acc = summary.get("line_accounting")
+    names = ("lines_accounted", "lines_unaccounted", "onboard_lines_emitted", "onboard_lines_used",
+             "onboard_lines_rejected", "emitted_mismatch")
+    if not isinstance(acc, Mapping) or not all(k in acc for k in ("emitted", "used", "rejected", "lost")):
+        why.update({name: "the onboard summary has no line_accounting {emitted, used, rejected, lost}"
+                    for name in names})
+        return FaultJudged(out, why)
+    rejected = sum(int(n) for n in dict(acc["rejected"]).values())
+    emitted, used, lost = int(acc["emitted"]), int(acc["used"]), int(acc["lost"])
+    difference = emitted - (used + rejected + lost)
+    out.update(lines_accounted=int(difference == 0), lines_unaccounted=difference,
+               onboard_lines_emitted=emitted, onboard_lines_used=used, onboard_lines_rejected=rejected)
+    if bench.lines_emitted is not None:
+        out["emitted_mismatch"] = emitted - bench.lines_emitted
+    else:
+        why["emitted_mismatch"] = why["bench_lines_emitted"]
+    return FaultJudged(out, why)
+
+
+def _onboard_faults(summary: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    faults = summary.get("faults", [])
+    if not isinstance(faults, list):
+        return []
+    return [f for f in faults if isinstance(f, Mapping) and "t_onboard_s" in f]
+
+
+def notice_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudged:
+    """faults_scheduled, faults_noticed, fault_notice_s (and the clock it was measured on)."""
+    out: dict[str, Any] = {"faults_scheduled": len(bench.report)}
+    why: dict[str, str] = {}
+    seen = _onboard_faults(summary)
+    begun = [f for f in bench.report if f.get("index") in bench.begin_monotonic_s]
+    started = summary.get("started_monotonic_s")
+    if begun and isinstance(started, int | float):
+        first = min(begun, key=lambda f: float(f["begin_s"]))
+        begin_onboard_s = bench.begin_monotonic_s[first["index"]] - float(started)
+        after = [float(f["t_onboard_s"]) for f in seen if float(f["t_onboard_s"]) >= begin_onboard_s - 0.05]
+        out["faults_noticed"] = len([f for f in seen if float(f["t_onboard_s"]) >= begin_onboard_s - 0.05])
+        out["fault_notice_s"] = min(after) - begin_onboard_s if after else math.inf
+        out["fault_notice_clock"] = "onboard"
+        return FaultJudged(out, why)
+    out["faults_noticed"] = len(seen)
+    if not begun:
+        why["fault_notice_s"] = "no scheduled fault began during the run"
+        return FaultJudged(out, why)
+    stopped_in = summary.get("stopped_in") or {}
+    if summary.get("stopped_by") == "device" and isinstance(stopped_in.get("t_s"), int | float):
+        first_begin = min(float(f["begin_s"]) for f in begun)
+        out["fault_notice_s"] = float(stopped_in["t_s"]) - first_begin
+        out["fault_notice_clock"] = "device"
+        return FaultJudged(out, why)
+    why["fault_notice_s"] = ("the onboard summary gives no started_monotonic_s (its clock's start on the "
+                             "host's monotonic clock), and the run did not end on a device fault")
+    return FaultJudged(out, why)
+
+
+def line_metrics(lines: Mapping[str, Sequence[LineResult]], records: Sequence[TravelRecord] | None,
+                 bench: BenchFaults) -> FaultJudged:
+    """lines_used_during_fault, fault_recover_s and alarms_from_flagged_lines."""
+    out: dict[str, Any] = {}
+    why: dict[str, str] = {}
+    used = sorted(r.t_s for phase in lines.values() for r in phase)
+    every = windows(bench.report)
+    out["lines_used_during_fault"] = sum(_inside(t, every) for t in used)
+    ended = [hi for lo, hi in windows(bench.report, reboot_s=0.0) if math.isfinite(hi)]
+    if ended:
+        end = max(ended)
+        after = [t for t in used if t > end]
+        out["fault_recover_s"] = after[0] - end if after else math.inf
+    else:
+        why["fault_recover_s"] = "no fault of the run ends (none scheduled, or one lasting to the end)"
+    if records is None:
+        why["alarms_from_flagged_lines"] = "the run has no slip stage (no alarm)"
+        return FaultJudged(out, why)
+    bad = windows(bench.report, CORRUPTING)
+    flagged = {round(r.t_s, 6) for phase in lines.values() for r in phase if r.attitude_changed}
+    out["alarms_from_flagged_lines"] = sum(
+        1 for rec in records for alarm in rec.alarms if int(alarm.level) > 0
+        and (rec.slip.rejected or round(rec.t_s, 6) in flagged or _inside(rec.t_s, bad)))
+    return FaultJudged(out, why)
+
+
+def fault_metrics(summary: Mapping[str, Any], lines: Mapping[str, Sequence[LineResult]],
+                  records: Sequence[TravelRecord] | None, bench: BenchFaults) -> FaultJudged:
+    """Every fault metric of a HIL run (scenarios.format.metrics) and the reasons of those it lacks."""
+    out: dict[str, Any] = {}
+    why: dict[str, str] = {}
+    for part in (accounting_metrics(summary, bench), notice_metrics(summary, bench),
+                 line_metrics(lines, records, bench)):
+        out.update(part.metrics)
+        why.update(part.unavailable)
+    return FaultJudged(out, why)
