@@ -1,4 +1,8 @@
-"""The UXM-30LX-EW emulator: the sensor's shared state (laser, timer) and the session of each connection."""
+"""The UXM-30LX-EW emulator: the sensor's shared state (laser, timer) and the session of each connection.
+
+Scheduled faults (``fault_plan``, target ``lrf``) act here and in the sessions: see
+firmware_sim/scip/lrf_faults.py for what each kind does on the wire and when.
+"""
 
 from __future__ import annotations
 
@@ -26,8 +30,10 @@ from estimator.protocols.scip import (
 )
 from estimator.validation import BadValueError, Problem, Validated, custom, integer, number, show
 from firmware_sim.backends import LrfBackend
+from firmware_sim.fault_plan import FaultPlan, ScheduledFault
 from firmware_sim.faults import ScipFaults, ScipFaultState
 from firmware_sim.scip.data import scan_values
+from firmware_sim.scip.lrf_faults import LrfFaults
 
 if TYPE_CHECKING:
     from firmware_sim.scip.session import ScipSession  # the session imports the sensor
@@ -65,6 +71,8 @@ class ScipSensorConfig(Validated):
     boot_counter_ms: int = integer(0, 0, TIMESTAMP_MOD - 1)
     bitrate: int = integer(115200, 1)
     reboot_window_s: float = number(1.0, 0.0, None, lo_open=True)
+    boot_s: float = number(1.5, 0.0, 60.0, doc="after a scheduled reboot (power cycle) the sensor hears and "
+                           "sends nothing for this long (assumed: no boot time is published for the UXM)")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -90,17 +98,31 @@ class Stream:
     countdown: int = 0
     lit_laser: bool = False
     """The MD itself switched the laser on (it was off): it switches it off after its last scan."""
+    emitted: int = 0
+    """Scan replies this stream put on the wire (see ScipSensor.scans_emitted)."""
 
 
 class ScipSensor:
     """One emulated sensor; any number of endpoints (TCP, pty) connect sessions to it."""
 
     def __init__(self, backend: LrfBackend, config: ScipSensorConfig | None = None,
-                 faults: ScipFaults | None = None) -> None:
+                 faults: ScipFaults | None = None, fault_plan: FaultPlan | None = None) -> None:
         self.backend = backend
         self.config = config or ScipSensorConfig()
         self.rules = self.config.rules()
         self.faults = ScipFaultState(faults or ScipFaults())
+        self.fault_plan = fault_plan if fault_plan is not None else FaultPlan()
+        self.plan_faults = LrfFaults(self.fault_plan, self.config.dmin_mm, self.config.boot_s)
+        self.on_reboot: list[Callable[[float, float], None]] = []
+        """Called as ``cb(reboot_s, ready_s)`` after a scheduled reboot: the simulated time of the power
+        cycle and the time the sensor answers again. From the thread that ticks the sensor, outside its
+        lock (the ports drop their connections here, as a real sensor's do)."""
+        self._announce: list[ScheduledFault] = []
+        self.scans_emitted = 0
+        """Scan replies the sensor's streams (MD/MS/ME, every session) put on the wire: one per scan
+        a stream served, whether the wire then dropped, cut or flipped it or it was answered 0M, and one
+        more for the second copy of a duplicated scan; not the scans a silence swallowed, nor any after
+        a reboot ended the stream, nor GD answers."""
         self.lock = threading.RLock()
         self.sessions: list[ScipSession] = []
         self.laser_on = False
@@ -160,11 +182,14 @@ class ScipSensor:
         """Set the millisecond counter to zero now (RS, RT, reboot)."""
         self._timer_zero_ms = round(self.now_s() * 1000.0)
 
-    def reboot(self) -> None:
-        """Reboot: laser off, streams stop, timer, speed, sensitivity and bit rate to defaults."""
+    def reboot(self, t_s: float | None = None) -> None:
+        """Reboot at t_s (default now): laser off, streams stop; timer, speed, sensitivity, bit rate reset."""
         with self.lock:
             self.set_laser(False)
-            self.reset_timer()
+            if t_s is None:
+                self.reset_timer()
+            else:
+                self._timer_zero_ms = round(t_s * 1000.0)
             self.motor_speed = self.high_sensitivity = 0
             self.bitrate = self.config.bitrate
             self.abnormal = False
@@ -172,18 +197,52 @@ class ScipSensor:
             for s in self.sessions:
                 s.reset()
 
+    def rotation_s(self) -> float:
+        """One pan rotation: a scan is complete (and sent) this long after its step 0."""
+        return 60.0 / self.config.scan_rpm
+
     def tick(self, now_s: float) -> None:
-        """Deliver every scan line completed since the last tick to the sessions that wait for one."""
+        """Deliver every scan line completed since the last tick; scheduled reboots happen in between."""
         with self.lock:
+            if self.laser_on:
+                self._deliver_scans()
+            self.apply_reboots(now_s)
             if not self.laser_on:
                 self._last_scan_s = max(self._last_scan_s, now_s - 1.0)
+            due, self._announce = self._announce, []
+        for fault in due:
+            for callback in list(self.on_reboot):
+                callback(fault.begin_s, fault.begin_s + self.config.boot_s)
+
+    def _deliver_scans(self) -> None:
+        for scan in self.backend.scans_after(self._last_scan_s):
+            sent_s = scan.t_s + self.rotation_s()
+            self.apply_reboots(sent_s)  # a scan complete after a power cut is never sent
+            if not self.laser_on:
                 return
-            for scan in self.backend.scans_after(self._last_scan_s):
-                self._last_scan_s = max(self._last_scan_s, scan.t_s)
-                if scan.t_s < self.laser_on_s:
-                    continue
-                for s in list(self.sessions):
-                    s.on_scan(scan)
+            self._last_scan_s = max(self._last_scan_s, scan.t_s)
+            if scan.t_s < self.laser_on_s:
+                continue
+            silent = self.plan_faults.silent(sent_s)
+            for s in list(self.sessions):
+                s.on_scan(scan, silent)
+
+    def apply_reboots(self, t_s: float) -> None:
+        """Power-cycle the sensor for every scheduled reboot due by t_s, at its own time (counted)."""
+        with self.lock:
+            for fault in self.plan_faults.reboots_due(t_s):
+                self.reboot(fault.begin_s)
+                self.fault_plan.count(fault, "reboots")
+                self._announce.append(fault)
+
+    def quiet(self, t_s: float) -> bool:
+        """Silent or booting at t_s: nothing is sent, commands are not heard."""
+        return self.plan_faults.quiet(t_s)
+
+    def emitted(self, stream: Stream, n: int) -> None:
+        """Count n scan replies a stream put on the wire."""
+        stream.emitted += n
+        self.scans_emitted += n
 
     def latest_lit_scan(self) -> ScanLine | None:
         """The newest scan measured with the laser on, or None."""
@@ -194,7 +253,9 @@ class ScipSensor:
 
     def scan_bytes(self, command: GdCommand | MdCommand, scan: ScanLine, remaining: int = 0) -> bytes:
         """Encoded reply carrying one scan (MD: with the remaining count), with the data faults applied."""
-        ranges, intensities = scan_values(scan, command)
+        measured = self.plan_faults.measure(scan)
+        ranges, intensities = scan_values(measured.line, command)
+        self.plan_faults.count_measured(measured, command)
         reply = encode_scan_reply(command, self.counter_ms(scan.t_s), ranges, intensities, remaining)
         return self.faults.corrupt(reply)
 

@@ -36,6 +36,7 @@ from estimator.protocols.scip import (
     parse_command,
     with_checksum,
 )
+from firmware_sim.fault_plan import ScheduledFault
 from firmware_sim.scip.sensor import ScipSensor, Stream
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,8 @@ class ScipSession:
         self._deframer = CommandDeframer(max_line=MAX_LINE_BYTES)
         self.stream: Stream | None = None
         self.pending_gets: list[GdCommand] = []
+        self.scans_emitted = 0
+        """Scan replies this connection's streams put on the wire (see ScipSensor.scans_emitted)."""
         self.reset()
 
     def reset(self) -> None:
@@ -72,9 +75,17 @@ class ScipSession:
         self.sensor.drop(self)
 
     def feed(self, data: bytes) -> None:
-        """Bytes from the host; every complete line (LF or CR) is answered."""
+        """Bytes from the host; every complete line (LF or CR) is answered, unless the sensor is quiet."""
         with self.sensor.lock:
-            for line in self._deframer.feed(data):
+            lines = self._deframer.feed(data)
+            if not lines:
+                return
+            now = self.sensor.now_s()
+            self.sensor.apply_reboots(now)
+            if self.sensor.quiet(now):  # silent or booting: the lines are not heard
+                log.debug("lrf quiet at %.3f s: %d command lines unheard", now, len(lines))
+                return
+            for line in lines:
                 self._handle(line)
 
     def _reply(self, echo: bytes, status: str, lines: list[bytes] | None = None) -> None:
@@ -207,10 +218,11 @@ class ScipSession:
     _do_ms = _do_md
     _do_me = _do_md
 
-    def on_scan(self, scan: ScanLine) -> None:
-        """A new scan line exists: answer waiting GDs, stream it if due."""
-        for command in self.pending_gets:
-            self._write(self.sensor.scan_bytes(command, scan))
+    def on_scan(self, scan: ScanLine, silent: ScheduledFault | None = None) -> None:
+        """A new scan line exists: answer waiting GDs, stream it if due (``silent``: nothing is sent)."""
+        if silent is None:
+            for command in self.pending_gets:
+                self._write(self.sensor.scan_bytes(command, scan))
         self.pending_gets = []
         stream = self.stream
         if stream is None or scan.t_s < stream.after_s:
@@ -219,23 +231,33 @@ class ScipSession:
             stream.countdown -= 1
             return
         stream.countdown = stream.skip
-        self._stream_one(stream, scan)
+        self._stream_one(stream, scan, silent)
 
-    def _stream_one(self, stream: Stream, scan: ScanLine) -> None:
+    def _stream_one(self, stream: Stream, scan: ScanLine, silent: ScheduledFault | None) -> None:
         remaining = 0 if stream.remaining is None else stream.remaining - 1
         if stream.remaining is not None:
             stream.remaining -= 1
             if stream.remaining <= 0:
                 self.stream = None
-        self._send_scan(stream, scan, remaining)
+        if silent is None:
+            self._send_scan(stream, scan, remaining)
+        else:  # the stream runs on (its count too), nothing leaves the sensor
+            self.sensor.fault_plan.count(silent, "scans_silenced")
         if self.stream is None and stream.lit_laser:  # spec 8.1: MD lit it, and darkens it after the N-th
             self.sensor.laser_off_unless_busy()
 
     def _send_scan(self, stream: Stream, scan: ScanLine, remaining: int) -> None:
         faults = self.sensor.faults
+        unstable = encode_reply(stream.command.echo(remaining), Status.UNSTABLE)
         if faults.drop():
-            return
-        if faults.unstable_now():
-            self._reply(stream.command.echo(remaining), Status.UNSTABLE)
-            return
-        self._write(self.sensor.scan_bytes(stream.command, scan, remaining))
+            chunks: list[bytes] = []
+        elif faults.unstable_now():
+            chunks = [unstable]
+        else:
+            reply = self.sensor.scan_bytes(stream.command, scan, remaining)
+            chunks = self.sensor.plan_faults.on_wire(scan.t_s, reply, unstable)
+        n = max(len(chunks), 1)  # a dropped scan was sent too: the wire lost it
+        self.sensor.emitted(stream, n)
+        self.scans_emitted += n
+        for chunk in chunks:
+            self._write(chunk)
