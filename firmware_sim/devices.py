@@ -81,7 +81,8 @@ class DeviceSet:
         self.pty_dir = Path(pty_dir) if pty_dir is not None else None
         self.config = config or DeviceSetConfig()
         self.backends = backends
-        self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults)
+        self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults,
+                              fault_plan=self.fault_plan)
         self.bus = CanBus()
         self.adapter = SlcanAdapter(self.bus)
         # motors before the AMU: their statuses go out first in each tick (firmware_sim/can/motors.py)
