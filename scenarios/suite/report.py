@@ -98,6 +98,7 @@ class Progress:
         if not plain_mode(self.stream):
             from tqdm import tqdm
 
+            tqdm.monitor_interval = 0  # no monitor thread: the bar moves when a run ends, never stuck
             self.bar = tqdm(total=total, unit="run", file=self.stream, dynamic_ncols=True, leave=False)
 
     def finished(self, outcome: Outcome) -> None:
