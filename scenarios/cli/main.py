@@ -113,6 +113,16 @@ def build_parser() -> argparse.ArgumentParser:
                          help="TCP port of the LRF's SCIP server (default 0: any free one)")
     devices.add_argument("--pty-dir", type=Path, metavar="DIR",
                          help="link the ptys as DIR/lrf, DIR/can, DIR/amu (stable names across restarts)")
+    devices.add_argument("--fault", type=Path, metavar="FILE",
+                         help="schedule the faults of a TOML file ([[faults]] tables as in a scenario); a bad "
+                              "file is refused before any port opens (exit 2)")
+    devices.add_argument("--fault-origin", choices=("first-command", "power-on"), default="first-command",
+                         help="when the file's start_s count from: the onboard's first command (its first "
+                              "tilt command on the CAN bus, as in a HIL run; default) or power-on")
+    devices.add_argument("--control-port", type=_port, default=0, metavar="N",
+                         help="TCP port on 127.0.0.1 of the control interface (default 0: any free one; the "
+                              "endpoints line names it as control): one command a line, 'fault {table}' "
+                              "injects a fault starting start_s from now, 'faults' reports, 'time'")
     reproduce = sub.add_parser("reproduce", help="reproduce a result of the paper")
     reproduce.add_argument("name", metavar="NAME")
     reproduce.add_argument("--json", type=Path, metavar="FILE", help="write the result here")
@@ -258,11 +268,13 @@ def execute(scenario: Scenario, runner: Runner, out_dir: Path, *, speed: float =
     started = time.monotonic()
     metrics: Mapping[str, Any] = {}
     outputs: Mapping[str, Any] = {}
+    faults: Any = ()
     error = None
     try:
         extra = {"link": link} if link is not None and runner.link else {}
         returned = runner(scenario, out_dir, speed=speed, **extra, **(options or {}))
         metrics, outputs = _unpack(returned)
+        faults = returned.get("faults") or ()  # the bench's fault log (HIL runs with [[faults]])
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
         error = f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, RoverError):
@@ -272,7 +284,7 @@ def execute(scenario: Scenario, runner: Runner, out_dir: Path, *, speed: float =
     criteria = evaluate_all(scenario.criteria, metrics)
     return RunResult.judge(scenario.name, scenario.seed, scenario.mode, criteria, metrics=metrics,
                            outputs=outputs, duration_wall_s=time.monotonic() - started, error=error,
-                           seeds=scenario.seeds())
+                           seeds=scenario.seeds(), faults=faults)
 
 
 def _unpack(returned: Any) -> tuple[Mapping[str, Any], Mapping[str, Any]]:
