@@ -25,6 +25,7 @@ from bench.rover.dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
 from bench.rover.drive import DriveController, SlipProfile, WheelEncoders
 from bench.terrain.heightfield import make_terrain
 from bench.truth import TruthLog
+from bench.world_faults import FaultPlan, WorldFaults
 from estimator.validation import (
     BadValueError,
     Problem,
@@ -129,6 +130,9 @@ class World:
         self.history = PoseHistory(int(np.ceil(config.history_s * config.physics_hz)) + 2)
         self.history.append(0.0, *self.rover.base_pose())
         self.drive = DriveController(config.speed_m_s, config.slip)
+        self.wheel_rate_rad_s = 0.0
+        """The rate the drive last set on the wheel joints."""
+        self._faults: WorldFaults | None = None
         self.encoders = WheelEncoders(self.drive, config.build.wheels, config.encoder_hz,
                                       config.counts_per_rev)
         self._start_truth()
@@ -161,6 +165,16 @@ class World:
         self._next_tick = 0
         self._tick(0.0)
 
+    @property
+    def faults(self) -> FaultPlan | None:
+        """The run's fault plan whose world faults this world applies (None: none)."""
+        return None if self._faults is None else self._faults.plan
+
+    @faults.setter
+    def faults(self, plan: FaultPlan | None) -> None:
+        """Apply this plan's world faults from the next step (ConfigError for a wheel not fitted)."""
+        self._faults = None if plan is None else WorldFaults(plan, self.config.build.wheels)
+
     def add_sensor(self, sensor: Sensor) -> None:
         """Plug in a sensor; it is called after each physics step from now on."""
         self.sensors.append(sensor)
@@ -187,7 +201,12 @@ class World:
                                  p.WORLD_FRAME, physicsClientId=self.client_id)
         p.stepSimulation(physicsClientId=self.client_id)
         t_now = self.clock.advance(self.dt_s)
-        self.history.append(t_now, *self.rover.base_pose())
+        faults = self._faults
+        if faults is None:
+            self.history.append(t_now, *self.rover.base_pose())
+        else:
+            faults.after_physics(self, t_prev, t_now)
+            self.history.append(t_now, *faults.spiked_pose(t_now, *self.rover.base_pose()))
         while (self._next_tick) * self._truth_period_s <= t_now + 1e-9:
             self._tick(self._next_tick * self._truth_period_s)
         samples = []
@@ -209,8 +228,15 @@ class World:
         self._travel_m += float(step @ rot[:, 1])
         self._path_m += float(np.linalg.norm(step))
         self._last_pos = pos
+        faults = self._faults
+        if faults is not None:
+            self.drive.soil_slip = faults.soil_slip(t_s, pos, rot)
         rate = self.drive.update(t_s, self._travel_m)
-        self.rover.set_wheel_rates(rate)
+        self.wheel_rate_rad_s = rate
+        if faults is not None and faults.stalled:
+            faults.apply_joints(self)
+        else:
+            self.rover.set_wheel_rates(rate)
         commanded = self.drive.commanded_travel_m
         self._window.append((self._travel_m, commanded))
         d_travel, d_cmd = (self._window[-1][i] - self._window[0][i] for i in (0, 1))
@@ -221,8 +247,10 @@ class World:
             "rover", t_s, x=pos[0], y=pos[1], z=pos[2], roll=float(roll), pitch=float(pitch), yaw=float(yaw),
             slip_inst=1.0 - float(vel @ rot[:, 1]) / v_cmd if v_cmd > 0 else np.nan,
             slip_1s=1.0 - d_travel / d_cmd if d_cmd > 0 else np.nan,
-            slip_profile=float(self.drive.slip.at(t_s)), travel_m=self._travel_m, path_m=self._path_m,
-            forward_m=float((pos - self._start_pos) @ self._heading0), commanded_m=commanded)
+            slip_profile=self.drive.imposed_slip(t_s), slip_soil=self.drive.soil_slip,
+            impact_deg=0.0 if faults is None else faults.impact_deg(t_s), travel_m=self._travel_m,
+            path_m=self._path_m, forward_m=float((pos - self._start_pos) @ self._heading0),
+            commanded_m=commanded)
         self._next_tick += 1
 
     def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:

@@ -158,6 +158,11 @@ class Rover:
                                     targetVelocities=[rate_rad_s] * n,
                                     forces=[self.build.motor_torque_nm] * n, physicsClientId=self.client_id)
 
+    def hold_wheel(self, name: str, torque_nm: float) -> None:
+        """Hold one wheel's joint still with up to ``torque_nm`` (a stalled wheel, dragged by the others)."""
+        p.setJointMotorControl2(self.body_id, self.wheel_joints[name], p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                force=torque_nm, physicsClientId=self.client_id)
+
     def hold(self) -> None:
         """Hold the wheels still (motors at zero rate)."""
         self.set_wheel_rates(0.0)

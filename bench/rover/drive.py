@@ -77,6 +77,9 @@ class DriveController:
         self.t_s = 0.0
         self.commanded_travel_m = 0.0
         self.target_travel_m = 0.0
+        self.soil_slip = 0.0
+        """The soil's slip where the wheels are now (bench.world_faults: soft soil), composed with the
+        profile's: the body advances by (1 - s_profile) (1 - s_soil) of the rolling."""
 
     def shaft_angle(self, t_s: float) -> float:
         """Shaft rotation (rad) at ``t_s`` >= the last update (integral of the commanded rate)."""
@@ -85,13 +88,19 @@ class DriveController:
     def update(self, t_s: float, travel_m: float) -> float:
         """Advance the integrals to ``t_s``; return the physics wheel rate for the measured travel."""
         dt = t_s - self.t_s
+        soil = 1.0 - self.soil_slip
         if dt > 0:
-            self.target_travel_m += self.speed_m_s * dt * self.slip.mean_advance(self.t_s, t_s, n=3)
+            self.target_travel_m += self.speed_m_s * dt * self.slip.mean_advance(self.t_s, t_s, n=3) * soil
             self.commanded_travel_m += self.speed_m_s * dt
             self.t_s = t_s
-        v = self.speed_m_s * (1.0 - float(self.slip.at(t_s)))
+        v = self.speed_m_s * (1.0 - float(self.slip.at(t_s))) * soil
         v += self.gain_per_s * (self.target_travel_m - travel_m)
         return max(v, 0.0) / WHEEL_RADIUS_M
+
+    def imposed_slip(self, t_s: float) -> float:
+        """The slip the bench imposes at t_s: the profile's, composed with the soil's (if any)."""
+        profile = float(self.slip.at(t_s))
+        return profile if self.soil_slip == 0.0 else 1.0 - (1.0 - profile) * (1.0 - self.soil_slip)
 
 
 class WheelEncoders:
@@ -108,11 +117,37 @@ class WheelEncoders:
         self.period_s = 1.0 / rate_hz
         self.counts_per_rev = counts_per_rev
         self._next = 0
+        self._held_rad = [0.0] * len(WHEEL_NAMES)
+        """Rotation each wheel's shaft has not made while held (a stalled wheel: bench.world_faults)."""
+        self._frozen_rad: list[float | None] = [None] * len(WHEEL_NAMES)
+
+    def shaft_counts(self, t_s: float) -> int:
+        """Counts of the commanded rolling at ``t_s`` (a wheel never held)."""
+        return int(np.floor(self.drive.shaft_angle(t_s) / (2 * np.pi) * self.counts_per_rev))
 
     def counts_at(self, t_s: float) -> tuple[int | None, ...]:
         """Counts of each wheel (None if missing) at ``t_s``."""
-        count = int(np.floor(self.drive.shaft_angle(t_s) / (2 * np.pi) * self.counts_per_rev))
-        return tuple(count if fitted else None for fitted in self.fitted)
+        if not any(self._held_rad) and all(f is None for f in self._frozen_rad):
+            count = self.shaft_counts(t_s)
+            return tuple(count if fitted else None for fitted in self.fitted)
+        return tuple(int(np.floor(self._angle(i, t_s) / (2 * np.pi) * self.counts_per_rev)) if fitted
+                     else None for i, fitted in enumerate(self.fitted))
+
+    def _angle(self, wheel: int, t_s: float) -> float:
+        frozen = self._frozen_rad[wheel]
+        return frozen if frozen is not None else self.drive.shaft_angle(t_s) - self._held_rad[wheel]
+
+    def hold(self, wheel: int, t_s: float) -> None:
+        """The wheel's shaft stops turning at t_s: its counts stay where they are until released."""
+        if self._frozen_rad[wheel] is None:
+            self._frozen_rad[wheel] = self._angle(wheel, t_s)
+
+    def release(self, wheel: int, t_s: float) -> None:
+        """The wheel turns again from t_s (its counts go on from where they stopped)."""
+        frozen = self._frozen_rad[wheel]
+        if frozen is not None:
+            self._held_rad[wheel] = self.drive.shaft_angle(t_s) - frozen
+            self._frozen_rad[wheel] = None
 
     def update(self, world: World, t_prev_s: float, t_now_s: float) -> list[WheelSample]:
         """Samples for the ticks up to ``t_now_s`` not yet reported."""

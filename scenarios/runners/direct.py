@@ -26,6 +26,7 @@ from estimator.onboard.app import OnboardApp
 from estimator.onboard.config import OnboardConfig, config_from_dict
 from estimator.onboard.results import OnboardOutput
 from estimator.slip.travel import TravelRecord
+from firmware_sim.fault_plan import FaultPlan
 from scenarios.format.onboard import timeline_of_phases
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import timeline_of
@@ -48,6 +49,8 @@ class DirectRun:
     timing: dict
     output: OnboardOutput
     """What the onboard produced, as the judging step reads it (the same as HIL mode's output folder)."""
+    fault_plan: FaultPlan
+    """The run's world faults as placed and what they did (its ``report()``; empty without faults)."""
 
     @property
     def results(self) -> list[LineResult]:
@@ -80,6 +83,12 @@ def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = "."
               "plan": plan_table(scn), "estimator": estimator_table(scn), **slip_tables(scn),
               "telemetry": telemetry_table(telemetry_to), "output": {"dir": output_dir}}
     return config_from_dict(tables, f"{scn.name} (direct mode)")
+
+
+def world_fault_plan(scn: Scenario) -> FaultPlan:
+    """The plan of a scenario's world faults (direct mode runs no device or link: the schema refuses
+    those faults outside HIL mode), seeded as HIL mode's, armed at the onboard's first command."""
+    return FaultPlan(scn.faults_for("world"), seed=scn.seed_for("faults"))
 
 
 def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
@@ -122,6 +131,10 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
     bench = build_bench(scn)
     try:
         devices = InProcessDevices(bench)
+        plan = world_fault_plan(scn)
+        if plan:
+            bench.world.faults = plan
+            devices.tilt.on_first_command = plan.arm
         cfg = onboard_config(scn, devices.wheels(bench), str(onboard_dir or "."), telemetry_to)
         app = OnboardApp(cfg, devices.lrf, devices.can)
         app.open_ground()
@@ -141,7 +154,7 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
         timing["attitude_refinement"] = refined
     records = None if app.slip is None else app.slip.records
     summary = {"telemetry": None, **app.summary()}
-    return DirectRun(bench, timing, OnboardOutput(summary, app.collector.rows, records))
+    return DirectRun(bench, timing, OnboardOutput(summary, app.collector.rows, records), plan)
 
 
 def simulate(scn: Scenario) -> tuple[Bench, list[LineResult], dict]:
@@ -172,7 +185,8 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Seque
         outputs = save_outputs(out_dir, arrays, bench)
     finally:
         bench.close()
-    return {"metrics": metrics, "outputs": outputs}
+    faults = direct.fault_plan.report()
+    return {"metrics": metrics, "outputs": outputs, **({"faults": faults} if faults else {})}
 
 
 def save_outputs(out_dir: Path, arrays: dict, bench: Bench) -> dict:
