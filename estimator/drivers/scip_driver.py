@@ -7,7 +7,14 @@ Robustness: the byte stream is cut at LF LF; inside a block the echo of the runn
 where a reply starts, so bytes before it (garbage) and a reply cut short by the next one (truncated)
 are counted apart from bad checksums; all are logged and dropped, never passed on. A device that sends
 no scan for ``timeout_s`` (watchdog on an injected monotonic clock, used for nothing else) is reopened
-and the stream restarted; a port that vanishes is reopened with backoff from inside ``poll``.
+and the stream restarted; a port that vanishes is reopened with backoff from inside ``poll``. After
+every reopening the stream is armed again (QT, PP, BM, then the same MD request), as a real sensor ends
+the stream when the host's connection drops; the scans sent meanwhile never arrive and show as a gap in
+the timestamps, which the onboard counts as lines lost (estimator/onboard/accounting.py).
+
+Every reply of the stream that arrives but gives no line is counted by reason (``stats.wire_rejects``:
+checksum, truncated, unstable (0M), bad_status, undecodable), so that the onboard can tell the scans
+that arrived unusable from the scans lost on the wire.
 """
 
 from __future__ import annotations
@@ -269,7 +276,11 @@ class ScipDriver:
             self._accept_scan(reply, out)
         elif reply.echo == self._echo and reply.status != Status.OK:
             self.stats.dropped_status += 1
+            self.stats.dropped_unstable += int(reply.status == Status.UNSTABLE)
             log.warning("%s: stream reply with status %s dropped", self.name, reply.status)
+        elif self._echo and reply.echo != self._echo and len(reply.echo) == len(self._echo):
+            self.stats.garbage_replies += 1  # the stream's echo with a flipped character
+            log.warning("%s: reply of an unknown request %r dropped", self.name, reply.echo[:32])
 
     def _count_bad(self, piece: bytes, exc: ProtocolError, cut: bool) -> None:
         if cut:
@@ -282,6 +293,7 @@ class ScipDriver:
             self.stats.dropped_truncated += 1
             log.warning("%s: truncated or malformed scan dropped: %s", self.name, exc)
         else:
+            self.stats.garbage_replies += 1
             self._garbage(len(piece) + 2, str(exc))
 
     def _accept_scan(self, reply: ScanReply, out: list[ScanLine]) -> None:

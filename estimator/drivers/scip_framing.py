@@ -19,11 +19,22 @@ class ScipDriverStats:
     dropped_checksum: int = 0
     dropped_truncated: int = 0
     dropped_status: int = 0
+    """Stream replies with another status than 99 (0M among them), or scans of another request."""
+    dropped_unstable: int = 0
+    """Of dropped_status: the replies 0M (the sensor could not measure that scan: unstable)."""
     garbage_bytes: int = 0
+    garbage_replies: int = 0
+    """Whole blocks (one reply each) that were no reply of the stream: a corrupted echo, or noise."""
     timeouts: int = 0
     reconnects: int = 0
     reconnect_failures: int = 0
     port_losses: int = 0
+
+    def wire_rejects(self) -> dict[str, int]:
+        """The stream's replies that arrived but gave no line, by reason (each one scan the sensor sent)."""
+        return {"checksum": self.dropped_checksum, "truncated": self.dropped_truncated,
+                "unstable": self.dropped_unstable, "bad_status": self.dropped_status - self.dropped_unstable,
+                "undecodable": self.garbage_replies}
 
 
 def check_pp(items: dict[str, str], name: str = "lrf") -> dict[str, int]:

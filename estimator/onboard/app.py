@@ -24,18 +24,28 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from estimator.errors import DeviceError, RoverError
+from estimator.errors import DeviceError, DeviceTimeout, RoverError
+from estimator.geometry.pairing import line_window
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
-from estimator.onboard.clocks import REJECT_REASON, DeviceClocks
+from estimator.onboard.accounting import LineAccount, line_accounting
+from estimator.onboard.clocks import DeviceClocks
 from estimator.onboard.config import OnboardConfig
 from estimator.onboard.controller import SWEEPS, Command, Drive, SweepController, TiltMove
+from estimator.onboard.data_checks import (
+    ATTITUDE_FLAGGED,
+    ATTITUDE_WAIT_S,
+    AmuKeeper,
+    AttitudeChecks,
+    FlaggedTimes,
+    LineChecks,
+)
 from estimator.onboard.devices import device_stats
 from estimator.onboard.exits import PLAN_DONE_MARK
-from estimator.onboard.fault_log import FaultLog, port_losses
+from estimator.onboard.fault_log import FaultLog, FaultTally, port_losses
 from estimator.onboard.ground.commands import ScanSwitch, WheelHold
 from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice, OnboardStatus
-from estimator.onboard.results import LineGaps, ResultCollector, write_summary
+from estimator.onboard.results import ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 from estimator.slip.refine import StreamRefiner, refine_config
@@ -76,7 +86,8 @@ class OnboardApp:
         self.controller = SweepController(cfg.plan)
         self.pipeline = Pipeline(pipeline_config(cfg))
         self.collector = ResultCollector(self.pipeline.config.region)
-        self.gaps = LineGaps()
+        self.gaps = LineAccount()
+        """Every LRF line in its slot: lost, duplicated, late (estimator/onboard/accounting.py)."""
         self.wheels = WheelHold(can)
         self.scan = ScanSwitch(lrf, cfg.lrf, self.gaps)
         est = cfg.estimator
@@ -105,8 +116,19 @@ class OnboardApp:
         self.fault_log.watch("can", lambda: port_losses(getattr(can, "bus", None)))
         self.fault_log.watch("attitude", lambda: port_losses(getattr(can, "amu", None)))
         self.rejected: dict[str, int] = {}
-        """Lines received but not used, by reason (``device_rebooted``)."""
+        """Lines received but not used, by reason (``device_rebooted``, ``duplicate``, ``no_echo``, ...)."""
         self.samples_rejected: dict[str, int] = {}
+        self.tally = FaultTally(self.onboard_s)
+        """Data faults by kind, with their first and last onboard time (the summary's faults)."""
+        self.line_checks = LineChecks()
+        self.attitude_checks = AttitudeChecks(lambda kind: self.tally.seen(kind, "amu"))
+        self.flagged = FlaggedTimes()
+        """The attitude samples flagged: a line over one is rejected (estimator/onboard/data_checks.py)."""
+        self.amu_keeper = AmuKeeper(lambda: self._guarded_call(can.start_amu), self.onboard_s,
+                                    lambda kind: self.tally.seen(kind, "amu"))
+        self.results_outside_sweeps = 0
+        """Pipeline results whose phase turned out not to be a sweep."""
+        self._finished = False
 
     def onboard_s(self) -> float:
         """Onboard time: wall seconds since the app started (the time faults are reported in)."""
@@ -127,25 +149,68 @@ class OnboardApp:
         for watch in self.watches:
             watch.fed(samples)
         self.fault_log.update(self._delivered(lines, samples))
+        attitude = sum(isinstance(s, AttitudeSample) for s in samples)
+        self.amu_keeper.fed(attitude, len(samples) - attitude)
+        self._wire_rejects()
         lines, samples = self._cut_at_reboot(lines, samples)
         for sample in samples:
             self.counters.samples += 1
+            if isinstance(sample, AttitudeSample) and not self._attitude_ok(sample):
+                continue
             self.pipeline.add(sample)
             if isinstance(sample, TiltSample):
                 self._send(self.controller.on_tilt(sample))
         for line in lines:
             self.counters.lines_received += 1
-            self.gaps.add(line.t_s)
-            if self.scan.on:
-                self.waiting.append(line)
-            else:
-                self.counters.lines_scanning_off += 1
+            self._arrived(line)
         self._route_lines()
         self._collect()
         if self.ground is not None:
             self.ground.poll(self.controller.t_known_s)
         if self.clocks.reboot is not None:
             raise DeviceError(self.clocks.reboot.message())
+
+    def _reject(self, reason: str, n: int = 1, device: str = "lrf") -> None:
+        """``n`` received lines not used, for ``reason`` (a data fault of the summary)."""
+        self.rejected[reason] = self.rejected.get(reason, 0) + n
+        self.tally.seen(reason, device, n)
+
+    def _wire_rejects(self) -> None:
+        """The LRF driver's unusable replies since the last pass, into the account and the fault tally."""
+        stats = getattr(self.lrf, "stats", None)
+        wire = getattr(stats, "wire_rejects", None)
+        if not callable(wire):
+            return
+        before = dict(self.gaps.wire_rejected)
+        self.gaps.wire(wire())
+        for reason, n in self.gaps.wire_rejected.items():
+            self.tally.seen(f"lrf_{reason}", "lrf", n - before.get(reason, 0))
+
+    def _arrived(self, line: ScanLine) -> None:
+        """One received line: into its slot, judged, and waiting for its phase unless rejected."""
+        lost = self.gaps.lost
+        reason = self.gaps.add(line.t_s)
+        if self.gaps.lost > lost:
+            self.tally.seen("lines_lost", "lrf", self.gaps.lost - lost)
+        if reason is not None:
+            self._reject(reason)
+        elif self.scan.on:
+            self.waiting.append(line)
+        else:
+            self.counters.lines_scanning_off += 1
+
+    def _attitude_ok(self, sample: AttitudeSample) -> bool:
+        """False for an attitude sample flagged by its checks (counted, its time kept, never fed)."""
+        reason = self.attitude_checks.judge(sample)
+        self.flagged.judged(sample.t_s, reason is not None)
+        if reason is None:
+            return True
+        self.samples_rejected[reason] = self.samples_rejected.get(reason, 0) + 1
+        return False
+
+    def _guarded_call(self, action: Callable[[], None]) -> None:
+        """A device command; a device error is counted and the loop goes on."""
+        self._guarded(lambda: [action()])
 
     @staticmethod
     def _delivered(lines: Sequence[ScanLine], samples: Sequence[object]) -> list[str]:
@@ -157,11 +222,12 @@ class OnboardApp:
         """A poll's lines and samples up to a device's clock restart; the rest is rejected and counted."""
         lines, cut_lines = self.clocks.cut_lines(lines)
         samples, cut_samples = self.clocks.cut_samples(samples)
-        if cut_lines:
+        fault = self.clocks.reboot
+        if cut_lines and fault is not None:
             self.counters.lines_received += cut_lines
-            self.rejected[REJECT_REASON] = self.rejected.get(REJECT_REASON, 0) + cut_lines
-        if cut_samples:
-            self.samples_rejected[REJECT_REASON] = self.samples_rejected.get(REJECT_REASON, 0) + cut_samples
+            self.rejected[fault.reason] = self.rejected.get(fault.reason, 0) + cut_lines
+        if cut_samples and fault is not None:
+            self.samples_rejected[fault.reason] = self.samples_rejected.get(fault.reason, 0) + cut_samples
         return lines, samples
 
     def _guarded(self, read: Callable[[], Iterable[T]]) -> list[T]:
@@ -173,19 +239,39 @@ class OnboardApp:
             log.warning("device error (counted, continuing): %s", exc)
             return []
 
-    def _route_lines(self) -> None:
-        """Give each waiting line, once its phase is known, to the pipeline if it is in a sweep."""
+    def _route_lines(self, final: bool = False) -> None:
+        """Give each waiting line, once its phase is known, to the pipeline if it is in a sweep.
+
+        A line in a sweep waits, too, until the attitude samples over it have been judged (or the bus time
+        is ``ATTITUDE_WAIT_S`` past it, or the run ends: ``final``); a line over a flagged sample is
+        rejected ``attitude_flagged``. The checks of the line itself (a repeat, a no-echo burst:
+        estimator/onboard/data_checks.py) are made here, with the tilt over it known.
+        """
         while self.waiting and self.controller.decided(self.waiting[0].t_s):
-            line = self.waiting.popleft()
-            if self.controller.phase_of_line(line.t_s) in SWEEPS:
-                self.pipeline.add(line)
-                self.counters.lines_fed += 1
-            else:
+            line = self.waiting[0]
+            if self.controller.phase_of_line(line.t_s) not in SWEEPS:
+                self.waiting.popleft()
                 self.counters.lines_outside_sweeps += 1
+                continue
+            t0, t1 = line_window(line)
+            judged = self.flagged.checked_until_s >= t1 + 0.02
+            if not (judged or final or self.controller.done
+                    or self.controller.t_known_s >= t1 + ATTITUDE_WAIT_S):
+                return
+            self.waiting.popleft()
+            reason = self.line_checks.judge(line, self.pipeline.pairing.tilt_at(0.5 * (t0 + t1)))
+            if reason is None and self.flagged.overlaps(t0, t1):
+                reason = ATTITUDE_FLAGGED
+            if reason is not None:
+                self._reject(reason)
+                continue
+            self.pipeline.add(line)
+            self.counters.lines_fed += 1
 
     def _collect(self) -> None:
         for result in self.pipeline.drain_results():
             phase = self.controller.phase_of_line(result.t_s)
+            self.results_outside_sweeps += int(phase not in SWEEPS)
             if phase in SWEEPS:
                 if self.refiner is not None:
                     result = self.refiner.add(phase, result)
@@ -226,6 +312,8 @@ class OnboardApp:
                 self._drain_last_lines()
         except DeviceError as exc:
             reboot = self.clocks.reboot
+            if reboot is None and isinstance(exc, DeviceTimeout):
+                self.tally.seen("silent", str(exc).split(":", 1)[0])
             self._stop("device", reboot.message() if reboot is not None else self.fault_log.cause(str(exc)))
         finally:
             self._shutdown()
@@ -332,7 +420,7 @@ class OnboardApp:
 
     def flush(self) -> None:
         """Route the lines still waiting, flush the pipeline and collect its last results."""
-        self._route_lines()
+        self._route_lines(final=True)
         self.pipeline.flush()
         self._collect()
         if self.slip is not None:
@@ -341,6 +429,7 @@ class OnboardApp:
     def finish(self) -> dict[str, Any]:
         """Flush, then write the results and the summary to the output folder."""
         self.flush()
+        self._finished = True
         out = Path(self.cfg.output_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = self.collector.write(out)
@@ -352,11 +441,51 @@ class OnboardApp:
         return summary
 
     def faults(self) -> list[dict[str, object]]:
-        """The faults seen (port losses, a reboot), in the order of their onboard time."""
+        """The faults seen (port losses, a reboot or clock jump, data faults by kind), by first onboard time.
+
+        Each: ``kind``, ``device``, ``t_onboard_s`` (first seen), ``last_onboard_s``, ``count``, and the
+        kind's own fields (a port loss: ``data_back_at_onboard_s``; a reboot: the device times around it).
+        """
         seen = [(loss.t_onboard_s, loss.as_dict()) for loss in self.fault_log.losses]
         if (reboot := self.clocks.reboot) is not None:
             seen.append((reboot.t_onboard_s, reboot.as_dict()))
+        seen += [(entry.t_onboard_s, entry.as_dict()) for entry in self.tally.entries()]
         return [fault for _, fault in sorted(seen, key=lambda pair: pair[0])]
+
+    def latest_fault(self) -> str:
+        """The kind of the fault seen last ('' before any)."""
+        faults = self.faults()
+        return str(max(faults, key=lambda f: float(str(f["last_onboard_s"])))["kind"]) if faults else ""
+
+    def rejected_lines(self) -> dict[str, int]:
+        """Every reason a received line was not used, with its count so far (the wire's apart)."""
+        stats, c = self.pipeline.stats, self.counters
+        reasons = {**self.rejected, "outside_sweeps": c.lines_outside_sweeps + self.results_outside_sweeps,
+                   "scanning_off": c.lines_scanning_off,
+                   "before_first_attitude": stats.get("dropped_early", 0),
+                   "no_attitude_or_tilt": stats.get("dropped_at_flush", 0),
+                   "pipeline_overflow": stats.get("dropped_overflow", 0) + stats.get("results_overflow", 0)}
+        return {k: v for k, v in reasons.items() if v}
+
+    def line_accounting(self) -> dict[str, Any]:
+        """The summary's ``line_accounting``: emitted = used + rejected + lost (onboard/accounting.py).
+
+        After the run (``finish``): the lines still waiting for a phase that was never decided are
+        rejected ``run_ended``; a difference left would be a line lost inside the onboard, reported as
+        ``unaccounted`` (never expected).
+        """
+        used = sum(self.collector.counts().values())
+        rejected = self.rejected_lines()
+        if self.waiting:
+            rejected["run_ended"] = len(self.waiting)
+        in_flight = self.counters.lines_received - used - sum(rejected.values())
+        if in_flight and self._finished:
+            log.warning("line accounting: %d received lines in no bucket", in_flight)
+            rejected["unaccounted"] = in_flight
+        out = line_accounting(self.gaps, self.counters.lines_received, used, rejected)
+        if not self._finished:
+            out["in_flight"] = in_flight
+        return out
 
     def refinement_summary(self) -> dict[str, int | str] | None:
         """The attitude refinement's counts (None when the moving lines keep the sensor's attitude)."""
@@ -373,7 +502,7 @@ class OnboardApp:
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             "lines_rejected": dict(self.rejected), "samples_rejected": dict(self.samples_rejected),
-            "faults": self.faults(),
+            "faults": self.faults(), "line_accounting": self.line_accounting(),
             **self.counters.as_dict(), "pipeline": dict(self.pipeline.stats),
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),

@@ -1,5 +1,8 @@
 """The faults the onboard saw during a run, in onboard time, and the true cause first when a run ends on one.
 
+Data faults (replies dropped, lines lost or rejected, attitude flagged, the AMU restarted) are tallied
+by kind (``FaultTally``): first and last onboard time, and count.
+
 A port loss is counted by its driver (``port_losses`` in the LRF's, the CAN bus's or the serial AMU's
 stats); the log notes when each count grows, and when that device delivers data again (recovered).
 A silence watch fires later than the loss that silenced the device (the motor-status watch waits
@@ -34,8 +37,48 @@ class PortLoss:
     def as_dict(self) -> dict[str, object]:
         """The loss as a fault of the summary."""
         back = None if self.back_s is None else round(self.back_s, 3)
-        return {"kind": "port_lost", "device": self.device, "t_onboard_s": round(self.t_onboard_s, 3),
-                "data_back_at_onboard_s": back}
+        t = round(self.t_onboard_s, 3)
+        return {"kind": "port_lost", "device": self.device, "t_onboard_s": t, "last_onboard_s": t,
+                "count": 1, "data_back_at_onboard_s": back}
+
+
+@dataclass
+class FaultSeen:
+    """One kind of data fault of one device: when the onboard first and last saw it, and how often."""
+
+    kind: str
+    device: str
+    t_onboard_s: float
+    last_onboard_s: float
+    count: int = 0
+
+    def as_dict(self) -> dict[str, object]:
+        """The fault as an entry of the summary's ``faults``."""
+        return {"kind": self.kind, "device": self.device, "t_onboard_s": round(self.t_onboard_s, 3),
+                "last_onboard_s": round(self.last_onboard_s, 3), "count": self.count}
+
+
+class FaultTally:
+    """Data faults by kind (bad replies, lost and rejected lines, flagged attitude, AMU restarts)."""
+
+    def __init__(self, onboard_s: Callable[[], float]) -> None:
+        self.onboard_s = onboard_s
+        self.kinds: dict[tuple[str, str], FaultSeen] = {}
+        self.latest: str = ""
+        """The kind seen last."""
+
+    def seen(self, kind: str, device: str, n: int = 1) -> None:
+        """``n`` occurrences of ``kind`` on ``device`` now."""
+        if n <= 0:
+            return
+        now = self.onboard_s()
+        entry = self.kinds.setdefault((kind, device), FaultSeen(kind, device, now, now))
+        entry.last_onboard_s, entry.count = now, entry.count + n
+        self.latest = kind
+
+    def entries(self) -> list[FaultSeen]:
+        """Every kind seen."""
+        return list(self.kinds.values())
 
 
 class FaultLog:

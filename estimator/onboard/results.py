@@ -27,7 +27,7 @@ from estimator.mapping.reconstruction import Reconstruction
 from estimator.onboard.atomic import savez_atomic, write_text_atomic
 from estimator.onboard.controller import SWEEPS
 from estimator.onboard.slip_stage import TRAVEL_FILE, load_records
-from estimator.protocols.samples import LRF_ROTATION_S, LRF_STEP_S
+from estimator.protocols.samples import LRF_STEP_S
 from estimator.slip.travel import TravelRecord
 
 SUMMARY_FILE = "summary.json"
@@ -42,33 +42,6 @@ def lines_file(phase: str) -> str:
 def reconstruction_file(phase: str) -> str:
     """File name of the reconstruction of one phase."""
     return f"reconstruction_{phase}.npz"
-
-
-class LineGaps:
-    """Counts scan lines missing between consecutive received lines (by their device time)."""
-
-    def __init__(self) -> None:
-        self.last_t_s: float | None = None
-        self.lost = 0
-        self.received = 0
-        self.out_of_order = 0
-        self._restarted = False
-
-    def restart(self) -> None:
-        """The stream was stopped on purpose and starts again: the gap before its next line is no loss."""
-        self._restarted = True
-
-    def add(self, t_s: float) -> None:
-        """One received line."""
-        self.received += 1
-        if self.last_t_s is not None:
-            if t_s <= self.last_t_s:
-                self.out_of_order += 1
-                return
-            if not self._restarted:
-                self.lost += max(0, round((t_s - self.last_t_s) / LRF_ROTATION_S) - 1)
-        self._restarted = False
-        self.last_t_s = t_s
 
 
 class ResultCollector:

@@ -8,9 +8,9 @@ why it does not apply now (the session refuses it as not applicable).
 
 from __future__ import annotations
 
+from estimator.onboard.accounting import LineAccount
 from estimator.onboard.config import LrfDeviceConfig
 from estimator.onboard.ports import CanDevice, LrfDevice
-from estimator.onboard.results import LineGaps
 
 
 class WheelHold:
@@ -39,7 +39,7 @@ class WheelHold:
 class ScanSwitch:
     """The LRF stream, on from the start; while the ground has it off, no line is used."""
 
-    def __init__(self, lrf: LrfDevice, config: LrfDeviceConfig, gaps: LineGaps) -> None:
+    def __init__(self, lrf: LrfDevice, config: LrfDeviceConfig, gaps: LineAccount) -> None:
         self.lrf = lrf
         self.config = config
         self.gaps = gaps

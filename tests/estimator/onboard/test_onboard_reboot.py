@@ -136,9 +136,13 @@ def test_a_port_loss_before_the_watchdog_is_named_first_with_its_time(tmp_path):
     failure = summary["device_failure"]
     assert failure.startswith("can: port lost at onboard t=2.5"), failure
     assert "; then can: slcan:test: no motor status frames: silent for" in failure
-    loss = {"kind": "port_lost", "device": "can", "t_onboard_s": pytest.approx(2.5, abs=0.03),
+    t_lost = pytest.approx(2.5, abs=0.03)
+    loss = {"kind": "port_lost", "device": "can", "t_onboard_s": t_lost, "last_onboard_s": t_lost, "count": 1,
             "data_back_at_onboard_s": None}
-    assert summary["faults"] == [loss]
+    t_silent = pytest.approx(2.5 + app.cfg.can.silence_s, abs=0.05)
+    silent = {"kind": "silent", "device": "can", "t_onboard_s": t_silent, "last_onboard_s": t_silent,
+              "count": 1}
+    assert summary["faults"] == [loss, silent], "the AMU start is not re-sent to a bus that is away"
 
 
 def test_a_port_that_came_back_with_data_is_not_the_cause_of_a_later_fault():
@@ -152,5 +156,5 @@ def test_a_port_that_came_back_with_data_is_not_the_cause_of_a_later_fault():
     log.update(["lrf"])
     assert log.cause("can: silent") == "can: silent"
     assert log.losses[0].as_dict() == {"kind": "port_lost", "device": "lrf", "t_onboard_s": 5.0,
-                                       "data_back_at_onboard_s": 6.0}
+                                       "last_onboard_s": 5.0, "count": 1, "data_back_at_onboard_s": 6.0}
     assert port_losses(None) == 0 and port_losses(type("D", (), {"stats": {"port_losses": 2}})()) == 2
