@@ -1,7 +1,9 @@
 """The AMU's serial text output on a port of its own: one ten-field line (AMU-1802 style) per sample.
 
 Like the CAN version (firmware_sim/can/amu.py) it is silent until started and samples the backend at
-50 Hz of simulated time; the same faults apply (a lost sample, silence from a time on). Commands are
+50 Hz of simulated time, each line at its own cycle time; the same faults apply (a lost sample, silence
+from a time on) and the scheduled AMU faults (firmware_sim/can/amu_faults.py: silent, reboot, stuck,
+bias, spike; counted as ``lines_silenced``...). Commands are
 SLCAN-formed frames ended by CR or LF, as the public AMU-1802 driver writes them: ``t0502`` + ``0707``
 (its "float text output" mode) or ``0101`` (the CAN start) starts the output, ``0000`` stops it;
 any other line is ignored. The line leaves at the port's baud rate (firmware_sim/serial_line.py).
@@ -17,6 +19,8 @@ from estimator.protocols.samples import AttitudeSample
 from estimator.protocols.slcan import decode_frame
 from firmware_sim.backends import AmuBackend
 from firmware_sim.can.amu import COMMAND_ID, PERIOD_S, gravity_g
+from firmware_sim.can.amu_faults import AmuFaults, offset_attitude
+from firmware_sim.fault_plan import FaultPlan
 from firmware_sim.faults import CanFaults
 from firmware_sim.periodic import PeriodicOutput
 
@@ -27,9 +31,10 @@ STOP_DATA = b"\x00\x00"
 _MAX_COMMAND = 64
 
 
-def text_sample(sample: AttitudeSample) -> AmuTextSample:
-    """The text line's values (sensor axes, deg, deg/s, G) of one attitude sample."""
-    angles, rates = amu_from_attitude(sample)
+def text_sample(sample: AttitudeSample, offset_deg: float = 0.0) -> AmuTextSample:
+    """The text line's values (sensor axes, deg, deg/s, G) of one attitude sample (roll, pitch + offset)."""
+    angles, _ = amu_from_attitude(offset_attitude(sample, offset_deg))
+    _, rates = amu_from_attitude(sample)
     ax, ay, az = gravity_g(sample)
     return AmuTextSample(angles.roll_deg, angles.pitch_deg, angles.yaw_deg, rates.roll_dps, rates.pitch_dps,
                          rates.yaw_dps, ax, ay, az, 0)
@@ -39,9 +44,12 @@ class AmuTextDevice:
     """The attitude sensor on a serial line: a port session (feed/close) ticked with simulated time."""
 
     def __init__(self, backend: AmuBackend, faults: CanFaults | None = None,
-                 period_s: float = PERIOD_S) -> None:
+                 period_s: float = PERIOD_S, fault_plan: FaultPlan | None = None) -> None:
         self.backend = backend
         self.output = PeriodicOutput(period_s, faults)
+        self.fault_plan = fault_plan if fault_plan is not None else FaultPlan()
+        self.scheduled = AmuFaults(self.fault_plan, f"amu-text-{id(self)}", "lines", period_s)
+        self._last: bytes | None = None
         self._write: Callable[[bytes], None] = lambda data: None
         self._buf = bytearray()
         self.lines_sent = 0
@@ -78,13 +86,43 @@ class AmuTextDevice:
             return
         if frame.arbitration_id != COMMAND_ID:
             return
+        now_s = self.backend.now_s()
+        self._reboot_if_due(now_s)
         if frame.data in START_DATA:
-            self.output.start(self.backend.now_s())
+            self.output.start(now_s)
         elif frame.data == STOP_DATA:
             self.output.stop()
 
     def tick(self, now_s: float) -> None:
-        """Send every sample due up to now_s."""
-        for t in self.output.due(now_s):
+        """Send every line due up to now_s, each sampled at its own cycle time."""
+        if not self.output.running:
+            self._reboot_if_due(now_s)
+        while (t := self.output.next_due_s()) is not None and t <= now_s + 1e-9:
+            if self._reboot_if_due(t):
+                break
+            self.output.take(t)
+            self.output.late(t, now_s)
+            if self.output.lost(t) or self.scheduled.silent(t):
+                continue
+            if self._last is not None and self.scheduled.stuck(t):
+                line = self._last
+            else:
+                sample = self.backend.attitude_at(t)
+                line = encode_text_line(text_sample(sample, self.scheduled.offset_deg(t)))
+            self._last = line
             self.lines_sent += 1
-            self._write(encode_text_line(text_sample(self.backend.attitude_at(t))))
+            self._write(line)
+
+    @property
+    def lines_late(self) -> int:
+        """Lines that left a full period or more after their cycle's device time."""
+        return self.output.cycles_late
+
+    def _reboot_if_due(self, t_s: float) -> bool:
+        due = self.scheduled.reboots(t_s)
+        for fault in due:
+            if self.output.running:
+                self.fault_plan.count(fault, "outputs_stopped")
+            self.output.stop()
+            self._last = None
+        return bool(due)

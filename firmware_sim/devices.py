@@ -83,13 +83,12 @@ class DeviceSet:
         self.backends = backends
         self.lrf = ScipSensor(backends.lrf, self.config.scip, self.config.scip_faults,
                               fault_plan=self.fault_plan)
-        self.bus = CanBus()
+        self.bus = CanBus(fault_plan=self.fault_plan)  # its nodes (adapter, motors, AMU) ask its plan
         self.adapter = SlcanAdapter(self.bus)
-        # motors before the AMU: their statuses go out first in each tick (firmware_sim/can/motors.py)
+        # motors before the AMU: a status goes out before an AMU cycle of the same time (can/bus.py)
         self.motors = attach_motors(self.bus, backends.tilt, backends.wheels)
         self.amu = AmuDevice(self.bus, backends.amu, self.config.amu_faults)
-        self.motors.follow(self.amu)
-        self.amu_text = AmuTextDevice(backends.amu, self.config.amu_faults)
+        self.amu_text = AmuTextDevice(backends.amu, self.config.amu_faults, fault_plan=self.fault_plan)
         self._ports: list[TcpServer | PtyPort] = []
         self.endpoints: dict[str, str] = {}
         self.tap = None

@@ -68,10 +68,13 @@ class Outbox:
         if data and self._on_sent is not None:
             self._on_sent(data)
 
-    def put(self, data: bytes) -> None:
-        """Send at once what the port takes (``direct``), queue the rest and wake the port thread."""
+    def put(self, data: bytes) -> bool:
+        """Send at once what the port takes (``direct``), queue the rest and wake the port thread.
+
+        False when the message was dropped whole (no room left within the limit), else True.
+        """
         if not data:
-            return
+            return True
         with self._lock:
             if not self._buf and self.direct is not None:
                 try:
@@ -81,15 +84,16 @@ class Outbox:
                 self._sent(data[:n])
                 data = data[n:]
                 if not data:
-                    return
+                    return True
             was_empty = not self._buf
             if len(self._buf) + len(data) > self._limit:
                 self.dropped_bytes += len(data)
                 self.dropped_messages += 1
-                return
+                return False
             self._buf += data
         if was_empty:  # a non-empty outbox is already watched for writability: one wake-up per burst
             self._wake()
+        return True
 
     def retarget(self, limit_bytes: int, direct: Callable[[bytes], int] | None, clear: bool = False) -> None:
         """A new bound and direct send (a host came or went); ``clear`` forgets what waits."""

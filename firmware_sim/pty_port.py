@@ -118,8 +118,9 @@ class PtyPort:
     def _send_master(self, data: bytes) -> int:
         return os.write(self._master, data)
 
-    def _write(self, data: bytes) -> None:
-        self._outbox.put(self.line.push(data))
+    def _write(self, data: bytes) -> bool:
+        """One message of the device; False when the port dropped it whole (its buffer full)."""
+        return self._outbox.put(self.line.push(data))
 
     def _host_came(self) -> None:
         self.host_present = True

@@ -1,4 +1,17 @@
-"""An emulated Lawicel (SLCAN) USB-CAN adapter: commands on a serial line, frames to and from a CanBus."""
+"""An emulated Lawicel (SLCAN) USB-CAN adapter: commands on a serial line, frames to and from a CanBus.
+
+Frames to the host carry, with timestamps on (``Z1``), the adapter's 16-bit millisecond stamp of the
+frame's bus time (0..59999, Lawicel), i.e. each periodic frame's own device time. A frame the host's
+side cannot take (the port's buffer or the adapter's FIFO full: its write returns False) is lost and
+counted (``frames_lost``) and latches the RX-FIFO-full status flag until the host reads ``F``.
+
+Scheduled faults (firmware_sim/fault_plan.py): ``can.bus_off``: the controller is off the bus for
+duration_s: no frame reaches the host (``frames_silenced``), none of the host's reaches the bus
+(``host_frames_silenced``; each is still acknowledged ``z``, queued in a transmit buffer that never gets
+out) and ``F`` answers error warning + error passive + bus error (``FA4``: Lawicel has no bus-off bit;
+they are the SJA1000 flags raised on the way to bus-off), latched until the first read after the fault;
+``can.error_passive``: frames pass both ways and ``F`` answers error warning + error passive (``F24``).
+"""
 
 from __future__ import annotations
 
@@ -18,12 +31,18 @@ from estimator.protocols.slcan import (
     encode_frame,
 )
 from firmware_sim.can.bus import CanBus
+from firmware_sim.fault_plan import FaultPlan, ScheduledFault
 
 SJA1000_CLOCK_HZ = 8_000_000
 """CAN clock of the adapter's SJA1000 (16 MHz crystal / 2), against which ``sxxyy`` BTR values count."""
+FLAG_RX_FIFO_FULL = 0x01
+FLAG_ERROR_WARNING = 0x04
 FLAG_ERROR_PASSIVE = 0x20
 FLAG_BUS_ERROR = 0x80
-"""Status flag bits of the ``F`` answer (Lawicel): error passive (EPI) and bus error (BEI)."""
+"""Status flag bits of the ``F`` answer (Lawicel): receive FIFO full (a frame lost), error warning (EI),
+error passive (EPI) and bus error (BEI)."""
+FLAGS_ERROR_PASSIVE = FLAG_ERROR_WARNING | FLAG_ERROR_PASSIVE
+FLAGS_BUS_OFF = FLAG_ERROR_WARNING | FLAG_ERROR_PASSIVE | FLAG_BUS_ERROR
 
 VERSION = "1013"
 """Answer to V (hardware 10, software 13)."""
@@ -86,10 +105,12 @@ def btr_bitrate(btr: str) -> float:
 class SlcanAdapter:
     """The adapter on its serial line: one session (a serial port has no connections), one bus node."""
 
-    def __init__(self, bus: CanBus, require_bitrate: bool = True) -> None:
+    def __init__(self, bus: CanBus, require_bitrate: bool = True,
+                 fault_plan: FaultPlan | None = None) -> None:
         self.bus = bus
         self.require_bitrate = require_bitrate
-        self._write: Callable[[bytes], None] = lambda data: None
+        self.fault_plan = fault_plan if fault_plan is not None else bus.fault_plan
+        self._write: Callable[[bytes], object] = lambda data: None
         self._deframer = HostLines()
         self.bitrate: float | None = None
         """Set by ``Sn`` or ``sxxyy``; with require_bitrate False, None means the bus's own rate."""
@@ -99,10 +120,13 @@ class SlcanAdapter:
         self.now_s = 0.0
         self.rejected = 0
         self.sent_to_host = 0
+        self.frames_lost = 0
+        """Frames to the host that its side could not take (port buffer or FIFO full)."""
+        self._latched = 0
         bus.attach(self)
 
     # serial side
-    def connect(self, write: Callable[[bytes], None]) -> SlcanAdapter:
+    def connect(self, write: Callable[[bytes], object]) -> SlcanAdapter:
         """SessionFactory of the adapter's port."""
         self._write = write
         return self
@@ -118,6 +142,7 @@ class SlcanAdapter:
             self.is_open = self.listen_only = self.timestamps = False
             self.bitrate = None
             self._deframer = HostLines()
+            self._latched = 0
 
     def feed(self, data: bytes) -> None:
         """Bytes from the host."""
@@ -145,7 +170,10 @@ class SlcanAdapter:
             self._write(BEL)
             return
         self._write(b"Z\r" if frame.is_extended else b"z\r")  # queued; at a wrong bit rate it never gets out
-        if self.on_bus:
+        bus_off = self._fault("bus_off", self.now_s)
+        if bus_off is not None:
+            self.fault_plan.count(bus_off, "host_frames_silenced")
+        elif self.on_bus:
             self.bus.send(frame, self.now_s, sender=self)
 
     def _command(self, cmd: SlcanCommand) -> None:
@@ -196,10 +224,20 @@ class SlcanAdapter:
         return f"N{SERIAL_NUMBER}".encode() + CR
 
     def _flags(self, cmd: SlcanCommand) -> bytes:
+        """The status flags now, with those latched since the last read (a read clears the latch)."""
         if not self.is_open:
             return BEL
         flags = 0 if self.on_bus else FLAG_BUS_ERROR | FLAG_ERROR_PASSIVE
+        for kind, state in (("bus_off", FLAGS_BUS_OFF), ("error_passive", FLAGS_ERROR_PASSIVE)):
+            fault = self._fault(kind, self.now_s)
+            if fault is not None:
+                flags |= state
+                self.fault_plan.count(fault, "status_reads")
+        flags, self._latched = flags | self._latched, 0
         return f"F{flags:02X}".encode() + CR
+
+    def _fault(self, kind: str, t_s: float) -> ScheduledFault | None:
+        return self.fault_plan.active_at("can", kind, t_s) if self.fault_plan else None
 
     def _set_timestamps(self, cmd: SlcanCommand) -> bytes:
         if self.is_open:
@@ -212,15 +250,24 @@ class SlcanAdapter:
         """A frame on the bus goes to the host while the channel is open at the bus's bit rate."""
         if not self.on_bus:
             return
+        bus_off = self._fault("bus_off", now_s)
+        if bus_off is not None:
+            self.fault_plan.count(bus_off, "frames_silenced")
+            return
         line = encode_frame(frame)
         if self.timestamps:
             line = line[:-1] + f"{round(now_s * 1000) % 60000:04X}".encode() + CR
+        if self._write(line) is False:  # the host's side is full: the frame is lost, the flag latched
+            self.frames_lost += 1
+            self._latched |= FLAG_RX_FIFO_FULL
+            return
         self.sent_to_host += 1
-        self._write(line)
 
     def tick(self, now_s: float) -> None:
-        """Remember the simulated time (stamps host frames put on the bus)."""
+        """Remember the simulated time (stamps host frames put on the bus); latch a bus-off's flags."""
         self.now_s = now_s
+        if self._fault("bus_off", now_s) is not None:
+            self._latched |= FLAGS_BUS_OFF  # the first read after the fault still tells of it
 
 
 _HANDLERS: dict[str, Callable[[SlcanAdapter, SlcanCommand], bytes]] = {

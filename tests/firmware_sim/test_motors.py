@@ -59,7 +59,7 @@ def test_tilt_command_moves_backend_and_status_reports_it():
     rec = Recorder(bus)
     run(bus, clock, 0.1)
     first = rec.messages(TiltStatus)
-    assert [s.t_ms for s in first] == [5, 20, 40, 60, 80, 100]  # the first tick (5 ms) is past boundary 0
+    assert [s.t_ms for s in first] == [20, 40, 60, 80, 100]  # powered at the first tick (5 ms)
     assert all(s.angle_deg == 90.0 and s.state == DriverState.IDLE for s in first)
     bus.send(encode_motor(TiltCommand(target_deg=80.0, rate_limit_dps=7.0)), clock(), sender=rec)
     assert driver.commands == 1
@@ -86,21 +86,23 @@ def test_wheel_drivers_follow_their_own_command_only():
     assert wheels.speed(1) == pytest.approx(2.0 * 0.091)
     run(bus, clock, 1.0)
     statuses = rec.messages(WheelStatus)
-    assert len(statuses) == 4 * 51
+    assert len(statuses) == 4 * 50  # 0.02 .. 1.0 (powered at the first tick, 5 ms)
     at_1s = {s.wheel: s for s in statuses if s.t_ms == 1000}
     assert at_1s[0].counts == 0 and at_1s[0].state == DriverState.IDLE
     assert at_1s[1].counts == pytest.approx(0.182 * 10000, abs=1)
     assert at_1s[1].state == DriverState.MOVING
 
 
-def test_late_ticks_send_the_latest_status_only():
+def test_late_ticks_send_every_status_at_its_own_time():
     clock = ManualClock(0.0)
     bus = CanBus()
-    TiltMotorDriver(bus, IdealTilt(clock))
+    driver = TiltMotorDriver(bus, IdealTilt(clock))
     rec = Recorder(bus)
     for _ in range(3):
         bus.tick(clock.advance(0.1))
-    assert [s.t_ms for s in rec.messages(TiltStatus)] == [100, 200, 300]
+    assert [s.t_ms for s in rec.messages(TiltStatus)] == list(range(100, 301, 20))
+    assert [round(t, 3) for _, t in rec.frames] == [k / 1000 for k in range(100, 301, 20)]
+    assert driver.frames_late == 8  # 120..180 and 220..280 left 0.02 s or more after their time
 
 
 def test_device_time_wraps_at_24_bits():
@@ -152,8 +154,8 @@ def test_late_tick_keeps_statuses_and_amu_frames_in_time_order(tmp_path):
     dev.tick(clock.advance(0.013))
     dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.013)  # AMU cycles at 0.013 + 0.02 k
     dev.tick(clock.advance(0.002))
-    dev.tick(clock.advance(0.1))  # one late tick (0.115): 6 cycles due, one status
+    dev.tick(clock.advance(0.1))  # one late tick (0.115): 6 cycles and 5 statuses due
     kinds = [(round(t, 3), "S" if f.arbitration_id == 0x101 else "A") for f, t in rec.frames
              if f.arbitration_id in (0x101, 0x041)]
-    assert kinds == [(0.013, "S"), (0.013, "A"), (0.033, "A"), (0.053, "A"), (0.073, "A"), (0.093, "A"),
-                     (0.113, "A"), (0.115, "S")]  # the cycles before the late tick first, then its status
+    assert kinds == [(0.013, "A"), (0.02, "S"), (0.033, "A"), (0.04, "S"), (0.053, "A"), (0.06, "S"),
+                     (0.073, "A"), (0.08, "S"), (0.093, "A"), (0.1, "S"), (0.113, "A")]  # each at its time
