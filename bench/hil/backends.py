@@ -139,6 +139,11 @@ class BenchTilt:
         with self.lock:
             return float(self.motor.tilt_at(self.world.clock.t_s))
 
+    def angle_deg_at(self, t_s: float) -> float:
+        """True tilt angle at a recent time (the driver's status, measured at its own device time)."""
+        with self.lock:
+            return float(self.motor.tilt_at(min(t_s, self.world.clock.t_s)))
+
 
 class BenchWheels:
     """WheelBackend: commanded rim speeds drive the world's rover; encoders from the world."""
@@ -166,8 +171,12 @@ class BenchWheels:
 
     def encoder_counts(self, wheel: int) -> int:
         """Encoder counter of one wheel (0 for a wheel that is not fitted)."""
+        return self.encoder_counts_at(wheel, math.inf)
+
+    def encoder_counts_at(self, wheel: int, t_s: float) -> int:
+        """Encoder counter of one wheel at a recent time, no later than now (the driver's status time)."""
         with self.lock:
-            count = self.world.encoders.counts_at(self.world.clock.t_s)[wheel]
+            count = self.world.encoders.counts_at(min(t_s, self.world.clock.t_s))[wheel]
         return 0 if count is None else int(count)
 
 
