@@ -6,6 +6,11 @@ The onboard sends its telemetry to this recorder's UDP port and to the ground to
 same ground tools. Commands for the onboard go to the run's relay port (``--command-port``, written
 to OUT/endpoints.json), which records them and passes them on to the onboard's own command port.
 Raw device traffic comes in through the emulators' port tap (``raw``).
+
+Link faults (``use_faults``: the run's plan, scenarios.runners.link_faults): the onboard then sends to
+this recorder alone, which relays each datagram to the ground tools after the plan's drops and reorders
+(the recorder and the ground tools see the same faulted downlink), and ground commands wait out the
+plan's uplink delay in the command relay.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from estimator.protocols.telemetry import (
     parse_key,
 )
 from estimator.protocols.telemetry.document import markdown
+from firmware_sim.fault_plan import FaultPlan
+from scenarios.runners.link_faults import DelayLine, LinkFaults, has_link_faults
 
 log = logging.getLogger(__name__)
 RECORDING_FILE = "recording.mcap"
@@ -75,6 +82,9 @@ class RunLink:
     def __init__(self, out_dir: Path, scenario: str, telemetry_to: Sequence[tuple[str, int]] = (),
                  command_port: int = 0, key_file: Path | None = None) -> None:
         self.out_dir = Path(out_dir)
+        self.link_faults: LinkFaults | None = None
+        """The run's link faults (None: the onboard sends straight to the recorder and the ground tools)."""
+        self._delay: DelayLine | None = None
         self.key_file = None if key_file is None else Path(key_file).resolve()
         if self.key_file is not None:
             try:
@@ -106,7 +116,7 @@ class RunLink:
         (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
             "command": f"127.0.0.1:{self.relay.getsockname()[1]}",
             "recorder": self.onboard_send_to[0]}) + "\n", encoding="utf-8")
-        self._thread = threading.Thread(target=self._serve, args=(self.sock, self._telemetry),
+        self._thread = threading.Thread(target=self._serve, args=(self.sock, self._downlink),
                                         name="run-link-listen", daemon=True)
         self._thread.start()
         self._relay_thread = threading.Thread(target=self._serve, args=(self.relay, self._relay),
@@ -118,10 +128,23 @@ class RunLink:
         self._last_truth_s = -1.0
         self._next_progress_s = 0.0
 
+    def use_faults(self, plan: FaultPlan, sim_time: Callable[[], float], speed: float = 1.0) -> bool:
+        """Apply the plan's link faults (before the onboard's config is written: its downlink then goes
+        to the recorder alone, which relays it); sim_time: the run's simulated clock. False (nothing
+        changes) when the plan has no link fault."""
+        if not has_link_faults(plan):
+            return False
+        self.link_faults = LinkFaults(plan, sim_time, speed)
+        if self._delay is None:
+            self._delay = DelayLine()
+        return True
+
     @property
     def onboard_send_to(self) -> list[str]:
         """Where the onboard should send its telemetry: this recorder, then the ground tools."""
         host, port = self.sock.getsockname()
+        if self.link_faults is not None:  # the recorder relays the faulted downlink to the ground tools
+            return [f"{host}:{port}"]
         return [f"{host}:{port}", *(f"{h}:{p}" for h, p in self.targets)]
 
     def _serve(self, sock: socket.socket, handle: Callable[[bytes], None]) -> None:
@@ -134,6 +157,24 @@ class RunLink:
             except OSError:
                 return
             handle(data)
+
+    def _downlink(self, data: bytes) -> None:
+        """One datagram of the onboard's downlink arrived: through the link faults, if any."""
+        faults = self.link_faults
+        if faults is None:
+            self._telemetry(data)
+            return
+        for datagram in faults.downlink(data):
+            self._telemetry(datagram)
+            self._to_ground(datagram)
+
+    def _to_ground(self, data: bytes) -> None:
+        """Pass a downlink datagram on to the ground tools (the relay of a faulted link)."""
+        for target in self.targets:
+            try:
+                self.sock.sendto(data, target)
+            except OSError as exc:
+                log.debug("downlink relay to %s: %s", target, exc)
 
     def _telemetry(self, data: bytes) -> None:
         """One datagram of the onboard's downlink: counted, checked and recorded on /telemetry."""
@@ -152,6 +193,13 @@ class RunLink:
             self.commands_dropped += 1
             log.warning("command relay: the onboard's command port is not known yet; dropped")
             return
+        delay = 0.0 if self.link_faults is None else self.link_faults.uplink_delay_wall_s()
+        if delay > 0 and self._delay is not None:
+            self._delay.put(delay, lambda: self._pass_on(data, target))
+        else:
+            self._pass_on(data, target)
+
+    def _pass_on(self, data: bytes, target: tuple[str, int]) -> None:
         self.relay.sendto(data, target)
         self.commands_relayed += 1
 
@@ -238,6 +286,13 @@ class RunLink:
         self._stop.set()
         self._thread.join()
         self._relay_thread.join()
+        if self._delay is not None:
+            self._delay.close()
+            self._delay = None
+        if self.link_faults is not None:
+            for datagram in self.link_faults.flush():
+                self._telemetry(datagram)
+                self._to_ground(datagram)
         self.sock.close()
         self.relay.close()
         self.recorder.close()
