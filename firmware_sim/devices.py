@@ -18,6 +18,7 @@ from firmware_sim.can.motors import attach_motors
 from firmware_sim.can.slcan_adapter import SlcanAdapter
 from firmware_sim.fault_plan import FaultPlan
 from firmware_sim.faults import CanFaults, ScipFaults
+from firmware_sim.port_faults import PortFaults
 from firmware_sim.port_io import SessionFactory
 from firmware_sim.ports import PtyPort, TcpServer
 from firmware_sim.scip.sensor import ScipSensor, ScipSensorConfig
@@ -93,6 +94,8 @@ class DeviceSet:
         self.endpoints: dict[str, str] = {}
         self.tap = None
         """Optional port_io.Tap given to every port at start (the run recorder's raw channels)."""
+        self.port_faults: PortFaults | None = None
+        """The port-level faults of the plan (firmware_sim/port_faults.py), once the ports are open."""
 
     def start(self) -> dict[str, str]:
         """Open every port; returns the endpoints by name (lrf_tcp, lrf_pty, can_pty, amu_pty)."""
@@ -120,7 +123,12 @@ class DeviceSet:
 
         for port in self._ports:
             port.tap = self.tap
+        self.port_faults = PortFaults(self.fault_plan, tcp, self._port_named("lrf"), self._port_named("can"),
+                                      self.adapter.power_cycle, self.lrf)
         return dict(self.endpoints)
+
+    def _port_named(self, name: str) -> PtyPort | None:
+        return next((p for p in self._ports if isinstance(p, PtyPort) and p.name == name), None)
 
     def _pty(self, name: str, connect: SessionFactory, line: SerialLine,
              absent_bytes: int | None = None) -> PtyPort:
@@ -136,6 +144,8 @@ class DeviceSet:
     def tick(self, now_s: float) -> None:
         """Advance every device and paced line to simulated time now_s."""
         self.fault_plan.tick(now_s)
+        if self.port_faults is not None:
+            self.port_faults.tick(now_s)
         self.lrf.tick(now_s)
         self.bus.tick(now_s)
         self.amu_text.tick(now_s)
@@ -145,6 +155,7 @@ class DeviceSet:
 
     def stop(self) -> None:
         """Close every port (idempotent)."""
+        self.port_faults = None
         while self._ports:
             self._ports.pop().stop()
         self.endpoints.clear()

@@ -1,6 +1,10 @@
 """Virtual ports for the emulators: pty pairs with stable symlinks (pty_port.py), and a TCP server of
 several clients.
 
+Port-level faults act here as the real link fails: a TCP server resets each connection (RST) and keeps
+listening (``reset_clients``), or stops listening while its device boots (``set_listening``); a pty
+vanishes and returns under its name (``PtyPort.set_plugged``).
+
 The buffered, non-blocking I/O both share (outbox, waker, tap, session protocol): port_io.py.
 """
 
@@ -10,6 +14,7 @@ import contextlib
 import logging
 import selectors
 import socket
+import struct
 import threading
 from collections.abc import Callable
 
@@ -28,6 +33,9 @@ from firmware_sim.port_io import (
 from firmware_sim.pty_port import PtyPort
 
 __all__ = ["MAX_TCP_CLIENTS", "PtyPort", "TcpServer"]
+
+ResetDone = Callable[[int], None]
+"""Called from the serving thread with the number of connections a reset closed."""
 
 log = logging.getLogger(__name__)
 
@@ -78,11 +86,16 @@ class TcpServer:
         self.clients_served = 0
         self.tap: Tap | None = None
         self.clients_refused = 0
+        self.clients_reset = 0
+        """Connections closed with RST by a fault (reset_clients)."""
+        self._resets: list[ResetDone | None] = []
+        self._resets_lock = threading.Lock()
+        self._want_listening = True
 
     @property
     def port(self) -> int:
-        """The port actually bound (useful with port 0)."""
-        return self._lsock.getsockname()[1] if self._lsock is not None else self._port
+        """The port actually bound (useful with port 0; the same while it does not listen)."""
+        return self._port
 
     @property
     def url(self) -> str:
@@ -91,6 +104,13 @@ class TcpServer:
 
     def start(self) -> TcpServer:
         """Bind, listen and start serving."""
+        self._lsock = self._listen()
+        self._port = self._lsock.getsockname()[1]  # a later listen (after a boot) takes the same port
+        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-tcp-{self.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _listen(self) -> socket.socket:
         lsock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         try:
             lsock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -100,10 +120,56 @@ class TcpServer:
         except OSError as exc:
             lsock.close()
             raise PortError(f"cannot listen on {self.host}:{self._port}: {exc}") from exc
-        self._lsock = lsock
-        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-tcp-{self.name}", daemon=True)
-        self._thread.start()
-        return self
+        return lsock
+
+    def reset_clients(self, done: ResetDone | None = None) -> None:
+        """Reset every connection with RST (SO_LINGER 0, then close), as a device whose TCP stack drops
+        its connections; the server keeps listening. Done by the serving thread at once; ``done`` gets
+        the number of connections closed."""
+        with self._resets_lock:
+            self._resets.append(done)
+        self._waker.wake()
+
+    def set_listening(self, on: bool) -> None:
+        """Stop listening (a host's connect is refused, as while the device boots) or listen again on the
+        same port; the serving thread does it at once."""
+        if on != self._want_listening:
+            self._want_listening = on
+            self._waker.wake()
+
+    def _apply_requests(self, sel: selectors.BaseSelector) -> None:
+        with self._resets_lock:
+            resets, self._resets = self._resets, []
+        for done in resets:
+            n = len(self._clients)
+            for client in list(self._clients.values()):
+                self._reset(sel, client)
+            self.clients_reset += n
+            if done is not None:
+                done(n)
+        if self._want_listening != (self._lsock is not None):
+            self._toggle_listening(sel)
+
+    def _reset(self, sel: selectors.BaseSelector, client: _Client) -> None:
+        with contextlib.suppress(OSError):
+            client.sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+        self._drop(sel, client)
+
+    def _toggle_listening(self, sel: selectors.BaseSelector) -> None:
+        lsock = self._lsock
+        if lsock is not None:
+            with contextlib.suppress(KeyError, ValueError):
+                sel.unregister(lsock)
+            self._lsock = None
+            lsock.close()
+            return
+        try:
+            self._lsock = self._listen()
+        except PortError as exc:  # taken meanwhile: tried again at the next poll
+            log.warning("%s: %s", self.name, exc)
+            self._stop.wait(POLL_S)
+            return
+        sel.register(self._lsock, selectors.EVENT_READ)
 
     def _run(self) -> None:
         assert self._lsock is not None
@@ -112,6 +178,7 @@ class TcpServer:
         sel.register(self._lsock, selectors.EVENT_READ)
         try:
             while not self._stop.is_set():
+                self._apply_requests(sel)
                 for client in list(self._clients.values()):
                     want = selectors.EVENT_READ | (selectors.EVENT_WRITE if client.outbox.pending() else 0)
                     sel.modify(client.sock, want, client)

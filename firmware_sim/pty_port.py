@@ -2,13 +2,20 @@
 
 With ``absent_bytes`` the port tracks whether a host has the slave open (the master reads EIO without
 one; packet mode shows a host flushing its input, as pyserial does when it opens the port).
+
+``set_plugged(False)`` unplugs the device as a USB cable pulled out: the master is closed (a host's open
+fd is hung up: its reads end, its writes fail with EIO), the link is removed and the device's session
+ends; ``set_plugged(True)`` plugs it back: a new pty under the same link name and a new session, as a
+device that enumerates again (the host must open the name again).
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import logging
 import os
+import select
 import selectors
 import struct
 import termios
@@ -31,6 +38,8 @@ from firmware_sim.port_io import (
     tap_bytes,
 )
 from firmware_sim.serial_line import SerialLine
+
+log = logging.getLogger("firmware_sim.ports")
 
 ABSENT_POLL_S = 0.05
 """How often a pty that tracks its host looks for one while none has it open."""
@@ -69,6 +78,10 @@ class PtyPort:
         self._master = self._slave = -1
         self._session: Session | None = None
         self.tap: Tap | None = None
+        self._want_plugged = True
+        self.plugged = False
+        """The pty exists (started and not unplugged by set_plugged)."""
+        self.unplugs = 0
 
     @property
     def path(self) -> str:
@@ -77,6 +90,16 @@ class PtyPort:
 
     def start(self) -> PtyPort:
         """Open the pty (raw), link its slave under the run folder, start serving."""
+        self._open()
+        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _open(self) -> None:
+        """A new pty linked under the name, and the device's session on it."""
+        self.host_present = self._absent_bytes is None
+        limit = self._outbox_bytes if self._absent_bytes is None else self._absent_bytes
+        self._outbox.retarget(limit, None, clear=True)
         try:
             self._master, self._slave = os.openpty()
             tty.setraw(self._slave)
@@ -94,10 +117,46 @@ class PtyPort:
             self._unlink()
             self._close_fds()
             raise PortError(f"cannot create pty {self.link_path}: {exc}") from exc
+        self.plugged = True
         self._session = self._connect(self._write)
-        self._thread = threading.Thread(target=self._run, name=f"firmware_sim-pty-{self.name}", daemon=True)
-        self._thread.start()
-        return self
+
+    def set_plugged(self, on: bool) -> None:
+        """Unplug the device (the pty closed, its link removed, the session ended) or plug it back (a
+        new pty under the same name); the serving thread does it at once."""
+        if on != self._want_plugged:
+            self._want_plugged = on
+            self._waker.wake()
+
+    def _unplug(self, sel: selectors.BaseSelector) -> None:
+        """The device is gone: no link, no pty (a host's fd is hung up), no session, nothing waiting."""
+        with contextlib.suppress(KeyError, ValueError):
+            sel.unregister(self._master)
+        self.plugged = False
+        self._unlink()
+        self._outbox.retarget(self._outbox_bytes, None, clear=True)
+        self._end_session()
+        self._close_fds()
+        self.unplugs += 1
+
+    def _replug(self, sel: selectors.BaseSelector) -> None:
+        try:
+            self._open()
+        except PortError as exc:  # tried again at the next poll
+            log.warning("%s: %s", self.name, exc)
+            self._stop.wait(POLL_S)
+            return
+        sel.register(self._master, selectors.EVENT_READ)
+
+    def _apply_plug(self, sel: selectors.BaseSelector) -> None:
+        if self._want_plugged and not self.plugged:
+            self._replug(sel)
+        elif not self._want_plugged and self.plugged:
+            self._unplug(sel)
+
+    def _end_session(self) -> None:
+        if self._session is not None:
+            self._session.close()
+            self._session = None
 
     def _link(self) -> None:
         """Point the link at the slave atomically: a temporary link renamed over the old one, so a host
@@ -120,7 +179,9 @@ class PtyPort:
 
     def _write(self, data: bytes) -> bool:
         """One message of the device; False when the port dropped it whole (its buffer full)."""
-        return self._outbox.put(self.line.push(data))
+        if self.plugged:
+            return self._outbox.put(self.line.push(data))
+        return True
 
     def _host_came(self) -> None:
         self.host_present = True
@@ -133,7 +194,7 @@ class PtyPort:
 
     def _look_for_host(self) -> None:
         """While no host has the port open: a read says EIO until one opens it."""
-        self._stop.wait(ABSENT_POLL_S)
+        self._wait_for_waker(ABSENT_POLL_S)  # a plug request or a stop wakes it at once
         try:
             packet = os.read(self._master, READ_CHUNK)
         except (BlockingIOError, InterruptedError):
@@ -154,9 +215,18 @@ class PtyPort:
             # too quick for the EIO in between to be seen)
             self._outbox.retarget(self._outbox_bytes, self._send_master, clear=True)
 
+    def _wait_for_waker(self, timeout_s: float) -> bool:
+        """Sleep up to timeout_s unless woken (a stop, a plug request); True when woken."""
+        ready, _, _ = select.select([self._waker.r], [], [], timeout_s)
+        if ready:
+            self._waker.drain()
+        return bool(ready)
+
     def tick(self, now_s: float) -> None:
-        """Let a paced line carry the bytes that fit into the simulated time elapsed."""
-        self._outbox.put(self.line.release(now_s))
+        """Let a paced line carry the bytes that fit into the simulated time elapsed (lost if unplugged)."""
+        data = self.line.release(now_s)
+        if self.plugged:
+            self._outbox.put(data)
 
     def _run(self) -> None:
         sel = selectors.DefaultSelector()
@@ -164,6 +234,10 @@ class PtyPort:
         sel.register(self._master, selectors.EVENT_READ)
         try:
             while not self._stop.is_set():
+                self._apply_plug(sel)
+                if not self.plugged:
+                    self._wait_for_waker(POLL_S)
+                    continue
                 if not self.host_present:
                     self._look_for_host()
                     continue
@@ -206,9 +280,7 @@ class PtyPort:
         self._unlink()
         self._outbox.direct = None
         halt_thread(self)
-        if self._session is not None:
-            self._session.close()
-            self._session = None
+        self._end_session()
         self._close_fds()
         self._waker.close()
 
