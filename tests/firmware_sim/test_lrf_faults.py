@@ -15,7 +15,9 @@ from estimator.drivers.scip_framing import split_block
 from estimator.errors import ProtocolError
 from estimator.protocols.samples import LRF_NO_ECHO_MM
 from estimator.protocols.scip import ScanReply, ScipChecksumError, ScipReply, encode_status
-from firmware_sim.fault_plan import FaultEvent
+from firmware_sim.backends import ConstantAmu, ManualClock, ScriptedLrf
+from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
+from firmware_sim.fault_plan import FaultEvent, FaultPlan
 from firmware_sim.scip.wire_faults import data_positions
 from tests.firmware_sim.lrf_fault_rig import decoded, make_rig, stamp_of, streamed
 
@@ -298,3 +300,13 @@ def test_a_gd_sees_the_same_faulty_measurement_as_the_stream():
     gd = decoded(other[-1])
     assert isinstance(gd, ScanReply) and gd.timestamp_ms == 1450
     assert np.array_equal(gd.ranges, ranges_by_stamp(got)[1450])
+
+
+def test_device_set_hands_its_plan_to_the_sensor(tmp_path):
+    clock = ManualClock(0.0)
+    plan = FaultPlan([FaultEvent(target="lrf", kind="silent", start_s=0.1, duration_s=0.2)])
+    backends = Backends(ScriptedLrf(clock), ConstantAmu(clock))
+    dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0), fault_plan=plan)
+    assert dev.lrf.fault_plan is plan
+    plan.arm(0.0)
+    assert dev.lrf.quiet(0.2) and not dev.lrf.quiet(0.35)
