@@ -57,6 +57,11 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "onboard_lines_rejected": Metric("lines the onboard rejected, every reason", needs="hil"),
     "bench_lines_emitted": Metric("scans the bench's LRF emulator emitted to the stream", needs="hil"),
     "emitted_mismatch": Metric("onboard_lines_emitted - bench_lines_emitted, lines", needs="hil"),
+    "bench_scans_dropped": Metric("scans the bench's faults dropped on the wire (the fault log's "
+                                  "scans_dropped)", needs="hil"),
+    "lost_mismatch": Metric("the onboard's lines lost on the wire - bench_scans_dropped, lines", needs="hil"),
+    "faults_origin_s": Metric("simulated time the fault plan was armed (the onboard's first command), s "
+                              "(NaN: never armed)", needs="hil"),
     "faults_scheduled": Metric("faults of the scenario placed on the run's time line", needs="hil"),
     "faults_noticed": Metric("faults the onboard's summary names (from the first fault's begin on, when its "
                              "clock can be placed)", needs="hil"),
@@ -64,6 +69,8 @@ FAULT_METRICS: Mapping[str, Metric] = {
                              "(clock: fault_notice_clock; inf: never noticed)", needs="hil"),
     "fault_notice_clock": Metric("clock fault_notice_s is measured on: onboard (its wall clock) or device "
                                  "(the device time the onboard stopped at)", numeric=False, needs="hil"),
+    "failure_names_fault": Metric("1 when the first cause of the onboard's device failure names the first "
+                                  "fault's device and kind, else 0", needs="hil"),
     "fault_recover_s": Metric("device time from the last fault's end to the first line the onboard used "
                               "after it, s (inf: none)", needs="hil"),
     "lines_used_during_fault": Metric("lines the onboard used whose device time lies inside a fault's window",

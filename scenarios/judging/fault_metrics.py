@@ -30,6 +30,11 @@ CORRUPTING = {
 """Kinds whose window holds lines or samples that are wrong (not only missing): an alarm on a line in such
 a window, or on a line the onboard flagged, is an alarm from bad data. World faults are true events (a
 stalled wheel does slip) and are not in this list."""
+NAMES = {"reboot": ("reboot",), "silent": ("silent", "silence"), "unplug": ("port lost",),
+         "tcp_reset": ("port lost",), "pty_reopen": ("port lost",)}
+"""Words by which the onboard's failure names a fault kind (other kinds: the kind, '_' read as a space)."""
+DEVICE_NAMES = {"lrf": ("lrf",), "can": ("can",), "amu": ("amu",), "tilt": ("tilt", "motor"),
+                "wheels": ("wheel", "motor")}
 REBOOT_WINDOW_S = 1.0
 """A reboot is an instant of the log; the lines of the next second count as inside its window (the
 onboard's reboot watch looks for a clock stepping back by more than 1 s)."""
@@ -98,6 +103,8 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
         out["emitted_mismatch"] = emitted - bench.lines_emitted
     else:
         why["emitted_mismatch"] = why["bench_lines_emitted"]
+    dropped = sum(int(f.get("effects", {}).get("scans_dropped", 0)) for f in bench.report)
+    out.update(bench_scans_dropped=dropped, lost_mismatch=lost - dropped)
     return FaultJudged(out, why)
 
 
@@ -108,10 +115,28 @@ def _onboard_faults(summary: Mapping[str, Any]) -> list[Mapping[str, Any]]:
     return [f for f in faults if isinstance(f, Mapping) and "t_onboard_s" in f]
 
 
+def names_fault(failure: str, fault: Mapping[str, Any]) -> bool:
+    """True when the first cause of an onboard failure (before any '; then') names the fault's device and
+    kind."""
+    first = failure.split("; then ", 1)[0].lower()
+    kind, target = str(fault["kind"]), str(fault["target"])
+    words = NAMES.get(kind, (kind.replace("_", " "),))
+    return any(w in first for w in words) and any(d in first for d in DEVICE_NAMES.get(target, (target,)))
+
+
 def notice_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudged:
-    """faults_scheduled, faults_noticed, fault_notice_s (and the clock it was measured on)."""
+    """faults_scheduled, faults_noticed, fault_notice_s (and the clock it was measured on),
+    failure_names_fault."""
     out: dict[str, Any] = {"faults_scheduled": len(bench.report)}
     why: dict[str, str] = {}
+    begun_faults = [f for f in bench.report if f.get("index") in bench.begin_monotonic_s]
+    failure = str(summary.get("device_failure") or "")
+    if begun_faults and failure:
+        first_fault = min(begun_faults, key=lambda f: float(f["begin_s"]))
+        out["failure_names_fault"] = int(names_fault(failure, first_fault))
+    else:
+        why["failure_names_fault"] = ("the onboard named no device failure" if begun_faults
+                                      else "no scheduled fault began during the run")
     seen = _onboard_faults(summary)
     begun = [f for f in bench.report if f.get("index") in bench.begin_monotonic_s]
     started = summary.get("started_monotonic_s")

@@ -335,6 +335,8 @@ def _judge(rig: HilRig, onboard_dir: Path, ended: OnboardEnd) -> tuple[dict, dic
         faulted = fault_metrics(output.summary, output.lines, output.records, rig.bench_faults())
         metrics.update(faulted.metrics)
         unavailable.update(faulted.unavailable)
+    origin = rig.fault_plan.origin_s
+    metrics["faults_origin_s"] = float("nan") if origin is None else origin
     metrics.update(ended.metrics())
     unavailable = {k: v for k, v in unavailable.items() if k not in metrics}
     if unavailable:

@@ -11,7 +11,7 @@ import pytest
 
 from scenarios.format.criteria import Criterion
 from scenarios.format.metrics import METRICS
-from scenarios.judging.fault_metrics import BenchFaults, fault_metrics, windows
+from scenarios.judging.fault_metrics import BenchFaults, fault_metrics, names_fault, windows
 
 ACCOUNTING = {"emitted": 300, "used": 250, "rejected": {"duplicate": 5, "outside_sweeps": 30}, "lost": 15}
 REPORT = [
@@ -109,3 +109,16 @@ def test_every_fault_metric_is_declared():
     names = set(fault_metrics(summary(started_monotonic_s=1.0), LINES, RECORDS,
                               BenchFaults(REPORT, {1: 2.0}, 300)).metrics)
     assert names <= set(METRICS)
+
+
+def test_the_failure_names_the_fault_by_its_first_cause():
+    reboot = {"target": "lrf", "kind": "reboot", "begin_s": 12.0, "index": 0}
+    assert names_fault("lrf: device reboot: its clock stepped back from 27.1 s to 0.2 s", reboot)
+    assert not names_fault("can: port lost at onboard t=3.000 s (no data since); then lrf reboot", reboot)
+    silent = {"target": "amu", "kind": "silent", "begin_s": 12.0, "index": 0}
+    assert names_fault("amu: no frame for 3.0 s (silent)", silent)
+    got = fault_metrics(summary(stopped_by="device", device_failure="lrf reboot", stopped_in={"t_s": 13.0}),
+                        LINES, RECORDS, BenchFaults([reboot], {0: 5.0}))
+    assert got.metrics["failure_names_fault"] == 1
+    assert "named no device failure" in fault_metrics(summary(), LINES, RECORDS, BenchFaults(
+        [reboot], {0: 5.0})).unavailable["failure_names_fault"]
