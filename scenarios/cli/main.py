@@ -114,8 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     devices.add_argument("--pty-dir", type=Path, metavar="DIR",
                          help="link the ptys as DIR/lrf, DIR/can, DIR/amu (stable names across restarts)")
     devices.add_argument("--fault", type=Path, metavar="FILE",
-                         help="schedule the faults of a TOML file ([[faults]] tables as in a scenario); a bad "
-                              "file is refused before any port opens (exit 2)")
+                         help="schedule the faults of a TOML file ([[faults]] tables as in a scenario); "
+                              "a bad file is refused before any port opens (exit 2)")
     devices.add_argument("--fault-origin", choices=("first-command", "power-on"), default="first-command",
                          help="when the file's start_s count from: the onboard's first command (its first "
                               "tilt command on the CAN bus, as in a HIL run; default) or power-on")
