@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import threading
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,6 +37,29 @@ class PaceConfig(Validated):
     """Note the wall time each scan line was emitted (the latency benchmark); off for endless runs."""
 
 
+class LineTimes:
+    """Emission wall time of each scan line by its device time, 16 bytes a line (an hour's soak holds
+    144,000 of them: a dict of floats would grow the bench by some 20 MB)."""
+
+    def __init__(self) -> None:
+        self._t = array("d")
+        self._wall = array("d")
+
+    def __setitem__(self, t_s: float, wall_s: float) -> None:
+        if self._t and self._t[-1] == t_s:
+            self._wall[-1] = wall_s
+            return
+        self._t.append(t_s)
+        self._wall.append(wall_s)
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def items(self) -> list[tuple[float, float]]:
+        """(device time, wall time) pairs, in the order noted."""
+        return list(zip(self._t, self._wall, strict=True))
+
+
 @dataclass
 class PaceStats:
     """What the paced loop measured: steps, worst lag, line emission wall times, why it ended."""
@@ -44,7 +68,7 @@ class PaceStats:
     passes: int = 0
     max_lag_s: float = 0.0
     wall_s: float = 0.0
-    line_wall_s: dict[float, float] = field(default_factory=dict)
+    line_wall_s: LineTimes = field(default_factory=LineTimes)
     ended_by: str = ""
     """'done' (the stop predicate), 'sim_limit' (until_sim_s reached) or 'wall_timeout'."""
 
