@@ -56,6 +56,7 @@ nav:
   - Telemetry link and recordings: link.md
   - Telemetry packets: telemetry.md
   - Scenarios and criteria: scenarios.md
+  - Suites and CI: suites.md
   - Slip estimator: slip.md
   - Attitude refinement: refinement.md
   - Ground-support tool: gse.md
