@@ -382,8 +382,11 @@ class OnboardApp:
 
     def status(self) -> OnboardStatus:
         """The counters and states the telemetry's counter packets report."""
+        faults = self.faults()
         return OnboardStatus(self.counters, dict(self.pipeline.stats), self.gaps.lost, self.gaps.out_of_order,
-                             device_stats(self.lrf), device_stats(self.can), self.wheels.held, self.scan.on)
+                             device_stats(self.lrf), device_stats(self.can), self.wheels.held, self.scan.on,
+                             sum(int(str(f["count"])) for f in faults), self.latest_fault(),
+                             self.line_accounting())
 
     def last_lines_in(self) -> bool:
         """True once a line starting after the plan's last phase has arrived (the sweep is complete)."""

@@ -90,6 +90,12 @@ class OnboardStatus:
     can_stats: Mapping[str, Any] = field(default_factory=dict)
     wheels_held: bool = False
     scanning: bool = True
+    faults: int = 0
+    """Faults seen so far (each occurrence of each kind)."""
+    last_fault: str = ""
+    """The kind of the fault seen last."""
+    accounting: Mapping[str, Any] = field(default_factory=dict)
+    """The line accounting so far (OnboardApp.line_accounting)."""
 
 
 class GroundPort(Protocol):

@@ -149,10 +149,13 @@ def line_counters(status: OnboardStatus) -> dict[str, Any]:
 
 def health_counters(status: OnboardStatus) -> dict[str, Any]:
     """Fields of the device_health packet but the link's own (commands and packets: GroundLink's)."""
-    lrf, can = status.lrf_stats, status.can_stats
+    lrf, can, acc = status.lrf_stats, status.can_stats, status.accounting
     return {"samples": status.counters.samples, "device_errors": status.counters.device_errors,
             "can_frames": can.get("frames", 0), "can_bad_frames": can.get("bad_frames", 0),
             "can_reconnects": can.get("reconnects", 0),
             "lrf_checksum_errors": lrf.get("dropped_checksum", 0) + lrf.get("dropped_truncated", 0),
             "lrf_reconnects": lrf.get("reconnects", 0),
-            "wheels_stopped": int(status.wheels_held), "scanning": int(status.scanning)}
+            "wheels_stopped": int(status.wheels_held), "scanning": int(status.scanning),
+            "faults": status.faults, "last_fault": status.last_fault[:24],
+            "lines_emitted": acc.get("emitted", 0), "lines_used": acc.get("used", 0),
+            "lines_rejected": sum(acc.get("rejected", {}).values())}

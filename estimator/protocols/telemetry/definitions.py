@@ -202,6 +202,11 @@ TM_DEFS = (
                   F("commands_rejected", "u32", "", "commands refused (any reason)"),
                   F("wheels_stopped", "u8", "", f"wheels held stopped by command ({_FLAG})"),
                   F("scanning", "u8", "", f"scan lines are being used ({_FLAG})"),
+                  F("faults", "u32", "", "faults seen so far (each occurrence of each kind)"),
+                  F("last_fault", "str24", "", "the kind of the fault seen last ('' before any)"),
+                  F("lines_emitted", "u32", "", "LRF lines the sensor sent (used + rejected + lost)"),
+                  F("lines_used", "u32", "", "LRF lines kept as results so far"),
+                  F("lines_rejected", "u32", "", "LRF lines that arrived and were not used (any reason)"),
               ), rate="1 Hz"),
     PacketDef("command_reply", 0x108, "tm", "The onboard's answer to one command: accepted (executed) or "
               "rejected with the reason.", (
