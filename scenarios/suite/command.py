@@ -56,7 +56,18 @@ def child_options(args: argparse.Namespace) -> dict[str, Any]:
     if args.command_port:
         raise ConfigError("--command-port: applies to one run only (runs in parallel cannot share a port)")
     return {"--speed": args.speed, "--attitude": None if args.attitude == "can" else args.attitude,
-            "--key-file": args.key_file}
+            "--key-file": None if args.key_file is None else checked_key(args.key_file)}
+
+
+def checked_key(path: Path) -> Path:
+    """The --key-file, read and parsed once here (a bad key is bad input, not an error of every run)."""
+    from estimator.protocols.telemetry.commands import parse_key
+
+    try:
+        parse_key(path.read_text(encoding="ascii"))
+    except (OSError, UnicodeDecodeError, ConfigError) as exc:
+        raise ConfigError(f"--key-file {path}: cannot read the key: {exc}") from None
+    return path.resolve()
 
 
 def prepare(args: argparse.Namespace) -> tuple[Suite, list[PlannedRun], dict[str, Any], int]:

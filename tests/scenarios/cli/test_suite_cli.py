@@ -51,6 +51,10 @@ def read(path: Path) -> dict:
      "unknown scenario 'no_such_scenario'; known scenarios: flat_standing"),
     (["--suite", "nightly"], "--suite 'nightly': unknown suite; installed suites: ci, faults"),
     (["flat_standing", "--jobs", "2"], "--jobs and --timeout apply to a suite"),
+    (["flat_standing", "flat_standing", "--telemetry-to", "127.0.0.1:9"],
+     "--telemetry-to: applies to one run"),
+    (["flat_standing", "flat_standing", "--key-file", "/dev/null/key"],
+     "--key-file /dev/null/key: cannot read"),
     ([], "give a scenario"),
 ])
 def test_bad_input_exits_2_before_any_run(tmp_path, args, said):
