@@ -76,7 +76,7 @@ class CanBus:
     def send(self, frame: CanFrame, now_s: float, sender: CanNode | None = None) -> None:
         """Put a frame on the bus at device time now_s: to every node but its sender (faults permitting)."""
         with self.lock:
-            self.release(now_s)
+            self._release_before(now_s)
             plan = self.fault_plan
             if plan:
                 for fault in plan.active("can", ("drop", "delay"), now_s):
@@ -85,7 +85,7 @@ class CanBus:
                             plan.count(fault, "frames_dropped")
                             return
                         plan.count(fault, "frames_delayed")
-                        release_s = now_s + float(fault.event.delay_s or 0.0)
+                        release_s = round(now_s + float(fault.event.delay_s or 0.0), 9)
                         heapq.heappush(self._held, (release_s, next(self._seq), frame, sender))
                         return
                 copies = 1
@@ -111,6 +111,12 @@ class CanBus:
                 release_s, _, frame, sender = heapq.heappop(self._held)
                 self._deliver(frame, release_s, sender)
 
+    def _release_before(self, t_s: float) -> None:
+        """Deliver the delayed frames due before t_s (a frame of t_s goes first, the delayed one after it)."""
+        while self._held and self._held[0][0] < t_s - _EPS_S:
+            release_s, _, frame, sender = heapq.heappop(self._held)
+            self._deliver(frame, release_s, sender)
+
     @property
     def frames_held(self) -> int:
         """Delayed frames not delivered yet."""
@@ -131,7 +137,7 @@ class CanBus:
             heapq.heapify(due)
             while due:
                 t, order, scheduled = heapq.heappop(due)
-                self.release(t)
+                self._release_before(t)
                 scheduled.emit(t, now_s)
                 nxt = scheduled.next_due_s()
                 if nxt is not None and t < nxt <= now_s + _EPS_S:
