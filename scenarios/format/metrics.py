@@ -60,6 +60,12 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "bench_scans_dropped": Metric("scans the bench's faults dropped on the wire (the fault log's "
                                   "scans_dropped)", needs="hil"),
     "lost_mismatch": Metric("the onboard's lines lost on the wire - bench_scans_dropped, lines", needs="hil"),
+    "bench_scans_corrupted": Metric("scans the bench's faults spoiled: bit-flipped, truncated, answered 0M "
+                                    "or duplicated (the fault log's effects)", needs="hil"),
+    "lines_rejected_corrupt": Metric("lines the onboard rejected as spoiled: checksum, truncated, unstable, "
+                                     "bad_status, undecodable, duplicate", needs="hil"),
+    "corrupt_mismatch": Metric("lines_rejected_corrupt - bench_scans_corrupted (0: each spoiled scan "
+                               "caught, and no other), lines", needs="hil"),
     "faults_origin_s": Metric("simulated time the fault plan was armed (the onboard's first command), s "
                               "(NaN: never armed)", needs="hil"),
     "faults_scheduled": Metric("faults of the scenario placed on the run's time line", needs="hil"),

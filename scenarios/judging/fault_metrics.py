@@ -35,6 +35,10 @@ NAMES = {"reboot": ("reboot",), "silent": ("silent", "silence"), "unplug": ("por
 """Words by which the onboard's failure names a fault kind (other kinds: the kind, '_' read as a space)."""
 DEVICE_NAMES = {"lrf": ("lrf",), "can": ("can",), "amu": ("amu",), "tilt": ("tilt", "motor"),
                 "wheels": ("wheel", "motor")}
+CORRUPT_REASONS = ("checksum", "truncated", "unstable", "bad_status", "undecodable", "duplicate")
+"""Reasons the onboard rejects a reply or line the wire spoiled (the driver's wire rejects, a duplicate)."""
+CORRUPT_EFFECTS = ("scans_bitflipped", "scans_truncated", "scans_unstable", "scans_duplicated")
+"""What the bench's faults did that the onboard should reject, one reply each."""
 REBOOT_WINDOW_S = 1.0
 """A reboot is an instant of the log; the lines of the next second count as inside its window (the
 onboard's reboot watch looks for a clock stepping back by more than 1 s)."""
@@ -105,6 +109,9 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
         why["emitted_mismatch"] = why["bench_lines_emitted"]
     dropped = sum(int(f.get("effects", {}).get("scans_dropped", 0)) for f in bench.report)
     out.update(bench_scans_dropped=dropped, lost_mismatch=lost - dropped)
+    spoiled = sum(int(f.get("effects", {}).get(e, 0)) for f in bench.report for e in CORRUPT_EFFECTS)
+    caught = sum(int(n) for reason, n in dict(acc["rejected"]).items() if reason in CORRUPT_REASONS)
+    out.update(bench_scans_corrupted=spoiled, lines_rejected_corrupt=caught, corrupt_mismatch=caught - spoiled)
     return FaultJudged(out, why)
 
 

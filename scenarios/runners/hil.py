@@ -88,6 +88,8 @@ class HilRig:
         self.fault_begin_monotonic_s: dict[int, float] = {}
         """Host monotonic time the loop ticked each fault's begin (the onboard's clock runs on it too)."""
         self.fault_plan.listeners.append(self._fault_edge)
+        if scn.faults_for("world"):
+            world.faults = self.fault_plan  # the world applies its faults (bench.world_faults)
         backends = Backends(lrf=self.lrf, amu=self.amu,
                             tilt=self.tilt, wheels=self.wheels_backend)
         self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port), pty_dir,
@@ -160,6 +162,7 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         rig.devices.tap = link.raw if link is not None else None
         if link is not None:
             rig.on_fault_edge.append(lambda edge: record_fault_edge(link, edge))
+            link.use_faults(rig.fault_plan, lambda: rig.bench.world.clock.t_s, speed)  # its link faults
         rig.start()
         timing, ended = _run_onboard(rig, onboard_dir, speed, link, attitude, onboard_command)
         if link is not None:
