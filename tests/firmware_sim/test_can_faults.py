@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import pytest
 
+from estimator.protocols.amu import decode_text_line
 from estimator.protocols.motors import DriverState, TiltCommand, WheelCommand, encode_motor
+from firmware_sim.amu_text import AmuTextDevice
+from firmware_sim.backends import ManualClock
 from firmware_sim.can.motors import wheel_index
 from firmware_sim.can.slcan_adapter import FLAG_RX_FIFO_FULL, FLAGS_BUS_OFF, FLAGS_ERROR_PASSIVE
-from firmware_sim.fault_plan import FaultEvent
-from tests.firmware_sim.can_fault_rig import CanRig, angles, binomial_bounds, tilt_statuses, wheel_statuses
+from firmware_sim.fault_plan import FaultEvent, FaultPlan
+from firmware_sim.faults import CanFaults, CanFaultState
+from tests.firmware_sim.can_fault_rig import (
+    CanRig,
+    SwayingAmu,
+    angles,
+    binomial_bounds,
+    tilt_statuses,
+    wheel_statuses,
+)
 
 
 def fault(target: str, kind: str, start_s: float, **kw: object) -> FaultEvent:
@@ -267,3 +279,37 @@ def test_nothing_acts_before_the_plan_is_armed():
     rig.start_amu()
     rig.run_to(0.5)
     assert rig.host.frames() and rig.flags() == 0 and rig.plan.report() == []
+
+
+def test_the_configured_can_faults_still_lose_cycles():
+    rig = CanRig()
+    rig.amu.output.faults = CanFaultState(CanFaults(drop_frame_prob=0.5, silent_after_s=1.0, seed=2))
+    rig.start_amu()
+    rig.run_to(2.0)
+    times = [t for t, _ in amu_cycles(rig)]
+    assert times and max(times) < 1.0 and 15 <= len(times) <= 35  # about half of the 50 cycles before 1 s
+    assert rig.amu.output.faults.dropped == 101 - len(times)
+
+
+def test_the_text_output_takes_the_same_amu_faults():
+    clock = ManualClock(0.0)
+    plan = FaultPlan([fault("amu", "silent", 0.21, duration_s=0.1),
+                      fault("amu", "bias", 0.41, duration_s=0.1, bias_deg=2.0), fault("amu", "reboot", 0.6)])
+    plan.arm(0.0)
+    dev = AmuTextDevice(SwayingAmu(clock), fault_plan=plan)
+    lines: list[bytes] = []
+    dev.connect(lines.append)
+    dev.feed(b"t05020707\r")
+    rolls = {}
+    while clock() < 1.0 - 1e-9:
+        n = len(lines)
+        dev.tick(clock.advance(0.02))
+        for line in lines[n:]:
+            rolls[round(clock(), 3)] = decode_text_line(line).roll_deg
+    assert not any(0.21 <= t < 0.31 for t in rolls) and max(rolls) < 0.6
+    truth = {t: math.degrees(SwayingAmu(clock).attitude_at(t).roll_rad) for t in rolls}
+    shift = {t: 2.0 if 0.41 <= t < 0.51 else 0.0 for t in rolls}
+    assert all(rolls[t] == pytest.approx(truth[t] + shift[t], abs=1e-3) for t in rolls)
+    assert not dev.running
+    assert [f.effects for f in plan.faults] == [{"lines_silenced": 5}, {"lines_biased": 5},
+                                                 {"outputs_stopped": 1}]
