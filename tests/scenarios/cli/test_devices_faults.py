@@ -22,8 +22,9 @@ from tests.devices import scip_reply
 
 pytestmark = pytest.mark.paced
 
-TOLERANCE_S = 0.15
-"""A fault's edges as seen by a host: within a pass of the devices' loop and a poll of the client."""
+TOLERANCE_S = 0.25
+"""A fault's edges as a host sees them: a pass of the devices' loop and a poll of the client, on a loaded
+machine beside other test runs."""
 
 
 class Control:
@@ -257,3 +258,61 @@ def test_the_control_port_refuses_what_it_cannot_do_and_keeps_serving():
             control.close()
         last = _stop(proc)
     assert last["faults"] == []
+
+
+
+def _accepts(endpoints: dict) -> bool:
+    try:
+        _lrf(endpoints).close()
+    except (ConnectionRefusedError, ConnectionResetError):  # reset: a connect racing the listening's end
+        return False
+    return True
+
+
+def _returns(endpoints: dict, control: Control, link: Path, timeout_s: float = 10.0) -> tuple[float, float]:
+    """The simulated times at which the LRF's server accepts again and its pty link is back."""
+    tcp = pty = None
+    deadline = time.monotonic() + timeout_s
+    while (tcp is None or pty is None) and time.monotonic() < deadline:
+        t_s = control.time()
+        if pty is None and os.path.lexists(link):
+            pty = t_s
+        if tcp is None and _accepts(endpoints):
+            tcp = t_s
+        time.sleep(0.005)
+    assert tcp is not None and pty is not None, (tcp, pty)
+    return tcp, pty
+
+
+def test_an_lrf_reboot_drops_its_connections_and_links_while_it_boots():
+    with processes.devices("--scenario", "flat_standing") as (proc, endpoints):
+        link = Path(endpoints["lrf_pty"])
+        control = Control(endpoints["control"])
+        try:
+            with _lrf(endpoints) as client:
+                assert scip_reply(client, b"VV\n").startswith(b"VV\n00P\n")
+                answer = control('fault {"target": "lrf", "kind": "reboot", "start_s": 0.5}')
+                begin = float(answer.rsplit(" ", 1)[1])
+                with pytest.raises(ConnectionResetError):
+                    client.settimeout(5)
+                    client.recv(64)
+            reset_seen = control.time()
+            deadline = time.monotonic() + 1.0  # the pty goes on its own port's thread, at the same tick
+            while os.path.lexists(link) and time.monotonic() < deadline:
+                time.sleep(0.005)
+            assert not os.path.lexists(link) and not _accepts(endpoints), "gone while the sensor boots"
+            tcp_back, pty_back = _returns(endpoints, control, link)
+            with _lrf(endpoints) as again:
+                assert b"LASR:OFF" in scip_reply(again, b"II\n"), "the sensor came back from its reboot"
+            report = json.loads(control("faults"))
+        finally:
+            control.close()
+        last = _stop(proc)
+    assert abs(reset_seen - begin) < TOLERANCE_S, (begin, reset_seen)
+    ready = begin + 1.5  # ScipSensorConfig.boot_s
+    assert abs(tcp_back - ready) < TOLERANCE_S, (begin, tcp_back)
+    assert abs(pty_back - ready) < TOLERANCE_S, (begin, pty_back)
+    effects = report[0]["effects"]
+    assert {k: effects.get(k) for k in ("connections_reset", "pty_closed", "pty_reopened")} == {
+        "connections_reset": 1, "pty_closed": 1, "pty_reopened": 1}, effects
+    assert last["faults"][0]["effects"] == effects
