@@ -133,6 +133,8 @@ def serve(scenario: str, speed: float, stop: threading.Event, run_dir: Path, lrf
         _check_wheels(rig, faults or [], fault_file)
         plan = rig.devices.fault_plan
         plan.schedule(faults or [])
+        with rig.lock:  # the world's faults act too: from the file, or injected on the control port
+            rig.bench.world.faults = plan
         clock = rig.bench.world.clock
         control = _control(ControlCommands(plan, lambda: clock.t_s, rig.wheels()), control_port)
         endpoints = _start(rig, lrf_tcp_port)
