@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -32,6 +33,12 @@ from scenarios.suite.report import (
 from scenarios.suite.spec import RunEntry, Suite, load_suite
 
 EXIT_INPUT = 2
+EXIT_INTERRUPTED = 130
+"""Ctrl-C or SIGTERM: the runs going are stopped (their process groups), the suite ends at once."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # stops the children in run_all, then ends the suite
 
 
 def _error(message: str) -> None:
@@ -98,10 +105,15 @@ def run_suite(args: argparse.Namespace) -> int:
     print(f"suite {suite.name}: {len(runs)} run{'s' if len(runs) != 1 else ''} on {jobs} "
           f"job{'s' if jobs != 1 else ''} -> {out}", flush=True)
     progress = Progress(len(runs))
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         outcomes = run_all(runs, out, jobs=jobs, speed=args.speed, options=options,
                            timeout_s=args.timeout, on_done=progress.finished)
+    except KeyboardInterrupt:
+        _error("interrupted: the runs still going were stopped; no suite.json written")
+        return EXIT_INTERRUPTED
     finally:
+        signal.signal(signal.SIGTERM, previous)
         progress.close()
     wall_s = time.monotonic() - host.monotonic
     return write_reports(suite, outcomes, out, wall_s, host, args.junit, jobs)

@@ -188,7 +188,7 @@ def run_all(runs: Sequence[PlannedRun], out_dir: Path, *, jobs: int, speed: floa
             outcome = future.result()
             outcomes[futures[future]] = outcome
             on_done(outcome)
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, SIGTERM (the suite's handler raises SystemExit): no orphan runs
         children.stop_all()
         pool.shutdown(wait=True, cancel_futures=True)
         raise

@@ -8,7 +8,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 import subprocess
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -16,7 +18,7 @@ import pytest
 
 from scenarios.format.loader import loads_scenario
 from scenarios.suite.overrides import load
-from tests.processes import script
+from tests.processes import script, stop
 
 SHORT = ["--set", "scenario.duration_s=3", "--set", "tilt.start_deg=40"]
 """flat_standing in a few seconds: a 3 s moving part, one 40 -> 20 deg sweep."""
@@ -194,3 +196,33 @@ def test_a_run_past_its_timeout_is_stopped_and_is_an_error_with_a_result(tmp_pat
         result = read(Path(row["result"]))
         assert row["verdict"] == "error" and "timed out after 1 s" in row["error"]
         assert result["passed"] is False and "timed out" in result["error"] and "provenance" in result
+
+
+@pytest.mark.slow
+def test_sigterm_stops_every_run_and_exits_130(tmp_path):
+    env = dict(os.environ, CI="true")
+    command = [script("rover-bench"), "run", "flat_standing", "flat_standing", "--out", str(tmp_path / "out")]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline, kids = time.monotonic() + 60, []
+        while time.monotonic() < deadline and len(kids) < 2:
+            time.sleep(0.2)
+            kids = children(proc.pid)
+        assert len(kids) == 2, "the two runs did not start"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        stop(proc)
+    assert proc.returncode == 130 and "interrupted: the runs still going were stopped" in err
+    assert not [k for k in kids if Path(f"/proc/{k}").exists()], "a run outlived its suite"
+
+
+def children(pid: int) -> list[str]:
+    """The child processes of every thread of a process (the suite starts its runs from worker threads)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out += (task / "children").read_text().split()
+        except OSError:
+            continue
+    return out
