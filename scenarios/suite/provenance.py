@@ -3,6 +3,7 @@ Python and the key libraries, the host's cores and load when the run started, an
 
 from __future__ import annotations
 
+import configparser
 import hashlib
 import os
 import platform
@@ -43,10 +44,21 @@ def source_version() -> dict[str, Any]:
     top = _git("rev-parse", "--show-toplevel")
     if top is None or Path(top).resolve() != _ROOT:
         return {"version": version, "commit": "unknown", "tree": "unknown"}
+    version = _tree_version() or version  # an editable install's metadata keeps the version it was made at
     commit = _git("rev-parse", "HEAD") or "unknown"
     status = _git("status", "--porcelain", "--untracked-files=no")
     tree = "unknown" if status is None else ("dirty" if status else "clean")
     return {"version": version, "commit": commit, "tree": tree}
+
+
+def _tree_version() -> str | None:
+    """The version the source tree's setup.cfg declares."""
+    parser = configparser.ConfigParser()
+    try:
+        parser.read(_ROOT / "setup.cfg", encoding="utf-8")
+    except configparser.Error:
+        return None
+    return parser.get("metadata", "version", fallback=None)
 
 
 def _version(distribution: str) -> str | None:
