@@ -8,7 +8,8 @@ sleep are injected (the scenario layer passes time.monotonic and time.sleep).
 Per pass the loop steps every physics step the wall clock allows (at most ``max_steps_per_pass``) and
 ticks the devices once, at the time of the last step: the device models are exact between ticks (the
 LRF keeps its lines, the AMU samples the pose history at its own 20 ms times, the motor statuses are
-measured at the tick), so batching ticks changes no value, only the delivery delay (at most one pass).
+measured at their own 20 ms times), so batching ticks changes no value, only the delivery delay (at most
+one pass; the emulators count a frame that leaves a period late, firmware_sim/can/bus.py).
 """
 
 from __future__ import annotations

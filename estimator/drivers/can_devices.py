@@ -3,11 +3,11 @@
 Device time: the AMU frames carry no time. The motor drivers' statuses carry a 24-bit ms device time
 (motors.dbc), unwrapped here per driver. Each AMU cycle (one 0x041/0x042/0x043 triple) is stamped with
 the BUS DEVICE TIME: the time of the latest motor status received, advanced by the AMU's 20 ms period
-for each further AMU cycle that arrives before the next status. The emulated drivers send their
-statuses before the AMU frames of the same tick (firmware_sim/can/motors.py), so the first cycle after a
-status takes that status's time. Before any motor status has been seen, AMU cycles are counted from 0 s
-(``stats.amu_before_bus_time``). python-can's ``msg.timestamp`` (host wall clock) is never used.
-Incomplete triples, bad lengths and unknown IDs are counted and dropped.
+for each further AMU cycle that arrives before the next status. The emulated drivers send each status
+at its own 20 ms device time, before the AMU frames of the same time (firmware_sim/can/bus.py), so the
+first cycle after a status takes that status's time. Before any motor status has been seen, AMU cycles
+are counted from 0 s (``stats.amu_before_bus_time``). python-can's ``msg.timestamp`` (host wall clock) is
+never used. Incomplete triples, bad lengths and unknown IDs are counted and dropped.
 """
 
 from __future__ import annotations
