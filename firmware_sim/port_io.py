@@ -12,7 +12,7 @@ import logging
 import os
 import threading
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 log = logging.getLogger("firmware_sim.ports")  # the ports' own logger: their messages keep one name
 
@@ -34,7 +34,10 @@ class Session(Protocol):
         """The connection ended."""
 
 
-SessionFactory = Callable[[Callable[[bytes], None]], Session]
+Write = Callable[[bytes], Any]
+"""A connection's write function: one message of the device (a port's says False when it dropped it
+whole; a device that does not count its losses ignores the answer)."""
+SessionFactory = Callable[[Write], Session]
 """Called with the connection's write function; returns the session that serves it."""
 Tap = Callable[[str, str, bytes], None]
 """Called with (port name, "from_device" or "to_device", bytes) for every chunk that crossed a port."""

@@ -90,7 +90,7 @@ class ControlServer:
     def endpoint(self) -> str:
         """``HOST:PORT`` of the control port."""
         host, port = self._server.server_address[:2]
-        return f"{host}:{port}"
+        return f"{host!s}:{port}"
 
     def start(self) -> ControlServer:
         """Serve on a thread of its own."""
