@@ -79,3 +79,26 @@ def test_the_status_flags_on_the_wire_during_and_after_bus_off(wall_clock, tmp_p
         dev.stop()
     assert during == b"FA4\r"
     assert flag_replies(after) == [b"FA4", b"F00"]  # the latched flags once, then clear (frames between)
+
+
+def test_frames_lost_while_no_host_reads_are_counted_and_flagged(wall_clock, tmp_path):
+    dev, endpoints, pacer = devices_with(FaultPlan(), wall_clock, tmp_path)
+    try:
+        with serial.Serial(endpoints["can_pty"], timeout=0.05) as port:
+            port.write(b"S8\rO\r")  # then the host goes away, leaving the channel open
+            port.read_until(b"\r\r", 16)
+        deadline = time.monotonic() + 5.0
+        while dev.adapter.frames_lost == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)  # the adapter's FIFO (2 kB, no host) fills in about 0.2 s
+        assert dev.adapter.frames_lost > 0 and dev.adapter.sent_to_host > 0
+        with serial.Serial(endpoints["can_pty"], timeout=0.05) as port:
+            port.write(b"F\r")
+            seen = b""
+            while len(flag_replies(seen)) < 1:
+                chunk = port.read(4096)
+                assert chunk, seen
+                seen += chunk
+    finally:
+        pacer.stop()
+        dev.stop()
+    assert int(flag_replies(seen)[0][1:], 16) & 0x01  # RX FIFO full: frames were lost
