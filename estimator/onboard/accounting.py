@@ -51,6 +51,9 @@ class LineAccount:
         """Out-of-order lines that filled a slot counted lost."""
         self.wire_rejected: dict[str, int] = {}
         """The stream's replies that arrived unusable, by reason (the driver's counts)."""
+        self.filled = 0
+        """Skipped slots filled by unusable replies (the rest of those replies came before the first line or
+        after the latest: scans sent outside the span of the lines received)."""
         self._seen_wire: dict[str, int] = {}
         self._credit = 0
         self._anchor: float | None = None
@@ -109,6 +112,7 @@ class LineAccount:
             return
         filled = min(skipped, self._credit)
         self._credit -= filled
+        self.filled += filled
         self.lost += skipped - filled
         self._lost_slots.extend(range(latest + 1 + filled, slot))
 
