@@ -21,7 +21,7 @@ START_S = 100.0
 
 
 class WireStats(dict):
-    """The driver's counters (FakeLrf's dict) with the unusable replies by reason, as ScipDriverStats gives."""
+    """FakeLrf's counters with the unusable replies by reason, as ScipDriverStats gives them."""
 
     def __init__(self) -> None:
         super().__init__(lines=0)
@@ -35,7 +35,8 @@ class WireLrf(FakeLrf):
     """FakeLrf whose line k (from 0) is changed by ``plan[k]``: drop, dup, repeat, speckle, or a wire reject
     (``reject:<reason>``: the driver got the reply and dropped it)."""
 
-    def __init__(self, motor: MotorSim, plan: dict[int, str], shift: tuple[float, float] | None = None) -> None:
+    def __init__(self, motor: MotorSim, plan: dict[int, str],
+                 shift: tuple[float, float] | None = None) -> None:
         super().__init__(motor)
         self.plan, self.k, self.previous = plan, 0, None
         self.shift = shift
@@ -149,8 +150,8 @@ class AmuCan(FakeCan):
     """FakeCan with an AMU that has noise, stuck (one value) over ``stuck``, spiking at ``spike_s``, or
     silent from ``off_s`` until its start is sent again."""
 
-    def __init__(self, motor: MotorSim, stuck: tuple[float, float] | None = None, spike_s: float | None = None,
-                 off_s: float | None = None) -> None:
+    def __init__(self, motor: MotorSim, stuck: tuple[float, float] | None = None,
+                 spike_s: float | None = None, off_s: float | None = None) -> None:
         super().__init__(motor)
         self.stuck, self.spike_s, self.off_s = stuck, spike_s, off_s
         self.n, self.held = 0, None
@@ -196,7 +197,7 @@ def test_a_stuck_amu_is_flagged_after_its_stated_time_and_no_line_over_it_is_use
     fault = _kinds(summary)["amu_stuck"]
     assert fault["device"] == "amu" and fault["t_onboard_s"] == pytest.approx(2.0 + STUCK_S, abs=0.05)
     assert fault["last_onboard_s"] == pytest.approx(3.0, abs=0.05)
-    assert not [t for t in _used_times(app) if 2.0 + STUCK_S + 0.02 <= t + 0.026 and t <= 3.0]
+    assert not [t for t in _used_times(app) if t + 0.026 >= 2.0 + STUCK_S + 0.02 and t <= 3.0]
 
 
 def test_an_amu_spike_is_rejected_and_the_lines_over_it_too(tmp_path):
