@@ -71,10 +71,9 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "faults_scheduled": Metric("faults of the scenario placed on the run's time line", needs="hil"),
     "faults_noticed": Metric("faults the onboard's summary names (from the first fault's begin on, when its "
                              "clock can be placed)", needs="hil"),
-    "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen after it, s "
-                             "(clock: fault_notice_clock; inf: never noticed)", needs="hil"),
-    "fault_notice_clock": Metric("clock fault_notice_s is measured on: onboard (its wall clock) or device "
-                                 "(the device time the onboard stopped at)", numeric=False, needs="hil"),
+    "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen after it, on "
+                             "the onboard's clock placed on the host's, s (inf: never noticed)", needs="hil"),
+    "fault_notice_clock": Metric("the clock fault_notice_s is measured on (onboard)", numeric=False, needs="hil"),
     "failure_names_fault": Metric("1 when the first cause of the onboard's device failure names the first "
                                   "fault's device and kind, else 0", needs="hil"),
     "fault_recover_s": Metric("device time from the last fault's end to the first line the onboard used "

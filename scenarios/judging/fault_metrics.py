@@ -6,9 +6,9 @@ motor drivers' clocks count simulated time until a reboot restarts them). ``faul
 on that time (the first line used after a fault's end). ``fault_notice_s`` is measured on the onboard's
 clock (wall seconds since the app started) when the summary gives that clock's start on the host's
 monotonic clock (``started_monotonic_s``): the fault's begin is the host's monotonic time the bench
-ticked it, so both ends of the interval are on one clock. Without it, a run the fault ended (stopped by
-a device) is measured on device time up to the device time the onboard stopped at (``stopped_in.t_s``);
-``fault_notice_clock`` says which. Otherwise the metric is unavailable, with the reason.
+ticked it, so both ends of the interval are on one clock. Without it the metric is unavailable, with the
+reason: the device time the onboard stopped at is no measure of it, as an onboard behind its stream
+stops at a device time before the fault's begin (measured: -3.3 s on can_unplug at load 13).
 """
 
 from __future__ import annotations
@@ -111,7 +111,8 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
     out.update(bench_scans_dropped=dropped, lost_mismatch=lost - dropped)
     spoiled = sum(int(f.get("effects", {}).get(e, 0)) for f in bench.report for e in CORRUPT_EFFECTS)
     caught = sum(int(n) for reason, n in dict(acc["rejected"]).items() if reason in CORRUPT_REASONS)
-    out.update(bench_scans_corrupted=spoiled, lines_rejected_corrupt=caught, corrupt_mismatch=caught - spoiled)
+    out.update(bench_scans_corrupted=spoiled, lines_rejected_corrupt=caught,
+               corrupt_mismatch=caught - spoiled)
     return FaultJudged(out, why)
 
 
@@ -159,14 +160,8 @@ def notice_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudge
     if not begun:
         why["fault_notice_s"] = "no scheduled fault began during the run"
         return FaultJudged(out, why)
-    stopped_in = summary.get("stopped_in") or {}
-    if summary.get("stopped_by") == "device" and isinstance(stopped_in.get("t_s"), int | float):
-        first_begin = min(float(f["begin_s"]) for f in begun)
-        out["fault_notice_s"] = float(stopped_in["t_s"]) - first_begin
-        out["fault_notice_clock"] = "device"
-        return FaultJudged(out, why)
     why["fault_notice_s"] = ("the onboard summary gives no started_monotonic_s (its clock's start on the "
-                             "host's monotonic clock), and the run did not end on a device fault")
+                             "host's monotonic clock), so its fault times cannot be placed on the bench's")
     return FaultJudged(out, why)
 
 

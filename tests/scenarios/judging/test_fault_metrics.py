@@ -75,11 +75,10 @@ def test_notice_on_the_onboard_clock_when_its_start_is_given():
     assert got["faults_noticed"] == 2 and got["faults_scheduled"] == 2
 
 
-def test_notice_on_device_time_for_a_run_the_fault_ended_else_unavailable():
+def test_notice_is_unavailable_without_the_onboard_clock_start():
     bench = BenchFaults(REPORT, begin_monotonic_s={1: 1011.0})
     ended = summary(stopped_by="device", stopped_in={"phase": "moving", "t_s": 14.0})
-    got = fault_metrics(ended, LINES, RECORDS, bench).metrics
-    assert got["fault_notice_s"] == pytest.approx(3.0) and got["fault_notice_clock"] == "device"
+    assert "fault_notice_s" not in fault_metrics(ended, LINES, RECORDS, bench).metrics
     plain = fault_metrics(summary(), LINES, RECORDS, bench)
     assert "fault_notice_s" not in plain.metrics
     assert "started_monotonic_s" in plain.unavailable["fault_notice_s"]
