@@ -8,8 +8,8 @@ import numpy as np
 
 from estimator.onboard.clocks import DeviceClocks
 from estimator.onboard.data_checks import (
-    NOISE_ARM,
     NO_ECHO_FRACTION,
+    NOISE_ARM,
     STEP_HOLD,
     STUCK_S,
     AmuKeeper,
