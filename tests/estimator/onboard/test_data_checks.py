@@ -1,4 +1,4 @@
-"""The onboard's checks of what arrives (estimator/onboard/data_checks.py), one by one at their stated limits."""
+"""The onboard's checks of what arrives (estimator/onboard/data_checks.py), each at its stated limit."""
 
 from __future__ import annotations
 
