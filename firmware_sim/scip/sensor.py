@@ -7,6 +7,7 @@ firmware_sim/scip/lrf_faults.py for what each kind does on the wire and when.
 from __future__ import annotations
 
 import threading
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -37,6 +38,10 @@ from firmware_sim.scip.lrf_faults import LrfFaults
 
 if TYPE_CHECKING:
     from firmware_sim.scip.session import ScipSession  # the session imports the sensor
+
+
+STREAMS_KEPT = 1000
+"""Streams remembered with their counts (a run re-arms its stream a few times; a soak stays bounded)."""
 
 
 def _line(value: Any) -> str:
@@ -100,6 +105,9 @@ class Stream:
     """The MD itself switched the laser on (it was off): it switches it off after its last scan."""
     emitted: int = 0
     """Scan replies this stream put on the wire (see ScipSensor.scans_emitted)."""
+    ended_s: float | None = None
+    """The sensor's time when the stream ended (QT, RS, RT, its last scan, another MD, a reboot, the
+    connection closed... for a scheduled reboot: the tick that applied it), None while it runs."""
 
 
 class ScipSensor:
@@ -118,6 +126,8 @@ class ScipSensor:
         cycle and the time the sensor answers again. From the thread that ticks the sensor, outside its
         lock (the ports drop their connections here, as a real sensor's do)."""
         self._announce: list[ScheduledFault] = []
+        self.streams: deque[Stream] = deque(maxlen=STREAMS_KEPT)
+        """Every stream (MD/MS/ME answered 00) in the order they began, the latest STREAMS_KEPT."""
         self.scans_emitted = 0
         """Scan replies the sensor's streams (MD/MS/ME, every session) put on the wire: one per scan
         a stream served, whether the wire then dropped, cut or flipped it or it was answered 0M, and one

@@ -67,11 +67,18 @@ class ScipSession:
 
     def stop_stream(self) -> None:
         """End the stream and forget waiting GD requests."""
-        self.stream = None
+        self._end_stream()
         self.pending_gets = []
 
+    def _end_stream(self) -> None:
+        if self.stream is not None and self.stream.ended_s is None:
+            self.stream.ended_s = self.sensor.now_s()
+        self.stream = None
+
     def close(self) -> None:
-        """The connection went away."""
+        """The connection went away (its stream ends)."""
+        with self.sensor.lock:
+            self._end_stream()
         self.sensor.drop(self)
 
     def feed(self, data: bytes) -> None:
@@ -212,8 +219,10 @@ class ScipSession:
         lit_here = not self.sensor.laser_on
         self.sensor.set_laser(True)
         self._reply(line, Status.OK)
+        self._end_stream()
         self.stream = Stream(command, after_s=self.sensor.now_s(),
                              remaining=command.scans or None, skip=command.skip, lit_laser=lit_here)
+        self.sensor.streams.append(self.stream)
 
     _do_ms = _do_md
     _do_me = _do_md
@@ -238,7 +247,7 @@ class ScipSession:
         if stream.remaining is not None:
             stream.remaining -= 1
             if stream.remaining <= 0:
-                self.stream = None
+                self._end_stream()
         if silent is None:
             self._send_scan(stream, scan, remaining)
         else:  # the stream runs on (its count too), nothing leaves the sensor

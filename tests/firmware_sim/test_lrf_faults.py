@@ -310,3 +310,18 @@ def test_device_set_hands_its_plan_to_the_sensor(tmp_path):
     assert dev.lrf.fault_plan is plan
     plan.arm(0.0)
     assert dev.lrf.quiet(0.2) and not dev.lrf.quiet(0.35)
+
+
+def test_each_stream_keeps_its_count_and_its_end():
+    rig = make_rig([FaultEvent(target="lrf", kind="reboot", start_s=1.02)])
+    streamed(rig, 0.5, b"MD0000076000003\n")  # 3 scans, then it ends by itself
+    rig.send(b"MD0000076000000\n")
+    rig.run_until(0.8)
+    rig.send(b"QT\nMD0000076000000\n")
+    rig.run_until(2.0)
+    streams = rig.sensor.streams
+    # from the scan measured after the MD arrived; the third ends at the reboot, its last scan sent at 1.00
+    assert [s.emitted for s in streams] == [3, 5, 3]
+    assert [s.after_s for s in streams] == pytest.approx([0.0, 0.5, 0.8])
+    assert [s.ended_s for s in streams] == pytest.approx([0.15, 0.8, 1.02], abs=0.006)
+    assert rig.sensor.scans_emitted == 11 == rig.session.scans_emitted
