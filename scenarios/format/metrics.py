@@ -56,10 +56,14 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "onboard_lines_used": Metric("lines the onboard used (reference and moving)", needs="hil"),
     "onboard_lines_rejected": Metric("lines the onboard rejected, every reason", needs="hil"),
     "bench_lines_emitted": Metric("scans the bench's LRF emulator emitted to the stream", needs="hil"),
-    "emitted_mismatch": Metric("onboard_lines_emitted - bench_lines_emitted, lines", needs="hil"),
+    "emitted_mismatch": Metric("onboard_lines_emitted - (bench_lines_emitted + bench_scans_silenced): the "
+                               "stream's slots the onboard counts beyond the bench's, lines", needs="hil"),
     "bench_scans_dropped": Metric("scans the bench's faults dropped on the wire (the fault log's "
                                   "scans_dropped)", needs="hil"),
-    "lost_mismatch": Metric("the onboard's lines lost on the wire - bench_scans_dropped, lines", needs="hil"),
+    "bench_scans_silenced": Metric("scans a silence of the sensor swallowed (never sent, their slots in "
+                                   "the stream's timestamps)", needs="hil"),
+    "lost_mismatch": Metric("the onboard's lines lost on the wire - (bench_scans_dropped + "
+                            "bench_scans_silenced), lines", needs="hil"),
     "bench_scans_corrupted": Metric("scans the bench's faults spoiled: bit-flipped, truncated, answered 0M "
                                     "or duplicated (the fault log's effects)", needs="hil"),
     "lines_rejected_corrupt": Metric("lines the onboard rejected as spoiled: checksum, truncated, unstable, "
@@ -73,7 +77,8 @@ FAULT_METRICS: Mapping[str, Metric] = {
                              "clock can be placed)", needs="hil"),
     "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen after it, on "
                              "the onboard's clock placed on the host's, s (inf: never noticed)", needs="hil"),
-    "fault_notice_clock": Metric("the clock fault_notice_s is measured on (onboard)", numeric=False, needs="hil"),
+    "fault_notice_clock": Metric("the clock fault_notice_s is measured on (onboard)", numeric=False,
+                                 needs="hil"),
     "failure_names_fault": Metric("1 when the first cause of the onboard's device failure names the first "
                                   "fault's device and kind, else 0", needs="hil"),
     "fault_recover_s": Metric("device time from the last fault's end to the first line the onboard used "

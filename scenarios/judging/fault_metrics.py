@@ -103,12 +103,14 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
     difference = emitted - (used + rejected + lost)
     out.update(lines_accounted=int(difference == 0), lines_unaccounted=difference,
                onboard_lines_emitted=emitted, onboard_lines_used=used, onboard_lines_rejected=rejected)
-    if bench.lines_emitted is not None:
-        out["emitted_mismatch"] = emitted - bench.lines_emitted
+    dropped, silenced = (sum(int(f.get("effects", {}).get(e, 0)) for f in bench.report)
+                         for e in ("scans_dropped", "scans_silenced"))
+    if bench.lines_emitted is not None:  # a silence's scans are in the stream's slots, never on the wire
+        out["emitted_mismatch"] = emitted - (bench.lines_emitted + silenced)
     else:
         why["emitted_mismatch"] = why["bench_lines_emitted"]
-    dropped = sum(int(f.get("effects", {}).get("scans_dropped", 0)) for f in bench.report)
-    out.update(bench_scans_dropped=dropped, lost_mismatch=lost - dropped)
+    out.update(bench_scans_dropped=dropped, bench_scans_silenced=silenced,
+               lost_mismatch=lost - (dropped + silenced))
     spoiled = sum(int(f.get("effects", {}).get(e, 0)) for f in bench.report for e in CORRUPT_EFFECTS)
     caught = sum(int(n) for reason, n in dict(acc["rejected"]).items() if reason in CORRUPT_REASONS)
     out.update(bench_scans_corrupted=spoiled, lines_rejected_corrupt=caught,
