@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -22,6 +23,8 @@ from estimator.validation import Validated, integer, number
 
 Clock = Callable[[], float]
 """Simulated time in seconds."""
+_HISTORY = 256
+"""Commands a scripted motor remembers (its recent past: a status measured at its own, earlier time)."""
 
 
 class LrfBackend(Protocol):
@@ -48,7 +51,8 @@ class AmuBackend(Protocol):
 
 
 class TiltBackend(Protocol):
-    """The tilt motor of the LRF."""
+    """The tilt motor of the LRF (one that also has ``angle_deg_at(t_s)``, the angle at a recent time,
+    gives each status the angle of its own device time: firmware_sim/can/motors.py)."""
 
     def command(self, target_deg: float, rate_deg_s: float) -> None:
         """Move towards target_deg at rate_deg_s."""
@@ -58,7 +62,8 @@ class TiltBackend(Protocol):
 
 
 class WheelBackend(Protocol):
-    """The four wheel motors (0 front-left, 1 front-right, 2 rear-left, 3 rear-right)."""
+    """The four wheel motors (0 front-left, 1 front-right, 2 rear-left, 3 rear-right); one that also has
+    ``encoder_counts_at(wheel, t_s)`` gives each status the count of its own device time."""
 
     def set_speed(self, wheel: int, m_s: float) -> None:
         """Commanded rim speed of one wheel."""
@@ -168,59 +173,61 @@ class ConstantAmu:
 
 
 class IdealTilt:
-    """Tilt backend that moves at exactly the commanded rate in simulated time."""
+    """Tilt backend that moves at exactly the commanded rate in simulated time (it knows its recent past)."""
 
     def __init__(self, clock: Clock, angle_deg: float = 90.0) -> None:
         self.clock = clock
-        self._angle = float(angle_deg)
-        self._target = float(angle_deg)
-        self._rate = 0.0
-        self._t = clock()
-
-    def _update(self) -> None:
-        now = self.clock()
-        step = self._rate * max(0.0, now - self._t)
-        delta = self._target - self._angle
-        self._angle = self._target if abs(delta) <= step else self._angle + math.copysign(step, delta)
-        self._t = now
+        self._moves: deque[tuple[float, float, float, float]] = deque(maxlen=_HISTORY)
+        """(time, angle then, target, rate) at each command, oldest first."""
+        self._moves.append((clock(), float(angle_deg), float(angle_deg), 0.0))
 
     def command(self, target_deg: float, rate_deg_s: float) -> None:
         """Move towards target_deg at rate_deg_s."""
-        self._update()
-        self._target, self._rate = float(target_deg), abs(float(rate_deg_s))
+        now = self.clock()
+        self._moves.append((now, self.angle_deg_at(now), float(target_deg), abs(float(rate_deg_s))))
 
     def angle_deg(self) -> float:
         """Current angle."""
-        self._update()
-        return self._angle
+        return self.angle_deg_at(self.clock())
+
+    def angle_deg_at(self, t_s: float) -> float:
+        """The angle at t_s (from the last command before it; the oldest known angle before that)."""
+        t0, angle, target, rate = next((m for m in reversed(self._moves) if m[0] <= t_s), self._moves[0])
+        step = rate * max(0.0, t_s - t0)
+        delta = target - angle
+        return target if abs(delta) <= step else angle + math.copysign(step, delta)
 
 
 class IdealWheels:
-    """Wheel backend: encoders integrate the commanded speed exactly (no slip)."""
+    """Wheel backend: encoders integrate the commanded speed exactly (no slip); it knows its recent past."""
 
     def __init__(self, clock: Clock, counts_per_m: float = 10000.0, n_wheels: int = 4) -> None:
         self.clock = clock
         self.counts_per_m = counts_per_m
         self._speed = [0.0] * n_wheels
-        self._dist = [0.0] * n_wheels
-        self._t = clock()
-
-    def _update(self) -> None:
-        now = self.clock()
-        dt = max(0.0, now - self._t)
-        self._dist = [d + v * dt for d, v in zip(self._dist, self._speed, strict=True)]
-        self._t = now
+        self._changes: list[deque[tuple[float, float, float]]] = [
+            deque([(clock(), 0.0, 0.0)], maxlen=_HISTORY) for _ in range(n_wheels)]
+        """Per wheel: (time, distance then, speed from then) at each speed change, oldest first."""
 
     def set_speed(self, wheel: int, m_s: float) -> None:
         """Commanded rim speed of one wheel."""
-        self._update()
+        now = self.clock()
+        self._changes[wheel].append((now, self._distance(wheel, now), float(m_s)))
         self._speed[wheel] = float(m_s)
 
     def speed(self, wheel: int) -> float:
         """Last commanded speed of one wheel."""
         return self._speed[wheel]
 
+    def _distance(self, wheel: int, t_s: float) -> float:
+        changes = self._changes[wheel]
+        t0, dist, speed = next((c for c in reversed(changes) if c[0] <= t_s), changes[0])
+        return dist + speed * max(0.0, t_s - t0)
+
     def encoder_counts(self, wheel: int) -> int:
-        """Counts of one wheel."""
-        self._update()
-        return math.floor(self._dist[wheel] * self.counts_per_m)
+        """Counts of one wheel now."""
+        return self.encoder_counts_at(wheel, self.clock())
+
+    def encoder_counts_at(self, wheel: int, t_s: float) -> int:
+        """Counts of one wheel at t_s (a recent time)."""
+        return math.floor(self._distance(wheel, t_s) * self.counts_per_m)
