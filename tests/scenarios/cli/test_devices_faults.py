@@ -316,3 +316,18 @@ def test_an_lrf_reboot_drops_its_connections_and_links_while_it_boots():
     assert {k: effects.get(k) for k in ("connections_reset", "pty_closed", "pty_reopened")} == {
         "connections_reset": 1, "pty_closed": 1, "pty_reopened": 1}, effects
     assert last["faults"][0]["effects"] == effects
+
+
+def test_a_control_port_in_use_or_equal_to_the_lrf_port_is_refused():
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen(1)
+        port = holder.getsockname()[1]
+        done = _refused("--control-port", str(port))
+    assert done.returncode == 2, done.stderr
+    assert f"--control-port {port}: TCP port {port} on 127.0.0.1 is in use" in done.stderr
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        free = probe.getsockname()[1]
+    done = _refused("--lrf-port", str(free), "--control-port", str(free))
+    assert done.returncode == 2 and "the same port as --lrf-port" in done.stderr, done.stderr
