@@ -175,3 +175,29 @@ def test_a_sensor_that_says_when_it_reboots_sets_the_boot_time(tcp, tmp_path):
     assert _refused(tcp.port)
     faults.tick(4.0)
     assert _wait(lambda: not _refused(tcp.port))
+
+
+def test_unplugging_again_and_again_leaves_no_descriptor_behind(can_port, tmp_path):
+    adapter, port = can_port
+    plan = FaultPlan()
+    faults = PortFaults(plan, None, None, port, adapter.power_cycle)
+    plan.arm(0.0)
+    link = tmp_path / "can"
+
+    def cycle(t_s: float) -> None:
+        plan.inject(FaultEvent(target="can", kind="unplug", duration_s=0.5), t_s)
+        faults.tick(t_s)
+        assert _wait(lambda: not os.path.lexists(link))
+        faults.tick(t_s + 0.5)
+        assert _wait(lambda: os.path.lexists(link))
+        with serial.Serial(str(link), timeout=0.5) as host:
+            host.write(b"V\r")
+            assert host.read(6) == b"V1013\r"
+
+    cycle(0.0)
+    before = len(os.listdir("/proc/self/fd"))
+    for n in range(1, 21):
+        cycle(float(n))
+    assert len(os.listdir("/proc/self/fd")) == before
+    assert port.unplugs == 21
+    assert all(f["effects"] == {"pty_closed": 1, "pty_reopened": 1} for f in plan.report())
