@@ -77,8 +77,10 @@ STUCK_S = 0.5
 """Identical AMU frames for longer than this (device s) are a stuck sensor (once it has shown noise)."""
 NOISE_ARM = 25
 """Consecutive AMU frames each differing from the one before that show the sensor's noise (0.5 s)."""
-MAX_RATE_DEG_S = 250.0
-"""Fastest attitude change (deg/s) a rover body can make: 5 deg in one 20 ms period."""
+MAX_RATE_DEG_S = 500.0
+"""Fastest attitude change (deg/s) the onboard takes as real: 10 deg in one 20 ms period. A rover body
+turns far slower; the limit sits above the bench's attitude-error model too (Table 3's +-3 deg uniform
+draw, one per line, steps by up to 6 deg between two samples), so that only a spike trips it."""
 AMU_PERIOD_S = 0.02
 """The AMU's output period (50 Hz): the shortest interval a spike is judged over."""
 STEP_HOLD = 3

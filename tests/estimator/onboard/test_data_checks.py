@@ -48,10 +48,11 @@ def test_a_spike_is_rejected_and_a_jump_that_holds_is_taken_as_real():
     seen: list[str] = []
     checks = AttitudeChecks(seen.append)
     assert checks.judge(_att(0.00, 1.0)) is None
-    assert checks.judge(_att(0.02, 9.0)) == "amu_spike"  # 8 deg in 20 ms: faster than 250 deg/s
+    assert checks.judge(_att(0.02, 12.0)) == "amu_spike"  # 11 deg in 20 ms: faster than 500 deg/s
     assert checks.judge(_att(0.04, 1.1)) is None
-    assert checks.judge(_att(0.06, 1.1 + 4.9)) is None  # 4.9 deg in 20 ms: possible
-    verdicts = [checks.judge(_att(0.08 + 0.02 * k, 30.0 + 0.01 * k)) for k in range(STEP_HOLD)]
+    assert checks.judge(_att(0.06, 1.1 + 6.0)) is None  # 6 deg in 20 ms: the bench's +-3 deg draws
+    assert checks.judge(_att(0.08, 1.1)) is None
+    verdicts = [checks.judge(_att(0.10 + 0.02 * k, 60.0 + 0.01 * k)) for k in range(STEP_HOLD)]
     assert verdicts == ["amu_spike"] * (STEP_HOLD - 1) + [None] and seen[-1] == "amu_step"
 
 
