@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 
-.PHONY: demo test install lint bench docs clean
+.PHONY: demo test install lint bench docs clean soak
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,12 @@ test: lint
 
 bench: $(STAMP)
 	@for b in benchmarks/*/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
+
+# One hour of HIL drive at real time: RSS, descriptors and threads of the bench and the onboard every
+# minute as JSON lines (also in out/soak/soak.jsonl), flat within 5 % after the first 5 minutes, else exit 1.
+soak: $(STAMP)
+	QT_QPA_PLATFORM=offscreen $(BIN)/python tools/soak.py --out out/soak --duration-s 3600 --interval-s 60 \
+		--warmup-s 300
 
 # The documentation site, offline and strict (a broken link or reference fails), into site/.
 docs: $(STAMP)

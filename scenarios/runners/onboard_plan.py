@@ -15,14 +15,22 @@ from scenarios.format.onboard import travel_config
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import SETTLE_MARGIN_S
 
+DEFAULT_MAX_PLAN_S = 600.0
+"""The onboard's own limit on a plan's length (estimator.onboard.config.PlanConfig.max_plan_s)."""
+PLAN_MARGIN_S = 300.0
+"""Time a plan longer than that limit is given past its moving part (reference sweep, moves, settling)."""
+
 
 def plan_table(scn: Scenario) -> dict:
     """The onboard [plan] of a scenario: reference sweep, then the moving tilt plan and the drive."""
     t = scn.tilt
-    return {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
-            "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
-            "stops": [list(s) for s in scn.rover.stops], "moving_s": scn.duration_s,
-            "settle_s": SETTLE_MARGIN_S}
+    table = {"reference": t.reference == "sweep", "moving": t.plan, "start_deg": t.start_deg,
+             "end_deg": t.end_deg, "rate_deg_s": t.rate_deg_s, "speed_m_s": scn.rover.speed_m_s,
+             "stops": [list(s) for s in scn.rover.stops], "moving_s": scn.duration_s,
+             "settle_s": SETTLE_MARGIN_S}
+    if scn.duration_s + PLAN_MARGIN_S > DEFAULT_MAX_PLAN_S:  # a long drive (the soak's hour)
+        table["max_plan_s"] = scn.duration_s + PLAN_MARGIN_S
+    return table
 
 
 def estimator_table(scn: Scenario) -> dict:

@@ -1,0 +1,101 @@
+"""The soak (tools/soak.py): a 3-minute HIL drive at real time, the bench's and the onboard's resident
+set, descriptors and threads sampled every 10 s and flat within 5 % after the first minute.
+
+``make soak`` runs the one-hour version (samples every minute, flat after the first 5 minutes).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+SPEC = importlib.util.spec_from_file_location("soak", Path(__file__).parents[1] / "tools" / "soak.py")
+soak = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(soak)
+
+DRIVE_S = 150.0
+"""The moving part: with the onboard's start-up and its reference sweep, three minutes of drive."""
+INTERVAL_S = 10.0
+WARMUP_S = 60.0
+SOAK_TIMEOUT_S = 900
+"""The soak's three minutes, the onboard's start, its results written and the run judged, under load."""
+
+
+def _sample(t_s, bench_rss, onboard_rss=1000, fds=10, threads=3, driving=True):
+    return {"t_s": t_s, "driving": driving, "bench": {"rss_kib": bench_rss, "fds": fds, "threads": threads},
+            "onboard": {"rss_kib": onboard_rss, "fds": fds, "threads": threads}}
+
+
+def test_flatness_judges_after_the_warmup_and_while_driving_only():
+    samples = [_sample(0, 500), *[_sample(t, 1000 + t) for t in range(10, 50, 10)],
+               _sample(50, 1100), _sample(60, 5000, driving=False)]
+    verdict = soak.flatness(samples, warmup_s=10, tolerance=0.05)
+    assert verdict["flat"] and verdict["samples_judged"] == 4  # the last drive sample is not judged
+    assert verdict["figures"]["bench.rss_kib"] == {"first": 1010, "last": 1040, "min": 1010, "max": 1040,
+                                                   "worst_change": 0.0297, "flat": True}
+    grown = soak.flatness([*samples[:3], _sample(35, 1200), *samples[3:]], warmup_s=10, tolerance=0.05)
+    assert not grown["flat"] and not grown["figures"]["bench.rss_kib"]["flat"]
+    assert not soak.flatness(samples[:2], warmup_s=10, tolerance=0.05)["flat"], "too few samples"
+
+
+def test_a_process_over_the_rss_limit_stops_the_soak():
+    assert soak.over_limit(_sample(0, 5 * 1024 * 1024), 4096) == "bench RSS 5120 MiB over 4096 MiB"
+    assert soak.over_limit(_sample(0, 1024), 4096) == ""
+
+
+@pytest.fixture(scope="module")
+def soaked(tmp_path_factory):
+    """The 3-minute soak: its JSON lines and its verdict."""
+    out = io.StringIO()
+    verdict = soak.soak(tmp_path_factory.mktemp("soak"), DRIVE_S, INTERVAL_S, WARMUP_S, 0.05, stream=out)
+    lines = [json.loads(line) for line in out.getvalue().splitlines()]
+    return lines, verdict
+
+
+def _figures(verdict, proc):
+    return {name: verdict["figures"][f"{proc}.{name}"] for name in soak.FIGURES}
+
+
+@pytest.mark.slow
+@pytest.mark.paced
+@pytest.mark.timeout(SOAK_TIMEOUT_S)
+def test_the_soak_samples_as_json_lines_and_the_run_passes(soaked):
+    lines, verdict = soaked
+    assert lines[-1] == verdict and verdict["verdict"] is True
+    assert verdict["run_exit"] == 0 and not verdict["aborted"], verdict
+    samples = lines[:-1]
+    assert len(samples) >= DRIVE_S / INTERVAL_S
+    assert all(set(s) == {"t_s", "driving", "bench", "onboard"} for s in samples)
+    assert verdict["samples_judged"] >= (DRIVE_S - WARMUP_S) / INTERVAL_S - 2, verdict
+
+
+@pytest.mark.slow
+@pytest.mark.paced
+@pytest.mark.timeout(SOAK_TIMEOUT_S)
+def test_the_bench_stays_flat(soaked):
+    _, verdict = soaked
+    figures = _figures(verdict, "bench")
+    assert all(f["flat"] for f in figures.values()), figures
+
+
+@pytest.mark.slow
+@pytest.mark.paced
+@pytest.mark.timeout(SOAK_TIMEOUT_S)
+def test_the_onboard_keeps_its_descriptors_and_threads(soaked):
+    _, verdict = soaked
+    figures = _figures(verdict, "onboard")
+    assert figures["fds"]["flat"] and figures["threads"]["flat"], figures
+
+
+@pytest.mark.slow
+@pytest.mark.paced
+@pytest.mark.timeout(SOAK_TIMEOUT_S)
+@pytest.mark.xfail(strict=True, reason="the onboard keeps every processed line in memory until its end "
+                   "(estimator.onboard.results.ResultCollector: some 37 KB a line, 40 lines a second)")
+def test_the_onboard_memory_stays_flat(soaked):
+    _, verdict = soaked
+    assert verdict["figures"]["onboard.rss_kib"]["flat"], verdict["figures"]["onboard.rss_kib"]
