@@ -51,6 +51,8 @@ WALL_MARGIN_S = 120.0
 """Wall seconds of slack on top of the run's expected wall time before the runner gives up."""
 FAULT_EDGE = "fault_edge"
 """Name of the recording's metadata records of the fault edges (``fault_edge 000``, ``fault_edge 001``...)."""
+FAULTS_FILE = "faults.json"
+"""OUT/faults.json: the bench's fault log of a run with faults (written also when the run fails)."""
 EXIT_METRIC = "onboard_exit_code"
 """A scenario with a criterion on this metric has its onboard's exit judged instead of refused."""
 
@@ -177,7 +179,12 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         faults = rig.fault_plan.report()
         if link is not None and faults:
             link.recorder.metadata("faults", {"report": json.dumps(faults)})
+        if faults:
+            outputs["faults"] = str(out_dir / FAULTS_FILE)
     finally:
+        if scn.faults:  # the bench's fault log, also when the run ends in an error
+            (out_dir / FAULTS_FILE).write_text(json.dumps(rig.fault_plan.report(), indent=1) + "\n",
+                                               encoding="utf-8")
         rig.close()
     return {"metrics": metrics, "outputs": outputs, "faults": faults}
 

@@ -87,3 +87,5 @@ def test_each_edge_is_a_bench_only_record_of_the_recording_at_its_scheduled_time
     assert float(edges[1]["t_s"]) == pytest.approx(fault["end_s"], abs=1e-6)
     assert float(edges[1]["monotonic_s"]) > float(edges[0]["monotonic_s"])
     assert json.loads(recording.metadata["faults"]["report"])[0]["effects"] == fault["effects"]
+    assert json.loads((run / "faults.json").read_text(encoding="utf-8")) == result["faults"]
+    assert result["outputs"]["faults"] == str(run / "faults.json")
