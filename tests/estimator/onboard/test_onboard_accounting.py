@@ -177,7 +177,7 @@ class AmuCan(FakeCan):
                     self.held = self.held or s
                     s = dataclasses.replace(self.held, t_s=t)
                 if self.spike_s is not None and abs(t - self.spike_s) < 0.01:
-                    s = dataclasses.replace(s, roll_rad=math.radians(10.0))
+                    s = dataclasses.replace(s, roll_rad=math.radians(20.0))
             out.append(s)
         return out
 
