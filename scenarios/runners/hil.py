@@ -182,10 +182,12 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         if faults:
             outputs["faults"] = str(out_dir / FAULTS_FILE)
     finally:
-        if scn.faults:  # the bench's fault log, also when the run ends in an error
-            (out_dir / FAULTS_FILE).write_text(json.dumps(rig.fault_plan.report(), indent=1) + "\n",
-                                               encoding="utf-8")
-        rig.close()
+        try:
+            if scn.faults:  # the bench's fault log, also when the run ends in an error
+                (out_dir / FAULTS_FILE).write_text(json.dumps(rig.fault_plan.report(), indent=1) + "\n",
+                                                   encoding="utf-8")
+        finally:
+            rig.close()
     return {"metrics": metrics, "outputs": outputs, "faults": faults}
 
 
