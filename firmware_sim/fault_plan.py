@@ -164,7 +164,7 @@ class FaultEvent(Validated):
         """The kind exists for the target; its needed fields are given and no field it does not take."""
         target, kind = values["target"], values.get("kind")
         kinds = FAULT_KINDS[target]
-        if kind not in kinds:
+        if not isinstance(kind, str) or kind not in kinds:
             return [("kind", f"{show(kind)} is not a fault of {target}; allowed: {', '.join(kinds)}")]
         spec = kinds[kind]
         problems: list[Problem] = [(name, f"missing: {target}.{kind} needs {name}")
