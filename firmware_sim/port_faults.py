@@ -94,6 +94,8 @@ class PortFaults:
             self._apply(reboot_s)
 
     def _booting(self, fault: ScheduledFault, ready_s: float) -> None:
+        if self.lrf_tcp is not None:  # deaf first: a host reconnecting at once must be refused, not taken
+            self.lrf_tcp.set_listening(False)
         self._reset_tcp(fault)
         self._reboot, self._boot_end_s = fault, max(self._boot_end_s, ready_s)
 

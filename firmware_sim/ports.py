@@ -140,6 +140,8 @@ class TcpServer:
     def _apply_requests(self, sel: selectors.BaseSelector) -> None:
         with self._resets_lock:
             resets, self._resets = self._resets, []
+        if not self._want_listening and self._lsock is not None:  # stop listening before the resets
+            self._toggle_listening(sel)
         for done in resets:
             n = len(self._clients)
             for client in list(self._clients.values()):
