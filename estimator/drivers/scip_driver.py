@@ -81,6 +81,10 @@ class ScipDriver:
         self.stats = ScipDriverStats()
         self.pp: dict[str, int] = {}
         self._stream: MdCommand | None = None
+        self._ending: MdCommand | None = None
+        """The stream ended by ``stop``: its scans still on the wire are lines until the QT reply."""
+        self.stream_closed = True
+        """False from ``stop`` until the QT reply came: every scan of the ended stream has arrived then."""
         self._echo = b""
         self._splitter = BlockSplitter()
         self._time = CounterUnwrapper(24)
@@ -147,13 +151,16 @@ class ScipDriver:
             raise ConfigError(f"ScipDriver.start_stream start={start}, end={end}: "
                               f"need {LRF_FIRST_STEP} <= start <= end <= {LRF_LAST_STEP}")
         self._stream = MdCommand(start=start, end=end, cluster=cluster, skip=0, scans=0)
+        self._ending = None
         self._echo = self._stream.echo(0)
         self._last_scan_s = self._monotonic()
         if self.port is not None:
             self.port.write(self._stream.encode())
 
     def stop(self) -> None:
-        """End the stream (QT); the watchdog rests."""
+        """End the stream (QT); the watchdog rests. The scans sent before the QT still come as lines."""
+        if self._stream is not None:
+            self._ending, self.stream_closed = self._stream, self.port is None
         self._stream = None
         self._send_quietly(QtCommand().encode())
 
@@ -184,6 +191,7 @@ class ScipDriver:
     def _close_port(self) -> None:
         close_quietly(self.port)
         self.port = None
+        self._ending, self.stream_closed = None, True  # nothing more of an ended stream can come
 
     # streaming
     def poll(self) -> list[ScanLine]:
@@ -244,6 +252,7 @@ class ScipDriver:
                      self._backoff)
             self._backoff = min(2 * self._backoff, self.backoff_s[1])
             return
+        self._ending, self.stream_closed = None, True
         self.stats.reconnects += 1
         self._backoff = self.backoff_s[0]
         log.info("%s: %s reopened, stream restarted", self.name, self.url)
@@ -274,6 +283,8 @@ class ScipDriver:
             return
         if isinstance(reply, ScanReply):
             self._accept_scan(reply, out)
+        elif reply.echo == b"QT":
+            self._ending, self.stream_closed = None, True
         elif reply.echo == self._echo and reply.status != Status.OK:
             self.stats.dropped_status += 1
             self.stats.dropped_unstable += int(reply.status == Status.UNSTABLE)
@@ -297,7 +308,7 @@ class ScipDriver:
             self._garbage(len(piece) + 2, str(exc))
 
     def _accept_scan(self, reply: ScanReply, out: list[ScanLine]) -> None:
-        stream = self._stream
+        stream = self._stream or self._ending
         same = stream is not None and (reply.command.start, reply.command.end, reply.command.cluster) == (
             stream.start, stream.end, stream.cluster)
         if not same or reply.status != Status.SCAN or not isinstance(reply.command, MdCommand):

@@ -68,6 +68,10 @@ def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
 
 DRAIN_POLLS = 400
 """Passes of the main loop the program waits, after its plan, for the last lines of the sweep."""
+STREAM_END_S = 0.3
+"""Wall seconds the program reads on after its stream's QT, for the scans sent before it."""
+AFTER_STOP = "after_stop"
+"""Reject reason of the lines that arrived after the stream's stop (sent before it)."""
 
 
 class OnboardApp:
@@ -420,6 +424,27 @@ class OnboardApp:
                 action()
             except Exception as exc:  # keep shutting down
                 log.warning("shutdown: %s", exc)
+        self._read_stream_end()
+
+    def _read_stream_end(self) -> None:
+        """After the QT: the scans sent before it, read until the QT reply (``STREAM_END_S`` at most).
+
+        They are scans the sensor emitted: each is placed in its slot (a gap before it is lost) and
+        rejected ``after_stop``, so that the accounting covers the stream up to its end.
+        """
+        deadline = time.monotonic() + STREAM_END_S
+        while not getattr(self.lrf, "stream_closed", True) and time.monotonic() < deadline:
+            lines = self._guarded(self.lrf.poll)
+            self._wire_rejects()
+            lines, _ = self._cut_at_reboot(lines, [])
+            for line in lines:
+                self.counters.lines_received += 1
+                lost = self.gaps.lost
+                reason = self.gaps.add(line.t_s) or AFTER_STOP
+                self.tally.seen("lines_lost", "lrf", self.gaps.lost - lost)
+                self.rejected[reason] = self.rejected.get(reason, 0) + 1
+            if not lines:
+                time.sleep(0.005)
 
     def flush(self) -> None:
         """Route the lines still waiting, flush the pipeline and collect its last results."""

@@ -61,12 +61,19 @@ def test_every_scan_sent_is_received_rejected_or_lost(tmp_path, sent, faults):
     with served_lrf(sensor, clock) as (server, _), ScipDriver(server.url) as driver:
         driver.start_stream()
         lines = _read(driver, account, lambda got: len(got) >= 60)
+        driver.stop()  # the scans sent before the QT still come, until its reply
+        lines += _read(driver, account, lambda got: driver.stream_closed, max_s=5.0)
+        assert driver.stream_closed
     first, last = lines[0].t_s, lines[-1].t_s
     in_span = [t for t in sent if first - 1e-6 <= t <= last + 1e-6]
     assert account.received + account.filled + account.lost == len(in_span), (account.wire_rejected,
                                                                                 account.lost)
     assert account.emitted == account.received + sum(account.wire_rejected.values()) + account.lost
     state = sensor.faults
+    if not faults.drop_scan_prob:  # nothing vanished: every scan streamed is counted, to the stream's end
+        assert account.emitted == len(sent), (account.emitted, len(sent), account.wire_rejected)
+    if not faults.corrupt_prob:
+        assert "bad_status" not in account.wire_rejected, "the ended stream's scans are lines, not bad replies"
     if faults.drop_scan_prob:
         assert account.lost > 0
     if faults.drop_scan_prob and not (faults.unstable_prob or faults.corrupt_prob):
