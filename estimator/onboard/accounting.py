@@ -19,7 +19,17 @@ is still a scan the sensor sent: emitted counts it. So, exactly::
     received = used + sum(rejected after arrival)   (every received line ends in one bucket)
 
 ``line_accounting`` builds the summary's object; the app fills the buckets after arrival
-(estimator/onboard/app.py).
+(estimator/onboard/app.py). The reasons a scan sent is not used:
+
+- on the wire (the driver's): ``checksum``, ``truncated``, ``unstable`` (0M), ``bad_status`` (another
+  status, or a scan of another request), ``undecodable`` (a block that is no reply of the stream);
+- after arrival: ``duplicate``; ``device_rebooted`` and ``clock_jump`` (the device's data from its clock
+  fault on, estimator/onboard/clocks.py); ``scanning_off`` (the ground switched it off);
+  ``outside_sweeps`` (between the plan's sweeps); ``repeated_scan``, ``no_echo`` and
+  ``attitude_flagged`` (estimator/onboard/data_checks.py); in the pipeline ``before_first_attitude``,
+  ``no_attitude_or_tilt`` (never covered by them) and ``pipeline_overflow``; ``run_ended`` (still waiting
+  for its phase when the run stopped) and ``after_stop`` (sent before the stream's QT, read after it).
+  ``unaccounted`` would be a line lost inside the onboard: never expected, a test checks it is absent.
 """
 
 from __future__ import annotations
