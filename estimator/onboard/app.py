@@ -214,7 +214,11 @@ class OnboardApp:
 
     def _guarded_call(self, action: Callable[[], None]) -> None:
         """A device command; a device error is counted and the loop goes on."""
-        self._guarded(lambda: [action()])
+        def run() -> list[None]:
+            action()
+            return []
+
+        self._guarded(run)
 
     @staticmethod
     def _delivered(lines: Sequence[ScanLine], samples: Sequence[object]) -> list[str]:
