@@ -22,7 +22,12 @@ stuck mirror            a line with the identical ranges as the scan before    a
                         ``repeated_scan``; not detectable while the tilt
                         stands (a still scene repeats in a noise-free world)
 no-echo burst (rain,    a line whose error codes lying between valid ranges    at once
-dust)                   (holes) exceed ``NO_ECHO_FRACTION`` of its steps:
+dust)                   nearer than ``NO_ECHO_NEAR_MM`` (holes; a grazing
+                        floor flickers at the range limit) exceed
+                        ``NO_ECHO_FRACTION`` (0.25) of its steps, or whose
+                        holes of 1-2 steps (speckle) exceed
+                        ``SPECKLE_FRACTION`` (0.05; rain that drops 10 % of
+                        the echoes gives 0.12):
                         rejected ``no_echo``; fewer holes: the line is used
                         (its error steps are never placed as points)
 AMU stuck               once the AMU has shown its noise (``NOISE_ARM``        ``STUCK_S`` (0.5 s)
@@ -67,8 +72,17 @@ import numpy as np
 
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_STEPS, AttitudeSample, ScanLine
 
-NO_ECHO_FRACTION = 0.1
-"""A line whose holes (error codes between valid ranges) exceed this fraction of its steps is a burst."""
+NO_ECHO_FRACTION = 0.25
+"""A line whose holes (error codes between valid ranges) exceed this fraction of its steps is a burst (the
+bench's rocky terrain shows at most 0.11: rays through its gaps find nothing)."""
+SPECKLE_FRACTION = 0.05
+"""...as is a line whose speckle (holes of at most ``SPECKLE_STEPS`` steps) exceeds this fraction (none
+on the bench's terrain; rain dropping 10 % of the echoes gives 0.12)."""
+SPECKLE_STEPS = 2
+"""The longest hole that counts as speckle."""
+NO_ECHO_NEAR_MM = 20000
+"""Holes count only between valid ranges nearer than this (two thirds of the UXM-30LX-EW's 30 m): at the
+range limit a grazing floor's echoes fade in and out with the noise, which is no rain."""
 REPEAT_MIN_VALID = LRF_STEPS // 10
 """Valid steps a line needs to be judged a repeat (an all-sky line repeats in any world)."""
 REPEAT_TILT_DEG = 0.05
@@ -97,15 +111,33 @@ AMU_STUCK = "amu_stuck"
 AMU_SPIKE = "amu_spike"
 
 
-def hole_fraction(ranges_mm: np.ndarray) -> float:
-    """The fraction of a line's steps that are error codes with a valid range somewhere on both sides."""
-    valid = np.asarray(ranges_mm) >= LRF_DMIN_MM
+def hole_fractions(ranges_mm: np.ndarray) -> tuple[float, float]:
+    """The fractions of a line's steps that are holes (error codes between two valid ranges nearer than
+    ``NO_ECHO_NEAR_MM``, the nearest valid step on each side) and speckle (holes of at most
+    ``SPECKLE_STEPS`` steps)."""
+    ranges = np.asarray(ranges_mm)
+    valid = ranges >= LRF_DMIN_MM
     n = len(valid)
     if n == 0 or not valid.any():
-        return 0.0
+        return 0.0, 0.0
     idx = np.flatnonzero(valid)
-    inner = ~valid[idx[0]:idx[-1] + 1]
-    return float(inner.sum()) / n
+    before, after = idx[:-1], idx[1:]
+    length = after - before - 1
+    near = (length > 0) & (ranges[before] < NO_ECHO_NEAR_MM) & (ranges[after] < NO_ECHO_NEAR_MM)
+    holes = int(length[near].sum())
+    speckle = int(length[near & (length <= SPECKLE_STEPS)].sum())
+    return holes / n, speckle / n
+
+
+def hole_fraction(ranges_mm: np.ndarray) -> float:
+    """The fraction of a line's steps that are holes (``hole_fractions``)."""
+    return hole_fractions(ranges_mm)[0]
+
+
+def no_echo_burst(ranges_mm: np.ndarray) -> bool:
+    """True for a line of rain or dust: too many holes, or too much speckle."""
+    holes, speckle = hole_fractions(ranges_mm)
+    return holes > NO_ECHO_FRACTION or speckle > SPECKLE_FRACTION
 
 
 class LineChecks:
@@ -122,7 +154,7 @@ class LineChecks:
         ranges = np.asarray(line.ranges_mm)
         if previous is not None and self._repeats(previous, ranges, previous_tilt, tilt_rad):
             return REPEATED_SCAN
-        if hole_fraction(ranges) > NO_ECHO_FRACTION:
+        if no_echo_burst(ranges):
             return NO_ECHO
         return None
 

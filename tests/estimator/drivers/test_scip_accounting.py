@@ -73,7 +73,7 @@ def test_every_scan_sent_is_received_rejected_or_lost(tmp_path, sent, faults):
     if not faults.drop_scan_prob:  # nothing vanished: every scan streamed is counted, to the stream's end
         assert account.emitted == len(sent), (account.emitted, len(sent), account.wire_rejected)
     if not faults.corrupt_prob:
-        assert "bad_status" not in account.wire_rejected, "the ended stream's scans are lines, not bad replies"
+        assert "bad_status" not in account.wire_rejected, "the ended stream's scans are lines"
     if faults.drop_scan_prob:
         assert account.lost > 0
     if faults.drop_scan_prob and not (faults.unstable_prob or faults.corrupt_prob):

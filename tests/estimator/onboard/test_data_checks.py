@@ -10,13 +10,15 @@ from estimator.onboard.clocks import DeviceClocks
 from estimator.onboard.data_checks import (
     NO_ECHO_FRACTION,
     NOISE_ARM,
+    SPECKLE_FRACTION,
     STEP_HOLD,
     STUCK_S,
     AmuKeeper,
     AttitudeChecks,
     FlaggedTimes,
     LineChecks,
-    hole_fraction,
+    hole_fractions,
+    no_echo_burst,
 )
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 
@@ -59,10 +61,17 @@ def test_a_spike_is_rejected_and_a_jump_that_holds_is_taken_as_real():
 def test_holes_of_no_echo_among_valid_ranges_make_a_burst_the_open_sky_does_not():
     floor = np.full(761, 1500)
     sky = np.where(np.arange(761) < 300, 1500, 1)  # the far half sees nothing: contiguous
+    far = np.where(np.arange(761) % 2 == 0, 25000, 1)  # a grazing floor flickering at the range limit
+    gaps = floor.copy()
+    gaps[100:180] = 1  # rays through a gap of the terrain: one long hole (0.105 of the steps)
     rain = floor.copy()
-    rain[::5] = 1
-    assert hole_fraction(sky) == 0.0 and hole_fraction(np.ones(761)) == 0.0
-    assert hole_fraction(rain) > NO_ECHO_FRACTION > hole_fraction(rain[:300].tolist() + [1500] * 461)
+    rain[::10] = 1  # 10 % of the echoes lost: speckle
+    assert not any(no_echo_burst(r) for r in (floor, sky, far, gaps, np.ones(761)))
+    assert hole_fractions(far) == (0.0, 0.0) and hole_fractions(gaps)[1] == 0.0
+    assert hole_fractions(rain)[1] > SPECKLE_FRACTION and no_echo_burst(rain)
+    dust = floor.copy()
+    dust[np.random.default_rng(0).random(761) < 0.9] = 1  # 90 %: long holes, the speckle fades
+    assert hole_fractions(dust)[0] > NO_ECHO_FRACTION and no_echo_burst(dust)
     checks = LineChecks()
     assert checks.judge(ScanLine(0.0, sky), 0.5) is None
     assert checks.judge(ScanLine(0.05, rain), 0.51) == "no_echo"
