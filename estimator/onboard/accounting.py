@@ -9,7 +9,10 @@ line, or its first after a restart on purpose):
   that arrived unusable (the driver's ``wire_rejects``: checksum, truncated, unstable 0M, bad status,
   undecodable, counted as rejected by that reason), the rest are **lost** on the wire;
 - a line in a slot already received is a **duplicate** (rejected);
-- a line in a slot counted lost (it came late, out of order) is no longer lost, and is used as any line.
+- a line in a slot counted lost (it came late, out of order) is no longer lost, and is used as any line;
+- the lost slots of a gap across a reopening of the port (a connection reset, a pty gone and back, the
+  driver's restart after silence) are counted apart too (``lost_across_reopen``): the stream ended with
+  the connection, so some of them may never have been streamed; the wire cannot tell which.
 
 A stream stopped on purpose (the ground's ``set_scanning``) sends nothing meanwhile: the gap before its
 next line is no loss (``restart``). An unusable reply that fills no slot (after the stream's last line)
@@ -54,6 +57,10 @@ class LineAccount:
         self.last_t_s: float | None = None
         """The latest device time received."""
         self.lost = 0
+        self.lost_across_reopen = 0
+        """Of ``lost``: the slots of gaps across a reopening of the port (its stream ended with the connection
+        and was started again: slots unread in the dropped connection and slots not streamed at all, which
+        the wire cannot tell apart)."""
         self.received = 0
         self.out_of_order = 0
         """Lines earlier than the latest (late ones, and duplicates)."""
@@ -88,8 +95,9 @@ class LineAccount:
         assert self._anchor is not None
         return round((t_s - self._anchor) / self.period_s)
 
-    def add(self, t_s: float) -> str | None:
-        """One line arrived; None when it is to be used, else why not (``duplicate``)."""
+    def add(self, t_s: float, reopened: bool = False) -> str | None:
+        """One line arrived (``reopened``: the port was reopened since the line before); None when it is to be
+        used, else why not (``duplicate``)."""
         self.received += 1
         if self._anchor is None or self._restarted:
             self._anchor, self.last_t_s, self._restarted, self._credit = t_s, t_s, False, 0
@@ -110,7 +118,9 @@ class LineAccount:
                 self.lost -= 1
                 self.late += 1
         else:
+            lost = self.lost
             self._gap(latest, slot)
+            self.lost_across_reopen += (self.lost - lost) if reopened else 0
             self.last_t_s = t_s
         self._received_slots.append(slot)
         return None
@@ -144,4 +154,5 @@ def line_accounting(account: LineAccount, received: int, used: int,
     for reason, n in rejected.items():
         reasons[reason] = reasons.get(reason, 0) + n
     return {"emitted": account.emitted + cut_before_account, "used": used, "lost": account.lost,
-            "received": received, "rejected": {k: v for k, v in sorted(reasons.items()) if v}}
+            "lost_across_reopen": account.lost_across_reopen, "received": received,
+            "rejected": {k: v for k, v in sorted(reasons.items()) if v}}

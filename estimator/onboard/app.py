@@ -133,6 +133,7 @@ class OnboardApp:
         self.results_outside_sweeps = 0
         """Pipeline results whose phase turned out not to be a sweep."""
         self._finished = False
+        self._opened = 0
 
     def onboard_s(self) -> float:
         """Onboard time: wall seconds since the app started (the time faults are reported in)."""
@@ -190,10 +191,16 @@ class OnboardApp:
         for reason, n in self.gaps.wire_rejected.items():
             self.tally.seen(f"lrf_{reason}", "lrf", n - before.get(reason, 0))
 
+    def _reopenings(self) -> int:
+        """How often the LRF driver reopened its port so far (reconnects after a loss or a silence)."""
+        stats = device_stats(self.lrf)
+        return sum(int(stats.get(k, 0)) for k in ("reconnects", "timeouts", "port_losses"))
+
     def _arrived(self, line: ScanLine) -> None:
         """One received line: into its slot, judged, and waiting for its phase unless rejected."""
         lost = self.gaps.lost
-        reason = self.gaps.add(line.t_s)
+        opened, self._opened = self._opened, self._reopenings()
+        reason = self.gaps.add(line.t_s, reopened=self._opened != opened)
         if self.gaps.lost > lost:
             self.tally.seen("lines_lost", "lrf", self.gaps.lost - lost)
         if reason is not None:

@@ -38,11 +38,13 @@ def _read(driver: ScipDriver, account: LineAccount, until, max_s: float = 20.0) 
     """Poll into the account until ``until(lines)`` or max_s of wall time."""
     lines: list = []
     t_end = time.monotonic() + max_s
+    opened = driver.stats.reconnects
     while time.monotonic() < t_end and not until(lines):
         got = driver.poll()
         account.wire(driver.stats.wire_rejects())
         for line in got:
-            assert account.add(line.t_s) is None
+            assert account.add(line.t_s, reopened=driver.stats.reconnects != opened) is None
+            opened = driver.stats.reconnects
         lines += got
         time.sleep(0.01)
     return lines
@@ -112,6 +114,7 @@ def test_the_stream_is_armed_again_after_a_tcp_reset_and_its_gap_counted_lost(tm
     gap = round((after[0].t_s - before[-1].t_s) / LRF_ROTATION_S) - 1
     assert gap >= 8, "the outage lasted more than half a second"
     assert account.lost == gap and account.emitted == len(before) + len(after) + gap
+    assert account.lost_across_reopen == gap, "the gap across the reconnect is counted apart too"
 
 
 def test_the_stream_is_armed_again_when_its_pty_vanishes_and_returns(tmp_path):

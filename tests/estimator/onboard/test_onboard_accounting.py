@@ -79,7 +79,8 @@ def _app(tmp_path, lrf, can, motor: MotorSim, watched: bool = False) -> OnboardA
 def assert_accounted(summary: dict) -> dict:
     """The invariant, exactly, with no line in no bucket; the accounting returned."""
     acc = summary["line_accounting"]
-    assert set(acc) == {"emitted", "used", "lost", "received", "rejected"}, acc
+    assert set(acc) == {"emitted", "used", "lost", "lost_across_reopen", "received", "rejected"}, acc
+    assert 0 <= acc["lost_across_reopen"] <= acc["lost"]
     assert acc["emitted"] == acc["used"] + sum(acc["rejected"].values()) + acc["lost"], acc
     assert "unaccounted" not in acc["rejected"], acc
     assert acc["used"] == sum(summary["lines_processed"].values())
