@@ -533,7 +533,8 @@ class OnboardApp:
         return None if self.refiner is None else self.refiner.summary()
 
     def summary(self) -> dict[str, Any]:
-        """Counters of the run: lines, phases, pipeline drops, driver statistics."""
+        """Counters of the run: lines, phases, pipeline drops, driver statistics; the faults with their
+        onboard time, counted from ``started_monotonic_s`` (the host's monotonic clock at the app's start)."""
         intervals = {k: list(v) for k, v in self.controller.intervals.items()}
         return {
             "stopped_by": self.stopped_by, "plan_done": self.stopped_by == "plan" and self.controller.done,
@@ -542,6 +543,7 @@ class OnboardApp:
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             "lines_rejected": dict(self.rejected), "samples_rejected": dict(self.samples_rejected),
             "faults": self.faults(), "line_accounting": self.line_accounting(),
+            "started_monotonic_s": self.started_s,
             **self.counters.as_dict(), "pipeline": dict(self.pipeline.stats),
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),

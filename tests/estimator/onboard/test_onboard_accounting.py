@@ -98,6 +98,7 @@ def test_a_clean_run_accounts_for_every_line_and_sees_no_fault(tmp_path):
     acc = assert_accounted(summary)
     assert acc["lost"] == 0 and set(acc["rejected"]) == {"outside_sweeps"}
     assert summary["faults"] == []
+    assert summary["started_monotonic_s"] == START_S, "the onboard times' origin on the host's clock"
 
 
 # lines 30..: the reference sweep (it runs from about 0.2 s to 5.2 s of device time)
