@@ -56,8 +56,12 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "onboard_lines_used": Metric("lines the onboard used (reference and moving)", needs="hil"),
     "onboard_lines_rejected": Metric("lines the onboard rejected, every reason", needs="hil"),
     "bench_lines_emitted": Metric("scans the bench's LRF emulator emitted to the stream", needs="hil"),
-    "emitted_mismatch": Metric("onboard_lines_emitted - (bench_lines_emitted + bench_scans_silenced): the "
-                               "stream's slots the onboard counts beyond the bench's, lines", needs="hil"),
+    "emitted_mismatch": Metric("onboard_lines_emitted - onboard_lost_across_reopen - (bench_lines_emitted + "
+                               "bench_scans_silenced): the stream's slots the onboard counts beyond the "
+                               "bench's, lines", needs="hil"),
+    "onboard_lost_across_reopen": Metric("of the onboard's lines lost, those of gaps across a reopening of "
+                                         "the LRF's port (unread or never streamed: the wire cannot tell)",
+                                         needs="hil"),
     "bench_scans_dropped": Metric("scans the bench's faults dropped on the wire (the fault log's "
                                   "scans_dropped)", needs="hil"),
     "bench_scans_silenced": Metric("scans a silence of the sensor swallowed (never sent, their slots in "
@@ -75,8 +79,9 @@ FAULT_METRICS: Mapping[str, Metric] = {
     "faults_scheduled": Metric("faults of the scenario placed on the run's time line", needs="hil"),
     "faults_noticed": Metric("faults the onboard's summary names (from the first fault's begin on, when its "
                              "clock can be placed)", needs="hil"),
-    "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen after it, on "
-                             "the onboard's clock placed on the host's, s (inf: never noticed)", needs="hil"),
+    "fault_notice_s": Metric("from the first fault's begin to the onboard's first fault seen at or after it "
+                             "(a kind seen before it: its last time), on the onboard's clock placed on the "
+                             "host's, s (inf: never noticed)", needs="hil"),
     "fault_notice_clock": Metric("the clock fault_notice_s is measured on (onboard)", numeric=False,
                                  needs="hil"),
     "failure_names_fault": Metric("1 when the first cause of the onboard's device failure names the first "

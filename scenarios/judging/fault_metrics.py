@@ -105,8 +105,12 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
                onboard_lines_emitted=emitted, onboard_lines_used=used, onboard_lines_rejected=rejected)
     dropped, silenced = (sum(int(f.get("effects", {}).get(e, 0)) for f in bench.report)
                          for e in ("scans_dropped", "scans_silenced"))
+    reopen = int(acc.get("lost_across_reopen", 0) or 0)
+    out["onboard_lost_across_reopen"] = reopen
     if bench.lines_emitted is not None:  # a silence's scans are in the stream's slots, never on the wire
-        out["emitted_mismatch"] = emitted - (bench.lines_emitted + silenced)
+        # the slots of a gap across a reopening mix scans unread in the dropped connection with scans never
+        # streamed, which the wire cannot tell apart: they are not counted as emitted against the bench
+        out["emitted_mismatch"] = emitted - reopen - (bench.lines_emitted + silenced)
     else:
         why["emitted_mismatch"] = why["bench_lines_emitted"]
     out.update(bench_scans_dropped=dropped, bench_scans_silenced=silenced,
@@ -134,6 +138,23 @@ def names_fault(failure: str, fault: Mapping[str, Any]) -> bool:
     return any(w in first for w in words) and any(d in first for d in DEVICE_NAMES.get(target, (target,)))
 
 
+NOTICE_SLACK_S = 0.05
+"""An onboard fault seen this long before the bench ticked the fault's begin still counts as its notice
+(the bench ticks an edge, then the device acts on it within one pass of its loop)."""
+
+
+def seen_at_or_after(fault: Mapping[str, Any], begin_s: float) -> float | None:
+    """The onboard time a fault the onboard saw is first known at or after begin_s: its first time when
+    that is after begin_s, else its last (a kind seen before, e.g. lines_lost, and again after), else None."""
+    first = float(fault["t_onboard_s"])
+    if first >= begin_s:
+        return first
+    last = fault.get("last_onboard_s")
+    if isinstance(last, int | float) and float(last) >= begin_s:
+        return float(last)
+    return None
+
+
 def notice_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudged:
     """faults_scheduled, faults_noticed, fault_notice_s (and the clock it was measured on),
     failure_names_fault."""
@@ -153,8 +174,9 @@ def notice_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJudge
     if begun and isinstance(started, int | float):
         first = min(begun, key=lambda f: float(f["begin_s"]))
         begin_onboard_s = bench.begin_monotonic_s[first["index"]] - float(started)
-        after = [float(f["t_onboard_s"]) for f in seen if float(f["t_onboard_s"]) >= begin_onboard_s - 0.05]
-        out["faults_noticed"] = len([f for f in seen if float(f["t_onboard_s"]) >= begin_onboard_s - 0.05])
+        after = [t for t in (seen_at_or_after(f, begin_onboard_s - NOTICE_SLACK_S) for f in seen)
+                 if t is not None]
+        out["faults_noticed"] = len(after)
         out["fault_notice_s"] = min(after) - begin_onboard_s if after else math.inf
         out["fault_notice_clock"] = "onboard"
         return FaultJudged(out, why)
