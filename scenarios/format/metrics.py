@@ -68,6 +68,8 @@ FAULT_METRICS: Mapping[str, Metric] = {
                                    "the stream's timestamps)", needs="hil"),
     "lost_mismatch": Metric("the onboard's lines lost on the wire - (bench_scans_dropped + "
                             "bench_scans_silenced), lines", needs="hil"),
+    "bench_fault_effects": Metric("everything the bench's faults did, summed over the fault log's effects "
+                                  "(> 0: the fault acted)", needs="hil"),
     "bench_scans_corrupted": Metric("scans the bench's faults spoiled: bit-flipped, truncated, answered 0M "
                                     "or duplicated (the fault log's effects)", needs="hil"),
     "lines_rejected_corrupt": Metric("lines the onboard rejected as spoiled: checksum, truncated, unstable, "

@@ -91,6 +91,8 @@ def accounting_metrics(summary: Mapping[str, Any], bench: BenchFaults) -> FaultJ
         out["bench_lines_emitted"] = bench.lines_emitted
     else:
         why["bench_lines_emitted"] = "the bench counted no scans emitted"
+    out["bench_fault_effects"] = sum(int(n) for f in bench.report
+                                     for n in dict(f.get("effects", {})).values())
     acc = summary.get("line_accounting")
     names = ("lines_accounted", "lines_unaccounted", "onboard_lines_emitted", "onboard_lines_used",
              "onboard_lines_rejected", "emitted_mismatch")

@@ -44,3 +44,9 @@ def test_a_kind_seen_before_the_fault_notices_it_by_its_last_time():
     early = {**summary, "faults": [summary["faults"][0] | {"last_onboard_s": 6.0}]}
     got = fault_metrics(early, {}, None, bench).metrics
     assert math.isinf(got["fault_notice_s"]) and got["faults_noticed"] == 0
+
+
+def test_the_fault_effects_sum_every_effect_of_the_log():
+    report = [REPORT[0], {**REPORT[0], "index": 1, "effects": {"scans_dropped": 3, "frames_dropped": 2}}]
+    assert fault_metrics({}, {}, None, BenchFaults(report)).metrics["bench_fault_effects"] == 6
+    assert fault_metrics({}, {}, None, BenchFaults([])).metrics["bench_fault_effects"] == 0
