@@ -43,7 +43,7 @@ def test_flatness_judges_after_the_warmup_and_while_driving_only():
 
 
 def test_a_process_over_the_rss_limit_stops_the_soak():
-    assert soak.over_limit(_sample(0, 5 * 1024 * 1024), 4096) == "bench RSS 5120 MiB over 4096 MiB"
+    assert soak.over_limit(_sample(0, 5 * 1024 * 1024), 4096) == "bench RSS 5120.0 MiB over 4096 MiB"
     assert soak.over_limit(_sample(0, 1024), 4096) == ""
 
 
@@ -95,7 +95,7 @@ def test_the_onboard_keeps_its_descriptors_and_threads(soaked):
 @pytest.mark.paced
 @pytest.mark.timeout(SOAK_TIMEOUT_S)
 @pytest.mark.xfail(strict=True, reason="the onboard keeps every processed line in memory until its end "
-                   "(estimator.onboard.results.ResultCollector: some 37 KB a line, 40 lines a second)")
+                   "(estimator.onboard.results.ResultCollector: some 1.6 MiB a second of drive)")
 def test_the_onboard_memory_stays_flat(soaked):
     _, verdict = soaked
     assert verdict["figures"]["onboard.rss_kib"]["flat"], verdict["figures"]["onboard.rss_kib"]

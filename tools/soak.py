@@ -180,11 +180,11 @@ def take_sample(t_s: float, bench_pid: int, onboard_pid: int | None, onboard_dir
 
 
 def over_limit(sample: dict[str, Any], max_rss_mib: float) -> str:
-    """'onboard RSS 4100 MiB over 4096 MiB' when a process has grown past the limit, else ''."""
+    """'onboard RSS 4100.2 MiB over 4096 MiB' when a process has grown past the limit, else ''."""
     for proc in PROCESSES:
         figures = sample.get(proc)
         if figures and figures["rss_kib"] > max_rss_mib * 1024:
-            return f"{proc} RSS {figures['rss_kib'] / 1024:.0f} MiB over {max_rss_mib:g} MiB"
+            return f"{proc} RSS {figures['rss_kib'] / 1024:.1f} MiB over {max_rss_mib:g} MiB"
     return ""
 
 
