@@ -110,6 +110,10 @@ class AttitudeDeviceConfig(Validated):
     baudrate: int = integer(38400, 1200, 4_000_000)
     silence_s: float = number(3.0, 0.0, 600.0, lo_open=True,
                               doc="serial only: wall seconds without a valid line before the port is silent")
+    device_silence_s: float = number(
+        3.0, 0.0, 600.0, lo_open=True,
+        doc="CAN only: device seconds of the motor statuses' clock without an AMU sample while the motor "
+            "drivers report, after which the AMU is silent (exit 3); its start is re-sent each second before")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:

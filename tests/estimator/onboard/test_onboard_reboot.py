@@ -119,14 +119,38 @@ def _watched(app: OnboardApp) -> OnboardApp:
     return app
 
 
-def test_a_silent_amu_while_the_motors_report_is_a_device_fault_within_the_bus_limit(tmp_path):
+def test_a_silent_amu_while_the_motors_report_is_a_device_fault_within_its_device_time_limit(tmp_path):
     motor = MotorSim()
     app = _watched(_app(tmp_path, FakeLrf(motor), RebootingCan(motor, amu_off_s=2.0), motor))
+    app.cfg = dataclasses.replace(app.cfg, can=dataclasses.replace(app.cfg.can, silence_s=600.0))
+    app.watches = device_watches(app.cfg, "slcan:test", app.monotonic)  # the bus's wall limit far away
     summary = app.run()
-    limit = app.cfg.can.silence_s
-    assert summary["stopped_by"] == "device"
-    assert summary["device_failure"].startswith("amu: slcan:test: no attitude frames (0x041..0x043): silent")
+    limit = app.cfg.attitude.device_silence_s
+    assert limit == 3.0
+    assert summary["stopped_by"] == "device" and not summary["plan_done"]
+    failure = summary["device_failure"]
+    assert failure.startswith("amu: slcan:test: no attitude frames (0x041..0x043): silent for 3.0 s of device "
+                              "time while the motor drivers report"), failure
     assert summary["stopped_in"]["t_s"] == pytest.approx(2.0 + limit, abs=0.05)  # the last AMU frame + limit
+    kinds = {f["kind"]: f for f in summary["faults"]}
+    assert kinds["amu_restarted"]["count"] >= 2, "the start re-sent once a second before the limit"
+    silent = kinds["silent"]
+    assert silent["device"] == "amu" and silent["count"] == 1
+    assert silent["t_onboard_s"] == silent["last_onboard_s"] == pytest.approx(2.0 + limit, abs=0.05)
+    assert all({"t_onboard_s", "last_onboard_s"} <= set(f) for f in summary["faults"])
+
+
+def test_a_host_that_stalls_never_makes_the_amu_silent(tmp_path):
+    motor = MotorSim()
+    app = _watched(_app(tmp_path, FakeLrf(motor), FakeCan(motor), motor))
+    wall = [0.0]
+    app.monotonic = lambda: START_S + motor.t_s + wall[0]
+    for _ in range(150):
+        app.step() if app.controller.phase != "idle" else app.begin()
+        wall[0] += 0.05  # each pass stalls the host 50 ms more than the devices' time: 7.5 s in all
+        for w in app.watches:
+            w.check()
+    assert app.stopped_by == "plan"
 
 
 def test_a_port_loss_before_the_watchdog_is_named_first_with_its_time(tmp_path):
