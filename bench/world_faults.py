@@ -94,6 +94,8 @@ class WorldFaults:
         self.stalled: dict[int, str] = {}
         """Fault index -> wheel of the stalls the world applies now."""
         self.impacts: list[ScheduledFault] = []
+        self._contacts = np.array([WHEEL_XY_M[w] for w in fitted], dtype=float).T
+        """The fitted wheels' contact points in the rover frame (x and y rows; z = 0)."""
 
     def stalls_at(self, t_s: float) -> dict[int, ScheduledFault]:
         """The wheel_stall faults acting at t_s, by fault index."""
@@ -138,16 +140,15 @@ class WorldFaults:
         patches = self.plan.active(TARGET, ("soft_soil",), t_s)
         if not patches:
             return 0.0
-        slips = []
-        for wheel in self.fitted:
-            x = float((pos + rot @ np.array([*WHEEL_XY_M[wheel], 0.0]))[0])
-            here = [f.event.slip or 0.0 for f in patches if _within(x, f.event.span_m)]
-            slips.append(max(here, default=0.0))
+        xs = (pos[0] + rot[0, :2] @ self._contacts).tolist()  # each fitted wheel's contact point's x
+        slips = [0.0] * len(xs)
         for fault in patches:
-            if any(_within(float((pos + rot @ np.array([*WHEEL_XY_M[w], 0.0]))[0]), fault.event.span_m)
-                   for w in self.fitted):
+            inside = [_within(x, fault.event.span_m) for x in xs]
+            if any(inside):
                 self.plan.count(fault, "truth_ticks_in_soil")
-        return float(np.mean(slips))
+            slip = fault.event.slip or 0.0
+            slips = [max(s, slip) if hit else s for s, hit in zip(slips, inside, strict=True)]
+        return sum(slips) / len(slips)
 
     def impact_deg(self, t_s: float) -> float:
         """The imposed attitude spike at t_s (degrees, added to roll and to pitch)."""
