@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +87,10 @@ def prepare(args: argparse.Namespace) -> tuple[Suite, list[PlannedRun], dict[str
         if hil:
             raise ConfigError(f"--attitude {args.attitude}: applies to HIL runs only ({', '.join(hil)} "
                               "run in direct mode)")
+    unknown = sorted(set(suite.known_failures) - {r.name for r in runs})
+    if unknown:
+        raise ConfigError(f"{suite.source}: known_failures names no run of the suite: {', '.join(unknown)}; "
+                          f"the runs: {', '.join(r.name for r in runs)}")
     options = child_options(args)
     jobs = args.jobs or min(os.cpu_count() or 1, len(runs))
     return suite, runs, options, max(1, min(jobs, len(runs)))
@@ -106,9 +110,13 @@ def run_suite(args: argparse.Namespace) -> int:
           f"job{'s' if jobs != 1 else ''} -> {out}", flush=True)
     progress = Progress(len(runs))
     previous = signal.signal(signal.SIGTERM, _terminated)
+
+    def done(outcome: Outcome) -> None:
+        mark_known(outcome, suite.known_failures)
+        progress.finished(outcome)
     try:
         outcomes = run_all(runs, out, jobs=jobs, speed=args.speed, options=options,
-                           timeout_s=args.timeout, on_done=progress.finished)
+                           timeout_s=args.timeout, on_done=done)
     except KeyboardInterrupt:
         _error("interrupted: the runs still going were stopped; no suite.json written")
         return EXIT_INTERRUPTED
@@ -117,6 +125,15 @@ def run_suite(args: argparse.Namespace) -> int:
         progress.close()
     wall_s = time.monotonic() - host.monotonic
     return write_reports(suite, outcomes, out, wall_s, host, args.junit, jobs)
+
+
+def mark_known(outcome: Outcome, known: Mapping[str, str]) -> None:
+    """A known failure's verdict: ``xfail`` when it failed its criteria, ``xpass`` when it passed."""
+    reason = known.get(outcome.run.name)
+    if reason is None or outcome.verdict not in ("pass", "fail"):
+        return
+    outcome.extra["known_failure"] = reason
+    outcome.verdict = "xfail" if outcome.verdict == "fail" else "xpass"
 
 
 def write_reports(suite: Suite, outcomes: Sequence[Outcome], out: Path, wall_s: float, host: Start,

@@ -71,10 +71,14 @@ def _names(outcome: Outcome) -> list[str]:
 def _testsuite(outcome: Outcome, suite_name: str) -> ET.Element:
     criteria = outcome.result.criteria if outcome.result else ()
     errors = 1 if outcome.verdict == "error" else 0
-    failures = 0 if errors else sum(not c.passed for c in criteria)
+    known = outcome.extra.get("known_failure")
+    xfail = outcome.verdict == "xfail"
+    failures = 0 if errors or xfail else sum(not c.passed for c in criteria)
+    failures += outcome.verdict == "xpass"
+    skipped = len(criteria) if errors else (sum(not c.passed for c in criteria) if xfail else 0)
     element = ET.Element("testsuite", {
         "name": outcome.run.name, "tests": str(len(criteria) + errors), "failures": str(failures),
-        "errors": str(errors), "skipped": str(len(criteria) if errors else 0),
+        "errors": str(errors), "skipped": str(skipped),
         "time": f"{outcome.wall_s:.3f}"})
     props = ET.SubElement(element, "properties")
     scenario = outcome.run.scenario
@@ -89,12 +93,21 @@ def _testsuite(outcome: Outcome, suite_name: str) -> ET.Element:
         error = ET.SubElement(case, "error", {"message": xml_safe(message), "type": "RunError"})
         error.text = xml_safe(f"{message}\n\n{outcome.traceback}".strip())
         _system_out(case, outcome)
+    if outcome.verdict == "xpass":
+        case = ET.SubElement(element, "testcase", {"classname": classname,
+                                                   "name": f"{outcome.run.name}.known_failure", "time": "0"})
+        ET.SubElement(case, "failure", {"message": xml_safe(f"listed as a known failure ({known}) but it "
+                                                            "passed: remove it from known_failures"),
+                                        "type": "KnownFailurePassed"})
     for name, criterion in zip(_names(outcome), criteria, strict=True):
         case = ET.SubElement(element, "testcase", {"classname": classname, "name": xml_safe(name),
                                                    "time": "0"})
         if errors:
             ET.SubElement(case, "skipped", {"message": "not judged: the run could not run (see "
                                                        f"{outcome.run.name}.run)"})
+        elif not criterion.passed and xfail:
+            ET.SubElement(case, "skipped", {"message": xml_safe(f"known failure ({known}): "
+                                                                f"{failure_message(criterion)}")})
         elif not criterion.passed:
             failure = ET.SubElement(case, "failure", {"message": xml_safe(failure_message(criterion)),
                                                       "type": "CriterionFailed"})

@@ -15,7 +15,9 @@ from scenarios.suite.provenance import source_version
 
 SUITE_FILE = "suite.json"
 JUNIT_FILE = "junit.xml"
-VERDICTS = ("pass", "fail", "error")
+VERDICTS = ("pass", "fail", "error", "xfail", "xpass")
+"""A run's verdicts: xfail is a known failure that failed (the suite passes), xpass one that passed
+(the suite fails: the entry must go)."""
 TABLE_WIDTH = 90
 """Widest 'failed criteria' cell of the summary table (suite.json has them whole)."""
 
@@ -39,6 +41,7 @@ def run_record(outcome: Outcome) -> dict[str, Any]:
         "criteria_passed": sum(c.passed for c in result.criteria) if result else 0,
         "criteria": len(result.criteria) if result else 0,
         "failed": failed_criteria(outcome), "error": outcome.error,
+        "known_failure": outcome.extra.get("known_failure"),
         "traceback": outcome.traceback or None,
         "wall_s": outcome.wall_s, "process_wall_s": outcome.process_wall_s, "started_s": outcome.started_s,
         "folder": str(outcome.folder), "result": str(outcome.folder / "result.json"),
@@ -48,9 +51,10 @@ def run_record(outcome: Outcome) -> dict[str, Any]:
 
 
 def exit_code(outcomes: Sequence[Outcome]) -> int:
-    """0 every run passed, 1 a run failed, 3 a run could not run (3 wins over 1)."""
+    """0 every run passed (or failed as known), 1 a run failed (or a known failure passed), 3 a run could
+    not run (3 wins over 1)."""
     verdicts = {o.verdict for o in outcomes}
-    return 3 if "error" in verdicts else (1 if "fail" in verdicts else 0)
+    return 3 if "error" in verdicts else (1 if verdicts & {"fail", "xpass"} else 0)
 
 
 def counts(outcomes: Sequence[Outcome]) -> dict[str, int]:
@@ -84,6 +88,9 @@ def done_line(outcome: Outcome, index: int, total: int) -> str:
     detail = "; ".join(f"{f['metric']} {f['message']}" for f in failed_criteria(outcome))
     if outcome.verdict == "error":
         detail = (outcome.error or "")[:200]
+    elif outcome.verdict in ("xfail", "xpass"):
+        detail = f"known failure ({outcome.extra['known_failure']})" + (f": {detail}" if detail else
+                                                                         ": passed, remove the entry")
     return f"[{index}/{total}] {verdict:<5} {outcome.run.name}  {outcome.wall_s:.1f} s" + (
         f"  {detail}" if detail else "")
 
@@ -140,5 +147,8 @@ def final_line(outcomes: Sequence[Outcome], wall_s: float, out_dir: Path) -> str
     n = counts(outcomes)
     runs_wall = sum(o.wall_s for o in outcomes)
     verdict = {0: "PASS", 1: "FAIL", 3: "ERROR"}[exit_code(outcomes)]
-    return (f"{verdict}  {n['pass']} passed, {n['fail']} failed, {n['error']} errors in {wall_s:.1f} s "
+    known = f", {n['xfail']} known failures" if n["xfail"] else ""
+    known += f", {n['xpass']} known failures passed" if n["xpass"] else ""
+    return (f"{verdict}  {n['pass']} passed, {n['fail']} failed, {n['error']} errors{known} "
+            f"in {wall_s:.1f} s "
             f"(runs' own {runs_wall:.1f} s); {out_dir / SUITE_FILE}, {out_dir / JUNIT_FILE}")

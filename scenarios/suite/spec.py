@@ -14,6 +14,14 @@
     mode = "direct"                            # optional: "hil" or "direct" (default: the scenario's)
     set = { "rover.speed_m_s" = 0.03 }         # optional: --set overrides of this run
 
+    [[known_failures]]
+    run = "can_unplug"                         # a run of this suite (its name)
+    reason = "false alarms after the reconnect"  # required: why it fails, what would fix it
+
+A known failure is strict, as pytest's ``xfail(strict=True)``: the run failing its criteria is reported
+``xfail`` (with its reason) and does not fail the suite; the run passing is ``xpass`` and fails it (the
+entry must go); a run that could not run stays an error.
+
 A name without a path (``faults``) is the installed suite ``scenarios/suites/NAME.toml``.
 """
 
@@ -22,7 +30,7 @@ from __future__ import annotations
 import glob
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -44,7 +52,7 @@ from estimator.validation import (
 from scenarios.format.schema import MAX_SEED, MODES
 from scenarios.registry import is_path
 
-SUITE_TABLES = ("suite", "runs")
+SUITE_TABLES = ("suite", "runs", "known_failures")
 """Top-level tables of a suite file."""
 
 
@@ -139,13 +147,23 @@ class RunEntry(Validated):
 
 
 @dataclass(frozen=True)
+class KnownFailure(Validated):
+    """One [[known_failures]] entry: a run of the suite expected to fail its criteria, and why."""
+
+    run: str = custom(REQUIRED, _name, schema={"type": "string"}, doc="the run's name")
+    reason: str = text(REQUIRED, nonempty=True, doc="why it fails (shown with the verdict)")
+
+
+@dataclass(frozen=True)
 class Suite:
-    """A parsed suite: its name, description, source file and run entries (includes expanded)."""
+    """A parsed suite: its name, description, source file, run entries (includes expanded) and the
+    reasons of its known failures by run name."""
 
     name: str
     description: str
     source: str
     entries: tuple[RunEntry, ...]
+    known_failures: Mapping[str, str] = field(default_factory=dict)
 
 
 class SuiteFileError(ConfigError):
@@ -224,9 +242,28 @@ def parse_suite(data: Mapping[str, Any], source: str, folder: Path) -> tuple[Sui
         entries += [RunEntry(scenario=str(p)) for p in matched]
     if not problems and not entries:
         problems.append(("runs", "the suite has no run: add [[runs]] entries or suite.include globs"))
+    known, found = _known_failures(data.get("known_failures", []))
+    problems += found
     if problems:
         return None, problems
-    return Suite(head["name"], head.get("description", ""), source, tuple(entries)), []
+    return Suite(head["name"], head.get("description", ""), source, tuple(entries), known), []
+
+
+def _known_failures(items: Any) -> tuple[dict[str, str], list[Problem]]:
+    """The [[known_failures]] entries as {run name: reason}, and every problem (a name given twice)."""
+    if not isinstance(items, list):
+        return {}, [("known_failures", f"expected an array of tables [[known_failures]], got {show(items)}")]
+    known: dict[str, str] = {}
+    problems: list[Problem] = []
+    for i, item in enumerate(items):
+        values, found = check_table(KnownFailure, item, f"known_failures[{i}]")
+        problems += found
+        if found:
+            continue
+        if values["run"] in known:
+            problems.append((f"known_failures[{i}].run", f"{values['run']!r} is listed twice"))
+        known[values["run"]] = values["reason"]
+    return known, problems
 
 
 def _relative(entry: RunEntry, folder: Path) -> RunEntry:

@@ -177,7 +177,8 @@ set = {NOISY_SET}
     data = read(out / "suite.json")
     crash, noisy = data["runs"]
     assert (crash["verdict"], noisy["verdict"], data["counts"]) == ("error", "fail",
-                                                                    {"pass": 0, "fail": 1, "error": 1})
+                                                                    {"pass": 0, "fail": 1, "error": 1,
+                                                                     "xfail": 0, "xpass": 0})
     assert "FileExistsError" in crash["error"] and "Traceback (most recent call last)" in crash["traceback"]
     root = ET.parse(out / "junit.xml").getroot()
     error = root.find("testsuite[@name='crash']/testcase[@name='crash.run']/error")
