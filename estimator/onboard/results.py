@@ -6,6 +6,14 @@ Files: ``lines_<phase>.npz`` (one row per processed line), ``reconstruction_<pha
 (Reconstruction.save_npz) for phase in reference, moving; ``summary.json``. ``read_output`` reads a
 folder back: the summary, each phase's lines as the LineResults that were written, and the slip stage's
 records (estimator/onboard/slip_stage.py) when it ran.
+
+A collector that spills (``ResultCollector.spill_to``: the onboard program's run) keeps at most
+``SHARD_LINES`` lines of a phase in memory: every full batch is written at once as numbered shards,
+``lines_<phase>.<k>.npz`` and ``reconstruction_<phase>.<k>.npz`` (k from 00000, uncompressed: a shard
+is written within the drive's loop), the rest as the last shard at the end, so that its memory stays
+flat however long it drives and a run stopped by a signal or a device fault leaves every line it
+processed. The readers join a phase's shards (rows and line numbers counted on across them) into
+what one file would hold.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from estimator.geometry.region import PAPER_REGION, Region
 from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.mapping.reconstruction import Reconstruction
-from estimator.onboard.atomic import savez_atomic, write_text_atomic
+from estimator.onboard.atomic import savez_atomic, write_atomic, write_text_atomic
 from estimator.onboard.controller import SWEEPS
 from estimator.onboard.slip_stage import TRAVEL_FILE, load_records
 from estimator.protocols.samples import LRF_STEP_S
@@ -44,34 +52,114 @@ def reconstruction_file(phase: str) -> str:
     return f"reconstruction_{phase}.npz"
 
 
-class ResultCollector:
-    """Per-phase line results and reconstructions of one run."""
+SHARD_LINES = 200
+"""Lines of a phase a spilling collector keeps in memory before it writes them as one shard."""
 
-    def __init__(self, region: Region = PAPER_REGION) -> None:
-        self.rows: dict[str, list[LineResult]] = {phase: [] for phase in SWEEPS}
+
+def shard_file(name: str, k: int) -> str:
+    """File name of shard k of ``lines_<phase>`` or ``reconstruction_<phase>`` (name without .npz)."""
+    return f"{name}.{k:05d}.npz"
+
+
+def shard_paths(out_dir: str | Path, name: str) -> list[Path]:
+    """The shards of one file name (without .npz) in the folder, in order."""
+    return sorted(Path(out_dir).glob(f"{name}.[0-9][0-9][0-9][0-9][0-9].npz"))
+
+
+class ResultCollector:
+    """Per-phase line results and reconstructions of one run (in memory, or spilled to shards)."""
+
+    def __init__(self, region: Region = PAPER_REGION, shard_lines: int = SHARD_LINES) -> None:
+        self.region = region
+        self.shard_lines = max(1, int(shard_lines))
+        self.spill_dir: Path | None = None
+        """Where full batches go as shards (None: every line stays in memory until ``write``)."""
+        self._rows: dict[str, list[LineResult]] = {phase: [] for phase in SWEEPS}
+        self._counts = dict.fromkeys(SWEEPS, 0)
+        self._shards = dict.fromkeys(SWEEPS, 0)
         self.reconstructions = {phase: Reconstruction(region) for phase in SWEEPS}
+
+    def spill_to(self, out_dir: Path) -> None:
+        """Write every full batch of lines to ``out_dir`` as shards from now on (earlier shards removed)."""
+        self.spill_dir = Path(out_dir)
+        self.spill_dir.mkdir(parents=True, exist_ok=True)
+        for phase in SWEEPS:
+            for name in (lines_file(phase), reconstruction_file(phase)):
+                for old in (*shard_paths(self.spill_dir, name[:-4]), self.spill_dir / name):
+                    old.unlink(missing_ok=True)
+        for phase in SWEEPS:
+            if len(self._rows[phase]) >= self.shard_lines:
+                self._spill(phase)
 
     def add(self, phase: str, result: LineResult) -> None:
         """One processed line of a phase."""
-        self.rows[phase].append(result)
+        self._rows[phase].append(result)
         t_steps = result.t_s + LRF_STEP_S * np.asarray(result.steps, dtype=float)
-        self.reconstructions[phase].add(result.points_compensated, result.points_uncompensated, t_steps)
+        self.reconstructions[phase].add(result.points_compensated, result.points_uncompensated, t_steps,
+                                        line=self._counts[phase])
+        self._counts[phase] += 1
+        if self.spill_dir is not None and len(self._rows[phase]) >= self.shard_lines:
+            self._spill(phase)
+
+    @property
+    def rows(self) -> dict[str, list[LineResult]]:
+        """Every line of each phase so far (the spilled ones read back from their shards)."""
+        if self.spill_dir is None:
+            return self._rows
+        return {phase: [*_shard_results(self.spill_dir, phase), *self._rows[phase]] for phase in SWEEPS}
 
     def counts(self) -> dict[str, int]:
         """Lines processed per phase."""
-        return {phase: len(rows) for phase, rows in self.rows.items()}
+        return dict(self._counts)
+
+    def _spill(self, phase: str) -> list[Path]:
+        """The lines of a phase held in memory written as its next shard (lines and reconstruction)."""
+        assert self.spill_dir is not None
+        k = self._shards[phase]
+        lines = _save_shard(self.spill_dir / shard_file(lines_file(phase)[:-4], k),
+                            line_arrays(self._rows[phase]))
+        recon = _save_shard(self.spill_dir / shard_file(reconstruction_file(phase)[:-4], k),
+                            self.reconstructions[phase].to_arrays())
+        self._shards[phase] = k + 1
+        self._rows[phase] = []
+        self.reconstructions[phase] = Reconstruction(self.region)
+        return [lines, recon]
 
     def write(self, out_dir: Path) -> dict[str, str]:
-        """Write the .npz files; returns their paths by name."""
+        """Write the .npz files (a spilling collector: its last shards); returns their paths by name."""
+        if self.spill_dir is not None and Path(out_dir).resolve() == self.spill_dir.resolve():
+            paths = {}
+            for phase in SWEEPS:
+                if self._rows[phase] or not self._shards[phase]:
+                    self._spill(phase)
+                paths[f"lines_{phase}"] = str(self.spill_dir / shard_file(lines_file(phase)[:-4], 0))
+                paths[f"reconstruction_{phase}"] = str(
+                    self.spill_dir / shard_file(reconstruction_file(phase)[:-4], 0))
+                paths[f"shards_{phase}"] = str(self._shards[phase])
+            return paths
         paths = {}
         for phase in SWEEPS:
             rows = self.rows[phase]
             path = savez_atomic(out_dir / lines_file(phase), **line_arrays(rows))
             paths[f"lines_{phase}"] = str(path)
-            arrays = self.reconstructions[phase].to_arrays()
+            arrays = _joined_reconstruction(self, phase)
             rpath = savez_atomic(out_dir / reconstruction_file(phase), **arrays)
             paths[f"reconstruction_{phase}"] = str(rpath)
         return paths
+
+
+def _save_shard(path: Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Arrays to one uncompressed .npz, atomically."""
+    return write_atomic(path, lambda f: np.savez(f, allow_pickle=True, **arrays))
+
+
+def _joined_reconstruction(collector: ResultCollector, phase: str) -> dict[str, np.ndarray]:
+    """A phase's whole reconstruction: the spilled shards, then what is in memory."""
+    now = collector.reconstructions[phase].to_arrays()
+    if collector.spill_dir is None:
+        return now
+    shards = shard_paths(collector.spill_dir, reconstruction_file(phase)[:-4])
+    return _join([*(_read(p) for p in shards), now])
 
 
 def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
@@ -97,6 +185,7 @@ def line_arrays(rows: list[LineResult]) -> dict[str, np.ndarray]:
         "travel_sigma_m": np.array([r.travel_sigma_m for r in rows], dtype=float),
         "attitude_changed": np.array([r.attitude_changed for r in rows], dtype=bool),
         "pose_held": np.array([r.pose_held for r in rows], dtype=bool),
+        "after_gap": np.array([r.after_gap for r in rows], dtype=bool),
         "n_valid": np.array([len(r.steps) for r in rows], dtype=np.int64),
         "n_ranges": np.array([len(r.valid) for r in rows], dtype=np.int64),
         **_point_columns(rows),
@@ -135,10 +224,35 @@ def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
     return write_text_atomic(out_dir / SUMMARY_FILE, text)
 
 
+def _read(path: Path) -> dict[str, np.ndarray]:
+    """Every array of one .npz file."""
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _join(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Shards' arrays as one file's: concatenated, each shard's ``row`` counted on from the rows before."""
+    if len(parts) == 1:
+        return parts[0]
+    before = np.cumsum([0, *(len(p["t_s"]) for p in parts[:-1])])
+    return {key: np.concatenate([p[key] + before[i] if key == "row" else p[key] for i, p in enumerate(parts)])
+            for key in parts[0]}
+
+
+def _phase_arrays(out_dir: str | Path, name: str) -> dict[str, np.ndarray]:
+    """One phase file's arrays: its shards joined, or the single file."""
+    shards = shard_paths(out_dir, name[:-4])
+    return _join([_read(p) for p in shards]) if shards else _read(Path(out_dir) / name)
+
+
 def load_lines(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
     """Read back the per-line columns of one phase."""
-    with np.load(Path(out_dir) / lines_file(phase)) as data:
-        return {k: data[k] for k in data.files}
+    return _phase_arrays(out_dir, lines_file(phase))
+
+
+def _shard_results(out_dir: Path, phase: str) -> list[LineResult]:
+    """The lines of a phase's shards so far, as LineResults."""
+    return [r for p in shard_paths(out_dir, lines_file(phase)[:-4]) for r in line_results(_read(p))]
 
 
 def load_line_results(out_dir: str | Path, phase: str,
@@ -149,7 +263,11 @@ def load_line_results(out_dir: str | Path, phase: str,
     the range masks were kept gives the pose the line's time and attitude yaw, the points less the
     position, and every range of a line valid.
     """
-    c = load_lines(out_dir, phase)
+    return line_results(load_lines(out_dir, phase), t_map)
+
+
+def line_results(c: dict[str, np.ndarray], t_map: Callable[[float], float] | None = None) -> list[LineResult]:
+    """Per-line columns (``line_arrays``) as LineResults; ``t_map`` re-stamps each line's time."""
     n = len(c["t_s"])
     stamp = t_map or (lambda t: t)
     bounds = np.cumsum(c["n_ranges"])[:-1] if "n_ranges" in c else None
@@ -171,14 +289,14 @@ def load_line_results(out_dir: str | Path, phase: str,
             Pose(pose_t, (x, y, z), yaw, float(c["travel_m"][i])), comp, unc, steps,
             masks[i] if masks is not None else np.ones(len(steps), bool),
             bool(c["attitude_changed"][i]), bool(c["pose_held"][i]),
-            float(c["travel_sigma_m"][i]) if "travel_sigma_m" in c else math.nan))
+            float(c["travel_sigma_m"][i]) if "travel_sigma_m" in c else math.nan,
+            bool(c["after_gap"][i]) if "after_gap" in c else False))
     return out
 
 
 def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray]:
     """Read back the reconstruction arrays of one phase (compensated, uncompensated, line, t_s)."""
-    with np.load(Path(out_dir) / reconstruction_file(phase)) as data:
-        return {k: data[k] for k in data.files}
+    return _phase_arrays(out_dir, reconstruction_file(phase))
 
 
 def load_summary(out_dir: str | Path) -> dict[str, Any]:
