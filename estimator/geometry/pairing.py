@@ -11,6 +11,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import overload
 
 import numpy as np
@@ -77,6 +78,14 @@ class TimeSeries:
             return False
         tol = self.tolerance_s
         return self._t[0] - tol <= t0 and t1 <= self._t[-1] + tol
+
+    def max_step(self, t0: float, t1: float) -> float:
+        """The longest interval between the buffered samples that bracket [t0, t1] (0 with fewer than two):
+        how far an interpolation over the window reaches across missing data."""
+        i = max(bisect.bisect_right(self._t, t0) - 1, 0)
+        j = min(bisect.bisect_left(self._t, t1) + 1, len(self._t))
+        ts = self._t[i:j]
+        return max((b - a for a, b in pairwise(ts)), default=0.0)
 
     def _slice(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         """Samples bracketing [t0, t1], angle columns unwrapped."""

@@ -3,7 +3,10 @@
 A scan line is processed once the attitude and tilt buffers cover its rotation window (and,
 when wheels are used, once odometry reaches past it, or wheel data is overdue by
 ``wheel_wait_s`` of device time: the pose is then held and the result flagged). Lines wait in
-time order and are processed in time order. Both the compensated and the uncompensated points
+time order and are processed in time order. A line whose attitude, tilt or wheel samples around its
+window lie more than ``max_data_gap_s`` apart (a bus that was away: an interpolation across the gap
+would invent them) is dropped (``dropped_data_gap``) and the next line processed says so
+(``after_gap``). Both the compensated and the uncompensated points
 are kept, about the rover, with the pose the line is placed at (odometry position; yaw counted from
 the start): a line is placed by its pose alone.
 """
@@ -21,7 +24,14 @@ from typing import Any
 import numpy as np
 
 from estimator.geometry.compensation import DEFAULT_GEOMETRY, LrfGeometry, scan_line_points
-from estimator.geometry.pairing import DEFAULT_TOLERANCE_S, Attitude, Pairing, line_window, step_times
+from estimator.geometry.pairing import (
+    DEFAULT_TOLERANCE_S,
+    Attitude,
+    Pairing,
+    TimeSeries,
+    line_window,
+    step_times,
+)
 from estimator.geometry.region import PAPER_REGION, Region
 from estimator.mapping.odometry import Odometry, OdometryConfig, Pose
 from estimator.mapping.reconstruction import Reconstruction
@@ -39,7 +49,13 @@ class PipelineConfig(Validated):
     attitude_change_threshold_deg: float = number(0.5, 0.0, None)
     region: Region = instance(PAPER_REGION, Region)
     use_wheels: bool = flag(True)
+    keep_points: bool = flag(True, doc="keep every line's points in the pipeline's reconstruction (off: it "
+                             "counts the lines only, for a consumer that keeps the results itself)")
     wheel_wait_s: float = number(0.25, 0.0, None, doc="device time a line waits for wheel data")
+    max_data_gap_s: float = number(
+        0.25, 0.0, None, lo_open=True,
+        doc="device time between two attitude, tilt or wheel samples around a line beyond which the line is "
+            "dropped (their period: 20 ms)")
     tolerance_s: float = number(DEFAULT_TOLERANCE_S, 0.0, None)
     buffer_samples: int = integer(4096, 2)
     max_pending_lines: int = integer(200, 2)
@@ -73,6 +89,9 @@ class LineResult:
     pose_held: bool = False
     travel_sigma_m: float = math.nan
     """Std of the line's placement along the track when it was placed by the estimated travel (else NaN)."""
+    after_gap: bool = False
+    """The first line processed after lines dropped for a gap in their data (what follows must not be
+    differenced with what came before it)."""
 
     @cached_property
     def points_compensated(self) -> np.ndarray:
@@ -97,12 +116,15 @@ class Pipeline:
         self.odometry = Odometry(c.odometry)
         self.reconstruction = Reconstruction(c.region)
         self.stats = {"lines": 0, "dropped_early": 0, "dropped_overflow": 0, "dropped_at_flush": 0,
-                      "results_overflow": 0, "wheels": 0}
+                      "results_overflow": 0, "wheels": 0, "dropped_data_gap": 0}
         self._lines: list[tuple[float, int, ScanLine]] = []
         self._wheels: deque[WheelSample] = deque()
         self._results: deque[LineResult] = deque()
         self._seq = 0
         self._latest_t = -math.inf
+        self._wheel_times = TimeSeries(1, (False,), c.buffer_samples)
+        """The wheel samples' times (their gaps)."""
+        self._after_gap = False
         # each handler takes its own sample type
         self._handlers: dict[type, Callable[[Any], None]] = {
             AttitudeSample: self._add_attitude, TiltSample: self._add_tilt,
@@ -145,6 +167,7 @@ class Pipeline:
     def _add_wheel(self, sample: WheelSample) -> None:
         if self.config.use_wheels:
             self._wheels.append(sample)
+            self._wheel_times.append(sample.t_s, (0.0,))
 
     def _add_line(self, line: ScanLine) -> None:
         bisect.insort(self._lines, (line.t_s, self._seq, line))
@@ -197,8 +220,22 @@ class Pipeline:
                 if not (final or self._latest_t - t1 > self.config.wheel_wait_s):
                     return False
                 held = True
+        if self._data_gap_s(line, held) > self.config.max_data_gap_s:
+            self.stats["dropped_data_gap"] += 1
+            self._after_gap = True
+            return True
         self._process(line, held)
         return True
+
+    def _data_gap_s(self, line: ScanLine, held: bool) -> float:
+        """The longest gap between the attitude, tilt (and, unless the pose is held, wheel) samples around
+        the line's window."""
+        t0, t1 = line_window(line)
+        pairing = self.pairing
+        gaps = [pairing.attitude.max_step(t0, t1), pairing.tilt.max_step(t0, t1)]
+        if self.config.use_wheels and not held:
+            gaps.append(self._wheel_times.max_step(t0, t1))
+        return max(gaps)
 
     def _line_pose(self, t_s: float, yaw: float) -> Pose:
         """Pose of the rover at t_s (held at the latest, or the start, when odometry lags)."""
@@ -230,9 +267,13 @@ class Pipeline:
         mean_tilt = float(np.mean(tilt)) if len(tilt) else self._tilt_at(t0)
         index = self.reconstruction.n_lines
         result = LineResult(index, line.t_s, mean_tilt, attitude, pose, pts.compensated, pts.uncompensated,
-                            pts.steps, pts.valid, changed, held)
-        self.reconstruction.add(result.points_compensated, result.points_uncompensated,
-                                step_times(line)[pts.valid])
+                            pts.steps, pts.valid, changed, held, after_gap=self._after_gap)
+        self._after_gap = False
+        if self.config.keep_points:
+            self.reconstruction.add(result.points_compensated, result.points_uncompensated,
+                                    step_times(line)[pts.valid])
+        else:
+            self.reconstruction.n_lines += 1
         if len(self._results) >= self.config.max_results:
             self._results.popleft()
             self.stats["results_overflow"] += 1

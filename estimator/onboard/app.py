@@ -63,7 +63,8 @@ def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
     odo = OdometryConfig(counts_per_rev=cfg.can.counts_per_rev, wheel_radius_m=est.wheel_radius_m,
                          mode=est.odometry)
     return PipelineConfig(odometry=odo, average_attitude=est.average_attitude, use_wheels=est.use_wheels,
-                          attitude_change_threshold_deg=est.attitude_change_threshold_deg)
+                          attitude_change_threshold_deg=est.attitude_change_threshold_deg,
+                          keep_points=False)  # the results keep them (estimator/onboard/results.py)
 
 
 DRAIN_POLLS = 400
@@ -72,6 +73,10 @@ STREAM_END_S = 0.3
 """Wall seconds the program reads on after its stream's QT, for the scans sent before it."""
 AFTER_STOP = "after_stop"
 """Reject reason of the lines that arrived after the stream's stop (sent before it)."""
+DATA_GAP = "data_gap"
+"""Reject reason (and fault kind, device ``can``) of the lines whose attitude, tilt or wheel samples have a
+gap over the line (the pipeline's ``max_data_gap_s``: a CAN adapter away, frames lost): never used, and the
+slip stage restarts its filter after them."""
 
 
 class OnboardApp:
@@ -134,6 +139,7 @@ class OnboardApp:
         """Pipeline results whose phase turned out not to be a sweep."""
         self._finished = False
         self._opened = 0
+        self._data_gaps = 0
 
     def onboard_s(self) -> float:
         """Onboard time: wall seconds since the app started (the time faults are reported in)."""
@@ -284,6 +290,10 @@ class OnboardApp:
             self.counters.lines_fed += 1
 
     def _collect(self) -> None:
+        gaps = self.pipeline.stats.get("dropped_data_gap", 0)
+        if gaps > self._data_gaps:
+            self.tally.seen(DATA_GAP, "can", gaps - self._data_gaps)
+            self._data_gaps = gaps
         for result in self.pipeline.drain_results():
             phase = self.controller.phase_of_line(result.t_s)
             self.results_outside_sweeps += int(phase not in SWEEPS)
@@ -318,6 +328,7 @@ class OnboardApp:
         run the same way with ``stopped_by = "device"``.
         """
         self.open_ground()
+        self.collector.spill_to(Path(self.cfg.output_dir))  # memory flat however long it drives
         try:
             self.begin()
             self._loop_plan()
@@ -503,6 +514,7 @@ class OnboardApp:
                    "scanning_off": c.lines_scanning_off,
                    "before_first_attitude": stats.get("dropped_early", 0),
                    "no_attitude_or_tilt": stats.get("dropped_at_flush", 0),
+                   DATA_GAP: stats.get("dropped_data_gap", 0),
                    "pipeline_overflow": stats.get("dropped_overflow", 0) + stats.get("results_overflow", 0)}
         return {k: v for k, v in reasons.items() if v}
 

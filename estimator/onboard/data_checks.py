@@ -42,11 +42,21 @@ AMU spike               a sample whose roll, pitch or yaw moved faster than    a
                         rejected ``amu_spike`` (not fed); lines over it
                         rejected ``attitude_flagged``; a jump that holds for
                         ``STEP_HOLD`` samples is taken as real (``amu_step``)
-AMU silent / rebooted   after ``AMU_RESTART_S`` (1 s) without an attitude      1 s (restart), the
-                        sample (once one was seen) while the motor drivers     watch's ``[can]
-                        report, the AMU start is re-sent, once per             silence_s`` (3 s) to end
-                        ``AMU_RESTART_S`` (fault ``amu_restarted``); still
-                        silent at the watch's limit: exit 3 naming it
+AMU silent / rebooted   after ``AMU_RESTART_S`` (1 s) without an attitude      1 s (restart, onboard
+                        sample (once one was seen) while the motor drivers     time); ``[attitude]
+                        report, the AMU start is re-sent, once per             device_silence_s`` (3 s)
+                        ``AMU_RESTART_S`` (fault ``amu_restarted``); still     of the motor statuses'
+                        silent over ``device_silence_s`` of the motor          device time to end
+                        statuses' device time (estimator/onboard/
+                        watchdog.py: a host stall stops every clock, a bus
+                        away is not counted): exit 3 naming the AMU, fault
+                        ``silent`` device ``amu``
+CAN data gap (adapter   a line whose attitude, tilt or wheel samples around    when the bus is back
+away, frames lost)      it lie more than the pipeline's ``max_data_gap_s``     (its samples after the
+                        (0.25 s) apart is rejected ``data_gap`` (fault         gap arrive)
+                        ``data_gap``, device ``can``), never interpolated
+                        across the gap; the slip stage restarts its filter
+                        (and commanded-speed window) at the next line
 device clock back > 1 s a reboot: nothing after it is used                     at its first line/status
                         (``device_rebooted``), exit 3 naming the reboot
                         (estimator/onboard/clocks.py)

@@ -121,6 +121,8 @@ class OnboardSlip:
                 return None, result
             self.stage = TravelStage(self.reference, self.config)
             self.refiner = None if self.refine is None else self._refiner(self.stage, self.refine)
+        if result.after_gap:  # lines were dropped for a gap in their data: nothing differenced across it
+            self.stage.restart_slip()
         if self.refiner is None:
             return self.stage.update(result), result
         refined = self.refiner.refine(result)

@@ -105,6 +105,13 @@ class SlipWatch:
         self._fed = False
         self._alarms_on = False
 
+    def restart(self) -> None:
+        """A new slip filter (after a gap in the data): its windows start again, and the alarms (their level
+        kept) are judged again once its slip std has fallen to ``alarm_max_sigma``."""
+        self.filter = SlipFilter(self.config.slip_filter)
+        self._fed = False
+        self._alarms_on = False
+
     def update(self, est: TravelEstimate, d_cmd_m: float,
                v_cmd_mps: float) -> tuple[SlipEstimate, list[Alarm]]:
         """One line: its travel estimate, the commanded travel since the previous line and speed."""
@@ -173,6 +180,13 @@ class TravelStage:
             self._cmd_since_valid = 0.0
         self.records.append(rec)
         return rec
+
+    def restart_slip(self) -> None:
+        """After lines dropped for a gap in their data: the slip filter and the commanded speed's window
+        start again at the next line (the map, the travel prior and the alarms' level are kept)."""
+        self._cmd_hist.clear()
+        if self.watch is not None:
+            self.watch.restart()
 
     def _commanded_speed(self, t_s: float, travel_m: float) -> float:
         """Commanded speed over the last speed_window_s of odometry (encoder counts are coarse per line)."""

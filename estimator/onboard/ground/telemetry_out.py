@@ -137,7 +137,8 @@ class TelemetryOut:
 def line_counters(status: OnboardStatus) -> dict[str, Any]:
     """Fields of the scan_lines packet from the app's counters."""
     stats, c = status.pipeline, status.counters
-    dropped = sum(stats.get(k, 0) for k in ("dropped_early", "dropped_overflow", "dropped_at_flush"))
+    dropped = sum(stats.get(k, 0) for k in ("dropped_early", "dropped_overflow", "dropped_at_flush",
+                                             "dropped_data_gap"))
     rejected = {"outside_sweeps": c.lines_outside_sweeps, "pipeline_drop": dropped,
                 "scanning_off": c.lines_scanning_off}
     last = max(rejected, key=lambda k: rejected[k]) if any(rejected.values()) else ""

@@ -270,3 +270,40 @@ def test_the_health_packet_carries_the_faults_and_the_line_totals(tmp_path):
     assert health["lines_emitted"] == acc["emitted"] and health["lines_used"] == acc["used"] > 0
     assert health["lines_rejected"] == sum(acc["rejected"].values()) >= 1
     assert acc["emitted"] == acc["used"] + sum(acc["rejected"].values()) + acc["lost"] + acc["in_flight"]
+
+
+class UnpluggedCan(FakeCan):
+    """FakeCan whose adapter is away over [off_s, on_s) of device time: every frame of that time is lost,
+    while the LRF goes on streaming."""
+
+    def __init__(self, motor: MotorSim, off_s: float, on_s: float) -> None:
+        super().__init__(motor)
+        self.off_s, self.on_s = off_s, on_s
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        return [s for s in super().poll(timeout_s) if not self.off_s <= s.t_s < self.on_s]
+
+
+def test_lines_over_a_gap_in_the_can_data_are_rejected_and_never_used(tmp_path):
+    motor = MotorSim()
+    app = _app(tmp_path, WireLrf(motor, {}), UnpluggedCan(motor, 2.0, 3.0), motor)
+    summary = app.run()
+    acc = assert_accounted(summary)
+    assert summary["plan_done"]
+    assert acc["rejected"]["data_gap"] == pytest.approx(1.0 / 0.05, abs=1), acc  # the lines of the gap
+    assert not [t for t in _used_times(app) if 2.0 - 0.03 < t < 3.0], "no line paired across the gap"
+    gap = _kinds(summary)["data_gap"]
+    assert gap["device"] == "can" and gap["count"] == acc["rejected"]["data_gap"]
+    assert 3.0 <= gap["t_onboard_s"] <= gap["last_onboard_s"] < 3.5, "seen when the bus is back"
+    after = [r for rows in app.collector.rows.values() for r in rows if r.after_gap]
+    assert len(after) == 1 and after[0].t_s >= 3.0, "the first line after the gap says so"
+
+
+def test_the_slip_stage_restarts_its_filter_after_a_gap():
+    from estimator.slip.travel import SlipWatch, TravelConfig
+
+    watch = SlipWatch(TravelConfig())
+    first = watch.filter
+    watch._fed = watch._alarms_on = True
+    watch.restart()
+    assert watch.filter is not first and not watch._fed and not watch._alarms_on
