@@ -70,6 +70,7 @@ nav:
       - Slip: results/slip.md
       - Ground-support tool: results/gse.md
       - Campaigns: results/campaigns.md
+      - Fault catalogue: results/faults.md
   - API:
       - Wire protocols: api/protocols.md
       - Drivers: api/drivers.md

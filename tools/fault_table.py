@@ -26,7 +26,7 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO / "docs" / "results" / "faults.md"
-DEFAULT_COMMAND = "rover-bench run --suite faults --out DIR --jobs 2"
+DEFAULT_COMMAND = "rover-bench run --suite=faults --out DIR --jobs 2"
 STATED = "Stated behaviour:"
 HEADING = re.compile(r"^[A-Z][^.:]{0,40}:(\s|$)")
 """A comment line that opens another paragraph ("What the wire cannot show: ..."), ending the stated one."""
