@@ -129,8 +129,8 @@ def test_a_silent_amu_while_the_motors_report_is_a_device_fault_within_its_devic
     assert limit == 3.0
     assert summary["stopped_by"] == "device" and not summary["plan_done"]
     failure = summary["device_failure"]
-    assert failure.startswith("amu: slcan:test: no attitude frames (0x041..0x043): silent for 3.0 s of device "
-                              "time while the motor drivers report"), failure
+    assert failure.startswith("amu: slcan:test: no attitude frames (0x041..0x043): silent for 3.0 s of "
+                              "device time while the motor drivers report"), failure
     assert summary["stopped_in"]["t_s"] == pytest.approx(2.0 + limit, abs=0.05)  # the last AMU frame + limit
     kinds = {f["kind"]: f for f in summary["faults"]}
     assert kinds["amu_restarted"]["count"] >= 2, "the start re-sent once a second before the limit"
