@@ -27,6 +27,9 @@ class CanDevicesStats:
     unknown_ids: int = 0
     amu_before_bus_time: int = 0
     """AMU cycles stamped before any motor status gave the bus time (counted from 0)."""
+    amu_after_reopen: int = 0
+    """AMU cycles dropped after the bus was reopened, before a new motor status gave the bus time again (the
+    time before the gap would stamp them)."""
 
 
 class BusClock:
@@ -60,6 +63,11 @@ class AmuAssembler:
         self._generation = -1
         self._since_status = 0
         self._last_s = -math.inf
+        self._held: int | None = None
+
+    def hold(self) -> None:
+        """The bus was reopened: drop the cycles until a new motor status advances the bus time."""
+        self._held = self.clock.generation
 
     def add(self, message: AmuAngles | AmuRates | AmuAccel) -> AttitudeSample | None:
         """The sample completed by ``message``, or None; out-of-order cycles are counted and dropped."""
@@ -79,6 +87,10 @@ class AmuAssembler:
             return None
         angles, rates = self._angles, self._rates
         self._angles = self._rates = None
+        if self._held is not None and self._held == self.clock.generation:
+            self.stats.amu_after_reopen += 1
+            return None
+        self._held = None
         return attitude_sample(angles, self._stamp(), rates)
 
     def _drop(self) -> None:

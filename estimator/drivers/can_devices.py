@@ -6,8 +6,10 @@ the BUS DEVICE TIME: the time of the latest motor status received, advanced by t
 for each further AMU cycle that arrives before the next status. The emulated drivers send each status
 at its own 20 ms device time, before the AMU frames of the same time (firmware_sim/can/bus.py), so the
 first cycle after a status takes that status's time. Before any motor status has been seen, AMU cycles
-are counted from 0 s (``stats.amu_before_bus_time``). python-can's ``msg.timestamp`` (host wall clock) is
-never used. Incomplete triples, bad lengths and unknown IDs are counted and dropped.
+are counted from 0 s (``stats.amu_before_bus_time``); after the bus is reopened, the AMU cycles before the
+next motor status are dropped (``stats.amu_after_reopen``): the time before the gap would stamp them.
+python-can's ``msg.timestamp`` (host wall clock) is never used. Incomplete triples, bad lengths and
+unknown IDs are counted and dropped.
 """
 
 from __future__ import annotations
@@ -173,6 +175,7 @@ class CanDevices:
         generation = getattr(self.bus, "generation", 0)
         if generation != self._generation:  # the adapter came back: a fresh AMU waits for its start
             self._generation = generation
+            self._amu.hold()  # its cycles before the next status would take the time before the gap
             if self._amu_on:
                 self.start_amu()
         for _ in range(MAX_FRAMES_PER_POLL):

@@ -250,3 +250,21 @@ def test_vanished_adapter_is_reopened_and_the_amu_restarted(tmp_path):
         bus.shutdown()
         pacer.stop()
         dev.stop()
+
+
+def test_amu_cycles_after_a_reopen_wait_for_a_new_status(virtual):
+    devices, inj = virtual
+    tilt_status(inj, 1000)
+    amu_cycle(inj)
+    samples = devices.poll(timeout_s=0.5)
+    while len(samples) < 2:
+        samples += devices.poll(timeout_s=0.5)
+    devices.bus.generation = 1  # as ReconnectingBus counts a reopening
+    amu_cycle(inj)               # the AMU speaks first on the reopened bus: no bus time after the gap yet
+    tilt_status(inj, 5000)
+    amu_cycle(inj)
+    later = devices.poll(timeout_s=0.5)
+    while len(later) < 2:
+        later += devices.poll(timeout_s=0.5)
+    assert [a.t_s for a in of(later, AttitudeSample)] == [5.0], "never stamped at the time before the gap"
+    assert devices.stats.amu_after_reopen == 1
