@@ -47,6 +47,15 @@ def test_a_process_over_the_rss_limit_stops_the_soak():
     assert soak.over_limit(_sample(0, 1024), 4096) == ""
 
 
+def test_the_onboard_drives_while_its_folder_holds_its_start_files_and_shards(tmp_path):
+    for name in ("onboard.log", "endpoints.json", "lines_moving.00003.npz",
+                 ".reconstruction_reference.00000.npz.0123abcd.tmp"):
+        (tmp_path / name).write_bytes(b"")
+    assert soak.driving(tmp_path)
+    (tmp_path / "summary.json").write_bytes(b"")
+    assert not soak.driving(tmp_path)
+
+
 @pytest.fixture(scope="module")
 def soaked(tmp_path_factory):
     """The 3-minute soak: its JSON lines and its verdict."""

@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -35,6 +36,8 @@ SPEED_M_S = 0.001
 RUN_CODE = "import sys; from scenarios.cli.main import main; sys.exit(main())"
 START_FILES = frozenset({"command.key", "endpoints.json", "onboard.log", "onboard.toml"})
 """What the onboard's output folder holds while it drives; anything else: it is writing its results."""
+SHARD_NAME = re.compile(r"(lines|reconstruction)_[a-z]+\.\d{5}\.npz($|\.[0-9a-f]+\.tmp$)")
+"""A shard of results the onboard spills while it drives (or its temporary file)."""
 JSONL_FILE = "soak.jsonl"
 MAX_RSS_MIB = 4096
 """A process over this resident set stops the soak (a leak must not take the machine with it)."""
@@ -143,11 +146,13 @@ def find_onboard(pid: int) -> int | None:
 
 
 def driving(onboard_dir: Path) -> bool:
-    """The onboard is still driving: its output folder holds only what it writes at start-up."""
+    """The onboard is still driving: its output folder holds only what it writes at start-up and the shards
+    of results it spills as it drives (estimator/onboard/results.py), finished or being written."""
     try:
-        return set(os.listdir(onboard_dir)) <= START_FILES
+        names = set(os.listdir(onboard_dir)) - START_FILES
     except OSError:
         return True
+    return all(SHARD_NAME.match(name.lstrip(".")) for name in names)
 
 
 def flatness(samples: Sequence[dict[str, Any]], warmup_s: float, tolerance: float) -> dict[str, Any]:
