@@ -103,8 +103,6 @@ def test_the_onboard_keeps_its_descriptors_and_threads(soaked):
 @pytest.mark.slow
 @pytest.mark.paced
 @pytest.mark.timeout(SOAK_TIMEOUT_S)
-@pytest.mark.xfail(strict=True, reason="the onboard keeps every processed line in memory until its end "
-                   "(estimator.onboard.results.ResultCollector: some 1.6 MiB a second of drive)")
 def test_the_onboard_memory_stays_flat(soaked):
     _, verdict = soaked
     assert verdict["figures"]["onboard.rss_kib"]["flat"], verdict["figures"]["onboard.rss_kib"]
