@@ -102,18 +102,29 @@ def _is_placeholder(word: str) -> bool:
 
 
 def _argument_problems(words: list[str], sub: str) -> list[str]:
-    """A library scenario or reproduction named on the line that does not exist."""
+    """A library scenario, suite or reproduction named on the line that does not exist."""
     from scenarios.registry import REPRODUCTIONS
+    from scenarios.suite.spec import suite_names
 
-    rest = words[words.index(sub) + 1:] if sub else []
-    positional = [w for w in rest if not w.startswith("-")]
+    rest = [w.strip("[]") for w in words[words.index(sub) + 1:]] if sub else []  # [--opt X]: optional
+    takes_value = set(re.findall(r"(--[\w-]+)[ =](?:[A-Z_]+|\{)", _help(words[0], sub)[1]))
+    positional, values = [], {}
+    for before, word in zip(["", *rest], rest, strict=False):
+        if word.startswith("-"):
+            continue
+        if before in takes_value:
+            values[before] = word
+        else:
+            positional.append(word)
     named: list[tuple[str, frozenset[str]]] = []
-    if sub in ("run", "check") and positional:
-        named = [(positional[0], _library())]
+    if sub in ("run", "check"):
+        named = [(word, _library()) for word in positional]
     elif sub == "reproduce" and positional:
         named = [(positional[0], frozenset(REPRODUCTIONS))]
-    if "--scenario" in rest and rest.index("--scenario") + 1 < len(rest):
-        named.append((rest[rest.index("--scenario") + 1], _library()))
+    if "--scenario" in values:
+        named.append((values["--scenario"], _library()))
+    if "--suite" in values:
+        named.append((values["--suite"], frozenset(suite_names())))
     return [f"{word!r} is not one of {sorted(known)}" for word, known in named
             if not _is_placeholder(word) and word not in known]
 
