@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 
-.PHONY: demo test install lint bench docs clean soak
+.PHONY: demo test install lint bench docs clean soak faults
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -25,8 +25,16 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 
+# The tests, then the fault catalogue's CI subset through the console script as a user's CI runs it
+# (one job: its criteria time what the onboard notices); its suite.json and junit.xml in out/suites/.
 test: lint
 	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest -n auto --durations=15
+	CI=true $(BIN)/rover-bench run --suite faults_ci --jobs 1 --out out/suites/faults_ci
+
+# The whole fault catalogue (one run per fault kind, about 20 minutes on one job); the table of
+# docs/results/faults.md is written from its folder by tools/fault_table.py.
+faults: $(STAMP)
+	CI=true $(BIN)/rover-bench run --suite faults --jobs 1 --out out/suites/faults
 
 bench: $(STAMP)
 	@for b in benchmarks/*/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done
