@@ -324,6 +324,21 @@ def check_table(cls: type, data: Any, path: str,
     return values, problems
 
 
+def check_tables(cls: type, items: Any, path: str) -> tuple[list[Any], list[Problem]]:
+    """Check an array of tables (``[[path]]``) against a config class: the objects built from the good
+    ones, in order, and every problem (``path[i].key: message``)."""
+    if not isinstance(items, list):
+        return [], [(path, f"expected an array of tables [[{path}]], got {type_name(items)} {show(items)}")]
+    built: list[Any] = []
+    problems: list[Problem] = []
+    for i, item in enumerate(items):
+        values, found = check_table(cls, item, f"{path}[{i}]")
+        problems += found
+        if not found:
+            built.append(cls(**values))
+    return built, problems
+
+
 def relations_of(cls: type, values: Mapping[str, Any]) -> list[Problem]:
     """Cross-field problems by the class's ``relations(values)`` (the defaults filled in)."""
     relate = getattr(cls, "relations", None)

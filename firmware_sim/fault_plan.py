@@ -28,7 +28,7 @@ from estimator.validation import (
     BadValueError,
     Problem,
     Validated,
-    check_table,
+    check_tables,
     choice,
     custom,
     number,
@@ -209,16 +209,7 @@ def _wheel_name(value: Any) -> str:
 
 def parse_faults(items: Any, path: str = "faults") -> tuple[list[FaultEvent], list[Problem]]:
     """The ``[[faults]]`` array of a file: the faults and every problem (``faults[i].key: message``)."""
-    if not isinstance(items, list):
-        return [], [(path, f"expected an array of tables [[{path}]], got {show(items)}")]
-    faults: list[FaultEvent] = []
-    problems: list[Problem] = []
-    for i, item in enumerate(items):
-        values, found = check_table(FaultEvent, item, f"{path}[{i}]")
-        problems += found
-        if not found:
-            faults.append(FaultEvent(**values))
-    return faults, problems
+    return check_tables(FaultEvent, items, path)
 
 
 @dataclass

@@ -21,6 +21,7 @@ from estimator.validation import (
     Problem,
     check_integer,
     check_table,
+    check_tables,
     format_problems,
     show,
 )
@@ -185,13 +186,4 @@ def _scenario_table(data: Mapping[str, Any], seed: int | None,
 
 
 def _criteria(items: Any) -> tuple[list[Criterion], list[Problem]]:
-    if not isinstance(items, list):
-        return [], [("criteria", f"expected an array of tables [[criteria]], got {show(items)}")]
-    criteria: list[Criterion] = []
-    problems: list[Problem] = []
-    for i, item in enumerate(items):
-        values, found = check_table(Criterion, item, f"criteria[{i}]")
-        problems += found
-        if not found:
-            criteria.append(Criterion(**values))
-    return criteria, problems
+    return check_tables(Criterion, items, "criteria")

@@ -43,6 +43,7 @@ from estimator.validation import (
     Validated,
     check_integer,
     check_table,
+    check_tables,
     custom,
     field_specs,
     format_problems,
@@ -251,19 +252,12 @@ def parse_suite(data: Mapping[str, Any], source: str, folder: Path) -> tuple[Sui
 
 def _known_failures(items: Any) -> tuple[dict[str, str], list[Problem]]:
     """The [[known_failures]] entries as {run name: reason}, and every problem (a name given twice)."""
-    if not isinstance(items, list):
-        return {}, [("known_failures", f"expected an array of tables [[known_failures]], got {show(items)}")]
-    known: dict[str, str] = {}
-    problems: list[Problem] = []
-    for i, item in enumerate(items):
-        values, found = check_table(KnownFailure, item, f"known_failures[{i}]")
-        problems += found
-        if found:
-            continue
-        if values["run"] in known:
-            problems.append((f"known_failures[{i}].run", f"{values['run']!r} is listed twice"))
-        known[values["run"]] = values["reason"]
-    return known, problems
+    entries, problems = check_tables(KnownFailure, items, "known_failures")
+    names = [item.get("run") if isinstance(item, Mapping) else None
+             for item in (items if isinstance(items, list) else [])]
+    problems += [(f"known_failures[{i}].run", f"{name!r} is listed twice")
+                 for i, name in enumerate(names) if name is not None and name in names[:i]]
+    return {entry.run: entry.reason for entry in entries}, problems
 
 
 def _relative(entry: RunEntry, folder: Path) -> RunEntry:

@@ -22,7 +22,7 @@ def test_known_failures_are_read_and_checked(tmp_path):
     data["known_failures"] = [{"run": "a", "reason": " "}, {"run": "b", "reason": "x"},
                               {"run": "b", "reason": "y"}, {"reason": "z"}]
     _, problems = parse_suite(data, "s.toml", tmp_path)
-    keys = [key for key, _ in problems]
+    keys = sorted(key for key, _ in problems)
     assert keys == ["known_failures[0].reason", "known_failures[2].run", "known_failures[3].run"]
 
 
