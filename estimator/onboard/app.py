@@ -551,6 +551,7 @@ class OnboardApp:
         return {
             "stopped_by": self.stopped_by, "plan_done": self.stopped_by == "plan" and self.controller.done,
             "stopped_in": self.stopped_in, "device_failure": self.device_failure,
+            "tilt_retries": self.controller.tilt_retries,
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             "lines_rejected": dict(self.rejected), "samples_rejected": dict(self.samples_rejected),

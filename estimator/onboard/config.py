@@ -169,6 +169,9 @@ class PlanConfig(Validated):
     moving_s: float = number(10.0, 0.0, 3600.0)
     settle_s: float = number(0.2, 0.0, 60.0)
     tolerance_deg: float = number(0.05, 0.0, 5.0, lo_open=True)
+    command_retry_s: float = number(0.5, 0.0, 60.0, lo_open=True,
+                                    doc="device seconds a tilt command may go unanswered (the tilt not "
+                                        "moving toward its target) before it is sent again")
     max_plan_s: float = number(600.0, 0.0, 86400.0, lo_open=True)
 
     @staticmethod

@@ -52,6 +52,11 @@ class SweepController:
         self._nod_target = plan.end_deg
         self._moving_used_s = 0.0
         self.references = 0
+        self._unplaced: TiltMove | None = None
+        self._last_move: tuple[TiltMove, float, float] | None = None
+        """The last tilt command with the device time and the angle it was sent at (for its retry)."""
+        self.tilt_retries = 0
+        """Tilt commands sent again because the tilt did not move (a frame lost on the bus)."""
         """New reference sweeps taken on command."""
         self._speed = 0.0
 
@@ -64,7 +69,14 @@ class SweepController:
         """The first commands: wheels stopped, tilt to the start angle."""
         self.phase = "to_start"
         first = self.plan.reference_start_deg if self.plan.reference else self.plan.start_deg
-        return [Drive(0.0), TiltMove(first, self.plan.return_rate_deg_s)]
+        return self._outside([Drive(0.0), TiltMove(first, self.plan.return_rate_deg_s)])
+
+    def _outside(self, cmds: list[Command]) -> list[Command]:
+        """Commands sent outside a tilt sample (start, new reference): their tilt command is the one to
+        retry, from the next sample's time and angle."""
+        self._last_move = None
+        self._unplaced = next((c for c in reversed(cmds) if isinstance(c, TiltMove)), None)
+        return cmds
 
     def stop(self) -> list[Command]:
         """Commands that leave the rover safe (wheels stopped); ends the plan."""
@@ -92,8 +104,30 @@ class SweepController:
             self._t_start = t
         if self.phase not in ("idle", "done") and t - self._t_start > self.plan.max_plan_s:
             return self.stop()
+        if self._unplaced is not None:
+            self._last_move, self._unplaced = (self._unplaced, t, angle), None
         handler = getattr(self, f"_on_{self.phase}", None)
-        return handler(t, angle) if handler else []
+        cmds: list[Command] = handler(t, angle) if handler else []
+        moves = [c for c in cmds if isinstance(c, TiltMove)]
+        if moves:
+            self._last_move = (moves[-1], t, angle)
+        elif self.phase != "done":
+            cmds += self._retry(t, angle)
+        return cmds
+
+    def _retry(self, t: float, angle: float) -> list[Command]:
+        """The last tilt command again when the tilt has stood short of its target for command_retry_s
+        since it was sent (a command lost on the bus; a real driver may also miss one)."""
+        if self._last_move is None:
+            return []
+        move, sent_s, sent_angle = self._last_move
+        if self._at(angle, move.target_deg) or abs(angle - sent_angle) > self.plan.tolerance_deg:
+            return []
+        if t - sent_s < self.plan.command_retry_s - 1e-9:
+            return []
+        self._last_move = (move, t, angle)
+        self.tilt_retries += 1
+        return [move]
 
     def _begin_sweep(self, name: str, t: float) -> list[Command]:
         self._close(t)
@@ -147,7 +181,8 @@ class SweepController:
         self.phase = "to_start"
         self._arrived_s = None
         self.references += 1
-        return [Drive(0.0), TiltMove(self.plan.reference_start_deg, self.plan.return_rate_deg_s)]
+        move = TiltMove(self.plan.reference_start_deg, self.plan.return_rate_deg_s)
+        return self._outside([Drive(0.0), move])
 
     def _on_moving(self, t: float, angle: float) -> list[Command]:
         rel = t - self.intervals["moving"][0] + self._moving_used_s
