@@ -19,20 +19,11 @@ from firmware_sim.backends import ConstantAmu, IdealTilt, IdealWheels, ManualClo
 from firmware_sim.can.bus import CanBus
 from firmware_sim.can.motors import TiltMotorDriver, WheelDriver, device_time_ms
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
+from tests.firmware_sim.can_fault_rig import Recorder as BusRecorder
 
 
-class Recorder:
-    """A bus node that keeps every frame with its time."""
-
-    def __init__(self, bus: CanBus) -> None:
-        self.frames: list[tuple[CanFrame, float]] = []
-        bus.attach(self)
-
-    def on_frame(self, frame: CanFrame, now_s: float) -> None:
-        self.frames.append((frame, now_s))
-
-    def tick(self, now_s: float) -> None:
-        pass
+class Recorder(BusRecorder):
+    """The rig's bus recorder, with the frames decoded by kind."""
 
     def messages(self, kind: type) -> list:
         out = []
