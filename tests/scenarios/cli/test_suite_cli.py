@@ -227,3 +227,41 @@ def children(pid: int) -> list[str]:
         except OSError:
             continue
     return out
+
+
+def test_a_known_failure_passes_the_suite_and_a_listed_run_that_passes_fails_it(tmp_path):
+    runs = f"""
+[[runs]]
+scenario = "flat_standing"
+name = "noisy"
+set = {NOISY_SET}
+
+[[runs]]
+scenario = "flat_standing"
+name = "quiet"
+set = {SHORT_SET}
+
+[[known_failures]]
+run = "noisy"
+reason = "range noise over the mesh limit"
+"""
+    out = tmp_path / "known"
+    done = rover_bench("run", "--suite", str(write_suite(tmp_path / "known.toml", runs)), "--out", str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "XFAIL" in done.stdout and "known failure (range noise over the mesh limit)" in done.stdout
+    assert read(out / "suite.json")["counts"]["xfail"] == 1
+    skipped = ET.parse(out / "junit.xml").getroot().find("testsuite[@name='noisy']/testcase/skipped")
+    assert skipped is not None and "measured" in skipped.get("message")
+
+    listed_quiet = runs + '\n[[known_failures]]\nrun = "quiet"\nreason = "was broken"\n'
+    again = tmp_path / "again"
+    done = rover_bench("run", "--suite", str(write_suite(tmp_path / "again.toml", listed_quiet)),
+                       "--out", str(again))
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert read(again / "suite.json")["counts"]["xpass"] == 1
+
+    bad = runs + '\n[[known_failures]]\nrun = "nobody"\nreason = "x"\n'
+    done = rover_bench("run", "--suite", str(write_suite(tmp_path / "bad.toml", bad)), "--out",
+                       str(tmp_path / "bad"))
+    assert done.returncode == 2 and "known_failures names no run of the suite: nobody" in done.stderr
+    assert not (tmp_path / "bad").exists()
