@@ -111,6 +111,7 @@ class RunLink:
             raise PortError(f"command relay: cannot bind 127.0.0.1:{command_port}: {exc}") from exc
         self.relay.settimeout(0.1)
         self.commands_relayed = 0
+        self._count_lock = threading.Lock()
         self.commands_dropped = 0
         self._onboard_command: tuple[str, int] | None = None
         (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
@@ -200,8 +201,15 @@ class RunLink:
             self._pass_on(data, target)
 
     def _pass_on(self, data: bytes, target: tuple[str, int]) -> None:
-        self.relay.sendto(data, target)
-        self.commands_relayed += 1
+        with self._count_lock:  # counted before it leaves: the relay and the delay thread both pass on
+            self.commands_relayed += 1
+        try:
+            self.relay.sendto(data, target)
+        except OSError as exc:  # the relay thread must outlive one failed send
+            with self._count_lock:
+                self.commands_relayed -= 1
+                self.commands_dropped += 1
+            log.warning("command relay to %s failed: %s; dropped", target, exc)
 
     def _read_onboard_command(self) -> tuple[str, int] | None:
         try:
