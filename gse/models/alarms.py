@@ -90,6 +90,14 @@ class Alarm:
             return AlarmState.ACKED if self.acked else AlarmState.UNACK
         return AlarmState.NORMAL if self.acked else AlarmState.RTN_UNACK
 
+    def state_text(self) -> str:
+        """The state as the panel shows it: a shelved or suppressed alarm says whether it was acknowledged
+        (acknowledged and suppressed are two facts, shown apart)."""
+        state = self.state
+        if state in (AlarmState.SHELVED, AlarmState.SUPPRESSED):
+            return f"{state.value}, {'acknowledged' if self.acked else 'unacknowledged'}"
+        return state.value
+
     def persistence_s(self) -> float:
         """How long (onboard time) the condition has held: to its clearing, or to the latest telemetry."""
         end = self.cleared_t_s if self.cleared_t_s is not None else self.last_t_s
@@ -247,6 +255,14 @@ class AlarmModel:
             self._log("stale", None, self.last_t_s, now_s)
 
     # --- views ------------------------------------------------------------------------------
+    def current(self, key: tuple[str, int]) -> Alarm | None:
+        """The alarm's current occurrence: the one on the panel, else (acknowledged to normal just now)
+        the latest raised under that key; never an older occurrence."""
+        alarm = self.alarms.get(key)
+        if alarm is not None:
+            return alarm
+        return next((a for a in reversed(self.every) if a.key == key), None)
+
     def shown(self) -> list[Alarm]:
         """The alarms on the panel, highest level first (normal ones are gone to the history)."""
         return sorted(self.alarms.values(), key=lambda a: -a.level)

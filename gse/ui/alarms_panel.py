@@ -127,7 +127,7 @@ class AlarmsPanel(QtWidgets.QWidget):
             self._shown_rows = {}
         for row, a in enumerate(alarms):
             shelved = "" if a.shelved_until_s is None else f"in {a.shelved_until_s - self.now():.0f} s"
-            cells = (a.name.upper(), a.state.value, _fmt(a.value), _fmt(a.threshold), _fmt(a.sigma),
+            cells = (a.name.upper(), a.state_text(), _fmt(a.value), _fmt(a.threshold), _fmt(a.sigma),
                      _fmt(a.since_t_s, 2), _fmt(a.persistence_s(), 1), str(a.count), shelved)
             muted = a.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED)
             look = (a.level, muted, a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK))

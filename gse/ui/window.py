@@ -166,7 +166,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.send_command("ack_alarm", alarm_id=ALL_ALARMS)
             return
         for key in keys:
-            alarm = next((a for a in self.ground.alarms.every if a.key == key and a.acked), None)
+            alarm = self.ground.alarms.current(key)       # the current occurrence, never an older one
             rover_id = alarm.rover_id if alarm is not None else None
             if rover_id is None:
                 self.link.note(f"ack of {key[1]} not sent up: the rover gave it no alarm id")
