@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from estimator.errors import ConfigError
+from estimator.errors import ConfigError, DiskFullError, is_disk_full
 
 
 def _stack(vals: list | deque) -> np.ndarray:
@@ -42,8 +42,7 @@ class TruthLog:
         """From now on write each channel to ``folder`` every ``chunk_records`` records (flat memory)."""
         if not isinstance(chunk_records, int) or chunk_records < 1:
             raise ConfigError(f"TruthLog.spill_to chunk_records={chunk_records!r}: an int >= 1")
-        self._spill_dir = Path(folder)
-        self._spill_dir.mkdir(parents=True, exist_ok=True)
+        self._spill_dir = Path(folder)  # made at the first chunk: a run stopped before leaves no folder
         self._chunk_records = chunk_records
 
     def bound(self, max_records: int) -> None:
@@ -79,8 +78,15 @@ class TruthLog:
 
     def _spill(self, channel: str, store: dict[str, list | deque], spill_dir: Path) -> None:
         chunks = self._chunks.setdefault(channel, [])
+        spill_dir.mkdir(parents=True, exist_ok=True)
         path = spill_dir / f"{channel}.{len(chunks):06d}.npz"
-        np.savez(path, allow_pickle=True, **{key: _stack(vals) for key, vals in store.items()})
+        try:
+            np.savez(path, allow_pickle=True, **{key: _stack(vals) for key, vals in store.items()})
+        except OSError as exc:
+            path.unlink(missing_ok=True)  # no partial chunk left behind
+            if is_disk_full(exc):
+                raise DiskFullError.of(exc, path) from exc
+            raise
         chunks.append((path, float(store["t"][-1])))
         for vals in store.values():
             vals.clear()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+
 
 class RoverError(Exception):
     """Base of every error the project raises on purpose."""
@@ -50,3 +52,36 @@ class PacketError(ProtocolError):
     def __init__(self, message: str, raw: bytes = b"", reason: str = "malformed") -> None:
         super().__init__(message, raw)
         self.reason = reason
+
+
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+"""No space left, a quota exceeded, a file past the size limit (RLIMIT_FSIZE): no room to write."""
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """True for an OSError that says the file system (or the file size limit) has no room left."""
+    return isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS
+
+
+class DiskFullError(RoverError, OSError):
+    """A file could not be written for want of space: an environment fault, named with its path and the
+    space left on that file system."""
+
+    @classmethod
+    def of(cls, exc: OSError, path: str | object) -> DiskFullError:
+        """The error for ``exc`` raised writing ``path`` (its file system's free space measured now)."""
+        import shutil
+        from pathlib import Path
+
+        where = Path(str(exc.filename or path))
+        probe = next((p for p in (where, *where.parents) if p.exists()), Path("."))
+        try:
+            free = f"{shutil.disk_usage(probe).free:,} bytes free on its file system"
+        except OSError:
+            free = "free space unknown"
+        error = cls(exc.errno, f"disk full: cannot write {where}: {exc.strerror or exc} ({free})")
+        error.filename = str(where)
+        return error
+
+    def __str__(self) -> str:
+        return str(self.strerror)

@@ -13,22 +13,30 @@ onboard device time themselves. Metadata records: ``run`` (scenario, mode) and `
 (the onboard TOML of the run, ``text``), which ``rover-onboard --replay`` uses. ``read_recording``
 reads a file front to back and stops at the first damage (truncation, bad CRC, garbage), returning
 what came before and saying where it stopped; it never raises for a damaged file.
+
+A full disk does not corrupt a recording: the writer writes through its own unbuffered file, knows where
+its last complete record ends, and on a write that fails for want of room (``estimator.errors.
+is_disk_full``) cuts the file back there, ends it with a footer (no summary section) when that fits, and
+stops recording (``failure`` says why, ``dropped`` counts what it no longer wrote). The file then reads
+(with this reader and with mcap's own) up to its last complete chunk.
 """
 
 from __future__ import annotations
 
+import os
+import struct
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
 
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from estimator.errors import ConfigError
+from estimator.errors import ConfigError, DiskFullError, is_disk_full
 
 TELEMETRY = "/telemetry"
 COMMANDS = "/commands"
@@ -60,6 +68,43 @@ TOPICS = (*PACKET_TOPICS, *RAW_TOPICS)
 """Every channel of a recording."""
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+END_RECORDS = (struct.pack("<BQI", Opcode.DATA_END, 4, 0) + struct.pack("<BQQQI", Opcode.FOOTER, 20, 0, 0, 0)
+               + MCAP_MAGIC)
+"""A data end (no CRC) and a footer without a summary section: how a recording cut short still ends."""
+
+
+class _CommittedFile:
+    """An unbuffered file for mcap's writer: every write is whole or raises, and ``tell`` is exact."""
+
+    def __init__(self, path: Path) -> None:
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        self.position = 0
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            self.position += n
+            view = view[n:]
+        return len(data)
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        """Nothing is buffered."""
+
+    def cut(self, size: int) -> None:
+        """Truncate the file back to ``size`` bytes and go on writing from there."""
+        os.ftruncate(self.fd, size)
+        os.lseek(self.fd, size, os.SEEK_SET)
+        self.position = size
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
 class RecordingWriter:
     """Writes one recording; ``add`` may be called from any thread (one lock around the writer)."""
 
@@ -68,18 +113,53 @@ class RecordingWriter:
         import time
 
         self.path = Path(path)
-        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library="rover-bench")
+        self._file = _CommittedFile(self.path)
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES,  # type: ignore[arg-type]  # write and tell suffice
+                              compression=CompressionType.ZSTD)
         self._lock = threading.Lock()
         self._clock = clock_ns or time.time_ns
+        self.closed = False
+        self.failure: DiskFullError | None = None
+        """Set when the disk filled: the recording stopped there (cut back to its last complete record)."""
+        self.dropped = 0
+        """Messages and metadata records not written because the recording had stopped on a full disk."""
+        self._good = 0
+        """The end of the last complete record in the file (where a failed write is cut back to)."""
+        self._guarded(lambda: self._writer.start(profile="", library="rover-bench"))
         schema = self._writer.register_schema(PACKET_SCHEMA, "markdown", schema_text.encode("utf-8"))
         self._channels = {t: self._writer.register_channel(
             t, PACKET_ENCODING if t in PACKET_TOPICS else RAW_ENCODING,
             schema if t in PACKET_TOPICS else 0) for t in TOPICS}
+        self._good = self._file.position
         self._seq = dict.fromkeys(TOPICS, 0)
         self.counts = dict.fromkeys(TOPICS, 0)
-        self.closed = False
+
+    def _guarded(self, write: Callable[[], object]) -> bool:
+        """Run one writer call (under the lock); on a full disk, end the file at its last complete record
+        and stop. False when nothing was written (stopped, or the disk full now)."""
+        if self.failure is not None:
+            self.dropped += 1
+            return False
+        try:
+            write()
+        except OSError as exc:
+            if not is_disk_full(exc):
+                raise
+            self._stop_at_good(exc)
+            return False
+        self._good = self._file.position
+        return True
+
+    def _stop_at_good(self, exc: OSError) -> None:
+        """Cut the file back to its last complete record and end it there with a footer if it fits."""
+        self.failure = DiskFullError.of(exc, self.path)
+        self._file.cut(self._good)
+        if self._good == 0:
+            return  # not even the header was written: an empty file
+        try:
+            self._file.write(END_RECORDS)
+        except OSError:
+            self._file.cut(self._good)  # no footer: the reader still reads up to here
 
     def add(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
         """Record one message on a channel (ignored once closed, so late threads do no harm)."""
@@ -89,25 +169,28 @@ class RecordingWriter:
             if self.closed:
                 return
             t = self._clock() if log_time_ns is None else log_time_ns
-            self._writer.add_message(self._channels[topic], log_time=t, data=bytes(data), publish_time=t,
-                                     sequence=self._seq[topic])
-            self._seq[topic] += 1
-            self.counts[topic] += 1
+            if self._guarded(lambda: self._writer.add_message(
+                    self._channels[topic], log_time=t, data=bytes(data), publish_time=t,
+                    sequence=self._seq[topic])):
+                self._seq[topic] += 1
+                self.counts[topic] += 1
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         """A metadata record (string keys and values)."""
         with self._lock:
             if not self.closed:
-                self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+                record = {str(k): str(v) for k, v in values.items()}
+                self._guarded(lambda: self._writer.add_metadata(name, record))
 
     def close(self) -> None:
-        """Finish the file (summary, footer) and close it (idempotent)."""
+        """Finish the file (summary, footer) and close it (idempotent); a full disk ends it short instead."""
         with self._lock:
             if self.closed:
                 return
             self.closed = True
             try:
-                self._writer.finish()  # type: ignore[no-untyped-call]  # mcap's finish() has no annotations
+                if self.failure is None:
+                    self._guarded(self._writer.finish)
             finally:
                 self._file.close()
 

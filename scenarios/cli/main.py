@@ -9,6 +9,7 @@ input (nothing ran), 3 a run could not run (3 wins over 1).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 import traceback
@@ -16,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from estimator.errors import ConfigError, RoverError
+from estimator.errors import ConfigError, DiskFullError, RoverError, is_disk_full
 from estimator.protocols.endpoints import parse_endpoint
 from scenarios.cli.outputs import check_output_dir, check_output_file
 from scenarios.format.criteria import evaluate_all
@@ -181,16 +182,29 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Load, run, judge, write result.json (and JUnit), print the verdict; several runs: a suite."""
+    if args.suite is not None or len(args.scenarios) != 1:
+        try:
+            check_output_dir("--out", args.out)
+            check_output_file("--junit", args.junit)
+        except ConfigError as exc:
+            _error(str(exc))
+            return EXIT_INPUT
+        from scenarios.suite.command import run_suite
+
+        return run_suite(args)
+    from scenarios.runners import stopping
+
+    with stopping.handle_signals():  # SIGTERM, SIGINT: the run ends through its cleanup, result.json says so
+        return _cmd_run_one(args)
+
+
+def _cmd_run_one(args: argparse.Namespace) -> int:
+    """One scenario: checked, then run in this process."""
     from scenarios.suite.overrides import load, parse_sets
-    from scenarios.suite.provenance import Start, provenance
 
     try:
         check_output_dir("--out", args.out)
         check_output_file("--junit", args.junit)
-        if args.suite is not None or len(args.scenarios) != 1:
-            from scenarios.suite.command import run_suite
-
-            return run_suite(args)
         if args.jobs is not None or args.timeout is not None:
             raise ConfigError("--jobs and --timeout apply to a suite (several scenarios or --suite); "
                               "one scenario runs in this process")
@@ -203,33 +217,70 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     except ImportError as exc:
         runner, options = _broken_runner(f"runner for mode {scenario.mode!r} cannot be imported: {exc}"), {}
+    return _run_one(args, scenario, runner, options, sets)
+
+
+def _run_one(args: argparse.Namespace, scenario: Scenario, runner: Runner, options: dict[str, Any],
+             sets: Mapping[str, Any]) -> int:
+    """One run: its recording, the runner, the verdict; result.json's room taken before anything big."""
+    from scenarios.cli.result_file import reserve, write_final
+    from scenarios.runners import stopping
     from scenarios.runners.link import RunLink
+    from scenarios.suite.provenance import Start, provenance
 
     args.out.mkdir(parents=True, exist_ok=True)
     try:
         link = RunLink(args.out, scenario.name, args.telemetry_to, args.command_port, args.key_file)
-    except (RoverError, ValueError) as exc:
+    except (RoverError, ValueError, OSError) as exc:
+        if is_disk_full(exc):  # no room for the recording: an environment fault
+            _error(_disk_full_text(exc, args.out))
+            return EXIT_ERROR
+        if not isinstance(exc, RoverError | ValueError):
+            raise
         _error(str(exc))
         return EXIT_INPUT
     if runner.telemetry_to:
         options["telemetry_to"] = link.onboard_send_to  # the in-process onboard's downlink is recorded too
     start = Start()
     try:
+        reserve(args.out, scenario)
         result = execute(scenario, runner, args.out, speed=args.speed, link=link, options=options)
         link.verdict(link.last_t_s, result.passed, [(c.passed, _number(c.value), c.text)
                                                     for c in result.criteria])
+    except DiskFullError as exc:  # no room for result.json even at the start: nothing ran
+        _error(str(exc))
+        return EXIT_ERROR
     finally:
         link.close()
-    from scenarios.suite.results import write_result
-
+    result = _with_recording_failure(result, link.recorder.failure)
     record = provenance(scenario, start, overrides=sets, metrics=result.metrics, sim_s=link.last_t_s)
-    paths = {"result": write_result(result, args.out, record), "recording": args.out / "recording.mcap"}
-    if args.junit is not None:
-        paths["junit"] = write_junit(result, args.junit)
-    print_verdict(result, paths)
-    if result.error is not None:
+    try:
+        paths = {"result": write_final(result, args.out, record), "recording": link.recorder.path}
+        if args.junit is not None:
+            paths["junit"] = write_junit(result, args.junit)
+    except OSError as exc:
+        _error(_disk_full_text(exc, args.out) if is_disk_full(exc) else f"cannot write the result: {exc}")
         return EXIT_ERROR
+    print_verdict(result, paths)
+    stopped = stopping.received()
+    if result.error is not None:
+        return stopped.exit_code if stopped is not None else EXIT_ERROR
     return EXIT_PASS if result.passed else EXIT_FAIL
+
+
+def _disk_full_text(exc: BaseException, path: Path) -> str:
+    """The message of a full disk: the path and the space left."""
+    if isinstance(exc, DiskFullError) or not isinstance(exc, OSError):
+        return str(exc)
+    return str(DiskFullError.of(exc, path))
+
+
+def _with_recording_failure(result: RunResult, failure: Exception | None) -> RunResult:
+    """The result, an error when the recording stopped on a full disk (the run itself went on)."""
+    if failure is None or result.error is not None:
+        return result
+    _error(str(failure))
+    return dataclasses.replace(result, passed=False, error=str(failure))
 
 
 def _broken_runner(message: str) -> Runner:
@@ -264,6 +315,8 @@ def execute(scenario: Scenario, runner: Runner, out_dir: Path, *, speed: float =
     A project error (a RoverError: the onboard stopped, a device failed) is reported by its message;
     any other exception also prints its traceback (a bug).
     """
+    from scenarios.runners import stopping
+
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     metrics: Mapping[str, Any] = {}
@@ -271,12 +324,18 @@ def execute(scenario: Scenario, runner: Runner, out_dir: Path, *, speed: float =
     faults: Any = ()
     error = None
     try:
+        stopping.check()  # a signal while the scenario loaded: the runner does not start
         extra = {"link": link} if link is not None and runner.link else {}
         returned = runner(scenario, out_dir, speed=speed, **extra, **(options or {}))
         metrics, outputs = _unpack(returned)
         faults = returned.get("faults") or ()  # the bench's fault log (HIL runs with [[faults]])
+    except stopping.RunStopped as exc:  # the runner's cleanup ran: the onboard stopped, the rig closed
+        error = str(exc)
+        _error(error)
     except Exception as exc:  # the runner's failure is the verdict, not a crash of the command
-        error = f"{type(exc).__name__}: {exc}"
+        if is_disk_full(exc) and not isinstance(exc, DiskFullError):
+            exc = DiskFullError.of(exc, out_dir)  # an OSError (is_disk_full)
+        error = str(exc) if isinstance(exc, DiskFullError) else f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, RoverError):
             traceback.print_exc(file=sys.stderr)
         else:

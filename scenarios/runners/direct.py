@@ -32,6 +32,7 @@ from scenarios.format.schema import Scenario
 from scenarios.format.timeline import timeline_of
 from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
+from scenarios.runners import stopping
 from scenarios.runners.in_process import InProcessDevices
 from scenarios.runners.link import RunLink, truth_since
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables
@@ -99,6 +100,7 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
     wall_sim = wall_est = 0.0
     app.begin()
     while not (app.controller.done and app.last_lines_in()):
+        stopping.check()  # a signal stops the run between two steps
         if world.clock.t_s > limit_s:
             raise DeviceTimeout(f"the onboard plan had not ended at t={world.clock.t_s:.1f} s "
                                 f"(phase {app.controller.phase!r}; limit {limit_s:.1f} s)")

@@ -33,6 +33,7 @@ from scenarios.format.schema import Scenario
 from scenarios.judging.fault_metrics import BenchFaults, fault_metrics
 from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
+from scenarios.runners import stopping
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.link import KEY_FILE, RunLink, truth_since, write_key
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables
@@ -72,6 +73,7 @@ class HilRig:
         self.bench: Bench = build_bench(scn)
         world = self.bench.world
         self._truth_dir = self.run_dir / TRUTH_CHUNKS
+        shutil.rmtree(self._truth_dir, ignore_errors=True)  # a killed run's chunks are not this run's truth
         if truth_records is None:
             world.truth.spill_to(self._truth_dir)
         else:
@@ -230,10 +232,11 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
                    rig.bench.timeline.move_end_s)
     proc = OnboardProcess(config_path, onboard_dir / "onboard.log", onboard_command)
     budget_s = rig.bench.timeline.move_end_s + SIM_MARGIN_S
-    proc.start()
     try:
-        stats = rig.loop.run(lambda: not proc.running() or _past_plan(rig, budget_s),
+        proc.start()
+        stats = rig.loop.run(lambda: not proc.running() or _past_plan(rig, budget_s) or stopping.requested(),
                              timeout_wall_s=budget_s / min(speed, 1.0) + WALL_MARGIN_S)
+        stopping.check()  # a signal: the onboard is stopped by its pid below, the rig closed by run()
         if stats.ended_by == "done" and proc.running():
             stats.ended_by = "sim_limit"
         code = proc.stop()

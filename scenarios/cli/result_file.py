@@ -1,0 +1,85 @@
+"""result.json of ``rover-bench run`` on a disk that may fill: its room is taken before the run starts.
+
+``reserve`` writes a provisional result.json (``provisional: true``, the error saying the run did not
+end) padded to ``RESERVED_BYTES`` before the run writes anything big; ``write_final`` writes the real
+document over those bytes (no new room needed) and cuts the rest. Should the document not fit and the
+disk be full, a small one (no metrics, no provenance: the verdict, the criteria, the error) takes the
+reserved room. A run killed outright (SIGKILL) leaves the provisional file, which a suite takes for no
+result.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from estimator.errors import DiskFullError, is_disk_full
+from scenarios.format.schema import Scenario
+from scenarios.judging.results import RESULT_FILE, RunResult, dumps
+
+RESERVED_BYTES = 64 * 1024
+"""Room taken for result.json at the start of a run (a run's whole result is a few kB)."""
+PROVISIONAL = "provisional"
+"""Key of the reserved document: the run has not written its result (yet)."""
+NOT_ENDED = "the run did not end: rover-bench was killed before it wrote its result"
+
+
+def reserve(out_dir: Path, scenario: Scenario) -> Path:
+    """Write the provisional result.json padded to RESERVED_BYTES; DiskFullError when there is no room."""
+    result = RunResult.judge(scenario.name, scenario.seed, scenario.mode, [], metrics={}, outputs={},
+                             duration_wall_s=0.0, error=NOT_ENDED, seeds=scenario.seeds())
+    text = dumps({**result.to_dict(), PROVISIONAL: True}).encode("utf-8")
+    path = out_dir / RESULT_FILE
+    try:
+        with open(path, "wb") as f:
+            f.write(text + b"\n" + b" " * max(0, RESERVED_BYTES - len(text) - 2) + b"\n")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        if is_disk_full(exc):
+            path.unlink(missing_ok=True)
+            raise DiskFullError.of(exc, path) from exc
+        raise
+    return path
+
+
+def small_document(result: RunResult, why: str) -> dict[str, Any]:
+    """The verdict, the criteria and the error only (what survives a full disk)."""
+    document = result.to_dict()
+    for key in ("metrics", "outputs", "faults"):
+        document.pop(key, None)
+    document["truncated"] = why
+    return document
+
+
+def write_final(result: RunResult, out_dir: Path, provenance: Mapping[str, Any]) -> Path:
+    """result.json with its provenance, over the reserved bytes when it fits; on a full disk the small
+    document in their place (DiskFullError only when even that cannot be written)."""
+    path = out_dir / RESULT_FILE
+    text = (dumps({**result.to_dict(), "provenance": provenance}) + "\n").encode("utf-8")
+    try:
+        _write_over(path, text)
+    except OSError as exc:
+        if not is_disk_full(exc):
+            raise
+        full = DiskFullError.of(exc, path)
+        small = dumps(small_document(result, f"metrics and provenance left out: {full}")) + "\n"
+        try:
+            _write_over(path, small.encode("utf-8"))
+        except OSError as again:
+            raise DiskFullError.of(again, path) from again
+    return path
+
+
+def _write_over(path: Path, text: bytes) -> None:
+    """Write ``text`` from the start of the file (its existing bytes reused), then cut what is left."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
+    try:
+        view = memoryview(text)
+        while view:
+            view = view[os.write(fd, view):]
+        os.ftruncate(fd, len(text))
+    finally:
+        os.close(fd)
