@@ -2,6 +2,11 @@
 
 Step k of a line is measured at t_line + k * rotation_s * step_deg / 360 from the LRF pose at that
 time: the rover pose (world.rover_pose_at) and the tilt angle (TiltMotor.tilt_at) at each step.
+
+Its errors are a preset (bench/sensors/lrf_model.py): with ``error`` None (the ``ideal`` preset) the
+ranges carry Gaussian noise of ``range_noise_mm`` drawn in line order from the seed, as they always
+did; with an ``LrfErrorModel`` (the ``datasheet`` preset) bench/sensors/lrf_datasheet.py measures each
+line, its draws a function of the seed and of the line's number since the draws' origin (``reseed``).
 """
 
 from __future__ import annotations
@@ -15,9 +20,11 @@ import numpy as np
 import pybullet as p
 
 from bench.rover.tilt_motor import TiltMotor
+from bench.sensors.lrf_datasheet import measure_line, reported_time_s, run_bias_mm
 from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
+from bench.sensors.lrf_model import LrfErrorModel
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM, ScanLine
-from estimator.validation import Problem, Validated, integer, number
+from estimator.validation import Problem, Validated, instance, integer, number
 
 if TYPE_CHECKING:
     from bench.world import World  # the world imports its sensors and devices
@@ -27,6 +34,7 @@ LRF_TOO_NEAR_MM = 2
 _EPS_S = 1e-9
 _ID = itemgetter(0)
 _FRACTION = itemgetter(2)
+_NORMAL = itemgetter(4)
 
 
 @dataclass(frozen=True)
@@ -45,6 +53,8 @@ class LrfModelConfig(Validated):
     seed: int = integer(0)
     collision_filter_mask: int = integer(-1)
     """Rays hit only bodies whose collision group ANDs with this mask (-1: all; e.g. exclude the rover)."""
+    error: LrfErrorModel | None = instance(None, LrfErrorModel, optional=True,
+                                           doc="the datasheet error model; None: the ideal preset")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -100,6 +110,20 @@ def cast_rays(
     return results_to_arrays(ray_test(client_id, origin, to, mask))
 
 
+def cos_incidence(results: tuple, direction: np.ndarray) -> np.ndarray:
+    """|cos| of the angle between each ray and the surface normal it hit (0 where nothing was hit)."""
+    normals = np.array([_NORMAL(r) for r in results], dtype=float).reshape(-1, 3)
+    cos = np.abs(np.einsum("ij,ij->i", normals, direction))
+    ids = np.fromiter(map(_ID, results), dtype=np.int64, count=len(results))
+    return np.where(ids >= 0, np.clip(cos, 0.0, 1.0), 0.0)
+
+
+def with_intensities(line: ScanLine, values: np.ndarray) -> ScanLine:
+    """The line carrying its intensities for the SCIP emulator's ME/GE replies (firmware_sim.scip.data)."""
+    object.__setattr__(line, "intensities", values)  # ScanLine has no intensity field; the emulator looks
+    return line
+
+
 def encode_ranges(range_m: np.ndarray, min_range_mm: int, max_range_m: float) -> np.ndarray:
     """Ranges (NaN: no hit) to integer mm with the UXM's error codes for no echo and too near."""
     valid = np.isfinite(range_m)
@@ -121,10 +145,23 @@ class LrfModel:
         self._rng = np.random.default_rng(self.config.seed)
         self._t0_s: float | None = None
         self._next_line = 0
+        self._origin_line = 0
+        error = self.config.error
+        self.bias_mm = run_bias_mm(error, self.config.seed) if error is not None else 0.0
+        """The run's range offset (datasheet preset; 0 for ideal)."""
 
     def reseed(self) -> None:
-        """Restart the range noise from its seed (a HIL run does this when the onboard's plan begins)."""
+        """Restart the range noise from its seed (a HIL run does this when the onboard's plan begins).
+
+        Ideal: the Gaussian draws start again; datasheet: lines are numbered from the next one on.
+        """
         self._rng = np.random.default_rng(self.config.seed)
+        self._origin_line = self._next_line
+
+    def line_key(self, t_line_s: float) -> int:
+        """The number of the line starting at t_line_s, counted from the draws' origin."""
+        index = round((t_line_s - (self._t0_s or 0.0)) / self.config.rotation_s)
+        return int(index) - self._origin_line
 
     def line_time(self, index: int) -> float:
         """Time of step 0 of line ``index`` (an exact multiple of rotation_s from the start)."""
@@ -157,6 +194,8 @@ class LrfModel:
         """Cast the rays; return the ScanLine and the truth values of the line."""
         cfg = self.config
         to = rays.origin + cfg.max_range_m * rays.direction
+        if cfg.error is not None:
+            return self._measure_datasheet(world, rays, cfg.error, to)
         ids, fractions = cast_rays(world.client_id, rays.origin, to, cfg.collision_filter_mask)
         hit = ids >= 0
         true_m = np.where(hit, fractions * cfg.max_range_m, np.nan)
@@ -173,8 +212,35 @@ class LrfModel:
         }
         return line, truth
 
+    def _measure_datasheet(self, world: World, rays: LineRays, error: LrfErrorModel,
+                           to: np.ndarray) -> tuple[ScanLine, dict[str, np.ndarray]]:
+        """The datasheet preset's line: mixed pixels, echo, noise, bias, intensity and timestamp."""
+        cfg = self.config
+        results = ray_test(world.client_id, rays.origin, to, cfg.collision_filter_mask)
+        ids, fractions = results_to_arrays(results)
+        true_m = np.where(ids >= 0, fractions * cfg.max_range_m, np.nan)
+        cos = cos_incidence(results, rays.direction)
+        key = self.line_key(rays.t_line_s)
+        got = measure_line(error, true_m, cos, np.deg2rad(cfg.step_deg), cfg.seed, key, self.bias_mm)
+        ranges_mm = encode_ranges(got.range_m, cfg.min_range_mm, cfg.max_range_m)
+        intensity = np.where(ranges_mm >= cfg.min_range_mm, got.intensity, 0)
+        t_s = reported_time_s(error, rays.t_line_s, cfg.seed, key)
+        line = with_intensities(ScanLine(t_s=t_s, ranges_mm=ranges_mm), intensity)
+        truth = {
+            "tilt_deg": rays.tilt_deg,
+            "hit_points_world": rays.origin + true_m[:, None] * rays.direction,
+            "body_ids": ids,
+            "range_true_m": true_m,
+            "t_step0_s": rays.t_line_s,
+            "cos_incidence": cos,
+            "intensity": intensity,
+            "sigma_mm": got.sigma_mm,
+            "mixed": got.mixed,
+        }
+        return line, truth
+
     def scan_line(self, world: World, t_line_s: float) -> ScanLine:
-        """Measure one line at t_line_s and record its truth on channel 'lrf'."""
+        """Measure one line at t_line_s and record its truth on channel 'lrf' at the line's timestamp."""
         line, truth = self.measure(world, self.line_rays(world, t_line_s))
-        world.truth.record("lrf", t_line_s, **truth)
+        world.truth.record("lrf", line.t_s, **truth)
         return line

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from bench.sensors.lrf_model import DEFAULT_PRESET, LRF_PARAMS_SCHEMA, PRESETS
+from bench.sensors.lrf_model import check_params as check_lrf_params
 from bench.terrain.heightfield import check_terrain_params, terrain_kinds
 from estimator.onboard.config import SWEEPING_PLANS, TILT_PLANS, EstimatorOptions, PlanConfig, SlipOptions
 from estimator.validation import (
@@ -148,10 +150,20 @@ class AttitudeErrorConfig(Validated):
 
 @dataclass(frozen=True)
 class LrfConfig(Validated):
-    """Range noise (sigma, mm) and maximum range of the laser range finder."""
+    """The laser range finder's error preset (with its parameters), range noise and maximum range."""
 
-    noise_mm: float = number(0.0, 0.0, 200.0)
+    preset: str = choice(DEFAULT_PRESET, PRESETS,
+                         doc="ideal: Gaussian noise_mm, the same everywhere (the paper's Figure 15 set-up); "
+                             "datasheet: the UTM-30LX-EW's errors (bench/sensors/lrf_model.py)")
+    params: Mapping[str, Any] = custom(MappingProxyType({}), table, schema=LRF_PARAMS_SCHEMA,
+                                       doc="overrides of the datasheet table's parameters")
+    noise_mm: float = number(0.0, 0.0, 200.0, doc="the ideal preset's Gaussian sigma (datasheet: unused)")
     max_range_m: float = number(30.0, 0.0, 80.0, lo_open=True)
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The parameters are the preset's, each of its type and in its range."""
+        return check_lrf_params(values["preset"], values["params"])
 
 
 @dataclass(frozen=True)

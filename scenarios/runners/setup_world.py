@@ -17,6 +17,7 @@ from bench.rover.drive import SlipProfile
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.attitude import AttitudeErrorModelConfig, AttitudeSensorConfig, AttitudeSensorModel
 from bench.sensors.lrf import LrfModel, LrfModelConfig
+from bench.sensors.lrf_model import error_model
 from bench.world import Disturbance, World, WorldConfig
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import (
@@ -78,7 +79,8 @@ def build_bench(scn: Scenario) -> Bench:
     try:
         tilt = TiltMotor(TiltMotorConfig(initial_deg=REFERENCE_FROM_DEG))
         lrf = LrfModel(LrfModelConfig(range_noise_mm=scn.lrf.noise_mm, max_range_m=scn.lrf.max_range_m,
-                                 seed=scn.seed_for("lrf")), tilt)
+                                      seed=scn.seed_for("lrf"),
+                                      error=error_model(scn.lrf.preset, scn.lrf.params)), tilt)
         attitude = AttitudeSensorModel(AttitudeSensorConfig(error=attitude_error(scn)))
         for sensor in (tilt, attitude, lrf):
             world.add_sensor(sensor)
