@@ -10,7 +10,9 @@ from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.sensors.lrf_model import LrfErrorModel, error_model
 from estimator.protocols.samples import LRF_NO_ECHO_MM, LRF_TOO_NEAR_MM
+from estimator.protocols.scip import GeCommand, decode_reply
 from firmware_sim.scip.data import intensities_for
+from firmware_sim.scip.sensor import ScipSensor
 from tests.bench.sensor_standin import StandInWorld, scripted_pose
 
 H = 1.48
@@ -117,3 +119,28 @@ def test_the_ideal_preset_is_the_model_as_before(world):
     expected = np.rint((truth + rng.normal(0.0, 3e-3, 761)) * 1000)
     hit = np.isfinite(truth) & (expected >= 100)
     np.testing.assert_array_equal(lines[0].ranges_mm[hit], expected[hit])
+
+
+class _OneLine:
+    """An LRF backend holding one line (the SCIP emulator's view of the model)."""
+
+    def __init__(self, line):
+        self.line = line
+
+    def now_s(self):
+        return self.line.t_s + 0.06
+
+    def latest_scan(self):
+        return self.line
+
+    def scans_after(self, t_s):
+        return [self.line] if self.line.t_s > t_s else []
+
+
+def test_the_emulator_answers_ge_with_the_models_intensities_and_timestamp(world):
+    (line,) = world.run([datasheet_lrf()], 0.05, t0_s=2.0004)[0]
+    sensor = ScipSensor(_OneLine(line))
+    reply = decode_reply(sensor.scan_bytes(GeCommand(), line).rstrip(b"\n"))
+    np.testing.assert_array_equal(reply.ranges, line.ranges_mm)
+    np.testing.assert_array_equal(reply.intensities, line.intensities)
+    assert reply.timestamp_ms == round(line.t_s * 1000) == 2000
