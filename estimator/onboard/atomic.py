@@ -3,7 +3,8 @@
 A reader (the bench's judge, the GSE) sees either the previous complete file or the new complete one,
 never a partial one, even when the program is killed while writing. The file is created under the user's
 umask, as a plain ``open`` would (mkstemp's files are private, 0600, which other users of a shared output
-folder could not read).
+folder could not read). A full disk leaves no temporary file either: the error is then a DiskFullError
+naming the file and the space left.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from typing import IO
 
 import numpy as np
 
+from estimator.errors import DiskFullError, is_disk_full
+
 
 def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk, rename it to ``path``."""
@@ -30,9 +33,11 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if is_disk_full(exc) and not isinstance(exc, DiskFullError):
+            raise DiskFullError.of(exc, path) from exc  # type: ignore[arg-type]  # an OSError
         raise
     return path
 

@@ -4,7 +4,8 @@
 |---|---|
 | 0 | the plan ended, or a signal (SIGTERM/SIGINT) stopped it: the summary says which, and where |
 | 2 | bad configuration: unreadable, not text, not TOML, a bad value, an unwritable output folder |
-| 3 | a device: cannot be opened, stays silent, speaks another protocol, or fell silent during the run |
+| 3 | a device: cannot be opened, stays silent, speaks another protocol, or fell silent during the run; |
+| | or the output's disk is full (the file and the space left named) |
 | 4 | an internal error (a bug): one line naming it; ``--log-level DEBUG`` adds the traceback |
 
 No error path prints a bare traceback: ``run_guarded`` catches everything but KeyboardInterrupt-free exits.
@@ -17,7 +18,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from estimator.errors import ConfigError, DeviceError
+from estimator.errors import ConfigError, DeviceError, DiskFullError
 
 EXIT_OK, EXIT_CONFIG, EXIT_DEVICE, EXIT_INTERNAL = 0, 2, 3, 4
 """Exit codes: plan done (or stopped by a signal), bad config, a device fault, an internal error."""
@@ -50,6 +51,9 @@ def run_guarded(body: Callable[[], int], debug: bool = False) -> int:
         return EXIT_CONFIG
     except DeviceError as exc:
         _error(f"device: {exc}")
+        return EXIT_DEVICE
+    except DiskFullError as exc:  # the environment, not a bug
+        _error(str(exc))
         return EXIT_DEVICE
     except KeyboardInterrupt:
         _error("interrupted before the plan started")

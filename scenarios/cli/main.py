@@ -1,7 +1,9 @@
 """The ``rover-bench`` command: list, check, run and reproduce scenarios, and run campaigns.
 
 Exit codes of ``run``: 0 every criterion passed, 1 a criterion failed, 2 bad input (nothing ran),
-3 the runner raised (result.json is still written, with passed=false and the error). Several scenarios
+3 the runner raised or the disk filled (result.json is still written, with passed=false and the error;
+a full disk named with the path and the space left), 128 + the signal's number when SIGTERM (143) or
+SIGINT (130) stopped the run (result.json's error begins ``signal: SIGTERM``). Several scenarios
 or ``--suite FILE`` run as a suite (scenarios.suite.command): 0 every run passed, 1 a run failed, 2 bad
 input (nothing ran), 3 a run could not run (3 wins over 1).
 """
@@ -28,7 +30,10 @@ from scenarios.judging.results import RESULT_FILE, RunResult, dumps, write_junit
 from scenarios.registry import Runner, get_reproduction, get_runner, list_scenarios
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_ERROR = 0, 1, 2, 3
-"""Exit codes: all criteria passed, a criterion failed, bad input, the runner raised."""
+"""Exit codes: all criteria passed, a criterion failed, bad input, the runner raised (or the disk is full);
+a run stopped by a signal exits 128 + its number (scenarios.runners.stopping)."""
+DISK_FULL = "disk full: cannot write"
+"""How every full-disk error begins (estimator.errors.DiskFullError), the onboard's too."""
 
 
 def _positive_float(text: str) -> float:
@@ -262,10 +267,22 @@ def _run_one(args: argparse.Namespace, scenario: Scenario, runner: Runner, optio
         _error(_disk_full_text(exc, args.out) if is_disk_full(exc) else f"cannot write the result: {exc}")
         return EXIT_ERROR
     print_verdict(result, paths)
+    if stopping.received() is None and DISK_FULL not in (result.error or ""):  # no page on a full disk
+        _report(args.out)  # after the run has ended (off its timing): the page of its folder
     stopped = stopping.received()
     if result.error is not None:
         return stopped.exit_code if stopped is not None else EXIT_ERROR
     return EXIT_PASS if result.passed else EXIT_FAIL
+
+
+def _report(out: Path) -> None:
+    """OUT/report.html (scenarios.report), its path printed; a report that fails is a warning, the verdict
+    stands."""
+    from scenarios.report.run_report import write_report_safely
+
+    path = write_report_safely(out)
+    if path is not None:
+        print(f"  report: {path}", flush=True)
 
 
 def _disk_full_text(exc: BaseException, path: Path) -> str:

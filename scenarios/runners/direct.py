@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.errors import ConfigError, DeviceTimeout
+from estimator.errors import ConfigError, DeviceTimeout, DiskFullError, is_disk_full
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.app import OnboardApp
 from estimator.onboard.config import OnboardConfig, config_from_dict
@@ -192,11 +192,23 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Seque
 
 
 def save_outputs(out_dir: Path, arrays: dict, bench: Bench) -> dict:
-    """Write the reconstruction and the truth log; return where they went."""
-    recon = out_dir / "reconstruction.npz"
-    np.savez_compressed(recon, **arrays)
-    truth = bench.world.truth.save_npz(out_dir / "truth.npz")
+    """Write the reconstruction and the truth log; return where they went (a file the disk had no room
+    for is removed, and DiskFullError names it)."""
+    recon = _saved(out_dir / "reconstruction.npz", lambda path: np.savez_compressed(path, **arrays))
+    truth = _saved(out_dir / "truth.npz", bench.world.truth.save_npz)
     return {"reconstruction": str(recon), "truth": str(truth)}
+
+
+def _saved(path: Path, save: Callable[[Path], object]) -> Path:
+    """``save(path)``; on a failed write the partial file is removed (DiskFullError for a full disk)."""
+    try:
+        save(path)
+    except OSError as exc:
+        path.unlink(missing_ok=True)
+        if is_disk_full(exc) and not isinstance(exc, DiskFullError):
+            raise DiskFullError.of(exc, path) from exc
+        raise
+    return path
 
 
 RUNNER = Runner(run, link=True, telemetry_to=True)

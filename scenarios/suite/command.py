@@ -2,7 +2,8 @@
 child processes, then write suite.json and junit.xml and print the summary table.
 
 Exit codes: 0 every run passed, 1 a run failed, 2 bad input (nothing ran, no run folder made), 3 a run
-could not run (crash, timeout; 3 wins over 1).
+could not run (crash, timeout; 3 wins over 1); stopped by a signal, 128 + its number (130 SIGINT, 143
+SIGTERM), with suite.json and junit.xml written (the runs stopped as error rows, the others not run).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from scenarios.suite.execute import Outcome, run_all
+from scenarios.runners.stopping import SIGNALS, RunStopped
+from scenarios.suite.execute import Outcome, Stopped, run_all
 from scenarios.suite.junit import suite_junit
 from scenarios.suite.overrides import parse_sets
 from scenarios.suite.plan import PlannedRun, plan_runs
@@ -33,12 +35,17 @@ from scenarios.suite.report import (
 from scenarios.suite.spec import RunEntry, Suite, load_suite
 
 EXIT_INPUT = 2
-EXIT_INTERRUPTED = 130
-"""Ctrl-C or SIGTERM: the runs going are stopped (their process groups), the suite ends at once."""
 
 
 def _terminated(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt  # stops the children in run_all, then ends the suite
+    """The first SIGTERM or SIGINT stops the suite (run_all stops the runs); later ones change nothing."""
+    for sig in SIGNALS:
+        signal.signal(sig, _ignored)
+    raise RunStopped(signum)
+
+
+def _ignored(signum: int, frame: object) -> None:
+    """A signal while the suite is already stopping its runs."""
 
 
 def _error(message: str) -> None:
@@ -68,12 +75,12 @@ def child_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def checked_key(path: Path) -> Path:
     """The --key-file, read and parsed once here (a bad key is bad input, not an error of every run)."""
-    from estimator.protocols.telemetry.commands import parse_key
+    from estimator.protocols.telemetry.keys import load_key_file
 
     try:
-        parse_key(path.read_text(encoding="ascii"))
-    except (OSError, UnicodeDecodeError, ConfigError) as exc:
-        raise ConfigError(f"--key-file {path}: cannot read the key: {exc}") from None
+        load_key_file(path)    # owner-only mode, ASCII, long and random enough (keys.py)
+    except ConfigError as exc:
+        raise ConfigError(f"--key-file {path}: {exc}") from None
     return path.resolve()
 
 
@@ -109,22 +116,26 @@ def run_suite(args: argparse.Namespace) -> int:
     print(f"suite {suite.name}: {len(runs)} run{'s' if len(runs) != 1 else ''} on {jobs} "
           f"job{'s' if jobs != 1 else ''} -> {out}", flush=True)
     progress = Progress(len(runs))
-    previous = signal.signal(signal.SIGTERM, _terminated)
+    previous = {sig: signal.getsignal(sig) for sig in SIGNALS}
 
     def done(outcome: Outcome) -> None:
         mark_known(outcome, suite.known_failures)
         progress.finished(outcome)
+    stop: RunStopped | None = None
     try:
+        for sig in SIGNALS:
+            signal.signal(sig, _terminated)
         outcomes = run_all(runs, out, jobs=jobs, speed=args.speed, options=options,
                            timeout_s=args.timeout, on_done=done)
-    except KeyboardInterrupt:
-        _error("interrupted: the runs still going were stopped; no suite.json written")
-        return EXIT_INTERRUPTED
+    except Stopped as stopped:
+        outcomes, stop = stopped.outcomes, stopped.stop
+        _error(f"stopped by {stop.name}: the runs going were stopped, the others not run")
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         progress.close()
     wall_s = time.monotonic() - host.monotonic
-    return write_reports(suite, outcomes, out, wall_s, host, args.junit, jobs)
+    return write_reports(suite, outcomes, out, wall_s, host, args.junit, jobs, stop)
 
 
 def mark_known(outcome: Outcome, known: Mapping[str, str]) -> None:
@@ -137,19 +148,26 @@ def mark_known(outcome: Outcome, known: Mapping[str, str]) -> None:
 
 
 def write_reports(suite: Suite, outcomes: Sequence[Outcome], out: Path, wall_s: float, host: Start,
-                  junit: Path | None, jobs: int) -> int:
+                  junit: Path | None, jobs: int, stop: RunStopped | None = None) -> int:
     """suite.json, junit.xml (and a copy at --junit), the summary table; returns the exit code."""
     from scenarios.judging.results import dumps
 
     head = {"name": suite.name, "description": suite.description, "source": suite.source, "jobs": jobs,
             "out": str(out)}
     document = suite_document(outcomes, head, wall_s, host.host())
+    if stop is not None:
+        document.update(verdict="error", exit_code=stop.exit_code, stopped_by=stop.name)
     (out / SUITE_FILE).write_text(dumps(document) + "\n", encoding="utf-8")
     xml = suite_junit(outcomes, suite.name, wall_s)
     (out / JUNIT_FILE).write_text(xml, encoding="utf-8")
     if junit is not None:
         junit.parent.mkdir(parents=True, exist_ok=True)
         junit.write_text(xml, encoding="utf-8")
+    from scenarios.report.index import write_index_safely
+
+    index = write_index_safely(out, document)  # DIR/index.html, the reports of the error rows
+    if index is not None:
+        print(f"index: {index}")
     print(summary_table(outcomes))
     print(final_line(outcomes, wall_s, out))
     return int(document["exit_code"])

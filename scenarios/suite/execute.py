@@ -4,6 +4,11 @@ A child is what a user would type to run that one scenario: its own bench, its o
 runner's are chosen free per run: TCP port 0, fresh ptys), its own result.json. Its stdout and stderr go
 to ``run.log`` in its folder. A child that is killed, times out, or ends without a result.json is an
 error row whose result.json the suite writes (with the log's traceback), never a pass or a missing row.
+
+A signal to the suite (``run_all`` raises scenarios.runners.stopping.RunStopped) stops it: no run starts
+any more (those left are ``notrun`` rows), every run going gets SIGTERM on its process group at once and
+ends as a single run does (its onboard stopped, its result.json saying ``signal``), SIGKILL after
+``KILL_GRACE_S``; the outcomes so far are returned with the stop (``Stopped``) for the reports.
 """
 
 from __future__ import annotations
@@ -16,12 +21,13 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from scenarios.judging.results import RESULT_FILE, RunResult
+from scenarios.runners.stopping import RunStopped
 from scenarios.suite.plan import PlannedRun, child_args
 from scenarios.suite.provenance import Start, provenance
 from scenarios.suite.results import write_result
@@ -30,7 +36,10 @@ LOG_FILE = "run.log"
 """The child's stdout and stderr, in its run folder."""
 CHILD_EXITS = {0: "pass", 1: "fail"}
 """A child's exit code as a verdict; any other is an error (3: the runner raised; a signal: killed)."""
-KILL_GRACE_S = 5.0
+KILL_GRACE_S = 30.0
+"""Wall seconds a run has after SIGTERM to stop its onboard, finish its recording and write its result."""
+NOT_RUN = "notrun"
+"""The verdict of a run the suite never started (it was stopped first)."""
 
 
 @dataclass
@@ -68,26 +77,43 @@ class Children:
     def add(self, proc: subprocess.Popen[bytes]) -> None:
         with self._lock:
             self._procs.add(proc)
+            late = self.stopping
+        if late:  # started as the suite was being stopped
+            stop(proc)
 
     def discard(self, proc: subprocess.Popen[bytes]) -> None:
         with self._lock:
             self._procs.discard(proc)
 
     def stop_all(self) -> None:
-        """Stop every child's process group (the child and the onboard it started)."""
-        self.stopping = True
+        """Stop every child's process group (the child and the onboard it started), all at once."""
         with self._lock:
+            self.stopping = True
             procs = list(self._procs)
         for proc in procs:
-            stop(proc)
+            _signal_group(proc, signal.SIGTERM)
+        deadline = time.monotonic() + KILL_GRACE_S
+        for proc in procs:
+            try:
+                proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _signal_group(proc, signal.SIGKILL)
+                proc.wait()
+
+
+def _signal_group(proc: subprocess.Popen[bytes], sig: signal.Signals) -> bool:
+    """Send sig to the child's process group; False when it is gone."""
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        return False
+    return True
 
 
 def stop(proc: subprocess.Popen[bytes]) -> None:
     """SIGTERM the child's process group, SIGKILL it if it is still there after a grace time."""
     for sig in (signal.SIGTERM, signal.SIGKILL):
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
+        if not _signal_group(proc, sig):
             return
         try:
             proc.wait(KILL_GRACE_S)
@@ -101,6 +127,8 @@ def run_child(run: PlannedRun, folder: Path, options: dict[str, Any], timeout_s:
     """Run one child to its end (or its timeout) and read its verdict."""
     command = [sys.executable, "-m", "scenarios.cli.main", *child_args(run, folder, options)]
     outcome = Outcome(run, folder, command)
+    if children.stopping:
+        return not_run(outcome, "the suite was stopped before it started")
     folder.mkdir(parents=True, exist_ok=True)
     (folder / RESULT_FILE).unlink(missing_ok=True)  # a result left by an earlier run is not this run's
     start = Start()
@@ -123,16 +151,33 @@ def run_child(run: PlannedRun, folder: Path, options: dict[str, Any], timeout_s:
     return outcome
 
 
+def not_run(outcome: Outcome, why: str) -> Outcome:
+    """A run the suite did not start: verdict ``notrun``, no folder, no result."""
+    outcome.verdict, outcome.error = NOT_RUN, f"not run: {why}"
+    return outcome
+
+
+def _read_result(path: Path) -> RunResult | None:
+    """The child's result.json; None when it left none or only the provisional one (it was killed)."""
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text(encoding="utf-8"))
+    return None if data.get("provisional") else RunResult.from_dict(data)
+
+
 def _judge(outcome: Outcome, start: Start, interrupted: bool) -> None:
-    """The verdict from the child's exit code and result.json; an error result written when it left none."""
+    """The verdict from the child's exit code and result.json; an error result written when it left none.
+
+    A run stopped with the suite keeps its own result.json (it says ``signal``) when it wrote one."""
     path = outcome.folder / RESULT_FILE
-    if outcome.error is None and interrupted:
-        outcome.error = "stopped: the suite was interrupted"
-    if path.is_file() and outcome.error is None:
+    if outcome.error is None or interrupted:
         try:
-            outcome.result = RunResult.from_dict(json.loads(path.read_text(encoding="utf-8")))
+            outcome.result = _read_result(path)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             outcome.error = f"result.json unreadable: {exc}"
+    finished = outcome.result is not None and outcome.exit_code in CHILD_EXITS
+    if outcome.error is None and interrupted and not finished:
+        outcome.error = "stopped: the suite was interrupted"
     code = outcome.exit_code
     if outcome.result is not None and code in CHILD_EXITS:
         outcome.verdict = CHILD_EXITS[code]
@@ -172,26 +217,59 @@ def traceback_of(log: Path, lines: int = 60) -> str:
     return tail[-20_000:]
 
 
+class Stopped(Exception):
+    """The suite was stopped by a signal: the outcomes of every run so far (``notrun`` for those that never
+    started), in the runs' order, and the stop."""
+
+    def __init__(self, outcomes: list[Outcome], stop: RunStopped) -> None:
+        super().__init__(str(stop))
+        self.outcomes, self.stop = outcomes, stop
+
+
 def run_all(runs: Sequence[PlannedRun], out_dir: Path, *, jobs: int, speed: float,
             options: dict[str, Any], timeout_s: float | None,
             on_done: Callable[[Outcome], None]) -> list[Outcome]:
-    """Every run, up to ``jobs`` at once, the longest first; outcomes in the runs' order."""
+    """Every run, up to ``jobs`` at once, the longest first; outcomes in the runs' order (Stopped on a
+    signal, with the outcomes so far)."""
     children = Children()
     t0 = time.monotonic()
     order = sorted(range(len(runs)), key=lambda i: -runs[i].cost_s(speed))
     outcomes: dict[int, Outcome] = {}
     pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="suite-run")
+    futures: dict[Future[Outcome], int] = {}
     try:
-        futures = {pool.submit(run_child, runs[i], out_dir / runs[i].name, options, timeout_s, children,
-                               t0): i for i in order}
+        for i in order:
+            futures[pool.submit(run_child, runs[i], out_dir / runs[i].name, options, timeout_s, children,
+                                t0)] = i
         for future in as_completed(futures):
             outcome = future.result()
             outcomes[futures[future]] = outcome
             on_done(outcome)
-    except BaseException:  # Ctrl-C, SIGTERM (the suite's handler raises SystemExit): no orphan runs
+    except BaseException as exc:  # a signal (RunStopped), Ctrl-C, a bug: no orphan runs
+        pool.shutdown(wait=False, cancel_futures=True)  # no run starts any more
         children.stop_all()
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
+        pool.shutdown(wait=True)
+        if not isinstance(exc, RunStopped):
+            raise
+        raise Stopped(_stopped_outcomes(runs, out_dir, options, futures, outcomes, on_done), exc) from None
     finally:
         pool.shutdown(wait=True)
     return [outcomes[i] for i in range(len(runs))]
+
+
+def _stopped_outcomes(runs: Sequence[PlannedRun], out_dir: Path, options: dict[str, Any],
+                      futures: dict[Future[Outcome], int], outcomes: dict[int, Outcome],
+                      on_done: Callable[[Outcome], None]) -> list[Outcome]:
+    """Every run's outcome once the suite stopped: the finished, the stopped, the never started."""
+    for future, i in futures.items():
+        if i in outcomes or future.cancelled():
+            continue
+        outcomes[i] = future.result()
+        if outcomes[i].verdict != NOT_RUN:
+            on_done(outcomes[i])
+    return [outcomes.get(i) or _never_started(run, out_dir / run.name, options) for i, run in enumerate(runs)]
+
+
+def _never_started(run: PlannedRun, folder: Path, options: dict[str, Any]) -> Outcome:
+    command = [sys.executable, "-m", "scenarios.cli.main", *child_args(run, folder, options)]
+    return not_run(Outcome(run, folder, command), "the suite was stopped before it started")

@@ -86,6 +86,12 @@ def _testsuite(outcome: Outcome, suite_name: str) -> ET.Element:
                         ("folder", outcome.folder)):
         ET.SubElement(props, "property", {"name": name, "value": xml_safe(str(value))})
     classname = f"{suite_name}.{outcome.run.name}"
+    if outcome.verdict == "notrun":  # a stopped suite never started it: one skipped testcase
+        element.set("tests", "1")
+        element.set("skipped", "1")
+        case = ET.SubElement(element, "testcase", {"classname": classname, "name": f"{outcome.run.name}.run",
+                                                   "time": "0"})
+        ET.SubElement(case, "skipped", {"message": xml_safe(outcome.error or "not run")})
     if errors:
         case = ET.SubElement(element, "testcase", {"classname": classname, "name": f"{outcome.run.name}.run",
                                                    "time": f"{outcome.wall_s:.3f}"})

@@ -15,9 +15,9 @@ from scenarios.suite.provenance import source_version
 
 SUITE_FILE = "suite.json"
 JUNIT_FILE = "junit.xml"
-VERDICTS = ("pass", "fail", "error", "xfail", "xpass")
+VERDICTS = ("pass", "fail", "error", "xfail", "xpass", "notrun")
 """A run's verdicts: xfail is a known failure that failed (the suite passes), xpass one that passed
-(the suite fails: the entry must go)."""
+(the suite fails: the entry must go); notrun, a run a stopped suite never started."""
 TABLE_WIDTH = 90
 """Widest 'failed criteria' cell of the summary table (suite.json has them whole)."""
 
@@ -54,7 +54,7 @@ def exit_code(outcomes: Sequence[Outcome]) -> int:
     """0 every run passed (or failed as known), 1 a run failed (or a known failure passed), 3 a run could
     not run (3 wins over 1)."""
     verdicts = {o.verdict for o in outcomes}
-    return 3 if "error" in verdicts else (1 if verdicts & {"fail", "xpass"} else 0)
+    return 3 if verdicts & {"error", "notrun"} else (1 if verdicts & {"fail", "xpass"} else 0)
 
 
 def counts(outcomes: Sequence[Outcome]) -> dict[str, int]:
@@ -86,7 +86,7 @@ def done_line(outcome: Outcome, index: int, total: int) -> str:
     """One finished run: ``[2/3] FAIL  name  12.3 s  metric measured X, limit op Y``."""
     verdict = outcome.verdict.upper()
     detail = "; ".join(f"{f['metric']} {f['message']}" for f in failed_criteria(outcome))
-    if outcome.verdict == "error":
+    if outcome.verdict in ("error", "notrun"):
         detail = (outcome.error or "")[:200]
     elif outcome.verdict in ("xfail", "xpass"):
         detail = f"known failure ({outcome.extra['known_failure']})" + (f": {detail}" if detail else
@@ -126,7 +126,7 @@ class Progress:
 
 
 def _failed_text(outcome: Outcome) -> str:
-    if outcome.verdict == "error":
+    if outcome.verdict in ("error", "notrun"):
         return (outcome.error or "could not run").splitlines()[0][:80]
     text = "; ".join(f"{f['metric']} {f['message']}" for f in failed_criteria(outcome)) or "-"
     return text if len(text) <= TABLE_WIDTH else text[: TABLE_WIDTH - 3] + "..."
@@ -149,6 +149,7 @@ def final_line(outcomes: Sequence[Outcome], wall_s: float, out_dir: Path) -> str
     verdict = {0: "PASS", 1: "FAIL", 3: "ERROR"}[exit_code(outcomes)]
     known = f", {n['xfail']} known failures" if n["xfail"] else ""
     known += f", {n['xpass']} known failures passed" if n["xpass"] else ""
+    known += f", {n['notrun']} not run" if n["notrun"] else ""
     return (f"{verdict}  {n['pass']} passed, {n['fail']} failed, {n['error']} errors{known} "
             f"in {wall_s:.1f} s "
             f"(runs' own {runs_wall:.1f} s); {out_dir / SUITE_FILE}, {out_dir / JUNIT_FILE}")
