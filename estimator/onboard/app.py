@@ -48,6 +48,7 @@ from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice,
 from estimator.onboard.results import ResultCollector, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
+from estimator.protocols.telemetry import PHASES
 from estimator.slip.refine import StreamRefiner, refine_config
 
 if TYPE_CHECKING:
@@ -55,6 +56,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("rover-onboard")
 T = TypeVar("T")
+PHASE_CODES = {name: code for code, name in PHASES.items()}
+"""The plan's phases by name, as the status packet carries them."""
 
 
 def pipeline_config(cfg: OnboardConfig) -> PipelineConfig:
@@ -140,6 +143,9 @@ class OnboardApp:
         self._finished = False
         self._opened = 0
         self._data_gaps = 0
+        self.seen_s: dict[str, float] = {}
+        """Onboard monotonic time each device (lrf, amu, motors) last delivered data: the status packet."""
+        self.pass_started_s = self.monotonic()
 
     def onboard_s(self) -> float:
         """Onboard time: wall seconds since the app started (the time faults are reported in)."""
@@ -154,9 +160,11 @@ class OnboardApp:
 
     def step(self) -> None:
         """One pass: read both drivers, advance the controller, feed the pipeline."""
+        self.pass_started_s = self.monotonic()
         lines = self._guarded(self.lrf.poll)
         wait_s = 0.0 if lines else self.cfg.poll_s  # lines to process: do not wait for CAN frames
         samples = self._guarded(lambda: self.can.poll(timeout_s=wait_s))
+        self._seen(lines, samples)
         for watch in self.watches:
             watch.fed(samples)
         self.fault_log.update(self._delivered(lines, samples))
@@ -180,6 +188,24 @@ class OnboardApp:
             self.ground.poll(self.controller.t_known_s)
         if self.clocks.reboot is not None:
             raise DeviceError(self.clocks.reboot.message())
+
+    def _seen(self, lines: Sequence[ScanLine], samples: Sequence[object]) -> None:
+        """Note which devices delivered data in this pass (the status packet's ages)."""
+        now = self.monotonic()
+        attitude = sum(isinstance(s, AttitudeSample) for s in samples)
+        for name, n in (("lrf", len(lines)), ("amu", attitude), ("motors", len(samples) - attitude)):
+            if n:
+                self.seen_s[name] = now
+
+    def heartbeat(self) -> tuple[float, dict[str, Any]]:
+        """(device time, status fields but the boot id) for the heartbeat thread: plain attributes only."""
+        now = self.monotonic()
+        ages = {f"{name}_age_s": now - self.seen_s[name] if name in self.seen_s else math.nan
+                for name in ("lrf", "amu", "motors")}
+        return self.controller.t_known_s, {
+            "uptime_s": now - self.started_s, "phase": PHASE_CODES.get(self.controller.phase, 0),
+            "wheels_stopped": int(self.wheels.held), "scanning": int(self.scan.on), **ages,
+            "busy_s": max(0.0, now - self.pass_started_s)}
 
     def _reject(self, reason: str, n: int = 1, device: str = "lrf") -> None:
         """``n`` received lines not used, for ``reason`` (a data fault of the summary)."""

@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
+import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from estimator.errors import PacketError
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.config import OnboardConfig
+from estimator.onboard.ground.heartbeat import Heartbeat, new_boot_id
 from estimator.onboard.ground.link import Downlink, Uplink, load_key, reply_values, write_endpoints
 from estimator.onboard.ground.telemetry_out import TelemetryOut, health_counters, line_counters
 from estimator.onboard.ports import GroundPort
@@ -26,6 +30,22 @@ from estimator.slip.travel import TravelRecord
 log = logging.getLogger("rover-onboard.ground")
 
 
+class SerialDownlink:
+    """A Downlink whose sends are serialised by a lock: the main loop and the heartbeat thread share it."""
+
+    def __init__(self, down: Downlink) -> None:
+        self.down = down
+        self.lock = threading.Lock()
+
+    def send(self, name: str, t_s: float, values: Mapping[str, Any]) -> bytes:
+        """Downlink.send under the lock."""
+        with self.lock:
+            return self.down.send(name, t_s, values)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.down, name)
+
+
 class GroundLink:
     """Downlink, uplink and the command executor of one run; ``app``: the onboard app as a GroundPort."""
 
@@ -33,8 +53,13 @@ class GroundLink:
         tcfg = cfg.telemetry
         self.app = app
         key = load_key(tcfg)
-        self.down = Downlink(tcfg)
+        self.down: Any = SerialDownlink(Downlink(tcfg))
         self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles)
+        self.monotonic = time.monotonic
+        """The periodic counters are due on this clock (each pass), not on device time, which stands
+        still while the main loop is busy."""
+        self.boot_id = new_boot_id()
+        self.heartbeat: Heartbeat | None = None
         self.up: Uplink | None = None
         try:
             self.up = Uplink(tcfg, key) if key is not None else None
@@ -45,13 +70,20 @@ class GroundLink:
         self.acknowledged: set[int] = set()
         self.accepted: list[dict[str, Any]] = []
         self.refused: list[dict[str, Any]] = []
+        status = getattr(app, "heartbeat", None)
+        if status is not None:
+            self.heartbeat = Heartbeat(status, self._send_status)
+            self.heartbeat.start()
+
+    def _send_status(self, t_s: float, values: Mapping[str, Any]) -> None:
+        self.down.send("status", t_s, {"boot_id": self.boot_id, **values})
 
     def poll(self, t_s: float) -> None:
         """Execute waiting commands and answer each; send the periodic packets when due."""
         if self.up is not None:
             for data, outcome in self.up.receive():
                 self._answer(t_s if math.isfinite(t_s) else 0.0, data, outcome)
-        if self.out.due(t_s):
+        if math.isfinite(t_s) and self.out.due(self.monotonic()):
             status = self.app.status()
             health = {**health_counters(status), "commands_accepted": len(self.accepted),
                       "commands_rejected": self.rejected_total}
@@ -117,11 +149,14 @@ class GroundLink:
                 "packets_by_kind": dict(self.down.by_kind), "alarms_sent": self.out.alarms_sent,
                 "commands_accepted": len(self.accepted), "commands_rejected": len(self.refused),
                 "commands_rejected_by_reason": by_reason, "accepted": self.accepted, "rejected": self.refused,
-                "alarms_acknowledged": sorted(self.acknowledged),
+                "alarms_acknowledged": sorted(self.acknowledged), "boot_id": self.boot_id,
+                "status_sent": self.heartbeat.sent if self.heartbeat is not None else 0,
                 "command_port": None if self.up is None else f"{self.up.address[0]}:{self.up.address[1]}"}
 
     def close(self) -> None:
-        """Close both sockets."""
+        """Stop the heartbeat, close both sockets."""
+        if self.heartbeat is not None:
+            self.heartbeat.stop()
         self.down.close()
         if self.up is not None:
             self.up.close()

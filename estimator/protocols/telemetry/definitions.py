@@ -217,6 +217,21 @@ TM_DEFS = (
                   F("rejected_total", "u32", "", "commands rejected so far"),
                   F("detail", "str32", "", "text of the reason"),
               ), rate="one per command received"),
+    PacketDef("status", 0x109, "tm", "The onboard's heartbeat: who is talking (boot id), the plan's phase, "
+              "the wheel and scanning switches and how long ago each device delivered data. Sent by its own "
+              "thread on the onboard's monotonic clock, in every phase, however busy the main loop.", (
+                  F("boot_id", "u32", "", "random number of this start of the onboard program (a new one: "
+                    "it restarted)"),
+                  F("uptime_s", "f32", "s", "onboard seconds since the program started"),
+                  F("phase", "u8", "", "phase of the plan", choices=PHASES),
+                  F("wheels_stopped", "u8", "", f"wheels held stopped by command ({_FLAG})"),
+                  F("scanning", "u8", "", f"scan lines are being used ({_FLAG})"),
+                  F("lrf_age_s", "f32", "s", "onboard seconds since the LRF delivered a line (NaN: never)"),
+                  F("amu_age_s", "f32", "s", "onboard seconds since the AMU delivered a sample (NaN: never)"),
+                  F("motors_age_s", "f32", "s",
+                    "onboard seconds since the CAN adapter delivered a motor status (NaN: never)"),
+                  F("busy_s", "f32", "s", "onboard seconds the main loop has spent in its current pass"),
+              ), rate="1 Hz of the onboard's monotonic clock"),
     PacketDef("sim_truth", 0x181, "tm", "Bench only: the simulator's ground truth.", (
                   F("true_slip", "f32", "", "true slip ratio of the wheels"),
                   F("true_travel_m", "f32", "m", "true travel along the track"),
