@@ -1,0 +1,1 @@
+"""Reports people read: ``report.html`` of a run and ``index.html`` of a suite, self-contained pages."""

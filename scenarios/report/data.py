@@ -1,0 +1,183 @@
+"""What a run folder holds, read once for the report: result.json, the judged arrays, the truth log, the
+recording's telemetry and the onboard's summary. Each part is read on first use; a part that is missing
+or unreadable is ``None`` with the reason in ``missing`` (a figure built on it says so in the page).
+
+Files: ``result.json`` (verdict, criteria, metrics, faults, provenance), ``reconstruction.npz`` (the
+judge's arrays: the standing scan's points, the moving scan compensated and not, the slip series when the
+run estimated slip), ``truth.npz`` (the simulator's truth: rover pose and slip, attitude true and
+measured, the LRF's true hit points), ``recording.mcap`` (the onboard's telemetry as it sent it) and
+``onboard/summary.json`` (HIL: the onboard program's counters and phases).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RECONSTRUCTION_FILE = "reconstruction.npz"
+TRUTH_FILE = "truth.npz"
+RECORDING_FILE = "recording.mcap"
+ONBOARD_SUMMARY = Path("onboard") / "summary.json"
+TELEMETRY_KINDS = ("scan_lines", "device_health", "alarm_event", "attitude")
+"""The telemetry packets the figures use (the others are left undecoded)."""
+
+
+@dataclass
+class Telemetry:
+    """The onboard's downlink packets of a run by kind: each a list of (device time s, field values)."""
+
+    packets: dict[str, list[tuple[float, Mapping[str, Any]]]] = field(default_factory=dict)
+    damage: str = ""
+
+    def series(self, kind: str, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Times and values of one field of one packet kind (``t``: the times), in time order."""
+        rows = self.packets.get(kind, [])
+        t = np.array([r[0] for r in rows], dtype=float)
+        v = t.copy() if name == "t" else np.array([float(r[1].get(name, np.nan)) for r in rows], dtype=float)
+        order = np.argsort(t, kind="stable")
+        return t[order], v[order]
+
+
+class LazyNpz(Mapping[str, np.ndarray]):
+    """The arrays of an .npz file, each read (and kept) on first use: a figure reads only what it draws."""
+
+    def __init__(self, path: Path, prefix: str = "", cache: dict[str, np.ndarray] | None = None) -> None:
+        self.path, self.prefix = path, prefix
+        self._cache = {} if cache is None else cache
+        with np.load(path, allow_pickle=False) as data:
+            self._keys = [k[len(prefix):] for k in data.files if k.startswith(prefix)]
+
+    def prefixed(self, prefix: str) -> LazyNpz:
+        """The arrays whose names start with ``prefix``, named without it."""
+        return LazyNpz(self.path, self.prefix + prefix, self._cache)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        full = self.prefix + key
+        if full not in self._cache:
+            if key not in self._keys:
+                raise KeyError(key)
+            with np.load(self.path, allow_pickle=False) as data:
+                self._cache[full] = data[full]
+        return self._cache[full]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
+class RunData:
+    """One run folder, its parts read on first use (``missing`` says why one is None)."""
+
+    def __init__(self, folder: Path, result: Mapping[str, Any] | None = None) -> None:
+        self.folder = Path(folder)
+        self.missing: dict[str, str] = {}
+        self._result = result
+
+    @cached_property
+    def result(self) -> dict[str, Any]:
+        """result.json as written (an empty dict when there is none)."""
+        if self._result is not None:
+            return dict(self._result)
+        path = self.folder / "result.json"
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            self.missing["result"] = f"{path.name}: {exc}"
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    @property
+    def metrics(self) -> Mapping[str, Any]:
+        """The run's metrics."""
+        metrics = self.result.get("metrics")
+        return metrics if isinstance(metrics, Mapping) else {}
+
+    def _npz(self, key: str, name: str) -> LazyNpz | None:
+        path = self.folder / name
+        if not path.is_file():
+            self.missing[key] = f"the run wrote no {name}"
+            return None
+        try:
+            return LazyNpz(path)
+        except (OSError, ValueError) as exc:
+            self.missing[key] = f"{name} unreadable: {exc}"
+            return None
+
+    @cached_property
+    def arrays(self) -> LazyNpz | None:
+        """The judge's arrays (reconstruction.npz), each read on first use."""
+        return self._npz("arrays", RECONSTRUCTION_FILE)
+
+    @cached_property
+    def truth(self) -> LazyNpz | None:
+        """The truth log (truth.npz): ``channel/field`` -> array, each read on first use."""
+        return self._npz("truth", TRUTH_FILE)
+
+    def truth_channel(self, channel: str) -> LazyNpz | None:
+        """One channel of the truth log (rover, attitude, lrf): field -> array, or None."""
+        truth = self.truth
+        if truth is None:
+            return None
+        out = truth.prefixed(f"{channel}/")
+        if not out:
+            self.missing[f"truth:{channel}"] = f"{TRUTH_FILE} has no {channel} channel"
+            return None
+        return out
+
+    @cached_property
+    def telemetry(self) -> Telemetry | None:
+        """The onboard's telemetry from recording.mcap."""
+        path = self.folder / RECORDING_FILE
+        if not path.is_file():
+            self.missing["telemetry"] = f"the run wrote no {RECORDING_FILE}"
+            return None
+        from estimator.protocols.recording import TELEMETRY, read_recording
+        from estimator.protocols.telemetry import decode_packet, definition
+
+        recording = read_recording(path)
+        out = Telemetry(damage=recording.damage if recording.damaged else "")
+        wanted = {definition(kind).apid for kind in TELEMETRY_KINDS}
+        for message in recording.topic(TELEMETRY):
+            data = message.data
+            if len(data) < 2 or ((data[0] & 0x07) << 8 | data[1]) not in wanted:
+                continue  # the apid of the primary header: the other kinds are not decoded at all
+            try:
+                packet = decode_packet(data)
+            except Exception:  # a damaged packet is left out; the rest of the telemetry still counts
+                continue
+            out.packets.setdefault(packet.name, []).append((packet.t_s, packet.values))
+        if not out.packets:
+            self.missing["telemetry"] = f"{RECORDING_FILE} holds no onboard telemetry"
+            return None
+        return out
+
+    @cached_property
+    def onboard_summary(self) -> dict[str, Any] | None:
+        """onboard/summary.json (HIL runs)."""
+        path = self.folder / ONBOARD_SUMMARY
+        if not path.is_file():
+            self.missing["onboard_summary"] = f"the run wrote no {ONBOARD_SUMMARY}"
+            return None
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            self.missing["onboard_summary"] = f"{ONBOARD_SUMMARY} unreadable: {exc}"
+            return None
+        return data if isinstance(data, dict) else None
+
+    def phases(self) -> dict[str, tuple[float, float]]:
+        """The plan's phases (reference, return, moving) in simulated seconds, where the run says them."""
+        summary = self.onboard_summary or {}
+        phases = summary.get("phases")
+        if not isinstance(phases, Mapping):
+            return {}
+        return {str(k): (float(v[0]), float(v[1])) for k, v in phases.items()
+                if isinstance(v, list | tuple) and len(v) == 2 and None not in v}
