@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from gse.models.alarms import Alarm
 
 EVENTS = ("raised", "cleared", "acknowledged", "shelved", "unshelved", "shelf expired", "suppressed",
-          "unsuppressed", "stale", "fresh")
+          "unsuppressed", "stale", "fresh", "restart")
 """The kinds of history entry."""
 
 
@@ -38,7 +38,7 @@ class HistoryEntry:
     @classmethod
     def of(cls, event: str, alarm: Alarm | None, t_s: float, rx_s: float | None,
            value: float | None = None, note: str = "") -> HistoryEntry:
-        """An entry for ``alarm`` (None for the link's own events: stale, fresh)."""
+        """An entry for ``alarm`` (None for the link's own events: stale, fresh, restart)."""
         if event not in EVENTS:
             raise ValueError(f"history event {event!r}: must be one of {EVENTS}")
         if alarm is None:

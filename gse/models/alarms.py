@@ -136,6 +136,7 @@ class AlarmModel:
         ``rover_id`` is the rover's number of the change (what an acknowledgement names).
         """
         self.on_telemetry(t_s, now_s)
+        self._judged_to(t_s)
         for lvl in list(self._levels_above(level)):
             self._clear(self.alarms[(self.source, lvl)], t_s, value)
         current = self.alarms.get((self.source, level))
@@ -147,20 +148,37 @@ class AlarmModel:
     def on_level(self, t_s: float, level: int, value: float, now_s: float) -> None:
         """The level in a state packet: clears alarms above it (an event lost on the link)."""
         self.on_telemetry(t_s, now_s)
+        self._judged_to(t_s)
         for lvl in list(self._levels_above(level)):
             self._clear(self.alarms[(self.source, lvl)], t_s, value)
         self._update_suppression(t_s)
 
     def on_telemetry(self, t_s: float, now_s: float) -> None:
-        """Any packet from the rover arrived: it is fresh again, and persistence runs to t_s."""
+        """Any packet from the rover arrived: it is fresh again."""
         self.last_rx_s = now_s
         if math.isfinite(t_s):
             self.last_t_s = t_s
-            for alarm in self.alarms.values():
-                alarm.last_t_s = t_s
         if self.stale:
             self.stale = False
             self._log("fresh", None, self.last_t_s, now_s)
+
+    def _judged_to(self, t_s: float) -> None:
+        """The level is known at onboard time t_s (a state packet or an event): persistence runs to it.
+        Other packets (the counters, stamped with the bus time ahead of the lines) do not move it."""
+        if math.isfinite(t_s):
+            for alarm in self.alarms.values():
+                alarm.last_t_s = max(alarm.last_t_s, t_s) if math.isfinite(alarm.last_t_s) else t_s
+
+    def restart(self, note: str, now_s: float) -> None:
+        """The rover restarted (a new session): every alarm on the panel ends there, into the history
+        (an active one cleared at its last onboard time), and the panel starts empty."""
+        self._log("restart", None, self.last_t_s, now_s, note=note)
+        for alarm in list(self.alarms.values()):
+            if alarm.active:
+                alarm.active, alarm.cleared_t_s = False, alarm.last_t_s
+                self._log("cleared", alarm, alarm.last_t_s, now_s, note="rover restarted")
+        self.alarms.clear()
+        self.last_t_s = math.nan
 
     def _levels_above(self, level: int) -> list[int]:
         return sorted(lvl for (src, lvl), a in self.alarms.items()

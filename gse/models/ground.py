@@ -38,6 +38,9 @@ ROVER_CHANNELS = {
     "alarm": ("level", "value", "threshold", "sigma"),
 }
 BENCH_CHANNELS = {"truth": ("true_slip", "true_travel_m", "x_m", "y_m", "roll_rad", "pitch_rad")}
+RESTART_BACK_S = 2.0
+"""Onboard time going back by more than this (s) is a rover restart (or a new run): a new session. Packets
+of one boot come a little out of order (the counters stamped with the bus time run ahead of the lines)."""
 
 
 class Unusable(ValueError):
@@ -103,9 +106,15 @@ class GroundModel:
         self.scenario = ScenarioLive()
         self.commands = CommandLog()
         self.health: dict[str, Any] = {}
+        self.status: dict[str, Any] = {}
+        """The latest heartbeat (status packet): boot id, phase, switches, device ages; rx_s when it came."""
         self.last_reject_reason = ""
         self.listeners: list[Callable[[Packet], None]] = []
         self._sums = (-1, 0.0, 0.0)
+        self.sessions: list[dict[str, Any]] = []
+        """Each rover restart seen (a new session of the displays): why, operator's time, onboard times."""
+        self.boot_id: int | None = None
+        self._last_rover_t = math.nan
 
     def ingest(self, datagram: bytes) -> list[Packet]:
         """Decode one datagram (one or more packets back to back) and apply what decodes."""
@@ -136,6 +145,8 @@ class GroundModel:
 
     def apply(self, p: Packet) -> None:
         """Apply one decoded packet to the models."""
+        if not p.bench_only:
+            self._check_session(p)
         handler = getattr(self, f"_on_{p.name}", None)
         if handler is not None:
             handler(p)
@@ -143,6 +154,39 @@ class GroundModel:
             self.alarms.on_telemetry(p.t_s, self.now())
         for listener in self.listeners:
             listener(p)
+
+    @property
+    def session(self) -> int:
+        """The session shown (1, then one more at each rover restart)."""
+        return 1 + len(self.sessions)
+
+    def _check_session(self, p: Packet) -> None:
+        """A rover packet: a new boot id, or onboard time going back, starts a new session first."""
+        reason = ""
+        boot = p.values.get("boot_id") if p.name == "status" else None
+        if boot is not None:
+            if self.boot_id is not None and boot != self.boot_id:
+                reason = f"new boot id {boot} (was {self.boot_id})"
+            self.boot_id = int(boot)
+        t, last = p.t_s, self._last_rover_t
+        if not reason and math.isfinite(t) and math.isfinite(last) and t < last - RESTART_BACK_S:
+            reason = f"onboard time went back from {last:.2f} to {t:.2f} s"
+        if reason:
+            self.new_session(reason, t)
+        if math.isfinite(t):
+            self._last_rover_t = t if reason or not math.isfinite(last) else max(last, t)
+
+    def new_session(self, reason: str, first_t_s: float) -> None:
+        """The rover restarted: the displays start again (plots, level clock, trend, terrain, alarms on the
+        panel); the alarm history, the command log and the link counters go on, with a marker."""
+        self.sessions.append({"session": self.session + 1, "reason": reason, "rx_s": self.now(),
+                              "last_t_s": self._last_rover_t, "first_t_s": first_t_s})
+        self.store.clear()
+        self.level = LevelClock()
+        self.terrain = TerrainModel()
+        self.health, self.status = {}, {}
+        self._sums = (-1, 0.0, 0.0)
+        self.alarms.restart(f"session {self.session}: {reason}", self.now())
 
     def tick(self) -> None:
         """Advance the operator's clock (shelves expire, the stale flag rises)."""
@@ -193,6 +237,9 @@ class GroundModel:
 
     def _on_device_health(self, p: Packet) -> None:
         self.health = {"t_s": p.t_s, **p.values}
+
+    def _on_status(self, p: Packet) -> None:
+        self.status = {"t_s": p.t_s, "rx_s": self.now(), **p.values}
 
     def _on_command_reply(self, p: Packet) -> None:
         apid = p["command_apid"]

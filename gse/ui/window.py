@@ -140,6 +140,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     _history_seen = 0
     _rejected_seen = 0
+    _session_seen = 1
 
     def reset(self) -> None:
         """Forget everything shown (a replay seeks back): new models behind the same panels."""
@@ -149,6 +150,7 @@ class MainWindow(QtWidgets.QMainWindow):
                                   levels=dict(g.alarms.thresholds))
         self.alarms.model = self.history.model = self.ground.alarms
         self._history_seen = self._rejected_seen = 0
+        self._session_seen = 1
         self.history.refresh()
         self.terrain.forget()
         self.scenarios.forget_live()
@@ -225,6 +227,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.plots.set_thresholds(self.ground.alarms.thresholds)
         self.risk.refresh(self.ground)
         self.alarms.refresh()
+        if self.ground.session != self._session_seen:      # a rover restart: the terrain model is new
+            self._session_seen = self.ground.session
+            self.terrain.forget()
         self.terrain.refresh(self.ground.terrain)
         self._poll_between()
         self.history.refresh_if_changed()
@@ -234,6 +239,8 @@ class MainWindow(QtWidgets.QMainWindow):
         c = self.ground.counters
         latest = self.ground.store.latest_t_s()
         onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
+        if self.ground.sessions:
+            onboard = f"session {self.ground.session}, {onboard}"
         self.status.setText(f"{onboard} | packets {c.total_received} received, {c.total_rejected} rejected"
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (f" | {c.dropped} DROPPED (the tool fell behind)" if c.dropped else "")

@@ -21,7 +21,9 @@ def test_a_raised_alarm_is_unacknowledged_with_its_value_threshold_and_since():
     assert a.state is AlarmState.UNACK
     assert (a.value, a.threshold, a.sigma, a.since_t_s) == (0.31, 0.3, 0.02, 10.0)
     assert "0.310 >= 0.300" in a.text()
-    m.on_telemetry(12.5, now_s=1.0)
+    m.on_telemetry(13.0, now_s=1.0)                  # a counters packet: the level is not judged by it
+    assert a.persistence_s() == pytest.approx(0.0)
+    m.on_level(12.5, 1, 0.35, now_s=1.0)             # a state packet still at caution
     assert a.persistence_s() == pytest.approx(2.5)
 
 
