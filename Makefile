@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 
-.PHONY: demo test install lint bench docs clean soak faults
+.PHONY: demo test install lint bench docs clean soak faults browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,9 +27,19 @@ lint: $(STAMP)
 
 # The tests, then the fault catalogue's CI subset through the console script as a user's CI runs it
 # (one job: its criteria time what the onboard notices); its suite.json and junit.xml in out/suites/.
-test: lint
+test: lint browser
 	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest -n auto --durations=15
 	CI=true $(BIN)/rover-bench run --suite faults_ci --jobs 1 --out out/suites/faults_ci
+
+# Headless Chromium for the report's browser test (tests/scenarios/report): Debian's chromium and
+# chromium-driver, installed when missing (as root; the package lists fetched only if the install needs them).
+browser:
+	@if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then \
+		echo "installing chromium and chromium-driver (apt-get) for the report's browser test"; \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null 2>&1 || \
+		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver \
+			>/dev/null; }; \
+	fi
 
 # The whole fault catalogue (one run per fault kind, about 20 minutes on one job); the table of
 # docs/results/faults.md is written from its folder by tools/fault_table.py.

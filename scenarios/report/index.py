@@ -158,7 +158,10 @@ def build_index(document: Mapping[str, Any], index_dir: Path) -> str:
 
 
 def write_error_reports(document: Mapping[str, Any]) -> None:
-    """Rewrite the report of each run that could not run with the traceback of its log (the suite's)."""
+    """Rewrite the report of each run that could not run with the traceback of its log (the suite's);
+    a suite stopped by a signal writes none (it ends at once; a run that wrote none says so in the index)."""
+    if document.get("stopped_by"):
+        return
     for row in document.get("runs") or []:
         if row.get("verdict") in ("error", "notrun") and row.get("folder"):
             folder = Path(str(row["folder"]))
