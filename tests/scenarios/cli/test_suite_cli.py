@@ -178,7 +178,7 @@ set = {NOISY_SET}
     crash, noisy = data["runs"]
     assert (crash["verdict"], noisy["verdict"], data["counts"]) == ("error", "fail",
                                                                     {"pass": 0, "fail": 1, "error": 1,
-                                                                     "xfail": 0, "xpass": 0})
+                                                                     "xfail": 0, "xpass": 0, "notrun": 0})
     assert "FileExistsError" in crash["error"] and "Traceback (most recent call last)" in crash["traceback"]
     root = ET.parse(out / "junit.xml").getroot()
     error = root.find("testsuite[@name='crash']/testcase[@name='crash.run']/error")
@@ -200,7 +200,7 @@ def test_a_run_past_its_timeout_is_stopped_and_is_an_error_with_a_result(tmp_pat
 
 
 @pytest.mark.slow
-def test_sigterm_stops_every_run_and_exits_130(tmp_path):
+def test_sigterm_stops_every_run_and_exits_143(tmp_path):
     env = dict(os.environ, CI="true")
     command = [script("rover-bench"), "run", "flat_standing", "flat_standing", "--out", str(tmp_path / "out")]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -214,7 +214,8 @@ def test_sigterm_stops_every_run_and_exits_130(tmp_path):
         _, err = proc.communicate(timeout=60)
     finally:
         stop(proc)
-    assert proc.returncode == 130 and "interrupted: the runs still going were stopped" in err
+    assert proc.returncode == 128 + signal.SIGTERM and "stopped by SIGTERM: the runs going" in err
+    assert read(tmp_path / "out" / "suite.json")["stopped_by"] == "SIGTERM"  # more: test_clean_ends.py
     assert not [k for k in kids if Path(f"/proc/{k}").exists()], "a run outlived its suite"
 
 

@@ -35,7 +35,8 @@ def test_a_known_failure_that_fails_passes_the_suite_and_one_that_passes_fails_i
     assert (bad.verdict, fixed.verdict, good.verdict) == ("xfail", "xpass", "pass")
     assert exit_code([bad, good]) == 0 and exit_code([bad, fixed, good]) == 1
     assert run_record(bad)["known_failure"] == "mesh error after a reconnect"
-    assert counts([bad, fixed, good]) == {"pass": 1, "fail": 0, "error": 0, "xfail": 1, "xpass": 1}
+    assert counts([bad, fixed, good]) == {"pass": 1, "fail": 0, "error": 0, "xfail": 1, "xpass": 1,
+                                        "notrun": 0}
     assert "1 known failures, 1 known failures passed" in final_line([bad, fixed, good], 3.0, tmp_path)
     root = ET.fromstring(suite_junit([bad, fixed], "s", 3.0))
     skipped = root.find("testsuite[@name='bad']/testcase/skipped")
