@@ -251,6 +251,14 @@ def _endpoints(value: Any) -> tuple[str, ...]:
     return tuple(value)
 
 
+def _hosts(value: Any) -> tuple[str, ...]:
+    """A list of host addresses (the sources commands are taken from)."""
+    if isinstance(value, str) or not isinstance(value, list | tuple) or \
+            not all(isinstance(h, str) and h.strip() for h in value):
+        raise BadValueError(f"{show(value)}: expected a list of host addresses, e.g. [\"127.0.0.1\"]")
+    return tuple(value)
+
+
 @dataclass(frozen=True)
 class TelemetryConfig(Validated):
     """The telemetry link: downlink UDP destinations, the command port and where the command key is.
@@ -258,7 +266,9 @@ class TelemetryConfig(Validated):
     ``send_to``: 'host:port' destinations of every telemetry packet. ``command_port``: UDP port the
     onboard listens on for commands (0: any free one; the bound address is written to
     OUT/endpoints.json). The key (hex text) is read from ``key_file`` or from the environment
-    variable ``key_env``; with neither, no command port is opened.
+    variable ``key_env``; with neither, no command port is opened. ``command_from``: the only source
+    addresses commands are taken from (empty: any; the tag authenticates). ``replay_state_file``: the
+    command window kept across restarts ('' for OUT/replay_window.json; docs/link.md).
     """
 
     enabled: bool = flag(True)
@@ -267,8 +277,13 @@ class TelemetryConfig(Validated):
         doc="'host:port' destinations of every telemetry packet")
     command_host: str = text("127.0.0.1", nonempty=True, doc="a host name or address")
     command_port: int = integer(10951, 0, 65535, doc="UDP port for commands (0: any free one)")
-    key_file: str = text("", doc="file holding the command key as hex text ('' for none)")
+    key_file: str = text("", doc="file (mode 0600) holding the command key as hex, or ID:HEX lines "
+                                 "('' for none)")
     key_env: str = text("", doc="environment variable holding the command key ('' for none)")
+    command_from: tuple[str, ...] = custom((), _hosts, schema={"type": "array", "items": {"type": "string"}},
+                                           doc="source addresses commands are taken from (empty: any)")
+    replay_state_file: str = text("", doc="the command window kept across restarts ('' for "
+                                          "OUT/replay_window.json)")
     health_period_s: float = number(1.0, 0.0, 60.0, lo_open=True)
     tiles: bool = flag(True)
 

@@ -34,9 +34,9 @@ from estimator.protocols.telemetry import (
     SequenceCounter,
     decode_packet,
     encode_packet,
-    parse_key,
 )
 from estimator.protocols.telemetry.document import markdown
+from estimator.protocols.telemetry.keys import load_key_file
 from firmware_sim.fault_plan import FaultPlan
 from scenarios.runners.link_faults import DelayLine, LinkFaults, has_link_faults
 
@@ -69,10 +69,13 @@ def truth_since(truth: Any, t0_s: float) -> list[tuple[float, dict]]:
 
 
 def write_key(path: Path) -> Path:
-    """A fresh random 32-byte command key as hex, readable by the owner only."""
+    """A fresh random 32-byte command key as hex (key id 0), readable by the owner only (0600, even over
+    a file that was there), checked as every reader checks it."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w", encoding="ascii") as f:
+        os.fchmod(f.fileno(), 0o600)
         f.write(os.urandom(32).hex() + "\n")
+    load_key_file(path)
     return path
 
 
@@ -88,9 +91,9 @@ class RunLink:
         self.key_file = None if key_file is None else Path(key_file).resolve()
         if self.key_file is not None:
             try:
-                parse_key(self.key_file.read_text(encoding="ascii"))
-            except (OSError, UnicodeDecodeError) as exc:
-                raise ConfigError(f"--key-file {key_file}: cannot read the key: {exc}") from exc
+                load_key_file(self.key_file)
+            except ConfigError as exc:
+                raise ConfigError(f"--key-file {key_file}: {exc}") from None
         self.scenario = scenario[:32]
         self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
         self.targets = list(telemetry_to)

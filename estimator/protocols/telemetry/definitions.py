@@ -6,7 +6,8 @@ Downlink (telemetry, TM) and uplink (commands, TC) are CCSDS space packets (CCSD
                                sequence flags 0b11 (unsegmented), sequence count (14 bits),
                                data length (bytes of the data field minus one)
     secondary header 8 bytes   TM: ``t_us``, int64 big-endian, the onboard device time in microseconds
-                               TC: ``cmd_seq``, uint32, the command sequence number, then 4 zero bytes
+                               TC: ``cmd_seq``, uint32, the command sequence number, ``key_id``
+                               uint16, the id of the key that tagged it, then 2 zero bytes
     user data                  the kind's fields in order, big-endian, no padding
     TC only          32 bytes  HMAC-SHA256 tag over every byte before it (header, sequence number, fields)
 
@@ -44,7 +45,8 @@ PHASES = MappingProxyType({0: "idle", 1: "to_start", 2: "reference", 3: "return"
 """Phases of the onboard plan (estimator.onboard.controller)."""
 REJECT_REASONS = MappingProxyType({
     0: "none", 1: "bad_tag", 2: "old_sequence", 3: "malformed", 4: "unknown_command",
-    5: "bad_argument", 6: "not_applicable",
+    5: "bad_argument", 6: "not_applicable", 7: "unknown_key", 8: "sequence_out_of_window", 9: "truncated",
+    10: "bad_length", 11: "unknown_apid", 12: "state_not_saved", 13: "wrong_source",
 })
 """Why the onboard refused a command (command_reply.reason)."""
 SCENARIO_STATES = MappingProxyType({0: "starting", 1: "running", 2: "judging", 3: "done", 4: "failed"})
@@ -200,6 +202,11 @@ TM_DEFS = (
                   F("send_errors", "u32", "", "telemetry packets that could not be sent"),
                   F("commands_accepted", "u32", "", "commands executed"),
                   F("commands_rejected", "u32", "", "commands refused (any reason)"),
+                  F("commands_refused_auth", "u32", "",
+                    "refused: bad tag, unknown key id or a source not allowed"),
+                  F("commands_refused_replay", "u32", "", "refused: old sequence or beyond the window"),
+                  F("commands_refused_malformed", "u32", "",
+                    "refused: truncated, bad length, malformed, unknown apid or command"),
                   F("wheels_stopped", "u8", "", f"wheels held stopped by command ({_FLAG})"),
                   F("scanning", "u8", "", f"scan lines are being used ({_FLAG})"),
                   F("faults", "u32", "", "faults seen so far (each occurrence of each kind)"),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from estimator.protocols.telemetry.commands import SEQUENCE_WINDOW
 from estimator.protocols.telemetry.definitions import (
     ALL_ALARMS,
     PACKETS,
@@ -17,7 +18,8 @@ from estimator.protocols.telemetry.definitions import (
 _TYPE_TEXT = {"u8": "uint8", "u16": "uint16", "u32": "uint32", "i16": "int16", "i32": "int32", "i64": "int64",
               "f32": "float32 (IEEE 754)", "f64": "float64 (IEEE 754)"}
 _SECONDARY = ("TM: `t_us`, int64, onboard device time in microseconds; "
-              "TC: `cmd_seq` uint32 (the command sequence number) then 4 zero bytes")
+              "TC: `cmd_seq` uint32 (the command sequence number), `key_id` uint16 (the id of "
+              "the key that tagged it), then 2 zero bytes")
 _TAG = "HMAC-SHA256 (key shared by the rover and the ground) over every byte before it"
 _SEC_END = PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES - 1
 _INTRO = f"""# Telemetry and commands: the interface document
@@ -40,9 +42,11 @@ are big-endian, no padding. Byte offsets below count from the first byte of the 
 
 Telemetry (downlink) goes from the onboard program (and, for bench-only kinds, from the bench) to
 the ground tool over UDP (default 127.0.0.1:10950). Commands (uplink) go to the onboard program's
-command port (default 127.0.0.1:10951); it executes a command only if the tag is valid and
-`cmd_seq` is above every sequence number it has accepted before, and answers every command with a
-`command_reply` packet. Bench-only kinds (apids 0x180-0x1BF) carry the simulator's truth and the
+command port (default 127.0.0.1:10951); it executes a command only if its `key_id` is one of its
+keys, the tag is valid with that key and `cmd_seq` is above the last sequence number accepted with
+that key and at most {SEQUENCE_WINDOW} ahead of it, and answers every command with a `command_reply`
+packet (see docs/link.md for the window kept across restarts).
+Bench-only kinds (apids 0x180-0x1BF) carry the simulator's truth and the
 scenario's progress: a ground tool must keep them apart from the rover's data. A field `strN` is N
 bytes of ASCII, NUL-padded; `-32768` in an int16 height/point field means "no value"; NaN in a
 float field means "no estimate". `ack_alarm.alarm_id = {ALL_ALARMS}` acknowledges every alarm.

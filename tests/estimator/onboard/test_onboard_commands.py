@@ -126,12 +126,13 @@ def test_ack_alarm_names_a_sent_alarm_or_all(rig):
 
 def test_key_sources(tmp_path):
     (tmp_path / "k").write_text(KEY.hex())
-    assert load_key(TelemetryConfig(key_file=str(tmp_path / "k"))) == KEY
-    assert load_key(TelemetryConfig(key_env="K"), {"K": KEY.hex()}) == KEY
+    (tmp_path / "k").chmod(0o600)
+    assert load_key(TelemetryConfig(key_file=str(tmp_path / "k"))).signing.secret == KEY
+    assert load_key(TelemetryConfig(key_env="K"), {"K": KEY.hex()}).signing.secret == KEY
     assert load_key(TelemetryConfig()) is None
     with pytest.raises(ConfigError, match="no such environment variable"):
         load_key(TelemetryConfig(key_env="K"), {})
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="cannot be read"):
         load_key(TelemetryConfig(key_file=str(tmp_path / "none")))
     with pytest.raises(ConfigError, match=r"TelemetryConfig: send_to: 'localhost': allowed 'host:port' "
                                           r"with a port in 1\.\.65535"):

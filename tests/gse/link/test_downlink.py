@@ -44,9 +44,10 @@ def test_the_uplink_needs_a_key_from_a_file_or_the_environment(tmp_path, monkeyp
             up.send("resume")
         finally:
             up.close()
-    (tmp_path / "k").write_text("00" * 32)
-    assert load_key(str(tmp_path / "k")) == bytes(32)
-    monkeypatch.setenv("ROVER_COMMAND_KEY", "ab" * 16)
-    assert load_key(None) == bytes([0xAB]) * 16
+    (tmp_path / "k").write_text("0f" * 31 + "00")
+    (tmp_path / "k").chmod(0o600)
+    assert load_key(str(tmp_path / "k")) == bytes([0x0F]) * 31 + b"\0"
+    monkeypatch.setenv("ROVER_COMMAND_KEY", "ab" * 15 + "cd")
+    assert load_key(None) == bytes([0xAB]) * 15 + b"\xcd"
     with pytest.raises(ConfigError, match="cannot be read"):
         load_key(str(tmp_path / "missing"))
