@@ -57,6 +57,7 @@ nav:
   - Telemetry packets: telemetry.md
   - Scenarios and criteria: scenarios.md
   - Suites and CI: suites.md
+  - Reports: reports.md
   - Slip estimator: slip.md
   - Attitude refinement: refinement.md
   - Ground-support tool: gse.md
