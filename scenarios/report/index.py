@@ -16,7 +16,7 @@ from typing import Any
 
 from scenarios.report import html
 from scenarios.report.criteria import limit_of, miss_of, number, unit_of, with_unit
-from scenarios.report.run_report import REPORT_FILE, REPORT_INDEX, write_report_safely
+from scenarios.report.run_report import REPORT_FILE, REPORT_INDEX, write_atomic, write_report_safely
 
 INDEX_FILE = "index.html"
 MAX_THUMBS = 3
@@ -174,9 +174,7 @@ def write_index(out_dir: Path, document: Mapping[str, Any]) -> Path:
     out_dir = Path(out_dir)
     write_error_reports(document)
     path = out_dir / INDEX_FILE
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(build_index(document, out_dir), encoding="utf-8")
-    tmp.replace(path)
+    write_atomic(path, build_index(document, out_dir))
     return path
 
 

@@ -240,10 +240,15 @@ def sidecar(data: RunData, made: Sequence[Made]) -> dict[str, Any]:
                                  for c in data.result.get("criteria") or []}}
 
 
-def _write_atomic(path: Path, text_: str) -> None:
+def write_atomic(path: Path, text_: str) -> None:
+    """Write a text file whole or not at all (its temporary file removed when the write fails)."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text_, encoding="utf-8")
-    tmp.replace(path)
+    try:
+        tmp.write_text(text_, encoding="utf-8")
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_report(folder: Path, *, result: Mapping[str, Any] | None = None, traceback: str = "") -> Path:
@@ -252,8 +257,8 @@ def write_report(folder: Path, *, result: Mapping[str, Any] | None = None, trace
     data = RunData(folder, result)
     made = make_figures(data)
     path = folder / REPORT_FILE
-    _write_atomic(path, build_report(data, traceback, made))
-    _write_atomic(folder / REPORT_INDEX, json.dumps(sidecar(data, made), indent=1) + "\n")
+    write_atomic(path, build_report(data, traceback, made))
+    write_atomic(folder / REPORT_INDEX, json.dumps(sidecar(data, made), indent=1) + "\n")
     return path
 
 
@@ -265,5 +270,6 @@ def write_report_safely(folder: Path, *, result: Mapping[str, Any] | None = None
     except Exception as exc:
         print(f"rover-bench: warning: report.html not written for {folder}: {type(exc).__name__}: {exc}",
               file=sys.stderr)
-        tb.print_exc(file=sys.stderr)
+        if not isinstance(exc, OSError):  # a full disk, a folder gone: said; anything else is a bug
+            tb.print_exc(file=sys.stderr)
         return None
