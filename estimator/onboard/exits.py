@@ -18,7 +18,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from estimator.errors import ConfigError, DeviceError, DiskFullError
+from estimator.errors import ConfigError, DeviceError, DiskFullError, is_disk_full
 
 EXIT_OK, EXIT_CONFIG, EXIT_DEVICE, EXIT_INTERNAL = 0, 2, 3, 4
 """Exit codes: plan done (or stopped by a signal), bad config, a device fault, an internal error."""
@@ -39,6 +39,8 @@ def check_output_dir(path: str) -> Path:
     try:
         return check_writable_dir(path)
     except OSError as exc:
+        if is_disk_full(exc):  # the environment (exit 3), not the configuration
+            raise DiskFullError.of(exc, path) from exc
         raise ConfigError(f"[output] dir={path!r}: cannot write there: {exc}") from exc
 
 

@@ -235,7 +235,7 @@ def test_a_disk_that_fills_during_a_direct_run_is_exit_3_with_its_result_and_a_r
 @pytest.mark.slow
 @pytest.mark.paced
 def test_a_disk_that_fills_during_a_hil_run_is_exit_3_naming_the_onboards_file():
-    with small_disk("8m") as disk:
+    with small_disk("12m") as disk:  # fills while the world spills its truth, or at the run's last files
         out = disk / "run"
         done = subprocess.run([script("rover-bench"), "run", "flat_standing", "--mode", "hil", *SHORT,
                                "--out", str(out)], capture_output=True, text=True, timeout=600, check=False)
