@@ -94,6 +94,17 @@ class RunData:
             return {}
         return data if isinstance(data, dict) else {}
 
+    @cached_property
+    def scenario(self) -> dict[str, Any]:
+        """The resolved scenario of the run as its provenance wrote it out (empty when there is none)."""
+        import tomllib
+
+        text = ((self.result.get("provenance") or {}).get("scenario") or {}).get("toml")
+        try:
+            return tomllib.loads(text) if isinstance(text, str) else {}
+        except tomllib.TOMLDecodeError:
+            return {}
+
     @property
     def metrics(self) -> Mapping[str, Any]:
         """The run's metrics."""
@@ -172,6 +183,35 @@ class RunData:
             self.missing["onboard_summary"] = f"{ONBOARD_SUMMARY} unreadable: {exc}"
             return None
         return data if isinstance(data, dict) else None
+
+    def scan_points(self) -> tuple[dict[str, np.ndarray], str] | None:
+        """The standing scan's and the moving scan's points (reference, uncompensated, compensated) and
+        where they come from: the judge's arrays, else the onboard's own reconstruction shards (a HIL run
+        that ended before it was judged); None when neither is there."""
+        arrays = self.arrays
+        if arrays is not None and "reference_points" in arrays:
+            empty = np.empty((0, 3))
+            return {"reference": arrays["reference_points"],
+                    "uncompensated": arrays.get("moving_points_uncompensated", empty),
+                    "compensated": arrays.get("moving_points_compensated", empty)}, RECONSTRUCTION_FILE
+        onboard = self.folder / ONBOARD_SUMMARY.parent
+        from estimator.onboard.results import load_reconstruction, reconstruction_file, shard_paths
+
+        phases = {}
+        for phase in ("reference", "moving"):
+            name = reconstruction_file(phase)
+            if (onboard / name).is_file() or shard_paths(onboard, name[:-4]):
+                try:
+                    phases[phase] = load_reconstruction(onboard, phase)
+                except (OSError, ValueError, KeyError):
+                    continue
+        if not phases:
+            return None
+        empty = np.empty((0, 3))
+        moving = phases.get("moving", {})
+        return {"reference": phases.get("reference", {}).get("compensated", empty),
+                "uncompensated": moving.get("uncompensated", empty),
+                "compensated": moving.get("compensated", empty)}, "the onboard's reconstruction shards"
 
     def phases(self) -> dict[str, tuple[float, float]]:
         """The plan's phases (reference, return, moving) in simulated seconds, where the run says them."""

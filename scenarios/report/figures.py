@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from scenarios.report.criteria import number, unit_of
-from scenarios.report.data import RunData
+from scenarios.report.data import RECONSTRUCTION_FILE, RunData
 
 WIDTH_IN, DPI = 10.0, 100
 """Figure width (inches) and resolution of the page's images (dots per inch)."""
@@ -118,13 +118,14 @@ def truth_points(data: RunData) -> np.ndarray | None:
 
 def draw_height_maps(data: RunData) -> Figure:
     """Truth, standing reference, moving scan without and with attitude compensation: mean Z per cell."""
-    arrays = data.arrays
-    if arrays is None:
-        raise Unavailable(data.missing.get("arrays", "no reconstruction"))
+    found = data.scan_points()
+    if found is None:
+        raise Unavailable(data.missing.get("arrays", "no reconstruction") + ", and no onboard reconstruction")
+    scans, source = found
     panels = [("true surface (the LRF's true hits)", truth_points(data)),
-              ("standing reference scan", arrays.get("reference_points")),
-              ("moving scan, without attitude compensation", arrays.get("moving_points_uncompensated")),
-              ("moving scan, with attitude compensation", arrays.get("moving_points_compensated"))]
+              ("standing reference scan", scans["reference"]),
+              ("moving scan, without attitude compensation", scans["uncompensated"]),
+              ("moving scan, with attitude compensation", scans["compensated"])]
     if all(p is None or not len(p) for _, p in panels[1:]):
         raise Unavailable("the run's reconstruction holds no points (no line was processed)")
     region = _region()
@@ -148,6 +149,8 @@ def draw_height_maps(data: RunData) -> Figure:
         ax.set_xlabel("X (m, right)")
     for ax in axes[:, 0]:
         ax.set_ylabel("Y (m, forward)")
+    if source != RECONSTRUCTION_FILE:
+        fig.suptitle(f"from {source} (the run was not judged)", fontsize=9)
     if image is not None:
         fig.colorbar(image, ax=axes, shrink=0.8, fraction=0.05, pad=0.02,
                      label=f"mean Z per {MAP_CELL_M * 100:g} cm cell (mm)")
@@ -227,6 +230,8 @@ def alarm_changes(data: RunData) -> list[tuple[float, int, int]]:
 def draw_slip(data: RunData) -> Figure:
     """Estimated travel and slip against the truth, the slip's 1-sigma band, the alarm levels' times."""
     arrays = data.arrays
+    if data.scenario.get("estimator", {}).get("slip") is False:
+        raise NotApplicable("the run estimated no slip ([estimator] slip = false)")
     if arrays is None:
         raise Unavailable(data.missing.get("arrays", "no reconstruction"))
     if "slip_t_s" not in arrays:
