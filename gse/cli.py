@@ -33,11 +33,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rover", default="127.0.0.1:10951", help="the rover's command address")
     p.add_argument("--key-file", help="command key file (hex); else the variable named by --key-env")
     p.add_argument("--key-env", default="ROVER_COMMAND_KEY", help="variable holding the command key (hex)")
-    p.add_argument("--stale-after", type=float, default=2.0, help="seconds without telemetry before STALE")
+    p.add_argument("--stale-after", type=float, default=1.5,
+                   help="seconds without telemetry before STALE (the rover sends a status every second)")
     p.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,
                    help="caution,warning,stuck slip limits (lines)")
     p.add_argument("--replay", type=Path, help="play a recording (MCAP) into the displays")
-    p.add_argument("--speed", type=float, default=1.0, help="replay speed")
+    p.add_argument("--speed", type=float, default=None,
+                   help="replay speed (default 1; headless: as fast as it goes unless given, then paced)")
+    p.add_argument("--seek", type=float, help="replay: start at this play time (s); headless: play to it, "
+                   "then the screenshot and summary show that moment")
+    p.add_argument("--tab", help="the tab shown: live, scenarios, alarm history, link (the start will do)")
     p.add_argument("--screenshot", type=Path, help="headless: play all, save a PNG of the window, exit")
     p.add_argument("--summary-json", type=Path, help="headless: play all, write what the tool showed, exit")
     p.add_argument("--size", default="1400x900", help="window size WxH")
@@ -112,10 +117,14 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
 
     player = Player.open(args.replay) if args.replay is not None else None
     if player is not None:
-        player.set_speed(args.speed)
+        player.set_speed(1.0 if args.speed is None else args.speed)
+    if args.seek is not None and not (math.isfinite(args.seek) and args.seek >= 0):
+        raise ConfigError(f"--seek {args.seek!r}: allowed a play time in seconds >= 0, e.g. 12.5")
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rover-gse"])
     window = _window(args, thresholds, player)
     window.resize(*size)
+    if args.tab is not None:
+        window.show_tab(args.tab)
     if headless and player is not None:  # main() refuses a headless run without --replay
         return _headless(app, window, player, args)
     _close_on_signals(window)
@@ -151,7 +160,9 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Play
     if player is not None:
         window = MainWindow(stale_after_s=args.stale_after, thresholds=thresholds)
         if not (args.screenshot or args.summary_json):
-            ReplayController(window, player)
+            controller = ReplayController(window, player)
+            if args.seek is not None:
+                controller.seek(args.seek)
         return window
     key = load_key(args.key_file, args.key_env)
     downlink = Downlink(args.listen)
@@ -166,11 +177,13 @@ def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
 
     window.show()
     app.processEvents()
-    play_headless(window, player)
+    play_headless(window, player, seek_s=args.seek, speed=args.speed)
     app.processEvents()
     rec = player.recording
     info = {"path": str(args.replay), "damaged": rec.damaged, "damage": player.damage,
-            "complete": rec.complete, "messages": len(rec.messages), "packets_played": len(player.data),
+            "complete": rec.complete, "messages": len(rec.messages), "packets_played": player.pos,
+            "seek_s": args.seek, "play_time_s": player.clock_s,
+            "tab": window.tabs.tabText(window.tabs.currentIndex()),
             "commands": player.commands}
     if args.screenshot is not None:
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)

@@ -39,8 +39,9 @@ ROVER_CHANNELS = {
 }
 BENCH_CHANNELS = {"truth": ("true_slip", "true_travel_m", "x_m", "y_m", "roll_rad", "pitch_rad")}
 RESTART_BACK_S = 2.0
-"""Onboard time going back by more than this (s) is a rover restart (or a new run): a new session. Packets
-of one boot come a little out of order (the counters stamped with the bus time run ahead of the lines)."""
+"""Onboard time going back by more than this (s) within one kind of packet is a rover restart (or a new
+run): a new session. Each kind's times only grow within a boot; across kinds they do not (a busy onboard
+stamps its counters with the bus time while the lines it still works on are seconds older)."""
 
 
 class Unusable(ValueError):
@@ -115,6 +116,7 @@ class GroundModel:
         """Each rover restart seen (a new session of the displays): why, operator's time, onboard times."""
         self.boot_id: int | None = None
         self._last_rover_t = math.nan
+        self._last_t_by_kind: dict[str, float] = {}
 
     def ingest(self, datagram: bytes) -> list[Packet]:
         """Decode one datagram (one or more packets back to back) and apply what decodes."""
@@ -168,13 +170,16 @@ class GroundModel:
             if self.boot_id is not None and boot != self.boot_id:
                 reason = f"new boot id {boot} (was {self.boot_id})"
             self.boot_id = int(boot)
-        t, last = p.t_s, self._last_rover_t
+        t, last = p.t_s, self._last_t_by_kind.get(p.name, math.nan)
         if not reason and math.isfinite(t) and math.isfinite(last) and t < last - RESTART_BACK_S:
-            reason = f"onboard time went back from {last:.2f} to {t:.2f} s"
+            reason = f"onboard time went back from {last:.2f} to {t:.2f} s ({p.name})"
         if reason:
             self.new_session(reason, t)
+            self._last_t_by_kind = {}
         if math.isfinite(t):
-            self._last_rover_t = t if reason or not math.isfinite(last) else max(last, t)
+            self._last_t_by_kind[p.name] = t
+            self._last_rover_t = t if reason or not math.isfinite(self._last_rover_t) else max(
+                self._last_rover_t, t)
 
     def new_session(self, reason: str, first_t_s: float) -> None:
         """The rover restarted: the displays start again (plots, level clock, trend, terrain, alarms on the

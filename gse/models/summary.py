@@ -19,6 +19,16 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def level_duration(ground: GroundModel) -> tuple[float, float]:
+    """(onboard time the current level was entered, seconds in it): the current level's alarm's own
+    since time and persistence when it has one (the alarm table's numbers), else the level clock's."""
+    lvl = ground.level
+    alarm = ground.alarms.alarms.get((ground.alarms.source, lvl.level))
+    if lvl.level > 0 and alarm is not None and alarm.active:
+        return alarm.since_t_s, alarm.persistence_s()
+    return lvl.entered_t_s, lvl.since_s()
+
+
 def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) -> dict[str, Any]:
     """Packets by kind, every alarm (level, value, threshold, onboard time, state), last verdict, damage."""
     live = ground.scenario
@@ -39,9 +49,15 @@ def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) 
         "alarms": ground.alarms.raised_summary(),
         "level_changes": changes,
         "alarms_shown": [{"level": a.level, "name": a.name, "state": a.state.value, "value": a.value,
-                          "threshold": a.threshold, "since_t_s": a.since_t_s} for a in ground.alarms.shown()],
+                          "threshold": a.threshold, "since_t_s": a.since_t_s, "acknowledged": a.acked,
+                          "persistence_s": a.persistence_s(), "count": a.count, "rover_id": a.rover_id}
+                         for a in ground.alarms.shown()],
         "stuck_risk": {"level": ground.level.level, "name": ground.level_name(),
-                       "since_t_s": ground.level.entered_t_s},
+                       "since_t_s": level_duration(ground)[0], "duration_s": level_duration(ground)[1]},
+        "session": ground.session,
+        "sessions": ground.sessions,
+        "status": ground.status,
+        "health": ground.health,
         "last_verdict": verdict,
         "stale": ground.alarms.stale,
         "onboard_time_s": [float(state.t()[0]), float(state.t()[-1])] if len(state) else None,

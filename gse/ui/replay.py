@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import time
 
 from PySide6 import QtCore, QtWidgets
@@ -51,10 +52,13 @@ class ReplayController(QtWidgets.QWidget):
         self.play.setText("Play" if self.player.paused else "Pause")
 
     def seek(self, t_s: float) -> None:
-        """Jump to play time t_s: the displays are rebuilt from the start up to it."""
+        """Jump to play time t_s: the displays are rebuilt from the start up to it, each packet at its own
+        recorded time (STALE, and the history's stale and fresh, are judged on recorded time: a seek past
+        a quiet stretch shows STALE, as the play through it did)."""
         self.main.reset()
-        for data in self.player.seek(t_s):
-            self.main.feed(data)
+        feed_at_recorded_times(self.main, self.player.times_s, self.player.seek(t_s))
+        self.main.clock = lambda: self.player.clock_s
+        self.main.ground.tick()
         self.main.redraw()
 
     def step(self) -> None:
@@ -69,15 +73,48 @@ class ReplayController(QtWidgets.QWidget):
         self.position.setText(f"{self.player.clock_s:.1f} / {self.player.duration_s:.1f} s, {state}")
 
 
-def play_headless(window: MainWindow, player: Player) -> None:
-    """Feed the whole recording as fast as possible; the operator clock follows each packet's log time."""
-    if player.damaged:
-        window.show_damage(damage_text(player))
+def feed_at_recorded_times(window: MainWindow, times_s: list[float], datagrams: list[bytes]) -> None:
+    """Feed datagrams with the operator's clock at each one's recorded time, ticked before each (the
+    stale flag rises in a quiet stretch and falls at the next packet, as it did live)."""
     clock = {"t": 0.0}
     window.clock = lambda: clock["t"]
-    for t_s, data in zip(player.times_s, player.data, strict=True):
+    for t_s, data in zip(times_s, datagrams, strict=False):
         clock["t"] = t_s
-        window.feed(data)
         window.ground.tick()
-    player.rest()
+        window.feed(data)
+
+
+def play_headless(window: MainWindow, player: Player, seek_s: float | None = None,
+                  speed: float | None = None) -> None:
+    """Play the recording into the window, to its end or to play time ``seek_s``: as fast as it goes (the
+    operator's clock follows each packet's recorded time), or paced at ``speed`` x recorded time with the
+    event loop running (the redraws happen as they would live)."""
+    if player.damaged:
+        window.show_damage(damage_text(player))
+    end_s = player.duration_s if seek_s is None else min(max(0.0, seek_s), player.duration_s)
+    if speed is None:
+        n = bisect.bisect_right(player.times_s, end_s)
+        feed_at_recorded_times(window, player.times_s[:n], player.data[:n])
+        player.seek(end_s)
+    else:
+        _play_paced(window, player, end_s, speed)
+    window.clock = lambda: player.clock_s
+    window.ground.tick()
     window.redraw()
+
+
+def _play_paced(window: MainWindow, player: Player, end_s: float, speed: float) -> None:
+    """Advance the play clock with the wall clock x speed up to end_s, feeding what is due."""
+    player.set_speed(speed)
+    window.clock = lambda: player.clock_s
+    app = QtCore.QCoreApplication.instance()
+    last = time.monotonic()
+    while end_s - player.clock_s > 1e-9:
+        now = time.monotonic()
+        step_s, last = min(now - last, (end_s - player.clock_s) / speed), now
+        for data in player.advance(step_s):
+            window.feed(data)
+        if app is not None:
+            app.processEvents()
+        time.sleep(0.005)
+    player.clock_s = end_s

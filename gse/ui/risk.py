@@ -12,6 +12,7 @@ import math
 from PySide6 import QtCore, QtWidgets
 
 from gse.models.ground import GroundModel
+from gse.models.summary import level_duration
 from gse.models.trend import Trend, TrendConfig, fit_trend
 from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
 
@@ -26,16 +27,6 @@ def versus(value: float, threshold: float) -> str:
     if abs(value - threshold) < AT_TOLERANCE:
         return "AT"
     return "ABOVE" if value > threshold else ""
-
-
-def level_duration(ground: GroundModel) -> tuple[float, float]:
-    """(onboard time the current level was entered, seconds in it): the current level's alarm's own
-    since time and persistence when it has one (the alarm table's numbers), else the level clock's."""
-    lvl = ground.level
-    alarm = ground.alarms.alarms.get((ground.alarms.source, lvl.level))
-    if lvl.level > 0 and alarm is not None and alarm.active:
-        return alarm.since_t_s, alarm.persistence_s()
-    return lvl.entered_t_s, lvl.since_s()
 
 
 class RiskPanel(QtWidgets.QFrame):
@@ -53,6 +44,7 @@ class RiskPanel(QtWidgets.QFrame):
         self.age.setVisible(False)
         self.since = QtWidgets.QLabel("")
         self.measured = QtWidgets.QLabel("")
+        self.measured.setWordWrap(True)
         self.measured.setToolTip("The onboard's filtered slip of its latest moving line, with its 1-sigma.")
         self.trend = QtWidgets.QLabel("")
         self.trend.setWordWrap(True)

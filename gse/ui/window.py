@@ -21,6 +21,7 @@ from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_key
 from gse.models.ground import GroundModel
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
+from gse.ui.health_panel import HealthPanel, essentials
 from gse.ui.link_panel import LinkPanel
 from gse.ui.plots import LivePlots
 from gse.ui.risk import RiskPanel
@@ -86,9 +87,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.scenarios = ScenariosPanel(run_args=run_args)
         self.link = LinkPanel(self.send_command, uplink_enabled=bool(self.uplink and self.uplink.enabled))
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
-        for w in (self.risk, self.alarms, self.terrain):
+        self.health_panel = HealthPanel()
+        """Device health on the Live tab; what must never be missed (a silent device, wheels held, scanning
+        off, a refused command) is on the status line too, always in view."""
+        for w in (self.risk, self.health_panel, self.alarms, self.terrain):
             right.addWidget(w)
-        right.setSizes([150, 230, 420])
+        right.setSizes([150, 90, 200, 360])
         live = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
         live.addWidget(self.plots)
         live.addWidget(right)
@@ -155,6 +159,15 @@ class MainWindow(QtWidgets.QMainWindow):
         self.terrain.forget()
         self.scenarios.forget_live()
         self.link.forget_replies()
+
+    def show_tab(self, name: str) -> None:
+        """Bring a tab forward by its name or the start of it, any case (rover-gse --tab)."""
+        names = [self.tabs.tabText(i) for i in range(self.tabs.count())]
+        match = [i for i, n in enumerate(names) if n.lower().startswith(name.strip().lower())]
+        if not name.strip() or not match:
+            raise ConfigError(f"--tab {name!r}: allowed {', '.join(repr(n) for n in names)} (or the start "
+                              "of one, any case)")
+        self.tabs.setCurrentIndex(match[0])
 
     def show_damage(self, text: str) -> None:
         """The red banner (a damaged recording, a link problem)."""
@@ -236,6 +249,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.refresh(self.ground)
         self.scenarios.show_live(self.ground.scenario)
         self._attach_run_uplink()
+        self.health_panel.refresh(self.ground, self.ground.now())
         c = self.ground.counters
         latest = self.ground.store.latest_t_s()
         onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
@@ -244,7 +258,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status.setText(f"{onboard} | packets {c.total_received} received, {c.total_rejected} rejected"
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (f" | {c.dropped} DROPPED (the tool fell behind)" if c.dropped else "")
-                            + (" | STALE" if self.ground.alarms.stale else ""))
+                            + (" | STALE" if self.ground.alarms.stale else "")
+                            + essentials(self.ground, self.ground.now()))
         self.redraws += 1
         self._paint_now()
         took_ms = 1e3 * (time.perf_counter() - start)

@@ -92,13 +92,13 @@ def test_onboard_time_going_back_starts_a_new_session(window, qtbot):
     rows = table(window)
     assert list(rows) == ["CAUTION"] and rows["CAUTION"][5:8] == ["3.05", "1.8", "1"]
     assert window.risk.session.isVisible() and window.risk.session.text().startswith("SESSION 2 from")
-    assert "onboard time went back from 30.00 to 1.00 s" in window.risk.session.text()
+    assert "onboard time went back from 30.00 to 1.00 s (estimator_state)" in window.risk.session.text()
     assert "session 2" in window.status.text()
     xs = window.plots.slip.getData()[0]
     assert xs.min() == pytest.approx(1.0) and xs.max() == pytest.approx(4.85)    # no point of session 1
     assert "measured slip 0.330" in window.risk.measured.text()
     history = [(e.event, e.note) for e in window.ground.alarms.history.entries]
-    assert ("restart", "session 2: onboard time went back from 30.00 to 1.00 s") in history
+    assert ("restart", "session 2: onboard time went back from 30.00 to 1.00 s (estimator_state)") in history
     assert history.count(("cleared", "rover restarted")) == 2
 
 
