@@ -34,7 +34,7 @@ from estimator.slip.travel import TravelRecord
 log = logging.getLogger("rover-onboard.ground")
 LISTED_MAX = 200
 """Commands accepted, and refused, listed one by one in summary.json (the rest only counted)."""
-UNAUTHENTICATED_REPLIES_PER_PASS = 8
+UNAUTHENTICATED_REPLIES_PER_PASS = 4
 """Refusals answered per pass among datagrams that did not authenticate (no reply amplifies a flood)."""
 UNAUTHENTICATED = frozenset({"bad_tag", "unknown_key", "wrong_source", "truncated", "bad_length", "malformed",
                              "unknown_apid", "unknown_command"})
@@ -182,6 +182,7 @@ class GroundLink:
                 "commands_rejected_by_reason": dict(self.by_reason), "accepted": self.accepted,
                 "rejected": self.refused, "listed_max": LISTED_MAX,
                 "command_datagrams": 0 if up is None else up.datagrams,
+                "command_datagrams_dropped": 0 if up is None else up.dropped_by_system,
                 "replies_suppressed": self.replies_suppressed,
                 "replay_state_file": None if up is None else str(up.state.path),
                 "key_ids": [] if up is None else list(up.gate.ring.ids),

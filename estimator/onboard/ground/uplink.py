@@ -4,16 +4,20 @@ The port binds ``[telemetry] command_host`` (loopback by default; any other addr
 warning naming the exposure). Each pass reads what waits, up to ``MAX_DATAGRAMS_PER_PASS`` datagrams
 or ``PASS_BUDGET_S`` of work, whichever comes first, so a flood is drained quickly without starving
 the main loop; the socket's receive buffer is enlarged so a burst waits instead of being dropped by
-the system. A datagram from a source not in ``command_from`` (when set) is refused (``wrong_source``)
-before its tag is even checked. Refusals are logged, the first ones of each reason and then one in
-a thousand (a flood does not flood the log); all are counted by the session.
+the system, and what the system dropped all the same (its buffer full) is counted too
+(``dropped_by_system``, from SO_RXQ_OVFL). A datagram from a source not in ``command_from`` (when
+set) is refused (``wrong_source``) before its tag is even checked. Refusals are logged, the first
+ones of each reason and then one in a thousand (a flood does not flood the log); all are counted by
+the session.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import logging
 import socket
+import struct
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,12 +32,17 @@ from estimator.protocols.telemetry.keys import KeyRing
 from estimator.protocols.telemetry.keys import load_key as load_key_ring
 
 log = logging.getLogger("rover-onboard.link")
-MAX_DATAGRAMS_PER_PASS = 256
+MAX_DATAGRAMS_PER_PASS = 512
 """Most datagrams read from the command port in one pass of the main loop."""
-PASS_BUDGET_S = 0.004
+PASS_BUDGET_S = 0.010
 """Most wall time one pass spends on the command port (reading and checking)."""
 RECEIVE_BUFFER_BYTES = 1 << 20
-"""Receive buffer asked for the command port (the system may cap it: net.core.rmem_max)."""
+"""Receive buffer asked for the command port (Linux doubles it, capped at net.core.rmem_max): a burst of
+about 2,500 small datagrams per MiB waits to be read; a larger backlog would only delay the good command
+behind it (about 40 us of checking each)."""
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
+"""Linux: each datagram read carries the count of those the system dropped before it (buffer full)."""
+_DROPS = struct.Struct("=I")
 LOG_FIRST = 10
 """Refusals of each reason logged one by one before only one in LOG_EVERY is."""
 LOG_EVERY = 1000
@@ -76,6 +85,8 @@ class Uplink:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+            with contextlib.suppress(OSError):
+                self.sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
             self.sock.bind((cfg.command_host, cfg.command_port))
         except OSError as exc:
             self.sock.close()
@@ -90,6 +101,8 @@ class Uplink:
                         f" from {', '.join(sorted(self.sources))}")
         self.datagrams = 0
         """Datagrams read from the port so far."""
+        self.dropped_by_system = 0
+        """Datagrams the system dropped before they could be read (the receive buffer was full)."""
         self.logged: dict[str, int] = {}
 
     def receive(self) -> list[tuple[bytes, Command | PacketError]]:
@@ -98,13 +111,16 @@ class Uplink:
         deadline = time.monotonic() + PASS_BUDGET_S
         for _ in range(MAX_DATAGRAMS_PER_PASS):
             try:
-                data, source = self.sock.recvfrom(2048)
+                data, ancillary, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(_DROPS.size))
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as exc:
                 log.warning("command port: %s", exc)
                 break
             self.datagrams += 1
+            for level, kind, value in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= _DROPS.size:
+                    self.dropped_by_system = _DROPS.unpack_from(value)[0]
             out.append((data, self._check(data, source)))
             if time.monotonic() > deadline:
                 break
