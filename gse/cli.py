@@ -153,7 +153,7 @@ def _close_on_signals(window: MainWindow) -> None:
 
 def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Player | None) -> MainWindow:
     from gse.link.downlink import Downlink
-    from gse.link.uplink import Uplink, load_key
+    from gse.link.uplink import Uplink, load_ring, state_file_for, warn_if_exposed
     from gse.ui.replay import ReplayController
     from gse.ui.window import MainWindow
 
@@ -164,9 +164,11 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Play
             if args.seek is not None:
                 controller.seek(args.seek)
         return window
-    key = load_key(args.key_file, args.key_env)
+    ring = load_ring(args.key_file, args.key_env)     # the key file's checks: ConfigError, exit 2
+    warn_if_exposed(args.listen, "--listen")
     downlink = Downlink(args.listen)
-    return MainWindow(downlink=downlink, uplink=Uplink(key, args.rover), stale_after_s=args.stale_after,
+    uplink = Uplink(ring, args.rover, state_file=None if ring is None else state_file_for(ring))
+    return MainWindow(downlink=downlink, uplink=uplink, stale_after_s=args.stale_after,
                       thresholds=thresholds)
 
 

@@ -17,8 +17,9 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from estimator.errors import ConfigError
 from estimator.protocols.endpoints import format_endpoint
 from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS
+from estimator.protocols.telemetry.codec import Packet
 from gse.link.downlink import Downlink
-from gse.link.uplink import Uplink, load_key
+from gse.link.uplink import Uplink, load_ring
 from gse.models.ground import GroundModel
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
 from gse.ui.health_panel import HealthPanel, essentials
@@ -49,6 +50,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
                                   stuck_threshold=thresholds[3], levels=thresholds)
         self.downlink, self.uplink = downlink, uplink
+        self.ground.listeners.append(self._command_reply)
         if downlink is not None and "--telemetry-to" not in run_args:
             host, port = downlink.address[:2]
             # a run's telemetry comes here live
@@ -201,6 +203,17 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground.commands.sent.append({"command": name, "cmd_seq": seq, **values})
         self.link.note(f"sent {name} {values or ''} seq {seq}")
 
+    def _command_reply(self, p: Packet) -> None:
+        """A command_reply for the uplink's command: answered (no resend, no report of it)."""
+        if p.name == "command_reply" and self.uplink is not None:
+            self.uplink.answered(p.values)
+
+    def _overdue_commands(self) -> None:
+        """Commands unanswered in time are sent again; the log says so, and when one never got a reply."""
+        if self.uplink is not None:
+            for note in self.uplink.overdue():
+                self.link.note(note)
+
     def _attach_run_uplink(self) -> None:
         """A run started from the scenarios panel: command its onboard with the run's own key and port."""
         run_dir = self.scenarios.run_dir
@@ -211,7 +224,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         try:
             address = json.loads(endpoints.read_text(encoding="utf-8"))["command"]
-            uplink = Uplink(load_key(str(key_file)), address)
+            uplink = Uplink(load_ring(str(key_file)), address)
         except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
             self.link.note(f"the run's command port is not usable: {exc}")
             self._uplink_run = run_dir
@@ -246,6 +259,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.terrain.refresh(self.ground.terrain)
         self._poll_between()
         self.history.refresh_if_changed()
+        self._overdue_commands()
         self.link.refresh(self.ground)
         self.scenarios.show_live(self.ground.scenario)
         self._attach_run_uplink()
