@@ -7,6 +7,7 @@ import io
 import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, fields
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,6 +17,9 @@ if TYPE_CHECKING:
 EVENTS = ("raised", "cleared", "acknowledged", "shelved", "unshelved", "shelf expired", "suppressed",
           "unsuppressed", "stale", "fresh", "restart")
 """The kinds of history entry."""
+CSV_LEFT_OUT = ("rx_s",)
+"""Not exported: the operator's clock (monotonic live, the play clock in replay) means nothing outside the
+tool; the export gives onboard time (t_s) and UTC (utc) instead."""
 
 
 @dataclass(frozen=True)
@@ -34,18 +38,30 @@ class HistoryEntry:
     state: str = ""
     occurrence: int = 0
     note: str = ""
+    utc: str = ""
+    """When the tool saw it, UTC (ISO 8601): the wall clock live, the recording's capture time in replay."""
 
     @classmethod
     def of(cls, event: str, alarm: Alarm | None, t_s: float, rx_s: float | None,
-           value: float | None = None, note: str = "") -> HistoryEntry:
-        """An entry for ``alarm`` (None for the link's own events: stale, fresh, restart)."""
+           value: float | None = None, note: str = "", utc_s: float | None = None) -> HistoryEntry:
+        """An entry for ``alarm`` (None for the link's own events: stale, fresh, restart); ``utc_s``: epoch
+        seconds when it was seen."""
         if event not in EVENTS:
             raise ValueError(f"history event {event!r}: must be one of {EVENTS}")
+        utc = utc_text(utc_s)
         if alarm is None:
-            return cls(event, t_s, rx_s, note=note)
+            return cls(event, t_s, rx_s, note=note, utc=utc)
         return cls(event, t_s, rx_s, alarm.source, alarm.level, alarm.name,
                    alarm.value if value is None else value, alarm.threshold, alarm.sigma, alarm.state.value,
-                   alarm.occurrence, note)
+                   alarm.occurrence, note, utc)
+
+
+def utc_text(utc_s: float | None) -> str:
+    """Epoch seconds as ISO 8601 UTC to the millisecond ('' for none)."""
+    if utc_s is None or not math.isfinite(utc_s):
+        return ""
+    stamp = datetime.fromtimestamp(utc_s, tz=UTC).isoformat(timespec="milliseconds")
+    return stamp.replace("+00:00", "Z")
 
 
 @dataclass
@@ -88,11 +104,11 @@ class AlarmHistory:
     def to_csv(self, entries: Iterable[HistoryEntry] | None = None) -> str:
         """CSV text with a header row (NaN written as an empty field)."""
         buf = io.StringIO()
-        names = [f.name for f in fields(HistoryEntry)]
+        names = [f.name for f in fields(HistoryEntry) if f.name not in CSV_LEFT_OUT]
         writer = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
         writer.writeheader()
         for e in self.entries if entries is None else entries:
-            writer.writerow({k: _cell(v) for k, v in asdict(e).items()})
+            writer.writerow({k: _cell(v) for k, v in asdict(e).items() if k not in CSV_LEFT_OUT})
         return buf.getvalue()
 
     def export_csv(self, path: Path, entries: Iterable[HistoryEntry] | None = None) -> Path:

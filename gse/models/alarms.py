@@ -19,6 +19,8 @@ the replay's play clock), used only for shelving expiry and the stale flag.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -124,6 +126,8 @@ class AlarmModel:
     thresholds: dict[int, float] = field(default_factory=dict)
     every: list[Alarm] = field(default_factory=list)
     occurrences: int = 0
+    utc: Callable[[], float] = time.time
+    """UTC now (epoch s) for the history: the wall clock live; a replay gives the recording's capture time."""
 
     def __post_init__(self) -> None:
         self.stale_after_s = checked("AlarmModel", "stale_after_s", self.stale_after_s, _positive)
@@ -291,7 +295,7 @@ class AlarmModel:
 
     def _log(self, event: str, alarm: Alarm | None, t_s: float, now_s: float | None,
              value: float | None = None, note: str = "") -> None:
-        self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value, note=note))
+        self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value, note=note, utc_s=self.utc()))
 
     def raised_summary(self) -> list[dict[str, Any]]:
         """Every raise, in order: level, name, value, threshold, sigma, onboard time, and its state now."""

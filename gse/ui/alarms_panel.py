@@ -6,7 +6,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from gse.models.alarm_history import EVENTS, HistoryEntry
 from gse.models.alarms import AlarmModel, AlarmState
@@ -14,7 +14,9 @@ from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
 
 COLUMNS = ("level", "state", "value", "threshold", "sigma", "since t (s)", "persistence (s)", "count",
            "shelved until")
-HISTORY_COLUMNS = ("event", "onboard t (s)", "level", "value", "threshold", "sigma", "state")
+ACK_KEY, ACK_ALL_KEY = "A", "Shift+A"
+"""Keyboard shortcuts: acknowledge the selected alarms, acknowledge all (anywhere in the window)."""
+HISTORY_COLUMNS = ("event", "onboard t (s)", "UTC", "level", "value", "threshold", "sigma", "state", "note")
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:
@@ -48,6 +50,14 @@ class AlarmsPanel(QtWidgets.QWidget):
         self.unshelve_button = QtWidgets.QPushButton("Unshelve")
         self.ack_button.clicked.connect(self.acknowledge_selected)
         self.ack_all_button.clicked.connect(self.acknowledge_all)
+        self.shortcuts = []
+        for key, slot, button in ((ACK_KEY, self.acknowledge_selected, self.ack_button),
+                                  (ACK_ALL_KEY, self.acknowledge_all, self.ack_all_button)):
+            shortcut = QtGui.QShortcut(QtGui.QKeySequence(key), self)
+            shortcut.setContext(QtCore.Qt.ShortcutContext.WindowShortcut)
+            shortcut.activated.connect(slot)
+            button.setToolTip(f"shortcut: {key}")
+            self.shortcuts.append(shortcut)
         self.shelve_button.clicked.connect(self.shelve_selected)
         self.unshelve_button.clicked.connect(self.unshelve_selected)
         buttons = QtWidgets.QHBoxLayout()
@@ -203,8 +213,9 @@ class HistoryPanel(QtWidgets.QWidget):
         rows = self.entries()
         self.table.setRowCount(len(rows))
         for r, e in enumerate(rows):
-            for c, text in enumerate((e.event, _fmt(e.t_s, 2), e.name, _fmt(e.value), _fmt(e.threshold),
-                                      _fmt(e.sigma), e.state)):
+            cells = (e.event, _fmt(e.t_s, 2), e.utc, e.name, _fmt(e.value), _fmt(e.threshold), _fmt(e.sigma),
+                     e.state, e.note)
+            for c, text in enumerate(cells):
                 self.table.setItem(r, c, QtWidgets.QTableWidgetItem(text))
         self._shown = len(self.model.history)
 

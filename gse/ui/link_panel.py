@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from gse.models.ground import GroundModel
 
@@ -14,6 +14,10 @@ COMMAND_BUTTONS: tuple[tuple[str, str, dict[str, int]], ...] = (
     ("New reference scan", "new_reference", {}))
 
 COUNT_COLUMNS = ("kind", "received", "rejected", "missing (sequence count)")
+CONFIRMED = ("stop_wheels", "new_reference")
+"""Commands sent only on a second click (arm, then send): stopping the wheels, rebuilding the reference."""
+ARMED_S = 5.0
+"""An armed command button disarms itself after this long without the confirming click."""
 
 
 class LinkPanel(QtWidgets.QWidget):
@@ -32,10 +36,16 @@ class LinkPanel(QtWidgets.QWidget):
         self.replies.setMaximumBlockCount(500)
         buttons = QtWidgets.QHBoxLayout()
         self.buttons = {}
+        self.send = send
+        self.armed: str | None = None
+        """The label of the button armed for its confirming click, if any."""
+        self._disarm = QtCore.QTimer(self)
+        self._disarm.setSingleShot(True)
+        self._disarm.timeout.connect(self.disarm)
         for label, name, values in COMMAND_BUTTONS:
             b = QtWidgets.QPushButton(label)
             b.setEnabled(uplink_enabled)
-            b.clicked.connect(lambda _=False, n=name, v=values: send(n, **v))
+            b.clicked.connect(lambda _=False, lb=label, n=name, v=values: self.clicked(lb, n, v))
             buttons.addWidget(b)
             self.buttons[label] = b
         no_key = "no command key (give --key-file or set ROVER_COMMAND_KEY)"
@@ -47,6 +57,30 @@ class LinkPanel(QtWidgets.QWidget):
         layout.addLayout(buttons)
         layout.addWidget(self.replies, 1)
         self._replies = 0
+
+    def clicked(self, label: str, name: str, values: dict[str, int]) -> None:
+        """A command button: sent at once, or for stop_wheels and new_reference armed by the first click and
+        sent by the second within ARMED_S."""
+        if name in CONFIRMED and self.armed != label:
+            self.disarm()
+            self.armed = label
+            button = self.buttons[label]
+            button.setText(f"CONFIRM {label.lower()}")
+            button.setStyleSheet("background:#c0392b; color:white; font-weight:bold")
+            self.note(f"{name} armed: click again within {ARMED_S:g} s to send it")
+            self._disarm.start(int(ARMED_S * 1000))
+            return
+        self.disarm()
+        self.send(name, **values)
+
+    def disarm(self) -> None:
+        """Put an armed button back (its confirming click did not come)."""
+        self._disarm.stop()
+        if self.armed is not None:
+            button = self.buttons[self.armed]
+            button.setText(self.armed)
+            button.setStyleSheet("")
+            self.armed = None
 
     def refresh(self, ground: GroundModel) -> None:
         """Redraw the counters and append new replies."""

@@ -7,8 +7,14 @@ import time
 
 from PySide6 import QtCore, QtWidgets
 
-from gse.link.replay import SPEEDS, Player
+from gse.link.replay import PLAYED_TOPICS, SPEEDS, Player
 from gse.ui.window import MainWindow
+
+
+def recorded_utc(window: MainWindow, player: Player) -> None:
+    """The window's UTC follows the play clock: the recording's capture time (its log times are UTC)."""
+    t0_s = next((m.log_time_ns for m in player.recording.messages if m.topic in PLAYED_TOPICS), 0) / 1e9
+    window.utc = lambda: t0_s + window.clock()
 
 
 def damage_text(player: Player) -> str:
@@ -24,6 +30,7 @@ class ReplayController(QtWidgets.QWidget):
         super().__init__(window)
         self.main, self.player = window, player
         window.clock = lambda: self.player.clock_s
+        recorded_utc(window, player)
         self.play = QtWidgets.QPushButton("Pause")
         self.play.clicked.connect(self.toggle)
         self.speed = QtWidgets.QComboBox()
@@ -91,6 +98,7 @@ def play_headless(window: MainWindow, player: Player, seek_s: float | None = Non
     event loop running (the redraws happen as they would live)."""
     if player.damaged:
         window.show_damage(damage_text(player))
+    recorded_utc(window, player)
     end_s = player.duration_s if seek_s is None else min(max(0.0, seek_s), player.duration_s)
     if speed is None:
         n = bisect.bisect_right(player.times_s, end_s)

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from gse.models.ground import GroundModel
+from gse.models.store import Channel
 from gse.models.summary import level_duration
 from gse.models.trend import Trend, TrendConfig, fit_trend
 from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
@@ -100,7 +102,7 @@ class RiskPanel(QtWidgets.QFrame):
         entered, duration = level_duration(ground)
         self.since.setText(f"{name.lower()} for {duration:.1f} s (since onboard t={entered:.2f} s)")
         st = ground.store.rover["state"]
-        self.measured.setText(describe_measured(st.last(), ground.stuck_threshold))
+        self.measured.setText(describe_measured(latest_slip(st), ground.stuck_threshold))
         trend = fit_trend(st.t(), st.column("slip"), st.column("slip_sigma"), ground.stuck_threshold,
                           self.trend_config)
         self.trend.setText(describe_trend(trend, ground.stuck_threshold, self.trend_config))
@@ -113,6 +115,17 @@ class RiskPanel(QtWidgets.QFrame):
         s = ground.sessions[-1]
         self.session.setText(f"SESSION {s['session']} from onboard t={s['first_t_s']:.2f} s: {s['reason']}")
         self.session.setVisible(True)
+
+
+def latest_slip(state: Channel) -> dict[str, float] | None:
+    """The latest state row with a slip estimate (a line without one says nothing of the slip)."""
+    slip = state.column("slip")
+    finite = np.flatnonzero(np.isfinite(slip))
+    if not len(finite):
+        return None
+    i = int(finite[-1])
+    sigma = state.column("slip_sigma")
+    return {"t_s": float(state.t()[i]), "slip": float(slip[i]), "slip_sigma": float(sigma[i])}
 
 
 def describe_measured(row: dict[str, float] | None, threshold: float) -> str:

@@ -33,7 +33,10 @@ def test_csv_export_round_trips_the_entries(model, tmp_path):
     rows = list(csv.DictReader(io.StringIO(path.read_text())))
     assert [(r["name"], float(r["value"]), float(r["threshold"])) for r in rows] == [
         ("caution", 0.31, 0.3), ("warning", 0.52, 0.5)]
-    assert rows[0]["rx_s"] == "0.0"
+    assert "rx_s" not in rows[0] and rows[0]["utc"].endswith("Z")   # never the tool's monotonic clock
+    model.utc = lambda: 1_766_500_000.25
+    model.on_event(7.0, 1, 0.33, 0.3, 0.02, now_s=5.0)
+    assert model.history.entries[-1].utc == "2025-12-23T14:26:40.250Z"
     stale = AlarmModel()
     stale.on_telemetry(1.0, 0.0)
     stale.tick(10.0)
