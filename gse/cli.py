@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from estimator.errors import ConfigError, PortError
+from estimator.protocols.endpoints import format_endpoint
 from estimator.protocols.telemetry import LEVEL_THRESHOLDS
 
 if TYPE_CHECKING:  # Qt is imported only when a window is made (--help needs none)
@@ -44,7 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "then the screenshot and summary show that moment")
     p.add_argument("--tab", help="the tab shown: live, scenarios, alarm history, link (the start will do)")
     p.add_argument("--screenshot", type=Path, help="headless: play all, save a PNG of the window, exit")
-    p.add_argument("--summary-json", type=Path, help="headless: play all, write what the tool showed, exit")
+    p.add_argument("--summary-json", type=Path,
+                   help="with --replay: headless, play all, write what the tool showed, exit; live: write it "
+                        "when the tool closes")
     p.add_argument("--size", default="1400x900", help="window size WxH")
     return p
 
@@ -93,10 +96,11 @@ def _output(path: Path | None, option: str) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tool; returns the exit code."""
     args = build_parser().parse_args(argv)
-    headless = args.screenshot is not None or args.summary_json is not None
+    headless = args.screenshot is not None or (args.summary_json is not None and args.replay is not None)
     try:
-        if headless and args.replay is None:
-            raise ConfigError("--screenshot and --summary-json need --replay FILE (headless replay)")
+        if args.screenshot is not None and args.replay is None:
+            raise ConfigError("--screenshot and a headless summary need --replay FILE (live, "
+                              "--summary-json is written when the tool closes)")
         thresholds, size = _thresholds(args.thresholds), _size(args.size)
         _stale_after(args.stale_after)
         _output(args.screenshot, "--screenshot")
@@ -128,12 +132,16 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
     if headless and player is not None:  # main() refuses a headless run without --replay
         return _headless(app, window, player, args)
     _close_on_signals(window)
+    if args.summary_json is not None:
+        window.on_close.append(lambda: _write_summary(window, args.summary_json, _live_info(window)))
     window.show()
     if window.downlink is not None:         # the address (a --listen port 0 is chosen now) and the uplink
         host, port = window.downlink.address[:2]
         signed = window.uplink is not None and window.uplink.enabled
         print(f"rover-gse: telemetry on {host}:{port}, commands to {args.rover} "
-              f"({'signed' if signed else 'off: no command key'})", flush=True)
+              f"({'signed' if signed else 'off: no command key'})"
+              + (f"; telemetry checked: tagged, from {window.downlink.allow_from} only" if signed else ""),
+              flush=True)
     return app.exec()
 
 
@@ -165,16 +173,17 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Play
                 controller.seek(args.seek)
         return window
     ring = load_ring(args.key_file, args.key_env)     # the key file's checks: ConfigError, exit 2
-    warn_if_exposed(args.listen, "--listen")
-    downlink = Downlink(args.listen)
+    key = None if ring is None else ring.signing.secret
     uplink = Uplink(ring, args.rover, state_file=None if ring is None else state_file_for(ring))
+    warn_if_exposed(args.listen, "--listen")
+    # with a key, telemetry must be tagged with it and come from the rover's host
+    downlink = Downlink(args.listen, allow_from=None if key is None else uplink.rover[0])
     return MainWindow(downlink=downlink, uplink=uplink, stale_after_s=args.stale_after,
-                      thresholds=thresholds)
+                      thresholds=thresholds, telemetry_key=ring)      # a tag of any key of the ring
 
 
 def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
               args: argparse.Namespace) -> int:
-    from gse.models.summary import build_summary
     from gse.ui.replay import play_headless
 
     window.show()
@@ -192,11 +201,26 @@ def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
         if not window.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG
             raise ConfigError(f"--screenshot {args.screenshot}: the PNG could not be written")
     if args.summary_json is not None:
-        args.summary_json.parent.mkdir(parents=True, exist_ok=True)
-        summary = build_summary(window.ground, info)
-        args.summary_json.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        _write_summary(window, args.summary_json, info)
     window.close()
     return EXIT_OK
+
+
+def _live_info(window: MainWindow) -> dict[str, object]:
+    """The summary's "recording" part of a live tool: where it listened, its redraws, what it refused."""
+    d = window.downlink
+    return {"live": True, "listen": None if d is None else format_endpoint(*d.address[:2]),
+            "redraws": window.redraws, "authenticated": window.ground.gate.authenticated,
+            "refused_source_last": None if d is None else d.last_refused_from}
+
+
+def _write_summary(window: MainWindow, path: Path, info: dict[str, object]) -> None:
+    """What the tool showed, as JSON (gse.models.summary)."""
+    from gse.models.summary import build_summary
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    summary = build_summary(window.ground, info)
+    path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":

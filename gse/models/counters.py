@@ -25,6 +25,12 @@ class PacketCounters:
     """Packets never received, by kind: gaps in each apid's 14-bit sequence count."""
     dropped: int = 0
     """Datagrams the tool itself dropped, unread, because it fell too far behind (its queue was full)."""
+    dropped_bytes: int = 0
+    """Bytes of those datagrams (the queue is bounded in bytes as well as in datagrams)."""
+    refused_source: int = 0
+    """Datagrams refused unread because they came from a host other than the rover's (a key is set)."""
+    display_errors: Counter[str] = field(default_factory=Counter)
+    """Redraws of a display that raised, by 'panel: exception type' (the others and the timer go on)."""
     _last_seq: dict[str, int] = field(default_factory=dict)
 
     def ok(self, kind: str, n_bytes: int = 0, seq_count: int | None = None) -> None:
@@ -70,4 +76,6 @@ class PacketCounters:
                 "rejected": dict(sorted(self.rejected.items())),
                 "rejected_reasons": dict(sorted(self.reasons.items())), "received_total": self.total_received,
                 "rejected_total": self.total_rejected, "last_error": self.last_error,
-                "missing_by_sequence": dict(sorted(self.missing.items())), "dropped_by_tool": self.dropped}
+                "missing_by_sequence": dict(sorted(self.missing.items())), "dropped_by_tool": self.dropped,
+                "dropped_bytes_by_tool": self.dropped_bytes, "refused_source": self.refused_source,
+                "display_errors": dict(sorted(self.display_errors.items()))}

@@ -20,7 +20,7 @@ from estimator.protocols.telemetry import (
     REJECT_REASONS,
     SCENARIO_STATES,
     Packet,
-    decode_packet,
+    TelemetryGate,
 )
 from estimator.protocols.telemetry.codec import read_header
 from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS, PRIMARY_HEADER_BYTES
@@ -91,8 +91,10 @@ class GroundModel:
 
     def __init__(self, now: Callable[[], float], stale_after_s: float = 2.0,
                  stuck_threshold: float = LEVEL_THRESHOLDS[3],
-                 levels: dict[int, float] | None = None) -> None:
+                 levels: dict[int, float] | None = None, key: bytes | None = None) -> None:
         self.now = now
+        self.gate = TelemetryGate(key, quiet_s=stale_after_s)
+        """Tag (with a key), bounds and replay checks of every packet (estimator.protocols.telemetry)."""
         self.store = TelemetryStore()
         for name, fields in ROVER_CHANNELS.items():
             self.store.define(name, fields)
@@ -127,7 +129,7 @@ class GroundModel:
             try:
                 hdr, _ = read_header(raw[pos:])
                 chunk = raw[pos:pos + hdr.packet_len]
-                packet = decode_packet(chunk)
+                packet = self.gate.check(chunk, self.now())
             except PacketError as exc:
                 self.counters.bad(_kind_of(raw[pos:]), exc.reason, str(exc), len(raw) - pos)
                 break

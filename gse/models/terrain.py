@@ -1,4 +1,9 @@
-"""The terrain model (plain Python + numpy): reconstruction tiles as one height map, track, latest line."""
+"""The terrain model (plain Python + numpy): reconstruction tiles as one height map, track, latest line.
+
+The height map spans at most the interface document's extent (tile indices within +-TILE_INDEX_LIMIT:
+64 x 64 tiles, 1024 x 1024 cells); a tile outside it, or of a cell size outside CELL_M_RANGE, is
+refused (ValueError), so no packet sizes the map by the spread of its indices.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from estimator.protocols.telemetry.definitions import CELL_M_RANGE, TILE_INDEX_LIMIT
 
 MISSING = -32768
 """int16 code of an empty cell or unused point (the telemetry document's MISSING_I16)."""
@@ -26,8 +33,12 @@ class TerrainModel:
 
     def add_tile(self, ix: int, iy: int, cell_m: float, heights_mm: Sequence[int]) -> None:
         """One tile (row-major, x fastest); a tile of another cell size than the first is refused."""
-        if not (math.isfinite(cell_m) and cell_m > 0):
-            raise ValueError(f"tile ({ix}, {iy}) cell_m={cell_m!r}: must be a finite number > 0")
+        if not (math.isfinite(cell_m) and 0 < cell_m <= CELL_M_RANGE[1]):
+            raise ValueError(f"tile ({ix}, {iy}) cell_m={cell_m!r}: must be a number in "
+                             f"(0, {CELL_M_RANGE[1]}]")
+        if not all(-TILE_INDEX_LIMIT <= int(i) < TILE_INDEX_LIMIT for i in (ix, iy)):
+            raise ValueError(f"tile ({ix}, {iy}): outside the map's extent, tile indices "
+                             f"{-TILE_INDEX_LIMIT}..{TILE_INDEX_LIMIT - 1}")
         if math.isnan(self.cell_m):
             self.cell_m = cell_m
         elif not math.isclose(cell_m, self.cell_m, rel_tol=1e-6):

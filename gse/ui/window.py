@@ -6,17 +6,20 @@ refresh the alarms panel at once; everything else is redrawn by a timer (``redra
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from estimator.errors import ConfigError
 from estimator.protocols.endpoints import format_endpoint
-from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS
+from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS, TelemetryGate
 from estimator.protocols.telemetry.codec import Packet
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_ring
@@ -29,6 +32,7 @@ from gse.ui.risk import RiskPanel
 from gse.ui.scenarios_panel import ScenariosPanel
 from gse.ui.terrain_view import TerrainView
 
+log = logging.getLogger("rover-gse.window")
 REDRAW_HZ = 5.0
 """Plots, risk, terrain and counters are redrawn 5 times a second; an alarm is shown as it arrives."""
 INGEST_PER_TURN = 128
@@ -42,13 +46,13 @@ class MainWindow(QtWidgets.QMainWindow):
     def __init__(self, *, downlink: Downlink | None = None, uplink: Uplink | None = None,
                  clock: Callable[[], float] = time.monotonic, stale_after_s: float = 2.0,
                  thresholds: dict[int, float] | None = None, redraw_hz: float = REDRAW_HZ,
-                 run_args: tuple[str, ...] = ()) -> None:
+                 run_args: tuple[str, ...] = (), telemetry_key: Any = None) -> None:
         super().__init__()
         self.setWindowTitle("rover-gse")
         self.clock = clock
         thresholds = thresholds or dict(LEVEL_THRESHOLDS)
         self.ground = GroundModel(lambda: self.clock(), stale_after_s=stale_after_s,
-                                  stuck_threshold=thresholds[3], levels=thresholds)
+                                  stuck_threshold=thresholds[3], levels=thresholds, key=telemetry_key)
         self.downlink, self.uplink = downlink, uplink
         self.utc: Callable[[], float] = time.time
         """UTC now (epoch s) for the history: the wall clock live, the recording's capture time in replay."""
@@ -61,6 +65,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.alarm_shown: list[tuple[int, int]] = []
         """(rover alarm id, time.monotonic_ns) when each alarm event was painted on the alarms panel."""
         self.redraws = 0
+        self.on_close: list[Callable[[], None]] = []
+        """Called once when the window closes (rover-gse's live --summary-json)."""
         self._build(thresholds, run_args)
         self.redraw_ms = 1000.0 / redraw_hz
         self.closed = False
@@ -125,7 +131,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.downlink is None:
             return
         self.feed_many(self.downlink.receive(INGEST_PER_TURN))
-        self.ground.counters.dropped = self.downlink.overflowed
+        c, d = self.ground.counters, self.downlink
+        c.dropped, c.dropped_bytes, c.refused_source = d.overflowed, d.overflowed_bytes, d.refused_source
 
     def feed(self, datagram: bytes) -> None:
         """One datagram in; an alarm event shows on the panel before this returns."""
@@ -156,7 +163,7 @@ class MainWindow(QtWidgets.QMainWindow):
         g = self.ground
         self.ground = GroundModel(g.now, stale_after_s=g.alarms.stale_after_s,
                                   stuck_threshold=g.stuck_threshold,
-                                  levels=dict(g.alarms.thresholds))
+                                  levels=dict(g.alarms.thresholds), key=g.gate.key)
         self.alarms.model = self.history.model = self.ground.alarms
         self.ground.alarms.utc = lambda: self.utc()
         self._history_seen = self._rejected_seen = 0
@@ -236,9 +243,18 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.uplink is not None:
             self.uplink.close()
         self.uplink, self._uplink_run = uplink, run_dir
+        self.use_telemetry_key(uplink.ring, uplink.rover[0])     # the run's telemetry is tagged with it
         self.link.set_uplink(True, f"the run in {run_dir} (port {address})")
 
     _uplink_run: Path | None = None
+
+    def use_telemetry_key(self, key: Any, rover_host: str) -> None:
+        """Check every telemetry packet from now on with ``key`` (a key, a key ring; None: unchecked), and
+        take datagrams from ``rover_host`` only while a key is set."""
+        g = self.ground
+        g.gate = TelemetryGate(key, quiet_s=g.gate.quiet_s)
+        if self.downlink is not None:
+            self.downlink.allow_from = None if key is None else rover_host
 
     # --- drawing ------------------------------------------------------------------------------
     def redraw(self) -> None:
@@ -250,40 +266,84 @@ class MainWindow(QtWidgets.QMainWindow):
         behind.
         """
         start = time.perf_counter()
-        self._poll_between()                # what waits first: an alarm is never held behind a redraw
-        self.ground.tick()
-        self.plots.refresh(self.ground.store)
-        self._poll_between()                # an alarm that came during the plots is shown before the rest
-        self.plots.set_thresholds(self.ground.alarms.thresholds)
-        self.risk.refresh(self.ground)
-        self.alarms.refresh()
-        if self.ground.session != self._session_seen:      # a rover restart: the terrain model is new
-            self._session_seen = self.ground.session
-            self.terrain.forget()
-        self.terrain.refresh(self.ground.terrain)
-        self._poll_between()
-        self.history.refresh_if_changed()
-        self._overdue_commands()
-        self.link.refresh(self.ground)
-        self.scenarios.show_live(self.ground.scenario)
-        self._attach_run_uplink()
-        self.health_panel.refresh(self.ground, self.ground.now())
+        try:
+            self._redraw_displays()
+        finally:
+            took_ms = 1e3 * (time.perf_counter() - start)
+            if not self.closed:
+                # from this redraw's start to the next one's: the set period, or three times what it took
+                self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms) - took_ms))
+
+    def _redraw_displays(self) -> None:
+        """Each display from the models, each under its own guard: one that raises does not stop the rest."""
+        guard = self._guard
+        with guard("downlink"):
+            self._poll_between()            # what waits first: an alarm is never held behind a redraw
+        with guard("clock"):
+            self.ground.tick()
+        with guard("plots"):
+            self.plots.refresh(self.ground.store)
+        with guard("downlink"):
+            self._poll_between()            # an alarm that came during the plots is shown before the rest
+        with guard("plots"):
+            self.plots.set_thresholds(self.ground.alarms.thresholds)
+        with guard("risk"):
+            self.risk.refresh(self.ground)
+        with guard("alarms"):
+            self.alarms.refresh()
+        with guard("terrain"):
+            if self.ground.session != self._session_seen:      # a rover restart: the terrain model is new
+                self._session_seen = self.ground.session
+                self.terrain.forget()
+            self.terrain.refresh(self.ground.terrain)
+        with guard("downlink"):
+            self._poll_between()
+        with guard("history"):
+            self.history.refresh_if_changed()
+        with guard("link"):
+            self._overdue_commands()
+            self.link.refresh(self.ground)
+        with guard("scenarios"):
+            self.scenarios.show_live(self.ground.scenario)
+            self._attach_run_uplink()
+        with guard("health"):
+            self.health_panel.refresh(self.ground, self.ground.now())
+        with guard("status"):
+            self._show_status()
+        self.redraws += 1
+        with guard("paint"):
+            self._paint_now()
+
+    def _show_status(self) -> None:
+        """The status line: onboard time, packets, drops, display errors and STALE."""
         c = self.ground.counters
         latest = self.ground.store.latest_t_s()
         onboard = f"onboard t={latest:.2f} s" if math.isfinite(latest) else "no telemetry yet"
         if self.ground.sessions:
             onboard = f"session {self.ground.session}, {onboard}"
+        errors = sum(c.display_errors.values())
         self.status.setText(f"{onboard} | packets {c.total_received} received, {c.total_rejected} rejected"
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (f" | {c.dropped} DROPPED (the tool fell behind)" if c.dropped else "")
+                            + (f" | {errors} DISPLAY ERRORS" if errors else "")
                             + (" | STALE" if self.ground.alarms.stale else "")
                             + essentials(self.ground, self.ground.now()))
-        self.redraws += 1
-        self._paint_now()
-        took_ms = 1e3 * (time.perf_counter() - start)
-        if not self.closed:
-            # from this redraw's start to the next one's: the set period, or three times what it took
-            self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms) - took_ms))
+
+    @contextlib.contextmanager
+    def _guard(self, display: str) -> Iterator[None]:
+        """Run one display's redraw; an exception is counted (counters.display_errors, by display and type),
+        logged once per kind with its traceback, and the status says STALE if stale all the same."""
+        try:
+            yield
+        except Exception as exc:  # any display's fault: the tool must go on drawing
+            kind = f"{display}: {type(exc).__name__}"
+            counts = self.ground.counters.display_errors
+            if kind not in counts:
+                log.error("display %s raised %s; counted, drawing goes on", display, type(exc).__name__,
+                          exc_info=exc)
+            counts[kind] += 1
+            if display == "status":
+                self.status.setText("DISPLAY ERROR" + (" | STALE" if self.ground.alarms.stale else ""))
 
     def _paint_now(self) -> None:
         """Paint the plots, then the terrain, now (so a redraw's time counts its painting), with the
@@ -301,9 +361,12 @@ class MainWindow(QtWidgets.QMainWindow):
             self.poll_downlink()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt's name)
-        """Stop the timer, a scenario run and close the sockets."""
+        """Stop the timer, a scenario run and close the sockets (after the ``on_close`` callbacks)."""
         self.closed = True
         self.timer.stop()
+        callbacks, self.on_close = self.on_close, []
+        for callback in callbacks:
+            callback()
         self.scenarios.stop()
         if self.notifier is not None:
             self.notifier.setEnabled(False)

@@ -259,6 +259,7 @@ def _run_one(args: argparse.Namespace, scenario: Scenario, runner: Runner, optio
         link.close()
     result = _with_recording_failure(result, link.recorder.failure)
     record = provenance(scenario, start, overrides=sets, metrics=result.metrics, sim_s=link.last_t_s)
+    record["telemetry_link"] = link.telemetry_summary()     # what the recorder refused, by reason
     try:
         paths = {"result": write_final(result, args.out, record), "recording": link.recorder.path}
         if args.junit is not None:

@@ -205,7 +205,7 @@ def telemetry_table(onboard_dir: Path, link: RunLink | None) -> dict:
     """The onboard's [telemetry] table: downlink to the run's recorder (and ground tools), a per-run key."""
     if link is None:
         return {"telemetry": {"enabled": False}}
-    key = link.key_file or write_key(onboard_dir / KEY_FILE)
+    key = link.use_key_file(link.key_file or write_key(onboard_dir / KEY_FILE))  # the recorder verifies
     return {"telemetry": {"send_to": link.onboard_send_to, "command_port": 0, "key_file": str(key)}}
 
 

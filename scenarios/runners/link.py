@@ -20,6 +20,7 @@ import logging
 import os
 import socket
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,10 +33,12 @@ from estimator.protocols.endpoints import parse_endpoint
 from estimator.protocols.telemetry import (
     SCENARIO_STATES,
     SequenceCounter,
-    decode_packet,
+    TelemetryGate,
     encode_packet,
+    split_packets,
 )
 from estimator.protocols.telemetry.document import markdown
+from estimator.protocols.telemetry.gate import signing_secret
 from estimator.protocols.telemetry.keys import load_key_file
 from firmware_sim.fault_plan import FaultPlan
 from scenarios.runners.link_faults import DelayLine, LinkFaults, has_link_faults
@@ -48,6 +51,12 @@ ENDPOINTS_FILE = "endpoints.json"
 TRUTH_PERIOD_S = 0.1
 """sim_truth packets every 0.1 s of simulated time."""
 PROGRESS_PERIOD_S = 1.0
+MAX_DATAGRAM = 65535
+"""A datagram is read whole (a longer one than any packet is refused by the gate, not cut short)."""
+ONBOARD_HOST = "127.0.0.1"
+"""The onboard's downlink comes from loopback (its socket binds 127.0.0.1 for loopback destinations)."""
+QUIET_S = 2.0
+"""After this long without downlink (wall clock) a step back in device time is a restarted onboard."""
 _STATE = {v: k for k, v in SCENARIO_STATES.items()}
 
 
@@ -94,6 +103,12 @@ class RunLink:
                 load_key_file(self.key_file)
             except ConfigError as exc:
                 raise ConfigError(f"--key-file {key_file}: {exc}") from None
+        self.gate = TelemetryGate(None)
+        """The recorder's checks of each downlink packet: bounds; with the onboard's key (``use_key_file``)
+        tag and replay too."""
+        self.telemetry_refused: dict[str, int] = {}
+        """Datagrams refused (not recorded) by reason, once the key is in use: bad_tag, no_tag, ..."""
+        self._bench_key: bytes | None = None
         self.scenario = scenario[:32]
         self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
         self.targets = list(telemetry_to)
@@ -120,7 +135,7 @@ class RunLink:
         (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
             "command": f"127.0.0.1:{self.relay.getsockname()[1]}",
             "recorder": self.onboard_send_to[0]}) + "\n", encoding="utf-8")
-        self._thread = threading.Thread(target=self._serve, args=(self.sock, self._downlink),
+        self._thread = threading.Thread(target=self._serve, args=(self.sock, self._downlink, True),
                                         name="run-link-listen", daemon=True)
         self._thread.start()
         self._relay_thread = threading.Thread(target=self._serve, args=(self.relay, self._relay),
@@ -131,6 +146,18 @@ class RunLink:
         """Latest simulated time fed (the verdict's packet time)."""
         self._last_truth_s = -1.0
         self._next_progress_s = 0.0
+
+    def use_key_file(self, path: Path, option: str = "the run's key file") -> Path:
+        """The key the run's onboard was given (called before it starts): the recorder verifies every
+        downlink packet with it from now on and tags the bench-only packets it sends; returns the path."""
+        try:
+            ring = load_key_file(path)
+        except ConfigError as exc:
+            raise ConfigError(f"{option} {path}: {exc}") from None
+        self.key_file = Path(path).resolve()
+        self.gate = TelemetryGate(ring, quiet_s=QUIET_S)
+        self._bench_key = signing_secret(ring)
+        return self.key_file
 
     def use_faults(self, plan: FaultPlan, sim_time: Callable[[], float], speed: float = 1.0) -> bool:
         """Apply the plan's link faults (before the onboard's config is written: its downlink then goes
@@ -151,16 +178,27 @@ class RunLink:
             return [f"{host}:{port}"]
         return [f"{host}:{port}", *(f"{h}:{p}" for h, p in self.targets)]
 
-    def _serve(self, sock: socket.socket, handle: Callable[[bytes], None]) -> None:
-        """Hand every datagram on sock to handle until the link stops or the socket closes."""
+    def _serve(self, sock: socket.socket, handle: Callable[[bytes], None], downlink: bool = False) -> None:
+        """Hand every datagram on sock to handle until the link stops or the socket closes; with a key, a
+        downlink datagram from a host other than the onboard's (loopback 127.0.0.1) is refused."""
         while not self._stop.is_set():
             try:
-                data = sock.recv(4096)
+                data, source = sock.recvfrom(MAX_DATAGRAM)
             except TimeoutError:
                 continue
             except OSError:
                 return
+            if downlink and self.gate.authenticated and source[0] != ONBOARD_HOST:
+                self.received += 1
+                self._refuse("wrong_source", f"a datagram from {source[0]}:{source[1]}")
+                continue
             handle(data)
+
+    def _refuse(self, reason: str, text: str) -> None:
+        """One downlink datagram not recorded: counted by reason, the first of each reason logged."""
+        if reason not in self.telemetry_refused:
+            log.warning("recorder: telemetry refused (%s), not recorded: %s", reason, text)
+        self.telemetry_refused[reason] = self.telemetry_refused.get(reason, 0) + 1
 
     def _downlink(self, data: bytes) -> None:
         """One datagram of the onboard's downlink arrived: through the link faults, if any."""
@@ -169,8 +207,8 @@ class RunLink:
             self._telemetry(data)
             return
         for datagram in faults.downlink(data):
-            self._telemetry(datagram)
-            self._to_ground(datagram)
+            if self._telemetry(datagram):       # what the recorder refused is not relayed either
+                self._to_ground(datagram)
 
     def _to_ground(self, data: bytes) -> None:
         """Pass a downlink datagram on to the ground tools (the relay of a faulted link)."""
@@ -180,14 +218,29 @@ class RunLink:
             except OSError as exc:
                 log.debug("downlink relay to %s: %s", target, exc)
 
-    def _telemetry(self, data: bytes) -> None:
-        """One datagram of the onboard's downlink: counted, checked and recorded on /telemetry."""
+    def _telemetry(self, data: bytes) -> bool:
+        """One datagram of the onboard's downlink: counted, checked and recorded on /telemetry; False if
+        refused. Without the run's key a bad packet is recorded anyway (the recording keeps what was on
+        the link); with it, a packet that fails the gate (bad_tag, no_tag, replayed, out_of_bounds...) is
+        refused and counted instead: a forged packet never enters the recording."""
         self.received += 1
         try:
-            decode_packet(data)
-        except PacketError:
-            self.received_bad += 1  # recorded anyway: the recording keeps what was on the link
+            for packet in split_packets(data):
+                self.gate.check(packet, time.monotonic())
+        except PacketError as exc:
+            self.received_bad += 1
+            if self.gate.authenticated:
+                self._refuse(exc.reason, str(exc))
+                return False
         self.recorder.add(rc.TELEMETRY, data)
+        return True
+
+    def telemetry_summary(self) -> dict[str, Any]:
+        """The recorder's downlink accounting for result.json: received, recorded, refused by reason."""
+        refused = sum(self.telemetry_refused.values())
+        return {"authenticated": self.gate.authenticated, "received": self.received,
+                "recorded": self.received - refused, "refused": dict(sorted(self.telemetry_refused.items())),
+                "sender_restarts": self.gate.restarts}
 
     def _relay(self, data: bytes) -> None:
         """A command to the run's relay port: recorded on /commands, passed on to the onboard's port."""
@@ -236,7 +289,7 @@ class RunLink:
 
     def bench(self, name: str, t_s: float, values: dict[str, Any]) -> bytes:
         """Encode, record and send one bench-only packet."""
-        raw = encode_packet(name, t_s, values, self.seq.next(name))
+        raw = encode_packet(name, t_s, values, self.seq.next(name), self._bench_key)
         self.recorder.add(rc.TRUTH if name == "sim_truth" else rc.BENCH, raw)
         for target in self.targets:
             try:
@@ -302,8 +355,8 @@ class RunLink:
             self._delay = None
         if self.link_faults is not None:
             for datagram in self.link_faults.flush():
-                self._telemetry(datagram)
-                self._to_ground(datagram)
+                if self._telemetry(datagram):
+                    self._to_ground(datagram)
         self.sock.close()
         self.relay.close()
         self.recorder.close()

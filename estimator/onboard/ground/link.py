@@ -20,6 +20,7 @@ from estimator.onboard.config import TelemetryConfig
 from estimator.onboard.ground.uplink import Uplink, is_loopback, load_key, reply_values
 from estimator.protocols.endpoints import format_endpoint, parse_endpoint
 from estimator.protocols.telemetry import SequenceCounter, encode_packet
+from estimator.protocols.telemetry.gate import signing_secret
 
 log = logging.getLogger("rover-onboard.link")
 ENDPOINTS_FILE = "endpoints.json"
@@ -30,7 +31,10 @@ __all__ = ["ENDPOINTS_FILE", "Downlink", "Uplink", "load_key", "reply_values", "
 class Downlink:
     """Sends telemetry packets to every destination; counts packets sent and send errors."""
 
-    def __init__(self, cfg: TelemetryConfig) -> None:
+    def __init__(self, cfg: TelemetryConfig, key: Any = None) -> None:
+        self.key = signing_secret(key)
+        """Every packet ends with its telemetry tag made with this key (the ring's signing key; None: no
+        command key configured, no tag)."""
         self.destinations = [parse_endpoint(d) for d in cfg.send_to]
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if all(is_loopback(host) for host, _ in self.destinations):  # else the system picks the interface
@@ -44,7 +48,7 @@ class Downlink:
     def send(self, name: str, t_s: float, values: Mapping[str, Any]) -> bytes:
         """Encode and send one packet at device time ``t_s``; returns its bytes."""
         try:
-            raw = encode_packet(name, t_s, values, self.seq.next(name))
+            raw = encode_packet(name, t_s, values, self.seq.next(name), self.key)
         except ConfigError as exc:  # a value the packet cannot carry never stops the rover
             self.send_errors += 1
             log.warning("telemetry %s not sent: %s", name, exc)

@@ -68,7 +68,7 @@ class GroundLink:
         tcfg = cfg.telemetry
         self.app = app
         key = load_key(tcfg)
-        self.down: Any = SerialDownlink(Downlink(tcfg))
+        self.down: Any = SerialDownlink(Downlink(tcfg, key))     # tagged with the command key
         self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles)
         self.monotonic = time.monotonic
         """The periodic counters are due on this clock (each pass), not on device time, which stands

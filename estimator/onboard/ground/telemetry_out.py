@@ -17,6 +17,7 @@ from estimator.mapping.pipeline import LineResult
 from estimator.onboard.ground.link import Downlink
 from estimator.onboard.ports import OnboardStatus
 from estimator.protocols.telemetry import MISSING_I16, PHASES, PROFILE_POINTS, TILE_CELLS
+from estimator.protocols.telemetry.definitions import TILE_INDEX_LIMIT
 from estimator.slip.alarms import Level
 from estimator.slip.travel import TravelRecord
 
@@ -48,6 +49,8 @@ class TileMap:
     def __init__(self) -> None:
         self.tiles: dict[tuple[str, int, int], np.ndarray] = {}
         self.dirty: list[tuple[str, int, int]] = []
+        self.outside = 0
+        """Tiles (per line) left out: their indices lie beyond the document's TILE_INDEX_LIMIT."""
 
     def add(self, phase: str, points: np.ndarray) -> None:
         """Fold a line's points into the tiles of its phase."""
@@ -57,6 +60,9 @@ class TileMap:
         tiles, local = np.divmod(cells, TILE_CELLS)
         keys, inverse = np.unique(tiles, axis=0, return_inverse=True)
         for k, (tx, ty) in enumerate(keys):
+            if not max(-tx - 1, tx, -ty - 1, ty) < TILE_INDEX_LIMIT:   # both in -LIMIT..LIMIT-1
+                self.outside += 1         # beyond the interface document's map extent: never sent
+                continue
             key = (phase, int(tx), int(ty))
             tile = self.tiles.get(key)
             if tile is None:

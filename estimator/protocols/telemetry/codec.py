@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import hmac
 import math
 import numbers
 import struct
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, SupportsInt, cast
@@ -22,14 +25,18 @@ from spacepackets.ccsds.spacepacket import (
 from estimator.errors import ConfigError, PacketError
 from estimator.protocols.telemetry.definitions import (
     BY_APID,
+    DEVICE_TIME_LIMIT_S,
     PACKETS,
     PRIMARY_HEADER_BYTES,
     SECONDARY_HEADER_BYTES,
+    TAG_BYTES,
     Field,
     PacketDef,
 )
 
 _TIME_TM = struct.Struct(">q")
+TM_KEY_LABEL = b"telemetry tag v1"
+"""The telemetry key is HMAC-SHA256(command key, this label): one key file, two keys that never mix."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +52,8 @@ class Packet:
     values: Mapping[str, Any]
     seq_count: int = 0
     apid: int = field(default=0)
+    tagged: bool = field(default=False, compare=False)
+    """The packet carried a telemetry tag (checked only when the decoder was given the key)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "apid", PACKETS[self.name].apid)
@@ -111,7 +120,36 @@ def _field_values(d: PacketDef, f: Field, value: Any) -> list[Any]:
         if isinstance(v, float) and not v.is_integer():
             raise ConfigError(f"{where}={v!r}: allowed an integer ({f.type})")
         out.append(int(cast(SupportsInt, v)))  # numbers.Real declares no __int__; every real has one
+    bad = _outside(f, out)
+    if bad is not None and f.bounds is not None:
+        raise ConfigError(f"{where}={bad!r}: outside the document's range {f.bounds[0]:g}..{f.bounds[1]:g}")
     return out
+
+
+def _outside(f: Field, values: Any) -> Any:
+    """The first value of a field outside its documented bounds (NaN passes), else None."""
+    if f.bounds is None:
+        return None
+    lo, hi = f.bounds
+    for v in values:
+        if not (lo <= v <= hi or (isinstance(v, float) and math.isnan(v))):
+            return v
+    return None
+
+
+def check_bounds(d: PacketDef, t_s: float, values: Mapping[str, Any], raw: bytes = b"") -> None:
+    """PacketError (reason out_of_bounds) for a device time or a field value outside the document's range."""
+    if not abs(t_s) <= DEVICE_TIME_LIMIT_S:
+        raise PacketError(f"{d.name}: device time {t_s!r} s outside +-{DEVICE_TIME_LIMIT_S:g} s", raw,
+                          "out_of_bounds")
+    for f in d.fields:
+        if f.bounds is None:
+            continue
+        value = values[f.name]
+        bad = _outside(f, value if f.count > 1 else (value,))
+        if bad is not None:
+            raise PacketError(f"{d.name}.{f.name}={bad!r}: outside the document's range "
+                              f"{f.bounds[0]:g}..{f.bounds[1]:g}", raw, "out_of_bounds")
 
 
 def unpack_fields(d: PacketDef, data: bytes, raw: bytes) -> dict[str, Any]:
@@ -147,22 +185,38 @@ def header(d: PacketDef, seq_count: int, data_field_bytes: int) -> SpacePacketHe
 
 def device_time_us(t_s: float) -> int:
     """Device time in seconds as the secondary header's integer microseconds (ConfigError if not finite)."""
-    if not isinstance(t_s, int | float) or not math.isfinite(t_s):
-        raise ConfigError(f"device time t_s={t_s!r}: allowed a finite number of seconds")
+    if not isinstance(t_s, int | float) or not math.isfinite(t_s) or abs(t_s) > DEVICE_TIME_LIMIT_S:
+        raise ConfigError(f"device time t_s={t_s!r}: allowed a finite number of seconds within "
+                          f"+-{DEVICE_TIME_LIMIT_S:g}")
     return round(t_s * 1e6)
 
 
-def encode_packet(name: str, t_s: float, values: Mapping[str, Any], seq_count: int = 0) -> bytes:
-    """A telemetry packet of kind ``name`` at device time ``t_s`` (seconds) with its field values."""
+@functools.lru_cache(maxsize=8)
+def telemetry_key(key: bytes) -> bytes:
+    """The telemetry tag key derived from the shared command key (HMAC-SHA256 with TM_KEY_LABEL)."""
+    return hmac.new(key, TM_KEY_LABEL, hashlib.sha256).digest()
+
+
+def telemetry_tag(key: bytes, body: bytes) -> bytes:
+    """The 32-byte tag of a telemetry packet's bytes before it, with the shared command key ``key``."""
+    return hmac.new(telemetry_key(key), body, hashlib.sha256).digest()
+
+
+def encode_packet(name: str, t_s: float, values: Mapping[str, Any], seq_count: int = 0,
+                  key: bytes | None = None) -> bytes:
+    """A telemetry packet of kind ``name`` at device time ``t_s`` (seconds) with its field values; with
+    ``key`` (the shared command key) it ends with its telemetry tag."""
     d = definition(name, "tm")
     user = pack_fields(d, values)
     sec = _TIME_TM.pack(device_time_us(t_s))
-    return bytes(SpacePacket(header(d, seq_count, len(sec) + len(user)), sec, user).pack())
+    tag_bytes = 0 if key is None else TAG_BYTES
+    body = bytes(SpacePacket(header(d, seq_count, len(sec) + len(user) + tag_bytes), sec, user).pack())
+    return body if key is None else body + telemetry_tag(key, body)
 
 
-def encode(packet: Packet) -> bytes:
+def encode(packet: Packet, key: bytes | None = None) -> bytes:
     """``encode_packet`` of a Packet."""
-    return encode_packet(packet.name, packet.t_s, packet.values, packet.seq_count)
+    return encode_packet(packet.name, packet.t_s, packet.values, packet.seq_count, key)
 
 
 def read_header(data: bytes) -> tuple[SpacePacketHeader, PacketDef]:
@@ -187,24 +241,39 @@ def read_header(data: bytes) -> tuple[SpacePacketHeader, PacketDef]:
     total = hdr.packet_len
     if len(raw) < total:
         raise PacketError(f"{d.name}: {len(raw)} bytes, its length field says {total}", raw, "truncated")
-    if total != d.packet_bytes:
+    if total != d.packet_bytes and not (d.kind == "tm" and total == d.packet_bytes + TAG_BYTES):
         raise PacketError(f"{d.name}: length field says {total} bytes, the kind has {d.packet_bytes}", raw,
                           "bad_length")
     return hdr, d
 
 
-def decode_packet(data: bytes) -> Packet:
-    """The telemetry packet in ``data`` (exactly one); PacketError (with the bytes and a reason) if bad."""
+def decode_packet(data: bytes, key: bytes | Sequence[bytes] | None = None) -> Packet:
+    """The telemetry packet in ``data`` (exactly one); PacketError (with the bytes and a reason) if bad.
+
+    A value outside the document's bounds is refused (out_of_bounds). With ``key`` (the shared command
+    key, or the keys of a ring: any of them) the packet must end with a valid telemetry tag: no_tag,
+    bad_tag otherwise; without it a tag is skipped unchecked (``Packet.tagged``)."""
     raw = bytes(data)
     hdr, d = read_header(raw)
     if d.kind != "tm":
         raise PacketError(f"{d.name} is a command, not telemetry", raw, "malformed")
-    if len(raw) != d.packet_bytes:
+    tagged = len(raw) == d.packet_bytes + TAG_BYTES == hdr.packet_len
+    if len(raw) != d.packet_bytes and not tagged:
         raise PacketError(f"{d.name}: {len(raw)} bytes, the kind has {d.packet_bytes}", raw, "bad_length")
+    body = raw[:d.packet_bytes]
+    if key is not None:
+        if not tagged:
+            raise PacketError(f"{d.name}: no telemetry tag (a key is configured)", raw, "no_tag")
+        keys = (key,) if isinstance(key, bytes) else tuple(key)
+        got = raw[d.packet_bytes:]
+        if not any(hmac.compare_digest(got, telemetry_tag(k, body)) for k in keys):
+            raise PacketError(f"{d.name}: telemetry tag does not match (wrong key or altered packet)", raw,
+                              "bad_tag")
     start = PRIMARY_HEADER_BYTES
     (t_us,) = _TIME_TM.unpack_from(raw, start)
-    values = unpack_fields(d, raw[start + SECONDARY_HEADER_BYTES:], raw)
-    return Packet(d.name, t_us / 1e6, values, hdr.seq_count)
+    values = unpack_fields(d, body[start + SECONDARY_HEADER_BYTES:], raw)
+    check_bounds(d, t_us / 1e6, values, raw)
+    return Packet(d.name, t_us / 1e6, values, hdr.seq_count, tagged=tagged)
 
 
 def split_packets(data: bytes) -> Iterator[bytes]:
@@ -217,9 +286,9 @@ def split_packets(data: bytes) -> Iterator[bytes]:
         pos += hdr.packet_len
 
 
-def decode_datagram(data: bytes) -> list[Packet]:
+def decode_datagram(data: bytes, key: bytes | Sequence[bytes] | None = None) -> list[Packet]:
     """Every telemetry packet of one UDP datagram (one or more packets back to back)."""
-    return [decode_packet(p) for p in split_packets(data)]
+    return [decode_packet(p, key) for p in split_packets(data)]
 
 
 class SequenceCounter:

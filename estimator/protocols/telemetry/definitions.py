@@ -32,7 +32,22 @@ TYPES = MappingProxyType({
 PRIMARY_HEADER_BYTES = 6
 SECONDARY_HEADER_BYTES = 8
 TAG_BYTES = 32
-"""HMAC-SHA256 tag length at the end of every command packet."""
+"""HMAC-SHA256 tag length at the end of every command packet (and of an authenticated telemetry packet)."""
+DEVICE_TIME_LIMIT_S = 1e9
+"""A packet's device time lies within +-1e9 s (31.7 years); a receiver refuses one outside (out_of_bounds)."""
+ANGLE_LIMIT_RAD = 6.5
+"""An angle field lies within +-6.5 rad (a turn and a little) or is NaN; outside it is refused. Every
+bound is exact in float32, so a value the encoder takes is never refused once sent."""
+POSITION_LIMIT_M = 1e4
+"""A position field lies within +-10 km or is NaN."""
+TILE_INDEX_LIMIT = 32
+"""tile_ix and tile_iy lie in -32..31: the terrain map spans at most 64 x 64 tiles (1024 x 1024 cells,
+20.48 m at the onboard's 2 cm cells); a receiver sizes its height grid by this, never by the indices."""
+CELL_M_RANGE = (0.0, 1.0)
+"""A reconstruction tile's cell size in metres (a ground tool refuses 0 and NaN: no map)."""
+REPLAY_WINDOW_S = 10.0
+"""An authenticated telemetry packet more than 10 s of device time behind the newest one of its origin
+(rover or bench) is a replay: refused and counted (reason replayed)."""
 LINES_PER_S = round(1.0 / LRF_ROTATION_S)
 """Scan lines per second (20): the rate of the per-line packets."""
 
@@ -71,6 +86,8 @@ class Field:
     doc: str
     count: int = 1
     choices: MappingProxyType[int, str] | None = None
+    bounds: tuple[float, float] | None = None
+    """Allowed range of each value (both ends included; NaN passes a float field); None: the type's."""
 
     @property
     def code(self) -> str:
@@ -119,6 +136,9 @@ class PacketDef:
 
 F = Field
 _FLAG = "0 or 1"
+_ANGLE = (-ANGLE_LIMIT_RAD, ANGLE_LIMIT_RAD)
+_POS = (-POSITION_LIMIT_M, POSITION_LIMIT_M)
+_TILE = (-TILE_INDEX_LIMIT, TILE_INDEX_LIMIT - 1)
 TM_DEFS = (
     PacketDef("estimator_state", 0x101, "tm", "Travel and slip of one moving scan line, the slip filter's "
               "state and the stuck-risk level.", (
@@ -152,13 +172,13 @@ TM_DEFS = (
               ), rate="on each change"),
     PacketDef("attitude", 0x103, "tm", "Attitude of the rover, LRF tilt angle and estimated position at a "
               "scan line's time.", (
-                  F("roll_rad", "f32", "rad", "roll (about Y)"),
-                  F("pitch_rad", "f32", "rad", "pitch (about X)"),
-                  F("yaw_rad", "f32", "rad", "yaw (about Z)"),
-                  F("tilt_rad", "f32", "rad", "LRF tilt angle from the downward vertical"),
-                  F("x_m", "f32", "m", "estimated position X (right)"),
-                  F("y_m", "f32", "m", "estimated position Y (forward)"),
-                  F("z_m", "f32", "m", "estimated position Z (up)"),
+                  F("roll_rad", "f32", "rad", "roll (about Y)", bounds=_ANGLE),
+                  F("pitch_rad", "f32", "rad", "pitch (about X)", bounds=_ANGLE),
+                  F("yaw_rad", "f32", "rad", "yaw (about Z)", bounds=_ANGLE),
+                  F("tilt_rad", "f32", "rad", "LRF tilt angle from the downward vertical", bounds=_ANGLE),
+                  F("x_m", "f32", "m", "estimated position X (right)", bounds=_POS),
+                  F("y_m", "f32", "m", "estimated position Y (forward)", bounds=_POS),
+                  F("z_m", "f32", "m", "estimated position Z (up)", bounds=_POS),
                   F("attitude_changed", "u8", "", f"attitude spread over the line above threshold ({_FLAG})"),
               ), rate=f"one per processed scan line ({LINES_PER_S} Hz)"),
     PacketDef("scan_lines", 0x104, "tm", "Scan-line accounting since the start of the run.", (
@@ -177,15 +197,17 @@ TM_DEFS = (
     PacketDef("reconstruction_tile", 0x105, "tm", f"A {TILE_CELLS}x{TILE_CELLS} tile of the reconstructed "
               "height map (highest point per cell) for the terrain view.", (
                   F("phase", "u8", "", "sweep the points come from", choices=PHASES),
-                  F("tile_ix", "i16", "", "tile column: origin_x_m = tile_ix * TILE_CELLS * cell_m"),
-                  F("tile_iy", "i16", "", "tile row: origin_y_m = tile_iy * TILE_CELLS * cell_m"),
-                  F("cell_m", "f32", "m", "cell size"),
+                  F("tile_ix", "i16", "", "tile column: origin_x_m = tile_ix * TILE_CELLS * cell_m",
+                    bounds=_TILE),
+                  F("tile_iy", "i16", "", "tile row: origin_y_m = tile_iy * TILE_CELLS * cell_m",
+                    bounds=_TILE),
+                  F("cell_m", "f32", "m", "cell size", bounds=CELL_M_RANGE),
                   F("heights_mm", "i16", "mm", "cell heights (Z), row-major x fastest; -32768 if empty",
                     count=TILE_CELLS * TILE_CELLS),
               ), rate=f"each tile changed by a line, at most {LINES_PER_S} per second"),
     PacketDef("scan_profile", 0x106, "tm", "The latest processed scan line: compensated points in the "
               "start-level frame (X right, Y forward, Z up), evenly subsampled.", (
-                  F("n_points", "u8", "", f"points used (<= {PROFILE_POINTS})"),
+                  F("n_points", "u8", "", "points used", bounds=(0, PROFILE_POINTS)),
                   F("x_mm", "i16", "mm", "X of each point; -32768 unused", count=PROFILE_POINTS),
                   F("y_mm", "i16", "mm", "Y of each point; -32768 unused", count=PROFILE_POINTS),
                   F("z_mm", "i16", "mm", "Z of each point; -32768 unused", count=PROFILE_POINTS),
@@ -242,12 +264,12 @@ TM_DEFS = (
     PacketDef("sim_truth", 0x181, "tm", "Bench only: the simulator's ground truth.", (
                   F("true_slip", "f32", "", "true slip ratio of the wheels"),
                   F("true_travel_m", "f32", "m", "true travel along the track"),
-                  F("x_m", "f32", "m", "true position X"),
-                  F("y_m", "f32", "m", "true position Y"),
-                  F("z_m", "f32", "m", "true position Z"),
-                  F("roll_rad", "f32", "rad", "true roll"),
-                  F("pitch_rad", "f32", "rad", "true pitch"),
-                  F("yaw_rad", "f32", "rad", "true yaw"),
+                  F("x_m", "f32", "m", "true position X", bounds=_POS),
+                  F("y_m", "f32", "m", "true position Y", bounds=_POS),
+                  F("z_m", "f32", "m", "true position Z", bounds=_POS),
+                  F("roll_rad", "f32", "rad", "true roll", bounds=_ANGLE),
+                  F("pitch_rad", "f32", "rad", "true pitch", bounds=_ANGLE),
+                  F("yaw_rad", "f32", "rad", "true yaw", bounds=_ANGLE),
               ), bench_only=True, rate="10 Hz of simulated time"),
     PacketDef("scenario_progress", 0x182, "tm", "Bench only: progress of the scenario run.", (
                   F("scenario", "str32", "", "scenario name"),

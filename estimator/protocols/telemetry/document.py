@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import sys
 
+from estimator.protocols.telemetry.codec import TM_KEY_LABEL
 from estimator.protocols.telemetry.commands import SEQUENCE_WINDOW
 from estimator.protocols.telemetry.definitions import (
     ALL_ALARMS,
+    DEVICE_TIME_LIMIT_S,
     PACKETS,
     PRIMARY_HEADER_BYTES,
+    REPLAY_WINDOW_S,
     SECONDARY_HEADER_BYTES,
     TAG_BYTES,
+    TILE_CELLS,
+    TILE_INDEX_LIMIT,
     Field,
     PacketDef,
 )
@@ -21,6 +26,7 @@ _SECONDARY = ("TM: `t_us`, int64, onboard device time in microseconds; "
               "TC: `cmd_seq` uint32 (the command sequence number), `key_id` uint16 (the id of "
               "the key that tagged it), then 2 zero bytes")
 _TAG = "HMAC-SHA256 (key shared by the rover and the ground) over every byte before it"
+_TILES, _SPAN = f"{-TILE_INDEX_LIMIT}..{TILE_INDEX_LIMIT - 1}", 2 * TILE_INDEX_LIMIT
 _SEC_END = PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES - 1
 _INTRO = f"""# Telemetry and commands: the interface document
 
@@ -38,7 +44,7 @@ are big-endian, no padding. Byte offsets below count from the first byte of the 
 | 4-5 | data length | bytes after the primary header minus one |
 | {PRIMARY_HEADER_BYTES}-{_SEC_END} | secondary header | {_SECONDARY} |
 | {PRIMARY_HEADER_BYTES + SECONDARY_HEADER_BYTES}- | user data | the kind's fields below |
-| last {TAG_BYTES} (TC only) | tag | {_TAG} |
+| last {TAG_BYTES} (TC; TM when authenticated) | tag | {_TAG} |
 
 Telemetry (downlink) goes from the onboard program (and, for bench-only kinds, from the bench) to
 the ground tool over UDP (default 127.0.0.1:10950). Commands (uplink) go to the onboard program's
@@ -50,11 +56,32 @@ Bench-only kinds (apids 0x180-0x1BF) carry the simulator's truth and the
 scenario's progress: a ground tool must keep them apart from the rover's data. A field `strN` is N
 bytes of ASCII, NUL-padded; `-32768` in an int16 height/point field means "no value"; NaN in a
 float field means "no estimate". `ack_alarm.alarm_id = {ALL_ALARMS}` acknowledges every alarm.
+
+## Bounds and authenticated telemetry
+
+Every packet kind has one fixed length (two for telemetry: untagged, or {TAG_BYTES} bytes longer when
+tagged), so no field sizes memory by its value but these, which a receiver checks: a field's range
+is in its meaning below ("range lo..hi", both ends included; NaN passes a float field), and every
+packet's device time lies within +-{DEVICE_TIME_LIMIT_S:g} s. A packet outside is refused and counted
+(`out_of_bounds`), never shown. `tile_ix` and `tile_iy` lie in {_TILES}: a terrain map holds at most
+{_SPAN} x {_SPAN} tiles of {TILE_CELLS} x {TILE_CELLS} cells.
+
+Telemetry is authenticated wherever a command key is configured (the onboard's `[telemetry]
+key_file`/`key_env`, on by default; every `rover-bench run` has one): each packet then ends with a
+{TAG_BYTES}-byte tag, HMAC-SHA256 over every byte before it with the telemetry key
+HMAC-SHA256(command key, `{TM_KEY_LABEL.decode()}`) (one key file; a telemetry tag is never a
+command tag). A receiver that has the key refuses and counts a packet without a tag (`no_tag`), with
+a wrong one (`bad_tag`), one more than {REPLAY_WINDOW_S:g} s of device time behind the newest
+authenticated packet of its origin, rover or bench (`replayed`; after the link has been silent for
+the receiver's stale time a new time base is taken: a restarted rover), and every datagram from a
+host other than the rover's. Without a key the tag is skipped unchecked.
 """
 
 
 def _choices(f: Field) -> str:
-    return "" if not f.choices else " (" + ", ".join(f"{k} {v}" for k, v in f.choices.items()) + ")"
+    bounds = "" if f.bounds is None else f" (range {f.bounds[0]:g}..{f.bounds[1]:g})"
+    return bounds + ("" if not f.choices else " (" + ", ".join(f"{k} {v}" for k, v in f.choices.items())
+                     + ")")
 
 
 def section(d: PacketDef) -> str:
