@@ -4,6 +4,7 @@ run's alarms are the onboard's, judged against the truth (one HIL run of slip_ra
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import signal
@@ -14,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.hil.onboard_config import onboard_tables, to_toml
 from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
 from tests.devices import udp_listener
 from tests.pace import SLIP_SPEED, check_pace
-from tests.processes import child, script
+from tests.processes import child, devices, script
 
 pytestmark = pytest.mark.paced
 
@@ -184,3 +186,38 @@ def test_slip_ramp_alarms_come_from_the_onboard_and_are_judged(live):
     assert len(records) == hil["moving_lines"]
     assert all(0.0 <= r.slip.slip <= 1.0 for r in records if r.slip.valid)
     assert all(r.travel.reason for r in records if not r.travel.valid)
+
+
+@pytest.mark.slow
+def test_an_onboard_restarted_with_the_runs_key_refuses_every_recorded_command(live, tmp_path):
+    """The run's recording holds every command on its /commands channel; an onboard started again with the
+    run's key and its kept window (OUT/onboard/replay_window.json) refuses each: the authentic ones as old."""
+    out = live["out"]
+    recorded = [m.data for m in rc.read_recording(out / "recording.mcap").topic(rc.COMMANDS)]
+    assert len(recorded) == 3
+    with contextlib.ExitStack() as stack:
+        ground = stack.enter_context(udp_listener())
+        _, endpoints = stack.enter_context(devices("--scenario", "ramp_pitch"))
+        telemetry = {"send_to": [ground.address], "command_port": 0, "tiles": False,
+                     "key_file": str(out / "onboard" / "command.key"),
+                     "replay_state_file": str(out / "onboard" / "replay_window.json")}
+        config = tmp_path / "onboard.toml"
+        tables = onboard_tables(endpoints, tmp_path / "again", wheels=tuple(endpoints["wheels"]),
+                                plan=endpoints["plan"], estimator={}, extra={"telemetry": telemetry})
+        config.write_text(to_toml(tables), encoding="utf-8")
+        onboard = stack.enter_context(child([script("rover-onboard"), "--config", str(config)],
+                                            stderr=subprocess.DEVNULL))
+        _wait_for(tmp_path / "again" / "endpoints.json", 90, onboard)
+        where = json.loads((tmp_path / "again" / "endpoints.json").read_text())["command"]
+        host, _, port = where.rpartition(":")
+        for raw in recorded:
+            ground.sock.sendto(raw, (host, int(port)))
+            time.sleep(0.1)
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            replies = [p for p in map(tm.decode_packet, list(ground.datagrams)) if p.name == "command_reply"]
+            if len(replies) >= len(recorded):
+                break
+            time.sleep(0.1)
+    assert [(p["cmd_seq"], p["accepted"], tm.REJECT_REASONS[p["reason"]]) for p in replies] == [
+        (1, 0, "bad_tag"), (10, 0, "old_sequence"), (5, 0, "old_sequence")]
