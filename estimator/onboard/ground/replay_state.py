@@ -50,8 +50,9 @@ class ReplayState:
         where = f"telemetry.replay_state_file {self.path}"
         try:
             data = json.loads(self.path.read_text(encoding="utf-8"))
-            entries = {int(kid): {"fingerprint": str(e["fingerprint"]), "last_seq": int(e["last_seq"])}
-                       for kid, e in data["keys"].items()}
+            entries: dict[int, dict[str, Any]] = {
+                int(kid): {"fingerprint": str(e["fingerprint"]), "last_seq": int(e["last_seq"])}
+                for kid, e in data["keys"].items()}
         except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise ConfigError(f"{where}: cannot be read ({exc}); it holds the command window that refuses "
                               "replayed commands: restore it, or delete it to start a fresh window") from None
