@@ -51,7 +51,8 @@ def _group_row(parameter: str, value: object, rows: pd.DataFrame, metrics: list[
     return out
 
 
-def _grouping(table: pd.DataFrame, name: str, binned: bool, bins: int) -> pd.Series:
+def grouping(table: pd.DataFrame, name: str, binned: bool, bins: int) -> pd.Series:
+    """The value each run has on an axis, as text (a random number binned into ``bins`` equal bins)."""
     column = table[name]
     if binned and pd.api.types.is_numeric_dtype(column) and column.nunique() > bins:
         return pd.cut(column, bins=bins).astype(str)
@@ -66,7 +67,7 @@ def summarise(table: pd.DataFrame, axes: list[str], random_axes: tuple[str, ...]
     metrics = metric_columns(table, axes)
     rows = [_group_row("all", "all", table, metrics)]
     for name in axes:
-        keys = _grouping(table, name, name in random_axes, bins)
+        keys = grouping(table, name, name in random_axes, bins)
         for value in pd.unique(keys):
             rows.append(_group_row(name, value, table[keys == value], metrics))
     if len(axes) > 1:

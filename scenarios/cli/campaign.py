@@ -132,6 +132,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(f"{len(runs)} runs ({len({r.key for r in runs})} distinct); nothing was run")
         return EXIT_PASS
     done = [0]
+    from scenarios.suite.provenance import Start
+
+    start = Start()
     try:
         with _Interrupts() as interrupts:
             outcome = run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
@@ -149,7 +152,24 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except OSError as exc:
         _error(f"campaign {campaign.name!r}: {exc}")
         return EXIT_ERROR
+    _record_and_index(out_dir, campaign, outcome, start, args, only)
     return _report(campaign, outcome)
+
+
+def _record_and_index(out_dir: Path, campaign: Any, outcome: Any, start: Any, args: argparse.Namespace,
+                      only: dict[str, list[str]]) -> None:
+    """campaign.json (this session added) and index.html; either failing is a warning, the exit stands."""
+    from scenarios.campaigns.record import session_record, write_record
+    from scenarios.report.campaign_index import write_campaign_index_safely
+
+    try:
+        write_record(out_dir, campaign, session_record(start, outcome, workers=args.workers,
+                                                       scheduler=args.scheduler, only=only))
+    except OSError as exc:
+        print(f"rover-bench: warning: campaign.json not written in {out_dir}: {exc}", file=sys.stderr)
+    index = write_campaign_index_safely(out_dir)
+    if index is not None:
+        outcome.paths["index"] = index
 
 
 def _report(campaign: Any, outcome: Any) -> int:
