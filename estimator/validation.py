@@ -20,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
+import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -45,6 +47,33 @@ class BadValueError(Exception):
     def where(self, path: str) -> str:
         """Key path of the problem under ``path``."""
         return join(path, self.key) if self.key else path
+
+
+MAX_TOML_DEPTH = 32
+"""Deepest nesting of tables, arrays and dotted key parts a config file may have (the project's use 4)."""
+_KEY_PART = r"""(?:[\w-]++|"[^"\n]*+"|'[^'\n]*+')[ \t]*+\.[ \t]*+"""
+_DOTTED_KEY = re.compile(r"""(?<![\w"'.-])""" + f"(?:{_KEY_PART}){{{MAX_TOML_DEPTH}}}")
+"""A key of more than MAX_TOML_DEPTH parts (text such as a quoted ``"a.b.c..."`` is no key; a string of 33
+dotted words after a space would be refused as one)."""
+
+
+def loads_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads`` bounded: a dotted key of more than MAX_TOML_DEPTH parts (tomllib takes time in
+    their square), or values nested deeper (its recursion, and every walk after it), raise
+    ``tomllib.TOMLDecodeError`` like any syntax error, never RecursionError or a stall."""
+    if _DOTTED_KEY.search(text):
+        raise tomllib.TOMLDecodeError(f"a dotted key of more than {MAX_TOML_DEPTH} parts")
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError(f"arrays or tables nested more than {MAX_TOML_DEPTH} deep") from None
+    level: list[Any] = [data]
+    for _ in range(MAX_TOML_DEPTH + 1):
+        level = [v for item in level for v in (item.values() if isinstance(item, dict) else item)
+                 if isinstance(v, dict | list)]
+    if level:
+        raise tomllib.TOMLDecodeError(f"arrays or tables nested more than {MAX_TOML_DEPTH} deep")
+    return data
 
 
 def show(value: Any) -> str:

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from scenarios.format.schema import Scenario
 
 from estimator.errors import ConfigError
+from estimator.validation import loads_toml, show
 
 RunFunction = Callable[..., Mapping[str, Any]]
 """``run(scenario, out_dir, *, speed=1.0, **declared_options) -> {"metrics": ..., "outputs": ...}``."""
@@ -90,7 +91,7 @@ def library_files() -> dict[str, Traversable]:
 
 def _document(file: Traversable) -> dict[str, Any]:
     """The TOML document of a library file; TOMLDecodeError, OSError or UnicodeDecodeError if unreadable."""
-    return tomllib.loads(file.read_text(encoding="utf-8"))
+    return loads_toml(file.read_text(encoding="utf-8"))
 
 
 def is_base(file: Traversable) -> bool:
@@ -151,7 +152,11 @@ def find_scenario(name_or_path: str | Path) -> Traversable | Path:
     """The file of a library scenario name or a path to a .toml file; ConfigError if neither."""
     if is_path(name_or_path):
         path = Path(name_or_path)
-        if not path.is_file():
+        try:
+            found = path.is_file()
+        except OSError as exc:  # a name the file system refuses (too long)
+            raise ConfigError(f"{show(str(path))}: scenario file not found ({exc.strerror})") from None
+        if not found:
             raise ConfigError(f"{path}: scenario file not found")
         return path
     files = library_files()

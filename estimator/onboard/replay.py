@@ -19,6 +19,7 @@ from typing import Any
 from estimator.errors import ConfigError
 from estimator.onboard.config import OnboardConfig, config_from_dict, read_config_toml
 from estimator.protocols import recording as rc
+from estimator.validation import loads_toml
 
 log = logging.getLogger("rover-onboard.replay")
 
@@ -32,7 +33,7 @@ def replay_config(rec: rc.Recording, out_dir: Path, config: Path | None = None) 
         if text is None:
             raise ConfigError(f"{rec.path}: no onboard_config in the recording; give --config FILE")
         try:
-            data = tomllib.loads(text)
+            data = loads_toml(text)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{rec.path}: the recorded onboard_config is not valid TOML: {exc}") from exc
         data["telemetry"] = {"enabled": False}

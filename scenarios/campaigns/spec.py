@@ -35,6 +35,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -55,6 +56,7 @@ from estimator.validation import (
     field_specs,
     format_problems,
     integer,
+    loads_toml,
     show,
     text,
 )
@@ -74,6 +76,9 @@ TABLES = ("campaign", "set", "grid", "random", "criteria")
 DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 """How a [random] parameter is drawn."""
 MAX_SEEDS = 100_000
+MAX_RUNS = 100_000
+"""Most runs a campaign may expand to (scenarios x grid x samples x seeds): every run is built and checked
+when the file is read, so a few lines asking for 10**10 runs would take all memory and never end."""
 
 
 def _scenario_names(value: Any) -> str | tuple[str, ...]:
@@ -189,17 +194,27 @@ def load_campaign(path: str | Path) -> Campaign:
 
     source = str(path)
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        data = loads_toml(Path(path).read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{source}: cannot read campaign file: {exc}") from None
     campaign, problems = parse_campaign(data, source, Path(path).parent)
-    if campaign is not None:
+    if campaign is not None and (runs := run_count(campaign)) > MAX_RUNS:
+        problems.append(("campaign", f"{runs} runs (scenarios x grid x samples x seeds): allowed at most "
+                                     f"{MAX_RUNS}"))
+    elif campaign is not None:
         problems += check_runs(campaign)
     if problems or campaign is None:
         raise CampaignFileError(source, problems)
     return campaign
+
+
+def run_count(campaign: Campaign) -> int:
+    """The runs a campaign expands to, counted without expanding it."""
+    grid = math.prod(len(axis.labels) for axis in campaign.axes)
+    samples = campaign.samples if campaign.draws else 1
+    return len(campaign.bases) * grid * samples * max(len(campaign.seeds), 1)
 
 
 def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Campaign | None, list[Problem]]:

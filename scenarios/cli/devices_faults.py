@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from estimator.validation import Problem, check_table, format_problems, show
+from estimator.validation import Problem, check_table, format_problems, loads_toml, show
 from firmware_sim.fault_plan import FaultEvent, FaultPlan, parse_faults
 
 FILE_KEYS = ("faults",)
@@ -45,7 +45,7 @@ def devices_problems(faults: Sequence[FaultEvent], path: str,
 def load_fault_file(path: Path) -> list[FaultEvent]:
     """The faults of a fault file; ConfigError naming ``FILE: faults[i].key: message`` for each problem."""
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = loads_toml(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"--fault {path}: cannot read: {exc.strerror or exc}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -71,7 +71,7 @@ def parse_inline(text: str) -> Any:
     except json.JSONDecodeError:
         pass
     try:
-        return tomllib.loads(f"fault = {text}")["fault"]
+        return loads_toml(f"fault = {text}")["fault"]
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"not a JSON object or a TOML inline table: {exc}") from None
 

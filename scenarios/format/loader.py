@@ -23,6 +23,7 @@ from estimator.validation import (
     check_table,
     check_tables,
     format_problems,
+    loads_toml,
     show,
 )
 from firmware_sim.fault_plan import parse_faults
@@ -67,7 +68,7 @@ def read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
 
 def _document(file: Any, source: str) -> dict[str, Any]:
     try:
-        return tomllib.loads(file.read_text(encoding="utf-8"))
+        return loads_toml(file.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -120,7 +121,7 @@ def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, 
 def loads_scenario(toml_text: str, source: str = "<string>", **overrides: Any) -> Scenario:
     """Parse scenario TOML text (tests, tools); same checks as ``load_scenario``."""
     try:
-        data = tomllib.loads(toml_text)
+        data = loads_toml(toml_text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
     return parse_scenario(data, source, **overrides)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from estimator.errors import ConfigError
-from estimator.validation import Problem, show
+from estimator.validation import Problem, loads_toml, show
 from scenarios.format.loader import ScenarioFileError, parse_scenario, read_scenario
 from scenarios.format.schema import Scenario
 
@@ -26,7 +26,7 @@ Override = tuple[str, Any]
 def parse_value(text: str) -> Any:
     """A TOML value; text that is none (a bare word) is the string itself."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        return loads_toml(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
 

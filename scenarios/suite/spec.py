@@ -47,6 +47,7 @@ from estimator.validation import (
     custom,
     field_specs,
     format_problems,
+    loads_toml,
     show,
     text,
 )
@@ -205,7 +206,7 @@ def load_suite(name_or_path: str) -> Suite:
     path = find_suite(name_or_path)
     source = str(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = loads_toml(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: TOML syntax error: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -264,8 +265,11 @@ def _relative(entry: RunEntry, folder: Path) -> RunEntry:
     """The entry with a scenario path made absolute against the suite's folder (names stay names)."""
     if not is_path(entry.scenario) or Path(entry.scenario).is_absolute():
         return entry
-    return RunEntry(scenario=str((folder / entry.scenario).resolve()), name=entry.name, seeds=entry.seeds,
-                    mode=entry.mode, set=entry.set)
+    try:
+        path = (folder / entry.scenario).resolve()
+    except (OSError, ValueError):  # no path the system takes (a NUL byte): loading it says not found
+        return entry
+    return RunEntry(scenario=str(path), name=entry.name, seeds=entry.seeds, mode=entry.mode, set=entry.set)
 
 
 def _included(pattern: str, folder: Path) -> list[Path]:
@@ -281,6 +285,6 @@ def _included(pattern: str, folder: Path) -> list[Path]:
 
 def _is_base(path: Path) -> bool:
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8")).get("base") is True
+        return loads_toml(path.read_text(encoding="utf-8")).get("base") is True
     except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
         return False
