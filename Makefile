@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 
-.PHONY: demo test install lint bench docs clean soak faults browser
+.PHONY: demo test install lint bench docs clean soak faults browser fuzz
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +45,14 @@ browser:
 # docs/results/faults.md is written from its folder by tools/fault_table.py.
 faults: $(STAMP)
 	CI=true $(BIN)/rover-bench run --suite faults --jobs 1 --out out/suites/faults
+
+# Every decoder and deframer fuzzed (tools/fuzzing/targets.py), FUZZ_INPUTS seeded inputs each on FUZZ_JOBS
+# processes: JSON of the inputs, unexpected exceptions, hangs and time per decoder (also out/fuzz/report.json,
+# each finding's input in hex beside it); exit 1 on any finding. docs/results/fuzz.md has the figures.
+FUZZ_INPUTS ?= 100000
+FUZZ_JOBS ?= 2
+fuzz: $(STAMP)
+	$(BIN)/python tools/fuzz.py --inputs $(FUZZ_INPUTS) --jobs $(FUZZ_JOBS) --out out/fuzz
 
 bench: $(STAMP)
 	@for b in benchmarks/*/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done

@@ -72,6 +72,7 @@ nav:
       - Ground-support tool: results/gse.md
       - Campaigns: results/campaigns.md
       - Fault catalogue: results/faults.md
+      - Fuzzing: results/fuzz.md
   - API:
       - Wire protocols: api/protocols.md
       - Drivers: api/drivers.md
