@@ -159,8 +159,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def _record_and_index(out_dir: Path, campaign: Any, outcome: Any, start: Any, args: argparse.Namespace,
                       only: dict[str, list[str]]) -> None:
     """campaign.json (this session added) and index.html; either failing is a warning, the exit stands."""
-    from scenarios.campaigns.record import session_record, write_record
     from scenarios.report.campaign_index import write_campaign_index_safely
+    from scenarios.report.campaign_record import session_record, write_record
 
     try:
         write_record(out_dir, campaign, session_record(start, outcome, workers=args.workers,

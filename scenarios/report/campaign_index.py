@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from scenarios.campaigns.record import read_record
 from scenarios.campaigns.store import RESULTS
 from scenarios.campaigns.summary import grouping, metric_columns, summarise
 from scenarios.report import html
+from scenarios.report.campaign_record import read_record
 from scenarios.report.criteria import limit_of, number, unit_of
 from scenarios.report.figures import new_figure
 from scenarios.report.run_report import write_atomic
@@ -95,7 +95,7 @@ def load(folder: Path) -> CampaignData:
     random_axes = [a for a in declared.get("random_axes") or [] if a in axes]
     if table.empty:
         table = pd.DataFrame(columns=["run", "seed", *axes, "key", "status", "passed"])
-    criteria = [c for c in declared.get("criteria") or [] if isinstance(c, Mapping)]
+    criteria = [dict(c) for c in declared.get("criteria") or [] if isinstance(c, Mapping)]
     return CampaignData(folder, table, record, axes, random_axes, criteria, key_metrics(table, axes))
 
 
@@ -135,8 +135,9 @@ def _sort_key(value: str) -> float | None:
 def ordered(values: Sequence[str]) -> list[str]:
     """An axis's values: by number when they all are numbers (or bins), else in the campaign's order."""
     keys = [_sort_key(v) for v in values]
-    if values and all(k is not None for k in keys):
-        return [v for _, v in sorted(zip(keys, values, strict=True), key=lambda kv: kv[0])]
+    numbers = [k for k in keys if k is not None]
+    if values and len(numbers) == len(values):
+        return [v for _, v in sorted(zip(numbers, values, strict=True), key=lambda kv: kv[0])]
     return list(values)
 
 
@@ -252,7 +253,7 @@ def _figures_section(data: CampaignData) -> list[str]:
 
 # -- tables -----------------------------------------------------------------------------------------------
 
-def _metric_cell(row: Mapping[str, Any], metric: str) -> str:
+def _metric_cell(row: Mapping[Any, Any], metric: str) -> str:
     rate = row.get(f"pass_rate.{metric}")
     judged = f"<b>{_percent(rate)}</b> pass<br>" if rate is not None and not pd.isna(rate) else ""
     unit = unit_of(metric)
@@ -265,7 +266,7 @@ def _metric_cell(row: Mapping[str, Any], metric: str) -> str:
     return judged + spread + note
 
 
-def _summary_rows(data: CampaignData, summary: pd.DataFrame) -> list[Mapping[str, Any]]:
+def _summary_rows(data: CampaignData, summary: pd.DataFrame) -> list[Mapping[Any, Any]]:
     """The summary's rows: all runs, then each parameter's values in order, then the combinations."""
     by = {(str(r["parameter"]), str(r["value"])): r for r in summary.to_dict("records")}
     out = [by[("all", "all")]] if ("all", "all") in by else []
@@ -293,7 +294,7 @@ def summary_section(data: CampaignData) -> list[str]:
             '<p class="muted">An error row counts as not passed. The same table is in summary.csv.</p>']
 
 
-def _labels(row: Mapping[str, Any], axes: Sequence[str]) -> str:
+def _labels(row: Mapping[Any, Any], axes: Sequence[str]) -> str:
     return ", ".join(f"{a}={row.get(a)}" for a in axes)
 
 
@@ -317,8 +318,8 @@ def errors_section(data: CampaignData) -> list[str]:
                        ["errored"] * len(rows), numeric=(0, 1), below=below), more]
 
 
-def _failed_criteria(row: Mapping[str, Any]) -> str:
-    return ", ".join(k[3:] for k, v in row.items() if k.startswith("ok.") and v is False)
+def _failed_criteria(row: Mapping[Any, Any]) -> str:
+    return ", ".join(str(k)[3:] for k, v in row.items() if str(k).startswith("ok.") and v is False)
 
 
 def runs_section(data: CampaignData) -> list[str]:

@@ -146,8 +146,9 @@ def made_folder(root: Path, *, with_record: bool = True) -> Path:
     folder.mkdir()
     write_table(pd.DataFrame(rows), folder / RESULTS)
     if with_record:
-        record = {"campaign": {"name": "made", "scenario": "slip_ramp", "axes": ["slip.profile", "lrf.noise_mm"],
-                               "random_axes": ["lrf.noise_mm"], "grid": {"slip.profile": ["step", "ramp", "flat"]},
+        record = {"campaign": {"name": "made", "scenario": "slip_ramp",
+                               "axes": ["slip.profile", "lrf.noise_mm"], "random_axes": ["lrf.noise_mm"],
+                               "grid": {"slip.profile": ["step", "ramp", "flat"]},
                                "random": {"lrf.noise_mm": {"uniform": [1.0, 5.0]}}, "seeds": [0, 1, 2],
                                "require_pass_rate": 0.5, "file": {"path": "made.toml", "sha256": "ab" * 32},
                                "criteria": [{"metric": "warning_delay_s", "op": "<=", "value": 0.5,
