@@ -3,8 +3,9 @@
 Each target (tools/fuzzing/targets.py) gets seeded mutations of its valid inputs and some noise
 (tools/fuzzing/mutate.py). Per target: inputs tried, unexpected exceptions (an exception that is not the
 decoder's own error; the first traceback, and every distinct one's input in hex, saved to OUT), hangs (an
-input taking more than --hang-s; one taking --abort-s is stopped by an alarm), the wall time, inputs per
-second and the peak RSS. Exit 0 when no target found anything, 1 otherwise, 2 for bad arguments.
+input taking more than --hang-s of CPU time; one taking --abort-s of wall time is stopped by an alarm),
+inputs slower than --hang-s on the wall clock only (waiting for a core), the wall and CPU time, inputs
+per second and the peak RSS. Exit 0 when no target found anything, 1 otherwise, 2 for bad arguments.
 
     python tools/fuzz.py [--inputs N] [--seed S] [--only NAME ...] [--jobs J] [--out out/fuzz]
 """
@@ -60,12 +61,12 @@ def fuzz_target(target: Target, inputs: int, seed: int, out: Path, hang_s: float
             continue
     errors: dict[str, dict[str, Any]] = {}
     hangs: list[dict[str, Any]] = []
-    exceptions = 0
+    exceptions = waited = 0
     slowest = 0.0
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     for i in range(inputs):
         data = mutate(rng, seeds, target.tokens, target.max_len)
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         signal.setitimer(signal.ITIMER_REAL, abort_s)
         try:
             target.check(data)
@@ -82,15 +83,19 @@ def fuzz_target(target: Target, inputs: int, seed: int, out: Path, hang_s: float
             errors[key]["count"] += 1
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
-        took = time.perf_counter() - t0
-        slowest = max(slowest, took)
-        if took > hang_s:
-            hangs.append({"input": i, "seconds": round(took, 3),
-                          "file": _save(out, target.name, data, f"{took:.3f} s\n", "hang")})
+        took, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+        slowest = max(slowest, cpu)
+        if cpu > hang_s:  # CPU time: on a loaded machine a 4 ms input can wait a second for a core
+            text = f"{cpu:.3f} s CPU, {took:.3f} s wall\n"
+            hangs.append({"input": i, "cpu_s": round(cpu, 3), "wall_s": round(took, 3),
+                          "file": _save(out, target.name, data, text, "hang")})
+        elif took > hang_s:
+            waited += 1
     wall = time.perf_counter() - start
     return {"target": target.name, "doc": target.doc, "inputs": inputs, "seeds": len(seeds),
             "unexpected_exceptions": exceptions, "distinct_exceptions": list(errors.values()),
-            "hangs": len(hangs), "hang_inputs": hangs[:20], "slowest_input_s": round(slowest, 4),
+            "hangs": len(hangs), "hang_inputs": hangs[:20], "slowest_input_cpu_s": round(slowest, 4),
+            "slow_wall_not_cpu": waited, "cpu_s": round(time.process_time() - cpu_start, 1),
             "wall_s": round(wall, 2), "inputs_per_s": round(inputs / wall) if wall else None,
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
 
