@@ -297,14 +297,25 @@ def _run_motor(data: bytes) -> None:
 
 
 # --- telemetry packets and commands ------------------------------------------------------------------
+def _neutral(f: object) -> object:
+    """A value a field takes: its first choice, its lower bound or 0 (a list of them for an array)."""
+    if f.type.startswith("str"):  # type: ignore[attr-defined]
+        return ""
+    choices, bounds = getattr(f, "choices", None), getattr(f, "bounds", None)
+    one = min(choices) if choices else max(0, bounds[0]) if bounds and bounds[0] <= 0 <= bounds[1] else \
+        bounds[0] if bounds else 0
+    if f.type.startswith("u") or f.type.startswith("i"):  # type: ignore[attr-defined]
+        one = int(one)
+    return [one] * f.count if f.count > 1 else one  # type: ignore[attr-defined]
+
+
 def _telemetry_packets(key: bytes | None = None) -> list[bytes]:
     from estimator.protocols.telemetry.examples import DEFAULTS
 
     tagged = {"key": key} if key is not None else {}
     out = []
     for i, (name, d) in enumerate((n, d) for n, d in PACKETS.items() if d.kind == "tm"):
-        values = {f.name: "" if f.type.startswith("str") else [0] * f.count if f.count > 1 else 0
-                  for f in d.fields}  # every field (the table may have grown past the examples)
+        values = {f.name: _neutral(f) for f in d.fields}  # every field (the table may outgrow the examples)
         values.update({k: v for k, v in DEFAULTS.get(name, {}).items() if k in values})
         out.append(encode_packet(name, 100.0 + i, values, i, **tagged))
     return [*out, b"".join(out[:4]), b"".join(out[-3:])]
