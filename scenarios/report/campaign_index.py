@@ -183,6 +183,8 @@ def _metric_panel(ax: Any, data: CampaignData, keys: pd.Series, values: list[str
         y = y[np.isfinite(y)]
         if not y.size:
             medians.append(np.nan)
+            ax.text(i, 0.5, "no value", transform=ax.get_xaxis_transform(), ha="center", fontsize=7,
+                    color="#6a1b9a")
             continue
         ax.plot(i + rng.uniform(-0.15, 0.15, y.size), y, ".", color="tab:blue", alpha=0.35, ms=4)
         lo, mid, hi = np.percentile(y, (5, 50, 95))
@@ -261,6 +263,8 @@ def _metric_cell(row: Mapping[Any, Any], metric: str) -> str:
               f"{html.text(number(row.get(f'{metric}.p95')))}]{' ' + unit if unit else ''}")
     finite = row.get(f"{metric}.finite")
     runs = row.get("runs", 0) - row.get("errors", 0)
+    if finite is not None and not pd.isna(finite) and int(finite) == 0:
+        return judged + '<span class="muted">no value (no run measured it)</span>'
     note = (f'<br><span class="muted">{int(finite)} of {int(runs)} finite</span>'
             if finite is not None and not pd.isna(finite) and int(finite) < runs else "")
     return judged + spread + note
@@ -442,7 +446,7 @@ def build_campaign_index(data: CampaignData) -> str:
             html.key_values([("base scenario", data.campaign.get("scenario", "not recorded")),
                              ("swept", ", ".join(data.axes) or "the seed only"),
                              ("key metrics", ", ".join(data.metrics) or "none"),
-                             ("runs' own time", f"{number(wall, 4)} s on {workers} workers")]),
+                             ("runs' own time", f"{number(wall, 4)} s on {workers} worker(s)")]),
             *summary_section(data), *errors_section(data), *_figures_section(data), *parameters_section(data),
             *runs_section(data), *provenance_section(data), *_files_section(data.folder)]
     return html.page(f"campaign {name}: {verdict.upper()}", body)
