@@ -110,3 +110,14 @@ def test_each_report_loads_with_every_figure_and_no_console_error(suite_out, dri
     assert "Not in this run: travel and slip against the truth: the run estimated no slip" in text
     failed = driver.find_elements("css selector", "tr.failed")
     assert len(failed) == (1 if run == "noisy" else 0)
+
+
+def test_a_campaign_index_loads_with_its_plots_its_error_row_and_no_console_error(driver, tmp_path):
+    from scenarios.report.campaign_index import write_campaign_index
+    from tests.scenarios.report.test_campaign_index import made_folder
+
+    shown = _loaded(driver, write_campaign_index(made_folder(tmp_path)))  # a table made by hand: quick
+    assert [alt for alt, _, _ in shown] == ["Against slip.profile", "Against lrf.noise_mm"]
+    text = driver.find_element("tag name", "body").text
+    assert "Errors: 1 of 18 runs could not run" in text and "ValueError: made to fail" in text
+    assert len(driver.find_elements("css selector", "tr.errored")) >= 2  # its summary rows and its error row
