@@ -2,7 +2,8 @@
 
 ``definitions``: the table of packet kinds (apids, fields, types, units, bounds); ``codec``: telemetry
 packets <-> bytes (and their tags); ``gate``: a receiver's checks of tag, bounds and replay;
-``commands``: commands <-> bytes and the onboard's CommandGate; ``document``: the markdown
+``commands``: commands <-> bytes and the onboard's CommandGate; ``keys``: the key file's format and
+checks and the key ring (``load_key``, every program's one loader); ``document``: the markdown
 of docs/telemetry.md generated from the table. The names below are the public API.
 """
 
@@ -18,12 +19,15 @@ from estimator.protocols.telemetry.codec import (
     telemetry_tag,
 )
 from estimator.protocols.telemetry.commands import (
+    MAX_CMD_SEQ,
+    SEQUENCE_WINDOW,
     Command,
     CommandGate,
     decode_command,
     encode_command,
     parse_key,
     peek_command,
+    peek_key_id,
 )
 from estimator.protocols.telemetry.definitions import (
     ALL_ALARMS,
@@ -42,6 +46,7 @@ from estimator.protocols.telemetry.definitions import (
     PacketDef,
 )
 from estimator.protocols.telemetry.gate import TelemetryGate
+from estimator.protocols.telemetry.keys import CommandKey, KeyRing, load_key, load_key_file, read_keys
 
 __all__ = [
     "ALL_ALARMS",
@@ -49,16 +54,20 @@ __all__ = [
     "BY_APID",
     "LEVELS",
     "LEVEL_THRESHOLDS",
+    "MAX_CMD_SEQ",
     "MISSING_I16",
     "PACKETS",
     "PHASES",
     "PROFILE_POINTS",
     "REJECT_REASONS",
     "SCENARIO_STATES",
+    "SEQUENCE_WINDOW",
     "TILE_CELLS",
     "Command",
     "CommandGate",
+    "CommandKey",
     "Field",
+    "KeyRing",
     "Packet",
     "PacketDef",
     "SequenceCounter",
@@ -70,8 +79,12 @@ __all__ = [
     "encode",
     "encode_command",
     "encode_packet",
+    "load_key",
+    "load_key_file",
     "parse_key",
     "peek_command",
+    "peek_key_id",
+    "read_keys",
     "split_packets",
     "telemetry_tag",
 ]
