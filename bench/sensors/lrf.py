@@ -120,7 +120,9 @@ def cos_incidence(results: tuple, direction: np.ndarray) -> np.ndarray:
 
 def with_intensities(line: ScanLine, values: np.ndarray) -> ScanLine:
     """The line carrying its intensities for the SCIP emulator's ME/GE replies (firmware_sim.scip.data)."""
-    object.__setattr__(line, "intensities", values)  # ScanLine has no intensity field; the emulator looks
+    # ScanLine (estimator.protocols) has no intensity field; firmware_sim.scip.data.intensities_for reads
+    # this attribute when the line has it (the pipeline dispatches on the exact type, so no subclass)
+    object.__setattr__(line, "intensities", values)
     return line
 
 
