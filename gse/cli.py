@@ -23,6 +23,9 @@ if TYPE_CHECKING:  # Qt is imported only when a window is made (--help needs non
     from gse.ui.window import MainWindow
 
 EXIT_OK, EXIT_USAGE = 0, 2
+SCREENSHOT_PARTS = {"window": "", "risk": "risk", "alarms": "alarms", "health": "health_panel",
+                    "plots": "plots", "terrain": "terrain", "tabs": "tabs"}
+"""--screenshot-part: the part of the window a headless screenshot shows (its attribute of the window)."""
 DEFAULT_THRESHOLDS = ",".join(f"{v:g}" for v in LEVEL_THRESHOLDS.values())
 """--thresholds' default, the onboard's default [alarm] levels: \"0.3,0.5,0.9\"."""
 
@@ -49,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --replay: headless, play all, write what the tool showed, exit; live: write it "
                         "when the tool closes")
     p.add_argument("--size", default="1400x900", help="window size WxH")
+    p.add_argument("--screenshot-part", default="window", choices=SCREENSHOT_PARTS,
+                   help="headless: what --screenshot shows (default the whole window)")
     return p
 
 
@@ -198,7 +203,9 @@ def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
             "commands": player.commands}
     if args.screenshot is not None:
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-        if not window.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG
+        name = SCREENSHOT_PARTS[args.screenshot_part]
+        part = getattr(window, name) if name else window
+        if not part.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG
             raise ConfigError(f"--screenshot {args.screenshot}: the PNG could not be written")
     if args.summary_json is not None:
         _write_summary(window, args.summary_json, info)

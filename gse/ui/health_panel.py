@@ -23,10 +23,10 @@ from gse.models.ground import GroundModel
 SILENT_AFTER_S = 1.0
 """A device that delivered nothing for longer than this is shown SILENT (its data come 20-100 times a
 second while it works)."""
-ROWS = ("state", "last data", "errors")
+ROWS = ("state", "last data", "errors", "reopened")
 """The table's rows; its columns are the devices."""
 STATE_COLOURS = {"OK": "#2e8b57", "SILENT": "#c0392b", "NO DATA": "#7f8c8d", "OFF": "#d4ac0d",
-                 "HELD": "#e67e22"}
+                 "HELD": "#e67e22", "UNREAD": "#8e44ad"}
 
 
 @dataclass(frozen=True)
@@ -37,11 +37,12 @@ class DeviceRow:
     state: str
     age_s: float
     errors: str
+    reopened: str = ""
 
-    def cells(self) -> tuple[str, str, str, str]:
+    def cells(self) -> tuple[str, str, str, str, str]:
         """The row's texts."""
         age = "never" if not math.isfinite(self.age_s) else f"{self.age_s:.1f} s ago"
-        return (self.device, self.state, age, self.errors)
+        return (self.device, self.state, age, self.errors, self.reopened)
 
 
 def _age(status: dict[str, Any], name: str, now_s: float) -> float:
@@ -52,10 +53,24 @@ def _age(status: dict[str, Any], name: str, now_s: float) -> float:
     return value + max(0.0, now_s - float(status["rx_s"]))
 
 
-def _state(age_s: float) -> str:
+def _state(age_s: float, st: dict[str, Any] | None = None, name: str = "") -> str:
+    """OK, SILENT, NO DATA, or UNREAD: when the status was sent, the onboard had not read its ports since
+    the device was last heard (one pass of its main loop took that long: a busy onboard, not a silent
+    device)."""
     if not math.isfinite(age_s):
         return "NO DATA"
-    return "SILENT" if age_s > SILENT_AFTER_S else "OK"
+    if age_s <= SILENT_AFTER_S:
+        return "OK"
+    busy = float(st.get("busy_s", 0.0)) if st else 0.0
+    sent = [float(st.get(f"{n}_age_s", math.nan)) for n in names_of(name)] if st else []
+    if busy > SILENT_AFTER_S and sent and all(math.isfinite(a) and busy >= a - 0.5 for a in sent):
+        return "UNREAD"
+    return "SILENT"
+
+
+def names_of(device: str) -> tuple[str, ...]:
+    """The status packet's age fields behind a row (the CAN adapter's: the AMU's and the motors')."""
+    return ("amu", "motors") if device == "can" else (device,)
 
 
 def device_rows(ground: GroundModel, now_s: float) -> list[DeviceRow]:
@@ -67,19 +82,19 @@ def device_rows(ground: GroundModel, now_s: float) -> list[DeviceRow]:
     can = min((a for a in (amu, motors) if math.isfinite(a)), default=math.nan)
     lines = ground.store.rover["lines"].last()
     lost = int(lines["lost"]) if lines is not None and math.isfinite(lines["lost"]) else 0
-    lrf_state = _state(lrf)
+    lrf_state = _state(lrf, st, "lrf")
     if st and not st.get("scanning", 1):
         lrf_state = "OFF"
-    motor_state = _state(motors)
+    motor_state = _state(motors, st, "motors")
     if st and st.get("wheels_stopped") and motor_state == "OK":
         motor_state = "HELD"
     g = h.get
     return [
-        DeviceRow("LRF", lrf_state, lrf, f"checksum {g('lrf_checksum_errors', 0)}, reconnects "
-                  f"{g('lrf_reconnects', 0)}, lines lost {lost}"),
-        DeviceRow("AMU", _state(amu), amu, f"samples {g('samples', 0)}"),
-        DeviceRow("CAN adapter", _state(can), can, f"bad frames {g('can_bad_frames', 0)} of "
-                  f"{g('can_frames', 0)}, reconnects {g('can_reconnects', 0)}"),
+        DeviceRow("LRF", lrf_state, lrf, f"checksum {g('lrf_checksum_errors', 0)}, lost {lost}",
+                  str(g("lrf_reconnects", 0))),
+        DeviceRow("AMU", _state(amu, st, "amu"), amu, f"samples {g('samples', 0)}"),
+        DeviceRow("CAN adapter", _state(can, st, "can"), can, f"bad {g('can_bad_frames', 0)} of "
+                  f"{g('can_frames', 0)}", str(g("can_reconnects", 0))),
         DeviceRow("wheel motors", motor_state, motors, f"device errors {g('device_errors', 0)}"),
     ]
 
@@ -145,8 +160,8 @@ def _verdict(reply: dict[str, Any]) -> str:
 
 
 class HealthPanel(QtWidgets.QWidget):
-    """The devices' table (a column each: state, last data, errors) beside the switches, the faults and
-    the last command: a strip always in view, kept low so the plots keep their height."""
+    """The devices' table (a column each: state, last data, errors), under it the switches, the faults and
+    the last command."""
 
     def __init__(self, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
@@ -155,22 +170,18 @@ class HealthPanel(QtWidgets.QWidget):
         self.table.verticalHeader().setDefaultSectionSize(18)
         self.table.horizontalHeader().setFixedHeight(20)
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
-        self.table.horizontalHeader().setStretchLastSection(True)
+        self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Stretch)
         self.table.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.table.setFixedHeight(20 + 18 * len(ROWS) + 4)
         self.switches = QtWidgets.QLabel("no status from the rover yet")
         self.switches.setWordWrap(True)
         self.command = QtWidgets.QLabel("last command: none sent")
         self.command.setWordWrap(True)
-        side = QtWidgets.QVBoxLayout()
-        side.setSpacing(2)
-        side.addWidget(self.switches)
-        side.addWidget(self.command)
-        layout = QtWidgets.QHBoxLayout(self)
+        layout = QtWidgets.QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.table, 3)
-        layout.addLayout(side, 2)
-        self.setMaximumHeight(self.table.height() + 4)
+        layout.setSpacing(2)
+        for w in (self.table, self.switches, self.command):
+            layout.addWidget(w)
         self._shown: list[tuple[str, ...]] = []
 
     def refresh(self, ground: GroundModel, now_s: float) -> None:
@@ -201,8 +212,6 @@ class HealthPanel(QtWidgets.QWidget):
                 if r == 0:
                     item.setBackground(QtGui.QColor(STATE_COLOURS.get(text, "#888888")))
                     item.setForeground(QtGui.QColor("white"))
-        if len(rows) != len(self._shown):
-            self.table.resizeColumnsToContents()
         self._shown = rows
 
     def text(self) -> str:

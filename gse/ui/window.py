@@ -103,7 +103,7 @@ class MainWindow(QtWidgets.QMainWindow):
         off, a refused command) is on the status line too, always in view."""
         for w in (self.risk, self.health_panel, self.alarms, self.terrain):
             right.addWidget(w)
-        right.setSizes([150, 90, 200, 360])
+        right.setSizes([150, 130, 190, 330])
         live = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
         live.addWidget(self.plots)
         live.addWidget(right)

@@ -54,3 +54,12 @@ def test_speed_paces_a_headless_play(recording, tmp_path):
 def test_bad_headless_control_is_refused_by_name(recording, tmp_path, args, message):
     proc = run_gse("--replay", recording, *args, "--summary-json", tmp_path / "s.json")
     assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+
+
+def test_a_part_of_the_window_is_shot_alone(recording, tmp_path):
+    whole, risk = tmp_path / "whole.png", tmp_path / "risk.png"
+    for png, part in ((whole, "window"), (risk, "risk")):
+        proc = run_gse("--replay", recording, "--seek", 9, "--screenshot", png, "--screenshot-part", part)
+        assert proc.returncode == 0, proc.stderr
+    width = lambda png: int.from_bytes(png.read_bytes()[16:20], "big")   # noqa: E731 (the PNG's IHDR)
+    assert width(whole) == 1400 and 200 < width(risk) < 1400

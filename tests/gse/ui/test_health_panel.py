@@ -47,8 +47,8 @@ def test_each_device_with_its_state_age_and_errors_and_silence_shows(window, qtb
     window.redraw()
     shown = rows(window)
     assert list(shown) == ["LRF", "AMU", "CAN adapter", "wheel motors"]
-    assert shown["LRF"][:2] == ["OK", "0.0 s ago"] and "checksum 4" in shown["LRF"][2]
-    assert shown["CAN adapter"][2].startswith("bad frames 2 of 900")
+    assert shown["LRF"][:2] == ["OK", "0.0 s ago"] and shown["LRF"][2] == "checksum 4, lost 0"
+    assert shown["CAN adapter"][2:] == ["bad 2 of 900", "0"]
     switches = window.health_panel.switches.text()
     assert "phase: reference" in switches and "scanning: ON" in switches and "wheels: free" in switches
     assert "faults: 2 (last: amu_silent)" in switches
@@ -60,6 +60,10 @@ def test_each_device_with_its_state_age_and_errors_and_silence_shows(window, qtb
     window.redraw()
     assert rows(window)["AMU"][0] == "SILENT" and rows(window)["LRF"][0] == "OK"
     assert "phase: moving" in window.health_panel.switches.text()
+    window.feed(status(12.0, lrf_age_s=6.0, amu_age_s=6.0, motors_age_s=6.0, busy_s=6.0))
+    window.redraw()                                     # one pass of 6 s: the onboard has not read its ports
+    assert {row[0] for row in rows(window).values()} == {"UNREAD"}
+    assert "onboard busy 6.0 s in one pass" in window.health_panel.switches.text()
 
 
 def test_wheels_held_scanning_off_and_the_last_command_with_its_reply_in_any_tab(window, qtbot):

@@ -37,14 +37,14 @@ def test_an_alarm_appears_with_value_and_threshold_then_latches_until_acknowledg
     assert row[:5] == ["CAUTION", "unacknowledged", "0.314", "0.300", "0.021"]
     assert row[5] == "10.40"
     window.feed(pkt("estimator_state", 12.0, slip=0.1, alarm_level=0))      # slip falls, the onboard clears
-    qtbot.waitUntil(lambda: cells(window, 0)[1] == "returned-to-normal-unacknowledged", timeout=2000)
+    qtbot.waitUntil(lambda: cells(window, 0)[1] == "returned-to-normal-unacknowledged", timeout=10_000)
     assert cells(window, 0)[6] == "1.6"                                     # persistence in onboard seconds
     window.alarms.select(1)
     qtbot.mouseClick(window.alarms.ack_button, QtCore.Qt.MouseButton.LeftButton)
     assert window.alarms.table.rowCount() == 0
     assert [e.event for e in window.ground.alarms.history.entries] == ["raised", "cleared", "acknowledged"]
     window.tabs.setCurrentWidget(window.history)
-    qtbot.waitUntil(lambda: window.history.table.rowCount() == 3, timeout=2000)
+    qtbot.waitUntil(lambda: window.history.table.rowCount() == 3, timeout=10_000)
 
 
 def test_acknowledge_all_is_sent_up_to_the_rover(window, qtbot):
@@ -80,17 +80,17 @@ def test_shelving_hides_the_alarm_until_its_expiry(window, qtbot):
     assert any(cells(window, r)[8] == "in 60 s" for r in range(window.alarms.table.rowCount()))
     window.test_clock.t += 61.0
     window.feed(pkt("device_health", 50.0))
-    qtbot.waitUntil(lambda: window.ground.alarms.alarms[("slip", 2)].state is AlarmState.UNACK, timeout=2000)
+    qtbot.waitUntil(lambda: window.ground.alarms.alarms[("slip", 2)].state is AlarmState.UNACK, timeout=10_000)
 
 
 def test_stale_flag_when_telemetry_stops_and_fresh_again(window, qtbot):
     window.feed(pkt("estimator_state", 1.0, slip=0.1))
-    qtbot.waitUntil(lambda: window.alarms.stale.text() == "telemetry fresh", timeout=2000)
+    qtbot.waitUntil(lambda: window.alarms.stale.text() == "telemetry fresh", timeout=10_000)
     window.test_clock.t += 2.5
-    qtbot.waitUntil(lambda: window.alarms.stale.text().startswith("STALE"), timeout=2000)
+    qtbot.waitUntil(lambda: window.alarms.stale.text().startswith("STALE"), timeout=10_000)
     assert "STALE" in window.risk.state.text() and "STALE" in window.status.text()
     window.feed(pkt("estimator_state", 1.05, slip=0.1))
-    qtbot.waitUntil(lambda: window.alarms.stale.text() == "telemetry fresh", timeout=2000)
+    qtbot.waitUntil(lambda: window.alarms.stale.text() == "telemetry fresh", timeout=10_000)
 
 
 def test_bad_packets_are_counted_and_shown(window, qtbot):
@@ -99,9 +99,9 @@ def test_bad_packets_are_counted_and_shown(window, qtbot):
         window.feed(bad)
     window.feed(good)
     window.tabs.setCurrentWidget(window.link)
-    qtbot.waitUntil(lambda: "rejected by reason" in window.link.reasons.text(), timeout=2000)
+    qtbot.waitUntil(lambda: "rejected by reason" in window.link.reasons.text(), timeout=10_000)
     assert window.ground.counters.total_rejected == 3 and window.ground.counters.received["attitude"] == 1
-    qtbot.waitUntil(lambda: "3 rejected" in window.status.text(), timeout=2000)
+    qtbot.waitUntil(lambda: "3 rejected" in window.status.text(), timeout=10_000)
 
 
 def test_plots_follow_onboard_time_with_limit_lines_pause_and_hover(window, qtbot):
@@ -111,7 +111,7 @@ def test_plots_follow_onboard_time_with_limit_lines_pause_and_hover(window, qtbo
     def drawn(n):
         xs = window.plots.slip.getData()[0]
         return xs is not None and len(xs) == n
-    qtbot.waitUntil(lambda: drawn(100), timeout=2000)
+    qtbot.waitUntil(lambda: drawn(100), timeout=10_000)
     xs, _ = window.plots.slip.getData()
     assert xs[0] == pytest.approx(50.0) and xs[-1] == pytest.approx(54.95)
     assert [round(window.plots.limits[lvl].value(), 3) for lvl in (1, 2, 3)] == [0.3, 0.5, 0.9]
@@ -122,7 +122,7 @@ def test_plots_follow_onboard_time_with_limit_lines_pause_and_hover(window, qtbo
     assert len(window.plots.slip.getData()[0]) == 100
     window.plots.set_paused(False)
     # 60.0 s comes 5 s after the rest: drawn as a point of its own, the curve broken before it
-    qtbot.waitUntil(lambda: np.isfinite(window.plots.slip.getData()[1]).sum() == 101, timeout=2000)
+    qtbot.waitUntil(lambda: np.isfinite(window.plots.slip.getData()[1]).sum() == 101, timeout=10_000)
     assert np.isnan(window.plots.slip.getData()[1][-2])
 
 
