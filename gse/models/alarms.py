@@ -98,7 +98,7 @@ class Alarm:
         state = self.state
         if state in (AlarmState.SHELVED, AlarmState.SUPPRESSED):
             return f"{state.value}, {'acknowledged' if self.acked else 'unacknowledged'}"
-        return state.value
+        return str(state.value)
 
     def persistence_s(self) -> float:
         """How long (onboard time) the condition has held: to its clearing, or to the latest telemetry."""

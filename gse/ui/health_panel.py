@@ -186,7 +186,7 @@ class HealthPanel(QtWidgets.QWidget):
 
     def refresh(self, ground: GroundModel, now_s: float) -> None:
         """Redraw from the ground model at the operator's time now_s."""
-        rows = [r.cells() for r in device_rows(ground, now_s)]
+        rows: list[tuple[str, ...]] = [r.cells() for r in device_rows(ground, now_s)]
         if rows != self._shown:
             self._fill(rows)
         text = switches_text(ground, now_s)

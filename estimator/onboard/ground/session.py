@@ -18,7 +18,7 @@ import threading
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from estimator.errors import PacketError
 from estimator.mapping.pipeline import LineResult
@@ -69,7 +69,7 @@ class GroundLink:
         self.app = app
         key = load_key(tcfg)
         self.down: Any = SerialDownlink(Downlink(tcfg, key))     # tagged with the command key
-        self.out = TelemetryOut(self.down, tcfg.health_period_s, tcfg.tiles)
+        self.out = TelemetryOut(cast(Downlink, self.down), tcfg.health_period_s, tcfg.tiles)
         self.monotonic = time.monotonic
         """The periodic counters are due on this clock (each pass), not on device time, which stands
         still while the main loop is busy."""
