@@ -4,6 +4,7 @@ rotation, a command under an unknown key id, a sequence jump beyond the window, 
 from __future__ import annotations
 
 import os
+import struct
 
 import pytest
 
@@ -113,3 +114,22 @@ def test_windows_are_per_key_and_a_failed_commit_refuses_the_command_without_mov
     with pytest.raises(PacketError) as err:
         gate.check(encode_command("resume", 6, ring))
     assert err.value.reason == "state_not_saved" and gate.windows[2] == 5
+
+
+def test_missing_wrong_truncated_and_replayed_tags_are_refused_each_by_its_reason():
+    gate = CommandGate(OLD)
+    good = encode_command("set_scanning", 40, OLD, {"on": 1})
+    untagged = bytearray(good[:-32])                      # no tag, its length field saying so
+    struct.pack_into(">H", untagged, 4, len(untagged) - 7)
+    cases = [(bytes(untagged), "bad_length"), (good[:-32], "truncated"), (good[:-1], "truncated"),
+             (good[:-32] + bytes(32), "bad_tag"),
+             (encode_command("set_scanning", 40, NEW, {"on": 1}), "bad_tag")]
+    for raw, reason in cases:
+        with pytest.raises(PacketError) as err:
+            gate.check(raw)
+        assert err.value.reason == reason, (raw.hex(), err.value)
+    assert gate.check(good).cmd_seq == 40
+    with pytest.raises(PacketError) as err:
+        gate.check(good)                                   # the same bytes again
+    assert err.value.reason == "old_sequence"
+    assert gate.rejected == {"bad_length": 1, "truncated": 2, "bad_tag": 2, "old_sequence": 1}
