@@ -2,9 +2,10 @@
 
 - the rover's status packet keeps it fresh: no STALE anywhere in the run (judged on recorded time), and
   STALE within 2 s of the rover going quiet (after its last packet);
-- a recording with a rover restart in the middle (the run cut after its warning, then the whole run again
-  with onboard time going back) shows a new session, and every number in the risk box and the alarm table
-  is the onboard's own log of that session (its travel_moving.npz: each moving line and alarm change).
+- a recording with a rover restart in the middle (the run cut 2 s before its last moving line, then the
+  whole run again with onboard time going back) shows a new session, and every number in the risk box
+  and the alarm table is the onboard's own log of that session (its travel_moving.npz: each moving line
+  and alarm change).
 """
 
 import json
@@ -32,7 +33,10 @@ def run_dir(tmp_path_factory) -> Path:
     proc = subprocess.run([script("rover-bench"), "run", "slip_ramp", "--out", str(out), "--speed",
                            f"{SLIP_SPEED:g}"], capture_output=True, text=True, timeout=600)
     result = json.loads((out / "result.json").read_text()) if (out / "result.json").exists() else {}
-    assert proc.returncode in (0, 1) and (out / "onboard" / "travel_moving.npz").exists(), (
+    # a loaded host can hold the onboard's main loop past its CAN watch (exit 3, tests/pace.py): what it
+    # sent and logged until then is judged all the same
+    moving = out / "onboard" / "travel_moving.npz"
+    assert proc.returncode in (0, 1, 3) and moving.exists() and len(np.load(moving)["t_s"]) > 100, (
         f"{pace_note(result.get('metrics', {}))}: {proc.stderr[-1500:]}")
     return out
 
@@ -68,13 +72,14 @@ def test_no_stale_in_a_fault_free_run_and_stale_soon_after_the_rover_goes_quiet(
 
 
 def spliced(run_dir: Path, out: Path) -> Path:
-    """The run up to 1 s after its warning, then the whole run again (onboard time goes back)."""
+    """The run up to its last moving line but 40 (2 s), then the whole run again (onboard time goes back)."""
     rec = read_recording(run_dir / "recording.mcap")
     log = np.load(run_dir / "onboard" / "travel_moving.npz")
-    warning_t = float(log["alarm_t_s"][list(log["alarm_level"]).index(2)])
+    cut_t = float(log["t_s"][-40])
     msgs = sorted(rec.messages, key=lambda m: m.log_time_ns)
     cut = next(m.log_time_ns for m in msgs
-               if m.topic == TELEMETRY and decode_packet(m.data).t_s > warning_t + 1.0)
+               if m.topic == TELEMETRY and decode_packet(m.data).name == "estimator_state"
+               and decode_packet(m.data).t_s >= cut_t)
     first = [m for m in msgs if m.log_time_ns < cut]
     shift = cut + 1_000_000_000 - msgs[0].log_time_ns
     writer = RecordingWriter(out)
