@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench.rover.dims import WHEEL_NAMES, WHEEL_RADIUS_M
+from bench.rover.interp import interp_one
 from estimator.errors import ConfigError
 from estimator.protocols.samples import WheelSample
 from estimator.validation import BadValueError, Validated, check_number, check_numbers, custom, show
@@ -54,13 +56,25 @@ class SlipProfile(Validated):
         "items": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}},
         doc="(t_s, s) pairs, the times increasing strictly, 0 <= s <= 1")
 
+    @cached_property
+    def _table(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The times and the slip ratios, apart (made once: the drive asks at every truth tick)."""
+        ts, ss = zip(*self.points, strict=True)
+        return ts, ss
+
     def at(self, t_s: np.ndarray | float) -> np.ndarray:
         """Slip ratio at time(s) ``t_s``."""
-        ts, ss = zip(*self.points, strict=True)
+        ts, ss = self._table
+        if isinstance(t_s, float | int):
+            return np.float64(interp_one(float(t_s), ts, ss))
         return np.interp(t_s, ts, ss)
 
     def mean_advance(self, t0_s: float, t1_s: float, n: int = 64) -> float:
         """Mean of (1 - s) over t0..t1 (trapezoidal)."""
+        if n == 3 and t1_s > t0_s:  # the drive's call, in floats: numpy's linspace and mean, bit for bit
+            ts, ss = self._table
+            a, b, c = (1.0 - interp_one(t, ts, ss) for t in (t0_s, (t1_s - t0_s) / 2 + t0_s, t1_s))
+            return ((a + b) + c) / 3
         t = np.linspace(t0_s, t1_s, n)
         return float(np.mean(1.0 - self.at(t))) if t1_s > t0_s else float(1.0 - self.at(t0_s))
 

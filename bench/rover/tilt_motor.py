@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bench.rover.interp import interp_one
 from estimator.errors import ConfigError
 from estimator.protocols.samples import TiltSample
 from estimator.validation import REQUIRED, Problem, Validated, number
@@ -219,6 +220,8 @@ class TiltMotor:
         """True tilt angle in degrees at recent times (clamped to the history's ends)."""
         if not self._knots_t:
             return np.full(np.shape(t_s), self._angle_deg)
+        if isinstance(t_s, float | int):  # one time: no conversion of the knots to arrays
+            return np.float64(interp_one(float(t_s), self._knots_t, self._knots_deg))
         return np.interp(t_s, self._knots_t, self._knots_deg)
 
     # ----- sensor ---------------------------------------------------------------------------------
