@@ -88,6 +88,11 @@ def hub_in_base(name: str) -> tuple[float, float, float]:
     return (x, y + WHEEL_BASE_M / 2, -CHASSIS_ABOVE_HUB_M)
 
 
+def _cross(a: tuple | list, b: list) -> np.ndarray:
+    """a x b of two 3-vectors in floats (np.cross's own products and differences, without its overhead)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class Rover:
     """The rover multibody in one PyBullet client."""
 
@@ -181,7 +186,7 @@ class Rover:
         """Linear velocity of the rover frame origin and angular velocity of the body (world)."""
         lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
         rot = matrix_from_quat(np.asarray(self.base_pose()[1]))
-        return np.asarray(lin) + np.cross(ang, rot @ BASE_FROM_ROVER_M), np.asarray(ang)
+        return np.asarray(lin) + _cross(ang, (rot @ BASE_FROM_ROVER_M).tolist()), np.asarray(ang)
 
     def settle(self, max_s: float = 5.0, dt_s: float = 1 / 240, still_s: float = 0.3) -> float:
         """Step the physics with the wheels held until the rover is at rest; return the time taken."""
