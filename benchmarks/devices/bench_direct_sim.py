@@ -26,6 +26,9 @@ from scenarios.runners.direct import onboard_config
 from scenarios.runners.in_process import InProcessDevices
 from scenarios.runners.setup_world import build_bench
 
+TARGET_REAL_TIME_FACTOR = 15.0
+"""Simulated seconds per wall second the moving sweep should reach on one core (issue 22)."""
+
 SCENARIO = """
 [scenario]
 name = "bench_moving_sweep"
@@ -115,14 +118,14 @@ def main(repeats: int = 5) -> dict:
         "real_time_factor_min": min(r["sim_s"] / r["wall_s"] for r in runs),
         "cpu_s_median": med(r["cpu_s"] for r in runs),
         "real_time_factor_cpu_median": runs[0]["sim_s"] / med(r["cpu_s"] for r in runs),
-        "target_real_time_factor": 10.0,
+        "target_real_time_factor": TARGET_REAL_TIME_FACTOR,
         "where_the_time_goes_s_median": {
             "physics_and_world": med(r["physics_and_world_s"] for r in runs),
             **{f"sensor_{n}": med(r["sensors_s"][n] for r in runs) for n in sensor_names},
             "onboard_app": med(r["estimator_s"] for r in runs),
         },
     }
-    out["meets_target"] = out["real_time_factor_median"] >= 10.0
+    out["meets_target"] = out["real_time_factor_median"] >= TARGET_REAL_TIME_FACTOR
     return out
 
 
