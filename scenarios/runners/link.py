@@ -56,6 +56,9 @@ MAX_DATAGRAM = 65535
 ONBOARD_HOST = "127.0.0.1"
 """The onboard's downlink comes from loopback (its socket binds 127.0.0.1 for loopback destinations)."""
 QUIET_S = 2.0
+MAX_DELAYED_BYTES = 1 << 20
+"""Commands held back by an uplink-delay fault at most (1 MiB, some 10,000 commands); beyond, dropped
+and counted (commands_dropped)."""
 """After this long without downlink (wall clock) a step back in device time is a restarted onboard."""
 _STATE = {v: k for k, v in SCENARIO_STATES.items()}
 
@@ -118,6 +121,8 @@ class RunLink:
         self.seq = SequenceCounter()
         self.received = 0
         self.received_bad = 0
+        self.arrived = 0
+        """Downlink datagrams that reached the recorder (``received``: those recorded, after link faults)."""
         self._stop = threading.Event()
         self.relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -131,6 +136,7 @@ class RunLink:
         self.commands_relayed = 0
         self._count_lock = threading.Lock()
         self.commands_dropped = 0
+        self._delayed_bytes = 0
         self._onboard_command: tuple[str, int] | None = None
         (self.out_dir / ENDPOINTS_FILE).write_text(json.dumps({
             "command": f"127.0.0.1:{self.relay.getsockname()[1]}",
@@ -181,15 +187,17 @@ class RunLink:
     def _serve(self, sock: socket.socket, handle: Callable[[bytes], None], downlink: bool = False) -> None:
         """Hand every datagram on sock to handle until the link stops or the socket closes; with a key, a
         downlink datagram from a host other than the onboard's (loopback 127.0.0.1) is refused."""
+        buf = memoryview(bytearray(MAX_DATAGRAM))    # one buffer: no 64 KiB allocation per datagram
         while not self._stop.is_set():
             try:
-                data, source = sock.recvfrom(MAX_DATAGRAM)
+                n, source = sock.recvfrom_into(buf)
             except TimeoutError:
                 continue
             except OSError:
                 return
+            data = bytes(buf[:n])
             if downlink and self.gate.authenticated and source[0] != ONBOARD_HOST:
-                self.received += 1
+                self.arrived += 1
                 self._refuse("wrong_source", f"a datagram from {source[0]}:{source[1]}")
                 continue
             handle(data)
@@ -202,13 +210,15 @@ class RunLink:
 
     def _downlink(self, data: bytes) -> None:
         """One datagram of the onboard's downlink arrived: through the link faults, if any."""
+        if not self._telemetry(data):           # refused before the link faults: never relayed, no draw
+            return
         faults = self.link_faults
         if faults is None:
-            self._telemetry(data)
+            self._record(data)
             return
         for datagram in faults.downlink(data):
-            if self._telemetry(datagram):       # what the recorder refused is not relayed either
-                self._to_ground(datagram)
+            self._record(datagram)
+            self._to_ground(datagram)
 
     def _to_ground(self, data: bytes) -> None:
         """Pass a downlink datagram on to the ground tools (the relay of a faulted link)."""
@@ -219,27 +229,32 @@ class RunLink:
                 log.debug("downlink relay to %s: %s", target, exc)
 
     def _telemetry(self, data: bytes) -> bool:
-        """One datagram of the onboard's downlink: counted, checked and recorded on /telemetry; False if
-        refused. Without the run's key a bad packet is recorded anyway (the recording keeps what was on
-        the link); with it, a packet that fails the gate (bad_tag, no_tag, replayed, out_of_bounds...) is
-        refused and counted instead: a forged packet never enters the recording."""
-        self.received += 1
+        """One datagram of the onboard's downlink: counted and checked; False if refused. Without the
+        run's key a bad packet is recorded anyway (the recording keeps what was on the link); with it, a
+        packet that fails the gate (bad_tag, no_tag, replayed, out_of_bounds...) is refused and counted
+        instead: a forged packet never enters the recording."""
+        self.arrived += 1
         try:
-            for packet in split_packets(data):
+            if not self.gate.authenticated:         # as before: one packet per datagram, counted if bad
+                self.gate.check(data)
+            for packet in split_packets(data) if self.gate.authenticated else ():
                 self.gate.check(packet, time.monotonic())
         except PacketError as exc:
             self.received_bad += 1
             if self.gate.authenticated:
                 self._refuse(exc.reason, str(exc))
                 return False
-        self.recorder.add(rc.TELEMETRY, data)
         return True
+
+    def _record(self, data: bytes) -> None:
+        """One downlink datagram onto /telemetry (``received`` counts them)."""
+        self.received += 1
+        self.recorder.add(rc.TELEMETRY, data)
 
     def telemetry_summary(self) -> dict[str, Any]:
         """The recorder's downlink accounting for result.json: received, recorded, refused by reason."""
-        refused = sum(self.telemetry_refused.values())
-        return {"authenticated": self.gate.authenticated, "received": self.received,
-                "recorded": self.received - refused, "refused": dict(sorted(self.telemetry_refused.items())),
+        return {"authenticated": self.gate.authenticated, "received": self.arrived,
+                "recorded": self.received, "refused": dict(sorted(self.telemetry_refused.items())),
                 "sender_restarts": self.gate.restarts}
 
     def _relay(self, data: bytes) -> None:
@@ -252,9 +267,25 @@ class RunLink:
             return
         delay = 0.0 if self.link_faults is None else self.link_faults.uplink_delay_wall_s()
         if delay > 0 and self._delay is not None:
-            self._delay.put(delay, lambda: self._pass_on(data, target))
+            with self._count_lock:
+                held = self._delayed_bytes + len(data) <= MAX_DELAYED_BYTES
+                if held:
+                    self._delayed_bytes += len(data)
+                else:
+                    self.commands_dropped += 1
+            if not held:  # a flood while the uplink is delayed: the delay line stays bounded in bytes
+                log.warning("command relay: %d bytes already held back by the uplink delay; dropped",
+                            self._delayed_bytes)
+                return
+            self._delay.put(delay, lambda: self._release(data, target))
         else:
             self._pass_on(data, target)
+
+    def _release(self, data: bytes, target: tuple[str, int]) -> None:
+        """A command held back by the uplink delay goes on now."""
+        with self._count_lock:
+            self._delayed_bytes -= len(data)
+        self._pass_on(data, target)
 
     def _pass_on(self, data: bytes, target: tuple[str, int]) -> None:
         with self._count_lock:  # counted before it leaves: the relay and the delay thread both pass on
@@ -355,8 +386,8 @@ class RunLink:
             self._delay = None
         if self.link_faults is not None:
             for datagram in self.link_faults.flush():
-                if self._telemetry(datagram):
-                    self._to_ground(datagram)
+                self._record(datagram)
+                self._to_ground(datagram)
         self.sock.close()
         self.relay.close()
         self.recorder.close()
