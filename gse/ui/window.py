@@ -326,6 +326,7 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" (latest: {c.last_error[:90]})" if c.last_error else "")
                             + (f" | {c.dropped} DROPPED (the tool fell behind)" if c.dropped else "")
                             + (f" | {errors} DISPLAY ERRORS" if errors else "")
+                            + (f" | {c.refused_source} FROM OTHER HOSTS refused" if c.refused_source else "")
                             + (" | STALE" if self.ground.alarms.stale else "")
                             + essentials(self.ground, self.ground.now()))
 
