@@ -66,5 +66,6 @@ def test_a_and_shift_a_acknowledge(window, rover, qtbot):
     qtbot.keyClick(window.alarms.table, QtCore.Qt.Key.Key_A)
     assert decode_command(rover.recvfrom(4096)[0], KEY)["alarm_id"] == 1
     qtbot.keyClick(window.alarms.table, QtCore.Qt.Key.Key_A, QtCore.Qt.KeyboardModifier.ShiftModifier)
+    qtbot.keyClick(window.alarms.table, QtCore.Qt.Key.Key_Shift)    # Shift up again for the tests after
     assert decode_command(rover.recvfrom(4096)[0], KEY)["alarm_id"] == ALL_ALARMS
     assert all(a.acked for a in window.ground.alarms.shown())
