@@ -19,6 +19,7 @@ import multiprocessing
 import os
 import random
 import resource
+import shutil
 import signal
 import sys
 import time
@@ -28,7 +29,7 @@ from types import FrameType
 from typing import Any
 
 from fuzzing.mutate import mutate
-from fuzzing.targets import TARGETS, Target, names
+from fuzzing.targets import TARGETS, Target, names, workdir
 
 from estimator.errors import ConfigError
 
@@ -106,6 +107,8 @@ def _fuzz_named(job: tuple[str, int, int, Path, float, float]) -> dict[str, Any]
     signal.signal(signal.SIGALRM, _alarm)
     report = fuzz_target(TARGETS[name], *rest)  # type: ignore[arg-type]
     (rest[2] / f"{name}.json").write_text(json.dumps(report, indent=2) + "\n")  # kept if the run stops
+    if multiprocessing.parent_process() is not None:  # a worker ends without atexit: remove its files now
+        shutil.rmtree(workdir(), ignore_errors=True)
     print(f"{name}: {report['inputs']} inputs, {report['unexpected_exceptions']} unexpected exceptions, "
           f"{report['hangs']} hangs, {report['wall_s']} s ({report['inputs_per_s']}/s)", file=sys.stderr)
     return report
