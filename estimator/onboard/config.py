@@ -33,6 +33,7 @@ from estimator.validation import (
     flag,
     format_problems,
     integer,
+    loads_toml,
     number,
     same_as,
     section,
@@ -342,7 +343,7 @@ def read_config_toml(path: str | Path) -> dict[str, Any]:
     """The onboard TOML file parsed, not yet validated; a ConfigError naming the file if unreadable."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return loads_toml(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the onboard config: {exc}") from exc
     except UnicodeDecodeError as exc:
