@@ -53,6 +53,9 @@ TRUTH_PERIOD_S = 0.1
 PROGRESS_PERIOD_S = 1.0
 MAX_DATAGRAM = 65535
 """A datagram is read whole (a longer one than any packet is refused by the gate, not cut short)."""
+RECEIVE_BUFFER_BYTES = 1 << 22
+"""The recorder's socket receive buffer asked for (the kernel caps it at net.core.rmem_max): a burst of
+the downlink waits there while the recorder writes, instead of being lost."""
 ONBOARD_HOST = "127.0.0.1"
 """The onboard's downlink comes from loopback (its socket binds 127.0.0.1 for loopback destinations)."""
 QUIET_S = 2.0
@@ -116,6 +119,7 @@ class RunLink:
         self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
         self.targets = list(telemetry_to)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.1)
         self.seq = SequenceCounter()

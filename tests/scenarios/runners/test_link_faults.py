@@ -25,6 +25,7 @@ def _plan(**fields) -> FaultPlan:
 
 def _udp(timeout_s: float = 1.0) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)  # as rover-gse's
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(timeout_s)
     return sock
@@ -58,8 +59,8 @@ def _downlink(tmp_path, plan: FaultPlan) -> tuple[list[int], RunLink]:
         reader.start()
         for i in range(N):
             onboard.sendto(f"dg{i:05d}".encode(), recorder)
-            if i % 20 == 19:
-                time.sleep(0.002)  # a telemetry rate, not a flood of the loopback's buffers
+            if i % 5 == 4:
+                time.sleep(0.002)  # bursts of a telemetry rate, not a flood of the loopback's buffers
         reader.join()
         got = [int(d[2:]) for d in received]
         assert link.received == len(got), "the recorder saw what the ground tool saw"
