@@ -86,7 +86,7 @@ def test_forged_replayed_and_out_of_bounds_telemetry_is_refused_with_a_key(tmp_p
         send(address, good)
         far = tm.encode_packet("attitude", 100.5, DEFAULTS["attitude"], 10, key=key)
         far = far[:PRIMARY_HEADER_BYTES] + struct.pack(">q", int(9e12 * 1e6)) + far[PRIMARY_HEADER_BYTES + 8:]
-        far = far[:-32] + tm.telemetry_tag(key, far[:-32])             # even with the right key: out of bounds
+        far = far[:-32] + tm.telemetry_tag(key, far[:-32])  # even with the right key: out of bounds
         send(address, [
             tm.encode_packet("alarm_event", 100.6, stuck),                                  # no tag
             tm.encode_packet("alarm_event", 100.6, stuck, key=os.urandom(32)),             # another key
@@ -117,7 +117,8 @@ def test_a_spread_tile_packet_and_an_oversized_datagram_are_refused_and_the_tool
         tiles = pkt("reconstruction_tile", 1.0)
         spread = patched(patched(tiles, "reconstruction_tile", "tile_ix", "h", -32768),
                          "reconstruction_tile", "tile_iy", "h", 32767)
-        send(address, [pkt("attitude", 1.0), spread, bytes(60_000), pkt("reconstruction_tile", 1.0, tile_ix=-32),
+        send(address, [pkt("attitude", 1.0), spread, bytes(60_000),
+                       pkt("reconstruction_tile", 1.0, tile_ix=-32),
                        pkt("reconstruction_tile", 1.0, tile_ix=31, tile_iy=31)])
         settle(4.5)
         s = close_and_read(proc, summary)

@@ -4,6 +4,7 @@ window and a restarted sender."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import struct
@@ -48,9 +49,11 @@ def reason_of(raw: bytes, key: bytes | None = None) -> str:
 
 
 @pytest.mark.parametrize(("name", "field", "fmt", "value"), [
-    ("reconstruction_tile", "tile_ix", "h", -32768), ("reconstruction_tile", "tile_iy", "h", TILE_INDEX_LIMIT),
+    ("reconstruction_tile", "tile_ix", "h", -32768),
+    ("reconstruction_tile", "tile_iy", "h", TILE_INDEX_LIMIT),
     ("reconstruction_tile", "cell_m", "f", 3e38), ("scan_profile", "n_points", "B", 255),
-    ("attitude", "roll_rad", "f", 10.0), ("attitude", "yaw_rad", "f", -math.inf), ("attitude", "x_m", "f", 1e30),
+    ("attitude", "roll_rad", "f", 10.0), ("attitude", "yaw_rad", "f", -math.inf),
+    ("attitude", "x_m", "f", 1e30),
 ])
 def test_a_field_outside_the_document_is_refused_out_of_bounds(name, field, fmt, value):
     raw = patched(pkt(name, 1.0), name, field, fmt, value)
@@ -159,10 +162,8 @@ def test_any_bytes_after_a_good_header_give_a_packet_or_a_packet_error(tail, nam
     d = tm.PACKETS[name]
     head = pkt(name, 1.0)[:PRIMARY_HEADER_BYTES]
     for key in (None, KEY):
-        try:
+        with contextlib.suppress(PacketError):
             tm.decode_packet(head + tail[:d.packet_bytes - PRIMARY_HEADER_BYTES + TAG_BYTES], key)
-        except PacketError:
-            pass
 
 
 def test_random_keys_never_verify_each_other():

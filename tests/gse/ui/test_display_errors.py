@@ -62,7 +62,7 @@ def test_a_tile_with_spread_indices_is_refused_and_the_grid_stays_within_the_doc
     for ix, iy in ((-TILE_INDEX_LIMIT, -TILE_INDEX_LIMIT), (TILE_INDEX_LIMIT - 1, TILE_INDEX_LIMIT - 1)):
         window.feed(pkt("reconstruction_tile", 1.0, tile_ix=ix, tile_iy=iy))
     grid, _ = window.ground.terrain.height_map()
-    assert grid.shape == (2 * TILE_INDEX_LIMIT * TILE_CELLS,) * 2                # the extent at most: 1024 x 1024
+    assert grid.shape == (2 * TILE_INDEX_LIMIT * TILE_CELLS,) * 2  # the extent at most: 1024 x 1024
     with pytest.raises(ValueError, match="extent"):
         window.ground.terrain.add_tile(TILE_INDEX_LIMIT, 0, 0.02, [0] * TILE_CELLS ** 2)
     window.redraw()

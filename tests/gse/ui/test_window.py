@@ -80,7 +80,8 @@ def test_shelving_hides_the_alarm_until_its_expiry(window, qtbot):
     assert any(cells(window, r)[8] == "in 60 s" for r in range(window.alarms.table.rowCount()))
     window.test_clock.t += 61.0
     window.feed(pkt("device_health", 50.0))
-    qtbot.waitUntil(lambda: window.ground.alarms.alarms[("slip", 2)].state is AlarmState.UNACK, timeout=10_000)
+    qtbot.waitUntil(lambda: window.ground.alarms.alarms[("slip", 2)].state is AlarmState.UNACK,
+                    timeout=10_000)
 
 
 def test_stale_flag_when_telemetry_stops_and_fresh_again(window, qtbot):
