@@ -62,7 +62,7 @@ class SlipProfile(Validated):
         ts, ss = zip(*self.points, strict=True)
         return ts, ss
 
-    def at(self, t_s: np.ndarray | float) -> np.ndarray:
+    def at(self, t_s: np.ndarray | float) -> np.ndarray | np.float64:
         """Slip ratio at time(s) ``t_s``."""
         ts, ss = self._table
         if isinstance(t_s, float | int):

@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from estimator.errors import DeviceError, DeviceTimeout, RoverError
+from estimator.errors import DeviceError, DeviceTimeout, DiskFullError, RoverError
 from estimator.geometry.pairing import line_window
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
@@ -45,7 +45,7 @@ from estimator.onboard.exits import PLAN_DONE_MARK
 from estimator.onboard.fault_log import FaultLog, FaultTally, port_losses
 from estimator.onboard.ground.commands import ScanSwitch, WheelHold
 from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice, OnboardStatus
-from estimator.onboard.results import ResultCollector, write_summary
+from estimator.onboard.results import ResultCollector, reserve_summary, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 from estimator.protocols.telemetry import PHASES
@@ -111,6 +111,8 @@ class OnboardApp:
         self.waiting: deque[ScanLine] = deque()
         self.counters = Counters()
         self.stopped_by = "plan"
+        self.disk_full: DiskFullError | None = None
+        """The output's disk found full (the run stopped; its summary says so, the exit is 3)."""
         self.stopped_in: dict[str, Any] | None = None
         """Where a stop by signal or device fault caught the plan: phase and device time."""
         self.device_failure: str | None = None
@@ -353,8 +355,10 @@ class OnboardApp:
         ``stopped_by = "signal"`` and where it happened. A device that falls silent (a watch) ends the
         run the same way with ``stopped_by = "device"``.
         """
+        out = Path(self.cfg.output_dir)
+        reserve_summary(out)  # the summary's room, taken before the run can fill the disk
         self.open_ground()
-        self.collector.spill_to(Path(self.cfg.output_dir))  # memory flat however long it drives
+        self.collector.spill_to(out)  # memory flat however long it drives
         try:
             self.begin()
             self._loop_plan()
@@ -367,6 +371,9 @@ class OnboardApp:
             if reboot is None and isinstance(exc, DeviceTimeout):
                 self.tally.seen("silent", str(exc).split(":", 1)[0])
             self._stop("device", reboot.message() if reboot is not None else self.fault_log.cause(str(exc)))
+        except DiskFullError as exc:  # a shard found no room: the summary still says what was done
+            self.disk_full = exc
+            self._stop("disk_full", str(exc))
         finally:
             self._shutdown()
         try:
@@ -508,12 +515,22 @@ class OnboardApp:
         self._finished = True
         out = Path(self.cfg.output_dir)
         out.mkdir(parents=True, exist_ok=True)
-        paths = self.collector.write(out)
-        if self.slip is not None:
-            paths["travel_moving"] = str(self.slip.write(out))
+        paths: dict[str, str] = {}
+        try:
+            if self.disk_full is None:
+                paths = self.collector.write(out)
+                if self.slip is not None:
+                    paths["travel_moving"] = str(self.slip.write(out))
+        except DiskFullError as exc:
+            self.disk_full = exc
+            self._stop("disk_full", str(exc))
         summary = self.summary()
         summary["files"] = paths
+        if self.disk_full is not None:
+            summary["disk_full"] = str(self.disk_full)
         write_summary(out, summary)
+        if self.disk_full is not None:
+            raise self.disk_full  # exit 3, the file and the space left named, the summary written
         return summary
 
     def faults(self) -> list[dict[str, object]]:

@@ -52,6 +52,37 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return write_atomic(path, lambda f: f.write(text.encode("utf-8")))
 
 
+def reserve_file(path: str | Path, text: bytes, size_bytes: int) -> Path:
+    """Write ``text`` padded with spaces to ``size_bytes`` and flush it to disk: room taken early, for a
+    document that must be written at the end however full the disk is then (``write_over``)."""
+    path = Path(path)
+    try:
+        with open(path, "wb") as f:
+            f.write(text + b"\n" + b" " * max(0, size_bytes - len(text) - 2) + b"\n")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        if is_disk_full(exc):
+            path.unlink(missing_ok=True)
+            raise DiskFullError.of(exc, path) from exc
+        raise
+    return path
+
+
+def write_over(path: str | Path, text: bytes) -> None:
+    """Write ``text`` from the start of the file (its existing bytes reused, so a reserved file needs no
+    new room), flush it to disk, then cut what is left."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
+    try:
+        view = memoryview(text)
+        while view:
+            view = view[os.write(fd, view):]
+        os.ftruncate(fd, len(text))
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def check_writable_dir(path: str | Path) -> Path:
     """Create the folder if needed and prove a file can be written in it; OSError naming it otherwise."""
     path = Path(path)

@@ -27,12 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from estimator.errors import DiskFullError
 from estimator.geometry.pairing import Attitude
 from estimator.geometry.region import PAPER_REGION, Region
 from estimator.mapping.odometry import Pose
 from estimator.mapping.pipeline import LineResult
 from estimator.mapping.reconstruction import Reconstruction
-from estimator.onboard.atomic import savez_atomic, write_atomic, write_text_atomic
+from estimator.onboard.atomic import reserve_file, savez_atomic, write_atomic, write_over, write_text_atomic
 from estimator.onboard.controller import SWEEPS
 from estimator.onboard.slip_stage import TRAVEL_FILE, load_records
 from estimator.protocols.samples import LRF_STEP_S
@@ -218,10 +219,38 @@ def _clean(value: Any) -> Any:
     return value
 
 
+SUMMARY_RESERVED_BYTES = 64 * 1024
+"""Room taken for summary.json when a run starts (``reserve_summary``): a summary is a few kB."""
+PROVISIONAL = "provisional"
+"""Key of the reserved summary: the program has not written its summary (it was killed, or is running)."""
+SMALL_SUMMARY_KEYS = ("stopped_by", "device_failure", "stopped_in", "plan_done", "disk_full",
+                      "lines_processed", "lines_lost", "line_accounting", "faults")
+"""What a summary keeps when the disk is too full for the whole of it."""
+
+
+def reserve_summary(out_dir: Path) -> Path:
+    """A provisional summary.json padded to SUMMARY_RESERVED_BYTES, so the summary at the end has its
+    room on a disk that fills during the run; DiskFullError when there is none now."""
+    text = json.dumps({PROVISIONAL: True, "stopped_by": "killed"}).encode("utf-8")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return reserve_file(out_dir / SUMMARY_FILE, text, SUMMARY_RESERVED_BYTES)
+
+
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
-    """Write summary.json atomically (non-finite numbers become null)."""
+    """Write summary.json atomically (non-finite numbers become null); on a full disk over the reserved
+    bytes, the whole summary if it fits, else its SMALL_SUMMARY_KEYS (DiskFullError if even that fails)."""
+    path = out_dir / SUMMARY_FILE
     text = json.dumps(_clean(summary), indent=2, sort_keys=True) + "\n"
-    return write_text_atomic(out_dir / SUMMARY_FILE, text)
+    try:
+        return write_text_atomic(path, text)
+    except DiskFullError as full:
+        small = {k: summary[k] for k in SMALL_SUMMARY_KEYS if k in summary} | {"truncated": str(full)}
+        fits = len(text) <= SUMMARY_RESERVED_BYTES
+        try:
+            write_over(path, (text if fits else json.dumps(_clean(small), indent=2) + "\n").encode("utf-8"))
+        except OSError as again:
+            raise DiskFullError.of(again, path) from again
+        return path
 
 
 def _read(path: Path) -> dict[str, np.ndarray]:
@@ -300,8 +329,11 @@ def load_reconstruction(out_dir: str | Path, phase: str) -> dict[str, np.ndarray
 
 
 def load_summary(out_dir: str | Path) -> dict[str, Any]:
-    """Read back summary.json."""
-    summary: dict[str, Any] = json.loads((Path(out_dir) / SUMMARY_FILE).read_text(encoding="utf-8"))
+    """Read back summary.json (FileNotFoundError when only its reserved room is there)."""
+    path = Path(out_dir) / SUMMARY_FILE
+    summary: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    if summary.get(PROVISIONAL):
+        raise FileNotFoundError(f"{path}: only the room reserved for it: the program wrote no summary")
     return summary
 
 

@@ -10,12 +10,13 @@ result.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from estimator.errors import DiskFullError, is_disk_full
+from estimator.onboard.atomic import reserve_file
+from estimator.onboard.atomic import write_over as _write_over
 from scenarios.format.schema import Scenario
 from scenarios.judging.results import RESULT_FILE, RunResult, dumps
 
@@ -32,16 +33,7 @@ def reserve(out_dir: Path, scenario: Scenario) -> Path:
                              duration_wall_s=0.0, error=NOT_ENDED, seeds=scenario.seeds())
     text = dumps({**result.to_dict(), PROVISIONAL: True}).encode("utf-8")
     path = out_dir / RESULT_FILE
-    try:
-        with open(path, "wb") as f:
-            f.write(text + b"\n" + b" " * max(0, RESERVED_BYTES - len(text) - 2) + b"\n")
-            f.flush()
-            os.fsync(f.fileno())
-    except OSError as exc:
-        if is_disk_full(exc):
-            path.unlink(missing_ok=True)
-            raise DiskFullError.of(exc, path) from exc
-        raise
+    reserve_file(path, text, RESERVED_BYTES)
     return path
 
 
@@ -71,15 +63,3 @@ def write_final(result: RunResult, out_dir: Path, provenance: Mapping[str, Any])
         except OSError as again:
             raise DiskFullError.of(again, path) from again
     return path
-
-
-def _write_over(path: Path, text: bytes) -> None:
-    """Write ``text`` from the start of the file (its existing bytes reused), then cut what is left."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
-    try:
-        view = memoryview(text)
-        while view:
-            view = view[os.write(fd, view):]
-        os.ftruncate(fd, len(text))
-    finally:
-        os.close(fd)

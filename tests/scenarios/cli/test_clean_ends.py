@@ -12,20 +12,17 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
-import tempfile
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 
 from estimator.protocols.recording import read_recording
+from tests.disks import small_disk
 from tests.processes import script, stop
 
 SHORT = ["--set", "scenario.duration_s=3", "--set", "tilt.start_deg=40"]
@@ -187,24 +184,6 @@ def test_sigterm_to_a_suite_stops_its_runs_and_reports_them_and_those_not_run(tm
     assert len(junit.findall(".//testcase/skipped")) >= 1
 
 
-@contextmanager
-def small_disk(size: str) -> Iterator[Path]:
-    """A tmpfs of ``size`` mounted for the block (skips the test where mounting is not permitted)."""
-    if shutil.which("mount") is None or os.geteuid() != 0:
-        pytest.skip("a full disk needs a small tmpfs: mounting one needs root and mount(8)")
-    folder = Path(tempfile.mkdtemp(prefix="rover-full-disk-"))
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
-                          capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        folder.rmdir()
-        pytest.skip(f"cannot mount a tmpfs here (a container without CAP_SYS_ADMIN?): {done.stderr.strip()}")
-    try:
-        yield folder
-    finally:
-        subprocess.run(["umount", str(folder)], check=False)
-        folder.rmdir()
-
-
 def _check_disk_full(out: Path, disk: Path, done: subprocess.CompletedProcess) -> dict:
     assert done.returncode == 3, done.stdout + done.stderr
     assert "Traceback" not in done.stderr, done.stderr
@@ -241,3 +220,7 @@ def test_a_disk_that_fills_during_a_hil_run_is_exit_3_naming_the_onboards_file()
                                "--out", str(out)], capture_output=True, text=True, timeout=600, check=False)
         _check_disk_full(out, disk, done)
         assert _leftovers(out) == []
+        onboard = json.loads((out / "onboard" / "summary.json").read_text(encoding="utf-8"))
+        assert "provisional" not in onboard, "the onboard's summary had its room: it was written"
+        if onboard["stopped_by"] == "disk_full":  # the onboard's shard filled the disk, not the truth
+            assert "disk full: cannot write" in onboard["disk_full"], onboard
