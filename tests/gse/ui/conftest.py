@@ -1,6 +1,11 @@
 """The ground tool's window for the UI tests: made, shown and closed in one place."""
 
+import socket
+
 import pytest
+
+KEY = bytes(range(32))
+"""The command key of the UI tests' uplinks."""
 
 
 @pytest.fixture
@@ -22,3 +27,13 @@ def open_window(qtbot):
     yield make
     for w in opened:
         w.close()
+
+
+@pytest.fixture
+def rover():
+    """A UDP socket on loopback standing for the rover's command port (5 s timeout)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(5.0)
+    yield sock
+    sock.close()

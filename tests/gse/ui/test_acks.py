@@ -1,7 +1,6 @@
 """Acknowledgements reach the right alarm: ack, ack-all and shelve act on the current occurrence; an
 acknowledged alarm under suppression (or on the shelf) still says it was acknowledged."""
 
-import socket
 
 import pytest
 from PySide6 import QtCore
@@ -10,17 +9,7 @@ from estimator.protocols.telemetry import decode_command
 from estimator.protocols.telemetry.examples import pkt
 from gse.link.uplink import Uplink
 from gse.models.alarms import AlarmState
-
-KEY = bytes(range(32))
-
-
-@pytest.fixture
-def rover():
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(5.0)
-    yield sock
-    sock.close()
+from tests.gse.ui.conftest import KEY
 
 
 @pytest.fixture

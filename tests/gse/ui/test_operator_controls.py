@@ -1,7 +1,6 @@
 """Operator controls on the real offscreen window: Stop wheels and New reference scan ask for a second
 click (arm, then send), and A / Shift+A acknowledge the selected alarms / all of them."""
 
-import socket
 
 import pytest
 from PySide6 import QtCore
@@ -9,17 +8,7 @@ from PySide6 import QtCore
 from estimator.protocols.telemetry import ALL_ALARMS, decode_command
 from estimator.protocols.telemetry.examples import pkt
 from gse.link.uplink import Uplink
-
-KEY = bytes(range(32))
-
-
-@pytest.fixture
-def rover():
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(5.0)
-    yield sock
-    sock.close()
+from tests.gse.ui.conftest import KEY
 
 
 @pytest.fixture
