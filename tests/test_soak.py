@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from estimator.onboard.results import reserve_summary, write_summary
+
 SPEC = importlib.util.spec_from_file_location("soak", Path(__file__).parents[1] / "tools" / "soak.py")
 soak = importlib.util.module_from_spec(SPEC)
 SPEC.loader.exec_module(soak)
@@ -52,7 +54,9 @@ def test_the_onboard_drives_while_its_folder_holds_its_start_files_and_shards(tm
                  ".reconstruction_reference.00000.npz.0123abcd.tmp"):
         (tmp_path / name).write_bytes(b"")
     assert soak.driving(tmp_path)
-    (tmp_path / "summary.json").write_bytes(b"")
+    reserve_summary(tmp_path)  # the room the onboard takes for its summary when it starts
+    assert soak.driving(tmp_path)
+    write_summary(tmp_path, {"stopped_by": "plan"})
     assert not soak.driving(tmp_path)
 
 

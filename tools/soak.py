@@ -26,6 +26,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from estimator.onboard.results import SUMMARY_FILE, load_summary
+
 FIGURES = ("rss_kib", "fds", "threads")
 """What is sampled of each process."""
 PROCESSES = ("bench", "onboard")
@@ -34,8 +36,10 @@ ONBOARD_MARKS = ("rover-onboard", "estimator.onboard.cli")
 SPEED_M_S = 0.001
 """Drive speed: 3.6 m in an hour, so that the rover stays on its flat terrain (8 m x 10 m)."""
 RUN_CODE = "import sys; from scenarios.cli.main import main; sys.exit(main())"
-START_FILES = frozenset({"command.key", "endpoints.json", "onboard.log", "onboard.toml"})
-"""What the onboard's output folder holds while it drives; anything else: it is writing its results."""
+START_FILES = frozenset({"command.key", "endpoints.json", "onboard.log", "onboard.toml",
+                         "replay_window.json"})
+"""What the onboard's output folder holds while it drives (replay_window.json once a command is accepted),
+beside the room it reserves for its summary; anything else: it is writing its results."""
 SHARD_NAME = re.compile(r"(lines|reconstruction)_[a-z]+\.\d{5}\.npz($|\.[0-9a-f]+\.tmp$)")
 """A shard of results the onboard spills while it drives (or its temporary file)."""
 JSONL_FILE = "soak.jsonl"
@@ -152,6 +156,13 @@ def driving(onboard_dir: Path) -> bool:
         names = set(os.listdir(onboard_dir)) - START_FILES
     except OSError:
         return True
+    if SUMMARY_FILE in names:
+        try:
+            load_summary(onboard_dir)
+        except FileNotFoundError:  # only the reserved room: the summary is not written yet
+            names.discard(SUMMARY_FILE)
+        except (OSError, ValueError):
+            pass  # being written over its room: the run is ending
     return all(SHARD_NAME.match(name.lstrip(".")) for name in names)
 
 

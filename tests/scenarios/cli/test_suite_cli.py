@@ -56,7 +56,7 @@ def read(path: Path) -> dict:
     (["flat_standing", "flat_standing", "--telemetry-to", "127.0.0.1:9"],
      "--telemetry-to: applies to one run"),
     (["flat_standing", "flat_standing", "--key-file", "/dev/null/key"],
-     "--key-file /dev/null/key: cannot read"),
+     "--key-file /dev/null/key: command key file /dev/null/key: cannot be read"),
     ([], "give a scenario"),
 ])
 def test_bad_input_exits_2_before_any_run(tmp_path, args, said):
