@@ -38,9 +38,16 @@ def test_flatness_judges_after_the_warmup_and_while_driving_only():
     verdict = soak.flatness(samples, warmup_s=10, tolerance=0.05)
     assert verdict["flat"] and verdict["samples_judged"] == 4  # the last drive sample is not judged
     assert verdict["figures"]["bench.rss_kib"] == {"first": 1010, "last": 1040, "min": 1010, "max": 1040,
-                                                   "worst_change": 0.0297, "flat": True}
-    grown = soak.flatness([*samples[:3], _sample(35, 1200), *samples[3:]], warmup_s=10, tolerance=0.05)
-    assert not grown["flat"] and not grown["figures"]["bench.rss_kib"]["flat"]
+                                                   "early_median": 1010, "late_median": 1040,
+                                                   "growth": 0.0297, "flat": True}
+    spike = [_sample(t, 1000, fds=10 + (t == 30)) for t in range(10, 100, 10)]
+    spike[3]["onboard"]["rss_kib"] = 1200  # one sample while a shard is written: no leak
+    spike[5]["onboard"]["rss_kib"] = 900
+    assert soak.flatness(spike, warmup_s=10, tolerance=0.05)["flat"]
+    grown = [_sample(t, 1000 + 10 * t) for t in range(10, 100, 10)]  # a lasting growth
+    verdict = soak.flatness(grown, warmup_s=10, tolerance=0.05)
+    assert not verdict["flat"] and not verdict["figures"]["bench.rss_kib"]["flat"]
+    assert verdict["figures"]["onboard.rss_kib"]["flat"]
     assert not soak.flatness(samples[:2], warmup_s=10, tolerance=0.05)["flat"], "too few samples"
 
 

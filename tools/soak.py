@@ -4,8 +4,9 @@ Runs ``rover-bench run`` on a generated scenario (flat ground, a slow drive, the
 whole drive, the onboard's downlink recorded) as a child process, and every ``--interval-s`` reads,
 for the bench process and for its ``rover-onboard`` child, the resident set (VmRSS), the open file
 descriptors (/proc/PID/fd) and the threads (/proc/PID/status). Prints one JSON line per sample and a
-final JSON verdict: each figure is flat when every sample after ``--warmup-s`` stays within
-``--tolerance`` of the first sample after it. Exit 0 when flat and the run passed, 1 otherwise.
+final JSON verdict: each figure is flat when, after ``--warmup-s``, the median of the last third of the
+samples exceeds that of the first third by at most ``--tolerance`` (a lasting growth; a single sample
+taken while a shard is written is no leak). Exit 0 when flat and the run passed, 1 otherwise.
 
 ``make soak`` runs the one-hour drive (samples every minute, flat after the first 5 minutes); the
 test tests/test_soak.py runs a 3-minute one (samples every 10 s, flat after the first minute).
@@ -19,6 +20,7 @@ import json
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -167,10 +169,12 @@ def driving(onboard_dir: Path) -> bool:
 
 
 def flatness(samples: Sequence[dict[str, Any]], warmup_s: float, tolerance: float) -> dict[str, Any]:
-    """Per process and figure: first and last value after the warm-up, min, max, worst relative change
-    from the first, and whether it stays within ``tolerance``; ``flat`` when all do (and there are
-    at least two samples after the warm-up with both processes alive and driving). The last sample of
-    the drive is not judged either: the onboard may be assembling its results by then."""
+    """Per process and figure after the warm-up: first, last, min, max, and the growth (the median of the
+    last third of the samples against the median of the first third, relative); ``flat`` when no
+    figure grows by more than ``tolerance`` (and at least two samples are judged, with both processes
+    alive and driving). A leak is a lasting growth: one sample taken while a shard is written (a file
+    open, a buffer held) moves a single value and neither median. The last sample of the drive is not
+    judged: the onboard may be assembling its results by then."""
     drive = [s for s in samples if s.get("driving", True) and all(s.get(p) for p in PROCESSES)]
     kept = [s for s in drive[:-1] if s["t_s"] >= warmup_s]
     figures: dict[str, Any] = {}
@@ -180,12 +184,14 @@ def flatness(samples: Sequence[dict[str, Any]], warmup_s: float, tolerance: floa
             values = [s[proc][name] for s in kept]
             if not values:
                 continue
-            base = values[0]
-            worst = max(abs(v - base) for v in values) / base if base else float("inf")
-            ok = worst <= tolerance
+            third = max(1, len(values) // 3)
+            early, late = statistics.median(values[:third]), statistics.median(values[-third:])
+            growth = (late - early) / early if early else float("inf")
+            ok = growth <= tolerance
             flat = flat and ok
-            figures[f"{proc}.{name}"] = {"first": base, "last": values[-1], "min": min(values),
-                                         "max": max(values), "worst_change": round(worst, 4), "flat": ok}
+            figures[f"{proc}.{name}"] = {"first": values[0], "last": values[-1], "min": min(values),
+                                         "max": max(values), "early_median": early, "late_median": late,
+                                         "growth": round(growth, 4), "flat": ok}
     return {"flat": flat, "samples_judged": len(kept), "figures": figures}
 
 
