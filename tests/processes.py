@@ -8,6 +8,7 @@ import json
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -53,3 +54,12 @@ def devices(*args: str) -> Iterator[tuple[subprocess.Popen, dict]]:
         line = proc.stdout.readline()
         assert line, proc.stderr.read()
         yield proc, json.loads(line)
+
+
+def wait_for_file(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
+    """Wait until ``path`` exists; fail if ``proc`` ends first or the time runs out."""
+    end = time.monotonic() + timeout_s
+    while not path.exists():
+        assert proc.poll() is None, f"{proc.args[0]} ended before {path} appeared"
+        assert time.monotonic() < end, f"{path} never appeared"
+        time.sleep(0.1)

@@ -10,8 +10,6 @@ import os
 import signal
 import socket
 import subprocess
-import time
-from pathlib import Path
 
 import pytest
 
@@ -19,19 +17,11 @@ from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
 from estimator.protocols.telemetry.examples import DEFAULTS
 from estimator.protocols.telemetry.keys import load_key_file
-from tests.processes import child, script
+from tests.processes import child, script, wait_for_file
 
 pytestmark = pytest.mark.paced
 MARK = 4242
 """alarm_id of the forged alarms (no run of the onboard reaches it)."""
-
-
-def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
-    end = time.monotonic() + timeout_s
-    while not path.exists():
-        assert proc.poll() is None, "rover-bench ended before the onboard was up"
-        assert time.monotonic() < end, f"{path} never appeared"
-        time.sleep(0.1)
 
 
 def _send(address: tuple[str, int], data: bytes, source: str = "127.0.0.1") -> None:
@@ -49,7 +39,7 @@ def test_forged_telemetry_sent_to_the_recorder_is_counted_and_never_recorded(tmp
     stuck = dict(DEFAULTS["alarm_event"], alarm_id=MARK, level=3, previous_level=0, value=0.95, threshold=0.9)
     cmd = [script("rover-bench"), "run", "flat_standing", "--mode", "hil", "--speed", "2", "--out", str(out)]
     with child(cmd, how=signal.SIGKILL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as proc:
-        _wait_for(out / "onboard" / "endpoints.json", 120, proc)       # the onboard is up, with its key
+        wait_for_file(out / "onboard" / "endpoints.json", 120, proc)       # the onboard is up, with its key
         host, _, port = json.loads((out / "endpoints.json").read_text())["recorder"].rpartition(":")
         recorder = (host, int(port))
         key = load_key_file(out / "onboard" / "command.key").signing.secret

@@ -10,7 +10,6 @@ import math
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,19 +19,11 @@ from estimator.protocols import recording as rc
 from estimator.protocols import telemetry as tm
 from tests.devices import udp_listener
 from tests.pace import SLIP_SPEED, check_pace
-from tests.processes import child, devices, script
+from tests.processes import child, devices, script, wait_for_file
 
 pytestmark = pytest.mark.paced
 
 SLIP_FIELDS = ("t_s", "level", "value", "threshold")
-
-
-def _wait_for(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
-    end = time.monotonic() + timeout_s
-    while not path.exists():
-        assert proc.poll() is None, "rover-bench ended before the onboard was up"
-        assert time.monotonic() < end, f"{path} never appeared"
-        time.sleep(0.1)
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +33,7 @@ def live(tmp_path_factory):
         cmd = [script("rover-bench"), "run", "slip_ramp", "--speed", f"{SLIP_SPEED:g}",
                "--out", str(out), "--telemetry-to", ground.address]
         with child(cmd, how=signal.SIGKILL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT) as proc:
-            _wait_for(out / "onboard" / "endpoints.json", 90, proc)
+            wait_for_file(out / "onboard" / "endpoints.json", 90, proc)
             key = tm.parse_key((out / "onboard" / "command.key").read_text())
             endpoints = json.loads((out / "endpoints.json").read_text())  # the run's relay, recorded
             host, _, port = endpoints["command"].rpartition(":")
@@ -207,7 +198,7 @@ def test_an_onboard_restarted_with_the_runs_key_refuses_every_recorded_command(l
         config.write_text(to_toml(tables), encoding="utf-8")
         onboard = stack.enter_context(child([script("rover-onboard"), "--config", str(config)],
                                             stderr=subprocess.DEVNULL))
-        _wait_for(tmp_path / "again" / "endpoints.json", 90, onboard)
+        wait_for_file(tmp_path / "again" / "endpoints.json", 90, onboard)
         where = json.loads((tmp_path / "again" / "endpoints.json").read_text())["command"]
         host, _, port = where.rpartition(":")
         for raw in recorded:
