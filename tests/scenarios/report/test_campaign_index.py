@@ -22,31 +22,10 @@ from PIL import Image
 from scenarios.campaigns.store import RESULTS, write_table
 from scenarios.report.campaign_index import INDEX_FILE, main, write_campaign_index
 from tests.processes import script
+from tests.scenarios.campaigns.test_campaign_run import TINY as CAMPAIGN
 
-TINY = """
-[campaign]
-name = "tiny"
-description = "two rock counts x two seeds; 50 rocks of 0.9 m cannot be placed: error rows"
-scenario = "slip_ramp"
-seeds = [1, 2]
-
-[set]
-"scenario.duration_s" = 1.0
-"tilt.reference" = "none"
-"tilt.plan" = "hold"
-"tilt.start_deg" = 85.0
-"estimator.slip" = false
-"terrain.params.rock_radius_m" = [0.9, 1.0]
-
-[grid]
-"terrain.params.n_rocks" = [0, 50]
-
-[[criteria]]
-metric = "lines_lost"
-op = "=="
-value = 0
-text = "no scan line is lost"
-"""
+TINY = CAMPAIGN.format(grid='"terrain.params.n_rocks" = [0, 50]', seeds="[1, 2]")
+"""Two rock counts x two seeds; 50 rocks of 0.9 m cannot be placed: error rows."""
 
 
 def pngs(page: str) -> list[tuple[str, Image.Image]]:
