@@ -34,9 +34,15 @@ def _positive(value: object) -> float:
     return check_number(value, 0.0, None, lo_open=True)
 
 LEVEL_NAMES = {1: "caution", 2: "warning", 3: "stuck"}
+"""The onboard stuck-risk levels (0 is none), by number as the rover sends them."""
+LIMIT_LEVEL_NAMES = {1: "caution", 2: "warning", 3: "critical"}
+"""The levels of a ground limit (gse/models/limits.py), whose alarm's source is the limit's name."""
+SLIP = "slip"
+"""The source of the rover's own stuck-risk alarms (alarm_event); every other source is a ground limit."""
 IMPLIED = "implied by a higher level"
 """History note of a level raised because the rover jumped past it (no event of its own)."""
-"""The onboard stuck-risk levels (0 is none), by number as the rover sends them."""
+ON_ROVER = "acknowledged on the rover (another tool)"
+"""History note of an acknowledgement this tool learnt from the rover's alarm_acks packet."""
 
 
 class AlarmState(Enum):
@@ -78,7 +84,9 @@ class Alarm:
 
     @property
     def name(self) -> str:
-        """The level's name (caution, warning, stuck, or level-N)."""
+        """The level's name (caution, warning, stuck, or level-N); a limit's alarm: 'pitch warning'."""
+        if self.source != SLIP:
+            return f"{self.source} {LIMIT_LEVEL_NAMES.get(self.level, f'level-{self.level}')}"
         return LEVEL_NAMES.get(self.level, f"level-{self.level}")
 
     @property
@@ -107,7 +115,8 @@ class Alarm:
 
     def text(self) -> str:
         """One line for the operator, naming the value and the violated threshold."""
-        return (f"{self.name.upper()}: slip {self.value:.3f} >= {self.threshold:.3f} "
+        beyond = ">=" if self.source == SLIP else "beyond"
+        return (f"{self.name.upper()}: {self.source} {self.value:.3f} {beyond} {self.threshold:.3f} "
                 f"(sigma {self.sigma:.3f}) since t={self.since_t_s:.2f} s")
 
 
@@ -124,6 +133,8 @@ class AlarmModel:
     last_rx_s: float | None = None
     last_t_s: float = math.nan
     thresholds: dict[int, float] = field(default_factory=dict)
+    limit_thresholds: dict[str, dict[int, float]] = field(default_factory=dict)
+    """Each ground limit's thresholds by level, as its alarms were raised (gse/models/limits.py)."""
     every: list[Alarm] = field(default_factory=list)
     occurrences: int = 0
     utc: Callable[[], float] = time.time
@@ -134,28 +145,43 @@ class AlarmModel:
 
     # --- the rover's side -------------------------------------------------------------------
     def on_event(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
-                 now_s: float, rover_id: int | None = None) -> None:
+                 now_s: float, rover_id: int | None = None, source: str | None = None) -> None:
         """An onboard alarm event: the stuck-risk level became ``level`` at onboard time ``t_s``.
 
-        ``rover_id`` is the rover's number of the change (what an acknowledgement names).
+        ``rover_id`` is the rover's number of the change (what an acknowledgement names); the levels it
+        raised (the ones jumped past too) carry it. ``source``: a ground limit's name (its levels are
+        judged by the limit, gse/models/limits.py); the rover's slip alarms by default.
         """
-        self.on_telemetry(t_s, now_s)
-        self._judged_to(t_s)
-        for lvl in list(self._levels_above(level)):
-            self._clear(self.alarms[(self.source, lvl)], t_s, value)
-        current = self.alarms.get((self.source, level))
+        src = self.source if source is None else source
+        if source is None:
+            self.on_telemetry(t_s, now_s)
+        self._judged_to(t_s, src)
+        for lvl in list(self._levels_above(level, src)):
+            self._clear(self.alarms[(src, lvl)], t_s, value)
+        current = self.alarms.get((src, level))
         if level > 0 and not (current is not None and current.active):
-            self._raise(t_s, level, value, threshold, sigma)
-            self.alarms[(self.source, level)].rover_id = rover_id
+            for alarm in self._raise(t_s, level, value, threshold, sigma, src):
+                alarm.rover_id = rover_id
         self._update_suppression(t_s)
 
-    def on_level(self, t_s: float, level: int, value: float, now_s: float) -> None:
-        """The level in a state packet: clears alarms above it (an event lost on the link)."""
-        self.on_telemetry(t_s, now_s)
-        self._judged_to(t_s)
-        for lvl in list(self._levels_above(level)):
-            self._clear(self.alarms[(self.source, lvl)], t_s, value)
+    def on_level(self, t_s: float, level: int, value: float, now_s: float, source: str | None = None) -> None:
+        """The level in a state packet: clears alarms above it (an event lost on the link); a limit's
+        level now (``source``), judged on each sample of its channel."""
+        src = self.source if source is None else source
+        if source is None:
+            self.on_telemetry(t_s, now_s)
+        self._judged_to(t_s, src)
+        for lvl in list(self._levels_above(level, src)):
+            self._clear(self.alarms[(src, lvl)], t_s, value)
         self._update_suppression(t_s)
+
+    def on_rover_acks(self, rover_ids: set[int], now_s: float) -> list[tuple[str, int]]:
+        """The rover holds these alarm changes acknowledged (alarm_acks, from any tool): each alarm raised
+        by one of them is acknowledged here too; returns their keys."""
+        keys = [k for k, a in self.alarms.items() if not a.acked and a.rover_id in rover_ids]
+        for key in keys:
+            self.acknowledge(key, now_s, note=ON_ROVER)
+        return keys
 
     def on_telemetry(self, t_s: float, now_s: float) -> None:
         """Any packet from the rover arrived: it is fresh again."""
@@ -166,11 +192,14 @@ class AlarmModel:
             self.stale = False
             self._log("fresh", None, self.last_t_s, now_s)
 
-    def _judged_to(self, t_s: float) -> None:
-        """The level is known at onboard time t_s (a state packet or an event): persistence runs to it.
-        Other packets (the counters, stamped with the bus time ahead of the lines) do not move it."""
+    def _judged_to(self, t_s: float, source: str) -> None:
+        """The level is known at onboard time t_s (a state packet or an event; a limit's sample): the
+        persistence of the source's alarms runs to it. Other packets (the counters, stamped with the bus
+        time ahead of the lines) do not move it."""
         if math.isfinite(t_s):
             for alarm in self.alarms.values():
+                if alarm.source != source:
+                    continue
                 alarm.last_t_s = max(alarm.last_t_s, t_s) if math.isfinite(alarm.last_t_s) else t_s
 
     def restart(self, note: str, now_s: float) -> None:
@@ -184,27 +213,34 @@ class AlarmModel:
         self.alarms.clear()
         self.last_t_s = math.nan
 
-    def _levels_above(self, level: int) -> list[int]:
+    def _levels_above(self, level: int, source: str) -> list[int]:
         return sorted(lvl for (src, lvl), a in self.alarms.items()
-                      if src == self.source and lvl > level and a.active)
+                      if src == source and lvl > level and a.active)
 
-    def _raise(self, t_s: float, level: int, value: float, threshold: float, sigma: float) -> None:
+    def _raise(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
+               source: str) -> list[Alarm]:
+        """Raise ``level`` and every level under it not in alarm; returns the alarms raised."""
+        thresholds = (self.thresholds if source == self.source
+                      else self.limit_thresholds.setdefault(source, {}))
         if math.isfinite(threshold):
-            self.thresholds[level] = threshold
+            thresholds[level] = threshold
+        raised = []
         for lvl in range(1, level + 1):
-            alarm = self.alarms.get((self.source, lvl))
+            alarm = self.alarms.get((source, lvl))
             if alarm is not None and alarm.active:
                 continue
             # A jump past lower levels puts them in alarm too, with the value that crossed them.
-            thr = threshold if lvl == level else self.thresholds.get(lvl, math.nan)
-            self._raise_one(t_s, lvl, value, thr, sigma, note="" if lvl == level else IMPLIED)
+            thr = threshold if lvl == level else thresholds.get(lvl, math.nan)
+            raised.append(self._raise_one(t_s, lvl, value, thr, sigma, note="" if lvl == level else IMPLIED,
+                                          source=source))
+        return raised
 
     def _raise_one(self, t_s: float, level: int, value: float, threshold: float, sigma: float,
-                   note: str = "") -> None:
-        alarm = self.alarms.get((self.source, level))
+                   note: str = "", source: str = SLIP) -> Alarm:
+        alarm = self.alarms.get((source, level))
         if alarm is None:
             self.occurrences += 1
-            alarm = Alarm(self.source, level, value, threshold, sigma, since_t_s=t_s, first_t_s=t_s,
+            alarm = Alarm(source, level, value, threshold, sigma, since_t_s=t_s, first_t_s=t_s,
                           last_t_s=t_s, occurrence=self.occurrences)
             self.alarms[alarm.key] = alarm
             self.every.append(alarm)
@@ -213,6 +249,7 @@ class AlarmModel:
             alarm.active, alarm.acked, alarm.cleared_t_s, alarm.last_t_s = True, False, None, t_s
             alarm.count += 1
         self._log("raised", alarm, t_s, self.last_rx_s, note=note)
+        return alarm
 
     def _clear(self, alarm: Alarm, t_s: float, value: float) -> None:
         alarm.active = False
@@ -223,22 +260,25 @@ class AlarmModel:
     def _update_suppression(self, t_s: float) -> None:
         if not self.suppress_lower:
             return
-        top = max((k[1] for k, a in self.alarms.items() if a.active and a.shelved_until_s is None), default=0)
+        top: dict[str, int] = {}
+        for (src, lvl), a in self.alarms.items():
+            if a.active and a.shelved_until_s is None:
+                top[src] = max(top.get(src, 0), lvl)
         for alarm in list(self.alarms.values()):
             was = alarm.suppressed
-            alarm.suppressed = alarm.active and alarm.level < top
+            alarm.suppressed = alarm.active and alarm.level < top.get(alarm.source, 0)
             if was != alarm.suppressed:
                 self._log("suppressed" if alarm.suppressed else "unsuppressed", alarm, t_s, self.last_rx_s)
             self._drop_if_normal(alarm)
 
     # --- the operator's side ----------------------------------------------------------------
-    def acknowledge(self, key: tuple[str, int], now_s: float) -> bool:
+    def acknowledge(self, key: tuple[str, int], now_s: float, note: str = "") -> bool:
         """Acknowledge one alarm; True when it was unacknowledged (then the ack goes up to the rover)."""
         alarm = self.alarms.get(key)
         if alarm is None or alarm.acked:
             return False
         alarm.acked = True
-        self._log("acknowledged", alarm, self.last_t_s, now_s)
+        self._log("acknowledged", alarm, self.last_t_s, now_s, note=note)
         self._drop_if_normal(alarm)
         return True
 
@@ -286,8 +326,9 @@ class AlarmModel:
         return next((a for a in reversed(self.every) if a.key == key), None)
 
     def shown(self) -> list[Alarm]:
-        """The alarms on the panel, highest level first (normal ones are gone to the history)."""
-        return sorted(self.alarms.values(), key=lambda a: -a.level)
+        """The alarms on the panel: the rover's slip alarms, then the limits', highest level first (normal
+        ones are gone to the history)."""
+        return sorted(self.alarms.values(), key=lambda a: (a.source != SLIP, -a.level, a.source))
 
     def _drop_if_normal(self, alarm: Alarm) -> None:
         if alarm.state is AlarmState.NORMAL:
@@ -297,13 +338,17 @@ class AlarmModel:
              value: float | None = None, note: str = "") -> None:
         self.history.add(HistoryEntry.of(event, alarm, t_s, now_s, value=value, note=note, utc_s=self.utc()))
 
-    def raised_summary(self) -> list[dict[str, Any]]:
-        """Every raise, in order: level, name, value, threshold, sigma, onboard time, and its state now."""
+    def raised_summary(self, source: str | None = SLIP) -> list[dict[str, Any]]:
+        """Every raise of a source (the rover's slip alarms by default; None: every source), in order:
+        level, name, value, threshold, sigma, onboard time, and its state now."""
         by_occurrence = {a.occurrence: a for a in self.every}
         out: list[dict[str, Any]] = []
         for e in self.history.filter(events=("raised",)):
+            if source is not None and e.source != source:
+                continue
             alarm = by_occurrence.get(e.occurrence)
-            out.append({"level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,
+            out.append({**({} if source == SLIP else {"source": e.source}),
+                        "level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,
                         "threshold": e.threshold, "sigma": e.sigma, "note": e.note,
                         "state": alarm.state.value if alarm is not None else e.state})
         return out

@@ -21,6 +21,7 @@ from estimator.protocols.telemetry import (
     SCENARIO_STATES,
     Packet,
     TelemetryGate,
+    acked_ids,
 )
 from estimator.protocols.telemetry.codec import read_header
 from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS, PRIMARY_HEADER_BYTES
@@ -247,6 +248,10 @@ class GroundModel:
 
     def _on_status(self, p: Packet) -> None:
         self.status = {"t_s": p.t_s, "rx_s": self.now(), **p.values}
+
+    def _on_alarm_acks(self, p: Packet) -> None:
+        """What the rover holds acknowledged (from any tool): shown acknowledged here too."""
+        self.alarms.on_rover_acks(set(acked_ids(p.values)), self.now())
 
     def _on_command_reply(self, p: Packet) -> None:
         apid = p["command_apid"]

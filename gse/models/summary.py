@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 from estimator.protocols.telemetry import LEVELS
+from gse.models.alarms import SLIP
 from gse.models.ground import GroundModel
 
 
@@ -51,7 +52,7 @@ def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) 
         "alarms_shown": [{"level": a.level, "name": a.name, "state": a.state.value, "value": a.value,
                           "threshold": a.threshold, "since_t_s": a.since_t_s, "acknowledged": a.acked,
                           "persistence_s": a.persistence_s(), "count": a.count, "rover_id": a.rover_id}
-                         for a in ground.alarms.shown()],
+                         for a in ground.alarms.shown() if a.source == SLIP],
         "stuck_risk": {"level": ground.level.level, "name": ground.level_name(),
                        "since_t_s": level_duration(ground)[0], "duration_s": level_duration(ground)[1]},
         "session": ground.session,

@@ -23,6 +23,7 @@ from estimator.protocols.telemetry import ALL_ALARMS, LEVEL_THRESHOLDS, Telemetr
 from estimator.protocols.telemetry.codec import Packet
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_ring
+from gse.models.alarms import SLIP
 from gse.models.ground import GroundModel
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
 from gse.ui.health_panel import HealthPanel, essentials
@@ -194,6 +195,8 @@ class MainWindow(QtWidgets.QMainWindow):
             self.send_command("ack_alarm", alarm_id=ALL_ALARMS)
             return
         for key in keys:
+            if key[0] != SLIP:                            # a ground limit's alarm: the rover has none
+                continue
             alarm = self.ground.alarms.current(key)       # the current occurrence, never an older one
             rover_id = alarm.rover_id if alarm is not None else None
             if rover_id is None:

@@ -3,7 +3,9 @@
 Commands act for real: ``stop_wheels`` holds the wheels at 0 until ``resume`` (every drive command
 of the plan is held at 0 meanwhile); ``set_scanning`` stops or restarts the LRF stream and, while
 off, no line is used; ``new_reference`` makes the controller sweep a new standing reference (wheels
-held) and the slip stage rebuild its map from it; ``ack_alarm`` acknowledges one alarm or all.
+held) and the slip stage rebuild its map from it; ``ack_alarm`` acknowledges one alarm or all, and
+the acknowledged set goes down at once and every second (``alarm_acks``), so every ground tool on
+the downlink shows the same acknowledgements.
 A command that cannot apply now is refused with ``not_applicable``; every refusal is counted by
 reason. A flood stays bounded: summary.json lists the first ``LISTED_MAX`` commands accepted and
 refused (all are counted), and at most ``UNAUTHENTICATED_REPLIES_PER_PASS`` refusals of datagrams that
@@ -28,7 +30,7 @@ from estimator.onboard.ground.link import Downlink, Uplink, load_key, reply_valu
 from estimator.onboard.ground.replay_state import STATE_FILE
 from estimator.onboard.ground.telemetry_out import TelemetryOut, health_counters, line_counters
 from estimator.onboard.ports import GroundPort
-from estimator.protocols.telemetry import ALL_ALARMS, Command
+from estimator.protocols.telemetry import ALL_ALARMS, Command, ack_fields
 from estimator.slip.travel import TravelRecord
 
 log = logging.getLogger("rover-onboard.ground")
@@ -110,6 +112,7 @@ class GroundLink:
             health = {**health_counters(status), "commands_accepted": self.accepted_total,
                       "commands_rejected": self.rejected_total, **refused}
             self.out.counters(t_s, line_counters(status), health)
+            self.send_acks(t_s)
 
     def line(self, phase: str, result: LineResult) -> None:
         """One processed line of a sweep: its attitude, profile and changed map tiles."""
@@ -145,7 +148,13 @@ class GroundLink:
             self.replies_suppressed += 1
             return 0
         self.down.send("command_reply", t_s, {k: v for k, v in entry.items() if k != "t_s"})
+        if isinstance(outcome, Command) and outcome.name == "ack_alarm" and not refusal:
+            self.send_acks(t_s)              # every tool on the downlink shows it now, not in a second
         return int(unauthenticated)
+
+    def send_acks(self, t_s: float) -> None:
+        """The alarm_acks packet: which of the latest alarm changes are acknowledged (by any tool)."""
+        self.down.send("alarm_acks", t_s, ack_fields(self.acknowledged, self.out.alarms_sent))
 
     def execute(self, cmd: Command) -> str:
         """Carry out one authenticated command; '' when done, else why it does not apply."""

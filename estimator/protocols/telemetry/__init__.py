@@ -1,12 +1,14 @@
 """The telemetry link's interface document and codecs (CCSDS space packets, HMAC-authenticated commands).
 
-``definitions``: the table of packet kinds (apids, fields, types, units, bounds); ``codec``: telemetry
-packets <-> bytes (and their tags); ``gate``: a receiver's checks of tag, bounds and replay;
-``commands``: commands <-> bytes and the onboard's CommandGate; ``keys``: the key file's format and
-checks and the key ring (``load_key``, every program's one loader); ``document``: the markdown
-of docs/telemetry.md generated from the table. The names below are the public API.
+``definitions``: the table of packet kinds (apids, fields, types, units, bounds); ``acks``: the
+alarm_acks window both ways; ``codec``: telemetry packets <-> bytes (and their tags); ``gate``: a
+receiver's checks of tag, bounds and replay; ``commands``: commands <-> bytes and the onboard's
+CommandGate; ``keys``: the key file's format and checks and the key ring (``load_key``, every
+program's one loader); ``document``: the markdown of docs/telemetry.md generated from the table.
+The names below are the public API.
 """
 
+from estimator.protocols.telemetry.acks import ack_fields, acked_ids
 from estimator.protocols.telemetry.codec import (
     Packet,
     SequenceCounter,
@@ -30,6 +32,8 @@ from estimator.protocols.telemetry.commands import (
     peek_key_id,
 )
 from estimator.protocols.telemetry.definitions import (
+    ACK_WINDOW,
+    ALARM_IDS,
     ALL_ALARMS,
     BENCH_ONLY,
     BY_APID,
@@ -49,6 +53,8 @@ from estimator.protocols.telemetry.gate import TelemetryGate
 from estimator.protocols.telemetry.keys import CommandKey, KeyRing, load_key, load_key_file, read_keys
 
 __all__ = [
+    "ACK_WINDOW",
+    "ALARM_IDS",
     "ALL_ALARMS",
     "BENCH_ONLY",
     "BY_APID",
@@ -72,6 +78,8 @@ __all__ = [
     "PacketDef",
     "SequenceCounter",
     "TelemetryGate",
+    "ack_fields",
+    "acked_ids",
     "decode_command",
     "decode_datagram",
     "decode_packet",

@@ -74,6 +74,10 @@ MISSING_I16 = -32768
 """int16 value of a missing height or point coordinate."""
 ALL_ALARMS = 0xFFFF
 """ack_alarm.alarm_id that acknowledges every alarm."""
+ALARM_IDS = 0xFFFF
+"""alarm_event.alarm_id counts the changes modulo this (0..65534; 65535 is ALL_ALARMS)."""
+ACK_WINDOW = 32
+"""Alarm changes whose acknowledgement an alarm_acks packet carries: the latest 32 (one bit each)."""
 
 
 @dataclass(frozen=True)
@@ -261,6 +265,15 @@ TM_DEFS = (
                     "onboard seconds since the CAN adapter delivered a motor status (NaN: never)"),
                   F("busy_s", "f32", "s", "onboard seconds the main loop has spent in its current pass"),
               ), rate="1 Hz of the onboard's monotonic clock"),
+    PacketDef("alarm_acks", 0x10A, "tm", "The acknowledgements the rover holds, from any ground tool: "
+              f"one bit for each of the latest {ACK_WINDOW} alarm changes, so every tool on the downlink "
+              "shows the same alarms acknowledged. Added after the first recordings: a recording without "
+              "it replays as before (each tool then shows its own acknowledgements only).", (
+                  F("first_id", "u16", "", f"alarm_event.alarm_id of bit 0 (ids count modulo {ALARM_IDS})"),
+                  F("count", "u8", "", "alarm changes in the window: first_id .. first_id + count - 1 "
+                    "(0: none sent yet)", bounds=(0, ACK_WINDOW)),
+                  F("acked", "u32", "", "bit i set: the change first_id + i is acknowledged"),
+              ), rate="1 Hz with the counters and after each accepted ack_alarm"),
     PacketDef("sim_truth", 0x181, "tm", "Bench only: the simulator's ground truth.", (
                   F("true_slip", "f32", "", "true slip ratio of the wheels"),
                   F("true_travel_m", "f32", "m", "true travel along the track"),

@@ -34,6 +34,7 @@ DEFAULTS: dict[str, dict[str, object]] = {
                           faults=0, last_fault="", lines_emitted=0, lines_used=0, lines_rejected=0),
     "status": dict(boot_id=1, uptime_s=0.0, phase=0, wheels_stopped=0, scanning=1, lrf_age_s=math.nan,
                    amu_age_s=math.nan, motors_age_s=math.nan, busy_s=0.0),
+    "alarm_acks": dict(first_id=0, count=0, acked=0),
     "command_reply": dict(command_apid=0x1C1, cmd_seq=1, accepted=1, reason=0, rejected_total=0, detail=""),
     "sim_truth": dict(true_slip=0.0, true_travel_m=0.0, x_m=0.0, y_m=0.0, z_m=0.0, roll_rad=0.0,
                       pitch_rad=0.0, yaw_rad=0.0),
