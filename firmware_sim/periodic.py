@@ -1,6 +1,10 @@
 """A device's periodic output in device time: started and stopped by command, each cycle due at its own time.
 
-Cycle n of a start at t0 is due at exactly ``t0 + n * period_s`` (no accumulated rounding), whenever the
+The device samples on its own clock, free-running from power-on (device time 0): a start at t_start
+begins with the clock's next cycle t0 (the first multiple of ``period_s`` at or after it), so the
+cycles' device times are those of the clock whenever the start command came (a HIL run's samples are a
+direct run's, docs/scenarios.md). Cycle n is due at exactly ``t0 + n * period_s`` (no accumulated
+rounding), whenever the
 device is ticked: a late tick gives every cycle it passed, each with its own time, never one re-timed to
 the tick. ``late`` tells whether a cycle leaves a full period or more after its time (the emulator
 could not keep up: it is counted, not hidden).
@@ -8,11 +12,14 @@ could not keep up: it is counted, not hidden).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 from firmware_sim.faults import CanFaults, CanFaultState
 
 _EPS_S = 1e-9
+_EPS_CYCLES = 1e-6
+"""A start within a millionth of a period after a cycle's time is taken as at that cycle."""
 
 
 class PeriodicOutput:
@@ -29,9 +36,11 @@ class PeriodicOutput:
         self.max_late_s = 0.0
 
     def start(self, now_s: float) -> None:
-        """Start at now_s (a start while running changes nothing)."""
+        """Start with the device clock's next cycle at or after now_s (a start while running changes
+        nothing)."""
         if not self.running:
-            self.running, self._t0_s, self._n = True, now_s, 0
+            t0 = math.ceil(now_s / self.period_s - _EPS_CYCLES) * self.period_s
+            self.running, self._t0_s, self._n = True, t0, 0
 
     def stop(self) -> None:
         """Stop sending."""

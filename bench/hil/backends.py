@@ -2,7 +2,7 @@
 
 - LRF: the scan lines the LrfModel casts (routed here from the world's outbox by ``take``).
 - AMU: the true attitude at the asked time (pose history, exact between physics steps) plus the
-  attitude sensor's configured error (AttitudeErrorModel, one draw per sample or per scan line).
+  attitude sensor's configured error (AttitudeErrorModel, one keyed draw per sample tick or per line).
 - Tilt: CAN commands move the bench's TiltMotor (clamped to its limits); the status reads its angle.
 - Wheels: CAN speed commands set the drive's commanded speed (mean of the fitted wheels); the
   encoders are the world's (they count the commanded rolling, whatever the slip).
@@ -72,6 +72,12 @@ class BenchLrf:
             return [line for line in self._lines if line.t_s > t_s]
 
 
+DRAWS_ORIGIN_LINES = 2
+"""A HIL run's draws count from a line at a multiple of 0.1 s of device time: the LRF's 50 ms lines and
+the AMU's 20 ms cycles (on its own clock, firmware_sim/periodic.py) meet there, as at a direct run's
+start, so every line and every sample after it gets a direct run's draws."""
+
+
 class BenchAmu:
     """AmuBackend: true attitude at t (pose history) with the configured sensor error."""
 
@@ -84,7 +90,8 @@ class BenchAmu:
         self._errors = AttitudeErrorModel(error, 0.0)
 
     def restart_errors(self, t0_s: float) -> None:
-        """Draw the sensor error afresh from its seed, its per-line slots counted from t0_s."""
+        """Count the sensor error's sample ticks and per-line slots from t0_s (the LRF's origin line, on
+        its line grid: the draws of a line or a sample are then those of a direct run's)."""
         with self.lock:
             self._errors = AttitudeErrorModel(self._error_config, t0_s)
 

@@ -3,6 +3,8 @@
 Angles follow docs/conventions.md: world_from_rover = Rz(yaw) @ Rx(pitch) @ Ry(roll); roll about Y
 (right side down), pitch about X (nose up), yaw about Z (turn left). The random error of Table 3 is
 a bounded uniform draw of +-bound_deg per sample (or held for per_line_s, one draw per scan line).
+Every draw is keyed (bench/draws.py): a function of the seed and of the sample's tick (or the line's
+slot) counted from the model's origin, never of the order or the number of the calls.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bench.draws import STREAM_ATTITUDE_NOISE, STREAM_ATTITUDE_UNIFORM, keyed_rng
 from bench.rotations import euler_from_matrix
 from estimator.protocols.samples import AttitudeSample
 from estimator.validation import Problem, Validated, choice, instance, integer, number
@@ -72,23 +75,36 @@ class AttitudeErrorModelConfig(Validated):
 
 
 class AttitudeErrorModel:
-    """Seeded error source: error(t) in rad (roll, pitch, yaw) for consecutive sample times."""
+    """Seeded error source: error(t) in rad (roll, pitch, yaw), a pure function of t.
 
-    def __init__(self, config: AttitudeErrorModelConfig, t0_s: float = 0.0) -> None:
+    A sample's draws are those of its tick, the nearest multiple of ``sample_s`` after ``t0_s``; with
+    ``per_line_s`` the uniform draw is that of the slot [t0 + k per_line_s, t0 + (k+1) per_line_s)
+    holding t (``t0_s`` on the LRF's line grid: one draw per scan line).
+    """
+
+    def __init__(self, config: AttitudeErrorModelConfig, t0_s: float = 0.0, sample_s: float = 0.02) -> None:
         self.config = config
         self._t0_s = t0_s
-        self._rng = np.random.default_rng(config.seed)
+        self._sample_s = sample_s
         self._held_index: int | None = None
         self._held = np.zeros(3)
 
+    def tick(self, t_s: float) -> int:
+        """The sample tick of t_s: the nearest multiple of sample_s after the origin (negative before)."""
+        return math.floor((t_s - self._t0_s) / self._sample_s + 0.5)
+
+    def slot(self, t_s: float) -> int:
+        """The per-line slot holding t_s (per_line_s set), counted from the origin."""
+        per_line_s = self.config.per_line_s or self._sample_s
+        return math.floor((t_s - self._t0_s) / per_line_s + _EPS_S)
+
     def _uniform(self, t_s: float) -> np.ndarray:
         cfg = self.config
-        if cfg.per_line_s is None:
-            return self._rng.uniform(-cfg.bound_deg, cfg.bound_deg, 3)
-        index = math.floor((t_s - self._t0_s) / cfg.per_line_s + _EPS_S)
+        index = self.tick(t_s) if cfg.per_line_s is None else self.slot(t_s)
         if index != self._held_index:
             self._held_index = index
-            self._held = self._rng.uniform(-cfg.bound_deg, cfg.bound_deg, 3)
+            self._held = keyed_rng(cfg.seed, STREAM_ATTITUDE_UNIFORM, index).uniform(
+                -cfg.bound_deg, cfg.bound_deg, 3)
         return self._held
 
     def error_rad(self, t_s: float) -> np.ndarray:
@@ -98,7 +114,8 @@ class AttitudeErrorModel:
         if cfg.mode == "uniform":
             random_deg = random_deg + self._uniform(t_s)
         if cfg.noise_sigma_deg > 0:
-            random_deg = random_deg + self._rng.normal(0.0, cfg.noise_sigma_deg, 3)
+            rng = keyed_rng(cfg.seed, STREAM_ATTITUDE_NOISE, self.tick(t_s))
+            random_deg = random_deg + rng.normal(0.0, cfg.noise_sigma_deg, 3)
         return np.deg2rad(random_deg * cfg.axes_mask) + cfg.bias_rad
 
 
@@ -124,7 +141,7 @@ class AttitudeSensorModel:
         """Samples due up to t_now_s (rates: Euler-angle derivatives); the grid starts at first t_prev_s."""
         if self._t0_s is None or self._errors is None:
             self._t0_s = float(t_prev_s)
-            self._errors = AttitudeErrorModel(self.config.error, self._t0_s)
+            self._errors = AttitudeErrorModel(self.config.error, self._t0_s, 1.0 / self.config.sample_hz)
         t0_s, errors = self._t0_s, self._errors
         period = 1.0 / self.config.sample_hz
         last = math.floor((t_now_s - t0_s) / period + _EPS_S)

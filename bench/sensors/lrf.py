@@ -4,9 +4,10 @@ Step k of a line is measured at t_line + k * rotation_s * step_deg / 360 from th
 time: the rover pose (world.rover_pose_at) and the tilt angle (TiltMotor.tilt_at) at each step.
 
 Its errors are a preset (bench/sensors/lrf_model.py): with ``error`` None (the ``ideal`` preset) the
-ranges carry Gaussian noise of ``range_noise_mm`` drawn in line order from the seed, as they always
-did; with an ``LrfErrorModel`` (the ``datasheet`` preset) bench/sensors/lrf_datasheet.py measures each
-line, its draws a function of the seed and of the line's number since the draws' origin (``reseed``).
+ranges carry Gaussian noise of ``range_noise_mm``; with an ``LrfErrorModel`` (the ``datasheet`` preset)
+bench/sensors/lrf_datasheet.py measures each line. In both the draws are keyed (bench/draws.py): a
+function of the seed and of the line's number since the draws' origin (``reseed``), never of the order
+in which lines are cast.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as p
 
+from bench.draws import STREAM_LRF_IDEAL, keyed_rng
 from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.lrf_datasheet import measure_line, reported_time_s, run_bias_mm
 from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
@@ -144,7 +146,6 @@ class LrfModel:
         self.tilt_motor = tilt_motor
         self._pan_rad = pan_angles_rad(self.config.steps, self.config.first_step_deg, self.config.step_deg)
         self._step_offsets_s = self.config.step_s * np.arange(self.config.steps)
-        self._rng = np.random.default_rng(self.config.seed)
         self._t0_s: float | None = None
         self._next_line = 0
         self._origin_line = 0
@@ -152,13 +153,15 @@ class LrfModel:
         self.bias_mm = run_bias_mm(error, self.config.seed) if error is not None else 0.0
         """The run's range offset (datasheet preset; 0 for ideal)."""
 
-    def reseed(self) -> None:
-        """Restart the range noise from its seed (a HIL run does this when the onboard's plan begins).
+    def reseed(self, align_lines: int = 1) -> float:
+        """Number the lines from the next one not yet cast (a HIL run does this when the onboard's plan
+        begins), rounded up to a multiple of ``align_lines``; returns the new origin line's step-0 time.
 
-        Ideal: the Gaussian draws start again; datasheet: lines are numbered from the next one on.
+        Line k after the origin gets the draws of a direct run's line k, whatever the run's start-up.
         """
-        self._rng = np.random.default_rng(self.config.seed)
-        self._origin_line = self._next_line
+        origin = self._next_line + (-self._next_line) % align_lines
+        self._origin_line = origin
+        return self.line_time(origin)
 
     def line_key(self, t_line_s: float) -> int:
         """The number of the line starting at t_line_s, counted from the draws' origin."""
@@ -203,7 +206,8 @@ class LrfModel:
         true_m = np.where(hit, fractions * cfg.max_range_m, np.nan)
         noisy_m = true_m
         if cfg.range_noise_mm > 0:
-            noisy_m = true_m + self._rng.normal(0.0, cfg.range_noise_mm * 1e-3, cfg.steps)
+            rng = keyed_rng(cfg.seed, STREAM_LRF_IDEAL, self.line_key(rays.t_line_s))
+            noisy_m = true_m + rng.normal(0.0, cfg.range_noise_mm * 1e-3, cfg.steps)
         ranges_mm = encode_ranges(noisy_m, cfg.min_range_mm, cfg.max_range_m)
         line = ScanLine(t_s=rays.t_line_s, ranges_mm=ranges_mm)
         truth = {

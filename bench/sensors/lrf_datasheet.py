@@ -16,17 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.draws import STREAM_LRF_BIAS, STREAM_LRF_EDGES, STREAM_LRF_NOISE, STREAM_LRF_TIME, keyed_rng
 from bench.sensors.lrf_model import LrfErrorModel
 
-SALT_NOISE, SALT_EDGES, SALT_TIME, SALT_BIAS = 1, 2, 3, 4
-"""The purposes of the draws (one independent stream each)."""
+SALT_NOISE, SALT_EDGES, SALT_TIME = STREAM_LRF_NOISE, STREAM_LRF_EDGES, STREAM_LRF_TIME
+SALT_BIAS = STREAM_LRF_BIAS
+"""The purposes of the draws (one independent stream each, bench/draws.py)."""
 _MASK = (1 << 64) - 1
 _CONTINUOUS_CAP_RAD = np.deg2rad(80.0)
 
 
 def line_rng(seed: int, line_key: int, salt: int) -> np.random.Generator:
     """The generator of one purpose's draws for one line: a function of seed, line number and purpose."""
-    return np.random.default_rng([int(seed) & _MASK, int(salt), int(line_key) & _MASK])
+    return keyed_rng(seed, salt, line_key)
 
 
 def run_bias_mm(model: LrfErrorModel, seed: int) -> float:

@@ -1,6 +1,8 @@
 """HIL mode: the same world as direct mode behind the real wire protocols, the onboard program as its
-own process; its output folder read back (estimator.onboard.results.read_output) and judged against the
-truth by the judging step of both modes (scenarios.judging.onboard_run).
+own process; its output folder read back a shard at a time (scenarios.judging.onboard_lines) and judged
+against the truth by the judging step of both modes (scenarios.judging.onboard_run). The end of a run
+(judging, the reconstruction and truth.npz written) reads the truth's spilled chunks and the onboard's
+shards block by block: its memory does not grow with the drive's length.
 
 Faults: the scenario's ``[[faults]]`` are one FaultPlan the devices ask, armed at the onboard's first
 command; each begin and end goes into the recording (metadata ``fault_edge NNN``) and the plan's report
@@ -20,17 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.hil.backends import BenchAmu, BenchLrf, BenchTilt, BenchWheels, MovingSchedule
+from bench.hil.backends import DRAWS_ORIGIN_LINES, BenchAmu, BenchLrf, BenchTilt, BenchWheels, MovingSchedule
 from bench.hil.onboard_config import onboard_tables, to_toml
 from bench.hil.onboard_process import ONBOARD_COMMAND, OnboardProcess
 from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.dims import WHEEL_NAMES
-from estimator.errors import RoverError
-from estimator.onboard.results import OnboardOutput, load_summary, read_output
+from estimator.errors import ConfigError, RoverError
+from estimator.onboard.results import OnboardOutput, load_summary
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from firmware_sim.fault_plan import FaultPlan
 from scenarios.format.schema import Scenario
 from scenarios.judging.fault_metrics import BenchFaults, fault_metrics
+from scenarios.judging.onboard_lines import read_failed, read_output_sharded
 from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
 from scenarios.runners import stopping
@@ -105,11 +108,11 @@ class HilRig:
         """Callbacks for each fault edge (the recording), after the rig noted its host time."""
 
     def _plan_started(self, t_s: float) -> None:
-        """The onboard's first command: the sensors' random errors restart from their seeds, so a run's
-        noise does not depend on how long the onboard took to start (the world ran meanwhile); the
-        scheduled faults are placed from this simulated time on."""
-        self.amu.restart_errors(t_s)
-        self.bench.lrf.reseed()
+        """The onboard's first command: the sensors' keyed draws count from the next line at a multiple
+        of 0.1 s, so a run's noise does not depend on how long the onboard took to start (the world ran
+        meanwhile) and line k of the plan has a direct run's errors; the scheduled faults are placed
+        from this simulated time on."""
+        self.amu.restart_errors(self.bench.lrf.reseed(DRAWS_ORIGIN_LINES))
         self.fault_plan.arm(t_s)
 
     def _fault_edge(self, edge: dict) -> None:
@@ -158,6 +161,9 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     ``onboard_command``: what starts the onboard program (a benchmark's wrapper in place of rover-onboard).
     """
     out_dir = Path(out_dir)
+    if scn.commands and link is None:
+        raise ConfigError(f"{scn.name}: [[commands]] are sent through the run's link (rover-bench run gives "
+                          "every run one); this run has none")
     onboard_dir = out_dir / "onboard"
     onboard_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
@@ -167,11 +173,15 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
         if link is not None:
             rig.on_fault_edge.append(lambda edge: record_fault_edge(link, edge))
             link.use_faults(rig.fault_plan, lambda: rig.bench.world.clock.t_s, speed)  # its link faults
+            link.use_commands(scn.commands, lambda: rig.bench.world.clock.t_s,  # at_s from the faults' origin
+                              lambda: rig.fault_plan.origin_s, speed)
         rig.start()
         timing, ended = _run_onboard(rig, onboard_dir, speed, link, attitude, onboard_command)
         if link is not None:
             link.progress("judging", rig.bench.world.clock.t_s, rig.bench.timeline.move_end_s)
         metrics, arrays = _judge(rig, onboard_dir, ended)
+        if link is not None:
+            metrics.update(link.command_metrics())  # the scheduled commands and their replies
         wall = time.perf_counter() - t_wall0
         sim_s = rig.bench.world.clock.t_s
         metrics.update(timing, sim_s=sim_s, wall_s=wall, speed=speed, attitude_interface=attitude,
@@ -328,16 +338,32 @@ def truth_stamp(truth_t: np.ndarray, t: float) -> float:
     return float(truth_t[j]) if j >= 0 and abs(truth_t[j] - t) < 0.002 else float(t)
 
 
+def truth_stamper(truth_t: np.ndarray) -> Callable[[float], float]:
+    """``truth_stamp`` against these times, by a binary search when they increase (a long run's lines are
+    stamped again on each pass of the judging, and a scan of every time for each would cost N squared)."""
+    truth_t = np.asarray(truth_t, dtype=float)
+    if len(truth_t) < 2 or not np.all(np.diff(truth_t) > 0):
+        return lambda t: truth_stamp(truth_t, t)
+    last = len(truth_t) - 1
+
+    def stamp(t: float) -> float:
+        j = min(int(np.searchsorted(truth_t, t)), last)
+        if j > 0 and abs(truth_t[j - 1] - t) <= abs(truth_t[j] - t):
+            j -= 1  # of two as near, the earlier (np.argmin's)
+        return float(truth_t[j]) if abs(truth_t[j] - t) < 0.002 else float(t)
+    return stamp
+
+
 def _judge(rig: HilRig, onboard_dir: Path, ended: OnboardEnd) -> tuple[dict, dict]:
     """Metrics from the onboard's output folder (times stamped with the truth's) and the truth, the fault
     metrics and the onboard's end; for a judged exit whose run is short, what is missing and why."""
-    lrf_t = np.asarray(rig.bench.world.truth.channel("lrf")["t"], dtype=float)
+    lrf_t = np.asarray(rig.bench.world.truth.channel("lrf", keys=["t"])["t"], dtype=float)
     metrics: dict = {}
     arrays: dict = {}
     unavailable: dict[str, str] = {}
     output: OnboardOutput | None = None
     try:
-        output = read_output(onboard_dir, lambda t: truth_stamp(lrf_t, t))
+        output = read_output_sharded(onboard_dir, truth_stamper(lrf_t))
         judged = judge_onboard(rig.scn, output, rig.bench.world.truth)
         metrics, arrays = dict(judged.metrics), dict(judged.arrays)
     except (RoverError, OSError, ValueError, KeyError, IndexError) as exc:
@@ -346,7 +372,7 @@ def _judge(rig: HilRig, onboard_dir: Path, ended: OnboardEnd) -> tuple[dict, dic
         why = (f"{ended.problem.split(':', 1)[0]}; its output could not be judged "
                f"({type(exc).__name__}: {exc})")
         unavailable.update({c.metric: why[:300] for c in rig.scn.criteria})
-    if output is not None:
+    if output is not None and read_failed(output) is None:  # lines that could not be read: no fault metrics
         faulted = fault_metrics(output.summary, output.lines, output.records, rig.bench_faults())
         metrics.update(faulted.metrics)
         unavailable.update(faulted.unavailable)

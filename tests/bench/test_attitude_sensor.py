@@ -7,6 +7,7 @@ import pytest
 
 from bench.rotations import attitude_matrix, euler_from_matrix
 from bench.sensors.attitude import (
+    AttitudeErrorModel,
     AttitudeErrorModelConfig,
     AttitudeSensorConfig,
     AttitudeSensorModel,
@@ -149,3 +150,29 @@ def test_bad_error_config_is_refused(kwargs, field):
 def test_unknown_mode_lists_the_valid_ones():
     with pytest.raises(ConfigError, match=r"mode: 'gauss' is not a valid choice; allowed: 'none', 'uniform'"):
         AttitudeErrorModelConfig(mode="gauss")
+
+
+def test_attitude_errors_are_a_function_of_the_sample_time_not_of_the_calls():
+    cfg = AttitudeErrorModelConfig(mode="uniform", bound_deg=1.0, noise_sigma_deg=0.1, seed=3)
+    times = 0.02 * np.arange(40)
+    forward = [AttitudeErrorModel(cfg).error_rad(t) for t in times]
+    model = AttitudeErrorModel(cfg)
+    backward = [model.error_rad(t) for t in times[::-1]][::-1]
+    np.testing.assert_array_equal(forward, backward)
+    again = AttitudeErrorModel(cfg)
+    for t in times[:5]:
+        again.error_rad(t)
+    np.testing.assert_array_equal(again.error_rad(times[20]), forward[20])  # asked twice, same draw
+    np.testing.assert_array_equal(again.error_rad(times[20] + 0.004), forward[20])  # its tick's draw
+    assert not np.array_equal(forward[20], forward[21])
+
+
+def test_a_per_line_error_counts_its_slots_from_the_origin_line():
+    cfg = AttitudeErrorModelConfig(mode="uniform", bound_deg=1.0, per_line_s=0.05, seed=4)
+    direct = AttitudeErrorModel(cfg, 0.0)
+    hil = AttitudeErrorModel(cfg, 3.2)  # a HIL run's origin line at 3.2 s of device time
+    for k in range(6):
+        for within in (0.0, 0.013, 0.049):
+            np.testing.assert_array_equal(hil.error_rad(3.2 + 0.05 * k + within),
+                                          direct.error_rad(0.05 * k + within))
+    assert not np.array_equal(direct.error_rad(0.0), direct.error_rad(0.05))

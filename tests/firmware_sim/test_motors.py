@@ -143,10 +143,10 @@ def test_late_tick_keeps_statuses_and_amu_frames_in_time_order(tmp_path):
     dev = DeviceSet(tmp_path, backends, DeviceSetConfig(lrf_tcp_port=0))
     rec = Recorder(dev.bus)
     dev.tick(clock.advance(0.013))
-    dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.013)  # AMU cycles at 0.013 + 0.02 k
+    dev.bus.send(CanFrame(0x050, b"\x01\x01"), 0.013)  # AMU cycles on its clock: 0.02 k from 0.02
     dev.tick(clock.advance(0.002))
-    dev.tick(clock.advance(0.1))  # one late tick (0.115): 6 cycles and 5 statuses due
+    dev.tick(clock.advance(0.1))  # one late tick (0.115): 5 cycles and 5 statuses due
     kinds = [(round(t, 3), "S" if f.arbitration_id == 0x101 else "A") for f, t in rec.frames
              if f.arbitration_id in (0x101, 0x041)]
-    assert kinds == [(0.013, "A"), (0.02, "S"), (0.033, "A"), (0.04, "S"), (0.053, "A"), (0.06, "S"),
-                     (0.073, "A"), (0.08, "S"), (0.093, "A"), (0.1, "S"), (0.113, "A")]  # each at its time
+    assert kinds == [(0.02, "S"), (0.02, "A"), (0.04, "S"), (0.04, "A"), (0.06, "S"), (0.06, "A"),
+                     (0.08, "S"), (0.08, "A"), (0.1, "S"), (0.1, "A")]  # each at its time, statuses first

@@ -6,6 +6,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from bench.draws import STREAM_LRF_IDEAL, keyed_rng
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.sensors.lrf_model import LrfErrorModel, error_model
@@ -109,16 +110,28 @@ def test_lines_carry_intensities_for_the_emulator_and_their_timestamp_is_on_the_
     assert [r["t"] for r in world.truth.records["lrf"]] == [line.t_s for line in lines]
 
 
-def test_the_ideal_preset_is_the_model_as_before(world):
+def test_the_ideal_preset_adds_the_keyed_gaussian_draw_of_each_line(world):
     lrf = LrfModel(LrfModelConfig(range_noise_mm=3.0, seed=5), TiltMotor(TiltMotorConfig(initial_deg=45.0)))
     lines = world.run([lrf], 0.2)[0]
     assert [line.t_s for line in lines] == pytest.approx(0.05 * np.arange(4), abs=1e-12)
     assert not hasattr(lines[0], "intensities") and lrf.bias_mm == 0.0
-    rng = np.random.default_rng(5)
-    truth = world.truth.records["lrf"][0]["range_true_m"]
-    expected = np.rint((truth + rng.normal(0.0, 3e-3, 761)) * 1000)
-    hit = np.isfinite(truth) & (expected >= 100)
-    np.testing.assert_array_equal(lines[0].ranges_mm[hit], expected[hit])
+    for k in (0, 3):
+        truth = world.truth.records["lrf"][k]["range_true_m"]
+        noise = keyed_rng(5, STREAM_LRF_IDEAL, k).normal(0.0, 3e-3, 761)
+        expected = np.rint((truth + noise) * 1000)
+        hit = np.isfinite(truth) & (expected >= 100)
+        np.testing.assert_array_equal(lines[k].ranges_mm[hit], expected[hit])
+
+
+def test_ideal_noise_follows_the_line_number_from_the_origin_not_the_start_time(world):
+    def ideal():
+        tilt = TiltMotor(TiltMotorConfig(initial_deg=45.0))
+        return LrfModel(LrfModelConfig(range_noise_mm=3.0, seed=5), tilt)
+    early = ranges(world, ideal(), 0.2, t0_s=0.0)
+    lrf = ideal()
+    world.run([lrf], 0.1)
+    assert lrf.reseed() == pytest.approx(0.1)  # the next line not yet cast
+    assert np.array_equal(ranges(world, lrf, 0.2, t0_s=0.1), early)
 
 
 class _OneLine:
