@@ -54,6 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", default="1400x900", help="window size WxH")
     p.add_argument("--screenshot-part", default="window", choices=SCREENSHOT_PARTS,
                    help="headless: what --screenshot shows (default the whole window)")
+    p.add_argument("--archive", type=Path, metavar="DIR",
+                   help="live: the folder under which each session's archive folder is made (default "
+                        "$XDG_STATE_HOME/rover-gse/sessions, else ~/.local/state/rover-gse/sessions)")
+    p.add_argument("--no-archive", action="store_true", help="live: do not archive the session")
+    p.add_argument("--reply-timeout", type=float, default=None,
+                   help="seconds a command waits for its reply before it is sent again (default 2; 3 tries: "
+                        "NO REPLY after 3 x this)")
+    p.add_argument("--done-timeout", type=float, default=None,
+                   help="seconds after its reply within which a command's effect must show in the rover's "
+                        "status packet (default 5), else NOT DONE")
     return p
 
 
@@ -108,6 +118,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                               "--summary-json is written when the tool closes)")
         thresholds, size = _thresholds(args.thresholds), _size(args.size)
         _stale_after(args.stale_after)
+        for option in ("reply_timeout", "done_timeout"):
+            value = getattr(args, option)
+            if value is not None and not (math.isfinite(value) and 0 < value <= 3600):
+                name = option.replace("_", "-")
+                raise ConfigError(f"--{name} {value!r}: allowed seconds in (0, 3600], e.g. 2")
+        if args.archive is not None and args.no_archive:
+            raise ConfigError("--archive and --no-archive: give one of them")
         _output(args.screenshot, "--screenshot")
         _output(args.summary_json, "--summary-json")
         if headless:
@@ -140,6 +157,7 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
     if args.summary_json is not None:
         window.on_close.append(lambda: _write_summary(window, args.summary_json, _live_info(window)))
     window.show()
+    archive = window.archive
     if window.downlink is not None:         # the address (a --listen port 0 is chosen now) and the uplink
         host, port = window.downlink.address[:2]
         signed = window.uplink is not None and window.uplink.enabled
@@ -147,6 +165,8 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
               f"({'signed' if signed else 'off: no command key'})"
               + (f"; telemetry checked: tagged, from {window.downlink.allow_from} only" if signed else ""),
               flush=True)
+        print(f"rover-gse: session archive in {archive.folder}" if archive is not None
+              else "rover-gse: session archive off (--no-archive)", flush=True)
     return app.exec()
 
 
@@ -165,6 +185,7 @@ def _close_on_signals(window: MainWindow) -> None:
 
 
 def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Player | None) -> MainWindow:
+    from gse.link.archive import SessionArchive, default_root
     from gse.link.downlink import Downlink
     from gse.link.uplink import Uplink, load_ring, state_file_for, warn_if_exposed
     from gse.ui.replay import ReplayController
@@ -179,12 +200,27 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Play
         return window
     ring = load_ring(args.key_file, args.key_env)     # the key file's checks: ConfigError, exit 2
     key = None if ring is None else ring.signing.secret
-    uplink = Uplink(ring, args.rover, state_file=None if ring is None else state_file_for(ring))
+    timeouts = {} if args.reply_timeout is None else {"reply_timeout_s": args.reply_timeout}
+    uplink = Uplink(ring, args.rover, state_file=None if ring is None else state_file_for(ring), **timeouts)
     warn_if_exposed(args.listen, "--listen")
     # with a key, telemetry must be tagged with it and come from the rover's host
     downlink = Downlink(args.listen, allow_from=None if key is None else uplink.rover[0])
-    return MainWindow(downlink=downlink, uplink=uplink, stale_after_s=args.stale_after,
-                      thresholds=thresholds, telemetry_key=ring)      # a tag of any key of the ring
+    archive = None
+    if not args.no_archive:                # from the first datagram on
+        try:
+            archive = SessionArchive(args.archive if args.archive is not None else default_root())
+        except ConfigError:
+            downlink.close()
+            raise
+        downlink.tap = archive.received
+        archive.describe({"listen": format_endpoint(*downlink.address[:2]), "rover": args.rover})
+    window = MainWindow(downlink=downlink, uplink=uplink, stale_after_s=args.stale_after,
+                        thresholds=thresholds, telemetry_key=ring)      # a tag of any key of the ring
+    if args.done_timeout is not None:
+        window.tracker.done_timeout_s = args.done_timeout
+    if archive is not None:
+        window.attach_archive(archive)
+    return window
 
 
 def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
@@ -227,6 +263,12 @@ def _write_summary(window: MainWindow, path: Path, info: dict[str, object]) -> N
 
     path.parent.mkdir(parents=True, exist_ok=True)
     summary = build_summary(window.ground, info)
+    summary["command_log"] = window.tracker.summary()
+    summary["command_alarms"] = window.tracker.alarm_summary()
+    summary["events"] = [json.loads(e.to_json()) for e in window.events.entries]
+    if window.archive is not None:
+        summary["archive"] = {"folder": str(window.archive.folder), "problem": window.archive.problem,
+                              "messages": window.archive.counts}
     path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 

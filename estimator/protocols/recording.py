@@ -109,7 +109,8 @@ class RecordingWriter:
     """Writes one recording; ``add`` may be called from any thread (one lock around the writer)."""
 
     def __init__(self, path: str | Path, schema_text: str = "",
-                 clock_ns: Callable[[], int] | None = None) -> None:
+                 clock_ns: Callable[[], int] | None = None,
+                 extra_topics: dict[str, str] | None = None) -> None:
         import time
 
         self.path = Path(path)
@@ -130,9 +131,11 @@ class RecordingWriter:
         self._channels = {t: self._writer.register_channel(
             t, PACKET_ENCODING if t in PACKET_TOPICS else RAW_ENCODING,
             schema if t in PACKET_TOPICS else 0) for t in TOPICS}
+        for topic, encoding in (extra_topics or {}).items():    # a user's own channels (topic: encoding)
+            self._channels[topic] = self._writer.register_channel(topic, encoding, 0)
         self._good = self._file.position
-        self._seq = dict.fromkeys(TOPICS, 0)
-        self.counts = dict.fromkeys(TOPICS, 0)
+        self._seq = dict.fromkeys(self._channels, 0)
+        self.counts = dict.fromkeys(self._channels, 0)
 
     def _guarded(self, write: Callable[[], object]) -> bool:
         """Run one writer call (under the lock); on a full disk, end the file at its last complete record
@@ -164,7 +167,7 @@ class RecordingWriter:
     def add(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
         """Record one message on a channel (ignored once closed, so late threads do no harm)."""
         if topic not in self._channels:
-            raise ConfigError(f"recording channel {topic!r}: allowed {', '.join(TOPICS)}")
+            raise ConfigError(f"recording channel {topic!r}: allowed {', '.join(self._channels)}")
         with self._lock:
             if self.closed:
                 return

@@ -14,6 +14,7 @@ import errno
 import os
 import socket
 import threading
+from collections.abc import Callable
 
 from estimator.errors import PortError
 from estimator.protocols.endpoints import parse_endpoint
@@ -57,6 +58,8 @@ class Downlink:
         self.refused_source = 0
         """Datagrams refused unread: they came from a host other than ``allow_from``."""
         self.last_refused_from = ""
+        self.tap: Callable[[bytes], None] | None = None
+        """Called by the reader thread with each datagram taken, as it comes (the session archive)."""
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         self._stop = threading.Event()
@@ -75,6 +78,8 @@ class Downlink:
                 self.refused_source += 1
                 self.last_refused_from = f"{source[0]}:{source[1]}"
                 continue
+            if self.tap is not None:
+                self.tap(data)
             if self._put(data):
                 try:
                     os.write(self._wake_w, b"!")

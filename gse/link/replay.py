@@ -13,6 +13,7 @@ from pathlib import Path
 
 from estimator.errors import ConfigError
 from estimator.protocols.recording import BENCH, COMMANDS, TELEMETRY, TRUTH, Recording
+from gse.link.archive import EVENTS_TOPIC
 from gse.link.replay_file import describe_damage, open_recording
 
 PLAYED_TOPICS = (TELEMETRY, TRUTH, BENCH)
@@ -34,6 +35,11 @@ class Player:
         self.clock_s = 0.0
         self.speed = 1.0
         self.paused = False
+        events = [m for m in recording.messages if m.topic == EVENTS_TOPIC]
+        self.event_times_s = [(m.log_time_ns - self._t0) / 1e9 for m in events]
+        self.event_data = [m.data for m in events]
+        """A session archive's event log (rover-gse live's own recording), delivered by ``events_due``."""
+        self.event_pos = 0
 
     @classmethod
     def open(cls, path: str | Path) -> Player:
@@ -80,8 +86,15 @@ class Player:
         self.clock_s = max(self.clock_s, self.duration_s)
         return out
 
+    def events_due(self) -> list[bytes]:
+        """The recorded events up to the play clock not yet delivered (after a seek: from the start)."""
+        end = bisect.bisect_right(self.event_times_s, self.clock_s)
+        out, self.event_pos = self.event_data[self.event_pos:end], max(self.event_pos, end)
+        return out
+
     def seek(self, t_s: float) -> list[bytes]:
         """Move the clock to t_s; returns every packet up to it (fed from the start into cleared models)."""
         self.clock_s = min(max(0.0, t_s), self.duration_s)
         self.pos = bisect.bisect_right(self.times_s, self.clock_s)
+        self.event_pos = 0
         return self.data[:self.pos]

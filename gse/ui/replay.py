@@ -15,6 +15,7 @@ def recorded_utc(window: MainWindow, player: Player) -> None:
     """The window's UTC follows the play clock: the recording's capture time (its log times are UTC)."""
     t0_s = next((m.log_time_ns for m in player.recording.messages if m.topic in PLAYED_TOPICS), 0) / 1e9
     window.utc = lambda: t0_s + window.clock()
+    window.replaying_archive(bool(player.event_data))
 
 
 def damage_text(player: Player) -> str:
@@ -63,7 +64,7 @@ class ReplayController(QtWidgets.QWidget):
         recorded time (STALE, and the history's stale and fresh, are judged on recorded time: a seek past
         a quiet stretch shows STALE, as the play through it did)."""
         self.main.reset()
-        feed_at_recorded_times(self.main, self.player.times_s, self.player.seek(t_s))
+        feed_at_recorded_times(self.main, self.player.times_s, self.player.seek(t_s), self.player)
         self.main.clock = lambda: self.player.clock_s
         self.main.ground.tick()
         self.main.redraw()
@@ -73,6 +74,8 @@ class ReplayController(QtWidgets.QWidget):
         now = time.monotonic()
         for data in self.player.advance(now - self._last):
             self.main.feed(data)
+        for event in self.player.events_due():
+            self.main.replay_event(event)
         self._last = now
         if not self.slider.isSliderDown():
             self.slider.setValue(int(self.player.clock_s * 10))
@@ -80,15 +83,30 @@ class ReplayController(QtWidgets.QWidget):
         self.position.setText(f"{self.player.clock_s:.1f} / {self.player.duration_s:.1f} s, {state}")
 
 
-def feed_at_recorded_times(window: MainWindow, times_s: list[float], datagrams: list[bytes]) -> None:
+def feed_at_recorded_times(window: MainWindow, times_s: list[float], datagrams: list[bytes],
+                           player: Player | None = None) -> None:
     """Feed datagrams with the operator's clock at each one's recorded time, ticked before each (the
-    stale flag rises in a quiet stretch and falls at the next packet, as it did live)."""
+    stale flag rises in a quiet stretch and falls at the next packet, as it did live); a session archive's
+    recorded events (``player``'s) in between, each at its own time."""
     clock = {"t": 0.0}
     window.clock = lambda: clock["t"]
+    events = list(zip(player.event_times_s, player.event_data, strict=True)) if player is not None else []
+    next_event = 0
     for t_s, data in zip(times_s, datagrams, strict=False):
+        while next_event < len(events) and events[next_event][0] < t_s:
+            clock["t"] = max(clock["t"], events[next_event][0])
+            window.replay_event(events[next_event][1])
+            next_event += 1
         clock["t"] = t_s
         window.ground.tick()
         window.feed(data)
+    end = times_s[len(datagrams) - 1] if datagrams else 0.0
+    end = max(end, player.clock_s) if player is not None else end
+    while next_event < len(events) and events[next_event][0] <= end:
+        window.replay_event(events[next_event][1])
+        next_event += 1
+    if player is not None:
+        player.event_pos = next_event
 
 
 def play_headless(window: MainWindow, player: Player, seek_s: float | None = None,
@@ -102,8 +120,8 @@ def play_headless(window: MainWindow, player: Player, seek_s: float | None = Non
     end_s = player.duration_s if seek_s is None else min(max(0.0, seek_s), player.duration_s)
     if speed is None:
         n = bisect.bisect_right(player.times_s, end_s)
-        feed_at_recorded_times(window, player.times_s[:n], player.data[:n])
         player.seek(end_s)
+        feed_at_recorded_times(window, player.times_s[:n], player.data[:n], player)
     else:
         _play_paced(window, player, end_s, speed)
     window.clock = lambda: player.clock_s
@@ -122,6 +140,8 @@ def _play_paced(window: MainWindow, player: Player, end_s: float, speed: float) 
         step_s, last = min(now - last, (end_s - player.clock_s) / speed), now
         for data in player.advance(step_s):
             window.feed(data)
+        for event in player.events_due():
+            window.replay_event(event)
         if app is not None:
             app.processEvents()
         time.sleep(0.005)

@@ -24,8 +24,12 @@ from estimator.protocols.telemetry.codec import Packet
 from gse.link.downlink import Downlink
 from gse.link.uplink import Uplink, load_ring
 from gse.models.alarms import SLIP
+from gse.models.commands import CommandRecord, CommandTracker
+from gse.models.events import Event, EventLog
 from gse.models.ground import GroundModel
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
+from gse.ui.commands_panel import CommandsPanel, log_csv
+from gse.ui.events_panel import EventsPanel
 from gse.ui.health_panel import HealthPanel, essentials
 from gse.ui.link_panel import LinkPanel
 from gse.ui.plots import LivePlots
@@ -59,6 +63,12 @@ class MainWindow(QtWidgets.QMainWindow):
         """UTC now (epoch s) for the history: the wall clock live, the recording's capture time in replay."""
         self.ground.alarms.utc = lambda: self.utc()
         self.ground.listeners.append(self._command_reply)
+        self.events = EventLog()
+        """The session's event log (commands, replies, verification, alarms, restarts, the link)."""
+        self.tracker = CommandTracker(self.events, lambda: self.utc())
+        """Every command with its verification stages, and the command alarms (gse.models.commands)."""
+        self.archive: Any = None
+        """The live session's archive (gse.link.archive.SessionArchive), set by ``attach_archive``."""
         if downlink is not None and "--telemetry-to" not in run_args:
             host, port = downlink.address[:2]
             # a run's telemetry comes here live
@@ -98,6 +108,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.history = HistoryPanel(self.ground.alarms)
         self.scenarios = ScenariosPanel(run_args=run_args)
         self.link = LinkPanel(self.send_command, uplink_enabled=bool(self.uplink and self.uplink.enabled))
+        self.commands_panel = CommandsPanel(self.tracker, lambda: self.clock(), self.resend,
+                                            changed=lambda: self._sync_events())
+        self.events_panel = EventsPanel(self.events)
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         self.health_panel = HealthPanel()
         """Device health on the Live tab; what must never be missed (a silent device, wheels held, scanning
@@ -111,7 +124,8 @@ class MainWindow(QtWidgets.QMainWindow):
         live.setSizes([760, 640])
         self.tabs = QtWidgets.QTabWidget()
         for widget, name in ((live, "Live"), (self.scenarios, "Scenarios"), (self.history, "Alarm history"),
-                             (self.link, "Link and commands")):
+                             (self.link, "Link and commands"), (self.commands_panel, "Commands"),
+                             (self.events_panel, "Event log")):
             self.tabs.addTab(widget, name)
         central = QtWidgets.QWidget()
         layout = QtWidgets.QVBoxLayout(central)
@@ -144,6 +158,7 @@ class MainWindow(QtWidgets.QMainWindow):
         events = []
         for datagram in datagrams:
             events += [p for p in self.ground.ingest(datagram) if p.name == "alarm_event"]
+        self._sync_events()
         if len(self.ground.alarms.history) != self._history_seen:
             self._history_seen = len(self.ground.alarms.history)
             self.alarms.refresh()
@@ -167,6 +182,10 @@ class MainWindow(QtWidgets.QMainWindow):
                                   levels=dict(g.alarms.thresholds), key=g.gate.key)
         self.alarms.model = self.history.model = self.ground.alarms
         self.ground.alarms.utc = lambda: self.utc()
+        self.ground.listeners.append(self._command_reply)
+        self.events.forget()
+        self.tracker.records.clear()
+        self.tracker.alarms.alarms.clear()
         self._history_seen = self._rejected_seen = 0
         self._session_seen = 1
         self.history.refresh()
@@ -204,7 +223,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 continue
             self.send_command("ack_alarm", alarm_id=rover_id)
 
-    def send_command(self, name: str, **values: int) -> None:
+    def send_command(self, name: str, resend_of: int | None = None, **values: int) -> None:
         """Send one command up, or say why it cannot be sent."""
         if self.uplink is None:
             self.link.note(f"{name} not sent: no uplink (replay, or no rover address)")
@@ -216,17 +235,91 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self.ground.commands.sent.append({"command": name, "cmd_seq": seq, **values})
         self.link.note(f"sent {name} {values or ''} seq {seq}")
+        self._sync_events()                       # an acknowledgement's event before its command's
+        u = self.uplink
+        self.tracker.sent(name, seq, values, self.clock(), self.ground.alarms.last_t_s, u.reply_timeout_s,
+                          u.tries, resend_of=resend_of)
+        if self.archive is not None:
+            self.archive.sent(u.sent_packets[-1])
+
+    def resend(self, record: CommandRecord) -> None:
+        """The operator resends a command (Commands tab): a new command with the same values."""
+        self.send_command(record.name, resend_of=record.number, **record.values)
 
     def _command_reply(self, p: Packet) -> None:
-        """A command_reply for the uplink's command: answered (no resend, no report of it)."""
+        """A command_reply for the uplink's command: answered (no resend, no report of it), and its stages;
+        a status packet: the done stage of the commands whose effect it shows."""
         if p.name == "command_reply" and self.uplink is not None:
             self.uplink.answered(p.values)
+            self._sync_events()
+            self.tracker.reply(self.ground.commands.replies[-1], p.t_s, self.clock())
+        elif p.name == "status":
+            self._sync_events()
+            self.tracker.status(p.values, p.t_s, self.clock())
 
     def _overdue_commands(self) -> None:
         """Commands unanswered in time are sent again; the log says so, and when one never got a reply."""
-        if self.uplink is not None:
-            for note in self.uplink.overdue():
+        u = self.uplink
+        if u is not None:
+            resent = u.resent
+            for note in u.overdue():
                 self.link.note(note)
+            if self.archive is not None and u.resent != resent:      # the same bytes again, archived again
+                for item in u.pending.values():
+                    if item.sent_s >= time.monotonic() - 1.0 and item.tries > 1:
+                        self.archive.sent(item.packet)
+            given_up = {item.cmd_seq for item in u.unanswered}
+            self.tracker.tick(self.clock(), self.ground.alarms.last_t_s,
+                              {seq: item.tries for seq, item in u.pending.items()}, given_up)
+        else:
+            self.tracker.tick(self.clock(), self.ground.alarms.last_t_s, {}, set())
+        self._sync_events()
+
+    def _sync_events(self) -> None:
+        """The alarm histories' new entries into the event log."""
+        self.events.sync(self.ground.alarms.history)
+        self.events.sync(self.tracker.alarms.history, self.tracker.label)
+
+    def replay_event(self, data: bytes) -> None:
+        """One recorded event of a session archive: into the event log as it was, its command record into
+        the Commands tab, and what the operator did to an alarm (acknowledged, shelved) done again."""
+        try:
+            event = Event.from_json(data)
+        except ValueError:
+            return
+        self._sync_events()
+        self.events.append(event)
+        if event.kind in ("command", "reply", "verification"):
+            self.tracker.apply(event, self.clock())
+        what, source, level = event.data.get("event"), event.data.get("source"), event.data.get("level")
+        model = self.ground.alarms if source == self.ground.alarms.source else (
+            self.tracker.alarms if source == self.tracker.alarms.source else None)
+        if event.kind == "alarm" and model is not None and isinstance(level, int):
+            key = (str(source), level)
+            with contextlib.suppress(KeyError, ValueError):
+                if what == "acknowledged":
+                    model.acknowledge(key, self.clock())
+                elif what == "shelved":
+                    model.shelve(key, float(event.data.get("shelved_s") or 600.0), self.clock())
+                elif what == "unshelved":
+                    model.unshelve(key, self.clock())
+        self._sync_events()
+
+    def replaying_archive(self, archive: bool) -> None:
+        """A replay: of a session archive (its recorded events and commands shown, none derived again), or
+        of a bench recording (the event log derived from what it plays, as live)."""
+        self.events.recorded = archive
+        self.tracker.live = False
+
+    def attach_archive(self, archive: Any) -> None:
+        """Archive the session from now: every datagram taken from the downlink, every command sent, every
+        event of the log."""
+        self.archive = archive
+        if self.downlink is not None:
+            self.downlink.tap = archive.received
+        self.events.listeners.append(archive.event)
+        self.events.add("archive", f"session archive in {archive.folder}", self.ground.alarms.last_t_s,
+                        self.utc())
 
     def _attach_run_uplink(self) -> None:
         """A run started from the scenarios panel: command its onboard with the run's own key and port."""
@@ -309,6 +402,9 @@ class MainWindow(QtWidgets.QMainWindow):
         with guard("scenarios"):
             self.scenarios.show_live(self.ground.scenario)
             self._attach_run_uplink()
+        with guard("commands"):
+            self.commands_panel.refresh()
+            self.events_panel.refresh_if_changed()
         with guard("health"):
             self.health_panel.refresh(self.ground, self.ground.now())
         with guard("status"):
@@ -331,7 +427,17 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" | {errors} DISPLAY ERRORS" if errors else "")
                             + (f" | {c.refused_source} FROM OTHER HOSTS refused" if c.refused_source else "")
                             + (" | STALE" if self.ground.alarms.stale else "")
-                            + essentials(self.ground, self.ground.now()))
+                            + essentials(self.ground, self.ground.now()) + self._command_essentials())
+
+    def _command_essentials(self) -> str:
+        """The command alarms and a stopped archive, for the status line."""
+        t = self.tracker
+        parts = [f"{t.alarms.name_of(a.level)}: " + ", ".join(
+            f"#{r.number} {r.name}" for r in (t.open_no_reply() if a.level == 2 else t.open_not_done())[-2:])
+            + f" ({a.state_text()})" for a in t.alarms.shown() if a.active or not a.acked]
+        if self.archive is not None and self.archive.problem:
+            parts.append("ARCHIVE STOPPED")
+        return "".join(f" | {p}" for p in parts)
 
     @contextlib.contextmanager
     def _guard(self, display: str) -> Iterator[None]:
@@ -371,6 +477,11 @@ class MainWindow(QtWidgets.QMainWindow):
         callbacks, self.on_close = self.on_close, []
         for callback in callbacks:
             callback()
+        if self.archive is not None:
+            self._sync_events()
+            self.archive.close({"alarms.csv": self.ground.alarms.history.to_csv(),
+                                "commands.csv": log_csv(self.tracker.records),
+                                "events.csv": self.events.to_csv()})
         self.scenarios.stop()
         if self.notifier is not None:
             self.notifier.setEnabled(False)
