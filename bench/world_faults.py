@@ -2,8 +2,10 @@
 
 - ``world.wheel_stall``: the wheel's joint is held (its motor at zero rate with a holding torque; the
   other wheels drag it along) and its encoder does not advance for ``duration_s``.
-- ``world.soft_soil``: where a wheel's contact point lies between ``span_m`` along the world's x axis,
-  that wheel loses ``slip`` of its rolling; the rover's body advances by the mean of its fitted wheels'
+- ``world.soft_soil``: where a wheel's contact point lies between ``span_m`` along the world's y axis
+  (the rover's heading at its start, docs/conventions.md: a patch the drive enters, its edges across the
+  path; the front wheels enter it first, the rear ones a wheel base later), that wheel loses ``slip`` of
+  its rolling; the rover's body advances by the mean of its fitted wheels'
   (1 - slip), composed with the scenario's slip profile: 1 - s = (1 - s_profile) (1 - s_soil). The
   truth's ``slip_profile`` is that composed slip (the one the judge compares the onboard against),
   ``slip_soil`` the soil's part.
@@ -140,10 +142,10 @@ class WorldFaults:
         patches = self.plan.active(TARGET, ("soft_soil",), t_s)
         if not patches:
             return 0.0
-        xs = (pos[0] + rot[0, :2] @ self._contacts).tolist()  # each fitted wheel's contact point's x
-        slips = [0.0] * len(xs)
+        ys = (pos[1] + rot[1, :2] @ self._contacts).tolist()  # each fitted wheel's contact point's y
+        slips = [0.0] * len(ys)
         for fault in patches:
-            inside = [_within(x, fault.event.span_m) for x in xs]
+            inside = [_within(y, fault.event.span_m) for y in ys]
             if any(inside):
                 self.plan.count(fault, "truth_ticks_in_soil")
             slip = fault.event.slip or 0.0
@@ -172,6 +174,6 @@ class WorldFaults:
         return tuple(base.tolist()), tuple(Rotation.from_matrix(new_rot).as_quat().tolist())
 
 
-def _within(x: float, span: tuple[float, float] | None) -> bool:
-    """x lies between the span's two ends (in either order)."""
-    return span is not None and min(span) <= x <= max(span)
+def _within(y: float, span: tuple[float, float] | None) -> bool:
+    """y lies between the span's two ends (in either order)."""
+    return span is not None and min(span) <= y <= max(span)

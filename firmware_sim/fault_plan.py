@@ -106,8 +106,8 @@ FAULT_KINDS: Mapping[str, Mapping[str, KindSpec]] = {
     "world": {
         "wheel_stall": KindSpec("a wheel is stalled (it does not turn) for duration_s",
                                 ("duration_s", "wheel")),
-        "soft_soil": KindSpec("a patch of soft soil between span_m (x, metres) where the wheels slip by "
-                              "slip", ("span_m", "slip")),
+        "soft_soil": KindSpec("a patch of soft soil between span_m (world y, metres: along the rover's "
+                              "start heading) where the wheels slip by slip", ("span_m", "slip")),
         "rock_impact": KindSpec("a rock strikes the rover: an attitude spike of spike_deg", ("spike_deg",),
                                 one_shot=True),
     },
@@ -156,7 +156,7 @@ class FaultEvent(Validated):
     wheel: str | None = custom(None, lambda v: v if v is None else _wheel_name(v),
                                schema={"type": "string"}, doc="a wheel by name (front_left...)")
     span_m: tuple[float, float] | None = custom(None, lambda v: None if v is None else _SPAN_CHECK(v),
-                                                schema=_SPAN_SCHEMA, doc="[from, to] along x (soft_soil)")
+                                                schema=_SPAN_SCHEMA, doc="[from, to] on world y (soft_soil)")
     note: str = text("", doc="free text shown with the fault in logs and reports")
 
     @staticmethod

@@ -52,7 +52,7 @@ duration_s = 2.0
 [[faults]]
 target = "world"
 kind = "soft_soil"
-span_m = [0.0, 1.0]
+span_m = [-0.4, 1.0]
 slip = 0.6
 start_s = 1.0
 
@@ -66,7 +66,8 @@ STALL = (3.5, 5.5)
 SOIL_FROM_S = 1.0
 IMPACT_AT_S = 6.5
 SOIL_SLIP = 0.6 / 2
-"""The right wheels (x = +0.27 m) are in the patch, the left ones (x = -0.27 m) are not: half the rover."""
+"""The front wheels (y = 0..0.16 m over the drive) are in the patch, the rear ones (a wheel base
+behind, y = -0.8..-0.64 m) are not: half the rover."""
 
 
 @pytest.fixture(scope="module")
