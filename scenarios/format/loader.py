@@ -2,9 +2,9 @@
 
 A file may start with ``extends = "NAME"``: it is then the library file NAME (itself resolved the same
 way) with this file's keys laid over it. Tables merge key by key, at every depth; any other value, an
-array included (a ``profile``, the ``[[faults]]``, the ``[[criteria]]``), replaces the inherited one
-whole. NAME is a file of the library or, failing that, a file beside the extending one (the fault
-catalogue's ``scenarios/library/faults/*.toml`` extend their ``fault_base``). A library file with
+array included (a ``profile``, the ``[[faults]]``, ``[[commands]]``, ``[[criteria]]``), replaces the
+inherited one whole. NAME is a file of the library or, failing that, a file beside the extending one
+(the fault catalogue's ``scenarios/library/faults/*.toml`` extend their ``fault_base``). A library file with
 ``base = true`` is such a common part: not a scenario to run, and not listed as one.
 """
 
@@ -27,6 +27,7 @@ from estimator.validation import (
     show,
 )
 from firmware_sim.fault_plan import parse_faults
+from scenarios.format.commands import command_problems, parse_commands
 from scenarios.format.criteria import Criterion
 from scenarios.format.schema import (
     MAX_SEED,
@@ -147,6 +148,8 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
     faults, found = parse_faults(data.get("faults", []))
     problems += found
     problems += fault_problems(tuple(faults), kwargs.get("mode", Scenario.mode))
+    commands, found = parse_commands(data.get("commands", []))
+    problems += found + command_problems(tuple(commands), kwargs.get("mode", Scenario.mode))
     criteria, found = _criteria(data.get("criteria", []))
     problems += found
     if not any(key.startswith("estimator") for key, _ in problems):
@@ -155,7 +158,8 @@ def parse_scenario(data: Mapping[str, Any], source: str, *, seed: int | None = N
     if problems:
         raise ScenarioFileError(source, problems)
     sections = {name: SECTIONS[name](**kwargs.pop(name)) for name in SECTIONS}
-    return Scenario(**kwargs, **sections, faults=tuple(faults), criteria=tuple(criteria), source=source)
+    return Scenario(**kwargs, **sections, faults=tuple(faults), commands=tuple(commands),
+                    criteria=tuple(criteria), source=source)
 
 
 def _base_problems(base: Any) -> list[Problem]:

@@ -98,6 +98,25 @@ FAULT_METRICS: Mapping[str, Metric] = {
 }
 """The metrics of the faults and of the onboard's end (scenarios.judging.fault_metrics, runners.hil)."""
 
+COMMAND_METRICS: Mapping[str, Metric] = {
+    "commands_scheduled": Metric("ground commands of the scenario's [[commands]]", needs="hil"),
+    "commands_sent": Metric("scheduled commands the bench sent, signed, to the run's command relay when due",
+                            needs="hil"),
+    "commands_answered": Metric("sent commands whose command_reply reached the run's recorder", needs="hil"),
+    "commands_accepted": Metric("scheduled commands the onboard accepted and executed (their reply)",
+                                needs="hil"),
+    "commands_refused": Metric("scheduled commands the onboard refused (their reply, any reason)",
+                               needs="hil"),
+    "commands_unanswered": Metric("sent commands with no reply on the recorded downlink", needs="hil"),
+    "command_held_max_s": Metric("longest time the relay held a scheduled command before passing it on (the "
+                                 "uplink delay it met), s at the run's pace (0: none sent)", needs="hil"),
+    "command_held_min_s": Metric("shortest such hold, s at the run's pace (0: none sent)", needs="hil"),
+    "command_reply_max_s": Metric("longest time from a scheduled command leaving the relay for the onboard "
+                                  "to its reply reaching the recorder, simulated s (inf: one unanswered)",
+                                  needs="hil"),
+}
+"""The scheduled commands' metrics (scenarios.runners.link_commands, from HIL runs with the run's link)."""
+
 METRICS: Mapping[str, Metric] = {
     "reference_lines": Metric("scan lines of the standing reference sweep"),
     "moving_lines": Metric("scan lines of the moving part that reached the estimator"),
@@ -139,6 +158,7 @@ METRICS: Mapping[str, Metric] = {
     "onboard_device_errors": Metric("device errors the onboard program counted", needs="hil"),
     "onboard_stopped_by": Metric("why the onboard program stopped", numeric=False, needs="hil"),
     **FAULT_METRICS,
+    **COMMAND_METRICS,
     "line_rmse_mm": Metric("RMSE of the per-line travel error (Figure 15), mm", needs="line_travel"),
     "line_p95_mm": Metric("95th percentile of the per-line |travel error|, mm", needs="line_travel"),
     "line_within_10mm": Metric("share of the lines within 10 mm", needs="line_travel"),

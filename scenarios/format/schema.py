@@ -3,7 +3,8 @@
 A scenario file has a ``[scenario]`` table (name, description, duration_s, seed, mode) and optional
 tables ``[terrain]``, ``[rover]``, ``[tilt]``, ``[slip]``, ``[attitude_error]``, ``[lrf]``,
 ``[disturbance]``, ``[estimator]`` and the arrays ``[[faults]]`` (scheduled faults,
-firmware_sim.fault_plan) and ``[[criteria]]``. Each field below declares its type,
+firmware_sim.fault_plan), ``[[commands]]`` (scheduled ground commands, scenarios.format.commands; HIL
+mode) and ``[[criteria]]``. Each field below declares its type,
 range or choices and default once; ``scenarios.format.loader`` reads files against these declarations.
 
 Seeds: every random part takes its seed from ``Scenario.seed_for(component)``, derived from the
@@ -41,6 +42,7 @@ from estimator.validation import (
     text,
 )
 from firmware_sim.fault_plan import FaultEvent
+from scenarios.format.commands import ScheduledCommand, command_problems
 from scenarios.format.criteria import Criterion
 from scenarios.format.metrics import unavailable
 from scenarios.format.values import (
@@ -203,6 +205,12 @@ def _criteria(value: Any) -> tuple[Criterion, ...]:
     return tuple(value)
 
 
+def _commands(value: Any) -> tuple[ScheduledCommand, ...]:
+    if not isinstance(value, list | tuple) or not all(isinstance(c, ScheduledCommand) for c in value):
+        raise BadValueError(f"expected an array of ScheduledCommand objects, got {show(value)}")
+    return tuple(value)
+
+
 def _faults(value: Any) -> tuple[FaultEvent, ...]:
     if not isinstance(value, list | tuple) or not all(isinstance(f, FaultEvent) for f in value):
         raise BadValueError(f"expected an array of FaultEvent objects, got {show(value)}")
@@ -247,14 +255,18 @@ class Scenario(Validated):
     disturbance: DisturbanceConfig = section(DisturbanceConfig)
     estimator: EstimatorConfig = section(EstimatorConfig)
     faults: tuple[FaultEvent, ...] = custom((), _faults, doc="[[faults]]: the scheduled faults")
+    commands: tuple[ScheduledCommand, ...] = custom((), _commands,
+                                                    doc="[[commands]]: ground commands sent at their time")
     criteria: tuple[Criterion, ...] = custom((), _criteria)
     source: str = field(default="", compare=False)
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
-        """Every criterion's metric is one this scenario's runs produce; every fault runs in its mode."""
+        """Every criterion's metric is one this scenario's runs produce; every fault and command runs in its
+        mode."""
         return (criteria_problems(values["criteria"], values["estimator"], values["mode"], measure=None)
-                + fault_problems(values["faults"], values["mode"]))
+                + fault_problems(values["faults"], values["mode"])
+                + command_problems(values["commands"], values["mode"]))
 
     def faults_for(self, targets: str | tuple[str, ...]) -> tuple[FaultEvent, ...]:
         """The scheduled faults of one target or several (e.g. ``"world"``, ``("link",)``), in file order."""
@@ -300,5 +312,5 @@ SECTIONS: dict[str, type] = sections(Scenario)
 """TOML tables that map to a sub-config, by table name."""
 SCENARIO_KEYS = ("name", "description", "duration_s", "seed", "mode")
 """Keys of the [scenario] table."""
-TABLES = ("scenario", *SECTIONS, "faults", "criteria")
+TABLES = ("scenario", *SECTIONS, "faults", "commands", "criteria")
 """Every top-level table a scenario file may have."""

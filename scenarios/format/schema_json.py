@@ -14,8 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from bench.terrain.heightfield import terrain_kinds, terrain_params
+from estimator.protocols.telemetry.definitions import Field
 from estimator.validation import table_schema
 from firmware_sim.fault_plan import FAULT_KINDS, FaultEvent
+from scenarios.format.commands import COMMANDS, ScheduledCommand, field_range
 from scenarios.format.criteria import Criterion
 from scenarios.format.schema import SCENARIO_KEYS, SECTIONS, Scenario, TerrainConfig
 
@@ -45,6 +47,25 @@ def _faults_schema() -> dict[str, Any]:
                                             "start_s (from the onboard's first command)", "items": item}
 
 
+def _fields_schema(fields: tuple[Field, ...]) -> dict[str, Any]:
+    """A command's ``fields`` table: exactly its fields, each an integer in its range."""
+    properties = {f.name: {"type": "integer", "minimum": field_range(f)[0], "maximum": field_range(f)[1],
+                           "description": f.doc} for f in fields}
+    return {"type": "object", "properties": properties, "required": [f.name for f in fields],
+            "additionalProperties": False}
+
+
+def _commands_schema() -> dict[str, Any]:
+    """[[commands]]: each command's time and name, its fields those of its name (the interface document's)."""
+    item = table_schema(ScheduledCommand)
+    item["allOf"] = [{"if": {"properties": {"command": {"const": name}}, "required": ["command"]},
+                      "then": {"properties": {"fields": _fields_schema(fields)},
+                               "required": ["fields"] if fields else []}}
+                     for name, fields in COMMANDS.items()]
+    return {"type": "array", "description": "ground commands a HIL run sends, signed, at at_s (from the "
+                                            "onboard's first command); refused in direct mode", "items": item}
+
+
 def scenario_json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of a scenario file.
 
@@ -61,6 +82,7 @@ def scenario_json_schema() -> dict[str, Any]:
     for name, cls in SECTIONS.items():
         properties[name] = _terrain_schema() if name == "terrain" else table_schema(cls)
     properties["faults"] = _faults_schema()
+    properties["commands"] = _commands_schema()
     properties["criteria"] = {"type": "array", "description": "predicates on the run's metrics",
                               "items": table_schema(Criterion)}
     complete = {"required": ["scenario"], "properties": {"scenario": {"required": required}}}

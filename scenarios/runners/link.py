@@ -11,6 +11,12 @@ Link faults (``use_faults``: the run's plan, scenarios.runners.link_faults): the
 this recorder alone, which relays each datagram to the ground tools after the plan's drops and reorders
 (the recorder and the ground tools see the same faulted downlink), and ground commands wait out the
 plan's uplink delay in the command relay.
+
+Scheduled commands (``use_commands``: a scenario's ``[[commands]]``, scenarios.runners.link_commands):
+the watch thread sends each one, signed with the run's key, to the command relay when it is due, the
+recorder matches the onboard's reply to it, and ``close`` writes each one's record into the recording
+(metadata ``scheduled_command NNN``); ``command_metrics`` and ``telemetry_summary`` carry them to the
+result.
 """
 
 from __future__ import annotations
@@ -34,13 +40,16 @@ from estimator.protocols.telemetry import (
     SCENARIO_STATES,
     SequenceCounter,
     TelemetryGate,
+    decode_packet,
     encode_packet,
     split_packets,
 )
 from estimator.protocols.telemetry.document import markdown
 from estimator.protocols.telemetry.gate import signing_secret
-from estimator.protocols.telemetry.keys import load_key_file
+from estimator.protocols.telemetry.keys import KeyRing, load_key_file
 from firmware_sim.fault_plan import FaultPlan
+from scenarios.format.commands import ScheduledCommand
+from scenarios.runners.link_commands import REPLY_APID, CommandSchedule, metrics_of
 from scenarios.runners.link_faults import DelayLine, LinkFaults, has_link_faults
 
 log = logging.getLogger(__name__)
@@ -59,6 +68,8 @@ the downlink waits there while the recorder writes, instead of being lost."""
 ONBOARD_HOST = "127.0.0.1"
 """The onboard's downlink comes from loopback (its socket binds 127.0.0.1 for loopback destinations)."""
 QUIET_S = 2.0
+SCHEDULED_COMMAND = "scheduled_command"
+"""Name of the recording's metadata records of the scheduled commands (``scheduled_command 000``...)."""
 MAX_DELAYED_BYTES = 1 << 20
 """Commands held back by an uplink-delay fault at most (1 MiB, some 10,000 commands); beyond, dropped
 and counted (commands_dropped)."""
@@ -115,6 +126,9 @@ class RunLink:
         self.telemetry_refused: dict[str, int] = {}
         """Datagrams refused (not recorded) by reason, once the key is in use: bad_tag, no_tag, ..."""
         self._bench_key: bytes | None = None
+        self._ring: KeyRing | None = None
+        self.commands: CommandSchedule | None = None
+        """The scenario's scheduled commands (``use_commands``; None: none)."""
         self.scenario = scenario[:32]
         self.recorder = rc.RecordingWriter(self.out_dir / RECORDING_FILE, markdown())
         self.targets = list(telemetry_to)
@@ -167,6 +181,7 @@ class RunLink:
         self.key_file = Path(path).resolve()
         self.gate = TelemetryGate(ring, quiet_s=QUIET_S)
         self._bench_key = signing_secret(ring)
+        self._ring = ring
         return self.key_file
 
     def use_faults(self, plan: FaultPlan, sim_time: Callable[[], float], speed: float = 1.0) -> bool:
@@ -179,6 +194,19 @@ class RunLink:
         if self._delay is None:
             self._delay = DelayLine()
         return True
+
+    def use_commands(self, commands: Sequence[ScheduledCommand], sim_time: Callable[[], float],
+                     origin: Callable[[], float | None], speed: float = 1.0) -> bool:
+        """Send these commands, each ``at_s`` after ``origin()`` on the simulated clock, through the relay
+        (from the watch thread, signed with the key of ``use_key_file``); False when there are none."""
+        if not commands:
+            return False
+        self.commands = CommandSchedule(commands, self.relay.getsockname(), sim_time, origin, speed)
+        return True
+
+    def command_metrics(self) -> dict[str, float]:
+        """The scheduled commands' metrics (commands_scheduled, commands_accepted, command_held_max_s...)."""
+        return metrics_of(()) if self.commands is None else self.commands.metrics()
 
     @property
     def onboard_send_to(self) -> list[str]:
@@ -251,19 +279,35 @@ class RunLink:
         return True
 
     def _record(self, data: bytes) -> None:
-        """One downlink datagram onto /telemetry (``received`` counts them)."""
+        """One downlink datagram onto /telemetry (``received`` counts them); a reply to a scheduled command
+        is matched to it."""
         self.received += 1
         self.recorder.add(rc.TELEMETRY, data)
+        if self.commands is not None and self.commands.waiting:
+            self._match_replies(data)
+
+    def _match_replies(self, data: bytes) -> None:
+        """The command_reply packets of a recorded datagram, each matched to its scheduled command."""
+        try:
+            for packet in split_packets(data):
+                if len(packet) >= 2 and ((packet[0] & 0x07) << 8 | packet[1]) == REPLY_APID:
+                    reply = decode_packet(packet)
+                    self.commands.reply({**reply.values, "t_s": reply.t_s})
+        except PacketError as exc:  # a damaged datagram: recorded as it came, no reply read from it
+            log.debug("reply match: %s", exc)
 
     def telemetry_summary(self) -> dict[str, Any]:
         """The recorder's downlink accounting for result.json: received, recorded, refused by reason."""
-        return {"authenticated": self.gate.authenticated, "received": self.arrived,
-                "recorded": self.received, "refused": dict(sorted(self.telemetry_refused.items())),
-                "sender_restarts": self.gate.restarts}
+        out = {"authenticated": self.gate.authenticated, "received": self.arrived,
+               "recorded": self.received, "refused": dict(sorted(self.telemetry_refused.items())),
+               "sender_restarts": self.gate.restarts}
+        return out if self.commands is None else {**out, "commands": self.commands.report()}
 
     def _relay(self, data: bytes) -> None:
         """A command to the run's relay port: recorded on /commands, passed on to the onboard's port."""
         self.command(data)
+        if self.commands is not None:
+            self.commands.arrived(data)
         target = self._onboard_command or self._read_onboard_command()
         if target is None:
             self.commands_dropped += 1
@@ -294,6 +338,8 @@ class RunLink:
     def _pass_on(self, data: bytes, target: tuple[str, int]) -> None:
         with self._count_lock:  # counted before it leaves: the relay and the delay thread both pass on
             self.commands_relayed += 1
+        if self.commands is not None:  # stamped before it leaves: the reply may come back at once
+            self.commands.relayed(data)
         try:
             self.relay.sendto(data, target)
         except OSError as exc:  # the relay thread must outlive one failed send
@@ -344,6 +390,8 @@ class RunLink:
         def run() -> None:
             while not self._stop.wait(0.05):
                 self.feed(sim_time(), truth, duration_s)
+                if self.commands is not None:
+                    self.commands.tick(self._ring)
         self._watch = threading.Thread(target=run, name="run-link-watch", daemon=True)
         self._watch.start()
 
@@ -392,6 +440,11 @@ class RunLink:
             for datagram in self.link_faults.flush():
                 self._record(datagram)
                 self._to_ground(datagram)
+        if self.commands is not None:
+            for record in self.commands.report():
+                values = {k: v if isinstance(v, str) else json.dumps(v) for k, v in record.items()}
+                self.recorder.metadata(f"{SCHEDULED_COMMAND} {record['index']:03d}", values)
+            self.commands.close()
         self.sock.close()
         self.relay.close()
         self.recorder.close()
