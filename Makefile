@@ -25,10 +25,13 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 
-# The tests, then the fault catalogue's CI subset through the console script as a user's CI runs it
-# (one job: its criteria time what the onboard notices); its suite.json and junit.xml in out/suites/.
+# The tests, then the mission's CI suite (ramp_pitch, three_wheel_roll, slip_ramp in HIL; two jobs) and the
+# fault catalogue's CI subset (one job: its criteria time what the onboard notices) through the console
+# script as a user's CI runs them; each suite's folder (index.html, report pages, suite.json, junit.xml) is
+# kept as the CI artifact: out/suites/ci/ and out/suites/faults_ci/.
 test: lint browser
 	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest -n auto --durations=15
+	CI=true QT_QPA_PLATFORM=offscreen $(BIN)/rover-bench run --suite ci --jobs 2 --out out/suites/ci
 	CI=true $(BIN)/rover-bench run --suite faults_ci --jobs 1 --out out/suites/faults_ci
 
 # Headless Chromium for the report's browser test (tests/scenarios/report): Debian's chromium and
