@@ -213,7 +213,6 @@ def _window(args: argparse.Namespace, thresholds: dict[int, float], player: Play
             downlink.close()
             raise
         downlink.tap = archive.received
-        archive.describe({"listen": format_endpoint(*downlink.address[:2]), "rover": args.rover})
     window = MainWindow(downlink=downlink, uplink=uplink, stale_after_s=args.stale_after,
                         thresholds=thresholds, telemetry_key=ring)      # a tag of any key of the ring
     if args.done_timeout is not None:

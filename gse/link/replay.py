@@ -48,13 +48,14 @@ class Player:
 
     @property
     def duration_s(self) -> float:
-        """Play time of the last packet."""
-        return self.times_s[-1] if self.times_s else 0.0
+        """Play time of the last packet (or of a session archive's last event, when later)."""
+        last_event = self.event_times_s[-1] if self.event_times_s else 0.0
+        return max(self.times_s[-1] if self.times_s else 0.0, last_event)
 
     @property
     def finished(self) -> bool:
-        """True when every packet was delivered."""
-        return self.pos >= len(self.data)
+        """True when every packet (and recorded event) was delivered."""
+        return self.pos >= len(self.data) and self.event_pos >= len(self.event_data)
 
     @property
     def damaged(self) -> bool:

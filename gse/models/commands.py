@@ -200,8 +200,8 @@ class CommandTracker:
                           resend_of=resend_of)
         self.records.append(r)
         again = f" (resend of #{resend_of})" if resend_of is not None else ""
-        self._emit("command", f"#{r.number} {name} {dict(values) or ''} seq {cmd_seq} sent{again}".replace(
-            "  ", " "), r, t_s)
+        args = "".join(f" {k}={v}" for k, v in values.items())
+        self._emit("command", f"#{r.number} {name}{args} seq {cmd_seq} sent{again}", r, t_s)
         return r
 
     def reply(self, values: Mapping[str, Any], t_s: float, now_s: float) -> CommandRecord | None:

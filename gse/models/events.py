@@ -65,8 +65,9 @@ def history_event(e: HistoryEntry, label: str = "") -> Event:
     if e.event == "restart":
         return Event(e.utc, e.t_s, "session", f"rover restart: {e.note}", data)
     name = label or e.name.upper()
-    value = f" value {e.value:.3f}" if math.isfinite(e.value) else ""
-    limit = f" threshold {e.threshold:.3f}" if math.isfinite(e.threshold) else ""
+    judged = e.event in ("raised", "cleared")                  # the value and the limit it was judged on
+    value = f" value {e.value:.3f}" if judged and math.isfinite(e.value) else ""
+    limit = f" threshold {e.threshold:.3f}" if judged and math.isfinite(e.threshold) else ""
     note = f" ({e.note})" if e.note else ""
     return Event(e.utc, e.t_s, "alarm", f"alarm {name} {e.event}{value}{limit}{note}", data)
 

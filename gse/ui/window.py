@@ -315,8 +315,13 @@ class MainWindow(QtWidgets.QMainWindow):
         """Archive the session from now: every datagram taken from the downlink, every command sent, every
         event of the log."""
         self.archive = archive
+        info = {}
         if self.downlink is not None:
             self.downlink.tap = archive.received
+            info["listen"] = format_endpoint(*self.downlink.address[:2])
+        if self.uplink is not None:
+            info["rover"] = format_endpoint(*self.uplink.rover)
+        archive.describe(info)
         self.events.listeners.append(archive.event)
         self.events.add("archive", f"session archive in {archive.folder}", self.ground.alarms.last_t_s,
                         self.utc())
@@ -403,6 +408,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.scenarios.show_live(self.ground.scenario)
             self._attach_run_uplink()
         with guard("commands"):
+            self._archive_check()
             self.commands_panel.refresh()
             self.events_panel.refresh_if_changed()
         with guard("health"):
@@ -428,6 +434,13 @@ class MainWindow(QtWidgets.QMainWindow):
                             + (f" | {c.refused_source} FROM OTHER HOSTS refused" if c.refused_source else "")
                             + (" | STALE" if self.ground.alarms.stale else "")
                             + essentials(self.ground, self.ground.now()) + self._command_essentials())
+
+    def _archive_check(self) -> None:
+        """A stopped archive (a full disk) is said once in the event log; the status line keeps it."""
+        a = self.archive
+        if a is not None and a.problem and not a.reported:
+            a.reported = True
+            self.events.add("archive", a.problem, self.ground.alarms.last_t_s, self.utc())
 
     def _command_essentials(self) -> str:
         """The command alarms and a stopped archive, for the status line."""

@@ -10,6 +10,7 @@ import pytest
 from PySide6 import QtCore
 
 from estimator.protocols.telemetry import decode_command
+from estimator.protocols.telemetry.definitions import PACKETS
 from estimator.protocols.telemetry.examples import pkt
 from gse.link.uplink import Uplink
 from gse.models.alarms import AlarmState
@@ -21,8 +22,8 @@ STOP, RESUME = 0x1C2, 0x1C3
 
 def make(open_window, rover, reply_timeout_s=30.0, tries=3, done_timeout_s=30.0):
     w = open_window(size=(1400, 900), redraw_hz=50)
-    w.uplink = Uplink(KEY, f"127.0.0.1:{rover.getsockname()[1]}", first_seq=500, reply_timeout_s=reply_timeout_s,
-                      tries=tries)
+    w.uplink = Uplink(KEY, f"127.0.0.1:{rover.getsockname()[1]}", first_seq=500,
+                      reply_timeout_s=reply_timeout_s, tries=tries)
     w.link.set_uplink(True, "test rover")
     w.tracker.done_timeout_s = done_timeout_s
     return w
@@ -50,7 +51,8 @@ def reply(window, apid, seq, t_s, accepted=1, reason=0, detail=""):
                     detail=detail))
 
 
-def test_a_command_shows_sent_received_accepted_and_done_with_utc_and_onboard_times(open_window, rover, qtbot):
+def test_a_command_shows_sent_received_accepted_and_done_with_utc_and_onboard_times(open_window, rover,
+                                                                                    qtbot):
     w = make(open_window, rover)
     w.feed(pkt("status", 10.0, wheels_stopped=0))
     cmd = stop_wheels(w, rover, qtbot)
@@ -79,13 +81,12 @@ def test_a_refused_command_shows_the_rovers_reason(open_window, rover, qtbot):
     cmd = decode_command(rover.recvfrom(4096)[0], KEY)
     reply(w, RESUME, cmd.cmd_seq, 3.0, accepted=0, reason=6, detail="wheels are not held")
     assert row(w, 1)[6] == "REFUSED not_applicable: wheels are not held" and row(w, 1)[8] == "REFUSED"
-    assert "resume REJECTED (not_applicable)" in w.status.text() or (w.redraw() or True)
     w.redraw()
     assert "resume REJECTED (not_applicable)" in w.status.text()
 
 
-def test_no_reply_resends_then_raises_an_alarm_that_is_acked_shelved_and_cleared_by_a_resend(open_window, rover,
-                                                                                              qtbot):
+def test_no_reply_resends_then_raises_an_alarm_that_is_acked_shelved_and_cleared_by_a_resend(
+        open_window, rover, qtbot):
     w = make(open_window, rover, reply_timeout_s=0.3)
     cmd = stop_wheels(w, rover, qtbot)
     qtbot.waitUntil(lambda: w.tracker.records[0].outcome == "no reply", timeout=20_000)
@@ -98,13 +99,15 @@ def test_no_reply_resends_then_raises_an_alarm_that_is_acked_shelved_and_cleared
     w.redraw()
     assert "NO REPLY: #1 stop_wheels (unacknowledged)" in w.status.text()
     kinds = [e.text for e in w.events.entries]
-    assert any("sent again (try 2 of 3)" in t for t in kinds) and any("NO REPLY after 3 tries" in t for t in kinds)
+    assert any("sent again (try 2 of 3)" in t for t in kinds)
+    assert any("NO REPLY after 3 tries" in t for t in kinds)
     assert "alarm command NO REPLY raised" in " ".join(kinds)
     panel = w.commands_panel
     panel.refresh()
     panel.select_alarm(NO_REPLY)
     click(qtbot, panel.ack_button)
-    assert alarm.state is AlarmState.ACKED and any("NO REPLY acknowledged" in e.text for e in w.events.entries)
+    assert alarm.state is AlarmState.ACKED
+    assert any("NO REPLY acknowledged" in e.text for e in w.events.entries)
     panel.select_alarm(NO_REPLY)
     click(qtbot, panel.shelve_button)
     assert alarm.state is AlarmState.SHELVED
@@ -128,7 +131,8 @@ def test_an_accepted_command_whose_effect_never_shows_raises_not_done(open_windo
     assert alarm.state is AlarmState.UNACK
     w.feed(pkt("status", 4.0, wheels_stopped=1))               # it showed after all: done (late)
     assert w.tracker.records[0].outcome == "done" and alarm.state is AlarmState.RTN_UNACK
-    assert any(e.text == "#1 stop_wheels done (late): wheels held in the status packet" for e in w.events.entries)
+    late = "#1 stop_wheels done (late): wheels held in the status packet"
+    assert any(e.text == late for e in w.events.entries)
 
 
 def test_a_copy_refused_as_old_after_a_resend_means_an_earlier_copy_got_through(open_window, rover, qtbot):
@@ -160,13 +164,12 @@ def test_each_commands_done_stage_is_its_effect_in_the_status_packet(open_window
     w.feed(pkt("status", 1.0, wheels_stopped=1, scanning=1 - values.get("on", 0), phase=4))
     w.send_command(name, **values)
     cmd = decode_command(rover.recvfrom(4096)[0], KEY)
-    reply(w, cmd.apid if hasattr(cmd, "apid") else {"resume": 0x1C3, "set_scanning": 0x1C4,
-                                                    "new_reference": 0x1C5, "ack_alarm": 0x1C1}[name],
-          cmd.cmd_seq, 1.5)
+    reply(w, PACKETS[name].apid, cmd.cmd_seq, 1.5)
     r = w.tracker.records[0]
     if status is None:                                          # no telemetry of its own: accepted is done
         assert r.outcome == "done" and row(w, 1)[7] == "done (accepted: no telemetry)"
         return
     assert r.outcome == "accepted" and r.effect == effect
-    w.feed(pkt("status", 2.0, **{"wheels_stopped": 1, "scanning": 1 - values.get("on", 0), "phase": 4, **status}))
+    before = {"wheels_stopped": 1, "scanning": 1 - values.get("on", 0), "phase": 4}
+    w.feed(pkt("status", 2.0, **{**before, **status}))
     assert r.outcome == "done"
