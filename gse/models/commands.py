@@ -96,8 +96,8 @@ class CommandRecord:
     def from_dict(cls, d: Mapping[str, Any]) -> CommandRecord:
         """A record from ``to_dict``'s output (None floats back to NaN)."""
         names = {f.name: f for f in fields(cls)}
-        kw = {k: (math.nan if v is None and "float" in str(names[k].type) and "None" not in str(names[k].type)
-                  else v) for k, v in d.items() if k in names}
+        kw: dict[str, Any] = {k: (math.nan if v is None and str(names[k].type) == "float" else v)
+                              for k, v in d.items() if k in names}
         return cls(**kw)
 
     @property
@@ -152,7 +152,7 @@ class CommandAlarms(AlarmModel):
             self.alarms[alarm.key] = alarm
             self.every.append(alarm)
             self._log("raised", alarm, t_s, now_s, note=note)
-        elif active and not alarm.active:     # re-raised while latched or shelved: the same alarm, again
+        elif active and alarm is not None and not alarm.active:    # re-raised while latched or shelved
             alarm.value, alarm.threshold, alarm.since_t_s, alarm.last_t_s = float(count), timeout_s, t_s, t_s
             alarm.active, alarm.acked, alarm.cleared_t_s = True, False, None
             alarm.count += 1

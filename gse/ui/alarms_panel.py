@@ -13,7 +13,7 @@ from gse.models.alarms import AlarmModel, AlarmState
 from gse.ui.theme import LEVEL_COLOURS, STALE_COLOUR
 
 COLUMNS = ("level", "state", "value", "threshold", "sigma", "since t (s)", "persistence (s)", "count",
-           "shelved until")
+           "shelved until", "since (UTC)")
 ACK_KEY, ACK_ALL_KEY = "A", "Shift+A"
 """Keyboard shortcuts: acknowledge the selected alarms, acknowledge all (anywhere in the window)."""
 HISTORY_COLUMNS = ("event", "onboard t (s)", "UTC", "level", "value", "threshold", "sigma", "state", "note")
@@ -73,6 +73,9 @@ class AlarmsPanel(QtWidgets.QWidget):
         self.keys: list[tuple[str, int]] = []
         self._shown_rows: dict[int, tuple[tuple[str, ...], tuple[int, bool, bool]]] = {}
         """What each table row shows now (cells and look): a row that would not change is not redrawn."""
+        self._utc_of: object = None
+        self._utc_read, self._utc = 0, dict[int, str]()
+        """The UTC of each occurrence's latest raise, read from the history (``_raised_utc``)."""
         self.refresh()
 
     def select(self, level: int) -> None:
@@ -138,7 +141,8 @@ class AlarmsPanel(QtWidgets.QWidget):
         for row, a in enumerate(alarms):
             shelved = "" if a.shelved_until_s is None else f"in {a.shelved_until_s - self.now():.0f} s"
             cells = (a.name.upper(), a.state_text(), _fmt(a.value), _fmt(a.threshold), _fmt(a.sigma),
-                     _fmt(a.since_t_s, 2), _fmt(a.persistence_s(), 1), str(a.count), shelved)
+                     _fmt(a.since_t_s, 2), _fmt(a.persistence_s(), 1), str(a.count), shelved,
+                     self._raised_utc(a.occurrence))
             muted = a.state in (AlarmState.SHELVED, AlarmState.SUPPRESSED)
             look = (a.level, muted, a.state in (AlarmState.UNACK, AlarmState.RTN_UNACK))
             if self._shown_rows.get(row) == (cells, look):
@@ -158,6 +162,17 @@ class AlarmsPanel(QtWidgets.QWidget):
             for row, key in enumerate(keys):
                 if key in selected:
                     self.table.selectRow(row)
+
+    def _raised_utc(self, occurrence: int) -> str:
+        """When the alarm (its occurrence) was last raised, UTC, from the history (read once per entry)."""
+        history = self.model.history
+        if self._utc_of is not history:
+            self._utc_of, self._utc_read, self._utc = history, 0, {}
+        for e in history.entries[self._utc_read:]:
+            if e.event == "raised":
+                self._utc[e.occurrence] = e.utc
+        self._utc_read = len(history.entries)
+        return self._utc.get(occurrence, "")
 
     @staticmethod
     def _style(item: QtWidgets.QTableWidgetItem, look: tuple[int, bool, bool], col: int) -> None:

@@ -171,16 +171,23 @@ class CommandsPanel(QtWidgets.QWidget):
                 self._shown[row] = cells
             else:
                 self._shown.append(cells)
-            for col, text in enumerate(cells):
-                item = self.table.item(row, col)
-                if item is None:
-                    item = QtWidgets.QTableWidgetItem()
-                    self.table.setItem(row, col, item)
-                item.setText(text)
+            result = self._fill(self.table, row, cells)
             colour = RESULT_COLOURS.get(r.outcome)
-            result = self.table.item(row, len(cells) - 1)
             result.setBackground(QtGui.QColor(colour) if colour else QtGui.QBrush())
             result.setForeground(QtGui.QColor("white" if colour else "black"))
+
+    @staticmethod
+    def _fill(table: QtWidgets.QTableWidget, row: int, cells: tuple[str, ...]) -> QtWidgets.QTableWidgetItem:
+        """Set a row's texts (items made where missing); returns its last item."""
+        item = QtWidgets.QTableWidgetItem()
+        for col, text in enumerate(cells):
+            got = table.item(row, col)
+            if got is None:
+                got = QtWidgets.QTableWidgetItem()
+                table.setItem(row, col, got)
+            got.setText(text)
+            item = got
+        return item
 
     def _refresh_alarms(self) -> None:
         m = self.tracker.alarms
@@ -191,13 +198,9 @@ class CommandsPanel(QtWidgets.QWidget):
             note = self._note(a.key)
             cells = (m.name_of(a.level), a.state_text(), f"{a.value:.0f}: {note}", f"{a.threshold:g}",
                      str(a.count))
-            for col, text in enumerate(cells):
-                item = self.alarm_table.item(row, col)
-                if item is None:
-                    item = QtWidgets.QTableWidgetItem()
-                    self.alarm_table.setItem(row, col, item)
-                item.setText(text)
+            self._fill(self.alarm_table, row, cells)
             first = self.alarm_table.item(row, 0)
+            assert first is not None
             first.setBackground(QtGui.QColor(LEVEL_COLOURS.get(a.level, "#888888")))
             first.setForeground(QtGui.QColor("white"))
         keys = [a.key for a in alarms]

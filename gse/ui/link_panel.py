@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from PySide6 import QtCore, QtWidgets
 
+from gse.models.alarm_history import utc_text
 from gse.models.ground import GroundModel
 
 COMMAND_BUTTONS: tuple[tuple[str, str, dict[str, int]], ...] = (
@@ -57,6 +59,8 @@ class LinkPanel(QtWidgets.QWidget):
         layout.addLayout(buttons)
         layout.addWidget(self.replies, 1)
         self._replies = 0
+        self.utc: Callable[[], float] = time.time
+        """UTC now (epoch s) for the log's lines: the window's (the recording's capture time in replay)."""
 
     def clicked(self, label: str, name: str, values: dict[str, int]) -> None:
         """A command button: sent at once, or for stop_wheels and new_reference armed by the first click and
@@ -101,8 +105,8 @@ class LinkPanel(QtWidgets.QWidget):
         self.reasons.setText(f"rejected by reason: {reasons}{latest}{dropped}")
         for reply in ground.commands.replies[self._replies:]:
             verdict = "ACCEPTED" if reply["accepted"] else f"REJECTED ({reply['reason']}: {reply['detail']})"
-            self.replies.appendPlainText(f"t={reply['t_s']:.2f} s {reply['command']} seq {reply['cmd_seq']}: "
-                                         f"{verdict}; rejected so far {reply['rejected_total']}")
+            self.note(f"reply (onboard t={reply['t_s']:.2f} s) {reply['command']} seq {reply['cmd_seq']}: "
+                      f"{verdict}; rejected so far {reply['rejected_total']}")
         self._replies = len(ground.commands.replies)
 
     def forget_replies(self) -> None:
@@ -117,5 +121,5 @@ class LinkPanel(QtWidgets.QWidget):
         self.uplink.setText(f"uplink: {'ready (HMAC-SHA256) to ' if enabled else 'off: '}{where}")
 
     def note(self, text: str) -> None:
-        """A line in the command log (what was sent, or why not)."""
-        self.replies.appendPlainText(text)
+        """A line in the command log (what was sent, or why not), after its UTC."""
+        self.replies.appendPlainText(f"{utc_text(self.utc())} {text}")

@@ -108,6 +108,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.history = HistoryPanel(self.ground.alarms)
         self.scenarios = ScenariosPanel(run_args=run_args)
         self.link = LinkPanel(self.send_command, uplink_enabled=bool(self.uplink and self.uplink.enabled))
+        self.link.utc = lambda: self.utc()
         self.commands_panel = CommandsPanel(self.tracker, lambda: self.clock(), self.resend,
                                             changed=lambda: self._sync_events())
         self.events_panel = EventsPanel(self.events)

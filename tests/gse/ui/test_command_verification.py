@@ -173,3 +173,22 @@ def test_each_commands_done_stage_is_its_effect_in_the_status_packet(open_window
     before = {"wheels_stopped": 1, "scanning": 1 - values.get("on", 0), "phase": 4}
     w.feed(pkt("status", 2.0, **{**before, **status}))
     assert r.outcome == "done"
+
+
+def test_the_alarm_table_and_the_link_log_give_utc_beside_onboard_time(open_window, rover, qtbot):
+    w = make(open_window, rover)
+    w.utc = lambda: 1_798_000_000.25                          # 2026-12-23T04:26:40.250Z
+    w.feed(pkt("alarm_event", 7.5, alarm_id=0, level=1, value=0.31, threshold=0.3))
+    table = w.alarms.table
+    header = table.horizontalHeaderItem(table.columnCount() - 1).text()
+    last = table.columnCount() - 1
+    assert header == "since (UTC)" and table.item(0, last).text() == "2026-12-23T04:26:40.250Z"
+    assert table.item(0, 5).text() == "7.50"                  # and its onboard time
+    click(qtbot, w.link.buttons["Resume"])
+    cmd = decode_command(rover.recvfrom(4096)[0], KEY)
+    reply(w, RESUME, cmd.cmd_seq, 8.0)
+    w.redraw()
+    lines = w.link.replies.toPlainText().splitlines()
+    assert lines[0].startswith("2026-12-23T04:26:40.250Z sent resume")
+    reply_line = f"2026-12-23T04:26:40.250Z reply (onboard t=8.00 s) resume seq {cmd.cmd_seq}: "
+    assert lines[1].startswith(reply_line)
