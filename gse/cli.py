@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from estimator.errors import ConfigError, PortError
 from estimator.protocols.endpoints import format_endpoint
 from estimator.protocols.telemetry import LEVEL_THRESHOLDS
+from gse.models.limits import load_limits
 
 if TYPE_CHECKING:  # Qt is imported only when a window is made (--help needs none)
     from PySide6 import QtCore
@@ -39,8 +40,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-env", default="ROVER_COMMAND_KEY", help="variable holding the command key (hex)")
     p.add_argument("--stale-after", type=float, default=1.5,
                    help="seconds without telemetry before STALE (the rover sends a status every second)")
-    p.add_argument("--thresholds", default=DEFAULT_THRESHOLDS,
-                   help="caution,warning,stuck slip limits (lines)")
+    p.add_argument("--thresholds", default=None,
+                   help=f"caution,warning,stuck slip limits (lines; default the limits file's [slip], by "
+                        f"default {DEFAULT_THRESHOLDS})")
+    p.add_argument("--limits", type=Path, metavar="FILE",
+                   help="the limit set (TOML: slip levels, tip-over angles, limits on any channel; default "
+                        "the one shipped in gse/limits_default.toml)")
     p.add_argument("--replay", type=Path, help="play a recording (MCAP) into the displays")
     p.add_argument("--speed", type=float, default=None,
                    help="replay speed (default 1; headless: as fast as it goes unless given, then paced)")
@@ -67,7 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _thresholds(text: str) -> dict[int, float]:
+def _thresholds(text: str | None) -> dict[int, float]:
+    if text is None:
+        return dict(LEVEL_THRESHOLDS)
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -117,6 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("--screenshot and a headless summary need --replay FILE (live, "
                               "--summary-json is written when the tool closes)")
         thresholds, size = _thresholds(args.thresholds), _size(args.size)
+        args.limit_set = load_limits(args.limits)      # the file's errors: ConfigError, exit 2
+        if args.thresholds is None:                     # the limits file's slip levels
+            thresholds = args.limit_set.slip.levels()
         _stale_after(args.stale_after)
         for option in ("reply_timeout", "done_timeout"):
             value = getattr(args, option)
@@ -148,6 +158,7 @@ def _run(args: argparse.Namespace, thresholds: dict[int, float], size: tuple[int
         raise ConfigError(f"--seek {args.seek!r}: allowed a play time in seconds >= 0, e.g. 12.5")
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rover-gse"])
     window = _window(args, thresholds, player)
+    window.use_limits(args.limit_set)
     window.resize(*size)
     if args.tab is not None:
         window.show_tab(args.tab)

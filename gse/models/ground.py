@@ -27,6 +27,7 @@ from estimator.protocols.telemetry.codec import read_header
 from estimator.protocols.telemetry.definitions import LEVEL_THRESHOLDS, PRIMARY_HEADER_BYTES
 from gse.models.alarms import AlarmModel
 from gse.models.counters import UNREADABLE, PacketCounters
+from gse.models.limits import LimitMonitor, LimitSet
 from gse.models.store import BENCH, ROVER, TelemetryStore
 from gse.models.terrain import TerrainModel
 from gse.models.trend import LevelClock
@@ -92,7 +93,8 @@ class GroundModel:
 
     def __init__(self, now: Callable[[], float], stale_after_s: float = 2.0,
                  stuck_threshold: float = LEVEL_THRESHOLDS[3],
-                 levels: dict[int, float] | None = None, key: bytes | None = None) -> None:
+                 levels: dict[int, float] | None = None, key: bytes | None = None,
+                 limits: LimitSet | None = None) -> None:
         self.now = now
         self.gate = TelemetryGate(key, quiet_s=stale_after_s)
         """Tag (with a key), bounds and replay checks of every packet (estimator.protocols.telemetry)."""
@@ -104,6 +106,9 @@ class GroundModel:
         self.alarms = AlarmModel(stale_after_s=stale_after_s)
         self.alarms.thresholds.update(levels or {})
         self.stuck_threshold = stuck_threshold
+        self.limit_set = limits or LimitSet()
+        self.limits = LimitMonitor(self.limit_set, self.alarms)
+        """The ground's limits (gse/models/limits.py), each raising alarms of its own in ``alarms``."""
         self.counters = PacketCounters()
         self.terrain = TerrainModel()
         self.level = LevelClock()
@@ -157,6 +162,7 @@ class GroundModel:
             handler(p)
         if not p.bench_only:
             self.alarms.on_telemetry(p.t_s, self.now())
+            self.limits.on_packet(p, self.now())
         for listener in self.listeners:
             listener(p)
 
@@ -195,10 +201,12 @@ class GroundModel:
         self.health, self.status = {}, {}
         self._sums = (-1, 0.0, 0.0)
         self.alarms.restart(f"session {self.session}: {reason}", self.now())
+        self.limits.reset()
 
     def tick(self) -> None:
-        """Advance the operator's clock (shelves expire, the stale flag rises)."""
+        """Advance the operator's clock (shelves expire, the stale flag rises, the packet age is judged)."""
         self.alarms.tick(self.now())
+        self.limits.tick(self.now())
 
     # --- the rover's kinds --------------------------------------------------------------------
     def _on_estimator_state(self, p: Packet) -> None:

@@ -53,6 +53,12 @@ def build_summary(ground: GroundModel, recording: dict[str, Any] | None = None) 
                           "threshold": a.threshold, "since_t_s": a.since_t_s, "acknowledged": a.acked,
                           "persistence_s": a.persistence_s(), "count": a.count, "rover_id": a.rover_id}
                          for a in ground.alarms.shown() if a.source == SLIP],
+        "limits": {"file": ground.limit_set.source, "names": [lim.name for lim in ground.limit_set.limits],
+                   "raised": [r for r in ground.alarms.raised_summary(None) if r["source"] != SLIP],
+                   "shown": [{"source": a.source, "level": a.level, "name": a.name, "state": a.state.value,
+                              "value": a.value, "threshold": a.threshold, "since_t_s": a.since_t_s,
+                              "persistence_s": a.persistence_s(), "count": a.count}
+                             for a in ground.alarms.shown() if a.source != SLIP]},
         "stuck_risk": {"level": ground.level.level, "name": ground.level_name(),
                        "since_t_s": level_duration(ground)[0], "duration_s": level_duration(ground)[1]},
         "session": ground.session,

@@ -27,6 +27,7 @@ from gse.models.alarms import SLIP
 from gse.models.commands import CommandRecord, CommandTracker
 from gse.models.events import Event, EventLog
 from gse.models.ground import GroundModel
+from gse.models.limits import LimitMonitor, LimitSet
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
 from gse.ui.commands_panel import CommandsPanel, log_csv
 from gse.ui.events_panel import EventsPanel
@@ -180,7 +181,7 @@ class MainWindow(QtWidgets.QMainWindow):
         g = self.ground
         self.ground = GroundModel(g.now, stale_after_s=g.alarms.stale_after_s,
                                   stuck_threshold=g.stuck_threshold,
-                                  levels=dict(g.alarms.thresholds), key=g.gate.key)
+                                  levels=dict(g.alarms.thresholds), key=g.gate.key, limits=g.limit_set)
         self.alarms.model = self.history.model = self.ground.alarms
         self.ground.alarms.utc = lambda: self.utc()
         self.ground.listeners.append(self._command_reply)
@@ -349,6 +350,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.set_uplink(True, f"the run in {run_dir} (port {address})")
 
     _uplink_run: Path | None = None
+
+    def use_limits(self, limits: LimitSet) -> None:
+        """Judge the ground's limits of this set (gse/models/limits.py) from now on, each with alarms of its
+        own on the alarms panel and in the history."""
+        g = self.ground
+        g.limit_set, g.limits = limits, LimitMonitor(limits, g.alarms)
 
     def use_telemetry_key(self, key: Any, rover_host: str) -> None:
         """Check every telemetry packet from now on with ``key`` (a key, a key ring; None: unchecked), and
