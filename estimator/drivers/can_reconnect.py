@@ -45,6 +45,11 @@ class ReconnectingBus:
         """True while a bus is open."""
         return self._bus is not None
 
+    @property
+    def port(self) -> object | None:
+        """The open bus's serial port (python-can slcan's ``serialPortOrig``); None without one."""
+        return getattr(self._bus, "serialPortOrig", None)
+
     def _lost(self, exc: BaseException) -> None:
         log.warning("%s: CAN bus lost (%s); will reopen %s", self.cfg.name, exc, self.cfg.channel)
         self.stats["port_losses"] += 1

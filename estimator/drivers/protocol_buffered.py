@@ -4,7 +4,9 @@ python-can's ``slcan`` client reads its adapter one byte at a time (``read(1)`` 
 ``in_waiting``), and pyserial's posix ``read`` costs a ``select`` and a ``read`` system call per
 call: two system calls per byte, about 16,000 a second for one adapter's 400 frames. This port
 (pyserial's own extension point, like its ``spy://``) fills a buffer with everything that is
-waiting and serves ``read`` from it; the bytes, their order and the timeouts are unchanged.
+waiting and serves ``read`` from it; the bytes, their order and the timeouts are unchanged. It also
+picks the adapter's status replies (``F``) out of what it reads (``status_replies``,
+estimator/drivers/slcan_status.py), which python-can's client has no reader for.
 The onboard opens an slcan channel that is a plain device path through it
 (``estimator.drivers.transport.buffered_channel``); python-can itself is not changed.
 """
@@ -15,6 +17,8 @@ from typing import Any
 
 import serial
 
+from estimator.drivers.slcan_status import StatusReplies
+
 _PORT: property = serial.SerialBase.__dict__["port"]
 """pyserial's ``port`` property (its setter closes, renames and reopens an open port)."""
 
@@ -24,6 +28,8 @@ class Serial(serial.Serial):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:  # pyserial's own arguments, passed on
         self._rbuf = bytearray()
+        self.status_replies = StatusReplies()
+        """The adapter's ``F`` replies among the bytes read (the onboard asks for them)."""
         super().__init__(*args, **kwargs)
 
     @property
@@ -53,7 +59,9 @@ class Serial(serial.Serial):
         if len(self._rbuf) < size:
             waiting = super().in_waiting
             need = size - len(self._rbuf)
-            self._rbuf += super().read(max(waiting, need) if waiting else need)
+            chunk = super().read(max(waiting, need) if waiting else need)
+            self.status_replies.feed(chunk)
+            self._rbuf += chunk
         out = bytes(self._rbuf[:size])
         del self._rbuf[:size]
         return out

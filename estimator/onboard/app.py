@@ -29,6 +29,7 @@ from estimator.geometry.pairing import line_window
 from estimator.mapping.odometry import OdometryConfig
 from estimator.mapping.pipeline import LineResult, Pipeline, PipelineConfig
 from estimator.onboard.accounting import LineAccount, line_accounting
+from estimator.onboard.adapter_status import AdapterStatus
 from estimator.onboard.clocks import DeviceClocks
 from estimator.onboard.config import OnboardConfig
 from estimator.onboard.controller import SWEEPS, Command, Drive, SweepController, TiltMove
@@ -47,6 +48,7 @@ from estimator.onboard.ground.commands import ScanSwitch, WheelHold
 from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice, OnboardStatus
 from estimator.onboard.results import ResultCollector, reserve_summary, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
+from estimator.onboard.stall import StallWatch
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 from estimator.protocols.telemetry import PHASES
 from estimator.slip.refine import StreamRefiner, refine_config
@@ -140,6 +142,12 @@ class OnboardApp:
         """The attitude samples flagged: a line over one is rejected (estimator/onboard/data_checks.py)."""
         self.amu_keeper = AmuKeeper(lambda: self._guarded_call(can.start_amu), self.onboard_s,
                                     lambda kind: self.tally.seen(kind, "amu"))
+        self.stalls = StallWatch(cfg.plan.tolerance_deg, cfg.can.counts_per_rev, cfg.estimator.wheel_radius_m,
+                                 self.tally.seen)
+        """A tilt or wheel standing while commanded: fault ``stalled`` (estimator/onboard/stall.py)."""
+        self.adapter = AdapterStatus(lambda: getattr(getattr(can, "bus", None), "port", None), self.onboard_s,
+                                     self.tally.seen)
+        """The SLCAN adapter's status flags, asked for during the run (onboard/adapter_status.py)."""
         self.results_outside_sweeps = 0
         """Pipeline results whose phase turned out not to be a sweep."""
         self._finished = False
@@ -156,6 +164,7 @@ class OnboardApp:
     def _send(self, commands: Sequence[Command]) -> None:
         for cmd in commands:
             if isinstance(cmd, TiltMove):
+                self.stalls.commanded_tilt(cmd.target_deg, cmd.rate_deg_s)
                 self.can.command_tilt(cmd.target_deg, cmd.rate_deg_s)
             elif isinstance(cmd, Drive):
                 self.wheels.drive(cmd.speed_m_s)
@@ -167,6 +176,7 @@ class OnboardApp:
         wait_s = 0.0 if lines else self.cfg.poll_s  # lines to process: do not wait for CAN frames
         samples = self._guarded(lambda: self.can.poll(timeout_s=wait_s))
         self._seen(lines, samples)
+        self.adapter.poll()
         for watch in self.watches:
             watch.fed(samples)
         self.fault_log.update(self._delivered(lines, samples))
@@ -174,13 +184,19 @@ class OnboardApp:
         self.amu_keeper.fed(attitude, len(samples) - attitude)
         self._wire_rejects()
         lines, samples = self._cut_at_reboot(lines, samples)
+        if (newest_s := self.stalls.polled(samples)) is not None:
+            self.controller.polled(newest_s)
         for sample in samples:
             self.counters.samples += 1
             if isinstance(sample, AttitudeSample) and not self._attitude_ok(sample):
                 continue
-            self.pipeline.add(sample)
+            self.stalls.commanded_wheels(self.wheels.sent_m_s)
+            self.stalls.sample(sample)
+            self.pipeline.add(self.stalls.usable(sample))
             if isinstance(sample, TiltSample):
                 self._send(self.controller.on_tilt(sample))
+        if self.stalls.wheels.resend_due(self.cfg.plan.command_retry_s):
+            self._guarded_call(self.wheels.resend)
         for line in lines:
             self.counters.lines_received += 1
             self._arrived(line)
@@ -594,7 +610,8 @@ class OnboardApp:
         return {
             "stopped_by": self.stopped_by, "plan_done": self.stopped_by == "plan" and self.controller.done,
             "stopped_in": self.stopped_in, "device_failure": self.device_failure,
-            "tilt_retries": self.controller.tilt_retries,
+            "tilt_retries": self.controller.tilt_retries, "wheel_retries": self.wheels.resent,
+            "adapter_status": self.adapter.summary(),
             "phases": intervals, "lines_processed": self.collector.counts(),
             "lines_lost": self.gaps.lost, "lines_out_of_order": self.gaps.out_of_order,
             "lines_rejected": dict(self.rejected), "samples_rejected": dict(self.samples_rejected),

@@ -55,6 +55,8 @@ class SweepController:
         self._unplaced: TiltMove | None = None
         self._last_move: tuple[TiltMove, float, float] | None = None
         """The last tilt command with the device time and the angle it was sent at (for its retry)."""
+        self._sent_pending = False
+        """True until the poll after the last tilt command gives it its device time (``polled``)."""
         self.tilt_retries = 0
         """Tilt commands sent again because the tilt did not move (a frame lost on the bus)."""
         """New reference sweeps taken on command."""
@@ -110,7 +112,7 @@ class SweepController:
         cmds: list[Command] = handler(t, angle) if handler else []
         moves = [c for c in cmds if isinstance(c, TiltMove)]
         if moves:
-            self._last_move = (moves[-1], t, angle)
+            self._last_move, self._sent_pending = (moves[-1], t, angle), True
         elif self.phase != "done":
             cmds += self._retry(t, angle)
         return cmds
@@ -125,9 +127,18 @@ class SweepController:
             return []
         if t - sent_s < self.plan.command_retry_s - 1e-9:
             return []
-        self._last_move = (move, t, angle)
+        self._last_move, self._sent_pending = (move, t, angle), True
         self.tilt_retries += 1
         return [move]
+
+    def polled(self, newest_s: float) -> None:
+        """A poll whose newest motor status is at ``newest_s`` (device time), before its samples are handled:
+        the tilt command sent before it went out at that time, not at the status it was sent on. An onboard
+        behind its stream (a backlog in the port) then handles statuses measured before its command reached
+        the driver, which stand for good reason and are no cause to send it again."""
+        if self._sent_pending and self._last_move is not None:
+            move, sent_s, angle = self._last_move
+            self._last_move, self._sent_pending = (move, max(sent_s, newest_s), angle), False
 
     def _begin_sweep(self, name: str, t: float) -> list[Command]:
         self._close(t)

@@ -43,7 +43,8 @@ AMU spike               a sample whose roll, pitch or yaw moved faster than    a
                         rejected ``attitude_flagged``; a jump that holds for
                         ``STEP_HOLD`` samples is taken as real (``amu_step``)
 AMU silent / rebooted   after ``AMU_RESTART_S`` (1 s) without an attitude      1 s (restart, onboard
-                        sample (once one was seen) while the motor drivers     time); ``[attitude]
+                        sample (or none since the bus's first statuses: a      time); ``[attitude]
+                        start command lost on the bus) while the motor drivers
                         report, the AMU start is re-sent, once per             device_silence_s`` (3 s)
                         ``AMU_RESTART_S`` (fault ``amu_restarted``); still     of the motor statuses'
                         silent over ``device_silence_s`` of the motor          device time to end
@@ -296,6 +297,8 @@ class AmuKeeper:
         if attitude_samples:
             self._last_s = now
             return
+        if other_samples and self._last_s is None:  # none yet: counted from the bus's first statuses, so
+            self._last_s = now                       # that a start command lost on the bus is sent again
         if other_samples and self._last_s is not None and now - self._last_s > self.after_s:
             self._last_s = now  # the next try one interval later
             self.restarts += 1

@@ -21,11 +21,23 @@ class WheelHold:
         self.held = False
         self.plan_speed_m_s = 0.0
         """The plan's last drive command (the speed a resume restores)."""
+        self.resent = 0
+        """Drive commands sent again because a wheel stood while commanded (the summary's wheel_retries)."""
 
     def drive(self, speed_m_s: float) -> None:
         """A drive command of the plan: sent as it is, or as 0 while the wheels are held."""
         self.plan_speed_m_s = speed_m_s
         self.can.command_wheels(0.0 if self.held else speed_m_s)
+
+    @property
+    def sent_m_s(self) -> float:
+        """The speed the wheels are commanded now (0 while held)."""
+        return 0.0 if self.held else self.plan_speed_m_s
+
+    def resend(self) -> None:
+        """The wheels' command again (a wheel stood while commanded: a frame lost on the bus)."""
+        self.resent += 1
+        self.can.command_wheels(self.sent_m_s)
 
     def hold(self, hold: bool) -> str:
         """Hold the wheels stopped (True) or release them to the plan's speed (False)."""

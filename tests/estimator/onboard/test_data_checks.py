@@ -99,10 +99,19 @@ def test_the_amu_start_is_resent_once_per_interval_only_while_the_bus_reports():
     now = [0.0]
     starts: list[float] = []
     keeper = AmuKeeper(lambda: starts.append(now[0]), lambda: now[0])
+    keeper.fed(0, 0)
+    now[0] = 2.0
+    keeper.fed(0, 0)
+    assert starts == [], "not before the bus reports (its first start is the app's)"
     keeper.fed(0, 3)
+    now[0] = 2.5
+    keeper.fed(0, 3)
+    assert starts == []
+    now[0] = 3.1
+    keeper.fed(0, 3)
+    assert starts == [3.1], "no attitude 1 s after the bus's first statuses: the start was lost, sent again"
+    starts.clear()
     now[0] = 5.0
-    keeper.fed(0, 3)
-    assert starts == [], "not before the AMU was ever seen (its first start is the app's)"
     keeper.fed(1, 3)
     for k in range(1, 40):
         now[0] = 5.0 + 0.1 * k
