@@ -179,11 +179,21 @@ class CanDevices:
             if self._amu_on:
                 self.start_amu()
         for _ in range(MAX_FRAMES_PER_POLL):
-            if msg is None:
+            if msg is not None:
+                self._handle(msg, out)
+            elif not self._bytes_waiting():
                 break
-            self._handle(msg, out)
             msg = self.bus.recv(timeout=0.0)
         return out
+
+    def _bytes_waiting(self) -> bool:
+        """True when the bus's port holds unread bytes: python-can's recv(timeout=0) returns None for a line
+        that is no frame (a ``z`` acknowledgement, an ``F`` status reply), not only when nothing waits."""
+        port = getattr(self.bus, "port", None)
+        try:
+            return int(getattr(port, "in_waiting", 0) or 0) > 0
+        except (OSError, ValueError, TypeError):  # a port that went away: the bus reopens it
+            return False
 
     def _handle(self, msg: can.Message, out: list[Sample]) -> None:
         self.stats.frames += 1

@@ -268,3 +268,31 @@ def test_amu_cycles_after_a_reopen_wait_for_a_new_status(virtual):
         later += devices.poll(timeout_s=0.5)
     assert [a.t_s for a in of(later, AttitudeSample)] == [5.0], "never stamped at the time before the gap"
     assert devices.stats.amu_after_reopen == 1
+
+
+def test_a_poll_reads_on_past_acknowledgements_and_status_replies(tmp_path):
+    """python-can's recv(timeout=0) returns None for a line that is no frame (``z``, an ``F`` reply): the
+    poll goes on while the port holds bytes, so one such line no longer ends it with frames waiting."""
+    import os
+    import pty
+
+    from estimator.drivers.can_reconnect import ReconnectingBus
+    from estimator.drivers.transport import buffered_channel
+
+    master, slave = pty.openpty()
+    bus = ReconnectingBus(CanBusConfig("slcan", buffered_channel(os.ttyname(slave)),
+                                       extra={"sleep_after_open": 0}))
+    try:
+        stream = b"t1231AA\rz\rF24\r\rt1231BB\rt1231CC\r"
+        os.write(master, stream)
+        deadline = time.monotonic() + 30.0
+        while bus.port.in_waiting < len(stream) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        devices = CanDevices(bus)
+        devices.poll(timeout_s=0.0)
+        assert devices.stats.frames == 3, "every frame waiting is read in one poll"
+        assert bus.port.status_replies.take() == [0x24]
+    finally:
+        bus.shutdown()
+        os.close(master)
+        os.close(slave)
