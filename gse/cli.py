@@ -25,7 +25,8 @@ if TYPE_CHECKING:  # Qt is imported only when a window is made (--help needs non
 
 EXIT_OK, EXIT_USAGE = 0, 2
 SCREENSHOT_PARTS = {"window": "", "risk": "risk", "alarms": "alarms", "health": "health_panel",
-                    "plots": "plots", "terrain": "terrain", "tabs": "tabs"}
+                    "plots": "plots", "terrain": "terrain", "tabs": "tabs", "commands": "commands_panel",
+                    "events": "events_panel"}
 """--screenshot-part: the part of the window a headless screenshot shows (its attribute of the window)."""
 DEFAULT_THRESHOLDS = ",".join(f"{v:g}" for v in LEVEL_THRESHOLDS.values())
 """--thresholds' default, the onboard's default [alarm] levels: \"0.3,0.5,0.9\"."""
@@ -251,6 +252,9 @@ def _headless(app: QtCore.QCoreApplication, window: MainWindow, player: Player,
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)
         name = SCREENSHOT_PARTS[args.screenshot_part]
         part = getattr(window, name) if name else window
+        if window.tabs.indexOf(part) >= 0:          # a tab's page (commands, events): that tab shown
+            window.tabs.setCurrentWidget(part)
+            app.processEvents()
         if not part.grab().save(str(args.screenshot), "PNG", 0):   # 0: the smallest PNG
             raise ConfigError(f"--screenshot {args.screenshot}: the PNG could not be written")
     if args.summary_json is not None:

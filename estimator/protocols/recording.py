@@ -8,11 +8,12 @@ One MCAP file per run (``OUT/recording.mcap``), one channel per source:
 ``/bench``       bench-only ``scenario_progress`` / ``scenario_verdict`` / ``scenario_criterion`` packets
 ``/raw/<port>/from_device``, ``/raw/<port>/to_device``   raw device traffic per port (lrf, can, amu)
 
-A message's log time is the recorder's wall clock (ns), in capture order; the packets carry the
-onboard device time themselves. Metadata records: ``run`` (scenario, mode) and ``onboard_config``
-(the onboard TOML of the run, ``text``), which ``rover-onboard --replay`` uses. ``read_recording``
-reads a file front to back and stops at the first damage (truncation, bad CRC, garbage), returning
-what came before and saying where it stopped; it never raises for a damaged file.
+A writer may add channels of its own (``extra_topics``: rover-gse's session archive keeps its event log
+on ``/gse/events``). A message's log time is the recorder's wall clock (ns), in capture order; the
+packets carry the onboard device time themselves. Metadata records: ``run`` (scenario, mode) and
+``onboard_config`` (the onboard TOML of the run, ``text``), which ``rover-onboard --replay`` uses.
+``read_recording`` reads a file front to back and stops at the first damage (truncation, bad CRC,
+garbage), returning what came before and saying where it stopped; it never raises for a damaged file.
 
 A full disk does not corrupt a recording: the writer writes through its own unbuffered file, knows where
 its last complete record ends, and on a write that fails for want of room (``estimator.errors.

@@ -184,6 +184,11 @@ class CommandTracker:
     def __post_init__(self) -> None:
         self.alarms = CommandAlarms(lambda: self.utc())
 
+    def reset(self) -> None:
+        """Forget every command and command alarm (a replay sought back: rebuilt from its events)."""
+        self.records.clear()
+        self.alarms = CommandAlarms(lambda: self.utc())
+
     def by_seq(self, cmd_seq: int) -> CommandRecord | None:
         """The latest command with this sequence number."""
         return next((r for r in reversed(self.records) if r.cmd_seq == cmd_seq), None)

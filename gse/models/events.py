@@ -56,7 +56,8 @@ class Event:
 
 
 def history_event(e: HistoryEntry, label: str = "") -> Event:
-    """An alarm history entry as an event: link (stale, fresh), session (restart) or alarm."""
+    """An alarm history entry as an event: link (stale, fresh), session (restart) or alarm; ``label`` names
+    a ground alarm (a command alarm), whose note says what it is about instead of a value and a limit."""
     data = {"event": e.event, "source": e.source, "level": e.level, "name": e.name}
     if e.event == "stale":
         return Event(e.utc, e.t_s, "link", "link STALE: no telemetry in time", data)
@@ -65,7 +66,7 @@ def history_event(e: HistoryEntry, label: str = "") -> Event:
     if e.event == "restart":
         return Event(e.utc, e.t_s, "session", f"rover restart: {e.note}", data)
     name = label or e.name.upper()
-    judged = e.event in ("raised", "cleared")                  # the value and the limit it was judged on
+    judged = e.event in ("raised", "cleared") and not label   # the value and the limit it was judged on
     value = f" value {e.value:.3f}" if judged and math.isfinite(e.value) else ""
     limit = f" threshold {e.threshold:.3f}" if judged and math.isfinite(e.threshold) else ""
     note = f" ({e.note})" if e.note else ""

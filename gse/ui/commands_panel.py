@@ -14,7 +14,7 @@ from PySide6 import QtGui, QtWidgets
 from gse.models.commands import CommandRecord, CommandTracker
 from gse.ui.theme import LEVEL_COLOURS
 
-COLUMNS = ("#", "command", "seq", "sent (UTC)", "sent onboard t (s)", "received (UTC, onboard t)", "accepted",
+COLUMNS = ("#", "command", "seq", "sent (UTC)", "onboard t (s)", "received (UTC, onboard t)", "accepted",
            "done", "result")
 LOG_COLUMNS = ("number", "command", "values", "cmd_seq", "sent_utc", "sent_onboard_t_s", "tries", "reply_utc",
                "reply_onboard_t_s", "accepted", "reason", "detail", "done_utc", "done_onboard_t_s", "result",
@@ -58,6 +58,7 @@ class CommandsPanel(QtWidgets.QWidget):
         self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.verticalHeader().setVisible(False)
+        self.table.setWordWrap(False)
         self.resend_button = QtWidgets.QPushButton("Resend selected")
         self.resend_button.setToolTip("send the selected command again, as a new command (a new sequence "
                                       "number)")
@@ -70,6 +71,9 @@ class CommandsPanel(QtWidgets.QWidget):
         self.alarm_table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
         self.alarm_table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.alarm_table.verticalHeader().setVisible(False)
+        for table in (self.table, self.alarm_table):          # every column whole, none cut
+            table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+            table.horizontalHeader().setStretchLastSection(True)
         self.alarm_table.setMaximumHeight(110)
         self.ack_button = QtWidgets.QPushButton("Acknowledge")
         self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")

@@ -186,8 +186,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ground.alarms.utc = lambda: self.utc()
         self.ground.listeners.append(self._command_reply)
         self.events.forget()
-        self.tracker.records.clear()
-        self.tracker.alarms.alarms.clear()
+        self.tracker.reset()
         self._history_seen = self._rejected_seen = 0
         self._session_seen = 1
         self.history.refresh()

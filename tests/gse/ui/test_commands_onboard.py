@@ -83,16 +83,23 @@ def test_stop_wheels_and_resume_are_verified_by_the_onboards_reply_and_status(op
             qtbot.waitUntil(lambda n=n: len(window.tracker.records) > n and window.tracker.records[n].outcome
                             in ("done", "refused", "no reply", "not done"), timeout=120_000)
         outcomes = [(r.name, r.outcome, r.reason) for r in window.tracker.records]
-        stop, resume, again = window.tracker.records
+        processes.stop(onboard)                              # the rover gone: a command gets no reply
+        window.uplink.reply_timeout_s, window.uplink.tries = 0.5, 3
+        click(qtbot, window.link.buttons["Scanning off"])
+        qtbot.waitUntil(lambda: window.tracker.records[-1].outcome == "no reply", timeout=60_000)
+        no_reply = window.tracker.alarms.alarms[("command", 2)]
+        stop, resume, again, lost = window.tracker.records
         window.commands_panel.refresh()
-        live = [[window.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(3)]
+        live = [[window.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(4)]
         window.close()
     assert outcomes == [("stop_wheels", "done", ""), ("resume", "done", ""),
                         ("resume", "refused", "not_applicable")], err_path.read_text()[-2000:]
     assert stop.accepted and stop.effect == "wheels held" and stop.done_t_s >= stop.reply_t_s
     assert resume.effect == "wheels not held" and again.detail == "wheels are not held"
     assert all(r.sent_utc < r.reply_utc for r in (stop, resume, again))
+    assert lost.tries == 3 and not lost.reply_utc and no_reply.active and no_reply.value == 1
     replayed = open_window(size=(1400, 900))
     play_headless(replayed, Player.open(archive.folder / "session.mcap"))
     replayed.commands_panel.refresh()
-    assert [[replayed.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(3)] == live
+    assert [[replayed.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(4)] == live
+    assert replayed.tracker.alarms.alarms[("command", 2)].active      # NO REPLY, as it was
