@@ -35,9 +35,10 @@ def test_library_scenario_passes_in_hil_and_matches_direct(name, tmp_path):
     assert hil["lines_lost"] == 0 and hil["onboard_stopped_by"] == "plan", pace_note(hil)
     failed = [c.message for c in evaluate_all(scn.criteria, hil) if not c.passed]
     assert not failed, (failed, pace_note(hil))
-    # The HIL run pairs lines with attitude draws by wall-clock interleaving, so its +-1 deg draws differ
-    # from direct mode's run to run: measured ratios 1.005 and 0.896 (16.50 / 18.41 mm) on ramp_pitch.
-    # The 10 % is the target; the test allows the measured draw-to-draw spread of 15 %.
+    # The draws are keyed (bench/draws.py): a HIL line has a direct line's attitude error. What differs is
+    # when the onboard's commands take effect (its reaction on the wall clock, the plan's place on the line
+    # grid), so the lines see the ground at slightly other tilts: docs/results/devices.md, one seed in HIL.
+    # The 10 % is the target; the test allows 15 %, the spread measured before the draws were keyed.
     ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
     assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"],
                                    pace_note(hil))
@@ -56,9 +57,10 @@ def test_refined_attitude_runs_onboard_as_in_direct_mode(tmp_path):
     assert refinement["refined"] >= 0.5 * hil["moving_lines"], refinement
     assert hil["compensated_mesh_error_mm"] <= TARGET_MM
     direct = run_direct(scn, tmp_path / "direct")["metrics"]
-    # The HIL run pairs lines with attitude draws by wall-clock interleaving, so its +-1 deg draws differ
-    # from direct mode's run to run: measured ratios 1.005 and 0.896 (16.50 / 18.41 mm) on ramp_pitch.
-    # The 10 % is the target; the test allows the measured draw-to-draw spread of 15 %.
+    # The draws are keyed (bench/draws.py): a HIL line has a direct line's attitude error. What differs is
+    # when the onboard's commands take effect (its reaction on the wall clock, the plan's place on the line
+    # grid), so the lines see the ground at slightly other tilts: docs/results/devices.md, one seed in HIL.
+    # The 10 % is the target; the test allows 15 %, the spread measured before the draws were keyed.
     ratio = hil["compensated_mesh_error_mm"] / direct["compensated_mesh_error_mm"]
     assert 0.85 <= ratio <= 1.15, (hil["compensated_mesh_error_mm"], direct["compensated_mesh_error_mm"],
                                    pace_note(hil))
