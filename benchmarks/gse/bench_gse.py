@@ -10,13 +10,20 @@ while the sender runs, the newest sent is taken as "now" (an upper bound, within
 last packet, that packet's time, so the second after the stream ends, kept to show what was still
 queued, does not count the silence as lag.
 
+With ``--recording FILE`` it sends instead the packet mix of a real recording (its rates, bursts and
+alarm events: ``recorded_mix.py``) at each of ``--scales`` times its rate (default 1, 5 and 10), and
+reports per scale the alarm-to-screen latency, the redraws per second (target at 10x: p99 < 100 ms and
+at least 4 redraws a second) and the CPU, with the machine's load.
+
 Run: .venv/bin/python benchmarks/gse/bench_gse.py [--duration 20] [--rate 80]
+     .venv/bin/python benchmarks/gse/bench_gse.py --recording OUT/recording.mcap [--scales 1,5,10]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import socket
 import subprocess
@@ -129,6 +136,114 @@ def run_gse(duration_s: float, rate_hz: float) -> dict:
     }
 
 
+def run_recorded(path: Path, scale: float, duration_s: float) -> dict:
+    """The window on a free loopback port, fed the recording's mix at ``scale`` by a sender process."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from PySide6 import QtCore, QtWidgets
+
+    from gse.link.downlink import Downlink
+    from gse.models.limits import load_limits
+    from gse.ui.window import MainWindow
+
+    _app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    window = MainWindow(downlink=Downlink("127.0.0.1:0"), stale_after_s=5.0)
+    window.use_limits(load_limits())                  # as rover-gse runs: the default limit set judged too
+    window.resize(1400, 900)
+    window.show()
+    out = Path(tempfile.mkdtemp()) / "sent.json"
+    proc = subprocess.Popen([sys.executable, __file__, "--mix-sender", str(window.downlink.address[1]),
+                             str(path), str(scale), str(duration_s), str(out)])
+    loop = QtCore.QEventLoop()                         # a blocking event loop, as app.exec() runs the tool
+    started = QtCore.QTimer()                          # measure from the first datagram (the sender's set-up
+    started.timeout.connect(lambda: window.ground.counters.total_received and loop.quit())   # is not load)
+    started.start(5)
+    loop.exec()
+    started.stop()
+    cpu0, wall0, redraws0 = time.process_time(), time.monotonic(), window.redraws
+    load0 = os.getloadavg()[0]
+    watch = QtCore.QTimer()
+    watch.timeout.connect(lambda: proc.poll() is not None and loop.quit())
+    watch.start(20)
+    loop.exec()
+    watch.stop()
+    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0
+    redraws = window.redraws - redraws0
+    QtCore.QTimer.singleShot(1000, loop.quit)         # one more second to show what is still queued
+    loop.exec()
+    sent = json.loads(out.read_text())
+    shown = {aid: ns for aid, ns in window.alarm_shown}
+    lat_ms = np.array([(shown[int(a)] - ns) / 1e6 for a, ns in sent["alarms"].items() if int(a) in shown])
+    c = window.ground.counters
+    result = {
+        "scale": scale, "duration_s": wall, "packets_sent": sent["sent_total"],
+        "packets_per_s": sent["sent_total"] / wall, "alarm_events_sent": len(sent["alarms"]),
+        "lost": int(sent["sent_total"] - c.total_received - c.total_rejected), "rejected": c.total_rejected,
+        "dropped_by_tool": c.dropped, "redraw_hz": redraws / wall,
+        "cpu_percent_of_one_core": 100.0 * cpu / wall,
+        "alarm_to_screen_ms": {"n": int(lat_ms.size), "not_shown": len(sent["alarms"]) - int(lat_ms.size)},
+        "load_average_1min": [load0, os.getloadavg()[0]],
+    }
+    if lat_ms.size:
+        result["alarm_to_screen_ms"].update(median=float(np.median(lat_ms)),
+                                            p99=float(np.percentile(lat_ms, 99)), max=float(lat_ms.max()))
+    window.close()
+    return result
+
+
+def recorded_cpu_cost(path: Path, scale: float, seconds: float, redraw_hz: float = 5.0) -> dict:
+    """CPU time the window needs per second of the recording's mix at ``scale``, redrawn and painted
+    ``redraw_hz`` times a second of it, fed in-process (no sockets, no waiting: the machine's load does not
+    enter, only its speed): what the tool needs of a core to meet its targets."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from PySide6 import QtWidgets
+    from recorded_mix import load_mix, schedule
+
+    from gse.models.limits import load_limits
+    from gse.ui.window import MainWindow
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    window = MainWindow(stale_after_s=1e6)
+    window.use_limits(load_limits())
+    window.timer.stop()
+    window.resize(1400, 900)
+    window.show()
+    plan = schedule(load_mix(path), scale, seconds)
+    next_redraw, redraws, redraw_cpu = 1.0 / redraw_hz, 0, 0.0
+    cpu0 = time.process_time()
+    for at, data, _ in plan:
+        window.feed(data)
+        if at >= next_redraw:
+            next_redraw += 1.0 / redraw_hz
+            r0 = time.process_time()
+            window.redraw()
+            window.timer.stop()
+            app.processEvents()
+            redraw_cpu += time.process_time() - r0
+            redraws += 1
+    cpu = time.process_time() - cpu0
+    window.close()
+    return {"scale": scale, "telemetry_s": seconds, "packets": len(plan),
+            "cpu_fraction_of_one_core": cpu / seconds,
+            "redraw_and_paint_ms": 1e3 * redraw_cpu / max(1, redraws),
+            "ingest_us_per_packet": 1e6 * (cpu - redraw_cpu) / len(plan), "redraw_hz": redraw_hz}
+
+
+def recorded(path: Path, scales: list[float], duration_s: float) -> dict:
+    """The recording's mix and the tool at each scale of it; the 10x targets judged."""
+    from recorded_mix import load_mix, rates
+
+    out: dict = {"recording": str(path), "mix": rates(load_mix(path)), "cpus": os.cpu_count(), "runs": []}
+    for scale in scales:
+        out["runs"].append(run_recorded(path, scale, duration_s))
+    out["cpu_cost"] = [recorded_cpu_cost(path, scale, min(duration_s, 20.0)) for scale in scales]
+    top = out["runs"][-1]
+    lat = top["alarm_to_screen_ms"]
+    out["target_at_top_scale"] = {"scale": top["scale"], "p99_ms_under": 100.0, "redraws_per_s_at_least": 4.0,
+                                  "met": bool(lat.get("p99", math.inf) < 100.0 and top["redraw_hz"] >= 4.0
+                                              and lat["not_shown"] == 0)}
+    return out
+
+
 def cpu_cost(seconds: float, rate_hz: float, redraw_hz: float) -> dict:
     """CPU time the window needs per second of telemetry at this rate, redrawn and painted at redraw_hz
     (no sockets, no waiting: the machine's load does not enter, only its speed)."""
@@ -168,10 +283,22 @@ def main() -> None:
         port, duration, rate, out = sys.argv[2:6]
         sender(int(port), float(duration), float(rate), Path(out))
         return
+    if len(sys.argv) > 1 and sys.argv[1] == "--mix-sender":
+        from recorded_mix import load_mix, schedule, send
+
+        port, rec, scale, duration, out = sys.argv[2:7]
+        send(int(port), schedule(load_mix(rec), float(scale), float(duration)), Path(out))
+        return
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--rate", type=float, default=80.0, help="packets per second of each kind")
+    p.add_argument("--recording", type=Path, help="send this recording's packet mix instead")
+    p.add_argument("--scales", default="1,5,10", help="with --recording: times its rate, each run in turn")
     args = p.parse_args()
+    if args.recording is not None:
+        scales = [float(s) for s in args.scales.split(",")]
+        print(json.dumps(recorded(args.recording, scales, args.duration), indent=2))
+        return
     result = run_gse(args.duration, args.rate)
     result["keeps_up"] = bool(result["lost"] == 0 and result["lag_ms"]["p99"] < 500.0)
     from gse.ui.window import REDRAW_HZ
