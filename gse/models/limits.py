@@ -149,10 +149,10 @@ class SlipLevels(Validated):
 
 
 def _fractions(value: Any) -> tuple[float, float, float]:
-    out = check_numbers(value, 3, 0.0, 1.0, lo_open=True)
-    if not out[0] < out[1] < out[2]:
+    low, mid, high = check_numbers(value, 3, 0.0, 1.0, lo_open=True)
+    if not low < mid < high:
         raise BadValueError(f"{show(value)}: expected three increasing fractions")
-    return out
+    return (low, mid, high)
 
 
 @dataclass(frozen=True)
