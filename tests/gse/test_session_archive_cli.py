@@ -34,12 +34,12 @@ def start(tmp_path: Path, *extra: str, preexec_fn=None):
 
 
 def lines_of(proc, n: int) -> list[str]:
-    out = []
-    for _ in range(n):
-        ready, _, _ = select.select([proc.stdout], [], [], 60)
-        out.append(proc.stdout.readline() if ready else "(nothing printed in 60 s)")
+    """The first n lines printed: the first waited for (60 s at most), the rest printed right after it (read
+    from the pipe's buffer, where the first read may have put them: select would not see them)."""
+    ready, _, _ = select.select([proc.stdout], [], [], 60)
+    out = [proc.stdout.readline() if ready else "(nothing printed in 60 s)"]
     assert out[0].startswith("rover-gse: telemetry on 127.0.0.1:"), out
-    return out
+    return out + [proc.stdout.readline() for _ in range(n - 1)]
 
 
 def address_of(line: str) -> tuple[str, int]:
