@@ -306,6 +306,6 @@ class LimitMonitor:
             bounds = {lvl: hi if value > hi else lo for lvl, (lo, hi) in lim.ranges().items()}
             self.alarms.limit_thresholds[lim.name] = bounds     # each level raised names its own bound
             self.alarms.on_event(t_s, level, value, bounds[level], math.nan, now_s, source=lim.name)
-        else:
+        elif level or st.level:              # none before and now: nothing to clear, no persistence to run
             self.alarms.on_level(t_s, level, value, now_s, source=lim.name)
         st.level = level
