@@ -158,8 +158,11 @@ class CommandsPanel(QtWidgets.QWidget):
                 self.resend(self.tracker.records[row])
 
     def refresh(self) -> None:
-        """Redraw both tables from the tracker (only the rows that changed)."""
+        """Redraw both tables from the tracker (only the rows that changed; the commands' table only while
+        the tab is on screen, or brought up to date when it comes on)."""
         self._refresh_alarms()
+        if not self.isVisible():
+            return
         records = self.tracker.records
         if len(records) < len(self._shown):
             self._shown = []
@@ -192,6 +195,11 @@ class CommandsPanel(QtWidgets.QWidget):
             got.setText(text)
             item = got
         return item
+
+    def showEvent(self, event: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt's name)
+        """Brought on screen: bring the tables up to date."""
+        super().showEvent(event)
+        self.refresh()
 
     def _refresh_alarms(self) -> None:
         m = self.tracker.alarms

@@ -41,6 +41,7 @@ def stop_wheels(window, rover, qtbot):
 
 
 def row(window, number):
+    window.show_tab("commands")                       # the tab on screen: its table drawn
     window.commands_panel.refresh()
     table = window.commands_panel.table
     return [table.item(number - 1, c).text() for c in range(table.columnCount())]

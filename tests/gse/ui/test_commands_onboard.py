@@ -89,6 +89,7 @@ def test_stop_wheels_and_resume_are_verified_by_the_onboards_reply_and_status(op
         qtbot.waitUntil(lambda: window.tracker.records[-1].outcome == "no reply", timeout=60_000)
         no_reply = window.tracker.alarms.alarms[("command", 2)]
         stop, resume, again, lost = window.tracker.records
+        window.show_tab("commands")                       # the tab on screen: its table drawn
         window.commands_panel.refresh()
         live = [[window.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(4)]
         window.close()
@@ -100,6 +101,7 @@ def test_stop_wheels_and_resume_are_verified_by_the_onboards_reply_and_status(op
     assert lost.tries == 3 and not lost.reply_utc and no_reply.active and no_reply.value == 1
     replayed = open_window(size=(1400, 900))
     play_headless(replayed, Player.open(archive.folder / "session.mcap"))
+    replayed.show_tab("commands")                       # the tab on screen: its table drawn
     replayed.commands_panel.refresh()
     assert [[replayed.commands_panel.table.item(r, c).text() for c in range(9)] for r in range(4)] == live
     assert replayed.tracker.alarms.alarms[("command", 2)].active      # NO REPLY, as it was

@@ -61,6 +61,7 @@ def test_the_archive_holds_what_came_and_went_and_replays_as_it_was(open_window,
              pkt("command_reply", 1.6, seq=1, command_apid=0x1C2, cmd_seq=stop.cmd_seq),
              pkt("status", 2.0, seq=1, wheels_stopped=1))
         qtbot.waitUntil(lambda: [r.outcome for r in w.tracker.records] == ["done", "done"], timeout=20_000)
+        w.show_tab("commands")                       # the tab on screen: its table drawn
         w.commands_panel.refresh()
         live_commands = cells(w.commands_panel.table)
         live_events = [(e.utc, e.kind, e.text) for e in w.events.entries]
@@ -94,6 +95,7 @@ def test_the_archive_holds_what_came_and_went_and_replays_as_it_was(open_window,
 
     again = open_window(size=(1400, 900))                                   # the shift handed over
     play_headless(again, Player.open(folder / "session.mcap"))
+    again.show_tab("commands")                       # the tab on screen: its table drawn
     again.commands_panel.refresh()
     assert cells(again.commands_panel.table) == live_commands
     assert [(e.utc, e.kind, e.text) for e in again.events.entries] == live_events
