@@ -41,6 +41,8 @@ from gse.ui.terrain_view import TerrainView
 log = logging.getLogger("rover-gse.window")
 REDRAW_HZ = 5.0
 """Plots, risk, terrain and counters are redrawn 5 times a second; an alarm is shown as it arrives."""
+REPLAYED_SHELF_S = 1e9
+"""A shelving replayed from a session archive lasts until its recorded unshelving or expiry."""
 INGEST_PER_TURN = 128
 """Datagrams decoded per turn of the event loop at most (about 15 ms of work): a backlog is drained
 over several turns, with the painting, the redraw timer and the operator's input served in between."""
@@ -262,12 +264,12 @@ class MainWindow(QtWidgets.QMainWindow):
         """Commands unanswered in time are sent again; the log says so, and when one never got a reply."""
         u = self.uplink
         if u is not None:
-            resent = u.resent
+            tries = {seq: item.tries for seq, item in u.pending.items()}
             for note in u.overdue():
                 self.link.note(note)
-            if self.archive is not None and u.resent != resent:      # the same bytes again, archived again
-                for item in u.pending.values():
-                    if item.sent_s >= time.monotonic() - 1.0 and item.tries > 1:
+            if self.archive is not None:                  # each resend (the same bytes again) archived too
+                for seq, item in u.pending.items():
+                    if item.tries > tries.get(seq, item.tries):
                         self.archive.sent(item.packet)
             given_up = {item.cmd_seq for item in u.unanswered}
             self.tracker.tick(self.clock(), self.ground.alarms.last_t_s,
@@ -293,17 +295,16 @@ class MainWindow(QtWidgets.QMainWindow):
         if event.kind in ("command", "reply", "verification"):
             self.tracker.apply(event, self.clock())
         what, source, level = event.data.get("event"), event.data.get("source"), event.data.get("level")
-        model = self.ground.alarms if source == self.ground.alarms.source else (
-            self.tracker.alarms if source == self.tracker.alarms.source else None)
-        if event.kind == "alarm" and model is not None and isinstance(level, int):
-            key = (str(source), level)
+        model = self.tracker.alarms if source == self.tracker.alarms.source else self.ground.alarms
+        if event.kind == "alarm" and isinstance(source, str) and isinstance(level, int):
+            key = (source, level)
             with contextlib.suppress(KeyError, ValueError):
                 if what == "acknowledged":
                     model.acknowledge(key, self.clock())
-                elif what == "shelved":
-                    model.shelve(key, float(event.data.get("shelved_s") or 600.0), self.clock())
-                elif what == "unshelved":
-                    model.unshelve(key, self.clock())
+                elif what == "shelved":              # until the recorded unshelving or expiry, below
+                    model.shelve(key, REPLAYED_SHELF_S, self.clock())
+                elif what in ("unshelved", "shelf expired"):
+                    model.unshelve(key, self.clock(), reason=what)
         self._sync_events()
 
     def replaying_archive(self, archive: bool) -> None:

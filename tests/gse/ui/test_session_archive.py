@@ -101,3 +101,33 @@ def test_the_archive_holds_what_came_and_went_and_replays_as_it_was(open_window,
     assert [(e.utc, e.kind, e.text) for e in again.events.entries] == live_events
     caution = again.ground.alarms.shown()[0]
     assert caution.name == "caution" and caution.acked                     # acknowledged, as it was
+
+
+def test_resends_and_shelvings_are_archived_and_replayed(open_window, rover, qtbot, tmp_path):
+    downlink = Downlink("127.0.0.1:0")
+    archive = SessionArchive(tmp_path)
+    w = open_window(size=(1400, 900), downlink=downlink, redraw_hz=20,
+                    uplink=Uplink(KEY, f"127.0.0.1:{rover.getsockname()[1]}", first_seq=40,
+                                  reply_timeout_s=0.3))
+    w.attach_archive(archive)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        caution = pkt("alarm_event", 3.0, alarm_id=0, level=1, value=0.33, threshold=0.3)
+        tx.sendto(caution, downlink.address[:2])
+        qtbot.waitUntil(lambda: bool(w.ground.alarms.shown()), timeout=20_000)
+    w.alarms.select(1)
+    click(qtbot, w.alarms.shelve_button)                                  # the caution, for 10 min
+    click(qtbot, w.link.buttons["Resume"])                                # the rover never answers
+    qtbot.waitUntil(lambda: w.tracker.records[0].outcome == "no reply", timeout=20_000)
+    w.show_tab("commands")
+    w.commands_panel.refresh()
+    w.commands_panel.select_alarm(2)
+    click(qtbot, w.commands_panel.shelve_button)
+    w.close()
+    copies = [m.data for m in read_recording(archive.folder / "session.mcap").topic(COMMANDS)]
+    assert len(copies) == 3 and len(set(copies)) == 1                     # the first send and two resends
+    again = open_window(size=(1400, 900))
+    play_headless(again, Player.open(archive.folder / "session.mcap"))
+    assert [a.state_text() for a in again.ground.alarms.shown()] == ["shelved, unacknowledged"]
+    no_reply = again.tracker.alarms.alarms[("command", 2)]
+    assert no_reply.active and no_reply.state_text() == "shelved, unacknowledged"
+    assert again.tracker.records[0].outcome == "no reply" and again.tracker.records[0].tries == 3
