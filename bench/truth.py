@@ -8,6 +8,7 @@ Memory stays flat however long the world runs: a log can spill each channel to d
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,10 @@ class TruthLog:
     def names(self) -> list[str]:
         """Names of the channels recorded so far."""
         return list(self._channels)
+
+    def value_names(self, name: str) -> list[str]:
+        """The array names of a channel: ``t``, then its values in the order first recorded."""
+        return self._keys(name, None)
 
     def spill_to(self, folder: str | Path, chunk_records: int = 200) -> None:
         """From now on write each channel to ``folder`` every ``chunk_records`` records (flat memory)."""
@@ -91,26 +96,53 @@ class TruthLog:
         for vals in store.values():
             vals.clear()
 
-    def channel(self, name: str, since_s: float | None = None) -> dict[str, np.ndarray]:
+    def channel(self, name: str, since_s: float | None = None,
+                keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
         """Stacked arrays of a channel: ``t`` and one array per value name (spilled chunks included).
 
         ``since_s``: spilled chunks that end before this time are not read (the records returned
         still start at a chunk boundary; a caller that wants exactly ``t >= since_s`` selects them).
+        ``keys``: only these arrays are read (a long run's line truth need not all be in memory at once).
         """
+        wanted = self._keys(name, keys)
+        chunks = self._chunks.get(name, [])
+        parts = [self.chunk(name, k, wanted) for k in range(self.chunk_count(name))
+                 if since_s is None or k >= len(chunks) or chunks[k][1] >= since_s]
+        if not parts:  # every spilled chunk ends before since_s and none is in memory
+            store = self._channels[name]
+            parts = [{key: _stack(store[key]) for key in wanted}]
+        return {key: np.concatenate([p[key] for p in parts]) if len(parts) > 1 else parts[0][key]
+                for key in wanted}
+
+    def chunk_count(self, name: str) -> int:
+        """How many parts ``chunk`` reads a channel in: its spilled chunks, then the records in memory
+        (counted when there are some, or when nothing was spilled)."""
+        self._keys(name, None)
+        chunks, t = self._chunks.get(name, []), self._channels[name]["t"]
+        return len(chunks) + (1 if t or not chunks else 0)
+
+    def chunk(self, name: str, k: int, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+        """Part ``k`` of a channel (0 <= k < chunk_count): the arrays of one spilled chunk (``keys`` only), or
+        of the records still in memory; joined in order they make ``channel``."""
+        wanted = self._keys(name, keys)
+        chunks = self._chunks.get(name, [])
+        if k < len(chunks):
+            with np.load(chunks[k][0]) as data:
+                return {key: data[key] for key in wanted}
+        store = self._channels[name]
+        return {key: _stack(store[key]) for key in wanted}
+
+    def _keys(self, name: str, keys: Sequence[str] | None) -> list[str]:
+        """The value names asked of a channel (all when None); ConfigError for an unknown channel or name."""
         store = self._channels.get(name)
         if store is None:
             raise ConfigError(f"TruthLog: unknown channel {name!r}; recorded: {self.names}")
-        parts: dict[str, list[np.ndarray]] = {key: [] for key in store}
-        for path, t_last in self._chunks.get(name, []):
-            if since_s is not None and t_last < since_s:
-                continue
-            with np.load(path) as data:
-                for key in store:
-                    parts[key].append(data[key])
-        for key, vals in store.items():
-            if vals or not parts[key]:
-                parts[key].append(_stack(vals))
-        return {key: np.concatenate(p) if len(p) > 1 else p[0] for key, p in parts.items()}
+        if keys is None:
+            return list(store)
+        unknown = [k for k in keys if k not in store]
+        if unknown:
+            raise ConfigError(f"TruthLog: channel {name!r} has no values {unknown}; it has {list(store)}")
+        return list(keys)
 
     def __len__(self) -> int:
         return len(self._channels)

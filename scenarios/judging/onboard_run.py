@@ -4,6 +4,7 @@ Direct mode gives the in-process app's output (estimator.onboard.results.Onboard
 HIL mode the same read back from the onboard's output folder. The run is judged on the onboard
 controller's own phases (its summary), with the map metrics (scenarios.judging.judge), the onboard's
 counters, and the slip metrics (scenarios.judging.slip_metrics) when the scenario runs the slip stage.
+The lines are passed over a few times, never all held (a HIL run's are read back a shard at a time).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from estimator.onboard.results import OnboardOutput
 from scenarios.format.onboard import timeline_of_phases, travel_config
 from scenarios.format.schema import Scenario
 from scenarios.judging.judge import Judged, judge, lines_in_phase
+from scenarios.judging.onboard_lines import AllLines
 from scenarios.judging.slip_metrics import slip_metrics
 
 
@@ -23,8 +25,8 @@ def judge_onboard(scn: Scenario, output: OnboardOutput, truth: TruthLog) -> Judg
     """Every metric of a run and the arrays worth saving."""
     summary = output.summary
     tl = timeline_of_phases(summary["phases"])
-    lrf_t = np.asarray(truth.channel("lrf")["t"], dtype=float)
-    judged = judge(output.results, truth, tl, lines_emitted_moving=lines_in_phase(lrf_t, tl),
+    lrf_t = np.asarray(truth.channel("lrf", keys=["t"])["t"], dtype=float)
+    judged = judge(AllLines(output), truth, tl, lines_emitted_moving=lines_in_phase(lrf_t, tl),
                    average_standing=scn.estimator.average_standing)
     metrics, arrays = dict(judged.metrics), dict(judged.arrays)
     metrics.update(onboard_lines_lost=summary["lines_lost"], onboard_device_errors=summary["device_errors"],

@@ -18,8 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from bench.truth import TruthLog
 from estimator.errors import ConfigError, DeviceTimeout, DiskFullError, is_disk_full
 from estimator.mapping.pipeline import LineResult
 from estimator.onboard.app import OnboardApp
@@ -30,6 +29,7 @@ from firmware_sim.fault_plan import FaultPlan
 from scenarios.format.onboard import timeline_of_phases
 from scenarios.format.schema import Scenario
 from scenarios.format.timeline import timeline_of
+from scenarios.judging.npz_stream import Rows, write_npz
 from scenarios.judging.onboard_run import judge_onboard
 from scenarios.registry import Runner
 from scenarios.runners import stopping
@@ -193,10 +193,19 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, telemetry_to: Seque
 
 def save_outputs(out_dir: Path, arrays: dict, bench: Bench) -> dict:
     """Write the reconstruction and the truth log; return where they went (a file the disk had no room
-    for is removed, and DiskFullError names it)."""
-    recon = _saved(out_dir / "reconstruction.npz", lambda path: np.savez_compressed(path, **arrays))
-    truth = _saved(out_dir / "truth.npz", bench.world.truth.save_npz)
+    for is removed, and DiskFullError names it). Both are written a block at a time (the judge's moving
+    scan as its Rows, the truth a spilled chunk at a time): what np.savez_compressed and TruthLog.save_npz
+    would write, without a long run's whole truth or scan in memory."""
+    recon = _saved(out_dir / "reconstruction.npz", lambda path: write_npz(path, arrays, compress=True))
+    truth = _saved(out_dir / "truth.npz", lambda path: write_npz(path, truth_rows(bench.world.truth)))
     return {"reconstruction": str(recon), "truth": str(truth)}
+
+
+def truth_rows(truth: TruthLog) -> dict[str, Rows]:
+    """Every channel of a truth log as ``channel/value`` -> Rows, read a chunk (and one value) at a time."""
+    def rows(name: str, key: str) -> Rows:
+        return Rows(lambda: (truth.chunk(name, k, [key])[key] for k in range(truth.chunk_count(name))))
+    return {f"{name}/{key}": rows(name, key) for name in truth.names for key in truth.value_names(name)}
 
 
 def _saved(path: Path, save: Callable[[Path], object]) -> Path:
