@@ -238,10 +238,15 @@ def iter_records(path: str | Path) -> Iterator[object]:
         yield from StreamReader(f, validate_crcs=True, record_size_limit=1 << 28).records
 
 
-def read_recording(path: str | Path) -> Recording:
-    """Read a recording up to its end or its first damage (then ``damaged`` and ``damage`` say so)."""
+def read_recording(path: str | Path, keep: Callable[[str, bytes], bool] | None = None) -> Recording:
+    """Read a recording up to its end or its first damage (then ``damaged`` and ``damage`` say so).
+
+    ``keep(topic, data)``: only the messages it accepts are kept (a long run's recording holds every
+    device byte and truth record; a reader of its telemetry need not hold them all).
+    """
     rec = Recording(str(path))
     channels: dict[int, str] = {}
+    read = 0
     try:
         for record in iter_records(path):
             if isinstance(record, Channel):
@@ -250,7 +255,9 @@ def read_recording(path: str | Path) -> Recording:
                 topic = channels.get(record.channel_id)
                 if topic is None:
                     raise McapError(f"message on unknown channel {record.channel_id}")
-                rec.messages.append(RecordedMessage(topic, record.log_time, bytes(record.data)))
+                read += 1
+                if keep is None or keep(topic, record.data):
+                    rec.messages.append(RecordedMessage(topic, record.log_time, bytes(record.data)))
             elif isinstance(record, Metadata):
                 rec.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Schema):
@@ -260,5 +267,5 @@ def read_recording(path: str | Path) -> Recording:
         raise ConfigError(f"{path}: cannot read the recording: {exc}") from exc
     except Exception as exc:  # any decoding failure is damage: keep what came before
         rec.damaged = True
-        rec.damage = f"{type(exc).__name__}: {exc} (after {len(rec.messages)} messages)"
+        rec.damage = f"{type(exc).__name__}: {exc} (after {read} messages)"
     return rec

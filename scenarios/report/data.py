@@ -12,13 +12,15 @@ measured, the LRF's true hit points), ``recording.mcap`` (the onboard's telemetr
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from scenarios.judging.npz_stream import iter_rows, npy_head
 
 RECONSTRUCTION_FILE = "reconstruction.npz"
 TRUTH_FILE = "truth.npz"
@@ -65,6 +67,23 @@ class LazyNpz(Mapping[str, np.ndarray]):
             with np.load(self.path, allow_pickle=False) as data:
                 self._cache[full] = data[full]
         return self._cache[full]
+
+    def rows(self, key: str) -> Iterator[np.ndarray]:
+        """One array a block of rows at a time (read from the file unless it was read whole already): a
+        long run's truth or moving scan is never all in memory at once."""
+        full = self.prefix + key
+        if full in self._cache:
+            yield self._cache[full]
+            return
+        if key not in self._keys:
+            raise KeyError(key)
+        yield from iter_rows(self.path, full)
+
+    def head(self, key: str) -> tuple[tuple[int, ...], np.dtype]:
+        """Shape and dtype of one array, from its header (nothing read)."""
+        if key not in self._keys:
+            raise KeyError(key)
+        return npy_head(self.path, self.prefix + key)
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._keys)
@@ -153,13 +172,15 @@ class RunData:
         from estimator.protocols.recording import TELEMETRY, read_recording
         from estimator.protocols.telemetry import decode_packet, definition
 
-        recording = read_recording(path)
-        out = Telemetry(damage=recording.damage if recording.damaged else "")
         wanted = {definition(kind).apid for kind in TELEMETRY_KINDS}
-        for message in recording.topic(TELEMETRY):
+
+        def keep(topic: str, data: bytes) -> bool:  # the apid of the primary header: only the wanted kinds
+            return topic == TELEMETRY and len(data) >= 2 and ((data[0] & 0x07) << 8 | data[1]) in wanted
+
+        recording = read_recording(path, keep)  # the device bytes and the truth records are not kept
+        out = Telemetry(damage=recording.damage if recording.damaged else "")
+        for message in recording.messages:
             data = message.data
-            if len(data) < 2 or ((data[0] & 0x07) << 8 | data[1]) not in wanted:
-                continue  # the apid of the primary header: the other kinds are not decoded at all
             try:
                 packet = decode_packet(data)
             except Exception:  # a damaged packet is left out; the rest of the telemetry still counts
@@ -184,34 +205,33 @@ class RunData:
             return None
         return data if isinstance(data, dict) else None
 
-    def scan_points(self) -> tuple[dict[str, np.ndarray], str] | None:
-        """The standing scan's and the moving scan's points (reference, uncompensated, compensated) and
-        where they come from: the judge's arrays, else the onboard's own reconstruction shards (a HIL run
-        that ended before it was judged); None when neither is there."""
+    def scan_points(self) -> tuple[dict[str, Callable[[], Iterator[np.ndarray]]], str] | None:
+        """The standing scan's and the moving scan's points (reference, uncompensated, compensated), each as
+        blocks of rows read on each pass, and where they come from: the judge's arrays, else the onboard's
+        own reconstruction shards (a HIL run that ended before it was judged); None when neither is there."""
         arrays = self.arrays
         if arrays is not None and "reference_points" in arrays:
-            empty = np.empty((0, 3))
-            return {"reference": arrays["reference_points"],
-                    "uncompensated": arrays.get("moving_points_uncompensated", empty),
-                    "compensated": arrays.get("moving_points_compensated", empty)}, RECONSTRUCTION_FILE
+            def judged(key: str) -> Callable[[], Iterator[np.ndarray]]:
+                return lambda: arrays.rows(key) if key in arrays else iter(())
+            return {"reference": judged("reference_points"),
+                    "uncompensated": judged("moving_points_uncompensated"),
+                    "compensated": judged("moving_points_compensated")}, RECONSTRUCTION_FILE
         onboard = self.folder / ONBOARD_SUMMARY.parent
-        from estimator.onboard.results import load_reconstruction, reconstruction_file, shard_paths
+        from estimator.onboard.results import reconstruction_file, shard_paths
 
-        phases = {}
+        files = {}
         for phase in ("reference", "moving"):
             name = reconstruction_file(phase)
-            if (onboard / name).is_file() or shard_paths(onboard, name[:-4]):
-                try:
-                    phases[phase] = load_reconstruction(onboard, phase)
-                except (OSError, ValueError, KeyError):
-                    continue
-        if not phases:
+            files[phase] = shard_paths(onboard, name[:-4]) or ([onboard / name] if (onboard / name).is_file()
+                                                                else [])
+        if not any(files.values()):
             return None
-        empty = np.empty((0, 3))
-        moving = phases.get("moving", {})
-        return {"reference": phases.get("reference", {}).get("compensated", empty),
-                "uncompensated": moving.get("uncompensated", empty),
-                "compensated": moving.get("compensated", empty)}, "the onboard's reconstruction shards"
+
+        def shards(phase: str, key: str) -> Callable[[], Iterator[np.ndarray]]:
+            return lambda: _shard_blocks(files[phase], key)
+        return {"reference": shards("reference", "compensated"),
+                "uncompensated": shards("moving", "uncompensated"),
+                "compensated": shards("moving", "compensated")}, "the onboard's reconstruction shards"
 
     def phases(self) -> dict[str, tuple[float, float]]:
         """The plan's phases (reference, return, moving) in simulated seconds, where the run says them."""
@@ -221,3 +241,15 @@ class RunData:
             return {}
         return {str(k): (float(v[0]), float(v[1])) for k, v in phases.items()
                 if isinstance(v, list | tuple) and len(v) == 2 and None not in v}
+
+
+def _shard_blocks(paths: list[Path], key: str) -> Iterator[np.ndarray]:
+    """One array of each of the onboard's reconstruction shards, a shard at a time (one unreadable is left
+    out)."""
+    for path in paths:
+        try:
+            with np.load(path) as data:
+                block = data[key]
+        except (OSError, ValueError, KeyError):
+            continue
+        yield block

@@ -9,7 +9,7 @@ Each figure names the metrics it shows, so that a failed criterion points at the
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,19 +75,29 @@ def _region() -> Any:
 
 def height_grid(points: np.ndarray, region: Any, cell_m: float = MAP_CELL_M) -> np.ndarray:
     """Mean Z (mm) of the points in each cell of the region (NaN where none fell), rows along Y."""
+    return height_grid_blocks([points], region, cell_m)[0]
+
+
+def height_grid_blocks(blocks: Iterable[np.ndarray], region: Any,
+                       cell_m: float = MAP_CELL_M) -> tuple[np.ndarray, int]:
+    """``height_grid`` of the points given as blocks of rows (a long run's scan is never all in memory),
+    and how many points there were."""
     nx = max(1, round((region.x_max - region.x_min) / cell_m))
     ny = max(1, round((region.y_max - region.y_min) / cell_m))
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    points = points[np.isfinite(points).all(axis=1)]
-    ix = np.floor((points[:, 0] - region.x_min) / cell_m).astype(int)
-    iy = np.floor((points[:, 1] - region.y_min) / cell_m).astype(int)
-    keep = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-    flat = iy[keep] * nx + ix[keep]
-    total = np.bincount(flat, weights=points[keep, 2], minlength=nx * ny)
-    count = np.bincount(flat, minlength=nx * ny)
+    total, count, n = np.zeros(nx * ny), np.zeros(nx * ny, dtype=np.int64), 0
+    for block in blocks:
+        points = np.asarray(block, dtype=float).reshape(-1, 3)
+        n += len(points)
+        points = points[np.isfinite(points).all(axis=1)]
+        ix = np.floor((points[:, 0] - region.x_min) / cell_m).astype(int)
+        iy = np.floor((points[:, 1] - region.y_min) / cell_m).astype(int)
+        keep = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        flat = iy[keep] * nx + ix[keep]
+        total += np.bincount(flat, weights=points[keep, 2], minlength=nx * ny)
+        count += np.bincount(flat, minlength=nx * ny)
     with np.errstate(invalid="ignore", divide="ignore"):
         grid = np.where(count > 0, total / np.maximum(count, 1), np.nan) * 1e3
-    return fill_holes(grid.reshape(ny, nx))
+    return fill_holes(grid.reshape(ny, nx)), n
 
 
 def fill_holes(grid: np.ndarray, min_neighbours: int = 4) -> np.ndarray:
@@ -103,17 +113,22 @@ def fill_holes(grid: np.ndarray, min_neighbours: int = 4) -> np.ndarray:
     return np.where(fill, mean, grid)
 
 
-def truth_points(data: RunData) -> np.ndarray | None:
-    """The LRF's true hit points of every line in the start-level frame (as the judge compares them)."""
+def truth_points(data: RunData) -> Callable[[], Iterator[np.ndarray]] | None:
+    """The LRF's true hit points of every line in the start-level frame (as the judge compares them), as
+    blocks of rows read on each pass (an hour's truth is never all in memory); None without them."""
     lrf, rover = data.truth_channel("lrf"), data.truth_channel("rover")
     if lrf is None or rover is None or "hit_points_world" not in lrf or not len(rover.get("t", ())):
         return None
     from scenarios.judging.judge import start_level_from_world
 
     rot, origin = start_level_from_world(rover)
-    points = np.asarray(lrf["hit_points_world"], dtype=float).reshape(-1, 3)
-    points = points[np.isfinite(points).all(axis=1)]
-    return np.asarray((points - origin) @ rot.T)
+
+    def blocks() -> Iterator[np.ndarray]:
+        for block in lrf.rows("hit_points_world"):
+            points = np.asarray(block, dtype=float).reshape(-1, 3)
+            points = points[np.isfinite(points).all(axis=1)]
+            yield np.asarray((points - origin) @ rot.T)
+    return blocks
 
 
 def draw_height_maps(data: RunData) -> Figure:
@@ -126,10 +141,13 @@ def draw_height_maps(data: RunData) -> Figure:
               ("standing reference scan", scans["reference"]),
               ("moving scan, without attitude compensation", scans["uncompensated"]),
               ("moving scan, with attitude compensation", scans["compensated"])]
-    if all(p is None or not len(p) for _, p in panels[1:]):
-        raise Unavailable("the run's reconstruction holds no points (no line was processed)")
     region = _region()
-    grids = [(title, None if p is None or not len(p) else height_grid(p, region)) for title, p in panels]
+    grids = []
+    for title, blocks in panels:
+        grid, n = (None, 0) if blocks is None else height_grid_blocks(blocks(), region)
+        grids.append((title, grid if n else None))
+    if all(g is None for _, g in grids[1:]):
+        raise Unavailable("the run's reconstruction holds no points (no line was processed)")
     scale = next((g for _, g in grids if g is not None and np.isfinite(g).any()), None)
     assert scale is not None
     vmin, vmax = np.nanpercentile(scale, [2, 98])
@@ -302,12 +320,15 @@ def draw_attitude(data: RunData) -> Figure:
     fig, axes = new_figure(2, 3.0, sharex=True)
     ax, ax_tilt = axes[0, 0], axes[1, 0]
     if rover is not None:
+        keep = thinned(len(rover["t"]))
         for name, color in (("pitch", "tab:blue"), ("roll", "tab:red")):
-            ax.plot(rover["t"], np.degrees(rover[name]), color=color, lw=1.5, label=f"true {name}")
+            ax.plot(rover["t"][keep], np.degrees(rover[name][keep]), color=color, lw=1.5,
+                    label=f"true {name}")
     if att is not None:
+        keep = thinned(len(att["t"]))
         for name, color in (("pitch", "tab:blue"), ("roll", "tab:red")):
-            ax.plot(att["t"], np.degrees(att[f"measured_{name}_rad"]), color=color, lw=0.5, alpha=0.5,
-                    label=f"measured {name} (sensor)")
+            ax.plot(att["t"][keep], np.degrees(att[f"measured_{name}_rad"][keep]), color=color, lw=0.5,
+                    alpha=0.5, label=f"measured {name} (sensor)")
     telemetry = data.telemetry
     if telemetry is not None and telemetry.packets.get("attitude"):
         for name, color in (("pitch", "tab:blue"), ("roll", "tab:red")):
@@ -316,9 +337,9 @@ def draw_attitude(data: RunData) -> Figure:
         t, tilt = telemetry.series("attitude", "tilt_rad")
         ax_tilt.plot(t, np.degrees(tilt), ".", ms=1.5, color="tab:green", label="tilt the onboard used")
     if lrf is not None and "tilt_deg" in lrf and len(lrf["t"]):
-        tilt_deg = np.asarray(lrf["tilt_deg"])
-        centre = tilt_deg[:, tilt_deg.shape[1] // 2] if tilt_deg.ndim == 2 else tilt_deg
-        ax_tilt.plot(lrf["t"], centre, color="k", lw=1, label="true tilt (centre of each line)")
+        centre = line_centres(lrf)
+        keep = thinned(len(centre))
+        ax_tilt.plot(lrf["t"][keep], centre[keep], color="k", lw=1, label="true tilt (centre of each line)")
     ax.set_ylabel("deg")
     ax.legend(loc="best", fontsize=7, ncols=3)
     ax_tilt.set_ylabel("LRF tilt (deg)")
@@ -327,6 +348,24 @@ def draw_attitude(data: RunData) -> Figure:
     for a in (ax, ax_tilt):
         _shade_phases(a, data)
     return fig
+
+
+PLOT_POINTS = 20_000
+"""At most this many samples of a time series are drawn (every k-th: an hour of 50 Hz truth is 180,000)."""
+
+
+def thinned(n: int, max_points: int = PLOT_POINTS) -> slice:
+    """Every k-th of n samples, k the smallest that keeps at most max_points (all of a short run's)."""
+    return slice(None, None, max(1, math.ceil(n / max_points)))
+
+
+def line_centres(lrf: Any) -> np.ndarray:
+    """The true tilt at the centre step of each line (deg), the lines' tilts read a block at a time."""
+    shape, _ = lrf.head("tilt_deg")
+    if len(shape) != 2:
+        return np.asarray(lrf["tilt_deg"])
+    return np.concatenate([np.asarray(b[:, shape[1] // 2], dtype=float) for b in lrf.rows("tilt_deg")]
+                          or [np.empty(0)])
 
 
 # -- lines per second -------------------------------------------------------------------------------------
