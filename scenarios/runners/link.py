@@ -284,15 +284,16 @@ class RunLink:
         self.received += 1
         self.recorder.add(rc.TELEMETRY, data)
         if self.commands is not None and self.commands.waiting:
-            self._match_replies(data)
+            self._match_replies(self.commands, data)
 
-    def _match_replies(self, data: bytes) -> None:
+    @staticmethod
+    def _match_replies(commands: CommandSchedule, data: bytes) -> None:
         """The command_reply packets of a recorded datagram, each matched to its scheduled command."""
         try:
             for packet in split_packets(data):
                 if len(packet) >= 2 and ((packet[0] & 0x07) << 8 | packet[1]) == REPLY_APID:
                     reply = decode_packet(packet)
-                    self.commands.reply({**reply.values, "t_s": reply.t_s})
+                    commands.reply({**reply.values, "t_s": reply.t_s})
         except PacketError as exc:  # a damaged datagram: recorded as it came, no reply read from it
             log.debug("reply match: %s", exc)
 
