@@ -41,6 +41,17 @@ def raised_unacked(window, level) -> bool:
     return alarm is not None and alarm.active and not alarm.acked
 
 
+def command_port(endpoints, run) -> str:
+    """The onboard's command address from its endpoints.json (written as it starts: read it whole)."""
+    end = time.monotonic() + 60
+    while True:
+        try:
+            return json.loads(endpoints.read_text())["command"]
+        except (ValueError, KeyError):
+            assert run.poll() is None and time.monotonic() < end, "endpoints.json never complete"
+            time.sleep(0.1)
+
+
 def pace(out) -> str:
     result = out / "result.json"
     return pace_note(json.loads(result.read_text()).get("metrics", {})) if result.exists() else "no result"
@@ -70,7 +81,7 @@ def test_an_ack_in_one_tool_shows_in_the_other_within_a_second(qtbot, tmp_path):
             key, endpoints = out / "onboard" / "command.key", out / "onboard" / "endpoints.json"
             wait_for_file(endpoints, 300, run)
             ring = load_ring(str(key))
-            a.uplink = Uplink(ring, json.loads(endpoints.read_text())["command"])
+            a.uplink = Uplink(ring, command_port(endpoints, run))
             for w in (a, b):
                 w.use_telemetry_key(ring, "127.0.0.1")        # the run's telemetry is tagged with its key
             try:
@@ -87,12 +98,9 @@ def test_an_ack_in_one_tool_shows_in_the_other_within_a_second(qtbot, tmp_path):
             first = agree_after(qtbot, click, b, [1])
             assert any(r["command"] == "ack_alarm" and r["accepted"] for r in a.ground.commands.replies)
             qtbot.waitUntil(lambda: b.ground.alarms.current(("slip", 3)) is not None, timeout=300_000)
-            table = a.alarms.table
-            shift = QtCore.Qt.KeyboardModifier.ShiftModifier
-            shift_a = lambda: qtbot.keyClick(table, QtCore.Qt.Key.Key_A, shift)  # noqa: E731
+            ack_all = lambda: qtbot.mouseClick(a.alarms.ack_all_button, QtCore.Qt.MouseButton.LeftButton)  # noqa: E731
             raised = [lv for lv in (1, 2, 3) if b.ground.alarms.current(("slip", lv)) is not None]
-            every = agree_after(qtbot, shift_a, b, raised)
-            qtbot.keyClick(table, QtCore.Qt.Key.Key_Shift)      # Shift up again for the tests after
+            every = agree_after(qtbot, ack_all, b, raised)
     finally:
         for w in (a, b):
             w.close()
