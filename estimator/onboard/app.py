@@ -78,6 +78,10 @@ STREAM_END_S = 0.3
 """Wall seconds the program reads on after its stream's QT, for the scans sent before it."""
 AFTER_STOP = "after_stop"
 """Reject reason of the lines that arrived after the stream's stop (sent before it)."""
+COLLECT_BUDGET_S = 0.05
+"""Wall seconds one pass gives the line results (the slip stage's matching) before it reads the devices
+again: an onboard behind its stream (a loaded host) still watches its devices every pass (a stall, the
+adapter's flags, a silence), while its lines wait in order; a pass takes one result at least."""
 DATA_GAP = "data_gap"
 """Reject reason (and fault kind, device ``can``) of the lines whose attitude, tilt or wheel samples have a
 gap over the line (the pipeline's ``max_data_gap_s``: a CAN adapter away, frames lost): never used, and the
@@ -153,6 +157,8 @@ class OnboardApp:
         self._finished = False
         self._opened = 0
         self._data_gaps = 0
+        self._results: deque[LineResult] = deque()
+        """Line results not yet through the slip stage (``_collect``'s budget)."""
         self.seen_s: dict[str, float] = {}
         """Onboard monotonic time each device (lrf, amu, motors) last delivered data: the status packet."""
         self.pass_started_s = self.monotonic()
@@ -333,19 +339,35 @@ class OnboardApp:
             self.pipeline.add(line)
             self.counters.lines_fed += 1
 
-    def _collect(self) -> None:
+    def _collect(self, final: bool = False) -> None:
+        """The pipeline's line results through the slip stage into the results, for ``COLLECT_BUDGET_S`` of
+        wall time a pass at most (all of them when ``final``); the rest wait for the next passes."""
         gaps = self.pipeline.stats.get("dropped_data_gap", 0)
         if gaps > self._data_gaps:
             self.tally.seen(DATA_GAP, "can", gaps - self._data_gaps)
             self._data_gaps = gaps
-        for result in self.pipeline.drain_results():
-            phase = self.controller.phase_of_line(result.t_s)
-            self.results_outside_sweeps += int(phase not in SWEEPS)
-            if phase in SWEEPS:
-                if self.refiner is not None:
-                    result = self.refiner.add(phase, result)
-                slip = self.slip
-                self._keep([(phase, result)] if slip is None else self._slip_line(slip, phase, result))
+        self._results.extend(self.pipeline.drain_results())
+        deadline = self.monotonic() + COLLECT_BUDGET_S
+        while self._results:
+            if not self._collect_one(final):
+                return
+            if not final and self.monotonic() >= deadline:
+                return
+
+    def _collect_one(self, final: bool) -> bool:
+        """The oldest result waiting through the slip stage; False while its reference map is being built
+        (estimator/onboard/slip_stage.py: it waits, the loop goes on)."""
+        phase = self.controller.phase_of_line(self._results[0].t_s)
+        if phase == "moving" and self.slip is not None and not self.slip.ready(wait=final):
+            return False
+        result = self._results.popleft()
+        self.results_outside_sweeps += int(phase not in SWEEPS)
+        if phase in SWEEPS:
+            if self.refiner is not None:
+                result = self.refiner.add(phase, result)
+            slip = self.slip
+            self._keep([(phase, result)] if slip is None else self._slip_line(slip, phase, result))
+        return True
 
     def _keep(self, ready: Iterable[tuple[str, LineResult]]) -> None:
         """(phase, line) pairs into the results and down to the ground."""
@@ -445,6 +467,7 @@ class OnboardApp:
 
     def new_reference(self) -> str:
         """new_reference: a new standing reference sweep now, and a new reference map from it."""
+        self._collect(final=True)  # the results waiting belong to the sweeps before it
         commands = self.controller.new_reference()
         if not commands:
             return f"no new reference in phase {self.controller.phase}"
@@ -521,7 +544,7 @@ class OnboardApp:
         """Route the lines still waiting, flush the pipeline and collect its last results."""
         self._route_lines(final=True)
         self.pipeline.flush()
-        self._collect()
+        self._collect(final=True)
         if self.slip is not None:
             self._keep(self.slip.flush())
 

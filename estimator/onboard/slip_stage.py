@@ -13,10 +13,16 @@ sweep), and the travel stage matches the refined line. The refinement's match is
 stage's match of the unrefined line would serve both, but it moves the slip figures beyond their third
 significant digit (measured on slip_steps with refine_attitude: slip_rmse 0.255 -> 0.262, stuck_delay_s
 1.36 -> 1.46 s), so the refinement keeps its match and runs no slip filter or alarms of its own.
+
+The reference map is built in a thread of its own (``ready``): on a loaded host the build takes seconds
+(4-19 s measured at load 8-20 on 2 cores), and the app's loop goes on reading and watching its devices
+meanwhile (a stall, the adapter's flags, a silence are noticed in time); the moving lines wait for it in
+their order, so the results are those of a build in the loop.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -63,9 +69,39 @@ class OnboardSlip:
         self._earlier: list[TravelRecord] = []
         self._refined_earlier = {"refined": 0, "kept_sensor_attitude": 0}
         self._ready: list[tuple[str, LineResult]] = []
+        self._builder: threading.Thread | None = None
+        self._built: tuple[TravelStage, AttitudeRefiner | None] | BaseException | None = None
+
+    def ready(self, wait: bool = False) -> bool:
+        """True when a moving line can be matched now (the map is built, or there is no reference to build
+        it from); else its build is started in a thread, or still running. ``wait``: until it is done."""
+        if self.stage is not None or not self.reference:
+            return True
+        if self._builder is None:
+            self._builder = threading.Thread(target=self._build, args=(list(self.reference),),
+                                             name="reference-map", daemon=True)
+            self._builder.start()
+        self._builder.join(None if wait else 0.0)
+        if self._builder.is_alive():
+            return False
+        built, self._builder, self._built = self._built, None, None
+        if isinstance(built, BaseException):
+            raise built
+        if built is not None:
+            self.stage, self.refiner = built
+        return True
+
+    def _build(self, reference: list[LineResult]) -> None:
+        """The travel stage (and the refinement) on the reference lines, off the app's loop."""
+        try:
+            stage = TravelStage(reference, self.config)
+            self._built = (stage, None if self.refine is None else self._refiner(stage, self.refine))
+        except BaseException as exc:  # handed to the loop by ``ready``
+            self._built = exc
 
     def new_reference(self) -> None:
         """Forget the reference map: the next reference lines build a new one (records so far are kept)."""
+        self.ready(wait=True)
         self._earlier = self.records
         self._refined_earlier = self._refined_counts()
         self._drain_placer()
@@ -119,8 +155,8 @@ class OnboardSlip:
             if not self.reference:
                 self.no_reference += 1
                 return None, result
-            self.stage = TravelStage(self.reference, self.config)
-            self.refiner = None if self.refine is None else self._refiner(self.stage, self.refine)
+            self.ready(wait=True)
+        assert self.stage is not None
         if result.after_gap:  # lines were dropped for a gap in their data: nothing differenced across it
             self.stage.restart_slip()
         if self.refiner is None:

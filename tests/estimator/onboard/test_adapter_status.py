@@ -1,4 +1,4 @@
-"""The SLCAN adapter's status flags (Lawicel F), read beside python-can's slcan client, are faults of the bus."""
+"""The SLCAN adapter's status flags (Lawicel F), read beside python-can's slcan, are faults of the bus."""
 
 from __future__ import annotations
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -293,3 +294,41 @@ def test_device_stats_of_a_dataclass_a_dict_or_none():
         stats=Stats())))
     health = health_counters(status)  # the health packet and the summary read the drivers the same way
     assert health["can_frames"] == 7 and health["can_bad_frames"] == 2 and health["lrf_checksum_errors"] == 4
+
+
+def test_a_pass_gives_the_line_results_a_budget_and_the_rest_wait_in_order(tmp_path):
+    """A host too slow for its lines (each clock read 30 ms later) still reads its devices every pass: a pass
+    takes the line results for COLLECT_BUDGET_S at most; every line ends in the same results."""
+    from estimator.onboard.app import COLLECT_BUDGET_S
+
+    class Slow(OnboardApp):
+        waited: ClassVar[list[int]] = []
+
+        def step(self) -> None:
+            super().step()
+            self.waited.append(len(self._results))
+
+    plain = OnboardApp(_cfg(tmp_path / "plain"), *_fakes()).run()
+    slow = Slow(_cfg(tmp_path / "slow"), *_fakes())
+    ticks = iter(range(10**9))
+    slow.monotonic = lambda: 0.06 * next(ticks)  # past the budget at each read: one result a pass
+    assert COLLECT_BUDGET_S < 0.06
+    summary = slow.run()
+    assert max(slow.waited) > 0, "results waited for later passes"
+    assert summary["lines_processed"] == plain["lines_processed"]
+    assert summary["line_accounting"]["used"] == plain["line_accounting"]["used"]
+
+
+class BurstCan(FakeCan):
+    """Five polls' worth of samples each poll (a host that reads its port seldom): two lines a pass."""
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        out: list = []
+        for _ in range(5):
+            out += super().poll(timeout_s)
+        return out
+
+
+def _fakes() -> tuple[FakeLrf, FakeCan]:
+    motor = MotorSim()
+    return FakeLrf(motor), BurstCan(motor)
