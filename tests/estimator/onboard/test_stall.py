@@ -164,3 +164,46 @@ def test_a_stalled_wheel_is_left_out_of_the_odometry_until_it_turns_again():
     again = WheelSample(1.82, (142 + 40, *standing[-1].counts[1:]))  # turning again
     _feed(watch, seen, [again])
     assert watch.wheels.stalled() == [] and watch.usable(again) == again
+
+
+def _emulated(fault_kind: str, target: str, commands, wheel: str | None = None):
+    """The emulated drivers' statuses (firmware_sim) of a run with one scheduled stall from 1 s to 2 s."""
+    from firmware_sim.fault_plan import FaultEvent
+    from tests.firmware_sim.can_fault_rig import CanRig
+
+    event = FaultEvent(target=target, kind=fault_kind, start_s=1.0, duration_s=1.0, wheel=wheel)
+    rig = CanRig([event], tilt_deg=60.0)
+    for frame in commands:
+        rig.host_sends(frame)
+    rig.run_to(3.0)
+    return [f for f, _ in rig.recorder.frames]
+
+
+def test_the_emulated_tilt_stall_is_noticed_half_a_second_after_it_strikes_and_ends_with_it():
+    from estimator.protocols.motors import TiltCommand, encode_motor
+    from tests.firmware_sim.can_fault_rig import tilt_statuses
+
+    frames = _emulated("stall", "tilt", [encode_motor(TiltCommand(20.0, 7.0))])
+    watch, seen = _watch()
+    watch.commanded_tilt(20.0, 7.0)
+    _feed(watch, seen, [s.sample(s.t_ms / 1000.0) for s in tilt_statuses(frames)])
+    assert [(k, d) for k, d, _ in seen.faults] == [("stalled", "tilt")]
+    assert 1.0 + STALL_S - 1e-9 <= seen.faults[0][2] <= 1.0 + STALL_S + 2 * PERIOD_S + 1e-9
+    assert not watch.tilt.stalled, "it moved on to its target after the stall"
+
+
+def test_the_emulated_wheel_stall_is_noticed_naming_the_wheel():
+    from estimator.protocols.motors import WheelCommand, encode_motor
+    from estimator.protocols.samples import WheelSample
+    from tests.firmware_sim.can_fault_rig import wheel_statuses
+
+    frames = _emulated("stall", "wheels", [encode_motor(WheelCommand(w, 2.0)) for w in range(4)], wheel="FR")
+    per_wheel = [{s.t_ms: s.counts for s in wheel_statuses(frames, w)} for w in range(4)]
+    times = sorted(set.intersection(*(set(p) for p in per_wheel)))
+    seen = Seen()
+    watch = StallWatch(0.05, round(10000 * 2 * math.pi * RADIUS_M), RADIUS_M, seen)  # the rig: 10,000/m
+    watch.commanded_wheels(2.0 * RADIUS_M)
+    _feed(watch, seen, [WheelSample(ms / 1000.0, tuple(p[ms] for p in per_wheel)) for ms in times])
+    assert [(k, d) for k, d, _ in seen.faults] == [("stalled", "wheel_FR")]
+    assert 1.0 + STALL_S - 0.125 <= seen.faults[0][2] <= 1.0 + STALL_S + 2 * PERIOD_S + 1e-9
+    assert watch.wheels.stalled() == []
