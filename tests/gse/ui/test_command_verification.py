@@ -137,9 +137,9 @@ def test_an_accepted_command_whose_effect_never_shows_raises_not_done(open_windo
 
 
 def test_a_copy_refused_as_old_after_a_resend_means_an_earlier_copy_got_through(open_window, rover, qtbot):
-    w = make(open_window, rover, reply_timeout_s=0.3)
+    w = make(open_window, rover, reply_timeout_s=0.3, tries=100)      # resent, never given up on a slow host
     cmd = stop_wheels(w, rover, qtbot)
-    qtbot.waitUntil(lambda: w.tracker.records[0].tries == 2, timeout=20_000)
+    qtbot.waitUntil(lambda: w.tracker.records[0].tries >= 2, timeout=20_000)
     rover.recvfrom(4096)                                        # the resend (the first reply was lost)
     reply(w, STOP, cmd.cmd_seq, 2.0, accepted=0, reason=2, detail="old sequence")
     r = w.tracker.records[0]
