@@ -4,8 +4,11 @@ No thread, child process or open file descriptor (port, pty, socket) may outlive
 autouse fixture below fails the test that leaked one.
 """
 
+import atexit
 import gc
 import os
+import shutil
+import tempfile
 import threading
 import time
 
@@ -15,6 +18,10 @@ from hypothesis import settings
 from tests.clocks import WallClock
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+STATE_HOME = tempfile.mkdtemp(prefix="rover-tests-state-")
+"""The tests' $XDG_STATE_HOME (rover-gse's sequence state and session archives): never the user's own."""
+os.environ["XDG_STATE_HOME"] = STATE_HOME
+atexit.register(shutil.rmtree, STATE_HOME, ignore_errors=True)
 
 settings.register_profile("bench", derandomize=True, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "bench"))
