@@ -274,12 +274,24 @@ def judge_moving(reference: np.ndarray, moving: PhaseLines, line_truth: LineTrut
         comp = np.concatenate([r.points_compensated for r in block])
         heads.append((comp.shape, comp.dtype))
         if mesh is not None:
-            kinds["compensated"].add(mesh.mesh_errors(comp, region).errors)
+            kinds["compensated"].add(_mesh_errors(mesh, comp, region))
             unc = np.concatenate([r.points_uncompensated for r in block])
-            kinds["uncompensated"].add(mesh.mesh_errors(unc, region).errors)
+            kinds["uncompensated"].add(_mesh_errors(mesh, unc, region))
         truth_errors.add(_block_truth_errors(block, line_truth, rot, origin, region))
     return MovingJudged(lines, {"mesh_error": failed} if mesh is None else _mesh_summary(kinds),
                         truth_errors, heads)
+
+
+QUERY_POINTS = 50_000
+"""Points looked up in the mesh at once (its search's temporaries grow with the points asked)."""
+
+
+def _mesh_errors(mesh: MeshReference, points: np.ndarray, region: Region) -> np.ndarray:
+    """Z - Z' of the points (``MeshReference.mesh_errors``), looked up QUERY_POINTS at a time: the same
+    errors in the same order (each point's is its own)."""
+    parts = [mesh.mesh_errors(points[i:i + QUERY_POINTS], region).errors
+             for i in range(0, len(points), QUERY_POINTS)]
+    return np.concatenate(parts) if parts else np.empty(0)
 
 
 def _block_truth_errors(block: list[LineResult], line_truth: LineTruth, rot: np.ndarray, origin: np.ndarray,

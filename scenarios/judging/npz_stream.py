@@ -17,7 +17,7 @@ from typing import IO
 
 import numpy as np
 
-BLOCK_BYTES = 16 * 1024 * 1024
+BLOCK_BYTES = 4 * 1024 * 1024
 """About how much of an array ``iter_rows`` reads at once."""
 
 

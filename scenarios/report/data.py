@@ -85,6 +85,9 @@ class LazyNpz(Mapping[str, np.ndarray]):
             raise KeyError(key)
         return npy_head(self.path, self.prefix + key)
 
+    def __contains__(self, key: object) -> bool:
+        return key in self._keys  # without reading the array (Mapping's own would read it)
+
     def __iter__(self) -> Iterator[str]:
         return iter(self._keys)
 

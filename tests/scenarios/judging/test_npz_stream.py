@@ -85,3 +85,15 @@ def test_a_long_truth_is_written_and_read_back_in_bounded_memory(tmp_path):
     assert rows == 2000
     assert write_peak < total / 8, f"writing took {write_peak / 1e6:.1f} MB at once of {total / 1e6:.0f} MB"
     assert read_peak < total / 8, f"reading took {read_peak / 1e6:.1f} MB at once of {total / 1e6:.0f} MB"
+
+
+def test_the_report_s_arrays_are_asked_for_without_being_read(tmp_path):
+    from scenarios.report.data import LazyNpz
+
+    arrays = {"lrf/hit_points_world": np.ones((50, 4, 3)), "lrf/t": np.arange(50.0)}
+    path = write_npz(tmp_path / "r.npz", arrays)
+    lrf = LazyNpz(path).prefixed("lrf/")
+    assert "hit_points_world" in lrf and "missing" not in lrf
+    assert lrf.head("hit_points_world") == ((50, 4, 3), np.dtype(float))
+    assert sum(len(b) for b in lrf.rows("hit_points_world")) == 50
+    assert lrf._cache == {}, "asking for an array, its shape or its rows reads none of it whole"

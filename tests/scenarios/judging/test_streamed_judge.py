@@ -170,3 +170,16 @@ def test_the_stamper_finds_the_times_truth_stamp_finds():
     shuffled = rng.permutation(times)
     assert truth_stamper(shuffled)(float(times[7])) == truth_stamp(shuffled, float(times[7]))
     assert truth_stamper(np.empty(0))(1.5) == 1.5
+
+
+def test_the_mesh_is_asked_a_few_points_at_a_time_with_the_same_errors(long_run, monkeypatch):
+    from estimator.geometry.region import PAPER_REGION
+    from scenarios.judging.accuracy import MeshReference
+
+    _, _, lines, _ = long_run
+    mesh = MeshReference.from_points(judge_module.standing_points(lines["reference"]), PAPER_REGION)
+    points = np.concatenate([r.points_uncompensated for r in lines["moving"][:40]])
+    monkeypatch.setattr(judge_module, "QUERY_POINTS", 999)
+    chunked = judge_module._mesh_errors(mesh, points, PAPER_REGION)
+    np.testing.assert_array_equal(chunked, mesh.mesh_errors(points, PAPER_REGION).errors)
+    assert len(judge_module._mesh_errors(mesh, points[:0], PAPER_REGION)) == 0
