@@ -1,5 +1,6 @@
 """The soak (tools/soak.py): a 3-minute HIL drive at real time, the bench's and the onboard's resident
-set, descriptors and threads sampled every 10 s and flat within 5 % after the first minute.
+set, descriptors and threads sampled every 10 s and flat within 5 % after the first minute; the bench's
+peak after the drive (the run's end) within twice its median while driving.
 
 ``make soak`` runs the one-hour version (samples every minute, flat after the first 5 minutes).
 """
@@ -67,6 +68,24 @@ def test_the_onboard_drives_while_its_folder_holds_its_start_files_and_shards(tm
     assert not soak.driving(tmp_path)
 
 
+def test_the_end_phase_is_the_bench_after_the_drive_within_twice_its_drive_median(tmp_path):
+    sampler = soak.Sampler(1, tmp_path, 10.0, lambda record: None)
+    sampler.samples = [_sample(t, 1000 + t) for t in range(10, 60, 10)]
+    reserve_summary(tmp_path)
+    sampler.note_end(55.0, {"rss_kib": 1900})  # still driving: not the end
+    write_summary(tmp_path, {"stopped_by": "plan"})
+    for t, rss in ((60.5, 1200), (61.0, 1950), (61.5, 1300)):
+        sampler.note_end(t, {"rss_kib": rss})
+    sampler.note_end(62.0, None)  # the bench has gone
+    end = sampler.end_phase(2.0, run_peak_kib=1950)
+    assert end == {"bench_peak_rss_kib": 1950, "drive_median_rss_kib": 1030, "bound_kib": 2060.0,
+                   "end_factor": 2.0, "reads": 3, "run_peak_rss_kib": 1950, "within": True}
+    assert sampler.end_started_s == 60.5
+    sampler.note_end(62.5, {"rss_kib": 4000})  # a run's end that grows with the drive's length
+    assert not sampler.end_phase(2.0)["within"]
+    assert soak.Sampler(1, tmp_path, 10.0, lambda record: None).end_phase()["within"], "no end seen"
+
+
 @pytest.fixture(scope="module")
 def soaked(tmp_path_factory):
     """The 3-minute soak: its JSON lines and its verdict."""
@@ -91,6 +110,15 @@ def test_the_soak_samples_as_json_lines_and_the_run_passes(soaked):
     assert len(samples) >= DRIVE_S / INTERVAL_S
     assert all(set(s) == {"t_s", "driving", "bench", "onboard"} for s in samples)
     assert verdict["samples_judged"] >= (DRIVE_S - WARMUP_S) / INTERVAL_S - 2, verdict
+
+
+@pytest.mark.slow
+@pytest.mark.paced
+@pytest.mark.timeout(SOAK_TIMEOUT_S)
+def test_the_run_s_end_stays_within_twice_the_drive_s_memory(soaked):
+    _, verdict = soaked
+    end = verdict["end_phase"]
+    assert end["within"] and end["reads"] > 0, end
 
 
 @pytest.mark.slow

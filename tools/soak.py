@@ -6,7 +6,12 @@ for the bench process and for its ``rover-onboard`` child, the resident set (VmR
 descriptors (/proc/PID/fd) and the threads (/proc/PID/status). Prints one JSON line per sample and a
 final JSON verdict: each figure is flat when, after ``--warmup-s``, the median of the last third of the
 samples exceeds that of the first third by at most ``--tolerance`` (a lasting growth; a single sample
-taken while a shard is written is no leak). Exit 0 when flat and the run passed, 1 otherwise.
+taken while a shard is written is no leak). The run's end is judged too: from the first look (every
+``GUARD_S``) that finds the onboard no longer driving until the bench exits (reading the truth and the
+onboard's results, judging, writing truth.npz, the reconstruction, result.json and report.html), the bench's
+resident set is read every ``GUARD_S``; its peak (``end_phase`` in the verdict) must stay within
+``--end-factor`` (2) times the bench's median resident set while driving, whatever the drive's length.
+Exit 0 when flat, the end within its bound and the run passed, 1 otherwise.
 
 ``make soak`` runs the one-hour drive (samples every minute, flat after the first 5 minutes); the
 test tests/test_soak.py runs a 3-minute one (samples every 10 s, flat after the first minute).
@@ -19,6 +24,7 @@ import contextlib
 import json
 import os
 import re
+import resource
 import signal
 import statistics
 import subprocess
@@ -48,7 +54,9 @@ JSONL_FILE = "soak.jsonl"
 MAX_RSS_MIB = 4096
 """A process over this resident set stops the soak (a leak must not take the machine with it)."""
 GUARD_S = 0.5
-"""How often the RSS limit is checked between samples."""
+"""How often the RSS limit is checked between samples (and the end phase's resident set read)."""
+END_FACTOR = 2.0
+"""The bench's peak resident set after the drive may reach this many times its median while driving."""
 
 SCENARIO_TOML = """\
 # Soak drive (tools/soak.py): flat ground, a slow drive, the tilt nodding for the whole drive.
@@ -221,6 +229,10 @@ class Sampler:
         self.samples: list[dict[str, Any]] = []
         self.aborted = ""
         """Why the soak stopped the run before its end ('' when it ran to its end)."""
+        self.end_rss_kib: list[int] = []
+        """The bench's resident set read every GUARD_S once the onboard stopped driving (its end phase)."""
+        self.end_started_s: float | None = None
+        """When the soak first found the onboard no longer driving (s from the start)."""
 
     def run(self, running: Callable[[], bool], clock: Callable[[], float] = time.monotonic,
             sleep: Callable[[float], None] = time.sleep) -> list[dict[str, Any]]:
@@ -230,7 +242,7 @@ class Sampler:
         while running():
             now = clock() - t0
             if now < next_s:
-                self.aborted = self.guard()
+                self.aborted = self.guard(now)
                 if self.aborted:
                     break
                 sleep(min(GUARD_S, next_s - now))
@@ -240,17 +252,42 @@ class Sampler:
                 self.onboard_pid = find_onboard(self.bench_pid)
             sample = take_sample(now, self.bench_pid, self.onboard_pid, self.onboard_dir)
             self.samples.append(sample)
+            self.note_end(now, sample["bench"])
             self.emit(sample)
             self.aborted = over_limit(sample, self.max_rss_mib)
             if self.aborted:
                 break
         return self.samples
 
-    def guard(self) -> str:
-        """Between samples: why to stop now (a process past the RSS limit), else ''."""
+    def guard(self, now_s: float = 0.0) -> str:
+        """Between samples: why to stop now (a process past the RSS limit), else ''; once the onboard has
+        stopped driving, the bench's resident set is kept (its end phase)."""
         figures = {proc: sample_process(pid) if pid is not None else None
                    for proc, pid in (("bench", self.bench_pid), ("onboard", self.onboard_pid))}
+        self.note_end(now_s, figures["bench"])
         return over_limit(figures, self.max_rss_mib)
+
+    def note_end(self, now_s: float, bench: dict[str, int] | None) -> None:
+        """The bench's resident set in its end phase (after a sample found the onboard no longer driving)."""
+        if bench is None:
+            return
+        if self.end_started_s is None and not driving(self.onboard_dir):
+            self.end_started_s = now_s
+        if self.end_started_s is not None:
+            self.end_rss_kib.append(bench["rss_kib"])
+
+    def end_phase(self, end_factor: float = END_FACTOR, run_peak_kib: int | None = None) -> dict[str, Any]:
+        """The end phase's figures (KiB): the bench's peak RSS after the drive, its median while driving,
+        the bound (``end_factor`` times it) and whether the peak stayed within it (True when no end was seen:
+        the bench ended before the next look); ``run_peak_kib``: the bench's peak over the whole run (its
+        rusage), reported beside."""
+        drive = [s["bench"]["rss_kib"] for s in self.samples if s.get("driving", True) and s.get("bench")]
+        median = statistics.median(drive) if drive else None
+        peak = max(self.end_rss_kib) if self.end_rss_kib else None
+        bound = end_factor * median if median else None
+        return {"bench_peak_rss_kib": peak, "drive_median_rss_kib": median, "bound_kib": bound,
+                "end_factor": end_factor, "reads": len(self.end_rss_kib), "run_peak_rss_kib": run_peak_kib,
+                "within": peak is None or bound is None or peak <= bound}
 
 
 def stop_run(proc: subprocess.Popen, onboard_pid: int | None, grace_s: float = 30.0) -> None:
@@ -269,7 +306,8 @@ def stop_run(proc: subprocess.Popen, onboard_pid: int | None, grace_s: float = 3
 
 
 def soak(out_dir: Path, duration_s: float, interval_s: float, warmup_s: float, tolerance: float,
-         stream: TextIO = sys.stdout, max_rss_mib: float = MAX_RSS_MIB) -> dict[str, Any]:
+         stream: TextIO = sys.stdout, max_rss_mib: float = MAX_RSS_MIB,
+         end_factor: float = END_FACTOR) -> dict[str, Any]:
     """Run the soak drive, print the samples and the verdict as JSON lines (to ``stream`` and to
     OUT/soak.jsonl); returns the verdict."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -294,10 +332,11 @@ def soak(out_dir: Path, duration_s: float, interval_s: float, warmup_s: float, t
                 stop_run(proc, sampler.onboard_pid or find_onboard(proc.pid))
             code = proc.wait()
         verdict = flatness(sampler.samples, warmup_s, tolerance)
-        verdict.update(verdict=True, run_exit=code, aborted=sampler.aborted,
+        end = sampler.end_phase(end_factor, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+        verdict.update(verdict=True, run_exit=code, aborted=sampler.aborted, end_phase=end,
                        wall_s=round(time.monotonic() - t0, 1), duration_s=duration_s, interval_s=interval_s,
                        warmup_s=warmup_s, tolerance=tolerance,
-                       ok=verdict["flat"] and code == 0 and not sampler.aborted)
+                       ok=verdict["flat"] and end["within"] and code == 0 and not sampler.aborted)
         if code != 0:
             log_text = (out_dir / "run.log").read_text(encoding="utf-8", errors="replace")
             verdict["run_log_tail"] = log_text[-1500:]
@@ -315,6 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tolerance", type=float, default=0.05, help="allowed relative change")
     parser.add_argument("--max-rss-mib", type=float, default=MAX_RSS_MIB,
                         help="stop the run when a process's resident set passes this")
+    parser.add_argument("--end-factor", type=float, default=END_FACTOR,
+                        help="the bench's peak RSS after the drive may be this times its drive median")
     return parser
 
 
@@ -322,7 +363,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: 0 when every figure stayed flat and the run passed, 1 otherwise."""
     args = build_parser().parse_args(argv)
     verdict = soak(args.out, args.duration_s, args.interval_s, args.warmup_s, args.tolerance,
-                   max_rss_mib=args.max_rss_mib)
+                   max_rss_mib=args.max_rss_mib, end_factor=args.end_factor)
     return 0 if verdict["ok"] else 1
 
 
