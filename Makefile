@@ -62,7 +62,8 @@ bench: $(STAMP)
 
 # One hour of HIL drive at real time: RSS, descriptors and threads of the bench and the onboard every
 # minute as JSON lines (also in out/soak/soak.jsonl); exit 1 if a figure grows by more than 5 % after the first
-# 5 minutes (the median of the last third of the samples against that of the first: a lasting growth, not a spike).
+# 5 minutes (the median of the last third of the samples against that of the first: a lasting growth, not a spike),
+# or if the bench's peak after the drive (judging, truth.npz, report.html) passes twice its median while driving.
 soak: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(BIN)/python tools/soak.py --out out/soak --duration-s 3600 --interval-s 60 \
 		--warmup-s 300
