@@ -11,7 +11,7 @@ standing while the onboard commands motion (state MOVING). Judged on the statuse
   counts that speed gives in ``STALL_S``, within ``STALL_S`` from the command or the last such advance.
 
 While a wheel is stalled its counts are left out of the odometry (``usable``: the mean of the others).
-``STALL_S`` (0.5 s) holds for a motor that has moved under its command (it got it) and then stands; one
+``STALL_S`` (0.3 s) holds for a motor that has moved under its command (it got it) and then stands; one
 that has not moved since its command is given ``NOT_STARTED_S`` (1 s), for a command lost on the bus is
 sent again at ``[plan] command_retry_s`` (0.5 s) and the motor then starts.
 
@@ -31,10 +31,10 @@ from typing import TypeVar
 from estimator.constants import WHEEL_NAMES
 from estimator.protocols.samples import TiltSample, WheelSample
 
-STALL_S = 0.5
+STALL_S = 0.3
 """Device seconds a motor that has moved under its command may stand before it is stalled (notice within
-1 s with the onboard's lag; a moving tilt passes 3.5 deg in it at 7 deg/s, a wheel at 2 cm/s 72 encoder
-counts)."""
+1 s with the onboard's lag, and with a bench whose simulated time runs at half the wall clock's pace; a
+moving tilt passes 2.1 deg in it at 7 deg/s, a wheel at 2 cm/s 43 encoder counts, 15 statuses)."""
 NOT_STARTED_S = 1.0
 """Device seconds a motor that has not moved since its command may stand before it is stalled: it may not
 have got the command (a frame lost on the bus), which is sent again after ``[plan] command_retry_s``

@@ -179,7 +179,7 @@ def _emulated(fault_kind: str, target: str, commands, wheel: str | None = None):
     return [f for f, _ in rig.recorder.frames]
 
 
-def test_the_emulated_tilt_stall_is_noticed_half_a_second_after_it_strikes_and_ends_with_it():
+def test_the_emulated_tilt_stall_is_noticed_stall_s_after_it_strikes_and_ends_with_it():
     from estimator.protocols.motors import TiltCommand, encode_motor
     from tests.firmware_sim.can_fault_rig import tilt_statuses
 
