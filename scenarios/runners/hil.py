@@ -53,6 +53,9 @@ TRUTH_CHUNKS = "truth_chunks"
 """Folder of the run where the truth log spills while the world runs (joined into truth.npz at the end)."""
 WALL_MARGIN_S = 120.0
 """Wall seconds of slack on top of the run's expected wall time before the runner gives up."""
+WALL_SLACK = 1.5
+"""How far behind its pace a loaded host's world may fall before the runner gives up (an hour's drive
+whose world ran 19 % behind the wall clock at load 15-25 hit a budget of its expected time + 120 s)."""
 FAULT_EDGE = "fault_edge"
 """Name of the recording's metadata records of the fault edges (``fault_edge 000``, ``fault_edge 001``...)."""
 FAULTS_FILE = "faults.json"
@@ -245,7 +248,7 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
     try:
         proc.start()
         stats = rig.loop.run(lambda: not proc.running() or _past_plan(rig, budget_s) or stopping.requested(),
-                             timeout_wall_s=budget_s / min(speed, 1.0) + WALL_MARGIN_S)
+                             timeout_wall_s=WALL_SLACK * budget_s / min(speed, 1.0) + WALL_MARGIN_S)
         stopping.check()  # a signal: the onboard is stopped by its pid below, the rig closed by run()
         if stats.ended_by == "done" and proc.running():
             stats.ended_by = "sim_limit"
