@@ -25,6 +25,31 @@ def _fmt(value: float | None, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+class AlarmBar:
+    """The controls under an alarm table: acknowledge, acknowledge all, shelve for N minutes, unshelve."""
+
+    def __init__(self, acknowledge: Callable[[], None], acknowledge_all: Callable[[], None],
+                 shelve: Callable[[], None], unshelve: Callable[[], None], label: str | None = None) -> None:
+        self.ack_button = QtWidgets.QPushButton("Acknowledge")
+        self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")
+        self.shelve_button = QtWidgets.QPushButton("Shelve for")
+        self.shelve_minutes = QtWidgets.QDoubleSpinBox()
+        self.shelve_minutes.setRange(0.1, 480.0)
+        self.shelve_minutes.setValue(10.0)
+        self.shelve_minutes.setSuffix(" min")
+        self.unshelve_button = QtWidgets.QPushButton("Unshelve")
+        for button, slot in ((self.ack_button, acknowledge), (self.ack_all_button, acknowledge_all),
+                             (self.shelve_button, shelve), (self.unshelve_button, unshelve)):
+            button.clicked.connect(slot)
+        self.layout = QtWidgets.QHBoxLayout()
+        if label:
+            self.layout.addWidget(QtWidgets.QLabel(label))
+        for w in (self.ack_button, self.ack_all_button, self.shelve_button, self.shelve_minutes,
+                  self.unshelve_button):
+            self.layout.addWidget(w)
+        self.layout.addStretch(1)
+
+
 class AlarmsPanel(QtWidgets.QWidget):
     """The active alarms; ``on_ack(keys, all_)`` is called with what the operator acknowledged."""
 
@@ -40,16 +65,11 @@ class AlarmsPanel(QtWidgets.QWidget):
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.verticalHeader().setVisible(False)
         self.table.resizeColumnsToContents()     # on new rows only: sizing on every change is costly
-        self.ack_button = QtWidgets.QPushButton("Acknowledge")
-        self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")
-        self.shelve_button = QtWidgets.QPushButton("Shelve for")
-        self.shelve_minutes = QtWidgets.QDoubleSpinBox()
-        self.shelve_minutes.setRange(0.1, 480.0)
-        self.shelve_minutes.setValue(10.0)
-        self.shelve_minutes.setSuffix(" min")
-        self.unshelve_button = QtWidgets.QPushButton("Unshelve")
-        self.ack_button.clicked.connect(self.acknowledge_selected)
-        self.ack_all_button.clicked.connect(self.acknowledge_all)
+        bar = AlarmBar(self.acknowledge_selected, self.acknowledge_all, self.shelve_selected,
+                       self.unshelve_selected)
+        self.ack_button, self.ack_all_button = bar.ack_button, bar.ack_all_button
+        self.shelve_button, self.shelve_minutes, self.unshelve_button = (
+            bar.shelve_button, bar.shelve_minutes, bar.unshelve_button)
         self.shortcuts = []
         for key, slot, button in ((ACK_KEY, self.acknowledge_selected, self.ack_button),
                                   (ACK_ALL_KEY, self.acknowledge_all, self.ack_all_button)):
@@ -58,18 +78,11 @@ class AlarmsPanel(QtWidgets.QWidget):
             shortcut.activated.connect(slot)
             button.setToolTip(f"shortcut: {key}")
             self.shortcuts.append(shortcut)
-        self.shelve_button.clicked.connect(self.shelve_selected)
-        self.unshelve_button.clicked.connect(self.unshelve_selected)
-        buttons = QtWidgets.QHBoxLayout()
-        for w in (self.ack_button, self.ack_all_button, self.shelve_button, self.shelve_minutes,
-                  self.unshelve_button):
-            buttons.addWidget(w)
-        buttons.addStretch(1)
         layout = QtWidgets.QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.stale)
         layout.addWidget(self.table, 1)
-        layout.addLayout(buttons)
+        layout.addLayout(bar.layout)
         self.keys: list[tuple[str, int]] = []
         self._shown_rows: dict[int, tuple[tuple[str, ...], tuple[int, bool, bool]]] = {}
         """What each table row shows now (cells and look): a row that would not change is not redrawn."""

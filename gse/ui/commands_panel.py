@@ -12,6 +12,7 @@ from pathlib import Path
 from PySide6 import QtGui, QtWidgets
 
 from gse.models.commands import CommandRecord, CommandTracker
+from gse.ui.alarms_panel import AlarmBar
 from gse.ui.theme import LEVEL_COLOURS
 
 COLUMNS = ("#", "command", "seq", "sent (UTC)", "onboard t (s)", "received (UTC, onboard t)", "accepted",
@@ -75,29 +76,17 @@ class CommandsPanel(QtWidgets.QWidget):
             table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
             table.horizontalHeader().setStretchLastSection(True)
         self.alarm_table.setMaximumHeight(110)
-        self.ack_button = QtWidgets.QPushButton("Acknowledge")
-        self.ack_all_button = QtWidgets.QPushButton("Acknowledge all")
-        self.shelve_button = QtWidgets.QPushButton("Shelve for")
-        self.shelve_minutes = QtWidgets.QDoubleSpinBox()
-        self.shelve_minutes.setRange(0.1, 480.0)
-        self.shelve_minutes.setValue(10.0)
-        self.shelve_minutes.setSuffix(" min")
-        self.unshelve_button = QtWidgets.QPushButton("Unshelve")
-        self.ack_button.clicked.connect(self.acknowledge_selected)
-        self.ack_all_button.clicked.connect(self.acknowledge_all)
-        self.shelve_button.clicked.connect(self.shelve_selected)
-        self.unshelve_button.clicked.connect(self.unshelve_selected)
-        alarm_bar = QtWidgets.QHBoxLayout()
-        for w in (QtWidgets.QLabel("command alarms"), self.ack_button, self.ack_all_button,
-                  self.shelve_button, self.shelve_minutes, self.unshelve_button):
-            alarm_bar.addWidget(w)
-        alarm_bar.addStretch(1)
+        alarms = AlarmBar(self.acknowledge_selected, self.acknowledge_all, self.shelve_selected,
+                          self.unshelve_selected, label="command alarms")
+        self.ack_button, self.ack_all_button = alarms.ack_button, alarms.ack_all_button
+        self.shelve_button, self.shelve_minutes, self.unshelve_button = (
+            alarms.shelve_button, alarms.shelve_minutes, alarms.unshelve_button)
         bar = QtWidgets.QHBoxLayout()
         for w in (self.resend_button, self.export_button, self.export_status):
             bar.addWidget(w)
         bar.addStretch(1)
         layout = QtWidgets.QVBoxLayout(self)
-        layout.addLayout(alarm_bar)
+        layout.addLayout(alarms.layout)
         layout.addWidget(self.alarm_table)
         layout.addWidget(self.table, 1)
         layout.addLayout(bar)
