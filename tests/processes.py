@@ -63,3 +63,14 @@ def wait_for_file(path: Path, timeout_s: float, proc: subprocess.Popen) -> None:
         assert proc.poll() is None, f"{proc.args[0]} ended before {path} appeared"
         assert time.monotonic() < end, f"{path} never appeared"
         time.sleep(0.1)
+
+
+def run_scenario_text(folder: Path, name: str, text: str, timeout_s: float) -> Path:
+    """Write a scenario into ``folder``, run it with ``rover-bench run`` (to a pass or a fail); its output."""
+    scenario = folder / f"{name}.toml"
+    scenario.write_text(text, encoding="utf-8")
+    out = folder / "run"
+    done = subprocess.run([script("rover-bench"), "run", str(scenario), "--out", str(out)],
+                          capture_output=True, text=True, timeout=timeout_s)
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    return out

@@ -5,7 +5,6 @@ and the recording holds the command, the onboard's reply and the bench's record 
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -15,7 +14,7 @@ from estimator.protocols.recording import read_recording
 from estimator.protocols.telemetry import REJECT_REASONS, decode_command, decode_datagram, load_key_file
 from estimator.protocols.telemetry.gate import key_secrets
 from scenarios.runners.link import SCHEDULED_COMMAND
-from tests.processes import script
+from tests.processes import run_scenario_text
 
 pytestmark = [pytest.mark.paced, pytest.mark.slow]
 
@@ -65,13 +64,7 @@ value = 0
 def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One short HIL run with two scheduled commands, the first one inside an uplink delay."""
     folder = tmp_path_factory.mktemp("commands_hil")
-    scenario = folder / "scheduled_commands.toml"
-    scenario.write_text(SCENARIO, encoding="utf-8")
-    out = folder / "run"
-    done = subprocess.run([script("rover-bench"), "run", str(scenario), "--out", str(out)],
-                          capture_output=True, text=True, timeout=900)
-    assert done.returncode in (0, 1), done.stdout + done.stderr
-    return out
+    return run_scenario_text(folder, "scheduled_commands", SCENARIO, timeout_s=900)
 
 
 def test_each_command_reaches_the_onboard_and_its_reply_is_in_result_json(run: Path):

@@ -5,14 +5,13 @@ its scheduled simulated time, the bench's fault log is in result.json, and the f
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import pytest
 
 from estimator.protocols.recording import read_recording
 from scenarios.runners.hil import FAULT_EDGE
-from tests.processes import script
+from tests.processes import run_scenario_text
 
 pytestmark = [pytest.mark.paced, pytest.mark.slow]
 
@@ -51,13 +50,7 @@ value = 0
 def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One short HIL run of a scenario with a 2 s window of dropped scans."""
     folder = tmp_path_factory.mktemp("faults_hil")
-    scenario = folder / "fault_edges.toml"
-    scenario.write_text(SCENARIO, encoding="utf-8")
-    out = folder / "run"
-    done = subprocess.run([script("rover-bench"), "run", str(scenario), "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode in (0, 1), done.stdout + done.stderr
-    return out
+    return run_scenario_text(folder, "fault_edges", SCENARIO, timeout_s=600)
 
 
 def test_the_plan_is_armed_at_the_first_command_and_logged_in_result_json(run: Path):
