@@ -340,7 +340,7 @@ class AlarmModel:
 
     def raised_summary(self, source: str | None = SLIP) -> list[dict[str, Any]]:
         """Every raise of a source (the rover's slip alarms by default; None: every source), in order:
-        level, name, value, threshold, sigma, onboard time, and its state now."""
+        level, name, value, threshold, sigma, onboard time and UTC, and its state now."""
         by_occurrence = {a.occurrence: a for a in self.every}
         out: list[dict[str, Any]] = []
         for e in self.history.filter(events=("raised",)):
@@ -348,7 +348,7 @@ class AlarmModel:
                 continue
             alarm = by_occurrence.get(e.occurrence)
             out.append({**({} if source == SLIP else {"source": e.source}),
-                        "level": e.level, "name": e.name, "t_s": e.t_s, "value": e.value,
+                        "level": e.level, "name": e.name, "t_s": e.t_s, "utc": e.utc, "value": e.value,
                         "threshold": e.threshold, "sigma": e.sigma, "note": e.note,
                         "state": alarm.state.value if alarm is not None else e.state})
         return out

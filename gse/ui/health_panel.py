@@ -1,8 +1,8 @@
 """Device health: each device (LRF, AMU, CAN adapter, the wheel motors) with its state, how long ago it
 delivered data and its error counters; the faults the onboard reported; wheels held, scanning on or
-off, the plan's phase; and the last command with the rover's reply. The panel is on the Live tab; what
-must never be missed (a silent device, wheels held, scanning off, a refused command) is on the window's
-status line too, always in view (``essentials``).
+off, the plan's phase; and the last command (its UTC) with the rover's reply (its onboard time and
+UTC). The panel is on the Live tab; what must never be missed (a silent device, wheels held, scanning
+off, a refused command) is on the window's status line too, always in view (``essentials``).
 
 The ages come from the rover's status packet (its heartbeat, 1 Hz of the onboard's clock): the age the
 onboard measured when it sent it, plus the time since the packet came, so an age keeps growing while the
@@ -18,7 +18,10 @@ from typing import Any
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from estimator.protocols.telemetry import PHASES
+from gse.models.alarm_history import utc_text
+from gse.models.commands import CommandTracker
 from gse.models.ground import GroundModel
+from gse.models.onboard_utc import utc_of
 
 SILENT_AFTER_S = 1.0
 """A device that delivered nothing for longer than this is shown SILENT (its data come 20-100 times a
@@ -118,19 +121,33 @@ def switches_text(ground: GroundModel, now_s: float) -> str:
     return " | ".join(parts)
 
 
-def last_command_text(ground: GroundModel) -> str:
-    """The last command sent and the rover's reply to it (or that none came yet)."""
+def last_command_text(ground: GroundModel, commands: CommandTracker | None = None) -> str:
+    """The last command sent, with its UTC, and the rover's reply to it with its onboard time and UTC (or
+    that none came yet). The UTCs are the command log's (``commands``: when it left, when the reply came);
+    a reply it does not hold (a replayed recording's) gets the UTC of its onboard time
+    (gse.models.onboard_utc)."""
     log = ground.commands
     if not log.sent:
         if log.replies:
             r = log.replies[-1]
-            return f"last reply: {r['command']} seq {r['cmd_seq']} {_verdict(r)}"
+            return f"last reply: {r['command']} seq {r['cmd_seq']} {_verdict(r, _reply_utc(ground, r))}"
         return "last command: none sent"
     sent = log.sent[-1]
     reply = next((r for r in reversed(log.replies) if r["cmd_seq"] == sent["cmd_seq"]), None)
+    record = commands.by_seq(int(sent["cmd_seq"])) if commands is not None else None
     values = {k: v for k, v in sent.items() if k not in ("command", "cmd_seq")}
     head = f"last command: {sent['command']}{' ' + str(values) if values else ''} seq {sent['cmd_seq']}"
-    return f"{head}: {_verdict(reply) if reply is not None else 'no reply yet'}"
+    if record is not None and record.sent_utc:
+        head += f", sent {record.sent_utc}"
+    if reply is None:
+        return f"{head}: no reply yet"
+    utc = record.reply_utc if record is not None and record.reply_utc else _reply_utc(ground, reply)
+    return f"{head}: {_verdict(reply, utc)}"
+
+
+def _reply_utc(ground: GroundModel, reply: dict[str, Any]) -> str:
+    """The UTC of a reply's onboard time ('' before the mapping is known)."""
+    return utc_text(utc_of(ground, float(reply["t_s"])))
 
 
 def essentials(ground: GroundModel, now_s: float) -> str:
@@ -153,18 +170,23 @@ def essentials(ground: GroundModel, now_s: float) -> str:
     return "".join(f" | {p}" for p in parts)
 
 
-def _verdict(reply: dict[str, Any]) -> str:
+def _verdict(reply: dict[str, Any], utc: str = "") -> str:
+    """ACCEPTED or REJECTED with the reason, then when: the reply's onboard time and its UTC."""
+    when = f"onboard t={reply['t_s']:.2f} s" + (f", UTC {utc}" if utc else "")
     if reply["accepted"]:
-        return f"ACCEPTED (onboard t={reply['t_s']:.2f} s)"
-    return f"REJECTED ({reply['reason']}: {reply['detail']})"
+        return f"ACCEPTED ({when})"
+    return f"REJECTED ({reply['reason']}: {reply['detail']}; {when})"
 
 
 class HealthPanel(QtWidgets.QWidget):
     """The devices' table (a column each: state, last data, errors), under it the switches, the faults and
     the last command."""
 
-    def __init__(self, parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(self, commands: CommandTracker | None = None,
+                 parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
+        self.commands = commands
+        """The window's command log: the last command's send and reply UTC."""
         self.table = QtWidgets.QTableWidget(len(ROWS), 0)
         self.table.setVerticalHeaderLabels(ROWS)
         self.table.verticalHeader().setDefaultSectionSize(18)
@@ -195,7 +217,7 @@ class HealthPanel(QtWidgets.QWidget):
             held = bool(ground.status.get("wheels_stopped"))
             self.switches.setStyleSheet("background:#e67e22; color:white; font-weight:bold; padding:3px"
                                         if held else "padding:3px")
-        command = last_command_text(ground)
+        command = last_command_text(ground, self.commands)
         if command != self.command.text():
             self.command.setText(command)
 

@@ -1,4 +1,7 @@
-"""Live plots against ONBOARD time: slip (sigma band, limit lines), travel, attitude and tilt, lines/s."""
+"""Live plots against ONBOARD time: slip (sigma band, limit lines), travel, attitude and tilt, lines/s.
+
+The time axis gives each tick's onboard seconds and, under it, the UTC of that onboard time (the tool's
+mapping, gse/models/onboard_utc.py: the UTC the latest heartbeat came); the hover readout gives both."""
 
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtWidgets
 
+from gse.models.onboard_utc import clock_text, date_text
 from gse.models.store import Channel, TelemetryStore
 from gse.ui.theme import BENCH_PEN, LEVEL_COLOURS, pen
 
@@ -48,11 +52,47 @@ def rates_per_s(t: np.ndarray, counts: np.ndarray, bin_s: float = 1.0) -> tuple[
     return edges[1:], np.maximum(np.diff(at), 0.0) / bin_s
 
 
+TIME_LABEL = "onboard time (s)"
+"""The time axis's label before the mapping to UTC is known (no heartbeat yet)."""
+
+
+class OnboardUtcAxis(pg.AxisItem):
+    """A bottom time axis: each tick's onboard seconds and, on a second line, its UTC (HH:MM:SS, decimals
+    when the ticks are closer than a second); the label names the UTC date."""
+
+    def __init__(self) -> None:
+        super().__init__("bottom")
+        self.enableAutoSIPrefix(False)              # onboard seconds as seconds, never "ks", on a shift
+        self.offset_s = math.nan
+        """UTC (epoch s) minus onboard time; NaN: unknown (the ticks give onboard time alone)."""
+
+    def set_offset(self, offset_s: float) -> None:
+        """Map onboard time to UTC by this offset from now on; the ticks are redrawn when it moves by a
+        millisecond or more (or becomes known or unknown)."""
+        old = self.offset_s
+        if (math.isnan(old) and math.isnan(offset_s)) or abs(old - offset_s) < 1e-3:
+            return
+        self.offset_s = offset_s
+        date = date_text(offset_s + self.range[1]) if math.isfinite(offset_s) else ""
+        self.setLabel(f"{TIME_LABEL}, UTC {date}" if date else TIME_LABEL)
+        self.picture = None                         # pyqtgraph caches the drawn ticks
+        self.update()
+
+    def tickStrings(self, values: list[float], scale: float, spacing: float) -> list[str]:  # noqa: N802 (pyqtgraph's name)
+        """Onboard seconds, and under each the UTC of that onboard time when the mapping is known."""
+        onboard = super().tickStrings(values, scale, spacing)
+        if not math.isfinite(self.offset_s):
+            return onboard
+        return [f"{text}\n{clock_text(v + self.offset_s, spacing)}" for text, v in zip(onboard, values,
+                                                                                        strict=True)]
+
+
 class HoverReadout:
     """Hovering a plot reads the nearest sample of each curve at that onboard time."""
 
-    def __init__(self, plot: pg.PlotItem, curves: dict[str, pg.PlotDataItem]) -> None:
-        self.plot, self.curves = plot, curves
+    def __init__(self, plot: pg.PlotItem, curves: dict[str, pg.PlotDataItem],
+                 axis: OnboardUtcAxis | None = None) -> None:
+        self.plot, self.curves, self.axis = plot, curves, axis
         self.text = pg.TextItem(anchor=(0, 1), color="k", fill=pg.mkBrush(255, 255, 255, 220))
         self.text.setZValue(100)
         plot.addItem(self.text, ignoreBounds=True)
@@ -70,6 +110,8 @@ class HoverReadout:
     def show_at(self, t_s: float) -> str:
         """Show (and return) the readout at onboard time t_s."""
         parts = [f"t={t_s:.2f} s"]
+        if self.axis is not None and math.isfinite(self.axis.offset_s):
+            parts[0] += f" (UTC {clock_text(t_s + self.axis.offset_s, 0.001)})"
         for name, curve in self.curves.items():
             xs, ys = curve.getData()
             if xs is None or not len(xs):
@@ -114,14 +156,17 @@ class LivePlots(QtWidgets.QWidget):
         self.slip_plot = v.addPlot(row=0, col=0, title="slip ratio (onboard time)")
         self.travel_plot = v.addPlot(row=1, col=0, title="travel (m)")
         self.att_plot = v.addPlot(row=2, col=0, title="pitch, roll, tilt (deg)")
-        self.lines_plot = v.addPlot(row=3, col=0, title="scan lines per second")
+        self.time_axis = OnboardUtcAxis()
+        """The one time axis with numbers (under the last plot): onboard seconds and their UTC."""
+        self.lines_plot = v.addPlot(row=3, col=0, title="scan lines per second",
+                                    axisItems={"bottom": self.time_axis})
         for p in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
             p.showGrid(x=True, y=True, alpha=0.3)
             p.setClipToView(True)
             p.setDownsampling(auto=True, mode="peak")
             p.addLegend(offset=(5, 5), labelTextSize="7pt")
             if p is self.lines_plot:
-                p.setLabel("bottom", "onboard time", units="s")
+                p.setLabel("bottom", TIME_LABEL)
             else:                                 # one time axis with numbers: the others share it
                 p.getAxis("bottom").setStyle(showValues=False)
             if p is not self.slip_plot:
@@ -157,13 +202,13 @@ class LivePlots(QtWidgets.QWidget):
         self.rejected = self.lines_plot.plot(pen=pen("#e67e22", 1.5), name="rejected/s")
         self.lost = self.lines_plot.plot(pen=pen("#c0392b", 1.5), name="lost/s")
         self.hover = {
-            "slip": HoverReadout(sp, {"slip": self.slip, "true": self.true_slip}),
+            "slip": HoverReadout(sp, {"slip": self.slip, "true": self.true_slip}, self.time_axis),
             "travel": HoverReadout(self.travel_plot, {"est": self.travel, "cmd": self.travel_cmd,
-                                                      "true": self.true_travel}),
+                                                      "true": self.true_travel}, self.time_axis),
             "attitude": HoverReadout(self.att_plot, {"pitch": self.pitch, "roll": self.roll,
-                                                     "tilt": self.tilt}),
+                                                     "tilt": self.tilt}, self.time_axis),
             "lines": HoverReadout(self.lines_plot, {"accepted": self.accepted, "rejected": self.rejected,
-                                                    "lost": self.lost}),
+                                                    "lost": self.lost}, self.time_axis),
         }
 
     def set_thresholds(self, thresholds: dict[int, float]) -> None:
@@ -193,8 +238,10 @@ class LivePlots(QtWidgets.QWidget):
         for marks in self.alarm_marks.values():
             marks.setData([], [])
 
-    def refresh(self, store: TelemetryStore) -> None:
-        """Redraw from the store (nothing when paused): only the rows inside the scrolled window."""
+    def refresh(self, store: TelemetryStore, utc_offset_s: float = math.nan) -> None:
+        """Redraw from the store (nothing when paused): only the rows inside the scrolled window;
+        ``utc_offset_s`` maps its onboard time to UTC on the time axis (gse.models.onboard_utc)."""
+        self.time_axis.set_offset(utc_offset_s)
         if self.paused:
             return
         latest = store.latest_t_s()

@@ -28,6 +28,7 @@ from gse.models.commands import CommandRecord, CommandTracker
 from gse.models.events import Event, EventLog
 from gse.models.ground import GroundModel
 from gse.models.limits import LimitMonitor, LimitSet
+from gse.models.onboard_utc import utc_offset_s
 from gse.ui.alarms_panel import AlarmsPanel, HistoryPanel
 from gse.ui.commands_panel import CommandsPanel, log_csv
 from gse.ui.events_panel import EventsPanel
@@ -116,7 +117,7 @@ class MainWindow(QtWidgets.QMainWindow):
                                             changed=lambda: self._sync_events())
         self.events_panel = EventsPanel(self.events)
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
-        self.health_panel = HealthPanel()
+        self.health_panel = HealthPanel(self.tracker)
         """Device health on the Live tab; what must never be missed (a silent device, wheels held, scanning
         off, a refused command) is on the status line too, always in view."""
         for w in (self.risk, self.health_panel, self.alarms, self.terrain):
@@ -391,7 +392,7 @@ class MainWindow(QtWidgets.QMainWindow):
         with guard("clock"):
             self.ground.tick()
         with guard("plots"):
-            self.plots.refresh(self.ground.store)
+            self.plots.refresh(self.ground.store, utc_offset_s(self.ground))
         with guard("downlink"):
             self._poll_between()            # an alarm that came during the plots is shown before the rest
         with guard("plots"):

@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import time
+from datetime import datetime
 from pathlib import Path
 
 from estimator.protocols.recording import TELEMETRY, read_recording
@@ -67,6 +68,11 @@ def session(seq0: int = 0) -> list[bytes]:
                 threshold=0.5), pkt("status", 2.0, seq=seq0 + 1)]
 
 
+def utc_s(text: str) -> float:
+    """An ISO 8601 UTC ('...Z') as epoch seconds."""
+    return datetime.fromisoformat(text.replace("Z", "+00:00")).timestamp()
+
+
 def test_a_live_session_is_archived_and_replays_with_its_alarms_and_events(tmp_path):
     proc_cm, summary = start(tmp_path)
     datagrams = session()
@@ -94,7 +100,11 @@ def test_a_live_session_is_archived_and_replays_with_its_alarms_and_events(tmp_p
                            str(replayed)], capture_output=True, text=True, timeout=120, env=ENV)
     assert done.returncode == 0, done.stderr
     again = json.loads(replayed.read_text())
-    assert again["alarms"] == live["alarms"] and again["events"] == live["events"]
+    assert again["events"] == live["events"]
+    # each alarm as it was; its UTC the capture time of its packet, which the live tool saw a moment later
+    assert [{**a, "utc": ""} for a in again["alarms"]] == [{**a, "utc": ""} for a in live["alarms"]]
+    assert all(abs(utc_s(a["utc"]) - utc_s(b["utc"])) < 1.0 for a, b in zip(again["alarms"], live["alarms"],
+                                                                          strict=True))
     assert [a["name"] for a in again["alarms_shown"]] == ["warning", "caution"]
 
 

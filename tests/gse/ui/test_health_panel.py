@@ -75,12 +75,15 @@ def test_wheels_held_scanning_off_and_the_last_command_with_its_reply_in_any_tab
         window.tabs.setCurrentWidget(window.history)           # another tab: the status line says it
         window.send_command("stop_wheels")
         window.redraw()
-        assert window.health_panel.command.text() == "last command: stop_wheels seq 40: no reply yet"
+        command = window.health_panel.command.text()
+        assert command.startswith("last command: stop_wheels seq 40, sent ") and command.endswith(
+            "Z: no reply yet")
         window.feed(pkt("command_reply", 6.0, command_apid=0x1C2, cmd_seq=40, accepted=1))
         window.feed(status(6.1, wheels_stopped=1, scanning=0))
         window.redraw()
-        assert window.health_panel.command.text() == ("last command: stop_wheels seq 40: "
-                                                      "ACCEPTED (onboard t=6.00 s)")
+        command = window.health_panel.command.text()
+        assert command.startswith("last command: stop_wheels seq 40, sent ")
+        assert ": ACCEPTED (onboard t=6.00 s, UTC " in command
         switches = window.health_panel.switches.text()
         assert "WHEELS HELD (stop_wheels)" in switches and "SCANNING OFF" in switches
         assert rows(window)["LRF"][0] == "OFF" and rows(window)["wheel motors"][0] == "HELD"
@@ -91,7 +94,7 @@ def test_wheels_held_scanning_off_and_the_last_command_with_its_reply_in_any_tab
         window.redraw()
         assert window.status.text().endswith("| new_reference REJECTED (not_applicable)")
         command = window.health_panel.command.text()
-        assert "REJECTED (not_applicable: no new reference in phase moving)" in command
+        assert "REJECTED (not_applicable: no new reference in phase moving; onboard t=6.20 s" in command
     finally:
         rover.close()
 
