@@ -56,7 +56,7 @@ TIME_LABEL = "onboard time (s)"
 """The time axis's label before the mapping to UTC is known (no heartbeat yet)."""
 
 
-class OnboardUtcAxis(pg.AxisItem):
+class OnboardUtcAxis(pg.AxisItem):  # type: ignore[misc]  # pyqtgraph has no type hints
     """A bottom time axis: each tick's onboard seconds and, on a second line, its UTC (HH:MM:SS, decimals
     when the ticks are closer than a second); the label names the UTC date."""
 
@@ -80,7 +80,7 @@ class OnboardUtcAxis(pg.AxisItem):
 
     def tickStrings(self, values: list[float], scale: float, spacing: float) -> list[str]:  # noqa: N802 (pyqtgraph's name)
         """Onboard seconds, and under each the UTC of that onboard time when the mapping is known."""
-        onboard = super().tickStrings(values, scale, spacing)
+        onboard: list[str] = super().tickStrings(values, scale, spacing)
         if not math.isfinite(self.offset_s):
             return onboard
         return [f"{text}\n{clock_text(v + self.offset_s, spacing)}" for text, v in zip(onboard, values,
