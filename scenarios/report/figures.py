@@ -155,7 +155,7 @@ def draw_height_maps(data: RunData) -> Figure:
     extent = (region.x_min, region.x_max, region.y_min, region.y_max)
     image = None
     for ax, (title, grid) in zip(axes.flat, grids, strict=True):
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize=10, y=1.0)  # a fixed place: no measuring of the tick labels
         ax.set_aspect("equal")
         if grid is None:
             reason = data.missing.get("truth", "no points") if title.startswith("true") else "no points"
@@ -447,7 +447,8 @@ def _line_totals(data: RunData) -> Figure:
     names = [k for k, v in totals.items() if v is not None]
     ax.bar(names, [float(totals[k]) for k in names], color=[COLORS[k] for k in names])
     ax.set_ylabel("lines (whole run)")
-    ax.set_title(f"totals only: {data.missing.get('telemetry', 'no per-second telemetry')}", fontsize=9)
+    ax.set_title(f"totals only: {data.missing.get('telemetry', 'no per-second telemetry')}", fontsize=9,
+                 y=1.0)
     return fig
 
 

@@ -29,6 +29,8 @@ REPORT_INDEX = "report.json"
 """Beside report.html: its verdict, the figures made (thumbnails) or why not, which figure shows a metric."""
 THUMB_WIDTH_PX = 420
 """Width of the thumbnails the index shows."""
+PNG_COMPRESS_LEVEL = 6
+"""zlib level of the page's PNGs (Pillow's default; lower is faster to write and larger)."""
 RUN_FILES = ("result.json", "run.log", "recording.mcap", "reconstruction.npz", "truth.npz", "faults.json",
              "onboard/summary.json", "onboard/onboard.log")
 
@@ -61,9 +63,7 @@ def make_figures(data: RunData) -> list[Made]:
         made = Made(spec.name, spec.title, spec.caption)
         start = time.perf_counter()
         try:
-            fig = spec.draw(data)
-            made.png = _png(fig)
-            made.thumb = thumbnail(made.png)
+            made.png, made.thumb = render(spec.draw(data))
         except NotApplicable as exc:
             made.applies, made.reason = False, str(exc)
         except Unavailable as exc:
@@ -75,21 +75,31 @@ def make_figures(data: RunData) -> list[Made]:
     return out
 
 
-def _png(fig: Any) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=fig.dpi)
-    return buffer.getvalue()
-
-
-def thumbnail(png: bytes, width_px: int = THUMB_WIDTH_PX) -> bytes:
-    """A PNG scaled down to ``width_px`` wide (Pillow, which matplotlib needs anyway)."""
+def render(fig: Any) -> tuple[bytes, bytes]:
+    """A figure drawn once by Agg at its own dpi: its PNG and the thumbnail, both from the one bitmap (opaque
+    RGB: the figures' background is white, so a quarter fewer bytes to compress than savefig's RGBA)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    with Image.open(io.BytesIO(png)) as image:
-        image.thumbnail((width_px, width_px * 4), Image.Resampling.LANCZOS)
-        buffer = io.BytesIO()
-        image.save(buffer, format="PNG")
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    image = image.convert("RGB")
+    return _png_bytes(image), _png_bytes(_scaled(image))
+
+
+def _png_bytes(image: Any) -> bytes:
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
     return buffer.getvalue()
+
+
+def _scaled(image: Any, width_px: int = THUMB_WIDTH_PX) -> Any:
+    from PIL import Image
+
+    image = image.copy()
+    image.thumbnail((width_px, width_px * 4), Image.Resampling.LANCZOS)
+    return image
 
 
 def _criteria_section(result: Mapping[str, Any], made: Sequence[Made]) -> list[str]:

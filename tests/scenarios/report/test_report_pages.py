@@ -139,3 +139,22 @@ def test_the_index_names_the_failed_criterion_by_how_much_with_its_thumbnail(tmp
     assert "Traceback of crash" in page and "boom" in page
     assert "Traceback (most recent call last):\n  boom" in (crash / "report.html").read_text()
     assert build_index(document, tmp_path).count("<tr") == 5  # head, 3 runs, the crash's traceback
+
+
+def test_a_figure_is_drawn_once_into_its_png_and_its_thumbnail():
+    import io
+
+    from PIL import Image
+
+    from scenarios.report.figures import DPI, WIDTH_IN, new_figure
+    from scenarios.report.run_report import THUMB_WIDTH_PX, render
+
+    fig, axes = new_figure(1, 3.0)
+    axes[0, 0].plot([0.0, 1.0], [0.0, 1.0], label="a line")
+    axes[0, 0].set_title("a title", y=1.0)
+    png, thumb = render(fig)
+    with Image.open(io.BytesIO(png)) as full, Image.open(io.BytesIO(thumb)) as small:
+        assert full.format == small.format == "PNG" and full.mode == small.mode == "RGB"
+        assert full.size == (round(WIDTH_IN * DPI), round(3.0 * DPI))
+        assert small.size[0] == THUMB_WIDTH_PX and abs(small.size[1] - 3.0 / WIDTH_IN * THUMB_WIDTH_PX) <= 1
+        assert full.getpixel((2, 2)) == (255, 255, 255)  # the figure's white background, opaque
