@@ -224,6 +224,7 @@ class HistoryPanel(QtWidgets.QWidget):
         self.table = QtWidgets.QTableWidget(0, len(HISTORY_COLUMNS))
         self.table.setHorizontalHeaderLabels(HISTORY_COLUMNS)
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.table.horizontalHeader().setStretchLastSection(True)
         layout = QtWidgets.QVBoxLayout(self)
         layout.addLayout(bar)
         layout.addWidget(self.table, 1)
@@ -245,6 +246,7 @@ class HistoryPanel(QtWidgets.QWidget):
                      e.state, e.note)
             for c, text in enumerate(cells):
                 self.table.setItem(r, c, QtWidgets.QTableWidgetItem(text))
+        self.table.resizeColumnsToContents()  # every cell whole (a UTC, a state); the note takes the rest
         self._shown = len(self.model.history)
 
     def refresh_if_changed(self) -> None:

@@ -30,7 +30,8 @@ class LinkPanel(QtWidgets.QWidget):
         super().__init__(parent)
         self.counts = QtWidgets.QTableWidget(0, len(COUNT_COLUMNS))
         self.counts.setHorizontalHeaderLabels(COUNT_COLUMNS)
-        self.counts.horizontalHeader().setSectionResizeMode(0, QtWidgets.QHeaderView.ResizeMode.Stretch)
+        self.counts.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+        self.counts.horizontalHeader().setStretchLastSection(True)  # every header whole at 1400 px
         self.reasons = QtWidgets.QLabel("")
         self.reasons.setWordWrap(True)
         self.replies = QtWidgets.QPlainTextEdit()

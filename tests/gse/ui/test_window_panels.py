@@ -65,3 +65,25 @@ def test_an_export_that_cannot_be_written_says_why_beside_the_button(window, tmp
     assert window.history.export_status.text().startswith(f"not exported: {tmp_path}: Is a directory")
     assert window.history.save(tmp_path / "h.csv") and (tmp_path / "h.csv").exists()
     assert window.history.export_status.text() == f"exported 1 rows to {tmp_path / 'h.csv'}"
+
+
+def _cut_cells(table) -> list[str]:
+    """The header and cell texts that do not fit their column's width (shown with an ellipsis)."""
+    metrics, cut = table.fontMetrics(), []
+    for c in range(table.columnCount()):
+        texts = [table.horizontalHeaderItem(c).text()]
+        texts += [table.item(r, c).text() for r in range(table.rowCount()) if table.item(r, c)]
+        cut += [t for t in texts if metrics.horizontalAdvance(t) + 6 > table.columnWidth(c)]
+    return cut
+
+
+def test_the_history_and_link_tables_show_every_header_and_cell_whole_at_1400_px(window, qtbot):
+    window.resize(1400, 900)
+    window.feed(pkt("alarm_event", 1.0, level=1, value=0.31, threshold=0.3))
+    window.feed(pkt("alarm_event", 2.0, level=2, previous_level=1, value=0.52, threshold=0.5))
+    window.tabs.setCurrentWidget(window.history)
+    qtbot.waitUntil(lambda: window.history.table.rowCount() >= 2, timeout=2000)
+    assert _cut_cells(window.history.table) == []
+    window.tabs.setCurrentWidget(window.link)
+    qtbot.waitUntil(lambda: window.link.counts.rowCount() >= 1, timeout=2000)
+    assert _cut_cells(window.link.counts) == []
