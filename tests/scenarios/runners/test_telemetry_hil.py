@@ -108,11 +108,16 @@ def test_replay_gives_the_live_results(live, tmp_path):
     live_s = live["summary"]
     assert live_s["stopped_by"] == replay["stopped_by"] == "plan"
     assert replay["lines_processed"] == live_s["lines_processed"]
-    assert replay["slip"]["alarms"] == live_s["slip"]["alarms"]
+    # the same alarms, their floats to 1e-12 (the live map, built in a thread, can differ in the last bits)
+    alarms, live_alarms = replay["slip"]["alarms"], live_s["slip"]["alarms"]
+    assert [sorted(a) for a in alarms] == [sorted(a) for a in live_alarms]
+    for a, b in zip(alarms, live_alarms, strict=True):
+        for key, value in a.items():
+            assert value == (pytest.approx(b[key], rel=1e-12) if isinstance(value, float) else b[key]), key
     live_npz = live["out"] / "onboard" / "travel_moving.npz"
     with np.load(live_npz) as a, np.load(tmp_path / "travel_moving.npz") as b:
         for name in ("t_s", "d_m", "sigma_m", "slip", "slip_sigma", "alarm_t_s", "alarm_level"):
-            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=0, err_msg=name)
 
 @pytest.mark.slow
 def test_replay_of_a_truncated_recording_stops_at_the_damage(live, tmp_path):
