@@ -152,12 +152,7 @@ class AlarmModel:
         raised (the ones jumped past too) carry it. ``source``: a ground limit's name (its levels are
         judged by the limit, gse/models/limits.py); the rover's slip alarms by default.
         """
-        src = self.source if source is None else source
-        if source is None:
-            self.on_telemetry(t_s, now_s)
-        self._judged_to(t_s, src)
-        for lvl in list(self._levels_above(level, src)):
-            self._clear(self.alarms[(src, lvl)], t_s, value)
+        src = self._enter(t_s, level, value, now_s, source)
         current = self.alarms.get((src, level))
         if level > 0 and not (current is not None and current.active):
             for alarm in self._raise(t_s, level, value, threshold, sigma, src):
@@ -167,13 +162,19 @@ class AlarmModel:
     def on_level(self, t_s: float, level: int, value: float, now_s: float, source: str | None = None) -> None:
         """The level in a state packet: clears alarms above it (an event lost on the link); a limit's
         level now (``source``), judged on each sample of its channel."""
+        self._enter(t_s, level, value, now_s, source)
+        self._update_suppression(t_s)
+
+    def _enter(self, t_s: float, level: int, value: float, now_s: float, source: str | None) -> str:
+        """What a level from a source does first: the rover's telemetry clock (its own alarms only), the
+        source judged up to ``t_s``, the alarms above ``level`` cleared; the source's name."""
         src = self.source if source is None else source
         if source is None:
             self.on_telemetry(t_s, now_s)
         self._judged_to(t_s, src)
         for lvl in list(self._levels_above(level, src)):
             self._clear(self.alarms[(src, lvl)], t_s, value)
-        self._update_suppression(t_s)
+        return src
 
     def on_rover_acks(self, rover_ids: set[int], now_s: float) -> list[tuple[str, int]]:
         """The rover holds these alarm changes acknowledged (alarm_acks, from any tool): each alarm raised
