@@ -137,6 +137,22 @@ METRICS: Mapping[str, Metric] = {
                         "wheels first turn, leaving out 1.5 s after each jump", needs="slip"),
     "slip_valid_fraction": Metric("share of moving lines with a finite slip estimate", needs="slip"),
     "false_alarms": Metric("alarms raised before the true slip passes caution - hysteresis", needs="slip"),
+    "false_cautions": Metric("false alarms that rose to caution (the truth below 0.3 - hysteresis for 2 s "
+                             "before)", needs="slip"),
+    "false_warnings": Metric("false alarms that rose to warning (the truth below 0.5 - hysteresis for 2 s "
+                             "before)", needs="slip"),
+    "false_stuck": Metric("false alarms that rose to stuck (the truth below 0.9 - hysteresis for 2 s before)",
+                          needs="slip"),
+    "warning_delay_m": Metric("worst commanded travel from the true slip passing 0.5 to the warning, m "
+                              "(negative: early; inf: never; 0 without such a rise)", needs="slip"),
+    "stuck_delay_m": Metric("worst commanded travel from the true slip passing 0.9 to the stuck alarm, m "
+                            "(negative: early; inf: never; 0 without such a rise)", needs="slip"),
+    "oracle_warning_delay_m": Metric("warning_delay_m of the best detector for the run's own lines: a CUSUM "
+                                     "on the known pre- and post-change slip at the onboard's false-alarm "
+                                     "rate (scenarios.judging.slip_oracle), m", needs="slip"),
+    "oracle_stuck_delay_m": Metric("stuck_delay_m of that CUSUM oracle, m", needs="slip"),
+    "oracle_line_noise_mm": Metric("std of the per-line travel about the true slip's, the noise the oracle "
+                                   "is told, mm", needs="slip"),
     "travel_rmse_mm": Metric("per-line position against the truth, mm", needs="slip"),
     "travel_valid_fraction": Metric("share of moving lines with a valid travel estimate", needs="slip"),
     **_ALARMS,
@@ -152,6 +168,11 @@ METRICS: Mapping[str, Metric] = {
     "max_lag_s": Metric("largest lag of the paced world behind the requested pace, s", needs="hil"),
     "loop_passes": Metric("passes of the HIL pacing loop", needs="hil"),
     "drive_start_s": Metric("simulated time the wheels were first driven, s", needs="hil"),
+    "lockstep_waits": Metric("replies of the onboard the HIL world waited for (bench/hil/lockstep.py)",
+                             needs="hil"),
+    "lockstep_timeouts": Metric("waits for the onboard that ran out of wall time (0: every reply came)",
+                                needs="hil"),
+    "lockstep_unexpected_commands": Metric("command frames that came while no reply was due", needs="hil"),
     "attitude_interface": Metric("where the onboard read the AMU (can or serial)", numeric=False,
                                  needs="hil"),
     "onboard_lines_lost": Metric("lines the onboard program counted as lost", needs="hil"),

@@ -302,9 +302,10 @@ def criteria_problems(criteria: tuple[Criterion, ...], estimator: EstimatorConfi
     """A problem for each criterion whose metric this scenario's runs (or campaign measure) cannot produce."""
     out = []
     for i, criterion in enumerate(criteria):
-        why = unavailable(criterion.metric, slip=estimator.slip, mode=mode, measure=measure)
-        if why:
-            out.append((f"criteria[{i}].metric", why))
+        for key, name in (("metric", criterion.metric), ("of", criterion.of)):
+            why = unavailable(name, slip=estimator.slip, mode=mode, measure=measure) if name else ""
+            if why:
+                out.append((f"criteria[{i}].{key}", why))
     return out
 
 

@@ -15,7 +15,10 @@ the same definitions judge a bench run and a synthetic history:
 - a **fall** of level L is the truth dropping below threshold - hysteresis after passing the threshold;
   its delay is the time until the alarm level drops below L (inf when it never does);
 - a **false alarm** is an alarm rising to L while the truth stayed below threshold(L) - hysteresis over
-  the ``false_window_s`` before it.
+  the ``false_window_s`` before it (counted per level and in all);
+- the **delays in travel** (``*_delay_m``) are the same rises measured in commanded travel (the truth
+  log's ``commanded_m``) instead of time: the wheels' travel from the truth passing the threshold to the
+  alarm, negative when it came early (only for a truth that carries its commanded travel).
 
 The truth is the slip the bench imposes (the scenario's profile), except where the rover is blocked: where
 the terrain holds it back far beyond the profile (its own slip over ``BLOCKED_WINDOW_S``, from its true
@@ -56,10 +59,18 @@ class Truth:
     driving: np.ndarray
     blocked_s: float = 0.0
     """How long the truth is the rover's own slip because the terrain held it (see the module docstring)."""
+    commanded_m: np.ndarray | None = None
+    """The commanded travel at each truth sample (m), when known: the delays in travel need it."""
 
     def at(self, t_s: np.ndarray) -> np.ndarray:
         """True slip at the given times."""
         return np.interp(t_s, self.t_s, self.slip)
+
+    def travel_at(self, t_s: float) -> float:
+        """Commanded travel at a time (inf at an infinite time; NaN without the commanded travel)."""
+        if self.commanded_m is None:
+            return math.nan
+        return math.inf if math.isinf(t_s) else float(np.interp(t_s, self.t_s, self.commanded_m))
 
     def driving_at(self, t_s: np.ndarray) -> np.ndarray:
         """Whether the wheels turn at the given times (nearest truth sample)."""
@@ -75,10 +86,10 @@ def truth_from_log(rover: dict, v_min_mps: float = 1e-3) -> Truth:
     v = np.gradient(cmd, t) if len(t) > 1 else np.zeros_like(t)
     profile, driving = np.asarray(rover["slip_profile"], dtype=float), v >= v_min_mps
     if "forward_m" not in rover or len(t) < 2:
-        return Truth(t, profile, driving)
+        return Truth(t, profile, driving, commanded_m=cmd)
     slip = blocked_truth(t, profile, np.asarray(rover["forward_m"], dtype=float), cmd, driving)
     held = (slip != profile)[:-1]
-    return Truth(t, slip, driving, float(np.diff(t)[held].sum()))
+    return Truth(t, slip, driving, float(np.diff(t)[held].sum()), cmd)
 
 
 def own_slip(t_s: np.ndarray, forward_m: np.ndarray, commanded_m: np.ndarray,
@@ -200,6 +211,19 @@ def _level_at(times: np.ndarray, levels: np.ndarray, t: float) -> int:
 
 def rise_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig) -> list[float]:
     """Delay of the alarm reaching ``level`` after each rise of the truth through its threshold."""
+    return [ta - tr for tr, ta in rise_times(alarms, truth, level, cfg)]
+
+
+def rise_travel_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig) -> list[float]:
+    """The rises' delays in commanded travel (m): from the truth passing the threshold to the alarm."""
+    return [truth.travel_at(ta) - truth.travel_at(tr) for tr, ta in rise_times(alarms, truth, level, cfg)]
+
+
+def rise_times(alarms: list[Alarm], truth: Truth, level: Level,
+               cfg: AlarmConfig) -> list[tuple[float, float]]:
+    """(truth's rise, the alarm it is judged by) per rise of the truth through the level's threshold: the
+    alarm's rise (earlier when early), the truth's own time when the alarm was still up from an earlier
+    rise (delay 0), inf when it never came."""
     times, levels = level_series(alarms)
     rises, falls = _crossings(truth, cfg.threshold(level), cfg.hysteresis)
     ups = [t for i, t in enumerate(times) if levels[i] >= level and (i == 0 or levels[i - 1] < level)]
@@ -209,10 +233,10 @@ def rise_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfi
             since = max([f for f in falls if f < tr], default=-math.inf)
             raised = max(t for t in ups if t <= tr - EARLY_S)
             # raised early in this episode: its (negative) delay; still up from an earlier one: 0
-            out.append(raised - tr if raised > since else 0.0)
+            out.append((tr, raised if raised > since else tr))
             continue
         up = [t for t in ups if t > tr - EARLY_S]
-        out.append(up[0] - tr if up else math.inf)
+        out.append((tr, up[0] if up else math.inf))
     return out
 
 
@@ -232,15 +256,27 @@ def clear_delays(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConf
 def false_alarms(alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
                  window_s: float = FALSE_WINDOW_S) -> int:
     """Alarm rises whose truth stayed below threshold - hysteresis over the window before them."""
-    count, prev = 0, Level.NONE
+    return sum(false_alarms_by_level(alarms, truth, cfg, window_s).values())
+
+
+def false_alarms_by_level(alarms: list[Alarm], truth: Truth, cfg: AlarmConfig,
+                          window_s: float = FALSE_WINDOW_S) -> dict[Level, int]:
+    """The false alarms (``false_alarms``) by the level they rose to."""
+    count, prev = dict.fromkeys(LEVELS, 0), Level.NONE
     for a in alarms:
-        if a.level > prev:
-            sel = (truth.t_s >= a.t_s - window_s) & (truth.t_s <= a.t_s)
-            top = float(np.max(truth.slip[sel])) if sel.any() else float(truth.at(np.array([a.t_s]))[0])
-            if top < cfg.threshold(a.level) - cfg.hysteresis:
-                count += 1
+        if a.level > prev and is_false(a, truth, cfg, window_s):
+            count[a.level] += 1
         prev = a.level
     return count
+
+
+def is_false(a: Alarm, truth: Truth, cfg: AlarmConfig, window_s: float = FALSE_WINDOW_S,
+             level: Level | None = None) -> bool:
+    """Whether the truth stayed below threshold - hysteresis of ``level`` (the alarm's own by default) over
+    the window before the alarm."""
+    sel = (truth.t_s >= a.t_s - window_s) & (truth.t_s <= a.t_s)
+    top = float(np.max(truth.slip[sel])) if sel.any() else float(truth.at(np.array([a.t_s]))[0])
+    return top < cfg.threshold(a.level if level is None else level) - cfg.hysteresis
 
 
 def _worst(values: list[float]) -> float:
@@ -267,4 +303,24 @@ def event_metrics(t_s: np.ndarray, est: np.ndarray, alarms: list[Alarm], truth: 
         clears += falls
     out["alarm_clear_delay_s"] = _worst(clears)
     out["alarm_clears"] = len(clears)
+    out.update(false_level_metrics(alarms, truth, cfg))
+    if truth.commanded_m is not None:
+        for level in TRAVEL_LEVELS:
+            out[f"{level.name.lower()}_delay_m"] = _worst(rise_travel_delays(alarms, truth, level, cfg))
     return out
+
+
+FALSE_NAMES = {Level.CAUTION: "false_cautions", Level.WARNING: "false_warnings", Level.STUCK: "false_stuck"}
+"""The metric of each level's false alarms."""
+TRAVEL_LEVELS = (Level.WARNING, Level.STUCK)
+"""The levels whose rise delays are also judged in commanded travel (``*_delay_m``)."""
+EVENT_METRICS = ("slip_rmse", "false_alarms", "slip_jumps", "truth_blocked_s", "slip_sigma_coverage",
+                 *(f"{lv.name.lower()}_{k}" for lv in LEVELS for k in ("delay_s", "rises", "clear_delay_s")),
+                 "alarm_clear_delay_s", "alarm_clears", *FALSE_NAMES.values())
+"""What ``event_metrics`` gives of every truth; a truth with its commanded travel also gives the
+``*_delay_m`` of TRAVEL_LEVELS."""
+
+
+def false_level_metrics(alarms: list[Alarm], truth: Truth, cfg: AlarmConfig) -> dict[str, int]:
+    """``false_cautions``, ``false_warnings``, ``false_stuck``: the false alarms by the level they rose to."""
+    return {FALSE_NAMES[k]: v for k, v in false_alarms_by_level(alarms, truth, cfg).items()}

@@ -14,6 +14,11 @@ are defined in scenarios.judging.slip_events:
 - ``*_clear_delay_s`` and ``alarm_clear_delay_s`` (the worst of all levels): the delay of the alarm
   clearing after the truth falls below its threshold - hysteresis;
 - ``false_alarms``: alarm rises while the truth stayed below that threshold - hysteresis for 2 s before;
+  ``false_cautions`` / ``false_warnings`` / ``false_stuck`` count them by the level they rose to;
+- ``warning_delay_m`` / ``stuck_delay_m``: the same rises' worst delay in commanded travel (m);
+- ``oracle_warning_delay_m`` / ``oracle_stuck_delay_m``: the delays of the best detector for the run's own
+  lines at the onboard's false-alarm rate (scenarios.judging.slip_oracle), ``oracle_line_noise_mm`` the
+  per-line travel noise it is told;
 - ``travel_rmse_mm``, ``travel_valid_fraction``: per-line position against the truth.
 """
 
@@ -26,6 +31,7 @@ import numpy as np
 from estimator.slip.travel import TravelConfig, TravelRecord, eq4_series, spline_series
 from scenarios.format.timeline import Timeline
 from scenarios.judging.slip_events import event_metrics, settle_start, truth_from_log
+from scenarios.judging.slip_oracle import Lines, oracle_metrics
 
 SETTLE_S = 3.0
 """Slip RMSE is measured after this long into the moving part (from when the wheels first turn)."""
@@ -45,6 +51,8 @@ def slip_metrics(records: list[TravelRecord], rover: dict, tl: Timeline,
     alarms = [a for r in records for a in r.alarms]
     start_s = settle_start(truth, tl.move_start_s, SETTLE_S)
     metrics = event_metrics(t, est, alarms, truth, config.alarm, start_s, sigma)
+    lines = Lines.of(t, [r.travel.d_m for r in records], [r.d_cmd_m for r in records], ok)
+    metrics.update(oracle_metrics(lines, truth, alarms, config.alarm))
     metrics.update({
         "slip_valid_fraction": float(np.isfinite(est).mean()) if len(est) else 0.0,
         "travel_rmse_mm": float(np.sqrt(np.mean((y - fwd)[ok] ** 2)) * 1e3) if ok.any() else math.nan,

@@ -24,7 +24,7 @@ from scenarios.format.criteria import Criterion
 from scenarios.format.loader import load_scenario, read_scenario
 from scenarios.format.metrics import METRICS
 from scenarios.format.schema import Scenario
-from scenarios.judging.slip_events import Truth, event_metrics
+from scenarios.judging.slip_events import EVENT_METRICS, Truth, event_metrics
 from scenarios.registry import extending
 
 LINE_S = LRF_ROTATION_S
@@ -138,8 +138,11 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
 
 
 SLIP_CHECKS: dict[str, Callable[[float], bool]] = {
-    c.metric: c.holds for c in BASE_CRITERIA if METRICS[c.metric].needs == "slip"}
-"""The library's slip criteria on a run's event metrics (slip_base's that need the slip stage), by metric."""
+    c.metric: c.holds for c in BASE_CRITERIA
+    if METRICS[c.metric].needs == "slip" and not c.of and c.metric in EVENT_METRICS}
+"""The library's slip criteria on a run's event metrics, by metric: slip_base's that need the slip stage and
+judge one of the metrics ``event_metrics`` gives of any truth (not the delays in travel against the CUSUM
+oracle, which need the run's truth log and lines: scenarios.judging.slip_oracle)."""
 
 
 def slip_verdicts(metrics: dict) -> dict[str, bool]:

@@ -83,3 +83,25 @@ def test_evaluate_all_keeps_order_and_round_trips():
     again = [CriterionResult.from_dict(r.to_dict()) for r in results]
     assert again == results
     assert math.isclose(results[1].threshold, 1.0)
+
+
+def test_a_bound_relative_to_another_metric():
+    """``warning_delay_m <= 1.3 x oracle_warning_delay_m``: the bound is the factor times the run's other
+    metric; either metric missing or NaN fails, and ``within`` takes no factor."""
+    c = Criterion("warning_delay_m", "<=", 1.3, of="oracle_warning_delay_m")
+    assert c.text == "warning_delay_m <= 1.3 x oracle_warning_delay_m"
+    ok = c.evaluate({"warning_delay_m": 0.05, "oracle_warning_delay_m": 0.04})
+    assert ok.passed and ok.threshold == pytest.approx(0.052) and ok.value == pytest.approx(0.05)
+    assert "1.3 x oracle_warning_delay_m = 0.052" in ok.message
+    assert not c.evaluate({"warning_delay_m": 0.06, "oracle_warning_delay_m": 0.04}).passed
+    assert c.evaluate({"warning_delay_m": 0.0, "oracle_warning_delay_m": 0.0}).passed  # no rise: vacuous
+    assert c.evaluate({"warning_delay_m": math.inf, "oracle_warning_delay_m": math.inf}).passed
+    missing = c.evaluate({"warning_delay_m": 0.05})
+    assert not missing.passed and "'oracle_warning_delay_m' missing" in missing.message
+    assert not c.evaluate({"warning_delay_m": 0.05, "oracle_warning_delay_m": math.nan}).passed
+    back = CriterionResult.from_dict(ok.to_dict())
+    assert back == ok and back.of == "oracle_warning_delay_m" and back.factor == pytest.approx(1.3)
+    with pytest.raises(ConfigError, match="within"):
+        Criterion("warning_delay_m", "within", [0, 1], of="oracle_warning_delay_m")
+    with pytest.raises(ConfigError, match="not a valid choice"):
+        Criterion("warning_delay_m", "<=", 1.3, of="oracle_warning_delay")

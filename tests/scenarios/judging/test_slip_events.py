@@ -116,3 +116,27 @@ def test_the_imposed_profile_stays_the_truth_where_the_rover_follows_it():
     hold = (log["t"] >= 30.0) & (log["t"] < 30.5)
     log["forward_m"] = np.cumsum(np.where(hold, 0.0, np.diff(np.r_[0.0, log["forward_m"]])))
     assert np.array_equal(truth_from_log(log).slip, log["slip_profile"])
+
+
+def test_false_alarms_are_counted_by_the_level_they_rose_to():
+    tr = truth(np.where((T >= 5) & (T < 10), 0.6, 0.0))
+    alarms = [alarm(3.0, Level.CAUTION), alarm(3.5, Level.NONE), alarm(5.5, Level.STUCK),
+              alarm(6.0, Level.WARNING), alarm(13.0, Level.NONE), alarm(14.0, Level.WARNING)]
+    m = event_metrics(np.arange(0.0, 20.0, 0.05), np.zeros(400), alarms, tr, CFG, 3.0)
+    assert (m["false_cautions"], m["false_warnings"], m["false_stuck"]) == (1, 1, 1)
+    assert m["false_alarms"] == 3
+    assert "warning_delay_m" not in m  # a truth without its commanded travel has no delays in travel
+
+
+def test_delays_in_travel_are_the_commanded_travel_between_the_truth_and_the_alarm():
+    """At 2 cm/s with a stand of 1 s between the step and the warning: the wheels' travel, not the time."""
+    driving = (T < 6.0) | (T >= 7.0)
+    cmd = np.cumsum(np.r_[0.0, np.diff(T) * 0.02 * driving[:-1]])
+    tr = Truth(T, np.where(T >= 5, 0.95, 0.0), driving, commanded_m=cmd)
+    alarms = [alarm(7.5, Level.WARNING), alarm(4.9, Level.STUCK)]
+    m = event_metrics(np.arange(0.0, 20.0, 0.05), np.zeros(400), alarms[:1], tr, CFG, 3.0)
+    assert m["warning_delay_s"] == pytest.approx(2.5) and m["warning_delay_m"] == pytest.approx(0.03)
+    assert m["stuck_delay_m"] == math.inf
+    early = event_metrics(np.arange(0.0, 20.0, 0.05), np.zeros(400), [alarm(4.8, Level.STUCK)], tr, CFG, 3.0)
+    assert early["stuck_delay_m"] == pytest.approx(-0.004)
+    assert early["warning_delay_m"] == pytest.approx(-0.004)
