@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.slip.alarms import Alarm, AlarmConfig, Level
-from scenarios.judging.slip_events import JUMP_RATE_PER_S, Truth, _crossings, is_false
+from scenarios.judging.slip_events import JUMP_RATE_PER_S, Truth, _crossings, is_false, rise_times
 
 KNOT_TOL = 0.01
 """A truth sample is a knot of its shape when the straight line between its neighbouring knots misses it
@@ -215,4 +215,47 @@ def oracle_metrics(lines: Lines, truth: Truth, alarms: list[Alarm], cfg: AlarmCo
     for level in (Level.WARNING, Level.STUCK):
         delays = oracle_delays(lines, truth, alarms, level, cfg, sigma)
         out[f"oracle_{level.name.lower()}_delay_m"] = float(max(delays)) if delays else 0.0
+    return out
+
+
+def restarted(ell: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The CUSUM restarted at 0 after each alarm: its statistic and where it raised (g > h)."""
+    g, out, fired = 0.0, np.empty(len(ell)), np.zeros(len(ell), bool)
+    for i, v in enumerate(ell):
+        g = max(0.0, g + float(v))
+        out[i] = g
+        if g > h:
+            fired[i], g = True, 0.0
+    return out, fired
+
+
+def roc_events(lines: Lines, truth: Truth, alarms: list[Alarm], level: Level, cfg: AlarmConfig,
+               thresholds: np.ndarray) -> list[dict]:
+    """Per rise of the truth through ``level``: its no-change part's driving time and the onboard's false
+    alarms there and delay (m), the oracle's delay at the onboard's rate (m), and at each threshold h
+    (nats; sigma the run's own noise) the oracle's false alarms on that part and its delay (m)."""
+    sigma = line_noise_m(lines, truth)
+    sigma = sigma if math.isfinite(sigma) and sigma > 0 else 1e-3
+    first = float(lines.t_s[0]) if len(lines.t_s) else math.inf
+    onboard = dict(rise_times(alarms, truth, level, cfg))
+    matched = oracle_delays(lines, truth, alarms, level, cfg, sigma)
+    dt = np.r_[np.diff(truth.t_s), 0.0]
+    out = []
+    for ch, at_rate in zip(changes(truth, level, cfg, first), matched, strict=True):
+        ell = llr(lines, ch.s0, ch.s1, sigma)
+        run = lines.t_s >= ch.start_s
+        t_run, quiet = lines.t_s[run], lines.t_s[run] <= ch.end_s
+        part = truth.driving.astype(bool) & (truth.t_s >= ch.start_s) & (truth.t_s <= ch.end_s)
+        fa, delay = [], []
+        for h in thresholds:
+            _, fired = restarted(ell[run], float(h))
+            fa.append(int(fired[quiet].sum()))
+            later = fired & ~quiet
+            t_alarm = float(t_run[np.argmax(later)]) if later.any() else math.inf
+            delay.append(truth.travel_at(t_alarm) - truth.travel_at(ch.t_rise_s))
+        out.append({"t_rise_s": ch.t_rise_s, "s0": ch.s0, "s1": ch.s1, "quiet_drive_s": float(dt[part].sum()),
+                    "onboard_false": onboard_false(alarms, truth, level, cfg, ch.start_s, ch.end_s),
+                    "onboard_delay_m": truth.travel_at(onboard.get(ch.t_rise_s, math.inf))
+                    - truth.travel_at(ch.t_rise_s),
+                    "oracle_delay_m": at_rate, "oracle_false": fa, "oracle_delays_m": delay})
     return out

@@ -18,6 +18,7 @@ from scenarios.judging.slip_oracle import (
     llr,
     oracle_delays,
     oracle_metrics,
+    roc_events,
     threshold,
 )
 
@@ -129,3 +130,17 @@ def test_standing_lines_add_nothing():
     a = oracle_delays(lines(stand, 0.0), stand, [], Level.WARNING, CFG, 1e-3)
     b = oracle_delays(lines(moving, 0.0), moving, [], Level.WARNING, CFG, 1e-3)
     assert a == pytest.approx(b, abs=1e-6)
+
+
+def test_the_roc_events_trade_false_alarms_for_delay():
+    """A lower threshold raises more false alarms on the no-change part and finds the step no later."""
+    tr = truth(STEP)
+    ln = lines(tr, 4e-3, 5)
+    (ev,) = roc_events(ln, tr, [], Level.WARNING, CFG, np.array([0.0, 1.0, 10.0, 1e4]))
+    assert ev["s0"] == 0.0 and ev["s1"] == pytest.approx(0.7)
+    assert ev["quiet_drive_s"] == pytest.approx(10.0, abs=0.1) and ev["onboard_false"] == 0
+    assert ev["onboard_delay_m"] == math.inf  # no alarm given
+    assert ev["oracle_false"] == sorted(ev["oracle_false"], reverse=True)
+    d = ev["oracle_delays_m"]
+    assert d[1] <= d[2] <= d[3] and d[3] == math.inf  # 1e4 nats: never within the drive
+    assert 0.0 <= ev["oracle_delay_m"] < math.inf

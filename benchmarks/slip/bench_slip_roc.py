@@ -1,0 +1,235 @@
+"""The slip alarms' ROC on Dask: false alarms per hour of driving against the delay in commanded travel.
+
+Every (history, terrain seed, speed, LRF preset) of the grid runs in direct mode on a Dask LocalCluster
+(one process per worker, one thread each). Each run's per-line travel records and truth give, per rise of
+the truth through the warning and the stuck threshold (scenarios.judging.slip_oracle.roc_events): the
+no-change part before it (its driving time), the onboard's false alarms there and its delay, and the CUSUM
+oracle's false alarms and delay at each threshold of a ladder (nats), and at the onboard's own rate.
+
+Pooled per (speed, preset, level): the onboard's point (false alarms per hour of the no-change parts'
+driving, median and 95th percentile of the delay) and the oracle's curve (the same at each threshold).
+Each finished run is a JSON part in ``--out`` (resumed: only the runs without a part run). Prints the
+summary as JSON; ``--figure`` writes the curves to a PNG, ``--table`` a Markdown table.
+
+    .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds 0 1 2 3 --speeds-cm-s 2 --presets datasheet
+    .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds $(seq 0 23) --speeds-cm-s 1 2 5 \
+        --presets datasheet ideal --workers 2        # the whole grid: 7 x 24 x 3 x 2 = 1008 runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+THRESHOLDS = np.r_[0.0, np.geomspace(0.05, 200.0, 30)]
+"""The oracle's CUSUM thresholds (nats, with the run's own per-line noise as its sigma)."""
+LEVELS = ("warning", "stuck")
+FALSE = {"warning": "false_warnings", "stuck": "false_stuck"}
+"""Each level's false-alarm metric."""
+
+
+def histories() -> list[str]:
+    """The library's slip histories (every file that extends slip_base)."""
+    from scenarios.registry import extending
+
+    return sorted(extending("slip_base"))
+
+
+def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
+    """One run in direct mode: its judged metrics and the ROC events of each level."""
+    from estimator.slip.alarms import Level
+    from scenarios.format.loader import parse_scenario, read_scenario
+    from scenarios.format.onboard import travel_config
+    from scenarios.judging.onboard_run import judge_onboard
+    from scenarios.judging.slip_events import truth_from_log
+    from scenarios.judging.slip_oracle import Lines, roc_events
+    from scenarios.runners.direct import simulate_run
+
+    data, source = read_scenario(name)
+    data.setdefault("rover", {})["speed_m_s"] = speed_m_s
+    data.setdefault("lrf", {})["preset"] = preset
+    scn = parse_scenario(data, source, seed=seed, mode="direct")
+    t0 = time.perf_counter()
+    direct = simulate_run(scn)
+    try:
+        metrics = judge_onboard(scn, direct.output, direct.bench.world.truth).metrics
+        rover = direct.bench.world.truth.channel("rover")
+    finally:
+        direct.bench.close()
+    records = direct.output.records or []
+    cfg = travel_config(scn.estimator)
+    truth = truth_from_log(rover, cfg.slip_filter.v_min_mps)
+    lines = Lines.of([r.t_s for r in records], [r.travel.d_m for r in records], [r.d_cmd_m for r in records],
+                     [r.travel.valid for r in records])
+    alarms = [a for r in records for a in r.alarms]
+    events = {lv: roc_events(lines, truth, alarms, Level[lv.upper()], cfg.alarm, THRESHOLDS) for lv in LEVELS}
+    dt = np.diff(truth.t_s)
+    keep = ("slip_rmse", "false_cautions", "false_warnings", "false_stuck", "warning_delay_m",
+            "stuck_delay_m", "oracle_warning_delay_m", "oracle_stuck_delay_m", "oracle_line_noise_mm",
+            "travel_rmse_mm",
+            "warning_delay_s", "stuck_delay_s", "lines_lost")
+    return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset,
+            "drive_s": float(dt[truth.driving[:-1].astype(bool)].sum()), "wall_s": time.perf_counter() - t0,
+            "metrics": {k: _num(metrics.get(k)) for k in keep}, "events": events}
+
+
+def _num(v) -> float | None:
+    return None if v is None else float(v)
+
+
+def part_name(name: str, seed: int, speed_m_s: float, preset: str) -> str:
+    """The JSON part of one run."""
+    return f"{name}__s{seed}__v{speed_m_s * 100:g}__{preset}.json"
+
+
+def pooled(rows: list[dict]) -> dict:
+    """Per (speed, preset, level): the onboard's point and the oracle's curve (see the module docstring)."""
+    out: dict = {}
+    for key in sorted({(r["speed_m_s"], r["preset"]) for r in rows}):
+        group = [r for r in rows if (r["speed_m_s"], r["preset"]) == key]
+        drive_h = sum(r["drive_s"] for r in group) / 3600
+        entry: dict = {"runs": len(group), "drive_h": drive_h,
+                       "false_per_pair": {k: sum(bool(r["metrics"][k]) for r in group) / len(group)
+                                          for k in ("false_cautions", "false_warnings", "false_stuck")}}
+        for lv in LEVELS:
+            ev = [e for r in group for e in r["events"][lv]]
+            quiet_h = sum(e["quiet_drive_s"] for e in ev) / 3600
+            onboard = np.array([e["onboard_delay_m"] for e in ev], float)
+            matched = np.array([e["oracle_delay_m"] for e in ev], float)
+            fa = np.array([e["oracle_false"] for e in ev], float).reshape(len(ev), -1)
+            delays = np.array([e["oracle_delays_m"] for e in ev], float).reshape(len(ev), -1)
+            entry[lv] = {
+                "events": len(ev), "quiet_drive_h": quiet_h,
+                "whole_drive_false_per_h": _rate(sum(r["metrics"][FALSE[lv]] for r in group), drive_h),
+                "onboard": {"false_per_h": _rate(sum(e["onboard_false"] for e in ev), quiet_h),
+                            **_spread(onboard)},
+                "oracle_at_onboard_rate": _spread(matched),
+                "ratio_median": _ratio(onboard, matched),
+                "oracle": [{"h": float(h), "false_per_h": _rate(float(fa[:, j].sum()), quiet_h),
+                            **_spread(delays[:, j])} for j, h in enumerate(THRESHOLDS)] if ev else []}
+        out[f"{key[0] * 100:g} cm/s, {key[1]}"] = entry
+    return out
+
+
+def _rate(n: float, hours: float) -> float:
+    return n / hours if hours > 0 else math.nan
+
+
+def _spread(v: np.ndarray) -> dict:
+    if not v.size:
+        return {"median_m": math.nan, "p95_m": math.nan, "never": 0}
+    return {"median_m": float(np.median(v)), "p95_m": float(np.percentile(v, 95)),
+            "never": int(np.isinf(v).sum())}
+
+
+def _ratio(onboard: np.ndarray, oracle: np.ndarray) -> float:
+    """Median over the events of onboard / oracle delay (events whose oracle delay is positive)."""
+    ok = oracle > 0
+    return float(np.median(onboard[ok] / oracle[ok])) if ok.any() else math.nan
+
+
+def figure(summary: dict, path: Path) -> None:
+    """The curves: false alarms per hour (log) against the median delay (mm), per group and level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(LEVELS), figsize=(10, 4), squeeze=False)
+    for ax, lv in zip(axes[0], LEVELS, strict=True):
+        for name, entry in summary.items():
+            curve = [p for p in entry[lv]["oracle"] if math.isfinite(p["median_m"])]
+            line, = ax.plot([1e3 * p["median_m"] for p in curve],
+                            [max(p["false_per_h"], 0.5) for p in curve], label=f"oracle, {name}")
+            on = entry[lv]["onboard"]
+            ax.plot([1e3 * on["median_m"]], [max(on["false_per_h"], 0.5)], "o", color=line.get_color(),
+                    label=f"onboard, {name}")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"median {lv} delay, mm of commanded travel")
+        ax.set_ylabel("false alarms per hour of no-change driving (0 drawn at 0.5)")
+        ax.set_title(lv)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def table(summary: dict) -> str:
+    """A Markdown table: the onboard's point and the oracle at its rate, per group and level."""
+    head = ("| group | level | events | no-change driving (h) | onboard false / h | onboard median (p95) mm "
+            "| oracle at that rate: median (p95) mm | median ratio | never (onboard / oracle) |")
+    rows = [head, "|" + "---|" * 9]
+    for name, entry in summary.items():
+        for lv in LEVELS:
+            e = entry[lv]
+            on, orc = e["onboard"], e["oracle_at_onboard_rate"]
+            rows.append(f"| {name} | {lv} | {e['events']} | {e['quiet_drive_h']:.3f} | "
+                        f"{on['false_per_h']:.1f} | "
+                        f"{1e3 * on['median_m']:.1f} ({1e3 * on['p95_m']:.1f}) | "
+                        f"{1e3 * orc['median_m']:.1f} ({1e3 * orc['p95_m']:.1f}) | {e['ratio_median']:.2f} | "
+                        f"{on['never']} / {orc['never']} |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    """Parse options, run the missing runs on Dask, print the pooled summary as JSON."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--histories", nargs="+", default=None)
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3])
+    ap.add_argument("--speeds-cm-s", nargs="+", type=float, default=[2.0])
+    ap.add_argument("--presets", nargs="+", default=["datasheet"], choices=["datasheet", "ideal"])
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=Path("out/bench_slip_roc"))
+    ap.add_argument("--figure", type=Path, default=None)
+    ap.add_argument("--table", type=Path, default=None)
+    ap.add_argument("--no-run", action="store_true", help="only pool the parts already in --out")
+    a = ap.parse_args()
+    names = a.histories or histories()
+    a.out.mkdir(parents=True, exist_ok=True)
+    grid = [(n, s, v / 100, p) for p in a.presets for v in a.speeds_cm_s for s in a.seeds for n in names]
+    todo = [g for g in grid if not (a.out / part_name(*g)).exists()]
+    t0 = time.perf_counter()
+    if todo and not a.no_run:
+        _run_on_dask(todo, a.out, a.workers)
+    rows = [json.loads((a.out / part_name(*g)).read_text()) for g in grid if (a.out / part_name(*g)).exists()]
+    summary = pooled(rows)
+    if a.figure:
+        figure(summary, a.figure)
+    if a.table:
+        a.table.write_text(table(summary) + "\n")
+    brief = {k: {lv: {x: v[lv][x] for x in ("events", "quiet_drive_h", "whole_drive_false_per_h", "onboard",
+                                             "oracle_at_onboard_rate", "ratio_median")} for lv in LEVELS}
+             | {"runs": v["runs"], "drive_h": v["drive_h"], "false_per_pair": v["false_per_pair"]}
+             for k, v in summary.items()}
+    print(json.dumps({"benchmark": "slip_roc", "grid_runs": len(grid), "runs_pooled": len(rows),
+                      "ran": 0 if a.no_run else len(todo), "wall_s": round(time.perf_counter() - t0, 1),
+                      "summary": brief}, indent=1))
+    (a.out / "summary.json").write_text(json.dumps(summary, indent=1))
+
+
+def _run_on_dask(todo: list[tuple], out: Path, workers: int) -> None:
+    """Each run as a Dask task; its part written as soon as it arrives (an error is printed, not kept)."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        futures = {client.submit(run_one, *g, pure=False): g for g in todo}
+        for fut in as_completed(futures):
+            g = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as exc:  # one failed run does not stop the others
+                print(f"error {part_name(*g)}: {type(exc).__name__}: {exc}", flush=True)
+                continue
+            tmp = out / (part_name(*g) + ".tmp")
+            tmp.write_text(json.dumps(row))
+            tmp.rename(out / part_name(*g))
+            print(f"done {part_name(*g)} ({row['wall_s']:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
