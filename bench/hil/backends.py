@@ -130,14 +130,20 @@ class BenchTilt:
 
     def command(self, target_deg: float, rate_deg_s: float) -> None:
         """Move towards target_deg at rate_deg_s, both clamped to the motor's limits."""
+        self.command_at(None, target_deg, rate_deg_s)
+
+    def command_at(self, t_s: float | None, target_deg: float, rate_deg_s: float) -> None:
+        """The same from simulated time t_s (None or a time passed: now), the driver's control tick."""
         cfg = self.motor.config
         target = min(max(float(target_deg), cfg.min_deg), cfg.max_deg)
         rate = min(abs(float(rate_deg_s)), cfg.rate_deg_s) or cfg.rate_deg_s
         with self.lock:
-            self.motor.command(target, rate)
+            now = self.world.clock.t_s
+            t_eff = now if t_s is None else max(float(t_s), now)
+            self.motor.command_at(t_eff, target, rate)
             self.commands += 1
             if self.first_command_s is None:
-                self.first_command_s = self.world.clock.t_s
+                self.first_command_s = t_eff
                 if self.on_first_command is not None:
                     self.on_first_command(self.first_command_s)
 
@@ -167,12 +173,19 @@ class BenchWheels:
 
     def set_speed(self, wheel: int, m_s: float) -> None:
         """Commanded rim speed of one wheel; the drive follows the mean of the fitted wheels."""
+        self.set_speed_at(wheel, None, m_s)
+
+    def set_speed_at(self, wheel: int, t_s: float | None, m_s: float) -> None:
+        """The same from the driver's control tick t_s (None: now). The drive takes its speed at its own
+        20 ms servo ticks (bench/world.py), so a speed set before the tick at t_s acts from t_s; t_s is the
+        drive's start time when it sets the rover moving."""
         with self.lock:
+            now = self.world.clock.t_s
             self._speed[wheel] = float(m_s)
             speeds = [v for v, fitted in zip(self._speed, self.fitted, strict=True) if fitted]
             self.world.drive.speed_m_s = min(max(sum(speeds) / len(speeds), 0.0), 0.2)
             if self.drive_start_s is None and self.world.drive.speed_m_s > 0:
-                self.drive_start_s = self.world.clock.t_s
+                self.drive_start_s = now if t_s is None else max(float(t_s), now)
                 if self._on_drive is not None:
                     self._on_drive(self.drive_start_s)
 

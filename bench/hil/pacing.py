@@ -10,6 +10,11 @@ ticks the devices once, at the time of the last step: the device models are exac
 LRF keeps its lines, the AMU samples the pose history at its own 20 ms times, the motor statuses are
 measured at their own 20 ms times), so batching ticks changes no value, only the delivery delay (at most
 one pass; the emulators count a frame that leaves a period late, firmware_sim/can/bus.py).
+
+Given a ``gate`` (bench/hil/lockstep.py: the world waits for the onboard in virtual time), the loop asks it
+before each step for a device time the world may not step into, ticks no device while it holds the
+world at power-on, and ticks the devices at every status boundary it steps across (so a status goes
+out before the world is one step past it, and a reply due to it can still act at the next tick).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from bench.hil.backends import BenchLrf
+from bench.hil.lockstep import STATUS_PERIOD_S, ReplyGate
 from estimator.validation import Validated, flag, integer, number
 
 WallClock = Callable[[], float]
@@ -81,10 +87,14 @@ class PacedLoop:
     """
 
     def __init__(self, world: Any, lrf: BenchLrf, devices: Any, lock: threading.RLock, wall: WallClock,
-                 sleep: Callable[[float], None], config: PaceConfig | None = None) -> None:
+                 sleep: Callable[[float], None], config: PaceConfig | None = None,
+                 gate: ReplyGate | None = None) -> None:
         self.world, self.lrf, self.devices, self.lock = world, lrf, devices, lock
         self.wall, self.sleep = wall, sleep
         self.config = config or PaceConfig()
+        self.gate = gate
+        self._ticked_k = -(1 << 62)
+        """The latest status boundary the devices were ticked at (gated loop)."""
         self.stats = PaceStats()
         self.on_step: list[Callable[[float], None]] = []
         """Called with the simulated time after each physics step (schedules of the world)."""
@@ -128,13 +138,49 @@ class PacedLoop:
                 break
             target = min(sim0 + (now - wall0) * cfg.speed, until_sim_s)
             stats.max_lag_s = max(stats.max_lag_s, target - self.world.clock.t_s)
-            steps = 0
-            while self.world.clock.t_s < target - 0.5 * dt and steps < cfg.max_steps_per_pass:
-                self.step_once()
-                steps += 1
-            self.devices.tick(self.world.clock.t_s)
+            steps = self._steps(target) if self.gate is None else self._gated_steps(target)
+            if self.gate is None or self.gate.started:
+                self.devices.tick(self.world.clock.t_s)
             stats.passes += 1
             if steps == 0:
                 self.sleep(cfg.idle_s)
         stats.wall_s += self.wall() - wall0
         return stats
+
+    def _steps(self, target: float) -> int:
+        """The steps the wall clock allows (at most max_steps_per_pass)."""
+        steps, dt = 0, self.world.dt_s
+        while self.world.clock.t_s < target - 0.5 * dt and steps < self.config.max_steps_per_pass:
+            self.step_once()
+            steps += 1
+        return steps
+
+    def _gated_steps(self, target: float) -> int:
+        """The same, none into the gate's held time, and the devices ticked at each status boundary the
+        world reaches (the first at power-on, before the first step)."""
+        gate, world = self.gate, self.world
+        assert gate is not None
+        steps, dt = 0, world.dt_s
+        while True:
+            if gate.started:
+                self._tick_boundary()  # a status due to be answered makes the gate hold
+            hold = gate.hold_s()
+            if hold is not None and world.clock.t_s + dt >= hold - 1e-9:
+                break
+            if not (world.clock.t_s < target - 0.5 * dt and steps < self.config.max_steps_per_pass):
+                break
+            self.step_once()
+            steps += 1
+        return steps
+
+    def _tick_boundary(self) -> None:
+        """Tick the devices once the world is at or past a status boundary not ticked yet."""
+        k = _ticks(self.world.clock.t_s)
+        if k > self._ticked_k:
+            self._ticked_k = k
+            self.devices.tick(self.world.clock.t_s)  # its status goes out now, before the next step
+
+
+def _ticks(t_s: float) -> int:
+    """Status boundaries passed by t_s (a boundary counts at its own time)."""
+    return math.floor(t_s / STATUS_PERIOD_S + 1e-9)

@@ -2,7 +2,9 @@
 
 The tilt angle is measured from the downward vertical (docs/conventions.md): 90 deg looks forward
 horizontally, 20 deg is the lowest. Motion is piecewise linear in time; the motor records a knot at
-every change of motion, so ``tilt_at`` interpolates the true angle exactly at any recent time.
+every change of motion, so ``tilt_at`` interpolates the true angle exactly at any recent time. A command
+may be given for a later time (``command_at``: a driver that acts at its next control tick): the motor
+moves on as before up to that time and turns there, to the exact instant, between physics steps.
 """
 
 from __future__ import annotations
@@ -91,6 +93,8 @@ class TiltMotor:
         self._next_sample = 0
         self._knots_t: list[float] = []
         self._knots_deg: list[float] = []
+        self._pending: list[tuple[float, MoveTo]] = []
+        """Commands given for a later time (``command_at``), in time order."""
 
     # ----- commands -------------------------------------------------------------------------------
     @property
@@ -109,11 +113,32 @@ class TiltMotor:
         return self._angle_deg == self._target_deg and self._hold_until_s is None and not self._plan
 
     def command(self, target_deg: float, rate_deg_s: float | None = None) -> None:
-        """Turn to target_deg from now at rate_deg_s (default: the limit); cancels any plan."""
+        """Turn to target_deg from now at rate_deg_s (default: the limit); cancels any plan and any command
+        given for a later time."""
         self._check(MoveTo(target_deg, rate_deg_s))
+        self._pending = []
+        self._apply(MoveTo(target_deg, rate_deg_s))
+
+    def command_at(self, t_s: float, target_deg: float, rate_deg_s: float | None = None) -> None:
+        """Turn to target_deg at rate_deg_s from simulated time t_s (now if t_s is not later than the
+        motor's time); the motion until then is unchanged."""
+        move = MoveTo(target_deg, rate_deg_s)
+        self._check(move)
+        if self._t_s is None or t_s <= self._t_s + _EPS_S:
+            self.command(target_deg, rate_deg_s)
+            return
+        self._pending.append((float(t_s), move))
+        self._pending.sort(key=lambda item: item[0])
+
+    @property
+    def pending(self) -> tuple[tuple[float, MoveTo], ...]:
+        """Commands waiting for their time: (simulated time, move)."""
+        return tuple(self._pending)
+
+    def _apply(self, move: MoveTo) -> None:
         self._plan = []
         self._hold_until_s = None
-        self._start_move(MoveTo(target_deg, rate_deg_s))
+        self._start_move(move)
 
     def run_plan(self, segments: Iterable[PlanSegment]) -> None:
         """Replace the current motion by a plan of MoveTo / Hold segments, run in order from now."""
@@ -165,9 +190,17 @@ class TiltMotor:
         """Move up to t_now_s (idempotent; starts the motor at t_now_s if not started)."""
         if self._t_s is None:
             self.start(t_now_s)
-        while self._now_s < t_now_s - _EPS_S:
-            self._step_until(t_now_s)
+        while self._pending and self._pending[0][0] <= t_now_s + _EPS_S:
+            t_s, move = self._pending.pop(0)
+            self._move_until(t_s)
+            self._apply(move)
+            self._knot()
+        self._move_until(t_now_s)
         self._trim()
+
+    def _move_until(self, t_s: float) -> None:
+        while self._now_s < t_s - _EPS_S:
+            self._step_until(t_s)
 
     @property
     def _now_s(self) -> float:

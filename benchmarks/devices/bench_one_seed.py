@@ -37,7 +37,8 @@ from scenarios.runners.hil import truth_stamp
 
 CI_SUITE = ("ramp_pitch", "three_wheel_roll", "slip_ramp")
 TIMING = frozenset({"wall_s", "real_time_factor", "sim_s", "speed", "max_lag_s", "physics_steps",
-                    "loop_passes", "drive_start_s", "faults_origin_s", "achieved_speed"})
+                    "loop_passes", "drive_start_s", "faults_origin_s", "achieved_speed", "lockstep_waits",
+                    "lockstep_timeouts", "lockstep_unexpected_commands"})
 """Metrics of the host's timing or of where the run sits on the simulated clock: not the estimate."""
 LAST_STEP_S = 760 * LRF_ROTATION_S * 0.25 / 360.0
 """Step 760's time after step 0 (a line is cast once the world has passed it)."""

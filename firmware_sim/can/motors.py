@@ -10,6 +10,12 @@ status it passed, each at its own time (the bus orders them with the AMU's cycle
 firmware_sim/can/bus.py); a status that leaves a full period or more after its time is counted in
 ``frames_late``, never re-timed.
 
+A command takes effect at the driver's control tick after the latest status it sent before the command
+came (the status the onboard answered, when its reply is quicker than a period): ``effect_s``. A backend
+with ``command_at(t_s, ...)`` / ``set_speed_at(wheel, t_s, ...)`` is given that time (the bench's motors
+turn at it exactly, between physics steps, as direct mode's do: scenarios/runners/in_process.py); one
+without is commanded at once. Before its first status a driver acts at once.
+
 Order on the bus: DeviceSet attaches the motor drivers BEFORE the AMU, so a status and an AMU cycle of
 the same device time go out status first. The onboard side stamps each AMU cycle with the latest motor
 status time plus 20 ms per further cycle (estimator/drivers/can_devices.py).
@@ -96,6 +102,8 @@ class _PeriodicNode:
         self.period_s = float(period_s)
         self.fault_plan = fault_plan if fault_plan is not None else bus.fault_plan
         self._next_k: int | None = None
+        self.last_tick_s: float | None = None
+        """Device time of the latest status boundary passed (its status sent, or silenced by a fault)."""
         self.statuses_sent = 0
         self.frames_late = 0
         """Statuses that left a full period or more after their own device time."""
@@ -117,6 +125,7 @@ class _PeriodicNode:
     def emit(self, t_s: float, now_s: float) -> None:
         """Send the status of boundary t_s (measured at t_s), unless a fault silences it."""
         self._next_k = round(t_s / self.period_s) + 1
+        self.last_tick_s = t_s
         lateness = now_s - t_s
         self.max_late_s = max(self.max_late_s, lateness)
         if lateness >= self.period_s - _EPS:
@@ -127,6 +136,13 @@ class _PeriodicNode:
             return
         self.statuses_sent += 1
         self.bus.send(encode_motor(self._status(t_s)), t_s, sender=self)
+
+    def effect_s(self, now_s: float) -> float | None:
+        """Device time a command that came at now_s acts: the control tick after the latest status sent
+        (never before now_s); None before the first status (at once)."""
+        if self.last_tick_s is None:
+            return None
+        return max(self.last_tick_s + self.period_s, now_s)
 
     def _fault(self, kind: str, t_s: float) -> ScheduledFault | None:
         """The fault of this driver's target and kind acting at t_s that applies to this driver."""
@@ -202,7 +218,11 @@ class TiltMotorDriver(_PeriodicNode):
         if self._stall is not None:
             self.fault_plan.count(self._stall, "commands_held")
             return
-        self.backend.command(command.target_deg, command.rate_limit_dps)
+        at = getattr(self.backend, "command_at", None)
+        if at is None:
+            self.backend.command(command.target_deg, command.rate_limit_dps)
+        else:
+            at(self.effect_s(now_s), command.target_deg, command.rate_limit_dps)
 
     def _follow_faults(self, now_s: float) -> None:
         stall = self._fault("stall", now_s)
@@ -279,7 +299,11 @@ class WheelDriver(_PeriodicNode):
             return
         self.commands += 1
         self.speed_rad_s = command.speed_rad_s
-        self.backend.set_speed(self.wheel, command.speed_rad_s * WHEEL_RADIUS_M)
+        at = getattr(self.backend, "set_speed_at", None)
+        if at is None:
+            self.backend.set_speed(self.wheel, command.speed_rad_s * WHEEL_RADIUS_M)
+        else:
+            at(self.wheel, self.effect_s(now_s), command.speed_rad_s * WHEEL_RADIUS_M)
 
     def _raw_counts(self, t_s: float | None = None) -> int:
         at = getattr(self.backend, "encoder_counts_at", None)

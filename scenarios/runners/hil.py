@@ -23,11 +23,13 @@ from pathlib import Path
 import numpy as np
 
 from bench.hil.backends import DRAWS_ORIGIN_LINES, BenchAmu, BenchLrf, BenchTilt, BenchWheels, MovingSchedule
+from bench.hil.lockstep import ReplyGate
 from bench.hil.onboard_config import onboard_tables, to_toml
 from bench.hil.onboard_process import ONBOARD_COMMAND, OnboardProcess
 from bench.hil.pacing import PaceConfig, PacedLoop
 from bench.rover.dims import WHEEL_NAMES
 from estimator.errors import ConfigError, RoverError
+from estimator.onboard.config import PlanConfig
 from estimator.onboard.results import OnboardOutput, load_summary
 from firmware_sim.devices import Backends, DeviceSet, DeviceSetConfig
 from firmware_sim.fault_plan import FaultPlan
@@ -40,6 +42,7 @@ from scenarios.runners import stopping
 from scenarios.runners.direct import save_outputs
 from scenarios.runners.link import KEY_FILE, RunLink, truth_since, write_key
 from scenarios.runners.onboard_plan import estimator_table, plan_table, slip_tables
+from scenarios.runners.reply_shadow import ReplyShadow
 from scenarios.runners.setup_world import Bench, attitude_error, build_bench
 
 
@@ -68,12 +71,15 @@ class HilRig:
     """A scenario's bench with its devices on ports (the 'devices' command and the HIL runner).
 
     Live from power-on: the world runs from the first pass of the loop; the rover stands until its
-    wheels are commanded, and the scenario's moving schedules (slip, push) start when they are.
+    wheels are commanded, and the scenario's moving schedules (slip, push) start when they are. With
+    ``lockstep`` the world waits for the onboard instead (bench/hil/lockstep.py): at t = 0 until its first
+    command, and for each reply its plan owes a tilt status (``lockstep_of``: a run without faults or
+    ground commands).
     """
 
     def __init__(self, scn: Scenario, run_dir: Path, speed: float = 1.0, lrf_tcp_port: int = 0,
                  record_lines: bool = True, truth_records: int | None = None,
-                 pty_dir: Path | None = None) -> None:
+                 pty_dir: Path | None = None, lockstep: bool = False) -> None:
         self.scn = scn
         self.run_dir = Path(run_dir)
         self.bench: Bench = build_bench(scn)
@@ -104,8 +110,13 @@ class HilRig:
                             tilt=self.tilt, wheels=self.wheels_backend)
         self.devices = DeviceSet(self.run_dir, backends, DeviceSetConfig(lrf_tcp_port=lrf_tcp_port), pty_dir,
                                  fault_plan=self.fault_plan)
+        self.gate: ReplyGate | None = None
+        if lockstep:
+            shadow = ReplyShadow(PlanConfig(**plan_table(scn)), len(self.wheels()))
+            self.gate = ReplyGate(shadow, time.monotonic)
+            self.devices.bus.attach(self.gate)
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
-                              PaceConfig(speed=speed, record_lines=record_lines))
+                              PaceConfig(speed=speed, record_lines=record_lines), self.gate)
         self.endpoints: dict[str, str] = {}
         self.on_fault_edge: list[Callable[[dict], None]] = []
         """Callbacks for each fault edge (the recording), after the rig noted its host time."""
@@ -170,7 +181,7 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     onboard_dir = out_dir / "onboard"
     onboard_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
-    rig = HilRig(scn, out_dir, speed)
+    rig = HilRig(scn, out_dir, speed, lockstep=lockstep_of(scn))
     try:
         rig.devices.tap = link.raw if link is not None else None
         if link is not None:
@@ -262,8 +273,16 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
     ended = _check_onboard_ended(proc, code, stats.ended_by, rig.bench.world.clock.t_s, onboard_dir,
                                  judged=exit_judged(rig.scn))
     timing = {"physics_steps": stats.steps, "max_lag_s": stats.max_lag_s, "loop_passes": stats.passes,
-              "drive_start_s": rig.wheels_backend.drive_start_s}
+              "drive_start_s": rig.wheels_backend.drive_start_s,
+              **(rig.gate.report() if rig.gate is not None else {})}
     return timing, ended
+
+
+def lockstep_of(scn: Scenario) -> bool:
+    """True when the world waits for the onboard (bench/hil/lockstep.py): a run without scheduled faults
+    or ground commands, whose replies the bench's copy of the plan knows (a fault may cost the onboard a
+    status or a command, a ground command changes its plan)."""
+    return not scn.faults and not scn.commands
 
 
 def _past_plan(rig: HilRig, budget_s: float) -> bool:

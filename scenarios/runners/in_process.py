@@ -5,17 +5,20 @@ devices (start_amu, poll, command_tilt, command_wheels, stop_amu). In HIL mode t
 drivers on the emulators' ports. Here the samples are the world's own decoded samples (the LRF
 model's lines, the attitude sensor, the tilt motor and the wheel encoders, in time order), and the
 commands go to the same tilt and wheel backends (bench.hil.backends) that the HIL motor emulators
-drive, so the plan is played by the onboard controller in both modes.
+drive, so the plan is played by the onboard controller in both modes. A command acts as the HIL motor
+drivers apply one (firmware_sim/can/motors.py): at the control tick after the latest motor status
+delivered (the tilt sample the controller answered), one status period on.
 """
 
 from __future__ import annotations
 
 import threading
 
-from bench.hil.backends import BenchTilt, BenchWheels
+from bench.hil.backends import BenchTilt, BenchWheels, MovingSchedule
 from bench.rover.dims import WHEEL_NAMES
 from estimator.errors import ConfigError
-from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, AttitudeSample, ScanLine
+from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, AttitudeSample, ScanLine, TiltSample
+from firmware_sim.can.motors import PERIOD_S
 from scenarios.runners.setup_world import Bench
 
 
@@ -64,6 +67,8 @@ class InProcessCan:
         self.fitted = tuple(WHEEL_NAMES.index(w) for w in fitted)
         self.amu_on = False
         self._samples: list = []
+        self.last_status_s: float | None = None
+        """Device time of the latest tilt sample polled (the motor status a command answers)."""
         self.stats = {"samples": 0, "tilt_commands": 0, "wheel_commands": 0}
 
     def start_amu(self) -> None:
@@ -75,15 +80,20 @@ class InProcessCan:
         self.amu_on = False
 
     def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
-        """Move the bench's tilt motor (clamped to its limits, as its driver does)."""
-        self.tilt.command(target_deg, rate_deg_s)
+        """Move the bench's tilt motor (clamped to its limits, as its driver does) from the next tick."""
+        self.tilt.command_at(self.effect_s(), target_deg, rate_deg_s)
         self.stats["tilt_commands"] += 1
 
     def command_wheels(self, speed_m_s: float) -> None:
         """Every fitted wheel at rim speed ``speed_m_s``."""
+        t_s = self.effect_s()
         for wheel in self.fitted:
-            self.wheels.set_speed(wheel, speed_m_s)
+            self.wheels.set_speed_at(wheel, t_s, speed_m_s)
         self.stats["wheel_commands"] += 1
+
+    def effect_s(self) -> float | None:
+        """When a command sent now acts: the control tick after the latest status polled (None: at once)."""
+        return None if self.last_status_s is None else self.last_status_s + PERIOD_S
 
     def feed(self, sample: object) -> None:
         """One attitude, tilt or wheel sample of the world."""
@@ -94,6 +104,9 @@ class InProcessCan:
     def poll(self, timeout_s: float = 0.0) -> list:
         """Samples since the last poll (never waits: the world has stepped before)."""
         out, self._samples = self._samples, []
+        for sample in out:
+            if isinstance(sample, TiltSample):
+                self.last_status_s = sample.t_s
         return out
 
 
@@ -105,7 +118,10 @@ class InProcessDevices:
         lock = threading.RLock()
         self.tilt = BenchTilt(world, bench.tilt, lock)
         self.lrf = InProcessLrf()
-        self.can = InProcessCan(self.tilt, BenchWheels(world, lock), self.wheels(bench))
+        self.moving = MovingSchedule(world, bench.timeline.move_start_s)
+        """The slip profile and the push start with the wheels' first drive, as in HIL mode."""
+        self.can = InProcessCan(self.tilt, BenchWheels(world, lock, on_drive=self.moving.start),
+                                self.wheels(bench))
         self.world = world
 
     @staticmethod
