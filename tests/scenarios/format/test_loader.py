@@ -329,3 +329,12 @@ def test_unknown_estimator_key_is_refused(tmp_path):
     err = refused(tmp_path, "[estimator]\naverage_atitude = true\nmatcher = 'M3'\n")
     assert [k for k, _ in err.problems] == ["estimator.average_atitude", "estimator.matcher"]
     assert "valid keys: average_attitude, odometry" in str(err) and "'dense'" in str(err)
+
+
+def test_a_relative_criterions_other_metric_must_exist_for_the_scenario(tmp_path):
+    """``of`` names a metric too: unknown or unavailable, it is refused at load time, as ``metric``."""
+    err = refused(tmp_path, '[[criteria]]\nmetric = "lines_lost"\nvalue = 1\nof = "oracle_stuck_delay"\n')
+    assert [k for k, _ in err.problems] == ["criteria[0].of"] and "not a valid choice" in str(err)
+    err = refused(tmp_path, '[[criteria]]\nmetric = "lines_lost"\nvalue = 1\nof = "oracle_stuck_delay_m"\n')
+    assert [k for k, _ in err.problems] == ["criteria[0].of"]
+    assert "'oracle_stuck_delay_m' is produced only with [estimator] slip = true" in str(err)
