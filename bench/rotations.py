@@ -6,6 +6,8 @@ bench has its own copy on purpose: the truth must not share code with the estima
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -44,6 +46,12 @@ def attitude_from_matrix(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     roll = np.arctan2(-rot[..., 2, 0], rot[..., 2, 2])
     yaw = np.arctan2(-rot[..., 0, 1], rot[..., 1, 1])
     return roll, pitch, yaw
+
+
+def attitude_one(rot: list[list[float]]) -> tuple[float, float, float]:
+    """attitude_from_matrix of one matrix given as nested lists, in floats (no numpy call)."""
+    pitch = math.asin(min(max(rot[2][1], -1.0), 1.0))
+    return math.atan2(-rot[2][0], rot[2][2]), pitch, math.atan2(-rot[0][1], rot[1][1])
 
 
 def euler_from_matrix(rot: np.ndarray) -> np.ndarray:

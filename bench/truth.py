@@ -17,6 +17,9 @@ import pandas as pd
 
 from estimator.errors import ConfigError, DiskFullError, is_disk_full
 
+_SCALARS = frozenset({float, int, bool, np.float64, np.int64, np.bool_})
+"""Value types recorded as they are (no ``np.ndim`` asked of them)."""
+
 
 def _stack(vals: list | deque) -> np.ndarray:
     vals = list(vals)
@@ -77,7 +80,9 @@ class TruthLog:
             )
         store["t"].append(float(t_s))
         for key, value in values.items():
-            store[key].append(np.array(value, copy=True) if np.ndim(value) else value)
+            if type(value) not in _SCALARS and np.ndim(value):
+                value = np.array(value, copy=True)
+            store[key].append(value)
         if self._spill_dir is not None and len(store["t"]) >= self._chunk_records:
             self._spill(channel, store, self._spill_dir)
 

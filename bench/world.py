@@ -19,7 +19,7 @@ import pybullet as p
 
 from bench.clock import SimClock
 from bench.pose_history import PoseHistory
-from bench.rotations import attitude_from_matrix, matrix_from_quat
+from bench.rotations import attitude_from_matrix, attitude_one, matrix_from_quat
 from bench.rover.build import BASE_FROM_ROVER_M, Rover, RoverBuild
 from bench.rover.dims import DEFAULT_SPEED_M_S, TREAD_M, WHEEL_RADIUS_M
 from bench.rover.drive import DriveController, SlipProfile, WheelEncoders
@@ -242,7 +242,7 @@ class World:
         d_travel, d_cmd = (self._window[-1][i] - self._window[0][i] for i in (0, 1))
         vel, _ = self.rover.velocity()
         v_cmd = self.drive.speed_m_s
-        roll, pitch, yaw = attitude_from_matrix(rot)
+        roll, pitch, yaw = attitude_one(rot.tolist())
         self.truth.record(
             "rover", t_s, x=pos[0], y=pos[1], z=pos[2], roll=float(roll), pitch=float(pitch), yaw=float(yaw),
             slip_inst=1.0 - float(vel @ rot[:, 1]) / v_cmd if v_cmd > 0 else np.nan,
@@ -256,6 +256,10 @@ class World:
     def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """world_from_rover at times within the last second: positions (N, 3), rotations (N, 3, 3)."""
         return self.history.rover_pose_at(t_s)
+
+    def rover_frames_at(self, t_s: np.ndarray | float) -> np.ndarray:
+        """The rover frame at times within the last second, (N, 12): origin, x, y, z axes (PoseHistory)."""
+        return self.history.rover_frames_at(t_s)
 
     def true_attitude_at(self, t_s: np.ndarray | float) -> tuple:
         """(roll, pitch, yaw) in rad at ``t_s`` (floats for a scalar time, arrays otherwise)."""

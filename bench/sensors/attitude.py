@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.draws import STREAM_ATTITUDE_NOISE, STREAM_ATTITUDE_UNIFORM, keyed_rng
-from bench.rotations import euler_from_matrix
+from bench.rotations import attitude_one
 from estimator.protocols.samples import AttitudeSample
 from estimator.validation import Problem, Validated, choice, instance, integer, number
 
@@ -30,12 +30,6 @@ ERROR_AXES = {"pitch": (False, True, False), "roll": (True, False, False), "both
               "all": (True, True, True)}
 """Axes (roll, pitch, yaw) that the random error and the noise act on, by name."""
 _EPS_S = 1e-9
-
-
-def _wrap(angle: np.ndarray | float) -> np.ndarray:
-    """Angles to [-pi, pi], untouched when already inside (so the truth passes through exactly)."""
-    angle = np.asarray(angle, dtype=float)
-    return np.where(np.abs(angle) <= np.pi, angle, (angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 @dataclass(frozen=True)
@@ -153,21 +147,27 @@ class AttitudeSensorModel:
 
     def _samples(self, world: World, times: np.ndarray, t0_s: float,
                  errors: AttitudeErrorModel) -> list[AttitudeSample]:
+        """The samples at ``times``, one rover_pose_at for all, the rest in floats (one or two a step)."""
         t_before = np.maximum(times - self.config.rate_dt_s, t0_s)
         _, rot = world.rover_pose_at(np.concatenate([t_before, times]))
-        angles = euler_from_matrix(rot)
-        before, true = angles[: len(times)], angles[len(times):]
-        delta = true - before
-        delta[:, 2] = _wrap(delta[:, 2])
-        dt = (times - t_before)[:, None]
-        rates = np.divide(delta, dt, out=np.zeros_like(delta), where=dt > 0)
+        angles = [attitude_one(r) for r in rot.tolist()]
+        n = len(times)
         samples = []
-        for t, truth, rate in zip(times.tolist(), true, rates, strict=True):
-            measured = truth + errors.error_rad(t)
-            measured[2] = _wrap(measured[2])
-            samples.append(AttitudeSample(t, *measured.tolist(), *rate.tolist()))
-            roll, pitch, yaw = truth.tolist()
-            m_roll, m_pitch, m_yaw = measured.tolist()
-            world.truth.record("attitude", t, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+        for k, (t, t_b) in enumerate(zip(times.tolist(), t_before.tolist(), strict=True)):
+            before, truth = angles[k], angles[n + k]
+            dt = t - t_b
+            delta = (truth[0] - before[0], truth[1] - before[1], _wrap_one(truth[2] - before[2]))
+            rate = [d / dt for d in delta] if dt > 0 else [0.0, 0.0, 0.0]
+            error = errors.error_rad(t).tolist()
+            m_roll, m_pitch = truth[0] + error[0], truth[1] + error[1]
+            m_yaw = _wrap_one(truth[2] + error[2])
+            samples.append(AttitudeSample(t, m_roll, m_pitch, m_yaw, *rate))
+            world.truth.record("attitude", t, roll_rad=truth[0], pitch_rad=truth[1], yaw_rad=truth[2],
                                measured_roll_rad=m_roll, measured_pitch_rad=m_pitch, measured_yaw_rad=m_yaw)
         return samples
+
+
+def _wrap_one(angle: float) -> float:
+    """An angle to [-pi, pi], untouched when already inside (so the truth passes through exactly)."""
+    return angle if abs(angle) <= math.pi else (angle + math.pi) % (2 * math.pi) - math.pi
+

@@ -23,7 +23,7 @@ import pybullet as p
 from bench.draws import STREAM_LRF_IDEAL, keyed_rng
 from bench.rover.tilt_motor import TiltMotor
 from bench.sensors.lrf_datasheet import measure_line, reported_time_s, run_bias_mm
-from bench.sensors.lrf_geometry import beams_rover, beams_world, pan_angles_rad
+from bench.sensors.lrf_geometry import beams_from_frames, frames_from_poses, pan_angles_rad
 from bench.sensors.lrf_model import LrfErrorModel
 from estimator.protocols.samples import LRF_DMIN_MM, LRF_NO_ECHO_MM, ScanLine
 from estimator.validation import Problem, Validated, instance, integer, number
@@ -145,6 +145,7 @@ class LrfModel:
         self.config = config or LrfModelConfig()
         self.tilt_motor = tilt_motor
         self._pan_rad = pan_angles_rad(self.config.steps, self.config.first_step_deg, self.config.step_deg)
+        self._cos_pan, self._sin_pan = np.cos(self._pan_rad), np.sin(self._pan_rad)
         self._step_offsets_s = self.config.step_s * np.arange(self.config.steps)
         self._t0_s: float | None = None
         self._next_line = 0
@@ -185,14 +186,21 @@ class LrfModel:
         return lines
 
     def line_rays(self, world: World, t_line_s: float) -> LineRays:
-        """World-frame rays of the line starting at t_line_s, each from the pose at its own step time."""
+        """World-frame rays of the line starting at t_line_s, each from the pose at its own step time.
+
+        A world with a pose history gives the rover frames interpolated from its physics steps
+        (``rover_frames_at``, one matrix product a line); any other world its poses (``rover_pose_at``).
+        """
         t_steps = t_line_s + self._step_offsets_s
-        pos, rot = world.rover_pose_at(t_steps)
+        frames_at = getattr(world, "rover_frames_at", None)
+        if frames_at is not None:
+            frames = frames_at(t_steps)
+        else:
+            frames = frames_from_poses(*world.rover_pose_at(t_steps))
         tilt_deg = np.asarray(self.tilt_motor.tilt_at(t_steps), dtype=float)
-        origin_r, u_r = beams_rover(
-            np.deg2rad(tilt_deg), self._pan_rad, self.config.mount_height_m, self.config.l_gap_m
-        )
-        origin, u = beams_world(np.asarray(pos, float), np.asarray(rot, float), origin_r, u_r)
+        cfg = self.config
+        origin, u = beams_from_frames(frames, np.deg2rad(tilt_deg), self._cos_pan, self._sin_pan,
+                                      cfg.mount_height_m, cfg.l_gap_m)
         return LineRays(t_line_s, t_steps, tilt_deg, origin, u)
 
     def measure(self, world: World, rays: LineRays) -> tuple[ScanLine, dict[str, np.ndarray]]:

@@ -40,3 +40,20 @@ def beams_world(
     origin = pos + np.einsum("nij,nj->ni", rot, origin_rover)
     u = np.einsum("nij,nj->ni", rot, u_rover)
     return origin, u
+
+
+def frames_from_poses(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """(N, 12) rows of world_from_rover poses (pos (N,3), rot (N,3,3)): the origin, then the x, y, z axes."""
+    return np.concatenate([pos, np.asarray(rot, dtype=float).transpose(0, 2, 1).reshape(-1, 9)], axis=1)
+
+
+def beams_from_frames(frames: np.ndarray, tilt_rad: np.ndarray, cos_pan: np.ndarray, sin_pan: np.ndarray,
+                      mount_height_m: float, l_gap_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """beams_world of beams_rover; each beam's rover frame a row of ``frames_from_poses``, pan as cos, sin."""
+    sin_t, cos_t = np.sin(tilt_rad), np.cos(tilt_rad)
+    x_axis, y_axis, z_axis = frames[:, 3:6], frames[:, 6:9], frames[:, 9:12]
+    origin = (frames[:, 0:3] + (l_gap_m * sin_t)[:, None] * y_axis
+              + (mount_height_m - l_gap_m * cos_t)[:, None] * z_axis)
+    u = ((-sin_pan)[:, None] * x_axis + (cos_pan * sin_t)[:, None] * y_axis
+         - (cos_pan * cos_t)[:, None] * z_axis)
+    return origin, u
