@@ -133,8 +133,7 @@ class GroundModel:
             self.counters.bad(UNREADABLE, "truncated", "an empty datagram (0 bytes)")
         while pos < len(raw):
             try:
-                hdr, _ = read_header(raw[pos:])
-                chunk = raw[pos:pos + hdr.packet_len]
+                chunk = self._next_packet(raw, pos)
                 packet = self.gate.check(chunk, self.now())
             except PacketError as exc:
                 self.counters.bad(_kind_of(raw[pos:]), exc.reason, str(exc), len(raw) - pos)
@@ -152,6 +151,17 @@ class GroundModel:
             self.counters.ok(packet.name, len(chunk), packet.seq_count)
             out.append(packet)
         return out
+
+    @staticmethod
+    def _next_packet(raw: bytes, pos: int) -> bytes:
+        """The bytes of the packet at ``pos`` by its length field (the gate checks its header); PacketError
+        as ``read_header`` gives it when the datagram ends before that length."""
+        if len(raw) - pos >= PRIMARY_HEADER_BYTES:
+            end = pos + PRIMARY_HEADER_BYTES + 1 + int.from_bytes(raw[pos + 4:pos + 6], "big")
+            if end <= len(raw):
+                return raw if pos == 0 and end == len(raw) else raw[pos:end]
+        hdr, _ = read_header(raw[pos:])                    # raises: too short for its length field
+        return raw[pos:pos + hdr.packet_len]
 
     def apply(self, p: Packet) -> None:
         """Apply one decoded packet to the models."""

@@ -247,6 +247,8 @@ class LimitMonitor:
             kind = lim.channel.split(".")[0] if lim.channel in ROVER_FIELDS else lim.channel
             self.by_kind.setdefault(kind, []).append(lim)
         self.state = {lim.name: _Judged() for lim in limits.limits}
+        self._ranges = {lim.name: lim.ranges() for lim in limits.limits}
+        """Each limit's ranges by level (a limit is frozen: read once, not at every sample)."""
         self.value: dict[str, float] = {}
         """Each limit's latest value (in its unit)."""
         self._lost: deque[tuple[float, float]] = deque()
@@ -294,7 +296,10 @@ class LimitMonitor:
             return
         st = self.state[lim.name]
         self.value[lim.name] = value
-        for lvl, (lo, hi) in lim.ranges().items():
+        ranges = self._ranges[lim.name]
+        if not st.level and not st.outside_since and all(lo <= value <= hi for lo, hi in ranges.values()):
+            return                       # inside every range at none: nothing to start, raise or clear
+        for lvl, (lo, hi) in ranges.items():
             band = lim.deadband if st.level >= lvl else 0.0        # leaving a level needs the deadband
             if lo + band <= value <= hi - band:
                 st.outside_since.pop(lvl, None)
@@ -303,7 +308,7 @@ class LimitMonitor:
         level = max((lvl for lvl, t0 in st.outside_since.items()
                      if lvl <= st.level or t_s - t0 >= lim.persist_s), default=0)
         if level > st.level:
-            bounds = {lvl: hi if value > hi else lo for lvl, (lo, hi) in lim.ranges().items()}
+            bounds = {lvl: hi if value > hi else lo for lvl, (lo, hi) in ranges.items()}
             self.alarms.limit_thresholds[lim.name] = bounds     # each level raised names its own bound
             self.alarms.on_event(t_s, level, value, bounds[level], math.nan, now_s, source=lim.name)
         elif level or st.level:              # none before and now: nothing to clear, no persistence to run

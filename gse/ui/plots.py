@@ -41,6 +41,30 @@ def with_gaps(t: np.ndarray, get: Callable[[str], np.ndarray], names: tuple[str,
     return t, {n: np.insert(c, np.repeat(at + 1, 2), np.nan) for n, c in cols.items()}
 
 
+MAX_POINTS = 2000
+"""Points drawn of a curve at most: a longer window (``all`` on a shift) is decimated to each bucket's
+lowest and highest value (no peak lost), so a redraw costs the same however long the session."""
+
+
+def decimated(t: np.ndarray, cols: dict[str, np.ndarray],
+              max_points: int = MAX_POINTS) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(t, {name: column}) with at most about ``max_points`` rows: each bucket of rows as its first and last
+    time carrying the bucket's lowest and highest value of each column (NaN only where all were NaN)."""
+    n = len(t)
+    if n <= max_points:
+        return t, cols
+    size = -(-n // (max_points // 2))
+    whole = n - n % size
+    tb = np.asarray(t[:whole]).reshape(-1, size)
+    t_out = np.column_stack((tb[:, 0], tb[:, -1])).ravel()
+    out = {}
+    for name, c in cols.items():
+        cb = np.asarray(c[:whole], dtype=float).reshape(-1, size)
+        out[name] = np.column_stack((np.fmin.reduce(cb, axis=1), np.fmax.reduce(cb, axis=1))).ravel()
+        out[name] = np.concatenate((out[name], c[whole:]))
+    return np.concatenate((t_out, t[whole:])), out
+
+
 def rates_per_s(t: np.ndarray, counts: np.ndarray, bin_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Per-second rates of a cumulative counter: (bin end times, increase / bin length)."""
     ok = np.isfinite(t) & np.isfinite(counts)
@@ -162,8 +186,8 @@ class LivePlots(QtWidgets.QWidget):
                                     axisItems={"bottom": self.time_axis})
         for p in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
             p.showGrid(x=True, y=True, alpha=0.3)
-            p.setClipToView(True)
-            p.setDownsampling(auto=True, mode="peak")
+            # the rows are cut to the window and decimated before they are set (``decimated``): pyqtgraph's
+            # own clipping and downsampling would process every curve again at each scroll of the view
             p.addLegend(offset=(5, 5), labelTextSize="7pt")
             if p is self.lines_plot:
                 p.setLabel("bottom", TIME_LABEL)
@@ -191,6 +215,10 @@ class LivePlots(QtWidgets.QWidget):
             sp.addItem(line)
             self.limits[level] = line
         sp.setYRange(-0.05, 1.1)
+        self._y_managed: dict[Any, bool] = {}
+        """Per plot: its Y range set by ``_fit_y`` (True), or left where the operator panned or zoomed it."""
+        for p in (self.travel_plot, self.att_plot, self.lines_plot):
+            p.vb.sigRangeChangedManually.connect(lambda _, plot=p: self._y_managed.__setitem__(plot, False))
         self.travel = self.travel_plot.plot(pen=pen("#1f4fbf", 2), name="estimated (filter)")
         self.travel_sum = self.travel_plot.plot(pen=pen("#6fa8dc", 1), name="estimated (sum of eq. 3)")
         self.travel_cmd = self.travel_plot.plot(pen=pen("#555555", 1.5), name="commanded")
@@ -210,6 +238,27 @@ class LivePlots(QtWidgets.QWidget):
             "lines": HoverReadout(self.lines_plot, {"accepted": self.accepted, "rejected": self.rejected,
                                                     "lost": self.lost}, self.time_axis),
         }
+
+    def _fit_y(self, plot: pg.PlotItem, *columns: np.ndarray) -> None:
+        """Fit the plot's Y range to its curves with room to spare: it moves only when a value leaves it or
+        the values fill less than a third of it (each move redraws the axis, a redraw's costliest part).
+        A plot the operator panned or zoomed keeps its range until the A button gives it back."""
+        vb = plot.vb
+        if vb.state["autoRange"][1] is not False:        # at the start, or the A button: fitted here instead
+            vb.enableAutoRange(y=False)
+            self._y_managed[plot] = True
+        if not self._y_managed.get(plot):
+            return
+        finite = [c[np.isfinite(c)] for c in columns]
+        values = np.concatenate(finite) if finite else np.empty(0)
+        if not values.size:
+            return
+        lo, hi = float(values.min()), float(values.max())
+        room = 0.1 * (hi - lo) if hi - lo > 1e-9 else max(0.5, 0.5 * abs(hi))    # flat: +-0.5 at least
+        now_lo, now_hi = vb.viewRange()[1]
+        if now_lo <= lo and hi <= now_hi and now_hi - now_lo <= 3.0 * (hi - lo + 2.0 * room):
+            return
+        vb.setYRange(lo - room, hi + room, padding=0.0)
 
     def set_thresholds(self, thresholds: dict[int, float]) -> None:
         """Move the caution/warning/stuck limit lines."""
@@ -255,9 +304,12 @@ class LivePlots(QtWidgets.QWidget):
             sl = ch.window(lo - 1.0, math.inf)
             return ch.t()[sl], (lambda name: ch.column(name)[sl])
 
-        t, col = rows(store.rover["state"])
-        t, cols = with_gaps(t, col, ("slip", "slip_sigma", "filter_travel_m", "travel_sum_m",
-                                     "travel_cmd_sum_m"))
+        def shown(ch: Channel, names: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+            t, col = rows(ch)
+            return decimated(*with_gaps(t, col, names))
+
+        t, cols = shown(store.rover["state"], ("slip", "slip_sigma", "filter_travel_m", "travel_sum_m",
+                                               "travel_cmd_sum_m"))
         col = cols.__getitem__
         slip, sig = col("slip"), col("slip_sigma")
         self.slip.setData(t, slip, connect="finite")
@@ -268,18 +320,25 @@ class LivePlots(QtWidgets.QWidget):
         self.travel.setData(t, col("filter_travel_m"), connect="finite")
         self.travel_sum.setData(t, col("travel_sum_m"), connect="finite")
         self.travel_cmd.setData(t, col("travel_cmd_sum_m"), connect="finite")
-        tt, col = rows(store.bench["truth"])
-        tt, cols = with_gaps(tt, col, ("true_slip", "true_travel_m"))
-        self.true_slip.setData(tt, cols["true_slip"], connect="finite")
-        self.true_travel.setData(tt, cols["true_travel_m"], connect="finite")
-        ta, col = rows(store.rover["attitude"])
-        ta, cols = with_gaps(ta, col, ("pitch_rad", "roll_rad", "tilt_rad"))
+        tt, truth = shown(store.bench["truth"], ("true_slip", "true_travel_m"))
+        self.true_slip.setData(tt, truth["true_slip"], connect="finite")
+        self.true_travel.setData(tt, truth["true_travel_m"], connect="finite")
+        self._fit_y(self.travel_plot, col("filter_travel_m"), col("travel_sum_m"), col("travel_cmd_sum_m"),
+                    truth["true_travel_m"])
+        ta, cols = shown(store.rover["attitude"], ("pitch_rad", "roll_rad", "tilt_rad"))
+        degrees = {name: np.degrees(cols[name]) for name in ("pitch_rad", "roll_rad", "tilt_rad")}
         for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
-            curve.setData(ta, np.degrees(cols[name]), connect="finite")
+            curve.setData(ta, degrees[name], connect="finite")
+        self._fit_y(self.att_plot, *degrees.values())
         lines = store.rover["lines"]
         sl = lines.window(lo - 2.0, math.inf)
+        rates = []
         for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
-            curve.setData(*rates_per_s(lines.t()[sl], lines.column(name)[sl]))
+            tr, rate = rates_per_s(lines.t()[sl], lines.column(name)[sl])
+            tr, rated = decimated(tr, {name: rate})
+            curve.setData(tr, rated[name])
+            rates.append(rated[name])
+        self._fit_y(self.lines_plot, *rates)
         tm, col = rows(store.rover["alarm"])
         value, level = col("value"), col("level")
         known = np.isin(level, [lv for lv in self.alarm_marks if lv])

@@ -9,6 +9,13 @@ from PySide6 import QtCore, QtWidgets
 
 from gse.models.terrain import TerrainModel
 
+LEVEL_SAMPLE = 65536
+"""The colour levels (the 2nd and 98th percentiles of Z) are taken over at most about this many of the
+map's cells, evenly strided (a 1024 x 1024 map's exact percentiles cost more than its painting)."""
+LEVEL_STEP = 0.02
+"""The colour levels move when a percentile moved by more than this fraction of their span (each move
+redraws the colour bar's axis; a new tile moves them a little)."""
+
 
 class TerrainView(QtWidgets.QWidget):
     """A top view (X right, Y forward) with a Z colour bar."""
@@ -33,32 +40,59 @@ class TerrainView(QtWidgets.QWidget):
         layout = QtWidgets.QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.view)
-        self._version = -1
+        self._version = self._tiles_version = -1
+        self._track = np.empty((0, 2))
+        self._track_from: tuple[int, int] = (-1, -1)
+        """(the model's id, its track_resets) the points in ``_track`` were read from."""
         self.z_range: tuple[float, float] | None = None
 
     def forget(self) -> None:
         """Redraw at the next refresh whatever the version (a new model: a replay sought back)."""
-        self._version = -1
+        self._version = self._tiles_version = -1
+        self._track_from = (-1, -1)
+        self.z_range = None
 
     def refresh(self, terrain: TerrainModel) -> None:
-        """Redraw when the terrain model changed."""
+        """Redraw what changed of the terrain model: the height map only when a tile came, the track by its
+        new points."""
         if terrain.version == self._version:
             return
         self._version = terrain.version
-        hm = terrain.height_map()
-        if hm is None:
-            self.image.clear()
-        else:
-            grid, (x0, y0, w, h) = hm
-            finite = grid[np.isfinite(grid)]
-            if finite.size:
-                lo, hi = np.percentile(finite, [2, 98])
-                hi = hi if hi > lo else lo + 1e-3
-                self.z_range = (float(lo), float(hi))
-                self.bar.setLevels((lo, hi))
-                self.image.setImage(np.where(np.isfinite(grid), grid, np.nan), levels=(lo, hi))
-                self.image.setRect(QtCore.QRectF(x0, y0, w, h))
-        xy = np.asarray(terrain.track, dtype=float).reshape(-1, 2)
+        if terrain.tiles_version != self._tiles_version:
+            self._tiles_version = terrain.tiles_version
+            self._show_map(terrain)
+        xy = self._track_of(terrain)
         self.track.setData(xy[:, 0], xy[:, 1])
         self.rover.setData(xy[-1:, 0], xy[-1:, 1])
         self.profile.setData(terrain.profile[:, 0], terrain.profile[:, 1])
+        # the auto range settles when painting starts; a range that moves then paints the view twice (as
+        # the plots, gse/ui/plots.py): settled here, it is painted once
+        self.view.scene().prepareForPaint()
+
+    def _show_map(self, terrain: TerrainModel) -> None:
+        hm = terrain.height_map()
+        if hm is None:
+            self.image.clear()
+            return
+        grid, (x0, y0, w, h) = hm
+        finite = grid[np.isfinite(grid)]
+        if finite.size:
+            stride = max(1, finite.size // LEVEL_SAMPLE)      # a large map's colour levels from a sample
+            lo, hi = np.percentile(finite[::stride], [2, 98])
+            hi = hi if hi > lo else lo + 1e-3
+            if self.z_range is None or max(abs(lo - self.z_range[0]), abs(hi - self.z_range[1])) > (
+                    LEVEL_STEP * (self.z_range[1] - self.z_range[0])):
+                self.z_range = (float(lo), float(hi))
+                self.bar.setLevels(self.z_range)
+            self.image.setImage(grid.copy(), levels=self.z_range)      # the model's grid changes in place
+            self.image.setRect(QtCore.QRectF(x0, y0, w, h))
+
+    def _track_of(self, terrain: TerrainModel) -> np.ndarray:
+        """The track as an (n, 2) array: only its new points converted (it grows at the attitude rate)."""
+        track, source = terrain.track, (id(terrain), terrain.track_resets)
+        if source != self._track_from or len(track) < len(self._track):
+            self._track_from, self._track = source, np.empty((0, 2))
+        new = track[len(self._track):]
+        if new:
+            self._track = np.concatenate((self._track, np.asarray(new, dtype=float).reshape(-1, 2)))
+        return self._track

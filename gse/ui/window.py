@@ -370,19 +370,21 @@ class MainWindow(QtWidgets.QMainWindow):
     def redraw(self) -> None:
         """Advance the operator's clock and redraw every display from the models.
 
-        The next redraw starts the set period after this one started, or three times what this one took
-        (its painting included) when the machine is slower than that: drawing never takes more than about
-        a third of the time, so the packets (and an alarm among them) are read and shown without falling
-        behind.
+        The next redraw starts the set period after this one started, or three times what its drawing took
+        (its painting included, the packets it read between its stages not) when the machine is slower
+        than that: drawing never takes more than about a third of the time, so the packets (and an alarm
+        among them) are read and shown without falling behind.
         """
         start = time.perf_counter()
+        self._polled_s = 0.0
         try:
             self._redraw_displays()
         finally:
             took_ms = 1e3 * (time.perf_counter() - start)
+            drawing_ms = took_ms - 1e3 * self._polled_s
             if not self.closed:
-                # from this redraw's start to the next one's: the set period, or three times what it took
-                self.timer.start(int(max(self.redraw_ms, 3.0 * took_ms) - took_ms))
+                # from this redraw's start to the next one's: the set period, or three times its drawing
+                self.timer.start(int(max(0.0, max(self.redraw_ms, 3.0 * drawing_ms) - took_ms)))
 
     def _redraw_displays(self) -> None:
         """Each display from the models, each under its own guard: one that raises does not stop the rest."""
@@ -490,7 +492,12 @@ class MainWindow(QtWidgets.QMainWindow):
     def _poll_between(self) -> None:
         """Between the stages of a redraw: decode what came meanwhile (an alarm waits one stage only)."""
         if self.downlink is not None:
+            start = time.perf_counter()
             self.poll_downlink()
+            self._polled_s += time.perf_counter() - start
+
+    _polled_s = 0.0
+    """Seconds the current redraw spent reading the downlink between its stages (not drawing)."""
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt's name)
         """Stop the timer, a scenario run and close the sockets (after the ``on_close`` callbacks)."""
