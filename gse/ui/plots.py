@@ -11,8 +11,10 @@ from typing import Any
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
+from gse.models.alarms import LIMIT_LEVEL_NAMES
+from gse.models.limits import Limit
 from gse.models.onboard_utc import clock_text, date_text
 from gse.models.store import Channel, TelemetryStore
 from gse.ui.theme import BENCH_PEN, LEVEL_COLOURS, pen
@@ -219,6 +221,8 @@ class LivePlots(QtWidgets.QWidget):
         """Per plot: its Y range set by ``_fit_y`` (True), or left where the operator panned or zoomed it."""
         for p in (self.travel_plot, self.att_plot, self.lines_plot):
             p.vb.sigRangeChangedManually.connect(lambda _, plot=p: self._y_managed.__setitem__(plot, False))
+        self.attitude_limits: list[pg.InfiniteLine] = []
+        """The pitch and roll limits' bounds on the attitude plot (``set_attitude_limits``)."""
         self.travel = self.travel_plot.plot(pen=pen("#1f4fbf", 2), name="estimated (filter)")
         self.travel_sum = self.travel_plot.plot(pen=pen("#6fa8dc", 1), name="estimated (sum of eq. 3)")
         self.travel_cmd = self.travel_plot.plot(pen=pen("#555555", 1.5), name="commanded")
@@ -259,6 +263,32 @@ class LivePlots(QtWidgets.QWidget):
         if now_lo <= lo and hi <= now_hi and now_hi - now_lo <= 3.0 * (hi - lo + 2.0 * room):
             return
         vb.setYRange(lo - room, hi + room, padding=0.0)
+
+    def set_attitude_limits(self, limits: tuple[Limit, ...]) -> None:
+        """Horizontal lines on the attitude plot at each bound of the limits on pitch and roll (caution,
+        warning, critical in their colours; pitch dashed, roll dotted), in degrees. They do not widen the
+        plot's range: a line comes into view as the attitude nears it."""
+        for line in self.attitude_limits:
+            self.att_plot.removeItem(line)
+        self.attitude_limits = []
+        for lim in limits:
+            what = {"attitude.pitch_rad": "pitch", "attitude.roll_rad": "roll"}.get(lim.channel)
+            if what is None:
+                continue
+            scale = 1.0 if lim.unit == "deg" else math.degrees(1.0)        # the plot is in degrees
+            style = QtCore.Qt.PenStyle.DashLine if what == "pitch" else QtCore.Qt.PenStyle.DotLine
+            for level, (low, high) in lim.ranges().items():
+                colour = LEVEL_COLOURS.get(level, "#888888")
+                for bound in (low, high):
+                    if not math.isfinite(bound):
+                        continue
+                    line = pg.InfiniteLine(pos=bound * scale, angle=0, movable=False,
+                                           pen=pg.mkPen(colour, width=1, style=style),
+                                           label=f"{what} {LIMIT_LEVEL_NAMES.get(level, level)}",
+                                           labelOpts={"position": 0.02, "color": colour,
+                                                      "anchors": [(0, 1), (0, 1)]})
+                    self.att_plot.addItem(line, ignoreBounds=True)
+                    self.attitude_limits.append(line)
 
     def set_thresholds(self, thresholds: dict[int, float]) -> None:
         """Move the caution/warning/stuck limit lines."""

@@ -357,6 +357,7 @@ class MainWindow(QtWidgets.QMainWindow):
         own on the alarms panel and in the history."""
         g = self.ground
         g.limit_set, g.limits = limits, LimitMonitor(limits, g.alarms)
+        self.plots.set_attitude_limits(limits.limits)
 
     def use_telemetry_key(self, key: Any, rover_host: str) -> None:
         """Check every telemetry packet from now on with ``key`` (a key, a key ring; None: unchecked), and

@@ -85,3 +85,14 @@ def test_rover_gse_refuses_a_bad_limits_file_naming_it_the_key_and_what_is_allow
     assert proc.returncode == 2
     assert f"limits file {bad}: tip_over.roll_deg: expected a number, got string 'steep'" in proc.stderr
     assert not (tmp_path / "s.json").exists()
+
+
+def test_the_pitch_and_roll_limits_are_lines_on_the_attitude_plot_at_each_level(window):
+    lines = {(line.label.format, round(line.value(), 2)) for line in window.plots.attitude_limits}
+    for level, fraction in (("caution", 0.4), ("warning", 0.6), ("critical", 0.8)):
+        want = {(f"roll {level}", round(-fraction * 50.7, 2)), (f"roll {level}", round(fraction * 50.7, 2)),
+                (f"pitch {level}", round(-fraction * 55.9, 2)), (f"pitch {level}", round(fraction * 65.0, 2))}
+        assert want <= lines, (level, lines)
+    assert len(window.plots.attitude_limits) == 12
+    window.use_limits(load_limits())                      # a new set replaces the lines, never adds to them
+    assert len(window.plots.attitude_limits) == 12
