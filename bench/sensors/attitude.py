@@ -82,6 +82,7 @@ class AttitudeErrorModel:
         self._sample_s = sample_s
         self._held_index: int | None = None
         self._held = np.zeros(3)
+        self._mask, self._bias_rad = config.axes_mask, config.bias_rad  # properties: built once
 
     def tick(self, t_s: float) -> int:
         """The sample tick of t_s: the nearest multiple of sample_s after the origin (negative before)."""
@@ -110,7 +111,7 @@ class AttitudeErrorModel:
         if cfg.noise_sigma_deg > 0:
             rng = keyed_rng(cfg.seed, STREAM_ATTITUDE_NOISE, self.tick(t_s))
             random_deg = random_deg + rng.normal(0.0, cfg.noise_sigma_deg, 3)
-        return np.deg2rad(random_deg * cfg.axes_mask) + cfg.bias_rad
+        return np.deg2rad(random_deg * self._mask) + self._bias_rad
 
 
 @dataclass(frozen=True)

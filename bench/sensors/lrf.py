@@ -147,6 +147,7 @@ class LrfModel:
         self._pan_rad = pan_angles_rad(self.config.steps, self.config.first_step_deg, self.config.step_deg)
         self._cos_pan, self._sin_pan = np.cos(self._pan_rad), np.sin(self._pan_rad)
         self._step_offsets_s = self.config.step_s * np.arange(self.config.steps)
+        self._last_step_offset_s = self.config.last_step_offset_s
         self._t0_s: float | None = None
         self._next_line = 0
         self._origin_line = 0
@@ -180,7 +181,7 @@ class LrfModel:
         self.tilt_motor.start(t_prev_s)
         self.tilt_motor.advance(t_now_s)
         lines = []
-        while self.line_time(self._next_line) + self.config.last_step_offset_s <= t_now_s + _EPS_S:
+        while self.line_time(self._next_line) + self._last_step_offset_s <= t_now_s + _EPS_S:
             lines.append(self.scan_line(world, self.line_time(self._next_line)))
             self._next_line += 1
         return lines
