@@ -8,8 +8,9 @@ oracle's false alarms and delay at each threshold of a ladder (nats), and at the
 
 Pooled per (speed, preset, level): the onboard's point (false alarms per hour of the no-change parts'
 driving, median and 95th percentile of the delay) and the oracle's curve (the same at each threshold).
-Each finished run is a JSON part in ``--out`` (resumed: only the runs without a part run). Prints the
-summary as JSON; ``--figure`` writes the curves to a PNG, ``--table`` a Markdown table.
+Each finished run is a JSON part in ``--out`` (resumed: only the runs without a part run) with its series
+(per-line travel, truth, alarms), so ``--rejudge`` recomputes the events without simulating again. Prints
+the summary as JSON; ``--figure`` writes the curves to a PNG, ``--table`` a Markdown table.
 
     .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds 0 1 2 3 --speeds-cm-s 2 --presets datasheet
     .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds $(seq 0 23) --speeds-cm-s 1 2 5 \
@@ -42,12 +43,11 @@ def histories() -> list[str]:
 
 def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
     """One run in direct mode: its judged metrics and the ROC events of each level."""
-    from estimator.slip.alarms import Level
     from scenarios.format.loader import parse_scenario, read_scenario
     from scenarios.format.onboard import travel_config
     from scenarios.judging.onboard_run import judge_onboard
     from scenarios.judging.slip_events import truth_from_log
-    from scenarios.judging.slip_oracle import Lines, roc_events
+    from scenarios.judging.slip_oracle import Lines
     from scenarios.runners.direct import simulate_run
 
     data, source = read_scenario(name)
@@ -67,7 +67,11 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
     lines = Lines.of([r.t_s for r in records], [r.travel.d_m for r in records], [r.d_cmd_m for r in records],
                      [r.travel.valid for r in records])
     alarms = [a for r in records for a in r.alarms]
-    events = {lv: roc_events(lines, truth, alarms, Level[lv.upper()], cfg.alarm, THRESHOLDS) for lv in LEVELS}
+    series = {"lines": {"t_s": lines.t_s.tolist(), "x_m": lines.x_m.tolist(), "c_m": lines.c_m.tolist()},
+              "truth": {"t_s": truth.t_s.tolist(), "slip": truth.slip.tolist(),
+                        "driving": truth.driving.astype(bool).tolist(),
+                        "commanded_m": np.asarray(truth.commanded_m).tolist()},
+              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma] for a in alarms]}
     dt = np.diff(truth.t_s)
     keep = ("slip_rmse", "false_cautions", "false_warnings", "false_stuck", "warning_delay_m",
             "stuck_delay_m", "oracle_warning_delay_m", "oracle_stuck_delay_m", "oracle_line_noise_mm",
@@ -75,7 +79,23 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
             "warning_delay_s", "stuck_delay_s", "lines_lost")
     return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset,
             "drive_s": float(dt[truth.driving[:-1].astype(bool)].sum()), "wall_s": time.perf_counter() - t0,
-            "metrics": {k: _num(metrics.get(k)) for k in keep}, "events": events}
+            "metrics": {k: _num(metrics.get(k)) for k in keep}, "series": series,
+            "events": events_of(series, cfg.alarm)}
+
+
+def events_of(series: dict, alarm_cfg=None) -> dict:
+    """The ROC events of each level from a run's stored series (lines, truth, alarms)."""
+    from estimator.slip.alarms import Alarm, AlarmConfig, Level
+    from scenarios.judging.slip_events import Truth
+    from scenarios.judging.slip_oracle import Lines, roc_events
+
+    ln, tr = series["lines"], series["truth"]
+    lines = Lines(np.asarray(ln["t_s"], float), np.asarray(ln["x_m"], float), np.asarray(ln["c_m"], float))
+    truth = Truth(np.asarray(tr["t_s"], float), np.asarray(tr["slip"], float),
+                  np.asarray(tr["driving"], bool), commanded_m=np.asarray(tr["commanded_m"], float))
+    alarms = [Alarm(t, Level(lv), v, th, sg) for t, lv, v, th, sg in series["alarms"]]
+    cfg = alarm_cfg or AlarmConfig()
+    return {lv: roc_events(lines, truth, alarms, Level[lv.upper()], cfg, THRESHOLDS) for lv in LEVELS}
 
 
 def _num(v) -> float | None:
@@ -101,8 +121,9 @@ def pooled(rows: list[dict]) -> dict:
             quiet_h = sum(e["quiet_drive_s"] for e in ev) / 3600
             onboard = np.array([e["onboard_delay_m"] for e in ev], float)
             matched = np.array([e["oracle_delay_m"] for e in ev], float)
-            fa = np.array([e["oracle_false"] for e in ev], float).reshape(len(ev), -1)
-            delays = np.array([e["oracle_delays_m"] for e in ev], float).reshape(len(ev), -1)
+            n = len(THRESHOLDS)
+            fa = np.array([e["oracle_false"] for e in ev], float).reshape(len(ev), n)
+            delays = np.array([e["oracle_delays_m"] for e in ev], float).reshape(len(ev), n)
             entry[lv] = {
                 "events": len(ev), "quiet_drive_h": quiet_h,
                 "whole_drive_false_per_h": _rate(sum(r["metrics"][FALSE[lv]] for r in group), drive_h),
@@ -123,8 +144,9 @@ def _rate(n: float, hours: float) -> float:
 def _spread(v: np.ndarray) -> dict:
     if not v.size:
         return {"median_m": math.nan, "p95_m": math.nan, "never": 0}
-    return {"median_m": float(np.median(v)), "p95_m": float(np.percentile(v, 95)),
-            "never": int(np.isinf(v).sum())}
+    with np.errstate(invalid="ignore"):  # inf (never) sorts last; its neighbour's difference is NaN
+        return {"median_m": float(np.median(v)), "p95_m": float(np.percentile(v, 95, method="higher")),
+                "never": int(np.isinf(v).sum())}
 
 
 def _ratio(onboard: np.ndarray, oracle: np.ndarray) -> float:
@@ -187,15 +209,20 @@ def main() -> None:
     ap.add_argument("--figure", type=Path, default=None)
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--no-run", action="store_true", help="only pool the parts already in --out")
+    ap.add_argument("--rejudge", action="store_true",
+                    help="recompute each part's events from its stored series (the oracle changed), no run")
     a = ap.parse_args()
     names = a.histories or histories()
     a.out.mkdir(parents=True, exist_ok=True)
     grid = [(n, s, v / 100, p) for p in a.presets for v in a.speeds_cm_s for s in a.seeds for n in names]
     todo = [g for g in grid if not (a.out / part_name(*g)).exists()]
     t0 = time.perf_counter()
-    if todo and not a.no_run:
+    if todo and not (a.no_run or a.rejudge):
         _run_on_dask(todo, a.out, a.workers)
     rows = [json.loads((a.out / part_name(*g)).read_text()) for g in grid if (a.out / part_name(*g)).exists()]
+    if a.rejudge:
+        for r in rows:
+            r["events"] = events_of(r["series"])
     summary = pooled(rows)
     if a.figure:
         figure(summary, a.figure)
@@ -206,7 +233,8 @@ def main() -> None:
              | {"runs": v["runs"], "drive_h": v["drive_h"], "false_per_pair": v["false_per_pair"]}
              for k, v in summary.items()}
     print(json.dumps({"benchmark": "slip_roc", "grid_runs": len(grid), "runs_pooled": len(rows),
-                      "ran": 0 if a.no_run else len(todo), "wall_s": round(time.perf_counter() - t0, 1),
+                      "ran": 0 if a.no_run or a.rejudge else len(todo),
+                      "wall_s": round(time.perf_counter() - t0, 1),
                       "summary": brief}, indent=1))
     (a.out / "summary.json").write_text(json.dumps(summary, indent=1))
 

@@ -17,9 +17,9 @@ Per rise of the truth through a level's threshold thr (the judge's rises, scenar
   change that matters is the truth passing thr, so s0, s1 = thr -+ delta, delta the smaller distance of
   the ramp's ends from thr: the CUSUM's mid-point is the threshold itself (with a mid-point below it, it
   would alarm before the truth passes on a slow ramp);
-- **the no-change part**: the contiguous lines before the rise on which the truth stays at or below
-  min(s0 + 0.01, thr - hysteresis), from the drive's first moving line or the truth's last stay above;
-  the CUSUM starts at 0 at its first line;
+- **the no-change part**: the contiguous lines before the rise on which the truth stays below
+  thr - hysteresis (where the judge counts an alarm of the level false), from the drive's first moving
+  line or the truth's last stay above; the CUSUM starts at 0 at its first line;
 - **the same false-alarm rate**: on those lines the onboard's detector raised k false alarms of the level
   (rises through it that the judge counts false); h is the smallest threshold at which the CUSUM, restarted
   at 0 after each alarm, raises at most k alarms on the same lines (k = 0: h is the statistic's highest
@@ -47,8 +47,6 @@ from scenarios.judging.slip_events import JUMP_RATE_PER_S, Truth, _crossings, is
 KNOT_TOL = 0.01
 """A truth sample is a knot of its shape when the straight line between its neighbouring knots misses it
 by more than this."""
-FLOOR_TOL = 0.01
-"""The no-change part's truth stays within this of the pre-change slip."""
 BISECT_STEPS = 60
 """Bisection steps of the threshold when the onboard's false alarms are to be matched (k > 0)."""
 
@@ -156,13 +154,13 @@ def changes(truth: Truth, level: Level, cfg: AlarmConfig, first_line_s: float) -
     out = []
     for tr in _crossings(truth, thr, cfg.hysteresis)[0]:
         s0, s1 = known_change(truth, tr, thr)
-        floor = min(s0 + FLOOR_TOL, thr - cfg.hysteresis)
-        low = np.flatnonzero((truth.t_s < tr) & (truth.slip <= floor))
+        floor = thr - cfg.hysteresis
+        low = np.flatnonzero((truth.t_s < tr) & (truth.slip < floor))
         if not low.size:
             out.append(Change(tr, s0, s1, first_line_s, -math.inf))
             continue
         end = int(low[-1])
-        high = np.flatnonzero(truth.slip[:end] > floor)
+        high = np.flatnonzero(truth.slip[:end] >= floor)
         start = max(first_line_s, float(truth.t_s[high[-1]]) if high.size else -math.inf)
         out.append(Change(tr, s0, s1, start, float(truth.t_s[end])))
     return out

@@ -95,7 +95,7 @@ def test_the_step_values_are_the_known_change_and_a_ramp_is_centred_on_the_thres
     assert known_change(ramp, 15.0, 0.5) == pytest.approx((0.0, 1.0), abs=1e-3)
     assert known_change(ramp, 23.0, 0.9) == pytest.approx((0.8, 1.0), abs=1e-3)
     (ch,) = changes(ramp, Level.STUCK, CFG, 0.05)
-    assert ch.start_s == pytest.approx(0.05) and ch.end_s == pytest.approx(21.2, abs=0.02)
+    assert ch.start_s == pytest.approx(0.05) and ch.end_s == pytest.approx(22.0, abs=0.02)  # truth 0.85
 
 
 def test_a_ramp_is_found_after_it_passes_the_threshold():
