@@ -178,11 +178,13 @@ class CanDevices:
             self._amu.hold()  # its cycles before the next status would take the time before the gap
             if self._amu_on:
                 self.start_amu()
-        for _ in range(MAX_FRAMES_PER_POLL):
+        for i in range(MAX_FRAMES_PER_POLL):
             if msg is not None:
                 self._handle(msg, out)
             elif not self._bytes_waiting():
                 break
+            if i + 1 == MAX_FRAMES_PER_POLL:
+                break  # the poll's bound: what waits is the next poll's; nothing received is left unhandled
             msg = self.bus.recv(timeout=0.0)
         return out
 

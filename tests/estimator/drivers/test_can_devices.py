@@ -296,3 +296,31 @@ def test_a_poll_reads_on_past_acknowledgements_and_status_replies(tmp_path):
         bus.shutdown()
         os.close(master)
         os.close(slave)
+
+
+def test_a_poll_at_its_bound_leaves_the_rest_to_the_next_poll_and_loses_none(monkeypatch):
+    """A poll stops at MAX_FRAMES_PER_POLL frames; the frame it would fetch next waits for the next poll
+    (it fetched one more and dropped it: a replay lost an AMU rates frame and stamped the cycle after
+    20 ms early)."""
+    from collections import deque
+
+    import estimator.drivers.can_devices as cd
+
+    class ListBus:
+        def __init__(self, messages):
+            self.messages = deque(messages)
+
+        def recv(self, timeout=None):
+            return self.messages.popleft() if self.messages else None
+
+        def send(self, msg):
+            pass
+
+    monkeypatch.setattr(cd, "MAX_FRAMES_PER_POLL", 5)
+    frames = [encode_motor(TiltStatus(angle_deg=40.0, t_ms=10 * k)) for k in range(12)]
+    bus = ListBus([can.Message(arbitration_id=f.arbitration_id, data=f.data, is_extended_id=False)
+                   for f in frames])
+    devices = CanDevices(bus)
+    polls = [devices.poll(timeout_s=0.0) for _ in range(4)]
+    assert [len(p) for p in polls] == [5, 5, 2, 0]
+    assert [s.t_s for p in polls for s in p] == pytest.approx([0.01 * k for k in range(12)])
