@@ -1,9 +1,10 @@
 """Pairing each scan line with the attitude and tilt at its own device time.
 
 Bounded time-series buffers interpolate linearly between samples (angles the short way round)
-and answer "not yet" (None) for times beyond the buffered data by more than a small tolerance:
-they never extrapolate. Step k of a line is measured at ``t_line + k * LRF_STEP_S``
-(docs/conventions.md: ``t_line`` is the time of step 0).
+and answer "not yet" (None) for times after the newest sample (before the first by more than a small
+tolerance): they never extrapolate, and what they answer does not depend on when a sample arrives.
+Step k of a line is measured at ``t_line + k * LRF_STEP_S`` (docs/conventions.md: ``t_line`` is the time
+of step 0).
 """
 
 from __future__ import annotations
@@ -72,12 +73,13 @@ class TimeSeries:
             del self._t[:drop], self._v[:drop]
 
     def covers(self, t0: float, t1: float | None = None) -> bool:
-        """Whether [t0, t1] lies within the buffered data (give or take the tolerance)."""
+        """Whether [t0, t1] lies within the buffered data: from the first sample (give or take the
+        tolerance) to the newest one. A time past the newest sample waits for the next: a value held there
+        would depend on when that sample arrives, and a replay of the run would not give the run's results."""
         t1 = t0 if t1 is None else t1
         if not self._t:
             return False
-        tol = self.tolerance_s
-        return self._t[0] - tol <= t0 and t1 <= self._t[-1] + tol
+        return self._t[0] - self.tolerance_s <= t0 and t1 <= self._t[-1]
 
     def max_step(self, t0: float, t1: float) -> float:
         """The longest interval between the buffered samples that bracket [t0, t1] (0 with fewer than two):

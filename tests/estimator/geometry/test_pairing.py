@@ -55,7 +55,9 @@ def test_mean_is_exact_for_linear_motion_and_averages_noise():
 
 def test_beyond_buffered_data_is_not_yet():
     p = linear_pairing(n=50)  # data up to 0.98 s
-    assert p.attitude_at(0.98 + 0.001) is not None  # within the tolerance: end value held
+    assert p.attitude_at(0.98) is not None
+    assert p.attitude_at(0.98 + 0.001) is None  # past the newest sample: waits for the next one
+    assert p.attitude_at(0.0 - 0.001) is not None  # before the first, within the tolerance: held
     assert p.attitude_at(0.99) is None
     assert p.tilt_at(1.5) is None
     assert p.attitude_mean(0.97, 1.0) is None
