@@ -17,15 +17,16 @@ Per rise of the truth through a level's threshold thr (the judge's rises, scenar
   change that matters is the truth passing thr, so s0, s1 = thr -+ delta, delta the smaller distance of
   the ramp's ends from thr: the CUSUM's mid-point is the threshold itself (with a mid-point below it, it
   would alarm before the truth passes on a slow ramp);
-- **the no-change part**: the contiguous lines before the rise on which the truth stays below
-  thr - hysteresis (where the judge counts an alarm of the level false), from the drive's first moving
-  line or the truth's last stay above; the CUSUM starts at 0 at its first line;
+- **the no-change part**: the lines before the rise, from the truth's previous fall below
+  thr - hysteresis (the judge's falls) or the drive's first moving line: the truth stays below thr there;
+  the CUSUM starts at 0 at its first line;
 - **the same false-alarm rate**: on those lines the onboard's detector raised k false alarms of the level
   (rises through it that the judge counts false); h is the smallest threshold at which the CUSUM, restarted
   at 0 after each alarm, raises at most k alarms on the same lines (k = 0: h is the statistic's highest
-  value there). No no-change line: h = 0;
+  value there, so the oracle never alarms before the truth passes thr). No no-change line: h = 0;
 - **the delay**: the CUSUM runs on from the no-change part (not restarted); the delay is the commanded
-  travel from the truth passing thr to the first line after the no-change part with g > h (inf: never).
+  travel from the truth passing thr to the first line from then on with g > h (inf: never; never
+  negative: an early alarm of the onboard meets any multiple of it, and its own criterion bounds it).
 
 With h set by the false-alarm rate, the alarm times depend on the mid-point (s0 + s1) / 2 alone (sigma and
 s1 - s0 scale l and h alike): the oracle alarms when, over some stretch since the no-change part began,
@@ -71,7 +72,7 @@ class Lines:
 @dataclass(frozen=True)
 class Change:
     """One rise of the truth through a threshold: when, the CUSUM's pre- and post-change slip, and the
-    end of the no-change part (its lines are those with ``start_s <= t <= end_s``)."""
+    no-change part (its lines are those with ``start_s <= t < end_s``; ``end_s`` is the rise)."""
 
     t_rise_s: float
     s0: float
@@ -152,26 +153,21 @@ def changes(truth: Truth, level: Level, cfg: AlarmConfig, first_line_s: float) -
     """The truth's rises through the level's threshold, each with its known change and no-change part."""
     thr = cfg.threshold(level)
     out = []
-    for tr in _crossings(truth, thr, cfg.hysteresis)[0]:
+    rises, falls = _crossings(truth, thr, cfg.hysteresis)
+    for tr in rises:
         s0, s1 = known_change(truth, tr, thr)
-        floor = thr - cfg.hysteresis
-        low = np.flatnonzero((truth.t_s < tr) & (truth.slip < floor))
-        if not low.size:
-            out.append(Change(tr, s0, s1, first_line_s, -math.inf))
-            continue
-        end = int(low[-1])
-        high = np.flatnonzero(truth.slip[:end] >= floor)
-        start = max(first_line_s, float(truth.t_s[high[-1]]) if high.size else -math.inf)
-        out.append(Change(tr, s0, s1, start, float(truth.t_s[end])))
+        start = max([first_line_s, *(f for f in falls if f < tr)])
+        out.append(Change(tr, s0, s1, start, tr))
     return out
 
 
 def onboard_false(alarms: list[Alarm], truth: Truth, level: Level, cfg: AlarmConfig,
                   start_s: float, end_s: float) -> int:
-    """The onboard's false alarms through ``level`` between two times (rises to it or above from below)."""
+    """The onboard's false alarms through ``level`` from ``start_s`` to before ``end_s`` (rises to it or
+    above from below)."""
     n, prev = 0, Level.NONE
     for a in alarms:
-        if prev < level <= a.level and start_s <= a.t_s <= end_s and is_false(a, truth, cfg, level=level):
+        if prev < level <= a.level and start_s <= a.t_s < end_s and is_false(a, truth, cfg, level=level):
             n += 1
         prev = a.level
     return n
@@ -195,11 +191,11 @@ def oracle_delays(lines: Lines, truth: Truth, alarms: list[Alarm], level: Level,
     for ch in changes(truth, level, cfg, first):
         ell = llr(lines, ch.s0, ch.s1, sigma)
         run = lines.t_s >= ch.start_s
-        quiet = run & (lines.t_s <= ch.end_s)
+        quiet = run & (lines.t_s < ch.end_s)
         k = onboard_false(alarms, truth, level, cfg, ch.start_s, ch.end_s)
         h = threshold(ell[quiet], k)
         g = cusum(ell[run])
-        after = (lines.t_s[run] > ch.end_s) & (g > h)
+        after = (lines.t_s[run] >= ch.end_s) & (g > h)
         t_alarm = float(lines.t_s[run][np.argmax(after)]) if after.any() else math.inf
         out.append(truth.travel_at(t_alarm) - truth.travel_at(ch.t_rise_s))
     return out
@@ -242,8 +238,8 @@ def roc_events(lines: Lines, truth: Truth, alarms: list[Alarm], level: Level, cf
     for ch, at_rate in zip(changes(truth, level, cfg, first), matched, strict=True):
         ell = llr(lines, ch.s0, ch.s1, sigma)
         run = lines.t_s >= ch.start_s
-        t_run, quiet = lines.t_s[run], lines.t_s[run] <= ch.end_s
-        part = truth.driving.astype(bool) & (truth.t_s >= ch.start_s) & (truth.t_s <= ch.end_s)
+        t_run, quiet = lines.t_s[run], lines.t_s[run] < ch.end_s
+        part = truth.driving.astype(bool) & (truth.t_s >= ch.start_s) & (truth.t_s < ch.end_s)
         fa, delay = [], []
         for h in thresholds:
             _, fired = restarted(ell[run], float(h))

@@ -95,7 +95,7 @@ def test_the_step_values_are_the_known_change_and_a_ramp_is_centred_on_the_thres
     assert known_change(ramp, 15.0, 0.5) == pytest.approx((0.0, 1.0), abs=1e-3)
     assert known_change(ramp, 23.0, 0.9) == pytest.approx((0.8, 1.0), abs=1e-3)
     (ch,) = changes(ramp, Level.STUCK, CFG, 0.05)
-    assert ch.start_s == pytest.approx(0.05) and ch.end_s == pytest.approx(22.0, abs=0.02)  # truth 0.85
+    assert ch.start_s == pytest.approx(0.05) and ch.end_s == ch.t_rise_s == pytest.approx(23.0, abs=0.02)
 
 
 def test_a_ramp_is_found_after_it_passes_the_threshold():
@@ -103,6 +103,8 @@ def test_a_ramp_is_found_after_it_passes_the_threshold():
     for level in (Level.WARNING, Level.STUCK):
         (d,) = oracle_delays(lines(ramp, 0.0), ramp, [], level, CFG, 1e-3)
         assert 0.0 <= d < 0.005
+        noisy = [oracle_delays(lines(ramp, 5e-3, seed), ramp, [], level, CFG, 5e-3)[0] for seed in range(6)]
+        assert min(noisy) >= 0.0  # its threshold is learnt on every line before the truth passes
 
 
 def test_the_onboards_false_alarms_buy_the_oracle_the_same_number():
