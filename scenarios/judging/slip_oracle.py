@@ -141,10 +141,19 @@ def known_change(truth: Truth, t_rise_s: float, thr: float) -> tuple[float, floa
     ramp (see the module docstring)."""
     k = knots(truth.t_s, truth.slip)
     j = int(np.clip(np.searchsorted(truth.t_s[k], t_rise_s, side="left"), 1, len(k) - 1))
-    a, b = k[j - 1], k[j]
-    sa, sb = float(truth.slip[a]), float(truth.slip[b])
-    if sb - sa > JUMP_RATE_PER_S * (truth.t_s[b] - truth.t_s[a]):
-        return sa, sb
+
+    def fast(i: int) -> bool:  # the piece from knot i - 1 to knot i rises as a step does
+        a, b = k[i - 1], k[i]
+        return bool(truth.slip[b] - truth.slip[a] > JUMP_RATE_PER_S * (truth.t_s[b] - truth.t_s[a]))
+
+    if fast(j):  # a step sampled over a few truth samples is several fast pieces: one step
+        lo, hi = j, j
+        while lo > 1 and fast(lo - 1):
+            lo -= 1
+        while hi < len(k) - 1 and fast(hi + 1):
+            hi += 1
+        return float(truth.slip[k[lo - 1]]), float(truth.slip[k[hi]])
+    sa, sb = float(truth.slip[k[j - 1]]), float(truth.slip[k[j]])
     delta = max(min(thr - sa, sb - thr), KNOT_TOL)
     return thr - delta, thr + delta
 

@@ -91,6 +91,10 @@ def test_the_delay_grows_with_the_noise_and_is_never_negative_on_a_step():
 def test_the_step_values_are_the_known_change_and_a_ramp_is_centred_on_the_threshold():
     step = truth(STEP)
     assert known_change(step, 10.01, 0.5) == pytest.approx((0.0, 0.7))  # the first sample above
+    coarse = Truth(np.arange(0.0, 20.0, 0.02), np.interp(np.arange(0.0, 20.0, 0.02), [0, 4, 4.05, 20],
+                                                         [0, 0, 1, 1]), np.ones(1000, bool))
+    assert known_change(coarse, 4.04, 0.5) == pytest.approx((0.0, 1.0))  # sampled as 0, 0.4, 0.8, 1
+    assert known_change(coarse, 4.06, 0.9) == pytest.approx((0.0, 1.0))
     ramp = truth([(0.0, 0.0), (5.0, 0.0), (25.0, 1.0), (30.0, 1.0)])
     assert known_change(ramp, 15.0, 0.5) == pytest.approx((0.0, 1.0), abs=1e-3)
     assert known_change(ramp, 23.0, 0.9) == pytest.approx((0.8, 1.0), abs=1e-3)
