@@ -215,10 +215,12 @@ class SlipOptions(Validated):
     matcher: str = choice(TravelConfig.matcher, tuple(MATCHERS), doc="matcher by registry name")
     alarm_max_sigma: float = number(TravelConfig.alarm_max_sigma, 0.0, 10.0, lo_open=True,
                                     doc="the alarms start once the filter's slip std first falls to this")
+    map_fusion: bool = flag(False, doc="fuse confident moving lines into the reference map ahead of the "
+                                       "rover (estimator.slip.map_fusion)")
     filter: SlipFilterConfig = section(SlipFilterConfig, doc="the slip filter; its keys sit in [slip]")
 
 
-SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma")
+SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma", "map_fusion")
 """Keys of [slip] that are SlipOptions' own; the others are the slip filter's (SlipFilterConfig)."""
 
 

@@ -34,6 +34,7 @@ from estimator.onboard.atomic import savez_atomic
 from estimator.onboard.config import OnboardConfig
 from estimator.slip.alarms import Alarm, Level
 from estimator.slip.filter import SlipEstimate
+from estimator.slip.map_fusion import MapFusionConfig
 from estimator.slip.placement import LinePlacer, PlacementConfig
 from estimator.slip.refine import AttitudeRefiner
 from estimator.slip.travel import TravelConfig, TravelRecord, TravelStage
@@ -49,7 +50,8 @@ def travel_config(cfg: OnboardConfig) -> TravelConfig:
     """The travel stage's configuration from the onboard config ([slip], [alarm], [estimator])."""
     s = cfg.slip
     return TravelConfig(matcher=s.matcher, slip_filter=s.filter, alarm=cfg.alarm,
-                        alarm_max_sigma=s.alarm_max_sigma, average_standing=cfg.estimator.average_standing)
+                        alarm_max_sigma=s.alarm_max_sigma, average_standing=cfg.estimator.average_standing,
+                        map_fusion=MapFusionConfig(enabled=s.map_fusion))
 
 
 class OnboardSlip:

@@ -173,6 +173,8 @@ class SlipFilter:
         self._dc = 0.0
         self._window = WindowSlip(max(MIN_LINES, round(self.config.consistency_window_s / LINE_S)))
         self.rejected_total = 0
+        self.innovation_sigmas = math.nan
+        """The last line's position innovation over its sigma (NaN: the line did not reach the correction)."""
         self.relocks = 0
         self.jumps = 0
         cfg = self.config
@@ -185,6 +187,7 @@ class SlipFilter:
     def update(self, est: TravelEstimate, d_cmd_m: float) -> SlipEstimate:
         """Feed one line (invalid estimates only predict) and the commanded travel since the last line."""
         t, cfg = est.t_s, self.config
+        self.innovation_sigmas = math.nan
         if est.valid:
             self._travel += est.d_m
         if not self._started or not math.isfinite(self._t) or t - self._t > cfg.gap_reset_s:
@@ -212,6 +215,11 @@ class SlipFilter:
         w = 1.0 / (sigma * sigma) if math.isfinite(z) and sigma > 0 else 0.0
         self._recent.append((self._dc, z, w, float(self._x[0]), float(self._x[1])))
         self._window.add(self._dc, z, w)
+
+    @property
+    def measured_position_m(self) -> float:
+        """The position the lines measured so far (the sum of their travels) that the state's mean tracks."""
+        return self._travel
 
     @property
     def state(self) -> SlipState | None:
@@ -265,6 +273,7 @@ class SlipFilter:
         self.floor.add(nu, pred, sigma)
         sigma = math.hypot(sigma, self.floor.floor_m)
         ratio = abs(nu) / math.sqrt(float(self._p[0, 0]) + sigma * sigma)
+        self.innovation_sigmas = ratio
         if ratio > cfg.gate_sigma:
             if self._rejects < cfg.gate_max_rejects:
                 self._rejects += 1

@@ -22,6 +22,7 @@ from estimator.geometry.compensation import level_points
 from estimator.mapping.pipeline import LineResult
 from estimator.slip.alarms import Alarm, AlarmConfig, StuckAlarm
 from estimator.slip.filter import SlipEstimate, SlipFilter, SlipFilterConfig
+from estimator.slip.map_fusion import FusionGate, MapFusion, MapFusionConfig
 from estimator.slip.matching import MATCHERS, MatchConfig, MatchPrior, get_matcher
 from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, RefMapConfig
@@ -46,6 +47,8 @@ class TravelConfig(Validated):
     refmap: RefMapConfig = instance(RefMapConfig(), RefMapConfig)
     slip_filter: SlipFilterConfig = instance(SlipFilterConfig(), SlipFilterConfig)
     alarm: AlarmConfig = instance(AlarmConfig(), AlarmConfig)
+    map_fusion: MapFusionConfig = instance(MapFusionConfig(), MapFusionConfig)
+    """Confident moving lines fused into the reference map ahead of the rover (estimator.slip.map_fusion)."""
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,11 @@ class TravelStage:
         self.last_line: LevelLine | None = None
         self.last_prior: MatchPrior | None = None
         """The level line and the prior of the last update (the attitude refinement fits them again)."""
+        fusing = self.config.map_fusion.enabled and self.watch is not None
+        self.fusion = MapFusion(self.refmap, self.config.map_fusion) if fusing else None
+        """Moving lines fused into the reference map (None: the standing map alone)."""
+        self._changes = (0, 0)
+        self._changed_t = -math.inf
 
     def update(self, result: LineResult) -> TravelRecord:
         """Match one moving line and update the slip filter and the alarms."""
@@ -176,10 +184,29 @@ class TravelStage:
             slip, alarms = SlipEstimate(est.t_s, nan, nan, nan, nan, False, "not estimated"), []
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
                            v_cmd, slip, tuple(alarms), d_cmd)
+        if self.fusion is not None:
+            self._fuse(line, est, x_odo, rec)
         if est.valid:
             self._cmd_since_valid = 0.0
         self.records.append(rec)
         return rec
+
+    def _fuse(self, line: LevelLine, est: TravelEstimate, x_odo: float, rec: TravelRecord) -> None:
+        """Fuse the line into the reference map when its match is confident and consistent."""
+        assert self.fusion is not None and self.watch is not None
+        filt = self.watch.filter
+        changes = (filt.jumps, filt.relocks)
+        if changes != self._changes:
+            self._changes, self._changed_t = changes, rec.t_s
+        quiet = rec.t_s - self._changed_t >= self.config.map_fusion.quiet_s
+        state = filt.state
+        y_f = sd_f = math.nan
+        if state is not None and est.valid:  # the filter's position in the map's Y (travel: along the slope)
+            y_f = est.y_m + (state.mean[0] - filt.measured_position_m) * math.cos(line.pitch_rad)
+            sd_f = math.sqrt(max(state.covariance[0][0], 0.0))
+        gate = FusionGate(rec.d_cmd_m, filt.innovation_sigmas if rec.slip.valid else math.nan,
+                          rec.slip.rejected, quiet, y_f, sd_f)
+        self.fusion.consider(line.points, est, x_odo, gate)
 
     def restart_slip(self) -> None:
         """After lines dropped for a gap in their data: the slip filter and the commanded speed's window

@@ -45,6 +45,24 @@ class GridCells:
         self.cell_m = float(cell_m)
         self.x0_m, self.y0_m = float(x0_m), float(y0_m)
 
+    def update(self, grid: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> None:
+        """Recompute the cells touching grid nodes [i0, i1) x [j0, j1) after those nodes changed."""
+        nx, ny = self._nx, self._ny
+        a0, a1 = max(i0 - 1, 0), min(i1, nx - 1)  # grid cells (a, b) with a node in the block
+        b0, b1 = max(j0 - 1, 0), min(j1, ny - 1)
+        if a1 <= a0 or b1 <= b0:
+            return
+        g = grid[a0:a1 + 1, b0:b1 + 1]
+        fin = np.isfinite(g)
+        ok = fin[:-1, :-1] & fin[1:, :-1] & fin[:-1, 1:] & fin[1:, 1:]
+        g = np.where(fin, g, 0.0)
+        z00, z10, z01, z11 = g[:-1, :-1], g[1:, :-1], g[:-1, 1:], g[1:, 1:]
+        coef = np.stack([z00, z10 - z00, z01 - z00, (z11 - z01) - (z10 - z00)], axis=-1)
+        coef[~ok] = 0.0
+        table = self._coef.reshape(nx + 1, ny + 1, 4)
+        table[a0 + 1:a1 + 1, b0 + 1:b1 + 1] = coef
+        self._ok.reshape(nx + 1, ny + 1)[a0 + 1:a1 + 1, b0 + 1:b1 + 1] = ok
+
     def fractions(self, fx: np.ndarray, fy: np.ndarray) -> CellLookup:
         """Flat cell index and in-cell fractions of queries in grid units plus one: fx = (x - x0) / cell + 1.
 

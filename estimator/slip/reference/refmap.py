@@ -281,6 +281,17 @@ class ReferenceMap:
         self.cells = GridCells(heights, float(self.gx[0]), float(self.gy[0]), self.config.cell_m)
         """The grid as a table of bilinear cells (grid_cells) for the matchers' lookups."""
 
+    def set_nodes(self, i0: int, j0: int, heights: np.ndarray) -> None:
+        """Write a block of grid heights at nodes (i0.., j0..) and update only the cells they touch."""
+        block = np.asarray(heights, dtype=float)
+        i1, j1 = i0 + block.shape[0], j0 + block.shape[1]
+        self._grid.flags.writeable = True
+        try:
+            self._grid[i0:i1, j0:j1] = block
+        finally:
+            self._grid.flags.writeable = False
+        self.cells.update(self._grid, i0, i1, j0, j1)
+
     def _cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Flat grid index of each query's lower-left corner, cell fractions and the covered mask.
 
