@@ -12,9 +12,10 @@ from scipy.spatial.transform import Rotation
 from bench.pose_history import PoseHistory, frames_of
 from bench.rotations import attitude_from_matrix, attitude_one, matrix_from_quat
 from bench.rover.build import BASE_FROM_ROVER_M
-from bench.rover.tilt_motor import TiltMotor
+from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.sensors.lrf_geometry import beams_rover, beams_world, frames_from_poses, pan_angles_rad
+from bench.terrain.heightfield import terrain_kinds
 from bench.truth import TruthLog
 from bench.world import World, WorldConfig
 from estimator.errors import ConfigError
@@ -118,3 +119,19 @@ def test_truth_records_scalars_as_given_and_copies_arrays():
     ch = log.channel("c")
     assert ch["a"].tolist() == [1.5] and ch["b"].tolist() == [2.5] and ch["n"].tolist() == [3]
     assert ch["v"].tolist() == [[1.0, 2.0]]
+
+
+@pytest.mark.parametrize("kind", terrain_kinds())
+def test_hits_of_the_frames_rays_are_within_a_millimetre_of_the_slerped_rays_on_every_terrain(kind):
+    with World(WorldConfig(terrain_kind=kind, terrain_seed=3)) as w:
+        w.run_until(1.2)
+        for tilt_deg in (25.0, 45.0, 65.0):
+            lrf = LrfModel(LrfModelConfig(), TiltMotor(TiltMotorConfig(initial_deg=tilt_deg)))
+            t_line = w.clock.t_s - 0.3
+            _, fast = lrf.measure(w, lrf.line_rays(w, t_line))
+            _, slow = lrf.measure(w, lrf.line_rays(_PosesOnly(w), t_line))
+            hit = np.isfinite(slow["range_true_m"])
+            assert hit.sum() > 100, tilt_deg  # the line sees the ground
+            np.testing.assert_array_equal(fast["body_ids"], slow["body_ids"])
+            for key in ("range_true_m", "hit_points_world"):  # the bound is 1 mm; measured about 1 nm
+                np.testing.assert_allclose(fast[key][hit], slow[key][hit], rtol=0, atol=1e-5, err_msg=key)
