@@ -31,6 +31,9 @@ from bench.hil.lockstep import STATUS_PERIOD_S, ReplyGate
 from estimator.validation import Validated, flag, integer, number
 
 WallClock = Callable[[], float]
+HELD_IDLE_S = 0.005
+"""Wall seconds a gated loop sleeps while the world waits for the onboard (the host's cores are the
+onboard's meanwhile: a 1 ms loop of device ticks would take them from the reply it waits for)."""
 
 
 @dataclass(frozen=True)
@@ -139,11 +142,11 @@ class PacedLoop:
             target = min(sim0 + (now - wall0) * cfg.speed, until_sim_s)
             stats.max_lag_s = max(stats.max_lag_s, target - self.world.clock.t_s)
             steps = self._steps(target) if self.gate is None else self._gated_steps(target)
-            if self.gate is None or self.gate.started:
+            if self.gate is None or steps:  # a held world's boundaries are ticked by _gated_steps
                 self.devices.tick(self.world.clock.t_s)
             stats.passes += 1
             if steps == 0:
-                self.sleep(cfg.idle_s)
+                self.sleep(cfg.idle_s if self.gate is None else HELD_IDLE_S)
         stats.wall_s += self.wall() - wall0
         return stats
 
