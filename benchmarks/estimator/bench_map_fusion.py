@@ -204,8 +204,18 @@ def _fusion_config(items: list[str]) -> MapFusionConfig:
     kw: dict[str, Any] = {"enabled": True}
     for item in items:
         k, v = item.split("=", 1)
-        kw[k] = float(v) if "." in v or "e" in v else int(v)
+        kw[k] = _value(v)
     return MapFusionConfig(**kw)
+
+
+def _value(text: str) -> Any:
+    """An override's value: an integer, a number or the text itself."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 def main() -> None:
