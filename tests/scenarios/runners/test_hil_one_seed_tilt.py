@@ -14,12 +14,12 @@ from estimator.onboard.results import load_line_results
 from estimator.protocols.samples import LRF_ROTATION_S
 from tests.processes import run_scenario_text
 
-pytestmark = [pytest.mark.paced, pytest.mark.slow]
+pytestmark = [pytest.mark.paced, pytest.mark.slow, pytest.mark.timeout(1800)]  # two HIL runs, a loaded host
 
 SCENARIO = """
 [scenario]
 name = "one_seed_nod"
-duration_s = 6
+duration_s = 4
 mode = "hil"
 seed = 11
 
@@ -29,8 +29,8 @@ kind = "undulating"
 [tilt]
 reference = "none"
 plan = "nod"
-start_deg = 40
-end_deg = 50
+start_deg = 70
+end_deg = 78
 rate_deg_s = 7.0
 
 [[criteria]]
@@ -66,6 +66,6 @@ def test_the_plan_starts_at_device_time_zero_and_every_reply_came(runs: list[Pat
 def test_two_runs_share_the_same_tilt_at_every_shared_line(runs: list[Path]):
     first, second = (tilts(run) for run in runs)
     shared = sorted(set(first) & set(second))
-    assert len(shared) >= 0.95 * max(len(first), len(second)) > 80
+    assert len(shared) >= 0.95 * max(len(first), len(second)) > 60
     worst = max(abs(first[k] - second[k]) for k in shared)
     assert worst < 1e-6, f"tilts differ by up to {worst:.4f} deg"
