@@ -4,7 +4,8 @@ Every (history, terrain seed, speed, LRF preset) of the grid runs in direct mode
 (one process per worker, one thread each). Each run's per-line travel records and truth give, per rise of
 the truth through the warning and the stuck threshold (scenarios.judging.slip_oracle.roc_events): the
 no-change part before it (its driving time), the onboard's false alarms there and its delay, and the CUSUM
-oracle's false alarms and delay at each threshold of a ladder (nats), and at the onboard's own rate.
+oracle's false alarms and delay at each threshold of a ladder (a shortfall in mm), and at the onboard's own
+rate.
 
 Pooled per (speed, preset, level): the onboard's point (false alarms per hour of the no-change parts'
 driving, median and 95th percentile of the delay) and the oracle's curve (the same at each threshold).
@@ -27,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-THRESHOLDS = np.r_[0.0, np.geomspace(0.05, 200.0, 30)]
-"""The oracle's CUSUM thresholds (nats, with the run's own per-line noise as its sigma)."""
+THRESHOLDS = np.r_[0.0, np.geomspace(0.5e-3, 0.3, 40)]
+"""The oracle's CUSUM thresholds as shortfalls (m): how far the measured travel must fall behind the
+mid-point slip's (scenarios.judging.slip_oracle.roc_events)."""
 LEVELS = ("warning", "stuck")
 FALSE = {"warning": "false_warnings", "stuck": "false_stuck"}
 """Each level's false-alarm metric."""
@@ -131,7 +133,7 @@ def pooled(rows: list[dict]) -> dict:
                             **_spread(onboard)},
                 "oracle_at_onboard_rate": _spread(matched),
                 "ratio_median": _ratio(onboard, matched),
-                "oracle": [{"h": float(h), "false_per_h": _rate(float(fa[:, j].sum()), quiet_h),
+                "oracle": [{"shortfall_m": float(h), "false_per_h": _rate(float(fa[:, j].sum()), quiet_h),
                             **_spread(delays[:, j])} for j, h in enumerate(THRESHOLDS)] if ev else []}
         out[f"{key[0] * 100:g} cm/s, {key[1]}"] = entry
     return out
@@ -173,7 +175,7 @@ def figure(summary: dict, path: Path) -> None:
                     label=f"onboard, {name}")
         ax.set_yscale("log")
         ax.set_xlabel(f"median {lv} delay, mm of commanded travel")
-        ax.set_ylabel("false alarms per hour of no-change driving (0 drawn at 0.5)")
+        ax.set_ylabel("false alarms / h of no-change driving (0 at 0.5)")
         ax.set_title(lv)
         ax.legend(fontsize=7)
     fig.tight_layout()

@@ -233,16 +233,21 @@ def restarted(ell: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def roc_events(lines: Lines, truth: Truth, alarms: list[Alarm], level: Level, cfg: AlarmConfig,
-               thresholds: np.ndarray) -> list[dict]:
+               shortfalls_m: np.ndarray) -> list[dict]:
     """Per rise of the truth through ``level``: its no-change part's driving time and the onboard's false
-    alarms there and delay (m), the oracle's delay at the onboard's rate (m), and at each threshold h
-    (nats; sigma the run's own noise) the oracle's false alarms on that part and its delay (m)."""
+    alarms there and delay (m), the oracle's delay at the onboard's rate (m), and at each threshold the
+    oracle's false alarms on that part and its delay (m).
+
+    A threshold is a shortfall H (m): the CUSUM alarms once the measured travel has fallen behind the
+    mid-point slip's by more than H over some stretch, h = H (s1 - s0) c / sigma^2 with c the median
+    commanded travel of a line, so that one H means one detector across events, runs and speeds."""
     sigma = line_noise_m(lines, truth)
     sigma = sigma if math.isfinite(sigma) and sigma > 0 else 1e-3
     first = float(lines.t_s[0]) if len(lines.t_s) else math.inf
     onboard = dict(rise_times(alarms, truth, level, cfg))
     matched = oracle_delays(lines, truth, alarms, level, cfg, sigma)
     dt = np.r_[np.diff(truth.t_s), 0.0]
+    c_line = float(np.median(lines.c_m[lines.c_m > 0])) if (lines.c_m > 0).any() else 0.0
     out = []
     for ch, at_rate in zip(changes(truth, level, cfg, first), matched, strict=True):
         ell = llr(lines, ch.s0, ch.s1, sigma)
@@ -250,8 +255,8 @@ def roc_events(lines: Lines, truth: Truth, alarms: list[Alarm], level: Level, cf
         t_run, quiet = lines.t_s[run], lines.t_s[run] < ch.end_s
         part = truth.driving.astype(bool) & (truth.t_s >= ch.start_s) & (truth.t_s < ch.end_s)
         fa, delay = [], []
-        for h in thresholds:
-            _, fired = restarted(ell[run], float(h))
+        for shortfall in shortfalls_m:
+            _, fired = restarted(ell[run], float(shortfall) * (ch.s1 - ch.s0) * c_line / sigma**2)
             fa.append(int(fired[quiet].sum()))
             later = fired & ~quiet
             t_alarm = float(t_run[np.argmax(later)]) if later.any() else math.inf

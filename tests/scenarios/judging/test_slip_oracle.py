@@ -142,11 +142,12 @@ def test_the_roc_events_trade_false_alarms_for_delay():
     """A lower threshold raises more false alarms on the no-change part and finds the step no later."""
     tr = truth(STEP)
     ln = lines(tr, 4e-3, 5)
-    (ev,) = roc_events(ln, tr, [], Level.WARNING, CFG, np.array([0.0, 1.0, 10.0, 1e4]))
+    (ev,) = roc_events(ln, tr, [], Level.WARNING, CFG, np.array([0.0, 0.005, 0.02, 10.0]))  # shortfalls, m
     assert ev["s0"] == 0.0 and ev["s1"] == pytest.approx(0.7)
     assert ev["quiet_drive_s"] == pytest.approx(10.0, abs=0.1) and ev["onboard_false"] == 0
     assert ev["onboard_delay_m"] == math.inf  # no alarm given
     assert ev["oracle_false"] == sorted(ev["oracle_false"], reverse=True)
     d = ev["oracle_delays_m"]
-    assert d[1] <= d[2] <= d[3] and d[3] == math.inf  # 1e4 nats: never within the drive
+    assert d[1] <= d[2] <= d[3] and d[3] == math.inf  # 10 m behind: never within the drive
+    assert ev["oracle_false"][2] == 0 and d[2] < math.inf  # 20 mm: quiet before the step, finds it
     assert 0.0 <= ev["oracle_delay_m"] < math.inf
