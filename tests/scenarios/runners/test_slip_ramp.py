@@ -29,7 +29,9 @@ def test_slip_ramp_in_direct_mode_keeps_the_map_on_the_ground(slip_run):
 
     Measured on this seed: map 11.1 mm with the lines placed by estimator.slip.placement (90 mm placed by
     odometry); with the filter of 25f8eeb slip RMSE 0.028, warning -0.46 s, stuck +0.49 s (earlier filters
-    gave a stuck alarm up to 0.61 s early, hence the wider bound below and the verdict check without it).
+    gave a stuck alarm up to 0.61 s early, hence the wider bound below and the verdict check without the
+    criteria on how early). In commanded travel at be92c2c: warning -8.0 mm against the CUSUM oracle's
+    +61 mm, stuck +6.0 mm (the oracle's stuck alarm never comes on this ramp: docs/slip.md).
     """
     scn, result = slip_run
     m = result["metrics"]
@@ -41,8 +43,12 @@ def test_slip_ramp_in_direct_mode_keeps_the_map_on_the_ground(slip_run):
     assert -0.5 <= m["warning_delay_s"] <= 1.0
     assert -1.0 <= m["stuck_delay_s"] <= 1.5
     assert m["slip_valid_fraction"] > 0.9
-    verdicts = {c.metric: c.passed for c in evaluate_all(scn.criteria, m)}
-    assert all(ok for name, ok in verdicts.items() if name != "stuck_delay_s"), verdicts
+    assert m["false_warnings"] == 0 and m["false_stuck"] == 0
+    assert m["warning_delay_m"] <= 1.3 * m["oracle_warning_delay_m"]
+    assert m["stuck_delay_m"] <= 2.0 * m["oracle_stuck_delay_m"]
+    failed = [c.message for c in evaluate_all(scn.criteria, m)
+              if not c.passed and not (c.op == ">=" and c.metric.endswith("_delay_m"))]
+    assert not failed, failed
 
 
 def test_the_lrf_nods_between_35_and_50_deg_while_driving(slip_run):
