@@ -158,6 +158,8 @@ class LivePlots(QtWidgets.QWidget):
     def __init__(self, span_s: float = 30.0, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.span_s, self.paused = span_s, False
+        self._shown_rows: dict[str, tuple[int, int, int, int, float]] = {}
+        """Per channel: the rows its curves show (``_unchanged``)."""
         self.view = pg.GraphicsLayoutWidget()
         layout = QtWidgets.QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
@@ -243,6 +245,66 @@ class LivePlots(QtWidgets.QWidget):
                                                     "lost": self.lost}, self.time_axis),
         }
 
+    def _rows(self, ch: Channel, lo: float) -> tuple[np.ndarray, Callable[[str], np.ndarray], bool]:
+        """The channel's rows from a second before ``lo``: times, a column getter, and whether they are
+        what its curves show already."""
+        sl = ch.window(lo - 1.0, math.inf)
+        return ch.t()[sl], (lambda name: ch.column(name)[sl]), self._unchanged(ch, sl)
+
+    def _slip_and_travel(self, state: Channel, truth: Channel, lo: float) -> None:
+        t, col, same = self._rows(state, lo)
+        tt, tcol, same_truth = self._rows(truth, lo)
+        if same and same_truth:
+            return
+        t, cols = decimated(*with_gaps(t, col, ("slip", "slip_sigma", "filter_travel_m", "travel_sum_m",
+                                                "travel_cmd_sum_m")))
+        slip, sig = cols["slip"], cols["slip_sigma"]
+        self.slip.setData(t, slip, connect="finite")
+        self.sigma_hi.blockSignals(True)          # the band is rebuilt once, when its second edge is set
+        self.sigma_hi.setData(t, np.nan_to_num(slip + sig, nan=0.0))
+        self.sigma_hi.blockSignals(False)
+        self.sigma_lo.setData(t, np.nan_to_num(slip - sig, nan=0.0))
+        self.travel.setData(t, cols["filter_travel_m"], connect="finite")
+        self.travel_sum.setData(t, cols["travel_sum_m"], connect="finite")
+        self.travel_cmd.setData(t, cols["travel_cmd_sum_m"], connect="finite")
+        tt, truths = decimated(*with_gaps(tt, tcol, ("true_slip", "true_travel_m")))
+        self.true_slip.setData(tt, truths["true_slip"], connect="finite")
+        self.true_travel.setData(tt, truths["true_travel_m"], connect="finite")
+        self._fit_y(self.travel_plot, cols["filter_travel_m"], cols["travel_sum_m"], cols["travel_cmd_sum_m"],
+                    truths["true_travel_m"])
+
+    def _attitude(self, attitude: Channel, lo: float) -> None:
+        ta, col, same = self._rows(attitude, lo)
+        if same:
+            return
+        ta, cols = decimated(*with_gaps(ta, col, ("pitch_rad", "roll_rad", "tilt_rad")))
+        degrees = {name: np.degrees(cols[name]) for name in ("pitch_rad", "roll_rad", "tilt_rad")}
+        for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
+            curve.setData(ta, degrees[name], connect="finite")
+        self._fit_y(self.att_plot, *degrees.values())
+
+    def _lines(self, lines: Channel, lo: float) -> None:
+        sl = lines.window(lo - 2.0, math.inf)
+        if self._unchanged(lines, sl):
+            return
+        rates = []
+        for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
+            tr, rate = rates_per_s(lines.t()[sl], lines.column(name)[sl])
+            tr, rated = decimated(tr, {name: rate})
+            curve.setData(tr, rated[name])
+            rates.append(rated[name])
+        self._fit_y(self.lines_plot, *rates)
+
+    def _alarm_marks(self, alarm: Channel, lo: float) -> None:
+        tm, col, same = self._rows(alarm, lo)
+        if same:
+            return
+        value, level = col("value"), col("level")
+        known = np.isin(level, [lv for lv in self.alarm_marks if lv])
+        for lv, marks in self.alarm_marks.items():
+            on = (level == lv) if lv else ~known                 # an unknown level is drawn as level 0
+            marks.setData(tm[on], value[on])
+
     def _fit_y(self, plot: pg.PlotItem, *columns: np.ndarray) -> None:
         """Fit the plot's Y range to its curves with room to spare: it moves only when a value leaves it or
         the values fill less than a third of it (each move redraws the axis, a redraw's costliest part).
@@ -306,11 +368,22 @@ class LivePlots(QtWidgets.QWidget):
 
     _empty = True
 
+    def _unchanged(self, ch: Channel, sl: slice) -> bool:
+        """True when the channel's rows in the window are those its curves show already (no new row, none
+        scrolled out): their curves are not set again. Notes the rows shown otherwise."""
+        t = ch.t()
+        key = (id(ch), len(ch), sl.start, sl.stop, float(t[-1]) if len(t) else math.nan)
+        if self._shown_rows.get(ch.name) == key:
+            return True
+        self._shown_rows = {**self._shown_rows, ch.name: key}
+        return False
+
     def clear(self) -> None:
         """No data (a replay sought back before the first packet): every curve and mark emptied, once."""
         if self._empty:
             return
         self._empty = True
+        self._shown_rows = {}
         for plot in (self.slip_plot, self.travel_plot, self.att_plot, self.lines_plot):
             for item in plot.listDataItems():
                 item.setData([], [])
@@ -330,51 +403,10 @@ class LivePlots(QtWidgets.QWidget):
         self._empty = False
         lo = latest - self.span_s if math.isfinite(self.span_s) else -math.inf
 
-        def rows(ch: Channel) -> tuple[np.ndarray, Callable[[str], np.ndarray]]:
-            sl = ch.window(lo - 1.0, math.inf)
-            return ch.t()[sl], (lambda name: ch.column(name)[sl])
-
-        def shown(ch: Channel, names: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-            t, col = rows(ch)
-            return decimated(*with_gaps(t, col, names))
-
-        t, cols = shown(store.rover["state"], ("slip", "slip_sigma", "filter_travel_m", "travel_sum_m",
-                                               "travel_cmd_sum_m"))
-        col = cols.__getitem__
-        slip, sig = col("slip"), col("slip_sigma")
-        self.slip.setData(t, slip, connect="finite")
-        self.sigma_hi.blockSignals(True)          # the band is rebuilt once, when its second edge is set
-        self.sigma_hi.setData(t, np.nan_to_num(slip + sig, nan=0.0))
-        self.sigma_hi.blockSignals(False)
-        self.sigma_lo.setData(t, np.nan_to_num(slip - sig, nan=0.0))
-        self.travel.setData(t, col("filter_travel_m"), connect="finite")
-        self.travel_sum.setData(t, col("travel_sum_m"), connect="finite")
-        self.travel_cmd.setData(t, col("travel_cmd_sum_m"), connect="finite")
-        tt, truth = shown(store.bench["truth"], ("true_slip", "true_travel_m"))
-        self.true_slip.setData(tt, truth["true_slip"], connect="finite")
-        self.true_travel.setData(tt, truth["true_travel_m"], connect="finite")
-        self._fit_y(self.travel_plot, col("filter_travel_m"), col("travel_sum_m"), col("travel_cmd_sum_m"),
-                    truth["true_travel_m"])
-        ta, cols = shown(store.rover["attitude"], ("pitch_rad", "roll_rad", "tilt_rad"))
-        degrees = {name: np.degrees(cols[name]) for name in ("pitch_rad", "roll_rad", "tilt_rad")}
-        for curve, name in ((self.pitch, "pitch_rad"), (self.roll, "roll_rad"), (self.tilt, "tilt_rad")):
-            curve.setData(ta, degrees[name], connect="finite")
-        self._fit_y(self.att_plot, *degrees.values())
-        lines = store.rover["lines"]
-        sl = lines.window(lo - 2.0, math.inf)
-        rates = []
-        for curve, name in ((self.accepted, "accepted"), (self.rejected, "rejected"), (self.lost, "lost")):
-            tr, rate = rates_per_s(lines.t()[sl], lines.column(name)[sl])
-            tr, rated = decimated(tr, {name: rate})
-            curve.setData(tr, rated[name])
-            rates.append(rated[name])
-        self._fit_y(self.lines_plot, *rates)
-        tm, col = rows(store.rover["alarm"])
-        value, level = col("value"), col("level")
-        known = np.isin(level, [lv for lv in self.alarm_marks if lv])
-        for lv, marks in self.alarm_marks.items():
-            on = (level == lv) if lv else ~known                 # an unknown level is drawn as level 0
-            marks.setData(tm[on], value[on])
+        self._slip_and_travel(store.rover["state"], store.bench["truth"], lo)
+        self._attitude(store.rover["attitude"], lo)
+        self._lines(store.rover["lines"], lo)
+        self._alarm_marks(store.rover["alarm"], lo)
         if not math.isfinite(lo):
             lo = min((c.t()[0] for c in store.rover.values() if len(c)), default=latest)
         self.slip_plot.setXRange(lo, latest, padding=0.01)

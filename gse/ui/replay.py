@@ -126,6 +126,7 @@ def play_headless(window: MainWindow, player: Player, seek_s: float | None = Non
         _play_paced(window, player, end_s, speed)
     window.clock = lambda: player.clock_s
     window.ground.tick()
+    window.terrain.forget()              # the moment shown whole: the terrain too, whatever its period
     window.redraw()
 
 

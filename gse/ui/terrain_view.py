@@ -3,6 +3,8 @@ estimated position, its track and the latest scan line."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
@@ -12,6 +14,9 @@ from gse.models.terrain import TerrainModel
 LEVEL_SAMPLE = 65536
 """The colour levels (the 2nd and 98th percentiles of Z) are taken over at most about this many of the
 map's cells, evenly strided (a 1024 x 1024 map's exact percentiles cost more than its painting)."""
+MAP_PERIOD_S = 1.0
+"""The terrain view is redrawn at most once a second of the operator's clock (the map grows at the rover's
+pace; painting it at every redraw was a fifth of the tool's drawing at a high packet rate)."""
 LEVEL_STEP = 0.02
 """The colour levels move when a percentile moved by more than this fraction of their span (each move
 redraws the colour bar's axis; a new tile moves them a little)."""
@@ -41,6 +46,7 @@ class TerrainView(QtWidgets.QWidget):
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.view)
         self._version = self._tiles_version = -1
+        self._drawn_s = -math.inf
         self._track = np.empty((0, 2))
         self._track_from: tuple[int, int] = (-1, -1)
         """(the model's id, its track_resets) the points in ``_track`` were read from."""
@@ -49,14 +55,20 @@ class TerrainView(QtWidgets.QWidget):
     def forget(self) -> None:
         """Redraw at the next refresh whatever the version (a new model: a replay sought back)."""
         self._version = self._tiles_version = -1
+        self._drawn_s = -math.inf
         self._track_from = (-1, -1)
         self.z_range = None
 
-    def refresh(self, terrain: TerrainModel) -> None:
+    def refresh(self, terrain: TerrainModel, now_s: float | None = None) -> None:
         """Redraw what changed of the terrain model: the height map only when a tile came, the track by its
-        new points."""
+        new points; with ``now_s`` (the operator's clock), at most once every ``MAP_PERIOD_S``."""
         if terrain.version == self._version:
             return
+        if now_s is not None:
+            if 0.0 <= now_s - self._drawn_s < MAP_PERIOD_S:
+                return                    # what changed is drawn at the first redraw after the period
+            if terrain.tiles or terrain.track or len(terrain.profile):
+                self._drawn_s = now_s     # the period runs from the first drawing with something in it
         self._version = terrain.version
         if terrain.tiles_version != self._tiles_version:
             self._tiles_version = terrain.tiles_version

@@ -408,7 +408,7 @@ class MainWindow(QtWidgets.QMainWindow):
             if self.ground.session != self._session_seen:      # a rover restart: the terrain model is new
                 self._session_seen = self.ground.session
                 self.terrain.forget()
-            self.terrain.refresh(self.ground.terrain)
+            self.terrain.refresh(self.ground.terrain, self.clock())
         with guard("downlink"):
             self._poll_between()
         with guard("history"):

@@ -32,7 +32,7 @@ def test_a_display_that_raises_is_counted_once_per_kind_and_the_redraws_and_stal
     window, now = clocked
     calls = []
 
-    def broken(terrain):
+    def broken(terrain, now_s=None):
         calls.append(1)
         raise MemoryError("a 2 TiB height grid")
 

@@ -48,7 +48,8 @@ def test_each_redraw_paints_the_plots_and_the_terrain_once_and_within_itself(win
         for _ in range(5):
             app.processEvents()
         after.append((plots.n - p1, terrain.n - t1))
-    assert inside[1:] == [(1, 1)] * 5, inside
+    assert [plots for plots, _ in inside[1:]] == [1] * 5, inside
+    assert inside[0][1] == 1 and all(terrain <= 1 for _, terrain in inside), inside   # once a second at most
     assert after[1:] == [(0, 0)] * 5, after      # neither the plots nor the terrain painted a second time
     xs = window.plots.slip.getData()[0]
     assert len(xs) == 240 and xs[-1] == pytest.approx(100.0 + 0.05 * 239)

@@ -41,6 +41,22 @@ def test_the_terrain_view_shows_the_height_map_the_rover_and_the_latest_line(win
     assert list(window.terrain.profile.getData()[0]) == pytest.approx([0.0, 0.1, 0.2])
 
 
+def test_the_terrain_view_is_redrawn_once_a_second_with_what_came_meanwhile(window):
+    now = [10.0]
+    window.clock = lambda: now[0]
+    window.feed(pkt("attitude", 1.0, x_m=0.1, y_m=0.2))
+    window.redraw()
+    assert list(window.terrain.rover.getData()[1]) == pytest.approx([0.2])
+    window.feed(pkt("attitude", 1.1, x_m=0.1, y_m=0.3))
+    now[0] = 10.5
+    window.redraw()                                       # within the period: not yet
+    assert list(window.terrain.rover.getData()[1]) == pytest.approx([0.2])
+    now[0] = 11.0
+    window.redraw()
+    assert list(window.terrain.rover.getData()[1]) == pytest.approx([0.3])
+    assert list(window.terrain.track.getData()[1]) == pytest.approx([0.2, 0.3])
+
+
 def test_the_history_panel_filters_and_exports_csv(window, tmp_path):
     window.feed(pkt("alarm_event", 1.0, level=1, value=0.31, threshold=0.3))
     window.feed(pkt("alarm_event", 2.0, level=2, previous_level=1, value=0.52, threshold=0.5))
