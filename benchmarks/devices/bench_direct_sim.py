@@ -7,14 +7,21 @@ where the wall time goes (physics, each sensor model, the onboard app), as media
 runs in this one process. The process is pinned to one core; the CPU-time
 factor is the one to quote when other work shares the machine.
 Run: .venv/bin/python benchmarks/devices/bench_direct_sim.py
+A/B against another checkout (e.g. ``git worktree add /tmp/before COMMIT``), interleaved A B, B A, ...,
+each run a fresh process of ``main(2)`` from its own tree, medians and the pair ratios (this tree / other):
+.venv/bin/python benchmarks/devices/bench_direct_sim.py --against /tmp/before --pairs 6
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -129,5 +136,47 @@ def main(repeats: int = 5) -> dict:
     return out
 
 
+_CHILD = ("import json, os, sys; sys.path[:0] = [os.getcwd(), 'benchmarks/devices']; "
+          "import bench_direct_sim as b; print('RESULT' + json.dumps(b.main({repeats})))")
+
+
+def run_in(tree: Path, repeats: int = 2) -> dict:
+    """``main(repeats)`` in a fresh process from ``tree``'s own code, with the load average at its start."""
+    load = os.getloadavg()[0]
+    out = subprocess.run([sys.executable, "-c", _CHILD.format(repeats=repeats)], cwd=tree, check=True,
+                         capture_output=True, text=True).stdout
+    return {**json.loads(out.split("RESULT", 1)[1]), "load_at_start": load}
+
+
+def pair_summary(here: list[dict], other: list[dict]) -> dict:
+    """Medians of each side and the per-pair ratios (here / other) of the CPU-time and wall factors."""
+    med = statistics.median
+    out: dict = {"pairs": len(here)}
+    for key in ("real_time_factor_cpu_median", "real_time_factor_median"):
+        ratios = [h[key] / o[key] for h, o in zip(here, other, strict=True)]
+        out[key] = {"here": med(h[key] for h in here), "other": med(o[key] for o in other),
+                    "pair_ratio_median": med(ratios), "pair_ratio_min": min(ratios),
+                    "pair_ratio_max": max(ratios)}
+    loads = [r["load_at_start"] for r in here + other]
+    out["load_at_start"] = {"min": min(loads), "max": max(loads)}
+    return out
+
+
+def against(other: Path, pairs: int) -> dict:
+    """Interleaved A/B of this tree against ``other``: A B, B A, ... (so a drift of the machine cancels)."""
+    here_tree = Path(__file__).resolve().parents[2]
+    here: list[dict] = []
+    theirs: list[dict] = []
+    for i in range(pairs):
+        sides = [(here_tree, here), (other, theirs)]
+        for tree, runs in sides if i % 2 == 0 else sides[::-1]:
+            runs.append(run_in(tree))
+    return {"here": str(here_tree), "other": str(other), **pair_summary(here, theirs)}
+
+
 if __name__ == "__main__":
-    print(json.dumps(main(), indent=2))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--against", type=Path, help="another checkout to compare with, interleaved")
+    parser.add_argument("--pairs", type=int, default=6, help="A/B pairs with --against (default 6)")
+    args = parser.parse_args()
+    print(json.dumps(against(args.against, args.pairs) if args.against else main(), indent=2))
