@@ -108,7 +108,7 @@ def test_replay_gives_the_live_results(live, tmp_path):
     live_s = live["summary"]
     assert live_s["stopped_by"] == replay["stopped_by"] == "plan"
     assert replay["lines_processed"] == live_s["lines_processed"]
-    # the same alarms, their floats to 1e-12 (the live map, built in a thread, can differ in the last bits)
+    # the same alarms (bit for bit in every run measured; 1e-12 leaves room for a platform's libm)
     alarms, live_alarms = replay["slip"]["alarms"], live_s["slip"]["alarms"]
     assert [sorted(a) for a in alarms] == [sorted(a) for a in live_alarms]
     for a, b in zip(alarms, live_alarms, strict=True):
