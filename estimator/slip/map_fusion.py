@@ -50,8 +50,8 @@ class MapFusionConfig(Validated):
                                     doc="a node whose fused mean is further than this many sigma from the "
                                         "standing height keeps the standing height")
     ahead_m: float = number(0.3, 0.0, None, doc="only points at least this far ahead of the rover are fused")
-    smooth_points: int = integer(1, 0, doc="points of the along-line smoothing before fusing (1: none; the "
-                                            "matcher's 9 bias the fused heights on curved ground as the map's own)")
+    smooth_points: int = integer(1, 0, doc="points of the along-line smoothing before fusing (1: none; "
+                                            "the matcher's 9 bias the heights on curved ground as the map's)")
     register: str = choice("filter", ("filter", "match"),
                            doc="where a fused line is placed along the track: the slip filter's position "
                                "(its error averaged over the strips of the last seconds) or its own match's")
