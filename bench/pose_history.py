@@ -163,8 +163,8 @@ class PoseHistory:
             x = float(t_s)
             if not t[0] - 1e-9 <= x <= t[-1] + 1e-9:
                 self._times(t, x, "rover_pose_at")  # raises
-            position, rot = _pose_one(t, pos, quat, x)
-            return np.array([position]), np.array([rot])
+            position, rotation = _pose_one(t, pos, quat, x)
+            return np.array([position]), np.array([rotation])
         tq = self._times(t, t_s, "rover_pose_at")
         if len(t) == 1:
             rot = matrix_from_quat(np.repeat(quat[:1], len(tq), axis=0))
