@@ -24,9 +24,8 @@ import numpy as np
 
 from estimator.slip.alarms import AlarmConfig, StuckAlarm
 from scenarios.judging.slip_events import Truth, event_metrics
+from scenarios.judging.slip_oracle import KNOT_TOL, knots
 
-KNOT_TOL = 0.01
-"""A truth point is a knot when a straight line between its neighbours knots misses it by more than this."""
 MIN_LINES = 3
 """A knot group enters the fit once this many valid lines have weight on it."""
 HUBER_K = 2.5
@@ -41,24 +40,6 @@ CHI2_1_MEDIAN = 0.454936
 """Median of a chi-square variable with one degree of freedom."""
 PRIOR = (0.5, 0.5)
 """Each slip value's prior (mean, std): the physical range [0, 1], weakly."""
-
-
-def knots(t_s: np.ndarray, slip: np.ndarray, tol: float = KNOT_TOL) -> np.ndarray:
-    """Indices of the piecewise-linear knots of a sampled history (Ramer-Douglas-Peucker, in slip units)."""
-    keep = {0, len(t_s) - 1}
-    stack = [(0, len(t_s) - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        line = slip[a] + (slip[b] - slip[a]) * (t_s[a + 1:b] - t_s[a]) / (t_s[b] - t_s[a])
-        dev = np.abs(slip[a + 1:b] - line)
-        k = int(np.argmax(dev))
-        if dev[k] > tol:
-            m = a + 1 + k
-            keep.add(m)
-            stack += [(a, m), (m, b)]
-    return np.array(sorted(keep))
 
 
 def knot_groups(values: np.ndarray, tol: float = KNOT_TOL) -> np.ndarray:

@@ -53,7 +53,9 @@ def test_a_metric_the_run_did_not_produce_fails_its_criterion_in_the_sweep(monke
     import scenarios.runners.direct as direct
 
     metrics = {"slip_rmse": 0.01, "warning_delay_s": 0.1, "stuck_delay_s": 0.1, "false_alarms": 0,
-               "alarm_clear_delay_s": 0.1, "travel_rmse_mm": 5.0, "compensated_truth_error_mm": 3.0}
+               "alarm_clear_delay_s": 0.1, "travel_rmse_mm": 5.0, "compensated_truth_error_mm": 3.0,
+               "warning_delay_m": 0.02, "oracle_warning_delay_m": 0.03, "stuck_delay_m": 0.02,
+               "oracle_stuck_delay_m": 0.03, "false_warnings": 0, "false_stuck": 0}
     # no lines_lost
     monkeypatch.setattr(direct, "run", lambda scn, out: {"metrics": metrics, "outputs": {}})
     (row,) = slip_ramp_sweep([3])["per_seed"]
