@@ -31,13 +31,9 @@ def test_the_stuck_alarm_on_a_rover_the_terrain_stops_is_not_false(metrics: dict
     assert metrics["stuck_rises"] >= 1 and metrics["false_alarms"] == 0, metrics
 
 
-KEYED_DRAWS_MISS = ("with the keyed draws (bench/draws.py, cf95d14) this drive's slip RMSE is 0.172 "
-                    "(0.037 with the draws before, 0.153 with the streams' first numbering) and its stuck "
-                    "delay is not measured (1.81 s before): not yet explained, see the CHANGELOG")
-
-
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=KEYED_DRAWS_MISS)
 def test_the_slip_estimate_follows_a_rover_the_terrain_stops(metrics: dict):
-    """The slip estimate follows the rover's own slip (1 once the terrain holds it): its RMSE is small."""
+    """The slip estimate follows the rover's own slip (1 once the terrain holds it): its RMSE is small
+    (0.088 measured with the commands acting at the tick after their status; 0.172 before, 0.037 before
+    the keyed draws)."""
     assert metrics["slip_rmse"] < 0.1, metrics["slip_rmse"]
