@@ -34,6 +34,7 @@ def test_the_stuck_alarm_on_a_rover_the_terrain_stops_is_not_false(metrics: dict
 @pytest.mark.slow
 def test_the_slip_estimate_follows_a_rover_the_terrain_stops(metrics: dict):
     """The slip estimate follows the rover's own slip (1 once the terrain holds it): its RMSE is small
-    (0.088 measured with the commands acting at the tick after their status; 0.172 before, 0.037 before
-    the keyed draws)."""
+    (0.088 measured after the direct runner's commands moved to the tick after their status and its slip
+    profile to the first drive, which of the two not traced; 0.172 before them, 0.037 before the keyed
+    draws)."""
     assert metrics["slip_rmse"] < 0.1, metrics["slip_rmse"]
