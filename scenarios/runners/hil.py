@@ -181,7 +181,7 @@ def run(scn: Scenario, out_dir: Path, *, speed: float = 1.0, link: RunLink | Non
     onboard_dir = out_dir / "onboard"
     onboard_dir.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
-    rig = HilRig(scn, out_dir, speed, lockstep=lockstep_of(scn))
+    rig = HilRig(scn, out_dir, speed, lockstep=lockstep_of(scn, attitude))
     try:
         rig.devices.tap = link.raw if link is not None else None
         if link is not None:
@@ -278,11 +278,13 @@ def _run_onboard(rig: HilRig, onboard_dir: Path, speed: float, link: RunLink | N
     return timing, ended
 
 
-def lockstep_of(scn: Scenario) -> bool:
+def lockstep_of(scn: Scenario, attitude: str = "can") -> bool:
     """True when the world waits for the onboard (bench/hil/lockstep.py): a run without scheduled faults
     or ground commands, whose replies the bench's copy of the plan knows (a fault may cost the onboard a
-    status or a command, a ground command changes its plan)."""
-    return not scn.faults and not scn.commands
+    status or a command, a ground command changes its plan), with the AMU on the CAN bus (on its serial
+    port the onboard waits for a text line before its first command, which a world standing at t = 0 never
+    sends)."""
+    return not scn.faults and not scn.commands and attitude == "can"
 
 
 def _past_plan(rig: HilRig, budget_s: float) -> bool:
