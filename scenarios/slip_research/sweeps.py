@@ -79,7 +79,9 @@ def slip_ramp_sweep(seeds: list[int]) -> dict:
         scn = load_scenario("slip_ramp", mode="direct").with_overrides(seed=seed)
         with tempfile.TemporaryDirectory(prefix="slip-sweep-") as tmp:
             metrics = run(scn, Path(tmp))["metrics"]
-        judged = {r.metric: r.passed for r in evaluate_all(scn.criteria, metrics)}
+        judged: dict[str, bool] = {}
+        for r in evaluate_all(scn.criteria, metrics):  # two criteria on one metric: both must pass
+            judged[r.metric] = judged.get(r.metric, True) and r.passed
         per_seed.append({"seed": seed, **{k: metrics.get(k) for k in SWEEP_METRICS}, "passed": judged})
     return {"seeds": list(seeds), "per_seed": per_seed, "passing": _passing(per_seed),
             "summary": {k: _spread([r[k] for r in per_seed]) for k in SWEEP_METRICS}}
