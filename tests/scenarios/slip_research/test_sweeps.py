@@ -70,14 +70,16 @@ def test_sweep_refuses_bad_seed_lists(seeds):
 
 
 def test_a_metric_with_two_criteria_passes_in_the_sweep_only_when_both_pass(monkeypatch):
-    """slip_ramp bounds warning_delay_m twice (within 1.3 x the oracle's, no more than 10 mm early): a warning
-    20 mm early passes the first and fails the second, so the sweep says it failed."""
+    """slip_ramp bounds each alarm delay twice (within a multiple of the oracle's, no more than 10 mm early):
+    a warning 20 mm early fails the second bound, a stuck alarm 100 mm late (the oracle's 30 mm) the first,
+    and the sweep says each failed (it kept the last criterion's verdict alone)."""
     import scenarios.runners.direct as direct
 
     metrics = {"slip_rmse": 0.01, "stuck_delay_s": 0.1, "alarm_clear_delay_s": 0.1, "lines_lost": 0,
                "compensated_truth_error_mm": 3.0, "warning_delay_m": -0.02, "oracle_warning_delay_m": 0.03,
-               "stuck_delay_m": 0.02, "oracle_stuck_delay_m": 0.03, "false_warnings": 0, "false_stuck": 0}
+               "stuck_delay_m": 0.1, "oracle_stuck_delay_m": 0.03, "false_warnings": 0, "false_stuck": 0}
     monkeypatch.setattr(direct, "run", lambda scn, out: {"metrics": metrics, "outputs": {}})
     (row,) = slip_ramp_sweep([3])["per_seed"]
     assert row["passed"]["warning_delay_m"] is False
-    assert row["passed"]["stuck_delay_m"] is True
+    assert row["passed"]["stuck_delay_m"] is False
+    assert row["passed"]["slip_rmse"] is True
