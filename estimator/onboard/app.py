@@ -49,6 +49,7 @@ from estimator.onboard.ports import CanDevice, Counters, DeviceWatch, LrfDevice,
 from estimator.onboard.results import ResultCollector, reserve_summary, write_summary
 from estimator.onboard.slip_stage import OnboardSlip, travel_config
 from estimator.onboard.stall import StallWatch
+from estimator.onboard.tilt_schedule import TiltSchedule
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample
 from estimator.protocols.telemetry import PHASES
 from estimator.slip.refine import StreamRefiner, refine_config
@@ -114,6 +115,9 @@ class OnboardApp:
         """The travel/slip stage and its alarms; it refines the moving lines too (on its reference map)."""
         self.refiner = StreamRefiner(refine) if refine is not None and self.slip is None else None
         """The attitude refinement of a run without the slip stage."""
+        self.tilt_schedule = TiltSchedule(cfg.tilt_schedule, (cfg.plan.start_deg, cfg.plan.end_deg)) \
+            if cfg.tilt_schedule.enabled else None
+        """The moving nod narrowed while the stuck risk is high ([tilt_schedule]; off: the plan's nod)."""
         self.waiting: deque[ScanLine] = deque()
         self.counters = Counters()
         self.stopped_by = "plan"
@@ -381,6 +385,12 @@ class OnboardApp:
         rec, ready = slip.step(phase, result)
         if rec is not None and self.ground is not None:
             self.ground.record(rec, self.cfg.alarm.persist_s)
+        if rec is not None and self.tilt_schedule is not None:
+            nod = self.tilt_schedule.update(rec.t_s, rec.alarms)
+            if nod is not None:
+                log.info("tilt schedule: the nod %s to %.1f..%.1f deg at t=%.3f s",
+                         "narrows" if self.tilt_schedule.narrow else "widens", *nod, rec.t_s)
+                self._send(self.controller.set_nod(*nod))
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
@@ -475,6 +485,8 @@ class OnboardApp:
             self.slip.new_reference()
         if self.refiner is not None:
             self.refiner.new_reference()
+        if self.tilt_schedule is not None:
+            self.tilt_schedule.reset(self.controller.t_known_s)
         self._send(commands)
         return ""
 
@@ -643,6 +655,7 @@ class OnboardApp:
             **self.counters.as_dict(), "pipeline": dict(self.pipeline.stats),
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
+            **({"tilt_schedule": self.tilt_schedule.summary()} if self.tilt_schedule is not None else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
             **({} if (refined := self.refinement_summary()) is None else {"attitude_refinement": refined}),
         }

@@ -220,6 +220,60 @@ class SlipOptions(Validated):
     filter: SlipFilterConfig = section(SlipFilterConfig, doc="the slip filter; its keys sit in [slip]")
 
 
+SCHEDULE_LEVELS = ("caution", "warning", "stuck")
+"""Stuck-risk levels a tilt schedule can narrow the nod from (estimator.slip.alarms.Level by name)."""
+
+
+@dataclass(frozen=True)
+class TiltScheduleConfig(Validated):
+    """The tilt chosen for the slip (estimator/onboard/tilt_schedule.py): the moving nod narrowed to the near
+    ground while the stuck risk is at ``narrow_at`` or above, and widened to the plan's again once the risk
+    has stayed below it for ``widen_after_s`` and the narrow nod has lasted ``min_hold_s``.
+
+    The near range's defaults (20..35 deg) are derived on docs/onboard.md (tilt chosen for the slip).
+    """
+
+    enabled: bool = flag(False, doc="narrow the moving nod to near_start_deg..near_end_deg while the stuck "
+                                    "risk is high (needs [plan] moving = 'nod' and [slip] enabled)")
+    narrow_at: str = choice("caution", SCHEDULE_LEVELS, doc="the stuck-risk level from which the nod narrows")
+    near_start_deg: float = number(35.0, 20.0, 90.0, doc="one end of the narrow nod (deg from the downward "
+                                                         "vertical)")
+    near_end_deg: float = number(20.0, 20.0, 90.0, doc="its other end")
+    min_hold_s: float = number(5.0, 0.0, 600.0, doc="device seconds the narrow nod lasts at least")
+    widen_after_s: float = number(2.0, 0.0, 600.0, doc="device seconds the risk must stay below narrow_at "
+                                                       "before the nod widens again")
+
+    @staticmethod
+    def relations(values: Mapping[str, Any]) -> list[Problem]:
+        """The narrow nod has two distinct ends."""
+        if values["near_start_deg"] == values["near_end_deg"]:
+            return [("near_end_deg", f"{values['near_end_deg']!r}: the narrow nod needs near_end_deg != "
+                                     "near_start_deg")]
+        return []
+
+
+def schedule_problems(cfg: OnboardConfig) -> list[Problem]:
+    """A tilt schedule narrows a nod, from the slip stage's alarms, to ground inside the reference sweep."""
+    sched, plan = cfg.tilt_schedule, cfg.plan
+    if not sched.enabled:
+        return []
+    problems: list[Problem] = []
+    if plan.moving != "nod":
+        problems.append(("tilt_schedule.enabled", f"true needs [plan] moving = 'nod' (it narrows the moving "
+                                                  f"nod); moving is {plan.moving!r}"))
+    if not cfg.slip.enabled:
+        problems.append(("tilt_schedule.enabled", "true needs [slip] enabled = true (the stuck risk is the "
+                                                  "slip stage's alarms)"))
+    lo, hi = sorted((plan.reference_start_deg, plan.reference_end_deg))
+    for key in ("near_start_deg", "near_end_deg"):
+        angle = getattr(sched, key)
+        if plan.reference and not lo <= angle <= hi:
+            problems.append((f"tilt_schedule.{key}", f"{angle!r}: outside the reference sweep; allowed "
+                                                     f"{lo!r} <= value <= {hi!r} (the lines are matched on "
+                                                     "its map)"))
+    return problems
+
+
 SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma", "map_fusion")
 """Keys of [slip] that are SlipOptions' own; the others are the slip filter's (SlipFilterConfig)."""
 
@@ -311,6 +365,8 @@ class OnboardConfig(Validated):
     alarm: AlarmConfig = section(AlarmConfig, doc="stuck-risk thresholds, persistence and hysteresis")
     telemetry: TelemetryConfig = section(TelemetryConfig)
     attitude: AttitudeDeviceConfig = section(AttitudeDeviceConfig)
+    tilt_schedule: TiltScheduleConfig = section(TiltScheduleConfig, doc="the moving nod narrowed to the near "
+                                                                        "ground while the stuck risk is high")
     poll_s: float = number(0.005, 0.0, 1.0)
 
 
@@ -338,7 +394,10 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Onboa
         raise ConfigError(format_problems(source, problems))
     output = values.pop("output")
     parts = {name: sections(OnboardConfig)[name](**table) for name, table in values.items()}
-    return OnboardConfig(output_dir=output["dir"], **parts, **onboard)
+    cfg = OnboardConfig(output_dir=output["dir"], **parts, **onboard)
+    if problems := schedule_problems(cfg):
+        raise ConfigError(format_problems(source, problems))
+    return cfg
 
 
 def read_config_toml(path: str | Path) -> dict[str, Any]:

@@ -2,7 +2,8 @@
 
 Phases: ``to_start`` (tilt to start_deg), ``reference`` (standing sweep start -> end), ``return`` (tilt
 back to start_deg), ``moving`` (wheels driven, sweep start -> end, hold at start_deg, or nod: back
-to the other end each time the tilt arrives at one), ``done``. Arrivals at the end of the reference
+to the other end each time the tilt arrives at one; ``set_nod`` moves those ends, a tilt schedule's
+choice: estimator/onboard/tilt_schedule.py), ``done``. Arrivals at the end of the reference
 sweep and back at the start are held for settle_s; the moving phase lasts moving_s of device time
 (a sweep stays at end_deg once it gets there).
 Each phase's interval of device time is recorded, so a scan line is given to the phase that
@@ -50,6 +51,9 @@ class SweepController:
         self._t_start: float | None = None
         self._arrived_s: float | None = None
         self._nod_target = plan.end_deg
+        self._nod: tuple[float, float] = (plan.start_deg, plan.end_deg)
+        """The moving nod's (start_deg, end_deg): the plan's unless ``set_nod`` changed it."""
+        self._angle_deg = math.nan
         self._moving_used_s = 0.0
         self.references = 0
         self._unplaced: TiltMove | None = None
@@ -102,6 +106,7 @@ class SweepController:
         """Advance the plan with one tilt sample; returns the commands to send now."""
         t, angle = sample.t_s, math.degrees(sample.tilt_rad)
         self.t_known_s = max(self.t_known_s, t)
+        self._angle_deg = angle
         if self._t_start is None:
             self._t_start = t
         if self.phase not in ("idle", "done") and t - self._t_start > self.plan.max_plan_s:
@@ -150,6 +155,7 @@ class SweepController:
         if self.plan.moving == "hold":
             return cmds
         self._nod_target = self.plan.end_deg  # from start_deg, also after a new reference taken mid-nod
+        self._nod = (self.plan.start_deg, self.plan.end_deg)
         return [*cmds, TiltMove(self.plan.end_deg, self.plan.rate_deg_s)]
 
     def _on_to_start(self, t: float, angle: float) -> list[Command]:
@@ -201,10 +207,22 @@ class SweepController:
             return self.stop()
         cmds: list[Command] = self._drive_at(rel)
         if self.plan.moving == "nod" and self._at(angle, self._nod_target):
-            back = self._nod_target == self.plan.end_deg
-            self._nod_target = self.plan.start_deg if back else self.plan.end_deg
+            start, end = self._nod
+            self._nod_target = start if self._nod_target == end else end
             cmds.append(TiltMove(self._nod_target, self.plan.rate_deg_s))
         return cmds
+
+    def set_nod(self, start_deg: float, end_deg: float) -> list[Command]:
+        """The moving nod between these ends from now on: the tilt sent at once to the end farther from its
+        angle (the next pass a whole one), then back and forth; [] (nothing changed) outside a moving nod."""
+        if self.phase != "moving" or self.plan.moving != "nod":
+            return []
+        self._nod = (start_deg, end_deg)
+        angle = self._angle_deg
+        self._nod_target = start_deg if abs(angle - start_deg) > abs(angle - end_deg) else end_deg
+        move = TiltMove(self._nod_target, self.plan.rate_deg_s)
+        self._last_move, self._sent_pending = (move, self.t_known_s, angle), True
+        return [move]
 
     def _plan_speed(self, rel_s: float) -> float:
         """The plan's wheel speed at rel_s into the moving time: 0 during its stands."""
