@@ -14,7 +14,7 @@ Given the run's ``link``, the simulator's truth goes to the recording as the wor
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,12 +77,15 @@ def telemetry_table(telemetry_to: Sequence[str]) -> dict:
 
 
 def onboard_config(scn: Scenario, wheels: tuple[str, ...], output_dir: str = ".",
-                   telemetry_to: Sequence[str] = ()) -> OnboardConfig:
-    """The onboard config of a scenario in direct mode: HIL's tables, in-process devices."""
+                   telemetry_to: Sequence[str] = (),
+                   extra: Mapping[str, Mapping] | None = None) -> OnboardConfig:
+    """The onboard config of a scenario in direct mode: HIL's tables, in-process devices; ``extra``: onboard
+    tables the scenario format has no key for (a benchmark's option, e.g. ``[tilt_schedule]``), added as
+    they are (validated with the rest)."""
     tables = {"lrf": {"url": "in-process://lrf"},
               "can": {"interface": "virtual", "channel": "in-process", "wheels": list(wheels)},
               "plan": plan_table(scn), "estimator": estimator_table(scn), **slip_tables(scn),
-              "telemetry": telemetry_table(telemetry_to), "output": {"dir": output_dir}}
+              "telemetry": telemetry_table(telemetry_to), "output": {"dir": output_dir}, **(extra or {})}
     return config_from_dict(tables, f"{scn.name} (direct mode)")
 
 
@@ -120,13 +123,15 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
             "pipeline_stats": dict(app.pipeline.stats)}
 
 
-def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
-                 onboard_dir: Path | None = None, link: RunLink | None = None) -> DirectRun:
+def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (), onboard_dir: Path | None = None,
+                 link: RunLink | None = None,
+                 onboard_tables: Mapping[str, Mapping] | None = None) -> DirectRun:
     """Run a scenario's plan with the onboard app in-process; the bench is left open for judging.
 
     ``telemetry_to``: 'host:port' destinations of the onboard's telemetry (none: no telemetry); its
     OUT/endpoints.json goes to ``onboard_dir``. ``link``: a run's recorder, fed the simulator's truth and
-    the progress as the world steps.
+    the progress as the world steps. ``onboard_tables``: onboard config tables beside the scenario's
+    (``onboard_config``'s ``extra``).
     """
     if telemetry_to and onboard_dir is None:
         raise ConfigError("direct mode: telemetry destinations need an onboard output folder")
@@ -137,7 +142,8 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (),
         if plan:
             bench.world.faults = plan
             devices.tilt.on_first_command = plan.arm
-        cfg = onboard_config(scn, devices.wheels(bench), str(onboard_dir or "."), telemetry_to)
+        cfg = onboard_config(scn, devices.wheels(bench), str(onboard_dir or "."), telemetry_to,
+                             onboard_tables)
         app = OnboardApp(cfg, devices.lrf, devices.can)
         app.open_ground()
         end_s = timeline_of(scn).move_end_s
