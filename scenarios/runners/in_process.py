@@ -7,7 +7,8 @@ model's lines, the attitude sensor, the tilt motor and the wheel encoders, in ti
 commands go to the same tilt and wheel backends (bench.hil.backends) that the HIL motor emulators
 drive, so the plan is played by the onboard controller in both modes. A command acts as the HIL motor
 drivers apply one (firmware_sim/can/motors.py): at the control tick after the latest motor status
-delivered (the tilt sample the controller answered), one status period on.
+delivered (the tilt sample the controller answered), one status period on. The attitude and tilt
+samples go through their devices' codecs first (scenarios.runners.wire.py), as in HIL mode.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from estimator.errors import ConfigError
 from estimator.protocols.samples import LRF_FIRST_STEP, LRF_LAST_STEP, AttitudeSample, ScanLine, TiltSample
 from firmware_sim.can.motors import PERIOD_S
 from scenarios.runners.setup_world import Bench
+from scenarios.runners.wire import wire_sample, wire_tilt_command, wire_wheel_speed_m_s
 
 
 class InProcessLrf:
@@ -45,7 +47,7 @@ class InProcessLrf:
     def feed(self, line: ScanLine) -> None:
         """One line cast by the world."""
         if self.streaming:
-            self._lines.append(line)
+            self._lines.append(wire_sample(line))
             self.stats["lines"] += 1
         else:
             self.stats["lines_while_stopped"] += 1
@@ -81,12 +83,12 @@ class InProcessCan:
 
     def command_tilt(self, target_deg: float, rate_deg_s: float) -> None:
         """Move the bench's tilt motor (clamped to its limits, as its driver does) from the next tick."""
-        self.tilt.command_at(self.effect_s(), target_deg, rate_deg_s)
+        self.tilt.command_at(self.effect_s(), *wire_tilt_command(target_deg, rate_deg_s))
         self.stats["tilt_commands"] += 1
 
     def command_wheels(self, speed_m_s: float) -> None:
         """Every fitted wheel at rim speed ``speed_m_s``."""
-        t_s = self.effect_s()
+        t_s, speed_m_s = self.effect_s(), wire_wheel_speed_m_s(speed_m_s)
         for wheel in self.fitted:
             self.wheels.set_speed_at(wheel, t_s, speed_m_s)
         self.stats["wheel_commands"] += 1
@@ -98,7 +100,7 @@ class InProcessCan:
     def feed(self, sample: object) -> None:
         """One attitude, tilt or wheel sample of the world."""
         if self.amu_on or not isinstance(sample, AttitudeSample):
-            self._samples.append(sample)
+            self._samples.append(wire_sample(sample))
             self.stats["samples"] += 1
 
     def poll(self, timeout_s: float = 0.0) -> list:

@@ -1,5 +1,5 @@
 """One seed, one set of draws: two HIL runs of a short scenario and a direct run give every line they
-share the same attitude error (direct mode's to the AMU's count on the wire), however the onboard's
+share the same attitude error (direct mode's through the AMU's wire codec too), however the onboard's
 start-up and the threads interleave.
 
 The rover stands on flat ground (its true attitude is level), so a line's paired attitude is its error
@@ -17,7 +17,6 @@ import pytest
 from bench.hil.backends import DRAWS_ORIGIN_LINES
 from bench.sensors.lrf import LrfModelConfig
 from estimator.onboard.results import load_line_results
-from estimator.protocols.amu import DEG_PER_COUNT
 from scenarios.format.loader import load_scenario
 from scenarios.runners.direct import simulate_run
 from scenarios.runners.hil import run as run_hil
@@ -98,9 +97,8 @@ def test_two_hil_runs_and_a_direct_run_give_each_shared_line_the_same_error(scen
         direct = errors(direct_run.output.lines["moving"], 0.0)
     finally:
         direct_run.bench.close()
-    # HIL against HIL: the same draws on the same wire, exactly; against direct mode: the same draws, HIL's
-    # rounded to the AMU's count on the wire (1/128 deg)
-    for other, atol in ((second, 1e-12), (direct, math.radians(DEG_PER_COUNT / 2) + 1e-12)):
+    # the same draws on the same wire, exactly: direct mode's samples pass the AMU's codec too (1/128 deg)
+    for other, atol in ((second, 1e-12), (direct, 1e-12)):
         shared = sorted(set(first) & set(other))
         assert len(shared) >= 20, (sorted(first), sorted(other))
         np.testing.assert_allclose([first[k] for k in shared], [other[k] for k in shared], rtol=0, atol=atol)
