@@ -9,7 +9,7 @@ DRAWS_ORIGIN_LINES) how many lines two runs share, how many only one has, and ho
 attitude errors (paired attitude less the true attitude at the line's middle) and tilts differ.
 
 Run: .venv/bin/python benchmarks/devices/bench_one_seed.py [--scenarios ramp_pitch three_wheel_roll
-slip_ramp] [--runs 5] [--seed N] [--out out/bench_one_seed] [--no-direct]
+slip_ramp] [--runs 5] [--seed N] [--speed X] [--out out/bench_one_seed] [--no-direct]
 The machine is shared: the JSON carries the load average at each run's start.
 """
 
@@ -45,9 +45,10 @@ LAST_STEP_S = 760 * LRF_ROTATION_S * 0.25 / 360.0
 CLI = Path(sys.executable).with_name("rover-bench")
 
 
-def run_once(name: str, out: Path, mode: str | None, seed: int | None) -> dict:
+def run_once(name: str, out: Path, mode: str | None, seed: int | None, speed: float | None = None) -> dict:
     """One ``rover-bench run``; its verdict, criteria, metrics and the host's load at its start."""
     cmd = [str(CLI), "run", name, "--out", str(out)]
+    cmd += ["--speed", f"{speed:g}"] if speed is not None else []
     cmd += ["--mode", mode] if mode else []
     cmd += ["--seed", str(seed)] if seed is not None else []
     load = os.getloadavg()
@@ -184,12 +185,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--out", type=Path, default=Path("out/bench_one_seed"))
     parser.add_argument("--no-direct", action="store_true")
+    parser.add_argument("--speed", type=float, default=None,
+                        help="the HIL runs' pace (rover-bench run --speed; its wall budget grows with it)")
     args = parser.parse_args()
-    report: dict = {"benchmark": "one_seed", "runs": args.runs, "seed": args.seed, "cores": os.cpu_count(),
+    report: dict = {"benchmark": "one_seed", "runs": args.runs, "seed": args.seed, "speed": args.speed,
+                    "cores": os.cpu_count(),
                     "load_before": [round(x, 2) for x in os.getloadavg()], "scenarios": {}}
     for name in args.scenarios:
         direct = None if args.no_direct else run_once(name, args.out / name / "direct", "direct", args.seed)
-        hil = [run_once(name, args.out / name / f"run{i}", None, args.seed) for i in range(args.runs)]
+        hil = [run_once(name, args.out / name / f"run{i}", None, args.seed, args.speed)
+               for i in range(args.runs)]
         lines = None if args.no_direct or not any(r["mode"] == "hil" for r in hil) else direct_line_table(
             name, args.seed)
         report["scenarios"][name] = {"runs": hil, "direct": direct, **summarise(hil, direct, lines)}
