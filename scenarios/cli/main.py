@@ -228,11 +228,12 @@ def _cmd_run_one(args: argparse.Namespace) -> int:
 def _run_one(args: argparse.Namespace, scenario: Scenario, runner: Runner, options: dict[str, Any],
              sets: Mapping[str, Any]) -> int:
     """One run: its recording, the runner, the verdict; result.json's room taken before anything big."""
-    from scenarios.cli.result_file import reserve, write_final
+    from scenarios.cli.result_file import reserve, result_signal, say_result_final, write_final
     from scenarios.runners import stopping
     from scenarios.runners.link import RunLink
     from scenarios.suite.provenance import Start, provenance
 
+    result_fd = result_signal()  # a suite's child: said once result.json is final, before the report
     args.out.mkdir(parents=True, exist_ok=True)
     try:
         link = RunLink(args.out, scenario.name, args.telemetry_to, args.command_port, args.key_file)
@@ -268,6 +269,8 @@ def _run_one(args: argparse.Namespace, scenario: Scenario, runner: Runner, optio
         _error(_disk_full_text(exc, args.out) if is_disk_full(exc) else f"cannot write the result: {exc}")
         return EXIT_ERROR
     print_verdict(result, paths)
+    sys.stdout.flush()
+    say_result_final(result_fd)
     if stopping.received() is None and DISK_FULL not in (result.error or ""):  # no page on a full disk
         _report(args.out)  # after the run has ended (off its timing): the page of its folder
     stopped = stopping.received()

@@ -10,6 +10,8 @@ result.
 
 from __future__ import annotations
 
+import contextlib
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -19,12 +21,34 @@ from estimator.onboard.atomic import reserve_file
 from estimator.onboard.atomic import write_over as _write_over
 from scenarios.format.schema import Scenario
 from scenarios.judging.results import RESULT_FILE, RunResult, dumps
+from scenarios.suite.start import RESULT_FD_ENV
 
 RESERVED_BYTES = 64 * 1024
 """Room taken for result.json at the start of a run (a run's whole result is a few kB)."""
 PROVISIONAL = "provisional"
 """Key of the reserved document: the run has not written its result (yet)."""
 NOT_ENDED = "the run did not end: rover-bench was killed before it wrote its result"
+
+
+def result_signal() -> int | None:
+    """The descriptor a suite gave this run to say that its result is final (RESULT_FD_ENV: the suite then
+    starts its next run while this one draws its report), taken out of the environment (the onboard the
+    run starts does not inherit it); None outside a suite."""
+    text = os.environ.pop(RESULT_FD_ENV, None)
+    try:
+        return None if text is None else int(text)
+    except ValueError:
+        return None
+
+
+def say_result_final(fd: int | None) -> None:
+    """Tell the suite the result is final (the descriptor written and closed; a suite gone is ignored)."""
+    if fd is None:
+        return
+    with contextlib.suppress(OSError):
+        os.write(fd, b"1")
+    with contextlib.suppress(OSError):
+        os.close(fd)
 
 
 def reserve(out_dir: Path, scenario: Scenario) -> Path:

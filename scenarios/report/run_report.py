@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any
 
 from scenarios.report import html
+from scenarios.report.aside import ASIDE, start_aside
 from scenarios.report.criteria import number, shown, unit_of
 from scenarios.report.data import RunData
-from scenarios.report.figures import FIGURES, NotApplicable, Unavailable, figure_for
+from scenarios.report.figures import FIGURES, FigureSpec, NotApplicable, Unavailable, figure_for
 from scenarios.report.paper import paper_rows
 
 REPORT_FILE = "report.html"
@@ -56,23 +57,30 @@ def verdict_of(result: Mapping[str, Any]) -> str:
     return "pass" if result.get("passed") else "fail"
 
 
-def make_figures(data: RunData) -> list[Made]:
-    """Every figure of the page, each drawn from what the run holds (never raising)."""
-    out = []
-    for spec in FIGURES:
-        made = Made(spec.name, spec.title, spec.caption)
-        start = time.perf_counter()
-        try:
-            made.png, made.thumb = render(spec.draw(data))
-        except NotApplicable as exc:
-            made.applies, made.reason = False, str(exc)
-        except Unavailable as exc:
-            made.reason = str(exc)
-        except Exception as exc:  # a figure that breaks says so on the page; the report still comes out
-            made.reason = f"the figure failed: {type(exc).__name__}: {exc}"
-        made.seconds = time.perf_counter() - start
-        out.append(made)
-    return out
+def make_figures(data: RunData, aside: bool = True) -> list[Made]:
+    """Every figure of the page, each drawn from what the run holds (never raising). With ``aside`` the
+    ASIDE figures are drawn at the same time by a forked helper (scenarios.report.aside) where it can be
+    had, the same figures as drawn here; the others here, in FIGURES' order."""
+    helper = start_aside(data, [s for s in FIGURES if s.name in ASIDE], draw_one) if aside else None
+    here = {s.name: draw_one(s, data) for s in FIGURES if helper is None or s.name not in ASIDE}
+    away = {} if helper is None else helper.collect()
+    return [here.get(s.name) or away.get(s.name) or draw_one(s, data) for s in FIGURES]
+
+
+def draw_one(spec: FigureSpec, data: RunData) -> Made:
+    """One figure of the page (or why it is not there), timed."""
+    made = Made(spec.name, spec.title, spec.caption)
+    start = time.perf_counter()
+    try:
+        made.png, made.thumb = render(spec.draw(data))
+    except NotApplicable as exc:
+        made.applies, made.reason = False, str(exc)
+    except Unavailable as exc:
+        made.reason = str(exc)
+    except Exception as exc:  # a figure that breaks says so on the page; the report still comes out
+        made.reason = f"the figure failed: {type(exc).__name__}: {exc}"
+    made.seconds = time.perf_counter() - start
+    return made
 
 
 def render(fig: Any) -> tuple[bytes, bytes]:

@@ -4,6 +4,8 @@ A child is what a user would type to run that one scenario: its own bench, its o
 runner's are chosen free per run: TCP port 0, fresh ptys), its own result.json. Its stdout and stderr go
 to ``run.log`` in its folder. A child that is killed, times out, or ends without a result.json is an
 error row whose result.json the suite writes (with the log's traceback), never a pass or a missing row.
+How the children start (forked from the suite with the run's modules imported, or a fresh interpreter)
+is scenarios.suite.start; the suite itself is one thread that starts, watches and judges them.
 
 A signal to the suite (``run_all`` raises scenarios.runners.stopping.RunStopped) stops it: no run starts
 any more (those left are ``notrun`` rows), every run going gets SIGTERM on its process group at once and
@@ -13,15 +15,13 @@ ends as a single run does (its onboard stopped, its result.json saying ``signal`
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
-import subprocess
-import sys
-import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,18 @@ from scenarios.runners.stopping import RunStopped
 from scenarios.suite.plan import PlannedRun, child_args
 from scenarios.suite.provenance import Start, provenance
 from scenarios.suite.results import write_result
+from scenarios.suite.start import (
+    POLL_S,
+    Process,
+    command_of,
+    preload,
+    result_written,
+    signal_group,
+    signals_blocked,
+    start_child,
+    start_method,
+    wait_any,
+)
 
 LOG_FILE = "run.log"
 """The child's stdout and stderr, in its run folder."""
@@ -66,89 +78,109 @@ class Outcome:
         return self.process_wall_s
 
 
-class Children:
-    """The child processes running now (to stop them all on Ctrl-C)."""
+@dataclass
+class Going:
+    """A run whose child is alive: its process, its result pipe, its deadline and its stop."""
 
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._procs: set[subprocess.Popen[bytes]] = set()
-        self.stopping = False
+    index: int
+    outcome: Outcome
+    start: Start
+    proc: Process
+    result_fd: int | None
+    deadline: float | None
+    exit_fd: int | None = None
+    result_at: float | None = None
+    kill_at: float | None = None
+    """When SIGKILL is due: SIGTERM was sent (its timeout, the suite stopped)."""
 
-    def add(self, proc: subprocess.Popen[bytes]) -> None:
-        with self._lock:
-            self._procs.add(proc)
-            late = self.stopping
-        if late:  # started as the suite was being stopped
-            stop(proc)
+    def holds_slot(self, overlap: bool) -> bool:
+        """Whether it counts against ``jobs``: until its result is final, or until it ends without overlap."""
+        return self.result_at is None or not overlap
 
-    def discard(self, proc: subprocess.Popen[bytes]) -> None:
-        with self._lock:
-            self._procs.discard(proc)
+    def fds(self) -> list[int]:
+        """What to wait on: its result pipe until it said, its exit."""
+        return [fd for fd in (self.result_fd, self.exit_fd) if fd is not None]
 
-    def stop_all(self) -> None:
-        """Stop every child's process group (the child and the onboard it started), all at once."""
-        with self._lock:
-            self.stopping = True
-            procs = list(self._procs)
-        for proc in procs:
-            _signal_group(proc, signal.SIGTERM)
-        deadline = time.monotonic() + KILL_GRACE_S
-        for proc in procs:
-            try:
-                proc.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                _signal_group(proc, signal.SIGKILL)
-                proc.wait()
+    def close(self) -> None:
+        """Its descriptors closed."""
+        for fd in (self.result_fd, self.exit_fd):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self.result_fd = self.exit_fd = None
 
 
-def _signal_group(proc: subprocess.Popen[bytes], sig: signal.Signals) -> bool:
-    """Send sig to the child's process group; False when it is gone."""
+def _exit_fd(pid: int) -> int | None:
+    """A descriptor readable once the process ends (Linux pidfd), else None (the suite polls)."""
     try:
-        os.killpg(proc.pid, sig)
-    except (ProcessLookupError, PermissionError):
-        return False
-    return True
+        return os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        return None
 
 
-def stop(proc: subprocess.Popen[bytes]) -> None:
-    """SIGTERM the child's process group, SIGKILL it if it is still there after a grace time."""
-    for sig in (signal.SIGTERM, signal.SIGKILL):
-        if not _signal_group(proc, sig):
-            return
-        try:
-            proc.wait(KILL_GRACE_S)
-            return
-        except subprocess.TimeoutExpired:
-            continue
-
-
-def run_child(run: PlannedRun, folder: Path, options: dict[str, Any], timeout_s: float | None,
-              children: Children, t0: float) -> Outcome:
-    """Run one child to its end (or its timeout) and read its verdict."""
-    command = [sys.executable, "-m", "scenarios.cli.main", *child_args(run, folder, options)]
-    outcome = Outcome(run, folder, command)
-    if children.stopping:
-        return not_run(outcome, "the suite was stopped before it started")
+def start_run(index: int, run: PlannedRun, folder: Path, options: dict[str, Any], timeout_s: float | None,
+              t0: float, method: str, going: Sequence[Going]) -> Going:
+    """Start one run's child (``fork`` when the suite still can, else ``exec``) in its cleared folder."""
+    args = child_args(run, folder, options)
+    outcome = Outcome(run, folder, command_of(args))
     folder.mkdir(parents=True, exist_ok=True)
     (folder / RESULT_FILE).unlink(missing_ok=True)  # a result left by an earlier run is not this run's
     start = Start()
     outcome.started_s = start.monotonic - t0
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    with open(folder / LOG_FILE, "wb") as log:
-        proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, env=env)
-        children.add(proc)
-        try:
-            outcome.exit_code = proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            stop(proc)
-            outcome.error = f"timed out after {timeout_s:g} s (--timeout); the run was stopped"
-            outcome.exit_code = proc.returncode
-        finally:
-            children.discard(proc)
-    outcome.process_wall_s = time.monotonic() - start.monotonic
-    _judge(outcome, start, children.stopping)
-    return outcome
+    used = start_method() if method == "fork" else "exec"
+    held = [fd for g in going for fd in g.fds()]  # the suite's ends of the other runs' pipes
+    proc, fd = start_child(used, args, folder / LOG_FILE, held)
+    outcome.extra["start"] = used
+    deadline = None if timeout_s is None else start.monotonic + timeout_s
+    return Going(index, outcome, start, proc, fd, deadline, _exit_fd(proc.pid))
+
+
+def tend(g: Going, timeout_s: float | None) -> bool:
+    """Look at a run: its result said, its timeout (SIGTERM, then SIGKILL after KILL_GRACE_S); True once it
+    ended (judged)."""
+    now = time.monotonic()
+    if g.result_fd is not None and result_written(g.result_fd):
+        if os.read(g.result_fd, 1):
+            g.result_at = now
+        os.close(g.result_fd)
+        g.result_fd = None
+    if g.deadline is not None and now >= g.deadline and g.kill_at is None:
+        g.outcome.error = f"timed out after {timeout_s:g} s (--timeout); the run was stopped"
+        signal_group(g.proc, signal.SIGTERM)
+        g.kill_at = now + KILL_GRACE_S
+    elif g.kill_at is not None and now >= g.kill_at:
+        signal_group(g.proc, signal.SIGKILL)
+        g.kill_at = float("inf")
+    if g.proc.poll() is None:
+        return False
+    finish(g, interrupted=False)
+    return True
+
+
+def finish(g: Going, interrupted: bool) -> None:
+    """A run whose child ended: its times, its verdict (from its exit code and result.json)."""
+    outcome = g.outcome
+    outcome.exit_code = g.proc.poll()
+    outcome.process_wall_s = time.monotonic() - g.start.monotonic
+    if g.result_at is not None:
+        outcome.extra["result_s"] = g.result_at - g.start.monotonic
+    g.close()
+    _judge(outcome, g.start, interrupted)
+
+
+def stop_all(going: Sequence[Going]) -> None:
+    """Stop every run going at once (SIGTERM on each process group, SIGKILL after KILL_GRACE_S) and judge
+    each as stopped with the suite."""
+    for g in going:
+        signal_group(g.proc, signal.SIGTERM)
+    deadline = time.monotonic() + KILL_GRACE_S
+    while any(g.proc.poll() is None for g in going) and time.monotonic() < deadline:
+        time.sleep(POLL_S)
+    for g in going:
+        if g.proc.poll() is None:
+            signal_group(g.proc, signal.SIGKILL)
+            g.proc.wait()
+        finish(g, interrupted=True)
 
 
 def not_run(outcome: Outcome, why: str) -> Outcome:
@@ -228,48 +260,44 @@ class Stopped(Exception):
 
 def run_all(runs: Sequence[PlannedRun], out_dir: Path, *, jobs: int, speed: float,
             options: dict[str, Any], timeout_s: float | None,
-            on_done: Callable[[Outcome], None]) -> list[Outcome]:
+            on_done: Callable[[Outcome], None], method: str | None = None) -> list[Outcome]:
     """Every run, up to ``jobs`` at once, the longest first; outcomes in the runs' order (Stopped on a
-    signal, with the outcomes so far)."""
-    children = Children()
+    signal, with the outcomes so far). ``method``: how the children start (scenarios.suite.start; default
+    ``fork`` where it can, the runs' modules imported here first). In a suite of direct runs only, a run
+    frees its job once its result.json is final: the next run starts while it draws its report."""
     t0 = time.monotonic()
-    order = sorted(range(len(runs)), key=lambda i: -runs[i].cost_s(speed))
+    method = method or start_method()
+    if method == "fork":
+        preload({r.scenario.mode for r in runs})
+    overlap = all(r.scenario.mode == "direct" for r in runs)
+    waiting = deque(sorted(range(len(runs)), key=lambda i: -runs[i].cost_s(speed)))
+    going: dict[int, Going] = {}
     outcomes: dict[int, Outcome] = {}
-    pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="suite-run")
-    futures: dict[Future[Outcome], int] = {}
     try:
-        for i in order:
-            futures[pool.submit(run_child, runs[i], out_dir / runs[i].name, options, timeout_s, children,
-                                t0)] = i
-        for future in as_completed(futures):
-            outcome = future.result()
-            outcomes[futures[future]] = outcome
-            on_done(outcome)
+        while waiting or going:
+            with signals_blocked():  # a child is started and registered, or not started
+                while waiting and sum(g.holds_slot(overlap) for g in going.values()) < jobs:
+                    i = waiting.popleft()
+                    going[i] = start_run(i, runs[i], out_dir / runs[i].name, options, timeout_s, t0, method,
+                                         list(going.values()))
+            wait_any([fd for g in going.values() for fd in g.fds()])  # a signal stops the suite here
+            with signals_blocked():
+                for i in [i for i, g in going.items() if tend(g, timeout_s)]:
+                    outcomes[i] = going.pop(i).outcome
+                    on_done(outcomes[i])
     except BaseException as exc:  # a signal (RunStopped), Ctrl-C, a bug: no orphan runs
-        pool.shutdown(wait=False, cancel_futures=True)  # no run starts any more
-        children.stop_all()
-        pool.shutdown(wait=True)
+        stopped = list(going.values())
+        stop_all(stopped)
+        for g in stopped:
+            outcomes[g.index] = g.outcome
+            on_done(g.outcome)
         if not isinstance(exc, RunStopped):
             raise
-        raise Stopped(_stopped_outcomes(runs, out_dir, options, futures, outcomes, on_done), exc) from None
-    finally:
-        pool.shutdown(wait=True)
+        raise Stopped([outcomes.get(i) or _never_started(run, out_dir / run.name, options)
+                       for i, run in enumerate(runs)], exc) from None
     return [outcomes[i] for i in range(len(runs))]
 
 
-def _stopped_outcomes(runs: Sequence[PlannedRun], out_dir: Path, options: dict[str, Any],
-                      futures: dict[Future[Outcome], int], outcomes: dict[int, Outcome],
-                      on_done: Callable[[Outcome], None]) -> list[Outcome]:
-    """Every run's outcome once the suite stopped: the finished, the stopped, the never started."""
-    for future, i in futures.items():
-        if i in outcomes or future.cancelled():
-            continue
-        outcomes[i] = future.result()
-        if outcomes[i].verdict != NOT_RUN:
-            on_done(outcomes[i])
-    return [outcomes.get(i) or _never_started(run, out_dir / run.name, options) for i, run in enumerate(runs)]
-
-
 def _never_started(run: PlannedRun, folder: Path, options: dict[str, Any]) -> Outcome:
-    command = [sys.executable, "-m", "scenarios.cli.main", *child_args(run, folder, options)]
-    return not_run(Outcome(run, folder, command), "the suite was stopped before it started")
+    return not_run(Outcome(run, folder, command_of(child_args(run, folder, options))),
+                   "the suite was stopped before it started")

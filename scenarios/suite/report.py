@@ -43,7 +43,9 @@ def run_record(outcome: Outcome) -> dict[str, Any]:
         "failed": failed_criteria(outcome), "error": outcome.error,
         "known_failure": outcome.extra.get("known_failure"),
         "traceback": outcome.traceback or None,
-        "wall_s": outcome.wall_s, "process_wall_s": outcome.process_wall_s, "started_s": outcome.started_s,
+        "wall_s": outcome.wall_s, "process_wall_s": outcome.process_wall_s,
+        "result_s": outcome.extra.get("result_s"), "started_s": outcome.started_s,
+        "start": outcome.extra.get("start"),
         "folder": str(outcome.folder), "result": str(outcome.folder / "result.json"),
         "log": str(outcome.folder / LOG_FILE),
         "command": ["rover-bench", *outcome.command[3:]],
@@ -67,10 +69,13 @@ def suite_document(outcomes: Sequence[Outcome], head: Mapping[str, Any], wall_s:
     """The suite.json document."""
     code = exit_code(outcomes)
     runs_wall = sum(o.wall_s for o in outcomes)
+    processes_wall = sum(o.process_wall_s for o in outcomes)
     return {
         "suite": dict(head), "verdict": {0: "pass", 1: "fail", 3: "error"}[code], "exit_code": code,
         "counts": counts(outcomes), "wall_s": wall_s, "runs_wall_s": runs_wall,
         "wall_over_runs": wall_s / runs_wall if runs_wall > 0 else None,
+        "processes_wall_s": processes_wall,
+        "wall_over_processes": wall_s / processes_wall if processes_wall > 0 else None,
         "project": source_version(), "host": dict(host),
         "runs": [run_record(o) for o in outcomes],
     }
