@@ -8,7 +8,9 @@ two runs of one seed would part. ``ReplyGate`` is a node on the bench's CAN bus 
 
 - **power-on**: the world stands at t = 0 (no step, no device tick) until the onboard's first tilt
   command reaches the bus, so the plan starts at device time 0 in every run, as in direct mode, on the lines'
-  and the AMU's grid, whatever the onboard's start-up took on the wall clock;
+  and the AMU's grid, whatever the onboard's start-up took on the wall clock; and until the other
+  devices the onboard starts before its plan are on (``ready``: the LRF's stream, which travels on
+  its own port and may be served after the CAN command), so line 0 is served in every run;
 - **a reply due**: ``predict(status, t_s)`` says how many command frames the onboard sends in answer to
   a tilt status (the bench's copy of the onboard's plan, scenarios/runners/reply_shadow.py); while they
   have not all come the world does not step into the tick after that status.
@@ -42,13 +44,19 @@ class ReplyGate:
     """A CAN node that holds the world at power-on and while a predicted reply has not reached the bus."""
 
     def __init__(self, predict: Predict | None, wall: Callable[[], float], wait_wall_s: float = 30.0,
-                 power_on_wall_s: float = 300.0) -> None:
+                 power_on_wall_s: float = 300.0, ready: Callable[[], bool] | None = None,
+                 ready_wall_s: float = 10.0) -> None:
         self.predict = predict
         self.wall = wall
         self.wait_wall_s = float(wait_wall_s)
         self.started = False
         """True once the onboard's first command reached the bus (or the power-on wait ran out)."""
         self._power_on_deadline = wall() + float(power_on_wall_s)
+        self.ready = ready
+        """Whether the devices the onboard starts before its plan are on (None: nothing to wait for)."""
+        self.ready_wall_s = float(ready_wall_s)
+        self._ready_deadline: float | None = None
+        self._powered_on = False
         self._lock = threading.Lock()
         self._due: tuple[float, int, float] | None = None
         """(device time the world may not step into, frames still to come, wall deadline)."""
@@ -93,12 +101,9 @@ class ReplyGate:
     def hold_s(self) -> float | None:
         """Device time the world may not step into now (None: no hold); a wait past its deadline ends."""
         now = self.wall()
+        if not self._powered_on and self._holds_power_on(now):
+            return 0.0
         with self._lock:
-            if not self.started:
-                if now <= self._power_on_deadline:
-                    return 0.0
-                self.started = True
-                self.timeouts += 1
             if self._due is None:
                 return None
             t_s, _, deadline = self._due
@@ -107,6 +112,25 @@ class ReplyGate:
             self._due, self.predict = None, None
             self.timeouts += 1
             return None
+
+    def _holds_power_on(self, now: float) -> bool:
+        """Whether the world still stands at t = 0: before the first tilt command, then until ``ready``
+        (each wait bounded by its wall time, a timeout when it runs out)."""
+        with self._lock:
+            if not self.started:
+                if now <= self._power_on_deadline:
+                    return True
+                self.started = True
+                self.timeouts += 1
+        if self.ready is not None and not self.ready():  # outside the lock: the device has its own
+            with self._lock:
+                if self._ready_deadline is None:
+                    self._ready_deadline = now + self.ready_wall_s
+                if now <= self._ready_deadline:
+                    return True
+                self.timeouts += 1
+        self._powered_on = True
+        return False
 
     def report(self) -> dict[str, int]:
         """The waits, their timeouts and the unexpected commands (the run's metrics)."""

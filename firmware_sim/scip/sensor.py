@@ -145,6 +145,11 @@ class ScipSensor:
         self._timer_zero_ms = -self.config.boot_counter_ms
         self._last_scan_s = float("-inf")
 
+    def streaming(self) -> bool:
+        """Whether a stream (MD/MS/ME) is being served now."""
+        with self.lock:
+            return any(stream.ended_s is None for stream in self.streams)
+
     def now_s(self) -> float:
         """The sensor's idea of now: the backend's simulated time."""
         return self.backend.now_s()

@@ -113,7 +113,7 @@ class HilRig:
         self.gate: ReplyGate | None = None
         if lockstep:
             shadow = ReplyShadow(PlanConfig(**plan_table(scn)), len(self.wheels()))
-            self.gate = ReplyGate(shadow, time.monotonic)
+            self.gate = ReplyGate(shadow, time.monotonic, ready=self.devices.lrf.streaming)
             self.devices.bus.attach(self.gate)
         self.loop = PacedLoop(world, self.lrf, self.devices, self.lock, time.monotonic, time.sleep,
                               PaceConfig(speed=speed, record_lines=record_lines), self.gate)

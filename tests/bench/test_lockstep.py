@@ -248,3 +248,26 @@ def test_the_devices_are_first_ticked_at_the_held_time_once_the_plan_begins(worl
     gate.on_frame(encode_motor(TiltCommand(90.0)), 0.0)  # the onboard's first command
     loop.run(lambda: wall.t > 51.0, timeout_wall_s=100.0)
     assert devices.ticks[0] == t0 and world.clock.t_s > t0  # the drivers power on where the world stood
+
+
+def test_gate_holds_at_power_on_until_the_onboards_other_devices_are_on():
+    wall = FakeWall()
+    streaming = [False]
+    gate = ReplyGate(None, wall, power_on_wall_s=30.0, ready=lambda: streaming[0], ready_wall_s=5.0)
+    gate.on_frame(encode_motor(TiltCommand(90.0)), 0.0)  # the CAN command before the LRF's stream is on
+    assert gate.started and gate.hold_s() == 0.0
+    wall.t += 4.0
+    assert gate.hold_s() == 0.0
+    streaming[0] = True
+    assert gate.hold_s() is None and gate.timeouts == 0
+    streaming[0] = False  # a stream that ends later holds nothing: power-on is over
+    assert gate.hold_s() is None
+
+
+def test_gate_readiness_wait_ends_after_its_wall_time():
+    wall = FakeWall()
+    gate = ReplyGate(None, wall, power_on_wall_s=30.0, ready=lambda: False, ready_wall_s=5.0)
+    gate.on_frame(encode_motor(TiltCommand(90.0)), 0.0)
+    assert gate.hold_s() == 0.0
+    wall.t += 6.0
+    assert gate.hold_s() is None and gate.timeouts == 1

@@ -79,3 +79,15 @@ def test_timestamp_wraps_at_24_bits_and_ii_between_scans():
             assert lines[0] == b"II" and b"LASR:ON;9" in lines
     assert stamps[:3] == [(1 << 24) - 60, (1 << 24) - 10, 40]
     assert [r.split(b"\n")[0][:2] for r in out[1:]][:4] == [b"MD", b"II", b"MD", b"II"]
+
+
+@pytest.mark.parametrize("stop", [b"QT", b"RS"])
+def test_the_sensor_says_it_streams_from_an_md_answered_00_until_the_stream_stops(stop):
+    _, sensor, session, out = make()
+    assert not sensor.streaming()
+    session.feed(b"MD000007600100\n")  # malformed (0C): no stream
+    assert not sensor.streaming()
+    session.feed(b"MD0000076001000\n")
+    assert status_of(out[-1]) == b"00" and sensor.streaming()
+    session.feed(stop + b"\n")
+    assert not sensor.streaming()
