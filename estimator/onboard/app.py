@@ -386,7 +386,7 @@ class OnboardApp:
         if rec is not None and self.ground is not None:
             self.ground.record(rec, self.cfg.alarm.persist_s)
         if rec is not None and self.tilt_schedule is not None:
-            nod = self.tilt_schedule.update(rec.t_s, rec.alarms)
+            nod = self.tilt_schedule.update(rec.t_s, rec.alarms, self.controller.t_known_s)
             if nod is not None:
                 log.info("tilt schedule: the nod %s to %.1f..%.1f deg at t=%.3f s",
                          "narrows" if self.tilt_schedule.narrow else "widens", *nod, rec.t_s)
@@ -551,6 +551,14 @@ class OnboardApp:
                 self.rejected[reason] = self.rejected.get(reason, 0) + 1
             if not lines:
                 time.sleep(0.005)
+
+    def catch_up(self) -> None:
+        """Every line result waiting goes through the slip stage now (its reference map's build waited for).
+
+        A runner that steps the world itself (direct mode) calls it after each pass when the tilt answers
+        the slip stage (``[tilt_schedule]``): the tilt's commands then come at the same device time on any
+        host, as soon as the pipeline gives each line (on the rover they come after the stage's lag)."""
+        self._collect(final=True)
 
     def flush(self) -> None:
         """Route the lines still waiting, flush the pipeline and collect its last results."""

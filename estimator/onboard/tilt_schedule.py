@@ -26,11 +26,14 @@ NodRange = tuple[float, float]
 
 @dataclass(frozen=True)
 class ScheduleChange:
-    """The nod narrowed or widened at device time t_s, with the stuck-risk level then."""
+    """The nod narrowed or widened at the line of device time t_s, with the stuck-risk level then;
+    ``commanded_s``: the newest tilt status's device time when the tilt was told (the slip stage's lag
+    behind its lines is the difference: the reference map's build, a backlog)."""
 
     t_s: float
     narrow: bool
     level: Level
+    commanded_s: float = math.nan
 
 
 class TiltSchedule:
@@ -52,31 +55,32 @@ class TiltSchedule:
         """The nod to play now."""
         return self.near if self.narrow else self.wide
 
-    def update(self, t_s: float, alarms: Iterable[Alarm]) -> NodRange | None:
-        """One slip record: its device time and the alarm changes it raised; the new nod if it changes."""
+    def update(self, t_s: float, alarms: Iterable[Alarm], now_s: float = math.nan) -> NodRange | None:
+        """One slip record: its device time and the alarm changes it raised, ``now_s`` the newest tilt
+        status's device time; the new nod if it changes."""
         for alarm in alarms:
             self.level = alarm.level
         if self.level >= self.from_level:
             self._below_since_s = None
-            return None if self.narrow else self._change(t_s, narrow=True)
+            return None if self.narrow else self._change(t_s, True, now_s)
         if self._below_since_s is None:
             self._below_since_s = t_s
         cfg = self.config
         calm = t_s - self._below_since_s >= cfg.widen_after_s - 1e-9
         held = t_s - self._narrowed_s >= cfg.min_hold_s - 1e-9
-        return self._change(t_s, narrow=False) if self.narrow and calm and held else None
+        return self._change(t_s, False, now_s) if self.narrow and calm and held else None
 
-    def _change(self, t_s: float, narrow: bool) -> NodRange:
+    def _change(self, t_s: float, narrow: bool, now_s: float) -> NodRange:
         self.narrow = narrow
         if narrow:
             self._narrowed_s = t_s
-        self.changes.append(ScheduleChange(t_s, narrow, self.level))
+        self.changes.append(ScheduleChange(t_s, narrow, self.level, now_s))
         return self.nod
 
     def reset(self, t_s: float) -> None:
         """A new reference map at device time t_s: the plan's nod again, no level (the changes are kept)."""
         if self.narrow:
-            self.changes.append(ScheduleChange(t_s, False, self.level))
+            self.changes.append(ScheduleChange(t_s, False, self.level, t_s))
         self.level, self.narrow = Level.NONE, False
         self._narrowed_s, self._below_since_s = -math.inf, None
 
@@ -91,7 +95,8 @@ class TiltSchedule:
         return total + (max(0.0, end_s - since) if since is not None else 0.0)
 
     def summary(self) -> dict[str, Any]:
-        """For summary.json: the near and wide nods and every change (device time, narrow, level name)."""
+        """For summary.json: the near and wide nods and every change (line time, narrow, level name, the
+        device time the tilt was told)."""
         return {"near_deg": list(self.near), "wide_deg": list(self.wide), "narrow_at": self.config.narrow_at,
-                "changes": [{"t_s": c.t_s, "narrow": c.narrow, "level": c.level.name.lower()}
-                            for c in self.changes]}
+                "changes": [{"t_s": c.t_s, "narrow": c.narrow, "level": c.level.name.lower(),
+                             "commanded_s": c.commanded_s} for c in self.changes]}

@@ -114,6 +114,8 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
             on_step(world.clock.t_s)
         t1 = time.perf_counter()
         app.step()
+        if app.tilt_schedule is not None:  # the tilt answers the slip stage: the world waits for it
+            app.catch_up()
         wall_est += time.perf_counter() - t1
         wall_sim += t1 - t0
     t1 = time.perf_counter()
