@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from scenarios.report import html
-from scenarios.report.aside import ASIDE, start_aside
+from scenarios.report.aside import draw_all
 from scenarios.report.criteria import number, shown, unit_of
 from scenarios.report.data import RunData
 from scenarios.report.figures import FIGURES, FigureSpec, NotApplicable, Unavailable, figure_for
@@ -58,13 +58,10 @@ def verdict_of(result: Mapping[str, Any]) -> str:
 
 
 def make_figures(data: RunData, aside: bool = True) -> list[Made]:
-    """Every figure of the page, each drawn from what the run holds (never raising). With ``aside`` the
-    ASIDE figures are drawn at the same time by a forked helper (scenarios.report.aside) where it can be
-    had, the same figures as drawn here; the others here, in FIGURES' order."""
-    helper = start_aside(data, [s for s in FIGURES if s.name in ASIDE], draw_one) if aside else None
-    here = {s.name: draw_one(s, data) for s in FIGURES if helper is None or s.name not in ASIDE}
-    away = {} if helper is None else helper.collect()
-    return [here.get(s.name) or away.get(s.name) or draw_one(s, data) for s in FIGURES]
+    """Every figure of the page, each drawn from what the run holds (never raising), in FIGURES' order;
+    with ``aside`` shared with a forked helper where it can be had (scenarios.report.aside: the same
+    figures)."""
+    return draw_all(data, FIGURES, draw_one, helper=aside)
 
 
 def draw_one(spec: FigureSpec, data: RunData) -> Made:

@@ -267,13 +267,13 @@ def run_all(runs: Sequence[PlannedRun], out_dir: Path, *, jobs: int, speed: floa
     frees its job once its result.json is final: the next run starts while it draws its report."""
     t0 = time.monotonic()
     method = method or start_method()
-    if method == "fork":
-        preload({r.scenario.mode for r in runs})
     overlap = all(r.scenario.mode == "direct" for r in runs)
     waiting = deque(sorted(range(len(runs)), key=lambda i: -runs[i].cost_s(speed)))
     going: dict[int, Going] = {}
     outcomes: dict[int, Outcome] = {}
     try:
+        if method == "fork":  # a signal here stops the suite before any run starts
+            preload({r.scenario.mode for r in runs})
         while waiting or going:
             with signals_blocked():  # a child is started and registered, or not started
                 while waiting and sum(g.holds_slot(overlap) for g in going.values()) < jobs:

@@ -1,6 +1,6 @@
-"""A run's page with its heaviest figures drawn by a forked helper (scenarios.report.aside) is the page drawn
-in turn, byte for byte; a helper that dies leaves the writer to draw them. Checked in a fresh process (a
-test worker has threads, where no helper is forked)."""
+"""A run's page drawn by the writer and a forked helper together (scenarios.report.aside) is the page drawn
+in turn, byte for byte, each figure drawn once; a helper that dies leaves the writer to draw what it took.
+Checked in a fresh process (a test worker has threads, where no helper is forked)."""
 
 from __future__ import annotations
 
@@ -19,28 +19,36 @@ CHECK = textwrap.dedent("""
     from scenarios.report.run_report import build_report, draw_one, make_figures
 
     folder = Path(sys.argv[1])
-    specs = [s for s in FIGURES if s.name in aside.ASIDE]
-    helper = aside.start_aside(RunData(folder), specs, draw_one)
-    assert helper is not None, "no helper forked"
-    sent = helper.collect()
-    assert sorted(sent) == sorted(aside.ASIDE), sent
-    assert sent["mesh_errors"].png, sent["mesh_errors"].reason   # drawn by the helper
-    dead = aside.start_aside(RunData(folder), specs, lambda spec, data: os._exit(3))
-    assert dead is not None and dead.collect() == {}              # the writer draws them again
+    assert aside.helper_possible(), "no helper can be forked here"
+    writer, by = os.getpid(), {}
 
-    def page(made):
-        return build_report(RunData(folder), made=made)
+    def traced(spec, data):
+        by[spec.name] = os.getpid()
+        return draw_one(spec, data)
+
+    sent = aside._shared(RunData(folder), FIGURES, traced)
+    assert sorted(sent) == list(range(len(FIGURES))), sent      # every figure drawn once, by one of the two
+    mesh = [m for m in sent.values() if m.name == "mesh_errors"][0]
+    assert mesh.png, mesh.reason
+
+    def dies(spec, data):                                         # the helper dies on its first figure
+        if os.getpid() != writer:
+            os._exit(3)
+        return draw_one(spec, data)
 
     alone = make_figures(RunData(folder), aside=False)
-    paired = make_figures(RunData(folder), aside=True)
-    assert [(m.name, m.png, m.thumb, m.reason, m.applies) for m in alone] == \\
-        [(m.name, m.png, m.thumb, m.reason, m.applies) for m in paired]
-    assert page(alone) == page(paired)
+    paired = aside.draw_all(RunData(folder), FIGURES, draw_one, only_idle=False)
+    assert [m.name for m in make_figures(RunData(folder))] == [s.name for s in FIGURES]  # helper or not
+    lost = aside.draw_all(RunData(folder), FIGURES, dies, only_idle=False)
+    key = [(m.name, m.png, m.thumb, m.reason, m.applies) for m in alone]
+    assert key == [(m.name, m.png, m.thumb, m.reason, m.applies) for m in paired]
+    assert key == [(m.name, m.png, m.thumb, m.reason, m.applies) for m in lost]
+    assert build_report(RunData(folder), made=alone) == build_report(RunData(folder), made=paired)
     print("same")
 """)
 
 
-def test_the_figures_drawn_aside_are_the_figures_drawn_in_turn(tmp_path):
+def test_the_figures_drawn_by_two_processes_are_the_figures_drawn_in_turn(tmp_path):
     folder = tmp_path / "run"
     folder.mkdir()
     criteria = [{"text": "compensated_mesh_error_mm <= 25", "passed": False, "value": 44.6,
