@@ -10,8 +10,14 @@ rate.
 Pooled per (speed, preset, level): the onboard's point (false alarms per hour of the no-change parts'
 driving, median and 95th percentile of the delay) and the oracle's curve (the same at each threshold).
 Each finished run is a JSON part in ``--out`` (resumed: only the runs without a part run) with its series
-(per-line travel, truth, alarms), so ``--rejudge`` recomputes the events without simulating again. Prints
-the summary as JSON; ``--figure`` writes the curves to a PNG, ``--table`` a Markdown table.
+(per-line travel, truth, alarms), so ``--rejudge`` recomputes the events without simulating again. A part
+also keeps what the slip filter was fed per line (``series["corpus"]``), so ``--replay`` runs the slip
+filter and alarms again on it (``--filter`` / ``--alarm`` KEY=VALUE overrides, in a fraction of a second
+per run; the matcher's prior never depends on the filter, and the replay reproduces the run's slip, which
+``replay_slip_diff`` reports). Prints the summary as JSON with issue 23's first must-hold per group
+(``must_hold``: per pair, false warnings and stuck alarms, the share of false cautions, warning_delay_m
+against the oracle's in median and 95th percentile, stuck alarms later than 2 x the oracle's, ``--pairs``
+each pair's metrics); ``--figure`` writes the curves to a PNG, ``--table`` a Markdown table.
 
     .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds 0 1 2 3 --speeds-cm-s 2 --presets datasheet
     .venv/bin/python benchmarks/slip/bench_slip_roc.py --seeds $(seq 0 23) --speeds-cm-s 1 2 5 \
@@ -32,6 +38,11 @@ THRESHOLDS = np.r_[0.0, np.geomspace(0.5e-3, 0.3, 40)]
 """The oracle's CUSUM thresholds as shortfalls (m): how far the measured travel must fall behind the
 mid-point slip's (scenarios.judging.slip_oracle.roc_events)."""
 LEVELS = ("warning", "stuck")
+KEEP = ("slip_rmse", "false_cautions", "false_warnings", "false_stuck", "warning_delay_m", "stuck_delay_m",
+        "oracle_warning_delay_m", "oracle_stuck_delay_m", "oracle_line_noise_mm", "travel_rmse_mm",
+        "warning_delay_s", "stuck_delay_s", "lines_lost", "warning_rises", "stuck_rises",
+        "alarm_clear_delay_s")
+"""The judged metrics each part keeps."""
 FALSE = {"warning": "false_warnings", "stuck": "false_stuck"}
 """Each level's false-alarm metric."""
 
@@ -73,16 +84,25 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
               "truth": {"t_s": truth.t_s.tolist(), "slip": truth.slip.tolist(),
                         "driving": truth.driving.astype(bool).tolist(),
                         "commanded_m": np.asarray(truth.commanded_m).tolist()},
-              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma] for a in alarms]}
+              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma] for a in alarms],
+              "corpus": corpus_of(records, direct.bench.timeline.move_start_s)}
     dt = np.diff(truth.t_s)
-    keep = ("slip_rmse", "false_cautions", "false_warnings", "false_stuck", "warning_delay_m",
-            "stuck_delay_m", "oracle_warning_delay_m", "oracle_stuck_delay_m", "oracle_line_noise_mm",
-            "travel_rmse_mm",
-            "warning_delay_s", "stuck_delay_s", "lines_lost")
+
     return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset,
             "drive_s": float(dt[truth.driving[:-1].astype(bool)].sum()), "wall_s": time.perf_counter() - t0,
-            "metrics": {k: _num(metrics.get(k)) for k in keep}, "series": series,
+            "metrics": {k: _num(metrics.get(k)) for k in KEEP}, "series": series,
             "events": events_of(series, cfg.alarm)}
+
+
+def corpus_of(records: list, move_start_s: float) -> dict:
+    """What the slip filter and alarms were fed per line (replayed by ``--replay`` without simulating)."""
+    return {"t_s": [r.t_s for r in records], "y_m": [r.travel.y_m for r in records],
+            "d_m": [r.travel.d_m for r in records], "sigma_m": [r.travel.sigma_m for r in records],
+            "valid": [bool(r.travel.valid) for r in records],
+            "line_d_cmd_m": [r.line_d_cmd_m for r in records],
+            "d_cmd_m": [r.d_cmd_m for r in records], "v_cmd_mps": [r.v_cmd_mps for r in records],
+            "slip": [r.slip.slip for r in records], "sigma": [r.slip.sigma for r in records],
+            "filter_sigma": [r.slip.filter_sigma for r in records], "move_start_s": move_start_s}
 
 
 def events_of(series: dict, alarm_cfg=None) -> dict:
@@ -98,6 +118,72 @@ def events_of(series: dict, alarm_cfg=None) -> dict:
     alarms = [Alarm(t, Level(lv), v, th, sg) for t, lv, v, th, sg in series["alarms"]]
     cfg = alarm_cfg or AlarmConfig()
     return {lv: roc_events(lines, truth, alarms, Level[lv.upper()], cfg, THRESHOLDS) for lv in LEVELS}
+
+
+def replayed(row: dict, config) -> dict:
+    """A part with its slip filter and alarms replayed on its stored lines (``series["corpus"]``) under
+    ``config`` (a TravelConfig): its event and oracle metrics, its alarms and ROC events recomputed."""
+    from estimator.slip.alarms import Alarm
+    from estimator.slip.travel import SlipWatch
+    from estimator.slip.travel_estimate import TravelEstimate
+    from scenarios.judging.slip_events import Truth, event_metrics, settle_start
+    from scenarios.judging.slip_oracle import Lines, oracle_metrics
+
+    cp, tr = row["series"]["corpus"], row["series"]["truth"]
+    watch, est, sig, alarms = SlipWatch(config), [], [], []
+    for i, t in enumerate(cp["t_s"]):
+        te = (TravelEstimate(t, cp["y_m"][i], cp["d_m"][i], cp["sigma_m"][i], True) if cp["valid"][i]
+              else TravelEstimate.invalid(t, "no estimate (recorded)"))
+        slip, changes = watch.update(te, cp["line_d_cmd_m"][i], cp["v_cmd_mps"][i])
+        est.append(slip.slip)
+        sig.append(slip.sigma)
+        alarms += changes
+    truth = Truth(np.asarray(tr["t_s"], float), np.asarray(tr["slip"], float),
+                  np.asarray(tr["driving"], bool), commanded_m=np.asarray(tr["commanded_m"], float))
+    t = np.asarray(cp["t_s"], float)
+    start = settle_start(truth, float(cp["move_start_s"]), SETTLE_S)
+    m = event_metrics(t, np.array(est, float), alarms, truth, config.alarm, start, np.array(sig, float))
+    lines = Lines.of(t, cp["d_m"], cp["d_cmd_m"], cp["valid"])
+    m.update(oracle_metrics(lines, truth, alarms, config.alarm))
+    series = {**row["series"], "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma]
+                                          for a in alarms if isinstance(a, Alarm)]}
+    metrics = {k: _num(m[k] if k in m else row["metrics"].get(k)) for k in KEEP}
+    same = np.abs(np.array(est, float) - np.asarray(cp["slip"], float))
+    return {**row, "metrics": metrics, "series": series, "events": events_of(series, config.alarm),
+            "replay_slip_diff": float(np.nanmax(same)) if np.isfinite(same).any() else 0.0}
+
+
+SETTLE_S = 3.0
+"""As the bench judge (scenarios.judging.slip_metrics): slip RMSE after this long into the moving part."""
+
+
+def must_hold(rows: list[dict]) -> dict:
+    """Issue 23's first must-hold per (speed, preset), per pair: the pairs with a false warning or stuck
+    alarm, the share with a false caution, the median and 95th percentile of warning_delay_m against the
+    oracle's (the pairs with a warning rise), and the pairs whose stuck alarm is later than 2 x the oracle's
+    or any alarm more than 10 mm early."""
+    out: dict = {}
+    for key in sorted({(r["speed_m_s"], r["preset"]) for r in rows}):
+        g = [r["metrics"] for r in rows if (r["speed_m_s"], r["preset"]) == key]
+        w = np.array([(m["warning_delay_m"], m["oracle_warning_delay_m"]) for m in g if m["warning_rises"]],
+                     float).reshape(-1, 2)
+        out[f"{key[0] * 100:g} cm/s, {key[1]}"] = {
+            "pairs": len(g),
+            "false_warning_pairs": sum(m["false_warnings"] > 0 for m in g),
+            "false_stuck_pairs": sum(m["false_stuck"] > 0 for m in g),
+            "false_caution_share": sum(m["false_cautions"] > 0 for m in g) / len(g),
+            "warning_pairs": len(w),
+            "warning_median_m": _stat(w[:, 0], 50), "oracle_warning_median_m": _stat(w[:, 1], 50),
+            "warning_p95_m": _stat(w[:, 0], 95), "oracle_warning_p95_m": _stat(w[:, 1], 95),
+            "warning_over_1_3x_pairs": int((w[:, 0] > 1.3 * w[:, 1]).sum()),
+            "stuck_over_2x_pairs": sum(m["stuck_delay_m"] > 2 * m["oracle_stuck_delay_m"] for m in g),
+            "early_pairs": sum(min(m["warning_delay_m"], m["stuck_delay_m"]) < -0.01 for m in g),
+            "slip_rmse_pairs": sum(m["slip_rmse"] <= 0.05 for m in g)}
+    return out
+
+
+def _stat(v: np.ndarray, q: float) -> float:
+    return float(np.percentile(v, q, method="higher")) if v.size else math.nan
 
 
 def _num(v) -> float | None:
@@ -213,18 +299,28 @@ def main() -> None:
     ap.add_argument("--no-run", action="store_true", help="only pool the parts already in --out")
     ap.add_argument("--rejudge", action="store_true",
                     help="recompute each part's events from its stored series (the oracle changed), no run")
+    ap.add_argument("--replay", action="store_true",
+                    help="replay the slip filter and alarms (--filter, --alarm) on each part's stored lines "
+                         "(parts that hold them), no run")
+    ap.add_argument("--filter", nargs="*", default=[], metavar="KEY=VALUE", help="SlipFilterConfig overrides")
+    ap.add_argument("--alarm", nargs="*", default=[], metavar="KEY=VALUE", help="AlarmConfig overrides")
+    ap.add_argument("--pairs", action="store_true", help="also print each pair's judged metrics")
     a = ap.parse_args()
     names = a.histories or histories()
     a.out.mkdir(parents=True, exist_ok=True)
     grid = [(n, s, v / 100, p) for p in a.presets for v in a.speeds_cm_s for s in a.seeds for n in names]
     todo = [g for g in grid if not (a.out / part_name(*g)).exists()]
     t0 = time.perf_counter()
-    if todo and not (a.no_run or a.rejudge):
+    offline = a.no_run or a.rejudge or a.replay
+    if todo and not offline:
         _run_on_dask(todo, a.out, a.workers)
     rows = [json.loads((a.out / part_name(*g)).read_text()) for g in grid if (a.out / part_name(*g)).exists()]
     if a.rejudge:
         for r in rows:
             r["events"] = events_of(r["series"])
+    if a.replay:
+        config = travel_overrides(ap, a.filter, a.alarm)
+        rows = [replayed(r, config) for r in rows]
     summary = pooled(rows)
     if a.figure:
         figure(summary, a.figure)
@@ -235,10 +331,42 @@ def main() -> None:
              | {"runs": v["runs"], "drive_h": v["drive_h"], "false_per_pair": v["false_per_pair"]}
              for k, v in summary.items()}
     print(json.dumps({"benchmark": "slip_roc", "grid_runs": len(grid), "runs_pooled": len(rows),
-                      "ran": 0 if a.no_run or a.rejudge else len(todo),
+                      "ran": 0 if offline else len(todo),
                       "wall_s": round(time.perf_counter() - t0, 1),
-                      "summary": brief}, indent=1))
+                      "replay_slip_diff": max((r.get("replay_slip_diff", 0.0) for r in rows), default=0.0),
+                      "must_hold": must_hold(rows), "summary": brief}
+                     | ({"pairs": [{k: r[k] for k in ("history", "seed", "speed_m_s", "preset")}
+                                   | r["metrics"] for r in rows]} if a.pairs else {}), indent=1))
     (a.out / "summary.json").write_text(json.dumps(summary, indent=1))
+
+
+def travel_overrides(ap: argparse.ArgumentParser, filt: list[str], alarm: list[str]):
+    """The default TravelConfig with SlipFilterConfig and AlarmConfig KEY=VALUE overrides (JSON values)."""
+    import dataclasses
+
+    from estimator.errors import ConfigError
+    from estimator.slip.alarms import AlarmConfig
+    from estimator.slip.filter import SlipFilterConfig
+    from estimator.slip.travel import TravelConfig
+
+    def build(cls: type, pairs: list[str]):
+        values = {}
+        for pair in pairs:
+            key, sep, text = pair.partition("=")
+            try:
+                values[key] = json.loads(text)
+            except json.JSONDecodeError:
+                ap.error(f"{pair!r}: must be KEY=VALUE with a JSON number or true/false as the value")
+            if not sep:
+                ap.error(f"{pair!r}: must be KEY=VALUE")
+        try:
+            return cls(**values)
+        except TypeError as e:
+            ap.error(f"{cls.__name__}: {e}; known keys: {', '.join(f.name for f in dataclasses.fields(cls))}")
+        except ConfigError as e:
+            ap.error(str(e))
+
+    return TravelConfig(slip_filter=build(SlipFilterConfig, filt), alarm=build(AlarmConfig, alarm))
 
 
 def _run_on_dask(todo: list[tuple], out: Path, workers: int) -> None:

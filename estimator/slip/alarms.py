@@ -34,6 +34,12 @@ class AlarmConfig(Validated):
     rise_max_sigma: float = number(0.15, 0.0, None, lo_open=True,
                                    doc="a level rises only while the slip's std is at most this")
     rise_sigmas: float = number(0.0, 0.0, 10.0, doc="a level rises when slip - this many std passes it")
+    caution_sigmas: float = number(0.0, 0.0, 10.0,
+                                   doc="caution rises only when slip - this many honest std passes it")
+    warning_sigmas: float = number(0.0, 0.0, 10.0,
+                                   doc="warning rises only when slip - this many honest std passes it")
+    stuck_sigmas: float = number(0.0, 0.0, 10.0,
+                                 doc="stuck rises only when slip - this many honest std passes it")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -49,6 +55,11 @@ class AlarmConfig(Validated):
     def threshold(self, level: Level) -> float:
         """Raising threshold of a level."""
         return {Level.CAUTION: self.caution, Level.WARNING: self.warning, Level.STUCK: self.stuck}[level]
+
+    def evidence_sigmas(self, level: Level) -> float:
+        """How many honest std the slip must clear a level's threshold by before it rises."""
+        return {Level.CAUTION: self.caution_sigmas, Level.WARNING: self.warning_sigmas,
+                Level.STUCK: self.stuck_sigmas}[level]
 
 
 @dataclass(frozen=True)
@@ -68,6 +79,12 @@ class StuckAlarm:
     The hysteresis band works both ways: once the value has reached a threshold, dips that stay within
     threshold - hysteresis do not restart the rise's persistence (noise about a slip just above the
     threshold would otherwise delay the alarm without bound), and the clear needs the value below it.
+
+    A level with evidence sigmas k > 0 (``caution_sigmas`` ..., all 0 by default) rises only where the
+    evidence clears it: the unclamped slip less k honest std (the filter's own widened by its disagreement
+    with the recent lines, SlipEstimate.evidence_sigma) at or above the threshold, when the persistence
+    starts and again when the level rises. An estimate that overshoots the lines, or a wide band, raises
+    no such level.
     """
 
     def __init__(self, config: AlarmConfig | None = None) -> None:
@@ -76,17 +93,24 @@ class StuckAlarm:
         self._since: dict[Level, float] = {}
         self._below_since: dict[Level, float] = {}
 
-    def update(self, t_s: float, value: float, sigma: float = math.nan) -> list[Alarm]:
-        """Feed one slip value at device time t_s; returns the level changes it caused (maybe none)."""
+    def update(self, t_s: float, value: float, sigma: float = math.nan,
+               evidence: tuple[float, float] | None = None) -> list[Alarm]:
+        """Feed one slip value at device time t_s with the filter's own std, and maybe the evidence (the
+        unclamped slip and its honest std, which adds the filter's lag); returns the level changes it caused
+        (maybe none)."""
         if not math.isfinite(value):
             return []
         cfg = self.config
         events = []
         sure = not sigma > cfg.rise_max_sigma
         low = value - cfg.rise_sigmas * sigma if math.isfinite(sigma) else value
+        raw, honest = evidence if evidence and all(map(math.isfinite, evidence)) else (value, 0.0)
+        evident = {}
         for lvl in (Level.CAUTION, Level.WARNING, Level.STUCK):
             thr = cfg.threshold(lvl)
-            if sure and low >= thr:
+            k = cfg.evidence_sigmas(lvl)
+            evident[lvl] = k == 0 or raw - k * honest >= thr  # the evidence clears it (see the class)
+            if sure and low >= thr and evident[lvl]:
                 self._since.setdefault(lvl, t_s)
             elif value < thr - cfg.hysteresis:
                 self._since.pop(lvl, None)  # a dip inside the hysteresis band does not restart the count
@@ -94,7 +118,8 @@ class StuckAlarm:
                 self._below_since.setdefault(lvl, t_s)
             else:
                 self._below_since.pop(lvl, None)
-        raised = [lvl for lvl, t0 in self._since.items() if t_s - t0 >= cfg.persist_s and lvl > self.level]
+        raised = [lvl for lvl, t0 in self._since.items()
+                  if t_s - t0 >= cfg.persist_s and lvl > self.level and evident[lvl]]
         if raised:
             self.level = max(raised)
             events.append(Alarm(t_s, self.level, value, cfg.threshold(self.level), sigma))

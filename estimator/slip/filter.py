@@ -130,6 +130,9 @@ class SlipEstimate:
     jumps: int = 0
     filter_sigma: float = math.nan
     """The Kalman filter's own std (``sigma`` adds its disagreement with the recent lines' slope)."""
+    evidence_sigma: float = math.nan
+    """The std of ``slip_raw`` (unclamped) widened by the same disagreement: how surely it clears an alarm
+    threshold (the clamp distance is no doubt about a slip beyond 1)."""
 
 
 @dataclass(frozen=True)
@@ -379,7 +382,8 @@ class SlipFilter:
         window = self._window.fit() if self.config.consistency_window_s > 0 else None
         sigma = honest_sigma(slip, own, window, self.config.prior_sigma)
         return SlipEstimate(t, slip, sigma, (1.0 - raw) * v_cmd, float(self._x[0]),
-                            True, reason, raw, rejected, self.jumps, own)
+                            True, reason, raw, rejected, self.jumps, own,
+                            honest_sigma(slip, sv, window, self.config.prior_sigma))
 
 
 def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = LINE_S,

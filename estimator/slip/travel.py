@@ -127,7 +127,8 @@ class SlipWatch:
         # the alarms are judged with the filter's own sigma: the reported one also carries its lag
         self._alarms_on = self._alarms_on or (slip.valid and slip.filter_sigma <= self.config.alarm_max_sigma)
         if slip.valid and self._alarms_on:
-            return slip, self.alarm.update(est.t_s, slip.slip, slip.filter_sigma)
+            return slip, self.alarm.update(est.t_s, slip.slip, slip.filter_sigma,
+                                           (slip.slip_raw, slip.evidence_sigma))
         return slip, []
 
 

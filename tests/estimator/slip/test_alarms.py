@@ -87,3 +87,19 @@ def test_a_level_can_rise_on_the_lower_bound():
     a = StuckAlarm(AlarmConfig(rise_sigmas=1.0))
     assert [e.level for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.55, 0.1)] == [Level.CAUTION]
     assert [e.level for t in np.arange(2, 3, 0.05) for e in a.update(t, 0.62, 0.1)] == [Level.WARNING]
+
+
+def test_a_level_rises_only_when_the_slip_clears_it_by_its_honest_sigmas():
+    """stuck_sigmas = 1: a stuck reading of 0.95 with an honest std of 0.1 (the filter overshooting the
+    lines) raises the warning only; once the honest std falls to 0.04, stuck rises. The other levels keep
+    rising on the slip."""
+    a = StuckAlarm(AlarmConfig(stuck_sigmas=1.0))
+    ev = [e for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.95, 0.04, (0.95, 0.1))]
+    assert [e.level for e in ev] == [Level.STUCK - 1]
+    ev = [e for t in np.arange(2, 3, 0.05) for e in a.update(t, 0.95, 0.04, (0.95, 0.04))]
+    assert [e.level for e in ev] == [Level.STUCK] and ev[0].t_s >= 2.3 - 1e-9
+
+
+def test_without_an_honest_sigma_the_evidence_rule_is_the_slip_alone():
+    a = StuckAlarm(AlarmConfig(warning_sigmas=2.0))
+    assert [e.level for t in np.arange(0, 1, 0.05) for e in a.update(t, 0.6, 0.05)] == [Level.WARNING]
