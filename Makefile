@@ -28,12 +28,11 @@ lint: $(STAMP)
 # The tests, then the mission's CI suite (ramp_pitch, three_wheel_roll, slip_ramp in HIL; two jobs) and the
 # fault catalogue's CI subset (one job: its criteria time what the onboard notices) through the console
 # script as a user's CI runs them; each suite's folder (index.html, report pages, suite.json, junit.xml) is
-# kept as the CI artifact: out/suites/ci/ and out/suites/faults_ci/. The CI suite's verdict does not stop
-# make test yet (the leading '-'): slip_ramp in HIL still gives two verdicts for one seed (2 of 4 runs
-# passed, docs/results/devices.md#one-seed-in-hil-five-runs), so it would fail one make test in two.
+# kept as the CI artifact: out/suites/ci/ and out/suites/faults_ci/. A failing run fails make test: one
+# seed gives one verdict in HIL (docs/results/devices.md#one-seed-in-hil-five-runs).
 test: lint browser
 	QT_QPA_PLATFORM=offscreen $(BIN)/python -m pytest -n auto --durations=15
-	-CI=true QT_QPA_PLATFORM=offscreen $(BIN)/rover-bench run --suite ci --jobs 2 --out out/suites/ci
+	CI=true QT_QPA_PLATFORM=offscreen $(BIN)/rover-bench run --suite ci --jobs 2 --out out/suites/ci
 	CI=true $(BIN)/rover-bench run --suite faults_ci --jobs 1 --out out/suites/faults_ci
 
 # Headless Chromium for the report's browser test (tests/scenarios/report): Debian's chromium and
