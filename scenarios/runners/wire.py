@@ -12,6 +12,7 @@ and the scan lines (the SCIP timestamp) take the whole-millisecond device time t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 from estimator.constants import WHEEL_RADIUS_M as ONBOARD_WHEEL_RADIUS_M
@@ -19,7 +20,7 @@ from estimator.protocols.amu import AmuAngles, AmuRates, attitude_sample, decode
 from estimator.protocols.motors import TiltCommand, TiltStatus, WheelCommand, decode_motor, encode_motor
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample, WheelSample
 from firmware_sim.can.amu import amu_frames
-from firmware_sim.can.motors import WHEEL_RADIUS_M, device_time_ms
+from firmware_sim.can.motors import WHEEL_RADIUS_M
 
 
 def device_time_s(t_s: float) -> float:
@@ -36,10 +37,16 @@ def wire_attitude(sample: AttitudeSample) -> AttitudeSample:
 
 def wire_tilt(sample: TiltSample) -> TiltSample:
     """The tilt as the tilt driver's status carries it (as firmware_sim/can/motors.py sends it)."""
-    status = TiltStatus(angle_deg=round(math.degrees(sample.tilt_rad), 2), t_ms=device_time_ms(sample.t_s))
-    decoded = decode_motor(encode_motor(status))
+    angle_deg = _status_angle_deg(round(math.degrees(sample.tilt_rad), 2))
+    return TiltSample(t_s=device_time_s(sample.t_s), tilt_rad=math.radians(angle_deg))
+
+
+@functools.lru_cache(maxsize=4096)
+def _status_angle_deg(angle_deg: float) -> float:
+    """The angle a tilt status decodes to (a nod repeats its angles: each is encoded once)."""
+    decoded = decode_motor(encode_motor(TiltStatus(angle_deg=angle_deg, t_ms=0)))
     assert isinstance(decoded, TiltStatus)
-    return decoded.sample(device_time_s(sample.t_s))
+    return decoded.angle_deg
 
 
 def wire_sample(sample: object) -> object:
