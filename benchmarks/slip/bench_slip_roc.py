@@ -313,7 +313,7 @@ def main() -> None:
     t0 = time.perf_counter()
     offline = a.no_run or a.rejudge or a.replay
     if todo and not offline:
-        _run_on_dask(todo, a.out, a.workers)
+        run_on_dask(todo, a.out, a.workers)
     rows = [json.loads((a.out / part_name(*g)).read_text()) for g in grid if (a.out / part_name(*g)).exists()]
     if a.rejudge:
         for r in rows:
@@ -342,52 +342,40 @@ def main() -> None:
 
 def travel_overrides(ap: argparse.ArgumentParser, filt: list[str], alarm: list[str]):
     """The default TravelConfig with SlipFilterConfig and AlarmConfig KEY=VALUE overrides (JSON values)."""
-    import dataclasses
+    from bench_slip_corpus import overrides  # beside this file: the corpus replay's same options
 
-    from estimator.errors import ConfigError
     from estimator.slip.alarms import AlarmConfig
     from estimator.slip.filter import SlipFilterConfig
     from estimator.slip.travel import TravelConfig
 
-    def build(cls: type, pairs: list[str]):
-        values = {}
-        for pair in pairs:
-            key, sep, text = pair.partition("=")
-            try:
-                values[key] = json.loads(text)
-            except json.JSONDecodeError:
-                ap.error(f"{pair!r}: must be KEY=VALUE with a JSON number or true/false as the value")
-            if not sep:
-                ap.error(f"{pair!r}: must be KEY=VALUE")
-        try:
-            return cls(**values)
-        except TypeError as e:
-            ap.error(f"{cls.__name__}: {e}; known keys: {', '.join(f.name for f in dataclasses.fields(cls))}")
-        except ConfigError as e:
-            ap.error(str(e))
-
-    return TravelConfig(slip_filter=build(SlipFilterConfig, filt), alarm=build(AlarmConfig, alarm))
+    return TravelConfig(slip_filter=overrides(filt, SlipFilterConfig, ap),
+                        alarm=overrides(alarm, AlarmConfig, ap))
 
 
-def _run_on_dask(todo: list[tuple], out: Path, workers: int) -> None:
-    """Each run as a Dask task; its part written as soon as it arrives (an error is printed, not kept)."""
+def run_on_dask(todo: list[tuple], out: Path, workers: int, run=None, name=None, extra: tuple = ()) -> None:
+    """Each run ``run(*grid_point, *extra)`` as a Dask task; its part written to ``out / name(*grid_point)``
+    as soon as it arrives (an error is printed, not kept). ``run`` and ``name`` default to this file's."""
+    import os
+
     from dask.distributed import Client, LocalCluster, as_completed
 
+    run, name = run or run_one, name or part_name
+    here = str(Path(__file__).resolve().parent)  # the workers import the benchmarks from beside this file
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        futures = {client.submit(run_one, *g, pure=False): g for g in todo}
+        futures = {client.submit(run, *g, *extra, pure=False): g for g in todo}
         for fut in as_completed(futures):
             g = futures[fut]
             try:
                 row = fut.result()
             except Exception as exc:  # one failed run does not stop the others
-                print(f"error {part_name(*g)}: {type(exc).__name__}: {exc}", flush=True)
+                print(f"error {name(*g)}: {type(exc).__name__}: {exc}", flush=True)
                 continue
-            tmp = out / (part_name(*g) + ".tmp")
+            tmp = out / (name(*g) + ".tmp")
             tmp.write_text(json.dumps(row))
-            tmp.rename(out / part_name(*g))
-            print(f"done {part_name(*g)} ({row['wall_s']:.0f} s)", flush=True)
-
+            tmp.rename(out / name(*g))
+            print(f"done {name(*g)} ({row['wall_s']:.0f} s)", flush=True)
 
 if __name__ == "__main__":
     main()

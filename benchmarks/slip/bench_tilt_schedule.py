@@ -233,7 +233,7 @@ def main() -> None:
     todo = [g for g in grid if not (a.out / part_name(*g)).exists()]
     t0 = time.perf_counter()
     if todo:
-        _run_on_dask(todo, tables, a.out, a.workers)
+        roc.run_on_dask(todo, a.out, a.workers, run_one, part_name, (tables,))
     rows = [json.loads((a.out / part_name(*g)).read_text()) for g in grid if (a.out / part_name(*g)).exists()]
     summary = compared(rows)
     if a.table:
@@ -243,30 +243,6 @@ def main() -> None:
                       "grid_runs": len(grid), "runs_pooled": len(rows), "ran": len(todo),
                       "wall_s": round(time.perf_counter() - t0, 1), "summary": brief}, indent=1))
     (a.out / "summary.json").write_text(json.dumps(summary, indent=1))
-
-
-def _run_on_dask(todo: list[tuple], tables: dict, out: Path, workers: int) -> None:
-    """Each run as a Dask task; its part written as soon as it arrives (an error is printed, not kept)."""
-    import os
-
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    here = str(Path(__file__).resolve().parent)  # the workers import bench_slip_roc from beside this file
-    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH", "")) if p)
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        futures = {client.submit(run_one, *g, tables, pure=False): g for g in todo}
-        for fut in as_completed(futures):
-            g = futures[fut]
-            try:
-                row = fut.result()
-            except Exception as exc:  # one failed run does not stop the others
-                print(f"error {part_name(*g)}: {type(exc).__name__}: {exc}", flush=True)
-                continue
-            tmp = out / (part_name(*g) + ".tmp")
-            tmp.write_text(json.dumps(row))
-            tmp.rename(out / part_name(*g))
-            print(f"done {part_name(*g)} ({row['wall_s']:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":
