@@ -276,13 +276,17 @@ def table(summary: dict) -> str:
     for name, entry in summary.items():
         for lv in LEVELS:
             e = entry[lv]
-            on, orc = e["onboard"], e["oracle_at_onboard_rate"]
-            rows.append(f"| {name} | {lv} | {e['events']} | {e['quiet_drive_h']:.3f} | "
-                        f"{on['false_per_h']:.1f} | "
-                        f"{1e3 * on['median_m']:.1f} ({1e3 * on['p95_m']:.1f}) | "
-                        f"{1e3 * orc['median_m']:.1f} ({1e3 * orc['p95_m']:.1f}) | {e['ratio_median']:.2f} | "
-                        f"{on['never']} / {orc['never']} |")
+            never = f"{e['onboard']['never']} / {e['oracle_at_onboard_rate']['never']}"
+            rows.append(f"| {name} | {lv} | {roc_cells(e)} | {never} |")
     return "\n".join(rows)
+
+
+def roc_cells(e: dict) -> str:
+    """One ROC entry's table cells: events, driving, the onboard's rate and delays, the oracle's, ratio."""
+    on, orc = e["onboard"], e["oracle_at_onboard_rate"]
+    return (f"{e['events']} | {e['quiet_drive_h']:.3f} | {on['false_per_h']:.1f} | "
+            f"{1e3 * on['median_m']:.1f} ({1e3 * on['p95_m']:.1f}) | "
+            f"{1e3 * orc['median_m']:.1f} ({1e3 * orc['p95_m']:.1f}) | {e['ratio_median']:.2f}")
 
 
 def main() -> None:

@@ -199,12 +199,7 @@ def table(summary: dict) -> str:
     for v in names:
         for group, entry in summary[v]["roc"].items():
             for lv in roc.LEVELS:
-                e = entry[lv]
-                on, orc = e["onboard"], e["oracle_at_onboard_rate"]
-                out.append(f"| {v} | {group} | {lv} | {e['events']} | {e['quiet_drive_h']:.3f} | "
-                           f"{on['false_per_h']:.1f} | {1e3 * on['median_m']:.1f} "
-                           f"({1e3 * on['p95_m']:.1f}) | {1e3 * orc['median_m']:.1f} "
-                           f"({1e3 * orc['p95_m']:.1f}) | {e['ratio_median']:.2f} |")
+                out.append(f"| {v} | {group} | {lv} | {roc.roc_cells(entry[lv])} |")
     return "\n".join(out)
 
 
