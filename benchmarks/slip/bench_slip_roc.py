@@ -59,8 +59,6 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
     from scenarios.format.loader import parse_scenario, read_scenario
     from scenarios.format.onboard import travel_config
     from scenarios.judging.onboard_run import judge_onboard
-    from scenarios.judging.slip_events import truth_from_log
-    from scenarios.judging.slip_oracle import Lines
     from scenarios.runners.direct import simulate_run
 
     data, source = read_scenario(name)
@@ -76,22 +74,30 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
         direct.bench.close()
     records = direct.output.records or []
     cfg = travel_config(scn.estimator)
-    truth = truth_from_log(rover, cfg.slip_filter.v_min_mps)
+    series, drive_s = run_series(records, rover, cfg.slip_filter.v_min_mps)
+    series["corpus"] = corpus_of(records, direct.bench.timeline.move_start_s)
+    return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset,
+            "drive_s": drive_s, "wall_s": time.perf_counter() - t0,
+            "metrics": {k: _num(metrics.get(k)) for k in KEEP}, "series": series,
+            "events": events_of(series, cfg.alarm)}
+
+
+def run_series(records: list, rover: dict, v_min_mps: float) -> tuple[dict, float]:
+    """A run's series for the judge (per-line travel, truth, alarms) and its driving time (s)."""
+    from scenarios.judging.slip_events import truth_from_log
+    from scenarios.judging.slip_oracle import Lines
+
+    truth = truth_from_log(rover, v_min_mps)
     lines = Lines.of([r.t_s for r in records], [r.travel.d_m for r in records], [r.d_cmd_m for r in records],
                      [r.travel.valid for r in records])
-    alarms = [a for r in records for a in r.alarms]
     series = {"lines": {"t_s": lines.t_s.tolist(), "x_m": lines.x_m.tolist(), "c_m": lines.c_m.tolist()},
               "truth": {"t_s": truth.t_s.tolist(), "slip": truth.slip.tolist(),
                         "driving": truth.driving.astype(bool).tolist(),
                         "commanded_m": np.asarray(truth.commanded_m).tolist()},
-              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma] for a in alarms],
-              "corpus": corpus_of(records, direct.bench.timeline.move_start_s)}
+              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma]
+                         for r in records for a in r.alarms]}
     dt = np.diff(truth.t_s)
-
-    return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset,
-            "drive_s": float(dt[truth.driving[:-1].astype(bool)].sum()), "wall_s": time.perf_counter() - t0,
-            "metrics": {k: _num(metrics.get(k)) for k in KEEP}, "series": series,
-            "events": events_of(series, cfg.alarm)}
+    return series, float(dt[truth.driving[:-1].astype(bool)].sum())
 
 
 def corpus_of(records: list, move_start_s: float) -> dict:

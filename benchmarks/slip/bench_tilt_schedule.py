@@ -77,8 +77,6 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str, variant: str, t
     from scenarios.format.loader import parse_scenario, read_scenario
     from scenarios.format.onboard import travel_config
     from scenarios.judging.onboard_run import judge_onboard
-    from scenarios.judging.slip_events import truth_from_log
-    from scenarios.judging.slip_oracle import Lines
     from scenarios.runners.direct import simulate_run
 
     data, source = read_scenario(name)
@@ -97,19 +95,10 @@ def run_one(name: str, seed: int, speed_m_s: float, preset: str, variant: str, t
         direct.bench.close()
     records = direct.output.records or []
     moving = direct.output.lines.get("moving", [])
-    truth = truth_from_log(rover, travel_config(scn.estimator).slip_filter.v_min_mps)
-    lines = Lines.of([r.t_s for r in records], [r.travel.d_m for r in records], [r.d_cmd_m for r in records],
-                     [r.travel.valid for r in records])
-    series = {"lines": {"t_s": lines.t_s.tolist(), "x_m": lines.x_m.tolist(), "c_m": lines.c_m.tolist()},
-              "truth": {"t_s": truth.t_s.tolist(), "slip": truth.slip.tolist(),
-                        "driving": truth.driving.astype(bool).tolist(),
-                        "commanded_m": np.asarray(truth.commanded_m).tolist()},
-              "alarms": [[a.t_s, int(a.level), a.value, a.threshold, a.sigma]
-                         for r in records for a in r.alarms]}
+    series, drive_s = roc.run_series(records, rover, travel_config(scn.estimator).slip_filter.v_min_mps)
     tilt = np.degrees([line.tilt_rad for line in moving])
-    dt = np.diff(truth.t_s)
     return {"history": name, "seed": seed, "speed_m_s": speed_m_s, "preset": preset, "variant": variant,
-            "drive_s": float(dt[truth.driving[:-1].astype(bool)].sum()), "wall_s": time.perf_counter() - t0,
+            "drive_s": drive_s, "wall_s": time.perf_counter() - t0,
             "metrics": {k: roc._num(metrics.get(k)) for k in KEEP},
             "coverage": coverage(moving), "look_ahead_m": look_ahead_m(moving),
             "tilt_deg": {"min": float(tilt.min()), "max": float(tilt.max()),
