@@ -25,6 +25,7 @@ from scenarios.format.loader import load_scenario, read_scenario
 from scenarios.format.metrics import METRICS
 from scenarios.format.schema import Scenario
 from scenarios.judging.slip_events import EVENT_METRICS, Truth, event_metrics
+from scenarios.judging.slip_oracle import Lines, oracle_metrics
 from scenarios.registry import extending
 
 LINE_S = LRF_ROTATION_S
@@ -114,7 +115,7 @@ def synthetic_drive(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, 
     return {"t_s": t, "y_m": y, "d_m": np.r_[y[0], np.diff(y)], "sigma_m": stated,
             "valid": np.ones(t.size, bool), "d_cmd_m": d_cmd, "v_cmd_mps": np.interp(t, fine, v_f),
             "true_y_m": true_y, "true_slip": profile_at(points, t), "truth_t_s": fine, "truth_slip": s_f,
-            "truth_driving": v_f > 0, "move_start_s": np.float64(0.0),
+            "truth_driving": v_f > 0, "truth_commanded_m": cmd, "move_start_s": np.float64(0.0),
             "meta": {"name": "synthetic", "seed": seed, "speed_cm_s": speed_m_s * 100}}
 
 
@@ -122,7 +123,7 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
                   stops=(), config: SlipFilterConfig | None = None, alarm: AlarmConfig | None = None,
                   alarm_max_sigma: float = 0.15) -> dict:
     """The travel stage's filter and alarms (SlipWatch) on a history with white per-line position errors;
-    the event metrics."""
+    the event metrics, the delays in commanded travel and the oracle's (slip_base's criteria judge all)."""
     d = synthetic_drive(points, sigma_m, seed, speed_m_s, stops, duration_s=duration_s)
     watch = SlipWatch(TravelConfig(slip_filter=config or SlipFilterConfig(), alarm=alarm or AlarmConfig(),
                                    alarm_max_sigma=alarm_max_sigma))
@@ -133,8 +134,11 @@ def synthetic_run(points, sigma_m: float, seed: int, speed_m_s: float = 0.02, du
         est.append(out.slip)
         sig.append(out.sigma)
         changes += raised
-    truth = Truth(d["truth_t_s"], d["truth_slip"], d["truth_driving"])
-    return event_metrics(d["t_s"], np.array(est), changes, truth, watch.alarm.config, SETTLE_S, np.array(sig))
+    truth = Truth(d["truth_t_s"], d["truth_slip"], d["truth_driving"], commanded_m=d["truth_commanded_m"])
+    cfg = watch.alarm.config
+    metrics = event_metrics(d["t_s"], np.array(est), changes, truth, cfg, SETTLE_S, np.array(sig))
+    lines = Lines.of(d["t_s"], d["d_m"], d["d_cmd_m"], d["valid"])
+    return metrics | oracle_metrics(lines, truth, changes, cfg)
 
 
 SLIP_CHECKS: dict[str, Callable[[float], bool]] = {
