@@ -28,10 +28,9 @@ def test_slip_ramp_in_direct_mode_keeps_the_map_on_the_ground(slip_run):
     """Seed 3, the scenario's own. The map placed by the estimated travel is within 20 mm of the truth.
 
     Measured on this seed: map 11.1 mm with the lines placed by estimator.slip.placement (90 mm placed by
-    odometry); with the filter of 25f8eeb slip RMSE 0.028, warning -0.46 s, stuck +0.49 s (earlier filters
-    gave a stuck alarm up to 0.61 s early, hence the wider bound below and the verdict check without the
-    criteria on how early). In commanded travel at be92c2c: warning -8.0 mm against the CUSUM oracle's
-    +61 mm, stuck +6.0 mm (the oracle's stuck alarm never comes on this ramp: docs/slip.md).
+    odometry); with the filter of 25f8eeb slip RMSE 0.028, warning -0.46 s, stuck +0.49 s. Judged in
+    commanded travel (the delays in seconds are retired): at be92c2c warning -8.0 mm against the CUSUM
+    oracle's +61 mm, stuck +6.0 mm; at 76206c0 -8.0 and +7.0 mm.
     """
     scn, result = slip_run
     m = result["metrics"]
@@ -40,8 +39,7 @@ def test_slip_ramp_in_direct_mode_keeps_the_map_on_the_ground(slip_run):
     assert m["false_alarms"] == 0
     assert m["travel_rmse_mm"] < 20.0
     assert m["slip_rmse"] <= 0.05
-    assert -0.5 <= m["warning_delay_s"] <= 1.0
-    assert -1.0 <= m["stuck_delay_s"] <= 1.5
+    assert m["warning_delay_m"] >= -0.01 and m["stuck_delay_m"] >= -0.01  # at most 10 mm early
     assert m["slip_valid_fraction"] > 0.9
     assert m["false_warnings"] == 0 and m["false_stuck"] == 0
     assert m["warning_delay_m"] <= 1.3 * m["oracle_warning_delay_m"]
