@@ -156,14 +156,22 @@ class PoseHistory:
         weights[rows, i1] = f
         return weights @ knots
 
+    def pose_one(self, t_s: float) -> tuple[list[float], list[list[float]]]:
+        """world_from_rover at one time in floats: position, rotation rows (rover_pose_at's values)."""
+        t, pos, quat = self._ordered()
+        if len(t) < 2:
+            position, rotation = self.rover_pose_at(t_s)
+            return position[0].tolist(), rotation[0].tolist()
+        x = float(t_s)
+        if not t[0] - 1e-9 <= x <= t[-1] + 1e-9:
+            self._times(t, x, "rover_pose_at")  # raises
+        return _pose_one(t, pos, quat, x)
+
     def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """world_from_rover at times ``t_s``: positions (N, 3), rotations (N, 3, 3)."""
         t, pos, quat = self._ordered()
         if np.ndim(t_s) == 0 and len(t) > 1:  # one time: no array checks
-            x = float(t_s)
-            if not t[0] - 1e-9 <= x <= t[-1] + 1e-9:
-                self._times(t, x, "rover_pose_at")  # raises
-            position, rotation = _pose_one(t, pos, quat, x)
+            position, rotation = self.pose_one(float(t_s))
             return np.array([position]), np.array([rotation])
         tq = self._times(t, t_s, "rover_pose_at")
         if len(t) == 1:

@@ -29,6 +29,16 @@ def matrix_from_quat(q: np.ndarray) -> np.ndarray:
     return out
 
 
+def matrix_one(q: tuple | list) -> np.ndarray:
+    """matrix_from_quat of one quaternion (x, y, z, w) computed in floats: the same matrix bit for bit."""
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def attitude_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """world_from_rover = Rz(yaw) Rx(pitch) Ry(roll)."""
     cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)

@@ -9,6 +9,7 @@ interpolated between physics steps.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -39,6 +40,11 @@ from estimator.validation import (
     text,
     type_name,
 )
+
+
+def _dot(a: list[float], b: list[float]) -> float:
+    """a . b of two 3-vectors in floats (numpy's product of two float 3-vectors, bit for bit)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 class Sensor(Protocol):
@@ -153,11 +159,10 @@ class World:
 
     def _start_truth(self) -> None:
         """Reference pose at t = 0 and the first truth record."""
-        pos, rot = self.history.rover_pose_at(0.0)
-        self._last_pos = pos[0]
-        heading = rot[0][:, 1].copy()
-        heading[2] = 0.0
-        self._start_pos, self._heading0 = pos[0], heading / np.linalg.norm(heading)
+        pos, rot = self.history.pose_one(0.0)
+        self._last_pos = pos
+        heading = np.array([rot[0][1], rot[1][1], 0.0])
+        self._start_pos, self._heading0 = pos, (heading / np.linalg.norm(heading)).tolist()
         self._travel_m = 0.0
         self._path_m = 0.0
         self._window: deque = deque(maxlen=round(self.config.truth_hz) + 1)
@@ -212,7 +217,8 @@ class World:
         samples = []
         for sensor in self.sensors:
             samples.extend(sensor.update(self, t_prev, t_now))
-        self._emit(samples)
+        if samples:
+            self._emit(samples)
         return t_now
 
     def run_until(self, t_s: float) -> None:
@@ -222,15 +228,14 @@ class World:
 
     def _tick(self, t_s: float) -> None:
         """Truth record and drive servo update at one truth tick."""
-        pos, rot = self.history.rover_pose_at(t_s)
-        pos, rot = pos[0], rot[0]
-        step = pos - self._last_pos
-        self._travel_m += float(step @ rot[:, 1])
-        self._path_m += float(np.linalg.norm(step))
+        pos, rot = self.history.pose_one(t_s)  # floats: numpy's 3-vector dot products and norms, in scalars
+        step = [a - b for a, b in zip(pos, self._last_pos, strict=True)]
+        self._travel_m += _dot(step, [r[1] for r in rot])
+        self._path_m += math.sqrt(_dot(step, step))
         self._last_pos = pos
         faults = self._faults
         if faults is not None:
-            self.drive.soil_slip = faults.soil_slip(t_s, pos, rot)
+            self.drive.soil_slip = faults.soil_slip(t_s, np.array(pos), np.array(rot))
         rate = self.drive.update(t_s, self._travel_m)
         self.wheel_rate_rad_s = rate
         if faults is not None and faults.stalled:
@@ -242,15 +247,15 @@ class World:
         d_travel, d_cmd = (self._window[-1][i] - self._window[0][i] for i in (0, 1))
         vel, _ = self.rover.velocity()
         v_cmd = self.drive.speed_m_s
-        roll, pitch, yaw = attitude_one(rot.tolist())
+        roll, pitch, yaw = attitude_one(rot)
+        forward = [a - b for a, b in zip(pos, self._start_pos, strict=True)]
         self.truth.record(
-            "rover", t_s, x=pos[0], y=pos[1], z=pos[2], roll=float(roll), pitch=float(pitch), yaw=float(yaw),
-            slip_inst=1.0 - float(vel @ rot[:, 1]) / v_cmd if v_cmd > 0 else np.nan,
+            "rover", t_s, x=pos[0], y=pos[1], z=pos[2], roll=roll, pitch=pitch, yaw=yaw,
+            slip_inst=1.0 - _dot(vel.tolist(), [r[1] for r in rot]) / v_cmd if v_cmd > 0 else np.nan,
             slip_1s=1.0 - d_travel / d_cmd if d_cmd > 0 else np.nan,
             slip_profile=self.drive.imposed_slip(t_s), slip_soil=self.drive.soil_slip,
             impact_deg=0.0 if faults is None else faults.impact_deg(t_s), travel_m=self._travel_m,
-            path_m=self._path_m, forward_m=float((pos - self._start_pos) @ self._heading0),
-            commanded_m=commanded)
+            path_m=self._path_m, forward_m=_dot(forward, self._heading0), commanded_m=commanded)
         self._next_tick += 1
 
     def rover_pose_at(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:

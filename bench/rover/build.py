@@ -25,7 +25,7 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
-from bench.rotations import attitude_matrix, matrix_from_quat
+from bench.rotations import attitude_matrix, matrix_from_quat, matrix_one
 from bench.rover.dims import TREAD_M, WHEEL_BASE_M, WHEEL_NAMES, WHEEL_RADIUS_M, WHEEL_XY_M
 from bench.terrain.heightfield import Terrain
 from estimator.validation import BadValueError, Validated, custom, number, show
@@ -185,7 +185,7 @@ class Rover:
     def velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Linear velocity of the rover frame origin and angular velocity of the body (world)."""
         lin, ang = p.getBaseVelocity(self.body_id, physicsClientId=self.client_id)
-        rot = matrix_from_quat(np.asarray(self.base_pose()[1]))
+        rot = matrix_one(self.base_pose()[1])
         return np.asarray(lin) + _cross(ang, (rot @ BASE_FROM_ROVER_M).tolist()), np.asarray(ang)
 
     def settle(self, max_s: float = 5.0, dt_s: float = 1 / 240, still_s: float = 0.3) -> float:

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.draws import STREAM_ATTITUDE_NOISE, STREAM_ATTITUDE_UNIFORM, keyed_rng
+from bench.pose_history import SMALL_QUERY
 from bench.rotations import attitude_one
 from estimator.protocols.samples import AttitudeSample
 from estimator.validation import Problem, Validated, choice, instance, integer, number
@@ -30,6 +31,7 @@ ERROR_AXES = {"pitch": (False, True, False), "roll": (True, False, False), "both
               "all": (True, True, True)}
 """Axes (roll, pitch, yaw) that the random error and the noise act on, by name."""
 _EPS_S = 1e-9
+_DEG = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -81,8 +83,8 @@ class AttitudeErrorModel:
         self._t0_s = t0_s
         self._sample_s = sample_s
         self._held_index: int | None = None
-        self._held = np.zeros(3)
-        self._mask, self._bias_rad = config.axes_mask, config.bias_rad  # properties: built once
+        self._held = [0.0, 0.0, 0.0]
+        self._mask, self._bias_rad = config.axes_mask.tolist(), config.bias_rad.tolist()  # built once
 
     def tick(self, t_s: float) -> int:
         """The sample tick of t_s: the nearest multiple of sample_s after the origin (negative before)."""
@@ -93,25 +95,30 @@ class AttitudeErrorModel:
         per_line_s = self.config.per_line_s or self._sample_s
         return math.floor((t_s - self._t0_s) / per_line_s + _EPS_S)
 
-    def _uniform(self, t_s: float) -> np.ndarray:
+    def _uniform(self, t_s: float) -> list[float]:
         cfg = self.config
         index = self.tick(t_s) if cfg.per_line_s is None else self.slot(t_s)
         if index != self._held_index:
             self._held_index = index
             self._held = keyed_rng(cfg.seed, STREAM_ATTITUDE_UNIFORM, index).uniform(
-                -cfg.bound_deg, cfg.bound_deg, 3)
+                -cfg.bound_deg, cfg.bound_deg, 3).tolist()
         return self._held
 
     def error_rad(self, t_s: float) -> np.ndarray:
         """Error (roll, pitch, yaw) in rad of the sample at t_s."""
+        return np.array(self.error_one(t_s))
+
+    def error_one(self, t_s: float) -> list[float]:
+        """error_rad as floats, the same values bit for bit (numpy's deg2rad is x * (pi / 180))."""
         cfg = self.config
-        random_deg = np.zeros(3)
+        random_deg = [0.0, 0.0, 0.0]
         if cfg.mode == "uniform":
-            random_deg = random_deg + self._uniform(t_s)
+            random_deg = [a + b for a, b in zip(random_deg, self._uniform(t_s), strict=True)]
         if cfg.noise_sigma_deg > 0:
             rng = keyed_rng(cfg.seed, STREAM_ATTITUDE_NOISE, self.tick(t_s))
-            random_deg = random_deg + rng.normal(0.0, cfg.noise_sigma_deg, 3)
-        return np.deg2rad(random_deg * self._mask) + self._bias_rad
+            random_deg = [a + b for a, b in zip(random_deg, rng.normal(0.0, cfg.noise_sigma_deg, 3).tolist(),
+                                                strict=True)]
+        return [d * m * _DEG + b for d, m, b in zip(random_deg, self._mask, self._bias_rad, strict=True)]
 
 
 @dataclass(frozen=True)
@@ -150,8 +157,12 @@ class AttitudeSensorModel:
                  errors: AttitudeErrorModel) -> list[AttitudeSample]:
         """The samples at ``times``, one rover_pose_at for all, the rest in floats (one or two a step)."""
         t_before = np.maximum(times - self.config.rate_dt_s, t0_s)
-        _, rot = world.rover_pose_at(np.concatenate([t_before, times]))
-        angles = [attitude_one(r) for r in rot.tolist()]
+        pose_one = getattr(getattr(world, "history", None), "pose_one", None)
+        if pose_one is not None and len(times) <= SMALL_QUERY // 2:  # the scalar path, without the arrays
+            rot = [pose_one(t)[1] for t in t_before.tolist() + times.tolist()]
+        else:
+            rot = world.rover_pose_at(np.concatenate([t_before, times]))[1].tolist()
+        angles = [attitude_one(r) for r in rot]
         n = len(times)
         samples = []
         for k, (t, t_b) in enumerate(zip(times.tolist(), t_before.tolist(), strict=True)):
@@ -159,7 +170,7 @@ class AttitudeSensorModel:
             dt = t - t_b
             delta = (truth[0] - before[0], truth[1] - before[1], _wrap_one(truth[2] - before[2]))
             rate = [d / dt for d in delta] if dt > 0 else [0.0, 0.0, 0.0]
-            error = errors.error_rad(t).tolist()
+            error = errors.error_one(t)
             m_roll, m_pitch = truth[0] + error[0], truth[1] + error[1]
             m_yaw = _wrap_one(truth[2] + error[2])
             samples.append(AttitudeSample(t, m_roll, m_pitch, m_yaw, *rate))

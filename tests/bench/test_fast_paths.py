@@ -2,17 +2,20 @@
 
 The LRF takes its rays' poses from ``rover_frames_at`` (the steps' frames interpolated linearly, one
 matrix product a line) instead of slerping 761 poses; the attitude sensor and the truth ticks take
-their angles in floats; the truth log records scalars without asking numpy their shape.
+their angles in floats; the truth log records scalars without asking numpy their shape. The third
+round's float paths (one pose, one quaternion's matrix, the attitude error) give numpy's values bit for bit.
 """
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from bench.draws import STREAM_ATTITUDE_NOISE, keyed_rng
 from bench.pose_history import PoseHistory, frames_of
-from bench.rotations import attitude_from_matrix, attitude_one, matrix_from_quat
+from bench.rotations import attitude_from_matrix, attitude_one, matrix_from_quat, matrix_one
 from bench.rover.build import BASE_FROM_ROVER_M
 from bench.rover.tilt_motor import TiltMotor, TiltMotorConfig
+from bench.sensors.attitude import AttitudeErrorModel, AttitudeErrorModelConfig
 from bench.sensors.lrf import LrfModel, LrfModelConfig
 from bench.sensors.lrf_geometry import beams_rover, beams_world, frames_from_poses, pan_angles_rad
 from bench.terrain.heightfield import terrain_kinds
@@ -135,3 +138,41 @@ def test_hits_of_the_frames_rays_are_within_a_millimetre_of_the_slerped_rays_on_
             np.testing.assert_array_equal(fast["body_ids"], slow["body_ids"])
             for key in ("range_true_m", "hit_points_world"):  # the issue's bound is 1 mm; measured about 1 nm
                 np.testing.assert_allclose(fast[key][hit], slow[key][hit], rtol=0, atol=1e-5, err_msg=key)
+
+
+def test_pose_one_is_rover_pose_at_bit_for_bit_and_refuses_times_outside():
+    h = _history(1e-3)
+    for t in (0.0, 7.3 / 240, 59 / 240):
+        pos, rot = h.rover_pose_at(np.array([t, t]))  # the array path
+        one_pos, one_rot = h.pose_one(t)
+        assert one_pos == pos[0].tolist() and one_rot == rot[0].tolist()
+    with pytest.raises(ConfigError, match="rover_pose_at"):
+        h.pose_one(1.0)
+
+
+def test_matrix_one_is_matrix_from_quat_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        q = rng.normal(size=4)
+        q = q / np.linalg.norm(q) * (1 + rng.normal(0, 1e-8))
+        np.testing.assert_array_equal(matrix_one(tuple(q.tolist())), matrix_from_quat(q))
+
+
+@pytest.mark.parametrize("per_line_s, noise", [(None, 0.0), (0.05, 0.2)])
+def test_the_attitude_errors_floats_are_its_arrays(per_line_s, noise):
+    cfg = AttitudeErrorModelConfig(mode="uniform", bound_deg=1.0, axes="all", bias_pitch_deg=0.3,
+                                   noise_sigma_deg=noise, per_line_s=per_line_s, seed=5)
+    floats, arrays = AttitudeErrorModel(cfg, 0.1), AttitudeErrorModel(cfg, 0.1)
+    for t in 0.1 + 0.02 * np.arange(30):
+        expected = np.deg2rad(_random_deg(arrays, t) * cfg.axes_mask) + cfg.bias_rad
+        assert floats.error_one(float(t)) == expected.tolist()
+
+
+def _random_deg(model: AttitudeErrorModel, t: float) -> np.ndarray:
+    """The error model's draw in degrees as the array code built it (zeros + uniform + noise)."""
+    cfg = model.config
+    out = np.zeros(3) + np.array(model._uniform(t))
+    if cfg.noise_sigma_deg > 0:
+        rng = keyed_rng(cfg.seed, STREAM_ATTITUDE_NOISE, model.tick(t))
+        out = out + rng.normal(0.0, cfg.noise_sigma_deg, 3)
+    return out
