@@ -144,17 +144,18 @@ class PoseHistory:
         knots = frames_of(pos[lo:hi], quat[lo:hi])
         if hi - lo == 1:
             return np.repeat(knots, len(tq), axis=0)
-        tk = t[lo:hi]
+        tk, k, n = t[lo:hi], hi - lo, len(tq)
         i1 = np.searchsorted(tk, tq)
-        np.clip(i1, 1, len(tk) - 1, out=i1)
+        np.clip(i1, 1, k - 1, out=i1)
         i0 = i1 - 1
-        f = (tq - tk[i0]) / (tk[i1] - tk[i0])
+        t0 = tk[i0]
+        f = (tq - t0) / (tk[i1] - t0)
         np.clip(f, 0.0, 1.0, out=f)
-        weights = np.zeros((len(tq), len(tk)))
-        rows = np.arange(len(tq))
-        weights[rows, i0] = 1.0 - f
-        weights[rows, i1] = f
-        return weights @ knots
+        weights = np.zeros(n * k)  # row r holds 1 - f at i0 and f at i0 + 1 (flat indices: no 2-d gather)
+        flat = np.arange(0, n * k, k) + i0
+        weights[flat] = 1.0 - f
+        weights[flat + 1] = f
+        return weights.reshape(n, k) @ knots
 
     def pose_one(self, t_s: float) -> tuple[list[float], list[list[float]]]:
         """world_from_rover at one time in floats: position, rotation rows (rover_pose_at's values)."""

@@ -49,11 +49,13 @@ def frames_from_poses(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
 
 def beams_from_frames(frames: np.ndarray, tilt_rad: np.ndarray, cos_pan: np.ndarray, sin_pan: np.ndarray,
                       mount_height_m: float, l_gap_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """beams_world of beams_rover; each beam's rover frame a row of ``frames_from_poses``, pan as cos, sin."""
+    """beams_world of beams_rover; each beam's rover frame a row of ``frames_from_poses``, pan as cos, sin.
+
+    Computed on the frames' transpose (each component one contiguous row), the same products and sums.
+    """
     sin_t, cos_t = np.sin(tilt_rad), np.cos(tilt_rad)
-    x_axis, y_axis, z_axis = frames[:, 3:6], frames[:, 6:9], frames[:, 9:12]
-    origin = (frames[:, 0:3] + (l_gap_m * sin_t)[:, None] * y_axis
-              + (mount_height_m - l_gap_m * cos_t)[:, None] * z_axis)
-    u = ((-sin_pan)[:, None] * x_axis + (cos_pan * sin_t)[:, None] * y_axis
-         - (cos_pan * cos_t)[:, None] * z_axis)
-    return origin, u
+    f = frames.T.copy()
+    x_axis, y_axis, z_axis = f[3:6], f[6:9], f[9:12]
+    origin = f[0:3] + (l_gap_m * sin_t) * y_axis + (mount_height_m - l_gap_m * cos_t) * z_axis
+    u = (-sin_pan) * x_axis + (cos_pan * sin_t) * y_axis - (cos_pan * cos_t) * z_axis
+    return origin.T.copy(), u.T.copy()
