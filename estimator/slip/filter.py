@@ -2,7 +2,8 @@
 
 State: position along the track p (m), slip ratio s and its rate r (1/s). Each line the encoders' travel
 increment dc drives the position, p += (1 - s) dc, so the slip is observed only while the wheels turn
-(while they stand it is undefined: the estimate says so, and after a long stand its uncertainty is reset).
+(while they stand it is undefined: the estimate says so, the slip and its rate hold, and after a long stand
+the slip's uncertainty is reset and its rate starts again from 0).
 The Kalman filter follows slow changes (ramps, slow oscillation) with white noise on the slip rate. A
 generalised-likelihood-ratio (GLR) test (Willsky and Jones) watches its innovations for the signature of
 a slip jump at any line of the last ``glr_window_s``: when the likelihood ratio passes ``glr_threshold``
@@ -201,10 +202,10 @@ class SlipFilter:
             return self._output(t, 0.0)
         dt = t - self._t
         self._t = t
-        self._watch_stand(dt, d_cmd_m)
-        f = _transition(dt, d_cmd_m)
+        dt_slip = self._watch_stand(dt, d_cmd_m)
+        f = _transition(dt_slip, d_cmd_m)
         self._x = f @ self._x + np.array([d_cmd_m, 0.0, 0.0])
-        self._p = f @ self._p @ f.T + self._noise(dt, d_cmd_m)
+        self._p = f @ self._p @ f.T + self._noise(dt_slip, d_cmd_m)
         rejected, self._dc = False, d_cmd_m
         if est.valid:
             rejected = not self._correct(f, self._travel, math.hypot(est.sigma_m, cfg.sigma_floor_m))
@@ -244,20 +245,29 @@ class SlipFilter:
         n = max(2, round(cfg.glr_window_s / LINE_S))
         self._glr, self._lock = JumpDetector(n, (0.0, 1.0, 0.0)), JumpDetector(n, (1.0, 0.0, 0.0))
 
-    def _watch_stand(self, dt: float, dc: float) -> None:
-        """Time the stand; at the restart after a long one the slip is a new unknown (prior std again)."""
+    def _watch_stand(self, dt: float, dc: float) -> float:
+        """Time the stand; the time over which the slip moves this line (0 while the wheels stand).
+
+        The slip and its rate hold while the wheels stand: the slip is what the turning wheels lose, and a
+        rate carried through a stand would drift the slip by rate x stand. At the restart after a long
+        stand the slip is a new unknown: its std is the prior's again about the slip before the stand
+        (within [0, 1]), and its rate starts from 0 as at the start (a rate kept there, with the rate's
+        small prior std, would drive the new slip along the old trend).
+        """
         cfg = self.config
         if dc <= cfg.v_min_mps * dt:
             self._stood_s += dt
-            return
+            return 0.0
         if self._stood_s >= cfg.stand_reset_s:
             self._p[1:, :] = self._p[:, 1:] = 0.0
             self._p[1:, :1] = 0.0
             self._p[1, 1], self._p[2, 2] = cfg.prior_sigma**2, cfg.slip_accel_noise**2
+            self._x[1], self._x[2] = min(max(float(self._x[1]), 0.0), 1.0), 0.0
             self._glr.clear()
             self._lock.clear()
             self._window.clear()
         self._stood_s = 0.0
+        return dt
 
     def _noise(self, dt: float, dc: float) -> np.ndarray:
         """Process noise for one line: white noise on the slip rate, and the encoders' travel."""
