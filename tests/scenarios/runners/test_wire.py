@@ -43,6 +43,21 @@ def test_an_attitude_is_what_the_drivers_assembler_makes_of_the_amus_frames(k: i
     assert wire_attitude(sample) == received
 
 
+def test_an_attitude_is_the_amus_frames_on_random_attitudes_and_rates_beyond_the_frames_range() -> None:
+    rng = np.random.default_rng(11)
+    for k in range(200):
+        roll, pitch, yaw = rng.uniform(-math.pi, math.pi, 3)
+        rates = rng.normal(0.0, 1.0 if k % 2 else 50.0, 3)  # every other one past the rate frame's clip
+        sample = AttitudeSample(0.02 * k, roll, pitch, yaw, *rates)
+        clock = BusClock()
+        clock.status_time_s(0x101, device_time_ms(sample.t_s))
+        assembler = AmuAssembler(clock, CanDevicesStats())
+        received = None
+        for frame in amu_frames(sample):
+            received = assembler.add(decode_amu(frame)) or received
+        assert wire_attitude(sample) == received
+
+
 def test_an_attitude_moves_to_the_amus_counts_and_no_further() -> None:
     sample = attitude(0.5, 3)
     wired = wire_attitude(sample)
