@@ -37,7 +37,8 @@ def test_the_stuck_alarm_on_a_rover_the_terrain_stops_is_not_false(metrics: dict
     "filter's jump test does not fire and the estimate climbs slowly (0.64 at 60.6 s, the stuck alarm at "
     "68.9 s); in direct mode before its codec pass (7e710ee: the wheel command 0.08 % off the wire's, the "
     "attitude without the AMU's counts) the jump fired at 59.25 s and the RMSE was 0.088: the detector "
-    "is marginal here"))
+    "is marginal here, because the rover is held at the far end of its reference map, where the per-line "
+    "position error is 27-42 mm RMS (6-8 mm over the first metre; docs/results/slip.md)"))
 def test_the_slip_estimate_follows_a_rover_the_terrain_stops(metrics: dict):
     """The slip estimate follows the rover's own slip (1 once the terrain holds it): its RMSE is small
     (0.037 before the keyed draws, 0.088 or 0.172 since, as the jump test fires or not)."""
