@@ -93,6 +93,11 @@ class StuckAlarm:
         self._since: dict[Level, float] = {}
         self._below_since: dict[Level, float] = {}
 
+    def undefined(self) -> None:
+        """The slip is not defined (the wheels stand): a rise in progress starts again once it is, so a
+        count begun before a stand does not complete on the first estimate after it (the prior's std)."""
+        self._since.clear()
+
     def update(self, t_s: float, value: float, sigma: float = math.nan,
                evidence: tuple[float, float] | None = None) -> list[Alarm]:
         """Feed one slip value at device time t_s with the filter's own std, and maybe the evidence (the

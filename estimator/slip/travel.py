@@ -129,6 +129,8 @@ class SlipWatch:
         if slip.valid and self._alarms_on:
             return slip, self.alarm.update(est.t_s, slip.slip, slip.filter_sigma,
                                            (slip.slip_raw, slip.evidence_sigma))
+        if not slip.valid:
+            self.alarm.undefined()
         return slip, []
 
 

@@ -1,9 +1,11 @@
-"""Slip filter: the slip and its rate hold while the wheels stand; a restart does not carry the old trend."""
+"""A restart from a stand: the slip and its rate hold while the wheels stand, no trend or rise carried on."""
 
 import numpy as np
 import pytest
 
+from estimator.slip.alarms import Level, StuckAlarm
 from estimator.slip.filter import SlipFilter
+from estimator.slip.travel import SlipWatch, TravelConfig
 from estimator.slip.travel_estimate import TravelEstimate
 
 DT, V = 0.05, 0.02
@@ -72,3 +74,34 @@ def test_slip_and_rate_hold_while_the_wheels_stand_and_the_rate_restarts_at_zero
     assert r2 == 0.0 and s2 == min(max(s0, 0.0), 1.0)
     # the prior's std, plus one line's process noise
     assert f.state.covariance[1][1] ** 0.5 == pytest.approx(f.config.prior_sigma, rel=1e-4)
+
+
+def test_a_rise_begun_before_a_stand_does_not_complete_on_the_first_estimate_after_it():
+    """The stuck count starts just before the wheels stop; the first slip after the stand (its std the
+    prior's) does not raise it, and a slip that then holds for persist_s again does."""
+    alarm = StuckAlarm()
+    assert alarm.update(0.0, 0.95, 0.05) == [] and alarm.update(0.05, 0.95, 0.05) == []
+    alarm.undefined()  # the wheels stand: no slip
+    assert alarm.update(3.0, 0.95, 0.5) == []
+    t = [3.05 + 0.05 * i for i in range(8)]
+    raised = [a for ti in t for a in alarm.update(ti, 0.95, 0.05)]
+    assert [a.level for a in raised] == [Level.STUCK]
+    assert raised[0].t_s >= t[0] + alarm.config.persist_s - 1e-9
+
+
+def test_the_travel_stage_tells_the_alarms_when_the_wheels_stand():
+    """SlipWatch calls the alarms' ``undefined`` on every line whose slip is not defined."""
+    calls = []
+
+    class Spy(StuckAlarm):
+        def undefined(self) -> None:
+            calls.append(True)
+            super().undefined()
+
+    watch = SlipWatch(TravelConfig())
+    watch.alarm = Spy()
+    watch.update(TravelEstimate(0.0, 0.0, 0.0, SIGMA_M, True), V * DT, V)
+    watch.update(TravelEstimate(DT, V * DT, V * DT, SIGMA_M, True), V * DT, V)
+    assert calls == []
+    watch.update(TravelEstimate(2 * DT, V * DT, 0.0, SIGMA_M, True), 0.0, 0.0)
+    assert calls == [True]
