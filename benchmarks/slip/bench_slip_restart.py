@@ -1,7 +1,8 @@
 """Per-line travel and the slip filter around a restart from a stand, against the simulator's truth. JSON.
 
-Each terrain seed runs a history with stands (``slip_stop_go`` by default) once in direct mode, at the
-scenario's own sensor preset (the datasheet) and speed. Per drive, against the rover's true position:
+Each terrain seed runs a history with stands (``slip_stop_go`` by default) once in direct mode, at an LRF
+preset (``datasheet`` by default) and speed (2 cm/s), as benchmarks/slip/bench_slip_roc.py does. Per drive,
+against the rover's true position:
 
 - ``travel``: each valid line's travel error (its travel less the true travel since the previous valid
   line), RMSE and mean (mm), in the 3 s after each restart from a stand of at least 1 s and elsewhere
@@ -36,13 +37,16 @@ PHASE_BINS = 10
 DRAWS = 20
 
 
-def drive(name: str, seed: int) -> dict:
+def drive(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
     """One run in direct mode: per-line arrays (time, tilt, position, travel, sigma, valid, commanded travel
     and speed, true position) and the run's alarms."""
+    from scenarios.format.loader import parse_scenario, read_scenario
     from scenarios.runners.direct import simulate_run
-    from scenarios.slip_research.corpus import drive_scenario
 
-    run = simulate_run(drive_scenario(name, seed))
+    data, source = read_scenario(name)
+    data.setdefault("rover", {})["speed_m_s"] = speed_m_s
+    data.setdefault("lrf", {})["preset"] = preset
+    run = simulate_run(parse_scenario(data, source, seed=seed, mode="direct"))
     try:
         rover = run.bench.world.truth.channel("rover")
         move_start = run.bench.timeline.move_start_s
@@ -169,12 +173,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--history", default="slip_stop_go")
     ap.add_argument("--seeds", nargs="+", type=int, default=[8, 9])
+    ap.add_argument("--speed-cm-s", type=float, default=2.0)
+    ap.add_argument("--preset", default="datasheet", choices=["datasheet", "ideal"])
     a = ap.parse_args()
     v_min = SlipFilterConfig().v_min_mps
     t0 = time.perf_counter()
     runs, pooled = [], []
     for seed in a.seeds:
-        d = drive(a.history, seed)
+        d = drive(a.history, seed, a.speed_cm_s / 100, a.preset)
         turning, starts = restarts(d, v_min)
         at, other = windows(d, turning, starts)
         pooled += other
@@ -189,7 +195,8 @@ def main() -> None:
         by_phase.append({"phase": [k / PHASE_BINS, (k + 1) / PHASE_BINS], "windows": int(m.sum()),
                          "mean": _r(e.mean()) if e.size else None,
                          "rms": _r(np.sqrt(np.mean(e**2))) if e.size else None})
-    print(json.dumps({"benchmark": "slip_restart", "history": a.history,
+    print(json.dumps({"benchmark": "slip_restart", "history": a.history, "preset": a.preset,
+                      "speed_cm_s": a.speed_cm_s,
                       "wall_s": round(time.perf_counter() - t0, 1), "runs": runs,
                       "other_windows_by_nod_phase": by_phase}, indent=1))
 
