@@ -9,7 +9,9 @@ estimator can reach from the line's own noise, with the matcher's 2 mm z prior a
 attitude spread (+-1 deg uniform: 0.58 deg) as priors: a perfect map, no map noise. Reported: the
 bound's RMS and median per tilt, the share of lines within 10 mm it allows (the mean over lines of
 P(|N(0, sigma_i)| < 10 mm)), and the dense matcher's RMSE and share against the standing sweep's map
-on the same lines. JSON.
+on the same lines. ``--preset datasheet`` runs the bench with the LRF's datasheet errors, and each point's
+range sigma is then the datasheet model's at its range and incidence on the true terrain
+(bench/sensors/lrf_model.py; its run bias and mixed pixels are not counted). JSON.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import math
 import numpy as np
 from scipy.stats import norm
 
+from bench.sensors.lrf_datasheet import return_signal
+from bench.sensors.lrf_model import PRESETS, error_model
 from estimator.geometry.compensation import DEFAULT_GEOMETRY
 from estimator.geometry.frames import level_from_rover
 from estimator.slip.matchers.dense_fit import rotation
@@ -44,8 +48,30 @@ def ray_directions(result) -> np.ndarray:
     return u @ np.asarray(rot).T
 
 
-def bound_m(points, u, refmap, prior, theta, sigma_r_m: float, att_sd_rad: float) -> float:
-    """The CRB of Y (m) for one line at the solution theta (y, z, pitch, roll, yaw) on ``refmap``."""
+def ranges_m(result) -> np.ndarray:
+    """Range of each point of a LineResult from the LRF's pan centre (the rover frame's geometry)."""
+    g, t = DEFAULT_GEOMETRY, result.tilt_rad
+    psi = g.pan_rad(result.steps)
+    u = np.c_[-np.sin(psi), np.cos(psi) * np.sin(t), -np.cos(psi) * np.cos(t)]
+    centre = np.array([0.0, g.l_gap_m * math.sin(t), g.mount_height_m - g.l_gap_m * math.cos(t)])
+    return ((np.asarray(result.local_uncompensated, dtype=float) - centre) * u).sum(axis=1)
+
+
+def range_sigma_m(sigma_r_m: float, model, ranges_m: np.ndarray, uq: np.ndarray, hx: np.ndarray,
+                  hy: np.ndarray) -> np.ndarray | float:
+    """Each point's range sigma: ``sigma_r_m`` (ideal), or the datasheet model's at its range and
+    incidence."""
+    if model is None:
+        return sigma_r_m
+    cos_inc = np.abs(uq[:, 2] - hx * uq[:, 0] - hy * uq[:, 1]) / np.sqrt(1.0 + hx * hx + hy * hy)
+    sigma_mm = model.sigma_mm(return_signal(model, ranges_m, cos_inc))
+    return np.hypot(1e-3 * sigma_mm, QUANTUM_M / math.sqrt(12))
+
+
+def bound_m(points, u, refmap, prior, theta, sigma_r_m: float, att_sd_rad: float, model=None,
+            ranges_m: np.ndarray | None = None) -> float:
+    """The CRB of Y (m) for one line at the solution theta (y, z, pitch, roll, yaw) on ``refmap``
+    (with ``model``, the datasheet's range sigma at each point's range ``ranges_m``)."""
     rot = rotation(*theta[2:])
     q, uq = points @ rot.T, u @ rot.T
     h, hx, hy, inside = refmap.height_grad_raw(q[:, 0] + prior.x_m, q[:, 1] + theta[0])
@@ -53,12 +79,13 @@ def bound_m(points, u, refmap, prior, theta, sigma_r_m: float, att_sd_rad: float
     px, py, pz = q[m].T
     hx, hy = hx[m], hy[m]
     jac = np.stack([-hy, np.ones_like(hy), py + hy * pz, -px - hx * pz, hx * py - hy * px])
-    s = sigma_r_m * np.abs(uq[m, 2] - hx * uq[m, 0] - hy * uq[m, 1])
+    sig = range_sigma_m(sigma_r_m, model, None if ranges_m is None else ranges_m[m], uq[m], hx, hy)
+    s = sig * np.abs(uq[m, 2] - hx * uq[m, 0] - hy * uq[m, 1])
     fisher = (jac / s**2) @ jac.T + np.diag([0.0, Z_PRIOR_M**-2, *[att_sd_rad**-2] * 3])
     return math.sqrt(np.linalg.inv(fisher)[0, 0])
 
 
-def run_lines(run, sigma_r_m: float, att_deg: float) -> list[dict]:
+def run_lines(run, sigma_r_m: float, att_deg: float, model=None) -> list[dict]:
     """Per line: tilt, bound (mm), dense error against the standing map (mm, NaN: flagged)."""
     dense = get_matcher("dense")
     exact, standing = terrain_map(run), reference_map(run.ref, TravelConfig())[0]
@@ -73,7 +100,9 @@ def run_lines(run, sigma_r_m: float, att_deg: float) -> list[dict]:
             continue
         fit = at_truth.attitude
         theta = np.array([at_truth.y_m, at_truth.z_m, fit.pitch_rad, fit.roll_rad, fit.yaw_rad])
-        crb = bound_m(pts[fin], ray_directions(cur)[fin], exact, prior, theta, sigma_r_m, att_sd)
+        ranges = ranges_m(cur)[fin] if model is not None else None
+        crb = bound_m(pts[fin], ray_directions(cur)[fin], exact, prior, theta, sigma_r_m, att_sd, model,
+                      ranges)
         est = dense.match(line, standing, prior)
         out.append({"tilt": round(math.degrees(line.tilt_rad)), "crb": 1e3 * crb,
                     "err": 1e3 * (est.d_m - d_true) if est.valid else math.nan})
@@ -96,16 +125,20 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10, help="terrain seeds (3 + 0 .. 3 + N - 1, as fig15)")
     ap.add_argument("--attitude-deg", type=float, default=1.0)
     ap.add_argument("--noise-mm", type=float, default=3.0, help="range noise the bound assumes (the bench's)")
+    ap.add_argument("--preset", choices=PRESETS, default="ideal",
+                    help="the LRF's error preset of the runs (datasheet: the bound uses its noise model)")
     a = ap.parse_args()
     if a.seeds < 1 or a.noise_mm <= 0:
         ap.error(f"--seeds must be >= 1 and --noise-mm > 0 (got {a.seeds}, {a.noise_mm})")
     sigma_r = math.hypot(a.noise_mm * 1e-3, QUANTUM_M / math.sqrt(12))
+    model = error_model(a.preset)
     rows = [r for seed in range(a.seeds) for tilt in BENCH_TILTS_DEG
-            for r in run_lines(fixed_tilt_run(tilt, BENCH_MOVING_S, 3 + seed, a.attitude_deg), sigma_r,
-                               a.attitude_deg)]
+            for r in run_lines(fixed_tilt_run(tilt, BENCH_MOVING_S, 3 + seed, a.attitude_deg, a.preset),
+                               sigma_r, a.attitude_deg, model)]
     res = {"all": summary(rows), **{str(round(t)): summary([r for r in rows if r["tilt"] == round(t)])
                                     for t in BENCH_TILTS_DEG}}
-    cfg = {"terrain_seeds": [3, 3 + a.seeds - 1], "tilts_deg": BENCH_TILTS_DEG, "noise_mm": a.noise_mm,
+    cfg = {"terrain_seeds": [3, 3 + a.seeds - 1], "tilts_deg": BENCH_TILTS_DEG, "preset": a.preset,
+           "noise_mm": a.noise_mm if model is None else "datasheet model",
            "attitude_error_deg": a.attitude_deg}
     print(json.dumps({"benchmark": "line_bound", "config": cfg, "results": res}, indent=1))
 

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 
+from bench.sensors.lrf_model import PRESETS
 from estimator.slip.matchers.paper import FeatureMatchConfig
 from estimator.slip.matching import get_matcher
 from estimator.slip.travel import TravelConfig, reference_map
@@ -87,13 +88,13 @@ def _summary(rows: list[dict]) -> dict:
             "p99_ms": round(float(np.percentile(ms, 99)), 3)}
 
 
-def run_bench(seed0: int, n_terrains: int, att_deg: float) -> dict:
+def run_bench(seed0: int, n_terrains: int, att_deg: float, preset: str = "ideal") -> dict:
     """Dense on the bench Figure 15 set-up: truth prior and 15 cm off; split by tilt; attitude residuals."""
     dense = get_matcher("dense")
     rows: dict[str, list[dict]] = {"prior": [], "prior_15cm": []}
     for seed in range(seed0, seed0 + n_terrains):
         for tilt in BENCH_TILTS_DEG:
-            run = fixed_tilt_run(tilt, BENCH_MOVING_S, 3 + seed, att_deg)
+            run = fixed_tilt_run(tilt, BENCH_MOVING_S, 3 + seed, att_deg, preset)
             rows["prior"] += _bench_rows(run, dense, 0.0)
             rows["prior_15cm"] += _bench_rows(run, dense, 0.15)
     out = {k: _summary(v) for k, v in rows.items()}
@@ -121,14 +122,16 @@ def main() -> None:
     ap.add_argument("--bench", action="store_true", help="dense on the PyBullet bench's Figure 15 set-up")
     ap.add_argument("--seeds", type=int, default=10, help="--bench: terrain seeds (seed0 .. seed0 + N - 1)")
     ap.add_argument("--seed0", type=int, default=0, help="--bench: first terrain seed (fig15 uses 0..9)")
+    ap.add_argument("--preset", choices=PRESETS, default="ideal",
+                    help="--bench: the LRF's error preset (ideal: the Figure 15 set-up's 3 mm)")
     a = ap.parse_args()
     if a.bench:
         if a.seeds < 1 or a.seed0 < 0:
             ap.error(f"--seeds must be >= 1 and --seed0 >= 0 (got {a.seeds}, {a.seed0})")
         with one_core():
-            res = run_bench(a.seed0, a.seeds, a.attitude_deg)
+            res = run_bench(a.seed0, a.seeds, a.attitude_deg, a.preset)
         cfg = {"source": "bench", "terrain_seeds": [a.seed0, a.seed0 + a.seeds - 1],
-               "tilts_deg": BENCH_TILTS_DEG, "attitude_error_deg": a.attitude_deg}
+               "tilts_deg": BENCH_TILTS_DEG, "attitude_error_deg": a.attitude_deg, "lrf_preset": a.preset}
         print(json.dumps({"benchmark": "matching_bench", "config": cfg, "results": res}, indent=1))
         return
     n_t, n_l = (10, 100) if a.accuracy else (2, 50)

@@ -52,15 +52,19 @@ def _run(scn):
     return ref, moving, rover, tl, terrain
 
 
-def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_deg: float = 1.0) -> TiltRun:
-    """Reference sweep, then no-slip driving at a held tilt, with the rover truth and the terrain."""
+def fixed_tilt_run(tilt_deg: float, moving_s: float, seed: int, attitude_error_deg: float = 1.0,
+                   lrf_preset: str = "ideal") -> TiltRun:
+    """Reference sweep, then no-slip driving at a held tilt, with the rover truth and the terrain.
+
+    ``lrf_preset``: the LRF's error preset (``ideal``: slip_ramp's 3 mm, the Figure 15 set-up).
+    """
     scn = load_scenario("slip_ramp", mode="direct")
     att = AttitudeErrorConfig(mode="uniform", bound_deg=attitude_error_deg, axes="both", per_line=True) \
         if attitude_error_deg > 0 else AttitudeErrorConfig()
     scn = dataclasses.replace(
         scn.with_overrides(seed=seed), duration_s=moving_s, slip=SlipConfig(()),
         tilt=TiltConfig(reference="sweep", plan="hold", start_deg=tilt_deg, end_deg=tilt_deg),
-        attitude_error=att)
+        attitude_error=att, lrf=dataclasses.replace(scn.lrf, preset=lrf_preset))
     ref, moving, rover, _, terrain = _run(scn)
     return TiltRun(ref, moving, rover, terrain)
 

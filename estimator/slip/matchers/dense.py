@@ -21,7 +21,7 @@ from estimator.slip.matching import (
 )
 from estimator.slip.reference.refmap import LevelLine, ReferenceMap, smooth_line
 from estimator.slip.travel_estimate import AttitudeFit
-from estimator.validation import integer, number
+from estimator.validation import flag, integer, number
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,10 @@ class DenseConfig(MatchConfig):
     truncate_m: float = number(0.05, 0.0, None, lo_open=True)
     starts: int = integer(2, 1)
     coarse_yaws: int = integer(1, 1)
-    iterations: int = integer(8, 1)
+    iterations: int = integer(5, 1)
+    """Gauss-Newton iterations at most per start (the winning start has mostly converged by 4 or 5; a start
+    that is still moving then is a wrong minimum, which more iterations only polish: 8 cost 19 % more time
+    on the bench's Figure 15 lines for a 0.04 mm larger RMSE)."""
     robust_scale_m: float = number(0.01, 0.0, None, lo_open=True)
     z_prior_sigma_m: float = number(0.002, 0.0, None, lo_open=True)
     effective_points: float = number(50.0, 0.0, None, lo_open=True)
@@ -44,6 +47,12 @@ class DenseConfig(MatchConfig):
     map_height_error_m: float = number(0.0005, 0.0, None)
     """Reference-map height error shared by a line's points: sigma_y gains it / the RMS slope along Y."""
     degenerate_sigma_m: float = number(0.01, 0.0, None, lo_open=True)
+    noise_weights: bool = flag(False)
+    """Weight each point by its range noise projected on the residual (ray direction, map slope, range)."""
+    range_noise_m: float = number(0.003, 0.0, None, lo_open=True)
+    """The LRF's range noise (1 sigma) that ``noise_weights`` assumes at zero range."""
+    range_noise_per_m: float = number(0.0, 0.0, None)
+    """Its growth per metre of range (0: the same at every range, the ideal sensor)."""
     smooth_points: int = integer(9, 0)
     min_contrast: float = number(0.4, 0.0, None)
 

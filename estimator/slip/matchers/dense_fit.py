@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from estimator.constants import LRF_MOUNT_HEIGHT_M
 from estimator.slip.reference.grid_cells import CellLookup, GridCells
 
 if TYPE_CHECKING:
@@ -28,6 +29,42 @@ Start = tuple[float, float, float]
 """Where a fine fit starts: (y_m, z_m, yaw_rad)."""
 PointCosts = tuple[float, float, np.ndarray]
 """A solution's data cost, residual variance s2 and per-point cost (NaN off the map)."""
+_MIN_PROJECTION = 0.05
+"""Floor of a ray's projection on the residual (|u_z - grad h . u|): a grazing ray keeps a finite sigma."""
+
+
+class Rays(NamedTuple):
+    """Each point's ray from the LRF (unit vectors (3, N)) and the range noise variance along it (N,)."""
+
+    u: np.ndarray
+    var_m2: np.ndarray
+
+
+def point_rays(pts_t: np.ndarray, cfg: DenseConfig) -> Rays | None:
+    """The rays of the line's points (3, N) from the LRF above the rover and their range noise variance
+    (``range_noise_m``, growing by ``range_noise_per_m`` per m); None without ``noise_weights``."""
+    if not cfg.noise_weights:
+        return None
+    d = pts_t - np.array([[0.0], [0.0], [LRF_MOUNT_HEIGHT_M]])
+    rng = np.sqrt(np.einsum("in,in->n", d, d))
+    return Rays(d / rng, cfg.range_noise_m**2 + (cfg.range_noise_per_m * rng) ** 2)
+
+
+def _point_weights(rays: Rays | None, hx: np.ndarray, hy: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """Per solution and point: the inverse of the range noise projected on the residual, sigma_r^2
+    (u_z - grad h . u)^2, over its mean on the map (1 on average: the sums keep their scale); ``on``
+    (0 off the map) without rays."""
+    if rays is None:
+        return on.astype(float)
+    u = rays.u
+    proj = u[2] - hx * u[0] - hy * u[1]
+    np.abs(proj, out=proj)
+    np.maximum(proj, _MIN_PROJECTION, out=proj)
+    proj *= proj
+    proj *= rays.var_m2
+    inv: np.ndarray = on / proj
+    inv *= (on.sum(axis=1) / np.maximum(inv.sum(axis=1), 1e-300))[:, None]
+    return inv
 
 
 class FineFit(NamedTuple):
@@ -71,6 +108,7 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list[Start
     """Fine fit from each (y, z, yaw) start; per start (cost, theta, formal sigma_y, reported sigma_y,
     covariance, per-point cost) or None where too few points stay on the map."""
     pts_t = np.ascontiguousarray(pts.T)
+    rays = point_rays(pts_t, cfg)
     n_starts = len(starts)
     s_att = math.radians(max(cfg.attitude_error_deg, 0.05))
     theta = np.array([[st[0], st[1], 0.0, 0.0, st[2]] for st in starts], dtype=float)
@@ -84,7 +122,7 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list[Start
     idx = np.arange(n_starts)  # the starts still moving
     for _ in range(cfg.iterations):
         th = theta[idx]
-        a, g, msig, enough = _normal_equations(pts_t, cells, th, offsets, cfg)
+        a, g, msig, enough = _normal_equations(pts_t, cells, th, offsets, cfg, rays)
         if not enough.all():
             alive[idx[~enough]] = False
             idx, th, a, g, msig = idx[enough], th[enough], a[enough], g[enough], msig[enough]
@@ -99,7 +137,7 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list[Start
     out: list[FineFit | None] = [None] * n_starts
     idx = np.flatnonzero(alive)
     if idx.size:
-        costs = _final_costs(pts_t, cells, theta[idx], offsets, cfg)
+        costs = _final_costs(pts_t, cells, theta[idx], offsets, cfg, rays)
         covs = np.linalg.inv(normal[idx])
         for i, cov, ms, fc in zip(idx, covs, map_sigma[idx], costs, strict=True):
             if fc is None:
@@ -113,7 +151,8 @@ def fit_starts(pts: np.ndarray, cells: GridCells, x_m: float, starts: list[Start
 
 
 def _normal_equations(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, offsets: tuple[float, float],
-                      cfg: DenseConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                      cfg: DenseConfig,
+                      rays: Rays | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per solution: the weighted normal matrix and gradient of the data term, the map's sigma_y and
     whether enough points lie on the map.
 
@@ -137,8 +176,11 @@ def _normal_equations(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, of
     rows[:, 4] -= hy * px
     r = rows[:, N_PARAMS]
     np.subtract(pz + theta[:, 1:2], h, out=r)
+    prec = _point_weights(rays, hx, hy, on)
     u = r / cfg.robust_scale_m
-    wgt = on / (1.0 + u * u)
+    u *= u
+    u *= prec
+    wgt = prec / (1.0 + u)
     m = (rows * wgt[:, None, :]) @ rows.transpose(0, 2, 1)
     w_sum, wr2 = m[:, 1, 1], m[:, N_PARAMS, N_PARAMS]
     s2 = np.maximum(wr2 / np.maximum(w_sum - N_PARAMS, 1), 1e-8)
@@ -149,15 +191,20 @@ def _normal_equations(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, of
 
 
 def _final_costs(pts_t: np.ndarray, cells: GridCells, theta: np.ndarray, offsets: tuple[float, float],
-                 cfg: DenseConfig) -> list[PointCosts | None]:
+                 cfg: DenseConfig, rays: Rays | None = None) -> list[PointCosts | None]:
     """Per solution at its final parameters: (data cost, s2, per-point cost); None: too few on the map."""
     q = _turned(pts_t, theta)
-    h, on = cells.height(*_lookup(cells, q, theta, offsets))
+    if rays is None:
+        h, on = cells.height(*_lookup(cells, q, theta, offsets))
+        prec = on.astype(float)
+    else:
+        h, hx, hy, on = cells.height_grad(*_lookup(cells, q, theta, offsets))
+        prec = _point_weights(rays, hx, hy, on)
     n = on.sum(axis=1)
     r = q[:, 2] + theta[:, 1:2] - h
     u = r / cfg.robust_scale_m
-    uu = u * u
-    wgt = on / (1.0 + uu)
+    uu = u * u * prec
+    wgt = prec / (1.0 + uu)
     s2 = np.maximum(np.einsum("sn,sn->s", wgt, r * r) / np.maximum(wgt.sum(axis=1) - N_PARAMS, 1), 1e-8)
     cost = np.log1p(uu)
     data = (cost * on).sum(axis=1) / np.maximum(n, 1) * (cfg.robust_scale_m**2 * cfg.effective_points)
