@@ -56,6 +56,7 @@ from estimator.slip.refine import StreamRefiner, refine_config
 
 if TYPE_CHECKING:
     from estimator.onboard.ground.session import GroundLink
+    from estimator.slip.travel import TravelRecord
 
 log = logging.getLogger("rover-onboard")
 T = TypeVar("T")
@@ -118,6 +119,9 @@ class OnboardApp:
         self.tilt_schedule = TiltSchedule(cfg.tilt_schedule, (cfg.plan.start_deg, cfg.plan.end_deg)) \
             if cfg.tilt_schedule.enabled else None
         """The moving nod narrowed while the stuck risk is high ([tilt_schedule]; off: the plan's nod)."""
+        self.resweeps: list[dict[str, float]] = []
+        """The reference sweeps the onboard took by itself ([slip] resweep_after_m): line time, travel."""
+        self._resweep_due: dict[str, float] | None = None
         self.waiting: deque[ScanLine] = deque()
         self.counters = Counters()
         self.stopped_by = "plan"
@@ -212,6 +216,7 @@ class OnboardApp:
             self._arrived(line)
         self._route_lines()
         self._collect()
+        self._resweep_if_due()
         if self.ground is not None:
             self.ground.poll(self.controller.t_known_s)
         if self.clocks.reboot is not None:
@@ -391,10 +396,37 @@ class OnboardApp:
                 log.info("tilt schedule: the nod %s to %.1f..%.1f deg at t=%.3f s",
                          "narrows" if self.tilt_schedule.narrow else "widens", *nod, rec.t_s)
                 self._send(self.controller.set_nod(*nod))
+        if rec is not None and phase == "moving":
+            self._travel_seen(rec)
         for alarm in () if rec is None else rec.alarms:
             log.warning("stuck-risk %s at t=%.3f s: slip %.3f (threshold %.2f, sigma %.3f)",
                         alarm.level.name.lower(), alarm.t_s, alarm.value, alarm.threshold, alarm.sigma)
         return ready
+
+    def _travel_seen(self, rec: TravelRecord) -> None:
+        """A new reference sweep falls due once a valid line's travel since the last one reaches
+        ``[slip] resweep_after_m`` (taken after the pass, by ``_resweep_if_due``)."""
+        limit_m = self.cfg.slip.resweep_after_m
+        if limit_m > 0.0 and self._resweep_due is None and rec.travel.valid and rec.travel.y_m >= limit_m:
+            self._resweep_due = {"t_s": rec.t_s, "travel_m": rec.travel.y_m}
+
+    def _resweep_if_due(self) -> None:
+        """The due reference sweep, through ``new_reference`` as the ground command takes it."""
+        due, self._resweep_due = self._resweep_due, None
+        if due is None or self.controller.phase != "moving":
+            return
+        if (refused := self.new_reference()) == "":
+            self.resweeps.append({**due, "commanded_s": self.controller.t_known_s})
+            log.info("new reference sweep after %.3f m of travel (line t=%.3f s)", due["travel_m"],
+                     due["t_s"])
+        else:
+            log.warning("resweep after %.3f m not taken: %s", due["travel_m"], refused)
+
+    @property
+    def answers_slip(self) -> bool:
+        """True when the plan's commands answer the slip stage ([tilt_schedule], [slip] resweep_after_m): a
+        runner that steps the world itself then waits for the stage (``catch_up``)."""
+        return self.tilt_schedule is not None or (self.slip is not None and self.cfg.slip.resweep_after_m > 0)
 
     def run(self) -> dict[str, Any]:
         """Run the plan to its end (or until stopped); always stops the rover and writes the results.
@@ -559,6 +591,7 @@ class OnboardApp:
         the slip stage (``[tilt_schedule]``): the tilt's commands then come at the same device time on any
         host, as soon as the pipeline gives each line (on the rover they come after the stage's lag)."""
         self._collect(final=True)
+        self._resweep_if_due()
 
     def flush(self) -> None:
         """Route the lines still waiting, flush the pipeline and collect its last results."""
@@ -664,6 +697,7 @@ class OnboardApp:
             "lrf_stats": device_stats(self.lrf), "can_stats": device_stats(self.can),
             **({"slip": self.slip.summary()} if self.slip is not None else {}),
             **({"tilt_schedule": self.tilt_schedule.summary()} if self.tilt_schedule is not None else {}),
+            **({"resweeps": list(self.resweeps)} if self.cfg.slip.resweep_after_m > 0 else {}),
             **({"telemetry": self.ground.summary()} if self.ground is not None else {}),
             **({} if (refined := self.refinement_summary()) is None else {"attitude_refinement": refined}),
         }

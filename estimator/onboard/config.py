@@ -217,6 +217,8 @@ class SlipOptions(Validated):
                                     doc="the alarms start once the filter's slip std first falls to this")
     map_fusion: bool = flag(False, doc="fuse confident moving lines into the reference map ahead of the "
                                        "rover (estimator.slip.map_fusion)")
+    resweep_after_m: float = number(0.0, 0.0, 20.0, doc="a new standing reference sweep taken by the onboard "
+                                    "once the matched travel since the last one reaches this (m); 0: never")
     filter: SlipFilterConfig = section(SlipFilterConfig, doc="the slip filter; its keys sit in [slip]")
 
 
@@ -274,7 +276,20 @@ def schedule_problems(cfg: OnboardConfig) -> list[Problem]:
     return problems
 
 
-SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma", "map_fusion")
+def resweep_problems(cfg: OnboardConfig) -> list[Problem]:
+    """A resweep after some travel needs the slip stage (its travel) and a plan with a reference sweep."""
+    if cfg.slip.resweep_after_m <= 0.0:
+        return []
+    problems: list[Problem] = []
+    if not cfg.slip.enabled:
+        problems.append(("slip.resweep_after_m", "a value above 0 needs [slip] enabled = true (the travel is "
+                                                 "the slip stage's)"))
+    if not cfg.plan.reference:
+        problems.append(("slip.resweep_after_m", "a value above 0 needs a plan with a reference sweep"))
+    return problems
+
+
+SLIP_OWN_KEYS = ("enabled", "matcher", "alarm_max_sigma", "map_fusion", "resweep_after_m")
 """Keys of [slip] that are SlipOptions' own; the others are the slip filter's (SlipFilterConfig)."""
 
 
@@ -395,7 +410,7 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Onboa
     output = values.pop("output")
     parts = {name: sections(OnboardConfig)[name](**table) for name, table in values.items()}
     cfg = OnboardConfig(output_dir=output["dir"], **parts, **onboard)
-    if problems := schedule_problems(cfg):
+    if problems := schedule_problems(cfg) + resweep_problems(cfg):
         raise ConfigError(format_problems(source, problems))
     return cfg
 

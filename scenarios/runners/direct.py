@@ -96,15 +96,15 @@ def world_fault_plan(scn: Scenario) -> FaultPlan:
 
 
 def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
-          on_step: Callable[[float], None] | None = None) -> dict:
+          on_step: Callable[[float], None] | None = None, reference_s: float = 0.0) -> dict:
     """Step the world and the app in turn until the plan is done and its last lines are in; ``on_step``
-    gets the simulated time after each world step."""
+    gets the simulated time after each world step; ``reference_s`` more for each new reference sweep."""
     world = devices.world
     wall_sim = wall_est = 0.0
     app.begin()
     while not (app.controller.done and app.last_lines_in()):
         stopping.check()  # a signal stops the run between two steps
-        if world.clock.t_s > limit_s:
+        if world.clock.t_s > limit_s + app.controller.references * reference_s:
             raise DeviceTimeout(f"the onboard plan had not ended at t={world.clock.t_s:.1f} s "
                                 f"(phase {app.controller.phase!r}; limit {limit_s:.1f} s)")
         t0 = time.perf_counter()
@@ -114,7 +114,7 @@ def _play(app: OnboardApp, devices: InProcessDevices, limit_s: float,
             on_step(world.clock.t_s)
         t1 = time.perf_counter()
         app.step()
-        if app.tilt_schedule is not None:  # the tilt answers the slip stage: the world waits for it
+        if app.answers_slip:  # the plan answers the slip stage (tilt schedule, resweep): the world waits
             app.catch_up()
         wall_est += time.perf_counter() - t1
         wall_sim += t1 - t0
@@ -148,11 +148,12 @@ def simulate_run(scn: Scenario, telemetry_to: Sequence[str] = (), onboard_dir: P
                              onboard_tables)
         app = OnboardApp(cfg, devices.lrf, devices.can)
         app.open_ground()
-        end_s = timeline_of(scn).move_end_s
+        tl = timeline_of(scn)
+        end_s = tl.move_end_s
         feed = None if link is None else (
             lambda t: link.feed(t, lambda t0: truth_since(bench.world.truth, t0), end_s))
         try:
-            timing = _play(app, devices, end_s + PLAN_SLACK_S, feed)
+            timing = _play(app, devices, end_s + PLAN_SLACK_S, feed, tl.move_start_s)
         finally:
             app.close_ground()
         bench.timeline = timeline_of_phases(app.controller.intervals)
