@@ -50,6 +50,7 @@ def resweep_run():
     return direct, rover
 
 
+@pytest.mark.slow
 def test_the_onboard_takes_its_own_reference_sweep_after_the_travel(resweep_run):
     direct, rover = resweep_run
     summary = direct.onboard
