@@ -103,3 +103,8 @@ def test_terrain_map_is_the_bench_terrain_in_the_standing_frame():
     assert np.median(diff) < 2e-4 and diff.max() < 0.01
     errs = slip_common.bench_travel_errors_mm({"dense": fig15.get_matcher("dense")}, run, refmap=rm)["dense"]
     assert errs.size == len(run.moving) - 1 and np.isfinite(errs).any()
+
+
+def test_fixed_tilt_run_refuses_an_unknown_lrf_preset_naming_the_known():
+    with pytest.raises(ConfigError, match=r"ideal.*datasheet"):
+        slip_common.fixed_tilt_run(50.0, 0.3, 3, 1.0, "bogus")
