@@ -41,17 +41,12 @@ def drive(name: str, seed: int, speed_m_s: float, preset: str) -> dict:
     """One run in direct mode: per-line arrays (time, tilt, position, travel, sigma, valid, commanded travel
     and speed, true position) and the run's alarms."""
     from scenarios.format.loader import parse_scenario, read_scenario
-    from scenarios.runners.direct import simulate_run
+    from scenarios.slip_research.corpus import simulate_drive
 
     data, source = read_scenario(name)
     data.setdefault("rover", {})["speed_m_s"] = speed_m_s
     data.setdefault("lrf", {})["preset"] = preset
-    run = simulate_run(parse_scenario(data, source, seed=seed, mode="direct"))
-    try:
-        rover = run.bench.world.truth.channel("rover")
-        move_start = run.bench.timeline.move_start_s
-    finally:
-        run.bench.close()
+    run, rover, move_start = simulate_drive(parse_scenario(data, source, seed=seed, mode="direct"))
     recs = run.records or []
     tilt = {r.t_s: r.tilt_rad for r in run.results}
     t = np.array([r.t_s for r in recs])

@@ -43,16 +43,21 @@ def drive_scenario(name: str, seed: int, speed_m_s: float | None = None,
     return scn
 
 
-def record_drive(scn: Scenario) -> dict[str, np.ndarray]:
-    """Simulate a scenario once (direct mode, slip stage on): the per-line corpus arrays and the truth."""
+def simulate_drive(scn: Scenario):
+    """Simulate a scenario once in direct mode: the run (its bench closed), the truth's rover channel and
+    the moving part's start (s)."""
     from scenarios.runners.direct import simulate_run
 
     run = simulate_run(scn)
     try:
-        rover = run.bench.world.truth.channel("rover")
-        move_start = run.bench.timeline.move_start_s
+        return run, run.bench.world.truth.channel("rover"), float(run.bench.timeline.move_start_s)
     finally:
         run.bench.close()
+
+
+def record_drive(scn: Scenario) -> dict[str, np.ndarray]:
+    """Simulate a scenario once (direct mode, slip stage on): the per-line corpus arrays and the truth."""
+    run, rover, move_start = simulate_drive(scn)
     recs = run.records or []
     t = np.array([r.t_s for r in recs])
     truth = truth_from_log(rover, TravelConfig().slip_filter.v_min_mps)
