@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.draws import STREAM_ATTITUDE_NOISE, STREAM_ATTITUDE_UNIFORM, keyed_rng
-from bench.pose_history import SMALL_QUERY
 from bench.rotations import attitude_one
 from estimator.protocols.samples import AttitudeSample
 from estimator.validation import Problem, Validated, choice, instance, integer, number
@@ -157,11 +156,7 @@ class AttitudeSensorModel:
                  errors: AttitudeErrorModel) -> list[AttitudeSample]:
         """The samples at ``times``, one rover_pose_at for all, the rest in floats (one or two a step)."""
         t_before = np.maximum(times - self.config.rate_dt_s, t0_s)
-        pose_one = getattr(getattr(world, "history", None), "pose_one", None)
-        if pose_one is not None and len(times) <= SMALL_QUERY // 2:  # the scalar path, without the arrays
-            rot = [pose_one(t)[1] for t in t_before.tolist() + times.tolist()]
-        else:
-            rot = world.rover_pose_at(np.concatenate([t_before, times]))[1].tolist()
+        rot = world.rover_pose_at(np.concatenate([t_before, times]))[1].tolist()  # a few: the scalar path
         angles = [attitude_one(r) for r in rot]
         n = len(times)
         samples = []

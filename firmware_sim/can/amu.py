@@ -37,16 +37,22 @@ def gravity_g(sample: AttitudeSample) -> tuple[float, float, float]:
     return g_fwd, g_right, g_down
 
 
-def amu_frames(sample: AttitudeSample, offset_deg: float = 0.0) -> list[CanFrame]:
-    """The three frames of one cycle (AMU codec); accel = gravity in the sensor axes (assumed).
+def amu_attitude_frames(sample: AttitudeSample, offset_deg: float = 0.0) -> list[CanFrame]:
+    """The angle and rate frames of one cycle (AMU codec), the first two of ``amu_frames``.
 
-    ``offset_deg`` shifts the reported roll and pitch only (a fault's bias or spike); the rates and the
-    accelerations stay those of the true sample.
+    ``offset_deg`` shifts the reported roll and pitch only (a fault's bias or spike); the rates stay those
+    of the true sample.
     """
-    angles, _ = amu_from_attitude(offset_attitude(sample, offset_deg))
-    _, rates = amu_from_attitude(sample)
-    return [encode_amu(angles, clip=True), encode_amu(rates, clip=True),
-            encode_amu(AmuAccel(*gravity_g(sample)), clip=True)]
+    angles, rates = amu_from_attitude(sample)
+    if offset_deg:
+        angles = amu_from_attitude(offset_attitude(sample, offset_deg))[0]
+    return [encode_amu(angles, clip=True), encode_amu(rates, clip=True)]
+
+
+def amu_frames(sample: AttitudeSample, offset_deg: float = 0.0) -> list[CanFrame]:
+    """The three frames of one cycle (AMU codec): angles, rates and accel = gravity in the sensor axes
+    (assumed), which no offset shifts."""
+    return [*amu_attitude_frames(sample, offset_deg), encode_amu(AmuAccel(*gravity_g(sample)), clip=True)]
 
 
 class AmuDevice:

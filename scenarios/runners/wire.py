@@ -16,16 +16,10 @@ import functools
 import math
 
 from estimator.constants import WHEEL_RADIUS_M as ONBOARD_WHEEL_RADIUS_M
-from estimator.protocols.amu import (
-    AmuAngles,
-    AmuRates,
-    amu_from_attitude,
-    attitude_sample,
-    decode_amu,
-    encode_amu,
-)
+from estimator.protocols.amu import AmuAngles, AmuRates, attitude_sample, decode_amu
 from estimator.protocols.motors import TiltCommand, TiltStatus, WheelCommand, decode_motor, encode_motor
 from estimator.protocols.samples import AttitudeSample, ScanLine, TiltSample, WheelSample
+from firmware_sim.can.amu import amu_attitude_frames
 from firmware_sim.can.motors import WHEEL_RADIUS_M
 
 
@@ -35,14 +29,9 @@ def device_time_s(t_s: float) -> float:
 
 
 def wire_attitude(sample: AttitudeSample) -> AttitudeSample:
-    """The attitude as the AMU's angle and rate frames carry it, stamped at the bus's device time.
-
-    The first two of ``amu_frames(sample)`` (the AMU emulator's cycle without a fault's offset), encoded
-    here without its acceleration frame, which the sample does not carry.
-    """
-    sent_angles, sent_rates = amu_from_attitude(sample)
-    angles = decode_amu(encode_amu(sent_angles, clip=True))
-    rates = decode_amu(encode_amu(sent_rates, clip=True))
+    """The attitude as the AMU's angle and rate frames carry it (amu_attitude_frames, without the
+    acceleration frame the sample does not carry), stamped at the bus's device time."""
+    angles, rates = (decode_amu(frame) for frame in amu_attitude_frames(sample))
     assert isinstance(angles, AmuAngles) and isinstance(rates, AmuRates)
     return attitude_sample(angles, device_time_s(sample.t_s), rates)
 
