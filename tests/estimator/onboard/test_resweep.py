@@ -67,3 +67,19 @@ def test_the_onboard_takes_its_own_reference_sweep_after_the_travel(resweep_run)
     after = [r for r in direct.records if r.t_s > first["commanded_s"] and r.travel.valid]
     assert after and min(r.travel.y_m for r in after) < 0.1  # travel counted from the new sweep
     assert fwd[-1] > 0.6  # the moving time left is driven after the stand
+
+
+def test_rover_onboard_refuses_a_bad_resweep_before_it_opens_a_device(tmp_path):
+    """As a user starts it: exit 2 naming the key and the allowed range, no output folder made."""
+    import subprocess
+
+    from tests.processes import script
+
+    path = tmp_path / "onboard.toml"
+    path.write_text('[lrf]\nurl = "loop://"\n[can]\ninterface = "virtual"\nchannel = "x"\n'
+                    f'[output]\ndir = "{tmp_path / "out"}"\n[slip]\nenabled = true\nresweep_after_m = 25\n')
+    done = subprocess.run([script("rover-onboard"), "--config", str(path)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "slip.resweep_after_m: 25 is out of range; allowed 0 <= value <= 20" in done.stderr
+    assert not (tmp_path / "out").exists()
