@@ -75,6 +75,9 @@ class SlipFilterConfig(Validated):
       slip over the lines of this window (estimator.slip.consistency): honest where the filter lags a
       change (0: the filter's own sigma). The alarms are judged with the filter's own sigma
       (``SlipEstimate.filter_sigma``).
+    - ``slip_rate_tau_s``: the slip rate decays with this time constant between lines (an
+      Ornstein-Uhlenbeck rate), so a rate learnt on a rise does not carry the slip past a peak or a step
+      (0: no decay, the rate a random walk).
     """
 
     slip_accel_noise: float = _positive(0.015)
@@ -101,6 +104,7 @@ class SlipFilterConfig(Validated):
     floor_window_s: float = _positive(20.0)
     floor_min_lines: int = integer(40, 1)
     consistency_window_s: float = number(2.0, 0.0, None)
+    slip_rate_tau_s: float = number(0.0, 0.0, None)
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -134,6 +138,8 @@ class SlipEstimate:
     evidence_sigma: float = math.nan
     """The std of ``slip_raw`` (unclamped) widened by the same disagreement: how surely it clears an alarm
     threshold (the clamp distance is no doubt about a slip beyond 1)."""
+    window_slip: float = math.nan
+    """The least-squares slip of the last ``consistency_window_s`` of lines (NaN: too few lines, or off)."""
 
 
 @dataclass(frozen=True)
@@ -152,9 +158,15 @@ def _triple(row: np.ndarray) -> tuple[float, float, float]:
     return a, b, c
 
 
-def _transition(dt: float, dc: float) -> np.ndarray:
-    """State transition for one line: p += (1 - s_mid) dc with s_mid = s + r dt / 2; s += r dt."""
-    return np.array([[1.0, -dc, -0.5 * dc * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+def _transition(dt: float, dc: float, tau_s: float = 0.0) -> np.ndarray:
+    """State transition for one line: p += (1 - s_mid) dc with s_mid = s + g / 2; s += g with g the rate's
+    integral over the line (r dt, or r tau (1 - e^(-dt / tau)) for a rate decaying with tau_s); r decays."""
+    if tau_s > 0.0:
+        decay = math.exp(-dt / tau_s)
+        gain = tau_s * (1.0 - decay)
+    else:
+        decay, gain = 1.0, dt
+    return np.array([[1.0, -dc, -0.5 * dc * gain], [0.0, 1.0, gain], [0.0, 0.0, decay]])
 
 
 class SlipFilter:
@@ -203,7 +215,7 @@ class SlipFilter:
         dt = t - self._t
         self._t = t
         dt_slip = self._watch_stand(dt, d_cmd_m)
-        f = _transition(dt_slip, d_cmd_m)
+        f = _transition(dt_slip, d_cmd_m, cfg.slip_rate_tau_s)
         self._x = f @ self._x + np.array([d_cmd_m, 0.0, 0.0])
         self._p = f @ self._p @ f.T + self._noise(dt_slip, d_cmd_m)
         rejected, self._dc = False, d_cmd_m
@@ -393,7 +405,8 @@ class SlipFilter:
         sigma = honest_sigma(slip, own, window, self.config.prior_sigma)
         return SlipEstimate(t, slip, sigma, (1.0 - raw) * v_cmd, float(self._x[0]),
                             True, reason, raw, rejected, self.jumps, own,
-                            honest_sigma(slip, sv, window, self.config.prior_sigma))
+                            honest_sigma(slip, sv, window, self.config.prior_sigma),
+                            window[0] if window else math.nan)
 
 
 def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = LINE_S,

@@ -298,3 +298,26 @@ def test_a_lagging_filter_says_so_in_its_sigma():
         own.append(np.mean(err <= 2 * np.array([o.filter_sigma for o in out])[after]))
     assert np.mean(reported) >= 0.9, reported
     assert np.mean(own) < 0.6, own
+
+
+def _overshoot(tau_s: float) -> float:
+    """The noise-free filter's highest slip over 0.6 on a ramp 0 -> 0.6 over 6 s that then holds (the rate
+    learnt on the ramp carries it past the plateau)."""
+    f = SlipFilter(SlipFilterConfig(slip_rate_tau_s=tau_s))
+    feed(f, 100)
+    top, y = 0.0, V * DT * 100
+    for i in range(600):
+        t = (100 + i) * DT
+        s = min(0.6, 0.1 * i * DT)
+        y += V * DT * (1 - s)
+        top = max(top, f.update(TravelEstimate(t, y, V * DT * (1 - s), SIGMA_M, True), V * DT).slip)
+    return top - 0.6
+
+
+def test_a_damped_slip_rate_carries_the_slip_less_far_past_a_ramp_s_end():
+    """slip_rate_tau_s: the rate decays between lines (an Ornstein-Uhlenbeck rate), so the overshoot after a
+    ramp ends is smaller than with the random-walk rate (0, the default)."""
+    assert _overshoot(3.0) < _overshoot(0.0)
+    assert SlipFilterConfig().slip_rate_tau_s == 0.0
+    with pytest.raises(ConfigError, match="slip_rate_tau_s"):
+        SlipFilterConfig(slip_rate_tau_s=-1.0)
