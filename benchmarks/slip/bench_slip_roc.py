@@ -244,8 +244,9 @@ def _spread(v: np.ndarray) -> dict:
 
 
 def _ratio(onboard: np.ndarray, oracle: np.ndarray) -> float:
-    """Median over the events of onboard / oracle delay (events whose oracle delay is positive)."""
-    ok = oracle > 0
+    """Median over the events of onboard / oracle delay (events whose oracle delay is positive; an event
+    that neither detector alarms on has no ratio, one that only the oracle misses counts as 0)."""
+    ok = (oracle > 0) & ~(np.isinf(onboard) & np.isinf(oracle))
     return float(np.median(onboard[ok] / oracle[ok])) if ok.any() else math.nan
 
 
