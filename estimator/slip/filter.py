@@ -52,7 +52,8 @@ class SlipFilterConfig(Validated):
     """The slip filter's settings: the ONE set of defaults (the onboard [slip] table and the tests use these).
 
     - ``slip_accel_noise``: white noise on the slip rate (1/s^1.5): ramps of up to 0.2 /s and oscillations
-      of 10 s period or more stay within its reach.
+      of 10 s period or more stay within its reach (with the rate's decay, ``slip_rate_tau_s`` > 0, its
+      stationary std is slip_accel_noise sqrt(tau / 2)).
     - ``glr_window_s``, ``glr_threshold``, ``jump_min``: the jump detector looks back this far, declares a
       jump when its log-likelihood ratio (chi-square, 1 dof) passes the threshold and the jump is at least
       jump_min; it watches only while the slip std is at most ``glr_start_sigma`` (not the start-up).

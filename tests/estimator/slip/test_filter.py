@@ -317,7 +317,7 @@ def _overshoot(tau_s: float) -> float:
 def test_a_damped_slip_rate_carries_the_slip_less_far_past_a_ramp_s_end():
     """slip_rate_tau_s: the rate decays between lines (an Ornstein-Uhlenbeck rate), so the overshoot after a
     ramp ends is smaller than with the random-walk rate (0, the default)."""
-    assert _overshoot(3.0) < _overshoot(0.0)
+    assert _overshoot(6.0) < _overshoot(0.0)
     assert SlipFilterConfig().slip_rate_tau_s == 0.0
     with pytest.raises(ConfigError, match="slip_rate_tau_s"):
         SlipFilterConfig(slip_rate_tau_s=-1.0)
