@@ -40,12 +40,6 @@ class AlarmConfig(Validated):
                                    doc="warning rises only when slip - this many honest std passes it")
     stuck_sigmas: float = number(0.0, 0.0, 10.0,
                                  doc="stuck rises only when slip - this many honest std passes it")
-    warning_window_margin: float | None = number(None, 0.0, 1.0, optional=True,
-                                                 doc="warning rises only when the recent lines' slip is "
-                                                     "at least its threshold less this (None: off)")
-    stuck_window_margin: float | None = number(None, 0.0, 1.0, optional=True,
-                                               doc="stuck rises only when the recent lines' slip is at "
-                                                   "least its threshold less this (None: off)")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:
@@ -61,10 +55,6 @@ class AlarmConfig(Validated):
     def threshold(self, level: Level) -> float:
         """Raising threshold of a level."""
         return {Level.CAUTION: self.caution, Level.WARNING: self.warning, Level.STUCK: self.stuck}[level]
-
-    def window_margin(self, level: Level) -> float | None:
-        """How far below a level's threshold the recent lines' slip may be when it rises (None: no gate)."""
-        return {Level.WARNING: self.warning_window_margin, Level.STUCK: self.stuck_window_margin}.get(level)
 
     def evidence_sigmas(self, level: Level) -> float:
         """How many honest std the slip must clear a level's threshold by before it rises."""
@@ -94,10 +84,7 @@ class StuckAlarm:
     evidence clears it: the unclamped slip less k honest std (the filter's own widened by its disagreement
     with the recent lines, SlipEstimate.evidence_sigma) at or above the threshold, when the persistence
     starts and again when the level rises. An estimate that overshoots the lines, or a wide band, raises
-    no such level. A level with a window margin m (``warning_window_margin``, ``stuck_window_margin``,
-    None by default) likewise rises only while the slip of the last lines alone (the consistency window's
-    least-squares slip, the evidence's third value) is at least threshold - m: a filter carried past a peak
-    or a step by its slip rate, which the lines do not follow, raises no such level (no window: no rise).
+    no such level.
     """
 
     def __init__(self, config: AlarmConfig | None = None) -> None:
@@ -112,24 +99,22 @@ class StuckAlarm:
         self._since.clear()
 
     def update(self, t_s: float, value: float, sigma: float = math.nan,
-               evidence: tuple[float, ...] | None = None) -> list[Alarm]:
+               evidence: tuple[float, float] | None = None) -> list[Alarm]:
         """Feed one slip value at device time t_s with the filter's own std, and maybe the evidence (the
-        unclamped slip and its honest std, which adds the filter's lag, and maybe the recent lines' slip);
-        returns the level changes it caused (maybe none)."""
+        unclamped slip and its honest std, which adds the filter's lag); returns the level changes it caused
+        (maybe none)."""
         if not math.isfinite(value):
             return []
         cfg = self.config
         events = []
         sure = not sigma > cfg.rise_max_sigma
         low = value - cfg.rise_sigmas * sigma if math.isfinite(sigma) else value
-        raw, honest = evidence[:2] if evidence and all(map(math.isfinite, evidence[:2])) else (value, 0.0)
-        window = evidence[2] if evidence and len(evidence) > 2 else math.nan
+        raw, honest = evidence if evidence and all(map(math.isfinite, evidence)) else (value, 0.0)
         evident = {}
         for lvl in (Level.CAUTION, Level.WARNING, Level.STUCK):
             thr = cfg.threshold(lvl)
-            k, margin = cfg.evidence_sigmas(lvl), cfg.window_margin(lvl)
-            evident[lvl] = ((k == 0 or raw - k * honest >= thr)  # the evidence clears it (see the class)
-                            and (margin is None or window >= thr - margin))
+            k = cfg.evidence_sigmas(lvl)
+            evident[lvl] = k == 0 or raw - k * honest >= thr  # the evidence clears it (see the class)
             if sure and low >= thr and evident[lvl]:
                 self._since.setdefault(lvl, t_s)
             elif value < thr - cfg.hysteresis:

@@ -139,8 +139,6 @@ class SlipEstimate:
     evidence_sigma: float = math.nan
     """The std of ``slip_raw`` (unclamped) widened by the same disagreement: how surely it clears an alarm
     threshold (the clamp distance is no doubt about a slip beyond 1)."""
-    window_slip: float = math.nan
-    """The least-squares slip of the last ``consistency_window_s`` of lines (NaN: too few lines, or off)."""
 
 
 @dataclass(frozen=True)
@@ -406,8 +404,7 @@ class SlipFilter:
         sigma = honest_sigma(slip, own, window, self.config.prior_sigma)
         return SlipEstimate(t, slip, sigma, (1.0 - raw) * v_cmd, float(self._x[0]),
                             True, reason, raw, rejected, self.jumps, own,
-                            honest_sigma(slip, sv, window, self.config.prior_sigma),
-                            window[0] if window else math.nan)
+                            honest_sigma(slip, sv, window, self.config.prior_sigma))
 
 
 def step_delay_s(config: SlipFilterConfig | None = None, v_cmd_mps: float = 0.02, dt_s: float = LINE_S,

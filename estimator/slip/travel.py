@@ -128,7 +128,7 @@ class SlipWatch:
         self._alarms_on = self._alarms_on or (slip.valid and slip.filter_sigma <= self.config.alarm_max_sigma)
         if slip.valid and self._alarms_on:
             return slip, self.alarm.update(est.t_s, slip.slip, slip.filter_sigma,
-                                           (slip.slip_raw, slip.evidence_sigma, slip.window_slip))
+                                           (slip.slip_raw, slip.evidence_sigma))
         if not slip.valid:
             self.alarm.undefined()
         return slip, []

@@ -104,21 +104,3 @@ def test_without_an_honest_sigma_the_evidence_rule_is_the_slip_alone():
     a = StuckAlarm(AlarmConfig(warning_sigmas=2.0))
     assert [e.level for t in np.arange(0, 1, 0.05) for e in a.update(t, 0.6, 0.05)] == [Level.WARNING]
 
-
-def test_a_level_with_a_window_margin_rises_only_where_the_recent_lines_agree():
-    """stuck_window_margin = 0.1: a filter at 0.95 whose last lines read 0.7 (carried past a peak by its
-    slip rate) raises the warning only; once the lines read 0.85, stuck rises; without a window, no stuck."""
-    a = StuckAlarm(AlarmConfig(stuck_window_margin=0.1))
-    ev = [e for t in np.arange(0, 2, 0.05) for e in a.update(t, 0.95, 0.04, (0.95, 0.1, 0.7))]
-    assert [e.level for e in ev] == [Level.WARNING]
-    ev = [e for t in np.arange(2, 3, 0.05) for e in a.update(t, 0.95, 0.04, (0.95, 0.1, 0.85))]
-    assert [e.level for e in ev] == [Level.STUCK] and ev[0].t_s >= 2.3 - 1e-9
-    b = StuckAlarm(AlarmConfig(stuck_window_margin=0.1))
-    assert [e.level for t in np.arange(0, 2, 0.05) for e in b.update(t, 0.95, 0.04, (0.95, 0.1, np.nan))] == [
-        Level.WARNING]
-
-
-def test_without_a_window_margin_the_window_slip_is_not_read():
-    a = StuckAlarm(AlarmConfig())
-    assert [e.level for t in np.arange(0, 1, 0.05) for e in a.update(t, 0.95, 0.04, (0.95, 0.04, 0.1))] == [
-        Level.STUCK]
