@@ -30,16 +30,17 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items() if v is not None) + "}"
     raise ConfigError(f"cannot write {value!r} to TOML")
 
 
 def to_toml(tables: Mapping[str, Mapping[str, Any]]) -> str:
-    """A TOML document of flat tables (the onboard config the bench generates)."""
+    """A TOML document of flat tables (the onboard config the bench generates). A key whose value is None
+    is left out: TOML has no null, and the onboard reads a missing key as its default (an optional's None)."""
     lines = []
     for name, table in tables.items():
         lines.append(f"[{name}]")
-        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items() if value is not None]
         lines.append("")
     return "\n".join(lines)
 

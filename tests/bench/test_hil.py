@@ -106,3 +106,10 @@ def test_generated_onboard_config_is_valid(tmp_path):
     assert cfg.lrf.url == "socket://127.0.0.1:5000" and cfg.can.channel == "/tmp/x/can"
     assert cfg.can.wheels == ("FR", "RL", "RR") and cfg.plan.moving_s == 4.0
     assert cfg.estimator.odometry == "horizontal"
+
+
+def test_a_none_value_is_left_out_of_the_generated_toml():
+    """TOML has no null: an option left at None (an optional's default) is not written, so the document
+    loads and the onboard reads the key's default; every other key of its table stays."""
+    text = to_toml({"alarm": {"stuck": 0.9, "margin": None, "inline": {"a": 1, "b": None}}})
+    assert tomllib.loads(text) == {"alarm": {"stuck": 0.9, "inline": {"a": 1}}}
