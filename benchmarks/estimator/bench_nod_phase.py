@@ -32,11 +32,13 @@ import math
 
 import numpy as np
 
+from estimator.protocols.samples import LRF_FRONT_STEP, LRF_ROTATION_S, LRF_STEPS_PER_REV
+
 WINDOW_S = 2.0
 SETTLE_S = 3.0
 FLOOR_M = 0.0015
 PHASES = 10
-MID_STEP_S = 380 * 0.05 / 1440
+MID_STEP_S = LRF_FRONT_STEP * LRF_ROTATION_S / LRF_STEPS_PER_REV
 """The middle step's offset in a line (the estimator's pose and attitude are taken there)."""
 
 

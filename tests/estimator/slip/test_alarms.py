@@ -103,4 +103,3 @@ def test_a_level_rises_only_when_the_slip_clears_it_by_its_honest_sigmas():
 def test_without_an_honest_sigma_the_evidence_rule_is_the_slip_alone():
     a = StuckAlarm(AlarmConfig(warning_sigmas=2.0))
     assert [e.level for t in np.arange(0, 1, 0.05) for e in a.update(t, 0.6, 0.05)] == [Level.WARNING]
-
