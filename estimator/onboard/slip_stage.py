@@ -225,6 +225,8 @@ def record_arrays(records: list[TravelRecord]) -> dict[str, np.ndarray]:
         "slip_v_mps": f([s.v_mps for s in sl], float), "slip_travel_m": f([s.travel_m for s in sl], float),
         "slip_valid": f([s.valid for s in sl], bool), "slip_reason": f([s.reason for s in sl], str),
         "slip_raw": f([s.slip_raw for s in sl], float), "slip_rejected": f([s.rejected for s in sl], bool),
+        "alarm_slip": f([r.alarm_slip for r in records], float),
+        "alarm_slip_sigma": f([r.alarm_sigma for r in records], float),
         "alarm_row": f([i for i, _ in alarms], np.int64), "alarm_t_s": f([a.t_s for _, a in alarms], float),
         "alarm_level": f([int(a.level) for _, a in alarms], np.int64),
         "alarm_value": f([a.value for _, a in alarms], float),
@@ -244,6 +246,8 @@ def load_records(out_dir: str | Path, t_map: Callable[[float], float] | None = N
             stamp(float(c["alarm_t_s"][j])), Level(int(c["alarm_level"][j])), float(c["alarm_value"][j]),
             float(c["alarm_threshold"][j]), float(c["alarm_sigma"][j])))
     own = c.get("slip_filter_sigma", c["slip_sigma"])  # recorded before the filter's own sigma was kept
+    nan = np.full(len(c["t_s"]), np.nan)
+    judged, judged_sigma = c.get("alarm_slip", nan), c.get("alarm_slip_sigma", nan)  # before the alarms' own
     out = []
     for i, t in enumerate(c["t_s"]):
         t_s = stamp(float(t))
@@ -253,6 +257,7 @@ def load_records(out_dir: str | Path, t_map: Callable[[float], float] | None = N
                             float(c["slip_travel_m"][i]), bool(c["slip_valid"][i]), str(c["slip_reason"][i]),
                             float(c["slip_raw"][i]), bool(c["slip_rejected"][i]), filter_sigma=float(own[i]))
         out.append(TravelRecord(int(c["index"][i]), t_s, est, float(c["d_cmd_m"][i]),
-                                float(c["v_cmd_mps"][i]), slip, tuple(by_row.get(i, ()))))
+                                float(c["v_cmd_mps"][i]), slip, tuple(by_row.get(i, ())),
+                                alarm_slip=float(judged[i]), alarm_sigma=float(judged_sigma[i])))
     return out
 

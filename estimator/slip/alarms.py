@@ -23,7 +23,15 @@ class Level(IntEnum):
 
 @dataclass(frozen=True)
 class AlarmConfig(Validated):
-    """Thresholds on the slip ratio, persistence before raising/clearing, and the clearing hysteresis."""
+    """Thresholds on the slip ratio, persistence before raising/clearing, the clearing hysteresis, the
+    evidence each level needs, and the slip filter the alarms judge.
+
+    The alarms judge a slip filter of their own (estimator.slip.travel.SlipWatch): the reported filter's
+    settings with ``slip_rate_tau_s`` and ``slip_accel_noise`` in place of its own. Its rate decays, so a
+    rate learnt on a rise does not carry the slip past a peak or a step into a false alarm, at the cost
+    of a lag on ramps that the reported slip, tuned for tracking, does not pay (docs/slip.md, "Stuck-risk
+    alarms"). With the reported filter's two values the alarms judge the reported slip itself.
+    """
 
     caution: float = number(LEVEL_THRESHOLDS[1], 0.0, 1.0, doc="slip ratio that raises caution")
     warning: float = number(LEVEL_THRESHOLDS[2], 0.0, 1.0, doc="slip ratio that raises warning")
@@ -38,8 +46,14 @@ class AlarmConfig(Validated):
                                    doc="caution rises only when slip - this many honest std passes it")
     warning_sigmas: float = number(0.0, 0.0, 10.0,
                                    doc="warning rises only when slip - this many honest std passes it")
-    stuck_sigmas: float = number(0.0, 0.0, 10.0,
+    stuck_sigmas: float = number(0.25, 0.0, 10.0,
                                  doc="stuck rises only when slip - this many honest std passes it")
+    slip_rate_tau_s: float = number(6.0, 0.0, None,
+                                    doc="the alarms' own slip filter: its slip rate decays with this time "
+                                        "constant (s; 0: a random walk, as the reported filter's)")
+    slip_accel_noise: float = number(0.02, 0.0, None, lo_open=True,
+                                     doc="the alarms' own slip filter: white noise on its slip rate "
+                                         "(1/s^1.5)")
 
     @staticmethod
     def relations(values: Mapping[str, Any]) -> list[Problem]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,6 +64,10 @@ class TravelRecord:
     alarms: tuple[Alarm, ...] = ()
     line_d_cmd_m: float = math.nan
     """The commanded travel since the previous line (what the slip filter is fed)."""
+    alarm_slip: float = math.nan
+    """The slip the alarms judged (their own filter's, SlipWatch), clamped to [0, 1]."""
+    alarm_sigma: float = math.nan
+    """That filter's own std."""
 
 
 def level_line(result: LineResult, origin: np.ndarray,
@@ -97,21 +101,34 @@ def reference_map(standing: list[LineResult], config: TravelConfig) -> tuple[Ref
 class SlipWatch:
     """The slip filter and the stuck alarms of the travel stage: one line's travel estimate in, slip out.
 
-    The filter starts at the first line with a commanded speed; the alarms start once its slip std first
-    falls to ``alarm_max_sigma`` (its start-up transient is not judged).
+    The filter starts at the first line with a commanded speed; the alarms start once their filter's slip
+    std first falls to ``alarm_max_sigma`` (its start-up transient is not judged). The alarms judge a
+    filter of their own, fed the same lines (``alarm_filter``: the reported filter's settings with the
+    alarm config's ``slip_rate_tau_s`` and ``slip_accel_noise``); where those equal the reported filter's,
+    one filter serves both.
     """
 
     def __init__(self, config: TravelConfig) -> None:
         self.config = config
-        self.filter = SlipFilter(config.slip_filter)
         self.alarm = StuckAlarm(config.alarm)
         self._fed = False
         self._alarms_on = False
+        self.filter, self.alarm_filter = self._filters()
+        self.alarm_slip: SlipEstimate | None = None
+        """The alarms' filter's estimate of the last line (None before the first)."""
+
+    def _filters(self) -> tuple[SlipFilter, SlipFilter]:
+        """The reported filter and the alarms' (the same object where their settings are the same)."""
+        own = self.config.slip_filter
+        judged = replace(own, slip_rate_tau_s=self.config.alarm.slip_rate_tau_s,
+                         slip_accel_noise=self.config.alarm.slip_accel_noise)
+        reported = SlipFilter(own)
+        return reported, reported if judged == own else SlipFilter(judged)
 
     def restart(self) -> None:
-        """A new slip filter (after a gap in the data): its windows start again, and the alarms (their level
-        kept) are judged again once its slip std has fallen to ``alarm_max_sigma``."""
-        self.filter = SlipFilter(self.config.slip_filter)
+        """New slip filters (after a gap in the data): their windows start again, and the alarms (their level
+        kept) are judged again once their filter's slip std has fallen to ``alarm_max_sigma``."""
+        self.filter, self.alarm_filter = self._filters()
         self._fed = False
         self._alarms_on = False
 
@@ -120,16 +137,19 @@ class SlipWatch:
         """One line: its travel estimate, the commanded travel since the previous line and speed."""
         if v_cmd_mps >= self.filter.config.v_min_mps or self._fed:
             slip = self.filter.update(est, d_cmd_m)
+            judged = slip if self.alarm_filter is self.filter else self.alarm_filter.update(est, d_cmd_m)
             self._fed = True
         else:
-            slip = SlipEstimate(est.t_s, math.nan, math.nan, math.nan, math.nan, False,
-                                "commanded speed not known yet")
-        # the alarms are judged with the filter's own sigma: the reported one also carries its lag
-        self._alarms_on = self._alarms_on or (slip.valid and slip.filter_sigma <= self.config.alarm_max_sigma)
-        if slip.valid and self._alarms_on:
-            return slip, self.alarm.update(est.t_s, slip.slip, slip.filter_sigma,
-                                           (slip.slip_raw, slip.evidence_sigma))
-        if not slip.valid:
+            slip = judged = SlipEstimate(est.t_s, math.nan, math.nan, math.nan, math.nan, False,
+                                         "commanded speed not known yet")
+        self.alarm_slip = judged
+        # the alarms are judged with their filter's own sigma: the reported one also carries its lag
+        settled = judged.valid and judged.filter_sigma <= self.config.alarm_max_sigma
+        self._alarms_on = self._alarms_on or settled
+        if judged.valid and self._alarms_on:
+            return slip, self.alarm.update(est.t_s, judged.slip, judged.filter_sigma,
+                                           (judged.slip_raw, judged.evidence_sigma))
+        if not judged.valid:
             self.alarm.undefined()
         return slip, []
 
@@ -180,13 +200,16 @@ class TravelStage:
         if est.valid:
             self._y, self._x = est.y_m, x_odo
             self._z = est.z_m if math.isfinite(est.z_m) else self._z
+        nan = math.nan
+        judged = (nan, nan)
         if self.watch is not None:
             slip, alarms = self.watch.update(est, d_cmd, v_cmd)
+            if self.watch.alarm_slip is not None:
+                judged = (self.watch.alarm_slip.slip, self.watch.alarm_slip.filter_sigma)
         else:
-            nan = math.nan
             slip, alarms = SlipEstimate(est.t_s, nan, nan, nan, nan, False, "not estimated"), []
         rec = TravelRecord(result.index, result.t_s, est, self._cmd_since_valid if est.valid else 0.0,
-                           v_cmd, slip, tuple(alarms), d_cmd)
+                           v_cmd, slip, tuple(alarms), d_cmd, *judged)
         if self.fusion is not None:
             self._fuse(line, est, x_odo, rec)
         if est.valid:

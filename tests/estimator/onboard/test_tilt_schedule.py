@@ -13,6 +13,7 @@ from estimator.onboard.controller import SweepController, TiltMove
 from estimator.onboard.tilt_schedule import TiltSchedule
 from estimator.protocols.samples import TiltSample
 from estimator.slip.alarms import Alarm, Level
+from estimator.slip.filter import SlipFilterConfig
 
 WIDE = (35.0, 50.0)
 DEVICES = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}
@@ -140,14 +141,24 @@ def test_the_controller_plays_the_narrow_nod_then_the_plan_nod_again():
     assert ctl.tilt_retries == 0
 
 
+REPORTED_ALARMS = {"slip_rate_tau_s": 0.0, "slip_accel_noise": SlipFilterConfig().slip_accel_noise,
+                   "stuck_sigmas": 0.0}
+"""[alarm] keys that make the alarms judge the reported slip filter, without the stuck gate."""
+
+
 @pytest.fixture(scope="module")
 def stuck_release_run():
-    """slip_stuck_release (the slip 0 -> 0.95 at 5 s, back to 0 at 13 s) in direct mode, the schedule on."""
+    """slip_stuck_release (the slip 0 -> 0.95 at 5 s, back to 0 at 13 s) in direct mode, the schedule on.
+
+    The alarms judge the reported filter here (the schedule's mechanics are under test, not the alarms): with
+    their own filter, the default, this run raises a false warning 4.5 s after the release, and the nod
+    narrowed from caution does not widen again before the end (docs/results/slip.md, the alarms' own
+    filter)."""
     from scenarios.format.loader import load_scenario
     from scenarios.runners.direct import simulate_run
 
     scn = load_scenario("slip_stuck_release")
-    direct = simulate_run(scn, onboard_tables={"tilt_schedule": {"enabled": True}})
+    direct = simulate_run(scn, onboard_tables={"tilt_schedule": {"enabled": True}, "alarm": REPORTED_ALARMS})
     try:
         lrf = direct.bench.world.truth.channel("lrf", keys=["t", "tilt_deg"])
     finally:

@@ -93,10 +93,11 @@ def test_one_set_of_defaults_is_the_shipping_set():
     assert SlipOptions().alarm_max_sigma == TravelConfig().alarm_max_sigma
 
 
-LATENCY_S = 1.5
+LATENCY_S = 2.0
 """What the onboard may need beyond the oracle within the budget: the alarm's hold (persist_s, 0.3 s), the
-jump test's five lines of evidence and the filter's lag; measured at most 1.0 s (20 mm at 2 cm/s) over
-the oracle's delay on the 24 runs below."""
+jump test's five lines of evidence and the alarms' filter's lag (its decaying rate); measured at most 1.5 s
+(30 mm at 2 cm/s: slip_ramp_down's stuck alarm) over the oracle's delay on the 24 runs below, 1.05 s when
+the alarms judged the reported filter."""
 
 
 def test_the_library_histories_within_the_budget():
