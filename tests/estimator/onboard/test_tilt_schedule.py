@@ -151,9 +151,9 @@ def stuck_release_run():
     """slip_stuck_release (the slip 0 -> 0.95 at 5 s, back to 0 at 13 s) in direct mode, the schedule on.
 
     The alarms judge the reported filter here (the schedule's mechanics are under test, not the alarms): with
-    their own filter, the default, this run raises a false warning 4.5 s after the release, and the nod
-    narrowed from caution does not widen again before the end (docs/results/slip.md, the alarms' own
-    filter)."""
+    their own filter, the default, this run raises a false warning after the release (onboard 30.05 s), and
+    the nod narrowed from caution does not widen again before the end (docs/results/slip.md, the alarms'
+    own filter)."""
     from scenarios.format.loader import load_scenario
     from scenarios.runners.direct import simulate_run
 
