@@ -51,12 +51,18 @@ from gse.models.alarms import LIMIT_LEVEL_NAMES, SLIP, AlarmModel
 DEFAULT_FILE = Path(__file__).resolve().parent.parent / "limits_default.toml"
 """The default limit set shipped in the package."""
 LOST_PER_S, PACKET_AGE_S = "lines.lost_per_s", "link.packet_age_s"
+MATCHED_SHARE = "travel.matched_share"
 GROUND_CHANNELS = {
     LOST_PER_S: "scan lines lost per second of onboard time (scan_lines.lost's increase over the last 1 s)",
     PACKET_AGE_S: "seconds of the operator's clock since the last rover packet (its onboard time: the last "
                   "packet's plus the age)",
+    MATCHED_SHARE: "share of the moving lines of the last 5 s of onboard time whose travel was estimated "
+                   "(estimator_state.travel_valid; lines while the wheels are commanded to turn): the slip "
+                   "is observed only through them",
 }
 """Channels the ground derives from the telemetry, beside every PACKET.FIELD of the interface document."""
+MATCHED_WINDOW_S = 5.0
+"""The matched share's window of onboard time; it is judged once its lines span 90 % of it."""
 LOST_WINDOW_S = 1.0
 LEVEL_KEYS = tuple(LIMIT_LEVEL_NAMES.values())
 """A limit's levels in the file: caution (1), warning (2), critical (3)."""
@@ -252,11 +258,13 @@ class LimitMonitor:
         self.value: dict[str, float] = {}
         """Each limit's latest value (in its unit)."""
         self._lost: deque[tuple[float, float]] = deque()
+        self._matched: deque[tuple[float, bool]] = deque()
 
     def reset(self) -> None:
         """A new session (the rover restarted): every limit starts again at none."""
         self.state = {name: _Judged() for name in self.state}
         self._lost.clear()
+        self._matched.clear()
 
     def on_packet(self, p: Packet, now_s: float) -> None:
         """A rover packet: judge the limits on its fields (and the ground channels it feeds)."""
@@ -268,6 +276,11 @@ class LimitMonitor:
             if rate is not None:
                 for lim in self.by_kind[LOST_PER_S]:
                     self.judge(lim, p.t_s, rate, now_s)
+        if p.name == "estimator_state" and MATCHED_SHARE in self.by_kind:
+            share = self._matched_share(p)
+            if share is not None:
+                for lim in self.by_kind[MATCHED_SHARE]:
+                    self.judge(lim, p.t_s, share, now_s)
         self.tick(now_s)
 
     def tick(self, now_s: float) -> None:
@@ -278,6 +291,21 @@ class LimitMonitor:
         age = max(0.0, now_s - last_rx)
         for lim in self.by_kind.get(PACKET_AGE_S, ()):
             self.judge(lim, last_t + age, age, now_s)
+
+    def _matched_share(self, p: Packet) -> float | None:
+        """The share of the moving lines of the last MATCHED_WINDOW_S with a travel estimate (None until the
+        window's lines span 90 % of it: after the start, a long stand or a gap; and while wheels stand)."""
+        q, t_s = self._matched, p.t_s
+        if q and t_s < q[-1][0]:                              # a new run: its lines start again
+            q.clear()
+        if not float(p["speed_cmd_mps"]) > 0.0:
+            return None
+        q.append((t_s, bool(p["travel_valid"])))
+        while q and q[0][0] < t_s - MATCHED_WINDOW_S:
+            q.popleft()
+        if t_s - q[0][0] < 0.9 * MATCHED_WINDOW_S:
+            return None
+        return sum(valid for _, valid in q) / len(q)
 
     def _lost_rate(self, t_s: float, lost: float) -> float | None:
         """Lines lost per second over the last LOST_WINDOW_S of onboard time (None until 0.5 s is seen)."""

@@ -22,6 +22,11 @@ from tests.processes import child, script, wait_for_file
 pytestmark = [pytest.mark.slow, pytest.mark.paced, pytest.mark.timeout(900)]
 AGREE_S = 1.0
 """What must hold: the other tool shows the acknowledgement within 1 s."""
+HOLD_STUCK = ("--set", "scenario.duration_s=36.0",
+              "--set", "slip.profile=[[0.0, 0.0], [5.0, 0.0], [25.0, 1.0], [36.0, 1.0]]")
+"""slip_ramp with the stuck slip held 11 s instead of 5: its stuck alarm comes some 2.5 s after the truth
+passes 0.9, and the onboard, a few seconds behind its lines on a busy host, had finished its plan before
+the ack-all reached it (the other tool never saw it acknowledged)."""
 
 
 def tool(qtbot) -> MainWindow:
@@ -75,7 +80,7 @@ def test_an_ack_in_one_tool_shows_in_the_other_within_a_second(qtbot, tmp_path):
     out = tmp_path / "slip_ramp"
     targets = [x for w in (a, b) for x in ("--telemetry-to", format_endpoint(*w.downlink.address[:2]))]
     command = [script("rover-bench"), "run", "slip_ramp", "--out", str(out), "--speed", f"{SLIP_SPEED:g}",
-               *targets]
+               *HOLD_STUCK, *targets]
     try:
         with child(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) as run:
             key, endpoints = out / "onboard" / "command.key", out / "onboard" / "endpoints.json"

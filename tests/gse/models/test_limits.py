@@ -45,7 +45,8 @@ def test_the_default_set_reads_the_documents_slip_levels_and_the_rovers_tip_over
     assert tomllib.loads(DEFAULT_FILE.read_text())["slip"] == {}        # read there, never copied
     for key, angle in tip_over_deg().items():
         assert getattr(s.tip_over, key) == pytest.approx(angle, abs=0.05), key
-    assert [lim.name for lim in s.limits] == ["roll_deg", "pitch_deg", "lines_lost_per_s", "packet_age_s"]
+    assert [lim.name for lim in s.limits] == ["roll_deg", "pitch_deg", "lines_lost_per_s",
+                                              "matched_lines_share", "packet_age_s"]
     pitch = s.limits[1]
     assert pitch.critical == pytest.approx((-0.8 * 55.9, 0.8 * 65.0))
 
@@ -153,6 +154,44 @@ def test_lines_lost_per_second_and_packet_age(tmp_path):
     assert age[2].since_t_s == pytest.approx(g.alarms.last_t_s + 6.0)
     g.ingest(pkt("status", g.alarms.last_t_s + 6.0))           # it speaks again: cleared
     assert all(not a.active for a in g.alarms.alarms.values() if a.source == "packet_age_s")
+
+
+def feed_lines(g, clock, t0, seconds, every, speed_mps=0.02):
+    """Moving lines at 20 Hz from onboard t0 for ``seconds``, one in ``every`` with a travel estimate."""
+    for i in range(round(seconds * 20)):
+        t = t0 + i * 0.05
+        clock.t = t
+        g.ingest(pkt("estimator_state", t, line_index=i, travel_valid=int(i % every == 0),
+                     speed_cmd_mps=speed_mps))
+
+
+def shown_levels(g, source):
+    return sorted(a.level for a in g.alarms.shown() if a.source == source and a.active)
+
+
+def test_a_terrain_the_matcher_cannot_hold_raises_the_matched_share_limit_and_a_normal_one_does_not(tmp_path):
+    """1 line in 25 matched (4 %, as on the bench's terrain seed 12): warning once the 5 s window is full and
+    2 s have passed; 1 in 2 (50 %): none; back to every line: cleared."""
+    g, clock = model(tmp_path)
+    feed_lines(g, clock, 10.0, 8.0, every=2)
+    assert shown_levels(g, "matched_lines_share") == []
+    g, clock = model(tmp_path)
+    feed_lines(g, clock, 10.0, 6.0, every=25)
+    assert shown_levels(g, "matched_lines_share") == []              # 4.5 s to fill, 2 s to persist
+    feed_lines(g, clock, 16.0, 2.0, every=25)
+    warning = g.alarms.alarms[("matched_lines_share", 2)]
+    assert warning.value == pytest.approx(0.04, abs=0.01) and warning.threshold == 0.1
+    feed_lines(g, clock, 18.0, 6.0, every=1)
+    assert shown_levels(g, "matched_lines_share") == []
+
+
+def test_the_matched_share_counts_moving_lines_only_and_waits_for_a_full_window(tmp_path):
+    """Lines while the wheels stand do not count, and after a stand longer than the window it fills again."""
+    g, clock = model(tmp_path)
+    feed_lines(g, clock, 10.0, 20.0, every=25, speed_mps=0.0)      # standing: no slip to observe
+    assert ("matched_lines_share", 1) not in g.alarms.alarms
+    feed_lines(g, clock, 30.0, 4.0, every=25)                       # 4 s of driving: not yet a full window
+    assert ("matched_lines_share", 1) not in g.alarms.alarms
 
 
 def test_a_rover_restart_starts_every_limit_again(tmp_path):
