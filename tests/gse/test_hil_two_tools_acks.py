@@ -101,7 +101,9 @@ def test_an_ack_in_one_tool_shows_in_the_other_within_a_second(qtbot, tmp_path):
             a.alarms.select(1)
             click = lambda: qtbot.mouseClick(a.alarms.ack_button, QtCore.Qt.MouseButton.LeftButton)  # noqa: E731
             first = agree_after(qtbot, click, b, [1])
-            assert any(r["command"] == "ack_alarm" and r["accepted"] for r in a.ground.commands.replies)
+            accepted = lambda: any(r["command"] == "ack_alarm" and r["accepted"]  # noqa: E731
+                                   for r in a.ground.commands.replies)
+            qtbot.waitUntil(accepted, timeout=5_000)  # a reads its reply on its own poll, maybe after b's ack
             qtbot.waitUntil(lambda: b.ground.alarms.current(("slip", 3)) is not None, timeout=300_000)
             ack_all = lambda: qtbot.mouseClick(a.alarms.ack_all_button, QtCore.Qt.MouseButton.LeftButton)  # noqa: E731
             raised = [lv for lv in (1, 2, 3) if b.ground.alarms.current(("slip", lv)) is not None]
