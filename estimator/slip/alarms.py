@@ -44,7 +44,7 @@ class AlarmConfig(Validated):
     rise_sigmas: float = number(0.0, 0.0, 10.0, doc="a level rises when slip - this many std passes it")
     caution_sigmas: float = number(0.0, 0.0, 10.0,
                                    doc="caution rises only when slip - this many honest std passes it")
-    warning_sigmas: float = number(0.0, 0.0, 10.0,
+    warning_sigmas: float = number(0.1, 0.0, 10.0,
                                    doc="warning rises only when slip - this many honest std passes it")
     stuck_sigmas: float = number(0.25, 0.0, 10.0,
                                  doc="stuck rises only when slip - this many honest std passes it")

@@ -13,7 +13,7 @@ from estimator.onboard.controller import SweepController, TiltMove
 from estimator.onboard.tilt_schedule import TiltSchedule
 from estimator.protocols.samples import TiltSample
 from estimator.slip.alarms import Alarm, Level
-from estimator.slip.filter import SlipFilterConfig
+from tests.alarms import REPORTED_ALARMS
 
 WIDE = (35.0, 50.0)
 DEVICES = {"lrf": {"url": "loop://"}, "can": {"interface": "virtual", "channel": "x"}, "output": {"dir": "o"}}
@@ -139,11 +139,6 @@ def test_the_controller_plays_the_narrow_nod_then_the_plan_nod_again():
     wide = angles[ts > widened + 5.0]
     assert wide.min() == pytest.approx(35.0, abs=0.2) and wide.max() == pytest.approx(50.0, abs=0.2)
     assert ctl.tilt_retries == 0
-
-
-REPORTED_ALARMS = {"slip_rate_tau_s": 0.0, "slip_accel_noise": SlipFilterConfig().slip_accel_noise,
-                   "stuck_sigmas": 0.0}
-"""[alarm] keys that make the alarms judge the reported slip filter, without the stuck gate."""
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ from estimator.slip.filter import SlipFilterConfig
 from estimator.slip.travel import SlipWatch, TravelConfig, TravelRecord
 from estimator.slip.travel_estimate import TravelEstimate
 from scenarios.slip_research.histories import synthetic_drive, synthetic_run
+from tests.alarms import REPORTED_ALARMS
 
-REPORTED = AlarmConfig(slip_rate_tau_s=0.0, slip_accel_noise=SlipFilterConfig().slip_accel_noise,
-                       stuck_sigmas=0.0)
+REPORTED = AlarmConfig(**REPORTED_ALARMS)
 """The alarms as they judged the reported filter (before they had one of their own)."""
 RISE_TO_08 = [(0.0, 0.0), (10.0, 0.0), (12.0, 0.8), (40.0, 0.8)]
 """A rise to 0.8 over 2 s, held: the reported filter's learnt rate carries it past the stuck level (0.9)."""

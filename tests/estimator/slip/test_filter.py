@@ -7,6 +7,7 @@ import pytest
 
 from estimator.errors import ConfigError
 from estimator.onboard.config import SlipOptions
+from estimator.slip.alarms import AlarmConfig
 from estimator.slip.filter import SlipFilter, SlipFilterConfig, step_delay_s
 from estimator.slip.paper_slip import slip_eq4, spline_slip
 from estimator.slip.travel import TravelConfig
@@ -274,15 +275,18 @@ def test_a_step_that_outruns_the_gate_is_slip_not_a_new_lock():
 def test_the_sigma_band_holds_the_truth_where_the_filter_lags():
     """Histories of the family (random steps, ramps, holds; seeds not looked at before), 3 mm white errors:
     the 2-sigma band holds the truth on the judged lines of at least 90 % of them on average, where the
-    Kalman filter's own sigma (consistency window off) holds it on fewer; the alarms are the same."""
+    Kalman filter's own sigma (consistency window off) holds it on fewer; the slip is the same (the alarms
+    without their evidence gates, which read the honest sigma, are the same too)."""
     own = SlipFilterConfig(consistency_window_s=0.0)
+    ungated = AlarmConfig(caution_sigmas=0.0, warning_sigmas=0.0, stuck_sigmas=0.0)
     with_window, without = [], []
     for k in range(40, 46):
         points = random_history(np.random.default_rng(k))
-        a, b = synthetic_run(points, SIGMA_M, k), synthetic_run(points, SIGMA_M, k, config=own)
+        a = synthetic_run(points, SIGMA_M, k, alarm=ungated)
+        b = synthetic_run(points, SIGMA_M, k, config=own, alarm=ungated)
         with_window.append(a.pop("slip_sigma_coverage"))
         without.append(b.pop("slip_sigma_coverage"))
-        assert a == pytest.approx(b, nan_ok=True), k  # the alarms are judged with the filter's own sigma
+        assert a == pytest.approx(b, nan_ok=True), k  # the window widens the sigma, not the slip
     assert np.mean(with_window) >= 0.9, with_window
     assert np.mean(with_window) > np.mean(without) + 0.05, (with_window, without)
 
