@@ -41,8 +41,8 @@ from estimator.validation import (
 )
 
 PRESETS = ("ideal", "datasheet")
-"""The sensor presets a scenario can choose (``[lrf] preset``); ``ideal`` is the default."""
-DEFAULT_PRESET = "ideal"
+"""The sensor presets a scenario can choose (``[lrf] preset``); ``datasheet`` is the default."""
+DEFAULT_PRESET = "datasheet"
 
 
 @dataclass(frozen=True)

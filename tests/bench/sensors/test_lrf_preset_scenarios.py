@@ -8,6 +8,8 @@ import pytest
 
 from estimator.errors import ConfigError
 from scenarios.format.loader import load_scenario
+from scenarios.format.schema import LrfConfig
+from scenarios.registry import library_dir
 from scenarios.runners.setup_world import build_bench
 
 
@@ -17,9 +19,13 @@ def scenario(tmp_path: Path, lrf: str) -> Path:
     return path
 
 
-def test_the_default_is_ideal_and_a_file_can_choose_the_datasheet_sensor(tmp_path):
-    assert load_scenario("flat_standing").lrf.preset == "ideal"
-    scn = load_scenario(scenario(tmp_path, 'preset = "datasheet"\nparams = { reflectance = 0.1 }'))
+def test_the_default_is_the_datasheet_and_a_file_can_choose_its_parameters(tmp_path):
+    assert LrfConfig().preset == "datasheet"                               # a file that says nothing
+    assert load_scenario(scenario(tmp_path, "")).lrf.preset == "ideal"   # flat_standing: no sensor errors
+    fault = Path(str(library_dir() / "faults" / "lrf_drop.toml"))
+    names = ("ramp_pitch", "three_wheel_roll", "slip_ramp", fault)
+    assert {load_scenario(n).lrf.preset for n in names} == {"datasheet"}
+    scn = load_scenario(scenario(tmp_path, 'params = { reflectance = 0.1 }\npreset = "datasheet"'))
     assert scn.lrf.preset == "datasheet" and scn.lrf.params == {"reflectance": 0.1}
     bench = build_bench(scn)
     try:
