@@ -53,6 +53,7 @@ end_deg = 20.0
 mode = "uniform"
 bound_deg = 1.0
 [lrf]
+preset = "ideal"
 noise_mm = 10.0
 """
 

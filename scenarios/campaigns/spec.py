@@ -15,6 +15,7 @@
 
     [set]                            # fixed for every run
     "scenario.duration_s" = 10.0
+    "lrf.preset" = "ideal"           # the sigma swept below is the ideal preset's
 
     [grid]                           # axes of the grid: every combination runs
     "rover.speed_m_s" = [0.01, 0.02, 0.05]
@@ -42,6 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.sensors.lrf_model import DEFAULT_PRESET
 from estimator.errors import ConfigError
 from estimator.validation import (
     REQUIRED,
@@ -77,6 +79,8 @@ DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 """How a [random] parameter is drawn."""
 MAX_SEEDS = 100_000
 MAX_RUNS = 100_000
+NOISE, PRESET = "lrf.noise_mm", "lrf.preset"
+"""The ideal LRF preset's sigma and the preset: a sweep of the one needs the other to be ideal."""
 """Most runs a campaign may expand to (scenarios x grid x samples x seeds): every run is built and checked
 when the file is read, so a few lines asking for 10**10 runs would take all memory and never end."""
 
@@ -237,6 +241,7 @@ def parse_campaign(data: Mapping[str, Any], source: str, here: Path) -> tuple[Ca
               "seeds": _seeds(head, table, next(iter(bases.values())))}
     problems += _sampling(head, bool(kwargs["draws"]))
     problems += clashes(_owners(kwargs["fixed"], kwargs["axes"], kwargs["draws"]))
+    problems += _unused_noise(bases, kwargs["fixed"], kwargs["axes"], kwargs["draws"])
     if "criteria" in data:
         bases = {s: {**base, "criteria": data["criteria"]} for s, base in bases.items()}
     chosen = {k: table[k] for k in ("sample_seed", "require_pass_rate", "measure") if k in table}
@@ -261,6 +266,21 @@ def _base(scenario: str, here: Path, problems: list[Problem]) -> dict[str, Any] 
         problems.append(("campaign.scenario", f"{show(scenario)}: {exc}"))
         return None
     return base
+
+
+def _unused_noise(bases: Mapping[str, Mapping[str, Any]], fixed: dict[str, Any], axes: tuple[Axis, ...],
+                  draws: tuple[Draw, ...]) -> list[Problem]:
+    """A sweep of ``lrf.noise_mm`` where every run's LRF is the datasheet one, which does not read it."""
+    varied = [f"grid.{a.name}" for a in axes if any(NOISE in s for s in a.settings)]
+    varied += [f"random.{d.name}" for d in draws if d.name == NOISE]
+    presets = {fixed[PRESET]} if PRESET in fixed else {
+        *(s[PRESET] for a in axes for s in a.settings if PRESET in s),
+        *(b.get("lrf", {}).get("preset", DEFAULT_PRESET) for b in bases.values())}
+    if not varied or "ideal" in presets:
+        return []
+    return [(where, f"{NOISE} is the ideal LRF preset's sigma, and every run's LRF is the datasheet one "
+                    f"(the default), which does not read it: set \"{PRESET}\" = \"ideal\" in [set], or vary "
+                    "the datasheet's own parameters (lrf.params)") for where in varied]
 
 
 def _table(value: Any, where: str, problems: list[Problem]) -> Mapping[str, Any]:

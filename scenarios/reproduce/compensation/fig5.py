@@ -60,6 +60,7 @@ rate_deg_s = 7.0
 mode = "none"
 
 [lrf]
+preset = "ideal"      # a perfect LRF too: the figure measures the compensation alone
 noise_mm = 0.0
 
 [estimator]

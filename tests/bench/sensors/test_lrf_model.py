@@ -13,10 +13,10 @@ from estimator.errors import ConfigError
 MODEL = LrfErrorModel()
 
 
-def test_ideal_is_no_error_model_and_datasheet_the_table():
+def test_ideal_is_no_error_model_and_datasheet_the_table_and_the_default():
     assert PRESETS == ("ideal", "datasheet")
-    assert error_model() is None and error_model("ideal") is None
-    assert error_model("datasheet") == MODEL
+    assert error_model("ideal") is None
+    assert error_model() == error_model("datasheet") == MODEL
     assert error_model("datasheet", {"reflectance": 0.1}).reflectance == 0.1
 
 

@@ -76,8 +76,21 @@ def test_cli_exits_2_on_a_bad_file_and_runs_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_sweep_of_the_ideal_noise_on_the_datasheet_sensor_is_refused_naming_the_fix(tmp_path):
+    """slip_ramp's LRF is the datasheet one (the default), which does not read lrf.noise_mm."""
+    for table in ('[grid]\n"lrf.noise_mm" = [1.0, 5.0]\n',
+                  '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n'):
+        msg = problems(tmp_path, HEAD + table)
+        assert "lrf.noise_mm is the ideal LRF preset's sigma" in msg and '"lrf.preset" = "ideal"' in msg, msg
+    chosen = {'[set]\n"lrf.preset" = "ideal"\n[grid]\n"lrf.noise_mm" = [1.0, 5.0]\n': 2 * 2,
+              '[grid]\n"lrf.preset" = ["ideal", "datasheet"]\n"lrf.noise_mm" = [1.0, 5.0]\n': 2 * 2 * 2}
+    for text, runs in chosen.items():                # 2 seeds x the grid
+        assert len(expand(load_campaign(write(tmp_path, HEAD + text)))) == runs
+
+
 def test_grid_random_and_seeds_expand_in_a_fixed_order(tmp_path):
     text = (HEAD + 'samples = 3\nsample_seed = 7\n[set]\n"scenario.duration_s" = 1.0\n'
+            '"lrf.preset" = "ideal"\n'
             '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
             '[grid.att]\nnone = {"attitude_error.mode" = "none"}\n'
             'pm2 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 2.0}\n'

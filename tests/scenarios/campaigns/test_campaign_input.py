@@ -22,13 +22,14 @@ def dry_run(tmp_path: Path, name: str, text: str, head: str = HEAD) -> subproces
                           capture_output=True, text=True, timeout=120)
 
 
-QUOTED = ('samples = 2\n[set]\n"scenario.duration_s" = 3.0\n"terrain.params.n_rocks" = 2\n'
+QUOTED = ('samples = 2\n[set]\n"scenario.duration_s" = 3.0\n"lrf.preset" = "ideal"\n'
+          '"terrain.params.n_rocks" = 2\n'
           '[grid]\n"rover.speed_m_s" = [0.01, 0.02]\n'
           '[grid.attitude]\nnone = {"attitude_error.mode" = "none"}\n'
           'pm2 = {"attitude_error.mode" = "uniform", "attitude_error.bound_deg" = 2.0}\n'
           '[random]\n"lrf.noise_mm" = {uniform = [1.0, 5.0]}\n'
           '"terrain.params.max_slope_deg" = {uniform = [1.0, 5.0]}\n')
-DOTTED = ('samples = 2\n[set]\nscenario.duration_s = 3.0\nterrain.params.n_rocks = 2\n'
+DOTTED = ('samples = 2\n[set]\nscenario.duration_s = 3.0\nlrf.preset = "ideal"\nterrain.params.n_rocks = 2\n'
           '[grid]\nrover.speed_m_s = [0.01, 0.02]\n'
           '[grid.attitude]\nnone = {attitude_error.mode = "none"}\n'
           'pm2 = {attitude_error.mode = "uniform", attitude_error.bound_deg = 2.0}\n'

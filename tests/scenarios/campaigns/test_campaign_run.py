@@ -42,6 +42,7 @@ seeds = {seeds}
 "tilt.start_deg" = 85.0
 "estimator.slip" = false
 "terrain.params.rock_radius_m" = [0.9, 1.0]
+"lrf.preset" = "ideal"
 
 [grid]
 {grid}

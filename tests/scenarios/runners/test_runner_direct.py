@@ -24,6 +24,7 @@ end_deg = 45.0
 mode = "uniform"
 bound_deg = 1.0
 [lrf]
+preset = "ideal"
 noise_mm = 5.0
 """
 

@@ -17,9 +17,10 @@ LEVELS = {"none": 0, "caution": 1, "warning": 2, "stuck": 3}
 THRESHOLDS = {"warning": 0.5, "stuck": 0.9}  # the onboard's defaults (estimator.slip.alarms.AlarmConfig)
 
 
-def scenario(tmp_path: Path, seed: int = 21, duration_s: float = 14, stops: str = "[[6, 8]]",
-             profile: str = "[[0, 0.6], [7, 0.6], [7.05, 0.95], [14, 0.95]]") -> Path:
-    """slip_stop_go's world, by default 0.6 from the start, a stand at 6-8 s with a step to 0.95 inside it."""
+def scenario(tmp_path: Path, seed: int = 21, duration_s: float = 20, stops: str = "[[6, 8]]",
+             profile: str = "[[0, 0.6], [7, 0.6], [7.05, 0.95], [20, 0.95]]") -> Path:
+    """slip_stop_go's world, by default 0.6 from the start, a stand at 6-8 s with a step to 0.95 inside it
+    (20 s: at the datasheet sensor the stuck alarm rises some 13 s after the stand, past a 14 s drive)."""
     return user_scenario(tmp_path / "slip_while_standing.toml", "slip_stop_go", name='"slip_while_standing"',
                          seed=str(seed), duration_s=str(duration_s), stops=stops, profile=profile)
 
@@ -55,7 +56,8 @@ def test_a_rise_while_standing_is_timed_from_when_the_wheels_turn(tmp_path):
         want = expected_delay(truth, alarms, level)
         assert metrics[f"{level}_rises"] == 1, metrics
         got = metrics[f"{level}_delay_s"]
-        assert got == want if math.isinf(want) else abs(got - want) <= 0.021, (level, got, want, alarms)
+        assert math.isfinite(want), (level, alarms)          # the level rose: there is a delay to time
+        assert abs(got - want) <= 0.021, (level, got, want, alarms)
     # the drive starts after the standing sweep (about 12.5 s of bench time): a delay timed from t = 0
     assert metrics["warning_delay_s"] < 10.0, metrics["warning_delay_s"]
 
