@@ -59,7 +59,8 @@ def test_a_rise_while_standing_is_timed_from_when_the_wheels_turn(tmp_path):
         assert math.isfinite(want), (level, alarms)          # the level rose: there is a delay to time
         assert abs(got - want) <= 0.021, (level, got, want, alarms)
     # the drive starts after the standing sweep (about 12.5 s of bench time): a delay timed from t = 0
-    assert metrics["warning_delay_s"] < 10.0, metrics["warning_delay_s"]
+    warned = next(t for t, lv in alarms if lv >= LEVELS["warning"])
+    assert metrics["warning_delay_s"] < warned - 12.0, (metrics["warning_delay_s"], warned)
 
 
 @pytest.mark.slow
