@@ -155,7 +155,8 @@ class LrfConfig(Validated):
     """The laser range finder's error preset (with its parameters), range noise and maximum range."""
 
     preset: str = choice(DEFAULT_PRESET, PRESETS,
-                         doc="datasheet (the default): the UTM-30LX-EW's errors (bench/sensors/lrf_model.py); "
+                         doc="datasheet (the default): the UTM-30LX-EW's errors "
+                             "(bench/sensors/lrf_model.py); "
                              "ideal: Gaussian noise_mm, the same everywhere (the paper's Figure 15 set-up)")
     params: Mapping[str, Any] = custom(MappingProxyType({}), table, schema=LRF_PARAMS_SCHEMA,
                                        doc="overrides of the datasheet table's parameters")
