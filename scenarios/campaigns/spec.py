@@ -79,10 +79,10 @@ DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 """How a [random] parameter is drawn."""
 MAX_SEEDS = 100_000
 MAX_RUNS = 100_000
-NOISE, PRESET = "lrf.noise_mm", "lrf.preset"
-"""The ideal LRF preset's sigma and the preset: a sweep of the one needs the other to be ideal."""
 """Most runs a campaign may expand to (scenarios x grid x samples x seeds): every run is built and checked
 when the file is read, so a few lines asking for 10**10 runs would take all memory and never end."""
+NOISE, PRESET = "lrf.noise_mm", "lrf.preset"
+"""The ideal LRF preset's sigma and the preset: a sweep of the one needs the other to be ideal."""
 
 
 def _scenario_names(value: Any) -> str | tuple[str, ...]:
