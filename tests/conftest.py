@@ -22,6 +22,12 @@ STATE_HOME = tempfile.mkdtemp(prefix="rover-tests-state-")
 """The tests' $XDG_STATE_HOME (rover-gse's sequence state and session archives): never the user's own."""
 os.environ["XDG_STATE_HOME"] = STATE_HOME
 atexit.register(shutil.rmtree, STATE_HOME, ignore_errors=True)
+tempfile.gettempdir()  # this process keeps the system's (pytest's own folders); its children get CHILD_TMP
+CHILD_TMP = tempfile.mkdtemp(prefix="rover-tests-tmp-")
+"""The child processes' $TMPDIR: what a child killed on purpose (SIGKILL, a power cut) cannot remove
+itself, its devices' pty folder or a campaign's run folder, is removed with it at the session's end."""
+os.environ["TMPDIR"] = CHILD_TMP
+atexit.register(shutil.rmtree, CHILD_TMP, ignore_errors=True)
 
 settings.register_profile("bench", derandomize=True, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "bench"))
