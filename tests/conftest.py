@@ -11,6 +11,7 @@ import shutil
 import tempfile
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -18,16 +19,18 @@ from hypothesis import settings
 from tests.clocks import WallClock
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-STATE_HOME = tempfile.mkdtemp(prefix="rover-tests-state-")
+tempfile.gettempdir()  # fixed before $TMPDIR changes: pytest's own folders stay where pytest puts them
+SESSION_DIR = Path(tempfile.mkdtemp(prefix="rover-tests-"))
+"""This process's folder, removed at its end (an xdist worker's lies inside the controller's)."""
+atexit.register(shutil.rmtree, SESSION_DIR, ignore_errors=True)
+STATE_HOME = SESSION_DIR / "state"
 """The tests' $XDG_STATE_HOME (rover-gse's sequence state and session archives): never the user's own."""
-os.environ["XDG_STATE_HOME"] = STATE_HOME
-atexit.register(shutil.rmtree, STATE_HOME, ignore_errors=True)
-tempfile.gettempdir()  # this process keeps the system's (pytest's own folders); its children get CHILD_TMP
-CHILD_TMP = tempfile.mkdtemp(prefix="rover-tests-tmp-")
+CHILD_TMP = SESSION_DIR / "tmp"
 """The child processes' $TMPDIR: what a child killed on purpose (SIGKILL, a power cut) cannot remove
-itself, its devices' pty folder or a campaign's run folder, is removed with it at the session's end."""
-os.environ["TMPDIR"] = CHILD_TMP
-atexit.register(shutil.rmtree, CHILD_TMP, ignore_errors=True)
+itself, its devices' pty folder or a campaign's run folder, goes with the session's folder."""
+for _folder, _variable in ((STATE_HOME, "XDG_STATE_HOME"), (CHILD_TMP, "TMPDIR")):
+    _folder.mkdir()
+    os.environ[_variable] = str(_folder)
 
 settings.register_profile("bench", derandomize=True, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "bench"))
